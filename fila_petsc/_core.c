@@ -1,0 +1,736 @@
+/* Compiled hot path of fila_petsc: grand mobility, constrained right-hand side, and one geometric
+ * BDF2 step solved by Broyden's method. Each function mirrors a NumPy reference in
+ * fila_petsc/model/mobility_ref.py, fila_petsc/model/filament_ref.py and
+ * fila_petsc/integrate/bdf2_ref.py, against which the tests check it to round-off.
+ *
+ * Arrays cross the Python boundary through the buffer protocol as C-contiguous float64, so the
+ * build needs Python's headers only (no NumPy headers: Debian's NumPy 1.24 stays untouched).
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+enum { MOB_RPY_WALL = 0, MOB_RPY = 1, MOB_LOCAL = 2 };
+#define NPARAMS 13
+
+typedef struct {
+    int N, planar, mobility, lab;
+    double dL, a, eta, KB, KT, fmag, kappa, beta, barrier;
+    int nseg, ntr, nrot, nlam, nu, n;  /* components per segment, unknowns */
+    int comp[6], tdim[3], rdim[3];
+} fil_t;
+
+static int fil_init(fil_t *F, const double *p)
+{
+    F->N = (int)p[0]; F->planar = (int)p[1]; F->mobility = (int)p[2]; F->lab = (int)p[3];
+    F->dL = p[4]; F->a = p[5]; F->eta = p[6]; F->KB = p[7]; F->KT = p[8]; F->fmag = p[9];
+    F->kappa = p[10]; F->beta = p[11]; F->barrier = p[12];
+    if (F->N < 2 || F->mobility < 0 || F->mobility > 2) return -1;
+    if (F->planar) {
+        int c[3] = {0, 2, 4};
+        F->nseg = 3; F->ntr = 2; F->nrot = 1;
+        memcpy(F->comp, c, sizeof c);
+        F->tdim[0] = 0; F->tdim[1] = 2; F->rdim[0] = 1;
+    } else {
+        F->nseg = 6; F->ntr = 3; F->nrot = 3;
+        for (int k = 0; k < 6; k++) F->comp[k] = k;
+        for (int k = 0; k < 3; k++) F->tdim[k] = F->rdim[k] = k;
+    }
+    F->nlam = F->N * F->ntr + F->nrot;
+    F->nu = (F->N - 1) * F->nrot;
+    F->n = F->N * F->nseg;
+    return 0;
+}
+
+/* ---------------------------------------------------------------- quaternions */
+
+static void qmul(const double *p, const double *q, double *r)
+{
+    double r0 = p[0]*q[0] - p[1]*q[1] - p[2]*q[2] - p[3]*q[3];
+    double r1 = p[0]*q[1] + q[0]*p[1] + p[2]*q[3] - p[3]*q[2];
+    double r2 = p[0]*q[2] + q[0]*p[2] + p[3]*q[1] - p[1]*q[3];
+    double r3 = p[0]*q[3] + q[0]*p[3] + p[1]*q[2] - p[2]*q[1];
+    r[0] = r0; r[1] = r1; r[2] = r2; r[3] = r3;
+}
+
+static void qexp(const double *u, double *q)
+{
+    double th = sqrt(u[0]*u[0] + u[1]*u[1] + u[2]*u[2]);
+    double s = th < 1e-4 ? 0.5 - th*th/48.0 : sin(0.5*th)/th;
+    q[0] = cos(0.5*th); q[1] = s*u[0]; q[2] = s*u[1]; q[3] = s*u[2];
+}
+
+static void rotmat(const double *q, double *R)
+{
+    double w = q[0], x = q[1], y = q[2], z = q[3];
+    R[0] = 1 - 2*(y*y + z*z); R[1] = 2*(x*y - w*z);     R[2] = 2*(x*z + w*y);
+    R[3] = 2*(x*y + w*z);     R[4] = 1 - 2*(x*x + z*z); R[5] = 2*(y*z - w*x);
+    R[6] = 2*(x*z - w*y);     R[7] = 2*(y*z + w*x);     R[8] = 1 - 2*(x*x + y*y);
+}
+
+static void cross(const double *a, const double *b, double *c)
+{
+    double c0 = a[1]*b[2] - a[2]*b[1], c1 = a[2]*b[0] - a[0]*b[2], c2 = a[0]*b[1] - a[1]*b[0];
+    c[0] = c0; c[1] = c1; c[2] = c2;
+}
+
+static void dexpinv(const double *u, const double *v, double *out)
+{
+    double th = sqrt(u[0]*u[0] + u[1]*u[1] + u[2]*u[2]);
+    double c = th < 1e-3 ? 1.0/12.0 + th*th/720.0 : (1.0 - 0.5*th/tan(0.5*th))/(th*th);
+    double uv[3], uuv[3];
+    cross(u, v, uv); cross(u, uv, uuv);
+    for (int k = 0; k < 3; k++) out[k] = v[k] - 0.5*uv[k] + c*uuv[k];
+}
+
+/* ---------------------------------------------------------------- mobility blocks */
+/* Each writes a 3x3 row-major block; conventions of mobility_ref.py. */
+
+static void rpy_pair(const double *r, double a, double eta, double *uf, double *wt, double *wf)
+{
+    double d = sqrt(r[0]*r[0] + r[1]*r[1] + r[2]*r[2]);
+    double e[3] = {r[0]/d, r[1]/d, r[2]/d};
+    double ci, ce, ri, re, c;
+    if (d > 2*a) {
+        ci = (1 + 2*a*a/(3*d*d))/(8*M_PI*eta*d);
+        ce = (1 - 2*a*a/(d*d))/(8*M_PI*eta*d);
+    } else {
+        ci = (1 - 9*d/(32*a))/(6*M_PI*eta*a);
+        ce = (3*d/(32*a))/(6*M_PI*eta*a);
+    }
+    if (d >= 2*a) {
+        ri = -1/(16*M_PI*eta*d*d*d);
+        re = 3/(16*M_PI*eta*d*d*d);
+        c = 1/(8*M_PI*eta*d*d*d);
+    } else {
+        double s = d/a;
+        ri = (1 - 27*s/32 + 5*s*s*s/64)/(8*M_PI*eta*a*a*a);
+        re = (9*s/32 - 3*s*s*s/64)/(8*M_PI*eta*a*a*a);
+        c = (1 - 3*d/(8*a))/(16*M_PI*eta*a*a*a);
+    }
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++) {
+            uf[3*i+j] = (i == j)*ci + ce*e[i]*e[j];
+            wt[3*i+j] = (i == j)*ri + re*e[i]*e[j];
+        }
+    /* W = c F x r = -c [r]_x F */
+    wf[0] = 0;       wf[1] = c*r[2];  wf[2] = -c*r[1];
+    wf[3] = -c*r[2]; wf[4] = 0;       wf[5] = c*r[0];
+    wf[6] = c*r[1];  wf[7] = -c*r[0]; wf[8] = 0;
+}
+
+static void wall_self(double h, double a, double eta, double *uf, double *wt, double *wf)
+{
+    double x = a/h, x3 = x*x*x, x5 = x3*x*x;
+    memset(uf, 0, 9*sizeof(double)); memset(wt, 0, 9*sizeof(double)); memset(wf, 0, 9*sizeof(double));
+    uf[0] = uf[4] = -(9*x - 2*x3 + x5)/12/(8*M_PI*eta*a);
+    uf[8] = -(9*x - 4*x3 + x5)/6/(8*M_PI*eta*a);
+    wt[0] = wt[4] = -5*x3/16/(8*M_PI*eta*a*a*a);
+    wt[8] = -x3/8/(8*M_PI*eta*a*a*a);
+    double c = x3*x/(64*M_PI*eta*a*a);
+    wf[1] = -c; wf[3] = c;
+}
+
+static void wall_pair(const double *xi, const double *xj, double a, double eta,
+                      double *uf, double *wt, double *wf)
+{
+    double R[3] = {(xi[0]-xj[0])/a, (xi[1]-xj[1])/a, (xi[2]+xj[2])/a};
+    double d = sqrt(R[0]*R[0] + R[1]*R[1] + R[2]*R[2]);
+    double e[3] = {R[0]/d, R[1]/d, R[2]/d}, ex = e[0], ey = e[1], ez = e[2];
+    double hh = xj[2]/(xi[2] + xj[2]);
+    double d2 = d*d, d3 = d2*d, d4 = d2*d2, d5 = d4*d, ez2 = ez*ez;
+    double nt = 1/(8*M_PI*eta*a), nr = 1/(8*M_PI*eta*a*a*a), nc = 1/(8*M_PI*eta*a*a);
+
+    double f1 = -(3*(1 + 2*hh*(1 - hh)*ez2)/d + 2*(1 - 3*ez2)/d3 - 2*(1 - 5*ez2)/d5)/3;
+    double f2 = -(3*(1 - 6*hh*(1 - hh)*ez2)/d - 6*(1 - 5*ez2)/d3 + 10*(1 - 7*ez2)/d5)/3;
+    double f3 = ez*(3*hh*(1 - 6*(1 - hh)*ez2)/d - 6*(1 - 5*ez2)/d3 + 10*(2 - 7*ez2)/d5)*2/3;
+    double f4 = ez*(3*hh/d - 10/d5)*2/3;
+    double f5 = -(3*hh*hh*ez2/d + 3*ez2/d3 + (2 - 15*ez2)/d5)*4/3;
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++)
+            uf[3*i+j] = nt*((i == j)*f1 + f2*e[i]*e[j] + (j == 2)*f3*e[i] + (i == 2)*f4*e[j]
+                            + (i == 2 && j == 2)*f5);
+
+    double g1 = 0.5*(1 - 6*ez2)/d3, g2 = -1.5/d3, g3 = 3*ez/d3, g4 = 3/d3;
+    double zxe[3] = {-ey, ex, 0};
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++)
+            wt[3*i+j] = nr*((i == j)*g1 + g2*e[i]*e[j] + g4*zxe[i]*zxe[j] + (i == 2)*g3*e[j]);
+
+    double h1 = 1/d2, h2 = 2*(6*hh*ez2/d2 + (1 - 10*ez2)/d4);
+    double h3 = -2*ez*(3*hh/d2 - 5/d4), h4 = -2*ez*(hh/d2 - 1/d4);
+    wf[0] = nc*(h3*ex*ey);
+    wf[1] = nc*(-h1*ez + h3*ey*ey - h4);
+    wf[2] = nc*((h1 + h2)*ey + h3*ey*ez);
+    wf[3] = nc*(h1*ez - h3*ex*ex + h4);
+    wf[4] = nc*(-h3*ex*ey);
+    wf[5] = nc*(-(h1 + h2)*ex - h3*ex*ez);
+    wf[6] = nc*(-h1*ey);
+    wf[7] = nc*(h1*ex);
+    wf[8] = 0;
+}
+
+/* Full 6n x 6n grand mobility, particle-interleaved rows [U, W], columns [F, T]. */
+static void grand_mobility(int n, const double *x, double a, double eta, int model, double *M)
+{
+    int ld = 6*n;
+    double uf[9], wt[9], wf[9], suf[9], swt[9], swf[9];
+    memset(M, 0, sizeof(double)*ld*ld);
+    for (int i = 0; i < n; i++) {
+        for (int j = 0; j < n; j++) {
+            if (i == j) {
+                memset(uf, 0, sizeof uf); memset(wt, 0, sizeof wt); memset(wf, 0, sizeof wf);
+                for (int k = 0; k < 3; k++) {
+                    uf[4*k] = 1/(6*M_PI*eta*a);
+                    wt[4*k] = 1/(8*M_PI*eta*a*a*a);
+                }
+                if (model == MOB_RPY_WALL) {
+                    wall_self(x[3*i+2], a, eta, suf, swt, swf);
+                    for (int k = 0; k < 9; k++) { uf[k] += suf[k]; wt[k] += swt[k]; wf[k] += swf[k]; }
+                }
+            } else if (model == MOB_LOCAL) {
+                continue;
+            } else {
+                double r[3] = {x[3*i]-x[3*j], x[3*i+1]-x[3*j+1], x[3*i+2]-x[3*j+2]};
+                rpy_pair(r, a, eta, uf, wt, wf);
+                if (model == MOB_RPY_WALL) {
+                    wall_pair(x + 3*i, x + 3*j, a, eta, suf, swt, swf);
+                    for (int k = 0; k < 9; k++) { uf[k] += suf[k]; wt[k] += swt[k]; wf[k] += swf[k]; }
+                }
+            }
+            for (int r = 0; r < 3; r++)
+                for (int c = 0; c < 3; c++) {
+                    M[(6*i + r)*ld + 6*j + c] = uf[3*r+c];
+                    M[(6*i + 3 + r)*ld + 6*j + 3 + c] = wt[3*r+c];
+                    M[(6*i + 3 + r)*ld + 6*j + c] = wf[3*r+c];
+                    M[(6*j + c)*ld + 6*i + 3 + r] = wf[3*r+c];  /* U_j <- T_i = (W_i <- F_j)^T */
+                }
+        }
+    }
+}
+
+/* ---------------------------------------------------------------- the filament */
+
+typedef struct {
+    double *t, *Y, *F, *T, *fext, *M6, *M, *B, *A, *U, *rhs;
+} work_t;
+
+static double *wk_alloc(work_t *w, const fil_t *F)
+{
+    int N = F->N, n = F->n, nl = F->nlam;
+    size_t sz = 3*N + 3*N + 3*N + 3*N + n + 36*(size_t)N*N + (size_t)n*n + (size_t)n*nl
+                + (size_t)nl*nl + n + nl;
+    double *base = malloc(sz*sizeof(double)), *p = base;
+    if (!base) return NULL;
+    w->t = p; p += 3*N; w->Y = p; p += 3*N; w->F = p; p += 3*N; w->T = p; p += 3*N;
+    w->fext = p; p += n; w->M6 = p; p += 36*(size_t)N*N; w->M = p; p += (size_t)n*n;
+    w->B = p; p += (size_t)n*nl; w->A = p; p += (size_t)nl*nl; w->U = p; p += n; w->rhs = p;
+    return base;
+}
+
+static void tangents_positions(const fil_t *F, const double *q, double *t, double *Y)
+{
+    double R[9];
+    for (int i = 0; i < F->N; i++) {
+        rotmat(q + 4*i, R);
+        t[3*i] = R[0]; t[3*i+1] = R[3]; t[3*i+2] = R[6];
+    }
+    Y[0] = 0; Y[1] = 0; Y[2] = 0.5*F->dL;
+    for (int i = 0; i + 1 < F->N; i++)
+        for (int k = 0; k < 3; k++)
+            Y[3*(i+1)+k] = Y[3*i+k] + 0.5*F->dL*(t[3*i+k] + t[3*(i+1)+k]);
+}
+
+static double barrier_mag(double s, double cut, double strength)
+{
+    double x = (cut*cut - s*s)/(cut*cut);
+    if (x <= 0) return 0;
+    return strength*x*x*x*x;
+}
+
+/* Link moment M_{i+1/2} (lab frame) from q_i, q_{i+1}. */
+static void link_moment(const fil_t *F, const double *qi, const double *qj, double *Mout)
+{
+    double qc[4] = {qi[0], -qi[1], -qi[2], -qi[3]}, p[4], s[4], qm[4], dq[4], qmc[4], b4[4], R[9];
+    qmul(qj, qc, p);
+    double c = sqrt(0.5*(1 + p[0]));
+    s[0] = c; s[1] = p[1]/(2*c); s[2] = p[2]/(2*c); s[3] = p[3]/(2*c);
+    qmul(s, qi, qm);
+    for (int k = 0; k < 4; k++) dq[k] = qj[k] - qi[k];
+    qmc[0] = qm[0]; qmc[1] = -qm[1]; qmc[2] = -qm[2]; qmc[3] = -qm[3];
+    qmul(qmc, dq, b4);
+    double b1 = 2*b4[1]/F->dL, b2 = 2*b4[2]/F->dL, b3 = 2*b4[3]/F->dL;
+    double body[3] = {F->KT*b1, F->KB*(b2 - (F->lab ? 0.0 : F->kappa)), F->beta*F->KB*b3};
+    rotmat(qm, R);
+    for (int k = 0; k < 3; k++) Mout[k] = R[3*k]*body[0] + R[3*k+1]*body[1] + R[3*k+2]*body[2];
+    if (F->lab) Mout[1] -= F->KB*F->kappa;
+}
+
+/* External loads (everything but the constraint reactions) in the compact layout. */
+static void external_loads(const fil_t *F, const double *q, const double *t, const double *Y,
+                           const double *extra, double *Fo, double *To, double *fext)
+{
+    int N = F->N;
+    double scale = F->barrier*F->KB/(F->a*F->a), Mlk[3];
+    memset(Fo, 0, 3*N*sizeof(double)); memset(To, 0, 3*N*sizeof(double));
+    for (int i = 0; i < N; i++) {
+        Fo[3*i+2] += barrier_mag(Y[3*i+2], 1.1*F->a, scale);
+        for (int j = i + 2; j < N; j++) {
+            double r[3] = {Y[3*i]-Y[3*j], Y[3*i+1]-Y[3*j+1], Y[3*i+2]-Y[3*j+2]};
+            double d = sqrt(r[0]*r[0] + r[1]*r[1] + r[2]*r[2]);
+            double m = barrier_mag(d, 2.2*F->a, scale);
+            if (m == 0) continue;
+            for (int k = 0; k < 3; k++) { Fo[3*i+k] += m*r[k]/d; Fo[3*j+k] -= m*r[k]/d; }
+        }
+    }
+    for (int k = 0; k < 3; k++) Fo[3*(N-1)+k] -= F->fmag*t[3*(N-1)+k];
+    if (extra) for (int k = 0; k < 3*N; k++) Fo[k] += extra[k];
+    for (int i = 0; i + 1 < N; i++) {
+        link_moment(F, q + 4*i, q + 4*(i+1), Mlk);
+        for (int k = 0; k < 3; k++) { To[3*i+k] += Mlk[k]; To[3*(i+1)+k] -= Mlk[k]; }
+    }
+    for (int i = 0; i < N; i++) {
+        for (int k = 0; k < F->ntr; k++) fext[i*F->nseg + k] = Fo[3*i + F->tdim[k]];
+        for (int k = 0; k < F->nrot; k++) fext[i*F->nseg + F->ntr + k] = To[3*i + F->rdim[k]];
+    }
+}
+
+/* Column k of G^T (loads of a unit multiplier): up to 8 (index, coefficient) entries. */
+static int gt_column(const fil_t *F, const double *t, int k, int *idx, double *cf)
+{
+    int ns = F->nseg, nt = F->ntr, nr = F->nrot;
+    if (k < nt) { idx[0] = k; cf[0] = 1; return 1; }
+    if (k < nt + nr) { idx[0] = k; cf[0] = 1; return 1; }
+    int l = (k - nt - nr)/nt, c = (k - nt - nr) % nt, m = 0;
+    double e[3] = {0, 0, 0}, h = 0.5*F->dL, tx[3];
+    e[F->tdim[c]] = 1;
+    idx[m] = l*ns + c; cf[m++] = -1;
+    idx[m] = (l+1)*ns + c; cf[m++] = 1;
+    for (int s = 0; s < 2; s++) {
+        cross(t + 3*(l + s), e, tx);
+        for (int r = 0; r < nr; r++) { idx[m] = (l + s)*ns + nt + r; cf[m++] = -h*tx[F->rdim[r]]; }
+    }
+    return m;
+}
+
+static void reduced_mobility(const fil_t *F, const double *Y, int model, work_t *w)
+{
+    int n = F->n, ns = F->nseg, N = F->N;
+    if (!F->planar) { grand_mobility(N, Y, F->a, F->eta, model, w->M); return; }
+    grand_mobility(N, Y, F->a, F->eta, model, w->M6);
+    for (int i = 0; i < n; i++)
+        for (int j = 0; j < n; j++)
+            w->M[i*n + j] = w->M6[(6*(i/ns) + F->comp[i % ns])*6*N + 6*(j/ns) + F->comp[j % ns]];
+}
+
+static void matvec(int n, const double *M, const double *x, double *y)
+{
+    for (int i = 0; i < n; i++) {
+        double s = 0;
+        const double *row = M + (size_t)i*n;
+        for (int j = 0; j < n; j++) s += row[j]*x[j];
+        y[i] = s;
+    }
+}
+
+static int cholesky(int n, double *A)
+{
+    for (int j = 0; j < n; j++) {
+        double s = A[j*n + j];
+        for (int k = 0; k < j; k++) s -= A[j*n + k]*A[j*n + k];
+        if (!(s > 0)) return -1;
+        double d = sqrt(s);
+        A[j*n + j] = d;
+        for (int i = j + 1; i < n; i++) {
+            double v = A[i*n + j];
+            for (int k = 0; k < j; k++) v -= A[i*n + k]*A[j*n + k];
+            A[i*n + j] = v/d;
+        }
+    }
+    return 0;
+}
+
+static void cholesky_solve(int n, const double *A, double *b)
+{
+    for (int i = 0; i < n; i++) {
+        double s = b[i];
+        for (int k = 0; k < i; k++) s -= A[i*n + k]*b[k];
+        b[i] = s/A[i*n + i];
+    }
+    for (int i = n - 1; i >= 0; i--) {
+        double s = b[i];
+        for (int k = i + 1; k < n; k++) s -= A[k*n + i]*b[k];
+        b[i] = s/A[i*n + i];
+    }
+}
+
+/* Constrained velocities U (compact, N*nseg) and multipliers: U = M (f + G^T lam), G U = 0. */
+static int velocities(const fil_t *F, const double *q, const double *extra, double *U, double *lam)
+{
+    work_t w;
+    double *base = wk_alloc(&w, F);
+    if (!base) return -2;
+    int n = F->n, nl = F->nlam, idx[8], idx2[8];
+    double cf[8], cf2[8];
+    tangents_positions(F, q, w.t, w.Y);
+    external_loads(F, q, w.t, w.Y, extra, w.F, w.T, w.fext);
+    reduced_mobility(F, w.Y, F->mobility, &w);
+    for (int k = 0; k < nl; k++) {           /* B = M G^T, stored column-major (nl x n); M = M^T */
+        int m = gt_column(F, w.t, k, idx, cf);
+        double *col = w.B + (size_t)k*n;
+        memset(col, 0, n*sizeof(double));
+        for (int e = 0; e < m; e++) {
+            const double *row = w.M + (size_t)idx[e]*n;
+            for (int i = 0; i < n; i++) col[i] += cf[e]*row[i];
+        }
+    }
+    for (int k = 0; k < nl; k++) {           /* A = G M G^T */
+        int m = gt_column(F, w.t, k, idx2, cf2);
+        for (int l = 0; l < nl; l++) {
+            double s = 0;
+            for (int e = 0; e < m; e++) s += cf2[e]*w.B[(size_t)l*n + idx2[e]];
+            w.A[k*nl + l] = s;
+        }
+    }
+    matvec(n, w.M, w.fext, U);
+    for (int k = 0; k < nl; k++) {
+        int m = gt_column(F, w.t, k, idx, cf);
+        double s = 0;
+        for (int e = 0; e < m; e++) s += cf[e]*U[idx[e]];
+        w.rhs[k] = -s;
+    }
+    if (cholesky(nl, w.A)) { free(base); return -1; }
+    cholesky_solve(nl, w.A, w.rhs);
+    for (int k = 0; k < nl; k++) {
+        const double *col = w.B + (size_t)k*n;
+        for (int i = 0; i < n; i++) U[i] += col[i]*w.rhs[k];
+    }
+    if (lam) memcpy(lam, w.rhs, nl*sizeof(double));
+    free(base);
+    return 0;
+}
+
+/* ---------------------------------------------------------------- BDF2 step */
+
+typedef struct {
+    const fil_t *F;
+    const double *qn, *un, *Yn, *Ynm1, *extra;
+    double dt, a1, a2, b, g;
+} step_t;
+
+/* New orientations from increments u (nu) about q^n. */
+static void apply_increments(const step_t *S, const double *u, double *q)
+{
+    const fil_t *F = S->F;
+    memcpy(q, S->qn, 4*sizeof(double));
+    for (int i = 1; i < F->N; i++) {
+        double w[3] = {0, 0, 0}, e[4];
+        if (F->planar) w[1] = u[i-1];
+        else { w[0] = u[3*(i-1)]; w[1] = u[3*(i-1)+1]; w[2] = u[3*(i-1)+2]; }
+        qexp(w, e);
+        qmul(e, S->qn + 4*i, q + 4*i);
+    }
+}
+
+/* Residual from velocities U at the state given by u (q, Y already computed). */
+static void residual_from_velocities(const step_t *S, const double *u, const double *Y,
+                                     const double *U, double *R)
+{
+    const fil_t *F = S->F;
+    int ns = F->nseg, nt = F->ntr, nr = F->nrot;
+    double bdt = S->b*S->dt;
+    for (int i = 0; i < F->N; i++)
+        for (int k = 0; k < nt; k++) {
+            int d = F->tdim[k];
+            R[i*ns + k] = Y[3*i+d] - S->a1*S->Yn[3*i+d] - S->a2*S->Ynm1[3*i+d] - bdt*U[i*ns + k];
+        }
+    for (int k = 0; k < nr; k++) R[nt + k] = bdt*U[nt + k];
+    for (int i = 1; i < F->N; i++) {
+        if (F->planar) {
+            R[i*ns + 2] = u[i-1] - S->g*S->un[i-1] - bdt*U[i*ns + 2];
+        } else {
+            const double *ui = u + 3*(i-1);
+            double di[3];
+            dexpinv(ui, U + i*ns + 3, di);
+            for (int k = 0; k < 3; k++)
+                R[i*ns + 3 + k] = ui[k] - S->g*S->un[3*(i-1)+k] - bdt*di[k];
+        }
+    }
+}
+
+/* Total loads f + G^T lam at state q (t given). */
+static void total_loads(const step_t *S, const double *q, const double *lam, work_t *w)
+{
+    const fil_t *F = S->F;
+    int idx[8];
+    double cf[8];
+    external_loads(F, q, w->t, w->Y, S->extra, w->F, w->T, w->fext);
+    for (int k = 0; k < F->nlam; k++) {
+        int m = gt_column(F, w->t, k, idx, cf);
+        for (int e = 0; e < m; e++) w->fext[idx[e]] += cf[e]*lam[k];
+    }
+}
+
+/* Full residual at z = (lam, u); recomputes the mobility at the new positions. */
+static void residual(const step_t *S, const double *z, double *q, double *R, work_t *w)
+{
+    const fil_t *F = S->F;
+    const double *u = z + F->nlam;
+    apply_increments(S, u, q);
+    tangents_positions(F, q, w->t, w->Y);
+    total_loads(S, q, z, w);
+    reduced_mobility(F, w->Y, F->mobility, w);
+    matvec(F->n, w->M, w->fext, w->U);
+    residual_from_velocities(S, u, w->Y, w->U, R);
+}
+
+static int lu_factor(int n, double *A, int *piv)
+{
+    for (int k = 0; k < n; k++) {
+        int p = k;
+        double mx = fabs(A[k*n + k]);
+        for (int i = k + 1; i < n; i++) if (fabs(A[i*n + k]) > mx) { mx = fabs(A[i*n + k]); p = i; }
+        piv[k] = p;
+        if (mx == 0) return -1;
+        if (p != k) for (int j = 0; j < n; j++) { double tmp = A[k*n + j]; A[k*n + j] = A[p*n + j]; A[p*n + j] = tmp; }
+        double inv = 1/A[k*n + k];
+        for (int i = k + 1; i < n; i++) {
+            double l = A[i*n + k] *= inv;
+            if (l == 0) continue;
+            double *ri = A + i*n, *rk = A + k*n;
+            for (int j = k + 1; j < n; j++) ri[j] -= l*rk[j];
+        }
+    }
+    return 0;
+}
+
+static void lu_solve(int n, const double *A, const int *piv, double *b)
+{
+    for (int k = 0; k < n; k++) { double t = b[k]; b[k] = b[piv[k]]; b[piv[k]] = t; }
+    for (int i = 0; i < n; i++) { double s = b[i]; for (int k = 0; k < i; k++) s -= A[i*n + k]*b[k]; b[i] = s; }
+    for (int i = n - 1; i >= 0; i--) {
+        double s = b[i];
+        for (int k = i + 1; k < n; k++) s -= A[i*n + k]*b[k];
+        b[i] = s/A[i*n + i];
+    }
+}
+
+/* Approximate Jacobian at z0: forward differences of the residual with the mobility frozen at the
+ * positions of z0. A perturbation changes the loads of a few segments only, so each column costs
+ * O(N) plus one sparse mobility product. J is returned LU-factored. */
+static int approximate_jacobian(const step_t *S, const double *z0, double *J, int *piv)
+{
+    const fil_t *F = S->F;
+    int n = F->n, nl = F->nlam;
+    work_t w;
+    double *base = wk_alloc(&w, F);
+    double *scratch = malloc(sizeof(double)*(4*n + 8*F->N));
+    if (!base || !scratch) { free(base); free(scratch); return -2; }
+    double *z = scratch, *f0 = z + n, *U = f0 + n, *R = U + n, *q = R + n, *Yc = q + 4*F->N;
+    memcpy(z, z0, n*sizeof(double));
+    apply_increments(S, z + nl, q);
+    tangents_positions(F, q, w.t, w.Y);
+    reduced_mobility(F, w.Y, F->mobility, &w);
+    total_loads(S, q, z, &w);
+    memcpy(f0, w.fext, n*sizeof(double));
+    double *U0 = malloc(n*sizeof(double));
+    if (!U0) { free(base); free(scratch); return -2; }
+    matvec(n, w.M, f0, U0);
+    for (int j = 0; j < n; j++) {
+        double h = 1e-7*(1 + fabs(z0[j]));
+        z[j] = z0[j] + h;
+        apply_increments(S, z + nl, q);
+        tangents_positions(F, q, w.t, w.Y);
+        memcpy(Yc, w.Y, 3*F->N*sizeof(double));
+        total_loads(S, q, z, &w);
+        memcpy(U, U0, n*sizeof(double));
+        for (int c = 0; c < n; c++) {        /* U0 + M df, df sparse; M = M^T */
+            double df = w.fext[c] - f0[c];
+            if (df == 0) continue;
+            const double *row = w.M + (size_t)c*n;
+            for (int i = 0; i < n; i++) U[i] += row[i]*df;
+        }
+        residual_from_velocities(S, z + nl, Yc, U, R);
+        for (int i = 0; i < n; i++) J[(size_t)i*n + j] = R[i];
+        z[j] = z0[j];
+    }
+    /* subtract the unperturbed residual column by column */
+    apply_increments(S, z + nl, q);
+    tangents_positions(F, q, w.t, w.Y);
+    residual_from_velocities(S, z + nl, w.Y, U0, R);
+    for (int j = 0; j < n; j++) {
+        double h = 1e-7*(1 + fabs(z0[j]));
+        for (int i = 0; i < n; i++) J[(size_t)i*n + j] = (J[(size_t)i*n + j] - R[i])/h;
+    }
+    int err = lu_factor(n, J, piv);
+    free(U0); free(base); free(scratch);
+    return err ? -1 : 0;
+}
+
+/* Good Broyden, full steps, Kelley's recursion. z in: guess, out: solution. */
+static int broyden(const step_t *S, double *z, const double *J, const int *piv, double tol, int maxit,
+                   int *iters, double *rnorm)
+{
+    const fil_t *F = S->F;
+    int n = F->n;
+    work_t w;
+    double *base = wk_alloc(&w, F);
+    double *steps = malloc(sizeof(double)*((size_t)(maxit + 1)*n + n + 4*F->N));
+    double *ss = malloc(sizeof(double)*(maxit + 1));
+    if (!base || !steps || !ss) { free(base); free(steps); free(ss); return -2; }
+    double *v = steps + (size_t)(maxit + 1)*n, *q = v + n;
+    int status = 1;
+    double rn = INFINITY;
+    residual(S, z, q, v, &w);
+    lu_solve(n, J, piv, v);
+    for (int i = 0; i < n; i++) steps[i] = -v[i];
+    for (int it = 1; it <= maxit; it++) {
+        double *s = steps + (size_t)(it - 1)*n;
+        double s2 = 0;
+        for (int i = 0; i < n; i++) { z[i] += s[i]; s2 += s[i]*s[i]; }
+        ss[it - 1] = s2;
+        residual(S, z, q, v, &w);
+        rn = 0;
+        for (int i = 0; i < n; i++) if (fabs(v[i]) > rn) rn = fabs(v[i]);
+        if (!isfinite(rn)) { *iters = it; status = 2; break; }
+        if (rn <= tol) { *iters = it; status = 0; break; }
+        lu_solve(n, J, piv, v);
+        for (int i = 0; i < n; i++) v[i] = -v[i];
+        for (int k = 0; k + 1 < it; k++) {
+            double *sk = steps + (size_t)k*n, *sk1 = sk + n, d = 0;
+            for (int i = 0; i < n; i++) d += sk[i]*v[i];
+            d /= ss[k];
+            for (int i = 0; i < n; i++) v[i] += sk1[i]*d;
+        }
+        double d = 0;
+        for (int i = 0; i < n; i++) d += s[i]*v[i];
+        double fac = 1/(1 - d/s2);
+        double *sn = s + n;
+        for (int i = 0; i < n; i++) sn[i] = v[i]*fac;
+        *iters = it;
+    }
+    *rnorm = rn;
+    free(base); free(steps); free(ss);
+    return status;
+}
+
+/* ---------------------------------------------------------------- Python bindings */
+
+static int get_buf(PyObject *o, Py_buffer *b, Py_ssize_t n, int writable, const char *what)
+{
+    if (o == Py_None) { b->buf = NULL; b->obj = NULL; return 0; }
+    if (PyObject_GetBuffer(o, b, writable ? PyBUF_WRITABLE | PyBUF_C_CONTIGUOUS : PyBUF_C_CONTIGUOUS) < 0)
+        return -1;
+    if (b->len != n*(Py_ssize_t)sizeof(double)) {
+        PyErr_Format(PyExc_ValueError, "%s: expected %zd float64 values, got %zd bytes", what, n, b->len);
+        PyBuffer_Release(b);
+        b->obj = NULL;
+        return -1;
+    }
+    return 0;
+}
+
+static void rel(Py_buffer *b) { if (b->obj) PyBuffer_Release(b); }
+
+static int parse_params(PyObject *o, fil_t *F)
+{
+    Py_buffer b;
+    if (get_buf(o, &b, NPARAMS, 0, "params")) return -1;
+    int err = fil_init(F, (const double *)b.buf);
+    rel(&b);
+    if (err) { PyErr_SetString(PyExc_ValueError, "invalid packed parameters"); return -1; }
+    return 0;
+}
+
+static PyObject *py_grand_mobility(PyObject *self, PyObject *args)
+{
+    PyObject *xo, *mo;
+    int n, model;
+    double a, eta;
+    if (!PyArg_ParseTuple(args, "iOddiO", &n, &xo, &a, &eta, &model, &mo)) return NULL;
+    Py_buffer xb, mb;
+    if (get_buf(xo, &xb, 3*(Py_ssize_t)n, 0, "positions")) return NULL;
+    if (get_buf(mo, &mb, 36*(Py_ssize_t)n*n, 1, "out")) { rel(&xb); return NULL; }
+    Py_BEGIN_ALLOW_THREADS
+    grand_mobility(n, xb.buf, a, eta, model, mb.buf);
+    Py_END_ALLOW_THREADS
+    rel(&xb); rel(&mb);
+    Py_RETURN_NONE;
+}
+
+static PyObject *py_velocities(PyObject *self, PyObject *args)
+{
+    PyObject *po, *qo, *eo, *uo, *lo;
+    fil_t F;
+    if (!PyArg_ParseTuple(args, "OOOOO", &po, &qo, &eo, &uo, &lo)) return NULL;
+    if (parse_params(po, &F)) return NULL;
+    Py_buffer qb, eb, ub, lb;
+    if (get_buf(qo, &qb, 4*F.N, 0, "q")) return NULL;
+    if (get_buf(eo, &eb, 3*F.N, 0, "extra_force")) { rel(&qb); return NULL; }
+    if (get_buf(uo, &ub, F.n, 1, "U")) { rel(&qb); rel(&eb); return NULL; }
+    if (get_buf(lo, &lb, F.nlam, 1, "lam")) { rel(&qb); rel(&eb); rel(&ub); return NULL; }
+    int err;
+    Py_BEGIN_ALLOW_THREADS
+    err = velocities(&F, qb.buf, eb.buf, ub.buf, lb.buf);
+    Py_END_ALLOW_THREADS
+    rel(&qb); rel(&eb); rel(&ub); rel(&lb);
+    if (err) {
+        PyErr_SetString(PyExc_ArithmeticError, err == -2 ? "out of memory"
+                        : "constraint matrix G M G^T is not positive definite (overlapping or degenerate state)");
+        return NULL;
+    }
+    Py_RETURN_NONE;
+}
+
+/* step(params, qn, un, Yn, Ynm1, extra, dt, (a1, a2, b, g), z, J, piv, mode, tol, maxit)
+ * mode 0: build and factor J at z (J, piv out); mode 1: Broyden solve with J, z in/out.
+ * Returns (status, iterations, residual norm); status 0 converged. */
+static PyObject *py_step(PyObject *self, PyObject *args)
+{
+    PyObject *po, *qo, *uo, *yo, *ymo, *eo, *zo, *jo, *pvo;
+    double dt, a1, a2, b, g, tol;
+    int mode, maxit;
+    fil_t F;
+    if (!PyArg_ParseTuple(args, "OOOOOOd(dddd)OOOidi", &po, &qo, &uo, &yo, &ymo, &eo, &dt,
+                          &a1, &a2, &b, &g, &zo, &jo, &pvo, &mode, &tol, &maxit)) return NULL;
+    if (parse_params(po, &F)) return NULL;
+    if (maxit < 1) { PyErr_SetString(PyExc_ValueError, "maxit must be >= 1"); return NULL; }
+    Py_buffer qb = {0}, ub = {0}, yb = {0}, ymb = {0}, eb = {0}, zb = {0}, jb = {0}, pb = {0};
+    PyObject *ret = NULL;
+    if (get_buf(qo, &qb, 4*F.N, 0, "qn") || get_buf(uo, &ub, F.nu, 0, "un")
+        || get_buf(yo, &yb, 3*F.N, 0, "Yn") || get_buf(ymo, &ymb, 3*F.N, 0, "Ynm1")
+        || get_buf(eo, &eb, 3*F.N, 0, "extra_force") || get_buf(zo, &zb, F.n, 1, "z")
+        || get_buf(jo, &jb, (Py_ssize_t)F.n*F.n, mode == 0, "J"))
+        goto done;
+    if (PyObject_GetBuffer(pvo, &pb, PyBUF_C_CONTIGUOUS | (mode == 0 ? PyBUF_WRITABLE : 0)) < 0) goto done;
+    if (pb.len != F.n*(Py_ssize_t)sizeof(int)) { PyErr_SetString(PyExc_ValueError, "piv: wrong size"); goto done; }
+    step_t S = {&F, qb.buf, ub.buf, yb.buf, ymb.buf, eb.buf, dt, a1, a2, b, g};
+    int status = 0, iters = 0;
+    double rn = 0;
+    Py_BEGIN_ALLOW_THREADS
+    if (mode == 0) status = approximate_jacobian(&S, zb.buf, jb.buf, pb.buf);
+    else status = broyden(&S, zb.buf, jb.buf, pb.buf, tol, maxit, &iters, &rn);
+    Py_END_ALLOW_THREADS
+    if (status == -2) { PyErr_NoMemory(); goto done; }
+    ret = Py_BuildValue("iid", status, iters, rn);
+done:
+    rel(&qb); rel(&ub); rel(&yb); rel(&ymb); rel(&eb); rel(&zb); rel(&jb);
+    if (pb.obj) PyBuffer_Release(&pb);
+    return ret;
+}
+
+static PyMethodDef methods[] = {
+    {"grand_mobility", py_grand_mobility, METH_VARARGS,
+     "grand_mobility(n, positions, a, eta, model_code, out): fill the 6n x 6n mobility."},
+    {"velocities", py_velocities, METH_VARARGS,
+     "velocities(params, q, extra_force|None, U_out, lam_out): constrained velocities."},
+    {"step", py_step, METH_VARARGS,
+     "step(...): build the approximate Jacobian (mode 0) or solve one BDF step by Broyden (mode 1)."},
+    {NULL, NULL, 0, NULL}
+};
+
+static struct PyModuleDef moddef = {PyModuleDef_HEAD_INIT, "_core", "fila_petsc compiled core", -1, methods};
+
+PyMODINIT_FUNC PyInit__core(void) { return PyModule_Create(&moddef); }

@@ -1,0 +1,115 @@
+"""The geometric BDF2 integrator (model.md, Schoeller et al. 2021) on the compiled core.
+
+The step's nonlinear system and its unknowns are documented in bdf2_ref.py (the NumPy reference).
+Broyden's method starts from an approximate Jacobian: the forward-difference Jacobian of the residual
+with the mobility frozen at the start, LU-factored and reused while Broyden converges quickly (it is
+rebuilt when a step needs more than `rebuild_after` iterations, when the scheme's coefficients change,
+and before a retry of a failed step). Every decision depends on the trajectory alone, so the time-T
+map is deterministic, bit for bit.
+
+Step size: fixed, so that the time-T map is smooth in its initial state (an adaptive step choice is
+not). Each step reports a local error estimate (Milne's device: the corrector against the quadratic
+predictor), and the run reports its largest and accumulated values.
+"""
+import numpy as np
+
+from .. import _core
+from .bdf2_ref import BACKWARD_EULER, BDF2
+
+# Milne's constant for BDF2 against the quadratic extrapolation predictor: C/(1 + C), C = 2/9.
+MILNE = (2 / 9) / (1 + 2 / 9)
+
+
+class StepFailure(RuntimeError):
+    """A time step whose nonlinear solve did not converge."""
+
+
+class BDF2Integrator:
+    """Fixed-step geometric BDF2 for one Filament; times in code units."""
+
+    def __init__(self, filament, dt, tol=1e-10, maxit=50, rebuild_after=6):
+        if not dt > 0:
+            raise ValueError(f"-ivp_dt {dt} must be > 0")
+        if not tol > 0:
+            raise ValueError(f"-ivp_tol {tol} must be > 0")
+        self.fil = filament
+        self.dt = float(dt)
+        self.tol = float(tol)
+        self.maxit = int(maxit)
+        self.rebuild_after = int(rebuild_after)
+        n = filament.p.N * filament.ncomp
+        self.J = np.empty((n, n))
+        self.piv = np.empty(n, dtype=np.intc)
+
+    def start(self, q0, t0=0.0):
+        f = self.fil
+        self.q = f.canonical(q0)
+        self.Y = f.positions(self.q)
+        self.Yprev = self.Y.copy()
+        self.u = np.zeros(f.ndof)       # increment of the last step
+        self.uprev = np.zeros(f.ndof)   # and of the one before
+        self.lam = f.velocities(self.q)[1]
+        self.n = 0
+        self.t = t0
+        self.iters = 0
+        self.total_iters = 0
+        self.jacobians = 0
+        self.lte = np.nan
+        self.lte_max = 0.0
+        self.lte_sum = 0.0
+        self._coeffs = None
+
+    def _call(self, mode, z, coeffs, extra):
+        ef = None if extra is None else np.ascontiguousarray(extra, dtype=float)
+        return _core.step(self.fil.packed, self.q, self.u, self.Y, self.Yprev, ef, self.dt,
+                          coeffs, z, self.J, self.piv, mode, self.tol, self.maxit)
+
+    def step(self, extra_force=None):
+        """Advance one step of dt; raises StepFailure with the reason if Broyden fails."""
+        coeffs = BACKWARD_EULER if self.n == 0 else BDF2
+        pred = 2 * self.u - self.uprev if self.n >= 2 else self.u.copy()
+        z0 = np.concatenate([self.lam, pred])
+        if coeffs != self._coeffs or self.iters > self.rebuild_after:
+            self._factor(z0, coeffs, extra_force)
+        z = z0.copy()
+        status, iters, rnorm = self._call(1, z, coeffs, extra_force)
+        if status != 0:
+            self._factor(z0, coeffs, extra_force)
+            z = z0.copy()
+            status, iters2, rnorm = self._call(1, z, coeffs, extra_force)
+            iters += iters2
+            if status != 0:
+                why = "non-finite residual" if status == 2 else f"no convergence in {self.maxit} iterations"
+                raise StepFailure(f"BDF2 step {self.n + 1} (t = {self.t + self.dt:.6g}) failed: {why}, "
+                                  f"|R|_inf = {rnorm:.3e} > tol {self.tol:g}; try a smaller -ivp_dt")
+        nl = self.fil.nlam
+        u = z[nl:]
+        if self.n >= 2:
+            self.lte = MILNE * float(np.max(np.abs(u - pred)))
+            self.lte_max = max(self.lte_max, self.lte)
+            self.lte_sum += self.lte
+        self.q = self.fil.perturb(self.q, u)
+        self.Yprev, self.Y = self.Y, self.fil.positions(self.q)
+        self.uprev, self.u = self.u, u.copy()
+        self.lam = z[:nl].copy()
+        self.n += 1
+        self.t += self.dt
+        self.iters = iters
+        self.total_iters += iters
+        return self.q
+
+    def _factor(self, z0, coeffs, extra):
+        status, _, _ = self._call(0, z0.copy(), coeffs, extra)
+        if status != 0:
+            raise StepFailure(f"approximate Jacobian is singular at step {self.n + 1}")
+        self._coeffs = coeffs
+        self.jacobians += 1
+
+
+def flow_map(filament, q0, T, nsteps, **solver):
+    """The time-T map Phi_T(q0) with nsteps fixed steps of T/nsteps (code units), deterministic."""
+    integ = BDF2Integrator(filament, T / nsteps, **solver)
+    integ.start(q0)
+    for _ in range(nsteps):
+        integ.step()
+    return integ.q

@@ -1,0 +1,89 @@
+"""The filament problem, compiled: loads, constrained velocities and the ODE right-hand side.
+
+`Filament` wraps a FilamentParams for the compiled core; geometry helpers that are not on the hot
+path come from the NumPy reference (filament_ref), which also documents the layouts.
+"""
+import numpy as np
+
+from .. import _core
+from . import filament_ref as ref
+from .mobility import model_code
+from .params import FilamentParams
+from .quaternion import qconj, qexp, qlog, qmul
+
+
+class Filament:
+    """The problem layer: a parameter set and functions of the segment quaternions q (N, 4)."""
+
+    def __init__(self, params: FilamentParams):
+        self.p = params
+        p = params
+        self.packed = np.array([p.N, int(p.planar), model_code(p.mobility), int(p.frame == "lab"),
+                                p.dL, p.a, p.eta, p.KB, p.KT, p.follower_magnitude,
+                                p.kappa_strain, p.beta, p.barrier], dtype=float)
+        self.ncomp = 3 if p.planar else 6
+        self.nlam = len(ref.constraint_layout(p.N, p.planar))
+        self.ndof = p.ndof
+
+    # -- states ---------------------------------------------------------------------------
+    def upright(self):
+        return ref.upright(self.p)
+
+    def arc(self, turning=None):
+        return ref.arc(self.p, turning)
+
+    def canonical(self, q):
+        """Unit quaternions with the base clamped and neighbours in one hemisphere (q_i . q_i+1 >= 0)."""
+        q = np.array(q, dtype=float).reshape(self.p.N, 4)
+        q /= np.linalg.norm(q, axis=1, keepdims=True)
+        q[0] = ref.Q_REF
+        for i in range(1, len(q)):
+            if q[i] @ q[i - 1] < 0:
+                q[i] = -q[i]
+        return q
+
+    def rotation_vectors(self, w):
+        """Lie-algebra vectors (N-1, 3) of a state increment w (ndof,)."""
+        w = np.asarray(w, dtype=float)
+        return np.outer(w, ref.Y_HAT) if self.p.planar else w.reshape(-1, 3)
+
+    def perturb(self, q, w):
+        """q (+) w: rotate the free segments by qexp(w_i) in the lab frame."""
+        out = q.copy()
+        out[1:] = qmul(qexp(self.rotation_vectors(w)), q[1:])
+        return out
+
+    def difference(self, q1, q0):
+        """q1 (-) q0: the increments w with q1 = q0 (+) w (the Lie-algebra difference)."""
+        r = qmul(q1[1:], qconj(q0[1:]))
+        r *= np.where(r[:, :1] < 0, -1.0, 1.0)
+        v = qlog(r)
+        return v[:, 1].copy() if self.p.planar else v.ravel()
+
+    # -- dynamics -------------------------------------------------------------------------
+    def velocities(self, q, extra_force=None):
+        """Constrained generalized velocities (N, ncomp) and multipliers (nlam,)."""
+        q = np.ascontiguousarray(q, dtype=float)
+        U = np.empty((self.p.N, self.ncomp))
+        lam = np.empty(self.nlam)
+        ef = None if extra_force is None else np.ascontiguousarray(extra_force, dtype=float)
+        _core.velocities(self.packed, q, ef, U, lam)
+        return U, lam
+
+    def rhs(self, q, extra_force=None):
+        """ODE right-hand side: angular velocities of segments 2..N (ndof,), lab frame."""
+        U, _ = self.velocities(q, extra_force)
+        return U[1:, 2].copy() if self.p.planar else U[1:, 3:6].ravel()
+
+    # -- measures -------------------------------------------------------------------------
+    def positions(self, q):
+        return ref.positions(self.p, q)
+
+    def tip(self, q):
+        return ref.tip(self.p, q)
+
+    def curvature_energy(self, q):
+        return ref.curvature_energy(self.p, q)
+
+    def elastic_energy(self, q):
+        return ref.bending_energy(self.p, q)
