@@ -1,0 +1,175 @@
+"""`fila ivp`: an initial-value problem, written as it runs (HDF5) with a JSON summary."""
+import json
+import os
+import signal
+import sys
+import time
+
+import numpy as np
+
+from ..integrate.bdf2 import BDF2Integrator
+from ..io.hdf5 import TrajectoryWriter, read_state, versions
+from ..model.filament import Filament
+from ..model.tau import relaxation_time
+from ..states.dense import steady_state
+from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, Opt, OptionError
+
+INITS = ("upright", "arc", "steady", "file")
+
+IVP_OPTIONS = [
+    Opt("ivp_t_final", float, 30.0, "tau", "> 0", "simulated time"),
+    Opt("ivp_dt", float, 1e-3, "tau", "> 0", "fixed time step"),
+    Opt("ivp_seed", int, 1, "-", "integer", "seed of the initial perturbation forces"),
+    Opt("ivp_perturb", float, 0.1, "K_B/L^2", ">= 0", "r.m.s. perturbation force per segment component"),
+    Opt("ivp_perturb_time", float, 0.01, "tau", ">= 0", "duration of the perturbation forces"),
+    Opt("ivp_init", str, "upright", "-", " | ".join(INITS),
+        "initial state: upright, rest arc, steady state (dense Newton), or -ivp_init_file", INITS),
+    Opt("ivp_init_file", str, "", "path", "fila HDF5 file or .npy (N, 4)", "initial state file (last frame)"),
+    Opt("ivp_output_dt", float, 0.05, "tau", "> 0", "interval between stored frames"),
+    Opt("ivp_tol", float, 1e-10, "a, rad", "> 0", "Broyden tolerance |R|_inf of each step"),
+    Opt("ivp_maxit", int, 50, "-", ">= 1", "Broyden iterations per step"),
+    Opt("ivp_resume", bool, False, "-", "true | false", "continue from PATH.partial of a killed run"),
+]
+OPTIONS = MODEL_OPTIONS + IVP_OPTIONS + OUTPUT_OPTIONS
+HELP_GROUPS = [("model", MODEL_OPTIONS), ("integrator", IVP_OPTIONS), ("output", OUTPUT_OPTIONS)]
+
+
+def validate(v):
+    positive = ["ivp_t_final", "ivp_dt", "ivp_output_dt", "ivp_tol"]
+    for name in positive:
+        if not v[name] > 0:
+            raise OptionError(f"-{name} {v[name]} is out of range: allowed > 0")
+    for name in ["ivp_perturb", "ivp_perturb_time"]:
+        if v[name] < 0:
+            raise OptionError(f"-{name} {v[name]} is out of range: allowed >= 0")
+    if v["ivp_maxit"] < 1:
+        raise OptionError(f"-ivp_maxit {v['ivp_maxit']} is out of range: allowed >= 1")
+    if v["ivp_dt"] > v["ivp_t_final"]:
+        raise OptionError(f"-ivp_dt {v['ivp_dt']} exceeds -ivp_t_final {v['ivp_t_final']}")
+    if v["ivp_init"] == "file" and not v["ivp_init_file"]:
+        raise OptionError("-ivp_init file needs -ivp_init_file PATH")
+    if v["ivp_init_file"] and v["ivp_init"] not in ("file", "upright"):
+        raise OptionError(f"-ivp_init_file given with -ivp_init {v['ivp_init']}: use -ivp_init file")
+
+
+def initial_state(fil, v, tau):
+    if v["ivp_init_file"]:
+        return fil.canonical(read_state(v["ivp_init_file"], fil.p.N))
+    if v["ivp_init"] == "arc":
+        return fil.arc()
+    if v["ivp_init"] == "steady":
+        return steady_state(fil, fil.arc(), atol=1e-10 / tau)[0]
+    return fil.upright()
+
+
+def perturbation_forces(p, seed, amplitude):
+    """Seeded Gaussian forces (N, 3) on segments 2..N, r.m.s. amplitude * K_B / L^2 per component."""
+    rng = np.random.default_rng(seed)
+    F = amplitude * p.KB / p.L**2 * rng.standard_normal((p.N, 3))
+    F[0] = 0.0
+    if p.planar:
+        F[:, 1] = 0.0
+    return F
+
+
+class _Stop:
+    """SIGTERM/SIGINT from a batch system: finish the step, checkpoint, exit cleanly."""
+
+    def __init__(self):
+        self.requested = False
+
+    def __call__(self, signum, frame):
+        self.requested = True
+
+
+def run(p, v, options_text, out=sys.stdout):
+    """Run the IVP of parameters p and ivp options v; returns the summary dict."""
+    fil = Filament(p)
+    tau = relaxation_time(p)
+    say = (lambda *a: None) if v["quiet"] else (lambda msg: print(msg, file=out, flush=True))
+    say(f"fila ivp: N={p.N} f={p.f:g} kappa0={p.kappa0:g} beta={p.beta:g} frame={p.frame} "
+        f"mobility={p.mobility}{' planar' if p.planar else ''}; tau = {tau:.6g} code time units")
+    dt = v["ivp_dt"] * tau
+    nsteps = int(round(v["ivp_t_final"] / v["ivp_dt"]))
+    every = max(1, int(round(v["ivp_output_dt"] / v["ivp_dt"])))
+    forces = perturbation_forces(p, v["ivp_seed"], v["ivp_perturb"])
+    t_pert = v["ivp_perturb_time"] * tau
+    integ = BDF2Integrator(fil, dt, tol=v["ivp_tol"], maxit=v["ivp_maxit"])
+    path = v["o"]
+    meta = {k[4:]: val for k, val in v.items() if k.startswith("ivp_")}
+    writer = None
+    resumed = False
+    if path:
+        resumable = v["ivp_resume"] and os.path.exists(path + ".partial")
+        writer = TrajectoryWriter(path, p, meta, options_text, tau, resume=resumable)
+        ck = writer.checkpoint() if resumable else None
+        if ck is not None:
+            integ.start(ck["q"])
+            integ.u, integ.uprev, integ.lam = ck["u"], ck["uprev"], ck["lam"]
+            integ.Y, integ.Yprev = ck["Y"], ck["Yprev"]
+            integ.n, integ.t = int(ck["n"]), float(ck["t_code"])
+            integ.lte_max, integ.lte_sum = float(ck["lte_max"]), float(ck["lte_sum"])
+            resumed = True
+            say(f"resuming {path}.partial at step {integ.n} (t = {integ.t / tau:.4g} tau)")
+    if not resumed:
+        integ.start(initial_state(fil, v, tau))
+
+    def record():
+        if writer is None:
+            return
+        state = {"q": integ.q, "u": integ.u, "uprev": integ.uprev, "lam": integ.lam, "Y": integ.Y,
+                 "Yprev": integ.Yprev, "n": integ.n, "t_code": integ.t, "lte_max": integ.lte_max,
+                 "lte_sum": integ.lte_sum}
+        writer.append(integ.t / tau, integ.n, integ.q, integ.Y, fil.tip(integ.q),
+                      fil.curvature_energy(integ.q), state)
+
+    stop = _Stop()
+    old = {s: signal.signal(s, stop) for s in (signal.SIGTERM, signal.SIGINT)}
+    wall0 = time.perf_counter()
+    try:
+        if not resumed:
+            record()
+        progress = max(1, nsteps // 20)
+        while integ.n < nsteps:
+            integ.step(forces if integ.t < t_pert else None)
+            if integ.n % every == 0 or integ.n == nsteps:
+                record()
+            if integ.n % progress == 0 or integ.n == nsteps:
+                tp = fil.tip(integ.q)
+                say(f"  step {integ.n:>7d}/{nsteps}  t = {integ.t / tau:8.3f} tau  tip = ({tp[0]:7.3f}, "
+                    f"{tp[1]:7.3f}, {tp[2]:7.3f}) a  Broyden its = {integ.iters:2d}  "
+                    f"LTE = {integ.lte:.1e} rad")
+            if stop.requested:
+                if integ.n % every:
+                    record()
+                say(f"fila ivp: stopped by signal at step {integ.n}; rerun with -ivp_resume to continue")
+                if writer:
+                    writer.close()
+                raise SystemExit(143)
+    except BaseException:
+        if writer is not None and writer.fh.id.valid:
+            writer.close()
+        raise
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+    wall = time.perf_counter() - wall0
+    summary = {
+        "command": "ivp", "tau": tau, "t_final": integ.t / tau, "tip_final": fil.tip(integ.q).tolist(),
+        "steps": integ.n, "wall_s": wall, "dt": v["ivp_dt"],
+        "broyden_iterations": integ.total_iters, "jacobians": integ.jacobians,
+        "lte_max_rad": integ.lte_max, "lte_sum_rad": integ.lte_sum,
+        "curvature_energy_final": fil.curvature_energy(integ.q),
+        "params": p.as_dict(), "versions": versions(),
+        "units": {"tau": "code time", "t_final": "tau", "tip_final": "a", "dt": "tau", "wall_s": "s",
+                  "lte": "rad (per-step local error estimate of the orientations)",
+                  "curvature_energy_final": "K_B/L"},
+    }
+    if writer is not None:
+        writer.finish(summary)
+    if v["summary"]:
+        with open(v["summary"], "w") as fh:
+            json.dump(summary, fh, indent=1)
+    say(f"fila ivp: done, {integ.n} steps in {wall:.2f} s; tip = {summary['tip_final']} a; "
+        f"max LTE {integ.lte_max:.2e} rad" + (f"; wrote {path}" if path else ""))
+    return summary

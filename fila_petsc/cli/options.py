@@ -1,0 +1,110 @@
+"""Typed options read from the PETSc options database, with -help text and misspelling reports.
+
+Every `fila` option lives in PETSc's database, so `-options_file`, the command line (which overrides
+the file) and PETSC_OPTIONS all work as for any PETSc program.
+"""
+import difflib
+import math
+from dataclasses import dataclass
+
+from ..model.mobility_ref import MODELS
+from ..model.params import FRAMES, FilamentParams, ParameterError
+
+
+@dataclass(frozen=True)
+class Opt:
+    name: str          # without the leading '-'
+    kind: type         # int, float, str or bool
+    default: object
+    unit: str
+    allowed: str
+    help: str
+    choices: tuple = ()
+
+
+# PETSc's own options that any command accepts.
+PETSC_GENERIC = {"options_file", "options_left", "options_view", "log_view", "log_summary", "info",
+                 "malloc_debug", "malloc_dump", "log_trace", "on_error_abort", "no_signal_handler",
+                 "checkstack", "memory_view", "fp_trap", "options_monitor", "help"}
+
+MODEL_OPTIONS = [
+    Opt("fil_N", int, 20, "-", ">= 2", "number of segments"),
+    Opt("fil_dL", float, 2.2, "a", ">= 2a", "segment length"),
+    Opt("fil_a", float, 1.0, "code length", "> 0", "hydrodynamic radius a"),
+    Opt("fil_eta", float, 1.0, "code viscosity", "> 0", "fluid viscosity"),
+    Opt("fil_KB", float, 1.0, "code stiffness", "> 0", "bending stiffness K_B"),
+    Opt("fil_twist_ratio", float, 1.0, "-", "> 0", "twist stiffness K_T / K_B"),
+    Opt("fil_f", float, 0.0, "K_B/L^2", "finite", "follower force at the tip"),
+    Opt("fil_kappa0", float, 0.0, "rad", "(-2pi, 2pi)", "intrinsic curvature: total turning angle of the rest arc"),
+    Opt("fil_beta", float, 1.0, "-", "> 0", "stiffness ratio for bending about nu (beta > 1 favours (x,z) beating)"),
+    Opt("fil_frame", str, "material", "-", " | ".join(FRAMES), "frame in which kappa0 acts", FRAMES),
+    Opt("fil_mobility", str, "rpy-wall", "-", " | ".join(MODELS), "hydrodynamic model", MODELS),
+    Opt("fil_planar", bool, False, "-", "true | false", "planar model: motion in the (x, z) plane only"),
+    Opt("fil_barrier", float, 100.0, "K_B/a^2", ">= 0", "strength of the wall and contact barriers"),
+]
+
+OUTPUT_OPTIONS = [
+    Opt("o", str, "", "path", "file path", "HDF5 result file"),
+    Opt("summary", str, "", "path", "file path", "small JSON summary"),
+    Opt("quiet", bool, False, "-", "true | false", "no progress lines (batch jobs)"),
+]
+
+
+class OptionError(ValueError):
+    """A bad or unknown option; the message names it and what is allowed."""
+
+
+def _read(db, opt):
+    if not db.hasName(opt.name):
+        return opt.default
+    raw = db.getString(opt.name, "")
+    if opt.kind is bool:
+        if raw.lower() in ("", "1", "true", "yes", "on"):
+            return True
+        if raw.lower() in ("0", "false", "no", "off"):
+            return False
+        raise OptionError(f"-{opt.name} {raw!r}: expected true or false")
+    try:
+        value = opt.kind(raw)
+    except ValueError:
+        raise OptionError(f"-{opt.name} {raw!r}: expected {opt.kind.__name__} ({opt.allowed})") from None
+    if opt.kind is float and not math.isfinite(value):
+        raise OptionError(f"-{opt.name} {raw!r}: expected a finite number ({opt.allowed})")
+    if opt.choices and value not in opt.choices:
+        raise OptionError(f"-{opt.name} {raw!r} unknown: allowed {opt.allowed}")
+    return value
+
+
+def read_options(db, specs):
+    return {o.name: _read(db, o) for o in specs}
+
+
+def check_unknown(db, specs, solver_prefixes=()):
+    """Reject options that no part of this command reads, suggesting the nearest known name."""
+    known = {o.name for o in specs} | PETSC_GENERIC
+    bad = [n for n in db.getAll() if n not in known and not n.startswith(tuple(solver_prefixes))]
+    if bad:
+        lines = []
+        for n in sorted(bad):
+            near = difflib.get_close_matches(n, sorted(known), n=1)
+            lines.append(f"  -{n}" + (f"  (did you mean -{near[0]}?)" if near else ""))
+        raise OptionError("unknown option(s):\n" + "\n".join(lines) + "\nrun with -help for the list")
+
+
+def model_params(values):
+    """FilamentParams from read model options; bad values raise ParameterError naming the option."""
+    return FilamentParams(**{k[4:]: v for k, v in values.items() if k.startswith("fil_")})
+
+
+def help_text(command, groups):
+    out = [f"fila {command}: options (PETSc style; -options_file F, later command-line options override)"]
+    for title, specs in groups:
+        out.append(f"\n{title}:")
+        for o in specs:
+            d = "false" if o.default is False else ("(none)" if o.default == "" else o.default)
+            out.append(f"  -{o.name:<22} {o.help}\n  {'':<23} default {d}; unit {o.unit}; allowed {o.allowed}")
+    return "\n".join(out)
+
+
+__all__ = ["Opt", "OptionError", "ParameterError", "MODEL_OPTIONS", "OUTPUT_OPTIONS", "read_options",
+           "check_unknown", "model_params", "help_text"]

@@ -1,0 +1,1 @@
+"""State solvers: steady states (and, later, periodic orbits) of the filament ODE."""

@@ -1,0 +1,34 @@
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from fila_petsc.model.filament import Filament
+from fila_petsc.model.params import FilamentParams
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SHARED = os.path.join(os.path.dirname(ROOT), "shared")
+
+
+def run_fila(*args, mpi=0, timeout=600, check=None):
+    """Run the fila command in a subprocess; returns CompletedProcess (text)."""
+    cmd = [sys.executable, "-m", "fila_petsc", *map(str, args)]
+    if mpi:
+        cmd = ["mpiexec", "--oversubscribe", "-n", str(mpi)] + cmd
+    env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env=env)
+    if check is not None:
+        assert res.returncode == check, res.stdout + res.stderr
+    return res
+
+
+def perturbed(fil, q, amp, seed=0):
+    rng = np.random.default_rng(seed)
+    return fil.perturb(q, amp * rng.standard_normal(fil.ndof))
+
+
+@pytest.fixture
+def fil40():
+    return Filament(FilamentParams(f=40.0))
