@@ -1,0 +1,115 @@
+"""The BDF2 integrator: reference agreement, order 2, determinism, smoothness, and the dynamics."""
+import numpy as np
+import pytest
+
+from fila_petsc.integrate import bdf2_ref
+from fila_petsc.integrate.bdf2 import BDF2Integrator, flow_map
+from fila_petsc.model import filament_ref as ref
+from fila_petsc.model.filament import Filament
+from fila_petsc.model.params import FilamentParams
+from fila_petsc.model.tau import relaxation_time
+from conftest import perturbed
+
+
+@pytest.mark.parametrize("planar", [False, True])
+def test_compiled_step_equals_reference(planar):
+    p = FilamentParams(N=10, f=50, kappa0=1.0, beta=1.3, planar=planar)
+    fil = Filament(p)
+    tau = relaxation_time(p)
+    dt = 2e-3 * tau
+    integ = BDF2Integrator(fil, dt, tol=1e-13)
+    integ.start(perturbed(fil, fil.arc(), 0.01, seed=1))
+    integ.step()
+    integ.step()
+    q, _, _, _, _ = bdf2_ref.step(p, integ.q, integ.u, integ.Y, integ.Yprev, integ.lam,
+                                  2 * integ.u - integ.uprev, dt, bdf2_ref.BDF2, tol=1e-13)
+    integ.step()
+    assert np.max(np.abs(integ.q - q)) < 1e-10
+
+
+def tip_after(fil, q0, T, nsteps):
+    return fil.tip(flow_map(fil, q0, T, nsteps, tol=1e-13))
+
+
+def test_second_order_convergence():
+    p = FilamentParams(f=40)
+    fil = Filament(p)
+    tau = relaxation_time(p)
+    q0 = perturbed(fil, fil.arc(turning=0.5), 0.002, seed=3)   # smooth: no fast transient
+    T = 0.1 * tau
+    tips = [tip_after(fil, q0, T, n) for n in (50, 100, 200, 400)]
+    errs = [np.linalg.norm(tips[k] - tips[k + 1]) for k in range(3)]
+    orders = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
+    assert np.all(np.abs(orders - 2) < 0.05), orders
+
+
+def test_time_map_is_deterministic_and_smooth():
+    p = FilamentParams(f=40)
+    fil = Filament(p)
+    tau = relaxation_time(p)
+    q0 = perturbed(fil, fil.upright(), 0.01, seed=4)
+    T, n = 0.2 * tau, 100
+    a = flow_map(fil, q0, T, n)
+    assert np.array_equal(a, flow_map(fil, q0, T, n))             # bit for bit
+    rng = np.random.default_rng(0)
+    v = rng.standard_normal(fil.ndof)
+    v /= np.linalg.norm(v)
+    products = []
+    for eps in (1e-5, 5e-6):
+        qp, qm = flow_map(fil, fil.perturb(q0, eps * v), T, n), flow_map(fil, fil.perturb(q0, -eps * v), T, n)
+        products.append(fil.difference(qp, qm) / (2 * eps))
+    rel = np.linalg.norm(products[0] - products[1]) / np.linalg.norm(products[1])
+    assert rel < 1e-6, rel
+
+
+def tip_history(f, t_final, dt=2e-3, seed=1, amp=0.1):
+    p = FilamentParams(f=f)
+    fil = Filament(p)
+    tau = relaxation_time(p)
+    rng = np.random.default_rng(seed)
+    kick = amp * p.KB / p.L**2 * rng.standard_normal((p.N, 3))
+    kick[0] = 0
+    integ = BDF2Integrator(fil, dt * tau)
+    integ.start(fil.upright())
+    out = []
+    while integ.t < t_final * tau:
+        integ.step(kick if integ.t < 0.01 * tau else None)
+        out.append((integ.t / tau, *fil.tip(integ.q)))
+    return fil, integ, np.array(out)
+
+
+def test_below_threshold_perturbations_decay():
+    _, _, h = tip_history(30.0, 3.0)
+    r = np.hypot(h[:, 1], h[:, 2])
+    early, late = r[(h[:, 0] > 0.2) & (h[:, 0] < 0.4)].max(), r[h[:, 0] > 2.8].max()
+    assert late < 0.2 * early
+
+
+def test_above_threshold_perturbations_grow_into_whirling():
+    """(0, 1, 40): the tip settles on a circle at constant height, turning at a constant rate."""
+    fil, _, h = tip_history(40.0, 8.0)
+    late = h[h[:, 0] > 6.0]
+    r = np.hypot(late[:, 1], late[:, 2])
+    assert r.mean() > 5.0                                          # a finite-amplitude state
+    assert np.ptp(r) < 1e-3 * r.mean()
+    assert np.ptp(late[:, 3]) < 1e-3 * fil.p.L
+    phase = np.unwrap(np.arctan2(late[:, 2], late[:, 1]))
+    rate = np.diff(phase) / np.diff(late[:, 0])
+    assert np.ptp(rate) < 1e-3 * abs(rate.mean())
+
+
+def test_large_amplitude_f300_stays_well_behaved():
+    p = FilamentParams(f=300)
+    fil, integ, h = tip_history(300.0, 1.5, dt=5e-4)
+    q = integ.q
+    assert np.all(np.isfinite(h))
+    assert np.allclose(np.linalg.norm(q, axis=1), 1, atol=1e-12)
+    Y = ref.positions(p, q)
+    U, _ = fil.velocities(q)
+    t = ref.frames(q)[0]
+    link = U[1:, :3] - U[:-1, :3] - 0.5 * p.dL * (np.cross(U[:-1, 3:], t[:-1]) + np.cross(U[1:, 3:], t[1:]))
+    assert np.max(np.abs(link)) < 1e-10 * np.max(np.abs(U[:, :3]))  # the constraints hold
+    assert np.max(np.abs(U[0])) < 1e-10 * np.max(np.abs(U))
+    assert np.min(Y[1:, 2]) > 0.9 * p.a                            # nothing passed through the wall
+    assert np.min(h[:, 3]) < 0.9 * p.L                             # it really did bend a lot
+    assert integ.lte_max < 0.05
