@@ -104,11 +104,7 @@ def run(p, v, options_text, out=sys.stdout):
         writer = TrajectoryWriter(path, p, meta, options_text, tau, resume=resumable)
         ck = writer.checkpoint() if resumable else None
         if ck is not None:
-            integ.start(ck["q"])
-            integ.u, integ.uprev, integ.lam = ck["u"], ck["uprev"], ck["lam"]
-            integ.Y, integ.Yprev = ck["Y"], ck["Yprev"]
-            integ.n, integ.t = int(ck["n"]), float(ck["t_code"])
-            integ.lte_max, integ.lte_sum = float(ck["lte_max"]), float(ck["lte_sum"])
+            integ.restore(ck)
             resumed = True
             say(f"resuming {path}.partial at step {integ.n} (t = {integ.t / tau:.4g} tau)")
     if not resumed:
@@ -117,11 +113,8 @@ def run(p, v, options_text, out=sys.stdout):
     def record():
         if writer is None:
             return
-        state = {"q": integ.q, "u": integ.u, "uprev": integ.uprev, "lam": integ.lam, "Y": integ.Y,
-                 "Yprev": integ.Yprev, "n": integ.n, "t_code": integ.t, "lte_max": integ.lte_max,
-                 "lte_sum": integ.lte_sum}
         writer.append(integ.t / tau, integ.n, integ.q, integ.Y, fil.tip(integ.q),
-                      fil.curvature_energy(integ.q), state)
+                      fil.curvature_energy(integ.q), integ.state())
 
     stop = _Stop()
     old = {s: signal.signal(s, stop) for s in (signal.SIGTERM, signal.SIGINT)}

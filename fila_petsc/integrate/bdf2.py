@@ -59,6 +59,28 @@ class BDF2Integrator:
         self.lte_sum = 0.0
         self._coeffs = None
 
+    _STATE = ("q", "u", "uprev", "lam", "Y", "Yprev", "J", "piv")
+    _SCALARS = ("n", "t", "iters", "total_iters", "jacobians", "lte_max", "lte_sum")
+
+    def state(self):
+        """Everything the next step depends on (for checkpoints): restoring it continues bit for bit."""
+        out = {k: getattr(self, k) for k in self._STATE}
+        out.update({k: getattr(self, k) for k in self._SCALARS})
+        return out
+
+    def restore(self, state):
+        self.start(state["q"])
+        for k in ("q", "u", "uprev", "lam", "Y", "Yprev"):
+            setattr(self, k, np.array(state[k], dtype=float))
+        self.J[...] = state["J"]
+        self.piv[...] = state["piv"]
+        for k in ("n", "iters", "total_iters", "jacobians"):
+            setattr(self, k, int(state[k]))
+        for k in ("t", "lte_max", "lte_sum"):
+            setattr(self, k, float(state[k]))
+        # the coefficients of the last factorisation follow from the step count
+        self._coeffs = None if self.n == 0 else (BACKWARD_EULER if self.n == 1 else BDF2)
+
     def _call(self, mode, z, coeffs, extra):
         ef = None if extra is None else np.ascontiguousarray(extra, dtype=float)
         return _core.step(self.fil.packed, self.q, self.u, self.Y, self.Yprev, ef, self.dt,

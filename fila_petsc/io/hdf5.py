@@ -114,17 +114,20 @@ class TrajectoryWriter:
                             ("curvature_energy", energy)]:
             tr[name].resize(n + 1, axis=0)
             tr[name][n] = value
-        if "checkpoint" in self.fh:
-            del self.fh["checkpoint"]
-        g = self.fh.create_group("checkpoint")
+        # the checkpoint is overwritten in place, so the file does not grow with it
+        g = self.fh.require_group("checkpoint")
         for k, v in state.items():
             if isinstance(v, np.ndarray):
-                g.create_dataset(k, data=v)
+                if k not in g:
+                    g.create_dataset(k, data=v)
+                else:
+                    g[k][...] = v
             else:
                 g.attrs[k] = v
         self.fh.flush()
 
     def finish(self, summary):
+        del self.fh["checkpoint"]           # only a partial file needs it
         self.fh.attrs["complete"] = True
         self.fh.attrs["summary"] = json.dumps(summary)
         self.fh.close()

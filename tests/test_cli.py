@@ -1,0 +1,117 @@
+"""The fila command end to end: outputs, errors before work, resume after a kill, MPI."""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import h5py
+import numpy as np
+import pytest
+
+from conftest import run_fila
+
+SHORT = ["-fil_N", 10, "-fil_f", 40, "-ivp_t_final", 0.3, "-ivp_dt", 0.005, "-ivp_output_dt", 0.05]
+
+
+def test_ivp_writes_trajectory_summary_and_plot(tmp_path):
+    h5, js, png = tmp_path / "r.h5", tmp_path / "r.json", tmp_path / "r.png"
+    opts = tmp_path / "case.opts"
+    opts.write_text("-fil_N 10\n-fil_f 40\n-ivp_t_final 0.3\n-ivp_dt 0.01\n")
+    run_fila("ivp", "-options_file", opts, "-ivp_dt", 0.005, "-o", h5, "-summary", js, check=0)
+    s = json.loads(js.read_text())
+    for key in ("tau", "t_final", "tip_final", "steps", "wall_s"):
+        assert key in s
+    assert s["steps"] == 60                                   # the command line overrode the file
+    assert s["t_final"] == pytest.approx(0.3)
+    with h5py.File(h5) as fh:
+        assert fh.attrs["complete"] and fh.attrs["tau"] == s["tau"]
+        assert "-ivp_dt 0.005" in fh.attrs["options"]
+        assert fh["params"].attrs["N"] == 10 and fh["params"].attrs["f"] == 40
+        tr = fh["trajectory"]
+        assert tr["q"].shape == (7, 10, 4) and tr["tip"].shape == (7, 3)
+        assert np.allclose(tr["tip"][-1], s["tip_final"])
+        assert "petsc" in json.loads(fh.attrs["versions"])
+    assert not os.path.exists(str(h5) + ".partial")
+    res = run_fila("plot", "trajectory", h5, "-o", png, check=0)
+    assert png.stat().st_size > 10000, res.stdout
+
+
+def test_help_lists_options_with_defaults_units_ranges():
+    res = run_fila("ivp", "-help", check=0)
+    for text in ("-fil_kappa0", "-ivp_t_final", "default 30.0; unit tau", "allowed > 0", "rpy-wall | rpy | local"):
+        assert text in res.stdout
+
+
+@pytest.mark.parametrize("args, text", [
+    (["-fil_N", 1], "-fil_N 1 is out of range"),
+    (["-fil_a", 0], "-fil_a 0.0 is out of range"),
+    (["-fil_beta", -2], "-fil_beta -2.0 is out of range"),
+    (["-ivp_dt", -0.1], "-ivp_dt -0.1 is out of range"),
+    (["-fil_mobility", "oseen"], "-fil_mobility 'oseen' unknown: allowed rpy-wall | rpy | local"),
+    (["-fil_kapa0", 1], "did you mean -fil_kappa0"),
+    (["-fil_f", "forty"], "-fil_f 'forty': expected float"),
+])
+def test_bad_input_is_reported_before_work(args, text):
+    res = run_fila("ivp", *args, "-ivp_t_final", 1000)
+    assert res.returncode == 2 and text in res.stderr, res.stderr
+    assert "tau =" not in res.stdout                          # no work started
+
+
+def test_corrupt_initial_state_file(tmp_path):
+    bad = tmp_path / "bad.h5"
+    bad.write_bytes(b"not an hdf5 file")
+    res = run_fila("ivp", "-ivp_init", "file", "-ivp_init_file", bad)
+    assert res.returncode == 1 and "cannot read a state" in res.stderr
+    wrong = tmp_path / "wrong.npy"
+    np.save(wrong, np.ones((5, 4)))
+    res = run_fila("ivp", "-ivp_init", "file", "-ivp_init_file", wrong)
+    assert res.returncode == 1 and "expected a finite (20, 4)" in res.stderr
+
+
+def test_state_file_round_trip(tmp_path):
+    a = tmp_path / "a.h5"
+    run_fila("ivp", *SHORT, "-o", a, "-quiet", check=0)
+    b = tmp_path / "b.json"
+    run_fila("ivp", *SHORT, "-ivp_init", "file", "-ivp_init_file", a, "-ivp_perturb", 0, "-summary", b, check=0)
+    with h5py.File(a) as fh:
+        assert np.linalg.norm(json.loads(b.read_text())["tip_final"] - fh["trajectory/tip"][-1]) > 0
+
+
+def test_killed_run_resumes_to_the_same_result(tmp_path):
+    args = ["-fil_N", 10, "-fil_f", 40, "-ivp_t_final", 3.0, "-ivp_dt", 0.002, "-ivp_output_dt", 0.01, "-quiet"]
+    full = tmp_path / "full.json"
+    run_fila("ivp", *args, "-summary", full, check=0)
+    h5 = tmp_path / "cut.h5"
+    cmd = [sys.executable, "-m", "fila_petsc", "ivp", *map(str, args), "-o", str(h5)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    partial = str(h5) + ".partial"
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        time.sleep(0.3)
+        try:
+            with h5py.File(partial, "r", locking=False) as fh:
+                if fh["trajectory/t"].shape[0] > 50:
+                    break
+        except (OSError, KeyError):
+            pass
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(timeout=30) == 143
+    assert os.path.exists(partial) and not os.path.exists(h5)
+    cut = tmp_path / "cut.json"
+    res = run_fila("ivp", *args, "-o", h5, "-ivp_resume", "-summary", cut, check=0)
+    a, b = json.loads(full.read_text()), json.loads(cut.read_text())
+    assert a["steps"] == b["steps"]
+    assert a["tip_final"] == b["tip_final"], res.stdout         # bit for bit
+    with h5py.File(h5) as fh:
+        t = fh["trajectory/t"][()]
+        assert np.allclose(np.diff(t), 0.01)                  # no frame lost or repeated
+
+
+def test_runs_under_mpiexec_two_ranks(tmp_path):
+    h5 = tmp_path / "m.h5"
+    res = run_fila("ivp", *SHORT, "-o", h5, mpi=2, check=0)
+    assert res.stdout.count("fila ivp: done") == 1
+    with h5py.File(h5) as fh:
+        assert fh.attrs["complete"]
