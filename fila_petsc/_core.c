@@ -133,15 +133,29 @@ static void wall_self(double h, double a, double eta, double *uf, double *wt, do
     wf[1] = -c; wf[3] = c;
 }
 
-static void wall_pair(const double *xi, const double *xj, double a, double eta,
-                      double *uf, double *wt, double *wf)
+/* Image-system geometry of a pair: unit vector and length (in a) of (x_i - x_j, y_i - y_j, z_i + z_j),
+ * and h_hat = z_j / (z_i + z_j). */
+typedef struct { double e[3], d, hh; } wall_geom;
+
+static wall_geom wall_geometry(const double *xi, const double *xj, double a)
 {
+    wall_geom g;
     double R[3] = {(xi[0]-xj[0])/a, (xi[1]-xj[1])/a, (xi[2]+xj[2])/a};
-    double d = sqrt(R[0]*R[0] + R[1]*R[1] + R[2]*R[2]);
-    double e[3] = {R[0]/d, R[1]/d, R[2]/d}, ex = e[0], ey = e[1], ez = e[2];
-    double hh = xj[2]/(xi[2] + xj[2]);
-    double d2 = d*d, d3 = d2*d, d4 = d2*d2, d5 = d4*d, ez2 = ez*ez;
-    double nt = 1/(8*M_PI*eta*a), nr = 1/(8*M_PI*eta*a*a*a), nc = 1/(8*M_PI*eta*a*a);
+    g.d = sqrt(R[0]*R[0] + R[1]*R[1] + R[2]*R[2]);
+    for (int k = 0; k < 3; k++) g.e[k] = R[k]/g.d;
+    g.hh = xj[2]/(xi[2] + xj[2]);
+    return g;
+}
+
+/* Wall corrections to U_i <- F_j and W_i <- T_j (each the transpose of its (j, i) block). */
+static void wall_pair_symmetric(const double *xi, const double *xj, double a, double eta,
+                                double *uf, double *wt)
+{
+    wall_geom g = wall_geometry(xi, xj, a);
+    const double *e = g.e;
+    double ex = e[0], ey = e[1], ez = e[2], hh = g.hh, d = g.d;
+    double d3 = d*d*d, d5 = d3*d*d, ez2 = ez*ez;
+    double nt = 1/(8*M_PI*eta*a), nr = 1/(8*M_PI*eta*a*a*a);
 
     double f1 = -(3*(1 + 2*hh*(1 - hh)*ez2)/d + 2*(1 - 3*ez2)/d3 - 2*(1 - 5*ez2)/d5)/3;
     double f2 = -(3*(1 - 6*hh*(1 - hh)*ez2)/d - 6*(1 - 5*ez2)/d3 + 10*(1 - 7*ez2)/d5)/3;
@@ -159,6 +173,15 @@ static void wall_pair(const double *xi, const double *xj, double a, double eta,
         for (int j = 0; j < 3; j++)
             wt[3*i+j] = nr*((i == j)*g1 + g2*e[i]*e[j] + g4*zxe[i]*zxe[j] + (i == 2)*g3*e[j]);
 
+}
+
+/* Wall correction to W_i <- F_j (not related to W_j <- F_i by symmetry). */
+static void wall_pair_rot_trans(const double *xi, const double *xj, double a, double eta, double *wf)
+{
+    wall_geom g = wall_geometry(xi, xj, a);
+    double ex = g.e[0], ey = g.e[1], ez = g.e[2], hh = g.hh;
+    double d2 = g.d*g.d, d4 = d2*d2, ez2 = ez*ez;
+    double nc = 1/(8*M_PI*eta*a*a);
     double h1 = 1/d2, h2 = 2*(6*hh*ez2/d2 + (1 - 10*ez2)/d4);
     double h3 = -2*ez*(3*hh/d2 - 5/d4), h4 = -2*ez*(hh/d2 - 1/d4);
     wf[0] = nc*(h3*ex*ey);
@@ -176,39 +199,50 @@ static void wall_pair(const double *xi, const double *xj, double a, double eta,
 static void grand_mobility(int n, const double *x, double a, double eta, int model, double *M)
 {
     int ld = 6*n;
-    double uf[9], wt[9], wf[9], suf[9], swt[9], swf[9];
+    double uf[9], wt[9], wf[9], wfji[9], suf[9], swt[9], swf[9];
     memset(M, 0, sizeof(double)*ld*ld);
+#define BLK(row, col, r, c) M[((size_t)(row) + (r))*ld + (col) + (c)]
     for (int i = 0; i < n; i++) {
-        for (int j = 0; j < n; j++) {
-            if (i == j) {
-                memset(uf, 0, sizeof uf); memset(wt, 0, sizeof wt); memset(wf, 0, sizeof wf);
-                for (int k = 0; k < 3; k++) {
-                    uf[4*k] = 1/(6*M_PI*eta*a);
-                    wt[4*k] = 1/(8*M_PI*eta*a*a*a);
-                }
-                if (model == MOB_RPY_WALL) {
-                    wall_self(x[3*i+2], a, eta, suf, swt, swf);
-                    for (int k = 0; k < 9; k++) { uf[k] += suf[k]; wt[k] += swt[k]; wf[k] += swf[k]; }
-                }
-            } else if (model == MOB_LOCAL) {
-                continue;
-            } else {
-                double r[3] = {x[3*i]-x[3*j], x[3*i+1]-x[3*j+1], x[3*i+2]-x[3*j+2]};
-                rpy_pair(r, a, eta, uf, wt, wf);
-                if (model == MOB_RPY_WALL) {
-                    wall_pair(x + 3*i, x + 3*j, a, eta, suf, swt, swf);
-                    for (int k = 0; k < 9; k++) { uf[k] += suf[k]; wt[k] += swt[k]; wf[k] += swf[k]; }
-                }
+        memset(uf, 0, sizeof uf); memset(wt, 0, sizeof wt); memset(wf, 0, sizeof wf);
+        for (int k = 0; k < 3; k++) {
+            uf[4*k] = 1/(6*M_PI*eta*a);
+            wt[4*k] = 1/(8*M_PI*eta*a*a*a);
+        }
+        if (model == MOB_RPY_WALL) {
+            wall_self(x[3*i+2], a, eta, suf, swt, swf);
+            for (int k = 0; k < 9; k++) { uf[k] += suf[k]; wt[k] += swt[k]; wf[k] += swf[k]; }
+        }
+        for (int r = 0; r < 3; r++)
+            for (int c = 0; c < 3; c++) {
+                BLK(6*i, 6*i, r, c) = uf[3*r+c];
+                BLK(6*i + 3, 6*i + 3, r, c) = wt[3*r+c];
+                BLK(6*i + 3, 6*i, r, c) = wf[3*r+c];
+                BLK(6*i, 6*i + 3, c, r) = wf[3*r+c];
             }
-            for (int r = 0; r < 3; r++)
+    }
+    if (model == MOB_LOCAL) return;
+    /* pairs i < j; the (j, i) blocks follow from M = M^T, except W_j <- F_i, computed on its own */
+    for (int i = 0; i < n; i++)
+        for (int j = i + 1; j < n; j++) {
+            double r[3] = {x[3*i]-x[3*j], x[3*i+1]-x[3*j+1], x[3*i+2]-x[3*j+2]};
+            rpy_pair(r, a, eta, uf, wt, wf);
+            for (int k = 0; k < 9; k++) wfji[k] = -wf[k];        /* free-space part is odd in r */
+            if (model == MOB_RPY_WALL) {
+                wall_pair_symmetric(x + 3*i, x + 3*j, a, eta, suf, swt);
+                wall_pair_rot_trans(x + 3*i, x + 3*j, a, eta, swf);
+                for (int k = 0; k < 9; k++) { uf[k] += suf[k]; wt[k] += swt[k]; wf[k] += swf[k]; }
+                wall_pair_rot_trans(x + 3*j, x + 3*i, a, eta, swf);
+                for (int k = 0; k < 9; k++) wfji[k] += swf[k];
+            }
+            for (int rr = 0; rr < 3; rr++)
                 for (int c = 0; c < 3; c++) {
-                    M[(6*i + r)*ld + 6*j + c] = uf[3*r+c];
-                    M[(6*i + 3 + r)*ld + 6*j + 3 + c] = wt[3*r+c];
-                    M[(6*i + 3 + r)*ld + 6*j + c] = wf[3*r+c];
-                    M[(6*j + c)*ld + 6*i + 3 + r] = wf[3*r+c];  /* U_j <- T_i = (W_i <- F_j)^T */
+                    BLK(6*i, 6*j, rr, c) = BLK(6*j, 6*i, c, rr) = uf[3*rr+c];
+                    BLK(6*i + 3, 6*j + 3, rr, c) = BLK(6*j + 3, 6*i + 3, c, rr) = wt[3*rr+c];
+                    BLK(6*i + 3, 6*j, rr, c) = BLK(6*j, 6*i + 3, c, rr) = wf[3*rr+c];
+                    BLK(6*j + 3, 6*i, rr, c) = BLK(6*i, 6*j + 3, c, rr) = wfji[3*rr+c];
                 }
         }
-    }
+#undef BLK
 }
 
 /* ---------------------------------------------------------------- the filament */
@@ -527,7 +561,8 @@ static int approximate_jacobian(const step_t *S, const double *z0, double *J, in
     work_t w;
     double *base = wk_alloc(&w, F);
     double *scratch = malloc(sizeof(double)*(4*n + 8*F->N));
-    if (!base || !scratch) { free(base); free(scratch); return -2; }
+    double *U0 = malloc(n*sizeof(double));
+    if (!base || !scratch || !U0) { free(base); free(scratch); free(U0); return -2; }
     double *z = scratch, *f0 = z + n, *U = f0 + n, *R = U + n, *q = R + n, *Yc = q + 4*F->N;
     memcpy(z, z0, n*sizeof(double));
     apply_increments(S, z + nl, q);
@@ -535,8 +570,6 @@ static int approximate_jacobian(const step_t *S, const double *z0, double *J, in
     reduced_mobility(F, w.Y, F->mobility, &w);
     total_loads(S, q, z, &w);
     memcpy(f0, w.fext, n*sizeof(double));
-    double *U0 = malloc(n*sizeof(double));
-    if (!U0) { free(base); free(scratch); return -2; }
     matvec(n, w.M, f0, U0);
     for (int j = 0; j < n; j++) {
         double h = 1e-7*(1 + fabs(z0[j]));

@@ -3,6 +3,7 @@
 #   PETSc/SLEPc/MPI come from, in this order: $FILA_PYTHON (an existing installation, e.g. a cluster
 #   module's python), a Python that already imports petsc4py/slepc4py, Debian's packages (apt-get),
 #   or a pip build from source. It says which it used. The environment is $FILA_VENV (default .venv).
+#   FILA_INSTALL=apt|pip forces one of the last two.
 set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 venv=${FILA_VENV:-$root/.venv}
@@ -25,9 +26,10 @@ fi
 if [ -n "${FILA_PYTHON:-}" ]; then
   base=$FILA_PYTHON; source="existing installation ($FILA_PYTHON)"
   stack_ok "$base" || { say "FILA_PYTHON=$base cannot import petsc4py, slepc4py, mpi4py, h5py, numpy"; exit 1; }
-elif stack_ok /usr/bin/python3 && /usr/bin/python3 -c 'import pytest, matplotlib, venv' 2>/dev/null; then
+elif [ -z "${FILA_INSTALL:-}" ] && stack_ok /usr/bin/python3 && /usr/bin/python3 -c 'import pytest, matplotlib, venv' 2>/dev/null; then
   base=/usr/bin/python3; source="existing system packages (petsc4py in /usr/bin/python3)"
-elif command -v apt-get >/dev/null 2>&1 && { [ "$(id -u)" = 0 ] || command -v sudo >/dev/null 2>&1; }; then
+elif [ "${FILA_INSTALL:-apt}" = apt ] && command -v apt-get >/dev/null 2>&1 \
+     && { [ "$(id -u)" = 0 ] || command -v sudo >/dev/null 2>&1; }; then
   SUDO=""; [ "$(id -u)" = 0 ] || SUDO=sudo
   say "installing Debian packages: $(echo $debian_packages)"
   $SUDO apt-get update -qq
