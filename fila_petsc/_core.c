@@ -717,25 +717,28 @@ static PyObject *py_velocities(PyObject *self, PyObject *args)
     Py_RETURN_NONE;
 }
 
-/* step(params, qn, un, Yn, Ynm1, extra, dt, (a1, a2, b, g), z, J, piv, mode, tol, maxit)
- * mode 0: build and factor J at z (J, piv out); mode 1: Broyden solve with J, z in/out.
+/* step(params, qn, un, Yn, Ynm1, extra, dt, (a1, a2, b, g), z, J, piv, mode, tol, maxit, q_out, Y_out)
+ * mode 0: build and factor J at z (J, piv out); mode 1: Broyden solve with J, z in/out, and the new
+ * orientations and centres in q_out, Y_out.
  * Returns (status, iterations, residual norm); status 0 converged. */
 static PyObject *py_step(PyObject *self, PyObject *args)
 {
-    PyObject *po, *qo, *uo, *yo, *ymo, *eo, *zo, *jo, *pvo;
+    PyObject *po, *qo, *uo, *yo, *ymo, *eo, *zo, *jo, *pvo, *qoo, *yoo;
     double dt, a1, a2, b, g, tol;
     int mode, maxit;
     fil_t F;
-    if (!PyArg_ParseTuple(args, "OOOOOOd(dddd)OOOidi", &po, &qo, &uo, &yo, &ymo, &eo, &dt,
-                          &a1, &a2, &b, &g, &zo, &jo, &pvo, &mode, &tol, &maxit)) return NULL;
+    if (!PyArg_ParseTuple(args, "OOOOOOd(dddd)OOOidiOO", &po, &qo, &uo, &yo, &ymo, &eo, &dt,
+                          &a1, &a2, &b, &g, &zo, &jo, &pvo, &mode, &tol, &maxit, &qoo, &yoo)) return NULL;
     if (parse_params(po, &F)) return NULL;
     if (maxit < 1) { PyErr_SetString(PyExc_ValueError, "maxit must be >= 1"); return NULL; }
     Py_buffer qb = {0}, ub = {0}, yb = {0}, ymb = {0}, eb = {0}, zb = {0}, jb = {0}, pb = {0};
+    Py_buffer qob = {0}, yob = {0};
     PyObject *ret = NULL;
     if (get_buf(qo, &qb, 4*F.N, 0, "qn") || get_buf(uo, &ub, F.nu, 0, "un")
         || get_buf(yo, &yb, 3*F.N, 0, "Yn") || get_buf(ymo, &ymb, 3*F.N, 0, "Ynm1")
         || get_buf(eo, &eb, 3*F.N, 0, "extra_force") || get_buf(zo, &zb, F.n, 1, "z")
-        || get_buf(jo, &jb, (Py_ssize_t)F.n*F.n, mode == 0, "J"))
+        || get_buf(jo, &jb, (Py_ssize_t)F.n*F.n, mode == 0, "J")
+        || get_buf(qoo, &qob, 4*F.N, 1, "q_out") || get_buf(yoo, &yob, 3*F.N, 1, "Y_out"))
         goto done;
     if (PyObject_GetBuffer(pvo, &pb, PyBUF_C_CONTIGUOUS | (mode == 0 ? PyBUF_WRITABLE : 0)) < 0) goto done;
     if (pb.len != F.n*(Py_ssize_t)sizeof(int)) { PyErr_SetString(PyExc_ValueError, "piv: wrong size"); goto done; }
@@ -744,12 +747,23 @@ static PyObject *py_step(PyObject *self, PyObject *args)
     double rn = 0;
     Py_BEGIN_ALLOW_THREADS
     if (mode == 0) status = approximate_jacobian(&S, zb.buf, jb.buf, pb.buf);
-    else status = broyden(&S, zb.buf, jb.buf, pb.buf, tol, maxit, &iters, &rn);
+    else {
+        status = broyden(&S, zb.buf, jb.buf, pb.buf, tol, maxit, &iters, &rn);
+        if (status == 0) {
+            double *t = malloc(3*F.N*sizeof(double));
+            if (!t) status = -2;
+            else {
+                apply_increments(&S, (double *)zb.buf + F.nlam, qob.buf);
+                tangents_positions(&F, qob.buf, t, yob.buf);
+                free(t);
+            }
+        }
+    }
     Py_END_ALLOW_THREADS
     if (status == -2) { PyErr_NoMemory(); goto done; }
     ret = Py_BuildValue("iid", status, iters, rn);
 done:
-    rel(&qb); rel(&ub); rel(&yb); rel(&ymb); rel(&eb); rel(&zb); rel(&jb);
+    rel(&qb); rel(&ub); rel(&yb); rel(&ymb); rel(&eb); rel(&zb); rel(&jb); rel(&qob); rel(&yob);
     if (pb.obj) PyBuffer_Release(&pb);
     return ret;
 }

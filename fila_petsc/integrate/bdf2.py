@@ -81,10 +81,10 @@ class BDF2Integrator:
         # the coefficients of the last factorisation follow from the step count
         self._coeffs = None if self.n == 0 else (BACKWARD_EULER if self.n == 1 else BDF2)
 
-    def _call(self, mode, z, coeffs, extra):
+    def _call(self, mode, z, coeffs, extra, q_out=None, Y_out=None):
         ef = None if extra is None else np.ascontiguousarray(extra, dtype=float)
         return _core.step(self.fil.packed, self.q, self.u, self.Y, self.Yprev, ef, self.dt,
-                          coeffs, z, self.J, self.piv, mode, self.tol, self.maxit)
+                          coeffs, z, self.J, self.piv, mode, self.tol, self.maxit, q_out, Y_out)
 
     def step(self, extra_force=None):
         """Advance one step of dt; raises StepFailure with the reason if Broyden fails."""
@@ -94,11 +94,12 @@ class BDF2Integrator:
         if coeffs != self._coeffs or self.iters > self.rebuild_after:
             self._factor(z0, coeffs, extra_force)
         z = z0.copy()
-        status, iters, rnorm = self._call(1, z, coeffs, extra_force)
+        q, Y = np.empty_like(self.q), np.empty_like(self.Y)
+        status, iters, rnorm = self._call(1, z, coeffs, extra_force, q, Y)
         if status != 0:
             self._factor(z0, coeffs, extra_force)
             z = z0.copy()
-            status, iters2, rnorm = self._call(1, z, coeffs, extra_force)
+            status, iters2, rnorm = self._call(1, z, coeffs, extra_force, q, Y)
             iters += iters2
             if status != 0:
                 why = "non-finite residual" if status == 2 else f"no convergence in {self.maxit} iterations"
@@ -110,8 +111,8 @@ class BDF2Integrator:
             self.lte = MILNE * float(np.max(np.abs(u - pred)))
             self.lte_max = max(self.lte_max, self.lte)
             self.lte_sum += self.lte
-        self.q = self.fil.perturb(self.q, u)
-        self.Yprev, self.Y = self.Y, self.fil.positions(self.q)
+        self.q = q
+        self.Yprev, self.Y = self.Y, Y
         self.uprev, self.u = self.u, u.copy()
         self.lam = z[:nl].copy()
         self.n += 1
