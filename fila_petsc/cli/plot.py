@@ -5,6 +5,8 @@ import sys
 import h5py
 import numpy as np
 
+from ..states.recurrence import estimate_period
+
 WHATS = ("trajectory",)
 
 
@@ -20,7 +22,10 @@ def plot_trajectory(path, out, n_snapshots=12):
     if len(t) == 0:
         raise ValueError(f"{path}: the trajectory has no frames")
     last = t[-1]
-    window = t >= last - 0.25 * (last - t[0])           # snapshots from the last quarter of the run
+    quarter = t >= last - 0.25 * (last - t[0])
+    period = estimate_period(t[quarter], tip[quarter])
+    # snapshots over the last period if the end recurs, else over the last quarter of the run
+    window = t >= last - period if period else quarter
     picks = np.unique(np.linspace(np.argmax(window), len(t) - 1, n_snapshots).astype(int))
     fig, ax = plt.subplots(1, 3, figsize=(13, 4.6))
     cmap = plt.get_cmap("Greys")
@@ -34,7 +39,8 @@ def plot_trajectory(path, out, n_snapshots=12):
         a.set_xlabel(f"{lab} / a")
         a.set_ylabel("z / a")
         a.set_aspect("equal")
-        a.set_title(f"side view ({lab}, z), t in [{t[picks[0]]:.2f}, {t[picks[-1]]:.2f}] tau")
+        span = f"one period T = {period:.4f} tau" if period else f"t in [{t[picks[0]]:.2f}, {last:.2f}] tau"
+        a.set_title(f"({lab}, z) view, {span}")
     sc = ax[2].scatter(tip[:, 0], tip[:, 1], c=t, s=3, cmap="viridis")
     ax[2].set_aspect("equal")
     ax[2].set_xlabel("tip x / a")
