@@ -409,6 +409,8 @@ static int velocities(const fil_t *F, const double *q, const double *extra, doub
     int n = F->n, nl = F->nlam, idx[8], idx2[8];
     double cf[8], cf2[8];
     tangents_positions(F, q, w.t, w.Y);
+    if (F->mobility == MOB_RPY_WALL)
+        for (int i = 0; i < F->N; i++) if (!(w.Y[3*i+2] > 0)) { free(base); return -3; }
     external_loads(F, q, w.t, w.Y, extra, w.F, w.T, w.fext);
     reduced_mobility(F, w.Y, F->mobility, &w);
     for (int k = 0; k < nl; k++) {           /* B = M G^T, stored column-major (nl x n); M = M^T */
@@ -709,8 +711,9 @@ static PyObject *py_velocities(PyObject *self, PyObject *args)
     err = velocities(&F, qb.buf, eb.buf, ub.buf, lb.buf);
     Py_END_ALLOW_THREADS
     rel(&qb); rel(&eb); rel(&ub); rel(&lb);
+    if (err == -2) return PyErr_NoMemory();
     if (err) {
-        PyErr_SetString(PyExc_ArithmeticError, err == -2 ? "out of memory"
+        PyErr_SetString(PyExc_ArithmeticError, err == -3 ? "a segment centre is below the wall (z <= 0)"
                         : "constraint matrix G M G^T is not positive definite (overlapping or degenerate state)");
         return NULL;
     }

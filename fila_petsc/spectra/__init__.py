@@ -1,0 +1,1 @@
+"""Spectra: steady-state eigenvalues (Jacobian of the ODE) and Floquet multipliers of orbits."""
