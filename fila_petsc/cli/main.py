@@ -1,19 +1,47 @@
 """The `fila` command: `fila <command> [PETSc options]`, also under mpiexec."""
 import sys
+from dataclasses import dataclass
 
+from ..integrate.bdf2 import StepFailure
 from ..io.hdf5 import StateFileError
 from ..model.params import ParameterError
 from ..states.dense import SteadyFailure
-from ..integrate.bdf2 import StepFailure
-from .options import OptionError, check_unknown, help_text, model_params, read_options
+from .options import (MODEL_OPTIONS, OUTPUT_OPTIONS, OptionError, check_unknown, help_text, model_params_list,
+                      read_options)
 
-COMMANDS = {"ivp": "initial-value problem (BDF2), HDF5 trajectory and JSON summary",
-            "plot": "figures from a result file: fila plot [trajectory] FILE [-o PNG]"}
+
+@dataclass
+class Command:
+    options: list
+    help_groups: list
+    sweepable: tuple = ()
+    solver_prefixes: tuple = ()
+
+
+def _commands():
+    from . import ivp, states
+    steady_groups = [("model (f, kappa0, beta take a:b:step or v1,v2 lists)", MODEL_OPTIONS),
+                     ("steady state (SNES options under -steady_)", states.STEADY_OPTIONS)]
+    return {
+        "ivp": Command(ivp.OPTIONS, ivp.HELP_GROUPS),
+        "steady": Command(MODEL_OPTIONS + states.STEADY_OPTIONS + OUTPUT_OPTIONS,
+                          steady_groups + [("output", OUTPUT_OPTIONS)], states.SWEEPABLE, states.SOLVER_PREFIXES),
+        "spectrum": Command(MODEL_OPTIONS + states.STEADY_OPTIONS + states.SPECTRUM_OPTIONS + OUTPUT_OPTIONS,
+                            steady_groups + [("spectrum (SLEPc options under -eps_, -st_)", states.SPECTRUM_OPTIONS),
+                                             ("output", OUTPUT_OPTIONS)],
+                            states.SWEEPABLE, states.SOLVER_PREFIXES),
+    }
+
+
+NAMES = {"ivp": "initial-value problem (BDF2), HDF5 trajectory and JSON summary",
+         "steady": "steady states by matrix-free SNES",
+         "spectrum": "steady states and their rightmost eigenvalues (SLEPc)",
+         "plot": "figures from a result file: fila plot [trajectory] FILE [-o PNG]"}
 
 
 def usage():
     lines = ["usage: fila <command> [options]   (-help after a command lists its options)", "commands:"]
-    lines += [f"  {name:<8} {text}" for name, text in COMMANDS.items()]
+    lines += [f"  {name:<9} {text}" for name, text in NAMES.items()]
     return "\n".join(lines)
 
 
@@ -26,39 +54,49 @@ def main(argv=None):
     if not argv or argv[0] in ("-h", "-help", "--help"):
         print(usage())
         return 0
-    command, rest = argv[0], argv[1:]
-    if command not in COMMANDS:
-        print(f"fila: unknown command {command!r}\n{usage()}", file=sys.stderr)
+    name, rest = argv[0], argv[1:]
+    if name not in NAMES:
+        print(f"fila: unknown command {name!r}\n{usage()}", file=sys.stderr)
         return 2
-    if command == "plot":
+    if name == "plot":
         from .plot import main as plot_main
         return plot_main(rest)
     from ..petsc_env import import_petsc
-    from .ivp import HELP_GROUPS, OPTIONS, run, validate
-    wants_help = any(a in ("-h", "-help", "--help") for a in rest)
-    PETSc = import_petsc([f"fila {command}"] + [a for a in rest if a not in ("-h", "-help", "--help")])
-    if wants_help:
-        if PETSc.COMM_WORLD.rank == 0:
-            print(help_text(command, HELP_GROUPS))
+    helps = ("-h", "-help", "--help")
+    PETSc = import_petsc([f"fila {name}"] + [a for a in rest if a not in helps])
+    world = PETSc.COMM_WORLD.tompi4py()
+    cmd = _commands()[name]
+    if any(a in helps for a in rest):
+        if world.Get_rank() == 0:
+            print(help_text(name, cmd.help_groups))
         return 0
     db = PETSc.Options()
     try:
-        check_unknown(db, OPTIONS)
-        values = read_options(db, OPTIONS)
-        validate(values)
-        params = model_params(values)
+        check_unknown(db, cmd.options, cmd.solver_prefixes)
+        values = read_options(db, cmd.options, cmd.sweepable)
+        plist = model_params_list(values)
+        if name == "ivp":
+            from .ivp import validate
+            validate(values)
+        else:
+            from .states import validate
+            validate(values, name)
     except (OptionError, ParameterError) as err:
-        if PETSc.COMM_WORLD.rank == 0:
-            print(f"fila {command}: {err}", file=sys.stderr)
+        if world.Get_rank() == 0:
+            print(f"fila {name}: {err}", file=sys.stderr)
         return 2
-    if PETSc.COMM_WORLD.rank != 0:
-        return 0  # an IVP is serial: rank 0 runs it, other ranks have nothing to do
     try:
-        run(params, values, _options_text(db))
+        if name == "ivp":
+            if world.Get_rank() != 0:
+                return 0  # an IVP is serial: rank 0 runs it, other ranks have nothing to do
+            from .ivp import run
+            run(plist[0], values, _options_text(db))
+            return 0
+        from .states import run
+        return run(name, plist, values, _options_text(db), world)
     except (StateFileError, SteadyFailure, StepFailure, ArithmeticError, ValueError) as err:
-        print(f"fila {command}: error: {err}", file=sys.stderr)
+        print(f"fila {name}: error: {err}", file=sys.stderr)
         return 1
-    return 0
 
 
 if __name__ == "__main__":

@@ -4,8 +4,11 @@ Every `fila` option lives in PETSc's database, so `-options_file`, the command l
 the file) and PETSC_OPTIONS all work as for any PETSc program.
 """
 import difflib
+import itertools
 import math
 from dataclasses import dataclass
+
+import numpy as np
 
 from ..model.mobility_ref import MODELS
 from ..model.params import FRAMES, FilamentParams, ParameterError
@@ -49,6 +52,9 @@ OUTPUT_OPTIONS = [
     Opt("quiet", bool, False, "-", "true | false", "no progress lines (batch jobs)"),
 ]
 
+ACCURACY_OPTION = Opt("accuracy", float, 1e-10, "rad/tau (steady)", "(0, 1e-3]",
+                      "target |F|_inf of states; tolerances and finite-difference steps follow (docs/numerics.md)")
+
 
 class OptionError(ValueError):
     """A bad or unknown option; the message names it and what is allowed."""
@@ -75,8 +81,30 @@ def _read(db, opt):
     return value
 
 
-def read_options(db, specs):
-    return {o.name: _read(db, o) for o in specs}
+def parse_sweep(name, raw):
+    """Values of a swept option: 'v', 'a:b:step' (inclusive, step > 0 toward b) or 'v1,v2,...'."""
+    try:
+        if ":" in raw:
+            a, b, step = (float(x) for x in raw.split(":"))
+            if not step > 0:
+                raise ValueError
+            n = int(np.floor(abs(b - a) / step + 1e-9))
+            return [a + np.sign(b - a) * k * step for k in range(n + 1)]
+        return [float(x) for x in raw.split(",")]
+    except ValueError:
+        raise OptionError(f"-{name} {raw!r}: expected a number, a range a:b:step (step > 0) "
+                          "or a list v1,v2,...") from None
+
+
+def read_options(db, specs, sweepable=()):
+    """Typed values of `specs`; options named in `sweepable` give lists (see parse_sweep)."""
+    out = {}
+    for o in specs:
+        if o.name in sweepable and db.hasName(o.name):
+            out[o.name] = parse_sweep(o.name, db.getString(o.name, ""))
+        else:
+            out[o.name] = _read(db, o)
+    return out
 
 
 def check_unknown(db, specs, solver_prefixes=()):
@@ -96,6 +124,13 @@ def model_params(values):
     return FilamentParams(**{k[4:]: v for k, v in values.items() if k.startswith("fil_")})
 
 
+def model_params_list(values):
+    """Every parameter point of the (possibly swept) model options: their cartesian product."""
+    keys = [k for k, v in values.items() if k.startswith("fil_") and isinstance(v, list)]
+    grid = itertools.product(*(values[k] for k in keys))
+    return [model_params({**values, **dict(zip(keys, combo))}) for combo in grid]
+
+
 def help_text(command, groups):
     out = [f"fila {command}: options (PETSc style; -options_file F, later command-line options override)"]
     for title, specs in groups:
@@ -107,4 +142,4 @@ def help_text(command, groups):
 
 
 __all__ = ["Opt", "OptionError", "ParameterError", "MODEL_OPTIONS", "OUTPUT_OPTIONS", "read_options",
-           "check_unknown", "model_params", "help_text"]
+           "check_unknown", "model_params", "model_params_list", "parse_sweep", "help_text"]

@@ -136,3 +136,36 @@ class TrajectoryWriter:
     def close(self):
         if self.fh:
             self.fh.close()
+
+
+POINTS_FORMAT = "fila_petsc/points/1"
+
+
+def write_points(path, command, tau, options_text, points, summary):
+    """One file for a list of parameter points (steady states, spectra), written atomically.
+
+    Each point: {"params": FilamentParams, "attrs": {...}, "data": {name: array}}; the first point's
+    state is also stored as /state/q so the file can start another run (-..._init_file)."""
+    tmp = path + ".tmp"
+    with h5py.File(tmp, "w") as fh:
+        fh.attrs["format"] = POINTS_FORMAT
+        fh.attrs["command"] = command
+        fh.attrs["created"] = datetime.datetime.now(datetime.timezone.utc).isoformat()
+        fh.attrs["options"] = options_text
+        fh.attrs["tau"] = tau
+        fh.attrs["units"] = json.dumps({"eigenvalues": "1/tau, [re, im]", "q": UNITS["q"],
+                                        "residual": "rad/tau", "f": "K_B/L^2", "kappa0": "rad",
+                                        "curvature_energy": "K_B/L", "tip": "a"})
+        fh.attrs["versions"] = json.dumps(versions())
+        fh.attrs["summary"] = json.dumps(summary)
+        for k, pt in enumerate(points):
+            g = fh.create_group(f"points/{k:06d}")
+            for name, value in pt["params"].as_dict().items():
+                g.attrs[f"param_{name}"] = value
+            for name, value in pt["attrs"].items():
+                g.attrs[name] = value
+            for name, value in pt["data"].items():
+                g.create_dataset(name, data=value)
+            if k == 0 and "q" in pt["data"]:
+                fh.create_dataset("state/q", data=pt["data"]["q"])
+    os.replace(tmp, path)

@@ -1,0 +1,202 @@
+"""`fila steady` and `fila spectrum`: steady states and their rightmost eigenvalues over parameter points.
+
+Swept model options (-fil_f 30:40:0.5, -fil_kappa0 0,0.785, -fil_beta ...) give a list of points;
+under mpiexec rank r takes points r, r + P, ... on PETSC_COMM_SELF, and rank 0 gathers them into one
+HDF5 file and one JSON summary. A single point on P > 1 ranks spreads the dense path's columns instead.
+"""
+import json
+import sys
+import time
+
+import numpy as np
+
+from ..io.hdf5 import read_state, versions, write_points
+from ..model.filament import Filament
+from ..model.tau import relaxation_time
+from ..spectra.dense import dense_jacobian, in_plane_fraction, sorted_eig
+from ..states.steady import CentralDifferenceJacobian, SolveFailure, make_shell, solve_steady, steady_from_rest
+from .options import ACCURACY_OPTION, MODEL_OPTIONS, OUTPUT_OPTIONS, Opt, OptionError
+
+SWEEPABLE = ("fil_f", "fil_kappa0", "fil_beta")
+STEADY_INITS = ("rest", "upright", "arc", "file")
+STEADY_OPTIONS = [
+    Opt("steady_init", str, "rest", "-", " | ".join(STEADY_INITS),
+        "start: continuation in f from the rest arc, the upright or rest state itself, or a file", STEADY_INITS),
+    Opt("steady_init_file", str, "", "path", "fila HDF5 file or .npy (N, 4)", "initial state file"),
+    ACCURACY_OPTION,
+]
+METHODS = ("slepc", "dense", "both")
+TRANSFORMS = ("plain", "sinvert")
+SPECTRUM_OPTIONS = [
+    Opt("spectrum_method", str, "slepc", "-", " | ".join(METHODS),
+        "SLEPc Krylov-Schur on the shell Jacobian, the dense path (all columns + LAPACK), or both", METHODS),
+    Opt("spectrum_transform", str, "plain", "-", " | ".join(TRANSFORMS),
+        "SLEPc: largest real part directly, or shift-and-invert about -eps_target (inner GMRES)", TRANSFORMS),
+    Opt("spectrum_fd_step", float, 2e-4, "rad", "(0, 0.01]", "step of the 4th-order central differences"),
+    Opt("eps_nev", int, 6, "-", ">= 1", "number of eigenvalues (SLEPc's own option)"),
+    Opt("eps_target", float, 10.0, "1/tau", "right of the spectrum", "shift for -spectrum_transform sinvert"),
+]
+SOLVER_PREFIXES = ("steady_", "eps_", "st_", "bv_", "ds_", "rg_", "ksp_", "pc_")
+
+
+def validate(v, command):
+    if not 0 < v["accuracy"] <= 1e-3:
+        raise OptionError(f"-accuracy {v['accuracy']} is out of range: allowed (0, 1e-3]")
+    if v["steady_init"] == "file" and not v["steady_init_file"]:
+        raise OptionError("-steady_init file needs -steady_init_file PATH")
+    if command == "spectrum":
+        if not 0 < v["spectrum_fd_step"] <= 1e-2:
+            raise OptionError(f"-spectrum_fd_step {v['spectrum_fd_step']} is out of range: allowed (0, 0.01]")
+        if v["eps_nev"] < 1:
+            raise OptionError(f"-eps_nev {v['eps_nev']} is out of range: allowed >= 1")
+
+
+def steady_point(fil, v, tau):
+    if v["steady_init_file"]:
+        q0 = read_state(v["steady_init_file"], fil.p.N)
+        return solve_steady(fil, q0, tau, accuracy=v["accuracy"])
+    if v["steady_init"] == "rest":
+        return steady_from_rest(fil, tau, accuracy=v["accuracy"])
+    q0 = fil.upright() if v["steady_init"] == "upright" else fil.arc()
+    return solve_steady(fil, q0, tau, accuracy=v["accuracy"])
+
+
+def jacobian_operator(fil, q, tau, h):
+    """Shell-ready context for the Jacobian of tau * Omega at the steady state q (1/tau)."""
+    ctx = CentralDifferenceJacobian(lambda w: tau * fil.rhs(fil.perturb(q, w)), h, order=4)
+    ctx.set_base(np.zeros(fil.ndof))
+    return ctx
+
+
+def spectrum_point(fil, q, tau, v, column_comm=None):
+    from ..spectra.eps import PETSc, eigensolve
+    ctx = jacobian_operator(fil, q, tau, v["spectrum_fd_step"])
+    out = {}
+    nev = v["eps_nev"]
+    if v["spectrum_method"] in ("slepc", "both"):
+        J = make_shell(ctx, fil.ndof, PETSc.COMM_SELF)
+        w, V, info = eigensolve(J, nev, "real", transform=v["spectrum_transform"], target=v["eps_target"])
+        J.destroy()
+        if len(w) < min(nev, fil.ndof - 2):
+            raise SolveFailure(f"SLEPc converged {len(w)} of {nev} eigenpairs in {info['iterations']} "
+                               "iterations (raise -eps_max_it or use -spectrum_method dense)")
+        out.update(eigenvalues=w[:nev], eigenvectors=V[:, :nev], eps=info)
+    if v["spectrum_method"] in ("dense", "both"):
+        eye = np.eye(fil.ndof)
+        t0 = time.perf_counter()
+        A = dense_jacobian(lambda j: ctx.apply(eye[j]), fil.ndof, column_comm)
+        wd, Vd = sorted_eig(A)
+        out["dense_eigenvalues"] = wd
+        out["dense_wall_s"] = time.perf_counter() - t0
+        if "eigenvalues" not in out:
+            out.update(eigenvalues=wd[:nev], eigenvectors=Vd[:, :nev])
+    out["in_plane_fraction"] = [in_plane_fraction(fil, out["eigenvectors"][:, k])
+                                for k in range(out["eigenvectors"].shape[1])]
+    return out
+
+
+def pairs(z):
+    return [[float(x.real), float(x.imag)] for x in np.asarray(z)]
+
+
+def run_points(command, plist, v, options_text, world, say):
+    """Solve every point owned by this rank; rank 0 gathers and writes. Returns the summary on rank 0."""
+    rank, size = world.Get_rank(), world.Get_size()
+    column_comm = world if (len(plist) == 1 and size > 1) else None
+    mine = range(rank, len(plist), size) if column_comm is None else range(len(plist))
+    results = []
+    for k in mine:
+        p = plist[k]
+        fil = Filament(p)
+        tau = relaxation_time(p)
+        t0 = time.perf_counter()
+        rec = {"index": k, "params": p, "tau": tau}
+        try:
+            q, info = steady_point(fil, v, tau)
+            rec.update(q=q, converged=True, residual=info["residual"], steady=info)
+            if command == "spectrum":
+                rec.update(spectrum_point(fil, q, tau, v, column_comm))
+        except SolveFailure as err:
+            rec.update(converged=False, error=str(err))
+        rec["wall_s"] = time.perf_counter() - t0
+        if rank == 0 or column_comm is None:
+            lead = ""
+            if "eigenvalues" in rec:
+                lam = rec["eigenvalues"][0]
+                lead = f"  rightmost {lam.real:+.5f}{lam.imag:+.5f}i /tau"
+            state = f"|F| = {rec['residual']:.2e} rad/tau" if rec["converged"] else f"FAILED: {rec['error']}"
+            say(f"[rank {rank}] point {k + 1}/{len(plist)}: f = {p.f:g}, kappa0 = {p.kappa0:g}, "
+                f"beta = {p.beta:g}: {state}{lead}  ({rec['wall_s']:.2f} s)")
+        results.append(rec)
+    if column_comm is None and size > 1:
+        gathered = world.gather(results, root=0)
+        if rank != 0:
+            return None
+        results = sorted((r for part in gathered for r in part), key=lambda r: r["index"])
+    elif rank != 0:
+        return None
+    return finish(command, results, v, options_text)
+
+
+def point_summary(fil, rec):
+    s = {"params": rec["params"].as_dict(), "converged": rec["converged"], "wall_s": rec["wall_s"]}
+    if not rec["converged"]:
+        s["error"] = rec["error"]
+        return s
+    q = rec["q"]
+    s.update(residual=rec["residual"], tip=fil.tip(q).tolist(),
+             mean_bending_energy=fil.curvature_energy(q), snes_iterations=rec["steady"]["iterations"])
+    if "eigenvalues" in rec:
+        s["eigenvalues"] = pairs(rec["eigenvalues"])
+        s["in_plane_fraction"] = rec["in_plane_fraction"]
+        if "dense_eigenvalues" in rec:
+            s["dense_eigenvalues"] = pairs(rec["dense_eigenvalues"][:len(rec["eigenvalues"])])
+        if "eps" in rec:
+            s["slepc_iterations"] = rec["eps"]["iterations"]
+    return s
+
+
+def finish(command, results, v, options_text):
+    points, summaries = [], []
+    for rec in results:
+        fil = Filament(rec["params"])
+        s = point_summary(fil, rec)
+        summaries.append(s)
+        data = {}
+        if rec["converged"]:
+            data["q"] = rec["q"]
+            data["centres"] = fil.positions(rec["q"])
+            for key in ("eigenvalues", "dense_eigenvalues"):
+                if key in rec:
+                    data[key] = np.array(pairs(rec[key]))
+            if "eigenvectors" in rec:
+                data["eigenvectors"] = rec["eigenvectors"].T
+        attrs = {k: s[k] for k in ("converged", "residual", "mean_bending_energy", "wall_s") if k in s}
+        attrs["summary"] = json.dumps(s)
+        points.append({"params": rec["params"], "attrs": attrs, "data": data})
+    tau = results[0]["tau"]
+    summary = {"command": command, "tau": tau, "units": {
+        "eigenvalues": "1/tau, [re, im], sorted by decreasing real part", "residual": "rad/tau (|tau Omega|_inf)",
+        "mean_bending_energy": "K_B/L", "tip": "a", "wall_s": "s"}, "versions": versions()}
+    if len(summaries) == 1:
+        summary.update(summaries[0])
+    else:
+        summary["converged"] = all(s["converged"] for s in summaries)
+        summary["points"] = summaries
+    if v["o"]:
+        write_points(v["o"], command, tau, options_text, points, summary)
+    if v["summary"]:
+        with open(v["summary"], "w") as fh:
+            json.dump(summary, fh, indent=1)
+    return summary
+
+
+def run(command, plist, v, options_text, world):
+    say = (lambda *a: None) if v["quiet"] else (lambda msg: print(msg, flush=True))
+    if world.Get_rank() == 0:
+        say(f"fila {command}: {len(plist)} point(s) on {world.Get_size()} rank(s)")
+    summary = run_points(command, plist, v, options_text, world, say)
+    if summary is not None and not summary["converged"]:
+        print(f"fila {command}: some points did not converge (see the summary)", file=sys.stderr)
+        return 1
+    return 0
