@@ -6,6 +6,7 @@ from ..integrate.bdf2 import StepFailure
 from ..io.hdf5 import StateFileError
 from ..model.params import ParameterError
 from ..states.dense import SteadyFailure
+from ..states.steady import SolveFailure
 from .options import (MODEL_OPTIONS, OUTPUT_OPTIONS, OptionError, check_unknown, help_text, model_params_list,
                       read_options)
 
@@ -19,11 +20,12 @@ class Command:
 
 
 def _commands():
-    from . import ivp, states
+    from . import ivp, orbit, states
     steady_groups = [("model (f, kappa0, beta take a:b:step or v1,v2 lists)", MODEL_OPTIONS),
                      ("steady state (SNES options under -steady_)", states.STEADY_OPTIONS)]
     return {
         "ivp": Command(ivp.OPTIONS, ivp.HELP_GROUPS),
+        "orbit": Command(orbit.OPTIONS, orbit.HELP_GROUPS, (), orbit.SOLVER_PREFIXES),
         "steady": Command(MODEL_OPTIONS + states.STEADY_OPTIONS + OUTPUT_OPTIONS,
                           steady_groups + [("output", OUTPUT_OPTIONS)], states.SWEEPABLE, states.SOLVER_PREFIXES),
         "spectrum": Command(MODEL_OPTIONS + states.STEADY_OPTIONS + states.SPECTRUM_OPTIONS + OUTPUT_OPTIONS,
@@ -35,6 +37,7 @@ def _commands():
 
 NAMES = {"ivp": "initial-value problem (BDF2), HDF5 trajectory and JSON summary",
          "steady": "steady states by matrix-free SNES",
+         "orbit": "periodic orbit by shooting (SNES) from an IVP file, Floquet multipliers (SLEPc)",
          "spectrum": "steady states and their rightmost eigenvalues (SLEPc)",
          "plot": "figures from a result file: fila plot [trajectory] FILE [-o PNG]"}
 
@@ -78,6 +81,9 @@ def main(argv=None):
         if name == "ivp":
             from .ivp import validate
             validate(values)
+        elif name == "orbit":
+            from .orbit import validate
+            validate(values)
         else:
             from .states import validate
             validate(values, name)
@@ -92,9 +98,12 @@ def main(argv=None):
             from .ivp import run
             run(plist[0], values, _options_text(db))
             return 0
+        if name == "orbit":
+            from .orbit import run
+            return run(plist[0], values, _options_text(db), world)
         from .states import run
         return run(name, plist, values, _options_text(db), world)
-    except (StateFileError, SteadyFailure, StepFailure, ArithmeticError, ValueError) as err:
+    except (StateFileError, SteadyFailure, SolveFailure, StepFailure, ArithmeticError, ValueError) as err:
         print(f"fila {name}: error: {err}", file=sys.stderr)
         return 1
 

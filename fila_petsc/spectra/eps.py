@@ -19,7 +19,10 @@ SLEPc = import_slepc()
 
 
 def eigensolve(mat, nev, which, transform="plain", target=10.0, tol=1e-12, prefix="", comm=None):
-    """Eigenpairs of the shell `mat`. Returns (values (complex), vectors (n, k) complex, info)."""
+    """Eigenpairs of the shell `mat`. Returns (values (complex), vectors (n, k) complex, info).
+
+    Convergence is judged relative to |lambda| for "real" (spectra) and to the operator norm for
+    "magnitude" absolutely (multipliers: most are ~0 for this stiff flow, the largest is 1)."""
     comm = comm or PETSc.COMM_SELF
     eps = SLEPc.EPS().create(comm=comm)
     if prefix:
@@ -28,8 +31,12 @@ def eigensolve(mat, nev, which, transform="plain", target=10.0, tol=1e-12, prefi
     eps.setProblemType(SLEPc.EPS.ProblemType.NHEP)
     eps.setType(SLEPc.EPS.Type.KRYLOVSCHUR)
     n = mat.getSize()[0]
-    eps.setDimensions(nev=min(nev, n - 2), ncv=min(n, max(2 * nev + 10, 30)))
+    # multipliers: a small basis suffices (the stiff flow leaves few of them away from 0)
+    ncv = min(n, 2 * nev) if which == "magnitude" else PETSc.DECIDE
+    eps.setDimensions(nev=min(nev, n - 2), ncv=ncv)
     eps.setTolerances(tol=tol, max_it=5000)
+    if which == "magnitude":
+        eps.setConvergenceTest(SLEPc.EPS.Conv.ABS)
     if transform == "sinvert":
         st = eps.getST()
         st.setType(SLEPc.ST.Type.SINVERT)
@@ -55,7 +62,7 @@ def eigensolve(mat, nev, which, transform="plain", target=10.0, tol=1e-12, prefi
         lam = eps.getEigenpair(i, vr, vi)
         values.append(complex(lam))
         vectors.append(vr.array + 1j * vi.array)
-        errors.append(eps.computeError(i))
+        errors.append(eps.getErrorEstimate(i))      # computeError would cost an operator product
     its = eps.getIterationNumber()
     info = {"converged": nconv, "requested": nev, "iterations": its, "wall_s": wall,
             "transform": transform, "errors": errors, "operator_applications": None}

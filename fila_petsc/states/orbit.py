@@ -1,0 +1,125 @@
+"""Periodic orbits by shooting: Newton-Krylov on (x0, T) with a PETSc SNES per Newton step.
+
+Unknowns X = (w, T): Lie-algebra increments w about the base q_b (x0 = q_b (+) w) and the period T in
+tau. Residual
+    R(X) = [ Phi_T(x0) (-) x0 ,  F_hat(q_b) . w ],
+the second row the phase condition (the hyperplane through q_b normal to F(q_b), F = d/dt of the
+state). The base is re-centred at every Newton step (q_b <- x0, w <- 0): each step is one SNES
+iteration (prefix orbit_, newtonls with bt line search by default, -orbit_snes_type newtontr for the
+trust region), the Jacobian a MatPython shell of forward differences of R, solved by GMRES.
+
+Accuracy (one option, `accuracy` A, in rad): the step's Broyden tolerance is A/100, the difference
+step sqrt(A/100), the SNES target |R|_inf <= A; each can still be overridden (-ivp_tol through
+`inner_tol`, -orbit_snes_*, -orbit_ksp_*).
+"""
+import numpy as np
+
+from ..integrate.bdf2 import flow_map
+from .steady import CentralDifferenceJacobian, PETSc, SNES_REASONS, KSP_REASONS, SolveFailure, make_shell
+
+
+class Shooting:
+    """The time-T map and the shooting residual of one filament, times in tau."""
+
+    def __init__(self, fil, tau, steps, inner_tol):
+        self.fil, self.tau, self.steps, self.inner_tol = fil, tau, int(steps), float(inner_tol)
+        self.maps = 0
+
+    def flow(self, q, T):
+        self.maps += 1
+        return flow_map(self.fil, q, T * self.tau, self.steps, tol=self.inner_tol)
+
+    def residual(self, base, fhat, X):
+        q = self.fil.perturb(base, X[:-1])
+        try:
+            R = self.fil.difference(self.flow(q, X[-1]), q)
+        except (ArithmeticError, RuntimeError):
+            return np.full(len(X), 1e10)   # an unphysical trial point: make the line search back off
+        return np.append(R, fhat @ X[:-1])
+
+
+def amplitude(fil, q):
+    """|q (-) rest arc|_2, the scale of relative residuals (rad)."""
+    return float(np.linalg.norm(fil.difference(q, fil.arc())))
+
+
+def solve_orbit(fil, q0, T0, tau, steps=200, accuracy=1e-9, inner_tol=None, prefix="orbit_", max_it=25,
+                monitor=None, comm=None):
+    """Periodic orbit near (q0, T0 in tau). Returns (q, T, info); raises SolveFailure with reasons."""
+    comm = comm or PETSc.COMM_SELF
+    inner_tol = accuracy / 100 if inner_tol is None else inner_tol
+    shoot = Shooting(fil, tau, steps, inner_tol)
+    n = fil.ndof + 1
+    q, T = fil.canonical(q0), float(T0)
+    history = []
+    info = {"converged": False, "iterations": 0, "linear_iterations": 0}
+    for it in range(max_it + 1):
+        fq = fil.rhs(q)
+        fhat = fq / np.linalg.norm(fq)
+        X0 = np.append(np.zeros(fil.ndof), T)
+        R0 = shoot.residual(q, fhat, X0)
+        rn = float(np.max(np.abs(R0)))
+        history.append(rn)
+        if monitor:
+            monitor(it, rn, T)
+        if rn <= accuracy:
+            info.update(converged=True, iterations=it)
+            break
+        if it == max_it:
+            break
+        ctx = CentralDifferenceJacobian(lambda X: shoot.residual(q, fhat, X), np.sqrt(inner_tol))
+        ctx.apply = _forward(ctx)
+        J = make_shell(ctx, n, comm)
+        X = PETSc.Vec().createSeq(n, comm=comm)
+        Rv = X.duplicate()
+        X.array = X0
+
+        def form_function(snes, x, f):
+            f.array = shoot.residual(q, fhat, x.array_r)
+
+        def form_jacobian(snes, x, Jm, Pm):
+            ctx.set_base(x.array_r)
+            ctx.f0 = shoot.residual(q, fhat, x.array_r)
+
+        snes = PETSc.SNES().create(comm=comm)
+        snes.setOptionsPrefix(prefix)
+        snes.setType("newtonls")
+        snes.setFunction(form_function, Rv)
+        snes.setJacobian(form_jacobian, J, J)
+        snes.setTolerances(atol=accuracy, rtol=1e-30, stol=1e-30, max_it=1)
+        ksp = snes.getKSP()
+        ksp.setType("gmres")
+        ksp.setGMRESRestart(min(n, 100))
+        ksp.getPC().setType("none")
+        ksp.setTolerances(rtol=1e-6, max_it=2 * n)
+        snes.setFromOptions()
+        snes.solve(None, X)
+        reason = snes.getConvergedReason()
+        info["linear_iterations"] += snes.getLinearSolveIterations()
+        info["snes_reason"] = SNES_REASONS.get(reason, str(reason))
+        info["ksp_reason"] = KSP_REASONS.get(ksp.getConvergedReason(), str(ksp.getConvergedReason()))
+        Xa = X.array.copy()
+        for obj in (snes, J, X, Rv):
+            obj.destroy()
+        if reason < 0 and reason != PETSc.SNES.ConvergedReason.DIVERGED_MAX_IT:
+            raise SolveFailure(f"orbit Newton step {it + 1} failed: {info['snes_reason']}, KSP "
+                               f"{info['ksp_reason']}, |R|_inf = {rn:.3e} rad (asked {accuracy:g})")
+        q, T = fil.perturb(q, Xa[:-1]), float(Xa[-1])
+        if not T > 0:
+            raise SolveFailure(f"orbit Newton step {it + 1} gave a non-positive period T = {T:.4g}")
+    info.update(residual=history[-1], history=history, time_maps=shoot.maps,
+                relative_residual=float(np.linalg.norm(R0[:-1]) / max(amplitude(fil, q), 1e-300)))
+    if not info["converged"]:
+        raise SolveFailure(f"orbit: no convergence in {max_it} Newton steps, |R|_inf = {history[-1]:.3e} rad "
+                           f"(asked {accuracy:g}); last SNES {info.get('snes_reason')}, KSP {info.get('ksp_reason')}")
+    return q, T, info
+
+
+def _forward(ctx):
+    """Forward differences reusing R(x) of the Newton point (one time-T map per product)."""
+    def apply(v):
+        nv = np.linalg.norm(v)
+        if nv == 0:
+            return np.zeros_like(v)
+        return (ctx.function(ctx.x + (ctx.h / nv) * v) - ctx.f0) * (nv / ctx.h)
+    return apply
