@@ -80,7 +80,7 @@ def test_state_file_round_trip(tmp_path):
 
 
 def test_killed_run_resumes_to_the_same_result(tmp_path):
-    args = ["-fil_N", 10, "-fil_f", 40, "-ivp_t_final", 3.0, "-ivp_dt", 0.002, "-ivp_output_dt", 0.01, "-quiet"]
+    args = ["-fil_N", 20, "-fil_f", 40, "-ivp_t_final", 6.0, "-ivp_dt", 0.002, "-ivp_output_dt", 0.01, "-quiet"]
     full = tmp_path / "full.json"
     run_fila("ivp", *args, "-summary", full, check=0)
     h5 = tmp_path / "cut.h5"
@@ -89,10 +89,10 @@ def test_killed_run_resumes_to_the_same_result(tmp_path):
     partial = str(h5) + ".partial"
     deadline = time.time() + 120
     while time.time() < deadline:
-        time.sleep(0.3)
+        time.sleep(0.05)
         try:
             with h5py.File(partial, "r", locking=False) as fh:
-                if fh["trajectory/t"].shape[0] > 50:
+                if fh["trajectory/t"].shape[0] > 20:
                     break
         except (OSError, KeyError):
             pass
