@@ -11,7 +11,7 @@ from ..integrate.bdf2 import BDF2Integrator
 from ..io.hdf5 import TrajectoryWriter, read_state, versions
 from ..model.filament import Filament
 from ..model.tau import relaxation_time
-from ..states.dense import steady_state
+from ..states.steady import steady_from_rest
 from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, Opt, OptionError
 
 INITS = ("upright", "arc", "steady", "file")
@@ -23,7 +23,7 @@ IVP_OPTIONS = [
     Opt("ivp_perturb", float, 0.1, "K_B/L^2", ">= 0", "r.m.s. perturbation force per segment component"),
     Opt("ivp_perturb_time", float, 0.01, "tau", ">= 0", "duration of the perturbation forces"),
     Opt("ivp_init", str, "upright", "-", " | ".join(INITS),
-        "initial state: upright, rest arc, steady state (dense Newton), or -ivp_init_file", INITS),
+        "initial state: upright, rest arc, steady state (SNES, continued from the rest arc), or a file", INITS),
     Opt("ivp_init_file", str, "", "path", "fila HDF5 file or .npy (N, 4)", "initial state file (last frame)"),
     Opt("ivp_output_dt", float, 0.05, "tau", "> 0", "interval between stored frames"),
     Opt("ivp_tol", float, 1e-10, "a, rad", "> 0", "Broyden tolerance |R|_inf of each step"),
@@ -58,7 +58,7 @@ def initial_state(fil, v, tau):
     if v["ivp_init"] == "arc":
         return fil.arc()
     if v["ivp_init"] == "steady":
-        return steady_state(fil, fil.arc(), atol=1e-10 / tau)[0]
+        return steady_from_rest(fil, tau)[0]
     return fil.upright()
 
 

@@ -21,7 +21,7 @@ ORBIT_OPTIONS = [
     Opt("orbit_T", float, 0.0, "tau", "> 0 (0: from the file)", "period guess"),
     Opt("orbit_steps", int, 200, "-", ">= 10", "BDF2 steps per period of the time-T map"),
     Opt("orbit_max_it", int, 25, "-", ">= 1", "Newton steps"),
-    Opt("accuracy", float, 1e-9, "rad", "(0, 1e-3]",
+    Opt("accuracy", float, 1e-10, "rad", "(0, 1e-3]",
         "target |Phi_T(x) (-) x|_inf; Broyden tol = accuracy/100, FD step = sqrt(accuracy/100)"),
     Opt("floquet_method", str, "slepc", "-", " | ".join(FLOQUET_METHODS),
         "Floquet multipliers by SLEPc on the shell monodromy, the dense path, both, or none", FLOQUET_METHODS),

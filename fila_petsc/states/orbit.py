@@ -43,7 +43,7 @@ def amplitude(fil, q):
     return float(np.linalg.norm(fil.difference(q, fil.arc())))
 
 
-def solve_orbit(fil, q0, T0, tau, steps=200, accuracy=1e-9, inner_tol=None, prefix="orbit_", max_it=25,
+def solve_orbit(fil, q0, T0, tau, steps=200, accuracy=1e-10, inner_tol=None, prefix="orbit_", max_it=25,
                 monitor=None, comm=None):
     """Periodic orbit near (q0, T0 in tau). Returns (q, T, info); raises SolveFailure with reasons."""
     comm = comm or PETSc.COMM_SELF
