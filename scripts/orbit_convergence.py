@@ -131,7 +131,7 @@ def main():
     ap.add_argument("--out", default="docs/orbit_convergence")
     a = ap.parse_args()
     steps_list = [50, 100, 200, 400, 800]
-    accuracies = [1e-6, 1e-8, 1e-10, 1e-12]
+    accuracies = [1e-6, 1e-8, 1e-10, 1e-11]
     results = [study(name, p, extra, steps_list, accuracies) for name, (p, extra) in CASES.items()]
     with open(a.out + ".json", "w") as fh:
         json.dump(results, fh, indent=1)

@@ -116,7 +116,8 @@ def check_unknown(db, specs, solver_prefixes=()):
         for n in sorted(bad):
             near = difflib.get_close_matches(n, sorted(known), n=1)
             lines.append(f"  -{n}" + (f"  (did you mean -{near[0]}?)" if near else ""))
-        raise OptionError("unknown option(s):\n" + "\n".join(lines) + "\nrun with -help for the list")
+        where = f"; solver options go under {', '.join('-' + p for p in solver_prefixes)}" if solver_prefixes else ""
+        raise OptionError("unknown option(s):\n" + "\n".join(lines) + f"\nrun with -help for the list{where}")
 
 
 def model_params(values):
@@ -132,7 +133,8 @@ def model_params_list(values):
 
 
 def help_text(command, groups):
-    out = [f"fila {command}: options (PETSc style; -options_file F, later command-line options override)"]
+    out = [f"fila {command}: options (PETSc style; -options_file F, later command-line options override;",
+           "  -options_left reports solver options that no PETSc/SLEPc object used, e.g. misspelt ones)"]
     for title, specs in groups:
         out.append(f"\n{title}:")
         for o in specs:

@@ -1,4 +1,13 @@
-"""`fila plot [trajectory] FILE [-o PNG]`: snapshots from two views and the tip path of an IVP file."""
+"""`fila plot`: pictures of result files.
+
+  fila plot [trajectory] IVP.h5 [-o PNG]          snapshots (two views, one period) and the tip path
+  fila plot spectrum SPECTRUM.h5 [-o PNG]        eigenvalues (real and imaginary parts) against the
+                                                 swept parameter of a sweep (-fil_f a:b:step, ...)
+  fila plot eigenvector SPECTRUM.h5 [-k K] [-c C] [-point P] [-o PNG]
+                                                 eigenvector K of point P drawn as the real combinations
+                                                 c (x1 + x2)/2 and c (x1 - x2)/2i of the conjugate pair,
+                                                 applied to the steady state as orientation increments
+"""
 import json
 import sys
 
@@ -7,7 +16,7 @@ import numpy as np
 
 from ..states.recurrence import estimate_period
 
-WHATS = ("trajectory",)
+WHATS = ("trajectory", "eigenvector", "spectrum")
 
 
 def plot_trajectory(path, out, n_snapshots=12):
@@ -56,32 +65,123 @@ def plot_trajectory(path, out, n_snapshots=12):
     return out
 
 
+def plot_eigenvector(path, out, k=0, c=5.0, point=0):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from ..model.filament import Filament
+    from ..model.params import FilamentParams
+
+    with h5py.File(path, "r") as fh:
+        g = fh[f"points/{point:06d}"]
+        params = FilamentParams(**{k_[6:]: (v.decode() if isinstance(v, bytes) else v.item() if hasattr(v, "item")
+                                             else v) for k_, v in g.attrs.items() if k_.startswith("param_")})
+        q, lam, V = g["q"][()], g["eigenvalues"][()], g["eigenvectors"][()]
+    fil = Filament(params)
+    x = V[k] / np.linalg.norm(V[k])
+    shapes = {"steady state": q, f"+c Re x (c = {c:g})": fil.perturb(q, c * x.real),
+              f"+c Im x (c = {c:g})": fil.perturb(q, c * x.imag)}
+    fig, ax = plt.subplots(1, 2, figsize=(9, 4.6))
+    for (label, s), style in zip(shapes.items(), ["k-", "C0-", "C3--"]):
+        Y = np.vstack([[0, 0, 0], fil.positions(s), fil.tip(s)])
+        ax[0].plot(Y[:, 0], Y[:, 2], style, label=label)
+        ax[1].plot(Y[:, 1], Y[:, 2], style)
+    for a, lab in zip(ax, ["x", "y"]):
+        a.axhline(0, color="k", lw=3)
+        a.set_aspect("equal")
+        a.set_xlabel(f"{lab} / a")
+        a.set_ylabel("z / a")
+    ax[0].legend(fontsize=8)
+    fig.suptitle(f"{path}: eigenvalue {k} = {lam[k, 0]:+.4f} {lam[k, 1]:+.4f}i (1/tau); f = {params.f:g}, "
+                 f"kappa0 = {params.kappa0:.4g}, beta = {params.beta:g}")
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def plot_spectrum(path, out):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = []
+    with h5py.File(path, "r") as fh:
+        for name in sorted(fh["points"]):
+            g = fh["points"][name]
+            if "eigenvalues" in g:
+                rows.append(({k[6:]: g.attrs[k] for k in ("param_f", "param_kappa0", "param_beta")},
+                             g["eigenvalues"][()]))
+    if len(rows) < 2:
+        raise ValueError(f"{path}: a spectrum plot needs a sweep of at least two converged points")
+    swept = [k for k in ("f", "kappa0", "beta") if len({r[0][k] for r in rows}) > 1] or ["f"]
+    x = np.array([r[0][swept[0]] for r in rows])
+    nev = min(len(r[1]) for r in rows)
+    lam = np.array([r[1][:nev] for r in rows])
+    fig, ax = plt.subplots(1, 2, figsize=(11, 4))
+    for k in range(nev):
+        ax[0].plot(x, lam[:, k, 0], ".", ms=4, label=f"#{k + 1}")
+        ax[1].plot(x, np.abs(lam[:, k, 1]), ".", ms=4)
+    ax[0].axhline(0, color="k", lw=0.8)
+    ax[0].set_ylabel("Re lambda  [1/tau]")
+    ax[1].set_ylabel("|Im lambda|  [1/tau]")
+    for a in ax:
+        a.set_xlabel(swept[0] + (" [K_B/L^2]" if swept[0] == "f" else ""))
+    ax[0].legend(fontsize=8)
+    fixed = {k: rows[0][0][k] for k in ("f", "kappa0", "beta") if k != swept[0]}
+    fig.suptitle(f"{path}: rightmost steady eigenvalues, " + ", ".join(f"{k} = {v:.4g}" for k, v in fixed.items()))
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def _take(args, flag, cast, default):
+    if flag not in args:
+        return default
+    i = args.index(flag)
+    if i + 1 >= len(args):
+        raise ValueError(f"{flag} needs a value")
+    value = cast(args[i + 1])
+    del args[i:i + 2]
+    return value
+
+
 def main(args):
     args = list(args)
-    out = None
-    if "-o" in args:
-        i = args.index("-o")
-        if i + 1 >= len(args):
-            print("fila plot: -o needs a path", file=sys.stderr)
-            return 2
-        out = args[i + 1]
-        del args[i:i + 2]
-    if args and args[0] in WHATS:
-        args = args[1:]
+    try:
+        out = _take(args, "-o", str, None)
+        k = _take(args, "-k", int, 0)
+        c = _take(args, "-c", float, 5.0)
+        point = _take(args, "-point", int, 0)
+    except ValueError as err:
+        print(f"fila plot: {err}", file=sys.stderr)
+        return 2
+    what = args.pop(0) if args and args[0] in WHATS else None
     if len(args) != 1:
-        print("usage: fila plot [trajectory] FILE [-o PNG]", file=sys.stderr)
+        print(__doc__, file=sys.stderr)
         return 2
     path = args[0]
     try:
         with h5py.File(path, "r") as fh:
-            fmt = fh.attrs.get("format", "")
+            fmt = str(fh.attrs.get("format", ""))
     except OSError as err:
         print(f"fila plot: cannot open {path}: {err}", file=sys.stderr)
         return 1
-    if "trajectory" not in str(fmt):
-        print(f"fila plot: {path} is not a fila trajectory file (format {fmt!r})", file=sys.stderr)
+    what = what or ("trajectory" if "trajectory" in fmt else "eigenvector")
+    out = out or path.rsplit(".", 1)[0] + {"trajectory": ".png", "spectrum": "_spectrum.png"}.get(what, f"_eig{k}.png")
+    if what == "trajectory" and "trajectory" in fmt:
+        plot_trajectory(path, out)
+    elif what == "eigenvector" and "points" in fmt:
+        plot_eigenvector(path, out, k, c, point)
+    elif what == "spectrum" and "points" in fmt:
+        try:
+            plot_spectrum(path, out)
+        except ValueError as err:
+            print(f"fila plot: {err}", file=sys.stderr)
+            return 1
+    else:
+        print(f"fila plot: {path} (format {fmt!r}) has no {what}", file=sys.stderr)
         return 1
-    out = out or path.rsplit(".", 1)[0] + ".png"
-    plot_trajectory(path, out)
     print(json.dumps({"figure": out}))
     return 0

@@ -14,7 +14,7 @@ step sqrt(A/100), the SNES target |R|_inf <= A; each can still be overridden (-i
 """
 import numpy as np
 
-from ..integrate.bdf2 import flow_map
+from ..integrate.bdf2 import StepFailure, flow_map
 from .steady import CentralDifferenceJacobian, PETSc, SNES_REASONS, KSP_REASONS, SolveFailure, make_shell
 
 
@@ -33,7 +33,7 @@ class Shooting:
         q = self.fil.perturb(base, X[:-1])
         try:
             R = self.fil.difference(self.flow(q, X[-1]), q)
-        except (ArithmeticError, RuntimeError):
+        except ArithmeticError:
             return np.full(len(X), 1e10)   # an unphysical trial point: make the line search back off
         return np.append(R, fhat @ X[:-1])
 
@@ -46,6 +46,14 @@ def amplitude(fil, q):
 def solve_orbit(fil, q0, T0, tau, steps=200, accuracy=1e-10, inner_tol=None, prefix="orbit_", max_it=25,
                 monitor=None, comm=None):
     """Periodic orbit near (q0, T0 in tau). Returns (q, T, info); raises SolveFailure with reasons."""
+    try:
+        return _solve_orbit(fil, q0, T0, tau, steps, accuracy, inner_tol, prefix, max_it, monitor, comm)
+    except StepFailure as err:
+        raise SolveFailure(f"orbit: the time-T map failed ({err}); an inner tolerance accuracy/100 below "
+                           "round-off cannot be met: raise -accuracy") from None
+
+
+def _solve_orbit(fil, q0, T0, tau, steps, accuracy, inner_tol, prefix, max_it, monitor, comm):
     comm = comm or PETSc.COMM_SELF
     inner_tol = accuracy / 100 if inner_tol is None else inner_tol
     shoot = Shooting(fil, tau, steps, inner_tol)
