@@ -24,17 +24,26 @@ class Shooting:
     def __init__(self, fil, tau, steps, inner_tol):
         self.fil, self.tau, self.steps, self.inner_tol = fil, tau, int(steps), float(inner_tol)
         self.maps = 0
+        self.last_failure = None
 
     def flow(self, q, T):
         self.maps += 1
         return flow_map(self.fil, q, T * self.tau, self.steps, tol=self.inner_tol)
 
-    def residual(self, base, fhat, X):
+    def residual(self, base, fhat, X, inside_solver=True):
+        """R(X); inside a PETSc callback a failed or unphysical trial (T <= 0, through the wall, a step
+        that did not converge) returns a huge residual so that the line search backs off, since an
+        exception cannot cross PETSc."""
         q = self.fil.perturb(base, X[:-1])
         try:
+            if not X[-1] > 0:
+                raise ArithmeticError(f"non-positive period T = {X[-1]:.4g}")
             R = self.fil.difference(self.flow(q, X[-1]), q)
-        except ArithmeticError:
-            return np.full(len(X), 1e10)   # an unphysical trial point: make the line search back off
+        except (ArithmeticError, StepFailure) as err:
+            if not inside_solver:
+                raise
+            self.last_failure = str(err)
+            return np.full(len(X), 1e10)
         return np.append(R, fhat @ X[:-1])
 
 
@@ -48,7 +57,7 @@ def solve_orbit(fil, q0, T0, tau, steps=200, accuracy=1e-10, inner_tol=None, pre
     """Periodic orbit near (q0, T0 in tau). Returns (q, T, info); raises SolveFailure with reasons."""
     try:
         return _solve_orbit(fil, q0, T0, tau, steps, accuracy, inner_tol, prefix, max_it, monitor, comm)
-    except StepFailure as err:
+    except (StepFailure, ArithmeticError) as err:
         raise SolveFailure(f"orbit: the time-T map failed ({err}); an inner tolerance accuracy/100 below "
                            "round-off cannot be met: raise -accuracy") from None
 
@@ -65,7 +74,7 @@ def _solve_orbit(fil, q0, T0, tau, steps, accuracy, inner_tol, prefix, max_it, m
         fq = fil.rhs(q)
         fhat = fq / np.linalg.norm(fq)
         X0 = np.append(np.zeros(fil.ndof), T)
-        R0 = shoot.residual(q, fhat, X0)
+        R0 = shoot.residual(q, fhat, X0, inside_solver=False)
         rn = float(np.max(np.abs(R0)))
         history.append(rn)
         if monitor:
@@ -110,8 +119,9 @@ def _solve_orbit(fil, q0, T0, tau, steps, accuracy, inner_tol, prefix, max_it, m
         for obj in (snes, J, X, Rv):
             obj.destroy()
         if reason < 0 and reason != PETSc.SNES.ConvergedReason.DIVERGED_MAX_IT:
+            last = f"; last failed trial: {shoot.last_failure}" if shoot.last_failure else ""
             raise SolveFailure(f"orbit Newton step {it + 1} failed: {info['snes_reason']}, KSP "
-                               f"{info['ksp_reason']}, |R|_inf = {rn:.3e} rad (asked {accuracy:g})")
+                               f"{info['ksp_reason']}, |R|_inf = {rn:.3e} rad (asked {accuracy:g}){last}")
         q, T = fil.perturb(q, Xa[:-1]), float(Xa[-1])
         if not T > 0:
             raise SolveFailure(f"orbit Newton step {it + 1} gave a non-positive period T = {T:.4g}")

@@ -127,7 +127,7 @@ def solve_steady(fil, q0, tau, prefix="steady_", accuracy=1e-10, comm=None, moni
             return tau * fil.rhs(fil.perturb(base, w))
         except ArithmeticError:
             # an unphysical trial state (through the wall): a huge residual makes the line search
-            # backtrack (petsc4py 3.18 has no SNESSetFunctionDomainError)
+            # backtrack (petsc4py 3.18 has no SNESSetFunctionDomainError; exceptions cannot cross PETSc)
             return np.full(len(w), 1e10)
 
     w, info = snes_solve(residual, np.zeros(fil.ndof), prefix, accuracy, comm, monitor=monitor)
