@@ -33,21 +33,3 @@ def estimate_period(t, X, rel_threshold=0.05):
                     best = (dist, t[i] + s * (t[i + 1] - t[i]))
             return float(t[-1] - best[1])
     return None
-    # embed with the (rescaled) time derivative: a value alone can recur at other phases
-    dX = np.gradient(X, t, axis=0)
-    dX *= np.ptp(X) / max(np.ptp(dX), 1e-300)
-    X = np.hstack([X, dX])[:-1]         # the last point has a one-sided derivative: end one earlier
-    t = t[:-1]
-    d = np.linalg.norm(X - X[-1], axis=1)
-    spread = np.ptp(X, axis=0).max()
-    left = False
-    for k in range(len(d) - 2, 0, -1):
-        if d[k] > 0.5 * spread:
-            left = True
-        if left and d[k] <= d[k - 1] and d[k] <= d[k + 1] and d[k] < rel_threshold * spread:
-            a, b, c = d[k - 1], d[k], d[k + 1]
-            den = a - 2 * b + c
-            shift = 0.5 * (a - c) / den if den > 0 else 0.0
-            tk = t[k] + shift * (t[k + 1] - t[k - 1]) / 2
-            return float(t[-1] - tk)
-    return None
