@@ -81,7 +81,10 @@ def one_period(fil, q, T, tau, steps, inner_tol):
 
 
 def run(p, v, options_text, world):
-    say = (lambda *a: None) if v["quiet"] else (lambda msg: print(msg, flush=True))
+    """Every rank solves the orbit (cheap, identical); the dense Floquet columns are split over ranks;
+    rank 0 reports and writes."""
+    quiet = v["quiet"] or world.Get_rank() != 0
+    say = (lambda *a: None) if quiet else (lambda msg: print(msg, flush=True))
     fil = Filament(p)
     tau = relaxation_time(p)
     q0, T0 = initial_guess(v["orbit_init_file"], p.N, v["orbit_T"])
