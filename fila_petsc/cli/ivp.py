@@ -133,8 +133,8 @@ def run(p, v, options_text, out=sys.stdout):
                     f"{tp[1]:7.3f}, {tp[2]:7.3f}) a  Broyden its = {integ.iters:2d}  "
                     f"LTE = {integ.lte:.1e} rad")
             if stop.requested:
-                if integ.n % every:
-                    record()
+                if writer is not None and integ.n % every:
+                    writer.save_checkpoint(integ.state())     # no off-grid frame: only the state
                 say(f"fila ivp: stopped by signal at step {integ.n}; rerun with -ivp_resume to continue")
                 if writer:
                     writer.close()

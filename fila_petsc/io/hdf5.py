@@ -114,7 +114,10 @@ class TrajectoryWriter:
                             ("curvature_energy", energy)]:
             tr[name].resize(n + 1, axis=0)
             tr[name][n] = value
-        # the checkpoint is overwritten in place, so the file does not grow with it
+        self.save_checkpoint(state)
+
+    def save_checkpoint(self, state):
+        """Overwrite the checkpoint in place (the file does not grow with it) and flush."""
         g = self.fh.require_group("checkpoint")
         for k, v in state.items():
             if isinstance(v, np.ndarray):
