@@ -113,3 +113,21 @@ def test_large_amplitude_f300_stays_well_behaved():
     assert np.min(Y[1:, 2]) > 0.9 * p.a                            # nothing passed through the wall
     assert np.min(h[:, 3]) < 0.9 * p.L                             # it really did bend a lot
     assert integ.lte_max < 0.05
+
+
+def test_rotated_start_gives_the_rotated_trajectory():
+    """Isotropic case: rotate a state about z (frames turned back about t): the trajectory rotates."""
+    from fila_petsc.model.quaternion import qexp, qmul
+    p = FilamentParams(f=45)
+    fil = Filament(p)
+    tau = relaxation_time(p)
+    q0 = fil.canonical(perturbed(fil, fil.upright(), 0.01, seed=8))
+    alpha = 1.1
+    rz = qexp(np.array([0.0, 0.0, alpha]))
+    q0r = qmul(qmul(rz, q0), np.broadcast_to(qexp(np.array([-alpha, 0.0, 0.0])), q0.shape))
+    q0r[0] = q0[0]
+    a = flow_map(fil, q0, 0.3 * tau, 150, tol=1e-13)
+    b = flow_map(fil, q0r, 0.3 * tau, 150, tol=1e-13)
+    R = ref.rotmat(rz)
+    assert np.max(np.abs(ref.positions(p, b) - ref.positions(p, a) @ R.T)) < 1e-9 * p.L
+    assert np.linalg.norm(fil.tip(a) - fil.tip(q0)) > 0.1               # it did move
