@@ -20,12 +20,13 @@ class Command:
 
 
 def _commands():
-    from . import ivp, orbit, states
+    from . import continue_, ivp, orbit, states
     steady_groups = [("model (f, kappa0, beta take a:b:step or v1,v2 lists)", MODEL_OPTIONS),
                      ("steady state (SNES options under -steady_)", states.STEADY_OPTIONS)]
     return {
         "ivp": Command(ivp.OPTIONS, ivp.HELP_GROUPS),
         "orbit": Command(orbit.OPTIONS, orbit.HELP_GROUPS, (), orbit.SOLVER_PREFIXES),
+        "continue": Command(continue_.OPTIONS, continue_.HELP_GROUPS, continue_.SWEEPABLE, continue_.SOLVER_PREFIXES),
         "steady": Command(MODEL_OPTIONS + states.STEADY_OPTIONS + OUTPUT_OPTIONS,
                           steady_groups + [("output", OUTPUT_OPTIONS)], states.SWEEPABLE, states.SOLVER_PREFIXES),
         "spectrum": Command(MODEL_OPTIONS + states.STEADY_OPTIONS + states.SPECTRUM_OPTIONS + OUTPUT_OPTIONS,
@@ -38,6 +39,7 @@ def _commands():
 NAMES = {"ivp": "initial-value problem (BDF2), HDF5 trajectory and JSON summary",
          "steady": "steady states by matrix-free SNES",
          "orbit": "periodic orbit by shooting (SNES) from an IVP file, Floquet multipliers (SLEPc)",
+         "continue": "pseudo-arclength continuation of steady/periodic branches, bifurcations located",
          "spectrum": "steady states and their rightmost eigenvalues (SLEPc)",
          "plot": "figures from a result file: fila plot [trajectory] FILE [-o PNG]"}
 
@@ -84,6 +86,9 @@ def main(argv=None):
         elif name == "orbit":
             from .orbit import validate
             validate(values)
+        elif name == "continue":
+            from .continue_ import validate
+            validate(values, plist)
         else:
             from .states import validate
             validate(values, name)
@@ -101,6 +106,9 @@ def main(argv=None):
         if name == "orbit":
             from .orbit import run
             return run(plist[0], values, _options_text(db), world)
+        if name == "continue":
+            from .continue_ import run
+            return run(plist, values, _options_text(db), world)
         from .states import run
         return run(name, plist, values, _options_text(db), world)
     except (StateFileError, SteadyFailure, SolveFailure, StepFailure, ArithmeticError, ValueError) as err:

@@ -1,0 +1,223 @@
+"""`fila continue`: pseudo-arclength continuation of steady or periodic branches, over MPI ranks.
+
+Branches: one per point of the swept model options (e.g. -fil_kappa0 0,0.785,1.571,2.356). Ranks take
+branches dynamically (first come, by an exclusive claim file next to the output), so that cheap and
+expensive branches balance; each rank owns its branch, its state and its PETSc objects on
+PETSC_COMM_SELF, and a failure ends that branch only. One HDF5 file per branch (-o PATH, or PATH_kNNN.h5
+for several), written point by point; a rerun resumes from PATH.partial; SIGTERM stops cleanly.
+"""
+import os
+import signal
+import time
+
+import numpy as np
+
+from ..continuation.branch import run_branch
+from ..continuation.problems import PARAMS, PeriodicBranch, SteadyBranch
+from ..io.branch_file import BranchWriter, read_branch
+from ..model.filament import Filament
+from ..model.tau import relaxation_time
+from ..states.orbit import solve_orbit
+from ..states.steady import solve_steady, steady_from_rest
+from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, Opt, OptionError
+
+BRANCHES = ("steady", "periodic")
+CONT_OPTIONS = [
+    Opt("cont_param", str, "f", "-", " | ".join(PARAMS), "continuation parameter", PARAMS),
+    Opt("cont_end", float, float("nan"), "parameter's", "finite, != start", "where the branch ends (required)"),
+    Opt("cont_branch", str, "steady", "-", " | ".join(BRANCHES), "steady states or periodic orbits", BRANCHES),
+    Opt("cont_init_file", str, "", "path", "fila state/orbit/IVP/branch file",
+        "start state (steady: default the branch from the rest arc; periodic: required)"),
+    Opt("cont_special", int, -1, "-", ">= 0", "with a branch file: start at its special point K (Hopf: the orbit)"),
+    Opt("cont_hopf_amplitude", float, 0.05, "rad", "> 0", "size of the critical eigenvector in the orbit guess"),
+    Opt("cont_ds", float, 0.05, "arclength", "> 0", "first step (in (state [rad], parameter / scale))"),
+    Opt("cont_ds_min", float, 1e-4, "arclength", "> 0", "smallest step before the branch is ended"),
+    Opt("cont_ds_max", float, 0.5, "arclength", ">= ds", "largest step"),
+    Opt("cont_param_scale", float, 0.0, "parameter's", "> 0 (0: 10 for f, 1 else)", "parameter scale in the arclength"),
+    Opt("cont_max_points", int, 200, "-", ">= 2", "points on a branch"),
+    Opt("cont_nev", int, 6, "-", ">= 2", "eigenvalues or multipliers per point (doubled while all are unstable)"),
+    Opt("cont_detect", bool, True, "-", "true | false", "detect, classify and locate bifurcations"),
+    Opt("cont_locate_tol", float, 1e-3, "parameter's", "> 0", "bracket width of a located bifurcation"),
+    Opt("orbit_steps", int, 200, "-", ">= 10", "BDF2 steps per period (periodic branches)"),
+    Opt("accuracy", float, 1e-10, "rad/tau or rad", "(0, 1e-3]", "corrector target |G|_inf"),
+]
+OPTIONS = MODEL_OPTIONS + CONT_OPTIONS + OUTPUT_OPTIONS
+HELP_GROUPS = [("model (swept options give one branch each)", MODEL_OPTIONS),
+               ("continuation (corrector SNES under -cont_snes_, -cont_ksp_)", CONT_OPTIONS),
+               ("output", OUTPUT_OPTIONS)]
+SOLVER_PREFIXES = ("cont_snes_", "cont_ksp_", "cont_pc_", "orbit_snes_", "orbit_ksp_", "eps_", "st_", "bv_", "ds_")
+SWEEPABLE = ("fil_f", "fil_kappa0", "fil_beta")
+
+
+def validate(v, plist):
+    if not np.isfinite(v["cont_end"]):
+        raise OptionError("-cont_end is required: the parameter value where the branch ends")
+    for name in ("cont_ds", "cont_ds_min", "cont_locate_tol", "cont_hopf_amplitude"):
+        if not v[name] > 0:
+            raise OptionError(f"-{name} {v[name]} is out of range: allowed > 0")
+    if v["cont_ds_max"] < v["cont_ds"] or v["cont_ds_min"] > v["cont_ds"]:
+        raise OptionError("-cont_ds_min <= -cont_ds <= -cont_ds_max is required")
+    if v["cont_max_points"] < 2 or v["cont_nev"] < 2:
+        raise OptionError("-cont_max_points and -cont_nev must be >= 2")
+    if not 0 < v["accuracy"] <= 1e-3:
+        raise OptionError(f"-accuracy {v['accuracy']} is out of range: allowed (0, 1e-3]")
+    if v["cont_branch"] == "periodic" and not v["cont_init_file"]:
+        raise OptionError("-cont_branch periodic needs -cont_init_file (an IVP, orbit or branch file)")
+    if f"fil_{v['cont_param']}" in SWEEPABLE and isinstance(v.get(f"fil_{v['cont_param']}"), list) and len(plist) > 1:
+        swept = {p.as_dict()[v["cont_param"]] for p in plist}
+        if len(swept) > 1:
+            raise OptionError(f"-fil_{v['cont_param']} is the continuation parameter: give one start value")
+    if not v["o"]:
+        raise OptionError("-o PATH is required: branches are written as they are computed")
+
+
+def output_paths(v, n):
+    if n == 1:
+        return [v["o"]]
+    stem = v["o"][:-3] if v["o"].endswith(".h5") else v["o"]
+    return [f"{stem}_k{k:03d}.h5" for k in range(n)]
+
+
+def settings(v, p):
+    param = v["cont_param"]
+    scale = v["cont_param_scale"] or (10.0 if param == "f" else 1.0)
+    return {"start": getattr(p, param), "end": v["cont_end"], "ds": v["cont_ds"], "ds_min": v["cont_ds_min"],
+            "ds_max": v["cont_ds_max"], "lam_scale": scale, "max_points": v["cont_max_points"],
+            "nev": v["cont_nev"], "detect": v["cont_detect"], "locate_tol": v["cont_locate_tol"],
+            "accuracy": v["accuracy"]}
+
+
+def first_point(problem, p, v, say):
+    """The branch's first point at the start parameter value."""
+    fil, tau = Filament(p), problem.tau
+    lam = getattr(p, problem.param)
+    path = v["cont_init_file"]
+    if v["cont_special"] >= 0:
+        meta, _, _, special = read_branch(path)
+        if v["cont_special"] >= len(special):
+            raise OptionError(f"-cont_special {v['cont_special']}: {path} has {len(special)} special points")
+        sp = special[v["cont_special"]]
+        if problem.kind == "periodic":
+            if sp["type"] != "hopf":
+                raise OptionError(f"-cont_special {v['cont_special']} is a {sp['type']}, not a Hopf point")
+            return hopf_orbit(problem, p, sp, v, say)
+        return {"q": sp["q"], "T": None, "lam": float(sp["lam"])}
+    if problem.kind == "steady":
+        if path:
+            from ..io.hdf5 import read_state
+            q, _ = solve_steady(fil, read_state(path, p.N), tau, accuracy=v["accuracy"])
+        else:
+            q, _ = steady_from_rest(fil, tau, accuracy=v["accuracy"])
+        return {"q": q, "T": None, "lam": lam}
+    from .orbit import initial_guess
+    q0, T0 = initial_guess(path, p.N, 0.0)
+    q, T, _ = solve_orbit(fil, q0, T0, tau, steps=problem.steps, accuracy=v["accuracy"])
+    return {"q": q, "T": T, "lam": lam}
+
+
+def hopf_orbit(problem, p, sp, v, say):
+    """The periodic branch at a Hopf point: the steady state plus eps Re(v), period 2 pi / omega, solved
+    a little past the Hopf point on its unstable side."""
+    k = int(np.argmin(np.abs(sp["eigenvalues"].real)))
+    omega = abs(sp["eigenvalues"][k].imag)
+    vec = sp["vector"] / np.linalg.norm(sp["vector"])
+    lam_star = float(sp["lam"])
+    forward = np.sign(sp["lam_bracket"][1] - sp["lam_bracket"][0]) or 1.0   # the branch's direction there
+    unstable_side = forward if sp["n_after"] > sp["n_before"] else -forward
+    lam = lam_star + unstable_side * 5 * v["cont_locate_tol"]
+    fil = problem.filament(lam)
+    q0 = fil.perturb(sp["q"], v["cont_hopf_amplitude"] * vec.real)
+    say(f"  Hopf at {problem.param} = {lam_star:.6f}: omega = {omega:.6f}/tau, orbit guess at {lam:.6f}")
+    q, T, _ = solve_orbit(fil, q0, 2 * np.pi / omega, problem.tau, steps=problem.steps, accuracy=v["accuracy"])
+    return {"q": q, "T": T, "lam": lam}
+
+
+def claim(path, token):
+    """Exclusive claim of a branch for this run (O_EXCL: atomic on POSIX file systems)."""
+    try:
+        fd = os.open(path + ".claim", os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+    except FileExistsError:
+        return False
+    with os.fdopen(fd, "w") as fh:
+        fh.write(token)
+    return True
+
+
+class _Stop:
+    def __init__(self):
+        self.requested = False
+
+    def __call__(self, *_):
+        self.requested = True
+
+
+def run(plist, v, options_text, world):
+    rank, size = world.Get_rank(), world.Get_size()
+    quiet = v["quiet"]
+    paths = output_paths(v, len(plist))
+    token = world.bcast(f"{os.getpid()}-{time.time()}" if rank == 0 else None, root=0)
+    if rank == 0:
+        for path in paths:                       # claims of an earlier, killed run are stale
+            if os.path.exists(path + ".claim"):
+                os.remove(path + ".claim")
+    world.Barrier()
+    stop = _Stop()
+    old = {s: signal.signal(s, stop) for s in (signal.SIGTERM, signal.SIGINT)}
+    failures = 0
+    try:
+        for k, (p, path) in enumerate(zip(plist, paths)):
+            if stop.requested:
+                break
+            if os.path.exists(path) or not claim(path, token):
+                continue
+            say = (lambda *a: None) if quiet else (lambda msg, k=k: print(f"[rank {rank}, branch {k}] {msg}",
+                                                                          flush=True))
+            failures += run_one(p, v, path, options_text, say, stop)
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+    failures = world.allreduce(failures)            # also waits for every rank's branches
+    if rank == 0:
+        for path in paths:
+            if os.path.exists(path + ".claim"):
+                os.remove(path + ".claim")
+    if stop.requested:
+        return 143
+    return 1 if failures else 0
+
+
+def run_one(p, v, path, options_text, say, stop):
+    """One branch into `path`; returns 1 if it ended in an error before its first point."""
+    from ..states.steady import SolveFailure
+    kind = v["cont_branch"]
+    problem = (SteadyBranch(p, v["cont_param"], nev=v["cont_nev"]) if kind == "steady"
+               else PeriodicBranch(p, v["cont_param"], steps=v["orbit_steps"], accuracy=v["accuracy"],
+                                   nev=v["cont_nev"]))
+    s = settings(v, p)
+    meta = {"branch": kind, "param": v["cont_param"], "start": s["start"], "end": s["end"],
+            "init_file": v["cont_init_file"], "special": v["cont_special"], "orbit_steps": v["orbit_steps"]}
+    writer = BranchWriter(path, meta, p, options_text, relaxation_time(p))
+    try:
+        resumed = writer.resumed_points
+        t0 = time.perf_counter()
+        if resumed:
+            first = resumed[0]
+        else:
+            try:
+                first = first_point(problem, p, v, say)
+            except SolveFailure as err:
+                say(f"no first point: {err}")
+                writer.close()
+                return 1
+        if not resumed:
+            s["start"] = first["lam"]
+        reason = run_branch(problem, first, s, writer, say, stop=lambda: stop.requested, resumed=resumed)
+        say(f"branch ended: {reason} ({time.perf_counter() - t0:.1f} s)")
+        if stop.requested:
+            writer.close()
+        else:
+            writer.finish(reason)
+    except BaseException:
+        writer.close()
+        raise
+    return 0

@@ -1,0 +1,1 @@
+"""Continuation: pseudo-arclength stepping along steady and periodic branches, stability, bifurcations."""

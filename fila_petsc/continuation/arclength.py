@@ -1,0 +1,140 @@
+"""Pseudo-arclength continuation with a bordered, matrix-free corrector (PETSc SNES, GMRES).
+
+Coordinates of a step: X = (u, s) with u the branch unknowns in the chart about the last point and
+s = lam / lam_scale the scaled parameter. The predictor is X_k + ds t_k, t_k the secant of the last two
+points (the first step moves the parameter alone); the corrector solves
+    [ G(u, lam) ;  t_k . (X - X_pred) ] = 0
+where the arclength row leaves the period out (`in_norm`). Step control: the step grows by 1.5 after an
+easy correction (<= 2 Newton steps) and shrinks by 0.5 after a hard one (>= 5) or a large predictor
+error (> ds/2), and is halved and retried after a failure, down to ds_min. Folds are passed because the
+parameter is an unknown.
+"""
+import numpy as np
+
+from ..states.steady import CentralDifferenceJacobian, PETSc, SNES_REASONS, make_shell
+
+
+class CorrectorFailure(RuntimeError):
+    pass
+
+
+def weighted_norm(x, mask):
+    return float(np.linalg.norm(x[np.append(mask, True)]))
+
+
+def correct(problem, base, X_pred, tangent, accuracy, prefix="cont_", max_it=10, comm=None):
+    """Newton-Krylov on the bordered system from X_pred. Returns (X, iterations)."""
+    comm = comm or PETSc.COMM_SELF
+    G = problem.residual_function(base)
+    scale = problem.lam_scale
+    mask = np.append(problem.in_norm, True)
+    t = np.where(mask, tangent, 0.0)
+
+    def H(X):
+        return np.append(G(X[:-1], X[-1] * scale), t @ (X - X_pred))
+
+    n = len(X_pred)
+    forward = problem.kind == "periodic"           # one time-T map per product
+    ctx = CentralDifferenceJacobian(H, np.sqrt(problem.inner_tol) if forward else 1e-6)  # steady: 2nd order
+    if forward:
+        def apply(v, ctx=ctx):
+            nv = np.linalg.norm(v)
+            if nv == 0:
+                return np.zeros_like(v)
+            return (H(ctx.x + (ctx.h / nv) * v) - ctx.f0) * (nv / ctx.h)
+        ctx.apply = apply
+    J = make_shell(ctx, n, comm)
+    X = PETSc.Vec().createSeq(n, comm=comm)
+    R = X.duplicate()
+    X.array = X_pred
+
+    def form_function(snes, x, f):
+        f.array = H(x.array_r)
+
+    def form_jacobian(snes, x, Jm, Pm):
+        ctx.set_base(x.array_r)
+        if forward:
+            ctx.f0 = H(x.array_r)
+
+    snes = PETSc.SNES().create(comm=comm)
+    snes.setOptionsPrefix(prefix)
+    snes.setType("newtonls")
+    snes.setFunction(form_function, R)
+    snes.setJacobian(form_jacobian, J, J)
+    snes.setTolerances(atol=accuracy, rtol=1e-30, stol=1e-30, max_it=max_it)
+    ksp = snes.getKSP()
+    ksp.setType("gmres")
+    ksp.setGMRESRestart(min(n, 200))
+    ksp.getPC().setType("none")
+    ksp.setTolerances(rtol=1e-8, max_it=10 * n)
+    snes.setFromOptions()
+    snes.solve(None, X)
+    reason = snes.getConvergedReason()
+    its = snes.getIterationNumber()
+    Xa = X.array.copy()
+    rn = float(np.max(np.abs(H(Xa))))
+    for obj in (snes, J, X, R):
+        obj.destroy()
+    if reason <= 0:
+        raise CorrectorFailure(f"corrector: {SNES_REASONS.get(reason, reason)} after {its} Newton steps, "
+                               f"|H|_inf = {rn:.2e}")
+    return Xa, its
+
+
+class Continuation:
+    """Steps along one branch; `step()` returns the next point or raises CorrectorFailure at ds_min."""
+
+    def __init__(self, problem, first, direction, ds, ds_min, ds_max, accuracy, lam_scale=1.0):
+        problem.lam_scale = lam_scale
+        self.problem, self.ds, self.ds_min, self.ds_max, self.accuracy = problem, ds, ds_min, ds_max, accuracy
+        self.points = [first]
+        self.direction = float(np.sign(direction)) or 1.0
+        self.tangent = None
+
+    def _tangent(self):
+        pb = self.problem
+        cur = self.points[-1]
+        if len(self.points) < 2:
+            t = np.zeros(pb.nu + 1)
+            t[-1] = self.direction
+            return t
+        prev = self.points[-2]
+        d = np.append(pb.unknowns(cur) - pb.chart(prev, cur), (cur["lam"] - prev["lam"]) / pb.lam_scale)
+        return d / weighted_norm(d, pb.in_norm)
+
+    def step(self):
+        pb = self.problem
+        cur = self.points[-1]
+        t = self._tangent()
+        X0 = np.append(pb.unknowns(cur), cur["lam"] / pb.lam_scale)
+        ds = self.ds
+        while True:
+            X_pred = X0 + ds * t          # the period is predicted too, but not in the arclength row
+            try:
+                X, its = correct(pb, cur, X_pred, t, self.accuracy)
+                error = weighted_norm(X - X_pred, pb.in_norm)
+                # the secant predictor errs by O(ds^2); the first step has no secant yet
+                if len(self.points) > 1 and error > 0.5 * ds and ds > self.ds_min:
+                    raise CorrectorFailure(f"predictor error {error:.2e} > ds/2 = {ds / 2:.2e}")
+                break
+            except CorrectorFailure as err:
+                if ds / 2 < self.ds_min:
+                    raise CorrectorFailure(f"step size below ds_min = {self.ds_min:g}: {err}") from None
+                ds /= 2
+        point = pb.point_from(cur, X[:-1], X[-1] * pb.lam_scale)
+        point.update(ds=ds, newton=its)
+        self.ds = min(self.ds_max, ds * (1.5 if its <= 2 else 0.5 if its >= 5 else 1.0))
+        self.tangent = t
+        self.points.append(point)
+        return point
+
+    def corrected_at(self, sigma):
+        """The point at arclength sigma * ds_last beyond the second-last point (for bisection)."""
+        pb = self.problem
+        base = self.points[-2]
+        t = self.tangent
+        ds = self.points[-1]["ds"] * sigma
+        X0 = np.append(pb.unknowns(base), base["lam"] / pb.lam_scale)
+        X_pred = X0 + ds * t
+        X, _ = correct(pb, base, X_pred, t, self.accuracy)
+        return pb.point_from(base, X[:-1], X[-1] * pb.lam_scale)

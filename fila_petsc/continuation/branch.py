@@ -1,0 +1,123 @@
+"""Follow one branch: continuation steps, the spectrum at every point, bifurcations detected, classified
+and located.
+
+Detection: the number of unstable eigenvalues (steady: Re > 0) or non-trivial multipliers (|mu| > 1)
+changes between two points. Location: bisection in arclength between them, every trial point corrected
+and its spectrum recomputed, until the parameter bracket is below `locate_tol`. Classification from the
+eigenvalue nearest the stability boundary at the first point past it: steady, a complex pair -> Hopf, a
+real eigenvalue -> fold (the parameter turned back) or branch point; periodic, a complex pair -> torus,
+a real multiplier near +1 -> fold or branch point, near -1 -> period doubling.
+"""
+import numpy as np
+
+from .arclength import Continuation, CorrectorFailure
+
+
+def spectrum_with_margin(problem, point, nev):
+    """Spectrum with enough eigenvalues that the last one is stable (so the unstable count is exact)."""
+    n = nev
+    while True:
+        values, vectors = problem.spectrum(point, n)
+        if problem.unstable(values) < len(values) or n >= problem.ndof - 2:
+            return values, vectors
+        n = min(2 * n, problem.ndof - 2)
+
+
+def boundary_distance(problem, values):
+    values = np.asarray(values)
+    if problem.kind == "steady":
+        return np.abs(values.real)
+    d = np.abs(np.abs(values) - 1)
+    return np.where(np.abs(values - 1) <= problem.UNIT_TOL, np.inf, d)
+
+
+def classify(problem, values, turned_back):
+    k = int(np.argmin(boundary_distance(problem, values)))
+    z = complex(values[k])
+    complex_pair = abs(z.imag) > 1e-6 * max(1.0, abs(z))
+    if problem.kind == "steady":
+        kind = "hopf" if complex_pair else ("fold" if turned_back else "branch point")
+    elif complex_pair:
+        kind = "torus"
+    elif z.real < 0:
+        kind = "period doubling"
+    else:
+        kind = "fold" if turned_back else "branch point"
+    return kind, k
+
+
+def run_branch(problem, first, settings, writer, say, stop=lambda: False, resumed=()):
+    """Continue from `first` (or the resumed points) until the parameter leaves [lo, hi], max_points, a
+    corrector failure, or a stop request. Returns the end reason."""
+    s = settings
+    lo, hi = sorted((s["start"], s["end"]))
+    cont = Continuation(problem, first, np.sign(s["end"] - s["start"]), s["ds"], s["ds_min"], s["ds_max"],
+                        s["accuracy"], s["lam_scale"])
+    name = problem.param
+    if resumed:
+        cont.points = [dict(p) for p in resumed[-2:]]
+        cont.ds = min(s["ds_max"], resumed[-1]["ds"] or s["ds"])
+        n_prev = resumed[-1]["n_unstable"]
+        count = len(resumed)
+        say(f"  resuming at point {count} ({name} = {resumed[-1]['lam']:.6g})")
+    else:
+        values, _ = spectrum_with_margin(problem, first, s["nev"])
+        n_prev = problem.unstable(values)
+        first["n_unstable"] = n_prev
+        writer.add_point(first, values, problem.measures(first))
+        count = 1
+        say(f"  point 0: {name} = {first['lam']:.6g}, unstable {n_prev}")
+    while True:
+        if stop():
+            return "stopped by signal"
+        if count >= s["max_points"]:
+            return f"max points ({s['max_points']})"
+        try:
+            point = cont.step()
+        except CorrectorFailure as err:
+            return f"corrector failed: {err}"
+        values, vectors = spectrum_with_margin(problem, point, s["nev"])
+        n = problem.unstable(values)
+        point["n_unstable"] = n
+        if n != n_prev and s["detect"]:
+            locate(problem, cont, n_prev, n, s, writer, say)
+        writer.add_point(point, values, problem.measures(point))
+        count += 1
+        T = f", T = {point['T']:.6f} tau" if point["T"] is not None else ""
+        say(f"  point {count - 1}: {name} = {point['lam']:.6g}{T}, unstable {n}, ds = {point['ds']:.3g}, "
+            f"Newton {point['newton']}")
+        n_prev = n
+        if not lo <= point["lam"] <= hi:
+            return f"left [{lo:g}, {hi:g}]"
+
+
+def locate(problem, cont, n_before, n_after, s, writer, say):
+    """Bisection in arclength between the last two points; stores the special point."""
+    a, b = cont.points[-2], cont.points[-1]
+    turned_back = cont._tangent()[-1] * cont.tangent[-1] < 0     # the parameter reversed over the step
+    lo, hi = 0.0, 1.0
+    lam_lo, lam_hi = a["lam"], b["lam"]
+    best = (b, None)
+    for _ in range(60):
+        if abs(lam_hi - lam_lo) <= s["locate_tol"]:
+            break
+        mid = 0.5 * (lo + hi)
+        try:
+            p = cont.corrected_at(mid)
+        except CorrectorFailure:
+            break
+        values, vectors = spectrum_with_margin(problem, p, s["nev"])
+        if problem.unstable(values) == n_before:
+            lo, lam_lo = mid, p["lam"]
+        else:
+            hi, lam_hi = mid, p["lam"]
+            best = (p, (values, vectors))
+    p, spec = best
+    if spec is None:
+        spec = spectrum_with_margin(problem, p, s["nev"])
+    values, vectors = spec
+    kind, k = classify(problem, values, turned_back)
+    point = dict(p, lam=0.5 * (lam_lo + lam_hi))
+    writer.add_special(kind, point, values, vectors[:, k], n_before, n_after, [lam_lo, lam_hi])
+    say(f"  ** {kind} at {problem.param} = {point['lam']:.6f} (bracket [{lam_lo:.6f}, {lam_hi:.6f}]), "
+        f"eigenvalue {complex(values[k]):.6f}, unstable {n_before} -> {n_after}")

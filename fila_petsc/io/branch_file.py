@@ -1,0 +1,112 @@
+"""One HDF5 file per branch (format fila_petsc/branch/1), written point by point.
+
+The run writes PATH.partial and flushes after every point; a finished branch is renamed to PATH. A rerun
+with the same PATH resumes from the points in PATH.partial. Layout: docs/hdf5_layout.md.
+"""
+import datetime
+import json
+import os
+
+import h5py
+import numpy as np
+
+from .hdf5 import versions
+
+FORMAT = "fila_petsc/branch/1"
+
+
+def _pairs(z):
+    z = np.asarray(z, dtype=complex)
+    return np.stack([z.real, z.imag], -1) if len(z) else np.zeros((0, 2))
+
+
+class BranchWriter:
+    def __init__(self, path, meta, params, options_text, tau):
+        self.path, self.partial = path, path + ".partial"
+        resume = os.path.exists(self.partial)
+        self.fh = h5py.File(self.partial, "a" if resume else "w")
+        if not resume:
+            fh = self.fh
+            fh.attrs.update({"format": FORMAT, "options": options_text, "tau": tau, "complete": False,
+                             "created": datetime.datetime.now(datetime.timezone.utc).isoformat(),
+                             "versions": json.dumps(versions()), "meta": json.dumps(meta),
+                             "units": json.dumps({"lam": meta["param"] + (" [K_B/L^2]" if meta["param"] == "f"
+                                                                         else " [rad]" if meta["param"] == "kappa0"
+                                                                         else " [-]"),
+                                                  "T": "tau", "eigenvalues": "1/tau (steady) or multipliers",
+                                                  "mean_bending_energy": "K_B/L", "tip": "a"})})
+            g = fh.create_group("params")
+            for k, v in params.as_dict().items():
+                g.attrs[k] = v
+            fh.create_group("points")
+            fh.create_group("special")
+            fh.flush()
+        elif json.loads(self.fh.attrs["meta"]) != meta:
+            raise ValueError(f"{self.partial} was started with other continuation settings: "
+                             f"{self.fh.attrs['meta']}; remove it or rerun with those")
+
+    @property
+    def resumed_points(self):
+        return [self._read(self.fh["points"][k]) for k in sorted(self.fh["points"])]
+
+    @property
+    def special_count(self):
+        return len(self.fh["special"])
+
+    @staticmethod
+    def _read(g):
+        a = dict(g.attrs)
+        return {"q": g["q"][()], "T": None if np.isnan(a["T"]) else float(a["T"]), "lam": float(a["lam"]),
+                "ds": float(a["ds"]), "newton": int(a["newton"]), "n_unstable": int(a["n_unstable"]),
+                "eigenvalues": g["eigenvalues"][()] @ np.array([1, 1j])}
+
+    def add_point(self, point, values, measures):
+        k = len(self.fh["points"])
+        g = self.fh["points"].create_group(f"{k:06d}")
+        g.create_dataset("q", data=point["q"])
+        g.create_dataset("eigenvalues", data=_pairs(values))
+        g.attrs.update({"lam": point["lam"], "T": np.nan if point["T"] is None else point["T"],
+                        "ds": point.get("ds", 0.0), "newton": point.get("newton", 0),
+                        "n_unstable": point["n_unstable"], "stable": point["n_unstable"] == 0,
+                        "mean_bending_energy": measures["mean_bending_energy"], "tip": measures["tip"]})
+        self.fh.flush()
+
+    def add_special(self, kind, point, values, vector, n_before, n_after, lam_bracket):
+        k = len(self.fh["special"])
+        g = self.fh["special"].create_group(f"{k:06d}")
+        g.create_dataset("q", data=point["q"])
+        g.create_dataset("eigenvalues", data=_pairs(values))
+        g.create_dataset("vector", data=vector)
+        g.attrs.update({"type": kind, "lam": point["lam"], "T": np.nan if point["T"] is None else point["T"],
+                        "n_before": n_before, "n_after": n_after, "lam_bracket": lam_bracket,
+                        "after_point": len(self.fh["points"])})
+        self.fh.flush()
+
+    def finish(self, reason):
+        self.fh.attrs["complete"] = True
+        self.fh.attrs["end_reason"] = reason
+        self.fh.close()
+        os.replace(self.partial, self.path)
+
+    def close(self):
+        if self.fh.id.valid:
+            self.fh.close()
+
+
+def read_branch(path):
+    """Points and special points of a branch file (complete or partial)."""
+    with h5py.File(path, "r") as fh:
+        meta = json.loads(fh.attrs["meta"])
+        pts = []
+        for k in sorted(fh["points"]):
+            g = fh["points"][k]
+            pts.append({**{a: g.attrs[a] for a in g.attrs}, "q": g["q"][()],
+                        "eigenvalues": g["eigenvalues"][()] @ np.array([1, 1j])})
+        special = []
+        for k in sorted(fh["special"]):
+            g = fh["special"][k]
+            special.append({**{a: (v.decode() if isinstance(v, bytes) else v) for a, v in g.attrs.items()},
+                            "q": g["q"][()], "vector": g["vector"][()],
+                            "eigenvalues": g["eigenvalues"][()] @ np.array([1, 1j])})
+        params = dict(fh["params"].attrs)
+    return meta, params, pts, special
