@@ -129,7 +129,9 @@ def hopf_orbit(problem, p, sp, v, say):
     q0 = fil.perturb(sp["q"], v["cont_hopf_amplitude"] * vec.real)
     say(f"  Hopf at {problem.param} = {lam_star:.6f}: omega = {omega:.6f}/tau, orbit guess at {lam:.6f}")
     q, T, _ = solve_orbit(fil, q0, 2 * np.pi / omega, problem.tau, steps=problem.steps, accuracy=v["accuracy"])
-    return {"q": q, "T": T, "lam": lam}
+    # the branch leaves the Hopf point growing in amplitude: start along (orbit (-) steady state)
+    hint = np.append(np.append(fil.difference(q, sp["q"]), 0.0), 0.0)
+    return {"q": q, "T": T, "lam": lam, "tangent_hint": hint}
 
 
 def claim(path, token):

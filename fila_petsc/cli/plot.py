@@ -3,6 +3,10 @@
   fila plot [trajectory] IVP.h5 [-o PNG]          snapshots (two views, one period) and the tip path
   fila plot spectrum SPECTRUM.h5 [-o PNG]        eigenvalues (real and imaginary parts) against the
                                                  swept parameter of a sweep (-fil_f a:b:step, ...)
+  fila plot bifurcation BRANCH.h5 [BRANCH2.h5 ...] [-o PNG]
+                                                 mean bending energy against the parameter, stable solid,
+                                                 unstable dashed, special points marked, one colour per
+                                                 branch; and the leading eigenvalue or Floquet exponent
   fila plot eigenvector SPECTRUM.h5 [-k K] [-c C] [-point P] [-o PNG]
                                                  eigenvector K of point P drawn as the real combinations
                                                  c (x1 + x2)/2 and c (x1 - x2)/2i of the conjugate pair,
@@ -16,7 +20,7 @@ import numpy as np
 
 from ..states.recurrence import estimate_period
 
-WHATS = ("trajectory", "eigenvector", "spectrum")
+WHATS = ("trajectory", "eigenvector", "spectrum", "bifurcation")
 
 
 def plot_trajectory(path, out, n_snapshots=12):
@@ -136,6 +140,54 @@ def plot_spectrum(path, out):
     return out
 
 
+def plot_bifurcation(paths, out):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from ..io.branch_file import read_branch
+
+    fig, ax = plt.subplots(1, 2, figsize=(12, 4.6))
+    markers = {"hopf": "o", "fold": "s", "branch point": "^", "torus": "D", "period doubling": "v"}
+    for c, path in enumerate(paths):
+        meta, params, pts, special = read_branch(path)
+        lam = np.array([p["lam"] for p in pts])
+        E = np.array([p["mean_bending_energy"] for p in pts])
+        stable = np.array([p["n_unstable"] == 0 for p in pts])
+        periodic = meta["branch"] == "periodic"
+        lead = []
+        for p in pts:
+            z = p["eigenvalues"]
+            if periodic:
+                z = z[np.abs(z - 1) > 2e-3]
+                lead.append(np.log(np.max(np.abs(z))) / p["T"] if len(z) else np.nan)
+            else:
+                lead.append(np.max(z.real))
+        color = f"C{c}"
+        label = f"{meta['branch']}: " + ", ".join(f"{k} = {params[k]:.4g}" for k in ("kappa0", "beta")
+                                                  if k != meta["param"])
+        for k in range(len(pts) - 1):        # solid where stable, dashed where not
+            style = "-" if stable[k] and stable[k + 1] else "--"
+            ax[0].plot(lam[k:k + 2], E[k:k + 2], style, color=color, label=label if k == 0 else None)
+            ax[1].plot(lam[k:k + 2], lead[k:k + 2], style, color=color)
+        for sp in special:
+            i = min(int(sp["after_point"]), len(pts) - 1)
+            ax[0].plot(sp["lam"], E[i], markers.get(sp["type"], "x"), color="k", ms=7, mfc="none")
+            ax[0].annotate(sp["type"], (sp["lam"], E[i]), fontsize=7, xytext=(3, 3), textcoords="offset points")
+    name = meta["param"]
+    unit = {"f": " [K_B/L^2]", "kappa0": " [rad]", "beta": ""}[name]
+    ax[0].set_xlabel(name + unit)
+    ax[0].set_ylabel("mean bending energy [K_B/L]")
+    ax[1].set_xlabel(name + unit)
+    ax[1].set_ylabel("leading eigenvalue Re / Floquet exponent [1/tau]")
+    ax[1].axhline(0, color="k", lw=0.8)
+    ax[0].legend(fontsize=7)
+    fig.suptitle("stable solid, unstable dashed; special points marked")
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
 def _take(args, flag, cast, default):
     if flag not in args:
         return default
@@ -158,6 +210,15 @@ def main(args):
         print(f"fila plot: {err}", file=sys.stderr)
         return 2
     what = args.pop(0) if args and args[0] in WHATS else None
+    if what == "bifurcation" and args:
+        out = out or args[0].rsplit(".", 1)[0] + "_bifurcation.png"
+        try:
+            plot_bifurcation(args, out)
+        except (OSError, KeyError) as err:
+            print(f"fila plot: {err}", file=sys.stderr)
+            return 1
+        print(json.dumps({"figure": out}))
+        return 0
     if len(args) != 1:
         print(__doc__, file=sys.stderr)
         return 2

@@ -95,9 +95,10 @@ class Continuation:
         pb = self.problem
         cur = self.points[-1]
         if len(self.points) < 2:
-            t = np.zeros(pb.nu + 1)
-            t[-1] = self.direction
-            return t
+            # the first step: along a hint in the chart of the first point (a Hopf branch grows in
+            # amplitude first) or the parameter alone
+            t = np.array(cur.get("tangent_hint", np.append(np.zeros(pb.nu), self.direction)), dtype=float)
+            return t / weighted_norm(t, pb.in_norm)
         prev = self.points[-2]
         d = np.append(pb.unknowns(cur) - pb.chart(prev, cur), (cur["lam"] - prev["lam"]) / pb.lam_scale)
         return d / weighted_norm(d, pb.in_norm)
