@@ -124,10 +124,14 @@ class Continuation:
                 ds /= 2
         point = pb.point_from(cur, X[:-1], X[-1] * pb.lam_scale)
         point.update(ds=ds, newton=its)
-        self.ds = min(self.ds_max, ds * (1.5 if its <= 2 else 0.5 if its >= 5 else 1.0))
+        self.ds = self.next_ds(ds, its)
         self.tangent = t
         self.points.append(point)
         return point
+
+    def next_ds(self, ds, newton_steps):
+        """Step after a correction of ds that took newton_steps."""
+        return min(self.ds_max, ds * (1.5 if newton_steps <= 2 else 0.5 if newton_steps >= 5 else 1.0))
 
     def corrected_at(self, sigma):
         """The point at arclength sigma * ds_last beyond the second-last point (for bisection)."""

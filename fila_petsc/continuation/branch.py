@@ -56,7 +56,8 @@ def run_branch(problem, first, settings, writer, say, stop=lambda: False, resume
     name = problem.param
     if resumed:
         cont.points = [dict(p) for p in resumed[-2:]]
-        cont.ds = min(s["ds_max"], resumed[-1]["ds"] or s["ds"])
+        if len(resumed) > 1:
+            cont.ds = cont.next_ds(resumed[-1]["ds"], resumed[-1]["newton"])
         n_prev = resumed[-1]["n_unstable"]
         count = len(resumed)
         say(f"  resuming at point {count} ({name} = {resumed[-1]['lam']:.6g})")

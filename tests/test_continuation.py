@@ -1,0 +1,99 @@
+"""fila continue: bifurcations on steady branches (published values), resume, MPI, a periodic branch."""
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import h5py
+import numpy as np
+import pytest
+
+from fila_petsc.io.branch_file import read_branch
+from conftest import run_fila
+
+K3 = 2.356194490192345
+
+
+def specials(path):
+    return read_branch(path)[3]
+
+
+def test_double_hopf_of_the_upright_state_located_to_1e3(tmp_path):
+    out = tmp_path / "b.h5"
+    run_fila("continue", "-fil_f", 30, "-cont_end", 40, "-o", out, "-quiet", check=0)
+    sp = specials(out)
+    assert [s["type"] for s in sp] == ["hopf"]
+    assert sp[0]["n_before"] == 0 and sp[0]["n_after"] == 4            # two pairs cross together
+    lo, hi = sorted(sp[0]["lam_bracket"])
+    assert hi - lo <= 1e-3 and lo <= 35.2753 <= hi + 1e-4              # the dense-path crossing, 35.2753
+    assert sp[0]["lam"] == pytest.approx(35.3, rel=0.01)
+
+
+@pytest.mark.parametrize("args, expected", [
+    (["-fil_kappa0", K3, "-fil_f", 0, "-cont_end", 19], [17.8]),
+    (["-fil_beta", 1.5, "-fil_f", 33, "-cont_end", 55], [35.3, 53.0]),
+])
+def test_published_hopf_points_on_steady_branches(tmp_path, args, expected):
+    out = tmp_path / "b.h5"
+    run_fila("continue", *args, "-o", out, "-quiet", check=0)
+    sp = specials(out)
+    assert [s["type"] for s in sp] == ["hopf"] * len(expected)
+    assert np.allclose([s["lam"] for s in sp], expected, rtol=0.01)
+
+
+def test_killed_branch_resumes_to_the_same_branch(tmp_path):
+    args = ["-fil_kappa0", K3, "-fil_f", 0, "-cont_end", 19, "-cont_ds_max", 0.2, "-quiet"]
+    full = tmp_path / "full.h5"
+    run_fila("continue", *args, "-o", full, check=0)
+    cut = tmp_path / "cut.h5"
+    cmd = [sys.executable, "-m", "fila_petsc", "continue", *map(str, args), "-o", str(cut)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        time.sleep(0.05)
+        try:
+            with h5py.File(str(cut) + ".partial", "r", locking=False) as fh:
+                if len(fh["points"]) >= 4:
+                    break
+        except (OSError, KeyError):
+            pass
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(timeout=60) == 143
+    assert os.path.exists(str(cut) + ".partial") and not os.path.exists(cut)
+    run_fila("continue", *args, "-o", cut, check=0)
+    a, b = read_branch(full), read_branch(cut)
+    assert [p["lam"] for p in a[2]] == [p["lam"] for p in b[2]]                  # bit for bit
+    assert [s["lam"] for s in a[3]] == [s["lam"] for s in b[3]]
+
+
+def test_two_branches_on_two_ranks(tmp_path):
+    out = tmp_path / "two.h5"
+    run_fila("continue", "-fil_kappa0", f"0,{K3}", "-fil_f", 10, "-cont_end", 19, "-o", out, "-quiet",
+             mpi=2, check=0)
+    a, b = tmp_path / "two_k000.h5", tmp_path / "two_k001.h5"
+    assert specials(a) == [] and [s["type"] for s in specials(b)] == ["hopf"]
+    assert not list(tmp_path.glob("*.claim"))
+    res = run_fila("plot", "bifurcation", a, b, "-o", tmp_path / "bif.png", check=0)
+    assert (tmp_path / "bif.png").stat().st_size > 10000, res.stderr
+
+
+def test_periodic_branch_from_a_hopf_point(tmp_path):
+    st = tmp_path / "st.h5"
+    run_fila("continue", "-fil_f", 34, "-cont_end", 36, "-o", st, "-quiet", check=0)
+    per = tmp_path / "per.h5"
+    run_fila("continue", "-fil_f", 35.3, "-cont_branch", "periodic", "-cont_init_file", st, "-cont_special", 0,
+             "-cont_end", 40, "-cont_max_points", 3, "-orbit_steps", 100, "-o", per, "-quiet", check=0)
+    meta, _, pts, _ = read_branch(per)
+    assert meta["branch"] == "periodic" and len(pts) == 3
+    T = [p["T"] for p in pts]
+    assert all(0.4 < x < 0.5 for x in T) and T[0] > T[1] > T[2]            # the period falls with f
+    E = [p["mean_bending_energy"] for p in pts]
+    assert E[0] < E[1] < E[2]                                               # the amplitude grows from 0
+
+
+def test_bad_continuation_input():
+    res = run_fila("continue", "-fil_f", 30, "-o", "x.h5")
+    assert res.returncode == 2 and "-cont_end is required" in res.stderr
+    res = run_fila("continue", "-fil_f", 30, "-cont_end", 40, "-cont_branch", "periodic", "-o", "x.h5")
+    assert res.returncode == 2 and "needs -cont_init_file" in res.stderr
