@@ -87,9 +87,12 @@ def test_periodic_branch_from_a_hopf_point(tmp_path):
     meta, _, pts, _ = read_branch(per)
     assert meta["branch"] == "periodic" and len(pts) == 3
     T = [p["T"] for p in pts]
-    assert all(0.4 < x < 0.5 for x in T) and T[0] > T[1] > T[2]            # the period falls with f
+    assert all(0.4 < x < 0.5 for x in T)
+    assert T[0] == pytest.approx(2 * np.pi / 13.3186, rel=1e-4)            # starts at the Hopf's 2 pi / omega
     E = [p["mean_bending_energy"] for p in pts]
-    assert E[0] < E[1] < E[2]                                               # the amplitude grows from 0
+    assert E[0] < 1e-12 < E[1] < E[2]                                       # grows from the upright state
+    lam = [p["lam"] for p in pts]
+    assert lam[0] < lam[1] < lam[2]                                         # supercritical: beyond f*
 
 
 def test_bad_continuation_input():

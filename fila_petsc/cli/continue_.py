@@ -29,7 +29,9 @@ CONT_OPTIONS = [
     Opt("cont_init_file", str, "", "path", "fila state/orbit/IVP/branch file",
         "start state (steady: default the branch from the rest arc; periodic: required)"),
     Opt("cont_special", int, -1, "-", ">= 0", "with a branch file: start at its special point K (Hopf: the orbit)"),
-    Opt("cont_hopf_amplitude", float, 0.05, "rad", "> 0", "size of the critical eigenvector in the orbit guess"),
+    Opt("cont_hopf_mode", str, "standing", "-", "standing | rotating",
+        "orbit guess Re(v), or Re(v) + Im(R_z(90) v): the rotating wave (whirling) of the isotropic case",
+        ("standing", "rotating")),
     Opt("cont_ds", float, 0.05, "arclength", "> 0", "first step (in (state [rad], parameter / scale))"),
     Opt("cont_ds_min", float, 1e-4, "arclength", "> 0", "smallest step before the branch is ended"),
     Opt("cont_ds_max", float, 0.5, "arclength", ">= ds", "largest step"),
@@ -52,7 +54,7 @@ SWEEPABLE = ("fil_f", "fil_kappa0", "fil_beta")
 def validate(v, plist):
     if not np.isfinite(v["cont_end"]):
         raise OptionError("-cont_end is required: the parameter value where the branch ends")
-    for name in ("cont_ds", "cont_ds_min", "cont_locate_tol", "cont_hopf_amplitude"):
+    for name in ("cont_ds", "cont_ds_min", "cont_locate_tol"):
         if not v[name] > 0:
             raise OptionError(f"-{name} {v[name]} is out of range: allowed > 0")
     if v["cont_ds_max"] < v["cont_ds"] or v["cont_ds_min"] > v["cont_ds"]:
@@ -116,22 +118,25 @@ def first_point(problem, p, v, say):
 
 
 def hopf_orbit(problem, p, sp, v, say):
-    """The periodic branch at a Hopf point: the steady state plus eps Re(v), period 2 pi / omega, solved
-    a little past the Hopf point on its unstable side."""
+    """The periodic branch at a Hopf point starts at the steady state itself, a trivial orbit of period
+    2 pi / omega, and leaves it along the critical mode: the first step's tangent is w (amplitude only)
+    and its phase condition the mode's time derivative (F vanishes there). w = Re(v) for a standing
+    wave; for the degenerate pairs of the isotropic case, Re(v) + Im(R v), R the rotation by 90
+    degrees about z that maps one pair onto the other, gives the rotating wave (whirling)."""
     k = int(np.argmin(np.abs(sp["eigenvalues"].real)))
     omega = abs(sp["eigenvalues"][k].imag)
     vec = sp["vector"] / np.linalg.norm(sp["vector"])
-    lam_star = float(sp["lam"])
-    forward = np.sign(sp["lam_bracket"][1] - sp["lam_bracket"][0]) or 1.0   # the branch's direction there
-    unstable_side = forward if sp["n_after"] > sp["n_before"] else -forward
-    lam = lam_star + unstable_side * 5 * v["cont_locate_tol"]
-    fil = problem.filament(lam)
-    q0 = fil.perturb(sp["q"], v["cont_hopf_amplitude"] * vec.real)
-    say(f"  Hopf at {problem.param} = {lam_star:.6f}: omega = {omega:.6f}/tau, orbit guess at {lam:.6f}")
-    q, T, _ = solve_orbit(fil, q0, 2 * np.pi / omega, problem.tau, steps=problem.steps, accuracy=v["accuracy"])
-    # the branch leaves the Hopf point growing in amplitude: start along (orbit (-) steady state)
-    hint = np.append(np.append(fil.difference(q, sp["q"]), 0.0), 0.0)
-    return {"q": q, "T": T, "lam": lam, "tangent_hint": hint}
+    direction, phase = vec.real, vec.imag
+    if v["cont_hopf_mode"] == "rotating":
+        if p.planar:
+            raise OptionError("-cont_hopf_mode rotating needs the 3D model")
+        r = vec.reshape(-1, 3)
+        turned = np.stack([-r[:, 1], r[:, 0], r[:, 2]], 1).ravel()      # R_z(90 degrees) per segment
+        direction, phase = vec.real + turned.imag, vec.imag - turned.real
+    say(f"  Hopf at {problem.param} = {float(sp['lam']):.6f}: omega = {omega:.6f}/tau, T = {2 * np.pi / omega:.6f} tau")
+    hint = np.append(direction / np.linalg.norm(direction), [0.0, 0.0])
+    return {"q": sp["q"], "T": 2 * np.pi / omega, "lam": float(sp["lam"]), "tangent_hint": hint,
+            "phase_vector": phase / np.linalg.norm(phase)}
 
 
 def claim(path, token):
@@ -197,12 +202,13 @@ def run_one(p, v, path, options_text, say, stop):
                                    nev=v["cont_nev"]))
     s = settings(v, p)
     meta = {"branch": kind, "param": v["cont_param"], "start": s["start"], "end": s["end"],
-            "init_file": v["cont_init_file"], "special": v["cont_special"], "orbit_steps": v["orbit_steps"]}
+            "init_file": v["cont_init_file"], "special": v["cont_special"], "orbit_steps": v["orbit_steps"],
+            "hopf_mode": v["cont_hopf_mode"]}
     writer = BranchWriter(path, meta, p, options_text, relaxation_time(p))
     try:
         resumed = writer.resumed_points
         t0 = time.perf_counter()
-        if resumed:
+        if len(resumed) > 1:
             first = resumed[0]
         else:
             try:
@@ -211,7 +217,9 @@ def run_one(p, v, path, options_text, say, stop):
                 say(f"no first point: {err}")
                 writer.close()
                 return 1
-        if not resumed:
+        if resumed:
+            first["n_unstable"] = resumed[0]["n_unstable"]
+        else:
             s["start"] = first["lam"]
         reason = run_branch(problem, first, s, writer, say, stop=lambda: stop.requested, resumed=resumed)
         say(f"branch ended: {reason} ({time.perf_counter() - t0:.1f} s)")

@@ -55,7 +55,8 @@ def run_branch(problem, first, settings, writer, say, stop=lambda: False, resume
                         s["accuracy"], s["lam_scale"])
     name = problem.param
     if resumed:
-        cont.points = [dict(p) for p in resumed[-2:]]
+        # one stored point: start again from `first`, which carries the first step's hints
+        cont.points = [dict(p) for p in resumed[-2:]] if len(resumed) > 1 else [first]
         if len(resumed) > 1:
             cont.ds = cont.next_ds(resumed[-1]["ds"], resumed[-1]["newton"])
         n_prev = resumed[-1]["n_unstable"]

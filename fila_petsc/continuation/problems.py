@@ -87,9 +87,11 @@ class PeriodicBranch(SteadyBranch):
         return np.append(self.filament(base["lam"]).difference(point["q"], base["q"]), point["T"])
 
     def residual_function(self, base):
-        fil = self.filament(base["lam"])
-        fq = fil.rhs(base["q"])
-        fhat = fq / np.linalg.norm(fq)
+        if "phase_vector" in base:            # the trivial orbit at a Hopf point, where F = 0
+            fhat = base["phase_vector"]
+        else:
+            fq = self.filament(base["lam"]).rhs(base["q"])
+            fhat = fq / np.linalg.norm(fq)
 
         def residual(u, lam):
             return Shooting(self.filament(lam), self.tau, self.steps, self.inner_tol).residual(base["q"], fhat, u)
