@@ -157,8 +157,8 @@ def plot_bifurcation(paths, out):
         lead = []
         for p in pts:
             z = p["eigenvalues"]
-            if periodic:
-                z = z[np.abs(z - 1) > 2e-3]
+            if periodic:          # the largest multiplier besides the trivial one(s), those nearest 1
+                z = z[np.argsort(np.abs(z - 1))[int(p.get("n_trivial", 1)):]]
                 lead.append(np.log(np.max(np.abs(z))) / p["T"] if len(z) else np.nan)
             else:
                 lead.append(np.max(z.real))

@@ -18,21 +18,20 @@ def spectrum_with_margin(problem, point, nev):
     n = nev
     while True:
         values, vectors = problem.spectrum(point, n)
-        if problem.unstable(values) < len(values) or n >= problem.ndof - 2:
+        if problem.unstable(values, point) < len(values) - 2 or n >= problem.ndof - 2:
             return values, vectors
         n = min(2 * n, problem.ndof - 2)
 
 
-def boundary_distance(problem, values):
+def classify(problem, values, point, turned_back):
+    """The bifurcation's type and the index (in `values`) of the eigenvalue or multiplier that crossed."""
     values = np.asarray(values)
     if problem.kind == "steady":
-        return np.abs(values.real)
-    d = np.abs(np.abs(values) - 1)
-    return np.where(np.abs(values - 1) <= problem.UNIT_TOL, np.inf, d)
-
-
-def classify(problem, values, turned_back):
-    k = int(np.argmin(boundary_distance(problem, values)))
+        k = int(np.argmin(np.abs(values.real)))
+    else:
+        candidates = problem.nontrivial(values, point)
+        z0 = candidates[np.argmin(np.abs(np.abs(candidates) - 1))]
+        k = int(np.argmin(np.abs(values - z0)))
     z = complex(values[k])
     complex_pair = abs(z.imag) > 1e-6 * max(1.0, abs(z))
     if problem.kind == "steady":
@@ -64,7 +63,7 @@ def run_branch(problem, first, settings, writer, say, stop=lambda: False, resume
         say(f"  resuming at point {count} ({name} = {resumed[-1]['lam']:.6g})")
     else:
         values, _ = spectrum_with_margin(problem, first, s["nev"])
-        n_prev = problem.unstable(values)
+        n_prev = problem.unstable(values, first)
         first["n_unstable"] = n_prev
         writer.add_point(first, values, problem.measures(first))
         count = 1
@@ -79,7 +78,7 @@ def run_branch(problem, first, settings, writer, say, stop=lambda: False, resume
         except CorrectorFailure as err:
             return f"corrector failed: {err}"
         values, vectors = spectrum_with_margin(problem, point, s["nev"])
-        n = problem.unstable(values)
+        n = problem.unstable(values, point)
         point["n_unstable"] = n
         if n != n_prev and s["detect"]:
             locate(problem, cont, n_prev, n, s, writer, say)
@@ -109,7 +108,7 @@ def locate(problem, cont, n_before, n_after, s, writer, say):
         except CorrectorFailure:
             break
         values, vectors = spectrum_with_margin(problem, p, s["nev"])
-        if problem.unstable(values) == n_before:
+        if problem.unstable(values, p) == n_before:
             lo, lam_lo = mid, p["lam"]
         else:
             hi, lam_hi = mid, p["lam"]
@@ -118,7 +117,7 @@ def locate(problem, cont, n_before, n_after, s, writer, say):
     if spec is None:
         spec = spectrum_with_margin(problem, p, s["nev"])
     values, vectors = spec
-    kind, k = classify(problem, values, turned_back)
+    kind, k = classify(problem, values, p, turned_back)
     point = dict(p, lam=0.5 * (lam_lo + lam_hi))
     writer.add_special(kind, point, values, vectors[:, k], n_before, n_after, [lam_lo, lam_hi])
     say(f"  ** {kind} at {problem.param} = {point['lam']:.6f} (bracket [{lam_lo:.6f}, {lam_hi:.6f}]), "

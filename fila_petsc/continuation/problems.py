@@ -58,8 +58,10 @@ class SteadyBranch:
         J.destroy()
         return w, V
 
-    @staticmethod
-    def unstable(values):
+    def nontrivial(self, values, point):
+        return np.asarray(values)
+
+    def unstable(self, values, point):
         return int(np.sum(np.real(values) > 0))
 
     def measures(self, point):
@@ -69,7 +71,6 @@ class SteadyBranch:
 
 class PeriodicBranch(SteadyBranch):
     kind = "periodic"
-    UNIT_TOL = 2e-3     # multipliers this close to 1 are trivial: the time shift is 1 + O(dt^2)
 
     def __init__(self, params, param, steps=200, accuracy=1e-10, nev=6, fd_step=1e-4):
         super().__init__(params, param, nev, fd_step)
@@ -103,13 +104,31 @@ class PeriodicBranch(SteadyBranch):
                                inner_tol=self.inner_tol, h=self.fd_step, nev=nev or self.nev)
         return mu, V
 
-    @classmethod
-    def unstable(cls, values):
+    def trivial_count(self, point):
+        """Unit multipliers by symmetry: the time shift, and in the isotropic 3D case the rotation about
+        z, unless the orbit is a rotating wave (its time shift is that rotation)."""
+        p = self.params
+        if p.planar or p.kappa0 != 0 or p.beta != 1:
+            return 1
+        from ..model import filament_ref
+        q = point["q"]
+        t = filament_ref.frames(q)[0][1:]
+        generator = (np.array([0.0, 0.0, 1.0]) - t).ravel()       # rotation about z, frames turned back
+        flow = self.filament(point["lam"]).rhs(q)
+        cos = abs(generator @ flow) / (np.linalg.norm(generator) * np.linalg.norm(flow))
+        return 1 if cos > 0.999 else 2
+
+    def nontrivial(self, values, point):
+        """The multipliers without the trivial ones (those nearest 1; the time shift's is 1 + O(dt^2))."""
         values = np.asarray(values)
-        return int(np.sum((np.abs(values) > 1) & (np.abs(values - 1) > cls.UNIT_TOL)))
+        order = np.argsort(np.abs(values - 1))
+        return values[np.sort(order[self.trivial_count(point):])]
+
+    def unstable(self, values, point):
+        return int(np.sum(np.abs(self.nontrivial(values, point)) > 1))
 
     def measures(self, point):
         from ..cli.orbit import one_period
         fil = self.filament(point["lam"])
         _, energy = one_period(fil, point["q"], point["T"], self.tau, self.steps, self.inner_tol)
-        return {"mean_bending_energy": energy, "tip": fil.tip(point["q"])}
+        return {"mean_bending_energy": energy, "tip": fil.tip(point["q"]), "n_trivial": self.trivial_count(point)}

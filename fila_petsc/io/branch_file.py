@@ -67,8 +67,7 @@ class BranchWriter:
         g.create_dataset("eigenvalues", data=_pairs(values))
         g.attrs.update({"lam": point["lam"], "T": np.nan if point["T"] is None else point["T"],
                         "ds": point.get("ds", 0.0), "newton": point.get("newton", 0),
-                        "n_unstable": point["n_unstable"], "stable": point["n_unstable"] == 0,
-                        "mean_bending_energy": measures["mean_bending_energy"], "tip": measures["tip"]})
+                        "n_unstable": point["n_unstable"], "stable": point["n_unstable"] == 0, **measures})
         self.fh.flush()
 
     def add_special(self, kind, point, values, vector, n_before, n_after, lam_bracket):
