@@ -32,7 +32,7 @@ def main():
         print(f"| {kap:.4f} | {beta} | {frame} | {kind} | {f:.3f} | {pub} | {100 * (f - pub) / pub:+.2f} % "
               f"| {abs(lam.imag):.3f} | {time.perf_counter() - t:.1f} |")
     _, w, _ = spectrum_at(FilamentParams(f=35.275))
-    print(f"\nDouble Hopf at kappa0 = 0, beta = 1, f = 35.275: the four rightmost eigenvalues (1/tau) are "
+    print("\nDouble Hopf at kappa0 = 0, beta = 1, f = 35.275: the four rightmost eigenvalues (1/tau) are "
           + ", ".join(f"{z.real:+.6f}{z.imag:+.6f}i" for z in w[:4]))
 
 

@@ -159,7 +159,7 @@ class _Stop:
 
 
 def run(plist, v, options_text, world):
-    rank, size = world.Get_rank(), world.Get_size()
+    rank = world.Get_rank()
     quiet = v["quiet"]
     paths = output_paths(v, len(plist))
     token = world.bcast(f"{os.getpid()}-{time.time()}" if rank == 0 else None, root=0)

@@ -15,7 +15,7 @@ from ..model.filament import Filament
 from ..model.tau import relaxation_time
 from ..spectra.dense import dense_jacobian, in_plane_fraction, sorted_eig
 from ..states.steady import CentralDifferenceJacobian, SolveFailure, make_shell, solve_steady, steady_from_rest
-from .options import ACCURACY_OPTION, MODEL_OPTIONS, OUTPUT_OPTIONS, Opt, OptionError
+from .options import ACCURACY_OPTION, Opt, OptionError
 
 SWEEPABLE = ("fil_f", "fil_kappa0", "fil_beta")
 STEADY_INITS = ("rest", "upright", "arc", "file")
