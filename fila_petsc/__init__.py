@@ -7,3 +7,4 @@ command).
 __version__ = "0.1.0"
 
 from .model.mobility import grand_mobility  # noqa: E402,F401
+__all__ = ["grand_mobility", "__version__"]
