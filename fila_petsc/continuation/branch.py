@@ -80,7 +80,9 @@ def run_branch(problem, first, settings, writer, say, stop=lambda: False, resume
         values, vectors = spectrum_with_margin(problem, point, s["nev"])
         n = problem.unstable(values, point)
         point["n_unstable"] = n
-        if n != n_prev and s["detect"]:
+        # a branch born at a Hopf point starts on the trivial orbit, whose unit multipliers say nothing
+        born_at_hopf = count == 1 and "phase_vector" in first
+        if n != n_prev and s["detect"] and not born_at_hopf:
             locate(problem, cont, n_prev, n, s, writer, say)
         writer.add_point(point, values, problem.measures(point))
         count += 1
