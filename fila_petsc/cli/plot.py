@@ -163,12 +163,18 @@ def plot_bifurcation(paths, out):
             else:
                 lead.append(np.max(z.real))
         color = f"C{c}"
-        label = f"{meta['branch']}: " + ", ".join(f"{k} = {params[k]:.4g}" for k in ("kappa0", "beta")
-                                                  if k != meta["param"])
-        for k in range(len(pts) - 1):        # solid where stable, dashed where not
-            style = "-" if stable[k] and stable[k + 1] else "--"
-            ax[0].plot(lam[k:k + 2], E[k:k + 2], style, color=color, label=label if k == 0 else None)
-            ax[1].plot(lam[k:k + 2], lead[k:k + 2], style, color=color)
+        kind = meta["branch"] + (f" ({meta['hopf_mode']} wave from Hopf)" if periodic and meta.get("special", -1) >= 0
+                                 else "")
+        label = f"{kind}: " + ", ".join(f"{k} = {params[k]:.4g}" for k in ("kappa0", "beta") if k != meta["param"])
+        seg_stable = stable[:-1] & stable[1:]
+        start = 0
+        for k in range(1, len(seg_stable) + 1):   # runs of segments: solid where stable, dashed where not
+            if k == len(seg_stable) or seg_stable[k] != seg_stable[start]:
+                style = "-" if seg_stable[start] else "--"
+                sl = slice(start, k + 1)
+                ax[0].plot(lam[sl], E[sl], style, color=color, label=label if start == 0 else None)
+                ax[1].plot(lam[sl], np.array(lead)[sl], style, color=color)
+                start = k
         for sp in special:
             i = min(int(sp["after_point"]), len(pts) - 1)
             ax[0].plot(sp["lam"], E[i], markers.get(sp["type"], "x"), color="k", ms=7, mfc="none")
