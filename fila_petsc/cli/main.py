@@ -41,7 +41,7 @@ NAMES = {"ivp": "initial-value problem (BDF2), HDF5 trajectory and JSON summary"
          "orbit": "periodic orbit by shooting (SNES) from an IVP file, Floquet multipliers (SLEPc)",
          "continue": "pseudo-arclength continuation of steady/periodic branches, bifurcations located",
          "spectrum": "steady states and their rightmost eigenvalues (SLEPc)",
-         "plot": "figures from a result file: fila plot [trajectory] FILE [-o PNG]"}
+         "plot": "figures: fila plot trajectory|eigenvector|spectrum|bifurcation FILE... [-o PNG]"}
 
 
 def usage():
