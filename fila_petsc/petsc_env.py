@@ -15,13 +15,16 @@ def _add_candidates(env, pattern):
 
 
 def import_petsc(argv=None):
-    """Initialise petsc4py with argv (PETSc options) and return the PETSc module."""
+    """Initialise petsc4py with argv (PETSc options; none by default) and return the PETSc module.
+
+    The first call decides: the `fila` command makes it with its options before importing any solver
+    module; library users who want command-line options call import_petsc(sys.argv) first."""
     try:
         import petsc4py
     except ImportError:
         _add_candidates("PETSC_DIR", "/usr/lib/petscdir/petsc*/*-real")
         import petsc4py
-    petsc4py.init(argv if argv is not None else sys.argv)
+    petsc4py.init(argv if argv is not None else sys.argv[:1])
     from petsc4py import PETSc
     return PETSc
 
@@ -32,6 +35,6 @@ def import_slepc():
     except ImportError:
         _add_candidates("SLEPC_DIR", "/usr/lib/slepcdir/slepc*/*-real")
         import slepc4py
-    slepc4py.init(sys.argv)
+    slepc4py.init(sys.argv[:1])    # PETSc is initialised first, with the options (import_petsc)
     from slepc4py import SLEPc
     return SLEPc

@@ -115,3 +115,15 @@ def test_runs_under_mpiexec_two_ranks(tmp_path):
     assert res.stdout.count("fila ivp: done") == 1
     with h5py.File(h5) as fh:
         assert fh.attrs["complete"]
+
+
+def test_help_is_ours_not_petscs():
+    res = run_fila("-help", check=0)
+    assert res.stdout.startswith("usage: fila") and "PETSc Release Version" not in res.stdout
+    res = run_fila("steady", "-help", check=0)
+    assert "PETSc Release Version" not in res.stdout and "-steady_init" in res.stdout
+
+
+def test_solver_options_reach_petsc(tmp_path):
+    res = run_fila("steady", "-fil_kappa0", 1.0, "-fil_f", 5, "-steady_snes_monitor", "-quiet", check=0)
+    assert "SNES Function norm" in res.stdout

@@ -6,7 +6,6 @@ from ..integrate.bdf2 import StepFailure
 from ..io.hdf5 import StateFileError
 from ..model.params import ParameterError
 from ..states.dense import SteadyFailure
-from ..states.steady import SolveFailure
 from .options import (MODEL_OPTIONS, OUTPUT_OPTIONS, OptionError, check_unknown, help_text, model_params_list,
                       read_options)
 
@@ -70,7 +69,8 @@ def main(argv=None):
     helps = ("-h", "-help", "--help")
     PETSc = import_petsc([f"fila {name}"] + [a for a in rest if a not in helps])
     world = PETSc.COMM_WORLD.tompi4py()
-    cmd = _commands()[name]
+    cmd = _commands()[name]          # imports the solver modules: after PETSc has its options
+    from ..states.steady import SolveFailure
     if any(a in helps for a in rest):
         if world.Get_rank() == 0:
             print(help_text(name, cmd.help_groups))
