@@ -61,7 +61,7 @@ def correct(problem, base, X_pred, tangent, accuracy, prefix="cont_", max_it=10,
     snes.setType("newtonls")
     snes.setFunction(form_function, R)
     snes.setJacobian(form_jacobian, J, J)
-    snes.setTolerances(atol=accuracy, rtol=1e-30, stol=1e-30, max_it=max_it)
+    snes.setTolerances(atol=accuracy * np.sqrt(n), rtol=1e-30, stol=1e-30, max_it=max_it)  # ~ |H|_inf <= accuracy
     ksp = snes.getKSP()
     ksp.setType("gmres")
     ksp.setGMRESRestart(min(n, 200))
@@ -75,7 +75,7 @@ def correct(problem, base, X_pred, tangent, accuracy, prefix="cont_", max_it=10,
     rn = float(np.max(np.abs(H(Xa))))
     for obj in (snes, J, X, R):
         obj.destroy()
-    if reason <= 0:
+    if reason <= 0 and not rn <= accuracy:       # a line search stalled at the target is still converged
         raise CorrectorFailure(f"corrector: {SNES_REASONS.get(reason, reason)} after {its} Newton steps, "
                                f"|H|_inf = {rn:.2e}")
     return Xa, its
