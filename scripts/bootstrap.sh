@@ -40,11 +40,13 @@ elif [ "${FILA_INSTALL:-apt}" = apt ] && command -v apt-get >/dev/null 2>&1 \
 else
   base=$(command -v python3); source="pip build from source (petsc, petsc4py, slepc, slepc4py)"
   say "no apt-get: building PETSc and SLEPc from source with pip (15-20 minutes)"
+  # needs a C compiler, MPI (mpicc) and BLAS/LAPACK development files on the machine
   "$base" -m venv "$venv"
   export PETSC_CONFIGURE_OPTIONS=${PETSC_CONFIGURE_OPTIONS:---with-fc=0 --with-debugging=0}
-  "$venv/bin/pip" install -q "numpy<2" mpi4py h5py pytest matplotlib scipy
-  "$venv/bin/pip" install -q petsc && "$venv/bin/pip" install -q petsc4py
-  "$venv/bin/pip" install -q slepc && "$venv/bin/pip" install -q slepc4py
+  "$venv/bin/pip" install -q "numpy<2" cython setuptools wheel
+  "$venv/bin/pip" install -q petsc && "$venv/bin/pip" install -q --no-build-isolation petsc4py
+  "$venv/bin/pip" install -q slepc && "$venv/bin/pip" install -q --no-build-isolation slepc4py
+  "$venv/bin/pip" install -q --no-build-isolation mpi4py h5py pytest matplotlib scipy
   base=$venv/bin/python
 fi
 
