@@ -11,7 +11,7 @@ parameter is an unknown.
 """
 import numpy as np
 
-from ..states.steady import CentralDifferenceJacobian, PETSc, SNES_REASONS, make_shell
+from ..states.steady import CentralDifferenceJacobian, ForwardDifferenceJacobian, newton_krylov
 
 
 class CorrectorFailure(RuntimeError):
@@ -24,7 +24,6 @@ def weighted_norm(x, mask):
 
 def correct(problem, base, X_pred, tangent, accuracy, prefix="cont_", max_it=10, comm=None):
     """Newton-Krylov on the bordered system from X_pred. Returns (X, iterations)."""
-    comm = comm or PETSc.COMM_SELF
     G = problem.residual_function(base)
     scale = problem.lam_scale
     mask = np.append(problem.in_norm, True)
@@ -34,49 +33,14 @@ def correct(problem, base, X_pred, tangent, accuracy, prefix="cont_", max_it=10,
         return np.append(G(X[:-1], X[-1] * scale), t @ (X - X_pred))
 
     n = len(X_pred)
-    forward = problem.kind == "periodic"           # one time-T map per product
-    ctx = CentralDifferenceJacobian(H, np.sqrt(problem.inner_tol) if forward else 1e-6)  # steady: 2nd order
-    if forward:
-        def apply(v, ctx=ctx):
-            nv = np.linalg.norm(v)
-            if nv == 0:
-                return np.zeros_like(v)
-            return (H(ctx.x + (ctx.h / nv) * v) - ctx.f0) * (nv / ctx.h)
-        ctx.apply = apply
-    J = make_shell(ctx, n, comm)
-    X = PETSc.Vec().createSeq(n, comm=comm)
-    R = X.duplicate()
-    X.array = X_pred
-
-    def form_function(snes, x, f):
-        f.array = H(x.array_r)
-
-    def form_jacobian(snes, x, Jm, Pm):
-        ctx.set_base(x.array_r)
-        if forward:
-            ctx.f0 = H(x.array_r)
-
-    snes = PETSc.SNES().create(comm=comm)
-    snes.setOptionsPrefix(prefix)
-    snes.setType("newtonls")
-    snes.setFunction(form_function, R)
-    snes.setJacobian(form_jacobian, J, J)
-    snes.setTolerances(atol=accuracy * np.sqrt(n), rtol=1e-30, stol=1e-30, max_it=max_it)  # ~ |H|_inf <= accuracy
-    ksp = snes.getKSP()
-    ksp.setType("gmres")
-    ksp.setGMRESRestart(min(n, 200))
-    ksp.getPC().setType("none")
-    ksp.setTolerances(rtol=1e-8, max_it=10 * n)
-    snes.setFromOptions()
-    snes.solve(None, X)
-    reason = snes.getConvergedReason()
-    its = snes.getIterationNumber()
-    Xa = X.array.copy()
+    # periodic: forward differences, one time-T map per product; steady: central, 2nd order
+    jac = (ForwardDifferenceJacobian(H, np.sqrt(problem.inner_tol)) if problem.kind == "periodic"
+           else CentralDifferenceJacobian(H, 1e-6))
+    Xa, info = newton_krylov(H, X_pred, prefix, accuracy * np.sqrt(n), max_it, jac, 1e-8, comm)  # ~ |H|_inf
+    reason, its = info["reason"], info["iterations"]
     rn = float(np.max(np.abs(H(Xa))))
-    for obj in (snes, J, X, R):
-        obj.destroy()
     if reason <= 0 and not rn <= accuracy:       # a line search stalled at the target is still converged
-        raise CorrectorFailure(f"corrector: {SNES_REASONS.get(reason, reason)} after {its} Newton steps, "
+        raise CorrectorFailure(f"corrector: {info['snes_reason']} after {its} Newton steps, "
                                f"|H|_inf = {rn:.2e}")
     return Xa, its
 

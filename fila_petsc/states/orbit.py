@@ -15,7 +15,7 @@ step sqrt(A/100), the SNES target |R|_inf <= A; each can still be overridden (-i
 import numpy as np
 
 from ..integrate.bdf2 import StepFailure, flow_map
-from .steady import CentralDifferenceJacobian, PETSc, SNES_REASONS, KSP_REASONS, SolveFailure, make_shell
+from .steady import ForwardDifferenceJacobian, PETSc, SolveFailure, newton_krylov
 
 
 class Shooting:
@@ -66,7 +66,6 @@ def _solve_orbit(fil, q0, T0, tau, steps, accuracy, inner_tol, prefix, max_it, m
     comm = comm or PETSc.COMM_SELF
     inner_tol = accuracy / 100 if inner_tol is None else inner_tol
     shoot = Shooting(fil, tau, steps, inner_tol)
-    n = fil.ndof + 1
     q, T = fil.canonical(q0), float(T0)
     history = []
     info = {"converged": False, "iterations": 0, "linear_iterations": 0}
@@ -84,40 +83,12 @@ def _solve_orbit(fil, q0, T0, tau, steps, accuracy, inner_tol, prefix, max_it, m
             break
         if it == max_it:
             break
-        ctx = CentralDifferenceJacobian(lambda X: shoot.residual(q, fhat, X), np.sqrt(inner_tol))
-        ctx.apply = _forward(ctx)
-        J = make_shell(ctx, n, comm)
-        X = PETSc.Vec().createSeq(n, comm=comm)
-        Rv = X.duplicate()
-        X.array = X0
-
-        def form_function(snes, x, f):
-            f.array = shoot.residual(q, fhat, x.array_r)
-
-        def form_jacobian(snes, x, Jm, Pm):
-            ctx.set_base(x.array_r)
-            ctx.f0 = shoot.residual(q, fhat, x.array_r)
-
-        snes = PETSc.SNES().create(comm=comm)
-        snes.setOptionsPrefix(prefix)
-        snes.setType("newtonls")
-        snes.setFunction(form_function, Rv)
-        snes.setJacobian(form_jacobian, J, J)
-        snes.setTolerances(atol=accuracy, rtol=1e-30, stol=1e-30, max_it=1)
-        ksp = snes.getKSP()
-        ksp.setType("gmres")
-        ksp.setGMRESRestart(min(n, 100))
-        ksp.getPC().setType("none")
-        ksp.setTolerances(rtol=1e-6, max_it=2 * n)
-        snes.setFromOptions()
-        snes.solve(None, X)
-        reason = snes.getConvergedReason()
-        info["linear_iterations"] += snes.getLinearSolveIterations()
-        info["snes_reason"] = SNES_REASONS.get(reason, str(reason))
-        info["ksp_reason"] = KSP_REASONS.get(ksp.getConvergedReason(), str(ksp.getConvergedReason()))
-        Xa = X.array.copy()
-        for obj in (snes, J, X, Rv):
-            obj.destroy()
+        R = lambda X, q=q, fhat=fhat: shoot.residual(q, fhat, X)  # noqa: E731
+        Xa, step = newton_krylov(R, X0, prefix, accuracy, 1, ForwardDifferenceJacobian(R, np.sqrt(inner_tol)),
+                                 1e-6, comm)
+        reason = step["reason"]
+        info["linear_iterations"] += step["linear_iterations"]
+        info["snes_reason"], info["ksp_reason"] = step["snes_reason"], step["ksp_reason"]
         if reason < 0 and reason != PETSc.SNES.ConvergedReason.DIVERGED_MAX_IT:
             last = f"; last failed trial: {shoot.last_failure}" if shoot.last_failure else ""
             raise SolveFailure(f"orbit Newton step {it + 1} failed: {info['snes_reason']}, KSP "
@@ -131,13 +102,3 @@ def _solve_orbit(fil, q0, T0, tau, steps, accuracy, inner_tol, prefix, max_it, m
         raise SolveFailure(f"orbit: no convergence in {max_it} Newton steps, |R|_inf = {history[-1]:.3e} rad "
                            f"(asked {accuracy:g}); last SNES {info.get('snes_reason')}, KSP {info.get('ksp_reason')}")
     return q, T, info
-
-
-def _forward(ctx):
-    """Forward differences reusing R(x) of the Newton point (one time-T map per product)."""
-    def apply(v):
-        nv = np.linalg.norm(v)
-        if nv == 0:
-            return np.zeros_like(v)
-        return (ctx.function(ctx.x + (ctx.h / nv) * v) - ctx.f0) * (nv / ctx.h)
-    return apply

@@ -60,59 +60,83 @@ class CentralDifferenceJacobian:
         y.array = self.apply(x.array_r)
 
 
+class ForwardDifferenceJacobian(CentralDifferenceJacobian):
+    """J v = |v| (F(x + h v/|v|) - F(x)) / h, F(x) kept from the Newton point: one evaluation per product
+    (for residuals that cost a time-T map)."""
+
+    def set_base(self, x):
+        super().set_base(x)
+        self.f0 = self.function(self.x)
+
+    def apply(self, v):
+        nv = np.linalg.norm(v)
+        if nv == 0:
+            return np.zeros_like(v)
+        return (self.function(self.x + (self.h / nv) * v) - self.f0) * (nv / self.h)
+
+
 def make_shell(ctx, n, comm):
     J = PETSc.Mat().createPython([n, n], context=ctx, comm=comm)
     J.setUp()
     return J
 
 
-def snes_solve(residual, x0, prefix, accuracy, comm=None, max_it=50, monitor=None):
-    """Solve residual(x) = 0 from x0 with a matrix-free Newton-Krylov SNES. Returns (x, info)."""
+def newton_krylov(residual, x0, prefix, atol, max_it, jacobian, ksp_rtol, comm=None, monitor=None):
+    """Matrix-free Newton-Krylov by a PETSc SNES (newtonls unless the options say otherwise) with the
+    difference Jacobian `jacobian` and unpreconditioned GMRES; every knob under `prefix`.
+    Returns (x, info) with the SNES and KSP reasons; the caller judges convergence."""
     comm = comm or PETSc.COMM_SELF
     n = len(x0)
-    ctx = CentralDifferenceJacobian(residual, fd_step(accuracy * 1e-6))
-    J = make_shell(ctx, n, comm)
+    J = make_shell(jacobian, n, comm)
     X = PETSc.Vec().createSeq(n, comm=comm)
     R = X.duplicate()
     X.array = x0
-    calls = {"F": 0}
 
     def form_function(snes, x, f):
-        calls["F"] += 1
         f.array = residual(x.array_r)
 
     def form_jacobian(snes, x, Jm, Pm):
-        ctx.set_base(x.array_r)
+        jacobian.set_base(x.array_r)
 
     snes = PETSc.SNES().create(comm=comm)
     snes.setOptionsPrefix(prefix)
     snes.setType("newtonls")
     snes.setFunction(form_function, R)
     snes.setJacobian(form_jacobian, J, J)
-    snes.setTolerances(atol=accuracy, rtol=1e-30, stol=1e-30, max_it=max_it)
+    snes.setTolerances(atol=atol, rtol=1e-30, stol=1e-30, max_it=max_it)
     ksp = snes.getKSP()
     ksp.setType("gmres")
     ksp.setGMRESRestart(min(n, 200))
     ksp.getPC().setType("none")
-    ksp.setTolerances(rtol=1e-6, max_it=10 * n)
+    ksp.setTolerances(rtol=ksp_rtol, max_it=10 * n)
     if monitor:
         snes.setMonitor(lambda s, it, fn: monitor(it, fn))
     snes.setFromOptions()
     snes.solve(None, X)
     reason = snes.getConvergedReason()
-    info = {
-        "converged": bool(reason > 0),
-        "snes_reason": SNES_REASONS.get(reason, str(reason)),
-        "ksp_reason": KSP_REASONS.get(ksp.getConvergedReason(), str(ksp.getConvergedReason())),
-        "iterations": snes.getIterationNumber(),
-        "linear_iterations": snes.getLinearSolveIterations(),
-        "function_evaluations": calls["F"],
-        "residual": float(np.max(np.abs(residual(X.array_r)))),
-        "snes_type": snes.getType(),
-    }
+    info = {"reason": reason, "converged": bool(reason > 0),
+            "snes_reason": SNES_REASONS.get(reason, str(reason)),
+            "ksp_reason": KSP_REASONS.get(ksp.getConvergedReason(), str(ksp.getConvergedReason())),
+            "iterations": snes.getIterationNumber(), "linear_iterations": snes.getLinearSolveIterations(),
+            "snes_type": snes.getType()}
     x = X.array.copy()
     for obj in (snes, J, X, R):
         obj.destroy()
+    return x, info
+
+
+def snes_solve(residual, x0, prefix, accuracy, comm=None, max_it=50, monitor=None):
+    """Solve residual(x) = 0 from x0 to |F|_2 <= accuracy. Returns (x, info)."""
+    calls = {"F": 0}
+
+    def counted(x):
+        calls["F"] += 1
+        return residual(x)
+
+    jac = CentralDifferenceJacobian(counted, fd_step(accuracy * 1e-6))
+    x, info = newton_krylov(counted, x0, prefix, accuracy, max_it, jac, 1e-6, comm, monitor)
+    info["function_evaluations"] = calls["F"]
+    info["residual"] = float(np.max(np.abs(residual(x))))
     return x, info
 
 
