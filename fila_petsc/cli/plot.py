@@ -23,10 +23,22 @@ from ..states.recurrence import estimate_period
 WHATS = ("trajectory", "eigenvector", "spectrum", "bifurcation")
 
 
-def plot_trajectory(path, out, n_snapshots=12):
+def _pyplot():
     import matplotlib
-    matplotlib.use("Agg")
+    matplotlib.use("Agg")            # files only, no display
     import matplotlib.pyplot as plt
+    return plt
+
+
+def _save(plt, fig, out):
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def plot_trajectory(path, out, n_snapshots=12):
+    plt = _pyplot()
 
     with h5py.File(path, "r") as fh:
         tr = fh["trajectory"]
@@ -63,16 +75,11 @@ def plot_trajectory(path, out, n_snapshots=12):
     title = ", ".join(f"{k} = {params[k]!s}" for k in ("N", "f", "kappa0", "beta", "frame", "mobility")
                       if k in params)
     fig.suptitle(f"{path}: {title}")
-    fig.tight_layout()
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    return _save(plt, fig, out)
 
 
 def plot_eigenvector(path, out, k=0, c=5.0, point=0):
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = _pyplot()
     from ..model.filament import Filament
     from ..model.params import FilamentParams
 
@@ -98,16 +105,11 @@ def plot_eigenvector(path, out, k=0, c=5.0, point=0):
     ax[0].legend(fontsize=8)
     fig.suptitle(f"{path}: eigenvalue {k} = {lam[k, 0]:+.4f} {lam[k, 1]:+.4f}i (1/tau); f = {params.f:g}, "
                  f"kappa0 = {params.kappa0:.4g}, beta = {params.beta:g}")
-    fig.tight_layout()
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    return _save(plt, fig, out)
 
 
 def plot_spectrum(path, out):
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = _pyplot()
 
     rows = []
     with h5py.File(path, "r") as fh:
@@ -134,16 +136,11 @@ def plot_spectrum(path, out):
     ax[0].legend(fontsize=8)
     fixed = {k: rows[0][0][k] for k in ("f", "kappa0", "beta") if k != swept[0]}
     fig.suptitle(f"{path}: rightmost steady eigenvalues, " + ", ".join(f"{k} = {v:.4g}" for k, v in fixed.items()))
-    fig.tight_layout()
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    return _save(plt, fig, out)
 
 
 def plot_bifurcation(paths, out):
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = _pyplot()
     from ..io.branch_file import read_branch
 
     fig, ax = plt.subplots(1, 2, figsize=(12, 4.6))
@@ -188,10 +185,7 @@ def plot_bifurcation(paths, out):
     ax[1].axhline(0, color="k", lw=0.8)
     ax[0].legend(fontsize=7)
     fig.suptitle("stable solid, unstable dashed; special points marked")
-    fig.tight_layout()
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    return _save(plt, fig, out)
 
 
 def _take(args, flag, cast, default):
