@@ -7,7 +7,6 @@ PETSC_COMM_SELF, and a failure ends that branch only. One HDF5 file per branch (
 for several), written point by point; a rerun resumes from PATH.partial; SIGTERM stops cleanly.
 """
 import os
-import signal
 import time
 
 import numpy as np
@@ -19,7 +18,8 @@ from ..model.filament import Filament
 from ..model.tau import relaxation_time
 from ..states.orbit import solve_orbit
 from ..states.steady import solve_steady, steady_from_rest
-from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, Opt, OptionError
+from .signals import stop_requests
+from .options import check_accuracy, MODEL_OPTIONS, OUTPUT_OPTIONS, Opt, OptionError
 
 BRANCHES = ("steady", "periodic")
 CONT_OPTIONS = [
@@ -61,14 +61,11 @@ def validate(v, plist):
         raise OptionError("-cont_ds_min <= -cont_ds <= -cont_ds_max is required")
     if v["cont_max_points"] < 2 or v["cont_nev"] < 2:
         raise OptionError("-cont_max_points and -cont_nev must be >= 2")
-    if not 0 < v["accuracy"] <= 1e-3:
-        raise OptionError(f"-accuracy {v['accuracy']} is out of range: allowed (0, 1e-3]")
+    check_accuracy(v)
     if v["cont_branch"] == "periodic" and not v["cont_init_file"]:
         raise OptionError("-cont_branch periodic needs -cont_init_file (an IVP, orbit or branch file)")
-    if f"fil_{v['cont_param']}" in SWEEPABLE and isinstance(v.get(f"fil_{v['cont_param']}"), list) and len(plist) > 1:
-        swept = {p.as_dict()[v["cont_param"]] for p in plist}
-        if len(swept) > 1:
-            raise OptionError(f"-fil_{v['cont_param']} is the continuation parameter: give one start value")
+    if len({getattr(p, v["cont_param"]) for p in plist}) > 1:
+        raise OptionError(f"-fil_{v['cont_param']} is the continuation parameter: give one start value")
     if not v["o"]:
         raise OptionError("-o PATH is required: branches are written as they are computed")
 
@@ -150,12 +147,10 @@ def claim(path, token):
     return True
 
 
-class _Stop:
-    def __init__(self):
-        self.requested = False
-
-    def __call__(self, *_):
-        self.requested = True
+def remove_claims(paths):
+    for path in paths:
+        if os.path.exists(path + ".claim"):
+            os.remove(path + ".claim")
 
 
 def run(plist, v, options_text, world):
@@ -164,14 +159,10 @@ def run(plist, v, options_text, world):
     paths = output_paths(v, len(plist))
     token = world.bcast(f"{os.getpid()}-{time.time()}" if rank == 0 else None, root=0)
     if rank == 0:
-        for path in paths:                       # claims of an earlier, killed run are stale
-            if os.path.exists(path + ".claim"):
-                os.remove(path + ".claim")
+        remove_claims(paths)                     # claims of an earlier, killed run are stale
     world.Barrier()
-    stop = _Stop()
-    old = {s: signal.signal(s, stop) for s in (signal.SIGTERM, signal.SIGINT)}
     failures = 0
-    try:
+    with stop_requests() as stop:
         for k, (p, path) in enumerate(zip(plist, paths)):
             if stop.requested:
                 break
@@ -180,14 +171,9 @@ def run(plist, v, options_text, world):
             say = (lambda *a: None) if quiet else (lambda msg, k=k: print(f"[rank {rank}, branch {k}] {msg}",
                                                                           flush=True))
             failures += run_one(p, v, path, options_text, say, stop)
-    finally:
-        for s, h in old.items():
-            signal.signal(s, h)
     failures = world.allreduce(failures)            # also waits for every rank's branches
     if rank == 0:
-        for path in paths:
-            if os.path.exists(path + ".claim"):
-                os.remove(path + ".claim")
+        remove_claims(paths)
     if stop.requested:
         return 143
     return 1 if failures else 0

@@ -1,7 +1,6 @@
 """`fila ivp`: an initial-value problem, written as it runs (HDF5) with a JSON summary."""
 import json
 import os
-import signal
 import sys
 import time
 
@@ -12,6 +11,7 @@ from ..io.hdf5 import TrajectoryWriter, read_state, versions
 from ..model.filament import Filament
 from ..model.tau import relaxation_time
 from ..states.steady import steady_from_rest
+from .signals import stop_requests
 from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, Opt, OptionError
 
 INITS = ("upright", "arc", "steady", "file")
@@ -72,16 +72,6 @@ def perturbation_forces(p, seed, amplitude):
     return F
 
 
-class _Stop:
-    """SIGTERM/SIGINT from a batch system: finish the step, checkpoint, exit cleanly."""
-
-    def __init__(self):
-        self.requested = False
-
-    def __call__(self, signum, frame):
-        self.requested = True
-
-
 def run(p, v, options_text, out=sys.stdout):
     """Run the IVP of parameters p and ivp options v; returns the summary dict."""
     fil = Filament(p)
@@ -116,36 +106,30 @@ def run(p, v, options_text, out=sys.stdout):
         writer.append(integ.t / tau, integ.n, integ.q, integ.Y, fil.tip(integ.q),
                       fil.curvature_energy(integ.q), integ.state())
 
-    stop = _Stop()
-    old = {s: signal.signal(s, stop) for s in (signal.SIGTERM, signal.SIGINT)}
     wall0 = time.perf_counter()
     try:
-        if not resumed:
-            record()
-        progress = max(1, nsteps // 20)
-        while integ.n < nsteps:
-            integ.step(forces if integ.t < t_pert else None)
-            if integ.n % every == 0 or integ.n == nsteps:
+        with stop_requests() as stop:
+            if not resumed:
                 record()
-            if integ.n % progress == 0 or integ.n == nsteps:
-                tp = fil.tip(integ.q)
-                say(f"  step {integ.n:>7d}/{nsteps}  t = {integ.t / tau:8.3f} tau  tip = ({tp[0]:7.3f}, "
-                    f"{tp[1]:7.3f}, {tp[2]:7.3f}) a  Broyden its = {integ.iters:2d}  "
-                    f"LTE = {integ.lte:.1e} rad")
-            if stop.requested:
-                if writer is not None and integ.n % every:
-                    writer.save_checkpoint(integ.state())     # no off-grid frame: only the state
-                say(f"fila ivp: stopped by signal at step {integ.n}; rerun with -ivp_resume to continue")
-                if writer:
-                    writer.close()
-                raise SystemExit(143)
+            progress = max(1, nsteps // 20)
+            while integ.n < nsteps:
+                integ.step(forces if integ.t < t_pert else None)
+                if integ.n % every == 0 or integ.n == nsteps:
+                    record()
+                if integ.n % progress == 0 or integ.n == nsteps:
+                    tp = fil.tip(integ.q)
+                    say(f"  step {integ.n:>7d}/{nsteps}  t = {integ.t / tau:8.3f} tau  tip = ({tp[0]:7.3f}, "
+                        f"{tp[1]:7.3f}, {tp[2]:7.3f}) a  Broyden its = {integ.iters:2d}  "
+                        f"LTE = {integ.lte:.1e} rad")
+                if stop.requested:
+                    if writer is not None and integ.n % every:
+                        writer.save_checkpoint(integ.state())     # no off-grid frame: only the state
+                    say(f"fila ivp: stopped by signal at step {integ.n}; rerun with -ivp_resume to continue")
+                    raise SystemExit(143)
     except BaseException:
-        if writer is not None and writer.fh.id.valid:
+        if writer is not None:
             writer.close()
         raise
-    finally:
-        for s, h in old.items():
-            signal.signal(s, h)
     wall = time.perf_counter() - wall0
     summary = {
         "command": "ivp", "tau": tau, "t_final": integ.t / tau, "tip_final": fil.tip(integ.q).tolist(),

@@ -81,6 +81,11 @@ def _read(db, opt):
     return value
 
 
+def check_accuracy(v):
+    if not 0 < v["accuracy"] <= 1e-3:
+        raise OptionError(f"-accuracy {v['accuracy']} is out of range: allowed (0, 1e-3]")
+
+
 def parse_sweep(name, raw):
     """Values of a swept option: 'v', 'a:b:step' (inclusive, step > 0 toward b) or 'v1,v2,...'."""
     try:
@@ -144,4 +149,4 @@ def help_text(command, groups):
 
 
 __all__ = ["Opt", "OptionError", "ParameterError", "MODEL_OPTIONS", "OUTPUT_OPTIONS", "read_options",
-           "check_unknown", "model_params", "model_params_list", "parse_sweep", "help_text"]
+           "check_unknown", "check_accuracy", "model_params", "model_params_list", "parse_sweep", "help_text"]

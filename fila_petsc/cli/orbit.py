@@ -12,7 +12,7 @@ from ..model.tau import relaxation_time
 from ..spectra.floquet import exponents, multipliers
 from ..states.orbit import solve_orbit
 from ..states.recurrence import estimate_period
-from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, Opt, OptionError
+from .options import check_accuracy, MODEL_OPTIONS, OUTPUT_OPTIONS, Opt, OptionError
 
 FLOQUET_METHODS = ("slepc", "dense", "both", "none")
 ORBIT_OPTIONS = [
@@ -42,8 +42,7 @@ def validate(v):
         raise OptionError(f"-orbit_T {v['orbit_T']} is out of range: allowed > 0 (0: from the file)")
     if v["orbit_steps"] < 10:
         raise OptionError(f"-orbit_steps {v['orbit_steps']} is out of range: allowed >= 10")
-    if not 0 < v["accuracy"] <= 1e-3:
-        raise OptionError(f"-accuracy {v['accuracy']} is out of range: allowed (0, 1e-3]")
+    check_accuracy(v)
     if not 0 < v["floquet_fd_step"] <= 1e-2:
         raise OptionError(f"-floquet_fd_step {v['floquet_fd_step']} is out of range: allowed (0, 0.01]")
 

@@ -15,7 +15,7 @@ from ..model.filament import Filament
 from ..model.tau import relaxation_time
 from ..spectra.dense import dense_jacobian, in_plane_fraction, sorted_eig
 from ..states.steady import CentralDifferenceJacobian, SolveFailure, make_shell, solve_steady, steady_from_rest
-from .options import ACCURACY_OPTION, Opt, OptionError
+from .options import check_accuracy, ACCURACY_OPTION, Opt, OptionError
 
 SWEEPABLE = ("fil_f", "fil_kappa0", "fil_beta")
 STEADY_INITS = ("rest", "upright", "arc", "file")
@@ -40,8 +40,7 @@ SOLVER_PREFIXES = ("steady_snes_", "steady_ksp_", "steady_pc_", "eps_", "st_", "
 
 
 def validate(v, command):
-    if not 0 < v["accuracy"] <= 1e-3:
-        raise OptionError(f"-accuracy {v['accuracy']} is out of range: allowed (0, 1e-3]")
+    check_accuracy(v)
     if v["steady_init"] == "file" and not v["steady_init_file"]:
         raise OptionError("-steady_init file needs -steady_init_file PATH")
     if command == "spectrum":

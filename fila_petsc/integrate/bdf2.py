@@ -70,14 +70,13 @@ class BDF2Integrator:
 
     def restore(self, state):
         self.start(state["q"])
-        for k in ("q", "u", "uprev", "lam", "Y", "Yprev"):
-            setattr(self, k, np.array(state[k], dtype=float))
-        self.J[...] = state["J"]
-        self.piv[...] = state["piv"]
-        for k in ("n", "iters", "total_iters", "jacobians"):
-            setattr(self, k, int(state[k]))
-        for k in ("t", "lte_max", "lte_sum"):
-            setattr(self, k, float(state[k]))
+        for k in self._STATE:
+            if k in ("J", "piv"):
+                getattr(self, k)[...] = state[k]
+            else:
+                setattr(self, k, np.array(state[k], dtype=float))
+        for k in self._SCALARS:
+            setattr(self, k, type(getattr(self, k))(state[k]))
         # the coefficients of the last factorisation follow from the step count
         self._coeffs = None if self.n == 0 else (BACKWARD_EULER if self.n == 1 else BDF2)
 

@@ -65,7 +65,7 @@ def eigensolve(mat, nev, which, transform="plain", target=10.0, tol=1e-12, prefi
         errors.append(eps.getErrorEstimate(i))      # computeError would cost an operator product
     its = eps.getIterationNumber()
     info = {"converged": nconv, "requested": nev, "iterations": its, "wall_s": wall,
-            "transform": transform, "errors": errors, "operator_applications": None}
+            "transform": transform, "errors": errors}
     eps.destroy()
     if not values:
         return np.array([]), np.zeros((n, 0)), info
