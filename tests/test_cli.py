@@ -77,6 +77,11 @@ def test_state_file_round_trip(tmp_path):
     run_fila("ivp", *SHORT, "-ivp_init", "file", "-ivp_init_file", a, "-ivp_perturb", 0, "-summary", b, check=0)
     with h5py.File(a) as fh:
         assert np.linalg.norm(json.loads(b.read_text())["tip_final"] - fh["trajectory/tip"][-1]) > 0
+        last = fh["trajectory/q"][-1]
+    c = tmp_path / "c.h5"
+    run_fila("ivp", *SHORT, "-ivp_init", "file", "-ivp_init_file", a, "-ivp_perturb", 0, "-o", c, "-quiet", check=0)
+    with h5py.File(c) as fh:
+        assert np.allclose(fh["trajectory/q"][0], last, atol=1e-15)      # it started from the file's state
 
 
 def test_killed_run_resumes_to_the_same_result(tmp_path):

@@ -28,6 +28,7 @@ def test_whirling_is_a_stable_rotating_wave(whirling):
     mu = multipliers(s)
     assert np.sum(np.abs(mu - 1) < 1e-7) == 1                 # one unit multiplier: a rotating wave
     assert s["trivial_multiplier_error"] < 1e-7
+    assert s["unit_multipliers"] == 1 and s["unit_multiplier_errors"][0] < 1e-7
     assert s["stable"] and np.all(np.abs(mu[np.abs(mu - 1) > 1e-7]) < 1)
     assert 0.3 < s["period"] < 0.5
 
@@ -59,4 +60,5 @@ def test_planar_beating_is_unstable_with_two_unit_multipliers(tmp_path):
     assert np.sum(np.abs(mu - 1) < 1e-7) == 1
     assert np.sum(np.abs(mu - 1) < 2e-3) == 2
     assert not s["stable"] and np.abs(mu[0]) > 2
+    assert s["unit_multipliers"] == 2 and max(s["unit_multiplier_errors"]) < 2e-3    # by symmetry
     assert 0.35 < s["period"] < 0.5

@@ -9,7 +9,7 @@ from ..integrate.bdf2 import BDF2Integrator
 from ..io.hdf5 import StateFileError, read_state, versions, write_points
 from ..model.filament import Filament
 from ..model.tau import relaxation_time
-from ..spectra.floquet import exponents, multipliers
+from ..spectra.floquet import exponents, multipliers, split_trivial, trivial_count
 from ..states.orbit import solve_orbit
 from ..states.recurrence import estimate_period
 from .options import check_accuracy, MODEL_OPTIONS, OUTPUT_OPTIONS, Opt, OptionError
@@ -32,7 +32,6 @@ OPTIONS = MODEL_OPTIONS + ORBIT_OPTIONS + OUTPUT_OPTIONS
 HELP_GROUPS = [("model", MODEL_OPTIONS), ("orbit (SNES under -orbit_, SLEPc under -eps_)", ORBIT_OPTIONS),
                ("output", OUTPUT_OPTIONS)]
 SOLVER_PREFIXES = ("orbit_snes_", "orbit_ksp_", "orbit_pc_", "eps_", "st_", "bv_", "ds_", "rg_")
-UNIT_TOL = 1e-5
 
 
 def validate(v):
@@ -117,8 +116,9 @@ def run(p, v, options_text, world):
         data[key] = np.array(summary[key])
         if key == "floquet_multipliers":
             summary["floquet_exponents"] = [[float(z.real), float(z.imag)] for z in exponents(mu, T)]
-            nontrivial = [z for z in mu if abs(z - 1) >= UNIT_TOL]
-            summary["unit_multipliers"] = int(sum(abs(z - 1) < UNIT_TOL for z in mu))
+            trivial, nontrivial = split_trivial(mu, trivial_count(fil, q))
+            summary["unit_multipliers"] = len(trivial)
+            summary["unit_multiplier_errors"] = [float(abs(z - 1)) for z in trivial]
             summary["trivial_multiplier_error"] = float(min(abs(z - 1) for z in mu))
             summary["stable"] = bool(all(abs(z) < 1 for z in nontrivial))
             data["floquet_vectors"] = V.T

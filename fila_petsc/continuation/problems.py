@@ -105,24 +105,12 @@ class PeriodicBranch(SteadyBranch):
         return mu, V
 
     def trivial_count(self, point):
-        """Unit multipliers by symmetry: the time shift, and in the isotropic 3D case the rotation about
-        z, unless the orbit is a rotating wave (its time shift is that rotation)."""
-        p = self.params
-        if p.planar or p.kappa0 != 0 or p.beta != 1:
-            return 1
-        from ..model import filament_ref
-        q = point["q"]
-        t = filament_ref.frames(q)[0][1:]
-        generator = (np.array([0.0, 0.0, 1.0]) - t).ravel()       # rotation about z, frames turned back
-        flow = self.filament(point["lam"]).rhs(q)
-        cos = abs(generator @ flow) / (np.linalg.norm(generator) * np.linalg.norm(flow))
-        return 1 if cos > 0.999 else 2
+        from ..spectra.floquet import trivial_count
+        return trivial_count(self.filament(point["lam"]), point["q"])
 
     def nontrivial(self, values, point):
-        """The multipliers without the trivial ones (those nearest 1; the time shift's is 1 + O(dt^2))."""
-        values = np.asarray(values)
-        order = np.argsort(np.abs(values - 1))
-        return values[np.sort(order[self.trivial_count(point):])]
+        from ..spectra.floquet import split_trivial
+        return split_trivial(values, self.trivial_count(point))[1]
 
     def unstable(self, values, point):
         return int(np.sum(np.abs(self.nontrivial(values, point)) > 1))

@@ -44,3 +44,25 @@ def multipliers(fil, q, T, tau, steps=200, inner_tol=1e-12, h=1e-4, nev=6, metho
 def exponents(mu, T):
     """log(mu)/T (1/tau), principal branch."""
     return np.log(np.asarray(mu, dtype=complex)) / T
+
+
+def trivial_count(fil, q):
+    """Unit multipliers by symmetry: the time shift, and in the isotropic 3D case the rotation about z
+    (frames turned back about t), unless the orbit is a rotating wave, whose time shift is that rotation."""
+    p = fil.p
+    if p.planar or p.kappa0 != 0 or p.beta != 1:
+        return 1
+    from ..model import filament_ref
+    t = filament_ref.frames(q)[0][1:]
+    generator = (np.array([0.0, 0.0, 1.0]) - t).ravel()
+    flow = fil.rhs(q)
+    cos = abs(generator @ flow) / (np.linalg.norm(generator) * np.linalg.norm(flow))
+    return 1 if cos > 0.999 else 2
+
+
+def split_trivial(mu, count):
+    """(trivial, non-trivial) multipliers: the `count` nearest 1 are the trivial ones (a symmetry's is 1 to
+    round-off; the time shift's of a fixed-step map is 1 + O(dt^2))."""
+    mu = np.asarray(mu)
+    order = np.argsort(np.abs(mu - 1))
+    return mu[np.sort(order[:count])], mu[np.sort(order[count:])]
