@@ -1,0 +1,1 @@
+"""Attractors of initial-value problems: classification of settled states, sweeps, edge tracking."""
