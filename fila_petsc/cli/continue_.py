@@ -14,6 +14,7 @@ import numpy as np
 from ..continuation.branch import run_branch
 from ..continuation.problems import PARAMS, PeriodicBranch, SteadyBranch
 from ..io.branch_file import BranchWriter, read_branch
+from ..io.claims import claim, remove_claims
 from ..model.filament import Filament
 from ..model.tau import relaxation_time
 from ..states.orbit import solve_orbit
@@ -134,23 +135,6 @@ def hopf_orbit(problem, p, sp, v, say):
     hint = np.append(direction / np.linalg.norm(direction), [0.0, 0.0])
     return {"q": sp["q"], "T": 2 * np.pi / omega, "lam": float(sp["lam"]), "tangent_hint": hint,
             "phase_vector": phase / np.linalg.norm(phase)}
-
-
-def claim(path, token):
-    """Exclusive claim of a branch for this run (O_EXCL: atomic on POSIX file systems)."""
-    try:
-        fd = os.open(path + ".claim", os.O_CREAT | os.O_EXCL | os.O_WRONLY)
-    except FileExistsError:
-        return False
-    with os.fdopen(fd, "w") as fh:
-        fh.write(token)
-    return True
-
-
-def remove_claims(paths):
-    for path in paths:
-        if os.path.exists(path + ".claim"):
-            os.remove(path + ".claim")
 
 
 def run(plist, v, options_text, world):
