@@ -83,3 +83,11 @@ def test_real_runs_of_known_states(params, expected):
         assert c.features["ellipticity"] > 0.1 and abs(np.cos(np.radians(c.features["axis_angle"]))) > 0.9
     if expected == "in-plane beating":
         assert np.abs(tip[:, 1]).max() < 1e-6 * L    # beta = 2 keeps it in the (x, z) plane
+
+
+def test_planar_beating_in_any_plane_without_a_preferred_plane():
+    s = 12 * np.sin(w * t)
+    X = path(s * np.cos(0.8), s * np.sin(0.8), 38 + np.cos(2 * w * t))      # beating in a plane at 46 degrees
+    assert classify(t, X, L).confidence < 0.1                              # in- or off-plane: undecided
+    c = classify(t, X, L, axisymmetric=True)
+    assert c.label == "in-plane beating" and c.confidence > 0.9

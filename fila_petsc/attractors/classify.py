@@ -14,7 +14,8 @@ length L):
    - whirling: the path goes round, |A| / (2 pi s1 s2) > `area_ratio` (1 for an ellipse traversed at
      a speed close to uniform; 0 for a line or a figure 8). Elliptical, tilted or P4-like whirls are all
      whirling; `ellipticity` 1 - s2/s1 and `axis_angle` phi are reported.
-   - otherwise a beating state. Along x (|cos phi| > cos 45 deg): in-plane beating.
+   - otherwise a beating state. Along x (|cos phi| > cos 45 deg): in-plane beating. Without a
+     preferred plane (kappa0 = 0, beta = 1) any thin path is in-plane beating.
    - Along y, with the mirror symmetry of the rest plane half a period later (x(t + T/2) = x(t),
      y(t + T/2) = -y(t), to `mirror_tol` of the spread): off-plane beating if the path is thin
      (s2/s1 < `thin`) and centred on the rest plane's normal (|c_x| < `side_offset` L), else P1, the
@@ -182,8 +183,11 @@ def independent_pair(freqs, tol):
     return None
 
 
-def classify(t, tip, L, criteria=None):
-    """Classification of the tip path tip (n, 3) [a] sampled at times t (n,) [tau]; L the filament length."""
+def classify(t, tip, L, criteria=None, axisymmetric=False):
+    """Classification of the tip path tip (n, 3) [a] sampled at times t (n,) [tau]; L the filament length.
+
+    axisymmetric: the model has no preferred vertical plane (kappa0 = 0, beta = 1), so planar beating
+    in any plane is the same state, reported as in-plane beating."""
     crit = {**CRITERIA, **(criteria or {})}
     t = np.asarray(t, dtype=float)
     X = np.asarray(tip, dtype=float)
@@ -206,10 +210,14 @@ def classify(t, tip, L, criteria=None):
             conf.append(share_margin(shape["area_ratio"], crit["area_ratio"]))
         else:
             conf.append(share_margin(shape["area_ratio"], crit["area_ratio"]))
-            conf.append(min(1.0, abs(from_x - 45.0) / 30.0))
-            if from_x < 45.0:
+            if axisymmetric and shape["thinness"] < crit["thin"]:
                 label = "in-plane beating"
+                conf.append(margin(shape["thinness"], crit["thin"]))
+            elif from_x < 45.0:
+                label = "in-plane beating"
+                conf.append(min(1.0, abs(from_x - 45.0) / 30.0))
             elif shape["mirror_error"] < crit["mirror_tol"]:
+                conf.append(min(1.0, abs(from_x - 45.0) / 30.0))
                 conf.append(margin(shape["mirror_error"], crit["mirror_tol"]))
                 centred = shape["thinness"] < crit["thin"] and abs(shape["centre_x"]) < crit["side_offset"]
                 label = "off-plane beating" if centred else "P1"
@@ -217,6 +225,7 @@ def classify(t, tip, L, criteria=None):
                                 margin(abs(shape["centre_x"]), crit["side_offset"])))
             elif shape["crossings"] >= 1:
                 label = "P2"
+                conf.append(min(1.0, abs(from_x - 45.0) / 30.0))
                 conf.append(margin(shape["mirror_error"], crit["mirror_tol"]))
             else:
                 label = "other"

@@ -116,6 +116,16 @@ class TrajectoryWriter:
             tr[name][n] = value
         self.save_checkpoint(state)
 
+    def extend(self, t, step, q, centres, tip, energy):
+        """Append many frames at once (arrays with the frame index first); one flush."""
+        tr = self.fh["trajectory"]
+        n = tr["t"].shape[0]
+        for name, value in [("t", t), ("step", step), ("q", q), ("centres", centres), ("tip", tip),
+                            ("curvature_energy", energy)]:
+            tr[name].resize(n + len(t), axis=0)
+            tr[name][n:] = value
+        self.fh.flush()
+
     def save_checkpoint(self, state):
         """Overwrite the checkpoint in place (the file does not grow with it) and flush."""
         g = self.fh.require_group("checkpoint")
@@ -130,7 +140,8 @@ class TrajectoryWriter:
         self.fh.flush()
 
     def finish(self, summary):
-        del self.fh["checkpoint"]           # only a partial file needs it
+        if "checkpoint" in self.fh:
+            del self.fh["checkpoint"]       # only a partial file needs it
         self.fh.attrs["complete"] = True
         self.fh.attrs["summary"] = json.dumps(summary)
         self.fh.close()

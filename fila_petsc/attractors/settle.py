@@ -1,0 +1,96 @@
+"""Run an initial-value problem until the state it has reached is settled, or a time cap.
+
+Settled (documented in docs/attractors.md): from t_min on, every `check` tau the last `window` tau of
+the tip path are classified; the run stops when two consecutive windows get the same label with
+confidence >= min_confidence and agree: the same period to `period_tol` (relative) and the same tip
+spread to `spread_tol` (relative; for a steady state, the later spread no larger). "other" never settles.
+At t_max the last classification is kept and the point is marked unsettled. The first `start_time` tau
+(which hold the perturbation) are integrated with a step `start_factor` times smaller: a state far from
+equilibrium at large f is stiff for a moment.
+"""
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..integrate.bdf2 import BDF2Integrator
+from .classify import classify
+
+
+@dataclass
+class SettleSettings:
+    dt: float = 2e-3                # tau
+    t_min: float = 10.0             # tau
+    t_max: float = 60.0             # tau
+    check: float = 2.5              # tau between checks
+    window: float = 5.0             # tau classified at each check
+    sample_dt: float = 5e-3         # tau between stored tip samples
+    min_confidence: float = 0.5
+    period_tol: float = 0.01
+    spread_tol: float = 0.02
+    tol: float = 1e-10             # Broyden tolerance per step
+    maxit: int = 50
+    start_time: float = 0.05        # tau integrated first with the step dt * start_factor
+    start_factor: float = 0.1
+    criteria: dict = None           # classifier thresholds overriding classify.CRITERIA
+
+
+def agree(a, b, s):
+    """Two consecutive classifications describe the same settled state."""
+    if a.label != b.label or a.label == "other" or min(a.confidence, b.confidence) < s.min_confidence:
+        return False
+    sa, sb = a.features["spread"], b.features["spread"]
+    if a.label == "steady":
+        return sb <= sa * (1 + s.spread_tol)
+    if abs(sb - sa) > s.spread_tol * max(sa, sb):
+        return False
+    return all(abs(pa - pb) <= s.period_tol * max(pa, pb) for pa, pb in zip(a.periods, b.periods))
+
+
+def settle(fil, tau, q0, settings, forces=None, t_forces=0.0, stop=lambda: False):
+    """Integrate from q0 (forces (N, 3) applied for t < t_forces, in tau) until settled or t_max.
+
+    Returns (classification, info, frames): info has t_end [tau], settled, steps, broyden_iterations;
+    frames the (t, q, tip, centres, energy) samples of the last window, or None if stopped by `stop`.
+    """
+    s = settings
+    if s.start_time > 0:             # the first moments from a state far from equilibrium are stiff
+        fine = BDF2Integrator(fil, s.dt * s.start_factor * tau, tol=s.tol, maxit=s.maxit)
+        fine.start(q0)
+        while fine.t < s.start_time * tau * (1 - 1e-9):
+            fine.step(forces if fine.t < t_forces * tau else None)
+        q0 = fine.q
+    integ = BDF2Integrator(fil, s.dt * tau, tol=s.tol, maxit=s.maxit)
+    integ.start(q0, s.start_time * tau if s.start_time > 0 else 0.0)
+    every = max(1, int(round(s.sample_dt / s.dt)))
+    per_check = max(1, int(round(s.check / s.dt)))
+    keep = int(round(s.window / s.sample_dt)) + 1
+    frames = deque(maxlen=keep)
+    L = fil.p.N * fil.p.dL
+    axisymmetric = fil.p.kappa0 == 0 and fil.p.beta == 1
+    nmax = int(round((s.t_max - s.start_time) / s.dt))
+    previous = current = None
+    settled = False
+
+    def sample():
+        frames.append((integ.t / tau, integ.q.copy(), fil.tip(integ.q), integ.Y.copy(), fil.curvature_energy(integ.q)))
+
+    sample()
+    while integ.n < nmax:
+        integ.step(forces if integ.t < t_forces * tau else None)
+        if integ.n % every == 0:
+            sample()
+        if stop():
+            return None, None, None
+        if integ.n % per_check == 0 and integ.t / tau >= s.t_min - 1e-12:
+            t = np.array([fr[0] for fr in frames])
+            current = classify(t, np.array([fr[2] for fr in frames]), L, s.criteria, axisymmetric)
+            if previous is not None and agree(previous, current, s):
+                settled = True
+                break
+            previous = current
+    if current is None:
+        t = np.array([fr[0] for fr in frames])
+        current = classify(t, np.array([fr[2] for fr in frames]), L, s.criteria, axisymmetric)
+    info = {"t_end": integ.t / tau, "settled": settled, "steps": integ.n, "broyden_iterations": integ.total_iters}
+    return current, info, list(frames)

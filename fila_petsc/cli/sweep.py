@@ -1,0 +1,204 @@
+"""`fila sweep`: which state an initial-value problem settles into, over a grid of (kappa0, beta, f).
+
+Swept model options (-fil_kappa0 0:2.356:0.3927 -fil_f 20:300:20) give the grid. Ranks take points
+dynamically, the expensive ones (large f) first, by an exclusive claim file; each point runs until it
+is settled (attractors/settle.py) or -sweep_t_max, and its last window is written at once to
+PATH.points/pNNNNN.h5 (a trajectory file: `fila orbit -orbit_init_file` takes it as a guess). A rerun
+skips every finished point; rank 0 rebuilds the phase map PATH from the point files at the end.
+"""
+import dataclasses
+import json
+import os
+import time
+
+import h5py
+import numpy as np
+
+from ..attractors.classify import CRITERIA, Classification
+from ..attractors.settle import SettleSettings, settle
+from ..integrate.bdf2 import StepFailure
+from ..io.claims import claim, remove_claims
+from ..io.hdf5 import TrajectoryWriter, versions
+from ..io.sweep_file import write_map
+from ..model.filament import Filament
+from ..model.tau import relaxation_time
+from .ivp import IVP_OPTIONS, initial_state, perturbation_forces
+from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, Opt, OptionError
+from .signals import stop_requests
+
+SWEEPABLE = ("fil_f", "fil_kappa0", "fil_beta")
+_IVP = {o.name: o for o in IVP_OPTIONS}
+START_OPTIONS = [dataclasses.replace(_IVP["ivp_dt"], default=2e-3)] + [
+    _IVP[n] for n in ("ivp_seed", "ivp_perturb", "ivp_perturb_time", "ivp_init", "ivp_init_file", "ivp_tol",
+                      "ivp_maxit")]
+SETTLE_OPTIONS = [
+    Opt("sweep_t_min", float, 10.0, "tau", ">= sweep_window", "no classification before this time"),
+    Opt("sweep_t_max", float, 60.0, "tau", ">= sweep_t_min", "time cap: the point is reported unsettled"),
+    Opt("sweep_check", float, 2.5, "tau", "> 0", "interval between classifications"),
+    Opt("sweep_window", float, 5.0, "tau", "> 0", "length of the classified window (and of the stored frames)"),
+    Opt("sweep_sample_dt", float, 2e-3, "tau", ">= ivp_dt", "interval between tip samples"),
+    Opt("sweep_min_confidence", float, 0.5, "-", "[0, 1]", "confidence both windows need to count as settled"),
+    Opt("sweep_period_tol", float, 0.01, "-", "> 0", "relative change of the period allowed between windows"),
+    Opt("sweep_spread_tol", float, 0.02, "-", "> 0", "relative change of the tip spread allowed between windows"),
+]
+CLASSIFY_OPTIONS = [Opt(f"classify_{k}", int if isinstance(d, int) else float, d, "see docs/attractors.md", "> 0",
+                        f"classifier threshold {k}") for k, d in CRITERIA.items()]
+OPTIONS = MODEL_OPTIONS + START_OPTIONS + SETTLE_OPTIONS + CLASSIFY_OPTIONS + OUTPUT_OPTIONS
+HELP_GROUPS = [("model (f, kappa0, beta take a:b:step or v1,v2 lists: the grid)", MODEL_OPTIONS),
+               ("start and integrator", START_OPTIONS), ("settling (docs/attractors.md)", SETTLE_OPTIONS),
+               ("classifier", CLASSIFY_OPTIONS), ("output", OUTPUT_OPTIONS)]
+
+
+def validate(v):
+    if not v["o"]:
+        raise OptionError("-o PATH is required: the phase map (point files go to PATH.points/)")
+    for name in ("ivp_dt", "sweep_check", "sweep_window", "sweep_period_tol", "sweep_spread_tol", "ivp_tol"):
+        if not v[name] > 0:
+            raise OptionError(f"-{name} {v[name]} is out of range: allowed > 0")
+    if v["sweep_t_min"] < v["sweep_window"]:
+        raise OptionError(f"-sweep_t_min {v['sweep_t_min']} is out of range: allowed >= -sweep_window "
+                          f"({v['sweep_window']})")
+    if v["sweep_t_max"] < v["sweep_t_min"]:
+        raise OptionError(f"-sweep_t_max {v['sweep_t_max']} is out of range: allowed >= -sweep_t_min")
+    if v["sweep_sample_dt"] < v["ivp_dt"]:
+        raise OptionError(f"-sweep_sample_dt {v['sweep_sample_dt']} is out of range: allowed >= -ivp_dt")
+    if not 0 <= v["sweep_min_confidence"] <= 1:
+        raise OptionError(f"-sweep_min_confidence {v['sweep_min_confidence']} is out of range: allowed [0, 1]")
+    for o in CLASSIFY_OPTIONS:
+        if not v[o.name] > 0:
+            raise OptionError(f"-{o.name} {v[o.name]} is out of range: allowed > 0")
+    if v["ivp_init"] == "file" and not v["ivp_init_file"]:
+        raise OptionError("-ivp_init file needs -ivp_init_file PATH")
+
+
+def settings(v):
+    return SettleSettings(dt=v["ivp_dt"], t_min=v["sweep_t_min"], t_max=v["sweep_t_max"], check=v["sweep_check"],
+                          window=v["sweep_window"], sample_dt=v["sweep_sample_dt"],
+                          min_confidence=v["sweep_min_confidence"], period_tol=v["sweep_period_tol"],
+                          spread_tol=v["sweep_spread_tol"], tol=v["ivp_tol"], maxit=v["ivp_maxit"],
+                          criteria={k: v[f"classify_{k}"] for k in CRITERIA})
+
+
+def point_paths(path, n):
+    folder = path + ".points"
+    return folder, [os.path.join(folder, f"p{k:05d}.h5") for k in range(n)]
+
+
+def point_row(p, path):
+    """The map row of a finished point file, checking that it belongs to this grid point."""
+    with h5py.File(path, "r") as fh:
+        stored = {k: (x.decode() if isinstance(x, bytes) else x) for k, x in fh["params"].attrs.items()}
+        summary = json.loads(fh.attrs["summary"])
+    for k, x in p.as_dict().items():
+        if (bool(stored[k]) if isinstance(x, bool) else stored[k]) != x:
+            raise OptionError(f"{path} was computed with {k} = {stored[k]!r}, this grid has {x!r}: "
+                              "a different grid needs a different -o")
+    c = summary["classification"]
+    periods = c["periods"] + [np.nan, np.nan]
+    return {"kappa0": p.kappa0, "beta": p.beta, "f": p.f, "label": c["label"], "confidence": c["confidence"],
+            "period": periods[0], "period2": periods[1], "t_end": summary["t_end"], "settled": summary["settled"],
+            "spread": c["features"]["spread"], "wall_s": summary["wall_s"], "steps": summary["steps"],
+            "tau": summary["tau"], "point_file": path}
+
+
+def run_point(p, v, path, options_text, stop, halvings=2):
+    """One grid point into `path`; returns its summary, or None if stopped.
+
+    A time step that does not converge (a violent start at large f) is retried from the start with
+    half the step, twice; a point that still fails is stored with label "failed" and the reason."""
+    fil, tau = Filament(p), relaxation_time(p)
+    s = settings(v)
+    wall0 = time.perf_counter()
+    q0 = initial_state(fil, v, tau)
+    forces = perturbation_forces(p, v["ivp_seed"], v["ivp_perturb"])
+    failures = []
+    for attempt in range(halvings + 1):
+        try:
+            c, info, frames = settle(fil, tau, q0, s, forces, v["ivp_perturb_time"], stop=lambda: stop.requested)
+            break
+        except StepFailure as err:
+            failures.append(f"dt = {s.dt:g} tau: {err}")
+            s = dataclasses.replace(s, dt=s.dt / 2, sample_dt=max(s.sample_dt, s.dt / 2))
+    else:
+        c, info, frames = None, None, None
+    if stop.requested:
+        return None
+    if c is None:
+        c = Classification("failed", 0.0, [], {"spread": float("nan")})
+        info = {"t_end": 0.0, "settled": False, "steps": 0, "broyden_iterations": 0}
+        frames = [(0.0, q0, fil.tip(q0), fil.positions(q0), fil.curvature_energy(q0))]
+    summary = {"command": "sweep", "classification": c.as_dict(), "tau": tau, "wall_s": time.perf_counter() - wall0,
+               **info, "dt": s.dt, "retries": failures, "settings": dataclasses.asdict(s), "params": p.as_dict(),
+               "versions": versions(),
+               "units": {"t_end": "tau", "periods": "tau", "wall_s": "s", "spread": "L", "tau": "code time",
+                         "dt": "tau"}}
+    meta = {k[4:]: x for k, x in v.items() if k.startswith("ivp_")}
+    writer = TrajectoryWriter(path, p, meta, options_text, tau)
+    t, q, tip, centres, energy = (np.array(x) for x in zip(*frames))
+    writer.extend(t, np.rint(t / s.dt).astype(int), q, centres, tip, energy)
+    writer.finish(summary)
+    return summary
+
+
+def run(plist, v, options_text, world):
+    rank, size = world.Get_rank(), world.Get_size()
+    folder, paths = point_paths(v["o"], len(plist))
+    swept = [k[4:] for k in SWEEPABLE if isinstance(v[k], list) and len(v[k]) > 1]
+    token = world.bcast(f"{os.getpid()}-{time.time()}" if rank == 0 else None, root=0)
+    if rank == 0:
+        os.makedirs(folder, exist_ok=True)
+        remove_claims(paths)                      # claims of an earlier, killed run are stale
+    world.Barrier()
+    for p, path in zip(plist, paths):             # every rank: a point file of another grid is an error now
+        if os.path.exists(path):
+            point_row(p, path)
+    order = sorted(range(len(plist)), key=lambda k: -plist[k].f)      # the expensive points first
+    done_here, simulated, wall0 = 0, 0.0, time.perf_counter()
+    with stop_requests() as stop:
+        for k in order:
+            if stop.requested:
+                break
+            if os.path.exists(paths[k]) or not claim(paths[k], token):
+                continue
+            p = plist[k]
+            summary = run_point(p, v, paths[k], options_text, stop)
+            if summary is None:
+                break
+            done_here += 1
+            simulated += summary["t_end"]
+            if not v["quiet"]:
+                c = summary["classification"]
+                per = ", ".join(f"{x:.4f}" for x in c["periods"])
+                print(f"[rank {rank}] point {k}: kappa0 = {p.kappa0:.4f}, beta = {p.beta:g}, f = {p.f:g}: "
+                      f"{c['label']} (confidence {c['confidence']:.2f}{'; T = ' + per + ' tau' if per else ''}), "
+                      f"{'settled' if summary['settled'] else 'UNSETTLED'} at t = {summary['t_end']:.1f} tau, "
+                      f"{summary['wall_s']:.1f} s" + (f"; {len(summary['retries'])} step failure(s): "
+                                                       f"{summary['retries'][-1]}" if summary["retries"] else ""),
+                      flush=True)
+    wall = time.perf_counter() - wall0
+    counts = world.gather((done_here, simulated, wall), root=0)       # also waits for every rank
+    if rank != 0:
+        return 143 if stop.requested else 0
+    remove_claims(paths)
+    rows = [point_row(p, path) for p, path in zip(plist, paths) if os.path.exists(path)]
+    for r in rows:
+        r["point_file"] = os.path.relpath(r["point_file"], os.path.dirname(os.path.abspath(v["o"])))
+    write_map(v["o"], rows, swept, options_text, dataclasses.asdict(settings(v)), len(rows) == len(plist))
+    computed = sum(c[0] for c in counts)
+    total_sim = sum(c[1] for c in counts)
+    labels = {}
+    for r in rows:
+        labels[r["label"]] = labels.get(r["label"], 0) + 1
+    summary = {"command": "sweep", "points": len(plist), "finished": len(rows), "computed_this_run": computed,
+               "unsettled": int(sum(not r["settled"] for r in rows)), "labels": labels, "ranks": size,
+               "wall_s": wall, "simulated_tau_this_run": total_sim,
+               "throughput_tau_per_core_s": total_sim / (wall * size) if wall > 0 else None,
+               "complete": len(rows) == len(plist), "versions": versions(),
+               "units": {"wall_s": "s", "simulated_tau_this_run": "tau", "throughput_tau_per_core_s": "tau/(core s)"}}
+    if v["summary"]:
+        with open(v["summary"], "w") as fh:
+            json.dump(summary, fh, indent=1)
+    if not v["quiet"]:
+        print(f"fila sweep: {len(rows)}/{len(plist)} points ({computed} computed in this run, "
+              f"{summary['unsettled']} unsettled) in {wall:.1f} s on {size} rank(s); {labels}; wrote {v['o']}")
+    return 143 if stop.requested else 0

@@ -1,0 +1,77 @@
+"""fila sweep: the phase map over a grid, point files usable by fila orbit, resume after a kill, MPI."""
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import h5py
+import numpy as np
+
+from fila_petsc.io.sweep_file import read_map
+from conftest import run_fila
+
+# Cheap settling: short windows. f = 20 is steady, f = 40 whirls (kappa0 = 0, beta = 1).
+FAST = ["-sweep_t_min", 6, "-sweep_window", 3, "-sweep_check", 1.5, "-sweep_t_max", 20]
+
+
+def test_sweep_map_and_orbit_from_a_point(tmp_path):
+    out = tmp_path / "map.h5"
+    res = run_fila("sweep", "-fil_f", "20,40", *FAST, "-o", out, "-summary", tmp_path / "s.json", check=0)
+    data, attrs = read_map(out)
+    assert list(data["label"]) == ["steady", "whirling"], res.stdout
+    assert data["settled"].all() and data["period"][1] == np.float64(data["period"][1])
+    assert abs(data["period"][1] - 0.3995) < 0.01 * 0.3995        # the whirling period (orbit: 0.39951 tau)
+    assert attrs["swept"] == ["f"] and "-fil_f 20,40" in attrs["options"]
+    point = tmp_path / data["point_file"][1]
+    res = run_fila("orbit", "-fil_f", 40, "-orbit_init_file", point, "-floquet_method", "none",
+                   "-summary", tmp_path / "o.json", check=0)
+    import json
+    orbit = json.load(open(tmp_path / "o.json"))
+    assert orbit["converged"] and abs(orbit["period"] - 0.399513) < 1e-4
+
+
+def test_sweep_killed_and_rerun_recomputes_nothing_finished(tmp_path):
+    args = ["-fil_f", "10,20,30,40", *FAST]
+    full = tmp_path / "full.h5"
+    run_fila("sweep", *args, "-o", full, "-quiet", mpi=2, check=0)
+    cut = tmp_path / "cut.h5"
+    cmd = [sys.executable, "-m", "fila_petsc", "sweep", *map(str, args), "-o", str(cut)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    folder = str(cut) + ".points"
+    deadline = time.time() + 300
+    while time.time() < deadline and not (os.path.isdir(folder) and
+                                          len([f for f in os.listdir(folder) if f.endswith(".h5")]) >= 2):
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(timeout=120) == 143
+    finished = {f: os.stat(os.path.join(folder, f)).st_mtime_ns for f in os.listdir(folder) if f.endswith(".h5")}
+    assert 2 <= len(finished) < 4
+    partial, attrs = read_map(cut)                                  # the map of the finished points
+    assert len(partial["label"]) == len(finished) and not attrs["complete"]
+    res = run_fila("sweep", *args, "-o", cut, "-summary", tmp_path / "cut.json", check=0)
+    import json
+    summary = json.load(open(tmp_path / "cut.json"))
+    assert summary["computed_this_run"] == 4 - len(finished) and summary["complete"], res.stdout
+    for f, mtime in finished.items():                              # finished points were not touched
+        assert os.stat(os.path.join(folder, f)).st_mtime_ns == mtime
+    a, _ = read_map(full)
+    b, _ = read_map(cut)
+    assert list(a["label"]) == list(b["label"]) == ["steady", "steady", "steady", "whirling"]
+    np.testing.assert_array_equal(a["period"], b["period"])         # deterministic: same map bit for bit
+    assert not list(tmp_path.glob("*.points/*.claim"))
+
+
+def test_sweep_bad_input_and_a_different_grid(tmp_path):
+    res = run_fila("sweep", "-fil_f", 20, "-sweep_t_min", 2, "-o", tmp_path / "x.h5")
+    assert res.returncode == 2 and "-sweep_t_min 2.0 is out of range" in res.stderr
+    res = run_fila("sweep", "-fil_f", 20, "-o", tmp_path / "x.h5", "-sweep_sample_dt", 1e-4)
+    assert res.returncode == 2 and "-sweep_sample_dt" in res.stderr
+    res = run_fila("sweep", "-fil_f", 20)
+    assert res.returncode == 2 and "-o PATH is required" in res.stderr
+    out = tmp_path / "g.h5"
+    run_fila("sweep", "-fil_f", 20, *FAST, "-o", out, "-quiet", check=0)
+    res = run_fila("sweep", "-fil_f", 25, *FAST, "-o", out)
+    assert res.returncode == 2 and "a different grid needs a different -o" in res.stderr
+    with h5py.File(out) as fh:
+        assert fh["label"][0] == b"steady"
