@@ -75,3 +75,13 @@ def test_sweep_bad_input_and_a_different_grid(tmp_path):
     assert res.returncode == 2 and "a different grid needs a different -o" in res.stderr
     with h5py.File(out) as fh:
         assert fh["label"][0] == b"steady"
+
+
+def test_plot_phase(tmp_path):
+    out = tmp_path / "m.h5"
+    run_fila("sweep", "-fil_f", "20,40", "-fil_beta", "1,1.1", *FAST, "-o", out, "-quiet", mpi=2, check=0)
+    data, attrs = read_map(out)
+    assert sorted(attrs["swept"]) == ["beta", "f"] and len(data["label"]) == 4
+    assert list(data["label"][data["f"] == 20]) == ["steady", "steady"]
+    res = run_fila("plot", "phase", out, "-o", tmp_path / "m.png", check=0)
+    assert (tmp_path / "m.png").stat().st_size > 10000, res.stderr

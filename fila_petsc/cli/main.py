@@ -19,13 +19,14 @@ class Command:
 
 
 def _commands():
-    from . import continue_, ivp, orbit, states, sweep
+    from . import bisect, continue_, ivp, orbit, states, sweep
     steady_groups = [("model (f, kappa0, beta take a:b:step or v1,v2 lists)", MODEL_OPTIONS),
                      ("steady state (SNES options under -steady_)", states.STEADY_OPTIONS)]
     return {
         "ivp": Command(ivp.OPTIONS, ivp.HELP_GROUPS),
         "orbit": Command(orbit.OPTIONS, orbit.HELP_GROUPS, (), orbit.SOLVER_PREFIXES),
         "continue": Command(continue_.OPTIONS, continue_.HELP_GROUPS, continue_.SWEEPABLE, continue_.SOLVER_PREFIXES),
+        "bisect": Command(bisect.OPTIONS, bisect.HELP_GROUPS, (), bisect.SOLVER_PREFIXES),
         "sweep": Command(sweep.OPTIONS, sweep.HELP_GROUPS, sweep.SWEEPABLE),
         "steady": Command(MODEL_OPTIONS + states.STEADY_OPTIONS + OUTPUT_OPTIONS,
                           steady_groups + [("output", OUTPUT_OPTIONS)], states.SWEEPABLE, states.SOLVER_PREFIXES),
@@ -42,7 +43,8 @@ NAMES = {"ivp": "initial-value problem (BDF2), HDF5 trajectory and JSON summary"
          "continue": "pseudo-arclength continuation of steady/periodic branches, bifurcations located",
          "spectrum": "steady states and their rightmost eigenvalues (SLEPc)",
          "sweep": "IVPs over a grid of (kappa0, beta, f) until settled, each state classified: the phase map",
-         "plot": "figures: fila plot trajectory|eigenvector|spectrum|bifurcation FILE... [-o PNG]"}
+         "bisect": "edge tracking between two attractors; a periodic edge state converged (orbit, Floquet)",
+         "plot": "figures: fila plot trajectory|eigenvector|spectrum|bifurcation|phase FILE... [-o PNG]"}
 
 
 def usage():
@@ -94,6 +96,9 @@ def main(argv=None):
         elif name == "sweep":
             from .sweep import validate
             validate(values)
+        elif name == "bisect":
+            from .bisect import validate
+            validate(values)
         else:
             from .states import validate
             validate(values, name)
@@ -117,6 +122,9 @@ def main(argv=None):
         if name == "sweep":
             from .sweep import run
             return run(plist, values, _options_text(db), world)
+        if name == "bisect":
+            from .bisect import run
+            return run(plist[0], values, _options_text(db), world)
         from .states import run
         return run(name, plist, values, _options_text(db), world)
     except OptionError as err:

@@ -7,6 +7,8 @@
                                                  mean bending energy against the parameter, stable solid,
                                                  unstable dashed, special points marked, one colour per
                                                  branch; and the leading eigenvalue or Floquet exponent
+  fila plot phase MAP.h5 [-o PNG]                the phase map of fila sweep: one colour per state over the
+                                                 grid (f across), hollow where unsettled at the time cap
   fila plot eigenvector SPECTRUM.h5 [-k K] [-c C] [-point P] [-o PNG]
                                                  eigenvector K of point P drawn as the real combinations
                                                  c (x1 + x2)/2 and c (x1 - x2)/2i of the conjugate pair,
@@ -20,7 +22,10 @@ import numpy as np
 
 from ..states.recurrence import estimate_period
 
-WHATS = ("trajectory", "eigenvector", "spectrum", "bifurcation")
+WHATS = ("trajectory", "eigenvector", "spectrum", "bifurcation", "phase")
+STATE_COLOURS = {"steady": "0.55", "whirling": "tab:blue", "in-plane beating": "tab:orange",
+                 "off-plane beating": "tab:green", "P1": "tab:red", "P2": "tab:purple",
+                 "quasi-periodic": "tab:cyan", "other": "black", "failed": "magenta"}
 
 
 def _pyplot():
@@ -188,6 +193,31 @@ def plot_bifurcation(paths, out):
     return _save(plt, fig, out)
 
 
+def plot_phase(path, out):
+    from ..io.sweep_file import read_map
+    plt = _pyplot()
+    data, attrs = read_map(path)
+    others = [k for k in attrs["swept"] if k != "f"]
+    ykey = others[0] if others else ("kappa0" if np.ptp(data["kappa0"]) > 0 else "beta")
+    units = {"kappa0": "kappa0 [rad]", "beta": "beta", "f": "f [K_B/L^2]"}
+    fig, ax = plt.subplots(figsize=(8, 4.8))
+    for label, colour in STATE_COLOURS.items():
+        sel = data["label"] == label
+        if not sel.any():
+            continue
+        settled = sel & (data["settled"] > 0)
+        ax.scatter(data["f"][settled], data[ykey][settled], s=60, c=colour, marker="s", label=f"{label} ({sel.sum()})")
+        loose = sel & (data["settled"] == 0)
+        if loose.any():
+            ax.scatter(data["f"][loose], data[ykey][loose], s=60, facecolors="none", edgecolors=colour, marker="s")
+    ax.set_xlabel(units["f"])
+    ax.set_ylabel(units.get(ykey, ykey))
+    ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.0, 0.5))
+    title = "state reached from the perturbed upright filament (hollow: unsettled at the time cap)"
+    ax.set_title(title + ("" if attrs.get("complete", True) else "; INCOMPLETE map"), fontsize=9)
+    return _save(plt, fig, out)
+
+
 def _take(args, flag, cast, default):
     if flag not in args:
         return default
@@ -222,6 +252,15 @@ def main(args):
     if len(args) != 1:
         print(__doc__, file=sys.stderr)
         return 2
+    if what == "phase":
+        out = out or args[0].rsplit(".", 1)[0] + "_phase.png"
+        try:
+            plot_phase(args[0], out)
+        except (OSError, KeyError, ValueError) as err:
+            print(f"fila plot: {err}", file=sys.stderr)
+            return 1
+        print(json.dumps({"figure": out}))
+        return 0
     path = args[0]
     try:
         with h5py.File(path, "r") as fh:

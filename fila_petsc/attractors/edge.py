@@ -1,0 +1,104 @@
+"""Edge tracking (Skufca, Yorke & Eckhardt 2006): the trajectory on the boundary between two attractors.
+
+Two states a and b whose trajectories end in different attractors are bisected along the segment
+a (+) s (b (-) a) (Lie-algebra increments of the orientations), each trial classified by where it ends
+after `horizon` tau, until they are `delta` apart (max increment, rad). The pair is then integrated for
+`segment` tau side by side; the mean of the two is the edge trajectory; the pair is bisected again
+where it has drifted apart, for `total` tau of edge trajectory in all.
+"""
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..integrate.bdf2 import BDF2Integrator
+from .classify import classify
+
+
+@dataclass
+class EdgeSettings:
+    dt: float = 2e-3          # tau
+    horizon: float = 12.0     # tau each trial runs before it is classified
+    window: float = 4.0       # tau classified at its end
+    sample_dt: float = 2e-3   # tau
+    delta: float = 1e-6       # rad: bisection stops when the pair is this close
+    segment: float = 1.0      # tau between refinements
+    total: float = 10.0       # tau of edge trajectory
+    tol: float = 1e-10
+    maxit: int = 50
+
+
+class EdgeFailure(RuntimeError):
+    pass
+
+
+class EdgeTracker:
+    def __init__(self, fil, tau, settings, say=lambda *_: None):
+        self.fil, self.tau, self.s, self.say = fil, tau, settings, say
+        self.L = fil.p.N * fil.p.dL
+        self.axisymmetric = fil.p.kappa0 == 0 and fil.p.beta == 1
+        self.trials = 0
+
+    def integrate(self, q, duration, sample=False):
+        """State after `duration` tau (and the (t, tip, q, centres) samples, t from 0, if asked)."""
+        s = self.s
+        integ = BDF2Integrator(self.fil, s.dt * self.tau, tol=s.tol, maxit=s.maxit)
+        integ.start(q)
+        every = max(1, int(round(s.sample_dt / s.dt)))
+        frames = [(0.0, self.fil.tip(q), q.copy(), integ.Y.copy())] if sample else []
+        for n in range(1, int(round(duration / s.dt)) + 1):
+            integ.step()
+            if sample and n % every == 0:
+                frames.append((integ.t / self.tau, self.fil.tip(integ.q), integ.q.copy(), integ.Y.copy()))
+        return integ.q, frames
+
+    def ending(self, q):
+        """Where the trajectory from q ends: its classification after `horizon` tau."""
+        self.trials += 1
+        s = self.s
+        _, frames = self.integrate(q, s.horizon, sample=True)
+        t = np.array([fr[0] for fr in frames])
+        last = t >= t[-1] - s.window
+        return classify(t[last], np.array([fr[1] for fr in frames])[last], self.L, axisymmetric=self.axisymmetric)
+
+    def between(self, qa, qb, x):
+        return self.fil.perturb(qa, x * self.fil.difference(qb, qa))
+
+    def distance(self, qa, qb):
+        return float(np.abs(self.fil.difference(qb, qa)).max())
+
+    def refine(self, qa, qb, label_a, label_b):
+        """Bisect until qa, qb (ending in label_a, label_b) are delta apart."""
+        while self.distance(qa, qb) > self.s.delta:
+            qm = self.between(qa, qb, 0.5)
+            c = self.ending(qm)
+            if c.label == label_a:
+                qa = qm
+            elif c.label == label_b:
+                qb = qm
+            else:
+                raise EdgeFailure(f"a trial between the two ends in a third state ({c.label}, periods {c.periods}): "
+                                  "the segment crosses another basin; choose other end states")
+        return qa, qb
+
+    def track(self, qa, qb):
+        """Edge trajectory: list of (t, tip, q, centres) samples, t in tau from the first refinement;
+        also the labels of the two attractors and the refinement log."""
+        ca, cb = self.ending(qa), self.ending(qb)
+        if ca.label == cb.label:
+            raise EdgeFailure(f"both states end in the same state ({ca.label}): nothing to bisect")
+        self.say(f"  a ends in {ca.label} (T = {ca.periods}), b in {cb.label} (T = {cb.periods})")
+        frames, log, t0 = [], [], 0.0
+        while t0 < self.s.total - 1e-12:
+            start = self.distance(qa, qb)
+            qa, qb = self.refine(qa, qb, ca.label, cb.label)
+            log.append({"t": t0, "distance_before": start, "distance_after": self.distance(qa, qb),
+                        "trials": self.trials})
+            mid = self.between(qa, qb, 0.5)
+            _, seg = self.integrate(mid, self.s.segment, sample=True)
+            frames += [(t0 + t, tip, q, Y) for t, tip, q, Y in (seg if not frames else seg[1:])]
+            qa, _ = self.integrate(qa, self.s.segment)
+            qb, _ = self.integrate(qb, self.s.segment)
+            t0 += self.s.segment
+            self.say(f"  edge t = {t0:.2f} tau: pair {start:.1e} -> {log[-1]['distance_after']:.1e} rad apart "
+                     f"after refinement, {self.trials} trials so far; tip = {np.round(frames[-1][1], 3)} a")
+        return frames, (ca, cb), log

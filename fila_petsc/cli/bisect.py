@@ -1,0 +1,115 @@
+"""`fila bisect`: edge tracking between two attractors (attractors/edge.py), the edge trajectory written
+as a fila trajectory file; a periodic edge state is then converged by `fila orbit`'s shooting and its
+Floquet multipliers computed (PATH_orbit.h5)."""
+import json
+import time
+
+import numpy as np
+
+from ..attractors.classify import classify
+from ..attractors.edge import EdgeFailure, EdgeSettings, EdgeTracker
+from ..integrate.bdf2 import StepFailure
+from ..io.hdf5 import StateFileError, TrajectoryWriter, read_state, versions
+from ..model.filament import Filament
+from ..model.tau import relaxation_time
+from ..states.steady import SolveFailure
+from . import orbit
+from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, Opt, OptionError
+
+PERIODIC = ("whirling", "in-plane beating", "off-plane beating", "P1", "P2", "other")
+BISECT_OPTIONS = [
+    Opt("bisect_a", str, "", "path", "fila state file, or upright | arc", "first end state (required)"),
+    Opt("bisect_b", str, "", "path", "fila state file, or upright | arc", "second end state, another attractor (required)"),
+    Opt("bisect_horizon", float, 12.0, "tau", "> bisect_window", "how long each trial runs before it is classified"),
+    Opt("bisect_window", float, 4.0, "tau", "> 0", "classified end of each trial"),
+    Opt("bisect_delta", float, 1e-6, "rad", "> 0", "bisection stops when the pair is this close"),
+    Opt("bisect_segment", float, 1.0, "tau", "> 0", "edge time between refinements"),
+    Opt("bisect_time", float, 10.0, "tau", ">= bisect_segment", "length of the edge trajectory"),
+    Opt("bisect_orbit", bool, True, "-", "true | false", "converge a periodic edge state and its Floquet multipliers"),
+    Opt("ivp_dt", float, 2e-3, "tau", "> 0", "fixed time step"),
+    Opt("ivp_tol", float, 1e-10, "a, rad", "> 0", "Broyden tolerance |R|_inf of each step"),
+]
+EDGE_ORBIT_OPTIONS = [o for o in orbit.ORBIT_OPTIONS if o.name != "orbit_init_file"]
+OPTIONS = MODEL_OPTIONS + BISECT_OPTIONS + EDGE_ORBIT_OPTIONS + OUTPUT_OPTIONS
+HELP_GROUPS = [("model", MODEL_OPTIONS), ("edge tracking", BISECT_OPTIONS),
+               ("edge orbit (fila orbit's options)", EDGE_ORBIT_OPTIONS),
+               ("output", OUTPUT_OPTIONS)]
+SOLVER_PREFIXES = orbit.SOLVER_PREFIXES
+
+
+def validate(v):
+    for name in ("bisect_a", "bisect_b", "o"):
+        if not v[name]:
+            raise OptionError(f"-{name} is required" + (" (the edge trajectory file)" if name == "o" else ""))
+    for name in ("bisect_window", "bisect_delta", "bisect_segment", "ivp_dt", "ivp_tol"):
+        if not v[name] > 0:
+            raise OptionError(f"-{name} {v[name]} is out of range: allowed > 0")
+    if v["bisect_horizon"] <= v["bisect_window"]:
+        raise OptionError(f"-bisect_horizon {v['bisect_horizon']} is out of range: allowed > -bisect_window")
+    if v["bisect_time"] < v["bisect_segment"]:
+        raise OptionError(f"-bisect_time {v['bisect_time']} is out of range: allowed >= -bisect_segment")
+    orbit.check_accuracy(v)
+
+
+def end_state(fil, spec, N):
+    if spec == "upright":
+        return fil.upright()
+    if spec == "arc":
+        return fil.arc()
+    try:
+        return fil.canonical(read_state(spec, N))
+    except StateFileError as err:
+        raise StateFileError(str(err).replace("-ivp_init_file", "-bisect_a/-bisect_b")) from None
+
+
+def run(p, v, options_text, world):
+    if world.Get_rank() != 0:
+        return 0                   # serial: the trials depend on each other
+    say = (lambda *a: None) if v["quiet"] else (lambda msg: print(msg, flush=True))
+    fil, tau = Filament(p), relaxation_time(p)
+    s = EdgeSettings(dt=v["ivp_dt"], horizon=v["bisect_horizon"], window=v["bisect_window"],
+                     delta=v["bisect_delta"], segment=v["bisect_segment"], total=v["bisect_time"], tol=v["ivp_tol"])
+    qa, qb = end_state(fil, v["bisect_a"], p.N), end_state(fil, v["bisect_b"], p.N)
+    say(f"fila bisect: N={p.N} f={p.f:g} kappa0={p.kappa0:g} beta={p.beta:g}; a = {v['bisect_a']}, "
+        f"b = {v['bisect_b']}, {s.horizon:g} tau per trial")
+    wall0 = time.perf_counter()
+    tracker = EdgeTracker(fil, tau, s, say)
+    try:
+        frames, (ca, cb), log = tracker.track(qa, qb)
+    except EdgeFailure as err:
+        print(f"fila bisect: {err}")
+        return 1
+    t = np.array([fr[0] for fr in frames])
+    tip = np.array([fr[1] for fr in frames])
+    L = p.N * p.dL
+    last = t >= t[-1] - min(s.window, 0.5 * t[-1])
+    edge = classify(t[last], tip[last], L, axisymmetric=p.kappa0 == 0 and p.beta == 1)
+    summary = {"command": "bisect", "attractor_a": ca.as_dict(), "attractor_b": cb.as_dict(),
+               "edge": edge.as_dict(), "trials": tracker.trials, "refinements": log,
+               "edge_time": float(t[-1]), "wall_s": time.perf_counter() - wall0, "tau": tau, "params": p.as_dict(),
+               "versions": versions(),
+               "units": {"edge_time": "tau", "periods": "tau", "distance": "rad (max orientation increment)",
+                         "wall_s": "s"}}
+    meta = {k: x for k, x in v.items() if k.startswith(("bisect_", "ivp_"))}
+    writer = TrajectoryWriter(v["o"], p, meta, options_text, tau)
+    writer.extend(t, np.rint(t / s.dt).astype(int), np.array([fr[2] for fr in frames]),
+                  np.array([fr[3] for fr in frames]), tip, np.array([fil.curvature_energy(fr[2]) for fr in frames]))
+    say(f"fila bisect: edge trajectory of {t[-1]:.2f} tau ({tracker.trials} trials): {edge.label} "
+        f"(confidence {edge.confidence:.2f}, periods {np.round(edge.periods, 5).tolist()} tau); wrote {v['o']}")
+    writer.finish(summary)
+    if v["bisect_orbit"] and edge.label in PERIODIC and edge.periods:
+        stem = v["o"][:-3] if v["o"].endswith(".h5") else v["o"]
+        ov = {o.name: v[o.name] for o in EDGE_ORBIT_OPTIONS}
+        ov.update({"orbit_init_file": v["o"], "orbit_T": v["orbit_T"] or edge.periods[0], "quiet": v["quiet"],
+                   "o": stem + "_orbit.h5", "summary": stem + "_orbit.json"})
+        try:
+            orbit.run(p, ov, options_text, world)
+            with open(ov["summary"]) as fh:
+                summary["edge_orbit"] = json.load(fh)
+        except (SolveFailure, StepFailure, StateFileError, ArithmeticError) as err:
+            summary["edge_orbit_error"] = str(err)   # the edge trajectory stands on its own
+            say(f"fila bisect: the edge orbit did not converge: {err}")
+    if v["summary"]:
+        with open(v["summary"], "w") as fh:
+            json.dump(summary, fh, indent=1)
+    return 0

@@ -1,0 +1,70 @@
+"""Edge tracking: the bisection logic on a known basin boundary, and fila bisect's input checks."""
+import numpy as np
+import pytest
+
+from fila_petsc.attractors.classify import Classification
+from fila_petsc.attractors.edge import EdgeFailure, EdgeSettings, EdgeTracker
+from fila_petsc.model.filament import Filament
+from fila_petsc.model.params import FilamentParams
+from conftest import run_fila
+
+
+class PlaneBoundary(EdgeTracker):
+    """Frozen dynamics (integrate is the identity) with the basin boundary at a known plane:
+    states whose increment from `origin` has component 0 above `edge` end in B, below in A."""
+
+    def __init__(self, fil, origin, edge, third=None, **kw):
+        super().__init__(fil, 1.0, EdgeSettings(**kw))
+        self.origin, self.edge, self.third = origin, edge, third
+
+    def integrate(self, q, duration, sample=False):
+        return q, ([(0.0, self.fil.tip(q), q, self.fil.positions(q)),
+                    (duration, self.fil.tip(q), q, self.fil.positions(q))] if sample else [])
+
+    def ending(self, q):
+        self.trials += 1
+        x = self.fil.difference(q, self.origin)[0]
+        if self.third is not None and abs(x - self.third) < 1e-3:
+            return Classification("other", 1.0)
+        return Classification("B" if x > self.edge else "A", 1.0, [0.4])
+
+
+def states():
+    fil = Filament(FilamentParams(f=40.0))
+    qa = fil.upright()
+    w = np.zeros(fil.ndof)
+    w[0] = 0.5
+    return fil, qa, fil.perturb(qa, w)
+
+
+def test_bisection_converges_onto_a_known_boundary():
+    fil, qa, qb = states()
+    tracker = PlaneBoundary(fil, qa, edge=0.1234, delta=1e-7, segment=1.0, total=3.0)
+    frames, (ca, cb), log = tracker.track(qa, qb)
+    assert (ca.label, cb.label) == ("A", "B")
+    x = fil.difference(frames[-1][2], qa)[0]
+    assert abs(x - 0.1234) < 1e-7                       # the edge trajectory sits on the boundary
+    assert log[0]["distance_after"] <= 1e-7 and log[0]["distance_before"] == pytest.approx(0.5)
+    # one bisection halves the distance: 0.5 -> 1e-7 takes ceil(log2(5e6)) = 23 trials, then none
+    # while the (frozen) pair stays put; plus the two end classifications
+    assert tracker.trials == 2 + 23
+    assert [entry["t"] for entry in log] == [0.0, 1.0, 2.0]
+
+
+def test_same_attractor_or_a_third_basin_is_reported():
+    fil, qa, qb = states()
+    with pytest.raises(EdgeFailure, match="same state"):
+        PlaneBoundary(fil, qa, edge=0.9).track(qa, qb)
+    with pytest.raises(EdgeFailure, match="third state"):
+        PlaneBoundary(fil, qa, edge=0.1234, third=0.25).track(qa, qb)
+
+
+def test_bisect_input_checks(tmp_path):
+    res = run_fila("bisect", "-fil_f", 40, "-bisect_a", "upright", "-o", tmp_path / "e.h5")
+    assert res.returncode == 2 and "-bisect_b is required" in res.stderr
+    res = run_fila("bisect", "-fil_f", 40, "-bisect_a", "upright", "-bisect_b", "arc", "-bisect_horizon", 2,
+                   "-o", tmp_path / "e.h5")
+    assert res.returncode == 2 and "-bisect_horizon 2.0 is out of range" in res.stderr
+    res = run_fila("bisect", "-fil_f", 40, "-bisect_a", "upright", "-bisect_b", tmp_path / "none.h5",
+                   "-o", tmp_path / "e.h5")
+    assert res.returncode == 1 and "cannot read a state" in res.stderr
