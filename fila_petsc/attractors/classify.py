@@ -5,8 +5,9 @@ the order they are applied (thresholds are the CRITERIA defaults, lengths relati
 length L):
 
 1. steady: the tip moves by less than `steady_spread` L over the window.
-2. periodic: the latest recurrence of X, reduced to the shortest divisor to which X still recurs,
-   gives a period T, and X(t) and X(t - T) agree to
+2. periodic: the shortest period T to which X recurs, searched near the latest recurrence of X,
+   near 1, 2, 3 times the periods of the strongest spectral lines, and their divisors: X(t) and
+   X(t - T) agree to
    `recurrence_tol` of the tip's spread over the whole window after the first period.
    The shape of one period of the (x, y) projection then decides, with centred second moments
    s1 >= s2 along the principal axes (angle phi from x), the signed enclosed area A, the number of
@@ -80,25 +81,36 @@ def recurrence_error(t, X, T):
     return float(np.linalg.norm(X[later] - back, axis=1).max() / spread)
 
 
-def fundamental_period(t, X, T, tol, largest_divisor=12):
-    """The shortest period T/m (m <= largest_divisor) to which X recurs within tol, refined locally.
+def refined_period(t, X, T, tol, width=0.02, points=41):
+    """The period near T (within +-width, relative) of least recurrence error, and that error; the
+    golden-section refinement runs only where the coarse scan comes near tol."""
+    trial = T * (1 + np.linspace(-width, width, points))
+    errors = [recurrence_error(t, X, Tm) for Tm in trial]
+    k = int(np.argmin(errors))
+    if errors[k] > 3 * tol:
+        return trial[k], errors[k]
+    lo, hi = trial[max(k - 1, 0)], trial[min(k + 1, len(trial) - 1)]
+    for _ in range(30):
+        a, b = hi - 0.618 * (hi - lo), lo + 0.618 * (hi - lo)
+        if recurrence_error(t, X, a) < recurrence_error(t, X, b):
+            hi = b
+        else:
+            lo = a
+    T = 0.5 * (lo + hi)
+    return T, recurrence_error(t, X, T)
 
-    A recurrence search returns some multiple of the period when the samples are coarse; the
-    divisors are tried from the largest down."""
-    for m in range(largest_divisor, 0, -1):
-        trial = T / m * (1 + np.linspace(-0.02, 0.02, 41))
-        errors = [recurrence_error(t, X, Tm) for Tm in trial]
-        k = int(np.argmin(errors))
-        if errors[k] < tol:
-            lo, hi = trial[max(k - 1, 0)], trial[min(k + 1, len(trial) - 1)]
-            for _ in range(30):                      # golden-section refinement of the minimum
-                a, b = hi - 0.618 * (hi - lo), lo + 0.618 * (hi - lo)
-                if recurrence_error(t, X, a) < recurrence_error(t, X, b):
-                    hi = b
-                else:
-                    lo = a
-            return 0.5 * (lo + hi)
-    return T
+
+def best_period(t, X, T_recurrence, line_periods, tol, largest_divisor=12):
+    """The shortest period to which X recurs within tol: tried in increasing order among the divisors
+    T/m of the latest recurrence (which returns a multiple of the period when the samples are coarse)
+    and 1, 2, 3 times the periods of the strongest spectral lines (the strongest may be a harmonic)."""
+    candidates = [T_recurrence / m for m in range(1, largest_divisor + 1)] if T_recurrence else []
+    candidates += [k * T for T in line_periods for k in (1, 2, 3)]
+    for T in sorted(c for c in candidates if 4 * (t[1] - t[0]) < c < 0.5 * (t[-1] - t[0])):
+        Tm, err = refined_period(t, X, T, tol)
+        if err < tol:
+            return Tm
+    return None
 
 
 def self_crossings(P):
@@ -195,9 +207,9 @@ def classify(t, tip, L, criteria=None, axisymmetric=False):
     features = {"spread": spread, "window": float(t[-1] - t[0]), "mean_height": float(X[:, 2].mean() / L)}
     if spread < crit["steady_spread"]:
         return Classification("steady", margin(spread, crit["steady_spread"]), [], features)
-    T = estimate_period(t, X)
-    if T:
-        T = fundamental_period(t, X, T, crit["recurrence_tol"])
+    freqs, share = spectral_lines(t, X, crit)
+    T_rec = estimate_period(t, X)
+    T = best_period(t, X, T_rec, [1 / f for f in freqs[:3]], crit["recurrence_tol"]) or T_rec
     err = recurrence_error(t, X, T) if T else np.inf
     features["recurrence_error"] = err
     if T and err < crit["recurrence_tol"]:
@@ -230,7 +242,6 @@ def classify(t, tip, L, criteria=None, axisymmetric=False):
             else:
                 label = "other"
         return Classification(label, min(conf), [float(T)], features)
-    freqs, share = spectral_lines(t, X, crit)
     drift = stationarity(X) / (spread * L)
     features.update({"line_power": share, "drift": drift})
     pair = independent_pair(freqs, crit["harmonic_tol"])
