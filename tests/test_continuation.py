@@ -93,6 +93,10 @@ def test_periodic_branch_from_a_hopf_point(tmp_path):
     assert E[0] < 1e-12 < E[1] < E[2]                                       # grows from the upright state
     lam = [p["lam"] for p in pts]
     assert lam[0] < lam[1] < lam[2]                                         # supercritical: beyond f*
+    res = run_fila("plot", "frequency", per, "-o", tmp_path / "freq.png", check=0)
+    assert (tmp_path / "freq.png").stat().st_size > 10000, res.stderr
+    res = run_fila("plot", "frequency", st, "-o", tmp_path / "no.png")
+    assert res.returncode == 1 and "steady branch" in res.stderr
 
 
 def test_bad_continuation_input():

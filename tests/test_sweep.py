@@ -1,4 +1,5 @@
 """fila sweep: the phase map over a grid, point files usable by fila orbit, resume after a kill, MPI."""
+import json
 import os
 import signal
 import subprocess
@@ -26,7 +27,6 @@ def test_sweep_map_and_orbit_from_a_point(tmp_path):
     point = tmp_path / data["point_file"][1]
     res = run_fila("orbit", "-fil_f", 40, "-orbit_init_file", point, "-floquet_method", "none",
                    "-summary", tmp_path / "o.json", check=0)
-    import json
     orbit = json.load(open(tmp_path / "o.json"))
     assert orbit["converged"] and abs(orbit["period"] - 0.399513) < 1e-4
 
@@ -50,7 +50,6 @@ def test_sweep_killed_and_rerun_recomputes_nothing_finished(tmp_path):
     partial, attrs = read_map(cut)                                  # the map of the finished points
     assert len(partial["label"]) == len(finished) and not attrs["complete"]
     res = run_fila("sweep", *args, "-o", cut, "-summary", tmp_path / "cut.json", check=0)
-    import json
     summary = json.load(open(tmp_path / "cut.json"))
     assert summary["computed_this_run"] == 4 - len(finished) and summary["complete"], res.stdout
     for f, mtime in finished.items():                              # finished points were not touched
@@ -85,3 +84,9 @@ def test_plot_phase(tmp_path):
     assert list(data["label"][data["f"] == 20]) == ["steady", "steady"]
     res = run_fila("plot", "phase", out, "-o", tmp_path / "m.png", check=0)
     assert (tmp_path / "m.png").stat().st_size > 10000, res.stderr
+    whirl = tmp_path / data["point_file"][(data["f"] == 40) & (data["beta"] == 1)][0]
+    res = run_fila("plot", "animation", whirl, "-o", tmp_path / "w.mp4", check=0)     # GIF without ffmpeg
+    movie = json.loads(res.stdout)["figure"]
+    assert os.path.getsize(movie) > 10000 and movie.endswith((".mp4", ".gif"))
+    res = run_fila("plot", "mu", whirl, "-o", tmp_path / "mu.png", check=0)
+    assert (tmp_path / "mu.png").stat().st_size > 10000, res.stderr

@@ -9,12 +9,20 @@
                                                  branch; and the leading eigenvalue or Floquet exponent
   fila plot phase MAP.h5 [-o PNG]                the phase map of fila sweep: one colour per state over the
                                                  grid (f across), hollow where unsettled at the time cap
+  fila plot frequency BRANCH.h5 [BRANCH2.h5 ...] [-o PNG]
+                                                 frequency 1/T of periodic branches against their parameter
+  fila plot mu IVP.h5 [IVP2.h5 ...] [-o PNG]     the off-plane component of the material vector mu over
+                                                 time: max over segments of |mu - (mu . y) y|, zero
+                                                 while the filament stays in its (x, z) rest plane
+  fila plot animation IVP.h5 [-o MP4|GIF]        the last period (or last quarter) from two views: MP4
+                                                 if ffmpeg is installed, else a GIF
   fila plot eigenvector SPECTRUM.h5 [-k K] [-c C] [-point P] [-o PNG]
                                                  eigenvector K of point P drawn as the real combinations
                                                  c (x1 + x2)/2 and c (x1 - x2)/2i of the conjugate pair,
                                                  applied to the steady state as orientation increments
 """
 import json
+import os
 import sys
 
 import h5py
@@ -22,10 +30,18 @@ import numpy as np
 
 from ..states.recurrence import estimate_period
 
-WHATS = ("trajectory", "eigenvector", "spectrum", "bifurcation", "phase")
+WHATS = ("trajectory", "eigenvector", "spectrum", "bifurcation", "phase", "frequency", "mu", "animation")
+MULTI = ("bifurcation", "frequency", "mu")
 STATE_COLOURS = {"steady": "0.55", "whirling": "tab:blue", "in-plane beating": "tab:orange",
                  "off-plane beating": "tab:green", "P1": "tab:red", "P2": "tab:purple",
                  "quasi-periodic": "tab:cyan", "other": "black", "failed": "magenta"}
+
+
+def _last_period(t, tip):
+    """Period of the end of a trajectory (tau), or None: the latest recurrence, reduced to the shortest."""
+    from ..attractors.classify import best_period
+    T = estimate_period(t, tip)
+    return (best_period(t, tip, T, [], 0.03) or T) if T else None
 
 
 def _pyplot():
@@ -53,7 +69,7 @@ def plot_trajectory(path, out, n_snapshots=12):
         raise ValueError(f"{path}: the trajectory has no frames")
     last = t[-1]
     quarter = t >= last - 0.25 * (last - t[0])
-    period = estimate_period(t[quarter], tip[quarter])
+    period = _last_period(t[quarter], tip[quarter])
     # snapshots over the last period if the end recurs, else over the last quarter of the run
     window = t >= last - period if period else quarter
     picks = np.unique(np.linspace(np.argmax(window), len(t) - 1, n_snapshots).astype(int))
@@ -218,6 +234,94 @@ def plot_phase(path, out):
     return _save(plt, fig, out)
 
 
+def plot_frequency(paths, out):
+    plt = _pyplot()
+    from ..io.branch_file import read_branch
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for c, path in enumerate(paths):
+        meta, params, pts, _ = read_branch(path)
+        if meta["branch"] != "periodic":
+            raise ValueError(f"{path} is a steady branch: frequencies need a periodic one")
+        lam = np.array([p["lam"] for p in pts])
+        omega = np.array([1 / p["T"] for p in pts])
+        stable = np.array([p["n_unstable"] == 0 for p in pts])
+        fixed = ", ".join(f"{k} = {params[k]:.4g}" for k in ("kappa0", "beta") if k != meta["param"])
+        ax.plot(lam, omega, "-", color=f"C{c}", lw=0.8, label=f"{os.path.basename(path)}: {fixed}")
+        ax.plot(lam[stable], omega[stable], ".", color=f"C{c}", ms=4)
+    ax.set_xlabel(meta["param"] + {"f": " [K_B/L^2]", "kappa0": " [rad]", "beta": ""}[meta["param"]])
+    ax.set_ylabel("frequency 1/T [1/tau]")
+    ax.set_title("periodic branches (dots: stable points)", fontsize=9)
+    ax.legend(fontsize=7)
+    return _save(plt, fig, out)
+
+
+def material_mu(q):
+    """The material vector mu = R(q) e_y of each segment (N, 3), q scalar first."""
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    return np.stack([2 * (x * y - w * z), 1 - 2 * (x * x + z * z), 2 * (y * z + w * x)], axis=-1)
+
+
+def plot_mu(paths, out):
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for c, path in enumerate(paths):
+        with h5py.File(path, "r") as fh:
+            t, q = fh["trajectory/t"][()], fh["trajectory/q"][()]
+            params = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in fh["params"].attrs.items()}
+        mu = material_mu(q)
+        off = np.sqrt(np.maximum(0.0, 1 - mu[..., 1] ** 2)).max(axis=1)
+        ax.semilogy(t, np.maximum(off, 1e-16), color=f"C{c}",
+                    label=f"{params['frame']} frame, f = {params['f']:g}, kappa0 = {params['kappa0']:.4g}")
+    ax.set_xlabel("t [tau]")
+    ax.set_ylabel("max over segments of |mu - (mu.y) y|")
+    ax.set_title("off-plane component of mu", fontsize=9)
+    ax.legend(fontsize=8)
+    return _save(plt, fig, out)
+
+
+def animate(path, out, frames=60):
+    plt = _pyplot()
+    from matplotlib import animation
+    with h5py.File(path, "r") as fh:
+        t, Y, tip = fh["trajectory/t"][()], fh["trajectory/centres"][()], fh["trajectory/tip"][()]
+        params = dict(fh["params"].attrs)
+    quarter = t >= t[-1] - 0.25 * (t[-1] - t[0])
+    period = _last_period(t[quarter], tip[quarter])
+    first = np.argmax(t >= t[-1] - period) if period else np.argmax(quarter)
+    picks = np.unique(np.linspace(first, len(t) - 1, frames).astype(int))
+    pts = [np.vstack([[0, 0, 0], Y[i], tip[i]]) for i in picks]
+    lim = max(np.abs(np.concatenate(pts)[:, :2]).max(), 1.0) * 1.1
+    top = np.concatenate(pts)[:, 2].max() * 1.05
+    fig, ax = plt.subplots(1, 2, figsize=(8, 4.4))
+    lines = [a.plot([], [], "k-o", ms=2, lw=1.5)[0] for a in ax]
+    for a, lab in zip(ax, ["x", "y"]):
+        a.set_xlim(-lim, lim)
+        a.set_ylim(-1, top)
+        a.set_aspect("equal")
+        a.axhline(0, color="k", lw=3)
+        a.set_xlabel(f"{lab} / a")
+        a.set_ylabel("z / a")
+    title = fig.suptitle("")
+
+    def draw(k):
+        for line, j in zip(lines, (0, 1)):
+            line.set_data(pts[k][:, j], pts[k][:, 2])
+        title.set_text(f"f = {params['f']:g}, kappa0 = {params['kappa0']:.4g}, beta = {params['beta']:g}; "
+                       f"t = {t[picks[k]]:.3f} tau")
+        return lines
+
+    anim = animation.FuncAnimation(fig, draw, frames=len(pts), blit=False)
+    if out.endswith(".mp4"):
+        if not animation.writers.is_available("ffmpeg"):
+            out = out[:-4] + ".gif"            # no ffmpeg here: GIF instead
+        else:
+            anim.save(out, writer=animation.FFMpegWriter(fps=20))
+    if out.endswith(".gif"):
+        anim.save(out, writer=animation.PillowWriter(fps=20))
+    plt.close(fig)
+    return out
+
+
 def _take(args, flag, cast, default):
     if flag not in args:
         return default
@@ -240,11 +344,11 @@ def main(args):
         print(f"fila plot: {err}", file=sys.stderr)
         return 2
     what = args.pop(0) if args and args[0] in WHATS else None
-    if what == "bifurcation" and args:
-        out = out or args[0].rsplit(".", 1)[0] + "_bifurcation.png"
+    if what in MULTI and args:
+        out = out or args[0].rsplit(".", 1)[0] + f"_{what}.png"
         try:
-            plot_bifurcation(args, out)
-        except (OSError, KeyError) as err:
+            {"bifurcation": plot_bifurcation, "frequency": plot_frequency, "mu": plot_mu}[what](args, out)
+        except (OSError, KeyError, ValueError) as err:
             print(f"fila plot: {err}", file=sys.stderr)
             return 1
         print(json.dumps({"figure": out}))
@@ -252,10 +356,10 @@ def main(args):
     if len(args) != 1:
         print(__doc__, file=sys.stderr)
         return 2
-    if what == "phase":
-        out = out or args[0].rsplit(".", 1)[0] + "_phase.png"
+    if what in ("phase", "animation"):
+        out = out or args[0].rsplit(".", 1)[0] + ("_phase.png" if what == "phase" else ".mp4")
         try:
-            plot_phase(args[0], out)
+            out = plot_phase(args[0], out) if what == "phase" else animate(args[0], out)
         except (OSError, KeyError, ValueError) as err:
             print(f"fila plot: {err}", file=sys.stderr)
             return 1
