@@ -269,7 +269,7 @@ def plot_mu(paths, out):
             t, q = fh["trajectory/t"][()], fh["trajectory/q"][()]
             params = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in fh["params"].attrs.items()}
         mu = material_mu(q)
-        off = np.sqrt(np.maximum(0.0, 1 - mu[..., 1] ** 2)).max(axis=1)
+        off = np.hypot(mu[..., 0], mu[..., 2]).max(axis=1)          # accurate where 1 - mu_y^2 is not
         ax.semilogy(t, np.maximum(off, 1e-16), color=f"C{c}",
                     label=f"{params['frame']} frame, f = {params['f']:g}, kappa0 = {params['kappa0']:.4g}")
     ax.set_xlabel("t [tau]")
