@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 
-from fila_petsc.attractors.classify import LABELS, classify
+from fila_petsc.attractors.classify import LABELS, classify, model_symmetry
 from fila_petsc.integrate.bdf2 import BDF2Integrator
 from fila_petsc.io.branch_file import read_branch
 from fila_petsc.model.filament import Filament
@@ -53,7 +53,7 @@ def main():
             p = branch_params(params, pt["lam"], meta["param"])
             fil = Filament(p)
             t, tip = sampled_orbit(fil, pt["q"], pt["T"], relaxation_time(p))
-            c = classify(t, tip, p.N * p.dL, axisymmetric=p.kappa0 == 0 and p.beta == 1)
+            c = classify(t, tip, p.N * p.dL, symmetry=model_symmetry(p))
             rows.append({"file": path, "expected": expected, "label": c.label, "confidence": c.confidence,
                          "lam": float(pt["lam"]), "T_branch": float(pt["T"]),
                          "T_classifier": c.periods[0] if c.periods else None,

@@ -89,5 +89,11 @@ def test_planar_beating_in_any_plane_without_a_preferred_plane():
     s = 12 * np.sin(w * t)
     X = path(s * np.cos(0.8), s * np.sin(0.8), 38 + np.cos(2 * w * t))      # beating in a plane at 46 degrees
     assert classify(t, X, L).confidence < 0.1                              # in- or off-plane: undecided
-    c = classify(t, X, L, axisymmetric=True)
+    c = classify(t, X, L, symmetry="axisymmetric")
     assert c.label == "in-plane beating" and c.confidence > 0.9
+
+
+def test_beating_across_a_curved_rest_plane_is_P1():
+    X = path(-1.0 + 0.1 * np.sin(2 * w * t), 12 * np.sin(w * t), 38 + np.cos(2 * w * t))   # 0.023 L to one side
+    assert classify(t, X, L, symmetry="mirror").label == "off-plane beating"
+    assert classify(t, X, L, symmetry="none").label == "P1"

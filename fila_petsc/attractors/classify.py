@@ -18,10 +18,10 @@ length L):
    - otherwise a beating state. Along x (|cos phi| > cos 45 deg): in-plane beating. Without a
      preferred plane (kappa0 = 0, beta = 1) any thin path is in-plane beating.
    - Along y, with the mirror symmetry of the rest plane half a period later (x(t + T/2) = x(t),
-     y(t + T/2) = -y(t), to `mirror_tol` of the spread): off-plane beating if the path is thin
-     (s2/s1 < `thin`) and centred on the rest plane's normal (|c_x| < `side_offset` L), else P1, the
-     bent-over beating on one side (whose tip traces a symmetric figure 8 at large f, so a figure 8
-     alone does not make P2).
+     y(t + T/2) = -y(t), to `mirror_tol` of the spread): P1, the bent-over beating on one side (whose
+     tip traces a symmetric figure 8 at large f, so a figure 8 alone does not make P2) -- unless the
+     model has the x -> -x mirror (kappa0 = 0) and the path is thin (s2/s1 < `thin`) and centred
+     (|c_x| < `side_offset` L): off-plane beating.
    - Along y without that symmetry and with a self-crossing: P2. Anything else periodic: other.
 3. quasi-periodic: no recurrence, but the spectrum of the tip signal is a few sharp lines: the
    `n_lines` strongest peaks (at 3 or more cycles per window) carry more than `line_power` of the
@@ -195,11 +195,20 @@ def independent_pair(freqs, tol):
     return None
 
 
-def classify(t, tip, L, criteria=None, axisymmetric=False):
+def model_symmetry(p):
+    """The symmetry of the model that the classifier may use: "axisymmetric" (kappa0 = 0, beta = 1: no
+    preferred vertical plane), "mirror" (kappa0 = 0: x -> -x), or "none" (a curved rest state)."""
+    if p.kappa0 == 0:
+        return "axisymmetric" if p.beta == 1 else "mirror"
+    return "none"
+
+
+def classify(t, tip, L, criteria=None, symmetry="mirror"):
     """Classification of the tip path tip (n, 3) [a] sampled at times t (n,) [tau]; L the filament length.
 
-    axisymmetric: the model has no preferred vertical plane (kappa0 = 0, beta = 1), so planar beating
-    in any plane is the same state, reported as in-plane beating."""
+    symmetry (model_symmetry): with "axisymmetric", planar beating in any plane is the same state,
+    reported as in-plane beating; with "none" (kappa0 != 0), beating across the rest plane is always
+    on one side of it: P1."""
     crit = {**CRITERIA, **(criteria or {})}
     t = np.asarray(t, dtype=float)
     X = np.asarray(tip, dtype=float)
@@ -222,7 +231,7 @@ def classify(t, tip, L, criteria=None, axisymmetric=False):
             conf.append(share_margin(shape["area_ratio"], crit["area_ratio"]))
         else:
             conf.append(share_margin(shape["area_ratio"], crit["area_ratio"]))
-            if axisymmetric and shape["thinness"] < crit["thin"]:
+            if symmetry == "axisymmetric" and shape["thinness"] < crit["thin"]:
                 label = "in-plane beating"
                 conf.append(margin(shape["thinness"], crit["thin"]))
             elif from_x < 45.0:
@@ -231,10 +240,13 @@ def classify(t, tip, L, criteria=None, axisymmetric=False):
             elif shape["mirror_error"] < crit["mirror_tol"]:
                 conf.append(min(1.0, abs(from_x - 45.0) / 30.0))
                 conf.append(margin(shape["mirror_error"], crit["mirror_tol"]))
-                centred = shape["thinness"] < crit["thin"] and abs(shape["centre_x"]) < crit["side_offset"]
-                label = "off-plane beating" if centred else "P1"
-                conf.append(max(margin(shape["thinness"], crit["thin"]),
-                                margin(abs(shape["centre_x"]), crit["side_offset"])))
+                if symmetry == "none":
+                    label = "P1"
+                else:
+                    centred = shape["thinness"] < crit["thin"] and abs(shape["centre_x"]) < crit["side_offset"]
+                    label = "off-plane beating" if centred else "P1"
+                    conf.append(max(margin(shape["thinness"], crit["thin"]),
+                                    margin(abs(shape["centre_x"]), crit["side_offset"])))
             elif shape["crossings"] >= 1:
                 label = "P2"
                 conf.append(min(1.0, abs(from_x - 45.0) / 30.0))

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..integrate.bdf2 import BDF2Integrator
-from .classify import classify
+from .classify import classify, model_symmetry
 
 
 @dataclass
@@ -35,7 +35,7 @@ class EdgeTracker:
     def __init__(self, fil, tau, settings, say=lambda *_: None):
         self.fil, self.tau, self.s, self.say = fil, tau, settings, say
         self.L = fil.p.N * fil.p.dL
-        self.axisymmetric = fil.p.kappa0 == 0 and fil.p.beta == 1
+        self.symmetry = model_symmetry(fil.p)
         self.trials = 0
 
     def integrate(self, q, duration, sample=False):
@@ -58,7 +58,7 @@ class EdgeTracker:
         _, frames = self.integrate(q, s.horizon, sample=True)
         t = np.array([fr[0] for fr in frames])
         last = t >= t[-1] - s.window
-        return classify(t[last], np.array([fr[1] for fr in frames])[last], self.L, axisymmetric=self.axisymmetric)
+        return classify(t[last], np.array([fr[1] for fr in frames])[last], self.L, symmetry=self.symmetry)
 
     def between(self, qa, qb, x):
         return self.fil.perturb(qa, x * self.fil.difference(qb, qa))

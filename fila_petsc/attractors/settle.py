@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..integrate.bdf2 import BDF2Integrator
-from .classify import classify
+from .classify import classify, model_symmetry
 
 
 @dataclass
@@ -67,7 +67,7 @@ def settle(fil, tau, q0, settings, forces=None, t_forces=0.0, stop=lambda: False
     keep = int(round(s.window / s.sample_dt)) + 1
     frames = deque(maxlen=keep)
     L = fil.p.N * fil.p.dL
-    axisymmetric = fil.p.kappa0 == 0 and fil.p.beta == 1
+    symmetry = model_symmetry(fil.p)
     nmax = int(round((s.t_max - s.start_time) / s.dt))
     previous = current = None
     settled = False
@@ -84,13 +84,13 @@ def settle(fil, tau, q0, settings, forces=None, t_forces=0.0, stop=lambda: False
             return None, None, None
         if integ.n % per_check == 0 and integ.t / tau >= s.t_min - 1e-12:
             t = np.array([fr[0] for fr in frames])
-            current = classify(t, np.array([fr[2] for fr in frames]), L, s.criteria, axisymmetric)
+            current = classify(t, np.array([fr[2] for fr in frames]), L, s.criteria, symmetry)
             if previous is not None and agree(previous, current, s):
                 settled = True
                 break
             previous = current
     if current is None:
         t = np.array([fr[0] for fr in frames])
-        current = classify(t, np.array([fr[2] for fr in frames]), L, s.criteria, axisymmetric)
+        current = classify(t, np.array([fr[2] for fr in frames]), L, s.criteria, symmetry)
     info = {"t_end": integ.t / tau, "settled": settled, "steps": integ.n, "broyden_iterations": integ.total_iters}
     return current, info, list(frames)

@@ -6,7 +6,7 @@ import time
 
 import numpy as np
 
-from ..attractors.classify import classify
+from ..attractors.classify import classify, model_symmetry
 from ..attractors.edge import EdgeFailure, EdgeSettings, EdgeTracker
 from ..integrate.bdf2 import StepFailure
 from ..io.hdf5 import StateFileError, TrajectoryWriter, read_state, versions
@@ -83,7 +83,7 @@ def run(p, v, options_text, world):
     tip = np.array([fr[1] for fr in frames])
     L = p.N * p.dL
     last = t >= t[-1] - min(s.window, 0.5 * t[-1])
-    edge = classify(t[last], tip[last], L, axisymmetric=p.kappa0 == 0 and p.beta == 1)
+    edge = classify(t[last], tip[last], L, symmetry=model_symmetry(p))
     summary = {"command": "bisect", "attractor_a": ca.as_dict(), "attractor_b": cb.as_dict(),
                "edge": edge.as_dict(), "trials": tracker.trials, "refinements": log,
                "edge_time": float(t[-1]), "wall_s": time.perf_counter() - wall0, "tau": tau, "params": p.as_dict(),

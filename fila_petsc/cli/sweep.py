@@ -14,7 +14,7 @@ import time
 import h5py
 import numpy as np
 
-from ..attractors.classify import CRITERIA, Classification
+from ..attractors.classify import CRITERIA, Classification, classify, model_symmetry
 from ..attractors.settle import SettleSettings, settle
 from ..integrate.bdf2 import StepFailure
 from ..io.claims import claim, remove_claims
@@ -40,6 +40,8 @@ SETTLE_OPTIONS = [
     Opt("sweep_min_confidence", float, 0.5, "-", "[0, 1]", "confidence both windows need to count as settled"),
     Opt("sweep_period_tol", float, 0.01, "-", "> 0", "relative change of the period allowed between windows"),
     Opt("sweep_spread_tol", float, 0.02, "-", "> 0", "relative change of the tip spread allowed between windows"),
+    Opt("sweep_reclassify", bool, False, "-", "true | false",
+        "classify the stored last window of every finished point again (new classifier options) for the map"),
 ]
 CLASSIFY_OPTIONS = [Opt(f"classify_{k}", int if isinstance(d, int) else float, d, "see docs/attractors.md", "> 0",
                         f"classifier threshold {k}") for k, d in CRITERIA.items()]
@@ -84,11 +86,15 @@ def point_paths(path, n):
     return folder, [os.path.join(folder, f"p{k:05d}.h5") for k in range(n)]
 
 
-def point_row(p, path):
-    """The map row of a finished point file, checking that it belongs to this grid point."""
+def point_row(p, path, criteria=None):
+    """The map row of a finished point file, checking that it belongs to this grid point; with
+    criteria, its stored window is classified again with them."""
     with h5py.File(path, "r") as fh:
         stored = {k: (x.decode() if isinstance(x, bytes) else x) for k, x in fh["params"].attrs.items()}
         summary = json.loads(fh.attrs["summary"])
+        if criteria is not None and summary["classification"]["label"] != "failed":
+            c = classify(fh["trajectory/t"][()], fh["trajectory/tip"][()], p.N * p.dL, criteria, model_symmetry(p))
+            summary["classification"] = c.as_dict()
     for k, x in p.as_dict().items():
         if (bool(stored[k]) if isinstance(x, bool) else stored[k]) != x:
             raise OptionError(f"{path} was computed with {k} = {stored[k]!r}, this grid has {x!r}: "
@@ -180,7 +186,8 @@ def run(plist, v, options_text, world):
     if rank != 0:
         return 143 if stop.requested else 0
     remove_claims(paths)
-    rows = [point_row(p, path) for p, path in zip(plist, paths) if os.path.exists(path)]
+    criteria = settings(v).criteria if v["sweep_reclassify"] else None
+    rows = [point_row(p, path, criteria) for p, path in zip(plist, paths) if os.path.exists(path)]
     for r in rows:
         r["point_file"] = os.path.relpath(r["point_file"], os.path.dirname(os.path.abspath(v["o"])))
     write_map(v["o"], rows, swept, options_text, dataclasses.asdict(settings(v)), len(rows) == len(plist))
