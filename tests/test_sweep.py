@@ -24,6 +24,11 @@ def test_sweep_map_and_orbit_from_a_point(tmp_path):
     assert data["settled"].all() and data["period"][1] == np.float64(data["period"][1])
     assert abs(data["period"][1] - 0.3995) < 0.01 * 0.3995        # the whirling period (orbit: 0.39951 tau)
     assert attrs["swept"] == ["f"] and "-fil_f 20,40" in attrs["options"]
+    res = run_fila("sweep", "-fil_f", "20,40", *FAST, "-o", out, "-summary", tmp_path / "s2.json",
+                   "-sweep_reclassify", "-classify_steady_spread", 1.0, check=0)      # whirling spreads 0.59 L
+    again, _ = read_map(out)
+    assert list(again["label"]) == ["steady", "steady"]
+    assert json.load(open(tmp_path / "s2.json"))["computed_this_run"] == 0
     point = tmp_path / data["point_file"][1]
     res = run_fila("orbit", "-fil_f", 40, "-orbit_init_file", point, "-floquet_method", "none",
                    "-summary", tmp_path / "o.json", check=0)
