@@ -62,3 +62,15 @@ def test_planar_beating_is_unstable_with_two_unit_multipliers(tmp_path):
     assert not s["stable"] and np.abs(mu[0]) > 2
     assert s["unit_multipliers"] == 2 and max(s["unit_multiplier_errors"]) < 2e-3    # by symmetry
     assert 0.35 < s["period"] < 0.5
+
+
+def test_period_guess_from_coarse_samples_is_not_a_multiple(tmp_path):
+    # asymmetric beating of the planar model, stored every 0.05 tau (about 9 frames per period): the
+    # sampled signal recurs after 3 T; the orbit must still be the one of period T, not its triple
+    ivp = tmp_path / "planar.h5"
+    run_fila("ivp", "-fil_planar", "-fil_kappa0", 3 * np.pi / 4, "-fil_f", 40, "-ivp_t_final", 20,
+             "-o", ivp, "-quiet", check=0)
+    run_fila("orbit", "-fil_planar", "-fil_kappa0", 3 * np.pi / 4, "-fil_f", 40, "-orbit_init_file", ivp,
+             "-floquet_method", "none", "-summary", tmp_path / "o.json", check=0)
+    T = json.load(open(tmp_path / "o.json"))["period"]
+    assert T == pytest.approx(0.4675, rel=1e-3)

@@ -42,6 +42,9 @@ CONT_OPTIONS = [
     Opt("cont_detect", bool, True, "-", "true | false", "detect, classify and locate bifurcations"),
     Opt("cont_locate_tol", float, 1e-3, "parameter's", "> 0", "bracket width of a located bifurcation"),
     Opt("orbit_steps", int, 200, "-", ">= 10", "BDF2 steps per period (periodic branches)"),
+    Opt("cont_corrector_fd", str, "forward", "-", "forward | central",
+        "periodic corrector's Jacobian products: forward (one time-T map) or central differences (two, "
+        "for unstable orbits with large multipliers)", ("forward", "central")),
     Opt("accuracy", float, 1e-10, "rad/tau or rad", "(0, 1e-3]", "corrector target |G|_inf"),
 ]
 OPTIONS = MODEL_OPTIONS + CONT_OPTIONS + OUTPUT_OPTIONS
@@ -169,6 +172,7 @@ def run_one(p, v, path, options_text, say, stop):
     kind = v["cont_branch"]
     problem = (SteadyBranch(p, v["cont_param"], nev=v["cont_nev"]) if kind == "steady"
                else PeriodicBranch(p, v["cont_param"], steps=v["orbit_steps"], accuracy=v["accuracy"],
+                                   corrector_fd=v["cont_corrector_fd"],
                                    nev=v["cont_nev"]))
     s = settings(v, p)
     meta = {"branch": kind, "param": v["cont_param"], "start": s["start"], "end": s["end"],

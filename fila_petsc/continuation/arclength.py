@@ -33,9 +33,14 @@ def correct(problem, base, X_pred, tangent, accuracy, prefix="cont_", max_it=10,
         return np.append(G(X[:-1], X[-1] * scale), t @ (X - X_pred))
 
     n = len(X_pred)
-    # periodic: forward differences, one time-T map per product; steady: central, 2nd order
-    jac = (ForwardDifferenceJacobian(H, np.sqrt(problem.inner_tol)) if problem.kind == "periodic"
-           else CentralDifferenceJacobian(H, 1e-6))
+    # periodic: forward differences (one time-T map per product) unless asked for central ones, whose
+    # O(h^2) error suits unstable orbits with large multipliers; steady: central, 2nd order
+    if problem.kind == "periodic" and problem.corrector_fd == "forward":
+        jac = ForwardDifferenceJacobian(H, np.sqrt(problem.inner_tol))
+    elif problem.kind == "periodic":
+        jac = CentralDifferenceJacobian(H, np.cbrt(problem.inner_tol))
+    else:
+        jac = CentralDifferenceJacobian(H, 1e-6)
     Xa, info = newton_krylov(H, X_pred, prefix, accuracy * np.sqrt(n), max_it, jac, 1e-8, comm)  # ~ |H|_inf
     reason, its = info["reason"], info["iterations"]
     rn = float(np.max(np.abs(H(Xa))))

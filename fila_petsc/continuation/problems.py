@@ -72,9 +72,10 @@ class SteadyBranch:
 class PeriodicBranch(SteadyBranch):
     kind = "periodic"
 
-    def __init__(self, params, param, steps=200, accuracy=1e-10, nev=6, fd_step=1e-4):
+    def __init__(self, params, param, steps=200, accuracy=1e-10, nev=6, fd_step=1e-4, corrector_fd="forward"):
         super().__init__(params, param, nev, fd_step)
         self.steps, self.inner_tol = steps, accuracy / 100
+        self.corrector_fd = corrector_fd      # forward: one time-T map per product; central: two, O(h^2)
         self.nu = self.ndof + 1
         self.in_norm = np.append(np.ones(self.ndof, dtype=bool), False)   # the period is left out
 

@@ -62,11 +62,22 @@ def solve_orbit(fil, q0, T0, tau, steps=200, accuracy=1e-10, inner_tol=None, pre
                            "round-off cannot be met: raise -accuracy") from None
 
 
+def shortest_period(shoot, q, T, largest=5):
+    """T/m for the largest m <= largest to which q returns as closely as it does after T: a period
+    guess from samples too coarse for the recurrence (an IVP stored every 0.05 tau) can be a multiple
+    of the period, and Newton would converge to that multiple of the orbit."""
+    d = {m: float(np.max(np.abs(shoot.fil.difference(shoot.flow(q, T / m), q)))) for m in range(1, largest + 1)}
+    if d[1] > 0.2 * max(d.values()):
+        return T                     # not close to a closed orbit: nothing to tell
+    return T / max(m for m in d if d[m] <= 1.5 * d[1])
+
+
 def _solve_orbit(fil, q0, T0, tau, steps, accuracy, inner_tol, prefix, max_it, monitor, comm):
     comm = comm or PETSc.COMM_SELF
     inner_tol = accuracy / 100 if inner_tol is None else inner_tol
     shoot = Shooting(fil, tau, steps, inner_tol)
     q, T = fil.canonical(q0), float(T0)
+    T = shortest_period(shoot, q, T)
     history = []
     info = {"converged": False, "iterations": 0, "linear_iterations": 0}
     for it in range(max_it + 1):
