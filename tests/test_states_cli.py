@@ -70,3 +70,10 @@ def test_failed_solve_is_reported_and_not_stored_as_converged(tmp_path):
 def test_bad_solver_input(args, text):
     res = run_fila(*args)
     assert res.returncode == 2 and text in res.stderr, res.stderr
+
+
+def test_plot_steady_shapes(tmp_path):
+    out = tmp_path / "shapes.h5"
+    run_fila("steady", "-fil_planar", "-fil_f", 0, "-fil_kappa0", "0.5,1.5", "-o", out, "-quiet", check=0)
+    res = run_fila("plot", "shapes", out, "-o", tmp_path / "shapes.png", check=0)
+    assert (tmp_path / "shapes.png").stat().st_size > 10000, res.stderr

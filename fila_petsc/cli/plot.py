@@ -16,6 +16,8 @@
                                                  while the filament stays in its (x, z) rest plane
   fila plot animation IVP.h5 [-o MP4|GIF]        the last period (or last quarter) from two views: MP4
                                                  if ffmpeg is installed, else a GIF
+  fila plot shapes STEADY.h5 [-o PNG]            the centrelines of a sweep of steady states in the
+                                                 (x, z) and (y, z) views, coloured by the swept parameter
   fila plot eigenvector SPECTRUM.h5 [-k K] [-c C] [-point P] [-o PNG]
                                                  eigenvector K of point P drawn as the real combinations
                                                  c (x1 + x2)/2 and c (x1 - x2)/2i of the conjugate pair,
@@ -30,7 +32,7 @@ import numpy as np
 
 from ..states.recurrence import estimate_period
 
-WHATS = ("trajectory", "eigenvector", "spectrum", "bifurcation", "phase", "frequency", "mu", "animation")
+WHATS = ("trajectory", "eigenvector", "spectrum", "bifurcation", "phase", "frequency", "mu", "animation", "shapes")
 MULTI = ("bifurcation", "frequency", "mu")
 STATE_COLOURS = {"steady": "0.55", "whirling": "tab:blue", "in-plane beating": "tab:orange",
                  "off-plane beating": "tab:green", "P1": "tab:red", "P2": "tab:purple",
@@ -234,6 +236,45 @@ def plot_phase(path, out):
     return _save(plt, fig, out)
 
 
+def plot_shapes(path, out):
+    plt = _pyplot()
+    from ..model.filament import Filament
+    from ..model.params import FilamentParams
+    shapes = []
+    with h5py.File(path, "r") as fh:
+        for name in sorted(fh["points"]):
+            g = fh["points"][name]
+            if "q" not in g:
+                continue
+            kw = {k[6:]: (v.decode() if isinstance(v, bytes) else v.item() if hasattr(v, "item") else v)
+                  for k, v in g.attrs.items() if k.startswith("param_")}
+            p = FilamentParams(**kw)
+            fil = Filament(p)
+            shapes.append((p, np.vstack([[0, 0, 0], fil.positions(g["q"][()]), fil.tip(g["q"][()])])))
+    if not shapes:
+        raise ValueError(f"{path}: no converged steady states")
+    swept = [k for k in ("f", "kappa0", "beta") if len({getattr(p, k) for p, _ in shapes}) > 1] or ["f"]
+    values = np.array([getattr(p, swept[0]) for p, _ in shapes])
+    norm = plt.Normalize(values.min(), values.max())
+    cmap = plt.get_cmap("viridis")
+    views = ["x", "y"] if any(np.abs(Y[:, 1]).max() > 0 for _, Y in shapes) else ["x"]   # planar: one view
+    fig, ax = plt.subplots(1, len(views), figsize=(4.5 * len(views) + 1, 4.6), squeeze=False)
+    ax = ax[0]
+    for (p, Y), val in zip(shapes, values):
+        for a, lab in zip(ax, views):
+            a.plot(Y[:, "xy".index(lab)], Y[:, 2], color=cmap(norm(val)))
+    for a, lab in zip(ax, views):
+        a.axhline(0, color="k", lw=3)
+        a.set_aspect("equal")
+        a.set_xlabel(f"{lab} / a")
+        a.set_ylabel("z / a")
+    sm = plt.cm.ScalarMappable(norm=norm, cmap=cmap)
+    fig.colorbar(sm, ax=ax[-1], label=swept[0] + {"f": " [K_B/L^2]", "kappa0": " [rad]", "beta": ""}[swept[0]])
+    fixed = {k: getattr(shapes[0][0], k) for k in ("f", "kappa0", "beta") if k != swept[0]}
+    fig.suptitle("steady states, " + ", ".join(f"{k} = {v:.4g}" for k, v in fixed.items()))
+    return _save(plt, fig, out)
+
+
 def plot_frequency(paths, out):
     plt = _pyplot()
     from ..io.branch_file import read_branch
@@ -373,11 +414,14 @@ def main(args):
         print(f"fila plot: cannot open {path}: {err}", file=sys.stderr)
         return 1
     what = what or ("trajectory" if "trajectory" in fmt else "eigenvector")
-    out = out or path.rsplit(".", 1)[0] + {"trajectory": ".png", "spectrum": "_spectrum.png"}.get(what, f"_eig{k}.png")
+    out = out or path.rsplit(".", 1)[0] + {"trajectory": ".png", "spectrum": "_spectrum.png",
+                                           "shapes": "_shapes.png"}.get(what, f"_eig{k}.png")
     if what == "trajectory" and "trajectory" in fmt:
         plot_trajectory(path, out)
     elif what == "eigenvector" and "points" in fmt:
         plot_eigenvector(path, out, k, c, point)
+    elif what == "shapes" and "points" in fmt:
+        plot_shapes(path, out)
     elif what == "spectrum" and "points" in fmt:
         try:
             plot_spectrum(path, out)
