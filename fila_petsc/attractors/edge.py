@@ -2,7 +2,7 @@
 
 Two states a and b whose trajectories end in different attractors are bisected along the segment
 a (+) s (b (-) a) (Lie-algebra increments of the orientations), each trial classified by where it ends
-after `horizon` tau, until they are `delta` apart (max increment, rad). The pair is then integrated for
+after `horizon` tau (run on, up to 4 horizons, while it is in neither of the two), until they are `delta` apart (max increment, rad). The pair is then integrated for
 `segment` tau side by side; the mean of the two is the edge trajectory; the pair is bisected again
 where it has drifted apart, for `total` tau of edge trajectory in all.
 """
@@ -51,14 +51,19 @@ class EdgeTracker:
                 frames.append((integ.t / self.tau, self.fil.tip(integ.q), integ.q.copy(), integ.Y.copy()))
         return integ.q, frames
 
-    def ending(self, q):
-        """Where the trajectory from q ends: its classification after `horizon` tau."""
+    def ending(self, q, targets=(), extensions=3):
+        """Where the trajectory from q ends: its classification after `horizon` tau, run on by further
+        horizons (up to `extensions`) while it is none of `targets` (a trial near the edge lingers)."""
         self.trials += 1
         s = self.s
-        _, frames = self.integrate(q, s.horizon, sample=True)
-        t = np.array([fr[0] for fr in frames])
-        last = t >= t[-1] - s.window
-        return classify(t[last], np.array([fr[1] for fr in frames])[last], self.L, symmetry=self.symmetry)
+        for _ in range(extensions + 1):
+            q, frames = self.integrate(q, s.horizon, sample=True)
+            t = np.array([fr[0] for fr in frames])
+            last = t >= t[-1] - s.window
+            c = classify(t[last], np.array([fr[1] for fr in frames])[last], self.L, symmetry=self.symmetry)
+            if not targets or c.label in targets:
+                break
+        return c
 
     def between(self, qa, qb, x):
         return self.fil.perturb(qa, x * self.fil.difference(qb, qa))
@@ -70,14 +75,15 @@ class EdgeTracker:
         """Bisect until qa, qb (ending in label_a, label_b) are delta apart."""
         while self.distance(qa, qb) > self.s.delta:
             qm = self.between(qa, qb, 0.5)
-            c = self.ending(qm)
+            c = self.ending(qm, (label_a, label_b))
             if c.label == label_a:
                 qa = qm
             elif c.label == label_b:
                 qb = qm
             else:
-                raise EdgeFailure(f"a trial between the two ends in a third state ({c.label}, periods {c.periods}): "
-                                  "the segment crosses another basin; choose other end states")
+                raise EdgeFailure(f"a trial between the two ends in a third state ({c.label}, periods {c.periods}) "
+                                  f"even after {4 * self.s.horizon:g} tau: the segment crosses another basin "
+                                  "(choose other end states) or the trials need a longer -bisect_horizon")
         return qa, qb
 
     def track(self, qa, qb):
