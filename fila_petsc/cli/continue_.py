@@ -29,10 +29,12 @@ CONT_OPTIONS = [
     Opt("cont_branch", str, "steady", "-", " | ".join(BRANCHES), "steady states or periodic orbits", BRANCHES),
     Opt("cont_init_file", str, "", "path", "fila state/orbit/IVP/branch file",
         "start state (steady: default the branch from the rest arc; periodic: required)"),
-    Opt("cont_special", int, -1, "-", ">= 0", "with a branch file: start at its special point K (Hopf: the orbit)"),
+    Opt("cont_special", int, -1, "-", ">= 0",
+        "with a branch file: start at its special point K (Hopf: the orbit; branch point: the other branch)"),
     Opt("cont_hopf_mode", str, "standing", "-", "standing | rotating",
         "orbit guess Re(v), or Re(v) + Im(R_z(90) v): the rotating wave (whirling) of the isotropic case",
         ("standing", "rotating")),
+    Opt("cont_switch_side", int, 1, "-", "1 | -1", "at a branch point (-cont_special): which way along the null vector"),
     Opt("cont_ds", float, 0.05, "arclength", "> 0", "first step (in (state [rad], parameter / scale))"),
     Opt("cont_ds_min", float, 1e-4, "arclength", "> 0", "smallest step before the branch is ended"),
     Opt("cont_ds_max", float, 0.5, "arclength", ">= ds", "largest step"),
@@ -66,6 +68,8 @@ def validate(v, plist):
     if v["cont_max_points"] < 2 or v["cont_nev"] < 2:
         raise OptionError("-cont_max_points and -cont_nev must be >= 2")
     check_accuracy(v)
+    if v["cont_switch_side"] not in (1, -1):
+        raise OptionError(f"-cont_switch_side {v['cont_switch_side']} is out of range: allowed 1 | -1")
     if v["cont_branch"] == "periodic" and not v["cont_init_file"]:
         raise OptionError("-cont_branch periodic needs -cont_init_file (an IVP, orbit or branch file)")
     if len({getattr(p, v["cont_param"]) for p in plist}) > 1:
@@ -100,9 +104,13 @@ def first_point(problem, p, v, say):
         if v["cont_special"] >= len(special):
             raise OptionError(f"-cont_special {v['cont_special']}: {path} has {len(special)} special points")
         sp = special[v["cont_special"]]
+        if sp["type"] == "branch point" and meta["branch"] == problem.kind:
+            return branch_switch(problem, sp, v, say)
         if problem.kind == "periodic":
-            if sp["type"] != "hopf":
-                raise OptionError(f"-cont_special {v['cont_special']} is a {sp['type']}, not a Hopf point")
+            if sp["type"] != "hopf" or meta["branch"] != "steady":
+                raise OptionError(f"-cont_special {v['cont_special']} is a {sp['type']} of a {meta['branch']} "
+                                  "branch: a periodic branch starts at a Hopf point of a steady branch or at a "
+                                  "branch point of a periodic one")
             return hopf_orbit(problem, p, sp, v, say)
         return {"q": sp["q"], "T": None, "lam": float(sp["lam"])}
     if problem.kind == "steady":
@@ -116,6 +124,21 @@ def first_point(problem, p, v, say):
     q0, T0 = initial_guess(path, p.N, 0.0)
     q, T, _ = solve_orbit(fil, q0, T0, tau, steps=problem.steps, accuracy=v["accuracy"])
     return {"q": q, "T": T, "lam": lam}
+
+
+def branch_switch(problem, sp, v, say):
+    """The new branch at a branch point leaves the old one along the critical (null) vector of the
+    eigenvalue through 0 (steady) or multiplier through +1 (periodic): the first step's tangent is
+    +-Re(v) in the state, with the period and the parameter held, so that the arclength row keeps the
+    corrector off the old branch."""
+    vec = np.real(sp["vector"])
+    vec = v["cont_switch_side"] * vec / np.linalg.norm(vec)
+    T = None if np.isnan(sp["T"]) else float(sp["T"])
+    say(f"  branch point at {problem.param} = {float(sp['lam']):.6f}: leaving along the null vector "
+        f"(side {v['cont_switch_side']:+d})")
+    extra = [0.0, 0.0] if problem.kind == "periodic" else [0.0]
+    lam = float(sp.get("lam_state", sp["lam"]))           # files before lam_state: the bracket midpoint
+    return {"q": sp["q"], "T": T, "lam": lam, "tangent_hint": np.append(vec, extra)}
 
 
 def hopf_orbit(problem, p, sp, v, say):

@@ -46,6 +46,13 @@ def _last_period(t, tip):
     return (best_period(t, tip, T, [], 0.03) or T) if T else None
 
 
+def point_params(group):
+    """FilamentParams of a point of a points file (its param_* attributes)."""
+    from ..model.params import FilamentParams
+    return FilamentParams(**{k[6:]: (v.decode() if isinstance(v, bytes) else v.item() if hasattr(v, "item") else v)
+                             for k, v in group.attrs.items() if k.startswith("param_")})
+
+
 def _pyplot():
     import matplotlib
     matplotlib.use("Agg")            # files only, no display
@@ -104,12 +111,10 @@ def plot_trajectory(path, out, n_snapshots=12):
 def plot_eigenvector(path, out, k=0, c=5.0, point=0):
     plt = _pyplot()
     from ..model.filament import Filament
-    from ..model.params import FilamentParams
 
     with h5py.File(path, "r") as fh:
         g = fh[f"points/{point:06d}"]
-        params = FilamentParams(**{k_[6:]: (v.decode() if isinstance(v, bytes) else v.item() if hasattr(v, "item")
-                                             else v) for k_, v in g.attrs.items() if k_.startswith("param_")})
+        params = point_params(g)
         q, lam, V = g["q"][()], g["eigenvalues"][()], g["eigenvectors"][()]
     fil = Filament(params)
     x = V[k] / np.linalg.norm(V[k])
@@ -239,16 +244,13 @@ def plot_phase(path, out):
 def plot_shapes(path, out):
     plt = _pyplot()
     from ..model.filament import Filament
-    from ..model.params import FilamentParams
     shapes = []
     with h5py.File(path, "r") as fh:
         for name in sorted(fh["points"]):
             g = fh["points"][name]
             if "q" not in g:
                 continue
-            kw = {k[6:]: (v.decode() if isinstance(v, bytes) else v.item() if hasattr(v, "item") else v)
-                  for k, v in g.attrs.items() if k.startswith("param_")}
-            p = FilamentParams(**kw)
+            p = point_params(g)
             fil = Filament(p)
             shapes.append((p, np.vstack([[0, 0, 0], fil.positions(g["q"][()]), fil.tip(g["q"][()])])))
     if not shapes:

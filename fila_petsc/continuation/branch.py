@@ -80,9 +80,10 @@ def run_branch(problem, first, settings, writer, say, stop=lambda: False, resume
         values, vectors = spectrum_with_margin(problem, point, s["nev"])
         n = problem.unstable(values, point)
         point["n_unstable"] = n
-        # a branch born at a Hopf point starts on the trivial orbit, whose unit multipliers say nothing
-        born_at_hopf = count == 1 and "phase_vector" in first
-        if n != n_prev and s["detect"] and not born_at_hopf:
+        # a branch born at a bifurcation (Hopf: on the trivial orbit, whose unit multipliers say nothing;
+        # a branch point: the critical eigenvalue sits at the boundary) changes count on its first step
+        born_at_bifurcation = count == 1 and "tangent_hint" in first
+        if n != n_prev and s["detect"] and not born_at_bifurcation:
             locate(problem, cont, n_prev, n, s, writer, say)
         writer.add_point(point, values, problem.measures(point))
         count += 1
@@ -120,7 +121,7 @@ def locate(problem, cont, n_before, n_after, s, writer, say):
         spec = spectrum_with_margin(problem, p, s["nev"])
     values, vectors = spec
     kind, k = classify(problem, values, p, turned_back)
-    point = dict(p, lam=0.5 * (lam_lo + lam_hi))
+    point = dict(p, lam=0.5 * (lam_lo + lam_hi), lam_state=p["lam"])     # q, T are the state's at lam_state
     writer.add_special(kind, point, values, vectors[:, k], n_before, n_after, [lam_lo, lam_hi])
     say(f"  ** {kind} at {problem.param} = {point['lam']:.6f} (bracket [{lam_lo:.6f}, {lam_hi:.6f}]), "
         f"eigenvalue {complex(values[k]):.6f}, unstable {n_before} -> {n_after}")

@@ -78,7 +78,7 @@ class BranchWriter:
         g.create_dataset("vector", data=vector)
         g.attrs.update({"type": kind, "lam": point["lam"], "T": np.nan if point["T"] is None else point["T"],
                         "n_before": n_before, "n_after": n_after, "lam_bracket": lam_bracket,
-                        "after_point": len(self.fh["points"])})
+                        "lam_state": point.get("lam_state", point["lam"]), "after_point": len(self.fh["points"])})
         self.fh.flush()
 
     def finish(self, reason):
