@@ -1,6 +1,6 @@
 """Confusion of the state classifier on labelled states: every point of periodic branches whose state is
-known by construction (named on the command line), integrated from the branch's converged orbit for a
-few periods and classified as a sweep would classify it.
+known by construction (named on the command line), integrated from the branch's converged orbit for
+three periods (stable or not) and classified as a sweep would classify it.
 
   python scripts/classifier_confusion.py results/study3_whirling_k0.h5=whirling \
       results/study3_planar_k0.h5="in-plane beating" results/study3_periodic_k3.h5=P1 -o docs/classifier_confusion.json
@@ -27,7 +27,9 @@ def branch_params(params, lam, param):
     return FilamentParams(**kw)
 
 
-def sampled_orbit(fil, q, T, tau, periods=4, steps=100):
+def sampled_orbit(fil, q, T, tau, periods=3, steps=200):
+    """The tip over a few periods, with the time step the orbit was converged with (an unstable orbit
+    integrated with another step drifts off it)."""
     integ = BDF2Integrator(fil, T * tau / steps)
     integ.start(q)
     t, tip = [0.0], [fil.tip(q)]
@@ -52,7 +54,7 @@ def main():
         for pt in pts[1::a.every]:                     # the first point of a Hopf branch is the steady state
             p = branch_params(params, pt["lam"], meta["param"])
             fil = Filament(p)
-            t, tip = sampled_orbit(fil, pt["q"], pt["T"], relaxation_time(p))
+            t, tip = sampled_orbit(fil, pt["q"], pt["T"], relaxation_time(p), steps=meta["orbit_steps"])
             c = classify(t, tip, p.N * p.dL, symmetry=model_symmetry(p))
             rows.append({"file": path, "expected": expected, "label": c.label, "confidence": c.confidence,
                          "lam": float(pt["lam"]), "T_branch": float(pt["T"]),

@@ -131,14 +131,37 @@ def branch_switch(problem, sp, v, say):
     eigenvalue through 0 (steady) or multiplier through +1 (periodic): the first step's tangent is
     +-Re(v) in the state, with the period and the parameter held, so that the arclength row keeps the
     corrector off the old branch."""
-    vec = np.real(sp["vector"])
-    vec = v["cont_switch_side"] * vec / np.linalg.norm(vec)
     T = None if np.isnan(sp["T"]) else float(sp["T"])
+    lam = float(sp.get("lam_state", sp["lam"]))           # files before lam_state: the bracket midpoint
+    vec = np.real(sp["vector"])
+    if problem.kind == "periodic":
+        vec = null_direction(problem, {"q": sp["q"], "T": T, "lam": lam})
+    vec = v["cont_switch_side"] * vec / np.linalg.norm(vec)
     say(f"  branch point at {problem.param} = {float(sp['lam']):.6f}: leaving along the null vector "
         f"(side {v['cont_switch_side']:+d})")
     extra = [0.0, 0.0] if problem.kind == "periodic" else [0.0]
-    lam = float(sp.get("lam_state", sp["lam"]))           # files before lam_state: the bracket midpoint
     return {"q": sp["q"], "T": T, "lam": lam, "tangent_hint": np.append(vec, extra)}
+
+
+def null_direction(problem, point, near=0.05):
+    """The critical Floquet vector at a branch point of orbits: of the multipliers within `near` of 1,
+    the one whose vector lies least along the symmetry directions (time shift, rotation), whose
+    multipliers are 1 too; recomputed, since a stored vector may be a symmetry's."""
+    from ..spectra.floquet import symmetry_directions
+    mu, V = problem.spectrum(point, max(problem.nev, 8))
+    trivial = symmetry_directions(problem.filament(point["lam"]), point["q"])
+    best = None
+    for k in np.flatnonzero(np.abs(mu - 1) < near):
+        x = np.real(V[:, k]) if abs(np.real(V[:, k])).max() > abs(np.imag(V[:, k])).max() else np.imag(V[:, k])
+        x = x / np.linalg.norm(x)
+        along = max(abs(d @ x) for d in trivial)
+        if best is None or along < best[0]:
+            best = (along, x)
+    if best is None or best[0] > 0.9:
+        raise OptionError("-cont_special: every multiplier near 1 at this branch point belongs to a symmetry "
+                          "(time shift, rotation about z): a drift along the symmetry, whose new state is not "
+                          "periodic in the lab frame, so there is no periodic branch to switch to")
+    return best[1]
 
 
 def hopf_orbit(problem, p, sp, v, say):

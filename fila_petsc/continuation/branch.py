@@ -91,7 +91,10 @@ def run_branch(problem, first, settings, writer, say, stop=lambda: False, resume
         say(f"  point {count - 1}: {name} = {point['lam']:.6g}{T}, unstable {n}, ds = {point['ds']:.3g}, "
             f"Newton {point['newton']}")
         n_prev = n
-        if not lo <= point["lam"] <= hi:
+        # off a branch point the parameter first moves by O(ds^2), either way: the range applies later
+        leaving_bifurcation = (count <= 3 and "tangent_hint" in first
+                               and abs(point["lam"] - first["lam"]) < 0.05 * (hi - lo))
+        if not lo <= point["lam"] <= hi and not leaving_bifurcation:
             return f"left [{lo:g}, {hi:g}]"
 
 

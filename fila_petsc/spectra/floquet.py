@@ -46,18 +46,27 @@ def exponents(mu, T):
     return np.log(np.asarray(mu, dtype=complex)) / T
 
 
-def trivial_count(fil, q):
-    """Unit multipliers by symmetry: the time shift, and in the isotropic 3D case the rotation about z
-    (frames turned back about t), unless the orbit is a rotating wave, whose time shift is that rotation."""
+def symmetry_directions(fil, q):
+    """The state directions of the unit multipliers that symmetry gives an orbit through q: the time
+    shift (the flow F(q)), and in the isotropic 3D case the rotation about z (frames turned back about
+    t), unless the orbit is a rotating wave, whose time shift is that rotation. Unit vectors."""
+    flow = fil.rhs(q)
+    out = [flow / np.linalg.norm(flow)]
     p = fil.p
     if p.planar or p.kappa0 != 0 or p.beta != 1:
-        return 1
+        return out
     from ..model import filament_ref
     t = filament_ref.frames(q)[0][1:]
     generator = (np.array([0.0, 0.0, 1.0]) - t).ravel()
-    flow = fil.rhs(q)
-    cos = abs(generator @ flow) / (np.linalg.norm(generator) * np.linalg.norm(flow))
-    return 1 if cos > 0.999 else 2
+    generator /= np.linalg.norm(generator)
+    if abs(generator @ out[0]) <= 0.999:
+        out.append(generator)
+    return out
+
+
+def trivial_count(fil, q):
+    """Unit multipliers by symmetry (see symmetry_directions)."""
+    return len(symmetry_directions(fil, q))
 
 
 def split_trivial(mu, count):
