@@ -47,8 +47,8 @@ def test_bisection_converges_onto_a_known_boundary():
     assert log[0]["distance_after"] <= 1e-7 and log[0]["distance_before"] == pytest.approx(0.5)
     # one bisection halves the distance: 0.5 -> 1e-7 takes ceil(log2(5e6)) = 23 trials, then none
     # while the (frozen) pair stays put; plus the two end classifications
-    assert tracker.trials == 2 + 23
-    assert [entry["t"] for entry in log] == [0.0, 1.0, 2.0]
+    assert tracker.trials == 2 + 23 + 2                 # and the final check of the pair's endings
+    assert [entry["t"] for entry in log] == [0.0, 1.0, 2.0, 3.0] and log[-1]["held"]
 
 
 def test_same_attractor_or_a_third_basin_is_reported():

@@ -4,7 +4,8 @@ Two states a and b whose trajectories end in different attractors are bisected a
 a (+) s (b (-) a) (Lie-algebra increments of the orientations), each trial classified by where it ends
 after `horizon` tau (run on, up to 4 horizons, while it is in neither of the two), until they are `delta` apart (max increment, rad). The pair is then integrated for
 `segment` tau side by side; the mean of the two is the edge trajectory; the pair is bisected again
-where it has drifted apart, for `total` tau of edge trajectory in all.
+where it has drifted apart, for `total` tau of edge trajectory in all. At the end both members are
+classified once more: the edge was held if they still end in the two attractors.
 """
 from dataclasses import dataclass
 
@@ -107,4 +108,11 @@ class EdgeTracker:
             t0 += self.s.segment
             self.say(f"  edge t = {t0:.2f} tau: pair {start:.1e} -> {log[-1]['distance_after']:.1e} rad apart "
                      f"after refinement, {self.trials} trials so far; tip = {np.round(frames[-1][1], 3)} a")
+        # the pair may stay closer than delta for a while (separated along a neutral direction, the
+        # phase): check that its two members still end apart, i.e. that the edge was held to the end
+        ends = (self.ending(qa, (ca.label, cb.label)).label, self.ending(qb, (ca.label, cb.label)).label)
+        log.append({"t": t0, "final_endings": list(ends), "held": ends == (ca.label, cb.label),
+                    "trials": self.trials})
+        self.say(f"  at t = {t0:.2f} tau the pair ends in {ends[0]} and {ends[1]}: the edge was "
+                 f"{'held' if log[-1]['held'] else 'LOST'}")
         return frames, (ca, cb), log
