@@ -62,7 +62,7 @@ def solve_orbit(fil, q0, T0, tau, steps=200, accuracy=1e-10, inner_tol=None, pre
                            "round-off cannot be met: raise -accuracy") from None
 
 
-def shortest_period(shoot, q, T, largest=5):
+def shortest_period(shoot, q, T, largest=8):
     """T/m for the largest m <= largest to which q returns as closely as it does after T: a period
     guess from samples too coarse for the recurrence (an IVP stored every 0.05 tau) can be a multiple
     of the period, and Newton would converge to that multiple of the orbit."""
