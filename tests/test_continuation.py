@@ -104,3 +104,36 @@ def test_bad_continuation_input():
     assert res.returncode == 2 and "-cont_end is required" in res.stderr
     res = run_fila("continue", "-fil_f", 30, "-cont_end", 40, "-cont_branch", "periodic", "-o", "x.h5")
     assert res.returncode == 2 and "needs -cont_init_file" in res.stderr
+
+
+class FakeOrbitBranch:
+    """An orbit 'branch' whose spectrum is given: to test the choice of the critical Floquet vector."""
+
+    def __init__(self, fil, mu, V):
+        self.fil, self.mu, self.V, self.nev = fil, np.asarray(mu), np.asarray(V), 6
+
+    def filament(self, lam):
+        return self.fil
+
+    def spectrum(self, point, nev=None):
+        return self.mu, self.V
+
+
+def test_branch_switch_direction_avoids_the_symmetries():
+    from fila_petsc.cli.continue_ import null_direction
+    from fila_petsc.cli.options import OptionError
+    from fila_petsc.spectra.floquet import symmetry_directions
+    from fila_petsc.model.filament import Filament
+    from fila_petsc.model.params import FilamentParams
+    fil = Filament(FilamentParams(f=40.0))
+    rng = np.random.default_rng(3)
+    q = fil.perturb(fil.upright(), 0.1 * rng.standard_normal(fil.ndof))
+    flow, rotation = symmetry_directions(fil, q)                   # isotropic 3D: time shift and rotation
+    critical = rng.standard_normal(fil.ndof)
+    critical -= (critical @ flow) * flow + (critical @ rotation) * rotation
+    V = np.column_stack([flow, rotation, critical, rng.standard_normal(fil.ndof)])
+    point = {"q": q, "T": 0.4, "lam": 40.0}
+    x = null_direction(FakeOrbitBranch(fil, [1.0005, 1.0, 1.003, 0.5], V), point)
+    assert abs(abs(x @ critical) / np.linalg.norm(critical) - 1) < 1e-12
+    with pytest.raises(OptionError, match="drift along the symmetry"):
+        null_direction(FakeOrbitBranch(fil, [1.0005, 1.0, 0.5, 0.4], V), point)
