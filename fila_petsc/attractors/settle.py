@@ -24,7 +24,7 @@ class SettleSettings:
     t_max: float = 60.0             # tau
     check: float = 2.5              # tau between checks
     window: float = 5.0             # tau classified at each check
-    sample_dt: float = 5e-3         # tau between stored tip samples
+    sample_dt: float = 2e-3         # tau between stored tip samples
     min_confidence: float = 0.5
     period_tol: float = 0.01
     spread_tol: float = 0.02

@@ -118,7 +118,7 @@ def run_point(p, v, path, options_text, stop, halvings=2):
     q0 = initial_state(fil, v, tau)
     forces = perturbation_forces(p, v["ivp_seed"], v["ivp_perturb"])
     failures = []
-    for attempt in range(halvings + 1):
+    for _ in range(halvings + 1):
         try:
             c, info, frames = settle(fil, tau, q0, s, forces, v["ivp_perturb_time"], stop=lambda: stop.requested)
             break
