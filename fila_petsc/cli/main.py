@@ -44,7 +44,8 @@ NAMES = {"ivp": "initial-value problem (BDF2), HDF5 trajectory and JSON summary"
          "spectrum": "steady states and their rightmost eigenvalues (SLEPc)",
          "sweep": "IVPs over a grid of (kappa0, beta, f) until settled, each state classified: the phase map",
          "bisect": "edge tracking between two attractors; a periodic edge state converged (orbit, Floquet)",
-         "plot": "figures: fila plot trajectory|eigenvector|spectrum|bifurcation|phase FILE... [-o PNG]"}
+         "plot": "figures: fila plot trajectory|eigenvector|spectrum|bifurcation|phase|frequency|mu|shapes|"
+                 "animation FILE... [-o PNG]"}
 
 
 def usage():
