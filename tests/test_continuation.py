@@ -74,7 +74,7 @@ def test_two_branches_on_two_ranks(tmp_path):
     a, b = tmp_path / "two_k000.h5", tmp_path / "two_k001.h5"
     assert specials(a) == [] and [s["type"] for s in specials(b)] == ["hopf"]
     assert not list(tmp_path.glob("*.claim"))
-    res = run_fila("plot", "bifurcation", a, b, "-o", tmp_path / "bif.png", check=0)
+    res = run_fila("plot", "bifurcation", f"{a}=steady", b, "-o", tmp_path / "bif.png", check=0)
     assert (tmp_path / "bif.png").stat().st_size > 10000, res.stderr
 
 

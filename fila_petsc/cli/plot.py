@@ -3,7 +3,7 @@
   fila plot [trajectory] IVP.h5 [-o PNG]          snapshots (two views, one period) and the tip path
   fila plot spectrum SPECTRUM.h5 [-o PNG]        eigenvalues (real and imaginary parts) against the
                                                  swept parameter of a sweep (-fil_f a:b:step, ...)
-  fila plot bifurcation BRANCH.h5 [BRANCH2.h5 ...] [-o PNG]
+  fila plot bifurcation BRANCH.h5[=NAME] [BRANCH2.h5[=NAME] ...] [-o PNG]
                                                  mean bending energy against the parameter, stable solid,
                                                  unstable dashed, special points marked, one colour per
                                                  branch; and the leading eigenvalue or Floquet exponent
@@ -173,7 +173,8 @@ def plot_bifurcation(paths, out):
 
     fig, ax = plt.subplots(1, 2, figsize=(12, 4.6))
     markers = {"hopf": "o", "fold": "s", "branch point": "^", "torus": "D", "period doubling": "v"}
-    for c, path in enumerate(paths):
+    for c, item in enumerate(paths):
+        path, _, name = item.partition("=")          # BRANCH.h5=name: the state's name in the legend
         meta, params, pts, special = read_branch(path)
         lam = np.array([p["lam"] for p in pts])
         E = np.array([p["mean_bending_energy"] for p in pts])
@@ -190,7 +191,7 @@ def plot_bifurcation(paths, out):
         color = f"C{c}"
         kind = meta["branch"] + (f" ({meta['hopf_mode']} wave from Hopf)" if periodic and meta.get("special", -1) >= 0
                                  else "")
-        label = f"{kind}: " + ", ".join(f"{k} = {params[k]:.4g}" for k in ("kappa0", "beta") if k != meta["param"])
+        label = f"{name or kind}: " + ", ".join(f"{k} = {params[k]:.4g}" for k in ("kappa0", "beta") if k != meta["param"])
         seg_stable = stable[:-1] & stable[1:]
         start = 0
         for k in range(1, len(seg_stable) + 1):   # runs of segments: solid where stable, dashed where not
