@@ -146,7 +146,8 @@ def period_shape(t, xy, T, L, samples=256):
     area = 0.5 * np.sum(closed[:-1, 0] * closed[1:, 1] - closed[1:, 0] * closed[:-1, 1])
     return {"centre_x": float(c[0] / L), "centre_y": float(c[1] / L), "s1": float(s1 / L), "s2": float(s2 / L),
             "thinness": float(s2 / max(s1, 1e-300)), "axis_angle": float(np.degrees(np.arctan2(axis[1], axis[0]))),
-            "area_ratio": float(abs(area) / max(2 * np.pi * s1 * max(s2, 1e-3 * s1), 1e-300)),   # 0/0 if planar
+            # a path thinner than 1 % of its length is a line, whatever tiny loop it makes (0/0 if planar)
+            "area_ratio": float(abs(area) / max(2 * np.pi * s1 * max(s2, 1e-2 * s1), 1e-300)),
             "rotation": int(np.sign(area)), "ellipticity": float(1 - s2 / max(s1, 1e-300)),
             "crossings": self_crossings(P),
             "mirror_error": float(np.abs(np.roll(P, samples // 2, axis=0) * [1, -1] - P).max() / max(np.ptp(P), 1e-300))}
