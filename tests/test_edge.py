@@ -21,7 +21,7 @@ class PlaneBoundary(EdgeTracker):
         return q, ([(0.0, self.fil.tip(q), q, self.fil.positions(q)),
                     (duration, self.fil.tip(q), q, self.fil.positions(q))] if sample else [])
 
-    def ending(self, q, targets=(), extensions=3):
+    def ending(self, q, extensions=3):
         self.trials += 1
         x = self.fil.difference(q, self.origin)[0]
         if self.third is not None and abs(x - self.third) < 1e-3:

@@ -2,7 +2,7 @@
 
 Two states a and b whose trajectories end in different attractors are bisected along the segment
 a (+) s (b (-) a) (Lie-algebra increments of the orientations), each trial classified by where it ends
-after `horizon` tau (run on, up to 4 horizons, while it is in neither of the two), until they are `delta` apart (max increment, rad). The pair is then integrated for
+(run until settled as in a sweep, from `horizon` to 4 horizons), until they are `delta` apart (max increment, rad). The pair is then integrated for
 `segment` tau side by side; the mean of the two is the edge trajectory; the pair is bisected again
 where it has drifted apart, for `total` tau of edge trajectory in all. At the end both members are
 classified once more: the edge was held if they still end in the two attractors.
@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..integrate.bdf2 import BDF2Integrator
-from .classify import classify, model_symmetry
+from .settle import SettleSettings, settle
 
 
 @dataclass
@@ -36,7 +36,6 @@ class EdgeTracker:
     def __init__(self, fil, tau, settings, say=lambda *_: None):
         self.fil, self.tau, self.s, self.say = fil, tau, settings, say
         self.L = fil.p.N * fil.p.dL
-        self.symmetry = model_symmetry(fil.p)
         self.trials = 0
 
     def integrate(self, q, duration, sample=False):
@@ -52,18 +51,15 @@ class EdgeTracker:
                 frames.append((integ.t / self.tau, self.fil.tip(integ.q), integ.q.copy(), integ.Y.copy()))
         return integ.q, frames
 
-    def ending(self, q, targets=(), extensions=3):
-        """Where the trajectory from q ends: its classification after `horizon` tau, run on by further
-        horizons (up to `extensions`) while it is none of `targets` (a trial near the edge lingers)."""
+    def ending(self, q, extensions=3):
+        """Where the trajectory from q ends: its state once settled (two windows agree, as in a sweep),
+        after at least `horizon` tau and at most (1 + extensions) horizons; a trial near the edge
+        lingers, and a label taken before it has settled can be the wrong attractor."""
         self.trials += 1
         s = self.s
-        for _ in range(extensions + 1):
-            q, frames = self.integrate(q, s.horizon, sample=True)
-            t = np.array([fr[0] for fr in frames])
-            last = t >= t[-1] - s.window
-            c = classify(t[last], np.array([fr[1] for fr in frames])[last], self.L, symmetry=self.symmetry)
-            if not targets or c.label in targets:
-                break
+        settings = SettleSettings(dt=s.dt, t_min=s.horizon, t_max=(1 + extensions) * s.horizon, check=s.window / 2,
+                                  window=s.window, sample_dt=s.sample_dt, tol=s.tol, maxit=s.maxit, start_time=0.0)
+        c, _, _ = settle(self.fil, self.tau, q, settings)
         return c
 
     def between(self, qa, qb, x):
@@ -76,7 +72,7 @@ class EdgeTracker:
         """Bisect until qa, qb (ending in label_a, label_b) are delta apart."""
         while self.distance(qa, qb) > self.s.delta:
             qm = self.between(qa, qb, 0.5)
-            c = self.ending(qm, (label_a, label_b))
+            c = self.ending(qm)
             if c.label == label_a:
                 qa = qm
             elif c.label == label_b:
@@ -110,7 +106,7 @@ class EdgeTracker:
                      f"after refinement, {self.trials} trials so far; tip = {np.round(frames[-1][1], 3)} a")
         # the pair may stay closer than delta for a while (separated along a neutral direction, the
         # phase): check that its two members still end apart, i.e. that the edge was held to the end
-        ends = (self.ending(qa, (ca.label, cb.label)).label, self.ending(qb, (ca.label, cb.label)).label)
+        ends = (self.ending(qa).label, self.ending(qb).label)
         log.append({"t": t0, "final_endings": list(ends), "held": ends == (ca.label, cb.label),
                     "trials": self.trials})
         self.say(f"  at t = {t0:.2f} tau the pair ends in {ends[0]} and {ends[1]}: the edge was "

@@ -20,8 +20,9 @@ PERIODIC = ("whirling", "in-plane beating", "off-plane beating", "P1", "P2", "ot
 BISECT_OPTIONS = [
     Opt("bisect_a", str, "", "path", "fila state file, or upright | arc", "first end state (required)"),
     Opt("bisect_b", str, "", "path", "fila state file, or upright | arc", "second end state, another attractor (required)"),
-    Opt("bisect_horizon", float, 12.0, "tau", "> bisect_window", "how long each trial runs before it is classified"),
-    Opt("bisect_window", float, 4.0, "tau", "> 0", "classified end of each trial"),
+    Opt("bisect_horizon", float, 12.0, "tau", "> bisect_window",
+        "least time a trial runs; it runs on until settled (two windows agree), up to 4 horizons"),
+    Opt("bisect_window", float, 4.0, "tau", "> 0", "classified window of each trial (checked every half window)"),
     Opt("bisect_delta", float, 1e-6, "rad", "> 0", "bisection stops when the pair is this close"),
     Opt("bisect_segment", float, 1.0, "tau", "> 0", "edge time between refinements"),
     Opt("bisect_time", float, 10.0, "tau", ">= bisect_segment", "length of the edge trajectory"),
