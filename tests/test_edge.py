@@ -13,9 +13,9 @@ class PlaneBoundary(EdgeTracker):
     """Frozen dynamics (integrate is the identity) with the basin boundary at a known plane:
     states whose increment from `origin` has component 0 above `edge` end in B, below in A."""
 
-    def __init__(self, fil, origin, edge, third=None, **kw):
+    def __init__(self, fil, origin, edge, third=None, third_label="P2", **kw):
         super().__init__(fil, 1.0, EdgeSettings(**kw))
-        self.origin, self.edge, self.third = origin, edge, third
+        self.origin, self.edge, self.third, self.third_label = origin, edge, third, third_label
 
     def integrate(self, q, duration, sample=False):
         return q, ([(0.0, self.fil.tip(q), q, self.fil.positions(q)),
@@ -25,7 +25,7 @@ class PlaneBoundary(EdgeTracker):
         self.trials += 1
         x = self.fil.difference(q, self.origin)[0]
         if self.third is not None and abs(x - self.third) < 1e-3:
-            return Classification("other", 1.0)
+            return Classification(self.third_label, 1.0, [0.3, 1.7])
         return Classification("B" if x > self.edge else "A", 1.0, [0.4])
 
 
@@ -57,6 +57,15 @@ def test_same_attractor_or_a_third_basin_is_reported():
         PlaneBoundary(fil, qa, edge=0.9).track(qa, qb)
     with pytest.raises(EdgeFailure, match="third state"):
         PlaneBoundary(fil, qa, edge=0.1234, third=0.25).track(qa, qb)
+
+
+def test_a_trial_that_never_settles_is_followed_as_the_edge():
+    fil, qa, qb = states()
+    tracker = PlaneBoundary(fil, qa, edge=0.1234, third=0.25, third_label="quasi-periodic", total=3.0)
+    frames, _, log = tracker.track(qa, qb)
+    assert log[-1]["lingering"] == "quasi-periodic" and log[-1]["held"] is None
+    assert abs(fil.difference(frames[-1][2], qa)[0] - 0.25) < 1e-3        # the lingering trial's state
+    assert frames[-1][0] == pytest.approx(3.0)
 
 
 def test_bisect_input_checks(tmp_path):

@@ -5,7 +5,9 @@ a (+) s (b (-) a) (Lie-algebra increments of the orientations), each trial class
 (run until settled as in a sweep, from `horizon` to 4 horizons), until they are `delta` apart (max increment, rad). The pair is then integrated for
 `segment` tau side by side; the mean of the two is the edge trajectory; the pair is bisected again
 where it has drifted apart, for `total` tau of edge trajectory in all. At the end both members are
-classified once more: the edge was held if they still end in the two attractors.
+classified once more: the edge was held if they still end in the two attractors. A trial that settles
+into neither, nor into any periodic or steady state, within four horizons lingers on the edge state
+itself; the edge trajectory then follows that trial.
 """
 from dataclasses import dataclass
 
@@ -30,6 +32,15 @@ class EdgeSettings:
 
 class EdgeFailure(RuntimeError):
     pass
+
+
+class OnEdge(Exception):
+    """A trial that has not settled into either attractor, nor any other, after the longest run: it
+    lingers near the edge state itself (a saddle with a small unstable manifold)."""
+
+    def __init__(self, q, classification):
+        super().__init__(classification.label)
+        self.q, self.classification = q, classification
 
 
 class EdgeTracker:
@@ -77,11 +88,21 @@ class EdgeTracker:
                 qa = qm
             elif c.label == label_b:
                 qb = qm
+            elif c.label in ("quasi-periodic", "other"):
+                raise OnEdge(qm, c)
             else:
-                raise EdgeFailure(f"a trial between the two ends in a third state ({c.label}, periods {c.periods}) "
-                                  f"even after {4 * self.s.horizon:g} tau: the segment crosses another basin "
-                                  "(choose other end states) or the trials need a longer -bisect_horizon")
+                raise EdgeFailure(f"a trial between the two ends in a third state ({c.label}, periods {c.periods}): "
+                                  "the segment crosses another basin; choose other end states")
         return qa, qb
+
+    def lingering(self, edge, frames, log, t0):
+        """The rest of the edge trajectory from a trial that stays near the edge state."""
+        c = edge.classification
+        log.append({"t": t0, "lingering": c.label, "periods": c.periods, "trials": self.trials, "held": None})
+        self.say(f"  at t = {t0:.2f} tau a trial stays {c.label} (periods {np.round(c.periods, 5).tolist()} tau) "
+                 f"for {4 * self.s.horizon:g} tau without settling: it is on the edge; following it")
+        _, seg = self.integrate(edge.q, self.s.total - t0, sample=True)
+        return frames + [(t0 + t, tip, q, Y) for t, tip, q, Y in (seg if not frames else seg[1:])]
 
     def track(self, qa, qb):
         """Edge trajectory: list of (t, tip, q, centres) samples, t in tau from the first refinement;
@@ -93,7 +114,10 @@ class EdgeTracker:
         frames, log, t0 = [], [], 0.0
         while t0 < self.s.total - 1e-12:
             start = self.distance(qa, qb)
-            qa, qb = self.refine(qa, qb, ca.label, cb.label)
+            try:
+                qa, qb = self.refine(qa, qb, ca.label, cb.label)
+            except OnEdge as edge:
+                return self.lingering(edge, frames, log, t0), (ca, cb), log
             log.append({"t": t0, "distance_before": start, "distance_after": self.distance(qa, qb),
                         "trials": self.trials})
             mid = self.between(qa, qb, 0.5)

@@ -86,7 +86,7 @@ def run(p, v, options_text, world):
     last = t >= t[-1] - min(s.window, 0.5 * t[-1])
     edge = classify(t[last], tip[last], L, symmetry=model_symmetry(p))
     summary = {"command": "bisect", "attractor_a": ca.as_dict(), "attractor_b": cb.as_dict(),
-               "edge": edge.as_dict(), "edge_held": log[-1]["held"], "trials": tracker.trials, "refinements": log,
+               "edge": edge.as_dict(), "edge_held": log[-1].get("held"), "trials": tracker.trials, "refinements": log,
                "edge_time": float(t[-1]), "wall_s": time.perf_counter() - wall0, "tau": tau, "params": p.as_dict(),
                "versions": versions(),
                "units": {"edge_time": "tau", "periods": "tau", "distance": "rad (max orientation increment)",
