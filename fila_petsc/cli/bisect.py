@@ -16,7 +16,7 @@ from ..states.steady import SolveFailure
 from . import orbit
 from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, Opt, OptionError
 
-PERIODIC = ("whirling", "in-plane beating", "off-plane beating", "P1", "P2", "other")
+PERIODIC = ("whirling", "in-plane beating", "off-plane beating", "P1", "P2")
 BISECT_OPTIONS = [
     Opt("bisect_a", str, "", "path", "fila state file, or upright | arc", "first end state (required)"),
     Opt("bisect_b", str, "", "path", "fila state file, or upright | arc", "second end state, another attractor (required)"),
