@@ -2,8 +2,8 @@
 
 Two states a and b whose trajectories end in different attractors are bisected along the segment
 a (+) s (b (-) a) (Lie-algebra increments of the orientations), each trial classified by where it ends
-(run until settled as in a sweep, from `horizon` to 4 horizons), until they are `delta` apart (max increment, rad). The pair is then integrated for
-`segment` tau side by side; the mean of the two is the edge trajectory; the pair is bisected again
+(run until settled as in a sweep, from `horizon` to 4 horizons), until they are `delta` apart (max
+increment, rad). The pair is then integrated for `segment` tau side by side; the mean of the two is the edge trajectory; the pair is bisected again
 where it has drifted apart, for `total` tau of edge trajectory in all. At the end both members are
 classified once more: the edge was held if they still end in the two attractors. A trial that settles
 into neither, nor into any periodic or steady state, within four horizons lingers on the edge state
@@ -20,8 +20,8 @@ from .settle import SettleSettings, settle
 @dataclass
 class EdgeSettings:
     dt: float = 2e-3          # tau
-    horizon: float = 12.0     # tau each trial runs before it is classified
-    window: float = 4.0       # tau classified at its end
+    horizon: float = 12.0     # tau a trial runs at least (and at most 4 horizons, until settled)
+    window: float = 4.0       # tau classified, every half window
     sample_dt: float = 2e-3   # tau
     delta: float = 1e-6       # rad: bisection stops when the pair is this close
     segment: float = 1.0      # tau between refinements
@@ -46,7 +46,6 @@ class OnEdge(Exception):
 class EdgeTracker:
     def __init__(self, fil, tau, settings, say=lambda *_: None):
         self.fil, self.tau, self.s, self.say = fil, tau, settings, say
-        self.L = fil.p.N * fil.p.dL
         self.trials = 0
 
     def integrate(self, q, duration, sample=False):
