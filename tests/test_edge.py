@@ -77,3 +77,10 @@ def test_bisect_input_checks(tmp_path):
     res = run_fila("bisect", "-fil_f", 40, "-bisect_a", "upright", "-bisect_b", tmp_path / "none.h5",
                    "-o", tmp_path / "e.h5")
     assert res.returncode == 1 and "cannot read a state" in res.stderr
+
+
+def test_bisect_reports_ends_in_the_same_state_under_mpi(tmp_path):
+    # f = 20: the upright state and the rest arc both end steady (upright); two ranks, no deadlock
+    res = run_fila("bisect", "-fil_f", 20, "-bisect_a", "upright", "-bisect_b", "arc", "-bisect_horizon", 3,
+                   "-bisect_window", 1, "-o", tmp_path / "e.h5", mpi=2, timeout=300)
+    assert res.returncode == 1 and "both states end in the same state (steady)" in res.stderr

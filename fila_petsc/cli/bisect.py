@@ -2,6 +2,7 @@
 as a fila trajectory file; a periodic edge state is then converged by `fila orbit`'s shooting and its
 Floquet multipliers computed (PATH_orbit.h5)."""
 import json
+import sys
 import time
 
 import numpy as np
@@ -64,6 +65,7 @@ def end_state(fil, spec, N):
 
 
 def run(p, v, options_text, world):
+    alone = world.Split(world.Get_rank())      # collective; the edge orbit is solved on rank 0 alone
     if world.Get_rank() != 0:
         return 0                   # serial: the trials depend on each other
     say = (lambda *a: None) if v["quiet"] else (lambda msg: print(msg, flush=True))
@@ -72,13 +74,13 @@ def run(p, v, options_text, world):
                      delta=v["bisect_delta"], segment=v["bisect_segment"], total=v["bisect_time"], tol=v["ivp_tol"])
     qa, qb = end_state(fil, v["bisect_a"], p.N), end_state(fil, v["bisect_b"], p.N)
     say(f"fila bisect: N={p.N} f={p.f:g} kappa0={p.kappa0:g} beta={p.beta:g}; a = {v['bisect_a']}, "
-        f"b = {v['bisect_b']}, {s.horizon:g} tau per trial")
+        f"b = {v['bisect_b']}, trials of {s.horizon:g} to {4 * s.horizon:g} tau")
     wall0 = time.perf_counter()
     tracker = EdgeTracker(fil, tau, s, say)
     try:
         frames, (ca, cb), log = tracker.track(qa, qb)
     except EdgeFailure as err:
-        print(f"fila bisect: {err}")
+        print(f"fila bisect: {err}", file=sys.stderr)
         return 1
     t = np.array([fr[0] for fr in frames])
     tip = np.array([fr[1] for fr in frames])
@@ -104,7 +106,7 @@ def run(p, v, options_text, world):
         ov.update({"orbit_init_file": v["o"], "orbit_T": v["orbit_T"] or edge.periods[0], "quiet": v["quiet"],
                    "o": stem + "_orbit.h5", "summary": stem + "_orbit.json"})
         try:
-            orbit.run(p, ov, options_text, world)
+            orbit.run(p, ov, options_text, alone)
             with open(ov["summary"]) as fh:
                 summary["edge_orbit"] = json.load(fh)
         except (SolveFailure, StepFailure, StateFileError, ArithmeticError) as err:
