@@ -108,23 +108,22 @@ class TrajectoryWriter:
         return {k: g[k][()] for k in g} | dict(g.attrs)
 
     def append(self, t, step, q, centres, tip, energy, state):
-        tr = self.fh["trajectory"]
-        n = tr["t"].shape[0]
-        for name, value in [("t", t), ("step", step), ("q", q), ("centres", centres), ("tip", tip),
-                            ("curvature_energy", energy)]:
-            tr[name].resize(n + 1, axis=0)
-            tr[name][n] = value
+        """One frame and the integrator's checkpoint; one flush."""
+        self._write([t], [step], [q], [centres], [tip], [energy])
         self.save_checkpoint(state)
 
     def extend(self, t, step, q, centres, tip, energy):
-        """Append many frames at once (arrays with the frame index first); one flush."""
+        """Many frames at once (arrays with the frame index first); one flush."""
+        self._write(t, step, q, centres, tip, energy)
+        self.fh.flush()
+
+    def _write(self, t, step, q, centres, tip, energy):
         tr = self.fh["trajectory"]
         n = tr["t"].shape[0]
         for name, value in [("t", t), ("step", step), ("q", q), ("centres", centres), ("tip", tip),
                             ("curvature_energy", energy)]:
             tr[name].resize(n + len(t), axis=0)
             tr[name][n:] = value
-        self.fh.flush()
 
     def save_checkpoint(self, state):
         """Overwrite the checkpoint in place (the file does not grow with it) and flush."""
