@@ -113,6 +113,13 @@ def best_period(t, X, T_recurrence, line_periods, tol, largest_divisor=12):
     return None
 
 
+def signal_period(t, X, tol, line_periods=()):
+    """The period of the end of a signal: the shortest recurrence within tol (best_period) from the latest
+    return of X, or that return itself if none is shorter; None if X does not recur."""
+    T_rec = estimate_period(t, X)
+    return best_period(t, X, T_rec, line_periods, tol) or T_rec
+
+
 def self_crossings(P):
     """Number of proper crossings between non-adjacent segments of the closed polyline P (n, 2)."""
     A, B = P, np.roll(P, -1, axis=0)
@@ -218,8 +225,7 @@ def classify(t, tip, L, criteria=None, symmetry="mirror"):
     if spread < crit["steady_spread"]:
         return Classification("steady", margin(spread, crit["steady_spread"]), [], features)
     freqs, share = spectral_lines(t, X, crit)
-    T_rec = estimate_period(t, X)
-    T = best_period(t, X, T_rec, [1 / f for f in freqs[:3]], crit["recurrence_tol"]) or T_rec
+    T = signal_period(t, X, crit["recurrence_tol"], [1 / f for f in freqs[:3]])
     err = recurrence_error(t, X, T) if T else np.inf
     features["recurrence_error"] = err
     if T and err < crit["recurrence_tol"]:
@@ -227,6 +233,7 @@ def classify(t, tip, L, criteria=None, symmetry="mirror"):
         features.update(shape)
         conf = [margin(spread, crit["steady_spread"]), margin(err, crit["recurrence_tol"])]
         from_x = np.degrees(np.arccos(abs(np.cos(np.radians(shape["axis_angle"])))))   # in [0, 90]
+        axis_conf = min(1.0, abs(from_x - 45.0) / 30.0)
         if shape["area_ratio"] > crit["area_ratio"]:
             label = "whirling"
             conf.append(share_margin(shape["area_ratio"], crit["area_ratio"]))
@@ -237,9 +244,9 @@ def classify(t, tip, L, criteria=None, symmetry="mirror"):
                 conf.append(margin(shape["thinness"], crit["thin"]))
             elif from_x < 45.0:
                 label = "in-plane beating"
-                conf.append(min(1.0, abs(from_x - 45.0) / 30.0))
+                conf.append(axis_conf)
             elif shape["mirror_error"] < crit["mirror_tol"]:
-                conf.append(min(1.0, abs(from_x - 45.0) / 30.0))
+                conf.append(axis_conf)
                 conf.append(margin(shape["mirror_error"], crit["mirror_tol"]))
                 if symmetry == "none":
                     label = "P1"
@@ -250,7 +257,7 @@ def classify(t, tip, L, criteria=None, symmetry="mirror"):
                                     margin(abs(shape["centre_x"]), crit["side_offset"])))
             elif shape["crossings"] >= 1:
                 label = "P2"
-                conf.append(min(1.0, abs(from_x - 45.0) / 30.0))
+                conf.append(axis_conf)
                 conf.append(margin(shape["mirror_error"], crit["mirror_tol"]))
             else:
                 label = "other"

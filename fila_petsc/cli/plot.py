@@ -30,7 +30,6 @@ import sys
 import h5py
 import numpy as np
 
-from ..states.recurrence import estimate_period
 
 WHATS = ("trajectory", "eigenvector", "spectrum", "bifurcation", "phase", "frequency", "mu", "animation", "shapes")
 MULTI = ("bifurcation", "frequency", "mu")
@@ -39,11 +38,14 @@ STATE_COLOURS = {"steady": "0.55", "whirling": "tab:blue", "in-plane beating": "
                  "quasi-periodic": "tab:cyan", "other": "black", "failed": "magenta"}
 
 
-def _last_period(t, tip):
-    """Period of the end of a trajectory (tau), or None: the latest recurrence, reduced to the shortest."""
-    from ..attractors.classify import best_period
-    T = estimate_period(t, tip)
-    return (best_period(t, tip, T, [], 0.03) or T) if T else None
+def last_period_frames(t, tip, n):
+    """Up to n frame indices over the last period of a trajectory if its end recurs (shortest recurrence),
+    else over its last quarter; and that period (tau) or None."""
+    from ..attractors.classify import signal_period
+    quarter = t >= t[-1] - 0.25 * (t[-1] - t[0])
+    period = signal_period(t[quarter], tip[quarter], 0.03)
+    first = np.argmax(t >= t[-1] - period) if period else np.argmax(quarter)
+    return np.unique(np.linspace(first, len(t) - 1, n).astype(int)), period
 
 
 def point_params(group):
@@ -77,11 +79,7 @@ def plot_trajectory(path, out, n_snapshots=12):
     if len(t) == 0:
         raise ValueError(f"{path}: the trajectory has no frames")
     last = t[-1]
-    quarter = t >= last - 0.25 * (last - t[0])
-    period = _last_period(t[quarter], tip[quarter])
-    # snapshots over the last period if the end recurs, else over the last quarter of the run
-    window = t >= last - period if period else quarter
-    picks = np.unique(np.linspace(np.argmax(window), len(t) - 1, n_snapshots).astype(int))
+    picks, period = last_period_frames(t, tip, n_snapshots)
     fig, ax = plt.subplots(1, 3, figsize=(13, 4.6))
     cmap = plt.get_cmap("Greys")
     for k, i in enumerate(picks):
@@ -329,10 +327,7 @@ def animate(path, out, frames=60):
     with h5py.File(path, "r") as fh:
         t, Y, tip = fh["trajectory/t"][()], fh["trajectory/centres"][()], fh["trajectory/tip"][()]
         params = dict(fh["params"].attrs)
-    quarter = t >= t[-1] - 0.25 * (t[-1] - t[0])
-    period = _last_period(t[quarter], tip[quarter])
-    first = np.argmax(t >= t[-1] - period) if period else np.argmax(quarter)
-    picks = np.unique(np.linspace(first, len(t) - 1, frames).astype(int))
+    picks, _ = last_period_frames(t, tip, frames)
     pts = [np.vstack([[0, 0, 0], Y[i], tip[i]]) for i in picks]
     lim = max(np.abs(np.concatenate(pts)[:, :2]).max(), 1.0) * 1.1
     top = np.concatenate(pts)[:, 2].max() * 1.05
