@@ -72,6 +72,10 @@ def settle(fil, tau, q0, settings, forces=None, t_forces=0.0, stop=lambda: False
     previous = current = None
     settled = False
 
+    def classified():
+        t = np.array([fr[0] for fr in frames])
+        return classify(t, np.array([fr[2] for fr in frames]), L, s.criteria, symmetry)
+
     def sample():
         frames.append((integ.t / tau, integ.q.copy(), fil.tip(integ.q), integ.Y.copy(), fil.curvature_energy(integ.q)))
 
@@ -83,14 +87,12 @@ def settle(fil, tau, q0, settings, forces=None, t_forces=0.0, stop=lambda: False
         if stop():
             return None, None, None
         if integ.n % per_check == 0 and integ.t / tau >= s.t_min - 1e-12:
-            t = np.array([fr[0] for fr in frames])
-            current = classify(t, np.array([fr[2] for fr in frames]), L, s.criteria, symmetry)
+            current = classified()
             if previous is not None and agree(previous, current, s):
                 settled = True
                 break
             previous = current
     if current is None:
-        t = np.array([fr[0] for fr in frames])
-        current = classify(t, np.array([fr[2] for fr in frames]), L, s.criteria, symmetry)
+        current = classified()
     info = {"t_end": integ.t / tau, "settled": settled, "steps": integ.n, "broyden_iterations": integ.total_iters}
     return current, info, list(frames)
