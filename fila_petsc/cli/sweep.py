@@ -151,13 +151,19 @@ def run(plist, v, options_text, world):
     folder, paths = point_paths(v["o"], len(plist))
     swept = [k[4:] for k in SWEEPABLE if isinstance(v[k], list) and len(v[k]) > 1]
     token = world.bcast(f"{os.getpid()}-{time.time()}" if rank == 0 else None, root=0)
+    error = None
     if rank == 0:
         os.makedirs(folder, exist_ok=True)
         remove_claims(paths)                      # claims of an earlier, killed run are stale
-    world.Barrier()
-    for p, path in zip(plist, paths):             # every rank: a point file of another grid is an error now
-        if os.path.exists(path):
-            point_row(p, path)
+        try:                                      # a point file of another grid is an error, before any work
+            for p, path in zip(plist, paths):
+                if os.path.exists(path):
+                    point_row(p, path)
+        except OptionError as err:
+            error = str(err)
+    error = world.bcast(error, root=0)            # every rank stops together
+    if error:
+        raise OptionError(error)
     order = sorted(range(len(plist)), key=lambda k: -plist[k].f)      # the expensive points first
     done_here, simulated, wall0 = 0, 0.0, time.perf_counter()
     with stop_requests() as stop:
