@@ -21,7 +21,7 @@ def test_sweep_map_and_orbit_from_a_point(tmp_path):
     res = run_fila("sweep", "-fil_f", "20,40", *FAST, "-o", out, "-summary", tmp_path / "s.json", check=0)
     data, attrs = read_map(out)
     assert list(data["label"]) == ["steady", "whirling"], res.stdout
-    assert data["settled"].all() and data["period"][1] == np.float64(data["period"][1])
+    assert data["settled"].all() and np.isnan(data["period"][0]) and np.isfinite(data["period"][1])
     assert abs(data["period"][1] - 0.3995) < 0.01 * 0.3995        # the whirling period (orbit: 0.39951 tau)
     assert attrs["swept"] == ["f"] and "-fil_f 20,40" in attrs["options"]
     res = run_fila("sweep", "-fil_f", "20,40", *FAST, "-o", out, "-summary", tmp_path / "s2.json",
