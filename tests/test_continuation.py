@@ -91,12 +91,37 @@ def test_periodic_branch_from_a_hopf_point(tmp_path):
     assert T[0] == pytest.approx(2 * np.pi / 13.3186, rel=1e-4)            # starts at the Hopf's 2 pi / omega
     E = [p["mean_bending_energy"] for p in pts]
     assert E[0] < 1e-12 < E[1] < E[2]                                       # grows from the upright state
+    assert all(p["spectrum_resolved"] for p in pts)
     lam = [p["lam"] for p in pts]
     assert lam[0] < lam[1] < lam[2]                                         # supercritical: beyond f*
     res = run_fila("plot", "frequency", per, "-o", tmp_path / "freq.png", check=0)
     assert (tmp_path / "freq.png").stat().st_size > 10000, res.stderr
     res = run_fila("plot", "frequency", st, "-o", tmp_path / "no.png")
     assert res.returncode == 1 and "steady branch" in res.stderr
+
+
+def test_bifurcations_are_not_located_among_unresolved_multipliers(tmp_path):
+    # asymmetric in-plane beating at (3 pi/4, 1, 40) is an orbit of the 3D model whose off-plane multipliers
+    # are so large that perturbations of the difference step grow out of the linear range in one period:
+    # the multipliers are then meaningless, and changes of their count must not become special points
+    ivp = tmp_path / "planar.h5"
+    run_fila("ivp", "-fil_planar", "-fil_kappa0", K3, "-fil_f", 40, "-ivp_t_final", 10, "-o", ivp, "-quiet",
+             check=0)
+    out = tmp_path / "b.h5"
+    run_fila("continue", "-fil_kappa0", K3, "-fil_f", 40, "-cont_branch", "periodic", "-cont_init_file", ivp,
+             "-cont_end", 42, "-cont_max_points", 2, "-orbit_steps", 100, "-o", out, "-quiet", check=0)
+    _, params, pts, sp = read_branch(out)
+    assert sp == [] and not any(p["spectrum_resolved"] for p in pts)
+    assert all(p["n_unstable"] > 0 for p in pts)
+    # independent of the guard: a 100 times smaller step gives far larger multipliers (not converged in it)
+    from fila_petsc.model.filament import Filament
+    from fila_petsc.model.params import FilamentParams
+    from fila_petsc.model.tau import relaxation_time
+    from fila_petsc.spectra.floquet import multipliers
+    prm = FilamentParams(kappa0=K3, f=float(pts[0]["lam"]))
+    mu, _, _ = multipliers(Filament(prm), pts[0]["q"], float(pts[0]["T"]), relaxation_time(prm), steps=100,
+                           h=1e-6, nev=4)
+    assert np.abs(mu).max() > 10 * np.abs(pts[0]["eigenvalues"]).max()
 
 
 def test_bad_continuation_input():

@@ -140,28 +140,30 @@ def branch_switch(problem, sp, v, say):
     say(f"  branch point at {problem.param} = {float(sp['lam']):.6f}: leaving along the null vector "
         f"(side {v['cont_switch_side']:+d})")
     extra = [0.0, 0.0] if problem.kind == "periodic" else [0.0]
-    return {"q": sp["q"], "T": T, "lam": lam, "tangent_hint": np.append(vec, extra)}
+    return {"q": sp["q"], "T": T, "lam": lam, "tangent_hint": np.append(vec, extra),
+            "bracket": tuple(sorted(float(x) for x in sp["lam_bracket"]))}
 
 
-def null_direction(problem, point, near=0.05):
-    """The critical Floquet vector at a branch point of orbits: of the multipliers within `near` of 1,
-    the one whose vector lies least along the symmetry directions (time shift, rotation), whose
-    multipliers are 1 too; recomputed, since a stored vector may be a symmetry's."""
+def null_direction(problem, point, near=0.2):
+    """The critical Floquet vector at a branch point of orbits: the real multiplier nearest 1 whose vector
+    does not lie along a symmetry direction (time shift, rotation), whose multipliers are 1 too;
+    recomputed, since a stored vector may be a symmetry's. `near`: the bracket of a located branch point
+    can be wide, and its stored state that far from the crossing."""
     from ..spectra.floquet import symmetry_directions
     mu, V = problem.spectrum(point, max(problem.nev, 8))
     trivial = symmetry_directions(problem.filament(point["lam"]), point["q"])
-    best = None
-    for k in np.flatnonzero(np.abs(mu - 1) < near):
+    for k in np.argsort(np.abs(mu - 1)):
+        if abs(mu[k] - 1) > near:
+            break
+        if abs(mu[k].imag) > 1e-6 * abs(mu[k]):
+            continue
         x = np.real(V[:, k]) if abs(np.real(V[:, k])).max() > abs(np.imag(V[:, k])).max() else np.imag(V[:, k])
         x = x / np.linalg.norm(x)
-        along = max(abs(d @ x) for d in trivial)
-        if best is None or along < best[0]:
-            best = (along, x)
-    if best is None or best[0] > 0.9:
-        raise OptionError("-cont_special: every multiplier near 1 at this branch point belongs to a symmetry "
-                          "(time shift, rotation about z): a drift along the symmetry, whose new state is not "
-                          "periodic in the lab frame, so there is no periodic branch to switch to")
-    return best[1]
+        if max(abs(d @ x) for d in trivial) <= 0.9:
+            return x
+    raise OptionError(f"-cont_special: every real multiplier within {near} of 1 at this branch point belongs to a "
+                      "symmetry (time shift, rotation about z): a drift along the symmetry, whose new state is not "
+                      "periodic in the lab frame, so there is no periodic branch to switch to")
 
 
 def hopf_orbit(problem, p, sp, v, say):

@@ -6,7 +6,9 @@ changes between two points. Location: bisection in arclength between them, every
 and its spectrum recomputed, until the parameter bracket is below `locate_tol`. Classification from the
 eigenvalue nearest the stability boundary at the first point past it: steady, a complex pair -> Hopf, a
 real eigenvalue -> fold (the parameter turned back) or branch point; periodic, a complex pair -> torus,
-a real multiplier near +1 -> fold or branch point, near -1 -> period doubling.
+a real multiplier near +1 -> fold or branch point, near -1 -> period doubling. A change of count is
+reported but not located where the spectrum is not resolved (periodic: multipliers so large that the
+finite-difference monodromy products leave the linear range); each point records whether it was.
 """
 import numpy as np
 
@@ -49,7 +51,10 @@ def run_branch(problem, first, settings, writer, say, stop=lambda: False, resume
     """Continue from `first` (or the resumed points) until the parameter leaves [lo, hi], max_points, a
     corrector failure, or a stop request. Returns the end reason."""
     s = settings
+    # a branch switched at a branch point starts at a state somewhere in the located bracket
+    birth = first.get("bracket", (first["lam"], first["lam"]))
     lo, hi = sorted((s["start"], s["end"]))
+    lo, hi = min(lo, birth[0]), max(hi, birth[1])
     cont = Continuation(problem, first, np.sign(s["end"] - s["start"]), s["ds"], s["ds_min"], s["ds_max"],
                         s["accuracy"], s["lam_scale"])
     name = problem.param
@@ -59,13 +64,15 @@ def run_branch(problem, first, settings, writer, say, stop=lambda: False, resume
         if len(resumed) > 1:
             cont.ds = cont.next_ds(resumed[-1]["ds"], resumed[-1]["newton"])
         n_prev = resumed[-1]["n_unstable"]
+        resolved_prev = bool(resumed[-1].get("spectrum_resolved", True))
         count = len(resumed)
         say(f"  resuming at point {count} ({name} = {resumed[-1]['lam']:.6g})")
     else:
         values, _ = spectrum_with_margin(problem, first, s["nev"])
         n_prev = problem.unstable(values, first)
         first["n_unstable"] = n_prev
-        writer.add_point(first, values, problem.measures(first))
+        resolved_prev = problem.resolved(values)
+        writer.add_point(first, values, {**problem.measures(first), "spectrum_resolved": resolved_prev})
         count = 1
         say(f"  point 0: {name} = {first['lam']:.6g}, unstable {n_prev}")
     while True:
@@ -80,17 +87,23 @@ def run_branch(problem, first, settings, writer, say, stop=lambda: False, resume
         values, vectors = spectrum_with_margin(problem, point, s["nev"])
         n = problem.unstable(values, point)
         point["n_unstable"] = n
-        # a branch born at a bifurcation (Hopf: on the trivial orbit, whose unit multipliers say nothing;
-        # a branch point: the critical eigenvalue sits at the boundary) changes count on its first step
-        born_at_bifurcation = count == 1 and "tangent_hint" in first
+        # a branch born at a bifurcation changes count on its first step (Hopf: on the trivial orbit, whose
+        # unit multipliers say nothing) and, off a branch point, while within its bracket (the critical
+        # eigenvalue sits at the boundary there)
+        born_at_bifurcation = "tangent_hint" in first and (count == 1 or birth[0] <= point["lam"] <= birth[1])
+        resolved = problem.resolved(values)
         if n != n_prev and s["detect"] and not born_at_bifurcation:
-            locate(problem, cont, n_prev, n, s, writer, say)
-        writer.add_point(point, values, problem.measures(point))
+            if resolved and resolved_prev:
+                locate(problem, cont, n_prev, n, s, writer, say)
+            else:
+                say(f"  unstable {n_prev} -> {n} not located: the multipliers are not resolved (|mu| up to "
+                    f"{np.max(np.abs(values)):.3g}; see docs/continuation.md)")
+        writer.add_point(point, values, {**problem.measures(point), "spectrum_resolved": resolved})
         count += 1
         T = f", T = {point['T']:.6f} tau" if point["T"] is not None else ""
         say(f"  point {count - 1}: {name} = {point['lam']:.6g}{T}, unstable {n}, ds = {point['ds']:.3g}, "
             f"Newton {point['newton']}")
-        n_prev = n
+        n_prev, resolved_prev = n, resolved
         # off a branch point the parameter first moves by O(ds^2), either way: the range applies later
         leaving_bifurcation = (count <= 3 and "tangent_hint" in first
                                and abs(point["lam"] - first["lam"]) < 0.05 * (hi - lo))

@@ -12,6 +12,7 @@ from ..model.tau import relaxation_time
 from ..states.orbit import Shooting
 
 PARAMS = ("f", "kappa0", "beta")
+MAX_GROWN_PERTURBATION = 0.1         # rad: monodromy products beyond it are not linear
 
 
 class SteadyBranch:
@@ -64,6 +65,9 @@ class SteadyBranch:
     def unstable(self, values, point):
         return int(np.sum(np.real(values) > 0))
 
+    def resolved(self, values):
+        return True
+
     def measures(self, point):
         fil = self.filament(point["lam"])
         return {"mean_bending_energy": fil.curvature_energy(point["q"]), "tip": fil.tip(point["q"])}
@@ -115,6 +119,12 @@ class PeriodicBranch(SteadyBranch):
 
     def unstable(self, values, point):
         return int(np.sum(np.abs(self.nontrivial(values, point)) > 1))
+
+    def resolved(self, values):
+        """Whether the monodromy products stayed linear: a perturbation of fd_step grows to fd_step |mu|
+        over a period, and beyond ~0.1 rad the difference quotients see the nonlinear map, so that every
+        multiplier is wrong (they grow as fd_step falls)."""
+        return bool(np.max(np.abs(values)) * self.fd_step <= MAX_GROWN_PERTURBATION)
 
     def measures(self, point):
         from ..cli.orbit import one_period
