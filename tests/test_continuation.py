@@ -1,4 +1,5 @@
 """fila continue: bifurcations on steady branches (published values), resume, MPI, a periodic branch."""
+import json
 import os
 import signal
 import subprocess
@@ -92,6 +93,10 @@ def test_periodic_branch_from_a_hopf_point(tmp_path):
     E = [p["mean_bending_energy"] for p in pts]
     assert E[0] < 1e-12 < E[1] < E[2]                                       # grows from the upright state
     assert all(p["spectrum_resolved"] for p in pts)
+    # the branch file as a start: its point nearest the given f, converged again by fila orbit
+    run_fila("orbit", "-fil_f", pts[2]["lam"] + 1e-3, "-orbit_init_file", per, "-orbit_steps", 100,
+             "-floquet_method", "none", "-summary", tmp_path / "o.json", check=0)
+    assert json.load(open(tmp_path / "o.json"))["period"] == pytest.approx(T[2], rel=1e-4)
     lam = [p["lam"] for p in pts]
     assert lam[0] < lam[1] < lam[2]                                         # supercritical: beyond f*
     res = run_fila("plot", "frequency", per, "-o", tmp_path / "freq.png", check=0)

@@ -26,6 +26,8 @@ BRANCHES = ("steady", "periodic")
 CONT_OPTIONS = [
     Opt("cont_param", str, "f", "-", " | ".join(PARAMS), "continuation parameter", PARAMS),
     Opt("cont_end", float, float("nan"), "parameter's", "finite, != start", "where the branch ends (required)"),
+    Opt("cont_bound", float, float("nan"), "parameter's", "finite (unset: the start)",
+        "the range's other end: a branch may run away from -cont_end first (subcritical) and turn later"),
     Opt("cont_branch", str, "steady", "-", " | ".join(BRANCHES), "steady states or periodic orbits", BRANCHES),
     Opt("cont_init_file", str, "", "path", "fila state/orbit/IVP/branch file",
         "start state (steady: default the branch from the rest arc; periodic: required)"),
@@ -88,9 +90,9 @@ def output_paths(v, n):
 def settings(v, p):
     param = v["cont_param"]
     scale = v["cont_param_scale"] or (10.0 if param == "f" else 1.0)
-    return {"start": getattr(p, param), "end": v["cont_end"], "ds": v["cont_ds"], "ds_min": v["cont_ds_min"],
-            "ds_max": v["cont_ds_max"], "lam_scale": scale, "max_points": v["cont_max_points"],
-            "nev": v["cont_nev"], "detect": v["cont_detect"], "locate_tol": v["cont_locate_tol"],
+    return {"start": getattr(p, param), "end": v["cont_end"], "bound": v["cont_bound"], "ds": v["cont_ds"],
+            "ds_min": v["cont_ds_min"], "ds_max": v["cont_ds_max"], "lam_scale": scale,
+            "max_points": v["cont_max_points"], "nev": v["cont_nev"], "detect": v["cont_detect"], "locate_tol": v["cont_locate_tol"],
             "accuracy": v["accuracy"]}
 
 
@@ -121,7 +123,7 @@ def first_point(problem, p, v, say):
             q, _ = steady_from_rest(fil, tau, accuracy=v["accuracy"])
         return {"q": q, "T": None, "lam": lam}
     from .orbit import initial_guess
-    q0, T0 = initial_guess(path, p.N, 0.0)
+    q0, T0 = initial_guess(path, p.N, 0.0, p)
     q, T, _ = solve_orbit(fil, q0, T0, tau, steps=problem.steps, accuracy=v["accuracy"])
     return {"q": q, "T": T, "lam": lam}
 
@@ -226,6 +228,8 @@ def run_one(p, v, path, options_text, say, stop):
     meta = {"branch": kind, "param": v["cont_param"], "start": s["start"], "end": s["end"],
             "init_file": v["cont_init_file"], "special": v["cont_special"], "orbit_steps": v["orbit_steps"],
             "hopf_mode": v["cont_hopf_mode"]}
+    if np.isfinite(s["bound"]):
+        meta["bound"] = s["bound"]
     writer = BranchWriter(path, meta, p, options_text, relaxation_time(p))
     try:
         resumed = writer.resumed_points

@@ -16,8 +16,9 @@ from .options import check_accuracy, MODEL_OPTIONS, OUTPUT_OPTIONS, Opt, OptionE
 
 FLOQUET_METHODS = ("slepc", "dense", "both", "none")
 ORBIT_OPTIONS = [
-    Opt("orbit_init_file", str, "", "path", "fila IVP or orbit HDF5 file",
-        "initial guess: the last frame of an IVP (period by recurrence over its last quarter) or an orbit"),
+    Opt("orbit_init_file", str, "", "path", "fila IVP, orbit or periodic branch file",
+        "initial guess: the last frame of an IVP (period by recurrence over its last quarter), an orbit, or "
+        "the point of a branch nearest the -fil_* value of its parameter"),
     Opt("orbit_T", float, 0.0, "tau", "> 0 (0: from the file)", "period guess"),
     Opt("orbit_steps", int, 200, "-", ">= 10", "BDF2 steps per period of the time-T map"),
     Opt("orbit_max_it", int, 25, "-", ">= 1", "Newton steps"),
@@ -36,7 +37,7 @@ SOLVER_PREFIXES = ("orbit_snes_", "orbit_ksp_", "orbit_pc_", "eps_", "st_", "bv_
 
 def validate(v):
     if not v["orbit_init_file"]:
-        raise OptionError("-orbit_init_file PATH is required (an IVP trajectory or an orbit file)")
+        raise OptionError("-orbit_init_file PATH is required (an IVP trajectory, an orbit or a branch file)")
     if v["orbit_T"] < 0:
         raise OptionError(f"-orbit_T {v['orbit_T']} is out of range: allowed > 0 (0: from the file)")
     if v["orbit_steps"] < 10:
@@ -46,8 +47,16 @@ def validate(v):
         raise OptionError(f"-floquet_fd_step {v['floquet_fd_step']} is out of range: allowed (0, 0.01]")
 
 
-def initial_guess(path, N, T_option):
-    """(q0, T0) from an orbit file (its state and period) or an IVP file (last frame, recurrence)."""
+def initial_guess(path, N, T_option, params=None):
+    """(q0, T0) from an orbit file (its state and period), a periodic branch file (its point nearest
+    `params` in the branch's parameter, else its last) or an IVP file (last frame, recurrence)."""
+    try:
+        with h5py.File(path, "r") as fh:
+            is_branch = "meta" in fh.attrs and "points" in fh
+    except OSError as err:
+        raise StateFileError(f"-orbit_init_file {path}: not a fila IVP or orbit file ({err})") from None
+    if is_branch:
+        return branch_point(path, params)
     try:
         with h5py.File(path, "r") as fh:
             if fh.attrs.get("command") == "orbit":
@@ -65,6 +74,16 @@ def initial_guess(path, N, T_option):
         raise StateFileError(f"-orbit_init_file {path}: the last quarter of the trajectory does not recur; "
                              "run the IVP longer or give -orbit_T")
     return q0, T0
+
+
+def branch_point(path, params):
+    from ..io.branch_file import read_branch
+    meta, _, pts, _ = read_branch(path)
+    if meta["branch"] != "periodic" or not pts:
+        raise StateFileError(f"{path}: a start orbit needs a periodic branch with points (this one is "
+                             f"{meta['branch']}, {len(pts)} points)")
+    k = -1 if params is None else int(np.argmin([abs(p["lam"] - getattr(params, meta["param"])) for p in pts]))
+    return pts[k]["q"], float(pts[k]["T"])
 
 
 def one_period(fil, q, T, tau, steps, inner_tol):
@@ -85,7 +104,7 @@ def run(p, v, options_text, world):
     say = (lambda *a: None) if quiet else (lambda msg: print(msg, flush=True))
     fil = Filament(p)
     tau = relaxation_time(p)
-    q0, T0 = initial_guess(v["orbit_init_file"], p.N, v["orbit_T"])
+    q0, T0 = initial_guess(v["orbit_init_file"], p.N, v["orbit_T"], p)
     say(f"fila orbit: N={p.N} f={p.f:g} kappa0={p.kappa0:g} beta={p.beta:g}; guess T = {T0:.6f} tau, "
         f"{v['orbit_steps']} steps per period")
     t0 = time.perf_counter()

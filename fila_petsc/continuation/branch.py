@@ -55,6 +55,8 @@ def run_branch(problem, first, settings, writer, say, stop=lambda: False, resume
     birth = first.get("bracket", (first["lam"], first["lam"]))
     lo, hi = sorted((s["start"], s["end"]))
     lo, hi = min(lo, birth[0]), max(hi, birth[1])
+    if np.isfinite(s.get("bound", np.nan)):
+        lo, hi = min(lo, s["bound"]), max(hi, s["bound"])
     cont = Continuation(problem, first, np.sign(s["end"] - s["start"]), s["ds"], s["ds_min"], s["ds_max"],
                         s["accuracy"], s["lam_scale"])
     name = problem.param
@@ -83,7 +85,9 @@ def run_branch(problem, first, settings, writer, say, stop=lambda: False, resume
         try:
             point = cont.step()
         except CorrectorFailure as err:
-            return f"corrector failed: {err}"
+            why = "" if resolved_prev else ("; the last point's multipliers are unresolved: an orbit this unstable "
+                                            "defeats single shooting (docs/continuation.md)")
+            return f"corrector failed: {err}{why}"
         values, vectors = spectrum_with_margin(problem, point, s["nev"])
         n = problem.unstable(values, point)
         point["n_unstable"] = n
