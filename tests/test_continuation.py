@@ -167,3 +167,26 @@ def test_branch_switch_direction_avoids_the_symmetries():
     assert abs(abs(x @ critical) / np.linalg.norm(critical) - 1) < 1e-12
     with pytest.raises(OptionError, match="drift along the symmetry"):
         null_direction(FakeOrbitBranch(fil, [1.0005, 1.0, 0.5, 0.4], V), point)
+
+
+class ScriptedOrbitBranch:
+    """Only what the classification of a located bifurcation asks of a periodic branch."""
+    kind = "periodic"
+
+    def nontrivial(self, values, point):
+        values = np.asarray(values)
+        return np.delete(values, np.argmin(np.abs(values - 1)))
+
+
+@pytest.mark.parametrize("mu, turned_back, expected", [
+    ([1.0, 1.0084 - 0.0077j, 1.0084 + 0.0077j, 0.3], True, "fold"),    # noise splits the Jordan block at 1
+    ([1.0, 0.95 - 0.35j, 0.95 + 0.35j, 0.3], False, "torus"),
+    ([1.0, 0.95 - 0.35j, 0.95 + 0.35j, 0.3], True, "torus"),              # a genuine pair, far from 1
+    ([1.0, 1.003, 0.3], False, "branch point"),
+    ([1.0, 1.003, 0.3], True, "fold"),
+    ([1.0, -0.998, 0.3], False, "period doubling"),
+])
+def test_classification_of_periodic_bifurcations(mu, turned_back, expected):
+    from fila_petsc.continuation.branch import classify
+    kind, k = classify(ScriptedOrbitBranch(), mu, {}, turned_back)
+    assert kind == expected and abs(abs(mu[k]) - 1) < 0.4

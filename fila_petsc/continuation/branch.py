@@ -14,6 +14,8 @@ import numpy as np
 
 from .arclength import Continuation, CorrectorFailure
 
+NEAR_ONE = 0.05          # a multiplier this close to 1 where the parameter turns back marks a fold
+
 
 def spectrum_with_margin(problem, point, nev):
     """Spectrum with enough eigenvalues that the last one is stable (so the unstable count is exact)."""
@@ -36,6 +38,8 @@ def classify(problem, values, point, turned_back):
         k = int(np.argmin(np.abs(values - z0)))
     z = complex(values[k])
     complex_pair = abs(z.imag) > 1e-6 * max(1.0, abs(z))
+    if problem.kind == "periodic" and turned_back and abs(z - 1) < NEAR_ONE:
+        return "fold", k          # the critical multiplier meets the trivial one: noise makes them a pair
     if problem.kind == "steady":
         kind = "hopf" if complex_pair else ("fold" if turned_back else "branch point")
     elif complex_pair:
