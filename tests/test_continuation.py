@@ -178,15 +178,16 @@ class ScriptedOrbitBranch:
         return np.delete(values, np.argmin(np.abs(values - 1)))
 
 
-@pytest.mark.parametrize("mu, turned_back, expected", [
-    ([1.0, 1.0084 - 0.0077j, 1.0084 + 0.0077j, 0.3], True, "fold"),    # noise splits the Jordan block at 1
-    ([1.0, 0.95 - 0.35j, 0.95 + 0.35j, 0.3], False, "torus"),
-    ([1.0, 0.95 - 0.35j, 0.95 + 0.35j, 0.3], True, "torus"),              # a genuine pair, far from 1
-    ([1.0, 1.003, 0.3], False, "branch point"),
-    ([1.0, 1.003, 0.3], True, "fold"),
-    ([1.0, -0.998, 0.3], False, "period doubling"),
+@pytest.mark.parametrize("mu, turned_back, change, expected", [
+    ([1.0, 1.0084 - 0.0077j, 1.0084 + 0.0077j, 0.3], True, 1, "fold"),  # noise splits the Jordan block at 1
+    ([1.0, 1.00003 - 0.0058j, 1.00003 + 0.0058j, 2.1], False, 1, "branch point"),
+    ([1.0, 0.95 - 0.35j, 0.95 + 0.35j, 0.3], False, 2, "torus"),
+    ([1.0, 0.95 - 0.35j, 0.95 + 0.35j, 0.3], True, -2, "torus"),          # a genuine pair, far from 1
+    ([1.0, 1.003, 0.3], False, 1, "branch point"),
+    ([1.0, 1.003, 0.3], True, -1, "fold"),
+    ([1.0, 0.97 - 0.2j, 0.97 + 0.2j, -0.998, 0.3], False, 1, "period doubling"),
 ])
-def test_classification_of_periodic_bifurcations(mu, turned_back, expected):
+def test_classification_of_periodic_bifurcations(mu, turned_back, change, expected):
     from fila_petsc.continuation.branch import classify
-    kind, k = classify(ScriptedOrbitBranch(), mu, {}, turned_back)
+    kind, k = classify(ScriptedOrbitBranch(), mu, {}, turned_back, change)
     assert kind == expected and abs(abs(mu[k]) - 1) < 0.4

@@ -3,18 +3,16 @@ and located.
 
 Detection: the number of unstable eigenvalues (steady: Re > 0) or non-trivial multipliers (|mu| > 1)
 changes between two points. Location: bisection in arclength between them, every trial point corrected
-and its spectrum recomputed, until the parameter bracket is below `locate_tol`. Classification from the
-eigenvalue nearest the stability boundary at the first point past it: steady, a complex pair -> Hopf, a
-real eigenvalue -> fold (the parameter turned back) or branch point; periodic, a complex pair -> torus,
-a real multiplier near +1 -> fold or branch point, near -1 -> period doubling. A change of count is
+and its spectrum recomputed, until the parameter bracket is below `locate_tol`. Classification at the
+first point past it: an odd change of the count is a real crossing -> fold (the parameter turned back)
+or branch point, for orbits at -1 period doubling; an even one is a complex pair -> Hopf (steady) or
+torus (periodic). A change of count is
 reported but not located where the spectrum is not resolved (periodic: multipliers so large that the
 finite-difference monodromy products leave the linear range); each point records whether it was.
 """
 import numpy as np
 
 from .arclength import Continuation, CorrectorFailure
-
-NEAR_ONE = 0.05          # a multiplier this close to 1 where the parameter turns back marks a fold
 
 
 def spectrum_with_margin(problem, point, nev):
@@ -27,28 +25,29 @@ def spectrum_with_margin(problem, point, nev):
         n = min(2 * n, problem.ndof - 2)
 
 
-def classify(problem, values, point, turned_back):
-    """The bifurcation's type and the index (in `values`) of the eigenvalue or multiplier that crossed."""
+def classify(problem, values, point, turned_back, change):
+    """The bifurcation's type and the index (in `values`) of the eigenvalue or multiplier that crossed.
+    `change` (the unstable count's) decides real against complex: an odd change is a real crossing,
+    whatever small imaginary part the finite differences give a multiplier that meets the trivial one."""
     values = np.asarray(values)
+    real_crossing = abs(change) % 2 == 1
     if problem.kind == "steady":
         k = int(np.argmin(np.abs(values.real)))
+        if real_crossing or abs(values[k].imag) <= 1e-6 * max(1.0, abs(values[k])):
+            return ("fold" if turned_back else "branch point"), k
+        return "hopf", k
+    candidates = problem.nontrivial(values, point)
+    if real_crossing:                      # the one nearest +1 or -1
+        z0 = candidates[np.argmin(np.minimum(np.abs(candidates - 1), np.abs(candidates + 1)))]
     else:
-        candidates = problem.nontrivial(values, point)
         z0 = candidates[np.argmin(np.abs(np.abs(candidates) - 1))]
-        k = int(np.argmin(np.abs(values - z0)))
+    k = int(np.argmin(np.abs(values - z0)))
     z = complex(values[k])
-    complex_pair = abs(z.imag) > 1e-6 * max(1.0, abs(z))
-    if problem.kind == "periodic" and turned_back and abs(z - 1) < NEAR_ONE:
-        return "fold", k          # the critical multiplier meets the trivial one: noise makes them a pair
-    if problem.kind == "steady":
-        kind = "hopf" if complex_pair else ("fold" if turned_back else "branch point")
-    elif complex_pair:
-        kind = "torus"
-    elif z.real < 0:
-        kind = "period doubling"
-    else:
-        kind = "fold" if turned_back else "branch point"
-    return kind, k
+    if not real_crossing and abs(z.imag) > 1e-6 * max(1.0, abs(z)):
+        return "torus", k
+    if z.real < 0:
+        return "period doubling", k
+    return ("fold" if turned_back else "branch point"), k
 
 
 def run_branch(problem, first, settings, writer, say, stop=lambda: False, resumed=()):
@@ -144,7 +143,7 @@ def locate(problem, cont, n_before, n_after, s, writer, say):
     if spec is None:
         spec = spectrum_with_margin(problem, p, s["nev"])
     values, vectors = spec
-    kind, k = classify(problem, values, p, turned_back)
+    kind, k = classify(problem, values, p, turned_back, n_after - n_before)
     point = dict(p, lam=0.5 * (lam_lo + lam_hi), lam_state=p["lam"])     # q, T are the state's at lam_state
     writer.add_special(kind, point, values, vectors[:, k], n_before, n_after, [lam_lo, lam_hi])
     say(f"  ** {kind} at {problem.param} = {point['lam']:.6f} (bracket [{lam_lo:.6f}, {lam_hi:.6f}]), "
