@@ -3,12 +3,37 @@
 
     python scripts/bifurcation_table.py results/study3_steady_k*.h5 > table.md
 Steady Hopf points: the period 2 pi / omega of the critical pair; periodic branches: the orbit's period.
+Each type is decided again by the current rule (continuation.branch.classify) from what the file stores,
+so that files written before a change of the rule are reported by it; a changed type says what was stored.
 """
 import sys
 
 import numpy as np
 
+from fila_petsc.continuation.branch import classify
 from fila_petsc.io.branch_file import read_branch
+from fila_petsc.spectra.floquet import split_trivial
+
+
+class StoredBranch:
+    """What classify asks of a branch, from a file: its kind and the trivial multipliers of a point."""
+
+    def __init__(self, kind):
+        self.kind = kind
+
+    def nontrivial(self, values, point):
+        return split_trivial(values, int(point.get("n_trivial", 1)))[1]
+
+
+def stored_type(meta, pts, s):
+    """The special point's type by the current rule: the parameter turned back over the located step
+    if the step into the point past it reverses the step before."""
+    i = min(int(s["after_point"]), len(pts) - 1)
+    lam = [p["lam"] for p in pts[max(i - 2, 0):i + 1]]
+    turned_back = len(lam) == 3 and (lam[2] - lam[1]) * (lam[1] - lam[0]) < 0
+    kind, _ = classify(StoredBranch(meta["branch"]), s["eigenvalues"], pts[i], turned_back,
+                       int(s["n_after"]) - int(s["n_before"]))
+    return kind if kind == s["type"] else f"{kind} (stored: {s['type']})"
 
 
 def rows(path):
@@ -21,18 +46,18 @@ def rows(path):
             T = 2 * np.pi / omega if omega > 1e-9 else np.nan
         else:
             T = float(s["T"])
-        yield (meta["branch"], params, meta["param"], s, T)
+        yield (meta["branch"], params, meta["param"], s, T, stored_type(meta, pts, s))
 
 
 def main(paths):
     print("| branch | κ0 | β | type | parameter | bracket | unstable | period [τ] | frequency 1/T [1/τ] |")
     print("|---|---|---|---|---|---|---|---|---|")
     for path in paths:
-        for branch, params, name, s, T in rows(path):
+        for branch, params, name, s, T, kind in rows(path):
             lo, hi = sorted(s["lam_bracket"])
             freq = f"{1 / T:.4f}" if np.isfinite(T) else "–"
             period = f"{T:.5f}" if np.isfinite(T) else "–"
-            print(f"| {branch} | {params['kappa0']:.4f} | {params['beta']:g} | {s['type']} | {name} = "
+            print(f"| {branch} | {params['kappa0']:.4f} | {params['beta']:g} | {kind} | {name} = "
                   f"{float(s['lam']):.3f} | [{lo:.4f}, {hi:.4f}] | {s['n_before']} → {s['n_after']} | {period} | {freq} |")
 
 
