@@ -191,3 +191,19 @@ def test_classification_of_periodic_bifurcations(mu, turned_back, change, expect
     from fila_petsc.continuation.branch import classify
     kind, k = classify(ScriptedOrbitBranch(), mu, {}, turned_back, change)
     assert kind == expected and abs(abs(mu[k]) - 1) < 0.4
+
+
+def test_a_corrector_trial_beyond_the_parameter_range_is_a_failed_step():
+    # Newton trials can wander far (kappa0 = -16 was seen): a step to halve, not a bad option ending the run
+    from fila_petsc.continuation.arclength import CorrectorFailure, correct
+    from fila_petsc.continuation.problems import SteadyBranch
+    from fila_petsc.model.filament import Filament
+    from fila_petsc.model.params import FilamentParams
+    prm = FilamentParams(kappa0=1.0, f=10.0)
+    problem = SteadyBranch(prm, "kappa0")
+    problem.lam_scale = 1.0
+    base = {"q": Filament(prm).upright(), "T": None, "lam": 1.0}
+    X_pred = np.append(np.zeros(problem.nu), 100.0)                   # kappa0 = 100 rad
+    tangent = np.append(np.zeros(problem.nu), 1.0)
+    with pytest.raises(CorrectorFailure, match="left the parameter's range"):
+        correct(problem, base, X_pred, tangent, 1e-10)

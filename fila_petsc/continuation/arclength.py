@@ -11,6 +11,7 @@ parameter is an unknown.
 """
 import numpy as np
 
+from ..model.params import ParameterError
 from ..states.steady import CentralDifferenceJacobian, ForwardDifferenceJacobian, newton_krylov
 
 
@@ -41,9 +42,12 @@ def correct(problem, base, X_pred, tangent, accuracy, prefix="cont_", max_it=10,
         jac = CentralDifferenceJacobian(H, np.cbrt(problem.inner_tol))
     else:
         jac = CentralDifferenceJacobian(H, 1e-6)
-    Xa, info = newton_krylov(H, X_pred, prefix, accuracy * np.sqrt(n), max_it, jac, 1e-8, comm)  # ~ |H|_inf
+    try:
+        Xa, info = newton_krylov(H, X_pred, prefix, accuracy * np.sqrt(n), max_it, jac, 1e-8, comm)  # ~ |H|_inf
+        rn = float(np.max(np.abs(H(Xa))))
+    except ParameterError as err:           # a wild Newton trial, not a bad option: a failed step
+        raise CorrectorFailure(f"corrector: a trial left the parameter's range ({err})") from None
     reason, its = info["reason"], info["iterations"]
-    rn = float(np.max(np.abs(H(Xa))))
     if reason <= 0 and not rn <= accuracy:       # a line search stalled at the target is still converged
         raise CorrectorFailure(f"corrector: {info['snes_reason']} after {its} Newton steps, "
                                f"|H|_inf = {rn:.2e}")
