@@ -10,7 +10,7 @@ import sys
 
 import numpy as np
 
-from fila_petsc.continuation.branch import classify
+from fila_petsc.continuation.branch import beyond_step, classify
 from fila_petsc.io.branch_file import read_branch
 from fila_petsc.spectra.floquet import split_trivial
 
@@ -26,11 +26,12 @@ class StoredBranch:
 
 
 def stored_type(meta, pts, s):
-    """The special point's type by the current rule: the parameter turned back over the located step
-    if the step into the point past it reverses the step before."""
+    """The special point's type by the current rule: the parameter turned back if the step into the
+    point past it reverses the step before, or if the bracket lies beyond that step."""
     i = min(int(s["after_point"]), len(pts) - 1)
     lam = [p["lam"] for p in pts[max(i - 2, 0):i + 1]]
-    turned_back = len(lam) == 3 and (lam[2] - lam[1]) * (lam[1] - lam[0]) < 0
+    turned_back = ((len(lam) == 3 and (lam[2] - lam[1]) * (lam[1] - lam[0]) < 0)
+                   or beyond_step(lam[-2], lam[-1], s["lam_bracket"]))
     kind, _ = classify(StoredBranch(meta["branch"]), s["eigenvalues"], pts[i], turned_back,
                        int(s["n_after"]) - int(s["n_before"]))
     return kind if kind == s["type"] else f"{kind} (stored: {s['type']})"

@@ -207,3 +207,12 @@ def test_a_corrector_trial_beyond_the_parameter_range_is_a_failed_step():
     tangent = np.append(np.zeros(problem.nu), 1.0)
     with pytest.raises(CorrectorFailure, match="left the parameter's range"):
         correct(problem, base, X_pred, tangent, 1e-10)
+
+
+def test_a_fold_inside_one_step_is_seen_from_its_bracket():
+    # the elliptical whirl at beta = 1.3: points at f = 110.802 and 110.817 on either side of a fold at
+    # 110.829 (the parameter rises past it and falls back within the step); a branch point sits inside
+    from fila_petsc.continuation.branch import beyond_step
+    assert beyond_step(110.802, 110.817, (110.8289, 110.8281))
+    assert not beyond_step(54.0, 54.2, (54.1034, 54.1040))
+    assert not beyond_step(54.2, 54.0, (54.2, 54.0))

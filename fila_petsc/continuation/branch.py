@@ -50,6 +50,14 @@ def classify(problem, values, point, turned_back, change):
     return ("fold" if turned_back else "branch point"), k
 
 
+def beyond_step(lam_a, lam_b, bracket):
+    """Whether a located bracket lies outside the parameter interval of the step [a, b]: the parameter
+    went past b and came back within the step, a fold."""
+    lo, hi = min(lam_a, lam_b), max(lam_a, lam_b)
+    tol = 1e-9 * max(1.0, abs(hi))
+    return any(x < lo - tol or x > hi + tol for x in bracket)
+
+
 def run_branch(problem, first, settings, writer, say, stop=lambda: False, resumed=()):
     """Continue from `first` (or the resumed points) until the parameter leaves [lo, hi], max_points, a
     corrector failure, or a stop request. Returns the end reason."""
@@ -143,6 +151,8 @@ def locate(problem, cont, n_before, n_after, s, writer, say):
     if spec is None:
         spec = spectrum_with_margin(problem, p, s["nev"])
     values, vectors = spec
+    # ... or within it: the crossing lies beyond both ends of the step in the parameter
+    turned_back = turned_back or beyond_step(a["lam"], b["lam"], (lam_lo, lam_hi))
     kind, k = classify(problem, values, p, turned_back, n_after - n_before)
     point = dict(p, lam=0.5 * (lam_lo + lam_hi), lam_state=p["lam"])     # q, T are the state's at lam_state
     writer.add_special(kind, point, values, vectors[:, k], n_before, n_after, [lam_lo, lam_hi])
