@@ -27,11 +27,12 @@ class StoredBranch:
 
 def stored_type(meta, pts, s):
     """The special point's type by the current rule: the parameter turned back if the step into the
-    point past it reverses the step before, or if the bracket lies beyond that step."""
+    point past it reverses the step before or is reversed by the step after (run_branch retypes such a
+    branch point as it goes), or if the bracket lies beyond that step."""
     i = min(int(s["after_point"]), len(pts) - 1)
-    lam = [p["lam"] for p in pts[max(i - 2, 0):i + 1]]
-    turned_back = ((len(lam) == 3 and (lam[2] - lam[1]) * (lam[1] - lam[0]) < 0)
-                   or beyond_step(lam[-2], lam[-1], s["lam_bracket"]))
+    lam = [p["lam"] for p in pts[max(i - 2, 0):i + 2]]
+    turned_back = (any((c - b) * (b - a) < 0 for a, b, c in zip(lam, lam[1:], lam[2:]))
+                   or beyond_step(pts[i - 1]["lam"], pts[i]["lam"], s["lam_bracket"]))
     kind, _ = classify(StoredBranch(meta["branch"]), s["eigenvalues"], pts[i], turned_back,
                        int(s["n_after"]) - int(s["n_before"]))
     return kind if kind == s["type"] else f"{kind} (stored: {s['type']})"

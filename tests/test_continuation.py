@@ -216,3 +216,21 @@ def test_a_fold_inside_one_step_is_seen_from_its_bracket():
     assert beyond_step(110.802, 110.817, (110.8289, 110.8281))
     assert not beyond_step(54.0, 54.2, (54.1034, 54.1040))
     assert not beyond_step(54.2, 54.0, (54.2, 54.0))
+
+
+def test_a_branch_point_retyped_as_a_fold_is_stored_so(tmp_path):
+    # a fold's crossing can fall just before the turn in the discretisation: run_branch retypes it when
+    # the next step turns the parameter back, and the file must say fold, resumed or not
+    from fila_petsc.io.branch_file import BranchWriter
+    from fila_petsc.model.filament import Filament
+    from fila_petsc.model.params import FilamentParams
+    prm = FilamentParams(f=10.0)
+    q = Filament(prm).upright()
+    path = str(tmp_path / "b.h5")
+    w = BranchWriter(path, {"branch": "steady", "param": "f"}, prm, "", 1.0)
+    point = {"q": q, "T": None, "lam": 10.0, "n_unstable": 0}
+    w.add_point(point, [-1.0 + 0j], {})
+    w.add_special("branch point", point, [1e-4 + 0j], np.zeros(prm.ndof), 0, 1, [9.9, 10.0])
+    w.retype_special(w.special_count - 1, "fold")
+    w.finish("test")
+    assert [s["type"] for s in specials(path)] == ["fold"]

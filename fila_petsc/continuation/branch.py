@@ -88,6 +88,7 @@ def run_branch(problem, first, settings, writer, say, stop=lambda: False, resume
         writer.add_point(first, values, {**problem.measures(first), "spectrum_resolved": resolved_prev})
         count = 1
         say(f"  point 0: {name} = {first['lam']:.6g}, unstable {n_prev}")
+    pending_fold = None
     while True:
         if stop():
             return "stopped by signal"
@@ -107,9 +108,17 @@ def run_branch(problem, first, settings, writer, say, stop=lambda: False, resume
         # eigenvalue sits at the boundary there)
         born_at_bifurcation = "tangent_hint" in first and (count == 1 or birth[0] <= point["lam"] <= birth[1])
         resolved = problem.resolved(values)
+        if pending_fold is not None:
+            k, (lam_a, lam_b) = pending_fold
+            if (point["lam"] - lam_b) * (lam_b - lam_a) < 0:
+                writer.retype_special(k, "fold")
+                say(f"  ** special point {k} is a fold: the parameter turns back just past it")
+            pending_fold = None
         if n != n_prev and s["detect"] and not born_at_bifurcation:
             if resolved and resolved_prev:
-                locate(problem, cont, n_prev, n, s, writer, say)
+                k, kind = locate(problem, cont, n_prev, n, s, writer, say)
+                if kind == "branch point":     # a fold whose crossing the discretisation puts just before the turn
+                    pending_fold = (k, (cont.points[-2]["lam"], point["lam"]))
             else:
                 say(f"  unstable {n_prev} -> {n} not located: the multipliers are not resolved (|mu| up to "
                     f"{np.max(np.abs(values)):.3g}; see docs/continuation.md)")
@@ -127,7 +136,8 @@ def run_branch(problem, first, settings, writer, say, stop=lambda: False, resume
 
 
 def locate(problem, cont, n_before, n_after, s, writer, say):
-    """Bisection in arclength between the last two points; stores the special point."""
+    """Bisection in arclength between the last two points; stores the special point and returns its
+    index and type."""
     a, b = cont.points[-2], cont.points[-1]
     turned_back = cont._tangent()[-1] * cont.tangent[-1] < 0     # the parameter reversed over the step
     lo, hi = 0.0, 1.0
@@ -158,3 +168,4 @@ def locate(problem, cont, n_before, n_after, s, writer, say):
     writer.add_special(kind, point, values, vectors[:, k], n_before, n_after, [lam_lo, lam_hi])
     say(f"  ** {kind} at {problem.param} = {point['lam']:.6f} (bracket [{lam_lo:.6f}, {lam_hi:.6f}]), "
         f"eigenvalue {complex(values[k]):.6f}, unstable {n_before} -> {n_after}")
+    return writer.special_count - 1, kind

@@ -81,6 +81,10 @@ class BranchWriter:
                         "lam_state": point.get("lam_state", point["lam"]), "after_point": len(self.fh["points"])})
         self.fh.flush()
 
+    def retype_special(self, k, kind):
+        self.fh["special"][f"{k:06d}"].attrs["type"] = kind
+        self.fh.flush()
+
     def finish(self, reason):
         self.fh.attrs["complete"] = True
         self.fh.attrs["end_reason"] = reason
