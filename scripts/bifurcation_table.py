@@ -59,6 +59,8 @@ def main(paths):
             lo, hi = sorted(s["lam_bracket"])
             freq = f"{1 / T:.4f}" if np.isfinite(T) else "–"
             period = f"{T:.5f}" if np.isfinite(T) else "–"
+            if name != "f":                    # a branch in kappa0 or beta: at fixed f, its start value shown
+                branch = f"{branch} (f = {params['f']:g})"
             print(f"| {branch} | {params['kappa0']:.4f} | {params['beta']:g} | {kind} | {name} = "
                   f"{float(s['lam']):.3f} | [{lo:.4f}, {hi:.4f}] | {s['n_before']} → {s['n_after']} | {period} | {freq} |")
 
