@@ -183,13 +183,16 @@ def plot_bifurcation(paths, out):
             z = p["eigenvalues"]
             if periodic:          # the largest multiplier besides the trivial one(s), those nearest 1
                 z = z[np.argsort(np.abs(z - 1))[int(p.get("n_trivial", 1)):]]
-                lead.append(np.log(np.max(np.abs(z))) / p["T"] if len(z) else np.nan)
+                resolved = bool(p.get("spectrum_resolved", True))
+                lead.append(np.log(np.max(np.abs(z))) / p["T"] if len(z) and resolved else np.nan)
             else:
                 lead.append(np.max(z.real))
         color = f"C{c}"
         kind = meta["branch"] + (f" ({meta['hopf_mode']} wave from Hopf)" if periodic and meta.get("special", -1) >= 0
                                  else "")
         label = f"{name or kind}: " + ", ".join(f"{k} = {params[k]:.4g}" for k in ("kappa0", "beta") if k != meta["param"])
+        if np.isnan(lead).any():
+            label += " (unresolved multipliers omitted)"
         seg_stable = stable[:-1] & stable[1:]
         start = 0
         for k in range(1, len(seg_stable) + 1):   # runs of segments: solid where stable, dashed where not
