@@ -31,7 +31,10 @@ for b in 1.3 1.4; do
   plot study5_beta_$b $r/study5_steady_k$k.h5=steady $r/study5_inplane_b$b.h5="in-plane beating" \
     $r/study5_offplane_b$b.h5="off-plane beating" "${extra[@]}"
 done
+plot study6_beta_2 $r/study6_steady_b2.h5=steady $r/study6_inplane_b2.h5="asymmetric in-plane beating" \
+  $r/study6_offplane_b2.h5="off-plane beating"
 shopt -s nullglob
 files=($r/study3_steady_k00*.h5 $r/study5_steady_k00*.h5 $r/study3_periodic_k*.h5 $r/study3_whirling_k*.h5
-       $r/study3_inplane_k3.h5 $r/study1_beating_k3.h5 $r/study3_whirling_f*_kappa0.h5 $r/study5_*_b1.*.h5)
+       $r/study3_inplane_k3.h5 $r/study1_beating_k3.h5 $r/study3_whirling_f*_kappa0.h5 $r/study5_*_b1.*.h5
+       $r/study6_*_b2.h5)
 $python scripts/bifurcation_table.py "${files[@]}" > "$out/bifurcations.md" && echo "wrote $out/bifurcations.md"
