@@ -92,8 +92,8 @@ def settings(v, p):
     scale = v["cont_param_scale"] or (10.0 if param == "f" else 1.0)
     return {"start": getattr(p, param), "end": v["cont_end"], "bound": v["cont_bound"], "ds": v["cont_ds"],
             "ds_min": v["cont_ds_min"], "ds_max": v["cont_ds_max"], "lam_scale": scale,
-            "max_points": v["cont_max_points"], "nev": v["cont_nev"], "detect": v["cont_detect"], "locate_tol": v["cont_locate_tol"],
-            "accuracy": v["accuracy"]}
+            "max_points": v["cont_max_points"], "nev": v["cont_nev"], "detect": v["cont_detect"],
+            "locate_tol": v["cont_locate_tol"], "accuracy": v["accuracy"]}
 
 
 def first_point(problem, p, v, say):

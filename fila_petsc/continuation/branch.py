@@ -6,7 +6,7 @@ changes between two points. Location: bisection in arclength between them, every
 and its spectrum recomputed, until the parameter bracket is below `locate_tol`. Classification at the
 first point past it: an odd change of the count is a real crossing -> fold (the parameter turned back)
 or branch point, for orbits at -1 period doubling; an even one is a complex pair -> Hopf (steady) or
-torus (periodic). A change of count is
+torus (periodic); a branch point that the next step turns back is retyped a fold. A change of count is
 reported but not located where the spectrum is not resolved (periodic: multipliers so large that the
 finite-difference monodromy products leave the linear range); each point records whether it was.
 """
