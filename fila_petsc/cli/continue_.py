@@ -228,7 +228,7 @@ def run_one(p, v, path, options_text, say, stop):
     meta = {"branch": kind, "param": v["cont_param"], "start": s["start"], "end": s["end"],
             "init_file": v["cont_init_file"], "special": v["cont_special"], "orbit_steps": v["orbit_steps"],
             "hopf_mode": v["cont_hopf_mode"]}
-    if np.isfinite(s["bound"]):
+    if np.isfinite(s["bound"]):          # only when set: a resume compares meta, and NaN != NaN
         meta["bound"] = s["bound"]
     writer = BranchWriter(path, meta, p, options_text, relaxation_time(p))
     try:

@@ -56,7 +56,7 @@ def initial_guess(path, N, T_option, params=None):
     except OSError as err:
         raise StateFileError(f"-orbit_init_file {path}: not a fila IVP or orbit file ({err})") from None
     if is_branch:
-        return branch_point(path, params)
+        return nearest_branch_orbit(path, params)
     try:
         with h5py.File(path, "r") as fh:
             if fh.attrs.get("command") == "orbit":
@@ -76,7 +76,7 @@ def initial_guess(path, N, T_option, params=None):
     return q0, T0
 
 
-def branch_point(path, params):
+def nearest_branch_orbit(path, params):
     from ..io.branch_file import read_branch
     meta, _, pts, _ = read_branch(path)
     if meta["branch"] != "periodic" or not pts:
