@@ -3,38 +3,19 @@
 
     python scripts/bifurcation_table.py results/study3_steady_k*.h5 > table.md
 Steady Hopf points: the period 2 pi / omega of the critical pair; periodic branches: the orbit's period.
-Each type is decided again by the current rule (continuation.branch.classify) from what the file stores,
+Each type is decided again by the current rule (continuation.branch.reclassify) from what the file stores,
 so that files written before a change of the rule are reported by it; a changed type says what was stored.
 """
 import sys
 
 import numpy as np
 
-from fila_petsc.continuation.branch import beyond_step, classify
+from fila_petsc.continuation.branch import reclassify
 from fila_petsc.io.branch_file import read_branch
-from fila_petsc.spectra.floquet import split_trivial
-
-
-class StoredBranch:
-    """What classify asks of a branch, from a file: its kind and the trivial multipliers of a point."""
-
-    def __init__(self, kind):
-        self.kind = kind
-
-    def nontrivial(self, values, point):
-        return split_trivial(values, int(point.get("n_trivial", 1)))[1]
 
 
 def stored_type(meta, pts, s):
-    """The special point's type by the current rule: the parameter turned back if the step into the
-    point past it reverses the step before or is reversed by the step after (run_branch retypes such a
-    branch point as it goes), or if the bracket lies beyond that step."""
-    i = min(int(s["after_point"]), len(pts) - 1)
-    lam = [p["lam"] for p in pts[max(i - 2, 0):i + 2]]
-    turned_back = (any((c - b) * (b - a) < 0 for a, b, c in zip(lam, lam[1:], lam[2:]))
-                   or beyond_step(pts[i - 1]["lam"], pts[i]["lam"], s["lam_bracket"]))
-    kind, _ = classify(StoredBranch(meta["branch"]), s["eigenvalues"], pts[i], turned_back,
-                       int(s["n_after"]) - int(s["n_before"]))
+    kind = reclassify(meta, pts, s)
     return kind if kind == s["type"] else f"{kind} (stored: {s['type']})"
 
 

@@ -220,7 +220,10 @@ def test_a_fold_inside_one_step_is_seen_from_its_bracket():
 
 def test_a_branch_point_retyped_as_a_fold_is_stored_so(tmp_path):
     # a fold's crossing can fall just before the turn in the discretisation: run_branch retypes it when
-    # the next step turns the parameter back, and the file must say fold, resumed or not
+    # the next step turns the parameter back (the turn as seen at kappa0 = 2.2741 on the tilted whirl at
+    # f = 50, and no turn on a monotone stretch), and the finished file must say fold
+    from fila_petsc.continuation.branch import reverses
+    assert reverses(2.27198, 2.2741, 2.26845) and not reverses(2.24797, 2.26393, 2.27198)
     from fila_petsc.io.branch_file import BranchWriter
     from fila_petsc.model.filament import Filament
     from fila_petsc.model.params import FilamentParams
@@ -234,3 +237,14 @@ def test_a_branch_point_retyped_as_a_fold_is_stored_so(tmp_path):
     w.retype_special(w.special_count - 1, "fold")
     w.finish("test")
     assert [s["type"] for s in specials(path)] == ["fold"]
+    # a file from before the retype rule: reclassify applies it from the stored points (10 -> 10.2 -> 10.1)
+    from fila_petsc.continuation.branch import reclassify
+    old = str(tmp_path / "old.h5")
+    w = BranchWriter(old, {"branch": "steady", "param": "f"}, prm, "", 1.0)
+    for lam in (10.0, 10.2):
+        w.add_point(dict(point, lam=lam), [-1.0 + 0j], {})
+    w.add_special("branch point", dict(point, lam=10.1), [1e-4 + 0j], np.zeros(prm.ndof), 0, 1, [10.0, 10.2])
+    w.add_point(dict(point, lam=10.1), [1e-3 + 0j], {})
+    w.finish("test")
+    meta, _, pts, sp = read_branch(old)
+    assert sp[0]["type"] == "branch point" and reclassify(meta, pts, sp[0]) == "fold"

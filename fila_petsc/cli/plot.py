@@ -167,6 +167,7 @@ def plot_spectrum(path, out):
 
 def plot_bifurcation(paths, out):
     plt = _pyplot()
+    from ..continuation.branch import reclassify
     from ..io.branch_file import read_branch
 
     fig, ax = plt.subplots(1, 2, figsize=(12, 4.6))
@@ -204,8 +205,9 @@ def plot_bifurcation(paths, out):
                 start = k
         for sp in special:
             i = min(int(sp["after_point"]), len(pts) - 1)
-            ax[0].plot(sp["lam"], E[i], markers.get(sp["type"], "x"), color="k", ms=7, mfc="none")
-            ax[0].annotate(sp["type"], (sp["lam"], E[i]), fontsize=7, xytext=(3, 3), textcoords="offset points")
+            sp_type = reclassify(meta, pts, sp)
+            ax[0].plot(sp["lam"], E[i], markers.get(sp_type, "x"), color="k", ms=7, mfc="none")
+            ax[0].annotate(sp_type, (sp["lam"], E[i]), fontsize=7, xytext=(3, 3), textcoords="offset points")
     name = meta["param"]
     unit = {"f": " [K_B/L^2]", "kappa0": " [rad]", "beta": ""}[name]
     ax[0].set_xlabel(name + unit)

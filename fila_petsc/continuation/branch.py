@@ -58,6 +58,11 @@ def beyond_step(lam_a, lam_b, bracket):
     return any(x < lo - tol or x > hi + tol for x in bracket)
 
 
+def reverses(lam_a, lam_b, lam_c):
+    """Whether the parameter turns back at b over the steps a -> b -> c."""
+    return (lam_c - lam_b) * (lam_b - lam_a) < 0
+
+
 def run_branch(problem, first, settings, writer, say, stop=lambda: False, resumed=()):
     """Continue from `first` (or the resumed points) until the parameter leaves [lo, hi], max_points, a
     corrector failure, or a stop request. Returns the end reason."""
@@ -110,7 +115,7 @@ def run_branch(problem, first, settings, writer, say, stop=lambda: False, resume
         resolved = problem.resolved(values)
         if pending_fold is not None:
             k, (lam_a, lam_b) = pending_fold
-            if (point["lam"] - lam_b) * (lam_b - lam_a) < 0:
+            if reverses(lam_a, lam_b, point["lam"]):
                 writer.retype_special(k, "fold")
                 say(f"  ** special point {k} is a fold: the parameter turns back just past it")
             pending_fold = None
@@ -169,3 +174,28 @@ def locate(problem, cont, n_before, n_after, s, writer, say):
     say(f"  ** {kind} at {problem.param} = {point['lam']:.6f} (bracket [{lam_lo:.6f}, {lam_hi:.6f}]), "
         f"eigenvalue {complex(values[k]):.6f}, unstable {n_before} -> {n_after}")
     return writer.special_count - 1, kind
+
+
+class _StoredBranch:
+    """What classify asks of a branch, from a file: its kind and the trivial multipliers of a point."""
+
+    def __init__(self, kind):
+        self.kind = kind
+
+    def nontrivial(self, values, point):
+        from ..spectra.floquet import split_trivial
+        return split_trivial(values, int(point.get("n_trivial", 1)))[1]
+
+
+def reclassify(meta, pts, special):
+    """A stored special point's type by the current rules, from its file's points (read_branch): the
+    parameter turned back if the step into the point past it reverses the step before or is reversed
+    by the step after, or if the bracket lies beyond that step. Files written before a rule changed
+    are reported by it."""
+    i = min(int(special["after_point"]), len(pts) - 1)
+    lam = [p["lam"] for p in pts[max(i - 2, 0):i + 2]]
+    turned_back = (any(reverses(*abc) for abc in zip(lam, lam[1:], lam[2:]))
+                   or beyond_step(pts[i - 1]["lam"], pts[i]["lam"], special["lam_bracket"]))
+    kind, _ = classify(_StoredBranch(meta["branch"]), special["eigenvalues"], pts[i], turned_back,
+                       int(special["n_after"]) - int(special["n_before"]))
+    return kind
