@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""The published critical forces of shared/spec/studies.md, located and compared (docs/published_values.md).
+"""The paper's published critical forces, located and compared (docs/published_values.md).
 
 Each crossing: Illinois regula falsi in f on the real part of the leading eigenvalue of its class
 (in-plane / off-plane eigenvector), every trial point a fresh steady state (continuation from the rest

@@ -9,7 +9,7 @@ from fila_petsc.model.filament import Filament
 from fila_petsc.model.params import FilamentParams
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-SHARED = os.environ.get("FILA_SHARED") or os.path.join(os.path.dirname(ROOT), "shared")
+DATA = os.path.join(ROOT, "tests", "data")
 
 
 def run_fila(*args, mpi=0, timeout=600, check=None):

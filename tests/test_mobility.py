@@ -7,9 +7,9 @@ import pytest
 
 import fila_petsc
 from fila_petsc.model import mobility_ref
-from conftest import SHARED
+from conftest import DATA
 
-REF = json.load(open(os.path.join(SHARED, "data", "rpy_wall_reference.json")))
+REF = json.load(open(os.path.join(DATA, "rpy_wall_reference.json")))
 IMPLS = [fila_petsc.grand_mobility, mobility_ref.grand_mobility]
 
 

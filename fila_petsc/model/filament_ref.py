@@ -1,4 +1,4 @@
-"""The filament of shared/spec/model.md in plain NumPy: the readable reference.
+"""The filament of docs/model.md in plain NumPy: the readable reference.
 
 Everything here is a function of the parameters and the segment quaternions q (N, 4); q[0] is the
 clamped base. The compiled core (fila_petsc/_core.c) implements the same functions for speed and is

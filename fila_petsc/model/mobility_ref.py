@@ -5,7 +5,7 @@ Swan & Brady (2007) single-wall correction. Each block is a small pure function 
 vectors, vectorised over pairs; `grand_mobility` assembles them. The compiled version in
 `fila_petsc._core` must agree with this to round-off (tests/test_mobility.py).
 
-Conventions (those of shared/data/rpy_wall_reference.json): wall z = 0, fluid z > 0, h is the
+Conventions (those of tests/data/rpy_wall_reference.json): wall z = 0, fluid z > 0, h is the
 height of the centre; r = x_i - x_j; particle-interleaved ordering, rows [U1, W1, U2, ...],
 columns [F1, T1, F2, ...]; block (i, j) maps the force/torque on j to the velocity of i.
 """

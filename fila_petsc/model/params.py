@@ -1,4 +1,4 @@
-"""Parameters of the filament model (shared/spec/model.md), validated before any work starts."""
+"""Parameters of the filament model (docs/model.md), validated before any work starts."""
 from dataclasses import dataclass, asdict, replace
 import math
 
