@@ -61,7 +61,7 @@ def test_decaying_oscillation_is_steady_only_once_decayed():
     assert classify(t[t > 8], X[t > 8], L).label == "steady"
 
 
-# Real runs of known states (studies.md): (kappa0, beta, f) -> label, from the upright state.
+# Real runs of known states (the paper, docs/reproduction.md): (kappa0, beta, f) -> label, from the upright state.
 KNOWN = [((0.0, 1.0, 40.0), "whirling"), ((3 * np.pi / 4, 2.0, 40.0), "in-plane beating"),
          ((3 * np.pi / 4, 1.0, 200.0), "P1"), ((0.0, 1.2, 46.0), "whirling"), ((0.0, 1.0, 30.0), "steady")]
 

@@ -110,7 +110,7 @@ def rightmost(f, beta=1.0):
 
 
 def test_published_critical_force_of_upright_state():
-    """Upright, kappa0 = 0, beta = 1: the rightmost pair crosses at f* ~ 35.3 (studies.md, 1%)."""
+    """Upright, kappa0 = 0, beta = 1: the rightmost pair crosses at f* ~ 35.3 (the paper, docs/published_values.md, 1%)."""
     a, b = 34.0, 37.0
     ra, rb = rightmost(a), rightmost(b)
     assert ra < 0 < rb

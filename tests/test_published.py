@@ -1,4 +1,4 @@
-"""Published values of studies.md (within 1%), steady spectra by SLEPc against the dense path."""
+"""Published values of the paper (docs/published_values.md) (within 1%), steady spectra by SLEPc against the dense path."""
 import numpy as np
 import pytest
 
