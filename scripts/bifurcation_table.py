@@ -5,11 +5,14 @@
 Steady Hopf points: the period 2 pi / omega of the critical pair; periodic branches: the orbit's period.
 Each type is decided again by the current rule (continuation.branch.reclassify) from what the file stores,
 so that files written before a change of the rule are reported by it; a changed type says what was stored.
+Every file is read before anything is printed: a missing, unreadable or foreign file ends with one line on
+stderr ('bifurcation_table.py: FILE: what is wrong (expected)') and status 2, and no table.
 """
 import sys
 
 import numpy as np
 
+from fila_petsc.cli.plot import BRANCH, PlotError, one_line, open_checked
 from fila_petsc.continuation.branch import reclassify
 from fila_petsc.io.branch_file import read_branch
 
@@ -32,19 +35,41 @@ def rows(path):
         yield (meta["branch"], params, meta["param"], s, T, stored_type(meta, pts, s))
 
 
-def main(paths):
-    print("| branch | κ0 | β | type | parameter | bracket | unstable | period [τ] | frequency 1/T [1/τ] |")
-    print("|---|---|---|---|---|---|---|---|---|")
+def table(paths):
+    """The table's lines; PlotError naming the file that cannot be read."""
+    lines = ["| branch | κ0 | β | type | parameter | bracket | unstable | period [τ] | frequency 1/T [1/τ] |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for path in paths:
-        for branch, params, name, s, T, kind in rows(path):
+        open_checked(path, (BRANCH,))
+        try:
+            found = list(rows(path))
+        except (OSError, KeyError, ValueError) as err:
+            raise PlotError(path, f"cannot be read: {type(err).__name__}: {one_line(err)}",
+                            "expected a complete, undamaged branch file") from None
+        for branch, params, name, s, T, kind in found:
             lo, hi = sorted(s["lam_bracket"])
             freq = f"{1 / T:.4f}" if np.isfinite(T) else "–"
             period = f"{T:.5f}" if np.isfinite(T) else "–"
             if name != "f":                    # a branch in kappa0 or beta: at fixed f, its start value shown
                 branch = f"{branch} (f = {params['f']:g})"
-            print(f"| {branch} | {params['kappa0']:.4f} | {params['beta']:g} | {kind} | {name} = "
-                  f"{float(s['lam']):.3f} | [{lo:.4f}, {hi:.4f}] | {s['n_before']} → {s['n_after']} | {period} | {freq} |")
+            lines.append(f"| {branch} | {params['kappa0']:.4f} | {params['beta']:g} | {kind} | {name} = "
+                         f"{float(s['lam']):.3f} | [{lo:.4f}, {hi:.4f}] | {s['n_before']} → {s['n_after']} | "
+                         f"{period} | {freq} |")
+    return lines
+
+
+def main(paths):
+    if not paths:
+        print(__doc__.strip(), file=sys.stderr)
+        return 2
+    try:
+        lines = table(paths)
+    except PlotError as err:
+        print(f"bifurcation_table.py: {one_line(err)}", file=sys.stderr)
+        return 2
+    print("\n".join(lines))
+    return 0
 
 
 if __name__ == "__main__":
-    main(sys.argv[1:])
+    sys.exit(main(sys.argv[1:]))

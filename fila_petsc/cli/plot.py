@@ -22,6 +22,11 @@
                                                  eigenvector K of point P drawn as the real combinations
                                                  c (x1 + x2)/2 and c (x1 - x2)/2i of the conjugate pair,
                                                  applied to the steady state as orientation increments
+
+Every input is checked before anything is drawn: a missing, unreadable or foreign file, a file of another
+kind, or an index out of range ends with one line on stderr,
+  fila plot KIND: FILE: what is wrong (what is expected or allowed)
+and status 2 (1 when the figure cannot be written, and for a steady branch given to `frequency`).
 """
 import json
 import os
@@ -33,9 +38,107 @@ import numpy as np
 
 WHATS = ("trajectory", "eigenvector", "spectrum", "bifurcation", "phase", "frequency", "mu", "animation", "shapes")
 MULTI = ("bifurcation", "frequency", "mu")
+TRAJECTORY, POINTS, BRANCH, PHASE_MAP = ("fila_petsc/trajectory/1", "fila_petsc/points/1", "fila_petsc/branch/1",
+                                         "fila_petsc/phase_map/1")
+KINDS = {TRAJECTORY: "trajectory file of fila ivp, sweep or bisect", POINTS: "points file of fila steady, "
+         "spectrum or orbit", BRANCH: "branch file of fila continue", PHASE_MAP: "phase map of fila sweep"}
+INPUT = {"trajectory": TRAJECTORY, "mu": TRAJECTORY, "animation": TRAJECTORY, "eigenvector": POINTS,
+         "spectrum": POINTS, "shapes": POINTS, "bifurcation": BRANCH, "frequency": BRANCH, "phase": PHASE_MAP}
 STATE_COLOURS = {"steady": "0.55", "whirling": "tab:blue", "in-plane beating": "tab:orange",
                  "off-plane beating": "tab:green", "P1": "tab:red", "P2": "tab:purple",
                  "quasi-periodic": "tab:cyan", "other": "black", "failed": "magenta"}
+
+
+class PlotError(ValueError):
+    """An input (or output) a figure cannot be made of: 'FILE: what is wrong (expected)', and an exit status."""
+
+    def __init__(self, path, problem, expected="", status=2):
+        super().__init__(f"{path}: {problem}" + (f" ({expected})" if expected else ""))
+        self.status = status
+
+
+def one_line(err):
+    return " ".join(str(err).split())
+
+
+def expected(formats):
+    return "expected " + " or ".join(f"a {KINDS[f]}, format {f}" for f in formats)
+
+
+def open_checked(path, formats):
+    """The format attribute of a result file that exists, is HDF5 and has one of formats; else PlotError."""
+    if not os.path.exists(path):
+        raise PlotError(path, "no such file", expected(formats))
+    if os.path.isdir(path):
+        raise PlotError(path, "is a directory", expected(formats))
+    if not os.access(path, os.R_OK):
+        raise PlotError(path, "not readable (permission denied)", expected(formats))
+    if not h5py.is_hdf5(path):
+        raise PlotError(path, "not an HDF5 file, or a truncated one", expected(formats))
+    try:
+        with h5py.File(path, "r") as fh:
+            fmt = fh.attrs.get("format", "")
+    except OSError as err:
+        raise PlotError(path, f"cannot be opened: {one_line(err)}", expected(formats)) from None
+    fmt = fmt.decode() if isinstance(fmt, bytes) else str(fmt)
+    if fmt not in formats:
+        found = (f"is a {KINDS[fmt]}, format {fmt}" if fmt in KINDS else f"has format {fmt!r}" if fmt
+                 else "has no format attribute: not a fila result file")
+        raise PlotError(path, found, expected(formats))
+    return fmt
+
+
+def _need(fh, path, names, what):
+    for name in names:
+        if name not in fh:
+            raise PlotError(path, f"has no {name}", f"expected a complete {what}")
+
+
+def check_input(kind, path, k=0, point=0):
+    """Raise PlotError unless path is an input that plot `kind` can draw (-k K and -point P for eigenvector).
+    Returns the swept parameter of a branch file, else None."""
+    fmt = open_checked(path, (INPUT[kind],))
+    what = KINDS[fmt]
+    with h5py.File(path, "r") as fh:
+        if fmt == TRAJECTORY:
+            _need(fh, path, ["params", "trajectory/t", "trajectory/centres", "trajectory/tip", "trajectory/q"], what)
+            if fh["trajectory/t"].shape[0] == 0:
+                raise PlotError(path, "the trajectory has no frames", "expected at least one output frame")
+        elif fmt == PHASE_MAP:
+            _need(fh, path, ["label", "f", "settled"], what)
+        elif fmt == BRANCH:
+            _need(fh, path, ["params", "points", "special"], what)
+            if "meta" not in fh.attrs:
+                raise PlotError(path, "has no meta attribute", f"expected a complete {what}")
+            n = len(fh["points"])
+            if n < 2:
+                raise PlotError(path, f"the branch has {n} point{'s' * (n != 1)}", "at least 2 are needed to draw it")
+            return json.loads(fh.attrs["meta"])["param"]
+        elif kind == "eigenvector":
+            _need(fh, path, ["points"], what)
+            n = len(fh["points"])
+            if not 0 <= point < n:
+                raise PlotError(path, f"-point {point} is out of range: the file has {n} point{'s' * (n != 1)}",
+                                f"allowed 0..{n - 1}" if n else "no point to draw")
+            g = fh[f"points/{point:06d}"]
+            if "eigenvectors" not in g or "q" not in g:
+                raise PlotError(path, f"point {point} has no eigenvectors",
+                                "expected a converged point of fila spectrum")
+            nev = min(g["eigenvectors"].shape[0], g["eigenvalues"].shape[0])
+            if not 0 <= k < nev:
+                raise PlotError(path, f"-k {k} is out of range: the file has {nev} eigenvectors"
+                                + (f" at point {point}" if n > 1 else ""), f"allowed 0..{nev - 1}")
+        elif kind == "spectrum":
+            _need(fh, path, ["points"], what)
+            n = sum("eigenvalues" in fh["points"][name] for name in fh["points"])
+            if n < 2:
+                raise PlotError(path, f"{n} converged point{'s' * (n != 1)} with eigenvalues",
+                                "a spectrum plot needs a sweep of at least two; one point: fila plot eigenvector")
+        elif kind == "shapes":
+            _need(fh, path, ["points"], what)
+            if not any("q" in fh["points"][name] for name in fh["points"]):
+                raise PlotError(path, "no converged steady states", "expected a file of fila steady")
+    return None
 
 
 def last_period_frames(t, tip, n):
@@ -64,8 +167,12 @@ def _pyplot():
 
 def _save(plt, fig, out):
     fig.tight_layout()
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
+    try:
+        fig.savefig(out, dpi=110)
+    except (OSError, ValueError) as err:
+        raise PlotError(out, f"cannot write the figure: {one_line(err)}", status=1) from None
+    finally:
+        plt.close(fig)
     return out
 
 
@@ -77,7 +184,7 @@ def plot_trajectory(path, out, n_snapshots=12):
         t, Y, tip = tr["t"][()], tr["centres"][()], tr["tip"][()]
         params = dict(fh["params"].attrs)
     if len(t) == 0:
-        raise ValueError(f"{path}: the trajectory has no frames")
+        raise PlotError(path, "the trajectory has no frames", "expected at least one output frame")
     last = t[-1]
     picks, period = last_period_frames(t, tip, n_snapshots)
     fig, ax = plt.subplots(1, 3, figsize=(13, 4.6))
@@ -145,7 +252,8 @@ def plot_spectrum(path, out):
                 rows.append(({k[6:]: g.attrs[k] for k in ("param_f", "param_kappa0", "param_beta")},
                              g["eigenvalues"][()]))
     if len(rows) < 2:
-        raise ValueError(f"{path}: a spectrum plot needs a sweep of at least two converged points")
+        raise PlotError(path, f"{len(rows)} converged point{'s' * (len(rows) != 1)} with eigenvalues",
+                        "a spectrum plot needs a sweep of at least two; one point: fila plot eigenvector")
     swept = [k for k in ("f", "kappa0", "beta") if len({r[0][k] for r in rows}) > 1] or ["f"]
     x = np.array([r[0][swept[0]] for r in rows])
     nev = min(len(r[1]) for r in rows)
@@ -258,7 +366,7 @@ def plot_shapes(path, out):
             fil = Filament(p)
             shapes.append((p, np.vstack([[0, 0, 0], fil.positions(g["q"][()]), fil.tip(g["q"][()])])))
     if not shapes:
-        raise ValueError(f"{path}: no converged steady states")
+        raise PlotError(path, "no converged steady states", "expected a file of fila steady")
     swept = [k for k in ("f", "kappa0", "beta") if len({getattr(p, k) for p, _ in shapes}) > 1] or ["f"]
     values = np.array([getattr(p, swept[0]) for p, _ in shapes])
     norm = plt.Normalize(values.min(), values.max())
@@ -288,7 +396,7 @@ def plot_frequency(paths, out):
     for c, path in enumerate(paths):
         meta, params, pts, _ = read_branch(path)
         if meta["branch"] != "periodic":
-            raise ValueError(f"{path} is a steady branch: frequencies need a periodic one")
+            raise PlotError(path, "is a steady branch", "frequencies need a periodic branch", status=1)
         lam = np.array([p["lam"] for p in pts])
         omega = np.array([1 / p["T"] for p in pts])
         stable = np.array([p["n_unstable"] == 0 for p in pts])
@@ -355,14 +463,18 @@ def animate(path, out, frames=60):
         return lines
 
     anim = animation.FuncAnimation(fig, draw, frames=len(pts), blit=False)
-    if out.endswith(".mp4"):
-        if not animation.writers.is_available("ffmpeg"):
-            out = out[:-4] + ".gif"            # no ffmpeg here: GIF instead
-        else:
-            anim.save(out, writer=animation.FFMpegWriter(fps=20))
-    if out.endswith(".gif"):
-        anim.save(out, writer=animation.PillowWriter(fps=20))
-    plt.close(fig)
+    try:
+        if out.endswith(".mp4"):
+            if not animation.writers.is_available("ffmpeg"):
+                out = out[:-4] + ".gif"            # no ffmpeg here: GIF instead
+            else:
+                anim.save(out, writer=animation.FFMpegWriter(fps=20))
+        if out.endswith(".gif"):
+            anim.save(out, writer=animation.PillowWriter(fps=20))
+    except (OSError, ValueError) as err:
+        raise PlotError(out, f"cannot write the animation: {one_line(err)}", status=1) from None
+    finally:
+        plt.close(fig)
     return out
 
 
@@ -372,9 +484,56 @@ def _take(args, flag, cast, default):
     i = args.index(flag)
     if i + 1 >= len(args):
         raise ValueError(f"{flag} needs a value")
-    value = cast(args[i + 1])
+    try:
+        value = cast(args[i + 1])
+    except ValueError:
+        raise ValueError(f"{flag} needs {'an integer' if cast is int else 'a number'}, not {args[i + 1]!r}") from None
     del args[i:i + 2]
     return value
+
+
+def _check_output(out, what):
+    """The figure's file name (a name without extension gets matplotlib's .png); PlotError (status 2) for an -o
+    whose extension cannot be written or whose directory does not exist."""
+    ext = os.path.splitext(out)[1].lower().lstrip(".")
+    if what == "animation":
+        allowed = ["mp4", "gif"]
+    else:
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        allowed = sorted(FigureCanvasAgg.get_supported_filetypes())
+    if not ext and what != "animation":
+        out, ext = out + ".png", "png"           # what savefig writes then
+    if ext not in allowed:
+        raise PlotError(out, f"cannot write .{ext} files" if ext else "no extension",
+                        "allowed -o extensions: " + ", ".join(allowed))
+    if os.path.dirname(out) and not os.path.isdir(os.path.dirname(out)):
+        raise PlotError(out, "no such directory for the figure", "expected -o in an existing directory")
+    return out
+
+
+def figure(what, args, out, k=0, c=5.0, point=0):
+    """Check every input, then draw; returns the figure's file name. PlotError on bad input."""
+    paths = [a.partition("=")[0] for a in args] if what == "bifurcation" else list(args)
+    if what is None:                            # one file: its format decides
+        fmt = open_checked(paths[0], (TRAJECTORY, POINTS))
+        what = "trajectory" if fmt == TRAJECTORY else "eigenvector"
+    params = [check_input(what, path, k, point) for path in paths]
+    if what in ("bifurcation", "frequency") and len(set(params)) > 1:
+        i = next(i for i, p in enumerate(params) if p != params[0])
+        raise PlotError(paths[i], f"a branch in {params[i]}, {paths[0]} one in {params[0]}",
+                        "expected branches in the same parameter")
+    out = out or paths[0].rsplit(".", 1)[0] + {
+        "trajectory": ".png", "spectrum": "_spectrum.png", "shapes": "_shapes.png", "phase": "_phase.png",
+        "animation": ".mp4", "bifurcation": "_bifurcation.png", "frequency": "_frequency.png",
+        "mu": "_mu.png"}.get(what, f"_eig{k}.png")
+    out = _check_output(out, what)
+    if what in MULTI:
+        return {"bifurcation": plot_bifurcation, "frequency": plot_frequency, "mu": plot_mu}[what](args, out)
+    path = paths[0]
+    if what == "eigenvector":
+        return plot_eigenvector(path, out, k, c, point)
+    return {"trajectory": plot_trajectory, "spectrum": plot_spectrum, "shapes": plot_shapes, "phase": plot_phase,
+            "animation": animate}[what](path, out)
 
 
 def main(args):
@@ -388,51 +547,20 @@ def main(args):
         print(f"fila plot: {err}", file=sys.stderr)
         return 2
     what = args.pop(0) if args and args[0] in WHATS else None
-    if what in MULTI and args:
-        out = out or args[0].rsplit(".", 1)[0] + f"_{what}.png"
-        try:
-            {"bifurcation": plot_bifurcation, "frequency": plot_frequency, "mu": plot_mu}[what](args, out)
-        except (OSError, KeyError, ValueError) as err:
-            print(f"fila plot: {err}", file=sys.stderr)
-            return 1
-        print(json.dumps({"figure": out}))
-        return 0
-    if len(args) != 1:
+    if not args or (what not in MULTI and len(args) != 1):
         print(__doc__, file=sys.stderr)
         return 2
-    if what in ("phase", "animation"):
-        out = out or args[0].rsplit(".", 1)[0] + ("_phase.png" if what == "phase" else ".mp4")
-        try:
-            out = plot_phase(args[0], out) if what == "phase" else animate(args[0], out)
-        except (OSError, KeyError, ValueError) as err:
-            print(f"fila plot: {err}", file=sys.stderr)
-            return 1
-        print(json.dumps({"figure": out}))
-        return 0
-    path = args[0]
+    where = f"fila plot {what}" if what else "fila plot"
     try:
-        with h5py.File(path, "r") as fh:
-            fmt = str(fh.attrs.get("format", ""))
-    except OSError as err:
-        print(f"fila plot: cannot open {path}: {err}", file=sys.stderr)
-        return 1
-    what = what or ("trajectory" if "trajectory" in fmt else "eigenvector")
-    out = out or path.rsplit(".", 1)[0] + {"trajectory": ".png", "spectrum": "_spectrum.png",
-                                           "shapes": "_shapes.png"}.get(what, f"_eig{k}.png")
-    if what == "trajectory" and "trajectory" in fmt:
-        plot_trajectory(path, out)
-    elif what == "eigenvector" and "points" in fmt:
-        plot_eigenvector(path, out, k, c, point)
-    elif what == "shapes" and "points" in fmt:
-        plot_shapes(path, out)
-    elif what == "spectrum" and "points" in fmt:
-        try:
-            plot_spectrum(path, out)
-        except ValueError as err:
-            print(f"fila plot: {err}", file=sys.stderr)
-            return 1
-    else:
-        print(f"fila plot: {path} (format {fmt!r}) has no {what}", file=sys.stderr)
-        return 1
+        out = figure(what, args, out, k, c, point)
+    except PlotError as err:
+        print(f"{where}: {one_line(err)}", file=sys.stderr)
+        return err.status
+    except (OSError, KeyError, ValueError) as err:      # the last resort: what the checks did not foresee
+        files = " ".join(a.partition("=")[0] if what == "bifurcation" else a for a in args)
+        print(f"{where}: {files}: cannot be read: {type(err).__name__}: {one_line(err)} "
+              f"(expected {'complete, undamaged result files' if len(args) > 1 else 'a complete, undamaged result file'})",
+              file=sys.stderr)
+        return 2
     print(json.dumps({"figure": out}))
     return 0
