@@ -10,7 +10,8 @@ import os
 import h5py
 import numpy as np
 
-from .hdf5 import versions
+from .hdf5 import StateFileError, versions
+from .identity import check, dumps
 
 FORMAT = "fila_petsc/branch/1"
 
@@ -21,29 +22,55 @@ def _pairs(z):
 
 
 class BranchWriter:
-    def __init__(self, path, meta, params, options_text, tau):
+    def __init__(self, path, meta, params, options_text, tau, identity, exempt=()):
+        """identity: the run's fingerprint (io/identity.py); a resume refuses PATH.partial made with
+        another one outside `exempt`. The attribute `points_done` is written after each point's data:
+        a point or special point beyond it (a kill while writing) is dropped on resume."""
         self.path, self.partial = path, path + ".partial"
-        resume = os.path.exists(self.partial)
-        self.fh = h5py.File(self.partial, "a" if resume else "w")
-        if not resume:
-            fh = self.fh
-            fh.attrs.update({"format": FORMAT, "options": options_text, "tau": tau, "complete": False,
-                             "created": datetime.datetime.now(datetime.timezone.utc).isoformat(),
-                             "versions": json.dumps(versions()), "meta": json.dumps(meta),
-                             "units": json.dumps({"lam": meta["param"] + (" [K_B/L^2]" if meta["param"] == "f"
-                                                                         else " [rad]" if meta["param"] == "kappa0"
-                                                                         else " [-]"),
-                                                  "T": "tau", "eigenvalues": "1/tau (steady) or multipliers",
-                                                  "mean_bending_energy": "K_B/L", "tip": "a"})})
-            g = fh.create_group("params")
-            for k, v in params.as_dict().items():
-                g.attrs[k] = v
-            fh.create_group("points")
-            fh.create_group("special")
+        if os.path.exists(self.partial):
+            self.fh = self._open_partial(identity, exempt)
+            return
+        self.fh = fh = h5py.File(self.partial, "w")
+        fh.attrs.update({"format": FORMAT, "options": options_text, "tau": tau, "complete": False,
+                         "created": datetime.datetime.now(datetime.timezone.utc).isoformat(),
+                         "versions": json.dumps(versions()), "meta": json.dumps(meta),
+                         "fingerprint": dumps(identity), "points_done": 0,
+                         "units": json.dumps({"lam": meta["param"] + (" [K_B/L^2]" if meta["param"] == "f"
+                                                                     else " [rad]" if meta["param"] == "kappa0"
+                                                                     else " [-]"),
+                                              "T": "tau", "eigenvalues": "1/tau (steady) or multipliers",
+                                              "mean_bending_energy": "K_B/L", "tip": "a"})})
+        g = fh.create_group("params")
+        for k, v in params.as_dict().items():
+            g.attrs[k] = v
+        fh.create_group("points")
+        fh.create_group("special")
+        fh.flush()
+
+    def _open_partial(self, identity, exempt):
+        try:
+            fh = h5py.File(self.partial, "a")
+        except OSError as err:
+            raise StateFileError(f"{self.partial} is unreadable ({err}); it was damaged when its run was killed: "
+                                 "remove it to compute the branch afresh") from None
+        try:
+            if fh.attrs.get("format") != FORMAT or "points_done" not in fh.attrs:
+                raise StateFileError(f"{self.partial} is not a resumable fila branch (format "
+                                     f"{fh.attrs.get('format')!r}): remove it or write to another -o")
+            check(fh.attrs.get("fingerprint"), identity, self.partial, exempt)
+            fh.attrs["fingerprint"] = dumps(identity)
+            done = int(fh.attrs["points_done"])
+            for k in sorted(fh["points"]):
+                if int(k) >= done:
+                    del fh["points"][k]
+            for k in sorted(fh["special"]):
+                if int(fh["special"][k].attrs.get("after_point", done + 1)) > done:
+                    del fh["special"][k]
             fh.flush()
-        elif json.loads(self.fh.attrs["meta"]) != meta:
-            raise ValueError(f"{self.partial} was started with other continuation settings: "
-                             f"{self.fh.attrs['meta']}; remove it or rerun with those")
+        except BaseException:
+            fh.close()
+            raise
+        return fh
 
     @property
     def resumed_points(self):
@@ -68,6 +95,7 @@ class BranchWriter:
         g.attrs.update({"lam": point["lam"], "T": np.nan if point["T"] is None else point["T"],
                         "ds": point.get("ds", 0.0), "newton": point.get("newton", 0),
                         "n_unstable": point["n_unstable"], "stable": point["n_unstable"] == 0, **measures})
+        self.fh.attrs["points_done"] = k + 1
         self.fh.flush()
 
     def add_special(self, kind, point, values, vector, n_before, n_after, lam_bracket):
@@ -94,6 +122,18 @@ class BranchWriter:
     def close(self):
         if self.fh.id.valid:
             self.fh.close()
+
+    def discard(self):
+        """A branch that never had a point leaves nothing behind."""
+        had_points = len(self.fh["points"]) > 0
+        self.close()
+        if not had_points:
+            os.remove(self.partial)
+
+
+def stored_fingerprint(path):
+    with h5py.File(path, "r") as fh:
+        return fh.attrs.get("fingerprint")
 
 
 def read_branch(path):

@@ -1,20 +1,157 @@
-"""Exclusive claims of work items (branches, grid points) by the ranks of a run, as files next to the
-results: O_EXCL creation is atomic on POSIX file systems, so ranks balance their load without messages."""
+"""Exclusive claims of work items (an output file, a branch, a grid point), as files next to the results.
+
+A claim PATH.claim is created with O_CREAT | O_EXCL (atomic on POSIX file systems, NFS v3+ included, and
+needing no file locks), records who holds it (host, PID, start time, run token) and is refreshed by a
+heartbeat thread while its holder works. It is stale only when its holder is provably gone: the same host
+and a dead PID, or a heartbeat older than STALE_S. A stale claim is broken under a second exclusive file
+(PATH.claim.break), so two jobs never break and take one claim both; a live claim is never removed by
+anyone but its holder, and results are renamed into place only while the claim is still held.
+"""
+import json
 import os
+import socket
+import threading
+import time
+
+HEARTBEAT_S = 20.0     # interval between refreshes of a held claim
+STALE_S = 600.0        # a claim whose heartbeat is older than this is stale, on any host
 
 
-def claim(path, token):
-    """Claim `path` for this run; False if another rank (or run) holds it."""
+class ClaimLost(RuntimeError):
+    """The claim of an item was taken over (declared stale) while this job worked on it."""
+
+
+def _alive(pid):
     try:
-        fd = os.open(path + ".claim", os.O_CREAT | os.O_EXCL | os.O_WRONLY)
-    except FileExistsError:
+        os.kill(pid, 0)
+    except ProcessLookupError:
         return False
-    with os.fdopen(fd, "w") as fh:
-        fh.write(token)
+    except PermissionError:
+        return True
     return True
 
 
-def remove_claims(paths):
-    for path in paths:
-        if os.path.exists(path + ".claim"):
-            os.remove(path + ".claim")
+class Holder:
+    """Who holds a claim (as read from its file)."""
+
+    def __init__(self, path, info, age):
+        self.path, self.info, self.age = path, info, age
+
+    def __str__(self):
+        i = self.info
+        if not i:
+            return f"a job starting now ({self.path})"
+        return (f"{i.get('host', '?')} pid {i.get('pid', '?')} since {i.get('started', '?')} "
+                f"(heartbeat {self.age:.0f} s ago; {self.path})")
+
+    def stale(self):
+        if self.age > STALE_S:
+            return True
+        i = self.info
+        if not i:                       # created, not yet written: its creator is alive
+            return False
+        return i.get("host") == socket.gethostname() and not _alive(int(i.get("pid", -1)))
+
+
+def _holder(claim_path):
+    """The holder of an existing claim file, or None if it vanished."""
+    try:
+        age = time.time() - os.stat(claim_path).st_mtime
+        with open(claim_path) as fh:
+            text = fh.read()
+    except FileNotFoundError:
+        return None
+    try:
+        info = json.loads(text) if text else {}
+    except ValueError:
+        info = {}
+    return Holder(claim_path, info, age)
+
+
+class Claim:
+    """A held claim: refreshed by a heartbeat until released."""
+
+    def __init__(self, path, token):
+        self.path, self.token = path, token
+        self._stop = threading.Event()
+        self._beat = threading.Thread(target=self._heartbeat, daemon=True)
+        self._beat.start()
+
+    def _heartbeat(self):
+        while not self._stop.wait(HEARTBEAT_S):
+            try:
+                os.utime(self.path)
+            except OSError:
+                return
+
+    def held(self):
+        """True while the claim file is still this job's."""
+        try:
+            with open(self.path) as fh:
+                return json.loads(fh.read() or "{}").get("token") == self.token
+        except (OSError, ValueError):
+            return False
+
+    def verify(self):
+        if not self.held():
+            raise ClaimLost(f"{self.path} is no longer this job's (declared stale and taken over): "
+                            "its result was not renamed into place")
+
+    def release(self):
+        self._stop.set()
+        if self.held():
+            os.remove(self.path)
+
+
+def _create(claim_path, token):
+    try:
+        fd = os.open(claim_path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+    except FileExistsError:
+        return False
+    info = {"host": socket.gethostname(), "pid": os.getpid(), "token": token,
+            "started": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
+    with os.fdopen(fd, "w") as fh:
+        fh.write(json.dumps(info))
+    return True
+
+
+def _break_stale(claim_path):
+    """Remove the claim if it is stale, holding the breaker file; True if it was removed."""
+    breaker = claim_path + ".break"
+    try:
+        fd = os.open(breaker, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+    except FileExistsError:
+        try:                                       # a breaker that died while breaking
+            if time.time() - os.stat(breaker).st_mtime > 60:
+                os.remove(breaker)
+        except FileNotFoundError:
+            pass
+        return False
+    os.close(fd)
+    try:
+        holder = _holder(claim_path)               # checked again: it may have been retaken
+        if holder is not None and holder.stale():
+            os.remove(claim_path)
+            return True
+        return False
+    finally:
+        os.remove(breaker)
+
+
+def acquire(path, token):
+    """Claim work item `path` (the claim is PATH.claim): a Claim, or the Holder of a live claim."""
+    claim_path = path + ".claim"
+    for _ in range(3):
+        if _create(claim_path, token):
+            return Claim(claim_path, token)
+        holder = _holder(claim_path)
+        if holder is None:
+            continue                               # released meanwhile: try again
+        if not holder.stale() or not _break_stale(claim_path):
+            return holder
+    holder = _holder(claim_path)
+    return holder if holder is not None else Holder(claim_path, {}, 0.0)
+
+
+def new_token():
+    return f"{socket.gethostname()}-{os.getpid()}-{time.time():.6f}"

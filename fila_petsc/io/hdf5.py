@@ -13,6 +13,7 @@ import h5py
 import numpy as np
 
 from .. import __version__
+from .identity import check, differences, dumps
 
 FORMAT = "fila_petsc/trajectory/1"
 UNITS = {"t": "tau", "centres": "a", "tip": "a", "q": "unit quaternion, scalar first, body->lab",
@@ -36,7 +37,8 @@ class StateFileError(ValueError):
 
 
 def read_state(path, N):
-    """A state (N, 4) from a fila HDF5 file (last trajectory frame or /state/q) or a .npy array."""
+    """A state (N, 4) from a fila HDF5 file (last trajectory frame or /state/q) or a .npy array.
+    Errors name the file and what is wrong; the caller names the option."""
     try:
         if path.endswith(".npy"):
             q = np.load(path)
@@ -47,37 +49,56 @@ def read_state(path, N):
                 elif "state/q" in fh:
                     q = fh["state/q"][()]
                 else:
-                    raise StateFileError(f"{path}: no /trajectory/q or /state/q dataset")
+                    raise StateFileError(f"{path}: not a fila state file (no /trajectory/q or /state/q dataset)")
     except StateFileError:
         raise
     except (OSError, ValueError, KeyError) as err:
-        raise StateFileError(f"-ivp_init_file {path}: cannot read a state ({err})") from None
+        raise StateFileError(f"{path}: cannot read a state ({err})") from None
     q = np.asarray(q, dtype=float)
-    if q.shape != (N, 4) or not np.all(np.isfinite(q)):
-        raise StateFileError(f"-ivp_init_file {path}: expected a finite ({N}, 4) quaternion array, "
-                             f"got shape {q.shape}")
+    if q.shape != (N, 4):
+        raise StateFileError(f"{path}: expected a ({N}, 4) quaternion array for -fil_N {N}, got shape {q.shape}")
+    if not np.all(np.isfinite(q)):
+        raise StateFileError(f"{path}: the state has {int(np.sum(~np.isfinite(q)))} non-finite entries (NaN or inf)")
     norms = np.linalg.norm(q, axis=1)
     if np.any(np.abs(norms - 1) > 1e-6):
-        raise StateFileError(f"-ivp_init_file {path}: quaternions are not unit (|q| in "
-                             f"[{norms.min():.3g}, {norms.max():.3g}])")
+        raise StateFileError(f"{path}: quaternions are not unit (|q| in [{norms.min():.3g}, {norms.max():.3g}])")
     return q
+
+
+def plain(value):
+    """An HDF5 attribute as a plain Python value (str for bytes, int/float/bool for NumPy scalars)."""
+    if isinstance(value, bytes):
+        return value.decode()
+    return value.item() if isinstance(value, np.generic) else value
+
+
+def stored_params(path):
+    """The model parameters stored in a fila HDF5 file ({} for .npy or a file without them)."""
+    if path.endswith(".npy"):
+        return {}
+    with h5py.File(path, "r") as fh:
+        if "params" in fh:
+            return {k: plain(v) for k, v in fh["params"].attrs.items()}
+        if "points/000000" in fh:
+            a = fh["points/000000"].attrs
+            return {k[6:]: plain(v) for k, v in a.items() if k.startswith("param_")}
+    return {}
 
 
 class TrajectoryWriter:
     """Appends frames to PATH.partial; `finish` renames it to PATH."""
 
-    def __init__(self, path, params, meta, options_text, tau, resume=False):
+    def __init__(self, path, params, meta, options_text, tau, identity, resume=False, exempt=()):
+        """identity: the run's fingerprint (io/identity.py); a resume refuses a file made with another one,
+        except for the entries in `exempt`, which the caller has checked can change exactly."""
         self.path = path
         self.partial = path + ".partial"
         self.N = params.N
         if resume:
-            self.fh = h5py.File(self.partial, "a")
-            stored = dict(self.fh["params"].attrs)
-            for k, v in params.as_dict().items():
-                sv = stored.get(k)
-                sv = sv.decode() if isinstance(sv, bytes) else sv
-                if (bool(sv) if isinstance(v, bool) else sv) != v:
-                    raise ValueError(f"-ivp_resume: {self.partial} has {k} = {sv!r}, this run {v!r}")
+            self.fh = self._open_partial(identity, exempt)
+            g = self.fh["ivp"]
+            for k, v in meta.items():
+                g.attrs[k] = v
             return
         self.fh = fh = h5py.File(self.partial, "w")
         fh.attrs["format"] = FORMAT
@@ -87,6 +108,7 @@ class TrajectoryWriter:
         fh.attrs["units"] = json.dumps(UNITS)
         fh.attrs["versions"] = json.dumps(versions())
         fh.attrs["complete"] = False
+        fh.attrs["fingerprint"] = dumps(identity)
         g = fh.create_group("params")
         for k, v in params.as_dict().items():
             g.attrs[k] = v
@@ -100,6 +122,38 @@ class TrajectoryWriter:
             tr.create_dataset(name, shape=(0,) + shape, maxshape=(None,) + shape, chunks=(64,) + shape,
                               dtype="i8" if name == "step" else "f8")
             tr[name].attrs["unit"] = UNITS.get(name, "-")
+
+    def _open_partial(self, identity, exempt):
+        try:
+            fh = h5py.File(self.partial, "a")
+        except OSError as err:
+            raise StateFileError(f"{self.partial} is unreadable ({err}); it was damaged when its run was killed: "
+                                 "remove it to start afresh") from None
+        try:
+            if fh.attrs.get("format") != FORMAT or "checkpoint" not in fh:
+                raise StateFileError(f"{self.partial} is not a resumable fila trajectory (format "
+                                     f"{fh.attrs.get('format')!r}, checkpoint {'checkpoint' in fh})")
+            check(fh.attrs.get("fingerprint"), identity, self.partial, exempt)
+            changed = differences(json.loads(fh.attrs["fingerprint"]), identity)
+            log = json.loads(fh.attrs.get("resumes", "[]"))
+            log.append({"at": datetime.datetime.now(datetime.timezone.utc).isoformat(), "changed": changed})
+            fh.attrs["resumes"] = json.dumps(log)
+            fh.attrs["fingerprint"] = dumps(identity)
+            self._drop_frames_after(fh, int(fh["checkpoint"].attrs["n"]))
+        except BaseException:
+            fh.close()
+            raise
+        return fh
+
+    @staticmethod
+    def _drop_frames_after(fh, step):
+        """Frames written after the last checkpoint (a kill between the frame and its checkpoint) are
+        dropped: the resumed run writes them again."""
+        tr = fh["trajectory"]
+        keep = int(np.searchsorted(tr["step"][()], step, side="right"))
+        for name in tr:
+            if tr[name].shape[0] > keep:
+                tr[name].resize(keep, axis=0)
 
     def checkpoint(self):
         if "checkpoint" not in self.fh:
@@ -154,12 +208,13 @@ class TrajectoryWriter:
 POINTS_FORMAT = "fila_petsc/points/1"
 
 
-def write_points(path, command, tau, options_text, points, summary):
+def write_points(path, command, tau, options_text, points, summary, identity=None):
     """One file for a list of parameter points (steady states, spectra), written atomically.
 
     Each point: {"params": FilamentParams, "attrs": {...}, "data": {name: array}}; the first point's
-    state is also stored as /state/q so the file can start another run (-..._init_file)."""
-    tmp = path + ".tmp"
+    state is also stored as /state/q so the file can start another run (-..._init_file).
+    identity: the run's fingerprint, for a file that a rerun may skip as finished."""
+    tmp = f"{path}.tmp{os.getpid()}"         # one per writer: two jobs never write one temporary file
     with h5py.File(tmp, "w") as fh:
         fh.attrs["format"] = POINTS_FORMAT
         fh.attrs["command"] = command
@@ -171,6 +226,8 @@ def write_points(path, command, tau, options_text, points, summary):
                                         "curvature_energy": "K_B/L", "tip": "a"})
         fh.attrs["versions"] = json.dumps(versions())
         fh.attrs["summary"] = json.dumps(summary)
+        if identity is not None:
+            fh.attrs["fingerprint"] = dumps(identity)
         for k, pt in enumerate(points):
             g = fh.create_group(f"points/{k:06d}")
             for name, value in pt["params"].as_dict().items():
@@ -182,3 +239,19 @@ def write_points(path, command, tau, options_text, points, summary):
             if k == 0 and "q" in pt["data"]:
                 fh.create_dataset("state/q", data=pt["data"]["q"])
     os.replace(tmp, path)
+
+
+def read_points(path):
+    """(file attributes, [{"params": {name: value}, "attrs": {...}, "data": {name: array}}]) of a points file."""
+    with h5py.File(path, "r") as fh:
+        if fh.attrs.get("format") != POINTS_FORMAT:
+            raise StateFileError(f"{path}: not a fila points file (format {fh.attrs.get('format')!r})")
+        attrs = dict(fh.attrs)
+        points = []
+        for k in sorted(fh["points"]):
+            g = fh["points"][k]
+            a = {n: plain(v) for n, v in g.attrs.items()}
+            points.append({"params": {n[6:]: v for n, v in a.items() if n.startswith("param_")},
+                           "attrs": {n: v for n, v in a.items() if not n.startswith("param_")},
+                           "data": {n: g[n][()] for n in g}})
+    return attrs, points
