@@ -38,3 +38,61 @@ def import_slepc():
     slepc4py.init(sys.argv[:1])    # PETSc is initialised first, with the options (import_petsc)
     from slepc4py import SLEPc
     return SLEPc
+
+
+def finalize(world):
+    """Finalise SLEPc and PETSc on every rank together, in that order, after freeing the run's objects.
+
+    Left to the interpreter's exit, petsc4py's garbage cleanup (a collective duplicate of COMM_WORLD) ran
+    on some ranks only when the ranks' work differed (e.g. SLEPc initialised on the ranks that computed
+    spectra), and the others waited in MPI_Finalize forever. petsc4py's and slepc4py's own finalizers
+    then find the work done."""
+    import gc
+    from petsc4py import PETSc
+    gc.collect()
+    PETSc.garbage_cleanup(PETSc.COMM_WORLD)
+    PETSc.garbage_cleanup(PETSc.COMM_SELF)
+    world.Barrier()
+    if "slepc4py.SLEPc" in sys.modules:
+        sys.modules["slepc4py.SLEPc"]._finalize()
+    PETSc._finalize()
+
+
+def petsc_message(err):
+    """The reason of a PETSc error in one line: petsc4py's message is 'error code N' followed by
+    PETSc's traceback, whose last line says what went wrong."""
+    lines = [ln.split("]", 1)[-1].strip() for ln in str(err).splitlines() if ln.startswith("[")]
+    return lines[-1] if lines else str(err)
+
+
+def unused_options():
+    """Names of the options in PETSc's database that nothing has read so far.
+
+    PetscOptionsLeftGet is called through ctypes: petsc4py 3.18 has no wrapper for it, while the C
+    function has the same signature from PETSc 3.7 to current releases."""
+    import ctypes
+    from petsc4py import PETSc
+    lib = ctypes.CDLL(_loaded_library("libpetsc"))
+    int_t = ctypes.c_int64 if PETSc.IntType().itemsize == 8 else ctypes.c_int32
+    n, names, values = int_t(), ctypes.POINTER(ctypes.c_char_p)(), ctypes.POINTER(ctypes.c_char_p)()
+    if lib.PetscOptionsLeftGet(None, ctypes.byref(n), ctypes.byref(names), ctypes.byref(values)):
+        raise RuntimeError("PetscOptionsLeftGet failed")
+    left = [names[i].decode() for i in range(n.value)]
+    lib.PetscOptionsLeftRestore(None, ctypes.byref(n), ctypes.byref(names), ctypes.byref(values))
+    return left
+
+
+def _loaded_library(stem):
+    """The path of the shared library `stem` (e.g. libpetsc) that this process has loaded: from
+    /proc/self/maps on Linux, else the linker's search."""
+    import ctypes.util
+    if os.path.exists("/proc/self/maps"):
+        with open("/proc/self/maps") as fh:
+            for line in fh:
+                path = line.split()[-1]
+                if os.path.basename(path).startswith(stem) and ".so" in path:
+                    return path
+    found = ctypes.util.find_library(stem[3:])
+    if not found:
+        raise RuntimeError(f"cannot find the loaded {stem} shared library")
+    return found

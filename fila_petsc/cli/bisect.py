@@ -10,11 +10,14 @@ import numpy as np
 from ..attractors.classify import classify, model_symmetry
 from ..attractors.edge import EdgeFailure, EdgeSettings, EdgeTracker
 from ..integrate.bdf2 import StepFailure
-from ..io.hdf5 import StateFileError, TrajectoryWriter, read_state, versions
+from ..io.hdf5 import StateFileError, TrajectoryWriter, versions
+from ..io.identity import fingerprint
 from ..model.filament import Filament
 from ..model.tau import relaxation_time
 from ..states.steady import SolveFailure
 from . import orbit
+from .checks import state_file
+from .ivp import acquire_output
 from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, Opt, OptionError
 
 PERIODIC = ("whirling", "in-plane beating", "off-plane beating", "P1", "P2")
@@ -37,9 +40,11 @@ HELP_GROUPS = [("model", MODEL_OPTIONS), ("edge tracking", BISECT_OPTIONS),
                ("edge orbit (fila orbit's options)", EDGE_ORBIT_OPTIONS),
                ("output", OUTPUT_OPTIONS)]
 SOLVER_PREFIXES = orbit.SOLVER_PREFIXES
+SWEEPABLE = ()
+INIT_FILE = None
 
 
-def validate(v):
+def validate(v, plist):
     for name in ("bisect_a", "bisect_b", "o"):
         if not v[name]:
             raise OptionError(f"-{name} is required" + (" (the edge trajectory file)" if name == "o" else ""))
@@ -51,28 +56,37 @@ def validate(v):
     if v["bisect_time"] < v["bisect_segment"]:
         raise OptionError(f"-bisect_time {v['bisect_time']} is out of range: allowed >= -bisect_segment")
     orbit.check_accuracy(v)
+    fil = Filament(plist[0])
+    for name in ("bisect_a", "bisect_b"):
+        end_state(fil, name, v[name])
 
 
-def end_state(fil, spec, N):
+def end_state(fil, option, spec):
     if spec == "upright":
         return fil.upright()
     if spec == "arc":
         return fil.arc()
-    try:
-        return fil.canonical(read_state(spec, N))
-    except StateFileError as err:
-        raise StateFileError(str(err).replace("-ivp_init_file", "-bisect_a/-bisect_b")) from None
+    return fil.canonical(state_file(option, spec, fil.p.N))
 
 
-def run(p, v, options_text, world):
+def run(plist, v, options_text, world):
+    p = plist[0]
     alone = world.Split(world.Get_rank())      # collective; the edge orbit is solved on rank 0 alone
     if world.Get_rank() != 0:
         return 0                   # serial: the trials depend on each other
+    claim = acquire_output(v["o"])
+    try:
+        return track_edge(p, v, options_text, alone)
+    finally:
+        claim.release()
+
+
+def track_edge(p, v, options_text, alone):
     say = (lambda *a: None) if v["quiet"] else (lambda msg: print(msg, flush=True))
     fil, tau = Filament(p), relaxation_time(p)
     s = EdgeSettings(dt=v["ivp_dt"], horizon=v["bisect_horizon"], window=v["bisect_window"],
                      delta=v["bisect_delta"], segment=v["bisect_segment"], total=v["bisect_time"], tol=v["ivp_tol"])
-    qa, qb = end_state(fil, v["bisect_a"], p.N), end_state(fil, v["bisect_b"], p.N)
+    qa, qb = end_state(fil, "bisect_a", v["bisect_a"]), end_state(fil, "bisect_b", v["bisect_b"])
     say(f"fila bisect: N={p.N} f={p.f:g} kappa0={p.kappa0:g} beta={p.beta:g}; a = {v['bisect_a']}, "
         f"b = {v['bisect_b']}, trials of {s.horizon:g} to {4 * s.horizon:g} tau")
     wall0 = time.perf_counter()
@@ -94,7 +108,7 @@ def run(p, v, options_text, world):
                "units": {"edge_time": "tau", "periods": "tau", "distance": "rad (max orientation increment)",
                          "wall_s": "s"}}
     meta = {k: x for k, x in v.items() if k.startswith(("bisect_", "ivp_"))}
-    writer = TrajectoryWriter(v["o"], p, meta, options_text, tau)
+    writer = TrajectoryWriter(v["o"], p, meta, options_text, tau, fingerprint(p, v))
     writer.extend(t, np.rint(t / s.dt).astype(int), np.array([fr[2] for fr in frames]),
                   np.array([fr[3] for fr in frames]), tip, np.array([fil.curvature_energy(fr[2]) for fr in frames]))
     say(f"fila bisect: edge trajectory of {t[-1]:.2f} tau ({tracker.trials} trials): {edge.label} "
@@ -106,7 +120,7 @@ def run(p, v, options_text, world):
         ov.update({"orbit_init_file": v["o"], "orbit_T": v["orbit_T"] or edge.periods[0], "quiet": v["quiet"],
                    "o": stem + "_orbit.h5", "summary": stem + "_orbit.json"})
         try:
-            orbit.run(p, ov, options_text, alone)
+            orbit.solve_and_report(p, ov, options_text, alone)
             with open(ov["summary"]) as fh:
                 summary["edge_orbit"] = json.load(fh)
         except (SolveFailure, StepFailure, StateFileError, ArithmeticError) as err:

@@ -6,21 +6,24 @@ expensive branches balance; each rank owns its branch, its state and its PETSc o
 PETSC_COMM_SELF, and a failure ends that branch only. One HDF5 file per branch (-o PATH, or PATH_kNNN.h5
 for several), written point by point; a rerun resumes from PATH.partial; SIGTERM stops cleanly.
 """
-import os
+import sys
 import time
 
 import numpy as np
 
 from ..continuation.branch import run_branch
 from ..continuation.problems import PARAMS, PeriodicBranch, SteadyBranch
-from ..io.branch_file import BranchWriter, read_branch
-from ..io.claims import claim, remove_claims
+from ..io.branch_file import BranchWriter, read_branch, stored_fingerprint
+from ..io.hdf5 import StateFileError
+from ..io.identity import check, fingerprint, solver_options
 from ..model.filament import Filament
 from ..model.tau import relaxation_time
 from ..states.orbit import solve_orbit
 from ..states.steady import solve_steady, steady_from_rest
-from .signals import stop_requests
+from .checks import state_file
+from .farm import BUSY, Farm
 from .options import check_accuracy, MODEL_OPTIONS, OUTPUT_OPTIONS, Opt, OptionError
+from .signals import STOPPED, stop_request
 
 BRANCHES = ("steady", "periodic")
 CONT_OPTIONS = [
@@ -55,8 +58,12 @@ OPTIONS = MODEL_OPTIONS + CONT_OPTIONS + OUTPUT_OPTIONS
 HELP_GROUPS = [("model (swept options give one branch each)", MODEL_OPTIONS),
                ("continuation (corrector SNES under -cont_snes_, -cont_ksp_)", CONT_OPTIONS),
                ("output", OUTPUT_OPTIONS)]
-SOLVER_PREFIXES = ("cont_snes_", "cont_ksp_", "cont_pc_", "orbit_snes_", "orbit_ksp_", "eps_", "st_", "bv_", "ds_")
+SOLVER_PREFIXES = ("cont_snes_", "cont_ksp_", "cont_pc_", "steady_snes_", "steady_ksp_", "steady_pc_", "orbit_snes_",
+                   "orbit_ksp_", "orbit_pc_", "eps_", "st_", "bv_", "ds_", "rg_")
 SWEEPABLE = ("fil_f", "fil_kappa0", "fil_beta")
+INIT_FILE = "cont_init_file"
+# changing these continues the same branch exactly (a resumed branch may go on for more points)
+RESUMABLE_CHANGES = ("cont_max_points",)
 
 
 def validate(v, plist):
@@ -78,6 +85,32 @@ def validate(v, plist):
         raise OptionError(f"-fil_{v['cont_param']} is the continuation parameter: give one start value")
     if not v["o"]:
         raise OptionError("-o PATH is required: branches are written as they are computed")
+    if v["cont_init_file"]:
+        for p in plist:
+            check_start_file(v, p)
+
+
+def check_start_file(v, p):
+    """The start file is of the kind the branch needs, before any work."""
+    path = v["cont_init_file"]
+    if v["cont_special"] >= 0:
+        try:
+            meta, _, _, special = read_branch(path)
+        except (OSError, KeyError, ValueError) as err:
+            raise OptionError(f"-cont_init_file {path}: not a readable fila branch file ({err}), as "
+                              "-cont_special needs") from None
+        if v["cont_special"] >= len(special):
+            raise OptionError(f"-cont_special {v['cont_special']} is out of range: {path} has {len(special)} special "
+                              f"point(s) (allowed 0..{len(special) - 1})")
+        return
+    if v["cont_branch"] == "steady":
+        state_file("cont_init_file", path, p.N)
+        return
+    from .orbit import initial_guess
+    try:
+        initial_guess(path, p.N, 0.0, p)
+    except StateFileError as err:
+        raise OptionError(f"-cont_init_file {err}") from None
 
 
 def output_paths(v, n):
@@ -117,8 +150,7 @@ def first_point(problem, p, v, say):
         return {"q": sp["q"], "T": None, "lam": float(sp["lam"])}
     if problem.kind == "steady":
         if path:
-            from ..io.hdf5 import read_state
-            q, _ = solve_steady(fil, read_state(path, p.N), tau, accuracy=v["accuracy"])
+            q, _ = solve_steady(fil, state_file("cont_init_file", path, p.N), tau, accuracy=v["accuracy"])
         else:
             q, _ = steady_from_rest(fil, tau, accuracy=v["accuracy"])
         return {"q": q, "T": None, "lam": lam}
@@ -191,33 +223,31 @@ def hopf_orbit(problem, p, sp, v, say):
 
 
 def run(plist, v, options_text, world):
+    from petsc4py import PETSc
     rank = world.Get_rank()
-    quiet = v["quiet"]
     paths = output_paths(v, len(plist))
-    token = world.bcast(f"{os.getpid()}-{time.time()}" if rank == 0 else None, root=0)
-    if rank == 0:
-        remove_claims(paths)                     # claims of an earlier, killed run are stale
-    world.Barrier()
+    solvers = solver_options(PETSc.Options(), SOLVER_PREFIXES)
+    identities = [fingerprint(p, v, solvers) for p in plist]
+    farm = Farm(world, paths)
+    farm.check_finished(lambda k: check(stored_fingerprint(paths[k]), identities[k], paths[k], RESUMABLE_CHANGES))
+    stop = stop_request()
     failures = 0
-    with stop_requests() as stop:
-        for k, (p, path) in enumerate(zip(plist, paths)):
-            if stop.requested:
-                break
-            if os.path.exists(path) or not claim(path, token):
-                continue
-            say = (lambda *a: None) if quiet else (lambda msg, k=k: print(f"[rank {rank}, branch {k}] {msg}",
-                                                                          flush=True))
-            failures += run_one(p, v, path, options_text, say, stop)
+    for k, claim in farm.take(stop):
+        say = (lambda *a: None) if v["quiet"] else (lambda msg, k=k: print(f"[rank {rank}, branch {k}] {msg}",
+                                                                              flush=True))
+        failures += run_one(plist[k], v, paths[k], options_text, say, stop, identities[k], claim)
     failures = world.allreduce(failures)            # also waits for every rank's branches
-    if rank == 0:
-        remove_claims(paths)
+    elsewhere = farm.unfinished_elsewhere()
+    for k, who in elsewhere.items():
+        print(f"fila continue: branch {k} ({paths[k]}) is being computed by another job: {who}", file=sys.stderr)
     if stop.requested:
-        return 143
-    return 1 if failures else 0
+        return STOPPED
+    return 1 if failures else BUSY if world.bcast(bool(elsewhere), root=0) else 0
 
 
-def run_one(p, v, path, options_text, say, stop):
-    """One branch into `path`; returns 1 if it ended in an error before its first point."""
+def run_one(p, v, path, options_text, say, stop, identity, claim):
+    """One branch into `path`; returns 1 if it ended in an error before its first point (nothing of it
+    is left on disk then)."""
     from ..states.steady import SolveFailure
     kind = v["cont_branch"]
     problem = (SteadyBranch(p, v["cont_param"], nev=v["cont_nev"]) if kind == "steady"
@@ -228,9 +258,9 @@ def run_one(p, v, path, options_text, say, stop):
     meta = {"branch": kind, "param": v["cont_param"], "start": s["start"], "end": s["end"],
             "init_file": v["cont_init_file"], "special": v["cont_special"], "orbit_steps": v["orbit_steps"],
             "hopf_mode": v["cont_hopf_mode"]}
-    if np.isfinite(s["bound"]):          # only when set: a resume compares meta, and NaN != NaN
+    if np.isfinite(s["bound"]):          # only when set: NaN is no value to store
         meta["bound"] = s["bound"]
-    writer = BranchWriter(path, meta, p, options_text, relaxation_time(p))
+    writer = BranchWriter(path, meta, p, options_text, relaxation_time(p), identity, RESUMABLE_CHANGES)
     try:
         resumed = writer.resumed_points
         t0 = time.perf_counter()
@@ -241,7 +271,8 @@ def run_one(p, v, path, options_text, say, stop):
                 first = first_point(problem, p, v, say)
             except SolveFailure as err:
                 say(f"no first point: {err}")
-                writer.close()
+                print(f"fila continue: {path}: no first point: {err}", file=sys.stderr)
+                writer.discard()
                 return 1
         if resumed:
             first["n_unstable"] = resumed[0]["n_unstable"]
@@ -252,6 +283,7 @@ def run_one(p, v, path, options_text, say, stop):
         if stop.requested:
             writer.close()
         else:
+            claim.verify()
             writer.finish(reason)
     except BaseException:
         writer.close()

@@ -7,12 +7,15 @@ import time
 import numpy as np
 
 from ..integrate.bdf2 import BDF2Integrator
-from ..io.hdf5 import TrajectoryWriter, read_state, versions
+from ..io.claims import Claim, acquire, new_token
+from ..io.hdf5 import StateFileError, TrajectoryWriter, versions
+from ..io.identity import fingerprint
 from ..model.filament import Filament
 from ..model.tau import relaxation_time
 from ..states.steady import steady_from_rest
-from .signals import stop_requests
+from .checks import state_file
 from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, Opt, OptionError
+from .signals import STOPPED, stop_request
 
 INITS = ("upright", "arc", "steady", "file")
 
@@ -32,9 +35,15 @@ IVP_OPTIONS = [
 ]
 OPTIONS = MODEL_OPTIONS + IVP_OPTIONS + OUTPUT_OPTIONS
 HELP_GROUPS = [("model", MODEL_OPTIONS), ("integrator", IVP_OPTIONS), ("output", OUTPUT_OPTIONS)]
+SWEEPABLE, SOLVER_PREFIXES = (), ()
+INIT_FILE = "ivp_init_file"
 
 
-def validate(v):
+class OutputBusy(RuntimeError):
+    """Another live job holds the claim of this output."""
+
+
+def validate(v, plist):
     positive = ["ivp_t_final", "ivp_dt", "ivp_output_dt", "ivp_tol"]
     for name in positive:
         if not v[name] > 0:
@@ -50,11 +59,13 @@ def validate(v):
         raise OptionError("-ivp_init file needs -ivp_init_file PATH")
     if v["ivp_init_file"] and v["ivp_init"] not in ("file", "upright"):
         raise OptionError(f"-ivp_init_file given with -ivp_init {v['ivp_init']}: use -ivp_init file")
+    if v["ivp_init_file"]:
+        state_file("ivp_init_file", v["ivp_init_file"], plist[0].N)
 
 
 def initial_state(fil, v, tau):
     if v["ivp_init_file"]:
-        return fil.canonical(read_state(v["ivp_init_file"], fil.p.N))
+        return fil.canonical(state_file("ivp_init_file", v["ivp_init_file"], fil.p.N))
     if v["ivp_init"] == "arc":
         return fil.arc()
     if v["ivp_init"] == "steady":
@@ -72,8 +83,33 @@ def perturbation_forces(p, seed, amplitude):
     return F
 
 
-def run(p, v, options_text, out=sys.stdout):
+def run(plist, v, options_text, world):
+    """The command: an IVP is serial, rank 0 runs it and the other ranks have nothing to do."""
+    if world.Get_rank() == 0:
+        run_ivp(plist[0], v, options_text)
+    return 0
+
+
+def run_ivp(p, v, options_text, out=sys.stdout):
     """Run the IVP of parameters p and ivp options v; returns the summary dict."""
+    path = v["o"]
+    claim = acquire_output(path) if path else None
+    try:
+        return _run(p, v, options_text, out, claim)
+    finally:
+        if claim is not None:
+            claim.release()
+
+
+def acquire_output(path):
+    """The claim of an output file that one job writes at a time (its .partial included)."""
+    claim = acquire(path, new_token())
+    if not isinstance(claim, Claim):
+        raise OutputBusy(f"-o {path} is being written by another job: {claim}")
+    return claim
+
+
+def _run(p, v, options_text, out, claim):
     fil = Filament(p)
     tau = relaxation_time(p)
     say = (lambda *a: None) if v["quiet"] else (lambda msg: print(msg, file=out, flush=True))
@@ -90,13 +126,25 @@ def run(p, v, options_text, out=sys.stdout):
     writer = None
     resumed = False
     if path:
-        resumable = v["ivp_resume"] and os.path.exists(path + ".partial")
-        writer = TrajectoryWriter(path, p, meta, options_text, tau, resume=resumable)
+        partial = path + ".partial"
+        if os.path.exists(partial) and not v["ivp_resume"]:
+            raise StateFileError(f"{partial} holds a stopped run: continue it with -ivp_resume, or remove it to "
+                                 "start afresh")
+        if v["ivp_resume"] and not os.path.exists(partial):
+            say(f"fila ivp: -ivp_resume: no {partial} to resume, starting afresh")
+        resumable = v["ivp_resume"] and os.path.exists(partial)
+        # a longer (or shorter) -ivp_t_final continues the same trajectory exactly: the only change allowed
+        writer = TrajectoryWriter(path, p, meta, options_text, tau, fingerprint(p, v), resume=resumable,
+                                  exempt=("ivp_t_final",))
         ck = writer.checkpoint() if resumable else None
         if ck is not None:
+            if int(ck["n"]) > nsteps:
+                writer.close()
+                raise StateFileError(f"{partial} is already at t = {float(ck['t']) / tau:.6g} tau, beyond "
+                                     f"-ivp_t_final {v['ivp_t_final']:g}")
             integ.restore(ck)
             resumed = True
-            say(f"resuming {path}.partial at step {integ.n} (t = {integ.t / tau:.4g} tau)")
+            say(f"resuming {partial} at step {integ.n} (t = {integ.t / tau:.4g} tau)")
     if not resumed:
         integ.start(initial_state(fil, v, tau))
 
@@ -107,25 +155,25 @@ def run(p, v, options_text, out=sys.stdout):
                       fil.curvature_energy(integ.q), integ.state())
 
     wall0 = time.perf_counter()
+    stop = stop_request()
     try:
-        with stop_requests() as stop:
-            if not resumed:
+        if not resumed:
+            record()
+        progress = max(1, nsteps // 20)
+        while integ.n < nsteps:
+            integ.step(forces if integ.t < t_pert else None)
+            if integ.n % every == 0 or integ.n == nsteps:
                 record()
-            progress = max(1, nsteps // 20)
-            while integ.n < nsteps:
-                integ.step(forces if integ.t < t_pert else None)
-                if integ.n % every == 0 or integ.n == nsteps:
-                    record()
-                if integ.n % progress == 0 or integ.n == nsteps:
-                    tp = fil.tip(integ.q)
-                    say(f"  step {integ.n:>7d}/{nsteps}  t = {integ.t / tau:8.3f} tau  tip = ({tp[0]:7.3f}, "
-                        f"{tp[1]:7.3f}, {tp[2]:7.3f}) a  Broyden its = {integ.iters:2d}  "
-                        f"LTE = {integ.lte:.1e} rad")
-                if stop.requested:
-                    if writer is not None and integ.n % every:
-                        writer.save_checkpoint(integ.state())     # no off-grid frame: only the state
-                    say(f"fila ivp: stopped by signal at step {integ.n}; rerun with -ivp_resume to continue")
-                    raise SystemExit(143)
+            if integ.n % progress == 0 or integ.n == nsteps:
+                tp = fil.tip(integ.q)
+                say(f"  step {integ.n:>7d}/{nsteps}  t = {integ.t / tau:8.3f} tau  tip = ({tp[0]:7.3f}, "
+                    f"{tp[1]:7.3f}, {tp[2]:7.3f}) a  Broyden its = {integ.iters:2d}  "
+                    f"LTE = {integ.lte:.1e} rad")
+            if stop.requested:
+                if writer is not None and integ.n % every:
+                    writer.save_checkpoint(integ.state())     # no off-grid frame: only the state
+                say(f"fila ivp: stopped by signal at step {integ.n}; rerun with -ivp_resume to continue")
+                raise SystemExit(STOPPED)
     except BaseException:
         if writer is not None:
             writer.close()
@@ -143,6 +191,7 @@ def run(p, v, options_text, out=sys.stdout):
                   "curvature_energy_final": "K_B/L"},
     }
     if writer is not None:
+        claim.verify()
         writer.finish(summary)
     if v["summary"]:
         with open(v["summary"], "w") as fh:

@@ -1,42 +1,23 @@
-"""The `fila` command: `fila <command> [PETSc options]`, also under mpiexec."""
+"""The `fila` command: `fila <command> [PETSc options]`, also under mpiexec.
+
+Every command module exports OPTIONS, HELP_GROUPS, SWEEPABLE, SOLVER_PREFIXES, INIT_FILE (the option
+naming a start file whose stored model parameters fill the unset -fil_* options, or None),
+validate(values, plist) and run(plist, values, options_text, world) -> exit status. Everything that
+can be checked is checked here before the first solve; errors reach the user as one line."""
+import importlib
 import sys
-from dataclasses import dataclass
 
 from ..integrate.bdf2 import StepFailure
+from ..io.claims import ClaimLost
 from ..io.hdf5 import StateFileError
+from ..io.identity import IdentityMismatch
 from ..model.params import ParameterError
 from ..states.dense import SteadyFailure
-from .options import (MODEL_OPTIONS, OUTPUT_OPTIONS, OptionError, check_unknown, help_text, model_params_list,
-                      read_options)
+from .options import OptionError, check_options_files, check_size, check_unknown, help_text, model_params_list, \
+    read_options
 
-
-@dataclass
-class Command:
-    options: list
-    help_groups: list
-    sweepable: tuple = ()
-    solver_prefixes: tuple = ()
-
-
-def _commands():
-    from . import bisect, continue_, ivp, orbit, states, sweep
-    steady_groups = [("model (f, kappa0, beta take a:b:step or v1,v2 lists)", MODEL_OPTIONS),
-                     ("steady state (SNES options under -steady_)", states.STEADY_OPTIONS)]
-    return {
-        "ivp": Command(ivp.OPTIONS, ivp.HELP_GROUPS),
-        "orbit": Command(orbit.OPTIONS, orbit.HELP_GROUPS, (), orbit.SOLVER_PREFIXES),
-        "continue": Command(continue_.OPTIONS, continue_.HELP_GROUPS, continue_.SWEEPABLE, continue_.SOLVER_PREFIXES),
-        "bisect": Command(bisect.OPTIONS, bisect.HELP_GROUPS, (), bisect.SOLVER_PREFIXES),
-        "sweep": Command(sweep.OPTIONS, sweep.HELP_GROUPS, sweep.SWEEPABLE),
-        "steady": Command(MODEL_OPTIONS + states.STEADY_OPTIONS + OUTPUT_OPTIONS,
-                          steady_groups + [("output", OUTPUT_OPTIONS)], states.SWEEPABLE, states.SOLVER_PREFIXES),
-        "spectrum": Command(MODEL_OPTIONS + states.STEADY_OPTIONS + states.SPECTRUM_OPTIONS + OUTPUT_OPTIONS,
-                            steady_groups + [("spectrum (SLEPc options under -eps_, -st_)", states.SPECTRUM_OPTIONS),
-                                             ("output", OUTPUT_OPTIONS)],
-                            states.SWEEPABLE, states.SOLVER_PREFIXES),
-    }
-
-
+MODULES = {"ivp": "ivp", "steady": "steady", "spectrum": "spectrum", "orbit": "orbit", "continue": "continue_",
+           "sweep": "sweep", "bisect": "bisect"}
 NAMES = {"ivp": "initial-value problem (BDF2), HDF5 trajectory and JSON summary",
          "steady": "steady states by matrix-free SNES",
          "orbit": "periodic orbit by shooting (SNES) from an IVP file, Floquet multipliers (SLEPc)",
@@ -46,6 +27,7 @@ NAMES = {"ivp": "initial-value problem (BDF2), HDF5 trajectory and JSON summary"
          "bisect": "edge tracking between two attractors; a periodic edge state converged (orbit, Floquet)",
          "plot": "figures: fila plot trajectory|eigenvector|spectrum|bifurcation|phase|frequency|mu|shapes|"
                  "animation FILE... [-o PNG]"}
+HELPS = ("-h", "-help", "--help")
 
 
 def usage():
@@ -60,7 +42,7 @@ def _options_text(db):
 
 def main(argv=None):
     argv = list(sys.argv[1:] if argv is None else argv)
-    if not argv or argv[0] in ("-h", "-help", "--help"):
+    if not argv or argv[0] in HELPS:
         print(usage())
         return 0
     name, rest = argv[0], argv[1:]
@@ -70,71 +52,78 @@ def main(argv=None):
     if name == "plot":
         from .plot import main as plot_main
         return plot_main(rest)
-    from ..petsc_env import import_petsc
-    helps = ("-h", "-help", "--help")
-    PETSc = import_petsc([f"fila {name}"] + [a for a in rest if a not in helps])
+    try:
+        check_options_files(rest)
+    except OptionError as err:
+        print(f"fila {name}: {err}", file=sys.stderr)
+        return 2
+    from ..petsc_env import finalize, import_petsc
+    from .signals import install
+    PETSc = import_petsc([f"fila {name}"] + [a for a in rest if a not in HELPS])
+    install()                            # before any work, on every rank, for the whole run
     world = PETSc.COMM_WORLD.tompi4py()
-    cmd = _commands()[name]          # imports the solver modules: after PETSc has its options
+    try:
+        return _command(PETSc, world, name, rest)
+    finally:
+        finalize(world)
+
+
+def _command(PETSc, world, name, rest):
+    cmd = importlib.import_module(f".{MODULES[name]}", __package__)   # after PETSc has its options
     from ..states.steady import SolveFailure
-    if any(a in helps for a in rest):
-        if world.Get_rank() == 0:
-            print(help_text(name, cmd.help_groups))
+    from .farm import BUSY
+    from .ivp import OutputBusy
+    from .solver_options import check_solver_options
+    from .checks import inherit_model, outputs
+    rank0 = world.Get_rank() == 0
+    if any(a in HELPS for a in rest):
+        if rank0:
+            print(help_text(name, cmd.HELP_GROUPS))
         return 0
     db = PETSc.Options()
     try:
-        check_unknown(db, cmd.options, cmd.solver_prefixes)
-        values = read_options(db, cmd.options, cmd.sweepable)
+        check_unknown(db, cmd.OPTIONS, cmd.SOLVER_PREFIXES)
+        values = read_options(db, cmd.OPTIONS, cmd.SWEEPABLE)
+        taken = inherit_model(values, db, cmd.INIT_FILE) if cmd.INIT_FILE else []
+        check_size(values)
         plist = model_params_list(values)
-        if name == "ivp":
-            from .ivp import validate
-            validate(values)
-        elif name == "orbit":
-            from .orbit import validate
-            validate(values)
-        elif name == "continue":
-            from .continue_ import validate
-            validate(values, plist)
-        elif name == "sweep":
-            from .sweep import validate
-            validate(values)
-        elif name == "bisect":
-            from .bisect import validate
-            validate(values)
-        else:
-            from .states import validate
-            validate(values, name)
+        cmd.validate(values, plist)
+        outputs(values)
+        check_solver_options(db, cmd.SOLVER_PREFIXES)
     except (OptionError, ParameterError) as err:
-        if world.Get_rank() == 0:
+        if rank0:
             print(f"fila {name}: {err}", file=sys.stderr)
         return 2
+    if taken and rank0 and not values["quiet"]:
+        print(f"fila {name}: from {values[cmd.INIT_FILE]}: " +
+              ", ".join(f"-{k} {v}" for k, v in taken) + " (not given here)", flush=True)
     try:
-        if name == "ivp":
-            if world.Get_rank() != 0:
-                return 0  # an IVP is serial: rank 0 runs it, other ranks have nothing to do
-            from .ivp import run
-            run(plist[0], values, _options_text(db))
-            return 0
-        if name == "orbit":
-            from .orbit import run
-            return run(plist[0], values, _options_text(db), world)
-        if name == "continue":
-            from .continue_ import run
-            return run(plist, values, _options_text(db), world)
-        if name == "sweep":
-            from .sweep import run
-            return run(plist, values, _options_text(db), world)
-        if name == "bisect":
-            from .bisect import run
-            return run(plist[0], values, _options_text(db), world)
-        from .states import run
-        return run(name, plist, values, _options_text(db), world)
+        return cmd.run(plist, values, _options_text(db), world)
     except OptionError as err:
-        if world.Get_rank() == 0:
+        if rank0:
             print(f"fila {name}: {err}", file=sys.stderr)
         return 2
-    except (StateFileError, SteadyFailure, SolveFailure, StepFailure, ArithmeticError, ValueError) as err:
+    except OutputBusy as err:
+        print(f"fila {name}: {err}", file=sys.stderr)
+        return BUSY
+    except (StateFileError, IdentityMismatch, ClaimLost, SteadyFailure, SolveFailure, StepFailure,
+            ArithmeticError, ValueError) as err:
         print(f"fila {name}: error: {err}", file=sys.stderr)
-        return 1
+        return _fail(world)
+    except PETSc.Error as err:
+        from ..petsc_env import petsc_message
+        print(f"fila {name}: PETSc error: {petsc_message(err)}", file=sys.stderr)
+        return _fail(world)
+    except OSError as err:
+        print(f"fila {name}: {err.filename or ''}: {err.strerror or err}", file=sys.stderr)
+        return _fail(world)
+
+
+def _fail(world):
+    """A run-time failure on one rank of several cannot wait for the others' collectives: abort them."""
+    if world.Get_size() > 1:
+        world.Abort(1)
+    return 1
 
 
 if __name__ == "__main__":

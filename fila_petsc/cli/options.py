@@ -6,6 +6,7 @@ the file) and PETSC_OPTIONS all work as for any PETSc program.
 import difflib
 import itertools
 import math
+import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -56,6 +57,10 @@ ACCURACY_OPTION = Opt("accuracy", float, 1e-10, "rad/tau (steady)", "(0, 1e-3]",
                       "target |F|_inf of states; tolerances and finite-difference steps follow (docs/numerics.md)")
 
 
+MAX_POINTS = 100_000         # parameter points of one run
+MEMORY_FRACTION = 0.5        # of the machine's memory that one state's dense mobility may take
+
+
 class OptionError(ValueError):
     """A bad or unknown option; the message names it and what is allowed."""
 
@@ -89,16 +94,18 @@ def check_accuracy(v):
 def parse_sweep(name, raw):
     """Values of a swept option: 'v', 'a:b:step' (inclusive, step > 0 toward b) or 'v1,v2,...'."""
     try:
-        if ":" in raw:
-            a, b, step = (float(x) for x in raw.split(":"))
-            if not step > 0:
-                raise ValueError
-            n = int(np.floor(abs(b - a) / step + 1e-9))
-            return [a + np.sign(b - a) * k * step for k in range(n + 1)]
-        return [float(x) for x in raw.split(",")]
-    except ValueError:
+        if ":" not in raw:
+            return [float(x) for x in raw.split(",")]
+        a, b, step = (float(x) for x in raw.split(":"))
+        if not step > 0:
+            raise ValueError
+        n = int(np.floor(abs(b - a) / step + 1e-9))
+    except (ValueError, OverflowError):
         raise OptionError(f"-{name} {raw!r}: expected a number, a range a:b:step (step > 0) "
                           "or a list v1,v2,...") from None
+    if n >= MAX_POINTS:
+        raise OptionError(f"-{name} {raw!r} gives {n + 1:.3g} values: at most {MAX_POINTS}")
+    return [a + np.sign(b - a) * k * step for k in range(n + 1)]
 
 
 def read_options(db, specs, sweepable=()):
@@ -125,6 +132,56 @@ def check_unknown(db, specs, solver_prefixes=()):
         raise OptionError("unknown option(s):\n" + "\n".join(lines) + f"\nrun with -help for the list{where}")
 
 
+def check_options_files(argv):
+    """Every -options_file F on the command line is a readable text file of PETSc options lines
+    ('-name [value]', '# comment', blank or 'alias'): PETSc would otherwise fail with a long dump or
+    ignore a binary file."""
+    for k, arg in enumerate(argv):
+        if arg != "-options_file":
+            continue
+        if k + 1 >= len(argv):
+            raise OptionError("-options_file needs a file path")
+        path = argv[k + 1]
+        try:
+            with open(path, "rb") as fh:
+                raw = fh.read()
+        except OSError as err:
+            raise OptionError(f"-options_file {path}: {err.strerror}") from None
+        try:
+            text = raw.decode("utf-8")
+        except UnicodeDecodeError:
+            text = None
+        if text is None or "\0" in text:
+            raise OptionError(f"-options_file {path}: not a text file of options")
+        for n, line in enumerate(text.splitlines(), 1):
+            words = line.split("#", 1)[0].split()
+            if words and not (words[0].startswith("-") or words[0] == "alias"):
+                raise OptionError(f"-options_file {path}, line {n}: {line.strip()[:60]!r} is not an option "
+                                  "line (expected '-name [value]' or '# comment')")
+
+
+def check_size(values):
+    """Refuse a parameter grid or a filament so large that the run could not finish on this machine,
+    with the estimate, before any memory is spent on it."""
+    count = 1
+    for k, v in values.items():
+        if k.startswith("fil_") and isinstance(v, list):
+            count *= len(v)
+    if count > MAX_POINTS:
+        raise OptionError(f"the swept options give {count:.3g} parameter points: at most {MAX_POINTS} "
+                          "(split the grid over several runs)")
+    N = values["fil_N"]
+    need = 3 * (6 * N) ** 2 * 8            # the grand mobility, its factorisation and one copy
+    try:
+        have = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):
+        return
+    if need > MEMORY_FRACTION * have:
+        raise OptionError(f"-fil_N {N} needs about {need / 2**30:.1f} GiB for the dense mobility of one state "
+                          f"(this machine has {have / 2**30:.1f} GiB): allowed N <= "
+                          f"{int((MEMORY_FRACTION * have / 24) ** 0.5 / 6)}")
+
+
 def model_params(values):
     """FilamentParams from read model options; bad values raise ParameterError naming the option."""
     return FilamentParams(**{k[4:]: v for k, v in values.items() if k.startswith("fil_")})
@@ -149,4 +206,4 @@ def help_text(command, groups):
 
 
 __all__ = ["Opt", "OptionError", "ParameterError", "MODEL_OPTIONS", "OUTPUT_OPTIONS", "read_options",
-           "check_unknown", "check_accuracy", "model_params", "model_params_list", "parse_sweep", "help_text"]
+           "check_unknown", "check_accuracy", "check_options_files", "check_size", "model_params", "model_params_list", "parse_sweep", "help_text"]

@@ -33,9 +33,11 @@ OPTIONS = MODEL_OPTIONS + ORBIT_OPTIONS + OUTPUT_OPTIONS
 HELP_GROUPS = [("model", MODEL_OPTIONS), ("orbit (SNES under -orbit_, SLEPc under -eps_)", ORBIT_OPTIONS),
                ("output", OUTPUT_OPTIONS)]
 SOLVER_PREFIXES = ("orbit_snes_", "orbit_ksp_", "orbit_pc_", "eps_", "st_", "bv_", "ds_", "rg_")
+SWEEPABLE = ()
+INIT_FILE = "orbit_init_file"
 
 
-def validate(v):
+def validate(v, plist):
     if not v["orbit_init_file"]:
         raise OptionError("-orbit_init_file PATH is required (an IVP trajectory, an orbit or a branch file)")
     if v["orbit_T"] < 0:
@@ -45,6 +47,10 @@ def validate(v):
     check_accuracy(v)
     if not 0 < v["floquet_fd_step"] <= 1e-2:
         raise OptionError(f"-floquet_fd_step {v['floquet_fd_step']} is out of range: allowed (0, 0.01]")
+    try:
+        initial_guess(v["orbit_init_file"], plist[0].N, v["orbit_T"], plist[0])
+    except StateFileError as err:
+        raise OptionError(f"-orbit_init_file {err}") from None
 
 
 def initial_guess(path, N, T_option, params=None):
@@ -54,7 +60,7 @@ def initial_guess(path, N, T_option, params=None):
         with h5py.File(path, "r") as fh:
             is_branch = "meta" in fh.attrs and "points" in fh
     except OSError as err:
-        raise StateFileError(f"-orbit_init_file {path}: not a fila IVP or orbit file ({err})") from None
+        raise StateFileError(f"{path}: not a fila IVP, orbit or branch file ({err})") from None
     if is_branch:
         return nearest_branch_orbit(path, params)
     try:
@@ -64,14 +70,14 @@ def initial_guess(path, N, T_option, params=None):
                 return read_state(path, N), T_option or float(g.attrs["period"])
             t, tip = fh["trajectory/t"][()], fh["trajectory/tip"][()]
     except (OSError, KeyError) as err:
-        raise StateFileError(f"-orbit_init_file {path}: not a fila IVP or orbit file ({err})") from None
+        raise StateFileError(f"{path}: not a fila IVP, orbit or branch file ({err})") from None
     q0 = read_state(path, N)
     if T_option:
         return q0, T_option
     last = t >= t[-1] - 0.25 * (t[-1] - t[0])
     T0 = estimate_period(t[last], tip[last])
     if T0 is None:
-        raise StateFileError(f"-orbit_init_file {path}: the last quarter of the trajectory does not recur; "
+        raise StateFileError(f"{path}: the last quarter of the trajectory does not recur; "
                              "run the IVP longer or give -orbit_T")
     return q0, T0
 
@@ -97,7 +103,11 @@ def one_period(fil, q, T, tau, steps, inner_tol):
     return np.array(states), float(energy)
 
 
-def run(p, v, options_text, world):
+def run(plist, v, options_text, world):
+    return solve_and_report(plist[0], v, options_text, world)
+
+
+def solve_and_report(p, v, options_text, world):
     """Every rank solves the orbit (cheap, identical); the dense Floquet columns are split over ranks;
     rank 0 reports and writes."""
     quiet = v["quiet"] or world.Get_rank() != 0

@@ -5,17 +5,23 @@ under mpiexec rank r takes points r, r + P, ... on PETSC_COMM_SELF, and rank 0 g
 HDF5 file and one JSON summary. A single point on P > 1 ranks spreads the dense path's columns instead.
 """
 import json
+import os
 import sys
 import time
 
 import numpy as np
 
-from ..io.hdf5 import read_state, versions, write_points
+from ..io.hdf5 import read_points, versions, write_points
+from ..io.identity import check, fingerprint, solver_options
 from ..model.filament import Filament
+from ..model.params import FilamentParams
 from ..model.tau import relaxation_time
 from ..spectra.dense import dense_jacobian, in_plane_fraction, sorted_eig
 from ..states.steady import CentralDifferenceJacobian, SolveFailure, make_shell, solve_steady, steady_from_rest
+from .checks import state_file
+from .farm import BUSY, Farm
 from .options import check_accuracy, ACCURACY_OPTION, Opt, OptionError
+from .signals import STOPPED, stop_request
 
 SWEEPABLE = ("fil_f", "fil_kappa0", "fil_beta")
 STEADY_INITS = ("rest", "upright", "arc", "file")
@@ -37,12 +43,19 @@ SPECTRUM_OPTIONS = [
     Opt("eps_target", float, 10.0, "1/tau", "right of the spectrum", "shift for -spectrum_transform sinvert"),
 ]
 SOLVER_PREFIXES = ("steady_snes_", "steady_ksp_", "steady_pc_", "eps_", "st_", "bv_", "ds_", "rg_")
+INIT_FILE = "steady_init_file"
 
 
-def validate(v, command):
+def validate(v, plist):
+    command = "spectrum" if "spectrum_method" in v else "steady"
     check_accuracy(v)
+    if len(plist) > 1 and not (v["o"] or v["summary"]):
+        raise OptionError(f"-o PATH (or -summary PATH) is required for {len(plist)} points: each is written to "
+                          "PATH.points/ as it finishes, and a rerun resumes")
     if v["steady_init"] == "file" and not v["steady_init_file"]:
         raise OptionError("-steady_init file needs -steady_init_file PATH")
+    if v["steady_init_file"]:
+        state_file("steady_init_file", v["steady_init_file"], plist[0].N)
     if command == "spectrum":
         if not 0 < v["spectrum_fd_step"] <= 1e-2:
             raise OptionError(f"-spectrum_fd_step {v['spectrum_fd_step']} is out of range: allowed (0, 0.01]")
@@ -52,7 +65,7 @@ def validate(v, command):
 
 def steady_point(fil, v, tau):
     if v["steady_init_file"]:
-        q0 = read_state(v["steady_init_file"], fil.p.N)
+        q0 = state_file("steady_init_file", v["steady_init_file"], fil.p.N)
         return solve_steady(fil, q0, tau, accuracy=v["accuracy"])
     if v["steady_init"] == "rest":
         return steady_from_rest(fil, tau, accuracy=v["accuracy"])
@@ -98,43 +111,84 @@ def pairs(z):
     return [[float(x.real), float(x.imag)] for x in np.asarray(z)]
 
 
+def solve_point(command, k, p, v, column_comm=None):
+    """The steady state (and spectrum) of point k; a failed solve is recorded, not raised."""
+    fil = Filament(p)
+    tau = relaxation_time(p)
+    t0 = time.perf_counter()
+    rec = {"index": k, "params": p, "tau": tau}
+    try:
+        q, info = steady_point(fil, v, tau)
+        rec.update(q=q, converged=True, residual=info["residual"], steady=info)
+        if command == "spectrum":
+            rec.update(spectrum_point(fil, q, tau, v, column_comm))
+    except SolveFailure as err:
+        rec.update(converged=False, error=str(err))
+    rec["wall_s"] = time.perf_counter() - t0
+    return rec
+
+
+def report(say, rank, rec, n):
+    p = rec["params"]
+    lead = ""
+    if "eigenvalues" in rec:
+        lam = rec["eigenvalues"][0]
+        lead = f"  rightmost {lam.real:+.5f}{lam.imag:+.5f}i /tau"
+    state = f"|F| = {rec['residual']:.2e} rad/tau" if rec["converged"] else f"FAILED: {rec['error']}"
+    say(f"[rank {rank}] point {rec['index'] + 1}/{n}: f = {p.f:g}, kappa0 = {p.kappa0:g}, "
+        f"beta = {p.beta:g}: {state}{lead}  ({rec['wall_s']:.2f} s)")
+
+
+def point_paths(path, n):
+    folder = path + ".points"
+    return folder, [os.path.join(folder, f"p{k:05d}.h5") for k in range(n)]
+
+
 def run_points(command, plist, v, options_text, world, say):
-    """Solve every point owned by this rank; rank 0 gathers and writes. Returns the summary on rank 0."""
+    """Solve the points; returns (the summary on rank 0 or None, the exit status).
+
+    One point: on every rank, the dense path's columns spread over them. Several: ranks take points
+    through claims (a farm), each written at once to PATH.points/pNNNNN.h5 with its fingerprint (PATH:
+    -o, else -summary); a rerun skips the finished ones; rank 0 gathers them into PATH at the end."""
     rank, size = world.Get_rank(), world.Get_size()
-    column_comm = world if (len(plist) == 1 and size > 1) else None
-    mine = range(rank, len(plist), size) if column_comm is None else range(len(plist))
-    results = []
-    for k in mine:
-        p = plist[k]
-        fil = Filament(p)
-        tau = relaxation_time(p)
-        t0 = time.perf_counter()
-        rec = {"index": k, "params": p, "tau": tau}
-        try:
-            q, info = steady_point(fil, v, tau)
-            rec.update(q=q, converged=True, residual=info["residual"], steady=info)
-            if command == "spectrum":
-                rec.update(spectrum_point(fil, q, tau, v, column_comm))
-        except SolveFailure as err:
-            rec.update(converged=False, error=str(err))
-        rec["wall_s"] = time.perf_counter() - t0
-        if rank == 0 or column_comm is None:
-            lead = ""
-            if "eigenvalues" in rec:
-                lam = rec["eigenvalues"][0]
-                lead = f"  rightmost {lam.real:+.5f}{lam.imag:+.5f}i /tau"
-            state = f"|F| = {rec['residual']:.2e} rad/tau" if rec["converged"] else f"FAILED: {rec['error']}"
-            say(f"[rank {rank}] point {k + 1}/{len(plist)}: f = {p.f:g}, kappa0 = {p.kappa0:g}, "
-                f"beta = {p.beta:g}: {state}{lead}  ({rec['wall_s']:.2f} s)")
-        results.append(rec)
-    if column_comm is None and size > 1:
-        gathered = world.gather(results, root=0)
+    if len(plist) == 1:
+        rec = solve_point(command, 0, plist[0], v, world if size > 1 else None)
         if rank != 0:
-            return None
-        results = sorted((r for part in gathered for r in part), key=lambda r: r["index"])
-    elif rank != 0:
-        return None
-    return finish(command, results, v, options_text)
+            return None, 0
+        report(say, rank, rec, 1)
+        point, s = point_record(rec)
+        return write_outputs(command, [point], [s], rec["tau"], v, options_text), 0
+    folder, paths = point_paths(v["o"] or v["summary"], len(plist))
+    from petsc4py import PETSc
+    solvers = solver_options(PETSc.Options(), SOLVER_PREFIXES)
+    identities = [fingerprint(p, v, solvers) for p in plist]
+    farm = Farm(world, paths)
+    farm.check_finished(lambda k: check(read_points(paths[k])[0].get("fingerprint"), identities[k], paths[k]), folder)
+    stop = stop_request()
+    for k, claim in farm.take(stop):
+        rec = solve_point(command, k, plist[k], v)
+        report(say, rank, rec, len(plist))
+        point, s = point_record(rec)
+        claim.verify()
+        write_points(paths[k], command, rec["tau"], options_text, [point], s, identities[k])
+    elsewhere = farm.unfinished_elsewhere()
+    if rank != 0:
+        return None, (STOPPED if stop.requested else 0)
+    points, summaries = [], []
+    for path in paths:
+        if os.path.exists(path):
+            _, (pt,) = read_points(path)
+            pt["params"] = FilamentParams(**pt["params"])
+            points.append(pt)
+            summaries.append(json.loads(pt["attrs"]["summary"]))
+    for k, who in elsewhere.items():
+        print(f"fila {command}: point {k} is being computed by another job: {who}", file=sys.stderr)
+    if len(points) < len(plist):
+        say(f"fila {command}: {len(points)}/{len(plist)} points finished in {folder}; rerun the same command "
+            "to complete them")
+        status = STOPPED if stop.requested else BUSY if elsewhere else 1
+        return None, status
+    return write_outputs(command, points, summaries, relaxation_time(plist[0]), v, options_text), 0
 
 
 def point_summary(fil, rec):
@@ -155,25 +209,25 @@ def point_summary(fil, rec):
     return s
 
 
-def finish(command, results, v, options_text):
-    points, summaries = [], []
-    for rec in results:
-        fil = Filament(rec["params"])
-        s = point_summary(fil, rec)
-        summaries.append(s)
-        data = {}
-        if rec["converged"]:
-            data["q"] = rec["q"]
-            data["centres"] = fil.positions(rec["q"])
-            for key in ("eigenvalues", "dense_eigenvalues"):
-                if key in rec:
-                    data[key] = np.array(pairs(rec[key]))
-            if "eigenvectors" in rec:
-                data["eigenvectors"] = rec["eigenvectors"].T
-        attrs = {k: s[k] for k in ("converged", "residual", "mean_bending_energy", "wall_s") if k in s}
-        attrs["summary"] = json.dumps(s)
-        points.append({"params": rec["params"], "attrs": attrs, "data": data})
-    tau = results[0]["tau"]
+def point_record(rec):
+    """The stored form of a solved point ({"params", "attrs", "data"}) and its summary."""
+    fil = Filament(rec["params"])
+    s = point_summary(fil, rec)
+    data = {}
+    if rec["converged"]:
+        data["q"] = rec["q"]
+        data["centres"] = fil.positions(rec["q"])
+        for key in ("eigenvalues", "dense_eigenvalues"):
+            if key in rec:
+                data[key] = np.array(pairs(rec[key]))
+        if "eigenvectors" in rec:
+            data["eigenvectors"] = rec["eigenvectors"].T
+    attrs = {k: s[k] for k in ("converged", "residual", "mean_bending_energy", "wall_s") if k in s}
+    attrs["summary"] = json.dumps(s)
+    return {"params": rec["params"], "attrs": attrs, "data": data}, s
+
+
+def write_outputs(command, points, summaries, tau, v, options_text):
     summary = {"command": command, "tau": tau, "units": {
         "eigenvalues": "1/tau, [re, im], sorted by decreasing real part", "residual": "rad/tau (|tau Omega|_inf)",
         "mean_bending_energy": "K_B/L", "tip": "a", "wall_s": "s"}, "versions": versions()}
@@ -190,12 +244,13 @@ def finish(command, results, v, options_text):
     return summary
 
 
-def run(command, plist, v, options_text, world):
+def run(plist, v, options_text, world):
+    command = "spectrum" if "spectrum_method" in v else "steady"
     say = (lambda *a: None) if v["quiet"] else (lambda msg: print(msg, flush=True))
     if world.Get_rank() == 0:
         say(f"fila {command}: {len(plist)} point(s) on {world.Get_size()} rank(s)")
-    summary = run_points(command, plist, v, options_text, world, say)
+    summary, status = run_points(command, plist, v, options_text, world, say)
     if summary is not None and not summary["converged"]:
         print(f"fila {command}: some points did not converge (see the summary)", file=sys.stderr)
         return 1
-    return 0
+    return status

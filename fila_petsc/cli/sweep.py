@@ -9,6 +9,7 @@ skips every finished point; rank 0 rebuilds the phase map PATH from the point fi
 import dataclasses
 import json
 import os
+import sys
 import time
 
 import h5py
@@ -17,14 +18,17 @@ import numpy as np
 from ..attractors.classify import CRITERIA, Classification, classify, model_symmetry
 from ..attractors.settle import SettleSettings, settle
 from ..integrate.bdf2 import StepFailure
-from ..io.claims import claim, remove_claims
-from ..io.hdf5 import TrajectoryWriter, versions
+from ..io.hdf5 import StateFileError, TrajectoryWriter, plain, versions
+from ..io.identity import check, fingerprint
 from ..io.sweep_file import write_map
 from ..model.filament import Filament
+from ..model.params import FilamentParams
 from ..model.tau import relaxation_time
 from .ivp import IVP_OPTIONS, initial_state, perturbation_forces
+from .checks import state_file
+from .farm import BUSY, Farm
 from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, Opt, OptionError
-from .signals import stop_requests
+from .signals import STOPPED, stop_request
 
 SWEEPABLE = ("fil_f", "fil_kappa0", "fil_beta")
 _IVP = {o.name: o for o in IVP_OPTIONS}
@@ -51,7 +55,11 @@ HELP_GROUPS = [("model (f, kappa0, beta take a:b:step or v1,v2 lists: the grid)"
                ("classifier", CLASSIFY_OPTIONS), ("output", OUTPUT_OPTIONS)]
 
 
-def validate(v):
+SOLVER_PREFIXES = ()
+INIT_FILE = None
+
+
+def validate(v, plist):
     if not v["o"]:
         raise OptionError("-o PATH is required: the phase map (point files go to PATH.points/)")
     for name in ("ivp_dt", "sweep_check", "sweep_window", "sweep_period_tol", "sweep_spread_tol", "ivp_tol"):
@@ -71,6 +79,8 @@ def validate(v):
             raise OptionError(f"-{o.name} {v[o.name]} is out of range: allowed > 0")
     if v["ivp_init"] == "file" and not v["ivp_init_file"]:
         raise OptionError("-ivp_init file needs -ivp_init_file PATH")
+    if v["ivp_init_file"]:
+        state_file("ivp_init_file", v["ivp_init_file"], plist[0].N)
 
 
 def settings(v):
@@ -86,19 +96,22 @@ def point_paths(path, n):
     return folder, [os.path.join(folder, f"p{k:05d}.h5") for k in range(n)]
 
 
-def point_row(p, path, criteria=None):
-    """The map row of a finished point file, checking that it belongs to this grid point; with
-    criteria, its stored window is classified again with them."""
-    with h5py.File(path, "r") as fh:
-        stored = {k: (x.decode() if isinstance(x, bytes) else x) for k, x in fh["params"].attrs.items()}
+def point_row(path, identity, criteria=None):
+    """The map row of a finished point file, checking that it was made with this run's settings
+    (`identity`); with criteria, its stored window is classified again with them (the classifier
+    thresholds then need not match)."""
+    exempt = [k for k in identity if k.startswith("classify_")] if criteria is not None else ()
+    try:
+        fh = h5py.File(path, "r")
+    except OSError as err:
+        raise StateFileError(f"{path} is unreadable ({err}): remove it and rerun to compute the point again") from None
+    with fh:
+        check(fh.attrs.get("fingerprint"), identity, path, exempt)
+        p = FilamentParams(**{k: plain(x) for k, x in fh["params"].attrs.items()})
         summary = json.loads(fh.attrs["summary"])
         if criteria is not None and summary["classification"]["label"] != "failed":
             c = classify(fh["trajectory/t"][()], fh["trajectory/tip"][()], p.N * p.dL, criteria, model_symmetry(p))
             summary["classification"] = c.as_dict()
-    for k, x in p.as_dict().items():
-        if (bool(stored[k]) if isinstance(x, bool) else stored[k]) != x:
-            raise OptionError(f"{path} was computed with {k} = {stored[k]!r}, this grid has {x!r}: "
-                              "a different grid needs a different -o")
     c = summary["classification"]
     periods = c["periods"] + [np.nan, np.nan]
     return {"kappa0": p.kappa0, "beta": p.beta, "f": p.f, "label": c["label"], "confidence": c["confidence"],
@@ -107,7 +120,7 @@ def point_row(p, path, criteria=None):
             "tau": summary["tau"], "point_file": path}
 
 
-def run_point(p, v, path, options_text, stop, halvings=2):
+def run_point(p, v, path, options_text, stop, identity, claim, halvings=2):
     """One grid point into `path`; returns its summary, or None if stopped.
 
     A time step that does not converge (a violent start at large f) is retried from the start with
@@ -139,7 +152,8 @@ def run_point(p, v, path, options_text, stop, halvings=2):
                "units": {"t_end": "tau", "periods": "tau", "wall_s": "s", "spread": "L", "tau": "code time",
                          "dt": "tau"}}
     meta = {k[4:]: x for k, x in v.items() if k.startswith("ivp_")}
-    writer = TrajectoryWriter(path, p, meta, options_text, tau)
+    claim.verify()
+    writer = TrajectoryWriter(path, p, meta, options_text, tau, identity)
     t, q, tip, centres, energy = (np.array(x) for x in zip(*frames))
     writer.extend(t, np.rint(t / s.dt).astype(int), q, centres, tip, energy)
     writer.finish(summary)
@@ -150,50 +164,39 @@ def run(plist, v, options_text, world):
     rank, size = world.Get_rank(), world.Get_size()
     folder, paths = point_paths(v["o"], len(plist))
     swept = [k[4:] for k in SWEEPABLE if isinstance(v[k], list) and len(v[k]) > 1]
-    token = world.bcast(f"{os.getpid()}-{time.time()}" if rank == 0 else None, root=0)
-    error = None
-    if rank == 0:
-        os.makedirs(folder, exist_ok=True)
-        remove_claims(paths)                      # claims of an earlier, killed run are stale
-        try:                                      # a point file of another grid is an error, before any work
-            for p, path in zip(plist, paths):
-                if os.path.exists(path):
-                    point_row(p, path)
-        except OptionError as err:
-            error = str(err)
-    error = world.bcast(error, root=0)            # every rank stops together
-    if error:
-        raise OptionError(error)
+    identities = [fingerprint(p, v) for p in plist]
+    criteria = settings(v).criteria if v["sweep_reclassify"] else None
     order = sorted(range(len(plist)), key=lambda k: -plist[k].f)      # the expensive points first
+    farm = Farm(world, paths, order)
+    try:
+        farm.check_finished(lambda k: point_row(paths[k], identities[k], criteria), folder)
+    except OptionError as err:
+        raise OptionError(f"{err} (a different grid needs a different -o)") from None
+    stop = stop_request()
     done_here, simulated, wall0 = 0, 0.0, time.perf_counter()
-    with stop_requests() as stop:
-        for k in order:
-            if stop.requested:
-                break
-            if os.path.exists(paths[k]) or not claim(paths[k], token):
-                continue
-            p = plist[k]
-            summary = run_point(p, v, paths[k], options_text, stop)
-            if summary is None:
-                break
-            done_here += 1
-            simulated += summary["t_end"]
-            if not v["quiet"]:
-                c = summary["classification"]
-                per = ", ".join(f"{x:.4f}" for x in c["periods"])
-                print(f"[rank {rank}] point {k}: kappa0 = {p.kappa0:.4f}, beta = {p.beta:g}, f = {p.f:g}: "
-                      f"{c['label']} (confidence {c['confidence']:.2f}{'; T = ' + per + ' tau' if per else ''}), "
-                      f"{'settled' if summary['settled'] else 'UNSETTLED'} at t = {summary['t_end']:.1f} tau, "
-                      f"{summary['wall_s']:.1f} s" + (f"; {len(summary['retries'])} step failure(s): "
-                                                       f"{summary['retries'][-1]}" if summary["retries"] else ""),
-                      flush=True)
+    # -sweep_reclassify classifies the stored points again and computes nothing
+    for k, claim in (() if v["sweep_reclassify"] else farm.take(stop)):
+        p = plist[k]
+        summary = run_point(p, v, paths[k], options_text, stop, identities[k], claim)
+        if summary is None:
+            break
+        done_here += 1
+        simulated += summary["t_end"]
+        if not v["quiet"]:
+            c = summary["classification"]
+            per = ", ".join(f"{x:.4f}" for x in c["periods"])
+            print(f"[rank {rank}] point {k}: kappa0 = {p.kappa0:.4f}, beta = {p.beta:g}, f = {p.f:g}: "
+                  f"{c['label']} (confidence {c['confidence']:.2f}{'; T = ' + per + ' tau' if per else ''}), "
+                  f"{'settled' if summary['settled'] else 'UNSETTLED'} at t = {summary['t_end']:.1f} tau, "
+                  f"{summary['wall_s']:.1f} s" + (f"; {len(summary['retries'])} step failure(s): "
+                                                   f"{summary['retries'][-1]}" if summary["retries"] else ""),
+                  flush=True)
     wall = time.perf_counter() - wall0
     counts = world.gather((done_here, simulated, wall), root=0)       # also waits for every rank
+    elsewhere = farm.unfinished_elsewhere()
     if rank != 0:
-        return 143 if stop.requested else 0
-    remove_claims(paths)
-    criteria = settings(v).criteria if v["sweep_reclassify"] else None
-    rows = [point_row(p, path, criteria) for p, path in zip(plist, paths) if os.path.exists(path)]
+        return STOPPED if stop.requested else 0
+    rows = [point_row(path, ident, criteria) for path, ident in zip(paths, identities) if os.path.exists(path)]
     for r in rows:
         r["point_file"] = os.path.relpath(r["point_file"], os.path.dirname(os.path.abspath(v["o"])))
     write_map(v["o"], rows, swept, options_text, dataclasses.asdict(settings(v)), len(rows) == len(plist))
@@ -214,4 +217,8 @@ def run(plist, v, options_text, world):
     if not v["quiet"]:
         print(f"fila sweep: {len(rows)}/{len(plist)} points ({computed} computed in this run, "
               f"{summary['unsettled']} unsettled) in {wall:.1f} s on {size} rank(s); {labels}; wrote {v['o']}")
-    return 143 if stop.requested else 0
+    for k, who in elsewhere.items():
+        print(f"fila sweep: point {k} is being computed by another job: {who}", file=sys.stderr)
+    if stop.requested:
+        return STOPPED
+    return BUSY if elsewhere else 0

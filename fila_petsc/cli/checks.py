@@ -1,0 +1,60 @@
+"""Checks made before any work: output paths that can be written, input files of the right kind, and the
+model parameters a start file stores taken for the ones the command line does not give."""
+import os
+import tempfile
+
+from ..io.hdf5 import StateFileError, read_state, stored_params
+from .options import MODEL_OPTIONS, OptionError
+
+
+def output_path(option, path):
+    """`path` can be written: its directory exists (made if missing) and takes a new file."""
+    folder = os.path.dirname(os.path.abspath(path))
+    if os.path.isdir(path):
+        raise OptionError(f"-{option} {path} is a directory: give a file path")
+    try:
+        os.makedirs(folder, exist_ok=True)
+        fd, probe = tempfile.mkstemp(dir=folder, prefix=".fila-probe-")
+        os.close(fd)
+        os.remove(probe)
+    except OSError as err:
+        raise OptionError(f"-{option} {path}: cannot write in {folder} ({err.strerror})") from None
+
+
+def outputs(v, names=("o", "summary")):
+    for name in names:
+        if v.get(name):
+            output_path(name, v[name])
+
+
+def state_file(option, path, N):
+    """The state (N, 4) in a start file; a bad file is an error naming the option."""
+    try:
+        return read_state(path, N)
+    except StateFileError as err:
+        raise OptionError(f"-{option} {err}") from None
+
+
+def inherit_model(values, db, option):
+    """Model options the command line leaves unset take the values stored in the start file named by
+    `option` (an orbit guess at f = 45 is solved at f = 45, not the default 0); returns the
+    [(name, value)] taken, for the progress line. Explicit options are kept as given."""
+    path = values.get(option)
+    if not path:
+        return []
+    if not os.path.isfile(path):
+        raise OptionError(f"-{option} {path}: no such file")
+    try:
+        stored = stored_params(path)
+    except OSError as err:
+        raise OptionError(f"-{option} {path}: cannot read a state ({err})") from None
+    taken = []
+    for o in MODEL_OPTIONS:
+        key = o.name[4:]
+        if key in stored and not db.hasName(o.name):
+            value = o.kind(stored[key])
+            swept = isinstance(values[o.name], list)
+            if value != (values[o.name][0] if swept else values[o.name]):
+                values[o.name] = [value] if swept else value
+                taken.append((o.name, value))
+    return taken

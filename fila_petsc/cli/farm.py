@@ -1,0 +1,68 @@
+"""Work items of a command (branches, grid points), each an output file, shared out among the ranks of
+this job and of any other job on the same outputs by exclusive claims (io/claims.py).
+
+A rank takes the next item that is neither finished (its file exists) nor claimed, so cheap and expensive
+items balance; an item another live job holds is left to it and reported at the end."""
+import os
+
+from ..io.claims import Claim, acquire, new_token
+from ..io.hdf5 import StateFileError
+from ..io.identity import IdentityMismatch
+from .options import OptionError
+
+BUSY = 75          # exit status (sysexits' EX_TEMPFAIL): work another live job holds is left to it
+
+
+class Farm:
+    def __init__(self, world, paths, order=None):
+        self.world, self.paths = world, paths
+        self.order = list(range(len(paths))) if order is None else list(order)
+        job = world.bcast(new_token() if world.Get_rank() == 0 else None, root=0)
+        self.job, self.token = job, f"{job}/{world.Get_rank()}"
+        self.held_elsewhere = {}          # item -> who holds it (another job)
+
+    def check_finished(self, check_one, folder=None):
+        """Before any work, rank 0 calls check_one(k) for every finished item (it raises IdentityMismatch
+        or StateFileError for a file made with other settings or unreadable) and every rank raises the
+        error as bad input; `folder`, if given, is made first."""
+        error = None
+        if self.world.Get_rank() == 0:
+            if folder:
+                os.makedirs(folder, exist_ok=True)
+            try:
+                for k, path in enumerate(self.paths):
+                    if os.path.exists(path):
+                        check_one(k)
+            except (IdentityMismatch, StateFileError) as err:
+                error = str(err)
+        error = self.world.bcast(error, root=0)
+        if error:
+            raise OptionError(error)
+
+    def take(self, stop):
+        """Yield (k, claim) for each item this rank computes; the claim is released after the body."""
+        for k in self.order:
+            if stop.requested:
+                return
+            path = self.paths[k]
+            if os.path.exists(path):
+                continue
+            claim = acquire(path, self.token)
+            if not isinstance(claim, Claim):
+                if not claim.info.get("token", "").startswith(self.job + "/"):
+                    self.held_elsewhere[k] = str(claim)
+                continue
+            try:
+                if not os.path.exists(path):        # finished by another job between the check and the claim
+                    yield k, claim
+            finally:
+                claim.release()
+
+    def unfinished_elsewhere(self):
+        """On rank 0: {item: holder} of the items another job held and that are still not finished
+        (collective: every rank calls it)."""
+        parts = self.world.gather(self.held_elsewhere, root=0)
+        if self.world.Get_rank() != 0:
+            return {}
+        held = {k: h for part in parts for k, h in part.items()}
+        return {k: h for k, h in sorted(held.items()) if not os.path.exists(self.paths[k])}
