@@ -63,11 +63,11 @@ def test_corrupt_initial_state_file(tmp_path):
     bad = tmp_path / "bad.h5"
     bad.write_bytes(b"not an hdf5 file")
     res = run_fila("ivp", "-ivp_init", "file", "-ivp_init_file", bad)
-    assert res.returncode == 1 and "cannot read a state" in res.stderr
+    assert res.returncode == 2 and "cannot read a state" in res.stderr      # before any work
     wrong = tmp_path / "wrong.npy"
     np.save(wrong, np.ones((5, 4)))
     res = run_fila("ivp", "-ivp_init", "file", "-ivp_init_file", wrong)
-    assert res.returncode == 1 and "expected a finite (20, 4)" in res.stderr
+    assert res.returncode == 2 and "expected a (20, 4) quaternion array" in res.stderr
 
 
 def test_state_file_round_trip(tmp_path):

@@ -113,7 +113,7 @@ def test_bifurcations_are_not_located_among_unresolved_multipliers(tmp_path):
     run_fila("ivp", "-fil_planar", "-fil_kappa0", K3, "-fil_f", 40, "-ivp_t_final", 10, "-o", ivp, "-quiet",
              check=0)
     out = tmp_path / "b.h5"
-    run_fila("continue", "-fil_kappa0", K3, "-fil_f", 40, "-cont_branch", "periodic", "-cont_init_file", ivp,
+    run_fila("continue", "-fil_kappa0", K3, "-fil_planar", "false", "-fil_f", 40, "-cont_branch", "periodic", "-cont_init_file", ivp,
              "-cont_end", 42, "-cont_max_points", 2, "-orbit_steps", 100, "-o", out, "-quiet", check=0)
     _, params, pts, sp = read_branch(out)
     assert sp == [] and not any(p["spectrum_resolved"] for p in pts)
@@ -230,7 +230,7 @@ def test_a_branch_point_retyped_as_a_fold_is_stored_so(tmp_path):
     prm = FilamentParams(f=10.0)
     q = Filament(prm).upright()
     path = str(tmp_path / "b.h5")
-    w = BranchWriter(path, {"branch": "steady", "param": "f"}, prm, "", 1.0)
+    w = BranchWriter(path, {"branch": "steady", "param": "f"}, prm, "", 1.0, {})
     point = {"q": q, "T": None, "lam": 10.0, "n_unstable": 0}
     w.add_point(point, [-1.0 + 0j], {})
     w.add_special("branch point", point, [1e-4 + 0j], np.zeros(prm.ndof), 0, 1, [9.9, 10.0])
@@ -240,7 +240,7 @@ def test_a_branch_point_retyped_as_a_fold_is_stored_so(tmp_path):
     # a file from before the retype rule: reclassify applies it from the stored points (10 -> 10.2 -> 10.1)
     from fila_petsc.continuation.branch import reclassify
     old = str(tmp_path / "old.h5")
-    w = BranchWriter(old, {"branch": "steady", "param": "f"}, prm, "", 1.0)
+    w = BranchWriter(old, {"branch": "steady", "param": "f"}, prm, "", 1.0, {})
     for lam in (10.0, 10.2):
         w.add_point(dict(point, lam=lam), [-1.0 + 0j], {})
     w.add_special("branch point", dict(point, lam=10.1), [1e-4 + 0j], np.zeros(prm.ndof), 0, 1, [10.0, 10.2])

@@ -76,7 +76,7 @@ def test_bisect_input_checks(tmp_path):
     assert res.returncode == 2 and "-bisect_horizon 2.0 is out of range" in res.stderr
     res = run_fila("bisect", "-fil_f", 40, "-bisect_a", "upright", "-bisect_b", tmp_path / "none.h5",
                    "-o", tmp_path / "e.h5")
-    assert res.returncode == 1 and "cannot read a state" in res.stderr
+    assert res.returncode == 2 and "cannot read a state" in res.stderr
 
 
 def test_bisect_reports_ends_in_the_same_state_under_mpi(tmp_path):

@@ -51,8 +51,9 @@ def test_orbit_file_restarts_the_orbit(whirling):
 
 def test_planar_beating_is_unstable_with_two_unit_multipliers(tmp_path):
     run_fila("ivp", *IVP, "-fil_planar", "-o", tmp_path / "ivp.h5", check=0)
-    run_fila("orbit", "-fil_f", 40, "-orbit_init_file", tmp_path / "ivp.h5", "-summary", tmp_path / "o.json",
-             "-quiet", check=0)
+    # the 3D orbit from the planar model's trajectory: -fil_planar false, or the file's true is taken
+    run_fila("orbit", "-fil_f", 40, "-fil_planar", "false", "-orbit_init_file", tmp_path / "ivp.h5",
+             "-summary", tmp_path / "o.json", "-quiet", check=0)
     s = json.loads((tmp_path / "o.json").read_text())
     assert s["converged"] and s["relative_residual"] < 1e-10
     mu = multipliers(s)

@@ -1,0 +1,208 @@
+"""A run never writes a wrong file: resumes refuse other settings, claims exclude live jobs, bad input is
+refused before any work with one line, every multi-point command resumes, every rank exits."""
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+
+import h5py
+import numpy as np
+import pytest
+
+from conftest import run_fila
+
+IVP = ["-fil_f", 40, "-ivp_t_final", 4.0, "-ivp_dt", 0.002, "-ivp_output_dt", 0.01, "-quiet"]
+K3 = 2.356194490192345
+
+
+def stopped(command, args, partial, enough, mpi=0):
+    """Start a fila command, SIGTERM it once `enough(h5file)` holds for its partial file; returns the exit code."""
+    cmd = [sys.executable, "-m", "fila_petsc", command, *map(str, args)]
+    if mpi:
+        cmd = ["mpiexec", "--oversubscribe", "-n", str(mpi)] + cmd
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        time.sleep(0.05)
+        try:
+            with h5py.File(partial, "r", locking=False) as fh:
+                if enough(fh):
+                    break
+        except (OSError, KeyError):
+            pass
+    proc.send_signal(signal.SIGTERM)
+    return proc.wait(timeout=60)
+
+
+def one_line_error(res, *words):
+    lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and "Traceback" not in res.stderr, res.stderr
+    for w in words:
+        assert w in lines[0], lines[0]
+    return lines[0]
+
+
+def test_ivp_resume_with_another_step_is_refused_and_a_longer_run_is_exact(tmp_path):
+    h5 = tmp_path / "cut.h5"
+    partial = str(h5) + ".partial"
+    assert stopped("ivp", [*IVP, "-o", h5], partial, lambda fh: fh["trajectory/t"].shape[0] > 20) == 143
+    res = run_fila("ivp", *IVP, "-ivp_dt", 0.001, "-o", h5, "-ivp_resume")
+    assert res.returncode == 1
+    one_line_error(res, "-ivp_dt: 0.002 -> 0.001", partial)
+    res = run_fila("ivp", *IVP, "-o", h5)                    # a stopped run is not overwritten silently
+    assert res.returncode == 1 and "-ivp_resume" in res.stderr
+    full = tmp_path / "full.h5"
+    run_fila("ivp", *IVP, "-ivp_t_final", 5.0, "-o", full, check=0)
+    run_fila("ivp", *IVP, "-ivp_t_final", 5.0, "-o", h5, "-ivp_resume", check=0)   # exact: only longer
+    with h5py.File(full) as a, h5py.File(h5) as b:
+        assert np.array_equal(a["trajectory/q"][()], b["trajectory/q"][()])
+        assert b.attrs["complete"] and b["ivp"].attrs["t_final"] == 5.0
+        assert json.loads(b.attrs["summary"])["t_final"] == pytest.approx(5.0)
+        changed = json.loads(b.attrs["resumes"])[-1]["changed"]
+        assert changed == ["-ivp_t_final: 4.0 -> 5.0"]
+
+
+def test_branch_resume_with_another_beta_is_refused(tmp_path):
+    args = ["-fil_kappa0", K3, "-fil_f", 0, "-cont_end", 19, "-cont_ds_max", 0.2, "-quiet"]
+    out = tmp_path / "b.h5"
+    partial = str(out) + ".partial"
+    assert stopped("continue", [*args, "-o", out], partial, lambda fh: len(fh["points"]) >= 3) == 143
+    res = run_fila("continue", *args, "-fil_beta", 1.2, "-o", out)
+    assert res.returncode != 0
+    one_line_error(res, "-fil_beta: 1.0 -> 1.2")
+    with h5py.File(partial) as fh:
+        assert not fh.attrs["complete"] and fh["params"].attrs["beta"] == 1.0
+    assert not list(tmp_path.glob("*.claim"))
+
+
+def test_a_live_claim_excludes_and_a_dead_one_is_taken_over(tmp_path):
+    out = tmp_path / "c.h5"
+    holder = subprocess.Popen(["sleep", "60"])
+    try:
+        with open(str(out) + ".claim", "w") as fh:
+            json.dump({"host": socket.gethostname(), "pid": holder.pid, "token": "other", "started": "now"}, fh)
+        res = run_fila("ivp", *IVP, "-ivp_t_final", 0.1, "-o", out)
+        assert res.returncode == 75
+        one_line_error(res, f"pid {holder.pid}")
+        assert not out.exists() and os.path.exists(str(out) + ".claim")
+    finally:
+        holder.kill()
+        holder.wait()
+    run_fila("ivp", *IVP, "-ivp_t_final", 0.1, "-o", out, check=0)        # its holder is gone: stale
+    assert out.exists() and not os.path.exists(str(out) + ".claim")
+
+
+def test_two_jobs_on_one_branch_without_file_locks(tmp_path):
+    args = ["continue", "-fil_kappa0", K3, "-fil_f", 0, "-cont_end", 19, "-cont_ds_max", 0.2, "-quiet"]
+    out = tmp_path / "two.h5"
+    env = dict(os.environ, HDF5_USE_FILE_LOCKING="FALSE")
+    cmd = [sys.executable, "-m", "fila_petsc", *map(str, args), "-o", str(out)]
+    first = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, text=True)
+    while not os.path.exists(str(out) + ".partial") and first.poll() is None:
+        time.sleep(0.05)
+    second = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=120)
+    assert first.wait(timeout=300) == 0
+    assert second.returncode == 75 and "being computed by another job" in second.stderr
+    ref = tmp_path / "ref.h5"
+    run_fila(*args, "-o", ref, check=0)
+    with h5py.File(out) as a, h5py.File(ref) as b:
+        assert a.attrs["complete"]
+        assert [a["points"][k].attrs["lam"] for k in a["points"]] == [b["points"][k].attrs["lam"] for k in b["points"]]
+
+
+@pytest.mark.parametrize("args, words", [
+    (["-steady_snes_typ", "newtontr"], ["-steady_snes_typ"]),
+    (["-steady_snes_type", "newtonxx"], ["newtonxx"]),
+    (["-fil_N", 100000], ["-fil_N", "GiB"]),
+    (["-fil_f", "0:1e12:1"], ["-fil_f", "at most"]),
+    (["-o", "/proc/nowhere/x.h5"], ["-o", "/proc/nowhere"]),
+    (["-steady_init_file", "missing.h5"], ["-steady_init_file", "missing.h5"]),
+])
+def test_bad_input_is_one_line_before_any_work(tmp_path, args, words):
+    res = run_fila("steady", "-fil_f", 5, *args, "-quiet")
+    assert res.returncode == 2
+    one_line_error(res, *words)
+
+
+def test_bad_options_files_are_one_line(tmp_path):
+    garbage = tmp_path / "garbage.opts"
+    garbage.write_text("-fil_f 5\nthis is not an option\n")
+    binary = tmp_path / "binary.opts"
+    binary.write_bytes(bytes(range(256)))
+    for path, word in [(tmp_path / "missing.opts", "No such file"), (garbage, "line 2"), (binary, "not a text")]:
+        res = run_fila("steady", "-options_file", path)
+        assert res.returncode == 2
+        one_line_error(res, "-options_file", word)
+
+
+def test_bad_start_files_leave_nothing_behind(tmp_path):
+    foreign = tmp_path / "foreign.h5"
+    with h5py.File(foreign, "w") as fh:
+        fh["x"] = np.zeros(3)
+    truncated = tmp_path / "truncated.h5"
+    truncated.write_bytes(b"\x89HDF\r\n\x1a\n" + bytes(40))
+    nan = tmp_path / "nan.npy"
+    q = np.tile([1.0, 0, 0, 0], (20, 1))
+    q[3, 2] = np.nan
+    np.save(nan, q)
+    out = tmp_path / "out.h5"
+    for path in (tmp_path / "missing.h5", foreign, truncated):
+        res = run_fila("continue", "-fil_f", 0, "-cont_end", 5, "-cont_init_file", path, "-o", out)
+        assert res.returncode == 2
+        one_line_error(res, "-cont_init_file", str(path))
+    res = run_fila("continue", "-cont_branch", "periodic", "-fil_f", 40, "-cont_end", 45,
+                   "-cont_init_file", foreign, "-o", out)
+    assert res.returncode == 2
+    res = run_fila("ivp", "-ivp_init", "file", "-ivp_init_file", nan, "-o", out)
+    one_line_error(res, "-ivp_init_file", "non-finite")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["foreign.h5", "nan.npy", "truncated.h5"]
+
+
+def test_unset_model_options_come_from_the_start_file(tmp_path):
+    a = tmp_path / "a.h5"
+    run_fila("ivp", "-fil_f", 45, "-fil_kappa0", 0.5, "-ivp_t_final", 0.05, "-o", a, "-quiet", check=0)
+    b = tmp_path / "b.h5"
+    res = run_fila("ivp", "-fil_kappa0", 0.25, "-ivp_init", "file", "-ivp_init_file", a, "-ivp_t_final", 0.05,
+                   "-o", b, check=0)
+    assert "-fil_f 45.0 (not given here)" in res.stdout and "kappa0" not in res.stdout.split("\n")[0]
+    with h5py.File(b) as fh:
+        assert fh["params"].attrs["f"] == 45.0 and fh["params"].attrs["kappa0"] == 0.25
+
+
+def test_spectrum_sweep_writes_each_point_and_resumes(tmp_path):
+    args = ["-fil_kappa0", K3, "-fil_f", "10:20:5", "-eps_nev", 3, "-quiet"]
+    ref = tmp_path / "ref.h5"
+    run_fila("spectrum", *args, "-o", ref, check=0)
+    out = tmp_path / "s.h5"
+    run_fila("spectrum", *args, "-o", out, check=0)
+    os.remove(out)
+    os.remove(tmp_path / "s.h5.points" / "p00001.h5")
+    mtime = os.path.getmtime(tmp_path / "s.h5.points" / "p00000.h5")
+    run_fila("spectrum", *args, "-o", out, check=0)                       # only the missing point again
+    assert os.path.getmtime(tmp_path / "s.h5.points" / "p00000.h5") == mtime
+    with h5py.File(ref) as a, h5py.File(out) as b:
+        for k in a["points"]:
+            assert np.array_equal(a["points"][k]["eigenvalues"][()], b["points"][k]["eigenvalues"][()])
+    res = run_fila("spectrum", *args, "-eps_nev", 4, "-o", out)          # finished points of other settings
+    assert res.returncode == 2 and "-eps_nev: 3 -> 4" in res.stderr
+
+
+@pytest.mark.parametrize("command, args", [
+    ("continue", ["-fil_f", 0, "-cont_end", 5, "-o", "b.h5"]),
+    ("sweep", ["-fil_f", 30, "-sweep_t_min", 2, "-sweep_window", 1, "-sweep_check", 1, "-sweep_t_max", 2,
+               "-o", "s.h5"]),
+    ("spectrum", ["-fil_f", 5, "-eps_nev", 2, "-o", "e.h5"]),
+])
+def test_every_rank_exits_when_some_have_no_work(tmp_path, command, args):
+    cwd = os.getcwd()
+    os.chdir(tmp_path)
+    try:
+        t0 = time.time()
+        run_fila(command, *args, "-quiet", mpi=3, timeout=120, check=0)
+        assert time.time() - t0 < 100
+        assert not list(tmp_path.rglob("*.claim"))
+    finally:
+        os.chdir(cwd)
