@@ -53,7 +53,7 @@ CASES = [  # (what, fila arguments)
     ("output path is a directory", ["ivp", "-ivp_t_final", "0.1", "-o", "adir"]),
     ("summary directory unwritable", ["ivp", "-ivp_t_final", "0.1", "-summary", "/proc/nowhere/x.json"]),
     ("spectrum -o unwritable", ["spectrum", "-fil_f", "5", "-o", "/proc/nowhere/s.h5"]),
-    ("orbit -o unwritable", ["orbit", "-orbit_init_file", "foreign.h5", "-o", "/proc/nowhere/o.h5"]),
+    ("continue -o unwritable", ["continue", "-fil_f", "0", "-cont_end", "5", "-o", "/proc/nowhere/b.h5"]),
     ("missing start file", ["ivp", "-ivp_init", "file", "-ivp_init_file", "missing.h5"]),
     ("truncated start file", ["ivp", "-ivp_init", "file", "-ivp_init_file", "truncated.h5"]),
     ("NaN in a .npy state", ["ivp", "-ivp_init", "file", "-ivp_init_file", "nan.npy"]),

@@ -29,6 +29,8 @@ def outputs(v, names=("o", "summary")):
 
 def state_file(option, path, N):
     """The state (N, 4) in a start file; a bad file is an error naming the option."""
+    if not os.path.isfile(path):
+        raise OptionError(f"-{option} {path}: cannot read a state (no such file)")
     try:
         return read_state(path, N)
     except StateFileError as err:
@@ -43,7 +45,7 @@ def inherit_model(values, db, option):
     if not path:
         return []
     if not os.path.isfile(path):
-        raise OptionError(f"-{option} {path}: no such file")
+        raise OptionError(f"-{option} {path}: cannot read a state (no such file)")
     try:
         stored = stored_params(path)
     except OSError as err:

@@ -11,7 +11,7 @@ import time
 
 import numpy as np
 
-from ..continuation.branch import run_branch
+from ..continuation.branch import STOPPED_REASON, run_branch
 from ..continuation.problems import PARAMS, PeriodicBranch, SteadyBranch
 from ..io.branch_file import BranchWriter, read_branch, stored_fingerprint
 from ..io.hdf5 import StateFileError
@@ -280,7 +280,7 @@ def run_one(p, v, path, options_text, say, stop, identity, claim):
             s["start"] = first["lam"]
         reason = run_branch(problem, first, s, writer, say, stop=lambda: stop.requested, resumed=resumed)
         say(f"branch ended: {reason} ({time.perf_counter() - t0:.1f} s)")
-        if stop.requested:
+        if reason == STOPPED_REASON:
             writer.close()
         else:
             claim.verify()

@@ -5,7 +5,7 @@ A rank takes the next item that is neither finished (its file exists) nor claime
 items balance; an item another live job holds is left to it and reported at the end."""
 import os
 
-from ..io.claims import Claim, acquire, new_token
+from ..io.claims import Claim, acquire, new_token, remove_stale_temporaries
 from ..io.hdf5 import StateFileError
 from ..io.identity import IdentityMismatch
 from .options import OptionError
@@ -29,6 +29,7 @@ class Farm:
         if self.world.Get_rank() == 0:
             if folder:
                 os.makedirs(folder, exist_ok=True)
+                remove_stale_temporaries(folder)
             try:
                 for k, path in enumerate(self.paths):
                     if os.path.exists(path):

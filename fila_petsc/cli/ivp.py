@@ -131,7 +131,7 @@ def _run(p, v, options_text, out, claim):
             raise StateFileError(f"{partial} holds a stopped run: continue it with -ivp_resume, or remove it to "
                                  "start afresh")
         if v["ivp_resume"] and not os.path.exists(partial):
-            say(f"fila ivp: -ivp_resume: no {partial} to resume, starting afresh")
+            print(f"fila ivp: -ivp_resume: no {partial} to resume, starting afresh", file=sys.stderr)
         resumable = v["ivp_resume"] and os.path.exists(partial)
         # a longer (or shorter) -ivp_t_final continues the same trajectory exactly: the only change allowed
         writer = TrajectoryWriter(path, p, meta, options_text, tau, fingerprint(p, v), resume=resumable,

@@ -124,12 +124,12 @@ def check_unknown(db, specs, solver_prefixes=()):
     known = {o.name for o in specs} | PETSC_GENERIC
     bad = [n for n in db.getAll() if n not in known and not n.startswith(tuple(solver_prefixes))]
     if bad:
-        lines = []
+        named = []
         for n in sorted(bad):
             near = difflib.get_close_matches(n, sorted(known), n=1)
-            lines.append(f"  -{n}" + (f"  (did you mean -{near[0]}?)" if near else ""))
+            named.append(f"-{n}" + (f" (did you mean -{near[0]}?)" if near else ""))
         where = f"; solver options go under {', '.join('-' + p for p in solver_prefixes)}" if solver_prefixes else ""
-        raise OptionError("unknown option(s):\n" + "\n".join(lines) + f"\nrun with -help for the list{where}")
+        raise OptionError("unknown option(s): " + ", ".join(named) + f"; run with -help for the list{where}")
 
 
 def check_options_files(argv):

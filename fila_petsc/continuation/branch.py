@@ -63,6 +63,9 @@ def reverses(lam_a, lam_b, lam_c):
     return (lam_c - lam_b) * (lam_b - lam_a) < 0
 
 
+STOPPED_REASON = "stopped by signal"
+
+
 def run_branch(problem, first, settings, writer, say, stop=lambda: False, resumed=()):
     """Continue from `first` (or the resumed points) until the parameter leaves [lo, hi], max_points, a
     corrector failure, or a stop request. Returns the end reason."""
@@ -85,6 +88,8 @@ def run_branch(problem, first, settings, writer, say, stop=lambda: False, resume
         resolved_prev = bool(resumed[-1].get("spectrum_resolved", True))
         count = len(resumed)
         say(f"  resuming at point {count} ({name} = {resumed[-1]['lam']:.6g})")
+        if count > 3 and not lo <= resumed[-1]["lam"] <= hi:
+            return f"left [{lo:g}, {hi:g}]"      # stopped after its last point, before the file was complete
     else:
         values, _ = spectrum_with_margin(problem, first, s["nev"])
         n_prev = problem.unstable(values, first)
@@ -96,7 +101,7 @@ def run_branch(problem, first, settings, writer, say, stop=lambda: False, resume
     pending_fold = None
     while True:
         if stop():
-            return "stopped by signal"
+            return STOPPED_REASON
         if count >= s["max_points"]:
             return f"max points ({s['max_points']})"
         try:

@@ -1,7 +1,7 @@
 """Exclusive claims of work items (an output file, a branch, a grid point), as files next to the results.
 
-A claim PATH.claim is created with O_CREAT | O_EXCL (atomic on POSIX file systems, NFS v3+ included, and
-needing no file locks), records who holds it (host, PID, start time, run token) and is refreshed by a
+A claim PATH.claim is created by a hard link of a fully written private file (atomic on POSIX file
+systems, NFS included, and needing no file locks), records who holds it (host, PID, start time, run token) and is refreshed by a
 heartbeat thread while its holder works. It is stale only when its holder is provably gone: the same host
 and a dead PID, or a heartbeat older than STALE_S. A stale claim is broken under a second exclusive file
 (PATH.claim.break), so two jobs never break and take one claim both; a live claim is never removed by
@@ -39,8 +39,6 @@ class Holder:
 
     def __str__(self):
         i = self.info
-        if not i:
-            return f"a job starting now ({self.path})"
         return (f"{i.get('host', '?')} pid {i.get('pid', '?')} since {i.get('started', '?')} "
                 f"(heartbeat {self.age:.0f} s ago; {self.path})")
 
@@ -48,8 +46,6 @@ class Holder:
         if self.age > STALE_S:
             return True
         i = self.info
-        if not i:                       # created, not yet written: its creator is alive
-            return False
         return i.get("host") == socket.gethostname() and not _alive(int(i.get("pid", -1)))
 
 
@@ -104,15 +100,45 @@ class Claim:
 
 
 def _create(claim_path, token):
-    try:
-        fd = os.open(claim_path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
-    except FileExistsError:
-        return False
+    """Written whole to a private file first, then linked to the claim's name (atomic, and failing if
+    the name exists): a reader never sees a claim without its holder."""
     info = {"host": socket.gethostname(), "pid": os.getpid(), "token": token,
             "started": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
-    with os.fdopen(fd, "w") as fh:
+    private = temporary_name(claim_path)
+    with open(private, "w") as fh:
         fh.write(json.dumps(info))
-    return True
+    try:
+        os.link(private, claim_path)
+        return True
+    except FileExistsError:
+        return False
+    except OSError:                        # a file system without hard links: exclusive creation
+        try:
+            fd = os.open(claim_path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+        except FileExistsError:
+            return False
+        with os.fdopen(fd, "w") as fh:
+            fh.write(json.dumps(info))
+        return True
+    finally:
+        os.remove(private)
+
+
+def temporary_name(path):
+    """A temporary file next to `path`, unique to this process and telling who made it."""
+    return f"{path}.tmp.{socket.gethostname()}.{os.getpid()}"
+
+
+def remove_stale_temporaries(folder):
+    """Temporary files in `folder` left by processes of this host that are gone (a kill while writing)."""
+    host = socket.gethostname()
+    for name in os.listdir(folder):
+        head, sep, tail = name.rpartition(f".tmp.{host}.")
+        if sep and tail.isdigit() and not _alive(int(tail)):
+            try:
+                os.remove(os.path.join(folder, name))
+            except FileNotFoundError:
+                pass
 
 
 def _break_stale(claim_path):
@@ -150,7 +176,7 @@ def acquire(path, token):
         if not holder.stale() or not _break_stale(claim_path):
             return holder
     holder = _holder(claim_path)
-    return holder if holder is not None else Holder(claim_path, {}, 0.0)
+    return holder if holder is not None else Holder(claim_path, {"host": "?", "pid": "?"}, 0.0)
 
 
 def new_token():

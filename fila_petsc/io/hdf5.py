@@ -5,6 +5,8 @@ state; on success the file is renamed to PATH. A killed run leaves PATH.partial,
 `-ivp_resume` continues. Layout: docs/hdf5_layout.md.
 """
 import datetime
+import hashlib
+import io
 import json
 import os
 import platform
@@ -13,6 +15,7 @@ import h5py
 import numpy as np
 
 from .. import __version__
+from .claims import temporary_name
 from .identity import check, differences, dumps
 
 FORMAT = "fila_petsc/trajectory/1"
@@ -94,6 +97,7 @@ class TrajectoryWriter:
         self.path = path
         self.partial = path + ".partial"
         self.N = params.N
+        self._checkpoint, self._slot = None, "a"
         if resume:
             self.fh = self._open_partial(identity, exempt)
             g = self.fh["ivp"]
@@ -130,16 +134,19 @@ class TrajectoryWriter:
             raise StateFileError(f"{self.partial} is unreadable ({err}); it was damaged when its run was killed: "
                                  "remove it to start afresh") from None
         try:
-            if fh.attrs.get("format") != FORMAT or "checkpoint" not in fh:
-                raise StateFileError(f"{self.partial} is not a resumable fila trajectory (format "
-                                     f"{fh.attrs.get('format')!r}, checkpoint {'checkpoint' in fh})")
+            if fh.attrs.get("format") != FORMAT:
+                raise StateFileError(f"{self.partial} is not a fila trajectory (format {fh.attrs.get('format')!r})")
             check(fh.attrs.get("fingerprint"), identity, self.partial, exempt)
             changed = differences(json.loads(fh.attrs["fingerprint"]), identity)
             log = json.loads(fh.attrs.get("resumes", "[]"))
             log.append({"at": datetime.datetime.now(datetime.timezone.utc).isoformat(), "changed": changed})
             fh.attrs["resumes"] = json.dumps(log)
             fh.attrs["fingerprint"] = dumps(identity)
-            self._drop_frames_after(fh, int(fh["checkpoint"].attrs["n"]))
+            self._checkpoint, self._slot = _intact_checkpoint(fh)
+            if self._checkpoint is None:
+                raise StateFileError(f"{self.partial} has no intact checkpoint (its run was killed before the "
+                                     "first one was written whole): remove it to start afresh")
+            self._drop_frames_after(fh, int(self._checkpoint["n"]))
         except BaseException:
             fh.close()
             raise
@@ -156,14 +163,14 @@ class TrajectoryWriter:
                 tr[name].resize(keep, axis=0)
 
     def checkpoint(self):
-        if "checkpoint" not in self.fh:
-            return None
-        g = self.fh["checkpoint"]
-        return {k: g[k][()] for k in g} | dict(g.attrs)
+        """The newest intact checkpoint of a resumed file (None for a new one)."""
+        return self._checkpoint
 
     def append(self, t, step, q, centres, tip, energy, state):
-        """One frame and the integrator's checkpoint; one flush."""
+        """One frame, flushed, then the integrator's checkpoint, flushed: a checkpoint is only ever
+        written after the frames it follows are on disk."""
         self._write([t], [step], [q], [centres], [tip], [energy])
+        self.fh.flush()
         self.save_checkpoint(state)
 
     def extend(self, t, step, q, centres, tip, energy):
@@ -180,17 +187,19 @@ class TrajectoryWriter:
             tr[name][n:] = value
 
     def save_checkpoint(self, state):
-        """Overwrite the checkpoint in place (the file does not grow with it) and flush."""
+        """Write the checkpoint into the older of two slots and flush. A slot is one dataset holding
+        the serialised state after its SHA-256, so a kill while writing it leaves a slot whose digest
+        does not match, and the resume takes the other, one checkpoint older (the file does not grow)."""
+        blob = _pack(state)
         g = self.fh.require_group("checkpoint")
-        for k, v in state.items():
-            if isinstance(v, np.ndarray):
-                if k not in g:
-                    g.create_dataset(k, data=v)
-                else:
-                    g[k][...] = v
-            else:
-                g.attrs[k] = v
+        if self._slot in g:
+            if g[self._slot].shape[0] != len(blob):
+                g[self._slot].resize((len(blob),))
+            g[self._slot][...] = blob
+        else:
+            g.create_dataset(self._slot, data=blob, maxshape=(None,), chunks=True)
         self.fh.flush()
+        self._slot = _other(self._slot)
 
     def finish(self, summary):
         if "checkpoint" in self.fh:
@@ -205,6 +214,42 @@ class TrajectoryWriter:
             self.fh.close()
 
 
+def _pack(state):
+    """The integrator state as bytes: SHA-256 of the payload, then the payload (an .npz of its arrays
+    and scalars, no pickles)."""
+    buf = io.BytesIO()
+    np.savez(buf, **{k: np.asarray(v) for k, v in state.items()})
+    payload = buf.getvalue()
+    return np.frombuffer(hashlib.sha256(payload).digest() + payload, dtype=np.uint8)
+
+
+def _unpack(blob):
+    """The state of a checkpoint slot, or None if it was torn (digest mismatch) or is unreadable."""
+    raw = blob.tobytes()
+    digest, payload = raw[:32], raw[32:]
+    if hashlib.sha256(payload).digest() != digest:
+        return None
+    with np.load(io.BytesIO(payload), allow_pickle=False) as z:
+        return {k: (z[k].item() if z[k].ndim == 0 else z[k]) for k in z.files}
+
+
+def _other(slot):
+    return "b" if slot == "a" else "a"
+
+
+def _intact_checkpoint(fh):
+    """(the newest intact checkpoint or None, the slot the next one goes to)."""
+    best, slot = None, "a"
+    for name in ("a", "b"):
+        try:
+            state = _unpack(fh["checkpoint"][name][()]) if f"checkpoint/{name}" in fh else None
+        except (OSError, ValueError, KeyError):
+            state = None
+        if state is not None and (best is None or state["n"] > best["n"]):
+            best, slot = state, _other(name)
+    return best, slot
+
+
 POINTS_FORMAT = "fila_petsc/points/1"
 
 
@@ -214,7 +259,7 @@ def write_points(path, command, tau, options_text, points, summary, identity=Non
     Each point: {"params": FilamentParams, "attrs": {...}, "data": {name: array}}; the first point's
     state is also stored as /state/q so the file can start another run (-..._init_file).
     identity: the run's fingerprint, for a file that a rerun may skip as finished."""
-    tmp = f"{path}.tmp{os.getpid()}"         # one per writer: two jobs never write one temporary file
+    tmp = temporary_name(path)                # one per writer: two jobs never write one temporary file
     with h5py.File(tmp, "w") as fh:
         fh.attrs["format"] = POINTS_FORMAT
         fh.attrs["command"] = command

@@ -10,6 +10,7 @@ import os
 import h5py
 import numpy as np
 
+from .claims import temporary_name
 from .hdf5 import versions
 
 FORMAT = "fila_petsc/phase_map/1"
@@ -21,7 +22,7 @@ COLUMNS = {"kappa0": "rad", "beta": "-", "f": "K_B/L^2", "confidence": "-", "per
 def write_map(path, rows, swept, options_text, settings, complete):
     """rows: dicts with the COLUMNS keys plus 'label' and 'point_file'; swept: names of the grid axes;
     complete: every grid point is in rows (a stopped run writes the map of its finished points)."""
-    tmp = path + ".tmp"
+    tmp = temporary_name(path)
     with h5py.File(tmp, "w") as fh:
         fh.attrs["format"] = FORMAT
         fh.attrs["created"] = datetime.datetime.now(datetime.timezone.utc).isoformat()
