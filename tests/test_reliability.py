@@ -206,3 +206,33 @@ def test_every_rank_exits_when_some_have_no_work(tmp_path, command, args):
         assert not list(tmp_path.rglob("*.claim"))
     finally:
         os.chdir(cwd)
+
+
+def test_a_torn_checkpoint_is_never_resumed_from(tmp_path):
+    # a SIGKILL while a checkpoint is written tears that slot: its digest fails, the other slot (one
+    # checkpoint older) is used and the frames after it are dropped, to be written again
+    from fila_petsc.io.hdf5 import TrajectoryWriter
+    from fila_petsc.model.params import FilamentParams
+    p = FilamentParams(N=3)
+    path = str(tmp_path / "t.h5")
+    identity = {"code": '"test"'}
+    w = TrajectoryWriter(path, p, {}, "", 1.0, identity)
+    for n in (10, 20):
+        q = np.full((3, 4), float(n))
+        w.append(float(n), n, q, np.zeros((3, 3)), np.zeros(3), 0.0, {"n": n, "t": float(n), "q": q})
+    w.close()
+    with h5py.File(path + ".partial", "a") as fh:
+        assert sorted(fh["checkpoint"]) == ["a", "b"]
+        torn = fh["checkpoint/b"][()]
+        torn[-3] ^= 0xFF
+        fh["checkpoint/b"][...] = torn
+    w = TrajectoryWriter(path, p, {}, "", 1.0, identity, resume=True)
+    ck = w.checkpoint()
+    assert ck["n"] == 10 and np.array_equal(ck["q"], np.full((3, 4), 10.0))
+    assert list(w.fh["trajectory/step"][()]) == [10]
+    w.close()
+    with h5py.File(path + ".partial", "a") as fh:        # both torn: refused, naming the file
+        for slot in ("a", "b"):
+            fh[f"checkpoint/{slot}"][0] ^= 0xFF
+    with pytest.raises(ValueError, match="no intact checkpoint"):
+        TrajectoryWriter(path, p, {}, "", 1.0, identity, resume=True)

@@ -15,7 +15,7 @@ from ..continuation.branch import STOPPED_REASON, run_branch
 from ..continuation.problems import PARAMS, PeriodicBranch, SteadyBranch
 from ..io.branch_file import BranchWriter, read_branch, stored_fingerprint
 from ..io.hdf5 import StateFileError
-from ..io.identity import check, fingerprint, solver_options
+from ..io.identity import IdentityMismatch, check, fingerprint, solver_options
 from ..model.filament import Filament
 from ..model.tau import relaxation_time
 from ..states.orbit import solve_orbit
@@ -246,8 +246,8 @@ def run(plist, v, options_text, world):
 
 
 def run_one(p, v, path, options_text, say, stop, identity, claim):
-    """One branch into `path`; returns 1 if it ended in an error before its first point (nothing of it
-    is left on disk then)."""
+    """One branch into `path`; returns 1 if it could not start: its partial file made with other
+    settings or damaged (left as it is), or no first point (nothing of it is left on disk then)."""
     from ..states.steady import SolveFailure
     kind = v["cont_branch"]
     problem = (SteadyBranch(p, v["cont_param"], nev=v["cont_nev"]) if kind == "steady"
@@ -260,7 +260,11 @@ def run_one(p, v, path, options_text, say, stop, identity, claim):
             "hopf_mode": v["cont_hopf_mode"]}
     if np.isfinite(s["bound"]):          # only when set: NaN is no value to store
         meta["bound"] = s["bound"]
-    writer = BranchWriter(path, meta, p, options_text, relaxation_time(p), identity, RESUMABLE_CHANGES)
+    try:
+        writer = BranchWriter(path, meta, p, options_text, relaxation_time(p), identity, RESUMABLE_CHANGES)
+    except (IdentityMismatch, StateFileError) as err:          # this branch ends alone, the others go on
+        print(f"fila continue: error: {err}", file=sys.stderr)
+        return 1
     try:
         resumed = writer.resumed_points
         t0 = time.perf_counter()

@@ -10,8 +10,8 @@ import os
 import h5py
 import numpy as np
 
-from .hdf5 import StateFileError, versions
-from .identity import check, dumps
+from .hdf5 import open_partial, versions
+from .identity import dumps
 
 FORMAT = "fila_petsc/branch/1"
 
@@ -48,16 +48,8 @@ class BranchWriter:
         fh.flush()
 
     def _open_partial(self, identity, exempt):
+        fh = open_partial(self.partial, FORMAT, identity, exempt)
         try:
-            fh = h5py.File(self.partial, "a")
-        except OSError as err:
-            raise StateFileError(f"{self.partial} is unreadable ({err}); it was damaged when its run was killed: "
-                                 "remove it to compute the branch afresh") from None
-        try:
-            if fh.attrs.get("format") != FORMAT or "points_done" not in fh.attrs:
-                raise StateFileError(f"{self.partial} is not a resumable fila branch (format "
-                                     f"{fh.attrs.get('format')!r}): remove it or write to another -o")
-            check(fh.attrs.get("fingerprint"), identity, self.partial, exempt)
             fh.attrs["fingerprint"] = dumps(identity)
             done = int(fh.attrs["points_done"])
             for k in sorted(fh["points"]):

@@ -88,6 +88,25 @@ def stored_params(path):
     return {}
 
 
+def open_partial(path, fmt, identity, exempt):
+    """A stopped run's PATH.partial opened to resume it, after checking that it is readable, of format
+    `fmt` and made with the same settings (io/identity.py) outside `exempt`."""
+    try:
+        fh = h5py.File(path, "a")
+    except OSError as err:
+        raise StateFileError(f"{path} is unreadable ({err}); it was damaged when its run was killed: remove it "
+                             "to compute it afresh") from None
+    try:
+        if fh.attrs.get("format") != fmt:
+            raise StateFileError(f"{path} is not a resumable {fmt} file (format {fh.attrs.get('format')!r}): "
+                                 "remove it or write to another -o")
+        check(fh.attrs.get("fingerprint"), identity, path, exempt)
+    except BaseException:
+        fh.close()
+        raise
+    return fh
+
+
 class TrajectoryWriter:
     """Appends frames to PATH.partial; `finish` renames it to PATH."""
 
@@ -128,24 +147,17 @@ class TrajectoryWriter:
             tr[name].attrs["unit"] = UNITS.get(name, "-")
 
     def _open_partial(self, identity, exempt):
+        fh = open_partial(self.partial, FORMAT, identity, exempt)
         try:
-            fh = h5py.File(self.partial, "a")
-        except OSError as err:
-            raise StateFileError(f"{self.partial} is unreadable ({err}); it was damaged when its run was killed: "
-                                 "remove it to start afresh") from None
-        try:
-            if fh.attrs.get("format") != FORMAT:
-                raise StateFileError(f"{self.partial} is not a fila trajectory (format {fh.attrs.get('format')!r})")
-            check(fh.attrs.get("fingerprint"), identity, self.partial, exempt)
+            self._checkpoint, self._slot = _intact_checkpoint(fh)
+            if self._checkpoint is None:
+                raise StateFileError(f"{self.partial} has no intact checkpoint (its run was killed before the "
+                                     "first one was written whole): remove it to start afresh")
             changed = differences(json.loads(fh.attrs["fingerprint"]), identity)
             log = json.loads(fh.attrs.get("resumes", "[]"))
             log.append({"at": datetime.datetime.now(datetime.timezone.utc).isoformat(), "changed": changed})
             fh.attrs["resumes"] = json.dumps(log)
             fh.attrs["fingerprint"] = dumps(identity)
-            self._checkpoint, self._slot = _intact_checkpoint(fh)
-            if self._checkpoint is None:
-                raise StateFileError(f"{self.partial} has no intact checkpoint (its run was killed before the "
-                                     "first one was written whole): remove it to start afresh")
             self._drop_frames_after(fh, int(self._checkpoint["n"]))
         except BaseException:
             fh.close()
