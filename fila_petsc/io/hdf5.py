@@ -149,7 +149,7 @@ class TrajectoryWriter:
     def _open_partial(self, identity, exempt):
         fh = open_partial(self.partial, FORMAT, identity, exempt)
         try:
-            self._checkpoint, self._slot = _intact_checkpoint(fh)
+            self._checkpoint, self._slot = intact_checkpoint(fh)
             if self._checkpoint is None:
                 raise StateFileError(f"{self.partial} has no intact checkpoint (its run was killed before the "
                                      "first one was written whole): remove it to start afresh")
@@ -249,7 +249,7 @@ def _other(slot):
     return "b" if slot == "a" else "a"
 
 
-def _intact_checkpoint(fh):
+def intact_checkpoint(fh):
     """(the newest intact checkpoint or None, the slot the next one goes to)."""
     best, slot = None, "a"
     for name in ("a", "b"):
