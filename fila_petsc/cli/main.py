@@ -85,7 +85,7 @@ def _command(PETSc, world, name, rest):
         check_unknown(db, cmd.OPTIONS, cmd.SOLVER_PREFIXES)
         values = read_options(db, cmd.OPTIONS, cmd.SWEEPABLE)
         taken = inherit_model(values, db, cmd.INIT_FILE) if cmd.INIT_FILE else []
-        check_size(values)
+        size_note = check_size(values)
         plist = model_params_list(values)
         cmd.validate(values, plist)
         outputs(values)
@@ -94,6 +94,8 @@ def _command(PETSc, world, name, rest):
         if rank0:
             print(f"fila {name}: {err}", file=sys.stderr)
         return 2
+    if size_note and rank0:
+        print(f"fila {name}: {size_note}", file=sys.stderr, flush=True)
     if taken and rank0 and not values["quiet"]:
         print(f"fila {name}: from {values[cmd.INIT_FILE]}: " +
               ", ".join(f"-{k} {v}" for k, v in taken) + " (not given here)", flush=True)

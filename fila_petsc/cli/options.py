@@ -59,6 +59,7 @@ ACCURACY_OPTION = Opt("accuracy", float, 1e-10, "rad/tau (steady)", "(0, 1e-3]",
 
 MAX_POINTS = 100_000         # parameter points of one run
 MEMORY_FRACTION = 0.5        # of the machine's memory that one state's dense mobility may take
+LARGE_N = 200                # above this, the run states its memory and cost before it starts
 
 
 class OptionError(ValueError):
@@ -162,7 +163,8 @@ def check_options_files(argv):
 
 def check_size(values):
     """Refuse a parameter grid or a filament so large that the run could not finish on this machine,
-    with the estimate, before any memory is spent on it."""
+    with the estimate, before any memory is spent on it; for a large one that fits, return a line that
+    states the estimate (else None)."""
     count = 1
     for k, v in values.items():
         if k.startswith("fil_") and isinstance(v, list):
@@ -180,6 +182,11 @@ def check_size(values):
         raise OptionError(f"-fil_N {N} needs about {need / 2**30:.1f} GiB for the dense mobility of one state "
                           f"(this machine has {have / 2**30:.1f} GiB): allowed N <= "
                           f"{int((MEMORY_FRACTION * have / 24) ** 0.5 / 6)}")
+    if N > LARGE_N:
+        # the dense mobility solve is O(N^3): the cost of one right-hand side against the default N = 20
+        return (f"-fil_N {N}: about {need / 2**30:.2g} GiB, and each right-hand side costs about "
+                f"{(N / 20) ** 3:.3g} times that of N = 20 (dense mobility, O(N^3))")
+    return None
 
 
 def model_params(values):
