@@ -133,7 +133,7 @@ def remove_stale_temporaries(folder):
     """Temporary files in `folder` left by processes of this host that are gone (a kill while writing)."""
     host = socket.gethostname()
     for name in os.listdir(folder):
-        head, sep, tail = name.rpartition(f".tmp.{host}.")
+        _, sep, tail = name.rpartition(f".tmp.{host}.")
         if sep and tail.isdigit() and not _alive(int(tail)):
             try:
                 os.remove(os.path.join(folder, name))
