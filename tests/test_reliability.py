@@ -127,6 +127,12 @@ def test_bad_input_is_one_line_before_any_work(tmp_path, args, words):
     one_line_error(res, *words)
 
 
+def test_options_read_only_when_a_solve_ends_are_not_called_unused():
+    # viewers and reasons are read at the end of a solve, after the check before work: still accepted
+    res = run_fila("steady", "-fil_f", 5, "-steady_snes_converged_reason", "-quiet")
+    assert res.returncode == 0 and "converged due to" in res.stdout, res.stderr
+
+
 def test_bad_options_files_are_one_line(tmp_path):
     garbage = tmp_path / "garbage.opts"
     garbage.write_text("-fil_f 5\nthis is not an option\n")

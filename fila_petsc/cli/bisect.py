@@ -17,7 +17,7 @@ from ..model.tau import relaxation_time
 from ..states.steady import SolveFailure
 from . import orbit
 from .checks import state_file
-from .ivp import acquire_output
+from .farm import acquire_output
 from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, Opt, OptionError
 
 PERIODIC = ("whirling", "in-plane beating", "off-plane beating", "P1", "P2")

@@ -237,12 +237,10 @@ def run(plist, v, options_text, world):
                                                                               flush=True))
         failures += run_one(plist[k], v, paths[k], options_text, say, stop, identities[k], claim)
     failures = world.allreduce(failures)            # also waits for every rank's branches
-    elsewhere = farm.unfinished_elsewhere()
-    for k, who in elsewhere.items():
-        print(f"fila continue: branch {k} ({paths[k]}) is being computed by another job: {who}", file=sys.stderr)
+    elsewhere = farm.unfinished_elsewhere(lambda k: f"fila continue: branch {k} ({paths[k]})")
     if stop.requested:
         return STOPPED
-    return 1 if failures else BUSY if world.bcast(bool(elsewhere), root=0) else 0
+    return 1 if failures else BUSY if elsewhere else 0
 
 
 def run_one(p, v, path, options_text, say, stop, identity, claim):

@@ -4,6 +4,7 @@ this job and of any other job on the same outputs by exclusive claims (io/claims
 A rank takes the next item that is neither finished (its file exists) nor claimed, so cheap and expensive
 items balance; an item another live job holds is left to it and reported at the end."""
 import os
+import sys
 
 from ..io.claims import Claim, acquire, new_token, remove_stale_temporaries
 from ..io.hdf5 import StateFileError
@@ -11,6 +12,18 @@ from ..io.identity import IdentityMismatch
 from .options import OptionError
 
 BUSY = 75          # exit status (sysexits' EX_TEMPFAIL): work another live job holds is left to it
+
+
+class OutputBusy(RuntimeError):
+    """Another live job holds the claim of this output."""
+
+
+def acquire_output(path):
+    """The claim of an output file that one job writes at a time (its .partial included)."""
+    claim = acquire(path, new_token())
+    if not isinstance(claim, Claim):
+        raise OutputBusy(f"-o {path} is being written by another job: {claim}")
+    return claim
 
 
 class Farm:
@@ -59,11 +72,14 @@ class Farm:
             finally:
                 claim.release()
 
-    def unfinished_elsewhere(self):
-        """On rank 0: {item: holder} of the items another job held and that are still not finished
+    def unfinished_elsewhere(self, label):
+        """The items another job held and that are still not finished, said on rank 0 as
+        `label(k) is being computed by another job: holder`; returns their count on every rank
         (collective: every rank calls it)."""
         parts = self.world.gather(self.held_elsewhere, root=0)
-        if self.world.Get_rank() != 0:
-            return {}
-        held = {k: h for part in parts for k, h in part.items()}
-        return {k: h for k, h in sorted(held.items()) if not os.path.exists(self.paths[k])}
+        held = {}
+        if self.world.Get_rank() == 0:
+            held = {k: h for part in parts for k, h in part.items() if not os.path.exists(self.paths[k])}
+            for k, who in sorted(held.items()):
+                print(f"{label(k)} is being computed by another job: {who}", file=sys.stderr)
+        return self.world.bcast(len(held), root=0)

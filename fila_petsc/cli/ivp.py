@@ -7,13 +7,13 @@ import time
 import numpy as np
 
 from ..integrate.bdf2 import BDF2Integrator
-from ..io.claims import Claim, acquire, new_token
 from ..io.hdf5 import StateFileError, TrajectoryWriter, versions
 from ..io.identity import fingerprint
 from ..model.filament import Filament
 from ..model.tau import relaxation_time
 from ..states.steady import steady_from_rest
 from .checks import state_file
+from .farm import acquire_output
 from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, Opt, OptionError
 from .signals import STOPPED, stop_request
 
@@ -37,10 +37,6 @@ OPTIONS = MODEL_OPTIONS + IVP_OPTIONS + OUTPUT_OPTIONS
 HELP_GROUPS = [("model", MODEL_OPTIONS), ("integrator", IVP_OPTIONS), ("output", OUTPUT_OPTIONS)]
 SWEEPABLE, SOLVER_PREFIXES = (), ()
 INIT_FILE = "ivp_init_file"
-
-
-class OutputBusy(RuntimeError):
-    """Another live job holds the claim of this output."""
 
 
 def validate(v, plist):
@@ -99,14 +95,6 @@ def run_ivp(p, v, options_text, out=sys.stdout):
     finally:
         if claim is not None:
             claim.release()
-
-
-def acquire_output(path):
-    """The claim of an output file that one job writes at a time (its .partial included)."""
-    claim = acquire(path, new_token())
-    if not isinstance(claim, Claim):
-        raise OutputBusy(f"-o {path} is being written by another job: {claim}")
-    return claim
 
 
 def _run(p, v, options_text, out, claim):

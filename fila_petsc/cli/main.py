@@ -71,8 +71,7 @@ def main(argv=None):
 def _command(PETSc, world, name, rest):
     cmd = importlib.import_module(f".{MODULES[name]}", __package__)   # after PETSc has its options
     from ..states.steady import SolveFailure
-    from .farm import BUSY
-    from .ivp import OutputBusy
+    from .farm import BUSY, OutputBusy
     from .solver_options import check_solver_options
     from .checks import inherit_model, outputs
     rank0 = world.Get_rank() == 0

@@ -171,7 +171,7 @@ def run_points(command, plist, v, options_text, world, say):
         point, s = point_record(rec)
         claim.verify()
         write_points(paths[k], command, rec["tau"], options_text, [point], s, identities[k])
-    elsewhere = farm.unfinished_elsewhere()
+    elsewhere = farm.unfinished_elsewhere(lambda k: f"fila {command}: point {k} ({paths[k]})")
     if rank != 0:
         return None, (STOPPED if stop.requested else 0)
     points, summaries = [], []
@@ -181,8 +181,6 @@ def run_points(command, plist, v, options_text, world, say):
             pt["params"] = FilamentParams(**pt["params"])
             points.append(pt)
             summaries.append(json.loads(pt["attrs"]["summary"]))
-    for k, who in elsewhere.items():
-        print(f"fila {command}: point {k} is being computed by another job: {who}", file=sys.stderr)
     if len(points) < len(plist):
         say(f"fila {command}: {len(points)}/{len(plist)} points finished in {folder}; rerun the same command "
             "to complete them")

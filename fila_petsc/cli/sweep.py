@@ -9,7 +9,6 @@ skips every finished point; rank 0 rebuilds the phase map PATH from the point fi
 import dataclasses
 import json
 import os
-import sys
 import time
 
 import h5py
@@ -193,7 +192,7 @@ def run(plist, v, options_text, world):
                   flush=True)
     wall = time.perf_counter() - wall0
     counts = world.gather((done_here, simulated, wall), root=0)       # also waits for every rank
-    elsewhere = farm.unfinished_elsewhere()
+    elsewhere = farm.unfinished_elsewhere(lambda k: f"fila sweep: point {k} ({paths[k]})")
     if rank != 0:
         return STOPPED if stop.requested else 0
     rows = [point_row(path, ident, criteria) for path, ident in zip(paths, identities) if os.path.exists(path)]
@@ -217,8 +216,6 @@ def run(plist, v, options_text, world):
     if not v["quiet"]:
         print(f"fila sweep: {len(rows)}/{len(plist)} points ({computed} computed in this run, "
               f"{summary['unsettled']} unsettled) in {wall:.1f} s on {size} rank(s); {labels}; wrote {v['o']}")
-    for k, who in elsewhere.items():
-        print(f"fila sweep: point {k} is being computed by another job: {who}", file=sys.stderr)
     if stop.requested:
         return STOPPED
     return BUSY if elsewhere else 0
