@@ -14,28 +14,38 @@ def _add_candidates(env, pattern):
             sys.path.append(site)
 
 
-def import_petsc(argv=None):
-    """Initialise petsc4py with argv (PETSc options; none by default) and return the PETSc module.
-
-    The first call decides: the `fila` command makes it with its options before importing any solver
-    module; library users who want command-line options call import_petsc(sys.argv) first."""
+def initialize(argv):
+    """Initialise petsc4py with argv (the PETSc options) and return the PETSc module: the entry point's
+    first step, before any solver exists. The first initialisation decides."""
     try:
         import petsc4py
     except ImportError:
         _add_candidates("PETSC_DIR", "/usr/lib/petscdir/petsc*/*-real")
         import petsc4py
-    petsc4py.init(argv if argv is not None else sys.argv[:1])
+    petsc4py.init(argv)
     from petsc4py import PETSc
     return PETSc
 
 
-def import_slepc():
+def petsc():
+    """The PETSc module; initialised without options if no entry point did (library use: call
+    initialize(sys.argv) first to pass options)."""
+    PETSc = sys.modules.get("petsc4py.PETSc")
+    return PETSc if PETSc is not None else initialize(sys.argv[:1])
+
+
+def slepc():
+    """The SLEPc module, initialised after PETSc (which holds the options)."""
+    SLEPc = sys.modules.get("slepc4py.SLEPc")
+    if SLEPc is not None:
+        return SLEPc
+    petsc()
     try:
         import slepc4py
     except ImportError:
         _add_candidates("SLEPC_DIR", "/usr/lib/slepcdir/slepc*/*-real")
         import slepc4py
-    slepc4py.init(sys.argv[:1])    # PETSc is initialised first, with the options (import_petsc)
+    slepc4py.init(sys.argv[:1])
     from slepc4py import SLEPc
     return SLEPc
 
@@ -48,7 +58,7 @@ def finalize(world):
     spectra), and the others waited in MPI_Finalize forever. petsc4py's and slepc4py's own finalizers
     then find the work done."""
     import gc
-    from petsc4py import PETSc
+    PETSc = petsc()
     gc.collect()
     PETSc.garbage_cleanup(PETSc.COMM_WORLD)
     PETSc.garbage_cleanup(PETSc.COMM_SELF)
@@ -71,7 +81,7 @@ def unused_options():
     PetscOptionsLeftGet is called through ctypes: petsc4py 3.18 has no wrapper for it, while the C
     function has the same signature from PETSc 3.7 to current releases."""
     import ctypes
-    from petsc4py import PETSc
+    PETSc = petsc()
     lib = ctypes.CDLL(_loaded_library("libpetsc"))
     int_t = ctypes.c_int64 if PETSc.IntType().itemsize == 8 else ctypes.c_int32
     n, names, values = int_t(), ctypes.POINTER(ctypes.c_char_p)(), ctypes.POINTER(ctypes.c_char_p)()

@@ -4,30 +4,27 @@ import time
 
 import numpy as np
 
-from fila_petsc.cli.states import jacobian_operator
-from fila_petsc.model.filament import Filament
-from fila_petsc.model.params import FilamentParams
-from fila_petsc.model.tau import relaxation_time
-from fila_petsc.spectra.dense import dense_jacobian, sorted_eig
-from fila_petsc.spectra.eps import PETSc, eigensolve
-from fila_petsc.states.orbit import solve_orbit
-from fila_petsc.states.steady import SolveFailure, make_shell, steady_from_rest
 from fila_petsc.integrate.bdf2 import BDF2Integrator
+from fila_petsc.model.params import FilamentParams
+from fila_petsc.petsc_env import petsc
+from fila_petsc.problems.periodic import PeriodicProblem
+from fila_petsc.problems.steady import SteadyProblem
+from fila_petsc.solvers.newton import SolveFailure
+from fila_petsc.spectra.steady import dense_spectrum, rightmost
+from fila_petsc.states.orbit import solve_orbit
+from fila_petsc.states.steady import steady_from_rest
 
 
 def spectra(p, nev=6):
-    fil, tau = Filament(p), relaxation_time(p)
+    problem = SteadyProblem(p)
+    fil = problem.filament()
     t0 = time.perf_counter()
-    q, info = steady_from_rest(fil, tau)
+    q, info = steady_from_rest(problem)
     t_state = time.perf_counter() - t0
-    ctx = jacobian_operator(fil, q, tau, 2e-4)
-    eye = np.eye(fil.ndof)
-    wd, _ = sorted_eig(dense_jacobian(lambda j: ctx.apply(eye[j]), fil.ndof))
+    wd, _ = dense_spectrum(problem, fil, q)
     out = {"state_s": t_state, "residual": info["residual"], "dense": wd[:nev]}
     for tr in ("plain", "sinvert"):
-        J = make_shell(ctx, fil.ndof, PETSc.COMM_SELF)
-        w, _, inf = eigensolve(J, nev, "real", transform=tr, target=max(10.0, wd[0].real + 10))
-        J.destroy()
+        w, _, inf = rightmost(problem, fil, q, nev, transform=tr, target=max(10.0, wd[0].real + 10))
         k = min(len(w), nev)
         out[tr] = (w[:k], inf["wall_s"], inf["iterations"],
                    float(np.max(np.abs(w[:k] - wd[:k]) / np.abs(wd[:k]))) if k else np.nan)
@@ -57,7 +54,9 @@ def main():
 
     print("### A deliberately poor orbit guess (whirling at (0, 1, 40))\n")
     p = FilamentParams(f=40)
-    fil, tau = Filament(p), relaxation_time(p)
+    problem = PeriodicProblem(p, steps=200)
+    fil, tau = problem.filament(), problem.tau
+    PETSc = petsc()
     rng = np.random.default_rng(1)
     kick = 0.1 * p.KB / p.L**2 * rng.standard_normal((p.N, 3))
     kick[0] = 0
@@ -71,7 +70,7 @@ def main():
             PETSc.Options().setValue("orbit_snes_type", snes_type)
             t0 = time.perf_counter()
             try:
-                q, T, info = solve_orbit(fil, integ.q, T0, tau, steps=200, max_it=25)
+                q, T, info = solve_orbit(problem, integ.q, T0, max_it=25)
                 what = (f"converged in {info['iterations']} Newton steps, T = {T:.6f} τ, |R| = "
                         f"{info['residual']:.1e}, amplitude {np.linalg.norm(fil.difference(q, fil.upright())):.3f} rad")
             except SolveFailure as err:

@@ -17,11 +17,11 @@ import time
 
 import numpy as np
 
-from fila_petsc.cli.orbit import initial_guess
-from fila_petsc.model.filament import Filament
 from fila_petsc.model.params import FilamentParams
-from fila_petsc.model.tau import relaxation_time
+from fila_petsc.problems.periodic import PeriodicProblem
+from fila_petsc.solvers.accuracy import Accuracy
 from fila_petsc.spectra.floquet import multipliers
+from fila_petsc.states.guess import initial_guess
 from fila_petsc.states.orbit import solve_orbit
 
 CASES = {
@@ -45,11 +45,12 @@ def leading_exponent(mu, T):
     return float(np.log(abs(z)) / T)
 
 
-def measure(fil, tau, q, T, steps, accuracy):
+def measure(p, q, T, steps, accuracy):
+    problem = PeriodicProblem(p, steps=steps, accuracy=Accuracy(accuracy))
     t0 = time.perf_counter()
-    q, T, info = solve_orbit(fil, q, T, tau, steps=steps, accuracy=accuracy)
+    q, T, info = solve_orbit(problem, q, T)
     t1 = time.perf_counter()
-    mu, _, _ = multipliers(fil, q, T, tau, steps=steps, inner_tol=accuracy / 100, nev=6)
+    mu, _, _ = multipliers(problem, q, T, nev=6)
     t2 = time.perf_counter()
     return q, T, {"steps": steps, "accuracy": accuracy, "period": T, "exponent": leading_exponent(mu, T),
                   "trivial_error": float(min(abs(z - 1) for z in mu)), "orbit_s": t1 - t0, "floquet_s": t2 - t1,
@@ -57,12 +58,11 @@ def measure(fil, tau, q, T, steps, accuracy):
 
 
 def study(name, p, extra, steps_list, accuracies):
-    fil, tau = Filament(p), relaxation_time(p)
     with tempfile.TemporaryDirectory() as d:
         q, T = ivp_guess(p, extra, d)
     rows = []
     for steps in steps_list:
-        q, T, row = measure(fil, tau, q, T, steps, 1e-10)
+        q, T, row = measure(p, q, T, steps, 1e-10)
         rows.append(row)
         print(f"  {name}: {steps} steps, T = {T:.9f}, exponent {row['exponent']:+.6f}", flush=True)
     a, b = rows[-2], rows[-1]
@@ -74,7 +74,7 @@ def study(name, p, extra, steps_list, accuracies):
     q200 = None
     for acc in accuracies:
         q0 = q if q200 is None else q200
-        q200, _, row = measure(fil, tau, q0, rows[2]["period"], steps_list[2], acc)
+        q200, _, row = measure(p, q0, rows[2]["period"], steps_list[2], acc)
         acc_rows.append(row)
     best = acc_rows[-1]
     for r in acc_rows:

@@ -4,7 +4,7 @@ import pytest
 
 from fila_petsc.attractors.classify import classify
 from fila_petsc.attractors.settle import SettleSettings, settle
-from fila_petsc.cli.ivp import perturbation_forces
+from fila_petsc.integrate.forcing import perturbation_forces
 from fila_petsc.model.filament import Filament
 from fila_petsc.model.params import FilamentParams
 from fila_petsc.model.tau import relaxation_time

@@ -119,13 +119,11 @@ def test_bifurcations_are_not_located_among_unresolved_multipliers(tmp_path):
     assert sp == [] and not any(p["spectrum_resolved"] for p in pts)
     assert all(p["n_unstable"] > 0 for p in pts)
     # independent of the guard: a 100 times smaller step gives far larger multipliers (not converged in it)
-    from fila_petsc.model.filament import Filament
     from fila_petsc.model.params import FilamentParams
-    from fila_petsc.model.tau import relaxation_time
+    from fila_petsc.problems.periodic import PeriodicProblem
     from fila_petsc.spectra.floquet import multipliers
     prm = FilamentParams(kappa0=K3, f=float(pts[0]["lam"]))
-    mu, _, _ = multipliers(Filament(prm), pts[0]["q"], float(pts[0]["T"]), relaxation_time(prm), steps=100,
-                           h=1e-6, nev=4)
+    mu, _, _ = multipliers(PeriodicProblem(prm, steps=100), pts[0]["q"], float(pts[0]["T"]), h=1e-6, nev=4)
     assert np.abs(mu).max() > 10 * np.abs(pts[0]["eigenvalues"]).max()
 
 
@@ -139,43 +137,30 @@ def test_bad_continuation_input():
 class FakeOrbitBranch:
     """An orbit 'branch' whose spectrum is given: to test the choice of the critical Floquet vector."""
 
-    def __init__(self, fil, mu, V):
-        self.fil, self.mu, self.V, self.nev = fil, np.asarray(mu), np.asarray(V), 6
-
-    def filament(self, lam):
-        return self.fil
+    def __init__(self, problem, mu, V):
+        self.problem, self.mu, self.V, self.nev = problem, np.asarray(mu), np.asarray(V), 6
 
     def spectrum(self, point, nev=None):
         return self.mu, self.V
 
 
 def test_branch_switch_direction_avoids_the_symmetries():
-    from fila_petsc.cli.continue_ import null_direction
-    from fila_petsc.cli.options import OptionError
-    from fila_petsc.spectra.floquet import symmetry_directions
-    from fila_petsc.model.filament import Filament
+    from fila_petsc.continuation.switching import BranchSwitchError, null_direction
     from fila_petsc.model.params import FilamentParams
-    fil = Filament(FilamentParams(f=40.0))
+    from fila_petsc.problems.periodic import PeriodicProblem
+    problem = PeriodicProblem(FilamentParams(f=40.0))
+    fil = problem.filament()
     rng = np.random.default_rng(3)
     q = fil.perturb(fil.upright(), 0.1 * rng.standard_normal(fil.ndof))
-    flow, rotation = symmetry_directions(fil, q)                   # isotropic 3D: time shift and rotation
+    flow, rotation = problem.symmetry_directions(fil, q)          # isotropic 3D: time shift and rotation
     critical = rng.standard_normal(fil.ndof)
     critical -= (critical @ flow) * flow + (critical @ rotation) * rotation
     V = np.column_stack([flow, rotation, critical, rng.standard_normal(fil.ndof)])
     point = {"q": q, "T": 0.4, "lam": 40.0}
-    x = null_direction(FakeOrbitBranch(fil, [1.0005, 1.0, 1.003, 0.5], V), point)
+    x = null_direction(FakeOrbitBranch(problem, [1.0005, 1.0, 1.003, 0.5], V), point)
     assert abs(abs(x @ critical) / np.linalg.norm(critical) - 1) < 1e-12
-    with pytest.raises(OptionError, match="drift along the symmetry"):
-        null_direction(FakeOrbitBranch(fil, [1.0005, 1.0, 0.5, 0.4], V), point)
-
-
-class ScriptedOrbitBranch:
-    """Only what the classification of a located bifurcation asks of a periodic branch."""
-    kind = "periodic"
-
-    def nontrivial(self, values, point):
-        values = np.asarray(values)
-        return np.delete(values, np.argmin(np.abs(values - 1)))
+    with pytest.raises(BranchSwitchError, match="drift along the symmetry"):
+        null_direction(FakeOrbitBranch(problem, [1.0005, 1.0, 0.5, 0.4], V), point)
 
 
 @pytest.mark.parametrize("mu, turned_back, change, expected", [
@@ -188,25 +173,26 @@ class ScriptedOrbitBranch:
     ([1.0, 0.97 - 0.2j, 0.97 + 0.2j, -0.998, 0.3], False, 1, "period doubling"),
 ])
 def test_classification_of_periodic_bifurcations(mu, turned_back, change, expected):
-    from fila_petsc.continuation.branch import classify
-    kind, k = classify(ScriptedOrbitBranch(), mu, {}, turned_back, change)
+    from fila_petsc.continuation.branches import periodic_bifurcation
+    values = np.asarray(mu)
+    nontrivial = np.delete(values, np.argmin(np.abs(values - 1)))        # one trivial multiplier
+    kind, k = periodic_bifurcation(values, nontrivial, turned_back, change)
     assert kind == expected and abs(abs(mu[k]) - 1) < 0.4
 
 
 def test_a_corrector_trial_beyond_the_parameter_range_is_a_failed_step():
     # Newton trials can wander far (kappa0 = -16 was seen): a step to halve, not a bad option ending the run
     from fila_petsc.continuation.arclength import CorrectorFailure, correct
-    from fila_petsc.continuation.problems import SteadyBranch
     from fila_petsc.model.filament import Filament
     from fila_petsc.model.params import FilamentParams
+    from fila_petsc.problems.steady import SteadyProblem
     prm = FilamentParams(kappa0=1.0, f=10.0)
-    problem = SteadyBranch(prm, "kappa0")
-    problem.lam_scale = 1.0
+    problem = SteadyProblem(prm, "kappa0")
     base = {"q": Filament(prm).upright(), "T": None, "lam": 1.0}
     X_pred = np.append(np.zeros(problem.nu), 100.0)                   # kappa0 = 100 rad
     tangent = np.append(np.zeros(problem.nu), 1.0)
     with pytest.raises(CorrectorFailure, match="left the parameter's range"):
-        correct(problem, base, X_pred, tangent, 1e-10)
+        correct(problem, base, X_pred, tangent, 1.0)
 
 
 def test_a_fold_inside_one_step_is_seen_from_its_bracket():

@@ -28,16 +28,13 @@ def test_double_hopf_two_pairs_cross_together():
 
 
 def test_slepc_matches_dense_path():
-    from fila_petsc.cli.states import spectrum_point
-    from fila_petsc.model.filament import Filament
-    from fila_petsc.model.tau import relaxation_time
+    from fila_petsc.problems.steady import SteadyProblem
+    from fila_petsc.spectra.steady import steady_spectrum
     from fila_petsc.states.steady import steady_from_rest
-    p = FilamentParams(f=36, kappa0=3 * np.pi / 4)
-    fil, tau = Filament(p), relaxation_time(p)
-    q, _ = steady_from_rest(fil, tau)
+    problem = SteadyProblem(FilamentParams(f=36, kappa0=3 * np.pi / 4))
+    fil = problem.filament()
+    q, _ = steady_from_rest(problem)
     for transform in ("plain", "sinvert"):
-        v = {"spectrum_method": "both", "spectrum_transform": transform, "spectrum_fd_step": 2e-4,
-             "eps_nev": 6, "eps_target": 30.0}
-        out = spectrum_point(fil, q, tau, v)
+        out = steady_spectrum(problem, fil, q, 6, "both", 2e-4, transform, 30.0)
         w, wd = out["eigenvalues"], out["dense_eigenvalues"][:6]
         assert np.max(np.abs(w - wd) / np.abs(wd)) < 1e-8, transform

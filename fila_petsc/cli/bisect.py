@@ -14,7 +14,7 @@ from ..io.hdf5 import StateFileError, TrajectoryWriter, versions
 from ..io.identity import fingerprint
 from ..model.filament import Filament
 from ..model.tau import relaxation_time
-from ..states.steady import SolveFailure
+from ..solvers.newton import SolveFailure
 from . import orbit
 from .checks import state_file
 from .farm import acquire_output
@@ -48,14 +48,6 @@ def validate(v, plist):
     for name in ("bisect_a", "bisect_b", "o"):
         if not v[name]:
             raise OptionError(f"-{name} is required" + (" (the edge trajectory file)" if name == "o" else ""))
-    for name in ("bisect_window", "bisect_delta", "bisect_segment", "ivp_dt", "ivp_tol"):
-        if not v[name] > 0:
-            raise OptionError(f"-{name} {v[name]} is out of range: allowed > 0")
-    if v["bisect_horizon"] <= v["bisect_window"]:
-        raise OptionError(f"-bisect_horizon {v['bisect_horizon']} is out of range: allowed > -bisect_window")
-    if v["bisect_time"] < v["bisect_segment"]:
-        raise OptionError(f"-bisect_time {v['bisect_time']} is out of range: allowed >= -bisect_segment")
-    orbit.check_accuracy(v)
     fil = Filament(plist[0])
     for name in ("bisect_a", "bisect_b"):
         end_state(fil, name, v[name])
@@ -120,9 +112,7 @@ def track_edge(p, v, options_text, alone):
         ov.update({"orbit_init_file": v["o"], "orbit_T": v["orbit_T"] or edge.periods[0], "quiet": v["quiet"],
                    "o": stem + "_orbit.h5", "summary": stem + "_orbit.json"})
         try:
-            orbit.solve_and_report(p, ov, options_text, alone)
-            with open(ov["summary"]) as fh:
-                summary["edge_orbit"] = json.load(fh)
+            summary["edge_orbit"] = orbit.solve_and_report(p, ov, options_text, alone)
         except (SolveFailure, StepFailure, StateFileError, ArithmeticError) as err:
             summary["edge_orbit_error"] = str(err)   # the edge trajectory stands on its own
             say(f"fila bisect: the edge orbit did not converge: {err}")

@@ -4,13 +4,14 @@ import os
 import sys
 import time
 
-import numpy as np
 
 from ..integrate.bdf2 import BDF2Integrator
 from ..io.hdf5 import StateFileError, TrajectoryWriter, versions
 from ..io.identity import fingerprint
 from ..model.filament import Filament
 from ..model.tau import relaxation_time
+from ..integrate.forcing import perturbation_forces
+from ..problems.steady import SteadyProblem
 from ..states.steady import steady_from_rest
 from .checks import state_file
 from .farm import acquire_output
@@ -40,15 +41,6 @@ INIT_FILE = "ivp_init_file"
 
 
 def validate(v, plist):
-    positive = ["ivp_t_final", "ivp_dt", "ivp_output_dt", "ivp_tol"]
-    for name in positive:
-        if not v[name] > 0:
-            raise OptionError(f"-{name} {v[name]} is out of range: allowed > 0")
-    for name in ["ivp_perturb", "ivp_perturb_time"]:
-        if v[name] < 0:
-            raise OptionError(f"-{name} {v[name]} is out of range: allowed >= 0")
-    if v["ivp_maxit"] < 1:
-        raise OptionError(f"-ivp_maxit {v['ivp_maxit']} is out of range: allowed >= 1")
     if v["ivp_dt"] > v["ivp_t_final"]:
         raise OptionError(f"-ivp_dt {v['ivp_dt']} exceeds -ivp_t_final {v['ivp_t_final']}")
     if v["ivp_init"] == "file" and not v["ivp_init_file"]:
@@ -59,24 +51,14 @@ def validate(v, plist):
         state_file("ivp_init_file", v["ivp_init_file"], plist[0].N)
 
 
-def initial_state(fil, v, tau):
+def initial_state(fil, v):
     if v["ivp_init_file"]:
         return fil.canonical(state_file("ivp_init_file", v["ivp_init_file"], fil.p.N))
     if v["ivp_init"] == "arc":
         return fil.arc()
     if v["ivp_init"] == "steady":
-        return steady_from_rest(fil, tau)[0]
+        return steady_from_rest(SteadyProblem(fil.p))[0]
     return fil.upright()
-
-
-def perturbation_forces(p, seed, amplitude):
-    """Seeded Gaussian forces (N, 3) on segments 2..N, r.m.s. amplitude * K_B / L^2 per component."""
-    rng = np.random.default_rng(seed)
-    F = amplitude * p.KB / p.L**2 * rng.standard_normal((p.N, 3))
-    F[0] = 0.0
-    if p.planar:
-        F[:, 1] = 0.0
-    return F
 
 
 def run(plist, v, options_text, world):
@@ -134,7 +116,7 @@ def _run(p, v, options_text, out, claim):
             resumed = True
             say(f"resuming {partial} at step {integ.n} (t = {integ.t / tau:.4g} tau)")
     if not resumed:
-        integ.start(initial_state(fil, v, tau))
+        integ.start(initial_state(fil, v))
 
     def record():
         if writer is None:

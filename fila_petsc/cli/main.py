@@ -12,9 +12,15 @@ from ..io.claims import ClaimLost
 from ..io.hdf5 import StateFileError
 from ..io.identity import IdentityMismatch
 from ..model.params import ParameterError
+from ..petsc_env import finalize, initialize, petsc_message
+from ..solvers.newton import SolveFailure
 from ..states.dense import SteadyFailure
+from .checks import inherit_model, outputs
+from .farm import BUSY, OutputBusy
 from .options import OptionError, check_options_files, check_size, check_unknown, help_text, model_params_list, \
     read_options
+from .signals import install
+from .solver_options import check_solver_options
 
 MODULES = {"ivp": "ivp", "steady": "steady", "spectrum": "spectrum", "orbit": "orbit", "continue": "continue_",
            "sweep": "sweep", "bisect": "bisect"}
@@ -57,9 +63,7 @@ def main(argv=None):
     except OptionError as err:
         print(f"fila {name}: {err}", file=sys.stderr)
         return 2
-    from ..petsc_env import finalize, import_petsc
-    from .signals import install
-    PETSc = import_petsc([f"fila {name}"] + [a for a in rest if a not in HELPS])
+    PETSc = initialize([f"fila {name}"] + [a for a in rest if a not in HELPS])
     install()                            # before any work, on every rank, for the whole run
     world = PETSc.COMM_WORLD.tompi4py()
     try:
@@ -69,11 +73,7 @@ def main(argv=None):
 
 
 def _command(PETSc, world, name, rest):
-    cmd = importlib.import_module(f".{MODULES[name]}", __package__)   # after PETSc has its options
-    from ..states.steady import SolveFailure
-    from .farm import BUSY, OutputBusy
-    from .solver_options import check_solver_options
-    from .checks import inherit_model, outputs
+    cmd = importlib.import_module(f".{MODULES[name]}", __package__)
     rank0 = world.Get_rank() == 0
     if any(a in HELPS for a in rest):
         if rank0:
@@ -112,7 +112,6 @@ def _command(PETSc, world, name, rest):
         print(f"fila {name}: error: {err}", file=sys.stderr)
         return _fail(world)
     except PETSc.Error as err:
-        from ..petsc_env import petsc_message
         print(f"fila {name}: PETSc error: {petsc_message(err)}", file=sys.stderr)
         return _fail(world)
     except OSError as err:

@@ -7,12 +7,14 @@ import difflib
 import itertools
 import math
 import os
+import re
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..model.mobility_ref import MODELS
 from ..model.params import FRAMES, FilamentParams, ParameterError
+from ..solvers import accuracy as accuracy_module
 
 
 @dataclass(frozen=True)
@@ -53,8 +55,9 @@ OUTPUT_OPTIONS = [
     Opt("quiet", bool, False, "-", "true | false", "no progress lines (batch jobs)"),
 ]
 
-ACCURACY_OPTION = Opt("accuracy", float, 1e-10, "rad/tau (steady)", "(0, 1e-3]",
-                      "target |F|_inf of states; tolerances and finite-difference steps follow (docs/numerics.md)")
+ACCURACY_OPTION = Opt("accuracy", float, 1e-10, "rad/tau (steady), rad (orbits)", accuracy_module.RANGE_TEXT,
+                      "target residual |F|_inf of every state; all tolerances and difference steps follow from "
+                      "it (the accuracy rule, below)")
 
 
 MAX_POINTS = 100_000         # parameter points of one run
@@ -84,12 +87,29 @@ def _read(db, opt):
         raise OptionError(f"-{opt.name} {raw!r}: expected a finite number ({opt.allowed})")
     if opt.choices and value not in opt.choices:
         raise OptionError(f"-{opt.name} {raw!r} unknown: allowed {opt.allowed}")
+    inside = numeric_range(opt.allowed)
+    if inside is not None and opt.kind in (int, float) and not inside(value):
+        raise OptionError(f"-{opt.name} {value} is out of range: allowed {opt.allowed}")
     return value
 
 
-def check_accuracy(v):
-    if not 0 < v["accuracy"] <= 1e-3:
-        raise OptionError(f"-accuracy {v['accuracy']} is out of range: allowed (0, 1e-3]")
+_BOUND = r"(-?[0-9.]+(?:e-?[0-9]+)?)"
+
+
+def numeric_range(allowed):
+    """The test of an `allowed` text that is a constant range ('> 0', '>= 10', '(0, 0.01]', '[0, 1]'),
+    or None for any other text (choices, ranges relative to other options, checked by the command)."""
+    m = re.fullmatch(r"(>=|>|<=|<) " + _BOUND, allowed)
+    if m:
+        op, b = m.group(1), float(m.group(2))
+        return {">=": lambda x: x >= b, ">": lambda x: x > b, "<=": lambda x: x <= b, "<": lambda x: x < b}[op]
+    m = re.fullmatch(r"([\[(])" + _BOUND + ", " + _BOUND + r"([\])])", allowed)
+    if m:
+        lo, hi = float(m.group(2)), float(m.group(3))
+        lo_ok = (lambda x: x >= lo) if m.group(1) == "[" else (lambda x: x > lo)
+        hi_ok = (lambda x: x <= hi) if m.group(4) == "]" else (lambda x: x < hi)
+        return lambda x: lo_ok(x) and hi_ok(x)
+    return None
 
 
 def parse_sweep(name, raw):
@@ -110,13 +130,20 @@ def parse_sweep(name, raw):
 
 
 def read_options(db, specs, sweepable=()):
-    """Typed values of `specs`; options named in `sweepable` give lists (see parse_sweep)."""
+    """Typed values of `specs`, each checked against its declared range; options named in `sweepable`
+    give lists (see parse_sweep; the model checks each value)."""
     out = {}
     for o in specs:
         if o.name in sweepable and db.hasName(o.name):
             out[o.name] = parse_sweep(o.name, db.getString(o.name, ""))
         else:
             out[o.name] = _read(db, o)
+    for o in specs:                          # ranges relative to another option: '>= sweep_window'
+        m = re.fullmatch(r"(>=|>) ([a-z_0-9]+)", o.allowed)
+        if m and m.group(2) in out and o.kind in (int, float):
+            op, other = m.groups()
+            if not (out[o.name] >= out[other] if op == ">=" else out[o.name] > out[other]):
+                raise OptionError(f"-{o.name} {out[o.name]} is out of range: allowed {op} -{other} ({out[other]})")
     return out
 
 
@@ -209,8 +236,11 @@ def help_text(command, groups):
         for o in specs:
             d = "false" if o.default is False else ("(none)" if o.default == "" else o.default)
             out.append(f"  -{o.name:<22} {o.help}\n  {'':<23} default {d}; unit {o.unit}; allowed {o.allowed}")
+    if any(o is ACCURACY_OPTION for _, specs in groups for o in specs):
+        out.append("\nthe accuracy rule (fila_petsc/solvers/accuracy.py):")
+        out += ["  " + line for line in accuracy_module.__doc__.split("\n\n", 1)[1].strip().splitlines()]
     return "\n".join(out)
 
 
 __all__ = ["Opt", "OptionError", "ParameterError", "MODEL_OPTIONS", "OUTPUT_OPTIONS", "read_options",
-           "check_unknown", "check_accuracy", "check_options_files", "check_size", "model_params", "model_params_list", "parse_sweep", "help_text"]
+           "check_unknown", "check_options_files", "check_size", "model_params", "model_params_list", "parse_sweep", "help_text"]

@@ -1,7 +1,7 @@
 """Solver options checked before any work: each PETSc/SLEPc solver a command will make is made once with
 its prefix and configured from the options, so a bad value (-steady_snes_type newtonxx) or a misspelt
 name (-steady_snes_typ) is reported at once, naming the option, instead of after the first solves."""
-from ..petsc_env import petsc_message, unused_options
+from ..petsc_env import petsc, petsc_message, slepc, unused_options
 from .options import OptionError
 
 SNES_PREFIXES = ("steady_", "orbit_", "cont_")
@@ -10,7 +10,7 @@ READ_AT_SOLVE = ("view", "converged_reason")
 
 
 def check_solver_options(db, solver_prefixes):
-    from petsc4py import PETSc
+    PETSc = petsc()
     mine = [n for n in db.getAll() if n.startswith(tuple(solver_prefixes))]
     if not mine:
         return
@@ -27,8 +27,7 @@ def check_solver_options(db, solver_prefixes):
                 ksp.getPC().setType("none")
                 snes.setFromOptions()
         if "eps_" in solver_prefixes:
-            from ..petsc_env import import_slepc
-            SLEPc = import_slepc()
+            SLEPc = slepc()
             eps = SLEPc.EPS().create(comm=PETSc.COMM_SELF)
             made.append(eps)
             eps.setType(SLEPc.EPS.Type.KRYLOVSCHUR)

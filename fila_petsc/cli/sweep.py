@@ -17,13 +17,14 @@ import numpy as np
 from ..attractors.classify import CRITERIA, Classification, classify, model_symmetry
 from ..attractors.settle import SettleSettings, settle
 from ..integrate.bdf2 import StepFailure
+from ..integrate.forcing import perturbation_forces
 from ..io.hdf5 import StateFileError, TrajectoryWriter, plain, versions
 from ..io.identity import check, fingerprint
 from ..io.sweep_file import write_map
 from ..model.filament import Filament
 from ..model.params import FilamentParams
 from ..model.tau import relaxation_time
-from .ivp import IVP_OPTIONS, initial_state, perturbation_forces
+from .ivp import IVP_OPTIONS, initial_state
 from .checks import state_file
 from .farm import BUSY, Farm
 from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, Opt, OptionError
@@ -61,21 +62,6 @@ INIT_FILE = None
 def validate(v, plist):
     if not v["o"]:
         raise OptionError("-o PATH is required: the phase map (point files go to PATH.points/)")
-    for name in ("ivp_dt", "sweep_check", "sweep_window", "sweep_period_tol", "sweep_spread_tol", "ivp_tol"):
-        if not v[name] > 0:
-            raise OptionError(f"-{name} {v[name]} is out of range: allowed > 0")
-    if v["sweep_t_min"] < v["sweep_window"]:
-        raise OptionError(f"-sweep_t_min {v['sweep_t_min']} is out of range: allowed >= -sweep_window "
-                          f"({v['sweep_window']})")
-    if v["sweep_t_max"] < v["sweep_t_min"]:
-        raise OptionError(f"-sweep_t_max {v['sweep_t_max']} is out of range: allowed >= -sweep_t_min")
-    if v["sweep_sample_dt"] < v["ivp_dt"]:
-        raise OptionError(f"-sweep_sample_dt {v['sweep_sample_dt']} is out of range: allowed >= -ivp_dt")
-    if not 0 <= v["sweep_min_confidence"] <= 1:
-        raise OptionError(f"-sweep_min_confidence {v['sweep_min_confidence']} is out of range: allowed [0, 1]")
-    for o in CLASSIFY_OPTIONS:
-        if not v[o.name] > 0:
-            raise OptionError(f"-{o.name} {v[o.name]} is out of range: allowed > 0")
     if v["ivp_init"] == "file" and not v["ivp_init_file"]:
         raise OptionError("-ivp_init file needs -ivp_init_file PATH")
     if v["ivp_init_file"]:
@@ -127,7 +113,7 @@ def run_point(p, v, path, options_text, stop, identity, claim, halvings=2):
     fil, tau = Filament(p), relaxation_time(p)
     s = settings(v)
     wall0 = time.perf_counter()
-    q0 = initial_state(fil, v, tau)
+    q0 = initial_state(fil, v)
     forces = perturbation_forces(p, v["ivp_seed"], v["ivp_perturb"])
     failures = []
     for _ in range(halvings + 1):

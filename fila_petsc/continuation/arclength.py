@@ -12,7 +12,7 @@ parameter is an unknown.
 import numpy as np
 
 from ..model.params import ParameterError
-from ..states.steady import CentralDifferenceJacobian, ForwardDifferenceJacobian, newton_krylov
+from ..solvers.newton import newton_krylov
 
 
 class CorrectorFailure(RuntimeError):
@@ -23,31 +23,26 @@ def weighted_norm(x, mask):
     return float(np.linalg.norm(x[np.append(mask, True)]))
 
 
-def correct(problem, base, X_pred, tangent, accuracy, prefix="cont_", max_it=10, comm=None):
-    """Newton-Krylov on the bordered system from X_pred. Returns (X, iterations)."""
+def correct(problem, base, X_pred, tangent, lam_scale, prefix="cont_", max_it=10, comm=None):
+    """Newton-Krylov on the bordered system from X_pred (the problem's corrector tolerances and
+    difference Jacobian). Returns (X, iterations)."""
     G = problem.residual_function(base)
-    scale = problem.lam_scale
     mask = np.append(problem.in_norm, True)
     t = np.where(mask, tangent, 0.0)
 
     def H(X):
-        return np.append(G(X[:-1], X[-1] * scale), t @ (X - X_pred))
+        return np.append(G(X[:-1], X[-1] * lam_scale), t @ (X - X_pred))
 
     n = len(X_pred)
-    # periodic: forward differences (one time-T map per product) unless asked for central ones, whose
-    # O(h^2) error suits unstable orbits with large multipliers; steady: central, 2nd order
-    if problem.kind == "periodic" and problem.corrector_fd == "forward":
-        jac = ForwardDifferenceJacobian(H, np.sqrt(problem.inner_tol))
-    elif problem.kind == "periodic":
-        jac = CentralDifferenceJacobian(H, np.cbrt(problem.inner_tol))
-    else:
-        jac = CentralDifferenceJacobian(H, 1e-6)
+    tol = problem.corrector_tolerances(n)
     try:
-        Xa, info = newton_krylov(H, X_pred, prefix, accuracy * np.sqrt(n), max_it, jac, 1e-8, comm)  # ~ |H|_inf
+        Xa, info = newton_krylov(H, X_pred, prefix=prefix, tolerances=tol, max_it=max_it,
+                                 jacobian=problem.corrector_jacobian(H, n), comm=comm)
         rn = float(np.max(np.abs(H(Xa))))
     except ParameterError as err:           # a wild Newton trial, not a bad option: a failed step
         raise CorrectorFailure(f"corrector: a trial left the parameter's range ({err})") from None
     reason, its = info["reason"], info["iterations"]
+    accuracy = problem.accuracy.target
     if reason <= 0 and not rn <= accuracy:       # a line search stalled at the target is still converged
         raise CorrectorFailure(f"corrector: {info['snes_reason']} after {its} Newton steps, "
                                f"|H|_inf = {rn:.2e}")
@@ -57,14 +52,14 @@ def correct(problem, base, X_pred, tangent, accuracy, prefix="cont_", max_it=10,
 class Continuation:
     """Steps along one branch; `step()` returns the next point or raises CorrectorFailure at ds_min."""
 
-    def __init__(self, problem, first, direction, ds, ds_min, ds_max, accuracy, lam_scale=1.0):
-        problem.lam_scale = lam_scale
-        self.problem, self.ds, self.ds_min, self.ds_max, self.accuracy = problem, ds, ds_min, ds_max, accuracy
+    def __init__(self, problem, first, direction, ds, ds_min, ds_max, lam_scale=1.0):
+        self.problem, self.ds, self.ds_min, self.ds_max, self.lam_scale = problem, ds, ds_min, ds_max, lam_scale
         self.points = [first]
         self.direction = float(np.sign(direction)) or 1.0
         self.tangent = None
 
-    def _tangent(self):
+    def secant(self):
+        """The unit tangent of the next step: the secant of the last two points."""
         pb = self.problem
         cur = self.points[-1]
         if len(self.points) < 2:
@@ -73,19 +68,19 @@ class Continuation:
             t = np.array(cur.get("tangent_hint", np.append(np.zeros(pb.nu), self.direction)), dtype=float)
             return t / weighted_norm(t, pb.in_norm)
         prev = self.points[-2]
-        d = np.append(pb.unknowns(cur) - pb.chart(prev, cur), (cur["lam"] - prev["lam"]) / pb.lam_scale)
+        d = np.append(pb.unknowns(cur) - pb.chart(prev, cur), (cur["lam"] - prev["lam"]) / self.lam_scale)
         return d / weighted_norm(d, pb.in_norm)
 
     def step(self):
         pb = self.problem
         cur = self.points[-1]
-        t = self._tangent()
-        X0 = np.append(pb.unknowns(cur), cur["lam"] / pb.lam_scale)
+        t = self.secant()
+        X0 = np.append(pb.unknowns(cur), cur["lam"] / self.lam_scale)
         ds = self.ds
         while True:
             X_pred = X0 + ds * t          # the period is predicted too, but not in the arclength row
             try:
-                X, its = correct(pb, cur, X_pred, t, self.accuracy)
+                X, its = correct(pb, cur, X_pred, t, self.lam_scale)
                 error = weighted_norm(X - X_pred, pb.in_norm)
                 # the secant predictor errs by O(ds^2); the first step has no secant yet
                 if len(self.points) > 1 and error > 0.5 * ds and ds > self.ds_min:
@@ -95,7 +90,7 @@ class Continuation:
                 if ds / 2 < self.ds_min:
                     raise CorrectorFailure(f"step size below ds_min = {self.ds_min:g}: {err}") from None
                 ds /= 2
-        point = pb.point_from(cur, X[:-1], X[-1] * pb.lam_scale)
+        point = pb.point_from(cur, X[:-1], X[-1] * self.lam_scale)
         point.update(ds=ds, newton=its)
         self.ds = self.next_ds(ds, its)
         self.tangent = t
@@ -112,7 +107,7 @@ class Continuation:
         base = self.points[-2]
         t = self.tangent
         ds = self.points[-1]["ds"] * sigma
-        X0 = np.append(pb.unknowns(base), base["lam"] / pb.lam_scale)
+        X0 = np.append(pb.unknowns(base), base["lam"] / self.lam_scale)
         X_pred = X0 + ds * t
-        X, _ = correct(pb, base, X_pred, t, self.accuracy)
-        return pb.point_from(base, X[:-1], X[-1] * pb.lam_scale)
+        X, _ = correct(pb, base, X_pred, t, self.lam_scale)
+        return pb.point_from(base, X[:-1], X[-1] * self.lam_scale)

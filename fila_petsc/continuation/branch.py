@@ -10,44 +10,24 @@ torus (periodic); a branch point that the next step turns back is retyped a fold
 reported but not located where the spectrum is not resolved (periodic: multipliers so large that the
 finite-difference monodromy products leave the linear range); each point records whether it was.
 """
+from dataclasses import dataclass
+
 import numpy as np
 
+from ..spectra.floquet import split_trivial
 from .arclength import Continuation, CorrectorFailure
+from .branches import periodic_bifurcation, steady_bifurcation
 
 
-def spectrum_with_margin(problem, point, nev):
+def spectrum_with_margin(branch, point, nev):
     """Spectrum with enough eigenvalues that the last one is stable (so the unstable count is exact)."""
     n = nev
+    ndof = branch.problem.ndof
     while True:
-        values, vectors = problem.spectrum(point, n)
-        if problem.unstable(values, point) < len(values) - 2 or n >= problem.ndof - 2:
+        values, vectors = branch.spectrum(point, n)
+        if branch.unstable(values, point) < len(values) - 2 or n >= ndof - 2:
             return values, vectors
-        n = min(2 * n, problem.ndof - 2)
-
-
-def classify(problem, values, point, turned_back, change):
-    """The bifurcation's type and the index (in `values`) of the eigenvalue or multiplier that crossed.
-    `change` (the unstable count's) decides real against complex: an odd change is a real crossing,
-    whatever small imaginary part the finite differences give a multiplier that meets the trivial one."""
-    values = np.asarray(values)
-    real_crossing = abs(change) % 2 == 1
-    if problem.kind == "steady":
-        k = int(np.argmin(np.abs(values.real)))
-        if real_crossing or abs(values[k].imag) <= 1e-6 * max(1.0, abs(values[k])):
-            return ("fold" if turned_back else "branch point"), k
-        return "hopf", k
-    candidates = problem.nontrivial(values, point)
-    if real_crossing:                      # the one nearest +1 or -1
-        z0 = candidates[np.argmin(np.minimum(np.abs(candidates - 1), np.abs(candidates + 1)))]
-    else:
-        z0 = candidates[np.argmin(np.abs(np.abs(candidates) - 1))]
-    k = int(np.argmin(np.abs(values - z0)))
-    z = complex(values[k])
-    if not real_crossing and abs(z.imag) > 1e-6 * max(1.0, abs(z)):
-        return "torus", k
-    if z.real < 0:
-        return "period doubling", k
-    return ("fold" if turned_back else "branch point"), k
+        n = min(2 * n, ndof - 2)
 
 
 def beyond_step(lam_a, lam_b, bracket):
@@ -66,18 +46,36 @@ def reverses(lam_a, lam_b, lam_c):
 STOPPED_REASON = "stopped by signal"
 
 
-def run_branch(problem, first, settings, writer, say, stop=lambda: False, resumed=()):
+@dataclass(frozen=True)
+class BranchSettings:
+    """How a branch is run: the parameter range [start, end] (widened to `bound` where set, NaN if not),
+    arclength steps (ds, ds_min, ds_max; the parameter scaled by lam_scale), points, eigenvalues per point,
+    and whether and how finely bifurcations are located (a bracket of locate_tol in the parameter)."""
+    start: float
+    end: float
+    ds: float
+    ds_min: float
+    ds_max: float
+    lam_scale: float = 1.0
+    bound: float = float("nan")
+    max_points: int = 200
+    nev: int = 6
+    detect: bool = True
+    locate_tol: float = 1e-3
+
+
+def run_branch(branch, first, s, writer, say, stop=lambda: False, resumed=()):
     """Continue from `first` (or the resumed points) until the parameter leaves [lo, hi], max_points, a
     corrector failure, or a stop request. Returns the end reason."""
-    s = settings
     # a branch switched at a branch point starts at a state somewhere in the located bracket
     birth = first.get("bracket", (first["lam"], first["lam"]))
-    lo, hi = sorted((s["start"], s["end"]))
+    lo, hi = sorted((s.start, s.end))
     lo, hi = min(lo, birth[0]), max(hi, birth[1])
-    if np.isfinite(s.get("bound", np.nan)):
-        lo, hi = min(lo, s["bound"]), max(hi, s["bound"])
-    cont = Continuation(problem, first, np.sign(s["end"] - s["start"]), s["ds"], s["ds_min"], s["ds_max"],
-                        s["accuracy"], s["lam_scale"])
+    if np.isfinite(s.bound):
+        lo, hi = min(lo, s.bound), max(hi, s.bound)
+    problem = branch.problem
+    cont = Continuation(problem, first, np.sign(s.end - s.start), s.ds, s.ds_min, s.ds_max,
+                        s.lam_scale)
     name = problem.param
     if resumed:
         # one stored point: start again from `first`, which carries the first step's hints
@@ -91,10 +89,10 @@ def run_branch(problem, first, settings, writer, say, stop=lambda: False, resume
         if count > 3 and not lo <= resumed[-1]["lam"] <= hi:
             return f"left [{lo:g}, {hi:g}]"      # stopped after its last point, before the file was complete
     else:
-        values, _ = spectrum_with_margin(problem, first, s["nev"])
-        n_prev = problem.unstable(values, first)
+        values, _ = spectrum_with_margin(branch, first, s.nev)
+        n_prev = branch.unstable(values, first)
         first["n_unstable"] = n_prev
-        resolved_prev = problem.resolved(values)
+        resolved_prev = branch.resolved(values)
         writer.add_point(first, values, {**problem.measures(first), "spectrum_resolved": resolved_prev})
         count = 1
         say(f"  point 0: {name} = {first['lam']:.6g}, unstable {n_prev}")
@@ -102,31 +100,31 @@ def run_branch(problem, first, settings, writer, say, stop=lambda: False, resume
     while True:
         if stop():
             return STOPPED_REASON
-        if count >= s["max_points"]:
-            return f"max points ({s['max_points']})"
+        if count >= s.max_points:
+            return f"max points ({s.max_points})"
         try:
             point = cont.step()
         except CorrectorFailure as err:
             why = "" if resolved_prev else ("; the last point's multipliers are unresolved: an orbit this unstable "
                                             "defeats single shooting (docs/continuation.md)")
             return f"corrector failed: {err}{why}"
-        values, vectors = spectrum_with_margin(problem, point, s["nev"])
-        n = problem.unstable(values, point)
+        values, vectors = spectrum_with_margin(branch, point, s.nev)
+        n = branch.unstable(values, point)
         point["n_unstable"] = n
         # a branch born at a bifurcation changes count on its first step (Hopf: on the trivial orbit, whose
         # unit multipliers say nothing) and, off a branch point, while within its bracket (the critical
         # eigenvalue sits at the boundary there)
         born_at_bifurcation = "tangent_hint" in first and (count == 1 or birth[0] <= point["lam"] <= birth[1])
-        resolved = problem.resolved(values)
+        resolved = branch.resolved(values)
         if pending_fold is not None:
             k, (lam_a, lam_b) = pending_fold
             if reverses(lam_a, lam_b, point["lam"]):
                 writer.retype_special(k, "fold")
                 say(f"  ** special point {k} is a fold: the parameter turns back just past it")
             pending_fold = None
-        if n != n_prev and s["detect"] and not born_at_bifurcation:
+        if n != n_prev and s.detect and not born_at_bifurcation:
             if resolved and resolved_prev:
-                k, kind = locate(problem, cont, n_prev, n, s, writer, say)
+                k, kind = locate(branch, cont, n_prev, n, s, writer, say)
                 if kind == "branch point":     # a fold whose crossing the discretisation puts just before the turn
                     pending_fold = (k, (cont.points[-2]["lam"], point["lam"]))
             else:
@@ -145,51 +143,40 @@ def run_branch(problem, first, settings, writer, say, stop=lambda: False, resume
             return f"left [{lo:g}, {hi:g}]"
 
 
-def locate(problem, cont, n_before, n_after, s, writer, say):
+def locate(branch, cont, n_before, n_after, s, writer, say):
     """Bisection in arclength between the last two points; stores the special point and returns its
     index and type."""
     a, b = cont.points[-2], cont.points[-1]
-    turned_back = cont._tangent()[-1] * cont.tangent[-1] < 0     # the parameter reversed over the step
+    turned_back = cont.secant()[-1] * cont.tangent[-1] < 0     # the parameter reversed over the step
     lo, hi = 0.0, 1.0
     lam_lo, lam_hi = a["lam"], b["lam"]
     best = (b, None)
     for _ in range(60):
-        if abs(lam_hi - lam_lo) <= s["locate_tol"]:
+        if abs(lam_hi - lam_lo) <= s.locate_tol:
             break
         mid = 0.5 * (lo + hi)
         try:
             p = cont.corrected_at(mid)
         except CorrectorFailure:
             break
-        values, vectors = spectrum_with_margin(problem, p, s["nev"])
-        if problem.unstable(values, p) == n_before:
+        values, vectors = spectrum_with_margin(branch, p, s.nev)
+        if branch.unstable(values, p) == n_before:
             lo, lam_lo = mid, p["lam"]
         else:
             hi, lam_hi = mid, p["lam"]
             best = (p, (values, vectors))
     p, spec = best
     if spec is None:
-        spec = spectrum_with_margin(problem, p, s["nev"])
+        spec = spectrum_with_margin(branch, p, s.nev)
     values, vectors = spec
     # ... or within it: the crossing lies beyond both ends of the step in the parameter
     turned_back = turned_back or beyond_step(a["lam"], b["lam"], (lam_lo, lam_hi))
-    kind, k = classify(problem, values, p, turned_back, n_after - n_before)
+    kind, k = branch.bifurcation_type(values, p, turned_back, n_after - n_before)
     point = dict(p, lam=0.5 * (lam_lo + lam_hi), lam_state=p["lam"])     # q, T are the state's at lam_state
     writer.add_special(kind, point, values, vectors[:, k], n_before, n_after, [lam_lo, lam_hi])
-    say(f"  ** {kind} at {problem.param} = {point['lam']:.6f} (bracket [{lam_lo:.6f}, {lam_hi:.6f}]), "
+    say(f"  ** {kind} at {branch.problem.param} = {point['lam']:.6f} (bracket [{lam_lo:.6f}, {lam_hi:.6f}]), "
         f"eigenvalue {complex(values[k]):.6f}, unstable {n_before} -> {n_after}")
     return writer.special_count - 1, kind
-
-
-class _StoredBranch:
-    """What classify asks of a branch, from a file: its kind and the trivial multipliers of a point."""
-
-    def __init__(self, kind):
-        self.kind = kind
-
-    def nontrivial(self, values, point):
-        from ..spectra.floquet import split_trivial
-        return split_trivial(values, int(point.get("n_trivial", 1)))[1]
 
 
 def reclassify(meta, pts, special):
@@ -201,6 +188,9 @@ def reclassify(meta, pts, special):
     lam = [p["lam"] for p in pts[max(i - 2, 0):i + 2]]
     turned_back = (any(reverses(*abc) for abc in zip(lam, lam[1:], lam[2:]))
                    or beyond_step(pts[i - 1]["lam"], pts[i]["lam"], special["lam_bracket"]))
-    kind, _ = classify(_StoredBranch(meta["branch"]), special["eigenvalues"], pts[i], turned_back,
-                       int(special["n_after"]) - int(special["n_before"]))
-    return kind
+    change = int(special["n_after"]) - int(special["n_before"])
+    values = special["eigenvalues"]
+    if meta["branch"] == "steady":
+        return steady_bifurcation(values, turned_back, change)[0]
+    nontrivial = split_trivial(values, int(pts[i].get("n_trivial", 1)))[1]
+    return periodic_bifurcation(values, nontrivial, turned_back, change)[0]

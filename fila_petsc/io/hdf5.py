@@ -10,6 +10,7 @@ import io
 import json
 import os
 import platform
+import sys
 
 import h5py
 import numpy as np
@@ -27,11 +28,10 @@ UNITS = {"t": "tau", "centres": "a", "tip": "a", "q": "unit quaternion, scalar f
 def versions():
     out = {"fila_petsc": __version__, "numpy": np.__version__, "h5py": h5py.__version__,
            "python": platform.python_version()}
-    try:
-        from petsc4py import PETSc
-        out["petsc"] = "%d.%d.%d" % PETSc.Sys.getVersion()
-    except ImportError:
-        pass
+    # the libraries this process has loaded, if any (io does not load PETSc itself)
+    for name, module in (("petsc", "petsc4py.PETSc"), ("slepc", "slepc4py.SLEPc")):
+        if module in sys.modules:
+            out[name] = "%d.%d.%d" % sys.modules[module].Sys.getVersion()
     return out
 
 

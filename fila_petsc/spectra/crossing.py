@@ -6,22 +6,19 @@ spectrum (dense path: exact for small N and cheap).
 """
 import numpy as np
 
-from ..model.filament import Filament
-from ..model.tau import relaxation_time
+from ..problems.steady import SteadyProblem
 from ..states.steady import steady_from_rest
-from .dense import dense_jacobian, in_plane_fraction, sorted_eig
+from .dense import in_plane_fraction
+from .steady import dense_spectrum
 
 KINDS = ("in-plane", "off-plane", "any")
 
 
 def spectrum_at(params, h=2e-4):
-    from ..cli.states import jacobian_operator
-    fil = Filament(params)
-    tau = relaxation_time(params)
-    q, _ = steady_from_rest(fil, tau)
-    ctx = jacobian_operator(fil, q, tau, h)
-    eye = np.eye(fil.ndof)
-    w, V = sorted_eig(dense_jacobian(lambda j: ctx.apply(eye[j]), fil.ndof))
+    problem = SteadyProblem(params)
+    fil = problem.filament()
+    q, _ = steady_from_rest(problem)
+    w, V = dense_spectrum(problem, fil, q, h)
     return fil, w, V
 
 

@@ -1,28 +1,27 @@
 """SLEPc Krylov-Schur on shell operators: rightmost eigenvalues of a Jacobian, largest multipliers.
 
 The operator is a MatPython shell (only products are available). Transforms, selected by `transform`:
-- "sinvert" (steady default): shift-and-invert about the target sigma (-eps_target, 1/tau), the
+- "sinvert": shift-and-invert about the target sigma (-eps_target, 1/tau), the
   inner solves by GMRES on the shell (st matmode shell), eigenvalues selected by real part closest to
   sigma, i.e. the rightmost when sigma lies to the right of the spectrum. The Jacobian is stiff
   (eigenvalues from -1 to -1e5 per tau at N = 20), so plain Krylov converges slowly to its right end.
 - "plain": Krylov-Schur on the operator itself, largest real part (steady) or magnitude (Floquet).
-Every SLEPc/PETSc knob stays available under the EPS prefix (-eps_nev, -eps_tol, -st_ksp_rtol, ...).
+Every SLEPc/PETSc knob stays available under the EPS prefix (-eps_nev, -eps_tol, -st_ksp_rtol, ...
+for the empty prefix, the one eigensolver of a command).
 """
 import time
 
 import numpy as np
 
-from ..petsc_env import import_petsc, import_slepc
-
-PETSc = import_petsc()
-SLEPc = import_slepc()
+from ..petsc_env import petsc, slepc
 
 
-def eigensolve(mat, nev, which, transform="plain", target=10.0, tol=1e-12, prefix="", comm=None):
+def eigensolve(mat, nev, which, *, tol, prefix, transform="plain", target=10.0, comm=None):
     """Eigenpairs of the shell `mat`. Returns (values (complex), vectors (n, k) complex, info).
 
     Convergence is judged relative to |lambda| for "real" (spectra) and to the operator norm for
     "magnitude" absolutely (multipliers: most are ~0 for this stiff flow, the largest is 1)."""
+    PETSc, SLEPc = petsc(), slepc()
     comm = comm or PETSc.COMM_SELF
     eps = SLEPc.EPS().create(comm=comm)
     if prefix:

@@ -16,11 +16,15 @@ from ..io.identity import check, fingerprint, solver_options
 from ..model.filament import Filament
 from ..model.params import FilamentParams
 from ..model.tau import relaxation_time
-from ..spectra.dense import dense_jacobian, in_plane_fraction, sorted_eig
-from ..states.steady import CentralDifferenceJacobian, SolveFailure, make_shell, solve_steady, steady_from_rest
+from ..petsc_env import petsc
+from ..problems.steady import SteadyProblem
+from ..solvers.accuracy import Accuracy
+from ..solvers.newton import SolveFailure
+from ..spectra.steady import METHODS, TRANSFORMS, EigenFailure, steady_spectrum
+from ..states.steady import solve_steady, steady_from_rest
 from .checks import state_file
 from .farm import BUSY, Farm
-from .options import check_accuracy, ACCURACY_OPTION, Opt, OptionError
+from .options import ACCURACY_OPTION, Opt, OptionError
 from .signals import STOPPED, stop_request
 
 SWEEPABLE = ("fil_f", "fil_kappa0", "fil_beta")
@@ -31,8 +35,6 @@ STEADY_OPTIONS = [
     Opt("steady_init_file", str, "", "path", "fila HDF5 file or .npy (N, 4)", "initial state file"),
     ACCURACY_OPTION,
 ]
-METHODS = ("slepc", "dense", "both")
-TRANSFORMS = ("plain", "sinvert")
 SPECTRUM_OPTIONS = [
     Opt("spectrum_method", str, "slepc", "-", " | ".join(METHODS),
         "SLEPc Krylov-Schur on the shell Jacobian, the dense path (all columns + LAPACK), or both", METHODS),
@@ -47,8 +49,6 @@ INIT_FILE = "steady_init_file"
 
 
 def validate(v, plist):
-    command = "spectrum" if "spectrum_method" in v else "steady"
-    check_accuracy(v)
     if len(plist) > 1 and not (v["o"] or v["summary"]):
         raise OptionError(f"-o PATH (or -summary PATH) is required for {len(plist)} points: each is written to "
                           "PATH.points/ as it finishes, and a rerun resumes")
@@ -56,55 +56,16 @@ def validate(v, plist):
         raise OptionError("-steady_init file needs -steady_init_file PATH")
     if v["steady_init_file"]:
         state_file("steady_init_file", v["steady_init_file"], plist[0].N)
-    if command == "spectrum":
-        if not 0 < v["spectrum_fd_step"] <= 1e-2:
-            raise OptionError(f"-spectrum_fd_step {v['spectrum_fd_step']} is out of range: allowed (0, 0.01]")
-        if v["eps_nev"] < 1:
-            raise OptionError(f"-eps_nev {v['eps_nev']} is out of range: allowed >= 1")
 
 
-def steady_point(fil, v, tau):
+def steady_point(problem, v):
     if v["steady_init_file"]:
-        q0 = state_file("steady_init_file", v["steady_init_file"], fil.p.N)
-        return solve_steady(fil, q0, tau, accuracy=v["accuracy"])
+        q0 = state_file("steady_init_file", v["steady_init_file"], problem.params.N)
+        return solve_steady(problem, q0)
     if v["steady_init"] == "rest":
-        return steady_from_rest(fil, tau, accuracy=v["accuracy"])
-    q0 = fil.upright() if v["steady_init"] == "upright" else fil.arc()
-    return solve_steady(fil, q0, tau, accuracy=v["accuracy"])
-
-
-def jacobian_operator(fil, q, tau, h):
-    """Shell-ready context for the Jacobian of tau * Omega at the steady state q (1/tau)."""
-    ctx = CentralDifferenceJacobian(lambda w: tau * fil.rhs(fil.perturb(q, w)), h, order=4)
-    ctx.set_base(np.zeros(fil.ndof))
-    return ctx
-
-
-def spectrum_point(fil, q, tau, v, column_comm=None):
-    from ..spectra.eps import PETSc, eigensolve
-    ctx = jacobian_operator(fil, q, tau, v["spectrum_fd_step"])
-    out = {}
-    nev = v["eps_nev"]
-    if v["spectrum_method"] in ("slepc", "both"):
-        J = make_shell(ctx, fil.ndof, PETSc.COMM_SELF)
-        w, V, info = eigensolve(J, nev, "real", transform=v["spectrum_transform"], target=v["eps_target"])
-        J.destroy()
-        if len(w) < min(nev, fil.ndof - 2):
-            raise SolveFailure(f"SLEPc converged {len(w)} of {nev} eigenpairs in {info['iterations']} "
-                               "iterations (raise -eps_max_it or use -spectrum_method dense)")
-        out.update(eigenvalues=w[:nev], eigenvectors=V[:, :nev], eps=info)
-    if v["spectrum_method"] in ("dense", "both"):
-        eye = np.eye(fil.ndof)
-        t0 = time.perf_counter()
-        A = dense_jacobian(lambda j: ctx.apply(eye[j]), fil.ndof, column_comm)
-        wd, Vd = sorted_eig(A)
-        out["dense_eigenvalues"] = wd
-        out["dense_wall_s"] = time.perf_counter() - t0
-        if "eigenvalues" not in out:
-            out.update(eigenvalues=wd[:nev], eigenvectors=Vd[:, :nev])
-    out["in_plane_fraction"] = [in_plane_fraction(fil, out["eigenvectors"][:, k])
-                                for k in range(out["eigenvectors"].shape[1])]
-    return out
+        return steady_from_rest(problem)
+    fil = problem.filament()
+    return solve_steady(problem, fil.upright() if v["steady_init"] == "upright" else fil.arc())
 
 
 def pairs(z):
@@ -113,15 +74,17 @@ def pairs(z):
 
 def solve_point(command, k, p, v, column_comm=None):
     """The steady state (and spectrum) of point k; a failed solve is recorded, not raised."""
-    fil = Filament(p)
-    tau = relaxation_time(p)
+    problem = SteadyProblem(p, accuracy=Accuracy(v["accuracy"]))
     t0 = time.perf_counter()
-    rec = {"index": k, "params": p, "tau": tau}
+    rec = {"index": k, "params": p, "tau": problem.tau}
     try:
-        q, info = steady_point(fil, v, tau)
+        q, info = steady_point(problem, v)
         rec.update(q=q, converged=True, residual=info["residual"], steady=info)
         if command == "spectrum":
-            rec.update(spectrum_point(fil, q, tau, v, column_comm))
+            rec.update(steady_spectrum(problem, problem.filament(), q, v["eps_nev"], v["spectrum_method"],
+                                       v["spectrum_fd_step"], v["spectrum_transform"], v["eps_target"], column_comm))
+    except EigenFailure as err:
+        rec.update(converged=False, error=f"{err} (raise -eps_max_it or use -spectrum_method dense)")
     except SolveFailure as err:
         rec.update(converged=False, error=str(err))
     rec["wall_s"] = time.perf_counter() - t0
@@ -159,8 +122,7 @@ def run_points(command, plist, v, options_text, world, say):
         point, s = point_record(rec)
         return write_outputs(command, [point], [s], rec["tau"], v, options_text), 0
     folder, paths = point_paths(v["o"] or v["summary"], len(plist))
-    from petsc4py import PETSc
-    solvers = solver_options(PETSc.Options(), SOLVER_PREFIXES)
+    solvers = solver_options(petsc().Options(), SOLVER_PREFIXES)
     identities = [fingerprint(p, v, solvers) for p in plist]
     farm = Farm(world, paths)
     farm.check_finished(lambda k: check(read_points(paths[k])[0].get("fingerprint"), identities[k], paths[k]), folder)

@@ -1,0 +1,87 @@
+"""What continuation reads from a branch's spectrum: a problem (problems/) with its eigensolver, the
+unstable count, whether the spectrum is resolved, and the type of a bifurcation where the count changes.
+
+Steady branches: the rightmost eigenvalues (1/tau), unstable where Re > 0. Periodic branches: the
+largest Floquet multipliers, unstable where |mu| > 1 among the non-trivial ones (those symmetry does not
+pin to 1)."""
+import numpy as np
+
+from ..spectra.floquet import multipliers, split_trivial
+from ..spectra.steady import rightmost
+
+MAX_GROWN_PERTURBATION = 0.1         # rad: monodromy products beyond it are not linear
+
+
+def steady_bifurcation(values, turned_back, change):
+    """The type of a steady bifurcation and the index of the eigenvalue that crossed. `change` (the
+    unstable count's) decides real against complex: an odd change is a real crossing."""
+    values = np.asarray(values)
+    k = int(np.argmin(np.abs(values.real)))
+    if abs(change) % 2 == 1 or abs(values[k].imag) <= 1e-6 * max(1.0, abs(values[k])):
+        return ("fold" if turned_back else "branch point"), k
+    return "hopf", k
+
+
+def periodic_bifurcation(values, nontrivial, turned_back, change):
+    """The type of a bifurcation of orbits and the index (in `values`) of the multiplier that crossed,
+    among the non-trivial ones: an odd change is a real crossing, whatever small imaginary part the
+    finite differences give a multiplier that meets the trivial one."""
+    values = np.asarray(values)
+    real_crossing = abs(change) % 2 == 1
+    if real_crossing:                      # the one nearest +1 or -1
+        z0 = nontrivial[np.argmin(np.minimum(np.abs(nontrivial - 1), np.abs(nontrivial + 1)))]
+    else:
+        z0 = nontrivial[np.argmin(np.abs(np.abs(nontrivial) - 1))]
+    k = int(np.argmin(np.abs(values - z0)))
+    z = complex(values[k])
+    if not real_crossing and abs(z.imag) > 1e-6 * max(1.0, abs(z)):
+        return "torus", k
+    if z.real < 0:
+        return "period doubling", k
+    return ("fold" if turned_back else "branch point"), k
+
+
+class SteadyBranch:
+    def __init__(self, problem, nev=6, fd_step=2e-4):
+        self.problem, self.nev, self.fd_step = problem, nev, fd_step
+
+    def spectrum(self, point, nev=None):
+        """Rightmost eigenvalues (1/tau) and vectors at a steady point (SLEPc, plain Krylov-Schur)."""
+        pb = self.problem
+        w, V, _ = rightmost(pb, pb.filament(point["lam"]), point["q"], nev or self.nev, self.fd_step)
+        return w, V
+
+    def unstable(self, values, point):
+        return int(np.sum(np.real(values) > 0))
+
+    def resolved(self, values):
+        return True
+
+    def bifurcation_type(self, values, point, turned_back, change):
+        return steady_bifurcation(values, turned_back, change)
+
+
+class PeriodicBranch:
+    def __init__(self, problem, nev=6, fd_step=1e-4):
+        self.problem, self.nev, self.fd_step = problem, nev, fd_step
+
+    def spectrum(self, point, nev=None):
+        mu, V, _ = multipliers(self.problem, point["q"], point["T"], point["lam"], h=self.fd_step,
+                               nev=nev or self.nev)
+        return mu, V
+
+    def nontrivial(self, values, point):
+        fil = self.problem.filament(point["lam"])
+        return split_trivial(values, self.problem.trivial_count(fil, point["q"]))[1]
+
+    def unstable(self, values, point):
+        return int(np.sum(np.abs(self.nontrivial(values, point)) > 1))
+
+    def resolved(self, values):
+        """Whether the monodromy products stayed linear: a perturbation of fd_step grows to fd_step |mu|
+        over a period, and beyond ~0.1 rad the difference quotients see the nonlinear map, so that every
+        multiplier is wrong (they grow as fd_step falls)."""
+        return bool(np.max(np.abs(values)) * self.fd_step <= MAX_GROWN_PERTURBATION)
+
+    def bifurcation_type(self, values, point, turned_back, change):
+        return periodic_bifurcation(values, self.nontrivial(values, point), turned_back, change)

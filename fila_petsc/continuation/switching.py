@@ -1,0 +1,66 @@
+"""The first point of a branch born at a bifurcation of another: a Hopf point's orbit, or the other
+branch at a branch point. Each is a point with the first step's tangent ("tangent_hint", in the chart of
+the point, parameter last), and for a Hopf orbit the phase vector that replaces the vanishing flow."""
+import numpy as np
+
+
+class BranchSwitchError(ValueError):
+    """No branch to switch to at this special point."""
+
+
+def hopf_orbit(problem, special, rotating=False):
+    """The periodic branch at a Hopf point starts at the steady state itself, a trivial orbit of period
+    2 pi / omega, and leaves it along the critical mode: the first step's tangent is w (amplitude only)
+    and its phase condition the mode's time derivative (F vanishes there). w = Re(v) for a standing
+    wave; for the degenerate pairs of the isotropic case, Re(v) + Im(R v), R the rotation by 90
+    degrees about z that maps one pair onto the other, gives the rotating wave (whirling)."""
+    k = int(np.argmin(np.abs(special["eigenvalues"].real)))
+    omega = abs(special["eigenvalues"][k].imag)
+    vec = special["vector"] / np.linalg.norm(special["vector"])
+    direction, phase = vec.real, vec.imag
+    if rotating:
+        if problem.params.planar:
+            raise BranchSwitchError("a rotating wave needs the 3D model")
+        r = vec.reshape(-1, 3)
+        turned = np.stack([-r[:, 1], r[:, 0], r[:, 2]], 1).ravel()      # R_z(90 degrees) per segment
+        direction, phase = vec.real + turned.imag, vec.imag - turned.real
+    hint = np.append(direction / np.linalg.norm(direction), [0.0, 0.0])
+    return {"q": special["q"], "T": 2 * np.pi / omega, "lam": float(special["lam"]), "tangent_hint": hint,
+            "phase_vector": phase / np.linalg.norm(phase)}
+
+
+def branch_switch(branch, special, side=1):
+    """The new branch at a branch point leaves the old one along the critical (null) vector of the
+    eigenvalue through 0 (steady) or multiplier through +1 (periodic): the first step's tangent is
+    +-Re(v) in the state, with the period and the parameter held, so that the arclength row keeps the
+    corrector off the old branch."""
+    periodic = branch.problem.kind == "periodic"
+    T = None if np.isnan(special["T"]) else float(special["T"])
+    lam = float(special.get("lam_state", special["lam"]))           # files before lam_state: the bracket midpoint
+    vec = null_direction(branch, {"q": special["q"], "T": T, "lam": lam}) if periodic else np.real(special["vector"])
+    vec = side * vec / np.linalg.norm(vec)
+    extra = [0.0, 0.0] if periodic else [0.0]
+    return {"q": special["q"], "T": T, "lam": lam, "tangent_hint": np.append(vec, extra),
+            "bracket": tuple(sorted(float(x) for x in special["lam_bracket"]))}
+
+
+def null_direction(branch, point, near=0.2):
+    """The critical Floquet vector at a branch point of orbits: the real multiplier nearest 1 whose vector
+    does not lie along a symmetry direction (time shift, rotation), whose multipliers are 1 too;
+    recomputed, since a stored vector may be a symmetry's. `near`: the bracket of a located branch point
+    can be wide, and its stored state that far from the crossing."""
+    pb = branch.problem
+    mu, V = branch.spectrum(point, max(branch.nev, 8))
+    trivial = pb.symmetry_directions(pb.filament(point["lam"]), point["q"])
+    for k in np.argsort(np.abs(mu - 1)):
+        if abs(mu[k] - 1) > near:
+            break
+        if abs(mu[k].imag) > 1e-6 * abs(mu[k]):
+            continue
+        x = np.real(V[:, k]) if abs(np.real(V[:, k])).max() > abs(np.imag(V[:, k])).max() else np.imag(V[:, k])
+        x = x / np.linalg.norm(x)
+        if max(abs(d @ x) for d in trivial) <= 0.9:
+            return x
+    raise BranchSwitchError(f"every real multiplier within {near} of 1 at this branch point belongs to a "
+                            "symmetry (time shift, rotation about z): a drift along the symmetry, whose new state "
+                            "is not periodic in the lab frame, so there is no periodic branch to switch to")

@@ -1,0 +1,79 @@
+"""Steady states: zeros of tau * Omega(q), Omega the angular velocities of the free segments.
+
+Chart about a base state q_b: q = q_b (+) u, u the Lie-algebra increments (rad); residual
+G(u, lam) = tau Omega(q_b (+) u) in rad/tau, the units in which eigenvalues are reported."""
+import numpy as np
+
+from ..model.filament import Filament
+from ..model.tau import relaxation_time
+from ..solvers.accuracy import Accuracy
+from ..solvers.differences import CentralDifferenceJacobian
+from ..solvers.newton import guarded
+
+PARAMS = ("f", "kappa0", "beta")
+
+
+class SteadyProblem:
+    kind = "steady"
+
+    def __init__(self, params, param="f", accuracy=Accuracy()):
+        if param not in PARAMS:
+            raise ValueError(f"parameter {param!r}: allowed {PARAMS}")
+        self.params, self.param, self.accuracy = params, param, accuracy
+        self.tau = relaxation_time(params)
+        self.ndof = params.ndof
+        self.nu = self.ndof                      # unknowns besides the parameter
+        self.in_norm = np.ones(self.nu, dtype=bool)
+
+    def filament(self, lam=None):
+        return Filament(self.params if lam is None else self.params.with_(**{self.param: float(lam)}))
+
+    def lam(self):
+        return float(getattr(self.params, self.param))
+
+    # -- chart ------------------------------------------------------------------------------
+    def unknowns(self, point):
+        return np.zeros(self.nu)
+
+    def point_from(self, base, u, lam):
+        return {"q": self.filament(lam).perturb(base["q"], u), "T": None, "lam": float(lam)}
+
+    def chart(self, point, base):
+        """The unknowns u that represent `point` in the chart about `base`."""
+        return self.filament(base["lam"]).difference(point["q"], base["q"])
+
+    # -- residual and Jacobian ----------------------------------------------------------------
+    def state_residual(self, fil, q_base):
+        """u -> tau Omega(q_base (+) u) for the filament fil; raises ArithmeticError through the wall."""
+        return lambda u: self.tau * fil.rhs(fil.perturb(q_base, u))
+
+    def solver_residual(self, fil, q_base):
+        """The residual inside a PETSc solve: a trial through the wall gives a huge residual instead."""
+        return guarded(self.state_residual(fil, q_base), self.nu)
+
+    def residual_function(self, base):
+        """G(u, lam) about the point `base`, guarded (continuation correctors)."""
+        def residual(u, lam):
+            return self.solver_residual(self.filament(lam), base["q"])(u)
+        return residual
+
+    def newton_jacobian(self, residual):
+        return CentralDifferenceJacobian(residual, self.accuracy.steady().fd_step)
+
+    def corrector_tolerances(self, n):
+        return self.accuracy.corrector(n, "steady")
+
+    def corrector_jacobian(self, H, n):
+        return CentralDifferenceJacobian(H, self.corrector_tolerances(n).fd_step)
+
+    def jacobian_operator(self, fil, q, h):
+        """Shell-ready context for the Jacobian of tau Omega at q (1/tau): 4th-order central differences
+        of step h, whose round-off and truncation both stay near 1e-12 at h = 2e-4 (spectra)."""
+        ctx = CentralDifferenceJacobian(self.state_residual(fil, q), h, order=4)
+        ctx.set_base(np.zeros(fil.ndof))
+        return ctx
+
+    # -- measures -----------------------------------------------------------------------------
+    def measures(self, point):
+        fil = self.filament(point["lam"])
+        return {"mean_bending_energy": fil.curvature_energy(point["q"]), "tip": fil.tip(point["q"])}

@@ -1,0 +1,49 @@
+"""Matrix-free Jacobian products by finite differences: MatPython contexts for PETSc shells."""
+import numpy as np
+
+
+class CentralDifferenceJacobian:
+    """J v by central differences of F along v/|v| with step h, at the base point x.
+
+    order 2: (F(x+hu) - F(x-hu)) / 2h; order 4: (8 [F(x+hu) - F(x-hu)] - [F(x+2hu) - F(x-2hu)]) / 12h,
+    whose O(h^4) truncation lets h be large enough that round-off stays near 1e-12 (spectra)."""
+
+    def __init__(self, function, h, order=2):
+        if order not in (2, 4):
+            raise ValueError("finite-difference order must be 2 or 4")
+        self.function = function
+        self.h = h
+        self.order = order
+        self.x = None
+
+    def set_base(self, x):
+        self.x = np.array(x)
+
+    def apply(self, v):
+        nv = np.linalg.norm(v)
+        if nv == 0:
+            return np.zeros_like(v)
+        d = (self.h / nv) * v
+        first = self.function(self.x + d) - self.function(self.x - d)
+        if self.order == 2:
+            return first * (nv / (2 * self.h))
+        second = self.function(self.x + 2 * d) - self.function(self.x - 2 * d)
+        return (8 * first - second) * (nv / (12 * self.h))
+
+    def mult(self, mat, x, y):
+        y.array = self.apply(x.array_r)
+
+
+class ForwardDifferenceJacobian(CentralDifferenceJacobian):
+    """J v = |v| (F(x + h v/|v|) - F(x)) / h, F(x) kept from the Newton point: one evaluation per product
+    (for residuals that cost a time-T map)."""
+
+    def set_base(self, x):
+        super().set_base(x)
+        self.f0 = self.function(self.x)
+
+    def apply(self, v):
+        nv = np.linalg.norm(v)
+        if nv == 0:
+            return np.zeros_like(v)
+        return (self.function(self.x + (self.h / nv) * v) - self.f0) * (nv / self.h)
