@@ -59,6 +59,26 @@ def test_bad_input_is_reported_before_work(args, text):
     assert "tau =" not in res.stdout                          # no work started
 
 
+@pytest.mark.parametrize("command, args, text", [
+    # ranges are declared once, with the option: constants, and bounds set by another option
+    ("orbit", ["-orbit_init_file", "x.h5", "-accuracy", 0.01], "-accuracy 0.01 is out of range: allowed (0, 1e-3]"),
+    ("spectrum", ["-spectrum_fd_step", 0.5], "-spectrum_fd_step 0.5 is out of range: allowed (0, 0.01]"),
+    ("sweep", ["-o", "m.h5", "-sweep_t_min", 1], "-sweep_t_min 1.0 is out of range: allowed >= -sweep_window (5.0)"),
+    ("continue", ["-cont_end", 40, "-o", "c.h5", "-cont_nev", 1], "-cont_nev 1 is out of range: allowed >= 2"),
+    # the doubling that keeps the unstable count exact is not to be overridden
+    ("continue", ["-cont_end", 40, "-o", "c.h5", "-eps_nev", 3], "-eps_nev: fila continue sets the eigenvalues"),
+])
+def test_ranges_and_shadowed_options_are_reported_before_work(tmp_path, command, args, text):
+    res = run_fila(command, *[tmp_path / a if str(a).endswith(".h5") else a for a in args])
+    assert res.returncode == 2 and text in res.stderr, res.stderr
+    assert not list(tmp_path.iterdir())                      # nothing written
+
+
+def test_help_states_the_accuracy_rule():
+    res = run_fila("orbit", "-help", check=0)
+    assert "the accuracy rule" in res.stdout and "Broyden to A/100" in res.stdout
+
+
 def test_corrupt_initial_state_file(tmp_path):
     bad = tmp_path / "bad.h5"
     bad.write_bytes(b"not an hdf5 file")
