@@ -5,7 +5,7 @@ Same conventions as the NumPy reference in mobility_ref.py, which documents them
 import numpy as np
 
 from .. import _core
-from .mobility_ref import MODELS
+from .params import MODELS
 
 MODEL_CODES = {name: code for code, name in enumerate(MODELS)}
 

@@ -11,7 +11,7 @@ columns [F1, T1, F2, ...]; block (i, j) maps the force/torque on j to the veloci
 """
 import numpy as np
 
-MODELS = ("rpy-wall", "rpy", "local")
+from .params import MODELS
 
 
 def _outer(e):

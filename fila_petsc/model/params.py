@@ -2,9 +2,8 @@
 from dataclasses import dataclass, asdict, replace
 import math
 
-from .mobility_ref import MODELS
-
 FRAMES = ("material", "lab")
+MODELS = ("rpy-wall", "rpy", "local")   # mobility models (mobility_ref.py documents them)
 
 
 class ParameterError(ValueError):
