@@ -8,26 +8,27 @@
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
+#include <limits.h>
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
 
-enum { MOB_RPY_WALL = 0, MOB_RPY = 1, MOB_LOCAL = 2 };
-#define NPARAMS 13
+enum { MOB_RPY_WALL, MOB_RPY, MOB_LOCAL };
+static const char *const MOBILITY_NAMES[] = {"rpy-wall", "rpy", "local"};   /* params.MODELS */
+enum { FRAME_MATERIAL, FRAME_LAB };
+static const char *const FRAME_NAMES[] = {"material", "lab"};                /* params.FRAMES */
 
+/* A FilamentParams, field by field under its names (KT, follower_magnitude and kappa_strain are its
+ * derived properties), and the layout of the unknowns it implies. */
 typedef struct {
-    int N, planar, mobility, lab;
-    double dL, a, eta, KB, KT, fmag, kappa, beta, barrier;
+    int N, planar, mobility, frame;
+    double dL, a, eta, KB, KT, follower_magnitude, kappa_strain, beta, barrier;
     int nseg, ntr, nrot, nlam, nu, n;  /* components per segment, unknowns */
     int comp[6], tdim[3], rdim[3];
 } fil_t;
 
-static int fil_init(fil_t *F, const double *p)
+static void fil_layout(fil_t *F)
 {
-    F->N = (int)p[0]; F->planar = (int)p[1]; F->mobility = (int)p[2]; F->lab = (int)p[3];
-    F->dL = p[4]; F->a = p[5]; F->eta = p[6]; F->KB = p[7]; F->KT = p[8]; F->fmag = p[9];
-    F->kappa = p[10]; F->beta = p[11]; F->barrier = p[12];
-    if (F->N < 2 || F->mobility < 0 || F->mobility > 2) return -1;
     if (F->planar) {
         int c[3] = {0, 2, 4};
         F->nseg = 3; F->ntr = 2; F->nrot = 1;
@@ -41,7 +42,6 @@ static int fil_init(fil_t *F, const double *p)
     F->nlam = F->N * F->ntr + F->nrot;
     F->nu = (F->N - 1) * F->nrot;
     F->n = F->N * F->nseg;
-    return 0;
 }
 
 /* ---------------------------------------------------------------- quaternions */
@@ -296,10 +296,11 @@ static void link_moment(const fil_t *F, const double *qi, const double *qj, doub
     qmc[0] = qm[0]; qmc[1] = -qm[1]; qmc[2] = -qm[2]; qmc[3] = -qm[3];
     qmul(qmc, dq, b4);
     double b1 = 2*b4[1]/F->dL, b2 = 2*b4[2]/F->dL, b3 = 2*b4[3]/F->dL;
-    double body[3] = {F->KT*b1, F->KB*(b2 - (F->lab ? 0.0 : F->kappa)), F->beta*F->KB*b3};
+    double intrinsic = F->frame == FRAME_MATERIAL ? F->kappa_strain : 0.0;   /* lab frame: below */
+    double body[3] = {F->KT*b1, F->KB*(b2 - intrinsic), F->beta*F->KB*b3};
     rotmat(qm, R);
     for (int k = 0; k < 3; k++) Mout[k] = R[3*k]*body[0] + R[3*k+1]*body[1] + R[3*k+2]*body[2];
-    if (F->lab) Mout[1] -= F->KB*F->kappa;
+    if (F->frame == FRAME_LAB) Mout[1] -= F->KB*F->kappa_strain;
 }
 
 /* External loads (everything but the constraint reactions) in the compact layout. */
@@ -319,7 +320,7 @@ static void external_loads(const fil_t *F, const double *q, const double *t, con
             for (int k = 0; k < 3; k++) { Fo[3*i+k] += m*r[k]/d; Fo[3*j+k] -= m*r[k]/d; }
         }
     }
-    for (int k = 0; k < 3; k++) Fo[3*(N-1)+k] -= F->fmag*t[3*(N-1)+k];
+    for (int k = 0; k < 3; k++) Fo[3*(N-1)+k] -= F->follower_magnitude*t[3*(N-1)+k];
     if (extra) for (int k = 0; k < 3*N; k++) Fo[k] += extra[k];
     for (int i = 0; i + 1 < N; i++) {
         link_moment(F, q + 4*i, q + 4*(i+1), Mlk);
@@ -669,22 +670,101 @@ static int get_buf(PyObject *o, Py_buffer *b, Py_ssize_t n, int writable, const 
 
 static void rel(Py_buffer *b) { if (b->obj) PyBuffer_Release(b); }
 
-static int parse_params(PyObject *o, fil_t *F)
+static int name_index(const char *s, const char *const *names, int count)
 {
-    Py_buffer b;
-    if (get_buf(o, &b, NPARAMS, 0, "params")) return -1;
-    int err = fil_init(F, (const double *)b.buf);
-    rel(&b);
-    if (err) { PyErr_SetString(PyExc_ValueError, "invalid packed parameters"); return -1; }
+    for (int k = 0; k < count; k++) if (!strcmp(s, names[k])) return k;
+    return -1;
+}
+
+/* Attribute `name` of o as a double, an int, a truth value, or the index of its string among names. */
+static int attr_double(PyObject *o, const char *name, double *out)
+{
+    PyObject *v = PyObject_GetAttrString(o, name);
+    if (!v) return -1;
+    *out = PyFloat_AsDouble(v);
+    Py_DECREF(v);
+    return *out == -1.0 && PyErr_Occurred() ? -1 : 0;
+}
+
+static int attr_int(PyObject *o, const char *name, int *out)
+{
+    PyObject *v = PyObject_GetAttrString(o, name);
+    if (!v) return -1;
+    long x = PyLong_AsLong(v);
+    Py_DECREF(v);
+    if (x == -1 && PyErr_Occurred()) return -1;
+    if (x < INT_MIN || x > INT_MAX) { PyErr_Format(PyExc_OverflowError, "%s = %ld", name, x); return -1; }
+    *out = (int)x;
     return 0;
+}
+
+static int attr_bool(PyObject *o, const char *name, int *out)
+{
+    PyObject *v = PyObject_GetAttrString(o, name);
+    if (!v) return -1;
+    *out = PyObject_IsTrue(v);
+    Py_DECREF(v);
+    return *out < 0 ? -1 : 0;
+}
+
+static int attr_choice(PyObject *o, const char *name, const char *const *names, int count, int *out)
+{
+    PyObject *v = PyObject_GetAttrString(o, name);
+    if (!v) return -1;
+    const char *s = PyUnicode_Check(v) ? PyUnicode_AsUTF8(v) : NULL;
+    *out = s ? name_index(s, names, count) : -1;
+    if (*out < 0 && !PyErr_Occurred())
+        PyErr_Format(PyExc_ValueError, "%s = %R is unknown to the compiled core", name, v);
+    Py_DECREF(v);
+    return *out < 0 ? -1 : 0;
+}
+
+/* The fields of a FilamentParams, by name. */
+static int read_params(PyObject *p, fil_t *F)
+{
+    if (attr_int(p, "N", &F->N) || attr_bool(p, "planar", &F->planar)
+        || attr_choice(p, "mobility", MOBILITY_NAMES, 3, &F->mobility)
+        || attr_choice(p, "frame", FRAME_NAMES, 2, &F->frame)
+        || attr_double(p, "dL", &F->dL) || attr_double(p, "a", &F->a) || attr_double(p, "eta", &F->eta)
+        || attr_double(p, "KB", &F->KB) || attr_double(p, "KT", &F->KT)
+        || attr_double(p, "follower_magnitude", &F->follower_magnitude)
+        || attr_double(p, "kappa_strain", &F->kappa_strain) || attr_double(p, "beta", &F->beta)
+        || attr_double(p, "barrier", &F->barrier))
+        return -1;
+    if (F->N < 2) { PyErr_Format(PyExc_ValueError, "N = %d must be >= 2", F->N); return -1; }
+    fil_layout(F);
+    return 0;
+}
+
+/* The parameters as the core holds them: read once per Filament, then passed as an opaque capsule. */
+static const char PARAMS_CAPSULE[] = "fila_petsc._core.params";
+
+static void free_params(PyObject *capsule) { free(PyCapsule_GetPointer(capsule, PARAMS_CAPSULE)); }
+
+static PyObject *py_params(PyObject *self, PyObject *p)
+{
+    fil_t *F = malloc(sizeof *F);
+    if (!F) return PyErr_NoMemory();
+    if (read_params(p, F)) { free(F); return NULL; }
+    PyObject *capsule = PyCapsule_New(F, PARAMS_CAPSULE, free_params);
+    if (!capsule) free(F);
+    return capsule;
+}
+
+static const fil_t *params_of(PyObject *capsule)
+{
+    return PyCapsule_GetPointer(capsule, PARAMS_CAPSULE);
 }
 
 static PyObject *py_grand_mobility(PyObject *self, PyObject *args)
 {
     PyObject *xo, *mo;
-    int n, model;
+    int n;
     double a, eta;
-    if (!PyArg_ParseTuple(args, "iOddiO", &n, &xo, &a, &eta, &model, &mo)) return NULL;
+    const char *name;
+    if (!PyArg_ParseTuple(args, "iOddsO", &n, &xo, &a, &eta, &name, &mo)) return NULL;
+    int model = name_index(name, MOBILITY_NAMES, 3);
+    if (model < 0) return PyErr_Format(PyExc_ValueError, "mobility model %s is unknown", name);
     Py_buffer xb, mb;
     if (get_buf(xo, &xb, 3*(Py_ssize_t)n, 0, "positions")) return NULL;
     if (get_buf(mo, &mb, 36*(Py_ssize_t)n*n, 1, "out")) { rel(&xb); return NULL; }
@@ -698,17 +778,17 @@ static PyObject *py_grand_mobility(PyObject *self, PyObject *args)
 static PyObject *py_velocities(PyObject *self, PyObject *args)
 {
     PyObject *po, *qo, *eo, *uo, *lo;
-    fil_t F;
     if (!PyArg_ParseTuple(args, "OOOOO", &po, &qo, &eo, &uo, &lo)) return NULL;
-    if (parse_params(po, &F)) return NULL;
+    const fil_t *F = params_of(po);
+    if (!F) return NULL;
     Py_buffer qb, eb, ub, lb;
-    if (get_buf(qo, &qb, 4*F.N, 0, "q")) return NULL;
-    if (get_buf(eo, &eb, 3*F.N, 0, "extra_force")) { rel(&qb); return NULL; }
-    if (get_buf(uo, &ub, F.n, 1, "U")) { rel(&qb); rel(&eb); return NULL; }
-    if (get_buf(lo, &lb, F.nlam, 1, "lam")) { rel(&qb); rel(&eb); rel(&ub); return NULL; }
+    if (get_buf(qo, &qb, 4*F->N, 0, "q")) return NULL;
+    if (get_buf(eo, &eb, 3*F->N, 0, "extra_force")) { rel(&qb); return NULL; }
+    if (get_buf(uo, &ub, F->n, 1, "U")) { rel(&qb); rel(&eb); return NULL; }
+    if (get_buf(lo, &lb, F->nlam, 1, "lam")) { rel(&qb); rel(&eb); rel(&ub); return NULL; }
     int err;
     Py_BEGIN_ALLOW_THREADS
-    err = velocities(&F, qb.buf, eb.buf, ub.buf, lb.buf);
+    err = velocities(F, qb.buf, eb.buf, ub.buf, lb.buf);
     Py_END_ALLOW_THREADS
     rel(&qb); rel(&eb); rel(&ub); rel(&lb);
     if (err == -2) return PyErr_NoMemory();
@@ -729,23 +809,23 @@ static PyObject *py_step(PyObject *self, PyObject *args)
     PyObject *po, *qo, *uo, *yo, *ymo, *eo, *zo, *jo, *pvo, *qoo, *yoo;
     double dt, a1, a2, b, g, tol;
     int mode, maxit;
-    fil_t F;
     if (!PyArg_ParseTuple(args, "OOOOOOd(dddd)OOOidiOO", &po, &qo, &uo, &yo, &ymo, &eo, &dt,
                           &a1, &a2, &b, &g, &zo, &jo, &pvo, &mode, &tol, &maxit, &qoo, &yoo)) return NULL;
-    if (parse_params(po, &F)) return NULL;
+    const fil_t *F = params_of(po);
+    if (!F) return NULL;
     if (maxit < 1) { PyErr_SetString(PyExc_ValueError, "maxit must be >= 1"); return NULL; }
     Py_buffer qb = {0}, ub = {0}, yb = {0}, ymb = {0}, eb = {0}, zb = {0}, jb = {0}, pb = {0};
     Py_buffer qob = {0}, yob = {0};
     PyObject *ret = NULL;
-    if (get_buf(qo, &qb, 4*F.N, 0, "qn") || get_buf(uo, &ub, F.nu, 0, "un")
-        || get_buf(yo, &yb, 3*F.N, 0, "Yn") || get_buf(ymo, &ymb, 3*F.N, 0, "Ynm1")
-        || get_buf(eo, &eb, 3*F.N, 0, "extra_force") || get_buf(zo, &zb, F.n, 1, "z")
-        || get_buf(jo, &jb, (Py_ssize_t)F.n*F.n, mode == 0, "J")
-        || get_buf(qoo, &qob, 4*F.N, 1, "q_out") || get_buf(yoo, &yob, 3*F.N, 1, "Y_out"))
+    if (get_buf(qo, &qb, 4*F->N, 0, "qn") || get_buf(uo, &ub, F->nu, 0, "un")
+        || get_buf(yo, &yb, 3*F->N, 0, "Yn") || get_buf(ymo, &ymb, 3*F->N, 0, "Ynm1")
+        || get_buf(eo, &eb, 3*F->N, 0, "extra_force") || get_buf(zo, &zb, F->n, 1, "z")
+        || get_buf(jo, &jb, (Py_ssize_t)F->n*F->n, mode == 0, "J")
+        || get_buf(qoo, &qob, 4*F->N, 1, "q_out") || get_buf(yoo, &yob, 3*F->N, 1, "Y_out"))
         goto done;
     if (PyObject_GetBuffer(pvo, &pb, PyBUF_C_CONTIGUOUS | (mode == 0 ? PyBUF_WRITABLE : 0)) < 0) goto done;
-    if (pb.len != F.n*(Py_ssize_t)sizeof(int)) { PyErr_SetString(PyExc_ValueError, "piv: wrong size"); goto done; }
-    step_t S = {&F, qb.buf, ub.buf, yb.buf, ymb.buf, eb.buf, dt, a1, a2, b, g};
+    if (pb.len != F->n*(Py_ssize_t)sizeof(int)) { PyErr_SetString(PyExc_ValueError, "piv: wrong size"); goto done; }
+    step_t S = {F, qb.buf, ub.buf, yb.buf, ymb.buf, eb.buf, dt, a1, a2, b, g};
     int status = 0, iters = 0;
     double rn = 0;
     Py_BEGIN_ALLOW_THREADS
@@ -753,11 +833,11 @@ static PyObject *py_step(PyObject *self, PyObject *args)
     else {
         status = broyden(&S, zb.buf, jb.buf, pb.buf, tol, maxit, &iters, &rn);
         if (status == 0) {
-            double *t = malloc(3*F.N*sizeof(double));
+            double *t = malloc(3*F->N*sizeof(double));
             if (!t) status = -2;
             else {
-                apply_increments(&S, (double *)zb.buf + F.nlam, qob.buf);
-                tangents_positions(&F, qob.buf, t, yob.buf);
+                apply_increments(&S, (double *)zb.buf + F->nlam, qob.buf);
+                tangents_positions(F, qob.buf, t, yob.buf);
                 free(t);
             }
         }
@@ -773,7 +853,9 @@ done:
 
 static PyMethodDef methods[] = {
     {"grand_mobility", py_grand_mobility, METH_VARARGS,
-     "grand_mobility(n, positions, a, eta, model_code, out): fill the 6n x 6n mobility."},
+     "grand_mobility(n, positions, a, eta, model, out): fill the 6n x 6n mobility of model (a name in params.MODELS)."},
+    {"params", py_params, METH_O,
+     "params(filament_params): the FilamentParams as the core holds it (read by name), for the functions below."},
     {"velocities", py_velocities, METH_VARARGS,
      "velocities(params, q, extra_force|None, U_out, lam_out): constrained velocities."},
     {"step", py_step, METH_VARARGS,

@@ -82,7 +82,7 @@ class BDF2Integrator:
 
     def _call(self, mode, z, coeffs, extra, q_out=None, Y_out=None):
         ef = None if extra is None else np.ascontiguousarray(extra, dtype=float)
-        return _core.step(self.fil.packed, self.q, self.u, self.Y, self.Yprev, ef, self.dt,
+        return _core.step(self.fil.core_params, self.q, self.u, self.Y, self.Yprev, ef, self.dt,
                           coeffs, z, self.J, self.piv, mode, self.tol, self.maxit, q_out, Y_out)
 
     def step(self, extra_force=None):

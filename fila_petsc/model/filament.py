@@ -7,7 +7,6 @@ import numpy as np
 
 from .. import _core
 from . import filament_ref as ref
-from .mobility import model_code
 from .params import FilamentParams
 from .quaternion import qconj, qexp, qlog, qmul
 
@@ -16,11 +15,8 @@ class Filament:
     """The problem layer: a parameter set and functions of the segment quaternions q (N, 4)."""
 
     def __init__(self, params: FilamentParams):
-        self.p = params
-        p = params
-        self.packed = np.array([p.N, int(p.planar), model_code(p.mobility), int(p.frame == "lab"),
-                                p.dL, p.a, p.eta, p.KB, p.KT, p.follower_magnitude,
-                                p.kappa_strain, p.beta, p.barrier], dtype=float)
+        self.p = p = params
+        self.core_params = _core.params(params)   # read by name once; params is frozen
         self.ncomp = 3 if p.planar else 6
         self.nlam = len(ref.constraint_layout(p.N, p.planar))
         self.ndof = p.ndof
@@ -67,7 +63,7 @@ class Filament:
         U = np.empty((self.p.N, self.ncomp))
         lam = np.empty(self.nlam)
         ef = None if extra_force is None else np.ascontiguousarray(extra_force, dtype=float)
-        _core.velocities(self.packed, q, ef, U, lam)
+        _core.velocities(self.core_params, q, ef, U, lam)
         return U, lam
 
     def rhs(self, q, extra_force=None):

@@ -7,15 +7,6 @@ import numpy as np
 from .. import _core
 from .params import MODELS
 
-MODEL_CODES = {name: code for code, name in enumerate(MODELS)}
-
-
-def model_code(model):
-    try:
-        return MODEL_CODES[model]
-    except KeyError:
-        raise ValueError(f"mobility model {model!r} unknown; allowed: {', '.join(MODELS)}") from None
-
 
 def grand_mobility(positions, a=1.0, eta=1.0, model="rpy-wall"):
     """6N x 6N grand mobility of spheres of radius a at `positions` (N, 3) above the wall z = 0.
@@ -23,12 +14,13 @@ def grand_mobility(positions, a=1.0, eta=1.0, model="rpy-wall"):
     Particle-interleaved: rows [U1, W1, U2, ...], columns [F1, T1, F2, ...]; [U; W] = M @ [F; T].
     model: "rpy-wall" (RPY + Swan-Brady wall), "rpy" (unbounded RPY) or "local" (self terms only).
     """
-    code = model_code(model)
+    if model not in MODELS:
+        raise ValueError(f"mobility model {model!r} unknown; allowed: {', '.join(MODELS)}")
     if not (a > 0 and eta > 0):
         raise ValueError(f"a = {a} and eta = {eta} must both be > 0")
     x = np.ascontiguousarray(positions, dtype=float).reshape(-1, 3)
     if model == "rpy-wall" and np.any(x[:, 2] <= 0):
         raise ValueError("rpy-wall needs every centre above the wall (z > 0)")
     out = np.empty((6 * len(x), 6 * len(x)))
-    _core.grand_mobility(len(x), x, float(a), float(eta), code, out)
+    _core.grand_mobility(len(x), x, float(a), float(eta), model, out)
     return out
