@@ -444,17 +444,18 @@ static int velocities(const fil_t *F, const double *q, const double *extra, doub
         const double *col = w.B + (size_t)k*n;
         for (int i = 0; i < n; i++) U[i] += col[i]*w.rhs[k];
     }
-    if (lam) memcpy(lam, w.rhs, nl*sizeof(double));
+    memcpy(lam, w.rhs, nl*sizeof(double));
     free(base);
     return 0;
 }
 
 /* ---------------------------------------------------------------- BDF2 step */
 
+/* What one step's residual depends on besides its unknowns (a StepProblem of integrate/bdf2.py). */
 typedef struct {
     const fil_t *F;
-    const double *qn, *un, *Yn, *Ynm1, *extra;
-    double dt, a1, a2, b, g;
+    const double *qn, *un, *Yn, *Ynm1, *extra_force;   /* extra_force may be NULL */
+    double dt, a1, a2, b, g;                           /* the scheme's coefficients */
 } step_t;
 
 /* New orientations from increments u (nu) about q^n. */
@@ -503,7 +504,7 @@ static void total_loads(const step_t *S, const double *q, const double *lam, wor
     const fil_t *F = S->F;
     int idx[8];
     double cf[8];
-    external_loads(F, q, w->t, w->Y, S->extra, w->F, w->T, w->fext);
+    external_loads(F, q, w->t, w->Y, S->extra_force, w->F, w->T, w->fext);
     for (int k = 0; k < F->nlam; k++) {
         int m = gt_column(F, w->t, k, idx, cf);
         for (int e = 0; e < m; e++) w->fext[idx[e]] += cf[e]*lam[k];
@@ -652,15 +653,47 @@ static int broyden(const step_t *S, double *z, const double *J, const int *piv, 
     return status;
 }
 
+/* Orientations and centres at the unknowns z. */
+static int step_state(const step_t *S, const double *z, double *q, double *Y)
+{
+    double *t = malloc(3*S->F->N*sizeof(double));
+    if (!t) return -2;
+    apply_increments(S, z + S->F->nlam, q);
+    tangents_positions(S->F, q, t, Y);
+    free(t);
+    return 0;
+}
+
 /* ---------------------------------------------------------------- Python bindings */
 
 static int get_buf(PyObject *o, Py_buffer *b, Py_ssize_t n, int writable, const char *what)
 {
-    if (o == Py_None) { b->buf = NULL; b->obj = NULL; return 0; }
+    b->obj = NULL;
     if (PyObject_GetBuffer(o, b, writable ? PyBUF_WRITABLE | PyBUF_C_CONTIGUOUS : PyBUF_C_CONTIGUOUS) < 0)
         return -1;
     if (b->len != n*(Py_ssize_t)sizeof(double)) {
         PyErr_Format(PyExc_ValueError, "%s: expected %zd float64 values, got %zd bytes", what, n, b->len);
+        PyBuffer_Release(b);
+        b->obj = NULL;
+        return -1;
+    }
+    return 0;
+}
+
+/* As get_buf, read-only, with None for "absent" (a NULL buffer). */
+static int get_optional_buf(PyObject *o, Py_buffer *b, Py_ssize_t n, const char *what)
+{
+    if (o == Py_None) { b->buf = NULL; b->obj = NULL; return 0; }
+    return get_buf(o, b, n, 0, what);
+}
+
+static int get_pivots(PyObject *o, Py_buffer *b, Py_ssize_t n, int writable)
+{
+    b->obj = NULL;
+    if (PyObject_GetBuffer(o, b, writable ? PyBUF_WRITABLE | PyBUF_C_CONTIGUOUS : PyBUF_C_CONTIGUOUS) < 0)
+        return -1;
+    if (b->len != n*(Py_ssize_t)sizeof(int)) {
+        PyErr_Format(PyExc_ValueError, "piv: expected %zd C ints, got %zd bytes", n, b->len);
         PyBuffer_Release(b);
         b->obj = NULL;
         return -1;
@@ -783,7 +816,7 @@ static PyObject *py_velocities(PyObject *self, PyObject *args)
     if (!F) return NULL;
     Py_buffer qb, eb, ub, lb;
     if (get_buf(qo, &qb, 4*F->N, 0, "q")) return NULL;
-    if (get_buf(eo, &eb, 3*F->N, 0, "extra_force")) { rel(&qb); return NULL; }
+    if (get_optional_buf(eo, &eb, 3*F->N, "extra_force")) { rel(&qb); return NULL; }
     if (get_buf(uo, &ub, F->n, 1, "U")) { rel(&qb); rel(&eb); return NULL; }
     if (get_buf(lo, &lb, F->nlam, 1, "lam")) { rel(&qb); rel(&eb); rel(&ub); return NULL; }
     int err;
@@ -800,54 +833,104 @@ static PyObject *py_velocities(PyObject *self, PyObject *args)
     Py_RETURN_NONE;
 }
 
-/* step(params, qn, un, Yn, Ynm1, extra, dt, (a1, a2, b, g), z, J, piv, mode, tol, maxit, q_out, Y_out)
- * mode 0: build and factor J at z (J, piv out); mode 1: Broyden solve with J, z in/out, and the new
- * orientations and centres in q_out, Y_out.
- * Returns (status, iterations, residual norm); status 0 converged. */
-static PyObject *py_step(PyObject *self, PyObject *args)
+/* The arrays of a StepProblem, held while the core reads them. */
+typedef struct { Py_buffer qn, un, Yn, Ynm1, extra_force; } step_buffers;
+
+static int attr_buf(PyObject *o, const char *name, Py_buffer *b, Py_ssize_t n, int optional)
 {
-    PyObject *po, *qo, *uo, *yo, *ymo, *eo, *zo, *jo, *pvo, *qoo, *yoo;
-    double dt, a1, a2, b, g, tol;
-    int mode, maxit;
-    if (!PyArg_ParseTuple(args, "OOOOOOd(dddd)OOOidiOO", &po, &qo, &uo, &yo, &ymo, &eo, &dt,
-                          &a1, &a2, &b, &g, &zo, &jo, &pvo, &mode, &tol, &maxit, &qoo, &yoo)) return NULL;
+    PyObject *v = PyObject_GetAttrString(o, name);
+    if (!v) return -1;
+    int err = optional ? get_optional_buf(v, b, n, name) : get_buf(v, b, n, 0, name);
+    Py_DECREF(v);                     /* the buffer holds its own reference */
+    return err;
+}
+
+static void release_step(step_buffers *h)
+{
+    rel(&h->qn); rel(&h->un); rel(&h->Yn); rel(&h->Ynm1); rel(&h->extra_force);
+}
+
+/* A StepProblem, by name: coeffs (a1, a2, b, g), dt, qn, un, Yn, Ynm1, extra_force (or None). */
+static int read_step(PyObject *problem, const fil_t *F, step_t *S, step_buffers *h)
+{
+    memset(h, 0, sizeof *h);
+    PyObject *coeffs = PyObject_GetAttrString(problem, "coeffs");
+    if (!coeffs) return -1;
+    int ok = PyTuple_Check(coeffs);
+    if (!ok) PyErr_SetString(PyExc_TypeError, "coeffs must be a tuple (a1, a2, b, g)");
+    else ok = PyArg_ParseTuple(coeffs, "dddd;coeffs must be (a1, a2, b, g)", &S->a1, &S->a2, &S->b, &S->g);
+    Py_DECREF(coeffs);
+    if (!ok || attr_double(problem, "dt", &S->dt)
+        || attr_buf(problem, "qn", &h->qn, 4*F->N, 0) || attr_buf(problem, "un", &h->un, F->nu, 0)
+        || attr_buf(problem, "Yn", &h->Yn, 3*F->N, 0) || attr_buf(problem, "Ynm1", &h->Ynm1, 3*F->N, 0)
+        || attr_buf(problem, "extra_force", &h->extra_force, 3*F->N, 1)) {
+        release_step(h);
+        return -1;
+    }
+    S->F = F;
+    S->qn = h->qn.buf; S->un = h->un.buf; S->Yn = h->Yn.buf; S->Ynm1 = h->Ynm1.buf;
+    S->extra_force = h->extra_force.buf;
+    return 0;
+}
+
+/* step_factor(params, problem, z, J, piv) -> status: the step's approximate Jacobian at z, LU-factored
+ * into J (n x n) and piv (n C ints); status 0, or 1 if it is singular. */
+static PyObject *py_step_factor(PyObject *self, PyObject *args)
+{
+    PyObject *po, *problem, *zo, *jo, *pvo;
+    if (!PyArg_ParseTuple(args, "OOOOO", &po, &problem, &zo, &jo, &pvo)) return NULL;
+    const fil_t *F = params_of(po);
+    if (!F) return NULL;
+    step_t S;
+    step_buffers h;
+    if (read_step(problem, F, &S, &h)) return NULL;
+    Py_buffer zb = {0}, jb = {0}, pb = {0};
+    PyObject *ret = NULL;
+    int err;
+    if (get_buf(zo, &zb, F->n, 0, "z") || get_buf(jo, &jb, (Py_ssize_t)F->n*F->n, 1, "J")
+        || get_pivots(pvo, &pb, F->n, 1))
+        goto done;
+    Py_BEGIN_ALLOW_THREADS
+    err = approximate_jacobian(&S, zb.buf, jb.buf, pb.buf);
+    Py_END_ALLOW_THREADS
+    ret = err == -2 ? PyErr_NoMemory() : PyLong_FromLong(err ? 1 : 0);
+done:
+    release_step(&h); rel(&zb); rel(&jb); rel(&pb);
+    return ret;
+}
+
+/* step_solve(params, problem, z, J, piv, tol, maxit, q_out, Y_out) -> (status, iterations, |R|_inf):
+ * Broyden's method from z (in/out) with the factorisation of step_factor. Status 0: converged, and
+ * q_out (N x 4) and Y_out (N x 3) hold the new orientations and centres; 1: not within maxit
+ * iterations; 2: a non-finite residual. */
+static PyObject *py_step_solve(PyObject *self, PyObject *args)
+{
+    PyObject *po, *problem, *zo, *jo, *pvo, *qo, *yo;
+    double tol;
+    int maxit;
+    if (!PyArg_ParseTuple(args, "OOOOOdiOO", &po, &problem, &zo, &jo, &pvo, &tol, &maxit, &qo, &yo))
+        return NULL;
     const fil_t *F = params_of(po);
     if (!F) return NULL;
     if (maxit < 1) { PyErr_SetString(PyExc_ValueError, "maxit must be >= 1"); return NULL; }
-    Py_buffer qb = {0}, ub = {0}, yb = {0}, ymb = {0}, eb = {0}, zb = {0}, jb = {0}, pb = {0};
-    Py_buffer qob = {0}, yob = {0};
+    step_t S;
+    step_buffers h;
+    if (read_step(problem, F, &S, &h)) return NULL;
+    Py_buffer zb = {0}, jb = {0}, pb = {0}, qb = {0}, yb = {0};
     PyObject *ret = NULL;
-    if (get_buf(qo, &qb, 4*F->N, 0, "qn") || get_buf(uo, &ub, F->nu, 0, "un")
-        || get_buf(yo, &yb, 3*F->N, 0, "Yn") || get_buf(ymo, &ymb, 3*F->N, 0, "Ynm1")
-        || get_buf(eo, &eb, 3*F->N, 0, "extra_force") || get_buf(zo, &zb, F->n, 1, "z")
-        || get_buf(jo, &jb, (Py_ssize_t)F->n*F->n, mode == 0, "J")
-        || get_buf(qoo, &qob, 4*F->N, 1, "q_out") || get_buf(yoo, &yob, 3*F->N, 1, "Y_out"))
-        goto done;
-    if (PyObject_GetBuffer(pvo, &pb, PyBUF_C_CONTIGUOUS | (mode == 0 ? PyBUF_WRITABLE : 0)) < 0) goto done;
-    if (pb.len != F->n*(Py_ssize_t)sizeof(int)) { PyErr_SetString(PyExc_ValueError, "piv: wrong size"); goto done; }
-    step_t S = {F, qb.buf, ub.buf, yb.buf, ymb.buf, eb.buf, dt, a1, a2, b, g};
-    int status = 0, iters = 0;
+    int status, iters = 0;
     double rn = 0;
+    if (get_buf(zo, &zb, F->n, 1, "z") || get_buf(jo, &jb, (Py_ssize_t)F->n*F->n, 0, "J")
+        || get_pivots(pvo, &pb, F->n, 0)
+        || get_buf(qo, &qb, 4*F->N, 1, "q_out") || get_buf(yo, &yb, 3*F->N, 1, "Y_out"))
+        goto done;
     Py_BEGIN_ALLOW_THREADS
-    if (mode == 0) status = approximate_jacobian(&S, zb.buf, jb.buf, pb.buf);
-    else {
-        status = broyden(&S, zb.buf, jb.buf, pb.buf, tol, maxit, &iters, &rn);
-        if (status == 0) {
-            double *t = malloc(3*F->N*sizeof(double));
-            if (!t) status = -2;
-            else {
-                apply_increments(&S, (double *)zb.buf + F->nlam, qob.buf);
-                tangents_positions(F, qob.buf, t, yob.buf);
-                free(t);
-            }
-        }
-    }
+    status = broyden(&S, zb.buf, jb.buf, pb.buf, tol, maxit, &iters, &rn);
+    if (status == 0) status = step_state(&S, zb.buf, qb.buf, yb.buf);
     Py_END_ALLOW_THREADS
-    if (status == -2) { PyErr_NoMemory(); goto done; }
-    ret = Py_BuildValue("iid", status, iters, rn);
+    ret = status == -2 ? PyErr_NoMemory() : Py_BuildValue("iid", status, iters, rn);
 done:
-    rel(&qb); rel(&ub); rel(&yb); rel(&ymb); rel(&eb); rel(&zb); rel(&jb); rel(&qob); rel(&yob);
-    if (pb.obj) PyBuffer_Release(&pb);
+    release_step(&h); rel(&zb); rel(&jb); rel(&pb); rel(&qb); rel(&yb);
     return ret;
 }
 
@@ -858,8 +941,11 @@ static PyMethodDef methods[] = {
      "params(filament_params): the FilamentParams as the core holds it (read by name), for the functions below."},
     {"velocities", py_velocities, METH_VARARGS,
      "velocities(params, q, extra_force|None, U_out, lam_out): constrained velocities."},
-    {"step", py_step, METH_VARARGS,
-     "step(...): build the approximate Jacobian (mode 0) or solve one BDF step by Broyden (mode 1)."},
+    {"step_factor", py_step_factor, METH_VARARGS,
+     "step_factor(params, problem, z, J, piv) -> status: factor the step's approximate Jacobian at z."},
+    {"step_solve", py_step_solve, METH_VARARGS,
+     "step_solve(params, problem, z, J, piv, tol, maxit, q_out, Y_out) -> (status, iterations, |R|): "
+     "solve the step by Broyden from z."},
     {NULL, NULL, 0, NULL}
 };
 

@@ -11,6 +11,8 @@ Step size: fixed, so that the time-T map is smooth in its initial state (an adap
 not). Each step reports a local error estimate (Milne's device: the corrector against the quadratic
 predictor), and the run reports its largest and accumulated values.
 """
+from dataclasses import dataclass
+
 import numpy as np
 
 from .. import _core
@@ -22,6 +24,19 @@ MILNE = (2 / 9) / (1 + 2 / 9)
 
 class StepFailure(RuntimeError):
     """A time step whose nonlinear solve did not converge."""
+
+
+@dataclass(frozen=True)
+class StepProblem:
+    """What one step's residual depends on besides its unknowns (bdf2_ref.residual); the compiled
+    core reads it by these names."""
+    qn: np.ndarray           # (N, 4) orientations at step n
+    un: np.ndarray           # (ndof,) increment of step n
+    Yn: np.ndarray           # (N, 3) centres at step n
+    Ynm1: np.ndarray         # and at step n - 1
+    extra_force: object      # (N, 3) or None
+    dt: float
+    coeffs: tuple            # (a1, a2, b, g): BDF2 or BACKWARD_EULER
 
 
 class BDF2Integrator:
@@ -80,25 +95,30 @@ class BDF2Integrator:
         # the coefficients of the last factorisation follow from the step count
         self._coeffs = None if self.n == 0 else (BACKWARD_EULER if self.n == 1 else BDF2)
 
-    def _call(self, mode, z, coeffs, extra, q_out=None, Y_out=None):
-        ef = None if extra is None else np.ascontiguousarray(extra, dtype=float)
-        return _core.step(self.fil.core_params, self.q, self.u, self.Y, self.Yprev, ef, self.dt,
-                          coeffs, z, self.J, self.piv, mode, self.tol, self.maxit, q_out, Y_out)
+    def _problem(self, coeffs, extra_force):
+        ef = None if extra_force is None else np.ascontiguousarray(extra_force, dtype=float)
+        return StepProblem(qn=self.q, un=self.u, Yn=self.Y, Ynm1=self.Yprev, extra_force=ef, dt=self.dt,
+                           coeffs=coeffs)
+
+    def _solve(self, problem, z, q_out, Y_out):
+        return _core.step_solve(self.fil.core_params, problem, z, self.J, self.piv, self.tol, self.maxit,
+                                q_out, Y_out)
 
     def step(self, extra_force=None):
         """Advance one step of dt; raises StepFailure with the reason if Broyden fails."""
         coeffs = BACKWARD_EULER if self.n == 0 else BDF2
         pred = 2 * self.u - self.uprev if self.n >= 2 else self.u.copy()
         z0 = np.concatenate([self.lam, pred])
+        problem = self._problem(coeffs, extra_force)
         if coeffs != self._coeffs or self.iters > self.rebuild_after:
-            self._factor(z0, coeffs, extra_force)
+            self._factor(problem, z0)
         z = z0.copy()
         q, Y = np.empty_like(self.q), np.empty_like(self.Y)
-        status, iters, rnorm = self._call(1, z, coeffs, extra_force, q, Y)
+        status, iters, rnorm = self._solve(problem, z, q, Y)
         if status != 0:
-            self._factor(z0, coeffs, extra_force)
+            self._factor(problem, z0)
             z = z0.copy()
-            status, iters2, rnorm = self._call(1, z, coeffs, extra_force, q, Y)
+            status, iters2, rnorm = self._solve(problem, z, q, Y)
             iters += iters2
             if status != 0:
                 why = "non-finite residual" if status == 2 else f"no convergence in {self.maxit} iterations"
@@ -120,11 +140,10 @@ class BDF2Integrator:
         self.total_iters += iters
         return self.q
 
-    def _factor(self, z0, coeffs, extra):
-        status, _, _ = self._call(0, z0.copy(), coeffs, extra)
-        if status != 0:
+    def _factor(self, problem, z0):
+        if _core.step_factor(self.fil.core_params, problem, z0, self.J, self.piv) != 0:
             raise StepFailure(f"approximate Jacobian is singular at step {self.n + 1}")
-        self._coeffs = coeffs
+        self._coeffs = problem.coeffs
         self.jacobians += 1
 
 
