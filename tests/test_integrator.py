@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from fila_petsc.integrate import bdf2_ref
-from fila_petsc.integrate.bdf2 import BDF2Integrator, flow_map
+from fila_petsc.integrate.bdf2 import BDF2, BDF2Integrator, flow_map
 from fila_petsc.model import filament_ref as ref
 from fila_petsc.model.filament import Filament
 from fila_petsc.model.params import FilamentParams
@@ -22,9 +22,12 @@ def test_compiled_step_equals_reference(planar):
     integ.step()
     integ.step()
     q, _, _, _, _ = bdf2_ref.step(p, integ.q, integ.u, integ.Y, integ.Yprev, integ.lam,
-                                  2 * integ.u - integ.uprev, dt, bdf2_ref.BDF2, tol=1e-13)
+                                  2 * integ.u - integ.uprev, dt, BDF2, tol=1e-13)
     integ.step()
     assert np.max(np.abs(integ.q - q)) < 1e-10
+    # the core's centres are the Python ones to round-off: it adds the links to the base one by one,
+    # NumPy adds their cumulative sum
+    assert np.max(np.abs(integ.Y - fil.positions(integ.q))) < 1e-13 * p.L
 
 
 def tip_after(fil, q0, T, nsteps):

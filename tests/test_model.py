@@ -3,6 +3,7 @@ import numpy as np
 import pytest
 
 from fila_petsc.model import filament_ref as ref
+from fila_petsc.model import geometry
 from fila_petsc.model.filament import Filament
 from fila_petsc.model.params import FilamentParams, ParameterError
 from fila_petsc.model.quaternion import qexp, qmul
@@ -20,6 +21,19 @@ def test_compiled_rhs_equals_reference(planar, frame, mobility):
     q = perturbed(fil, fil.arc(), 0.1, seed=5)
     a, b = fil.rhs(q), ref.rhs(p, q)
     assert np.max(np.abs(a - b)) <= 1e-12 * np.max(np.abs(b))
+
+
+@pytest.mark.parametrize("planar", [False, True])
+def test_shape_equals_reference_bit_for_bit(planar):
+    """Production tangents, centres and tip are the reference's to the last bit (the integrator starts
+    from these centres, so a rounding change would change every trajectory)."""
+    p = FilamentParams(N=12, kappa0=1.2, planar=planar)
+    fil = Filament(p)
+    q = perturbed(fil, fil.arc(), 0.3, seed=11)
+    t, Y = ref.frames(q)[0], ref.positions(p, q)
+    assert np.array_equal(fil.tangents(q), t)
+    assert np.array_equal(fil.positions(q), Y)
+    assert np.array_equal(fil.tip(q), Y[-1] + 0.5 * p.dL * t[-1])
 
 
 @pytest.mark.parametrize("frame", ["material", "lab"])
@@ -85,7 +99,7 @@ def test_isotropic_rotation_about_z_is_a_symmetry():
 
 def test_barriers_zero_unless_touching():
     p = FilamentParams(kappa0=3 * np.pi / 4)
-    q = ref.arc(p)
+    q = geometry.arc(p)
     assert np.all(ref.barrier_forces(p, ref.positions(p, q)) == 0)
     Y = ref.positions(p, q)
     Y[5, 2] = 0.9                                                   # a centre pushed below 1.1 a

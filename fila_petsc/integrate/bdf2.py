@@ -16,7 +16,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import _core
-from .bdf2_ref import BACKWARD_EULER, BDF2
+
+# the scheme's coefficients (a1, a2, b, g), see bdf2_ref.py; backward Euler starts it
+BDF2 = (4 / 3, -1 / 3, 2 / 3, 1 / 3)
+BACKWARD_EULER = (1.0, 0.0, 1.0, 0.0)
 
 # Milne's constant for BDF2 against the quadratic extrapolation predictor: C/(1 + C), C = 2/9.
 MILNE = (2 / 9) / (1 + 2 / 9)

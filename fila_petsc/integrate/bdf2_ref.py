@@ -2,7 +2,7 @@
 
 Unknowns z = (lambda, u): the constraint multipliers (tether, clamp, links) and the Lie-algebra
 increments u_i of segments 2..N, q_i^{n+1} = qexp(u_i) (x) q_i^n. Residual, per segment and in the
-model's components (see filament_ref):
+model's components (model/geometry.py gives the layouts):
   translation   Y_i - a1 Y_i^n - a2 Y_i^{n-1} - b dt V_i        (Y from the robot arm)
   clamp         b dt W_1
   rotation      u_i - g u_i^n - b dt dexp^{-1}_{u_i}(W_i),        i >= 2
@@ -13,10 +13,8 @@ the same residual with self-mobility only. The compiled core (fila_petsc/_core.c
 import numpy as np
 
 from ..model import filament_ref as fr
+from ..model.geometry import Y_HAT, constraint_layout
 from ..model.quaternion import dexpinv, qexp, qmul
-
-BDF2 = (4 / 3, -1 / 3, 2 / 3, 1 / 3)
-BACKWARD_EULER = (1.0, 0.0, 1.0, 0.0)
 
 
 class BroydenFailure(RuntimeError):
@@ -24,14 +22,14 @@ class BroydenFailure(RuntimeError):
 
 
 def _rotation_vectors(p, u):
-    return np.outer(u, fr.Y_HAT) if p.planar else u.reshape(-1, 3)
+    return np.outer(u, Y_HAT) if p.planar else u.reshape(-1, 3)
 
 
 def residual(p, z, qn, un, Yn, Ynm1, dt, coeffs, mobility=None, extra_force=None):
     """BDF residual (N * ncomp,) at unknowns z; `mobility` overrides the model's level (for J0)."""
     a1, a2, b, g = coeffs
     pm = p if mobility is None else p.with_(mobility=mobility)
-    nl = len(fr.constraint_layout(p.N, p.planar))
+    nl = len(constraint_layout(p.N, p.planar))
     lam, u = z[:nl], z[nl:]
     w = _rotation_vectors(p, u)
     q = qn.copy()

@@ -1,12 +1,12 @@
 """The filament problem, compiled: loads, constrained velocities and the ODE right-hand side.
 
-`Filament` wraps a FilamentParams for the compiled core; geometry helpers that are not on the hot
-path come from the NumPy reference (filament_ref), which also documents the layouts.
+`Filament` wraps a FilamentParams for the compiled core; the shape and its measures, off the hot path,
+come from geometry.py, which also documents the layouts.
 """
 import numpy as np
 
 from .. import _core
-from . import filament_ref as ref
+from . import geometry
 from .params import FilamentParams
 from .quaternion import qconj, qexp, qlog, qmul
 
@@ -18,21 +18,21 @@ class Filament:
         self.p = p = params
         self.core_params = _core.params(params)   # read by name once; params is frozen
         self.ncomp = 3 if p.planar else 6
-        self.nlam = len(ref.constraint_layout(p.N, p.planar))
+        self.nlam = len(geometry.constraint_layout(p.N, p.planar))
         self.ndof = p.ndof
 
     # -- states ---------------------------------------------------------------------------
     def upright(self):
-        return ref.upright(self.p)
+        return geometry.upright(self.p)
 
     def arc(self, turning=None):
-        return ref.arc(self.p, turning)
+        return geometry.arc(self.p, turning)
 
     def canonical(self, q):
         """Unit quaternions with the base clamped and neighbours in one hemisphere (q_i . q_i+1 >= 0)."""
         q = np.array(q, dtype=float).reshape(self.p.N, 4)
         q /= np.linalg.norm(q, axis=1, keepdims=True)
-        q[0] = ref.Q_REF
+        q[0] = geometry.Q_REF
         for i in range(1, len(q)):
             if q[i] @ q[i - 1] < 0:
                 q[i] = -q[i]
@@ -41,7 +41,7 @@ class Filament:
     def rotation_vectors(self, w):
         """Lie-algebra vectors (N-1, 3) of a state increment w (ndof,)."""
         w = np.asarray(w, dtype=float)
-        return np.outer(w, ref.Y_HAT) if self.p.planar else w.reshape(-1, 3)
+        return np.outer(w, geometry.Y_HAT) if self.p.planar else w.reshape(-1, 3)
 
     def perturb(self, q, w):
         """q (+) w: rotate the free segments by qexp(w_i) in the lab frame."""
@@ -73,13 +73,18 @@ class Filament:
 
     # -- measures -------------------------------------------------------------------------
     def positions(self, q):
-        return ref.positions(self.p, q)
+        """Segment centres (N, 3)."""
+        return geometry.positions(self.p, q)
+
+    def tangents(self, q):
+        """Segment tangents (N, 3), unit vectors."""
+        return geometry.tangents(q)
 
     def tip(self, q):
-        return ref.tip(self.p, q)
+        return geometry.tip(self.p, q)
 
     def curvature_energy(self, q):
-        return ref.curvature_energy(self.p, q)
+        return geometry.curvature_energy(self.p, q)
 
     def elastic_energy(self, q):
-        return ref.bending_energy(self.p, q)
+        return geometry.bending_energy(self.p, q)
