@@ -117,13 +117,6 @@ def velocities(p, q, extra_force=None):
     return U.reshape(p.N, -1), lam
 
 
-def angular_velocity(p, U):
-    """Angular velocities (N, 3) from a (N, ncomp) generalized velocity."""
-    if p.planar:
-        return np.outer(U[:, 2], Y_HAT)
-    return U[:, 3:6]
-
-
 def rhs(p, q, extra_force=None):
     """The ODE right-hand side in the Lie algebra: Omega_i of the free segments, flattened."""
     U, _ = velocities(p, q, extra_force)
