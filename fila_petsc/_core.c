@@ -1,10 +1,20 @@
 /* Compiled hot path of fila_petsc: grand mobility, constrained right-hand side, and one geometric
- * BDF2 step solved by Broyden's method. Each function mirrors a NumPy reference in
- * fila_petsc/model/mobility_ref.py, fila_petsc/model/filament_ref.py and
- * fila_petsc/integrate/bdf2_ref.py, against which the tests check it to round-off.
+ * BDF2 step solved by Broyden's method.
+ *
+ * The same as the NumPy references, which the tests check them against to round-off: the mobility
+ * (model/mobility_ref.py), the tangents, centres, loads and constrained velocities
+ * (model/filament_ref.py), the step's residual and Broyden's iteration (integrate/bdf2_ref.py).
+ * Different: the approximate Jacobian Broyden starts from. Both are forward differences of the
+ * residual with steps 1e-7 (1 + |z_j|), but bdf2_ref's takes the free-space self mobility ("local",
+ * the paper's choice) in place of the model's, while approximate_jacobian here evaluates the model's
+ * mobility once, at the positions of the starting guess, and holds it fixed (far fewer iterations,
+ * docs/model.md). So the two are the same function (up to the rounding of the differences) for
+ * mobility "local" only; the converged steps agree to the solver's tolerance for every model.
  *
  * Arrays cross the Python boundary through the buffer protocol as C-contiguous float64, so the
  * build needs Python's headers only (no NumPy headers: Debian's NumPy 1.24 stays untouched).
+ * Parameters cross by name, never by position: a FilamentParams is read once per Filament into a
+ * capsule (params), and a step's data from a StepProblem (integrate/bdf2.py) at each call.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -556,8 +566,9 @@ static void lu_solve(int n, const double *A, const int *piv, double *b)
 }
 
 /* Approximate Jacobian at z0: forward differences of the residual with the mobility frozen at the
- * positions of z0. A perturbation changes the loads of a few segments only, so each column costs
- * O(N) plus one sparse mobility product. J is returned LU-factored. */
+ * positions of z0 (not bdf2_ref's, see the top of this file). A perturbation changes the loads of a
+ * few segments only, so each column costs O(N) plus one sparse mobility product. J is returned
+ * LU-factored. */
 static int approximate_jacobian(const step_t *S, const double *z0, double *J, int *piv)
 {
     const fil_t *F = S->F;
@@ -606,7 +617,7 @@ static int approximate_jacobian(const step_t *S, const double *z0, double *J, in
     return err ? -1 : 0;
 }
 
-/* Good Broyden, full steps, Kelley's recursion. z in: guess, out: solution. */
+/* Good Broyden, full steps, Kelley's recursion (bdf2_ref.broyden). z in: guess, out: solution. */
 static int broyden(const step_t *S, double *z, const double *J, const int *piv, double tol, int maxit,
                    int *iters, double *rnorm)
 {

@@ -2,8 +2,9 @@
 import numpy as np
 import pytest
 
+from fila_petsc import _core
 from fila_petsc.integrate import bdf2_ref
-from fila_petsc.integrate.bdf2 import BDF2, BDF2Integrator, flow_map
+from fila_petsc.integrate.bdf2 import BDF2, BDF2Integrator, StepProblem, flow_map
 from fila_petsc.model import filament_ref as ref
 from fila_petsc.model.filament import Filament
 from fila_petsc.model.params import FilamentParams
@@ -28,6 +29,40 @@ def test_compiled_step_equals_reference(planar):
     # the core's centres are the Python ones to round-off: it adds the links to the base one by one,
     # NumPy adds their cumulative sum
     assert np.max(np.abs(integ.Y - fil.positions(integ.q))) < 1e-13 * p.L
+
+
+def lu_product(LU, piv):
+    """The matrix whose LU factorisation (row swaps piv, in order) the core returned."""
+    A = (np.tril(LU, -1) + np.eye(len(piv))) @ np.triu(LU)
+    for k in reversed(range(len(piv))):
+        A[[k, piv[k]]] = A[[piv[k], k]]
+    return A
+
+
+@pytest.mark.parametrize("mobility", ["local", "rpy-wall"])
+def test_approximate_jacobian_against_reference(mobility):
+    """The core's J is bdf2_ref's for local mobility; otherwise it keeps the model's mobility (frozen)."""
+    p = FilamentParams(N=8, f=50, kappa0=1.0, mobility=mobility)
+    fil = Filament(p)
+    integ = BDF2Integrator(fil, 0.01)
+    integ.start(perturbed(fil, fil.arc(), 0.05, seed=1))
+    integ.step()
+    integ.step()
+    z0 = np.concatenate([integ.lam, 2 * integ.u - integ.uprev])
+    problem = StepProblem(qn=integ.q, un=integ.u, Yn=integ.Y, Ynm1=integ.Yprev, extra_force=None,
+                          dt=integ.dt, coeffs=BDF2)
+    LU, piv = np.empty((len(z0), len(z0))), np.empty(len(z0), dtype=np.intc)
+    assert _core.step_factor(fil.core_params, problem, z0, LU, piv) == 0
+    J = lu_product(LU, piv)
+    args = (integ.q, integ.u, integ.Y, integ.Yprev, integ.dt, BDF2)
+    J_ref = bdf2_ref.approximate_jacobian(lambda z: bdf2_ref.residual(p, z, *args, mobility="local"), z0)
+    J_model = bdf2_ref.approximate_jacobian(lambda z: bdf2_ref.residual(p, z, *args), z0)
+    scale = np.max(np.abs(J_ref))
+    if mobility == "local":
+        assert np.max(np.abs(J - J_ref)) < 1e-6 * scale
+    else:
+        assert np.max(np.abs(J - J_ref)) > 1e-5 * scale
+        assert np.max(np.abs(J - J_model)) < 1e-5 * scale
 
 
 def tip_after(fil, q0, T, nsteps):

@@ -8,7 +8,8 @@ model's components (model/geometry.py gives the layouts):
   rotation      u_i - g u_i^n - b dt dexp^{-1}_{u_i}(W_i),        i >= 2
 with (a1, a2, b, g) = (4/3, -1/3, 2/3, 1/3) for BDF2 and (1, 0, 1, 0) for the backward-Euler start.
 Broyden's ("good") method solves it from an approximate Jacobian: the forward-difference Jacobian of
-the same residual with self-mobility only. The compiled core (fila_petsc/_core.c) is tested against this.
+the same residual with self-mobility only. The compiled core (fila_petsc/_core.c) has the same residual
+and iteration and is tested against this step; its approximate Jacobian differs (see _core.c).
 """
 import numpy as np
 
