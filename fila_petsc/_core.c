@@ -677,18 +677,28 @@ static int step_state(const step_t *S, const double *z, double *q, double *Y)
 
 /* ---------------------------------------------------------------- Python bindings */
 
-static int get_buf(PyObject *o, Py_buffer *b, Py_ssize_t n, int writable, const char *what)
+/* A C-contiguous buffer of n items of `size` bytes each; errors name the argument. */
+static int get_items(PyObject *o, Py_buffer *b, Py_ssize_t n, size_t size, int writable, const char *what,
+                     const char *items)
 {
     b->obj = NULL;
-    if (PyObject_GetBuffer(o, b, writable ? PyBUF_WRITABLE | PyBUF_C_CONTIGUOUS : PyBUF_C_CONTIGUOUS) < 0)
+    if (PyObject_GetBuffer(o, b, writable ? PyBUF_WRITABLE | PyBUF_C_CONTIGUOUS : PyBUF_C_CONTIGUOUS) < 0) {
+        PyErr_Format(PyExc_TypeError, "%s: expected a C-contiguous%s array of %zd %s", what,
+                     writable ? ", writable" : "", n, items);
         return -1;
-    if (b->len != n*(Py_ssize_t)sizeof(double)) {
-        PyErr_Format(PyExc_ValueError, "%s: expected %zd float64 values, got %zd bytes", what, n, b->len);
+    }
+    if (b->len != n*(Py_ssize_t)size) {
+        PyErr_Format(PyExc_ValueError, "%s: expected %zd %s, got %zd bytes", what, n, items, b->len);
         PyBuffer_Release(b);
         b->obj = NULL;
         return -1;
     }
     return 0;
+}
+
+static int get_buf(PyObject *o, Py_buffer *b, Py_ssize_t n, int writable, const char *what)
+{
+    return get_items(o, b, n, sizeof(double), writable, what, "float64 values");
 }
 
 /* As get_buf, read-only, with None for "absent" (a NULL buffer). */
@@ -700,19 +710,17 @@ static int get_optional_buf(PyObject *o, Py_buffer *b, Py_ssize_t n, const char 
 
 static int get_pivots(PyObject *o, Py_buffer *b, Py_ssize_t n, int writable)
 {
-    b->obj = NULL;
-    if (PyObject_GetBuffer(o, b, writable ? PyBUF_WRITABLE | PyBUF_C_CONTIGUOUS : PyBUF_C_CONTIGUOUS) < 0)
-        return -1;
-    if (b->len != n*(Py_ssize_t)sizeof(int)) {
-        PyErr_Format(PyExc_ValueError, "piv: expected %zd C ints, got %zd bytes", n, b->len);
-        PyBuffer_Release(b);
-        b->obj = NULL;
-        return -1;
-    }
-    return 0;
+    return get_items(o, b, n, sizeof(int), writable, "piv", "C ints");
 }
 
 static void rel(Py_buffer *b) { if (b->obj) PyBuffer_Release(b); }
+
+/* Row k swaps with row piv[k] >= k of an n x n factorisation: lu_solve indexes with these. */
+static int valid_pivots(const int *piv, int n)
+{
+    for (int k = 0; k < n; k++) if (piv[k] < k || piv[k] >= n) return 0;
+    return 1;
+}
 
 static int name_index(const char *s, const char *const *names, int count)
 {
@@ -935,6 +943,10 @@ static PyObject *py_step_solve(PyObject *self, PyObject *args)
         || get_pivots(pvo, &pb, F->n, 0)
         || get_buf(qo, &qb, 4*F->N, 1, "q_out") || get_buf(yo, &yb, 3*F->N, 1, "Y_out"))
         goto done;
+    if (!valid_pivots(pb.buf, F->n)) {
+        PyErr_SetString(PyExc_ValueError, "piv: not the pivots of a factorisation (step_factor gives them)");
+        goto done;
+    }
     Py_BEGIN_ALLOW_THREADS
     status = broyden(&S, zb.buf, jb.buf, pb.buf, tol, maxit, &iters, &rn);
     if (status == 0) status = step_state(&S, zb.buf, qb.buf, yb.buf);
@@ -947,9 +959,11 @@ done:
 
 static PyMethodDef methods[] = {
     {"grand_mobility", py_grand_mobility, METH_VARARGS,
-     "grand_mobility(n, positions, a, eta, model, out): fill the 6n x 6n mobility of model (a name in params.MODELS)."},
+     "grand_mobility(n, positions, a, eta, model, out): fill the 6n x 6n mobility of model "
+     "(a name in params.MODELS)."},
     {"params", py_params, METH_O,
-     "params(filament_params): the FilamentParams as the core holds it (read by name), for the functions below."},
+     "params(filament_params): the FilamentParams as the core holds it (read by name), "
+     "for the functions below."},
     {"velocities", py_velocities, METH_VARARGS,
      "velocities(params, q, extra_force|None, U_out, lam_out): constrained velocities."},
     {"step_factor", py_step_factor, METH_VARARGS,
