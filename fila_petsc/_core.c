@@ -1,33 +1,44 @@
 /* Compiled hot path of fila_petsc: grand mobility, constrained right-hand side, and one geometric
- * BDF2 step solved by Broyden's method. Each function mirrors a NumPy reference in
- * fila_petsc/model/mobility_ref.py, fila_petsc/model/filament_ref.py and
- * fila_petsc/integrate/bdf2_ref.py, against which the tests check it to round-off.
+ * BDF2 step solved by Broyden's method.
+ *
+ * The same as the NumPy references, which the tests check them against to round-off: the mobility
+ * (model/mobility_ref.py), the tangents, centres, loads and constrained velocities
+ * (model/filament_ref.py), the step's residual and Broyden's iteration (integrate/bdf2_ref.py).
+ * Different: the approximate Jacobian Broyden starts from. Both are forward differences of the
+ * residual with steps 1e-7 (1 + |z_j|), but bdf2_ref's takes the free-space self mobility ("local",
+ * the paper's choice) in place of the model's, while approximate_jacobian here evaluates the model's
+ * mobility once, at the positions of the starting guess, and holds it fixed (far fewer iterations,
+ * docs/model.md). So the two are the same function (up to the rounding of the differences) for
+ * mobility "local" only; the converged steps agree to the solver's tolerance for every model.
  *
  * Arrays cross the Python boundary through the buffer protocol as C-contiguous float64, so the
  * build needs Python's headers only (no NumPy headers: Debian's NumPy 1.24 stays untouched).
+ * Parameters cross by name, never by position: a FilamentParams is read once per Filament into a
+ * capsule (params), and a step's data from a StepProblem (integrate/bdf2.py) at each call.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
+#include <limits.h>
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
 
-enum { MOB_RPY_WALL = 0, MOB_RPY = 1, MOB_LOCAL = 2 };
-#define NPARAMS 13
+enum { MOB_RPY_WALL, MOB_RPY, MOB_LOCAL };
+static const char *const MOBILITY_NAMES[] = {"rpy-wall", "rpy", "local"};   /* params.MODELS */
+enum { FRAME_MATERIAL, FRAME_LAB };
+static const char *const FRAME_NAMES[] = {"material", "lab"};                /* params.FRAMES */
 
+/* A FilamentParams, field by field under its names (KT, follower_magnitude and kappa_strain are its
+ * derived properties), and the layout of the unknowns it implies. */
 typedef struct {
-    int N, planar, mobility, lab;
-    double dL, a, eta, KB, KT, fmag, kappa, beta, barrier;
+    int N, planar, mobility, frame;
+    double dL, a, eta, KB, KT, follower_magnitude, kappa_strain, beta, barrier;
     int nseg, ntr, nrot, nlam, nu, n;  /* components per segment, unknowns */
     int comp[6], tdim[3], rdim[3];
 } fil_t;
 
-static int fil_init(fil_t *F, const double *p)
+static void fil_layout(fil_t *F)
 {
-    F->N = (int)p[0]; F->planar = (int)p[1]; F->mobility = (int)p[2]; F->lab = (int)p[3];
-    F->dL = p[4]; F->a = p[5]; F->eta = p[6]; F->KB = p[7]; F->KT = p[8]; F->fmag = p[9];
-    F->kappa = p[10]; F->beta = p[11]; F->barrier = p[12];
-    if (F->N < 2 || F->mobility < 0 || F->mobility > 2) return -1;
     if (F->planar) {
         int c[3] = {0, 2, 4};
         F->nseg = 3; F->ntr = 2; F->nrot = 1;
@@ -41,7 +52,6 @@ static int fil_init(fil_t *F, const double *p)
     F->nlam = F->N * F->ntr + F->nrot;
     F->nu = (F->N - 1) * F->nrot;
     F->n = F->N * F->nseg;
-    return 0;
 }
 
 /* ---------------------------------------------------------------- quaternions */
@@ -296,10 +306,11 @@ static void link_moment(const fil_t *F, const double *qi, const double *qj, doub
     qmc[0] = qm[0]; qmc[1] = -qm[1]; qmc[2] = -qm[2]; qmc[3] = -qm[3];
     qmul(qmc, dq, b4);
     double b1 = 2*b4[1]/F->dL, b2 = 2*b4[2]/F->dL, b3 = 2*b4[3]/F->dL;
-    double body[3] = {F->KT*b1, F->KB*(b2 - (F->lab ? 0.0 : F->kappa)), F->beta*F->KB*b3};
+    double intrinsic = F->frame == FRAME_MATERIAL ? F->kappa_strain : 0.0;   /* lab frame: below */
+    double body[3] = {F->KT*b1, F->KB*(b2 - intrinsic), F->beta*F->KB*b3};
     rotmat(qm, R);
     for (int k = 0; k < 3; k++) Mout[k] = R[3*k]*body[0] + R[3*k+1]*body[1] + R[3*k+2]*body[2];
-    if (F->lab) Mout[1] -= F->KB*F->kappa;
+    if (F->frame == FRAME_LAB) Mout[1] -= F->KB*F->kappa_strain;
 }
 
 /* External loads (everything but the constraint reactions) in the compact layout. */
@@ -319,7 +330,7 @@ static void external_loads(const fil_t *F, const double *q, const double *t, con
             for (int k = 0; k < 3; k++) { Fo[3*i+k] += m*r[k]/d; Fo[3*j+k] -= m*r[k]/d; }
         }
     }
-    for (int k = 0; k < 3; k++) Fo[3*(N-1)+k] -= F->fmag*t[3*(N-1)+k];
+    for (int k = 0; k < 3; k++) Fo[3*(N-1)+k] -= F->follower_magnitude*t[3*(N-1)+k];
     if (extra) for (int k = 0; k < 3*N; k++) Fo[k] += extra[k];
     for (int i = 0; i + 1 < N; i++) {
         link_moment(F, q + 4*i, q + 4*(i+1), Mlk);
@@ -443,17 +454,18 @@ static int velocities(const fil_t *F, const double *q, const double *extra, doub
         const double *col = w.B + (size_t)k*n;
         for (int i = 0; i < n; i++) U[i] += col[i]*w.rhs[k];
     }
-    if (lam) memcpy(lam, w.rhs, nl*sizeof(double));
+    memcpy(lam, w.rhs, nl*sizeof(double));
     free(base);
     return 0;
 }
 
 /* ---------------------------------------------------------------- BDF2 step */
 
+/* What one step's residual depends on besides its unknowns (a StepProblem of integrate/bdf2.py). */
 typedef struct {
     const fil_t *F;
-    const double *qn, *un, *Yn, *Ynm1, *extra;
-    double dt, a1, a2, b, g;
+    const double *qn, *un, *Yn, *Ynm1, *extra_force;   /* extra_force may be NULL */
+    double dt, a1, a2, b, g;                           /* the scheme's coefficients */
 } step_t;
 
 /* New orientations from increments u (nu) about q^n. */
@@ -502,7 +514,7 @@ static void total_loads(const step_t *S, const double *q, const double *lam, wor
     const fil_t *F = S->F;
     int idx[8];
     double cf[8];
-    external_loads(F, q, w->t, w->Y, S->extra, w->F, w->T, w->fext);
+    external_loads(F, q, w->t, w->Y, S->extra_force, w->F, w->T, w->fext);
     for (int k = 0; k < F->nlam; k++) {
         int m = gt_column(F, w->t, k, idx, cf);
         for (int e = 0; e < m; e++) w->fext[idx[e]] += cf[e]*lam[k];
@@ -554,8 +566,9 @@ static void lu_solve(int n, const double *A, const int *piv, double *b)
 }
 
 /* Approximate Jacobian at z0: forward differences of the residual with the mobility frozen at the
- * positions of z0. A perturbation changes the loads of a few segments only, so each column costs
- * O(N) plus one sparse mobility product. J is returned LU-factored. */
+ * positions of z0 (not bdf2_ref's, see the top of this file). A perturbation changes the loads of a
+ * few segments only, so each column costs O(N) plus one sparse mobility product. J is returned
+ * LU-factored. */
 static int approximate_jacobian(const step_t *S, const double *z0, double *J, int *piv)
 {
     const fil_t *F = S->F;
@@ -604,7 +617,7 @@ static int approximate_jacobian(const step_t *S, const double *z0, double *J, in
     return err ? -1 : 0;
 }
 
-/* Good Broyden, full steps, Kelley's recursion. z in: guess, out: solution. */
+/* Good Broyden, full steps, Kelley's recursion (bdf2_ref.broyden). z in: guess, out: solution. */
 static int broyden(const step_t *S, double *z, const double *J, const int *piv, double tol, int maxit,
                    int *iters, double *rnorm)
 {
@@ -651,15 +664,31 @@ static int broyden(const step_t *S, double *z, const double *J, const int *piv, 
     return status;
 }
 
+/* Orientations and centres at the unknowns z. */
+static int step_state(const step_t *S, const double *z, double *q, double *Y)
+{
+    double *t = malloc(3*S->F->N*sizeof(double));
+    if (!t) return -2;
+    apply_increments(S, z + S->F->nlam, q);
+    tangents_positions(S->F, q, t, Y);
+    free(t);
+    return 0;
+}
+
 /* ---------------------------------------------------------------- Python bindings */
 
-static int get_buf(PyObject *o, Py_buffer *b, Py_ssize_t n, int writable, const char *what)
+/* A C-contiguous buffer of n items of `size` bytes each; errors name the argument. */
+static int get_items(PyObject *o, Py_buffer *b, Py_ssize_t n, size_t size, int writable, const char *what,
+                     const char *items)
 {
-    if (o == Py_None) { b->buf = NULL; b->obj = NULL; return 0; }
-    if (PyObject_GetBuffer(o, b, writable ? PyBUF_WRITABLE | PyBUF_C_CONTIGUOUS : PyBUF_C_CONTIGUOUS) < 0)
+    b->obj = NULL;
+    if (PyObject_GetBuffer(o, b, writable ? PyBUF_WRITABLE | PyBUF_C_CONTIGUOUS : PyBUF_C_CONTIGUOUS) < 0) {
+        PyErr_Format(PyExc_TypeError, "%s: expected a C-contiguous%s array of %zd %s", what,
+                     writable ? ", writable" : "", n, items);
         return -1;
-    if (b->len != n*(Py_ssize_t)sizeof(double)) {
-        PyErr_Format(PyExc_ValueError, "%s: expected %zd float64 values, got %zd bytes", what, n, b->len);
+    }
+    if (b->len != n*(Py_ssize_t)size) {
+        PyErr_Format(PyExc_ValueError, "%s: expected %zd %s, got %zd bytes", what, n, items, b->len);
         PyBuffer_Release(b);
         b->obj = NULL;
         return -1;
@@ -667,24 +696,127 @@ static int get_buf(PyObject *o, Py_buffer *b, Py_ssize_t n, int writable, const 
     return 0;
 }
 
+static int get_buf(PyObject *o, Py_buffer *b, Py_ssize_t n, int writable, const char *what)
+{
+    return get_items(o, b, n, sizeof(double), writable, what, "float64 values");
+}
+
+/* As get_buf, read-only, with None for "absent" (a NULL buffer). */
+static int get_optional_buf(PyObject *o, Py_buffer *b, Py_ssize_t n, const char *what)
+{
+    if (o == Py_None) { b->buf = NULL; b->obj = NULL; return 0; }
+    return get_buf(o, b, n, 0, what);
+}
+
+static int get_pivots(PyObject *o, Py_buffer *b, Py_ssize_t n, int writable)
+{
+    return get_items(o, b, n, sizeof(int), writable, "piv", "C ints");
+}
+
 static void rel(Py_buffer *b) { if (b->obj) PyBuffer_Release(b); }
 
-static int parse_params(PyObject *o, fil_t *F)
+/* Row k swaps with row piv[k] >= k of an n x n factorisation: lu_solve indexes with these. */
+static int valid_pivots(const int *piv, int n)
 {
-    Py_buffer b;
-    if (get_buf(o, &b, NPARAMS, 0, "params")) return -1;
-    int err = fil_init(F, (const double *)b.buf);
-    rel(&b);
-    if (err) { PyErr_SetString(PyExc_ValueError, "invalid packed parameters"); return -1; }
+    for (int k = 0; k < n; k++) if (piv[k] < k || piv[k] >= n) return 0;
+    return 1;
+}
+
+static int name_index(const char *s, const char *const *names, int count)
+{
+    for (int k = 0; k < count; k++) if (!strcmp(s, names[k])) return k;
+    return -1;
+}
+
+/* Attribute `name` of o as a double, an int, a truth value, or the index of its string among names. */
+static int attr_double(PyObject *o, const char *name, double *out)
+{
+    PyObject *v = PyObject_GetAttrString(o, name);
+    if (!v) return -1;
+    *out = PyFloat_AsDouble(v);
+    Py_DECREF(v);
+    return *out == -1.0 && PyErr_Occurred() ? -1 : 0;
+}
+
+static int attr_int(PyObject *o, const char *name, int *out)
+{
+    PyObject *v = PyObject_GetAttrString(o, name);
+    if (!v) return -1;
+    long x = PyLong_AsLong(v);
+    Py_DECREF(v);
+    if (x == -1 && PyErr_Occurred()) return -1;
+    if (x < INT_MIN || x > INT_MAX) { PyErr_Format(PyExc_OverflowError, "%s = %ld", name, x); return -1; }
+    *out = (int)x;
     return 0;
+}
+
+static int attr_bool(PyObject *o, const char *name, int *out)
+{
+    PyObject *v = PyObject_GetAttrString(o, name);
+    if (!v) return -1;
+    *out = PyObject_IsTrue(v);
+    Py_DECREF(v);
+    return *out < 0 ? -1 : 0;
+}
+
+static int attr_choice(PyObject *o, const char *name, const char *const *names, int count, int *out)
+{
+    PyObject *v = PyObject_GetAttrString(o, name);
+    if (!v) return -1;
+    const char *s = PyUnicode_Check(v) ? PyUnicode_AsUTF8(v) : NULL;
+    *out = s ? name_index(s, names, count) : -1;
+    if (*out < 0 && !PyErr_Occurred())
+        PyErr_Format(PyExc_ValueError, "%s = %R is unknown to the compiled core", name, v);
+    Py_DECREF(v);
+    return *out < 0 ? -1 : 0;
+}
+
+/* The fields of a FilamentParams, by name. */
+static int read_params(PyObject *p, fil_t *F)
+{
+    if (attr_int(p, "N", &F->N) || attr_bool(p, "planar", &F->planar)
+        || attr_choice(p, "mobility", MOBILITY_NAMES, 3, &F->mobility)
+        || attr_choice(p, "frame", FRAME_NAMES, 2, &F->frame)
+        || attr_double(p, "dL", &F->dL) || attr_double(p, "a", &F->a) || attr_double(p, "eta", &F->eta)
+        || attr_double(p, "KB", &F->KB) || attr_double(p, "KT", &F->KT)
+        || attr_double(p, "follower_magnitude", &F->follower_magnitude)
+        || attr_double(p, "kappa_strain", &F->kappa_strain) || attr_double(p, "beta", &F->beta)
+        || attr_double(p, "barrier", &F->barrier))
+        return -1;
+    if (F->N < 2) { PyErr_Format(PyExc_ValueError, "N = %d must be >= 2", F->N); return -1; }
+    fil_layout(F);
+    return 0;
+}
+
+/* The parameters as the core holds them: read once per Filament, then passed as an opaque capsule. */
+static const char PARAMS_CAPSULE[] = "fila_petsc._core.params";
+
+static void free_params(PyObject *capsule) { free(PyCapsule_GetPointer(capsule, PARAMS_CAPSULE)); }
+
+static PyObject *py_params(PyObject *self, PyObject *p)
+{
+    fil_t *F = malloc(sizeof *F);
+    if (!F) return PyErr_NoMemory();
+    if (read_params(p, F)) { free(F); return NULL; }
+    PyObject *capsule = PyCapsule_New(F, PARAMS_CAPSULE, free_params);
+    if (!capsule) free(F);
+    return capsule;
+}
+
+static const fil_t *params_of(PyObject *capsule)
+{
+    return PyCapsule_GetPointer(capsule, PARAMS_CAPSULE);
 }
 
 static PyObject *py_grand_mobility(PyObject *self, PyObject *args)
 {
     PyObject *xo, *mo;
-    int n, model;
+    int n;
     double a, eta;
-    if (!PyArg_ParseTuple(args, "iOddiO", &n, &xo, &a, &eta, &model, &mo)) return NULL;
+    const char *name;
+    if (!PyArg_ParseTuple(args, "iOddsO", &n, &xo, &a, &eta, &name, &mo)) return NULL;
+    int model = name_index(name, MOBILITY_NAMES, 3);
+    if (model < 0) return PyErr_Format(PyExc_ValueError, "mobility model %s is unknown", name);
     Py_buffer xb, mb;
     if (get_buf(xo, &xb, 3*(Py_ssize_t)n, 0, "positions")) return NULL;
     if (get_buf(mo, &mb, 36*(Py_ssize_t)n*n, 1, "out")) { rel(&xb); return NULL; }
@@ -698,17 +830,17 @@ static PyObject *py_grand_mobility(PyObject *self, PyObject *args)
 static PyObject *py_velocities(PyObject *self, PyObject *args)
 {
     PyObject *po, *qo, *eo, *uo, *lo;
-    fil_t F;
     if (!PyArg_ParseTuple(args, "OOOOO", &po, &qo, &eo, &uo, &lo)) return NULL;
-    if (parse_params(po, &F)) return NULL;
+    const fil_t *F = params_of(po);
+    if (!F) return NULL;
     Py_buffer qb, eb, ub, lb;
-    if (get_buf(qo, &qb, 4*F.N, 0, "q")) return NULL;
-    if (get_buf(eo, &eb, 3*F.N, 0, "extra_force")) { rel(&qb); return NULL; }
-    if (get_buf(uo, &ub, F.n, 1, "U")) { rel(&qb); rel(&eb); return NULL; }
-    if (get_buf(lo, &lb, F.nlam, 1, "lam")) { rel(&qb); rel(&eb); rel(&ub); return NULL; }
+    if (get_buf(qo, &qb, 4*F->N, 0, "q")) return NULL;
+    if (get_optional_buf(eo, &eb, 3*F->N, "extra_force")) { rel(&qb); return NULL; }
+    if (get_buf(uo, &ub, F->n, 1, "U")) { rel(&qb); rel(&eb); return NULL; }
+    if (get_buf(lo, &lb, F->nlam, 1, "lam")) { rel(&qb); rel(&eb); rel(&ub); return NULL; }
     int err;
     Py_BEGIN_ALLOW_THREADS
-    err = velocities(&F, qb.buf, eb.buf, ub.buf, lb.buf);
+    err = velocities(F, qb.buf, eb.buf, ub.buf, lb.buf);
     Py_END_ALLOW_THREADS
     rel(&qb); rel(&eb); rel(&ub); rel(&lb);
     if (err == -2) return PyErr_NoMemory();
@@ -720,64 +852,125 @@ static PyObject *py_velocities(PyObject *self, PyObject *args)
     Py_RETURN_NONE;
 }
 
-/* step(params, qn, un, Yn, Ynm1, extra, dt, (a1, a2, b, g), z, J, piv, mode, tol, maxit, q_out, Y_out)
- * mode 0: build and factor J at z (J, piv out); mode 1: Broyden solve with J, z in/out, and the new
- * orientations and centres in q_out, Y_out.
- * Returns (status, iterations, residual norm); status 0 converged. */
-static PyObject *py_step(PyObject *self, PyObject *args)
+/* The arrays of a StepProblem, held while the core reads them. */
+typedef struct { Py_buffer qn, un, Yn, Ynm1, extra_force; } step_buffers;
+
+static int attr_buf(PyObject *o, const char *name, Py_buffer *b, Py_ssize_t n, int optional)
 {
-    PyObject *po, *qo, *uo, *yo, *ymo, *eo, *zo, *jo, *pvo, *qoo, *yoo;
-    double dt, a1, a2, b, g, tol;
-    int mode, maxit;
-    fil_t F;
-    if (!PyArg_ParseTuple(args, "OOOOOOd(dddd)OOOidiOO", &po, &qo, &uo, &yo, &ymo, &eo, &dt,
-                          &a1, &a2, &b, &g, &zo, &jo, &pvo, &mode, &tol, &maxit, &qoo, &yoo)) return NULL;
-    if (parse_params(po, &F)) return NULL;
-    if (maxit < 1) { PyErr_SetString(PyExc_ValueError, "maxit must be >= 1"); return NULL; }
-    Py_buffer qb = {0}, ub = {0}, yb = {0}, ymb = {0}, eb = {0}, zb = {0}, jb = {0}, pb = {0};
-    Py_buffer qob = {0}, yob = {0};
-    PyObject *ret = NULL;
-    if (get_buf(qo, &qb, 4*F.N, 0, "qn") || get_buf(uo, &ub, F.nu, 0, "un")
-        || get_buf(yo, &yb, 3*F.N, 0, "Yn") || get_buf(ymo, &ymb, 3*F.N, 0, "Ynm1")
-        || get_buf(eo, &eb, 3*F.N, 0, "extra_force") || get_buf(zo, &zb, F.n, 1, "z")
-        || get_buf(jo, &jb, (Py_ssize_t)F.n*F.n, mode == 0, "J")
-        || get_buf(qoo, &qob, 4*F.N, 1, "q_out") || get_buf(yoo, &yob, 3*F.N, 1, "Y_out"))
-        goto done;
-    if (PyObject_GetBuffer(pvo, &pb, PyBUF_C_CONTIGUOUS | (mode == 0 ? PyBUF_WRITABLE : 0)) < 0) goto done;
-    if (pb.len != F.n*(Py_ssize_t)sizeof(int)) { PyErr_SetString(PyExc_ValueError, "piv: wrong size"); goto done; }
-    step_t S = {&F, qb.buf, ub.buf, yb.buf, ymb.buf, eb.buf, dt, a1, a2, b, g};
-    int status = 0, iters = 0;
-    double rn = 0;
-    Py_BEGIN_ALLOW_THREADS
-    if (mode == 0) status = approximate_jacobian(&S, zb.buf, jb.buf, pb.buf);
-    else {
-        status = broyden(&S, zb.buf, jb.buf, pb.buf, tol, maxit, &iters, &rn);
-        if (status == 0) {
-            double *t = malloc(3*F.N*sizeof(double));
-            if (!t) status = -2;
-            else {
-                apply_increments(&S, (double *)zb.buf + F.nlam, qob.buf);
-                tangents_positions(&F, qob.buf, t, yob.buf);
-                free(t);
-            }
-        }
+    PyObject *v = PyObject_GetAttrString(o, name);
+    if (!v) return -1;
+    int err = optional ? get_optional_buf(v, b, n, name) : get_buf(v, b, n, 0, name);
+    Py_DECREF(v);                     /* the buffer holds its own reference */
+    return err;
+}
+
+static void release_step(step_buffers *h)
+{
+    rel(&h->qn); rel(&h->un); rel(&h->Yn); rel(&h->Ynm1); rel(&h->extra_force);
+}
+
+/* A StepProblem, by name: coeffs (a1, a2, b, g), dt, qn, un, Yn, Ynm1, extra_force (or None). */
+static int read_step(PyObject *problem, const fil_t *F, step_t *S, step_buffers *h)
+{
+    memset(h, 0, sizeof *h);
+    PyObject *coeffs = PyObject_GetAttrString(problem, "coeffs");
+    if (!coeffs) return -1;
+    int ok = PyTuple_Check(coeffs);
+    if (!ok) PyErr_SetString(PyExc_TypeError, "coeffs must be a tuple (a1, a2, b, g)");
+    else ok = PyArg_ParseTuple(coeffs, "dddd;coeffs must be (a1, a2, b, g)", &S->a1, &S->a2, &S->b, &S->g);
+    Py_DECREF(coeffs);
+    if (!ok || attr_double(problem, "dt", &S->dt)
+        || attr_buf(problem, "qn", &h->qn, 4*F->N, 0) || attr_buf(problem, "un", &h->un, F->nu, 0)
+        || attr_buf(problem, "Yn", &h->Yn, 3*F->N, 0) || attr_buf(problem, "Ynm1", &h->Ynm1, 3*F->N, 0)
+        || attr_buf(problem, "extra_force", &h->extra_force, 3*F->N, 1)) {
+        release_step(h);
+        return -1;
     }
+    S->F = F;
+    S->qn = h->qn.buf; S->un = h->un.buf; S->Yn = h->Yn.buf; S->Ynm1 = h->Ynm1.buf;
+    S->extra_force = h->extra_force.buf;
+    return 0;
+}
+
+/* step_factor(params, problem, z, J, piv) -> status: the step's approximate Jacobian at z, LU-factored
+ * into J (n x n) and piv (n C ints); status 0, or 1 if it is singular. */
+static PyObject *py_step_factor(PyObject *self, PyObject *args)
+{
+    PyObject *po, *problem, *zo, *jo, *pvo;
+    if (!PyArg_ParseTuple(args, "OOOOO", &po, &problem, &zo, &jo, &pvo)) return NULL;
+    const fil_t *F = params_of(po);
+    if (!F) return NULL;
+    step_t S;
+    step_buffers h;
+    if (read_step(problem, F, &S, &h)) return NULL;
+    Py_buffer zb = {0}, jb = {0}, pb = {0};
+    PyObject *ret = NULL;
+    int err;
+    if (get_buf(zo, &zb, F->n, 0, "z") || get_buf(jo, &jb, (Py_ssize_t)F->n*F->n, 1, "J")
+        || get_pivots(pvo, &pb, F->n, 1))
+        goto done;
+    Py_BEGIN_ALLOW_THREADS
+    err = approximate_jacobian(&S, zb.buf, jb.buf, pb.buf);
     Py_END_ALLOW_THREADS
-    if (status == -2) { PyErr_NoMemory(); goto done; }
-    ret = Py_BuildValue("iid", status, iters, rn);
+    ret = err == -2 ? PyErr_NoMemory() : PyLong_FromLong(err ? 1 : 0);
 done:
-    rel(&qb); rel(&ub); rel(&yb); rel(&ymb); rel(&eb); rel(&zb); rel(&jb); rel(&qob); rel(&yob);
-    if (pb.obj) PyBuffer_Release(&pb);
+    release_step(&h); rel(&zb); rel(&jb); rel(&pb);
+    return ret;
+}
+
+/* step_solve(params, problem, z, J, piv, tol, maxit, q_out, Y_out) -> (status, iterations, |R|_inf):
+ * Broyden's method from z (in/out) with the factorisation of step_factor. Status 0: converged, and
+ * q_out (N x 4) and Y_out (N x 3) hold the new orientations and centres; 1: not within maxit
+ * iterations; 2: a non-finite residual. */
+static PyObject *py_step_solve(PyObject *self, PyObject *args)
+{
+    PyObject *po, *problem, *zo, *jo, *pvo, *qo, *yo;
+    double tol;
+    int maxit;
+    if (!PyArg_ParseTuple(args, "OOOOOdiOO", &po, &problem, &zo, &jo, &pvo, &tol, &maxit, &qo, &yo))
+        return NULL;
+    const fil_t *F = params_of(po);
+    if (!F) return NULL;
+    if (maxit < 1) { PyErr_SetString(PyExc_ValueError, "maxit must be >= 1"); return NULL; }
+    step_t S;
+    step_buffers h;
+    if (read_step(problem, F, &S, &h)) return NULL;
+    Py_buffer zb = {0}, jb = {0}, pb = {0}, qb = {0}, yb = {0};
+    PyObject *ret = NULL;
+    int status, iters = 0;
+    double rn = 0;
+    if (get_buf(zo, &zb, F->n, 1, "z") || get_buf(jo, &jb, (Py_ssize_t)F->n*F->n, 0, "J")
+        || get_pivots(pvo, &pb, F->n, 0)
+        || get_buf(qo, &qb, 4*F->N, 1, "q_out") || get_buf(yo, &yb, 3*F->N, 1, "Y_out"))
+        goto done;
+    if (!valid_pivots(pb.buf, F->n)) {
+        PyErr_SetString(PyExc_ValueError, "piv: not the pivots of a factorisation (step_factor gives them)");
+        goto done;
+    }
+    Py_BEGIN_ALLOW_THREADS
+    status = broyden(&S, zb.buf, jb.buf, pb.buf, tol, maxit, &iters, &rn);
+    if (status == 0) status = step_state(&S, zb.buf, qb.buf, yb.buf);
+    Py_END_ALLOW_THREADS
+    ret = status == -2 ? PyErr_NoMemory() : Py_BuildValue("iid", status, iters, rn);
+done:
+    release_step(&h); rel(&zb); rel(&jb); rel(&pb); rel(&qb); rel(&yb);
     return ret;
 }
 
 static PyMethodDef methods[] = {
     {"grand_mobility", py_grand_mobility, METH_VARARGS,
-     "grand_mobility(n, positions, a, eta, model_code, out): fill the 6n x 6n mobility."},
+     "grand_mobility(n, positions, a, eta, model, out): fill the 6n x 6n mobility of model "
+     "(a name in params.MODELS)."},
+    {"params", py_params, METH_O,
+     "params(filament_params): the FilamentParams as the core holds it (read by name), "
+     "for the functions below."},
     {"velocities", py_velocities, METH_VARARGS,
      "velocities(params, q, extra_force|None, U_out, lam_out): constrained velocities."},
-    {"step", py_step, METH_VARARGS,
-     "step(...): build the approximate Jacobian (mode 0) or solve one BDF step by Broyden (mode 1)."},
+    {"step_factor", py_step_factor, METH_VARARGS,
+     "step_factor(params, problem, z, J, piv) -> status: factor the step's approximate Jacobian at z."},
+    {"step_solve", py_step_solve, METH_VARARGS,
+     "step_solve(params, problem, z, J, piv, tol, maxit, q_out, Y_out) -> (status, iterations, |R|): "
+     "solve the step by Broyden from z."},
     {NULL, NULL, 0, NULL}
 };
 
