@@ -70,7 +70,8 @@ def main():
             PETSc.Options().setValue("orbit_snes_type", snes_type)
             t0 = time.perf_counter()
             try:
-                q, T, info = solve_orbit(problem, integ.q, T0, max_it=25)
+                point, info = solve_orbit(problem, integ.q, T0, max_it=25)
+                q, T = point["q"], point["T"]
                 what = (f"converged in {info['iterations']} Newton steps, T = {T:.6f} τ, |R| = "
                         f"{info['residual']:.1e}, amplitude {np.linalg.norm(fil.difference(q, fil.upright())):.3f} rad")
             except SolveFailure as err:

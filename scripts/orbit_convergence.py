@@ -48,9 +48,10 @@ def leading_exponent(mu, T):
 def measure(p, q, T, steps, accuracy):
     problem = PeriodicProblem(p, steps=steps, accuracy=Accuracy(accuracy))
     t0 = time.perf_counter()
-    q, T, info = solve_orbit(problem, q, T)
+    point, info = solve_orbit(problem, q, T)
+    q, T = point["q"], point["T"]
     t1 = time.perf_counter()
-    mu, _, _ = multipliers(problem, q, T, nev=6)
+    mu, _, _ = multipliers(problem, point, nev=6)
     t2 = time.perf_counter()
     return q, T, {"steps": steps, "accuracy": accuracy, "period": T, "exponent": leading_exponent(mu, T),
                   "trivial_error": float(min(abs(z - 1) for z in mu)), "orbit_s": t1 - t0, "floquet_s": t2 - t1,

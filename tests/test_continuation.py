@@ -123,7 +123,8 @@ def test_bifurcations_are_not_located_among_unresolved_multipliers(tmp_path):
     from fila_petsc.problems.periodic import PeriodicProblem
     from fila_petsc.spectra.floquet import multipliers
     prm = FilamentParams(kappa0=K3, f=float(pts[0]["lam"]))
-    mu, _, _ = multipliers(PeriodicProblem(prm, steps=100), pts[0]["q"], float(pts[0]["T"]), h=1e-6, nev=4)
+    point = {"q": pts[0]["q"], "T": float(pts[0]["T"]), "lam": prm.f}
+    mu, _, _ = multipliers(PeriodicProblem(prm, steps=100), point, h=1e-6, nev=4)
     assert np.abs(mu).max() > 10 * np.abs(pts[0]["eigenvalues"]).max()
 
 

@@ -1,6 +1,7 @@
 """Periodic orbits at (0, 1, 40) from an IVP file in one command, and their Floquet multipliers."""
 import json
 
+import h5py
 import numpy as np
 import pytest
 
@@ -75,3 +76,42 @@ def test_period_guess_from_coarse_samples_is_not_a_multiple(tmp_path):
              "-floquet_method", "none", "-summary", tmp_path / "o.json", check=0)
     T = json.load(open(tmp_path / "o.json"))["period"]
     assert T == pytest.approx(0.4675, rel=1e-3)
+
+
+def test_multiple_shooting_finds_the_orbit_of_single_shooting(whirling):
+    # the same whirling orbit in 4 segments: its stations restart the BDF2 steps, so the discrete orbit
+    # differs by O(dt^2) (single shooting's own error at 100 steps is ~1e-3 in the period); the rotating
+    # wave stays exact (one unit multiplier), and the cyclic SLEPc path equals the dense one
+    s, d = whirling
+    run_fila("orbit", "-fil_f", 40, "-orbit_init_file", d / "ivp.h5", "-orbit_steps", 100, "-orbit_segments", 4,
+             "-floquet_method", "both", "-summary", d / "ms.json", "-o", d / "ms.h5", "-quiet", check=0)
+    m = json.loads((d / "ms.json").read_text())
+    assert m["converged"] and m["relative_residual"] < 1e-10
+    assert abs(m["period"] - s["period"]) < 1e-3 * s["period"]
+    mu, md = multipliers(m), multipliers(m, "dense_floquet_multipliers")
+    assert np.sum(np.abs(mu - 1) < 1e-7) == 1 and m["stable"]
+    big = np.abs(md) > 1e-3
+    assert np.max(np.abs(mu[big] - md[big])) < 1e-6
+    assert np.max(np.abs(mu[big] - multipliers(s)[big])) < 5e-3             # the same orbit's multipliers
+    with h5py.File(d / "ms.h5") as fh:
+        assert fh["points/000000/stations"].shape == (4, 20, 4)
+
+
+def test_multiple_shooting_resolves_an_orbit_too_unstable_for_single_shooting(tmp_path):
+    # asymmetric in-plane beating in 3D at (3 pi/4, 1, 40): a multiplier ~1e10, so that single shooting's
+    # difference quotients leave the linear range (tests/test_continuation.py); over 8 segments each
+    # perturbation grows by ~|mu|^(1/8) ~ 20 only. Two independent eigen-paths (SLEPc on the cyclic
+    # operator, LAPACK on the lifted matrix) agree, and the time shift's unit multiplier is found
+    ivp = tmp_path / "planar.h5"
+    run_fila("ivp", "-fil_planar", "-fil_kappa0", 3 * np.pi / 4, "-fil_f", 40, "-ivp_t_final", 10, "-o", ivp,
+             "-quiet", check=0)
+    run_fila("orbit", "-fil_kappa0", 3 * np.pi / 4, "-fil_f", 40, "-fil_planar", "false", "-orbit_init_file", ivp,
+             "-orbit_steps", 80, "-orbit_segments", 8, "-floquet_method", "both", "-floquet_fd_step", 1e-5,
+             "-eps_nev", 4, "-summary", tmp_path / "o.json", "-quiet", check=0)
+    s = json.loads((tmp_path / "o.json").read_text())
+    assert s["converged"] and not s["stable"]
+    mu, md = multipliers(s), multipliers(s, "dense_floquet_multipliers")
+    assert abs(md[0]) > 1e8 and abs(mu[0] - md[0]) < 0.05 * abs(md[0])
+    for z in md[1:4]:                                # 1e2, the unit multiplier and 0.17: resolved beside 1e10
+        assert np.min(np.abs(mu - z)) < 0.01 * abs(z)
+    assert np.min(np.abs(mu - 1)) < 1e-3 and s["unit_multipliers"] == 1

@@ -55,6 +55,8 @@ CONT_OPTIONS = [
     Opt("cont_detect", bool, True, "-", "true | false", "detect, classify and locate bifurcations"),
     Opt("cont_locate_tol", float, 1e-3, "parameter's", "> 0", "bracket width of a located bifurcation"),
     Opt("orbit_steps", int, 200, "-", ">= 10", "BDF2 steps per period (periodic branches)"),
+    Opt("orbit_segments", int, 1, "-", ">= 1",
+        "shooting segments of periodic branches (dividing -orbit_steps): 1 single, M > 1 multiple shooting"),
     Opt("cont_corrector_fd", str, "forward", "-", "forward | central",
         "periodic corrector's Jacobian products: forward (one time-T map) or central differences (two, "
         "for unstable orbits with large multipliers)", ("forward", "central")),
@@ -79,6 +81,12 @@ def validate(v, plist):
         raise OptionError("-cont_ds_min <= -cont_ds <= -cont_ds_max is required")
     if v["cont_switch_side"] not in (1, -1):
         raise OptionError(f"-cont_switch_side {v['cont_switch_side']} is out of range: allowed 1 | -1")
+    if v["orbit_steps"] % v["orbit_segments"]:
+        raise OptionError(f"-orbit_segments {v['orbit_segments']} must divide -orbit_steps {v['orbit_steps']}")
+    if v["orbit_segments"] > 1 and v["cont_special"] >= 0:
+        raise OptionError("-orbit_segments > 1 starts from an orbit (-cont_init_file an orbit, IVP or periodic "
+                          "branch file), not yet at a special point (-cont_special): start the branch with single "
+                          "shooting and continue it from its file")
     if v["cont_branch"] == "periodic" and not v["cont_init_file"]:
         raise OptionError("-cont_branch periodic needs -cont_init_file (an IVP, orbit or branch file)")
     if len({getattr(p, v["cont_param"]) for p in plist}) > 1:
@@ -159,15 +167,16 @@ def first_point(branch, v, say):
             q, _ = steady_from_rest(problem)
         return {"q": q, "T": None, "lam": problem.lam()}
     q0, T0 = initial_guess(path, problem.params.N, 0.0, problem.params)
-    q, T, _ = solve_orbit(problem, q0, T0)
-    return {"q": q, "T": T, "lam": problem.lam()}
+    point, _ = solve_orbit(problem, q0, T0)
+    return point
 
 
 def make_branch(p, v):
     accuracy = Accuracy(v["accuracy"])
     if v["cont_branch"] == "steady":
         return SteadyBranch(SteadyProblem(p, v["cont_param"], accuracy), nev=v["cont_nev"])
-    problem = PeriodicProblem(p, v["cont_param"], v["orbit_steps"], accuracy, v["cont_corrector_fd"])
+    problem = PeriodicProblem(p, v["cont_param"], v["orbit_steps"], accuracy, v["cont_corrector_fd"],
+                              v["orbit_segments"])
     return PeriodicBranch(problem, nev=v["cont_nev"])
 
 
@@ -204,6 +213,8 @@ def run_one(p, v, path, options_text, say, stop, identity, claim):
     meta = {"branch": kind, "param": v["cont_param"], "start": s.start, "end": s.end,
             "init_file": v["cont_init_file"], "special": v["cont_special"], "orbit_steps": v["orbit_steps"],
             "hopf_mode": v["cont_hopf_mode"]}
+    if v["orbit_segments"] > 1:
+        meta["orbit_segments"] = v["orbit_segments"]
     if np.isfinite(s.bound):          # only when set: NaN is no value to store
         meta["bound"] = s.bound
     try:

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..model.mobility_ref import MODELS
+from ..model.params import MODELS
 from ..model.params import FRAMES, FilamentParams, ParameterError
 from ..solvers import accuracy as accuracy_module
 

@@ -19,6 +19,9 @@ ORBIT_OPTIONS = [
         "the point of a branch nearest the -fil_* value of its parameter"),
     Opt("orbit_T", float, 0.0, "tau", "> 0 (0: from the file)", "period guess"),
     Opt("orbit_steps", int, 200, "-", ">= 10", "BDF2 steps per period of the time-T map"),
+    Opt("orbit_segments", int, 1, "-", ">= 1",
+        "shooting segments (dividing -orbit_steps): 1 single shooting; M > 1 multiple shooting, whose "
+        "perturbations grow over T/M only (orbits too unstable for one)"),
     Opt("orbit_max_it", int, 25, "-", ">= 1", "Newton steps"),
     ACCURACY_OPTION,
     Opt("floquet_method", str, "slepc", "-", " | ".join(FLOQUET_METHODS),
@@ -37,6 +40,8 @@ INIT_FILE = "orbit_init_file"
 def validate(v, plist):
     if not v["orbit_init_file"]:
         raise OptionError("-orbit_init_file PATH is required (an IVP trajectory, an orbit or a branch file)")
+    if v["orbit_steps"] % v["orbit_segments"]:
+        raise OptionError(f"-orbit_segments {v['orbit_segments']} must divide -orbit_steps {v['orbit_steps']}")
     if v["orbit_T"] < 0:
         raise OptionError(f"-orbit_T {v['orbit_T']} is out of range: allowed > 0 (0: from the file)")
     try:
@@ -55,17 +60,19 @@ def solve_and_report(p, v, options_text, world):
     rank 0 reports and writes. Returns the summary."""
     quiet = v["quiet"] or world.Get_rank() != 0
     say = (lambda *a: None) if quiet else (lambda msg: print(msg, flush=True))
-    problem = PeriodicProblem(p, steps=v["orbit_steps"], accuracy=Accuracy(v["accuracy"]))
+    problem = PeriodicProblem(p, steps=v["orbit_steps"], accuracy=Accuracy(v["accuracy"]),
+                              segments=v["orbit_segments"])
     fil, tau = problem.filament(), problem.tau
     q0, T0 = initial_guess(v["orbit_init_file"], p.N, v["orbit_T"], p)
     say(f"fila orbit: N={p.N} f={p.f:g} kappa0={p.kappa0:g} beta={p.beta:g}; guess T = {T0:.6f} tau, "
-        f"{v['orbit_steps']} steps per period")
+        f"{v['orbit_steps']} steps per period" + (f" in {problem.segments} segments" if problem.segments > 1 else ""))
     t0 = time.perf_counter()
-    q, T, info = solve_orbit(problem, q0, T0, max_it=v["orbit_max_it"],
-                             monitor=lambda it, rn, T: say(f"  Newton {it:2d}: |R|_inf = {rn:.3e} rad, "
-                                                           f"T = {T:.9f} tau"))
+    point, info = solve_orbit(problem, q0, T0, max_it=v["orbit_max_it"],
+                              monitor=lambda it, rn, T: say(f"  Newton {it:2d}: |R|_inf = {rn:.3e} rad, "
+                                                            f"T = {T:.9f} tau"))
     orbit_wall = time.perf_counter() - t0
-    states, energy = problem.one_period(fil, q, T)
+    q, T = point["q"], point["T"]
+    states, energy = problem.one_period(fil, point)
     summary = {"command": "orbit", "converged": True, "residual": info["residual"],
                "relative_residual": info["relative_residual"], "period": T, "frequency": 1 / T,
                "mean_bending_energy": energy, "newton_iterations": info["iterations"],
@@ -74,9 +81,11 @@ def solve_and_report(p, v, options_text, world):
                "units": {"period": "tau", "frequency": "1/tau", "residual": "rad", "floquet_exponents": "1/tau",
                          "mean_bending_energy": "K_B/L", "orbit_wall_s": "s"}}
     data = {"q": q, "orbit_q": states}
+    if problem.segments > 1:
+        data["stations"] = point["stations"]
     methods = {"slepc": ["slepc"], "dense": ["dense"], "both": ["slepc", "dense"], "none": []}
     for i, method in enumerate(methods[v["floquet_method"]]):
-        mu, V, finfo = multipliers(problem, q, T, h=v["floquet_fd_step"], nev=v["eps_nev"], method=method,
+        mu, V, finfo = multipliers(problem, point, h=v["floquet_fd_step"], nev=v["eps_nev"], method=method,
                                    column_comm=world if world.Get_size() > 1 else None)
         mu, V = mu[:v["eps_nev"]], V[:, :v["eps_nev"]]
         key = "floquet_multipliers" if i == 0 else "dense_floquet_multipliers"

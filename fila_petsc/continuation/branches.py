@@ -66,8 +66,7 @@ class PeriodicBranch:
         self.problem, self.nev, self.fd_step = problem, nev, fd_step
 
     def spectrum(self, point, nev=None):
-        mu, V, _ = multipliers(self.problem, point["q"], point["T"], point["lam"], h=self.fd_step,
-                               nev=nev or self.nev)
+        mu, V, _ = multipliers(self.problem, point, h=self.fd_step, nev=nev or self.nev)
         return mu, V
 
     def nontrivial(self, values, point):
@@ -78,10 +77,11 @@ class PeriodicBranch:
         return int(np.sum(np.abs(self.nontrivial(values, point)) > 1))
 
     def resolved(self, values):
-        """Whether the monodromy products stayed linear: a perturbation of fd_step grows to fd_step |mu|
-        over a period, and beyond ~0.1 rad the difference quotients see the nonlinear map, so that every
-        multiplier is wrong (they grow as fd_step falls)."""
-        return bool(np.max(np.abs(values)) * self.fd_step <= MAX_GROWN_PERTURBATION)
+        """Whether the monodromy products stayed linear: a perturbation of fd_step grows to about
+        fd_step |mu|^(1/M) over one of M segments, and beyond ~0.1 rad the difference quotients see the
+        nonlinear map, so that every multiplier is wrong (they grow as fd_step falls)."""
+        growth = np.max(np.abs(values)) ** (1.0 / self.problem.segments)
+        return bool(growth * self.fd_step <= MAX_GROWN_PERTURBATION)
 
     def bifurcation_type(self, values, point, turned_back, change):
         return periodic_bifurcation(values, self.nontrivial(values, point), turned_back, change)

@@ -75,14 +75,18 @@ class BranchWriter:
     @staticmethod
     def _read(g):
         a = dict(g.attrs)
-        return {"q": g["q"][()], "T": None if np.isnan(a["T"]) else float(a["T"]), "lam": float(a["lam"]),
-                "ds": float(a["ds"]), "newton": int(a["newton"]), "n_unstable": int(a["n_unstable"]),
-                "eigenvalues": g["eigenvalues"][()] @ np.array([1, 1j])}
+        point = {"q": g["q"][()], "T": None if np.isnan(a["T"]) else float(a["T"]), "lam": float(a["lam"]),
+                 "ds": float(a["ds"]), "newton": int(a["newton"]), "n_unstable": int(a["n_unstable"]),
+                 "eigenvalues": g["eigenvalues"][()] @ np.array([1, 1j])}
+        point.update(_stations(g))
+        return point
 
     def add_point(self, point, values, measures):
         k = len(self.fh["points"])
         g = self.fh["points"].create_group(f"{k:06d}")
         g.create_dataset("q", data=point["q"])
+        if "stations" in point:                  # multiple shooting: the orbit is its stations
+            g.create_dataset("stations", data=point["stations"])
         g.create_dataset("eigenvalues", data=_pairs(values))
         g.attrs.update({"lam": point["lam"], "T": np.nan if point["T"] is None else point["T"],
                         "ds": point.get("ds", 0.0), "newton": point.get("newton", 0),
@@ -94,6 +98,8 @@ class BranchWriter:
         k = len(self.fh["special"])
         g = self.fh["special"].create_group(f"{k:06d}")
         g.create_dataset("q", data=point["q"])
+        if "stations" in point:
+            g.create_dataset("stations", data=point["stations"])
         g.create_dataset("eigenvalues", data=_pairs(values))
         g.create_dataset("vector", data=vector)
         g.attrs.update({"type": kind, "lam": point["lam"], "T": np.nan if point["T"] is None else point["T"],
@@ -128,6 +134,11 @@ def stored_fingerprint(path):
         return fh.attrs.get("fingerprint")
 
 
+def _stations(g):
+    """The stored stations of a multiple-shooting orbit, if any."""
+    return {"stations": g["stations"][()]} if "stations" in g else {}
+
+
 def read_branch(path):
     """Points and special points of a branch file (complete or partial)."""
     with h5py.File(path, "r") as fh:
@@ -136,12 +147,12 @@ def read_branch(path):
         for k in sorted(fh["points"]):
             g = fh["points"][k]
             pts.append({**{a: g.attrs[a] for a in g.attrs}, "q": g["q"][()],
-                        "eigenvalues": g["eigenvalues"][()] @ np.array([1, 1j])})
+                        "eigenvalues": g["eigenvalues"][()] @ np.array([1, 1j]), **_stations(g)})
         special = []
         for k in sorted(fh["special"]):
             g = fh["special"][k]
             special.append({**{a: (v.decode() if isinstance(v, bytes) else v) for a, v in g.attrs.items()},
                             "q": g["q"][()], "vector": g["vector"][()],
-                            "eigenvalues": g["eigenvalues"][()] @ np.array([1, 1j])})
+                            "eigenvalues": g["eigenvalues"][()] @ np.array([1, 1j]), **_stations(g)})
         params = dict(fh["params"].attrs)
     return meta, params, pts, special

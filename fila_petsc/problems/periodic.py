@@ -1,17 +1,21 @@
-"""Periodic orbits as fixed points of the time-T map of a fixed-step BDF2 integration (shooting).
+"""Periodic orbits as fixed points of the time-T map of a fixed-step BDF2 integration, by single or
+multiple shooting.
 
-Chart about a base state q_b: X = (w, T), x0 = q_b (+) w, T the period in tau. Residual
-    R(X) = [ Phi_T(x0) (-) x0 ,  F_hat . w ]   (rad),
-the second row the phase condition: the hyperplane through q_b normal to F_hat, the unit flow F(q_b)/|F|
-(or a given phase vector where F vanishes: the trivial orbit at a Hopf point)."""
+The period T (tau) is split into M segments (`segments`, 1: single shooting) of T/M, each integrated
+with steps/M steps; the orbit is carried by its M stations x_0..x_{M-1} (x_0 = the point's q). Chart
+about base stations b_j: X = (w_0, .., w_{M-1}, T), x_j = b_j (+) w_j. Residual (rad)
+    R(X) = [ Phi_{T/M}(x_j) (-) x_{j+1 mod M}  (j = 0..M-1) ,  F_hat . w_0 ],
+the last row the phase condition: the hyperplane through b_0 normal to F_hat, the unit flow F(b_0)/|F|
+(or a given phase vector where F vanishes: the trivial orbit at a Hopf point). A perturbation then
+grows over one segment only (by about |mu|^(1/M) for a multiplier mu), which keeps difference quotients
+linear on orbits too unstable for single shooting."""
 import numpy as np
 
 from ..integrate.bdf2 import BDF2Integrator, StepFailure, flow_map
-from ..model import filament_ref
 from ..model.filament import Filament
 from ..model.tau import relaxation_time
 from ..solvers.accuracy import Accuracy
-from ..solvers.differences import CentralDifferenceJacobian, ForwardDifferenceJacobian
+from ..solvers.differences import CentralDifferenceJacobian, CyclicOperator, ForwardDifferenceJacobian
 from ..solvers.newton import guarded
 from .steady import PARAMS
 
@@ -19,45 +23,38 @@ DIFFERENCES = ("forward", "central")
 
 
 class Shooting:
-    """The time-T map and the shooting residual of one filament, times in tau."""
+    """The flow of one filament over a duration with a fixed number of steps, times in tau; each call
+    is counted in periods (`counter`: a segment of 1/M period counts 1/M)."""
 
-    def __init__(self, fil, tau, steps, inner_tol):
+    def __init__(self, fil, tau, steps, inner_tol, counter=None, share=1.0):
         self.fil, self.tau, self.steps, self.inner_tol = fil, tau, int(steps), float(inner_tol)
-        self.maps = 0
+        self.counter, self.share = counter, share
 
-    def flow(self, q, T):
-        self.maps += 1
-        return flow_map(self.fil, q, T * self.tau, self.steps, tol=self.inner_tol)
-
-    def residual(self, base, fhat, X):
-        """R(X); raises ArithmeticError or StepFailure for an unphysical trial (T <= 0, through the wall,
-        a step that did not converge)."""
-        q = self.fil.perturb(base, X[:-1])
-        if not X[-1] > 0:
-            raise ArithmeticError(f"non-positive period T = {X[-1]:.4g}")
-        return np.append(self.fil.difference(self.flow(q, X[-1]), q), fhat @ X[:-1])
-
-    def solver_residual(self, base, fhat):
-        """R inside a PETSc solve: a failed trial gives a huge residual (its reason in .last_failure)."""
-        return guarded(lambda X: self.residual(base, fhat, X), self.fil.ndof + 1, (ArithmeticError, StepFailure))
+    def flow(self, q, duration):
+        if self.counter is not None:
+            self.counter.maps += self.share
+        return flow_map(self.fil, q, duration * self.tau, self.steps, tol=self.inner_tol)
 
 
 class PeriodicProblem:
     kind = "periodic"
 
-    def __init__(self, params, param="f", steps=200, accuracy=Accuracy(), differences="forward"):
+    def __init__(self, params, param="f", steps=200, accuracy=Accuracy(), differences="forward", segments=1):
         if param not in PARAMS:
             raise ValueError(f"parameter {param!r}: allowed {PARAMS}")
         if differences not in DIFFERENCES:
             raise ValueError(f"differences {differences!r}: allowed {DIFFERENCES}")
+        if segments < 1 or steps % segments:
+            raise ValueError(f"{segments} segments must divide {steps} steps per period")
         self.params, self.param, self.accuracy = params, param, accuracy
-        self.steps = int(steps)
+        self.steps, self.segments = int(steps), int(segments)
         # corrector products: forward (one time-T map each) or central (two, O(h^2): unstable orbits)
         self.differences = differences
         self.tau = relaxation_time(params)
         self.ndof = params.ndof
-        self.nu = self.ndof + 1
-        self.in_norm = np.append(np.ones(self.ndof, dtype=bool), False)   # the period is left out
+        self.nu = self.segments * self.ndof + 1
+        self.in_norm = np.append(np.ones(self.nu - 1, dtype=bool), False)   # the period is left out
+        self.maps = 0.0                  # periods integrated so far (a segment counts 1/M)
 
     def filament(self, lam=None):
         return Filament(self.params if lam is None else self.params.with_(**{self.param: float(lam)}))
@@ -65,18 +62,50 @@ class PeriodicProblem:
     def lam(self):
         return float(getattr(self.params, self.param))
 
-    def shooting(self, fil):
-        return Shooting(fil, self.tau, self.steps, self.accuracy.inner_tol)
+    def period_map(self, fil):
+        """The flow over whole periods (steps steps), counted."""
+        return Shooting(fil, self.tau, self.steps, self.accuracy.inner_tol, self)
 
-    # -- chart ------------------------------------------------------------------------------
+    def segment_map(self, fil):
+        """The flow over one segment (steps/M steps), counted as 1/M period."""
+        M = self.segments
+        return Shooting(fil, self.tau, self.steps // M, self.accuracy.inner_tol, self, 1.0 / M)
+
+    # -- stations and chart ----------------------------------------------------------------------
+    def stations(self, point):
+        """The point's M stations (M, N, 4): stored with the point, else integrated from its q."""
+        if "stations" in point:
+            return point["stations"]
+        q = point["q"]
+        out = [q]
+        if self.segments > 1:
+            seg = self.segment_map(self.filament(point["lam"]))
+            for _ in range(self.segments - 1):
+                out.append(seg.flow(out[-1], point["T"] / self.segments))
+        return np.array(out)
+
+    def with_stations(self, point):
+        """The point with its stations attached (multiple shooting; single shooting needs none)."""
+        if self.segments == 1 or "stations" in point:
+            return point
+        return dict(point, stations=self.stations(point))
+
     def unknowns(self, point):
-        return np.append(np.zeros(self.ndof), point["T"])
+        return np.append(np.zeros(self.nu - 1), point["T"])
 
     def point_from(self, base, u, lam):
-        return {"q": self.filament(lam).perturb(base["q"], u[:-1]), "T": float(u[-1]), "lam": float(lam)}
+        fil = self.filament(lam)
+        n, b = self.ndof, self.stations(base)
+        x = [fil.perturb(b[j], u[j * n:(j + 1) * n]) for j in range(self.segments)]
+        point = {"q": x[0], "T": float(u[-1]), "lam": float(lam)}
+        if self.segments > 1:
+            point["stations"] = np.array(x)
+        return point
 
     def chart(self, point, base):
-        return np.append(self.filament(base["lam"]).difference(point["q"], base["q"]), point["T"])
+        fil = self.filament(base["lam"])
+        a, b = self.stations(point), self.stations(base)
+        return np.concatenate([fil.difference(a[j], b[j]) for j in range(self.segments)] + [[point["T"]]])
 
     # -- residual and Jacobians ---------------------------------------------------------------
     @staticmethod
@@ -84,13 +113,36 @@ class PeriodicProblem:
         fq = fil.rhs(q)
         return fq / np.linalg.norm(fq)
 
+    def phase_normal(self, fil, base):
+        return base["phase_vector"] if "phase_vector" in base else self.flow_normal(fil, base["q"])
+
+    def shooting_residual(self, fil, stations, fhat, X):
+        """R(X) about the base stations; raises ArithmeticError or StepFailure for an unphysical trial
+        (T <= 0, through the wall, a step that did not converge)."""
+        M, n = self.segments, self.ndof
+        x = [fil.perturb(stations[j], X[j * n:(j + 1) * n]) for j in range(M)]
+        if not X[-1] > 0:
+            raise ArithmeticError(f"non-positive period T = {X[-1]:.4g}")
+        seg = self.segment_map(fil)
+        rows = [fil.difference(seg.flow(x[j], X[-1] / M), x[(j + 1) % M]) for j in range(M)]
+        return np.concatenate(rows + [[fhat @ X[:n]]])
+
+    def solver_residual(self, fil, base):
+        """R about the point `base` inside a PETSc solve: a failed trial gives a huge residual (its reason
+        in .last_failure)."""
+        stations, fhat = self.stations(base), self.phase_normal(fil, base)
+        return guarded(lambda X: self.shooting_residual(fil, stations, fhat, X), self.nu,
+                       (ArithmeticError, StepFailure))
+
     def residual_function(self, base):
         """R(u, lam) about the point `base`, guarded (continuation correctors)."""
-        fhat = base["phase_vector"] if "phase_vector" in base else self.flow_normal(self.filament(base["lam"]),
-                                                                                     base["q"])
+        stations = self.stations(base)
+        fhat = self.phase_normal(self.filament(base["lam"]), base)
 
         def residual(u, lam):
-            return self.shooting(self.filament(lam)).solver_residual(base["q"], fhat)(u)
+            fil = self.filament(lam)
+            return guarded(lambda X: self.shooting_residual(fil, stations, fhat, X), self.nu,
+                           (ArithmeticError, StepFailure))(u)
         return residual
 
     def newton_jacobian(self, residual):
@@ -105,13 +157,27 @@ class PeriodicProblem:
             return ForwardDifferenceJacobian(H, h)
         return CentralDifferenceJacobian(H, h)
 
-    def monodromy_operator(self, fil, q, T, h):
-        """Shell-ready context for D Phi_T at q in the chart at q (central differences of step h, two
-        time-T maps per product) and the Shooting that counts the maps."""
-        shoot = self.shooting(fil)
-        ctx = CentralDifferenceJacobian(lambda w: fil.difference(shoot.flow(fil.perturb(q, w), T), q), h)
-        ctx.set_base(np.zeros(fil.ndof))
-        return ctx, shoot
+    def segment_monodromies(self, fil, point, h):
+        """Shell-ready contexts for D Phi_{T/M} at each station, from the chart at b_j to the chart at
+        b_{j+1} (central differences of step h, two segment maps per product)."""
+        b, M, T = self.stations(point), self.segments, point["T"]
+        seg = self.segment_map(fil)
+        out = []
+        for j in range(M):
+            ctx = CentralDifferenceJacobian(
+                lambda w, j=j: fil.difference(seg.flow(fil.perturb(b[j], w), T / M), b[(j + 1) % M]), h)
+            ctx.set_base(np.zeros(fil.ndof))
+            out.append(ctx)
+        return out
+
+    def monodromy_operator(self, fil, point, h):
+        """Shell-ready context whose eigenvalues give the multipliers: the monodromy D Phi_T in the chart
+        at q (single shooting), or the block-cyclic operator of the segment monodromies, whose eigenvalues
+        are the M-th roots of the multipliers (multiple shooting). No perturbation then grows past one
+        segment's amplification, and no product of huge and tiny factors is formed: the difference noise
+        stays relative to a segment's amplification, not to the largest multiplier's."""
+        blocks = self.segment_monodromies(fil, point, h)
+        return blocks[0] if self.segments == 1 else CyclicOperator(blocks, fil.ndof)
 
     # -- symmetries and measures ----------------------------------------------------------------
     def symmetry_directions(self, fil, q):
@@ -122,8 +188,7 @@ class PeriodicProblem:
         p = fil.p
         if p.planar or p.kappa0 != 0 or p.beta != 1:
             return out
-        t = filament_ref.frames(q)[0][1:]
-        generator = (np.array([0.0, 0.0, 1.0]) - t).ravel()
+        generator = (np.array([0.0, 0.0, 1.0]) - fil.tangents(q)[1:]).ravel()
         generator /= np.linalg.norm(generator)
         if abs(generator @ out[0]) <= 0.999:
             out.append(generator)
@@ -133,18 +198,24 @@ class PeriodicProblem:
         """Unit multipliers by symmetry (see symmetry_directions)."""
         return len(self.symmetry_directions(fil, q))
 
-    def one_period(self, fil, q, T):
-        """States over one period (steps + 1, N, 4) and the mean of the curvature energy (K_B/L)."""
-        integ = BDF2Integrator(fil, T * self.tau / self.steps, tol=self.accuracy.inner_tol)
-        integ.start(q)
-        states = [integ.q]
-        for _ in range(self.steps):
-            states.append(integ.step())
+    def one_period(self, fil, point):
+        """States over one period (steps + 1, N, 4), each segment integrated from its station as the
+        shooting map does, and the mean of the curvature energy (K_B/L)."""
+        T, M = point["T"], self.segments
+        states = []
+        for b in self.stations(point):
+            integ = BDF2Integrator(fil, T * self.tau / self.steps, tol=self.accuracy.inner_tol)
+            integ.start(b)
+            states.append(integ.q)
+            for _ in range(self.steps // M):
+                states.append(integ.step())
+            states.pop()                 # the segment's end is the next station's start
+        states.append(integ.q)
         energy = np.mean([fil.curvature_energy(s) for s in states[:-1]])   # periodic: the rectangle rule
         return np.array(states), float(energy)
 
     def measures(self, point):
         fil = self.filament(point["lam"])
-        _, energy = self.one_period(fil, point["q"], point["T"])
+        _, energy = self.one_period(fil, point)
         return {"mean_bending_energy": energy, "tip": fil.tip(point["q"]),
                 "n_trivial": self.trivial_count(fil, point["q"])}

@@ -47,3 +47,24 @@ class ForwardDifferenceJacobian(CentralDifferenceJacobian):
         if nv == 0:
             return np.zeros_like(v)
         return (self.function(self.x + (self.h / nv) * v) - self.f0) * (nv / self.h)
+
+
+class CyclicOperator:
+    """MatPython context of the block-cyclic operator C of blocks A_0..A_{M-1} (contexts with apply, each
+    n x n): (C x)_{j+1 mod M} = A_j x_j. Its eigenvalues lambda are the M-th roots of those of the product
+    A_{M-1} ... A_0, each product eigenvalue giving M of them, and the first block of an eigenvector is the
+    product's eigenvector."""
+
+    def __init__(self, blocks, n):
+        self.blocks, self.n = list(blocks), n
+
+    def apply(self, x):
+        M, n = len(self.blocks), self.n
+        y = np.empty_like(x)
+        for j, block in enumerate(self.blocks):
+            k = (j + 1) % M
+            y[k * n:(k + 1) * n] = block.apply(x[j * n:(j + 1) * n])
+        return y
+
+    def mult(self, mat, x, y):
+        y.array = self.apply(x.array_r)

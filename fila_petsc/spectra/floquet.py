@@ -15,23 +15,64 @@ from ..solvers.newton import make_shell
 from .dense import dense_jacobian, sorted_eig
 
 
-def multipliers(problem, q, T, lam=None, h=1e-4, nev=6, method="slepc", prefix="", comm=None, column_comm=None):
-    """Floquet multipliers of the orbit (q, T) at the parameter value lam, sorted by decreasing |mu|,
-    their vectors, and timing info. SLEPc stops at the accuracy rule's absolute residual: the products
-    carry finite-difference noise of ~ inner_tol / h + h^2."""
-    fil = problem.filament(lam)
-    ctx, shoot = problem.monodromy_operator(fil, q, T, h)
+def multipliers(problem, point, h=1e-4, nev=6, method="slepc", prefix="", comm=None, column_comm=None):
+    """Floquet multipliers of the orbit `point` ({"q", "T", "lam"}, with its stations for multiple
+    shooting), sorted by decreasing |mu|, their vectors, and timing info. SLEPc stops at the accuracy
+    rule's absolute residual: the products carry finite-difference noise of ~ inner_tol / h + h^2."""
+    fil = problem.filament(point["lam"])
+    maps0 = problem.maps
     t0 = time.perf_counter()
+    M, n = problem.segments, fil.ndof
     if method == "slepc":
-        M = make_shell(ctx, fil.ndof, comm or petsc().COMM_SELF)
-        mu, V, info = eigensolve(M, nev, "magnitude", tol=problem.accuracy.floquet_eigen_tol, prefix=prefix)
-        M.destroy()
+        op = make_shell(problem.monodromy_operator(fil, point, h), M * n, comm or petsc().COMM_SELF)
+        lam, W, info = eigensolve(op, M * nev, "magnitude", tol=problem.accuracy.floquet_eigen_tol, prefix=prefix)
+        op.destroy()
+        mu, V = (lam, W) if M == 1 else roots_to_multipliers(lam, W, M, n)
     else:
-        eye = np.eye(fil.ndof)
-        mu, V = sorted_eig(dense_jacobian(lambda j: ctx.apply(eye[j]), fil.ndof, column_comm), key="abs")
+        eye = np.eye(n)
+        blocks = [dense_jacobian(lambda j, c=c: c.apply(eye[j]), n, column_comm)
+                  for c in problem.segment_monodromies(fil, point, h)]
+        mu, V = product_eigenvalues(blocks)
         info = {}
-    info.update(method=method, wall_s=time.perf_counter() - t0, time_maps=shoot.maps)
+    info.update(method=method, wall_s=time.perf_counter() - t0, time_maps=problem.maps - maps0)
     return mu, V, info
+
+
+def product_eigenvalues(blocks):
+    """Eigenvalues (sorted by decreasing |mu|) and vectors of the product A_{M-1} ... A_0 without forming
+    it: the block-cyclic matrix C with blocks A_j below the diagonal (A_{M-1} in the corner) has the
+    eigenvalues lambda with lambda^M = mu, each mu M times, and eigenvectors whose first block is the
+    product's eigenvector. LAPACK on C keeps the small multipliers that a formed product of huge and
+    tiny factors would lose (a lifted form of the periodic Schur decomposition)."""
+    M, n = len(blocks), blocks[0].shape[0]
+    if M == 1:
+        return sorted_eig(blocks[0], key="abs")
+    C = np.zeros((M * n, M * n))
+    for j, A in enumerate(blocks):
+        k = (j + 1) % M
+        C[k * n:(k + 1) * n, j * n:(j + 1) * n] = A
+    lam, W = np.linalg.eig(C)
+    return roots_to_multipliers(lam, W, M, n)
+
+
+def roots_to_multipliers(lam, W, M, n):
+    """Multipliers mu = lambda^M from eigenpairs of the block-cyclic operator, one per group of M roots
+    (the group's members nearest each other in mu), with the first blocks of the eigenvectors as the
+    multipliers' vectors; sorted by decreasing |mu|. A trailing incomplete group (an eigensolve that
+    stopped inside a ring of roots) is kept as it is."""
+    mu = np.asarray(lam) ** M
+    order = list(np.argsort(-np.abs(mu)))
+    values, vectors = [], []
+    while order:
+        i = order.pop(0)
+        near = sorted(order, key=lambda k: abs(mu[k] - mu[i]))[:M - 1]
+        order = [k for k in order if k not in near]
+        values.append(mu[i])
+        v = W[:n, i]
+        vectors.append(v / np.linalg.norm(v))
+    values, vectors = np.array(values), np.array(vectors).T
+    order = np.lexsort((-values.imag, -np.abs(values)))
+    return values[order], vectors[:, order]
 
 
 def exponents(mu, T):

@@ -16,11 +16,11 @@ def amplitude(fil, q):
     return float(np.linalg.norm(fil.difference(q, fil.arc())))
 
 
-def shortest_period(shoot, q, T, largest=8):
+def shortest_period(flow, fil, q, T, largest=8):
     """T/m for the largest m <= largest to which q returns as closely as it does after T: a period
     guess from samples too coarse for the recurrence (an IVP stored every 0.05 tau) can be a multiple
     of the period, and Newton would converge to that multiple of the orbit."""
-    d = {m: float(np.max(np.abs(shoot.fil.difference(shoot.flow(q, T / m), q)))) for m in range(1, largest + 1)}
+    d = {m: float(np.max(np.abs(fil.difference(flow.flow(q, T / m), q)))) for m in range(1, largest + 1)}
     if d[1] > 0.2 * max(d.values()):
         return T                     # not close to a closed orbit: nothing to tell
     return T / max(m for m in d if d[m] <= 1.5 * d[1])
@@ -28,7 +28,8 @@ def shortest_period(shoot, q, T, largest=8):
 
 def solve_orbit(problem, q0, T0, lam=None, prefix="orbit_", max_it=25, monitor=None, comm=None):
     """Periodic orbit near (q0, T0 in tau) at the parameter value lam (default: the problem's).
-    Returns (q, T, info); raises SolveFailure with reasons."""
+    Returns (point, info), the point {"q", "T", "lam"} with its stations for multiple shooting; raises
+    SolveFailure with reasons."""
     try:
         return _solve_orbit(problem, q0, T0, lam, prefix, max_it, monitor, comm)
     except (StepFailure, ArithmeticError) as err:
@@ -37,27 +38,29 @@ def solve_orbit(problem, q0, T0, lam=None, prefix="orbit_", max_it=25, monitor=N
 
 
 def _solve_orbit(problem, q0, T0, lam, prefix, max_it, monitor, comm):
+    lam = problem.lam() if lam is None else float(lam)
     fil = problem.filament(lam)
     tol = problem.accuracy.orbit()
-    shoot = problem.shooting(fil)
-    q, T = fil.canonical(q0), float(T0)
-    T = shortest_period(shoot, q, T)
+    maps0 = problem.maps
+    q = fil.canonical(q0)
+    point = problem.with_stations({"q": q, "T": shortest_period(problem.period_map(fil), fil, q, float(T0)),
+                                   "lam": lam})
     history = []
     info = {"converged": False, "iterations": 0, "linear_iterations": 0}
     for it in range(max_it + 1):
-        fhat = problem.flow_normal(fil, q)
-        X0 = np.append(np.zeros(fil.ndof), T)
-        R0 = shoot.residual(q, fhat, X0)
+        stations, fhat = problem.stations(point), problem.flow_normal(fil, point["q"])
+        X0 = problem.unknowns(point)
+        R0 = problem.shooting_residual(fil, stations, fhat, X0)
         rn = float(np.max(np.abs(R0)))
         history.append(rn)
         if monitor:
-            monitor(it, rn, T)
+            monitor(it, rn, point["T"])
         if rn <= tol.atol:
             info.update(converged=True, iterations=it)
             break
         if it == max_it:
             break
-        R = shoot.solver_residual(q, fhat)
+        R = problem.solver_residual(fil, point)
         Xa, step = newton_krylov(R, X0, prefix=prefix, tolerances=tol, max_it=1, jacobian=problem.newton_jacobian(R),
                                  comm=comm)
         info["linear_iterations"] += step["linear_iterations"]
@@ -66,12 +69,12 @@ def _solve_orbit(problem, q0, T0, lam, prefix, max_it, monitor, comm):
             last = f"; last failed trial: {R.last_failure}" if R.last_failure else ""
             raise SolveFailure(f"orbit Newton step {it + 1} failed: {info['snes_reason']}, KSP "
                                f"{info['ksp_reason']}, |R|_inf = {rn:.3e} rad (asked {tol.atol:g}){last}")
-        q, T = fil.perturb(q, Xa[:-1]), float(Xa[-1])
-        if not T > 0:
-            raise SolveFailure(f"orbit Newton step {it + 1} gave a non-positive period T = {T:.4g}")
-    info.update(residual=history[-1], history=history, time_maps=shoot.maps,
-                relative_residual=float(np.linalg.norm(R0[:-1]) / max(amplitude(fil, q), 1e-300)))
+        point = problem.point_from(point, Xa, lam)
+        if not point["T"] > 0:
+            raise SolveFailure(f"orbit Newton step {it + 1} gave a non-positive period T = {point['T']:.4g}")
+    info.update(residual=history[-1], history=history, time_maps=problem.maps - maps0,
+                relative_residual=float(np.linalg.norm(R0[:-1]) / max(amplitude(fil, point["q"]), 1e-300)))
     if not info["converged"]:
         raise SolveFailure(f"orbit: no convergence in {max_it} Newton steps, |R|_inf = {history[-1]:.3e} rad "
                            f"(asked {tol.atol:g}); last SNES {info.get('snes_reason')}, KSP {info.get('ksp_reason')}")
-    return q, T, info
+    return point, info
