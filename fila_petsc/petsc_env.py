@@ -1,5 +1,8 @@
 """Import petsc4py/slepc4py wherever they are: on sys.path, under $PETSC_DIR/$SLEPC_DIR, or in
 Debian's layout (/usr/lib/petscdir/..., whose .pth files need PETSC_DIR unless petsc-dev is installed)."""
+import ctypes
+import ctypes.util
+import gc
 import glob
 import os
 import sys
@@ -57,7 +60,6 @@ def finalize(world):
     on some ranks only when the ranks' work differed (e.g. SLEPc initialised on the ranks that computed
     spectra), and the others waited in MPI_Finalize forever. petsc4py's and slepc4py's own finalizers
     then find the work done."""
-    import gc
     PETSc = petsc()
     gc.collect()
     PETSc.garbage_cleanup(PETSc.COMM_WORLD)
@@ -80,7 +82,6 @@ def unused_options():
 
     PetscOptionsLeftGet is called through ctypes: petsc4py 3.18 has no wrapper for it, while the C
     function has the same signature from PETSc 3.7 to current releases."""
-    import ctypes
     PETSc = petsc()
     lib = ctypes.CDLL(_loaded_library("libpetsc"))
     int_t = ctypes.c_int64 if PETSc.IntType().itemsize == 8 else ctypes.c_int32
@@ -95,7 +96,6 @@ def unused_options():
 def _loaded_library(stem):
     """The path of the shared library `stem` (e.g. libpetsc) that this process has loaded: from
     /proc/self/maps on Linux, else the linker's search."""
-    import ctypes.util
     if os.path.exists("/proc/self/maps"):
         with open("/proc/self/maps") as fh:
             for line in fh:

@@ -57,5 +57,5 @@ fi
 "$venv/bin/python" -m pip install -q --no-deps --no-build-isolation -e "$root" >&2
 stack_ok "$venv/bin/python" || { say "the environment cannot import the PETSc stack"; exit 1; }
 echo "$source" > "$venv/.fila_source"; touch "$venv/.fila_stamp"
-say "PETSc from $source; $("$venv/bin/python" -c 'import fila_petsc.petsc_env as e; P=e.import_petsc([""]); print("PETSc %d.%d.%d" % P.Sys.getVersion())')"
+say "PETSc from $source; $("$venv/bin/python" -c 'import fila_petsc.petsc_env as e; P=e.initialize([""]); print("PETSc %d.%d.%d" % P.Sys.getVersion())')"
 echo "$venv/bin/python"
