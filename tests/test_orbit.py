@@ -95,6 +95,14 @@ def test_multiple_shooting_finds_the_orbit_of_single_shooting(whirling):
     assert np.max(np.abs(mu[big] - multipliers(s)[big])) < 5e-3             # the same orbit's multipliers
     with h5py.File(d / "ms.h5") as fh:
         assert fh["points/000000/stations"].shape == (4, 20, 4)
+    # the segments spread over 2 ranks that all run the same solve: the same orbit, bit for bit (the
+    # eigensolver's dense kernels may use another BLAS thread count under mpiexec: round-off there)
+    run_fila("orbit", "-fil_f", 40, "-orbit_init_file", d / "ivp.h5", "-orbit_steps", 100, "-orbit_segments", 4,
+             "-floquet_method", "slepc", "-summary", d / "ms2.json", "-quiet", mpi=2, check=0)
+    m2 = json.loads((d / "ms2.json").read_text())
+    assert m2["period"] == m["period"] and m2["residual"] == m["residual"]
+    assert np.max(np.abs(multipliers(m2) - mu)) < 1e-12
+    assert m2["time_maps"] == m["time_maps"]                # every rank's integrations counted
 
 
 def test_multiple_shooting_resolves_an_orbit_too_unstable_for_single_shooting(tmp_path):

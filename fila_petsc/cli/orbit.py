@@ -56,12 +56,13 @@ def run(plist, v, options_text, world):
 
 
 def solve_and_report(p, v, options_text, world):
-    """Every rank solves the orbit (cheap, identical); the dense Floquet columns are split over ranks;
-    rank 0 reports and writes. Returns the summary."""
+    """Every rank runs the same orbit solve, the segments' integrations (multiple shooting) and the dense
+    Floquet columns split over the ranks; rank 0 reports and writes. Returns the summary."""
     quiet = v["quiet"] or world.Get_rank() != 0
     say = (lambda *a: None) if quiet else (lambda msg: print(msg, flush=True))
+    # every rank runs the same solve; the segments' integrations are spread over the ranks
     problem = PeriodicProblem(p, steps=v["orbit_steps"], accuracy=Accuracy(v["accuracy"]),
-                              segments=v["orbit_segments"])
+                              segments=v["orbit_segments"], comm=world if world.Get_size() > 1 else None)
     fil, tau = problem.filament(), problem.tau
     q0, T0 = initial_guess(v["orbit_init_file"], p.N, v["orbit_T"], p)
     say(f"fila orbit: N={p.N} f={p.f:g} kappa0={p.kappa0:g} beta={p.beta:g}; guess T = {T0:.6f} tau, "

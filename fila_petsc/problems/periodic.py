@@ -17,6 +17,7 @@ from ..model.tau import relaxation_time
 from ..solvers.accuracy import Accuracy
 from ..solvers.differences import CentralDifferenceJacobian, CyclicOperator, ForwardDifferenceJacobian
 from ..solvers.newton import guarded
+from ..solvers.parallel import shared
 from .steady import PARAMS
 
 DIFFERENCES = ("forward", "central")
@@ -39,7 +40,8 @@ class Shooting:
 class PeriodicProblem:
     kind = "periodic"
 
-    def __init__(self, params, param="f", steps=200, accuracy=Accuracy(), differences="forward", segments=1):
+    def __init__(self, params, param="f", steps=200, accuracy=Accuracy(), differences="forward", segments=1,
+                 comm=None):
         if param not in PARAMS:
             raise ValueError(f"parameter {param!r}: allowed {PARAMS}")
         if differences not in DIFFERENCES:
@@ -54,7 +56,9 @@ class PeriodicProblem:
         self.ndof = params.ndof
         self.nu = self.segments * self.ndof + 1
         self.in_norm = np.append(np.ones(self.nu - 1, dtype=bool), False)   # the period is left out
-        self.maps = 0.0                  # periods integrated so far (a segment counts 1/M)
+        self.maps = 0.0                  # periods integrated so far (a segment counts 1/M), all ranks'
+        # the segments' integrations are spread over comm's ranks (mpi4py), which all run the same solve
+        self.comm = comm
 
     def filament(self, lam=None):
         return Filament(self.params if lam is None else self.params.with_(**{self.param: float(lam)}))
@@ -124,8 +128,18 @@ class PeriodicProblem:
         if not X[-1] > 0:
             raise ArithmeticError(f"non-positive period T = {X[-1]:.4g}")
         seg = self.segment_map(fil)
-        rows = [fil.difference(seg.flow(x[j], X[-1] / M), x[(j + 1) % M]) for j in range(M)]
+        rows = self.over_segments(lambda j: fil.difference(seg.flow(x[j], X[-1] / M), x[(j + 1) % M]))
         return np.concatenate(rows + [[fhat @ X[:n]]])
+
+    def over_segments(self, compute):
+        """[compute(j) for each segment j], spread over the ranks of comm and gathered on every rank, with
+        the integrations of every rank counted; a failed step on one rank fails every rank alike."""
+        if self.comm is None or self.comm.Get_size() == 1:
+            return [compute(j) for j in range(self.segments)]
+        before = self.maps
+        out = shared(self.comm, self.segments, compute, (ArithmeticError, StepFailure))
+        self.maps = before + self.comm.allreduce(self.maps - before)
+        return out
 
     def solver_residual(self, fil, base):
         """R about the point `base` inside a PETSc solve: a failed trial gives a huge residual (its reason
@@ -177,7 +191,7 @@ class PeriodicProblem:
         segment's amplification, and no product of huge and tiny factors is formed: the difference noise
         stays relative to a segment's amplification, not to the largest multiplier's."""
         blocks = self.segment_monodromies(fil, point, h)
-        return blocks[0] if self.segments == 1 else CyclicOperator(blocks, fil.ndof)
+        return blocks[0] if self.segments == 1 else CyclicOperator(blocks, fil.ndof, self.over_segments)
 
     # -- symmetries and measures ----------------------------------------------------------------
     def symmetry_directions(self, fil, q):

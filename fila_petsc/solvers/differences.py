@@ -55,15 +55,18 @@ class CyclicOperator:
     A_{M-1} ... A_0, each product eigenvalue giving M of them, and the first block of an eigenvector is the
     product's eigenvector."""
 
-    def __init__(self, blocks, n):
+    def __init__(self, blocks, n, over_blocks=None):
+        # over_blocks(compute) -> [compute(j) for each block j], e.g. spread over MPI ranks
         self.blocks, self.n = list(blocks), n
+        self.over_blocks = over_blocks or (lambda compute: [compute(j) for j in range(len(self.blocks))])
 
     def apply(self, x):
         M, n = len(self.blocks), self.n
+        parts = self.over_blocks(lambda j: self.blocks[j].apply(x[j * n:(j + 1) * n]))
         y = np.empty_like(x)
-        for j, block in enumerate(self.blocks):
+        for j, part in enumerate(parts):
             k = (j + 1) % M
-            y[k * n:(k + 1) * n] = block.apply(x[j * n:(j + 1) * n])
+            y[k * n:(k + 1) * n] = part
         return y
 
     def mult(self, mat, x, y):
