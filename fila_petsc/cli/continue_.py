@@ -12,6 +12,7 @@ import time
 
 import numpy as np
 
+from ..continuation.arclength import Start
 from ..continuation.branch import STOPPED_REASON, BranchSettings, run_branch
 from ..continuation.branches import PeriodicBranch, SteadyBranch
 from ..continuation.switching import BranchSwitchError, branch_switch, hopf_orbit
@@ -137,7 +138,7 @@ def settings(v, p):
 
 
 def first_point(branch, v, say):
-    """The branch's first point at the start parameter value."""
+    """The branch's start (a Start): its first point at the start parameter value."""
     problem = branch.problem
     path = v["cont_init_file"]
     if v["cont_special"] >= 0:
@@ -153,22 +154,23 @@ def first_point(branch, v, say):
                     raise OptionError(f"-cont_special {v['cont_special']} is a {sp['type']} of a {meta['branch']} "
                                       "branch: a periodic branch starts at a Hopf point of a steady branch or at a "
                                       "branch point of a periodic one")
-                first = hopf_orbit(problem, sp, rotating=v["cont_hopf_mode"] == "rotating")
-                say(f"  Hopf at {problem.param} = {first['lam']:.6f}: omega = {2 * np.pi / first['T']:.6f}/tau, "
-                    f"T = {first['T']:.6f} tau")
-                return first
+                start = hopf_orbit(problem, sp, rotating=v["cont_hopf_mode"] == "rotating")
+                T = start.point["T"]
+                say(f"  Hopf at {problem.param} = {start.point['lam']:.6f}: omega = {2 * np.pi / T:.6f}/tau, "
+                    f"T = {T:.6f} tau")
+                return start
         except BranchSwitchError as err:
             raise OptionError(f"-cont_special {v['cont_special']}: {err}") from None
-        return {"q": sp["q"], "T": None, "lam": float(sp["lam"])}
+        return Start({"q": sp["q"], "T": None, "lam": float(sp["lam"])})
     if problem.kind == "steady":
         if path:
             q, _ = solve_steady(problem, state_file("cont_init_file", path, problem.params.N))
         else:
             q, _ = steady_from_rest(problem)
-        return {"q": q, "T": None, "lam": problem.lam()}
+        return Start({"q": q, "T": None, "lam": problem.lam()})
     q0, T0 = initial_guess(path, problem.params.N, 0.0, problem.params)
     point, _ = solve_orbit(problem, q0, T0)
-    return point
+    return Start(point)
 
 
 def make_branch(p, v):
@@ -226,20 +228,20 @@ def run_one(p, v, path, options_text, say, stop, identity, claim):
         resumed = writer.resumed_points
         t0 = time.perf_counter()
         if len(resumed) > 1:
-            first = resumed[0]
+            start = Start(resumed[0])         # past its first step: no tangent needed
         else:
             try:
-                first = first_point(branch, v, say)
+                start = first_point(branch, v, say)
             except SolveFailure as err:
                 say(f"no first point: {err}")
                 print(f"fila continue: {path}: no first point: {err}", file=sys.stderr)
                 writer.discard()
                 return 1
         if resumed:
-            first["n_unstable"] = resumed[0]["n_unstable"]
+            start.point["n_unstable"] = resumed[0]["n_unstable"]
         else:
-            s = dataclasses.replace(s, start=first["lam"])
-        reason = run_branch(branch, first, s, writer, say, stop=lambda: stop.requested, resumed=resumed)
+            s = dataclasses.replace(s, start=start.point["lam"])
+        reason = run_branch(branch, start, s, writer, say, stop=lambda: stop.requested, resumed=resumed)
         say(f"branch ended: {reason} ({time.perf_counter() - t0:.1f} s)")
         if reason == STOPPED_REASON:
             writer.close()

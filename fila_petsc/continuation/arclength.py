@@ -9,6 +9,8 @@ easy correction (<= 2 Newton steps) and shrinks by 0.5 after a hard one (>= 5) o
 error (> ds/2), and is halved and retried after a failure, down to ds_min. Folds are passed because the
 parameter is an unknown.
 """
+from dataclasses import dataclass
+
 import numpy as np
 
 from ..model.params import ParameterError
@@ -23,10 +25,26 @@ def weighted_norm(x, mask):
     return float(np.linalg.norm(x[np.append(mask, True)]))
 
 
-def correct(problem, base, X_pred, tangent, lam_scale, prefix="cont_", max_it=10, comm=None):
+@dataclass
+class Start:
+    """A branch's first point and how the first step leaves it: along `tangent` (in the point's chart,
+    parameter last; None: along the parameter alone), with `phase_vector` as the phase condition's normal
+    where the flow vanishes (the trivial orbit at a Hopf point), and, for a branch born at a located
+    bifurcation, that bifurcation's parameter `bracket`."""
+    point: dict
+    tangent: np.ndarray = None
+    phase_vector: np.ndarray = None
+    bracket: tuple = None
+
+    @property
+    def born_at_bifurcation(self):
+        return self.tangent is not None
+
+
+def correct(problem, base, X_pred, tangent, lam_scale, phase_vector=None, prefix="cont_", max_it=10, comm=None):
     """Newton-Krylov on the bordered system from X_pred (the problem's corrector tolerances and
     difference Jacobian). Returns (X, iterations)."""
-    G = problem.residual_function(base)
+    G = problem.residual_function(base, phase_vector)
     mask = np.append(problem.in_norm, True)
     t = np.where(mask, tangent, 0.0)
 
@@ -52,9 +70,10 @@ def correct(problem, base, X_pred, tangent, lam_scale, prefix="cont_", max_it=10
 class Continuation:
     """Steps along one branch; `step()` returns the next point or raises CorrectorFailure at ds_min."""
 
-    def __init__(self, problem, first, direction, ds, ds_min, ds_max, lam_scale=1.0):
+    def __init__(self, problem, start, direction, ds, ds_min, ds_max, lam_scale=1.0):
         self.problem, self.ds, self.ds_min, self.ds_max, self.lam_scale = problem, ds, ds_min, ds_max, lam_scale
-        self.points = [first]
+        self.start = start
+        self.points = [start.point]
         self.direction = float(np.sign(direction)) or 1.0
         self.tangent = None
 
@@ -63,9 +82,10 @@ class Continuation:
         pb = self.problem
         cur = self.points[-1]
         if len(self.points) < 2:
-            # the first step: along a hint in the chart of the first point (a Hopf branch grows in
-            # amplitude first) or the parameter alone
-            t = np.array(cur.get("tangent_hint", np.append(np.zeros(pb.nu), self.direction)), dtype=float)
+            # the first step: along the start's tangent (a Hopf branch grows in amplitude first) or the
+            # parameter alone
+            t = self.start.tangent if self.start.tangent is not None else np.append(np.zeros(pb.nu), self.direction)
+            t = np.array(t, dtype=float)
             return t / weighted_norm(t, pb.in_norm)
         prev = self.points[-2]
         d = np.append(pb.unknowns(cur) - pb.chart(prev, cur), (cur["lam"] - prev["lam"]) / self.lam_scale)
@@ -80,7 +100,7 @@ class Continuation:
         while True:
             X_pred = X0 + ds * t          # the period is predicted too, but not in the arclength row
             try:
-                X, its = correct(pb, cur, X_pred, t, self.lam_scale)
+                X, its = correct(pb, cur, X_pred, t, self.lam_scale, self.phase_vector(cur))
                 error = weighted_norm(X - X_pred, pb.in_norm)
                 # the secant predictor errs by O(ds^2); the first step has no secant yet
                 if len(self.points) > 1 and error > 0.5 * ds and ds > self.ds_min:
@@ -97,6 +117,10 @@ class Continuation:
         self.points.append(point)
         return point
 
+    def phase_vector(self, base):
+        """The start's phase vector for corrections about the start point itself, else None."""
+        return self.start.phase_vector if base is self.start.point else None
+
     def next_ds(self, ds, newton_steps):
         """Step after a correction of ds that took newton_steps."""
         return min(self.ds_max, ds * (1.5 if newton_steps <= 2 else 0.5 if newton_steps >= 5 else 1.0))
@@ -109,5 +133,5 @@ class Continuation:
         ds = self.points[-1]["ds"] * sigma
         X0 = np.append(pb.unknowns(base), base["lam"] / self.lam_scale)
         X_pred = X0 + ds * t
-        X, _ = correct(pb, base, X_pred, t, self.lam_scale)
+        X, _ = correct(pb, base, X_pred, t, self.lam_scale, self.phase_vector(base))
         return pb.point_from(base, X[:-1], X[-1] * self.lam_scale)

@@ -1,9 +1,9 @@
-"""Follow one branch: continuation steps, the spectrum at every point, bifurcations detected, classified
-and located.
+"""Follow one branch: the stepper (arclength.py), the spectrum at every point, and two events.
 
-Detection: the number of unstable eigenvalues (steady: Re > 0) or non-trivial multipliers (|mu| > 1)
-changes between two points. Location: bisection in arclength between them, every trial point corrected
-and its spectrum recomputed, until the parameter bracket is below `locate_tol`. Classification at the
+The located event (UnstableCount): the number of unstable eigenvalues (steady: Re > 0) or non-trivial
+multipliers (|mu| > 1) changes between two points. The locator: bisection in arclength between them,
+every trial point corrected and its spectrum recomputed, until the parameter bracket is below
+`locate_tol`. The typing event (Fold): the tangent's parameter component changes sign. Classification at the
 first point past it: an odd change of the count is a real crossing -> fold (the parameter turned back)
 or branch point, for orbits at -1 period doubling; an even one is a complex pair -> Hopf (steady) or
 torus (periodic); a branch point that the next step turns back is retyped a fold. A change of count is
@@ -64,21 +64,46 @@ class BranchSettings:
     locate_tol: float = 1e-3
 
 
-def run_branch(branch, first, s, writer, say, stop=lambda: False, resumed=()):
-    """Continue from `first` (or the resumed points) until the parameter leaves [lo, hi], max_points, a
-    corrector failure, or a stop request. Returns the end reason."""
+class UnstableCount:
+    """The event located along a branch: the number of unstable eigenvalues (steady: Re > 0) or
+    non-trivial multipliers (|mu| > 1) changes between two points."""
+
+    def __init__(self, branch):
+        self.branch = branch
+
+    def value(self, point, values):
+        return self.branch.unstable(values, point)
+
+
+class Fold:
+    """The event that types a located change: the parameter component of the tangent changes sign over
+    the last step (the parameter turned back), or the located bracket lies beyond the step's ends."""
+
+    @staticmethod
+    def over_step(cont):
+        return cont.secant()[-1] * cont.tangent[-1] < 0
+
+    @staticmethod
+    def within_step(lam_a, lam_b, bracket):
+        return beyond_step(lam_a, lam_b, bracket)
+
+
+def run_branch(branch, start, s, writer, say, stop=lambda: False, resumed=()):
+    """Continue from `start` (a Start, or the resumed points) until the parameter leaves [lo, hi],
+    max_points, a corrector failure, or a stop request. Returns the end reason."""
+    first = start.point
+    event = UnstableCount(branch)
     # a branch switched at a branch point starts at a state somewhere in the located bracket
-    birth = first.get("bracket", (first["lam"], first["lam"]))
+    birth = start.bracket or (first["lam"], first["lam"])
     lo, hi = sorted((s.start, s.end))
     lo, hi = min(lo, birth[0]), max(hi, birth[1])
     if np.isfinite(s.bound):
         lo, hi = min(lo, s.bound), max(hi, s.bound)
     problem = branch.problem
-    cont = Continuation(problem, first, np.sign(s.end - s.start), s.ds, s.ds_min, s.ds_max,
-                        s.lam_scale)
+    cont = Continuation(problem, start, np.sign(s.end - s.start), s.ds, s.ds_min, s.ds_max, s.lam_scale)
     name = problem.param
     if resumed:
-        # one stored point: start again from `first`, which carries the first step's hints
+        # one stored point: start again from the start, which carries the first step's tangent
         cont.points = [dict(p) for p in resumed[-2:]] if len(resumed) > 1 else [first]
         if len(resumed) > 1:
             cont.ds = cont.next_ds(resumed[-1]["ds"], resumed[-1]["newton"])
@@ -90,7 +115,7 @@ def run_branch(branch, first, s, writer, say, stop=lambda: False, resumed=()):
             return f"left [{lo:g}, {hi:g}]"      # stopped after its last point, before the file was complete
     else:
         values, _ = spectrum_with_margin(branch, first, s.nev)
-        n_prev = branch.unstable(values, first)
+        n_prev = event.value(first, values)
         first["n_unstable"] = n_prev
         resolved_prev = branch.resolved(values)
         writer.add_point(first, values, {**problem.measures(first), "spectrum_resolved": resolved_prev})
@@ -109,12 +134,12 @@ def run_branch(branch, first, s, writer, say, stop=lambda: False, resumed=()):
                                             "defeats single shooting (docs/continuation.md)")
             return f"corrector failed: {err}{why}"
         values, vectors = spectrum_with_margin(branch, point, s.nev)
-        n = branch.unstable(values, point)
+        n = event.value(point, values)
         point["n_unstable"] = n
         # a branch born at a bifurcation changes count on its first step (Hopf: on the trivial orbit, whose
         # unit multipliers say nothing) and, off a branch point, while within its bracket (the critical
         # eigenvalue sits at the boundary there)
-        born_at_bifurcation = "tangent_hint" in first and (count == 1 or birth[0] <= point["lam"] <= birth[1])
+        born_at_bifurcation = start.born_at_bifurcation and (count == 1 or birth[0] <= point["lam"] <= birth[1])
         resolved = branch.resolved(values)
         if pending_fold is not None:
             k, (lam_a, lam_b) = pending_fold
@@ -124,7 +149,7 @@ def run_branch(branch, first, s, writer, say, stop=lambda: False, resumed=()):
             pending_fold = None
         if n != n_prev and s.detect and not born_at_bifurcation:
             if resolved and resolved_prev:
-                k, kind = locate(branch, cont, n_prev, n, s, writer, say)
+                k, kind = locate(branch, cont, event, n_prev, n, s, writer, say)
                 if kind == "branch point":     # a fold whose crossing the discretisation puts just before the turn
                     pending_fold = (k, (cont.points[-2]["lam"], point["lam"]))
             else:
@@ -137,17 +162,18 @@ def run_branch(branch, first, s, writer, say, stop=lambda: False, resumed=()):
             f"Newton {point['newton']}")
         n_prev, resolved_prev = n, resolved
         # off a branch point the parameter first moves by O(ds^2), either way: the range applies later
-        leaving_bifurcation = (count <= 3 and "tangent_hint" in first
+        leaving_bifurcation = (count <= 3 and start.born_at_bifurcation
                                and abs(point["lam"] - first["lam"]) < 0.05 * (hi - lo))
         if not lo <= point["lam"] <= hi and not leaving_bifurcation:
             return f"left [{lo:g}, {hi:g}]"
 
 
-def locate(branch, cont, n_before, n_after, s, writer, say):
-    """Bisection in arclength between the last two points; stores the special point and returns its
+def locate(branch, cont, event, n_before, n_after, s, writer, say):
+    """Bisection in arclength between the last two points until the event's value changes within a
+    parameter bracket of locate_tol; types it (the fold event), stores the special point and returns its
     index and type."""
     a, b = cont.points[-2], cont.points[-1]
-    turned_back = cont.secant()[-1] * cont.tangent[-1] < 0     # the parameter reversed over the step
+    turned_back = Fold.over_step(cont)
     lo, hi = 0.0, 1.0
     lam_lo, lam_hi = a["lam"], b["lam"]
     best = (b, None)
@@ -160,7 +186,7 @@ def locate(branch, cont, n_before, n_after, s, writer, say):
         except CorrectorFailure:
             break
         values, vectors = spectrum_with_margin(branch, p, s.nev)
-        if branch.unstable(values, p) == n_before:
+        if event.value(p, values) == n_before:
             lo, lam_lo = mid, p["lam"]
         else:
             hi, lam_hi = mid, p["lam"]
@@ -170,7 +196,7 @@ def locate(branch, cont, n_before, n_after, s, writer, say):
         spec = spectrum_with_margin(branch, p, s.nev)
     values, vectors = spec
     # ... or within it: the crossing lies beyond both ends of the step in the parameter
-    turned_back = turned_back or beyond_step(a["lam"], b["lam"], (lam_lo, lam_hi))
+    turned_back = turned_back or Fold.within_step(a["lam"], b["lam"], (lam_lo, lam_hi))
     kind, k = branch.bifurcation_type(values, p, turned_back, n_after - n_before)
     point = dict(p, lam=0.5 * (lam_lo + lam_hi), lam_state=p["lam"])     # q, T are the state's at lam_state
     writer.add_special(kind, point, values, vectors[:, k], n_before, n_after, [lam_lo, lam_hi])

@@ -1,7 +1,9 @@
-"""The first point of a branch born at a bifurcation of another: a Hopf point's orbit, or the other
-branch at a branch point. Each is a point with the first step's tangent ("tangent_hint", in the chart of
-the point, parameter last), and for a Hopf orbit the phase vector that replaces the vanishing flow."""
+"""The start of a branch born at a bifurcation of another: a Hopf point's orbit, or the other branch at
+a branch point, each with the first step's tangent, and for a Hopf orbit the phase vector that replaces
+the vanishing flow."""
 import numpy as np
+
+from .arclength import Start
 
 
 class BranchSwitchError(ValueError):
@@ -24,9 +26,9 @@ def hopf_orbit(problem, special, rotating=False):
         r = vec.reshape(-1, 3)
         turned = np.stack([-r[:, 1], r[:, 0], r[:, 2]], 1).ravel()      # R_z(90 degrees) per segment
         direction, phase = vec.real + turned.imag, vec.imag - turned.real
-    hint = np.append(direction / np.linalg.norm(direction), [0.0, 0.0])
-    return {"q": special["q"], "T": 2 * np.pi / omega, "lam": float(special["lam"]), "tangent_hint": hint,
-            "phase_vector": phase / np.linalg.norm(phase)}
+    tangent = np.append(direction / np.linalg.norm(direction), [0.0, 0.0])
+    return Start({"q": special["q"], "T": 2 * np.pi / omega, "lam": float(special["lam"])}, tangent=tangent,
+                 phase_vector=phase / np.linalg.norm(phase), bracket=(float(special["lam"]),) * 2)
 
 
 def branch_switch(branch, special, side=1):
@@ -40,8 +42,8 @@ def branch_switch(branch, special, side=1):
     vec = null_direction(branch, {"q": special["q"], "T": T, "lam": lam}) if periodic else np.real(special["vector"])
     vec = side * vec / np.linalg.norm(vec)
     extra = [0.0, 0.0] if periodic else [0.0]
-    return {"q": special["q"], "T": T, "lam": lam, "tangent_hint": np.append(vec, extra),
-            "bracket": tuple(sorted(float(x) for x in special["lam_bracket"]))}
+    return Start({"q": special["q"], "T": T, "lam": lam}, tangent=np.append(vec, extra),
+                 bracket=tuple(sorted(float(x) for x in special["lam_bracket"])))
 
 
 def null_direction(branch, point, near=0.2):

@@ -117,8 +117,6 @@ class PeriodicProblem:
         fq = fil.rhs(q)
         return fq / np.linalg.norm(fq)
 
-    def phase_normal(self, fil, base):
-        return base["phase_vector"] if "phase_vector" in base else self.flow_normal(fil, base["q"])
 
     def shooting_residual(self, fil, stations, fhat, X):
         """R(X) about the base stations; raises ArithmeticError or StepFailure for an unphysical trial
@@ -144,14 +142,15 @@ class PeriodicProblem:
     def solver_residual(self, fil, base):
         """R about the point `base` inside a PETSc solve: a failed trial gives a huge residual (its reason
         in .last_failure)."""
-        stations, fhat = self.stations(base), self.phase_normal(fil, base)
+        stations, fhat = self.stations(base), self.flow_normal(fil, base["q"])
         return guarded(lambda X: self.shooting_residual(fil, stations, fhat, X), self.nu,
                        (ArithmeticError, StepFailure))
 
-    def residual_function(self, base):
-        """R(u, lam) about the point `base`, guarded (continuation correctors)."""
+    def residual_function(self, base, phase_vector=None):
+        """R(u, lam) about the point `base`, guarded (continuation correctors); the phase condition normal
+        to `phase_vector` where given (the flow vanishes on a Hopf point's trivial orbit)."""
         stations = self.stations(base)
-        fhat = self.phase_normal(self.filament(base["lam"]), base)
+        fhat = phase_vector if phase_vector is not None else self.flow_normal(self.filament(base["lam"]), base["q"])
 
         def residual(u, lam):
             fil = self.filament(lam)

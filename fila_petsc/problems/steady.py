@@ -51,8 +51,9 @@ class SteadyProblem:
         """The residual inside a PETSc solve: a trial through the wall gives a huge residual instead."""
         return guarded(self.state_residual(fil, q_base), self.nu)
 
-    def residual_function(self, base):
-        """G(u, lam) about the point `base`, guarded (continuation correctors)."""
+    def residual_function(self, base, phase_vector=None):
+        """G(u, lam) about the point `base`, guarded (continuation correctors); steady states have no
+        phase condition (phase_vector is for orbits)."""
         def residual(u, lam):
             return self.solver_residual(self.filament(lam), base["q"])(u)
         return residual
