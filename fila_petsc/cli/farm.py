@@ -5,6 +5,7 @@ A rank takes the next item that is neither finished (its file exists) nor claime
 items balance; an item another live job holds is left to it and reported at the end."""
 import os
 import sys
+import time
 
 from ..io.claims import Claim, acquire, new_token, remove_stale_temporaries
 from ..io.hdf5 import StateFileError
@@ -24,6 +25,20 @@ def acquire_output(path):
     if not isinstance(claim, Claim):
         raise OutputBusy(f"-o {path} is being written by another job: {claim}")
     return claim
+
+
+def acquire_waiting(path, timeout=600.0, poll=0.2):
+    """The claim of `path`, waiting while another job holds it (briefly: a map being written); OutputBusy
+    after `timeout` seconds."""
+    token, waited = new_token(), 0.0
+    while True:
+        claim = acquire(path, token)
+        if isinstance(claim, Claim):
+            return claim
+        if waited >= timeout:
+            raise OutputBusy(f"-o {path} has been held by another job for {timeout:.0f} s: {claim}")
+        time.sleep(poll)
+        waited += poll
 
 
 class Farm:

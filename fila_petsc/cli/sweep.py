@@ -26,7 +26,7 @@ from ..model.params import FilamentParams
 from ..model.tau import relaxation_time
 from .ivp import IVP_OPTIONS, initial_state
 from .checks import state_file
-from .farm import BUSY, Farm
+from .farm import BUSY, Farm, acquire_waiting
 from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, Opt, OptionError
 from .signals import STOPPED, stop_request
 
@@ -181,10 +181,16 @@ def run(plist, v, options_text, world):
     elsewhere = farm.unfinished_elsewhere(lambda k: f"fila sweep: point {k} ({paths[k]})")
     if rank != 0:
         return STOPPED if stop.requested else 0
-    rows = [point_row(path, ident, criteria) for path, ident in zip(paths, identities) if os.path.exists(path)]
-    for r in rows:
-        r["point_file"] = os.path.relpath(r["point_file"], os.path.dirname(os.path.abspath(v["o"])))
-    write_map(v["o"], rows, swept, options_text, dataclasses.asdict(settings(v)), len(rows) == len(plist))
+    # the map is read from the point files and written under its claim, so that of two jobs of one sweep
+    # (an array) finishing together the later one sees every point: a partial map never replaces the whole
+    claim = acquire_waiting(v["o"])
+    try:
+        rows = [point_row(path, ident, criteria) for path, ident in zip(paths, identities) if os.path.exists(path)]
+        for r in rows:
+            r["point_file"] = os.path.relpath(r["point_file"], os.path.dirname(os.path.abspath(v["o"])))
+        write_map(v["o"], rows, swept, options_text, dataclasses.asdict(settings(v)), len(rows) == len(plist))
+    finally:
+        claim.release()
     computed = sum(c[0] for c in counts)
     total_sim = sum(c[1] for c in counts)
     labels = {}
