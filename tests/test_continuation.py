@@ -105,6 +105,27 @@ def test_periodic_branch_from_a_hopf_point(tmp_path):
     assert res.returncode == 1 and "steady branch" in res.stderr
 
 
+def test_periodic_branch_from_a_hopf_point_in_segments(tmp_path):
+    # multiple shooting from the trivial orbit: the stations are the steady state, the first step's tangent
+    # the critical mode at each station's phase; the branch is the single-shooting one up to the O(dt^2)
+    # of the stations' restarted steps
+    st = tmp_path / "st.h5"
+    run_fila("continue", "-fil_f", 34, "-cont_end", 36, "-o", st, "-quiet", check=0)
+    per = tmp_path / "per4.h5"
+    run_fila("continue", "-fil_f", 35.3, "-cont_branch", "periodic", "-cont_init_file", st, "-cont_special", 0,
+             "-cont_hopf_mode", "rotating", "-cont_end", 40, "-cont_max_points", 3, "-orbit_steps", 100,
+             "-orbit_segments", 4, "-o", per, "-quiet", check=0)
+    meta, _, pts, _ = read_branch(per)
+    assert meta["orbit_segments"] == 4 and len(pts) == 3 and all(p["stations"].shape == (4, 20, 4) for p in pts)
+    T = [p["T"] for p in pts]
+    assert T[0] == pytest.approx(2 * np.pi / 13.3186, rel=1e-4)
+    E = [p["mean_bending_energy"] for p in pts]
+    assert E[0] < 1e-12 < E[1] < E[2] and all(p["spectrum_resolved"] for p in pts)
+    run_fila("orbit", "-fil_f", pts[2]["lam"], "-orbit_init_file", per, "-orbit_steps", 100,
+             "-floquet_method", "none", "-summary", tmp_path / "o.json", check=0)
+    assert json.load(open(tmp_path / "o.json"))["period"] == pytest.approx(T[2], rel=2e-3)
+
+
 def test_bifurcations_are_not_located_among_unresolved_multipliers(tmp_path):
     # asymmetric in-plane beating at (3 pi/4, 1, 40) is an orbit of the 3D model whose off-plane multipliers
     # are so large that perturbations of the difference step grow out of the linear range in one period:

@@ -84,10 +84,6 @@ def validate(v, plist):
         raise OptionError(f"-cont_switch_side {v['cont_switch_side']} is out of range: allowed 1 | -1")
     if v["orbit_steps"] % v["orbit_segments"]:
         raise OptionError(f"-orbit_segments {v['orbit_segments']} must divide -orbit_steps {v['orbit_steps']}")
-    if v["orbit_segments"] > 1 and v["cont_special"] >= 0:
-        raise OptionError("-orbit_segments > 1 starts from an orbit (-cont_init_file an orbit, IVP or periodic "
-                          "branch file), not yet at a special point (-cont_special): start the branch with single "
-                          "shooting and continue it from its file")
     if v["cont_branch"] == "periodic" and not v["cont_init_file"]:
         raise OptionError("-cont_branch periodic needs -cont_init_file (an IVP, orbit or branch file)")
     if len({getattr(p, v["cont_param"]) for p in plist}) > 1:
@@ -146,6 +142,9 @@ def first_point(branch, v, say):
         sp = special[v["cont_special"]]
         try:
             if sp["type"] == "branch point" and meta["branch"] == problem.kind:
+                if problem.kind == "periodic" and problem.segments > 1:
+                    raise OptionError("-orbit_segments > 1 does not yet switch branches at a branch point of "
+                                      "orbits: switch with single shooting and continue from its file")
                 say(f"  branch point at {problem.param} = {float(sp['lam']):.6f}: leaving along the null vector "
                     f"(side {v['cont_switch_side']:+d})")
                 return branch_switch(branch, sp, v["cont_switch_side"])

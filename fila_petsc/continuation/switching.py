@@ -12,23 +12,32 @@ class BranchSwitchError(ValueError):
 
 def hopf_orbit(problem, special, rotating=False):
     """The periodic branch at a Hopf point starts at the steady state itself, a trivial orbit of period
-    2 pi / omega, and leaves it along the critical mode: the first step's tangent is w (amplitude only)
-    and its phase condition the mode's time derivative (F vanishes there). w = Re(v) for a standing
-    wave; for the degenerate pairs of the isotropic case, Re(v) + Im(R v), R the rotation by 90
-    degrees about z that maps one pair onto the other, gives the rotating wave (whirling)."""
+    2 pi / omega, and leaves it along the critical mode u: the first step's tangent is the mode's
+    amplitude, Re(u e^(i omega t_j)) at each station t_j = j T / M (Re(u) for single shooting), and its
+    phase condition the mode's time derivative (F vanishes there). u = v for a standing wave; for the
+    degenerate pairs of the isotropic case, u = v - i R v, R the rotation by 90 degrees about z that maps
+    one pair onto the other, gives the rotating wave (whirling)."""
     k = int(np.argmin(np.abs(special["eigenvalues"].real)))
-    omega = abs(special["eigenvalues"][k].imag)
+    omega = special["eigenvalues"][k].imag          # signed: the stored vector is this eigenvalue's
     vec = special["vector"] / np.linalg.norm(special["vector"])
-    direction, phase = vec.real, vec.imag
+    u = vec
     if rotating:
         if problem.params.planar:
             raise BranchSwitchError("a rotating wave needs the 3D model")
         r = vec.reshape(-1, 3)
         turned = np.stack([-r[:, 1], r[:, 0], r[:, 2]], 1).ravel()      # R_z(90 degrees) per segment
-        direction, phase = vec.real + turned.imag, vec.imag - turned.real
+        u = vec - 1j * turned
+    direction, phase = u.real, u.imag
+    M = problem.segments
+    if M > 1:
+        direction = np.concatenate([(u * np.exp(2j * np.pi * np.sign(omega) * j / M)).real for j in range(M)])
+    T = 2 * np.pi / abs(omega)
+    point = {"q": special["q"], "T": T, "lam": float(special["lam"])}
+    if M > 1:
+        point["stations"] = np.array([special["q"]] * M)          # the trivial orbit: the state itself
     tangent = np.append(direction / np.linalg.norm(direction), [0.0, 0.0])
-    return Start({"q": special["q"], "T": 2 * np.pi / omega, "lam": float(special["lam"])}, tangent=tangent,
-                 phase_vector=phase / np.linalg.norm(phase), bracket=(float(special["lam"]),) * 2)
+    return Start(point, tangent=tangent, phase_vector=phase / np.linalg.norm(phase),
+                 bracket=(float(special["lam"]),) * 2)
 
 
 def branch_switch(branch, special, side=1):
