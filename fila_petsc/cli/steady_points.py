@@ -1,7 +1,7 @@
 """`fila steady` and `fila spectrum`: steady states and their rightmost eigenvalues over parameter points.
 
 Swept model options (-fil_f 30:40:0.5, -fil_kappa0 0,0.785, -fil_beta ...) give a list of points;
-under mpiexec rank r takes points r, r + P, ... on PETSC_COMM_SELF, and rank 0 gathers them into one
+under mpiexec ranks take points as they come free (claims, cli/farm.py) on PETSC_COMM_SELF, and rank 0 gathers them into one
 HDF5 file and one JSON summary. A single point on P > 1 ranks spreads the dense path's columns instead.
 """
 import json

@@ -55,7 +55,8 @@ def correct(problem, base, X_pred, tangent, lam_scale, phase_vector=None, prefix
     tol = problem.corrector_tolerances(n)
     try:
         Xa, info = newton_krylov(H, X_pred, prefix=prefix, tolerances=tol, max_it=max_it,
-                                 jacobian=problem.corrector_jacobian(H, n), comm=comm)
+                                 jacobian=problem.corrector_jacobian(H, n), comm=comm,
+                                 preconditioner=problem.preconditioner())
         rn = float(np.max(np.abs(H(Xa))))
     except ParameterError as err:           # a wild Newton trial, not a bad option: a failed step
         raise CorrectorFailure(f"corrector: a trial left the parameter's range ({err})") from None

@@ -161,6 +161,23 @@ class PeriodicProblem:
     def newton_jacobian(self, residual):
         return ForwardDifferenceJacobian(residual, self.accuracy.orbit().fd_step)
 
+    def preconditioner(self):
+        """y = P^-1 x for the cyclic system (multiple shooting), P the block shift of its -I blocks
+        (row j: -w_{j+1}); the period and any later unknowns (the corrector's parameter) are kept. The
+        right-preconditioned operator is I minus the block-cyclic operator of the segment monodromies,
+        whose eigenvalues cluster at 1 for this stiff flow, where the unpreconditioned cyclic system's
+        lie around the M-th roots of unity (about M times the GMRES iterations). None for single
+        shooting, whose system needs none."""
+        M, n = self.segments, self.ndof
+        if M == 1:
+            return None
+
+        def apply(x):
+            y = x.copy()
+            y[:M * n] = -np.roll(x[:M * n], n)          # w_k = -x_{k-1}
+            return y
+        return apply
+
     def corrector_tolerances(self, n):
         return self.accuracy.corrector(n, "periodic", self.differences)
 

@@ -61,6 +61,9 @@ class SteadyProblem:
     def newton_jacobian(self, residual):
         return CentralDifferenceJacobian(residual, self.accuracy.steady().fd_step)
 
+    def preconditioner(self):
+        return None
+
     def corrector_tolerances(self, n):
         return self.accuracy.corrector(n, "steady")
 

@@ -23,10 +23,22 @@ def make_shell(ctx, n, comm):
     return J
 
 
-def newton_krylov(residual, x0, *, prefix, tolerances, max_it, jacobian, comm=None, monitor=None):
+class ShellPreconditioner:
+    """PCPython context applying y = P^-1 x by a function of arrays."""
+
+    def __init__(self, apply):
+        self.function = apply
+
+    def apply(self, pc, x, y):
+        y.array = self.function(x.array_r)
+
+
+def newton_krylov(residual, x0, *, prefix, tolerances, max_it, jacobian, comm=None, monitor=None,
+                  preconditioner=None):
     """Solve residual(x) = 0 from x0 by SNES (newtonls unless the options say otherwise) with the
     difference Jacobian context `jacobian` (set_base at each Newton point); stop at |F|_2 <= atol.
-    Returns (x, info) with the SNES and KSP reasons; the caller judges convergence."""
+    `preconditioner`: a function y = P^-1 x applied on the right (GMRES's residual stays the true one),
+    else none. Returns (x, info) with the SNES and KSP reasons; the caller judges convergence."""
     if not prefix:
         raise ValueError("a solver needs its own options prefix")
     PETSc = petsc()
@@ -52,7 +64,12 @@ def newton_krylov(residual, x0, *, prefix, tolerances, max_it, jacobian, comm=No
     ksp = snes.getKSP()
     ksp.setType("gmres")
     ksp.setGMRESRestart(min(n, 200))
-    ksp.getPC().setType("none")
+    if preconditioner is None:
+        ksp.getPC().setType("none")
+    else:
+        ksp.getPC().setType("python")
+        ksp.getPC().setPythonContext(ShellPreconditioner(preconditioner))
+        ksp.setPCSide(PETSc.PC.Side.RIGHT)
     ksp.setTolerances(rtol=tolerances.ksp_rtol, max_it=10 * n)
     if monitor:
         snes.setMonitor(lambda s, it, fn: monitor(it, fn))

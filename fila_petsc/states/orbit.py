@@ -62,7 +62,7 @@ def _solve_orbit(problem, q0, T0, lam, prefix, max_it, monitor, comm):
             break
         R = problem.solver_residual(fil, point)
         Xa, step = newton_krylov(R, X0, prefix=prefix, tolerances=tol, max_it=1, jacobian=problem.newton_jacobian(R),
-                                 comm=comm)
+                                 comm=comm, preconditioner=problem.preconditioner())
         info["linear_iterations"] += step["linear_iterations"]
         info["snes_reason"], info["ksp_reason"] = step["snes_reason"], step["ksp_reason"]
         if step["reason"] < 0 and not step["max_it_reached"]:
