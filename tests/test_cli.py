@@ -52,6 +52,7 @@ def test_help_lists_options_with_defaults_units_ranges():
     (["-fil_mobility", "oseen"], "-fil_mobility 'oseen' unknown: allowed rpy-wall | rpy | local"),
     (["-fil_kapa0", 1], "did you mean -fil_kappa0"),
     (["-fil_f", "forty"], "-fil_f 'forty': expected float"),
+    (["-fil_dL", 1.5], "-fil_dL 1.5 must be >= 2 a"),                  # checked by the model, named by the CLI
 ])
 def test_bad_input_is_reported_before_work(args, text):
     res = run_fila("ivp", *args, "-ivp_t_final", 1000)

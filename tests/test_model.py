@@ -134,9 +134,10 @@ def test_published_critical_force_of_upright_state():
     assert b == pytest.approx(35.3, rel=0.01)
 
 
-@pytest.mark.parametrize("kw, name", [({"N": 1}, "fil_N"), ({"a": 0.0}, "fil_a"), ({"beta": -1.0}, "fil_beta"),
-                                      ({"mobility": "oseen"}, "fil_mobility"), ({"frame": "body"}, "fil_frame"),
-                                      ({"dL": 1.0}, "fil_dL")])
-def test_bad_parameters_name_the_option(kw, name):
-    with pytest.raises(ParameterError, match=name):
+@pytest.mark.parametrize("kw, name", [({"N": 1}, "N"), ({"a": 0.0}, "a"), ({"beta": -1.0}, "beta"),
+                                      ({"mobility": "oseen"}, "mobility"), ({"frame": "body"}, "frame"),
+                                      ({"dL": 1.0}, "dL")])
+def test_bad_parameters_name_the_parameter(kw, name):
+    # the model names its parameter (the command line maps it to -fil_<name>: tests/test_cli.py)
+    with pytest.raises(ParameterError, match=f"^{name} "):
         FilamentParams(**kw)

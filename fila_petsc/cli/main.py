@@ -89,9 +89,13 @@ def _command(PETSc, world, name, rest):
         cmd.validate(values, plist)
         outputs(values)
         check_solver_options(db, cmd.SOLVER_PREFIXES)
-    except (OptionError, ParameterError) as err:
+    except OptionError as err:
         if rank0:
             print(f"fila {name}: {err}", file=sys.stderr)
+        return 2
+    except ParameterError as err:       # the model names its parameter; the option is -fil_ and that name
+        if rank0:
+            print(f"fila {name}: -fil_{err}", file=sys.stderr)
         return 2
     if size_note and rank0:
         print(f"fila {name}: {size_note}", file=sys.stderr, flush=True)
@@ -107,8 +111,12 @@ def _command(PETSc, world, name, rest):
     except OutputBusy as err:
         print(f"fila {name}: {err}", file=sys.stderr)
         return BUSY
-    except (StateFileError, IdentityMismatch, ClaimLost, SteadyFailure, SolveFailure, StepFailure,
-            ArithmeticError, ValueError) as err:
+    except StepFailure as err:
+        print(f"fila {name}: error: {err} (the time step: -ivp_dt for IVPs, -orbit_steps per period for orbits)",
+              file=sys.stderr)
+        return _fail(world)
+    except (StateFileError, IdentityMismatch, ClaimLost, SteadyFailure, SolveFailure, ArithmeticError,
+            ValueError) as err:
         print(f"fila {name}: error: {err}", file=sys.stderr)
         return _fail(world)
     except PETSc.Error as err:

@@ -217,7 +217,7 @@ def check_size(values):
 
 
 def model_params(values):
-    """FilamentParams from read model options; bad values raise ParameterError naming the option."""
+    """FilamentParams from read model options; bad values raise ParameterError naming the parameter."""
     return FilamentParams(**{k[4:]: v for k, v in values.items() if k.startswith("fil_")})
 
 

@@ -47,9 +47,9 @@ class BDF2Integrator:
 
     def __init__(self, filament, dt, tol=1e-10, maxit=50, rebuild_after=6):
         if not dt > 0:
-            raise ValueError(f"-ivp_dt {dt} must be > 0")
+            raise ValueError(f"time step {dt} must be > 0")
         if not tol > 0:
-            raise ValueError(f"-ivp_tol {tol} must be > 0")
+            raise ValueError(f"Broyden tolerance {tol} must be > 0")
         self.fil = filament
         self.dt = float(dt)
         self.tol = float(tol)
@@ -126,7 +126,7 @@ class BDF2Integrator:
             if status != 0:
                 why = "non-finite residual" if status == 2 else f"no convergence in {self.maxit} iterations"
                 raise StepFailure(f"BDF2 step {self.n + 1} (t = {self.t + self.dt:.6g}) failed: {why}, "
-                                  f"|R|_inf = {rnorm:.3e} > tol {self.tol:g}; try a smaller -ivp_dt")
+                                  f"|R|_inf = {rnorm:.3e} > tol {self.tol:g}; try a smaller time step")
         nl = self.fil.nlam
         u = z[nl:]
         if self.n >= 2:

@@ -7,7 +7,7 @@ MODELS = ("rpy-wall", "rpy", "local")   # mobility models (mobility_ref.py docum
 
 
 class ParameterError(ValueError):
-    """Bad model input; the message names the option and its allowed range."""
+    """Bad model input; the message names the parameter (its option is -fil_ and the name) and its allowed range."""
 
 
 @dataclass(frozen=True)
@@ -29,25 +29,25 @@ class FilamentParams:
 
     def __post_init__(self):
         checks = [
-            (isinstance(self.N, int) and self.N >= 2, "fil_N", self.N, "an integer >= 2"),
-            (self.dL > 0 and math.isfinite(self.dL), "fil_dL", self.dL, "> 0"),
-            (self.a > 0 and math.isfinite(self.a), "fil_a", self.a, "> 0"),
-            (self.eta > 0 and math.isfinite(self.eta), "fil_eta", self.eta, "> 0"),
-            (self.KB > 0 and math.isfinite(self.KB), "fil_KB", self.KB, "> 0"),
-            (self.twist_ratio > 0, "fil_twist_ratio", self.twist_ratio, "> 0"),
-            (math.isfinite(self.f), "fil_f", self.f, "a finite number"),
+            (isinstance(self.N, int) and self.N >= 2, "N", self.N, "an integer >= 2"),
+            (self.dL > 0 and math.isfinite(self.dL), "dL", self.dL, "> 0"),
+            (self.a > 0 and math.isfinite(self.a), "a", self.a, "> 0"),
+            (self.eta > 0 and math.isfinite(self.eta), "eta", self.eta, "> 0"),
+            (self.KB > 0 and math.isfinite(self.KB), "KB", self.KB, "> 0"),
+            (self.twist_ratio > 0, "twist_ratio", self.twist_ratio, "> 0"),
+            (math.isfinite(self.f), "f", self.f, "a finite number"),
             (math.isfinite(self.kappa0) and abs(self.kappa0) < 2 * math.pi,
-             "fil_kappa0", self.kappa0, "(-2 pi, 2 pi)"),
-            (self.beta > 0 and math.isfinite(self.beta), "fil_beta", self.beta, "> 0"),
-            (self.frame in FRAMES, "fil_frame", self.frame, " | ".join(FRAMES)),
-            (self.mobility in MODELS, "fil_mobility", self.mobility, " | ".join(MODELS)),
-            (self.barrier >= 0, "fil_barrier", self.barrier, ">= 0"),
+             "kappa0", self.kappa0, "(-2 pi, 2 pi)"),
+            (self.beta > 0 and math.isfinite(self.beta), "beta", self.beta, "> 0"),
+            (self.frame in FRAMES, "frame", self.frame, " | ".join(FRAMES)),
+            (self.mobility in MODELS, "mobility", self.mobility, " | ".join(MODELS)),
+            (self.barrier >= 0, "barrier", self.barrier, ">= 0"),
         ]
         for ok, name, value, allowed in checks:
             if not ok:
-                raise ParameterError(f"-{name} {value!r} is out of range: allowed {allowed}")
+                raise ParameterError(f"{name} {value!r} is out of range: allowed {allowed}")
         if self.dL < 2 * self.a:
-            raise ParameterError(f"-fil_dL {self.dL} must be >= 2 a = {2 * self.a} "
+            raise ParameterError(f"dL {self.dL} must be >= 2 a = {2 * self.a} "
                                  "(segments would overlap their neighbours)")
 
     @property
