@@ -123,3 +123,22 @@ def test_multiple_shooting_resolves_an_orbit_too_unstable_for_single_shooting(tm
     for z in md[1:4]:                                # 1e2, the unit multiplier and 0.17: resolved beside 1e10
         assert np.min(np.abs(mu - z)) < 0.01 * abs(z)
     assert np.min(np.abs(mu - 1)) < 1e-3 and s["unit_multipliers"] == 1
+
+
+def test_period_error_estimate_predicts_the_error(whirling):
+    # -orbit_period_rtol doubles the steps until the Richardson estimate |T_2n - T_n| / 3 is below
+    # rtol T; the estimate must predict the error of the period it reports, measured against the
+    # extrapolation of a finer pair (400 and 800 steps) computed apart
+    _, d = whirling
+    run_fila("orbit", "-fil_f", 40, "-orbit_init_file", d / "ivp.h5", "-orbit_steps", 50, "-orbit_period_rtol", 4e-4,
+             "-floquet_method", "none", "-summary", d / "rt.json", "-o", d / "rt.h5", "-quiet", check=0)
+    s = json.loads((d / "rt.json").read_text())
+    assert s["steps"] == 200 and [n for n, _ in s["periods_by_steps"]] == [50, 100, 200]
+    fine = []
+    for n in (400, 800):
+        run_fila("orbit", "-fil_f", 40, "-orbit_init_file", d / "rt.h5", "-orbit_steps", n, "-floquet_method", "none",
+                 "-summary", d / f"f{n}.json", "-quiet", check=0)
+        fine.append(json.loads((d / f"f{n}.json").read_text())["period"])
+    reference = fine[1] + (fine[1] - fine[0]) / 3
+    assert 0.8 < abs(s["period"] - reference) / s["period_error_estimate"] < 1.25
+    assert abs(s["period_extrapolated"] - reference) < 0.1 * s["period_error_estimate"]

@@ -9,7 +9,7 @@ from ..problems.periodic import PeriodicProblem
 from ..solvers.accuracy import Accuracy
 from ..spectra.floquet import exponents, multipliers, split_trivial
 from ..states.guess import initial_guess
-from ..states.orbit import solve_orbit
+from ..states.orbit import refine_in_steps, solve_orbit
 from .options import ACCURACY_OPTION, MODEL_OPTIONS, OUTPUT_OPTIONS, Opt, OptionError
 
 FLOQUET_METHODS = ("slepc", "dense", "both", "none")
@@ -23,6 +23,10 @@ ORBIT_OPTIONS = [
         "shooting segments (dividing -orbit_steps): 1 single shooting; M > 1 multiple shooting, whose "
         "perturbations grow over T/M only (orbits too unstable for one)"),
     Opt("orbit_max_it", int, 25, "-", ">= 1", "Newton steps"),
+    Opt("orbit_period_rtol", float, 0.0, "-", "[0, 0.01]",
+        "0: the orbit at -orbit_steps; else the steps are doubled until the Richardson estimate of the "
+        "period's error (order 2) is at most this times T, and the estimate is reported"),
+    Opt("orbit_max_steps", int, 6400, "-", ">= 10", "the most steps per period -orbit_period_rtol may use"),
     ACCURACY_OPTION,
     Opt("floquet_method", str, "slepc", "-", " | ".join(FLOQUET_METHODS),
         "Floquet multipliers by SLEPc on the shell monodromy, the dense path, both, or none", FLOQUET_METHODS),
@@ -71,6 +75,13 @@ def solve_and_report(p, v, options_text, world):
     point, info = solve_orbit(problem, q0, T0, max_it=v["orbit_max_it"],
                               monitor=lambda it, rn, T: say(f"  Newton {it:2d}: |R|_inf = {rn:.3e} rad, "
                                                             f"T = {T:.9f} tau"))
+    estimate = None
+    if v["orbit_period_rtol"] > 0:
+        def problem_at(n):
+            return PeriodicProblem(p, steps=n, accuracy=problem.accuracy, segments=problem.segments, comm=problem.comm)
+        point, info, problem, estimate = refine_in_steps(
+            problem_at, point, v["orbit_steps"], v["orbit_period_rtol"], v["orbit_max_steps"], max_it=v["orbit_max_it"],
+            monitor=lambda n, T, e: say(f"  {n} steps: T = {T:.9f} tau, error estimate {e:.2e} tau"))
     orbit_wall = time.perf_counter() - t0
     q, T = point["q"], point["T"]
     states, energy = problem.one_period(fil, point)
@@ -81,6 +92,11 @@ def solve_and_report(p, v, options_text, world):
                "params": p.as_dict(), "versions": versions(),
                "units": {"period": "tau", "frequency": "1/tau", "residual": "rad", "floquet_exponents": "1/tau",
                          "mean_bending_energy": "K_B/L", "orbit_wall_s": "s"}}
+    if estimate is not None:
+        summary.update(period_error_estimate=estimate["period_error"],
+                       period_extrapolated=estimate["period_extrapolated"], steps=estimate["steps"],
+                       periods_by_steps=estimate["periods"])
+        summary["units"].update(period_error_estimate="tau", period_extrapolated="tau")
     data = {"q": q, "orbit_q": states}
     if problem.segments > 1:
         data["stations"] = point["stations"]

@@ -26,25 +26,28 @@ def shortest_period(flow, fil, q, T, largest=8):
     return T / max(m for m in d if d[m] <= 1.5 * d[1])
 
 
-def solve_orbit(problem, q0, T0, lam=None, prefix="orbit_", max_it=25, monitor=None, comm=None):
-    """Periodic orbit near (q0, T0 in tau) at the parameter value lam (default: the problem's).
-    Returns (point, info), the point {"q", "T", "lam"} with its stations for multiple shooting; raises
-    SolveFailure with reasons."""
+def solve_orbit(problem, q0, T0, lam=None, prefix="orbit_", max_it=25, monitor=None, comm=None, stations=None):
+    """Periodic orbit near (q0, T0 in tau) at the parameter value lam (default: the problem's); the
+    guess's stations (multiple shooting) if known, else integrated from q0. Returns (point, info), the
+    point {"q", "T", "lam"} with its stations for multiple shooting; raises SolveFailure with reasons."""
     try:
-        return _solve_orbit(problem, q0, T0, lam, prefix, max_it, monitor, comm)
+        return _solve_orbit(problem, q0, T0, lam, prefix, max_it, monitor, comm, stations)
     except (StepFailure, ArithmeticError) as err:
         raise SolveFailure(f"orbit: the time-T map failed ({err}); an inner tolerance accuracy/100 below "
                            "round-off cannot be met: raise the accuracy") from None
 
 
-def _solve_orbit(problem, q0, T0, lam, prefix, max_it, monitor, comm):
+def _solve_orbit(problem, q0, T0, lam, prefix, max_it, monitor, comm, stations):
     lam = problem.lam() if lam is None else float(lam)
     fil = problem.filament(lam)
     tol = problem.accuracy.orbit()
     maps0 = problem.maps
     q = fil.canonical(q0)
-    point = problem.with_stations({"q": q, "T": shortest_period(problem.period_map(fil), fil, q, float(T0)),
-                                   "lam": lam})
+    if stations is not None and len(stations) == problem.segments:
+        point = {"q": q, "T": float(T0), "lam": lam, "stations": np.array([fil.canonical(s) for s in stations])}
+    else:
+        point = problem.with_stations({"q": q, "T": shortest_period(problem.period_map(fil), fil, q, float(T0)),
+                                       "lam": lam})
     history = []
     info = {"converged": False, "iterations": 0, "linear_iterations": 0}
     for it in range(max_it + 1):
@@ -78,3 +81,30 @@ def _solve_orbit(problem, q0, T0, lam, prefix, max_it, monitor, comm):
         raise SolveFailure(f"orbit: no convergence in {max_it} Newton steps, |R|_inf = {history[-1]:.3e} rad "
                            f"(asked {tol.atol:g}); last SNES {info.get('snes_reason')}, KSP {info.get('ksp_reason')}")
     return point, info
+
+
+def refine_in_steps(problem_at, point, steps, rtol, max_steps, monitor=None, **solve):
+    """The orbit at doubled step counts from `steps` until the Richardson estimate of the period's error,
+    |T_2n - T_n| / 3 (the time steps' order 2), is at most rtol T, or above max_steps (SolveFailure).
+    problem_at(n): the problem with n steps per period. Returns (point, info, problem, estimate):
+    the finest orbit, its solve's info, its problem, and the estimate {"steps", "period_error",
+    "period_extrapolated", "periods"} (tau)."""
+    periods = [(steps, point["T"])]
+    while True:
+        n = 2 * periods[-1][0]
+        if n > max_steps:
+            raise SolveFailure(f"orbit: the period's error estimate {abs(periods[-1][1] - periods[-2][1]) / 3:.2e} "
+                               f"tau is above {rtol:g} T at {periods[-1][0]} steps per period, and {n} steps exceed "
+                               f"the limit {max_steps}" if len(periods) > 1 else
+                               f"orbit: {n} steps per period exceed the limit {max_steps}")
+        problem = problem_at(n)
+        point, info = solve_orbit(problem, point["q"], point["T"], point["lam"], stations=point.get("stations"),
+                                  **solve)
+        periods.append((n, point["T"]))
+        error = abs(periods[-1][1] - periods[-2][1]) / 3
+        if monitor:
+            monitor(n, point["T"], error)
+        if error <= rtol * point["T"]:
+            extrapolated = periods[-1][1] + (periods[-1][1] - periods[-2][1]) / 3
+            return point, info, problem, {"steps": n, "period_error": error, "period_extrapolated": extrapolated,
+                                          "periods": [[k, T] for k, T in periods]}
