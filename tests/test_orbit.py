@@ -142,3 +142,16 @@ def test_period_error_estimate_predicts_the_error(whirling):
     reference = fine[1] + (fine[1] - fine[0]) / 3
     assert 0.8 < abs(s["period"] - reference) / s["period_error_estimate"] < 1.25
     assert abs(s["period_extrapolated"] - reference) < 0.1 * s["period_error_estimate"]
+
+
+def test_multiple_shooting_says_when_its_products_are_not_linear(tmp_path):
+    # one segment of the in-plane beating in 3D at (3 pi/4, 1, 40) grows a perturbation ~1e4-fold: from the
+    # default difference step 1e-4 the products leave the linear range, and the rings of roots of the
+    # cyclic operator disagree; that is reported, not returned as multipliers
+    ivp = tmp_path / "planar.h5"
+    run_fila("ivp", "-fil_planar", "-fil_kappa0", 3 * np.pi / 4, "-fil_f", 40, "-ivp_t_final", 10, "-o", ivp,
+             "-quiet", check=0)
+    res = run_fila("orbit", "-fil_kappa0", 3 * np.pi / 4, "-fil_f", 40, "-fil_planar", "false", "-orbit_init_file", ivp,
+                   "-orbit_steps", 80, "-orbit_segments", 0, "-floquet_method", "slepc", "-eps_nev", 4)
+    assert "8 segment(s)" in res.stdout                         # chosen from the guess's growth (~1e11)
+    assert res.returncode == 1 and "segment monodromies are not linear" in res.stderr, res.stderr

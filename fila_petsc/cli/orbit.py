@@ -9,7 +9,7 @@ from ..problems.periodic import PeriodicProblem
 from ..solvers.accuracy import Accuracy
 from ..spectra.floquet import exponents, multipliers, split_trivial
 from ..states.guess import initial_guess
-from ..states.orbit import refine_in_steps, solve_orbit
+from ..states.orbit import refine_in_steps, segments_needed, solve_orbit
 from .options import ACCURACY_OPTION, MODEL_OPTIONS, OUTPUT_OPTIONS, Opt, OptionError
 
 FLOQUET_METHODS = ("slepc", "dense", "both", "none")
@@ -19,9 +19,10 @@ ORBIT_OPTIONS = [
         "the point of a branch nearest the -fil_* value of its parameter"),
     Opt("orbit_T", float, 0.0, "tau", "> 0 (0: from the file)", "period guess"),
     Opt("orbit_steps", int, 200, "-", ">= 10", "BDF2 steps per period of the time-T map"),
-    Opt("orbit_segments", int, 1, "-", ">= 1",
+    Opt("orbit_segments", int, 1, "-", ">= 0",
         "shooting segments (dividing -orbit_steps): 1 single shooting; M > 1 multiple shooting, whose "
-        "perturbations grow over T/M only (orbits too unstable for one)"),
+        "perturbations grow over T/M only (orbits too unstable for one); 0: the fewest over which the "
+        "guess's estimated growth per segment stays below 100"),
     Opt("orbit_max_it", int, 25, "-", ">= 1", "Newton steps"),
     Opt("orbit_period_rtol", float, 0.0, "-", "[0, 0.01]",
         "0: the orbit at -orbit_steps; else the steps are doubled until the Richardson estimate of the "
@@ -44,7 +45,7 @@ INIT_FILE = "orbit_init_file"
 def validate(v, plist):
     if not v["orbit_init_file"]:
         raise OptionError("-orbit_init_file PATH is required (an IVP trajectory, an orbit or a branch file)")
-    if v["orbit_steps"] % v["orbit_segments"]:
+    if v["orbit_segments"] and v["orbit_steps"] % v["orbit_segments"]:
         raise OptionError(f"-orbit_segments {v['orbit_segments']} must divide -orbit_steps {v['orbit_steps']}")
     if v["orbit_T"] < 0:
         raise OptionError(f"-orbit_T {v['orbit_T']} is out of range: allowed > 0 (0: from the file)")
@@ -64,11 +65,15 @@ def solve_and_report(p, v, options_text, world):
     Floquet columns split over the ranks; rank 0 reports and writes. Returns the summary."""
     quiet = v["quiet"] or world.Get_rank() != 0
     say = (lambda *a: None) if quiet else (lambda msg: print(msg, flush=True))
+    q0, T0 = initial_guess(v["orbit_init_file"], p.N, v["orbit_T"], p)
+    segments = v["orbit_segments"]
+    if segments == 0:
+        segments, growth, T0 = segments_needed(PeriodicProblem(p, steps=v["orbit_steps"]), q0, T0)
+        say(f"fila orbit: the guess grows perturbations by about {growth:.3g} per period: {segments} segment(s)")
     # every rank runs the same solve; the segments' integrations are spread over the ranks
     problem = PeriodicProblem(p, steps=v["orbit_steps"], accuracy=Accuracy(v["accuracy"]),
-                              segments=v["orbit_segments"], comm=world if world.Get_size() > 1 else None)
+                              segments=segments, comm=world if world.Get_size() > 1 else None)
     fil, tau = problem.filament(), problem.tau
-    q0, T0 = initial_guess(v["orbit_init_file"], p.N, v["orbit_T"], p)
     say(f"fila orbit: N={p.N} f={p.f:g} kappa0={p.kappa0:g} beta={p.beta:g}; guess T = {T0:.6f} tau, "
         f"{v['orbit_steps']} steps per period" + (f" in {problem.segments} segments" if problem.segments > 1 else ""))
     t0 = time.perf_counter()

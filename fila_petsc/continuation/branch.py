@@ -20,12 +20,13 @@ from .branches import periodic_bifurcation, steady_bifurcation
 
 
 def spectrum_with_margin(branch, point, nev):
-    """Spectrum with enough eigenvalues that the last one is stable (so the unstable count is exact)."""
+    """Spectrum with enough eigenvalues that the last one is stable (so the unstable count is exact); an
+    unresolved spectrum is not worth more eigenvalues."""
     n = nev
     ndof = branch.problem.ndof
     while True:
         values, vectors = branch.spectrum(point, n)
-        if branch.unstable(values, point) < len(values) - 2 or n >= ndof - 2:
+        if branch.unstable(values, point) < len(values) - 2 or n >= ndof - 2 or not branch.resolved(values):
             return values, vectors
         n = min(2 * n, ndof - 2)
 
@@ -154,7 +155,7 @@ def run_branch(branch, start, s, writer, say, stop=lambda: False, resumed=()):
                     pending_fold = (k, (cont.points[-2]["lam"], point["lam"]))
             else:
                 say(f"  unstable {n_prev} -> {n} not located: the multipliers are not resolved (|mu| up to "
-                    f"{np.max(np.abs(values)):.3g}; see docs/continuation.md)")
+                    f"{np.max(np.abs(values)) if len(values) else float('nan'):.3g}; see docs/continuation.md)")
         writer.add_point(point, values, {**problem.measures(point), "spectrum_resolved": resolved})
         count += 1
         T = f", T = {point['T']:.6f} tau" if point["T"] is not None else ""

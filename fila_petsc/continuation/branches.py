@@ -64,9 +64,11 @@ class SteadyBranch:
 class PeriodicBranch:
     def __init__(self, problem, nev=6, fd_step=1e-4):
         self.problem, self.nev, self.fd_step = problem, nev, fd_step
+        self.rings_agree = True           # multiple shooting: the last spectrum's rings of roots agreed
 
     def spectrum(self, point, nev=None):
-        mu, V, _ = multipliers(self.problem, point, h=self.fd_step, nev=nev or self.nev)
+        mu, V, info = multipliers(self.problem, point, h=self.fd_step, nev=nev or self.nev, strict=False)
+        self.rings_agree = info.get("resolved", True)
         return mu, V
 
     def nontrivial(self, values, point):
@@ -77,11 +79,13 @@ class PeriodicBranch:
         return int(np.sum(np.abs(self.nontrivial(values, point)) > 1))
 
     def resolved(self, values):
-        """Whether the monodromy products stayed linear: a perturbation of fd_step grows to about
-        fd_step |mu|^(1/M) over one of M segments, and beyond ~0.1 rad the difference quotients see the
-        nonlinear map, so that every multiplier is wrong (they grow as fd_step falls)."""
-        growth = np.max(np.abs(values)) ** (1.0 / self.problem.segments)
-        return bool(growth * self.fd_step <= MAX_GROWN_PERTURBATION)
+        """Whether the monodromy products stayed linear: a perturbation of fd_step grows to fd_step |mu|
+        over a period, and beyond ~0.1 rad the difference quotients see the nonlinear map, so that every
+        multiplier is wrong (they grow as fd_step falls). Multiple shooting: whether the rings of roots
+        of the block-cyclic operator agreed (they part when a segment's products leave the linear range)."""
+        if self.problem.segments > 1:                # the multipliers' rings of roots tell
+            return self.rings_agree and len(values) > 0
+        return bool(np.max(np.abs(values)) * self.fd_step <= MAX_GROWN_PERTURBATION)
 
     def bifurcation_type(self, values, point, turned_back, change):
         return periodic_bifurcation(values, self.nontrivial(values, point), turned_back, change)

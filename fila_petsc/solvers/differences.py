@@ -59,6 +59,7 @@ class CyclicOperator:
         # over_blocks(compute) -> [compute(j) for each block j], e.g. spread over MPI ranks
         self.blocks, self.n = list(blocks), n
         self.over_blocks = over_blocks or (lambda compute: [compute(j) for j in range(len(self.blocks))])
+        self.largest_growth = 0.0            # the largest |A_j x_j| / |x_j| seen: how far products reach
 
     def apply(self, x):
         M, n = len(self.blocks), self.n
@@ -67,6 +68,9 @@ class CyclicOperator:
         for j, part in enumerate(parts):
             k = (j + 1) % M
             y[k * n:(k + 1) * n] = part
+            size = np.linalg.norm(x[j * n:(j + 1) * n])
+            if size > 0:
+                self.largest_growth = max(self.largest_growth, float(np.linalg.norm(part) / size))
         return y
 
     def mult(self, mat, x, y):

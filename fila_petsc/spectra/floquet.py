@@ -11,23 +11,43 @@ import numpy as np
 
 from ..petsc_env import petsc
 from ..solvers.eigen import eigensolve
-from ..solvers.newton import make_shell
+from ..solvers.newton import SolveFailure, make_shell
 from .dense import dense_jacobian, sorted_eig
 
 
-def multipliers(problem, point, h=1e-4, nev=6, method="slepc", prefix="", comm=None, column_comm=None):
+class NotResolved(SolveFailure):
+    """Multipliers that the difference products cannot resolve."""
+
+
+def multipliers(problem, point, h=1e-4, nev=6, method="slepc", prefix="", comm=None, column_comm=None, strict=True):
     """Floquet multipliers of the orbit `point` ({"q", "T", "lam"}, with its stations for multiple
     shooting), sorted by decreasing |mu|, their vectors, and timing info. SLEPc stops at the accuracy
-    rule's absolute residual: the products carry finite-difference noise of ~ inner_tol / h + h^2."""
+    rule's absolute residual: the products carry finite-difference noise of ~ inner_tol / h + h^2.
+    Multiple shooting: info["resolved"] says whether every multiplier's ring of roots agreed; if not,
+    NotResolved is raised (strict) or the agreeing ones are returned."""
     fil = problem.filament(point["lam"])
     maps0 = problem.maps
     t0 = time.perf_counter()
     M, n = problem.segments, fil.ndof
     if method == "slepc":
-        op = make_shell(problem.monodromy_operator(fil, point, h), M * n, comm or petsc().COMM_SELF)
-        lam, W, info = eigensolve(op, M * nev, "magnitude", tol=problem.accuracy.floquet_eigen_tol, prefix=prefix)
+        ctx = problem.monodromy_operator(fil, point, h)
+        op = make_shell(ctx, M * n, comm or petsc().COMM_SELF)
+        # multiple shooting: a ring of M roots per multiplier, and two rings more than asked, so that the
+        # rings of the multipliers reported are whole
+        want = nev if M == 1 else M * (nev + 2)
+        lam, W, info = eigensolve(op, want, "magnitude", tol=problem.accuracy.floquet_eigen_tol, prefix=prefix)
         op.destroy()
-        mu, V = (lam, W) if M == 1 else roots_to_multipliers(lam, W, M, n)
+        if M > 1:
+            info["segment_growth"] = ctx.largest_growth
+            mu, V = roots_to_multipliers(lam, W, M, n)
+            info["resolved"] = len(mu) >= min(nev, n - 2)
+            if strict and not info["resolved"]:
+                raise NotResolved(f"the segment monodromies are not linear: a perturbation grows by up to "
+                                  f"{ctx.largest_growth:.3g} over one segment, to {ctx.largest_growth * h:.2g} rad "
+                                  f"from the difference step {h:g}, and the multipliers' rings of roots disagree "
+                                  f"(a smaller difference step or more segments)")
+        else:
+            mu, V = lam, W
     else:
         eye = np.eye(n)
         blocks = [dense_jacobian(lambda j, c=c: c.apply(eye[j]), n, column_comm)
@@ -56,21 +76,25 @@ def product_eigenvalues(blocks):
 
 
 def roots_to_multipliers(lam, W, M, n):
-    """Multipliers mu = lambda^M from eigenpairs of the block-cyclic operator, one per group of M roots
-    (the group's members nearest each other in mu), with the first blocks of the eigenvectors as the
-    multipliers' vectors; sorted by decreasing |mu|. A trailing incomplete group (an eigensolve that
-    stopped inside a ring of roots) is kept as it is."""
+    """Multipliers mu = lambda^M from eigenpairs of the block-cyclic operator, one per ring of M roots
+    (the M members nearest each other in mu), with the first blocks of the eigenvectors as the
+    multipliers' vectors; sorted by decreasing |mu|. A ring whose members disagree by more than half of
+    |mu| ends the list: that is no ring of one multiplier but roots of several, from an eigensolve whose
+    products left the linear range or stopped inside a ring (noise leaves a ring's members ~1e-5 apart,
+    and close multipliers, near a bifurcation, may share members harmlessly)."""
     mu = np.asarray(lam) ** M
     order = list(np.argsort(-np.abs(mu)))
     values, vectors = [], []
-    while order:
+    while len(order) >= M:
         i = order.pop(0)
         near = sorted(order, key=lambda k: abs(mu[k] - mu[i]))[:M - 1]
+        if any(abs(mu[k] - mu[i]) > 0.5 * max(abs(mu[i]), 1e-300) for k in near):
+            break
         order = [k for k in order if k not in near]
         values.append(mu[i])
         v = W[:n, i]
         vectors.append(v / np.linalg.norm(v))
-    values, vectors = np.array(values), np.array(vectors).T
+    values, vectors = np.array(values, dtype=complex), np.array(vectors).T.reshape(n, len(values))
     order = np.lexsort((-values.imag, -np.abs(values)))
     return values[order], vectors[:, order]
 

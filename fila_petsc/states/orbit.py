@@ -7,13 +7,51 @@ problem's), solved by GMRES. -orbit_snes_type newtontr gives the trust region. T
 problem's accuracy (target |R|_inf <= A rad)."""
 import numpy as np
 
-from ..integrate.bdf2 import StepFailure
+from ..integrate.bdf2 import StepFailure, flow_map
+from ..problems.periodic import segments_for
 from ..solvers.newton import SolveFailure, newton_krylov
 
 
 def amplitude(fil, q):
     """|q (-) rest arc|_2, the scale of relative residuals (rad)."""
     return float(np.linalg.norm(fil.difference(q, fil.arc())))
+
+
+def estimated_growth(problem, q, T, lam=None, pieces=16, h=1e-6, seed=0):
+    """The growth over one period of a perturbation of the orbit guess (q, T): of size h, carried along
+    the trajectory and scaled back to h after each of `pieces` parts of the period, so that it stays
+    linear whatever the growth, and turns towards the most growing direction as it goes. A cheap,
+    low estimate of the largest multiplier |mu| (two periods of integration; one period only, since the
+    trajectory itself leaves an orbit that unstable soon after)."""
+    fil = problem.filament(lam)
+    flow = problem.period_map(fil)
+    rng = np.random.default_rng(seed)
+    v = rng.standard_normal(fil.ndof)
+    base, logs = fil.canonical(q), []
+    steps = max(1, problem.steps // pieces)
+    for _ in range(pieces):
+        moved = fil.perturb(base, h * v / np.linalg.norm(v))
+        base_next = flow_piece(flow, base, T / pieces, steps)
+        d = fil.difference(flow_piece(flow, moved, T / pieces, steps), base_next)
+        logs.append(np.log(np.linalg.norm(d) / h))
+        v, base = d, base_next
+    return float(np.exp(np.sum(logs)))
+
+
+def segments_needed(problem, q0, T0, lam=None):
+    """(M, growth, T): the segments that the orbit guess (q0, T0) needs (problems.periodic.segments_for
+    of its estimated growth over one period, the period first cut to the shortest that the guess
+    repeats), the growth, and that period."""
+    fil = problem.filament(lam)
+    q = fil.canonical(q0)
+    T = shortest_period(problem.period_map(fil), fil, q, float(T0))
+    growth = estimated_growth(problem, q, T, lam)
+    return segments_for(growth, problem.steps), growth, T
+
+
+def flow_piece(flow, q, duration, steps):
+    """The flow of a Shooting over `duration` with `steps` steps (its own step count set aside)."""
+    return flow_map(flow.fil, q, duration * flow.tau, steps, tol=flow.inner_tol)
 
 
 def shortest_period(flow, fil, q, T, largest=8):
