@@ -22,23 +22,24 @@ from .options import OptionError, check_options_files, check_size, check_unknown
 from .signals import install
 from .solver_options import check_solver_options
 
-MODULES = {"ivp": "ivp", "steady": "steady", "spectrum": "spectrum", "orbit": "orbit", "continue": "continue_",
-           "sweep": "sweep", "bisect": "bisect"}
-NAMES = {"ivp": "initial-value problem (BDF2), HDF5 trajectory and JSON summary",
-         "steady": "steady states by matrix-free SNES",
-         "orbit": "periodic orbit by shooting (SNES) from an IVP file, Floquet multipliers (SLEPc)",
-         "continue": "pseudo-arclength continuation of steady/periodic branches, bifurcations located",
-         "spectrum": "steady states and their rightmost eigenvalues (SLEPc)",
-         "sweep": "IVPs over a grid of (kappa0, beta, f) until settled, each state classified: the phase map",
-         "bisect": "edge tracking between two attractors; a periodic edge state converged (orbit, Floquet)",
-         "plot": "figures: fila plot trajectory|eigenvector|spectrum|bifurcation|phase|frequency|mu|shapes|"
-                 "animation FILE... [-o PNG]"}
+# command -> (its module in cli/, what it does); `plot` is no solver command (no PETSc)
+COMMANDS = {
+    "ivp": ("ivp", "initial-value problem (BDF2), HDF5 trajectory and JSON summary"),
+    "steady": ("steady", "steady states by matrix-free SNES"),
+    "orbit": ("orbit", "periodic orbit by single or multiple shooting (SNES), Floquet multipliers (SLEPc)"),
+    "continue": ("continue_", "pseudo-arclength continuation of steady/periodic branches, bifurcations located"),
+    "spectrum": ("spectrum", "steady states and their rightmost eigenvalues (SLEPc)"),
+    "sweep": ("sweep", "IVPs over a grid of (kappa0, beta, f) until settled, each state classified: the phase map"),
+    "bisect": ("bisect", "edge tracking between two attractors; a periodic edge state converged (orbit, Floquet)"),
+    "plot": ("plot", "figures: fila plot trajectory|eigenvector|spectrum|bifurcation|phase|frequency|mu|shapes|"
+                     "animation FILE... [-o PNG]"),
+}
 HELPS = ("-h", "-help", "--help")
 
 
 def usage():
     lines = ["usage: fila <command> [options]   (-help after a command lists its options)", "commands:"]
-    lines += [f"  {name:<9} {text}" for name, text in NAMES.items()]
+    lines += [f"  {name:<9} {text}" for name, (_, text) in COMMANDS.items()]
     return "\n".join(lines)
 
 
@@ -52,7 +53,7 @@ def main(argv=None):
         print(usage())
         return 0
     name, rest = argv[0], argv[1:]
-    if name not in NAMES:
+    if name not in COMMANDS:
         print(f"fila: unknown command {name!r}\n{usage()}", file=sys.stderr)
         return 2
     if name == "plot":
@@ -73,7 +74,7 @@ def main(argv=None):
 
 
 def _command(PETSc, world, name, rest):
-    cmd = importlib.import_module(f".{MODULES[name]}", __package__)
+    cmd = importlib.import_module(f".{COMMANDS[name][0]}", __package__)
     rank0 = world.Get_rank() == 0
     if any(a in HELPS for a in rest):
         if rank0:
