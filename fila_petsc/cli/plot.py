@@ -15,7 +15,7 @@
                                                  time: max over segments of |mu - (mu . y) y|, zero
                                                  while the filament stays in its (x, z) rest plane
   fila plot animation IVP.h5 [-o MP4|GIF]        the last period (or last quarter) from two views: MP4
-                                                 if ffmpeg is installed, else a GIF
+                                                 (H.264) if ffmpeg is installed, else a GIF, said on stderr
   fila plot shapes STEADY.h5 [-o PNG]            the centrelines of a sweep of steady states in the
                                                  (x, z) and (y, z) views, coloured by the swept parameter
   fila plot eigenvector SPECTRUM.h5 [-k K] [-c C] [-point P] [-o PNG]
@@ -30,6 +30,7 @@ and status 2 (1 when the figure cannot be written, and for a steady branch given
 """
 import json
 import os
+import subprocess
 import sys
 
 import h5py
@@ -466,12 +467,16 @@ def animate(path, out, frames=60):
     try:
         if out.endswith(".mp4"):
             if not animation.writers.is_available("ffmpeg"):
-                out = out[:-4] + ".gif"            # no ffmpeg here: GIF instead
+                gif = out[:-4] + ".gif"            # no ffmpeg here: GIF instead, and say so
+                print(f"fila plot animation: no ffmpeg ({plt.rcParams['animation.ffmpeg_path']!r} not found): "
+                      f"writing the GIF {gif} instead of {out} (MP4 needs ffmpeg: apt-get install ffmpeg)",
+                      file=sys.stderr)
+                out = gif
             else:
                 anim.save(out, writer=animation.FFMpegWriter(fps=20))
         if out.endswith(".gif"):
             anim.save(out, writer=animation.PillowWriter(fps=20))
-    except (OSError, ValueError) as err:
+    except (OSError, ValueError, subprocess.CalledProcessError) as err:
         raise PlotError(out, f"cannot write the animation: {one_line(err)}", status=1) from None
     finally:
         plt.close(fig)
