@@ -71,7 +71,7 @@ case "${FILA_INSTALL:-}" in
   *) die "FILA_INSTALL=$FILA_INSTALL: the routes are apt and pip" ;;
 esac
 have=""
-if [ -e "$venv" ] && [ ! -f "$venv/pyvenv.cfg" ]; then
+if [ -e "$venv" ] && [ ! -f "$venv/pyvenv.cfg" ] && { [ ! -d "$venv" ] || [ -n "$(ls -A "$venv")" ]; }; then
   die "$venv exists and is not a virtual environment: move it away or set FILA_VENV to another path"
 elif [ -f "$venv/.fila_route" ]; then
   have=$(cat "$venv/.fila_route")
@@ -148,7 +148,8 @@ pip_route() {
   if [ -z "$base" ]; then
     if [ -x /usr/bin/python3 ]; then base=/usr/bin/python3; else base=$(command -v python3 || true); fi
   fi
-  [ -n "$base" ] && [ -x "$base" ] || die "no python3 to make the environment with (set FILA_PIP_BASE)"
+  if [ -z "$base" ]; then die "no python3 to make the environment with: set FILA_PIP_BASE"; fi
+  if [ ! -x "$base" ]; then die "FILA_PIP_BASE=$base is not an executable python"; fi
   check_prerequisites "$base"
   # Another installation's PETSc/SLEPc (Debian's /usr/lib/petscdir/..., a module's) must not reach the build.
   unset PETSC_DIR PETSC_ARCH SLEPC_DIR
@@ -163,15 +164,15 @@ pip_route() {
   log=$venv/bootstrap-pip.log
   : > "$log"
   say "building from source with pip: PETSc $petsc_version, petsc4py $petsc4py_version, SLEPc $slepc_version," \
-      "slepc4py $slepc4py_version (15-20 minutes; PETSC_CONFIGURE_OPTIONS=$PETSC_CONFIGURE_OPTIONS; log: $log)"
+      "slepc4py $slepc4py_version (measured: 25 min of CPU, 75 min on 2 cores shared with other jobs; PETSC_CONFIGURE_OPTIONS=$PETSC_CONFIGURE_OPTIONS; log: $log)"
   local pip="$venv/bin/python -m pip --no-input --no-cache-dir"
   # numpy is fixed from here on: petsc4py is built against it, and nothing may replace it.
   pip_step "the build tools ($pip_build_tools)" $pip install $pip_build_tools
   "$venv/bin/python" -c 'import numpy; print("numpy==" + numpy.__version__)' > "$venv/constraints.txt"
   local nbi="--no-build-isolation -c $venv/constraints.txt"
-  pip_step "PETSc $petsc_version (about 6 minutes)" $pip install $nbi "petsc==$petsc_version"
+  pip_step "PETSc $petsc_version (the longest step)" $pip install $nbi "petsc==$petsc_version"
   pip_step "petsc4py $petsc4py_version" $pip install $nbi "petsc4py==$petsc4py_version"
-  pip_step "SLEPc $slepc_version (a few minutes)" $pip install $nbi "slepc==$slepc_version"
+  pip_step "SLEPc $slepc_version" $pip install $nbi "slepc==$slepc_version"
   pip_step "slepc4py $slepc4py_version" $pip install $nbi "slepc4py==$slepc4py_version"
   pip_step "$pip_packages" $pip install $nbi $pip_packages
   verify_pip || die "the pip build does not import what it installed (see above); $venv is not usable"

@@ -55,11 +55,10 @@ py=$dir/.venv/bin/python
 if [ -x "$py" ] && [ "${rc[setup]}" = 0 ]; then
   out "  environment: $(cat "$dir/.venv/.fila_source"); $("$py" - <<'EOF'
 import os, sys
+from fila_petsc import petsc_env          # finds Debian's petsc4py without PETSC_DIR, as fila does
+PETSc = petsc_env.initialize([""])
+SLEPc = petsc_env.slepc()
 import petsc4py, slepc4py, mpi4py, h5py, numpy
-petsc4py.init([])
-from petsc4py import PETSc
-slepc4py.init([])
-from slepc4py import SLEPc
 where = sorted({os.path.dirname(os.path.dirname(os.path.realpath(m.__file__)))
                 for m in (petsc4py, slepc4py, mpi4py, h5py, numpy)})
 print("Python %s; PETSc %d.%d.%d" % ((sys.version.split()[0],) + PETSc.Sys.getVersion()),
@@ -67,7 +66,7 @@ print("Python %s; PETSc %d.%d.%d" % ((sys.version.split()[0],) + PETSc.Sys.getVe
       % ((petsc4py.__version__,) + SLEPc.Sys.getVersion()
          + (slepc4py.__version__, mpi4py.__version__, h5py.__version__, numpy.__version__, ", ".join(where))))
 EOF
-)"
+2>&1 | tail -n 1)"
 fi
 out "  set-up    FILA_INSTALL=$route scripts/bootstrap.sh: exit ${rc[setup]}, $(human "${secs[setup]}")"
 if [ "${rc[setup]}" != 0 ]; then
