@@ -127,7 +127,7 @@ EOF
 
 # Nothing asked: keep the route that made the environment if it names its installation (a pip build or
 # FILA_PYTHON), so that a later scripts/run-tests.sh never swaps it for another PETSc.
-if [ -z "$want" ]; then
+if [ -z "$want" ] && [ -f "$venv/.fila_stamp" ]; then
   case "$have" in "pip petsc "*|"python "*) want=$have ;; esac
 fi
 core_ok() { "$venv/bin/python" -c 'import fila_petsc._core' 2>/dev/null && [ "$venv/.fila_stamp" -nt "$root/fila_petsc/_core.c" ]; }
@@ -138,7 +138,9 @@ if [ -x "$venv/bin/python" ] && [ -f "$venv/.fila_stamp" ] && { [ -z "$want" ] |
        if stack_ok "$venv/bin/python" && core_ok; then say "reusing $venv ($(cat "$venv/.fila_source"))"; echo "$venv/bin/python"; exit 0; fi ;;
   esac
 fi
-if [ -n "$have" ] && [ -n "$want" ] && [ "$want" != "$have" ]; then
+if [ -n "$have" ] && [ ! -f "$venv/.fila_stamp" ]; then
+  say "rebuilding $venv: its set-up by route '$have' did not finish"
+elif [ -n "$have" ] && [ -n "$want" ] && [ "$want" != "$have" ]; then
   say "rebuilding $venv: it was made by route '$have', and '$want' is asked"
 fi
 
@@ -191,9 +193,9 @@ pip_step() {
 # The first line that says why: PETSc's configure box, a compiler's or a tool's error, else the last line.
 cause_of() {
   local c
-  c=$(awk '/UNABLE to CONFIGURE/ {f = 1; next} f && /^-----/ {g = 1; next} g && NF {print; exit}' "$1" || true)
-  [ -n "$c" ] || c=$(grep -m 1 -E '(fatal error|[Ee]rror:|No such file|not found)' "$1" \
-                      | grep -v -E 'subprocess-exited-with-error|^ *(note|hint):' || true)
+  c=$(awk '/UNABLE to CONFIGURE/ {f = 1; next} f && /^[[:space:]]*-----/ {g = 1; next} g && NF {print; exit}' "$1" || true)
+  [ -n "$c" ] || c=$(grep -E '(fatal error|[Ee]rror:|No such file|not found)' "$1" \
+                      | grep -v -E 'subprocess-exited-with-error|^ *(note|hint):' | head -n 1 || true)
   [ -n "$c" ] || c=$(grep -v '^[[:space:]]*$' "$1" | tail -n 1 || true)
   echo "$c" | sed 's/^[[:space:]]*//' | cut -c 1-300
 }
