@@ -675,6 +675,172 @@ static int step_state(const step_t *S, const double *z, double *q, double *Y)
     return 0;
 }
 
+/* ---------------------------------------------------------------- tangent-linear step */
+
+/* A direction of the step's inputs: lab rotations dw (N x 3) of q^n, du of u^n, dY, dYprev of the
+ * centres Y^n, Y^{n-1}, and ddt of the step. */
+typedef struct { const double *dw, *du, *dY, *dYprev; double ddt; } step_dir_t;
+
+/* The inputs moved by e along D, into buf (10N + nu doubles). */
+static void moved_inputs(const step_t *S, const step_dir_t *D, double e, step_t *out, double *buf)
+{
+    const fil_t *F = S->F;
+    int N = F->N;
+    double *q = buf, *u = q + 4*N, *Y = u + F->nu, *Yp = Y + 3*N;
+    for (int i = 0; i < N; i++) {
+        double w[3] = {e*D->dw[3*i], e*D->dw[3*i+1], e*D->dw[3*i+2]}, r[4];
+        qexp(w, r);
+        qmul(r, S->qn + 4*i, q + 4*i);
+    }
+    for (int k = 0; k < F->nu; k++) u[k] = S->un[k] + e*D->du[k];
+    for (int k = 0; k < 3*N; k++) { Y[k] = S->Yn[k] + e*D->dY[k]; Yp[k] = S->Ynm1[k] + e*D->dYprev[k]; }
+    *out = *S;
+    out->qn = q; out->un = u; out->Yn = Y; out->Ynm1 = Yp;
+    out->dt = S->dt + e*D->ddt;
+}
+
+typedef struct {
+    const step_t *S;
+    const step_dir_t *D;        /* NULL: derivatives in z only */
+    const double *z;
+    double *zp, *rp, *rm, *q, *buf;
+    work_t w;
+} tangent_ctx;
+
+/* R(z + s e v; inputs moved by s e along D) into r. */
+static void moved_residual(tangent_ctx *c, const double *v, const step_dir_t *D, double se, double *r)
+{
+    const step_t *S = c->S;
+    int n = S->F->n;
+    step_t Sm = *S;
+    if (D) moved_inputs(S, D, se, &Sm, c->buf);
+    for (int i = 0; i < n; i++) c->zp[i] = c->z[i] + (v ? se*v[i] : 0);
+    residual(&Sm, c->zp, c->q, r, &c->w);
+}
+
+/* out = the derivative of R along (v, D): fourth-order central differences, (8 [R(e) - R(-e)] -
+ * [R(2e) - R(-2e)]) / 12e, e = 1e-3 / the largest entry. Measured against fourth-order differences of
+ * the flow over 50 steps: 2e-11 relative (1e-10 at kappa0 = 3pi/4). Second order (h = 1e-5) costs 0.75
+ * times as much but its noise, ~2e-10 relative, stalls GMRES above rtol = 1e-10 on some steps. */
+static void residual_derivative(tangent_ctx *c, const double *v, const step_dir_t *D, double *out)
+{
+    const step_t *S = c->S;
+    const fil_t *F = S->F;
+    int n = F->n, N = F->N;
+    double scale = 0;
+    if (v) for (int i = 0; i < n; i++) scale = fmax(scale, fabs(v[i]));
+    if (D) {
+        for (int i = 0; i < 3*N; i++) scale = fmax(scale, fmax(fabs(D->dw[i]), fmax(fabs(D->dY[i]), fabs(D->dYprev[i]))));
+        for (int i = 0; i < F->nu; i++) scale = fmax(scale, fabs(D->du[i]));
+        scale = fmax(scale, fabs(D->ddt)/S->dt);
+    }
+    if (scale == 0) { memset(out, 0, n*sizeof(double)); return; }
+    double e = 1e-3/scale;
+    moved_residual(c, v, D, e, c->rp);
+    moved_residual(c, v, D, -e, c->rm);
+    for (int i = 0; i < n; i++) out[i] = 8*(c->rp[i] - c->rm[i]);
+    moved_residual(c, v, D, 2*e, c->rp);
+    moved_residual(c, v, D, -2*e, c->rm);
+    for (int i = 0; i < n; i++) out[i] = (out[i] - (c->rp[i] - c->rm[i]))/(12*e);
+}
+
+/* GMRES(m) for R_z dz = -R_x D, right-preconditioned by the step's LU factors; dz out. Returns 0 when
+ * the residual fell below rtol |R_x D|, 1 if not within maxit iterations, -2 out of memory. */
+static int tangent_solve(const step_t *S, const step_dir_t *D, const double *z, const double *J,
+                         const int *piv, double rtol, int maxit, double *dz, int *iters,
+                         double *relres)
+{
+    const fil_t *F = S->F;
+    int n = F->n, N = F->N, m = maxit < 60 ? maxit : 60;
+    tangent_ctx c = {S, D, z};
+    double *base = wk_alloc(&c.w, F);
+    size_t need = 4*(size_t)n + 4*N + (10*N + F->nu) + (size_t)(m + 1)*n + (size_t)(m + 1)*m + 3*(m + 1) + n;
+    double *mem = malloc(need*sizeof(double));
+    if (!base || !mem) { free(base); free(mem); return -2; }
+    c.zp = mem; c.rp = c.zp + n; c.rm = c.rp + n; c.q = c.rm + n; c.buf = c.q + 4*N;
+    double *V = c.buf + (10*N + F->nu), *Hm = V + (size_t)(m + 1)*n, *cs = Hm + (size_t)(m + 1)*m,
+           *sn = cs + (m + 1), *g = sn + (m + 1), *tmp = g + (m + 1);
+    /* b = -R_x D */
+    double *rhs = malloc(n*sizeof(double));
+    if (!rhs) { free(base); free(mem); return -2; }
+    residual_derivative(&c, NULL, D, rhs);
+    for (int i = 0; i < n; i++) rhs[i] = -rhs[i];
+    double bnorm = 0;
+    for (int i = 0; i < n; i++) bnorm += rhs[i]*rhs[i];
+    bnorm = sqrt(bnorm);
+    memset(dz, 0, n*sizeof(double));
+    *iters = 0;
+    *relres = 0;
+    int status = 1;
+    if (bnorm == 0) { status = 0; goto out; }
+    while (*iters < maxit) {
+        /* r = rhs - A dz */
+        double *r = V;
+        if (*iters == 0) memcpy(r, rhs, n*sizeof(double));
+        else {
+            residual_derivative(&c, dz, NULL, r);
+            for (int i = 0; i < n; i++) r[i] = rhs[i] - r[i];
+        }
+        double beta = 0;
+        for (int i = 0; i < n; i++) beta += r[i]*r[i];
+        beta = sqrt(beta);
+        *relres = beta/bnorm;
+        if (beta <= rtol*bnorm) { status = 0; break; }
+        for (int i = 0; i < n; i++) V[i] = r[i]/beta;
+        memset(g, 0, (m + 1)*sizeof(double));
+        g[0] = beta;
+        int k = 0;
+        for (; k < m && *iters < maxit; k++) {
+            double *vk = V + (size_t)k*n, *vn = vk + n;
+            memcpy(tmp, vk, n*sizeof(double));
+            lu_solve(n, J, piv, tmp);
+            residual_derivative(&c, tmp, NULL, vn);
+            (*iters)++;
+            for (int j = 0; j <= k; j++) {           /* modified Gram-Schmidt */
+                double *vj = V + (size_t)j*n, d = 0;
+                for (int i = 0; i < n; i++) d += vj[i]*vn[i];
+                Hm[j*m + k] = d;
+                for (int i = 0; i < n; i++) vn[i] -= d*vj[i];
+            }
+            double hn = 0;
+            for (int i = 0; i < n; i++) hn += vn[i]*vn[i];
+            hn = sqrt(hn);
+            Hm[(k + 1)*m + k] = hn;
+            if (hn > 0) for (int i = 0; i < n; i++) vn[i] /= hn;
+            for (int j = 0; j < k; j++) {             /* earlier rotations */
+                double a = Hm[j*m + k], bb = Hm[(j + 1)*m + k];
+                Hm[j*m + k] = cs[j]*a + sn[j]*bb;
+                Hm[(j + 1)*m + k] = -sn[j]*a + cs[j]*bb;
+            }
+            double a = Hm[k*m + k], bb = Hm[(k + 1)*m + k], rr = hypot(a, bb);
+            cs[k] = rr > 0 ? a/rr : 1; sn[k] = rr > 0 ? bb/rr : 0;
+            Hm[k*m + k] = rr; Hm[(k + 1)*m + k] = 0;
+            g[k + 1] = -sn[k]*g[k]; g[k] = cs[k]*g[k];
+            if (fabs(g[k + 1]) <= rtol*bnorm || hn == 0) { k++; break; }
+        }
+        /* y = H^-1 g, dz += M^-1 V y */
+        for (int j = k - 1; j >= 0; j--) {
+            double s = g[j];
+            for (int l = j + 1; l < k; l++) s -= Hm[j*m + l]*g[l];
+            g[j] = s/Hm[j*m + j];
+        }
+        memset(tmp, 0, n*sizeof(double));
+        for (int j = 0; j < k; j++) for (int i = 0; i < n; i++) tmp[i] += g[j]*V[(size_t)j*n + i];
+        lu_solve(n, J, piv, tmp);
+        for (int i = 0; i < n; i++) dz[i] += tmp[i];
+    }
+    if (status == 1) {                                  /* the true residual at the last restart */
+        double *r = V, rn = 0;
+        residual_derivative(&c, dz, NULL, r);
+        for (int i = 0; i < n; i++) { r[i] = rhs[i] - r[i]; rn += r[i]*r[i]; }
+        *relres = sqrt(rn)/bnorm;
+        if (*relres <= rtol) status = 0;
+    }
+out:
+    free(rhs); free(base); free(mem);
+    return status;
+}
+
 /* ---------------------------------------------------------------- Python bindings */
 
 /* A C-contiguous buffer of n items of `size` bytes each; errors name the argument. */
@@ -957,6 +1123,129 @@ done:
     return ret;
 }
 
+/* step_residual(params, problem, z, R_out) -> 0: the step's residual at z (the nonlinear function that
+ * step_solve zeroes), for directional derivatives of the step (integrate/tangent.py). */
+static PyObject *py_step_residual(PyObject *self, PyObject *args)
+{
+    PyObject *po, *problem, *zo, *ro;
+    if (!PyArg_ParseTuple(args, "OOOO", &po, &problem, &zo, &ro)) return NULL;
+    const fil_t *F = params_of(po);
+    if (!F) return NULL;
+    step_t S;
+    step_buffers h;
+    if (read_step(problem, F, &S, &h)) return NULL;
+    Py_buffer zb = {0}, rb = {0};
+    PyObject *ret = NULL;
+    if (get_buf(zo, &zb, F->n, 0, "z") || get_buf(ro, &rb, F->n, 1, "R_out")) goto done;
+    work_t w;
+    double *base = wk_alloc(&w, F), *q = malloc(4*F->N*sizeof(double));
+    if (!base || !q) { free(base); free(q); ret = PyErr_NoMemory(); goto done; }
+    Py_BEGIN_ALLOW_THREADS
+    residual(&S, zb.buf, q, rb.buf, &w);
+    Py_END_ALLOW_THREADS
+    free(base); free(q);
+    ret = PyLong_FromLong(0);
+done:
+    release_step(&h); rel(&zb); rel(&rb);
+    return ret;
+}
+
+/* dexp_u(v) = v + (1 - cos th)/th^2 u x v + (th - sin th)/th^3 u x (u x v), th = |u|: the lab rotation
+ * of qexp(u + eps v) (x) qexp(u)^-1 per unit eps (the inverse of dexpinv). */
+static void dexp(const double *u, const double *v, double *out)
+{
+    double th = sqrt(u[0]*u[0] + u[1]*u[1] + u[2]*u[2]), a, b;
+    if (th < 1e-3) { a = 0.5 - th*th/24.0; b = 1.0/6.0 - th*th/120.0; }
+    else { a = (1 - cos(th))/(th*th); b = (th - sin(th))/(th*th*th); }
+    double uv[3], uuv[3];
+    cross(u, v, uv); cross(u, uv, uuv);
+    for (int k = 0; k < 3; k++) out[k] = v[k] + a*uv[k] + b*uuv[k];
+}
+
+/* The tangent of the state after the step: lab rotations dw_out of q^{n+1} = qexp(u) (x) q^n from those
+ * of q^n (D->dw) and du = the increments' part of dz, and dY_out of its centres (the robot arm's). */
+static void tangent_state(const step_t *S, const step_dir_t *D, const double *z, const double *dz,
+                          double *dw_out, double *dY_out)
+{
+    const fil_t *F = S->F;
+    int nl = F->nlam;
+    double prev[3] = {0, 0, 0};
+    for (int i = 0; i < F->N; i++) {
+        double q[4], R[9], t[3], dt[3];
+        if (i == 0) {                        /* the clamped base */
+            memcpy(q, S->qn, sizeof q);
+            memset(dw_out, 0, 3*sizeof(double));
+        } else {
+            double u[3] = {0, 0, 0}, du[3] = {0, 0, 0}, e[4], a[3];
+            if (F->planar) { u[1] = z[nl + i - 1]; du[1] = dz[nl + i - 1]; }
+            else for (int k = 0; k < 3; k++) { u[k] = z[nl + 3*(i-1) + k]; du[k] = dz[nl + 3*(i-1) + k]; }
+            dexp(u, du, a);
+            qexp(u, e);
+            rotmat(e, R);
+            const double *w = D->dw + 3*i;
+            for (int k = 0; k < 3; k++) dw_out[3*i + k] = a[k] + R[3*k]*w[0] + R[3*k+1]*w[1] + R[3*k+2]*w[2];
+            qmul(e, S->qn + 4*i, q);
+        }
+        rotmat(q, R);
+        t[0] = R[0]; t[1] = R[3]; t[2] = R[6];
+        cross(dw_out + 3*i, t, dt);
+        for (int k = 0; k < 3; k++)
+            dY_out[3*i + k] = i == 0 ? 0 : dY_out[3*(i-1) + k] + 0.5*F->dL*(prev[k] + dt[k]);
+        memcpy(prev, dt, sizeof prev);
+    }
+}
+
+/* step_tangent(params, problem, direction, z, J, piv, rtol, maxit, dz_out, dw_out, dY_out) -> (status,
+ * iterations, relative residual): the derivative dz of the step's solution z along `direction`
+ * (attributes dw (N x 3 lab rotations of qn), du, dY, dYprev, ddt), by GMRES on R_z dz = -R_x direction
+ * preconditioned by the step's factorisation, products by central differences of the residual
+ * (residual_derivative); and the tangent of the new state, dw_out (N x 3) and dY_out (N x 3). Status 0:
+ * converged to rtol; 1: not within maxit products. */
+static PyObject *py_step_tangent(PyObject *self, PyObject *args)
+{
+    PyObject *po, *problem, *dir, *zo, *jo, *pvo, *dzo, *dwo, *dyo;
+    double rtol;
+    int maxit;
+    if (!PyArg_ParseTuple(args, "OOOOOOdiOOO", &po, &problem, &dir, &zo, &jo, &pvo, &rtol, &maxit, &dzo, &dwo, &dyo))
+        return NULL;
+    const fil_t *F = params_of(po);
+    if (!F) return NULL;
+    if (maxit < 1 || !(rtol > 0)) {
+        PyErr_SetString(PyExc_ValueError, "step_tangent: maxit >= 1 and rtol > 0 are needed");
+        return NULL;
+    }
+    step_t S;
+    step_buffers hb;
+    if (read_step(problem, F, &S, &hb)) return NULL;
+    Py_buffer zb = {0}, jb = {0}, pb = {0}, db = {0}, wb = {0}, ub = {0}, yb = {0}, ypb = {0}, wob = {0},
+              yob = {0};
+    PyObject *ret = NULL;
+    step_dir_t D;
+    int status, iters = 0;
+    double relres = 0;
+    if (attr_double(dir, "ddt", &D.ddt) || attr_buf(dir, "dw", &wb, 3*F->N, 0)
+        || attr_buf(dir, "du", &ub, F->nu, 0) || attr_buf(dir, "dY", &yb, 3*F->N, 0)
+        || attr_buf(dir, "dYprev", &ypb, 3*F->N, 0)
+        || get_buf(zo, &zb, F->n, 0, "z") || get_buf(jo, &jb, (Py_ssize_t)F->n*F->n, 0, "J")
+        || get_pivots(pvo, &pb, F->n, 0) || get_buf(dzo, &db, F->n, 1, "dz_out")
+        || get_buf(dwo, &wob, 3*F->N, 1, "dw_out") || get_buf(dyo, &yob, 3*F->N, 1, "dY_out"))
+        goto done;
+    if (!valid_pivots(pb.buf, F->n)) {
+        PyErr_SetString(PyExc_ValueError, "piv: not the pivots of a factorisation (step_factor gives them)");
+        goto done;
+    }
+    D.dw = wb.buf; D.du = ub.buf; D.dY = yb.buf; D.dYprev = ypb.buf;
+    Py_BEGIN_ALLOW_THREADS
+    status = tangent_solve(&S, &D, zb.buf, jb.buf, pb.buf, rtol, maxit, db.buf, &iters, &relres);
+    if (status == 0) tangent_state(&S, &D, zb.buf, db.buf, wob.buf, yob.buf);
+    Py_END_ALLOW_THREADS
+    ret = status == -2 ? PyErr_NoMemory() : Py_BuildValue("iid", status, iters, relres);
+done:
+    release_step(&hb); rel(&zb); rel(&jb); rel(&pb); rel(&db); rel(&wb); rel(&ub); rel(&yb); rel(&ypb);
+    rel(&wob); rel(&yob);
+    return ret;
+}
+
 static PyMethodDef methods[] = {
     {"grand_mobility", py_grand_mobility, METH_VARARGS,
      "grand_mobility(n, positions, a, eta, model, out): fill the 6n x 6n mobility of model "
@@ -971,6 +1260,12 @@ static PyMethodDef methods[] = {
     {"step_solve", py_step_solve, METH_VARARGS,
      "step_solve(params, problem, z, J, piv, tol, maxit, q_out, Y_out) -> (status, iterations, |R|): "
      "solve the step by Broyden from z."},
+    {"step_residual", py_step_residual, METH_VARARGS,
+     "step_residual(params, problem, z, R_out): the step's residual at z."},
+    {"step_tangent", py_step_tangent, METH_VARARGS,
+     "step_tangent(params, problem, direction, z, J, piv, rtol, maxit, dz_out, dw_out, dY_out) -> (status, "
+     "iterations, relative residual): the derivative of the step's solution and new state along a "
+     "direction of its inputs."},
     {NULL, NULL, 0, NULL}
 };
 

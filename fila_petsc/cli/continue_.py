@@ -29,7 +29,7 @@ from ..states.orbit import solve_orbit
 from ..states.steady import solve_steady, steady_from_rest
 from .checks import state_file
 from .farm import BUSY, Farm
-from .options import ACCURACY_OPTION, MODEL_OPTIONS, OUTPUT_OPTIONS, Opt, OptionError
+from .options import ACCURACY_OPTION, DERIVATIVES_OPTION, MODEL_OPTIONS, ORDER_OPTION, OUTPUT_OPTIONS, Opt, OptionError
 from .signals import STOPPED, stop_request
 
 BRANCHES = ("steady", "periodic")
@@ -58,9 +58,11 @@ CONT_OPTIONS = [
     Opt("orbit_steps", int, 200, "-", ">= 10", "BDF2 steps per period (periodic branches)"),
     Opt("orbit_segments", int, 1, "-", ">= 1",
         "shooting segments of periodic branches (dividing -orbit_steps): 1 single, M > 1 multiple shooting"),
+    ORDER_OPTION,
+    DERIVATIVES_OPTION,
     Opt("cont_corrector_fd", str, "forward", "-", "forward | central",
-        "periodic corrector's Jacobian products: forward (one time-T map) or central differences (two, "
-        "for unstable orbits with large multipliers)", ("forward", "central")),
+        "with -orbit_derivatives differences, the periodic corrector's products: forward (one time-T map) "
+        "or central differences (two)", ("forward", "central")),
     ACCURACY_OPTION,
 ]
 OPTIONS = MODEL_OPTIONS + CONT_OPTIONS + OUTPUT_OPTIONS
@@ -177,7 +179,7 @@ def make_branch(p, v):
     if v["cont_branch"] == "steady":
         return SteadyBranch(SteadyProblem(p, v["cont_param"], accuracy), nev=v["cont_nev"])
     problem = PeriodicProblem(p, v["cont_param"], v["orbit_steps"], accuracy, v["cont_corrector_fd"],
-                              v["orbit_segments"])
+                              v["orbit_segments"], derivatives=v["orbit_derivatives"], order=v["orbit_order"])
     return PeriodicBranch(problem, nev=v["cont_nev"])
 
 

@@ -59,6 +59,15 @@ ACCURACY_OPTION = Opt("accuracy", float, 1e-10, "rad/tau (steady), rad (orbits)"
                       "target residual |F|_inf of every state; all tolerances and difference steps follow from "
                       "it (the accuracy rule, below)")
 
+ORDER_OPTION = Opt("orbit_order", int, 2, "-", "2 | 4",
+                  "order of the time-T map in its step: 2 (BDF2), or 4 (Richardson extrapolation of the BDF2 "
+                  "maps with 1, 2 and 4 times -orbit_steps, in all 7 times the steps)", (2, 4))
+DERIVATIVES_OPTION = Opt("orbit_derivatives", str, "tangent", "-", "tangent | differences",
+                         "Jacobian and monodromy products of orbits: tangent-linear steps (no difference of a "
+                         "flow, so none amplified: unstable orbits, multipliers to ~1e-10) or differences of "
+                         "the time-T map (cheaper: about a third of the cost per Newton product; safe where "
+                         "single shooting is)", ("tangent", "differences"))
+
 
 MAX_POINTS = 100_000         # parameter points of one run
 MEMORY_FRACTION = 0.5        # of the machine's memory that one state's dense mobility may take

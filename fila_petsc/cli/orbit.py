@@ -10,7 +10,7 @@ from ..solvers.accuracy import Accuracy
 from ..spectra.floquet import exponents, multipliers, split_trivial
 from ..states.guess import initial_guess
 from ..states.orbit import refine_in_steps, segments_needed, solve_orbit
-from .options import ACCURACY_OPTION, MODEL_OPTIONS, OUTPUT_OPTIONS, Opt, OptionError
+from .options import ACCURACY_OPTION, DERIVATIVES_OPTION, MODEL_OPTIONS, ORDER_OPTION, OUTPUT_OPTIONS, Opt, OptionError
 
 FLOQUET_METHODS = ("slepc", "dense", "both", "none")
 ORBIT_OPTIONS = [
@@ -29,9 +29,11 @@ ORBIT_OPTIONS = [
         "period's error (order 2) is at most this times T, and the estimate is reported"),
     Opt("orbit_max_steps", int, 6400, "-", ">= 10", "the most steps per period -orbit_period_rtol may use"),
     ACCURACY_OPTION,
+    ORDER_OPTION,
+    DERIVATIVES_OPTION,
     Opt("floquet_method", str, "slepc", "-", " | ".join(FLOQUET_METHODS),
         "Floquet multipliers by SLEPc on the shell monodromy, the dense path, both, or none", FLOQUET_METHODS),
-    Opt("floquet_fd_step", float, 1e-4, "rad", "(0, 0.01]", "central-difference step of monodromy products"),
+    Opt("floquet_fd_step", float, 1e-4, "rad", "(0, 0.01]", "central-difference step of monodromy products (-orbit_derivatives differences)"),
     Opt("eps_nev", int, 6, "-", ">= 1", "number of multipliers (SLEPc's own option)"),
 ]
 OPTIONS = MODEL_OPTIONS + ORBIT_OPTIONS + OUTPUT_OPTIONS
@@ -72,7 +74,8 @@ def solve_and_report(p, v, options_text, world):
         say(f"fila orbit: the guess grows perturbations by about {growth:.3g} per period: {segments} segment(s)")
     # every rank runs the same solve; the segments' integrations are spread over the ranks
     problem = PeriodicProblem(p, steps=v["orbit_steps"], accuracy=Accuracy(v["accuracy"]),
-                              segments=segments, comm=world if world.Get_size() > 1 else None)
+                              segments=segments, comm=world if world.Get_size() > 1 else None,
+                              derivatives=v["orbit_derivatives"], order=v["orbit_order"])
     fil, tau = problem.filament(), problem.tau
     say(f"fila orbit: N={p.N} f={p.f:g} kappa0={p.kappa0:g} beta={p.beta:g}; guess T = {T0:.6f} tau, "
         f"{v['orbit_steps']} steps per period" + (f" in {problem.segments} segments" if problem.segments > 1 else ""))
@@ -83,7 +86,8 @@ def solve_and_report(p, v, options_text, world):
     estimate = None
     if v["orbit_period_rtol"] > 0:
         def problem_at(n):
-            return PeriodicProblem(p, steps=n, accuracy=problem.accuracy, segments=problem.segments, comm=problem.comm)
+            return PeriodicProblem(p, steps=n, accuracy=problem.accuracy, segments=problem.segments, comm=problem.comm,
+                                   derivatives=problem.derivatives, order=problem.order)
         point, info, problem, estimate = refine_in_steps(
             problem_at, point, v["orbit_steps"], v["orbit_period_rtol"], v["orbit_max_steps"], max_it=v["orbit_max_it"],
             monitor=lambda n, T, e: say(f"  {n} steps: T = {T:.9f} tau, error estimate {e:.2e} tau"))

@@ -54,17 +54,18 @@ def correct(problem, base, X_pred, tangent, lam_scale, phase_vector=None, prefix
     n = len(X_pred)
     tol = problem.corrector_tolerances(n)
     try:
-        Xa, info = newton_krylov(H, X_pred, prefix=prefix, tolerances=tol, max_it=max_it,
-                                 jacobian=problem.corrector_jacobian(H, n), comm=comm,
-                                 preconditioner=problem.preconditioner())
+        jacobian = problem.corrector_jacobian(H, n, base, phase_vector, t, lam_scale)
+        Xa, info = newton_krylov(H, X_pred, prefix=prefix, tolerances=tol, max_it=max_it, jacobian=jacobian,
+                                 comm=comm, preconditioner=problem.preconditioner())
         rn = float(np.max(np.abs(H(Xa))))
     except ParameterError as err:           # a wild Newton trial, not a bad option: a failed step
         raise CorrectorFailure(f"corrector: a trial left the parameter's range ({err})") from None
     reason, its = info["reason"], info["iterations"]
     accuracy = problem.accuracy.target
     if reason <= 0 and not rn <= accuracy:       # a line search stalled at the target is still converged
-        raise CorrectorFailure(f"corrector: {info['snes_reason']} after {its} Newton steps, "
-                               f"|H|_inf = {rn:.2e}")
+        failed = getattr(jacobian, "failure", None)
+        raise CorrectorFailure(f"corrector: {info['snes_reason']} after {its} Newton steps, |H|_inf = {rn:.2e}"
+                               + (f"; a Jacobian product failed: {failed}" if failed else ""))
     return Xa, its
 
 

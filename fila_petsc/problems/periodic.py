@@ -11,16 +11,21 @@ grows over one segment only (by about |mu|^(1/M) for a multiplier mu), which kee
 linear on orbits too unstable for single shooting."""
 import numpy as np
 
-from ..integrate.bdf2 import BDF2Integrator, StepFailure, flow_map
+from ..integrate.bdf2 import BDF2Integrator, StepFailure
+from ..integrate.richardson import ORDERS, combine, extrapolated_map
 from ..model.filament import Filament
 from ..model.tau import relaxation_time
 from ..solvers.accuracy import Accuracy
 from ..solvers.differences import CentralDifferenceJacobian, CyclicOperator, ForwardDifferenceJacobian
 from ..solvers.newton import guarded
 from ..solvers.parallel import shared
+from .shooting_tangent import BorderedTangent, SegmentTangent, ShootingTangent
 from .steady import PARAMS
 
 DIFFERENCES = ("forward", "central")
+# Jacobian and monodromy products: tangent-linear steps (no difference of a flow, so none amplified),
+# or differences of the flow (DIFFERENCES for the corrector; central for monodromies)
+DERIVATIVES = ("tangent", "differences")
 SEGMENT_GROWTH = 100.0      # the most a perturbation may grow over one segment: h = 1e-4 stays linear
 
 
@@ -36,39 +41,48 @@ def segments_for(growth, steps, min_steps=5):
 
 
 class Shooting:
-    """The flow of one filament over a duration with a fixed number of steps, times in tau; each call
-    is counted in periods (`counter`: a segment of 1/M period counts 1/M)."""
+    """The flow of one filament over a duration with a fixed number of steps (of the coarsest level for
+    order 4), times in tau; each call is counted in periods (`counter`: a segment of 1/M period counts
+    1/M)."""
 
-    def __init__(self, fil, tau, steps, inner_tol, counter=None, share=1.0):
+    def __init__(self, fil, tau, steps, inner_tol, order=2, counter=None, share=1.0):
         self.fil, self.tau, self.steps, self.inner_tol = fil, tau, int(steps), float(inner_tol)
-        self.counter, self.share = counter, share
+        self.order, self.counter, self.share = order, counter, share
 
     def flow(self, q, duration):
         if self.counter is not None:
             self.counter.maps += self.share
-        return flow_map(self.fil, q, duration * self.tau, self.steps, tol=self.inner_tol)
+        return extrapolated_map(self.fil, q, duration * self.tau, self.steps, self.order, self.inner_tol)
 
 
 class PeriodicProblem:
     kind = "periodic"
 
     def __init__(self, params, param="f", steps=200, accuracy=Accuracy(), differences="forward", segments=1,
-                 comm=None):
+                 comm=None, derivatives="tangent", order=2):
         if param not in PARAMS:
             raise ValueError(f"parameter {param!r}: allowed {PARAMS}")
         if differences not in DIFFERENCES:
             raise ValueError(f"differences {differences!r}: allowed {DIFFERENCES}")
+        if order not in ORDERS:
+            raise ValueError(f"order {order}: allowed {tuple(ORDERS)}")
+        if derivatives not in DERIVATIVES:
+            raise ValueError(f"derivatives {derivatives!r}: allowed {DERIVATIVES}")
         if segments < 1 or steps % segments:
             raise ValueError(f"{segments} segments must divide {steps} steps per period")
         self.params, self.param, self.accuracy = params, param, accuracy
         self.steps, self.segments = int(steps), int(segments)
         # corrector products: forward (one time-T map each) or central (two, O(h^2): unstable orbits)
         self.differences = differences
+        self.derivatives = derivatives
+        # the time-T map: BDF2 (order 2) or its Richardson extrapolation over 1, 2, 4 times the steps
+        self.order = order
         self.tau = relaxation_time(params)
         self.ndof = params.ndof
         self.nu = self.segments * self.ndof + 1
         self.in_norm = np.append(np.ones(self.nu - 1, dtype=bool), False)   # the period is left out
         self.maps = 0.0                  # periods integrated so far (a segment counts 1/M), all ranks'
+        self.tangent_products = 0        # residual-derivative products of tangent steps, this rank's
         # the segments' integrations are spread over comm's ranks (mpi4py), which all run the same solve
         self.comm = comm
 
@@ -80,12 +94,12 @@ class PeriodicProblem:
 
     def period_map(self, fil):
         """The flow over whole periods (steps steps), counted."""
-        return Shooting(fil, self.tau, self.steps, self.accuracy.inner_tol, self)
+        return Shooting(fil, self.tau, self.steps, self.accuracy.inner_tol, self.order, self)
 
     def segment_map(self, fil):
         """The flow over one segment (steps/M steps), counted as 1/M period."""
         M = self.segments
-        return Shooting(fil, self.tau, self.steps // M, self.accuracy.inner_tol, self, 1.0 / M)
+        return Shooting(fil, self.tau, self.steps // M, self.accuracy.inner_tol, self.order, self, 1.0 / M)
 
     # -- stations and chart ----------------------------------------------------------------------
     def stations(self, point):
@@ -151,6 +165,12 @@ class PeriodicProblem:
         self.maps = before + self.comm.allreduce(self.maps - before)
         return out
 
+    def phase_normal(self, base, phase_vector=None):
+        """The phase condition's normal: phase_vector where given, else the unit flow at base."""
+        if phase_vector is not None:
+            return phase_vector
+        return self.flow_normal(self.filament(base["lam"]), base["q"])
+
     def solver_residual(self, fil, base):
         """R about the point `base` inside a PETSc solve: a failed trial gives a huge residual (its reason
         in .last_failure)."""
@@ -161,8 +181,7 @@ class PeriodicProblem:
     def residual_function(self, base, phase_vector=None):
         """R(u, lam) about the point `base`, guarded (continuation correctors); the phase condition normal
         to `phase_vector` where given (the flow vanishes on a Hopf point's trivial orbit)."""
-        stations = self.stations(base)
-        fhat = phase_vector if phase_vector is not None else self.flow_normal(self.filament(base["lam"]), base["q"])
+        stations, fhat = self.stations(base), self.phase_normal(base, phase_vector)
 
         def residual(u, lam):
             fil = self.filament(lam)
@@ -170,7 +189,10 @@ class PeriodicProblem:
                            (ArithmeticError, StepFailure))(u)
         return residual
 
-    def newton_jacobian(self, residual):
+    def newton_jacobian(self, fil, base, residual):
+        """The Jacobian context of the orbit solve's residual about `base` (solver_residual)."""
+        if self.derivatives == "tangent":
+            return ShootingTangent(self, fil, self.stations(base), self.flow_normal(fil, base["q"]))
         return ForwardDifferenceJacobian(residual, self.accuracy.orbit().fd_step)
 
     def preconditioner(self):
@@ -193,8 +215,13 @@ class PeriodicProblem:
     def corrector_tolerances(self, n):
         return self.accuracy.corrector(n, "periodic", self.differences)
 
-    def corrector_jacobian(self, H, n):
+    def corrector_jacobian(self, H, n, base, phase_vector, border, lam_scale):
+        """The Jacobian context of the corrector's H(X) = [G(u, s lam_scale); border . (X - X_pred)], G the
+        residual_function(base, phase_vector)."""
         h = self.corrector_tolerances(n).fd_step
+        if self.derivatives == "tangent":
+            return BorderedTangent(self, H, self.stations(base), self.phase_normal(base, phase_vector),
+                                   border, lam_scale, h)
         if self.differences == "forward":
             return ForwardDifferenceJacobian(H, h)
         return CentralDifferenceJacobian(H, h)
@@ -202,6 +229,8 @@ class PeriodicProblem:
     def segment_monodromies(self, fil, point, h):
         """Shell-ready contexts for D Phi_{T/M} at each station, from the chart at b_j to the chart at
         b_{j+1} (central differences of step h, two segment maps per product)."""
+        if self.derivatives == "tangent":
+            return [SegmentTangent(self, fil, point, j) for j in range(self.segments)]
         b, M, T = self.stations(point), self.segments, point["T"]
         seg = self.segment_map(fil)
         out = []
@@ -242,17 +271,24 @@ class PeriodicProblem:
 
     def one_period(self, fil, point):
         """States over one period (steps + 1, N, 4), each segment integrated from its station as the
-        shooting map does, and the mean of the curvature energy (K_B/L)."""
-        T, M = point["T"], self.segments
+        shooting map does (order 4: each frame the extrapolation of the levels' states at its time), and
+        the mean of the curvature energy (K_B/L)."""
+        T, n = point["T"], self.steps // self.segments
         states = []
         for b in self.stations(point):
-            integ = BDF2Integrator(fil, T * self.tau / self.steps, tol=self.accuracy.inner_tol)
-            integ.start(b)
-            states.append(integ.q)
-            for _ in range(self.steps // M):
-                states.append(integ.step())
-            states.pop()                 # the segment's end is the next station's start
-        states.append(integ.q)
+            levels = []
+            for k, _ in ORDERS[self.order]:
+                integ = BDF2Integrator(fil, T * self.tau / (k * self.steps), tol=self.accuracy.inner_tol)
+                integ.start(b)
+                frames = [integ.q]
+                for i in range(k * n):
+                    q = integ.step()
+                    if (i + 1) % k == 0:
+                        frames.append(q)
+                levels.append(frames)
+            segment = [combine(fil, [lv[i] for lv in levels], self.order)[0] for i in range(n + 1)]
+            states.extend(segment[:-1])          # the segment's end is the next station's start
+        states.append(segment[-1])
         energy = np.mean([fil.curvature_energy(s) for s in states[:-1]])   # periodic: the rectangle rule
         return np.array(states), float(energy)
 

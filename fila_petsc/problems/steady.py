@@ -67,7 +67,8 @@ class SteadyProblem:
     def corrector_tolerances(self, n):
         return self.accuracy.corrector(n, "steady")
 
-    def corrector_jacobian(self, H, n):
+    def corrector_jacobian(self, H, n, base=None, phase_vector=None, border=None, lam_scale=None):
+        """Differences of H; the bordering (used by the periodic problem's tangent products) is not needed."""
         return CentralDifferenceJacobian(H, self.corrector_tolerances(n).fd_step)
 
     def jacobian_operator(self, fil, q, h):

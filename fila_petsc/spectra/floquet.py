@@ -1,7 +1,7 @@
 """Floquet multipliers of a periodic orbit: eigenvalues of the monodromy matrix D Phi_T(x0).
 
-The monodromy is the PeriodicProblem's operator (central differences in the chart at x0, two time-T
-maps per product). SLEPc Krylov-Schur returns the largest |mu| (prefix eps_ as for steady spectra); the
+The monodromy is the PeriodicProblem's operator (tangent-linear products, or central differences in the
+chart at x0). SLEPc Krylov-Schur returns the largest |mu| (prefix eps_ as for steady spectra); the
 dense path builds every column (spread over MPI ranks) for LAPACK. Exponents are log(mu)/T in 1/tau.
 One multiplier is 1 (the flow direction); the isotropic case has a second for orbits that are not
 rotating waves (the problem's symmetry_directions)."""
@@ -37,6 +37,7 @@ def multipliers(problem, point, h=1e-4, nev=6, method="slepc", prefix="", comm=N
         want = nev if M == 1 else M * (nev + 2)
         lam, W, info = eigensolve(op, want, "magnitude", tol=problem.accuracy.floquet_eigen_tol, prefix=prefix)
         op.destroy()
+        failed_tangent(ctx.blocks if M > 1 else [ctx])
         if M > 1:
             info["segment_growth"] = ctx.largest_growth
             mu, V = roots_to_multipliers(lam, W, M, n)
@@ -50,12 +51,20 @@ def multipliers(problem, point, h=1e-4, nev=6, method="slepc", prefix="", comm=N
             mu, V = lam, W
     else:
         eye = np.eye(n)
-        blocks = [dense_jacobian(lambda j, c=c: c.apply(eye[j]), n, column_comm)
-                  for c in problem.segment_monodromies(fil, point, h)]
+        contexts = problem.segment_monodromies(fil, point, h)
+        blocks = [dense_jacobian(lambda j, c=c: c.apply(eye[j]), n, column_comm) for c in contexts]
+        failed_tangent(contexts)
         mu, V = product_eigenvalues(blocks)
         info = {}
     info.update(method=method, wall_s=time.perf_counter() - t0, time_maps=problem.maps - maps0)
     return mu, V, info
+
+
+def failed_tangent(contexts):
+    """Raise NotResolved with the reason where a tangent-linear product failed (it gave NaN)."""
+    for c in contexts:
+        if getattr(c, "failure", None):
+            raise NotResolved(f"a monodromy product failed: {c.failure}")
 
 
 def product_eigenvalues(blocks):

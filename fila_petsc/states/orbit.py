@@ -102,12 +102,15 @@ def _solve_orbit(problem, q0, T0, lam, prefix, max_it, monitor, comm, stations):
         if it == max_it:
             break
         R = problem.solver_residual(fil, point)
-        Xa, step = newton_krylov(R, X0, prefix=prefix, tolerances=tol, max_it=1, jacobian=problem.newton_jacobian(R),
-                                 comm=comm, preconditioner=problem.preconditioner())
+        jacobian = problem.newton_jacobian(fil, point, R)
+        Xa, step = newton_krylov(R, X0, prefix=prefix, tolerances=tol, max_it=1, jacobian=jacobian, comm=comm,
+                                 preconditioner=problem.preconditioner())
         info["linear_iterations"] += step["linear_iterations"]
         info["snes_reason"], info["ksp_reason"] = step["snes_reason"], step["ksp_reason"]
         if step["reason"] < 0 and not step["max_it_reached"]:
             last = f"; last failed trial: {R.last_failure}" if R.last_failure else ""
+            if getattr(jacobian, "failure", None):
+                last += f"; a Jacobian product failed: {jacobian.failure}"
             raise SolveFailure(f"orbit Newton step {it + 1} failed: {info['snes_reason']}, KSP "
                                f"{info['ksp_reason']}, |R|_inf = {rn:.3e} rad (asked {tol.atol:g}){last}")
         point = problem.point_from(point, Xa, lam)

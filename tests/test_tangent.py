@@ -1,0 +1,103 @@
+"""Tangent-linear derivatives of the discrete flow and of the shooting residual against differences of
+the maps themselves (fourth order, converged in their step), 3D and planar."""
+import numpy as np
+import pytest
+
+from fila_petsc.integrate.bdf2 import BDF2Integrator, flow_map
+from fila_petsc.integrate.richardson import ExtrapolatedFlow, extrapolated_map
+from fila_petsc.integrate.tangent import RecordedFlow, TangentFailure
+from fila_petsc.model.filament import Filament
+from fila_petsc.model.params import FilamentParams
+from fila_petsc.problems.periodic import PeriodicProblem
+from fila_petsc.solvers.differences import CentralDifferenceJacobian
+
+STEPS, DURATION = 50, 0.05     # tau
+
+
+def fourth_order(fun, h):
+    return (8 * (fun(h) - fun(-h)) - (fun(2 * h) - fun(-2 * h))) / (12 * h)
+
+
+def moving_state(fil, tau, seed=1):
+    """A state of the driven filament after 0.6 tau from a perturbed upright one (moving, not steady)."""
+    q = fil.perturb(fil.upright(), 1e-2 * np.random.default_rng(seed).standard_normal(fil.ndof))
+    integ = BDF2Integrator(fil, 0.002 * tau)
+    integ.start(q)
+    for _ in range(300):
+        integ.step()
+    return integ.q
+
+
+@pytest.fixture(scope="module", params=[(0.0, False), (3 * np.pi / 4, False), (0.0, True)],
+                ids=["3d", "3d-curved", "planar"])
+def flow(request):
+    kappa0, planar = request.param
+    problem = PeriodicProblem(FilamentParams(f=40.0, kappa0=kappa0, planar=planar), steps=STEPS)
+    fil = problem.filament()
+    q0 = moving_state(fil, problem.tau)
+    dt = DURATION * problem.tau / STEPS
+    return fil, q0, dt, RecordedFlow(fil, q0, dt, STEPS, tol=1e-13)
+
+
+def test_flow_tangent_matches_differences_of_the_map(flow):
+    fil, q0, dt, rec = flow
+    v = np.random.default_rng(2).standard_normal(fil.ndof)
+    dw0 = np.vstack([np.zeros(3), fil.rotation_vectors(v)])
+    d = rec.apply(dw0)
+    d = d[1:, 1] if fil.p.planar else d[1:].ravel()
+    ref = fourth_order(lambda h: fil.difference(flow_map(fil, fil.perturb(q0, h * v), dt * STEPS, STEPS, tol=1e-13),
+                                                rec.q), 1e-3)
+    assert np.linalg.norm(d - ref) < 1e-8 * np.linalg.norm(ref)      # measured 2e-11 .. 2e-10
+    assert rec.products > 0
+
+
+def test_step_derivative_matches_differences_of_the_map(flow):
+    fil, q0, dt, rec = flow
+    d = rec.apply(np.zeros((fil.p.N, 3)), ddt=dt)
+    d = d[1:, 1] if fil.p.planar else d[1:].ravel()
+    ref = fourth_order(lambda e: fil.difference(flow_map(fil, q0, (1 + e) * dt * STEPS, STEPS, tol=1e-13), rec.q),
+                       5e-3)
+    assert np.linalg.norm(d - ref) < 1e-7 * np.linalg.norm(ref)      # measured 1e-10
+
+
+def test_unreachable_tolerance_is_a_tangent_failure(flow):
+    fil, q0, dt, _ = flow
+    rec = RecordedFlow(fil, q0, dt, 3, rtol=1e-16, max_products=5)
+    with pytest.raises(TangentFailure, match="tangent of step 1: GMRES"):
+        rec.apply(np.vstack([np.zeros(3), np.ones((fil.p.N - 1, 3))]))
+
+
+def test_extrapolated_flow_tangent_matches_differences_of_its_map(flow):
+    """Order 4: the derivative of the chart combination of three levels."""
+    fil, q0, dt, _ = flow
+    steps = 12
+    rec = ExtrapolatedFlow(fil, q0, dt * STEPS / steps, steps, 4, tol=1e-13)
+    v = np.random.default_rng(4).standard_normal(fil.ndof)
+    d = rec.apply(np.vstack([np.zeros(3), fil.rotation_vectors(v)]), ddt=0.3 * dt)
+    d = d[1:, 1] if fil.p.planar else d[1:].ravel()
+
+    def moved(h):
+        end = extrapolated_map(fil, fil.perturb(q0, h * v), (1 + 0.3 * h * steps / STEPS) * dt * STEPS, steps, 4, 1e-13)
+        return fil.difference(end, rec.q)
+    ref = fourth_order(moved, 1e-3)
+    assert np.linalg.norm(d - ref) < 1e-8 * np.linalg.norm(ref)
+
+
+@pytest.mark.parametrize("segments", [1, 4])
+def test_shooting_jacobian_matches_differences_of_the_residual(segments):
+    """The chart derivatives, the period column and the phase row, away from the base (X != 0)."""
+    problem = PeriodicProblem(FilamentParams(f=40.0), steps=40, segments=segments)
+    fil = problem.filament()
+    rng = np.random.default_rng(3)
+    point = problem.with_stations({"q": moving_state(fil, problem.tau), "T": 0.1, "lam": 40.0})
+    stations, fhat = problem.stations(point), problem.flow_normal(fil, point["q"])
+    X = np.append(1e-3 * rng.standard_normal(problem.nu - 1), 0.1)
+
+    def residual(Y):
+        return problem.shooting_residual(fil, stations, fhat, Y)
+    tangent = problem.newton_jacobian(fil, point, residual)
+    tangent.set_base(X)
+    ref = CentralDifferenceJacobian(residual, 1e-3, order=4)
+    ref.set_base(X)
+    V = rng.standard_normal(problem.nu)
+    assert np.linalg.norm(tangent.apply(V) - ref.apply(V)) < 1e-8 * np.linalg.norm(ref.apply(V))  # 1e-10
