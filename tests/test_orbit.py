@@ -114,14 +114,15 @@ def test_multiple_shooting_resolves_an_orbit_too_unstable_for_single_shooting(tm
     run_fila("ivp", "-fil_planar", "-fil_kappa0", 3 * np.pi / 4, "-fil_f", 40, "-ivp_t_final", 10, "-o", ivp,
              "-quiet", check=0)
     run_fila("orbit", "-fil_kappa0", 3 * np.pi / 4, "-fil_f", 40, "-fil_planar", "false", "-orbit_init_file", ivp,
-             "-orbit_steps", 80, "-orbit_segments", 8, "-floquet_method", "both", "-floquet_fd_step", 1e-5,
+             "-orbit_steps", 80, "-orbit_segments", 8, "-floquet_method", "both",
              "-eps_nev", 4, "-summary", tmp_path / "o.json", "-quiet", check=0)
     s = json.loads((tmp_path / "o.json").read_text())
     assert s["converged"] and not s["stable"]
     mu, md = multipliers(s), multipliers(s, "dense_floquet_multipliers")
-    assert abs(md[0]) > 1e8 and abs(mu[0] - md[0]) < 0.05 * abs(md[0])
+    # tangent-linear products: the two paths agree to 1e-6 relative (differences of the map: 5e-3)
+    assert abs(md[0]) > 1e8 and abs(mu[0] - md[0]) < 1e-6 * abs(md[0])
     for z in md[1:4]:                                # 1e2, the unit multiplier and 0.17: resolved beside 1e10
-        assert np.min(np.abs(mu - z)) < 0.01 * abs(z)
+        assert np.min(np.abs(mu - z)) < 1e-6 * abs(z)
     assert np.min(np.abs(mu - 1)) < 1e-3 and s["unit_multipliers"] == 1
 
 
@@ -144,14 +145,19 @@ def test_period_error_estimate_predicts_the_error(whirling):
     assert abs(s["period_extrapolated"] - reference) < 0.1 * s["period_error_estimate"]
 
 
-def test_multiple_shooting_says_when_its_products_are_not_linear(tmp_path):
+def test_multiple_shooting_says_when_its_difference_products_are_not_linear(tmp_path):
     # one segment of the in-plane beating in 3D at (3 pi/4, 1, 40) grows a perturbation ~1e4-fold: from the
-    # default difference step 1e-4 the products leave the linear range, and the rings of roots of the
-    # cyclic operator disagree; that is reported, not returned as multipliers
+    # default difference step 1e-4 the differences of the map leave the linear range, and the rings of roots
+    # of the cyclic operator disagree; that is reported, not returned as multipliers. The tangent-linear
+    # products (the default) have no such range: the same orbit's multipliers are resolved
     ivp = tmp_path / "planar.h5"
     run_fila("ivp", "-fil_planar", "-fil_kappa0", 3 * np.pi / 4, "-fil_f", 40, "-ivp_t_final", 10, "-o", ivp,
              "-quiet", check=0)
-    res = run_fila("orbit", "-fil_kappa0", 3 * np.pi / 4, "-fil_f", 40, "-fil_planar", "false", "-orbit_init_file", ivp,
-                   "-orbit_steps", 80, "-orbit_segments", 0, "-floquet_method", "slepc", "-eps_nev", 4)
+    common = ["-fil_kappa0", 3 * np.pi / 4, "-fil_f", 40, "-fil_planar", "false", "-orbit_init_file", ivp,
+              "-orbit_steps", 80, "-orbit_segments", 0, "-floquet_method", "slepc", "-eps_nev", 4]
+    res = run_fila("orbit", *common, "-orbit_derivatives", "differences")
     assert "8 segment(s)" in res.stdout                         # chosen from the guess's growth (~1e11)
     assert res.returncode == 1 and "segment monodromies are not linear" in res.stderr, res.stderr
+    run_fila("orbit", *common, "-summary", tmp_path / "t.json", "-quiet", check=0)
+    s = json.loads((tmp_path / "t.json").read_text())
+    assert s["converged"] and not s["stable"] and abs(multipliers(s)[0]) > 1e8

@@ -26,7 +26,8 @@ ORBIT_OPTIONS = [
     Opt("orbit_max_it", int, 25, "-", ">= 1", "Newton steps"),
     Opt("orbit_period_rtol", float, 0.0, "-", "[0, 0.01]",
         "0: the orbit at -orbit_steps; else the steps are doubled until the Richardson estimate of the "
-        "period's error (order 2) is at most this times T, and the estimate is reported"),
+        "period's error (of the map's order, -orbit_order) is at most this times T, and the estimate is "
+        "reported"),
     Opt("orbit_max_steps", int, 6400, "-", ">= 10", "the most steps per period -orbit_period_rtol may use"),
     ACCURACY_OPTION,
     ORDER_OPTION,
@@ -98,13 +99,14 @@ def solve_and_report(p, v, options_text, world):
                "relative_residual": info["relative_residual"], "period": T, "frequency": 1 / T,
                "mean_bending_energy": energy, "newton_iterations": info["iterations"],
                "time_maps": info["time_maps"], "orbit_wall_s": orbit_wall, "tau": tau,
+               "steps": problem.steps, "segments": problem.segments, "map_order": problem.order,
+               "derivatives": problem.derivatives,
                "params": p.as_dict(), "versions": versions(),
                "units": {"period": "tau", "frequency": "1/tau", "residual": "rad", "floquet_exponents": "1/tau",
                          "mean_bending_energy": "K_B/L", "orbit_wall_s": "s"}}
     if estimate is not None:
         summary.update(period_error_estimate=estimate["period_error"],
-                       period_extrapolated=estimate["period_extrapolated"], steps=estimate["steps"],
-                       periods_by_steps=estimate["periods"])
+                       period_extrapolated=estimate["period_extrapolated"], periods_by_steps=estimate["periods"])
         summary["units"].update(period_error_estimate="tau", period_extrapolated="tau")
     data = {"q": q, "orbit_q": states}
     if problem.segments > 1:

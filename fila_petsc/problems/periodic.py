@@ -82,7 +82,6 @@ class PeriodicProblem:
         self.nu = self.segments * self.ndof + 1
         self.in_norm = np.append(np.ones(self.nu - 1, dtype=bool), False)   # the period is left out
         self.maps = 0.0                  # periods integrated so far (a segment counts 1/M), all ranks'
-        self.tangent_products = 0        # residual-derivative products of tangent steps, this rank's
         # the segments' integrations are spread over comm's ranks (mpi4py), which all run the same solve
         self.comm = comm
 

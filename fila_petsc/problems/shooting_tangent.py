@@ -41,12 +41,8 @@ class SegmentFlows:
         return self.problem.over_segments(lambda j: self.record_one(j, x[j], T))
 
     def tangent(self, j, dw, dT):
-        p = self.problem
-        flow = self.flows[j]
-        before = flow.products
-        out = flow.apply(dw, dT * p.tau / p.steps)
-        p.tangent_products += flow.products - before
-        return out
+        """The lab rotations of segment j's end along lab rotations dw of its start and dT of the period."""
+        return self.flows[j].apply(dw, dT * self.problem.tau / self.problem.steps)
 
 
 class ShootingTangent:

@@ -1,0 +1,97 @@
+#!/usr/bin/env python3
+"""The orbit engine, old and new side by side, in one run: period and leading-multiplier error against
+wall time (orbit solve, six multipliers by SLEPc) for BDF2 with difference products (the old engine),
+BDF2 with tangent-linear products, and the order-4 map with either.
+
+Cases (N = 20, rpy-wall): whirling (0, 1, 40) in 3D and planar beating (0, 1, 40) in the planar model.
+Reference: the order-4 map at the finest coarse step count and the one below, extrapolated at order 4
+(T + (T - T_coarser) / 15). Each configuration is solved from the same IVP-converged guess; wall
+times are medians of --repeat runs. Usage: scripts/bench_orbit_engine.py [--json F] [--repeat 3]
+"""
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+from fila_petsc.model.params import FilamentParams
+from fila_petsc.problems.periodic import PeriodicProblem
+from fila_petsc.solvers.accuracy import Accuracy
+from fila_petsc.spectra.floquet import multipliers
+from fila_petsc.states.guess import initial_guess
+from fila_petsc.states.orbit import solve_orbit
+
+CASES = {
+    "whirling (0, 1, 40), 3D": FilamentParams(f=40),
+    "planar beating (0, 1, 40), planar model": FilamentParams(f=40, planar=True),
+}
+# (order, derivatives, coarse steps per period)
+CONFIGS = ([(2, "differences", n) for n in (200, 400, 800)] + [(2, "tangent", 200)]
+           + [(4, d, n) for d in ("tangent", "differences") for n in (25, 50, 100)])
+REFERENCE = (4, "tangent", (100, 200))
+
+
+def ivp_guess(p, workdir):
+    path = os.path.join(workdir, "ivp.h5")
+    cmd = [sys.executable, "-m", "fila_petsc", "ivp", "-fil_f", p.f, "-fil_planar", str(p.planar).lower(),
+           "-ivp_t_final", 6, "-ivp_dt", 0.002, "-ivp_output_dt", 0.005, "-quiet", "-o", path]
+    subprocess.run([str(c) for c in cmd], check=True)
+    return initial_guess(path, p.N, 0.0)
+
+
+def leading(mu):
+    nontrivial = [z for z in mu if abs(z - 1) > 1e-3]
+    return complex(max(nontrivial, key=abs))
+
+
+def solve(p, q, T, order, derivatives, steps, accuracy=1e-11):
+    problem = PeriodicProblem(p, steps=steps, accuracy=Accuracy(accuracy), derivatives=derivatives, order=order)
+    t0 = time.perf_counter()
+    point, info = solve_orbit(problem, q, T)
+    t1 = time.perf_counter()
+    mu, _, _ = multipliers(problem, point, nev=6)
+    t2 = time.perf_counter()
+    return point, {"order": order, "derivatives": derivatives, "steps": steps, "period": point["T"],
+                   "leading_multiplier": [leading(mu).real, leading(mu).imag],
+                   "trivial_error": float(min(abs(z - 1) for z in mu)), "orbit_s": t1 - t0, "floquet_s": t2 - t1,
+                   "newton": info["iterations"], "time_maps": info["time_maps"]}
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--json", help="write the rows here")
+    ap.add_argument("--repeat", type=int, default=3)
+    args = ap.parse_args()
+    out = {}
+    with tempfile.TemporaryDirectory() as workdir:
+        for name, p in CASES.items():
+            q, T = ivp_guess(p, workdir)
+            point, _ = solve_orbit(PeriodicProblem(p, steps=200), q, T)      # a common converged guess
+            q, T = point["q"], point["T"]
+            ref = [solve(p, q, T, REFERENCE[0], REFERENCE[1], n)[1] for n in REFERENCE[2]]
+            T_ref = ref[1]["period"] + (ref[1]["period"] - ref[0]["period"]) / 15
+            mu_ref = complex(*ref[1]["leading_multiplier"])
+            rows = []
+            for order, derivatives, steps in CONFIGS:
+                runs = [solve(p, q, T, order, derivatives, steps)[1] for _ in range(args.repeat)]
+                row = dict(runs[0], orbit_s=float(np.median([r["orbit_s"] for r in runs])),
+                           floquet_s=float(np.median([r["floquet_s"] for r in runs])))
+                row["period_error"] = abs(row["period"] - T_ref) / T_ref
+                row["multiplier_error"] = abs(complex(*row["leading_multiplier"]) - mu_ref) / abs(mu_ref)
+                rows.append(row)
+                print(f"{name}: order {order} {derivatives:11s} n={steps:4d}: period error {row['period_error']:.2e}, "
+                      f"multiplier error {row['multiplier_error']:.2e}, trivial {row['trivial_error']:.1e}, "
+                      f"orbit {row['orbit_s']:.1f} s, Floquet {row['floquet_s']:.1f} s", flush=True)
+            out[name] = {"reference_period": T_ref, "reference_multiplier": [mu_ref.real, mu_ref.imag],
+                         "rows": rows}
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump({"units": {"period": "tau", "orbit_s": "s", "floquet_s": "s"}, "cases": out}, fh, indent=1)
+
+
+if __name__ == "__main__":
+    main()
