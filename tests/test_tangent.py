@@ -6,7 +6,6 @@ import pytest
 from fila_petsc.integrate.bdf2 import BDF2Integrator, flow_map
 from fila_petsc.integrate.richardson import ExtrapolatedFlow, extrapolated_map
 from fila_petsc.integrate.tangent import RecordedFlow, TangentFailure
-from fila_petsc.model.filament import Filament
 from fila_petsc.model.params import FilamentParams
 from fila_petsc.problems.periodic import PeriodicProblem
 from fila_petsc.solvers.differences import CentralDifferenceJacobian

@@ -218,9 +218,9 @@ class PeriodicProblem:
         """The Jacobian context of the corrector's H(X) = [G(u, s lam_scale); border . (X - X_pred)], G the
         residual_function(base, phase_vector)."""
         h = self.corrector_tolerances(n).fd_step
-        if self.derivatives == "tangent":
-            return BorderedTangent(self, H, self.stations(base), self.phase_normal(base, phase_vector),
-                                   border, lam_scale, h)
+        if self.derivatives == "tangent":            # the parameter's column by central differences
+            return BorderedTangent(self, H, self.stations(base), self.phase_normal(base, phase_vector), border,
+                                   lam_scale, self.accuracy.corrector(n, "periodic", "central").fd_step)
         if self.differences == "forward":
             return ForwardDifferenceJacobian(H, h)
         return CentralDifferenceJacobian(H, h)

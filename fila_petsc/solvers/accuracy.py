@@ -8,6 +8,9 @@ finite-difference steps and inner tolerances. The rule, in one place (and in `fi
   sqrt(A/100) (one time-T map per product, round-off A/100); GMRES to 1e-6 relative.
 - continuation correctors: |H|_2 <= A sqrt(n) (|H|_inf ~ A); GMRES to 1e-8; difference steps 1e-6
   (steady, central), sqrt(A/100) (periodic, forward) or (A/100)^(1/3) (periodic, central).
+- every GMRES also stops once its residual is below a tenth of its Newton target: a smaller one cannot
+  change whether the next Newton point converges, and asking for it ran GMRES into its products' noise
+  floor (to max_it) on the last Newton step of a corrector near a Hopf point.
 - eigensolvers: steady spectra to 1e-12 relative (4th-order products of round-off ~1e-12), Floquet
   multipliers to 1e-10 absolute (products carry ~ (A/100)/h + h^2 of difference noise).
 """
@@ -22,10 +25,14 @@ RANGE_TEXT = "(0, 1e-3]"
 @dataclass(frozen=True)
 class Tolerances:
     """What one Newton-Krylov solve is asked: stop at |F| <= atol; difference step fd_step (the state's
-    units); GMRES relative tolerance ksp_rtol."""
+    units); GMRES relative tolerance ksp_rtol, and absolute ksp_atol = atol / 10."""
     atol: float
     fd_step: float
     ksp_rtol: float
+
+    @property
+    def ksp_atol(self):
+        return self.atol / 10
 
 
 class AccuracyError(ValueError):

@@ -70,7 +70,7 @@ def newton_krylov(residual, x0, *, prefix, tolerances, max_it, jacobian, comm=No
         ksp.getPC().setType("python")
         ksp.getPC().setPythonContext(ShellPreconditioner(preconditioner))
         ksp.setPCSide(PETSc.PC.Side.RIGHT)
-    ksp.setTolerances(rtol=tolerances.ksp_rtol, max_it=10 * n)
+    ksp.setTolerances(rtol=tolerances.ksp_rtol, atol=tolerances.ksp_atol, max_it=10 * n)
     if monitor:
         snes.setMonitor(lambda s, it, fn: monitor(it, fn))
     snes.setFromOptions()
