@@ -701,7 +701,6 @@ static void moved_inputs(const step_t *S, const step_dir_t *D, double e, step_t 
 
 typedef struct {
     const step_t *S;
-    const step_dir_t *D;        /* NULL: derivatives in z only */
     const double *z;
     double *zp, *rp, *rm, *q, *buf;
     work_t w;
@@ -752,7 +751,7 @@ static int tangent_solve(const step_t *S, const step_dir_t *D, const double *z, 
 {
     const fil_t *F = S->F;
     int n = F->n, N = F->N, m = maxit < 60 ? maxit : 60;
-    tangent_ctx c = {S, D, z};
+    tangent_ctx c = {S, z};
     double *base = wk_alloc(&c.w, F);
     size_t need = 4*(size_t)n + 4*N + (10*N + F->nu) + (size_t)(m + 1)*n + (size_t)(m + 1)*m + 3*(m + 1) + n;
     double *mem = malloc(need*sizeof(double));

@@ -127,9 +127,10 @@ def test_periodic_branch_from_a_hopf_point_in_segments(tmp_path):
 
 
 def test_bifurcations_are_not_located_among_unresolved_multipliers(tmp_path):
-    # asymmetric in-plane beating at (3 pi/4, 1, 40) is an orbit of the 3D model whose off-plane multipliers
-    # are so large that perturbations of the difference step grow out of the linear range in one period:
-    # the multipliers are then meaningless, and changes of their count must not become special points
+    # asymmetric in-plane beating at (3 pi/4, 1, 40) is an orbit of the 3D model whose off-plane multiplier
+    # (~1e10) swamps, in single shooting, the multipliers near the unit circle (and perturbations of a
+    # difference step grow out of the linear range in one period): changes of their count must not become
+    # special points
     ivp = tmp_path / "planar.h5"
     run_fila("ivp", "-fil_planar", "-fil_kappa0", K3, "-fil_f", 40, "-ivp_t_final", 10, "-o", ivp, "-quiet",
              check=0)
@@ -139,14 +140,17 @@ def test_bifurcations_are_not_located_among_unresolved_multipliers(tmp_path):
     _, params, pts, sp = read_branch(out)
     assert sp == [] and not any(p["spectrum_resolved"] for p in pts)
     assert all(p["n_unstable"] > 0 for p in pts)
-    # independent of the guard: a 100 times smaller step gives far larger multipliers (not converged in it)
+    assert np.abs(pts[0]["eigenvalues"]).max() > 1e9          # tangent products: above what resolves 1
+    # independent of the guard: differences of the map are not linear there, a 100 times smaller step
+    # gives far larger multipliers (not converged in it)
     from fila_petsc.model.params import FilamentParams
     from fila_petsc.problems.periodic import PeriodicProblem
     from fila_petsc.spectra.floquet import multipliers
     prm = FilamentParams(kappa0=K3, f=float(pts[0]["lam"]))
     point = {"q": pts[0]["q"], "T": float(pts[0]["T"]), "lam": prm.f}
-    mu, _, _ = multipliers(PeriodicProblem(prm, steps=100), point, h=1e-6, nev=4)
-    assert np.abs(mu).max() > 10 * np.abs(pts[0]["eigenvalues"]).max()
+    problem = PeriodicProblem(prm, steps=100, derivatives="differences")
+    big = [np.abs(multipliers(problem, point, h=h, nev=4)[0]).max() for h in (1e-4, 1e-6)]
+    assert big[1] > 10 * big[0]
 
 
 def test_bad_continuation_input():

@@ -10,6 +10,9 @@ from ..spectra.floquet import multipliers, split_trivial
 from ..spectra.steady import rightmost
 
 MAX_GROWN_PERTURBATION = 0.1         # rad: monodromy products beyond it are not linear
+# tangent-linear products carry ~1e-10 of their input's size, so single shooting's multipliers near the
+# unit circle (where bifurcations are detected) carry ~1e-10 |mu_max|: at most 1e-4 is accepted
+LARGEST_RESOLVED_MULTIPLIER = 1e6
 
 
 def steady_bifurcation(values, turned_back, change):
@@ -79,12 +82,17 @@ class PeriodicBranch:
         return int(np.sum(np.abs(self.nontrivial(values, point)) > 1))
 
     def resolved(self, values):
-        """Whether the monodromy products stayed linear: a perturbation of fd_step grows to fd_step |mu|
-        over a period, and beyond ~0.1 rad the difference quotients see the nonlinear map, so that every
-        multiplier is wrong (they grow as fd_step falls). Multiple shooting: whether the rings of roots
-        of the block-cyclic operator agreed (they part when a segment's products leave the linear range)."""
+        """Whether the multipliers near the unit circle are worth detecting bifurcations by. Multiple
+        shooting: whether the rings of roots of the block-cyclic operator agreed (they part when a
+        segment's products are not linear). Single shooting with tangent-linear products: whether the
+        largest multiplier is at most LARGEST_RESOLVED_MULTIPLIER; with differences of the map, whether
+        the products stayed linear: a perturbation of fd_step grows to fd_step |mu| over a period, and
+        beyond ~0.1 rad the difference quotients see the nonlinear map, so that every multiplier is
+        wrong (they grow as fd_step falls)."""
         if self.problem.segments > 1:                # the multipliers' rings of roots tell
             return self.rings_agree and len(values) > 0
+        if self.problem.derivatives == "tangent":
+            return bool(np.max(np.abs(values)) <= LARGEST_RESOLVED_MULTIPLIER)
         return bool(np.max(np.abs(values)) * self.fd_step <= MAX_GROWN_PERTURBATION)
 
     def bifurcation_type(self, values, point, turned_back, change):
