@@ -17,6 +17,8 @@
 # The environment is $FILA_VENV (default .venv). An existing one is reused when nothing is asked or when
 # it was made by the route asked (and, for pip, imports the pinned versions); otherwise it is rebuilt,
 # and bootstrap says why. FILA_LINK=DIR also links DIR/fila to the environment's fila (e.g. ~/.local/bin).
+# Making the environment also installs ffmpeg (MP4 animations) with apt-get where allowed (FILA_APT=0:
+# never); without it, animations are GIF.
 set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 venv=${FILA_VENV:-$root/.venv}
@@ -58,6 +60,28 @@ apt_install() {   # quiet unless it fails
     tail -n 20 "$out" >&2; rm -f "$out"; return 1
   fi
   rm -f "$out"
+}
+
+# `fila plot animation` writes MP4 through ffmpeg, else a GIF: ffmpeg is installed with apt-get when the
+# environment is made (any route) where that is allowed, and its absence is never fatal. Non-root only
+# with passwordless sudo: an optional package must not stop an unattended set-up at a password prompt.
+ffmpeg_for_animations() {
+  local why
+  if command -v ffmpeg >/dev/null 2>&1; then return; fi
+  if [ "${FILA_APT:-1}" = 0 ]; then
+    why="FILA_APT=0: not installed"
+  elif ! command -v apt-get >/dev/null 2>&1; then
+    why="no apt-get here"
+  elif [ "$(id -u)" != 0 ] && ! sudo -n true 2>/dev/null; then
+    why="neither root nor passwordless sudo"
+  else
+    say "installing ffmpeg with apt-get (MP4 animations)"
+    if apt_install ffmpeg && command -v ffmpeg >/dev/null 2>&1; then
+      say "ffmpeg $(ffmpeg -version | awk 'NR == 1 {print $3}') installed"; return
+    fi
+    why="apt-get install ffmpeg failed (above)"
+  fi
+  say "no ffmpeg ($why): fila plot animation writes GIF instead of MP4; apt-get install ffmpeg for MP4"
 }
 
 # ---- which route is asked, and which made the existing environment ----
@@ -281,6 +305,7 @@ echo "$route" > "$venv/.fila_route"
   || die "installing fila_petsc into $venv failed (pip install -e $root)"
 stack_ok "$venv/bin/python" || die "the environment $venv cannot import the PETSc stack"
 echo "$source" > "$venv/.fila_source"; touch "$venv/.fila_stamp"
+ffmpeg_for_animations
 if [ -n "${FILA_LINK:-}" ]; then
   mkdir -p "$FILA_LINK" && ln -sfn "$venv/bin/fila" "$FILA_LINK/fila" || die "cannot link $FILA_LINK/fila"
   case ":$PATH:" in
