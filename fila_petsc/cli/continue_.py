@@ -19,6 +19,7 @@ from ..continuation.switching import BranchSwitchError, branch_switch, hopf_orbi
 from ..io.branch_file import BranchWriter, read_branch, stored_fingerprint
 from ..io.hdf5 import StateFileError
 from ..io.identity import IdentityMismatch, check, fingerprint, solver_options
+from ..io.xdmf import write_xdmf
 from ..petsc_env import petsc
 from ..problems.periodic import PeriodicProblem
 from ..problems.steady import PARAMS, SteadyProblem
@@ -29,7 +30,7 @@ from ..states.orbit import solve_orbit
 from ..states.steady import solve_steady, steady_from_rest
 from .checks import state_file
 from .farm import BUSY, Farm
-from .options import ACCURACY_OPTION, MODEL_OPTIONS, OUTPUT_OPTIONS, Opt, OptionError
+from .options import ACCURACY_OPTION, MODEL_OPTIONS, OUTPUT_OPTIONS, XDMF_OPTION, Opt, OptionError
 from .signals import STOPPED, stop_request
 
 BRANCHES = ("steady", "periodic")
@@ -63,10 +64,10 @@ CONT_OPTIONS = [
         "for unstable orbits with large multipliers)", ("forward", "central")),
     ACCURACY_OPTION,
 ]
-OPTIONS = MODEL_OPTIONS + CONT_OPTIONS + OUTPUT_OPTIONS
+OPTIONS = MODEL_OPTIONS + CONT_OPTIONS + OUTPUT_OPTIONS + [XDMF_OPTION]
 HELP_GROUPS = [("model (swept options give one branch each)", MODEL_OPTIONS),
                ("continuation (corrector SNES under -cont_snes_, -cont_ksp_)", CONT_OPTIONS),
-               ("output", OUTPUT_OPTIONS)]
+               ("output", OUTPUT_OPTIONS + [XDMF_OPTION])]
 SOLVER_PREFIXES = ("cont_snes_", "cont_ksp_", "cont_pc_", "steady_snes_", "steady_ksp_", "steady_pc_", "orbit_snes_",
                    "orbit_ksp_", "orbit_pc_", "eps_", "st_", "bv_", "ds_", "rg_")
 SWEEPABLE = ("fil_f", "fil_kappa0", "fil_beta")
@@ -247,6 +248,8 @@ def run_one(p, v, path, options_text, say, stop, identity, claim):
         else:
             claim.verify()
             writer.finish(reason)
+            if v["xdmf"]:
+                say(f"wrote {write_xdmf(path)[0]} (ParaView/VisIt)")
     except BaseException:
         writer.close()
         raise

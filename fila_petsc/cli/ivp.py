@@ -8,6 +8,7 @@ import time
 from ..integrate.bdf2 import BDF2Integrator
 from ..io.hdf5 import StateFileError, TrajectoryWriter, versions
 from ..io.identity import fingerprint
+from ..io.xdmf import write_xdmf
 from ..model.filament import Filament
 from ..model.tau import relaxation_time
 from ..integrate.forcing import perturbation_forces
@@ -15,7 +16,7 @@ from ..problems.steady import SteadyProblem
 from ..states.steady import steady_from_rest
 from .checks import state_file
 from .farm import acquire_output
-from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, Opt, OptionError
+from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, XDMF_OPTION, Opt, OptionError
 from .signals import STOPPED, stop_request
 
 INITS = ("upright", "arc", "steady", "file")
@@ -34,8 +35,8 @@ IVP_OPTIONS = [
     Opt("ivp_maxit", int, 50, "-", ">= 1", "Broyden iterations per step"),
     Opt("ivp_resume", bool, False, "-", "true | false", "continue from PATH.partial of a killed run"),
 ]
-OPTIONS = MODEL_OPTIONS + IVP_OPTIONS + OUTPUT_OPTIONS
-HELP_GROUPS = [("model", MODEL_OPTIONS), ("integrator", IVP_OPTIONS), ("output", OUTPUT_OPTIONS)]
+OPTIONS = MODEL_OPTIONS + IVP_OPTIONS + OUTPUT_OPTIONS + [XDMF_OPTION]
+HELP_GROUPS = [("model", MODEL_OPTIONS), ("integrator", IVP_OPTIONS), ("output", OUTPUT_OPTIONS + [XDMF_OPTION])]
 SWEEPABLE, SOLVER_PREFIXES = (), ()
 INIT_FILE = "ivp_init_file"
 
@@ -43,6 +44,8 @@ INIT_FILE = "ivp_init_file"
 def validate(v, plist):
     if v["ivp_dt"] > v["ivp_t_final"]:
         raise OptionError(f"-ivp_dt {v['ivp_dt']} exceeds -ivp_t_final {v['ivp_t_final']}")
+    if v["xdmf"] and not v["o"]:
+        raise OptionError("-xdmf needs -o PATH: the sidecar describes that file")
     if v["ivp_init"] == "file" and not v["ivp_init_file"]:
         raise OptionError("-ivp_init file needs -ivp_init_file PATH")
     if v["ivp_init_file"] and v["ivp_init"] not in ("file", "upright"):
@@ -163,6 +166,8 @@ def _run(p, v, options_text, out, claim):
     if writer is not None:
         claim.verify()
         writer.finish(summary)
+        if v["xdmf"]:
+            say(f"fila ivp: wrote {write_xdmf(path)[0]} (ParaView/VisIt)")
     if v["summary"]:
         with open(v["summary"], "w") as fh:
             json.dump(summary, fh, indent=1)

@@ -22,7 +22,7 @@ from .options import OptionError, check_options_files, check_size, check_unknown
 from .signals import install
 from .solver_options import check_solver_options
 
-# command -> (its module in cli/, what it does); `plot` is no solver command (no PETSc)
+# command -> (its module in cli/, what it does); `plot` and `export` are no solver commands (no PETSc)
 COMMANDS = {
     "ivp": ("ivp", "initial-value problem (BDF2), HDF5 trajectory and JSON summary"),
     "steady": ("steady", "steady states by matrix-free SNES"),
@@ -33,7 +33,10 @@ COMMANDS = {
     "bisect": ("bisect", "edge tracking between two attractors; a periodic edge state converged (orbit, Floquet)"),
     "plot": ("plot", "figures: fila plot trajectory|eigenvector|spectrum|bifurcation|phase|frequency|mu|shapes|"
                      "animation FILE... [-o PNG]"),
+    "export": ("export", "files for other tools: fila export xdmf FILE.h5 [-o OUT.xdmf] (ParaView/VisIt: the "
+                         "filament per frame or branch point)"),
 }
+NO_PETSC = ("plot", "export")
 HELPS = ("-h", "-help", "--help")
 
 
@@ -56,9 +59,8 @@ def main(argv=None):
     if name not in COMMANDS:
         print(f"fila: unknown command {name!r}\n{usage()}", file=sys.stderr)
         return 2
-    if name == "plot":
-        from .plot import main as plot_main
-        return plot_main(rest)
+    if name in NO_PETSC:
+        return importlib.import_module(f".{COMMANDS[name][0]}", __package__).main(rest)
     try:
         check_options_files(rest)
     except OptionError as err:

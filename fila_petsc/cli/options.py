@@ -55,6 +55,11 @@ OUTPUT_OPTIONS = [
     Opt("quiet", bool, False, "-", "true | false", "no progress lines (batch jobs)"),
 ]
 
+# on the commands whose -o is a trajectory or branch file (ivp, continue)
+XDMF_OPTION = Opt("xdmf", bool, False, "-", "true | false",
+                  "also write the XDMF sidecar of -o PATH.h5 for ParaView/VisIt (PATH.xdmf, its data in "
+                  "PATH.xdmf.h5), as fila export xdmf does")
+
 ACCURACY_OPTION = Opt("accuracy", float, 1e-10, "rad/tau (steady), rad (orbits)", accuracy_module.RANGE_TEXT,
                       "target residual |F|_inf of every state; all tolerances and difference steps follow from "
                       "it (the accuracy rule, below)")
@@ -242,5 +247,5 @@ def help_text(command, groups):
     return "\n".join(out)
 
 
-__all__ = ["Opt", "OptionError", "ParameterError", "MODEL_OPTIONS", "OUTPUT_OPTIONS", "read_options",
+__all__ = ["Opt", "OptionError", "ParameterError", "MODEL_OPTIONS", "OUTPUT_OPTIONS", "XDMF_OPTION", "read_options",
            "check_unknown", "check_options_files", "check_size", "model_params", "model_params_list", "parse_sweep", "help_text"]

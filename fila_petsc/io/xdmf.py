@@ -1,0 +1,148 @@
+"""XDMF 3 sidecars: a fila trajectory or branch file opened in ParaView or VisIt.
+
+Each frame (a trajectory's stored frame, a branch's stored point) is one Uniform grid: a Polyline through
+the N segment centres, with the material frame (t, mu, nu) = R(q) (e_x, e_y, e_z) of each segment as
+node vectors (t the tangent) and the frame's scalar measures as grid attributes. The grids form a
+Temporal collection: time in tau for a trajectory, the continuation parameter for a branch (ParaView
+orders frames by time, so a branch that folds back shows its points by parameter value; `point` says
+which is which).
+
+The heavy data stay in HDF5. What the result file stores is referenced in it, a hyperslab per frame
+(a trajectory's /trajectory/centres); what it does not (the frame vectors, a branch's centres) is written
+once to a companion file next to the XDMF (PATH.xdmf -> PATH.xdmf.h5). Both are named relative to the
+XDMF's folder, so the three files move together. Layout: docs/hdf5_layout.md.
+"""
+import json
+import os
+import xml.etree.ElementTree as ET
+
+import h5py
+import numpy as np
+
+from .hdf5 import FORMAT as TRAJECTORY, plain
+from .branch_file import FORMAT as BRANCH
+from ..model.geometry import positions
+from ..model.params import FilamentParams
+from ..model.quaternion import rotmat
+
+COMPANION_FORMAT = "fila_petsc/xdmf_data/1"
+VECTORS = ("tangent", "mu", "nu")          # the columns of R(q): the images of e_x, e_y, e_z
+
+
+class XdmfError(ValueError):
+    """A file that cannot be described: 'PATH: what is wrong (what is expected)'."""
+
+
+def sidecar_paths(path, out=None):
+    """(the XDMF file, its companion HDF5 file) for result file `path`: RUN.h5 -> RUN.xdmf, RUN.xdmf.h5."""
+    xdmf = out or (path[:-3] if path.endswith(".h5") else path) + ".xdmf"
+    return xdmf, xdmf + ".h5"
+
+
+def write_xdmf(path, out=None):
+    """Write the XDMF sidecar (and its companion) of the trajectory or branch file `path`; returns
+    (xdmf path, number of frames). Nothing is changed in `path`."""
+    xdmf, companion = sidecar_paths(path, out)
+    frames = _read(path)
+    if not frames["q"].shape[0]:
+        raise XdmfError(f"{path}: has no stored {frames['what']} (expected at least one)")
+    folder = os.path.dirname(os.path.abspath(xdmf))
+    result_ref = os.path.relpath(os.path.abspath(path), folder)
+    companion_ref = os.path.relpath(os.path.abspath(companion), folder)
+    R = rotmat(frames["q"])                                  # (n, N, 3, 3)
+    tmp = companion + ".tmp"
+    with h5py.File(tmp, "w") as fh:
+        fh.attrs["format"] = COMPANION_FORMAT
+        fh.attrs["source"] = result_ref
+        fh.create_dataset("connectivity", data=np.arange(R.shape[1], dtype=np.int64)[None, :])
+        for k, name in enumerate(VECTORS):
+            fh.create_dataset(name, data=R[..., k])
+        if frames["centres_ref"] is None:
+            fh.create_dataset("centres", data=frames["centres"])
+    centres_ref = frames["centres_ref"] and f"{result_ref}:{frames['centres_ref']}"
+    tree = _document(frames, centres_ref or f"{companion_ref}:/centres", companion_ref)
+    ET.indent(tree)
+    tree.write(xdmf + ".tmp", encoding="utf-8", xml_declaration=True)
+    # the companion first: an XDMF on disk always finds the data it names
+    os.replace(tmp, companion)
+    os.replace(xdmf + ".tmp", xdmf)
+    return xdmf, frames["q"].shape[0]
+
+
+def _read(path):
+    """The frames of a result file: {"q" (n, N, 4), "time" (n,), "centres" or "centres_ref", "scalars"
+    {name: (n,)}, "time_name", "what"}."""
+    if not os.path.isfile(path):
+        raise XdmfError(f"{path}: no such file (expected a fila trajectory or branch file)")
+    try:
+        fh = h5py.File(path, "r")
+    except OSError as err:
+        raise XdmfError(f"{path}: not an HDF5 file, or a truncated one ({err})") from None
+    with fh:
+        fmt = plain(fh.attrs.get("format", ""))
+        if fmt == TRAJECTORY:
+            tr = fh["trajectory"]
+            return {"q": tr["q"][()], "time": tr["t"][()], "time_name": "t [tau]", "what": "frames",
+                    "centres_ref": "/trajectory/centres",
+                    "scalars": {"curvature_energy": tr["curvature_energy"][()], "step": tr["step"][()]}}
+        if fmt == BRANCH:
+            params = FilamentParams(**{k: plain(v) for k, v in fh["params"].attrs.items()})
+            keys = sorted(fh["points"])
+            q = np.array([fh["points"][k]["q"][()] for k in keys]).reshape(len(keys), params.N, 4)
+            attrs = [fh["points"][k].attrs for k in keys]
+            param = json.loads(fh.attrs["meta"])["param"]
+            scalars = {"point": np.arange(len(keys)), param: [a["lam"] for a in attrs],
+                       "T": [a["T"] for a in attrs], "n_unstable": [a["n_unstable"] for a in attrs],
+                       "mean_bending_energy": [a.get("mean_bending_energy", np.nan) for a in attrs]}
+            # no attribute without a value (T of a steady branch): VTK's XDMF2 reader reads "nan" as garbage
+            scalars = {k: v for k, v in scalars.items() if not np.all(np.isnan(np.asarray(v, dtype=float)))}
+            return {"q": q, "time": np.array([a["lam"] for a in attrs], dtype=float), "what": "points",
+                    "time_name": param, "centres_ref": None,
+                    "centres": np.array([positions(params, qk) for qk in q]).reshape(len(keys), params.N, 3),
+                    "scalars": scalars}
+    raise XdmfError(f"{path}: has format {fmt!r} (expected a trajectory file, format {TRAJECTORY}, or a branch "
+                    f"file, format {BRANCH})")
+
+
+def _document(frames, centres_ref, companion_ref):
+    """The XDMF tree: one Uniform grid per frame in a Temporal collection."""
+    n, N = frames["q"].shape[:2]
+    root = ET.Element("Xdmf", Version="3.0")
+    series = ET.SubElement(ET.SubElement(root, "Domain"), "Grid", Name="filament", GridType="Collection",
+                           CollectionType="Temporal")
+    ET.SubElement(series, "Information", Name="time", Value=frames["time_name"])
+    for k in range(n):
+        grid = ET.SubElement(series, "Grid", Name=f"frame {k}", GridType="Uniform")
+        ET.SubElement(grid, "Time", Value=f"{frames['time'][k]:.17g}")
+        topology = ET.SubElement(grid, "Topology", TopologyType="Polyline", NumberOfElements="1",
+                                 NodesPerElement=str(N))
+        _hdf(topology, f"{companion_ref}:/connectivity", (1, N), "Int")
+        _slab(ET.SubElement(grid, "Geometry", GeometryType="XYZ"), centres_ref, k, (n, N, 3))
+        for name in VECTORS:
+            attribute = ET.SubElement(grid, "Attribute", Name=name, AttributeType="Vector", Center="Node")
+            _slab(attribute, f"{companion_ref}:/{name}", k, (n, N, 3))
+        for name, values in frames["scalars"].items():
+            attribute = ET.SubElement(grid, "Attribute", Name=name, AttributeType="Scalar", Center="Grid")
+            value = np.asarray(values)[k]
+            integer = np.issubdtype(np.asarray(values).dtype, np.integer)
+            item = ET.SubElement(attribute, "DataItem", Format="XML", Dimensions="1",
+                                 NumberType="Int" if integer else "Float", Precision="8")
+            item.text = str(int(value)) if integer else f"{float(value):.17g}"
+    return ET.ElementTree(root)
+
+
+def _hdf(parent, ref, shape, number="Float"):
+    item = ET.SubElement(parent, "DataItem", Format="HDF", NumberType=number, Precision="8",
+                         Dimensions=" ".join(map(str, shape)))
+    item.text = ref
+    return item
+
+
+def _slab(parent, ref, k, shape):
+    """Frame k of a dataset of `shape` (n, ...): a HyperSlab item (start, stride, count) over it."""
+    rest = shape[1:]
+    slab = ET.SubElement(parent, "DataItem", ItemType="HyperSlab", Dimensions=" ".join(map(str, (1,) + rest)),
+                         Type="HyperSlab")
+    selection = ET.SubElement(slab, "DataItem", Format="XML", NumberType="Int", Dimensions=f"3 {len(shape)}")
+    selection.text = " ".join(map(str, [k] + [0] * len(rest) + [1] * len(shape) + [1] + list(rest)))
+    _hdf(slab, ref, shape)
