@@ -2,9 +2,19 @@
 
 Layers (each a subpackage): model (the filament: parameters, mobility, right-hand side),
 integrate (the geometric BDF2 time stepper and the time-T map), io (HDF5 results), cli (the `fila`
-command).
+command); fila_petsc.open and fila_petsc.run (api.py) for Python use.
 """
 __version__ = "0.1.0"
 
 from .model.mobility import grand_mobility  # noqa: E402,F401
+# not open and run: a star import would shadow the builtin open
 __all__ = ["grand_mobility", "__version__"]
+
+
+def __getattr__(name):
+    """fila_petsc.open and fila_petsc.run (api.py), imported on first use: api imports the command line,
+    which imports every layer, and those import this package for __version__."""
+    if name in ("open", "run", "FilaError"):
+        from . import api
+        return getattr(api, name)
+    raise AttributeError(f"module 'fila_petsc' has no attribute {name!r}")

@@ -22,8 +22,11 @@ ALLOWED = {
     "petsc_env": set(),
     "cli": {"root", "model", "integrate", "solvers", "problems", "states", "spectra", "continuation",
             "attractors", "io", "petsc_env"},
+    # fila_petsc.open/run: results read by io, commands run through the command line's own option
+    # reading and checks (cli), so that Python and the command line cannot drift apart
+    "api": {"root", "cli", "io"},
 }
-NO_PETSC = ("model", "integrate", "io", "attractors", "problems")
+NO_PETSC = ("model", "integrate", "io", "attractors", "problems", "api")
 
 
 def layer_of(module):

@@ -75,6 +75,61 @@ def main(argv=None):
         finalize(world)
 
 
+def run_in_process(name, argv):
+    """`fila NAME ARGV...` inside this process, for library use (fila_petsc.run); returns the exit status.
+
+    PETSc is initialised once per process and not finalised here (the process may run more commands), so
+    the options database is emptied and filled with ARGV for each run, in ARGV's order (an -options_file
+    inserted where it stands, as PETSc does on the command line); no signal handler is installed, so that
+    Ctrl-C stays a KeyboardInterrupt of the caller. The checks and messages are the command line's."""
+    if name not in COMMANDS or name in NO_PETSC:
+        allowed = " | ".join(n for n in COMMANDS if n not in NO_PETSC)
+        print(f"fila: {name!r} is not a solver command: allowed {allowed}", file=sys.stderr)
+        return 2
+    try:
+        check_options_files(argv)
+        pairs = _option_pairs(argv)
+    except OptionError as err:
+        print(f"fila {name}: {err}", file=sys.stderr)
+        return 2
+    PETSc = initialize([f"fila {name}"])
+    db = PETSc.Options()
+    try:
+        for key in list(db.getAll()):
+            db.delValue(key)
+        for key, value in pairs:
+            if key == "options_file":
+                db.insertString(f"-options_file {value}")
+            else:
+                db.setValue(key, value)
+        return _command(PETSc, PETSc.COMM_WORLD.tompi4py(), name, argv)
+    finally:
+        for key in list(db.getAll()):        # nothing of this run reaches the caller's own PETSc objects
+            db.delValue(key)
+
+
+def _option_pairs(argv):
+    """[(name, value or None)] of a PETSc-style argument list: a name is '-word' (not a negative number),
+    its value the next argument unless that is a name."""
+    def is_name(arg):
+        if not arg.startswith("-") or len(arg) < 2:
+            return False
+        try:
+            float(arg)
+        except ValueError:
+            return True
+        return False
+
+    pairs, k = [], 0
+    while k < len(argv):
+        if not is_name(argv[k]):
+            raise OptionError(f"{argv[k]!r} is not an option name (expected -name [value])")
+        value = argv[k + 1] if k + 1 < len(argv) and not is_name(argv[k + 1]) else None
+        pairs.append((argv[k][1:], value))
+        k += 1 if value is None else 2
+    return pairs
+
+
 def _command(PETSc, world, name, rest):
     cmd = importlib.import_module(f".{COMMANDS[name][0]}", __package__)
     rank0 = world.Get_rank() == 0

@@ -1,0 +1,199 @@
+"""fila from Python: any result file as one object, and the solver commands run in this process with the
+command line's options (docs/python.md).
+
+    import fila_petsc
+    r = fila_petsc.run("steady", {"fil_N": 10, "fil_f": 20, "quiet": True})
+    r.params["f"], r.states.shape, r.measures["mean_bending_energy"]
+    b = fila_petsc.open("results/study3_steady_k000.h5")
+    [(s.type, s.lam) for s in b.special]
+
+`run` goes through the command line's own option reading and checks (cli/main.py: run_in_process), so
+the names, defaults, ranges and messages are those of `fila COMMAND -help`.
+"""
+import contextlib
+import dataclasses
+import glob
+import json
+import os
+import sys
+import tempfile
+
+import h5py
+import numpy as np
+
+from .cli.main import run_in_process
+from .io.branch_file import FORMAT as BRANCH, read_branch
+from .io.hdf5 import FORMAT as TRAJECTORY, POINTS_FORMAT, plain, read_points
+from .io.sweep_file import FORMAT as PHASE_MAP, read_map
+
+
+class FilaError(RuntimeError):
+    """A command that did not finish: `status` is its exit status (1 failed, 2 bad input, 75 the output is
+    held by another job, 143 stopped), the message its last line on stderr."""
+
+    def __init__(self, status, message):
+        super().__init__(message)
+        self.status = status
+
+
+@dataclasses.dataclass
+class Special:
+    """A located bifurcation of a branch: `type` (hopf, fold, branch point, torus, period doubling), the
+    parameter `lam` (bracket midpoint) and its `lam_bracket`, the period T (NaN for steady branches),
+    unstable counts before and after, the state q at the first trial past it with its spectrum, and the
+    critical eigenvector."""
+    type: str
+    lam: float
+    lam_bracket: np.ndarray
+    T: float
+    n_before: int
+    n_after: int
+    q: np.ndarray
+    eigenvalues: np.ndarray
+    vector: np.ndarray
+
+
+@dataclasses.dataclass
+class Result:
+    """A fila result file read into memory (layouts: docs/hdf5_layout.md).
+
+    kind: trajectory (fila ivp, a sweep point, bisect), points (steady, spectrum, orbit), branch
+        (continue) or phase_map (sweep); command: the command that wrote it, where the file says.
+    params: the model parameters (of the first point for a points file of several).
+    states: (n, N, 4) segment quaternions: the frames, the points, the branch points (a phase map: None).
+    measures: {name: array over the n states}: t, tip, centres, curvature_energy (trajectory); lam, T,
+        n_unstable, stable, mean_bending_energy, tip (branch); the swept param_* values, converged,
+        residual, mean_bending_energy, period (points); every column of a phase map.
+    spectra: per state, eigenvalues (1/tau) or Floquet multipliers as complex arrays (empty if none).
+    special: the branch's located bifurcations (Special), [] for other kinds.
+    param: the continuation parameter of a branch (f, kappa0 or beta), else None.
+    summary, attrs: the stored JSON summary ({} if none: branches keep theirs in attrs["meta"]) and the
+        file's attributes."""
+    path: str
+    kind: str
+    command: str
+    params: dict
+    states: np.ndarray
+    measures: dict
+    spectra: list
+    special: list
+    param: str
+    summary: dict
+    attrs: dict
+
+
+def open(path):
+    """The result file at `path` (any fila HDF5 output) as a Result."""
+    with h5py.File(path, "r") as fh:
+        attrs = {k: plain(v) for k, v in fh.attrs.items()}
+    fmt = attrs.get("format", "")
+    summary = json.loads(attrs["summary"]) if isinstance(attrs.get("summary"), str) else {}
+    base = {"path": str(path), "summary": summary, "attrs": attrs, "special": [], "param": None, "spectra": []}
+    if fmt == TRAJECTORY:
+        with h5py.File(path, "r") as fh:
+            tr = fh["trajectory"]
+            measures = {name: tr[name][()] for name in tr if name != "q"}
+            return Result(kind="trajectory", command=summary.get("command"),
+                          params={k: plain(v) for k, v in fh["params"].attrs.items()}, states=tr["q"][()],
+                          measures=measures, **base)
+    if fmt == POINTS_FORMAT:
+        _, points = read_points(path)
+        return Result(kind="points", command=attrs.get("command"), params=points[0]["params"] if points else {},
+                      states=np.array([p["data"]["q"] for p in points]), measures=_points_measures(points),
+                      **{**base, "spectra": [_complex(p["data"].get("floquet_multipliers", p["data"].get(
+                          "eigenvalues", np.zeros((0, 2))))) for p in points]})
+    if fmt == BRANCH:
+        meta, params, points, special = read_branch(path)
+        names = sorted({k for p in points for k in p if k not in ("q", "eigenvalues", "stations")})
+        measures = {k: np.array([p.get(k, np.nan) for p in points]) for k in names}
+        return Result(kind="branch", command="continue", params={k: plain(v) for k, v in params.items()},
+                      states=np.array([p["q"] for p in points]), measures=measures,
+                      **{**base, "param": meta["param"], "spectra": [p["eigenvalues"] for p in points],
+                         "special": [_special(s) for s in special]})
+    if fmt == PHASE_MAP:
+        data, map_attrs = read_map(path)
+        return Result(kind="phase_map", command="sweep", params={}, states=None, measures=data,
+                      **{**base, "attrs": map_attrs})
+    raise ValueError(f"{path}: not a fila result file (format {fmt!r}; expected {TRAJECTORY}, {POINTS_FORMAT}, "
+                     f"{BRANCH} or {PHASE_MAP})")
+
+
+def run(command, options=(), output=None):
+    """Run the solver command `fila COMMAND` (steady, spectrum, orbit, continue, ivp, sweep, bisect) in this
+    process and return its result file opened (a list of them for several branches of `continue`; None
+    when it wrote none, as for -help).
+
+    options: {"fil_f": 40, "quiet": True, "fil_kappa0": [0, 0.5], "options_file": "x.opts"} (names as on
+        the command line without the '-'; True is a bare flag, a list a swept v1,v2,...) or the command
+        line's own list ["-fil_f", "40", ...].
+    output: the -o path; default the options' own -o, else a temporary file, read and removed.
+    A failing command (bad option, failed solve) raises FilaError with its message and exit status."""
+    argv = _argv(options)
+    named = [argv[k + 1] for k in range(len(argv) - 1) if argv[k] == "-o"]
+    with tempfile.TemporaryDirectory(prefix="fila-run-") as scratch:
+        out = output or (named[-1] if named else os.path.join(scratch, f"{command}.h5"))
+        if not named or output:
+            argv += ["-o", str(out)]
+        status, message = _captured(run_in_process, command, argv)
+        if status:
+            raise FilaError(status, message or f"fila {command} exited with status {status}")
+        if os.path.exists(out):
+            return open(out)
+        stem = str(out)[:-3] if str(out).endswith(".h5") else str(out)
+        return [open(p) for p in sorted(glob.glob(stem + "_k[0-9][0-9][0-9].h5"))] or None
+
+
+def _argv(options):
+    if isinstance(options, dict):
+        argv = []
+        for name, value in options.items():
+            name = "-" + name.lstrip("-")
+            if value is True:
+                argv.append(name)
+            elif isinstance(value, (list, tuple, np.ndarray)):
+                argv += [name, ",".join(repr(float(v)) for v in value)]
+            else:
+                argv += [name, "false" if value is False else str(value)]
+        return argv
+    return [str(a) for a in options]
+
+
+class _Tee:
+    """stderr as it is, with the last line kept: the command's own message for FilaError."""
+
+    def __init__(self, stream):
+        self.stream, self.last = stream, ""
+
+    def write(self, text):
+        lines = [ln for ln in text.splitlines() if ln.strip()]
+        if lines:
+            self.last = lines[-1]
+        return self.stream.write(text)
+
+    def flush(self):
+        self.stream.flush()
+
+
+def _captured(function, *args):
+    tee = _Tee(sys.stderr)
+    with contextlib.redirect_stderr(tee):
+        status = function(*args)
+    return status, tee.last
+
+
+def _complex(pairs):
+    pairs = np.asarray(pairs, dtype=float).reshape(-1, 2)
+    return pairs[:, 0] + 1j * pairs[:, 1]
+
+
+def _points_measures(points):
+    measures = {f"param_{k}": np.array([p["params"][k] for p in points]) for k in ("f", "kappa0", "beta")}
+    for name in sorted({k for p in points for k in p["attrs"] if k != "summary"}):
+        measures[name] = np.array([p["attrs"].get(name, np.nan) for p in points])
+    return measures
+
+
+def _special(s):
+    return Special(type=s["type"], lam=float(s["lam"]), lam_bracket=np.asarray(s["lam_bracket"]),
+                   T=float(s["T"]), n_before=int(s["n_before"]), n_after=int(s["n_after"]), q=s["q"],
+                   eigenvalues=s["eigenvalues"], vector=s["vector"])
