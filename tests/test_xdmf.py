@@ -135,6 +135,7 @@ def test_branch_export(tmp_path):
     (["xdmf", "b.h5", "points.h5", "-o", "x.xdmf"], "-o x.xdmf with 2 input files"),
     (["xdmf", "b.h5", "-t"], "unknown option -t: allowed -o OUT.xdmf"),
     (["xdmf", "b.h5", "-o"], "-o needs a file path"),
+    (["xdmf", "b.h5", "-o", "x.vtk"], "-o x.vtk: expected a file name ending in .xdmf"),
 ])
 def test_bad_input(tmp_path, args, message):
     branch_file(tmp_path / "b.h5")

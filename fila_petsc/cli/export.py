@@ -56,6 +56,8 @@ def _arguments(argv):
             files.append(arg)
     if not files:
         raise OptionError("no input file: fila export xdmf FILE.h5 [-o OUT.xdmf]")
+    if out and not out.endswith(".xdmf"):
+        raise OptionError(f"-o {out}: expected a file name ending in .xdmf (its data go to OUT.xdmf.h5)")
     if out and len(files) > 1:
         raise OptionError(f"-o {out} with {len(files)} input files: -o names the sidecar of one file")
     return files, out

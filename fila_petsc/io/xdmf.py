@@ -59,8 +59,11 @@ def write_xdmf(path, out=None):
             fh.create_dataset(name, data=R[..., k])
         if frames["centres_ref"] is None:
             fh.create_dataset("centres", data=frames["centres"])
-    centres_ref = frames["centres_ref"] and f"{result_ref}:{frames['centres_ref']}"
-    tree = _document(frames, centres_ref or f"{companion_ref}:/centres", companion_ref)
+    if frames["centres_ref"] is None:
+        centres_ref = f"{companion_ref}:/centres"
+    else:
+        centres_ref = f"{result_ref}:{frames['centres_ref']}"
+    tree = _document(frames, centres_ref, companion_ref)
     ET.indent(tree)
     tree.write(xdmf + ".tmp", encoding="utf-8", xml_declaration=True)
     # the companion first: an XDMF on disk always finds the data it names
