@@ -22,7 +22,7 @@ from .options import OptionError, check_options_files, check_size, check_unknown
 from .signals import install
 from .solver_options import check_solver_options
 
-# command -> (its module in cli/, what it does); `plot` is no solver command (no PETSc)
+# command -> (its module in cli/, what it does); `plot` and `export` are no solver commands (no PETSc)
 COMMANDS = {
     "ivp": ("ivp", "initial-value problem (BDF2), HDF5 trajectory and JSON summary"),
     "steady": ("steady", "steady states by matrix-free SNES"),
@@ -33,7 +33,10 @@ COMMANDS = {
     "bisect": ("bisect", "edge tracking between two attractors; a periodic edge state converged (orbit, Floquet)"),
     "plot": ("plot", "figures: fila plot trajectory|eigenvector|spectrum|bifurcation|phase|frequency|mu|shapes|"
                      "animation FILE... [-o PNG]"),
+    "export": ("export", "files for other tools: fila export xdmf FILE.h5 [-o OUT.xdmf] (ParaView/VisIt: the "
+                         "filament per frame or branch point)"),
 }
+NO_PETSC = ("plot", "export")
 HELPS = ("-h", "-help", "--help")
 
 
@@ -56,9 +59,8 @@ def main(argv=None):
     if name not in COMMANDS:
         print(f"fila: unknown command {name!r}\n{usage()}", file=sys.stderr)
         return 2
-    if name == "plot":
-        from .plot import main as plot_main
-        return plot_main(rest)
+    if name in NO_PETSC:
+        return importlib.import_module(f".{COMMANDS[name][0]}", __package__).main(rest)
     try:
         check_options_files(rest)
     except OptionError as err:
@@ -71,6 +73,61 @@ def main(argv=None):
         return _command(PETSc, world, name, rest)
     finally:
         finalize(world)
+
+
+def run_in_process(name, argv):
+    """`fila NAME ARGV...` inside this process, for library use (fila_petsc.run); returns the exit status.
+
+    PETSc is initialised once per process and not finalised here (the process may run more commands), so
+    the options database is emptied and filled with ARGV for each run, in ARGV's order (an -options_file
+    inserted where it stands, as PETSc does on the command line); no signal handler is installed, so that
+    Ctrl-C stays a KeyboardInterrupt of the caller. The checks and messages are the command line's."""
+    if name not in COMMANDS or name in NO_PETSC:
+        allowed = " | ".join(n for n in COMMANDS if n not in NO_PETSC)
+        print(f"fila: {name!r} is not a solver command: allowed {allowed}", file=sys.stderr)
+        return 2
+    try:
+        check_options_files(argv)
+        pairs = _option_pairs(argv)
+    except OptionError as err:
+        print(f"fila {name}: {err}", file=sys.stderr)
+        return 2
+    PETSc = initialize([f"fila {name}"])
+    db = PETSc.Options()
+    try:
+        for key in list(db.getAll()):
+            db.delValue(key)
+        for key, value in pairs:
+            if key == "options_file":
+                db.insertString(f"-options_file {value}")
+            else:
+                db.setValue(key, value)
+        return _command(PETSc, PETSc.COMM_WORLD.tompi4py(), name, argv)
+    finally:
+        for key in list(db.getAll()):        # nothing of this run reaches the caller's own PETSc objects
+            db.delValue(key)
+
+
+def _option_pairs(argv):
+    """[(name, value or None)] of a PETSc-style argument list: a name is '-word' (not a negative number),
+    its value the next argument unless that is a name."""
+    def is_name(arg):
+        if not arg.startswith("-") or len(arg) < 2:
+            return False
+        try:
+            float(arg)
+        except ValueError:
+            return True
+        return False
+
+    pairs, k = [], 0
+    while k < len(argv):
+        if not is_name(argv[k]):
+            raise OptionError(f"{argv[k]!r} is not an option name (expected -name [value])")
+        value = argv[k + 1] if k + 1 < len(argv) and not is_name(argv[k + 1]) else None
+        pairs.append((argv[k][1:], value))
+        k += 1 if value is None else 2
+    return pairs
 
 
 def _command(PETSc, world, name, rest):
