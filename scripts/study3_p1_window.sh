@@ -13,8 +13,8 @@
 #                                             figure's path, default docs/diagrams/study3_p1_window_kappa0_pi2.png)
 # Every step writes its own file and resumes or skips a finished one when run again (fila's own
 # rules: a branch stopped by a signal goes on from its .partial). One rank: a branch belongs to one rank.
-# Cost here (one rank, 2 cores shared with other jobs): 1-2: 50 s; 3: 2845 s; 4: 675 s for 24 points (to
-# f = 135.5; ~30 s a point); 5: 2619 s for 11 points (3-5 min a point, stopped there for time).
+# Cost here (one rank, 2 cores shared with other jobs): 1-2: 50 s; 3: 2845 s; 4: 2106 s for 68 points (to
+# f = 201.2); 5: 2619 s for 11 points (3-5 min a point, stopped there for time).
 set -euo pipefail
 out=${1:-results}
 fila=${FILA:-fila}
