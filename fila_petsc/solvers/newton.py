@@ -74,7 +74,14 @@ def newton_krylov(residual, x0, *, prefix, tolerances, max_it, jacobian, comm=No
     if monitor:
         snes.setMonitor(lambda s, it, fn: monitor(it, fn))
     snes.setFromOptions()
-    snes.solve(None, X)
+    try:
+        snes.solve(None, X)
+    except PETSc.Error as err:
+        # an exception raised in a callback: petsc4py 3.18 re-raises it, 3.26 raises PETSc error 101 with it
+        # as the cause; the callers catch what their residual raises (ParameterError, ...)
+        if isinstance(err.__cause__, Exception):
+            raise err.__cause__ from None
+        raise
     reason = snes.getConvergedReason()
     info = {"reason": reason, "converged": bool(reason > 0),
             "snes_reason": reason_name(PETSc.SNES.ConvergedReason, reason),
