@@ -34,6 +34,7 @@ def main(argv):
     import matplotlib.pyplot as plt
     from fila_petsc.continuation.branch import reclassify
     from fila_petsc.io.branch_file import read_branch
+    from fila_petsc.cli.plot import stability_runs
 
     out, items = argv[0], argv[1:]
     fig, ax = plt.subplots(1, 3, figsize=(15, 4.6))
@@ -54,16 +55,9 @@ def main(argv):
             ok = bool(p.get("spectrum_resolved", True)) and len(z)
             lead.append(np.max(np.abs(z)) if ok else np.nan)
         lead = np.array(lead)
-        seg = stable[:-1] & stable[1:]
-        start = 0
-        for k in range(1, len(seg) + 1):          # runs of segments: solid where stable, dashed where not
-            if k == len(seg) or seg[k] != seg[start]:
-                style = "-" if seg[start] else "--"
-                sl = slice(start, k + 1)
-                label = name if start == 0 else None
-                for a, y in zip(ax, (E, T, lead)):
-                    a.plot(lam[sl], y[sl], style, color=f"C{c}", label=label)
-                start = k
+        for sl, style, first in stability_runs(stable):
+            for a, y in zip(ax, (E, T, lead)):
+                a.plot(lam[sl], y[sl], style, color=f"C{c}", label=name if first else None)
         for sp in special:
             i = min(int(sp["after_point"]), len(pts) - 1)
             kind = reclassify(meta, pts, sp)

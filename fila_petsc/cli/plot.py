@@ -58,6 +58,16 @@ class PlotError(ValueError):
         self.status = status
 
 
+def stability_runs(stable):
+    """(slice, line style, first) for each run of a branch's segments between points: solid where both
+    ends are stable, dashed where not; the slices overlap at the joins, so the line is unbroken."""
+    seg = stable[:-1] & stable[1:]
+    start = 0
+    for k in range(1, len(seg) + 1):
+        if k == len(seg) or seg[k] != seg[start]:
+            yield slice(start, k + 1), "-" if seg[start] else "--", start == 0
+            start = k
+
 def one_line(err):
     return " ".join(str(err).split())
 
@@ -303,15 +313,9 @@ def plot_bifurcation(paths, out):
         label = f"{name or kind}: " + ", ".join(f"{k} = {params[k]:.4g}" for k in ("kappa0", "beta") if k != meta["param"])
         if np.isnan(lead).any():
             label += " (unresolved multipliers omitted)"
-        seg_stable = stable[:-1] & stable[1:]
-        start = 0
-        for k in range(1, len(seg_stable) + 1):   # runs of segments: solid where stable, dashed where not
-            if k == len(seg_stable) or seg_stable[k] != seg_stable[start]:
-                style = "-" if seg_stable[start] else "--"
-                sl = slice(start, k + 1)
-                ax[0].plot(lam[sl], E[sl], style, color=color, label=label if start == 0 else None)
-                ax[1].plot(lam[sl], np.array(lead)[sl], style, color=color)
-                start = k
+        for sl, style, first in stability_runs(stable):
+            ax[0].plot(lam[sl], E[sl], style, color=color, label=label if first else None)
+            ax[1].plot(lam[sl], np.array(lead)[sl], style, color=color)
         for sp in special:
             i = min(int(sp["after_point"]), len(pts) - 1)
             sp_type = reclassify(meta, pts, sp)

@@ -15,21 +15,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import _core
-from ..model.quaternion import dexpinv, qexp, rotmat
+from ..model.quaternion import dexp, dexpinv, qexp, rotmat
 from .bdf2 import BDF2Integrator, StepFailure
 
-
-
-def dexp(u, v):
-    """dexp_u(v) = v + (1 - cos th)/th^2 u x v + (th - sin th)/th^3 u x (u x v): the lab-frame rotation
-    of qexp(u + eps v) (x) qexp(u)^-1 per unit eps (the inverse of quaternion.dexpinv)."""
-    th = np.linalg.norm(u, axis=-1, keepdims=True)
-    small = th < 1e-3
-    safe = np.where(small, 1.0, th)
-    a = np.where(small, 0.5 - th**2 / 24, (1 - np.cos(safe)) / safe**2)
-    b = np.where(small, 1 / 6 - th**2 / 120, (safe - np.sin(safe)) / safe**3)
-    uxv = np.cross(u, v)
-    return v + a * uxv + b * np.cross(u, uxv)
 
 
 def position_tangent(p, q, dw):

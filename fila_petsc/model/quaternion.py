@@ -59,3 +59,15 @@ def dexpinv(u, v):
                  (1 - (safe / 2) / np.tan(safe / 2)) / safe**2)
     uxv = np.cross(u, v)
     return v - 0.5 * uxv + c * np.cross(u, uxv)
+
+
+def dexp(u, v):
+    """dexp_u(v) = v + (1 - cos th)/th^2 u x v + (th - sin th)/th^3 u x (u x v): the lab-frame rotation
+    of qexp(u + eps v) (x) qexp(u)^-1 per unit eps (the inverse of dexpinv)."""
+    th = np.linalg.norm(u, axis=-1, keepdims=True)
+    small = th < 1e-3
+    safe = np.where(small, 1.0, th)
+    a = np.where(small, 0.5 - th**2 / 24, (1 - np.cos(safe)) / safe**2)
+    b = np.where(small, 1 / 6 - th**2 / 120, (safe - np.sin(safe)) / safe**3)
+    uxv = np.cross(u, v)
+    return v + a * uxv + b * np.cross(u, uxv)
