@@ -63,6 +63,7 @@ def test_bad_input_is_reported_before_work(args, text):
 @pytest.mark.parametrize("command, args, text", [
     # ranges are declared once, with the option: constants, and bounds set by another option
     ("orbit", ["-orbit_init_file", "x.h5", "-accuracy", 0.01], "-accuracy 0.01 is out of range: allowed (0, 1e-3]"),
+    ("orbit", ["-orbit_init_file", "x.h5", "-orbit_steps", 5], "-orbit_steps 5 is out of range: allowed >= 10, or 0"),
     ("spectrum", ["-spectrum_fd_step", 0.5], "-spectrum_fd_step 0.5 is out of range: allowed (0, 0.01]"),
     ("sweep", ["-o", "m.h5", "-sweep_t_min", 1], "-sweep_t_min 1.0 is out of range: allowed >= -sweep_window (5.0)"),
     ("continue", ["-cont_end", 40, "-o", "c.h5", "-cont_nev", 1], "-cont_nev 1 is out of range: allowed >= 2"),

@@ -54,7 +54,7 @@ def test_planar_beating_is_unstable_with_two_unit_multipliers(tmp_path):
     run_fila("ivp", *IVP, "-fil_planar", "-o", tmp_path / "ivp.h5", check=0)
     # the 3D orbit from the planar model's trajectory: -fil_planar false, or the file's true is taken
     run_fila("orbit", "-fil_f", 40, "-fil_planar", "false", "-orbit_init_file", tmp_path / "ivp.h5",
-             "-summary", tmp_path / "o.json", "-quiet", check=0)
+             "-orbit_steps", 200, "-summary", tmp_path / "o.json", "-quiet", check=0)
     s = json.loads((tmp_path / "o.json").read_text())
     assert s["converged"] and s["relative_residual"] < 1e-10
     mu = multipliers(s)
@@ -73,7 +73,7 @@ def test_period_guess_from_coarse_samples_is_not_a_multiple(tmp_path):
     run_fila("ivp", "-fil_planar", "-fil_kappa0", 3 * np.pi / 4, "-fil_f", 40, "-ivp_t_final", 20,
              "-o", ivp, "-quiet", check=0)
     run_fila("orbit", "-fil_planar", "-fil_kappa0", 3 * np.pi / 4, "-fil_f", 40, "-orbit_init_file", ivp,
-             "-floquet_method", "none", "-summary", tmp_path / "o.json", check=0)
+             "-orbit_steps", 200, "-floquet_method", "none", "-summary", tmp_path / "o.json", check=0)
     T = json.load(open(tmp_path / "o.json"))["period"]
     assert T == pytest.approx(0.4675, rel=1e-3)
 
@@ -105,59 +105,62 @@ def test_multiple_shooting_finds_the_orbit_of_single_shooting(whirling):
     assert m2["time_maps"] == m["time_maps"]                # every rank's integrations counted
 
 
+def test_accuracy_chooses_the_steps_and_its_estimates_predict_the_errors(tmp_path):
+    # -orbit_steps 0 (the default) with -accuracy 1e-6: order 4, steps doubled from 25 until the estimated
+    # errors of the period, the mean bending energy and every multiplier are within 1e-6. Each estimate
+    # must predict the error of what is reported: the period's and energy's against a finer orbit
+    # (400 steps, computed apart), the time shift's multiplier against its exact value 1
+    run_fila("ivp", *IVP, "-fil_planar", "-o", tmp_path / "ivp.h5", check=0)
+    run_fila("orbit", "-fil_f", 40, "-fil_planar", "-orbit_init_file", tmp_path / "ivp.h5", "-accuracy", 1e-6,
+             "-summary", tmp_path / "a.json", "-o", tmp_path / "a.h5", "-quiet", check=0)
+    s = json.loads((tmp_path / "a.json").read_text())
+    assert s["resolution"] == "accuracy" and s["map_order"] == 4 and s["multipliers_resolved"]
+    assert [lv["steps"] for lv in s["levels"]][0] == 25 and s["steps"] == s["levels"][-1]["steps"]
+    assert s["period_error_estimate"] <= 1e-6 * s["period"] and s["estimates_asymptotic"]
+    assert s["mean_bending_energy_error_estimate"] <= 1e-6 * s["mean_bending_energy"]
+    fine = tmp_path / "fine.json"
+    run_fila("orbit", "-fil_f", 40, "-fil_planar", "-orbit_init_file", tmp_path / "a.h5", "-orbit_steps",
+             2 * s["steps"], "-orbit_order", 4, "-floquet_method", "none", "-summary", fine, "-quiet", check=0)
+    f = json.loads(fine.read_text())
+    assert 0.5 < abs(s["period"] - f["period"]) / s["period_error_estimate"] < 2
+    assert 0.5 < abs(s["mean_bending_energy"] - f["mean_bending_energy"]) / s["mean_bending_energy_error_estimate"] < 2
+    assert abs(s["period_extrapolated"] - f["period"]) < 0.2 * s["period_error_estimate"]
+    mu, errors = multipliers(s), np.array(s["multiplier_error_estimate"])
+    trivial = np.argmin(np.abs(mu - 1))
+    assert 0.2 < abs(mu[trivial] - 1) / errors[trivial] < 2 and abs(mu[trivial] - 1) < 1e-6
+
+
+def test_accuracy_not_reached_within_the_step_limit_is_a_failed_solve(whirling):
+    _, d = whirling
+    res = run_fila("orbit", "-fil_f", 40, "-orbit_init_file", d / "ivp.h5", "-accuracy", 1e-9, "-orbit_max_steps", 50,
+                   "-floquet_method", "none", "-o", d / "unreached.h5")
+    assert res.returncode == 1 and "100 steps per period exceed the limit 50 (-orbit_max_steps)" in res.stderr
+    assert "at 50 steps the estimates are period" in res.stderr, res.stderr
+    assert not (d / "unreached.h5").exists()
+
+
 def test_multiple_shooting_resolves_an_orbit_too_unstable_for_single_shooting(tmp_path):
     # asymmetric in-plane beating in 3D at (3 pi/4, 1, 40): a multiplier ~1e10, so that single shooting's
-    # difference quotients leave the linear range (tests/test_continuation.py); over 8 segments each
-    # perturbation grows by ~|mu|^(1/8) ~ 20 only. Two independent eigen-paths (SLEPc on the cyclic
-    # operator, LAPACK on the lifted matrix) agree, and the time shift's unit multiplier is found
-    ivp = tmp_path / "planar.h5"
-    run_fila("ivp", "-fil_planar", "-fil_kappa0", 3 * np.pi / 4, "-fil_f", 40, "-ivp_t_final", 10, "-o", ivp,
-             "-quiet", check=0)
-    run_fila("orbit", "-fil_kappa0", 3 * np.pi / 4, "-fil_f", 40, "-fil_planar", "false", "-orbit_init_file", ivp,
-             "-orbit_steps", 80, "-orbit_segments", 8, "-floquet_method", "both",
-             "-eps_nev", 4, "-summary", tmp_path / "o.json", "-quiet", check=0)
-    s = json.loads((tmp_path / "o.json").read_text())
-    assert s["converged"] and not s["stable"]
-    mu, md = multipliers(s), multipliers(s, "dense_floquet_multipliers")
-    # tangent-linear products: the two paths agree to 1e-6 relative (differences of the map: 5e-3)
-    assert abs(md[0]) > 1e8 and abs(mu[0] - md[0]) < 1e-6 * abs(md[0])
-    for z in md[1:4]:                                # 1e2, the unit multiplier and 0.17: resolved beside 1e10
-        assert np.min(np.abs(mu - z)) < 1e-6 * abs(z)
-    assert np.min(np.abs(mu - 1)) < 1e-3 and s["unit_multipliers"] == 1
-
-
-def test_period_error_estimate_predicts_the_error(whirling):
-    # -orbit_period_rtol doubles the steps until the Richardson estimate |T_2n - T_n| / 3 is below
-    # rtol T; the estimate must predict the error of the period it reports, measured against the
-    # extrapolation of a finer pair (400 and 800 steps) computed apart
-    _, d = whirling
-    run_fila("orbit", "-fil_f", 40, "-orbit_init_file", d / "ivp.h5", "-orbit_steps", 50, "-orbit_period_rtol", 4e-4,
-             "-floquet_method", "none", "-summary", d / "rt.json", "-o", d / "rt.h5", "-quiet", check=0)
-    s = json.loads((d / "rt.json").read_text())
-    assert s["steps"] == 200 and [n for n, _ in s["periods_by_steps"]] == [50, 100, 200]
-    fine = []
-    for n in (400, 800):
-        run_fila("orbit", "-fil_f", 40, "-orbit_init_file", d / "rt.h5", "-orbit_steps", n, "-floquet_method", "none",
-                 "-summary", d / f"f{n}.json", "-quiet", check=0)
-        fine.append(json.loads((d / f"f{n}.json").read_text())["period"])
-    reference = fine[1] + (fine[1] - fine[0]) / 3
-    assert 0.8 < abs(s["period"] - reference) / s["period_error_estimate"] < 1.25
-    assert abs(s["period_extrapolated"] - reference) < 0.1 * s["period_error_estimate"]
-
-
-def test_multiple_shooting_says_when_its_difference_products_are_not_linear(tmp_path):
-    # one segment of the in-plane beating in 3D at (3 pi/4, 1, 40) grows a perturbation ~1e4-fold: from the
-    # default difference step 1e-4 the differences of the map leave the linear range, and the rings of roots
-    # of the cyclic operator disagree; that is reported, not returned as multipliers. The tangent-linear
-    # products (the default) have no such range: the same orbit's multipliers are resolved
+    # difference quotients leave the linear range (tests/test_continuation.py). The segments are chosen
+    # from the guess's growth: 8, over each of which a perturbation grows ~1e4-fold. From the default
+    # difference step 1e-4 differences of the map still leave the linear range there, the rings of roots
+    # of the cyclic operator disagree, and that is reported, not returned as multipliers. Tangent-linear
+    # products (the default) have no such range: two independent eigen-paths (SLEPc on the cyclic
+    # operator, LAPACK on the lifted matrix) agree to 1e-6 relative, and the time shift's unit multiplier
+    # is found
     ivp = tmp_path / "planar.h5"
     run_fila("ivp", "-fil_planar", "-fil_kappa0", 3 * np.pi / 4, "-fil_f", 40, "-ivp_t_final", 10, "-o", ivp,
              "-quiet", check=0)
     common = ["-fil_kappa0", 3 * np.pi / 4, "-fil_f", 40, "-fil_planar", "false", "-orbit_init_file", ivp,
-              "-orbit_steps", 80, "-orbit_segments", 0, "-floquet_method", "slepc", "-eps_nev", 4]
-    res = run_fila("orbit", *common, "-orbit_derivatives", "differences")
+              "-orbit_steps", 80, "-orbit_segments", 0, "-eps_nev", 4]
+    res = run_fila("orbit", *common, "-floquet_method", "slepc", "-orbit_derivatives", "differences")
     assert "8 segment(s)" in res.stdout                         # chosen from the guess's growth (~1e11)
     assert res.returncode == 1 and "segment monodromies are not linear" in res.stderr, res.stderr
-    run_fila("orbit", *common, "-summary", tmp_path / "t.json", "-quiet", check=0)
+    run_fila("orbit", *common, "-floquet_method", "both", "-summary", tmp_path / "t.json", "-quiet", check=0)
     s = json.loads((tmp_path / "t.json").read_text())
-    assert s["converged"] and not s["stable"] and abs(multipliers(s)[0]) > 1e8
+    assert s["converged"] and not s["stable"] and s["segments"] == 8
+    mu, md = multipliers(s), multipliers(s, "dense_floquet_multipliers")
+    assert abs(md[0]) > 1e8 and abs(mu[0] - md[0]) < 1e-6 * abs(md[0])
+    for z in md[1:4]:                                # 1e2, the unit multiplier and 0.17: resolved beside 1e10
+        assert np.min(np.abs(mu - z)) < 1e-6 * abs(z)
+    assert np.min(np.abs(mu - 1)) < 1e-3 and s["unit_multipliers"] == 1

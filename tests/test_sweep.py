@@ -30,7 +30,7 @@ def test_sweep_map_and_orbit_from_a_point(tmp_path):
     assert list(again["label"]) == ["steady", "steady"]
     assert json.load(open(tmp_path / "s2.json"))["computed_this_run"] == 0
     point = tmp_path / data["point_file"][1]
-    res = run_fila("orbit", "-fil_f", 40, "-orbit_init_file", point, "-floquet_method", "none",
+    res = run_fila("orbit", "-fil_f", 40, "-orbit_init_file", point, "-orbit_steps", 200, "-floquet_method", "none",
                    "-summary", tmp_path / "o.json", check=0)
     orbit = json.load(open(tmp_path / "o.json"))
     assert orbit["converged"] and abs(orbit["period"] - 0.399513) < 1e-4

@@ -112,7 +112,12 @@ _BOUND = r"(-?[0-9.]+(?:e-?[0-9]+)?)"
 
 def numeric_range(allowed):
     """The test of an `allowed` text that is a constant range ('> 0', '>= 10', '(0, 0.01]', '[0, 1]'),
-    or None for any other text (choices, ranges relative to other options, checked by the command)."""
+    or one with a single value beside it ('>= 10, or 0'), or None for any other text (choices, ranges
+    relative to other options, checked by the command)."""
+    m = re.fullmatch(r"(.+), or " + _BOUND, allowed)
+    if m:
+        inside, b = numeric_range(m.group(1)), float(m.group(2))
+        return None if inside is None else (lambda x: x == b or inside(x))
     m = re.fullmatch(r"(>=|>|<=|<) " + _BOUND, allowed)
     if m:
         op, b = m.group(1), float(m.group(2))
@@ -250,7 +255,7 @@ def help_text(command, groups):
         for o in specs:
             d = "false" if o.default is False else ("(none)" if o.default == "" else o.default)
             out.append(f"  -{o.name:<22} {o.help}\n  {'':<23} default {d}; unit {o.unit}; allowed {o.allowed}")
-    if any(o is ACCURACY_OPTION for _, specs in groups for o in specs):
+    if any(o.name == "accuracy" for _, specs in groups for o in specs):
         out.append("\nthe accuracy rule (fila_petsc/solvers/accuracy.py):")
         out += ["  " + line for line in accuracy_module.__doc__.split("\n\n", 1)[1].strip().splitlines()]
     return "\n".join(out)

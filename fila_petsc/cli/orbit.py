@@ -6,11 +6,17 @@ import numpy as np
 
 from ..io.hdf5 import StateFileError, versions, write_points
 from ..problems.periodic import PeriodicProblem
+from ..problems.periodic import fewest_segments
+from ..solvers import accuracy as accuracy_module
 from ..solvers.accuracy import Accuracy
 from ..spectra.floquet import exponents, multipliers, split_trivial
 from ..states.guess import initial_guess
-from ..states.orbit import refine_in_steps, segments_needed, solve_orbit
-from .options import ACCURACY_OPTION, DERIVATIVES_OPTION, MODEL_OPTIONS, ORDER_OPTION, OUTPUT_OPTIONS, Opt, OptionError
+from ..states.orbit import segments_needed, solve_orbit
+from ..states.resolution import resolve_orbit
+from .options import DERIVATIVES_OPTION, MODEL_OPTIONS, OUTPUT_OPTIONS, Opt, OptionError
+
+START_STEPS = {2: 50, 4: 25}     # the first level of -orbit_steps 0, by the map's order
+NEWTON_TARGET = 1e-10            # rad: Newton's |R|_inf at most; the time-step error is far above it
 
 FLOQUET_METHODS = ("slepc", "dense", "both", "none")
 ORBIT_OPTIONS = [
@@ -18,19 +24,24 @@ ORBIT_OPTIONS = [
         "initial guess: the last frame of an IVP (period by recurrence over its last quarter), an orbit, or "
         "the point of a branch nearest the -fil_* value of its parameter"),
     Opt("orbit_T", float, 0.0, "tau", "> 0 (0: from the file)", "period guess"),
-    Opt("orbit_steps", int, 200, "-", ">= 10", "BDF2 steps per period of the time-T map"),
+    Opt("orbit_steps", int, 0, "-", ">= 10, or 0",
+        "BDF2 steps per period of the time-T map (of its coarsest level at order 4); 0: chosen from "
+        f"-accuracy, doubled from {START_STEPS[4]} (order 4) or {START_STEPS[2]} (order 2) until the "
+        "estimated errors meet it; n > 0: fixed, and the time-step error then not controlled"),
     Opt("orbit_segments", int, 1, "-", ">= 0",
         "shooting segments (dividing -orbit_steps): 1 single shooting; M > 1 multiple shooting, whose "
         "perturbations grow over T/M only (orbits too unstable for one); 0: the fewest over which the "
         "guess's estimated growth per segment stays below 100"),
     Opt("orbit_max_it", int, 25, "-", ">= 1", "Newton steps"),
-    Opt("orbit_period_rtol", float, 0.0, "-", "[0, 0.01]",
-        "0: the orbit at -orbit_steps; else the steps are doubled until the Richardson estimate of the "
-        "period's error (of the map's order, -orbit_order) is at most this times T, and the estimate is "
-        "reported"),
-    Opt("orbit_max_steps", int, 6400, "-", ">= 10", "the most steps per period -orbit_period_rtol may use"),
-    ACCURACY_OPTION,
-    ORDER_OPTION,
+    Opt("orbit_max_steps", int, 6400, "-", ">= 10", "the most steps per period that -orbit_steps 0 may choose"),
+    Opt("accuracy", float, 1e-6, "-", accuracy_module.RANGE_TEXT,
+        "with -orbit_steps 0: the relative error of the period, the mean bending energy and every multiplier "
+        "(relative to max(1, |mu|)) that the steps are chosen for, each estimated and reported; Newton stops "
+        f"at |R|_inf <= min(A, {NEWTON_TARGET:g}) rad either way"),
+    Opt("orbit_order", int, 0, "-", "0 | 2 | 4",
+        "order of the time-T map in its step: 2 (BDF2), or 4 (Richardson extrapolation of the BDF2 maps with "
+        "1, 2 and 4 times -orbit_steps, in all 7 times the steps); 0: 4 when the steps are chosen, else 2",
+        (0, 2, 4)),
     DERIVATIVES_OPTION,
     Opt("floquet_method", str, "slepc", "-", " | ".join(FLOQUET_METHODS),
         "Floquet multipliers by SLEPc on the shell monodromy, the dense path, both, or none", FLOQUET_METHODS),
@@ -48,7 +59,7 @@ INIT_FILE = "orbit_init_file"
 def validate(v, plist):
     if not v["orbit_init_file"]:
         raise OptionError("-orbit_init_file PATH is required (an IVP trajectory, an orbit or a branch file)")
-    if v["orbit_segments"] and v["orbit_steps"] % v["orbit_segments"]:
+    if v["orbit_steps"] and v["orbit_segments"] and v["orbit_steps"] % v["orbit_segments"]:
         raise OptionError(f"-orbit_segments {v['orbit_segments']} must divide -orbit_steps {v['orbit_steps']}")
     if v["orbit_T"] < 0:
         raise OptionError(f"-orbit_T {v['orbit_T']} is out of range: allowed > 0 (0: from the file)")
@@ -63,59 +74,93 @@ def run(plist, v, options_text, world):
     return 0
 
 
+def map_order(v):
+    """-orbit_order, its 0 resolved: 4 when the steps are chosen from -accuracy, else 2."""
+    return v["orbit_order"] or (4 if v["orbit_steps"] == 0 else 2)
+
+
 def solve_and_report(p, v, options_text, world):
     """Every rank runs the same orbit solve, the segments' integrations (multiple shooting) and the dense
     Floquet columns split over the ranks; rank 0 reports and writes. Returns the summary."""
     quiet = v["quiet"] or world.Get_rank() != 0
     say = (lambda *a: None) if quiet else (lambda msg: print(msg, flush=True))
     q0, T0 = initial_guess(v["orbit_init_file"], p.N, v["orbit_T"], p)
-    segments = v["orbit_segments"]
+    chosen, order = v["orbit_steps"] == 0, map_order(v)
+    steps, segments = v["orbit_steps"] or START_STEPS[order], v["orbit_segments"]
     if segments == 0:
-        segments, growth, T0 = segments_needed(PeriodicProblem(p, steps=v["orbit_steps"]), q0, T0)
+        segments, growth, T0 = segments_needed(PeriodicProblem(p, steps=v["orbit_steps"] or 200), q0, T0)
+        if chosen:
+            segments = fewest_segments(growth)
         say(f"fila orbit: the guess grows perturbations by about {growth:.3g} per period: {segments} segment(s)")
-    # every rank runs the same solve; the segments' integrations are spread over the ranks
-    problem = PeriodicProblem(p, steps=v["orbit_steps"], accuracy=Accuracy(v["accuracy"]),
-                              segments=segments, comm=world if world.Get_size() > 1 else None,
-                              derivatives=v["orbit_derivatives"], order=v["orbit_order"])
-    fil, tau = problem.filament(), problem.tau
+    if chosen:          # the first level: at least 5 steps per segment, a multiple of the segments
+        steps = segments * -(-max(steps, 5 * segments) // segments)
+    comm = world if world.Get_size() > 1 else None
+    accuracy = Accuracy(min(v["accuracy"], NEWTON_TARGET))
+
+    def problem_at(n):
+        return PeriodicProblem(p, steps=n, accuracy=accuracy, segments=segments, comm=comm,
+                               derivatives=v["orbit_derivatives"], order=order)
+
+    def newton_monitor(it, rn, T):
+        say(f"  Newton {it:2d}: |R|_inf = {rn:.3e} rad, T = {T:.9f} tau")
+
+    methods = {"slepc": ["slepc"], "dense": ["dense"], "both": ["slepc", "dense"], "none": []}[v["floquet_method"]]
+
+    def spectrum(problem, point, method):
+        mu, V, finfo = multipliers(problem, point, h=v["floquet_fd_step"], nev=v["eps_nev"], method=method,
+                                   column_comm=comm)
+        return mu[:v["eps_nev"]], V[:, :v["eps_nev"]], finfo
+
     say(f"fila orbit: N={p.N} f={p.f:g} kappa0={p.kappa0:g} beta={p.beta:g}; guess T = {T0:.6f} tau, "
-        f"{v['orbit_steps']} steps per period" + (f" in {problem.segments} segments" if problem.segments > 1 else ""))
+        + (f"steps chosen for a relative accuracy {v['accuracy']:g} (order {order}, from {steps} per period)"
+           if chosen else f"{steps} steps per period (order {order})")
+        + (f" in {segments} segments" if segments > 1 else ""))
     t0 = time.perf_counter()
-    point, info = solve_orbit(problem, q0, T0, max_it=v["orbit_max_it"],
-                              monitor=lambda it, rn, T: say(f"  Newton {it:2d}: |R|_inf = {rn:.3e} rad, "
-                                                            f"T = {T:.9f} tau"))
-    estimate = None
-    if v["orbit_period_rtol"] > 0:
-        def problem_at(n):
-            return PeriodicProblem(p, steps=n, accuracy=problem.accuracy, segments=problem.segments, comm=problem.comm,
-                                   derivatives=problem.derivatives, order=problem.order)
-        point, info, problem, estimate = refine_in_steps(
-            problem_at, point, v["orbit_steps"], v["orbit_period_rtol"], v["orbit_max_steps"], max_it=v["orbit_max_it"],
-            monitor=lambda n, T, e: say(f"  {n} steps: T = {T:.9f} tau, error estimate {e:.2e} tau"))
+    resolution = None
+    if chosen:
+        def level_monitor(level, result):
+            say(f"  level {level.steps} steps: T = {level.point['T']:.10f} tau, mean bending energy "
+                f"{level.energy:.10g} K_B/L" + (f"; error estimates {result.period_error:.2e} tau, "
+                                                f"{result.energy_error:.2e} K_B/L" if result else ""))
+        first = (lambda problem, point: spectrum(problem, point, methods[0])) if methods else None
+        resolution = resolve_orbit(problem_at, q0, T0, steps, v["accuracy"], v["orbit_max_steps"], spectrum=first,
+                                   level_monitor=level_monitor, max_it=v["orbit_max_it"], monitor=newton_monitor)
+        level = resolution.level
+        problem, point, info, states, energy = level.problem, level.point, level.info, level.states, level.energy
+    else:
+        problem = problem_at(steps)
+        point, info = solve_orbit(problem, q0, T0, max_it=v["orbit_max_it"], monitor=newton_monitor)
+        states, energy = problem.one_period(problem.filament(), point)
     orbit_wall = time.perf_counter() - t0
+    fil, tau = problem.filament(), problem.tau
     q, T = point["q"], point["T"]
-    states, energy = problem.one_period(fil, point)
     summary = {"command": "orbit", "converged": True, "residual": info["residual"],
                "relative_residual": info["relative_residual"], "period": T, "frequency": 1 / T,
                "mean_bending_energy": energy, "newton_iterations": info["iterations"],
                "time_maps": info["time_maps"], "orbit_wall_s": orbit_wall, "tau": tau,
                "steps": problem.steps, "segments": problem.segments, "map_order": problem.order,
-               "derivatives": problem.derivatives,
+               "derivatives": problem.derivatives, "resolution": "accuracy" if chosen else "fixed",
                "params": p.as_dict(), "versions": versions(),
                "units": {"period": "tau", "frequency": "1/tau", "residual": "rad", "floquet_exponents": "1/tau",
                          "mean_bending_energy": "K_B/L", "orbit_wall_s": "s"}}
-    if estimate is not None:
-        summary.update(period_error_estimate=estimate["period_error"],
-                       period_extrapolated=estimate["period_extrapolated"], periods_by_steps=estimate["periods"])
-        summary["units"].update(period_error_estimate="tau", period_extrapolated="tau")
+    if resolution is not None:
+        summary.update(accuracy_target=v["accuracy"], period_error_estimate=resolution.period_error,
+                       mean_bending_energy_error_estimate=resolution.energy_error,
+                       estimates_asymptotic=resolution.asymptotic, period_extrapolated=resolution.period_extrapolated(),
+                       levels=[{"steps": lv.steps, "period": lv.point["T"], "mean_bending_energy": lv.energy,
+                                "newton_iterations": lv.info["iterations"]} for lv in resolution.levels])
+        summary["units"].update(period_error_estimate="tau", period_extrapolated="tau",
+                                mean_bending_energy_error_estimate="K_B/L", multiplier_error_estimate="-")
     data = {"q": q, "orbit_q": states}
     if problem.segments > 1:
         data["stations"] = point["stations"]
-    methods = {"slepc": ["slepc"], "dense": ["dense"], "both": ["slepc", "dense"], "none": []}
-    for i, method in enumerate(methods[v["floquet_method"]]):
-        mu, V, finfo = multipliers(problem, point, h=v["floquet_fd_step"], nev=v["eps_nev"], method=method,
-                                   column_comm=world if world.Get_size() > 1 else None)
-        mu, V = mu[:v["eps_nev"]], V[:, :v["eps_nev"]]
+    for i, method in enumerate(methods):
+        if i == 0 and resolution is not None:
+            mu, V, finfo = resolution.level.spectrum
+            summary["multiplier_error_estimate"] = [float(e) for e in resolution.multiplier_errors]
+            summary["multipliers_resolved"] = resolution.multipliers_resolved
+        else:
+            mu, V, finfo = spectrum(problem, point, method)
         key = "floquet_multipliers" if i == 0 else "dense_floquet_multipliers"
         summary[key] = [[float(z.real), float(z.imag)] for z in mu]
         summary[f"floquet_{method}_wall_s"] = finfo["wall_s"]
@@ -141,6 +186,9 @@ def solve_and_report(p, v, options_text, world):
             json.dump(summary, fh, indent=1)
     say(f"fila orbit: converged, T = {T:.9f} tau, |R| = {info['residual']:.2e} rad (relative "
         f"{info['relative_residual']:.1e}), {orbit_wall:.1f} s" +
+        (f"; period error estimate {summary['period_error_estimate']:.1e} tau" if resolution is not None else "") +
         (f"; {summary['unit_multipliers']} unit multiplier(s), {'stable' if summary['stable'] else 'unstable'}"
-         if "stable" in summary else ""))
+         if "stable" in summary else "") +
+        (f", multipliers {'resolved' if summary['multipliers_resolved'] else 'NOT resolved'} to "
+         f"{v['accuracy']:g}" if "multipliers_resolved" in summary else ""))
     return summary

@@ -29,15 +29,18 @@ DERIVATIVES = ("tangent", "differences")
 SEGMENT_GROWTH = 100.0      # the most a perturbation may grow over one segment: h = 1e-4 stays linear
 
 
+def fewest_segments(growth):
+    """The fewest segments over which a perturbation growing by `growth` in a period grows by at most
+    SEGMENT_GROWTH per segment (growth^(1/M))."""
+    return max(1, int(np.ceil(np.log(max(growth, 1.0)) / np.log(SEGMENT_GROWTH) - 1e-12)))
+
+
 def segments_for(growth, steps, min_steps=5):
-    """The fewest segments M, dividing `steps` with at least min_steps steps each, over which a
-    perturbation growing by `growth` in a period grows by at most SEGMENT_GROWTH (growth^(1/M)); the
+    """The fewest segments M (fewest_segments) that divide `steps` with at least min_steps steps each; the
     most segments allowed if none is enough."""
     allowed = [m for m in range(1, steps // min_steps + 1) if steps % m == 0]
-    for m in allowed:
-        if np.log(max(growth, 1.0)) / m <= np.log(SEGMENT_GROWTH):
-            return m
-    return allowed[-1]
+    enough = [m for m in allowed if m >= fewest_segments(growth)]
+    return enough[0] if enough else allowed[-1]
 
 
 class Shooting:

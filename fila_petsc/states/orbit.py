@@ -122,31 +122,3 @@ def _solve_orbit(problem, q0, T0, lam, prefix, max_it, monitor, comm, stations):
         raise SolveFailure(f"orbit: no convergence in {max_it} Newton steps, |R|_inf = {history[-1]:.3e} rad "
                            f"(asked {tol.atol:g}); last SNES {info.get('snes_reason')}, KSP {info.get('ksp_reason')}")
     return point, info
-
-
-def refine_in_steps(problem_at, point, steps, rtol, max_steps, monitor=None, **solve):
-    """The orbit at doubled step counts from `steps` until the Richardson estimate of the period's error,
-    |T_2n - T_n| / (2^p - 1) for the map's order p, is at most rtol T, or above max_steps (SolveFailure).
-    problem_at(n): the problem with n steps per period. Returns (point, info, problem, estimate):
-    the finest orbit, its solve's info, its problem, and the estimate {"steps", "period_error",
-    "period_extrapolated", "periods"} (tau)."""
-    periods = [(steps, point["T"])]
-    divisor = 2 ** problem_at(steps).order - 1
-    while True:
-        n = 2 * periods[-1][0]
-        if n > max_steps:
-            raise SolveFailure(f"orbit: the period's error estimate {abs(periods[-1][1] - periods[-2][1]) / divisor:.2e} "
-                               f"tau is above {rtol:g} T at {periods[-1][0]} steps per period, and {n} steps exceed "
-                               f"the limit {max_steps}" if len(periods) > 1 else
-                               f"orbit: {n} steps per period exceed the limit {max_steps}")
-        problem = problem_at(n)
-        point, info = solve_orbit(problem, point["q"], point["T"], point["lam"], stations=point.get("stations"),
-                                  **solve)
-        periods.append((n, point["T"]))
-        error = abs(periods[-1][1] - periods[-2][1]) / divisor
-        if monitor:
-            monitor(n, point["T"], error)
-        if error <= rtol * point["T"]:
-            extrapolated = periods[-1][1] + (periods[-1][1] - periods[-2][1]) / divisor
-            return point, info, problem, {"steps": n, "period_error": error, "period_extrapolated": extrapolated,
-                                          "periods": [[k, T] for k, T in periods]}
