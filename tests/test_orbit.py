@@ -52,18 +52,29 @@ def test_orbit_file_restarts_the_orbit(whirling):
 
 def test_planar_beating_is_unstable_with_two_unit_multipliers(tmp_path):
     run_fila("ivp", *IVP, "-fil_planar", "-o", tmp_path / "ivp.h5", check=0)
-    # the 3D orbit from the planar model's trajectory: -fil_planar false, or the file's true is taken
-    run_fila("orbit", "-fil_f", 40, "-fil_planar", "false", "-orbit_init_file", tmp_path / "ivp.h5",
-             "-orbit_steps", 200, "-summary", tmp_path / "o.json", "-quiet", check=0)
+    # the 3D orbit from the planar model's trajectory (-fil_planar false, or the file's true is taken): a
+    # guess in the (x, z) plane is solved in the planar model, and the off-plane multipliers come from the
+    # off-plane block of the 3D linearisation (-orbit_planar auto, the default)
+    common = ["-fil_f", 40, "-fil_planar", "false", "-orbit_init_file", tmp_path / "ivp.h5", "-orbit_steps", 200]
+    run_fila("orbit", *common, "-summary", tmp_path / "o.json", "-quiet", check=0)
     s = json.loads((tmp_path / "o.json").read_text())
-    assert s["converged"] and s["relative_residual"] < 1e-10
+    assert s["converged"] and s["relative_residual"] < 1e-10 and s["solved_in"].startswith("planar model")
     mu = multipliers(s)
-    # rotation about z: exact in the discrete map; the time shift: 1 + O(dt^2) (5.8e-4 at 200 steps)
+    # rotation about z: exact in the discrete map; the time shift: 1 + O(dt^2) (1.2e-4 at 200 steps)
     assert np.sum(np.abs(mu - 1) < 1e-7) == 1
     assert np.sum(np.abs(mu - 1) < 2e-3) == 2
     assert not s["stable"] and np.abs(mu[0]) > 2
     assert s["unit_multipliers"] == 2 and max(s["unit_multiplier_errors"]) < 2e-3    # by symmetry
     assert 0.35 < s["period"] < 0.5
+    # the reflection y -> -y decouples the blocks: the unstable multiplier and the rotation's are off-plane
+    off, inside = multipliers(s, "off_plane_multipliers"), multipliers(s, "in_plane_multipliers")
+    assert abs(off[0] - mu[0]) < 1e-12 and np.min(np.abs(off - 1)) < 1e-7 and np.all(np.abs(inside) < 1)
+    # the same orbit solved in 3D throughout: the same period and multipliers, to round-off and the
+    # eigensolver's tolerance
+    run_fila("orbit", *common, "-orbit_planar", "false", "-summary", tmp_path / "3d.json", "-quiet", check=0)
+    full = json.loads((tmp_path / "3d.json").read_text())
+    assert full["solved_in"] == "3D model" and abs(full["period"] - s["period"]) < 1e-12 * s["period"]
+    assert np.max(np.abs(multipliers(full) - mu)) < 1e-8
 
 
 def test_period_guess_from_coarse_samples_is_not_a_multiple(tmp_path):
@@ -151,8 +162,9 @@ def test_multiple_shooting_resolves_an_orbit_too_unstable_for_single_shooting(tm
     ivp = tmp_path / "planar.h5"
     run_fila("ivp", "-fil_planar", "-fil_kappa0", 3 * np.pi / 4, "-fil_f", 40, "-ivp_t_final", 10, "-o", ivp,
              "-quiet", check=0)
-    common = ["-fil_kappa0", 3 * np.pi / 4, "-fil_f", 40, "-fil_planar", "false", "-orbit_init_file", ivp,
-              "-orbit_steps", 80, "-orbit_segments", 0, "-eps_nev", 4]
+    orbit = ["-fil_kappa0", 3 * np.pi / 4, "-fil_f", 40, "-fil_planar", "false", "-orbit_init_file", ivp,
+             "-orbit_steps", 80, "-eps_nev", 4]
+    common = orbit + ["-orbit_planar", "false", "-orbit_segments", 0]          # 3D throughout
     res = run_fila("orbit", *common, "-floquet_method", "slepc", "-orbit_derivatives", "differences")
     assert "8 segment(s)" in res.stdout                         # chosen from the guess's growth (~1e11)
     assert res.returncode == 1 and "segment monodromies are not linear" in res.stderr, res.stderr
@@ -164,3 +176,12 @@ def test_multiple_shooting_resolves_an_orbit_too_unstable_for_single_shooting(tm
     for z in md[1:4]:                                # 1e2, the unit multiplier and 0.17: resolved beside 1e10
         assert np.min(np.abs(mu - z)) < 1e-6 * abs(z)
     assert np.min(np.abs(mu - 1)) < 1e-3 and s["unit_multipliers"] == 1
+    # the same discrete orbit (8 segments) solved in the planar model, its off-plane multipliers from the
+    # off-plane block (-orbit_planar auto): the 1e10 is off-plane, and every multiplier is the 3D one
+    run_fila("orbit", *orbit, "-orbit_segments", 8, "-floquet_method", "slepc", "-summary",
+             tmp_path / "split.json", "-quiet", check=0)
+    split = json.loads((tmp_path / "split.json").read_text())
+    assert split["solved_in"].startswith("planar model") and abs(split["period"] - s["period"]) < 1e-12
+    assert abs(multipliers(split, "off_plane_multipliers")[0] - md[0]) < 1e-6 * abs(md[0])
+    for z in md[1:4]:
+        assert np.min(np.abs(multipliers(split) - z)) < 1e-6 * abs(z)

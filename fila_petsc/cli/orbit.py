@@ -6,10 +6,11 @@ import numpy as np
 
 from ..io.hdf5 import StateFileError, versions, write_points
 from ..problems.periodic import PeriodicProblem
-from ..problems.periodic import fewest_segments
+from ..model.geometry import off_plane, onto_plane
+from ..problems.periodic import OffPlaneBlock, fewest_segments
 from ..solvers import accuracy as accuracy_module
 from ..solvers.accuracy import Accuracy
-from ..spectra.floquet import exponents, multipliers, split_trivial
+from ..spectra.floquet import exponents, multipliers, split_multipliers, split_trivial
 from ..states.guess import initial_guess
 from ..states.orbit import segments_needed, solve_orbit
 from ..states.resolution import resolve_orbit
@@ -17,6 +18,7 @@ from .options import DERIVATIVES_OPTION, MODEL_OPTIONS, OUTPUT_OPTIONS, Opt, Opt
 
 START_STEPS = {2: 50, 4: 25}     # the first level of -orbit_steps 0, by the map's order
 NEWTON_TARGET = 1e-10            # rad: Newton's |R|_inf at most; the time-step error is far above it
+PLANAR_GUESS = 1e-8              # rad: a guess this close to the (x, z) plane is a planar orbit's (-orbit_planar)
 
 FLOQUET_METHODS = ("slepc", "dense", "both", "none")
 ORBIT_OPTIONS = [
@@ -43,6 +45,10 @@ ORBIT_OPTIONS = [
         "1, 2 and 4 times -orbit_steps, in all 7 times the steps); 0: 4 when the steps are chosen, else 2",
         (0, 2, 4)),
     DERIVATIVES_OPTION,
+    Opt("orbit_planar", str, "auto", "-", "auto | false",
+        "auto: a 3D orbit whose guess lies in the (x, z) plane is solved in the planar model, and its "
+        "off-plane multipliers come from the off-plane block of the 3D linearisation, which the reflection "
+        "symmetry decouples exactly; false: solved in 3D throughout", ("auto", "false")),
     Opt("floquet_method", str, "slepc", "-", " | ".join(FLOQUET_METHODS),
         "Floquet multipliers by SLEPc on the shell monodromy, the dense path, both, or none", FLOQUET_METHODS),
     Opt("floquet_fd_step", float, 1e-4, "rad", "(0, 0.01]", "central-difference step of monodromy products (-orbit_derivatives differences)"),
@@ -87,8 +93,15 @@ def solve_and_report(p, v, options_text, world):
     q0, T0 = initial_guess(v["orbit_init_file"], p.N, v["orbit_T"], p)
     chosen, order = v["orbit_steps"] == 0, map_order(v)
     steps, segments = v["orbit_steps"] or START_STEPS[order], v["orbit_segments"]
+    # a planar orbit of the 3D model: solved in the planar model, off-plane multipliers from their block
+    split = v["orbit_planar"] == "auto" and not p.planar and off_plane(q0) <= PLANAR_GUESS
+    solved = p.with_(planar=True) if split else p
+    if split:
+        q0 = onto_plane(q0)
+        say(f"fila orbit: the guess lies in the (x, z) plane (to {off_plane(q0):.1e} rad): solved in the planar "
+            "model, off-plane multipliers from the 3D linearisation's off-plane block (-orbit_planar false: 3D)")
     if segments == 0:
-        segments, growth, T0 = segments_needed(PeriodicProblem(p, steps=v["orbit_steps"] or 200), q0, T0)
+        segments, growth, T0 = segments_needed(PeriodicProblem(solved, steps=v["orbit_steps"] or 200), q0, T0)
         if chosen:
             segments = fewest_segments(growth)
         say(f"fila orbit: the guess grows perturbations by about {growth:.3g} per period: {segments} segment(s)")
@@ -97,8 +110,8 @@ def solve_and_report(p, v, options_text, world):
     comm = world if world.Get_size() > 1 else None
     accuracy = Accuracy(min(v["accuracy"], NEWTON_TARGET))
 
-    def problem_at(n):
-        return PeriodicProblem(p, steps=n, accuracy=accuracy, segments=segments, comm=comm,
+    def problem_at(n, params=solved):
+        return PeriodicProblem(params, steps=n, accuracy=accuracy, segments=segments, comm=comm,
                                derivatives=v["orbit_derivatives"], order=order)
 
     def newton_monitor(it, rn, T):
@@ -107,8 +120,10 @@ def solve_and_report(p, v, options_text, world):
     methods = {"slepc": ["slepc"], "dense": ["dense"], "both": ["slepc", "dense"], "none": []}[v["floquet_method"]]
 
     def spectrum(problem, point, method):
-        mu, V, finfo = multipliers(problem, point, h=v["floquet_fd_step"], nev=v["eps_nev"], method=method,
-                                   column_comm=comm)
+        solve = dict(h=v["floquet_fd_step"], nev=v["eps_nev"], method=method, column_comm=comm)
+        if split:
+            return split_multipliers(problem, OffPlaneBlock(problem_at(problem.steps, p)), point, **solve)
+        mu, V, finfo = multipliers(problem, point, **solve)
         return mu[:v["eps_nev"]], V[:, :v["eps_nev"]], finfo
 
     say(f"fila orbit: N={p.N} f={p.f:g} kappa0={p.kappa0:g} beta={p.beta:g}; guess T = {T0:.6f} tau, "
@@ -132,7 +147,9 @@ def solve_and_report(p, v, options_text, world):
         point, info = solve_orbit(problem, q0, T0, max_it=v["orbit_max_it"], monitor=newton_monitor)
         states, energy = problem.one_period(problem.filament(), point)
     orbit_wall = time.perf_counter() - t0
-    fil, tau = problem.filament(), problem.tau
+    # the model's own problem at the finest level: the 3D one for a planar split (its symmetries, unit multipliers)
+    model = problem_at(problem.steps, p) if split else problem
+    fil, tau = model.filament(), problem.tau
     q, T = point["q"], point["T"]
     summary = {"command": "orbit", "converged": True, "residual": info["residual"],
                "relative_residual": info["relative_residual"], "period": T, "frequency": 1 / T,
@@ -140,6 +157,8 @@ def solve_and_report(p, v, options_text, world):
                "time_maps": info["time_maps"], "orbit_wall_s": orbit_wall, "tau": tau,
                "steps": problem.steps, "segments": problem.segments, "map_order": problem.order,
                "derivatives": problem.derivatives, "resolution": "accuracy" if chosen else "fixed",
+               "solved_in": "planar model (off-plane block of the 3D linearisation)" if split else
+               ("planar model" if p.planar else "3D model"),
                "params": p.as_dict(), "versions": versions(),
                "units": {"period": "tau", "frequency": "1/tau", "residual": "rad", "floquet_exponents": "1/tau",
                          "mean_bending_energy": "K_B/L", "orbit_wall_s": "s"}}
@@ -167,7 +186,10 @@ def solve_and_report(p, v, options_text, world):
         data[key] = np.array(summary[key])
         if key == "floquet_multipliers":
             summary["floquet_exponents"] = [[float(z.real), float(z.imag)] for z in exponents(mu, T)]
-            trivial, nontrivial = split_trivial(mu, problem.trivial_count(fil, q))
+            if split:
+                for block in ("in_plane", "off_plane"):
+                    summary[f"{block}_multipliers"] = [[float(z.real), float(z.imag)] for z in finfo[block]]
+            trivial, nontrivial = split_trivial(mu, model.trivial_count(fil, q))
             summary["unit_multipliers"] = len(trivial)
             summary["unit_multiplier_errors"] = [float(abs(z - 1)) for z in trivial]
             summary["trivial_multiplier_error"] = float(min(abs(z - 1) for z in mu))

@@ -44,6 +44,21 @@ def arc(p, turning=None):
     return qmul(qexp(angles[:, None] * Y_HAT), np.broadcast_to(Q_REF, (p.N, 4)))
 
 
+def off_plane(q):
+    """How far the frames q (N, 4) are from the (x, z) plane: the largest component, about x or z, of
+    their rotations from the base frame (a planar state turns about y only). Radians, to first order."""
+    r = qmul(q, qconj(np.broadcast_to(Q_REF, q.shape)))
+    return float(np.max(np.abs(r[:, [1, 3]])))
+
+
+def onto_plane(q):
+    """The planar frames nearest q: their rotations from the base frame kept about y only."""
+    r = qmul(q, qconj(np.broadcast_to(Q_REF, q.shape)))
+    r[:, [1, 3]] = 0.0
+    r /= np.linalg.norm(r, axis=1, keepdims=True)
+    return qmul(r, np.broadcast_to(Q_REF, q.shape))
+
+
 def tangents(q):
     """Tangents t = R(q) e_x (..., 3): the first column of rotmat(q), by the same arithmetic."""
     w, x, y, z = (q[..., k] for k in range(4))

@@ -243,6 +243,10 @@ class PeriodicProblem:
             out.append(ctx)
         return out
 
+    def monodromy_dimension(self, fil):
+        """The size of a segment monodromy block (the state's)."""
+        return fil.ndof
+
     def monodromy_operator(self, fil, point, h):
         """Shell-ready context whose eigenvalues give the multipliers: the monodromy D Phi_T in the chart
         at q (single shooting), or the block-cyclic operator of the segment monodromies, whose eigenvalues
@@ -250,7 +254,8 @@ class PeriodicProblem:
         segment's amplification, and no product of huge and tiny factors is formed: the difference noise
         stays relative to a segment's amplification, not to the largest multiplier's."""
         blocks = self.segment_monodromies(fil, point, h)
-        return blocks[0] if self.segments == 1 else CyclicOperator(blocks, fil.ndof, self.over_segments)
+        n = self.monodromy_dimension(fil)
+        return blocks[0] if self.segments == 1 else CyclicOperator(blocks, n, self.over_segments)
 
     # -- symmetries and measures ----------------------------------------------------------------
     def symmetry_directions(self, fil, q):
@@ -299,3 +304,52 @@ class PeriodicProblem:
         _, energy = self.one_period(fil, point)
         return {"mean_bending_energy": energy, "tip": fil.tip(point["q"]),
                 "n_trivial": self.trivial_count(fil, point["q"])}
+
+
+class OffPlaneBlock:
+    """The off-plane block of a 3D PeriodicProblem at a planar orbit. The reflection y -> -y leaves the
+    (x, z) plane and the model invariant, so the linearisation about an orbit in that plane does not mix
+    rotations about y (in-plane: the planar model's) with those about x and z (off-plane): the 3D
+    multipliers are those of the planar model's monodromy and of this block. The block's products are
+    the 3D problem's, restricted to the off-plane components of the chart at each station; everything
+    else is the 3D problem's."""
+
+    def __init__(self, problem):
+        self.problem = problem
+
+    def __getattr__(self, name):
+        return getattr(self.problem, name)
+
+    @staticmethod
+    def components(fil):
+        """Indices of the off-plane components (about x and z) among the 3D chart's (N - 1, 3)."""
+        return np.array([3 * i + k for i in range(fil.p.N - 1) for k in (0, 2)])
+
+    def monodromy_dimension(self, fil):
+        return len(self.components(fil))
+
+    def segment_monodromies(self, fil, point, h):
+        index = self.components(fil)
+        return [Restricted(block, index, fil.ndof) for block in self.problem.segment_monodromies(fil, point, h)]
+
+    def monodromy_operator(self, fil, point, h):
+        return PeriodicProblem.monodromy_operator(self, fil, point, h)
+
+
+class Restricted:
+    """Shell-ready context of a block's products restricted to the components `index` of its n."""
+
+    def __init__(self, block, index, n):
+        self.block, self.index, self.n = block, index, n
+
+    @property
+    def failure(self):
+        return getattr(self.block, "failure", None)
+
+    def apply(self, w):
+        full = np.zeros(self.n)
+        full[self.index] = w
+        return self.block.apply(full)[self.index]
+
+    def mult(self, mat, x, y):
+        y.array = self.apply(x.array_r)

@@ -28,7 +28,7 @@ def multipliers(problem, point, h=1e-4, nev=6, method="slepc", prefix="", comm=N
     fil = problem.filament(point["lam"])
     maps0 = problem.maps
     t0 = time.perf_counter()
-    M, n = problem.segments, fil.ndof
+    M, n = problem.segments, problem.monodromy_dimension(fil)
     if method == "slepc":
         ctx = problem.monodromy_operator(fil, point, h)
         op = make_shell(ctx, M * n, comm or petsc().COMM_SELF)
@@ -58,6 +58,24 @@ def multipliers(problem, point, h=1e-4, nev=6, method="slepc", prefix="", comm=N
         info = {}
     info.update(method=method, wall_s=time.perf_counter() - t0, time_maps=problem.maps - maps0)
     return mu, V, info
+
+
+def split_multipliers(in_plane, off_plane, point, nev=6, **solve):
+    """Multipliers of a planar orbit of the 3D model from its two blocks: `in_plane`, the planar model's
+    problem, and `off_plane`, the 3D problem's OffPlaneBlock (problems/periodic.py); the nev largest in
+    |mu| of both, their vectors in the 3D chart, and info with each block's own multipliers."""
+    mu_in, V_in, info_in = multipliers(in_plane, point, nev=nev, **solve)
+    mu_off, V_off, info_off = multipliers(off_plane, point, nev=nev, **solve)
+    mu_in, V_in, mu_off, V_off = mu_in[:nev], V_in[:, :nev], mu_off[:nev], V_off[:, :nev]
+    fil = off_plane.filament(point["lam"])
+    vectors = np.zeros((fil.ndof, len(mu_in) + len(mu_off)), dtype=complex)
+    vectors[1::3, :len(mu_in)] = V_in                                    # rotations about y
+    vectors[off_plane.components(fil), len(mu_in):] = V_off
+    values = np.concatenate([mu_in, mu_off])
+    order = np.lexsort((-values.imag, -np.abs(values)))[:nev]
+    info = {"method": info_in["method"], "wall_s": info_in["wall_s"] + info_off["wall_s"],
+            "time_maps": info_in["time_maps"] + info_off["time_maps"], "in_plane": mu_in, "off_plane": mu_off}
+    return values[order], vectors[:, order], info
 
 
 def failed_tangent(contexts):
