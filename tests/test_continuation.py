@@ -112,9 +112,10 @@ def test_periodic_branch_from_a_hopf_point_in_segments(tmp_path):
     st = tmp_path / "st.h5"
     run_fila("continue", "-fil_f", 34, "-cont_end", 36, "-o", st, "-quiet", check=0)
     per = tmp_path / "per4.h5"
-    run_fila("continue", "-fil_f", 35.3, "-cont_branch", "periodic", "-cont_init_file", st, "-cont_special", 0,
-             "-cont_hopf_mode", "rotating", "-cont_end", 40, "-cont_max_points", 3, "-orbit_steps", 100,
-             "-orbit_segments", 4, "-o", per, "-quiet", check=0)
+    args = ["-fil_f", 35.3, "-cont_branch", "periodic", "-cont_init_file", st, "-cont_special", 0,
+            "-cont_hopf_mode", "rotating", "-cont_end", 40, "-cont_max_points", 3, "-orbit_steps", 100,
+            "-orbit_segments", 4, "-o", per]
+    run_fila("continue", *args, "-quiet", check=0)
     meta, _, pts, _ = read_branch(per)
     assert meta["orbit_segments"] == 4 and len(pts) == 3 and all(p["stations"].shape == (4, 20, 4) for p in pts)
     T = [p["T"] for p in pts]
@@ -124,6 +125,18 @@ def test_periodic_branch_from_a_hopf_point_in_segments(tmp_path):
     run_fila("orbit", "-fil_f", pts[2]["lam"], "-orbit_init_file", per, "-orbit_steps", 100,
              "-floquet_method", "none", "-summary", tmp_path / "o.json", check=0)
     assert json.load(open(tmp_path / "o.json"))["period"] == pytest.approx(T[2], rel=2e-3)
+    # the same branch on two ranks that share it (their segments' integrations split between them, rank
+    # 0 writing): the same points bit for bit, the multipliers to the BLAS round-off of the eigensolver
+    two = tmp_path / "per4_two_ranks.h5"
+    res = run_fila("continue", *args[:-2], "-o", two, "-cont_ranks_per_branch", 2)          # on one rank
+    assert res.returncode == 2 and "-cont_ranks_per_branch 2 must divide the number of ranks (1)" in res.stderr
+    res = run_fila("continue", *args[:-2], "-o", two, "-cont_ranks_per_branch", 2, mpi=2, check=0)
+    assert "[rank 1" not in res.stdout and "point 2:" in res.stdout
+    _, _, pts2, _ = read_branch(two)
+    assert len(pts2) == 3 and not list(tmp_path.glob("*.partial"))
+    for a, b in zip(pts, pts2):
+        assert a["lam"] == b["lam"] and a["T"] == b["T"] and np.array_equal(a["stations"], b["stations"])
+        assert np.max(np.abs(a["eigenvalues"] - b["eigenvalues"])) < 1e-12
 
 
 def test_bifurcations_are_not_located_among_unresolved_multipliers(tmp_path):
@@ -158,6 +171,8 @@ def test_bad_continuation_input():
     assert res.returncode == 2 and "-cont_end is required" in res.stderr
     res = run_fila("continue", "-fil_f", 30, "-cont_end", 40, "-cont_branch", "periodic", "-o", "x.h5")
     assert res.returncode == 2 and "needs -cont_init_file" in res.stderr
+    res = run_fila("continue", "-fil_f", 30, "-cont_end", 40, "-o", "x.h5", "-cont_ranks_per_branch", 2, mpi=2)
+    assert res.returncode == 2 and "-cont_ranks_per_branch 2 needs -cont_branch periodic" in res.stderr
 
 
 class FakeOrbitBranch:

@@ -11,12 +11,13 @@ import sys
 import time
 
 import numpy as np
+from mpi4py import MPI
 
 from ..continuation.arclength import Start
 from ..continuation.branch import STOPPED_REASON, BranchSettings, run_branch
 from ..continuation.branches import PeriodicBranch, SteadyBranch
 from ..continuation.switching import BranchSwitchError, branch_switch, hopf_orbit
-from ..io.branch_file import BranchWriter, read_branch, stored_fingerprint
+from ..io.branch_file import BranchFollower, BranchWriter, read_branch, stored_fingerprint
 from ..io.hdf5 import StateFileError
 from ..io.identity import IdentityMismatch, check, fingerprint, solver_options
 from ..io.xdmf import write_xdmf
@@ -60,6 +61,9 @@ CONT_OPTIONS = [
     Opt("orbit_steps", int, 200, "-", ">= 10", "BDF2 steps per period (periodic branches)"),
     Opt("orbit_segments", int, 1, "-", ">= 1",
         "shooting segments of periodic branches (dividing -orbit_steps): 1 single, M > 1 multiple shooting"),
+    Opt("cont_ranks_per_branch", int, 1, "-", ">= 1",
+        "ranks that run one periodic branch together, its segments' integrations spread over them (the "
+        "same branch as on one rank); it must divide the ranks, and -orbit_segments be at least as many"),
     ORDER_OPTION,
     DERIVATIVES_OPTION,
     Opt("cont_corrector_fd", str, "forward", "-", "forward | central",
@@ -88,6 +92,10 @@ def validate(v, plist):
         raise OptionError(f"-cont_switch_side {v['cont_switch_side']} is out of range: allowed 1 | -1")
     if v["orbit_steps"] % v["orbit_segments"]:
         raise OptionError(f"-orbit_segments {v['orbit_segments']} must divide -orbit_steps {v['orbit_steps']}")
+    if v["cont_ranks_per_branch"] > 1 and (v["cont_branch"] != "periodic" or
+                                           v["orbit_segments"] < v["cont_ranks_per_branch"]):
+        raise OptionError(f"-cont_ranks_per_branch {v['cont_ranks_per_branch']} needs -cont_branch periodic with "
+                          "at least as many -orbit_segments (their integrations are what the ranks share)")
     if v["cont_branch"] == "periodic" and not v["cont_init_file"]:
         raise OptionError("-cont_branch periodic needs -cont_init_file (an IVP, orbit or branch file)")
     if len({getattr(p, v["cont_param"]) for p in plist}) > 1:
@@ -176,13 +184,26 @@ def first_point(branch, v, say):
     return Start(point)
 
 
-def make_branch(p, v):
+def make_branch(p, v, group=None):
     accuracy = Accuracy(v["accuracy"])
     if v["cont_branch"] == "steady":
         return SteadyBranch(SteadyProblem(p, v["cont_param"], accuracy), nev=v["cont_nev"])
     problem = PeriodicProblem(p, v["cont_param"], v["orbit_steps"], accuracy, v["cont_corrector_fd"],
-                              v["orbit_segments"], derivatives=v["orbit_derivatives"], order=v["orbit_order"])
+                              v["orbit_segments"], derivatives=v["orbit_derivatives"], order=v["orbit_order"],
+                              comm=group if group is not None and group.Get_size() > 1 else None)
     return PeriodicBranch(problem, nev=v["cont_nev"])
+
+
+def branch_groups(world, k):
+    """(group, leaders): the k ranks that run one branch together (its rank 0 leads: claims the branch
+    and writes its file) and the communicator of the leaders, who take branches as they come free
+    (None on the other ranks)."""
+    if k == 1:
+        return MPI.COMM_SELF, world
+    rank = world.Get_rank()
+    group = world.Split(rank // k, rank)
+    leaders = world.Split(0 if group.Get_rank() == 0 else MPI.UNDEFINED, rank)
+    return group, (None if leaders == MPI.COMM_NULL else leaders)
 
 
 def run(plist, v, options_text, world):
@@ -190,30 +211,55 @@ def run(plist, v, options_text, world):
     if db.hasName("eps_nev"):            # it would override the doubling that keeps the unstable count exact
         raise OptionError("-eps_nev: fila continue sets the eigenvalues per point with -cont_nev (doubled while "
                           "all are unstable)")
+    per_branch = v["cont_ranks_per_branch"]
+    if world.Get_size() % per_branch:
+        raise OptionError(f"-cont_ranks_per_branch {per_branch} must divide the number of ranks ({world.Get_size()})")
     rank = world.Get_rank()
     paths = output_paths(v, len(plist))
     solvers = solver_options(db, SOLVER_PREFIXES)
     identities = [fingerprint(p, v, solvers) for p in plist]
-    farm = Farm(world, paths)
-    farm.check_finished(lambda k: check(stored_fingerprint(paths[k]), identities[k], paths[k], RESUMABLE_CHANGES))
+    group, leaders = branch_groups(world, per_branch)
+    error = None
+    if leaders is not None:
+        farm = Farm(leaders, paths)
+        try:
+            farm.check_finished(lambda k: check(stored_fingerprint(paths[k]), identities[k], paths[k],
+                                                RESUMABLE_CHANGES))
+        except OptionError as err:
+            error = str(err)
+    error = group.bcast(error, root=0)
+    if error:
+        raise OptionError(error)
     stop = stop_request()
     failures = 0
-    for k, claim in farm.take(stop):
-        say = (lambda *a: None) if v["quiet"] else (lambda msg, k=k: print(f"[rank {rank}, branch {k}] {msg}",
-                                                                              flush=True))
-        failures += run_one(plist[k], v, paths[k], options_text, say, stop, identities[k], claim)
+
+    def one(k, claim):
+        say = (lambda *a: None) if v["quiet"] or claim is None else (
+            lambda msg: print(f"[rank {rank}, branch {k}] {msg}", flush=True))
+        return run_one(plist[k], v, paths[k], options_text, say, stop, identities[k], claim, group)
+    if leaders is not None:
+        for k, claim in farm.take(stop):
+            group.bcast(k, root=0)
+            failures += one(k, claim)
+        group.bcast(None, root=0)
+    else:                                 # the leader's branches, run alongside it
+        while (k := group.bcast(None, root=0)) is not None:
+            failures += one(k, None)
     failures = world.allreduce(failures)            # also waits for every rank's branches
-    elsewhere = farm.unfinished_elsewhere(lambda k: f"fila continue: branch {k} ({paths[k]})")
+    elsewhere = farm.unfinished_elsewhere(lambda k: f"fila continue: branch {k} ({paths[k]})") if leaders else 0
+    elsewhere = group.bcast(elsewhere, root=0)
     if stop.requested:
         return STOPPED
     return 1 if failures else BUSY if elsewhere else 0
 
 
-def run_one(p, v, path, options_text, say, stop, identity, claim):
-    """One branch into `path`; returns 1 if it could not start: its partial file made with other
-    settings or damaged (left as it is), or no first point (nothing of it is left on disk then)."""
+def run_one(p, v, path, options_text, say, stop, identity, claim, group=MPI.COMM_SELF):
+    """One branch into `path`, run by the ranks of `group` together (its rank 0, which holds the claim,
+    writes); returns 1 if it could not start: its partial file made with other settings or damaged (left
+    as it is), or no first point (nothing of it is left on disk then)."""
     kind = v["cont_branch"]
-    branch = make_branch(p, v)
+    branch = make_branch(p, v, group)
+    lead = group.Get_rank() == 0
     s = settings(v, p)
     meta = {"branch": kind, "param": v["cont_param"], "start": s.start, "end": s.end,
             "init_file": v["cont_init_file"], "special": v["cont_special"], "orbit_steps": v["orbit_steps"],
@@ -222,11 +268,18 @@ def run_one(p, v, path, options_text, say, stop, identity, claim):
         meta["orbit_segments"] = v["orbit_segments"]
     if np.isfinite(s.bound):          # only when set: NaN is no value to store
         meta["bound"] = s.bound
-    try:
-        writer = BranchWriter(path, meta, p, options_text, branch.problem.tau, identity, RESUMABLE_CHANGES)
-    except (IdentityMismatch, StateFileError) as err:          # this branch ends alone, the others go on
-        print(f"fila continue: error: {err}", file=sys.stderr)
+    writer, error = None, None
+    if lead:
+        try:
+            writer = BranchWriter(path, meta, p, options_text, branch.problem.tau, identity, RESUMABLE_CHANGES)
+        except (IdentityMismatch, StateFileError) as err:          # this branch ends alone, the others go on
+            error = str(err)
+            print(f"fila continue: error: {err}", file=sys.stderr)
+    if group.bcast(error, root=0):
         return 1
+    if group.Get_size() > 1:
+        stored = group.bcast((writer.resumed_points, writer.special_count) if lead else None, root=0)
+        writer = writer or BranchFollower(*stored)
     try:
         resumed = writer.resumed_points
         t0 = time.perf_counter()
@@ -244,14 +297,18 @@ def run_one(p, v, path, options_text, say, stop, identity, claim):
             start.point["n_unstable"] = resumed[0]["n_unstable"]
         else:
             s = dataclasses.replace(s, start=start.point["lam"])
-        reason = run_branch(branch, start, s, writer, say, stop=lambda: stop.requested, resumed=resumed)
+        # every rank of the group stops at the same point, when any was asked to
+        stopping = (lambda: stop.requested) if group.Get_size() == 1 else (
+            lambda: group.allreduce(stop.requested, op=MPI.LOR))
+        reason = run_branch(branch, start, s, writer, say, stop=stopping, resumed=resumed)
         say(f"branch ended: {reason} ({time.perf_counter() - t0:.1f} s)")
         if reason == STOPPED_REASON:
             writer.close()
         else:
-            claim.verify()
+            if lead:
+                claim.verify()
             writer.finish(reason)
-            if v["xdmf"]:
+            if v["xdmf"] and lead:
                 say(f"wrote {write_xdmf(path)[0]} (ParaView/VisIt)")
     except BaseException:
         writer.close()

@@ -72,6 +72,8 @@ class PeriodicBranch:
     def spectrum(self, point, nev=None):
         mu, V, info = multipliers(self.problem, point, h=self.fd_step, nev=nev or self.nev, strict=False)
         self.rings_agree = info.get("resolved", True)
+        if self.problem.comm is not None:      # ranks sharing a branch decide on the same numbers
+            mu, V, self.rings_agree = self.problem.comm.bcast((mu, V, self.rings_agree), root=0)
         return mu, V
 
     def nontrivial(self, values, point):

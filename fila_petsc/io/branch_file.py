@@ -129,6 +129,32 @@ class BranchWriter:
             os.remove(self.partial)
 
 
+class BranchFollower:
+    """The writer of a rank that runs a branch alongside its writing rank (fila continue
+    -cont_ranks_per_branch): it writes nothing and keeps the counts the branch reads."""
+
+    def __init__(self, resumed_points, special_count):
+        self.resumed_points, self.special_count = resumed_points, special_count
+
+    def add_point(self, point, values, measures):
+        pass
+
+    def add_special(self, kind, point, values, vector, n_before, n_after, lam_bracket):
+        self.special_count += 1
+
+    def retype_special(self, k, kind):
+        pass
+
+    def finish(self, reason):
+        pass
+
+    def close(self):
+        pass
+
+    def discard(self):
+        pass
+
+
 def stored_fingerprint(path):
     with h5py.File(path, "r") as fh:
         return fh.attrs.get("fingerprint")
