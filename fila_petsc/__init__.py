@@ -4,7 +4,15 @@ Layers (each a subpackage): model (the filament: parameters, mobility, right-han
 integrate (the geometric BDF2 time stepper and the time-T map), io (HDF5 results), cli (the `fila`
 command); fila_petsc.open and fila_petsc.run (api.py) for Python use.
 """
+import os
+
 __version__ = "0.1.0"
+
+# One BLAS thread per process unless the user says otherwise (before numpy loads BLAS): every dense block
+# here is small (at most 6N) and MPI ranks are the parallelism. On a busy 2-core node threaded OpenBLAS
+# made a 120 x 120 LU take 8 ms instead of 0.11 ms.
+for _threads in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_threads, "1")
 
 from .model.mobility import grand_mobility  # noqa: E402,F401
 # not open and run: a star import would shadow the builtin open
