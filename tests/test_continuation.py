@@ -148,12 +148,22 @@ def test_bifurcations_are_not_located_among_unresolved_multipliers(tmp_path):
     run_fila("ivp", "-fil_planar", "-fil_kappa0", K3, "-fil_f", 40, "-ivp_t_final", 10, "-o", ivp, "-quiet",
              check=0)
     out = tmp_path / "b.h5"
-    run_fila("continue", "-fil_kappa0", K3, "-fil_planar", "false", "-fil_f", 40, "-cont_branch", "periodic", "-cont_init_file", ivp,
-             "-cont_end", 42, "-cont_max_points", 2, "-orbit_steps", 100, "-o", out, "-quiet", check=0)
+    args = ["-fil_kappa0", K3, "-fil_planar", "false", "-fil_f", 40, "-cont_branch", "periodic", "-cont_init_file", ivp,
+            "-cont_end", 42, "-cont_max_points", 2, "-orbit_steps", 100]
+    res = run_fila("continue", *args, "-o", out, check=0)
+    assert "solved in the planar model" in res.stdout              # the start lies in the (x, z) plane
     _, params, pts, sp = read_branch(out)
     assert sp == [] and not any(p["spectrum_resolved"] for p in pts)
     assert all(p["n_unstable"] > 0 for p in pts)
     assert np.abs(pts[0]["eigenvalues"]).max() > 1e9          # tangent products: above what resolves 1
+    # the same branch in 3D throughout: the same points, and the same largest (off-plane) multiplier
+    run_fila("continue", *args, "-orbit_planar", "false", "-o", tmp_path / "b3d.h5", "-quiet", check=0)
+    _, _, pts3, sp3 = read_branch(tmp_path / "b3d.h5")
+    assert sp3 == [] and len(pts3) == len(pts)
+    for a, b in zip(pts, pts3):
+        assert abs(a["lam"] - b["lam"]) < 1e-9 and abs(a["T"] - b["T"]) < 1e-9 * a["T"]
+        big_a, big_b = np.abs(a["eigenvalues"]).max(), np.abs(b["eigenvalues"]).max()
+        assert abs(big_a - big_b) < 1e-6 * big_b
     # independent of the guard: differences of the map are not linear there, a 100 times smaller step
     # gives far larger multipliers (not converged in it)
     from fila_petsc.model.params import FilamentParams

@@ -22,6 +22,7 @@ from ..io.hdf5 import StateFileError
 from ..io.identity import IdentityMismatch, check, fingerprint, solver_options
 from ..io.xdmf import write_xdmf
 from ..petsc_env import petsc
+from ..model.geometry import onto_plane
 from ..problems.periodic import PeriodicProblem
 from ..problems.steady import PARAMS, SteadyProblem
 from ..solvers.accuracy import Accuracy
@@ -31,8 +32,8 @@ from ..states.orbit import solve_orbit
 from ..states.steady import solve_steady, steady_from_rest
 from .checks import state_file
 from .farm import BUSY, Farm
-from .options import (ACCURACY_OPTION, DERIVATIVES_OPTION, MODEL_OPTIONS, ORDER_OPTION, OUTPUT_OPTIONS, XDMF_OPTION, Opt,
-                      OptionError)
+from .options import (ACCURACY_OPTION, DERIVATIVES_OPTION, MODEL_OPTIONS, ORDER_OPTION, OUTPUT_OPTIONS,
+                      PLANAR_SPLIT_OPTION, XDMF_OPTION, Opt, OptionError, planar_guess)
 from .signals import STOPPED, stop_request
 
 BRANCHES = ("steady", "periodic")
@@ -66,6 +67,7 @@ CONT_OPTIONS = [
         "same branch as on one rank); it must divide the ranks, and -orbit_segments be at least as many"),
     ORDER_OPTION,
     DERIVATIVES_OPTION,
+    PLANAR_SPLIT_OPTION,
     Opt("cont_corrector_fd", str, "forward", "-", "forward | central",
         "with -orbit_derivatives differences, the periodic corrector's products: forward (one time-T map) "
         "or central differences (two)", ("forward", "central")),
@@ -180,6 +182,10 @@ def first_point(branch, v, say):
             q, _ = steady_from_rest(problem)
         return Start({"q": q, "T": None, "lam": problem.lam()})
     q0, T0 = initial_guess(path, problem.params.N, 0.0, problem.params)
+    if branch.off_plane is not None:
+        q0 = onto_plane(q0)
+        say("  the start orbit lies in the (x, z) plane: the branch is solved in the planar model, its off-plane "
+            "multipliers from the 3D linearisation's off-plane block (-orbit_planar false: 3D)")
     point, _ = solve_orbit(problem, q0, T0)
     return Start(point)
 
@@ -188,10 +194,24 @@ def make_branch(p, v, group=None):
     accuracy = Accuracy(v["accuracy"])
     if v["cont_branch"] == "steady":
         return SteadyBranch(SteadyProblem(p, v["cont_param"], accuracy), nev=v["cont_nev"])
-    problem = PeriodicProblem(p, v["cont_param"], v["orbit_steps"], accuracy, v["cont_corrector_fd"],
-                              v["orbit_segments"], derivatives=v["orbit_derivatives"], order=v["orbit_order"],
-                              comm=group if group is not None and group.Get_size() > 1 else None)
-    return PeriodicBranch(problem, nev=v["cont_nev"])
+
+    def problem(params):
+        return PeriodicProblem(params, v["cont_param"], v["orbit_steps"], accuracy, v["cont_corrector_fd"],
+                               v["orbit_segments"], derivatives=v["orbit_derivatives"], order=v["orbit_order"],
+                               comm=group if group is not None and group.Get_size() > 1 else None)
+    if planar_split(p, v):
+        return PeriodicBranch(problem(p.with_(planar=True)), nev=v["cont_nev"], off_plane=problem(p))
+    return PeriodicBranch(problem(p), nev=v["cont_nev"])
+
+
+def planar_split(p, v):
+    """Whether a periodic branch of the 3D model starts from a guess in the (x, z) plane (-orbit_planar
+    auto), so that it is solved in the planar model with the off-plane multipliers from their block. A
+    branch switched at a special point (-cont_special) may leave the plane, and is solved in 3D."""
+    if v["orbit_planar"] != "auto" or v["cont_special"] >= 0:
+        return False
+    q0, _ = initial_guess(v["cont_init_file"], p.N, 0.0, p)
+    return planar_guess(p, q0)
 
 
 def branch_groups(world, k):

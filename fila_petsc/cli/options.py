@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..model import geometry
 from ..model.params import MODELS
 from ..model.params import FRAMES, FilamentParams, ParameterError
 from ..solvers import accuracy as accuracy_module
@@ -67,6 +68,19 @@ ACCURACY_OPTION = Opt("accuracy", float, 1e-10, "rad/tau (steady), rad (orbits)"
 ORDER_OPTION = Opt("orbit_order", int, 2, "-", "2 | 4",
                   "order of the time-T map in its step: 2 (BDF2), or 4 (Richardson extrapolation of the BDF2 "
                   "maps with 1, 2 and 4 times -orbit_steps, in all 7 times the steps)", (2, 4))
+PLANAR_SPLIT_OPTION = Opt("orbit_planar", str, "auto", "-", "auto | false",
+                          "auto: a 3D orbit (branch) whose guess lies in the (x, z) plane is solved in the planar "
+                          "model, and its off-plane multipliers come from the off-plane block of the 3D "
+                          "linearisation, which the reflection y -> -y decouples exactly; false: solved in 3D "
+                          "throughout", ("auto", "false"))
+PLANAR_GUESS = 1e-8          # rad: a 3D guess this close to the (x, z) plane is a planar orbit's (-orbit_planar)
+
+
+def planar_guess(params, q):
+    """Whether a 3D model's orbit guess q lies in the (x, z) plane (to PLANAR_GUESS)."""
+    return not params.planar and geometry.off_plane(q) <= PLANAR_GUESS
+
+
 DERIVATIVES_OPTION = Opt("orbit_derivatives", str, "tangent", "-", "tangent | differences",
                          "Jacobian and monodromy products of orbits: tangent-linear steps (no difference of a "
                          "flow, so none amplified: unstable orbits, multipliers to ~1e-10) or differences of "

@@ -14,11 +14,10 @@ from ..spectra.floquet import exponents, multipliers, split_multipliers, split_t
 from ..states.guess import initial_guess
 from ..states.orbit import segments_needed, solve_orbit
 from ..states.resolution import resolve_orbit
-from .options import DERIVATIVES_OPTION, MODEL_OPTIONS, OUTPUT_OPTIONS, Opt, OptionError
+from .options import DERIVATIVES_OPTION, MODEL_OPTIONS, OUTPUT_OPTIONS, PLANAR_SPLIT_OPTION, Opt, OptionError, planar_guess
 
 START_STEPS = {2: 50, 4: 25}     # the first level of -orbit_steps 0, by the map's order
 NEWTON_TARGET = 1e-10            # rad: Newton's |R|_inf at most; the time-step error is far above it
-PLANAR_GUESS = 1e-8              # rad: a guess this close to the (x, z) plane is a planar orbit's (-orbit_planar)
 
 FLOQUET_METHODS = ("slepc", "dense", "both", "none")
 ORBIT_OPTIONS = [
@@ -45,10 +44,7 @@ ORBIT_OPTIONS = [
         "1, 2 and 4 times -orbit_steps, in all 7 times the steps); 0: 4 when the steps are chosen, else 2",
         (0, 2, 4)),
     DERIVATIVES_OPTION,
-    Opt("orbit_planar", str, "auto", "-", "auto | false",
-        "auto: a 3D orbit whose guess lies in the (x, z) plane is solved in the planar model, and its "
-        "off-plane multipliers come from the off-plane block of the 3D linearisation, which the reflection "
-        "symmetry decouples exactly; false: solved in 3D throughout", ("auto", "false")),
+    PLANAR_SPLIT_OPTION,
     Opt("floquet_method", str, "slepc", "-", " | ".join(FLOQUET_METHODS),
         "Floquet multipliers by SLEPc on the shell monodromy, the dense path, both, or none", FLOQUET_METHODS),
     Opt("floquet_fd_step", float, 1e-4, "rad", "(0, 0.01]", "central-difference step of monodromy products (-orbit_derivatives differences)"),
@@ -94,7 +90,7 @@ def solve_and_report(p, v, options_text, world):
     chosen, order = v["orbit_steps"] == 0, map_order(v)
     steps, segments = v["orbit_steps"] or START_STEPS[order], v["orbit_segments"]
     # a planar orbit of the 3D model: solved in the planar model, off-plane multipliers from their block
-    split = v["orbit_planar"] == "auto" and not p.planar and off_plane(q0) <= PLANAR_GUESS
+    split = v["orbit_planar"] == "auto" and planar_guess(p, q0)
     solved = p.with_(planar=True) if split else p
     if split:
         q0 = onto_plane(q0)

@@ -23,7 +23,7 @@ def spectrum_with_margin(branch, point, nev):
     """Spectrum with enough eigenvalues that the last one is stable (so the unstable count is exact); an
     unresolved spectrum is not worth more eigenvalues."""
     n = nev
-    ndof = branch.problem.ndof
+    ndof = branch.ndof
     while True:
         values, vectors = branch.spectrum(point, n)
         if branch.unstable(values, point) < len(values) - 2 or n >= ndof - 2 or not branch.resolved(values):
@@ -119,7 +119,7 @@ def run_branch(branch, start, s, writer, say, stop=lambda: False, resumed=()):
         n_prev = event.value(first, values)
         first["n_unstable"] = n_prev
         resolved_prev = branch.resolved(values)
-        writer.add_point(first, values, {**problem.measures(first), "spectrum_resolved": resolved_prev})
+        writer.add_point(first, values, {**branch.measures(first), "spectrum_resolved": resolved_prev})
         count = 1
         say(f"  point 0: {name} = {first['lam']:.6g}, unstable {n_prev}")
     pending_fold = None
@@ -156,7 +156,7 @@ def run_branch(branch, start, s, writer, say, stop=lambda: False, resumed=()):
             else:
                 say(f"  unstable {n_prev} -> {n} not located: the multipliers are not resolved (|mu| up to "
                     f"{np.max(np.abs(values)) if len(values) else float('nan'):.3g}; see docs/continuation.md)")
-        writer.add_point(point, values, {**problem.measures(point), "spectrum_resolved": resolved})
+        writer.add_point(point, values, {**branch.measures(point), "spectrum_resolved": resolved})
         count += 1
         T = f", T = {point['T']:.6f} tau" if point["T"] is not None else ""
         say(f"  point {count - 1}: {name} = {point['lam']:.6g}{T}, unstable {n}, ds = {point['ds']:.3g}, "

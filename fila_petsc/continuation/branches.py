@@ -3,10 +3,12 @@ unstable count, whether the spectrum is resolved, and the type of a bifurcation 
 
 Steady branches: the rightmost eigenvalues (1/tau), unstable where Re > 0. Periodic branches: the
 largest Floquet multipliers, unstable where |mu| > 1 among the non-trivial ones (those symmetry does not
-pin to 1)."""
+pin to 1); a branch of planar orbits of the 3D model may be solved in the planar model, its off-plane
+multipliers from the off-plane block of the 3D problem (`off_plane`)."""
 import numpy as np
 
-from ..spectra.floquet import multipliers, split_trivial
+from ..problems.periodic import OffPlaneBlock
+from ..spectra.floquet import multipliers, split_multipliers, split_trivial
 from ..spectra.steady import rightmost
 
 MAX_GROWN_PERTURBATION = 0.1         # rad: monodromy products beyond it are not linear
@@ -47,6 +49,10 @@ def periodic_bifurcation(values, nontrivial, turned_back, change):
 class SteadyBranch:
     def __init__(self, problem, nev=6, fd_step=2e-4):
         self.problem, self.nev, self.fd_step = problem, nev, fd_step
+        self.ndof = problem.ndof
+
+    def measures(self, point):
+        return self.problem.measures(point)
 
     def spectrum(self, point, nev=None):
         """Rightmost eigenvalues (1/tau) and vectors at a steady point (SLEPc, plain Krylov-Schur)."""
@@ -65,20 +71,33 @@ class SteadyBranch:
 
 
 class PeriodicBranch:
-    def __init__(self, problem, nev=6, fd_step=1e-4):
-        self.problem, self.nev, self.fd_step = problem, nev, fd_step
+    def __init__(self, problem, nev=6, fd_step=1e-4, off_plane=None):
+        """off_plane: for a branch of planar orbits of the 3D model solved in the planar model (`problem`),
+        the 3D problem whose off-plane block gives the other multipliers."""
+        self.problem, self.nev, self.fd_step, self.off_plane = problem, nev, fd_step, off_plane
+        self.model = off_plane or problem          # the model's own problem: symmetries, unit multipliers
+        self.ndof = self.model.ndof
         self.rings_agree = True           # multiple shooting: the last spectrum's rings of roots agreed
 
+    def measures(self, point):
+        out = self.problem.measures(point)
+        out["n_trivial"] = self.model.trivial_count(self.model.filament(point["lam"]), point["q"])
+        return out
+
     def spectrum(self, point, nev=None):
-        mu, V, info = multipliers(self.problem, point, h=self.fd_step, nev=nev or self.nev, strict=False)
+        solve = dict(h=self.fd_step, nev=nev or self.nev, strict=False)
+        if self.off_plane is None:
+            mu, V, info = multipliers(self.problem, point, **solve)
+        else:
+            mu, V, info = split_multipliers(self.problem, OffPlaneBlock(self.off_plane), point, **solve)
         self.rings_agree = info.get("resolved", True)
         if self.problem.comm is not None:      # ranks sharing a branch decide on the same numbers
             mu, V, self.rings_agree = self.problem.comm.bcast((mu, V, self.rings_agree), root=0)
         return mu, V
 
     def nontrivial(self, values, point):
-        fil = self.problem.filament(point["lam"])
-        return split_trivial(values, self.problem.trivial_count(fil, point["q"]))[1]
+        fil = self.model.filament(point["lam"])
+        return split_trivial(values, self.model.trivial_count(fil, point["q"]))[1]
 
     def unstable(self, values, point):
         return int(np.sum(np.abs(self.nontrivial(values, point)) > 1))

@@ -74,7 +74,8 @@ def split_multipliers(in_plane, off_plane, point, nev=6, **solve):
     values = np.concatenate([mu_in, mu_off])
     order = np.lexsort((-values.imag, -np.abs(values)))[:nev]
     info = {"method": info_in["method"], "wall_s": info_in["wall_s"] + info_off["wall_s"],
-            "time_maps": info_in["time_maps"] + info_off["time_maps"], "in_plane": mu_in, "off_plane": mu_off}
+            "time_maps": info_in["time_maps"] + info_off["time_maps"], "in_plane": mu_in, "off_plane": mu_off,
+            "resolved": info_in.get("resolved", True) and info_off.get("resolved", True)}
     return values[order], vectors[:, order], info
 
 
