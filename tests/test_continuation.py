@@ -285,3 +285,26 @@ def test_a_branch_point_retyped_as_a_fold_is_stored_so(tmp_path):
     w.finish("test")
     meta, _, pts, sp = read_branch(old)
     assert sp[0]["type"] == "branch point" and reclassify(meta, pts, sp[0]) == "fold"
+
+
+def test_segments_chosen_at_a_hopf_point_from_the_steady_eigenvalues(tmp_path):
+    # the trivial orbit at a Hopf point is the steady state, so its multipliers are exactly exp(lambda T):
+    # an unstable eigenvalue of 250 /tau beside the critical pair 13i grows exp(250 2pi/13) ~ 1e52 over a
+    # period, 27 segments at 100 per segment: 40 of 1000 steps (the next divisor), or with 100 steps the
+    # most that keep 5 steps each, 20; none unstable: one (two for two ranks sharing the branch)
+    from fila_petsc.cli.continue_ import chosen_segments
+    from fila_petsc.io.branch_file import BranchWriter
+    from fila_petsc.model.filament import Filament
+    from fila_petsc.model.params import FilamentParams
+    prm = FilamentParams(f=160.0)
+    point = {"q": Filament(prm).upright(), "T": None, "lam": 160.0, "n_unstable": 2}
+    path = str(tmp_path / "steady.h5")
+    w = BranchWriter(path, {"branch": "steady", "param": "f"}, prm, "", 1.0, {})
+    w.add_point(point, [1.0 + 0j], {})
+    w.add_special("hopf", point, [250 + 0j, 1e-6 + 13j, 1e-6 - 13j, -5 + 0j], np.zeros(prm.ndof), 2, 4, [159.9, 160])
+    w.add_special("hopf", point, [1e-6 + 13j, 1e-6 - 13j, -5 + 0j], np.zeros(prm.ndof), 0, 2, [159.9, 160])
+    w.finish("test")
+    v = {"orbit_steps": 1000, "cont_ranks_per_branch": 1, "cont_init_file": path, "cont_special": 0}
+    assert chosen_segments(prm, v) == 40 and chosen_segments(prm, dict(v, orbit_steps=100)) == 20
+    assert chosen_segments(prm, dict(v, cont_special=1)) == 1
+    assert chosen_segments(prm, dict(v, cont_special=1, cont_ranks_per_branch=2)) == 2

@@ -23,12 +23,12 @@ from ..io.identity import IdentityMismatch, check, fingerprint, solver_options
 from ..io.xdmf import write_xdmf
 from ..petsc_env import petsc
 from ..model.geometry import onto_plane
-from ..problems.periodic import PeriodicProblem
+from ..problems.periodic import PeriodicProblem, segments_for
 from ..problems.steady import PARAMS, SteadyProblem
 from ..solvers.accuracy import Accuracy
 from ..solvers.newton import SolveFailure
 from ..states.guess import initial_guess
-from ..states.orbit import solve_orbit
+from ..states.orbit import segments_needed, solve_orbit
 from ..states.steady import solve_steady, steady_from_rest
 from .checks import state_file
 from .farm import BUSY, Farm
@@ -60,8 +60,10 @@ CONT_OPTIONS = [
     Opt("cont_detect", bool, True, "-", "true | false", "detect, classify and locate bifurcations"),
     Opt("cont_locate_tol", float, 1e-3, "parameter's", "> 0", "bracket width of a located bifurcation"),
     Opt("orbit_steps", int, 200, "-", ">= 10", "BDF2 steps per period (periodic branches)"),
-    Opt("orbit_segments", int, 1, "-", ">= 1",
-        "shooting segments of periodic branches (dividing -orbit_steps): 1 single, M > 1 multiple shooting"),
+    Opt("orbit_segments", int, 1, "-", ">= 0",
+        "shooting segments of periodic branches (dividing -orbit_steps): 1 single, M > 1 multiple shooting; "
+        "0: the fewest over which the start's estimated growth per segment stays below 100 (at a Hopf "
+        "point from the steady eigenvalues: exp(max Re lambda T); at a branch point 1)"),
     Opt("cont_ranks_per_branch", int, 1, "-", ">= 1",
         "ranks that run one periodic branch together, its segments' integrations spread over them (the "
         "same branch as on one rank); it must divide the ranks, and -orbit_segments be at least as many"),
@@ -92,10 +94,10 @@ def validate(v, plist):
         raise OptionError("-cont_ds_min <= -cont_ds <= -cont_ds_max is required")
     if v["cont_switch_side"] not in (1, -1):
         raise OptionError(f"-cont_switch_side {v['cont_switch_side']} is out of range: allowed 1 | -1")
-    if v["orbit_steps"] % v["orbit_segments"]:
+    if v["orbit_segments"] and v["orbit_steps"] % v["orbit_segments"]:
         raise OptionError(f"-orbit_segments {v['orbit_segments']} must divide -orbit_steps {v['orbit_steps']}")
     if v["cont_ranks_per_branch"] > 1 and (v["cont_branch"] != "periodic" or
-                                           v["orbit_segments"] < v["cont_ranks_per_branch"]):
+                                           0 < v["orbit_segments"] < v["cont_ranks_per_branch"]):
         raise OptionError(f"-cont_ranks_per_branch {v['cont_ranks_per_branch']} needs -cont_branch periodic with "
                           "at least as many -orbit_segments (their integrations are what the ranks share)")
     if v["cont_branch"] == "periodic" and not v["cont_init_file"]:
@@ -204,6 +206,27 @@ def make_branch(p, v, group=None):
     return PeriodicBranch(problem(p), nev=v["cont_nev"])
 
 
+def chosen_segments(p, v):
+    """-orbit_segments 0 of a periodic branch: the fewest segments (problems.periodic.segments_for, at least
+    -cont_ranks_per_branch) for the start's growth over one period: at a Hopf point the trivial orbit's,
+    exp(max Re lambda T) from the stored steady eigenvalues; from a file the guess's estimated growth; at a
+    branch point of orbits 1, which switching needs."""
+    steps, least = v["orbit_steps"], v["cont_ranks_per_branch"]
+    if v["cont_special"] >= 0:
+        meta, _, _, special = read_branch(v["cont_init_file"])
+        sp = special[v["cont_special"]]
+        if sp["type"] != "hopf" or meta["branch"] != "steady":
+            return 1
+        lam = np.asarray(sp["eigenvalues"])
+        T = 2 * np.pi / abs(lam[np.argmin(np.abs(lam.real))].imag)
+        growth = float(np.exp(min(np.max(lam.real) * T, 700.0)))
+    else:
+        q0, T0 = initial_guess(v["cont_init_file"], p.N, 0.0, p)
+        growth = segments_needed(PeriodicProblem(p, v["cont_param"], steps), q0, T0)[1]
+    m = segments_for(growth, steps)
+    return m if m >= least else min(d for d in range(least, steps + 1) if steps % d == 0)
+
+
 def planar_split(p, v):
     """Whether a periodic branch of the 3D model starts from a guess in the (x, z) plane (-orbit_planar
     auto), so that it is solved in the planar model with the off-plane multipliers from their block. A
@@ -278,6 +301,9 @@ def run_one(p, v, path, options_text, say, stop, identity, claim, group=MPI.COMM
     writes); returns 1 if it could not start: its partial file made with other settings or damaged (left
     as it is), or no first point (nothing of it is left on disk then)."""
     kind = v["cont_branch"]
+    if kind == "periodic" and v["orbit_segments"] == 0:
+        v = dict(v, orbit_segments=chosen_segments(p, v))
+        say(f"  {v['orbit_segments']} shooting segment(s), from the start's estimated growth over a period")
     branch = make_branch(p, v, group)
     lead = group.Get_rank() == 0
     s = settings(v, p)
