@@ -6,7 +6,14 @@ BDF2 with tangent-linear products, and the order-4 map with either.
 Cases (N = 20, rpy-wall): whirling (0, 1, 40) in 3D and planar beating (0, 1, 40) in the planar model.
 Reference: the order-4 map at the finest coarse step count and the one below, extrapolated at order 4
 (T + (T - T_coarser) / 15). Each configuration is solved from the same IVP-converged guess; wall
-times are medians of --repeat runs. Usage: scripts/bench_orbit_engine.py [--json F] [--repeat 3]
+times are medians of --repeat runs.
+
+Section "accuracy": `fila orbit -accuracy A` from the IVP file (the steps chosen, six multipliers),
+one run each: the whole command's wall time, the period's actual error against the reference and its
+estimate. Section "ranks": `fila orbit` on the asymmetric in-plane beating at (3 pi/4, 1, 40) in 3D, 80
+steps in 8 segments (multiplier ~1e10), under mpiexec -n 1 and -n 2: medians of --repeat.
+
+Usage: scripts/bench_orbit_engine.py [--json F] [--repeat 3] [--sections engine,accuracy,ranks]
 """
 import argparse
 import json
@@ -35,12 +42,61 @@ CONFIGS = ([(2, "differences", n) for n in (200, 400, 800)] + [(2, "tangent", 20
 REFERENCE = (4, "tangent", (100, 200))
 
 
+ACCURACIES = (1e-6, 1e-9)
+MPI_ENV = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
+
+
+def fila(*args, ranks=0):
+    """Run `fila ARGS` (under mpiexec -n ranks if ranks): its wall time (s)."""
+    cmd = [sys.executable, "-m", "fila_petsc", *map(str, args)]
+    if ranks:
+        cmd = ["mpiexec", "--oversubscribe", "-n", str(ranks)] + cmd
+    t0 = time.perf_counter()
+    subprocess.run(cmd, check=True, env=MPI_ENV, stdout=subprocess.DEVNULL)
+    return time.perf_counter() - t0
+
+
+def ivp_file(p, workdir):
+    path = os.path.join(workdir, f"ivp_{'planar' if p.planar else '3d'}_{p.kappa0:.3f}.h5")
+    fila("ivp", "-fil_f", p.f, "-fil_kappa0", p.kappa0, "-fil_planar", str(p.planar).lower(),
+         "-ivp_t_final", 10 if p.kappa0 else 6, "-ivp_dt", 0.002, "-ivp_output_dt", 0.005, "-quiet", "-o", path)
+    return path
+
+
 def ivp_guess(p, workdir):
-    path = os.path.join(workdir, "ivp.h5")
-    cmd = [sys.executable, "-m", "fila_petsc", "ivp", "-fil_f", p.f, "-fil_planar", str(p.planar).lower(),
-           "-ivp_t_final", 6, "-ivp_dt", 0.002, "-ivp_output_dt", 0.005, "-quiet", "-o", path]
-    subprocess.run([str(c) for c in cmd], check=True)
-    return initial_guess(path, p.N, 0.0)
+    return initial_guess(ivp_file(p, workdir), p.N, 0.0)
+
+
+def accuracy_rows(p, workdir, T_ref):
+    path, rows = ivp_file(p, workdir), []
+    for A in ACCURACIES:
+        summary = os.path.join(workdir, f"acc_{A:g}.json")
+        wall = fila("orbit", "-fil_f", p.f, "-fil_planar", str(p.planar).lower(), "-orbit_init_file", path,
+                    "-accuracy", A, "-summary", summary, "-quiet")
+        with open(summary) as fh:
+            s = json.load(fh)
+        rows.append({"accuracy": A, "wall_s": wall, "steps": s["steps"], "period": s["period"],
+                     "period_error": abs(s["period"] - T_ref) / T_ref,
+                     "period_error_estimate": s["period_error_estimate"] / s["period"],
+                     "multiplier_error_estimate": max(s["multiplier_error_estimate"]),
+                     "multipliers_resolved": s["multipliers_resolved"]})
+        print(f"  -accuracy {A:g}: {s['steps']} coarse steps, period error {rows[-1]['period_error']:.1e} "
+              f"(estimate {rows[-1]['period_error_estimate']:.1e}), {wall:.1f} s", flush=True)
+    return rows
+
+
+def ranks_rows(workdir, repeat):
+    p = FilamentParams(kappa0=3 * np.pi / 4, f=40, planar=True)
+    path, rows = ivp_file(p, workdir), []
+    for ranks in (1, 2):
+        walls = [fila("orbit", "-fil_kappa0", p.kappa0, "-fil_f", 40, "-fil_planar", "false", "-orbit_planar", "false",
+                      "-orbit_init_file", path, "-orbit_steps", 80, "-orbit_segments", 8, "-eps_nev", 4,
+                      "-quiet", ranks=ranks) for _ in range(repeat)]
+        rows.append({"ranks": ranks, "wall_s": float(np.median(walls)), "walls_s": walls})
+        print(f"  (3 pi/4, 1, 40) in 3D, 8 segments, {ranks} rank(s): median {rows[-1]['wall_s']:.1f} s", flush=True)
+    rows[1]["speedup"] = rows[0]["wall_s"] / rows[1]["wall_s"]
+    print(f"  speed-up on 2 ranks: {rows[1]['speedup']:.2f}", flush=True)
+    return rows
 
 
 def leading(mu):
@@ -65,18 +121,27 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", help="write the rows here")
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--sections", default="engine,accuracy,ranks")
     args = ap.parse_args()
+    sections = args.sections.split(",")
     out = {}
     with tempfile.TemporaryDirectory() as workdir:
+        if "ranks" in sections:
+            out["ranks"] = ranks_rows(workdir, args.repeat)
         for name, p in CASES.items():
+            if not {"engine", "accuracy"} & set(sections):
+                break
             q, T = ivp_guess(p, workdir)
             point, _ = solve_orbit(PeriodicProblem(p, steps=200), q, T)      # a common converged guess
             q, T = point["q"], point["T"]
             ref = [solve(p, q, T, REFERENCE[0], REFERENCE[1], n)[1] for n in REFERENCE[2]]
             T_ref = ref[1]["period"] + (ref[1]["period"] - ref[0]["period"]) / 15
             mu_ref = complex(*ref[1]["leading_multiplier"])
+            out[name] = {"reference_period": T_ref, "reference_multiplier": [mu_ref.real, mu_ref.imag]}
+            if "accuracy" in sections:
+                out[name]["accuracy"] = accuracy_rows(p, workdir, T_ref)
             rows = []
-            for order, derivatives, steps in CONFIGS:
+            for order, derivatives, steps in CONFIGS if "engine" in sections else ():
                 runs = [solve(p, q, T, order, derivatives, steps)[1] for _ in range(args.repeat)]
                 row = dict(runs[0], orbit_s=float(np.median([r["orbit_s"] for r in runs])),
                            floquet_s=float(np.median([r["floquet_s"] for r in runs])))
@@ -86,11 +151,11 @@ def main():
                 print(f"{name}: order {order} {derivatives:11s} n={steps:4d}: period error {row['period_error']:.2e}, "
                       f"multiplier error {row['multiplier_error']:.2e}, trivial {row['trivial_error']:.1e}, "
                       f"orbit {row['orbit_s']:.1f} s, Floquet {row['floquet_s']:.1f} s", flush=True)
-            out[name] = {"reference_period": T_ref, "reference_multiplier": [mu_ref.real, mu_ref.imag],
-                         "rows": rows}
+            out[name]["rows"] = rows
     if args.json:
         with open(args.json, "w") as fh:
-            json.dump({"units": {"period": "tau", "orbit_s": "s", "floquet_s": "s"}, "cases": out}, fh, indent=1)
+            json.dump({"units": {"period": "tau", "orbit_s": "s", "floquet_s": "s", "wall_s": "s",
+                                 "period_error": "relative"}, "cases": out}, fh, indent=1)
 
 
 if __name__ == "__main__":
