@@ -5,9 +5,8 @@ import time
 import numpy as np
 
 from ..io.hdf5 import StateFileError, versions, write_points
-from ..problems.periodic import PeriodicProblem
 from ..model.geometry import off_plane, onto_plane
-from ..problems.periodic import OffPlaneBlock, fewest_segments
+from ..problems.periodic import OffPlaneBlock, PeriodicProblem, fewest_segments
 from ..solvers import accuracy as accuracy_module
 from ..solvers.accuracy import Accuracy
 from ..spectra.floquet import exponents, multipliers, split_multipliers, split_trivial
@@ -93,9 +92,9 @@ def solve_and_report(p, v, options_text, world):
     split = v["orbit_planar"] == "auto" and planar_guess(p, q0)
     solved = p.with_(planar=True) if split else p
     if split:
-        q0 = onto_plane(q0)
         say(f"fila orbit: the guess lies in the (x, z) plane (to {off_plane(q0):.1e} rad): solved in the planar "
             "model, off-plane multipliers from the 3D linearisation's off-plane block (-orbit_planar false: 3D)")
+        q0 = onto_plane(q0)
     if segments == 0:
         segments, growth, T0 = segments_needed(PeriodicProblem(solved, steps=v["orbit_steps"] or 200), q0, T0)
         if chosen:
@@ -207,6 +206,5 @@ def solve_and_report(p, v, options_text, world):
         (f"; period error estimate {summary['period_error_estimate']:.1e} tau" if resolution is not None else "") +
         (f"; {summary['unit_multipliers']} unit multiplier(s), {'stable' if summary['stable'] else 'unstable'}"
          if "stable" in summary else "") +
-        (f", multipliers {'resolved' if summary['multipliers_resolved'] else 'NOT resolved'} to "
-         f"{v['accuracy']:g}" if "multipliers_resolved" in summary else ""))
+        (f", multipliers estimated within {v['accuracy']:g}" if "multipliers_resolved" in summary else ""))
     return summary
