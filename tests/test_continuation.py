@@ -22,9 +22,13 @@ def specials(path):
 
 def test_double_hopf_of_the_upright_state_located_to_1e3(tmp_path):
     out = tmp_path / "b.h5"
-    run_fila("continue", "-fil_f", 30, "-cont_end", 40, "-o", out, "-quiet", check=0)
+    run_fila("continue", "-fil_f", 30, "-cont_end", 40, "-o", out, "-summary", tmp_path / "b.json", "-quiet", check=0)
     sp = specials(out)
     assert [s["type"] for s in sp] == ["hopf"]
+    summary = json.loads((tmp_path / "b.json").read_text())            # the same, in the run's summary
+    (branch,) = summary["branches"]
+    assert branch["state"] == "finished" and branch["special"][0]["type"] == "hopf"
+    assert branch["special"][0]["lam_bracket"] == [float(x) for x in sp[0]["lam_bracket"]]
     assert sp[0]["n_before"] == 0 and sp[0]["n_after"] == 4            # two pairs cross together
     lo, hi = sorted(sp[0]["lam_bracket"])
     assert hi - lo <= 1e-3 and lo <= 35.2753 <= hi + 1e-4              # the dense-path crossing, 35.2753

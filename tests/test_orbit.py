@@ -18,7 +18,7 @@ def multipliers(summary, key="floquet_multipliers"):
 def whirling(tmp_path_factory):
     d = tmp_path_factory.mktemp("whirl")
     run_fila("ivp", *IVP, "-o", d / "ivp.h5", check=0)
-    run_fila("orbit", "-fil_f", 40, "-orbit_init_file", d / "ivp.h5", "-orbit_steps", 100,
+    run_fila("orbit", "-fil_f", 40, "-orbit_init_file", d / "ivp.h5", "-orbit_steps", 100, "-accuracy", 1e-9,
              "-floquet_method", "both", "-summary", d / "orbit.json", "-o", d / "orbit.h5", "-quiet", check=0)
     return json.loads((d / "orbit.json").read_text()), d
 
@@ -55,7 +55,8 @@ def test_planar_beating_is_unstable_with_two_unit_multipliers(tmp_path):
     # the 3D orbit from the planar model's trajectory (-fil_planar false, or the file's true is taken): a
     # guess in the (x, z) plane is solved in the planar model, and the off-plane multipliers come from the
     # off-plane block of the 3D linearisation (-orbit_planar auto, the default)
-    common = ["-fil_f", 40, "-fil_planar", "false", "-orbit_init_file", tmp_path / "ivp.h5", "-orbit_steps", 200]
+    common = ["-fil_f", 40, "-fil_planar", "false", "-orbit_init_file", tmp_path / "ivp.h5", "-orbit_steps", 200,
+              "-accuracy", 1e-9]
     run_fila("orbit", *common, "-summary", tmp_path / "o.json", "-quiet", check=0)
     s = json.loads((tmp_path / "o.json").read_text())
     assert s["converged"] and s["relative_residual"] < 1e-10 and s["solved_in"].startswith("planar model")
@@ -95,7 +96,7 @@ def test_multiple_shooting_finds_the_orbit_of_single_shooting(whirling):
     # wave stays exact (one unit multiplier), and the cyclic SLEPc path equals the dense one
     s, d = whirling
     run_fila("orbit", "-fil_f", 40, "-orbit_init_file", d / "ivp.h5", "-orbit_steps", 100, "-orbit_segments", 4,
-             "-floquet_method", "both", "-summary", d / "ms.json", "-o", d / "ms.h5", "-quiet", check=0)
+             "-accuracy", 1e-9, "-floquet_method", "both", "-summary", d / "ms.json", "-o", d / "ms.h5", "-quiet", check=0)
     m = json.loads((d / "ms.json").read_text())
     assert m["converged"] and m["relative_residual"] < 1e-10
     assert abs(m["period"] - s["period"]) < 1e-3 * s["period"]
@@ -109,7 +110,7 @@ def test_multiple_shooting_finds_the_orbit_of_single_shooting(whirling):
     # the segments spread over 2 ranks that all run the same solve: the same orbit, bit for bit (the
     # eigensolver's dense kernels may use another BLAS thread count under mpiexec: round-off there)
     run_fila("orbit", "-fil_f", 40, "-orbit_init_file", d / "ivp.h5", "-orbit_steps", 100, "-orbit_segments", 4,
-             "-floquet_method", "slepc", "-summary", d / "ms2.json", "-quiet", mpi=2, check=0)
+             "-accuracy", 1e-9, "-floquet_method", "slepc", "-summary", d / "ms2.json", "-quiet", mpi=2, check=0)
     m2 = json.loads((d / "ms2.json").read_text())
     assert m2["period"] == m["period"] and m2["residual"] == m["residual"]
     assert np.max(np.abs(multipliers(m2) - mu)) < 1e-12

@@ -77,3 +77,30 @@ def test_plot_steady_shapes(tmp_path):
     run_fila("steady", "-fil_planar", "-fil_f", 0, "-fil_kappa0", "0.5,1.5", "-o", out, "-quiet", check=0)
     res = run_fila("plot", "shapes", out, "-o", tmp_path / "shapes.png", check=0)
     assert (tmp_path / "shapes.png").stat().st_size > 10000, res.stderr
+
+
+def test_steady_solve_is_judged_by_its_own_norm(monkeypatch):
+    # the target is |F|_inf <= A; SNES tests |F|_2 and may end DIVERGED_LINE_SEARCH at the noise floor
+    # above it while |F|_inf already meets A (seen at N = 40): that state is converged; one that does not
+    # meet it still fails, with SNES's reason
+    import numpy as np
+    import pytest
+    from fila_petsc.model.filament import Filament
+    from fila_petsc.model.params import FilamentParams
+    from fila_petsc.problems.steady import SteadyProblem
+    from fila_petsc.solvers.newton import SolveFailure
+    from fila_petsc.states import steady
+    problem = SteadyProblem(FilamentParams(f=20.0))
+    upright = Filament(problem.params).upright()          # steady at any f for kappa0 = 0
+
+    def stalled(step):
+        def newton_krylov(residual, x0, **kw):
+            return np.full_like(x0, step), {"converged": False, "snes_reason": "DIVERGED_LINE_SEARCH",
+                                            "snes_type": "newtonls", "iterations": 3, "ksp_reason": "CONVERGED_RTOL"}
+        return newton_krylov
+    monkeypatch.setattr(steady, "newton_krylov", stalled(0.0))
+    q, info = steady.solve_steady(problem, upright)
+    assert info["converged"] and info["residual"] <= problem.accuracy.steady().atol
+    monkeypatch.setattr(steady, "newton_krylov", stalled(1e-3))
+    with pytest.raises(SolveFailure, match="DIVERGED_LINE_SEARCH"):
+        steady.solve_steady(problem, upright)

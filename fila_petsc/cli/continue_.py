@@ -7,8 +7,12 @@ PETSC_COMM_SELF, and a failure ends that branch only. One HDF5 file per branch (
 for several), written point by point; a rerun resumes from PATH.partial; SIGTERM stops cleanly.
 """
 import dataclasses
+import json
+import os
 import sys
 import time
+
+import h5py
 
 import numpy as np
 from mpi4py import MPI
@@ -18,7 +22,7 @@ from ..continuation.branch import STOPPED_REASON, BranchSettings, run_branch
 from ..continuation.branches import PeriodicBranch, SteadyBranch
 from ..continuation.switching import BranchSwitchError, branch_switch, hopf_orbit
 from ..io.branch_file import BranchFollower, BranchWriter, read_branch, stored_fingerprint
-from ..io.hdf5 import StateFileError
+from ..io.hdf5 import StateFileError, versions
 from ..io.identity import IdentityMismatch, check, fingerprint, solver_options
 from ..io.xdmf import write_xdmf
 from ..petsc_env import petsc
@@ -291,9 +295,36 @@ def run(plist, v, options_text, world):
     failures = world.allreduce(failures)            # also waits for every rank's branches
     elsewhere = farm.unfinished_elsewhere(lambda k: f"fila continue: branch {k} ({paths[k]})") if leaders else 0
     elsewhere = group.bcast(elsewhere, root=0)
+    if v["summary"] and rank == 0:
+        write_summary(v["summary"], v, plist, paths)
     if stop.requested:
         return STOPPED
     return 1 if failures else BUSY if elsewhere else 0
+
+
+def write_summary(path, v, plist, paths):
+    """The run's JSON summary: each branch's file, state (finished, partial or not started), end reason,
+    points and special points (type, parameter value and bracket, counts), with units and versions."""
+    branches = []
+    for p, out in zip(plist, paths):
+        row = {"path": out, "params": p.as_dict()}
+        found = next((f for f in (out, out + ".partial") if os.path.exists(f)), None)
+        if found is None:
+            row["state"] = "not started"
+        else:
+            meta, _, pts, special = read_branch(found)
+            with h5py.File(found, "r") as fh:
+                row.update(state="finished" if found == out else "partial", end_reason=fh.attrs.get("end_reason"))
+            lams = [float(q["lam"]) for q in pts]
+            row.update(points=len(pts), lam_range=[min(lams), max(lams)] if lams else None,
+                       special=[{"type": sp["type"], "lam": float(sp["lam"]),
+                                 "lam_bracket": [float(x) for x in sp["lam_bracket"]],
+                                 "n_before": int(sp["n_before"]), "n_after": int(sp["n_after"])} for sp in special])
+        branches.append(row)
+    summary = {"command": "continue", "branch": v["cont_branch"], "param": v["cont_param"], "branches": branches,
+               "versions": versions(), "units": {"lam": f"the parameter {v['cont_param']}'s (f: K_B/L^2, kappa0: rad)"}}
+    with open(path, "w") as fh:
+        json.dump(summary, fh, indent=1, default=str)
 
 
 def run_one(p, v, path, options_text, say, stop, identity, claim, group=MPI.COMM_SELF):

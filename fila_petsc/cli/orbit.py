@@ -13,10 +13,18 @@ from ..spectra.floquet import exponents, multipliers, split_multipliers, split_t
 from ..states.guess import initial_guess
 from ..states.orbit import segments_needed, solve_orbit
 from ..states.resolution import resolve_orbit
-from .options import DERIVATIVES_OPTION, MODEL_OPTIONS, OUTPUT_OPTIONS, PLANAR_SPLIT_OPTION, Opt, OptionError, planar_guess
+from .options import (DERIVATIVES_OPTION, MODEL_OPTIONS, OUTPUT_OPTIONS, PLANAR_SPLIT_OPTION, Opt, OptionError,
+                      planar_guess)
 
 START_STEPS = {2: 50, 4: 25}     # the first level of -orbit_steps 0, by the map's order
-NEWTON_TARGET = 1e-10            # rad: Newton's |R|_inf at most; the time-step error is far above it
+# Newton stops at |R|_inf <= A/100 rad (a residual r moves the period by ~r relative: far below the step
+# error the estimates measure), but not below 1e-10 (N/20)^2: the steps inside are solved to a hundredth
+# of it, and their residual's round-off grows with N (~1e-12 at N = 20, 2-3e-12 at N = 40)
+NEWTON_SHARE, NEWTON_FLOOR = 0.01, 1e-10
+
+
+def newton_target(v, p):
+    return max(NEWTON_SHARE * v["accuracy"], NEWTON_FLOOR * max(1.0, (p.N / 20) ** 2))
 
 FLOQUET_METHODS = ("slepc", "dense", "both", "none")
 ORBIT_OPTIONS = [
@@ -37,7 +45,7 @@ ORBIT_OPTIONS = [
     Opt("accuracy", float, 1e-6, "-", accuracy_module.RANGE_TEXT,
         "with -orbit_steps 0: the relative error of the period, the mean bending energy and every multiplier "
         "(relative to max(1, |mu|)) that the steps are chosen for, each estimated and reported; Newton stops "
-        f"at |R|_inf <= min(A, {NEWTON_TARGET:g}) rad either way"),
+        f"at |R|_inf <= max(A/100, {NEWTON_FLOOR:g} (N/20)^2) rad either way"),
     Opt("orbit_order", int, 0, "-", "0 | 2 | 4",
         "order of the time-T map in its step: 2 (BDF2), or 4 (Richardson extrapolation of the BDF2 maps with "
         "1, 2 and 4 times -orbit_steps, in all 7 times the steps); 0: 4 when the steps are chosen, else 2",
@@ -103,7 +111,7 @@ def solve_and_report(p, v, options_text, world):
     if chosen:          # the first level: at least 5 steps per segment, a multiple of the segments
         steps = segments * -(-max(steps, 5 * segments) // segments)
     comm = world if world.Get_size() > 1 else None
-    accuracy = Accuracy(min(v["accuracy"], NEWTON_TARGET))
+    accuracy = Accuracy(newton_target(v, p))
 
     def problem_at(n, params=solved):
         return PeriodicProblem(params, steps=n, accuracy=accuracy, segments=segments, comm=comm,

@@ -7,7 +7,7 @@ finite-difference steps and inner tolerances. The rule, in one place (and in `fi
 - periodic orbits: Newton stops at |Phi_T(x) (-) x|_inf <= A (rad); forward-difference step
   sqrt(A/100) (one time-T map per product, round-off A/100); GMRES to 1e-6 relative. `fila orbit` takes
   its -accuracy as the relative error of what it reports (states/resolution.py chooses the steps) and
-  gives this rule min(A, 1e-10).
+  gives this rule max(A/100, 1e-10 (N/20)^2).
 - continuation correctors: |H|_2 <= A sqrt(n) (|H|_inf ~ A); GMRES to 1e-8; difference steps 1e-6
   (steady, central), sqrt(A/100) (periodic, forward) or (A/100)^(1/3) (periodic, central).
 - every GMRES also stops once its residual is below a tenth of its Newton target: a smaller one cannot

@@ -1,6 +1,7 @@
 """An orbit resolved to a relative accuracy: the time-T map's steps doubled until the period, the mean
-bending energy and (if asked) the Floquet multipliers agree between levels to within the target, with an
-a posteriori estimate of the error of each value reported (that of the finest level).
+bending energy (relative to at least ENERGY_FLOOR) and (if asked) the Floquet multipliers agree between
+levels to within the target, with an a posteriori estimate of the error of each value reported (that of
+the finest level).
 
 The estimate of x_n from the levels n/4, n/2, n: d = |x_n - x_{n/2}|; once the differences fall at the
 map's order p (d_{n/2} / d_n within a factor 2 of 2^p: the asymptotic range), the Richardson estimate
@@ -14,6 +15,11 @@ import numpy as np
 
 from ..solvers.newton import SolveFailure
 from .orbit import solve_orbit
+
+# K_B/L: the mean bending energy's error is relative to at least this, a thousandth of the studies'
+# orbits' (0.7-1.2): just past a Hopf point an orbit's energy is near zero, and relative to it no step
+# count would do
+ENERGY_FLOOR = 1e-3
 
 
 @dataclass
@@ -100,7 +106,8 @@ def _estimates(levels):
 
 def _within(result, rtol, spectrum):
     level = result.level
-    if result.period_error > rtol * level.point["T"] or result.energy_error > rtol * abs(level.energy):
+    if result.period_error > rtol * level.point["T"] or result.energy_error > rtol * max(abs(level.energy),
+                                                                                          ENERGY_FLOOR):
         return False
     if spectrum is None:
         return True

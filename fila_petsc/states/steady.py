@@ -22,6 +22,9 @@ def solve_steady(problem, q0, lam=None, prefix="steady_", comm=None, monitor=Non
                             jacobian=problem.newton_jacobian(residual), comm=comm, monitor=monitor)
     info["function_evaluations"] = residual.calls
     info["residual"] = float(np.max(np.abs(problem.solver_residual(fil, base)(w))))
+    # the target is |F|_inf; SNES tests |F|_2, which can stall at the noise floor just above it (a line
+    # search that fails there, at N = 40, with |F|_inf = 5e-11 against 1e-10)
+    info["converged"] = info["converged"] or info["residual"] <= tol.atol
     if not info["converged"]:
         raise SolveFailure(f"steady SNES ({info['snes_type']}) did not converge: {info['snes_reason']} "
                            f"after {info['iterations']} iterations, last KSP {info['ksp_reason']}, "
