@@ -23,3 +23,42 @@ def test_observed_order_of_the_map(order, steps):
     slopes = np.log2(np.array(d[:-1]) / np.array(d[1:]))
     # measured: 1.93, 1.98 (order 2); 3.73, 3.92 (order 4)
     assert abs(slopes[-1] - order) < 0.25 and slopes[0] > order - 0.5, slopes
+
+
+def test_observed_order_of_fila_ivp_at_order_4(tmp_path):
+    # the tip after 0.5 tau from a moving state, no perturbation force (a force switched off within a step
+    # would depend on the step, a first-order error), against -ivp_dt tau/800. Measured: slopes 3.49,
+    # 3.84, 4.03 (dt = 0.02 ... 0.0025), where BDF2 gives 1.84, 1.95, 1.98
+    import json
+    from conftest import run_fila
+    run_fila("ivp", "-fil_f", 40, "-ivp_t_final", 2, "-ivp_dt", 0.002, "-o", tmp_path / "start.h5", "-quiet", check=0)
+    tips = {}
+    for dt in (0.01, 0.005, 0.0025, 0.00125):
+        out = tmp_path / f"o{dt}.json"
+        run_fila("ivp", "-fil_f", 40, "-ivp_init", "file", "-ivp_init_file", tmp_path / "start.h5", "-ivp_perturb", 0,
+                 "-ivp_t_final", 0.5, "-ivp_dt", dt, "-ivp_order", 4, "-summary", out, "-quiet", check=0)
+        tips[dt] = np.array(json.loads(out.read_text())["tip_final"])
+    e = [np.linalg.norm(tips[dt] - tips[0.00125]) for dt in (0.01, 0.005, 0.0025)]
+    slopes = np.log2(np.array(e[:-1]) / np.array(e[1:]))
+    assert np.all(np.abs(slopes - 4) < 0.5), slopes
+
+
+def test_order_4_integrator_restores_bit_for_bit():
+    # a checkpoint of the three levels, restored into a new integrator, continues exactly
+    from fila_petsc.integrate.richardson import ExtrapolatedIntegrator
+    p = FilamentParams(f=40.0)
+    fil, tau = Filament(p), relaxation_time(p)
+    q0 = fil.perturb(fil.upright(), 1e-2 * np.random.default_rng(2).standard_normal(fil.ndof))
+    straight = ExtrapolatedIntegrator(fil, 0.01 * tau, 4)
+    straight.start(q0)
+    for _ in range(6):
+        straight.step()
+    half = ExtrapolatedIntegrator(fil, 0.01 * tau, 4)
+    half.start(q0)
+    for _ in range(3):
+        half.step()
+    resumed = ExtrapolatedIntegrator(fil, 0.01 * tau, 4)
+    resumed.restore(half.state())
+    for _ in range(3):
+        resumed.step()
+    assert np.array_equal(resumed.q, straight.q) and resumed.n == straight.n == 6 and resumed.t == straight.t

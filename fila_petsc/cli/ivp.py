@@ -6,6 +6,7 @@ import time
 
 
 from ..integrate.bdf2 import BDF2Integrator
+from ..integrate.richardson import ExtrapolatedIntegrator
 from ..io.hdf5 import StateFileError, TrajectoryWriter, versions
 from ..io.identity import fingerprint
 from ..io.xdmf import write_xdmf
@@ -31,6 +32,9 @@ IVP_OPTIONS = [
         "initial state: upright, rest arc, steady state (SNES, continued from the rest arc), or a file", INITS),
     Opt("ivp_init_file", str, "", "path", "fila HDF5 file or .npy (N, 4)", "initial state file (last frame)"),
     Opt("ivp_output_dt", float, 0.05, "tau", "> 0", "interval between stored frames"),
+    Opt("ivp_order", int, 2, "-", "2 | 4",
+        "order of the trajectory in its step: 2 (BDF2), or 4 (Richardson extrapolation of BDF2 runs with "
+        "-ivp_dt, -ivp_dt/2 and -ivp_dt/4 side by side: 7 times the steps)", (2, 4)),
     Opt("ivp_tol", float, 1e-10, "a, rad", "> 0", "Broyden tolerance |R|_inf of each step"),
     Opt("ivp_maxit", int, 50, "-", ">= 1", "Broyden iterations per step"),
     Opt("ivp_resume", bool, False, "-", "true | false", "continue from PATH.partial of a killed run"),
@@ -93,7 +97,10 @@ def _run(p, v, options_text, out, claim):
     every = max(1, int(round(v["ivp_output_dt"] / v["ivp_dt"])))
     forces = perturbation_forces(p, v["ivp_seed"], v["ivp_perturb"])
     t_pert = v["ivp_perturb_time"] * tau
-    integ = BDF2Integrator(fil, dt, tol=v["ivp_tol"], maxit=v["ivp_maxit"])
+    if v["ivp_order"] == 2:
+        integ = BDF2Integrator(fil, dt, tol=v["ivp_tol"], maxit=v["ivp_maxit"])
+    else:
+        integ = ExtrapolatedIntegrator(fil, dt, v["ivp_order"], tol=v["ivp_tol"], maxit=v["ivp_maxit"])
     path = v["o"]
     meta = {k[4:]: val for k, val in v.items() if k.startswith("ivp_")}
     writer = None
@@ -154,13 +161,14 @@ def _run(p, v, options_text, out, claim):
     wall = time.perf_counter() - wall0
     summary = {
         "command": "ivp", "tau": tau, "t_final": integ.t / tau, "tip_final": fil.tip(integ.q).tolist(),
-        "steps": integ.n, "wall_s": wall, "dt": v["ivp_dt"],
+        "steps": integ.n, "wall_s": wall, "dt": v["ivp_dt"], "order": v["ivp_order"],
         "broyden_iterations": integ.total_iters, "jacobians": integ.jacobians,
         "lte_max_rad": integ.lte_max, "lte_sum_rad": integ.lte_sum,
         "curvature_energy_final": fil.curvature_energy(integ.q),
         "params": p.as_dict(), "versions": versions(),
         "units": {"tau": "code time", "t_final": "tau", "tip_final": "a", "dt": "tau", "wall_s": "s",
-                  "lte": "rad (per-step local error estimate of the orientations)",
+                  "lte": "rad (order 2: per-step local error estimate of the orientations; order 4: the "
+                         "extrapolation's correction to the finest level, an estimate of that level's error)",
                   "curvature_energy_final": "K_B/L"},
     }
     if writer is not None:

@@ -9,7 +9,7 @@ s = sum_k c_k (Phi_k (-) Phi_4n) over the two coarser maps: the chart's curvatur
 It costs 7n steps; ORDERS[2] is the plain map."""
 import numpy as np
 
-from .bdf2 import flow_map
+from .bdf2 import BDF2Integrator, flow_map
 from .tangent import RecordedFlow, difference_tangent, perturb_tangent
 
 # order -> ((step multiple, weight), ...): the finest level last
@@ -57,3 +57,67 @@ class ExtrapolatedFlow:
         for c, rk, dyk in zip(self.weights, self.r, dy[:-1]):
             ds += c * difference_tangent(self.fil, rk, dyk, dy[-1])
         return perturb_tangent(self.fil, self.s, ds, dy[-1])
+
+
+class ExtrapolatedIntegrator:
+    """The BDF2Integrator's interface at the given order: the levels integrate side by side with dt/k (k
+    steps each per step of dt) and the state after each step is their combination. The extrapolation is
+    global, over the whole trajectory, as for the map: each level is a fixed-step BDF2 run from the same
+    start, forced alike. `lte` is the size of the combination's correction to the finest level (rad), an
+    estimate of that level's error, not of the extrapolated state's."""
+
+    def __init__(self, fil, dt, order, **solver):
+        self.fil, self.order, self.dt = fil, order, float(dt)
+        self.levels = [(k, BDF2Integrator(fil, dt / k, **solver)) for k, _ in ORDERS[order]]
+
+    def start(self, q0, t0=0.0):
+        for _, integ in self.levels:
+            integ.start(q0, t0)
+        self.n, self.lte, self.lte_max, self.lte_sum = 0, 0.0, 0.0, 0.0
+        self._combine()
+
+    def _combine(self):
+        self.q, _, s = combine(self.fil, [integ.q for _, integ in self.levels], self.order)
+        self.Y = self.fil.positions(self.q)
+        return float(np.max(np.abs(s))) if len(s) else 0.0
+
+    @property
+    def t(self):
+        return self.levels[0][1].t
+
+    @property
+    def iters(self):
+        return self.levels[-1][1].iters
+
+    @property
+    def total_iters(self):
+        return sum(integ.total_iters for _, integ in self.levels)
+
+    @property
+    def jacobians(self):
+        return sum(integ.jacobians for _, integ in self.levels)
+
+    def step(self, extra_force=None):
+        for k, integ in self.levels:
+            for _ in range(k):
+                integ.step(extra_force)
+        self.n += 1
+        self.lte = self._combine()
+        self.lte_max = max(self.lte_max, self.lte)
+        self.lte_sum += self.lte
+        return self.q
+
+    def state(self):
+        """Every level's state (prefixed level<k>_) and the step count: restoring it continues bit for bit."""
+        out = {"n": self.n, "t": self.t, "lte_max": self.lte_max, "lte_sum": self.lte_sum}
+        for k, integ in self.levels:
+            out.update({f"level{k}_{key}": value for key, value in integ.state().items()})
+        return out
+
+    def restore(self, state):
+        for k, integ in self.levels:
+            prefix = f"level{k}_"
+            integ.restore({key[len(prefix):]: value for key, value in state.items() if key.startswith(prefix)})
+        self.n, self.lte_max, self.lte_sum = int(state["n"]), float(state["lte_max"]), float(state["lte_sum"])
+        self.lte = 0.0
+        self._combine()

@@ -1,0 +1,129 @@
+#!/usr/bin/env python3
+"""fila's integrator at equal error against scipy.integrate.solve_ivp, side by side in one run (results:
+docs/benchmarks.md). The tip after 1 tau (N = 20, rpy-wall, f = 40, from a smooth bent state, no forcing):
+fila's fixed-step BDF2 (order 2) and its Richardson extrapolation (`fila ivp -ivp_order 4`) against
+Radau, BDF and LSODA on the same compiled right-hand side. scipy integrates the Lie-algebra increments
+about the start (dw/dt = dexp^-1_w(Omega)) with its own difference Jacobians, atol = rtol/100, rtol
+lowered by 3x until the target is met; fila's steps are the fewest of a doubling/ scaling search that
+meet it. Reference: the order-4 extrapolation with 3200 coarse steps (its distance to 1600 is printed).
+Times are medians of --repeat runs: compare ratios. Rows: target, fila_wall_s (the faster order),
+scipy_best_wall_s, scipy_method, and each method's details.
+
+Usage: scripts/bench_accuracy.py [--json F] [--targets 1e-6 1e-8] [--repeat 3]
+"""
+import argparse
+import json
+import platform
+import time
+
+import numpy as np
+
+from fila_petsc.integrate.bdf2 import BDF2Integrator
+from fila_petsc.integrate.richardson import ExtrapolatedIntegrator
+from fila_petsc.model.filament import Filament
+from fila_petsc.model.params import FilamentParams
+from fila_petsc.model.quaternion import dexpinv
+from fila_petsc.model.tau import relaxation_time
+
+SCIPY_METHODS = ("Radau", "BDF", "LSODA")
+
+
+def median_time(fn, repeat):
+    out = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        fn()
+        out.append(time.perf_counter() - t)
+    return float(np.median(out))
+
+
+def setup():
+    p = FilamentParams(N=20, f=40)
+    fil = Filament(p)
+    rng = np.random.default_rng(3)
+    return fil, relaxation_time(p), fil.perturb(fil.arc(turning=0.5), 0.002 * rng.standard_normal(fil.ndof))
+
+
+def fila_tip(fil, q0, T, steps, order):
+    integ = (BDF2Integrator(fil, T / steps, tol=1e-12) if order == 2 else
+             ExtrapolatedIntegrator(fil, T / steps, order, tol=1e-12))
+    integ.start(q0)
+    for _ in range(steps):
+        integ.step()
+    return fil.tip(integ.q)
+
+
+def scipy_tip(fil, q0, T, method, rtol):
+    from scipy.integrate import solve_ivp
+
+    def f(_, w):
+        om = fil.rhs(fil.perturb(q0, w)).reshape(-1, 3)
+        return dexpinv(w.reshape(-1, 3), om).ravel()
+    sol = solve_ivp(f, (0, T), np.zeros(fil.ndof), method=method, rtol=rtol, atol=rtol * 1e-2)
+    return fil.tip(fil.perturb(q0, sol.y[:, -1])), sol.nfev
+
+
+def fewest_steps(err, order, target):
+    """The fewest steps of the given order whose error err(n) meets the target: from n = 25, doubled until
+    met, then scaled down by the observed order while it still is."""
+    n = 25
+    while err(n) > target:
+        n *= 2
+    while n > 10:
+        trial = int(n * 0.85)
+        if err(trial) > target:
+            break
+        n = trial
+    return n
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--targets", type=float, nargs="+", default=[1e-6, 1e-8])
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--json", default="")
+    a = ap.parse_args()
+    fil, T, q0 = setup()
+    reference, coarser = fila_tip(fil, q0, T, 3200, 4), fila_tip(fil, q0, T, 1600, 4)
+    scale = np.linalg.norm(reference)
+    print(f"reference: order 4, 3200 coarse steps per tau; its distance to 1600: "
+          f"{np.linalg.norm(reference - coarser) / scale:.1e} (relative)", flush=True)
+
+    def rel_err(tip):
+        return float(np.linalg.norm(tip - reference) / scale)
+    rows = []
+    for target in a.targets:
+        row = {"target": target}
+        for order in (2, 4):
+            n = fewest_steps(lambda m: rel_err(fila_tip(fil, q0, T, m, order)), order, target)
+            row[f"fila_order{order}"] = {"steps": n, "bdf2_steps": n * (7 if order == 4 else 1),
+                                         "rel_err": rel_err(fila_tip(fil, q0, T, n, order)),
+                                         "wall_s": median_time(lambda: fila_tip(fil, q0, T, n, order), a.repeat)}
+        for method in SCIPY_METHODS:
+            rtol = 1e-2
+            while rtol > 1e-14 and rel_err(scipy_tip(fil, q0, T, method, rtol)[0]) > target:
+                rtol /= 3
+            if rtol <= 1e-14:
+                row[method] = {"reached_target": False}
+                continue
+            tip, nfev = scipy_tip(fil, q0, T, method, rtol)
+            row[method] = {"rtol": rtol, "rel_err": rel_err(tip), "nfev": nfev,
+                           "wall_s": median_time(lambda: scipy_tip(fil, q0, T, method, rtol), a.repeat)}
+        fila_best = min((row[f"fila_order{o}"]["wall_s"], o) for o in (2, 4))
+        scipy_best = min((row[m]["wall_s"], m) for m in SCIPY_METHODS if "wall_s" in row[m])
+        row.update(fila_wall_s=fila_best[0], fila_order=fila_best[1], scipy_best_wall_s=scipy_best[0],
+                   scipy_method=scipy_best[1], speedup=scipy_best[0] / fila_best[0])
+        rows.append(row)
+        print(f"target {target:.0e}: " + "; ".join(
+            f"order {o} {row[f'fila_order{o}']['bdf2_steps']} BDF2 steps {row[f'fila_order{o}']['wall_s']:.3f} s"
+            for o in (2, 4)) + "; " + "; ".join(
+            f"{m} {row[m]['wall_s']:.3f} s (rtol {row[m]['rtol']:.1e})" if "wall_s" in row[m] else f"{m} not reached"
+            for m in SCIPY_METHODS) + f"; best scipy / fila: {row['speedup']:.2f}", flush=True)
+    if a.json:
+        with open(a.json, "w") as fh:
+            json.dump({"machine": platform.platform(), "case": "tip after 1 tau, N = 20, rpy-wall, f = 40",
+                       "units": {"wall_s": "s", "rel_err": "relative to |tip|"}, "rows": rows}, fh, indent=1)
+
+
+if __name__ == "__main__":
+    main()
