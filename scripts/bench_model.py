@@ -3,8 +3,7 @@
 
 1. Per right-hand side and per mobility: compiled core against the NumPy reference, N = 10..80.
 2. Per BDF2 step and per tau of simulated time, N = 10..80 (growth with N).
-3. At equal error on the tip after 1 tau (N = 20, rpy-wall, f = 40, from a smooth bent state): the
-   BDF2 integrator against scipy.integrate.solve_ivp (Radau, BDF) on the same compiled right-hand side.
+(At equal error against scipy.integrate.solve_ivp: scripts/bench_accuracy.py.)
 Times are medians of repeats (this machine is noisy); ratios are what to compare.
 """
 import argparse
@@ -77,71 +76,10 @@ def per_step(Ns, dt_tau, repeat):
     return rows
 
 
-def equal_error(targets=(1e-3, 1e-4, 1e-6), repeat=3):
-    from scipy.integrate import solve_ivp
-    p = FilamentParams(N=20, f=40)
-    fil = Filament(p)
-    tau = relaxation_time(p)
-    q0 = start_state(fil)
-    T = tau
-
-    def bdf2_tip(nsteps):
-        integ = BDF2Integrator(fil, T / nsteps, tol=1e-12)
-        integ.start(q0)
-        for _ in range(nsteps):
-            integ.step()
-        return fil.tip(integ.q)
-
-    # Reference: Richardson extrapolation of fine BDF2 runs (order 2).
-    fine, finer = bdf2_tip(16000), bdf2_tip(32000)
-    reference = finer + (finer - fine) / 3
-    scale = np.linalg.norm(reference)
-
-    def rel_err(tip):
-        return float(np.linalg.norm(tip - reference) / scale)
-
-    def scipy_tip(method, rtol):
-        # State: Lie-algebra increments w about q0; dw/dt = dexp^{-1}_w(Omega) per segment.
-        from fila_petsc.model.quaternion import dexpinv
-
-        def f(_, w):
-            q = fil.perturb(q0, w)
-            om = fil.rhs(q).reshape(-1, 3)
-            return dexpinv(w.reshape(-1, 3), om).ravel()
-        sol = solve_ivp(f, (0, T), np.zeros(fil.ndof), method=method, rtol=rtol, atol=rtol * 1e-2)
-        return fil.tip(fil.perturb(q0, sol.y[:, -1])), sol.nfev
-
-    out = {"reference": "Richardson from BDF2 with 16000 and 32000 steps per tau", "targets": []}
-    e1 = rel_err(bdf2_tip(400))                  # BDF2 error ~ C / n^2: the n for each target
-    for target in targets:
-        row = {"target_rel_err": target}
-        n = max(20, int(np.ceil(400 * np.sqrt(e1 / target) * 1.05)))
-        t = median_time(lambda: bdf2_tip(n), repeat, 1)
-        row["bdf2"] = {"steps": n, "rel_err": rel_err(bdf2_tip(n)), "wall_s": t}
-        for method in ("Radau", "BDF"):
-            rtol, best = 1e-2, None
-            for _ in range(16):
-                tip, nfev = scipy_tip(method, rtol)
-                err = rel_err(tip)
-                if err <= target:
-                    best = (rtol, err, nfev)
-                    break
-                rtol /= 3
-            if best is None:
-                row[method] = {"reached_target": False}
-                continue
-            rtol = best[0]
-            t = median_time(lambda: scipy_tip(method, rtol), repeat, 1)
-            row[method] = {"rtol": rtol, "rel_err": best[1], "nfev": best[2], "wall_s": t}
-        out["targets"].append(row)
-    return out
-
-
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--N", type=int, nargs="+", default=[10, 20, 40, 80])
-    ap.add_argument("--skip-scipy", action="store_true")
     ap.add_argument("--json", default="")
     a = ap.parse_args()
     res = {"machine": platform.platform(), "python": platform.python_version(), "numpy": np.__version__,
@@ -155,20 +93,6 @@ def main():
     for r in res["per_step"]:
         print(f"{r['N']:<4d}{r['dt_tau']:>8.0e}{r['step_us']:>16.1f}{r['broyden_its_per_step']:>18.2f}"
               f"{r['s_per_tau']:>18.3f}")
-    if not a.skip_scipy:
-        res["equal_error"] = ee = equal_error()
-        print(f"\nequal error: tip after 1 tau from a smooth bent state, f = 40 ({ee['reference']})")
-        for row in ee["targets"]:
-            b = row["bdf2"]
-            print(f" target {row['target_rel_err']:.0e}: BDF2 {b['steps']:>6d} steps  err {b['rel_err']:.2e}  "
-                  f"wall {b['wall_s']:.3f} s")
-            for m in ("Radau", "BDF"):
-                r = row[m]
-                if r.get("reached_target") is False:
-                    print(f"   {m:<6} did not reach the target")
-                    continue
-                print(f"   {m:<6} rtol {r['rtol']:.1e}  nfev {r['nfev']:>6d}  err {r['rel_err']:.2e}  "
-                      f"wall {r['wall_s']:.3f} s  (scipy / BDF2 wall = {r['wall_s'] / b['wall_s']:.2f})")
     if a.json:
         with open(a.json, "w") as fh:
             json.dump(res, fh, indent=1)
