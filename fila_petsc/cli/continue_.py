@@ -293,7 +293,8 @@ def run(plist, v, options_text, world):
         while (k := group.bcast(None, root=0)) is not None:
             failures += one(k, None)
     failures = world.allreduce(failures)            # also waits for every rank's branches
-    elsewhere = farm.unfinished_elsewhere(lambda k: f"fila continue: branch {k} ({paths[k]})") if leaders else 0
+    elsewhere = (farm.unfinished_elsewhere(lambda k: f"fila continue: branch {k} ({paths[k]})")
+                 if leaders is not None else 0)
     elsewhere = group.bcast(elsewhere, root=0)
     if v["summary"] and rank == 0:
         write_summary(v["summary"], v, plist, paths)
@@ -312,7 +313,7 @@ def write_summary(path, v, plist, paths):
         if found is None:
             row["state"] = "not started"
         else:
-            meta, _, pts, special = read_branch(found)
+            _, _, pts, special = read_branch(found)
             with h5py.File(found, "r") as fh:
                 row.update(state="finished" if found == out else "partial", end_reason=fh.attrs.get("end_reason"))
             lams = [float(q["lam"]) for q in pts]
