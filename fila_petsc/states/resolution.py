@@ -9,7 +9,7 @@ d / (2^p - 1); before that (two levels only, or differences that do not yet fall
 difference d itself, which is then the safer bound. The multipliers are computed at the last two levels
 only, and take the period's asymptotic test; a multiplier's error is relative to max(1, |mu|): absolute
 near the unit circle, where it decides stability, relative for the large ones."""
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -43,7 +43,6 @@ class Resolution:
     asymptotic: bool
     multiplier_errors: np.ndarray = None
     multipliers_resolved: bool = None
-    history: list = field(default_factory=list)
 
     def period_extrapolated(self):
         if not self.asymptotic:
