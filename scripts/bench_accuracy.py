@@ -4,8 +4,8 @@ docs/benchmarks.md). The tip after 1 tau (N = 20, rpy-wall, f = 40, from a smoot
 fila's fixed-step BDF2 (order 2) and its Richardson extrapolation (`fila ivp -ivp_order 4`) against
 Radau, BDF and LSODA on the same compiled right-hand side. scipy integrates the Lie-algebra increments
 about the start (dw/dt = dexp^-1_w(Omega)) with its own difference Jacobians, atol = rtol/100, rtol
-lowered by 3x until the target is met; fila's steps are the fewest of a doubling/ scaling search that
-meet it. Reference: the order-4 extrapolation with 3200 coarse steps (its distance to 1600 is printed).
+lowered by 3x until the target is met; fila's steps are the fewest of a doubling and scaling search that
+meet it (at most 40000 BDF2 steps per tau). Reference: the order-4 extrapolation with 3200 coarse steps (its distance to 1600 is printed).
 Times are medians of --repeat runs: compare ratios. Rows: target, fila_wall_s (the faster order),
 scipy_best_wall_s, scipy_method, and each method's details.
 
@@ -26,6 +26,7 @@ from fila_petsc.model.quaternion import dexpinv
 from fila_petsc.model.tau import relaxation_time
 
 SCIPY_METHODS = ("Radau", "BDF", "LSODA")
+MAX_BDF2_STEPS = 40000      # per tau: order 2 would need ~2e5 at 1e-8 (error ~ 265 / n^2)
 
 
 def median_time(fn, repeat):
@@ -65,10 +66,12 @@ def scipy_tip(fil, q0, T, method, rtol):
 
 def fewest_steps(err, order, target):
     """The fewest steps of the given order whose error err(n) meets the target: from n = 25, doubled until
-    met, then scaled down by the observed order while it still is."""
-    n = 25
+    met, then cut by 15 % while it still is; None beyond MAX_BDF2_STEPS."""
+    n, cost = 25, (7 if order == 4 else 1)
     while err(n) > target:
         n *= 2
+        if n * cost > MAX_BDF2_STEPS:
+            return None
     while n > 10:
         trial = int(n * 0.85)
         if err(trial) > target:
@@ -96,6 +99,9 @@ def main():
         row = {"target": target}
         for order in (2, 4):
             n = fewest_steps(lambda m: rel_err(fila_tip(fil, q0, T, m, order)), order, target)
+            if n is None:
+                row[f"fila_order{order}"] = {"reached_target": False, "max_bdf2_steps": MAX_BDF2_STEPS}
+                continue
             row[f"fila_order{order}"] = {"steps": n, "bdf2_steps": n * (7 if order == 4 else 1),
                                          "rel_err": rel_err(fila_tip(fil, q0, T, n, order)),
                                          "wall_s": median_time(lambda: fila_tip(fil, q0, T, n, order), a.repeat)}
@@ -109,13 +115,14 @@ def main():
             tip, nfev = scipy_tip(fil, q0, T, method, rtol)
             row[method] = {"rtol": rtol, "rel_err": rel_err(tip), "nfev": nfev,
                            "wall_s": median_time(lambda: scipy_tip(fil, q0, T, method, rtol), a.repeat)}
-        fila_best = min((row[f"fila_order{o}"]["wall_s"], o) for o in (2, 4))
+        fila_best = min((row[f"fila_order{o}"]["wall_s"], o) for o in (2, 4) if "wall_s" in row[f"fila_order{o}"])
         scipy_best = min((row[m]["wall_s"], m) for m in SCIPY_METHODS if "wall_s" in row[m])
         row.update(fila_wall_s=fila_best[0], fila_order=fila_best[1], scipy_best_wall_s=scipy_best[0],
                    scipy_method=scipy_best[1], speedup=scipy_best[0] / fila_best[0])
         rows.append(row)
         print(f"target {target:.0e}: " + "; ".join(
             f"order {o} {row[f'fila_order{o}']['bdf2_steps']} BDF2 steps {row[f'fila_order{o}']['wall_s']:.3f} s"
+            if "wall_s" in row[f"fila_order{o}"] else f"order {o} not within {MAX_BDF2_STEPS} steps"
             for o in (2, 4)) + "; " + "; ".join(
             f"{m} {row[m]['wall_s']:.3f} s (rtol {row[m]['rtol']:.1e})" if "wall_s" in row[m] else f"{m} not reached"
             for m in SCIPY_METHODS) + f"; best scipy / fila: {row['speedup']:.2f}", flush=True)
