@@ -6,7 +6,7 @@ import numpy as np
 
 from ..io.hdf5 import StateFileError, versions, write_points
 from ..model.geometry import off_plane, onto_plane
-from ..problems.periodic import OffPlaneBlock, PeriodicProblem, fewest_segments
+from ..problems.periodic import PeriodicProblem, fewest_segments
 from ..solvers import accuracy as accuracy_module
 from ..solvers.accuracy import Accuracy
 from ..spectra.floquet import exponents, multipliers, split_multipliers, split_trivial
@@ -125,7 +125,7 @@ def solve_and_report(p, v, options_text, world):
     def spectrum(problem, point, method):
         solve = dict(h=v["floquet_fd_step"], nev=v["eps_nev"], method=method, column_comm=comm)
         if split:
-            return split_multipliers(problem, OffPlaneBlock(problem_at(problem.steps, p)), point, **solve)
+            return split_multipliers(problem, problem_at(problem.steps, p), point, **solve)
         mu, V, finfo = multipliers(problem, point, **solve)
         return mu[:v["eps_nev"]], V[:, :v["eps_nev"]], finfo
 

@@ -7,7 +7,6 @@ pin to 1); a branch of planar orbits of the 3D model may be solved in the planar
 multipliers from the off-plane block of the 3D problem (`off_plane`)."""
 import numpy as np
 
-from ..problems.periodic import OffPlaneBlock
 from ..spectra.floquet import multipliers, split_multipliers, split_trivial
 from ..spectra.steady import rightmost
 
@@ -89,7 +88,7 @@ class PeriodicBranch:
         if self.off_plane is None:
             mu, V, info = multipliers(self.problem, point, **solve)
         else:
-            mu, V, info = split_multipliers(self.problem, OffPlaneBlock(self.off_plane), point, **solve)
+            mu, V, info = split_multipliers(self.problem, self.off_plane, point, **solve)
         self.rings_agree = info.get("resolved", True)
         if self.problem.comm is not None:      # ranks sharing a branch decide on the same numbers
             mu, V, self.rings_agree = self.problem.comm.bcast((mu, V, self.rings_agree), root=0)

@@ -39,7 +39,8 @@ def segments_for(growth, steps, min_steps=5):
     """The fewest segments M (fewest_segments) that divide `steps` with at least min_steps steps each; the
     most segments allowed if none is enough."""
     allowed = [m for m in range(1, steps // min_steps + 1) if steps % m == 0]
-    enough = [m for m in allowed if m >= fewest_segments(growth)]
+    least = fewest_segments(growth)
+    enough = [m for m in allowed if m >= least]
     return enough[0] if enough else allowed[-1]
 
 

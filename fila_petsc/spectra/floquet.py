@@ -10,6 +10,7 @@ import time
 import numpy as np
 
 from ..petsc_env import petsc
+from ..problems.periodic import OffPlaneBlock
 from ..solvers.eigen import eigensolve
 from ..solvers.newton import SolveFailure, make_shell
 from .dense import dense_jacobian, sorted_eig
@@ -60,10 +61,11 @@ def multipliers(problem, point, h=1e-4, nev=6, method="slepc", prefix="", comm=N
     return mu, V, info
 
 
-def split_multipliers(in_plane, off_plane, point, nev=6, **solve):
+def split_multipliers(in_plane, model, point, nev=6, **solve):
     """Multipliers of a planar orbit of the 3D model from its two blocks: `in_plane`, the planar model's
-    problem, and `off_plane`, the 3D problem's OffPlaneBlock (problems/periodic.py); the nev largest in
-    |mu| of both, their vectors in the 3D chart, and info with each block's own multipliers."""
+    problem, and the off-plane block of `model`, the 3D problem (problems.periodic.OffPlaneBlock); the
+    nev largest in |mu| of both, their vectors in the 3D chart, and info with each block's own."""
+    off_plane = OffPlaneBlock(model)
     mu_in, V_in, info_in = multipliers(in_plane, point, nev=nev, **solve)
     mu_off, V_off, info_off = multipliers(off_plane, point, nev=nev, **solve)
     mu_in, V_in, mu_off, V_off = mu_in[:nev], V_in[:, :nev], mu_off[:nev], V_off[:, :nev]
