@@ -109,8 +109,8 @@ def orbit(opts, planar_ivp, work, tag):
     cmds = [["ivp", *ivp_opts, *IVP, "-o", ivp],
             ["orbit", *opts, "-fil_f", 40, "-orbit_init_file", ivp, "-accuracy", 1e-7, "-floquet_method", "none",
              "-summary", summ]]
-    if planar_ivp and "-fil_planar" not in opts:      # the planar guess in 3D: say so, and shoot in segments
-        cmds[1] += ["-fil_planar", "false", "-orbit_segments", 0]
+    if planar_ivp and "-fil_planar" not in opts:      # the planar guess in 3D: say so, solve it in 3D (not the
+        cmds[1] += ["-fil_planar", "false", "-orbit_planar", "false", "-orbit_segments", 0]   # planar split)
     walls = [run(c) for c in cmds]
     with open(summ) as f:
         s = json.load(f)

@@ -14,9 +14,10 @@ def test_planar_beating_period_is_the_same_in_the_planar_and_the_3d_model(tmp_pa
              "-o", tmp_path / "ivp.h5", "-quiet", check=0)
     periods = {}
     for planar in ("true", "false"):
-        # fixed steps: the same discrete time-T map in both, so only Newton's tolerance separates them
-        run_fila("orbit", *N10, "-fil_planar", planar, "-orbit_init_file", tmp_path / "ivp.h5",
-                 "-orbit_steps", 50, "-floquet_method", "none", "-summary", tmp_path / f"{planar}.json",
+        # fixed steps: the same discrete time-T map in both, so only Newton's tolerance separates them;
+        # the 3D run in 3D throughout (-orbit_planar auto would solve it in the planar model)
+        run_fila("orbit", *N10, "-fil_planar", planar, "-orbit_planar", "false", "-orbit_init_file", tmp_path / "ivp.h5",
+                 "-orbit_steps", 50, "-accuracy", 1e-9, "-floquet_method", "none", "-summary", tmp_path / f"{planar}.json",
                  "-quiet", check=0)
         s = json.loads((tmp_path / f"{planar}.json").read_text())
         assert s["converged"] and s["params"]["planar"] == (planar == "true")
