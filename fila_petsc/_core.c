@@ -205,23 +205,47 @@ static void wall_pair_rot_trans(const double *xi, const double *xj, double a, do
     wf[8] = 0;
 }
 
+/* The self blocks of particle at height h: U <- F, W <- T, W <- F (U <- T is its transpose). */
+static void self_blocks(double h, double a, double eta, int model, double *uf, double *wt, double *wf)
+{
+    double suf[9], swt[9], swf[9];
+    memset(uf, 0, 9*sizeof(double)); memset(wt, 0, 9*sizeof(double)); memset(wf, 0, 9*sizeof(double));
+    for (int k = 0; k < 3; k++) {
+        uf[4*k] = 1/(6*M_PI*eta*a);
+        wt[4*k] = 1/(8*M_PI*eta*a*a*a);
+    }
+    if (model == MOB_RPY_WALL) {
+        wall_self(h, a, eta, suf, swt, swf);
+        for (int k = 0; k < 9; k++) { uf[k] += suf[k]; wt[k] += swt[k]; wf[k] += swf[k]; }
+    }
+}
+
+/* The pair blocks of particles i != j: U_i <- F_j, W_i <- T_j, W_i <- F_j, and W_j <- F_i (the (j, i)
+ * blocks are their transposes, M = M^T, but for W_j <- F_i, which is computed on its own). */
+static void pair_blocks(const double *xi, const double *xj, double a, double eta, int model,
+                        double *uf, double *wt, double *wf, double *wfji)
+{
+    double r[3] = {xi[0]-xj[0], xi[1]-xj[1], xi[2]-xj[2]}, suf[9], swt[9], swf[9];
+    rpy_pair(r, a, eta, uf, wt, wf);
+    for (int k = 0; k < 9; k++) wfji[k] = -wf[k];        /* free-space part is odd in r */
+    if (model == MOB_RPY_WALL) {
+        wall_pair_symmetric(xi, xj, a, eta, suf, swt);
+        wall_pair_rot_trans(xi, xj, a, eta, swf);
+        for (int k = 0; k < 9; k++) { uf[k] += suf[k]; wt[k] += swt[k]; wf[k] += swf[k]; }
+        wall_pair_rot_trans(xj, xi, a, eta, swf);
+        for (int k = 0; k < 9; k++) wfji[k] += swf[k];
+    }
+}
+
 /* Full 6n x 6n grand mobility, particle-interleaved rows [U, W], columns [F, T]. */
 static void grand_mobility(int n, const double *x, double a, double eta, int model, double *M)
 {
     int ld = 6*n;
-    double uf[9], wt[9], wf[9], wfji[9], suf[9], swt[9], swf[9];
+    double uf[9], wt[9], wf[9], wfji[9];
     memset(M, 0, sizeof(double)*ld*ld);
 #define BLK(row, col, r, c) M[((size_t)(row) + (r))*ld + (col) + (c)]
     for (int i = 0; i < n; i++) {
-        memset(uf, 0, sizeof uf); memset(wt, 0, sizeof wt); memset(wf, 0, sizeof wf);
-        for (int k = 0; k < 3; k++) {
-            uf[4*k] = 1/(6*M_PI*eta*a);
-            wt[4*k] = 1/(8*M_PI*eta*a*a*a);
-        }
-        if (model == MOB_RPY_WALL) {
-            wall_self(x[3*i+2], a, eta, suf, swt, swf);
-            for (int k = 0; k < 9; k++) { uf[k] += suf[k]; wt[k] += swt[k]; wf[k] += swf[k]; }
-        }
+        self_blocks(x[3*i+2], a, eta, model, uf, wt, wf);
         for (int r = 0; r < 3; r++)
             for (int c = 0; c < 3; c++) {
                 BLK(6*i, 6*i, r, c) = uf[3*r+c];
@@ -231,19 +255,9 @@ static void grand_mobility(int n, const double *x, double a, double eta, int mod
             }
     }
     if (model == MOB_LOCAL) return;
-    /* pairs i < j; the (j, i) blocks follow from M = M^T, except W_j <- F_i, computed on its own */
     for (int i = 0; i < n; i++)
         for (int j = i + 1; j < n; j++) {
-            double r[3] = {x[3*i]-x[3*j], x[3*i+1]-x[3*j+1], x[3*i+2]-x[3*j+2]};
-            rpy_pair(r, a, eta, uf, wt, wf);
-            for (int k = 0; k < 9; k++) wfji[k] = -wf[k];        /* free-space part is odd in r */
-            if (model == MOB_RPY_WALL) {
-                wall_pair_symmetric(x + 3*i, x + 3*j, a, eta, suf, swt);
-                wall_pair_rot_trans(x + 3*i, x + 3*j, a, eta, swf);
-                for (int k = 0; k < 9; k++) { uf[k] += suf[k]; wt[k] += swt[k]; wf[k] += swf[k]; }
-                wall_pair_rot_trans(x + 3*j, x + 3*i, a, eta, swf);
-                for (int k = 0; k < 9; k++) wfji[k] += swf[k];
-            }
+            pair_blocks(x + 3*i, x + 3*j, a, eta, model, uf, wt, wf, wfji);
             for (int rr = 0; rr < 3; rr++)
                 for (int c = 0; c < 3; c++) {
                     BLK(6*i, 6*j, rr, c) = BLK(6*j, 6*i, c, rr) = uf[3*rr+c];
@@ -675,168 +689,309 @@ static int step_state(const step_t *S, const double *z, double *q, double *Y)
     return 0;
 }
 
-/* ---------------------------------------------------------------- tangent-linear step */
+/* ---------------------------------------------------------------- the step's linearisation */
 
-/* A direction of the step's inputs: lab rotations dw (N x 3) of q^n, du of u^n, dY, dYprev of the
- * centres Y^n, Y^{n-1}, and ddt of the step. */
-typedef struct { const double *dw, *du, *dY, *dYprev; double ddt; } step_dir_t;
-
-/* The inputs moved by e along D, into buf (10N + nu doubles). */
-static void moved_inputs(const step_t *S, const step_dir_t *D, double e, step_t *out, double *buf)
+/* dexp_u(v) = v + (1 - cos th)/th^2 u x v + (th - sin th)/th^3 u x (u x v), th = |u|: the lab rotation
+ * of qexp(u + eps v) (x) qexp(u)^-1 per unit eps (the inverse of dexpinv). */
+static void dexp(const double *u, const double *v, double *out)
 {
-    const fil_t *F = S->F;
-    int N = F->N;
-    double *q = buf, *u = q + 4*N, *Y = u + F->nu, *Yp = Y + 3*N;
-    for (int i = 0; i < N; i++) {
-        double w[3] = {e*D->dw[3*i], e*D->dw[3*i+1], e*D->dw[3*i+2]}, r[4];
-        qexp(w, r);
-        qmul(r, S->qn + 4*i, q + 4*i);
-    }
-    for (int k = 0; k < F->nu; k++) u[k] = S->un[k] + e*D->du[k];
-    for (int k = 0; k < 3*N; k++) { Y[k] = S->Yn[k] + e*D->dY[k]; Yp[k] = S->Ynm1[k] + e*D->dYprev[k]; }
-    *out = *S;
-    out->qn = q; out->un = u; out->Yn = Y; out->Ynm1 = Yp;
-    out->dt = S->dt + e*D->ddt;
+    double th = sqrt(u[0]*u[0] + u[1]*u[1] + u[2]*u[2]), a, b;
+    if (th < 1e-3) { a = 0.5 - th*th/24.0; b = 1.0/6.0 - th*th/120.0; }
+    else { a = (1 - cos(th))/(th*th); b = (th - sin(th))/(th*th*th); }
+    double uv[3], uuv[3];
+    cross(u, v, uv); cross(u, uv, uuv);
+    for (int k = 0; k < 3; k++) out[k] = v[k] + a*uv[k] + b*uuv[k];
 }
 
-typedef struct {
-    const step_t *S;
-    const double *z;
-    double *zp, *rp, *rm, *q, *buf;
+/* The derivative of dexpinv(u, v) in u along du (v fixed), differentiating the same closed form and
+ * series that dexpinv evaluates: -1/2 du x v + c (du x (u x v) + u x (du x v)) + (c'/th)(u . du) u x (u x v). */
+static void dexpinv_du(const double *u, const double *v, const double *du, double *out)
+{
+    double th = sqrt(u[0]*u[0] + u[1]*u[1] + u[2]*u[2]), c, dc;   /* dc = c'(th)/th */
+    if (th < 1e-3) { c = 1.0/12.0 + th*th/720.0; dc = 1.0/360.0; }
+    else {
+        double h = 0.5*th, cot = 1/tan(h), g = 1 - h*cot, dg = -0.5*cot + 0.5*h/(sin(h)*sin(h));
+        c = g/(th*th);
+        dc = (dg/(th*th) - 2*g/(th*th*th))/th;
+    }
+    double uv[3], uuv[3], duv[3], a[3], b[3], dv[3];
+    cross(u, v, uv); cross(u, uv, uuv); cross(du, v, duv);
+    cross(du, uv, a); cross(u, duv, b);
+    double ud = u[0]*du[0] + u[1]*du[1] + u[2]*du[2];
+    for (int k = 0; k < 3; k++) dv[k] = -0.5*duv[k] + c*(a[k] + b[k]) + dc*ud*uuv[k];
+    memcpy(out, dv, sizeof dv);
+}
+
+/* The robot arm's tangent: dY (N x 3) of the centres of q for lab rotations dw (N x 3), dw_0 = 0. */
+static void arm_tangent(const fil_t *F, const double *q, const double *dw, double *dY)
+{
+    double prev[3] = {0, 0, 0}, R[9], t[3], dt[3];
+    for (int i = 0; i < F->N; i++) {
+        rotmat(q + 4*i, R);
+        t[0] = R[0]; t[1] = R[3]; t[2] = R[6];
+        cross(dw + 3*i, t, dt);
+        for (int k = 0; k < 3; k++) dY[3*i + k] = i == 0 ? 0 : dY[3*(i-1) + k] + 0.5*F->dL*(prev[k] + dt[k]);
+        memcpy(prev, dt, sizeof prev);
+    }
+}
+
+/* V_i += M_ij f_j and V_j += M_ji f_i (6-vectors [U, W] and [F, T]) for the pair i < j at xi, xj, with the
+ * blocks and their roles exactly as grand_mobility assembles them. */
+static void add_pair_product(const fil_t *F, const double *xi, const double *xj, const double *fi,
+                             const double *fj, double *Vi, double *Vj)
+{
+    double uf[9], wt[9], wf[9], wfji[9];
+    pair_blocks(xi, xj, F->a, F->eta, F->mobility, uf, wt, wf, wfji);
+    for (int r = 0; r < 3; r++)
+        for (int c = 0; c < 3; c++) {
+            Vi[r] += uf[3*r+c]*fj[c] + wfji[3*c+r]*fj[3+c];       /* U_i <- F_j, T_j */
+            Vi[3+r] += wf[3*r+c]*fj[c] + wt[3*r+c]*fj[3+c];       /* W_i <- F_j, T_j */
+            Vj[r] += uf[3*c+r]*fi[c] + wf[3*c+r]*fi[3+c];         /* U_j <- F_i, T_i */
+            Vj[3+r] += wfji[3*r+c]*fi[c] + wt[3*c+r]*fi[3+c];     /* W_j <- F_i, T_i */
+        }
+}
+
+/* K (n x N ntr, row-major) = d(M(Y) f)/dY at fixed loads f (compact): one column per centre coordinate
+ * (segment k, translational component c), by central differences, step 1e-5 a, of the
+ * blocks that involve centre k alone (smooth functions of the pair's centres; the rest of M does not
+ * move with Y_k). f6 and V: 6N doubles of scratch. */
+static void mobility_derivative(const fil_t *F, const double *Y, const double *f, double *K, double *f6,
+                                double *V)
+{
+    int N = F->N, n = F->n, ns = F->nseg, nt = F->ntr, ncol = N*nt;
+    double e = 1e-5*F->a, uf[9], wt[9], wf[9], xk[3];
+    memset(K, 0, (size_t)n*ncol*sizeof(double));
+    if (F->mobility == MOB_LOCAL) return;
+    memset(f6, 0, 6*N*sizeof(double));
+    for (int i = 0; i < N; i++) for (int k = 0; k < ns; k++) f6[6*i + F->comp[k]] = f[i*ns + k];
+    for (int k = 0; k < N; k++)
+        for (int c = 0; c < nt; c++) {
+            int col = k*nt + c;
+            for (int s = 0; s < 2; s++) {
+                memcpy(xk, Y + 3*k, sizeof xk);
+                xk[F->tdim[c]] += s ? -e : e;
+                memset(V, 0, 6*N*sizeof(double));
+                double *Vk = V + 6*k, *fk = f6 + 6*k;
+                self_blocks(xk[2], F->a, F->eta, F->mobility, uf, wt, wf);
+                for (int r = 0; r < 3; r++)
+                    for (int cc = 0; cc < 3; cc++) {
+                        Vk[r] += uf[3*r+cc]*fk[cc] + wf[3*cc+r]*fk[3+cc];
+                        Vk[3+r] += wf[3*r+cc]*fk[cc] + wt[3*r+cc]*fk[3+cc];
+                    }
+                for (int j = 0; j < N; j++) {
+                    if (j < k) add_pair_product(F, Y + 3*j, xk, f6 + 6*j, fk, V + 6*j, Vk);
+                    else if (j > k) add_pair_product(F, xk, Y + 3*j, fk, f6 + 6*j, Vk, V + 6*j);
+                }
+                double wgt = (s ? -1 : 1)/(2*e);
+                for (int i = 0; i < N; i++)
+                    for (int m = 0; m < ns; m++) K[(size_t)(i*ns + m)*ncol + col] += wgt*V[6*i + F->comp[m]];
+            }
+        }
+}
+
+/* Column `col` (stride ld) of the residual's derivative from the derivative dU of the velocities and
+ * dY (N x 3, or NULL) of the centres, the unknowns z held: R is Y - ... - b dt U in the translational
+ * rows, b dt U in the base's rotational rows, u - ... - b dt dexpinv(u, Omega) in the others. */
+static void residual_column(const fil_t *F, double bdt, const double *u, const double *dU, const double *dY,
+                            double *J, int ld, int col)
+{
+    int ns = F->nseg, nt = F->ntr, nr = F->nrot;
+    for (int i = 0; i < F->N; i++)
+        for (int k = 0; k < nt; k++)
+            J[(size_t)(i*ns + k)*ld + col] = (dY ? dY[3*i + F->tdim[k]] : 0) - bdt*dU[i*ns + k];
+    for (int k = 0; k < nr; k++) J[(size_t)(nt + k)*ld + col] = bdt*dU[nt + k];
+    for (int i = 1; i < F->N; i++) {
+        if (F->planar) { J[(size_t)(i*ns + 2)*ld + col] = -bdt*dU[i*ns + 2]; continue; }
+        double d[3];
+        dexpinv(u + 3*(i-1), dU + i*ns + 3, d);
+        for (int k = 0; k < 3; k++) J[(size_t)(i*ns + 3 + k)*ld + col] = -bdt*d[k];
+    }
+}
+
+/* The step's linearisation at its solution z: R_z (n x n) LU-factored into Jz and piv, and Jq (n x (nu + 1),
+ * row-major): the residual's derivative along lab rotations of the new orientations (column (i - 1) nrot + r
+ * turns segment i about axis rdim[r]), the explicit dependence on u held, and in its last column along
+ * dt. What depends on the state is differentiated in pieces: the loads by central differences (step
+ * 1e-5 rad) under the mobility at the solution, the mobility's own change by mobility_derivative, the
+ * robot arm, dexp and dexpinv exactly; nothing iterative is differenced. Measured against fourth-order
+ * differences of the whole residual: 1e-11 of R_z's largest entry (tests/test_tangent.py); fourth-order
+ * differences of the pieces cost 1.4 times as much for no measurable gain. Returns 0, -1 if R_z is
+ * singular, -2 out of memory. */
+static int step_linearise(const step_t *S, const double *z, double *Jz, int *piv, double *Jq)
+{
+    const fil_t *F = S->F;
+    int N = F->N, n = F->n, nl = F->nlam, nu = F->nu, ns = F->nseg, nt = F->ntr, nr = F->nrot;
+    int ncol = N*nt, ldq = nu + 1, idx[8];
+    double cf[8], e = 1e-5, bdt = S->b*S->dt;
+    const double *u = z + nl;
     work_t w;
-} tangent_ctx;
-
-/* R(z + s e v; inputs moved by s e along D) into r. */
-static void moved_residual(tangent_ctx *c, const double *v, const step_dir_t *D, double se, double *r)
-{
-    const step_t *S = c->S;
-    int n = S->F->n;
-    step_t Sm = *S;
-    if (D) moved_inputs(S, D, se, &Sm, c->buf);
-    for (int i = 0; i < n; i++) c->zp[i] = c->z[i] + (v ? se*v[i] : 0);
-    residual(&Sm, c->zp, c->q, r, &c->w);
-}
-
-/* out = the derivative of R along (v, D): fourth-order central differences, (8 [R(e) - R(-e)] -
- * [R(2e) - R(-2e)]) / 12e, e = 1e-3 / the largest entry. Measured against fourth-order differences of
- * the flow over 50 steps: 2e-11 relative (1e-10 at kappa0 = 3pi/4). Second order (h = 1e-5) costs 0.75
- * times as much but its noise, ~2e-10 relative, stalls GMRES above rtol = 1e-10 on some steps. */
-static void residual_derivative(tangent_ctx *c, const double *v, const step_dir_t *D, double *out)
-{
-    const step_t *S = c->S;
-    const fil_t *F = S->F;
-    int n = F->n, N = F->N;
-    double scale = 0;
-    if (v) for (int i = 0; i < n; i++) scale = fmax(scale, fabs(v[i]));
-    if (D) {
-        for (int i = 0; i < 3*N; i++) scale = fmax(scale, fmax(fabs(D->dw[i]), fmax(fabs(D->dY[i]), fabs(D->dYprev[i]))));
-        for (int i = 0; i < F->nu; i++) scale = fmax(scale, fabs(D->du[i]));
-        scale = fmax(scale, fabs(D->ddt)/S->dt);
-    }
-    if (scale == 0) { memset(out, 0, n*sizeof(double)); return; }
-    double e = 1e-3/scale;
-    moved_residual(c, v, D, e, c->rp);
-    moved_residual(c, v, D, -e, c->rm);
-    for (int i = 0; i < n; i++) out[i] = 8*(c->rp[i] - c->rm[i]);
-    moved_residual(c, v, D, 2*e, c->rp);
-    moved_residual(c, v, D, -2*e, c->rm);
-    for (int i = 0; i < n; i++) out[i] = (out[i] - (c->rp[i] - c->rm[i]))/(12*e);
-}
-
-/* GMRES(m) for R_z dz = -R_x D, right-preconditioned by the step's LU factors; dz out. Returns 0 when
- * the residual fell below rtol |R_x D|, 1 if not within maxit iterations, -2 out of memory. */
-static int tangent_solve(const step_t *S, const step_dir_t *D, const double *z, const double *J,
-                         const int *piv, double rtol, int maxit, double *dz, int *iters,
-                         double *relres)
-{
-    const fil_t *F = S->F;
-    int n = F->n, N = F->N, m = maxit < 60 ? maxit : 60;
-    tangent_ctx c = {S, z};
-    double *base = wk_alloc(&c.w, F);
-    size_t need = 4*(size_t)n + 4*N + (10*N + F->nu) + (size_t)(m + 1)*n + (size_t)(m + 1)*m + 3*(m + 1) + n;
+    double *base = wk_alloc(&w, F);
+    size_t need = 8*(size_t)N + 6*(size_t)N + 3*(size_t)N + 5*(size_t)n + 2*(size_t)n*ncol + 12*(size_t)N;
     double *mem = malloc(need*sizeof(double));
     if (!base || !mem) { free(base); free(mem); return -2; }
-    c.zp = mem; c.rp = c.zp + n; c.rm = c.rp + n; c.q = c.rm + n; c.buf = c.q + 4*N;
-    double *V = c.buf + (10*N + F->nu), *Hm = V + (size_t)(m + 1)*n, *cs = Hm + (size_t)(m + 1)*m,
-           *sn = cs + (m + 1), *g = sn + (m + 1), *tmp = g + (m + 1);
-    /* b = -R_x D */
-    double *rhs = malloc(n*sizeof(double));
-    if (!rhs) { free(base); free(mem); return -2; }
-    residual_derivative(&c, NULL, D, rhs);
-    for (int i = 0; i < n; i++) rhs[i] = -rhs[i];
-    double bnorm = 0;
-    for (int i = 0; i < n; i++) bnorm += rhs[i]*rhs[i];
-    bnorm = sqrt(bnorm);
-    memset(dz, 0, n*sizeof(double));
-    *iters = 0;
-    *relres = 0;
-    int status = 1;
-    if (bnorm == 0) { status = 0; goto out; }
-    while (*iters < maxit) {
-        /* r = rhs - A dz */
-        double *r = V;
-        if (*iters == 0) memcpy(r, rhs, n*sizeof(double));
-        else {
-            residual_derivative(&c, dz, NULL, r);
-            for (int i = 0; i < n; i++) r[i] = rhs[i] - r[i];
-        }
-        double beta = 0;
-        for (int i = 0; i < n; i++) beta += r[i]*r[i];
-        beta = sqrt(beta);
-        *relres = beta/bnorm;
-        if (beta <= rtol*bnorm) { status = 0; break; }
-        for (int i = 0; i < n; i++) V[i] = r[i]/beta;
-        memset(g, 0, (m + 1)*sizeof(double));
-        g[0] = beta;
-        int k = 0;
-        for (; k < m && *iters < maxit; k++) {
-            double *vk = V + (size_t)k*n, *vn = vk + n;
-            memcpy(tmp, vk, n*sizeof(double));
-            lu_solve(n, J, piv, tmp);
-            residual_derivative(&c, tmp, NULL, vn);
-            (*iters)++;
-            for (int j = 0; j <= k; j++) {           /* modified Gram-Schmidt */
-                double *vj = V + (size_t)j*n, d = 0;
-                for (int i = 0; i < n; i++) d += vj[i]*vn[i];
-                Hm[j*m + k] = d;
-                for (int i = 0; i < n; i++) vn[i] -= d*vj[i];
-            }
-            double hn = 0;
-            for (int i = 0; i < n; i++) hn += vn[i]*vn[i];
-            hn = sqrt(hn);
-            Hm[(k + 1)*m + k] = hn;
-            if (hn > 0) for (int i = 0; i < n; i++) vn[i] /= hn;
-            for (int j = 0; j < k; j++) {             /* earlier rotations */
-                double a = Hm[j*m + k], bb = Hm[(j + 1)*m + k];
-                Hm[j*m + k] = cs[j]*a + sn[j]*bb;
-                Hm[(j + 1)*m + k] = -sn[j]*a + cs[j]*bb;
-            }
-            double a = Hm[k*m + k], bb = Hm[(k + 1)*m + k], rr = hypot(a, bb);
-            cs[k] = rr > 0 ? a/rr : 1; sn[k] = rr > 0 ? bb/rr : 0;
-            Hm[k*m + k] = rr; Hm[(k + 1)*m + k] = 0;
-            g[k + 1] = -sn[k]*g[k]; g[k] = cs[k]*g[k];
-            if (fabs(g[k + 1]) <= rtol*bnorm || hn == 0) { k++; break; }
-        }
-        /* y = H^-1 g, dz += M^-1 V y */
-        for (int j = k - 1; j >= 0; j--) {
-            double s = g[j];
-            for (int l = j + 1; l < k; l++) s -= Hm[j*m + l]*g[l];
-            g[j] = s/Hm[j*m + j];
-        }
-        memset(tmp, 0, n*sizeof(double));
-        for (int j = 0; j < k; j++) for (int i = 0; i < n; i++) tmp[i] += g[j]*V[(size_t)j*n + i];
-        lu_solve(n, J, piv, tmp);
-        for (int i = 0; i < n; i++) dz[i] += tmp[i];
+    double *q = mem, *q2 = q + 4*N, *t0 = q2 + 4*N, *Y0 = t0 + 3*N, *dY = Y0 + 3*N, *f0 = dY + 3*N,
+           *df = f0 + n, *U0 = df + n, *dU = U0 + n, *col = dU + n, *K = col + n, *Ks = K + (size_t)n*ncol,
+           *f6 = Ks + (size_t)n*ncol, *V = f6 + 6*N;
+    apply_increments(S, u, q);
+    tangents_positions(F, q, w.t, w.Y);
+    memcpy(t0, w.t, 3*N*sizeof(double)); memcpy(Y0, w.Y, 3*N*sizeof(double));
+    total_loads(S, q, z, &w);
+    memcpy(f0, w.fext, n*sizeof(double));
+    reduced_mobility(F, Y0, F->mobility, &w);
+    matvec(n, w.M, f0, U0);
+    mobility_derivative(F, Y0, f0, K, f6, V);
+    for (int r = 0; r < n; r++) {                 /* Ks[:, k] = sum of K[:, j] over segments j > k */
+        double *kr = K + (size_t)r*ncol, *sr = Ks + (size_t)r*ncol;
+        for (int c = 0; c < nt; c++) sr[(N-1)*nt + c] = 0;
+        for (int k = N - 2; k >= 0; k--)
+            for (int c = 0; c < nt; c++) sr[k*nt + c] = sr[(k+1)*nt + c] + kr[(k+1)*nt + c];
     }
-    if (status == 1) {                                  /* the true residual at the last restart */
-        double *r = V, rn = 0;
-        residual_derivative(&c, dz, NULL, r);
-        for (int i = 0; i < n; i++) { r[i] = rhs[i] - r[i]; rn += r[i]*r[i]; }
-        *relres = sqrt(rn)/bnorm;
-        if (*relres <= rtol) status = 0;
+    for (int i = 1; i < N; i++)
+        for (int r = 0; r < nr; r++) {
+            int ax = F->rdim[r];
+            memset(df, 0, n*sizeof(double));
+            for (int s = 0; s < 2; s++) {
+                double a[3] = {0, 0, 0}, ex[4];
+                a[ax] = s ? -e : e;
+                qexp(a, ex);
+                memcpy(q2, q, 4*N*sizeof(double));
+                qmul(ex, q + 4*i, q2 + 4*i);
+                tangents_positions(F, q2, w.t, w.Y);
+                total_loads(S, q2, z, &w);
+                for (int c = 0; c < n; c++) df[c] += (s ? -1 : 1)*w.fext[c];
+            }
+            memset(dU, 0, n*sizeof(double));
+            for (int c = 0; c < n; c++) {            /* M df, df sparse; M = M^T */
+                double d = df[c]/(2*e);
+                if (d == 0) continue;
+                const double *row = w.M + (size_t)c*n;
+                for (int m = 0; m < n; m++) dU[m] += row[m]*d;
+            }
+            double axis[3] = {0, 0, 0}, dti[3];
+            axis[ax] = 1;
+            cross(axis, t0 + 3*i, dti);              /* the arm: dY_j = dL/2 dt_i at j = i, dL dt_i beyond */
+            memset(dY, 0, 3*N*sizeof(double));
+            for (int j = i; j < N; j++)
+                for (int k = 0; k < 3; k++) dY[3*j + k] = (j == i ? 0.5 : 1.0)*F->dL*dti[k];
+            for (int m = 0; m < n; m++) {
+                const double *km = K + (size_t)m*ncol + i*nt, *sm = Ks + (size_t)m*ncol + i*nt;
+                double s = 0;
+                for (int c = 0; c < nt; c++) s += F->dL*dti[F->tdim[c]]*(0.5*km[c] + sm[c]);
+                dU[m] += s;
+            }
+            residual_column(F, bdt, u, dU, dY, Jq, ldq, (i-1)*nr + r);
+        }
+    for (int m = 0; m < n; m++) dU[m] = U0[m]/S->dt;     /* along dt: R is linear in it */
+    residual_column(F, bdt, u, dU, NULL, Jq, ldq, nu);
+    for (int k = 0; k < nl; k++) {                       /* R_z along the multipliers: M G^T e_k */
+        int m = gt_column(F, t0, k, idx, cf);
+        memset(dU, 0, n*sizeof(double));
+        for (int l = 0; l < m; l++) {
+            const double *row = w.M + (size_t)idx[l]*n;
+            for (int c = 0; c < n; c++) dU[c] += cf[l]*row[c];
+        }
+        residual_column(F, bdt, u, dU, NULL, Jz, n, k);
     }
-out:
-    free(rhs); free(base); free(mem);
+    for (int i = 1; i < N; i++)                          /* along the increments: the rotation dexp_u du */
+        for (int c = 0; c < nr; c++) {
+            int cz = nl + (i-1)*nr + c;
+            if (F->planar) {
+                for (int m = 0; m < n; m++) Jz[(size_t)m*n + cz] = Jq[(size_t)m*ldq + (i-1)];
+                Jz[(size_t)(i*ns + 2)*n + cz] += 1;
+                continue;
+            }
+            double unit[3] = {0, 0, 0}, a[3], d[3];
+            unit[c] = 1;
+            dexp(u + 3*(i-1), unit, a);
+            for (int m = 0; m < n; m++) {
+                const double *jr = Jq + (size_t)m*ldq + 3*(i-1);
+                Jz[(size_t)m*n + cz] = jr[0]*a[0] + jr[1]*a[1] + jr[2]*a[2];
+            }
+            dexpinv_du(u + 3*(i-1), U0 + i*ns + 3, unit, d);
+            for (int k = 0; k < 3; k++) Jz[(size_t)(i*ns + 3 + k)*n + cz] += (k == c) - bdt*d[k];
+        }
+    int err = lu_factor(n, Jz, piv);
+    free(base); free(mem);
+    return err ? -1 : 0;
+}
+
+/* A linearised step, as flow_tangent reads it: the inputs' orientations, the solution, the scheme's
+ * coefficients and step_linearise's factors. */
+typedef struct { const double *qn, *z, *coeffs, *Jz, *Jq; const int *piv; } linear_step_t;
+
+/* One tangent step: the new (dw, du, dY) from the old ones (dYprev the step before's dY) along ddt:
+ * dz = -R_z^-1 (R_q dtheta + R_dt ddt + explicit terms), dtheta_i = R(qexp(u_i)) dw_i the lab rotation of
+ * q^{n+1}_i that turning q^n_i by dw_i causes; the new orientations turn by dexp_u(du') + dtheta. */
+static void tangent_step(const fil_t *F, const linear_step_t *L, const double *dw,
+                         const double *du, const double *dY, const double *dYprev, double ddt,
+                         double *dw_out, double *du_out, double *scratch)
+{
+    int N = F->N, n = F->n, nl = F->nlam, nu = F->nu, ns = F->nseg, nt = F->ntr, nr = F->nrot, ldq = nu + 1;
+    double a1 = L->coeffs[0], a2 = L->coeffs[1], g = L->coeffs[3];
+    double *dth = scratch, *rhs = dth + nu;
+    const double *u = L->z + nl;
+    memset(dw_out, 0, 3*sizeof(double));
+    for (int i = 1; i < N; i++) {
+        double uu[3] = {0, 0, 0}, ex[4], R[9], t[3];
+        if (F->planar) { dth[i-1] = dw[3*i + 1]; continue; }
+        memcpy(uu, u + 3*(i-1), sizeof uu);
+        qexp(uu, ex); rotmat(ex, R);
+        const double *wi = dw + 3*i;
+        for (int k = 0; k < 3; k++) t[k] = R[3*k]*wi[0] + R[3*k+1]*wi[1] + R[3*k+2]*wi[2];
+        memcpy(dth + 3*(i-1), t, sizeof t);
+    }
+    for (int m = 0; m < n; m++) {
+        const double *jr = L->Jq + (size_t)m*ldq;
+        double s = jr[nu]*ddt;
+        for (int c = 0; c < nu; c++) s += jr[c]*dth[c];
+        rhs[m] = -s;
+    }
+    for (int i = 0; i < N; i++)
+        for (int k = 0; k < nt; k++) {
+            int d = F->tdim[k];
+            rhs[i*ns + k] += a1*dY[3*i + d] + a2*dYprev[3*i + d];
+        }
+    for (int i = 1; i < N; i++)
+        for (int k = 0; k < nr; k++) rhs[i*ns + (F->planar ? 2 : 3 + k)] += g*du[(i-1)*nr + k];
+    lu_solve(n, L->Jz, L->piv, rhs);
+    memcpy(du_out, rhs + nl, nu*sizeof(double));
+    for (int i = 1; i < N; i++) {
+        if (F->planar) { dw_out[3*i] = dw_out[3*i + 2] = 0; dw_out[3*i + 1] = du_out[i-1] + dth[i-1]; continue; }
+        double a[3];
+        dexp(u + 3*(i-1), du_out + 3*(i-1), a);
+        for (int k = 0; k < 3; k++) dw_out[3*i + k] = a[k] + dth[3*(i-1) + k];
+    }
+}
+
+/* The tangent of a recorded flow of `steps` linearised steps: lab rotations dw_out (N x 3) of its end along
+ * lab rotations dw0 of its start (row 0, the clamped base, ignored) and a change ddt of every step.
+ * Returns 0, 1 if the tangent is not finite, -2 out of memory. */
+static int flow_tangent(const fil_t *F, int steps, const linear_step_t *L, const double *dw0, double ddt,
+                        double *dw_out)
+{
+    int N = F->N, nu = F->nu, n = F->n;
+    double *mem = malloc((15*(size_t)N + 3*(size_t)nu + n + 4*(size_t)N)*sizeof(double));
+    if (!mem) return -2;
+    double *dw = mem, *dwn = dw + 3*N, *dY = dwn + 3*N, *dYp = dY + 3*N, *dYn = dYp + 3*N, *du = dYn + 3*N,
+           *dun = du + nu, *scratch = dun + nu, *q = scratch + nu + n;
+    memcpy(dw, dw0, 3*N*sizeof(double));
+    memset(dw, 0, 3*sizeof(double));
+    memset(du, 0, nu*sizeof(double));
+    arm_tangent(F, L[0].qn, dw, dY);
+    memcpy(dYp, dY, 3*N*sizeof(double));
+    for (int s = 0; s < steps; s++) {
+        step_t S = {F, L[s].qn};
+        tangent_step(F, L + s, dw, du, dY, dYp, ddt, dwn, dun, scratch);
+        apply_increments(&S, L[s].z + F->nlam, q);
+        double *tmp = dYp; dYp = dY; dY = tmp;
+        arm_tangent(F, q, dwn, dY);
+        tmp = dw; dw = dwn; dwn = tmp;
+        tmp = du; du = dun; dun = tmp;
+    }
+    int status = 0;
+    for (int k = 0; k < 3*N; k++) if (!isfinite(dw[k])) status = 1;
+    memcpy(dw_out, dw, 3*N*sizeof(double));
+    free(mem);
     return status;
 }
 
@@ -1123,7 +1278,7 @@ done:
 }
 
 /* step_residual(params, problem, z, R_out) -> 0: the step's residual at z (the nonlinear function that
- * step_solve zeroes), for directional derivatives of the step (integrate/tangent.py). */
+ * step_solve zeroes), against which the tests check step_linearise. */
 static PyObject *py_step_residual(PyObject *self, PyObject *args)
 {
     PyObject *po, *problem, *zo, *ro;
@@ -1149,99 +1304,78 @@ done:
     return ret;
 }
 
-/* dexp_u(v) = v + (1 - cos th)/th^2 u x v + (th - sin th)/th^3 u x (u x v), th = |u|: the lab rotation
- * of qexp(u + eps v) (x) qexp(u)^-1 per unit eps (the inverse of dexpinv). */
-static void dexp(const double *u, const double *v, double *out)
+/* step_linearise(params, problem, z, Jz, piv, Jq) -> status: the step's linearisation at its solution z
+ * (step_linearise above): R_z LU-factored into Jz (n x n) and piv (n C ints), and Jq (n x (nu + 1)).
+ * Status 0, or 1 if R_z is singular. */
+static PyObject *py_step_linearise(PyObject *self, PyObject *args)
 {
-    double th = sqrt(u[0]*u[0] + u[1]*u[1] + u[2]*u[2]), a, b;
-    if (th < 1e-3) { a = 0.5 - th*th/24.0; b = 1.0/6.0 - th*th/120.0; }
-    else { a = (1 - cos(th))/(th*th); b = (th - sin(th))/(th*th*th); }
-    double uv[3], uuv[3];
-    cross(u, v, uv); cross(u, uv, uuv);
-    for (int k = 0; k < 3; k++) out[k] = v[k] + a*uv[k] + b*uuv[k];
-}
-
-/* The tangent of the state after the step: lab rotations dw_out of q^{n+1} = qexp(u) (x) q^n from those
- * of q^n (D->dw) and du = the increments' part of dz, and dY_out of its centres (the robot arm's). */
-static void tangent_state(const step_t *S, const step_dir_t *D, const double *z, const double *dz,
-                          double *dw_out, double *dY_out)
-{
-    const fil_t *F = S->F;
-    int nl = F->nlam;
-    double prev[3] = {0, 0, 0};
-    for (int i = 0; i < F->N; i++) {
-        double q[4], R[9], t[3], dt[3];
-        if (i == 0) {                        /* the clamped base */
-            memcpy(q, S->qn, sizeof q);
-            memset(dw_out, 0, 3*sizeof(double));
-        } else {
-            double u[3] = {0, 0, 0}, du[3] = {0, 0, 0}, e[4], a[3];
-            if (F->planar) { u[1] = z[nl + i - 1]; du[1] = dz[nl + i - 1]; }
-            else for (int k = 0; k < 3; k++) { u[k] = z[nl + 3*(i-1) + k]; du[k] = dz[nl + 3*(i-1) + k]; }
-            dexp(u, du, a);
-            qexp(u, e);
-            rotmat(e, R);
-            const double *w = D->dw + 3*i;
-            for (int k = 0; k < 3; k++) dw_out[3*i + k] = a[k] + R[3*k]*w[0] + R[3*k+1]*w[1] + R[3*k+2]*w[2];
-            qmul(e, S->qn + 4*i, q);
-        }
-        rotmat(q, R);
-        t[0] = R[0]; t[1] = R[3]; t[2] = R[6];
-        cross(dw_out + 3*i, t, dt);
-        for (int k = 0; k < 3; k++)
-            dY_out[3*i + k] = i == 0 ? 0 : dY_out[3*(i-1) + k] + 0.5*F->dL*(prev[k] + dt[k]);
-        memcpy(prev, dt, sizeof prev);
-    }
-}
-
-/* step_tangent(params, problem, direction, z, J, piv, rtol, maxit, dz_out, dw_out, dY_out) -> (status,
- * iterations, relative residual): the derivative dz of the step's solution z along `direction`
- * (attributes dw (N x 3 lab rotations of qn), du, dY, dYprev, ddt), by GMRES on R_z dz = -R_x direction
- * preconditioned by the step's factorisation, products by central differences of the residual
- * (residual_derivative); and the tangent of the new state, dw_out (N x 3) and dY_out (N x 3). Status 0:
- * converged to rtol; 1: not within maxit products. */
-static PyObject *py_step_tangent(PyObject *self, PyObject *args)
-{
-    PyObject *po, *problem, *dir, *zo, *jo, *pvo, *dzo, *dwo, *dyo;
-    double rtol;
-    int maxit;
-    if (!PyArg_ParseTuple(args, "OOOOOOdiOOO", &po, &problem, &dir, &zo, &jo, &pvo, &rtol, &maxit, &dzo, &dwo, &dyo))
-        return NULL;
+    PyObject *po, *problem, *zo, *jo, *pvo, *qo;
+    if (!PyArg_ParseTuple(args, "OOOOOO", &po, &problem, &zo, &jo, &pvo, &qo)) return NULL;
     const fil_t *F = params_of(po);
     if (!F) return NULL;
-    if (maxit < 1 || !(rtol > 0)) {
-        PyErr_SetString(PyExc_ValueError, "step_tangent: maxit >= 1 and rtol > 0 are needed");
-        return NULL;
-    }
     step_t S;
-    step_buffers hb;
-    if (read_step(problem, F, &S, &hb)) return NULL;
-    Py_buffer zb = {0}, jb = {0}, pb = {0}, db = {0}, wb = {0}, ub = {0}, yb = {0}, ypb = {0}, wob = {0},
-              yob = {0};
+    step_buffers h;
+    if (read_step(problem, F, &S, &h)) return NULL;
+    Py_buffer zb = {0}, jb = {0}, pb = {0}, qb = {0};
     PyObject *ret = NULL;
-    step_dir_t D;
-    int status, iters = 0;
-    double relres = 0;
-    if (attr_double(dir, "ddt", &D.ddt) || attr_buf(dir, "dw", &wb, 3*F->N, 0)
-        || attr_buf(dir, "du", &ub, F->nu, 0) || attr_buf(dir, "dY", &yb, 3*F->N, 0)
-        || attr_buf(dir, "dYprev", &ypb, 3*F->N, 0)
-        || get_buf(zo, &zb, F->n, 0, "z") || get_buf(jo, &jb, (Py_ssize_t)F->n*F->n, 0, "J")
-        || get_pivots(pvo, &pb, F->n, 0) || get_buf(dzo, &db, F->n, 1, "dz_out")
-        || get_buf(dwo, &wob, 3*F->N, 1, "dw_out") || get_buf(dyo, &yob, 3*F->N, 1, "dY_out"))
+    int err;
+    if (get_buf(zo, &zb, F->n, 0, "z") || get_buf(jo, &jb, (Py_ssize_t)F->n*F->n, 1, "Jz")
+        || get_pivots(pvo, &pb, F->n, 1) || get_buf(qo, &qb, (Py_ssize_t)F->n*(F->nu + 1), 1, "Jq"))
         goto done;
-    if (!valid_pivots(pb.buf, F->n)) {
-        PyErr_SetString(PyExc_ValueError, "piv: not the pivots of a factorisation (step_factor gives them)");
-        goto done;
-    }
-    D.dw = wb.buf; D.du = ub.buf; D.dY = yb.buf; D.dYprev = ypb.buf;
     Py_BEGIN_ALLOW_THREADS
-    status = tangent_solve(&S, &D, zb.buf, jb.buf, pb.buf, rtol, maxit, db.buf, &iters, &relres);
-    if (status == 0) tangent_state(&S, &D, zb.buf, db.buf, wob.buf, yob.buf);
+    err = step_linearise(&S, zb.buf, jb.buf, pb.buf, qb.buf);
     Py_END_ALLOW_THREADS
-    ret = status == -2 ? PyErr_NoMemory() : Py_BuildValue("iid", status, iters, relres);
+    ret = err == -2 ? PyErr_NoMemory() : PyLong_FromLong(err ? 1 : 0);
 done:
-    release_step(&hb); rel(&zb); rel(&jb); rel(&pb); rel(&db); rel(&wb); rel(&ub); rel(&yb); rel(&ypb);
-    rel(&wob); rel(&yob);
+    release_step(&h); rel(&zb); rel(&jb); rel(&pb); rel(&qb);
+    return ret;
+}
+
+/* flow_tangent(params, qn, z, coeffs, Jz, piv, Jq, dw0, ddt, dw_out) -> status: the tangent of a recorded
+ * flow of S steps (flow_tangent above), the steps' inputs' orientations qn (S x N x 4), solutions z
+ * (S x n), coefficients (S x 4) and step_linearise's factors Jz (S x n x n), piv (S x n), Jq
+ * (S x n x (nu + 1)); dw0 and dw_out N x 3. Status 0, or 1 if the tangent is not finite. */
+static PyObject *py_flow_tangent(PyObject *self, PyObject *args)
+{
+    PyObject *po, *qo, *zo, *co, *jo, *pvo, *jqo, *wo, *woo;
+    double ddt;
+    if (!PyArg_ParseTuple(args, "OOOOOOOOdO", &po, &qo, &zo, &co, &jo, &pvo, &jqo, &wo, &ddt, &woo)) return NULL;
+    const fil_t *F = params_of(po);
+    if (!F) return NULL;
+    Py_buffer zb = {0}, qb = {0}, cb = {0}, jb = {0}, pb = {0}, jqb = {0}, wb = {0}, wob = {0};
+    PyObject *ret = NULL;
+    linear_step_t *L = NULL;
+    int status, n = F->n;
+    if (PyObject_GetBuffer(zo, &zb, PyBUF_C_CONTIGUOUS) < 0) return NULL;
+    Py_ssize_t steps = zb.len/(Py_ssize_t)(n*sizeof(double));
+    rel(&zb);
+    if (steps < 1) { PyErr_SetString(PyExc_ValueError, "flow_tangent: z must hold at least one step"); return NULL; }
+    if (get_buf(zo, &zb, steps*n, 0, "z") || get_buf(qo, &qb, steps*4*F->N, 0, "qn")
+        || get_buf(co, &cb, steps*4, 0, "coeffs") || get_buf(jo, &jb, steps*n*n, 0, "Jz")
+        || get_pivots(pvo, &pb, steps*n, 0) || get_buf(jqo, &jqb, steps*n*(F->nu + 1), 0, "Jq")
+        || get_buf(wo, &wb, 3*F->N, 0, "dw0") || get_buf(woo, &wob, 3*F->N, 1, "dw_out"))
+        goto done;
+    L = malloc(steps*sizeof *L);
+    if (!L) { ret = PyErr_NoMemory(); goto done; }
+    for (Py_ssize_t s = 0; s < steps; s++) {
+        L[s].qn = (const double *)qb.buf + s*4*F->N;
+        L[s].z = (const double *)zb.buf + s*n;
+        L[s].coeffs = (const double *)cb.buf + 4*s;
+        L[s].Jz = (const double *)jb.buf + s*n*n;
+        L[s].piv = (const int *)pb.buf + s*n;
+        L[s].Jq = (const double *)jqb.buf + s*n*(F->nu + 1);
+        if (!valid_pivots(L[s].piv, n)) {
+            PyErr_SetString(PyExc_ValueError, "piv: not the pivots of a factorisation (step_linearise gives them)");
+            goto done;
+        }
+    }
+    Py_BEGIN_ALLOW_THREADS
+    status = flow_tangent(F, (int)steps, L, wb.buf, ddt, wob.buf);
+    Py_END_ALLOW_THREADS
+    ret = status == -2 ? PyErr_NoMemory() : PyLong_FromLong(status);
+done:
+    free(L);
+    rel(&zb); rel(&qb); rel(&cb); rel(&jb); rel(&pb); rel(&jqb); rel(&wb); rel(&wob);
     return ret;
 }
 
@@ -1261,10 +1395,12 @@ static PyMethodDef methods[] = {
      "solve the step by Broyden from z."},
     {"step_residual", py_step_residual, METH_VARARGS,
      "step_residual(params, problem, z, R_out): the step's residual at z."},
-    {"step_tangent", py_step_tangent, METH_VARARGS,
-     "step_tangent(params, problem, direction, z, J, piv, rtol, maxit, dz_out, dw_out, dY_out) -> (status, "
-     "iterations, relative residual): the derivative of the step's solution and new state along a "
-     "direction of its inputs."},
+    {"step_linearise", py_step_linearise, METH_VARARGS,
+     "step_linearise(params, problem, z, Jz, piv, Jq) -> status: the step's derivatives at its solution z "
+     "(R_z factored, and along the new orientations and dt)."},
+    {"flow_tangent", py_flow_tangent, METH_VARARGS,
+     "flow_tangent(params, qn, z, coeffs, Jz, piv, Jq, dw0, ddt, dw_out) -> status: the tangent of a "
+     "recorded flow of linearised steps along lab rotations of its start and a change of the step."},
     {NULL, NULL, 0, NULL}
 };
 

@@ -24,6 +24,14 @@ def run_fila(*args, mpi=0, timeout=600, check=None):
     return res
 
 
+def lu_product(LU, piv):
+    """The matrix whose LU factorisation (row swaps piv, in order) the core returned."""
+    A = (np.tril(LU, -1) + np.eye(len(piv))) @ np.triu(LU)
+    for k in reversed(range(len(piv))):
+        A[[k, piv[k]]] = A[[piv[k], k]]
+    return A
+
+
 def perturbed(fil, q, amp, seed=0):
     rng = np.random.default_rng(seed)
     return fil.perturb(q, amp * rng.standard_normal(fil.ndof))

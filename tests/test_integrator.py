@@ -9,7 +9,7 @@ from fila_petsc.model import filament_ref as ref
 from fila_petsc.model.filament import Filament
 from fila_petsc.model.params import FilamentParams
 from fila_petsc.model.tau import relaxation_time
-from conftest import perturbed
+from conftest import lu_product, perturbed
 
 
 @pytest.mark.parametrize("planar", [False, True])
@@ -29,14 +29,6 @@ def test_compiled_step_equals_reference(planar):
     # the core's centres are the Python ones to round-off: it adds the links to the base one by one,
     # NumPy adds their cumulative sum
     assert np.max(np.abs(integ.Y - fil.positions(integ.q))) < 1e-13 * p.L
-
-
-def lu_product(LU, piv):
-    """The matrix whose LU factorisation (row swaps piv, in order) the core returned."""
-    A = (np.tril(LU, -1) + np.eye(len(piv))) @ np.triu(LU)
-    for k in reversed(range(len(piv))):
-        A[[k, piv[k]]] = A[[piv[k], k]]
-    return A
 
 
 @pytest.mark.parametrize("mobility", ["local", "rpy-wall"])

@@ -1,12 +1,17 @@
 """Tangent-linear derivatives of the discrete flow and of the shooting residual against differences of
 the maps themselves (fourth order, converged in their step), 3D and planar."""
+import dataclasses
+
 import numpy as np
 import pytest
 
+from conftest import lu_product
+from fila_petsc import _core
 from fila_petsc.integrate.bdf2 import BDF2Integrator, flow_map
 from fila_petsc.integrate.richardson import ExtrapolatedFlow, extrapolated_map
-from fila_petsc.integrate.tangent import RecordedFlow, TangentFailure
+from fila_petsc.integrate.tangent import RecordedFlow
 from fila_petsc.model.params import FilamentParams
+from fila_petsc.model.quaternion import qexp, qmul, rotmat
 from fila_petsc.problems.periodic import PeriodicProblem
 from fila_petsc.solvers.differences import CentralDifferenceJacobian
 
@@ -38,6 +43,44 @@ def flow(request):
     return fil, q0, dt, RecordedFlow(fil, q0, dt, STEPS, tol=1e-13)
 
 
+@pytest.mark.parametrize("mobility, planar, kappa0", [("rpy-wall", False, 3 * np.pi / 4), ("rpy", False, 0.0),
+                                                     ("local", False, 0.0), ("rpy-wall", True, 0.0)])
+def test_step_linearisation_matches_differences_of_the_step_residual(mobility, planar, kappa0):
+    """R_z (every column) and R_q, R_dt along a random turn of q^n and a change of dt: the pieces the
+    core differentiates apart (loads, mobility, arm, dexp) against differences of the residual whole."""
+    problem = PeriodicProblem(FilamentParams(f=40.0, kappa0=kappa0, planar=planar, mobility=mobility), steps=STEPS)
+    fil = problem.filament()
+    rec = RecordedFlow(fil, moving_state(fil, problem.tau), DURATION * problem.tau / STEPS, 5, tol=1e-13)
+    step, z = rec.records[-1]
+    n, nu, nl = len(z), fil.ndof, fil.nlam
+    Jz, piv, Jq = np.empty((n, n)), np.empty(n, dtype=np.intc), np.empty((n, nu + 1))
+    assert _core.step_linearise(fil.core_params, step, z, Jz, piv, Jq) == 0
+
+    def residual(prob, zz):
+        out = np.empty(n)
+        _core.step_residual(fil.core_params, prob, zz, out)
+        return out
+    Rz = np.column_stack([fourth_order(lambda h: residual(step, z + h * np.eye(n)[j]), 1e-4) for j in range(n)])
+    assert np.max(np.abs(lu_product(Jz, piv) - Rz)) < 1e-8 * np.max(np.abs(Rz))     # measured 9e-12 .. 1.3e-11
+
+    rng = np.random.default_rng(5)
+    dw = rng.standard_normal((fil.p.N, 3))
+    dw[0] = 0
+    if planar:
+        dw[:, [0, 2]] = 0
+    ddt = 0.3 * step.dt
+
+    def moved(h):
+        qn = step.qn.copy()
+        qn[1:] = qmul(qexp(h * dw[1:]), qn[1:])
+        return residual(dataclasses.replace(step, qn=qn, dt=step.dt + h * ddt), z)
+    u = fil.rotation_vectors(z[nl:])
+    dtheta = np.einsum("nij,nj->ni", rotmat(qexp(u)), dw[1:])          # the turn seen at q^{n+1}
+    dtheta = dtheta[:, 1] if planar else dtheta.ravel()
+    ref = fourth_order(moved, 1e-4)
+    assert np.linalg.norm(Jq[:, :nu] @ dtheta + Jq[:, nu] * ddt - ref) < 1e-8 * np.linalg.norm(ref)
+
+
 def test_flow_tangent_matches_differences_of_the_map(flow):
     fil, q0, dt, rec = flow
     v = np.random.default_rng(2).standard_normal(fil.ndof)
@@ -47,7 +90,6 @@ def test_flow_tangent_matches_differences_of_the_map(flow):
     ref = fourth_order(lambda h: fil.difference(flow_map(fil, fil.perturb(q0, h * v), dt * STEPS, STEPS, tol=1e-13),
                                                 rec.q), 1e-3)
     assert np.linalg.norm(d - ref) < 1e-8 * np.linalg.norm(ref)      # measured 2e-11 .. 2e-10
-    assert rec.products > 0
 
 
 def test_step_derivative_matches_differences_of_the_map(flow):
@@ -57,13 +99,6 @@ def test_step_derivative_matches_differences_of_the_map(flow):
     ref = fourth_order(lambda e: fil.difference(flow_map(fil, q0, (1 + e) * dt * STEPS, STEPS, tol=1e-13), rec.q),
                        5e-3)
     assert np.linalg.norm(d - ref) < 1e-7 * np.linalg.norm(ref)      # measured 1e-10
-
-
-def test_unreachable_tolerance_is_a_tangent_failure(flow):
-    fil, q0, dt, _ = flow
-    rec = RecordedFlow(fil, q0, dt, 3, rtol=1e-16, max_products=5)
-    with pytest.raises(TangentFailure, match="tangent of step 1: GMRES"):
-        rec.apply(np.vstack([np.zeros(3), np.ones((fil.p.N - 1, 3))]))
 
 
 def test_extrapolated_flow_tangent_matches_differences_of_its_map(flow):

@@ -45,10 +45,6 @@ class ExtrapolatedFlow:
         self.levels = [(k, RecordedFlow(fil, q0, dt / k, k * steps, **solver)) for k, _ in ORDERS[order]]
         self.q, self.r, self.s = combine(fil, [f.q for _, f in self.levels], order)
 
-    @property
-    def products(self):
-        return sum(f.products for _, f in self.levels)
-
     def apply(self, dw0, ddt=0.0):
         dy = [f.apply(dw0, ddt / k) for k, f in self.levels]
         if len(dy) == 1:

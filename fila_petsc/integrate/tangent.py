@@ -1,32 +1,21 @@
 """The derivative of the discrete BDF2 flow: tangent-linear steps along a recorded trajectory.
 
 A step solves R(z; x_n) = 0 for z = (lambda, u_{n+1}), x_n = (q_n, u_n, Y_n, Y_{n-1}, dt). Its derivative
-in a direction dx_n is the solution dz of R_z dz = -R_x dx_n: one linear system per step, solved in the
-compiled core by GMRES preconditioned with the step's approximate Jacobian factored at its solution.
-The products R_z v and R_x dx are central differences of the step residual alone (one step, in a and
-rad: nothing is amplified by the flow), so a perturbation of the start is propagated linearly however
-much the flow magnifies it, which differences of the whole map cannot do once a multiplier is large.
-Measured: 6e-11 relative to fourth-order differences of a 50-step flow; a product costs about three
-time-T maps (N = 20), and a recorded flow serves every direction.
+in a direction dx_n is the solution dz of R_z dz = -R_x dx_n. Each recorded step is linearised once at
+its solution in the compiled core (step_linearise: R_z, LU-factored, and the derivatives along the new
+orientations and dt; the loads and mobility differenced in pieces, never an iteration), so a direction
+costs one triangular solve and a product per step, whatever the number of directions. Nothing is a
+difference of the flow, so a perturbation of the start is propagated linearly however much the flow
+magnifies it. Measured: 2e-11 .. 3e-10 relative to fourth-order differences of a 50-step flow
+(tests/test_tangent.py).
 
 Tangents of orientations are lab-frame rotation vectors (q -> qexp(eps w) (x) q), one row per segment."""
-from dataclasses import dataclass
-
 import numpy as np
 
 from .. import _core
 from ..model.quaternion import dexp, dexpinv, qexp, rotmat
 from .bdf2 import BDF2Integrator, StepFailure
 
-
-
-def position_tangent(p, q, dw):
-    """d Y (N, 3) of the robot-arm centres for lab rotations dw (N, 3) of the segments (dw_0 = 0)."""
-    t = rotmat(q)[:, :, 0]
-    dt = np.cross(dw, t)
-    dY = np.zeros_like(dt)
-    dY[1:] = np.cumsum(0.5 * p.dL * (dt[:-1] + dt[1:]), axis=0)
-    return dY
 
 
 def perturb_tangent(fil, w, v, dq=None):
@@ -51,19 +40,9 @@ def difference_tangent(fil, r, dy, dx=None):
     return d[:, 1].copy() if fil.p.planar else d.ravel()
 
 
-@dataclass(frozen=True)
-class StepDirection:
-    """A direction of a step's inputs, read by name by the compiled core (step_tangent)."""
-    dw: np.ndarray         # (N, 3) lab rotations of q^n
-    du: np.ndarray         # (ndof,) of u^n
-    dY: np.ndarray         # (N, 3) of Y^n
-    dYprev: np.ndarray     # (N, 3) of Y^{n-1}
-    ddt: float
-
-
 class TangentFailure(StepFailure):
-    """A tangent step whose linear solve did not converge (a step failure: spread to every rank of a
-    multiple-shooting solve alike)."""
+    """A tangent that cannot be computed: a singular step linearisation or a non-finite tangent (a step
+    failure: spread to every rank of a multiple-shooting solve alike)."""
 
 
 class _RecordingIntegrator(BDF2Integrator):
@@ -82,12 +61,12 @@ class _RecordingIntegrator(BDF2Integrator):
 
 class RecordedFlow:
     """The fixed-step BDF2 flow from q0 with nsteps steps of dt, every step's problem and solution kept
-    (and its approximate Jacobian at the solution, factored on first use): .q is the end state, .apply(dw0, ddt) the derivative of the end state (lab
-    rotations, (N, 3)) along lab rotations dw0 of the start and a change ddt of the step."""
+    and linearised on first use (n^2 + n (nu + 1) doubles a step): .q is the end state, .apply(dw0, ddt)
+    the derivative of the end state (lab rotations, (N, 3)) along lab rotations dw0 of the start and a
+    change ddt of the step."""
 
-    def __init__(self, filament, q0, dt, nsteps, tol=1e-10, maxit=50, rtol=1e-10, max_products=100):
+    def __init__(self, filament, q0, dt, nsteps, tol=1e-10, maxit=50):
         self.fil = filament
-        self.rtol, self.max_products = float(rtol), int(max_products)
         integ = _RecordingIntegrator(filament, dt, tol=tol, maxit=maxit)
         integ.start(q0)
         self.q0 = integ.q
@@ -95,39 +74,25 @@ class RecordedFlow:
             integ.step()
         self.q = integ.q
         self.records = integ.records
-        self.factors = None           # each step's approximate Jacobian at its solution, on first use
-        self.products = 0             # residual-derivative products of the tangent steps so far
+        self.linear = None
 
-    def _factor_steps(self):
-        """The preconditioners: the step's approximate Jacobian factored at its solution, not the
-        integration's (reused from earlier steps): 3.0 products per tangent step instead of 6.9 (N = 20,
-        whirling), for one factorisation per step shared by every direction."""
-        n = len(self.records[0][1]) if self.records else 0
-        self.factors = []
-        for problem, z in self.records:
-            J, piv = np.empty((n, n)), np.empty(n, dtype=np.intc)
-            if _core.step_factor(self.fil.core_params, problem, z, J, piv) != 0:
-                raise TangentFailure("a step's approximate Jacobian is singular at its solution")
-            self.factors.append((J, piv))
+    def _linearise(self):
+        fil, steps = self.fil, len(self.records)
+        n, nu = fil.p.N * fil.ncomp, fil.ndof
+        qn, z = np.empty((steps, fil.p.N, 4)), np.empty((steps, n))
+        coeffs = np.empty((steps, 4))
+        Jz, piv, Jq = np.empty((steps, n, n)), np.empty((steps, n), dtype=np.intc), np.empty((steps, n, nu + 1))
+        for s, (problem, zs) in enumerate(self.records):
+            qn[s], z[s], coeffs[s] = problem.qn, zs, problem.coeffs
+            if _core.step_linearise(fil.core_params, problem, zs, Jz[s], piv[s], Jq[s]) != 0:
+                raise TangentFailure(f"the linearisation of step {s + 1} is singular")
+        self.linear = (qn, z, coeffs, Jz, piv, Jq)
 
     def apply(self, dw0, ddt=0.0):
-        fil, p = self.fil, self.fil.p
-        dw = np.array(dw0, dtype=float).reshape(p.N, 3)
-        dw[0] = 0.0
-        du = np.zeros(fil.ndof)
-        dY = position_tangent(p, self.q0, dw)
-        dYprev = dY.copy()
-        nl = fil.nlam
-        if self.factors is None:
-            self._factor_steps()
-        for n, ((problem, z), (J, piv)) in enumerate(zip(self.records, self.factors)):
-            direction = StepDirection(dw=dw, du=du, dY=dY, dYprev=dYprev, ddt=float(ddt))
-            dz, dw_new, dY_new = np.empty(len(z)), np.empty((p.N, 3)), np.empty((p.N, 3))
-            status, its, relres = _core.step_tangent(fil.core_params, problem, direction, z, J, piv,
-                                                     self.rtol, self.max_products, dz, dw_new, dY_new)
-            self.products += its
-            if status != 0:
-                raise TangentFailure(f"tangent of step {n + 1}: GMRES reached a relative residual of "
-                                     f"{relres:.2e} > {self.rtol:g} in {its} products")
-            dw, du, dYprev, dY = dw_new, dz[nl:], dY, dY_new
-        return dw
+        if self.linear is None:
+            self._linearise()
+        dw = np.ascontiguousarray(dw0, dtype=float).reshape(self.fil.p.N, 3)
+        out = np.empty_like(dw)
+        if _core.flow_tangent(self.fil.core_params, *self.linear, dw, float(ddt), out) != 0:
+            raise TangentFailure("the tangent of the flow is not finite")
+        return out
