@@ -12,7 +12,7 @@ linear on orbits too unstable for single shooting."""
 import numpy as np
 
 from ..integrate.bdf2 import BDF2Integrator, StepFailure
-from ..integrate.richardson import ORDERS, combine, extrapolated_map
+from ..integrate.richardson import ORDERS, ExtrapolatedFlow, combine, extrapolated_map
 from ..model.filament import Filament
 from ..model.tau import relaxation_time
 from ..solvers.accuracy import Accuracy
@@ -88,6 +88,7 @@ class PeriodicProblem:
         self.maps = 0.0                  # periods integrated so far (a segment counts 1/M), all ranks'
         # the segments' integrations are spread over comm's ranks (mpi4py), which all run the same solve
         self.comm = comm
+        self._recorded = {}              # the last `segments` recorded segment flows (recorded_segment)
 
     def filament(self, lam=None):
         return Filament(self.params if lam is None else self.params.with_(**{self.param: float(lam)}))
@@ -147,15 +148,39 @@ class PeriodicProblem:
         return fq / np.linalg.norm(fq)
 
 
+    def recorded_segment(self, fil, x, T):
+        """The recorded flow (ExtrapolatedFlow) of one segment from x over T/M (tau), counted. The last
+        `segments` flows are kept, keyed by the start, period and parameters, so that the Jacobian and the
+        monodromy at a point whose residual was just evaluated linearise those very flows instead of
+        integrating them again."""
+        key = (fil.p, x.tobytes(), float(T))
+        flow = self._recorded.pop(key, None)
+        if flow is None:
+            flow = ExtrapolatedFlow(fil, x, T * self.tau / self.steps, self.steps // self.segments, self.order,
+                                    tol=self.accuracy.inner_tol)
+            self.maps += 1.0 / self.segments
+        self._recorded[key] = flow
+        while len(self._recorded) > self.segments:
+            self._recorded.pop(next(iter(self._recorded)))
+        return flow
+
     def shooting_residual(self, fil, stations, fhat, X):
         """R(X) about the base stations; raises ArithmeticError or StepFailure for an unphysical trial
-        (T <= 0, through the wall, a step that did not converge)."""
+        (T <= 0, through the wall, a step that did not converge). With tangent derivatives the segments'
+        flows are recorded (recorded_segment) for the Jacobian that follows."""
         M, n = self.segments, self.ndof
         x = [fil.perturb(stations[j], X[j * n:(j + 1) * n]) for j in range(M)]
         if not X[-1] > 0:
             raise ArithmeticError(f"non-positive period T = {X[-1]:.4g}")
-        seg = self.segment_map(fil)
-        rows = self.over_segments(lambda j: fil.difference(seg.flow(x[j], X[-1] / M), x[(j + 1) % M]))
+        if self.derivatives == "tangent":
+            def end(j):
+                return self.recorded_segment(fil, x[j], X[-1]).q
+        else:
+            seg = self.segment_map(fil)
+
+            def end(j):
+                return seg.flow(x[j], X[-1] / M)
+        rows = self.over_segments(lambda j: fil.difference(end(j), x[(j + 1) % M]))
         return np.concatenate(rows + [[fhat @ X[:n]]])
 
     def over_segments(self, compute):

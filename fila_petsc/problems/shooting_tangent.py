@@ -8,7 +8,6 @@ since qexp(r + d r) = qexp(dy) qexp(r) qexp(-dx) to first order (so R(r) dx is d
 No difference of a flow is taken, so no perturbation grows with the flow."""
 import numpy as np
 
-from ..integrate.richardson import ExtrapolatedFlow
 from ..integrate.tangent import TangentFailure, difference_tangent, perturb_tangent
 
 
@@ -23,18 +22,16 @@ def shell_mult(ctx, x, y):
 
 
 class SegmentFlows:
-    """The recorded flows of segments from their starts x_j over T/M, each kept on the rank that
-    integrates it (the problem's over_segments spreads segments over ranks)."""
+    """The recorded flows of segments from their starts x_j over T/M (the problem's recorded_segment:
+    reused where the residual has just integrated them), each kept on the rank that integrates it (the
+    problem's over_segments spreads segments over ranks)."""
 
     def __init__(self, problem, fil):
         self.problem, self.fil = problem, fil
         self.flows = {}
 
     def record_one(self, j, x_j, T):
-        p = self.problem
-        self.flows[j] = ExtrapolatedFlow(self.fil, x_j, T * p.tau / p.steps, p.steps // p.segments, p.order,
-                                         tol=p.accuracy.inner_tol)
-        p.maps += 1.0 / p.segments
+        self.flows[j] = self.problem.recorded_segment(self.fil, x_j, T)
         return self.flows[j].q
 
     def record(self, x, T):
