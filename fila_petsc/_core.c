@@ -100,20 +100,20 @@ static void dexpinv(const double *u, const double *v, double *out)
 
 static void rpy_pair(const double *r, double a, double eta, double *uf, double *wt, double *wf)
 {
-    double d = sqrt(r[0]*r[0] + r[1]*r[1] + r[2]*r[2]);
-    double e[3] = {r[0]/d, r[1]/d, r[2]/d};
-    double ci, ce, ri, re, c;
+    double d = sqrt(r[0]*r[0] + r[1]*r[1] + r[2]*r[2]), id = 1/d, id2 = id*id, id3 = id2*id;
+    double e[3] = {r[0]*id, r[1]*id, r[2]*id};
+    double ci, ce, ri, re, c, k8 = 1/(8*M_PI*eta);
     if (d > 2*a) {
-        ci = (1 + 2*a*a/(3*d*d))/(8*M_PI*eta*d);
-        ce = (1 - 2*a*a/(d*d))/(8*M_PI*eta*d);
+        ci = (1 + 2*a*a*id2/3)*k8*id;
+        ce = (1 - 2*a*a*id2)*k8*id;
     } else {
         ci = (1 - 9*d/(32*a))/(6*M_PI*eta*a);
         ce = (3*d/(32*a))/(6*M_PI*eta*a);
     }
     if (d >= 2*a) {
-        ri = -1/(16*M_PI*eta*d*d*d);
-        re = 3/(16*M_PI*eta*d*d*d);
-        c = 1/(8*M_PI*eta*d*d*d);
+        ri = -0.5*k8*id3;
+        re = 1.5*k8*id3;
+        c = k8*id3;
     } else {
         double s = d/a;
         ri = (1 - 27*s/32 + 5*s*s*s/64)/(8*M_PI*eta*a*a*a);
@@ -144,40 +144,46 @@ static void wall_self(double h, double a, double eta, double *uf, double *wt, do
 }
 
 /* Image-system geometry of a pair: unit vector and length (in a) of (x_i - x_j, y_i - y_j, z_i + z_j),
- * and h_hat = z_j / (z_i + z_j). */
-typedef struct { double e[3], d, hh; } wall_geom;
+ * its inverse powers, and h_hat = z_j / (z_i + z_j). */
+typedef struct { double e[3], d, i1, i2, i3, i4, i5, hh; } wall_geom;
 
 static wall_geom wall_geometry(const double *xi, const double *xj, double a)
 {
     wall_geom g;
     double R[3] = {(xi[0]-xj[0])/a, (xi[1]-xj[1])/a, (xi[2]+xj[2])/a};
     g.d = sqrt(R[0]*R[0] + R[1]*R[1] + R[2]*R[2]);
-    for (int k = 0; k < 3; k++) g.e[k] = R[k]/g.d;
+    g.i1 = 1/g.d; g.i2 = g.i1*g.i1; g.i3 = g.i2*g.i1; g.i4 = g.i2*g.i2; g.i5 = g.i4*g.i1;
+    for (int k = 0; k < 3; k++) g.e[k] = R[k]*g.i1;
     g.hh = xj[2]/(xi[2] + xj[2]);
     return g;
 }
 
-/* Wall corrections to U_i <- F_j and W_i <- T_j (each the transpose of its (j, i) block). */
-static void wall_pair_symmetric(const double *xi, const double *xj, double a, double eta,
-                                double *uf, double *wt)
+/* The geometry of the pair (j, i) from that of (i, j): the in-plane direction reversed, h_hat -> 1 - h_hat. */
+static wall_geom wall_swapped(wall_geom g, const double *xi, const double *xj)
 {
-    wall_geom g = wall_geometry(xi, xj, a);
-    const double *e = g.e;
-    double ex = e[0], ey = e[1], ez = e[2], hh = g.hh, d = g.d;
-    double d3 = d*d*d, d5 = d3*d*d, ez2 = ez*ez;
-    double nt = 1/(8*M_PI*eta*a), nr = 1/(8*M_PI*eta*a*a*a);
+    g.e[0] = -g.e[0]; g.e[1] = -g.e[1];
+    g.hh = xi[2]/(xi[2] + xj[2]);
+    return g;
+}
 
-    double f1 = -(3*(1 + 2*hh*(1 - hh)*ez2)/d + 2*(1 - 3*ez2)/d3 - 2*(1 - 5*ez2)/d5)/3;
-    double f2 = -(3*(1 - 6*hh*(1 - hh)*ez2)/d - 6*(1 - 5*ez2)/d3 + 10*(1 - 7*ez2)/d5)/3;
-    double f3 = ez*(3*hh*(1 - 6*(1 - hh)*ez2)/d - 6*(1 - 5*ez2)/d3 + 10*(2 - 7*ez2)/d5)*2/3;
-    double f4 = ez*(3*hh/d - 10/d5)*2/3;
-    double f5 = -(3*hh*hh*ez2/d + 3*ez2/d3 + (2 - 15*ez2)/d5)*4/3;
+/* Wall corrections to U_i <- F_j and W_i <- T_j (each the transpose of its (j, i) block). */
+static void wall_pair_symmetric(const wall_geom *g, double a, double eta, double *uf, double *wt)
+{
+    const double *e = g->e;
+    double ex = e[0], ey = e[1], ez = e[2], hh = g->hh, i1 = g->i1, i3 = g->i3, i5 = g->i5, ez2 = ez*ez;
+    double nt = 1/(8*M_PI*eta*a), nr = nt/(a*a);
+
+    double f1 = -(3*(1 + 2*hh*(1 - hh)*ez2)*i1 + 2*(1 - 3*ez2)*i3 - 2*(1 - 5*ez2)*i5)/3;
+    double f2 = -(3*(1 - 6*hh*(1 - hh)*ez2)*i1 - 6*(1 - 5*ez2)*i3 + 10*(1 - 7*ez2)*i5)/3;
+    double f3 = ez*(3*hh*(1 - 6*(1 - hh)*ez2)*i1 - 6*(1 - 5*ez2)*i3 + 10*(2 - 7*ez2)*i5)*2/3;
+    double f4 = ez*(3*hh*i1 - 10*i5)*2/3;
+    double f5 = -(3*hh*hh*ez2*i1 + 3*ez2*i3 + (2 - 15*ez2)*i5)*4/3;
     for (int i = 0; i < 3; i++)
         for (int j = 0; j < 3; j++)
             uf[3*i+j] = nt*((i == j)*f1 + f2*e[i]*e[j] + (j == 2)*f3*e[i] + (i == 2)*f4*e[j]
                             + (i == 2 && j == 2)*f5);
 
-    double g1 = 0.5*(1 - 6*ez2)/d3, g2 = -1.5/d3, g3 = 3*ez/d3, g4 = 3/d3;
+    double g1 = 0.5*(1 - 6*ez2)*i3, g2 = -1.5*i3, g3 = 3*ez*i3, g4 = 3*i3;
     double zxe[3] = {-ey, ex, 0};
     for (int i = 0; i < 3; i++)
         for (int j = 0; j < 3; j++)
@@ -186,14 +192,12 @@ static void wall_pair_symmetric(const double *xi, const double *xj, double a, do
 }
 
 /* Wall correction to W_i <- F_j (not related to W_j <- F_i by symmetry). */
-static void wall_pair_rot_trans(const double *xi, const double *xj, double a, double eta, double *wf)
+static void wall_pair_rot_trans(const wall_geom *g, double a, double eta, double *wf)
 {
-    wall_geom g = wall_geometry(xi, xj, a);
-    double ex = g.e[0], ey = g.e[1], ez = g.e[2], hh = g.hh;
-    double d2 = g.d*g.d, d4 = d2*d2, ez2 = ez*ez;
+    double ex = g->e[0], ey = g->e[1], ez = g->e[2], hh = g->hh, i2 = g->i2, i4 = g->i4, ez2 = ez*ez;
     double nc = 1/(8*M_PI*eta*a*a);
-    double h1 = 1/d2, h2 = 2*(6*hh*ez2/d2 + (1 - 10*ez2)/d4);
-    double h3 = -2*ez*(3*hh/d2 - 5/d4), h4 = -2*ez*(hh/d2 - 1/d4);
+    double h1 = i2, h2 = 2*(6*hh*ez2*i2 + (1 - 10*ez2)*i4);
+    double h3 = -2*ez*(3*hh*i2 - 5*i4), h4 = -2*ez*(hh*i2 - i4);
     wf[0] = nc*(h3*ex*ey);
     wf[1] = nc*(-h1*ez + h3*ey*ey - h4);
     wf[2] = nc*((h1 + h2)*ey + h3*ey*ez);
@@ -229,10 +233,11 @@ static void pair_blocks(const double *xi, const double *xj, double a, double eta
     rpy_pair(r, a, eta, uf, wt, wf);
     for (int k = 0; k < 9; k++) wfji[k] = -wf[k];        /* free-space part is odd in r */
     if (model == MOB_RPY_WALL) {
-        wall_pair_symmetric(xi, xj, a, eta, suf, swt);
-        wall_pair_rot_trans(xi, xj, a, eta, swf);
+        wall_geom g = wall_geometry(xi, xj, a), gs = wall_swapped(g, xi, xj);
+        wall_pair_symmetric(&g, a, eta, suf, swt);
+        wall_pair_rot_trans(&g, a, eta, swf);
         for (int k = 0; k < 9; k++) { uf[k] += suf[k]; wt[k] += swt[k]; wf[k] += swf[k]; }
-        wall_pair_rot_trans(xj, xi, a, eta, swf);
+        wall_pair_rot_trans(&gs, a, eta, swf);
         for (int k = 0; k < 9; k++) wfji[k] += swf[k];
     }
 }
@@ -332,14 +337,15 @@ static void external_loads(const fil_t *F, const double *q, const double *t, con
                            const double *extra, double *Fo, double *To, double *fext)
 {
     int N = F->N;
-    double scale = F->barrier*F->KB/(F->a*F->a), Mlk[3];
+    double scale = F->barrier*F->KB/(F->a*F->a), cut2 = 2.2*F->a*2.2*F->a, Mlk[3];
     memset(Fo, 0, 3*N*sizeof(double)); memset(To, 0, 3*N*sizeof(double));
     for (int i = 0; i < N; i++) {
         Fo[3*i+2] += barrier_mag(Y[3*i+2], 1.1*F->a, scale);
         for (int j = i + 2; j < N; j++) {
             double r[3] = {Y[3*i]-Y[3*j], Y[3*i+1]-Y[3*j+1], Y[3*i+2]-Y[3*j+2]};
-            double d = sqrt(r[0]*r[0] + r[1]*r[1] + r[2]*r[2]);
-            double m = barrier_mag(d, 2.2*F->a, scale);
+            double d2 = r[0]*r[0] + r[1]*r[1] + r[2]*r[2];
+            if (d2 >= cut2) continue;                /* out of contact: no square root */
+            double d = sqrt(d2), m = barrier_mag(d, 2.2*F->a, scale);
             if (m == 0) continue;
             for (int k = 0; k < 3; k++) { Fo[3*i+k] += m*r[k]/d; Fo[3*j+k] -= m*r[k]/d; }
         }
@@ -384,40 +390,39 @@ static void reduced_mobility(const fil_t *F, const double *Y, int model, work_t 
             w->M[i*n + j] = w->M6[(6*(i/ns) + F->comp[i % ns])*6*N + 6*(j/ns) + F->comp[j % ns]];
 }
 
+/* a . b over n entries in four interleaved sums: strict C evaluation order keeps one running sum from
+ * vectorising, and these dot products are a fifth of a time step. */
+static double dot(int n, const double *a, const double *b)
+{
+    double s0 = 0, s1 = 0, s2 = 0, s3 = 0;
+    int k = 0;
+    for (; k + 3 < n; k += 4) {
+        s0 += a[k]*b[k]; s1 += a[k+1]*b[k+1]; s2 += a[k+2]*b[k+2]; s3 += a[k+3]*b[k+3];
+    }
+    for (; k < n; k++) s0 += a[k]*b[k];
+    return (s0 + s1) + (s2 + s3);
+}
+
 static void matvec(int n, const double *M, const double *x, double *y)
 {
-    for (int i = 0; i < n; i++) {
-        double s = 0;
-        const double *row = M + (size_t)i*n;
-        for (int j = 0; j < n; j++) s += row[j]*x[j];
-        y[i] = s;
-    }
+    for (int i = 0; i < n; i++) y[i] = dot(n, M + (size_t)i*n, x);
 }
 
 static int cholesky(int n, double *A)
 {
     for (int j = 0; j < n; j++) {
-        double s = A[j*n + j];
-        for (int k = 0; k < j; k++) s -= A[j*n + k]*A[j*n + k];
+        double s = A[j*n + j] - dot(j, A + j*n, A + j*n);
         if (!(s > 0)) return -1;
         double d = sqrt(s);
         A[j*n + j] = d;
-        for (int i = j + 1; i < n; i++) {
-            double v = A[i*n + j];
-            for (int k = 0; k < j; k++) v -= A[i*n + k]*A[j*n + k];
-            A[i*n + j] = v/d;
-        }
+        for (int i = j + 1; i < n; i++) A[i*n + j] = (A[i*n + j] - dot(j, A + i*n, A + j*n))/d;
     }
     return 0;
 }
 
 static void cholesky_solve(int n, const double *A, double *b)
 {
-    for (int i = 0; i < n; i++) {
-        double s = b[i];
-        for (int k = 0; k < i; k++) s -= A[i*n + k]*b[k];
-        b[i] = s/A[i*n + i];
-    }
+    for (int i = 0; i < n; i++) b[i] = (b[i] - dot(i, A + i*n, b))/A[i*n + i];
     for (int i = n - 1; i >= 0; i--) {
         double s = b[i];
         for (int k = i + 1; k < n; k++) s -= A[k*n + i]*b[k];
@@ -522,16 +527,27 @@ static void residual_from_velocities(const step_t *S, const double *u, const dou
     }
 }
 
-/* Total loads f + G^T lam at state q (t given). */
+/* Total loads f + G^T lam at state q (t given): gt_column's entries summed in closed form, the link
+ * multipliers as one vector L per link (a pull -L on segment l, +L on l + 1, moments -h t x L on both). */
 static void total_loads(const step_t *S, const double *q, const double *lam, work_t *w)
 {
     const fil_t *F = S->F;
-    int idx[8];
-    double cf[8];
-    external_loads(F, q, w->t, w->Y, S->extra_force, w->F, w->T, w->fext);
-    for (int k = 0; k < F->nlam; k++) {
-        int m = gt_column(F, w->t, k, idx, cf);
-        for (int e = 0; e < m; e++) w->fext[idx[e]] += cf[e]*lam[k];
+    int ns = F->nseg, nt = F->ntr, nr = F->nrot;
+    double h = 0.5*F->dL, *f = w->fext;
+    external_loads(F, q, w->t, w->Y, S->extra_force, w->F, w->T, f);
+    for (int k = 0; k < nt + nr; k++) f[k] += lam[k];
+    for (int l = 0; l + 1 < F->N; l++) {
+        const double *ll = lam + nt + nr + l*nt;
+        double L[3] = {0, 0, 0}, tx[3];
+        for (int c = 0; c < nt; c++) {
+            L[F->tdim[c]] = ll[c];
+            f[l*ns + c] -= ll[c];
+            f[(l+1)*ns + c] += ll[c];
+        }
+        for (int s = 0; s < 2; s++) {
+            cross(w->t + 3*(l + s), L, tx);
+            for (int r = 0; r < nr; r++) f[(l + s)*ns + nt + r] -= h*tx[F->rdim[r]];
+        }
     }
 }
 
@@ -571,12 +587,8 @@ static int lu_factor(int n, double *A, int *piv)
 static void lu_solve(int n, const double *A, const int *piv, double *b)
 {
     for (int k = 0; k < n; k++) { double t = b[k]; b[k] = b[piv[k]]; b[piv[k]] = t; }
-    for (int i = 0; i < n; i++) { double s = b[i]; for (int k = 0; k < i; k++) s -= A[i*n + k]*b[k]; b[i] = s; }
-    for (int i = n - 1; i >= 0; i--) {
-        double s = b[i];
-        for (int k = i + 1; k < n; k++) s -= A[i*n + k]*b[k];
-        b[i] = s/A[i*n + i];
-    }
+    for (int i = 0; i < n; i++) b[i] -= dot(i, A + (size_t)i*n, b);
+    for (int i = n - 1; i >= 0; i--) b[i] = (b[i] - dot(n - i - 1, A + (size_t)i*n + i + 1, b + i + 1))/A[i*n + i];
 }
 
 /* Approximate Jacobian at z0: forward differences of the residual with the mobility frozen at the
