@@ -109,6 +109,31 @@ def test_periodic_branch_from_a_hopf_point(tmp_path):
     assert res.returncode == 1 and "steady branch" in res.stderr
 
 
+def test_located_branch_point_and_its_time_step_error(tmp_path):
+    """In-plane beating at beta = 1.2 loses stability off the plane through +1 near f = 45.83 (its
+    planar orbits solved in the planar model, the off-plane multipliers from the 3D block). Located on
+    maps of 60 and 120 steps: the estimate of the time-step error of the located f, from the maps with
+    steps/2 and /4 at the located state, against the error that the two locations show at order 2
+    (4/3 of their difference). The time shift's multiplier (1 - 2e-3 at 60 steps) is told apart by its
+    vector: taken as the one nearest 1 it hid the crossing until the critical multiplier passed it."""
+    ivp = tmp_path / "ivp.h5"
+    run_fila("ivp", "-fil_planar", "true", "-fil_beta", 1.2, "-fil_f", 45.5, "-ivp_t_final", 4, "-ivp_dt", 0.002,
+             "-ivp_output_dt", 0.005, "-quiet", "-o", ivp, check=0)
+    located = {}
+    for steps in (60, 120):
+        out = tmp_path / f"bp{steps}.h5"
+        run_fila("continue", "-fil_planar", "false", "-fil_beta", 1.2, "-fil_f", 45.5, "-cont_branch", "periodic",
+                 "-cont_init_file", ivp, "-cont_end", 46.2, "-orbit_steps", steps, "-o", out, "-quiet", check=0)
+        (bp,) = specials(out)
+        assert bp["type"] == "branch point" and 45.8 < bp["lam"] < 45.9
+        assert bp["lam_error_asymptotic"]
+        located[steps] = (bp["lam"], bp["lam_error_estimate"])
+    (f60, e60), (f120, e120) = located[60], located[120]
+    actual60 = 4 / 3 * (f60 - f120)                       # measured: 0.0117 against the estimate 0.015
+    assert 0.5 < e60 / actual60 < 2
+    assert 0.5 < e120 / (actual60 / 4) < 2                # order 2: a quarter at twice the steps (0.0029)
+
+
 def test_periodic_branch_from_a_hopf_point_in_segments(tmp_path):
     # multiple shooting from the trivial orbit: the stations are the steady state, the first step's tangent
     # the critical mode at each station's phase; the branch is the single-shooting one up to the O(dt^2)

@@ -9,7 +9,7 @@ from ..model.geometry import off_plane, onto_plane
 from ..problems.periodic import PeriodicProblem, fewest_segments
 from ..solvers import accuracy as accuracy_module
 from ..solvers.accuracy import Accuracy
-from ..spectra.floquet import exponents, multipliers, split_multipliers, split_trivial
+from ..spectra.floquet import exponents, multipliers, split_multipliers, split_trivial, trivial_indices
 from ..states.guess import initial_guess
 from ..states.orbit import segments_needed, solve_orbit
 from ..states.resolution import resolve_orbit
@@ -192,7 +192,8 @@ def solve_and_report(p, v, options_text, world):
             if split:
                 for block in ("in_plane", "off_plane"):
                     summary[f"{block}_multipliers"] = [[float(z.real), float(z.imag)] for z in finfo[block]]
-            trivial, nontrivial = split_trivial(mu, model.trivial_count(fil, q))
+            trivial, nontrivial = split_trivial(mu, model.trivial_count(fil, q),
+                                                trivial_indices(mu, V, model.symmetry_directions(fil, q)))
             summary["unit_multipliers"] = len(trivial)
             summary["unit_multiplier_errors"] = [float(abs(z - 1)) for z in trivial]
             summary["trivial_multiplier_error"] = float(min(abs(z - 1) for z in mu))

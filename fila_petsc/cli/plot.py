@@ -288,6 +288,7 @@ def plot_bifurcation(paths, out):
     plt = _pyplot()
     from ..continuation.branch import reclassify
     from ..io.branch_file import read_branch
+    from ..spectra.floquet import split_trivial
 
     fig, ax = plt.subplots(1, 2, figsize=(12, 4.6))
     markers = {"hopf": "o", "fold": "s", "branch point": "^", "torus": "D", "period doubling": "v"}
@@ -301,8 +302,8 @@ def plot_bifurcation(paths, out):
         lead = []
         for p in pts:
             z = p["eigenvalues"]
-            if periodic:          # the largest multiplier besides the trivial one(s), those nearest 1
-                z = z[np.argsort(np.abs(z - 1))[int(p.get("n_trivial", 1)):]]
+            if periodic:          # the largest multiplier besides the trivial one(s)
+                z = split_trivial(z, int(p.get("n_trivial", 1)), p.get("trivial_multipliers"))[1]
                 resolved = bool(p.get("spectrum_resolved", True))
                 lead.append(np.log(np.max(np.abs(z))) / p["T"] if len(z) and resolved else np.nan)
             else:

@@ -110,12 +110,14 @@ def run_branch(branch, start, s, writer, say, stop=lambda: False, resumed=()):
             cont.ds = cont.next_ds(resumed[-1]["ds"], resumed[-1]["newton"])
         n_prev = resumed[-1]["n_unstable"]
         resolved_prev = bool(resumed[-1].get("spectrum_resolved", True))
+        values_prev = resumed[-1]["eigenvalues"]
         count = len(resumed)
         say(f"  resuming at point {count} ({name} = {resumed[-1]['lam']:.6g})")
         if count > 3 and not lo <= resumed[-1]["lam"] <= hi:
             return f"left [{lo:g}, {hi:g}]"      # stopped after its last point, before the file was complete
     else:
         values, _ = spectrum_with_margin(branch, first, s.nev)
+        values_prev = values
         n_prev = event.value(first, values)
         first["n_unstable"] = n_prev
         resolved_prev = branch.resolved(values)
@@ -145,12 +147,13 @@ def run_branch(branch, start, s, writer, say, stop=lambda: False, resumed=()):
         if pending_fold is not None:
             k, (lam_a, lam_b) = pending_fold
             if reverses(lam_a, lam_b, point["lam"]):
-                writer.retype_special(k, "fold")
+                writer.retype_special(k, "fold", branch.crossing_error("fold", None, None, None, None))
                 say(f"  ** special point {k} is a fold: the parameter turns back just past it")
             pending_fold = None
         if n != n_prev and s.detect and not born_at_bifurcation:
             if resolved and resolved_prev:
-                k, kind = locate(branch, cont, event, n_prev, n, s, writer, say)
+                k, kind = locate(branch, cont, event, n_prev, n, s, writer, say, (cont.points[-2], values_prev),
+                                 (point, values))
                 if kind == "branch point":     # a fold whose crossing the discretisation puts just before the turn
                     pending_fold = (k, (cont.points[-2]["lam"], point["lam"]))
             else:
@@ -161,7 +164,7 @@ def run_branch(branch, start, s, writer, say, stop=lambda: False, resumed=()):
         T = f", T = {point['T']:.6f} tau" if point["T"] is not None else ""
         say(f"  point {count - 1}: {name} = {point['lam']:.6g}{T}, unstable {n}, ds = {point['ds']:.3g}, "
             f"Newton {point['newton']}")
-        n_prev, resolved_prev = n, resolved
+        n_prev, resolved_prev, values_prev = n, resolved, values
         # off a branch point the parameter first moves by O(ds^2), either way: the range applies later
         leaving_bifurcation = (count <= 3 and start.born_at_bifurcation
                                and abs(point["lam"] - first["lam"]) < 0.05 * (hi - lo))
@@ -169,14 +172,17 @@ def run_branch(branch, start, s, writer, say, stop=lambda: False, resumed=()):
             return f"left [{lo:g}, {hi:g}]"
 
 
-def locate(branch, cont, event, n_before, n_after, s, writer, say):
-    """Bisection in arclength between the last two points until the event's value changes within a
-    parameter bracket of locate_tol; types it (the fold event), stores the special point and returns its
-    index and type."""
+def locate(branch, cont, event, n_before, n_after, s, writer, say, end_a, end_b):
+    """Bisection in arclength between the last two points, end_a and end_b ((point, spectrum) each), until
+    the event's value
+    changes within a parameter bracket of locate_tol; types it (the fold event), estimates the time-step
+    error of its parameter (branch.crossing_error, from the bracket's ends), stores the special point and
+    returns its index and type."""
     a, b = cont.points[-2], cont.points[-1]
     turned_back = Fold.over_step(cont)
     lo, hi = 0.0, 1.0
     lam_lo, lam_hi = a["lam"], b["lam"]
+    ends = [end_a, end_b]                  # the bracket's ends, (point, spectrum) each
     best = (b, None)
     for _ in range(60):
         if abs(lam_hi - lam_lo) <= s.locate_tol:
@@ -188,9 +194,9 @@ def locate(branch, cont, event, n_before, n_after, s, writer, say):
             break
         values, vectors = spectrum_with_margin(branch, p, s.nev)
         if event.value(p, values) == n_before:
-            lo, lam_lo = mid, p["lam"]
+            lo, lam_lo, ends[0] = mid, p["lam"], (p, values)
         else:
-            hi, lam_hi = mid, p["lam"]
+            hi, lam_hi, ends[1] = mid, p["lam"], (p, values)
             best = (p, (values, vectors))
     p, spec = best
     if spec is None:
@@ -199,9 +205,14 @@ def locate(branch, cont, event, n_before, n_after, s, writer, say):
     # ... or within it: the crossing lies beyond both ends of the step in the parameter
     turned_back = turned_back or Fold.within_step(a["lam"], b["lam"], (lam_lo, lam_hi))
     kind, k = branch.bifurcation_type(values, p, turned_back, n_after - n_before)
+    estimate = branch.crossing_error(kind, p, complex(values[k]), *ends)
     point = dict(p, lam=0.5 * (lam_lo + lam_hi), lam_state=p["lam"])     # q, T are the state's at lam_state
-    writer.add_special(kind, point, values, vectors[:, k], n_before, n_after, [lam_lo, lam_hi])
-    say(f"  ** {kind} at {branch.problem.param} = {point['lam']:.6f} (bracket [{lam_lo:.6f}, {lam_hi:.6f}]), "
+    writer.add_special(kind, point, values, vectors[:, k], n_before, n_after, [lam_lo, lam_hi], estimate)
+    error = ""
+    if estimate and "lam_error_estimate" in estimate:
+        error = (f", time-step error estimate {estimate['lam_error_estimate']:.2g}"
+                 f"{'' if estimate['lam_error_asymptotic'] else ' (not asymptotic: the shift itself)'}")
+    say(f"  ** {kind} at {branch.problem.param} = {point['lam']:.6f} (bracket [{lam_lo:.6f}, {lam_hi:.6f}]{error}), "
         f"eigenvalue {complex(values[k]):.6f}, unstable {n_before} -> {n_after}")
     return writer.special_count - 1, kind
 
@@ -219,5 +230,5 @@ def reclassify(meta, pts, special):
     values = special["eigenvalues"]
     if meta["branch"] == "steady":
         return steady_bifurcation(values, turned_back, change)[0]
-    nontrivial = split_trivial(values, int(pts[i].get("n_trivial", 1)))[1]
+    nontrivial = split_trivial(values, int(pts[i].get("n_trivial", 1)), special.get("trivial_multipliers"))[1]
     return periodic_bifurcation(values, nontrivial, turned_back, change)[0]

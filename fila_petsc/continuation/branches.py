@@ -7,13 +7,19 @@ pin to 1); a branch of planar orbits of the 3D model may be solved in the planar
 multipliers from the off-plane block of the 3D problem (`off_plane`)."""
 import numpy as np
 
-from ..spectra.floquet import multipliers, split_multipliers, split_trivial
+from ..spectra.floquet import multipliers, split_multipliers, split_trivial, trivial_indices
 from ..spectra.steady import rightmost
+from ..solvers.newton import SolveFailure
+from ..states.orbit import solve_orbit
 
 MAX_GROWN_PERTURBATION = 0.1         # rad: monodromy products beyond it are not linear
 # tangent-linear products carry ~1e-10 of their input's size, so single shooting's multipliers near the
 # unit circle (where bifurcations are detected) carry ~1e-10 |mu_max|: at most 1e-4 is accepted
 LARGEST_RESOLVED_MULTIPLIER = 1e6
+# the crossing functions of the located bifurcations of orbits, zero at the crossing
+CROSSING = {"torus": lambda mu: abs(mu) - 1.0, "branch point": lambda mu: mu.real - 1.0,
+            "period doubling": lambda mu: mu.real + 1.0}
+COARSER = (2, 4)                     # the coarser maps of a located crossing's error estimate: steps / 2, / 4
 
 
 def steady_bifurcation(values, turned_back, change):
@@ -68,6 +74,10 @@ class SteadyBranch:
     def bifurcation_type(self, values, point, turned_back, change):
         return steady_bifurcation(values, turned_back, change)
 
+    def crossing_error(self, kind, state, mu, lo, hi):
+        """A steady state carries no time-step error: the bracket is the located point's error."""
+        return None
+
 
 class PeriodicBranch:
     def __init__(self, problem, nev=6, fd_step=1e-4, off_plane=None):
@@ -81,6 +91,8 @@ class PeriodicBranch:
     def measures(self, point):
         out = self.problem.measures(point)
         out["n_trivial"] = self.model.trivial_count(self.model.filament(point["lam"]), point["q"])
+        if "trivial" in point:
+            out["trivial_multipliers"] = np.asarray(point["trivial"], dtype=int)
         return out
 
     def spectrum(self, point, nev=None):
@@ -92,11 +104,15 @@ class PeriodicBranch:
         self.rings_agree = info.get("resolved", True)
         if self.problem.comm is not None:      # ranks sharing a branch decide on the same numbers
             mu, V, self.rings_agree = self.problem.comm.bcast((mu, V, self.rings_agree), root=0)
+        fil = self.model.filament(point["lam"])
+        # which multipliers are the symmetries' (point["trivial"]: indices into mu), by their vectors
+        point["trivial"] = trivial_indices(mu, V, self.model.symmetry_directions(fil, point["q"]))
         return mu, V
 
     def nontrivial(self, values, point):
+        """The multipliers of `values` (the point's last spectrum) that no symmetry pins to 1."""
         fil = self.model.filament(point["lam"])
-        return split_trivial(values, self.model.trivial_count(fil, point["q"]))[1]
+        return split_trivial(values, self.model.trivial_count(fil, point["q"]), point.get("trivial"))[1]
 
     def unstable(self, values, point):
         return int(np.sum(np.abs(self.nontrivial(values, point)) > 1))
@@ -117,3 +133,54 @@ class PeriodicBranch:
 
     def bifurcation_type(self, values, point, turned_back, change):
         return periodic_bifurcation(values, self.nontrivial(values, point), turned_back, change)
+
+    def coarser(self, divisor):
+        """This branch on the map with steps/divisor per period (order, segments, accuracy kept), or None
+        where its segments could not have 5 steps each."""
+        pb = self.problem
+        steps = pb.steps // divisor
+        if pb.steps % divisor or steps % pb.segments or steps // pb.segments < 5:
+            return None
+        off = None if self.off_plane is None else self.off_plane.with_steps(steps)
+        return PeriodicBranch(pb.with_steps(steps), self.nev, self.fd_step, off)
+
+    def crossing_error(self, kind, state, mu, lo, hi):
+        """The time-step error of a located crossing's parameter. The orbit at the located state
+        (`state`, at its lam, critical multiplier mu) is solved again on the maps with steps/2 and
+        steps/4 (COARSER) and its non-trivial multiplier nearest mu found; with the crossing function g (CROSSING) and
+        its slope s across the bracket's ends lo, hi ((point, multipliers) each), the crossing moves by
+        d_k = -(g(mu_k) - g(mu)) / s on map k. The estimate is |d_2| / (2^p - 1) (Richardson, p the map's
+        order) when |d_4 - d_2| / |d_2| is within a factor 2 of 2^p, else |d_2| itself. None for a fold,
+        whose multiplier meets 1 where the slope is infinite, or where the coarser maps cannot be solved
+        (the reason in "lam_error_note")."""
+        g = CROSSING.get(kind)
+        if g is None:
+            return {"lam_error_note": f"a {kind}: not estimated (its multiplier crosses where the parameter turns)"}
+        def critical(values, point):          # the trivial multipliers' own error is not the crossing's
+            return nearest(self.nontrivial(values, point), mu)
+        slope = (g(critical(hi[1], hi[0])) - g(critical(lo[1], lo[0]))) / (hi[0]["lam"] - lo[0]["lam"])
+        if not np.isfinite(slope) or slope == 0:
+            return {"lam_error_note": "the crossing function does not change across the bracket"}
+        shifts = []
+        for divisor in COARSER:
+            coarse = self.coarser(divisor)
+            if coarse is None:
+                return {"lam_error_note": f"steps/{divisor} cannot be split into the segments"}
+            try:
+                point, _ = solve_orbit(coarse.problem, state["q"], state["T"], lam=state["lam"],
+                                       stations=state.get("stations"))
+                values, _ = coarse.spectrum(point)
+            except (SolveFailure, ArithmeticError) as err:
+                return {"lam_error_note": f"the orbit on the map with steps/{divisor} failed: {err}"}
+            shifts.append(-(g(critical(values, point)) - g(mu)) / slope)
+        d2, d4 = abs(shifts[0]), abs(shifts[1] - shifts[0])
+        rate = 2.0 ** self.problem.order
+        asymptotic = bool(d2 > 0 and 0.5 * rate <= d4 / d2 <= 2 * rate)
+        return {"lam_error_estimate": d2 / (rate - 1) if asymptotic else d2, "lam_error_asymptotic": asymptotic,
+                "lam_coarser_shifts": shifts}
+
+
+def nearest(values, mu):
+    """The multiplier among `values` nearest mu."""
+    values = np.asarray(values)
+    return complex(values[np.argmin(np.abs(values - mu))])

@@ -14,6 +14,8 @@ from .hdf5 import open_partial, versions
 from .identity import dumps
 
 FORMAT = "fila_petsc/branch/1"
+# the attributes of a special point's time-step error estimate (continuation/branches.py crossing_error)
+ESTIMATE_KEYS = ("lam_error", "lam_coarser")
 
 
 def _pairs(z):
@@ -79,6 +81,8 @@ class BranchWriter:
                  "ds": float(a["ds"]), "newton": int(a["newton"]), "n_unstable": int(a["n_unstable"]),
                  "eigenvalues": g["eigenvalues"][()] @ np.array([1, 1j])}
         point.update(_stations(g))
+        if "trivial_multipliers" in a:
+            point["trivial"] = [int(k) for k in a["trivial_multipliers"]]
         return point
 
     def add_point(self, point, values, measures):
@@ -94,7 +98,9 @@ class BranchWriter:
         self.fh.attrs["points_done"] = k + 1
         self.fh.flush()
 
-    def add_special(self, kind, point, values, vector, n_before, n_after, lam_bracket):
+    def add_special(self, kind, point, values, vector, n_before, n_after, lam_bracket, estimate=None):
+        """`estimate`: the located parameter's time-step error estimate (PeriodicBranch.crossing_error),
+        stored as attributes, or None."""
         k = len(self.fh["special"])
         g = self.fh["special"].create_group(f"{k:06d}")
         g.create_dataset("q", data=point["q"])
@@ -105,10 +111,18 @@ class BranchWriter:
         g.attrs.update({"type": kind, "lam": point["lam"], "T": np.nan if point["T"] is None else point["T"],
                         "n_before": n_before, "n_after": n_after, "lam_bracket": lam_bracket,
                         "lam_state": point.get("lam_state", point["lam"]), "after_point": len(self.fh["points"])})
+        if "trivial" in point:               # which eigenvalues the symmetries pin to 1 (indices)
+            g.attrs["trivial_multipliers"] = np.asarray(point["trivial"], dtype=int)
+        g.attrs.update(estimate or {})
         self.fh.flush()
 
-    def retype_special(self, k, kind):
-        self.fh["special"][f"{k:06d}"].attrs["type"] = kind
+    def retype_special(self, k, kind, estimate=None):
+        """Special point k is a `kind`; its error estimate attributes replaced by `estimate`."""
+        attrs = self.fh["special"][f"{k:06d}"].attrs
+        attrs["type"] = kind
+        for key in [key for key in attrs if key.startswith(ESTIMATE_KEYS)]:
+            del attrs[key]
+        attrs.update(estimate or {})
         self.fh.flush()
 
     def finish(self, reason):
@@ -139,10 +153,10 @@ class BranchFollower:
     def add_point(self, point, values, measures):
         pass
 
-    def add_special(self, kind, point, values, vector, n_before, n_after, lam_bracket):
+    def add_special(self, kind, point, values, vector, n_before, n_after, lam_bracket, estimate=None):
         self.special_count += 1
 
-    def retype_special(self, k, kind):
+    def retype_special(self, k, kind, estimate=None):
         pass
 
     def finish(self, reason):

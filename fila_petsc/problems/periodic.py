@@ -93,6 +93,11 @@ class PeriodicProblem:
     def filament(self, lam=None):
         return Filament(self.params if lam is None else self.params.with_(**{self.param: float(lam)}))
 
+    def with_steps(self, steps):
+        """This problem with another number of steps per period (everything else kept)."""
+        return PeriodicProblem(self.params, self.param, steps, self.accuracy, self.differences, self.segments,
+                               self.comm, self.derivatives, self.order)
+
     def lam(self):
         return float(getattr(self.params, self.param))
 

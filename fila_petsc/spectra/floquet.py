@@ -134,9 +134,35 @@ def exponents(mu, T):
     return np.log(np.asarray(mu, dtype=complex)) / T
 
 
-def split_trivial(mu, count):
-    """(trivial, non-trivial) multipliers: the `count` nearest 1 are the trivial ones (a symmetry's is 1 to
-    round-off; the time shift's of a fixed-step map is 1 + O(dt^2))."""
+TRIVIAL_ALIGNMENT = 0.9     # |cos| between a symmetry direction and its multiplier's vector, at least
+
+
+def trivial_indices(mu, vectors, directions):
+    """Indices of the multipliers that symmetry pins to 1, told by their vectors: for each symmetry
+    direction (unit vectors in the chart at the orbit's point: problems' symmetry_directions), the
+    multiplier whose vector is most nearly parallel to it (|cos| >= TRIVIAL_ALIGNMENT; else the one
+    nearest 1 left), each once. Not by |mu - 1| alone: a fixed-step map's time-shift multiplier is
+    1 + O(dt^2), and near a bifurcation the critical multiplier can be nearer 1 than it (in-plane beating
+    at (0, 1.2, 45.84), 100 steps: 0.99926 against 1.0003), which then hid the crossing."""
+    mu, V = np.asarray(mu), np.asarray(vectors)
+    norms = np.linalg.norm(V, axis=0)
+    out = []
+    for d in directions:
+        free = [k for k in range(len(mu)) if k not in out]
+        if not free:
+            break
+        cos = np.abs(np.asarray(d) @ V[:, free]) / np.where(norms[free] > 0, norms[free], 1.0)
+        best = int(np.argmax(cos))
+        out.append(free[best] if cos[best] >= TRIVIAL_ALIGNMENT else free[int(np.argmin(np.abs(mu[free] - 1)))])
+    return sorted(out)
+
+
+def split_trivial(mu, count, trivial=None):
+    """(trivial, non-trivial) multipliers: those at the indices `trivial` (trivial_indices), or without
+    them (files written before the vectors told) the `count` nearest 1."""
     mu = np.asarray(mu)
-    order = np.argsort(np.abs(mu - 1))
-    return mu[np.sort(order[:count])], mu[np.sort(order[count:])]
+    if trivial is None:
+        trivial = np.argsort(np.abs(mu - 1))[:count]
+    mask = np.zeros(len(mu), dtype=bool)
+    mask[np.asarray(trivial, dtype=int)] = True
+    return mu[mask], mu[~mask]
