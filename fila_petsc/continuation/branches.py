@@ -150,22 +150,24 @@ class PeriodicBranch:
         steps/4 (COARSER) and its non-trivial multiplier nearest mu found; with the crossing function g (CROSSING) and
         its slope s across the bracket's ends lo, hi ((point, multipliers) each), the crossing moves by
         d_k = -(g(mu_k) - g(mu)) / s on map k. The estimate is |d_2| / (2^p - 1) (Richardson, p the map's
-        order) when |d_4 - d_2| / |d_2| is within a factor 2 of 2^p, else |d_2| itself. None for a fold,
-        whose multiplier meets 1 where the slope is infinite, or where the coarser maps cannot be solved
-        (the reason in "lam_error_note")."""
+        order) when |d_4 - d_2| / |d_2| is within a factor 2 of 2^p, else |d_2| itself (also where only
+        steps/2 divides into the segments). None for a fold, whose multiplier meets 1 where the slope is
+        infinite, or where the coarser maps cannot be solved (the reason in "lam_error_note")."""
         g = CROSSING.get(kind)
         if g is None:
             return {"lam_error_note": f"a {kind}: not estimated (its multiplier crosses where the parameter turns)"}
+
         def critical(values, point):          # the trivial multipliers' own error is not the crossing's
             return nearest(self.nontrivial(values, point), mu)
         slope = (g(critical(hi[1], hi[0])) - g(critical(lo[1], lo[0]))) / (hi[0]["lam"] - lo[0]["lam"])
         if not np.isfinite(slope) or slope == 0:
             return {"lam_error_note": "the crossing function does not change across the bracket"}
-        shifts = []
+        shifts, note = [], {}
         for divisor in COARSER:
             coarse = self.coarser(divisor)
             if coarse is None:
-                return {"lam_error_note": f"steps/{divisor} cannot be split into the segments"}
+                note = {"lam_error_note": f"steps/{divisor} cannot be split into the segments"}
+                break
             try:
                 point, _ = solve_orbit(coarse.problem, state["q"], state["T"], lam=state["lam"],
                                        stations=state.get("stations"))
@@ -173,6 +175,11 @@ class PeriodicBranch:
             except (SolveFailure, ArithmeticError) as err:
                 return {"lam_error_note": f"the orbit on the map with steps/{divisor} failed: {err}"}
             shifts.append(-(g(critical(values, point)) - g(mu)) / slope)
+        if not shifts:
+            return note
+        if len(shifts) == 1:                 # the order cannot be checked: the shift itself
+            return {"lam_error_estimate": abs(shifts[0]), "lam_error_asymptotic": False,
+                    "lam_coarser_shifts": shifts, **note}
         d2, d4 = abs(shifts[0]), abs(shifts[1] - shifts[0])
         rate = 2.0 ** self.problem.order
         asymptotic = bool(d2 > 0 and 0.5 * rate <= d4 / d2 <= 2 * rate)
