@@ -1,5 +1,6 @@
-/* Compiled hot path of fila_petsc: grand mobility, constrained right-hand side, and one geometric
- * BDF2 step solved by Broyden's method.
+/* Compiled hot path of fila_petsc: grand mobility, constrained right-hand side, one geometric BDF2
+ * step solved by Broyden's method, and the step's linearisation with the tangent of a recorded flow
+ * (integrate/tangent.py).
  *
  * The same as the NumPy references, which the tests check them against to round-off: the mobility
  * (model/mobility_ref.py), the tangents, centres, loads and constrained velocities
@@ -954,9 +955,7 @@ static void tangent_step(const fil_t *F, const linear_step_t *L, const double *d
     }
     for (int m = 0; m < n; m++) {
         const double *jr = L->Jq + (size_t)m*ldq;
-        double s = jr[nu]*ddt;
-        for (int c = 0; c < nu; c++) s += jr[c]*dth[c];
-        rhs[m] = -s;
+        rhs[m] = -(jr[nu]*ddt + dot(nu, jr, dth));
     }
     for (int i = 0; i < N; i++)
         for (int k = 0; k < nt; k++) {

@@ -147,7 +147,7 @@ def run_branch(branch, start, s, writer, say, stop=lambda: False, resumed=()):
         if pending_fold is not None:
             k, (lam_a, lam_b) = pending_fold
             if reverses(lam_a, lam_b, point["lam"]):
-                writer.retype_special(k, "fold", branch.crossing_error("fold", None, None, None, None))
+                writer.retype_special(k, "fold", branch.crossing_error("fold", state=None, mu=None, lo=None, hi=None))
                 say(f"  ** special point {k} is a fold: the parameter turns back just past it")
             pending_fold = None
         if n != n_prev and s.detect and not born_at_bifurcation:
@@ -173,11 +173,10 @@ def run_branch(branch, start, s, writer, say, stop=lambda: False, resumed=()):
 
 
 def locate(branch, cont, event, n_before, n_after, s, writer, say, end_a, end_b):
-    """Bisection in arclength between the last two points, end_a and end_b ((point, spectrum) each), until
-    the event's value
-    changes within a parameter bracket of locate_tol; types it (the fold event), estimates the time-step
-    error of its parameter (branch.crossing_error, from the bracket's ends), stores the special point and
-    returns its index and type."""
+    """Bisection in arclength between the last two points, end_a and end_b ((point, spectrum) each),
+    until the event's value changes within a parameter bracket of locate_tol; types it (the fold event),
+    estimates the time-step error of its parameter (branch.crossing_error, from the bracket's ends),
+    stores the special point and returns its index and type."""
     a, b = cont.points[-2], cont.points[-1]
     turned_back = Fold.over_step(cont)
     lo, hi = 0.0, 1.0

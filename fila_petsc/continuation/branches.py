@@ -7,9 +7,9 @@ pin to 1); a branch of planar orbits of the 3D model may be solved in the planar
 multipliers from the off-plane block of the 3D problem (`off_plane`)."""
 import numpy as np
 
+from ..solvers.newton import SolveFailure
 from ..spectra.floquet import multipliers, split_multipliers, split_trivial, trivial_indices
 from ..spectra.steady import rightmost
-from ..solvers.newton import SolveFailure
 from ..states.orbit import solve_orbit
 
 MAX_GROWN_PERTURBATION = 0.1         # rad: monodromy products beyond it are not linear

@@ -17,7 +17,6 @@ from ..model.quaternion import dexp, dexpinv, qexp, rotmat
 from .bdf2 import BDF2Integrator, StepFailure
 
 
-
 def perturb_tangent(fil, w, v, dq=None):
     """Lab rotations (N, 3) of q (+) (w + eps v) per unit eps, q itself turned by lab rotations dq (N, 3)
     where given: dexp_w(v) + R(w) dq; the base row zero."""
@@ -69,7 +68,6 @@ class RecordedFlow:
         self.fil = filament
         integ = _RecordingIntegrator(filament, dt, tol=tol, maxit=maxit)
         integ.start(q0)
-        self.q0 = integ.q
         for _ in range(nsteps):
             integ.step()
         self.q = integ.q

@@ -152,7 +152,6 @@ class PeriodicProblem:
         fq = fil.rhs(q)
         return fq / np.linalg.norm(fq)
 
-
     def recorded_segment(self, fil, x, T):
         """The recorded flow (ExtrapolatedFlow) of one segment from x over T/M (tau), counted. The last
         `segments` flows are kept, keyed by the start, period and parameters, so that the Jacobian and the
