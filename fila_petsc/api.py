@@ -105,7 +105,7 @@ def open(path):
     if fmt == BRANCH:
         meta, params, points, special = read_branch(path)
         names = sorted({k for p in points for k in p if k not in ("q", "eigenvalues", "stations")})
-        measures = {k: np.array([p.get(k, np.nan) for p in points]) for k in names}
+        measures = {k: _per_point([p.get(k, np.nan) for p in points]) for k in names}
         return Result(kind="branch", command="continue", params={k: plain(v) for k, v in params.items()},
                       states=np.array([p["q"] for p in points]), measures=measures,
                       **{**base, "param": meta["param"], "spectra": [p["eigenvalues"] for p in points],
@@ -191,6 +191,12 @@ def _points_measures(points):
     for name in sorted({k for p in points for k in p["attrs"] if k != "summary"}):
         measures[name] = np.array([p["attrs"].get(name, np.nan) for p in points])
     return measures
+
+
+def _per_point(values):
+    """An array of the points' values; a list where their shapes differ (the indices of a periodic
+    point's trivial multipliers: one or two)."""
+    return np.array(values) if len({np.shape(v) for v in values}) == 1 else list(values)
 
 
 def _special(s):

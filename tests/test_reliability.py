@@ -31,7 +31,7 @@ def stopped(command, args, partial, enough, mpi=0):
             with h5py.File(partial, "r", locking=False) as fh:
                 if enough(fh):
                     break
-        except (OSError, KeyError):
+        except (OSError, KeyError, RuntimeError):   # read while the writer appends: try again
             pass
     proc.send_signal(signal.SIGTERM)
     return proc.wait(timeout=60)
