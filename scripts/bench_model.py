@@ -3,6 +3,9 @@
 
 1. Per right-hand side and per mobility: compiled core against the NumPy reference, N = 10..80.
 2. Per BDF2 step and per tau of simulated time, N = 10..80 (growth with N).
+3. The pieces of a time step and of its derivative (N = 20, 3D and planar, whirling-sized steps of
+   T/1400 from a moving state): the step, its residual, its frozen-mobility Jacobian (factored), its
+   linearisation (once per recorded step) and one tangent direction through a recorded flow.
 (At equal error against scipy.integrate.solve_ivp: scripts/bench_accuracy.py.)
 Times are medians of repeats (this machine is noisy); ratios are what to compare.
 """
@@ -14,7 +17,9 @@ import time
 import numpy as np
 
 import fila_petsc
+from fila_petsc import _core
 from fila_petsc.integrate.bdf2 import BDF2Integrator
+from fila_petsc.integrate.tangent import RecordedFlow
 from fila_petsc.model import filament_ref, mobility_ref
 from fila_petsc.model.filament import Filament
 from fila_petsc.model.params import FilamentParams
@@ -76,6 +81,36 @@ def per_step(Ns, dt_tau, repeat):
     return rows
 
 
+def step_pieces(repeat, period_tau=0.4, steps=1400):
+    rows = []
+    for planar in (False, True):
+        p = FilamentParams(N=20, f=40, planar=planar)
+        fil = Filament(p)
+        dt = period_tau * relaxation_time(p) / steps
+        integ = BDF2Integrator(fil, dt)
+        integ.start(fil.perturb(fil.upright(), 0.05 * np.random.default_rng(0).standard_normal(fil.ndof)))
+        for _ in range(20):
+            integ.step()
+        flow = RecordedFlow(fil, integ.q, dt, 200)
+        problem, z = flow.records[-1]
+        n = len(z)
+        R, J, Jq, piv = np.empty(n), np.empty((n, n)), np.empty((n, fil.ndof + 1)), np.empty(n, dtype=np.intc)
+        dw = np.zeros((p.N, 3))
+        dw[1:, 1] = 1e-3
+        flow.apply(dw)                                   # linearised once, then each direction
+        rows.append({
+            "planar": planar, "N": p.N, "dt_over_T": 1 / steps,
+            "step_us": 1e6 * median_time(integ.step, repeat, 100),
+            "residual_us": 1e6 * median_time(lambda: _core.step_residual(fil.core_params, problem, z, R), repeat, 500),
+            "frozen_jacobian_us": 1e6 * median_time(
+                lambda: _core.step_factor(fil.core_params, problem, z, J, piv), repeat, 50),
+            "linearisation_us": 1e6 * median_time(
+                lambda: _core.step_linearise(fil.core_params, problem, z, J, piv, Jq), repeat, 50),
+            "tangent_direction_us_per_step": 1e6 * median_time(lambda: flow.apply(dw), repeat, 10) / 200,
+        })
+    return rows
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--repeat", type=int, default=5)
@@ -83,7 +118,8 @@ def main():
     ap.add_argument("--json", default="")
     a = ap.parse_args()
     res = {"machine": platform.platform(), "python": platform.python_version(), "numpy": np.__version__,
-           "per_call": per_call(a.N, a.repeat), "per_step": per_step(a.N, 2e-3, max(3, a.repeat // 2))}
+           "per_call": per_call(a.N, a.repeat), "per_step": per_step(a.N, 2e-3, max(3, a.repeat // 2)),
+           "step_pieces": step_pieces(a.repeat)}
     print("N   rhs compiled [us]  rhs NumPy [us]  ratio   mobility compiled [us]  NumPy [us]  ratio")
     for r in res["per_call"]:
         print(f"{r['N']:<4d}{r['rhs_compiled_us']:>14.1f}{r['rhs_reference_us']:>16.1f}"
@@ -93,6 +129,11 @@ def main():
     for r in res["per_step"]:
         print(f"{r['N']:<4d}{r['dt_tau']:>8.0e}{r['step_us']:>16.1f}{r['broyden_its_per_step']:>18.2f}"
               f"{r['s_per_tau']:>18.3f}")
+    print("\nN = 20, dt = T/1400    step [us]  residual [us]  frozen Jacobian [us]  linearisation [us]  "
+          "tangent direction [us/step]")
+    for r in res["step_pieces"]:
+        print(f"{'planar' if r['planar'] else '3D':<22s}{r['step_us']:>10.1f}{r['residual_us']:>15.1f}"
+              f"{r['frozen_jacobian_us']:>22.1f}{r['linearisation_us']:>20.1f}{r['tangent_direction_us_per_step']:>29.2f}")
     if a.json:
         with open(a.json, "w") as fh:
             json.dump(res, fh, indent=1)

@@ -114,7 +114,7 @@ def test_located_branch_point_and_its_time_step_error(tmp_path):
     planar orbits solved in the planar model, the off-plane multipliers from the 3D block). Located on
     maps of 60 and 120 steps: the estimate of the time-step error of the located f, from the maps with
     steps/2 and /4 at the located state, against the error that the two locations show at order 2
-    (4/3 of their difference). The time shift's multiplier (1 - 2e-3 at 60 steps) is told apart by its
+    (4/3 of their difference). The time shift's multiplier (0.99926 at 100 steps) is told apart by its
     vector: taken as the one nearest 1 it hid the crossing until the critical multiplier passed it."""
     ivp = tmp_path / "ivp.h5"
     run_fila("ivp", "-fil_planar", "true", "-fil_beta", 1.2, "-fil_f", 45.5, "-ivp_t_final", 4, "-ivp_dt", 0.002,

@@ -152,8 +152,7 @@ def run_branch(branch, start, s, writer, say, stop=lambda: False, resumed=()):
             pending_fold = None
         if n != n_prev and s.detect and not born_at_bifurcation:
             if resolved and resolved_prev:
-                k, kind = locate(branch, cont, event, n_prev, n, s, writer, say, (cont.points[-2], values_prev),
-                                 (point, values))
+                k, kind = locate(branch, cont, event, n_prev, n, s, writer, say, values_prev, values)
                 if kind == "branch point":     # a fold whose crossing the discretisation puts just before the turn
                     pending_fold = (k, (cont.points[-2]["lam"], point["lam"]))
             else:
@@ -172,16 +171,16 @@ def run_branch(branch, start, s, writer, say, stop=lambda: False, resumed=()):
             return f"left [{lo:g}, {hi:g}]"
 
 
-def locate(branch, cont, event, n_before, n_after, s, writer, say, end_a, end_b):
-    """Bisection in arclength between the last two points, end_a and end_b ((point, spectrum) each),
-    until the event's value changes within a parameter bracket of locate_tol; types it (the fold event),
+def locate(branch, cont, event, n_before, n_after, s, writer, say, values_a, values_b):
+    """Bisection in arclength between the last two points (their spectra values_a, values_b), until
+    the event's value changes within a parameter bracket of locate_tol; types it (the fold event),
     estimates the time-step error of its parameter (branch.crossing_error, from the bracket's ends),
     stores the special point and returns its index and type."""
     a, b = cont.points[-2], cont.points[-1]
     turned_back = Fold.over_step(cont)
     lo, hi = 0.0, 1.0
     lam_lo, lam_hi = a["lam"], b["lam"]
-    ends = [end_a, end_b]                  # the bracket's ends, (point, spectrum) each
+    ends = [(a, values_a), (b, values_b)]  # the bracket's ends, (point, spectrum) each
     best = (b, None)
     for _ in range(60):
         if abs(lam_hi - lam_lo) <= s.locate_tol:
