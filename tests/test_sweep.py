@@ -95,3 +95,32 @@ def test_plot_phase(tmp_path):
     assert os.path.getsize(movie) > 10000 and movie.endswith((".mp4", ".gif"))
     res = run_fila("plot", "mu", whirl, "-o", tmp_path / "mu.png", check=0)
     assert (tmp_path / "mu.png").stat().st_size > 10000, res.stderr
+
+
+def test_sweep_refine_brackets_the_hopf_point_and_a_deeper_rerun_adds_only_new_points(tmp_path):
+    """Two grid points (steady f = 20, whirling f = 40) refined 2 levels on 2 ranks: 30 and 35, both
+    steady; a rerun 3 levels deep computes only f = 37.5 (whirling): the first Hopf point f* = 35.275
+    (docs/published_values.md) lies in the final bracket [35, 37.5]."""
+    out = tmp_path / "r.h5"
+    run_fila("sweep", "-fil_f", "20,40", *FAST, "-sweep_refine", 2, "-o", out, "-quiet", mpi=2, check=0)
+    data, attrs = read_map(out)
+    assert list(data["f"]) == [20, 40, 30, 35] and list(data["level"]) == [0, 0, 1, 2] and attrs["complete"]
+    assert list(data["label"]) == ["steady", "whirling", "steady", "steady"]
+    res = run_fila("sweep", "-fil_f", "20,40", *FAST, "-sweep_refine", 3, "-o", out, "-summary", tmp_path / "s.json",
+                   mpi=2, check=0)
+    summary = json.load(open(tmp_path / "s.json"))
+    assert summary["computed_this_run"] == 1 and summary["refined_points_per_level"] == [1, 1, 1], res.stdout
+    assert summary["uniform_points_at_finest_spacing"] == 9
+    data, _ = read_map(out)
+    steady, whirl = data["f"][data["label"] == "steady"].max(), data["f"][data["label"] == "whirling"].min()
+    assert (steady, whirl) == (35, 37.5) and steady < 35.275 < whirl
+    assert os.path.exists(str(out) + ".points/r3_7.h5")             # its own level's index: stable under deeper runs
+
+
+def test_sweep_refine_bad_input(tmp_path):
+    res = run_fila("sweep", "-fil_f", 20, "-sweep_refine", 1, "-o", tmp_path / "x.h5")
+    assert res.returncode == 2 and "-sweep_refine 1 needs a grid" in res.stderr
+    res = run_fila("sweep", "-fil_f", "20,40,30", "-sweep_refine", 1, "-o", tmp_path / "x.h5")
+    assert res.returncode == 2 and "strictly increasing or decreasing" in res.stderr
+    res = run_fila("sweep", "-fil_f", "20,40", "-sweep_refine", 11, "-o", tmp_path / "x.h5")
+    assert res.returncode == 2 and "-sweep_refine 11 is out of range: allowed [0, 10]" in res.stderr

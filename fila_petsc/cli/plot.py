@@ -342,15 +342,18 @@ def plot_phase(path, out):
     ykey = others[0] if others else ("kappa0" if np.ptp(data["kappa0"]) > 0 else "beta")
     units = {"kappa0": "kappa0 [rad]", "beta": "beta", "f": "f [K_B/L^2]"}
     fig, ax = plt.subplots(figsize=(8, 4.8))
+    size = 60 * 0.45 ** data["level"]          # the points -sweep_refine added, smaller at each level
     for label, colour in STATE_COLOURS.items():
         sel = data["label"] == label
         if not sel.any():
             continue
         settled = sel & (data["settled"] > 0)
-        ax.scatter(data["f"][settled], data[ykey][settled], s=60, c=colour, marker="s", label=f"{label} ({sel.sum()})")
+        ax.scatter(data["f"][settled], data[ykey][settled], s=size[settled], c=colour, marker="s",
+                   label=f"{label} ({sel.sum()})")
         loose = sel & (data["settled"] == 0)
         if loose.any():
-            ax.scatter(data["f"][loose], data[ykey][loose], s=60, facecolors="none", edgecolors=colour, marker="s")
+            ax.scatter(data["f"][loose], data[ykey][loose], s=size[loose], facecolors="none", edgecolors=colour,
+                       marker="s")
     ax.set_xlabel(units["f"])
     ax.set_ylabel(units.get(ykey, ykey))
     ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.0, 0.5))

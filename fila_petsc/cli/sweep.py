@@ -14,6 +14,7 @@ import time
 import h5py
 import numpy as np
 
+from ..attractors import refine
 from ..attractors.classify import CRITERIA, Classification, classify, model_symmetry
 from ..attractors.settle import SettleSettings, settle
 from ..integrate.bdf2 import StepFailure
@@ -27,7 +28,7 @@ from ..model.tau import relaxation_time
 from .ivp import IVP_OPTIONS, initial_state
 from .checks import state_file
 from .farm import BUSY, Farm, acquire_waiting
-from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, Opt, OptionError
+from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, Opt, OptionError, model_params
 from .signals import STOPPED, stop_request
 
 SWEEPABLE = ("fil_f", "fil_kappa0", "fil_beta")
@@ -46,6 +47,9 @@ SETTLE_OPTIONS = [
     Opt("sweep_spread_tol", float, 0.02, "-", "> 0", "relative change of the tip spread allowed between windows"),
     Opt("sweep_reclassify", bool, False, "-", "true | false",
         "classify the stored last window of every finished point again (new classifier options) for the map"),
+    Opt("sweep_refine", int, 0, "levels", "[0, 10]",
+        "after the grid, add points where neighbouring labels differ, halving the spacing at each of K levels "
+        "(bisection along the grid's lines and across its cells; docs/attractors.md)"),
 ]
 CLASSIFY_OPTIONS = [Opt(f"classify_{k}", int if isinstance(d, int) else float, d, "see docs/attractors.md", "> 0",
                         f"classifier threshold {k}") for k, d in CRITERIA.items()]
@@ -66,6 +70,16 @@ def validate(v, plist):
         raise OptionError("-ivp_init file needs -ivp_init_file PATH")
     if v["ivp_init_file"]:
         state_file("ivp_init_file", v["ivp_init_file"], plist[0].N)
+    if v["sweep_refine"]:
+        swept = [k for k in SWEEPABLE if isinstance(v[k], list) and len(v[k]) > 1]
+        if not swept:
+            raise OptionError(f"-sweep_refine {v['sweep_refine']} needs a grid: sweep at least one of "
+                              + ", ".join("-" + k for k in SWEEPABLE) + " over two or more values")
+        for k in swept:
+            steps = np.diff(v[k])
+            if not (np.all(steps > 0) or np.all(steps < 0)):
+                raise OptionError(f"-{k} {','.join(f'{x:g}' for x in v[k])}: -sweep_refine needs its values "
+                                  "strictly increasing or decreasing (the cells lie between neighbours)")
 
 
 def settings(v):
@@ -145,50 +159,146 @@ def run_point(p, v, path, options_text, stop, identity, claim, halvings=2):
     return summary
 
 
-def run(plist, v, options_text, world):
-    rank, size = world.Get_rank(), world.Get_size()
-    folder, paths = point_paths(v["o"], len(plist))
-    swept = [k[4:] for k in SWEEPABLE if isinstance(v[k], list) and len(v[k]) > 1]
-    identities = [fingerprint(p, v) for p in plist]
-    criteria = settings(v).criteria if v["sweep_reclassify"] else None
-    order = sorted(range(len(plist)), key=lambda k: -plist[k].f)      # the expensive points first
-    farm = Farm(world, paths, order)
+class Point:
+    """A point of the map: its parameters, file, identity, lattice coordinates and refinement level."""
+
+    def __init__(self, params, path, identity, coords, level, name):
+        self.params, self.path, self.identity = params, path, identity
+        self.coords, self.level, self.name = coords, level, name
+
+
+class Lattice:
+    """The swept axes of the grid and the points of its refinement (attractors/refine.py)."""
+
+    def __init__(self, v, folder):
+        self.v, self.folder, self.depth = v, folder, v["sweep_refine"]
+        lists = [k for k, x in v.items() if k.startswith("fil_") and isinstance(x, list)]
+        self.shape_all = [len(v[k]) for k in lists]     # model_params_list's product, in its order
+        self.axes = [i for i, k in enumerate(lists) if len(v[k]) > 1]
+        self.keys = [lists[i] for i in self.axes]
+        self.shape = [self.shape_all[i] for i in self.axes]
+
+    def coarse(self, plist, paths):
+        out = []
+        for k, (p, path) in enumerate(zip(plist, paths)):
+            index = np.unravel_index(k, self.shape_all) if self.shape_all else ()
+            coords = tuple(int(index[i]) * 2 ** self.depth for i in self.axes)
+            out.append(Point(p, path, fingerprint(p, self.v), coords, 0, f"point {k}"))
+        return out
+
+    def point(self, coords):
+        level = refine.point_level(coords, self.depth)
+        own = [c >> (self.depth - level) for c in coords]
+        stem = f"r{level}_" + "_".join(map(str, own))
+        values = {k: refine.axis_value(self.v[k], c, self.depth) for k, c in zip(self.keys, coords)}
+        single = {k: x[0] for k, x in self.v.items() if k.startswith("fil_") and isinstance(x, list) and len(x) == 1}
+        p = model_params({**self.v, **single, **values})
+        return Point(p, os.path.join(self.folder, stem + ".h5"), fingerprint(p, self.v), coords, level, stem)
+
+
+def compute(world, points, v, options_text, stop, criteria, tally):
+    """Compute the points of `points` not yet on disk, shared among the ranks (largest f first), counting
+    them and their simulated time in `tally`; returns how many of them another job holds. Finished files
+    made with other settings are refused first."""
+    rank = world.Get_rank()
+    order = sorted(range(len(points)), key=lambda k: -points[k].params.f)     # the expensive points first
+    farm = Farm(world, [pt.path for pt in points], order)
     try:
-        farm.check_finished(lambda k: point_row(paths[k], identities[k], criteria), folder)
+        farm.check_finished(lambda k: point_row(points[k].path, points[k].identity, criteria),
+                            os.path.dirname(points[0].path) if points else None)
     except OptionError as err:
         raise OptionError(f"{err} (a different grid needs a different -o)") from None
-    stop = stop_request()
-    done_here, simulated, wall0 = 0, 0.0, time.perf_counter()
     # -sweep_reclassify classifies the stored points again and computes nothing
     for k, claim in (() if v["sweep_reclassify"] else farm.take(stop)):
-        p = plist[k]
-        summary = run_point(p, v, paths[k], options_text, stop, identities[k], claim)
+        pt = points[k]
+        p = pt.params
+        summary = run_point(p, v, pt.path, options_text, stop, pt.identity, claim)
         if summary is None:
             break
-        done_here += 1
-        simulated += summary["t_end"]
+        tally["computed"] += 1
+        tally["simulated_tau"] += summary["t_end"]
         if not v["quiet"]:
             c = summary["classification"]
             per = ", ".join(f"{x:.4f}" for x in c["periods"])
-            print(f"[rank {rank}] point {k}: kappa0 = {p.kappa0:.4f}, beta = {p.beta:g}, f = {p.f:g}: "
+            print(f"[rank {rank}] {pt.name}: kappa0 = {p.kappa0:.4f}, beta = {p.beta:g}, f = {p.f:g}: "
                   f"{c['label']} (confidence {c['confidence']:.2f}{'; T = ' + per + ' tau' if per else ''}), "
                   f"{'settled' if summary['settled'] else 'UNSETTLED'} at t = {summary['t_end']:.1f} tau, "
                   f"{summary['wall_s']:.1f} s" + (f"; {len(summary['retries'])} step failure(s): "
                                                    f"{summary['retries'][-1]}" if summary["retries"] else ""),
                   flush=True)
+    return farm.unfinished_elsewhere(lambda k: f"fila sweep: {points[k].name} ({points[k].path})")
+
+
+def labels_on_disk(world, points, criteria):
+    """{coords: label} of the points whose files exist (read on rank 0, the same on every rank)."""
+    labels = None
+    if world.Get_rank() == 0:
+        labels = {pt.coords: point_row(pt.path, pt.identity, criteria)["label"] for pt in points
+                  if os.path.exists(pt.path)}
+    return world.bcast(labels, root=0)
+
+
+def refine_map(world, lattice, points, v, options_text, stop, criteria, tally):
+    """-sweep_refine: level by level, the points of the mixed cells (attractors/refine.py), each level
+    repeated until no cell of its side is mixed. Stops at the first pass not wholly on disk (stopped,
+    or points another job holds: that job goes on). Returns (points added, per-level counts, held
+    elsewhere, complete)."""
+    labels = labels_on_disk(world, points, criteria)
+    if len(labels) < len(points):
+        return [], [], 0, False
+    added, per_level = [], []
+    for level in range(1, lattice.depth + 1):
+        count = 0
+        while True:
+            todo = [lattice.point(c) for c in refine.new_points(labels, level, lattice.depth)]
+            if not todo:
+                break
+            if not v["quiet"] and world.Get_rank() == 0:
+                print(f"fila sweep: refinement level {level}/{lattice.depth}: {len(todo)} point(s)", flush=True)
+            elsewhere = compute(world, todo, v, options_text, stop, criteria, tally)
+            added += todo
+            count += len(todo)
+            found = labels_on_disk(world, todo, criteria)
+            labels.update(found)
+            if len(found) < len(todo):
+                per_level.append(count)
+                return added, per_level, elsewhere, False
+        per_level.append(count)
+    return added, per_level, 0, True
+
+
+def run(plist, v, options_text, world):
+    rank, size = world.Get_rank(), world.Get_size()
+    folder, paths = point_paths(v["o"], len(plist))
+    lattice = Lattice(v, folder)
+    swept = [k[4:] for k in lattice.keys]
+    criteria = settings(v).criteria if v["sweep_reclassify"] else None
+    points = lattice.coarse(plist, paths)
+    stop = stop_request()
+    tally, wall0 = {"computed": 0, "simulated_tau": 0.0}, time.perf_counter()
+    elsewhere = compute(world, points, v, options_text, stop, criteria, tally)
+    per_level, refined_complete = [], not lattice.depth
+    if lattice.depth and not elsewhere and not stop.requested:
+        added, per_level, elsewhere, refined_complete = refine_map(world, lattice, points, v, options_text, stop,
+                                                                   criteria, tally)
+        points = points + added
     wall = time.perf_counter() - wall0
-    counts = world.gather((done_here, simulated, wall), root=0)       # also waits for every rank
-    elsewhere = farm.unfinished_elsewhere(lambda k: f"fila sweep: point {k} ({paths[k]})")
+    counts = world.gather((tally["computed"], tally["simulated_tau"]), root=0)       # also waits for every rank
     if rank != 0:
-        return STOPPED if stop.requested else 0
+        return STOPPED if stop.requested else (BUSY if elsewhere else 0)
     # the map is read from the point files and written under its claim, so that of two jobs of one sweep
     # (an array) finishing together the later one sees every point: a partial map never replaces the whole
     claim = acquire_waiting(v["o"])
     try:
-        rows = [point_row(path, ident, criteria) for path, ident in zip(paths, identities) if os.path.exists(path)]
-        for r in rows:
-            r["point_file"] = os.path.relpath(r["point_file"], os.path.dirname(os.path.abspath(v["o"])))
-        write_map(v["o"], rows, swept, options_text, dataclasses.asdict(settings(v)), len(rows) == len(plist))
+        rows = []
+        for pt in points:
+            if os.path.exists(pt.path):
+                r = point_row(pt.path, pt.identity, criteria)
+                r["level"] = pt.level
+                r["point_file"] = os.path.relpath(r["point_file"], os.path.dirname(os.path.abspath(v["o"])))
+                rows.append(r)
+        complete = len(rows) == len(points) and refined_complete
+        write_map(v["o"], rows, swept, options_text, dataclasses.asdict(settings(v)), complete)
     finally:
         claim.release()
     computed = sum(c[0] for c in counts)
@@ -200,14 +310,20 @@ def run(plist, v, options_text, world):
                "unsettled": int(sum(not r["settled"] for r in rows)), "labels": labels, "ranks": size,
                "wall_s": wall, "simulated_tau_this_run": total_sim,
                "throughput_tau_per_core_s": total_sim / (wall * size) if wall > 0 else None,
-               "complete": len(rows) == len(plist), "versions": versions(),
+               "complete": complete, "versions": versions(),
                "units": {"wall_s": "s", "simulated_tau_this_run": "tau", "throughput_tau_per_core_s": "tau/(core s)"}}
+    if lattice.depth:
+        summary.update({"refine_levels": lattice.depth, "refined_points_per_level": per_level,
+                        "uniform_points_at_finest_spacing": refine.uniform_count(lattice.shape, lattice.depth)})
     if v["summary"]:
         with open(v["summary"], "w") as fh:
             json.dump(summary, fh, indent=1)
     if not v["quiet"]:
-        print(f"fila sweep: {len(rows)}/{len(plist)} points ({computed} computed in this run, "
-              f"{summary['unsettled']} unsettled) in {wall:.1f} s on {size} rank(s); {labels}; wrote {v['o']}")
+        extra = (f"; refined {'+'.join(map(str, per_level)) or 0} points over {lattice.depth} level(s) (the uniform "
+                 f"grid at the finest spacing has {summary['uniform_points_at_finest_spacing']})"
+                 if lattice.depth else "")
+        print(f"fila sweep: {len(rows)}/{len(points)} points ({computed} computed in this run, "
+              f"{summary['unsettled']} unsettled) in {wall:.1f} s on {size} rank(s); {labels}{extra}; wrote {v['o']}")
     if stop.requested:
         return STOPPED
     return BUSY if elsewhere else 0
