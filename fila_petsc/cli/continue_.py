@@ -20,6 +20,7 @@ from mpi4py import MPI
 from ..continuation.arclength import Start
 from ..continuation.branch import STOPPED_REASON, BranchSettings, run_branch
 from ..continuation.branches import PeriodicBranch, SteadyBranch
+from ..continuation.codim2 import FOLLOWED, Curve, CurveSettings, follow_curve
 from ..continuation.switching import BranchSwitchError, branch_switch, hopf_orbit
 from ..io.branch_file import BranchFollower, BranchWriter, read_branch, stored_fingerprint
 from ..io.hdf5 import StateFileError, versions
@@ -27,6 +28,7 @@ from ..io.identity import IdentityMismatch, check, fingerprint, solver_options
 from ..io.xdmf import write_xdmf
 from ..petsc_env import petsc
 from ..model.geometry import onto_plane
+from ..spectra.floquet import split_trivial
 from ..problems.periodic import PeriodicProblem, segments_for
 from ..problems.steady import PARAMS, SteadyProblem
 from ..solvers.accuracy import Accuracy
@@ -49,8 +51,13 @@ CONT_OPTIONS = [
     Opt("cont_branch", str, "steady", "-", " | ".join(BRANCHES), "steady states or periodic orbits", BRANCHES),
     Opt("cont_init_file", str, "", "path", "fila state/orbit/IVP/branch file",
         "start state (steady: default the branch from the rest arc; periodic: required)"),
-    Opt("cont_special", int, -1, "-", ">= 0",
-        "with a branch file: start at its special point K (Hopf: the orbit; branch point: the other branch)"),
+    Opt("cont_special", str, "", "-", "K >= 0; with -cont_codim2 also K1,K2,... (a curve each)",
+        "with a branch file: start at its special point K (Hopf: the orbit; branch point: the other branch); "
+        "with -cont_codim2 follow it in two parameters"),
+    Opt("cont_codim2", str, "", "-", "kappa0 | beta | f, not -cont_param (unset: branches)",
+        "follow the special point -cont_special of the branch file -cont_init_file in this second parameter "
+        "and -cont_param: its curve, toward -cont_end in this parameter (docs/continuation.md)",
+        ("",) + PARAMS),
     Opt("cont_hopf_mode", str, "standing", "-", "standing | rotating",
         "orbit guess Re(v), or Re(v) + Im(R_z(90) v): the rotating wave (whirling) of the isotropic case",
         ("standing", "rotating")),
@@ -91,7 +98,28 @@ INIT_FILE = "cont_init_file"
 RESUMABLE_CHANGES = ("cont_max_points",)
 
 
+def parse_specials(v):
+    """-cont_special as a list of indices (empty: none); v["cont_special"] becomes the first, or -1."""
+    raw = v["cont_special"]
+    if isinstance(raw, int):
+        return v.get("cont_specials", [raw] if raw >= 0 else [])
+    try:
+        ks = [int(x) for x in raw.split(",")] if raw.strip() else []
+    except ValueError:
+        raise OptionError(f"-cont_special {raw!r}: expected an index K >= 0 (or K1,K2,... with -cont_codim2)") from None
+    if any(k < 0 for k in ks):
+        raise OptionError(f"-cont_special {raw!r} is out of range: allowed K >= 0")
+    if len(ks) > 1 and not v["cont_codim2"]:
+        raise OptionError(f"-cont_special {raw!r}: a list of special points needs -cont_codim2 (one curve each); "
+                          "a branch starts at one")
+    v["cont_special"], v["cont_specials"] = (ks[0] if ks else -1), ks
+    return ks
+
+
 def validate(v, plist):
+    parse_specials(v)
+    if v["cont_codim2"]:
+        validate_codim2(v, plist)
     if not np.isfinite(v["cont_end"]):
         raise OptionError("-cont_end is required: the parameter value where the branch ends")
     if v["cont_ds_max"] < v["cont_ds"] or v["cont_ds_min"] > v["cont_ds"]:
@@ -113,6 +141,42 @@ def validate(v, plist):
     if v["cont_init_file"]:
         for p in plist:
             check_start_file(v, p)
+
+
+def validate_codim2(v, plist):
+    """-cont_codim2: a followable special point of a branch file continued in -cont_param, at the
+    command's model parameters."""
+    param, param2, path = v["cont_param"], v["cont_codim2"], v["cont_init_file"]
+    if param2 == param:
+        raise OptionError(f"-cont_codim2 {param2} is -cont_param: the second parameter must be another of "
+                          + " | ".join(x for x in PARAMS if x != param))
+    if not path or not v["cont_specials"]:
+        raise OptionError("-cont_codim2 needs -cont_init_file (a branch file) and -cont_special K (its special point)")
+    if len(plist) > 1:
+        raise OptionError("-cont_codim2 follows special points of one branch: give each model option one value")
+    if v["cont_ranks_per_branch"] > 1:
+        raise OptionError("-cont_ranks_per_branch > 1 is not available with -cont_codim2 (a curve runs on one rank)")
+    try:
+        meta, params, _, special = read_branch(path)
+    except (OSError, KeyError, ValueError) as err:
+        raise OptionError(f"-cont_init_file {path}: not a readable fila branch file ({err}), as -cont_codim2 "
+                          "needs") from None
+    if meta["branch"] != v["cont_branch"] or meta["param"] != param:
+        raise OptionError(f"-cont_init_file {path} is a {meta['branch']} branch in {meta['param']}: follow its "
+                          f"special points with -cont_branch {meta['branch']} -cont_param {meta['param']}")
+    differ = [f"-fil_{k}: the file has {params[k]!r}, the command {getattr(plist[0], k)!r}"
+              for k in plist[0].as_dict() if k != param and k in params
+              and not np.all(np.asarray(params[k]) == np.asarray(getattr(plist[0], k)))]
+    if differ:
+        raise OptionError(f"-cont_init_file {path} was computed at other model parameters: " + "; ".join(differ)
+                          + f" (the curve starts at the file's special point, at its {param2})")
+    for k in v["cont_specials"]:
+        if k >= len(special):
+            raise OptionError(f"-cont_special {k} is out of range: {path} has {len(special)} special point(s) "
+                              f"(allowed 0..{len(special) - 1})")
+        if special[k]["type"] not in FOLLOWED:
+            raise OptionError(f"-cont_special {k} is a {special[k]['type']}: -cont_codim2 follows "
+                              + ", ".join(FOLLOWED) + " (a fold's critical value crosses where the parameter turns)")
 
 
 def check_start_file(v, p):
@@ -196,7 +260,9 @@ def first_point(branch, v, say):
     return Start(point)
 
 
-def make_branch(p, v, group=None):
+def make_branch(p, v, group=None, planar=None):
+    """The branch of the options at model parameters p (planar: solved in the planar model with the
+    off-plane multipliers from their block; default as planar_split says)."""
     accuracy = Accuracy(v["accuracy"])
     if v["cont_branch"] == "steady":
         return SteadyBranch(SteadyProblem(p, v["cont_param"], accuracy), nev=v["cont_nev"])
@@ -205,7 +271,7 @@ def make_branch(p, v, group=None):
         return PeriodicProblem(params, v["cont_param"], v["orbit_steps"], accuracy, v["cont_corrector_fd"],
                                v["orbit_segments"], derivatives=v["orbit_derivatives"], order=v["orbit_order"],
                                comm=group if group is not None and group.Get_size() > 1 else None)
-    if planar_split(p, v):
+    if planar_split(p, v) if planar is None else planar:
         return PeriodicBranch(problem(p.with_(planar=True)), nev=v["cont_nev"], off_plane=problem(p))
     return PeriodicBranch(problem(p), nev=v["cont_nev"])
 
@@ -262,9 +328,11 @@ def run(plist, v, options_text, world):
     if world.Get_size() % per_branch:
         raise OptionError(f"-cont_ranks_per_branch {per_branch} must divide the number of ranks ({world.Get_size()})")
     rank = world.Get_rank()
-    paths = output_paths(v, len(plist))
+    # the work items: a branch per model point, or with -cont_codim2 a curve per special point
+    items = [(plist[0], k) for k in v["cont_specials"]] if v["cont_codim2"] else [(p, None) for p in plist]
+    paths = output_paths(v, len(items))
     solvers = solver_options(db, SOLVER_PREFIXES)
-    identities = [fingerprint(p, v, solvers) for p in plist]
+    identities = [fingerprint(p, v if k is None else dict(v, cont_special=k), solvers) for p, k in items]
     group, leaders = branch_groups(world, per_branch)
     error = None
     if leaders is not None:
@@ -281,9 +349,13 @@ def run(plist, v, options_text, world):
     failures = 0
 
     def one(k, claim):
+        p, special = items[k]
+        what = "branch" if special is None else "curve"
         say = (lambda *a: None) if v["quiet"] or claim is None else (
-            lambda msg: print(f"[rank {rank}, branch {k}] {msg}", flush=True))
-        return run_one(plist[k], v, paths[k], options_text, say, stop, identities[k], claim, group)
+            lambda msg: print(f"[rank {rank}, {what} {k}] {msg}", flush=True))
+        if special is not None:
+            return run_curve(p, v, special, paths[k], options_text, say, stop, identities[k], claim)
+        return run_one(p, v, paths[k], options_text, say, stop, identities[k], claim, group)
     if leaders is not None:
         for k, claim in farm.take(stop):
             group.bcast(k, root=0)
@@ -297,7 +369,7 @@ def run(plist, v, options_text, world):
                  if leaders is not None else 0)
     elsewhere = group.bcast(elsewhere, root=0)
     if v["summary"] and rank == 0:
-        write_summary(v["summary"], v, plist, paths)
+        write_summary(v["summary"], v, [p for p, _ in items], paths)
     if stop.requested:
         return STOPPED
     return 1 if failures else BUSY if elsewhere else 0
@@ -317,13 +389,22 @@ def write_summary(path, v, plist, paths):
             with h5py.File(found, "r") as fh:
                 row.update(state="finished" if found == out else "partial", end_reason=fh.attrs.get("end_reason"))
             lams = [float(q["lam"]) for q in pts]
+            if v["cont_codim2"]:
+                lam2 = [float(q["lam2"]) for q in pts]
+                row["lam2_range"] = [min(lam2), max(lam2)] if lam2 else None
+                row["special_followed"] = v["cont_specials"][len(branches)]
             row.update(points=len(pts), lam_range=[min(lams), max(lams)] if lams else None,
                        special=[{"type": sp["type"], "lam": float(sp["lam"]),
                                  "lam_bracket": [float(x) for x in sp["lam_bracket"]],
-                                 "n_before": int(sp["n_before"]), "n_after": int(sp["n_after"])} for sp in special])
+                                 "n_before": int(sp["n_before"]), "n_after": int(sp["n_after"]),
+                                 **({"lam2": float(sp["lam2"]), "error_estimate": float(sp["codim2_error_estimate"])}
+                                    if "lam2" in sp else {})} for sp in special])
         branches.append(row)
     summary = {"command": "continue", "branch": v["cont_branch"], "param": v["cont_param"], "branches": branches,
                "versions": versions(), "units": {"lam": f"the parameter {v['cont_param']}'s (f: K_B/L^2, kappa0: rad)"}}
+    if v["cont_codim2"]:
+        summary.update(param2=v["cont_codim2"], units=dict(summary["units"], lam2=f"the parameter "
+                                                           f"{v['cont_codim2']}'s"))
     with open(path, "w") as fh:
         json.dump(summary, fh, indent=1, default=str)
 
@@ -388,6 +469,80 @@ def run_one(p, v, path, options_text, say, stop, identity, claim, group=MPI.COMM
             writer.finish(reason)
             if v["xdmf"] and lead:
                 say(f"wrote {write_xdmf(path)[0]} (ParaView/VisIt)")
+    except BaseException:
+        writer.close()
+        raise
+    return 0
+
+
+def critical_value(meta, special, pts):
+    """The eigenvalue (steady) or non-trivial multiplier (periodic) that crossed at a stored special
+    point: nearest the imaginary axis (steady), the unit circle with Im > 0 (torus), +1 (branch point)
+    or -1 (period doubling)."""
+    values = np.asarray(special["eigenvalues"])
+    if meta["branch"] == "steady":
+        pick = values[values.imag >= 0] if special["type"] == "hopf" else values[np.abs(values.imag) <= 1e-8]
+        pick = pick if len(pick) else values
+        return complex(pick[np.argmin(np.abs(pick.real))])
+    i = min(int(special["after_point"]), len(pts) - 1)
+    values = split_trivial(values, int(pts[i].get("n_trivial", 1)), special.get("trivial_multipliers"))[1]
+    target = {"torus": None, "branch point": 1.0, "period doubling": -1.0}[special["type"]]
+    if target is None:
+        upper = values[values.imag > 0]
+        return complex(upper[np.argmin(np.abs(np.abs(upper) - 1))])
+    return complex(values[np.argmin(np.abs(values - target))])
+
+
+def run_curve(p, v, k, path, options_text, say, stop, identity, claim):
+    """The curve of special point k of the branch file -cont_init_file in (-cont_param, -cont_codim2)
+    into `path` (continuation/codim2.py); returns 1 if it could not start."""
+    meta, file_params, pts, special = read_branch(v["cont_init_file"])
+    sp = special[k]
+    param, param2 = v["cont_param"], v["cont_codim2"]
+    T = None if np.isnan(sp["T"]) else float(sp["T"])
+    start = {"q": sp["q"], "T": T, "lam": float(sp["lam"]), "lam2": float(getattr(p, param2)),
+             "critical": critical_value(meta, sp, pts), "vector": np.asarray(sp["vector"])}
+    if "stations" in sp:
+        start["stations"] = sp["stations"]
+    planar = (v["cont_branch"] == "periodic" and v["orbit_planar"] == "auto" and not p.planar
+              and planar_guess(p, sp["q"]))
+    if planar:
+        start["q"] = onto_plane(sp["q"])
+        say("  the special point's orbit lies in the (x, z) plane: solved in the planar model, its off-plane "
+            "multipliers from the 3D linearisation's off-plane block")
+    if v["cont_branch"] == "periodic" and v["orbit_segments"] == 0:
+        v = dict(v, orbit_segments=1)
+    scale = v["cont_param_scale"] or (10.0 if param == "f" else 1.0)
+    s = CurveSettings(start=start["lam2"], end=v["cont_end"], ds=v["cont_ds"], ds_min=v["cont_ds_min"],
+                      ds_max=v["cont_ds_max"], scale=scale, scale2=10.0 if param2 == "f" else 1.0,
+                      max_points=v["cont_max_points"], nev=v["cont_nev"], tol=v["cont_locate_tol"])
+    curve = Curve(lambda params, name: make_branch(params, dict(v, cont_param=name), planar=planar), p, param,
+                  param2, sp["type"], v["cont_nev"])
+    meta_out = {"branch": "codim2", "family": v["cont_branch"], "kind": sp["type"], "param": param, "param2": param2,
+                "start": s.start, "end": s.end, "init_file": v["cont_init_file"], "special": k,
+                "orbit_steps": v["orbit_steps"]}
+    try:
+        writer = BranchWriter(path, meta_out, p, options_text, curve.branch(0, s.start).problem.tau, identity,
+                              RESUMABLE_CHANGES)
+    except (IdentityMismatch, StateFileError) as err:
+        print(f"fila continue: error: {err}", file=sys.stderr)
+        return 1
+    try:
+        t0 = time.perf_counter()
+        say(f"  {sp['type']} at {param} = {start['lam']:.6f}, {param2} = {start['lam2']:.6g}: its curve toward "
+            f"{param2} = {s.end:g}")
+        reason = follow_curve(curve, start, s, writer, say, stop=lambda: stop.requested,
+                              resumed=writer.resumed_points)
+        say(f"curve ended: {reason} ({time.perf_counter() - t0:.1f} s)")
+        if reason == STOPPED_REASON:
+            writer.close()
+        elif not writer.resumed_points:
+            print(f"fila continue: {path}: {reason}", file=sys.stderr)
+            writer.discard()
+            return 1
+        else:
+            claim.verify()
+            writer.finish(reason)
     except BaseException:
         writer.close()
         raise

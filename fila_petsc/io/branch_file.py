@@ -16,6 +16,7 @@ from .identity import dumps
 FORMAT = "fila_petsc/branch/1"
 # the attributes of a special point's time-step error estimate (continuation/branches.py crossing_error)
 ESTIMATE_KEYS = ("lam_error", "lam_coarser")
+CURVE_KEYS = ("lam2", "critical_re", "critical_im", "free", "slope")
 
 
 def _pairs(z):
@@ -83,12 +84,19 @@ class BranchWriter:
         point.update(_stations(g))
         if "trivial_multipliers" in a:
             point["trivial"] = [int(k) for k in a["trivial_multipliers"]]
+        # a curve point of fila continue -cont_codim2: the second parameter, the critical value, how found
+        point.update({k: a[k].item() for k in CURVE_KEYS if k in a})
+        if "vector" in g:
+            point["vector"] = g["vector"][()]
         return point
 
-    def add_point(self, point, values, measures):
+    def add_point(self, point, values, measures, vector=None):
+        """vector: a curve point's critical eigenvector (fila continue -cont_codim2), or None."""
         k = len(self.fh["points"])
         g = self.fh["points"].create_group(f"{k:06d}")
         g.create_dataset("q", data=point["q"])
+        if vector is not None:
+            g.create_dataset("vector", data=vector)
         if "stations" in point:                  # multiple shooting: the orbit is its stations
             g.create_dataset("stations", data=point["stations"])
         g.create_dataset("eigenvalues", data=_pairs(values))
@@ -150,7 +158,7 @@ class BranchFollower:
     def __init__(self, resumed_points, special_count):
         self.resumed_points, self.special_count = resumed_points, special_count
 
-    def add_point(self, point, values, measures):
+    def add_point(self, point, values, measures, vector=None):
         pass
 
     def add_special(self, kind, point, values, vector, n_before, n_after, lam_bracket, estimate=None):

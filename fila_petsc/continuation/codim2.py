@@ -1,0 +1,315 @@
+"""Follow a located special point of a branch in two parameters: its curve in the (lam, lam2) plane.
+
+A curve point is the special point at (lam, lam2): a state of the branch whose critical eigenvalue
+(steady: the one that crossed Re = 0) or non-trivial Floquet multiplier (periodic: |mu| = 1, mu = 1,
+mu = -1) sits on its boundary, g = 0 (g: Re lambda, or CROSSING[kind](mu)). Chosen over a minimally
+augmented system because one mechanism then serves every kind of steady and periodic point, with the
+spectra, symmetry handling and time-step error estimates the branches already have; its cost is a
+few states and spectra per curve point (measured in docs/continuation.md).
+
+A step: along the secant of the last two curve points in the scaled plane (lam / scale, lam2 /
+scale2) by ds; the coordinate that moves most along the secant is held at its predicted value and the
+other found by the secant method on g (its first step from the last curve point's slope), each trial's
+state solved from the nearest one at hand and the critical mode tracked by its vector (the one most
+nearly parallel to the last; among the non-trivial multipliers: symmetries' unit multipliers are told
+by their vectors). Holding
+whichever coordinate moves most lets the curve pass where it turns in either parameter. Step control
+as for branches (x1.5 after an easy relocation, x0.5 after a hard one or a predictor error over ds/2,
+halved and retried after a failure down to ds_min).
+
+Codimension-two points on the curve (`add_special`):
+- where the curve turns in lam2: two special points of the branch meet there and vanish as lam2
+  passes it (two pitchforks colliding); the vertex of the parabola lam2(lam) through the three curve
+  points about the turn, its error the vertex's shift with the cubic through four;
+- on a Hopf or torus curve, where the critical pair meets the real axis (omega -> 0: Bogdanov-Takens;
+  arg mu -> 0: 1:1 resonance), at which the curve ends: extrapolated where it ends from the last
+  points' omega^2 or 1 - cos(arg mu) (linear in lam2 near such a point), its error the shift between
+  the linear and quadratic extrapolations.
+"""
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..solvers.newton import SolveFailure
+from ..states.orbit import solve_orbit
+from ..states.steady import solve_steady
+from .branch import STOPPED_REASON
+from .branches import CROSSING
+
+FOLLOWED = ("hopf", "branch point", "torus", "period doubling")
+MEET = {"hopf": "Hopf points meet", "branch point": "branch points meet", "torus": "tori meet",
+        "period doubling": "period doublings meet"}
+REAL_AXIS = {"hopf": "Bogdanov-Takens", "torus": "1:1 resonance"}
+SMALL_ANGLE = np.radians(3.0)       # a torus pair this near the real axis: its end is extrapolated
+MAX_SECANT = 10                     # trial states per relocation
+
+
+class RelocationFailure(RuntimeError):
+    pass
+
+
+@dataclass(frozen=True)
+class CurveSettings:
+    """The second parameter's range [start, end], steps in the scaled plane, the scales (parameter
+    units per unit of arclength), points, eigenvalues per point, and the relocation tolerance (in the
+    free parameter's units)."""
+    start: float
+    end: float
+    ds: float
+    ds_min: float
+    ds_max: float
+    scale: float
+    scale2: float
+    max_points: int = 200
+    nev: int = 6
+    tol: float = 1e-4
+
+
+class Curve:
+    """The special point `kind` of the branches that `make(params, param)` builds (a SteadyBranch or
+    PeriodicBranch continued in `param` at model parameters `params`), followed in (param, param2)."""
+
+    def __init__(self, make, params, param, param2, kind, nev):
+        self.make, self.params, self.names, self.kind, self.nev = make, params, (param, param2), kind, nev
+        self._branches = {}
+
+    def branch(self, free, fixed_value):
+        """The branch continued in coordinate `free` (0: param, 1: param2) with the other held."""
+        key = (free, fixed_value)
+        if key not in self._branches:
+            self._branches = {key: self.make(self.params.with_(**{self.names[1 - free]: fixed_value}),
+                                             self.names[free])}
+        return self._branches[key]
+
+    def crossing(self, branch, point, values, vectors, previous):
+        """(g, critical value, its vector): among the eigenvalues or non-trivial multipliers, the one
+        whose vector is most nearly parallel to the previous critical vector (where two modes' values
+        come close, as the in-plane and off-plane Hopf pairs do near kappa0 = 0, the value alone would
+        jump between them), or without one the value nearest the previous."""
+        value, vector = previous
+        candidates = np.arange(len(values))
+        if branch.problem.kind == "periodic":
+            trivial = point.get("trivial", [])
+            candidates = np.array([k for k in candidates if k not in trivial], dtype=int)
+        if vector is not None and len(vector) == vectors.shape[0]:
+            overlap = [abs(np.vdot(vector, vectors[:, k])) / max(np.linalg.norm(vectors[:, k]), 1e-300)
+                       for k in candidates]
+            k = candidates[int(np.argmax(overlap))]
+        else:
+            k = candidates[int(np.argmin(np.abs(np.asarray(values)[candidates] - value)))]
+        c = complex(values[k])
+        v = vectors[:, k] / np.linalg.norm(vectors[:, k])
+        g = c.real if branch.problem.kind == "steady" else CROSSING[self.kind](c)
+        return g, c, v
+
+    def evaluate(self, free, fixed_value, x, guess, previous):
+        """The state at free coordinate x (the other at fixed_value) from `guess`, its spectrum and
+        crossing (previous: the last critical value and vector): a trial dict."""
+        branch = self.branch(free, fixed_value)
+        pb = branch.problem
+        if pb.kind == "steady":
+            q, _ = solve_steady(pb, guess["q"], x)
+            point = {"q": q, "T": None, "lam": float(x)}
+        else:
+            point, _ = solve_orbit(pb, guess["q"], guess["T"], lam=x, stations=guess.get("stations"))
+        values, vectors = branch.spectrum(point, self.nev)
+        g, c, v = self.crossing(branch, point, values, vectors, previous)
+        return {"x": float(x), "g": float(g), "critical": c, "vector": v, "point": point, "values": values}
+
+    def relocate(self, free, fixed_value, x0, guess, previous, slope, tol, window):
+        """The free coordinate where g = 0, by the secant method from x0 (first step by `slope`, dg/dx,
+        if known); trials farther than `window` from x0 fail. Returns (the last trial, the one before, trials)."""
+        trials = [self.evaluate(free, fixed_value, x0, guess, previous)]
+        if slope is None or not np.isfinite(slope) or slope == 0:
+            x1 = x0 + 0.1 * window
+        else:
+            x1 = x0 - trials[0]["g"] / slope
+        for _ in range(MAX_SECANT - 1):
+            if abs(x1 - x0) > window:
+                raise RelocationFailure(f"the {self.kind} moved beyond {window:.3g} in {self.names[free]} from its "
+                                        f"prediction {x0:.6g} (trial {x1:.6g})")
+            near = min(trials, key=lambda t: abs(t["x"] - x1))
+            trials.append(self.evaluate(free, fixed_value, x1, near["point"],
+                                        (trials[-1]["critical"], trials[-1]["vector"])))
+            a, b = trials[-2], trials[-1]
+            if abs(b["x"] - a["x"]) <= tol:
+                return b, a, len(trials)
+            if b["g"] == a["g"]:
+                raise RelocationFailure(f"the crossing function does not change between {a['x']:.6g} and {b['x']:.6g}")
+            x1 = b["x"] - b["g"] * (b["x"] - a["x"]) / (b["g"] - a["g"])
+        raise RelocationFailure(f"no convergence in {MAX_SECANT} trials (last step {abs(x1 - trials[-1]['x']):.2g} "
+                                f"in {self.names[free]})")
+
+
+def curve_coordinates(point):
+    return np.array([point["lam"], point["lam2"]])
+
+
+def turn_vertex(points):
+    """(lam, lam2, error) of the curve's turn in lam2 from its last three or four points (lam2 as a
+    polynomial in lam: the parabola's vertex, the error its shift with the cubic's extremum)."""
+    lam = np.array([p["lam"] for p in points])
+    lam2 = np.array([p["lam2"] for p in points])
+    a, b, _ = np.polyfit(lam[-3:], lam2[-3:], 2)
+    x = -b / (2 * a)
+    vertex = (x, float(np.polyval(np.polyfit(lam[-3:], lam2[-3:], 2), x)))
+    if len(points) < 4:
+        return (*vertex, float("nan"))
+    cubic = np.polyfit(lam[-4:], lam2[-4:], 3)
+    roots = np.roots(np.polyder(cubic))
+    roots = roots[np.isreal(roots)].real
+    if not len(roots):
+        return (*vertex, float("nan"))
+    xc = roots[np.argmin(np.abs(roots - x))]
+    other = (xc, float(np.polyval(cubic, xc)))
+    return (*vertex, float(np.hypot(other[0] - vertex[0], other[1] - vertex[1])))
+
+
+def real_axis_measure(kind, c):
+    """omega^2 (Hopf) or 1 - cos(arg mu) (torus): zero where the critical pair meets the real axis."""
+    c = complex(c)
+    return c.imag ** 2 if kind == "hopf" else 1.0 - np.cos(np.angle(c))
+
+
+def real_axis_end(kind, points):
+    """(lam, lam2, error) where the measure (real_axis_measure) of the curve's last points reaches 0:
+    lam2 by linear and quadratic extrapolation in lam2 (their difference the error), lam from the
+    curve's own extrapolation to it."""
+    lam = np.array([p["lam"] for p in points])
+    lam2 = np.array([p["lam2"] for p in points])
+    m = np.array([real_axis_measure(kind, p["critical_re"] + 1j * p["critical_im"]) for p in points])
+    lin = np.polyfit(m[-2:], lam2[-2:], 1)
+    at = float(np.polyval(lin, 0.0))
+    error = float("nan")
+    if len(points) >= 3:
+        quad = float(np.polyval(np.polyfit(m[-3:], lam2[-3:], 2), 0.0))
+        error = abs(quad - at)
+    deg = min(2, len(points) - 1)
+    lam_at = float(np.polyval(np.polyfit(lam2[-deg - 1:], lam[-deg - 1:], deg), at))
+    return lam_at, at, error
+
+
+def follow_curve(curve, start, s, writer, say, stop=lambda: False, resumed=()):
+    """Follow the curve from `start` (a located special point: q, T, lam, lam2, critical) toward lam2 =
+    s.end until the range, max_points, a relocation failure at ds_min, the critical pair reaching the
+    real axis, or a stop request. Returns the end reason."""
+    names = curve.names
+    lo, hi = sorted((s.start, s.end))
+    scales = np.array([s.scale, s.scale2])
+    pts = [dict(p) for p in resumed]
+    ds, slope = s.ds, None
+    if not pts:
+        # the stored special point is a bisection bracket's midpoint: relocate it at its own lam2 first
+        try:
+            b, a, n = curve.relocate(0, start["lam2"], start["lam"], start, (start["critical"], start.get("vector")),
+                                     None, s.tol, window=max(20 * s.tol, 0.05 * s.scale))
+        except (RelocationFailure, SolveFailure) as err:
+            return f"the start could not be relocated: {err}"
+        point = record(curve, 0, start["lam2"], b, a, n, 0.0, writer)
+        pts.append(point)
+        say(f"  point 0: {names[0]} = {point['lam']:.6f}, {names[1]} = {point['lam2']:.6g} ({n} trials)")
+    else:
+        ds = next_ds(pts[-1]["ds"], pts[-1]["newton"], s) if len(pts) > 1 else s.ds
+        say(f"  resuming at curve point {len(pts)} ({names[1]} = {pts[-1]['lam2']:.6g})")
+    while True:
+        if stop():
+            return STOPPED_REASON
+        if len(pts) >= s.max_points:
+            return f"max points ({s.max_points})"
+        last = pts[-1]
+        if len(pts) == 1:
+            direction = np.array([0.0, np.sign(s.end - last["lam2"]) or 1.0])
+        else:
+            d = (curve_coordinates(last) - curve_coordinates(pts[-2])) / scales
+            direction = d / np.linalg.norm(d)
+        while True:
+            pred = curve_coordinates(last) + ds * direction * scales
+            free = 0 if abs(direction[1]) >= abs(direction[0]) else 1
+            fixed_value = float(pred[1 - free])
+            if (pred[1] - s.end) * (last["lam2"] - s.end) < 0:
+                free, fixed_value = 0, float(s.end)          # the last point lands on the range's end
+            previous = (last["critical_re"] + 1j * last["critical_im"], last.get("vector"))
+            slope = last.get("slope") if last.get("free", free) == free else None
+            window = 2 * ds * scales[free]
+            try:
+                b, a, n = curve.relocate(free, fixed_value, float(pred[free]), last, previous, slope,
+                                         s.tol, window)
+                error = abs(b["x"] - pred[free]) / scales[free]
+                if len(pts) > 1 and error > 0.5 * ds and ds > s.ds_min:
+                    raise RelocationFailure(f"predictor error {error:.2e} > ds/2 = {ds / 2:.2e}")
+                break
+            except (RelocationFailure, SolveFailure) as err:
+                if ds / 2 < s.ds_min:
+                    end = real_axis(curve, pts, writer, say)
+                    return f"relocation failed at ds_min = {s.ds_min:g}: {err}" + end
+                ds /= 2
+        point = record(curve, free, fixed_value, b, a, n, ds, writer)
+        pts.append(point)
+        say(f"  point {len(pts) - 1}: {names[0]} = {point['lam']:.6f}, {names[1]} = {point['lam2']:.6g}, "
+            f"critical {complex(point['critical_re'], point['critical_im']):.5f}, ds = {ds:.3g}, {n} trials"
+            + (f", time-step error {point['crossing_error_estimate']:.2g}" if "crossing_error_estimate" in point
+               else ""))
+        ds = next_ds(ds, n, s)
+        if len(pts) >= 3 and (pts[-1]["lam2"] - pts[-2]["lam2"]) * (pts[-2]["lam2"] - pts[-3]["lam2"]) < 0:
+            lam, lam2, err = turn_vertex(pts[-4:])
+            add_codim2(writer, MEET[curve.kind], pts[-2], lam, lam2, err, say, names)
+        if curve.kind == "torus" and abs(np.angle(complex(point["critical_re"], point["critical_im"]))) < SMALL_ANGLE:
+            return "the critical pair is near the real axis" + real_axis(curve, pts, writer, say)
+        if point["lam2"] == s.end:
+            return f"reached {names[1]} = {s.end:g}"
+        if not lo <= point["lam2"] <= hi:
+            return f"left [{lo:g}, {hi:g}] in {names[1]}"
+
+
+def real_axis(curve, pts, writer, say):
+    """At the end of a Hopf or torus curve whose pair was approaching the real axis: its extrapolated
+    meeting point, stored; returns the text for the end reason."""
+    if curve.kind not in REAL_AXIS or len(pts) < 2:
+        return ""
+    m = [real_axis_measure(curve.kind, p["critical_re"] + 1j * p["critical_im"]) for p in pts[-3:]]
+    if not m[-1] < m[-2]:
+        return ""
+    lam, lam2, err = real_axis_end(curve.kind, pts[-3:])
+    add_codim2(writer, REAL_AXIS[curve.kind], pts[-1], lam, lam2, err, say, curve.names)
+    return f"; {REAL_AXIS[curve.kind]} extrapolated at {curve.names[1]} = {lam2:.6g}"
+
+
+def next_ds(ds, trials, s):
+    return min(s.ds_max, ds * (1.5 if trials <= 3 else 0.5 if trials >= 6 else 1.0))
+
+
+def record(curve, free, fixed_value, b, a, trials, ds, writer):
+    """The curve point of a converged relocation (b its last trial, a the one before), written."""
+    coords = [None, None]
+    coords[free], coords[1 - free] = b["x"], fixed_value
+    branch = curve.branch(free, fixed_value)
+    point = dict(b["point"], lam=float(coords[0]), lam2=float(coords[1]), ds=ds, newton=trials, eigenvalues=b["values"],
+                 vector=b["vector"])
+    point["n_unstable"] = branch.unstable(b["values"], b["point"])
+    c = complex(b["critical"])
+    slope = (b["g"] - a["g"]) / (b["x"] - a["x"])
+    measures = {"lam2": point["lam2"], "critical_re": c.real, "critical_im": c.imag, "free": free, "slope": slope,
+                "crossing_tolerance": abs(b["x"] - a["x"])}
+    if branch.problem.kind == "periodic":
+        estimate = branch.crossing_error(curve.kind, b["point"], c, (a["point"], a["values"]),
+                                         (b["point"], b["values"])) or {}
+        if "lam_error_estimate" in estimate:
+            measures["crossing_error_estimate"] = float(estimate["lam_error_estimate"])
+            measures["crossing_error_asymptotic"] = bool(estimate["lam_error_asymptotic"])
+        elif "lam_error_note" in estimate:
+            measures["crossing_error_note"] = estimate["lam_error_note"]
+    if "trivial" in b["point"]:
+        measures["trivial_multipliers"] = np.asarray(b["point"]["trivial"], dtype=int)
+    point.update(measures)
+    writer.add_point(point, b["values"], measures, vector=b["vector"])
+    return point
+
+
+def add_codim2(writer, kind, near, lam, lam2, error, say, names):
+    """A codimension-two point at (lam, lam2) with its error (both parameters' units, NaN if none),
+    stored with the state and spectrum of the curve point nearest it (and no critical vector: two
+    values are critical there)."""
+    estimate = {"lam2": lam2, "codim2_error_estimate": error}
+    writer.add_special(kind, dict(near, lam=lam, lam_state=near["lam"]), near["eigenvalues"], np.zeros(0),
+                       near["n_unstable"], near["n_unstable"], [lam, lam], estimate)
+    say(f"  ** {kind} at {names[0]} = {lam:.6f}, {names[1]} = {lam2:.6g} (error estimate {error:.2g})")

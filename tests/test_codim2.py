@@ -1,0 +1,77 @@
+"""fila continue -cont_codim2: special points followed in two parameters. The steady Hopf curve in
+(kappa0, f) against the Hopf point that one-parameter continuation locates by bisection at another
+kappa0 and against the published value; the codimension-two locators on closed forms."""
+import json
+
+import numpy as np
+
+from fila_petsc.continuation.codim2 import real_axis_end, turn_vertex
+from fila_petsc.io.branch_file import read_branch
+from conftest import run_fila
+
+K2, K3 = 1.5707963267948966, 2.356194490192345
+
+
+def test_turn_vertex_and_real_axis_end_on_closed_forms():
+    # two branch points meeting: lam2 = 1.35 - 0.02 (lam - 70)^2 about the turn (a parabola: exact)
+    lam = np.array([61.0, 66.0, 71.0, 75.0])
+    pts = [{"lam": x, "lam2": 1.35 - 0.02 * (x - 70.0) ** 2} for x in lam]
+    x, y, err = turn_vertex(pts)
+    assert abs(x - 70.0) < 1e-9 and abs(y - 1.35) < 1e-12 and err < 1e-8
+    pts[-1]["lam2"] += 1e-3 * (75.0 - 70.0) ** 3 / 125                 # a cubic part: the error says so
+    assert turn_vertex(pts)[2] > 1e-4
+    # a torus pair reaching the real axis where 1 - cos(arg mu) falls linearly to 0 at kappa0 = 2.1
+    kappa0 = np.array([1.8, 1.9, 2.0])
+    angle = np.arccos(1 - 0.3 * (2.1 - kappa0))
+    pts = [{"lam": 40 + 10 * k, "lam2": k, "critical_re": np.cos(a), "critical_im": np.sin(a)}
+           for k, a in zip(kappa0, angle)]
+    lam, lam2, err = real_axis_end("torus", pts)
+    assert abs(lam2 - 2.1) < 1e-9 and err < 1e-9 and abs(lam - 61.0) < 1e-9
+
+
+def test_hopf_curve_in_kappa0_meets_the_located_hopf_point_and_the_published_value(tmp_path):
+    """The off-plane Hopf point of the steady branch at kappa0 = pi/2 (f = 27.980), followed in kappa0 to
+    3pi/4, lands where one-parameter continuation at 3pi/4 locates it by bisection (17.758; published
+    17.8, docs/published_values.md)."""
+    steady = tmp_path / "steady.h5"
+    run_fila("continue", "-fil_kappa0", K2, "-fil_f", 20, "-cont_end", 32, "-cont_nev", 8, "-o", steady, "-quiet",
+             check=0)
+    curve = tmp_path / "curve.h5"
+    res = run_fila("continue", "-fil_kappa0", K2, "-fil_f", 20, "-cont_nev", 8, "-cont_init_file", steady,
+                   "-cont_special", 0, "-cont_codim2", "kappa0", "-cont_end", K3, "-cont_ds", 0.1, "-cont_ds_max", 0.2,
+                   "-cont_locate_tol", 1e-5, "-o", curve, "-summary", tmp_path / "c.json", check=0)
+    meta, _, pts, special = read_branch(curve)
+    assert meta["branch"] == "codim2" and meta["kind"] == "hopf" and meta["param2"] == "kappa0", res.stdout
+    assert pts[-1]["lam2"] == K3 and len(pts) >= 5 and not special
+    for p in pts:                                                    # every point a Hopf point
+        assert abs(p["critical_re"]) < 1e-3 and p["critical_im"] > 10
+    assert np.all(np.diff([p["lam"] for p in pts]) < 0)              # f falls as kappa0 grows
+    one = tmp_path / "one.h5"
+    res = run_fila("continue", "-fil_kappa0", K3, "-fil_f", 15, "-cont_end", 20, "-cont_nev", 8,
+                   "-cont_locate_tol", 1e-4, "-o", one, "-quiet", check=0)
+    _, _, _, located = read_branch(one)
+    hopf = [sp for sp in located if sp["type"] == "hopf"][0]
+    lo, hi = sorted(hopf["lam_bracket"])
+    assert lo - 2e-4 <= pts[-1]["lam"] <= hi + 2e-4, (pts[-1]["lam"], lo, hi)
+    assert abs(pts[-1]["lam"] - 17.8) / 17.8 < 0.005
+    summary = json.load(open(tmp_path / "c.json"))
+    assert summary["param2"] == "kappa0" and summary["branches"][0]["lam2_range"] == [K2, K3]
+
+
+def test_codim2_bad_input(tmp_path):
+    steady = tmp_path / "steady.h5"
+    run_fila("continue", "-fil_kappa0", K2, "-fil_f", 20, "-cont_end", 32, "-cont_nev", 8, "-o", steady, "-quiet",
+             check=0)
+    base = ["-fil_f", 20, "-cont_init_file", steady, "-cont_special", 0, "-cont_end", K3, "-o", tmp_path / "c.h5"]
+    res = run_fila("continue", "-fil_kappa0", K2, *base, "-cont_codim2", "f")
+    assert res.returncode == 2 and "-cont_codim2 f is -cont_param" in res.stderr
+    res = run_fila("continue", "-fil_kappa0", 1.5, *base, "-cont_codim2", "kappa0")
+    assert res.returncode == 2 and "-fil_kappa0: the file has" in res.stderr
+    res = run_fila("continue", "-fil_kappa0", K2, *base, "-cont_codim2", "kappa0", "-cont_branch", "periodic")
+    assert res.returncode == 2 and "follow its special points with -cont_branch steady" in res.stderr
+    res = run_fila("continue", "-fil_kappa0", K2, *base[:4], "-cont_special", "0,1", "-cont_end", 30,
+                   "-o", tmp_path / "d.h5")
+    assert res.returncode == 2 and "a list of special points needs -cont_codim2" in res.stderr
+    res = run_fila("continue", "-fil_kappa0", K2, *base[:4], "-cont_special", 3, "-cont_codim2", "kappa0",
+                   "-cont_end", K3, "-o", tmp_path / "d.h5")
+    assert res.returncode == 2 and "-cont_special 3 is out of range" in res.stderr
