@@ -218,7 +218,7 @@ def follow_curve(curve, start, s, writer, say, stop=lambda: False, resumed=()):
             return f"max points ({s.max_points})"
         last = pts[-1]
         if len(pts) == 1:
-            direction = np.array([0.0, np.sign(s.end - last["lam2"]) or 1.0])
+            direction = first_direction(curve, last, s)
         else:
             d = (curve_coordinates(last) - curve_coordinates(pts[-2])) / scales
             direction = d / np.linalg.norm(d)
@@ -261,6 +261,18 @@ def follow_curve(curve, start, s, writer, say, stop=lambda: False, resumed=()):
             return f"left [{lo:g}, {hi:g}] in {names[1]}"
 
 
+def first_direction(curve, point, s):
+    """The curve's unit tangent at its first point, toward s.end, in the scaled plane: from dg/dlam (the
+    relocation's last secant) and dg/dlam2 by one more state at lam2 moved by a tenth of a step."""
+    sign = np.sign(s.end - point["lam2"]) or 1.0
+    d2 = 0.1 * s.ds * s.scale2 * sign
+    previous = (point["critical_re"] + 1j * point["critical_im"], point.get("vector"))
+    trial = curve.evaluate(1, point["lam"], point["lam2"] + d2, point, previous)
+    dlam = -(trial["g"] - point["crossing"]) / d2 / point["slope"]          # along the curve dg = 0
+    t = np.array([dlam / s.scale, 1.0 / s.scale2]) * sign
+    return t / np.linalg.norm(t)
+
+
 def real_axis(curve, pts, writer, say):
     """At the end of a Hopf or torus curve whose pair was approaching the real axis: its extrapolated
     meeting point, stored; returns the text for the end reason."""
@@ -289,7 +301,7 @@ def record(curve, free, fixed_value, b, a, trials, ds, writer):
     c = complex(b["critical"])
     slope = (b["g"] - a["g"]) / (b["x"] - a["x"])
     measures = {"lam2": point["lam2"], "critical_re": c.real, "critical_im": c.imag, "free": free, "slope": slope,
-                "crossing_tolerance": abs(b["x"] - a["x"])}
+                "crossing": b["g"], "crossing_tolerance": abs(b["x"] - a["x"])}
     if branch.problem.kind == "periodic":
         estimate = branch.crossing_error(curve.kind, b["point"], c, (a["point"], a["values"]),
                                          (b["point"], b["values"])) or {}
