@@ -3,6 +3,7 @@
 kappa0 and against the published value; the codimension-two locators on closed forms."""
 import json
 
+import h5py
 import numpy as np
 
 from fila_petsc.continuation.codim2 import real_axis_end, turn_vertex
@@ -17,16 +18,16 @@ def test_turn_vertex_and_real_axis_end_on_closed_forms():
     lam = np.array([61.0, 66.0, 71.0, 75.0])
     pts = [{"lam": x, "lam2": 1.35 - 0.02 * (x - 70.0) ** 2} for x in lam]
     x, y, err = turn_vertex(pts)
-    assert abs(x - 70.0) < 1e-9 and abs(y - 1.35) < 1e-12 and err < 1e-8
-    pts[-1]["lam2"] += 1e-3 * (75.0 - 70.0) ** 3 / 125                 # a cubic part: the error says so
-    assert turn_vertex(pts)[2] > 1e-4
+    assert abs(x - 70.0) < 1e-9 and abs(y - 1.35) < 1e-12 and max(err) < 1e-8
+    pts[-1]["lam2"] += 1e-3                                            # a cubic part: the errors say so
+    assert min(turn_vertex(pts)[2]) > 1e-5
     # a torus pair reaching the real axis where 1 - cos(arg mu) falls linearly to 0 at kappa0 = 2.1
     kappa0 = np.array([1.8, 1.9, 2.0])
     angle = np.arccos(1 - 0.3 * (2.1 - kappa0))
     pts = [{"lam": 40 + 10 * k, "lam2": k, "critical_re": np.cos(a), "critical_im": np.sin(a)}
            for k, a in zip(kappa0, angle)]
     lam, lam2, err = real_axis_end("torus", pts)
-    assert abs(lam2 - 2.1) < 1e-9 and err < 1e-9 and abs(lam - 61.0) < 1e-9
+    assert abs(lam2 - 2.1) < 1e-9 and max(err) < 1e-9 and abs(lam - 61.0) < 1e-9
 
 
 def test_hopf_curve_in_kappa0_meets_the_located_hopf_point_and_the_published_value(tmp_path):
@@ -75,3 +76,39 @@ def test_codim2_bad_input(tmp_path):
     res = run_fila("continue", "-fil_kappa0", K2, *base[:4], "-cont_special", 3, "-cont_codim2", "kappa0",
                    "-cont_end", K3, "-o", tmp_path / "d.h5")
     assert res.returncode == 2 and "-cont_special 3 is out of range" in res.stderr
+
+
+def test_branch_point_curve_of_in_plane_beating_in_beta(tmp_path):
+    """The branch point of in-plane beating at beta = 1.2 (60 steps a period; planar orbits, off-plane
+    multipliers from the 3D block) followed in beta to 1.21. Its first point, relocated on the same
+    discrete map, is where bisection located it; at beta = 1.21 one-parameter continuation from its own
+    IVP (another start phase: another fixed-step map, whose crossing differs by O(dt^2)) locates it
+    within the sum of the two time-step error estimates (measured: 0.052 apart, estimates 0.0095 and
+    0.056)."""
+    starts = {}
+    for beta, f in ((1.2, 45.5), (1.21, 46.3)):
+        ivp = tmp_path / f"ivp{beta}.h5"
+        run_fila("ivp", "-fil_planar", "true", "-fil_beta", beta, "-fil_f", f, "-ivp_t_final", 4, "-ivp_dt", 0.002,
+                 "-ivp_output_dt", 0.005, "-quiet", "-o", ivp, check=0)
+        out = tmp_path / f"bp{beta}.h5"
+        run_fila("continue", "-fil_planar", "false", "-fil_beta", beta, "-fil_f", f, "-cont_branch", "periodic",
+                 "-cont_init_file", ivp, "-cont_end", f + 0.9, "-orbit_steps", 60, "-cont_locate_tol", 1e-4,
+                 "-o", out, "-quiet", check=0)
+        (bp,) = read_branch(out)[3]
+        assert bp["type"] == "branch point"
+        starts[beta] = (out, bp)
+    curve = tmp_path / "curve.h5"
+    res = run_fila("continue", "-fil_planar", "false", "-fil_beta", 1.2, "-fil_f", 45.5, "-cont_branch", "periodic",
+                   "-cont_init_file", starts[1.2][0], "-cont_special", 0, "-cont_codim2", "beta", "-cont_end", 1.21,
+                   "-orbit_steps", 60, "-cont_ds", 0.02, "-cont_locate_tol", 1e-5, "-o", curve, check=0)
+    meta, _, pts, _ = read_branch(curve)
+    assert meta["kind"] == "branch point" and pts[-1]["lam2"] == 1.21 and len(pts) >= 3, res.stdout
+    assert all(abs(p["critical_re"] - 1) < 1e-4 and p["critical_im"] == 0 for p in pts)
+    lo, hi = sorted(starts[1.2][1]["lam_bracket"])
+    assert lo - 1e-4 <= pts[0]["lam"] <= hi + 1e-4
+    with h5py.File(curve) as fh:                        # the last point's free parameter is f (it lands on 1.21)
+        g = fh["points"][f"{len(pts) - 1:06d}"].attrs
+        assert int(g["free"]) == 0 and g["crossing_error_asymptotic"]
+        estimate = float(g["crossing_error_estimate"])
+    other = starts[1.21][1]
+    assert abs(pts[-1]["lam"] - other["lam"]) <= estimate + other["lam_error_estimate"]

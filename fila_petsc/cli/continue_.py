@@ -20,7 +20,7 @@ from mpi4py import MPI
 from ..continuation.arclength import Start
 from ..continuation.branch import STOPPED_REASON, BranchSettings, run_branch
 from ..continuation.branches import PeriodicBranch, SteadyBranch
-from ..continuation.codim2 import FOLLOWED, Curve, CurveSettings, follow_curve
+from ..continuation.codim2 import CODIM2_KEYS, FOLLOWED, Curve, CurveSettings, follow_curve
 from ..continuation.switching import BranchSwitchError, branch_switch, hopf_orbit
 from ..io.branch_file import BranchFollower, BranchWriter, read_branch, stored_fingerprint
 from ..io.hdf5 import StateFileError, versions
@@ -397,8 +397,8 @@ def write_summary(path, v, plist, paths):
                        special=[{"type": sp["type"], "lam": float(sp["lam"]),
                                  "lam_bracket": [float(x) for x in sp["lam_bracket"]],
                                  "n_before": int(sp["n_before"]), "n_after": int(sp["n_after"]),
-                                 **({"lam2": float(sp["lam2"]), "error_estimate": float(sp["codim2_error_estimate"])}
-                                    if "lam2" in sp else {})} for sp in special])
+                                 **({k: sp[k] for k in CODIM2_KEYS if k in sp} if "lam2" in sp else {})}
+                                for sp in special])
         branches.append(row)
     summary = {"command": "continue", "branch": v["cont_branch"], "param": v["cont_param"], "branches": branches,
                "versions": versions(), "units": {"lam": f"the parameter {v['cont_param']}'s (f: K_B/L^2, kappa0: rad)"}}

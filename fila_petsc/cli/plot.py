@@ -9,6 +9,10 @@
                                                  branch; and the leading eigenvalue or Floquet exponent
   fila plot phase MAP.h5 [-o PNG]                the phase map of fila sweep: one colour per state over the
                                                  grid (f across), hollow where unsettled at the time cap
+  fila plot curve CURVE.h5 [CURVE2.h5 ...] [MAP.h5] [-o PNG]
+                                                 curves of fila continue -cont_codim2 in the plane of their
+                                                 two parameters (f across), codimension-two points marked
+                                                 with their values; over a phase map of fila sweep if given
   fila plot frequency BRANCH.h5 [BRANCH2.h5 ...] [-o PNG]
                                                  frequency 1/T of periodic branches against their parameter
   fila plot mu IVP.h5 [IVP2.h5 ...] [-o PNG]     the off-plane component of the material vector mu over
@@ -37,14 +41,16 @@ import h5py
 import numpy as np
 
 
-WHATS = ("trajectory", "eigenvector", "spectrum", "bifurcation", "phase", "frequency", "mu", "animation", "shapes")
-MULTI = ("bifurcation", "frequency", "mu")
+WHATS = ("trajectory", "eigenvector", "spectrum", "bifurcation", "phase", "frequency", "mu", "animation", "shapes",
+         "curve")
+MULTI = ("bifurcation", "frequency", "mu", "curve")
 TRAJECTORY, POINTS, BRANCH, PHASE_MAP = ("fila_petsc/trajectory/1", "fila_petsc/points/1", "fila_petsc/branch/1",
                                          "fila_petsc/phase_map/1")
 KINDS = {TRAJECTORY: "trajectory file of fila ivp, sweep or bisect", POINTS: "points file of fila steady, "
          "spectrum or orbit", BRANCH: "branch file of fila continue", PHASE_MAP: "phase map of fila sweep"}
 INPUT = {"trajectory": TRAJECTORY, "mu": TRAJECTORY, "animation": TRAJECTORY, "eigenvector": POINTS,
-         "spectrum": POINTS, "shapes": POINTS, "bifurcation": BRANCH, "frequency": BRANCH, "phase": PHASE_MAP}
+         "spectrum": POINTS, "shapes": POINTS, "bifurcation": BRANCH, "frequency": BRANCH, "phase": PHASE_MAP,
+         "curve": (BRANCH, PHASE_MAP)}
 STATE_COLOURS = {"steady": "0.55", "whirling": "tab:blue", "in-plane beating": "tab:orange",
                  "off-plane beating": "tab:green", "P1": "tab:red", "P2": "tab:purple",
                  "quasi-periodic": "tab:cyan", "other": "black", "failed": "magenta"}
@@ -108,7 +114,7 @@ def _need(fh, path, names, what):
 def check_input(kind, path, k=0, point=0):
     """Raise PlotError unless path is an input that plot `kind` can draw (-k K and -point P for eigenvector).
     Returns the swept parameter of a branch file, else None."""
-    fmt = open_checked(path, (INPUT[kind],))
+    fmt = open_checked(path, INPUT[kind] if isinstance(INPUT[kind], tuple) else (INPUT[kind],))
     what = KINDS[fmt]
     with h5py.File(path, "r") as fh:
         if fmt == TRAJECTORY:
@@ -124,7 +130,12 @@ def check_input(kind, path, k=0, point=0):
             n = len(fh["points"])
             if n < 2:
                 raise PlotError(path, f"the branch has {n} point{'s' * (n != 1)}", "at least 2 are needed to draw it")
-            return json.loads(fh.attrs["meta"])["param"]
+            meta = json.loads(fh.attrs["meta"])
+            if (meta["branch"] == "codim2") != (kind == "curve"):
+                raise PlotError(path, "is a curve of fila continue -cont_codim2" if kind != "curve" else
+                                f"is a {meta['branch']} branch", "expected a curve: fila plot curve" if kind != "curve"
+                                else "fila plot curve draws curves of -cont_codim2; a branch: fila plot bifurcation")
+            return meta["param"] if kind != "curve" else "/".join(sorted((meta["param"], meta["param2"])))
         elif kind == "eigenvector":
             _need(fh, path, ["points"], what)
             n = len(fh["points"])
@@ -362,6 +373,45 @@ def plot_phase(path, out):
     return _save(plt, fig, out)
 
 
+def plot_curve(paths, out):
+    """Curves of special points in (f, the other parameter), codimension-two points marked with their
+    values and error estimates; phase maps among the inputs drawn underneath, faint."""
+    from ..io.branch_file import read_branch
+    from ..io.sweep_file import read_map
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(8.5, 5))
+    curves, maps = [], []
+    for path in paths:
+        with h5py.File(path, "r") as fh:
+            (maps if fh.attrs["format"] == PHASE_MAP else curves).append(path)
+    if not curves:
+        raise PlotError(paths[0], "no curve among the inputs", "expected at least one curve of fila continue -cont_codim2")
+    meta = read_branch(curves[0])[0]
+    other = meta["param2"] if meta["param"] == "f" else meta["param"]
+    units = {"kappa0": "kappa0 [rad]", "beta": "beta", "f": "f [K_B/L^2]"}
+    for path in maps:
+        data, _ = read_map(path)
+        for label, colour in STATE_COLOURS.items():
+            sel = data["label"] == label
+            if sel.any():
+                ax.scatter(data["f"][sel], data[other][sel], s=40 * 0.45 ** data["level"][sel], c=colour,
+                           marker="s", alpha=0.35, label=label, linewidths=0)
+    for c, path in enumerate(curves):
+        meta, _, pts, special = read_branch(path)
+        xy = {meta["param"]: np.array([p["lam"] for p in pts]), meta["param2"]: np.array([p["lam2"] for p in pts])}
+        ax.plot(xy["f"], xy[other], color=f"C{c}", lw=2, label=f"{meta['kind']} curve ({os.path.basename(path)})")
+        for sp in special:
+            at = {meta["param"]: float(sp["lam"]), meta["param2"]: float(sp["lam2"])}
+            ax.plot(at["f"], at[other], "k*", ms=12)
+            ax.annotate(f"{sp['type']}: {other} = {at[other]:.5g}, f = {at['f']:.5g}", (at["f"], at[other]),
+                        textcoords="offset points", xytext=(8, 6), fontsize=7)
+    ax.set_xlabel(units["f"])
+    ax.set_ylabel(units[other])
+    ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.0, 0.5))
+    ax.set_title("special points followed in two parameters (fila continue -cont_codim2)", fontsize=9)
+    return _save(plt, fig, out)
+
+
 def plot_shapes(path, out):
     plt = _pyplot()
     from ..model.filament import Filament
@@ -531,17 +581,18 @@ def figure(what, args, out, k=0, c=5.0, point=0):
         fmt = open_checked(paths[0], (TRAJECTORY, POINTS))
         what = "trajectory" if fmt == TRAJECTORY else "eigenvector"
     params = [check_input(what, path, k, point) for path in paths]
-    if what in ("bifurcation", "frequency") and len(set(params)) > 1:
+    if what in ("bifurcation", "frequency", "curve") and len(set(p for p in params if p)) > 1:
         i = next(i for i, p in enumerate(params) if p != params[0])
         raise PlotError(paths[i], f"a branch in {params[i]}, {paths[0]} one in {params[0]}",
                         "expected branches in the same parameter")
     out = out or paths[0].rsplit(".", 1)[0] + {
         "trajectory": ".png", "spectrum": "_spectrum.png", "shapes": "_shapes.png", "phase": "_phase.png",
         "animation": ".mp4", "bifurcation": "_bifurcation.png", "frequency": "_frequency.png",
-        "mu": "_mu.png"}.get(what, f"_eig{k}.png")
+        "mu": "_mu.png", "curve": "_curve.png"}.get(what, f"_eig{k}.png")
     out = _check_output(out, what)
     if what in MULTI:
-        return {"bifurcation": plot_bifurcation, "frequency": plot_frequency, "mu": plot_mu}[what](args, out)
+        return {"bifurcation": plot_bifurcation, "frequency": plot_frequency, "mu": plot_mu,
+                "curve": plot_curve}[what](args, out)
     path = paths[0]
     if what == "eigenvector":
         return plot_eigenvector(path, out, k, c, point)

@@ -40,6 +40,8 @@ FOLLOWED = ("hopf", "branch point", "torus", "period doubling")
 MEET = {"hopf": "Hopf points meet", "branch point": "branch points meet", "torus": "tori meet",
         "period doubling": "period doublings meet"}
 REAL_AXIS = {"hopf": "Bogdanov-Takens", "torus": "1:1 resonance"}
+# the attributes of a codimension-two point besides its lam (add_codim2)
+CODIM2_KEYS = ("lam2", "lam_fit_error", "lam2_fit_error", "time_step_error", "time_step_error_param")
 SMALL_ANGLE = np.radians(3.0)       # a torus pair this near the real axis: its end is extrapolated
 MAX_SECANT = 10                     # trial states per relocation
 
@@ -146,23 +148,24 @@ def curve_coordinates(point):
 
 
 def turn_vertex(points):
-    """(lam, lam2, error) of the curve's turn in lam2 from its last three or four points (lam2 as a
-    polynomial in lam: the parabola's vertex, the error its shift with the cubic's extremum)."""
+    """(lam, lam2, (error of lam, error of lam2)) of the curve's turn in lam2 from its last three or
+    four points (lam2 as a polynomial in lam: the parabola's vertex, the errors its shifts to the
+    cubic's extremum; NaN with three points)."""
     lam = np.array([p["lam"] for p in points])
     lam2 = np.array([p["lam2"] for p in points])
     a, b, _ = np.polyfit(lam[-3:], lam2[-3:], 2)
     x = -b / (2 * a)
     vertex = (x, float(np.polyval(np.polyfit(lam[-3:], lam2[-3:], 2), x)))
+    unknown = (float("nan"), float("nan"))
     if len(points) < 4:
-        return (*vertex, float("nan"))
+        return (*vertex, unknown)
     cubic = np.polyfit(lam[-4:], lam2[-4:], 3)
     roots = np.roots(np.polyder(cubic))
     roots = roots[np.isreal(roots)].real
     if not len(roots):
-        return (*vertex, float("nan"))
+        return (*vertex, unknown)
     xc = roots[np.argmin(np.abs(roots - x))]
-    other = (xc, float(np.polyval(cubic, xc)))
-    return (*vertex, float(np.hypot(other[0] - vertex[0], other[1] - vertex[1])))
+    return (*vertex, (abs(xc - vertex[0]), abs(float(np.polyval(cubic, xc)) - vertex[1])))
 
 
 def real_axis_measure(kind, c):
@@ -172,9 +175,9 @@ def real_axis_measure(kind, c):
 
 
 def real_axis_end(kind, points):
-    """(lam, lam2, error) where the measure (real_axis_measure) of the curve's last points reaches 0:
-    lam2 by linear and quadratic extrapolation in lam2 (their difference the error), lam from the
-    curve's own extrapolation to it."""
+    """(lam, lam2, (error of lam, error of lam2)) where the measure (real_axis_measure) of the curve's
+    last points reaches 0: lam2 by linear and quadratic extrapolation (their difference the error),
+    lam from the curve's own extrapolation to it (its error that of lam2 times the curve's slope)."""
     lam = np.array([p["lam"] for p in points])
     lam2 = np.array([p["lam2"] for p in points])
     m = np.array([real_axis_measure(kind, p["critical_re"] + 1j * p["critical_im"]) for p in points])
@@ -185,8 +188,9 @@ def real_axis_end(kind, points):
         quad = float(np.polyval(np.polyfit(m[-3:], lam2[-3:], 2), 0.0))
         error = abs(quad - at)
     deg = min(2, len(points) - 1)
-    lam_at = float(np.polyval(np.polyfit(lam2[-deg - 1:], lam[-deg - 1:], deg), at))
-    return lam_at, at, error
+    fit = np.polyfit(lam2[-deg - 1:], lam[-deg - 1:], deg)
+    lam_at = float(np.polyval(fit, at))
+    return lam_at, at, (abs(float(np.polyval(np.polyder(fit), at))) * error, error)
 
 
 def follow_curve(curve, start, s, writer, say, stop=lambda: False, resumed=()):
@@ -247,7 +251,8 @@ def follow_curve(curve, start, s, writer, say, stop=lambda: False, resumed=()):
         pts.append(point)
         say(f"  point {len(pts) - 1}: {names[0]} = {point['lam']:.6f}, {names[1]} = {point['lam2']:.6g}, "
             f"critical {complex(point['critical_re'], point['critical_im']):.5f}, ds = {ds:.3g}, {n} trials"
-            + (f", time-step error {point['crossing_error_estimate']:.2g}" if "crossing_error_estimate" in point
+            + (f", time-step error {point['crossing_error_estimate']:.2g} in {names[point['free']]}"
+               if "crossing_error_estimate" in point
                else ""))
         ds = next_ds(ds, n, s)
         if len(pts) >= 3 and (pts[-1]["lam2"] - pts[-2]["lam2"]) * (pts[-2]["lam2"] - pts[-3]["lam2"]) < 0:
@@ -317,11 +322,16 @@ def record(curve, free, fixed_value, b, a, trials, ds, writer):
     return point
 
 
-def add_codim2(writer, kind, near, lam, lam2, error, say, names):
-    """A codimension-two point at (lam, lam2) with its error (both parameters' units, NaN if none),
-    stored with the state and spectrum of the curve point nearest it (and no critical vector: two
-    values are critical there)."""
-    estimate = {"lam2": lam2, "codim2_error_estimate": error}
+def add_codim2(writer, kind, near, lam, lam2, errors, say, names):
+    """A codimension-two point at (lam, lam2) with the errors of its location (each parameter's units,
+    NaN if none), stored with the state and spectrum of the curve point nearest it (and no critical
+    vector: two values are critical there), and the nearest curve point's time-step error estimate."""
+    estimate = {"lam2": lam2, "lam_fit_error": errors[0], "lam2_fit_error": errors[1]}
+    if "crossing_error_estimate" in near:
+        estimate.update(time_step_error=near["crossing_error_estimate"], time_step_error_param=names[near["free"]])
     writer.add_special(kind, dict(near, lam=lam, lam_state=near["lam"]), near["eigenvalues"], np.zeros(0),
                        near["n_unstable"], near["n_unstable"], [lam, lam], estimate)
-    say(f"  ** {kind} at {names[0]} = {lam:.6f}, {names[1]} = {lam2:.6g} (error estimate {error:.2g})")
+    step = (f"; time-step error {estimate['time_step_error']:.2g} in {estimate['time_step_error_param']}"
+            if "time_step_error" in estimate else "")
+    say(f"  ** {kind} at {names[0]} = {lam:.6f}, {names[1]} = {lam2:.6g} (fit errors {errors[0]:.2g}, {errors[1]:.2g}"
+        f"{step})")
