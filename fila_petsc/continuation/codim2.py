@@ -73,15 +73,14 @@ class Curve:
 
     def __init__(self, make, params, param, param2, kind, nev):
         self.make, self.params, self.names, self.kind, self.nev = make, params, (param, param2), kind, nev
-        self._branches = {}
+        self._last = (None, None)         # (key, branch): a relocation holds one coordinate at one value
 
     def branch(self, free, fixed_value):
         """The branch continued in coordinate `free` (0: param, 1: param2) with the other held."""
         key = (free, fixed_value)
-        if key not in self._branches:
-            self._branches = {key: self.make(self.params.with_(**{self.names[1 - free]: fixed_value}),
-                                             self.names[free])}
-        return self._branches[key]
+        if self._last[0] != key:
+            self._last = (key, self.make(self.params.with_(**{self.names[1 - free]: fixed_value}), self.names[free]))
+        return self._last[1]
 
     def crossing(self, branch, point, values, vectors, previous):
         """(g, critical value, its vector): among the eigenvalues or non-trivial multipliers, the one
@@ -89,16 +88,20 @@ class Curve:
         come close, as the in-plane and off-plane Hopf pairs do near kappa0 = 0, the value alone would
         jump between them), or without one the value nearest the previous."""
         value, vector = previous
+        values = np.asarray(values)
         candidates = np.arange(len(values))
         if branch.problem.kind == "periodic":
             trivial = point.get("trivial", [])
             candidates = np.array([k for k in candidates if k not in trivial], dtype=int)
+        if value.imag != 0:               # of a complex pair, the member on the same side (not its conjugate)
+            same = candidates[values[candidates].imag * value.imag > 0]
+            candidates = same if len(same) else candidates
         if vector is not None and len(vector) == vectors.shape[0]:
             overlap = [abs(np.vdot(vector, vectors[:, k])) / max(np.linalg.norm(vectors[:, k]), 1e-300)
                        for k in candidates]
             k = candidates[int(np.argmax(overlap))]
         else:
-            k = candidates[int(np.argmin(np.abs(np.asarray(values)[candidates] - value)))]
+            k = candidates[int(np.argmin(np.abs(values[candidates] - value)))]
         c = complex(values[k])
         v = vectors[:, k] / np.linalg.norm(vectors[:, k])
         g = c.real if branch.problem.kind == "steady" else CROSSING[self.kind](c)
