@@ -137,11 +137,14 @@ class Curve:
             trials.append(self.evaluate(free, fixed_value, x1, near["point"],
                                         (trials[-1]["critical"], trials[-1]["vector"])))
             a, b = trials[-2], trials[-1]
-            if abs(b["x"] - a["x"]) <= tol:
-                return b, a, len(trials)
             if b["g"] == a["g"]:
                 raise RelocationFailure(f"the crossing function does not change between {a['x']:.6g} and {b['x']:.6g}")
-            x1 = b["x"] - b["g"] * (b["x"] - a["x"]) / (b["g"] - a["g"])
+            step = -b["g"] * (b["x"] - a["x"]) / (b["g"] - a["g"])
+            # converged when the next secant step is within tol: g itself is then that small times the
+            # slope (a test on the last step alone accepts a point where g is steep, near where a pair meets)
+            if abs(step) <= tol:
+                return b, a, len(trials)
+            x1 = b["x"] + step
         raise RelocationFailure(f"no convergence in {MAX_SECANT} trials (last step {abs(x1 - trials[-1]['x']):.2g} "
                                 f"in {self.names[free]})")
 
@@ -309,7 +312,7 @@ def record(curve, free, fixed_value, b, a, trials, ds, writer):
     c = complex(b["critical"])
     slope = (b["g"] - a["g"]) / (b["x"] - a["x"])
     measures = {"lam2": point["lam2"], "critical_re": c.real, "critical_im": c.imag, "free": free, "slope": slope,
-                "crossing": b["g"], "crossing_tolerance": abs(b["x"] - a["x"])}
+                "crossing": b["g"], "crossing_tolerance": abs(b["g"] / slope)}
     if branch.problem.kind == "periodic":
         estimate = branch.crossing_error(curve.kind, b["point"], c, (a["point"], a["values"]),
                                          (b["point"], b["values"])) or {}
