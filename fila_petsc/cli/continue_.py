@@ -515,7 +515,8 @@ def run_curve(p, v, k, path, options_text, say, stop, identity, claim):
     scale = v["cont_param_scale"] or (10.0 if param == "f" else 1.0)
     s = CurveSettings(start=start["lam2"], end=v["cont_end"], ds=v["cont_ds"], ds_min=v["cont_ds_min"],
                       ds_max=v["cont_ds_max"], scale=scale, scale2=10.0 if param2 == "f" else 1.0,
-                      max_points=v["cont_max_points"], nev=v["cont_nev"], tol=v["cont_locate_tol"])
+                      max_points=v["cont_max_points"], nev=v["cont_nev"], tol=v["cont_locate_tol"],
+                      bound=v["cont_bound"])
     curve = Curve(lambda params, name: make_branch(params, dict(v, cont_param=name), planar=planar), p, param,
                   param2, sp["type"], v["cont_nev"])
     meta_out = {"branch": "codim2", "family": v["cont_branch"], "kind": sp["type"], "param": param, "param2": param2,

@@ -52,7 +52,8 @@ class RelocationFailure(RuntimeError):
 
 @dataclass(frozen=True)
 class CurveSettings:
-    """The second parameter's range [start, end], steps in the scaled plane, the scales (parameter
+    """The second parameter's range [start, end] (widened to `bound` where set: a curve that turns may
+    come back past its start), steps in the scaled plane, the scales (parameter
     units per unit of arclength), points, eigenvalues per point, and the relocation tolerance (in the
     free parameter's units)."""
     start: float
@@ -65,6 +66,7 @@ class CurveSettings:
     max_points: int = 200
     nev: int = 6
     tol: float = 1e-4
+    bound: float = float("nan")
 
 
 class Curve:
@@ -205,6 +207,8 @@ def follow_curve(curve, start, s, writer, say, stop=lambda: False, resumed=()):
     real axis, or a stop request. Returns the end reason."""
     names = curve.names
     lo, hi = sorted((s.start, s.end))
+    if np.isfinite(s.bound):
+        lo, hi = min(lo, s.bound), max(hi, s.bound)
     scales = np.array([s.scale, s.scale2])
     pts = [dict(p) for p in resumed]
     ds, slope = s.ds, None
