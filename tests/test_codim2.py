@@ -57,6 +57,10 @@ def test_hopf_curve_in_kappa0_meets_the_located_hopf_point_and_the_published_val
     assert abs(pts[-1]["lam"] - 17.8) / 17.8 < 0.005
     summary = json.load(open(tmp_path / "c.json"))
     assert summary["param2"] == "kappa0" and summary["branches"][0]["lam2_range"] == [K2, K3]
+    res = run_fila("plot", "curve", curve, "-o", tmp_path / "curve.png", check=0)
+    assert (tmp_path / "curve.png").stat().st_size > 10000, res.stderr
+    res = run_fila("plot", "bifurcation", curve, "-o", tmp_path / "no.png")
+    assert res.returncode == 2 and "is a curve of fila continue -cont_codim2" in res.stderr
 
 
 def test_codim2_bad_input(tmp_path):
