@@ -43,6 +43,7 @@ REAL_AXIS = {"hopf": "Bogdanov-Takens", "torus": "1:1 resonance"}
 # the attributes of a codimension-two point besides its lam (add_codim2)
 CODIM2_KEYS = ("lam2", "lam_fit_error", "lam2_fit_error", "time_step_error", "time_step_error_param")
 SMALL_ANGLE = np.radians(3.0)       # a torus pair this near the real axis: its end is extrapolated
+REAL = 1e-6                         # relative imaginary part of a real multiplier (eigensolver round-off)
 MAX_SECANT = 10                     # trial states per relocation
 
 
@@ -50,12 +51,17 @@ class RelocationFailure(RuntimeError):
     pass
 
 
+class LeftRealAxis(RelocationFailure):
+    """The real critical multiplier of a branch point or period doubling met another and the two left
+    the real axis: the curve ends there."""
+
+
 @dataclass(frozen=True)
 class CurveSettings:
     """The second parameter's range [start, end] (widened to `bound` where set: a curve that turns may
-    come back past its start), steps in the scaled plane, the scales (parameter
-    units per unit of arclength), points, eigenvalues per point, and the relocation tolerance (in the
-    free parameter's units)."""
+    come back past its start), steps in the scaled plane, the scales (parameter units per unit of
+    arclength), points, eigenvalues per point, and the relocation tolerance (in the first parameter's
+    units; the second's in proportion to its scale)."""
     start: float
     end: float
     ds: float
@@ -105,6 +111,9 @@ class Curve:
         else:
             k = candidates[int(np.argmin(np.abs(values[candidates] - value)))]
         c = complex(values[k])
+        if self.kind in ("branch point", "period doubling") and abs(c.imag) > REAL * max(1.0, abs(c)):
+            raise LeftRealAxis(f"the critical multiplier {c:.5f} left the real axis (it met another real "
+                               f"one: the curve of this {self.kind} ends near here)")
         v = vectors[:, k] / np.linalg.norm(vectors[:, k])
         g = c.real if branch.problem.kind == "steady" else CROSSING[self.kind](c)
         return g, c, v
@@ -247,11 +256,13 @@ def follow_curve(curve, start, s, writer, say, stop=lambda: False, resumed=()):
             window = 2 * ds * scales[free]
             try:
                 b, a, n = curve.relocate(free, fixed_value, float(pred[free]), last, previous, slope,
-                                         s.tol, window)
+                                         s.tol * scales[free] / scales[0], window)
                 error = abs(b["x"] - pred[free]) / scales[free]
                 if len(pts) > 1 and error > 0.5 * ds and ds > s.ds_min:
                     raise RelocationFailure(f"predictor error {error:.2e} > ds/2 = {ds / 2:.2e}")
                 break
+            except LeftRealAxis as err:
+                return str(err)
             except (RelocationFailure, SolveFailure) as err:
                 if ds / 2 < s.ds_min:
                     end = real_axis(curve, pts, writer, say)
