@@ -11,7 +11,7 @@
 #      options/study5_phase_refine.opts), and the table of codimension-two points (scripts/codim2_table.py).
 #   scripts/codim2_curves.sh [OUTDIR]     (default results/codim2; FILA, PYTHON: the commands)
 # Every step skips a finished file. One rank a curve. Cost here (beside 3-5 other jobs): 1: 35 s;
-# 2: 4, 8 and 7 min; 3: 14 min.
+# 2: 7, 3, 8 and 6 min; 3: 14 min.
 set -euo pipefail
 out=${1:-results/codim2}
 fila=${FILA:-fila}
@@ -44,10 +44,15 @@ for map in "100 2" "200 2" "100 4"; do
   tag=b${beta}_s$1_o$2
   run "$out/bp_$tag.h5" continue -fil_planar false -fil_beta $beta -fil_f $f -cont_branch periodic \
       -cont_init_file "$out/ivp_b$beta.h5" -cont_end $end -orbit_steps $1 -orbit_order $2
+  bound=()
+  [[ $map == "100 2" ]] && bound=(-cont_bound 1.0)        # on through the turn and down to where it ends
   run "$out/bp_curve_$tag.h5" continue -fil_planar false -fil_beta $beta -fil_f $f -cont_branch periodic \
-      -cont_init_file "$out/bp_$tag.h5" -cont_special 0 -cont_codim2 beta -cont_end 1.45 -orbit_steps $1 \
-      -orbit_order $2 -cont_ds $ds -cont_ds_max 0.1
+      -cont_init_file "$out/bp_$tag.h5" -cont_special 0 -cont_codim2 beta -cont_end 1.45 "${bound[@]}" \
+      -orbit_steps $1 -orbit_order $2 -cont_ds $ds -cont_ds_max 0.1
 done
+run "$out/bp_curve_down_b1.3_s100_o2.h5" continue -fil_planar false -fil_beta 1.3 -fil_f 53.8 -cont_branch periodic \
+    -cont_init_file "$out/bp_b1.3_s100_o2.h5" -cont_special 0 -cont_codim2 beta -cont_end 1.0 -orbit_steps 100 \
+    -cont_ds 0.02 -cont_ds_max 0.1
 
 p1=results/study3_p1_down_k2.h5
 if [[ -e $p1 ]]; then
@@ -57,11 +62,13 @@ else
   echo "codim2_curves: $p1 missing (scripts/study3_p1_window.sh makes it): the torus curve skipped" >&2
 fi
 
-for s in 2 5; do
-  map=results/study${s}_refined.h5
-  [[ -e $map ]] || continue
-  curves=("$out"/hopf_*.h5)
-  [[ $s == 5 ]] && curves=("$out"/bp_curve_*.h5)
-  "$fila" plot curve "${curves[@]}" "$map" -o "$out/study${s}_codim2.png"
-done
+map=results/study5_refined.h5
+[[ -e $map ]] && "$fila" plot curve "$out/bp_curve_down_b1.3_s100_o2.h5=branch point, 100 steps (from beta = 1.3 down)" \
+    "$out/bp_curve_b1.3_s100_o2.h5=branch point, 100 steps (from beta = 1.3 up)" \
+    "$out/bp_curve_b1.37_s100_o4.h5=branch point, order 4 (about the turn)" "$map" -o "$out/study5_codim2.png"
+map=results/study2_refined.h5
+torus=()
+[[ -e $out/torus_p1_k2.h5 ]] && torus=("$out/torus_p1_k2.h5=torus of P1 (200 steps)")
+[[ -e $map ]] && "$fila" plot curve "$out/hopf_k2_to_0.h5=off-plane Hopf" "$out/hopf_k2_to_$k3.h5=off-plane Hopf" \
+    "$out/hopf_planar_k3_to_0.h5=in-plane Hopf (planar model)" "${torus[@]}" "$map" -o "$out/study2_codim2.png"
 "$python" "$here/codim2_table.py" "$out"/hopf_*.h5 "$out"/bp_curve_*.h5 $( [[ -e $out/torus_p1_k2.h5 ]] && echo "$out/torus_p1_k2.h5")

@@ -9,7 +9,7 @@
                                                  branch; and the leading eigenvalue or Floquet exponent
   fila plot phase MAP.h5 [-o PNG]                the phase map of fila sweep: one colour per state over the
                                                  grid (f across), hollow where unsettled at the time cap
-  fila plot curve CURVE.h5 [CURVE2.h5 ...] [MAP.h5] [-o PNG]
+  fila plot curve CURVE.h5[=NAME] [CURVE2.h5[=NAME] ...] [MAP.h5] [-o PNG]
                                                  curves of fila continue -cont_codim2 in the plane of their
                                                  two parameters (f across), codimension-two points marked
                                                  with their values; over a phase map of fila sweep if given
@@ -44,6 +44,7 @@ import numpy as np
 WHATS = ("trajectory", "eigenvector", "spectrum", "bifurcation", "phase", "frequency", "mu", "animation", "shapes",
          "curve")
 MULTI = ("bifurcation", "frequency", "mu", "curve")
+NAMED = ("bifurcation", "curve")          # FILE.h5=NAME: the name in the legend
 TRAJECTORY, POINTS, BRANCH, PHASE_MAP = ("fila_petsc/trajectory/1", "fila_petsc/points/1", "fila_petsc/branch/1",
                                          "fila_petsc/phase_map/1")
 KINDS = {TRAJECTORY: "trajectory file of fila ivp, sweep or bisect", POINTS: "points file of fila steady, "
@@ -381,12 +382,16 @@ def plot_curve(paths, out):
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(8.5, 5))
     curves, maps = [], []
-    for path in paths:
+    for item in paths:
+        path, _, name = item.partition("=")
         with h5py.File(path, "r") as fh:
-            (maps if fh.attrs["format"] == PHASE_MAP else curves).append(path)
+            if fh.attrs["format"] == PHASE_MAP:
+                maps.append(path)
+            else:
+                curves.append((path, name))
     if not curves:
         raise PlotError(paths[0], "no curve among the inputs", "expected at least one curve of fila continue -cont_codim2")
-    meta = read_branch(curves[0])[0]
+    meta = read_branch(curves[0][0])[0]
     other = meta["param2"] if meta["param"] == "f" else meta["param"]
     units = {"kappa0": "kappa0 [rad]", "beta": "beta", "f": "f [K_B/L^2]"}
     for path in maps:
@@ -396,15 +401,16 @@ def plot_curve(paths, out):
             if sel.any():
                 ax.scatter(data["f"][sel], data[other][sel], s=40 * 0.45 ** data["level"][sel], c=colour,
                            marker="s", alpha=0.35, label=label, linewidths=0)
-    for c, path in enumerate(curves):
+    for c, (path, name) in enumerate(curves):
         meta, _, pts, special = read_branch(path)
         xy = {meta["param"]: np.array([p["lam"] for p in pts]), meta["param2"]: np.array([p["lam2"] for p in pts])}
-        ax.plot(xy["f"], xy[other], color=f"C{c}", lw=2, label=f"{meta['kind']} curve ({os.path.basename(path)})")
+        ax.plot(xy["f"], xy[other], color=f"C{c}", lw=2,
+                label=name or f"{meta['kind']} curve ({os.path.basename(path)})")
         for sp in special:
             at = {meta["param"]: float(sp["lam"]), meta["param2"]: float(sp["lam2"])}
-            ax.plot(at["f"], at[other], "k*", ms=12)
+            ax.plot(at["f"], at[other], "*", color=f"C{c}", mec="k", ms=12)
             ax.annotate(f"{sp['type']}: {other} = {at[other]:.5g}, f = {at['f']:.5g}", (at["f"], at[other]),
-                        textcoords="offset points", xytext=(8, 6), fontsize=7)
+                        textcoords="offset points", xytext=(8, 6 + 11 * c), fontsize=7, color=f"C{c}")
     ax.set_xlabel(units["f"])
     ax.set_ylabel(units[other])
     ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.0, 0.5))
@@ -576,7 +582,7 @@ def _check_output(out, what):
 
 def figure(what, args, out, k=0, c=5.0, point=0):
     """Check every input, then draw; returns the figure's file name. PlotError on bad input."""
-    paths = [a.partition("=")[0] for a in args] if what == "bifurcation" else list(args)
+    paths = [a.partition("=")[0] for a in args] if what in NAMED else list(args)
     if what is None:                            # one file: its format decides
         fmt = open_checked(paths[0], (TRAJECTORY, POINTS))
         what = "trajectory" if fmt == TRAJECTORY else "eigenvector"
@@ -621,7 +627,7 @@ def main(args):
         print(f"{where}: {one_line(err)}", file=sys.stderr)
         return err.status
     except (OSError, KeyError, ValueError) as err:      # the last resort: what the checks did not foresee
-        files = " ".join(a.partition("=")[0] if what == "bifurcation" else a for a in args)
+        files = " ".join(a.partition("=")[0] if what in NAMED else a for a in args)
         print(f"{where}: {files}: cannot be read: {type(err).__name__}: {one_line(err)} "
               f"(expected {'complete, undamaged result files' if len(args) > 1 else 'a complete, undamaged result file'})",
               file=sys.stderr)
