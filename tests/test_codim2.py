@@ -2,6 +2,10 @@
 (kappa0, f) against the Hopf point that one-parameter continuation locates by bisection at another
 kappa0 and against the published value; the codimension-two locators on closed forms."""
 import json
+import signal
+import subprocess
+import sys
+import time
 
 import h5py
 import numpy as np
@@ -80,6 +84,18 @@ def test_codim2_bad_input(tmp_path):
     res = run_fila("continue", "-fil_kappa0", K2, *base[:4], "-cont_special", 3, "-cont_codim2", "kappa0",
                    "-cont_end", K3, "-o", tmp_path / "d.h5")
     assert res.returncode == 2 and "-cont_special 3 is out of range" in res.stderr
+    res = run_fila("continue", "-fil_kappa0", K2, *base[:4], "-cont_special", "0,0", "-cont_codim2", "kappa0",
+                   "-cont_end", K3, "-o", tmp_path / "d.h5")
+    assert res.returncode == 2 and "names a special point twice" in res.stderr
+    curve = tmp_path / "curve.h5"
+    run_fila("continue", "-fil_kappa0", K2, *base[:4], "-cont_special", 0, "-cont_codim2", "kappa0", "-cont_end", 1.65,
+             "-o", curve, "-quiet", check=0)
+    res = run_fila("continue", "-fil_kappa0", K2, "-fil_f", 20, "-cont_init_file", curve, "-cont_special", 0,
+                   "-cont_codim2", "kappa0", "-cont_end", K3, "-o", tmp_path / "e.h5")
+    assert res.returncode == 2 and "is a curve of -cont_codim2" in res.stderr
+    res = run_fila("continue", "-fil_kappa0", K2, "-fil_f", 20, "-cont_init_file", curve, "-cont_end", 30,
+                   "-o", tmp_path / "e.h5")
+    assert res.returncode == 2 and "is a curve of -cont_codim2" in res.stderr
 
 
 def test_branch_point_curve_of_in_plane_beating_in_beta(tmp_path):
@@ -116,3 +132,50 @@ def test_branch_point_curve_of_in_plane_beating_in_beta(tmp_path):
         estimate = float(g["crossing_error_estimate"])
     other = starts[1.21][1]
     assert abs(pts[-1]["lam"] - other["lam"]) <= estimate + other["lam_error_estimate"]
+
+
+def test_two_curves_on_two_ranks_and_a_killed_curve_resumed(tmp_path):
+    """The steady branch at kappa0 = pi/2 up to f = 40 has two Hopf points (off-plane 27.98, in-plane
+    35.29): -cont_special 0,1 follows both on two ranks into files named by their index; a rerun with
+    one of them finds it finished (its identity is its own). A curve stopped by SIGTERM after a few
+    points and run again ends with the same points as the uninterrupted one, bit for bit."""
+    steady = tmp_path / "steady.h5"
+    run_fila("continue", "-fil_kappa0", K2, "-fil_f", 20, "-cont_end", 40, "-cont_nev", 8, "-o", steady, "-quiet",
+             check=0)
+    assert [sp["type"] for sp in read_branch(steady)[3]][:2] == ["hopf", "hopf"]
+    args = ["-fil_kappa0", K2, "-fil_f", 20, "-cont_nev", 8, "-cont_init_file", steady, "-cont_codim2", "kappa0",
+            "-cont_end", 1.9, "-cont_ds", 0.05, "-cont_ds_max", 0.1]
+    out = tmp_path / "c.h5"
+    run_fila("continue", *args, "-cont_special", "0,1", "-o", out, "-quiet", mpi=2, check=0)
+    curves = [read_branch(tmp_path / f"c_s00{k}.h5") for k in (0, 1)]
+    assert [c[0]["special"] for c in curves] == [0, 1]
+    assert curves[0][2][0]["lam"] < 28 < 35 < curves[1][2][0]["lam"]
+    assert all(c[2][-1]["lam2"] == 1.9 for c in curves)
+    res = run_fila("continue", *args, "-cont_special", 1, "-o", tmp_path / "c_s001.h5", "-summary",
+                   tmp_path / "again.json", check=0)
+    assert res.returncode == 0 and "resuming" not in res.stdout and "point 0" not in res.stdout, res.stdout
+    full = tmp_path / "full.h5"
+    run_fila("continue", *args, "-cont_special", 0, "-cont_ds", 0.02, "-cont_ds_max", 0.02, "-o", full, "-quiet",
+             check=0)
+    cut = tmp_path / "cut.h5"
+    cmd = [sys.executable, "-m", "fila_petsc", "continue", *map(str, args), "-cont_special", "0", "-cont_ds", "0.02",
+           "-cont_ds_max", "0.02", "-o", str(cut)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 300
+    while time.time() < deadline and proc.poll() is None:
+        try:
+            with h5py.File(str(cut) + ".partial", "r", locking=False) as fh:
+                if int(fh.attrs["points_done"]) >= 4:
+                    break
+        except (OSError, KeyError, RuntimeError):
+            pass
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(timeout=120) == 143
+    run_fila("continue", *args, "-cont_special", 0, "-cont_ds", 0.02, "-cont_ds_max", 0.02, "-o", cut, "-quiet",
+             check=0)
+    a, b = read_branch(full)[2], read_branch(cut)[2]
+    assert len(a) == len(b) > 4
+    for p, q in zip(a, b):
+        assert (p["lam"], p["lam2"]) == (q["lam"], q["lam2"])
+        np.testing.assert_array_equal(p["q"], q["q"])

@@ -17,7 +17,7 @@ import itertools
 def mixed_cells(labels, side):
     """Lower corners of the cells of `side` (lattice units) whose corners are all in `labels`
     ({coords: label}) and whose points there, on the lattice of spacing side/2, carry more than
-    one label (NOT_A_STATE labels not counted)."""
+    one label ("failed" is one: where the integrator gives up is a boundary worth seeing too)."""
     if not labels:
         return []
     d = len(next(iter(labels)))

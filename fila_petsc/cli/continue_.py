@@ -112,6 +112,8 @@ def parse_specials(v):
     if len(ks) > 1 and not v["cont_codim2"]:
         raise OptionError(f"-cont_special {raw!r}: a list of special points needs -cont_codim2 (one curve each); "
                           "a branch starts at one")
+    if len(set(ks)) < len(ks):
+        raise OptionError(f"-cont_special {raw!r} names a special point twice")
     v["cont_special"], v["cont_specials"] = (ks[0] if ks else -1), ks
     return ks
 
@@ -156,11 +158,19 @@ def validate_codim2(v, plist):
         raise OptionError("-cont_codim2 follows special points of one branch: give each model option one value")
     if v["cont_ranks_per_branch"] > 1:
         raise OptionError("-cont_ranks_per_branch > 1 is not available with -cont_codim2 (a curve runs on one rank)")
+    if v["xdmf"]:
+        raise OptionError("-xdmf: a curve of -cont_codim2 has no XDMF picture (its points lie at other parameters)")
     try:
         meta, params, _, special = read_branch(path)
     except (OSError, KeyError, ValueError) as err:
         raise OptionError(f"-cont_init_file {path}: not a readable fila branch file ({err}), as -cont_codim2 "
                           "needs") from None
+    if meta["branch"] == "codim2":
+        raise OptionError(f"-cont_init_file {path} is a curve of -cont_codim2: its points are not followed again "
+                          "(give the branch file it started from)")
+    if np.isfinite(v["cont_end"]) and v["cont_end"] == getattr(plist[0], param2):
+        raise OptionError(f"-cont_end {v['cont_end']:g} is the curve's start: with -cont_codim2 it is where "
+                          f"{param2} ends, not {getattr(plist[0], param2):g}")
     if meta["branch"] != v["cont_branch"] or meta["param"] != param:
         raise OptionError(f"-cont_init_file {path} is a {meta['branch']} branch in {meta['param']}: follow its "
                           f"special points with -cont_branch {meta['branch']} -cont_param {meta['param']}")
@@ -182,6 +192,11 @@ def validate_codim2(v, plist):
 def check_start_file(v, p):
     """The start file is of the kind the branch needs, before any work."""
     path = v["cont_init_file"]
+    if h5py.is_hdf5(path):
+        with h5py.File(path, "r") as fh:
+            if json.loads(fh.attrs.get("meta", "{}")).get("branch") == "codim2":
+                raise OptionError(f"-cont_init_file {path} is a curve of -cont_codim2, whose points lie at other "
+                                  "values of its second parameter than its file's: start from a branch file")
     if v["cont_special"] >= 0:
         try:
             meta, _, _, special = read_branch(path)
@@ -202,9 +217,13 @@ def check_start_file(v, p):
 
 
 def output_paths(v, n):
+    """-o PATH for one branch or curve; PATH_kNNN.h5 for branch NNN of several, PATH_sKKK.h5 for the
+    curve of special point KKK of several (its name does not depend on the others listed)."""
+    stem = v["o"][:-3] if v["o"].endswith(".h5") else v["o"]
+    if v["cont_codim2"] and len(v["cont_specials"]) > 1:
+        return [f"{stem}_s{k:03d}.h5" for k in v["cont_specials"]]
     if n == 1:
         return [v["o"]]
-    stem = v["o"][:-3] if v["o"].endswith(".h5") else v["o"]
     return [f"{stem}_k{k:03d}.h5" for k in range(n)]
 
 
@@ -332,7 +351,9 @@ def run(plist, v, options_text, world):
     items = [(plist[0], k) for k in v["cont_specials"]] if v["cont_codim2"] else [(p, None) for p in plist]
     paths = output_paths(v, len(items))
     solvers = solver_options(db, SOLVER_PREFIXES)
-    identities = [fingerprint(p, v if k is None else dict(v, cont_special=k), solvers) for p, k in items]
+    # a curve's identity is its own special point's, whatever else -cont_special lists
+    numeric = {key: x for key, x in v.items() if key != "cont_specials"}
+    identities = [fingerprint(p, numeric if k is None else dict(numeric, cont_special=k), solvers) for p, k in items]
     group, leaders = branch_groups(world, per_branch)
     error = None
     if leaders is not None:
@@ -365,7 +386,8 @@ def run(plist, v, options_text, world):
         while (k := group.bcast(None, root=0)) is not None:
             failures += one(k, None)
     failures = world.allreduce(failures)            # also waits for every rank's branches
-    elsewhere = (farm.unfinished_elsewhere(lambda k: f"fila continue: branch {k} ({paths[k]})")
+    what = "curve" if v["cont_codim2"] else "branch"
+    elsewhere = (farm.unfinished_elsewhere(lambda k: f"fila continue: {what} {k} ({paths[k]})")
                  if leaders is not None else 0)
     elsewhere = group.bcast(elsewhere, root=0)
     if v["summary"] and rank == 0:
@@ -515,7 +537,7 @@ def run_curve(p, v, k, path, options_text, say, stop, identity, claim):
     scale = v["cont_param_scale"] or (10.0 if param == "f" else 1.0)
     s = CurveSettings(start=start["lam2"], end=v["cont_end"], ds=v["cont_ds"], ds_min=v["cont_ds_min"],
                       ds_max=v["cont_ds_max"], scale=scale, scale2=10.0 if param2 == "f" else 1.0,
-                      max_points=v["cont_max_points"], nev=v["cont_nev"], tol=v["cont_locate_tol"],
+                      max_points=v["cont_max_points"], tol=v["cont_locate_tol"],
                       bound=v["cont_bound"])
     curve = Curve(lambda params, name: make_branch(params, dict(v, cont_param=name), planar=planar), p, param,
                   param2, sp["type"], v["cont_nev"])

@@ -392,26 +392,28 @@ def plot_curve(paths, out):
     if not curves:
         raise PlotError(paths[0], "no curve among the inputs", "expected at least one curve of fila continue -cont_codim2")
     meta = read_branch(curves[0][0])[0]
-    other = meta["param2"] if meta["param"] == "f" else meta["param"]
+    # f across when it is one of the two parameters, else the first
+    across = "f" if "f" in (meta["param"], meta["param2"]) else meta["param"]
+    other = meta["param2"] if meta["param"] == across else meta["param"]
     units = {"kappa0": "kappa0 [rad]", "beta": "beta", "f": "f [K_B/L^2]"}
     for path in maps:
         data, _ = read_map(path)
         for label, colour in STATE_COLOURS.items():
             sel = data["label"] == label
             if sel.any():
-                ax.scatter(data["f"][sel], data[other][sel], s=40 * 0.45 ** data["level"][sel], c=colour,
+                ax.scatter(data[across][sel], data[other][sel], s=40 * 0.45 ** data["level"][sel], c=colour,
                            marker="s", alpha=0.35, label=label, linewidths=0)
     for c, (path, name) in enumerate(curves):
         meta, _, pts, special = read_branch(path)
         xy = {meta["param"]: np.array([p["lam"] for p in pts]), meta["param2"]: np.array([p["lam2"] for p in pts])}
-        ax.plot(xy["f"], xy[other], color=f"C{c}", lw=2,
+        ax.plot(xy[across], xy[other], color=f"C{c}", lw=2,
                 label=name or f"{meta['kind']} curve ({os.path.basename(path)})")
         for sp in special:
             at = {meta["param"]: float(sp["lam"]), meta["param2"]: float(sp["lam2"])}
-            ax.plot(at["f"], at[other], "*", color=f"C{c}", mec="k", ms=12)
-            ax.annotate(f"{sp['type']}: {other} = {at[other]:.5g}, f = {at['f']:.5g}", (at["f"], at[other]),
+            ax.plot(at[across], at[other], "*", color=f"C{c}", mec="k", ms=12)
+            ax.annotate(f"{sp['type']}: {other} = {at[other]:.5g}, {across} = {at[across]:.5g}", (at[across], at[other]),
                         textcoords="offset points", xytext=(8, 6 + 11 * c), fontsize=7, color=f"C{c}")
-    ax.set_xlabel(units["f"])
+    ax.set_xlabel(units[across])
     ax.set_ylabel(units[other])
     ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.0, 0.5))
     ax.set_title("special points followed in two parameters (fila continue -cont_codim2)", fontsize=9)

@@ -13,6 +13,7 @@ import time
 
 import h5py
 import numpy as np
+from mpi4py import MPI
 
 from ..attractors import refine
 from ..attractors.classify import CRITERIA, Classification, classify, model_symmetry
@@ -241,12 +242,14 @@ def labels_on_disk(world, points, criteria):
 def refine_map(world, lattice, points, v, options_text, stop, criteria, tally):
     """-sweep_refine: level by level, the points of the mixed cells (attractors/refine.py), each level
     repeated until no cell of its side is mixed. Stops at the first pass not wholly on disk (stopped,
-    or points another job holds: that job goes on). Returns (points added, per-level counts, held
-    elsewhere, complete)."""
+    or points another job holds: that job goes on); under -sweep_reclassify, which computes nothing,
+    goes on with the points on disk and says how many are missing. Returns (points added, per-level
+    counts, held elsewhere, complete)."""
     labels = labels_on_disk(world, points, criteria)
-    if len(labels) < len(points):
+    reclassify = v["sweep_reclassify"]
+    if len(labels) < len(points) and not reclassify:
         return [], [], 0, False
-    added, per_level = [], []
+    added, per_level, missing = [], [], len(points) - len(labels)
     for level in range(1, lattice.depth + 1):
         count = 0
         while True:
@@ -260,11 +263,17 @@ def refine_map(world, lattice, points, v, options_text, stop, criteria, tally):
             count += len(todo)
             found = labels_on_disk(world, todo, criteria)
             labels.update(found)
-            if len(found) < len(todo):
+            if len(found) < len(todo) and not reclassify:
                 per_level.append(count)
                 return added, per_level, elsewhere, False
+            missing += len(todo) - len(found)
+            # a point not on disk stays unknown: its cells are not tested again at this level
+            labels.update({pt.coords: None for pt in todo if pt.coords not in found})
         per_level.append(count)
-    return added, per_level, 0, True
+    if missing and not v["quiet"] and world.Get_rank() == 0:
+        print(f"fila sweep: -sweep_reclassify: {missing} point(s) the new labels ask for are not on disk "
+              "(rerun without -sweep_reclassify to compute them)", flush=True)
+    return added, per_level, 0, not missing
 
 
 def run(plist, v, options_text, world):
@@ -278,7 +287,9 @@ def run(plist, v, options_text, world):
     tally, wall0 = {"computed": 0, "simulated_tau": 0.0}, time.perf_counter()
     elsewhere = compute(world, points, v, options_text, stop, criteria, tally)
     per_level, refined_complete = [], not lattice.depth
-    if lattice.depth and not elsewhere and not stop.requested:
+    # every rank takes the same way: a stop seen by one rank stops them all before the next collective
+    stopping = world.allreduce(stop.requested, op=MPI.LOR)
+    if lattice.depth and not elsewhere and not stopping:
         added, per_level, elsewhere, refined_complete = refine_map(world, lattice, points, v, options_text, stop,
                                                                    criteria, tally)
         points = points + added
@@ -306,7 +317,8 @@ def run(plist, v, options_text, world):
     labels = {}
     for r in rows:
         labels[r["label"]] = labels.get(r["label"], 0) + 1
-    summary = {"command": "sweep", "points": len(plist), "finished": len(rows), "computed_this_run": computed,
+    summary = {"command": "sweep", "points": len(plist), "points_with_refinement": len(points), "finished": len(rows),
+               "computed_this_run": computed,
                "unsettled": int(sum(not r["settled"] for r in rows)), "labels": labels, "ranks": size,
                "wall_s": wall, "simulated_tau_this_run": total_sim,
                "throughput_tau_per_core_s": total_sim / (wall * size) if wall > 0 else None,

@@ -30,6 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..model.params import ParameterError
 from ..solvers.newton import SolveFailure
 from ..states.orbit import solve_orbit
 from ..states.steady import solve_steady
@@ -43,7 +44,8 @@ REAL_AXIS = {"hopf": "Bogdanov-Takens", "torus": "1:1 resonance"}
 # the attributes of a codimension-two point besides its lam (add_codim2)
 CODIM2_KEYS = ("lam2", "lam_fit_error", "lam2_fit_error", "time_step_error", "time_step_error_param")
 SMALL_ANGLE = np.radians(3.0)       # a torus pair this near the real axis: its end is extrapolated
-REAL = 1e-6                         # relative imaginary part of a real multiplier (eigensolver round-off)
+REAL = 1e-4                         # relative imaginary part within which a value counts as real
+MIN_OVERLAP = 0.5                   # of the tracked vector with its predecessor: below it the mode is lost
 MAX_SECANT = 10                     # trial states per relocation
 
 
@@ -51,17 +53,23 @@ class RelocationFailure(RuntimeError):
     pass
 
 
-class LeftRealAxis(RelocationFailure):
-    """The real critical multiplier of a branch point or period doubling met another and the two left
-    the real axis: the curve ends there."""
+# what ends one relocation: no convergence, a state that cannot be solved, a trial outside the model's
+# range (a wild secant step), a time-T map that fails
+RELOCATION_FAILURES = (RelocationFailure, SolveFailure, ParameterError, ArithmeticError)
+
+
+class CriticalChanged(RelocationFailure):
+    """The critical value changed its kind: a branch point's or period doubling's real multiplier left
+    the real axis with another, or a Hopf or torus pair reached it. Retried at smaller steps like any
+    failed relocation; at ds_min it ends the curve."""
 
 
 @dataclass(frozen=True)
 class CurveSettings:
     """The second parameter's range [start, end] (widened to `bound` where set: a curve that turns may
     come back past its start), steps in the scaled plane, the scales (parameter units per unit of
-    arclength), points, eigenvalues per point, and the relocation tolerance (in the first parameter's
-    units; the second's in proportion to its scale)."""
+    arclength), points, and the relocation tolerance (in the first parameter's units; the second's in
+    proportion to its scale)."""
     start: float
     end: float
     ds: float
@@ -70,7 +78,6 @@ class CurveSettings:
     scale: float
     scale2: float
     max_points: int = 200
-    nev: int = 6
     tol: float = 1e-4
     bound: float = float("nan")
 
@@ -101,19 +108,27 @@ class Curve:
         if branch.problem.kind == "periodic":
             trivial = point.get("trivial", [])
             candidates = np.array([k for k in candidates if k not in trivial], dtype=int)
-        if value.imag != 0:               # of a complex pair, the member on the same side (not its conjugate)
-            same = candidates[values[candidates].imag * value.imag > 0]
-            candidates = same if len(same) else candidates
+        complex_pair = self.kind in ("hopf", "torus")
+        if complex_pair:                  # of a complex pair, the member on the same side (not its conjugate)
+            candidates = candidates[values[candidates].imag * np.sign(value.imag or 1.0) >
+                                    REAL * np.maximum(1.0, np.abs(values[candidates]))]
+            if not len(candidates):
+                raise CriticalChanged(f"no complex {'eigenvalue' if self.kind == 'hopf' else 'multiplier'} is "
+                                      f"left beside the real ones: the critical pair (last {value:.5f}) reached "
+                                      "the real axis")
         if vector is not None and len(vector) == vectors.shape[0]:
             overlap = [abs(np.vdot(vector, vectors[:, k])) / max(np.linalg.norm(vectors[:, k]), 1e-300)
                        for k in candidates]
+            if max(overlap) < MIN_OVERLAP:
+                raise RelocationFailure(f"no computed mode is near the critical one (best overlap {max(overlap):.2f}): "
+                                        "raise -cont_nev")
             k = candidates[int(np.argmax(overlap))]
         else:
             k = candidates[int(np.argmin(np.abs(values[candidates] - value)))]
         c = complex(values[k])
-        if self.kind in ("branch point", "period doubling") and abs(c.imag) > REAL * max(1.0, abs(c)):
-            raise LeftRealAxis(f"the critical multiplier {c:.5f} left the real axis (it met another real "
-                               f"one: the curve of this {self.kind} ends near here)")
+        if not complex_pair and abs(c.imag) > REAL * max(1.0, abs(c)):
+            raise CriticalChanged(f"the critical multiplier {c:.5f} left the real axis (it met another real "
+                                  f"one: the curve of this {self.kind} ends near here)")
         v = vectors[:, k] / np.linalg.norm(vectors[:, k])
         g = c.real if branch.problem.kind == "steady" else CROSSING[self.kind](c)
         return g, c, v
@@ -170,9 +185,9 @@ def turn_vertex(points):
     cubic's extremum; NaN with three points)."""
     lam = np.array([p["lam"] for p in points])
     lam2 = np.array([p["lam2"] for p in points])
-    a, b, _ = np.polyfit(lam[-3:], lam2[-3:], 2)
-    x = -b / (2 * a)
-    vertex = (x, float(np.polyval(np.polyfit(lam[-3:], lam2[-3:], 2), x)))
+    parabola = np.polyfit(lam[-3:], lam2[-3:], 2)
+    x = -parabola[1] / (2 * parabola[0])
+    vertex = (x, float(np.polyval(parabola, x)))
     unknown = (float("nan"), float("nan"))
     if len(points) < 4:
         return (*vertex, unknown)
@@ -220,13 +235,13 @@ def follow_curve(curve, start, s, writer, say, stop=lambda: False, resumed=()):
         lo, hi = min(lo, s.bound), max(hi, s.bound)
     scales = np.array([s.scale, s.scale2])
     pts = [dict(p) for p in resumed]
-    ds, slope = s.ds, None
+    ds = s.ds
     if not pts:
         # the stored special point is a bisection bracket's midpoint: relocate it at its own lam2 first
         try:
             b, a, n = curve.relocate(0, start["lam2"], start["lam"], start, (start["critical"], start.get("vector")),
                                      None, s.tol, window=max(20 * s.tol, 0.05 * s.scale))
-        except (RelocationFailure, SolveFailure) as err:
+        except RELOCATION_FAILURES as err:
             return f"the start could not be relocated: {err}"
         point = record(curve, 0, start["lam2"], b, a, n, 0.0, writer)
         pts.append(point)
@@ -234,6 +249,9 @@ def follow_curve(curve, start, s, writer, say, stop=lambda: False, resumed=()):
     else:
         ds = next_ds(pts[-1]["ds"], pts[-1]["newton"], s) if len(pts) > 1 else s.ds
         say(f"  resuming at curve point {len(pts)} ({names[1]} = {pts[-1]['lam2']:.6g})")
+        ended = end_reached(curve, pts[-1], s, names, lo, hi) if len(pts) > 1 else None
+        if ended:                         # killed after its last point, before the file was complete
+            return ended
     while True:
         if stop():
             return STOPPED_REASON
@@ -241,7 +259,10 @@ def follow_curve(curve, start, s, writer, say, stop=lambda: False, resumed=()):
             return f"max points ({s.max_points})"
         last = pts[-1]
         if len(pts) == 1:
-            direction = first_direction(curve, last, s)
+            try:
+                direction = first_direction(curve, last, s)
+            except RELOCATION_FAILURES as err:
+                return f"no first step: {err}"
         else:
             d = (curve_coordinates(last) - curve_coordinates(pts[-2])) / scales
             direction = d / np.linalg.norm(d)
@@ -261,11 +282,9 @@ def follow_curve(curve, start, s, writer, say, stop=lambda: False, resumed=()):
                 if len(pts) > 1 and error > 0.5 * ds and ds > s.ds_min:
                     raise RelocationFailure(f"predictor error {error:.2e} > ds/2 = {ds / 2:.2e}")
                 break
-            except LeftRealAxis as err:
-                return str(err)
-            except (RelocationFailure, SolveFailure) as err:
+            except RELOCATION_FAILURES as err:
                 if ds / 2 < s.ds_min:
-                    end = real_axis(curve, pts, writer, say)
+                    end = real_axis(curve, pts, writer, say) if isinstance(err, CriticalChanged) else ""
                     return f"relocation failed at ds_min = {s.ds_min:g}: {err}" + end
                 ds /= 2
         point = record(curve, free, fixed_value, b, a, n, ds, writer)
@@ -279,12 +298,20 @@ def follow_curve(curve, start, s, writer, say, stop=lambda: False, resumed=()):
         if len(pts) >= 3 and (pts[-1]["lam2"] - pts[-2]["lam2"]) * (pts[-2]["lam2"] - pts[-3]["lam2"]) < 0:
             lam, lam2, err = turn_vertex(pts[-4:])
             add_codim2(writer, MEET[curve.kind], pts[-2], lam, lam2, err, say, names)
-        if curve.kind == "torus" and abs(np.angle(complex(point["critical_re"], point["critical_im"]))) < SMALL_ANGLE:
-            return "the critical pair is near the real axis" + real_axis(curve, pts, writer, say)
-        if point["lam2"] == s.end:
-            return f"reached {names[1]} = {s.end:g}"
-        if not lo <= point["lam2"] <= hi:
-            return f"left [{lo:g}, {hi:g}] in {names[1]}"
+        ended = end_reached(curve, point, s, names, lo, hi)
+        if ended:
+            return ended + (real_axis(curve, pts, writer, say) if ended.startswith("the critical pair") else "")
+
+
+def end_reached(curve, point, s, names, lo, hi):
+    """Why the curve ends at `point` (its last), or None."""
+    if curve.kind == "torus" and abs(np.angle(complex(point["critical_re"], point["critical_im"]))) < SMALL_ANGLE:
+        return "the critical pair is near the real axis"
+    if point["lam2"] == s.end:
+        return f"reached {names[1]} = {s.end:g}"
+    if not lo <= point["lam2"] <= hi:
+        return f"left [{lo:g}, {hi:g}] in {names[1]}"
+    return None
 
 
 def first_direction(curve, point, s):
@@ -300,14 +327,18 @@ def first_direction(curve, point, s):
 
 
 def real_axis(curve, pts, writer, say):
-    """At the end of a Hopf or torus curve whose pair was approaching the real axis: its extrapolated
-    meeting point, stored; returns the text for the end reason."""
-    if curve.kind not in REAL_AXIS or len(pts) < 2:
+    """At the end of a Hopf or torus curve whose pair was approaching the real axis (its measure
+    falling, below a fifth of the curve's first point's, and the extrapolated point no farther in lam2
+    than the curve has come): the extrapolated meeting point, stored; returns the text for the end
+    reason."""
+    if curve.kind not in REAL_AXIS or len(pts) < 3:
         return ""
-    m = [real_axis_measure(curve.kind, p["critical_re"] + 1j * p["critical_im"]) for p in pts[-3:]]
-    if not m[-1] < m[-2]:
+    measure = [real_axis_measure(curve.kind, p["critical_re"] + 1j * p["critical_im"]) for p in pts]
+    if not (measure[-1] < measure[-2] and measure[-1] < 0.2 * measure[0]):
         return ""
     lam, lam2, err = real_axis_end(curve.kind, pts[-3:])
+    if abs(lam2 - pts[-1]["lam2"]) > abs(pts[-1]["lam2"] - pts[0]["lam2"]):
+        return ""
     add_codim2(writer, REAL_AXIS[curve.kind], pts[-1], lam, lam2, err, say, curve.names)
     return f"; {REAL_AXIS[curve.kind]} extrapolated at {curve.names[1]} = {lam2:.6g}"
 
