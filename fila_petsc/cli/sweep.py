@@ -317,15 +317,15 @@ def run(plist, v, options_text, world):
     labels = {}
     for r in rows:
         labels[r["label"]] = labels.get(r["label"], 0) + 1
-    summary = {"command": "sweep", "points": len(plist), "points_with_refinement": len(points), "finished": len(rows),
-               "computed_this_run": computed,
+    summary = {"command": "sweep", "points": len(plist), "finished": len(rows), "computed_this_run": computed,
                "unsettled": int(sum(not r["settled"] for r in rows)), "labels": labels, "ranks": size,
                "wall_s": wall, "simulated_tau_this_run": total_sim,
                "throughput_tau_per_core_s": total_sim / (wall * size) if wall > 0 else None,
                "complete": complete, "versions": versions(),
                "units": {"wall_s": "s", "simulated_tau_this_run": "tau", "throughput_tau_per_core_s": "tau/(core s)"}}
     if lattice.depth:
-        summary.update({"refine_levels": lattice.depth, "refined_points_per_level": per_level,
+        summary.update({"points_with_refinement": len(points), "refine_levels": lattice.depth,
+                        "refined_points_per_level": per_level,
                         "uniform_points_at_finest_spacing": refine.uniform_count(lattice.shape, lattice.depth)})
     if v["summary"]:
         with open(v["summary"], "w") as fh:
