@@ -50,18 +50,14 @@ MAX_SECANT = 10                     # trial states per relocation
 
 
 class RelocationFailure(RuntimeError):
-    pass
+    """A relocation that did not converge, or whose critical value changed its kind (a real multiplier
+    left the real axis, a complex pair reached it): retried at smaller steps; at ds_min it ends the curve."""
 
 
 # what ends one relocation: no convergence, a state that cannot be solved, a trial outside the model's
 # range (a wild secant step), a time-T map that fails
 RELOCATION_FAILURES = (RelocationFailure, SolveFailure, ParameterError, ArithmeticError)
 
-
-class CriticalChanged(RelocationFailure):
-    """The critical value changed its kind: a branch point's or period doubling's real multiplier left
-    the real axis with another, or a Hopf or torus pair reached it. Retried at smaller steps like any
-    failed relocation; at ds_min it ends the curve."""
 
 
 @dataclass(frozen=True)
@@ -113,7 +109,7 @@ class Curve:
             candidates = candidates[values[candidates].imag * np.sign(value.imag or 1.0) >
                                     REAL * np.maximum(1.0, np.abs(values[candidates]))]
             if not len(candidates):
-                raise CriticalChanged(f"no complex {'eigenvalue' if self.kind == 'hopf' else 'multiplier'} is "
+                raise RelocationFailure(f"no complex {'eigenvalue' if self.kind == 'hopf' else 'multiplier'} is "
                                       f"left beside the real ones: the critical pair (last {value:.5f}) reached "
                                       "the real axis")
         if vector is not None and len(vector) == vectors.shape[0]:
@@ -127,7 +123,7 @@ class Curve:
             k = candidates[int(np.argmin(np.abs(values[candidates] - value)))]
         c = complex(values[k])
         if not complex_pair and abs(c.imag) > REAL * max(1.0, abs(c)):
-            raise CriticalChanged(f"the critical multiplier {c:.5f} left the real axis (it met another real "
+            raise RelocationFailure(f"the critical multiplier {c:.5f} left the real axis (it met another real "
                                   f"one: the curve of this {self.kind} ends near here)")
         v = vectors[:, k] / np.linalg.norm(vectors[:, k])
         g = c.real if branch.problem.kind == "steady" else CROSSING[self.kind](c)
@@ -284,8 +280,8 @@ def follow_curve(curve, start, s, writer, say, stop=lambda: False, resumed=()):
                 break
             except RELOCATION_FAILURES as err:
                 if ds / 2 < s.ds_min:
-                    end = real_axis(curve, pts, writer, say) if isinstance(err, CriticalChanged) else ""
-                    return f"relocation failed at ds_min = {s.ds_min:g}: {err}" + end
+                    # a Hopf or torus curve that fails where its pair was closing on the real axis ends there
+                    return f"relocation failed at ds_min = {s.ds_min:g}: {err}" + real_axis(curve, pts, writer, say)
                 ds /= 2
         point = record(curve, free, fixed_value, b, a, n, ds, writer)
         pts.append(point)
