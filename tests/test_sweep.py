@@ -115,6 +115,13 @@ def test_sweep_refine_brackets_the_hopf_point_and_a_deeper_rerun_adds_only_new_p
     steady, whirl = data["f"][data["label"] == "steady"].max(), data["f"][data["label"] == "whirling"].min()
     assert (steady, whirl) == (35, 37.5) and steady < 35.275 < whirl
     assert os.path.exists(str(out) + ".points/r3_7.h5")             # its own level's index: stable under deeper runs
+    # reclassified so that whirling reads as steady (it spreads 0.59 L): no cell is mixed, and the map
+    # holds the grid alone, complete, with nothing computed
+    res = run_fila("sweep", "-fil_f", "20,40", *FAST, "-sweep_refine", 3, "-o", out, "-summary", tmp_path / "r.json",
+                   "-sweep_reclassify", "-classify_steady_spread", 1.0, check=0)
+    data, attrs = read_map(out)
+    summary = json.load(open(tmp_path / "r.json"))
+    assert list(data["f"]) == [20, 40] and attrs["complete"] and summary["computed_this_run"] == 0, res.stdout
 
 
 def test_sweep_refine_bad_input(tmp_path):
