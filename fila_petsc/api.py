@@ -120,8 +120,8 @@ def open(path):
 
 def run(command, options=(), output=None):
     """Run the solver command `fila COMMAND` (steady, spectrum, orbit, continue, ivp, sweep, bisect) in this
-    process and return its result file opened (a list of them for several branches of `continue`; None
-    when it wrote none, as for -help).
+    process and return its result file opened (a list of them for several branches or curves of
+    `continue`; None when it wrote none, as for -help).
 
     options: {"fil_f": 40, "quiet": True, "fil_kappa0": [0, 0.5], "options_file": "x.opts"} (names as on
         the command line without the '-'; True is a bare flag, a list a swept v1,v2,...) or the command
@@ -140,7 +140,7 @@ def run(command, options=(), output=None):
         if os.path.exists(out):
             return open(out)
         stem = str(out)[:-3] if str(out).endswith(".h5") else str(out)
-        return [open(p) for p in sorted(glob.glob(stem + "_k[0-9][0-9][0-9].h5"))] or None
+        return [open(p) for p in sorted(glob.glob(stem + "_[ks][0-9][0-9][0-9].h5"))] or None
 
 
 def _argv(options):
@@ -150,8 +150,9 @@ def _argv(options):
             name = "-" + name.lstrip("-")
             if value is True:
                 argv.append(name)
-            elif isinstance(value, (list, tuple, np.ndarray)):
-                argv += [name, ",".join(repr(float(v)) for v in value)]
+            elif isinstance(value, (list, tuple, np.ndarray)):      # integers stay integers (-cont_special 0,1)
+                argv += [name, ",".join(str(int(v)) if isinstance(v, (int, np.integer)) else repr(float(v))
+                                        for v in value)]
             else:
                 argv += [name, "false" if value is False else str(value)]
         return argv

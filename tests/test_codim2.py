@@ -179,3 +179,20 @@ def test_two_curves_on_two_ranks_and_a_killed_curve_resumed(tmp_path):
     for p, q in zip(a, b):
         assert (p["lam"], p["lam2"]) == (q["lam"], q["lam2"])
         np.testing.assert_array_equal(p["q"], q["q"])
+
+
+def test_curves_from_python(tmp_path):
+    """fila_petsc.run with a list -cont_special: one curve each, opened (indices passed as integers)."""
+    import fila_petsc
+    steady = tmp_path / "steady.h5"
+    run_fila("continue", "-fil_kappa0", K2, "-fil_f", 20, "-cont_end", 40, "-cont_nev", 8, "-o", steady, "-quiet",
+             check=0)
+    curves = fila_petsc.run("continue", {"fil_kappa0": K2, "fil_f": 20, "cont_nev": 8, "cont_init_file": str(steady),
+                                         "cont_special": [0, 1], "cont_codim2": "kappa0", "cont_end": 1.62,
+                                         "cont_ds": 0.05, "quiet": True}, output=str(tmp_path / "c.h5"))
+    assert len(curves) == 2 and all(c.kind == "branch" and c.param == "f" for c in curves)
+    assert [json.loads(c.attrs["meta"])["special"] for c in curves] == [0, 1]
+    for c, f0 in zip(curves, (27.98, 35.29)):
+        lam2 = np.asarray(c.measures["lam2"])
+        assert lam2[0] == K2 and lam2[-1] == 1.62 and abs(c.measures["lam"][0] - f0) < 0.01
+        assert np.all(np.asarray(c.measures["critical_im"]) > 10)       # Hopf points all along
