@@ -131,3 +131,18 @@ def test_sweep_refine_bad_input(tmp_path):
     assert res.returncode == 2 and "strictly increasing or decreasing" in res.stderr
     res = run_fila("sweep", "-fil_f", "20,40", "-sweep_refine", 11, "-o", tmp_path / "x.h5")
     assert res.returncode == 2 and "-sweep_refine 11 is out of range: allowed [0, 10]" in res.stderr
+
+
+def test_a_fading_asymmetry_does_not_settle_as_p2():
+    """Two P2 windows whose mirror errors differ (0.21, then 0.118: the asymmetry of the start decaying
+    along P1's weakly damped mode, as at (pi/32, 1, 250)) do not settle; the same error twice does; P1
+    windows at the symmetry's floor settle."""
+    from fila_petsc.attractors.classify import Classification
+    from fila_petsc.attractors.settle import SettleSettings, agree
+    s = SettleSettings()
+
+    def window(label, mirror):
+        return Classification(label, 0.8, [0.0514], {"spread": 1.0, "mirror_error": mirror})
+    assert not agree(window("P2", 0.21), window("P2", 0.118), s)
+    assert agree(window("P2", 0.118), window("P2", 0.121), s)
+    assert agree(window("P1", 0.0049), window("P1", 0.0047), s)

@@ -2,8 +2,10 @@
 
 Settled (documented in docs/attractors.md): from t_min on, every `check` tau the last `window` tau of
 the tip path are classified; the run stops when two consecutive windows get the same label with
-confidence >= min_confidence and agree: the same period to `period_tol` (relative) and the same tip
-spread to `spread_tol` (relative; for a steady state, the later spread no larger). "other" never settles.
+confidence >= min_confidence and agree: the same period to `period_tol` (relative), the same tip
+spread to `spread_tol` (relative; for a steady state, the later spread no larger), and for P1 and P2,
+which the mirror symmetry tells apart, the same mirror error to `mirror_tol` (of the spread): an
+asymmetry still fading along a weakly damped mode is not yet a P2. "other" never settles.
 At t_max the last classification is kept and the point is marked unsettled. The first `start_time` tau
 (which hold the perturbation) are integrated with a step `start_factor` times smaller: a state far from
 equilibrium at large f is stiff for a moment.
@@ -28,6 +30,7 @@ class SettleSettings:
     min_confidence: float = 0.5
     period_tol: float = 0.01
     spread_tol: float = 0.02
+    mirror_tol: float = 0.01        # of the spread: P1 and P2 windows' mirror errors agree to it
     tol: float = 1e-10             # Broyden tolerance per step
     maxit: int = 50
     start_time: float = 0.05        # tau integrated first with the step dt * start_factor
@@ -43,6 +46,8 @@ def agree(a, b, s):
     if a.label == "steady":
         return sb <= sa * (1 + s.spread_tol)
     if abs(sb - sa) > s.spread_tol * max(sa, sb):
+        return False
+    if a.label in ("P1", "P2") and abs(a.features["mirror_error"] - b.features["mirror_error"]) > s.mirror_tol:
         return False
     return all(abs(pa - pb) <= s.period_tol * max(pa, pb) for pa, pb in zip(a.periods, b.periods))
 
