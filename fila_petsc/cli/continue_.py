@@ -18,7 +18,7 @@ import numpy as np
 from mpi4py import MPI
 
 from ..continuation.arclength import Start
-from ..continuation.branch import STOPPED_REASON, BranchSettings, run_branch
+from ..continuation.branch import STOPPED_REASON, BranchSettings, run_branch, stored_bifurcation
 from ..continuation.branches import PeriodicBranch, SteadyBranch
 from ..continuation.codim2 import CODIM2_KEYS, FOLLOWED, Curve, CurveSettings, follow_curve
 from ..continuation.switching import BranchSwitchError, branch_switch, hopf_orbit
@@ -28,7 +28,6 @@ from ..io.identity import IdentityMismatch, check, fingerprint, solver_options
 from ..io.xdmf import write_xdmf
 from ..petsc_env import petsc
 from ..model.geometry import onto_plane
-from ..spectra.floquet import split_trivial
 from ..problems.periodic import PeriodicProblem, segments_for
 from ..problems.steady import PARAMS, SteadyProblem
 from ..solvers.accuracy import Accuracy
@@ -497,24 +496,6 @@ def run_one(p, v, path, options_text, say, stop, identity, claim, group=MPI.COMM
     return 0
 
 
-def critical_value(meta, special, pts):
-    """The eigenvalue (steady) or non-trivial multiplier (periodic) that crossed at a stored special
-    point: nearest the imaginary axis (steady), the unit circle with Im > 0 (torus), +1 (branch point)
-    or -1 (period doubling)."""
-    values = np.asarray(special["eigenvalues"])
-    if meta["branch"] == "steady":
-        pick = values[values.imag >= 0] if special["type"] == "hopf" else values[np.abs(values.imag) <= 1e-8]
-        pick = pick if len(pick) else values
-        return complex(pick[np.argmin(np.abs(pick.real))])
-    i = min(int(special["after_point"]), len(pts) - 1)
-    values = split_trivial(values, int(pts[i].get("n_trivial", 1)), special.get("trivial_multipliers"))[1]
-    target = {"torus": None, "branch point": 1.0, "period doubling": -1.0}[special["type"]]
-    if target is None:
-        upper = values[values.imag > 0]
-        return complex(upper[np.argmin(np.abs(np.abs(upper) - 1))])
-    return complex(values[np.argmin(np.abs(values - target))])
-
-
 def run_curve(p, v, k, path, options_text, say, stop, identity, claim):
     """The curve of special point k of the branch file -cont_init_file in (-cont_param, -cont_codim2)
     into `path` (continuation/codim2.py); returns 1 if it could not start."""
@@ -523,7 +504,8 @@ def run_curve(p, v, k, path, options_text, say, stop, identity, claim):
     param, param2 = v["cont_param"], v["cont_codim2"]
     T = None if np.isnan(sp["T"]) else float(sp["T"])
     start = {"q": sp["q"], "T": T, "lam": float(sp["lam"]), "lam2": float(getattr(p, param2)),
-             "critical": critical_value(meta, sp, pts), "vector": np.asarray(sp["vector"])}
+             "critical": complex(sp["eigenvalues"][stored_bifurcation(meta, pts, sp, sp["type"] == "fold")[1]]),
+             "vector": np.asarray(sp["vector"])}
     if "stations" in sp:
         start["stations"] = sp["stations"]
     planar = (v["cont_branch"] == "periodic" and v["orbit_planar"] == "auto" and not p.planar

@@ -224,9 +224,16 @@ def reclassify(meta, pts, special):
     lam = [p["lam"] for p in pts[max(i - 2, 0):i + 2]]
     turned_back = (any(reverses(*abc) for abc in zip(lam, lam[1:], lam[2:]))
                    or beyond_step(pts[i - 1]["lam"], pts[i]["lam"], special["lam_bracket"]))
+    return stored_bifurcation(meta, pts, special, turned_back)[0]
+
+
+def stored_bifurcation(meta, pts, special, turned_back):
+    """(type, index of the eigenvalue or non-trivial multiplier that crossed) of a stored special point
+    of a branch file (read_branch), by the rules a run types them with."""
+    i = min(int(special["after_point"]), len(pts) - 1)
     change = int(special["n_after"]) - int(special["n_before"])
     values = special["eigenvalues"]
     if meta["branch"] == "steady":
-        return steady_bifurcation(values, turned_back, change)[0]
+        return steady_bifurcation(values, turned_back, change)
     nontrivial = split_trivial(values, int(pts[i].get("n_trivial", 1)), special.get("trivial_multipliers"))[1]
-    return periodic_bifurcation(values, nontrivial, turned_back, change)[0]
+    return periodic_bifurcation(values, nontrivial, turned_back, change)
