@@ -354,18 +354,7 @@ def plot_phase(path, out):
     ykey = others[0] if others else ("kappa0" if np.ptp(data["kappa0"]) > 0 else "beta")
     units = {"kappa0": "kappa0 [rad]", "beta": "beta", "f": "f [K_B/L^2]"}
     fig, ax = plt.subplots(figsize=(8, 4.8))
-    size = 60 * 0.45 ** data["level"]          # the points -sweep_refine added, smaller at each level
-    for label, colour in STATE_COLOURS.items():
-        sel = data["label"] == label
-        if not sel.any():
-            continue
-        settled = sel & (data["settled"] > 0)
-        ax.scatter(data["f"][settled], data[ykey][settled], s=size[settled], c=colour, marker="s",
-                   label=f"{label} ({sel.sum()})")
-        loose = sel & (data["settled"] == 0)
-        if loose.any():
-            ax.scatter(data["f"][loose], data[ykey][loose], s=size[loose], facecolors="none", edgecolors=colour,
-                       marker="s")
+    draw_map(ax, data, "f", ykey)
     ax.set_xlabel(units["f"])
     ax.set_ylabel(units.get(ykey, ykey))
     ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.0, 0.5))
@@ -397,12 +386,7 @@ def plot_curve(paths, out):
     other = meta["param2"] if meta["param"] == across else meta["param"]
     units = {"kappa0": "kappa0 [rad]", "beta": "beta", "f": "f [K_B/L^2]"}
     for path in maps:
-        data, _ = read_map(path)
-        for label, colour in STATE_COLOURS.items():
-            sel = data["label"] == label
-            if sel.any():
-                ax.scatter(data[across][sel], data[other][sel], s=40 * 0.45 ** data["level"][sel], c=colour,
-                           marker="s", alpha=0.35, label=label, linewidths=0)
+        draw_map(ax, read_map(path)[0], across, other, size=40.0, alpha=0.35)
     for c, (path, name) in enumerate(curves):
         meta, _, pts, special = read_branch(path)
         xy = {meta["param"]: np.array([p["lam"] for p in pts]), meta["param2"]: np.array([p["lam2"] for p in pts])}
@@ -418,6 +402,23 @@ def plot_curve(paths, out):
     ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.0, 0.5))
     ax.set_title("special points followed in two parameters (fila continue -cont_codim2)", fontsize=9)
     return _save(plt, fig, out)
+
+
+def draw_map(ax, data, xkey, ykey, size=60.0, alpha=1.0):
+    """The points of a phase map (read_map) in (xkey, ykey), one colour per state, hollow where
+    unsettled, those -sweep_refine added smaller at each level."""
+    sizes = size * 0.45 ** data["level"]
+    for label, colour in STATE_COLOURS.items():
+        sel = data["label"] == label
+        if not sel.any():
+            continue
+        settled = sel & (data["settled"] > 0)
+        ax.scatter(data[xkey][settled], data[ykey][settled], s=sizes[settled], c=colour, marker="s", alpha=alpha,
+                   linewidths=0, label=f"{label} ({sel.sum()})")
+        loose = sel & (data["settled"] == 0)
+        if loose.any():
+            ax.scatter(data[xkey][loose], data[ykey][loose], s=sizes[loose], facecolors="none", edgecolors=colour,
+                       marker="s", alpha=alpha)
 
 
 def plot_shapes(path, out):
