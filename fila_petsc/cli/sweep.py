@@ -181,6 +181,8 @@ class Lattice:
         self.axes = [i for i, k in enumerate(lists) if len(v[k]) > 1]
         self.keys = [lists[i] for i in self.axes]
         self.shape = [self.shape_all[i] for i in self.axes]
+        # the model options of one point: the one-value lists as their value
+        self.fixed = {**v, **{k: v[k][0] for k in lists if len(v[k]) == 1}}
 
     def coarse(self, plist, paths):
         out = []
@@ -195,8 +197,7 @@ class Lattice:
         own = [c >> (self.depth - level) for c in coords]
         stem = f"r{level}_" + "_".join(map(str, own))
         values = {k: refine.axis_value(self.v[k], c, self.depth) for k, c in zip(self.keys, coords)}
-        single = {k: x[0] for k, x in self.v.items() if k.startswith("fil_") and isinstance(x, list) and len(x) == 1}
-        p = model_params({**self.v, **single, **values})
+        p = model_params({**self.fixed, **values})
         return Point(p, os.path.join(self.folder, stem + ".h5"), fingerprint(p, self.v), coords, level, stem)
 
 
