@@ -1,12 +1,12 @@
-/* Compiled hot path of fila_petsc: grand mobility, constrained right-hand side, one geometric BDF2
- * step solved by Broyden's method, and the step's linearisation with the tangent of a recorded flow
+/* Compiled hot path of fila_petsc: grand mobility, constrained right-hand side, one step of a
+ * fixed-step geometric BDF formula (any order: its history comes in precomputed) solved by Broyden's method, and the step's linearisation with the tangent of a recorded flow
  * (integrate/tangent.py).
  *
  * The same as the NumPy references, which the tests check them against to round-off: the mobility
  * (model/mobility_ref.py), the tangents, centres, loads and constrained velocities
- * (model/filament_ref.py), the step's residual and Broyden's iteration (integrate/bdf2_ref.py).
+ * (model/filament_ref.py), the step's residual and Broyden's iteration (integrate/bdf_ref.py).
  * Different: the approximate Jacobian Broyden starts from. Both are forward differences of the
- * residual with steps 1e-7 (1 + |z_j|), but bdf2_ref's takes the free-space self mobility ("local",
+ * residual with steps 1e-7 (1 + |z_j|), but bdf_ref's takes the free-space self mobility ("local",
  * the paper's choice) in place of the model's, while approximate_jacobian here evaluates the model's
  * mobility once, at the positions of the starting guess, and holds it fixed (far fewer iterations,
  * docs/model.md). So the two are the same function (up to the rounding of the differences) for
@@ -15,7 +15,7 @@
  * Arrays cross the Python boundary through the buffer protocol as C-contiguous float64, so the
  * build needs Python's headers only (no NumPy headers: Debian's NumPy 1.24 stays untouched).
  * Parameters cross by name, never by position: a FilamentParams is read once per Filament into a
- * capsule (params), and a step's data from a StepProblem (integrate/bdf2.py) at each call.
+ * capsule (params), and a step's data from a StepProblem (integrate/bdf.py) at each call.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -479,13 +479,16 @@ static int velocities(const fil_t *F, const double *q, const double *extra, doub
     return 0;
 }
 
-/* ---------------------------------------------------------------- BDF2 step */
+/* ---------------------------------------------------------------- BDF step */
 
-/* What one step's residual depends on besides its unknowns (a StepProblem of integrate/bdf2.py). */
+/* What one step's residual depends on besides its unknowns (a StepProblem of integrate/bdf.py): the
+ * orientations q^n the increments are taken about, the history of the fixed-step BDF formula
+ * y^{n+1} = sum_j a_j y^{n+1-j} + b dt f^{n+1} (Htr: sum_j a_j Y^{n+1-j}, N x 3; Hrot: the rotational
+ * part in the chart about q^n, nu), b and dt. */
 typedef struct {
     const fil_t *F;
-    const double *qn, *un, *Yn, *Ynm1, *extra_force;   /* extra_force may be NULL */
-    double dt, a1, a2, b, g;                           /* the scheme's coefficients */
+    const double *qn, *Htr, *Hrot, *extra_force;   /* extra_force may be NULL */
+    double dt, b;
 } step_t;
 
 /* New orientations from increments u (nu) about q^n. */
@@ -512,18 +515,18 @@ static void residual_from_velocities(const step_t *S, const double *u, const dou
     for (int i = 0; i < F->N; i++)
         for (int k = 0; k < nt; k++) {
             int d = F->tdim[k];
-            R[i*ns + k] = Y[3*i+d] - S->a1*S->Yn[3*i+d] - S->a2*S->Ynm1[3*i+d] - bdt*U[i*ns + k];
+            R[i*ns + k] = Y[3*i+d] - S->Htr[3*i+d] - bdt*U[i*ns + k];
         }
     for (int k = 0; k < nr; k++) R[nt + k] = bdt*U[nt + k];
     for (int i = 1; i < F->N; i++) {
         if (F->planar) {
-            R[i*ns + 2] = u[i-1] - S->g*S->un[i-1] - bdt*U[i*ns + 2];
+            R[i*ns + 2] = u[i-1] - S->Hrot[i-1] - bdt*U[i*ns + 2];
         } else {
             const double *ui = u + 3*(i-1);
             double di[3];
             dexpinv(ui, U + i*ns + 3, di);
             for (int k = 0; k < 3; k++)
-                R[i*ns + 3 + k] = ui[k] - S->g*S->un[3*(i-1)+k] - bdt*di[k];
+                R[i*ns + 3 + k] = ui[k] - S->Hrot[3*(i-1)+k] - bdt*di[k];
         }
     }
 }
@@ -593,7 +596,7 @@ static void lu_solve(int n, const double *A, const int *piv, double *b)
 }
 
 /* Approximate Jacobian at z0: forward differences of the residual with the mobility frozen at the
- * positions of z0 (not bdf2_ref's, see the top of this file). A perturbation changes the loads of a
+ * positions of z0 (not bdf_ref's, see the top of this file). A perturbation changes the loads of a
  * few segments only, so each column costs O(N) plus one sparse mobility product. J is returned
  * LU-factored. */
 static int approximate_jacobian(const step_t *S, const double *z0, double *J, int *piv)
@@ -644,7 +647,7 @@ static int approximate_jacobian(const step_t *S, const double *z0, double *J, in
     return err ? -1 : 0;
 }
 
-/* Good Broyden, full steps, Kelley's recursion (bdf2_ref.broyden). z in: guess, out: solution. */
+/* Good Broyden, full steps, Kelley's recursion (bdf_ref.broyden). z in: guess, out: solution. */
 static int broyden(const step_t *S, double *z, const double *J, const int *piv, double tol, int maxit,
                    int *iters, double *rnorm)
 {
@@ -928,80 +931,95 @@ static int step_linearise(const step_t *S, const double *z, double *Jz, int *piv
     return err ? -1 : 0;
 }
 
-/* A linearised step, as flow_tangent reads it: the inputs' orientations, the solution, the scheme's
- * coefficients and step_linearise's factors. */
-typedef struct { const double *qn, *z, *coeffs, *Jz, *Jq; const int *piv; } linear_step_t;
+enum { BDF_MAX = 6 };   /* the highest order of a linearised step's BDF formula */
 
-/* One tangent step: the new (dw, du, dY) from the old ones (dYprev the step before's dY) along ddt:
- * dz = -R_z^-1 (R_q dtheta + R_dt ddt + explicit terms), dtheta_i = R(qexp(u_i)) dw_i the lab rotation of
- * q^{n+1}_i that turning q^n_i by dw_i causes; the new orientations turn by dexp_u(du') + dtheta. */
-static void tangent_step(const fil_t *F, const linear_step_t *L, const double *dw,
-                         const double *du, const double *dY, const double *dYprev, double ddt,
-                         double *dw_out, double *du_out, double *scratch)
+/* A linearised step, as flow_tangent reads it: the inputs' orientations q^n, the solution z, the BDF
+ * formula's order k and coefficients a_0..a_{k-1} (a_j multiplies the set j steps back, 0 being q^n), the
+ * chart offsets W_j = q^{n-j} (-) q^n (j = 1..k-1, nu each, row j - 1) its rotational history was made of,
+ * and step_linearise's factors. */
+typedef struct { const double *qn, *z, *a, *W, *Jz, *Jq; const int *piv; int order; } linear_step_t;
+
+/* One tangent step: the lab rotations dw_out (N x 3) of q^{n+1} from those of the sets the step's history
+ * holds, dw[j] and their centres' dY[j] (j steps back), and a change ddt of the step:
+ * dz = -R_z^-1 (R_q dtheta + R_dt ddt - dHtr - dHrot), dtheta_i = R(qexp(u_i)) dw[0]_i the lab rotation of
+ * q^{n+1}_i that turning q^n_i causes, dHtr = sum_j a_j dY[j], and dHrot = sum_j a_j dW_j with
+ * dW_j = dexpinv_{W_j}(dw[j] - R(W_j) dw[0]) (qexp(W_j + dW_j) = qexp(dw[j]) qexp(W_j) qexp(-dw[0])).
+ * The new orientations turn by dexp_u(du) + dtheta. */
+static void tangent_step(const fil_t *F, const linear_step_t *L, double *const *dw, double *const *dY,
+                         double ddt, double *dw_out, double *scratch)
 {
     int N = F->N, n = F->n, nl = F->nlam, nu = F->nu, ns = F->nseg, nt = F->ntr, nr = F->nrot, ldq = nu + 1;
-    double a1 = L->coeffs[0], a2 = L->coeffs[1], g = L->coeffs[3];
     double *dth = scratch, *rhs = dth + nu;
     const double *u = L->z + nl;
-    memset(dw_out, 0, 3*sizeof(double));
     for (int i = 1; i < N; i++) {
-        double uu[3] = {0, 0, 0}, ex[4], R[9], t[3];
-        if (F->planar) { dth[i-1] = dw[3*i + 1]; continue; }
-        memcpy(uu, u + 3*(i-1), sizeof uu);
-        qexp(uu, ex); rotmat(ex, R);
-        const double *wi = dw + 3*i;
-        for (int k = 0; k < 3; k++) t[k] = R[3*k]*wi[0] + R[3*k+1]*wi[1] + R[3*k+2]*wi[2];
-        memcpy(dth + 3*(i-1), t, sizeof t);
+        double ex[4], R[9];
+        const double *wi = dw[0] + 3*i;
+        if (F->planar) { dth[i-1] = wi[1]; continue; }
+        qexp(u + 3*(i-1), ex); rotmat(ex, R);
+        for (int k = 0; k < 3; k++) dth[3*(i-1) + k] = R[3*k]*wi[0] + R[3*k+1]*wi[1] + R[3*k+2]*wi[2];
     }
     for (int m = 0; m < n; m++) {
         const double *jr = L->Jq + (size_t)m*ldq;
         rhs[m] = -(jr[nu]*ddt + dot(nu, jr, dth));
     }
-    for (int i = 0; i < N; i++)
-        for (int k = 0; k < nt; k++) {
-            int d = F->tdim[k];
-            rhs[i*ns + k] += a1*dY[3*i + d] + a2*dYprev[3*i + d];
+    for (int j = 0; j < L->order; j++)
+        for (int i = 0; i < N; i++)
+            for (int k = 0; k < nt; k++) rhs[i*ns + k] += L->a[j]*dY[j][3*i + F->tdim[k]];
+    for (int j = 1; j < L->order; j++) {
+        const double *W = L->W + (size_t)(j-1)*nu;
+        for (int i = 1; i < N; i++) {
+            const double *w0 = dw[0] + 3*i, *wj = dw[j] + 3*i;
+            if (F->planar) { rhs[i*ns + 2] += L->a[j]*(wj[1] - w0[1]); continue; }
+            double ex[4], R[9], v[3], d[3];
+            qexp(W + 3*(i-1), ex); rotmat(ex, R);
+            for (int k = 0; k < 3; k++) v[k] = wj[k] - (R[3*k]*w0[0] + R[3*k+1]*w0[1] + R[3*k+2]*w0[2]);
+            dexpinv(W + 3*(i-1), v, d);
+            for (int k = 0; k < nr; k++) rhs[i*ns + 3 + k] += L->a[j]*d[k];
         }
-    for (int i = 1; i < N; i++)
-        for (int k = 0; k < nr; k++) rhs[i*ns + (F->planar ? 2 : 3 + k)] += g*du[(i-1)*nr + k];
+    }
     lu_solve(n, L->Jz, L->piv, rhs);
-    memcpy(du_out, rhs + nl, nu*sizeof(double));
+    const double *du = rhs + nl;
+    memset(dw_out, 0, 3*sizeof(double));
     for (int i = 1; i < N; i++) {
-        if (F->planar) { dw_out[3*i] = dw_out[3*i + 2] = 0; dw_out[3*i + 1] = du_out[i-1] + dth[i-1]; continue; }
+        if (F->planar) { dw_out[3*i] = dw_out[3*i + 2] = 0; dw_out[3*i + 1] = du[i-1] + dth[i-1]; continue; }
         double a[3];
-        dexp(u + 3*(i-1), du_out + 3*(i-1), a);
+        dexp(u + 3*(i-1), du + 3*(i-1), a);
         for (int k = 0; k < 3; k++) dw_out[3*i + k] = a[k] + dth[3*(i-1) + k];
     }
 }
 
 /* The tangent of a recorded flow of `steps` linearised steps: lab rotations dw_out (N x 3) of its end along
- * lab rotations dw0 of its start (row 0, the clamped base, ignored) and a change ddt of every step.
- * Returns 0, 1 if the tangent is not finite, -2 out of memory. */
-static int flow_tangent(const fil_t *F, int steps, const linear_step_t *L, const double *dw0, double ddt,
-                        double *dw_out)
+ * lab rotations dw0 (sets x N x 3, the most recent first) of the sets the first step's history holds
+ * (sets = its order; rows 0, the clamped base, ignored) and a change ddt of every step. Returns 0, 1 if
+ * the tangent is not finite, -2 out of memory. */
+static int flow_tangent(const fil_t *F, int steps, const linear_step_t *L, int sets, const double *dw0,
+                        double ddt, double *dw_out)
 {
     int N = F->N, nu = F->nu, n = F->n;
-    double *mem = malloc((15*(size_t)N + 3*(size_t)nu + n + 4*(size_t)N)*sizeof(double));
+    double *mem = malloc((6*(size_t)BDF_MAX*N + 6*(size_t)N + nu + n + 4*(size_t)N)*sizeof(double));
     if (!mem) return -2;
-    double *dw = mem, *dwn = dw + 3*N, *dY = dwn + 3*N, *dYp = dY + 3*N, *dYn = dYp + 3*N, *du = dYn + 3*N,
-           *dun = du + nu, *scratch = dun + nu, *q = scratch + nu + n;
-    memcpy(dw, dw0, 3*N*sizeof(double));
-    memset(dw, 0, 3*sizeof(double));
-    memset(du, 0, nu*sizeof(double));
-    arm_tangent(F, L[0].qn, dw, dY);
-    memcpy(dYp, dY, 3*N*sizeof(double));
+    double *dw[BDF_MAX + 1], *dY[BDF_MAX + 1], *q = mem + 6*(size_t)(BDF_MAX + 1)*N, *scratch = q + 4*N;
+    for (int j = 0; j <= BDF_MAX; j++) { dw[j] = mem + 6*(size_t)j*N; dY[j] = dw[j] + 3*N; }
+    for (int j = 0; j < sets; j++) {            /* the start's sets, their orientations from the chart */
+        step_t S = {F, L[0].qn};
+        memcpy(dw[j], dw0 + 3*(size_t)j*N, 3*N*sizeof(double));
+        memset(dw[j], 0, 3*sizeof(double));
+        if (j == 0) memcpy(q, L[0].qn, 4*N*sizeof(double));
+        else apply_increments(&S, L[0].W + (size_t)(j-1)*nu, q);
+        arm_tangent(F, q, dw[j], dY[j]);
+    }
     for (int s = 0; s < steps; s++) {
         step_t S = {F, L[s].qn};
-        tangent_step(F, L + s, dw, du, dY, dYp, ddt, dwn, dun, scratch);
+        double *nw = dw[BDF_MAX], *nY = dY[BDF_MAX];
+        tangent_step(F, L + s, dw, dY, ddt, nw, scratch);
         apply_increments(&S, L[s].z + F->nlam, q);
-        double *tmp = dYp; dYp = dY; dY = tmp;
-        arm_tangent(F, q, dwn, dY);
-        tmp = dw; dw = dwn; dwn = tmp;
-        tmp = du; du = dun; dun = tmp;
+        arm_tangent(F, q, nw, nY);
+        for (int j = BDF_MAX; j > 0; j--) { dw[j] = dw[j-1]; dY[j] = dY[j-1]; }
+        dw[0] = nw; dY[0] = nY;
     }
     int status = 0;
-    for (int k = 0; k < 3*N; k++) if (!isfinite(dw[k])) status = 1;
-    memcpy(dw_out, dw, 3*N*sizeof(double));
+    for (int k = 0; k < 3*N; k++) if (!isfinite(dw[0][k])) status = 1;
+    memcpy(dw_out, dw[0], 3*N*sizeof(double));
     free(mem);
     return status;
 }
@@ -1184,7 +1202,7 @@ static PyObject *py_velocities(PyObject *self, PyObject *args)
 }
 
 /* The arrays of a StepProblem, held while the core reads them. */
-typedef struct { Py_buffer qn, un, Yn, Ynm1, extra_force; } step_buffers;
+typedef struct { Py_buffer qn, Htr, Hrot, extra_force; } step_buffers;
 
 static int attr_buf(PyObject *o, const char *name, Py_buffer *b, Py_ssize_t n, int optional)
 {
@@ -1197,28 +1215,22 @@ static int attr_buf(PyObject *o, const char *name, Py_buffer *b, Py_ssize_t n, i
 
 static void release_step(step_buffers *h)
 {
-    rel(&h->qn); rel(&h->un); rel(&h->Yn); rel(&h->Ynm1); rel(&h->extra_force);
+    rel(&h->qn); rel(&h->Htr); rel(&h->Hrot); rel(&h->extra_force);
 }
 
-/* A StepProblem, by name: coeffs (a1, a2, b, g), dt, qn, un, Yn, Ynm1, extra_force (or None). */
+/* A StepProblem, by name: qn, Htr, Hrot, extra_force (or None), dt, b. */
 static int read_step(PyObject *problem, const fil_t *F, step_t *S, step_buffers *h)
 {
     memset(h, 0, sizeof *h);
-    PyObject *coeffs = PyObject_GetAttrString(problem, "coeffs");
-    if (!coeffs) return -1;
-    int ok = PyTuple_Check(coeffs);
-    if (!ok) PyErr_SetString(PyExc_TypeError, "coeffs must be a tuple (a1, a2, b, g)");
-    else ok = PyArg_ParseTuple(coeffs, "dddd;coeffs must be (a1, a2, b, g)", &S->a1, &S->a2, &S->b, &S->g);
-    Py_DECREF(coeffs);
-    if (!ok || attr_double(problem, "dt", &S->dt)
-        || attr_buf(problem, "qn", &h->qn, 4*F->N, 0) || attr_buf(problem, "un", &h->un, F->nu, 0)
-        || attr_buf(problem, "Yn", &h->Yn, 3*F->N, 0) || attr_buf(problem, "Ynm1", &h->Ynm1, 3*F->N, 0)
+    if (attr_double(problem, "dt", &S->dt) || attr_double(problem, "b", &S->b)
+        || attr_buf(problem, "qn", &h->qn, 4*F->N, 0) || attr_buf(problem, "Htr", &h->Htr, 3*F->N, 0)
+        || attr_buf(problem, "Hrot", &h->Hrot, F->nu, 0)
         || attr_buf(problem, "extra_force", &h->extra_force, 3*F->N, 1)) {
         release_step(h);
         return -1;
     }
     S->F = F;
-    S->qn = h->qn.buf; S->un = h->un.buf; S->Yn = h->Yn.buf; S->Ynm1 = h->Ynm1.buf;
+    S->qn = h->qn.buf; S->Htr = h->Htr.buf; S->Hrot = h->Hrot.buf;
     S->extra_force = h->extra_force.buf;
     return 0;
 }
@@ -1342,51 +1354,65 @@ done:
     return ret;
 }
 
-/* flow_tangent(params, qn, z, coeffs, Jz, piv, Jq, dw0, ddt, dw_out) -> status: the tangent of a recorded
- * flow of S steps (flow_tangent above), the steps' inputs' orientations qn (S x N x 4), solutions z
- * (S x n), coefficients (S x 4) and step_linearise's factors Jz (S x n x n), piv (S x n), Jq
- * (S x n x (nu + 1)); dw0 and dw_out N x 3. Status 0, or 1 if the tangent is not finite. */
+/* flow_tangent(params, qn, z, orders, coeffs, offsets, Jz, piv, Jq, dw0, ddt, dw_out) -> status: the tangent
+ * of a recorded flow of S steps (flow_tangent above), the steps' inputs' orientations qn (S x N x 4),
+ * solutions z (S x n), BDF orders (S C ints), coefficients (S x BDF_MAX), chart offsets
+ * (S x (BDF_MAX - 1) x nu) and step_linearise's factors Jz (S x n x n), piv (S x n), Jq (S x n x (nu + 1));
+ * dw0 (orders[0] x N x 3) and dw_out (N x 3). Status 0, or 1 if the tangent is not finite. */
 static PyObject *py_flow_tangent(PyObject *self, PyObject *args)
 {
-    PyObject *po, *qo, *zo, *co, *jo, *pvo, *jqo, *wo, *woo;
+    PyObject *po, *qo, *zo, *oo, *co, *wco, *jo, *pvo, *jqo, *wo, *woo;
     double ddt;
-    if (!PyArg_ParseTuple(args, "OOOOOOOOdO", &po, &qo, &zo, &co, &jo, &pvo, &jqo, &wo, &ddt, &woo)) return NULL;
+    if (!PyArg_ParseTuple(args, "OOOOOOOOOOdO", &po, &qo, &zo, &oo, &co, &wco, &jo, &pvo, &jqo, &wo, &ddt, &woo))
+        return NULL;
     const fil_t *F = params_of(po);
     if (!F) return NULL;
-    Py_buffer zb = {0}, qb = {0}, cb = {0}, jb = {0}, pb = {0}, jqb = {0}, wb = {0}, wob = {0};
+    Py_buffer zb = {0}, qb = {0}, ob = {0}, cb = {0}, wcb = {0}, jb = {0}, pb = {0}, jqb = {0}, wb = {0}, wob = {0};
     PyObject *ret = NULL;
     linear_step_t *L = NULL;
-    int status, n = F->n;
+    int status, n = F->n, nu = F->nu;
     if (PyObject_GetBuffer(zo, &zb, PyBUF_C_CONTIGUOUS) < 0) return NULL;
     Py_ssize_t steps = zb.len/(Py_ssize_t)(n*sizeof(double));
     rel(&zb);
     if (steps < 1) { PyErr_SetString(PyExc_ValueError, "flow_tangent: z must hold at least one step"); return NULL; }
     if (get_buf(zo, &zb, steps*n, 0, "z") || get_buf(qo, &qb, steps*4*F->N, 0, "qn")
-        || get_buf(co, &cb, steps*4, 0, "coeffs") || get_buf(jo, &jb, steps*n*n, 0, "Jz")
-        || get_pivots(pvo, &pb, steps*n, 0) || get_buf(jqo, &jqb, steps*n*(F->nu + 1), 0, "Jq")
-        || get_buf(wo, &wb, 3*F->N, 0, "dw0") || get_buf(woo, &wob, 3*F->N, 1, "dw_out"))
+        || get_items(oo, &ob, steps, sizeof(int), 0, "orders", "C ints")
+        || get_buf(co, &cb, steps*BDF_MAX, 0, "coeffs")
+        || get_buf(wco, &wcb, steps*(BDF_MAX - 1)*nu, 0, "offsets") || get_buf(jo, &jb, steps*n*n, 0, "Jz")
+        || get_pivots(pvo, &pb, steps*n, 0) || get_buf(jqo, &jqb, steps*n*(nu + 1), 0, "Jq"))
+        goto done;
+    const int *orders = ob.buf;
+    for (Py_ssize_t s = 0; s < steps; s++)
+        if (orders[s] < 1 || orders[s] > BDF_MAX || (s > 0 && orders[s] > orders[0] + s)) {
+            PyErr_Format(PyExc_ValueError, "flow_tangent: step %zd has order %d: allowed 1..%d, at most the "
+                         "sets known by then", s, orders[s], BDF_MAX);
+            goto done;
+        }
+    if (get_buf(wo, &wb, (Py_ssize_t)orders[0]*3*F->N, 0, "dw0") || get_buf(woo, &wob, 3*F->N, 1, "dw_out"))
         goto done;
     L = malloc(steps*sizeof *L);
     if (!L) { ret = PyErr_NoMemory(); goto done; }
     for (Py_ssize_t s = 0; s < steps; s++) {
         L[s].qn = (const double *)qb.buf + s*4*F->N;
         L[s].z = (const double *)zb.buf + s*n;
-        L[s].coeffs = (const double *)cb.buf + 4*s;
+        L[s].order = orders[s];
+        L[s].a = (const double *)cb.buf + BDF_MAX*s;
+        L[s].W = (const double *)wcb.buf + (BDF_MAX - 1)*nu*s;
         L[s].Jz = (const double *)jb.buf + s*n*n;
         L[s].piv = (const int *)pb.buf + s*n;
-        L[s].Jq = (const double *)jqb.buf + s*n*(F->nu + 1);
+        L[s].Jq = (const double *)jqb.buf + s*n*(nu + 1);
         if (!valid_pivots(L[s].piv, n)) {
             PyErr_SetString(PyExc_ValueError, "piv: not the pivots of a factorisation (step_linearise gives them)");
             goto done;
         }
     }
     Py_BEGIN_ALLOW_THREADS
-    status = flow_tangent(F, (int)steps, L, wb.buf, ddt, wob.buf);
+    status = flow_tangent(F, (int)steps, L, orders[0], wb.buf, ddt, wob.buf);
     Py_END_ALLOW_THREADS
     ret = status == -2 ? PyErr_NoMemory() : PyLong_FromLong(status);
 done:
     free(L);
-    rel(&zb); rel(&qb); rel(&cb); rel(&jb); rel(&pb); rel(&jqb); rel(&wb); rel(&wob);
+    rel(&zb); rel(&qb); rel(&ob); rel(&cb); rel(&wcb); rel(&jb); rel(&pb); rel(&jqb); rel(&wb); rel(&wob);
     return ret;
 }
 
@@ -1410,11 +1436,17 @@ static PyMethodDef methods[] = {
      "step_linearise(params, problem, z, Jz, piv, Jq) -> status: the step's derivatives at its solution z "
      "(R_z factored, and along the new orientations and dt)."},
     {"flow_tangent", py_flow_tangent, METH_VARARGS,
-     "flow_tangent(params, qn, z, coeffs, Jz, piv, Jq, dw0, ddt, dw_out) -> status: the tangent of a "
-     "recorded flow of linearised steps along lab rotations of its start and a change of the step."},
+     "flow_tangent(params, qn, z, orders, coeffs, offsets, Jz, piv, Jq, dw0, ddt, dw_out) -> status: the "
+     "tangent of a recorded flow of linearised BDF steps along lab rotations of its start's sets and a "
+     "change of the step."},
     {NULL, NULL, 0, NULL}
 };
 
 static struct PyModuleDef moddef = {PyModuleDef_HEAD_INIT, "_core", "fila_petsc compiled core", -1, methods};
 
-PyMODINIT_FUNC PyInit__core(void) { return PyModule_Create(&moddef); }
+PyMODINIT_FUNC PyInit__core(void)
+{
+    PyObject *m = PyModule_Create(&moddef);
+    if (m && PyModule_AddIntConstant(m, "BDF_MAX", BDF_MAX)) { Py_DECREF(m); return NULL; }
+    return m;
+}

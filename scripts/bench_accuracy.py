@@ -1,12 +1,13 @@
 #!/usr/bin/env python3
 """fila's integrator at equal error against scipy.integrate.solve_ivp, side by side in one run (results:
-docs/benchmarks.md). The tip after 1 tau (N = 20, rpy-wall, f = 40, from a smooth bent state, no forcing):
-fila's fixed-step BDF2 (order 2) and its Richardson extrapolation (`fila ivp -ivp_order 4`) against
-Radau, BDF and LSODA on the same compiled right-hand side. scipy integrates the Lie-algebra increments
-about the start (dw/dt = dexp^-1_w(Omega)) with its own difference Jacobians, atol = rtol/100, rtol
-lowered by 3x until the target is met; fila's steps are the fewest of a doubling and scaling search that
-meet it (at most 40000 BDF2 steps per tau). Reference: the order-4 extrapolation with 3200 coarse steps (its distance to 1600 is printed).
-Times are medians of --repeat runs: compare ratios. Rows: target, fila_wall_s (the faster order),
+docs/benchmarks.md). The tip after 1 tau (N = 20, rpy-wall, f = 40, from a bent state with small random
+kinks, no forcing): fila's fixed-step BDF of orders 2, 4 and 5 as `fila ivp -ivp_order k` runs them
+(above order 2, the first IVP_START_STEPS steps extrapolated backward Euler) against Radau, BDF and
+LSODA on the same compiled right-hand side. scipy integrates the Lie-algebra increments about the start
+(dw/dt = dexp^-1_w(Omega)) with its own difference Jacobians, atol = rtol/100, rtol lowered by 3x until
+the target is met; fila's steps are the fewest of a doubling and scaling search that meet it (at most
+40000 steps per tau). Reference: Radau at rtol 1e-12 (its distance to rtol 1e-11 is printed). Times are
+medians of --repeat runs: compare ratios. Rows: target, fila_wall_s (the fastest order), fila_order,
 scipy_best_wall_s, scipy_method, and each method's details.
 
 Usage: scripts/bench_accuracy.py [--json F] [--targets 1e-6 1e-8] [--repeat 3]
@@ -18,15 +19,16 @@ import time
 
 import numpy as np
 
-from fila_petsc.integrate.bdf2 import BDF2Integrator
-from fila_petsc.integrate.richardson import ExtrapolatedIntegrator
+from fila_petsc.cli.ivp import IVP_START_STEPS
+from fila_petsc.integrate.bdf import BDFIntegrator
 from fila_petsc.model.filament import Filament
 from fila_petsc.model.params import FilamentParams
 from fila_petsc.model.quaternion import dexpinv
 from fila_petsc.model.tau import relaxation_time
 
 SCIPY_METHODS = ("Radau", "BDF", "LSODA")
-MAX_BDF2_STEPS = 40000      # per tau: order 2 would need ~2e5 at 1e-8 (error ~ 265 / n^2)
+MAX_STEPS = 40000      # per tau: order 2 would need ~2e5 at 1e-8 (error ~ 265 / n^2)
+FILA_ORDERS = (2, 4, 5)
 
 
 def median_time(fn, repeat):
@@ -46,8 +48,7 @@ def setup():
 
 
 def fila_tip(fil, q0, T, steps, order):
-    integ = (BDF2Integrator(fil, T / steps, tol=1e-12) if order == 2 else
-             ExtrapolatedIntegrator(fil, T / steps, order, tol=1e-12))
+    integ = BDFIntegrator(fil, T / steps, order, tol=1e-12, start_steps=IVP_START_STEPS if order > 2 else None)
     integ.start(q0)
     for _ in range(steps):
         integ.step()
@@ -66,11 +67,11 @@ def scipy_tip(fil, q0, T, method, rtol):
 
 def fewest_steps(err, order, target):
     """The fewest steps of the given order whose error err(n) meets the target: from n = 25, doubled until
-    met, then cut by 15 % while it still is; None beyond MAX_BDF2_STEPS."""
-    n, cost = 25, (7 if order == 4 else 1)
+    met, then cut by 15 % while it still is; None beyond MAX_STEPS."""
+    n = 25
     while err(n) > target:
         n *= 2
-        if n * cost > MAX_BDF2_STEPS:
+        if n > MAX_STEPS:
             return None
     while n > 10:
         trial = int(n * 0.85)
@@ -87,9 +88,9 @@ def main():
     ap.add_argument("--json", default="")
     a = ap.parse_args()
     fil, T, q0 = setup()
-    reference, coarser = fila_tip(fil, q0, T, 3200, 4), fila_tip(fil, q0, T, 1600, 4)
+    reference, coarser = scipy_tip(fil, q0, T, "Radau", 1e-12)[0], scipy_tip(fil, q0, T, "Radau", 1e-11)[0]
     scale = np.linalg.norm(reference)
-    print(f"reference: order 4, 3200 coarse steps per tau; its distance to 1600: "
+    print(f"reference: Radau at rtol 1e-12; its distance to rtol 1e-11: "
           f"{np.linalg.norm(reference - coarser) / scale:.1e} (relative)", flush=True)
 
     def rel_err(tip):
@@ -97,13 +98,12 @@ def main():
     rows = []
     for target in a.targets:
         row = {"target": target}
-        for order in (2, 4):
+        for order in FILA_ORDERS:
             n = fewest_steps(lambda m: rel_err(fila_tip(fil, q0, T, m, order)), order, target)
             if n is None:
-                row[f"fila_order{order}"] = {"reached_target": False, "max_bdf2_steps": MAX_BDF2_STEPS}
+                row[f"fila_order{order}"] = {"reached_target": False, "max_steps": MAX_STEPS}
                 continue
-            row[f"fila_order{order}"] = {"steps": n, "bdf2_steps": n * (7 if order == 4 else 1),
-                                         "rel_err": rel_err(fila_tip(fil, q0, T, n, order)),
+            row[f"fila_order{order}"] = {"steps": n, "rel_err": rel_err(fila_tip(fil, q0, T, n, order)),
                                          "wall_s": median_time(lambda: fila_tip(fil, q0, T, n, order), a.repeat)}
         for method in SCIPY_METHODS:
             rtol = 1e-2
@@ -115,15 +115,15 @@ def main():
             tip, nfev = scipy_tip(fil, q0, T, method, rtol)
             row[method] = {"rtol": rtol, "rel_err": rel_err(tip), "nfev": nfev,
                            "wall_s": median_time(lambda: scipy_tip(fil, q0, T, method, rtol), a.repeat)}
-        fila_best = min((row[f"fila_order{o}"]["wall_s"], o) for o in (2, 4) if "wall_s" in row[f"fila_order{o}"])
+        fila_best = min((row[f"fila_order{o}"]["wall_s"], o) for o in FILA_ORDERS if "wall_s" in row[f"fila_order{o}"])
         scipy_best = min((row[m]["wall_s"], m) for m in SCIPY_METHODS if "wall_s" in row[m])
         row.update(fila_wall_s=fila_best[0], fila_order=fila_best[1], scipy_best_wall_s=scipy_best[0],
                    scipy_method=scipy_best[1], speedup=scipy_best[0] / fila_best[0])
         rows.append(row)
         print(f"target {target:.0e}: " + "; ".join(
-            f"order {o} {row[f'fila_order{o}']['bdf2_steps']} BDF2 steps {row[f'fila_order{o}']['wall_s']:.3f} s"
-            if "wall_s" in row[f"fila_order{o}"] else f"order {o} not within {MAX_BDF2_STEPS} steps"
-            for o in (2, 4)) + "; " + "; ".join(
+            f"BDF{o} {row[f'fila_order{o}']['steps']} steps {row[f'fila_order{o}']['wall_s']:.3f} s"
+            if "wall_s" in row[f"fila_order{o}"] else f"BDF{o} not within {MAX_STEPS} steps"
+            for o in FILA_ORDERS) + "; " + "; ".join(
             f"{m} {row[m]['wall_s']:.3f} s (rtol {row[m]['rtol']:.1e})" if "wall_s" in row[m] else f"{m} not reached"
             for m in SCIPY_METHODS) + f"; best scipy / fila: {row['speedup']:.2f}", flush=True)
     if a.json:

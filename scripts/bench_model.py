@@ -18,7 +18,7 @@ import numpy as np
 
 import fila_petsc
 from fila_petsc import _core
-from fila_petsc.integrate.bdf2 import BDF2Integrator
+from fila_petsc.integrate.bdf import BDFIntegrator
 from fila_petsc.integrate.tangent import RecordedFlow
 from fila_petsc.model import filament_ref, mobility_ref
 from fila_petsc.model.filament import Filament
@@ -68,7 +68,7 @@ def per_step(Ns, dt_tau, repeat):
         nsteps = 200
         times, its = [], []
         for _ in range(repeat):
-            integ = BDF2Integrator(fil, dt_tau * tau)
+            integ = BDFIntegrator(fil, dt_tau * tau)
             integ.start(start_state(fil))
             t = time.perf_counter()
             for _ in range(nsteps):
@@ -87,7 +87,7 @@ def step_pieces(repeat, period_tau=0.4, steps=1400):
         p = FilamentParams(N=20, f=40, planar=planar)
         fil = Filament(p)
         dt = period_tau * relaxation_time(p) / steps
-        integ = BDF2Integrator(fil, dt)
+        integ = BDFIntegrator(fil, dt)
         integ.start(fil.perturb(fil.upright(), 0.05 * np.random.default_rng(0).standard_normal(fil.ndof)))
         for _ in range(20):
             integ.step()

@@ -1,12 +1,12 @@
 #!/usr/bin/env python3
 """The orbit engine, old and new side by side, in one run: period and leading-multiplier error against
 wall time (orbit solve, six multipliers by SLEPc) for BDF2 with difference products (the old engine),
-BDF2 with tangent-linear products, and the order-4 map with either.
+and the BDF maps of orders 2, 4, 5 and 6 with tangent-linear products.
 
-Cases (N = 20, rpy-wall): whirling (0, 1, 40) in 3D and planar beating (0, 1, 40) in the planar model.
-Reference: the order-4 map at the finest coarse step count and the one below, extrapolated at order 4
-(T + (T - T_coarser) / 15). Each configuration is solved from the same IVP-converged guess; wall
-times are medians of --repeat runs.
+Cases (N = 20, rpy-wall): whirling (0, 1, 40) in 3D, planar beating (0, 1, 40) and asymmetric beating
+(3 pi/4, 2, 40) in the planar model. Reference: BDF6 at 400 and 800 steps extrapolated at order 6
+(T + (T - T_coarser) / 63). Each configuration is solved from the same IVP-converged guess; wall times
+are medians of --repeat runs.
 
 Section "accuracy": `fila orbit -accuracy A` from the IVP file (the steps chosen, six multipliers),
 one run each: the whole command's wall time, the period's actual error against the reference and its
@@ -35,11 +35,14 @@ from fila_petsc.states.orbit import solve_orbit
 CASES = {
     "whirling (0, 1, 40), 3D": FilamentParams(f=40),
     "planar beating (0, 1, 40), planar model": FilamentParams(f=40, planar=True),
+    "asymmetric beating (3 pi/4, 2, 40), planar model": FilamentParams(f=40, kappa0=3 * np.pi / 4, beta=2,
+                                                                       planar=True),
 }
-# (order, derivatives, coarse steps per period)
-CONFIGS = ([(2, "differences", n) for n in (200, 400, 800)] + [(2, "tangent", 200)]
-           + [(4, d, n) for d in ("tangent", "differences") for n in (25, 50, 100)])
-REFERENCE = (4, "tangent", (100, 200))
+# (order, derivatives, steps per period)
+CONFIGS = ([(2, "differences", n) for n in (200, 400, 800)] + [(2, "tangent", n) for n in (200, 400, 800)]
+           + [(4, "tangent", n) for n in (50, 100, 200, 400)] + [(5, "tangent", n) for n in (25, 50, 100, 200, 400)]
+           + [(6, "tangent", n) for n in (25, 50, 100, 200)])
+REFERENCE = (6, "tangent", (400, 800))
 
 
 ACCURACIES = (1e-6, 1e-9)
@@ -57,8 +60,8 @@ def fila(*args, ranks=0):
 
 
 def ivp_file(p, workdir):
-    path = os.path.join(workdir, f"ivp_{'planar' if p.planar else '3d'}_{p.kappa0:.3f}.h5")
-    fila("ivp", "-fil_f", p.f, "-fil_kappa0", p.kappa0, "-fil_planar", str(p.planar).lower(),
+    path = os.path.join(workdir, f"ivp_{'planar' if p.planar else '3d'}_{p.kappa0:.3f}_{p.beta:g}.h5")
+    fila("ivp", "-fil_f", p.f, "-fil_kappa0", p.kappa0, "-fil_beta", p.beta, "-fil_planar", str(p.planar).lower(),
          "-ivp_t_final", 10 if p.kappa0 else 6, "-ivp_dt", 0.002, "-ivp_output_dt", 0.005, "-quiet", "-o", path)
     return path
 
@@ -71,7 +74,8 @@ def accuracy_rows(p, workdir, T_ref):
     path, rows = ivp_file(p, workdir), []
     for A in ACCURACIES:
         summary = os.path.join(workdir, f"acc_{A:g}.json")
-        wall = fila("orbit", "-fil_f", p.f, "-fil_planar", str(p.planar).lower(), "-orbit_init_file", path,
+        wall = fila("orbit", "-fil_f", p.f, "-fil_kappa0", p.kappa0, "-fil_beta", p.beta, "-fil_planar",
+                    str(p.planar).lower(), "-orbit_init_file", path,
                     "-accuracy", A, "-summary", summary, "-quiet")
         with open(summary) as fh:
             s = json.load(fh)
@@ -135,7 +139,7 @@ def main():
             point, _ = solve_orbit(PeriodicProblem(p, steps=200), q, T)      # a common converged guess
             q, T = point["q"], point["T"]
             ref = [solve(p, q, T, REFERENCE[0], REFERENCE[1], n)[1] for n in REFERENCE[2]]
-            T_ref = ref[1]["period"] + (ref[1]["period"] - ref[0]["period"]) / 15
+            T_ref = ref[1]["period"] + (ref[1]["period"] - ref[0]["period"]) / 63
             mu_ref = complex(*ref[1]["leading_multiplier"])
             out[name] = {"reference_period": T_ref, "reference_multiplier": [mu_ref.real, mu_ref.imag]}
             if "accuracy" in sections:

@@ -13,7 +13,7 @@ import time
 import numpy as np
 
 from fila_petsc.attractors.classify import LABELS, classify, model_symmetry
-from fila_petsc.integrate.bdf2 import BDF2Integrator
+from fila_petsc.integrate.bdf import BDFIntegrator
 from fila_petsc.io.branch_file import read_branch
 from fila_petsc.model.filament import Filament
 from fila_petsc.model.params import FilamentParams
@@ -30,7 +30,7 @@ def branch_params(params, lam, param):
 def sampled_orbit(fil, q, T, tau, periods=3, steps=200):
     """The tip over a few periods, with the time step the orbit was converged with (an unstable orbit
     integrated with another step drifts off it)."""
-    integ = BDF2Integrator(fil, T * tau / steps)
+    integ = BDFIntegrator(fil, T * tau / steps)
     integ.start(q)
     t, tip = [0.0], [fil.tip(q)]
     for _ in range(periods * steps):

@@ -4,7 +4,7 @@ import time
 
 import numpy as np
 
-from fila_petsc.integrate.bdf2 import BDF2Integrator
+from fila_petsc.integrate.bdf import BDFIntegrator
 from fila_petsc.model.params import FilamentParams
 from fila_petsc.petsc_env import petsc
 from fila_petsc.problems.periodic import PeriodicProblem
@@ -60,7 +60,7 @@ def main():
     rng = np.random.default_rng(1)
     kick = 0.1 * p.KB / p.L**2 * rng.standard_normal((p.N, 3))
     kick[0] = 0
-    integ = BDF2Integrator(fil, 0.002 * tau)
+    integ = BDFIntegrator(fil, 0.002 * tau)
     integ.start(fil.upright())
     while integ.t < 2.0 * tau:                     # still growing: far from the orbit
         integ.step(kick if integ.t < 0.01 * tau else None)

@@ -3,8 +3,8 @@ import numpy as np
 import pytest
 
 from fila_petsc import _core
-from fila_petsc.integrate import bdf2_ref
-from fila_petsc.integrate.bdf2 import BDF2, BDF2Integrator, StepProblem, flow_map
+from fila_petsc.integrate import bdf_ref
+from fila_petsc.integrate.bdf import BDFIntegrator, flow_map
 from fila_petsc.model import filament_ref as ref
 from fila_petsc.model.filament import Filament
 from fila_petsc.model.params import FilamentParams
@@ -12,18 +12,20 @@ from fila_petsc.model.tau import relaxation_time
 from conftest import lu_product, perturbed
 
 
-@pytest.mark.parametrize("planar", [False, True])
-def test_compiled_step_equals_reference(planar):
+@pytest.mark.parametrize("planar, order", [(False, 2), (True, 2), (False, 4), (True, 4)])
+def test_compiled_step_equals_reference(planar, order):
     p = FilamentParams(N=10, f=50, kappa0=1.0, beta=1.3, planar=planar)
     fil = Filament(p)
     tau = relaxation_time(p)
     dt = 2e-3 * tau
-    integ = BDF2Integrator(fil, dt, tol=1e-13)
+    integ = BDFIntegrator(fil, dt, order, tol=1e-13)
     integ.start(perturbed(fil, fil.arc(), 0.01, seed=1))
-    integ.step()
-    integ.step()
-    q, _, _, _, _ = bdf2_ref.step(p, integ.q, integ.u, integ.Y, integ.Yprev, integ.lam,
-                                  2 * integ.u - integ.uprev, dt, BDF2, tol=1e-13)
+    for _ in range(order + 1):
+        integ.step()
+    problem, z0, _, _ = integ.formula_problem()
+    nl = fil.nlam
+    q, _, _, _, _ = bdf_ref.step(p, problem.qn, problem.Htr, problem.Hrot, z0[:nl], z0[nl:], dt, problem.b,
+                                 tol=1e-13)
     integ.step()
     assert np.max(np.abs(integ.q - q)) < 1e-10
     # the core's centres are the Python ones to round-off: it adds the links to the base one by one,
@@ -33,22 +35,20 @@ def test_compiled_step_equals_reference(planar):
 
 @pytest.mark.parametrize("mobility", ["local", "rpy-wall"])
 def test_approximate_jacobian_against_reference(mobility):
-    """The core's J is bdf2_ref's for local mobility; otherwise it keeps the model's mobility (frozen)."""
+    """The core's J is bdf_ref's for local mobility; otherwise it keeps the model's mobility (frozen)."""
     p = FilamentParams(N=8, f=50, kappa0=1.0, mobility=mobility)
     fil = Filament(p)
-    integ = BDF2Integrator(fil, 0.01)
+    integ = BDFIntegrator(fil, 0.01)
     integ.start(perturbed(fil, fil.arc(), 0.05, seed=1))
     integ.step()
     integ.step()
-    z0 = np.concatenate([integ.lam, 2 * integ.u - integ.uprev])
-    problem = StepProblem(qn=integ.q, un=integ.u, Yn=integ.Y, Ynm1=integ.Yprev, extra_force=None,
-                          dt=integ.dt, coeffs=BDF2)
+    problem, z0, _, _ = integ.formula_problem()
     LU, piv = np.empty((len(z0), len(z0))), np.empty(len(z0), dtype=np.intc)
     assert _core.step_factor(fil.core_params, problem, z0, LU, piv) == 0
     J = lu_product(LU, piv)
-    args = (integ.q, integ.u, integ.Y, integ.Yprev, integ.dt, BDF2)
-    J_ref = bdf2_ref.approximate_jacobian(lambda z: bdf2_ref.residual(p, z, *args, mobility="local"), z0)
-    J_model = bdf2_ref.approximate_jacobian(lambda z: bdf2_ref.residual(p, z, *args), z0)
+    args = (problem.qn, problem.Htr, problem.Hrot, problem.dt, problem.b)
+    J_ref = bdf_ref.approximate_jacobian(lambda z: bdf_ref.residual(p, z, *args, mobility="local"), z0)
+    J_model = bdf_ref.approximate_jacobian(lambda z: bdf_ref.residual(p, z, *args), z0)
     scale = np.max(np.abs(J_ref))
     if mobility == "local":
         assert np.max(np.abs(J - J_ref)) < 1e-6 * scale
@@ -99,7 +99,7 @@ def tip_history(f, t_final, dt=2e-3, seed=1, amp=0.1):
     rng = np.random.default_rng(seed)
     kick = amp * p.KB / p.L**2 * rng.standard_normal((p.N, 3))
     kick[0] = 0
-    integ = BDF2Integrator(fil, dt * tau)
+    integ = BDFIntegrator(fil, dt * tau)
     integ.start(fil.upright())
     out = []
     while integ.t < t_final * tau:

@@ -54,11 +54,11 @@ def test_rest_state_is_exact_discrete_arc(frame, kappa0):
 
 
 def test_passive_relaxation_dissipates_energy():
-    from fila_petsc.integrate.bdf2 import BDF2Integrator
+    from fila_petsc.integrate.bdf import BDFIntegrator
     p = FilamentParams(f=0.0)
     fil = Filament(p)
     tau = relaxation_time(p)
-    integ = BDF2Integrator(fil, 0.002 * tau)
+    integ = BDFIntegrator(fil, 0.002 * tau)
     integ.start(perturbed(fil, fil.arc(turning=0.3), 0.002, seed=2))
     E = [fil.elastic_energy(integ.q)]
     for _ in range(500):

@@ -118,7 +118,7 @@ def test_multiple_shooting_finds_the_orbit_of_single_shooting(whirling):
 
 
 def test_accuracy_chooses_the_steps_and_its_estimates_predict_the_errors(tmp_path):
-    # -orbit_steps 0 (the default) with -accuracy 1e-6: order 4, steps doubled from 25 until the estimated
+    # -orbit_steps 0 (the default) with -accuracy 1e-6: BDF5, steps doubled from 50 until the estimated
     # errors of the period, the mean bending energy and every multiplier are within 1e-6. Each estimate
     # must predict the error of what is reported: the period's and energy's against a finer orbit
     # (400 steps, computed apart), the time shift's multiplier against its exact value 1
@@ -126,13 +126,13 @@ def test_accuracy_chooses_the_steps_and_its_estimates_predict_the_errors(tmp_pat
     run_fila("orbit", "-fil_f", 40, "-fil_planar", "-orbit_init_file", tmp_path / "ivp.h5", "-accuracy", 1e-6,
              "-summary", tmp_path / "a.json", "-o", tmp_path / "a.h5", "-quiet", check=0)
     s = json.loads((tmp_path / "a.json").read_text())
-    assert s["resolution"] == "accuracy" and s["map_order"] == 4 and s["multipliers_resolved"]
-    assert [lv["steps"] for lv in s["levels"]][0] == 25 and s["steps"] == s["levels"][-1]["steps"]
+    assert s["resolution"] == "accuracy" and s["map_order"] == 5 and s["multipliers_resolved"]
+    assert [lv["steps"] for lv in s["levels"]][0] == 50 and s["steps"] == s["levels"][-1]["steps"]
     assert s["period_error_estimate"] <= 1e-6 * s["period"] and s["estimates_asymptotic"]
     assert s["mean_bending_energy_error_estimate"] <= 1e-6 * s["mean_bending_energy"]
     fine = tmp_path / "fine.json"
     run_fila("orbit", "-fil_f", 40, "-fil_planar", "-orbit_init_file", tmp_path / "a.h5", "-orbit_steps",
-             2 * s["steps"], "-orbit_order", 4, "-floquet_method", "none", "-summary", fine, "-quiet", check=0)
+             2 * s["steps"], "-orbit_order", 5, "-floquet_method", "none", "-summary", fine, "-quiet", check=0)
     f = json.loads(fine.read_text())
     assert 0.5 < abs(s["period"] - f["period"]) / s["period_error_estimate"] < 2
     assert 0.5 < abs(s["mean_bending_energy"] - f["mean_bending_energy"]) / s["mean_bending_energy_error_estimate"] < 2
@@ -144,10 +144,10 @@ def test_accuracy_chooses_the_steps_and_its_estimates_predict_the_errors(tmp_pat
 
 def test_accuracy_not_reached_within_the_step_limit_is_a_failed_solve(whirling):
     _, d = whirling
-    res = run_fila("orbit", "-fil_f", 40, "-orbit_init_file", d / "ivp.h5", "-accuracy", 1e-9, "-orbit_max_steps", 50,
+    res = run_fila("orbit", "-fil_f", 40, "-orbit_init_file", d / "ivp.h5", "-accuracy", 1e-9, "-orbit_max_steps", 100,
                    "-floquet_method", "none", "-o", d / "unreached.h5")
-    assert res.returncode == 1 and "100 steps per period exceed the limit 50 (-orbit_max_steps)" in res.stderr
-    assert "at 50 steps the estimates are period" in res.stderr, res.stderr
+    assert res.returncode == 1 and "200 steps per period exceed the limit 100 (-orbit_max_steps)" in res.stderr
+    assert "at 100 steps the estimates are period" in res.stderr, res.stderr
     assert not (d / "unreached.h5").exists()
 
 

@@ -1,64 +1,76 @@
-"""The observed order of the time-T maps in their step: 2 for BDF2, 4 for its Richardson extrapolation
-(the successive differences of the end state over 0.1 tau from a moving state, steps doubled)."""
+"""The observed order of the fixed-step BDF maps in their step (the successive differences of the end
+state over 0.1 tau from a moving state, steps doubled), of `fila ivp -ivp_order k`, and the higher-order
+integrator's checkpoint."""
 import numpy as np
 import pytest
 
-from fila_petsc.integrate.bdf2 import BDF2Integrator
-from fila_petsc.integrate.richardson import extrapolated_map
+from fila_petsc.integrate.bdf import BDFIntegrator, flow_map
 from fila_petsc.model.filament import Filament
 from fila_petsc.model.params import FilamentParams
 from fila_petsc.model.tau import relaxation_time
 
 
-@pytest.mark.parametrize("order, steps", [(2, [10, 20, 40, 80]), (4, [5, 10, 20, 40])])
-def test_observed_order_of_the_map(order, steps):
-    p = FilamentParams(f=40.0)
-    fil, tau = Filament(p), relaxation_time(p)
-    integ = BDF2Integrator(fil, 0.002 * tau)
-    integ.start(fil.perturb(fil.upright(), 1e-2 * np.random.default_rng(1).standard_normal(fil.ndof)))
+def moving_state(fil, tau, seed=1):
+    integ = BDFIntegrator(fil, 0.002 * tau)
+    integ.start(fil.perturb(fil.upright(), 1e-2 * np.random.default_rng(seed).standard_normal(fil.ndof)))
     for _ in range(300):
         integ.step()
-    ends = [extrapolated_map(fil, integ.q, 0.1 * tau, n, order, 1e-13) for n in steps]
+    return integ.q
+
+
+@pytest.mark.parametrize("order, steps, tol", [(2, [10, 20, 40, 80], 0.25), (3, [10, 20, 40, 80], 0.25),
+                                               (4, [10, 20, 40, 80], 0.25), (5, [20, 40, 80, 160], 0.25),
+                                               (6, [20, 40, 80, 160], 0.5)])
+def test_observed_order_of_the_map(order, steps, tol):
+    p = FilamentParams(f=40.0)
+    fil, tau = Filament(p), relaxation_time(p)
+    q0 = moving_state(fil, tau)
+    ends = [flow_map(fil, q0, 0.1 * tau, n, order, tol=1e-13) for n in steps]
     d = [np.linalg.norm(fil.difference(a, b)) for a, b in zip(ends, ends[1:])]
     slopes = np.log2(np.array(d[:-1]) / np.array(d[1:]))
-    # measured: 1.93, 1.98 (order 2); 3.73, 3.92 (order 4)
-    assert abs(slopes[-1] - order) < 0.25 and slopes[0] > order - 0.5, slopes
+    # measured: 1.93, 1.98 (BDF2); 2.83, 2.89 (3); 3.87, 3.94 (4); 4.73, 4.88 (5, from 20 steps); 5.67, 5.59
+    # (6: differences of 7e-11 and 1.4e-12, near the steps' round-off)
+    assert abs(slopes[-1] - order) < tol and slopes[0] > order - 0.5, slopes
 
 
-def test_observed_order_of_fila_ivp_at_order_4(tmp_path):
+@pytest.mark.parametrize("order", [4, 5])
+def test_observed_order_of_fila_ivp(tmp_path, order):
     # the tip after 0.5 tau from a moving state, no perturbation force (a force switched off within a step
-    # would depend on the step, a first-order error), against -ivp_dt tau/800. Measured: slopes 3.49,
-    # 3.84, 4.03 (dt = 0.02 ... 0.0025), where BDF2 gives 1.84, 1.95, 1.98
+    # would depend on the step, a first-order error), against -ivp_dt tau/1600
     import json
     from conftest import run_fila
     run_fila("ivp", "-fil_f", 40, "-ivp_t_final", 2, "-ivp_dt", 0.002, "-o", tmp_path / "start.h5", "-quiet", check=0)
     tips = {}
-    for dt in (0.01, 0.005, 0.0025, 0.00125):
+    for dt in (0.01, 0.005, 0.0025, 0.000625):
         out = tmp_path / f"o{dt}.json"
         run_fila("ivp", "-fil_f", 40, "-ivp_init", "file", "-ivp_init_file", tmp_path / "start.h5", "-ivp_perturb", 0,
-                 "-ivp_t_final", 0.5, "-ivp_dt", dt, "-ivp_order", 4, "-summary", out, "-quiet", check=0)
+                 "-ivp_t_final", 0.5, "-ivp_dt", dt, "-ivp_order", order, "-summary", out, "-quiet", check=0)
         tips[dt] = np.array(json.loads(out.read_text())["tip_final"])
-    e = [np.linalg.norm(tips[dt] - tips[0.00125]) for dt in (0.01, 0.005, 0.0025)]
+    e = [np.linalg.norm(tips[dt] - tips[0.000625]) for dt in (0.01, 0.005, 0.0025)]
     slopes = np.log2(np.array(e[:-1]) / np.array(e[1:]))
-    assert np.all(np.abs(slopes - 4) < 0.5), slopes
+    assert np.all(np.abs(slopes - order) < 0.6), slopes
 
 
-def test_order_4_integrator_restores_bit_for_bit():
-    # a checkpoint of the three levels, restored into a new integrator, continues exactly
-    from fila_petsc.integrate.richardson import ExtrapolatedIntegrator
+@pytest.mark.parametrize("split", [2, 5, 12])
+def test_higher_order_integrator_restores_bit_for_bit(split):
+    # a checkpoint inside the extrapolated start, just after it, and among formula steps continues exactly
     p = FilamentParams(f=40.0)
     fil, tau = Filament(p), relaxation_time(p)
     q0 = fil.perturb(fil.upright(), 1e-2 * np.random.default_rng(2).standard_normal(fil.ndof))
-    straight = ExtrapolatedIntegrator(fil, 0.01 * tau, 4)
+
+    def integrator():
+        return BDFIntegrator(fil, 0.01 * tau, 4, start_steps=5)
+    straight = integrator()
     straight.start(q0)
-    for _ in range(6):
+    for _ in range(16):
         straight.step()
-    half = ExtrapolatedIntegrator(fil, 0.01 * tau, 4)
+    half = integrator()
     half.start(q0)
-    for _ in range(3):
+    for _ in range(split):
         half.step()
-    resumed = ExtrapolatedIntegrator(fil, 0.01 * tau, 4)
+    resumed = integrator()
     resumed.restore(half.state())
-    for _ in range(3):
+    for _ in range(16 - split):
         resumed.step()
-    assert np.array_equal(resumed.q, straight.q) and resumed.n == straight.n == 6 and resumed.t == straight.t
+    assert np.array_equal(resumed.q, straight.q) and resumed.n == straight.n == 16 and resumed.t == straight.t
+    assert resumed.total_iters == straight.total_iters and resumed.jacobians == straight.jacobians

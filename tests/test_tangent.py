@@ -7,8 +7,7 @@ import pytest
 
 from conftest import lu_product
 from fila_petsc import _core
-from fila_petsc.integrate.bdf2 import BDF2Integrator, flow_map
-from fila_petsc.integrate.richardson import ExtrapolatedFlow, extrapolated_map
+from fila_petsc.integrate.bdf import BDFIntegrator, flow_map
 from fila_petsc.integrate.tangent import RecordedFlow
 from fila_petsc.model.params import FilamentParams
 from fila_petsc.model.quaternion import qexp, qmul, rotmat
@@ -25,7 +24,7 @@ def fourth_order(fun, h):
 def moving_state(fil, tau, seed=1):
     """A state of the driven filament after 0.6 tau from a perturbed upright one (moving, not steady)."""
     q = fil.perturb(fil.upright(), 1e-2 * np.random.default_rng(seed).standard_normal(fil.ndof))
-    integ = BDF2Integrator(fil, 0.002 * tau)
+    integ = BDFIntegrator(fil, 0.002 * tau)
     integ.start(q)
     for _ in range(300):
         integ.step()
@@ -51,7 +50,7 @@ def test_step_linearisation_matches_differences_of_the_step_residual(mobility, p
     problem = PeriodicProblem(FilamentParams(f=40.0, kappa0=kappa0, planar=planar, mobility=mobility), steps=STEPS)
     fil = problem.filament()
     rec = RecordedFlow(fil, moving_state(fil, problem.tau), DURATION * problem.tau / STEPS, 5, tol=1e-13)
-    step, z = rec.records[-1]
+    step, z = rec.steps[-1].problem, rec.steps[-1].z
     n, nu, nl = len(z), fil.ndof, fil.nlam
     Jz, piv, Jq = np.empty((n, n)), np.empty(n, dtype=np.intc), np.empty((n, nu + 1))
     assert _core.step_linearise(fil.core_params, step, z, Jz, piv, Jq) == 0
@@ -101,17 +100,18 @@ def test_step_derivative_matches_differences_of_the_map(flow):
     assert np.linalg.norm(d - ref) < 1e-7 * np.linalg.norm(ref)      # measured 1e-10
 
 
-def test_extrapolated_flow_tangent_matches_differences_of_its_map(flow):
-    """Order 4: the derivative of the chart combination of three levels."""
+@pytest.mark.parametrize("order", [3, 4, 5])
+def test_higher_order_flow_tangent_matches_differences_of_its_map(flow, order):
+    """BDF3..5: the extrapolated backward-Euler start (levels and chart combination) and the formula's
+    longer history (older sets through their chart offsets), along a turn of the start and of the step."""
     fil, q0, dt, _ = flow
-    steps = 12
-    rec = ExtrapolatedFlow(fil, q0, dt * STEPS / steps, steps, 4, tol=1e-13)
-    v = np.random.default_rng(4).standard_normal(fil.ndof)
+    rec = RecordedFlow(fil, q0, dt, STEPS, order, tol=1e-13)
+    v = np.random.default_rng(6).standard_normal(fil.ndof)
     d = rec.apply(np.vstack([np.zeros(3), fil.rotation_vectors(v)]), ddt=0.3 * dt)
     d = d[1:, 1] if fil.p.planar else d[1:].ravel()
 
     def moved(h):
-        end = extrapolated_map(fil, fil.perturb(q0, h * v), (1 + 0.3 * h * steps / STEPS) * dt * STEPS, steps, 4, 1e-13)
+        end = flow_map(fil, fil.perturb(q0, h * v), (1 + 0.3 * h) * dt * STEPS, STEPS, order, tol=1e-13)
         return fil.difference(end, rec.q)
     ref = fourth_order(moved, 1e-3)
     assert np.linalg.norm(d - ref) < 1e-8 * np.linalg.norm(ref)

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..integrate.bdf2 import BDF2Integrator
+from ..integrate.bdf import BDFIntegrator
 from .settle import SettleSettings, settle
 
 
@@ -51,7 +51,7 @@ class EdgeTracker:
     def integrate(self, q, duration, sample=False):
         """State after `duration` tau (and the (t, tip, q, centres) samples, t from 0, if asked)."""
         s = self.s
-        integ = BDF2Integrator(self.fil, s.dt * self.tau, tol=s.tol, maxit=s.maxit)
+        integ = BDFIntegrator(self.fil, s.dt * self.tau, tol=s.tol, maxit=s.maxit)
         integ.start(q)
         every = max(1, int(round(s.sample_dt / s.dt)))
         frames = [(0.0, self.fil.tip(q), q.copy(), integ.Y.copy())] if sample else []

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..integrate.bdf2 import BDF2Integrator
+from ..integrate.bdf import BDFIntegrator
 from .classify import classify, model_symmetry
 
 
@@ -60,12 +60,12 @@ def settle(fil, tau, q0, settings, forces=None, t_forces=0.0, stop=lambda: False
     """
     s = settings
     if s.start_time > 0:             # the first moments from a state far from equilibrium are stiff
-        fine = BDF2Integrator(fil, s.dt * s.start_factor * tau, tol=s.tol, maxit=s.maxit)
+        fine = BDFIntegrator(fil, s.dt * s.start_factor * tau, tol=s.tol, maxit=s.maxit)
         fine.start(q0)
         while fine.t < s.start_time * tau * (1 - 1e-9):
             fine.step(forces if fine.t < t_forces * tau else None)
         q0 = fine.q
-    integ = BDF2Integrator(fil, s.dt * tau, tol=s.tol, maxit=s.maxit)
+    integ = BDFIntegrator(fil, s.dt * tau, tol=s.tol, maxit=s.maxit)
     integ.start(q0, s.start_time * tau if s.start_time > 0 else 0.0)
     every = max(1, int(round(s.sample_dt / s.dt)))
     per_check = max(1, int(round(s.check / s.dt)))

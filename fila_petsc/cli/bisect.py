@@ -9,7 +9,7 @@ import numpy as np
 
 from ..attractors.classify import classify, model_symmetry
 from ..attractors.edge import EdgeFailure, EdgeSettings, EdgeTracker
-from ..integrate.bdf2 import StepFailure
+from ..integrate.bdf import StepFailure
 from ..io.hdf5 import StateFileError, TrajectoryWriter, versions
 from ..io.identity import fingerprint
 from ..model.filament import Filament

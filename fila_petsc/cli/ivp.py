@@ -5,8 +5,7 @@ import sys
 import time
 
 
-from ..integrate.bdf2 import BDF2Integrator
-from ..integrate.richardson import ExtrapolatedIntegrator
+from ..integrate.bdf import ORDERS, BDFIntegrator
 from ..io.hdf5 import StateFileError, TrajectoryWriter, versions
 from ..io.identity import fingerprint
 from ..io.xdmf import write_xdmf
@@ -32,9 +31,9 @@ IVP_OPTIONS = [
         "initial state: upright, rest arc, steady state (SNES, continued from the rest arc), or a file", INITS),
     Opt("ivp_init_file", str, "", "path", "fila HDF5 file or .npy (N, 4)", "initial state file (last frame)"),
     Opt("ivp_output_dt", float, 0.05, "tau", "> 0", "interval between stored frames"),
-    Opt("ivp_order", int, 2, "-", "2 | 4",
-        "order of the trajectory in its step: 2 (BDF2), or 4 (Richardson extrapolation of BDF2 runs with "
-        "-ivp_dt, -ivp_dt/2 and -ivp_dt/4 side by side: 7 times the steps)", (2, 4)),
+    Opt("ivp_order", int, 2, "-", " | ".join(map(str, ORDERS)),
+        "order of the fixed-step BDF formula; above 2 the first IVP_START_STEPS steps are extrapolated "
+        "backward Euler (the fast transients of a rough start)", ORDERS),
     Opt("ivp_tol", float, 1e-10, "a, rad", "> 0", "Broyden tolerance |R|_inf of each step"),
     Opt("ivp_maxit", int, 50, "-", ">= 1", "Broyden iterations per step"),
     Opt("ivp_resume", bool, False, "-", "true | false", "continue from PATH.partial of a killed run"),
@@ -43,6 +42,9 @@ OPTIONS = MODEL_OPTIONS + IVP_OPTIONS + OUTPUT_OPTIONS + [XDMF_OPTION]
 HELP_GROUPS = [("model", MODEL_OPTIONS), ("integrator", IVP_OPTIONS), ("output", OUTPUT_OPTIONS + [XDMF_OPTION])]
 SWEEPABLE, SOLVER_PREFIXES = (), ()
 INIT_FILE = "ivp_init_file"
+# start steps of a higher-order trajectory: a start's fast transients decay under the extrapolated
+# backward Euler (strongly damping) before the formula takes over (docs/numerics.md)
+IVP_START_STEPS = 10
 
 
 def validate(v, plist):
@@ -97,10 +99,8 @@ def _run(p, v, options_text, out, claim):
     every = max(1, int(round(v["ivp_output_dt"] / v["ivp_dt"])))
     forces = perturbation_forces(p, v["ivp_seed"], v["ivp_perturb"])
     t_pert = v["ivp_perturb_time"] * tau
-    if v["ivp_order"] == 2:
-        integ = BDF2Integrator(fil, dt, tol=v["ivp_tol"], maxit=v["ivp_maxit"])
-    else:
-        integ = ExtrapolatedIntegrator(fil, dt, v["ivp_order"], tol=v["ivp_tol"], maxit=v["ivp_maxit"])
+    integ = BDFIntegrator(fil, dt, v["ivp_order"], tol=v["ivp_tol"], maxit=v["ivp_maxit"],
+                          start_steps=IVP_START_STEPS if v["ivp_order"] > 2 else None)
     path = v["o"]
     meta = {k[4:]: val for k, val in v.items() if k.startswith("ivp_")}
     writer = None

@@ -7,7 +7,7 @@ can be checked is checked here before the first solve; errors reach the user as 
 import importlib
 import sys
 
-from ..integrate.bdf2 import StepFailure
+from ..integrate.bdf import StepFailure
 from ..io.claims import ClaimLost
 from ..io.hdf5 import StateFileError
 from ..io.identity import IdentityMismatch

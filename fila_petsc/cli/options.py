@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..integrate.bdf import ORDERS
 from ..model import geometry
 from ..model.params import MODELS
 from ..model.params import FRAMES, FilamentParams, ParameterError
@@ -65,9 +66,9 @@ ACCURACY_OPTION = Opt("accuracy", float, 1e-10, "rad/tau (steady), rad (orbits)"
                       "target residual |F|_inf of every state; all tolerances and difference steps follow from "
                       "it (the accuracy rule, below)")
 
-ORDER_OPTION = Opt("orbit_order", int, 2, "-", "2 | 4",
-                  "order of the time-T map in its step: 2 (BDF2), or 4 (Richardson extrapolation of the BDF2 "
-                  "maps with 1, 2 and 4 times -orbit_steps, in all 7 times the steps)", (2, 4))
+ORDER_OPTION = Opt("orbit_order", int, 2, "-", " | ".join(map(str, ORDERS)),
+                   "order of the time-T map's fixed-step BDF formula (its first order - 1 steps extrapolated "
+                   "backward Euler)", ORDERS)
 PLANAR_SPLIT_OPTION = Opt("orbit_planar", str, "auto", "-", "auto | false",
                           "auto: a 3D orbit (branch) whose guess lies in the (x, z) plane is solved in the planar "
                           "model, and its off-plane multipliers come from the off-plane block of the 3D "

@@ -4,6 +4,7 @@ import time
 
 import numpy as np
 
+from ..integrate.bdf import ORDERS
 from ..io.hdf5 import StateFileError, versions, write_points
 from ..model.geometry import off_plane, onto_plane
 from ..problems.periodic import PeriodicProblem, fewest_segments
@@ -16,7 +17,10 @@ from ..states.resolution import resolve_orbit
 from .options import (DERIVATIVES_OPTION, MODEL_OPTIONS, OUTPUT_OPTIONS, PLANAR_SPLIT_OPTION, Opt, OptionError,
                       planar_guess)
 
-START_STEPS = {2: 50, 4: 25}     # the first level of -orbit_steps 0, by the map's order
+START_STEPS = 50      # the first level of -orbit_steps 0
+# the map's order when the steps are chosen: BDF5 reached the whirling period to 1e-9 at 200 steps, where
+# order 4 needed 800 and Richardson-extrapolated BDF2 1400 (docs/numerics.md)
+CHOSEN_ORDER = 5
 # Newton stops at |R|_inf <= A/100 rad (a residual r moves the period by ~r relative: far below the step
 # error the estimates measure), but not below 1e-10 (N/20)^2: the steps inside are solved to a hundredth
 # of it, and their residual's round-off grows with N (~1e-12 at N = 20, 2-3e-12 at N = 40)
@@ -33,9 +37,9 @@ ORBIT_OPTIONS = [
         "the point of a branch nearest the -fil_* value of its parameter"),
     Opt("orbit_T", float, 0.0, "tau", "> 0 (0: from the file)", "period guess"),
     Opt("orbit_steps", int, 0, "-", ">= 10, or 0",
-        "BDF2 steps per period of the time-T map (of its coarsest level at order 4); 0: chosen from "
-        f"-accuracy, doubled from {START_STEPS[4]} (order 4) or {START_STEPS[2]} (order 2) until the "
-        "estimated errors meet it; n > 0: fixed, and the time-step error then not controlled"),
+        "steps per period of the time-T map; 0: chosen from -accuracy, doubled from "
+        f"{START_STEPS} until the estimated errors meet it; n > 0: fixed, and the time-step error then not "
+        "controlled"),
     Opt("orbit_segments", int, 1, "-", ">= 0",
         "shooting segments (dividing -orbit_steps): 1 single shooting; M > 1 multiple shooting, whose "
         "perturbations grow over T/M only (orbits too unstable for one); 0: the fewest over which the "
@@ -46,10 +50,9 @@ ORBIT_OPTIONS = [
         "with -orbit_steps 0: the relative error of the period, the mean bending energy and every multiplier "
         "(relative to max(1, |mu|)) that the steps are chosen for, each estimated and reported; Newton stops "
         f"at |R|_inf <= max(A/100, {NEWTON_FLOOR:g} (N/20)^2) rad either way"),
-    Opt("orbit_order", int, 0, "-", "0 | 2 | 4",
-        "order of the time-T map in its step: 2 (BDF2), or 4 (Richardson extrapolation of the BDF2 maps with "
-        "1, 2 and 4 times -orbit_steps, in all 7 times the steps); 0: 4 when the steps are chosen, else 2",
-        (0, 2, 4)),
+    Opt("orbit_order", int, 0, "-", " | ".join(map(str, (0,) + ORDERS)),
+        f"order of the time-T map's fixed-step BDF formula; 0: {CHOSEN_ORDER} when the steps are chosen, "
+        "else 2", (0,) + ORDERS),
     DERIVATIVES_OPTION,
     PLANAR_SPLIT_OPTION,
     Opt("floquet_method", str, "slepc", "-", " | ".join(FLOQUET_METHODS),
@@ -84,8 +87,8 @@ def run(plist, v, options_text, world):
 
 
 def map_order(v):
-    """-orbit_order, its 0 resolved: 4 when the steps are chosen from -accuracy, else 2."""
-    return v["orbit_order"] or (4 if v["orbit_steps"] == 0 else 2)
+    """-orbit_order, its 0 resolved: CHOSEN_ORDER when the steps are chosen from -accuracy, else 2."""
+    return v["orbit_order"] or (CHOSEN_ORDER if v["orbit_steps"] == 0 else 2)
 
 
 def solve_and_report(p, v, options_text, world):
@@ -95,7 +98,7 @@ def solve_and_report(p, v, options_text, world):
     say = (lambda *a: None) if quiet else (lambda msg: print(msg, flush=True))
     q0, T0 = initial_guess(v["orbit_init_file"], p.N, v["orbit_T"], p)
     chosen, order = v["orbit_steps"] == 0, map_order(v)
-    steps, segments = v["orbit_steps"] or START_STEPS[order], v["orbit_segments"]
+    steps, segments = v["orbit_steps"] or START_STEPS, v["orbit_segments"]
     # a planar orbit of the 3D model: solved in the planar model, off-plane multipliers from their block
     split = v["orbit_planar"] == "auto" and planar_guess(p, q0)
     solved = p.with_(planar=True) if split else p

@@ -18,7 +18,7 @@ from mpi4py import MPI
 from ..attractors import refine
 from ..attractors.classify import CRITERIA, Classification, classify, model_symmetry
 from ..attractors.settle import SettleSettings, settle
-from ..integrate.bdf2 import StepFailure
+from ..integrate.bdf import StepFailure
 from ..integrate.forcing import perturbation_forces
 from ..io.hdf5 import StateFileError, TrajectoryWriter, plain, versions
 from ..io.identity import check, fingerprint

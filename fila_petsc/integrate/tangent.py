@@ -1,20 +1,23 @@
-"""The derivative of the discrete BDF2 flow: tangent-linear steps along a recorded trajectory.
+"""The derivative of the discrete BDF flows: tangent-linear steps along a recorded trajectory.
 
-A step solves R(z; x_n) = 0 for z = (lambda, u_{n+1}), x_n = (q_n, u_n, Y_n, Y_{n-1}, dt). Its derivative
-in a direction dx_n is the solution dz of R_z dz = -R_x dx_n. Each recorded step is linearised once at
+A step solves R(z; x_n) = 0 for z = (lambda, u_{n+1}), x_n = (the orientation sets its formula's history
+holds, dt). Its derivative in a direction dx_n is the solution dz of R_z dz = -R_x dx_n: the new
+orientations enter through R_q, the older sets through the history (their centres' sum, and their chart
+offsets W_j = q^{n-j} (-) q^n, turned as dW_j = dexpinv_W(dw_j - R(W) dw_0)). Each recorded step is linearised once at
 its solution in the compiled core (step_linearise: R_z, LU-factored, and the derivatives along the new
 orientations and dt; the loads and mobility differenced in pieces, never an iteration), so a direction
 costs one triangular solve and a product per step, whatever the number of directions. Nothing is a
 difference of the flow, so a perturbation of the start is propagated linearly however much the flow
-magnifies it. Measured: 2e-11 .. 3e-10 relative to fourth-order differences of a 50-step flow
-(tests/test_tangent.py).
+magnifies it. The extrapolated backward-Euler start is differentiated level by level and through its
+chart combination. Measured: 2e-11 .. 3e-10 relative to fourth-order differences of a 50-step flow, of
+every order (tests/test_tangent.py).
 
 Tangents of orientations are lab-frame rotation vectors (q -> qexp(eps w) (x) q), one row per segment."""
 import numpy as np
 
 from .. import _core
 from ..model.quaternion import dexp, dexpinv, qexp, rotmat
-from .bdf2 import BDF2Integrator, StepFailure
+from .bdf import BDFIntegrator, StepFailure
 
 
 def perturb_tangent(fil, w, v, dq=None):
@@ -44,53 +47,65 @@ class TangentFailure(StepFailure):
     failure: spread to every rank of a multiple-shooting solve alike)."""
 
 
-class _RecordingIntegrator(BDF2Integrator):
-    """BDF2Integrator that keeps each step's problem and solution."""
+def _linearise(fil, steps):
+    """The arrays flow_tangent reads for a list of FormulaSteps, each step linearised at its solution."""
+    count, n, nu, kmax = len(steps), fil.p.N * fil.ncomp, fil.ndof, _core.BDF_MAX
+    qn, z = np.empty((count, fil.p.N, 4)), np.empty((count, n))
+    orders, coeffs = np.empty(count, dtype=np.intc), np.zeros((count, kmax))
+    offsets = np.zeros((count, kmax - 1, nu))
+    Jz, piv, Jq = np.empty((count, n, n)), np.empty((count, n), dtype=np.intc), np.empty((count, n, nu + 1))
+    for s, st in enumerate(steps):
+        qn[s], z[s], orders[s] = st.problem.qn, st.z, st.order
+        coeffs[s, :st.order] = st.a
+        offsets[s, :st.order - 1] = st.offsets
+        if _core.step_linearise(fil.core_params, st.problem, st.z, Jz[s], piv[s], Jq[s]) != 0:
+            raise TangentFailure(f"the linearisation of step {s + 1} is singular")
+    return qn, z, orders, coeffs, offsets, Jz, piv, Jq
 
-    def start(self, q0, t0=0.0):
-        super().start(q0, t0)
-        self.records = []
 
-    def _solve(self, problem, z, q_out, Y_out):
-        out = super()._solve(problem, z, q_out, Y_out)
-        if out[0] == 0:
-            self.records.append((problem, z.copy()))
-        return out
+def _flow_tangent(fil, linear, sets, ddt):
+    out = np.empty((fil.p.N, 3))
+    if _core.flow_tangent(fil.core_params, *linear, np.ascontiguousarray(sets), float(ddt), out) != 0:
+        raise TangentFailure("the tangent of the flow is not finite")
+    return out
 
 
 class RecordedFlow:
-    """The fixed-step BDF2 flow from q0 with nsteps steps of dt, every step's problem and solution kept
-    and linearised on first use (n^2 + n (nu + 1) doubles a step): .q is the end state, .apply(dw0, ddt)
-    the derivative of the end state (lab rotations, (N, 3)) along lab rotations dw0 of the start and a
-    change ddt of the step."""
+    """The fixed-step BDF flow of the given order from q0 with nsteps steps of dt, every step's problem
+    and solution kept and linearised on first use (n^2 + n (nu + 1) doubles a step): .q is the end state,
+    .apply(dw0, ddt) the derivative of the end state (lab rotations, (N, 3)) along lab rotations dw0 of
+    the start and a change ddt of the step. The start's extrapolated backward-Euler steps are
+    differentiated level by level and through their chart combination."""
 
-    def __init__(self, filament, q0, dt, nsteps, tol=1e-10, maxit=50):
+    def __init__(self, filament, q0, dt, nsteps, order=2, tol=1e-10, maxit=50):
         self.fil = filament
-        integ = _RecordingIntegrator(filament, dt, tol=tol, maxit=maxit)
+        integ = BDFIntegrator(filament, dt, order, tol=tol, maxit=maxit, record=True)
         integ.start(q0)
         for _ in range(nsteps):
             integ.step()
         self.q = integ.q
-        self.records = integ.records
+        self.start_steps, self.steps = integ.start_steps, integ.steps
         self.linear = None
 
     def _linearise(self):
-        fil, steps = self.fil, len(self.records)
-        n, nu = fil.p.N * fil.ncomp, fil.ndof
-        qn, z = np.empty((steps, fil.p.N, 4)), np.empty((steps, n))
-        coeffs = np.empty((steps, 4))
-        Jz, piv, Jq = np.empty((steps, n, n)), np.empty((steps, n), dtype=np.intc), np.empty((steps, n, nu + 1))
-        for s, (problem, zs) in enumerate(self.records):
-            qn[s], z[s], coeffs[s] = problem.qn, zs, problem.coeffs
-            if _core.step_linearise(fil.core_params, problem, zs, Jz[s], piv[s], Jq[s]) != 0:
-                raise TangentFailure(f"the linearisation of step {s + 1} is singular")
-        self.linear = (qn, z, coeffs, Jz, piv, Jq)
+        fil = self.fil
+        start = [[_linearise(fil, level) for level in st.levels] for st in self.start_steps]
+        self.linear = (start, _linearise(fil, self.steps) if self.steps else None)
 
     def apply(self, dw0, ddt=0.0):
         if self.linear is None:
             self._linearise()
-        dw = np.ascontiguousarray(dw0, dtype=float).reshape(self.fil.p.N, 3)
-        out = np.empty_like(dw)
-        if _core.flow_tangent(self.fil.core_params, *self.linear, dw, float(ddt), out) != 0:
-            raise TangentFailure("the tangent of the flow is not finite")
-        return out
+        fil, (start, formula) = self.fil, self.linear
+        sets = [np.ascontiguousarray(dw0, dtype=float).reshape(fil.p.N, 3)]
+        for st, levels in zip(self.start_steps, start):
+            dy = [_flow_tangent(fil, lin, sets[0][None], ddt / j) for j, lin in enumerate(levels, 1)]
+            if len(dy) > 1:
+                s, ds = np.zeros(fil.ndof), np.zeros(fil.ndof)
+                for c, r, dyj in zip(st.weights, st.offsets, dy[:-1]):
+                    s += c * r
+                    ds += c * difference_tangent(fil, r, dyj, dy[-1])
+                dy[-1] = perturb_tangent(fil, s, ds, dy[-1])
+            sets.insert(0, dy[-1])
+        if formula is None:
+            return sets[0]
+        return _flow_tangent(fil, formula, np.array(sets[:int(formula[2][0])]), ddt)

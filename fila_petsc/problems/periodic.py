@@ -1,5 +1,5 @@
-"""Periodic orbits as fixed points of the time-T map of a fixed-step BDF2 integration, by single or
-multiple shooting.
+"""Periodic orbits as fixed points of the time-T map of a fixed-step BDF integration (order 2..6), by
+single or multiple shooting.
 
 The period T (tau) is split into M segments (`segments`, 1: single shooting) of T/M, each integrated
 with steps/M steps; the orbit is carried by its M stations x_0..x_{M-1} (x_0 = the point's q). Chart
@@ -11,8 +11,8 @@ grows over one segment only (by about |mu|^(1/M) for a multiplier mu), which kee
 linear on orbits too unstable for single shooting."""
 import numpy as np
 
-from ..integrate.bdf2 import BDF2Integrator, StepFailure
-from ..integrate.richardson import ORDERS, ExtrapolatedFlow, combine, extrapolated_map
+from ..integrate.bdf import ORDERS, BDFIntegrator, StepFailure, flow_map
+from ..integrate.tangent import RecordedFlow
 from ..model.filament import Filament
 from ..model.tau import relaxation_time
 from ..solvers.accuracy import Accuracy
@@ -45,9 +45,8 @@ def segments_for(growth, steps, min_steps=5):
 
 
 class Shooting:
-    """The flow of one filament over a duration with a fixed number of steps (of the coarsest level for
-    order 4), times in tau; each call is counted in periods (`counter`: a segment of 1/M period counts
-    1/M)."""
+    """The flow of one filament over a duration with a fixed number of steps of the BDF of the given
+    order, times in tau; each call is counted in periods (`counter`: a segment of 1/M period counts 1/M)."""
 
     def __init__(self, fil, tau, steps, inner_tol, order=2, counter=None, share=1.0):
         self.fil, self.tau, self.steps, self.inner_tol = fil, tau, int(steps), float(inner_tol)
@@ -56,7 +55,7 @@ class Shooting:
     def flow(self, q, duration):
         if self.counter is not None:
             self.counter.maps += self.share
-        return extrapolated_map(self.fil, q, duration * self.tau, self.steps, self.order, self.inner_tol)
+        return flow_map(self.fil, q, duration * self.tau, self.steps, self.order, tol=self.inner_tol)
 
 
 class PeriodicProblem:
@@ -69,17 +68,19 @@ class PeriodicProblem:
         if differences not in DIFFERENCES:
             raise ValueError(f"differences {differences!r}: allowed {DIFFERENCES}")
         if order not in ORDERS:
-            raise ValueError(f"order {order}: allowed {tuple(ORDERS)}")
+            raise ValueError(f"order {order}: allowed {ORDERS[0]}..{ORDERS[-1]}")
         if derivatives not in DERIVATIVES:
             raise ValueError(f"derivatives {derivatives!r}: allowed {DERIVATIVES}")
         if segments < 1 or steps % segments:
             raise ValueError(f"{segments} segments must divide {steps} steps per period")
+        if steps // segments < order:
+            raise ValueError(f"{steps // segments} steps per segment: the BDF{order} map needs at least {order}")
         self.params, self.param, self.accuracy = params, param, accuracy
         self.steps, self.segments = int(steps), int(segments)
         # corrector products: forward (one time-T map each) or central (two, O(h^2): unstable orbits)
         self.differences = differences
         self.derivatives = derivatives
-        # the time-T map: BDF2 (order 2) or its Richardson extrapolation over 1, 2, 4 times the steps
+        # the time-T map: the fixed-step BDF of this order (its start: integrate/bdf.py)
         self.order = order
         self.tau = relaxation_time(params)
         self.ndof = params.ndof
@@ -153,15 +154,15 @@ class PeriodicProblem:
         return fq / np.linalg.norm(fq)
 
     def recorded_segment(self, fil, x, T):
-        """The recorded flow (ExtrapolatedFlow) of one segment from x over T/M (tau), counted. The last
+        """The recorded flow (RecordedFlow) of one segment from x over T/M (tau), counted. The last
         `segments` flows are kept, keyed by the start, period and parameters, so that the Jacobian and the
         monodromy at a point whose residual was just evaluated linearise those very flows instead of
         integrating them again."""
         key = (fil.p, x.tobytes(), float(T))
         flow = self._recorded.pop(key, None)
         if flow is None:
-            flow = ExtrapolatedFlow(fil, x, T * self.tau / self.steps, self.steps // self.segments, self.order,
-                                    tol=self.accuracy.inner_tol)
+            flow = RecordedFlow(fil, x, T * self.tau / self.steps, self.steps // self.segments, self.order,
+                                tol=self.accuracy.inner_tol)
             self.maps += 1.0 / self.segments
         self._recorded[key] = flow
         while len(self._recorded) > self.segments:
@@ -308,22 +309,13 @@ class PeriodicProblem:
 
     def one_period(self, fil, point):
         """States over one period (steps + 1, N, 4), each segment integrated from its station as the
-        shooting map does (order 4: each frame the extrapolation of the levels' states at its time), and
-        the mean of the curvature energy (K_B/L)."""
+        shooting map does, and the mean of the curvature energy (K_B/L)."""
         T, n = point["T"], self.steps // self.segments
         states = []
         for b in self.stations(point):
-            levels = []
-            for k, _ in ORDERS[self.order]:
-                integ = BDF2Integrator(fil, T * self.tau / (k * self.steps), tol=self.accuracy.inner_tol)
-                integ.start(b)
-                frames = [integ.q]
-                for i in range(k * n):
-                    q = integ.step()
-                    if (i + 1) % k == 0:
-                        frames.append(q)
-                levels.append(frames)
-            segment = [combine(fil, [lv[i] for lv in levels], self.order)[0] for i in range(n + 1)]
+            integ = BDFIntegrator(fil, T * self.tau / self.steps, self.order, tol=self.accuracy.inner_tol)
+            integ.start(b)
+            segment = [integ.q] + [integ.step() for _ in range(n)]
             states.extend(segment[:-1])          # the segment's end is the next station's start
         states.append(segment[-1])
         energy = np.mean([fil.curvature_energy(s) for s in states[:-1]])   # periodic: the rectangle rule

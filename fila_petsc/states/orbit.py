@@ -7,7 +7,7 @@ problem's), solved by GMRES. -orbit_snes_type newtontr gives the trust region. T
 problem's accuracy (target |R|_inf <= A rad)."""
 import numpy as np
 
-from ..integrate.bdf2 import StepFailure, flow_map
+from ..integrate.bdf import StepFailure, flow_map
 from ..problems.periodic import segments_for
 from ..solvers.newton import SolveFailure, newton_krylov
 

@@ -1,12 +1,13 @@
-"""One step of the geometric BDF2 scheme of model.md in plain NumPy: the readable reference.
+"""One step of the geometric BDF schemes of model.md in plain NumPy: the readable reference.
 
 Unknowns z = (lambda, u): the constraint multipliers (tether, clamp, links) and the Lie-algebra
 increments u_i of segments 2..N, q_i^{n+1} = qexp(u_i) (x) q_i^n. Residual, per segment and in the
 model's components (model/geometry.py gives the layouts):
-  translation   Y_i - a1 Y_i^n - a2 Y_i^{n-1} - b dt V_i        (Y from the robot arm)
+  translation   Y_i - Htr_i - b dt V_i                          (Y from the robot arm)
   clamp         b dt W_1
-  rotation      u_i - g u_i^n - b dt dexp^{-1}_{u_i}(W_i),        i >= 2
-with (a1, a2, b, g) = (4/3, -1/3, 2/3, 1/3) for BDF2 and (1, 0, 1, 0) for the backward-Euler start.
+  rotation      u_i - Hrot_i - b dt dexp^{-1}_{u_i}(W_i),        i >= 2
+with the formula's history Htr = sum_j a_j Y^{n+1-j} and Hrot = sum_{j>=1} a_{j+1} (q^{n-j} (-) q^n) (for
+BDF2, (a_1, a_2, b) = (4/3, -1/3, 2/3), so Hrot = u^n/3; backward Euler: Htr = Y^n, Hrot = 0, b = 1).
 Broyden's ("good") method solves it from an approximate Jacobian: the forward-difference Jacobian of
 the same residual with self-mobility only. The compiled core (fila_petsc/_core.c) has the same residual
 and iteration and is tested against this step; its approximate Jacobian differs (see _core.c).
@@ -26,9 +27,8 @@ def _rotation_vectors(p, u):
     return np.outer(u, Y_HAT) if p.planar else u.reshape(-1, 3)
 
 
-def residual(p, z, qn, un, Yn, Ynm1, dt, coeffs, mobility=None, extra_force=None):
+def residual(p, z, qn, Htr, Hrot, dt, b, mobility=None, extra_force=None):
     """BDF residual (N * ncomp,) at unknowns z; `mobility` overrides the model's level (for J0)."""
-    a1, a2, b, g = coeffs
     pm = p if mobility is None else p.with_(mobility=mobility)
     nl = len(constraint_layout(p.N, p.planar))
     lam, u = z[:nl], z[nl:]
@@ -42,12 +42,12 @@ def residual(p, z, qn, un, Yn, Ynm1, dt, coeffs, mobility=None, extra_force=None
     tdims = [0, 2] if p.planar else [0, 1, 2]
     nt = len(tdims)
     R = np.empty_like(U)
-    R[:, :nt] = Y[:, tdims] - a1 * Yn[:, tdims] - a2 * Ynm1[:, tdims] - b * dt * U[:, :nt]
+    R[:, :nt] = Y[:, tdims] - Htr[:, tdims] - b * dt * U[:, :nt]
     R[0, nt:] = b * dt * U[0, nt:]
     if p.planar:
-        R[1:, nt:] = (u - g * un - b * dt * U[1:, 2])[:, None]
+        R[1:, nt:] = (u - Hrot - b * dt * U[1:, 2])[:, None]
     else:
-        R[1:, nt:] = (w - g * un.reshape(-1, 3) - b * dt * dexpinv(w, U[1:, 3:6]))
+        R[1:, nt:] = (w - Hrot.reshape(-1, 3) - b * dt * dexpinv(w, U[1:, 3:6]))
     return R.ravel()
 
 
@@ -83,9 +83,9 @@ def broyden(fun, z0, J0, tol, maxit):
     raise BroydenFailure(f"Broyden did not reach |R| <= {tol:g} in {maxit} iterations (|R| = {rn:.3e})")
 
 
-def step(p, qn, un, Yn, Ynm1, lam_guess, u_guess, dt, coeffs, tol=1e-11, maxit=60, extra_force=None):
+def step(p, qn, Htr, Hrot, lam_guess, u_guess, dt, b, tol=1e-11, maxit=60, extra_force=None):
     """One step; returns (q^{n+1}, u^{n+1}, Y^{n+1}, lambda^{n+1}, iterations)."""
-    args = (qn, un, Yn, Ynm1, dt, coeffs)
+    args = (qn, Htr, Hrot, dt, b)
     fun = lambda z: residual(p, z, *args, extra_force=extra_force)  # noqa: E731
     z0 = np.concatenate([lam_guess, u_guess])
     J0 = approximate_jacobian(lambda z: residual(p, z, *args, mobility="local", extra_force=extra_force), z0)
