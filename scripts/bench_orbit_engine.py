@@ -14,6 +14,7 @@ estimate. Section "ranks": `fila orbit` on the asymmetric in-plane beating at (3
 steps in 8 segments (multiplier ~1e10), under mpiexec -n 1 and -n 2: medians of --repeat.
 
 Usage: scripts/bench_orbit_engine.py [--json F] [--repeat 3] [--sections engine,accuracy,ranks]
+       scripts/bench_orbit_engine.py --plot FIGURE.png --from F.json   (error against wall time, per case)
 """
 import argparse
 import json
@@ -121,12 +122,44 @@ def solve(p, q, T, order, derivatives, steps, accuracy=1e-11):
                    "newton": info["iterations"], "time_maps": info["time_maps"]}
 
 
+def plot(results, figure):
+    """Period and leading-multiplier error against the wall time (orbit solve + six multipliers), one
+    line per engine, one column per case."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    cases = {name: c for name, c in results["cases"].items() if isinstance(c, dict) and "rows" in c}
+    fig, axes = plt.subplots(2, len(cases), figsize=(4.2 * len(cases), 7), squeeze=False)
+    for col, (name, case) in enumerate(cases.items()):
+        engines = {}
+        for r in case["rows"]:
+            engines.setdefault((r["order"], r["derivatives"]), []).append(r)
+        for (order, derivatives), rows in engines.items():
+            wall = [r["orbit_s"] + r["floquet_s"] for r in rows]
+            label = f"BDF{order}, {'differences (old engine)' if derivatives == 'differences' else 'tangent'}"
+            for row, key in ((0, "period_error"), (1, "multiplier_error")):
+                axes[row, col].loglog(wall, [max(r[key], 1e-13) for r in rows], "o-", label=label)
+        axes[0, col].set_title(name, fontsize=9)
+        axes[1, col].set_xlabel("wall [s]: orbit (converged guess) + 6 multipliers")
+        axes[0, col].set_ylabel("period error (relative)")
+        axes[1, col].set_ylabel("leading multiplier error (relative)")
+    axes[0, 0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(figure, dpi=110)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", help="write the rows here")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--sections", default="engine,accuracy,ranks")
+    ap.add_argument("--plot", help="draw the engine rows of --from into this figure, and stop")
+    ap.add_argument("--from", dest="source", help="a --json file of an earlier run (for --plot)")
     args = ap.parse_args()
+    if args.plot:
+        with open(args.source) as fh:
+            plot(json.load(fh), args.plot)
+        return
     sections = args.sections.split(",")
     out = {}
     with tempfile.TemporaryDirectory() as workdir:

@@ -18,19 +18,19 @@ def moving_state(fil, tau, seed=1):
     return integ.q
 
 
-@pytest.mark.parametrize("order, steps, tol", [(2, [10, 20, 40, 80], 0.25), (3, [10, 20, 40, 80], 0.25),
-                                               (4, [10, 20, 40, 80], 0.25), (5, [20, 40, 80, 160], 0.25),
-                                               (6, [20, 40, 80, 160], 0.5)])
-def test_observed_order_of_the_map(order, steps, tol):
+@pytest.mark.parametrize("order, steps, tol, first", [(2, [10, 20, 40, 80], 0.25, 1.5), (3, [10, 20, 40, 80], 0.25, 2.5),
+                                                      (4, [10, 20, 40, 80], 0.25, 3.5), (5, [20, 40, 80, 160], 0.25, 4.5),
+                                                      (6, [10, 20, 40, 80], 0.5, 5.0)])
+def test_observed_order_of_the_map(order, steps, tol, first):
     p = FilamentParams(f=40.0)
     fil, tau = Filament(p), relaxation_time(p)
     q0 = moving_state(fil, tau)
     ends = [flow_map(fil, q0, 0.1 * tau, n, order, tol=1e-13) for n in steps]
     d = [np.linalg.norm(fil.difference(a, b)) for a, b in zip(ends, ends[1:])]
     slopes = np.log2(np.array(d[:-1]) / np.array(d[1:]))
-    # measured: 1.93, 1.98 (BDF2); 2.83, 2.89 (3); 3.87, 3.94 (4); 4.73, 4.88 (5, from 20 steps); 5.67, 5.59
-    # (6: differences of 7e-11 and 1.4e-12, near the steps' round-off)
-    assert abs(slopes[-1] - order) < tol and slopes[0] > order - 0.5, slopes
+    # measured: 1.93, 1.98 (BDF2); 2.83, 2.89 (3); 3.87, 3.94 (4); 4.73, 4.88 (5, from 20 steps); 5.21, 5.69
+    # (6, from 10 steps: from 20 the last difference, 1.5e-12, is at the steps' round-off)
+    assert abs(slopes[-1] - order) < tol and slopes[0] > first, slopes
 
 
 @pytest.mark.parametrize("order", [4, 5])

@@ -14,9 +14,9 @@ step). Backward Euler's error has a full power series in dt and no parasitic roo
 extrapolated BDF2 start would have.
 
 Broyden's method starts from an approximate Jacobian: the forward-difference Jacobian of the residual
-with the mobility frozen at the start, LU-factored and reused while Broyden converges quickly (rebuilt
-when a step needs more than `rebuild_after` iterations, when the formula or step changes, and before a
-retry of a failed step). Every decision depends on the trajectory alone, so the time-T map is
+with the mobility frozen at the start, LU-factored and reused while Broyden converges quickly, one per
+kind of step (the formula's, and each start level's backward Euler with dt/j); rebuilt when its last
+step needed more than `rebuild_after` iterations, and before a retry of a failed step. Every decision depends on the trajectory alone, so the time-T map is
 deterministic, bit for bit; fixed steps keep it smooth in its initial state (an adaptive step choice
 would not). Each formula step reports a local error estimate (Milne's device: the corrector against
 the extrapolation of the last k + 1 sets), and the run its largest and accumulated values.
@@ -122,8 +122,10 @@ class BDFIntegrator:
         self.record = bool(record)
         self.start_steps_count = self.order - 1 if start_steps is None else max(int(start_steps), self.order - 1)
         n = filament.p.N * filament.ncomp
-        self.J = np.empty((n, n))
-        self.piv = np.empty(n, dtype=np.intc)
+        # one factorised approximate Jacobian per kind of step: slot 0 the formula's, slot j backward
+        # Euler's with dt/j (the start's level j); slot_iters[s]: the last iterations on it, -1 unfactored
+        self.J = np.empty((self.order, n, n))
+        self.piv = np.empty((self.order, n), dtype=np.intc)
 
     def start(self, q0, t0=0.0):
         f = self.fil
@@ -139,7 +141,7 @@ class BDFIntegrator:
         self.lte = np.nan
         self.lte_max = 0.0
         self.lte_sum = 0.0
-        self._factored = None
+        self.slot_iters = np.full(self.order, -1)
         self.start_steps, self.steps = [], []
 
     @property
@@ -150,7 +152,7 @@ class BDFIntegrator:
     def Y(self):
         return self.centres[0]
 
-    _STATE = ("history", "centres", "lam", "J", "piv")
+    _STATE = ("history", "centres", "lam", "J", "piv", "slot_iters")
     _SCALARS = ("n", "t", "iters", "total_iters", "jacobians", "lte_max", "lte_sum")
 
     def state(self):
@@ -165,14 +167,12 @@ class BDFIntegrator:
             raise ValueError(f"a checkpoint of BDF order {int(state['order'])} cannot continue order {self.order}")
         self.start(state["history"][0])
         for k in self._STATE:
-            if k in ("J", "piv"):
+            if k in ("J", "piv", "slot_iters"):
                 getattr(self, k)[...] = state[k]
             else:
                 setattr(self, k, np.array(state[k], dtype=float))
         for k in self._SCALARS:
             setattr(self, k, type(getattr(self, k))(state[k]))
-        # the last factorisation was the formula's once a formula step was taken; a start step refactors
-        self._factored = ("formula", self.dt) if self.n > self.start_steps_count else None
 
     def step(self, extra_force=None):
         """Advance one step of dt; raises StepFailure with the reason if Broyden fails."""
@@ -191,8 +191,7 @@ class BDFIntegrator:
 
     def _offsets(self, count):
         """W_j = q^{n-j} (-) q^n for j = 1..count, (count, ndof)."""
-        f, q = self.fil, self.history[0]
-        return np.array([f.difference(self.history[j], q) for j in range(1, count + 1)])
+        return self.fil.difference(self.history[1:count + 1], self.history[0])
 
     def formula_problem(self, extra_force=None):
         """The next formula step's StepProblem, the Broyden guess z0 (the multipliers of the last step and
@@ -210,7 +209,7 @@ class BDFIntegrator:
 
     def _formula_step(self, ef):
         problem, z0, W, full = self.formula_problem(ef)
-        z, q, Y = self._solve(problem, z0, ("formula", self.dt))
+        z, q, Y = self._solve(problem, z0, 0)
         nl, k = self.fil.nlam, self.order
         if full:
             self.lte = milne(k) * float(np.max(np.abs(z[nl:] - z0[nl:])))
@@ -229,7 +228,7 @@ class BDFIntegrator:
             substeps = []
             for _ in range(j):
                 problem = StepProblem(qn=q, Htr=Y, Hrot=np.zeros(f.ndof), extra_force=ef, dt=self.dt / j, b=1.0)
-                z, q, Y = self._solve(problem, np.concatenate([lam_j, np.zeros(f.ndof)]), ("start", j))
+                z, q, Y = self._solve(problem, np.concatenate([lam_j, np.zeros(f.ndof)]), j)
                 lam_j = z[:f.nlam].copy()
                 if self.record:
                     substeps.append(FormulaStep(problem, z, 1, (1.0,), np.zeros((0, f.ndof))))
@@ -248,33 +247,32 @@ class BDFIntegrator:
             self.lte = float(np.max(np.abs(s)))
         return q, f.positions(q), lam
 
-    def _solve(self, problem, z0, key):
-        if key != self._factored or self.iters > self.rebuild_after:
-            self._factor(problem, z0, key)
+    def _solve(self, problem, z0, slot):
+        if not 0 <= self.slot_iters[slot] <= self.rebuild_after:
+            self._factor(problem, z0, slot)
         z = z0.copy()
         q, Y = np.empty_like(self.q), np.empty_like(self.Y)
-        status, iters, rnorm = self._core_solve(problem, z, q, Y)
+        status, iters, rnorm = self._core_solve(problem, z, q, Y, slot)
         if status != 0:
-            self._factor(problem, z0, key)
+            self._factor(problem, z0, slot)
             z = z0.copy()
-            status, iters2, rnorm = self._core_solve(problem, z, q, Y)
+            status, iters2, rnorm = self._core_solve(problem, z, q, Y, slot)
             iters += iters2
             if status != 0:
                 why = "non-finite residual" if status == 2 else f"no convergence in {self.maxit} iterations"
                 raise StepFailure(f"BDF{self.order} step {self.n + 1} (t = {self.t + self.dt:.6g}) failed: "
                                   f"{why}, |R|_inf = {rnorm:.3e} > tol {self.tol:g}; try a smaller time step")
-        self.iters = iters
+        self.iters = self.slot_iters[slot] = iters
         self.total_iters += iters
         return z, q, Y
 
-    def _core_solve(self, problem, z, q_out, Y_out):
-        return _core.step_solve(self.fil.core_params, problem, z, self.J, self.piv, self.tol, self.maxit,
+    def _core_solve(self, problem, z, q_out, Y_out, slot):
+        return _core.step_solve(self.fil.core_params, problem, z, self.J[slot], self.piv[slot], self.tol, self.maxit,
                                 q_out, Y_out)
 
-    def _factor(self, problem, z0, key):
-        if _core.step_factor(self.fil.core_params, problem, z0, self.J, self.piv) != 0:
+    def _factor(self, problem, z0, slot):
+        if _core.step_factor(self.fil.core_params, problem, z0, self.J[slot], self.piv[slot]) != 0:
             raise StepFailure(f"approximate Jacobian is singular at step {self.n + 1}")
-        self._factored = key
         self.jacobians += 1
 
 

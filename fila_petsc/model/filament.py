@@ -50,11 +50,12 @@ class Filament:
         return out
 
     def difference(self, q1, q0):
-        """q1 (-) q0: the increments w with q1 = q0 (+) w (the Lie-algebra difference)."""
-        r = qmul(q1[1:], qconj(q0[1:]))
-        r *= np.where(r[:, :1] < 0, -1.0, 1.0)
+        """q1 (-) q0: the increments w with q1 = q0 (+) w (the Lie-algebra difference); q1 may carry
+        leading axes (a stack of states, each differenced from q0)."""
+        r = qmul(q1[..., 1:, :], qconj(q0[1:]))
+        r *= np.where(r[..., :1] < 0, -1.0, 1.0)
         v = qlog(r)
-        return v[:, 1].copy() if self.p.planar else v.ravel()
+        return v[..., 1].copy() if self.p.planar else v.reshape(v.shape[:-2] + (-1,))
 
     # -- dynamics -------------------------------------------------------------------------
     def velocities(self, q, extra_force=None):
