@@ -4,7 +4,7 @@
 #   1. the off-plane Hopf point of the steady branch at kappa0 = pi/2 (f = 27.980) followed in kappa0 to 0
 #      and to 3pi/4, and the in-plane one of the planar model from 3pi/4 (35.319) to 0;
 #   2. beta*: the branch point of in-plane beating at beta = 1.3 (kappa0 = 0) followed in beta through the
-#      turn where it meets the second one, on maps of 100 and 200 BDF2 steps a period and of order 4;
+#      turn where it meets the second one, on maps of 100 and 200 BDF2 steps a period and of 100 BDF5 steps;
 #   3. the restabilising torus of P1 at kappa0 = pi/2 (f = 73.079) followed in kappa0 to where its pair
 #      meets the real axis (needs the P1 branch of scripts/study3_p1_window.sh, results/study3_p1_down_k2.h5);
 #   4. the figures over the refined phase maps, when they are there (options/study2_phase_refine.opts,
@@ -37,10 +37,10 @@ planar() { run "$out/ivp_b$1.h5" ivp -fil_planar true -fil_beta $1 -fil_f $2 -iv
     -ivp_output_dt 0.005; }
 planar 1.3 53.8
 planar 1.37 66.5
-for map in "100 2" "200 2" "100 4"; do
+for map in "100 2" "200 2" "100 5"; do
   set -- $map
   beta=1.3 f=53.8 end=54.4 ds=0.02
-  [[ $2 == 4 ]] && beta=1.37 f=66.5 end=69.5 ds=0.05
+  [[ $2 == 5 ]] && beta=1.37 f=66.5 end=69.5 ds=0.05
   tag=b${beta}_s$1_o$2
   run "$out/bp_$tag.h5" continue -fil_planar false -fil_beta $beta -fil_f $f -cont_branch periodic \
       -cont_init_file "$out/ivp_b$beta.h5" -cont_end $end -orbit_steps $1 -orbit_order $2

@@ -3,12 +3,19 @@ range and its points' time-step error estimates (the largest).
 
     python scripts/codim2_table.py CURVE.h5 [CURVE2.h5 ...]
 """
+import re
 import sys
 
 import h5py
 import numpy as np
 
 from fila_petsc.io.branch_file import read_branch
+
+
+def order_of(options):
+    """The map's BDF order from a file's options text (2 unless -orbit_order was given)."""
+    m = re.search(r"^-orbit_order\s+(\d+)", options, re.M)
+    return int(m.group(1)) if m else 2
 
 
 def main(paths):
@@ -20,7 +27,7 @@ def main(paths):
             options = fh.attrs["options"]
             errors = [fh["points"][k].attrs.get("crossing_error_estimate", np.nan) for k in fh["points"]]
         resolution = "steady" if meta["family"] == "steady" else (
-            f"{meta['orbit_steps']} steps" + (", order 4" if "-orbit_order 4" in options else ""))
+            f"{meta['orbit_steps']} steps, BDF{order_of(options)}")
         a, b = meta["param"], meta["param2"]
         span = (f"{a} {min(p['lam'] for p in pts):.5g}–{max(p['lam'] for p in pts):.5g}, "
                 f"{b} {min(p['lam2'] for p in pts):.5g}–{max(p['lam2'] for p in pts):.5g}")

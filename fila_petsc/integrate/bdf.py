@@ -103,7 +103,7 @@ class StartStep:
 class BDFIntegrator:
     """Fixed-step geometric BDF of the given order for one Filament; times in code units. The first
     start_steps steps (at least, and by default, order - 1) are extrapolated backward Euler. With
-    record=True every step is kept (.start_steps, .steps) for RecordedFlow."""
+    record=True every step is kept (.recorded_start, .recorded_steps) for RecordedFlow."""
 
     def __init__(self, filament, dt, order=2, tol=1e-10, maxit=50, rebuild_after=6, record=False, start_steps=None):
         if not dt > 0:
@@ -120,7 +120,7 @@ class BDFIntegrator:
         self.maxit = int(maxit)
         self.rebuild_after = int(rebuild_after)
         self.record = bool(record)
-        self.start_steps_count = self.order - 1 if start_steps is None else max(int(start_steps), self.order - 1)
+        self.start_count = self.order - 1 if start_steps is None else max(int(start_steps), self.order - 1)
         n = filament.p.N * filament.ncomp
         # one factorised approximate Jacobian per kind of step: slot 0 the formula's, slot j backward
         # Euler's with dt/j (the start's level j); slot_iters[s]: the last iterations on it, -1 unfactored
@@ -142,7 +142,7 @@ class BDFIntegrator:
         self.lte_max = 0.0
         self.lte_sum = 0.0
         self.slot_iters = np.full(self.order, -1)
-        self.start_steps, self.steps = [], []
+        self.recorded_start, self.recorded_steps = [], []
 
     @property
     def q(self):
@@ -176,7 +176,7 @@ class BDFIntegrator:
 
     def step(self, extra_force=None):
         """Advance one step of dt; raises StepFailure with the reason if Broyden fails."""
-        if self.n < self.start_steps_count:
+        if self.n < self.start_count:
             ef = None if extra_force is None else np.ascontiguousarray(extra_force, dtype=float)
             q, Y, lam = self._start_step(ef)
         else:
@@ -216,7 +216,7 @@ class BDFIntegrator:
             self.lte_max = max(self.lte_max, self.lte)
             self.lte_sum += self.lte
         if self.record:
-            self.steps.append(FormulaStep(problem, z, k, tuple(self.a), np.ascontiguousarray(W[:k - 1])))
+            self.recorded_steps.append(FormulaStep(problem, z, k, tuple(self.a), np.ascontiguousarray(W[:k - 1])))
         return q, Y, z[:nl].copy()
 
     def _start_step(self, ef):
@@ -242,7 +242,7 @@ class BDFIntegrator:
             s += c * r
         q = f.perturb(ends[-1], s) if offsets else ends[-1]
         if self.record:
-            self.start_steps.append(StartStep(recorded, weights, offsets))
+            self.recorded_start.append(StartStep(recorded, weights, offsets))
         if offsets:
             self.lte = float(np.max(np.abs(s)))
         return q, f.positions(q), lam

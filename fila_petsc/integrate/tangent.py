@@ -84,7 +84,7 @@ class RecordedFlow:
         for _ in range(nsteps):
             integ.step()
         self.q = integ.q
-        self.start_steps, self.steps = integ.start_steps, integ.steps
+        self.start_steps, self.steps = integ.recorded_start, integ.recorded_steps
         self.linear = None
 
     def _linearise(self):
