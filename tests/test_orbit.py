@@ -50,6 +50,22 @@ def test_orbit_file_restarts_the_orbit(whirling):
     assert again["period"] == s["period"]
 
 
+def test_the_period_check_costs_its_share_of_the_steps_and_is_skipped_on_an_orbit(whirling):
+    # re-solving a converged orbit: one residual map, plus the check's returns after T/m (m = 1..8) each
+    # with 1/m of the steps (H_8 = 2.72 periods) when the guess is not known to be an orbit
+    from fila_petsc.model.params import FilamentParams
+    from fila_petsc.problems.periodic import PeriodicProblem
+    from fila_petsc.states.guess import initial_guess
+    from fila_petsc.states.orbit import solve_orbit
+    s, d = whirling
+    q, T = initial_guess(str(d / "orbit.h5"), 20, 0.0)
+    checked, info_checked = solve_orbit(PeriodicProblem(FilamentParams(f=40.0), steps=100), q, T)
+    known, info_known = solve_orbit(PeriodicProblem(FilamentParams(f=40.0), steps=100), q, T, guess_is_orbit=True)
+    assert info_known["time_maps"] == 1 and info_known["iterations"] == 0
+    assert abs(info_checked["time_maps"] - 1 - sum(-(-100 // m) for m in range(1, 9)) / 100) < 1e-12
+    assert checked["T"] == known["T"] == s["period"]
+
+
 def test_planar_beating_is_unstable_with_two_unit_multipliers(tmp_path):
     run_fila("ivp", *IVP, "-fil_planar", "-o", tmp_path / "ivp.h5", check=0)
     # the 3D orbit from the planar model's trajectory (-fil_planar false, or the file's true is taken): a

@@ -170,7 +170,7 @@ class PeriodicBranch:
                 break
             try:
                 point, _ = solve_orbit(coarse.problem, state["q"], state["T"], lam=state["lam"],
-                                       stations=state.get("stations"))
+                                       stations=state.get("stations"), guess_is_orbit=True)
                 values, _ = coarse.spectrum(point)
             except (SolveFailure, ArithmeticError) as err:
                 return {"lam_error_note": f"the orbit on the map with steps/{divisor} failed: {err}"}

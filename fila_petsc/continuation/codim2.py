@@ -138,7 +138,8 @@ class Curve:
             q, _ = solve_steady(pb, guess["q"], x)
             point = {"q": q, "T": None, "lam": float(x)}
         else:
-            point, _ = solve_orbit(pb, guess["q"], guess["T"], lam=x, stations=guess.get("stations"))
+            point, _ = solve_orbit(pb, guess["q"], guess["T"], lam=x, stations=guess.get("stations"),
+                                   guess_is_orbit=True)
         values, vectors = branch.spectrum(point, self.nev)
         g, c, v = self.crossing(branch, point, values, vectors, previous)
         return {"x": float(x), "g": float(g), "critical": c, "vector": v, "point": point, "values": values}

@@ -57,25 +57,35 @@ def flow_piece(flow, q, duration, steps):
 def shortest_period(flow, fil, q, T, largest=8):
     """T/m for the largest m <= largest to which q returns as closely as it does after T: a period
     guess from samples too coarse for the recurrence (an IVP stored every 0.05 tau) can be a multiple
-    of the period, and Newton would converge to that multiple of the orbit."""
-    d = {m: float(np.max(np.abs(fil.difference(flow.flow(q, T / m), q)))) for m in range(1, largest + 1)}
+    of the period, and Newton would converge to that multiple of the orbit. Each T/m with its share of
+    the steps (the map's order kept): about 2.7 periods' work for the eight."""
+    def returned(m):
+        steps = max(flow.order, -(-flow.steps // m))
+        if flow.counter is not None:
+            flow.counter.maps += flow.share * steps / flow.steps
+        end = flow_map(fil, q, T / m * flow.tau, steps, flow.order, tol=flow.inner_tol)
+        return float(np.max(np.abs(fil.difference(end, q))))
+    d = {m: returned(m) for m in range(1, largest + 1)}
     if d[1] > 0.2 * max(d.values()):
         return T                     # not close to a closed orbit: nothing to tell
     return T / max(m for m in d if d[m] <= 1.5 * d[1])
 
 
-def solve_orbit(problem, q0, T0, lam=None, prefix="orbit_", max_it=25, monitor=None, comm=None, stations=None):
+def solve_orbit(problem, q0, T0, lam=None, prefix="orbit_", max_it=25, monitor=None, comm=None, stations=None,
+                guess_is_orbit=False):
     """Periodic orbit near (q0, T0 in tau) at the parameter value lam (default: the problem's); the
-    guess's stations (multiple shooting) if known, else integrated from q0. Returns (point, info), the
-    point {"q", "T", "lam"} with its stations for multiple shooting; raises SolveFailure with reasons."""
+    guess's stations (multiple shooting) if known, else integrated from q0. A guess that is not an orbit
+    already (guess_is_orbit: one of another map or parameter) has its period checked for being a
+    multiple (shortest_period). Returns (point, info), the point {"q", "T", "lam"} with its stations for
+    multiple shooting; raises SolveFailure with reasons."""
     try:
-        return _solve_orbit(problem, q0, T0, lam, prefix, max_it, monitor, comm, stations)
+        return _solve_orbit(problem, q0, T0, lam, prefix, max_it, monitor, comm, stations, guess_is_orbit)
     except (StepFailure, ArithmeticError) as err:
         raise SolveFailure(f"orbit: the time-T map failed ({err}); an inner tolerance accuracy/100 below "
                            "round-off cannot be met: raise the accuracy") from None
 
 
-def _solve_orbit(problem, q0, T0, lam, prefix, max_it, monitor, comm, stations):
+def _solve_orbit(problem, q0, T0, lam, prefix, max_it, monitor, comm, stations, guess_is_orbit):
     lam = problem.lam() if lam is None else float(lam)
     fil = problem.filament(lam)
     tol = problem.accuracy.orbit()
@@ -84,8 +94,8 @@ def _solve_orbit(problem, q0, T0, lam, prefix, max_it, monitor, comm, stations):
     if stations is not None and len(stations) == problem.segments:
         point = {"q": q, "T": float(T0), "lam": lam, "stations": np.array([fil.canonical(s) for s in stations])}
     else:
-        point = problem.with_stations({"q": q, "T": shortest_period(problem.period_map(fil), fil, q, float(T0)),
-                                       "lam": lam})
+        T = float(T0) if guess_is_orbit else shortest_period(problem.period_map(fil), fil, q, float(T0))
+        point = problem.with_stations({"q": q, "T": T, "lam": lam})
     history = []
     info = {"converged": False, "iterations": 0, "linear_iterations": 0}
     for it in range(max_it + 1):

@@ -77,7 +77,7 @@ def resolve_orbit(problem_at, q0, T0, steps, rtol, max_steps, spectrum=None, lev
             point, info = solve_orbit(problem, q0, T0, **solve)
         else:
             point, info = solve_orbit(problem, point["q"], point["T"], point["lam"], stations=point.get("stations"),
-                                      **solve)
+                                      guess_is_orbit=True, **solve)
         states, energy = problem.one_period(problem.filament(point["lam"]), point)
         levels.append(Level(n, problem, point, info, states, energy))
         result = _estimates(levels) if len(levels) > 1 else None
