@@ -109,7 +109,7 @@ def leading(mu):
     return complex(max(nontrivial, key=abs))
 
 
-def solve(p, q, T, order, derivatives, steps, accuracy=1e-11):
+def solve(p, q, T, order, derivatives, steps, accuracy=1e-10):
     problem = PeriodicProblem(p, steps=steps, accuracy=Accuracy(accuracy), derivatives=derivatives, order=order)
     t0 = time.perf_counter()
     point, info = solve_orbit(problem, q, T)
