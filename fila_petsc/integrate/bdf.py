@@ -177,8 +177,7 @@ class BDFIntegrator:
     def step(self, extra_force=None):
         """Advance one step of dt; raises StepFailure with the reason if Broyden fails."""
         if self.n < self.start_count:
-            ef = None if extra_force is None else np.ascontiguousarray(extra_force, dtype=float)
-            q, Y, lam = self._start_step(ef)
+            q, Y, lam = self._start_step(extra_force)
         else:
             q, Y, lam = self._formula_step(extra_force)
         keep = self.order + 1
@@ -199,7 +198,7 @@ class BDFIntegrator:
         k, a = self.order, self.a
         W = self._offsets(min(k, len(self.history) - 1))
         Htr = np.tensordot(a, self.centres[:k], axes=1)
-        Hrot = np.tensordot(a[1:], W[:k - 1], axes=1) if k > 1 else np.zeros(self.fil.ndof)
+        Hrot = np.tensordot(a[1:], W[:k - 1], axes=1)
         m = len(W)
         pred = sum((-1) ** j * comb(m + 1, j + 1) * W[j - 1] for j in range(1, m + 1))
         ef = None if extra_force is None else np.ascontiguousarray(extra_force, dtype=float)
@@ -207,8 +206,8 @@ class BDFIntegrator:
                               extra_force=ef, dt=self.dt, b=self.b)
         return problem, np.concatenate([self.lam, pred]), W, m == k
 
-    def _formula_step(self, ef):
-        problem, z0, W, full = self.formula_problem(ef)
+    def _formula_step(self, extra_force):
+        problem, z0, W, full = self.formula_problem(extra_force)
         z, q, Y = self._solve(problem, z0, 0)
         nl, k = self.fil.nlam, self.order
         if full:
@@ -219,9 +218,11 @@ class BDFIntegrator:
             self.recorded_steps.append(FormulaStep(problem, z, k, tuple(self.a), np.ascontiguousarray(W[:k - 1])))
         return q, Y, z[:nl].copy()
 
-    def _start_step(self, ef):
-        """Backward Euler with 1 .. order - 1 substeps from the current state, extrapolated."""
+    def _start_step(self, extra_force):
+        """Backward Euler with 1 .. order - 1 substeps from the current state, extrapolated; its lte the
+        size of the extrapolation's correction to the finest level (rad)."""
         f, levels = self.fil, self.order - 1
+        ef = None if extra_force is None else np.ascontiguousarray(extra_force, dtype=float)
         ends, recorded, lam = [], [], None
         for j in range(1, levels + 1):
             q, Y, lam_j = self.q, self.Y, self.lam

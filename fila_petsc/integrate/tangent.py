@@ -3,8 +3,8 @@
 A step solves R(z; x_n) = 0 for z = (lambda, u_{n+1}), x_n = (the orientation sets its formula's history
 holds, dt). Its derivative in a direction dx_n is the solution dz of R_z dz = -R_x dx_n: the new
 orientations enter through R_q, the older sets through the history (their centres' sum, and their chart
-offsets W_j = q^{n-j} (-) q^n, turned as dW_j = dexpinv_W(dw_j - R(W) dw_0)). Each recorded step is linearised once at
-its solution in the compiled core (step_linearise: R_z, LU-factored, and the derivatives along the new
+offsets W_j = q^{n-j} (-) q^n, turned as dW_j = dexpinv_W(dw_j - R(W) dw_0)). Each recorded step is
+linearised once at its solution in the compiled core (step_linearise: R_z, LU-factored, and the derivatives along the new
 orientations and dt; the loads and mobility differenced in pieces, never an iteration), so a direction
 costs one triangular solve and a product per step, whatever the number of directions. Nothing is a
 difference of the flow, so a perturbation of the start is propagated linearly however much the flow
