@@ -85,7 +85,7 @@ def accuracy_rows(p, workdir, T_ref):
                      "period_error_estimate": s["period_error_estimate"] / s["period"],
                      "multiplier_error_estimate": max(s["multiplier_error_estimate"]),
                      "multipliers_resolved": s["multipliers_resolved"]})
-        print(f"  -accuracy {A:g}: {s['steps']} coarse steps, period error {rows[-1]['period_error']:.1e} "
+        print(f"  -accuracy {A:g}: {s['steps']} steps, period error {rows[-1]['period_error']:.1e} "
               f"(estimate {rows[-1]['period_error_estimate']:.1e}), {wall:.1f} s", flush=True)
     return rows
 
