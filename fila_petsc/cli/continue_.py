@@ -119,6 +119,8 @@ def parse_specials(v):
 
 def validate(v, plist):
     parse_specials(v)
+    if v["cont_init_file"]:
+        refuse_curve_file(v["cont_init_file"])
     if v["cont_codim2"]:
         validate_codim2(v, plist)
     if not np.isfinite(v["cont_end"]):
@@ -144,6 +146,16 @@ def validate(v, plist):
             check_start_file(v, p)
 
 
+def refuse_curve_file(path):
+    """A curve of -cont_codim2 starts nothing: its points lie at other values of its second parameter
+    than its file's model parameters say (a branch starts, or a curve is followed, from a branch file)."""
+    if h5py.is_hdf5(path):
+        with h5py.File(path, "r") as fh:
+            if json.loads(fh.attrs.get("meta", "{}")).get("branch") == "codim2":
+                raise OptionError(f"-cont_init_file {path} is a curve of -cont_codim2, whose points lie at other "
+                                  "values of its second parameter: give the branch file it started from")
+
+
 def validate_codim2(v, plist):
     """-cont_codim2: a followable special point of a branch file continued in -cont_param, at the
     command's model parameters."""
@@ -164,9 +176,6 @@ def validate_codim2(v, plist):
     except (OSError, KeyError, ValueError) as err:
         raise OptionError(f"-cont_init_file {path}: not a readable fila branch file ({err}), as -cont_codim2 "
                           "needs") from None
-    if meta["branch"] == "codim2":
-        raise OptionError(f"-cont_init_file {path} is a curve of -cont_codim2: its points are not followed again "
-                          "(give the branch file it started from)")
     if np.isfinite(v["cont_end"]) and v["cont_end"] == getattr(plist[0], param2):
         raise OptionError(f"-cont_end {v['cont_end']:g} is the curve's start: with -cont_codim2 it is where "
                           f"{param2} ends, not {getattr(plist[0], param2):g}")
@@ -191,11 +200,6 @@ def validate_codim2(v, plist):
 def check_start_file(v, p):
     """The start file is of the kind the branch needs, before any work."""
     path = v["cont_init_file"]
-    if h5py.is_hdf5(path):
-        with h5py.File(path, "r") as fh:
-            if json.loads(fh.attrs.get("meta", "{}")).get("branch") == "codim2":
-                raise OptionError(f"-cont_init_file {path} is a curve of -cont_codim2, whose points lie at other "
-                                  "values of its second parameter than its file's: start from a branch file")
     if v["cont_special"] >= 0:
         try:
             meta, _, _, special = read_branch(path)

@@ -47,6 +47,12 @@ INIT_FILE = "ivp_init_file"
 IVP_START_STEPS = 10
 
 
+def ivp_integrator(fil, dt, order, start_steps=IVP_START_STEPS, **solver):
+    """The integrator of `fila ivp -ivp_order order`: BDF2 with its one backward-Euler step, or above
+    order 2 with start_steps extrapolated backward-Euler steps (None: the fewest, order - 1)."""
+    return BDFIntegrator(fil, dt, order, start_steps=start_steps if order > 2 else None, **solver)
+
+
 def validate(v, plist):
     if v["ivp_dt"] > v["ivp_t_final"]:
         raise OptionError(f"-ivp_dt {v['ivp_dt']} exceeds -ivp_t_final {v['ivp_t_final']}")
@@ -99,8 +105,7 @@ def _run(p, v, options_text, out, claim):
     every = max(1, int(round(v["ivp_output_dt"] / v["ivp_dt"])))
     forces = perturbation_forces(p, v["ivp_seed"], v["ivp_perturb"])
     t_pert = v["ivp_perturb_time"] * tau
-    integ = BDFIntegrator(fil, dt, v["ivp_order"], tol=v["ivp_tol"], maxit=v["ivp_maxit"],
-                          start_steps=IVP_START_STEPS if v["ivp_order"] > 2 else None)
+    integ = ivp_integrator(fil, dt, v["ivp_order"], tol=v["ivp_tol"], maxit=v["ivp_maxit"])
     path = v["o"]
     meta = {k[4:]: val for k, val in v.items() if k.startswith("ivp_")}
     writer = None

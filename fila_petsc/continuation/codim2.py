@@ -57,7 +57,7 @@ class RelocationFailure(RuntimeError):
 # what ends one relocation: no convergence, a state that cannot be solved, a trial outside the model's
 # range (a wild secant step), a time-T map that fails
 RELOCATION_FAILURES = (RelocationFailure, SolveFailure, ParameterError, ArithmeticError)
-
+NEAR_REAL_AXIS = "the critical pair is near the real axis"      # a torus curve's end (end_reached)
 
 
 @dataclass(frozen=True)
@@ -297,13 +297,13 @@ def follow_curve(curve, start, s, writer, say, stop=lambda: False, resumed=()):
             add_codim2(writer, MEET[curve.kind], pts[-2], lam, lam2, err, say, names)
         ended = end_reached(curve, point, s, names, lo, hi)
         if ended:
-            return ended + (real_axis(curve, pts, writer, say) if ended.startswith("the critical pair") else "")
+            return ended + (real_axis(curve, pts, writer, say) if ended == NEAR_REAL_AXIS else "")
 
 
 def end_reached(curve, point, s, names, lo, hi):
     """Why the curve ends at `point` (its last), or None."""
     if curve.kind == "torus" and abs(np.angle(complex(point["critical_re"], point["critical_im"]))) < SMALL_ANGLE:
-        return "the critical pair is near the real axis"
+        return NEAR_REAL_AXIS
     if point["lam2"] == s.end:
         return f"reached {names[1]} = {s.end:g}"
     if not lo <= point["lam2"] <= hi:

@@ -57,6 +57,12 @@ def start_weights(levels):
     return tuple(w)
 
 
+def extrapolation_weights(m):
+    """Weights of the offsets W_1..W_m (W_0 = 0) in the polynomial extrapolation of m + 1 equally spaced
+    sets to the next step: sum_j (-1)^j C(m + 1, j + 1) W_j."""
+    return np.array([(-1) ** j * comb(m + 1, j + 1) for j in range(1, m + 1)], dtype=float)
+
+
 def milne(order):
     """Milne's constant C/(1 + C), C = b/(k + 1) the formula's error constant against an extrapolation
     predictor of the same order (error constant 1)."""
@@ -94,10 +100,12 @@ class FormulaStep:
 @dataclass(frozen=True)
 class StartStep:
     """One extrapolated backward-Euler step: each level's substeps (FormulaSteps, level j has j), the
-    levels' weights, and the chart offsets of the coarser levels' ends from the finest one's."""
+    levels' weights, the chart offsets of the coarser levels' ends from the finest one's, and their
+    weighted sum, the correction that turns the finest end into the step's."""
     levels: list
     weights: tuple
     offsets: list
+    correction: np.ndarray
 
 
 class BDFIntegrator:
@@ -116,6 +124,8 @@ class BDFIntegrator:
         self.dt = float(dt)
         self.order = int(order)
         self.a, self.b = FORMULAS[self.order]
+        self.milne = milne(self.order)
+        self.start_weights = start_weights(self.order - 1)
         self.tol = float(tol)
         self.maxit = int(maxit)
         self.rebuild_after = int(rebuild_after)
@@ -200,7 +210,7 @@ class BDFIntegrator:
         Htr = np.tensordot(a, self.centres[:k], axes=1)
         Hrot = np.tensordot(a[1:], W[:k - 1], axes=1)
         m = len(W)
-        pred = sum((-1) ** j * comb(m + 1, j + 1) * W[j - 1] for j in range(1, m + 1))
+        pred = np.tensordot(extrapolation_weights(m), W, axes=1)
         ef = None if extra_force is None else np.ascontiguousarray(extra_force, dtype=float)
         problem = StepProblem(qn=self.q, Htr=np.ascontiguousarray(Htr), Hrot=np.ascontiguousarray(Hrot),
                               extra_force=ef, dt=self.dt, b=self.b)
@@ -211,7 +221,7 @@ class BDFIntegrator:
         z, q, Y = self._solve(problem, z0, 0)
         nl, k = self.fil.nlam, self.order
         if full:
-            self.lte = milne(k) * float(np.max(np.abs(z[nl:] - z0[nl:])))
+            self.lte = self.milne * float(np.max(np.abs(z[nl:] - z0[nl:])))
             self.lte_max = max(self.lte_max, self.lte)
             self.lte_sum += self.lte
         if self.record:
@@ -236,14 +246,13 @@ class BDFIntegrator:
             ends.append(q)
             recorded.append(substeps)
             lam = lam_j
-        weights = start_weights(levels)
         offsets = [f.difference(e, ends[-1]) for e in ends[:-1]]
         s = np.zeros(f.ndof)
-        for c, r in zip(weights, offsets):
+        for c, r in zip(self.start_weights, offsets):
             s += c * r
         q = f.perturb(ends[-1], s) if offsets else ends[-1]
         if self.record:
-            self.recorded_start.append(StartStep(recorded, weights, offsets))
+            self.recorded_start.append(StartStep(recorded, self.start_weights, offsets, s))
         if offsets:
             self.lte = float(np.max(np.abs(s)))
         return q, f.positions(q), lam

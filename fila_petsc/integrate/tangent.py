@@ -100,11 +100,8 @@ class RecordedFlow:
         for st, levels in zip(self.start_steps, start):
             dy = [_flow_tangent(fil, lin, sets[0][None], ddt / j) for j, lin in enumerate(levels, 1)]
             if len(dy) > 1:
-                s, ds = np.zeros(fil.ndof), np.zeros(fil.ndof)
-                for c, r, dyj in zip(st.weights, st.offsets, dy[:-1]):
-                    s += c * r
-                    ds += c * difference_tangent(fil, r, dyj, dy[-1])
-                dy[-1] = perturb_tangent(fil, s, ds, dy[-1])
+                ds = sum(c * difference_tangent(fil, r, dyj, dy[-1]) for c, r, dyj in zip(st.weights, st.offsets, dy))
+                dy[-1] = perturb_tangent(fil, st.correction, ds, dy[-1])
             sets.insert(0, dy[-1])
         if formula is None:
             return sets[0]

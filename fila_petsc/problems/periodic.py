@@ -52,10 +52,13 @@ class Shooting:
         self.fil, self.tau, self.steps, self.inner_tol = fil, tau, int(steps), float(inner_tol)
         self.order, self.counter, self.share = order, counter, share
 
-    def flow(self, q, duration):
+    def flow(self, q, duration, steps=None):
+        """The flow over `duration` (tau) with this map's steps, or `steps` of the same order (a part of
+        the work, counted as such)."""
+        steps = self.steps if steps is None else int(steps)
         if self.counter is not None:
-            self.counter.maps += self.share
-        return flow_map(self.fil, q, duration * self.tau, self.steps, self.order, tol=self.inner_tol)
+            self.counter.maps += self.share * steps / self.steps
+        return flow_map(self.fil, q, duration * self.tau, steps, self.order, tol=self.inner_tol)
 
 
 class PeriodicProblem:

@@ -7,7 +7,7 @@ problem's), solved by GMRES. -orbit_snes_type newtontr gives the trust region. T
 problem's accuracy (target |R|_inf <= A rad)."""
 import numpy as np
 
-from ..integrate.bdf import StepFailure, flow_map
+from ..integrate.bdf import StepFailure
 from ..problems.periodic import segments_for
 from ..solvers.newton import SolveFailure, newton_krylov
 
@@ -31,8 +31,8 @@ def estimated_growth(problem, q, T, lam=None, pieces=16, h=1e-6, seed=0):
     steps = max(1, problem.steps // pieces)
     for _ in range(pieces):
         moved = fil.perturb(base, h * v / np.linalg.norm(v))
-        base_next = flow_piece(flow, base, T / pieces, steps)
-        d = fil.difference(flow_piece(flow, moved, T / pieces, steps), base_next)
+        base_next = flow.flow(base, T / pieces, steps)
+        d = fil.difference(flow.flow(moved, T / pieces, steps), base_next)
         logs.append(np.log(np.linalg.norm(d) / h))
         v, base = d, base_next
     return float(np.exp(np.sum(logs)))
@@ -49,23 +49,13 @@ def segments_needed(problem, q0, T0, lam=None):
     return segments_for(growth, problem.steps), growth, T
 
 
-def flow_piece(flow, q, duration, steps):
-    """The flow of a Shooting over `duration` with `steps` steps (its own step count set aside)."""
-    return flow_map(flow.fil, q, duration * flow.tau, steps, tol=flow.inner_tol)
-
-
 def shortest_period(flow, fil, q, T, largest=8):
     """T/m for the largest m <= largest to which q returns as closely as it does after T: a period
     guess from samples too coarse for the recurrence (an IVP stored every 0.05 tau) can be a multiple
     of the period, and Newton would converge to that multiple of the orbit. Each T/m with its share of
     the steps (the map's order kept): about 2.7 periods' work for the eight."""
-    def returned(m):
-        steps = max(flow.order, -(-flow.steps // m))
-        if flow.counter is not None:
-            flow.counter.maps += flow.share * steps / flow.steps
-        end = flow_map(fil, q, T / m * flow.tau, steps, flow.order, tol=flow.inner_tol)
-        return float(np.max(np.abs(fil.difference(end, q))))
-    d = {m: returned(m) for m in range(1, largest + 1)}
+    d = {m: float(np.max(np.abs(fil.difference(flow.flow(q, T / m, max(flow.order, -(-flow.steps // m))), q))))
+         for m in range(1, largest + 1)}
     if d[1] > 0.2 * max(d.values()):
         return T                     # not close to a closed orbit: nothing to tell
     return T / max(m for m in d if d[m] <= 1.5 * d[1])
