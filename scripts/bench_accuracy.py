@@ -19,8 +19,7 @@ import time
 
 import numpy as np
 
-from fila_petsc.cli.ivp import IVP_START_STEPS
-from fila_petsc.integrate.bdf import BDFIntegrator
+from fila_petsc.cli.ivp import IVP_START_STEPS, ivp_integrator
 from fila_petsc.model.filament import Filament
 from fila_petsc.model.params import FilamentParams
 from fila_petsc.model.quaternion import dexpinv
@@ -47,8 +46,10 @@ def setup():
     return fil, relaxation_time(p), fil.perturb(fil.arc(turning=0.5), 0.002 * rng.standard_normal(fil.ndof))
 
 
-def fila_tip(fil, q0, T, steps, order):
-    integ = BDFIntegrator(fil, T / steps, order, tol=1e-12, start_steps=IVP_START_STEPS if order > 2 else None)
+def fila_tip(fil, q0, T, steps, order, start_steps=IVP_START_STEPS):
+    """The tip after T with `steps` steps of BDF `order`, started as `fila ivp` starts it (above order 2,
+    start_steps extrapolated backward-Euler steps; None: the fewest, order - 1)."""
+    integ = ivp_integrator(fil, T / steps, order, start_steps, tol=1e-12)
     integ.start(q0)
     for _ in range(steps):
         integ.step()
@@ -95,6 +96,12 @@ def main():
 
     def rel_err(tip):
         return float(np.linalg.norm(tip - reference) / scale)
+    # why fila ivp starts with IVP_START_STEPS: the error at 1600 steps per tau with the fewest start steps
+    start = {f"BDF{k}": {"fewest": rel_err(fila_tip(fil, q0, T, 1600, k, None)),
+                         str(IVP_START_STEPS): rel_err(fila_tip(fil, q0, T, 1600, k))} for k in (4, 5)}
+    print("start steps, error at 1600 steps per tau: " + "; ".join(
+        f"{name}: {e['fewest']:.2e} with order - 1, {e[str(IVP_START_STEPS)]:.2e} with {IVP_START_STEPS}"
+        for name, e in start.items()), flush=True)
     rows = []
     for target in a.targets:
         row = {"target": target}
@@ -129,7 +136,8 @@ def main():
     if a.json:
         with open(a.json, "w") as fh:
             json.dump({"machine": platform.platform(), "case": "tip after 1 tau, N = 20, rpy-wall, f = 40",
-                       "units": {"wall_s": "s", "rel_err": "relative to |tip|"}, "rows": rows}, fh, indent=1)
+                       "units": {"wall_s": "s", "rel_err": "relative to |tip|"}, "start_steps_at_1600": start,
+                       "rows": rows}, fh, indent=1)
 
 
 if __name__ == "__main__":

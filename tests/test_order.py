@@ -74,3 +74,24 @@ def test_higher_order_integrator_restores_bit_for_bit(split):
         resumed.step()
     assert np.array_equal(resumed.q, straight.q) and resumed.n == straight.n == 16 and resumed.t == straight.t
     assert resumed.total_iters == straight.total_iters and resumed.jacobians == straight.jacobians
+
+
+def test_the_stiff_spectrum_lies_on_the_negative_real_axis():
+    # why fixed-step BDF of order 3..6 (A(alpha)-stable only: BDF5's sector is 51.8 degrees) suits this
+    # flow: at the bent, randomly kinked start of scripts/bench_accuracy.py, every eigenvalue of the
+    # linearisation faster than 100/tau lies within a few degrees of the negative real axis (measured:
+    # the 53 faster than 100/tau, -8.2e4 .. -117 /tau, within 2.1 degrees); the complex ones are slow
+    p = FilamentParams(N=20, f=40)
+    fil, tau = Filament(p), relaxation_time(p)
+    q0 = fil.perturb(fil.arc(turning=0.5), 0.002 * np.random.default_rng(3).standard_normal(fil.ndof))
+    h, n = 1e-6, fil.ndof
+    columns = []
+    for j in range(n):
+        e = np.zeros(n)
+        e[j] = h
+        plus, minus = (fil.rhs(fil.perturb(q0, s * e)) for s in (1, -1))
+        columns.append((plus - minus) / (2 * h))
+    lam = np.linalg.eigvals(np.array(columns).T) * tau
+    fast = lam[np.abs(lam) > 100]
+    assert len(fast) >= 45 and np.all(fast.real < 0)
+    assert np.max(np.abs(np.degrees(np.angle(-fast)))) < 5
