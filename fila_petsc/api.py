@@ -38,7 +38,8 @@ class FilaError(RuntimeError):
 
 @dataclasses.dataclass
 class Special:
-    """A located bifurcation of a branch: `type` (hopf, fold, branch point, torus, period doubling), the
+    """A located bifurcation of a branch: `type` (hopf, fold, branch point, torus, period doubling,
+    symmetry breaking: a mirror orbit's S Phi_{T/2} through -1), the
     parameter `lam` (bracket midpoint) and its `lam_bracket`, the period T (NaN for steady branches),
     unstable counts before and after, the state q at the first trial past it with its spectrum, and the
     critical eigenvector."""

@@ -38,7 +38,8 @@ from ..states.steady import solve_steady, steady_from_rest
 from .checks import state_file
 from .farm import BUSY, Farm
 from .options import (ACCURACY_OPTION, DERIVATIVES_OPTION, MODEL_OPTIONS, ORDER_OPTION, OUTPUT_OPTIONS,
-                      PLANAR_SPLIT_OPTION, XDMF_OPTION, Opt, OptionError, planar_guess)
+                      PLANAR_SPLIT_OPTION, SYMMETRY_OPTION, XDMF_OPTION, Opt, OptionError, planar_guess,
+                      symmetry_checks)
 from .signals import STOPPED, stop_request
 
 BRANCHES = ("steady", "periodic")
@@ -80,6 +81,7 @@ CONT_OPTIONS = [
     ORDER_OPTION,
     DERIVATIVES_OPTION,
     PLANAR_SPLIT_OPTION,
+    SYMMETRY_OPTION,
     Opt("cont_corrector_fd", str, "forward", "-", "forward | central",
         "with -orbit_derivatives differences, the periodic corrector's products: forward (one time-T map) "
         "or central differences (two)", ("forward", "central")),
@@ -137,6 +139,10 @@ def validate(v, plist):
                           "at least as many -orbit_segments (their integrations are what the ranks share)")
     if v["cont_branch"] == "periodic" and not v["cont_init_file"]:
         raise OptionError("-cont_branch periodic needs -cont_init_file (an IVP, orbit or branch file)")
+    if v["orbit_symmetry"] != "none" and v["cont_branch"] != "periodic":
+        raise OptionError(f"-orbit_symmetry {v['orbit_symmetry']} is a symmetry of orbits: it needs -cont_branch periodic")
+    for p in plist:
+        symmetry_checks(v, p)
     if len({getattr(p, v["cont_param"]) for p in plist}) > 1:
         raise OptionError(f"-fil_{v['cont_param']} is the continuation parameter: give one start value")
     if not v["o"]:
@@ -188,6 +194,10 @@ def validate_codim2(v, plist):
     if differ:
         raise OptionError(f"-cont_init_file {path} was computed at other model parameters: " + "; ".join(differ)
                           + f" (the curve starts at the file's special point, at its {param2})")
+    stored_symmetry = meta.get("orbit_symmetry", "none")
+    if meta["branch"] == "periodic" and stored_symmetry != v["orbit_symmetry"]:
+        raise OptionError(f"-cont_init_file {path} was continued with -orbit_symmetry {stored_symmetry}: follow its "
+                          f"special points with the same (its multipliers are of that map), not {v['orbit_symmetry']}")
     for k in v["cont_specials"]:
         if k >= len(special):
             raise OptionError(f"-cont_special {k} is out of range: {path} has {len(special)} special point(s) "
@@ -195,6 +205,9 @@ def validate_codim2(v, plist):
         if special[k]["type"] not in FOLLOWED:
             raise OptionError(f"-cont_special {k} is a {special[k]['type']}: -cont_codim2 follows "
                               + ", ".join(FOLLOWED) + " (a fold's critical value crosses where the parameter turns)")
+        if special[k]["type"] == "torus" and stored_symmetry == "mirror":
+            raise OptionError(f"-cont_special {k} is a torus of a mirror orbit: its end on the real axis is told by "
+                              "arg mu of the full-period map, not yet of S Phi_{T/2}; not followed")
 
 
 def check_start_file(v, p):
@@ -209,6 +222,10 @@ def check_start_file(v, p):
         if v["cont_special"] >= len(special):
             raise OptionError(f"-cont_special {v['cont_special']} is out of range: {path} has {len(special)} special "
                               f"point(s) (allowed 0..{len(special) - 1})")
+        if (special[v["cont_special"]]["type"] == "symmetry breaking" and v["orbit_symmetry"] == "mirror"
+                and not v["cont_codim2"]):
+            raise OptionError(f"-cont_special {v['cont_special']} is a symmetry-breaking branch point: the branch born "
+                              "there is not mirror-symmetric; switch to it with -orbit_symmetry none")
         return
     if v["cont_branch"] == "steady":
         state_file("cont_init_file", path, p.N)
@@ -247,7 +264,7 @@ def first_point(branch, v, say):
         meta, _, _, special = read_branch(path)
         sp = special[v["cont_special"]]
         try:
-            if sp["type"] == "branch point" and meta["branch"] == problem.kind:
+            if sp["type"] in ("branch point", "symmetry breaking") and meta["branch"] == problem.kind:
                 if problem.kind == "periodic" and problem.segments > 1:
                     raise OptionError("-orbit_segments > 1 does not yet switch branches at a branch point of "
                                       "orbits: switch with single shooting and continue from its file")
@@ -292,6 +309,7 @@ def make_branch(p, v, group=None, planar=None):
     def problem(params):
         return PeriodicProblem(params, v["cont_param"], v["orbit_steps"], accuracy, v["cont_corrector_fd"],
                                v["orbit_segments"], derivatives=v["orbit_derivatives"], order=v["orbit_order"],
+                               symmetry=v["orbit_symmetry"],
                                comm=group if group is not None and group.Get_size() > 1 else None)
     if planar_split(p, v) if planar is None else planar:
         return PeriodicBranch(problem(p.with_(planar=True)), nev=v["cont_nev"], off_plane=problem(p))
@@ -315,15 +333,16 @@ def chosen_segments(p, v):
     else:
         q0, T0 = initial_guess(v["cont_init_file"], p.N, 0.0, p)
         growth = segments_needed(PeriodicProblem(p, v["cont_param"], steps), q0, T0)[1]
-    m = segments_for(growth, steps)
-    return m if m >= least else min(d for d in range(least, steps + 1) if steps % d == 0)
+    halves = 2 if v["orbit_symmetry"] == "mirror" else 1        # mirror: segments of half a period
+    m = segments_for(growth ** (1 / halves), steps // halves)
+    return m if m >= least else min(d for d in range(least, steps + 1) if steps % (halves * d) == 0)
 
 
 def planar_split(p, v):
     """Whether a periodic branch of the 3D model starts from a guess in the (x, z) plane (-orbit_planar
     auto), so that it is solved in the planar model with the off-plane multipliers from their block. A
     branch switched at a special point (-cont_special) may leave the plane, and is solved in 3D."""
-    if v["orbit_planar"] != "auto" or v["cont_special"] >= 0:
+    if v["orbit_planar"] != "auto" or v["cont_special"] >= 0 or v["orbit_symmetry"] == "mirror":
         return False
     q0, _ = initial_guess(v["cont_init_file"], p.N, 0.0, p)
     return planar_guess(p, q0)
@@ -450,6 +469,8 @@ def run_one(p, v, path, options_text, say, stop, identity, claim, group=MPI.COMM
             "hopf_mode": v["cont_hopf_mode"]}
     if v["orbit_segments"] > 1:
         meta["orbit_segments"] = v["orbit_segments"]
+    if kind == "periodic" and v["orbit_symmetry"] != "none":
+        meta["orbit_symmetry"] = v["orbit_symmetry"]     # its multipliers are those of S Phi_{T/2}
     if np.isfinite(s.bound):          # only when set: NaN is no value to store
         meta["bound"] = s.bound
     writer, error = None, None

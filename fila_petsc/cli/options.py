@@ -16,6 +16,7 @@ from ..integrate.bdf import ORDERS
 from ..model import geometry
 from ..model.params import MODELS
 from ..model.params import FRAMES, FilamentParams, ParameterError
+from ..problems.periodic import SYMMETRIES, mirror_allowed
 from ..solvers import accuracy as accuracy_module
 
 
@@ -69,6 +70,27 @@ ACCURACY_OPTION = Opt("accuracy", float, 1e-10, "rad/tau (steady), rad (orbits)"
 ORDER_OPTION = Opt("orbit_order", int, 2, "-", " | ".join(map(str, ORDERS)),
                    "order of the time-T map's fixed-step BDF formula (its first order - 1 steps extrapolated "
                    "backward Euler)", ORDERS)
+SYMMETRY_OPTION = Opt("orbit_symmetry", str, "none", "-", " | ".join(SYMMETRIES),
+                      "mirror: the orbit is its own reflection y -> -y half a period later (P1), and is shot over "
+                      "half a period onto its reflection, so that it stays exactly symmetric; a symmetry-breaking "
+                      "branch point is then a multiplier of S Phi_{T/2} through -1 (3D model, kappa0 != 0 or "
+                      "beta != 1; docs/numerics.md)", SYMMETRIES)
+
+
+def symmetry_checks(v, params):
+    """-orbit_symmetry mirror: the model allows it and the steps halve (an OptionError before any work)."""
+    if v["orbit_symmetry"] != "mirror":
+        return
+    try:
+        mirror_allowed(params)
+    except ValueError as err:
+        raise OptionError(f"-orbit_symmetry mirror: {err}") from None
+    steps, segments = v["orbit_steps"], max(v["orbit_segments"], 1)
+    if steps and steps % (2 * segments):
+        raise OptionError(f"-orbit_symmetry mirror shoots half a period: -orbit_steps {steps} must be a multiple of "
+                          f"2 x -orbit_segments ({2 * segments})")
+
+
 PLANAR_SPLIT_OPTION = Opt("orbit_planar", str, "auto", "-", "auto | false",
                           "auto: a 3D orbit (branch) whose guess lies in the (x, z) plane is solved in the planar "
                           "model, and its off-plane multipliers come from the off-plane block of the 3D "

@@ -14,8 +14,8 @@ from ..spectra.floquet import exponents, multipliers, split_multipliers, split_t
 from ..states.guess import initial_guess
 from ..states.orbit import segments_needed, solve_orbit
 from ..states.resolution import resolve_orbit
-from .options import (DERIVATIVES_OPTION, MODEL_OPTIONS, OUTPUT_OPTIONS, PLANAR_SPLIT_OPTION, Opt, OptionError,
-                      planar_guess)
+from .options import (DERIVATIVES_OPTION, MODEL_OPTIONS, OUTPUT_OPTIONS, PLANAR_SPLIT_OPTION, SYMMETRY_OPTION, Opt,
+                      OptionError, planar_guess, symmetry_checks)
 
 START_STEPS = 50      # the first level of -orbit_steps 0
 # the map's order when the steps are chosen: BDF5 reached the whirling period to 1e-9 at 200 steps, where
@@ -55,6 +55,7 @@ ORBIT_OPTIONS = [
         "else 2", (0,) + ORDERS),
     DERIVATIVES_OPTION,
     PLANAR_SPLIT_OPTION,
+    SYMMETRY_OPTION,
     Opt("floquet_method", str, "slepc", "-", " | ".join(FLOQUET_METHODS),
         "Floquet multipliers by SLEPc on the shell monodromy, the dense path, both, or none", FLOQUET_METHODS),
     Opt("floquet_fd_step", float, 1e-4, "rad", "(0, 0.01]", "central-difference step of monodromy products (-orbit_derivatives differences)"),
@@ -75,10 +76,15 @@ def validate(v, plist):
         raise OptionError(f"-orbit_segments {v['orbit_segments']} must divide -orbit_steps {v['orbit_steps']}")
     if v["orbit_T"] < 0:
         raise OptionError(f"-orbit_T {v['orbit_T']} is out of range: allowed > 0 (0: from the file)")
+    symmetry_checks(v, plist[0])
     try:
-        initial_guess(v["orbit_init_file"], plist[0].N, v["orbit_T"], plist[0])
+        q0, _ = initial_guess(v["orbit_init_file"], plist[0].N, v["orbit_T"], plist[0])
     except StateFileError as err:
         raise OptionError(f"-orbit_init_file {err}") from None
+    if v["orbit_symmetry"] == "mirror" and planar_guess(plist[0], q0):
+        raise OptionError(f"-orbit_symmetry mirror: the guess of {v['orbit_init_file']} lies in the (x, z) plane, the "
+                          "mirror plane itself (a planar orbit is its own reflection at every time, not half a "
+                          "period later)")
 
 
 def run(plist, v, options_text, world):
@@ -99,6 +105,8 @@ def solve_and_report(p, v, options_text, world):
     q0, T0 = initial_guess(v["orbit_init_file"], p.N, v["orbit_T"], p)
     chosen, order = v["orbit_steps"] == 0, map_order(v)
     steps, segments = v["orbit_steps"] or START_STEPS, v["orbit_segments"]
+    symmetry = v["orbit_symmetry"]
+    halves = 2 if symmetry == "mirror" else 1
     # a planar orbit of the 3D model: solved in the planar model, off-plane multipliers from their block
     split = v["orbit_planar"] == "auto" and planar_guess(p, q0)
     solved = p.with_(planar=True) if split else p
@@ -107,18 +115,20 @@ def solve_and_report(p, v, options_text, world):
             "model, off-plane multipliers from the 3D linearisation's off-plane block (-orbit_planar false: 3D)")
         q0 = onto_plane(q0)
     if segments == 0:
-        segments, growth, T0 = segments_needed(PeriodicProblem(solved, steps=v["orbit_steps"] or 200), q0, T0)
+        segments, growth, T0 = segments_needed(PeriodicProblem(solved, steps=v["orbit_steps"] or 200,
+                                                               symmetry=symmetry), q0, T0)
         if chosen:
-            segments = fewest_segments(growth)
+            segments = fewest_segments(growth ** (1 / halves))
         say(f"fila orbit: the guess grows perturbations by about {growth:.3g} per period: {segments} segment(s)")
-    if chosen:          # the first level: at least 5 steps per segment, a multiple of the segments
-        steps = segments * -(-max(steps, 5 * segments) // segments)
+    if chosen:          # the first level: at least 5 steps per segment, a multiple of the segments (x 2: mirror)
+        unit = halves * segments
+        steps = unit * -(-max(steps, 5 * unit) // unit)
     comm = world if world.Get_size() > 1 else None
     accuracy = Accuracy(newton_target(v, p))
 
     def problem_at(n, params=solved):
         return PeriodicProblem(params, steps=n, accuracy=accuracy, segments=segments, comm=comm,
-                               derivatives=v["orbit_derivatives"], order=order)
+                               derivatives=v["orbit_derivatives"], order=order, symmetry=symmetry)
 
     def newton_monitor(it, rn, T):
         say(f"  Newton {it:2d}: |R|_inf = {rn:.3e} rad, T = {T:.9f} tau")
@@ -130,7 +140,11 @@ def solve_and_report(p, v, options_text, world):
         if split:
             return split_multipliers(problem, problem_at(problem.steps, p), point, **solve)
         mu, V, finfo = multipliers(problem, point, **solve)
-        return mu[:v["eps_nev"]], V[:, :v["eps_nev"]], finfo
+        mu, V = mu[:v["eps_nev"]], V[:, :v["eps_nev"]]
+        if halves == 2:     # those of S Phi_{T/2}; the orbit's are their squares (same vectors, same order)
+            finfo["half_period_multipliers"] = mu
+            mu = mu ** 2
+        return mu, V, finfo
 
     say(f"fila orbit: N={p.N} f={p.f:g} kappa0={p.kappa0:g} beta={p.beta:g}; guess T = {T0:.6f} tau, "
         + (f"steps chosen for a relative accuracy {v['accuracy']:g} (order {order}, from {steps} per period)"
@@ -163,6 +177,7 @@ def solve_and_report(p, v, options_text, world):
                "time_maps": info["time_maps"], "orbit_wall_s": orbit_wall, "tau": tau,
                "steps": problem.steps, "segments": problem.segments, "map_order": problem.order,
                "derivatives": problem.derivatives, "resolution": "accuracy" if chosen else "fixed",
+               "symmetry": symmetry,
                "solved_in": "planar model (off-plane block of the 3D linearisation)" if split else
                ("planar model" if p.planar else "3D model"),
                "params": p.as_dict(), "versions": versions(),
@@ -192,6 +207,9 @@ def solve_and_report(p, v, options_text, world):
         data[key] = np.array(summary[key])
         if key == "floquet_multipliers":
             summary["floquet_exponents"] = [[float(z.real), float(z.imag)] for z in exponents(mu, T)]
+            if halves == 2:
+                summary["half_period_multipliers"] = [[float(z.real), float(z.imag)]
+                                                      for z in finfo["half_period_multipliers"]]
             if split:
                 for block in ("in_plane", "off_plane"):
                     summary[f"{block}_multipliers"] = [[float(z.real), float(z.imag)] for z in finfo[block]]

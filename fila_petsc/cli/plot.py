@@ -303,7 +303,8 @@ def plot_bifurcation(paths, out):
     from ..spectra.floquet import split_trivial
 
     fig, ax = plt.subplots(1, 2, figsize=(12, 4.6))
-    markers = {"hopf": "o", "fold": "s", "branch point": "^", "torus": "D", "period doubling": "v"}
+    markers = {"hopf": "o", "fold": "s", "branch point": "^", "torus": "D", "period doubling": "v",
+               "symmetry breaking": "<"}
     for c, item in enumerate(paths):
         path, _, name = item.partition("=")          # BRANCH.h5=name: the state's name in the legend
         meta, params, pts, special = read_branch(path)

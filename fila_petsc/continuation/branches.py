@@ -18,7 +18,7 @@ MAX_GROWN_PERTURBATION = 0.1         # rad: monodromy products beyond it are not
 LARGEST_RESOLVED_MULTIPLIER = 1e6
 # the crossing functions of the located bifurcations of orbits, zero at the crossing
 CROSSING = {"torus": lambda mu: abs(mu) - 1.0, "branch point": lambda mu: mu.real - 1.0,
-            "period doubling": lambda mu: mu.real + 1.0}
+            "period doubling": lambda mu: mu.real + 1.0, "symmetry breaking": lambda mu: mu.real + 1.0}
 COARSER = (2, 4)                     # the coarser maps of a located crossing's error estimate: steps / 2, / 4
 
 
@@ -132,14 +132,17 @@ class PeriodicBranch:
         return bool(np.max(np.abs(values)) * self.fd_step <= MAX_GROWN_PERTURBATION)
 
     def bifurcation_type(self, values, point, turned_back, change):
-        return periodic_bifurcation(values, self.nontrivial(values, point), turned_back, change)
+        kind, k = periodic_bifurcation(values, self.nontrivial(values, point), turned_back, change)
+        if kind == "period doubling" and self.problem.symmetry == "mirror":
+            kind = "symmetry breaking"      # S Phi_{T/2} through -1: the orbit's +1, a pitchfork to asymmetric orbits
+        return kind, k
 
     def coarser(self, divisor):
         """This branch on the map with steps/divisor per period (order, segments, accuracy kept), or None
         where its segments could not have 5 steps each."""
         pb = self.problem
-        steps = pb.steps // divisor
-        if pb.steps % divisor or steps % pb.segments or steps // pb.segments < 5:
+        steps, unit = pb.steps // divisor, pb.halves * pb.segments
+        if pb.steps % divisor or steps % unit or steps // unit < 5:
             return None
         off = None if self.off_plane is None else self.off_plane.with_steps(steps)
         return PeriodicBranch(pb.with_steps(steps), self.nev, self.fd_step, off)

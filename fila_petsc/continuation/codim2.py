@@ -37,9 +37,9 @@ from ..states.steady import solve_steady
 from .branch import STOPPED_REASON
 from .branches import CROSSING
 
-FOLLOWED = ("hopf", "branch point", "torus", "period doubling")
+FOLLOWED = ("hopf", "branch point", "torus", "period doubling", "symmetry breaking")
 MEET = {"hopf": "Hopf points meet", "branch point": "branch points meet", "torus": "tori meet",
-        "period doubling": "period doublings meet"}
+        "period doubling": "period doublings meet", "symmetry breaking": "symmetry-breaking points meet"}
 REAL_AXIS = {"hopf": "Bogdanov-Takens", "torus": "1:1 resonance"}
 # the attributes of a codimension-two point besides its lam (add_codim2)
 CODIM2_KEYS = ("lam2", "lam_fit_error", "lam2_fit_error", "time_step_error", "time_step_error_param")

@@ -57,6 +57,23 @@ class Filament:
         v = qlog(r)
         return v[..., 1].copy() if self.p.planar else v.reshape(v.shape[:-2] + (-1,))
 
+    # -- the mirror symmetry of the rest plane ---------------------------------------------
+    # The reflection y -> -y maps the model to itself (the rest curvature, the base and the wall lie in
+    # the (x, z) plane). On the frames it acts as the rotation by pi about y (quaternion conjugation by
+    # j): t and nu are reflected, mu reflected and reversed, so the frame stays right-handed. Increments
+    # and velocities, axial vectors, transform alike: (wx, wy, wz) -> (-wx, wy, -wz).
+    _MIRROR_Q = np.array([1.0, -1.0, 1.0, -1.0])
+    _MIRROR_W = np.array([-1.0, 1.0, -1.0])
+
+    def mirror(self, q):
+        """The reflected state S q (3D model; S S = identity)."""
+        return q * self._MIRROR_Q
+
+    def mirror_increments(self, w):
+        """The increments of S q (+) w about S q: sigma w = (-wx, wy, -wz) per segment (w (..., ndof))."""
+        w = np.asarray(w)
+        return (w.reshape(w.shape[:-1] + (-1, 3)) * self._MIRROR_W).reshape(w.shape)
+
     # -- dynamics -------------------------------------------------------------------------
     def velocities(self, q, extra_force=None):
         """Constrained generalized velocities (N, ncomp) and multipliers (nlam,)."""

@@ -8,7 +8,16 @@ about base stations b_j: X = (w_0, .., w_{M-1}, T), x_j = b_j (+) w_j. Residual 
 the last row the phase condition: the hyperplane through b_0 normal to F_hat, the unit flow F(b_0)/|F|
 (or a given phase vector where F vanishes: the trivial orbit at a Hopf point). A perturbation then
 grows over one segment only (by about |mu|^(1/M) for a multiplier mu), which keeps difference quotients
-linear on orbits too unstable for single shooting."""
+linear on orbits too unstable for single shooting.
+
+Mirror symmetry (`symmetry="mirror"`): an orbit with x(t + T/2) = S x(t), S the reflection y -> -y of
+the rest plane (P1, which beats to one side of it), is the fixed point of the half-period map
+S Phi_{T/2}. The stations then cover half a period, and the last row closes on the reflected start:
+    R_{M-1} = S y_{M-1} (-) x_0 = sigma (y_{M-1} (-) S x_0),   sigma = (-wx, wy, -wz) per segment.
+The discrete orbit is then exactly symmetric (a full-period map, started at one phase, is not: its start
+breaks the shift), so a symmetry-breaking pitchfork stays a pitchfork: a multiplier of S Phi_{T/2}
+crossing -1, where symmetric bifurcations cross +1. The multipliers computed are those of S Phi_{T/2}
+(mu_h); the orbit's own are their squares."""
 import numpy as np
 
 from ..integrate.bdf import ORDERS, BDFIntegrator, StepFailure, flow_map
@@ -26,6 +35,7 @@ DIFFERENCES = ("forward", "central")
 # Jacobian and monodromy products: tangent-linear steps (no difference of a flow, so none amplified),
 # or differences of the flow (DIFFERENCES for the corrector; central for monodromies)
 DERIVATIVES = ("tangent", "differences")
+SYMMETRIES = ("none", "mirror")
 SEGMENT_GROWTH = 100.0      # the most a perturbation may grow over one segment: h = 1e-4 stays linear
 
 
@@ -65,7 +75,7 @@ class PeriodicProblem:
     kind = "periodic"
 
     def __init__(self, params, param="f", steps=200, accuracy=Accuracy(), differences="forward", segments=1,
-                 comm=None, derivatives="tangent", order=2):
+                 comm=None, derivatives="tangent", order=2, symmetry="none"):
         if param not in PARAMS:
             raise ValueError(f"parameter {param!r}: allowed {PARAMS}")
         if differences not in DIFFERENCES:
@@ -74,10 +84,18 @@ class PeriodicProblem:
             raise ValueError(f"order {order}: allowed {ORDERS[0]}..{ORDERS[-1]}")
         if derivatives not in DERIVATIVES:
             raise ValueError(f"derivatives {derivatives!r}: allowed {DERIVATIVES}")
-        if segments < 1 or steps % segments:
-            raise ValueError(f"{segments} segments must divide {steps} steps per period")
-        if steps // segments < order:
-            raise ValueError(f"{steps // segments} steps per segment: the BDF{order} map needs at least {order}")
+        if symmetry not in SYMMETRIES:
+            raise ValueError(f"symmetry {symmetry!r}: allowed {SYMMETRIES}")
+        if symmetry == "mirror":
+            mirror_allowed(params)
+        # the part of a period the stations cover: half of it with the mirror symmetry
+        self.symmetry, self.halves = symmetry, 2 if symmetry == "mirror" else 1
+        if segments < 1 or steps % (self.halves * segments):
+            raise ValueError(f"{segments} segments" + (" over half a period" if self.halves == 2 else "")
+                             + f" must divide {steps // self.halves} steps")
+        self.segment_steps = steps // (self.halves * segments)
+        if self.segment_steps < order:
+            raise ValueError(f"{self.segment_steps} steps per segment: the BDF{order} map needs at least {order}")
         self.params, self.param, self.accuracy = params, param, accuracy
         self.steps, self.segments = int(steps), int(segments)
         # corrector products: forward (one time-T map each) or central (two, O(h^2): unstable orbits)
@@ -100,7 +118,7 @@ class PeriodicProblem:
     def with_steps(self, steps):
         """This problem with another number of steps per period (everything else kept)."""
         return PeriodicProblem(self.params, self.param, steps, self.accuracy, self.differences, self.segments,
-                               self.comm, self.derivatives, self.order)
+                               self.comm, self.derivatives, self.order, self.symmetry)
 
     def lam(self):
         return float(getattr(self.params, self.param))
@@ -110,9 +128,30 @@ class PeriodicProblem:
         return Shooting(fil, self.tau, self.steps, self.accuracy.inner_tol, self.order, self)
 
     def segment_map(self, fil):
-        """The flow over one segment (steps/M steps), counted as 1/M period."""
-        M = self.segments
-        return Shooting(fil, self.tau, self.steps // M, self.accuracy.inner_tol, self.order, self, 1.0 / M)
+        """The flow over one segment (its segment_steps), counted as its part of a period."""
+        return Shooting(fil, self.tau, self.segment_steps, self.accuracy.inner_tol, self.order, self,
+                        self.segment_steps / self.steps)
+
+    def segment_duration(self, T):
+        """One segment's part of the period T: T/M, or T/(2M) over the half period of a mirror orbit."""
+        return T / (self.halves * self.segments)
+
+    def next_station(self, fil, x, j):
+        """The state segment j ends on at a solution: x_{j+1}; after the last, x_0, or S x_0 (mirror)."""
+        if j + 1 < self.segments:
+            return x[j + 1]
+        return fil.mirror(x[0]) if self.halves == 2 else x[0]
+
+    def next_station_tangent(self, fil, dx, j):
+        """The lab rotation of next_station along the stations' lab rotations dx."""
+        if j + 1 < self.segments:
+            return dx[j + 1]
+        return fil.mirror_increments(dx[0]) if self.halves == 2 else dx[0]
+
+    def closing_row(self, fil, r, j):
+        """Residual row j from r = y_j (-) next_station: the last row of a mirror orbit seen from x_0's
+        side, sigma r = S y (-) x_0, so that its derivative in w_0 is -I at a solution, as the others'."""
+        return fil.mirror_increments(r) if self.halves == 2 and j + 1 == self.segments else r
 
     # -- stations and chart ----------------------------------------------------------------------
     def stations(self, point):
@@ -124,7 +163,7 @@ class PeriodicProblem:
         if self.segments > 1:
             seg = self.segment_map(self.filament(point["lam"]))
             for _ in range(self.segments - 1):
-                out.append(seg.flow(out[-1], point["T"] / self.segments))
+                out.append(seg.flow(out[-1], self.segment_duration(point["T"])))
         return np.array(out)
 
     def with_stations(self, point):
@@ -164,9 +203,9 @@ class PeriodicProblem:
         key = (fil.p, x.tobytes(), float(T))
         flow = self._recorded.pop(key, None)
         if flow is None:
-            flow = RecordedFlow(fil, x, T * self.tau / self.steps, self.steps // self.segments, self.order,
+            flow = RecordedFlow(fil, x, T * self.tau / self.steps, self.segment_steps, self.order,
                                 tol=self.accuracy.inner_tol)
-            self.maps += 1.0 / self.segments
+            self.maps += self.segment_steps / self.steps
         self._recorded[key] = flow
         while len(self._recorded) > self.segments:
             self._recorded.pop(next(iter(self._recorded)))
@@ -187,8 +226,9 @@ class PeriodicProblem:
             seg = self.segment_map(fil)
 
             def end(j):
-                return seg.flow(x[j], X[-1] / M)
-        rows = self.over_segments(lambda j: fil.difference(end(j), x[(j + 1) % M]))
+                return seg.flow(x[j], self.segment_duration(X[-1]))
+        rows = self.over_segments(
+            lambda j: self.closing_row(fil, fil.difference(end(j), self.next_station(fil, x, j)), j))
         return np.concatenate(rows + [[fhat @ X[:n]]])
 
     def over_segments(self, compute):
@@ -272,7 +312,9 @@ class PeriodicProblem:
         out = []
         for j in range(M):
             ctx = CentralDifferenceJacobian(
-                lambda w, j=j: fil.difference(seg.flow(fil.perturb(b[j], w), T / M), b[(j + 1) % M]), h)
+                lambda w, j=j: self.closing_row(fil, fil.difference(seg.flow(fil.perturb(b[j], w),
+                                                                             self.segment_duration(T)),
+                                                                    self.next_station(fil, b, j)), j), h)
             ctx.set_base(np.zeros(fil.ndof))
             out.append(ctx)
         return out
@@ -283,8 +325,8 @@ class PeriodicProblem:
 
     def monodromy_operator(self, fil, point, h):
         """Shell-ready context whose eigenvalues give the multipliers: the monodromy D Phi_T in the chart
-        at q (single shooting), or the block-cyclic operator of the segment monodromies, whose eigenvalues
-        are the M-th roots of the multipliers (multiple shooting). No perturbation then grows past one
+        at q (single shooting; D (S Phi_{T/2}) for a mirror orbit), or the block-cyclic operator of the
+        segment monodromies, whose eigenvalues are the M-th roots of the multipliers (multiple shooting). No perturbation then grows past one
         segment's amplification, and no product of huge and tiny factors is formed: the difference noise
         stays relative to a segment's amplification, not to the largest multiplier's."""
         blocks = self.segment_monodromies(fil, point, h)
@@ -312,15 +354,20 @@ class PeriodicProblem:
 
     def one_period(self, fil, point):
         """States over one period (steps + 1, N, 4), each segment integrated from its station as the
-        shooting map does, and the mean of the curvature energy (K_B/L)."""
-        T, n = point["T"], self.steps // self.segments
+        shooting map does (a mirror orbit's second half reflected from its first), and the mean of the
+        curvature energy (K_B/L)."""
+        T, n = point["T"], self.segment_steps
         states = []
         for b in self.stations(point):
             integ = BDFIntegrator(fil, T * self.tau / self.steps, self.order, tol=self.accuracy.inner_tol)
             integ.start(b)
             segment = [integ.q] + [integ.step() for _ in range(n)]
             states.extend(segment[:-1])          # the segment's end is the next station's start
-        states.append(segment[-1])
+        end = segment[-1]
+        if self.halves == 2:
+            states += [fil.mirror(s) for s in states]
+            end = fil.mirror(end)
+        states.append(end)
         energy = np.mean([fil.curvature_energy(s) for s in states[:-1]])   # periodic: the rectangle rule
         return np.array(states), float(energy)
 
@@ -329,6 +376,18 @@ class PeriodicProblem:
         _, energy = self.one_period(fil, point)
         return {"mean_bending_energy": energy, "tip": fil.tip(point["q"]),
                 "n_trivial": self.trivial_count(fil, point["q"])}
+
+
+def mirror_allowed(params):
+    """Mirror-symmetric shooting needs the 3D model, and a rest plane that is the only one: in the
+    isotropic straight case (kappa0 = 0, beta = 1) the rotation about z turns the mirror plane, and its
+    unit multiplier becomes one of S Phi_{T/2} at -1."""
+    if params.planar:
+        raise ValueError("mirror symmetry (y -> -y with a half-period shift) needs the 3D model: a planar orbit "
+                         "lies in the mirror plane")
+    if params.kappa0 == 0 and params.beta == 1:
+        raise ValueError("mirror symmetry needs kappa0 != 0 or beta != 1: the isotropic straight filament has "
+                         "no one mirror plane (every plane through z is one)")
 
 
 class OffPlaneBlock:

@@ -5,6 +5,8 @@ along (v, v_T): the chart's lab rotation of x_j is dexp_{w_j}(v_j); the tangent 
 the step's change v_T tau / steps, to the lab rotation dy_j of y_j; and with r_j = y_j (-) x_{j+1},
     d r_j = dexp^{-1}_{r_j}(dy_j) - dexp^{-1}_{r_j}(R(r_j) dx_{j+1}),   R(r) the rotation of qexp(r),
 since qexp(r + d r) = qexp(dy) qexp(r) qexp(-dx) to first order (so R(r) dx is dx seen from y's side).
+A mirror orbit's last row closes on S x_0, whose lab rotation is sigma dx_0, and is seen through sigma
+(the problem's next_station, next_station_tangent and closing_row).
 No difference of a flow is taken, so no perturbation grows with the flow."""
 import numpy as np
 
@@ -56,7 +58,7 @@ class ShootingTangent:
         self.x = [fil.perturb(self.stations[j], X[j * n:(j + 1) * n]) for j in range(M)]
         self.flows = SegmentFlows(self.problem, fil)
         ends = self.flows.record(self.x, X[-1])
-        self.r = [fil.difference(ends[j], self.x[(j + 1) % M]) for j in range(M)]
+        self.r = [fil.difference(ends[j], self.problem.next_station(fil, self.x, j)) for j in range(M)]
 
     def apply(self, V):
         fil, M, n, X = self.fil, self.problem.segments, self.fil.ndof, self.X
@@ -64,7 +66,8 @@ class ShootingTangent:
 
         def row(j):
             dy = self.flows.tangent(j, dx[j], V[-1])
-            return difference_tangent(fil, self.r[j], dy, dx[(j + 1) % M])
+            p = self.problem
+            return p.closing_row(fil, difference_tangent(fil, self.r[j], dy, p.next_station_tangent(fil, dx, j)), j)
         return np.concatenate(self.problem.over_segments(row) + [[self.fhat @ V[:n]]])
 
     def mult(self, mat, x, y):
@@ -98,7 +101,7 @@ class BorderedTangent:
 
 class SegmentTangent:
     """Shell-ready context of D Phi_{T/M} at station b_j, from the chart at b_j to the chart at b_{j+1}
-    (a Floquet block); its flow is recorded on first use, on the rank that uses it."""
+    (a Floquet block; the last block of a mirror orbit to the chart at b_0 through S); its flow is recorded on first use, on the rank that uses it."""
 
     def __init__(self, problem, fil, point, j):
         self.problem, self.fil, self.point, self.j = problem, fil, point, j
@@ -114,12 +117,12 @@ class SegmentTangent:
                 b = p.stations(self.point)
                 self.flows = SegmentFlows(p, fil)
                 end = self.flows.record_one(j, b[j], self.point["T"])
-                self.r = fil.difference(end, b[(j + 1) % p.segments])
+                self.r = fil.difference(end, p.next_station(fil, b, j))
             dy = self.flows.tangent(j, perturb_tangent(fil, np.zeros_like(w), w), 0.0)
         except TangentFailure as err:
             self.failure = str(err)
             return np.full_like(w, np.nan)
-        return difference_tangent(fil, self.r, dy)
+        return p.closing_row(fil, difference_tangent(fil, self.r, dy), j)
 
     def mult(self, mat, x, y):
         y.array = self.apply(x.array_r)

@@ -46,7 +46,8 @@ def segments_needed(problem, q0, T0, lam=None):
     q = fil.canonical(q0)
     T = shortest_period(problem.period_map(fil), fil, q, float(T0))
     growth = estimated_growth(problem, q, T, lam)
-    return segments_for(growth, problem.steps), growth, T
+    # a mirror orbit's segments cover half the period, over which a perturbation grows by sqrt(growth)
+    return segments_for(growth ** (1 / problem.halves), problem.steps // problem.halves), growth, T
 
 
 def shortest_period(flow, fil, q, T, largest=8):
