@@ -251,6 +251,7 @@ def test_branch_switch_direction_avoids_the_symmetries():
     ([1.0, 1.003, 0.3], False, 1, "branch point"),
     ([1.0, 1.003, 0.3], True, -1, "fold"),
     ([1.0, 0.97 - 0.2j, 0.97 + 0.2j, -0.998, 0.3], False, 1, "period doubling"),
+    ([1.0007, 1.0135, -1.0126, -0.41], True, 1, "fold"),                   # a turn: +1 crossed, not -1
 ])
 def test_classification_of_periodic_bifurcations(mu, turned_back, change, expected):
     from fila_petsc.continuation.branches import periodic_bifurcation

@@ -35,10 +35,14 @@ def steady_bifurcation(values, turned_back, change):
 def periodic_bifurcation(values, nontrivial, turned_back, change):
     """The type of a bifurcation of orbits and the index (in `values`) of the multiplier that crossed,
     among the non-trivial ones: an odd change is a real crossing, whatever small imaginary part the
-    finite differences give a multiplier that meets the trivial one."""
+    finite differences give a multiplier that meets the trivial one. A branch that turns back has a
+    multiplier at +1 (a fold): there the one nearest +1 crossed, even where another real one lies as
+    near -1 (the mirror P1 at (3pi/4, 1, 301.05), just past a symmetry breaking: -1.0126 against 1.0135)."""
     values = np.asarray(values)
     real_crossing = abs(change) % 2 == 1
-    if real_crossing:                      # the one nearest +1 or -1
+    if real_crossing and turned_back:
+        z0 = nontrivial[np.argmin(np.abs(nontrivial - 1))]
+    elif real_crossing:                    # the one nearest +1 or -1
         z0 = nontrivial[np.argmin(np.minimum(np.abs(nontrivial - 1), np.abs(nontrivial + 1)))]
     else:
         z0 = nontrivial[np.argmin(np.abs(np.abs(nontrivial) - 1))]
