@@ -334,7 +334,8 @@ def test_segments_chosen_at_a_hopf_point_from_the_steady_eigenvalues(tmp_path):
     w.add_special("hopf", point, [250 + 0j, 1e-6 + 13j, 1e-6 - 13j, -5 + 0j], np.zeros(prm.ndof), 2, 4, [159.9, 160])
     w.add_special("hopf", point, [1e-6 + 13j, 1e-6 - 13j, -5 + 0j], np.zeros(prm.ndof), 0, 2, [159.9, 160])
     w.finish("test")
-    v = {"orbit_steps": 1000, "cont_ranks_per_branch": 1, "cont_init_file": path, "cont_special": 0}
+    v = {"orbit_steps": 1000, "cont_ranks_per_branch": 1, "cont_init_file": path, "cont_special": 0,
+         "orbit_symmetry": "none"}
     assert chosen_segments(prm, v) == 40 and chosen_segments(prm, dict(v, orbit_steps=100)) == 20
     assert chosen_segments(prm, dict(v, cont_special=1)) == 1
     assert chosen_segments(prm, dict(v, cont_special=1, cont_ranks_per_branch=2)) == 2

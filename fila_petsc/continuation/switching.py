@@ -44,27 +44,35 @@ def branch_switch(branch, special, side=1):
     """The new branch at a branch point leaves the old one along the critical (null) vector of the
     eigenvalue through 0 (steady) or multiplier through +1 (periodic): the first step's tangent is
     +-Re(v) in the state, with the period and the parameter held, so that the arclength row keeps the
-    corrector off the old branch."""
+    corrector off the old branch. At a symmetry breaking of a mirror orbit the critical vector is that of
+    S Phi_{T/2} through -1, computed on the mirror problem: on the full-period map it is a second
+    multiplier at +1 beside the time shift's, and the two vectors mix."""
     periodic = branch.problem.kind == "periodic"
     T = None if np.isnan(special["T"]) else float(special["T"])
     lam = float(special.get("lam_state", special["lam"]))           # files before lam_state: the bracket midpoint
-    vec = null_direction(branch, {"q": special["q"], "T": T, "lam": lam}) if periodic else np.real(special["vector"])
+    point = {"q": special["q"], "T": T, "lam": lam}
+    if periodic and special["type"] == "symmetry breaking":
+        mirror = type(branch)(branch.problem.with_symmetry("mirror"), branch.nev, branch.fd_step)
+        vec = null_direction(mirror, point, target=-1.0)
+    else:
+        vec = null_direction(branch, point) if periodic else np.real(special["vector"])
     vec = side * vec / np.linalg.norm(vec)
     extra = [0.0, 0.0] if periodic else [0.0]
     return Start({"q": special["q"], "T": T, "lam": lam}, tangent=np.append(vec, extra),
                  bracket=tuple(sorted(float(x) for x in special["lam_bracket"])))
 
 
-def null_direction(branch, point, near=0.2):
-    """The critical Floquet vector at a branch point of orbits: the real multiplier nearest 1 whose vector
-    does not lie along a symmetry direction (time shift, rotation), whose multipliers are 1 too;
-    recomputed, since a stored vector may be a symmetry's. `near`: the bracket of a located branch point
-    can be wide, and its stored state that far from the crossing."""
+def null_direction(branch, point, near=0.2, target=1.0):
+    """The critical Floquet vector at a branch point of orbits: the real multiplier nearest `target` (1;
+    -1 for a mirror orbit's symmetry breaking) whose vector does not lie along a symmetry direction (time
+    shift, rotation), whose multipliers are 1 too; recomputed, since a stored vector may be a symmetry's.
+    `near`: the bracket of a located branch point can be wide, and its stored state that far from the
+    crossing."""
     pb = branch.problem
     mu, V = branch.spectrum(point, max(branch.nev, 8))
     trivial = pb.symmetry_directions(pb.filament(point["lam"]), point["q"])
-    for k in np.argsort(np.abs(mu - 1)):
-        if abs(mu[k] - 1) > near:
+    for k in np.argsort(np.abs(mu - target)):
+        if abs(mu[k] - target) > near:
             break
         if abs(mu[k].imag) > 1e-6 * abs(mu[k]):
             continue
@@ -72,6 +80,6 @@ def null_direction(branch, point, near=0.2):
         x = x / np.linalg.norm(x)
         if max(abs(d @ x) for d in trivial) <= 0.9:
             return x
-    raise BranchSwitchError(f"every real multiplier within {near} of 1 at this branch point belongs to a "
+    raise BranchSwitchError(f"every real multiplier within {near} of {target:+g} at this branch point belongs to a "
                             "symmetry (time shift, rotation about z): a drift along the symmetry, whose new state "
                             "is not periodic in the lab frame, so there is no periodic branch to switch to")

@@ -120,6 +120,11 @@ class PeriodicProblem:
         return PeriodicProblem(self.params, self.param, steps, self.accuracy, self.differences, self.segments,
                                self.comm, self.derivatives, self.order, self.symmetry)
 
+    def with_symmetry(self, symmetry):
+        """This problem shot with another symmetry (everything else kept)."""
+        return PeriodicProblem(self.params, self.param, self.steps, self.accuracy, self.differences, self.segments,
+                               self.comm, self.derivatives, self.order, symmetry)
+
     def lam(self):
         return float(getattr(self.params, self.param))
 
