@@ -62,8 +62,26 @@ def test_the_period_check_costs_its_share_of_the_steps_and_is_skipped_on_an_orbi
     checked, info_checked = solve_orbit(PeriodicProblem(FilamentParams(f=40.0), steps=100), q, T)
     known, info_known = solve_orbit(PeriodicProblem(FilamentParams(f=40.0), steps=100), q, T, guess_is_orbit=True)
     assert info_known["time_maps"] == 1 and info_known["iterations"] == 0
-    assert abs(info_checked["time_maps"] - 1 - sum(-(-100 // m) for m in range(1, 9)) / 100) < 1e-12
+    # the guess's check (each T/m with its share of the steps) and the converged orbit's (one period)
+    assert abs(info_checked["time_maps"] - 2 - sum(-(-100 // m) for m in range(1, 9)) / 100) < 1e-12
     assert checked["T"] == known["T"] == s["period"]
+
+
+def test_a_converged_orbit_traversed_three_times_is_told(whirling):
+    # the whirling orbit with its period tripled is a converged orbit too (of the 3T map): repeats finds
+    # it back at its start after T, and solve_orbit then returns the orbit of period T
+    from fila_petsc.model.params import FilamentParams
+    from fila_petsc.problems.periodic import PeriodicProblem
+    from fila_petsc.states.guess import initial_guess
+    from fila_petsc.states.orbit import repeats
+    s, d = whirling
+    q, T = initial_guess(str(d / "orbit.h5"), 20, 0.0)
+    once = PeriodicProblem(FilamentParams(f=40.0), steps=100)
+    thrice = PeriodicProblem(FilamentParams(f=40.0), steps=300)
+    fil = once.filament()
+    assert repeats(once, fil, {"q": q, "T": T, "lam": 40.0}) == 1
+    assert repeats(thrice, fil, {"q": q, "T": 3 * T, "lam": 40.0}) == 3
+    assert thrice.maps == 1
 
 
 def test_planar_beating_is_unstable_with_two_unit_multipliers(tmp_path):

@@ -62,12 +62,31 @@ def shortest_period(flow, fil, q, T, largest=8):
     return T / max(m for m in d if d[m] <= 1.5 * d[1])
 
 
+REPEAT = 1e-3      # of an orbit's extent: a converged orbit this near its start after T/m is traversed m times
+
+
+def repeats(problem, fil, point, largest=8):
+    """The largest m <= largest dividing the steps after which the converged orbit `point` is back at
+    its start within REPEAT of its extent (max over the period of |q(t) (-) q(0)|_inf): an orbit
+    traversed m times, whose guess's period was a multiple that shortest_period, testing the unconverged
+    guess, did not tell (P1 at (3pi/4, 1, 310) from an IVP: 4 T). One period integrated, counted."""
+    states, _ = problem.one_period(fil, point)
+    problem.maps += 1.0
+    n = len(states) - 1
+    d = np.max(np.abs(fil.difference(states[:n], states[0])), axis=1)
+    for m in range(largest, 1, -1):
+        if n % m == 0 and d[n // m] <= REPEAT * np.max(d):
+            return m
+    return 1
+
+
 def solve_orbit(problem, q0, T0, lam=None, prefix="orbit_", max_it=25, monitor=None, comm=None, stations=None,
                 guess_is_orbit=False):
     """Periodic orbit near (q0, T0 in tau) at the parameter value lam (default: the problem's); the
     guess's stations (multiple shooting) if known, else integrated from q0. A guess that is not an orbit
     already (guess_is_orbit: one of another map or parameter) has its period checked for being a
-    multiple (shortest_period). Returns (point, info), the point {"q", "T", "lam"} with its stations for
+    multiple (shortest_period), and the converged orbit for being traversed several times (repeats: then
+    solved again over its own period, info["period_divided_by"] saying by what). Returns (point, info), the point {"q", "T", "lam"} with its stations for
     multiple shooting; raises SolveFailure with reasons."""
     try:
         return _solve_orbit(problem, q0, T0, lam, prefix, max_it, monitor, comm, stations, guess_is_orbit)
@@ -77,6 +96,22 @@ def solve_orbit(problem, q0, T0, lam=None, prefix="orbit_", max_it=25, monitor=N
 
 
 def _solve_orbit(problem, q0, T0, lam, prefix, max_it, monitor, comm, stations, guess_is_orbit):
+    point, info = _newton_orbit(problem, q0, T0, lam, prefix, max_it, monitor, comm, stations, guess_is_orbit)
+    if guess_is_orbit:
+        return point, info
+    fil = problem.filament(point["lam"])
+    m = repeats(problem, fil, point)
+    if m == 1:
+        info["time_maps"] += 1.0
+        return point, info
+    maps = info["time_maps"] + 1.0
+    point, info = _newton_orbit(problem, point["q"], point["T"] / m, point["lam"], prefix, max_it, monitor, comm,
+                                None, True)
+    info.update(period_divided_by=m, time_maps=info["time_maps"] + maps)
+    return point, info
+
+
+def _newton_orbit(problem, q0, T0, lam, prefix, max_it, monitor, comm, stations, guess_is_orbit):
     lam = problem.lam() if lam is None else float(lam)
     fil = problem.filament(lam)
     tol = problem.accuracy.orbit()
