@@ -93,6 +93,27 @@ def test_planar_beating_in_any_plane_without_a_preferred_plane():
     assert c.label == "in-plane beating" and c.confidence > 0.9
 
 
+def test_the_asymmetric_beating_born_from_P1s_symmetry_breaking_is_P2():
+    # a real orbit (kappa0 = 5pi/8, f = 305.9): its 8 lies along x and encloses nearly half a whirl's area,
+    # which the rules for a straight filament take for whirling or in-plane beating
+    import json
+    import os
+    from conftest import DATA
+    with open(os.path.join(DATA, "p2_kappa0_5pi8_tip.json")) as fh:
+        d = json.load(fh)
+    tip = np.array(d["tip"] * 5)
+    times = np.arange(len(tip)) * d["T"] / 100
+    c = classify(times, tip, L, symmetry="none")
+    assert c.label == "P2" and c.confidence >= 0.5, (c.label, c.features)
+    assert c.periods[0] == pytest.approx(d["T"], rel=1e-3)
+    assert classify(times, tip, L, symmetry="mirror").label != "P2"
+    # P1 there, mirror-symmetric with a figure 8 too: still P1
+    p1 = np.array(d["p1_tip"] * 5)
+    assert classify(np.arange(len(p1)) * d["p1_T"] / 100, p1, L, symmetry="none").label == "P1"
+    circle = path(12 * np.cos(w * t), 6 * np.sin(w * t), 39.0)          # a tilted whirl does not cross itself
+    assert classify(t, circle, L, symmetry="none").label == "whirling"
+
+
 def test_beating_across_a_curved_rest_plane_is_P1():
     X = path(-1.0 + 0.1 * np.sin(2 * w * t), 12 * np.sin(w * t), 38 + np.cos(2 * w * t))   # 0.023 L to one side
     assert classify(t, X, L, symmetry="mirror").label == "off-plane beating"

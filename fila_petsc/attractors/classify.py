@@ -23,6 +23,11 @@ length L):
      model has the x -> -x mirror (kappa0 = 0) and the path is thin (s2/s1 < `thin`) and centred
      (|c_x| < `side_offset` L): off-plane beating.
    - Along y without that symmetry and with a self-crossing: P2. Anything else periodic: other.
+   - Before these, with a curved rest state (kappa0 != 0): a path that crosses itself, is not thin
+     (s2/s1 >= `thin`) and lacks the mirror symmetry is P2 whatever its axis and enclosed area: the
+     asymmetric beating born from P1's symmetry breaking (kappa0 = 5pi/8, f > 298.6) traces its 8
+     along x and encloses up to half a whirl's area; a whirl does not cross itself, in-plane beating is
+     thin, P1 is symmetric.
 3. quasi-periodic: no recurrence, but the spectrum of the tip signal is a few sharp lines: the
    `n_lines` strongest peaks (at 3 or more cycles per window) carry more than `line_power` of the
    (Hann-windowed, mean-removed) power,
@@ -234,7 +239,11 @@ def classify(t, tip, L, criteria=None, symmetry="mirror"):
         conf = [margin(spread, crit["steady_spread"]), margin(err, crit["recurrence_tol"])]
         from_x = np.degrees(np.arccos(abs(np.cos(np.radians(shape["axis_angle"])))))   # in [0, 90]
         axis_conf = min(1.0, abs(from_x - 45.0) / 30.0)
-        if shape["area_ratio"] > crit["area_ratio"]:
+        if (symmetry == "none" and shape["crossings"] >= 1 and shape["thinness"] >= crit["thin"]
+                and shape["mirror_error"] >= crit["mirror_tol"]):
+            label = "P2"
+            conf += [margin(shape["thinness"], crit["thin"]), margin(shape["mirror_error"], crit["mirror_tol"])]
+        elif shape["area_ratio"] > crit["area_ratio"]:
             label = "whirling"
             conf.append(share_margin(shape["area_ratio"], crit["area_ratio"]))
         else:
