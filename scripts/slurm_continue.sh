@@ -85,8 +85,10 @@ while kill -0 $step 2>/dev/null; do wait $step; status=$?; done     # a trapped 
 case $status in
   0) say "done" ;;
   75) say "the rest of the work is held by other jobs (array tasks): done here"; status=0 ;;
-  143) if [ -n "${SLURM_JOB_ID:-}" ] && scontrol requeue "$SLURM_JOB_ID"; then
-         say "stopped before the time limit: requeued, the next allocation resumes"
+  143) if [ -n "${SLURM_JOB_ID:-}" ]; then
+         # said first: the requeue ends this very script, and under load before a line after it
+         say "stopped before the time limit: requeueing, the next allocation resumes"
+         scontrol requeue "$SLURM_JOB_ID" || say "the requeue was refused: resubmit the same command to resume"
        else
          say "stopped before the time limit; resubmit the same command to resume"
        fi ;;

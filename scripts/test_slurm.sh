@@ -279,7 +279,7 @@ tail_if_failed "$j2"
 stopped_by_lead() {     # every allocation but the last stopped by the lead: as many stops as restarts
   local restarts stops
   restarts=$(field "$j2" Restarts)
-  stops=$(grep -c 'stopped before the time limit: requeued' "$log2")
+  stops=$(grep -c 'stopped before the time limit: requeueing' "$log2")
   [ "$restarts" -gt 0 ] && [ "$stops" = "$restarts" ] && grep -q 'the ranks are stopped 40 s before it' "$log2" \
     && ! grep -q 'DUE TO TIME LIMIT' "$log2" && [ "$(grep -c 'resuming at point' "$log2")" -gt 0 ]
 }
