@@ -86,17 +86,35 @@ def test_mirror_residual_jacobian_against_central_differences(segments):
     assert np.max(np.abs(jac.apply(V) - central)) < 1e-6 * np.max(np.abs(central))
 
 
+def p1_file(path, f):
+    """A one-point periodic branch file holding the P1 state at f: a start for the commands."""
+    from fila_petsc.io.branch_file import BranchWriter
+    q, T = p1_state(f)
+    w = BranchWriter(str(path), {"branch": "periodic", "param": "f"}, FilamentParams(f=f, kappa0=KAPPA0), "", 1.0, {})
+    w.add_point({"q": q, "T": T, "lam": f, "n_unstable": 0}, [1.0 + 0j], {"n_trivial": 1})
+    w.finish("test")
+    return path
+
+
+def test_fila_orbit_reports_the_orbits_multipliers_and_the_half_maps(tmp_path):
+    start = p1_file(tmp_path / "start.h5", 100.0)
+    run_fila("orbit", "-fil_kappa0", KAPPA0, "-fil_f", 100.0, "-orbit_init_file", start, "-orbit_symmetry", "mirror",
+             "-orbit_steps", 100, "-orbit_order", 5, "-accuracy", 1e-8, "-summary", tmp_path / "o.json", "-quiet",
+             check=0)
+    s = json.loads((tmp_path / "o.json").read_text())
+    mu = np.array([complex(*z) for z in s["floquet_multipliers"]])
+    half = np.array([complex(*z) for z in s["half_period_multipliers"]])
+    assert s["symmetry"] == "mirror" and s["stable"] and s["unit_multipliers"] == 1
+    assert np.max(np.abs(half ** 2 - mu)) < 1e-12 and np.min(np.abs(half[1:3] - mu[1:3])) > 0.5
+    assert s["period"] == pytest.approx(p1_state(100.0)[1], rel=1e-3)
+
+
 def test_mirror_branch_breaks_the_symmetry_where_the_full_period_map_folds(tmp_path):
     """The full-period BDF2 branch turns at a fold at f = 70.838 (docs/continuation.md): the imperfect
     pitchfork of a map that does not keep the symmetry. Shot over half a period, the branch goes straight
     on, and a real multiplier of S Phi_{T/2} crosses -1 there (the pitchfork), the unstable count 2 -> 1."""
-    from fila_petsc.io.branch_file import BranchWriter, read_branch
-    q, T = p1_state(71.258)
-    prm = FilamentParams(f=71.258, kappa0=KAPPA0)
-    start = tmp_path / "start.h5"
-    w = BranchWriter(str(start), {"branch": "periodic", "param": "f"}, prm, "", 1.0, {})
-    w.add_point({"q": q, "T": T, "lam": 71.258, "n_unstable": 2}, [1.0 + 0j], {"n_trivial": 1})
-    w.finish("test")
+    from fila_petsc.io.branch_file import read_branch
+    start = p1_file(tmp_path / "start.h5", 71.258)
     out = tmp_path / "mirror.h5"
     run_fila("continue", "-cont_branch", "periodic", "-fil_kappa0", KAPPA0, "-fil_f", 71.258, "-cont_init_file", start,
              "-cont_end", 70.0, "-orbit_symmetry", "mirror", "-orbit_order", 5, "-orbit_steps", 100,
@@ -117,8 +135,7 @@ def test_mirror_branch_breaks_the_symmetry_where_the_full_period_map_folds(tmp_p
     (["-fil_kappa0", KAPPA0, "-fil_planar", "true"], "needs the 3D model"),
 ])
 def test_mirror_bad_input_is_reported_before_work(tmp_path, args, text):
-    guess = tmp_path / "g.h5"
-    run_fila("ivp", "-fil_N", 20, "-fil_f", 40, "-ivp_t_final", 0.05, "-o", guess, check=0)
+    guess = p1_file(tmp_path / "g.h5", 100.0)
     res = run_fila("orbit", "-orbit_init_file", guess, "-orbit_T", 0.2, "-orbit_symmetry", "mirror", *args)
     assert res.returncode == 2 and text in res.stderr, res.stderr
     res = run_fila("continue", "-cont_branch", "steady", "-cont_end", 50, "-orbit_symmetry", "mirror", "-o",

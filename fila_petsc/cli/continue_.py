@@ -28,7 +28,7 @@ from ..io.identity import IdentityMismatch, check, fingerprint, solver_options
 from ..io.xdmf import write_xdmf
 from ..petsc_env import petsc
 from ..model.geometry import onto_plane
-from ..problems.periodic import PeriodicProblem, segments_for
+from ..problems.periodic import HALVES, PeriodicProblem, segments_for
 from ..problems.steady import PARAMS, SteadyProblem
 from ..solvers.accuracy import Accuracy
 from ..solvers.newton import SolveFailure
@@ -333,7 +333,7 @@ def chosen_segments(p, v):
     else:
         q0, T0 = initial_guess(v["cont_init_file"], p.N, 0.0, p)
         growth = segments_needed(PeriodicProblem(p, v["cont_param"], steps), q0, T0)[1]
-    halves = 2 if v["orbit_symmetry"] == "mirror" else 1        # mirror: segments of half a period
+    halves = HALVES[v["orbit_symmetry"]]        # mirror: segments of half a period
     m = segments_for(growth ** (1 / halves), steps // halves)
     return m if m >= least else min(d for d in range(least, steps + 1) if steps % (halves * d) == 0)
 

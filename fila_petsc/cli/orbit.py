@@ -7,7 +7,7 @@ import numpy as np
 from ..integrate.bdf import ORDERS
 from ..io.hdf5 import StateFileError, versions, write_points
 from ..model.geometry import off_plane, onto_plane
-from ..problems.periodic import PeriodicProblem, fewest_segments
+from ..problems.periodic import HALVES, PeriodicProblem, fewest_segments
 from ..solvers import accuracy as accuracy_module
 from ..solvers.accuracy import Accuracy
 from ..spectra.floquet import exponents, multipliers, split_multipliers, split_trivial, trivial_indices
@@ -106,7 +106,7 @@ def solve_and_report(p, v, options_text, world):
     chosen, order = v["orbit_steps"] == 0, map_order(v)
     steps, segments = v["orbit_steps"] or START_STEPS, v["orbit_segments"]
     symmetry = v["orbit_symmetry"]
-    halves = 2 if symmetry == "mirror" else 1
+    halves = HALVES[symmetry]
     # a planar orbit of the 3D model: solved in the planar model, off-plane multipliers from their block
     split = v["orbit_planar"] == "auto" and planar_guess(p, q0)
     solved = p.with_(planar=True) if split else p

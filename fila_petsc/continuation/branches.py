@@ -148,8 +148,8 @@ class PeriodicBranch:
         steps, unit = pb.steps // divisor, pb.halves * pb.segments
         if pb.steps % divisor or steps % unit or steps // unit < 5:
             return None
-        off = None if self.off_plane is None else self.off_plane.with_steps(steps)
-        return PeriodicBranch(pb.with_steps(steps), self.nev, self.fd_step, off)
+        off = None if self.off_plane is None else self.off_plane.with_(steps=steps)
+        return PeriodicBranch(pb.with_(steps=steps), self.nev, self.fd_step, off)
 
     def crossing_error(self, kind, state, mu, lo, hi):
         """The time-step error of a located crossing's parameter. The orbit at the located state

@@ -52,7 +52,7 @@ def branch_switch(branch, special, side=1):
     lam = float(special.get("lam_state", special["lam"]))           # files before lam_state: the bracket midpoint
     point = {"q": special["q"], "T": T, "lam": lam}
     if periodic and special["type"] == "symmetry breaking":
-        mirror = type(branch)(branch.problem.with_symmetry("mirror"), branch.nev, branch.fd_step)
+        mirror = type(branch)(branch.problem.with_(symmetry="mirror"), branch.nev, branch.fd_step)
         vec = null_direction(mirror, point, target=-1.0)
     else:
         vec = null_direction(branch, point) if periodic else np.real(special["vector"])

@@ -36,6 +36,7 @@ DIFFERENCES = ("forward", "central")
 # or differences of the flow (DIFFERENCES for the corrector; central for monodromies)
 DERIVATIVES = ("tangent", "differences")
 SYMMETRIES = ("none", "mirror")
+HALVES = {"none": 1, "mirror": 2}      # the parts of a period the stations of each symmetry cover one of
 SEGMENT_GROWTH = 100.0      # the most a perturbation may grow over one segment: h = 1e-4 stays linear
 
 
@@ -89,7 +90,7 @@ class PeriodicProblem:
         if symmetry == "mirror":
             mirror_allowed(params)
         # the part of a period the stations cover: half of it with the mirror symmetry
-        self.symmetry, self.halves = symmetry, 2 if symmetry == "mirror" else 1
+        self.symmetry, self.halves = symmetry, HALVES[symmetry]
         if segments < 1 or steps % (self.halves * segments):
             raise ValueError(f"{segments} segments" + (" over half a period" if self.halves == 2 else "")
                              + f" must divide {steps // self.halves} steps")
@@ -115,15 +116,10 @@ class PeriodicProblem:
     def filament(self, lam=None):
         return Filament(self.params if lam is None else self.params.with_(**{self.param: float(lam)}))
 
-    def with_steps(self, steps):
-        """This problem with another number of steps per period (everything else kept)."""
-        return PeriodicProblem(self.params, self.param, steps, self.accuracy, self.differences, self.segments,
-                               self.comm, self.derivatives, self.order, self.symmetry)
-
-    def with_symmetry(self, symmetry):
-        """This problem shot with another symmetry (everything else kept)."""
-        return PeriodicProblem(self.params, self.param, self.steps, self.accuracy, self.differences, self.segments,
-                               self.comm, self.derivatives, self.order, symmetry)
+    def with_(self, steps=None, symmetry=None):
+        """This problem with another number of steps per period or symmetry (everything else kept)."""
+        return PeriodicProblem(self.params, self.param, steps or self.steps, self.accuracy, self.differences,
+                               self.segments, self.comm, self.derivatives, self.order, symmetry or self.symmetry)
 
     def lam(self):
         return float(getattr(self.params, self.param))
