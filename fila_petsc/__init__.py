@@ -2,7 +2,8 @@
 
 Layers (each a subpackage): model (the filament: parameters, mobility, right-hand side),
 integrate (the geometric BDF2 time stepper and the time-T map), io (HDF5 results), cli (the `fila`
-command); fila_petsc.open and fila_petsc.run (api.py) for Python use.
+command); fila_petsc.open and fila_petsc.run (api.py) for Python use. The compiled core (_core.c)
+factorises with the LAPACK linalg.py finds.
 """
 import os
 
@@ -13,6 +14,8 @@ __version__ = "0.1.0"
 # made a 120 x 120 LU take 8 ms instead of 0.11 ms.
 for _threads in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_threads, "1")
+
+from . import linalg  # noqa: E402,F401  (the core's LAPACK, connected once)
 
 from .model.mobility import grand_mobility  # noqa: E402,F401
 # not open and run: a star import would shadow the builtin open

@@ -12,6 +12,9 @@
  * docs/model.md). So the two are the same function (up to the rounding of the differences) for
  * mobility "local" only; the converged steps agree to the solver's tolerance for every model.
  *
+ * The dense LU and Cholesky factorisations call LAPACK's dgetrf and dpotrf when linalg.py hands them
+ * over (set_lapack: the LAPACK PETSc links, checked on test matrices), else the loops below.
+ *
  * Arrays cross the Python boundary through the buffer protocol as C-contiguous float64, so the
  * build needs Python's headers only (no NumPy headers: Debian's NumPy 1.24 stays untouched).
  * Parameters cross by name, never by position: a FilamentParams is read once per Filament into a
@@ -21,6 +24,7 @@
 #include <Python.h>
 #include <limits.h>
 #include <math.h>
+#include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -71,6 +75,28 @@ static void qexp(const double *u, double *q)
     double th = sqrt(u[0]*u[0] + u[1]*u[1] + u[2]*u[2]);
     double s = th < 1e-4 ? 0.5 - th*th/48.0 : sin(0.5*th)/th;
     q[0] = cos(0.5*th); q[1] = s*u[0]; q[2] = s*u[1]; q[3] = s*u[2];
+}
+
+/* The rotation vector of a unit quaternion with q0 >= 0 (quaternion.qlog). */
+static void qlog(const double *q, double *u)
+{
+    double s = sqrt(q[1]*q[1] + q[2]*q[2] + q[3]*q[3]);
+    double c = s < 1e-12 ? 2.0 : 2.0*atan2(s, q[0])/s;
+    u[0] = c*q[1]; u[1] = c*q[2]; u[2] = c*q[3];
+}
+
+/* Increments w (nu) of q1 about q0, q1 = q0 (+) w: the rotation vectors of q1_i (x) conj(q0_i) in the
+ * hemisphere r0 >= 0 (Filament.difference; the BDF history's chart offsets, every step). */
+static void difference(const fil_t *F, const double *q1, const double *q0, double *w)
+{
+    for (int i = 1; i < F->N; i++) {
+        double c[4] = {q0[4*i], -q0[4*i+1], -q0[4*i+2], -q0[4*i+3]}, r[4], u[3];
+        qmul(q1 + 4*i, c, r);
+        if (r[0] < 0) for (int k = 0; k < 4; k++) r[k] = -r[k];
+        qlog(r, u);
+        if (F->planar) w[i-1] = u[1];
+        else memcpy(w + 3*(i-1), u, sizeof u);
+    }
 }
 
 static void rotmat(const double *q, double *R)
@@ -409,8 +435,30 @@ static void matvec(int n, const double *M, const double *x, double *y)
     for (int i = 0; i < n; i++) y[i] = dot(n, M + (size_t)i*n, x);
 }
 
+/* ---------------------------------------------------------------- dense factorisations */
+
+/* LAPACK's Fortran interface with 32-bit integers (and the hidden length of a character argument);
+ * NULL until set_lapack installs checked routines. */
+typedef void lapack_dgetrf(const int *m, const int *n, double *a, const int *lda, int *ipiv, int *info);
+typedef void lapack_dpotrf(const char *uplo, const int *n, double *a, const int *lda, int *info, size_t uplo_len);
+static lapack_dgetrf *dgetrf_fn = NULL;
+static lapack_dpotrf *dpotrf_fn = NULL;
+
+static void transpose(int n, double *A)
+{
+    for (int i = 0; i < n; i++)
+        for (int j = i + 1; j < n; j++) { double t = A[i*n + j]; A[i*n + j] = A[j*n + i]; A[j*n + i] = t; }
+}
+
+/* Lower Cholesky factor L of a symmetric A in place (row-major lower triangle, A = L L^T). Row-major
+ * lower is column-major upper: dpotrf("U") writes the same layout. */
 static int cholesky(int n, double *A)
 {
+    if (dpotrf_fn) {
+        int info;
+        dpotrf_fn("U", &n, A, &n, &info, 1);
+        return info ? -1 : 0;
+    }
     for (int j = 0; j < n; j++) {
         double s = A[j*n + j] - dot(j, A + j*n, A + j*n);
         if (!(s > 0)) return -1;
@@ -531,14 +579,12 @@ static void residual_from_velocities(const step_t *S, const double *u, const dou
     }
 }
 
-/* Total loads f + G^T lam at state q (t given): gt_column's entries summed in closed form, the link
- * multipliers as one vector L per link (a pull -L on segment l, +L on l + 1, moments -h t x L on both). */
-static void total_loads(const step_t *S, const double *q, const double *lam, work_t *w)
+/* f += G^T lam at tangents t: gt_column's entries summed in closed form, the link multipliers as one
+ * vector L per link (a pull -L on segment l, +L on l + 1, moments -h t x L on both). */
+static void add_multiplier_loads(const fil_t *F, const double *lam, const double *t, double *f)
 {
-    const fil_t *F = S->F;
     int ns = F->nseg, nt = F->ntr, nr = F->nrot;
-    double h = 0.5*F->dL, *f = w->fext;
-    external_loads(F, q, w->t, w->Y, S->extra_force, w->F, w->T, f);
+    double h = 0.5*F->dL;
     for (int k = 0; k < nt + nr; k++) f[k] += lam[k];
     for (int l = 0; l + 1 < F->N; l++) {
         const double *ll = lam + nt + nr + l*nt;
@@ -549,10 +595,17 @@ static void total_loads(const step_t *S, const double *q, const double *lam, wor
             f[(l+1)*ns + c] += ll[c];
         }
         for (int s = 0; s < 2; s++) {
-            cross(w->t + 3*(l + s), L, tx);
+            cross(t + 3*(l + s), L, tx);
             for (int r = 0; r < nr; r++) f[(l + s)*ns + nt + r] -= h*tx[F->rdim[r]];
         }
     }
+}
+
+/* Total loads f + G^T lam at state q (t and Y given). */
+static void total_loads(const step_t *S, const double *q, const double *lam, work_t *w)
+{
+    external_loads(S->F, q, w->t, w->Y, S->extra_force, w->F, w->T, w->fext);
+    add_multiplier_loads(S->F, lam, w->t, w->fext);
 }
 
 /* Full residual at z = (lam, u); recomputes the mobility at the new positions. */
@@ -568,8 +621,19 @@ static void residual(const step_t *S, const double *z, double *q, double *R, wor
     residual_from_velocities(S, u, w->Y, w->U, R);
 }
 
+/* Partial-pivoting LU of a row-major A in place: unit lower L below the diagonal, U on and above, row
+ * k swapped with row piv[k] >= k at step k (0-based). dgetrf, which works column-major, gets the
+ * transpose's memory and hands back the same layout once transposed again (its pivots 1-based). */
 static int lu_factor(int n, double *A, int *piv)
 {
+    if (dgetrf_fn) {
+        int info;
+        transpose(n, A);
+        dgetrf_fn(&n, &n, A, &n, piv, &info);
+        transpose(n, A);
+        for (int k = 0; k < n; k++) piv[k] -= 1;
+        return info ? -1 : 0;
+    }
     for (int k = 0; k < n; k++) {
         int p = k;
         double mx = fabs(A[k*n + k]);
@@ -605,24 +669,31 @@ static int approximate_jacobian(const step_t *S, const double *z0, double *J, in
     int n = F->n, nl = F->nlam;
     work_t w;
     double *base = wk_alloc(&w, F);
-    double *scratch = malloc(sizeof(double)*(4*n + 8*F->N));
+    double *scratch = malloc(sizeof(double)*(5*n + 8*F->N));
     double *U0 = malloc(n*sizeof(double));
     if (!base || !scratch || !U0) { free(base); free(scratch); free(U0); return -2; }
-    double *z = scratch, *f0 = z + n, *U = f0 + n, *R = U + n, *q = R + n, *Yc = q + 4*F->N;
+    double *z = scratch, *f0 = z + n, *U = f0 + n, *R = U + n, *e0 = R + n, *q = e0 + n, *Yc = q + 4*F->N;
     memcpy(z, z0, n*sizeof(double));
     apply_increments(S, z + nl, q);
     tangents_positions(F, q, w.t, w.Y);
+    memcpy(Yc, w.Y, 3*F->N*sizeof(double));
     reduced_mobility(F, w.Y, F->mobility, &w);
-    total_loads(S, q, z, &w);
-    memcpy(f0, w.fext, n*sizeof(double));
+    external_loads(F, q, w.t, w.Y, S->extra_force, w.F, w.T, e0);
+    memcpy(f0, e0, n*sizeof(double));
+    add_multiplier_loads(F, z, w.t, f0);
     matvec(n, w.M, f0, U0);
     for (int j = 0; j < n; j++) {
         double h = 1e-7*(1 + fabs(z0[j]));
         z[j] = z0[j] + h;
-        apply_increments(S, z + nl, q);
-        tangents_positions(F, q, w.t, w.Y);
-        memcpy(Yc, w.Y, 3*F->N*sizeof(double));
-        total_loads(S, q, z, &w);
+        if (j < nl) {                        /* a multiplier: the state, and so its own loads, stay */
+            memcpy(w.fext, e0, n*sizeof(double));
+            add_multiplier_loads(F, z, w.t, w.fext);
+        } else {                             /* an increment: the multiplier columns are done */
+            apply_increments(S, z + nl, q);
+            tangents_positions(F, q, w.t, w.Y);
+            memcpy(Yc, w.Y, 3*F->N*sizeof(double));
+            total_loads(S, q, z, &w);
+        }
         memcpy(U, U0, n*sizeof(double));
         for (int c = 0; c < n; c++) {        /* U0 + M df, df sparse; M = M^T */
             double df = w.fext[c] - f0[c];
@@ -1201,6 +1272,70 @@ static PyObject *py_velocities(PyObject *self, PyObject *args)
     Py_RETURN_NONE;
 }
 
+/* Whether LAPACK routines at these addresses factor test matrices as the loops do: pivots and factors
+ * alike (to 1e-13). Integer scalars go through zeroed 64-bit storage, which a LAPACK of either integer
+ * width reads right (little-endian); one of 64-bit integers is refused, its pivots filling twice the
+ * memory. Called with the routines not yet installed, so lu_factor and cholesky run the loops. */
+static int lapack_agrees(lapack_dgetrf *getrf, lapack_dpotrf *potrf)
+{
+    enum { n = 4 };
+    const double G[n*n] = {1, 2, 3, 4,  4, 1, 2, 3,  3, 4, 1, 2,  2, 3, 4, 5};
+    const double P[n*n] = {4, 1, 0, 1,  1, 5, 2, 0,  0, 2, 6, 1,  1, 0, 1, 7};
+    double A[n*n], B[n*n];
+    int hand_piv[n];
+    int32_t piv[2*n] = {0};
+    int64_t n64 = n, info = 0;
+    memcpy(A, G, sizeof A); memcpy(B, G, sizeof B);
+    if (lu_factor(n, A, hand_piv)) return 0;
+    transpose(n, B);
+    getrf((int *)&n64, (int *)&n64, B, (int *)&n64, (int *)piv, (int *)&info);
+    transpose(n, B);
+    if (info != 0) return 0;
+    for (int k = 0; k < 2*n; k++) if (piv[k] != (k < n ? hand_piv[k] + 1 : 0)) return 0;
+    for (int k = 0; k < n*n; k++) if (!(fabs(A[k] - B[k]) <= 1e-13*(1 + fabs(A[k])))) return 0;
+    memcpy(A, P, sizeof A); memcpy(B, P, sizeof B);
+    if (cholesky(n, A)) return 0;
+    potrf("U", (int *)&n64, B, (int *)&n64, (int *)&info, 1);
+    if (info != 0) return 0;
+    for (int i = 0; i < n; i++)
+        for (int j = 0; j <= i; j++) if (!(fabs(A[i*n + j] - B[i*n + j]) <= 1e-13*(1 + fabs(A[i*n + j])))) return 0;
+    return 1;
+}
+
+/* set_lapack(dgetrf_address, dpotrf_address) -> bool: install the routines if they pass lapack_agrees
+ * (addresses 0: back to the loops). */
+static PyObject *py_set_lapack(PyObject *self, PyObject *args)
+{
+    unsigned long long ga, pa;
+    if (!PyArg_ParseTuple(args, "KK", &ga, &pa)) return NULL;
+    dgetrf_fn = NULL; dpotrf_fn = NULL;
+    if (!ga || !pa) Py_RETURN_FALSE;
+    lapack_dgetrf *getrf = (lapack_dgetrf *)(uintptr_t)ga;
+    lapack_dpotrf *potrf = (lapack_dpotrf *)(uintptr_t)pa;
+    if (!lapack_agrees(getrf, potrf)) Py_RETURN_FALSE;
+    dgetrf_fn = getrf; dpotrf_fn = potrf;
+    Py_RETURN_TRUE;
+}
+
+/* difference(params, q1, q0, out): out[m] = q1[m] (-) q0 for a stack of m states (m x N x 4). */
+static PyObject *py_difference(PyObject *self, PyObject *args)
+{
+    PyObject *po, *ao, *bo, *oo;
+    int m;
+    if (!PyArg_ParseTuple(args, "OiOOO", &po, &m, &ao, &bo, &oo)) return NULL;
+    const fil_t *F = params_of(po);
+    if (!F) return NULL;
+    if (m < 0) return PyErr_Format(PyExc_ValueError, "difference: %d states", m);
+    Py_buffer ab, bb, ob;
+    if (get_buf(ao, &ab, 4*(Py_ssize_t)m*F->N, 0, "q1")) return NULL;
+    if (get_buf(bo, &bb, 4*F->N, 0, "q0")) { rel(&ab); return NULL; }
+    if (get_buf(oo, &ob, (Py_ssize_t)m*F->nu, 1, "out")) { rel(&ab); rel(&bb); return NULL; }
+    for (int j = 0; j < m; j++)
+        difference(F, (const double *)ab.buf + (size_t)4*j*F->N, bb.buf, (double *)ob.buf + (size_t)j*F->nu);
+    rel(&ab); rel(&bb); rel(&ob);
+    Py_RETURN_NONE;
+}
+
 /* The arrays of a StepProblem, held while the core reads them. */
 typedef struct { Py_buffer qn, Htr, Hrot, extra_force; } step_buffers;
 
@@ -1423,6 +1558,11 @@ static PyMethodDef methods[] = {
     {"params", py_params, METH_O,
      "params(filament_params): the FilamentParams as the core holds it (read by name), "
      "for the functions below."},
+    {"set_lapack", py_set_lapack, METH_VARARGS,
+     "set_lapack(dgetrf_address, dpotrf_address) -> bool: factorise with these LAPACK routines if they "
+     "agree with the built-in LU and Cholesky on test matrices (0, 0: the built-in ones)."},
+    {"difference", py_difference, METH_VARARGS,
+     "difference(params, m, q1, q0, out): the increments out[j] (nu) of q1[j] about q0 for m states."},
     {"velocities", py_velocities, METH_VARARGS,
      "velocities(params, q, extra_force|None, U_out, lam_out): constrained velocities."},
     {"step_factor", py_step_factor, METH_VARARGS,

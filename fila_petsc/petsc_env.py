@@ -4,6 +4,7 @@ import ctypes
 import ctypes.util
 import gc
 import glob
+import importlib.machinery
 import os
 import sys
 
@@ -17,14 +18,32 @@ def _add_candidates(env, pattern):
             sys.path.append(site)
 
 
-def initialize(argv):
-    """Initialise petsc4py with argv (the PETSc options) and return the PETSc module: the entry point's
-    first step, before any solver exists. The first initialisation decides."""
+def _import_petsc4py():
     try:
         import petsc4py
     except ImportError:
         _add_candidates("PETSC_DIR", "/usr/lib/petscdir/petsc*/*-real")
         import petsc4py
+    return petsc4py
+
+
+def petsc_extension():
+    """The path of petsc4py's compiled PETSc module, the one initialize() would load (not loaded here),
+    or None without petsc4py."""
+    try:
+        _import_petsc4py()
+        from petsc4py.lib import getPathArchPETSc
+    except ImportError:
+        return None
+    path, arch = getPathArchPETSc()
+    name = os.path.join(path, arch, "PETSc" + importlib.machinery.EXTENSION_SUFFIXES[0])
+    return name if os.path.isfile(name) else None
+
+
+def initialize(argv):
+    """Initialise petsc4py with argv (the PETSc options) and return the PETSc module: the entry point's
+    first step, before any solver exists. The first initialisation decides."""
+    petsc4py = _import_petsc4py()
     petsc4py.init(argv)
     from petsc4py import PETSc
     return PETSc

@@ -1,25 +1,26 @@
 #!/usr/bin/env python3
 """fila's integrator at equal error against scipy.integrate.solve_ivp, side by side in one run (results:
 docs/benchmarks.md). The tip after 1 tau (N = 20, rpy-wall, f = 40, from a bent state with small random
-kinks, no forcing): fila's fixed-step BDF of orders 2, 4 and 5 as `fila ivp -ivp_order k` runs them
+kinks, no forcing): fila's fixed-step BDF of orders 2, 4, 5 and 6 as `fila ivp -ivp_order k` runs them
 (above order 2, the first IVP_START_STEPS steps extrapolated backward Euler) against Radau, BDF and
 LSODA on the same compiled right-hand side. scipy integrates the Lie-algebra increments about the start
 (dw/dt = dexp^-1_w(Omega)) with its own difference Jacobians, atol = rtol/100, rtol lowered by 3x until
 the target is met; fila's steps are the fewest of a doubling and scaling search that meet it (at most
 40000 steps per tau). Reference: Radau at rtol 1e-12 (its distance to rtol 1e-11 is printed). Times are
-medians of --repeat runs: compare ratios. Rows: target, fila_wall_s (the fastest order), fila_order,
-scipy_best_wall_s, scipy_method, and each method's details.
+medians of --repeat rounds, every method timed once a round: compare ratios. Rows: target, fila_wall_s
+(the fastest order), fila_order, scipy_best_wall_s, scipy_method, and each method's details.
 
-Usage: scripts/bench_accuracy.py [--json F] [--targets 1e-6 1e-8] [--repeat 3]
+Usage: scripts/bench_accuracy.py [--json F] [--targets 1e-6 1e-8] [--repeat 5]
 """
 import argparse
 import json
 import platform
 import time
 
+import fila_petsc  # noqa: F401  first: one BLAS thread for fila's LAPACK and scipy's alike, set before numpy loads BLAS
 import numpy as np
 
-from fila_petsc.cli.ivp import IVP_START_STEPS, ivp_integrator
+from fila_petsc.cli.ivp import IVP_OPTIONS, IVP_START_STEPS, ivp_integrator
 from fila_petsc.model.filament import Filament
 from fila_petsc.model.params import FilamentParams
 from fila_petsc.model.quaternion import dexpinv
@@ -27,16 +28,19 @@ from fila_petsc.model.tau import relaxation_time
 
 SCIPY_METHODS = ("Radau", "BDF", "LSODA")
 MAX_STEPS = 40000      # per tau: order 2 would need ~2e5 at 1e-8 (error ~ 265 / n^2)
-FILA_ORDERS = (2, 4, 5)
+FILA_ORDERS = (2, 4, 5, 6)
 
 
-def median_time(fn, repeat):
-    out = []
+def interleaved_times(runs, repeat):
+    """The median wall time of each run, timed in turn, round after round: on a machine whose speed drifts
+    every method sees the same drift."""
+    out = {name: [] for name in runs}
     for _ in range(repeat):
-        t = time.perf_counter()
-        fn()
-        out.append(time.perf_counter() - t)
-    return float(np.median(out))
+        for name, fn in runs.items():
+            t = time.perf_counter()
+            fn()
+            out[name].append(time.perf_counter() - t)
+    return {name: float(np.median(v)) for name, v in out.items()}
 
 
 def setup():
@@ -46,10 +50,14 @@ def setup():
     return fil, relaxation_time(p), fil.perturb(fil.arc(turning=0.5), 0.002 * rng.standard_normal(fil.ndof))
 
 
+IVP_TOL = next(o.default for o in IVP_OPTIONS if o.name == "ivp_tol")
+
+
 def fila_tip(fil, q0, T, steps, order, start_steps=IVP_START_STEPS):
-    """The tip after T with `steps` steps of BDF `order`, started as `fila ivp` starts it (above order 2,
-    start_steps extrapolated backward-Euler steps; None: the fewest, order - 1)."""
-    integ = ivp_integrator(fil, T / steps, order, start_steps, tol=1e-12)
+    """The tip after T with `steps` steps of BDF `order`, started and solved as `fila ivp` does by default
+    (above order 2, start_steps extrapolated backward-Euler steps, None: the fewest, order - 1; Broyden
+    to -ivp_tol's default)."""
+    integ = ivp_integrator(fil, T / steps, order, start_steps, tol=IVP_TOL)
     integ.start(q0)
     for _ in range(steps):
         integ.step()
@@ -85,7 +93,7 @@ def fewest_steps(err, order, target):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--targets", type=float, nargs="+", default=[1e-6, 1e-8])
-    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--json", default="")
     a = ap.parse_args()
     fil, T, q0 = setup()
@@ -104,14 +112,14 @@ def main():
         for name, e in start.items()), flush=True)
     rows = []
     for target in a.targets:
-        row = {"target": target}
+        row, runs = {"target": target}, {}
         for order in FILA_ORDERS:
             n = fewest_steps(lambda m: rel_err(fila_tip(fil, q0, T, m, order)), order, target)
             if n is None:
                 row[f"fila_order{order}"] = {"reached_target": False, "max_steps": MAX_STEPS}
                 continue
-            row[f"fila_order{order}"] = {"steps": n, "rel_err": rel_err(fila_tip(fil, q0, T, n, order)),
-                                         "wall_s": median_time(lambda: fila_tip(fil, q0, T, n, order), a.repeat)}
+            row[f"fila_order{order}"] = {"steps": n, "rel_err": rel_err(fila_tip(fil, q0, T, n, order))}
+            runs[f"fila_order{order}"] = lambda n=n, order=order: fila_tip(fil, q0, T, n, order)
         for method in SCIPY_METHODS:
             rtol = 1e-2
             while rtol > 1e-14 and rel_err(scipy_tip(fil, q0, T, method, rtol)[0]) > target:
@@ -120,8 +128,10 @@ def main():
                 row[method] = {"reached_target": False}
                 continue
             tip, nfev = scipy_tip(fil, q0, T, method, rtol)
-            row[method] = {"rtol": rtol, "rel_err": rel_err(tip), "nfev": nfev,
-                           "wall_s": median_time(lambda: scipy_tip(fil, q0, T, method, rtol), a.repeat)}
+            row[method] = {"rtol": rtol, "rel_err": rel_err(tip), "nfev": nfev}
+            runs[method] = lambda method=method, rtol=rtol: scipy_tip(fil, q0, T, method, rtol)
+        for name, wall in interleaved_times(runs, a.repeat).items():
+            row[name]["wall_s"] = wall
         fila_best = min((row[f"fila_order{o}"]["wall_s"], o) for o in FILA_ORDERS if "wall_s" in row[f"fila_order{o}"])
         scipy_best = min((row[m]["wall_s"], m) for m in SCIPY_METHODS if "wall_s" in row[m])
         row.update(fila_wall_s=fila_best[0], fila_order=fila_best[1], scipy_best_wall_s=scipy_best[0],

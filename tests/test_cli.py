@@ -32,7 +32,7 @@ def test_ivp_writes_trajectory_summary_and_plot(tmp_path):
         tr = fh["trajectory"]
         assert tr["q"].shape == (7, 10, 4) and tr["tip"].shape == (7, 3)
         assert np.allclose(tr["tip"][-1], s["tip_final"])
-        assert "petsc" in json.loads(fh.attrs["versions"])
+        assert {"petsc", "lapack"} <= set(json.loads(fh.attrs["versions"]))
     assert not os.path.exists(str(h5) + ".partial")
     res = run_fila("plot", "trajectory", h5, "-o", png, check=0)
     assert png.stat().st_size > 10000, res.stdout

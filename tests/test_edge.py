@@ -6,6 +6,7 @@ from fila_petsc.attractors.classify import Classification
 from fila_petsc.attractors.edge import EdgeFailure, EdgeSettings, EdgeTracker
 from fila_petsc.model.filament import Filament
 from fila_petsc.model.params import FilamentParams
+from fila_petsc.model.tau import relaxation_time
 from conftest import run_fila
 
 
@@ -16,6 +17,9 @@ class PlaneBoundary(EdgeTracker):
     def __init__(self, fil, origin, edge, third=None, third_label="P2", **kw):
         super().__init__(fil, 1.0, EdgeSettings(**kw))
         self.origin, self.edge, self.third, self.third_label = origin, edge, third, third_label
+
+    def advance(self, member, duration):
+        return member
 
     def integrate(self, q, duration, sample=False):
         return q, ([(0.0, self.fil.tip(q), q, self.fil.positions(q)),
@@ -84,3 +88,18 @@ def test_bisect_reports_ends_in_the_same_state_under_mpi(tmp_path):
     res = run_fila("bisect", "-fil_f", 20, "-bisect_a", "upright", "-bisect_b", "arc", "-bisect_horizon", 3,
                    "-bisect_window", 1, "-o", tmp_path / "e.h5", mpi=2, timeout=300)
     assert res.returncode == 1 and "both states end in the same state (steady)" in res.stderr
+
+
+def test_members_continue_the_trajectory_their_trial_classified():
+    """A member advanced segment by segment is the trajectory a trial from its start integrates, to the
+    bit; restarting it at each segment (as the tracker once did) moves it by the start's own error,
+    a hundred times the bisection's delta, so a pair delta apart could not keep its sides."""
+    p = FilamentParams(N=10, f=60.0)
+    fil = Filament(p)
+    tracker = EdgeTracker(fil, relaxation_time(p), EdgeSettings())
+    q0 = fil.perturb(fil.arc(), np.full(fil.ndof, 0.05))
+    member = tracker.advance(tracker.advance(tracker.member(q0), 0.1), 0.1)
+    trial, _ = tracker.integrate(q0, 0.2)
+    restarted, _ = tracker.integrate(tracker.integrate(q0, 0.1)[0], 0.1)
+    assert np.array_equal(member.q, trial)
+    assert tracker.distance(restarted, trial) > 100 * EdgeSettings().delta

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from fila_petsc import _core
+from fila_petsc import _core, linalg
 from fila_petsc.integrate import bdf_ref
 from fila_petsc.integrate.bdf import BDFIntegrator, flow_map
 from fila_petsc.model import filament_ref as ref
@@ -55,6 +55,34 @@ def test_approximate_jacobian_against_reference(mobility):
     else:
         assert np.max(np.abs(J - J_ref)) > 1e-5 * scale
         assert np.max(np.abs(J - J_model)) < 1e-5 * scale
+
+
+def test_lapack_and_builtin_factorisations_agree():
+    """The core factorises with the LAPACK linalg.py found (PETSc's, on every supported install): the
+    step's LU has the built-in loop's pivots and factors, the multipliers' Cholesky its velocities."""
+    assert linalg.LAPACK != "built-in", "linalg.py found no LAPACK for the compiled core"
+    addresses = linalg.routines(linalg.LAPACK)
+    p = FilamentParams(N=12, f=50, kappa0=1.0)
+    fil = Filament(p)
+    integ = BDFIntegrator(fil, 0.01)
+    q = perturbed(fil, fil.arc(), 0.05, seed=2)
+    integ.start(q)
+    integ.step()
+    problem, z0, _, _ = integ.formula_problem()
+    out = {}
+    try:
+        for use in (True, False):
+            assert _core.set_lapack(*(addresses if use else (0, 0))) is use
+            LU, piv = np.empty((len(z0), len(z0))), np.empty(len(z0), dtype=np.intc)
+            assert _core.step_factor(fil.core_params, problem, z0, LU, piv) == 0
+            out[use] = (LU, piv) + fil.velocities(q)
+    finally:
+        linalg.connect()
+    (LU, piv, U, lam), (LU0, piv0, U0, lam0) = out[True], out[False]
+    assert np.array_equal(piv, piv0)
+    assert np.max(np.abs(LU - LU0)) < 1e-12 * np.max(np.abs(LU0))
+    assert np.max(np.abs(U - U0)) < 1e-12 * np.max(np.abs(U0))
+    assert np.max(np.abs(lam - lam0)) < 1e-12 * np.max(np.abs(lam0))
 
 
 def tip_after(fil, q0, T, nsteps):

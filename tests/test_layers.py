@@ -18,8 +18,10 @@ ALLOWED = {
     "spectra": {"model", "solvers", "problems", "states", "petsc_env"},
     "continuation": {"model", "solvers", "problems", "states", "spectra"},
     "attractors": {"model", "integrate", "states"},
-    "io": {"root", "model"},
+    "io": {"root", "model", "linalg"},
     "petsc_env": set(),
+    # the core's LAPACK, found through petsc4py's compiled module as a library (no PETSc initialised)
+    "linalg": {"_core", "petsc_env"},
     "cli": {"root", "model", "integrate", "solvers", "problems", "states", "spectra", "continuation",
             "attractors", "io", "petsc_env"},
     # fila_petsc.open/run: results read by io, commands run through the command line's own option

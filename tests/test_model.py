@@ -6,7 +6,7 @@ from fila_petsc.model import filament_ref as ref
 from fila_petsc.model import geometry
 from fila_petsc.model.filament import Filament
 from fila_petsc.model.params import FilamentParams, ParameterError
-from fila_petsc.model.quaternion import qexp, qmul
+from fila_petsc.model.quaternion import qconj, qexp, qlog, qmul
 from fila_petsc.model.tau import relaxation_time, rhs_jacobian
 from fila_petsc.states.dense import steady_state
 from conftest import perturbed
@@ -34,6 +34,22 @@ def test_shape_equals_reference_bit_for_bit(planar):
     assert np.array_equal(fil.tangents(q), t)
     assert np.array_equal(fil.positions(q), Y)
     assert np.array_equal(fil.tip(q), Y[-1] + 0.5 * p.dL * t[-1])
+
+
+@pytest.mark.parametrize("planar", [False, True])
+def test_difference_is_the_lie_algebra_difference(planar):
+    """q1 (-) q0 (compiled) is the rotation vector of q1 q0^-1 the short way round (quaternion.py), and
+    perturb inverts it, for one state and for a stack."""
+    fil = Filament(FilamentParams(N=12, planar=planar))
+    q0 = perturbed(fil, fil.arc(), 0.4, seed=3)
+    q1 = np.array([perturbed(fil, q0, 0.8, seed=s) for s in (4, 5, 6)])
+    r = qmul(q1[:, 1:], qconj(q0[1:]))
+    r *= np.where(r[..., :1] < 0, -1.0, 1.0)
+    v = qlog(r)
+    expected = v[..., 1] if planar else v.reshape(3, -1)
+    assert np.max(np.abs(fil.difference(q1, q0) - expected)) < 1e-14
+    assert np.max(np.abs(fil.difference(q1[0], q0) - expected[0])) < 1e-14
+    assert np.max(np.abs(fil.canonical(fil.perturb(q0, fil.difference(q1[1], q0))) - fil.canonical(q1[1]))) < 1e-13
 
 
 @pytest.mark.parametrize("frame", ["material", "lab"])

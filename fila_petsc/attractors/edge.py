@@ -3,9 +3,13 @@
 Two states a and b whose trajectories end in different attractors are bisected along the segment
 a (+) s (b (-) a) (Lie-algebra increments of the orientations), each trial classified by where it ends
 (run until settled as in a sweep, from `horizon` to 4 horizons), until they are `delta` apart (max
-increment, rad). The pair is then integrated for `segment` tau side by side; the mean of the two is the edge trajectory; the pair is bisected again
-where it has drifted apart, for `total` tau of edge trajectory in all. At the end both members are
-classified once more: the edge was held if they still end in the two attractors. A trial that settles
+increment, rad). The pair is then integrated for `segment` tau side by side; the mean of the two is the
+edge trajectory; the pair is bisected again where it has drifted apart, for `total` tau of edge
+trajectory in all. Each member's integrator is continued, never restarted: a member's trajectory is then
+the very one its trial classified (a trial starts where the member starts, with the same fixed steps),
+whereas a restart's own start error (backward Euler, then BDF2) can exceed the member's distance to the
+edge and move it across (it did: pairs refined at 1, 2, 3 tau both ended in one attractor). At the end
+both members are classified once more: the edge was held if they still end in the two attractors. A trial that settles
 into neither, nor into any periodic or steady state, within four horizons lingers on the edge state
 itself; the edge trajectory then follows that trial.
 """
@@ -48,6 +52,18 @@ class EdgeTracker:
         self.fil, self.tau, self.s, self.say = fil, tau, settings, say
         self.trials = 0
 
+    def member(self, q):
+        """A member of the bisected pair at q: an integrator started there, as a trial from q starts."""
+        integ = BDFIntegrator(self.fil, self.s.dt * self.tau, tol=self.s.tol, maxit=self.s.maxit)
+        integ.start(q)
+        return integ
+
+    def advance(self, member, duration):
+        """The member `duration` tau later, its integrator continued."""
+        for _ in range(int(round(duration / self.s.dt))):
+            member.step()
+        return member
+
     def integrate(self, q, duration, sample=False):
         """State after `duration` tau (and the (t, tip, q, centres) samples, t from 0, if asked)."""
         s = self.s
@@ -78,21 +94,21 @@ class EdgeTracker:
     def distance(self, qa, qb):
         return float(np.abs(self.fil.difference(qb, qa)).max())
 
-    def refine(self, qa, qb, label_a, label_b):
-        """Bisect until qa, qb (ending in label_a, label_b) are delta apart."""
-        while self.distance(qa, qb) > self.s.delta:
-            qm = self.between(qa, qb, 0.5)
+    def refine(self, a, b, label_a, label_b):
+        """Bisect until the members a, b (ending in label_a, label_b) are delta apart."""
+        while self.distance(a.q, b.q) > self.s.delta:
+            qm = self.between(a.q, b.q, 0.5)
             c = self.ending(qm)
             if c.label == label_a:
-                qa = qm
+                a = self.member(qm)
             elif c.label == label_b:
-                qb = qm
+                b = self.member(qm)
             elif c.label in ("quasi-periodic", "other"):
                 raise OnEdge(qm, c)
             else:
                 raise EdgeFailure(f"a trial between the two ends in a third state ({c.label}, periods {c.periods}): "
                                   "the segment crosses another basin; choose other end states")
-        return qa, qb
+        return a, b
 
     def lingering(self, edge, frames, log, t0):
         """The rest of the edge trajectory from a trial that stays near the edge state."""
@@ -111,25 +127,25 @@ class EdgeTracker:
             raise EdgeFailure(f"both states end in the same state ({ca.label}): nothing to bisect")
         self.say(f"  a ends in {ca.label} (T = {ca.periods}), b in {cb.label} (T = {cb.periods})")
         frames, log, t0 = [], [], 0.0
+        a, b = self.member(qa), self.member(qb)
         while t0 < self.s.total - 1e-12:
-            start = self.distance(qa, qb)
+            start = self.distance(a.q, b.q)
             try:
-                qa, qb = self.refine(qa, qb, ca.label, cb.label)
+                a, b = self.refine(a, b, ca.label, cb.label)
             except OnEdge as edge:
                 return self.lingering(edge, frames, log, t0), (ca, cb), log
-            log.append({"t": t0, "distance_before": start, "distance_after": self.distance(qa, qb),
+            log.append({"t": t0, "distance_before": start, "distance_after": self.distance(a.q, b.q),
                         "trials": self.trials})
-            mid = self.between(qa, qb, 0.5)
+            mid = self.between(a.q, b.q, 0.5)
             _, seg = self.integrate(mid, self.s.segment, sample=True)
             frames += [(t0 + t, tip, q, Y) for t, tip, q, Y in (seg if not frames else seg[1:])]
-            qa, _ = self.integrate(qa, self.s.segment)
-            qb, _ = self.integrate(qb, self.s.segment)
+            a, b = self.advance(a, self.s.segment), self.advance(b, self.s.segment)
             t0 += self.s.segment
             self.say(f"  edge t = {t0:.2f} tau: pair {start:.1e} -> {log[-1]['distance_after']:.1e} rad apart "
                      f"after refinement, {self.trials} trials so far; tip = {np.round(frames[-1][1], 3)} a")
         # the pair may stay closer than delta for a while (separated along a neutral direction, the
         # phase): check that its two members still end apart, i.e. that the edge was held to the end
-        ends = (self.ending(qa).label, self.ending(qb).label)
+        ends = (self.ending(a.q).label, self.ending(b.q).label)
         log.append({"t": t0, "final_endings": list(ends), "held": ends == (ca.label, cb.label),
                     "trials": self.trials})
         self.say(f"  at t = {t0:.2f} tau the pair ends in {ends[0]} and {ends[1]}: the edge was "

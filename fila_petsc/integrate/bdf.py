@@ -58,9 +58,9 @@ def start_weights(levels):
 
 
 def extrapolation_weights(m):
-    """Weights of the offsets W_1..W_m (W_0 = 0) in the polynomial extrapolation of m + 1 equally spaced
-    sets to the next step: sum_j (-1)^j C(m + 1, j + 1) W_j."""
-    return np.array([(-1) ** j * comb(m + 1, j + 1) for j in range(1, m + 1)], dtype=float)
+    """Weights of the sets X_0..X_m (the most recent first) in the polynomial extrapolation of m + 1
+    equally spaced sets to the next step: sum_j (-1)^j C(m + 1, j + 1) X_j."""
+    return np.array([(-1) ** j * comb(m + 1, j + 1) for j in range(m + 1)], dtype=float)
 
 
 def milne(order):
@@ -123,7 +123,9 @@ class BDFIntegrator:
         self.fil = filament
         self.dt = float(dt)
         self.order = int(order)
-        self.a, self.b = FORMULAS[self.order]
+        a, self.b = FORMULAS[self.order]
+        self.a = np.array(a)
+        self.extrapolation = [extrapolation_weights(m) for m in range(self.order + 1)]
         self.milne = milne(self.order)
         self.start_weights = start_weights(self.order - 1)
         self.tol = float(tol)
@@ -142,7 +144,8 @@ class BDFIntegrator:
         q = f.canonical(q0)
         self.history = np.array([q])                  # orientation sets, the most recent first
         self.centres = np.array([f.positions(q)])
-        self.lam = f.velocities(q)[1]
+        self.lams = np.array([f.velocities(q)[1]])    # the multipliers of the sets held, for the guess
+        self.start_rate = np.zeros(f.ndof)           # the last start substep's increment per unit time
         self.n = 0
         self.t = t0
         self.iters = 0
@@ -162,7 +165,11 @@ class BDFIntegrator:
     def Y(self):
         return self.centres[0]
 
-    _STATE = ("history", "centres", "lam", "J", "piv", "slot_iters")
+    @property
+    def lam(self):
+        return self.lams[0]
+
+    _STATE = ("history", "centres", "lams", "start_rate", "J", "piv", "slot_iters")
     _SCALARS = ("n", "t", "iters", "total_iters", "jacobians", "lte_max", "lte_sum")
 
     def state(self):
@@ -175,6 +182,10 @@ class BDFIntegrator:
     def restore(self, state):
         if int(state["order"]) != self.order:
             raise ValueError(f"a checkpoint of BDF order {int(state['order'])} cannot continue order {self.order}")
+        missing = [k for k in self._STATE + self._SCALARS if k not in state]
+        if missing:
+            raise ValueError(f"the checkpoint lacks {', '.join(missing)} (written by another version of the "
+                             "integrator): start afresh")
         self.start(state["history"][0])
         for k in self._STATE:
             if k in ("J", "piv", "slot_iters"):
@@ -193,7 +204,7 @@ class BDFIntegrator:
         keep = self.order + 1
         self.history = np.concatenate([q[None], self.history[:keep - 1]])
         self.centres = np.concatenate([Y[None], self.centres[:keep - 1]])
-        self.lam = lam
+        self.lams = np.concatenate([lam[None], self.lams[:keep - 1]])
         self.n += 1
         self.t += self.dt
         return self.q
@@ -203,23 +214,29 @@ class BDFIntegrator:
         return self.fil.difference(self.history[1:count + 1], self.history[0])
 
     def formula_problem(self, extra_force=None):
-        """The next formula step's StepProblem, the Broyden guess z0 (the multipliers of the last step and
-        the extrapolation of the sets held), the chart offsets, and whether the guess is of order k."""
+        """The next formula step's StepProblem, the Broyden guess z0 (the extrapolation of the sets held
+        and of their multipliers, which follow the flow smoothly: the last step's multipliers alone are
+        O(dt) off, which cost Broyden several iterations a step and the approximate Jacobian its reuse),
+        the chart offsets, and whether the guess is of order k."""
         k, a = self.order, self.a
         W = self._offsets(min(k, len(self.history) - 1))
-        Htr = np.tensordot(a, self.centres[:k], axes=1)
-        Hrot = np.tensordot(a[1:], W[:k - 1], axes=1)
         m = len(W)
-        pred = np.tensordot(extrapolation_weights(m), W, axes=1)
+        weights = self.extrapolation[m]
+        Htr = a @ self.centres[:k].reshape(k, -1)
+        Hrot = a[1:] @ W[:k - 1]
+        pred = weights[1:] @ W                 # W_0 = 0
+        lam = weights @ self.lams[:m + 1]
         ef = None if extra_force is None else np.ascontiguousarray(extra_force, dtype=float)
-        problem = StepProblem(qn=self.q, Htr=np.ascontiguousarray(Htr), Hrot=np.ascontiguousarray(Hrot),
+        problem = StepProblem(qn=self.q, Htr=Htr.reshape(-1, 3), Hrot=Hrot,
                               extra_force=ef, dt=self.dt, b=self.b)
-        return problem, np.concatenate([self.lam, pred]), W, m == k
+        return problem, np.concatenate([lam, pred]), W, m == k
 
     def _formula_step(self, extra_force):
         problem, z0, W, full = self.formula_problem(extra_force)
-        z, q, Y = self._solve(problem, z0, 0)
         nl, k = self.fil.nlam, self.order
+        # retried from the last step's multipliers: over steps too coarse for the extrapolation it can
+        # throw them far off (it did at 25 BDF5 steps per tau)
+        z, q, Y = self._solve(problem, z0, 0, retry=np.concatenate([self.lam, z0[nl:]]))
         if full:
             self.lte = self.milne * float(np.max(np.abs(z[nl:] - z0[nl:])))
             self.lte_max = max(self.lte_max, self.lte)
@@ -230,17 +247,21 @@ class BDFIntegrator:
 
     def _start_step(self, extra_force):
         """Backward Euler with 1 .. order - 1 substeps from the current state, extrapolated; its lte the
-        size of the extrapolation's correction to the finest level (rad)."""
+        size of the extrapolation's correction to the finest level (rad). Each substep's guess is the
+        last substep's increment rate times its step (zero before any: an Euler guess dt Omega would
+        overshoot the stiff modes of a rough start by |lambda dt|, which backward Euler has damped)."""
         f, levels = self.fil, self.order - 1
         ef = None if extra_force is None else np.ascontiguousarray(extra_force, dtype=float)
         ends, recorded, lam = [], [], None
         for j in range(1, levels + 1):
             q, Y, lam_j = self.q, self.Y, self.lam
             substeps = []
+            dt = self.dt / j
             for _ in range(j):
-                problem = StepProblem(qn=q, Htr=Y, Hrot=np.zeros(f.ndof), extra_force=ef, dt=self.dt / j, b=1.0)
-                z, q, Y = self._solve(problem, np.concatenate([lam_j, np.zeros(f.ndof)]), j)
+                problem = StepProblem(qn=q, Htr=Y, Hrot=np.zeros(f.ndof), extra_force=ef, dt=dt, b=1.0)
+                z, q, Y = self._solve(problem, np.concatenate([lam_j, self.start_rate * dt]), j)
                 lam_j = z[:f.nlam].copy()
+                self.start_rate = z[f.nlam:] / dt
                 if self.record:
                     substeps.append(FormulaStep(problem, z, 1, (1.0,), np.zeros((0, f.ndof))))
             ends.append(q)
@@ -257,13 +278,16 @@ class BDFIntegrator:
             self.lte = float(np.max(np.abs(s)))
         return q, f.positions(q), lam
 
-    def _solve(self, problem, z0, slot):
+    def _solve(self, problem, z0, slot, retry=None):
+        """Broyden from z0 on the slot's approximate Jacobian; after a failure once more, from retry (or z0)
+        on one factorised there."""
         if not 0 <= self.slot_iters[slot] <= self.rebuild_after:
             self._factor(problem, z0, slot)
         z = z0.copy()
         q, Y = np.empty_like(self.q), np.empty_like(self.Y)
         status, iters, rnorm = self._core_solve(problem, z, q, Y, slot)
         if status != 0:
+            z0 = z0 if retry is None else retry
             self._factor(problem, z0, slot)
             z = z0.copy()
             status, iters2, rnorm = self._core_solve(problem, z, q, Y, slot)

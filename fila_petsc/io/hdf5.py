@@ -15,7 +15,7 @@ import sys
 import h5py
 import numpy as np
 
-from .. import __version__
+from .. import __version__, linalg
 from .claims import temporary_name
 from .identity import check, differences, dumps
 
@@ -27,7 +27,7 @@ UNITS = {"t": "tau", "centres": "a", "tip": "a", "q": "unit quaternion, scalar f
 
 def versions():
     out = {"fila_petsc": __version__, "numpy": np.__version__, "h5py": h5py.__version__,
-           "python": platform.python_version()}
+           "python": platform.python_version(), "lapack": linalg.LAPACK}
     # the libraries this process has loaded, if any (io does not load PETSc itself)
     for name, module in (("petsc", "petsc4py.PETSc"), ("slepc", "slepc4py.SLEPc")):
         if module in sys.modules:

@@ -8,7 +8,7 @@ import numpy as np
 from .. import _core
 from . import geometry
 from .params import FilamentParams
-from .quaternion import qconj, qexp, qlog, qmul
+from .quaternion import qexp, qmul
 
 
 class Filament:
@@ -50,12 +50,13 @@ class Filament:
         return out
 
     def difference(self, q1, q0):
-        """q1 (-) q0: the increments w with q1 = q0 (+) w (the Lie-algebra difference); q1 may carry
-        leading axes (a stack of states, each differenced from q0)."""
-        r = qmul(q1[..., 1:, :], qconj(q0[1:]))
-        r *= np.where(r[..., :1] < 0, -1.0, 1.0)
-        v = qlog(r)
-        return v[..., 1].copy() if self.p.planar else v.reshape(v.shape[:-2] + (-1,))
+        """q1 (-) q0: the increments w with q1 = q0 (+) w (the Lie-algebra difference, in the hemisphere
+        of the shorter rotation); q1 may carry leading axes (a stack of states, each differenced from q0)."""
+        q1 = np.ascontiguousarray(q1, dtype=float)
+        lead = q1.shape[:-2]
+        out = np.empty(lead + (self.ndof,))
+        _core.difference(self.core_params, int(np.prod(lead, dtype=int)), q1, np.ascontiguousarray(q0, dtype=float), out)
+        return out
 
     # -- the mirror symmetry of the rest plane ---------------------------------------------
     # The reflection y -> -y maps the model to itself (the rest curvature, the base and the wall lie in
