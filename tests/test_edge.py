@@ -4,6 +4,7 @@ import pytest
 
 from fila_petsc.attractors.classify import Classification
 from fila_petsc.attractors.edge import EdgeFailure, EdgeSettings, EdgeTracker
+from fila_petsc.attractors.settle import SettleSettings, settle
 from fila_petsc.model.filament import Filament
 from fila_petsc.model.params import FilamentParams
 from fila_petsc.model.tau import relaxation_time
@@ -25,7 +26,7 @@ class PlaneBoundary(EdgeTracker):
         return q, ([(0.0, self.fil.tip(q), q, self.fil.positions(q)),
                     (duration, self.fil.tip(q), q, self.fil.positions(q))] if sample else [])
 
-    def ending(self, q, extensions=3):
+    def ending(self, q, extensions=3, member=None):
         self.trials += 1
         x = self.fil.difference(q, self.origin)[0]
         if self.third is not None and abs(x - self.third) < 1e-3:
@@ -103,3 +104,22 @@ def test_members_continue_the_trajectory_their_trial_classified():
     restarted, _ = tracker.integrate(tracker.integrate(q0, 0.1)[0], 0.1)
     assert np.array_equal(member.q, trial)
     assert tracker.distance(restarted, trial) > 100 * EdgeSettings().delta
+
+
+def test_settle_continues_a_given_trajectory_with_its_own_clock():
+    """settle on an integrator already at q0 (the final check of a member) is settle from q0 itself, its
+    times counted from there: the same classification and samples, to the bit, also 0.3 tau on."""
+    p = FilamentParams(N=10, f=60.0)
+    fil = Filament(p)
+    tau = relaxation_time(p)
+    s = SettleSettings(t_min=0.4, t_max=0.8, check=0.2, window=0.4, start_time=0.0)
+    tracker = EdgeTracker(fil, tau, EdgeSettings())
+    member = tracker.advance(tracker.member(fil.perturb(fil.arc(), np.full(fil.ndof, 0.05))), 0.3)
+    q = member.q.copy()
+    fresh = settle(fil, tau, q, s)
+    continued_from_start = settle(fil, tau, q, s, integrator=tracker.member(q))
+    assert fresh[0].label == continued_from_start[0].label and fresh[1] == continued_from_start[1]
+    assert all(np.array_equal(a[1], b[1]) and a[0] == b[0] for a, b in zip(fresh[2], continued_from_start[2]))
+    continued = settle(fil, tau, q, s, integrator=member)
+    assert continued[1]["steps"] == fresh[1]["steps"]
+    assert continued[1]["t_end"] == pytest.approx(fresh[1]["t_end"]) and continued[2][0][0] == pytest.approx(fresh[2][0][0])

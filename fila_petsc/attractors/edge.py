@@ -9,9 +9,9 @@ trajectory in all. Each member's integrator is continued, never restarted: a mem
 the very one its trial classified (a trial starts where the member starts, with the same fixed steps),
 whereas a restart's own start error (backward Euler, then BDF2) can exceed the member's distance to the
 edge and move it across (it did: pairs refined at 1, 2, 3 tau both ended in one attractor). At the end
-both members are classified once more: the edge was held if they still end in the two attractors. A trial that settles
-into neither, nor into any periodic or steady state, within four horizons lingers on the edge state
-itself; the edge trajectory then follows that trial.
+both members are classified once more, their trajectories continued: the edge was held if they still
+end in the two attractors. A trial that settles into neither, nor into any periodic or steady state,
+within four horizons lingers on the edge state itself; the edge trajectory then follows that trial.
 """
 from dataclasses import dataclass
 
@@ -77,15 +77,16 @@ class EdgeTracker:
                 frames.append((integ.t / self.tau, self.fil.tip(integ.q), integ.q.copy(), integ.Y.copy()))
         return integ.q, frames
 
-    def ending(self, q, extensions=3):
-        """Where the trajectory from q ends: its state once settled (two windows agree, as in a sweep),
-        after at least `horizon` tau and at most (1 + extensions) horizons; a trial near the edge
-        lingers, and a label taken before it has settled can be the wrong attractor."""
+    def ending(self, q, extensions=3, member=None):
+        """Where the trajectory from q ends (a member's own, continued, if given): its state once settled
+        (two windows agree, as in a sweep), after at least `horizon` tau and at most (1 + extensions)
+        horizons; a trial near the edge lingers, and a label taken before it has settled can be the wrong
+        attractor."""
         self.trials += 1
         s = self.s
         settings = SettleSettings(dt=s.dt, t_min=s.horizon, t_max=(1 + extensions) * s.horizon, check=s.window / 2,
                                   window=s.window, sample_dt=s.sample_dt, tol=s.tol, maxit=s.maxit, start_time=0.0)
-        c, _, _ = settle(self.fil, self.tau, q, settings)
+        c, _, _ = settle(self.fil, self.tau, q, settings, integrator=member)
         return c
 
     def between(self, qa, qb, x):
@@ -144,8 +145,8 @@ class EdgeTracker:
             self.say(f"  edge t = {t0:.2f} tau: pair {start:.1e} -> {log[-1]['distance_after']:.1e} rad apart "
                      f"after refinement, {self.trials} trials so far; tip = {np.round(frames[-1][1], 3)} a")
         # the pair may stay closer than delta for a while (separated along a neutral direction, the
-        # phase): check that its two members still end apart, i.e. that the edge was held to the end
-        ends = (self.ending(a.q).label, self.ending(b.q).label)
+        # phase): check that its two members, continued, still end apart, i.e. that the edge was held
+        ends = (self.ending(a.q, member=a).label, self.ending(b.q, member=b).label)
         log.append({"t": t0, "final_endings": list(ends), "held": ends == (ca.label, cb.label),
                     "trials": self.trials})
         self.say(f"  at t = {t0:.2f} tau the pair ends in {ends[0]} and {ends[1]}: the edge was "

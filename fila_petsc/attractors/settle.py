@@ -52,21 +52,28 @@ def agree(a, b, s):
     return all(abs(pa - pb) <= s.period_tol * max(pa, pb) for pa, pb in zip(a.periods, b.periods))
 
 
-def settle(fil, tau, q0, settings, forces=None, t_forces=0.0, stop=lambda: False):
+def settle(fil, tau, q0, settings, forces=None, t_forces=0.0, stop=lambda: False, integrator=None):
     """Integrate from q0 (forces (N, 3) applied for t < t_forces, in tau) until settled or t_max.
 
-    Returns (classification, info, frames): info has t_end [tau], settled, steps, broyden_iterations;
+    With `integrator` (a BDFIntegrator at q0) that trajectory is continued instead, times counted from
+    where it is. Returns (classification, info, frames): info has t_end [tau], settled, steps,
+    broyden_iterations;
     frames the (t, q, tip, centres, energy) samples of the last window, or None if stopped by `stop`.
     """
     s = settings
-    if s.start_time > 0:             # the first moments from a state far from equilibrium are stiff
-        fine = BDFIntegrator(fil, s.dt * s.start_factor * tau, tol=s.tol, maxit=s.maxit)
-        fine.start(q0)
-        while fine.t < s.start_time * tau * (1 - 1e-9):
-            fine.step(forces if fine.t < t_forces * tau else None)
-        q0 = fine.q
-    integ = BDFIntegrator(fil, s.dt * tau, tol=s.tol, maxit=s.maxit)
-    integ.start(q0, s.start_time * tau if s.start_time > 0 else 0.0)
+    if integrator is not None:       # a trajectory continued where it is (q0 its state), times from here
+        integ = integrator
+        t_origin, n_origin = integ.t, integ.n
+    else:
+        if s.start_time > 0:         # the first moments from a state far from equilibrium are stiff
+            fine = BDFIntegrator(fil, s.dt * s.start_factor * tau, tol=s.tol, maxit=s.maxit)
+            fine.start(q0)
+            while fine.t < s.start_time * tau * (1 - 1e-9):
+                fine.step(forces if fine.t < t_forces * tau else None)
+            q0 = fine.q
+        integ = BDFIntegrator(fil, s.dt * tau, tol=s.tol, maxit=s.maxit)
+        integ.start(q0, s.start_time * tau if s.start_time > 0 else 0.0)
+        t_origin, n_origin = 0.0, 0
     every = max(1, int(round(s.sample_dt / s.dt)))
     per_check = max(1, int(round(s.check / s.dt)))
     keep = int(round(s.window / s.sample_dt)) + 1
@@ -82,16 +89,18 @@ def settle(fil, tau, q0, settings, forces=None, t_forces=0.0, stop=lambda: False
         return classify(t, np.array([fr[2] for fr in frames]), L, s.criteria, symmetry)
 
     def sample():
-        frames.append((integ.t / tau, integ.q.copy(), fil.tip(integ.q), integ.Y.copy(), fil.curvature_energy(integ.q)))
+        frames.append(((integ.t - t_origin) / tau, integ.q.copy(), fil.tip(integ.q), integ.Y.copy(),
+                       fil.curvature_energy(integ.q)))
 
     sample()
-    while integ.n < nmax:
-        integ.step(forces if integ.t < t_forces * tau else None)
-        if integ.n % every == 0:
+    while integ.n - n_origin < nmax:
+        integ.step(forces if integ.t - t_origin < t_forces * tau else None)
+        n = integ.n - n_origin
+        if n % every == 0:
             sample()
         if stop():
             return None, None, None
-        if integ.n % per_check == 0 and integ.t / tau >= s.t_min - 1e-12:
+        if n % per_check == 0 and (integ.t - t_origin) / tau >= s.t_min - 1e-12:
             current = classified()
             if previous is not None and agree(previous, current, s):
                 settled = True
@@ -99,5 +108,6 @@ def settle(fil, tau, q0, settings, forces=None, t_forces=0.0, stop=lambda: False
             previous = current
     if current is None:
         current = classified()
-    info = {"t_end": integ.t / tau, "settled": settled, "steps": integ.n, "broyden_iterations": integ.total_iters}
+    info = {"t_end": (integ.t - t_origin) / tau, "settled": settled, "steps": integ.n - n_origin,
+            "broyden_iterations": integ.total_iters}
     return current, info, list(frames)
