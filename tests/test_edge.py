@@ -122,4 +122,5 @@ def test_settle_continues_a_given_trajectory_with_its_own_clock():
     assert all(np.array_equal(a[1], b[1]) and a[0] == b[0] for a, b in zip(fresh[2], continued_from_start[2]))
     continued = settle(fil, tau, q, s, integrator=member)
     assert continued[1]["steps"] == fresh[1]["steps"]
-    assert continued[1]["t_end"] == pytest.approx(fresh[1]["t_end"]) and continued[2][0][0] == pytest.approx(fresh[2][0][0])
+    assert continued[1]["t_end"] == pytest.approx(fresh[1]["t_end"])
+    assert continued[2][0][0] == pytest.approx(fresh[2][0][0])

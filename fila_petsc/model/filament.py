@@ -52,10 +52,10 @@ class Filament:
     def difference(self, q1, q0):
         """q1 (-) q0: the increments w with q1 = q0 (+) w (the Lie-algebra difference, in the hemisphere
         of the shorter rotation); q1 may carry leading axes (a stack of states, each differenced from q0)."""
-        q1 = np.ascontiguousarray(q1, dtype=float)
+        q1, q0 = np.ascontiguousarray(q1, dtype=float), np.ascontiguousarray(q0, dtype=float)
         lead = q1.shape[:-2]
         out = np.empty(lead + (self.ndof,))
-        _core.difference(self.core_params, int(np.prod(lead, dtype=int)), q1, np.ascontiguousarray(q0, dtype=float), out)
+        _core.difference(self.core_params, int(np.prod(lead, dtype=int)), q1, q0, out)
         return out
 
     # -- the mirror symmetry of the rest plane ---------------------------------------------
