@@ -1,4 +1,9 @@
 """Edge tracking: the bisection logic on a known basin boundary, and fila bisect's input checks."""
+import signal
+import subprocess
+import sys
+import time
+
 import numpy as np
 import pytest
 
@@ -124,3 +129,16 @@ def test_settle_continues_a_given_trajectory_with_its_own_clock():
     assert continued[1]["steps"] == fresh[1]["steps"]
     assert continued[1]["t_end"] == pytest.approx(fresh[1]["t_end"])
     assert continued[2][0][0] == pytest.approx(fresh[2][0][0])
+
+
+def test_sigterm_stops_bisect_during_a_trial(tmp_path):
+    """fila bisect obeys the batch system's SIGTERM within a trial: status 143 and why, nothing written
+    (it once ignored the signal until the whole edge trajectory was done)."""
+    cmd = [sys.executable, "-m", "fila_petsc", "bisect", "-fil_N", "10", "-fil_f", "40", "-bisect_a", "upright",
+           "-bisect_b", "arc", "-bisect_horizon", "40", "-o", str(tmp_path / "e.h5")]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(5)                      # inside the first trial: at least 40 tau, some 10 s here
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 143 and "by a signal" in err and "nothing written" in err
+    assert not (tmp_path / "e.h5").exists()

@@ -38,6 +38,10 @@ class EdgeFailure(RuntimeError):
     pass
 
 
+class EdgeStopped(Exception):
+    """The run's stop request (SIGTERM, SIGINT) arrived during a trial."""
+
+
 class OnEdge(Exception):
     """A trial that has not settled into either attractor, nor any other, after the longest run: it
     lingers near the edge state itself (a saddle with a small unstable manifold)."""
@@ -48,8 +52,8 @@ class OnEdge(Exception):
 
 
 class EdgeTracker:
-    def __init__(self, fil, tau, settings, say=lambda *_: None):
-        self.fil, self.tau, self.s, self.say = fil, tau, settings, say
+    def __init__(self, fil, tau, settings, say=lambda *_: None, stop=lambda: False):
+        self.fil, self.tau, self.s, self.say, self.stop = fil, tau, settings, say, stop
         self.trials = 0
 
     def member(self, q):
@@ -86,7 +90,9 @@ class EdgeTracker:
         s = self.s
         settings = SettleSettings(dt=s.dt, t_min=s.horizon, t_max=(1 + extensions) * s.horizon, check=s.window / 2,
                                   window=s.window, sample_dt=s.sample_dt, tol=s.tol, maxit=s.maxit, start_time=0.0)
-        c, _, _ = settle(self.fil, self.tau, q, settings, integrator=member)
+        c, _, _ = settle(self.fil, self.tau, q, settings, stop=self.stop, integrator=member)
+        if c is None:
+            raise EdgeStopped(f"stopped during trial {self.trials}")
         return c
 
     def between(self, qa, qb, x):

@@ -8,7 +8,7 @@ import time
 import numpy as np
 
 from ..attractors.classify import classify, model_symmetry
-from ..attractors.edge import EdgeFailure, EdgeSettings, EdgeTracker
+from ..attractors.edge import EdgeFailure, EdgeSettings, EdgeStopped, EdgeTracker
 from ..integrate.bdf import StepFailure
 from ..io.hdf5 import StateFileError, TrajectoryWriter, versions
 from ..io.identity import fingerprint
@@ -19,6 +19,7 @@ from . import orbit
 from .checks import state_file
 from .farm import acquire_output
 from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, Opt, OptionError
+from .signals import STOPPED, stop_request
 
 PERIODIC = ("whirling", "in-plane beating", "off-plane beating", "P1", "P2")
 BISECT_OPTIONS = [
@@ -82,12 +83,18 @@ def track_edge(p, v, options_text, alone):
     say(f"fila bisect: N={p.N} f={p.f:g} kappa0={p.kappa0:g} beta={p.beta:g}; a = {v['bisect_a']}, "
         f"b = {v['bisect_b']}, trials of {s.horizon:g} to {4 * s.horizon:g} tau")
     wall0 = time.perf_counter()
-    tracker = EdgeTracker(fil, tau, s, say)
+    stop = stop_request()
+    tracker = EdgeTracker(fil, tau, s, say, stop=lambda: stop.requested)
     try:
         frames, (ca, cb), log = tracker.track(qa, qb)
     except EdgeFailure as err:
         print(f"fila bisect: {err}", file=sys.stderr)
         return 1
+    except EdgeStopped as err:
+        # an edge trajectory is written whole at the end: a stopped run has nothing to resume from
+        print(f"fila bisect: {err} by a signal after {time.perf_counter() - wall0:.0f} s; nothing written "
+              "(edge tracking does not resume: rerun it)", file=sys.stderr)
+        return STOPPED
     t = np.array([fr[0] for fr in frames])
     tip = np.array([fr[1] for fr in frames])
     L = p.N * p.dL
