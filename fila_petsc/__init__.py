@@ -1,21 +1,14 @@
 """fila_petsc: steady states, periodic orbits and continuation of active elastic filaments.
 
 Layers (each a subpackage): model (the filament: parameters, mobility, right-hand side),
-integrate (the geometric BDF2 time stepper and the time-T map), io (HDF5 results), cli (the `fila`
-command); fila_petsc.open and fila_petsc.run (api.py) for Python use. The compiled core (_core.c)
-factorises with the LAPACK linalg.py finds.
+integrate (the geometric BDF steppers of orders 2 to 6 and the time-T map), io (HDF5 results), cli
+(the `fila` command); fila_petsc.open and fila_petsc.run (api.py) for Python use. The compiled core
+(_core.c) factorises with the LAPACK linalg.py finds.
 """
-import os
-
 __version__ = "0.1.0"
 
-# One BLAS thread per process unless the user says otherwise (before numpy loads BLAS): every dense block
-# here is small (at most 6N) and MPI ranks are the parallelism. On a busy 2-core node threaded OpenBLAS
-# made a 120 x 120 LU take 8 ms instead of 0.11 ms.
-for _threads in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(_threads, "1")
-
-from . import linalg  # noqa: E402,F401  (the core's LAPACK, connected once)
+# first: the BLAS thread policy and the core's LAPACK (linalg.py), before anything here loads numpy
+from . import linalg  # noqa: F401
 
 from .model.mobility import grand_mobility  # noqa: E402,F401
 # not open and run: a star import would shadow the builtin open

@@ -1,4 +1,8 @@
 """The BDF2 integrator: reference agreement, order 2, determinism, smoothness, and the dynamics."""
+import os
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -83,6 +87,21 @@ def test_lapack_and_builtin_factorisations_agree():
     assert np.max(np.abs(LU - LU0)) < 1e-12 * np.max(np.abs(LU0))
     assert np.max(np.abs(U - U0)) < 1e-12 * np.max(np.abs(U0))
     assert np.max(np.abs(lam - lam0)) < 1e-12 * np.max(np.abs(lam0))
+
+
+@pytest.mark.parametrize("user, expected", [(None, 1), ("2", 2)])
+def test_one_blas_thread_even_after_numpy_unless_the_user_chose(user, expected):
+    """A program that imports numpy before fila_petsc has OpenBLAS's threads started (os.cpu_count() of
+    them); connecting the core's LAPACK holds them to one, but a user's OPENBLAS_NUM_THREADS stands."""
+    env = {k: v for k, v in os.environ.items() if not k.endswith("_NUM_THREADS")}
+    if user:
+        env["OPENBLAS_NUM_THREADS"] = user
+    code = ("import numpy, ctypes\nfrom fila_petsc import linalg\n"
+            "print(getattr(ctypes.CDLL(linalg.LAPACK), 'openblas_get_num_threads', lambda: -1)())")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True).stdout
+    if int(out) == -1:
+        pytest.skip("the LAPACK found is not OpenBLAS")
+    assert int(out) == expected
 
 
 def tip_after(fil, q0, T, nsteps):

@@ -71,8 +71,7 @@ class EdgeTracker:
     def integrate(self, q, duration, sample=False):
         """State after `duration` tau (and the (t, tip, q, centres) samples, t from 0, if asked)."""
         s = self.s
-        integ = BDFIntegrator(self.fil, s.dt * self.tau, tol=s.tol, maxit=s.maxit)
-        integ.start(q)
+        integ = self.member(q)
         every = max(1, int(round(s.sample_dt / s.dt)))
         frames = [(0.0, self.fil.tip(q), q.copy(), integ.Y.copy())] if sample else []
         for n in range(1, int(round(duration / s.dt)) + 1):

@@ -236,7 +236,7 @@ class BDFIntegrator:
         nl, k = self.fil.nlam, self.order
         # retried from the last step's multipliers: over steps too coarse for the extrapolation it can
         # throw them far off (it did at 25 BDF5 steps per tau)
-        z, q, Y = self._solve(problem, z0, 0, retry=np.concatenate([self.lam, z0[nl:]]))
+        z, q, Y = self._solve(problem, z0, 0, retry_lam=self.lam)
         if full:
             self.lte = self.milne * float(np.max(np.abs(z[nl:] - z0[nl:])))
             self.lte_max = max(self.lte_max, self.lte)
@@ -278,16 +278,17 @@ class BDFIntegrator:
             self.lte = float(np.max(np.abs(s)))
         return q, f.positions(q), lam
 
-    def _solve(self, problem, z0, slot, retry=None):
-        """Broyden from z0 on the slot's approximate Jacobian; after a failure once more, from retry (or z0)
-        on one factorised there."""
+    def _solve(self, problem, z0, slot, retry_lam=None):
+        """Broyden from z0 on the slot's approximate Jacobian; after a failure once more, on one factorised
+        at the retry's guess: z0, its multipliers replaced by retry_lam if given."""
         if not 0 <= self.slot_iters[slot] <= self.rebuild_after:
             self._factor(problem, z0, slot)
         z = z0.copy()
         q, Y = np.empty_like(self.q), np.empty_like(self.Y)
         status, iters, rnorm = self._core_solve(problem, z, q, Y, slot)
         if status != 0:
-            z0 = z0 if retry is None else retry
+            if retry_lam is not None:
+                z0 = np.concatenate([retry_lam, z0[self.fil.nlam:]])
             self._factor(problem, z0, slot)
             z = z0.copy()
             status, iters2, rnorm = self._core_solve(problem, z, q, Y, slot)
