@@ -1,15 +1,19 @@
 """Edge tracking: the bisection logic on a known basin boundary, and fila bisect's input checks."""
+import json
 import signal
 import subprocess
 import sys
 import time
 
+import h5py
 import numpy as np
 import pytest
 
 from fila_petsc.attractors.classify import Classification
-from fila_petsc.attractors.edge import EdgeFailure, EdgeSettings, EdgeTracker
+from fila_petsc.attractors.edge import (EdgeFailure, EdgeSettings, EdgeStopped, EdgeTracker, pack_progress,
+                                        unpack_progress)
 from fila_petsc.attractors.settle import SettleSettings, settle
+from fila_petsc.io.hdf5 import _pack, _unpack
 from fila_petsc.model.filament import Filament
 from fila_petsc.model.params import FilamentParams
 from fila_petsc.model.tau import relaxation_time
@@ -47,10 +51,17 @@ def states():
     return fil, qa, fil.perturb(qa, w)
 
 
+def tracked(tracker, qa, qb):
+    """(frames, ends, log) of a whole edge tracking."""
+    frames = []
+    ends, log = tracker.track(qa, qb, lambda new, progress: frames.extend(new))
+    return frames, ends, log
+
+
 def test_bisection_converges_onto_a_known_boundary():
     fil, qa, qb = states()
     tracker = PlaneBoundary(fil, qa, edge=0.1234, delta=1e-7, segment=1.0, total=3.0)
-    frames, (ca, cb), log = tracker.track(qa, qb)
+    frames, (ca, cb), log = tracked(tracker, qa, qb)
     assert (ca.label, cb.label) == ("A", "B")
     x = fil.difference(frames[-1][2], qa)[0]
     assert abs(x - 0.1234) < 1e-7                       # the edge trajectory sits on the boundary
@@ -72,7 +83,7 @@ def test_same_attractor_or_a_third_basin_is_reported():
 def test_a_trial_that_never_settles_is_followed_as_the_edge():
     fil, qa, qb = states()
     tracker = PlaneBoundary(fil, qa, edge=0.1234, third=0.25, third_label="quasi-periodic", total=3.0)
-    frames, _, log = tracker.track(qa, qb)
+    frames, _, log = tracked(tracker, qa, qb)
     assert log[-1]["lingering"] == "quasi-periodic" and log[-1]["held"] is None
     assert abs(fil.difference(frames[-1][2], qa)[0] - 0.25) < 1e-3        # the lingering trial's state
     assert frames[-1][0] == pytest.approx(3.0)
@@ -142,3 +153,88 @@ def test_sigterm_stops_bisect_during_a_trial(tmp_path):
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 143 and "by a signal" in err and "nothing written" in err
     assert not (tmp_path / "e.h5").exists()
+
+
+class PlaneEnding(EdgeTracker):
+    """Real integrations, but each trial labelled at once by the side of a plane its start lies on."""
+
+    def __init__(self, fil, tau, origin, **kw):
+        super().__init__(fil, tau, EdgeSettings(**kw))
+        self.origin = origin
+
+    def ending(self, q, extensions=3, member=None):
+        self.trials += 1
+        return Classification("B" if self.fil.difference(q, self.origin)[0] > 0.25 else "A", 1.0, [0.4])
+
+
+def test_a_stopped_edge_tracking_resumes_bit_for_bit():
+    """The progress a tracker reports after a segment, packed as a checkpoint and unpacked, continues the
+    edge trajectory exactly as the run that was never stopped: the same frames, log and trial count."""
+    p = FilamentParams(N=10, f=60.0)
+    fil = Filament(p)
+    qa = fil.arc()
+    w = np.full(fil.ndof, 0.02)
+    w[0] = 0.5
+    qb = fil.perturb(qa, w)
+    settings = dict(segment=0.04, total=0.12, delta=1e-3)
+
+    def run(resume=None, stop_at=None):
+        frames, saved = [], []
+
+        def report(new, progress):
+            frames.extend(new)
+            if progress is not None:
+                saved.append(unpack_progress(_unpack(_pack(pack_progress(progress, 2e-3)))))
+                if progress["t"] == stop_at:
+                    raise EdgeStopped("stopped")
+
+        tracker = PlaneEnding(fil, relaxation_time(p), qa, **settings)
+        try:
+            ends, log = tracker.track(qa, qb, report, resume=resume)
+        except EdgeStopped:
+            return frames, saved, None, tracker.trials
+        return frames, log, ends, tracker.trials
+
+    whole, log, ends, trials = run()
+    first, saved, _, _ = run(stop_at=0.04)
+    rest, log2, ends2, trials2 = run(resume=saved[-1])
+    assert [e.label for e in ends] == ["A", "B"] and [e.label for e in ends2] == ["A", "B"]
+    assert log2 == log and trials2 == trials and len(log) == 4
+    assert len(first + rest) == len(whole)
+    for x, y in zip(first + rest, whole):
+        assert x[0] == y[0] and np.array_equal(x[2], y[2]) and np.array_equal(x[3], y[3])
+
+
+def test_bisect_stopped_by_sigterm_resumes_to_the_same_file(tmp_path):
+    """A real edge tracking (N = 10, between the upright state and in-plane beating) stopped by SIGTERM
+    after its first segment keeps PATH.partial; a resume with another -bisect_delta is refused naming
+    it; -bisect_resume then finishes it with the frames of the run never stopped, to the bit."""
+    p = FilamentParams(N=10, f=60.0)
+    fil = Filament(p)
+    w = np.zeros(fil.ndof)
+    w[1::3] = 0.05                                   # in the (x, z) plane: in-plane beating
+    np.save(tmp_path / "b.npy", fil.perturb(fil.upright(), w))
+    args = ["bisect", "-fil_N", 10, "-fil_f", 60, "-bisect_a", "upright", "-bisect_b", tmp_path / "b.npy",
+            "-bisect_horizon", 3, "-bisect_window", 1, "-bisect_delta", 1e-2, "-bisect_segment", 0.2,
+            "-bisect_time", 0.4, "-bisect_orbit", "false"]
+    run_fila(*args, "-o", tmp_path / "whole.h5", check=0)
+    out = tmp_path / "e.h5"
+    proc = subprocess.Popen([sys.executable, "-m", "fila_petsc", *map(str, args), "-o", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    for line in proc.stdout:
+        if "edge t = 0.20" in line:
+            proc.send_signal(signal.SIGTERM)
+            break
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 143 and "-bisect_resume" in err and "to t = 0.2 tau" in err, err
+    assert not out.exists() and (tmp_path / "e.h5.partial").exists()
+    res = run_fila(*args, "-o", out)
+    assert res.returncode == 1 and "-bisect_resume" in res.stderr
+    res = run_fila(*args, "-o", out, "-bisect_resume", "-bisect_delta", 2e-2)
+    assert res.returncode == 1 and "-bisect_delta: 0.01 -> 0.02" in res.stderr, res.stderr
+    res = run_fila(*args, "-o", out, "-bisect_resume", check=0)
+    assert "resumed at edge t = 0.20 tau" in res.stdout
+    with h5py.File(out, "r") as fh, h5py.File(tmp_path / "whole.h5", "r") as ref:
+        for name in ("t", "q", "centres"):
+            assert np.array_equal(fh["trajectory"][name][()], ref["trajectory"][name][()])
+        assert json.loads(fh.attrs["summary"])["trials"] == json.loads(ref.attrs["summary"])["trials"]

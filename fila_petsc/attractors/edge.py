@@ -12,12 +12,19 @@ edge and move it across (it did: pairs refined at 1, 2, 3 tau both ended in one 
 both members are classified once more, their trajectories continued: the edge was held if they still
 end in the two attractors. A trial that settles into neither, nor into any periodic or steady state,
 within four horizons lingers on the edge state itself; the edge trajectory then follows that trial.
+
+The tracker reports as it goes: after the two ends are classified and after every segment it hands its
+caller the new frames and a `progress` record (the ends' labels, the log, the trial count and both
+members' integrator states), from which `track(..., resume=progress)` continues bit for bit.
 """
+import json
+
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..integrate.bdf import BDFIntegrator
+from .classify import Classification
 from .settle import SettleSettings, settle
 
 
@@ -60,6 +67,12 @@ class EdgeTracker:
         """A member of the bisected pair at q: an integrator started there, as a trial from q starts."""
         integ = BDFIntegrator(self.fil, self.s.dt * self.tau, tol=self.s.tol, maxit=self.s.maxit)
         integ.start(q)
+        return integ
+
+    def restored(self, state):
+        """A member continued from its integrator state (`BDFIntegrator.state`)."""
+        integ = BDFIntegrator(self.fil, self.s.dt * self.tau, tol=self.s.tol, maxit=self.s.maxit)
+        integ.restore(state)
         return integ
 
     def advance(self, member, duration):
@@ -116,37 +129,49 @@ class EdgeTracker:
                                   "the segment crosses another basin; choose other end states")
         return a, b
 
-    def lingering(self, edge, frames, log, t0):
+    def lingering(self, edge, log, t0, report):
         """The rest of the edge trajectory from a trial that stays near the edge state."""
         c = edge.classification
         log.append({"t": t0, "lingering": c.label, "periods": c.periods, "trials": self.trials, "held": None})
         self.say(f"  at t = {t0:.2f} tau a trial stays {c.label} (periods {np.round(c.periods, 5).tolist()} tau) "
                  f"for {4 * self.s.horizon:g} tau without settling: it is on the edge; following it")
         _, seg = self.integrate(edge.q, self.s.total - t0, sample=True)
-        return frames + [(t0 + t, tip, q, Y) for t, tip, q, Y in (seg if not frames else seg[1:])]
+        report([(t0 + t, tip, q, Y) for t, tip, q, Y in (seg if t0 == 0 else seg[1:])], None)
 
-    def track(self, qa, qb):
-        """Edge trajectory: list of (t, tip, q, centres) samples, t in tau from the first refinement;
-        also the labels of the two attractors and the refinement log."""
-        ca, cb = self.ending(qa), self.ending(qb)
-        if ca.label == cb.label:
-            raise EdgeFailure(f"both states end in the same state ({ca.label}): nothing to bisect")
-        self.say(f"  a ends in {ca.label} (T = {ca.periods}), b in {cb.label} (T = {cb.periods})")
-        frames, log, t0 = [], [], 0.0
-        a, b = self.member(qa), self.member(qb)
+    def track(self, qa, qb, report=lambda frames, progress: None, resume=None):
+        """The edge trajectory, handed to `report(frames, progress)` segment by segment: frames are
+        (t, tip, q, centres) samples, t in tau from the first refinement, and `progress` what `resume`
+        continues from (None once the run is complete). Returns the two attractors' classifications
+        and the refinement log."""
+        if resume is None:
+            ca, cb = self.ending(qa), self.ending(qb)
+            if ca.label == cb.label:
+                raise EdgeFailure(f"both states end in the same state ({ca.label}): nothing to bisect")
+            self.say(f"  a ends in {ca.label} (T = {ca.periods}), b in {cb.label} (T = {cb.periods})")
+            log, t0 = [], 0.0
+            a, b = self.member(qa), self.member(qb)
+            report([], self.progress(t0, (ca, cb), log, a, b))
+        else:
+            (ca, cb), log, t0 = resume["ends"], resume["log"], resume["t"]
+            self.trials = resume["trials"]
+            a, b = self.restored(resume["a"]), self.restored(resume["b"])
+            self.say(f"  resumed at edge t = {t0:.2f} tau ({self.trials} trials): a ends in {ca.label}, "
+                     f"b in {cb.label}")
         while t0 < self.s.total - 1e-12:
             start = self.distance(a.q, b.q)
             try:
                 a, b = self.refine(a, b, ca.label, cb.label)
             except OnEdge as edge:
-                return self.lingering(edge, frames, log, t0), (ca, cb), log
+                self.lingering(edge, log, t0, report)
+                return (ca, cb), log
             log.append({"t": t0, "distance_before": start, "distance_after": self.distance(a.q, b.q),
                         "trials": self.trials})
             mid = self.between(a.q, b.q, 0.5)
             _, seg = self.integrate(mid, self.s.segment, sample=True)
-            frames += [(t0 + t, tip, q, Y) for t, tip, q, Y in (seg if not frames else seg[1:])]
+            frames = [(t0 + t, tip, q, Y) for t, tip, q, Y in (seg if t0 == 0 else seg[1:])]
             a, b = self.advance(a, self.s.segment), self.advance(b, self.s.segment)
             t0 += self.s.segment
+            report(frames, self.progress(t0, (ca, cb), log, a, b))
             self.say(f"  edge t = {t0:.2f} tau: pair {start:.1e} -> {log[-1]['distance_after']:.1e} rad apart "
                      f"after refinement, {self.trials} trials so far; tip = {np.round(frames[-1][1], 3)} a")
         # the pair may stay closer than delta for a while (separated along a neutral direction, the
@@ -156,4 +181,25 @@ class EdgeTracker:
                     "trials": self.trials})
         self.say(f"  at t = {t0:.2f} tau the pair ends in {ends[0]} and {ends[1]}: the edge was "
                  f"{'held' if log[-1]['held'] else 'LOST'}")
-        return frames, (ca, cb), log
+        report([], None)
+        return (ca, cb), log
+
+    def progress(self, t0, ends, log, a, b):
+        return {"t": t0, "ends": ends, "log": [dict(entry) for entry in log], "trials": self.trials,
+                "a": a.state(), "b": b.state()}
+
+
+def pack_progress(progress, dt):
+    """A tracker's progress as a flat dict of arrays and scalars (a checkpoint; `n` counts the edge
+    trajectory's time steps, so the trajectory frames after it can be dropped on resume)."""
+    flat = {"n": int(round(progress["t"] / dt)), "t": progress["t"], "trials": progress["trials"],
+            "ends": json.dumps([c.as_dict() for c in progress["ends"]]), "log": json.dumps(progress["log"])}
+    for side in ("a", "b"):
+        flat.update({f"{side}.{k}": v for k, v in progress[side].items()})
+    return flat
+
+
+def unpack_progress(flat):
+    return {"t": float(flat["t"]), "trials": int(flat["trials"]), "log": json.loads(flat["log"]),
+            "ends": tuple(Classification(**c) for c in json.loads(flat["ends"])),
+            **{side: {k[2:]: v for k, v in flat.items() if k.startswith(side + ".")} for side in ("a", "b")}}

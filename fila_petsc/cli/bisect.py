@@ -1,14 +1,16 @@
 """`fila bisect`: edge tracking between two attractors (attractors/edge.py), the edge trajectory written
-as a fila trajectory file; a periodic edge state is then converged by `fila orbit`'s shooting and its
-Floquet multipliers computed (PATH_orbit.h5)."""
+as a fila trajectory file as it grows (PATH.partial, with the tracker's checkpoint after every segment:
+`-bisect_resume` continues a stopped run bit for bit); a periodic edge state is then converged by `fila
+orbit`'s shooting and its Floquet multipliers computed (PATH_orbit.h5)."""
 import json
+import os
 import sys
 import time
 
 import numpy as np
 
 from ..attractors.classify import classify, model_symmetry
-from ..attractors.edge import EdgeFailure, EdgeSettings, EdgeStopped, EdgeTracker
+from ..attractors.edge import EdgeFailure, EdgeSettings, EdgeStopped, EdgeTracker, pack_progress, unpack_progress
 from ..integrate.bdf import StepFailure
 from ..io.hdf5 import StateFileError, TrajectoryWriter, versions
 from ..io.identity import fingerprint
@@ -32,6 +34,7 @@ BISECT_OPTIONS = [
     Opt("bisect_segment", float, 1.0, "tau", "> 0", "edge time between refinements"),
     Opt("bisect_time", float, 10.0, "tau", ">= bisect_segment", "length of the edge trajectory"),
     Opt("bisect_orbit", bool, True, "-", "true | false", "converge a periodic edge state and its Floquet multipliers"),
+    Opt("bisect_resume", bool, False, "-", "true | false", "continue from PATH.partial of a stopped run"),
     Opt("ivp_dt", float, 2e-3, "tau", "> 0", "fixed time step"),
     Opt("ivp_tol", float, 1e-10, "a, rad", "> 0", "Broyden tolerance |R|_inf of each step"),
 ]
@@ -74,29 +77,75 @@ def run(plist, v, options_text, world):
         claim.release()
 
 
+# options that act only after the edge trajectory (its length, the orbit handed to the shooting): a
+# resumed run may change them, the trajectory so far stays what it is
+RESUME_EXEMPT = ("bisect_time", "bisect_orbit") + tuple(o.name for o in EDGE_ORBIT_OPTIONS)
+
+
 def track_edge(p, v, options_text, alone):
     say = (lambda *a: None) if v["quiet"] else (lambda msg: print(msg, flush=True))
     fil, tau = Filament(p), relaxation_time(p)
     s = EdgeSettings(dt=v["ivp_dt"], horizon=v["bisect_horizon"], window=v["bisect_window"],
                      delta=v["bisect_delta"], segment=v["bisect_segment"], total=v["bisect_time"], tol=v["ivp_tol"])
+    path = v["o"]
+    partial = path + ".partial"
+    if os.path.exists(partial) and not v["bisect_resume"]:
+        raise StateFileError(f"{partial} holds a stopped edge tracking: continue it with -bisect_resume, or remove "
+                             "it to start afresh")
+    meta = {k: x for k, x in v.items() if k.startswith(("bisect_", "ivp_"))}
+    identity = fingerprint(p, v)
+    writer, resume = None, None
+    if v["bisect_resume"] and os.path.exists(partial):
+        writer = TrajectoryWriter(path, p, meta, options_text, tau, identity, resume=True, exempt=RESUME_EXEMPT)
+        resume = unpack_progress(writer.checkpoint())
+        if resume["t"] > s.total + 1e-12:
+            writer.close()
+            raise StateFileError(f"{partial} is already at edge t = {resume['t']:g} tau, beyond -bisect_time "
+                                 f"{s.total:g}")
+    elif v["bisect_resume"]:
+        print(f"fila bisect: -bisect_resume: no {partial} to resume, starting afresh", file=sys.stderr)
     qa, qb = end_state(fil, "bisect_a", v["bisect_a"]), end_state(fil, "bisect_b", v["bisect_b"])
     say(f"fila bisect: N={p.N} f={p.f:g} kappa0={p.kappa0:g} beta={p.beta:g}; a = {v['bisect_a']}, "
         f"b = {v['bisect_b']}, trials of {s.horizon:g} to {4 * s.horizon:g} tau")
     wall0 = time.perf_counter()
     stop = stop_request()
     tracker = EdgeTracker(fil, tau, s, say, stop=lambda: stop.requested)
+    saved_t = [resume["t"] if resume else None]
+
+    def report(frames, progress):
+        """Frames and checkpoint written as they come (the checkpoint after the frames it follows)."""
+        nonlocal writer
+        if writer is None:
+            writer = TrajectoryWriter(path, p, meta, options_text, tau, identity)
+        if frames:
+            writer.extend(np.array([fr[0] for fr in frames]), np.rint(np.array([fr[0] for fr in frames]) / s.dt)
+                          .astype(int), np.array([fr[2] for fr in frames]), np.array([fr[3] for fr in frames]),
+                          np.array([fr[1] for fr in frames]), np.array([fil.curvature_energy(fr[2]) for fr in frames]))
+        if progress is not None:
+            writer.save_checkpoint(pack_progress(progress, s.dt))
+            saved_t[0] = progress["t"]
+
     try:
-        frames, (ca, cb), log = tracker.track(qa, qb)
-    except EdgeFailure as err:
-        print(f"fila bisect: {err}", file=sys.stderr)
+        (ca, cb), log = tracker.track(qa, qb, report, resume=resume)
+    except (EdgeFailure, EdgeStopped) as err:
+        kept = writer is not None
+        if kept:
+            writer.close()
+        if isinstance(err, EdgeStopped):
+            print(f"fila bisect: {err} by a signal after {time.perf_counter() - wall0:.0f} s; " +
+                  (f"{partial} holds the edge trajectory to t = {saved_t[0]:g} tau and the tracker's state: rerun "
+                   "with -bisect_resume to continue" if kept else "nothing written (the ends were not yet "
+                   "classified)"), file=sys.stderr)
+            return STOPPED
+        print(f"fila bisect: {err}" + (f" (the edge trajectory so far is in {partial})" if kept else ""),
+              file=sys.stderr)
         return 1
-    except EdgeStopped as err:
-        # an edge trajectory is written whole at the end: a stopped run has nothing to resume from
-        print(f"fila bisect: {err} by a signal after {time.perf_counter() - wall0:.0f} s; nothing written "
-              "(edge tracking does not resume: rerun it)", file=sys.stderr)
-        return STOPPED
-    t = np.array([fr[0] for fr in frames])
-    tip = np.array([fr[1] for fr in frames])
+    except BaseException:
+        if writer is not None:
+            writer.close()
+        raise
+    traj = writer.fh["trajectory"]
+    t, tip = traj["t"][()], traj["tip"][()]
     L = p.N * p.dL
     last = t >= t[-1] - min(s.window, 0.5 * t[-1])
     edge = classify(t[last], tip[last], L, symmetry=model_symmetry(p))
@@ -105,13 +154,9 @@ def track_edge(p, v, options_text, alone):
                "edge_time": float(t[-1]), "wall_s": time.perf_counter() - wall0, "tau": tau, "params": p.as_dict(),
                "versions": versions(),
                "units": {"edge_time": "tau", "periods": "tau", "distance": "rad (max orientation increment)",
-                         "wall_s": "s"}}
-    meta = {k: x for k, x in v.items() if k.startswith(("bisect_", "ivp_"))}
-    writer = TrajectoryWriter(v["o"], p, meta, options_text, tau, fingerprint(p, v))
-    writer.extend(t, np.rint(t / s.dt).astype(int), np.array([fr[2] for fr in frames]),
-                  np.array([fr[3] for fr in frames]), tip, np.array([fil.curvature_energy(fr[2]) for fr in frames]))
+                         "wall_s": "s (of this run; a resumed run counts its own)"}}
     say(f"fila bisect: edge trajectory of {t[-1]:.2f} tau ({tracker.trials} trials): {edge.label} "
-        f"(confidence {edge.confidence:.2f}, periods {np.round(edge.periods, 5).tolist()} tau); wrote {v['o']}")
+        f"(confidence {edge.confidence:.2f}, periods {np.round(edge.periods, 5).tolist()} tau); wrote {path}")
     writer.finish(summary)
     if v["bisect_orbit"] and edge.label in PERIODIC and edge.periods:
         stem = v["o"][:-3] if v["o"].endswith(".h5") else v["o"]
