@@ -220,3 +220,20 @@ def test_multiple_shooting_resolves_an_orbit_too_unstable_for_single_shooting(tm
     assert abs(multipliers(split, "off_plane_multipliers")[0] - md[0]) < 1e-6 * abs(md[0])
     for z in md[1:4]:
         assert np.min(np.abs(multipliers(split) - z)) < 1e-6 * abs(z)
+
+
+def test_a_start_frame_inside_the_trajectory(whirling):
+    """-orbit_init_time starts from the frame nearest that time, the period its first return after it:
+    from the whirl's transient (t = 2 tau of the IVP) the same orbit as from the last frame; a time
+    outside the trajectory is refused naming the option and the range."""
+    s, d = whirling
+    with h5py.File(d / "ivp.h5", "r") as fh:
+        t_end = float(fh["trajectory/t"][-1])
+    run_fila("orbit", "-fil_f", 40, "-orbit_init_file", d / "ivp.h5", "-orbit_init_time", 0.8 * t_end,
+             "-orbit_steps", 100, "-accuracy", 1e-9, "-floquet_method", "none", "-summary", d / "mid.json",
+             "-quiet", check=0)
+    assert json.loads((d / "mid.json").read_text())["period"] == pytest.approx(s["period"], rel=1e-9)
+    res = run_fila("orbit", "-fil_f", 40, "-orbit_init_file", d / "ivp.h5", "-orbit_init_time", t_end + 1)
+    assert res.returncode == 2 and "-orbit_init_time" in res.stderr and f"[0, {t_end:g}] tau" in res.stderr
+    res = run_fila("orbit", "-fil_f", 40, "-orbit_init_file", d / "ivp.h5", "-orbit_init_time", -2)
+    assert res.returncode == 2 and "-orbit_init_time -2 is out of range" in res.stderr

@@ -16,6 +16,7 @@ from ..io.hdf5 import StateFileError, TrajectoryWriter, versions
 from ..io.identity import fingerprint
 from ..model.filament import Filament
 from ..model.tau import relaxation_time
+from ..states.guess import closest_return
 from ..solvers.newton import SolveFailure
 from . import orbit
 from .checks import state_file
@@ -23,7 +24,6 @@ from .farm import acquire_output
 from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, Opt, OptionError
 from .signals import STOPPED, stop_request
 
-PERIODIC = ("whirling", "in-plane beating", "off-plane beating", "P1", "P2")
 BISECT_OPTIONS = [
     Opt("bisect_a", str, "", "path", "fila state file, or upright | arc", "first end state (required)"),
     Opt("bisect_b", str, "", "path", "fila state file, or upright | arc", "second end state, another attractor (required)"),
@@ -38,7 +38,7 @@ BISECT_OPTIONS = [
     Opt("ivp_dt", float, 2e-3, "tau", "> 0", "fixed time step"),
     Opt("ivp_tol", float, 1e-10, "a, rad", "> 0", "Broyden tolerance |R|_inf of each step"),
 ]
-EDGE_ORBIT_OPTIONS = [o for o in orbit.ORBIT_OPTIONS if o.name != "orbit_init_file"]
+EDGE_ORBIT_OPTIONS = [o for o in orbit.ORBIT_OPTIONS if o.name not in ("orbit_init_file", "orbit_init_time")]
 OPTIONS = MODEL_OPTIONS + BISECT_OPTIONS + EDGE_ORBIT_OPTIONS + OUTPUT_OPTIONS
 HELP_GROUPS = [("model", MODEL_OPTIONS), ("edge tracking", BISECT_OPTIONS),
                ("edge orbit (fila orbit's options)", EDGE_ORBIT_OPTIONS),
@@ -158,17 +158,38 @@ def track_edge(p, v, options_text, alone):
     say(f"fila bisect: edge trajectory of {t[-1]:.2f} tau ({tracker.trials} trials): {edge.label} "
         f"(confidence {edge.confidence:.2f}, periods {np.round(edge.periods, 5).tolist()} tau); wrote {path}")
     writer.finish(summary)
-    if v["bisect_orbit"] and edge.label in PERIODIC and edge.periods:
-        stem = v["o"][:-3] if v["o"].endswith(".h5") else v["o"]
-        ov = {o.name: v[o.name] for o in EDGE_ORBIT_OPTIONS}
-        ov.update({"orbit_init_file": v["o"], "orbit_T": v["orbit_T"] or edge.periods[0], "quiet": v["quiet"],
-                   "o": stem + "_orbit.h5", "summary": stem + "_orbit.json"})
-        try:
-            summary["edge_orbit"] = orbit.solve_and_report(p, ov, options_text, alone)
-        except (SolveFailure, StepFailure, StateFileError, ArithmeticError) as err:
-            summary["edge_orbit_error"] = str(err)   # the edge trajectory stands on its own
-            say(f"fila bisect: the edge orbit did not converge: {err}")
+    if v["bisect_orbit"]:
+        hand_off_orbit(p, v, options_text, alone, t, tip, log, summary, say)
     if v["summary"]:
         with open(v["summary"], "w") as fh:
             json.dump(summary, fh, indent=1)
     return 0
+
+
+CLOSURE = 0.05    # the largest relative return distance of a stretch handed to the shooting
+
+
+def hand_off_orbit(p, v, options_text, alone, t, tip, log, summary, say):
+    """Converge the edge state by shooting from the refinement after which the edge trajectory returns
+    most closely, that return time the period guess: the classifier's periods, of a window drifting along
+    the edge, can be its slow wandering (3.83 tau for P3's 0.188), and the last refinement need not pass
+    near the periodic edge state (for P3 it led Newton to the stable P1)."""
+    start = closest_return(t, tip, [entry["t"] for entry in log if "distance_after" in entry])
+    summary["edge_orbit_start"] = None if start is None else {
+        "t": start[0], "first_return": start[1], "relative_closure": start[2]}
+    if start is None or start[2] > CLOSURE:
+        say("fila bisect: the edge trajectory returns to within "
+            f"{'no' if start is None else f'{start[2]:.2f} of its spread, not'} {CLOSURE:g}: not periodic, "
+            "no orbit sought")
+        return
+    stem = v["o"][:-3] if v["o"].endswith(".h5") else v["o"]
+    ov = {o.name: v[o.name] for o in EDGE_ORBIT_OPTIONS}
+    ov.update({"orbit_init_file": v["o"], "orbit_init_time": start[0], "orbit_T": v["orbit_T"] or start[1],
+               "quiet": v["quiet"], "o": stem + "_orbit.h5", "summary": stem + "_orbit.json"})
+    say(f"fila bisect: shooting from t = {start[0]:g} tau (returns after {start[1]:.5f} tau to "
+        f"{start[2]:.3f} of its spread)")
+    try:
+        summary["edge_orbit"] = orbit.solve_and_report(p, ov, options_text, alone)
+    except (SolveFailure, StepFailure, StateFileError, ArithmeticError) as err:
+        summary["edge_orbit_error"] = str(err)   # the edge trajectory stands on its own
+        say(f"fila bisect: the edge orbit did not converge: {err}")

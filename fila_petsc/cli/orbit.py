@@ -35,6 +35,8 @@ ORBIT_OPTIONS = [
     Opt("orbit_init_file", str, "", "path", "fila IVP, orbit or periodic branch file",
         "initial guess: the last frame of an IVP (period by recurrence over its last quarter), an orbit, or "
         "the point of a branch nearest the -fil_* value of its parameter"),
+    Opt("orbit_init_time", float, -1.0, "tau", ">= 0 within the trajectory, or -1 (the last frame)",
+        "start from the trajectory's frame nearest this time, the period guess its first return after it"),
     Opt("orbit_T", float, 0.0, "tau", "> 0 (0: from the file)", "period guess"),
     Opt("orbit_steps", int, 0, "-", ">= 10, or 0",
         "steps per period of the time-T map; 0: chosen from -accuracy, doubled from "
@@ -76,15 +78,23 @@ def validate(v, plist):
         raise OptionError(f"-orbit_segments {v['orbit_segments']} must divide -orbit_steps {v['orbit_steps']}")
     if v["orbit_T"] < 0:
         raise OptionError(f"-orbit_T {v['orbit_T']} is out of range: allowed > 0 (0: from the file)")
+    if v["orbit_init_time"] < 0 and v["orbit_init_time"] != -1:
+        raise OptionError(f"-orbit_init_time {v['orbit_init_time']:g} is out of range: allowed >= 0 within the "
+                          "trajectory, or -1 (the last frame)")
     symmetry_checks(v, plist[0])
     try:
-        q0, _ = initial_guess(v["orbit_init_file"], plist[0].N, v["orbit_T"], plist[0])
+        q0, _ = initial_guess(v["orbit_init_file"], plist[0].N, v["orbit_T"], plist[0], start_time(v))
     except StateFileError as err:
-        raise OptionError(f"-orbit_init_file {err}") from None
+        raise OptionError(f"-orbit_init_{'time' if start_time(v) is not None else 'file'} {err}") from None
     if v["orbit_symmetry"] == "mirror" and planar_guess(plist[0], q0):
         raise OptionError(f"-orbit_symmetry mirror: the guess of {v['orbit_init_file']} lies in the (x, z) plane, the "
                           "mirror plane itself (a planar orbit is its own reflection at every time, not half a "
                           "period later)")
+
+
+def start_time(v):
+    """The start frame's time asked for (tau), or None for the file's own start."""
+    return None if v["orbit_init_time"] == -1 else v["orbit_init_time"]
 
 
 def run(plist, v, options_text, world):
@@ -102,7 +112,7 @@ def solve_and_report(p, v, options_text, world):
     Floquet columns split over the ranks; rank 0 reports and writes. Returns the summary."""
     quiet = v["quiet"] or world.Get_rank() != 0
     say = (lambda *a: None) if quiet else (lambda msg: print(msg, flush=True))
-    q0, T0 = initial_guess(v["orbit_init_file"], p.N, v["orbit_T"], p)
+    q0, T0 = initial_guess(v["orbit_init_file"], p.N, v["orbit_T"], p, start_time(v))
     chosen, order = v["orbit_steps"] == 0, map_order(v)
     steps, segments = v["orbit_steps"] or START_STEPS, v["orbit_segments"]
     symmetry = v["orbit_symmetry"]

@@ -39,16 +39,16 @@ class StateFileError(ValueError):
     pass
 
 
-def read_state(path, N):
-    """A state (N, 4) from a fila HDF5 file (last trajectory frame or /state/q) or a .npy array.
-    Errors name the file and what is wrong; the caller names the option."""
+def read_state(path, N, frame=-1):
+    """A state (N, 4) from a fila HDF5 file (a trajectory frame, the last by default, or /state/q) or a
+    .npy array. Errors name the file and what is wrong; the caller names the option."""
     try:
         if path.endswith(".npy"):
             q = np.load(path)
         else:
             with h5py.File(path, "r") as fh:
                 if "trajectory/q" in fh and len(fh["trajectory/q"]):
-                    q = fh["trajectory/q"][-1]
+                    q = fh["trajectory/q"][frame]
                 elif "state/q" in fh:
                     q = fh["state/q"][()]
                 else:

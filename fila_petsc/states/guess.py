@@ -8,33 +8,80 @@ from ..io.hdf5 import StateFileError, read_state
 from .recurrence import estimate_period
 
 
-def initial_guess(path, N, T_option, params=None):
+def initial_guess(path, N, T_option, params=None, at_time=None):
     """(q0, T0) from an orbit file (its state and period), a periodic branch file (its point nearest
-    `params` in the branch's parameter, else its last) or an IVP file (last frame, recurrence)."""
+    `params` in the branch's parameter, else its last) or a trajectory file: its last frame, the period by
+    recurrence back over its last quarter; or, given `at_time` (tau), its frame nearest that time and the
+    first return after it (an edge trajectory is nearest the edge state just after a refinement)."""
     try:
         with h5py.File(path, "r") as fh:
             is_branch = "meta" in fh.attrs and "points" in fh
     except OSError as err:
         raise StateFileError(f"{path}: not a fila IVP, orbit or branch file ({err})") from None
-    if is_branch:
+    if is_branch and at_time is None:
         return nearest_branch_orbit(path, params)
     try:
         with h5py.File(path, "r") as fh:
-            if fh.attrs.get("command") == "orbit":
+            if fh.attrs.get("command") == "orbit" and at_time is None:
                 g = fh["points/000000"]
                 return read_state(path, N), T_option or float(g.attrs["period"])
             t, tip = fh["trajectory/t"][()], fh["trajectory/tip"][()]
     except (OSError, KeyError) as err:
-        raise StateFileError(f"{path}: not a fila IVP, orbit or branch file ({err})") from None
-    q0 = read_state(path, N)
-    if T_option:
-        return q0, T_option
-    last = t >= t[-1] - 0.25 * (t[-1] - t[0])
-    T0 = estimate_period(t[last], tip[last])
+        raise StateFileError(f"{path}: not a fila IVP, orbit or branch file ({err})"
+                             if at_time is None else f"{path}: a start time needs a trajectory file ({err})") from None
+    if at_time is None:
+        q0 = read_state(path, N)
+        if T_option:
+            return q0, T_option
+        last = t >= t[-1] - 0.25 * (t[-1] - t[0])
+        T0 = estimate_period(t[last], tip[last])
+        where = "the last quarter of the trajectory does not recur; run the IVP longer or give -orbit_T"
+    else:
+        if not t[0] <= at_time <= t[-1]:
+            raise StateFileError(f"{path}: the start time {at_time:g} tau lies outside the trajectory's "
+                                 f"[{t[0]:g}, {t[-1]:g}] tau")
+        k = int(np.argmin(np.abs(t - at_time)))
+        q0 = read_state(path, N, frame=k)
+        if T_option:
+            return q0, T_option
+        T0 = first_return(t[k:], tip[k:])
+        where = f"the trajectory does not return after t = {t[k]:g} tau; give -orbit_T"
     if T0 is None:
-        raise StateFileError(f"{path}: the last quarter of the trajectory does not recur; "
-                             "run the IVP longer or give -orbit_T")
+        raise StateFileError(f"{path}: {where}")
     return q0, T0
+
+
+def first_return(t, X):
+    """The first return time of X after t[0], or None: the recurrence scanned forward over windows
+    doubling from 1/32 of the span (a trajectory leaving an unstable orbit is its orbit early on, and
+    its departure would set the scale of a longer window), the loosest threshold taken only if the
+    stricter ones find none in that window."""
+    span = t[-1] - t[0]
+    for j in range(6):
+        inside = t <= t[0] + span * 2.0 ** (j - 5)
+        for threshold in (0.05, 0.1, 0.2):
+            T = estimate_period(-t[inside][::-1], X[inside][::-1], threshold)
+            if T is not None:
+                return T
+    return None
+
+
+def closest_return(t, X, starts):
+    """Of the stretches of a trajectory that begin at `starts` (each to the next), the one that returns
+    most closely: (its start, its first return time, |X(start + T) - X(start)| / its spread), or None.
+    An edge trajectory's refinements put it near the edge state again and again; where it returns best
+    it passes nearest a periodic one."""
+    best = None
+    for begin, end in zip(starts, list(starts[1:]) + [t[-1]]):
+        inside = (t >= begin - 1e-9) & (t <= end + 1e-9)
+        T = first_return(t[inside], X[inside]) if inside.sum() >= 5 else None
+        if T is None:
+            continue
+        back = np.array([np.interp(begin + T, t, x) for x in X.T])
+        closure = float(np.linalg.norm(back - X[inside][0]) / np.ptp(X[inside], axis=0).max())
+        if best is None or closure < best[2]:
+            best = (float(begin), T, closure)
+    return best
 
 
 def nearest_branch_orbit(path, params):
