@@ -1,0 +1,95 @@
+"""Quasi-periodic states: the two frequencies of a torus from a tip signal, and the evidence for them.
+
+A trajectory on a 2-torus has a tip spectrum of lines at n1 f1 + n2 f2 only. The strongest line is f1;
+the second frequency is the strongest line f2 that is not a harmonic of it, reduced to the modulation
+fm in (0, f1/2]: f2 mod f1 or f1 minus that (f1 with either generates the same lines, and 2 pi fm / f1
+is then the angle, up to sign, of the Floquet multiplier pair with which a torus is born from a
+periodic orbit of frequency f1). Every other line is then fitted
+by small integers; the share of the signal's power the fitted lines carry, and their residuals against
+the spectrum's resolution, say how well two frequencies describe it. A periodic orbit of long period
+would instead have fm / f1 = p/q: its section (the tip each time it crosses the half-plane of azimuth 0
+in the sense of its rotation) is then q points repeated, a torus's section a closed curve filled
+with points.
+"""
+import numpy as np
+
+from .classify import independent_pair, refined_peak
+
+
+def tip_spectrum(t, tip):
+    """(frequencies [1/tau], power) of the mean-removed, Hann-windowed tip signal, resampled uniformly."""
+    n = len(t)
+    ts = np.linspace(t[0], t[-1], n)
+    Y = np.column_stack([np.interp(ts, t, tip[:, j]) for j in range(tip.shape[1])])
+    Y = (Y - Y.mean(axis=0)) * np.hanning(n)[:, None]
+    power = (np.abs(np.fft.rfft(Y, axis=0)) ** 2).sum(axis=1)
+    power[0] = 0.0
+    return np.fft.rfftfreq(n, (ts[-1] - ts[0]) / (n - 1)), power
+
+
+def spectral_peaks(freqs, power, count, floor=1e-6):
+    """The `count` strongest local maxima above `floor` of the largest: [(frequency, power of the
+    peak's five bins)], strongest first, frequencies refined between bins."""
+    peaks = [k for k in range(3, len(power) - 1) if power[k] >= power[k - 1] and power[k] > power[k + 1]
+             and power[k] > floor * power.max()]
+    peaks.sort(key=lambda k: -power[k])
+    return [(refined_peak(freqs, power, k), float(power[k - 2:k + 3].sum())) for k in peaks[:count]]
+
+
+def torus_frequencies(t, tip, lines=16, max_order=6, harmonic_tol=0.02):
+    """The two frequencies of a quasi-periodic tip signal and how well they explain its spectrum:
+    {"f1", "fm" [1/tau], "lines": [{"f", "share", "n1", "n2", "residual"}], "explained" (share of the
+    power in lines fitted to within two bins), "resolution" [1/tau]}, or None if the spectrum has no
+    second, independent line."""
+    freqs, power = tip_spectrum(t, tip)
+    peaks = spectral_peaks(freqs, power, lines)
+    pair = independent_pair([f for f, _ in peaks], harmonic_tol)
+    if pair is None:
+        return None
+    f1 = pair[0]
+    fm = pair[1] % f1
+    fm = min(fm, f1 - fm)
+    resolution = 1.0 / (t[-1] - t[0])
+    total = power.sum()
+    fitted, explained = [], 0.0
+    for f, p in peaks:
+        n1, n2 = min(((a, b) for a in range(max_order + 1) for b in range(-max_order, max_order + 1)),
+                     key=lambda ab: (abs(ab[0] * f1 + ab[1] * fm - f), abs(ab[0]) + abs(ab[1])))
+        residual = abs(n1 * f1 + n2 * fm - f)
+        fitted.append({"f": f, "share": p / total, "n1": n1, "n2": n2, "residual": residual})
+        if residual <= 2 * resolution:
+            explained += p / total
+    return {"f1": f1, "fm": fm, "lines": fitted, "explained": float(explained), "resolution": resolution}
+
+
+def rotation_sense(t, tip):
+    """The share of the time the tip turns counterclockwise about z (seen from above), in [0, 1]."""
+    vx, vy = np.gradient(tip[:, 0], t), np.gradient(tip[:, 1], t)
+    return float(np.mean(tip[:, 0] * vy - tip[:, 1] * vx > 0))
+
+
+def azimuth_section(t, tip):
+    """(t, r, z) of the tip each time its azimuth passes 0 in the sense it mostly turns (a Poincare
+    section of a whirling state; linear interpolation between samples)."""
+    sense = 1.0 if rotation_sense(t, tip) >= 0.5 else -1.0
+    x, y = tip[:, 0], sense * tip[:, 1]
+    k = np.nonzero((y[:-1] < 0) & (y[1:] >= 0) & (x[:-1] > 0))[0]
+    s = -y[k] / (y[k + 1] - y[k])
+    pick = lambda a: a[k] + s * (a[k + 1] - a[k])
+    return pick(t), np.hypot(pick(x), pick(tip[:, 1])), pick(tip[:, 2])
+
+
+def section_spacing(r, z, tol=0.01):
+    """How the section points lie: (the largest gap between their angles about their centre [rad], how
+    many are distinct: farther than `tol` of the spread from every earlier one). A torus fills a closed
+    curve: small gaps and hundreds of distinct points; a periodic orbit of q periods per section repeats
+    its q points (to the integration's and the crossing's interpolation error, well under 1 %)."""
+    angles = np.sort(np.arctan2(z - z.mean(), r - r.mean()))
+    gap = float(np.max(np.diff(np.concatenate([angles, [angles[0] + 2 * np.pi]]))))
+    P = np.column_stack([r, z])
+    scale = tol * max(np.ptp(P, axis=0).max(), 1e-300)
+    kept = []
+    for point in P:
+        if not kept or np.min(np.linalg.norm(np.array(kept) - point, axis=1)) > scale:
+            kept.append(point)
+    return gap, len(kept)

@@ -1,0 +1,100 @@
+"""Is a trajectory on a torus? Its two frequencies, the lines they explain, its section and rotation sense
+(fila_petsc/attractors/torus.py), from a fila trajectory file (an IVP, a sweep point, an edge trajectory)
+over a window of it; a JSON record and a figure (spectrum, section, tip path from above).
+
+  python scripts/quasi_periodic.py results/qp138.h5 -t0 20 -t1 60 -o docs/qp1_f138.json -figure docs/figures/qp1_f138.png
+"""
+import argparse
+import json
+
+import h5py
+import numpy as np
+
+from fila_petsc.attractors.torus import (azimuth_section, rotation_sense, section_spacing, tip_spectrum,
+                                         torus_frequencies)
+from fila_petsc.io.hdf5 import versions
+
+
+def analyse(path, t0, t1):
+    with h5py.File(path, "r") as fh:
+        t, tip = fh["trajectory/t"][()], fh["trajectory/tip"][()]
+        params = {k: (v.decode() if isinstance(v, bytes) else v.item() if hasattr(v, "item") else v)
+                  for k, v in fh["params"].attrs.items()}
+    inside = (t >= t0) & (t <= (t1 if t1 > 0 else t[-1]))
+    t, tip = t[inside], tip[inside]
+    torus = torus_frequencies(t, tip)
+    ts, r, z = azimuth_section(t, tip)
+    gap, distinct = section_spacing(r, z) if len(r) > 2 else (None, len(r))
+    record = {"file": path, "window": [float(t[0]), float(t[-1])], "params": params, "torus": torus,
+              "counterclockwise_share": rotation_sense(t, tip),
+              "section": {"points": len(r), "distinct_at_1_percent": distinct, "largest_angular_gap": gap,
+                          "r_range": [float(r.min()), float(r.max())] if len(r) else None,
+                          "z_range": [float(z.min()), float(z.max())] if len(r) else None},
+              "versions": versions(),
+              "units": {"window": "tau", "f1": "1/tau", "fm": "1/tau", "f": "1/tau", "resolution": "1/tau",
+                        "residual": "1/tau", "share": "of the tip signal's power", "r_range": "a", "z_range": "a",
+                        "largest_angular_gap": "rad"}}
+    return record, (t, tip, r, z)
+
+
+def figure(record, data, path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    t, tip, r, z = data
+    fig, ax = plt.subplots(1, 3, figsize=(13, 4))
+    freqs, power = tip_spectrum(t, tip)
+    ax[0].semilogy(freqs, power / power.max(), lw=0.8)
+    torus = record["torus"]
+    if torus:
+        for line in torus["lines"][:8]:
+            ax[0].annotate(f"({line['n1']},{line['n2']})", (line["f"], line["share"] / max(
+                entry["share"] for entry in torus["lines"])), fontsize=7)
+        ax[0].set_title(f"f1 = {torus['f1']:.4f}, fm = {torus['fm']:.4f} /tau; {100 * torus['explained']:.1f} % "
+                        "of the power", fontsize=9)
+    ax[0].set_xlim(0, 4 * (torus["f1"] if torus else freqs[np.argmax(power)]))
+    ax[0].set_ylim(1e-8, 2)
+    ax[0].set_xlabel("frequency [1/tau]")
+    ax[0].set_ylabel("tip power (relative)")
+    ax[1].plot(r, z, ".", ms=2)
+    ax[1].set_xlabel("tip radius at azimuth 0 [a]")
+    ax[1].set_ylabel("tip height [a]")
+    ax[1].set_title(f"section: {record['section']['points']} crossings, "
+                    f"{record['section']['distinct_at_1_percent']} distinct at 1 %", fontsize=9)
+    ax[2].plot(tip[:, 0], tip[:, 1], lw=0.3)
+    ax[2].set_aspect("equal")
+    ax[2].set_xlabel("tip x [a]")
+    ax[2].set_ylabel("tip y [a]")
+    p = record["params"]
+    ax[2].set_title(f"(kappa0, beta, f) = ({p['kappa0']:.4g}, {p['beta']:g}, {p['f']:g}); "
+                    f"t = {record['window'][0]:g}-{record['window'][1]:g} tau", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("trajectory")
+    ap.add_argument("-t0", type=float, default=0.0, help="window start [tau]")
+    ap.add_argument("-t1", type=float, default=-1.0, help="window end [tau] (-1: the trajectory's end)")
+    ap.add_argument("-o", help="JSON record")
+    ap.add_argument("-figure", help="PNG")
+    a = ap.parse_args()
+    record, data = analyse(a.trajectory, a.t0, a.t1)
+    torus = record["torus"]
+    print(f"{a.trajectory}: t = {record['window'][0]:g}-{record['window'][1]:g} tau; " +
+          (f"f1 = {torus['f1']:.5f} /tau (T1 = {1 / torus['f1']:.5f} tau), fm = {torus['fm']:.5f} /tau "
+           f"(Tm = {1 / torus['fm']:.4f} tau), fm/f1 = {torus['fm'] / torus['f1']:.5f}; lines at n1 f1 + n2 fm "
+           f"carry {100 * torus['explained']:.2f} % of the power (resolution {torus['resolution']:.3g} /tau)"
+           if torus else "one frequency only") +
+          f"; section: {record['section']['points']} points, {record['section']['distinct_at_1_percent']} "
+          f"distinct at 1 %; counterclockwise {100 * record['counterclockwise_share']:.1f} % of the time")
+    if a.o:
+        with open(a.o, "w") as fh:
+            json.dump(record, fh, indent=1)
+    if a.figure:
+        figure(record, data, a.figure)
+
+
+if __name__ == "__main__":
+    main()
