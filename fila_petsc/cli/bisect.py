@@ -118,9 +118,8 @@ def track_edge(p, v, options_text, alone):
         if writer is None:
             writer = TrajectoryWriter(path, p, meta, options_text, tau, identity)
         if frames:
-            writer.extend(np.array([fr[0] for fr in frames]), np.rint(np.array([fr[0] for fr in frames]) / s.dt)
-                          .astype(int), np.array([fr[2] for fr in frames]), np.array([fr[3] for fr in frames]),
-                          np.array([fr[1] for fr in frames]), np.array([fil.curvature_energy(fr[2]) for fr in frames]))
+            t, tip, q, centres = (np.array(column) for column in zip(*frames))
+            writer.extend(t, np.rint(t / s.dt).astype(int), q, centres, tip, [fil.curvature_energy(x) for x in q])
         if progress is not None:
             writer.save_checkpoint(pack_progress(progress, s.dt))
             saved_t[0] = progress["t"]
