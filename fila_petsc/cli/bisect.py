@@ -177,9 +177,8 @@ def hand_off_orbit(p, v, options_text, alone, t, tip, log, summary, say):
     summary["edge_orbit_start"] = None if start is None else {
         "t": start[0], "first_return": start[1], "relative_closure": start[2]}
     if start is None or start[2] > CLOSURE:
-        say("fila bisect: the edge trajectory returns to within "
-            f"{'no' if start is None else f'{start[2]:.2f} of its spread, not'} {CLOSURE:g}: not periodic, "
-            "no orbit sought")
+        say("fila bisect: the edge trajectory " + ("does not return" if start is None else
+            f"returns only to {start[2]:.2f} of its spread (more than {CLOSURE:g})") + ": not periodic, no orbit sought")
         return
     stem = v["o"][:-3] if v["o"].endswith(".h5") else v["o"]
     ov = {o.name: v[o.name] for o in EDGE_ORBIT_OPTIONS}
