@@ -10,8 +10,7 @@ import json
 import h5py
 import numpy as np
 
-from fila_petsc.attractors.torus import (azimuth_section, rotation_sense, section_spacing, tip_spectrum,
-                                         torus_frequencies)
+from fila_petsc.attractors.torus import rotation_sense, section_spacing, tip_section, tip_spectrum, torus_frequencies
 from fila_petsc.io.hdf5 import versions
 
 
@@ -23,25 +22,27 @@ def analyse(path, t0, t1):
     inside = (t >= t0) & (t <= (t1 if t1 > 0 else t[-1]))
     t, tip = t[inside], tip[inside]
     torus = torus_frequencies(t, tip)
-    ts, r, z = azimuth_section(t, tip)
-    gap, distinct = section_spacing(r, z) if len(r) > 2 else (None, len(r))
+    _, u, v, axes = tip_section(t, tip)
+    gap, distinct = section_spacing(u, v) if len(u) > 2 else (None, len(u))
     record = {"file": path, "window": [float(t[0]), float(t[-1])], "params": params, "torus": torus,
               "counterclockwise_share": rotation_sense(t, tip),
-              "section": {"points": len(r), "distinct_at_1_percent": distinct, "largest_angular_gap": gap,
-                          "r_range": [float(r.min()), float(r.max())] if len(r) else None,
-                          "z_range": [float(z.min()), float(z.max())] if len(r) else None},
+              "section": {"cut": "azimuth 0" if axes[0] == "radius" else "y rising through its mean",
+                          "axes": list(axes), "points": len(u), "distinct_at_1_percent": distinct,
+                          "largest_angular_gap": gap,
+                          "u_range": [float(u.min()), float(u.max())] if len(u) else None,
+                          "v_range": [float(v.min()), float(v.max())] if len(u) else None},
               "versions": versions(),
               "units": {"window": "tau", "f1": "1/tau", "fm": "1/tau", "f": "1/tau", "resolution": "1/tau",
-                        "residual": "1/tau", "share": "of the tip signal's power", "r_range": "a", "z_range": "a",
+                        "residual": "1/tau", "share": "of the tip signal's power", "u_range": "a", "v_range": "a",
                         "largest_angular_gap": "rad"}}
-    return record, (t, tip, r, z)
+    return record, (t, tip, u, v)
 
 
 def figure(record, data, path):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    t, tip, r, z = data
+    t, tip, u, v = data
     fig, ax = plt.subplots(1, 3, figsize=(13, 4))
     freqs, power = tip_spectrum(t, tip)
     ax[0].semilogy(freqs, power / power.max(), lw=0.8)
@@ -56,10 +57,11 @@ def figure(record, data, path):
     ax[0].set_ylim(1e-8, 2)
     ax[0].set_xlabel("frequency [1/tau]")
     ax[0].set_ylabel("tip power (relative)")
-    ax[1].plot(r, z, ".", ms=2)
-    ax[1].set_xlabel("tip radius at azimuth 0 [a]")
-    ax[1].set_ylabel("tip height [a]")
-    ax[1].set_title(f"section: {record['section']['points']} crossings, "
+    ax[1].plot(u, v, ".", ms=2)
+    sec = record["section"]
+    ax[1].set_xlabel(f"tip {sec['axes'][0]} [a]")
+    ax[1].set_ylabel(f"tip {sec['axes'][1]} [a]")
+    ax[1].set_title(f"section at {sec['cut']}: {sec['points']} crossings, "
                     f"{record['section']['distinct_at_1_percent']} distinct at 1 %", fontsize=9)
     ax[2].plot(tip[:, 0], tip[:, 1], lw=0.3)
     ax[2].set_aspect("equal")

@@ -68,15 +68,25 @@ def rotation_sense(t, tip):
     return float(np.mean(tip[:, 0] * vy - tip[:, 1] * vx > 0))
 
 
-def azimuth_section(t, tip):
-    """(t, r, z) of the tip each time its azimuth passes 0 in the sense it mostly turns (a Poincare
-    section of a whirling state; linear interpolation between samples)."""
-    sense = 1.0 if rotation_sense(t, tip) >= 0.5 else -1.0
-    x, y = tip[:, 0], sense * tip[:, 1]
-    k = np.nonzero((y[:-1] < 0) & (y[1:] >= 0) & (x[:-1] > 0))[0]
+def tip_section(t, tip):
+    """A Poincare section of the tip path: (t, u, v, what u and v are). A whirling state (turning one
+    way about z over 95 % of the time or more) is cut where its azimuth passes 0 in its sense of turning,
+    u the tip's radius and v its height; any other (a beating) where y rises through its mean, u = x and
+    v = z. Crossings are interpolated linearly between samples."""
+    sense = rotation_sense(t, tip)
+    if sense >= 0.95 or sense <= 0.05:
+        x, y = tip[:, 0], (1.0 if sense >= 0.95 else -1.0) * tip[:, 1]
+        k = np.nonzero((y[:-1] < 0) & (y[1:] >= 0) & (x[:-1] > 0))[0]
+        u, axes = np.hypot(tip[:, 0], tip[:, 1]), ("radius", "height")
+    else:
+        y = tip[:, 1] - tip[:, 1].mean()
+        k = np.nonzero((y[:-1] < 0) & (y[1:] >= 0))[0]
+        u, axes = tip[:, 0], ("x", "z")
     s = -y[k] / (y[k + 1] - y[k])
-    pick = lambda a: a[k] + s * (a[k + 1] - a[k])
-    return pick(t), np.hypot(pick(x), pick(tip[:, 1])), pick(tip[:, 2])
+
+    def at(a):
+        return a[k] + s * (a[k + 1] - a[k])
+    return at(t), at(u), at(tip[:, 2]), axes
 
 
 def section_spacing(r, z, tol=0.01):
