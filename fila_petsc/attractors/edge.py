@@ -18,7 +18,6 @@ caller the new frames and a `progress` record (the ends' labels, the log, the tr
 members' integrator states), from which `track(..., resume=progress)` continues bit for bit.
 """
 import json
-
 from dataclasses import dataclass
 
 import numpy as np
@@ -141,8 +140,8 @@ class EdgeTracker:
     def track(self, qa, qb, report=lambda frames, progress: None, resume=None):
         """The edge trajectory, handed to `report(frames, progress)` segment by segment: frames are
         (t, tip, q, centres) samples, t in tau from the first refinement, and `progress` what `resume`
-        continues from (None once the run is complete). Returns the two attractors' classifications
-        and the refinement log."""
+        continues from (None with a lingering trial's frames: that trial is followed to the end in one
+        go). Returns the two attractors' classifications and the refinement log."""
         if resume is None:
             ca, cb = self.ending(qa), self.ending(qb)
             if ca.label == cb.label:
@@ -181,7 +180,6 @@ class EdgeTracker:
                     "trials": self.trials})
         self.say(f"  at t = {t0:.2f} tau the pair ends in {ends[0]} and {ends[1]}: the edge was "
                  f"{'held' if log[-1]['held'] else 'LOST'}")
-        report([], None)
         return (ca, cb), log
 
     def progress(self, t0, ends, log, a, b):
