@@ -1,8 +1,11 @@
 """Is a trajectory on a torus? Its two frequencies, the lines they explain, its section and rotation sense
 (fila_petsc/attractors/torus.py), from a fila trajectory file (an IVP, a sweep point, an edge trajectory)
-over a window of it; a JSON record and a figure (spectrum, section, tip path from above).
+over a window of it; a JSON record and a figure (spectrum, section, tip path from above). Given several
+files (a state continued in f by IVPs), one record each and a figure of the modulation's angle
+360 fm/f1 and the section's extent against f.
 
-  python scripts/quasi_periodic.py results/qp138.h5 -t0 20 -t1 60 -o docs/qp1_f138.json -figure docs/figures/qp1_f138.png
+  python scripts/quasi_periodic.py results/qp1_f138.h5 -t0 20 -o results/qp1_f138.json -figure results/qp1_f138.png
+  python scripts/quasi_periodic.py results/qp1_f1*.h5 -t0 15 -o results/qp1_scan.json -figure results/qp1_scan.png
 """
 import argparse
 import json
@@ -74,28 +77,56 @@ def figure(record, data, path):
     fig.savefig(path, dpi=110)
 
 
+def scan_figure(records, path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    rows = sorted((r["params"]["f"], r) for r in records)
+    f = [x for x, _ in rows]
+    angle = [360 * r["torus"]["fm"] / r["torus"]["f1"] if r["torus"] else np.nan for _, r in rows]
+    extent = [r["section"]["u_range"][1] - r["section"]["u_range"][0] if r["section"]["u_range"] else np.nan
+              for _, r in rows]
+    fig, ax = plt.subplots(1, 2, figsize=(10, 3.8))
+    ax[0].plot(f, angle, "o-")
+    ax[0].set_xlabel("f")
+    ax[0].set_ylabel("360 fm / f1 [deg]")
+    ax[1].plot(f, extent, "o-")
+    ax[1].set_xlabel("f")
+    ax[1].set_ylabel(f"section extent in tip {rows[0][1]['section']['axes'][0]} [a]")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+
+
+def summary_line(record):
+    torus, sec = record["torus"], record["section"]
+    return (f"{record['file']}: t = {record['window'][0]:g}-{record['window'][1]:g} tau; " +
+            (f"f1 = {torus['f1']:.5f} /tau (T1 = {1 / torus['f1']:.5f} tau), fm = {torus['fm']:.5f} /tau "
+             f"(Tm = {1 / torus['fm']:.4f} tau), fm/f1 = {torus['fm'] / torus['f1']:.5f}; lines at n1 f1 + n2 fm "
+             f"carry {100 * torus['explained']:.2f} % of the power (resolution {torus['resolution']:.3g} /tau)"
+             if torus else "one frequency only") +
+            f"; section at {sec['cut']}: {sec['points']} points, {sec['distinct_at_1_percent']} distinct at 1 %; "
+            f"counterclockwise {100 * record['counterclockwise_share']:.1f} % of the time")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("trajectory")
+    ap.add_argument("trajectories", nargs="+")
     ap.add_argument("-t0", type=float, default=0.0, help="window start [tau]")
     ap.add_argument("-t1", type=float, default=-1.0, help="window end [tau] (-1: the trajectory's end)")
-    ap.add_argument("-o", help="JSON record")
+    ap.add_argument("-o", help="JSON record (a list of them for several files)")
     ap.add_argument("-figure", help="PNG")
     a = ap.parse_args()
-    record, data = analyse(a.trajectory, a.t0, a.t1)
-    torus = record["torus"]
-    print(f"{a.trajectory}: t = {record['window'][0]:g}-{record['window'][1]:g} tau; " +
-          (f"f1 = {torus['f1']:.5f} /tau (T1 = {1 / torus['f1']:.5f} tau), fm = {torus['fm']:.5f} /tau "
-           f"(Tm = {1 / torus['fm']:.4f} tau), fm/f1 = {torus['fm'] / torus['f1']:.5f}; lines at n1 f1 + n2 fm "
-           f"carry {100 * torus['explained']:.2f} % of the power (resolution {torus['resolution']:.3g} /tau)"
-           if torus else "one frequency only") +
-          f"; section: {record['section']['points']} points, {record['section']['distinct_at_1_percent']} "
-          f"distinct at 1 %; counterclockwise {100 * record['counterclockwise_share']:.1f} % of the time")
+    analysed = [analyse(path, a.t0, a.t1) for path in a.trajectories]
+    for record, _ in analysed:
+        print(summary_line(record))
     if a.o:
         with open(a.o, "w") as fh:
-            json.dump(record, fh, indent=1)
+            json.dump(analysed[0][0] if len(analysed) == 1 else [r for r, _ in analysed], fh, indent=1)
     if a.figure:
-        figure(record, data, a.figure)
+        if len(analysed) == 1:
+            figure(*analysed[0], a.figure)
+        else:
+            scan_figure([r for r, _ in analysed], a.figure)
 
 
 if __name__ == "__main__":
