@@ -82,6 +82,15 @@ def test_a_converged_orbit_traversed_three_times_is_told(whirling):
     assert repeats(once, fil, {"q": q, "T": T, "lam": 40.0}) == 1
     assert repeats(thrice, fil, {"q": q, "T": 3 * T, "lam": 40.0}) == 3
     assert thrice.maps == 1
+    # T need not fall on a step (the levels 50, 100, 200 ... that -accuracy chooses never divide by 3; the
+    # tilted whirl at (pi/4, 1, 126.3) was returned traversed three times): the orbit of the BDF5 map
+    # (100 steps), then 200 steps of it over 3 T
+    from fila_petsc.states.orbit import solve_orbit
+    fifth = PeriodicProblem(FilamentParams(f=40.0), steps=100, order=5)
+    orbit5, _ = solve_orbit(fifth, q, T, guess_is_orbit=True)
+    thrice5 = PeriodicProblem(FilamentParams(f=40.0), steps=200, order=5)
+    assert repeats(thrice5, fil, dict(orbit5, T=3 * orbit5["T"])) == 3
+    assert repeats(thrice5, fil, dict(orbit5, T=3.1 * orbit5["T"])) == 1
 
 
 def test_planar_beating_is_unstable_with_two_unit_multipliers(tmp_path):

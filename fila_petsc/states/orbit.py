@@ -66,18 +66,34 @@ REPEAT = 1e-3      # of an orbit's extent: a converged orbit this near its start
 
 
 def repeats(problem, fil, point, largest=8):
-    """The largest m <= largest dividing the steps after which the converged orbit `point` is back at
-    its start within REPEAT of its extent (max over the period of |q(t) (-) q(0)|_inf): an orbit
-    traversed m times, whose guess's period was a multiple that shortest_period, testing the unconverged
-    guess, did not tell (P1 at (3pi/4, 1, 310) from an IVP: 4 T). One period integrated, counted."""
+    """The largest m <= largest for which the converged orbit `point` is back at its start after T/m
+    within REPEAT of its extent (max over the period of |q(t) (-) q(0)|_inf): an orbit traversed m
+    times, whose guess's period was a multiple that shortest_period, testing the unconverged guess, did
+    not tell (P1 at (3pi/4, 1, 310) from an IVP: 4 T; the tilted whirl at (pi/4, 1, 126.3): 3 T). T/m
+    need not fall on a step (50, 100, 200 ... steps and m = 3): the increment from the start is then
+    interpolated between the four steps around it (cubic, its error ~ (2 pi / steps)^4 of the extent).
+    One period integrated, counted."""
     states, _ = problem.one_period(fil, point)
     problem.maps += 1.0
     n = len(states) - 1
-    d = np.max(np.abs(fil.difference(states[:n], states[0])), axis=1)
+    w = fil.difference(states, states[0])
+    extent = np.max(np.abs(w[:n]))
     for m in range(largest, 1, -1):
-        if n % m == 0 and d[n // m] <= REPEAT * np.max(d):
+        if np.max(np.abs(increment_at(w, n / m))) <= REPEAT * extent:
             return m
     return 1
+
+
+def increment_at(w, s):
+    """The rows of w (one per step) at the fractional step s: cubic Lagrange through the four steps
+    around it (the step itself when s is one)."""
+    k = int(np.floor(s))
+    if s == k:
+        return w[k]
+    first = min(max(k - 1, 0), len(w) - 4)
+    nodes = np.arange(first, first + 4)
+    weights = [np.prod([(s - b) / (a - b) for b in nodes if b != a]) for a in nodes]
+    return sum(c * w[j] for c, j in zip(weights, nodes))
 
 
 def solve_orbit(problem, q0, T0, lam=None, prefix="orbit_", max_it=25, monitor=None, comm=None, stations=None,
