@@ -1,5 +1,6 @@
-"""Start guesses (q0, T0) of periodic orbits from fila files: an IVP trajectory (its last frame, the
-period by recurrence), an orbit, or a periodic branch (its point nearest a parameter value)."""
+"""Start guesses (q0, T0) of periodic orbits from fila files: a trajectory (its last frame, or the frame
+at a time asked for, the period by recurrence), an orbit, or a periodic branch (its point nearest a
+parameter value); and where in an edge trajectory to start (the stretch that returns most closely)."""
 import h5py
 import numpy as np
 
