@@ -19,7 +19,7 @@ def test_the_two_frequencies_of_a_modulated_whirl():
     f1, fm = 11.0, 11.0 / (1 + np.sqrt(5)) * 0.7           # ratio irrational
     res = torus_frequencies(t, modulated_whirl(t, f1, fm))
     assert res["f1"] == pytest.approx(f1, abs=1e-3) and res["fm"] == pytest.approx(fm, abs=1e-3)
-    assert res["explained"] > 0.99
+    assert 0.99 < res["explained"] <= 1.0
     orders = {(line["n1"], line["n2"]) for line in res["lines"] if line["share"] > 1e-3}
     assert {(1, 0), (1, 1), (1, -1)} <= orders and (0, 1) in orders   # side bands and the height's line
     # the section fills a closed curve: small angular gaps, a hundred distinct points and more

@@ -28,22 +28,22 @@ def tip_spectrum(t, tip):
 
 
 def spectral_peaks(freqs, power, count, floor=1e-6):
-    """The `count` strongest local maxima above `floor` of the largest: [(frequency, power of the
-    peak's five bins)], strongest first, frequencies refined between bins."""
+    """The `count` strongest local maxima above `floor` of the largest: [(bin, frequency)], strongest
+    first, frequencies refined between bins."""
     peaks = [k for k in range(3, len(power) - 1) if power[k] >= power[k - 1] and power[k] > power[k + 1]
              and power[k] > floor * power.max()]
     peaks.sort(key=lambda k: -power[k])
-    return [(refined_peak(freqs, power, k), float(power[k - 2:k + 3].sum())) for k in peaks[:count]]
+    return [(k, refined_peak(freqs, power, k)) for k in peaks[:count]]
 
 
 def torus_frequencies(t, tip, lines=16, max_order=6, harmonic_tol=0.02):
     """The two frequencies of a quasi-periodic tip signal and how well they explain its spectrum:
     {"f1", "fm" [1/tau], "lines": [{"f", "share", "n1", "n2", "residual"}], "explained" (share of the
-    power in lines fitted to within two bins), "resolution" [1/tau]}, or None if the spectrum has no
-    second, independent line."""
+    power in the five bins around each line fitted to within two bins, each bin counted once),
+    "resolution" [1/tau]}, or None if the spectrum has no second, independent line."""
     freqs, power = tip_spectrum(t, tip)
     peaks = spectral_peaks(freqs, power, lines)
-    pair = independent_pair([f for f, _ in peaks], harmonic_tol)
+    pair = independent_pair([f for _, f in peaks], harmonic_tol)
     if pair is None:
         return None
     f1 = pair[0]
@@ -51,15 +51,17 @@ def torus_frequencies(t, tip, lines=16, max_order=6, harmonic_tol=0.02):
     fm = min(fm, f1 - fm)
     resolution = 1.0 / (t[-1] - t[0])
     total = power.sum()
-    fitted, explained = [], 0.0
-    for f, p in peaks:
+    fitted, explained = [], np.zeros(len(power), dtype=bool)
+    for k, f in peaks:
         n1, n2 = min(((a, b) for a in range(max_order + 1) for b in range(-max_order, max_order + 1)),
                      key=lambda ab: (abs(ab[0] * f1 + ab[1] * fm - f), abs(ab[0]) + abs(ab[1])))
         residual = abs(n1 * f1 + n2 * fm - f)
-        fitted.append({"f": f, "share": p / total, "n1": n1, "n2": n2, "residual": residual})
+        fitted.append({"f": f, "share": float(power[k - 2:k + 3].sum() / total), "n1": n1, "n2": n2,
+                       "residual": residual})
         if residual <= 2 * resolution:
-            explained += p / total
-    return {"f1": f1, "fm": fm, "lines": fitted, "explained": float(explained), "resolution": resolution}
+            explained[k - 2:k + 3] = True
+    return {"f1": f1, "fm": fm, "lines": fitted, "explained": float(power[explained].sum() / total),
+            "resolution": resolution}
 
 
 def rotation_sense(t, tip):
