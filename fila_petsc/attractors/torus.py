@@ -9,7 +9,8 @@ by small integers; the share of the signal's power the fitted lines carry, and t
 the spectrum's resolution, say how well two frequencies describe it. A periodic orbit of long period
 would instead have fm / f1 = p/q: its section (the tip each time it crosses the half-plane of azimuth 0
 in the sense of its rotation) is then q points repeated, a torus's section a closed curve filled
-with points.
+with points. So is a periodic signal whose strongest line is a harmonic (planar beating's height beats
+at twice its frequency): it reads as fm/f1 = 1/2 with 2 section points, periodic, not a torus.
 """
 import numpy as np
 
