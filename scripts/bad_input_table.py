@@ -70,6 +70,7 @@ CASES = [  # (what, fila arguments)
     ("orbit: foreign start file", ["orbit", "-orbit_init_file", "foreign.h5"]),
     ("bisect: missing end state", ["bisect", "-fil_f", "40", "-bisect_a", "upright", "-bisect_b", "missing.h5",
                                    "-o", "e.h5"]),
+    ("orbit: negative start time", ["orbit", "-orbit_init_file", "foreign.h5", "-orbit_init_time", "-2"]),
     ("huge N", ["ivp", "-fil_N", "100000"]),
     ("huge swept range", ["spectrum", "-fil_f", "0:1e12:1", "-o", "s.h5"]),
     ("huge grid", ["sweep", "-fil_f", "0:300:0.01", "-fil_kappa0", "0:2:0.01", "-o", "m.h5"]),
@@ -131,6 +132,9 @@ def main():
                          pre=stopped_partial(cont)))
     rows.append(run_case("branch resume with another -fil_mobility", cont + ["-fil_mobility", "local", "-o", "b.h5"],
                          pre=stopped_partial(cont)))
+    rows.append(run_case("rerun of a stopped edge tracking without -bisect_resume",
+                         ["bisect", "-fil_f", "40", "-bisect_a", "upright", "-bisect_b", "arc", "-o", "e.h5"],
+                         pre=lambda d: open(os.path.join(d, "e.h5.partial"), "w").close()))
     if a.json:
         with open(a.json, "w") as fh:
             json.dump(rows, fh, indent=1)
