@@ -13,7 +13,8 @@ import json
 import h5py
 import numpy as np
 
-from fila_petsc.attractors.torus import rotation_sense, section_spacing, tip_section, tip_spectrum, torus_frequencies
+from fila_petsc.attractors.classify import tip_spectrum
+from fila_petsc.attractors.torus import rotation_sense, section_spacing, tip_section, torus_frequencies
 from fila_petsc.io.hdf5 import versions
 
 

@@ -165,21 +165,32 @@ def period_shape(t, xy, T, L, samples=256):
             "mirror_error": float(np.abs(np.roll(P, samples // 2, axis=0) * [1, -1] - P).max() / max(np.ptp(P), 1e-300))}
 
 
-def spectral_lines(t, X, crit):
-    """The strongest lines of the tip signal's spectrum and the share of power they carry."""
+def tip_spectrum(t, X):
+    """(frequencies, power) of the signal X (n, d) resampled uniformly over t, mean removed and
+    Hann-windowed, the power summed over its columns (no power at frequency 0)."""
     n = len(t)
-    dt = (t[-1] - t[0]) / (n - 1)
     ts = np.linspace(t[0], t[-1], n)
     Y = np.column_stack([np.interp(ts, t, X[:, j]) for j in range(X.shape[1])])
     Y = (Y - Y.mean(axis=0)) * np.hanning(n)[:, None]
     power = (np.abs(np.fft.rfft(Y, axis=0)) ** 2).sum(axis=1)
     power[0] = 0.0
-    freqs = np.fft.rfftfreq(n, dt)
-    total = power.sum()
-    lowest = 3                      # a line repeats at least 3 times in the window: drifts are not lines
-    peaks = [k for k in range(lowest, len(power) - 1) if power[k] >= power[k - 1] and power[k] > power[k + 1]]
+    return np.fft.rfftfreq(n, (t[-1] - t[0]) / (n - 1)), power
+
+
+def spectral_peaks(power, count, floor=0.0):
+    """The bins of the `count` strongest local maxima of `power` above floor x its largest, strongest
+    first; from bin 3 on, so that a line repeats at least 3 times in the window (drifts are not lines)."""
+    peaks = [k for k in range(3, len(power) - 1) if power[k] >= power[k - 1] and power[k] > power[k + 1]
+             and power[k] > floor * power.max()]
     peaks.sort(key=lambda k: -power[k])
-    lines = peaks[:crit["n_lines"]]
+    return peaks[:count]
+
+
+def spectral_lines(t, X, crit):
+    """The strongest lines of the tip signal's spectrum and the share of power they carry."""
+    freqs, power = tip_spectrum(t, X)
+    total = power.sum()
+    lines = spectral_peaks(power, crit["n_lines"])
     share = sum(power[max(k - 2, 0):k + 3].sum() for k in lines) / total if total > 0 else 0.0
     return [refined_peak(freqs, power, k) for k in lines], float(min(share, 1.0))
 

@@ -14,27 +14,7 @@ at twice its frequency): it reads as fm/f1 = 1/2 with 2 section points, periodic
 """
 import numpy as np
 
-from .classify import independent_pair, refined_peak
-
-
-def tip_spectrum(t, tip):
-    """(frequencies [1/tau], power) of the mean-removed, Hann-windowed tip signal, resampled uniformly."""
-    n = len(t)
-    ts = np.linspace(t[0], t[-1], n)
-    Y = np.column_stack([np.interp(ts, t, tip[:, j]) for j in range(tip.shape[1])])
-    Y = (Y - Y.mean(axis=0)) * np.hanning(n)[:, None]
-    power = (np.abs(np.fft.rfft(Y, axis=0)) ** 2).sum(axis=1)
-    power[0] = 0.0
-    return np.fft.rfftfreq(n, (ts[-1] - ts[0]) / (n - 1)), power
-
-
-def spectral_peaks(freqs, power, count, floor=1e-6):
-    """The `count` strongest local maxima above `floor` of the largest: [(bin, frequency)], strongest
-    first, frequencies refined between bins."""
-    peaks = [k for k in range(3, len(power) - 1) if power[k] >= power[k - 1] and power[k] > power[k + 1]
-             and power[k] > floor * power.max()]
-    peaks.sort(key=lambda k: -power[k])
-    return [(k, refined_peak(freqs, power, k)) for k in peaks[:count]]
+from .classify import independent_pair, refined_peak, spectral_peaks, tip_spectrum
 
 
 def torus_frequencies(t, tip, lines=16, max_order=6, harmonic_tol=0.02):
@@ -43,7 +23,7 @@ def torus_frequencies(t, tip, lines=16, max_order=6, harmonic_tol=0.02):
     power in the five bins around each line fitted to within two bins, each bin counted once),
     "resolution" [1/tau]}, or None if the spectrum has no second, independent line."""
     freqs, power = tip_spectrum(t, tip)
-    peaks = spectral_peaks(freqs, power, lines)
+    peaks = [(k, refined_peak(freqs, power, k)) for k in spectral_peaks(power, lines, floor=1e-6)]
     pair = independent_pair([f for _, f in peaks], harmonic_tol)
     if pair is None:
         return None
