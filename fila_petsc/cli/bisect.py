@@ -110,11 +110,11 @@ def track_edge(p, v, options_text, alone):
     wall0 = time.perf_counter()
     stop = stop_request()
     tracker = EdgeTracker(fil, tau, s, say, stop=lambda: stop.requested)
-    saved_t = [resume["t"] if resume else None]
+    saved_t = resume["t"] if resume else None      # edge time of the newest checkpoint
 
     def report(frames, progress):
         """Frames and checkpoint written as they come (the checkpoint after the frames it follows)."""
-        nonlocal writer
+        nonlocal writer, saved_t
         if writer is None:
             writer = TrajectoryWriter(path, p, meta, options_text, tau, identity)
         if frames:
@@ -122,7 +122,7 @@ def track_edge(p, v, options_text, alone):
             writer.extend(t, np.rint(t / s.dt).astype(int), q, centres, tip, [fil.curvature_energy(x) for x in q])
         if progress is not None:
             writer.save_checkpoint(pack_progress(progress, s.dt))
-            saved_t[0] = progress["t"]
+            saved_t = progress["t"]
 
     try:
         (ca, cb), log = tracker.track(qa, qb, report, resume=resume)
@@ -132,7 +132,7 @@ def track_edge(p, v, options_text, alone):
             writer.close()
         if isinstance(err, EdgeStopped):
             print(f"fila bisect: {err} by a signal after {time.perf_counter() - wall0:.0f} s; " +
-                  (f"{partial} holds the edge trajectory to t = {saved_t[0]:g} tau and the tracker's state: rerun "
+                  (f"{partial} holds the edge trajectory to t = {saved_t:g} tau and the tracker's state: rerun "
                    "with -bisect_resume to continue" if kept else "nothing written (the ends were not yet "
                    "classified)"), file=sys.stderr)
             return STOPPED
