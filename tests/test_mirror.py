@@ -141,3 +141,16 @@ def test_mirror_bad_input_is_reported_before_work(tmp_path, args, text):
     res = run_fila("continue", "-cont_branch", "steady", "-cont_end", 50, "-orbit_symmetry", "mirror", "-o",
                    tmp_path / "s.h5")
     assert res.returncode == 2 and "-orbit_symmetry mirror is a symmetry of orbits" in res.stderr, res.stderr
+
+
+def test_a_mirror_orbit_traversed_three_times_is_told():
+    """P1 traversed three times is a converged orbit of the 3 T mirror map too; with 100 steps over 3 T
+    its return after T falls between steps and misses the on-step threshold by the map's own error
+    (1.7e-3 of its extent: so it was returned as 3 T at (5pi/8, 1, 290), its multipliers cubed)."""
+    from fila_petsc.states.orbit import repeats
+    q, T = p1_state(100.0)
+    pb = PeriodicProblem(FilamentParams(f=100.0, kappa0=KAPPA0), steps=100, accuracy=Accuracy(1e-10), order=5,
+                         symmetry="mirror")
+    thrice, _ = solve_orbit(pb, q, 3 * T, guess_is_orbit=True)
+    assert thrice["T"] == pytest.approx(3 * T, rel=2e-3)
+    assert repeats(pb, pb.filament(), thrice) == 3

@@ -63,6 +63,7 @@ def shortest_period(flow, fil, q, T, largest=8):
 
 
 REPEAT = 1e-3      # of an orbit's extent: a converged orbit this near its start after T/m is traversed m times
+REPEAT_BETWEEN = 5e-3     # the same where T/m falls between steps (interpolated; see repeats)
 
 
 def repeats(problem, fil, point, largest=8):
@@ -71,7 +72,9 @@ def repeats(problem, fil, point, largest=8):
     times, whose guess's period was a multiple that shortest_period, testing the unconverged guess, did
     not tell (P1 at (3pi/4, 1, 310) from an IVP: 4 T; the tilted whirl at (pi/4, 1, 126.3): 3 T). T/m
     need not fall on a step (50, 100, 200 ... steps and m = 3): the increment from the start is then
-    interpolated between the four steps around it (cubic, its error ~ (2 pi / steps)^4 of the extent).
+    interpolated between the four steps around it (cubic), within REPEAT_BETWEEN: interpolation and the
+    map's own error over a third of 100 steps (P1 at (pi/2, 1, 100), BDF5 mirror map, 3 T: 1.7e-3; it was
+    returned traversed three times at (5pi/8, 1, 290)).
     One period integrated, counted."""
     states, _ = problem.one_period(fil, point)
     problem.maps += 1.0
@@ -79,7 +82,7 @@ def repeats(problem, fil, point, largest=8):
     w = fil.difference(states, states[0])
     extent = np.max(np.abs(w[:n]))
     for m in range(largest, 1, -1):
-        if np.max(np.abs(increment_at(w, n / m))) <= REPEAT * extent:
+        if np.max(np.abs(increment_at(w, n / m))) <= (REPEAT if n % m == 0 else REPEAT_BETWEEN) * extent:
             return m
     return 1
 
