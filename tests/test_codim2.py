@@ -2,6 +2,7 @@
 (kappa0, f) against the Hopf point that one-parameter continuation locates by bisection at another
 kappa0 and against the published value; the codimension-two locators on closed forms."""
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -12,7 +13,7 @@ import numpy as np
 
 from fila_petsc.continuation.codim2 import real_axis_end, turn_vertex
 from fila_petsc.io.branch_file import read_branch
-from conftest import run_fila
+from conftest import DATA, run_fila
 
 K2, K3 = 1.5707963267948966, 2.356194490192345
 
@@ -132,6 +133,36 @@ def test_branch_point_curve_of_in_plane_beating_in_beta(tmp_path):
         estimate = float(g["crossing_error_estimate"])
     other = starts[1.21][1]
     assert abs(pts[-1]["lam"] - other["lam"]) <= estimate + other["lam_error_estimate"]
+
+
+def test_fold_curve_of_the_elliptical_whirl_in_beta(tmp_path):
+    """The elliptical whirl's fold at kappa0 = 0, beta = 1.3 (tests/data/elliptical_whirl_fold_b13.h5: its
+    branch across the fold, BDF5, 50 steps a period, fila continue -fil_beta 1.3 -fil_f 110.3 from an
+    orbit settled at f = 100) followed in beta to 1.31. A fold is where f is largest along the branch: each
+    curve point lies at or just above the highest state of a branch through it, and at beta = 1.31 of an
+    independent one-parameter branch (from the beta = 1.3 orbit, continued in f across its fold), within
+    the distance its steps leave (measured: 7e-4 above the stored branch's highest state, 4e-5 above the
+    new one's). Every curve point has a non-trivial multiplier at 1 (to the finite differences' 0.06
+    about a Jordan block)."""
+    branch = os.path.join(DATA, "elliptical_whirl_fold_b13.h5")
+    orbit = ["-fil_beta", 1.3, "-fil_f", 110.3, "-cont_branch", "periodic", "-orbit_steps", 50, "-orbit_order", 5]
+    curve = tmp_path / "curve.h5"
+    res = run_fila("continue", *orbit, "-cont_init_file", branch, "-cont_special", 0, "-cont_codim2", "beta",
+                   "-cont_end", 1.31, "-cont_ds", 0.05, "-cont_ds_max", 0.1, "-o", curve, check=0)
+    meta, _, pts, _ = read_branch(curve)
+    assert meta["kind"] == "fold" and pts[-1]["lam2"] == 1.31 and len(pts) >= 3, res.stdout
+    assert all(abs(complex(p["critical_re"], p["critical_im"]) - 1) < 0.06 for p in pts)
+    assert np.all(np.diff([p["lam"] for p in pts]) < 0)             # the fold moves down as beta grows
+    highest = max([p["lam"] for p in read_branch(branch)[2]] + list(read_branch(branch)[3][0]["lam_bracket"]))
+    assert 0 < pts[0]["lam"] - highest < 2e-3, (pts[0]["lam"], highest)
+    one = tmp_path / "one.h5"
+    run_fila("continue", *orbit[:2], "-fil_beta", 1.31, "-fil_f", 107.6, *orbit[4:], "-cont_init_file", branch,
+             "-cont_end", 109, "-cont_ds", 0.03, "-cont_ds_max", 0.05, "-cont_max_points", 8, "-o", one, "-quiet",
+             check=0)
+    _, _, other, located = read_branch(one)
+    assert [sp["type"] for sp in located] == ["fold"]
+    highest = max([p["lam"] for p in other] + list(located[0]["lam_bracket"]))
+    assert 0 < pts[-1]["lam"] - highest < 2e-4, (pts[-1]["lam"], highest)
 
 
 def test_two_curves_on_two_ranks_and_a_killed_curve_resumed(tmp_path):

@@ -20,7 +20,7 @@ from mpi4py import MPI
 from ..continuation.arclength import Start
 from ..continuation.branch import STOPPED_REASON, BranchSettings, run_branch, stored_bifurcation
 from ..continuation.branches import PeriodicBranch, SteadyBranch
-from ..continuation.codim2 import CODIM2_KEYS, FOLLOWED, Curve, CurveSettings, follow_curve
+from ..continuation.codim2 import CODIM2_KEYS, FOLLOWED, CurveSettings, follow_curve, make_curve
 from ..continuation.switching import BranchSwitchError, branch_switch, hopf_orbit
 from ..io.branch_file import BranchFollower, BranchWriter, read_branch, stored_fingerprint
 from ..io.hdf5 import StateFileError, versions
@@ -204,7 +204,7 @@ def validate_codim2(v, plist):
                               f"(allowed 0..{len(special) - 1})")
         if special[k]["type"] not in FOLLOWED:
             raise OptionError(f"-cont_special {k} is a {special[k]['type']}: -cont_codim2 follows "
-                              + ", ".join(FOLLOWED) + " (a fold's critical value crosses where the parameter turns)")
+                              + ", ".join(FOLLOWED))
         if special[k]["type"] == "torus" and stored_symmetry == "mirror":
             raise OptionError(f"-cont_special {k} is a torus of a mirror orbit: its end on the real axis is told by "
                               "arg mu of the full-period map, not yet of S Phi_{T/2}; not followed")
@@ -533,10 +533,16 @@ def run_curve(p, v, k, path, options_text, say, stop, identity, claim):
              "vector": np.asarray(sp["vector"])}
     if "stations" in sp:
         start["stations"] = sp["stations"]
+    if sp["type"] == "fold":          # its null direction: the secant of the branch points on either side
+        i = int(sp["after_point"])
+        start.update(lam_state=float(sp["lam_state"]), vector=None, neighbours=(pts[i - 1], pts[i]))
     planar = (v["cont_branch"] == "periodic" and v["orbit_planar"] == "auto" and not p.planar
               and planar_guess(p, sp["q"]))
     if planar:
         start["q"] = onto_plane(sp["q"])
+        if "neighbours" in start:
+            start["neighbours"] = tuple({k: (onto_plane(x) if k == "q" else x) for k, x in n.items() if k != "stations"}
+                                        for n in start["neighbours"])
         say("  the special point's orbit lies in the (x, z) plane: solved in the planar model, its off-plane "
             "multipliers from the 3D linearisation's off-plane block")
     if v["cont_branch"] == "periodic" and v["orbit_segments"] == 0:
@@ -546,8 +552,8 @@ def run_curve(p, v, k, path, options_text, say, stop, identity, claim):
                       ds_max=v["cont_ds_max"], scale=scale, scale2=10.0 if param2 == "f" else 1.0,
                       max_points=v["cont_max_points"], tol=v["cont_locate_tol"],
                       bound=v["cont_bound"])
-    curve = Curve(lambda params, name: make_branch(params, dict(v, cont_param=name), planar=planar), p, param,
-                  param2, sp["type"], v["cont_nev"])
+    curve = make_curve(lambda params, name: make_branch(params, dict(v, cont_param=name), planar=planar), p, param,
+                       param2, sp["type"], v["cont_nev"])
     meta_out = {"branch": "codim2", "family": v["cont_branch"], "kind": sp["type"], "param": param, "param2": param2,
                 "start": s.start, "end": s.end, "init_file": v["cont_init_file"], "special": k,
                 "orbit_steps": v["orbit_steps"]}

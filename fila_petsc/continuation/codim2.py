@@ -34,11 +34,12 @@ from ..model.params import ParameterError
 from ..solvers.newton import SolveFailure
 from ..states.orbit import solve_orbit
 from ..states.steady import solve_steady
+from .arclength import CorrectorFailure, correct
 from .branch import STOPPED_REASON
 from .branches import CROSSING
 
-FOLLOWED = ("hopf", "branch point", "torus", "period doubling", "symmetry breaking")
-MEET = {"hopf": "Hopf points meet", "branch point": "branch points meet", "torus": "tori meet",
+FOLLOWED = ("hopf", "branch point", "torus", "period doubling", "symmetry breaking", "fold")
+MEET = {"fold": "folds meet", "hopf": "Hopf points meet", "branch point": "branch points meet", "torus": "tori meet",
         "period doubling": "period doublings meet", "symmetry breaking": "symmetry-breaking points meet"}
 REAL_AXIS = {"hopf": "Bogdanov-Takens", "torus": "1:1 resonance"}
 # the attributes of a codimension-two point besides its lam (add_codim2)
@@ -81,6 +82,7 @@ class CurveSettings:
 class Curve:
     """The special point `kind` of the branches that `make(params, param)` builds (a SteadyBranch or
     PeriodicBranch continued in `param` at model parameters `params`), followed in (param, param2)."""
+    FEWEST_TRIALS = 2                     # of a relocation: the prediction and one secant step
 
     def __init__(self, make, params, param, param2, kind, nev):
         self.make, self.params, self.names, self.kind, self.nev = make, params, (param, param2), kind, nev
@@ -171,6 +173,139 @@ class Curve:
         raise RelocationFailure(f"no convergence in {MAX_SECANT} trials (last step {abs(x1 - trials[-1]['x']):.2g} "
                                 f"in {self.names[free]})")
 
+    def first_direction(self, point, s):
+        """The curve's unit tangent at its first point, toward s.end, in the scaled plane: from dg/dlam (the
+        relocation's last secant) and dg/dlam2 by one more state at lam2 moved by a tenth of a step."""
+        sign = np.sign(s.end - point["lam2"]) or 1.0
+        d2 = 0.1 * s.ds * s.scale2 * sign
+        previous = (point["critical_re"] + 1j * point["critical_im"], point.get("vector"))
+        trial = self.evaluate(1, point["lam"], point["lam2"] + d2, point, previous)
+        dlam = -(trial["g"] - point["crossing"]) / d2 / point["slope"]          # along the curve dg = 0
+        t = np.array([dlam / s.scale, 1.0 / s.scale2]) * sign
+        return t / np.linalg.norm(t)
+
+    def measures(self, branch, b, a):
+        """What a curve point stores of its relocation (b its last trial, a the one before): the critical
+        value, the secant slope dg/dx, g and the tolerance it means in x, the time-step error estimate."""
+        c = complex(b["critical"])
+        slope = (b["g"] - a["g"]) / (b["x"] - a["x"])
+        out = {"critical_re": c.real, "critical_im": c.imag, "slope": slope, "crossing": b["g"],
+               "crossing_tolerance": abs(b["g"] / slope)}
+        if branch.problem.kind == "periodic":
+            estimate = branch.crossing_error(self.kind, b["point"], c, (a["point"], a["values"]),
+                                             (b["point"], b["values"])) or {}
+            if "lam_error_estimate" in estimate:
+                out["crossing_error_estimate"] = float(estimate["lam_error_estimate"])
+                out["crossing_error_asymptotic"] = bool(estimate["lam_error_asymptotic"])
+            elif "lam_error_note" in estimate:
+                out["crossing_error_note"] = estimate["lam_error_note"]
+        return out
+
+
+class FoldCurve(Curve):
+    """A fold (the branch turns in its free parameter) followed in two parameters. Its critical value
+    crosses where the parameter turns, so it cannot be relocated at a held parameter value as the
+    others are; instead the branch at the held one is parameterised by sigma, its state's coordinate along
+    the fold's null direction d (the branch's tangent at the fold; T and the parameter left out), each
+    trial a state solved with the parameter free on d . u = sigma (the arclength corrector's bordered
+    system, regular at a fold), and the fold is the extremum of the free parameter over sigma: successive
+    parabolas through three trials (from sigma = -h, 0, h about the last fold), converged when the
+    parameter at a parabola's vertex is within the tolerance of the vertex's. Its new d is the secant of
+    the two trials farthest apart. A curve point carries d as its vector and h as fold_step."""
+    FEWEST_TRIALS = 4                     # three about the last fold and one at their parabola's vertex
+
+    def relocate(self, free, fixed_value, x0, guess, previous, slope, tol, window):
+        branch = self.branch(free, fixed_value)
+        pb = branch.problem
+        scale = 10.0 if self.names[free] == "f" else 1.0
+        base = dict(guess, lam=guess.get("lam_state", guess["lam"]) if free == 0 else guess["lam2"])
+        if base.get("vector") is None or len(base["vector"]) != pb.nu:       # the start: from its branch
+            base["vector"], base["fold_step"] = self.null_direction(pb, base, *guess["neighbours"])
+        d, h = np.asarray(base["vector"]), float(base["fold_step"])
+        border = np.append(d, 0.0)
+        trials = []
+
+        def solve(sigma):
+            X_pred = np.append(pb.unknowns(base) + sigma * d, x0 / scale)
+            try:
+                X, _ = correct(pb, base, X_pred, border, scale)
+            except CorrectorFailure as err:
+                raise RelocationFailure(f"the branch at sigma = {sigma:.3g} in {self.names[free]}: {err}") from None
+            trials.append({"sigma": sigma, "x": float(X[-1] * scale), "point": pb.point_from(base, X[:-1], X[-1] * scale)})
+            return trials[-1]
+
+        kept = [solve(sigma) for sigma in (-h, 0.0, h)]
+        for _ in range(MAX_SECANT - 3):
+            sigma, x_vertex = parabola_vertex([t["sigma"] for t in kept], [t["x"] for t in kept])
+            if not np.isfinite(sigma) or abs(sigma) > 10 * h:
+                raise RelocationFailure(f"{self.names[free]} has no extremum near the last fold over sigma "
+                                        "(trials " + ", ".join(f"{t['x']:.6g}" for t in kept) + ")")
+            new = solve(sigma)
+            if abs(new["x"] - x0) > window:
+                raise RelocationFailure(f"the fold moved beyond {window:.3g} in {self.names[free]} from its "
+                                        f"prediction {x0:.6g} (trial {new['x']:.6g})")
+            fit_error = abs(new["x"] - x_vertex)
+            if fit_error <= tol:
+                return self.finish(branch, base, new, kept, fit_error, h), None, len(trials)
+            kept = sorted(kept, key=lambda t: abs(t["sigma"] - sigma))[:2] + [new]
+        raise RelocationFailure(f"no extremum of {self.names[free]} within tolerance in {MAX_SECANT} trials")
+
+    def finish(self, branch, base, fold, kept, fit_error, h):
+        """The trial dict of a located fold: its spectrum, the critical value (the non-trivial multiplier
+        nearest 1, or the eigenvalue nearest 0), the null direction in its own chart."""
+        pb = branch.problem
+        point = fold["point"]
+        values, _ = branch.spectrum(point, self.nev)
+        if pb.kind == "periodic":
+            near = branch.nontrivial(values, point)
+            critical = complex(near[np.argmin(np.abs(near - 1.0))]) if len(near) else complex("nan")
+        else:
+            critical = complex(values[np.argmin(np.abs(values))])
+        lo, hi = min(kept, key=lambda t: t["sigma"]), max(kept, key=lambda t: t["sigma"])
+        d = pb.chart(hi["point"], point) - pb.chart(lo["point"], point)
+        d = np.where(pb.in_norm, d, 0.0)
+        return {"x": fold["x"], "critical": critical, "vector": d / np.linalg.norm(d), "point": point,
+                "values": values, "fit_error": fit_error, "fold_step": h}
+
+    @staticmethod
+    def null_direction(pb, state, before, after):
+        """(the fold's null direction, the first trials' spacing h) from the branch points on either side
+        of it: their secant in the chart about the fold's state, and half its length."""
+        d = pb.chart(after, state) - pb.chart(before, state)
+        d = np.where(pb.in_norm, d, 0.0)
+        length = float(np.linalg.norm(d))
+        return d / length, 0.5 * length
+
+    def first_direction(self, point, s):
+        """The curve's unit tangent at its first point toward s.end: the fold relocated once more at lam2
+        moved by a tenth of a step."""
+        sign = np.sign(s.end - point["lam2"]) or 1.0
+        d2 = 0.1 * s.ds * s.scale2 * sign
+        trial, _, _ = self.relocate(0, point["lam2"] + d2, point["lam"], point, None, None, s.tol,
+                                    window=20 * s.ds * s.scale)       # a fold may move steeply with lam2
+        t = np.array([(trial["x"] - point["lam"]) / s.scale, d2 / s.scale2])
+        return t / np.linalg.norm(t)
+
+    def measures(self, branch, b, a):
+        c = complex(b["critical"])
+        return {"critical_re": c.real, "critical_im": c.imag, "fold_fit_error": b["fit_error"],
+                "fold_step": b["fold_step"],
+                "crossing_error_note": "a fold: its time-step error from the same curve on a finer map"}
+
+
+def parabola_vertex(x, y):
+    """(x, y) of the vertex of the parabola through three points; NaN where they are collinear."""
+    a, b, c = np.polyfit(x, y, 2)
+    if a == 0 or not np.isfinite(a):
+        return float("nan"), float("nan")
+    xv = -b / (2 * a)
+    return float(xv), float(np.polyval((a, b, c), xv))
+
+
+def make_curve(make, params, param, param2, kind, nev):
+    """The Curve (or FoldCurve) that follows a special point of kind `kind`."""
+    return (FoldCurve if kind == "fold" else Curve)(make, params, param, param2, kind, nev)
+
 
 def curve_coordinates(point):
     return np.array([point["lam"], point["lam2"]])
@@ -244,7 +379,7 @@ def follow_curve(curve, start, s, writer, say, stop=lambda: False, resumed=()):
         pts.append(point)
         say(f"  point 0: {names[0]} = {point['lam']:.6f}, {names[1]} = {point['lam2']:.6g} ({n} trials)")
     else:
-        ds = next_ds(pts[-1]["ds"], pts[-1]["newton"], s) if len(pts) > 1 else s.ds
+        ds = next_ds(pts[-1]["ds"], pts[-1]["newton"] - curve.FEWEST_TRIALS, s) if len(pts) > 1 else s.ds
         say(f"  resuming at curve point {len(pts)} ({names[1]} = {pts[-1]['lam2']:.6g})")
         ended = end_reached(curve, pts[-1], s, names, lo, hi) if len(pts) > 1 else None
         if ended:                         # killed after its last point, before the file was complete
@@ -257,7 +392,7 @@ def follow_curve(curve, start, s, writer, say, stop=lambda: False, resumed=()):
         last = pts[-1]
         if len(pts) == 1:
             try:
-                direction = first_direction(curve, last, s)
+                direction = curve.first_direction(last, s)
             except RELOCATION_FAILURES as err:
                 return f"no first step: {err}"
         else:
@@ -291,7 +426,7 @@ def follow_curve(curve, start, s, writer, say, stop=lambda: False, resumed=()):
             + (f", time-step error {point['crossing_error_estimate']:.2g} in {names[point['free']]}"
                if "crossing_error_estimate" in point
                else ""))
-        ds = next_ds(ds, n, s)
+        ds = next_ds(ds, n - curve.FEWEST_TRIALS, s)
         if len(pts) >= 3 and (pts[-1]["lam2"] - pts[-2]["lam2"]) * (pts[-2]["lam2"] - pts[-3]["lam2"]) < 0:
             lam, lam2, err = turn_vertex(pts[-4:])
             add_codim2(writer, MEET[curve.kind], pts[-2], lam, lam2, err, say, names)
@@ -311,18 +446,6 @@ def end_reached(curve, point, s, names, lo, hi):
     return None
 
 
-def first_direction(curve, point, s):
-    """The curve's unit tangent at its first point, toward s.end, in the scaled plane: from dg/dlam (the
-    relocation's last secant) and dg/dlam2 by one more state at lam2 moved by a tenth of a step."""
-    sign = np.sign(s.end - point["lam2"]) or 1.0
-    d2 = 0.1 * s.ds * s.scale2 * sign
-    previous = (point["critical_re"] + 1j * point["critical_im"], point.get("vector"))
-    trial = curve.evaluate(1, point["lam"], point["lam2"] + d2, point, previous)
-    dlam = -(trial["g"] - point["crossing"]) / d2 / point["slope"]          # along the curve dg = 0
-    t = np.array([dlam / s.scale, 1.0 / s.scale2]) * sign
-    return t / np.linalg.norm(t)
-
-
 def real_axis(curve, pts, writer, say):
     """At the end of a Hopf or torus curve whose pair was approaching the real axis (its measure
     falling, below a fifth of the curve's first point's, and the extrapolated point no farther in lam2
@@ -340,8 +463,9 @@ def real_axis(curve, pts, writer, say):
     return f"; {REAL_AXIS[curve.kind]} extrapolated at {curve.names[1]} = {lam2:.6g}"
 
 
-def next_ds(ds, trials, s):
-    return min(s.ds_max, ds * (1.5 if trials <= 3 else 0.5 if trials >= 6 else 1.0))
+def next_ds(ds, extra_trials, s):
+    """The step after a relocation that took extra_trials beyond the fewest it can take."""
+    return min(s.ds_max, ds * (1.5 if extra_trials <= 1 else 0.5 if extra_trials >= 4 else 1.0))
 
 
 def record(curve, free, fixed_value, b, a, trials, ds, writer):
@@ -352,18 +476,7 @@ def record(curve, free, fixed_value, b, a, trials, ds, writer):
     point = dict(b["point"], lam=float(coords[0]), lam2=float(coords[1]), ds=ds, newton=trials, eigenvalues=b["values"],
                  vector=b["vector"])
     point["n_unstable"] = branch.unstable(b["values"], b["point"])
-    c = complex(b["critical"])
-    slope = (b["g"] - a["g"]) / (b["x"] - a["x"])
-    measures = {"lam2": point["lam2"], "critical_re": c.real, "critical_im": c.imag, "free": free, "slope": slope,
-                "crossing": b["g"], "crossing_tolerance": abs(b["g"] / slope)}
-    if branch.problem.kind == "periodic":
-        estimate = branch.crossing_error(curve.kind, b["point"], c, (a["point"], a["values"]),
-                                         (b["point"], b["values"])) or {}
-        if "lam_error_estimate" in estimate:
-            measures["crossing_error_estimate"] = float(estimate["lam_error_estimate"])
-            measures["crossing_error_asymptotic"] = bool(estimate["lam_error_asymptotic"])
-        elif "lam_error_note" in estimate:
-            measures["crossing_error_note"] = estimate["lam_error_note"]
+    measures = {"lam2": point["lam2"], "free": free, **curve.measures(branch, b, a)}
     if "trivial" in b["point"]:
         measures["trivial_multipliers"] = np.asarray(b["point"]["trivial"], dtype=int)
     point.update(measures)
