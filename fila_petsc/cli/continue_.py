@@ -521,6 +521,20 @@ def run_one(p, v, path, options_text, say, stop, identity, claim, group=MPI.COMM
     return 0
 
 
+def fold_start(pts, after):
+    """A fold's curve starts from the branch point where the parameter turns (the one of the points about
+    the located fold whose neighbours lie on the same side of it in the parameter), its null direction
+    the secant of those neighbours: the located state is where the noisy multiplier pair's modulus
+    crossed 1, not the turn itself (on the tilted whirl's branch in kappa0 at f = 50, 4.6e-5 from it)."""
+    lam = [p["lam"] for p in pts]
+    turns = [k for k in range(max(after - 2, 1), min(after + 2, len(pts) - 1))
+             if (lam[k] - lam[k - 1]) * (lam[k + 1] - lam[k]) < 0]
+    k = min(turns, key=lambda k: abs(k - after)) if turns else min(max(after, 1), len(pts) - 2)
+    base = pts[k]
+    return {"q": base["q"], "T": None if np.isnan(base["T"]) else float(base["T"]), "lam": float(base["lam"]), "neighbours": (pts[k - 1], pts[k + 1]),
+            **({"stations": base["stations"]} if "stations" in base else {})}
+
+
 def run_curve(p, v, k, path, options_text, say, stop, identity, claim):
     """The curve of special point k of the branch file -cont_init_file in (-cont_param, -cont_codim2)
     into `path` (continuation/codim2.py); returns 1 if it could not start."""
@@ -533,9 +547,8 @@ def run_curve(p, v, k, path, options_text, say, stop, identity, claim):
              "vector": np.asarray(sp["vector"])}
     if "stations" in sp:
         start["stations"] = sp["stations"]
-    if sp["type"] == "fold":          # its null direction: the secant of the branch points on either side
-        i = int(sp["after_point"])
-        start.update(lam_state=float(sp["lam_state"]), vector=None, neighbours=(pts[i - 1], pts[i]))
+    if sp["type"] == "fold":
+        start.update(fold_start(pts, int(sp["after_point"])), vector=None)
     planar = (v["cont_branch"] == "periodic" and v["orbit_planar"] == "auto" and not p.planar
               and planar_guess(p, sp["q"]))
     if planar:

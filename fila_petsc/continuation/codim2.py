@@ -218,7 +218,7 @@ class FoldCurve(Curve):
         branch = self.branch(free, fixed_value)
         pb = branch.problem
         scale = 10.0 if self.names[free] == "f" else 1.0
-        base = dict(guess, lam=guess.get("lam_state", guess["lam"]) if free == 0 else guess["lam2"])
+        base = dict(guess, lam=guess["lam"] if free == 0 else guess["lam2"])
         if base.get("vector") is None or len(base["vector"]) != pb.nu:       # the start: from its branch
             base["vector"], base["fold_step"] = self.null_direction(pb, base, *guess["neighbours"])
         d, h = np.asarray(base["vector"]), float(base["fold_step"])
@@ -270,11 +270,12 @@ class FoldCurve(Curve):
     @staticmethod
     def null_direction(pb, state, before, after):
         """(the fold's null direction, the first trials' spacing h) from the branch points on either side
-        of it: their secant in the chart about the fold's state, and half its length."""
+        of the one where the parameter turns: their secant in the chart about it, and a quarter of its
+        length (half a step)."""
         d = pb.chart(after, state) - pb.chart(before, state)
         d = np.where(pb.in_norm, d, 0.0)
         length = float(np.linalg.norm(d))
-        return d / length, 0.5 * length
+        return d / length, 0.25 * length
 
     def first_direction(self, point, s):
         """The curve's unit tangent at its first point toward s.end: the fold relocated once more at lam2
