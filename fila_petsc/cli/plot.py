@@ -1,6 +1,6 @@
 """`fila plot`: pictures of result files.
 
-  fila plot [trajectory] IVP.h5 [-o PNG]          snapshots (two views, one period) and the tip path
+  fila plot [trajectory] IVP.h5 [-o PNG]          snapshots (two views, over the last return of the tip) and the tip path
   fila plot spectrum SPECTRUM.h5 [-o PNG]        eigenvalues (real and imaginary parts) against the
                                                  swept parameter of a sweep (-fil_f a:b:step, ...)
   fila plot bifurcation BRANCH.h5[=NAME] [BRANCH2.h5[=NAME] ...] [-o PNG]
@@ -222,7 +222,8 @@ def plot_trajectory(path, out, n_snapshots=12):
         a.set_xlabel(f"{lab} / a")
         a.set_ylabel("z / a")
         a.set_aspect("equal")
-        span = f"one period T = {period:.4f} tau" if period else f"t in [{t[picks[0]]:.2f}, {last:.2f}] tau"
+        # the tip's last return: a period for an orbit, a near-return for a quasi-periodic state
+        span = f"last return, {period:.4f} tau" if period else f"t in [{t[picks[0]]:.2f}, {last:.2f}] tau"
         a.set_title(f"({lab}, z) view, {span}")
     sc = ax[2].scatter(tip[:, 0], tip[:, 1], c=t, s=3, cmap="viridis")
     ax[2].set_aspect("equal")
