@@ -525,14 +525,17 @@ def fold_start(pts, after):
     """A fold's curve starts from the branch point where the parameter turns (the one of the points about
     the located fold whose neighbours lie on the same side of it in the parameter), its null direction
     the secant of those neighbours: the located state is where the noisy multiplier pair's modulus
-    crossed 1, not the turn itself (on the tilted whirl's branch in kappa0 at f = 50, 4.6e-5 from it)."""
+    crossed 1, not the turn itself (3e-4 below it in f on the elliptical whirl at beta = 1.3)."""
     lam = [p["lam"] for p in pts]
     turns = [k for k in range(max(after - 2, 1), min(after + 2, len(pts) - 1))
              if (lam[k] - lam[k - 1]) * (lam[k + 1] - lam[k]) < 0]
     k = min(turns, key=lambda k: abs(k - after)) if turns else min(max(after, 1), len(pts) - 2)
     base = pts[k]
-    return {"q": base["q"], "T": None if np.isnan(base["T"]) else float(base["T"]), "lam": float(base["lam"]), "neighbours": (pts[k - 1], pts[k + 1]),
-            **({"stations": base["stations"]} if "stations" in base else {})}
+    start = {"q": base["q"], "T": None if np.isnan(base["T"]) else float(base["T"]), "lam": float(base["lam"]),
+             "neighbours": (pts[k - 1], pts[k + 1])}
+    if "stations" in base:
+        start["stations"] = base["stations"]
+    return start
 
 
 def run_curve(p, v, k, path, options_text, say, stop, identity, claim):

@@ -1,6 +1,7 @@
 """`fila plot`: pictures of result files.
 
-  fila plot [trajectory] IVP.h5 [-o PNG]          snapshots (two views, over the last return of the tip) and the tip path
+  fila plot [trajectory] IVP.h5 [-o PNG]          snapshots (two views, over the tip's last return) and
+                                                 the tip path
   fila plot spectrum SPECTRUM.h5 [-o PNG]        eigenvalues (real and imaginary parts) against the
                                                  swept parameter of a sweep (-fil_f a:b:step, ...)
   fila plot bifurcation BRANCH.h5[=NAME] [BRANCH2.h5[=NAME] ...] [-o PNG]

@@ -5,7 +5,9 @@ A curve point is the special point at (lam, lam2): a state of the branch whose c
 mu = -1) sits on its boundary, g = 0 (g: Re lambda, or CROSSING[kind](mu)). Chosen over a minimally
 augmented system because one mechanism then serves every kind of steady and periodic point, with the
 spectra, symmetry handling and time-step error estimates the branches already have; its cost is a
-few states and spectra per curve point (measured in docs/continuation.md).
+few states and spectra per curve point (measured in docs/continuation.md). A fold, whose critical
+multiplier meets 1 where the parameter turns, is relocated instead as the extremum of the free
+parameter along the branch (FoldCurve).
 
 A step: along the secant of the last two curve points in the scaled plane (lam / scale, lam2 /
 scale2) by ds; the coordinate that moves most along the secant is held at its predicted value and the
@@ -231,7 +233,8 @@ class FoldCurve(Curve):
                 X, _ = correct(pb, base, X_pred, border, scale)
             except CorrectorFailure as err:
                 raise RelocationFailure(f"the branch at sigma = {sigma:.3g} in {self.names[free]}: {err}") from None
-            trials.append({"sigma": sigma, "x": float(X[-1] * scale), "point": pb.point_from(base, X[:-1], X[-1] * scale)})
+            lam = X[-1] * scale
+            trials.append({"sigma": sigma, "x": float(lam), "point": pb.point_from(base, X[:-1], lam)})
             return trials[-1]
 
         kept = [solve(sigma) for sigma in (-h, 0.0, h)]
@@ -246,11 +249,11 @@ class FoldCurve(Curve):
                                         f"prediction {x0:.6g} (trial {new['x']:.6g})")
             fit_error = abs(new["x"] - x_vertex)
             if fit_error <= tol:
-                return self.finish(branch, base, new, kept, fit_error, h), None, len(trials)
+                return self.finish(branch, new, kept, fit_error, h), None, len(trials)
             kept = sorted(kept, key=lambda t: abs(t["sigma"] - sigma))[:2] + [new]
         raise RelocationFailure(f"no extremum of {self.names[free]} within tolerance in {MAX_SECANT} trials")
 
-    def finish(self, branch, base, fold, kept, fit_error, h):
+    def finish(self, branch, fold, kept, fit_error, h):
         """The trial dict of a located fold: its spectrum, the critical value (the non-trivial multiplier
         nearest 1, or the eigenvalue nearest 0), the null direction in its own chart."""
         pb = branch.problem
