@@ -118,24 +118,3 @@ def test_beating_across_a_curved_rest_plane_is_P1():
     X = path(-1.0 + 0.1 * np.sin(2 * w * t), 12 * np.sin(w * t), 38 + np.cos(2 * w * t))   # 0.023 L to one side
     assert classify(t, X, L, symmetry="mirror").label == "off-plane beating"
     assert classify(t, X, L, symmetry="none").label == "P1"
-
-
-def test_a_torus_near_a_rational_ratio_is_quasi_periodic_and_a_locked_one_periodic():
-    """A whirl modulated at fm/f1 = 0.378 comes back after 8 turns to within the recurrence tolerance
-    (3 % of the spread: its modulation's phase is off by 0.024 of a cycle), and was read as one long
-    orbit (the torus around the tilted whirl at (pi/4, 1, 126.3): "P2", 0.79 tau); its section fills a
-    curve. Locked at 3/8 exactly, it is one orbit of 8 turns and stays periodic."""
-    tt = np.arange(0.0, 5.0, 0.002)
-    f1 = 10.16
-
-    def whirl(ratio):
-        r = 20 + 1.5 * np.cos(2 * np.pi * ratio * f1 * tt)
-        return np.column_stack([r * np.cos(2 * np.pi * f1 * tt), r * np.sin(2 * np.pi * f1 * tt),
-                                27 + 2 * np.sin(2 * np.pi * ratio * f1 * tt)])
-    near = classify(tt, whirl(0.378), L, symmetry="none")
-    assert near.label == "quasi-periodic" and near.confidence > 0.5, near
-    assert near.periods[0] == pytest.approx(1 / f1, rel=1e-3) and near.features["section_excess"] > 3
-    no_check = classify(tt, whirl(0.378), L, criteria={"section_points": np.inf}, symmetry="none")
-    assert no_check.label != "quasi-periodic"                  # what the recurrence alone says
-    locked = classify(tt, whirl(0.375), L, symmetry="none")
-    assert locked.label != "quasi-periodic" and locked.features["section_excess"] < 1.5, locked

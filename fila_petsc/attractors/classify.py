@@ -35,11 +35,6 @@ length L):
    spread to `drift` of the spread (a bounded, stationary signal). Periods: 1/f1 of the strongest line
    and 1/|f1 - f2| with f2 the strongest line independent of it (f1 and f2 - f1 generate the same
    frequencies as f1 and f2; for a modulated whirl this is the modulation period).
-   A recurrence with a long period (two or more section crossings a period, three periods or more in the
-   window) whose Poincare section over the window has more than `section_points` times the distinct
-   points one period crosses it with is quasi-periodic too: a torus near a rational frequency ratio
-   comes back within the tolerance after that many turns (the torus around the tilted whirl at
-   (pi/4, 1, 126.3), fm/f1 = 0.378, after 8), while an orbit repeats its points.
 4. other: none of these (a transient still evolving, chaos).
 
 Each result has a confidence in [0, 1]: for every threshold that decided the label, how far the
@@ -55,8 +50,7 @@ from ..states.recurrence import estimate_period
 LABELS = ("steady", "whirling", "in-plane beating", "off-plane beating", "P1", "P2", "quasi-periodic", "other")
 
 CRITERIA = {"steady_spread": 1e-3, "recurrence_tol": 0.03, "area_ratio": 0.5, "thin": 0.2,
-            "side_offset": 0.05, "mirror_tol": 0.05, "n_lines": 8, "line_power": 0.9, "harmonic_tol": 0.02,
-            "drift": 0.15, "section_points": 3.0}
+            "side_offset": 0.05, "mirror_tol": 0.05, "n_lines": 8, "line_power": 0.9, "harmonic_tol": 0.02, "drift": 0.15}
 
 
 @dataclass
@@ -225,20 +219,6 @@ def independent_pair(freqs, tol):
     return None
 
 
-def section_excess(t, X, T):
-    """For a period T that holds several section crossings (tip_section) and fits three times or more
-    into the window: the distinct section points over the window (section_spacing, at 1 %) per crossing
-    of one period — about 1 for an orbit, which repeats its points; many for a torus near a rational
-    frequency ratio, whose points fill a curve. None where that cannot tell them apart."""
-    from .torus import section_spacing, tip_section       # torus.py builds on this module's spectrum
-    crossings, u, v, _ = tip_section(t, X)
-    periods = (t[-1] - t[0]) / T
-    per_period = len(crossings) / periods
-    if periods < 3 or per_period < 1.5:
-        return None
-    return section_spacing(u, v)[1] / round(per_period)
-
-
 def model_symmetry(p):
     """The symmetry of the model that the classifier may use: "axisymmetric" (kappa0 = 0, beta = 1: no
     preferred vertical plane), "mirror" (kappa0 = 0: x -> -x), or "none" (a curved rest state)."""
@@ -264,15 +244,6 @@ def classify(t, tip, L, criteria=None, symmetry="mirror"):
     T = signal_period(t, X, crit["recurrence_tol"], [1 / f for f in freqs[:3]])
     err = recurrence_error(t, X, T) if T else np.inf
     features["recurrence_error"] = err
-    pair = independent_pair(freqs, crit["harmonic_tol"])
-    filled = section_excess(t, X, T) if T and err < crit["recurrence_tol"] and pair else None
-    if filled is not None:
-        features["section_excess"] = filled
-    if filled is not None and filled > crit["section_points"]:
-        # a torus near a rational frequency ratio recurs within the tolerance after that many turns, but
-        # its section fills a curve instead of repeating the points of one period
-        return Classification("quasi-periodic", margin(filled, crit["section_points"]),
-                              [1 / pair[0], 1 / abs(pair[0] - pair[1])], features)
     if T and err < crit["recurrence_tol"]:
         shape = period_shape(t, X[:, :2], T, L)
         features.update(shape)
@@ -313,6 +284,7 @@ def classify(t, tip, L, criteria=None, symmetry="mirror"):
         return Classification(label, min(conf), [float(T)], features)
     drift = stationarity(X) / (spread * L)
     features.update({"line_power": share, "drift": drift})
+    pair = independent_pair(freqs, crit["harmonic_tol"])
     if pair and share > crit["line_power"] and drift < crit["drift"]:
         conf = min(margin(1 - share, 1 - crit["line_power"]), margin(err, crit["recurrence_tol"]),
                    margin(drift, crit["drift"]))
