@@ -89,6 +89,36 @@ def test_a_trial_that_never_settles_is_followed_as_the_edge():
     assert frames[-1][0] == pytest.approx(3.0)
 
 
+class UnstablePlane(PlaneBoundary):
+    """The boundary plane repels: a member's distance from it grows by exp(rate * duration)."""
+
+    def __init__(self, *args, rate, **kw):
+        super().__init__(*args, **kw)
+        self.rate = rate
+
+    def advance(self, member, duration):
+        x = self.fil.difference(member.q, self.origin)[0]
+        w = np.zeros(self.fil.ndof)
+        w[0] = (x - self.edge) * (np.exp(self.rate * duration) - 1)
+        return self.member(self.fil.perturb(member.q, w))
+
+
+def test_a_pair_parted_too_far_is_advanced_over_half_a_segment():
+    """Members 1e-7 apart about a plane that repels at rate 20 part by 48 rad over a segment of 1 and by
+    2e-3 over half of one: each segment is then advanced over 0.5 (the midpoint of states 48 rad apart is
+    no state near the edge), and the edge still held."""
+    fil, qa, qb = states()
+    tracker = UnstablePlane(fil, qa, edge=0.1234, rate=20.0, delta=1e-7, segment=1.0, total=2.0)
+    frames, _, log = tracked(tracker, qa, qb)
+    refinements = [entry for entry in log if "segment" in entry]
+    assert [entry["segment"] for entry in refinements] == [0.5] * 4
+    assert [entry["t"] for entry in refinements] == [0.0, 0.5, 1.0, 1.5]
+    assert max(entry["distance_before"] for entry in refinements[1:]) < 0.5
+    assert frames[-1][0] == pytest.approx(2.0)
+    slow = UnstablePlane(fil, qa, edge=0.1234, rate=2.0, delta=1e-7, segment=1.0, total=2.0)
+    assert [entry["segment"] for entry in tracked(slow, qa, qb)[2] if "segment" in entry] == [1.0, 1.0]
+
+
 def test_bisect_input_checks(tmp_path):
     res = run_fila("bisect", "-fil_f", 40, "-bisect_a", "upright", "-o", tmp_path / "e.h5")
     assert res.returncode == 2 and "-bisect_b is required" in res.stderr

@@ -3,9 +3,10 @@
 Two states a and b whose trajectories end in different attractors are bisected along the segment
 a (+) s (b (-) a) (Lie-algebra increments of the orientations), each trial classified by where it ends
 (run until settled as in a sweep, from `horizon` to 4 horizons), until they are `delta` apart (max
-increment, rad). The pair is then integrated for `segment` tau side by side; the mean of the two is the
-edge trajectory; the pair is bisected again where it has drifted apart, for `total` tau of edge
-trajectory in all. Each member's integrator is continued, never restarted: a member's trajectory is then
+increment, rad). The pair is then integrated for `segment` tau side by side (for half of it, and so
+on, where the whole segment parts them by more than `max_apart`); the mean of the two is the edge
+trajectory; the pair is bisected again where it has drifted apart, for `total` tau of edge trajectory
+in all. Each member's integrator is continued, never restarted: a member's trajectory is then
 the very one its trial classified (a trial starts where the member starts, with the same fixed steps),
 whereas a restart's own start error (backward Euler, then BDF2) can exceed the member's distance to the
 edge and move it across (it did: pairs refined at 1, 2, 3 tau both ended in one attractor). At the end
@@ -17,6 +18,7 @@ The tracker reports as it goes: after the two ends are classified and after ever
 caller the new frames and a `progress` record (the ends' labels, the log, the trial count and both
 members' integrator states), from which `track(..., resume=progress)` continues bit for bit.
 """
+import copy
 import json
 from dataclasses import dataclass
 
@@ -38,6 +40,8 @@ class EdgeSettings:
     total: float = 10.0       # tau of edge trajectory
     tol: float = 1e-10
     maxit: int = 50
+    max_apart: float = 0.5    # rad: a pair farther apart after a segment is advanced again over half of it
+    halvings: int = 4         # at most, per segment
 
 
 class EdgeFailure(RuntimeError):
@@ -166,10 +170,11 @@ class EdgeTracker:
             log.append({"t": t0, "distance_before": start, "distance_after": self.distance(a.q, b.q),
                         "trials": self.trials})
             mid = self.between(a.q, b.q, 0.5)
-            _, seg = self.integrate(mid, self.s.segment, sample=True)
+            a, b, step = self.advance_pair(a, b)
+            log[-1]["segment"] = step
+            _, seg = self.integrate(mid, step, sample=True)
             frames = [(t0 + t, tip, q, Y) for t, tip, q, Y in (seg if t0 == 0 else seg[1:])]
-            a, b = self.advance(a, self.s.segment), self.advance(b, self.s.segment)
-            t0 += self.s.segment
+            t0 += step
             report(frames, self.progress(t0, (ca, cb), log, a, b))
             self.say(f"  edge t = {t0:.2f} tau: pair {start:.1e} -> {log[-1]['distance_after']:.1e} rad apart "
                      f"after refinement, {self.trials} trials so far; tip = {np.round(frames[-1][1], 3)} a")
@@ -181,6 +186,21 @@ class EdgeTracker:
         self.say(f"  at t = {t0:.2f} tau the pair ends in {ends[0]} and {ends[1]}: the edge was "
                  f"{'held' if log[-1]['held'] else 'LOST'}")
         return (ca, cb), log
+
+    def advance_pair(self, a, b):
+        """The refined pair advanced over a segment, or over half of it (and so on, `halvings` times at
+        most) where the whole one parts it by more than `max_apart`: the midpoint of states that far apart
+        is no state near the edge (at (pi/2, 1, 92) two members 9e-8 apart were 3 rad apart 0.5 tau later,
+        and a trial from their midpoint could not take a first step). Returns (a, b, the step in tau)."""
+        step = self.s.segment
+        saved = copy.deepcopy((a.state(), b.state()))
+        for _ in range(self.s.halvings):
+            a, b = self.advance(a, step), self.advance(b, step)
+            if self.distance(a.q, b.q) <= self.s.max_apart:
+                return a, b, step
+            a, b = self.restored(saved[0]), self.restored(saved[1])
+            step /= 2
+        return self.advance(a, step), self.advance(b, step), step
 
     def progress(self, t0, ends, log, a, b):
         return {"t": t0, "ends": ends, "log": [dict(entry) for entry in log], "trials": self.trials,
