@@ -117,6 +117,12 @@ def test_a_pair_parted_too_far_is_advanced_over_half_a_segment():
     assert frames[-1][0] == pytest.approx(2.0)
     slow = UnstablePlane(fil, qa, edge=0.1234, rate=2.0, delta=1e-7, segment=1.0, total=2.0)
     assert [entry["segment"] for entry in tracked(slow, qa, qb)[2] if "segment" in entry] == [1.0, 1.0]
+    # after halved steps the last one stops at the total: 0.75 left (parting the pair by 0.33 rad), not a
+    # whole segment past it
+    short = UnstablePlane(fil, qa, edge=0.1234, rate=20.0, delta=1e-7, segment=1.0, total=1.75)
+    frames, _, log = tracked(short, qa, qb)
+    assert [entry["segment"] for entry in log if "segment" in entry] == [0.5, 0.5, 0.75]
+    assert frames[-1][0] == pytest.approx(1.75)
 
 
 def test_bisect_input_checks(tmp_path):

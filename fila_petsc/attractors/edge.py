@@ -170,7 +170,7 @@ class EdgeTracker:
             log.append({"t": t0, "distance_before": start, "distance_after": self.distance(a.q, b.q),
                         "trials": self.trials})
             mid = self.between(a.q, b.q, 0.5)
-            a, b, step = self.advance_pair(a, b)
+            a, b, step = self.advance_pair(a, b, min(self.s.segment, self.s.total - t0))
             log[-1]["segment"] = step
             _, seg = self.integrate(mid, step, sample=True)
             frames = [(t0 + t, tip, q, Y) for t, tip, q, Y in (seg if t0 == 0 else seg[1:])]
@@ -187,12 +187,11 @@ class EdgeTracker:
                  f"{'held' if log[-1]['held'] else 'LOST'}")
         return (ca, cb), log
 
-    def advance_pair(self, a, b):
-        """The refined pair advanced over a segment, or over half of it (and so on, `halvings` times at
+    def advance_pair(self, a, b, step):
+        """The refined pair advanced over `step` tau, or over half of it (and so on, `halvings` times at
         most) where the whole one parts it by more than `max_apart`: the midpoint of states that far apart
         is no state near the edge (at (pi/2, 1, 92) two members 9e-8 apart were 3 rad apart 0.5 tau later,
-        and a trial from their midpoint could not take a first step). Returns (a, b, the step in tau)."""
-        step = self.s.segment
+        and a trial from their midpoint could not take a first step). Returns (a, b, the step taken)."""
         saved = copy.deepcopy((a.state(), b.state()))
         for _ in range(self.s.halvings):
             a, b = self.advance(a, step), self.advance(b, step)
