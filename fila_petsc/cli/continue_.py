@@ -20,7 +20,7 @@ from mpi4py import MPI
 from ..continuation.arclength import Start
 from ..continuation.branch import STOPPED_REASON, BranchSettings, run_branch, stored_bifurcation
 from ..continuation.branches import PeriodicBranch, SteadyBranch
-from ..continuation.codim2 import CODIM2_KEYS, FOLLOWED, CurveSettings, follow_curve, make_curve
+from ..continuation.codim2 import CODIM2_KEYS, FOLLOWED, CurveSettings, fold_start, follow_curve, make_curve
 from ..continuation.switching import BranchSwitchError, branch_switch, hopf_orbit
 from ..io.branch_file import BranchFollower, BranchWriter, read_branch, stored_fingerprint
 from ..io.hdf5 import StateFileError, versions
@@ -247,11 +247,17 @@ def output_paths(v, n):
     return [f"{stem}_k{k:03d}.h5" for k in range(n)]
 
 
+def param_scale(name, chosen=0.0):
+    """Units of the parameter `name` per unit of arclength: `chosen` (-cont_param_scale) if set, else 10
+    for f (K_B/L^2, tens to hundreds) and 1 for kappa0 and beta."""
+    return chosen or (10.0 if name == "f" else 1.0)
+
+
 def settings(v, p):
     param = v["cont_param"]
     return BranchSettings(start=getattr(p, param), end=v["cont_end"], bound=v["cont_bound"], ds=v["cont_ds"],
                           ds_min=v["cont_ds_min"], ds_max=v["cont_ds_max"],
-                          lam_scale=v["cont_param_scale"] or (10.0 if param == "f" else 1.0),
+                          lam_scale=param_scale(param, v["cont_param_scale"]),
                           max_points=v["cont_max_points"], nev=v["cont_nev"], detect=v["cont_detect"],
                           locate_tol=v["cont_locate_tol"])
 
@@ -521,23 +527,6 @@ def run_one(p, v, path, options_text, say, stop, identity, claim, group=MPI.COMM
     return 0
 
 
-def fold_start(pts, after):
-    """A fold's curve starts from the branch point where the parameter turns (the one of the points about
-    the located fold whose neighbours lie on the same side of it in the parameter), its null direction
-    the secant of those neighbours: the located state is where the noisy multiplier pair's modulus
-    crossed 1, not the turn itself (3e-4 below it in f on the elliptical whirl at beta = 1.3)."""
-    lam = [p["lam"] for p in pts]
-    turns = [k for k in range(max(after - 2, 1), min(after + 2, len(pts) - 1))
-             if (lam[k] - lam[k - 1]) * (lam[k + 1] - lam[k]) < 0]
-    k = min(turns, key=lambda k: abs(k - after)) if turns else min(max(after, 1), len(pts) - 2)
-    base = pts[k]
-    start = {"q": base["q"], "T": None if np.isnan(base["T"]) else float(base["T"]), "lam": float(base["lam"]),
-             "neighbours": (pts[k - 1], pts[k + 1])}
-    if "stations" in base:
-        start["stations"] = base["stations"]
-    return start
-
-
 def run_curve(p, v, k, path, options_text, say, stop, identity, claim):
     """The curve of special point k of the branch file -cont_init_file in (-cont_param, -cont_codim2)
     into `path` (continuation/codim2.py); returns 1 if it could not start."""
@@ -551,7 +540,7 @@ def run_curve(p, v, k, path, options_text, say, stop, identity, claim):
     if "stations" in sp:
         start["stations"] = sp["stations"]
     if sp["type"] == "fold":
-        start.update(fold_start(pts, int(sp["after_point"])), vector=None)
+        start.update(fold_start(pts, int(sp["after_point"])))
     planar = (v["cont_branch"] == "periodic" and v["orbit_planar"] == "auto" and not p.planar
               and planar_guess(p, sp["q"]))
     if planar:
@@ -563,13 +552,12 @@ def run_curve(p, v, k, path, options_text, say, stop, identity, claim):
             "multipliers from the 3D linearisation's off-plane block")
     if v["cont_branch"] == "periodic" and v["orbit_segments"] == 0:
         v = dict(v, orbit_segments=1)
-    scale = v["cont_param_scale"] or (10.0 if param == "f" else 1.0)
     s = CurveSettings(start=start["lam2"], end=v["cont_end"], ds=v["cont_ds"], ds_min=v["cont_ds_min"],
-                      ds_max=v["cont_ds_max"], scale=scale, scale2=10.0 if param2 == "f" else 1.0,
-                      max_points=v["cont_max_points"], tol=v["cont_locate_tol"],
+                      ds_max=v["cont_ds_max"], scale=param_scale(param, v["cont_param_scale"]),
+                      scale2=param_scale(param2), max_points=v["cont_max_points"], tol=v["cont_locate_tol"],
                       bound=v["cont_bound"])
     curve = make_curve(lambda params, name: make_branch(params, dict(v, cont_param=name), planar=planar), p, param,
-                       param2, sp["type"], v["cont_nev"])
+                       param2, sp["type"], v["cont_nev"], scales=(s.scale, s.scale2))
     meta_out = {"branch": "codim2", "family": v["cont_branch"], "kind": sp["type"], "param": param, "param2": param2,
                 "start": s.start, "end": s.end, "init_file": v["cont_init_file"], "special": k,
                 "orbit_steps": v["orbit_steps"]}

@@ -86,8 +86,10 @@ class Curve:
     PeriodicBranch continued in `param` at model parameters `params`), followed in (param, param2)."""
     FEWEST_TRIALS = 2                     # of a relocation: the prediction and one secant step
 
-    def __init__(self, make, params, param, param2, kind, nev):
+    def __init__(self, make, params, param, param2, kind, nev, scales=(1.0, 1.0)):
+        """scales: each parameter's units per unit of the scaled plane (CurveSettings.scale, scale2)."""
         self.make, self.params, self.names, self.kind, self.nev = make, params, (param, param2), kind, nev
+        self.scales = scales
         self._last = (None, None)         # (key, branch): a relocation holds one coordinate at one value
 
     def branch(self, free, fixed_value):
@@ -219,9 +221,9 @@ class FoldCurve(Curve):
     def relocate(self, free, fixed_value, x0, guess, previous, slope, tol, window):
         branch = self.branch(free, fixed_value)
         pb = branch.problem
-        scale = 10.0 if self.names[free] == "f" else 1.0
+        scale = self.scales[free]
         base = dict(guess, lam=guess["lam"] if free == 0 else guess["lam2"])
-        if base.get("vector") is None or len(base["vector"]) != pb.nu:       # the start: from its branch
+        if base.get("vector") is None:       # the start: from its branch
             base["vector"], base["fold_step"] = self.null_direction(pb, base, *guess["neighbours"])
         d, h = np.asarray(base["vector"]), float(base["fold_step"])
         border = np.append(d, 0.0)
@@ -306,9 +308,27 @@ def parabola_vertex(x, y):
     return float(xv), float(np.polyval((a, b, c), xv))
 
 
-def make_curve(make, params, param, param2, kind, nev):
+def make_curve(make, params, param, param2, kind, nev, scales=(1.0, 1.0)):
     """The Curve (or FoldCurve) that follows a special point of kind `kind`."""
-    return (FoldCurve if kind == "fold" else Curve)(make, params, param, param2, kind, nev)
+    return (FoldCurve if kind == "fold" else Curve)(make, params, param, param2, kind, nev, scales)
+
+
+def fold_start(pts, after):
+    """The start of a fold's curve from its branch's points (read_branch; the fold located after point
+    `after`): the point where the parameter turns (the one about the located fold whose neighbours lie
+    on the same side of it in the parameter) and those neighbours, whose secant is the null direction
+    (FoldCurve.null_direction). The located state is where the noisy multiplier pair's modulus crossed
+    1, not the turn itself (3e-4 below it in f on the elliptical whirl at beta = 1.3)."""
+    lam = [p["lam"] for p in pts]
+    turns = [k for k in range(max(after - 2, 1), min(after + 2, len(pts) - 1))
+             if (lam[k] - lam[k - 1]) * (lam[k + 1] - lam[k]) < 0]
+    k = min(turns, key=lambda k: abs(k - after)) if turns else min(max(after, 1), len(pts) - 2)
+    base = pts[k]
+    start = {"q": base["q"], "T": None if np.isnan(base["T"]) else float(base["T"]), "lam": float(base["lam"]),
+             "neighbours": (pts[k - 1], pts[k + 1]), "vector": None}
+    if "stations" in base:
+        start["stations"] = base["stations"]
+    return start
 
 
 def curve_coordinates(point):
