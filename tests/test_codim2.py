@@ -68,6 +68,57 @@ def test_hopf_curve_in_kappa0_meets_the_located_hopf_point_and_the_published_val
     assert res.returncode == 2 and "is a curve of fila continue -cont_codim2" in res.stderr
 
 
+def test_values_besides_the_critical_ones():
+    """A fold's Jordan pair at 1 split by the differences, one member taken as the time shift's: only the
+    critical one is left out, and the real multiplier past -1 is the one unstable value besides (a
+    fold-flip's count); of a Hopf pair both members are left out, not the next pair."""
+    from types import SimpleNamespace
+    from fila_petsc.continuation.codim2 import Curve
+
+    curve = Curve(None, None, "f", "kappa0", "fold", 8)
+    mu = np.array([1 + 0.0153j, 1 - 0.0153j, -1.2758, 0.2 + 0.2j, 0.2 - 0.2j, 0.009])
+    periodic = SimpleNamespace(problem=SimpleNamespace(kind="periodic"),
+                               nontrivial=lambda values, point: np.delete(values, point["trivial"]))
+    rest = curve.others(periodic, {"trivial": [0]}, mu, mu[1])
+    assert sorted(rest.real) == sorted(np.delete(mu, [0, 1]).real)
+    assert curve.unstable_others(periodic, {"trivial": [0]}, mu, mu[1]) == 1
+    lam = np.array([22.739j, -22.739j, -0.31 + 11.83j, -0.31 - 11.83j, -58.8])
+    steady = SimpleNamespace(problem=SimpleNamespace(kind="steady"))
+    hopf = Curve(None, None, "f", "beta", "hopf", 8)
+    np.testing.assert_array_equal(np.sort_complex(hopf.others(steady, {}, lam, lam[0])), np.sort_complex(lam[2:]))
+    assert hopf.unstable_others(steady, {}, lam + 0.5, lam[0] + 0.5) == 2
+
+
+def test_double_hopf_on_the_off_plane_hopf_curve_in_beta(tmp_path):
+    """At kappa0 = 3pi/4 the off-plane Hopf point (17.758 at beta = 1) rises with beta past the in-plane one
+    (35.319, which beta, the stiffness out of the rest plane, hardly moves): on the off-plane Hopf curve
+    followed in beta the in-plane pair crosses, a double Hopf point (measured: f = 35.31944, beta =
+    1.404750). An independent one-parameter steady branch at its beta has both pairs crossing there, the
+    unstable count going 0 -> 4 within 1e-4 of its f (at beta 1e-5 away the two Hopf points part by 9e-4:
+    the curve's slope df/dbeta is about 87)."""
+    one = tmp_path / "one.h5"
+    run_fila("continue", "-fil_kappa0", K3, "-fil_f", 15, "-cont_end", 20, "-cont_nev", 8, "-cont_locate_tol", 1e-4,
+             "-o", one, "-quiet", check=0)
+    curve = tmp_path / "curve.h5"
+    res = run_fila("continue", "-fil_kappa0", K3, "-fil_f", 15, "-cont_nev", 8, "-cont_init_file", one,
+                   "-cont_special", 0, "-cont_codim2", "beta", "-cont_end", 1.45, "-cont_ds", 0.1, "-cont_ds_max", 0.2,
+                   "-cont_locate_tol", 1e-5, "-o", curve, check=0)
+    _, _, pts, special = read_branch(curve)
+    (dh,) = special
+    assert dh["type"] == "double Hopf", res.stdout
+    assert max(dh["lam_fit_error"], dh["lam2_fit_error"]) < 1e-4
+    before = [p["n_unstable_other"] for p in pts if p["lam2"] < dh["lam2"]]
+    after = [p["n_unstable_other"] for p in pts if p["lam2"] > dh["lam2"]]
+    assert set(before) == {0} and set(after) == {2}
+    at = tmp_path / "at.h5"
+    run_fila("continue", "-fil_kappa0", K3, "-fil_beta", repr(dh["lam2"]), "-fil_f", 34, "-cont_end", 37, "-cont_nev", 8,
+             "-cont_locate_tol", 1e-5, "-o", at, "-quiet", check=0)
+    hopfs = [sp for sp in read_branch(at)[3] if sp["type"] == "hopf"]
+    assert hopfs[0]["n_before"] == 0 and hopfs[-1]["n_after"] == 4
+    for sp in hopfs:
+        assert min(abs(x - dh["lam"]) for x in sp["lam_bracket"]) < 1e-4, (sp["lam_bracket"], dh["lam"])
+
+
 def test_codim2_bad_input(tmp_path):
     steady = tmp_path / "steady.h5"
     run_fila("continue", "-fil_kappa0", K2, "-fil_f", 20, "-cont_end", 32, "-cont_nev", 8, "-o", steady, "-quiet",

@@ -26,7 +26,11 @@ Codimension-two points on the curve (`add_special`):
 - on a Hopf or torus curve, where the critical pair meets the real axis (omega -> 0: Bogdanov-Takens;
   arg mu -> 0: 1:1 resonance), at which the curve ends: extrapolated where it ends from the last
   points' omega^2 or 1 - cos(arg mu) (linear in lam2 near such a point), its error the shift between
-  the linear and quadratic extrapolations.
+  the linear and quadratic extrapolations;
+- where a second eigenvalue or multiplier crosses its boundary (fold-flip, double Hopf, ...: the
+  count of unstable values besides the critical ones changes between two curve points): located by
+  regula falsi on the second value's crossing function along the curve, each trial a curve point
+  relocated at a held value between them (`locate_second`); the curve goes on.
 """
 from dataclasses import dataclass
 
@@ -44,10 +48,19 @@ FOLLOWED = ("hopf", "branch point", "torus", "period doubling", "symmetry breaki
 MEET = {"fold": "folds meet", "hopf": "Hopf points meet", "branch point": "branch points meet", "torus": "tori meet",
         "period doubling": "period doublings meet", "symmetry breaking": "symmetry-breaking points meet"}
 REAL_AXIS = {"hopf": "Bogdanov-Takens", "torus": "1:1 resonance"}
+# a second value crossing on a curve of `kind`: how it crosses (SECOND_CROSSING) -> the point's usual name
+SECOND_NAMES = {("hopf", "hopf"): "double Hopf", ("hopf", "zero"): "fold-Hopf", ("fold", "hopf"): "fold-Hopf",
+                ("branch point", "hopf"): "fold-Hopf", ("fold", "-1"): "fold-flip", ("fold", "torus"): "fold-torus",
+                ("torus", "+1"): "fold-torus", ("torus", "-1"): "flip-torus", ("torus", "torus"): "double torus",
+                ("period doubling", "torus"): "flip-torus", ("period doubling", "+1"): "fold-flip",
+                ("period doubling", "-1"): "double flip"}
+SECOND_CROSSING = {"hopf": lambda v: v.real, "zero": lambda v: v.real, "torus": lambda mu: abs(mu) - 1.0,
+                   "+1": lambda mu: mu.real - 1.0, "-1": lambda mu: mu.real + 1.0}
 # the attributes of a codimension-two point besides its lam (add_codim2)
 CODIM2_KEYS = ("lam2", "lam_fit_error", "lam2_fit_error", "time_step_error", "time_step_error_param")
 SMALL_ANGLE = np.radians(3.0)       # a torus pair this near the real axis: its end is extrapolated
 REAL = 1e-4                         # relative imaginary part within which a value counts as real
+CONJUGATE = 1e-6                    # relative distance within which a value is the critical one's conjugate
 MIN_OVERLAP = 0.5                   # of the tracked vector with its predecessor: below it the mode is lost
 MAX_SECANT = 10                     # trial states per relocation
 
@@ -134,6 +147,28 @@ class Curve:
         v = vectors[:, k] / np.linalg.norm(vectors[:, k])
         g = c.real if branch.problem.kind == "steady" else CROSSING[self.kind](c)
         return g, c, v
+
+    def others(self, branch, point, values, critical):
+        """The eigenvalues or non-trivial multipliers of `values` (the point's spectrum) besides the critical
+        value and its conjugate where that is among them (a Hopf or torus pair; of a fold's Jordan pair at 1,
+        which the differences split into 1 +- i eps, the other member may have been taken as the time
+        shift's multiplier instead)."""
+        values = np.asarray(values, dtype=complex)
+        rest = list(branch.nontrivial(values, point) if branch.problem.kind == "periodic" else values)
+        c = complex(critical)
+        if rest:
+            rest.pop(int(np.argmin(np.abs(np.array(rest) - c))))
+        if rest and abs(c.imag) > REAL * max(1.0, abs(c)):
+            k = int(np.argmin(np.abs(np.array(rest) - c.conjugate())))
+            if abs(rest[k] - c.conjugate()) <= CONJUGATE * max(1.0, abs(c)):
+                rest.pop(k)
+        return np.array(rest, dtype=complex)
+
+    def unstable_others(self, branch, point, values, critical):
+        """How many of `others` are unstable (Re lambda > 0, |mu| > 1): where it changes along the curve a
+        second value crosses (locate_second)."""
+        rest = self.others(branch, point, values, critical)
+        return int(np.sum(np.abs(rest) > 1.0 if branch.problem.kind == "periodic" else rest.real > 0.0))
 
     def evaluate(self, free, fixed_value, x, guess, previous):
         """The state at free coordinate x (the other at fixed_value) from `guess`, its spectrum and
@@ -443,7 +478,10 @@ def follow_curve(curve, start, s, writer, say, stop=lambda: False, resumed=()):
                     # a Hopf or torus curve that fails where its pair was closing on the real axis ends there
                     return f"relocation failed at ds_min = {s.ds_min:g}: {err}" + real_axis(curve, pts, writer, say)
                 ds /= 2
-        point = record(curve, free, fixed_value, b, a, n, ds, writer)
+        point, measures = curve_point(curve, free, fixed_value, b, a, n, ds)
+        if pts[-1].get("n_unstable_other", point["n_unstable_other"]) != point["n_unstable_other"]:
+            locate_second(curve, pts[-1], point, s, writer, say)
+        writer.add_point(point, b["values"], measures, vector=b["vector"])
         pts.append(point)
         say(f"  point {len(pts) - 1}: {names[0]} = {point['lam']:.6f}, {names[1]} = {point['lam2']:.6g}, "
             f"critical {complex(point['critical_re'], point['critical_im']):.5f}, ds = {ds:.3g}, {n} trials"
@@ -492,20 +530,129 @@ def next_ds(ds, extra_trials, s):
     return min(s.ds_max, ds * (1.5 if extra_trials <= 1 else 0.5 if extra_trials >= 4 else 1.0))
 
 
-def record(curve, free, fixed_value, b, a, trials, ds, writer):
-    """The curve point of a converged relocation (b its last trial, a the one before), written."""
+def curve_point(curve, free, fixed_value, b, a, trials, ds):
+    """(the curve point of a converged relocation, b its last trial and a the one before; what it stores
+    as attributes)."""
     coords = [None, None]
     coords[free], coords[1 - free] = b["x"], fixed_value
     branch = curve.branch(free, fixed_value)
     point = dict(b["point"], lam=float(coords[0]), lam2=float(coords[1]), ds=ds, newton=trials, eigenvalues=b["values"],
                  vector=b["vector"])
     point["n_unstable"] = branch.unstable(b["values"], b["point"])
-    measures = {"lam2": point["lam2"], "free": free, **curve.measures(branch, b, a)}
+    measures = {"lam2": point["lam2"], "free": free, **curve.measures(branch, b, a),
+                "n_unstable_other": curve.unstable_others(branch, b["point"], b["values"], b["critical"]),
+                "spectrum_resolved": bool(branch.resolved(b["values"]))}
     if "trivial" in b["point"]:
         measures["trivial_multipliers"] = np.asarray(b["point"]["trivial"], dtype=int)
     point.update(measures)
+    return point, measures
+
+
+def record(curve, free, fixed_value, b, a, trials, ds, writer):
+    """The curve point of a converged relocation, written."""
+    point, measures = curve_point(curve, free, fixed_value, b, a, trials, ds)
     writer.add_point(point, b["values"], measures, vector=b["vector"])
     return point
+
+
+def second_kind(value, periodic):
+    """How a second value crosses: a complex pair ("hopf" or "torus"), a real eigenvalue through 0
+    ("zero"), a real multiplier through +1 or -1."""
+    value = complex(value)
+    if abs(value.imag) > REAL * max(1.0, abs(value)):
+        return "torus" if periodic else "hopf"
+    return ("+1" if value.real > 0 else "-1") if periodic else "zero"
+
+
+def second_name(kind, how, mirror):
+    """The codimension-two point where a `how` crossing meets a curve of `kind`s (SECOND_NAMES); on a
+    mirror-symmetric map (multipliers of the half-period map) described by its crossing instead."""
+    if not mirror and (kind, how) in SECOND_NAMES:
+        return SECOND_NAMES[(kind, how)]
+    what = {"+1": "a multiplier at +1", "-1": "a multiplier at -1", "torus": "a pair on the unit circle",
+            "hopf": "a Hopf pair", "zero": "a zero eigenvalue"}[how]
+    return f"{kind} with {what}" + (" of the half-period map" if mirror else "")
+
+
+def locate_second(curve, a, b, s, writer, say):
+    """Where a second value crosses between the consecutive curve points a and b (their counts of
+    unstable values besides the critical ones differ): the crossing value is the unstable one nearest its
+    boundary at the point with more, followed to the other by its value (of a pair, the member on the
+    same side of the real axis). Regula falsi (Illinois) on its crossing function (SECOND_CROSSING) over
+    the coordinate that moves most between a and b, each trial the curve point relocated with that
+    coordinate held; converged when the held coordinate's step is within the relocation tolerance
+    (-cont_locate_tol in param, scaled for param2). Stored as a codimension-two point (add_codim2), its
+    errors the last step in each parameter (the free one's plus its relocation's own). Not located
+    (said, nothing stored) where a spectrum is not resolved or a relocation fails; the curve goes on
+    from b either way."""
+    names, scales = curve.names, np.array([s.scale, s.scale2])
+    periodic = curve.branch(0, b["lam2"]).problem.kind == "periodic"
+    change = f"unstable besides the critical {a['n_unstable_other']} -> {b['n_unstable_other']}"
+    if not (a.get("spectrum_resolved", True) and b["spectrum_resolved"]):
+        say(f"  {change} not located: the multipliers are not resolved")
+        return
+
+    def critical(p):
+        return complex(p["critical_re"], p["critical_im"])
+
+    def others(p):                        # in the chart of the branch in param through p (p["lam"] its value)
+        return curve.others(curve.branch(0, p["lam2"]), p, p["eigenvalues"], critical(p))
+
+    def follow(p, value):                 # the value of p's others nearest `value` (of a pair: its member)
+        rest = others(p)
+        same = rest[rest.imag * np.sign(value.imag) > 0] if abs(value.imag) > 0 else rest
+        rest = same if len(same) else rest
+        return complex(rest[np.argmin(np.abs(rest - value))])
+
+    rest = others(b if b["n_unstable_other"] > a["n_unstable_other"] else a)
+    outside = rest[np.abs(rest) > 1.0] if periodic else rest[rest.real > 0.0]
+    value = complex(outside[np.argmin(np.abs(np.abs(outside) - 1.0) if periodic else outside.real)])
+    value_a, value_b = (follow(a, value), value) if b["n_unstable_other"] > a["n_unstable_other"] else (value, follow(b, value))
+    how = second_kind(value, periodic)
+    g = SECOND_CROSSING[how]
+    held = int(np.argmax(np.abs(curve_coordinates(b) - curve_coordinates(a)) / scales))
+    free = 1 - held
+    tol = s.tol * scales[held] / scales[0]
+    # (held coordinate, g, curve point, second value) of the bracket's ends; hi the latest trial
+    lo, hi = [(curve_coordinates(p)[held], g(v), p, v) for p, v in ((a, value_a), (b, value_b))]
+    if lo[1] * hi[1] > 0:
+        say(f"  {change} not located: the crossing value {value_a:.5f} -> {value_b:.5f} keeps its side")
+        return
+    step = float("inf")
+    try:
+        for _ in range(MAX_SECANT):
+            t = lo[0] - lo[1] * (hi[0] - lo[0]) / (hi[1] - lo[1])
+            w = (t - lo[0]) / (hi[0] - lo[0])
+            x = (1 - w) * curve_coordinates(lo[2])[free] + w * curve_coordinates(hi[2])[free]
+            near = lo if abs(t - lo[0]) <= abs(t - hi[0]) else hi
+            p = near[2]
+            window = max(2 * abs(curve_coordinates(hi[2])[free] - curve_coordinates(lo[2])[free]),
+                         20 * s.tol * scales[free] / scales[0])
+            trial, before, n = curve.relocate(free, t, x, p, (critical(p), p.get("vector")),
+                                              p.get("slope") if p.get("free") == free else None,
+                                              s.tol * scales[free] / scales[0], window)
+            point, _ = curve_point(curve, free, t, trial, before, n, 0.0)
+            value = follow(point, near[3])
+            new = (t, g(value), point, value)
+            step = abs(t - hi[0])
+            if new[1] * hi[1] < 0:
+                lo = hi
+            else:
+                lo = (lo[0], lo[1] / 2, lo[2], lo[3])
+            previous, hi = hi, new
+            if step <= tol or new[1] == 0:
+                break
+        else:
+            raise RelocationFailure(f"no convergence in {MAX_SECANT} trials")
+    except RELOCATION_FAILURES as err:
+        say(f"  {change} not located: {err}")
+        return
+    # the last step in each parameter; the free one also carries its relocation's own remaining error
+    errors = np.abs(curve_coordinates(hi[2]) - curve_coordinates(previous[2]))
+    errors[free] += hi[2].get("crossing_tolerance", hi[2].get("fold_fit_error", 0.0))
+    name = second_name(curve.kind, how, getattr(curve.branch(0, b["lam2"]).problem, "symmetry", None) == "mirror")
+    say(f"  {change}: a second value crosses ({how}; {value:.5f} at the located point)")
+    add_codim2(writer, name, hi[2], hi[2]["lam"], hi[2]["lam2"], tuple(errors), say, names)
 
 
 def add_codim2(writer, kind, near, lam, lam2, errors, say, names):

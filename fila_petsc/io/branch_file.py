@@ -17,7 +17,7 @@ FORMAT = "fila_petsc/branch/1"
 # the attributes of a special point's time-step error estimate (continuation/branches.py crossing_error)
 ESTIMATE_KEYS = ("lam_error", "lam_coarser")
 CURVE_KEYS = ("lam2", "critical_re", "critical_im", "free", "slope", "crossing", "crossing_error_estimate",
-              "fold_step")
+              "fold_step", "n_unstable_other", "spectrum_resolved")
 
 
 def _pairs(z):
