@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from fila_petsc.attractors.classify import classify
-from fila_petsc.attractors.settle import SettleSettings, settle
+from fila_petsc.attractors.settle import SettleSettings, agree, settle
 from fila_petsc.integrate.forcing import perturbation_forces
 from fila_petsc.model.filament import Filament
 from fila_petsc.model.params import FilamentParams
@@ -118,3 +118,29 @@ def test_beating_across_a_curved_rest_plane_is_P1():
     X = path(-1.0 + 0.1 * np.sin(2 * w * t), 12 * np.sin(w * t), 38 + np.cos(2 * w * t))   # 0.023 L to one side
     assert classify(t, X, L, symmetry="mirror").label == "off-plane beating"
     assert classify(t, X, L, symmetry="none").label == "P1"
+
+
+def test_a_slow_spiral_onto_a_whirl_does_not_settle_as_an_orbit_of_three_turns():
+    """A whirl (radius 20 a, 10 turns / tau) with a side band at 2/3 of its frequency (a modulation of 120
+    deg a turn; at (pi/4, 1, 126.3) the classifier read such a spiral onto the tilted whirl as an orbit of
+    three turns, then two, then eight) returns after three turns, not after one (8 % of the spread):
+    classified, as there, as P2 with a period of three turns, 0.3 tau, whose best return at a fraction of
+    it is one turn. Decaying at
+    0.03 / tau, that return closes by 6 % between windows 2 tau apart, and two such windows do not
+    settle; undamped (a true orbit of three turns) they do."""
+    def windows(decay):
+        out = []
+        for t0 in (0.0, 2.0):
+            t = np.arange(t0, t0 + 4.0 + 1e-9, 2e-3)
+            side = 2.0 * np.exp(-decay * t)
+            x = 20 * np.cos(2 * np.pi * 10 * t) + side * np.cos(2 * np.pi * 20 / 3 * t)
+            y = 20 * np.sin(2 * np.pi * 10 * t) + side * np.sin(2 * np.pi * 20 / 3 * t)
+            out.append(classify(t, np.column_stack([x, y, 30 + 0 * t]), 44.0, symmetry="none"))
+        return out
+    a, b = windows(0.03)
+    assert a.label == b.label == "P2" and abs(a.periods[0] - 0.3) < 1e-3     # self-crossing, asymmetric
+    assert a.features["subperiod_turns"] == 3 and 0.05 < a.features["subperiod_error"] < 0.15
+    assert 0.92 < b.features["subperiod_error"] / a.features["subperiod_error"] < 0.96
+    s = SettleSettings()
+    assert not agree(a, b, s)
+    assert agree(*windows(0.0), s)

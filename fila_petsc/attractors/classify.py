@@ -9,6 +9,9 @@ length L):
    near 1, 2, 3 times the periods of the strongest spectral lines, and their divisors: X(t) and
    X(t - T) agree to
    `recurrence_tol` of the tip's spread over the whole window after the first period.
+   The best return at a fraction T/m of the period is reported too (`subperiod_turns` m,
+   `subperiod_error`): a slow spiral onto an orbit of period p passes for an orbit of m turns of p,
+   which only the trend of that error across windows tells apart (settle.agree).
    The shape of one period of the (x, y) projection then decides, with centred second moments
    s1 >= s2 along the principal axes (angle phi from x), the signed enclosed area A, the number of
    self-crossings and the mean position c:
@@ -116,6 +119,18 @@ def best_period(t, X, T_recurrence, line_periods, tol, largest_divisor=12):
         if err < tol:
             return Tm
     return None
+
+
+def subperiod(t, X, T, largest_divisor=12):
+    """(m, the recurrence error at T/m) of least error over m = 2 .. largest_divisor: how nearly a path of
+    period T is m turns of a shorter one. A slow spiral onto an orbit of period p returns within the
+    recurrence tolerance after the m turns of p that close its modulation's phase, T = m p to the spiral's
+    own drift (3e-4 relative at (pi/4, 1, 126.3), which adds 1e-3 to an error of 3-6 %: T/m needs no
+    refinement); then this error, about the spiral's amplitude, falls from one window to the next
+    (settle.agree), while for a true orbit of m turns it stays. (0, inf) where no T/m is longer than
+    four samples."""
+    errors = [(m, recurrence_error(t, X, T / m)) for m in range(2, largest_divisor + 1) if T / m > 4 * (t[1] - t[0])]
+    return min(errors, key=lambda e: e[1], default=(0, np.inf))
 
 
 def signal_period(t, X, tol, line_periods=()):
@@ -247,6 +262,7 @@ def classify(t, tip, L, criteria=None, symmetry="mirror"):
     if T and err < crit["recurrence_tol"]:
         shape = period_shape(t, X[:, :2], T, L)
         features.update(shape)
+        features["subperiod_turns"], features["subperiod_error"] = subperiod(t, X, T)
         conf = [margin(spread, crit["steady_spread"]), margin(err, crit["recurrence_tol"])]
         from_x = np.degrees(np.arccos(abs(np.cos(np.radians(shape["axis_angle"])))))   # in [0, 90]
         axis_conf = min(1.0, abs(from_x - 45.0) / 30.0)

@@ -5,7 +5,12 @@ the tip path are classified; the run stops when two consecutive windows get the 
 confidence >= min_confidence and agree: the same period to `period_tol` (relative), the same tip
 spread to `spread_tol` (relative; for a steady state, the later spread no larger), and for P1 and P2,
 which the mirror symmetry tells apart, the same mirror error to `mirror_tol` (of the spread): an
-asymmetry still fading along a weakly damped mode is not yet a P2. "other" never settles.
+asymmetry still fading along a weakly damped mode is not yet a P2. A periodic path that nearly returns
+after a fraction T/m of its period (classify.subperiod, within SUBPERIOD_NEAR of the spread) has not
+settled while that return keeps closing, its error falling by more than `trend_tol` from one window to
+the next: a slow spiral onto the orbit of period T/m (at (pi/4, 1, 126.3) one onto the tilted whirl,
+a multiplier 0.997 a turn, returned within 3 % after eight turns and passed for an orbit of 0.79 tau).
+"other" never settles.
 At t_max the last classification is kept and the point is marked unsettled. The first `start_time` tau
 (which hold the perturbation) are integrated with a step `start_factor` times smaller: a state far from
 equilibrium at large f is stiff for a moment.
@@ -17,6 +22,8 @@ import numpy as np
 
 from ..integrate.bdf import BDFIntegrator
 from .classify import classify, model_symmetry
+
+SUBPERIOD_NEAR = 0.15       # a return at T/m within this (of the spread) is watched for its trend
 
 
 @dataclass
@@ -31,6 +38,7 @@ class SettleSettings:
     period_tol: float = 0.01
     spread_tol: float = 0.02
     mirror_tol: float = 0.01        # of the spread: P1 and P2 windows' mirror errors agree to it
+    trend_tol: float = 0.02         # relative fall of the return at T/m between windows that means a spiral
     tol: float = 1e-10             # Broyden tolerance per step
     maxit: int = 50
     start_time: float = 0.05        # tau integrated first with the step dt * start_factor
@@ -48,6 +56,9 @@ def agree(a, b, s):
     if abs(sb - sa) > s.spread_tol * max(sa, sb):
         return False
     if a.label in ("P1", "P2") and abs(a.features["mirror_error"] - b.features["mirror_error"]) > s.mirror_tol:
+        return False
+    ea, eb = a.features.get("subperiod_error", np.inf), b.features.get("subperiod_error", np.inf)
+    if eb < SUBPERIOD_NEAR and eb < (1 - s.trend_tol) * ea:
         return False
     return all(abs(pa - pb) <= s.period_tol * max(pa, pb) for pa, pb in zip(a.periods, b.periods))
 

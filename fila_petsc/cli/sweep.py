@@ -46,6 +46,8 @@ SETTLE_OPTIONS = [
     Opt("sweep_min_confidence", float, 0.5, "-", "[0, 1]", "confidence both windows need to count as settled"),
     Opt("sweep_period_tol", float, 0.01, "-", "> 0", "relative change of the period allowed between windows"),
     Opt("sweep_spread_tol", float, 0.02, "-", "> 0", "relative change of the tip spread allowed between windows"),
+    Opt("sweep_trend_tol", float, 0.02, "-", "> 0",
+        "relative fall between windows of a return at a fraction of the period that means a slow spiral, not yet settled"),
     Opt("sweep_mirror_tol", float, 0.01, "of the spread", "> 0",
         "change of the mirror error allowed between P1 or P2 windows (a fading asymmetry is not yet P2)"),
     Opt("sweep_reclassify", bool, False, "-", "true | false",
@@ -89,8 +91,8 @@ def settings(v):
     return SettleSettings(dt=v["ivp_dt"], t_min=v["sweep_t_min"], t_max=v["sweep_t_max"], check=v["sweep_check"],
                           window=v["sweep_window"], sample_dt=v["sweep_sample_dt"],
                           min_confidence=v["sweep_min_confidence"], period_tol=v["sweep_period_tol"],
-                          spread_tol=v["sweep_spread_tol"], mirror_tol=v["sweep_mirror_tol"], tol=v["ivp_tol"],
-                          maxit=v["ivp_maxit"],
+                          spread_tol=v["sweep_spread_tol"], mirror_tol=v["sweep_mirror_tol"],
+                          trend_tol=v["sweep_trend_tol"], tol=v["ivp_tol"], maxit=v["ivp_maxit"],
                           criteria={k: v[f"classify_{k}"] for k in CRITERIA})
 
 
