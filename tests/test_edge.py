@@ -24,9 +24,12 @@ class PlaneBoundary(EdgeTracker):
     """Frozen dynamics (integrate is the identity) with the basin boundary at a known plane:
     states whose increment from `origin` has component 0 above `edge` end in B, below in A."""
 
-    def __init__(self, fil, origin, edge, third=None, third_label="P2", **kw):
+    def __init__(self, fil, origin, edge, third=None, third_label="P2", third_below=8, **kw):
+        """third_below: the third state is seen with time steps dt / divisor for divisors below it only
+        (a state of the fixed step, not of the dynamics, when it is 2 or 4)."""
         super().__init__(fil, 1.0, EdgeSettings(**kw))
         self.origin, self.edge, self.third, self.third_label = origin, edge, third, third_label
+        self.third_below = third_below
 
     def advance(self, member, duration):
         return member
@@ -35,10 +38,10 @@ class PlaneBoundary(EdgeTracker):
         return q, ([(0.0, self.fil.tip(q), q, self.fil.positions(q)),
                     (duration, self.fil.tip(q), q, self.fil.positions(q))] if sample else [])
 
-    def ending(self, q, extensions=3, member=None):
+    def ending(self, q, extensions=3, member=None, divisor=1):
         self.trials += 1
         x = self.fil.difference(q, self.origin)[0]
-        if self.third is not None and abs(x - self.third) < 1e-3:
+        if self.third is not None and abs(x - self.third) < 1e-3 and divisor < self.third_below:
             return Classification(self.third_label, 1.0, [0.3, 1.7])
         return Classification("B" if x > self.edge else "A", 1.0, [0.4])
 
@@ -76,8 +79,23 @@ def test_same_attractor_or_a_third_basin_is_reported():
     fil, qa, qb = states()
     with pytest.raises(EdgeFailure, match="same state"):
         PlaneBoundary(fil, qa, edge=0.9).track(qa, qb)
-    with pytest.raises(EdgeFailure, match="third state"):
+    with pytest.raises(EdgeFailure, match="third state .* also with the time step divided by 4"):
         PlaneBoundary(fil, qa, edge=0.1234, third=0.25).track(qa, qb)
+
+
+@pytest.mark.parametrize("third_below", [2, 4])
+def test_a_third_state_that_a_finer_time_step_removes_is_no_basin(third_below):
+    """A trial ending in a third state is run again with dt/2, then dt/4; where one of them ends in an
+    attractor (the state was the fixed step's, as at (pi/4, 1, 125.4)) that label decides and the
+    bisection converges onto the boundary as without it (the first trial, at 0.25, is the third state)."""
+    fil, qa, qb = states()
+    messages = []
+    tracker = PlaneBoundary(fil, qa, edge=0.1234, third=0.25, third_below=third_below, delta=1e-7, total=1.0)
+    tracker.say = messages.append
+    frames, (ca, cb), log = tracked(tracker, qa, qb)
+    assert abs(fil.difference(frames[-1][2], qa)[0] - 0.1234) < 1e-7
+    assert tracker.trials == 2 + 23 + third_below // 2 + 2
+    assert any("ended in P2" in m and f"in B with dt/{third_below}" in m for m in messages)
 
 
 def test_a_trial_that_never_settles_is_followed_as_the_edge():

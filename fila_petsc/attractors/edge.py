@@ -44,6 +44,9 @@ class EdgeSettings:
     halvings: int = 4         # at most, per segment
 
 
+FINER_STEPS = (2, 4)          # a trial's time step divided by these before its third state is believed
+
+
 class EdgeFailure(RuntimeError):
     pass
 
@@ -96,15 +99,16 @@ class EdgeTracker:
                 frames.append((integ.t / self.tau, self.fil.tip(integ.q), integ.q.copy(), integ.Y.copy()))
         return integ.q, frames
 
-    def ending(self, q, extensions=3, member=None):
+    def ending(self, q, extensions=3, member=None, divisor=1):
         """Where the trajectory from q ends (a member's own, continued, if given): its state once settled
         (two windows agree, as in a sweep), after at least `horizon` tau and at most (1 + extensions)
         horizons; a trial near the edge lingers, and a label taken before it has settled can be the wrong
-        attractor."""
+        attractor. divisor: the trial's time step is dt / divisor (third_state)."""
         self.trials += 1
         s = self.s
-        settings = SettleSettings(dt=s.dt, t_min=s.horizon, t_max=(1 + extensions) * s.horizon, check=s.window / 2,
-                                  window=s.window, sample_dt=s.sample_dt, tol=s.tol, maxit=s.maxit, start_time=0.0)
+        settings = SettleSettings(dt=s.dt / divisor, t_min=s.horizon, t_max=(1 + extensions) * s.horizon,
+                                  check=s.window / 2, window=s.window, sample_dt=s.sample_dt, tol=s.tol,
+                                  maxit=s.maxit, start_time=0.0)
         c, _, _ = settle(self.fil, self.tau, q, settings, stop=self.stop, integrator=member)
         if c is None:
             raise EdgeStopped(f"stopped during trial {self.trials}")
@@ -116,11 +120,27 @@ class EdgeTracker:
     def distance(self, qa, qb):
         return float(np.abs(self.fil.difference(qb, qa)).max())
 
+    def third_state(self, q, c, labels):
+        """A trial from q that settled into a state c other than the two attractors (`labels`) and the
+        edge's, run again with the time step halved and then quartered: a state that only the fixed
+        step makes is no basin (at (pi/4, 1, 125.4) a rosette of 1.092 tau at dt = 2e-3 tau, one of
+        0.544 tau at 1e-3, the whirl at 5e-4; accurate shooting finds no orbit near the first). The
+        first finer run that ends in one of the attractors decides, else the finest's state."""
+        for divisor in FINER_STEPS:
+            finer = self.ending(q, divisor=divisor)
+            self.say(f"  a trial ended in {c.label} (periods {np.round(c.periods, 5).tolist()} tau) with the time "
+                     f"step dt, in {finer.label} with dt/{divisor}")
+            if finer.label in labels:
+                break
+        return finer
+
     def refine(self, a, b, label_a, label_b):
         """Bisect until the members a, b (ending in label_a, label_b) are delta apart."""
         while self.distance(a.q, b.q) > self.s.delta:
             qm = self.between(a.q, b.q, 0.5)
             c = self.ending(qm)
+            if c.label not in (label_a, label_b, "quasi-periodic", "other"):
+                c = self.third_state(qm, c, (label_a, label_b))
             if c.label == label_a:
                 a = self.member(qm)
             elif c.label == label_b:
@@ -128,8 +148,9 @@ class EdgeTracker:
             elif c.label in ("quasi-periodic", "other"):
                 raise OnEdge(qm, c)
             else:
-                raise EdgeFailure(f"a trial between the two ends in a third state ({c.label}, periods {c.periods}): "
-                                  "the segment crosses another basin; choose other end states")
+                raise EdgeFailure(f"a trial between the two ends in a third state ({c.label}, periods {c.periods}), "
+                                  f"also with the time step divided by {FINER_STEPS[-1]}: the segment crosses another "
+                                  "basin; choose other end states")
         return a, b
 
     def lingering(self, edge, log, t0, report):
