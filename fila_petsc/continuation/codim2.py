@@ -604,10 +604,11 @@ def locate_second(curve, a, b, s, writer, say):
         rest = same if len(same) else rest
         return complex(rest[np.argmin(np.abs(rest - value))])
 
-    rest = others(b if b["n_unstable_other"] > a["n_unstable_other"] else a)
+    more_at_b = b["n_unstable_other"] > a["n_unstable_other"]
+    rest = others(b if more_at_b else a)
     outside = rest[np.abs(rest) > 1.0] if periodic else rest[rest.real > 0.0]
     value = complex(outside[np.argmin(np.abs(np.abs(outside) - 1.0) if periodic else outside.real)])
-    value_a, value_b = (follow(a, value), value) if b["n_unstable_other"] > a["n_unstable_other"] else (value, follow(b, value))
+    value_a, value_b = (follow(a, value), value) if more_at_b else (value, follow(b, value))
     how = second_kind(value, periodic)
     g = SECOND_CROSSING[how]
     held = int(np.argmax(np.abs(curve_coordinates(b) - curve_coordinates(a)) / scales))
@@ -618,7 +619,6 @@ def locate_second(curve, a, b, s, writer, say):
     if lo[1] * hi[1] > 0:
         say(f"  {change} not located: the crossing value {value_a:.5f} -> {value_b:.5f} keeps its side")
         return
-    step = float("inf")
     try:
         for _ in range(MAX_SECANT):
             t = lo[0] - lo[1] * (hi[0] - lo[0]) / (hi[1] - lo[1])
