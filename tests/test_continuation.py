@@ -339,3 +339,34 @@ def test_segments_chosen_at_a_hopf_point_from_the_steady_eigenvalues(tmp_path):
     assert chosen_segments(prm, v) == 40 and chosen_segments(prm, dict(v, orbit_steps=100)) == 20
     assert chosen_segments(prm, dict(v, cont_special=1)) == 1
     assert chosen_segments(prm, dict(v, cont_special=1, cont_ranks_per_branch=2)) == 2
+
+
+def test_a_secant_across_the_branch_is_corrected_not_refined_to_ds_min(monkeypatch):
+    """A secant that runs nearly across the branch (its last point off it by 0.3 rad, as the first secant
+    off a Hopf point whose fixed-step map moved the branch: (3pi/4, 1, 140.2)) lands the corrector about
+    ds from its predictor at every ds, so halving the step cannot meet the ds/2 rule. The step takes the
+    correction once a halving leaves error/ds above DIRECTION_ERROR of the rejected one: the point is on
+    the steady branch (the steady state solved at its f to 1e-9 rad). Without that rule the step is
+    halved down to ds_min and fails."""
+    from fila_petsc.continuation import arclength
+    from fila_petsc.model.params import FilamentParams
+    from fila_petsc.problems.steady import SteadyProblem
+    from fila_petsc.states.steady import solve_steady
+    prm = FilamentParams(kappa0=1.0, f=10.0)
+    problem = SteadyProblem(prm, "f")
+    q10, _ = solve_steady(problem, problem.filament().upright(), 10.0)
+    off = np.zeros(problem.nu)
+    off[::7] = 0.3 / np.sqrt(len(off[::7]))
+    before = {"q": problem.filament(9.99).perturb(q10, off), "T": None, "lam": 9.99}
+
+    def stepped():
+        cont = arclength.Continuation(problem, arclength.Start(point=before), 1.0, 0.05, 1e-4, 0.5, lam_scale=10.0)
+        cont.points.append({"q": q10, "T": None, "lam": 10.0})
+        return cont.step()
+    point = stepped()
+    q, _ = solve_steady(problem, point["q"], point["lam"])
+    assert np.abs(problem.filament(point["lam"]).difference(point["q"], q)).max() < 1e-9
+    assert point["ds"] == 0.025                      # the first halving's correction
+    monkeypatch.setattr(arclength, "DIRECTION_ERROR", np.inf)
+    with pytest.raises(arclength.CorrectorFailure, match="step size below ds_min"):
+        stepped()
