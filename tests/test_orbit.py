@@ -82,6 +82,8 @@ def test_a_converged_orbit_traversed_three_times_is_told(whirling):
     assert repeats(once, fil, {"q": q, "T": T, "lam": 40.0}) == 1
     assert repeats(thrice, fil, {"q": q, "T": 3 * T, "lam": 40.0}) == 3
     assert thrice.maps == 1
+    eleven = PeriodicProblem(FilamentParams(f=40.0), steps=1100)       # as the whirl at (pi/4, 1, 125.4) was
+    assert repeats(eleven, fil, {"q": q, "T": 11 * T, "lam": 40.0}) == 11
     # T need not fall on a step (the levels 50, 100, 200 ... that -accuracy chooses never divide by 3; the
     # tilted whirl at (pi/4, 1, 126.3) was returned traversed three times): the orbit of the BDF5 map
     # (100 steps), then 200 steps of it over 3 T

@@ -66,11 +66,12 @@ REPEAT = 1e-3      # of an orbit's extent: a converged orbit this near its start
 REPEAT_BETWEEN = 5e-3     # the same where T/m falls between steps (interpolated; see repeats)
 
 
-def repeats(problem, fil, point, largest=8):
+def repeats(problem, fil, point, largest=16):
     """The largest m <= largest for which the converged orbit `point` is back at its start after T/m
     within REPEAT of its extent (max over the period of |q(t) (-) q(0)|_inf): an orbit traversed m
     times, whose guess's period was a multiple that shortest_period, testing the unconverged guess, did
-    not tell (P1 at (3pi/4, 1, 310) from an IVP: 4 T; the tilted whirl at (pi/4, 1, 126.3): 3 T). T/m
+    not tell (P1 at (3pi/4, 1, 310) from an IVP: 4 T; the tilted whirl at (pi/4, 1, 126.3): 3 T, and at
+    (pi/4, 1, 125.4), from a guess of 1.0918 tau, 11 T, which 8 as the largest m let pass as an orbit). T/m
     need not fall on a step (50, 100, 200 ... steps and m = 3): the increment from the start is then
     interpolated between the four steps around it (cubic), within REPEAT_BETWEEN: interpolation and the
     map's own error over a third of 100 steps (P1 at (pi/2, 1, 100), BDF5 mirror map, 3 T: 1.7e-3; it was
