@@ -31,7 +31,7 @@ def test_whirling_is_a_stable_rotating_wave(whirling):
     assert s["trivial_multiplier_error"] < 1e-7
     assert s["unit_multipliers"] == 1 and s["unit_multiplier_errors"][0] < 1e-7
     assert s["stable"] and np.all(np.abs(mu[np.abs(mu - 1) > 1e-7]) < 1)
-    assert 0.3 < s["period"] < 0.5
+    assert 0.3 < s["period"] < 0.5 and s["period_divided_by"] == 1
 
 
 def test_floquet_slepc_matches_dense(whirling):

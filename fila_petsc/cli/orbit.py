@@ -177,6 +177,9 @@ def solve_and_report(p, v, options_text, world):
         point, info = solve_orbit(problem, q0, T0, max_it=v["orbit_max_it"], monitor=newton_monitor)
         states, energy = problem.one_period(problem.filament(), point)
     orbit_wall = time.perf_counter() - t0
+    if info.get("period_divided_by", 1) > 1:
+        say(f"fila orbit: the orbit first converged was traversed {info['period_divided_by']} times over the "
+            f"period guessed: solved again over its own period")
     # the model's own problem at the finest level: the 3D one for a planar split (its symmetries, unit multipliers)
     model = problem_at(problem.steps, p) if split else problem
     fil, tau = model.filament(), problem.tau
@@ -187,7 +190,7 @@ def solve_and_report(p, v, options_text, world):
                "time_maps": info["time_maps"], "orbit_wall_s": orbit_wall, "tau": tau,
                "steps": problem.steps, "segments": problem.segments, "map_order": problem.order,
                "derivatives": problem.derivatives, "resolution": "accuracy" if chosen else "fixed",
-               "symmetry": symmetry,
+               "symmetry": symmetry, "period_divided_by": info.get("period_divided_by", 1),
                "solved_in": "planar model (off-plane block of the 3D linearisation)" if split else
                ("planar model" if p.planar else "3D model"),
                "params": p.as_dict(), "versions": versions(),
