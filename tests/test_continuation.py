@@ -345,9 +345,10 @@ def test_a_secant_across_the_branch_is_corrected_not_refined_to_ds_min(monkeypat
     """A secant that runs nearly across the branch (its last point off it by 0.3 rad, as the first secant
     off a Hopf point whose fixed-step map moved the branch: (3pi/4, 1, 140.2)) lands the corrector about
     ds from its predictor at every ds, so halving the step cannot meet the ds/2 rule. The step takes the
-    correction once a halving leaves error/ds above DIRECTION_ERROR of the rejected one: the point is on
+    correction once a halving leaves error/ds within DIRECTION_ERROR of the rejected one: the point is on
     the steady branch (the steady state solved at its f to 1e-9 rad). Without that rule the step is
-    halved down to ds_min and fails."""
+    halved down to ds_min and fails. A corrector landing a fixed distance away (another branch), whose
+    error/ds doubles with each halving, is still refused."""
     from fila_petsc.continuation import arclength
     from fila_petsc.model.params import FilamentParams
     from fila_petsc.problems.steady import SteadyProblem
@@ -367,6 +368,13 @@ def test_a_secant_across_the_branch_is_corrected_not_refined_to_ds_min(monkeypat
     q, _ = solve_steady(problem, point["q"], point["lam"])
     assert np.abs(problem.filament(point["lam"]).difference(point["q"], q)).max() < 1e-9
     assert point["ds"] == 0.025                      # the first halving's correction
-    monkeypatch.setattr(arclength, "DIRECTION_ERROR", np.inf)
+    monkeypatch.setattr(arclength, "DIRECTION_ERROR", (np.inf, np.inf))
+    with pytest.raises(arclength.CorrectorFailure, match="step size below ds_min"):
+        stepped()
+    monkeypatch.setattr(arclength, "DIRECTION_ERROR", (0.8, 1.25))
+    elsewhere = np.zeros(problem.nu + 1)
+    elsewhere[1] = 0.05                                   # every correction 0.05 off its predictor
+    monkeypatch.setattr(arclength, "correct",
+                        lambda pb, cur, X_pred, *a, **k: (X_pred + elsewhere, 2))
     with pytest.raises(arclength.CorrectorFailure, match="step size below ds_min"):
         stepped()

@@ -6,8 +6,8 @@ points (the first step moves the parameter alone); the corrector solves
     [ G(u, lam) ;  t_k . (X - X_pred) ] = 0
 where the arclength row leaves the period out (`in_norm`). Step control: the step grows by 1.5 after an
 easy correction (<= 2 Newton steps) and shrinks by 0.5 after a hard one (>= 5) or a large predictor
-error (> ds/2), and is halved and retried after a failure, down to ds_min; a predictor error that
-halving does not reduce is the secant's direction's, and that correction is taken. Folds are passed
+error (> ds/2), and is halved and retried after a failure, down to ds_min; a predictor error over ds
+that halving leaves about the same is the secant's direction's, and that correction is taken. Folds are passed
 because the parameter is an unknown.
 """
 from dataclasses import dataclass
@@ -22,11 +22,12 @@ class CorrectorFailure(RuntimeError):
     pass
 
 
-# a predictor error over ds that falls by less than this when ds is halved is the secant's direction's:
-# off a Hopf point of a fixed-step map the first secant runs from the steady state to an orbit whose
-# branch the discretisation has moved (by 0.09 in f at (3pi/4, 1, 140.2), 8 segments of 20 steps),
-# nearly across the branch
-DIRECTION_ERROR = 0.8
+# a predictor error over ds that stays within these factors when ds is halved is the secant's
+# direction's: off a Hopf point of a fixed-step map the first secant runs from the steady state to an
+# orbit whose branch the discretisation has moved (by 0.09 in f at (3pi/4, 1, 140.2), 8 segments of 20
+# steps), nearly across the branch. One that grows as ds falls is a corrector landing on another branch
+# a fixed distance away (error/ds doubles): still refused.
+DIRECTION_ERROR = (0.8, 1.25)
 
 
 def weighted_norm(x, mask):
@@ -116,7 +117,8 @@ class Continuation:
                 # the secant predictor errs by O(ds^2), so its error over ds halves with ds; one that does
                 # not is the secant's direction's error, which no smaller step cures: that point stands
                 # (DIRECTION_ERROR). The first step has no secant yet.
-                off_direction = rejected is not None and ratio > DIRECTION_ERROR * rejected
+                off_direction = (rejected is not None
+                                 and DIRECTION_ERROR[0] * rejected < ratio < DIRECTION_ERROR[1] * rejected)
                 if len(self.points) > 1 and ratio > 0.5 and ds > self.ds_min and not off_direction:
                     rejected = ratio
                     raise CorrectorFailure(f"predictor error {ratio * ds:.2e} > ds/2 = {ds / 2:.2e}")
