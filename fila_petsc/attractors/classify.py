@@ -53,7 +53,8 @@ from ..states.recurrence import estimate_period
 LABELS = ("steady", "whirling", "in-plane beating", "off-plane beating", "P1", "P2", "quasi-periodic", "other")
 
 CRITERIA = {"steady_spread": 1e-3, "recurrence_tol": 0.03, "area_ratio": 0.5, "thin": 0.2,
-            "side_offset": 0.05, "mirror_tol": 0.05, "n_lines": 8, "line_power": 0.9, "harmonic_tol": 0.02, "drift": 0.15}
+            "side_offset": 0.05, "mirror_tol": 0.05, "n_lines": 8, "line_power": 0.9, "harmonic_tol": 0.02,
+            "drift": 0.15}
 
 
 @dataclass

@@ -165,10 +165,9 @@ class Curve:
         return np.array(rest, dtype=complex)
 
     def unstable_others(self, branch, point, values, critical):
-        """How many of `others` are unstable (Re lambda > 0, |mu| > 1): where it changes along the curve a
-        second value crosses (locate_second)."""
-        rest = self.others(branch, point, values, critical)
-        return int(np.sum(np.abs(rest) > 1.0 if branch.problem.kind == "periodic" else rest.real > 0.0))
+        """How many of `others` are unstable: where it changes along the curve a second value crosses
+        (locate_second)."""
+        return count_unstable(self.others(branch, point, values, critical), branch.problem.kind == "periodic")
 
     def evaluate(self, free, fixed_value, x, guess, previous):
         """The state at free coordinate x (the other at fixed_value) from `guess`, its spectrum and
@@ -530,6 +529,11 @@ def next_ds(ds, extra_trials, s):
     return min(s.ds_max, ds * (1.5 if extra_trials <= 1 else 0.5 if extra_trials >= 4 else 1.0))
 
 
+def count_unstable(values, periodic):
+    """How many of `values` are unstable: |mu| > 1 (periodic), Re lambda > 0 (steady)."""
+    return int(np.sum(np.abs(values) > 1.0 if periodic else values.real > 0.0))
+
+
 def curve_point(curve, free, fixed_value, b, a, trials, ds):
     """(the curve point of a converged relocation, b its last trial and a the one before; what it stores
     as attributes)."""
@@ -539,8 +543,10 @@ def curve_point(curve, free, fixed_value, b, a, trials, ds):
     point = dict(b["point"], lam=float(coords[0]), lam2=float(coords[1]), ds=ds, newton=trials, eigenvalues=b["values"],
                  vector=b["vector"])
     point["n_unstable"] = branch.unstable(b["values"], b["point"])
+    # the values besides the critical ones, in the point's own branch's chart (locate_second reads them)
+    point["others"] = curve.others(branch, b["point"], b["values"], b["critical"])
     measures = {"lam2": point["lam2"], "free": free, **curve.measures(branch, b, a),
-                "n_unstable_other": curve.unstable_others(branch, b["point"], b["values"], b["critical"]),
+                "n_unstable_other": count_unstable(point["others"], branch.problem.kind == "periodic"),
                 "spectrum_resolved": bool(branch.resolved(b["values"]))}
     if "trivial" in b["point"]:
         measures["trivial_multipliers"] = np.asarray(b["point"]["trivial"], dtype=int)
@@ -586,7 +592,8 @@ def locate_second(curve, a, b, s, writer, say):
     (said, nothing stored) where a spectrum is not resolved or a relocation fails; the curve goes on
     from b either way."""
     names, scales = curve.names, np.array([s.scale, s.scale2])
-    periodic = curve.branch(0, b["lam2"]).problem.kind == "periodic"
+    problem = curve.branch(b["free"], b["lam2"] if b["free"] == 0 else b["lam"]).problem     # b's, at hand
+    periodic = problem.kind == "periodic"
     change = f"unstable besides the critical {a['n_unstable_other']} -> {b['n_unstable_other']}"
     if not (a.get("spectrum_resolved", True) and b["spectrum_resolved"]):
         say(f"  {change} not located: the multipliers are not resolved")
@@ -595,7 +602,9 @@ def locate_second(curve, a, b, s, writer, say):
     def critical(p):
         return complex(p["critical_re"], p["critical_im"])
 
-    def others(p):                        # in the chart of the branch in param through p (p["lam"] its value)
+    def others(p):                        # a resumed point has no stored others: from the branch in param
+        if "others" in p:
+            return p["others"]
         return curve.others(curve.branch(0, p["lam2"]), p, p["eigenvalues"], critical(p))
 
     def follow(p, value):                 # the value of p's others nearest `value` (of a pair: its member)
@@ -650,7 +659,7 @@ def locate_second(curve, a, b, s, writer, say):
     # the last step in each parameter; the free one also carries its relocation's own remaining error
     errors = np.abs(curve_coordinates(hi[2]) - curve_coordinates(previous[2]))
     errors[free] += hi[2].get("crossing_tolerance", hi[2].get("fold_fit_error", 0.0))
-    name = second_name(curve.kind, how, getattr(curve.branch(0, b["lam2"]).problem, "symmetry", None) == "mirror")
+    name = second_name(curve.kind, how, getattr(problem, "symmetry", None) == "mirror")
     say(f"  {change}: a second value crosses ({how}; {value:.5f} at the located point)")
     add_codim2(writer, name, hi[2], hi[2]["lam"], hi[2]["lam2"], tuple(errors), say, names)
 
