@@ -125,9 +125,8 @@ def test_a_slow_spiral_onto_a_whirl_does_not_settle_as_an_orbit_of_three_turns()
     deg a turn; at (pi/4, 1, 126.3) the classifier read such a spiral onto the tilted whirl as an orbit of
     three turns, then two, then eight) returns after three turns, not after one (8 % of the spread):
     classified, as there, as P2 with a period of three turns, 0.3 tau, whose best return at a fraction of
-    it is one turn. Decaying at
-    0.03 / tau, that return closes by 6 % between windows 2 tau apart, and two such windows do not
-    settle; undamped (a true orbit of three turns) they do."""
+    it is one turn. Decaying at 0.03 / tau, that return closes by 6 % between windows 2 tau apart, and two
+    such windows do not settle; undamped (a true orbit of three turns) they do."""
     def windows(decay):
         out = []
         for t0 in (0.0, 2.0):
