@@ -10,7 +10,7 @@ import h5py
 import numpy as np
 
 from fila_petsc.io.sweep_file import read_map
-from conftest import run_fila
+from conftest import DATA, run_fila
 
 # Cheap settling: short windows. f = 20 is steady, f = 40 whirls (kappa0 = 0, beta = 1).
 FAST = ["-sweep_t_min", 6, "-sweep_window", 3, "-sweep_check", 1.5, "-sweep_t_max", 20]
@@ -24,6 +24,11 @@ def test_sweep_map_and_orbit_from_a_point(tmp_path):
     assert data["settled"].all() and np.isnan(data["period"][0]) and np.isfinite(data["period"][1])
     assert abs(data["period"][1] - 0.3995) < 0.01 * 0.3995        # the whirling period (orbit: 0.39951 tau)
     assert attrs["swept"] == ["f"] and "-fil_f 20,40" in attrs["options"]
+    # the whirl is the same with the step halved (checked once); the steady state is not checked
+    with h5py.File(tmp_path / data["point_file"][1]) as fh:
+        checks = json.loads(fh.attrs["summary"])["time_step_checks"]
+    assert [(c["dt"], c["label"]) for c in checks] == [(2e-3, "whirling"), (1e-3, "whirling")]
+    assert list(data["dt"]) == [2e-3, 1e-3] and np.isnan(data["dt_resolved"][0]) and data["dt_resolved"][1] == 1
     res = run_fila("sweep", "-fil_f", "20,40", *FAST, "-o", out, "-summary", tmp_path / "s2.json",
                    "-sweep_reclassify", "-classify_steady_spread", 1.0, check=0)      # whirling spreads 0.59 L
     again, _ = read_map(out)
@@ -34,6 +39,27 @@ def test_sweep_map_and_orbit_from_a_point(tmp_path):
                    "-summary", tmp_path / "o.json", check=0)
     orbit = json.load(open(tmp_path / "o.json"))
     assert orbit["converged"] and abs(orbit["period"] - 0.399513) < 1e-4
+
+
+def test_a_state_of_the_fixed_step_is_not_taken_for_the_models(tmp_path):
+    """From a state of the rosette that the step dt = 2e-3 tau makes at (pi/4, 1, 125.4) (ten petals,
+    T = 1.0918 tau, read as in-plane beating; accurate shooting finds no orbit near it), dt = 1e-3
+    settles into a five-petal one (P2, 0.544 tau) and 5e-4 into the tilted whirl (0.099 tau): the point
+    is stored as the finest step has it and, two halvings allowed and the last two disagreeing, marked
+    not resolved in the time step (hollow in the plot)."""
+    out = tmp_path / "r.h5"
+    res = run_fila("sweep", "-fil_kappa0", np.pi / 4, "-fil_f", 125.4, "-ivp_init", "file", "-ivp_perturb", 0,
+                   "-ivp_init_file", os.path.join(DATA, "rosette_pi4_f125.4_dt2e-3.npy"), "-sweep_dt_halvings", 2,
+                   "-o", out, check=0)
+    data, _ = read_map(out)
+    with h5py.File(tmp_path / data["point_file"][0]) as fh:
+        summary = json.loads(fh.attrs["summary"])
+    checks = summary["time_step_checks"]
+    assert [(c["dt"], c["label"]) for c in checks] == [(2e-3, "in-plane beating"), (1e-3, "P2"), (5e-4, "whirling")]
+    assert abs(checks[0]["periods"][0] - 1.0918) < 0.01 and abs(checks[1]["periods"][0] - 0.5443) < 0.01
+    assert list(data["label"]) == ["whirling"] and abs(data["period"][0] - 0.0993) < 0.001
+    assert data["dt"][0] == 5e-4 and data["dt_resolved"][0] == 0 and not summary["time_step_resolved"]
+    assert "NOT RESOLVED in the time step" in res.stdout and "1 not resolved in the time step" in res.stdout
 
 
 def test_sweep_killed_and_rerun_recomputes_nothing_finished(tmp_path):

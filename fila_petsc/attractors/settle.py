@@ -14,9 +14,14 @@ a multiplier 0.997 a turn, returned within 3 % after eight turns and passed for 
 At t_max the last classification is kept and the point is marked unsettled. The first `start_time` tau
 (which hold the perturbation) are integrated with a step `start_factor` times smaller: a state far from
 equilibrium at large f is stiff for a moment.
+
+A settled state can be the fixed time step's and not the model's (at (pi/4, 1, 125.4), dt = 2e-3 tau,
+a rosette of ten petals, T = 1.0918 tau, read as in-plane beating; from it dt = 1e-3 settles into a
+five-petal one read as P2, dt = 5e-4 into the tilted whirl). check_time_step continues a settled state
+with the step halved until two successive steps settle into the same state.
 """
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -122,3 +127,54 @@ def settle(fil, tau, q0, settings, forces=None, t_forces=0.0, stop=lambda: False
     info = {"t_end": (integ.t - t_origin) / tau, "settled": settled, "steps": integ.n - n_origin,
             "broyden_iterations": integ.total_iters}
     return current, info, list(frames)
+
+
+UNCHECKED = ("steady", "other")    # an equilibrium is one at any step; "other" never settles
+
+
+def same_state(a, b, tol):
+    """Settled classifications at dt and dt/2 of one state: the same label and periods within tol
+    (relative; the BDF2 period error at dt = 2e-3 tau is 2 % for P1 at (3pi/4, 1, 200))."""
+    return (a.label == b.label and len(a.periods) == len(b.periods)
+            and all(abs(pa - pb) <= tol * max(pa, pb) for pa, pb in zip(a.periods, b.periods)))
+
+
+def run_record(dt, c, info):
+    """One run of check_time_step: its step [tau], state, periods [tau], whether it settled, and its own
+    duration [tau] and step count."""
+    return {"dt": dt, "label": c.label, "periods": list(c.periods), "settled": info["settled"],
+            "duration": info["t_end"], "steps": info["steps"]}
+
+
+def check_time_step(fil, tau, result, settings, halvings, tol, stop=lambda: False):
+    """Continue a settled state (settle's result at settings.dt) with the step halved, up to `halvings`
+    times, until the state at dt/2^k is settled and the same (same_state) as at dt/2^(k-1).
+
+    Returns (classification, info, frames, checks) of the finest run, or None if stopped; frames' times
+    and info's t_end, steps and broyden_iterations run on from the first run's; info["time_step_resolved"]
+    says whether the last two steps agreed (None: not checked, for an unsettled or UNCHECKED state);
+    checks lists every run's record (run_record)."""
+    c, info, frames = result
+    checks = [run_record(settings.dt, c, info)]
+    info = {**info, "time_step_resolved": None}
+    if halvings == 0 or not info["settled"] or c.label in UNCHECKED:
+        return c, info, frames, checks
+    s = replace(settings, t_min=settings.window, start_time=0.0)
+    resolved = False
+    for _ in range(halvings):
+        s = replace(s, dt=s.dt / 2)
+        integ = BDFIntegrator(fil, s.dt * tau, tol=s.tol, maxit=s.maxit)
+        integ.start(frames[-1][1])
+        finer, more, finer_frames = settle(fil, tau, None, s, stop=stop, integrator=integ)
+        if finer is None:
+            return None
+        checks.append(run_record(s.dt, finer, more))
+        resolved = more["settled"] and same_state(c, finer, tol)
+        t0 = info["t_end"]
+        info = {"t_end": t0 + more["t_end"], "settled": more["settled"], "steps": info["steps"] + more["steps"],
+                "broyden_iterations": info["broyden_iterations"] + more["broyden_iterations"]}
+        c, frames = finer, [(t + t0, *rest) for t, *rest in finer_frames]
+        if resolved or not more["settled"]:
+            break
+    info["time_step_resolved"] = resolved
+    return c, info, frames, checks

@@ -10,6 +10,7 @@
                                                  branch; and the leading eigenvalue or Floquet exponent
   fila plot phase MAP.h5 [-o PNG]                the phase map of fila sweep: one colour per state over the
                                                  grid (f across), hollow where unsettled at the time cap
+                                                 or not resolved in the time step
   fila plot curve CURVE.h5[=NAME] [CURVE2.h5[=NAME] ...] [MAP.h5] [-o PNG]
                                                  curves of fila continue -cont_codim2 in the plane of their
                                                  two parameters (f across), codimension-two points marked
@@ -361,7 +362,8 @@ def plot_phase(path, out):
     ax.set_xlabel(units["f"])
     ax.set_ylabel(units.get(ykey, ykey))
     ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.0, 0.5))
-    title = "state reached from the perturbed upright filament (hollow: unsettled at the time cap)"
+    title = ("state reached from the perturbed upright filament (hollow: unsettled at the time cap or not "
+             "resolved in the time step)")
     ax.set_title(title + ("" if attrs.get("complete", True) else "; INCOMPLETE map"), fontsize=9)
     return _save(plt, fig, out)
 
@@ -409,16 +411,16 @@ def plot_curve(paths, out):
 
 def draw_map(ax, data, xkey, ykey, size=60.0, alpha=1.0):
     """The points of a phase map (read_map) in (xkey, ykey), one colour per state, hollow where
-    unsettled, those -sweep_refine added smaller at each level."""
+    unsettled or not resolved in the time step, those -sweep_refine added smaller at each level."""
     sizes = size * 0.45 ** data["level"]
     for label, colour in STATE_COLOURS.items():
         sel = data["label"] == label
         if not sel.any():
             continue
-        settled = sel & (data["settled"] > 0)
+        settled = sel & (data["settled"] > 0) & (data["dt_resolved"] != 0)
         ax.scatter(data[xkey][settled], data[ykey][settled], s=sizes[settled], c=colour, marker="s", alpha=alpha,
                    linewidths=0, label=f"{label} ({sel.sum()})")
-        loose = sel & (data["settled"] == 0)
+        loose = sel & ~settled
         if loose.any():
             ax.scatter(data[xkey][loose], data[ykey][loose], s=sizes[loose], facecolors="none", edgecolors=colour,
                        marker="s", alpha=alpha)
@@ -472,6 +474,8 @@ def plot_frequency(paths, out):
         omega = np.array([1 / p["T"] for p in pts])
         stable = np.array([p["n_unstable"] == 0 for p in pts])
         fixed = ", ".join(f"{k} = {params[k]:.4g}" for k in ("kappa0", "beta") if k != meta["param"])
+        # a planar model's multipliers are those of in-plane perturbations only
+        fixed += "; planar model: dots stable in the plane only" if params.get("planar") else ""
         ax.plot(lam, omega, "-", color=f"C{c}", lw=0.8, label=f"{os.path.basename(path)}: {fixed}")
         ax.plot(lam[stable], omega[stable], ".", color=f"C{c}", ms=4)
     ax.set_xlabel(meta["param"] + {"f": " [K_B/L^2]", "kappa0": " [rad]", "beta": ""}[meta["param"]])

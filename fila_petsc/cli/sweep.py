@@ -17,7 +17,7 @@ from mpi4py import MPI
 
 from ..attractors import refine
 from ..attractors.classify import CRITERIA, Classification, classify, model_symmetry
-from ..attractors.settle import SettleSettings, settle
+from ..attractors.settle import SettleSettings, check_time_step, settle
 from ..integrate.bdf import StepFailure
 from ..integrate.forcing import perturbation_forces
 from ..io.hdf5 import StateFileError, TrajectoryWriter, plain, versions
@@ -50,6 +50,12 @@ SETTLE_OPTIONS = [
         "relative fall between windows of a return at a fraction of the period that means a slow spiral, not yet settled"),
     Opt("sweep_mirror_tol", float, 0.01, "of the spread", "> 0",
         "change of the mirror error allowed between P1 or P2 windows (a fading asymmetry is not yet P2)"),
+    Opt("sweep_dt_halvings", int, 3, "-", "[0, 8]",
+        "a settled periodic or quasi-periodic state is continued with the time step halved, up to this many times, "
+        "until two successive steps settle into the same state (0: not checked; a state of the fixed step "
+        "passes for the model's)"),
+    Opt("sweep_dt_tol", float, 0.05, "-", "> 0",
+        "relative change of the periods allowed between the steps dt and dt/2 for the same state"),
     Opt("sweep_reclassify", bool, False, "-", "true | false",
         "classify the stored last window of every finished point again (new classifier options) for the map"),
     Opt("sweep_refine", int, 0, "levels", "[0, 10]",
@@ -64,6 +70,7 @@ HELP_GROUPS = [("model (f, kappa0, beta take a:b:step or v1,v2 lists: the grid)"
                ("classifier", CLASSIFY_OPTIONS), ("output", OUTPUT_OPTIONS)]
 
 
+RESOLVED = {True: 1.0, False: 0.0, None: np.nan}     # the map's dt_resolved column
 SOLVER_PREFIXES = ()
 INIT_FILE = None
 
@@ -122,14 +129,17 @@ def point_row(path, identity, criteria=None):
     return {"kappa0": p.kappa0, "beta": p.beta, "f": p.f, "label": c["label"], "confidence": c["confidence"],
             "period": periods[0], "period2": periods[1], "t_end": summary["t_end"], "settled": summary["settled"],
             "spread": c["features"]["spread"], "wall_s": summary["wall_s"], "steps": summary["steps"],
-            "tau": summary["tau"], "point_file": path}
+            "tau": summary["tau"], "dt": summary["dt"], "dt_resolved": RESOLVED[summary["time_step_resolved"]],
+            "point_file": path}
 
 
 def run_point(p, v, path, options_text, stop, identity, claim, halvings=2):
     """One grid point into `path`; returns its summary, or None if stopped.
 
     A time step that does not converge (a violent start at large f) is retried from the start with
-    half the step, twice; a point that still fails is stored with label "failed" and the reason."""
+    half the step, twice; a point that still fails is stored with label "failed" and the reason. A
+    settled state is then checked with finer steps (settle.check_time_step) and stored as the finest
+    step has it."""
     fil, tau = Filament(p), relaxation_time(p)
     s = settings(v)
     wall0 = time.perf_counter()
@@ -147,15 +157,23 @@ def run_point(p, v, path, options_text, stop, identity, claim, halvings=2):
         c, info, frames = None, None, None
     if stop.requested:
         return None
-    if c is None:
+    checks = []
+    if c is not None:
+        checked = check_time_step(fil, tau, (c, info, frames), s, v["sweep_dt_halvings"], v["sweep_dt_tol"],
+                                  stop=lambda: stop.requested)
+        if checked is None:
+            return None
+        c, info, frames, checks = checked
+        s = dataclasses.replace(s, dt=checks[-1]["dt"])
+    else:
         c = Classification("failed", 0.0, [], {"spread": float("nan")})
-        info = {"t_end": 0.0, "settled": False, "steps": 0, "broyden_iterations": 0}
+        info = {"t_end": 0.0, "settled": False, "steps": 0, "broyden_iterations": 0, "time_step_resolved": None}
         frames = [(0.0, q0, fil.tip(q0), fil.positions(q0), fil.curvature_energy(q0))]
     summary = {"command": "sweep", "classification": c.as_dict(), "tau": tau, "wall_s": time.perf_counter() - wall0,
-               **info, "dt": s.dt, "retries": failures, "settings": dataclasses.asdict(s), "params": p.as_dict(),
+               **info, "dt": s.dt, "time_step_checks": checks, "retries": failures, "settings": dataclasses.asdict(s), "params": p.as_dict(),
                "versions": versions(),
                "units": {"t_end": "tau", "periods": "tau", "wall_s": "s", "spread": "L", "tau": "code time",
-                         "dt": "tau"}}
+                         "dt": "tau (the finest step run)", "time_step_checks": "dt, periods and duration in tau"}}
     meta = {k[4:]: x for k, x in v.items() if k.startswith("ivp_")}
     claim.verify()
     writer = TrajectoryWriter(path, p, meta, options_text, tau, identity)
@@ -163,6 +181,17 @@ def run_point(p, v, path, options_text, stop, identity, claim, halvings=2):
     writer.extend(t, np.rint(t / s.dt).astype(int), q, centres, tip, energy)
     writer.finish(summary)
     return summary
+
+
+def time_step_note(summary):
+    """What the time-step check of a point found, for its progress line."""
+    checks, resolved = summary["time_step_checks"], summary["time_step_resolved"]
+    if resolved is None:
+        return ""
+    if resolved and len(checks) == 2:
+        return f" (the same at dt/2 = {checks[-1]['dt']:g} tau)"
+    runs = "; ".join(f"{x['label']} at dt = {x['dt']:g}" for x in checks)
+    return f" ({runs}: {'resolved' if resolved else 'NOT RESOLVED in the time step'})"
 
 
 class Point:
@@ -229,7 +258,8 @@ def compute(world, points, v, options_text, stop, criteria, tally):
             per = ", ".join(f"{x:.4f}" for x in c["periods"])
             print(f"[rank {rank}] {pt.name}: kappa0 = {p.kappa0:.4f}, beta = {p.beta:g}, f = {p.f:g}: "
                   f"{c['label']} (confidence {c['confidence']:.2f}{'; T = ' + per + ' tau' if per else ''}), "
-                  f"{'settled' if summary['settled'] else 'UNSETTLED'} at t = {summary['t_end']:.1f} tau, "
+                  f"{'settled' if summary['settled'] else 'UNSETTLED'} at t = {summary['t_end']:.1f} tau"
+                  f"{time_step_note(summary)}, "
                   f"{summary['wall_s']:.1f} s" + (f"; {len(summary['retries'])} step failure(s): "
                                                    f"{summary['retries'][-1]}" if summary["retries"] else ""),
                   flush=True)
@@ -324,7 +354,8 @@ def run(plist, v, options_text, world):
     for r in rows:
         labels[r["label"]] = labels.get(r["label"], 0) + 1
     summary = {"command": "sweep", "points": len(plist), "finished": len(rows), "computed_this_run": computed,
-               "unsettled": int(sum(not r["settled"] for r in rows)), "labels": labels, "ranks": size,
+               "unsettled": int(sum(not r["settled"] for r in rows)),
+               "time_step_unresolved": int(sum(r["dt_resolved"] == 0 for r in rows)), "labels": labels, "ranks": size,
                "wall_s": wall, "simulated_tau_this_run": total_sim,
                "throughput_tau_per_core_s": total_sim / (wall * size) if wall > 0 else None,
                "complete": complete, "versions": versions(),
@@ -341,7 +372,7 @@ def run(plist, v, options_text, world):
                  f"grid at the finest spacing has {summary['uniform_points_at_finest_spacing']})"
                  if lattice.depth else "")
         print(f"fila sweep: {len(rows)}/{len(points)} points ({computed} computed in this run, "
-              f"{summary['unsettled']} unsettled) in {wall:.1f} s on {size} rank(s); {labels}{extra}; wrote {v['o']}")
+              f"{summary['unsettled']} unsettled, {summary['time_step_unresolved']} not resolved in the time step) in {wall:.1f} s on {size} rank(s); {labels}{extra}; wrote {v['o']}")
     if stop.requested:
         return STOPPED
     return BUSY if elsewhere else 0

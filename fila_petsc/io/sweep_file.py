@@ -17,7 +17,10 @@ FORMAT = "fila_petsc/phase_map/1"
 COLUMNS = {"kappa0": "rad", "beta": "-", "f": "K_B/L^2", "confidence": "-", "period": "tau",
            "period2": "tau (quasi-periodic: the second period; else nan)", "t_end": "tau", "settled": "-",
            "spread": "L (largest tip range over the window)", "wall_s": "s", "steps": "-", "tau": "code time",
-           "level": "- (0: a grid point; k: added by the k-th level of -sweep_refine)"}
+           "level": "- (0: a grid point; k: added by the k-th level of -sweep_refine)",
+           "dt": "tau (the finest time step the point ran)",
+           "dt_resolved": "- (1: the last two time steps settled into the same state; 0: they did not; "
+                          "nan: not checked: steady, unsettled, or -sweep_dt_halvings 0)"}
 
 
 def write_map(path, rows, swept, options_text, settings, complete):
@@ -45,8 +48,11 @@ def read_map(path):
     with h5py.File(path, "r") as fh:
         if fh.attrs.get("format") != FORMAT:
             raise ValueError(f"{path}: not a fila phase map (format {fh.attrs.get('format')!r})")
-        # maps written before -sweep_refine have no level column: all their points are grid points
-        data = {name: fh[name][()] if name in fh else np.zeros(len(fh["f"])) for name in COLUMNS}
+        # maps written before -sweep_refine have no level column (all their points are grid points),
+        # before the time-step check no dt columns
+        n = len(fh["f"])
+        data = {name: fh[name][()] if name in fh else np.zeros(n) if name == "level" else np.full(n, np.nan)
+                for name in COLUMNS}
         data["label"] = np.array([s.decode() for s in fh["label"][()]])
         data["point_file"] = np.array([s.decode() for s in fh["point_file"][()]])
         attrs = {k: (json.loads(fh.attrs[k]) if k in ("settings", "swept", "units", "versions") else fh.attrs[k])
