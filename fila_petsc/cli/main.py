@@ -30,6 +30,7 @@ COMMANDS = {
     "continue": ("continue_", "pseudo-arclength continuation of steady/periodic branches, bifurcations located"),
     "spectrum": ("spectrum", "steady states and their rightmost eigenvalues (SLEPc)"),
     "sweep": ("sweep", "IVPs over a grid of (kappa0, beta, f) until settled, each state classified: the phase map"),
+    "torus": ("torus", "quasi-periodic state as an invariant circle of the time-T map (SNES), followed in a parameter"),
     "bisect": ("bisect", "edge tracking between two attractors; a periodic edge state converged (orbit, Floquet)"),
     "plot": ("plot", "figures: fila plot trajectory|eigenvector|spectrum|bifurcation|phase|frequency|mu|shapes|"
                      "animation FILE... [-o PNG]"),

@@ -1,0 +1,219 @@
+"""`fila torus`: a quasi-periodic state as an invariant circle of the time-T map (problems/torus.py),
+from a trajectory near it (an IVP on a stable torus, a `fila bisect` edge trajectory near an unstable
+one) or a torus file; with -cont_end, followed in the parameter by pseudo-arclength
+(continuation/arclength.py).
+
+Each point is written as it comes (PATH, atomically: a rerun from -torus_init_file PATH goes on from
+its last point). Every rank runs the same solve, the nodes' flows spread over the ranks."""
+import json
+import math
+import time
+
+import h5py
+import numpy as np
+
+from ..attractors.torus import torus_frequencies
+from ..continuation.arclength import Continuation, CorrectorFailure, Start
+from ..integrate.bdf import ORDERS
+from ..io.hdf5 import StateFileError, read_points, versions, write_points
+from ..model.filament import Filament
+from ..model.tau import relaxation_time
+from ..problems.steady import PARAMS
+from ..problems.torus import TorusProblem
+from ..solvers import accuracy as accuracy_module
+from ..solvers.accuracy import Accuracy
+from ..solvers.newton import SolveFailure
+from ..states.torus import circle_radius, first_circle, measures, recentred, resampled, solve_circle
+from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, Opt, OptionError
+
+TORUS_FORMAT_COMMAND = "torus"
+COLLAPSED = 1e-6    # rad: a circle this small is a periodic orbit (every rho solves), not a torus
+
+TORUS_OPTIONS = [
+    Opt("torus_init_file", str, "", "path", "fila trajectory (ivp, bisect) or torus file",
+        "the start: iterates of the time-T map read off a trajectory near the torus, or a torus file's last point"),
+    Opt("torus_init_time", float, -1.0, "tau", ">= 0 within the trajectory, or -1",
+        "the first iterate's time (-1: the trajectory's last -torus_iterates periods)"),
+    Opt("torus_iterates", int, 16, "-", ">= 5",
+        "iterates for the first circle (few: a period guess off by e moves the i-th along the flow by i e)"),
+    Opt("torus_f1", float, 0.0, "1/tau", "> 0, or 0", "first frequency guess (0: the tip spectrum of the trajectory's second half)"),
+    Opt("torus_fm", float, 0.0, "1/tau", "(0, f1/2], or 0", "modulation frequency guess (0: the tip spectrum)"),
+    Opt("torus_nodes", int, 15, "-", "odd, >= 5", "nodes of the circle (its Fourier modes: nodes // 2)"),
+    Opt("torus_steps", int, 100, "-", ">= 10", "steps of each node's flow over T"),
+    Opt("torus_order", int, 5, "-", " | ".join(map(str, ORDERS)), "order of the flow's fixed-step BDF", ORDERS),
+    Opt("torus_max_it", int, 20, "-", ">= 1", "Newton steps of the first circle"),
+    Opt("accuracy", float, 1e-9, "rad", accuracy_module.RANGE_TEXT,
+        "Newton stops at |R|_2 <= A sqrt(unknowns); the steps inside are solved to A/100"),
+    Opt("cont_param", str, "f", "-", " | ".join(PARAMS), "continuation parameter", PARAMS),
+    Opt("cont_end", float, float("nan"), "parameter's", "finite (unset: one torus)", "where the branch ends"),
+    Opt("cont_ds", float, 0.05, "arclength", "> 0", "first step (in (nodes [rad], rho, parameter / scale))"),
+    Opt("cont_ds_min", float, 1e-3, "arclength", "> 0", "smallest step before the branch is ended"),
+    Opt("cont_ds_max", float, 0.3, "arclength", ">= cont_ds", "largest step"),
+    Opt("cont_param_scale", float, 0.0, "parameter's", "> 0 (0: 10 for f, 1 else)", "parameter scale in the arclength"),
+    Opt("cont_max_points", int, 100, "-", ">= 2", "points on the branch"),
+]
+OPTIONS = MODEL_OPTIONS + TORUS_OPTIONS + OUTPUT_OPTIONS
+HELP_GROUPS = [("model", MODEL_OPTIONS), ("torus and its continuation (SNES under -torus_)", TORUS_OPTIONS),
+               ("output", OUTPUT_OPTIONS)]
+SOLVER_PREFIXES = ("torus_snes_", "torus_ksp_", "torus_pc_")
+SWEEPABLE = ()
+INIT_FILE = "torus_init_file"
+
+
+def validate(v, plist):
+    if not v["torus_init_file"]:
+        raise OptionError("-torus_init_file PATH is required (a trajectory near the torus, or a torus file)")
+    if v["torus_nodes"] < 5 or v["torus_nodes"] % 2 == 0:
+        raise OptionError(f"-torus_nodes {v['torus_nodes']} is out of range: allowed odd, >= 5")
+    if v["torus_iterates"] < 5:
+        raise OptionError(f"-torus_iterates {v['torus_iterates']} is out of range: allowed >= 5")
+    if v["torus_steps"] < 10:
+        raise OptionError(f"-torus_steps {v['torus_steps']} is out of range: allowed >= 10")
+    if v["torus_f1"] < 0 or v["torus_fm"] < 0 or (v["torus_f1"] and v["torus_fm"] > v["torus_f1"] / 2):
+        raise OptionError(f"-torus_f1 {v['torus_f1']:g} -torus_fm {v['torus_fm']:g}: allowed f1 > 0 and "
+                          "0 < fm <= f1/2, or 0 (from the spectrum)")
+    if v["torus_init_time"] < 0 and v["torus_init_time"] != -1:
+        raise OptionError(f"-torus_init_time {v['torus_init_time']:g} is out of range: allowed >= 0, or -1")
+    end = v["cont_end"]
+    if not math.isnan(end):
+        if not math.isfinite(end) or end == getattr(plist[0], v["cont_param"]):
+            raise OptionError(f"-cont_end {end:g} is out of range: allowed finite, != the start")
+        for name in ("cont_ds", "cont_ds_min"):
+            if not v[name] > 0:
+                raise OptionError(f"-{name} {v[name]:g} is out of range: allowed > 0")
+        if v["cont_ds_max"] < v["cont_ds"]:
+            raise OptionError(f"-cont_ds_max {v['cont_ds_max']:g} is out of range: allowed >= cont_ds {v['cont_ds']:g}")
+        if v["cont_max_points"] < 2:
+            raise OptionError(f"-cont_max_points {v['cont_max_points']} is out of range: allowed >= 2")
+        if v["cont_param_scale"] < 0:
+            raise OptionError(f"-cont_param_scale {v['cont_param_scale']:g} is out of range: allowed > 0 (0: default)")
+
+
+def is_torus_file(path):
+    with h5py.File(path, "r") as fh:
+        return fh.attrs.get("command") == TORUS_FORMAT_COMMAND
+
+
+def start_point(p, v, say):
+    """(q_ref, nodes (K, ndof), T, rho, parameter) of the first circle, and where it came from: a torus
+    file's last point at its own parameter value, else the model's."""
+    fil, tau, K = Filament(p), relaxation_time(p), v["torus_nodes"]
+    path = v["torus_init_file"]
+    if is_torus_file(path):
+        _, points = read_points(path)
+        last = points[-1]
+        lam = float(last["params"][v["cont_param"]])
+        q_ref, c = recentred(fil, last["data"]["q_ref"], resampled(last["data"]["nodes"], K))
+        return q_ref, c, float(last["attrs"]["T"]), float(last["attrs"]["rho"]), lam, f"{path}, its last point"
+    try:
+        with h5py.File(path, "r") as fh:
+            t, q, tip = fh["trajectory/t"][()], fh["trajectory/q"][()], fh["trajectory/tip"][()]
+    except KeyError:
+        raise StateFileError(f"{path}: neither a trajectory nor a torus file") from None
+    count = v["torus_iterates"]
+    f1, fm = v["torus_f1"], v["torus_fm"]
+    if not (f1 and fm):
+        later = t >= 0.5 * (t[0] + t[-1])             # the trajectory's second half: past its transient
+        spectrum = torus_frequencies(t[later], tip[later])
+        if spectrum is None:
+            raise StateFileError(f"{path}: its tip spectrum has no second independent frequency: no torus to start "
+                                 "from (give -torus_f1 and -torus_fm)")
+        f1, fm = f1 or spectrum["f1"], fm or spectrum["fm"]
+    start = v["torus_init_time"] if v["torus_init_time"] >= 0 else t[-1] - (count - 1 + 0.5) / f1 * 1.01
+    if start < t[0] or start + (count - 1) / f1 * 1.01 > t[-1]:
+        raise StateFileError(f"{path}: {count} iterates of {1 / f1:.4g} tau from t = {start:g} do not fit in its "
+                             f"trajectory [{t[0]:g}, {t[-1]:g}] tau (-torus_iterates, -torus_init_time)")
+    q_ref, c, T, rho, err = first_circle(fil, tau, t, q, f1, fm, start, count, K)
+    say(f"fila torus: {count} iterates of T = {T:.6g} tau from t = {start:.4g} tau of {path}: rho = {rho:.5f}, "
+        f"fit to {err:.3f} of the circle (spectrum: f1 = {f1:.5g}, fm = {fm:.5g} /tau)")
+    return q_ref, c, T, rho, float(getattr(p, v["cont_param"])), f"{path}, {count} iterates from t = {start:.6g} tau"
+
+
+def record(problem, point, extra):
+    m = measures(problem, point)
+    m.update(radius=circle_radius(point["c"]), **extra)
+    return m
+
+
+def run(plist, v, options_text, world):
+    p = plist[0]
+    rank0 = world.Get_rank() == 0
+    quiet = v["quiet"] or not rank0
+    say = (lambda *a: None) if quiet else (lambda msg: print(msg, flush=True))
+    wall0 = time.perf_counter()
+    q_ref, c, T, rho, lam0, origin = start_point(p, v, say)
+    param = v["cont_param"]
+    p = p.with_(**{param: lam0})
+    comm = world if world.Get_size() > 1 else None
+    problem = TorusProblem(p, q_ref, v["torus_nodes"], param, v["torus_steps"], v["torus_order"],
+                           Accuracy(v["accuracy"]), comm)
+    point, info = solve_circle(problem, problem.point(np.concatenate([c.ravel(), [T, rho]]), lam0),
+                               max_it=v["torus_max_it"])
+    radius = circle_radius(point["c"])
+    if radius < COLLAPSED:
+        raise SolveFailure(f"the circle collapsed onto a periodic orbit (radius {radius:.1e} rad): no torus near the "
+                           "start (a trajectory nearer the torus, other -torus_f1/-torus_fm, more -torus_nodes)")
+    rows, points = [], []
+
+    def keep(point, extra):
+        rows.append(record(problem, point, extra))
+        points.append(point)
+        r = rows[-1]
+        say(f"fila torus: {param} = {point['lam']:.6f}: T = {r['T']:.8f} tau, rho = {r['rho']:.6f} (f1 = {r['f1']:.5f}, "
+            f"fm/f1 = {r['fm_over_f1']:.5f}), radius {r['radius']:.3f} rad, Fourier tail {r['fourier_tail']:.1e}, "
+            f"{extra.get('newton')} Newton steps, {time.perf_counter() - wall0:.0f} s")
+        if rank0 and v["o"]:
+            write(v["o"], p, param, problem, points, rows, options_text, origin)
+
+    keep(point, {"newton": info["iterations"]})
+    ended = "one torus"
+    if not math.isnan(v["cont_end"]):
+        scale = v["cont_param_scale"] or (10.0 if param == "f" else 1.0)
+        cont = Continuation(problem, Start(point), v["cont_end"] - lam0, v["cont_ds"], v["cont_ds_min"],
+                            v["cont_ds_max"], scale)
+        ended = f"{v['cont_max_points']} points"
+        while len(points) < v["cont_max_points"]:
+            try:
+                point = cont.step()
+            except CorrectorFailure as err:
+                ended = f"stopped: {err}"
+                break
+            keep(point, {"newton": point["newton"], "ds": point["ds"]})
+            if (point["lam"] - v["cont_end"]) * (lam0 - v["cont_end"]) <= 0:
+                ended = f"reached -cont_end {v['cont_end']:g}"
+                break
+            if rows[-1]["radius"] < COLLAPSED * 1e3:
+                ended = f"the circle shrinks onto a periodic orbit near {param} = {point['lam']:.6g} (its torus bifurcation)"
+                break
+    folds = turning_points([pt["lam"] for pt in points])
+    summary = {"command": "torus", "start": origin, "points": rows, "param": param, "ended": ended,
+               "folds_between_points": folds, "node_flows": problem.maps, "wall_s": time.perf_counter() - wall0,
+               "params": p.as_dict(), "versions": versions(),
+               "units": {"T": "tau", "f1": "1/tau", "f2": "1/tau", "rho": "turns of the second angle over T",
+                         "radius": "rad (chart distance of the nodes from their mean)", "tip_extent": "a",
+                         "wall_s": "s"}}
+    say(f"fila torus: {len(points)} point(s), {ended}" + (f"; {param} turns between points {folds}" if folds else "")
+        + f"; {problem.maps} node flows in {summary['wall_s']:.0f} s" + (f"; wrote {v['o']}" if v["o"] else ""))
+    if rank0 and v["summary"]:
+        with open(v["summary"], "w") as fh:
+            json.dump(summary, fh, indent=1)
+    return 0
+
+
+def turning_points(lams):
+    """Indices k where the parameter turns between points k-1, k, k+1 (a fold of the branch)."""
+    d = np.diff(lams)
+    return [k + 1 for k in range(len(d) - 1) if d[k] * d[k + 1] < 0]
+
+
+def write(path, p, param, problem, points, rows, options_text, origin):
+    out = []
+    for point, r in zip(points, rows):
+        states = problem.states(point)
+        out.append({"params": p.with_(**{param: point["lam"]}),
+                    "attrs": {k: (json.dumps(x) if isinstance(x, list) else x) for k, x in r.items()},
+                    "data": {"q": states[0], "circle": states, "nodes": point["c"], "q_ref": point["q_ref"]}})
+    write_points(path, TORUS_FORMAT_COMMAND, problem.tau, options_text, out,
+                 {"start": origin, "nodes": problem.K, "steps": problem.steps, "order": problem.order,
+                  "units": {"circle": "unit quaternions (K, N, 4) at the nodes", "nodes": "rad (chart about q_ref)",
+                            "T": "tau"}})
