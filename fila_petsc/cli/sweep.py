@@ -129,7 +129,7 @@ def point_row(path, identity, criteria=None):
     return {"kappa0": p.kappa0, "beta": p.beta, "f": p.f, "label": c["label"], "confidence": c["confidence"],
             "period": periods[0], "period2": periods[1], "t_end": summary["t_end"], "settled": summary["settled"],
             "spread": c["features"]["spread"], "wall_s": summary["wall_s"], "steps": summary["steps"],
-            "tau": summary["tau"], "dt": summary["dt"], "dt_resolved": RESOLVED[summary["time_step_resolved"]],
+            "tau": summary["tau"], "dt": summary["dt"], "dt_resolved": RESOLVED[summary.get("time_step_resolved")],
             "point_file": path}
 
 
@@ -170,8 +170,8 @@ def run_point(p, v, path, options_text, stop, identity, claim, halvings=2):
         info = {"t_end": 0.0, "settled": False, "steps": 0, "broyden_iterations": 0, "time_step_resolved": None}
         frames = [(0.0, q0, fil.tip(q0), fil.positions(q0), fil.curvature_energy(q0))]
     summary = {"command": "sweep", "classification": c.as_dict(), "tau": tau, "wall_s": time.perf_counter() - wall0,
-               **info, "dt": s.dt, "time_step_checks": checks, "retries": failures, "settings": dataclasses.asdict(s), "params": p.as_dict(),
-               "versions": versions(),
+               **info, "dt": s.dt, "time_step_checks": checks, "retries": failures,
+               "settings": dataclasses.asdict(s), "params": p.as_dict(), "versions": versions(),
                "units": {"t_end": "tau", "periods": "tau", "wall_s": "s", "spread": "L", "tau": "code time",
                          "dt": "tau (the finest step run)", "time_step_checks": "dt, periods and duration in tau"}}
     meta = {k[4:]: x for k, x in v.items() if k.startswith("ivp_")}
@@ -355,7 +355,8 @@ def run(plist, v, options_text, world):
         labels[r["label"]] = labels.get(r["label"], 0) + 1
     summary = {"command": "sweep", "points": len(plist), "finished": len(rows), "computed_this_run": computed,
                "unsettled": int(sum(not r["settled"] for r in rows)),
-               "time_step_unresolved": int(sum(r["dt_resolved"] == 0 for r in rows)), "labels": labels, "ranks": size,
+               "time_step_unresolved": int(sum(r["dt_resolved"] == 0 for r in rows)), "labels": labels,
+               "ranks": size,
                "wall_s": wall, "simulated_tau_this_run": total_sim,
                "throughput_tau_per_core_s": total_sim / (wall * size) if wall > 0 else None,
                "complete": complete, "versions": versions(),
@@ -372,7 +373,8 @@ def run(plist, v, options_text, world):
                  f"grid at the finest spacing has {summary['uniform_points_at_finest_spacing']})"
                  if lattice.depth else "")
         print(f"fila sweep: {len(rows)}/{len(points)} points ({computed} computed in this run, "
-              f"{summary['unsettled']} unsettled, {summary['time_step_unresolved']} not resolved in the time step) in {wall:.1f} s on {size} rank(s); {labels}{extra}; wrote {v['o']}")
+              f"{summary['unsettled']} unsettled, {summary['time_step_unresolved']} not resolved in the time step) "
+              f"in {wall:.1f} s on {size} rank(s); {labels}{extra}; wrote {v['o']}")
     if stop.requested:
         return STOPPED
     return BUSY if elsewhere else 0

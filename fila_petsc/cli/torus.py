@@ -28,6 +28,10 @@ from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, Opt, OptionError
 
 TORUS_FORMAT_COMMAND = "torus"
 COLLAPSED = 1e-6    # rad: a circle this small is a periodic orbit (every rho solves), not a torus
+# an unresolved circle's branch is not to be believed: with 15 nodes QP1* at (pi/4, 1) "folded" at
+# f = 125.762 as its tail grew from 0.006 to 0.04; with 25 nodes (tail 0.003) it went on
+UNRESOLVED = ("the circle at {param} = {lam:.6g} is not resolved (Fourier tail {tail:.2g} above -torus_tail_max): "
+              "more -torus_nodes")
 
 TORUS_OPTIONS = [
     Opt("torus_init_file", str, "", "path", "fila trajectory (ivp, bisect) or torus file",
@@ -36,12 +40,16 @@ TORUS_OPTIONS = [
         "the first iterate's time (-1: the trajectory's last -torus_iterates periods)"),
     Opt("torus_iterates", int, 16, "-", ">= 5",
         "iterates for the first circle (few: a period guess off by e moves the i-th along the flow by i e)"),
-    Opt("torus_f1", float, 0.0, "1/tau", "> 0, or 0", "first frequency guess (0: the tip spectrum of the trajectory's second half)"),
+    Opt("torus_f1", float, 0.0, "1/tau", "> 0, or 0",
+        "first frequency guess (0: the tip spectrum of the trajectory's second half)"),
     Opt("torus_fm", float, 0.0, "1/tau", "(0, f1/2], or 0", "modulation frequency guess (0: the tip spectrum)"),
     Opt("torus_nodes", int, 15, "-", "odd, >= 5", "nodes of the circle (its Fourier modes: nodes // 2)"),
     Opt("torus_steps", int, 100, "-", ">= 10", "steps of each node's flow over T"),
     Opt("torus_order", int, 5, "-", " | ".join(map(str, ORDERS)), "order of the flow's fixed-step BDF", ORDERS),
     Opt("torus_max_it", int, 20, "-", ">= 1", "Newton steps of the first circle"),
+    Opt("torus_tail_max", float, 0.02, "-", "> 0",
+        "the largest Fourier tail (the top quarter of the modes against the largest) of a resolved circle: "
+        "a branch ends at the first point beyond it (more -torus_nodes)"),
     Opt("accuracy", float, 1e-9, "rad", accuracy_module.RANGE_TEXT,
         "Newton stops at |R|_2 <= A sqrt(unknowns); the steps inside are solved to A/100"),
     Opt("cont_param", str, "f", "-", " | ".join(PARAMS), "continuation parameter", PARAMS),
@@ -67,6 +75,8 @@ def validate(v, plist):
         raise OptionError(f"-torus_nodes {v['torus_nodes']} is out of range: allowed odd, >= 5")
     if v["torus_iterates"] < 5:
         raise OptionError(f"-torus_iterates {v['torus_iterates']} is out of range: allowed >= 5")
+    if not v["torus_tail_max"] > 0:
+        raise OptionError(f"-torus_tail_max {v['torus_tail_max']:g} is out of range: allowed > 0")
     if v["torus_steps"] < 10:
         raise OptionError(f"-torus_steps {v['torus_steps']} is out of range: allowed >= 10")
     if v["torus_f1"] < 0 or v["torus_fm"] < 0 or (v["torus_f1"] and v["torus_fm"] > v["torus_f1"] / 2):
@@ -159,15 +169,21 @@ def run(plist, v, options_text, world):
         rows.append(record(problem, point, extra))
         points.append(point)
         r = rows[-1]
-        say(f"fila torus: {param} = {point['lam']:.6f}: T = {r['T']:.8f} tau, rho = {r['rho']:.6f} (f1 = {r['f1']:.5f}, "
+        say(f"fila torus: {param} = {point['lam']:.6f}: T = {r['T']:.8f} tau, rho = {r['rho']:.6f} "
+            f"(f1 = {r['f1']:.5f}, "
             f"fm/f1 = {r['fm_over_f1']:.5f}), radius {r['radius']:.3f} rad, Fourier tail {r['fourier_tail']:.1e}, "
             f"{extra.get('newton')} Newton steps, {time.perf_counter() - wall0:.0f} s")
         if rank0 and v["o"]:
             write(v["o"], p, param, problem, points, rows, options_text, origin)
 
+    def unresolved():
+        return rows[-1]["fourier_tail"] > v["torus_tail_max"]
+
     keep(point, {"newton": info["iterations"]})
     ended = "one torus"
-    if not math.isnan(v["cont_end"]):
+    if unresolved():
+        ended = UNRESOLVED.format(param=param, lam=point["lam"], tail=rows[-1]["fourier_tail"])
+    elif not math.isnan(v["cont_end"]):
         scale = v["cont_param_scale"] or (10.0 if param == "f" else 1.0)
         cont = Continuation(problem, Start(point), v["cont_end"] - lam0, v["cont_ds"], v["cont_ds_min"],
                             v["cont_ds_max"], scale)
@@ -182,8 +198,12 @@ def run(plist, v, options_text, world):
             if (point["lam"] - v["cont_end"]) * (lam0 - v["cont_end"]) <= 0:
                 ended = f"reached -cont_end {v['cont_end']:g}"
                 break
+            if unresolved():
+                ended = UNRESOLVED.format(param=param, lam=point["lam"], tail=rows[-1]["fourier_tail"])
+                break
             if rows[-1]["radius"] < COLLAPSED * 1e3:
-                ended = f"the circle shrinks onto a periodic orbit near {param} = {point['lam']:.6g} (its torus bifurcation)"
+                ended = (f"the circle shrinks onto a periodic orbit near {param} = {point['lam']:.6g} (its torus "
+                         "bifurcation)")
                 break
     folds = turning_points([pt["lam"] for pt in points])
     summary = {"command": "torus", "start": origin, "points": rows, "param": param, "ended": ended,

@@ -52,7 +52,8 @@ def circle_from_iterates(fil, q_ref, iterates, rho, K):
     m = np.arange(1, K // 2 + 1)
     basis = np.column_stack([np.ones(len(c))] + [np.cos(mm * theta) for mm in m] + [np.sin(mm * theta) for mm in m])
     if len(c) < basis.shape[1]:
-        raise ValueError(f"{len(c)} iterates cannot fix {basis.shape[1]} Fourier coefficients: fewer nodes or more iterates")
+        raise ValueError(f"{len(c)} iterates cannot fix {basis.shape[1]} Fourier coefficients: fewer nodes or more "
+                         "iterates")
     coef, *_ = np.linalg.lstsq(basis, c, rcond=None)
     nodes = 2 * np.pi * np.arange(K) / K
     at = np.column_stack([np.ones(K)] + [np.cos(mm * nodes) for mm in m] + [np.sin(mm * nodes) for mm in m])
