@@ -77,6 +77,21 @@ def test_qp1_as_an_invariant_circle_agrees_with_extrapolated_ivps(tmp_path):
     assert abs(s11["T"] - s7["T"]) < 1e-5 * s7["T"] and abs(s11["rho"] - s7["rho"]) < 1e-5, res.stdout
 
 
+def test_qp1_followed_in_f_turns_as_the_ivps_say(tmp_path):
+    """QP1 followed from f = 138 by the arclength stepper (9 nodes): fm/f1 falls with f at the rate of
+    the IVP scan (0.35056 at 138, 0.31596 at 138.5 at dt = 1e-3: -0.069 per unit f)."""
+    ivp = tmp_path / "qp1.h5"
+    run_fila("ivp", "-fil_f", 138, "-ivp_init", "file", "-ivp_init_file", QP1_STATE, "-ivp_perturb", 0,
+             "-ivp_t_final", 3, "-ivp_output_dt", 0.002, "-o", ivp, "-quiet", check=0)
+    res = run_fila("torus", "-torus_init_file", ivp, "-torus_nodes", 9, "-cont_end", 138.5, "-cont_ds", 0.02,
+                   "-cont_max_points", 3, "-o", tmp_path / "b.h5", "-summary", tmp_path / "b.json", check=0)
+    points = json.load(open(tmp_path / "b.json"))["points"]
+    f = [p["f"] for p in points]
+    assert len(points) == 3 and f[0] == 138 and f[0] < f[1] < f[2], res.stdout      # first step: 10 ds in f
+    slope = (points[-1]["fm_over_f1"] - points[0]["fm_over_f1"]) / (f[-1] - f[0])
+    assert -0.09 < slope < -0.05, res.stdout
+
+
 def test_bad_input_and_a_start_without_a_torus(tmp_path):
     res = run_fila("torus", "-torus_nodes", 7)
     assert res.returncode == 2 and "-torus_init_file PATH is required" in res.stderr

@@ -166,7 +166,7 @@ def run(plist, v, options_text, world):
     rows, points = [], []
 
     def keep(point, extra):
-        rows.append(record(problem, point, extra))
+        rows.append({param: point["lam"], **record(problem, point, extra)})
         points.append(point)
         r = rows[-1]
         say(f"fila torus: {param} = {point['lam']:.6f}: T = {r['T']:.8f} tau, rho = {r['rho']:.6f} "

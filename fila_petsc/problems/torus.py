@@ -205,6 +205,7 @@ class BorderedCircleJacobian:
     def set_base(self, Y):
         pb = self.problem
         X, lam = np.array(Y[:-1]), float(Y[-1]) * self.lam_scale
+        self.failure = None
         try:
             JX = pb.jacobian(pb.filament(lam), self.anchor, self.rows, X)
             h = 1e-4 * max(1.0, abs(lam))

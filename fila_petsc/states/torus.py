@@ -30,6 +30,7 @@ class DenseNewtonContext:
         self.problem, self.fil, self.anchor, self.rows, self.failure = problem, fil, anchor, rows, None
 
     def set_base(self, X):
+        self.failure = None
         try:
             self.matrix = self.problem.jacobian(self.fil, self.anchor, self.rows, np.array(X))
         except (ArithmeticError, StepFailure) as err:

@@ -1,0 +1,49 @@
+"""Tori followed by `fila torus -cont_end` against edge trackings: the modulation fm/f1 and the fast
+frequency f1 of each branch point against the parameter (from the torus files), with the (f, f1, fm/f1)
+of edge states measured by scripts/quasi_periodic.py (its JSON records) as squares.
+
+  python scripts/torus_branch.py results/qp1star_up.h5 results/qp1star_down.h5 \
+      -edges results/qp1s_*_qp.json -o docs/figures/qp1star_torus_branch.png
+"""
+import argparse
+import json
+
+import matplotlib
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from fila_petsc.io.hdf5 import read_points  # noqa: E402
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("branches", nargs="+", help="fila torus files (-o)")
+    ap.add_argument("-edges", nargs="*", default=[], help="scripts/quasi_periodic.py JSON records of edge states")
+    ap.add_argument("-o", required=True)
+    a = ap.parse_args()
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+    for c, path in enumerate(a.branches):
+        _, points = read_points(path)
+        x = [p["params"]["f"] for p in points]
+        nodes = len(points[0]["data"]["nodes"])
+        top.plot(x, [p["attrs"]["fm_over_f1"] for p in points], "-o", ms=2, color=f"C{c}",
+                 label=f"{path} ({nodes} nodes)")
+        bottom.plot(x, [p["attrs"]["f1"] for p in points], "-o", ms=2, color=f"C{c}")
+    for path in a.edges:
+        r = json.load(open(path))
+        if r.get("torus"):
+            f, t = r["params"]["f"], r["torus"]
+            top.plot(f, t["fm"] / t["f1"], "ks", ms=4)
+            bottom.plot(f, t["f1"], "ks", ms=4)
+    top.set_ylabel("fm / f1 (rho or 1 - rho)")
+    bottom.set_ylabel("f1 = 1/T [1/tau]")
+    bottom.set_xlabel("f [K_B/L^2]")
+    top.legend(fontsize=6)
+    top.set_title("tori as invariant circles (lines) and edge states by tracking (squares)", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(a.o, dpi=130)
+    print(json.dumps({"figure": a.o}))
+
+
+if __name__ == "__main__":
+    main()
