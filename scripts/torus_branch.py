@@ -19,16 +19,20 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("branches", nargs="+", help="fila torus files (-o)")
     ap.add_argument("-edges", nargs="*", default=[], help="scripts/quasi_periodic.py JSON records of edge states")
+    ap.add_argument("-tail_max", type=float, default=0.02, help="points with a larger Fourier tail drawn as x")
     ap.add_argument("-o", required=True)
     a = ap.parse_args()
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
     for c, path in enumerate(a.branches):
         _, points = read_points(path)
-        x = [p["params"]["f"] for p in points]
         nodes = len(points[0]["data"]["nodes"])
-        top.plot(x, [p["attrs"]["fm_over_f1"] for p in points], "-o", ms=2, color=f"C{c}",
-                 label=f"{path} ({nodes} nodes)")
-        bottom.plot(x, [p["attrs"]["f1"] for p in points], "-o", ms=2, color=f"C{c}")
+        resolved = [p for p in points if p["attrs"]["fourier_tail"] <= a.tail_max]
+        loose = [p for p in points if p["attrs"]["fourier_tail"] > a.tail_max]
+        for ax, key in ((top, "fm_over_f1"), (bottom, "f1")):
+            ax.plot([p["params"]["f"] for p in resolved], [p["attrs"][key] for p in resolved], "-o", ms=2,
+                    color=f"C{c}", label=f"{path} ({nodes} nodes)" if ax is top else None)
+            ax.plot([p["params"]["f"] for p in loose], [p["attrs"][key] for p in loose], "x", ms=4, color=f"C{c}",
+                    label=f"Fourier tail > {a.tail_max:g}: not resolved" if ax is top and loose else None)
     for path in a.edges:
         r = json.load(open(path))
         if r.get("torus"):
