@@ -2,6 +2,10 @@
 the interpolation, the exact Jacobian against differences, and QP1 at (0, 1, 138) against IVPs."""
 import json
 import os
+import signal
+import subprocess
+import sys
+import time
 
 import numpy as np
 import pytest
@@ -103,3 +107,28 @@ def test_bad_input_and_a_start_without_a_torus(tmp_path):
     run_fila("ivp", "-fil_f", 20, "-ivp_t_final", 1, "-o", steady, "-quiet", check=0)
     res = run_fila("torus", "-torus_init_file", steady)
     assert res.returncode == 1 and "no second independent frequency" in res.stderr
+
+
+def test_a_stopped_branch_keeps_its_points_and_goes_on_from_its_file(tmp_path):
+    """SIGTERM during a continuation: exit 143 after the point in hand, the file holding every point so
+    far; a rerun from that file starts at its last point."""
+    ivp = tmp_path / "qp1.h5"
+    run_fila("ivp", "-fil_f", 138, "-ivp_init", "file", "-ivp_init_file", QP1_STATE, "-ivp_perturb", 0,
+             "-ivp_t_final", 3, "-ivp_output_dt", 0.002, "-o", ivp, "-quiet", check=0)
+    out = tmp_path / "b.h5"
+    cmd = [sys.executable, "-m", "fila_petsc", "torus", "-torus_init_file", str(ivp), "-torus_nodes", "5",
+           "-torus_tail_max", "0.5", "-cont_end", "139", "-cont_ds", "0.01", "-o", str(out)]   # 5 nodes: cheap
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 300
+    while time.time() < deadline and not out.exists():
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGTERM)
+    stdout, _ = proc.communicate(timeout=300)
+    assert proc.returncode == 143 and "stopped by a signal" in stdout, stdout
+    from fila_petsc.io.hdf5 import read_points
+    _, points = read_points(out)
+    last = points[-1]["params"]["f"]
+    res = run_fila("torus", "-torus_init_file", out, "-torus_nodes", 5, "-torus_tail_max", 0.5,
+                   "-summary", tmp_path / "r.json", check=0)
+    again = json.load(open(tmp_path / "r.json"))["points"][0]
+    assert again["f"] == last and abs(again["rho"] - points[-1]["attrs"]["rho"]) < 1e-6, res.stdout

@@ -11,6 +11,7 @@ import time
 
 import h5py
 import numpy as np
+from mpi4py import MPI
 
 from ..attractors.torus import torus_frequencies
 from ..continuation.arclength import Continuation, CorrectorFailure, Start
@@ -25,11 +26,14 @@ from ..solvers.accuracy import Accuracy
 from ..solvers.newton import SolveFailure
 from ..states.torus import circle_radius, first_circle, measures, recentred, resampled, solve_circle
 from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, Opt, OptionError
+from .signals import STOPPED, stop_request
 
 TORUS_FORMAT_COMMAND = "torus"
 COLLAPSED = 1e-6    # rad: a circle this small is a periodic orbit (every rho solves), not a torus
 # an unresolved circle's branch is not to be believed: with 15 nodes QP1* at (pi/4, 1) "folded" at
 # f = 125.762 as its tail grew from 0.006 to 0.04; with 25 nodes (tail 0.003) it went on
+STOPPED_NOTE = ("stopped by a signal: {path} holds every point so far; rerun with -torus_init_file {path} "
+                "to go on")
 UNRESOLVED = ("the circle at {param} = {lam:.6g} is not resolved (Fourier tail {tail:.2g} above -torus_tail_max): "
               "more -torus_nodes")
 
@@ -180,7 +184,7 @@ def run(plist, v, options_text, world):
         return rows[-1]["fourier_tail"] > v["torus_tail_max"]
 
     keep(point, {"newton": info["iterations"]})
-    ended = "one torus"
+    ended, stopped = "one torus", False
     if unresolved():
         ended = UNRESOLVED.format(param=param, lam=point["lam"], tail=rows[-1]["fourier_tail"])
     elif not math.isnan(v["cont_end"]):
@@ -188,7 +192,13 @@ def run(plist, v, options_text, world):
         cont = Continuation(problem, Start(point), v["cont_end"] - lam0, v["cont_ds"], v["cont_ds_min"],
                             v["cont_ds_max"], scale)
         ended = f"{v['cont_max_points']} points"
+        stop = stop_request()
         while len(points) < v["cont_max_points"]:
+            # a stop (SIGTERM, SIGINT) is taken between points, every rank alike; the file holds them all
+            stopped = world.allreduce(stop.requested, op=MPI.LOR)
+            if stopped:
+                ended = STOPPED_NOTE.format(path=v["o"] or "-o PATH")
+                break
             try:
                 point = cont.step()
             except CorrectorFailure as err:
@@ -217,7 +227,7 @@ def run(plist, v, options_text, world):
     if rank0 and v["summary"]:
         with open(v["summary"], "w") as fh:
             json.dump(summary, fh, indent=1)
-    return 0
+    return STOPPED if stopped else 0
 
 
 def turning_points(lams):
