@@ -103,6 +103,8 @@ def test_bad_input_and_a_start_without_a_torus(tmp_path):
     assert res.returncode == 2 and "-torus_nodes 8 is out of range: allowed odd, >= 5" in res.stderr
     res = run_fila("torus", "-torus_init_file", QP1_STATE, "-torus_f1", 10, "-torus_fm", 6)
     assert res.returncode == 2 and "0 < fm <= f1/2" in res.stderr
+    res = run_fila("torus", "-torus_init_file", QP1_STATE, "-fil_f", 138)
+    assert res.returncode == 1 and "neither a trajectory nor a torus file" in res.stderr
     steady = tmp_path / "steady.h5"                 # f = 20: the upright state relaxes, no line at all
     run_fila("ivp", "-fil_f", 20, "-ivp_t_final", 1, "-o", steady, "-quiet", check=0)
     res = run_fila("torus", "-torus_init_file", steady)

@@ -104,8 +104,11 @@ def validate(v, plist):
 
 
 def is_torus_file(path):
-    with h5py.File(path, "r") as fh:
-        return fh.attrs.get("command") == TORUS_FORMAT_COMMAND
+    try:
+        with h5py.File(path, "r") as fh:
+            return fh.attrs.get("command") == TORUS_FORMAT_COMMAND
+    except OSError:
+        raise StateFileError(f"{path}: not an HDF5 file: neither a trajectory nor a torus file") from None
 
 
 def start_point(p, v, say):
@@ -215,14 +218,14 @@ def run(plist, v, options_text, world):
                 ended = (f"the circle shrinks onto a periodic orbit near {param} = {point['lam']:.6g} (its torus "
                          "bifurcation)")
                 break
-    folds = turning_points([pt["lam"] for pt in points])
+    turns = turning_points([pt["lam"] for pt in points])
     summary = {"command": "torus", "start": origin, "points": rows, "param": param, "ended": ended,
-               "folds_between_points": folds, "node_flows": problem.maps, "wall_s": time.perf_counter() - wall0,
+               "turns_between_points": turns, "node_flows": problem.maps, "wall_s": time.perf_counter() - wall0,
                "params": p.as_dict(), "versions": versions(),
                "units": {"T": "tau", "f1": "1/tau", "f2": "1/tau", "rho": "turns of the second angle over T",
                          "radius": "rad (chart distance of the nodes from their mean)", "tip_extent": "a",
                          "wall_s": "s"}}
-    say(f"fila torus: {len(points)} point(s), {ended}" + (f"; {param} turns between points {folds}" if folds else "")
+    say(f"fila torus: {len(points)} point(s), {ended}" + (f"; {param} turns at points {turns}" if turns else "")
         + f"; {problem.maps} node flows in {summary['wall_s']:.0f} s" + (f"; wrote {v['o']}" if v["o"] else ""))
     if rank0 and v["summary"]:
         with open(v["summary"], "w") as fh:
@@ -231,7 +234,8 @@ def run(plist, v, options_text, world):
 
 
 def turning_points(lams):
-    """Indices k where the parameter turns between points k-1, k, k+1 (a fold of the branch)."""
+    """Indices k where the parameter turns between points k-1, k, k+1 (a fold of the branch, if its
+    circles are resolved there)."""
     d = np.diff(lams)
     return [k + 1 for k in range(len(d) - 1) if d[k] * d[k + 1] < 0]
 
