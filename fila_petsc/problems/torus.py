@@ -32,6 +32,7 @@ from ..solvers.newton import guarded
 from ..solvers.parallel import shared
 from .steady import PARAMS
 
+
 def interpolation_at(K, angles):
     """(W, dW/dangle) (len(angles), K): c(angle_l) = sum_j W[l, j] c_j for the trigonometric interpolant
     of nodal values c_j at theta_j = 2 pi j / K (K odd)."""
