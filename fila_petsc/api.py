@@ -120,8 +120,8 @@ def open(path):
 
 
 def run(command, options=(), output=None):
-    """Run the solver command `fila COMMAND` (steady, spectrum, orbit, continue, ivp, sweep, bisect) in this
-    process and return its result file opened (a list of them for several branches or curves of
+    """Run the solver command `fila COMMAND` (steady, spectrum, orbit, continue, ivp, sweep, torus, bisect) in
+    this process and return its result file opened (a list of them for several branches or curves of
     `continue`; None when it wrote none, as for -help).
 
     options: {"fil_f": 40, "quiet": True, "fil_kappa0": [0, 0.5], "options_file": "x.opts"} (names as on

@@ -53,7 +53,8 @@ for command, options in [("plot", {}), ("steady", ["40"]), ("steady", {"fil_ff":
     res = subprocess.run([sys.executable, str(script)], cwd=tmp_path, capture_output=True, text=True, timeout=120)
     assert res.returncode == 0, res.stderr
     assert res.stdout.splitlines() == [
-        "2 fila: 'plot' is not a solver command: allowed ivp | steady | orbit | continue | spectrum | sweep | bisect",
+        "2 fila: 'plot' is not a solver command: allowed ivp | steady | orbit | continue | spectrum | sweep | torus "
+        "| bisect",
         "2 fila steady: '40' is not an option name (expected -name [value])",
         "2 fila steady: unknown option(s): -fil_ff (did you mean -fil_f?); run with -help for the list; solver "
         "options go under -steady_snes_, -steady_ksp_, -steady_pc_, -eps_, -st_, -bv_, -ds_, -rg_"]
