@@ -8,6 +8,7 @@ its last point). Every rank runs the same solve, the nodes' flows spread over th
 import json
 import math
 import time
+from dataclasses import replace
 
 import h5py
 import numpy as np
@@ -19,17 +20,15 @@ from ..integrate.bdf import ORDERS
 from ..io.hdf5 import StateFileError, read_points, versions, write_points
 from ..model.filament import Filament
 from ..model.tau import relaxation_time
-from ..problems.steady import PARAMS
 from ..problems.torus import TorusProblem
 from ..solvers import accuracy as accuracy_module
 from ..solvers.accuracy import Accuracy
-from ..solvers.newton import SolveFailure
-from ..states.torus import circle_radius, first_circle, measures, recentred, resampled, solve_circle
+from ..states.torus import COLLAPSED, circle_radius, first_circle, measures, recentred, resampled, solve_circle
+from .continue_ import CONT_OPTIONS, param_scale
 from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, Opt, OptionError
 from .signals import STOPPED, stop_request
 
 TORUS_FORMAT_COMMAND = "torus"
-COLLAPSED = 1e-6    # rad: a circle this small is a periodic orbit (every rho solves), not a torus
 # an unresolved circle's branch is not to be believed: with 15 nodes QP1* at (pi/4, 1) "folded" at
 # f = 125.762 as its tail grew from 0.006 to 0.04; with 25 nodes (tail 0.003) it went on
 STOPPED_NOTE = ("stopped by a signal: {path} holds every point so far; rerun with -torus_init_file {path} "
@@ -37,6 +36,7 @@ STOPPED_NOTE = ("stopped by a signal: {path} holds every point so far; rerun wit
 UNRESOLVED = ("the circle at {param} = {lam:.6g} is not resolved (Fourier tail {tail:.2g} above -torus_tail_max): "
               "more -torus_nodes")
 
+_CONT = {o.name: o for o in CONT_OPTIONS}
 TORUS_OPTIONS = [
     Opt("torus_init_file", str, "", "path", "fila trajectory (ivp, bisect) or torus file",
         "the start: iterates of the time-T map read off a trajectory near the torus, or a torus file's last point"),
@@ -56,13 +56,14 @@ TORUS_OPTIONS = [
         "a branch ends at the first point beyond it (more -torus_nodes)"),
     Opt("accuracy", float, 1e-9, "rad", accuracy_module.RANGE_TEXT,
         "Newton stops at |R|_2 <= A sqrt(unknowns); the steps inside are solved to A/100"),
-    Opt("cont_param", str, "f", "-", " | ".join(PARAMS), "continuation parameter", PARAMS),
-    Opt("cont_end", float, float("nan"), "parameter's", "finite (unset: one torus)", "where the branch ends"),
-    Opt("cont_ds", float, 0.05, "arclength", "> 0", "first step (in (nodes [rad], rho, parameter / scale))"),
-    Opt("cont_ds_min", float, 1e-3, "arclength", "> 0", "smallest step before the branch is ended"),
-    Opt("cont_ds_max", float, 0.3, "arclength", ">= cont_ds", "largest step"),
-    Opt("cont_param_scale", float, 0.0, "parameter's", "> 0 (0: 10 for f, 1 else)", "parameter scale in the arclength"),
-    Opt("cont_max_points", int, 100, "-", ">= 2", "points on the branch"),
+    # the continuation options are fila continue's (its stepper), some with a torus's defaults
+    _CONT["cont_param"],
+    replace(_CONT["cont_end"], allowed="finite, != start (unset: one torus)", help="where the branch ends"),
+    replace(_CONT["cont_ds"], help="first step (in (nodes [rad], rho, parameter / scale))"),
+    replace(_CONT["cont_ds_min"], default=1e-3),
+    replace(_CONT["cont_ds_max"], default=0.3),
+    _CONT["cont_param_scale"],
+    replace(_CONT["cont_max_points"], default=100),
 ]
 OPTIONS = MODEL_OPTIONS + TORUS_OPTIONS + OUTPUT_OPTIONS
 HELP_GROUPS = [("model", MODEL_OPTIONS), ("torus and its continuation (SNES under -torus_)", TORUS_OPTIONS),
@@ -77,30 +78,14 @@ def validate(v, plist):
         raise OptionError("-torus_init_file PATH is required (a trajectory near the torus, or a torus file)")
     if v["torus_nodes"] < 5 or v["torus_nodes"] % 2 == 0:
         raise OptionError(f"-torus_nodes {v['torus_nodes']} is out of range: allowed odd, >= 5")
-    if v["torus_iterates"] < 5:
-        raise OptionError(f"-torus_iterates {v['torus_iterates']} is out of range: allowed >= 5")
-    if not v["torus_tail_max"] > 0:
-        raise OptionError(f"-torus_tail_max {v['torus_tail_max']:g} is out of range: allowed > 0")
-    if v["torus_steps"] < 10:
-        raise OptionError(f"-torus_steps {v['torus_steps']} is out of range: allowed >= 10")
-    if v["torus_f1"] < 0 or v["torus_fm"] < 0 or (v["torus_f1"] and v["torus_fm"] > v["torus_f1"] / 2):
+    if v["torus_fm"] < 0 or (v["torus_f1"] and v["torus_fm"] > v["torus_f1"] / 2):
         raise OptionError(f"-torus_f1 {v['torus_f1']:g} -torus_fm {v['torus_fm']:g}: allowed f1 > 0 and "
                           "0 < fm <= f1/2, or 0 (from the spectrum)")
     if v["torus_init_time"] < 0 and v["torus_init_time"] != -1:
         raise OptionError(f"-torus_init_time {v['torus_init_time']:g} is out of range: allowed >= 0, or -1")
     end = v["cont_end"]
-    if not math.isnan(end):
-        if not math.isfinite(end) or end == getattr(plist[0], v["cont_param"]):
-            raise OptionError(f"-cont_end {end:g} is out of range: allowed finite, != the start")
-        for name in ("cont_ds", "cont_ds_min"):
-            if not v[name] > 0:
-                raise OptionError(f"-{name} {v[name]:g} is out of range: allowed > 0")
-        if v["cont_ds_max"] < v["cont_ds"]:
-            raise OptionError(f"-cont_ds_max {v['cont_ds_max']:g} is out of range: allowed >= cont_ds {v['cont_ds']:g}")
-        if v["cont_max_points"] < 2:
-            raise OptionError(f"-cont_max_points {v['cont_max_points']} is out of range: allowed >= 2")
-        if v["cont_param_scale"] < 0:
-            raise OptionError(f"-cont_param_scale {v['cont_param_scale']:g} is out of range: allowed > 0 (0: default)")
+    if not math.isnan(end) and end == getattr(plist[0], v["cont_param"]):
+        raise OptionError(f"-cont_end {end:g} is out of range: allowed != the start")
 
 
 def is_torus_file(path):
@@ -166,37 +151,33 @@ def run(plist, v, options_text, world):
                            Accuracy(v["accuracy"]), comm)
     point, info = solve_circle(problem, problem.point(np.concatenate([c.ravel(), [T, rho]]), lam0),
                                max_it=v["torus_max_it"])
-    radius = circle_radius(point["c"])
-    if radius < COLLAPSED:
-        raise SolveFailure(f"the circle collapsed onto a periodic orbit (radius {radius:.1e} rad): no torus near the "
-                           "start (a trajectory nearer the torus, other -torus_f1/-torus_fm, more -torus_nodes)")
-    rows, points = [], []
+    rows, entries = [], []               # the summary's records, the file's groups
 
     def keep(point, extra):
         rows.append({param: point["lam"], **record(problem, point, extra)})
-        points.append(point)
         r = rows[-1]
+        entries.append(file_entry(p.with_(**{param: point["lam"]}), problem, point, r))
         say(f"fila torus: {param} = {point['lam']:.6f}: T = {r['T']:.8f} tau, rho = {r['rho']:.6f} "
-            f"(f1 = {r['f1']:.5f}, "
-            f"fm/f1 = {r['fm_over_f1']:.5f}), radius {r['radius']:.3f} rad, Fourier tail {r['fourier_tail']:.1e}, "
-            f"{extra.get('newton')} Newton steps, {time.perf_counter() - wall0:.0f} s")
+            f"(f1 = {r['f1']:.5f}, fm/f1 = {r['fm_over_f1']:.5f}), radius {r['radius']:.3f} rad, "
+            f"Fourier tail {r['fourier_tail']:.1e}, {extra.get('newton')} Newton steps, "
+            f"{time.perf_counter() - wall0:.0f} s")
         if rank0 and v["o"]:
-            write(v["o"], p, param, problem, points, rows, options_text, origin)
+            write(v["o"], problem, entries, options_text, origin)
 
     def unresolved():
-        return rows[-1]["fourier_tail"] > v["torus_tail_max"]
+        """Why the last point ends the branch for its resolution, or None."""
+        r = rows[-1]
+        return (UNRESOLVED.format(param=param, lam=r[param], tail=r["fourier_tail"])
+                if r["fourier_tail"] > v["torus_tail_max"] else None)
 
     keep(point, {"newton": info["iterations"]})
-    ended, stopped = "one torus", False
-    if unresolved():
-        ended = UNRESOLVED.format(param=param, lam=point["lam"], tail=rows[-1]["fourier_tail"])
-    elif not math.isnan(v["cont_end"]):
-        scale = v["cont_param_scale"] or (10.0 if param == "f" else 1.0)
+    ended, stopped = unresolved() or "one torus", False
+    if not unresolved() and not math.isnan(v["cont_end"]):
         cont = Continuation(problem, Start(point), v["cont_end"] - lam0, v["cont_ds"], v["cont_ds_min"],
-                            v["cont_ds_max"], scale)
+                            v["cont_ds_max"], param_scale(param, v["cont_param_scale"]))
         ended = f"{v['cont_max_points']} points"
         stop = stop_request()
-        while len(points) < v["cont_max_points"]:
+        while len(rows) < v["cont_max_points"]:
             # a stop (SIGTERM, SIGINT) is taken between points, every rank alike; the file holds them all
             stopped = world.allreduce(stop.requested, op=MPI.LOR)
             if stopped:
@@ -212,20 +193,20 @@ def run(plist, v, options_text, world):
                 ended = f"reached -cont_end {v['cont_end']:g}"
                 break
             if unresolved():
-                ended = UNRESOLVED.format(param=param, lam=point["lam"], tail=rows[-1]["fourier_tail"])
+                ended = unresolved()
                 break
             if rows[-1]["radius"] < COLLAPSED * 1e3:
                 ended = (f"the circle shrinks onto a periodic orbit near {param} = {point['lam']:.6g} (its torus "
                          "bifurcation)")
                 break
-    turns = turning_points([pt["lam"] for pt in points])
+    turns = turning_points([r[param] for r in rows])
     summary = {"command": "torus", "start": origin, "points": rows, "param": param, "ended": ended,
                "turns_between_points": turns, "node_flows": problem.maps, "wall_s": time.perf_counter() - wall0,
                "params": p.as_dict(), "versions": versions(),
                "units": {"T": "tau", "f1": "1/tau", "f2": "1/tau", "rho": "turns of the second angle over T",
                          "radius": "rad (chart distance of the nodes from their mean)", "tip_extent": "a",
                          "wall_s": "s"}}
-    say(f"fila torus: {len(points)} point(s), {ended}" + (f"; {param} turns at points {turns}" if turns else "")
+    say(f"fila torus: {len(rows)} point(s), {ended}" + (f"; {param} turns at points {turns}" if turns else "")
         + f"; {problem.maps} node flows in {summary['wall_s']:.0f} s" + (f"; wrote {v['o']}" if v["o"] else ""))
     if rank0 and v["summary"]:
         with open(v["summary"], "w") as fh:
@@ -240,14 +221,15 @@ def turning_points(lams):
     return [k + 1 for k in range(len(d) - 1) if d[k] * d[k + 1] < 0]
 
 
-def write(path, p, param, problem, points, rows, options_text, origin):
-    out = []
-    for point, r in zip(points, rows):
-        states = problem.states(point)
-        out.append({"params": p.with_(**{param: point["lam"]}),
-                    "attrs": {k: (json.dumps(x) if isinstance(x, list) else x) for k, x in r.items()},
-                    "data": {"q": states[0], "circle": states, "nodes": point["c"], "q_ref": point["q_ref"]}})
-    write_points(path, TORUS_FORMAT_COMMAND, problem.tau, options_text, out,
+def file_entry(params, problem, point, record):
+    """The torus file's group of one point (write_points)."""
+    states = problem.states(point)
+    return {"params": params, "attrs": {k: (json.dumps(x) if isinstance(x, list) else x) for k, x in record.items()},
+            "data": {"q": states[0], "circle": states, "nodes": point["c"], "q_ref": point["q_ref"]}}
+
+
+def write(path, problem, entries, options_text, origin):
+    write_points(path, TORUS_FORMAT_COMMAND, problem.tau, options_text, entries,
                  {"start": origin, "nodes": problem.K, "steps": problem.steps, "order": problem.order,
                   "units": {"circle": "unit quaternions (K, N, 4) at the nodes", "nodes": "rad (chart about q_ref)",
                             "T": "tau"}})

@@ -185,40 +185,48 @@ class TorusProblem:
         return Tolerances(self.accuracy.target * float(np.sqrt(n)), 0.0, 1e-10)
 
     def corrector_jacobian(self, H, n, base, phase_vector, border, lam_scale):
-        self._context = BorderedCircleJacobian(self, base, border, lam_scale)
+        """The arclength corrector's Jacobian [[G_X, G_lam], [border]] assembled at each Newton point: G_X
+        exact (jacobian), G_lam by central differences of the invariance rows (the phase rows, normal
+        to the base's flow and angle, do not depend on lam)."""
+        anchor = base["c"]
+        rows = self.phase_rows(self.filament(base["lam"]), anchor)
+
+        def assemble(Y):
+            X, lam = Y[:-1], float(Y[-1]) * lam_scale
+            # G_X first: it linearises the flows the residual at this point has just recorded
+            G_X = self.jacobian(self.filament(lam), anchor, rows, X)
+            h = 1e-4 * max(1.0, abs(lam))
+            G_lam = (self.invariance(self.filament(lam + h), X)[2]
+                     - self.invariance(self.filament(lam - h), X)[2]) / (2 * h)
+            return np.vstack([np.column_stack([G_X, np.append(G_lam.ravel(), [0.0, 0.0]) * lam_scale]), border])
+
+        self._context = AssembledJacobian(assemble)
         return self._context
 
     def preconditioner(self):
         """The inverse of the last assembled Jacobian (GMRES then takes one iteration)."""
-        return lambda x: self._context.inverse @ x
+        return lambda x: self._context.precondition(x)
 
 
-class BorderedCircleJacobian:
-    """MatPython context of the arclength corrector's Jacobian [[G_X, G_lam], [border]] assembled at each
-    Newton point: G_X exact (TorusProblem.jacobian), G_lam by central differences of the invariance rows
-    (the phase rows do not depend on lam)."""
+class AssembledJacobian:
+    """MatPython context of a Jacobian assembled (dense) by `assemble(X)` at each Newton point, and its
+    inverse as the preconditioner. A flow that fails there, or a singular matrix, leaves NaN (the Krylov
+    solve then stops with a reason) and its message in .failure."""
 
-    def __init__(self, problem, base, border, lam_scale):
-        self.problem, self.anchor, self.border, self.lam_scale = problem, base["c"], np.array(border), lam_scale
-        self.rows = problem.phase_rows(problem.filament(base["lam"]), self.anchor)
-        self.failure = None
+    def __init__(self, assemble):
+        self.assemble, self.failure = assemble, None
 
-    def set_base(self, Y):
-        pb = self.problem
-        X, lam = np.array(Y[:-1]), float(Y[-1]) * self.lam_scale
+    def set_base(self, X):
         self.failure = None
         try:
-            JX = pb.jacobian(pb.filament(lam), self.anchor, self.rows, X)
-            h = 1e-4 * max(1.0, abs(lam))
-            plus = pb.invariance(pb.filament(lam + h), X)[2]
-            minus = pb.invariance(pb.filament(lam - h), X)[2]
-        except (ArithmeticError, StepFailure) as err:
+            self.matrix = self.assemble(np.array(X))
+            self.inverse = np.linalg.inv(self.matrix)
+        except (ArithmeticError, StepFailure, np.linalg.LinAlgError) as err:
             self.failure = str(err)
-            self.matrix = self.inverse = np.full((len(Y), len(Y)), np.nan)
-            return
-        G_lam = np.append(((plus - minus) / (2 * h)).ravel(), [0.0, 0.0]) * self.lam_scale
-        self.matrix = np.vstack([np.column_stack([JX, G_lam]), self.border])
-        self.inverse = np.linalg.inv(self.matrix)
+            self.matrix = self.inverse = np.full((len(X), len(X)), np.nan)
 
     def mult(self, mat, x, y):
         y.array = self.matrix @ x.array_r
+
+    def precondition(self, x):
+        return self.inverse @ x

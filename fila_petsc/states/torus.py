@@ -3,8 +3,10 @@ PETSc SNES (options prefix torus_ by default) with the assembled Jacobian, and t
 import numpy as np
 
 from ..integrate.bdf import StepFailure, flow_map
-from ..problems.torus import interpolation_at
+from ..problems.torus import AssembledJacobian, interpolation_at
 from ..solvers.newton import SolveFailure, guarded, newton_krylov
+
+COLLAPSED = 1e-6    # rad: a circle this small is a periodic orbit (every rho solves there), not a torus
 
 
 def fourier_tail(c):
@@ -20,29 +22,6 @@ def resampled(c, K):
     zeros, or the highest dropped)."""
     W, _ = interpolation_at(len(c), 2 * np.pi * np.arange(K) / K)
     return W @ c
-
-
-class DenseNewtonContext:
-    """MatPython context of the circle's Jacobian at fixed parameter, assembled at each Newton point, and
-    its inverse as the preconditioner."""
-
-    def __init__(self, problem, fil, anchor, rows):
-        self.problem, self.fil, self.anchor, self.rows, self.failure = problem, fil, anchor, rows, None
-
-    def set_base(self, X):
-        self.failure = None
-        try:
-            self.matrix = self.problem.jacobian(self.fil, self.anchor, self.rows, np.array(X))
-        except (ArithmeticError, StepFailure) as err:
-            self.failure = str(err)
-            self.matrix = np.full((len(X), len(X)), np.nan)
-        self.inverse = np.linalg.inv(self.matrix) if self.failure is None else self.matrix
-
-    def mult(self, mat, x, y):
-        y.array = self.matrix @ x.array_r
-
-    def precondition(self, x):
-        return self.inverse @ x
 
 
 def circle_from_iterates(fil, q_ref, iterates, rho, K):
@@ -71,11 +50,13 @@ def recentred(fil, q_ref, c):
 
 def solve_circle(problem, guess, max_it=12, prefix="torus_", monitor=None):
     """Newton at the guess's parameter from the point `guess`, the phase conditions about it; stops at
-    |R|_2 <= accuracy sqrt(nu) (rad). Returns (point, info) or raises SolveFailure with the reasons."""
+    |R|_2 <= accuracy sqrt(nu) (rad). Returns (point, info) or raises SolveFailure with the reasons, also
+    for a circle that collapsed onto a periodic orbit (it happened from the whirl's orbit at (pi/4, 1,
+    126.4) with its Floquet vector)."""
     fil = problem.filament(guess["lam"])
     anchor = guess["c"]
     rows = problem.phase_rows(fil, anchor)
-    ctx = DenseNewtonContext(problem, fil, anchor, rows)
+    ctx = AssembledJacobian(lambda X: problem.jacobian(fil, anchor, rows, X))
     residual = guarded(lambda X: problem.residual_at(fil, anchor, rows, X), problem.nu, (ArithmeticError, StepFailure))
     X, info = newton_krylov(residual, problem.unknowns(guess), prefix=prefix,
                             tolerances=problem.corrector_tolerances(problem.nu), max_it=max_it, jacobian=ctx,
@@ -86,7 +67,12 @@ def solve_circle(problem, guess, max_it=12, prefix="torus_", monitor=None):
         raise SolveFailure(f"the invariant circle did not converge ({info['snes_reason']}, KSP {info['ksp_reason']}, "
                            f"|R|_inf = {info['residual_inf']:.2e} rad after {info['iterations']} Newton steps"
                            + (f"; last failure: {why})" if why else ")"))
-    return problem.point(X, guess["lam"]), info
+    point = problem.point(X, guess["lam"])
+    radius = circle_radius(point["c"])
+    if radius < COLLAPSED:
+        raise SolveFailure(f"the circle collapsed onto a periodic orbit (radius {radius:.1e} rad): no torus near the "
+                           "start (a trajectory nearer the torus, other frequency guesses, more nodes)")
+    return point, info
 
 
 def measures(problem, point):
@@ -128,12 +114,11 @@ def first_circle(fil, tau, t, q, f1, fm, start, count, nodes, spread=0.01, trial
     and spoils the fit (at (pi/4, 1, 126.3): 0.1 -> 0.3 of the circle)."""
     rho = fm / f1
 
-    def error(T):
+    def fitted(T):
         it = iterates_from_trajectory(fil, tau, t, q, T, start, count)
-        return circle_from_iterates(fil, it[0], it, rho, nodes)[1]
+        return (*circle_from_iterates(fil, it[0], it, rho, nodes), T, it[0])
 
-    T = min((1 / f1 * (1 + x) for x in np.linspace(-spread, spread, trials)), key=error)
-    it = iterates_from_trajectory(fil, tau, t, q, T, start, count)
-    c, err = circle_from_iterates(fil, it[0], it, rho, nodes)
-    q_ref, c = recentred(fil, it[0], c)
+    c, err, T, first = min((fitted(1 / f1 * (1 + x)) for x in np.linspace(-spread, spread, trials)),
+                           key=lambda fit: fit[1])
+    q_ref, c = recentred(fil, first, c)
     return q_ref, c, T, rho, err
