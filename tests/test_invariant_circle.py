@@ -134,3 +134,18 @@ def test_a_stopped_branch_keeps_its_points_and_goes_on_from_its_file(tmp_path):
                    "-summary", tmp_path / "r.json", check=0)
     again = json.load(open(tmp_path / "r.json"))["points"][0]
     assert again["f"] == last and abs(again["rho"] - points[-1]["attrs"]["rho"]) < 1e-6, res.stdout
+
+
+def test_the_nodes_spread_over_two_ranks_give_the_one_rank_circle(tmp_path):
+    """The nodes' flows shared out over two ranks (every rank running the same solve): the circle of one
+    rank, to round-off."""
+    ivp = tmp_path / "qp1.h5"
+    run_fila("ivp", "-fil_f", 138, "-ivp_init", "file", "-ivp_init_file", QP1_STATE, "-ivp_perturb", 0,
+             "-ivp_t_final", 3, "-ivp_output_dt", 0.002, "-o", ivp, "-quiet", check=0)
+    common = ["torus", "-torus_init_file", ivp, "-torus_nodes", 5, "-torus_tail_max", 0.5, "-quiet"]
+    run_fila(*common, "-summary", tmp_path / "one.json", check=0)
+    run_fila(*common, "-summary", tmp_path / "two.json", mpi=2, check=0)
+    one, two = (json.load(open(tmp_path / f"{n}.json")) for n in ("one", "two"))
+    assert two["node_flows"] == one["node_flows"] > 0
+    for key in ("T", "rho", "radius"):
+        assert abs(two["points"][0][key] - one["points"][0][key]) < 1e-12
