@@ -13,12 +13,15 @@ import pytest
 from fila_petsc.model.filament import Filament
 from fila_petsc.model.params import FilamentParams
 from fila_petsc.problems.torus import TorusProblem, interpolation
+from fila_petsc.spectra.torus import circle_multipliers, transfer_matrix
 from fila_petsc.states.torus import circle_from_iterates, resampled
 from fila_petsc.integrate.bdf import flow_map
 from fila_petsc.model.tau import relaxation_time
 from conftest import DATA, run_fila
 
 QP1_STATE = os.path.join(DATA, "qp1_k0_f138_state.npy")     # an IVP from upright at (0, 1, 138) at t = 15 tau
+WHIRL_STATE = os.path.join(DATA, "whirl_pi4_f126.47_state.npy")   # the tilted whirl's orbit (100 BDF5 steps)
+PI4 = 0.7853981633974483
 
 
 def test_interpolation_is_exact_for_trigonometric_polynomials_of_the_nodes_degree():
@@ -38,6 +41,38 @@ def test_interpolation_is_exact_for_trigonometric_polynomials_of_the_nodes_degre
     np.testing.assert_allclose(resampled(g(th), 15), g(th15), atol=1e-13)
     with pytest.raises(ValueError, match="odd"):
         interpolation(8, 0.0)
+
+
+def rotation(S):
+    """exp(S) of a real skew-symmetric S (its eigen-decomposition)."""
+    w, V = np.linalg.eig(S)
+    return (V @ np.diag(np.exp(w)) @ np.linalg.inv(V)).real
+
+
+def test_circle_multipliers_of_a_reducible_linear_cocycle():
+    """The linear map v(theta) -> Q(theta + 2 pi rho) D Q(theta)^T v(theta) over a rotation by rho, Q a
+    smooth rotation-valued function of theta (not a trigonometric polynomial): its circles' radii are
+    |D|'s (a pair 1.2 e^{+-0.7i}, a real -0.5 and 1), one kept member each, to spectral accuracy; the
+    direction given as the torus's own is found among them."""
+    K, n, rho = 25, 4, 0.5 * (np.sqrt(5) - 1) / 2
+    rng = np.random.default_rng(1)
+    S1, S2 = rng.standard_normal((2, n, n))
+    S1, S2 = S1 - S1.T, S2 - S2.T
+
+    def Q(th):
+        return rotation(0.3 * np.sin(th) * S1 + 0.2 * np.cos(2 * th) * S2)
+
+    D = np.zeros((n, n))
+    D[:2, :2] = 1.2 * np.array([[np.cos(0.7), -np.sin(0.7)], [np.sin(0.7), np.cos(0.7)]])
+    D[2, 2], D[3, 3] = -0.5, 1.0
+    th = 2 * np.pi * np.arange(K) / K
+    L = transfer_matrix([(Q(t + 2 * np.pi * rho) @ D @ Q(t).T, -np.eye(n)) for t in th], K, n, rho)
+    own = np.column_stack([np.concatenate([Q(t)[:, j] for t in th]) for j in (3, 2)])
+    out = circle_multipliers(L, K, n, own)
+    np.testing.assert_allclose(np.abs(out["multipliers"]), [1.2, 1.2, 1.0, 0.5], atol=1e-9)
+    assert list(out["own"]) == [False, False, True, True]
+    off = np.min(np.abs(np.abs(np.linalg.eigvals(L))[:, None] - [1.2, 1.0, 0.5]), axis=1)
+    assert np.sum(off > 1e-3) >= n          # the aliased members are off their circles: the choice matters
 
 
 def test_the_assembled_jacobian_is_the_residuals_derivative():
@@ -62,33 +97,48 @@ def test_the_assembled_jacobian_is_the_residuals_derivative():
         assert np.max(np.abs(fd - J @ v)) < 1e-6 * np.max(np.abs(fd))
 
 
-def test_qp1_as_an_invariant_circle_agrees_with_extrapolated_ivps(tmp_path):
+@pytest.fixture(scope="module")
+def qp1_trajectory(tmp_path_factory):
+    """3 tau of an IVP on QP1 at (0, 1, 138)."""
+    ivp = tmp_path_factory.mktemp("qp1") / "qp1.h5"
+    run_fila("ivp", "-fil_f", 138, "-ivp_init", "file", "-ivp_init_file", QP1_STATE, "-ivp_perturb", 0,
+             "-ivp_t_final", 3, "-ivp_output_dt", 0.002, "-o", ivp, "-quiet", check=0)
+    return ivp
+
+
+@pytest.fixture(scope="module")
+def qp1_circle(qp1_trajectory):
+    """QP1's circle of 7 nodes (100 BDF5 steps) from the trajectory, its multipliers computed: (torus
+    file, its point's record, the run's output)."""
+    out = qp1_trajectory.parent / "t7.h5"
+    res = run_fila("torus", "-torus_init_file", qp1_trajectory, "-torus_nodes", 7, "-o", out,
+                   "-summary", out.with_suffix(".json"), check=0)
+    return out, json.load(open(out.with_suffix(".json")))["points"][0], res.stdout
+
+
+def test_qp1_as_an_invariant_circle_agrees_with_extrapolated_ivps(tmp_path, qp1_circle):
     """QP1 at (0, 1, 138) from 3 tau of an IVP on it: T and rho of the circle (7 nodes, 100 BDF5 steps)
     against the IVPs' tip spectra at dt = 1e-3 and 5e-4 tau over t = 10-20 tau (f1 11.0819, 11.1370 /tau;
     fm/f1 0.35058, 0.35729; BDF2's error ~ dt^2, so extrapolated 11.1554 and 0.35953: docs/attractors.md).
     Then from that torus file with 11 nodes: the same to 1e-5 (the circle is smooth: spectral)."""
-    ivp = tmp_path / "qp1.h5"
-    run_fila("ivp", "-fil_f", 138, "-ivp_init", "file", "-ivp_init_file", QP1_STATE, "-ivp_perturb", 0,
-             "-ivp_t_final", 3, "-ivp_output_dt", 0.002, "-o", ivp, "-quiet", check=0)
-    first = tmp_path / "t7.h5"
-    res = run_fila("torus", "-torus_init_file", ivp, "-torus_nodes", 7, "-o", first, "-summary", tmp_path / "t7.json",
-                   check=0)
-    s7 = json.load(open(tmp_path / "t7.json"))["points"][0]
-    assert abs(s7["f1"] - 11.1554) < 0.005 and abs(s7["rho"] - 0.35953) < 0.001, res.stdout
+    first, s7, stdout = qp1_circle
+    assert abs(s7["f1"] - 11.1554) < 0.005 and abs(s7["rho"] - 0.35953) < 0.001, stdout
     assert s7["radius"] > 0.5 and s7["fourier_tail"] < 0.01
-    res = run_fila("torus", "-torus_init_file", first, "-torus_nodes", 11, "-summary", tmp_path / "t11.json", check=0)
+    # an attractor (IVPs go there): its normal multipliers inside the unit circle, its own two on it
+    assert s7["unstable"] == 0 and s7["undecided"] == 0 and s7["leading_normal_modulus"] < 1, stdout
+    assert s7["own_modulus_error"] < 1e-3 and len(s7["normal_moduli"]) == 57 - 2
+    res = run_fila("torus", "-torus_init_file", first, "-torus_nodes", 11, "-torus_stability", 0,
+                   "-summary", tmp_path / "t11.json", check=0)
     s11 = json.load(open(tmp_path / "t11.json"))["points"][0]
     assert abs(s11["T"] - s7["T"]) < 1e-5 * s7["T"] and abs(s11["rho"] - s7["rho"]) < 1e-5, res.stdout
 
 
-def test_qp1_followed_in_f_turns_as_the_ivps_say(tmp_path):
-    """QP1 followed from f = 138 by the arclength stepper (9 nodes): fm/f1 falls with f at the rate of
-    the IVP scan (0.35056 at 138, 0.31596 at 138.5 at dt = 1e-3: -0.069 per unit f)."""
-    ivp = tmp_path / "qp1.h5"
-    run_fila("ivp", "-fil_f", 138, "-ivp_init", "file", "-ivp_init_file", QP1_STATE, "-ivp_perturb", 0,
-             "-ivp_t_final", 3, "-ivp_output_dt", 0.002, "-o", ivp, "-quiet", check=0)
-    res = run_fila("torus", "-torus_init_file", ivp, "-torus_nodes", 9, "-cont_end", 138.5, "-cont_ds", 0.02,
-                   "-cont_max_points", 3, "-o", tmp_path / "b.h5", "-summary", tmp_path / "b.json", check=0)
+def test_qp1_followed_in_f_turns_as_the_ivps_say(tmp_path, qp1_circle):
+    """QP1 followed from its 7-node circle at f = 138 by the arclength stepper: fm/f1 falls with f at the
+    rate of the IVP scan (0.35056 at 138, 0.31596 at 138.5 at dt = 1e-3: -0.069 per unit f)."""
+    res = run_fila("torus", "-torus_init_file", qp1_circle[0], "-torus_nodes", 7, "-torus_stability", 0,
+                   "-torus_tail_max", 0.05, "-cont_end", 138.5, "-cont_ds", 0.02, "-cont_max_points", 3, "-o", tmp_path / "b.h5",
+                   "-summary", tmp_path / "b.json", check=0)
     points = json.load(open(tmp_path / "b.json"))["points"]
     f = [p["f"] for p in points]
     assert len(points) == 3 and f[0] == 138 and f[0] < f[1] < f[2], res.stdout      # first step: 10 ds in f
@@ -104,22 +154,20 @@ def test_bad_input_and_a_start_without_a_torus(tmp_path):
     res = run_fila("torus", "-torus_init_file", QP1_STATE, "-torus_f1", 10, "-torus_fm", 6)
     assert res.returncode == 2 and "0 < fm <= f1/2" in res.stderr
     res = run_fila("torus", "-torus_init_file", QP1_STATE, "-fil_f", 138)
-    assert res.returncode == 1 and "neither a trajectory nor a torus file" in res.stderr
+    assert res.returncode == 1 and "neither a trajectory, an orbit nor a torus file" in res.stderr
     steady = tmp_path / "steady.h5"                 # f = 20: the upright state relaxes, no line at all
     run_fila("ivp", "-fil_f", 20, "-ivp_t_final", 1, "-o", steady, "-quiet", check=0)
     res = run_fila("torus", "-torus_init_file", steady)
     assert res.returncode == 1 and "no second independent frequency" in res.stderr
 
 
-def test_a_stopped_branch_keeps_its_points_and_goes_on_from_its_file(tmp_path):
+def test_a_stopped_branch_keeps_its_points_and_goes_on_from_its_file(tmp_path, qp1_trajectory):
     """SIGTERM during a continuation: exit 143 after the point in hand, the file holding every point so
     far; a rerun from that file starts at its last point."""
-    ivp = tmp_path / "qp1.h5"
-    run_fila("ivp", "-fil_f", 138, "-ivp_init", "file", "-ivp_init_file", QP1_STATE, "-ivp_perturb", 0,
-             "-ivp_t_final", 3, "-ivp_output_dt", 0.002, "-o", ivp, "-quiet", check=0)
     out = tmp_path / "b.h5"
-    cmd = [sys.executable, "-m", "fila_petsc", "torus", "-torus_init_file", str(ivp), "-torus_nodes", "5",
-           "-torus_tail_max", "0.5", "-cont_end", "139", "-cont_ds", "0.01", "-o", str(out)]   # 5 nodes: cheap
+    cmd = [sys.executable, "-m", "fila_petsc", "torus", "-torus_init_file", str(qp1_trajectory), "-torus_nodes", "5",
+           "-torus_tail_max", "0.5", "-torus_stability", "0", "-cont_end", "139", "-cont_ds", "0.01",
+           "-o", str(out)]   # 5 nodes: cheap
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 300
     while time.time() < deadline and not out.exists():
@@ -130,22 +178,50 @@ def test_a_stopped_branch_keeps_its_points_and_goes_on_from_its_file(tmp_path):
     from fila_petsc.io.hdf5 import read_points
     _, points = read_points(out)
     last = points[-1]["params"]["f"]
-    res = run_fila("torus", "-torus_init_file", out, "-torus_nodes", 5, "-torus_tail_max", 0.5,
+    res = run_fila("torus", "-torus_init_file", out, "-torus_nodes", 5, "-torus_tail_max", 0.5, "-torus_stability", 0,
                    "-summary", tmp_path / "r.json", check=0)
     again = json.load(open(tmp_path / "r.json"))["points"][0]
     assert again["f"] == last and abs(again["rho"] - points[-1]["attrs"]["rho"]) < 1e-6, res.stdout
 
 
-def test_the_nodes_spread_over_two_ranks_give_the_one_rank_circle(tmp_path):
+def test_the_nodes_spread_over_two_ranks_give_the_one_rank_circle(tmp_path, qp1_trajectory):
     """The nodes' flows shared out over two ranks (every rank running the same solve): the circle of one
-    rank, to round-off."""
-    ivp = tmp_path / "qp1.h5"
-    run_fila("ivp", "-fil_f", 138, "-ivp_init", "file", "-ivp_init_file", QP1_STATE, "-ivp_perturb", 0,
-             "-ivp_t_final", 3, "-ivp_output_dt", 0.002, "-o", ivp, "-quiet", check=0)
-    common = ["torus", "-torus_init_file", ivp, "-torus_nodes", 5, "-torus_tail_max", 0.5, "-quiet"]
+    rank and its multipliers, to round-off."""
+    common = ["torus", "-torus_init_file", qp1_trajectory, "-torus_nodes", 5, "-torus_tail_max", 0.5, "-quiet"]
     run_fila(*common, "-summary", tmp_path / "one.json", check=0)
     run_fila(*common, "-summary", tmp_path / "two.json", mpi=2, check=0)
     one, two = (json.load(open(tmp_path / f"{n}.json")) for n in ("one", "two"))
     assert two["node_flows"] == one["node_flows"] > 0
-    for key in ("T", "rho", "radius"):
+    for key in ("T", "rho", "radius", "leading_normal_modulus"):
         assert abs(two["points"][0][key] - one["points"][0][key]) < 1e-12
+
+
+def test_a_torus_born_at_the_whirls_neimark_sacker_point(tmp_path):
+    """The tilted whirl at (pi/4, 1) near its torus bifurcation, on the circles' map (100 BDF5 steps):
+    its pair's |mu| at f = 126.47 and 126.472 (dense monodromy) crosses 1 at f_NS by interpolation. The
+    torus started from the orbit at 126.47 along that pair (5 nodes) grows out of it there: its radius
+    squared against f extrapolates to f_NS within 3e-5 (a map of another phase of the same orbit moves
+    f_NS by 3.4e-4: the test tells the maps apart), rho to arg(mu) / 2 pi, and f rises with the radius
+    (the torus lies where the whirl is unstable: supercritical), no normal direction unstable."""
+    ivp, orbit = tmp_path / "w.h5", tmp_path / "o.h5"
+    model = ["-fil_kappa0", PI4]
+    run_fila("ivp", *model, "-fil_f", 126.47, "-ivp_init", "file", "-ivp_init_file", WHIRL_STATE, "-ivp_perturb", 0,
+             "-ivp_t_final", 0.2, "-o", ivp, "-quiet", check=0)
+    mu = {}
+    for f in (126.47, 126.472):
+        run_fila("orbit", *model, "-fil_f", f, "-orbit_init_file", ivp, "-orbit_T", 0.0981, "-orbit_steps", 100,
+                 "-orbit_order", 5, "-floquet_method", "dense", "-eps_nev", 4, "-summary", tmp_path / "o.json",
+                 *(["-o", orbit] if f == 126.47 else []), "-quiet", check=0)
+        mu[f] = complex(*json.load(open(tmp_path / "o.json"))["floquet_multipliers"][1])
+    f_ns = 126.47 + 0.002 * (1 - abs(mu[126.47])) / (abs(mu[126.472]) - abs(mu[126.47]))
+    res = run_fila("torus", *model, "-torus_init_file", orbit, "-torus_nodes", 5)
+    assert res.returncode == 2 and "a torus born at its Neimark-Sacker pair is a branch (give -cont_end)" in res.stderr
+    res = run_fila("torus", *model, "-torus_init_file", orbit, "-torus_nodes", 5, "-cont_end", 127, "-cont_ds", 0.02,
+                   "-cont_max_points", 3, "-summary", tmp_path / "t.json", check=0)
+    points = json.load(open(tmp_path / "t.json"))["points"]
+    r2, f = np.array([p["radius"] ** 2 for p in points]), np.array([p["f"] for p in points])
+    assert len(points) == 3 and np.all(np.diff(r2) > 0) and np.all(np.diff(f) > 0), res.stdout
+    f0 = f[0] - r2[0] * (f[1] - f[0]) / (r2[1] - r2[0])
+    assert abs(f0 - f_ns) < 3e-5, (f0, f_ns, res.stdout)
+    assert abs(points[0]["rho"] - abs(np.angle(mu[126.47])) / (2 * np.pi)) < 1e-4, res.stdout
+    assert all(p["unstable"] == 0 for p in points), res.stdout

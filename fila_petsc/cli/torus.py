@@ -23,6 +23,7 @@ from ..model.tau import relaxation_time
 from ..problems.torus import TorusProblem
 from ..solvers import accuracy as accuracy_module
 from ..solvers.accuracy import Accuracy
+from ..spectra.torus import torus_stability
 from ..states.torus import COLLAPSED, circle_radius, first_circle, measures, recentred, resampled, solve_circle
 from .continue_ import CONT_OPTIONS, param_scale
 from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, Opt, OptionError
@@ -54,6 +55,8 @@ TORUS_OPTIONS = [
     Opt("torus_tail_max", float, 0.02, "-", "> 0",
         "the largest Fourier tail (the top quarter of the modes against the largest) of a resolved circle: "
         "a branch ends at the first point beyond it (more -torus_nodes)"),
+    Opt("torus_stability", bool, True, "-", "true | false",
+        "each circle's multipliers (one more Jacobian a point): its normal stability and unstable directions"),
     Opt("accuracy", float, 1e-9, "rad", accuracy_module.RANGE_TEXT,
         "Newton stops at |R|_2 <= A sqrt(unknowns); the steps inside are solved to A/100"),
     # the continuation options are fila continue's (its stepper), some with a torus's defaults
@@ -88,25 +91,65 @@ def validate(v, plist):
         raise OptionError(f"-cont_end {end:g} is out of range: allowed != the start")
 
 
-def is_torus_file(path):
+def file_command(path):
     try:
         with h5py.File(path, "r") as fh:
-            return fh.attrs.get("command") == TORUS_FORMAT_COMMAND
+            return fh.attrs.get("command")
     except OSError:
-        raise StateFileError(f"{path}: not an HDF5 file: neither a trajectory nor a torus file") from None
+        raise StateFileError(f"{path}: not an HDF5 file: neither a trajectory, an orbit nor a torus file") from None
+
+
+def neimark_sacker_start(p, v, path, say):
+    """The start of the torus born at a Neimark-Sacker point of the orbit in an orbit file (fila orbit,
+    near that point): the orbit's circle collapsed onto its state (radius 0), left along the circle of
+    its complex multiplier pair nearest the unit circle, e(theta) = Re(v e^{i theta}) with rho =
+    arg(mu) / 2 pi (D Phi_T e(theta) = e(theta + arg mu) where |mu| = 1), e's angular derivative as the
+    angle's phase vector. The first step grows the amplitude with the parameter free."""
+    if math.isnan(v["cont_end"]):
+        raise OptionError(f"-torus_init_file {path} is an orbit: a torus born at its Neimark-Sacker pair is a branch "
+                          "(give -cont_end)")
+    _, points = read_points(path)
+    point = points[0]
+    summary = json.loads(point["attrs"].get("summary", "{}"))
+    if "floquet_vectors" not in point["data"] or summary.get("symmetry", "none") != "none" \
+            or summary.get("solved_in") != "3D model" or p.planar:
+        raise StateFileError(f"{path}: an orbit of the 3D model with its Floquet vectors, shot over its whole period "
+                             "(fila orbit -orbit_symmetry none -orbit_planar false) is needed for a torus's start")
+    mu = point["data"]["floquet_multipliers"] @ np.array([1.0, 1j])
+    V = point["data"]["floquet_vectors"]
+    pair = [j for j in range(len(mu)) if mu[j].imag > 1e-6]
+    if not pair:
+        raise StateFileError(f"{path}: no complex Floquet multiplier among the {len(mu)} stored: no Neimark-Sacker "
+                             "pair to start a torus from (more -eps_nev, an orbit nearer the torus bifurcation)")
+    j = min(pair, key=lambda j: abs(abs(mu[j]) - 1))
+    fil, K = Filament(p), v["torus_nodes"]
+    theta = 2 * np.pi * np.arange(K) / K
+    e = np.real(V[j][None, :] * np.exp(1j * theta)[:, None])
+    de = np.real(1j * V[j][None, :] * np.exp(1j * theta)[:, None])
+    scale = np.max(np.linalg.norm(e, axis=1))
+    q, T, rho = fil.canonical(point["data"]["q"]), float(point["attrs"]["period"]), float(np.angle(mu[j]) / (2 * np.pi))
+    lam = float(point["params"][v["cont_param"]])
+    say(f"fila torus: from the orbit of {path} (T = {T:.6g} tau) along its multiplier pair {mu[j].real:+.5f}"
+        f"{mu[j].imag:+.5f}i (|mu| = {abs(mu[j]):.5f}, rho = {rho:.5f})")
+    origin = f"{path}, its orbit's Neimark-Sacker pair |mu| = {abs(mu[j]):.6f}, arg {np.degrees(np.angle(mu[j])):.3f} deg"
+    return q, np.zeros((K, fil.p.ndof)), T, rho, lam, origin, (e / scale, de / scale)
 
 
 def start_point(p, v, say):
-    """(q_ref, nodes (K, ndof), T, rho, parameter) of the first circle, and where it came from: a torus
-    file's last point at its own parameter value, else the model's."""
+    """(q_ref, nodes (K, ndof), T, rho, parameter) of the first circle, where it came from, and for an
+    orbit's Neimark-Sacker start the first step's (direction, angle phase vector) (else None): a torus or
+    orbit file's point at its own parameter value, else the model's."""
     fil, tau, K = Filament(p), relaxation_time(p), v["torus_nodes"]
     path = v["torus_init_file"]
-    if is_torus_file(path):
+    command = file_command(path)
+    if command == TORUS_FORMAT_COMMAND:
         _, points = read_points(path)
         last = points[-1]
         lam = float(last["params"][v["cont_param"]])
         q_ref, c = recentred(fil, last["data"]["q_ref"], resampled(last["data"]["nodes"], K))
-        return q_ref, c, float(last["attrs"]["T"]), float(last["attrs"]["rho"]), lam, f"{path}, its last point"
+        return q_ref, c, float(last["attrs"]["T"]), float(last["attrs"]["rho"]), lam, f"{path}, its last point", None
+    if command == "orbit":
+        return neimark_sacker_start(p, v, path, say)
     try:
         with h5py.File(path, "r") as fh:
             t, q, tip = fh["trajectory/t"][()], fh["trajectory/q"][()], fh["trajectory/tip"][()]
@@ -128,13 +171,30 @@ def start_point(p, v, say):
     q_ref, c, T, rho, err = first_circle(fil, tau, t, q, f1, fm, start, count, K)
     say(f"fila torus: {count} iterates of T = {T:.6g} tau from t = {start:.4g} tau of {path}: rho = {rho:.5f}, "
         f"fit to {err:.3f} of the circle (spectrum: f1 = {f1:.5g}, fm = {fm:.5g} /tau)")
-    return q_ref, c, T, rho, float(getattr(p, v["cont_param"])), f"{path}, {count} iterates from t = {start:.6g} tau"
+    return (q_ref, c, T, rho, float(getattr(p, v["cont_param"])), f"{path}, {count} iterates from t = {start:.6g} tau",
+            None)
 
 
-def record(problem, point, extra):
+def record(problem, point, extra, stability):
     m = measures(problem, point)
     m.update(radius=circle_radius(point["c"]), **extra)
+    if stability:
+        st = torus_stability(problem, point)
+        normal = ~st["own"]
+        m.update(unstable=st["unstable"], undecided=st["undecided"], leading_normal_modulus=st["leading_normal"],
+                 own_modulus_error=st["own_error"], normal_moduli=st["moduli"][normal].tolist(),
+                 normal_exponents=st["exponents"][normal].tolist(),
+                 leading_normal_multiplier=[float(st["multipliers"][normal][0].real),
+                                            float(st["multipliers"][normal][0].imag)])
     return m
+
+
+def stability_text(r):
+    if "unstable" not in r:
+        return ""
+    kind = "stable" if r["unstable"] == 0 else f"{r['unstable']} unstable direction(s)"
+    return (f", {kind} (leading normal |mu| {r['leading_normal_modulus']:.5f}, own |mu| within "
+            f"{r['own_modulus_error']:.0e} of 1" + (f", {r['undecided']} undecided" if r["undecided"] else "") + ")")
 
 
 def run(plist, v, options_text, world):
@@ -143,23 +203,27 @@ def run(plist, v, options_text, world):
     quiet = v["quiet"] or not rank0
     say = (lambda *a: None) if quiet else (lambda msg: print(msg, flush=True))
     wall0 = time.perf_counter()
-    q_ref, c, T, rho, lam0, origin = start_point(p, v, say)
+    q_ref, c, T, rho, lam0, origin, birth = start_point(p, v, say)
     param = v["cont_param"]
     p = p.with_(**{param: lam0})
     comm = world if world.Get_size() > 1 else None
     problem = TorusProblem(p, q_ref, v["torus_nodes"], param, v["torus_steps"], v["torus_order"],
                            Accuracy(v["accuracy"]), comm)
-    point, info = solve_circle(problem, problem.point(np.concatenate([c.ravel(), [T, rho]]), lam0),
-                               max_it=v["torus_max_it"])
+    point = problem.point(np.concatenate([c.ravel(), [T, rho]]), lam0)
+    if birth is None:
+        point, info = solve_circle(problem, point, max_it=v["torus_max_it"])
+        start = Start(point)
+    else:               # the orbit's collapsed circle is no torus: not kept, only left along the pair's circle
+        start = Start(point, tangent=np.concatenate([birth[0].ravel(), [0.0, 0.0, 0.0]]), phase_vector=birth[1])
     rows, entries = [], []               # the summary's records, the file's groups
 
     def keep(point, extra):
-        rows.append({param: point["lam"], **record(problem, point, extra)})
+        rows.append({param: point["lam"], **record(problem, point, extra, v["torus_stability"])})
         r = rows[-1]
         entries.append(file_entry(p.with_(**{param: point["lam"]}), problem, point, r))
         say(f"fila torus: {param} = {point['lam']:.6f}: T = {r['T']:.8f} tau, rho = {r['rho']:.6f} "
             f"(f1 = {r['f1']:.5f}, fm/f1 = {r['fm_over_f1']:.5f}), radius {r['radius']:.3f} rad, "
-            f"Fourier tail {r['fourier_tail']:.1e}, {extra.get('newton')} Newton steps, "
+            f"Fourier tail {r['fourier_tail']:.1e}{stability_text(r)}, {extra.get('newton')} Newton steps, "
             f"{time.perf_counter() - wall0:.0f} s")
         if rank0 and v["o"]:
             write(v["o"], problem, entries, options_text, origin)
@@ -170,10 +234,11 @@ def run(plist, v, options_text, world):
         return (UNRESOLVED.format(param=param, lam=r[param], tail=r["fourier_tail"])
                 if r["fourier_tail"] > v["torus_tail_max"] else None)
 
-    keep(point, {"newton": info["iterations"]})
-    ended, stopped = unresolved() or "one torus", False
-    if not unresolved() and not math.isnan(v["cont_end"]):
-        cont = Continuation(problem, Start(point), v["cont_end"] - lam0, v["cont_ds"], v["cont_ds_min"],
+    if birth is None:
+        keep(point, {"newton": info["iterations"]})
+    ended, stopped = (unresolved() if rows else None) or "one torus", False
+    if not (rows and unresolved()) and not math.isnan(v["cont_end"]):
+        cont = Continuation(problem, start, v["cont_end"] - lam0, v["cont_ds"], v["cont_ds_min"],
                             v["cont_ds_max"], param_scale(param, v["cont_param_scale"]))
         ended = f"{v['cont_max_points']} points"
         stop = stop_request()
@@ -195,7 +260,7 @@ def run(plist, v, options_text, world):
             if unresolved():
                 ended = unresolved()
                 break
-            if rows[-1]["radius"] < COLLAPSED * 1e3:
+            if rows[-1]["radius"] < COLLAPSED * 1e3 and len(rows) > 1 and rows[-1]["radius"] < rows[-2]["radius"]:
                 ended = (f"the circle shrinks onto a periodic orbit near {param} = {point['lam']:.6g} (its torus "
                          "bifurcation)")
                 break
@@ -205,6 +270,8 @@ def run(plist, v, options_text, world):
                "params": p.as_dict(), "versions": versions(),
                "units": {"T": "tau", "f1": "1/tau", "f2": "1/tau", "rho": "turns of the second angle over T",
                          "radius": "rad (chart distance of the nodes from their mean)", "tip_extent": "a",
+                         "normal_moduli": "|multiplier| over T, the circle's normal directions (> 1: unstable)",
+                         "normal_exponents": "1/tau (log|multiplier| / T)",
                          "wall_s": "s"}}
     say(f"fila torus: {len(rows)} point(s), {ended}" + (f"; {param} turns at points {turns}" if turns else "")
         + f"; {problem.maps} node flows in {summary['wall_s']:.0f} s" + (f"; wrote {v['o']}" if v["o"] else ""))

@@ -99,11 +99,13 @@ class TorusProblem:
         omega[1:] = fil.rotation_vectors(fil.rhs(fil.perturb(self.q_ref, c)))
         return difference_tangent(fil, c, omega)
 
-    def phase_rows(self, fil, anchor):
+    def phase_rows(self, fil, anchor, angle=None):
         """The two phase conditions' normals (K, n) about the anchor nodes: its unit flow, its unit
-        angular derivative."""
-        _, dW = interpolation(self.K, 0.0)
-        angle = dW @ anchor
+        angular derivative (or `angle`: the circle of a Neimark-Sacker vector about the collapsed circle
+        of its orbit, which has none)."""
+        if angle is None:
+            _, dW = interpolation(self.K, 0.0)
+            angle = dW @ anchor
         flow = np.array([self.chart_flow(fil, ck) for ck in anchor])
         return flow / np.linalg.norm(flow), angle / np.linalg.norm(angle)
 
@@ -151,23 +153,28 @@ class TorusProblem:
         return np.concatenate([r.ravel(), [np.sum(rows[0] * d), np.sum(rows[1] * d)]])
 
     def residual_function(self, base, phase_vector=None):
-        """G(u, lam) with the phase conditions about the point `base` (their normals at base's parameter),
-        guarded (a failed step, a state through the wall: a huge residual)."""
+        """G(u, lam) with the phase conditions about the point `base` (their normals at base's parameter;
+        `phase_vector` the angle's where base is an orbit's collapsed circle), guarded (a failed step, a state through the wall: a huge residual)."""
         anchor = base["c"]
-        rows = self.phase_rows(self.filament(base["lam"]), anchor)
+        rows = self.phase_rows(self.filament(base["lam"]), anchor, phase_vector)
 
         def residual(u, lam):
             return guarded(lambda X: self.residual_at(self.filament(lam), anchor, rows, X), self.nu,
                            (ArithmeticError, StepFailure))(u)
         return residual
 
+    def node_derivatives(self, fil, X):
+        """(c, blocks): the nodes and each node's (A_k, B_k, t_k), the derivatives of its residual row r_k
+        along c_k, along its target s_k and along T."""
+        c, s, r = self.invariance(fil, X)
+        return c, self._spread(lambda k: self._node(fil, k, fil.perturb(self.q_ref, c[k]), float(X[-2]),
+                                                    (c[k], r[k], s[k])))
+
     def jacobian(self, fil, anchor, rows, X):
         """The exact Jacobian in X (nu x nu) of residual_at."""
-        c, s, r = self.invariance(fil, X)
+        c, blocks = self.node_derivatives(fil, X)
         W, dW = interpolation(self.K, 2 * np.pi * float(X[-1]))
         ds_drho = 2 * np.pi * (dW @ c)
-        blocks = self._spread(lambda k: self._node(fil, k, fil.perturb(self.q_ref, c[k]), float(X[-2]),
-                                                   (c[k], r[k], s[k])))
         K, n = self.K, self.n
         J = np.zeros((self.nu, self.nu))
         for k, (A, B, t_col) in enumerate(blocks):
@@ -189,7 +196,7 @@ class TorusProblem:
         exact (jacobian), G_lam by central differences of the invariance rows (the phase rows, normal
         to the base's flow and angle, do not depend on lam)."""
         anchor = base["c"]
-        rows = self.phase_rows(self.filament(base["lam"]), anchor)
+        rows = self.phase_rows(self.filament(base["lam"]), anchor, phase_vector)
 
         def assemble(Y):
             X, lam = Y[:-1], float(Y[-1]) * lam_scale

@@ -1,0 +1,75 @@
+"""Stability of an invariant circle (problems/torus.py): the spectrum of the linearised map of circle
+perturbations.
+
+A perturbation v of the circle u(theta) is carried by the time-T map to the perturbation of its image,
+read at the same angles: D Phi_T(u(theta)) v(theta) = lambda v(theta + 2 pi rho) for an eigenfunction.
+With the nodes' derivatives of the invariance rows (A_k along the node, B_k along its target) the
+discrete map is L = -(W(-2 pi rho) x I) blockdiag(B_k^-1 A_k), W(-2 pi rho) the exact inverse of the
+shift (odd K). Its spectrum is not a set of points but of circles: if v is an eigenfunction, so is
+e^{i m theta} v with lambda e^{-2 pi i m rho}, for every integer m. Each of the n directions of a state
+gives one circle, and its radius is what stability is: exp(T x the direction's Lyapunov exponent).
+From each circle the member whose eigenvector is smoothest in theta is kept (the circular mean of its
+Fourier content within half a mode of zero: one member per real direction, one each for a complex
+pair's two), n in all; the high members alias at K nodes and are not. Two of the n are the torus's
+own directions (the flow and d/dtheta, |lambda| = 1 where the circle is resolved); the rest are its
+normal multipliers. The matrix is dense (K n, the size of the Jacobian the Newton steps invert), so
+LAPACK computes all of it."""
+import numpy as np
+
+from ..problems.torus import interpolation
+
+
+def transfer_matrix(blocks, K, n, rho):
+    """L (K n x K n) from the nodes' (A_k, B_k, ...) blocks."""
+    W_back, _ = interpolation(K, -2 * np.pi * rho)
+    D = np.zeros((K * n, K * n))
+    for k, (A, B, *_) in enumerate(blocks):
+        D[k * n:(k + 1) * n, k * n:(k + 1) * n] = -np.linalg.solve(B, A)
+    return np.kron(W_back, np.eye(n)) @ D
+
+
+def fourier_centre(v, K):
+    """The circular mean (in modes, within (-K/2, K/2]) of a circle vector's Fourier content over the
+    nodes, and its concentration |mean resultant| in [0, 1]."""
+    power = (np.abs(np.fft.fft(v.reshape(K, -1), axis=0)) ** 2).sum(axis=1)
+    z = np.sum(power * np.exp(2j * np.pi * np.arange(K) / K)) / power.sum()
+    return float(K * np.angle(z) / (2 * np.pi)), float(abs(z))
+
+
+def circle_multipliers(L, K, n, own):
+    """The n multipliers (smoothest member of each circle) of L, by decreasing modulus, as a dict:
+    multipliers (complex), own (bool: one of the two most aligned with the columns of `own`, the
+    torus's flow and angular derivative), alignment with them, Fourier centre and concentration."""
+    lam, V = np.linalg.eig(L)
+    centres = np.array([fourier_centre(V[:, j], K) for j in range(len(lam))])
+    keep = np.argsort(np.abs(centres[:, 0]), kind="stable")[:n]
+    Q, _ = np.linalg.qr(own)
+    Vk = V[:, keep] / np.linalg.norm(V[:, keep], axis=0)
+    alignment = np.linalg.norm(Q.conj().T @ Vk, axis=0)
+    order = np.argsort(-np.abs(lam[keep]), kind="stable")
+    is_own = np.zeros(n, dtype=bool)
+    is_own[np.argsort(-alignment)[:2]] = True
+    return {"multipliers": lam[keep][order], "own": is_own[order], "alignment": alignment[order],
+            "centre": centres[keep][order, 0], "concentration": centres[keep][order, 1]}
+
+
+def torus_stability(problem, point, margin=None):
+    """The circle's multipliers and its stability: `unstable` normal multipliers with |lambda| > 1 +
+    margin, margin (default) ten times the own multipliers' distance from the unit circle (their error,
+    the circle's resolution) and at least 1e-6. Exponents log|lambda| / T in 1/tau."""
+    fil = problem.filament(point["lam"])
+    X = problem.unknowns(point)
+    c, blocks = problem.node_derivatives(fil, X)
+    L = transfer_matrix(blocks, problem.K, problem.n, point["rho"])
+    _, dW = interpolation(problem.K, 0.0)
+    flow = np.array([problem.chart_flow(fil, ck) for ck in c]).ravel()
+    out = circle_multipliers(L, problem.K, problem.n, np.column_stack([flow, (dW @ c).ravel()]))
+    moduli = np.abs(out["multipliers"])
+    own_error = float(np.max(np.abs(moduli[out["own"]] - 1.0)))
+    margin = max(10 * own_error, 1e-6) if margin is None else margin
+    normal = moduli[~out["own"]]
+    out.update(moduli=moduli, own_error=own_error, margin=margin,
+               exponents=np.log(moduli) / point["T"],
+               unstable=int(np.sum(normal > 1 + margin)), leading_normal=float(normal.max()),
+               undecided=int(np.sum(np.abs(normal - 1) <= margin)))
+    return out
