@@ -13,7 +13,7 @@ import pytest
 from fila_petsc.model.filament import Filament
 from fila_petsc.model.params import FilamentParams
 from fila_petsc.problems.torus import TorusProblem, interpolation
-from fila_petsc.spectra.torus import circle_multipliers, transfer_matrix
+from fila_petsc.spectra.torus import circle_multipliers, judged, transfer_matrix
 from fila_petsc.states.torus import circle_from_iterates, resampled
 from fila_petsc.integrate.bdf import flow_map
 from fila_petsc.model.tau import relaxation_time
@@ -49,30 +49,41 @@ def rotation(S):
     return (V @ np.diag(np.exp(w)) @ np.linalg.inv(V)).real
 
 
-def test_circle_multipliers_of_a_reducible_linear_cocycle():
-    """The linear map v(theta) -> Q(theta + 2 pi rho) D Q(theta)^T v(theta) over a rotation by rho, Q a
-    smooth rotation-valued function of theta (not a trigonometric polynomial): its circles' radii are
-    |D|'s (a pair 1.2 e^{+-0.7i}, a real -0.5 and 1), one kept member each, to spectral accuracy; the
-    direction given as the torus's own is found among them."""
-    K, n, rho = 25, 4, 0.5 * (np.sqrt(5) - 1) / 2
+def cocycle_multipliers(K, amplitude):
+    """circle_multipliers, judged, of the linear map v(theta) -> Q(theta + 2 pi rho) D Q(theta)^T v(theta)
+    over a rotation by rho: Q a smooth rotation-valued function of theta (not a trigonometric polynomial,
+    the larger `amplitude` the richer), D a pair 1.2 e^{+-0.7i}, two own directions of 1 and a real -0.5;
+    and how many of all the members lie more than 1e-3 off every circle."""
+    n, rho = 5, 0.5 * (np.sqrt(5) - 1) / 2
     rng = np.random.default_rng(1)
     S1, S2 = rng.standard_normal((2, n, n))
     S1, S2 = S1 - S1.T, S2 - S2.T
 
     def Q(th):
-        return rotation(0.3 * np.sin(th) * S1 + 0.2 * np.cos(2 * th) * S2)
+        return rotation(amplitude * (0.3 * np.sin(th) * S1 + 0.2 * np.cos(2 * th) * S2))
 
     D = np.zeros((n, n))
     D[:2, :2] = 1.2 * np.array([[np.cos(0.7), -np.sin(0.7)], [np.sin(0.7), np.cos(0.7)]])
-    D[2, 2], D[3, 3] = -0.5, 1.0
+    D[2, 2], D[3, 3], D[4, 4] = 1.0, 1.0, -0.5
     th = 2 * np.pi * np.arange(K) / K
     L = transfer_matrix([(Q(t + 2 * np.pi * rho) @ D @ Q(t).T, -np.eye(n)) for t in th], K, n, rho)
-    own = np.column_stack([np.concatenate([Q(t)[:, j] for t in th]) for j in (3, 2)])
-    out = circle_multipliers(L, K, n, own)
-    np.testing.assert_allclose(np.abs(out["multipliers"]), [1.2, 1.2, 1.0, 0.5], atol=1e-9)
-    assert list(out["own"]) == [False, False, True, True]
+    own = np.column_stack([np.concatenate([Q(t)[:, j] for t in th]) for j in (2, 3)])
     off = np.min(np.abs(np.abs(np.linalg.eigvals(L))[:, None] - [1.2, 1.0, 0.5]), axis=1)
-    assert np.sum(off > 1e-3) >= n          # the aliased members are off their circles: the choice matters
+    return judged(circle_multipliers(L, K, n, own), 0.1), int(np.sum(off > 1e-3))
+
+
+def test_circle_multipliers_of_a_reducible_linear_cocycle():
+    """The cocycle's circles' radii are |D|'s, one kept member each, to spectral accuracy (25 nodes),
+    while the aliased members lie off their circles (the choice matters); the own directions are found
+    and the pair counted as two unstable directions. With 7 nodes for a richer Q the kept multipliers are
+    wrong by 1 % and more, the own ones too: the stability is then reported as not resolved."""
+    out, off = cocycle_multipliers(25, 1.0)
+    np.testing.assert_allclose(out["moduli"], [1.2, 1.2, 1.0, 1.0, 0.5], atol=1e-9)
+    assert list(out["own"]) == [False, False, True, True, False] and off >= 5
+    assert out["resolved"] and out["unstable"] == 2 and out["undecided"] == 0
+    out, _ = cocycle_multipliers(7, 3.0)
+    assert abs(out["moduli"][0] - 1.2) > 0.01 and out["own_error"] > 0.01
+    assert not out["resolved"] and out["unstable"] is None
 
 
 def test_the_assembled_jacobian_is_the_residuals_derivative():
@@ -98,21 +109,15 @@ def test_the_assembled_jacobian_is_the_residuals_derivative():
 
 
 @pytest.fixture(scope="module")
-def qp1_trajectory(tmp_path_factory):
-    """3 tau of an IVP on QP1 at (0, 1, 138)."""
+def qp1_circle(tmp_path_factory):
+    """QP1's circle of 7 nodes (100 BDF5 steps) from 3 tau of an IVP on it at (0, 1, 138), its multipliers
+    computed: (torus file, its point's record, the run's output)."""
     ivp = tmp_path_factory.mktemp("qp1") / "qp1.h5"
     run_fila("ivp", "-fil_f", 138, "-ivp_init", "file", "-ivp_init_file", QP1_STATE, "-ivp_perturb", 0,
              "-ivp_t_final", 3, "-ivp_output_dt", 0.002, "-o", ivp, "-quiet", check=0)
-    return ivp
-
-
-@pytest.fixture(scope="module")
-def qp1_circle(qp1_trajectory):
-    """QP1's circle of 7 nodes (100 BDF5 steps) from the trajectory, its multipliers computed: (torus
-    file, its point's record, the run's output)."""
-    out = qp1_trajectory.parent / "t7.h5"
-    res = run_fila("torus", "-torus_init_file", qp1_trajectory, "-torus_nodes", 7, "-o", out,
-                   "-summary", out.with_suffix(".json"), check=0)
+    out = ivp.parent / "t7.h5"
+    res = run_fila("torus", "-torus_init_file", ivp, "-torus_nodes", 7, "-o", out, "-summary", out.with_suffix(".json"),
+                   check=0)
     return out, json.load(open(out.with_suffix(".json")))["points"][0], res.stdout
 
 
@@ -161,11 +166,11 @@ def test_bad_input_and_a_start_without_a_torus(tmp_path):
     assert res.returncode == 1 and "no second independent frequency" in res.stderr
 
 
-def test_a_stopped_branch_keeps_its_points_and_goes_on_from_its_file(tmp_path, qp1_trajectory):
+def test_a_stopped_branch_keeps_its_points_and_goes_on_from_its_file(tmp_path, qp1_circle):
     """SIGTERM during a continuation: exit 143 after the point in hand, the file holding every point so
     far; a rerun from that file starts at its last point."""
     out = tmp_path / "b.h5"
-    cmd = [sys.executable, "-m", "fila_petsc", "torus", "-torus_init_file", str(qp1_trajectory), "-torus_nodes", "5",
+    cmd = [sys.executable, "-m", "fila_petsc", "torus", "-torus_init_file", str(qp1_circle[0]), "-torus_nodes", "5",
            "-torus_tail_max", "0.5", "-torus_stability", "0", "-cont_end", "139", "-cont_ds", "0.01",
            "-o", str(out)]   # 5 nodes: cheap
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -184,10 +189,10 @@ def test_a_stopped_branch_keeps_its_points_and_goes_on_from_its_file(tmp_path, q
     assert again["f"] == last and abs(again["rho"] - points[-1]["attrs"]["rho"]) < 1e-6, res.stdout
 
 
-def test_the_nodes_spread_over_two_ranks_give_the_one_rank_circle(tmp_path, qp1_trajectory):
+def test_the_nodes_spread_over_two_ranks_give_the_one_rank_circle(tmp_path, qp1_circle):
     """The nodes' flows shared out over two ranks (every rank running the same solve): the circle of one
     rank and its multipliers, to round-off."""
-    common = ["torus", "-torus_init_file", qp1_trajectory, "-torus_nodes", 5, "-torus_tail_max", 0.5, "-quiet"]
+    common = ["torus", "-torus_init_file", qp1_circle[0], "-torus_nodes", 5, "-torus_tail_max", 0.5, "-quiet"]
     run_fila(*common, "-summary", tmp_path / "one.json", check=0)
     run_fila(*common, "-summary", tmp_path / "two.json", mpi=2, check=0)
     one, two = (json.load(open(tmp_path / f"{n}.json")) for n in ("one", "two"))

@@ -14,6 +14,8 @@ from conftest import DATA, run_fila
 
 # Cheap settling: short windows. f = 20 is steady, f = 40 whirls (kappa0 = 0, beta = 1).
 FAST = ["-sweep_t_min", 6, "-sweep_window", 3, "-sweep_check", 1.5, "-sweep_t_max", 20]
+# where the time-step check is not the subject (its own tests are the first two)
+UNCHECKED = [*FAST, "-sweep_dt_halvings", 0]
 
 
 def test_sweep_map_and_orbit_from_a_point(tmp_path):
@@ -63,7 +65,7 @@ def test_a_state_of_the_fixed_step_is_not_taken_for_the_models(tmp_path):
 
 
 def test_sweep_killed_and_rerun_recomputes_nothing_finished(tmp_path):
-    args = ["-fil_f", "10,20,30,40", *FAST]
+    args = ["-fil_f", "10,20,30,40", *UNCHECKED]
     full = tmp_path / "full.h5"
     run_fila("sweep", *args, "-o", full, "-quiet", mpi=2, check=0)
     cut = tmp_path / "cut.h5"
@@ -100,8 +102,8 @@ def test_sweep_bad_input_and_a_different_grid(tmp_path):
     res = run_fila("sweep", "-fil_f", 20)
     assert res.returncode == 2 and "-o PATH is required" in res.stderr
     out = tmp_path / "g.h5"
-    run_fila("sweep", "-fil_f", 20, *FAST, "-o", out, "-quiet", check=0)
-    res = run_fila("sweep", "-fil_f", 25, *FAST, "-o", out)
+    run_fila("sweep", "-fil_f", 20, *UNCHECKED, "-o", out, "-quiet", check=0)
+    res = run_fila("sweep", "-fil_f", 25, *UNCHECKED, "-o", out)
     assert res.returncode == 2 and "a different grid needs a different -o" in res.stderr
     with h5py.File(out) as fh:
         assert fh["label"][0] == b"steady"
@@ -109,7 +111,7 @@ def test_sweep_bad_input_and_a_different_grid(tmp_path):
 
 def test_plot_phase(tmp_path):
     out = tmp_path / "m.h5"
-    run_fila("sweep", "-fil_f", "20,40", "-fil_beta", "1,1.1", *FAST, "-o", out, "-quiet", mpi=2, check=0)
+    run_fila("sweep", "-fil_f", "20,40", "-fil_beta", "1,1.1", *UNCHECKED, "-o", out, "-quiet", mpi=2, check=0)
     data, attrs = read_map(out)
     assert sorted(attrs["swept"]) == ["beta", "f"] and len(data["label"]) == 4
     assert list(data["label"][data["f"] == 20]) == ["steady", "steady"]
@@ -128,11 +130,11 @@ def test_sweep_refine_brackets_the_hopf_point_and_a_deeper_rerun_adds_only_new_p
     steady; a rerun 3 levels deep computes only f = 37.5 (whirling): the first Hopf point f* = 35.275
     (docs/published_values.md) lies in the final bracket [35, 37.5]."""
     out = tmp_path / "r.h5"
-    run_fila("sweep", "-fil_f", "20,40", *FAST, "-sweep_refine", 2, "-o", out, "-quiet", mpi=2, check=0)
+    run_fila("sweep", "-fil_f", "20,40", *UNCHECKED, "-sweep_refine", 2, "-o", out, "-quiet", mpi=2, check=0)
     data, attrs = read_map(out)
     assert list(data["f"]) == [20, 40, 30, 35] and list(data["level"]) == [0, 0, 1, 2] and attrs["complete"]
     assert list(data["label"]) == ["steady", "whirling", "steady", "steady"]
-    res = run_fila("sweep", "-fil_f", "20,40", *FAST, "-sweep_refine", 3, "-o", out, "-summary", tmp_path / "s.json",
+    res = run_fila("sweep", "-fil_f", "20,40", *UNCHECKED, "-sweep_refine", 3, "-o", out, "-summary", tmp_path / "s.json",
                    mpi=2, check=0)
     summary = json.load(open(tmp_path / "s.json"))
     assert summary["computed_this_run"] == 1 and summary["refined_points_per_level"] == [1, 1, 1], res.stdout
@@ -143,7 +145,7 @@ def test_sweep_refine_brackets_the_hopf_point_and_a_deeper_rerun_adds_only_new_p
     assert os.path.exists(str(out) + ".points/r3_7.h5")             # its own level's index: stable under deeper runs
     # reclassified so that whirling reads as steady (it spreads 0.59 L): no cell is mixed, and the map
     # holds the grid alone, complete, with nothing computed
-    res = run_fila("sweep", "-fil_f", "20,40", *FAST, "-sweep_refine", 3, "-o", out, "-summary", tmp_path / "r.json",
+    res = run_fila("sweep", "-fil_f", "20,40", *UNCHECKED, "-sweep_refine", 3, "-o", out, "-summary", tmp_path / "r.json",
                    "-sweep_reclassify", "-classify_steady_spread", 1.0, check=0)
     data, attrs = read_map(out)
     summary = json.load(open(tmp_path / "r.json"))

@@ -181,7 +181,9 @@ def record(problem, point, extra, stability):
     if stability:
         st = torus_stability(problem, point)
         normal = ~st["own"]
-        m.update(unstable=st["unstable"], undecided=st["undecided"], leading_normal_modulus=st["leading_normal"],
+        if st["resolved"]:
+            m.update(unstable=st["unstable"], undecided=st["undecided"])
+        m.update(stability_resolved=st["resolved"], leading_normal_modulus=st["leading_normal"],
                  own_modulus_error=st["own_error"], normal_moduli=st["moduli"][normal].tolist(),
                  normal_exponents=st["exponents"][normal].tolist(),
                  leading_normal_multiplier=[float(st["multipliers"][normal][0].real),
@@ -190,8 +192,11 @@ def record(problem, point, extra, stability):
 
 
 def stability_text(r):
-    if "unstable" not in r:
+    if "stability_resolved" not in r:
         return ""
+    if not r["stability_resolved"]:
+        return (f", stability not resolved (an own |mu| {r['own_modulus_error']:.1g} off the unit circle: more "
+                "-torus_nodes)")
     kind = "stable" if r["unstable"] == 0 else f"{r['unstable']} unstable direction(s)"
     return (f", {kind} (leading normal |mu| {r['leading_normal_modulus']:.5f}, own |mu| within "
             f"{r['own_modulus_error']:.0e} of 1" + (f", {r['undecided']} undecided" if r["undecided"] else "") + ")")

@@ -53,23 +53,35 @@ def circle_multipliers(L, K, n, own):
             "centre": centres[keep][order, 0], "concentration": centres[keep][order, 1]}
 
 
+# own multipliers further than this from the unit circle: the kept members are not to be trusted (at
+# QP1*'s turn near the 1:8 resonance, tail 0.007, one own |mu| was 0.1 off and the unstable one was lost)
+OWN_RESOLVED = 1e-2
+
+
 def torus_stability(problem, point, margin=None):
-    """The circle's multipliers and its stability: `unstable` normal multipliers with |lambda| > 1 +
-    margin, margin (default) ten times the own multipliers' distance from the unit circle (their error,
-    the circle's resolution) and at least 1e-6. Exponents log|lambda| / T in 1/tau."""
+    """The circle's multipliers (circle_multipliers) and its stability (judged)."""
     fil = problem.filament(point["lam"])
     X = problem.unknowns(point)
     c, blocks = problem.node_derivatives(fil, X)
     L = transfer_matrix(blocks, problem.K, problem.n, point["rho"])
     _, dW = interpolation(problem.K, 0.0)
     flow = np.array([problem.chart_flow(fil, ck) for ck in c]).ravel()
-    out = circle_multipliers(L, problem.K, problem.n, np.column_stack([flow, (dW @ c).ravel()]))
+    return judged(circle_multipliers(L, problem.K, problem.n, np.column_stack([flow, (dW @ c).ravel()])),
+                  point["T"], margin)
+
+
+def judged(out, T, margin=None):
+    """circle_multipliers' dict with the stability: `unstable` normal multipliers with |lambda| > 1 +
+    margin, margin (default) ten times the own multipliers' distance from the unit circle (their error,
+    the circle's resolution) and at least 1e-6; `resolved` False (and no count) where that distance
+    passes OWN_RESOLVED. Exponents log|lambda| / T (T in tau: 1/tau)."""
     moduli = np.abs(out["multipliers"])
     own_error = float(np.max(np.abs(moduli[out["own"]] - 1.0)))
     margin = max(10 * own_error, 1e-6) if margin is None else margin
     normal = moduli[~out["own"]]
-    out.update(moduli=moduli, own_error=own_error, margin=margin,
-               exponents=np.log(moduli) / point["T"],
-               unstable=int(np.sum(normal > 1 + margin)), leading_normal=float(normal.max()),
-               undecided=int(np.sum(np.abs(normal - 1) <= margin)))
+    resolved = own_error <= OWN_RESOLVED
+    out.update(moduli=moduli, own_error=own_error, margin=margin, resolved=resolved,
+               exponents=np.log(moduli) / T, leading_normal=float(normal.max()),
+               unstable=int(np.sum(normal > 1 + margin)) if resolved else None,
+               undecided=int(np.sum(np.abs(normal - 1) <= margin)) if resolved else None)
     return out
