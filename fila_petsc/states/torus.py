@@ -24,21 +24,25 @@ def resampled(c, K):
     return W @ c
 
 
+def trigonometric_basis(angles, degree):
+    """Columns 1, cos(m a), sin(m a) for m = 1 .. degree at the angles a."""
+    m = np.arange(1, degree + 1)
+    a = np.asarray(angles, dtype=float)[:, None] * m[None, :]
+    return np.column_stack([np.ones(len(a)), np.cos(a), np.sin(a)])
+
+
 def circle_from_iterates(fil, q_ref, iterates, rho, K):
     """Nodal chart values (K, ndof) of the circle through states x_i = Phi_T^i(x_0) (near a torus), the
     i-th at angle 2 pi i rho: the least-squares trigonometric fit of degree K // 2."""
     c = fil.difference(np.asarray(iterates), q_ref)
-    theta = 2 * np.pi * rho * np.arange(len(c))
-    m = np.arange(1, K // 2 + 1)
-    basis = np.column_stack([np.ones(len(c))] + [np.cos(mm * theta) for mm in m] + [np.sin(mm * theta) for mm in m])
+    basis = trigonometric_basis(2 * np.pi * rho * np.arange(len(c)), K // 2)
     if len(c) < basis.shape[1]:
         raise ValueError(f"{len(c)} iterates cannot fix {basis.shape[1]} Fourier coefficients: fewer nodes or more "
                          "iterates")
     coef, *_ = np.linalg.lstsq(basis, c, rcond=None)
-    nodes = 2 * np.pi * np.arange(K) / K
-    at = np.column_stack([np.ones(K)] + [np.cos(mm * nodes) for mm in m] + [np.sin(mm * nodes) for mm in m])
     fit = basis @ coef
-    return at @ coef, float(np.max(np.abs(fit - c)) / max(np.max(np.abs(c - c.mean(axis=0))), 1e-300))
+    nodes = trigonometric_basis(2 * np.pi * np.arange(K) / K, K // 2) @ coef
+    return nodes, float(np.max(np.abs(fit - c)) / max(np.max(np.abs(c - c.mean(axis=0))), 1e-300))
 
 
 def recentred(fil, q_ref, c):
