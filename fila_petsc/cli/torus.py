@@ -147,6 +147,7 @@ def start_point(p, v, say):
         last = points[-1]
         lam = float(last["params"][v["cont_param"]])
         q_ref, c = recentred(fil, last["data"]["q_ref"], resampled(last["data"]["nodes"], K))
+        say(f"fila torus: from the last of the {len(points)} points of {path}, at {v['cont_param']} = {lam:.8g}")
         return q_ref, c, float(last["attrs"]["T"]), float(last["attrs"]["rho"]), lam, f"{path}, its last point", None
     if command == "orbit":
         return neimark_sacker_start(p, v, path, say)
