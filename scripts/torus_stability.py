@@ -50,7 +50,8 @@ def main():
                "wall_s": time.perf_counter() - t0}
         rows.append(row)
         print(f"{point['lam']:10.5f} {point['T']:11.8f} {point['rho']:9.6f} {row['radius']:7.3f} "
-              f"{st['own_error']:8.1e} {st['unstable'] if st['resolved'] else '-':>4}  " + ", ".join(f"{abs(z):.5f}" for z in normal[:3])
+              f"{st['own_error']:8.1e} {st['unstable'] if st['resolved'] else '-':>4}  "
+              + ", ".join(f"{abs(z):.5f}" for z in normal[:3])
               + f" ({np.degrees(np.angle(normal[0])):.2f}), {row['wall_s']:.0f} s", flush=True)
         if a.o:
             with open(a.o, "w") as fh:

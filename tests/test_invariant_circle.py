@@ -142,8 +142,8 @@ def test_qp1_followed_in_f_turns_as_the_ivps_say(tmp_path, qp1_circle):
     """QP1 followed from its 7-node circle at f = 138 by the arclength stepper: fm/f1 falls with f at the
     rate of the IVP scan (0.35056 at 138, 0.31596 at 138.5 at dt = 1e-3: -0.069 per unit f)."""
     res = run_fila("torus", "-torus_init_file", qp1_circle[0], "-torus_nodes", 7, "-torus_stability", 0,
-                   "-torus_tail_max", 0.05, "-cont_end", 138.5, "-cont_ds", 0.02, "-cont_max_points", 3, "-o", tmp_path / "b.h5",
-                   "-summary", tmp_path / "b.json", check=0)
+                   "-torus_tail_max", 0.05, "-cont_end", 138.5, "-cont_ds", 0.02, "-cont_max_points", 3,
+                   "-o", tmp_path / "b.h5", "-summary", tmp_path / "b.json", check=0)
     points = json.load(open(tmp_path / "b.json"))["points"]
     f = [p["f"] for p in points]
     assert len(points) == 3 and f[0] == 138 and f[0] < f[1] < f[2], res.stdout      # first step: 10 ds in f

@@ -131,7 +131,8 @@ def neimark_sacker_start(p, v, path, say):
     lam = float(point["params"][v["cont_param"]])
     say(f"fila torus: from the orbit of {path} (T = {T:.6g} tau) along its multiplier pair {mu[j].real:+.5f}"
         f"{mu[j].imag:+.5f}i (|mu| = {abs(mu[j]):.5f}, rho = {rho:.5f})")
-    origin = f"{path}, its orbit's Neimark-Sacker pair |mu| = {abs(mu[j]):.6f}, arg {np.degrees(np.angle(mu[j])):.3f} deg"
+    origin = (f"{path}, its orbit's Neimark-Sacker pair |mu| = {abs(mu[j]):.6f}, "
+              f"arg {np.degrees(np.angle(mu[j])):.3f} deg")
     return q, np.zeros((K, fil.p.ndof)), T, rho, lam, origin, (e / scale, de / scale)
 
 

@@ -154,7 +154,8 @@ class TorusProblem:
 
     def residual_function(self, base, phase_vector=None):
         """G(u, lam) with the phase conditions about the point `base` (their normals at base's parameter;
-        `phase_vector` the angle's where base is an orbit's collapsed circle), guarded (a failed step, a state through the wall: a huge residual)."""
+        `phase_vector` the angle's where base is an orbit's collapsed circle), guarded (a failed step, a
+        state through the wall: a huge residual)."""
         anchor = base["c"]
         rows = self.phase_rows(self.filament(base["lam"]), anchor, phase_vector)
 
