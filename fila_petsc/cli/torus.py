@@ -1,7 +1,8 @@
 """`fila torus`: a quasi-periodic state as an invariant circle of the time-T map (problems/torus.py),
 from a trajectory near it (an IVP on a stable torus, a `fila bisect` edge trajectory near an unstable
-one) or a torus file; with -cont_end, followed in the parameter by pseudo-arclength
-(continuation/arclength.py).
+one), a torus file, or an orbit file near a torus bifurcation (the branch grown out of the orbit); with
+-cont_end, followed in the parameter by pseudo-arclength (continuation/arclength.py); each circle's
+normal multipliers (spectra/torus.py).
 
 Each point is written as it comes (PATH, atomically: a rerun from -torus_init_file PATH goes on from
 its last point). Every rank runs the same solve, the nodes' flows spread over the ranks."""
