@@ -16,8 +16,15 @@ import numpy as np
 from fila_petsc.io.hdf5 import read_points, versions
 from fila_petsc.model.params import FilamentParams
 from fila_petsc.problems.torus import TorusProblem
+from fila_petsc.solvers.accuracy import Accuracy
 from fila_petsc.spectra.torus import torus_stability
 from fila_petsc.states.torus import circle_radius
+
+
+def run_accuracy(options_text):
+    """The run's -accuracy (fila torus's default 1e-9 where it was not given): the flows' inner tolerance."""
+    words = options_text.split()
+    return float(words[words.index("-accuracy") + 1]) if "-accuracy" in words else 1e-9
 
 
 def main():
@@ -36,11 +43,16 @@ def main():
         pt = points[k]
         params = FilamentParams(**pt["params"])
         nodes = pt["data"]["nodes"]
-        problem = TorusProblem(params, pt["data"]["q_ref"], len(nodes), a.param, setting["steps"], setting["order"])
+        problem = TorusProblem(params, pt["data"]["q_ref"], len(nodes), a.param, setting["steps"], setting["order"],
+                               Accuracy(run_accuracy(attrs["options"])))
         point = {"q_ref": pt["data"]["q_ref"], "c": nodes, "T": float(pt["attrs"]["T"]),
                  "rho": float(pt["attrs"]["rho"]), "lam": float(pt["params"][a.param])}
         t0 = time.perf_counter()
-        st = torus_stability(problem, point)
+        try:
+            st = torus_stability(problem, point)
+        except (ArithmeticError, np.linalg.LinAlgError) as err:
+            print(f"{point['lam']:10.5f}  not computed: {err}")
+            continue
         normal = st["multipliers"][~st["own"]]
         row = {"index": k, a.param: point["lam"], "T": point["T"], "rho": point["rho"],
                "radius": circle_radius(nodes), "fourier_tail": float(pt["attrs"]["fourier_tail"]),

@@ -221,6 +221,11 @@ def test_a_torus_born_at_the_whirls_neimark_sacker_point(tmp_path):
     f_ns = 126.47 + 0.002 * (1 - abs(mu[126.47])) / (abs(mu[126.472]) - abs(mu[126.47]))
     res = run_fila("torus", *model, "-torus_init_file", orbit, "-torus_nodes", 5)
     assert res.returncode == 2 and "a torus born at its Neimark-Sacker pair is a branch (give -cont_end)" in res.stderr
+    far = tmp_path / "far.h5"                          # the whirl at 122: its pair at |mu| = 0.875
+    run_fila("orbit", *model, "-fil_f", 122, "-orbit_init_file", ivp, "-orbit_T", 0.0981, "-orbit_steps", 100,
+             "-orbit_order", 5, "-o", far, "-quiet", check=0)
+    res = run_fila("torus", *model, "-torus_init_file", far, "-torus_nodes", 5, "-cont_end", 123)
+    assert res.returncode == 1 and "the orbit is not near a torus bifurcation" in res.stderr
     res = run_fila("torus", *model, "-torus_init_file", orbit, "-torus_nodes", 5, "-cont_end", 127, "-cont_ds", 0.02,
                    "-cont_max_points", 3, "-summary", tmp_path / "t.json", check=0)
     points = json.load(open(tmp_path / "t.json"))["points"]

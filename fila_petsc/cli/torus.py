@@ -17,7 +17,7 @@ from mpi4py import MPI
 
 from ..attractors.torus import torus_frequencies
 from ..continuation.arclength import Continuation, CorrectorFailure, Start
-from ..integrate.bdf import ORDERS
+from ..integrate.bdf import ORDERS, StepFailure
 from ..io.hdf5 import StateFileError, read_points, versions, write_points
 from ..model.filament import Filament
 from ..model.tau import relaxation_time
@@ -31,6 +31,7 @@ from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, Opt, OptionError
 from .signals import STOPPED, stop_request
 
 TORUS_FORMAT_COMMAND = "torus"
+NEAR_BIFURCATION = 0.05   # ||mu| - 1| of the pair an orbit start grows a torus from (at 126.40: 0.002)
 # an unresolved circle's branch is not to be believed: with 15 nodes QP1* at (pi/4, 1) "folded" at
 # f = 125.762 as its tail grew from 0.006 to 0.04; with 25 nodes (tail 0.003) it went on
 STOPPED_NOTE = ("stopped by a signal: {path} holds every point so far; rerun with -torus_init_file {path} "
@@ -40,8 +41,10 @@ UNRESOLVED = ("the circle at {param} = {lam:.6g} is not resolved (Fourier tail {
 
 _CONT = {o.name: o for o in CONT_OPTIONS}
 TORUS_OPTIONS = [
-    Opt("torus_init_file", str, "", "path", "fila trajectory (ivp, bisect) or torus file",
-        "the start: iterates of the time-T map read off a trajectory near the torus, or a torus file's last point"),
+    Opt("torus_init_file", str, "", "path", "fila trajectory (ivp, bisect), torus or orbit file",
+        "the start: iterates of the time-T map read off a trajectory near the torus, a torus file's last point, or "
+        "an orbit near its torus bifurcation (the branch grows out of it along its complex pair, in whichever "
+        "direction of the parameter the torus lies: -cont_end bounds it only if it lies that way)"),
     Opt("torus_init_time", float, -1.0, "tau", ">= 0 within the trajectory, or -1",
         "the first iterate's time (-1: the trajectory's last -torus_iterates periods)"),
     Opt("torus_iterates", int, 16, "-", ">= 5",
@@ -79,7 +82,8 @@ INIT_FILE = "torus_init_file"
 
 def validate(v, plist):
     if not v["torus_init_file"]:
-        raise OptionError("-torus_init_file PATH is required (a trajectory near the torus, or a torus file)")
+        raise OptionError("-torus_init_file PATH is required (a trajectory near the torus, a torus file, or an orbit "
+                          "near its torus bifurcation)")
     if v["torus_nodes"] < 5 or v["torus_nodes"] % 2 == 0:
         raise OptionError(f"-torus_nodes {v['torus_nodes']} is out of range: allowed odd, >= 5")
     if v["torus_fm"] < 0 or (v["torus_f1"] and v["torus_fm"] > v["torus_f1"] / 2):
@@ -112,8 +116,9 @@ def neimark_sacker_start(p, v, path, say):
     _, points = read_points(path)
     point = points[0]
     summary = json.loads(point["attrs"].get("summary", "{}"))
-    if "floquet_vectors" not in point["data"] or summary.get("symmetry", "none") != "none" \
-            or summary.get("solved_in") != "3D model" or p.planar:
+    if "floquet_vectors" not in point["data"] or summary.get("symmetry") != "none" \
+            or summary.get("solved_in") != "3D model" or p.planar \
+            or point["data"]["floquet_vectors"].shape[1] != p.ndof:
         raise StateFileError(f"{path}: an orbit of the 3D model with its Floquet vectors, shot over its whole period "
                              "(fila orbit -orbit_symmetry none -orbit_planar false) is needed for a torus's start")
     mu = point["data"]["floquet_multipliers"] @ np.array([1.0, 1j])
@@ -123,6 +128,13 @@ def neimark_sacker_start(p, v, path, say):
         raise StateFileError(f"{path}: no complex Floquet multiplier among the {len(mu)} stored: no Neimark-Sacker "
                              "pair to start a torus from (more -eps_nev, an orbit nearer the torus bifurcation)")
     j = min(pair, key=lambda j: abs(abs(mu[j]) - 1))
+    if abs(abs(mu[j]) - 1) > NEAR_BIFURCATION:
+        raise StateFileError(f"{path}: its complex multiplier pair nearest the unit circle has |mu| = {abs(mu[j]):.4f}: "
+                             f"the orbit is not near a torus bifurcation (allowed within {NEAR_BIFURCATION:g} of 1)")
+    if (summary.get("steps"), summary.get("map_order")) != (v["torus_steps"], v["torus_order"]):
+        say(f"fila torus: note: the orbit was shot with {summary.get('steps')} steps of order {summary.get('map_order')}, "
+            f"the circles' map has {v['torus_steps']} of order {v['torus_order']}: the torus bifurcation moves by the "
+            "maps' difference (fila orbit -orbit_steps/-orbit_order to match)")
     fil, K = Filament(p), v["torus_nodes"]
     theta = 2 * np.pi * np.arange(K) / K
     e = np.real(V[j][None, :] * np.exp(1j * theta)[:, None])
@@ -157,7 +169,7 @@ def start_point(p, v, say):
         with h5py.File(path, "r") as fh:
             t, q, tip = fh["trajectory/t"][()], fh["trajectory/q"][()], fh["trajectory/tip"][()]
     except KeyError:
-        raise StateFileError(f"{path}: neither a trajectory nor a torus file") from None
+        raise StateFileError(f"{path}: neither a trajectory, an orbit nor a torus file") from None
     count = v["torus_iterates"]
     f1, fm = v["torus_f1"], v["torus_fm"]
     if not (f1 and fm):
@@ -182,7 +194,11 @@ def record(problem, point, extra, stability):
     m = measures(problem, point)
     m.update(radius=circle_radius(point["c"]), **extra)
     if stability:
-        st = torus_stability(problem, point)
+        try:
+            st = torus_stability(problem, point)
+        except (ArithmeticError, StepFailure, np.linalg.LinAlgError) as err:
+            m.update(stability_resolved=False, stability_failed=str(err))
+            return m
         normal = ~st["own"]
         if st["resolved"]:
             m.update(unstable=st["unstable"], undecided=st["undecided"])
@@ -197,6 +213,8 @@ def record(problem, point, extra, stability):
 def stability_text(r):
     if "stability_resolved" not in r:
         return ""
+    if "stability_failed" in r:
+        return f", stability not computed ({r['stability_failed']})"
     if not r["stability_resolved"]:
         return (f", stability not resolved (an own |mu| {r['own_modulus_error']:.1g} off the unit circle: more "
                 "-torus_nodes)")

@@ -5,18 +5,20 @@ A perturbation v of the circle u(theta) is carried by the time-T map to the pert
 read at the same angles: D Phi_T(u(theta)) v(theta) = lambda v(theta + 2 pi rho) for an eigenfunction.
 With the nodes' derivatives of the invariance rows (A_k along the node, B_k along its target) the
 discrete map is L = -(W(-2 pi rho) x I) blockdiag(B_k^-1 A_k), W(-2 pi rho) the exact inverse of the
-shift (odd K). Its spectrum is not a set of points but of circles: if v is an eigenfunction, so is
-e^{i m theta} v with lambda e^{-2 pi i m rho}, for every integer m. Each of the n directions of a state
-gives one circle, and its radius is what stability is: exp(T x the direction's Lyapunov exponent).
-From each circle the member whose eigenvector is smoothest in theta is kept (the circular mean of its
-Fourier content within half a mode of zero: one member per real direction, one each for a complex
-pair's two), n in all; the high members alias at K nodes and are not. Two of the n are the torus's
-own directions (the flow and d/dtheta, |lambda| = 1 where the circle is resolved); the rest are its
-normal multipliers. The matrix is dense (K n, the size of the Jacobian the Newton steps invert), so
-LAPACK computes all of it."""
+shift (odd K). Its spectrum is not a set of points but of circles: if v is an eigenfunction, so is e^{i
+m theta} v with lambda e^{-2 pi i m rho}, for every integer m. Each of the n directions of a state gives
+one circle, and its radius is what stability is: exp(T x the direction's Lyapunov exponent). From each
+circle the member whose eigenvector is smoothest in theta is kept (the circular mean of its Fourier
+content nearest zero, ideally within half a mode: one member per real direction, one each for a complex
+pair's two), n in all; the high members alias at K nodes and are not. (The strongly damped directions,
+|lambda| << 1, have ill-defined centres and fill the last places: harmless for stability.) Two of the n
+are the torus's own directions (the flow and d/dtheta, |lambda| = 1 where the circle is resolved); the
+rest are its normal multipliers. The matrix is dense (K n, the size of the Jacobian the Newton steps
+invert), so LAPACK computes all of it."""
 import numpy as np
 
 from ..problems.torus import interpolation
+from ..states.torus import COLLAPSED, circle_radius
 
 
 def transfer_matrix(blocks, K, n, rho):
@@ -30,27 +32,25 @@ def transfer_matrix(blocks, K, n, rho):
 
 def fourier_centre(v, K):
     """The circular mean (in modes, within (-K/2, K/2]) of a circle vector's Fourier content over the
-    nodes, and its concentration |mean resultant| in [0, 1]."""
+    nodes."""
     power = (np.abs(np.fft.fft(v.reshape(K, -1), axis=0)) ** 2).sum(axis=1)
-    z = np.sum(power * np.exp(2j * np.pi * np.arange(K) / K)) / power.sum()
-    return float(K * np.angle(z) / (2 * np.pi)), float(abs(z))
+    return float(K * np.angle(np.sum(power * np.exp(2j * np.pi * np.arange(K) / K))) / (2 * np.pi))
 
 
 def circle_multipliers(L, K, n, own):
     """The n multipliers (smoothest member of each circle) of L, by decreasing modulus, as a dict:
     multipliers (complex), own (bool: one of the two most aligned with the columns of `own`, the
-    torus's flow and angular derivative), alignment with them, Fourier centre and concentration."""
+    torus's flow and angular derivative), alignment with them and Fourier centre."""
     lam, V = np.linalg.eig(L)
     centres = np.array([fourier_centre(V[:, j], K) for j in range(len(lam))])
-    keep = np.argsort(np.abs(centres[:, 0]), kind="stable")[:n]
+    keep = np.argsort(np.abs(centres), kind="stable")[:n]
     Q, _ = np.linalg.qr(own)
-    Vk = V[:, keep] / np.linalg.norm(V[:, keep], axis=0)
-    alignment = np.linalg.norm(Q.conj().T @ Vk, axis=0)
+    alignment = np.linalg.norm(Q.conj().T @ V[:, keep], axis=0)      # eig's columns have unit norm
     order = np.argsort(-np.abs(lam[keep]), kind="stable")
     is_own = np.zeros(n, dtype=bool)
     is_own[np.argsort(-alignment)[:2]] = True
     return {"multipliers": lam[keep][order], "own": is_own[order], "alignment": alignment[order],
-            "centre": centres[keep][order, 0], "concentration": centres[keep][order, 1]}
+            "centre": centres[keep][order]}
 
 
 # own multipliers further than this from the unit circle: the kept members are not to be trusted (at
@@ -59,7 +59,10 @@ OWN_RESOLVED = 1e-2
 
 
 def torus_stability(problem, point, margin=None):
-    """The circle's multipliers (circle_multipliers) and its stability (judged)."""
+    """The circle's multipliers (circle_multipliers) and its stability (judged); ArithmeticError for a
+    circle collapsed onto an orbit (no angular derivative to tell its own directions by)."""
+    if circle_radius(point["c"]) < COLLAPSED:
+        raise ArithmeticError(f"the circle is collapsed (radius {circle_radius(point['c']):.1e} rad): an orbit")
     fil = problem.filament(point["lam"])
     X = problem.unknowns(point)
     c, blocks = problem.node_derivatives(fil, X)
