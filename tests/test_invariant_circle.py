@@ -224,8 +224,9 @@ def test_a_torus_born_at_the_whirls_neimark_sacker_point(tmp_path):
     far = tmp_path / "far.h5"                          # the whirl at 122: its pair at |mu| = 0.875
     run_fila("orbit", *model, "-fil_f", 122, "-orbit_init_file", ivp, "-orbit_T", 0.0981, "-orbit_steps", 100,
              "-orbit_order", 5, "-o", far, "-quiet", check=0)
-    res = run_fila("torus", *model, "-torus_init_file", far, "-torus_nodes", 5, "-cont_end", 123)
+    res = run_fila("torus", *model, "-torus_init_file", far, "-torus_nodes", 5, "-torus_steps", 50, "-cont_end", 123)
     assert res.returncode == 1 and "the orbit is not near a torus bifurcation" in res.stderr
+    assert "the orbit was shot with 100 steps of order 5, the circles' map has 50 of order 5" in res.stdout
     res = run_fila("torus", *model, "-torus_init_file", orbit, "-torus_nodes", 5, "-cont_end", 127, "-cont_ds", 0.02,
                    "-cont_max_points", 3, "-summary", tmp_path / "t.json", check=0)
     points = json.load(open(tmp_path / "t.json"))["points"]
@@ -235,3 +236,21 @@ def test_a_torus_born_at_the_whirls_neimark_sacker_point(tmp_path):
     assert abs(f0 - f_ns) < 3e-5, (f0, f_ns, res.stdout)
     assert abs(points[0]["rho"] - abs(np.angle(mu[126.47])) / (2 * np.pi)) < 1e-4, res.stdout
     assert all(p["unstable"] == 0 for p in points), res.stdout
+
+
+def test_a_failed_stability_keeps_its_point(monkeypatch):
+    """A circle whose multipliers cannot be computed keeps its measures, marked with the reason."""
+    import fila_petsc.cli.torus as cli_torus
+
+    def fails(problem, point):
+        raise np.linalg.LinAlgError("Singular matrix")
+
+    monkeypatch.setattr(cli_torus, "torus_stability", fails)
+    p = FilamentParams(N=20, kappa0=0.0, f=138.0)
+    q = Filament(p).canonical(np.load(QP1_STATE))
+    pb = TorusProblem(p, q, 5)
+    theta = 2 * np.pi * np.arange(5) / 5
+    c = 0.1 * np.outer(np.cos(theta), np.ones(p.ndof)) + 0.05 * np.outer(np.sin(theta), np.arange(p.ndof) / p.ndof)
+    r = cli_torus.record(pb, {"q_ref": q, "c": c, "T": 0.09, "rho": 0.36, "lam": 138.0}, {"newton": 1}, True)
+    assert r["stability_failed"] == "Singular matrix" and not r["stability_resolved"] and "unstable" not in r
+    assert r["radius"] > 0.05 and "stability not computed (Singular matrix)" in cli_torus.stability_text(r)

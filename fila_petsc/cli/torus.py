@@ -127,14 +127,14 @@ def neimark_sacker_start(p, v, path, say):
     if not pair:
         raise StateFileError(f"{path}: no complex Floquet multiplier among the {len(mu)} stored: no Neimark-Sacker "
                              "pair to start a torus from (more -eps_nev, an orbit nearer the torus bifurcation)")
-    j = min(pair, key=lambda j: abs(abs(mu[j]) - 1))
-    if abs(abs(mu[j]) - 1) > NEAR_BIFURCATION:
-        raise StateFileError(f"{path}: its complex multiplier pair nearest the unit circle has |mu| = {abs(mu[j]):.4f}: "
-                             f"the orbit is not near a torus bifurcation (allowed within {NEAR_BIFURCATION:g} of 1)")
     if (summary.get("steps"), summary.get("map_order")) != (v["torus_steps"], v["torus_order"]):
         say(f"fila torus: note: the orbit was shot with {summary.get('steps')} steps of order {summary.get('map_order')}, "
             f"the circles' map has {v['torus_steps']} of order {v['torus_order']}: the torus bifurcation moves by the "
             "maps' difference (fila orbit -orbit_steps/-orbit_order to match)")
+    j = min(pair, key=lambda j: abs(abs(mu[j]) - 1))
+    if abs(abs(mu[j]) - 1) > NEAR_BIFURCATION:
+        raise StateFileError(f"{path}: its complex multiplier pair nearest the unit circle has |mu| = {abs(mu[j]):.4f}: "
+                             f"the orbit is not near a torus bifurcation (allowed within {NEAR_BIFURCATION:g} of 1)")
     fil, K = Filament(p), v["torus_nodes"]
     theta = 2 * np.pi * np.arange(K) / K
     e = np.real(V[j][None, :] * np.exp(1j * theta)[:, None])
