@@ -4,12 +4,13 @@ one), a torus file, or an orbit file near a torus bifurcation (the branch grown 
 -cont_end, followed in the parameter by pseudo-arclength (continuation/arclength.py); each circle's
 normal multipliers (spectra/torus.py).
 
-Each point is written as it comes (PATH, atomically: a rerun from -torus_init_file PATH goes on from
-its last point). Every rank runs the same solve, the nodes' flows spread over the ranks."""
+Each point is written as it comes (PATH, atomically: a rerun with -torus_init_file PATH -o PATH goes on
+along the branch from its last point, appending). Every rank runs the same solve, the nodes' flows spread over the ranks."""
 import json
 import math
+import os
 import time
-from dataclasses import replace
+from dataclasses import dataclass, field, replace
 
 import h5py
 import numpy as np
@@ -25,7 +26,7 @@ from ..problems.torus import TorusProblem
 from ..solvers import accuracy as accuracy_module
 from ..solvers.accuracy import Accuracy
 from ..spectra.torus import torus_stability
-from ..states.torus import COLLAPSED, circle_radius, first_circle, measures, recentred, resampled, solve_circle
+from ..states.torus import COLLAPSED, circle_radius, first_circle, measures, resampled, solve_circle
 from .continue_ import CONT_OPTIONS, param_scale
 from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, Opt, OptionError
 from .signals import STOPPED, stop_request
@@ -35,7 +36,7 @@ NEAR_BIFURCATION = 0.05   # ||mu| - 1| of the pair an orbit start grows a torus 
 # an unresolved circle's branch is not to be believed: with 15 nodes QP1* at (pi/4, 1) "folded" at
 # f = 125.762 as its tail grew from 0.006 to 0.04; with 25 nodes (tail 0.003) it went on
 STOPPED_NOTE = ("stopped by a signal: {path} holds every point so far; rerun with -torus_init_file {path} "
-                "to go on")
+                "-o {path} to go on")
 UNRESOLVED = ("the circle at {param} = {lam:.6g} is not resolved (Fourier tail {tail:.2g} above -torus_tail_max): "
               "more -torus_nodes")
 
@@ -96,6 +97,25 @@ def validate(v, plist):
         raise OptionError(f"-cont_end {end:g} is out of range: allowed != the start")
 
 
+@dataclass
+class CircleStart:
+    """Where a branch of circles starts: the first circle (nodes `c` (K, ndof) in the chart about q_ref,
+    T, rho at parameter value lam) and where it came from; how the first step leaves it: an orbit's
+    birth (direction, the angle's phase vector), or a torus file's `previous` point (unknowns in this
+    chart, parameter) for the secant and its last step (ds, Newton steps); `kept`, the file's own points
+    when the run appends to it."""
+    q_ref: np.ndarray
+    c: np.ndarray
+    T: float
+    rho: float
+    lam: float
+    origin: str
+    birth: tuple = None
+    previous: tuple = None
+    step: tuple = None
+    kept: list = field(default_factory=list)
+
+
 def file_command(path):
     try:
         with h5py.File(path, "r") as fh:
@@ -146,23 +166,71 @@ def neimark_sacker_start(p, v, path, say):
         f"{mu[j].imag:+.5f}i (|mu| = {abs(mu[j]):.5f}, rho = {rho:.5f})")
     origin = (f"{path}, its orbit's Neimark-Sacker pair |mu| = {abs(mu[j]):.6f}, "
               f"arg {np.degrees(np.angle(mu[j])):.3f} deg")
-    return q, np.zeros((K, fil.p.ndof)), T, rho, lam, origin, (e / scale, de / scale)
+    return CircleStart(q, np.zeros((K, fil.p.ndof)), T, rho, lam, origin, birth=(e / scale, de / scale))
+
+
+def appends(v):
+    """-o names the torus file the run starts from: its points are kept and the new ones appended."""
+    o, init = v["o"], v["torus_init_file"]
+    return bool(o) and os.path.exists(o) and os.path.exists(init) and os.path.samefile(o, init)
+
+
+def previous_point(fil, q_ref, K, point):
+    """A torus file's point as unknowns (nodes resampled to K, in the chart about q_ref; T, rho) and
+    its parameter."""
+    states = [fil.perturb(point["data"]["q_ref"], ck) for ck in resampled(point["data"]["nodes"], K)]
+    return np.concatenate([fil.difference(np.array(states), q_ref).ravel(),
+                           [float(point["attrs"]["T"]), float(point["attrs"]["rho"])]])
+
+
+def torus_file_start(p, v, path, say):
+    """The last point of a torus file, and for a file of two or more points the secant of its last two
+    as the first step: a rerun goes on along the branch (back along it where -cont_end lies behind and
+    the branch never turned in the parameter). The first step of a branch started anywhere else moves
+    the parameter alone, which fails where the branch runs nearly across it (the whirl's torus at
+    (pi/4, 1, 126.52), its radius rising 13 rad per unit f: every step down to -cont_ds_min)."""
+    fil, K, param = Filament(p), v["torus_nodes"], v["cont_param"]
+    attrs, points = read_points(path)
+    last = points[-1]
+    lam = float(last["params"][param])
+    q_ref, c = last["data"]["q_ref"], resampled(last["data"]["nodes"], K)   # the branch's chart: a rerun its steps
+    start = CircleStart(q_ref, c, float(last["attrs"]["T"]), float(last["attrs"]["rho"]), lam,
+                        f"{path}, its last point")
+    if appends(v):
+        stored = json.loads(attrs["summary"])
+        if (stored["nodes"], stored["steps"], stored["order"]) != (K, v["torus_steps"], v["torus_order"]):
+            raise OptionError(f"-o {v['o']} is the -torus_init_file, whose circles have {stored['nodes']} nodes of "
+                              f"{stored['steps']} steps of order {stored['order']}: appending needs the same "
+                              "-torus_nodes, -torus_steps, -torus_order (or give another -o)")
+        start.kept = [{"params": p.with_(**pt["params"]), "attrs": pt["attrs"], "data": pt["data"]} for pt in points]
+        start.origin = stored["start"]
+    how = ""
+    if len(points) > 1 and not math.isnan(v["cont_end"]):
+        X_prev = previous_point(fil, q_ref, K, points[-2])
+        lam_prev = float(points[-2]["params"][param])
+        X_last = np.concatenate([c.ravel(), [start.T, start.rho]])
+        X_prev[-1] = start.rho - ((start.rho - X_prev[-1] + 0.5) % 1.0 - 0.5)    # rho is stored mod 1
+        back = ((v["cont_end"] - lam) * (lam - lam_prev) < 0
+                and not turning_points([float(pt["params"][param]) for pt in points]))
+        if back:
+            X_prev, lam_prev = 2 * X_last - X_prev, 2 * lam - lam_prev
+        start.previous = (X_prev, lam_prev)
+        start.step = (float(last["attrs"].get("ds", v["cont_ds"])), int(last["attrs"].get("newton", 3)))
+        how = (", the first step along the secant of its last two points"
+               + (" (back along the branch: -cont_end lies behind it)" if back else ""))
+    say(f"fila torus: from the last of the {len(points)} points of {path}, at {param} = {lam:.8g}{how}"
+        + (f"; appending to {path}" if start.kept else ""))
+    return start
 
 
 def start_point(p, v, say):
-    """(q_ref, nodes (K, ndof), T, rho, parameter) of the first circle, where it came from, and for an
-    orbit's Neimark-Sacker start the first step's (direction, angle phase vector) (else None): a torus or
-    orbit file's point at its own parameter value, else the model's."""
+    """The first circle (CircleStart): a torus or orbit file's point at its own parameter value, else the
+    circle through iterates of a trajectory at the model's."""
     fil, tau, K = Filament(p), relaxation_time(p), v["torus_nodes"]
     path = v["torus_init_file"]
     command = file_command(path)
     if command == TORUS_FORMAT_COMMAND:
-        _, points = read_points(path)
-        last = points[-1]
-        lam = float(last["params"][v["cont_param"]])
-        q_ref, c = recentred(fil, last["data"]["q_ref"], resampled(last["data"]["nodes"], K))
-        say(f"fila torus: from the last of the {len(points)} points of {path}, at {v['cont_param']} = {lam:.8g}")
-        return q_ref, c, float(last["attrs"]["T"]), float(last["attrs"]["rho"]), lam, f"{path}, its last point", None
+        return torus_file_start(p, v, path, say)
     if command == "orbit":
         return neimark_sacker_start(p, v, path, say)
     try:
@@ -186,8 +254,8 @@ def start_point(p, v, say):
     q_ref, c, T, rho, err = first_circle(fil, tau, t, q, f1, fm, start, count, K)
     say(f"fila torus: {count} iterates of T = {T:.6g} tau from t = {start:.4g} tau of {path}: rho = {rho:.5f}, "
         f"fit to {err:.3f} of the circle (spectrum: f1 = {f1:.5g}, fm = {fm:.5g} /tau)")
-    return (q_ref, c, T, rho, float(getattr(p, v["cont_param"])), f"{path}, {count} iterates from t = {start:.6g} tau",
-            None)
+    return CircleStart(q_ref, c, T, rho, float(getattr(p, v["cont_param"])),
+                       f"{path}, {count} iterates from t = {start:.6g} tau")
 
 
 def record(problem, point, extra, stability):
@@ -229,30 +297,32 @@ def run(plist, v, options_text, world):
     quiet = v["quiet"] or not rank0
     say = (lambda *a: None) if quiet else (lambda msg: print(msg, flush=True))
     wall0 = time.perf_counter()
-    q_ref, c, T, rho, lam0, origin, birth = start_point(p, v, say)
-    param = v["cont_param"]
+    first = start_point(p, v, say)
+    lam0, param = first.lam, v["cont_param"]
     p = p.with_(**{param: lam0})
     comm = world if world.Get_size() > 1 else None
-    problem = TorusProblem(p, q_ref, v["torus_nodes"], param, v["torus_steps"], v["torus_order"],
+    problem = TorusProblem(p, first.q_ref, v["torus_nodes"], param, v["torus_steps"], v["torus_order"],
                            Accuracy(v["accuracy"]), comm)
-    point = problem.point(np.concatenate([c.ravel(), [T, rho]]), lam0)
-    if birth is None:
+    point = problem.point(np.concatenate([first.c.ravel(), [first.T, first.rho]]), lam0)
+    if first.birth is None:
         point, info = solve_circle(problem, point, max_it=v["torus_max_it"])
         start = Start(point)
     else:               # the orbit's collapsed circle is no torus: not kept, only left along the pair's circle
-        start = Start(point, tangent=np.concatenate([birth[0].ravel(), [0.0, 0.0, 0.0]]), phase_vector=birth[1])
-    rows, entries = [], []               # the summary's records, the file's groups
+        start = Start(point, tangent=np.concatenate([first.birth[0].ravel(), [0.0, 0.0, 0.0]]),
+                      phase_vector=first.birth[1])
+    rows, entries = [], list(first.kept)       # the summary's records, the file's groups
 
-    def keep(point, extra):
+    def keep(point, extra, to_file=True):
         rows.append({param: point["lam"], **record(problem, point, extra, v["torus_stability"])})
         r = rows[-1]
-        entries.append(file_entry(p.with_(**{param: point["lam"]}), problem, point, r))
         say(f"fila torus: {param} = {point['lam']:.6f}: T = {r['T']:.8f} tau, rho = {r['rho']:.6f} "
             f"(f1 = {r['f1']:.5f}, fm/f1 = {r['fm_over_f1']:.5f}), radius {r['radius']:.3f} rad, "
             f"Fourier tail {r['fourier_tail']:.1e}{stability_text(r)}, {extra.get('newton')} Newton steps, "
             f"{time.perf_counter() - wall0:.0f} s")
-        if rank0 and v["o"]:
-            write(v["o"], problem, entries, options_text, origin)
+        if to_file:
+            entries.append(file_entry(p.with_(**{param: point["lam"]}), problem, point, r))
+            if rank0 and v["o"]:
+                write(v["o"], problem, entries, options_text, first.origin)
 
     def unresolved():
         """Why the last point ends the branch for its resolution, or None."""
@@ -260,12 +330,15 @@ def run(plist, v, options_text, world):
         return (UNRESOLVED.format(param=param, lam=r[param], tail=r["fourier_tail"])
                 if r["fourier_tail"] > v["torus_tail_max"] else None)
 
-    if birth is None:
-        keep(point, {"newton": info["iterations"]})
+    if first.birth is None:     # a point appended to its own file is there already
+        keep(point, {"newton": info["iterations"]}, to_file=not first.kept)
     ended, stopped = (unresolved() if rows else None) or "one torus", False
     if not (rows and unresolved()) and not math.isnan(v["cont_end"]):
         cont = Continuation(problem, start, v["cont_end"] - lam0, v["cont_ds"], v["cont_ds_min"],
                             v["cont_ds_max"], param_scale(param, v["cont_param_scale"]))
+        if first.previous is not None:
+            cont.points = [problem.point(*first.previous), point]
+            cont.ds = cont.next_ds(*first.step)
         ended = f"{v['cont_max_points']} points"
         stop = stop_request()
         while len(rows) < v["cont_max_points"]:
@@ -291,7 +364,7 @@ def run(plist, v, options_text, world):
                          "bifurcation)")
                 break
     turns = turning_points([r[param] for r in rows])
-    summary = {"command": "torus", "start": origin, "points": rows, "param": param, "ended": ended,
+    summary = {"command": "torus", "start": first.origin, "points": rows, "param": param, "ended": ended,
                "turns_between_points": turns, "node_flows": problem.maps, "wall_s": time.perf_counter() - wall0,
                "params": p.as_dict(), "versions": versions(),
                "units": {"T": "tau", "f1": "1/tau", "f2": "1/tau", "rho": "turns of the second angle over T",
