@@ -168,7 +168,7 @@ def test_bad_input_and_a_start_without_a_torus(tmp_path):
 
 def test_a_stopped_branch_keeps_its_points_and_goes_on_from_its_file(tmp_path, qp1_circle):
     """SIGTERM during a continuation: exit 143 after the point in hand, the file holding every point so
-    far; a rerun from that file starts at its last point."""
+    far; a rerun from that file starts at its last point (the rerun's secant: the test above)."""
     out = tmp_path / "b.h5"
     cmd = [sys.executable, "-m", "fila_petsc", "torus", "-torus_init_file", str(qp1_circle[0]), "-torus_nodes", "5",
            "-torus_tail_max", "0.5", "-torus_stability", "0", "-cont_end", "139", "-cont_ds", "0.01",
@@ -190,34 +190,36 @@ def test_a_stopped_branch_keeps_its_points_and_goes_on_from_its_file(tmp_path, q
 
 
 def test_a_rerun_goes_on_along_its_files_branch(tmp_path, qp1_circle):
-    """A torus file rerun with -cont_end takes its first step along the secant of the file's last two
-    points: a branch cut short goes on as if it had not been (its next point to 1e-7 in f), appended to
-    its own file when -o names it; back along a branch that never turned where -cont_end lies behind;
-    appending at another resolution refused."""
-    import h5py
+    """A torus file rerun with -cont_end takes its first step along the secant of the start point and
+    the one before, in the file's chart: from point 2 of a branch its next point comes out as the
+    branch's own point 3 (to 1e-7 in f); -o the same file appends (the start not written twice); back
+    along a branch that never turned where -cont_end lies behind; bad points and appending at another
+    resolution or from inside the file refused."""
     from fila_petsc.io.hdf5 import read_points
     common = ["torus", "-torus_nodes", 5, "-torus_tail_max", 0.5, "-torus_stability", 0, "-cont_ds", 0.01, "-quiet"]
     whole, cut = tmp_path / "whole.h5", tmp_path / "cut.h5"
     run_fila(*common, "-torus_init_file", qp1_circle[0], "-cont_end", 139, "-cont_max_points", 4, "-o", whole, check=0)
-    f_whole = [pt["params"]["f"] for pt in read_points(whole)[1]]
-    rho_whole = [pt["attrs"]["rho"] for pt in read_points(whole)[1]]
-    with h5py.File(whole, "r") as src, h5py.File(cut, "w") as dst:     # its first three points
-        for name, value in src.attrs.items():
-            dst.attrs[name] = value
-        for k in range(3):
-            src.copy(f"points/{k:06d}", dst, f"points/{k:06d}")
+    attrs, points = read_points(whole)
+    f_whole, rho_whole = [pt["params"]["f"] for pt in points], [pt["attrs"]["rho"] for pt in points]
+    run_fila(*common, "-torus_init_file", whole, "-torus_init_point", 2, "-cont_end", 139, "-cont_max_points", 2,
+             "-o", cut, check=0)
+    f_cut = [pt["params"]["f"] for pt in read_points(cut)[1]]
+    assert len(f_cut) == 2 and f_cut[0] == f_whole[2] and abs(f_cut[1] - f_whole[3]) < 1e-7, (f_cut, f_whole)
     run_fila(*common, "-torus_init_file", cut, "-cont_end", 139, "-cont_max_points", 2, "-o", cut, check=0)
-    attrs, points = read_points(cut)
-    f_cut = [pt["params"]["f"] for pt in points]
-    assert len(points) == 4 and f_cut[:3] == f_whole[:3] and abs(f_cut[3] - f_whole[3]) < 1e-7, (f_cut, f_whole)
-    assert json.loads(attrs["summary"])["start"] == json.loads(read_points(whole)[0]["summary"])["start"]
+    cut_attrs, cut_points = read_points(cut)
+    assert [pt["params"]["f"] for pt in cut_points][:2] == f_cut and len(cut_points) == 3
+    assert cut_points[2]["params"]["f"] > f_cut[1]
+    assert json.loads(cut_attrs["summary"])["start"] == f"{whole}, its point 2"
     run_fila(*common, "-torus_init_file", whole, "-cont_end", 137.9, "-cont_max_points", 2,
              "-summary", tmp_path / "back.json", check=0)
     back = json.load(open(tmp_path / "back.json"))["points"]
     assert f_whole[1] < back[1]["f"] < f_whole[3], (back, f_whole)          # on the branch, behind its end
     assert abs(back[1]["rho"] - np.interp(back[1]["f"], f_whole, rho_whole)) < 1e-5, (back, rho_whole)
-    res = run_fila("torus", "-torus_init_file", whole, "-torus_nodes", 7, "-cont_end", 139, "-o", whole)
-    assert res.returncode == 2 and "appending needs the same -torus_nodes" in res.stderr
+    for extra, message in ((["-torus_init_point", 4], "-torus_init_point 4 is out of range: "),
+                           (["-torus_nodes", 7, "-o", whole], "appending needs the same -torus_nodes"),
+                           (["-torus_init_point", 1, "-o", whole], "appended to from its last point only")):
+        res = run_fila("torus", "-torus_init_file", whole, "-cont_end", 139, *extra)
+        assert res.returncode == 2 and message in res.stderr, res.stderr
 
 
 def test_the_nodes_spread_over_two_ranks_give_the_one_rank_circle(tmp_path, qp1_circle):

@@ -46,6 +46,8 @@ TORUS_OPTIONS = [
         "the start: iterates of the time-T map read off a trajectory near the torus, a torus file's last point, or "
         "an orbit near its torus bifurcation (the branch grows out of it along its complex pair, in whichever "
         "direction of the parameter the torus lies: -cont_end bounds it only if it lies that way)"),
+    Opt("torus_init_point", int, -1, "-", ">= 0 within the torus file, or -1 (its last)",
+        "the torus file's point to start from (the first step along the secant of it and the one before)"),
     Opt("torus_init_time", float, -1.0, "tau", ">= 0 within the trajectory, or -1",
         "the first iterate's time (-1: the trajectory's last -torus_iterates periods)"),
     Opt("torus_iterates", int, 16, "-", ">= 5",
@@ -191,11 +193,19 @@ def torus_file_start(p, v, path, say):
     (pi/4, 1, 126.52), its radius rising 13 rad per unit f: every step down to -cont_ds_min)."""
     fil, K, param = Filament(p), v["torus_nodes"], v["cont_param"]
     attrs, points = read_points(path)
+    k = v["torus_init_point"]
+    if not -1 <= k < len(points):
+        raise OptionError(f"-torus_init_point {k} is out of range: {path} has {len(points)} points (allowed 0.."
+                          f"{len(points) - 1}, or -1)")
+    if appends(v) and k not in (-1, len(points) - 1):
+        raise OptionError(f"-o {v['o']} is the -torus_init_file: a branch is appended to from its last point only "
+                          f"(-torus_init_point -1), not from point {k} (give another -o)")
+    points = points[:k + 1] if k >= 0 else points
     last = points[-1]
     lam = float(last["params"][param])
     q_ref, c = last["data"]["q_ref"], resampled(last["data"]["nodes"], K)   # the branch's chart: a rerun its steps
     start = CircleStart(q_ref, c, float(last["attrs"]["T"]), float(last["attrs"]["rho"]), lam,
-                        f"{path}, its last point")
+                        f"{path}, its point {len(points) - 1}")
     if appends(v):
         stored = json.loads(attrs["summary"])
         if (stored["nodes"], stored["steps"], stored["order"]) != (K, v["torus_steps"], v["torus_order"]):
@@ -218,7 +228,7 @@ def torus_file_start(p, v, path, say):
         start.step = (float(last["attrs"].get("ds", v["cont_ds"])), int(last["attrs"].get("newton", 3)))
         how = (", the first step along the secant of its last two points"
                + (" (back along the branch: -cont_end lies behind it)" if back else ""))
-    say(f"fila torus: from the last of the {len(points)} points of {path}, at {param} = {lam:.8g}{how}"
+    say(f"fila torus: from point {len(points) - 1} of {path}, at {param} = {lam:.8g}{how}"
         + (f"; appending to {path}" if start.kept else ""))
     return start
 
