@@ -164,6 +164,8 @@ def test_bad_input_and_a_start_without_a_torus(tmp_path):
     run_fila("ivp", "-fil_f", 20, "-ivp_t_final", 1, "-o", steady, "-quiet", check=0)
     res = run_fila("torus", "-torus_init_file", steady)
     assert res.returncode == 1 and "no second independent frequency" in res.stderr
+    res = run_fila("torus", "-torus_init_file", steady, "-torus_init_point", 0)
+    assert res.returncode == 2 and "is not a torus file (the option picks a point of one)" in res.stderr
 
 
 def test_a_stopped_branch_keeps_its_points_and_goes_on_from_its_file(tmp_path, qp1_circle):

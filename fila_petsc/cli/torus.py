@@ -5,7 +5,8 @@ one), a torus file, or an orbit file near a torus bifurcation (the branch grown 
 normal multipliers (spectra/torus.py).
 
 Each point is written as it comes (PATH, atomically: a rerun with -torus_init_file PATH -o PATH goes on
-along the branch from its last point, appending). Every rank runs the same solve, the nodes' flows spread over the ranks."""
+along the branch from its last point, appending). Every rank runs the same solve, the nodes' flows
+spread over the ranks."""
 import json
 import math
 import os
@@ -178,19 +179,19 @@ def appends(v):
 
 
 def previous_point(fil, q_ref, K, point):
-    """A torus file's point as unknowns (nodes resampled to K, in the chart about q_ref; T, rho) and
-    its parameter."""
+    """A torus file's point as unknowns: its nodes resampled to K, in the chart about q_ref; T, rho."""
     states = [fil.perturb(point["data"]["q_ref"], ck) for ck in resampled(point["data"]["nodes"], K)]
     return np.concatenate([fil.difference(np.array(states), q_ref).ravel(),
                            [float(point["attrs"]["T"]), float(point["attrs"]["rho"])]])
 
 
 def torus_file_start(p, v, path, say):
-    """The last point of a torus file, and for a file of two or more points the secant of its last two
-    as the first step: a rerun goes on along the branch (back along it where -cont_end lies behind and
-    the branch never turned in the parameter). The first step of a branch started anywhere else moves
-    the parameter alone, which fails where the branch runs nearly across it (the whirl's torus at
-    (pi/4, 1, 126.52), its radius rising 13 rad per unit f: every step down to -cont_ds_min)."""
+    """A torus file's point -torus_init_point (its last by default) and, with a point before it in the
+    same parameter, their secant as the first step: a rerun goes on along the branch (back along it
+    where -cont_end lies behind and the branch never turned in the parameter). The first step of a
+    branch started anywhere else moves the parameter alone, which fails where the branch runs nearly
+    across it (the whirl's torus at (pi/4, 1, 126.52), its radius rising 13 rad per unit f: every step
+    down to -cont_ds_min)."""
     fil, K, param = Filament(p), v["torus_nodes"], v["cont_param"]
     attrs, points = read_points(path)
     k = v["torus_init_point"]
@@ -215,9 +216,9 @@ def torus_file_start(p, v, path, say):
         start.kept = [{"params": p.with_(**pt["params"]), "attrs": pt["attrs"], "data": pt["data"]} for pt in points]
         start.origin = stored["start"]
     how = ""
-    if len(points) > 1 and not math.isnan(v["cont_end"]):
+    lam_prev = float(points[-2]["params"][param]) if len(points) > 1 else lam
+    if lam_prev != lam and not math.isnan(v["cont_end"]):       # not a branch in another parameter
         X_prev = previous_point(fil, q_ref, K, points[-2])
-        lam_prev = float(points[-2]["params"][param])
         X_last = np.concatenate([c.ravel(), [start.T, start.rho]])
         X_prev[-1] = start.rho - ((start.rho - X_prev[-1] + 0.5) % 1.0 - 0.5)    # rho is stored mod 1
         back = ((v["cont_end"] - lam) * (lam - lam_prev) < 0
@@ -226,7 +227,7 @@ def torus_file_start(p, v, path, say):
             X_prev, lam_prev = 2 * X_last - X_prev, 2 * lam - lam_prev
         start.previous = (X_prev, lam_prev)
         start.step = (float(last["attrs"].get("ds", v["cont_ds"])), int(last["attrs"].get("newton", 3)))
-        how = (", the first step along the secant of its last two points"
+        how = (f", the first step along the secant from point {len(points) - 2}"
                + (" (back along the branch: -cont_end lies behind it)" if back else ""))
     say(f"fila torus: from point {len(points) - 1} of {path}, at {param} = {lam:.8g}{how}"
         + (f"; appending to {path}" if start.kept else ""))
@@ -241,6 +242,9 @@ def start_point(p, v, say):
     command = file_command(path)
     if command == TORUS_FORMAT_COMMAND:
         return torus_file_start(p, v, path, say)
+    if v["torus_init_point"] != -1:
+        raise OptionError(f"-torus_init_point {v['torus_init_point']}: {path} is not a torus file (the option "
+                          "picks a point of one)")
     if command == "orbit":
         return neimark_sacker_start(p, v, path, say)
     try:
