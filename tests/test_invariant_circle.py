@@ -170,7 +170,7 @@ def test_bad_input_and_a_start_without_a_torus(tmp_path):
 
 def test_a_stopped_branch_keeps_its_points_and_goes_on_from_its_file(tmp_path, qp1_circle):
     """SIGTERM during a continuation: exit 143 after the point in hand, the file holding every point so
-    far; a rerun from that file starts at its last point (the rerun's secant: the test above)."""
+    far; a rerun from that file starts at its last point (the rerun's secant: the test below)."""
     out = tmp_path / "b.h5"
     cmd = [sys.executable, "-m", "fila_petsc", "torus", "-torus_init_file", str(qp1_circle[0]), "-torus_nodes", "5",
            "-torus_tail_max", "0.5", "-torus_stability", "0", "-cont_end", "139", "-cont_ds", "0.01",
@@ -195,8 +195,9 @@ def test_a_rerun_goes_on_along_its_files_branch(tmp_path, qp1_circle):
     """A torus file rerun with -cont_end takes its first step along the secant of the start point and
     the one before, in the file's chart: from point 2 of a branch its next point comes out as the
     branch's own point 3 (to 1e-7 in f); -o the same file appends (the start not written twice); back
-    along a branch that never turned where -cont_end lies behind; bad points and appending at another
-    resolution or from inside the file refused."""
+    along a branch that never turned where -cont_end lies behind; bad points, appending at another
+    resolution, model or from inside the file, appending back along the branch, and -o a start file that
+    is not a torus file refused."""
     from fila_petsc.io.hdf5 import read_points
     common = ["torus", "-torus_nodes", 5, "-torus_tail_max", 0.5, "-torus_stability", 0, "-cont_ds", 0.01, "-quiet"]
     whole, cut = tmp_path / "whole.h5", tmp_path / "cut.h5"
@@ -212,16 +213,23 @@ def test_a_rerun_goes_on_along_its_files_branch(tmp_path, qp1_circle):
     assert [pt["params"]["f"] for pt in cut_points][:2] == f_cut and len(cut_points) == 3
     assert cut_points[2]["params"]["f"] > f_cut[1]
     assert json.loads(cut_attrs["summary"])["start"] == f"{whole}, its point 2"
-    run_fila(*common, "-torus_init_file", whole, "-cont_end", 137.9, "-cont_max_points", 2,
-             "-summary", tmp_path / "back.json", check=0)
+    res = run_fila(*common[:-1], "-torus_init_file", whole, "-cont_end", 137.9, "-cont_max_points", 2,
+                   "-summary", tmp_path / "back.json", check=0)
+    assert "(back along the branch: -cont_end lies behind it)" in res.stdout, res.stdout
     back = json.load(open(tmp_path / "back.json"))["points"]
     assert f_whole[1] < back[1]["f"] < f_whole[3], (back, f_whole)          # on the branch, behind its end
     assert abs(back[1]["rho"] - np.interp(back[1]["f"], f_whole, rho_whole)) < 1e-5, (back, rho_whole)
     for extra, message in ((["-torus_init_point", 4], "-torus_init_point 4 is out of range: "),
                            (["-torus_nodes", 7, "-o", whole], "appending needs the same -torus_nodes"),
-                           (["-torus_init_point", 1, "-o", whole], "appended to from its last point only")):
+                           (["-torus_init_point", 1, "-o", whole], "appended to from its last point only"),
+                           (["-torus_nodes", 5, "-fil_beta", 1.1, "-o", whole], "-fil_beta: the file has 1.0, the "
+                            "command 1.1"),
+                           (["-torus_nodes", 5, "-cont_end", 137.9, "-o", whole], "would retrace its points"),
+                           (["-cont_end", f_whole[3]], "-cont_end 138.111 is out of range: allowed != the start")):
         res = run_fila("torus", "-torus_init_file", whole, "-cont_end", 139, *extra)
-        assert res.returncode == 2 and message in res.stderr, res.stderr
+        assert res.returncode == 2 and message in res.stderr, (extra, res.stderr)
+    res = run_fila("torus", "-torus_init_file", qp1_circle[0].parent / "qp1.h5", "-o", qp1_circle[0].parent / "qp1.h5")
+    assert res.returncode == 2 and "which is not a torus file: give another -o" in res.stderr, res.stderr
 
 
 def test_the_nodes_spread_over_two_ranks_give_the_one_rank_circle(tmp_path, qp1_circle):

@@ -44,7 +44,7 @@ UNRESOLVED = ("the circle at {param} = {lam:.6g} is not resolved (Fourier tail {
 _CONT = {o.name: o for o in CONT_OPTIONS}
 TORUS_OPTIONS = [
     Opt("torus_init_file", str, "", "path", "fila trajectory (ivp, bisect), torus or orbit file",
-        "the start: iterates of the time-T map read off a trajectory near the torus, a torus file's last point, or "
+        "the start: iterates of the time-T map read off a trajectory near the torus, a torus file's point, or "
         "an orbit near its torus bifurcation (the branch grows out of it along its complex pair, in whichever "
         "direction of the parameter the torus lies: -cont_end bounds it only if it lies that way)"),
     Opt("torus_init_point", int, -1, "-", ">= 0 within the torus file, or -1 (its last)",
@@ -70,7 +70,8 @@ TORUS_OPTIONS = [
     # the continuation options are fila continue's (its stepper), some with a torus's defaults
     _CONT["cont_param"],
     replace(_CONT["cont_end"], allowed="finite, != start (unset: one torus)", help="where the branch ends"),
-    replace(_CONT["cont_ds"], help="first step (in (nodes [rad], rho, parameter / scale))"),
+    replace(_CONT["cont_ds"], help="first step (in (nodes [rad], rho, parameter / scale)); from a torus file's "
+            "point with one before it, the file's last step instead"),
     replace(_CONT["cont_ds_min"], default=1e-3),
     replace(_CONT["cont_ds_max"], default=0.3),
     _CONT["cont_param_scale"],
@@ -96,17 +97,23 @@ def validate(v, plist):
     if v["torus_init_time"] < 0 and v["torus_init_time"] != -1:
         raise OptionError(f"-torus_init_time {v['torus_init_time']:g} is out of range: allowed >= 0, or -1")
     end = v["cont_end"]
-    if not math.isnan(end) and end == getattr(plist[0], v["cont_param"]):
+    try:        # a torus file's start is its chosen point, checked when read (torus_file_start)
+        torus_file = os.path.isfile(v["torus_init_file"]) and file_command(v["torus_init_file"]) == TORUS_FORMAT_COMMAND
+    except StateFileError:
+        torus_file = False
+    if not torus_file and not math.isnan(end) and end == getattr(plist[0], v["cont_param"]):
         raise OptionError(f"-cont_end {end:g} is out of range: allowed != the start")
+    if not torus_file and v["o"] and os.path.exists(v["o"]) and os.path.samefile(v["o"], v["torus_init_file"]):
+        raise OptionError(f"-o {v['o']} is the -torus_init_file, which is not a torus file: give another -o")
 
 
 @dataclass
 class CircleStart:
     """Where a branch of circles starts: the first circle (nodes `c` (K, ndof) in the chart about q_ref,
     T, rho at parameter value lam) and where it came from; how the first step leaves it: an orbit's
-    birth (direction, the angle's phase vector), or a torus file's `previous` point (unknowns in this
-    chart, parameter) for the secant and its last step (ds, Newton steps); `kept`, the file's own points
-    when the run appends to it."""
+    birth (direction, the angle's phase vector), or a torus file's last `step` (the change of the
+    unknowns in this chart and of the parameter from the point before, its length and Newton steps)
+    for the secant; `kept`, the file's own points when the run appends to it."""
     q_ref: np.ndarray
     c: np.ndarray
     T: float
@@ -114,7 +121,6 @@ class CircleStart:
     lam: float
     origin: str
     birth: tuple = None
-    previous: tuple = None
     step: tuple = None
     kept: list = field(default_factory=list)
 
@@ -179,19 +185,22 @@ def appends(v):
 
 
 def previous_point(fil, q_ref, K, point):
-    """A torus file's point as unknowns: its nodes resampled to K, in the chart about q_ref; T, rho."""
-    states = [fil.perturb(point["data"]["q_ref"], ck) for ck in resampled(point["data"]["nodes"], K)]
-    return np.concatenate([fil.difference(np.array(states), q_ref).ravel(),
-                           [float(point["attrs"]["T"]), float(point["attrs"]["rho"])]])
+    """A torus file's point as unknowns: its nodes resampled to K, in the chart about q_ref (taken as
+    they are in their own chart when it is q_ref's: a chart coordinate beyond pi would not survive the
+    round trip through the states); T, rho."""
+    c = resampled(point["data"]["nodes"], K)
+    if not np.array_equal(point["data"]["q_ref"], q_ref):
+        c = fil.difference(np.array([fil.perturb(point["data"]["q_ref"], ck) for ck in c]), q_ref)
+    return np.concatenate([c.ravel(), [float(point["attrs"]["T"]), float(point["attrs"]["rho"])]])
 
 
 def torus_file_start(p, v, path, say):
     """A torus file's point -torus_init_point (its last by default) and, with a point before it in the
     same parameter, their secant as the first step: a rerun goes on along the branch (back along it
     where -cont_end lies behind and the branch never turned in the parameter). The first step of a
-    branch started anywhere else moves the parameter alone, which fails where the branch runs nearly
-    across it (the whirl's torus at (pi/4, 1, 126.52), its radius rising 13 rad per unit f: every step
-    down to -cont_ds_min)."""
+    branch started from a trajectory moves the parameter alone, which fails where the branch runs
+    nearly across it (the whirl's torus at (pi/4, 1, 126.52), its radius rising 13 rad per unit f:
+    every step down to -cont_ds_min)."""
     fil, K, param = Filament(p), v["torus_nodes"], v["cont_param"]
     attrs, points = read_points(path)
     k = v["torus_init_point"]
@@ -204,15 +213,25 @@ def torus_file_start(p, v, path, say):
     points = points[:k + 1] if k >= 0 else points
     last = points[-1]
     lam = float(last["params"][param])
-    q_ref, c = last["data"]["q_ref"], resampled(last["data"]["nodes"], K)   # the branch's chart: a rerun its steps
+    q_ref, c = last["data"]["q_ref"], resampled(last["data"]["nodes"], K)   # the branch's own chart
     start = CircleStart(q_ref, c, float(last["attrs"]["T"]), float(last["attrs"]["rho"]), lam,
                         f"{path}, its point {len(points) - 1}")
+    if not math.isnan(v["cont_end"]) and v["cont_end"] == lam:
+        raise OptionError(f"-cont_end {v['cont_end']:g} is out of range: allowed != the start ({param} of point "
+                          f"{len(points) - 1} of {path})")
     if appends(v):
         stored = json.loads(attrs["summary"])
         if (stored["nodes"], stored["steps"], stored["order"]) != (K, v["torus_steps"], v["torus_order"]):
             raise OptionError(f"-o {v['o']} is the -torus_init_file, whose circles have {stored['nodes']} nodes of "
                               f"{stored['steps']} steps of order {stored['order']}: appending needs the same "
                               "-torus_nodes, -torus_steps, -torus_order (or give another -o)")
+        differ = [f"-fil_{k}: the file has {last['params'][k]!r}, the command {x!r}" for k, x in p.as_dict().items()
+                  if k != param and k in last["params"] and last["params"][k] != x]
+        if stored.get("param", param) != param:
+            differ.append(f"-cont_param: the file's branch is in {stored['param']}, the command's in {param}")
+        if differ:
+            raise OptionError(f"-o {v['o']} is the -torus_init_file: appending needs its branch's parameter and model ("
+                              + "; ".join(differ) + "; or give another -o)")
         start.kept = [{"params": p.with_(**pt["params"]), "attrs": pt["attrs"], "data": pt["data"]} for pt in points]
         start.origin = stored["start"]
     how = ""
@@ -223,10 +242,13 @@ def torus_file_start(p, v, path, say):
         X_prev[-1] = start.rho - ((start.rho - X_prev[-1] + 0.5) % 1.0 - 0.5)    # rho is stored mod 1
         back = ((v["cont_end"] - lam) * (lam - lam_prev) < 0
                 and not turning_points([float(pt["params"][param]) for pt in points]))
-        if back:
-            X_prev, lam_prev = 2 * X_last - X_prev, 2 * lam - lam_prev
-        start.previous = (X_prev, lam_prev)
-        start.step = (float(last["attrs"].get("ds", v["cont_ds"])), int(last["attrs"].get("newton", 3)))
+        if back and start.kept:
+            raise OptionError(f"-cont_end {v['cont_end']:g} lies behind the branch of {path}: going back along it "
+                              "would retrace its points (give another -o)")
+        sign = -1.0 if back else 1.0
+        # the step's length in this run's norm: the nodes' part grows as sqrt(K) on a smooth circle
+        ds = float(last["attrs"].get("ds", v["cont_ds"])) * math.sqrt(K / len(last["data"]["nodes"]))
+        start.step = (sign * (X_last - X_prev), sign * (lam - lam_prev), ds, int(last["attrs"].get("newton", 3)))
         how = (f", the first step along the secant from point {len(points) - 2}"
                + (" (back along the branch: -cont_end lies behind it)" if back else ""))
     say(f"fila torus: from point {len(points) - 1} of {path}, at {param} = {lam:.8g}{how}"
@@ -350,9 +372,10 @@ def run(plist, v, options_text, world):
     if not (rows and unresolved()) and not math.isnan(v["cont_end"]):
         cont = Continuation(problem, start, v["cont_end"] - lam0, v["cont_ds"], v["cont_ds_min"],
                             v["cont_ds_max"], param_scale(param, v["cont_param_scale"]))
-        if first.previous is not None:
-            cont.points = [problem.point(*first.previous), point]
-            cont.ds = cont.next_ds(*first.step)
+        if first.step is not None:      # the file's last step, taken back from the re-solved start
+            dX, dlam, ds, newton = first.step
+            cont.points = [problem.point(problem.unknowns(point) - dX, point["lam"] - dlam), point]
+            cont.ds = cont.next_ds(ds, newton)
         ended = f"{v['cont_max_points']} points"
         stop = stop_request()
         while len(rows) < v["cont_max_points"]:
@@ -387,7 +410,8 @@ def run(plist, v, options_text, world):
                          "normal_exponents": "1/tau (log|multiplier| / T)",
                          "wall_s": "s"}}
     say(f"fila torus: {len(rows)} point(s), {ended}" + (f"; {param} turns at points {turns}" if turns else "")
-        + f"; {problem.maps} node flows in {summary['wall_s']:.0f} s" + (f"; wrote {v['o']}" if v["o"] else ""))
+        + f"; {problem.maps} node flows in {summary['wall_s']:.0f} s"
+        + (f"; wrote {v['o']}" if v["o"] and len(entries) > len(first.kept) else ""))
     if rank0 and v["summary"]:
         with open(v["summary"], "w") as fh:
             json.dump(summary, fh, indent=1)
@@ -410,6 +434,7 @@ def file_entry(params, problem, point, record):
 
 def write(path, problem, entries, options_text, origin):
     write_points(path, TORUS_FORMAT_COMMAND, problem.tau, options_text, entries,
-                 {"start": origin, "nodes": problem.K, "steps": problem.steps, "order": problem.order,
+                 {"start": origin, "param": problem.param, "nodes": problem.K, "steps": problem.steps,
+                  "order": problem.order,
                   "units": {"circle": "unit quaternions (K, N, 4) at the nodes", "nodes": "rad (chart about q_ref)",
                             "T": "tau"}})
