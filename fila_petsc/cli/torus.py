@@ -225,8 +225,9 @@ def torus_file_start(p, v, path, say):
             raise OptionError(f"-o {v['o']} is the -torus_init_file, whose circles have {stored['nodes']} nodes of "
                               f"{stored['steps']} steps of order {stored['order']}: appending needs the same "
                               "-torus_nodes, -torus_steps, -torus_order (or give another -o)")
-        differ = [f"-fil_{k}: the file has {last['params'][k]!r}, the command {x!r}" for k, x in p.as_dict().items()
-                  if k != param and k in last["params"] and last["params"][k] != x]
+        differ = [f"-fil_{name}: the file has {last['params'][name]!r}, the command {x!r}"
+                  for name, x in p.as_dict().items()
+                  if name != param and name in last["params"] and last["params"][name] != x]
         if stored.get("param", param) != param:
             differ.append(f"-cont_param: the file's branch is in {stored['param']}, the command's in {param}")
         if differ:
