@@ -3,6 +3,8 @@ model parameters a start file stores taken for the ones the command line does no
 import os
 import tempfile
 
+import numpy as np
+
 from ..io.hdf5 import StateFileError, read_state, stored_params
 from .options import MODEL_OPTIONS, OptionError
 
@@ -25,6 +27,19 @@ def outputs(v, names=("o", "summary")):
     for name in names:
         if v.get(name):
             output_path(name, v[name])
+
+
+def same_file(a, b):
+    """Paths a and b name one existing file (a rerun writing over its own input)."""
+    return bool(a) and bool(b) and os.path.exists(a) and os.path.exists(b) and os.path.samefile(a, b)
+
+
+def model_differences(stored, params, skip=()):
+    """["-fil_NAME: the file has X, the command Y"] for each model parameter a file stored that the
+    command's FilamentParams `params` has otherwise (names in `skip` aside)."""
+    return [f"-fil_{k}: the file has {stored[k]!r}, the command {getattr(params, k)!r}"
+            for k in params.as_dict() if k not in skip and k in stored
+            and not np.all(np.asarray(stored[k]) == np.asarray(getattr(params, k)))]
 
 
 def state_file(option, path, N):

@@ -35,7 +35,7 @@ from ..solvers.newton import SolveFailure
 from ..states.guess import initial_guess
 from ..states.orbit import segments_needed, solve_orbit
 from ..states.steady import solve_steady, steady_from_rest
-from .checks import state_file
+from .checks import model_differences, state_file
 from .farm import BUSY, Farm
 from .options import (ACCURACY_OPTION, DERIVATIVES_OPTION, MODEL_OPTIONS, ORDER_OPTION, OUTPUT_OPTIONS,
                       PLANAR_SPLIT_OPTION, SYMMETRY_OPTION, XDMF_OPTION, Opt, OptionError, planar_guess,
@@ -189,9 +189,7 @@ def validate_codim2(v, plist):
     if meta["branch"] != v["cont_branch"] or meta["param"] != param:
         raise OptionError(f"-cont_init_file {path} is a {meta['branch']} branch in {meta['param']}: follow its "
                           f"special points with -cont_branch {meta['branch']} -cont_param {meta['param']}")
-    differ = [f"-fil_{k}: the file has {params[k]!r}, the command {getattr(plist[0], k)!r}"
-              for k in plist[0].as_dict() if k != param and k in params
-              and not np.all(np.asarray(params[k]) == np.asarray(getattr(plist[0], k)))]
+    differ = model_differences(params, plist[0], skip=(param,))
     if differ:
         raise OptionError(f"-cont_init_file {path} was computed at other model parameters: " + "; ".join(differ)
                           + f" (the curve starts at the file's special point, at its {param2})")

@@ -28,6 +28,7 @@ from ..solvers import accuracy as accuracy_module
 from ..solvers.accuracy import Accuracy
 from ..spectra.torus import torus_stability
 from ..states.torus import COLLAPSED, circle_radius, first_circle, measures, resampled, solve_circle
+from .checks import model_differences, same_file
 from .continue_ import CONT_OPTIONS, param_scale
 from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, Opt, OptionError
 from .signals import STOPPED, stop_request
@@ -103,7 +104,7 @@ def validate(v, plist):
         torus_file = False
     if not torus_file and not math.isnan(end) and end == getattr(plist[0], v["cont_param"]):
         raise OptionError(f"-cont_end {end:g} is out of range: allowed != the start")
-    if not torus_file and v["o"] and os.path.exists(v["o"]) and os.path.samefile(v["o"], v["torus_init_file"]):
+    if not torus_file and same_file(v["o"], v["torus_init_file"]):
         raise OptionError(f"-o {v['o']} is the -torus_init_file, which is not a torus file: give another -o")
 
 
@@ -178,12 +179,6 @@ def neimark_sacker_start(p, v, path, say):
     return CircleStart(q, np.zeros((K, fil.p.ndof)), T, rho, lam, origin, birth=(e / scale, de / scale))
 
 
-def appends(v):
-    """-o names the torus file the run starts from: its points are kept and the new ones appended."""
-    o, init = v["o"], v["torus_init_file"]
-    return bool(o) and os.path.exists(o) and os.path.exists(init) and os.path.samefile(o, init)
-
-
 def previous_point(fil, q_ref, K, point):
     """A torus file's point as unknowns: its nodes resampled to K, in the chart about q_ref (taken as
     they are in their own chart when it is q_ref's: a chart coordinate beyond pi would not survive the
@@ -203,11 +198,12 @@ def torus_file_start(p, v, path, say):
     every step down to -cont_ds_min)."""
     fil, K, param = Filament(p), v["torus_nodes"], v["cont_param"]
     attrs, points = read_points(path)
+    appends = same_file(v["o"], path)       # its points kept, the new ones appended
     k = v["torus_init_point"]
     if not -1 <= k < len(points):
         raise OptionError(f"-torus_init_point {k} is out of range: {path} has {len(points)} points (allowed 0.."
                           f"{len(points) - 1}, or -1)")
-    if appends(v) and k not in (-1, len(points) - 1):
+    if appends and k not in (-1, len(points) - 1):
         raise OptionError(f"-o {v['o']} is the -torus_init_file: a branch is appended to from its last point only "
                           f"(-torus_init_point -1), not from point {k} (give another -o)")
     points = points[:k + 1] if k >= 0 else points
@@ -219,15 +215,13 @@ def torus_file_start(p, v, path, say):
     if not math.isnan(v["cont_end"]) and v["cont_end"] == lam:
         raise OptionError(f"-cont_end {v['cont_end']:g} is out of range: allowed != the start ({param} of point "
                           f"{len(points) - 1} of {path})")
-    if appends(v):
+    if appends:
         stored = json.loads(attrs["summary"])
         if (stored["nodes"], stored["steps"], stored["order"]) != (K, v["torus_steps"], v["torus_order"]):
             raise OptionError(f"-o {v['o']} is the -torus_init_file, whose circles have {stored['nodes']} nodes of "
                               f"{stored['steps']} steps of order {stored['order']}: appending needs the same "
                               "-torus_nodes, -torus_steps, -torus_order (or give another -o)")
-        differ = [f"-fil_{name}: the file has {last['params'][name]!r}, the command {x!r}"
-                  for name, x in p.as_dict().items()
-                  if name != param and name in last["params"] and last["params"][name] != x]
+        differ = model_differences(last["params"], p, skip=(param,))
         if stored.get("param", param) != param:
             differ.append(f"-cont_param: the file's branch is in {stored['param']}, the command's in {param}")
         if differ:
