@@ -154,3 +154,19 @@ def test_help_is_ours_not_petscs():
 def test_solver_options_reach_petsc(tmp_path):
     res = run_fila("steady", "-fil_kappa0", 1.0, "-fil_f", 5, "-steady_snes_monitor", "-quiet", check=0)
     assert "SNES Function norm" in res.stdout
+
+
+def test_model_differences_name_each_parameter_a_start_file_has_otherwise(tmp_path):
+    """The check behind fila continue -cont_codim2 and fila torus's appending: only the stored, not
+    skipped, differing parameters, each with both values; same_file follows links."""
+    from fila_petsc.cli.checks import model_differences, same_file
+    from fila_petsc.model.params import FilamentParams
+    p = FilamentParams(kappa0=0.5, f=10.0)
+    assert model_differences({"kappa0": 0.5, "f": 3.0, "beta": 1.2}, p, skip=("f",)) == \
+        ["-fil_beta: the file has 1.2, the command 1.0"]
+    assert model_differences({"kappa0": 0.5, "f": 3.0}, p, skip=("f",)) == []
+    a = tmp_path / "a.h5"
+    a.write_bytes(b"x")
+    os.symlink(a, tmp_path / "b.h5")
+    assert same_file(str(a), str(tmp_path / "b.h5")) and not same_file(str(a), str(tmp_path / "c.h5"))
+    assert not same_file("", str(a))
