@@ -20,7 +20,8 @@ import time
 import fila_petsc  # noqa: F401  first: one BLAS thread for fila's LAPACK and scipy's alike, set before numpy loads BLAS
 import numpy as np
 
-from fila_petsc.cli.ivp import IVP_OPTIONS, IVP_START_STEPS, ivp_integrator
+from fila_petsc.cli.groups import IVP_OPTIONS
+from fila_petsc.drivers.ivp import IVP_START_STEPS, ivp_integrator
 from fila_petsc.model.filament import Filament
 from fila_petsc.model.params import FilamentParams
 from fila_petsc.model.quaternion import dexpinv

@@ -305,7 +305,7 @@ def test_only_a_trajectory_that_returns_closely_is_handed_to_the_shooting():
     log = [{"t": 0.0, "distance_after": 1e-7}, {"t": 1.0, "distance_after": 1e-7}]
     for tip, start in [(spiral, "returns only"), (np.exp(-t)[:, None] * [1.0, 0, 0], "does not return")]:
         summary, said = {}, []
-        bisect.hand_off_orbit(None, {}, "", None, t, tip, log, summary, said.append)
+        bisect.hand_off_orbit(None, {}, "", t, tip, log, summary, said.append)
         assert start in said[-1] and "no orbit sought" in said[-1]
         assert (summary["edge_orbit_start"] is None) == (start == "does not return")
     start = bisect.closest_return(t, circle, [0.0, 1.0])

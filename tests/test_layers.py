@@ -22,11 +22,15 @@ ALLOWED = {
     "petsc_env": set(),
     # the core's LAPACK, found through petsc4py's compiled module as a library (no PETSc initialised)
     "linalg": {"_core", "petsc_env"},
+    # the workflows as calls that return results: everything below, nothing of the command line
+    "drivers": {"root", "model", "integrate", "solvers", "problems", "states", "spectra", "continuation",
+                "attractors", "io", "petsc_env"},
     "cli": {"root", "model", "integrate", "solvers", "problems", "states", "spectra", "continuation",
-            "attractors", "io", "petsc_env"},
+            "attractors", "drivers", "io", "petsc_env"},
     # fila_petsc.open/run: results read by io, commands run through the command line's own option
     # reading and checks (cli), so that Python and the command line cannot drift apart
-    "api": {"root", "cli", "io"},
+    # the drivers' calls (and solvers' SolveFailure, what they raise)
+    "api": {"root", "cli", "drivers", "io", "model", "solvers"},
 }
 NO_PETSC = ("model", "integrate", "io", "attractors", "problems", "api")
 
@@ -85,3 +89,18 @@ def test_the_contract_sees_function_level_and_relative_imports(tmp_path):
         assert ("fila_petsc.cli.states.x", 2) in list(imports(source))
     finally:
         source.unlink()
+
+
+def test_no_command_imports_another():
+    """Each command asks the layers below (drivers for its workflow, cli/groups.py for shared options);
+    what two commands share lives below them, not in one of them."""
+    from fila_petsc.cli.main import COMMANDS
+    commands = {module for module, _ in COMMANDS.values()}
+    bad = []
+    for name in sorted(commands):
+        path = PACKAGE / "cli" / f"{name}.py"
+        for module, line in imports(path):
+            parts = module.split(".")
+            if parts[:2] == ["fila_petsc", "cli"] and len(parts) > 2 and parts[2] in commands - {name}:
+                bad.append(f"cli/{name}.py line {line}: {module}")
+    assert not bad, "\n".join(bad)

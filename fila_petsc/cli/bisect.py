@@ -11,6 +11,7 @@ import numpy as np
 
 from ..attractors.classify import classify, model_symmetry
 from ..attractors.edge import EdgeFailure, EdgeSettings, EdgeStopped, EdgeTracker, pack_progress, unpack_progress
+from ..drivers.orbit import converged_line, guess_from_file, periodic_orbit
 from ..integrate.bdf import StepFailure
 from ..io.hdf5 import StateFileError, TrajectoryWriter, versions
 from ..io.identity import fingerprint
@@ -18,9 +19,9 @@ from ..model.filament import Filament
 from ..model.tau import relaxation_time
 from ..states.guess import closest_return
 from ..solvers.newton import SolveFailure
-from . import orbit
 from .checks import state_file
 from .farm import acquire_output
+from .groups import ORBIT_OPTIONS, ORBIT_SOLVER_PREFIXES, orbit_settings
 from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, Opt, OptionError
 from .signals import STOPPED, stop_request
 
@@ -38,12 +39,12 @@ BISECT_OPTIONS = [
     Opt("ivp_dt", float, 2e-3, "tau", "> 0", "fixed time step"),
     Opt("ivp_tol", float, 1e-10, "a, rad", "> 0", "Broyden tolerance |R|_inf of each step"),
 ]
-EDGE_ORBIT_OPTIONS = [o for o in orbit.ORBIT_OPTIONS if o.name not in ("orbit_init_file", "orbit_init_time")]
+EDGE_ORBIT_OPTIONS = [o for o in ORBIT_OPTIONS if o.name not in ("orbit_init_file", "orbit_init_time")]
 OPTIONS = MODEL_OPTIONS + BISECT_OPTIONS + EDGE_ORBIT_OPTIONS + OUTPUT_OPTIONS
 HELP_GROUPS = [("model", MODEL_OPTIONS), ("edge tracking", BISECT_OPTIONS),
                ("edge orbit (fila orbit's options)", EDGE_ORBIT_OPTIONS),
                ("output", OUTPUT_OPTIONS)]
-SOLVER_PREFIXES = orbit.SOLVER_PREFIXES
+SOLVER_PREFIXES = ORBIT_SOLVER_PREFIXES
 SWEEPABLE = ()
 INIT_FILE = None
 
@@ -67,12 +68,11 @@ def end_state(fil, option, spec):
 
 def run(plist, v, options_text, world):
     p = plist[0]
-    alone = world.Split(world.Get_rank())      # collective; the edge orbit is solved on rank 0 alone
     if world.Get_rank() != 0:
         return 0                   # serial: the trials depend on each other
     claim = acquire_output(v["o"])
     try:
-        return track_edge(p, v, options_text, alone)
+        return track_edge(p, v, options_text)
     finally:
         claim.release()
 
@@ -82,7 +82,7 @@ def run(plist, v, options_text, world):
 RESUME_EXEMPT = ("bisect_time", "bisect_orbit") + tuple(o.name for o in EDGE_ORBIT_OPTIONS)
 
 
-def track_edge(p, v, options_text, alone):
+def track_edge(p, v, options_text):
     say = (lambda *a: None) if v["quiet"] else (lambda msg: print(msg, flush=True))
     fil, tau = Filament(p), relaxation_time(p)
     s = EdgeSettings(dt=v["ivp_dt"], horizon=v["bisect_horizon"], window=v["bisect_window"],
@@ -158,7 +158,7 @@ def track_edge(p, v, options_text, alone):
         f"(confidence {edge.confidence:.2f}, periods {np.round(edge.periods, 5).tolist()} tau); wrote {path}")
     writer.finish(summary)
     if v["bisect_orbit"]:
-        hand_off_orbit(p, v, options_text, alone, t, tip, log, summary, say)
+        hand_off_orbit(p, v, options_text, t, tip, log, summary, say)
     if v["summary"]:
         with open(v["summary"], "w") as fh:
             json.dump(summary, fh, indent=1)
@@ -168,7 +168,7 @@ def track_edge(p, v, options_text, alone):
 CLOSURE = 0.05    # the largest relative return distance of a stretch handed to the shooting
 
 
-def hand_off_orbit(p, v, options_text, alone, t, tip, log, summary, say):
+def hand_off_orbit(p, v, options_text, t, tip, log, summary, say):
     """Converge the edge state by shooting from the refinement after which the edge trajectory returns
     most closely, that return time the period guess: the classifier's periods, of a window drifting along
     the edge, can be its slow wandering (3.83 tau for P3's 0.188), and the last refinement need not pass
@@ -181,13 +181,16 @@ def hand_off_orbit(p, v, options_text, alone, t, tip, log, summary, say):
             f"returns only to {start[2]:.2f} of its spread (more than {CLOSURE:g})") + ": not periodic, no orbit sought")
         return
     stem = v["o"][:-3] if v["o"].endswith(".h5") else v["o"]
-    ov = {o.name: v[o.name] for o in EDGE_ORBIT_OPTIONS}
-    ov.update({"orbit_init_file": v["o"], "orbit_init_time": start[0], "orbit_T": v["orbit_T"] or start[1],
-               "quiet": v["quiet"], "o": stem + "_orbit.h5", "summary": stem + "_orbit.json"})
     say(f"fila bisect: shooting from t = {start[0]:g} tau (returns after {start[1]:.5f} tau to "
         f"{start[2]:.3f} of its spread)")
     try:
-        summary["edge_orbit"] = orbit.solve_and_report(p, ov, options_text, alone)
+        q0, T0 = guess_from_file(v["o"], p, v["orbit_T"] or start[1], start[0])
+        result = periodic_orbit(p, q0, T0, orbit_settings(v), log=say)
+        result.save(stem + "_orbit.h5", options_text)
+        with open(stem + "_orbit.json", "w") as fh:
+            json.dump(result.summary, fh, indent=1)
+        say(converged_line(result))
+        summary["edge_orbit"] = result.summary
     except (SolveFailure, StepFailure, StateFileError, ArithmeticError) as err:
         summary["edge_orbit_error"] = str(err)   # the edge trajectory stands on its own
         say(f"fila bisect: the edge orbit did not converge: {err}")

@@ -17,17 +17,18 @@ import h5py
 import numpy as np
 from mpi4py import MPI
 
-from ..continuation.arclength import Start
+from ..continuation.arclength import Start, param_scale
 from ..continuation.branch import STOPPED_REASON, BranchSettings, run_branch, stored_bifurcation
 from ..continuation.branches import PeriodicBranch, SteadyBranch
 from ..continuation.codim2 import CODIM2_KEYS, FOLLOWED, CurveSettings, fold_start, follow_curve, make_curve
 from ..continuation.switching import BranchSwitchError, branch_switch, hopf_orbit
+from ..drivers.orbit import planar_guess
 from ..io.branch_file import BranchFollower, BranchWriter, read_branch, stored_fingerprint
 from ..io.hdf5 import StateFileError, versions
 from ..io.identity import IdentityMismatch, check, fingerprint, solver_options
 from ..io.xdmf import write_xdmf
-from ..petsc_env import petsc
 from ..model.geometry import onto_plane
+from ..petsc_env import petsc
 from ..problems.periodic import HALVES, PeriodicProblem, segments_for
 from ..problems.steady import PARAMS, SteadyProblem
 from ..solvers.accuracy import Accuracy
@@ -37,57 +38,10 @@ from ..states.orbit import segments_needed, solve_orbit
 from ..states.steady import solve_steady, steady_from_rest
 from .checks import model_differences, state_file
 from .farm import BUSY, Farm
-from .options import (ACCURACY_OPTION, DERIVATIVES_OPTION, MODEL_OPTIONS, ORDER_OPTION, OUTPUT_OPTIONS,
-                      PLANAR_SPLIT_OPTION, SYMMETRY_OPTION, XDMF_OPTION, Opt, OptionError, planar_guess,
-                      symmetry_checks)
+from .groups import CONT_OPTIONS
+from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, XDMF_OPTION, OptionError, symmetry_checks
 from .signals import STOPPED, stop_request
 
-BRANCHES = ("steady", "periodic")
-CONT_OPTIONS = [
-    Opt("cont_param", str, "f", "-", " | ".join(PARAMS), "continuation parameter", PARAMS),
-    Opt("cont_end", float, float("nan"), "parameter's", "finite, != start", "where the branch ends (required)"),
-    Opt("cont_bound", float, float("nan"), "parameter's", "finite (unset: the start)",
-        "the range's other end: a branch may run away from -cont_end first (subcritical) and turn later"),
-    Opt("cont_branch", str, "steady", "-", " | ".join(BRANCHES), "steady states or periodic orbits", BRANCHES),
-    Opt("cont_init_file", str, "", "path", "fila state/orbit/IVP/branch file",
-        "start state (steady: default the branch from the rest arc; periodic: required)"),
-    Opt("cont_special", str, "", "-", "K >= 0; with -cont_codim2 also K1,K2,... (a curve each)",
-        "with a branch file: start at its special point K (Hopf: the orbit; branch point: the other branch); "
-        "with -cont_codim2 follow it in two parameters"),
-    Opt("cont_codim2", str, "", "-", "kappa0 | beta | f, not -cont_param (unset: branches)",
-        "follow the special point -cont_special of the branch file -cont_init_file in this second parameter "
-        "and -cont_param: its curve, toward -cont_end in this parameter (docs/continuation.md)",
-        ("",) + PARAMS),
-    Opt("cont_hopf_mode", str, "standing", "-", "standing | rotating",
-        "orbit guess Re(v), or Re(v) + Im(R_z(90) v): the rotating wave (whirling) of the isotropic case",
-        ("standing", "rotating")),
-    Opt("cont_switch_side", int, 1, "-", "1 | -1", "at a branch point (-cont_special): which way along the null vector"),
-    Opt("cont_ds", float, 0.05, "arclength", "> 0", "first step (in (state [rad], parameter / scale))"),
-    Opt("cont_ds_min", float, 1e-4, "arclength", "> 0", "smallest step before the branch is ended"),
-    Opt("cont_ds_max", float, 0.5, "arclength", ">= cont_ds", "largest step"),
-    Opt("cont_param_scale", float, 0.0, "parameter's", ">= 0",
-        "parameter scale in the arclength (0: 10 for f, 1 else)"),
-    Opt("cont_max_points", int, 200, "-", ">= 2", "points on a branch"),
-    Opt("cont_nev", int, 6, "-", ">= 2", "eigenvalues or multipliers per point (doubled while all are unstable)"),
-    Opt("cont_detect", bool, True, "-", "true | false", "detect, classify and locate bifurcations"),
-    Opt("cont_locate_tol", float, 1e-3, "parameter's", "> 0", "bracket width of a located bifurcation"),
-    Opt("orbit_steps", int, 200, "-", ">= 10", "BDF2 steps per period (periodic branches)"),
-    Opt("orbit_segments", int, 1, "-", ">= 0",
-        "shooting segments of periodic branches (dividing -orbit_steps): 1 single, M > 1 multiple shooting; "
-        "0: the fewest over which the start's estimated growth per segment stays below 100 (at a Hopf "
-        "point from the steady eigenvalues: exp(max Re lambda T); at a branch point 1)"),
-    Opt("cont_ranks_per_branch", int, 1, "-", ">= 1",
-        "ranks that run one periodic branch together, its segments' integrations spread over them (the "
-        "same branch as on one rank); it must divide the ranks, and -orbit_segments be at least as many"),
-    ORDER_OPTION,
-    DERIVATIVES_OPTION,
-    PLANAR_SPLIT_OPTION,
-    SYMMETRY_OPTION,
-    Opt("cont_corrector_fd", str, "forward", "-", "forward | central",
-        "with -orbit_derivatives differences, the periodic corrector's products: forward (one time-T map) "
-        "or central differences (two)", ("forward", "central")),
-    ACCURACY_OPTION,
-]
 OPTIONS = MODEL_OPTIONS + CONT_OPTIONS + OUTPUT_OPTIONS + [XDMF_OPTION]
 HELP_GROUPS = [("model (swept options give one branch each)", MODEL_OPTIONS),
                ("continuation (corrector SNES under -cont_snes_, -cont_ksp_)", CONT_OPTIONS),
@@ -244,12 +198,6 @@ def output_paths(v, n):
     if n == 1:
         return [v["o"]]
     return [f"{stem}_k{k:03d}.h5" for k in range(n)]
-
-
-def param_scale(name, chosen=0.0):
-    """Units of the parameter `name` per unit of arclength: `chosen` (-cont_param_scale) if set, else 10
-    for f (K_B/L^2, tens to hundreds) and 1 for kappa0 and beta."""
-    return chosen or (10.0 if name == "f" else 1.0)
 
 
 def settings(v, p):

@@ -4,53 +4,23 @@ import os
 import sys
 import time
 
-
-from ..integrate.bdf import ORDERS, BDFIntegrator
+from ..drivers.ivp import initial_state, ivp_integrator
 from ..io.hdf5 import StateFileError, TrajectoryWriter, versions
 from ..io.identity import fingerprint
 from ..io.xdmf import write_xdmf
 from ..model.filament import Filament
-from ..model.tau import relaxation_time
 from ..integrate.forcing import perturbation_forces
-from ..problems.steady import SteadyProblem
-from ..states.steady import steady_from_rest
+from ..model.tau import relaxation_time
 from .checks import state_file
 from .farm import acquire_output
-from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, XDMF_OPTION, Opt, OptionError
+from .groups import IVP_OPTIONS
+from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, XDMF_OPTION, OptionError
 from .signals import STOPPED, stop_request
 
-INITS = ("upright", "arc", "steady", "file")
-
-IVP_OPTIONS = [
-    Opt("ivp_t_final", float, 30.0, "tau", "> 0", "simulated time"),
-    Opt("ivp_dt", float, 1e-3, "tau", "> 0", "fixed time step"),
-    Opt("ivp_seed", int, 1, "-", "integer", "seed of the initial perturbation forces"),
-    Opt("ivp_perturb", float, 0.1, "K_B/L^2", ">= 0", "r.m.s. perturbation force per segment component"),
-    Opt("ivp_perturb_time", float, 0.01, "tau", ">= 0", "duration of the perturbation forces"),
-    Opt("ivp_init", str, "upright", "-", " | ".join(INITS),
-        "initial state: upright, rest arc, steady state (SNES, continued from the rest arc), or a file", INITS),
-    Opt("ivp_init_file", str, "", "path", "fila HDF5 file or .npy (N, 4)", "initial state file (last frame)"),
-    Opt("ivp_output_dt", float, 0.05, "tau", "> 0", "interval between stored frames"),
-    Opt("ivp_order", int, 2, "-", " | ".join(map(str, ORDERS)),
-        "order of the fixed-step BDF formula; above 2 the first IVP_START_STEPS steps are extrapolated "
-        "backward Euler (the fast transients of a rough start)", ORDERS),
-    Opt("ivp_tol", float, 1e-10, "a, rad", "> 0", "Broyden tolerance |R|_inf of each step"),
-    Opt("ivp_maxit", int, 50, "-", ">= 1", "Broyden iterations per step"),
-    Opt("ivp_resume", bool, False, "-", "true | false", "continue from PATH.partial of a killed run"),
-]
 OPTIONS = MODEL_OPTIONS + IVP_OPTIONS + OUTPUT_OPTIONS + [XDMF_OPTION]
 HELP_GROUPS = [("model", MODEL_OPTIONS), ("integrator", IVP_OPTIONS), ("output", OUTPUT_OPTIONS + [XDMF_OPTION])]
 SWEEPABLE, SOLVER_PREFIXES = (), ()
 INIT_FILE = "ivp_init_file"
-# start steps of a higher-order trajectory: a start's fast transients decay under the extrapolated
-# backward Euler (strongly damping) before the formula takes over (docs/numerics.md)
-IVP_START_STEPS = 10
-
-
-def ivp_integrator(fil, dt, order, start_steps=IVP_START_STEPS, **solver):
-    """The integrator of `fila ivp -ivp_order order`: BDF2 with its one backward-Euler step, or above
-    order 2 with start_steps extrapolated backward-Euler steps (None: the fewest, order - 1)."""
-    return BDFIntegrator(fil, dt, order, start_steps=start_steps if order > 2 else None, **solver)
 
 
 def validate(v, plist):
@@ -64,16 +34,6 @@ def validate(v, plist):
         raise OptionError(f"-ivp_init_file given with -ivp_init {v['ivp_init']}: use -ivp_init file")
     if v["ivp_init_file"]:
         state_file("ivp_init_file", v["ivp_init_file"], plist[0].N)
-
-
-def initial_state(fil, v):
-    if v["ivp_init_file"]:
-        return fil.canonical(state_file("ivp_init_file", v["ivp_init_file"], fil.p.N))
-    if v["ivp_init"] == "arc":
-        return fil.arc()
-    if v["ivp_init"] == "steady":
-        return steady_from_rest(SteadyProblem(fil.p))[0]
-    return fil.upright()
 
 
 def run(plist, v, options_text, world):
@@ -131,7 +91,7 @@ def _run(p, v, options_text, out, claim):
             resumed = True
             say(f"resuming {partial} at step {integ.n} (t = {integ.t / tau:.4g} tau)")
     if not resumed:
-        integ.start(initial_state(fil, v))
+        integ.start(initial_state(fil, v["ivp_init"], v["ivp_init_file"]))
 
     def record():
         if writer is None:

@@ -13,7 +13,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..integrate.bdf import ORDERS
-from ..model import geometry
 from ..model.params import MODELS
 from ..model.params import FRAMES, FilamentParams, ParameterError
 from ..problems.periodic import SYMMETRIES, mirror_allowed
@@ -96,12 +95,6 @@ PLANAR_SPLIT_OPTION = Opt("orbit_planar", str, "auto", "-", "auto | false",
                           "model, and its off-plane multipliers come from the off-plane block of the 3D "
                           "linearisation, which the reflection y -> -y decouples exactly; false: solved in 3D "
                           "throughout", ("auto", "false"))
-PLANAR_GUESS = 1e-8          # rad: a 3D guess this close to the (x, z) plane is a planar orbit's (-orbit_planar)
-
-
-def planar_guess(params, q):
-    """Whether a 3D model's orbit guess q lies in the (x, z) plane (to PLANAR_GUESS)."""
-    return not params.planar and geometry.off_plane(q) <= PLANAR_GUESS
 
 
 DERIVATIVES_OPTION = Opt("orbit_derivatives", str, "tangent", "-", "tangent | differences",

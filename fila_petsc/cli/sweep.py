@@ -18,6 +18,7 @@ from mpi4py import MPI
 from ..attractors import refine
 from ..attractors.classify import CRITERIA, Classification, classify, model_symmetry
 from ..attractors.settle import SettleSettings, check_time_step, settle
+from ..drivers.ivp import initial_state
 from ..integrate.bdf import StepFailure
 from ..integrate.forcing import perturbation_forces
 from ..io.hdf5 import StateFileError, TrajectoryWriter, plain, versions
@@ -26,9 +27,9 @@ from ..io.sweep_file import write_map
 from ..model.filament import Filament
 from ..model.params import FilamentParams
 from ..model.tau import relaxation_time
-from .ivp import IVP_OPTIONS, initial_state
 from .checks import state_file
 from .farm import BUSY, Farm, acquire_waiting
+from .groups import IVP_OPTIONS
 from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, Opt, OptionError, model_params
 from .signals import STOPPED, stop_request
 
@@ -143,7 +144,7 @@ def run_point(p, v, path, options_text, stop, identity, claim, halvings=2):
     fil, tau = Filament(p), relaxation_time(p)
     s = settings(v)
     wall0 = time.perf_counter()
-    q0 = initial_state(fil, v)
+    q0 = initial_state(fil, v["ivp_init"], v["ivp_init_file"])
     forces = perturbation_forces(p, v["ivp_seed"], v["ivp_perturb"])
     failures = []
     for _ in range(halvings + 1):

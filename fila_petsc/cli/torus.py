@@ -18,7 +18,7 @@ import numpy as np
 from mpi4py import MPI
 
 from ..attractors.torus import torus_frequencies
-from ..continuation.arclength import Continuation, CorrectorFailure, Start
+from ..continuation.arclength import Continuation, CorrectorFailure, Start, param_scale
 from ..integrate.bdf import ORDERS, StepFailure
 from ..io.hdf5 import StateFileError, read_points, versions, write_points
 from ..model.filament import Filament
@@ -29,7 +29,7 @@ from ..solvers.accuracy import Accuracy
 from ..spectra.torus import torus_stability
 from ..states.torus import COLLAPSED, circle_radius, first_circle, measures, resampled, solve_circle
 from .checks import model_differences, same_file
-from .continue_ import CONT_OPTIONS, param_scale
+from .groups import CONT_OPTIONS
 from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, Opt, OptionError
 from .signals import STOPPED, stop_request
 

@@ -1,0 +1,264 @@
+"""A periodic orbit and its Floquet multipliers from a guess, in one call: the workflow of `fila orbit`.
+
+    settings = OrbitSettings(accuracy=1e-8)
+    result = periodic_orbit(FilamentParams(f=40), q0, T0, settings)
+    result.period, result.multipliers, result.summary["stable"]
+    result.save("orbit.h5")
+
+The shooting problem is chosen from the settings and the guess (the steps from the accuracy, the
+segments from the guess's growth, a planar guess of the 3D model solved in the planar model with its
+off-plane multipliers from their block, a mirror orbit over half a period); the result carries what
+`fila orbit` prints and stores. Every rank of `comm` runs the same solve (the segments' integrations
+and the dense Floquet columns split over them) and holds the same result."""
+import json
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..io.hdf5 import versions, write_points
+from ..model import geometry
+from ..problems.periodic import HALVES, PeriodicProblem, fewest_segments
+from ..solvers.accuracy import Accuracy
+from ..spectra.floquet import exponents, multipliers, split_multipliers, split_trivial, trivial_indices
+from ..states.guess import initial_guess
+from ..states.orbit import segments_needed, solve_orbit
+from ..states.resolution import resolve_orbit
+
+START_STEPS = 50      # the first level when the steps are chosen
+# the map's order when the steps are chosen: BDF5 reached the whirling period to 1e-9 at 200 steps, where
+# order 4 needed 800 and Richardson-extrapolated BDF2 1400 (docs/numerics.md)
+CHOSEN_ORDER = 5
+# Newton stops at |R|_inf <= A/100 rad (a residual r moves the period by ~r relative: far below the step
+# error the estimates measure), but not below 1e-10 (N/20)^2: the steps inside are solved to a hundredth
+# of it, and their residual's round-off grows with N (~1e-12 at N = 20, 2-3e-12 at N = 40)
+NEWTON_SHARE, NEWTON_FLOOR = 0.01, 1e-10
+FLOQUET_METHODS = ("slepc", "dense", "both", "none")
+PLANAR_GUESS = 1e-8   # rad: a 3D guess this close to the (x, z) plane is a planar orbit's
+
+
+def planar_guess(params, q):
+    """Whether a 3D model's orbit guess q lies in the (x, z) plane (to PLANAR_GUESS)."""
+    return not params.planar and geometry.off_plane(q) <= PLANAR_GUESS
+
+
+@dataclass(frozen=True)
+class OrbitSettings:
+    """How an orbit is solved (the -orbit_* and -floquet_* options of `fila orbit -help`).
+
+    steps: steps per period of the time-T map; 0: chosen from `accuracy`, doubled from START_STEPS until
+        the estimated errors of the period, the mean bending energy and the multipliers meet it.
+    segments: shooting segments; 0: the fewest over which the guess's growth per segment stays below 100.
+    order: the map's BDF order; 0: CHOSEN_ORDER when the steps are chosen, else 2.
+    planar: "auto" solves a 3D orbit whose guess lies in the (x, z) plane in the planar model; "false" in 3D.
+    symmetry: "mirror" shoots a P1 orbit over half a period onto its reflection.
+    floquet_method: slepc | dense | both | none; nev multipliers, floquet_fd_step the difference step
+        (rad) of monodromy products with derivatives="differences"."""
+    steps: int = 0
+    segments: int = 1
+    max_it: int = 25
+    max_steps: int = 6400
+    accuracy: float = 1e-6
+    order: int = 0
+    derivatives: str = "tangent"
+    planar: str = "auto"
+    symmetry: str = "none"
+    floquet_method: str = "slepc"
+    floquet_fd_step: float = 1e-4
+    nev: int = 6
+
+    @property
+    def chosen(self):
+        """Whether the steps are chosen from the accuracy."""
+        return self.steps == 0
+
+    @property
+    def map_order(self):
+        return self.order or (CHOSEN_ORDER if self.chosen else 2)
+
+    def newton_target(self, N):
+        """|R|_inf (rad) at which Newton stops."""
+        return max(NEWTON_SHARE * self.accuracy, NEWTON_FLOOR * max(1.0, (N / 20) ** 2))
+
+    @property
+    def methods(self):
+        return {"slepc": ["slepc"], "dense": ["dense"], "both": ["slepc", "dense"], "none": []}[self.floquet_method]
+
+
+@dataclass
+class OrbitResult:
+    """A converged orbit: its parameters, start state q ((N, 4) quaternions) and period T (tau), the
+    states over one period, the multipliers (complex, the first method's), and `summary`, the record
+    `fila orbit -summary` writes (units in summary["units"]); `data` holds the arrays a file stores."""
+    params: object
+    q: np.ndarray
+    T: float
+    tau: float
+    states: np.ndarray
+    summary: dict
+    data: dict = field(repr=False)
+
+    @property
+    def multipliers(self):
+        return _complex(self.summary.get("floquet_multipliers", []))
+
+    def save(self, path, options_text=""):
+        """The orbit file (docs/hdf5_layout.md: a points file of one point)."""
+        attrs = {k: self.summary[k] for k in ("converged", "residual", "period", "mean_bending_energy")}
+        attrs["summary"] = json.dumps(self.summary)
+        write_points(path, "orbit", self.tau, options_text, [{"params": self.params, "attrs": attrs,
+                                                              "data": self.data}], self.summary)
+
+
+def guess_from_file(path, params, T=0.0, at_time=None):
+    """(q0, T0 tau) from a fila file: an IVP trajectory's last frame (or the frame nearest `at_time` tau), the
+    period by recurrence unless T is given; an orbit; or a periodic branch's point nearest `params`."""
+    return initial_guess(path, params.N, T, params, at_time)
+
+
+def periodic_orbit(params, q0, T0, settings=OrbitSettings(), comm=None, log=None):
+    """The orbit of model `params` from the guess (q0, T0 tau), solved as `settings` say; returns an
+    OrbitResult. `log(line)` receives the progress lines (None: quiet). Raises SolveFailure (with the
+    solver's reasons) when Newton or the accuracy target fails."""
+    say = log or (lambda line: None)
+    comm = comm if comm is not None and comm.Get_size() > 1 else None
+    chosen, order, symmetry = settings.chosen, settings.map_order, settings.symmetry
+    steps, segments = settings.steps or START_STEPS, settings.segments
+    halves = HALVES[symmetry]
+    split = settings.planar == "auto" and planar_guess(params, q0)
+    solved = params.with_(planar=True) if split else params
+    if split:
+        say(f"fila orbit: the guess lies in the (x, z) plane (to {geometry.off_plane(q0):.1e} rad): solved in the "
+            "planar model, off-plane multipliers from the 3D linearisation's off-plane block (-orbit_planar false: 3D)")
+        q0 = geometry.onto_plane(q0)
+    if segments == 0:
+        segments, growth, T0 = segments_needed(PeriodicProblem(solved, steps=settings.steps or 200,
+                                                               symmetry=symmetry), q0, T0)
+        if chosen:
+            segments = fewest_segments(growth ** (1 / halves))
+        say(f"fila orbit: the guess grows perturbations by about {growth:.3g} per period: {segments} segment(s)")
+    if chosen:          # the first level: at least 5 steps per segment, a multiple of the segments (x 2: mirror)
+        unit = halves * segments
+        steps = unit * -(-max(steps, 5 * unit) // unit)
+    accuracy = Accuracy(settings.newton_target(params.N))
+
+    def problem_at(n, model=solved):
+        return PeriodicProblem(model, steps=n, accuracy=accuracy, segments=segments, comm=comm,
+                               derivatives=settings.derivatives, order=order, symmetry=symmetry)
+
+    def newton_monitor(it, rn, T):
+        say(f"  Newton {it:2d}: |R|_inf = {rn:.3e} rad, T = {T:.9f} tau")
+
+    methods = settings.methods
+
+    def spectrum(problem, point, method):
+        solve = dict(h=settings.floquet_fd_step, nev=settings.nev, method=method, column_comm=comm)
+        if split:
+            return split_multipliers(problem, problem_at(problem.steps, params), point, **solve)
+        mu, V, finfo = multipliers(problem, point, **solve)
+        mu, V = mu[:settings.nev], V[:, :settings.nev]
+        if halves == 2:     # those of S Phi_{T/2}; the orbit's are their squares (same vectors, same order)
+            finfo["half_period_multipliers"] = mu
+            mu = mu ** 2
+        return mu, V, finfo
+
+    p = params
+    say(f"fila orbit: N={p.N} f={p.f:g} kappa0={p.kappa0:g} beta={p.beta:g}; guess T = {T0:.6f} tau, "
+        + (f"steps chosen for a relative accuracy {settings.accuracy:g} (order {order}, from {steps} per period)"
+           if chosen else f"{steps} steps per period (order {order})")
+        + (f" in {segments} segments" if segments > 1 else ""))
+    t0 = time.perf_counter()
+    resolution = None
+    if chosen:
+        def level_monitor(level, result):
+            say(f"  level {level.steps} steps: T = {level.point['T']:.10f} tau, mean bending energy "
+                f"{level.energy:.10g} K_B/L" + (f"; error estimates {result.period_error:.2e} tau, "
+                                                f"{result.energy_error:.2e} K_B/L" if result else ""))
+        first = (lambda problem, point: spectrum(problem, point, methods[0])) if methods else None
+        resolution = resolve_orbit(problem_at, q0, T0, steps, settings.accuracy, settings.max_steps, spectrum=first,
+                                   level_monitor=level_monitor, max_it=settings.max_it, monitor=newton_monitor)
+        level = resolution.level
+        problem, point, info, states, energy = level.problem, level.point, level.info, level.states, level.energy
+    else:
+        problem = problem_at(steps)
+        point, info = solve_orbit(problem, q0, T0, max_it=settings.max_it, monitor=newton_monitor)
+        states, energy = problem.one_period(problem.filament(), point)
+    orbit_wall = time.perf_counter() - t0
+    if info.get("period_divided_by", 1) > 1:
+        say(f"fila orbit: the orbit first converged was traversed {info['period_divided_by']} times over the "
+            f"period guessed: solved again over its own period")
+    # the model's own problem at the finest level: the 3D one for a planar split (its symmetries, unit multipliers)
+    model = problem_at(problem.steps, params) if split else problem
+    fil, tau = model.filament(), problem.tau
+    q, T = point["q"], point["T"]
+    summary = {"command": "orbit", "converged": True, "residual": info["residual"],
+               "relative_residual": info["relative_residual"], "period": T, "frequency": 1 / T,
+               "mean_bending_energy": energy, "newton_iterations": info["iterations"],
+               "time_maps": info["time_maps"], "orbit_wall_s": orbit_wall, "tau": tau,
+               "steps": problem.steps, "segments": problem.segments, "map_order": problem.order,
+               "derivatives": problem.derivatives, "resolution": "accuracy" if chosen else "fixed",
+               "symmetry": symmetry, "period_divided_by": info.get("period_divided_by", 1),
+               "solved_in": "planar model (off-plane block of the 3D linearisation)" if split else
+               ("planar model" if p.planar else "3D model"),
+               "params": p.as_dict(), "versions": versions(),
+               "units": {"period": "tau", "frequency": "1/tau", "residual": "rad", "floquet_exponents": "1/tau",
+                         "mean_bending_energy": "K_B/L", "orbit_wall_s": "s"}}
+    if resolution is not None:
+        summary.update(accuracy_target=settings.accuracy, period_error_estimate=resolution.period_error,
+                       mean_bending_energy_error_estimate=resolution.energy_error,
+                       estimates_asymptotic=resolution.asymptotic, period_extrapolated=resolution.period_extrapolated(),
+                       levels=[{"steps": lv.steps, "period": lv.point["T"], "mean_bending_energy": lv.energy,
+                                "newton_iterations": lv.info["iterations"]} for lv in resolution.levels])
+        summary["units"].update(period_error_estimate="tau", period_extrapolated="tau",
+                                mean_bending_energy_error_estimate="K_B/L", multiplier_error_estimate="-")
+    data = {"q": q, "orbit_q": states}
+    if problem.segments > 1:
+        data["stations"] = point["stations"]
+    for i, method in enumerate(methods):
+        if i == 0 and resolution is not None:
+            mu, V, finfo = resolution.level.spectrum
+            summary["multiplier_error_estimate"] = [float(e) for e in resolution.multiplier_errors]
+            summary["multipliers_resolved"] = resolution.multipliers_resolved
+        else:
+            mu, V, finfo = spectrum(problem, point, method)
+        key = "floquet_multipliers" if i == 0 else "dense_floquet_multipliers"
+        summary[key] = _pairs(mu)
+        summary[f"floquet_{method}_wall_s"] = finfo["wall_s"]
+        data[key] = np.array(summary[key])
+        if key == "floquet_multipliers":
+            summary["floquet_exponents"] = _pairs(exponents(mu, T))
+            if halves == 2:
+                summary["half_period_multipliers"] = _pairs(finfo["half_period_multipliers"])
+            if split:
+                for block in ("in_plane", "off_plane"):
+                    summary[f"{block}_multipliers"] = _pairs(finfo[block])
+            trivial, nontrivial = split_trivial(mu, model.trivial_count(fil, q),
+                                                trivial_indices(mu, V, model.symmetry_directions(fil, q)))
+            summary["unit_multipliers"] = len(trivial)
+            summary["unit_multiplier_errors"] = [float(abs(z - 1)) for z in trivial]
+            summary["trivial_multiplier_error"] = float(min(abs(z - 1) for z in mu))
+            summary["stable"] = bool(all(abs(z) < 1 for z in nontrivial))
+            data["floquet_vectors"] = V.T
+        say(f"  Floquet ({method}, {finfo['wall_s']:.1f} s): " + ", ".join(f"{z.real:+.6f}{z.imag:+.6f}i"
+                                                                           for z in mu))
+    return OrbitResult(params=params, q=q, T=T, tau=tau, states=states, summary=summary, data=data)
+
+
+def converged_line(result):
+    """The one line that reports a converged orbit."""
+    s = result.summary
+    return (f"fila orbit: converged, T = {s['period']:.9f} tau, |R| = {s['residual']:.2e} rad (relative "
+            f"{s['relative_residual']:.1e}), {s['orbit_wall_s']:.1f} s" +
+            (f"; period error estimate {s['period_error_estimate']:.1e} tau" if "period_error_estimate" in s else "") +
+            (f"; {s['unit_multipliers']} unit multiplier(s), {'stable' if s['stable'] else 'unstable'}"
+             if "stable" in s else "") +
+            (f", multipliers estimated within {s['accuracy_target']:g}" if "multipliers_resolved" in s else ""))
+
+
+def _pairs(z):
+    return [[float(x.real), float(x.imag)] for x in z]
+
+
+def _complex(pairs):
+    pairs = np.asarray(pairs, dtype=float).reshape(-1, 2)
+    return pairs[:, 0] + 1j * pairs[:, 1]
