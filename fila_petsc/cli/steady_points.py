@@ -11,24 +11,22 @@ import time
 
 import numpy as np
 
+from ..drivers.steady import STEADY_INITS as DRIVER_INITS, SpectrumSettings, SteadySettings, steady_state
 from ..io.hdf5 import read_points, versions, write_points
 from ..io.identity import check, fingerprint, solver_options
 from ..model.filament import Filament
 from ..model.params import FilamentParams
 from ..model.tau import relaxation_time
 from ..petsc_env import petsc
-from ..problems.steady import SteadyProblem
-from ..solvers.accuracy import Accuracy
 from ..solvers.newton import SolveFailure
-from ..spectra.steady import METHODS, TRANSFORMS, EigenFailure, steady_spectrum
-from ..states.steady import solve_steady, steady_from_rest
+from ..spectra.steady import METHODS, TRANSFORMS, EigenFailure
 from .checks import state_file
 from .farm import BUSY, Farm
 from .options import ACCURACY_OPTION, Opt, OptionError
 from .signals import STOPPED, stop_request
 
 SWEEPABLE = ("fil_f", "fil_kappa0", "fil_beta")
-STEADY_INITS = ("rest", "upright", "arc", "file")
+STEADY_INITS = DRIVER_INITS + ("file",)
 STEADY_OPTIONS = [
     Opt("steady_init", str, "rest", "-", " | ".join(STEADY_INITS),
         "start: continuation in f from the rest arc, the upright or rest state itself, or a file", STEADY_INITS),
@@ -58,31 +56,22 @@ def validate(v, plist):
         state_file("steady_init_file", v["steady_init_file"], plist[0].N)
 
 
-def steady_point(problem, v):
-    if v["steady_init_file"]:
-        q0 = state_file("steady_init_file", v["steady_init_file"], problem.params.N)
-        return solve_steady(problem, q0)
-    if v["steady_init"] == "rest":
-        return steady_from_rest(problem)
-    fil = problem.filament()
-    return solve_steady(problem, fil.upright() if v["steady_init"] == "upright" else fil.arc())
-
-
 def pairs(z):
     return [[float(x.real), float(x.imag)] for x in np.asarray(z)]
 
 
 def solve_point(command, k, p, v, column_comm=None):
     """The steady state (and spectrum) of point k; a failed solve is recorded, not raised."""
-    problem = SteadyProblem(p, accuracy=Accuracy(v["accuracy"]))
     t0 = time.perf_counter()
-    rec = {"index": k, "params": p, "tau": problem.tau}
+    rec = {"index": k, "params": p, "tau": relaxation_time(p)}
+    guess = state_file("steady_init_file", v["steady_init_file"], p.N) if v["steady_init_file"] else None
+    spectrum = SpectrumSettings(method=v["spectrum_method"], transform=v["spectrum_transform"],
+                                fd_step=v["spectrum_fd_step"], nev=v["eps_nev"],
+                                target=v["eps_target"]) if command == "spectrum" else None
     try:
-        q, info = steady_point(problem, v)
-        rec.update(q=q, converged=True, residual=info["residual"], steady=info)
-        if command == "spectrum":
-            rec.update(steady_spectrum(problem, problem.filament(), q, v["eps_nev"], v["spectrum_method"],
-                                       v["spectrum_fd_step"], v["spectrum_transform"], v["eps_target"], column_comm))
+        result = steady_state(p, SteadySettings(init=v["steady_init"], accuracy=v["accuracy"]), guess, spectrum,
+                              column_comm)
+        rec.update(q=result.q, converged=True, residual=result.residual, steady=result.info, **(result.spectrum or {}))
     except EigenFailure as err:
         rec.update(converged=False, error=f"{err} (raise -eps_max_it or use -spectrum_method dense)")
     except SolveFailure as err:

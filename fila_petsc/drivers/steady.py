@@ -1,0 +1,74 @@
+"""A steady state and, if asked, its rightmost eigenvalues, in one call: the point of `fila steady` and
+`fila spectrum`.
+
+    result = steady_state(FilamentParams(kappa0=2.356, f=17.8), spectrum=SpectrumSettings(nev=4))
+    result.q, result.residual, result.eigenvalues"""
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..problems.steady import SteadyProblem
+from ..solvers.accuracy import Accuracy
+from ..spectra.steady import steady_spectrum
+from ..states.steady import solve_steady, steady_from_rest
+
+STEADY_INITS = ("rest", "upright", "arc")
+
+
+@dataclass(frozen=True)
+class SteadySettings:
+    """init: the start without a guess: natural continuation in f from the rest arc ("rest"), or the
+    upright state or the rest arc itself; accuracy: the target |F|_inf (rad/tau) every tolerance follows."""
+    init: str = "rest"
+    accuracy: float = 1e-10
+
+
+@dataclass(frozen=True)
+class SpectrumSettings:
+    """method: slepc | dense | both; transform: plain | sinvert (shift-and-invert about target, 1/tau);
+    fd_step: the central differences' step (rad); nev: eigenvalues."""
+    method: str = "slepc"
+    transform: str = "plain"
+    fd_step: float = 2e-4
+    nev: int = 6
+    target: float = 10.0
+
+
+@dataclass
+class SteadyResult:
+    """A converged steady state q ((N, 4) quaternions) of model `params`: residual |tau Omega|_inf
+    (rad/tau), the SNES record `info`, tau (code time units), and with a spectrum its eigenvalues (1/tau,
+    decreasing real part), eigenvectors (columns) and the solver's record `spectrum`."""
+    params: object
+    q: np.ndarray
+    residual: float
+    tau: float
+    info: dict = field(repr=False)
+    spectrum: dict = field(default=None, repr=False)
+
+    @property
+    def eigenvalues(self):
+        return None if self.spectrum is None else self.spectrum["eigenvalues"]
+
+    @property
+    def eigenvectors(self):
+        return None if self.spectrum is None else self.spectrum["eigenvectors"]
+
+
+def steady_state(params, settings=SteadySettings(), guess=None, spectrum=None, column_comm=None):
+    """The steady state of model `params` from `guess` ((N, 4) quaternions) or, without one, from the
+    start `settings.init` names; with `spectrum` (SpectrumSettings) its rightmost eigenvalues, the dense
+    path's columns spread over `column_comm`. Raises SolveFailure (EigenFailure for the spectrum)."""
+    problem = SteadyProblem(params, accuracy=Accuracy(settings.accuracy))
+    fil = problem.filament()
+    if guess is not None:
+        q, info = solve_steady(problem, guess)
+    elif settings.init == "rest":
+        q, info = steady_from_rest(problem)
+    else:
+        q, info = solve_steady(problem, fil.upright() if settings.init == "upright" else fil.arc())
+    record = None
+    if spectrum is not None:
+        record = steady_spectrum(problem, fil, q, spectrum.nev, spectrum.method, spectrum.fd_step, spectrum.transform,
+                                 spectrum.target, column_comm)
+    return SteadyResult(params=params, q=q, residual=info["residual"], tau=problem.tau, info=info, spectrum=record)
