@@ -1,9 +1,10 @@
 """fila_petsc: steady states, periodic orbits and continuation of active elastic filaments.
 
-Layers (each a subpackage): model (the filament: parameters, mobility, right-hand side),
-integrate (the geometric BDF steppers of orders 2 to 6 and the time-T map), io (HDF5 results), cli
-(the `fila` command); fila_petsc.open and fila_petsc.run (api.py) for Python use. The compiled core
-(_core.c) factorises with the LAPACK linalg.py finds.
+Layers (each a subpackage, docs/architecture.md): model (the filament), integrate (the BDF steppers and
+the time-T map), solvers (PETSc/SLEPc), problems, states, spectra, continuation, attractors, io (every
+file), drivers (the workflows as calls that return results) and cli (the `fila` command). For Python
+use: fila_petsc.steady, fila_petsc.orbit, fila_petsc.open and fila_petsc.run (api.py, docs/python.md).
+The compiled core (_core.c) factorises with the LAPACK linalg.py finds.
 """
 __version__ = "0.1.0"
 
@@ -15,10 +16,15 @@ from .model.mobility import grand_mobility  # noqa: E402,F401
 __all__ = ["grand_mobility", "__version__"]
 
 
+API = ("open", "run", "FilaError", "steady", "orbit", "FilamentParams", "OrbitSettings", "SpectrumSettings",
+       "SolveFailure")
+
+
 def __getattr__(name):
-    """fila_petsc.open and fila_petsc.run (api.py), imported on first use: api imports the command line,
-    which imports every layer, and those import this package for __version__."""
-    if name in ("open", "run", "FilaError"):
+    """The Python API (api.py: steady, orbit, open, run, the parameter and settings types), imported on
+    first use: api imports the drivers and the command line, which import every layer, and those import
+    this package for __version__."""
+    if name in API:
         from . import api
         return getattr(api, name)
     raise AttributeError(f"module 'fila_petsc' has no attribute {name!r}")

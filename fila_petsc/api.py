@@ -1,14 +1,17 @@
-"""fila from Python: any result file as one object, and the solver commands run in this process with the
-command line's options (docs/python.md).
+"""fila from Python (docs/python.md): the solvers as calls that return results held in memory, and any
+result file as one object.
 
     import fila_petsc
-    r = fila_petsc.run("steady", {"fil_N": 10, "fil_f": 20, "quiet": True})
-    r.params["f"], r.states.shape, r.measures["mean_bending_energy"]
+    s = fila_petsc.steady({"N": 10, "f": 20, "kappa0": 0.5}, spectrum=True)
+    s.q, s.residual, s.eigenvalues
+    o = fila_petsc.orbit({"f": 40}, "whirl_ivp.h5", accuracy=1e-8)
+    o.period, o.multipliers, o.summary["stable"]
     b = fila_petsc.open("results/study3_steady_k000.h5")
     [(s.type, s.lam) for s in b.special]
 
-`run` goes through the command line's own option reading and checks (cli/main.py: run_in_process), so
-the names, defaults, ranges and messages are those of `fila COMMAND -help`.
+`steady` and `orbit` call the drivers (fila_petsc/drivers/) that `fila steady`, `fila spectrum` and
+`fila orbit` call; `run` runs any solver command in this process through the command line's own option
+reading and checks (cli/main.py: run_in_process) and returns its result file opened.
 """
 import contextlib
 import dataclasses
@@ -22,9 +25,13 @@ import h5py
 import numpy as np
 
 from .cli.main import run_in_process
+from .solvers.newton import SolveFailure  # noqa: F401  raised by steady and orbit
+from .drivers.orbit import OrbitSettings, guess_from_file, periodic_orbit
+from .drivers.steady import SpectrumSettings, SteadySettings, steady_state
 from .io.branch_file import FORMAT as BRANCH, read_branch
-from .io.hdf5 import FORMAT as TRAJECTORY, POINTS_FORMAT, plain, read_points
+from .io.hdf5 import FORMAT as TRAJECTORY, POINTS_FORMAT, plain, read_points, read_state
 from .io.sweep_file import FORMAT as PHASE_MAP, read_map
+from .model.params import FilamentParams
 
 
 class FilaError(RuntimeError):
@@ -117,6 +124,52 @@ def open(path):
                       **{**base, "attrs": map_attrs})
     raise ValueError(f"{path}: not a fila result file (format {fmt!r}; expected {TRAJECTORY}, {POINTS_FORMAT}, "
                      f"{BRANCH} or {PHASE_MAP})")
+
+
+def model(params):
+    """FilamentParams from a FilamentParams or a dict of its fields ({"N": 10, "f": 40})."""
+    return params if isinstance(params, FilamentParams) else FilamentParams(**dict(params))
+
+
+def steady(params, guess=None, init="rest", accuracy=1e-10, spectrum=None, comm=None):
+    """The steady state of the model `params` (FilamentParams or a dict of its fields) as a SteadyResult.
+
+    guess: a start state ((N, 4) quaternions) or a fila file (its last state); else `init`: "rest"
+        (natural continuation in f from the rest arc), "upright" or "arc".
+    accuracy: the target |F|_inf (rad/tau).
+    spectrum: True or a SpectrumSettings for the rightmost eigenvalues (1/tau) too.
+    comm: an mpi4py communicator over which the dense spectrum's columns are spread; every rank of it
+        solves and holds the same result (without one, each process solves alone).
+    Raises fila_petsc.SolveFailure with the solver's reasons when it does not converge."""
+    p = model(params)
+    if isinstance(guess, (str, os.PathLike)):
+        guess = read_state(str(guess), p.N)
+    settings = SpectrumSettings() if spectrum is True else (spectrum or None)
+    return steady_state(p, SteadySettings(init=init, accuracy=accuracy), guess, settings,
+                        comm if comm is not None and comm.Get_size() > 1 else None)
+
+
+def orbit(params, guess, T=0.0, at_time=None, comm=None, log=None, **settings):
+    """The periodic orbit of the model `params` (FilamentParams or a dict of its fields) and its Floquet
+    multipliers, as an OrbitResult (`period` in tau, `multipliers`, `summary` as `fila orbit -summary`
+    writes it, `save(path)` for the orbit file).
+
+    guess: a fila file (an IVP trajectory: its last frame, or the frame nearest `at_time` tau, the period by
+        recurrence; an orbit; a periodic branch: its point nearest params), an OrbitResult, or (q, T).
+    T: the period guess (tau; 0: from the guess).
+    settings: the fields of OrbitSettings (steps, segments, accuracy, order, derivatives, planar, symmetry,
+        floquet_method, nev, ...), as `fila orbit -help` documents their options.
+    comm: an mpi4py communicator whose ranks share the segments' integrations; every rank holds the result.
+    log: a function that receives the progress lines (print, for instance); None: quiet.
+    Raises fila_petsc.SolveFailure with the solver's reasons when it does not converge."""
+    p = model(params)
+    if isinstance(guess, (str, os.PathLike)):
+        q0, T0 = guess_from_file(str(guess), p, T, at_time)
+    elif hasattr(guess, "q") and hasattr(guess, "T"):
+        q0, T0 = guess.q, T or guess.T
+    else:
+        q0, T0 = guess[0], T or guess[1]
+    return periodic_orbit(p, np.asarray(q0), T0, OrbitSettings(**settings), comm=comm, log=log)
 
 
 def run(command, options=(), output=None):

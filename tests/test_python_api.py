@@ -1,5 +1,7 @@
-"""The Python API (fila_petsc.open, fila_petsc.run): the example of docs/python.md runs as written, every
-kind of result file opens, and bad input raises FilaError with the command line's message."""
+"""The Python API (fila_petsc.steady, orbit, open, run): the tutorial of docs/python.md runs as written,
+the orbit call is the command's, every kind of result file opens, and bad input raises FilaError with the
+command line's message."""
+import json
 import os
 import re
 import subprocess
@@ -58,3 +60,33 @@ for command, options in [("plot", {}), ("steady", ["40"]), ("steady", {"fil_ff":
         "2 fila steady: '40' is not an option name (expected -name [value])",
         "2 fila steady: unknown option(s): -fil_ff (did you mean -fil_f?); run with -help for the list; solver "
         "options go under -steady_snes_, -steady_ksp_, -steady_pc_, -eps_, -st_, -bv_, -ds_, -rg_"]
+
+
+def test_the_orbit_call_is_the_command_bit_for_bit_and_shares_ranks(tmp_path):
+    """fila_petsc.orbit is what `fila orbit` runs: from one IVP file the same period and multipliers to
+    the last bit; under mpiexec -n 2 with comm=COMM_WORLD both ranks hold the orbit of multiple shooting
+    over 2 segments, and it is the serial one's (the segments' integrations split, bit for bit)."""
+    from conftest import run_fila
+    ivp = tmp_path / "ivp.h5"
+    run_fila("ivp", "-fil_N", 10, "-fil_f", 40, "-ivp_t_final", 6, "-ivp_dt", 0.002, "-o", ivp, "-quiet", check=0)
+    run_fila("orbit", "-fil_N", 10, "-fil_f", 40, "-orbit_init_file", ivp, "-orbit_steps", 100, "-orbit_segments", 2,
+             "-summary", tmp_path / "cli.json", "-quiet", check=0)
+    script = tmp_path / "ranks.py"
+    script.write_text(f"""
+import json
+from mpi4py import MPI
+import fila_petsc
+o = fila_petsc.orbit({{"N": 10, "f": 40}}, {str(ivp)!r}, steps=100, segments=2, comm=MPI.COMM_WORLD)
+rows = MPI.COMM_WORLD.gather([MPI.COMM_WORLD.Get_rank(), o.T, o.summary["floquet_multipliers"]])
+if rows:
+    print(json.dumps(rows))
+""")
+    env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
+    res = subprocess.run(["mpiexec", "--oversubscribe", "-n", "2", sys.executable, str(script)], cwd=tmp_path,
+                         capture_output=True, text=True, timeout=300, env=env)
+    assert res.returncode == 0, res.stdout + res.stderr
+    rows = json.loads(res.stdout.splitlines()[-1])
+    cli = json.loads((tmp_path / "cli.json").read_text())
+    assert [r[0] for r in rows] == [0, 1]
+    for _, T, mu in rows:
+        assert T == cli["period"] and mu == cli["floquet_multipliers"]
