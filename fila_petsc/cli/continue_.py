@@ -18,27 +18,24 @@ import numpy as np
 from mpi4py import MPI
 
 from ..continuation.arclength import Start, param_scale
-from ..continuation.branch import STOPPED_REASON, BranchSettings, run_branch, stored_bifurcation
-from ..continuation.branches import PeriodicBranch, SteadyBranch
+from ..continuation.branch import STOPPED_REASON, BranchSettings, stored_bifurcation
 from ..continuation.codim2 import CODIM2_KEYS, FOLLOWED, CurveSettings, fold_start, follow_curve, make_curve
-from ..continuation.switching import BranchSwitchError, branch_switch, hopf_orbit
-from ..drivers.orbit import planar_guess
+from ..continuation.switching import BranchSwitchError
+from ..drivers.continuation import (StartError, continue_branch, make_branch as drivers_make_branch, orbit_start,
+                                   segments_at_hopf, segments_for_guess, solved_planar, special_start, steady_start)
+from ..drivers.orbit import guess_from_file, planar_guess
 from ..io.branch_file import BranchFollower, BranchWriter, read_branch, stored_fingerprint
 from ..io.hdf5 import StateFileError, versions
 from ..io.identity import IdentityMismatch, check, fingerprint, solver_options
 from ..io.xdmf import write_xdmf
 from ..model.geometry import onto_plane
 from ..petsc_env import petsc
-from ..problems.periodic import HALVES, PeriodicProblem, segments_for
-from ..problems.steady import PARAMS, SteadyProblem
-from ..solvers.accuracy import Accuracy
+from ..problems.steady import PARAMS
 from ..solvers.newton import SolveFailure
 from ..states.guess import initial_guess
-from ..states.orbit import segments_needed, solve_orbit
-from ..states.steady import solve_steady, steady_from_rest
 from .checks import model_differences, state_file
 from .farm import BUSY, Farm
-from .groups import CONT_OPTIONS
+from .groups import CONT_OPTIONS, branch_spec
 from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, XDMF_OPTION, OptionError, symmetry_checks
 from .signals import STOPPED, stop_request
 
@@ -211,94 +208,53 @@ def settings(v, p):
 
 def first_point(branch, v, say):
     """The branch's start (a Start): its first point at the start parameter value."""
-    problem = branch.problem
     path = v["cont_init_file"]
     if v["cont_special"] >= 0:
         meta, _, _, special = read_branch(path)
-        sp = special[v["cont_special"]]
         try:
-            if sp["type"] in ("branch point", "symmetry breaking") and meta["branch"] == problem.kind:
-                if problem.kind == "periodic" and problem.segments > 1:
-                    raise OptionError("-orbit_segments > 1 does not yet switch branches at a branch point of "
-                                      "orbits: switch with single shooting and continue from its file")
-                say(f"  branch point at {problem.param} = {float(sp['lam']):.6f}: leaving along the null vector "
-                    f"(side {v['cont_switch_side']:+d})")
-                return branch_switch(branch, sp, v["cont_switch_side"])
-            if problem.kind == "periodic":
-                if sp["type"] != "hopf" or meta["branch"] != "steady":
-                    raise OptionError(f"-cont_special {v['cont_special']} is a {sp['type']} of a {meta['branch']} "
-                                      "branch: a periodic branch starts at a Hopf point of a steady branch or at a "
-                                      "branch point of a periodic one")
-                start = hopf_orbit(problem, sp, rotating=v["cont_hopf_mode"] == "rotating")
-                T = start.point["T"]
-                say(f"  Hopf at {problem.param} = {start.point['lam']:.6f}: omega = {2 * np.pi / T:.6f}/tau, "
-                    f"T = {T:.6f} tau")
-                return start
+            return special_start(branch, special[v["cont_special"]], meta["branch"], v["cont_switch_side"],
+                                 v["cont_hopf_mode"] == "rotating", say)
+        except StartError as err:
+            raise OptionError(f"-cont_special {v['cont_special']} is {err}") from None
         except BranchSwitchError as err:
             raise OptionError(f"-cont_special {v['cont_special']}: {err}") from None
-        return Start({"q": sp["q"], "T": None, "lam": float(sp["lam"])})
-    if problem.kind == "steady":
-        if path:
-            q, _ = solve_steady(problem, state_file("cont_init_file", path, problem.params.N))
-        else:
-            q, _ = steady_from_rest(problem)
-        return Start({"q": q, "T": None, "lam": problem.lam()})
-    q0, T0 = initial_guess(path, problem.params.N, 0.0, problem.params)
-    if branch.off_plane is not None:
-        q0 = onto_plane(q0)
-        say("  the start orbit lies in the (x, z) plane: the branch is solved in the planar model, its off-plane "
-            "multipliers from the 3D linearisation's off-plane block (-orbit_planar false: 3D)")
-    point, _ = solve_orbit(problem, q0, T0)
-    return Start(point)
+        except NotImplementedError as err:
+            raise OptionError(str(err)) from None
+    if branch.problem.kind == "steady":
+        return steady_start(branch, state_file("cont_init_file", path, branch.problem.params.N) if path else None)
+    q0, T0 = guess_from_file(path, branch.problem.params)
+    return orbit_start(branch, q0, T0, say)
 
 
 def make_branch(p, v, group=None, planar=None):
     """The branch of the options at model parameters p (planar: solved in the planar model with the
     off-plane multipliers from their block; default as planar_split says)."""
-    accuracy = Accuracy(v["accuracy"])
-    if v["cont_branch"] == "steady":
-        return SteadyBranch(SteadyProblem(p, v["cont_param"], accuracy), nev=v["cont_nev"])
-
-    def problem(params):
-        return PeriodicProblem(params, v["cont_param"], v["orbit_steps"], accuracy, v["cont_corrector_fd"],
-                               v["orbit_segments"], derivatives=v["orbit_derivatives"], order=v["orbit_order"],
-                               symmetry=v["orbit_symmetry"],
-                               comm=group if group is not None and group.Get_size() > 1 else None)
-    if planar_split(p, v) if planar is None else planar:
-        return PeriodicBranch(problem(p.with_(planar=True)), nev=v["cont_nev"], off_plane=problem(p))
-    return PeriodicBranch(problem(p), nev=v["cont_nev"])
+    return drivers_make_branch(p, branch_spec(v), group, planar_split(p, v) if planar is None else planar)
 
 
 def chosen_segments(p, v):
-    """-orbit_segments 0 of a periodic branch: the fewest segments (problems.periodic.segments_for, at least
-    -cont_ranks_per_branch) for the start's growth over one period: at a Hopf point the trivial orbit's,
-    exp(max Re lambda T) from the stored steady eigenvalues; from a file the guess's estimated growth; at a
-    branch point of orbits 1, which switching needs."""
-    steps, least = v["orbit_steps"], v["cont_ranks_per_branch"]
+    """-orbit_segments 0 of a periodic branch: the fewest segments (at least -cont_ranks_per_branch) for
+    the start's growth over one period: at a Hopf point the trivial orbit's, from the stored steady
+    eigenvalues; from a file the guess's estimated growth; at a branch point of orbits 1, which switching
+    needs."""
+    least = v["cont_ranks_per_branch"]
     if v["cont_special"] >= 0:
         meta, _, _, special = read_branch(v["cont_init_file"])
         sp = special[v["cont_special"]]
         if sp["type"] != "hopf" or meta["branch"] != "steady":
             return 1
-        lam = np.asarray(sp["eigenvalues"])
-        T = 2 * np.pi / abs(lam[np.argmin(np.abs(lam.real))].imag)
-        growth = float(np.exp(min(np.max(lam.real) * T, 700.0)))
-    else:
-        q0, T0 = initial_guess(v["cont_init_file"], p.N, 0.0, p)
-        growth = segments_needed(PeriodicProblem(p, v["cont_param"], steps), q0, T0)[1]
-    halves = HALVES[v["orbit_symmetry"]]        # mirror: segments of half a period
-    m = segments_for(growth ** (1 / halves), steps // halves)
-    return m if m >= least else min(d for d in range(least, steps + 1) if steps % (halves * d) == 0)
+        return segments_at_hopf(sp, v["orbit_steps"], v["orbit_symmetry"], least)
+    q0, T0 = guess_from_file(v["cont_init_file"], p)
+    return segments_for_guess(p, branch_spec(v), q0, T0, least)
 
 
 def planar_split(p, v):
     """Whether a periodic branch of the 3D model starts from a guess in the (x, z) plane (-orbit_planar
     auto), so that it is solved in the planar model with the off-plane multipliers from their block. A
     branch switched at a special point (-cont_special) may leave the plane, and is solved in 3D."""
-    if v["orbit_planar"] != "auto" or v["cont_special"] >= 0 or v["orbit_symmetry"] == "mirror":
+    if v["cont_branch"] != "periodic" or v["cont_special"] >= 0:
         return False
-    q0, _ = initial_guess(v["cont_init_file"], p.N, 0.0, p)
-    return planar_guess(p, q0)
+    return solved_planar(p, branch_spec(v), guess_from_file(v["cont_init_file"], p)[0])
 
 
 def branch_groups(world, k):
@@ -458,7 +414,7 @@ def run_one(p, v, path, options_text, say, stop, identity, claim, group=MPI.COMM
         # every rank of the group stops at the same point, when any was asked to
         stopping = (lambda: stop.requested) if group.Get_size() == 1 else (
             lambda: group.allreduce(stop.requested, op=MPI.LOR))
-        reason = run_branch(branch, start, s, writer, say, stop=stopping, resumed=resumed)
+        reason = continue_branch(branch, start, s, writer, resumed, say, stopping).end_reason
         say(f"branch ended: {reason} ({time.perf_counter() - t0:.1f} s)")
         if reason == STOPPED_REASON:
             writer.close()

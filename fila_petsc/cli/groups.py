@@ -1,6 +1,7 @@
 """The option groups that several commands share, and the settings each builds: `fila sweep` starts
 its IVPs with `fila ivp`'s options, `fila torus` steps with `fila continue`'s, `fila bisect` converges
 its edge orbit with `fila orbit`'s."""
+from ..drivers.continuation import BRANCHES, BranchSpec
 from ..drivers.ivp import INITS
 from ..drivers.orbit import CHOSEN_ORDER, FLOQUET_METHODS, NEWTON_FLOOR, START_STEPS, OrbitSettings
 from ..integrate.bdf import ORDERS
@@ -26,7 +27,6 @@ IVP_OPTIONS = [
     Opt("ivp_maxit", int, 50, "-", ">= 1", "Broyden iterations per step"),
     Opt("ivp_resume", bool, False, "-", "true | false", "continue from PATH.partial of a killed run"),
 ]
-BRANCHES = ("steady", "periodic")
 CONT_OPTIONS = [
     Opt("cont_param", str, "f", "-", " | ".join(PARAMS), "continuation parameter", PARAMS),
     Opt("cont_end", float, float("nan"), "parameter's", "finite, != start", "where the branch ends (required)"),
@@ -113,3 +113,11 @@ def orbit_settings(v):
                          max_steps=v["orbit_max_steps"], accuracy=v["accuracy"], order=v["orbit_order"],
                          derivatives=v["orbit_derivatives"], planar=v["orbit_planar"], symmetry=v["orbit_symmetry"],
                          floquet_method=v["floquet_method"], floquet_fd_step=v["floquet_fd_step"], nev=v["eps_nev"])
+
+
+def branch_spec(v):
+    """The BranchSpec of fila continue's -cont_* and -orbit_* options."""
+    return BranchSpec(kind=v["cont_branch"], param=v["cont_param"], accuracy=v["accuracy"], nev=v["cont_nev"],
+                      orbit_steps=v["orbit_steps"], segments=v["orbit_segments"], order=v["orbit_order"],
+                      derivatives=v["orbit_derivatives"], symmetry=v["orbit_symmetry"],
+                      corrector_fd=v["cont_corrector_fd"], planar=v["orbit_planar"])

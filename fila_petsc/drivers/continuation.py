@@ -1,0 +1,228 @@
+"""A branch of steady states or periodic orbits followed in one parameter, with its located bifurcations,
+in one call: the branch of `fila continue`.
+
+    spec = BranchSpec("steady", param="f")
+    branch = make_branch(FilamentParams(N=10, f=30), spec)
+    result = continue_branch(branch, steady_start(branch), BranchSettings(start=30, end=40, ds=0.05,
+                                                                          ds_min=1e-4, ds_max=0.5))
+    result.lam, result.special[0]["type"]
+
+The start is a Start (continuation/arclength.py): a steady state (`steady_start`), an orbit
+(`orbit_start`), or a special point of another branch (`special_start`: the orbit born at a Hopf point,
+the other branch at a branch point). Points and special points go to a writer as they are found
+(io.branch_file.BranchWriter for a file; by default a BranchRecord, in memory)."""
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..continuation.arclength import Start
+from ..continuation.branch import run_branch
+from ..continuation.branches import PeriodicBranch, SteadyBranch
+from ..continuation.switching import branch_switch, hopf_orbit
+from ..io.branch_file import ESTIMATE_KEYS
+from ..model.geometry import onto_plane
+from ..problems.periodic import HALVES, PeriodicProblem, segments_for
+from ..problems.steady import SteadyProblem
+from ..solvers.accuracy import Accuracy
+from ..states.orbit import segments_needed, solve_orbit
+from ..states.steady import solve_steady, steady_from_rest
+from .orbit import planar_guess
+
+BRANCHES = ("steady", "periodic")
+
+
+class StartError(ValueError):
+    """A special point that starts no branch of the kind asked; the message says why."""
+
+
+@dataclass(frozen=True)
+class BranchSpec:
+    """What is followed (the -cont_* and -orbit_* options of `fila continue -help`): steady states or
+    periodic orbits, in the parameter `param` (f, kappa0, beta), solved to `accuracy`, with `nev`
+    eigenvalues or multipliers a point; orbits by the time-T map of `orbit_steps` steps of BDF `order` over
+    `segments` shooting segments, with `derivatives` (tangent | differences; `corrector_fd` forward |
+    central for the latter) and `symmetry` (none | mirror); planar="auto" solves a branch of planar orbits
+    of the 3D model in the planar model, its off-plane multipliers from their block."""
+    kind: str = "steady"
+    param: str = "f"
+    accuracy: float = 1e-10
+    nev: int = 6
+    orbit_steps: int = 200
+    segments: int = 1
+    order: int = 2
+    derivatives: str = "tangent"
+    symmetry: str = "none"
+    corrector_fd: str = "forward"
+    planar: str = "auto"
+
+
+def make_branch(params, spec, group=None, planar=False):
+    """The branch (continuation/branches.py) of `spec` at model parameters `params`; a periodic one shared
+    by the ranks of `group` (their segments' integrations split), and with planar=True solved in the planar
+    model with the off-plane multipliers from their block."""
+    accuracy = Accuracy(spec.accuracy)
+    if spec.kind == "steady":
+        return SteadyBranch(SteadyProblem(params, spec.param, accuracy), nev=spec.nev)
+
+    def problem(model):
+        return PeriodicProblem(model, spec.param, spec.orbit_steps, accuracy, spec.corrector_fd, spec.segments,
+                               derivatives=spec.derivatives, order=spec.order, symmetry=spec.symmetry,
+                               comm=group if group is not None and group.Get_size() > 1 else None)
+    if planar:
+        return PeriodicBranch(problem(params.with_(planar=True)), nev=spec.nev, off_plane=problem(params))
+    return PeriodicBranch(problem(params), nev=spec.nev)
+
+
+def solved_planar(params, spec, q0):
+    """Whether a periodic branch of the 3D model started from the orbit guess q0 is solved in the planar
+    model (planar="auto" and q0 in the (x, z) plane; never for a mirror orbit)."""
+    return spec.planar == "auto" and spec.symmetry != "mirror" and planar_guess(params, q0)
+
+
+def segments_at_hopf(special, steps, symmetry="none", least=1):
+    """The fewest shooting segments for the orbit born at a Hopf point: its growth over a period is the
+    trivial orbit's, exp(max Re lambda T), from the steady eigenvalues stored with the special point."""
+    lam = np.asarray(special["eigenvalues"])
+    T = 2 * np.pi / abs(lam[np.argmin(np.abs(lam.real))].imag)
+    return _segments(float(np.exp(min(np.max(lam.real) * T, 700.0))), steps, symmetry, least)
+
+
+def segments_for_guess(params, spec, q0, T0, least=1):
+    """The fewest shooting segments for the guess's estimated growth over a period."""
+    growth = segments_needed(PeriodicProblem(params, spec.param, spec.orbit_steps), q0, T0)[1]
+    return _segments(growth, spec.orbit_steps, spec.symmetry, least)
+
+
+def _segments(growth, steps, symmetry, least):
+    """At least `least` segments (ranks sharing the branch) that divide the steps."""
+    halves = HALVES[symmetry]        # mirror: segments of half a period
+    m = segments_for(growth ** (1 / halves), steps // halves)
+    return m if m >= least else min(d for d in range(least, steps + 1) if steps % (halves * d) == 0)
+
+
+def steady_start(branch, q0=None):
+    """The first point of a steady branch: the steady state near q0, or from the rest arc."""
+    problem = branch.problem
+    q, _ = solve_steady(problem, q0) if q0 is not None else steady_from_rest(problem)
+    return Start({"q": q, "T": None, "lam": problem.lam()})
+
+
+def orbit_start(branch, q0, T0, log=None):
+    """The first point of a periodic branch: the orbit from the guess (q0, T0 tau)."""
+    if branch.off_plane is not None:
+        q0 = onto_plane(q0)
+        (log or _quiet)("  the start orbit lies in the (x, z) plane: the branch is solved in the planar model, "
+                        "its off-plane multipliers from the 3D linearisation's off-plane block (-orbit_planar false: 3D)")
+    point, _ = solve_orbit(branch.problem, q0, T0)
+    return Start(point)
+
+
+def special_start(branch, special, family, side=1, rotating=False, log=None):
+    """The first point at a special point (a record of a branch of kind `family`): at a branch point of a
+    branch of this kind, the other branch through it (leaving along the null vector on `side`, 1 or -1);
+    at a Hopf point of a steady branch, for a periodic branch, the orbit born there (rotating: the
+    rotating wave of the isotropic case); else the special point's state itself. Raises StartError for a
+    special point that starts no branch of this kind, BranchSwitchError where the switch fails."""
+    say = log or _quiet
+    problem = branch.problem
+    sp = special
+    if sp["type"] in ("branch point", "symmetry breaking") and family == problem.kind:
+        if problem.kind == "periodic" and problem.segments > 1:
+            raise NotImplementedError("-orbit_segments > 1 does not yet switch branches at a branch point of "
+                                      "orbits: switch with single shooting and continue from its file")
+        say(f"  branch point at {problem.param} = {float(sp['lam']):.6f}: leaving along the null vector "
+            f"(side {side:+d})")
+        return branch_switch(branch, sp, side)
+    if problem.kind == "periodic":
+        if sp["type"] != "hopf" or family != "steady":
+            raise StartError(f"a {sp['type']} of a {family} branch: a periodic branch starts at a Hopf point of a "
+                             "steady branch or at a branch point of a periodic one")
+        start = hopf_orbit(problem, sp, rotating=rotating)
+        T = start.point["T"]
+        say(f"  Hopf at {problem.param} = {start.point['lam']:.6f}: omega = {2 * np.pi / T:.6f}/tau, "
+            f"T = {T:.6f} tau")
+        return start
+    return Start({"q": sp["q"], "T": None, "lam": float(sp["lam"])})
+
+
+class BranchRecord:
+    """The writer interface of io.branch_file.BranchWriter in memory: the points and special points as
+    they are found (dicts: the point's state, parameter, period, eigenvalues and measures), each also
+    passed on to `forward` (a file's writer) when given. A resumed run's record starts from the points it
+    resumes; the special points located before it are the file's."""
+
+    def __init__(self, forward=None, resumed=()):
+        self.forward = forward
+        self.points, self.special, self.end_reason = [dict(p) for p in resumed], [], None
+        self._before = forward.special_count if forward is not None else 0
+
+    @property
+    def special_count(self):
+        return self._before + len(self.special)
+
+    def add_point(self, point, values, measures, vector=None):
+        if self.forward is not None:
+            self.forward.add_point(point, values, measures, vector)
+        self.points.append({**point, "eigenvalues": np.asarray(values), **measures,
+                            **({"vector": vector} if vector is not None else {})})
+
+    def add_special(self, kind, point, values, vector, n_before, n_after, lam_bracket, estimate=None):
+        if self.forward is not None:
+            self.forward.add_special(kind, point, values, vector, n_before, n_after, lam_bracket, estimate)
+        self.special.append({**point, "type": kind, "eigenvalues": np.asarray(values), "vector": vector,
+                             "n_before": n_before, "n_after": n_after, "lam_bracket": list(lam_bracket),
+                             "after_point": len(self.points), **(estimate or {})})
+
+    def retype_special(self, k, kind, estimate=None):
+        if self.forward is not None:
+            self.forward.retype_special(k, kind, estimate)
+        if k >= self._before:
+            sp = self.special[k - self._before]
+            for key in [key for key in sp if key.startswith(ESTIMATE_KEYS)]:
+                del sp[key]
+            sp.update(type=kind, **(estimate or {}))
+
+    def finish(self, reason):
+        self.end_reason = reason
+        if self.forward is not None:
+            self.forward.finish(reason)
+
+
+@dataclass
+class Branch:
+    """A followed branch: its kind (steady | periodic), parameter, model parameters, points and special
+    points (dicts as BranchRecord holds them: `lam`, `q`, `T` (tau, None for steady), `eigenvalues` (1/tau
+    or multipliers), `n_unstable`, the measures; a special point's `type`, `lam_bracket`, `n_before`,
+    `n_after`, `vector`), and why it ended."""
+    kind: str
+    param: str
+    params: object
+    points: list = field(repr=False)
+    special: list
+    end_reason: str
+
+    @property
+    def lam(self):
+        return np.array([p["lam"] for p in self.points])
+
+    @property
+    def T(self):
+        return np.array([np.nan if p["T"] is None else p["T"] for p in self.points])
+
+
+def continue_branch(branch, start, settings, writer=None, resumed=(), log=None, stop=None):
+    """Follow `branch` from `start` (a Start) as `settings` (continuation.branch.BranchSettings) say,
+    going on after the points `resumed` of a stopped run (their file's writer as `writer`); returns the
+    Branch held in memory with its end reason, every point and located special point also passed to
+    `writer` (io.branch_file.BranchWriter) as it is found. `log(line)` receives the progress lines;
+    `stop()` is asked before each step (a signal, a time limit)."""
+    record = BranchRecord(writer, resumed)
+    reason = run_branch(branch, start, settings, record, log or _quiet, stop=stop or (lambda: False),
+                        resumed=resumed)
+    problem = branch.problem
+    return Branch(kind=problem.kind, param=problem.param, params=problem.params, points=record.points,
+                  special=record.special, end_reason=reason)
+
+
+def _quiet(line):
+    pass
