@@ -1,6 +1,6 @@
 """Every bad input we know of, run for real: the exit status, the message and what is left on disk.
 
-    python scripts/bad_input_table.py [--markdown docs/bad_input_table.md] [--json OUT]
+    python scripts/bad_input_table.py [--markdown results/bad_input_table.md] [--json benchmarks/bad_input_table.json]
 
 Each case runs in a fresh temporary folder; 'left' lists the files there afterwards (beyond the inputs
 the case made). The table in docs/reliability.md is this script's output."""

@@ -1,6 +1,6 @@
 """Sweep throughput on 1 and 2 ranks, side by side in one run: the same grid into two fresh folders.
 
-  python scripts/bench_sweep.py [-o docs/bench_sweep.json]
+  python scripts/bench_sweep.py [-o benchmarks/bench_sweep.json]
 Grid: kappa0 = 0, beta = 1, f = 20, 30, ..., 80 (7 points: steady and whirling), 15 tau minimum per
 point. Reports wall time, cost per point and simulated tau per core-second (the sweep's own count).
 """

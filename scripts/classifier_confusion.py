@@ -3,7 +3,7 @@ known by construction (named on the command line), integrated from the branch's 
 three periods (stable or not) and classified as a sweep would classify it.
 
   python scripts/classifier_confusion.py results/study3_whirling_k0.h5=whirling \
-      results/study3_planar_k0.h5="in-plane beating" results/study3_periodic_k3.h5=P1 -o docs/classifier_confusion.json
+      results/study3_planar_k0.h5="in-plane beating" results/study3_periodic_k3.h5=P1 -o benchmarks/classifier_confusion.json
 """
 import argparse
 import dataclasses

@@ -1,8 +1,8 @@
 #!/usr/bin/env python3
 """Fault injection: fila commands killed at random moments, rerun until they finish, compared bit for bit.
 
-  python scripts/fault_test.py [--json docs/fault_test.json] [--kills 32] [--seed 1] [--workdir DIR]
-  python scripts/fault_test.py --contention [--json docs/contention_test.json]
+  python scripts/fault_test.py [--json benchmarks/fault_test.json] [--kills 32] [--seed 1] [--workdir DIR]
+  python scripts/fault_test.py --contention [--json benchmarks/contention_test.json]
 
 Fault test. For each case (ivp; continue on 1 and 2 ranks; sweep on 2 ranks; spectrum over 7 points) an
 uninterrupted reference run is made first, then a second uninterrupted run (the control: two clean runs

@@ -129,7 +129,7 @@ def write(results, path_md, path_png):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--out", default="docs/orbit_convergence")
+    ap.add_argument("--out", default="results/orbit_convergence")
     a = ap.parse_args()
     steps_list = [50, 100, 200, 400, 800]
     accuracies = [1e-6, 1e-8, 1e-10, 1e-11]
