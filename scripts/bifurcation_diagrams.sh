@@ -2,14 +2,16 @@
 # Bifurcation diagrams of docs/continuation.md from the branch files in results/ (the options files in
 # options/ make them; each file's header gives its command, e.g. options/study3_periodic_kappa0_0.opts),
 # and the table of every located bifurcation (OUTDIR/bifurcations.md). Not drawn here: study3_steady_all,
-# study5_steady_all, study3_kappa0_pi4 and study5_beta_1.2 (from an earlier session's runs).
-#   scripts/bifurcation_diagrams.sh [OUTDIR]     (default docs/diagrams; FILA, PYTHON: the commands)
+# study5_steady_all, study3_kappa0_pi4 and study5_beta_1.2 (made from other runs).
+#   scripts/bifurcation_diagrams.sh [OUTDIR]     (default results; FILA, PYTHON: the commands)
+# It never writes over a file git tracks (the copies in docs/diagrams/): such an output is refused and
+# counts as failed.
 # Every output is written to a temporary file in OUTDIR and renamed only when complete, so a failure
 # leaves the previous file as it was. A diagram whose files are not all there is skipped and says which
 # are missing; the table is made of the files that are there (and says which are not), and skipped if
 # none is. Status 1 if any diagram or the table failed (after trying all of them), else 0.
 set -uo pipefail
-out=${1:-docs/diagrams}
+out=${1:-results}
 fila=${FILA:-fila}
 python=${PYTHON:-python3}
 here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
@@ -21,11 +23,20 @@ trap 'rm -f "$tmp"' EXIT
 trap 'exit 130' INT
 trap 'exit 143' TERM
 
+tracked() {                                # tracked PATH: is PATH a file git tracks?
+  [[ -d $(dirname "$1") ]] || return 1
+  git -C "$(dirname "$1")" ls-files --error-unmatch -- "$(basename "$1")" >/dev/null 2>&1
+}
+
 plot() {                                   # plot NAME FILE=LABEL ...
   local name=$1; shift
   local missing=() item
   for item in "$@"; do [[ -e ${item%%=*} ]] || missing+=("${item%%=*}"); done
   if ((${#missing[@]})); then echo "skipped $name: missing ${missing[*]}"; return 0; fi
+  if tracked "$out/$name.png"; then
+    echo "refused $name: $out/$name.png is a tracked file; give another OUTDIR" >&2
+    failed+=("$name"); return 0
+  fi
   tmp="$out/.$name.tmp.png"                # fila plot takes the format from the extension
   if $fila plot bifurcation "$@" -o "$tmp" >/dev/null && [[ -s $tmp ]] && mv -f "$tmp" "$out/$name.png"; then
     echo "wrote $out/$name.png"
@@ -67,6 +78,9 @@ for f in "${expected[@]}"; do if [[ -e $f ]]; then files+=("$f"); else missing+=
 if ((${#missing[@]})); then echo "bifurcations.md: missing ${missing[*]}"; fi
 if ((${#files[@]} == 0)); then
   echo "skipped bifurcations.md: none of its branch files is there; $out/bifurcations.md left as it was"
+elif tracked "$out/bifurcations.md"; then
+  echo "refused bifurcations.md: $out/bifurcations.md is a tracked file; give another OUTDIR" >&2
+  failed+=(bifurcations.md)
 else
   tmp="$out/.bifurcations.md.tmp"
   if $python "$here/bifurcation_table.py" "${files[@]}" > "$tmp" && mv -f "$tmp" "$out/bifurcations.md"; then

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Issue 13 item 4: special points followed in two parameters (fila continue -cont_codim2), the runs of
+# Special points followed in two parameters (fila continue -cont_codim2), the runs of
 # docs/continuation.md, "Two-parameter curves":
 #   1. the off-plane Hopf point of the steady branch at kappa0 = pi/2 (f = 27.980) followed in kappa0 to 0
 #      and to 3pi/4, and the in-plane one of the planar model from 3pi/4 (35.319) to 0;
