@@ -47,7 +47,7 @@ plot() {                                   # plot NAME FILE=LABEL ...
   fi
 }
 
-# the worked example of README.md (options/study3_periodic_kappa0_0.opts; -cont_hopf_mode rotating: whirling)
+# the worked example of README.md and docs/cli.md (options/study3_periodic_kappa0_0.opts; -cont_hopf_mode rotating: whirling)
 plot study3_kappa0_0 $r/study3_steady_k000.h5=steady $r/study3_periodic_k0.h5="planar beating" \
   $r/study3_whirling_k0.h5=whirling
 plot study3_kappa0_pi2 $r/study3_steady_k002.h5=steady $r/study3_periodic_k2.h5=P1 \
