@@ -7,10 +7,13 @@ Temporal collection: time in tau for a trajectory, the continuation parameter fo
 orders frames by time, so a branch that folds back shows its points by parameter value; `point` says
 which is which).
 
-The heavy data stay in HDF5. What the result file stores is referenced in it, a hyperslab per frame
-(a trajectory's /trajectory/centres); what it does not (the frame vectors, a branch's centres) is written
-once to a companion file next to the XDMF (PATH.xdmf -> PATH.xdmf.h5). Both are named relative to the
-XDMF's folder, so the three files move together. Layout: docs/hdf5_layout.md.
+Every DataItem is a plain HDF reference to a whole dataset (or inline XML): no HyperSlab, Function or
+JOIN items, which ParaView's default XDMF 3 reader does not resolve (it then reads no points). So each
+frame's arrays are their own small datasets, written to a companion file next to the XDMF
+(PATH.xdmf -> PATH.xdmf.h5): /centres/K, /tangent/K, /mu/K, /nu/K for frame K. For a trajectory the
+centres are a copy of /trajectory/centres (the result file is not referenced and not changed). The
+companion is named relative to the XDMF's folder, so the two files move together. Layout:
+docs/hdf5_layout.md.
 """
 import json
 import os
@@ -25,7 +28,7 @@ from ..model.geometry import positions
 from ..model.params import FilamentParams
 from ..model.quaternion import rotmat
 
-COMPANION_FORMAT = "fila_petsc/xdmf_data/1"
+COMPANION_FORMAT = "fila_petsc/xdmf_data/2"
 VECTORS = ("tangent", "mu", "nu")          # the columns of R(q): the images of e_x, e_y, e_z
 
 
@@ -44,36 +47,40 @@ def write_xdmf(path, out=None):
     (xdmf path, number of frames). Nothing is changed in `path`."""
     xdmf, companion = sidecar_paths(path, out)
     frames = _read(path)
-    if not frames["q"].shape[0]:
+    n = frames["q"].shape[0]
+    if not n:
         raise XdmfError(f"{path}: has no stored {frames['what']} (expected at least one)")
     folder = os.path.dirname(os.path.abspath(xdmf))
-    result_ref = os.path.relpath(os.path.abspath(path), folder)
     companion_ref = os.path.relpath(os.path.abspath(companion), folder)
     R = rotmat(frames["q"])                                  # (n, N, 3, 3)
+    arrays = {"centres": frames["centres"], **{name: R[..., k] for k, name in enumerate(VECTORS)}}
+    names = frame_names(n)
     tmp = companion + ".tmp"
     with h5py.File(tmp, "w") as fh:
         fh.attrs["format"] = COMPANION_FORMAT
-        fh.attrs["source"] = result_ref
+        fh.attrs["source"] = os.path.relpath(os.path.abspath(path), folder)
         fh.create_dataset("connectivity", data=np.arange(R.shape[1], dtype=np.int64)[None, :])
-        for k, name in enumerate(VECTORS):
-            fh.create_dataset(name, data=R[..., k])
-        if frames["centres_ref"] is None:
-            fh.create_dataset("centres", data=frames["centres"])
-    if frames["centres_ref"] is None:
-        centres_ref = f"{companion_ref}:/centres"
-    else:
-        centres_ref = f"{result_ref}:{frames['centres_ref']}"
-    tree = _document(frames, centres_ref, companion_ref)
+        for name, values in arrays.items():
+            group = fh.create_group(name)
+            for key, value in zip(names, values):
+                group.create_dataset(key, data=np.ascontiguousarray(value, dtype=np.float64))
+    tree = _document(frames, companion_ref, names)
     ET.indent(tree)
     tree.write(xdmf + ".tmp", encoding="utf-8", xml_declaration=True)
     # the companion first: an XDMF on disk always finds the data it names
     os.replace(tmp, companion)
     os.replace(xdmf + ".tmp", xdmf)
-    return xdmf, frames["q"].shape[0]
+    return xdmf, n
+
+
+def frame_names(n):
+    """The companion's dataset names of frames 0..n-1 in each group: zero-padded, so they sort as frames."""
+    width = max(6, len(str(n - 1)))
+    return [f"{k:0{width}d}" for k in range(n)]
 
 
 def _read(path):
-    """The frames of a result file: {"q" (n, N, 4), "time" (n,), "centres" or "centres_ref", "scalars"
+    """The frames of a result file: {"q" (n, N, 4), "time" (n,), "centres" (n, N, 3), "scalars"
     {name: (n,)}, "time_name", "what"}."""
     if not os.path.isfile(path):
         raise XdmfError(f"{path}: no such file (expected a fila trajectory or branch file)")
@@ -86,7 +93,7 @@ def _read(path):
         if fmt == TRAJECTORY:
             tr = fh["trajectory"]
             return {"q": tr["q"][()], "time": tr["t"][()], "time_name": "t [tau]", "what": "frames",
-                    "centres_ref": "/trajectory/centres",
+                    "centres": tr["centres"][()],
                     "scalars": {"curvature_energy": tr["curvature_energy"][()], "step": tr["step"][()]}}
         if fmt == BRANCH:
             params = FilamentParams(**{k: plain(v) for k, v in fh["params"].attrs.items()})
@@ -100,15 +107,16 @@ def _read(path):
             # no attribute without a value (T of a steady branch): VTK's XDMF2 reader reads "nan" as garbage
             scalars = {k: v for k, v in scalars.items() if not np.all(np.isnan(np.asarray(v, dtype=float)))}
             return {"q": q, "time": np.array([a["lam"] for a in attrs], dtype=float), "what": "points",
-                    "time_name": param, "centres_ref": None,
+                    "time_name": param,
                     "centres": np.array([positions(params, qk) for qk in q]).reshape(len(keys), params.N, 3),
                     "scalars": scalars}
     raise XdmfError(f"{path}: has format {fmt!r} (expected a trajectory file, format {TRAJECTORY}, or a branch "
                     f"file, format {BRANCH})")
 
 
-def _document(frames, centres_ref, companion_ref):
-    """The XDMF tree: one Uniform grid per frame in a Temporal collection."""
+def _document(frames, companion_ref, names):
+    """The XDMF tree: one Uniform grid per frame in a Temporal collection, each array frame K's own dataset
+    in the companion."""
     n, N = frames["q"].shape[:2]
     root = ET.Element("Xdmf", Version="3.0")
     series = ET.SubElement(ET.SubElement(root, "Domain"), "Grid", Name="filament", GridType="Collection",
@@ -120,10 +128,10 @@ def _document(frames, centres_ref, companion_ref):
         topology = ET.SubElement(grid, "Topology", TopologyType="Polyline", NumberOfElements="1",
                                  NodesPerElement=str(N))
         _hdf(topology, f"{companion_ref}:/connectivity", (1, N), "Int")
-        _slab(ET.SubElement(grid, "Geometry", GeometryType="XYZ"), centres_ref, k, (n, N, 3))
+        _hdf(ET.SubElement(grid, "Geometry", GeometryType="XYZ"), f"{companion_ref}:/centres/{names[k]}", (N, 3))
         for name in VECTORS:
             attribute = ET.SubElement(grid, "Attribute", Name=name, AttributeType="Vector", Center="Node")
-            _slab(attribute, f"{companion_ref}:/{name}", k, (n, N, 3))
+            _hdf(attribute, f"{companion_ref}:/{name}/{names[k]}", (N, 3))
         for name, values in frames["scalars"].items():
             attribute = ET.SubElement(grid, "Attribute", Name=name, AttributeType="Scalar", Center="Grid")
             value = np.asarray(values)[k]
@@ -139,13 +147,3 @@ def _hdf(parent, ref, shape, number="Float"):
                          Dimensions=" ".join(map(str, shape)))
     item.text = ref
     return item
-
-
-def _slab(parent, ref, k, shape):
-    """Frame k of a dataset of `shape` (n, ...): a HyperSlab item (start, stride, count) over it."""
-    rest = shape[1:]
-    slab = ET.SubElement(parent, "DataItem", ItemType="HyperSlab", Dimensions=" ".join(map(str, (1,) + rest)),
-                         Type="HyperSlab")
-    selection = ET.SubElement(slab, "DataItem", Format="XML", NumberType="Int", Dimensions=f"3 {len(shape)}")
-    selection.text = " ".join(map(str, [k] + [0] * len(rest) + [1] * len(shape) + [1] + list(rest)))
-    _hdf(slab, ref, shape)
