@@ -1,7 +1,10 @@
 """XDMF sidecars (fila export xdmf, -xdmf): well-formed XDMF 3, one grid per frame in a Temporal collection,
-and every HDF5 reference resolving to a dataset of the declared dimensions whose frame holds the filament."""
+every HDF5 reference a whole dataset of the companion with the declared dimensions holding the filament;
+and, where ParaView is installed, what its default (XDMF 3) reader and its legacy XDMF reader read."""
 import json
 import os
+import shutil
+import subprocess
 import xml.etree.ElementTree as ET
 
 import h5py
@@ -17,8 +20,9 @@ from fila_petsc.model.params import FilamentParams
 
 def resolve(xdmf):
     """Every grid of the document as {"time", "N", "centres", "tangent", "mu", "nu", "scalars"}, each
-    DataItem checked: HDF references name an existing dataset of the declared dimensions, hyperslabs
-    select inside it exactly the declared count."""
+    DataItem checked: inline XML or an HDF reference naming an existing dataset of the companion
+    (PATH.xdmf.h5) of the declared dimensions; no HyperSlab, Function or JOIN items (ParaView's XDMF 3
+    reader reads no points through a HyperSlab)."""
     root = ET.parse(xdmf).getroot()
     assert root.tag == "Xdmf" and root.get("Version") == "3.0"
     series = root.find("Domain/Grid")
@@ -29,6 +33,7 @@ def resolve(xdmf):
     def dataset(item):
         assert item.get("Format") == "HDF"
         name, path = item.text.strip().split(":", 1)
+        assert name == os.path.basename(xdmf) + ".h5", item.text
         if name not in files:
             files[name] = h5py.File(os.path.join(folder, name), "r")
         assert path in files[name], f"{item.text} does not resolve"
@@ -37,13 +42,7 @@ def resolve(xdmf):
         return data
 
     def values(item):
-        if item.get("ItemType") == "HyperSlab":
-            selection, inner = item.findall("DataItem")
-            start, stride, count = np.array(selection.text.split(), dtype=int).reshape(3, -1)
-            data = dataset(inner)
-            assert np.all(stride == 1) and np.all(start + count <= data.shape) and np.all(start >= 0)
-            assert tuple(count) == tuple(int(d) for d in item.get("Dimensions").split())
-            return data[tuple(slice(a, a + c) for a, c in zip(start, count))][0]
+        assert item.get("ItemType", "Uniform") == "Uniform" and not item.findall("DataItem"), item.attrib
         if item.get("Format") == "XML":
             return float(item.text)
         return dataset(item)[()]
@@ -150,3 +149,89 @@ def test_bad_input(tmp_path, args, message):
 def test_xdmf_needs_o():
     res = run_fila("ivp", "-xdmf", "-ivp_t_final", 0.01)
     assert res.returncode == 2 and "-xdmf needs -o PATH" in res.stderr
+
+
+# ParaView, run as its own process (pvbatch needs no display to read files; a reader that crashes then fails
+# the test instead of taking pytest down). Not installed by scripts/bootstrap.sh: apt-get install paraview.
+PVBATCH = shutil.which("pvbatch") or shutil.which("pvpython")
+PARAVIEW_SCRIPT = """
+import json, sys
+from paraview import servermanager
+from paraview.simple import OpenDataFile, XDMFReader
+path, out = sys.argv[1:3]
+result = {}
+for kind in ("default", "legacy"):
+    reader = OpenDataFile(path) if kind == "default" else XDMFReader(FileNames=[path])
+    reader.UpdatePipelineInformation()
+    steps = []
+    for t in reader.TimestepValues:
+        reader.UpdatePipeline(t)
+        data = servermanager.Fetch(reader)
+        tangent = data.GetPointData().GetArray("tangent")
+        fields = data.GetFieldData()
+        steps.append({"time": t, "class": data.GetClassName(), "points": data.GetNumberOfPoints(),
+                      "cells": data.GetNumberOfCells(),
+                      "cell_points": [data.GetCell(c).GetNumberOfPoints() for c in range(data.GetNumberOfCells())],
+                      "xyz": [data.GetPoint(i) for i in range(data.GetNumberOfPoints())],
+                      "tangent": [tangent.GetTuple3(i) for i in range(tangent.GetNumberOfTuples())] if tangent else None,
+                      "fields": sorted(fields.GetArrayName(i) for i in range(fields.GetNumberOfArrays()))})
+    result[kind] = {"reader": reader.GetXMLName(), "steps": steps}
+with open(out, "w") as fh:
+    json.dump(result, fh)
+"""
+
+
+def paraview_read(tmp_path, xdmf):
+    """{"default", "legacy"}: {"reader" (its proxy name), "steps" [{"time", "points", "cells", "xyz", ...}]},
+    what ParaView's reader for .xdmf files (OpenDataFile's choice) and its legacy XDMF 2 reader read."""
+    script, out = tmp_path / "read_xdmf.py", tmp_path / "read_xdmf.json"
+    script.write_text(PARAVIEW_SCRIPT)
+    # an absolute path: ParaView 5.11's XDMF 3 reader joins a bare file name ("b.xdmf") and the relative
+    # HDF5 reference without a separator
+    res = subprocess.run([PVBATCH, str(script), os.path.abspath(xdmf), str(out)], capture_output=True, text=True,
+                         timeout=300, env=dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1",
+                                               OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1"))
+    assert res.returncode == 0 and out.exists(), f"{PVBATCH} exited with {res.returncode}:\n{res.stderr[-3000:]}"
+    return json.loads(out.read_text())
+
+
+def check_paraview(read, times, centres, tangent, fields, atol=0.0):
+    """Both readers: one step per frame at its time, each the N centres (to `atol`) in one poly-line cell."""
+    assert read["default"]["reader"].startswith("Xdmf3Reader"), read["default"]["reader"]
+    assert read["legacy"]["reader"] == "XdmfReader"
+    n, N = centres.shape[:2]
+    for kind in ("default", "legacy"):
+        steps = read[kind]["steps"]
+        assert np.allclose([s["time"] for s in steps], times, rtol=1e-15, atol=0), kind
+        for k, s in enumerate(steps):
+            assert (s["points"], s["cells"], s["cell_points"]) == (N, 1, [N]), (kind, k, s["points"], s["cells"])
+            assert np.allclose(s["xyz"], centres[k], rtol=0, atol=atol), (kind, k)
+            assert np.allclose(s["tangent"], tangent[k], atol=1e-14), (kind, k)
+            assert set(fields) <= set(s["fields"]), (kind, k, s["fields"])
+
+
+@pytest.mark.skipif(PVBATCH is None, reason="no pvbatch/pvpython on this machine (apt-get install paraview): "
+                                            "the sidecars were not opened in ParaView")
+def test_paraview_opens_trajectory(tmp_path):
+    out = tmp_path / "w.h5"
+    run_fila("ivp", "-fil_N", 6, "-fil_f", 40, "-ivp_t_final", 0.03, "-ivp_dt", 0.005, "-ivp_output_dt", 0.01,
+             "-o", out, "-xdmf", "-quiet", check=0)
+    with h5py.File(out, "r") as fh:
+        t, q, centres = fh["trajectory/t"][()], fh["trajectory/q"][()], fh["trajectory/centres"][()]
+    assert len(t) == 4 and not np.allclose(centres[-1], centres[0])
+    check_paraview(paraview_read(tmp_path, tmp_path / "w.xdmf"), t, centres, [tangents(qk) for qk in q],
+                   ["curvature_energy", "step"])
+
+
+@pytest.mark.skipif(PVBATCH is None, reason="no pvbatch/pvpython on this machine (apt-get install paraview): "
+                                            "the sidecars were not opened in ParaView")
+def test_paraview_opens_branch(tmp_path):
+    path = tmp_path / "b.h5"
+    p = branch_file(path)
+    run_fila("export", "xdmf", path, check=0)
+    with h5py.File(path, "r") as fh:
+        q = np.array([fh["points"][k]["q"][()].reshape(p.N, 4) for k in sorted(fh["points"])])
+    centres = np.array([positions(p, qk) for qk in q])
+    read = paraview_read(tmp_path, tmp_path / "b.xdmf")
+    check_paraview(read, [0.0, 5.0, 10.0, 15.0, 20.0], centres, [tangents(qk) for qk in q],
+                   ["point", "f", "n_unstable", "mean_bending_energy"], atol=1e-13)
