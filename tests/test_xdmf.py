@@ -173,7 +173,7 @@ for kind in ("default", "legacy"):
                       "cells": data.GetNumberOfCells(),
                       "cell_points": [data.GetCell(c).GetNumberOfPoints() for c in range(data.GetNumberOfCells())],
                       "xyz": [data.GetPoint(i) for i in range(data.GetNumberOfPoints())],
-                      "tangent": [tangent.GetTuple3(i) for i in range(tangent.GetNumberOfTuples())] if tangent else None,
+                      "tangent": tangent and [tangent.GetTuple3(i) for i in range(tangent.GetNumberOfTuples())],
                       "fields": sorted(fields.GetArrayName(i) for i in range(fields.GetNumberOfArrays()))})
     result[kind] = {"reader": reader.GetXMLName(), "steps": steps}
 with open(out, "w") as fh:
@@ -206,7 +206,7 @@ def check_paraview(read, times, centres, tangent, fields, atol=0.0):
         for k, s in enumerate(steps):
             assert (s["points"], s["cells"], s["cell_points"]) == (N, 1, [N]), (kind, k, s["points"], s["cells"])
             assert np.allclose(s["xyz"], centres[k], rtol=0, atol=atol), (kind, k)
-            assert np.allclose(s["tangent"], tangent[k], atol=1e-14), (kind, k)
+            assert s["tangent"] and np.allclose(s["tangent"], tangent[k], atol=1e-14), (kind, k)
             assert set(fields) <= set(s["fields"]), (kind, k, s["fields"])
 
 
