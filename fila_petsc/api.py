@@ -25,13 +25,15 @@ import h5py
 import numpy as np
 
 from .cli.main import run_in_process
-from .solvers.newton import SolveFailure  # noqa: F401  raised by steady and orbit
+from .drivers import continuation as branches
+from .drivers.continuation import Branch, BranchSpec
 from .drivers.orbit import OrbitSettings, guess_from_file, periodic_orbit
 from .drivers.steady import SpectrumSettings, SteadySettings, steady_state
 from .io.branch_file import FORMAT as BRANCH, read_branch
 from .io.hdf5 import FORMAT as TRAJECTORY, POINTS_FORMAT, plain, read_points, read_state
 from .io.sweep_file import FORMAT as PHASE_MAP, read_map
 from .model.params import FilamentParams
+from .solvers.newton import SolveFailure  # noqa: F401  what steady, orbit and continue_branch raise
 
 
 class FilaError(RuntimeError):
@@ -170,6 +172,50 @@ def orbit(params, guess, T=0.0, at_time=None, comm=None, log=None, **settings):
     else:
         q0, T0 = guess[0], T or guess[1]
     return periodic_orbit(p, np.asarray(q0), T0, OrbitSettings(**settings), comm=comm, log=log)
+
+
+def continue_branch(params, end, start=None, kind="steady", param="f", special=None, side=1, rotating=False,
+                    ds=0.05, ds_min=1e-4, ds_max=0.5, param_scale=0.0, bound=float("nan"), max_points=200,
+                    detect=True, locate_tol=1e-3, log=None, **spec):
+    """The branch of steady states (kind="steady") or periodic orbits ("periodic") of the model `params`
+    followed in `param` (f, kappa0, beta) from its value in params toward `end`, with its bifurcations
+    located, as a Branch held in memory (`lam`, `T`, `points`, `special`, `end_reason`; `save(path)`
+    writes the branch file `fila continue` writes).
+
+    start: None (steady: from the rest arc), a state or fila file to start a steady branch from, an orbit
+        guess for a periodic one (a fila file, an OrbitResult or (q, T)), or a Branch whose special point
+        number `special` starts this one (a Hopf point of a steady branch: the orbit born there, `rotating`
+        for the whirling wave; a branch point: the other branch, leaving on `side`).
+    ds, ds_min, ds_max, param_scale, bound, max_points, detect, locate_tol: the stepper's settings, as the
+        -cont_* options of `fila continue -help` (param_scale 0: 10 for f, 1 else).
+    spec: the fields of BranchSpec (accuracy, nev, orbit_steps, segments, order, derivatives, symmetry,
+        corrector_fd, planar).
+    Raises fila_petsc.SolveFailure when the first point does not converge."""
+    p = model(params)
+    spec = BranchSpec(kind=kind, param=param, **spec)
+    if isinstance(start, Branch):
+        branch = branches.make_branch(p, spec)
+        first = branches.special_start(branch, start.special[special], start.kind, side, rotating, log)
+    elif kind == "steady":
+        branch = branches.make_branch(p, spec)
+        first = branches.steady_start(branch, read_state(str(start), p.N) if isinstance(start, (str, os.PathLike))
+                                      else start)
+    else:
+        if isinstance(start, (str, os.PathLike)):
+            q0, T0 = guess_from_file(str(start), p)
+        elif hasattr(start, "q") and hasattr(start, "T"):
+            q0, T0 = start.q, start.T
+        else:
+            q0, T0 = start
+        branch = branches.make_branch(p, spec, planar=branches.solved_planar(p, spec, q0))
+        first = branches.orbit_start(branch, np.asarray(q0), T0, log)
+    stepper = dict(ds=ds, ds_min=ds_min, ds_max=ds_max, scale=param_scale, bound=bound, max_points=max_points,
+                   nev=spec.nev, detect=detect, locate_tol=locate_tol)
+    settings = branches.stepper_settings(param, first.point["lam"], float(end), **stepper)
+    meta = branches.branch_meta(spec, branches.stepper_settings(param, float(getattr(p, param)), float(end), **stepper),
+                                special=-1 if special is None else special,
+                                hopf_mode="rotating" if rotating else "standing")
+    return branches.continue_branch(branch, first, settings, log=log, meta=meta)
 
 
 def run(command, options=(), output=None):

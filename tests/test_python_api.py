@@ -90,3 +90,37 @@ if rows:
     assert [r[0] for r in rows] == [0, 1]
     for _, T, mu in rows:
         assert T == cli["period"] and mu == cli["floquet_multipliers"]
+
+
+def test_a_branch_in_memory_saves_the_file_the_command_writes(tmp_path):
+    """fila_petsc.continue_branch is `fila continue`: the upright branch with its Hopf point and the
+    whirling branch born there, saved, store every point and special point of the command's files to
+    the last bit."""
+    from conftest import run_fila
+    steady, whirl = tmp_path / "steady.h5", tmp_path / "whirl.h5"
+    run_fila("continue", "-fil_N", 10, "-fil_f", 30, "-cont_end", 40, "-o", steady, "-quiet", check=0)
+    run_fila("continue", "-fil_N", 10, "-fil_f", 35.3, "-cont_branch", "periodic", "-cont_init_file", steady,
+             "-cont_special", 0, "-cont_hopf_mode", "rotating", "-cont_end", 40, "-cont_max_points", 3,
+             "-orbit_steps", 100, "-o", whirl, "-quiet", check=0)
+    script = tmp_path / "branch.py"
+    script.write_text("""
+import fila_petsc
+upright = fila_petsc.continue_branch({"N": 10, "f": 30}, end=40)
+upright.save("api_steady.h5")
+fila_petsc.continue_branch({"N": 10, "f": 35.3}, end=40, start=upright, special=0, kind="periodic", rotating=True,
+                           max_points=3, orbit_steps=100).save("api_whirl.h5")
+""")
+    res = subprocess.run([sys.executable, str(script)], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stdout + res.stderr
+    import h5py
+    for name in ("steady", "whirl"):
+        with h5py.File(tmp_path / f"{name}.h5") as cli, h5py.File(tmp_path / f"api_{name}.h5") as api:
+            meta = [{k: x for k, x in json.loads(f.attrs["meta"]).items() if k != "init_file"} for f in (cli, api)]
+            assert meta[0] == meta[1] and cli.attrs["end_reason"] == api.attrs["end_reason"]
+            assert len(cli["points"]) > 2 and len(cli["special"]) == (1 if name == "steady" else 0)
+            for group in ("points", "special"):
+                assert sorted(cli[group]) == sorted(api[group])
+                for k in cli[group]:
+                    a, b = cli[group][k], api[group][k]
+                    assert sorted(a) == sorted(b) and all(np.array_equal(a[d][()], b[d][()]) for d in a)
+                    assert {n: str(v) for n, v in a.attrs.items()} == {n: str(v) for n, v in b.attrs.items()}

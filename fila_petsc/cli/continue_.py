@@ -21,7 +21,7 @@ from ..continuation.arclength import Start, param_scale
 from ..continuation.branch import STOPPED_REASON, BranchSettings, stored_bifurcation
 from ..continuation.codim2 import CODIM2_KEYS, FOLLOWED, CurveSettings, fold_start, follow_curve, make_curve
 from ..continuation.switching import BranchSwitchError
-from ..drivers.continuation import (StartError, continue_branch, make_branch as drivers_make_branch, orbit_start,
+from ..drivers.continuation import (StartError, branch_meta, continue_branch, make_branch as drivers_make_branch, orbit_start,
                                    segments_at_hopf, segments_for_guess, solved_planar, special_start, steady_start)
 from ..drivers.orbit import guess_from_file, planar_guess
 from ..io.branch_file import BranchFollower, BranchWriter, read_branch, stored_fingerprint
@@ -373,15 +373,7 @@ def run_one(p, v, path, options_text, say, stop, identity, claim, group=MPI.COMM
     branch = make_branch(p, v, group)
     lead = group.Get_rank() == 0
     s = settings(v, p)
-    meta = {"branch": kind, "param": v["cont_param"], "start": s.start, "end": s.end,
-            "init_file": v["cont_init_file"], "special": v["cont_special"], "orbit_steps": v["orbit_steps"],
-            "hopf_mode": v["cont_hopf_mode"]}
-    if v["orbit_segments"] > 1:
-        meta["orbit_segments"] = v["orbit_segments"]
-    if kind == "periodic" and v["orbit_symmetry"] != "none":
-        meta["orbit_symmetry"] = v["orbit_symmetry"]     # its multipliers are those of S Phi_{T/2}
-    if np.isfinite(s.bound):          # only when set: NaN is no value to store
-        meta["bound"] = s.bound
+    meta = branch_meta(branch_spec(v), s, v["cont_init_file"], v["cont_special"], v["cont_hopf_mode"])
     writer, error = None, None
     if lead:
         try:
@@ -414,7 +406,7 @@ def run_one(p, v, path, options_text, say, stop, identity, claim, group=MPI.COMM
         # every rank of the group stops at the same point, when any was asked to
         stopping = (lambda: stop.requested) if group.Get_size() == 1 else (
             lambda: group.allreduce(stop.requested, op=MPI.LOR))
-        reason = continue_branch(branch, start, s, writer, resumed, say, stopping).end_reason
+        reason = continue_branch(branch, start, s, writer, resumed, say, stopping, meta).end_reason
         say(f"branch ended: {reason} ({time.perf_counter() - t0:.1f} s)")
         if reason == STOPPED_REASON:
             writer.close()

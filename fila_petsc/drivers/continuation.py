@@ -15,11 +15,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..continuation.arclength import Start
-from ..continuation.branch import run_branch
+from ..continuation.arclength import Start, param_scale
+from ..continuation.branch import BranchSettings, run_branch
 from ..continuation.branches import PeriodicBranch, SteadyBranch
 from ..continuation.switching import branch_switch, hopf_orbit
-from ..io.branch_file import ESTIMATE_KEYS
+from ..io.branch_file import ESTIMATE_KEYS, BranchWriter
 from ..model.geometry import onto_plane
 from ..problems.periodic import HALVES, PeriodicProblem, segments_for
 from ..problems.steady import SteadyProblem
@@ -155,6 +155,7 @@ class BranchRecord:
         self.forward = forward
         self.points, self.special, self.end_reason = [dict(p) for p in resumed], [], None
         self._before = forward.special_count if forward is not None else 0
+        self.calls = []        # (method, args) in order: a file written later is the one written as it ran
 
     @property
     def special_count(self):
@@ -163,12 +164,15 @@ class BranchRecord:
     def add_point(self, point, values, measures, vector=None):
         if self.forward is not None:
             self.forward.add_point(point, values, measures, vector)
+        self.calls.append(("add_point", (dict(point), values, dict(measures), vector)))
         self.points.append({**point, "eigenvalues": np.asarray(values), **measures,
                             **({"vector": vector} if vector is not None else {})})
 
     def add_special(self, kind, point, values, vector, n_before, n_after, lam_bracket, estimate=None):
         if self.forward is not None:
             self.forward.add_special(kind, point, values, vector, n_before, n_after, lam_bracket, estimate)
+        self.calls.append(("add_special", (kind, dict(point), values, vector, n_before, n_after, lam_bracket,
+                                           estimate)))
         self.special.append({**point, "type": kind, "eigenvalues": np.asarray(values), "vector": vector,
                              "n_before": n_before, "n_after": n_after, "lam_bracket": list(lam_bracket),
                              "after_point": len(self.points), **(estimate or {})})
@@ -176,6 +180,7 @@ class BranchRecord:
     def retype_special(self, k, kind, estimate=None):
         if self.forward is not None:
             self.forward.retype_special(k, kind, estimate)
+        self.calls.append(("retype_special", (k, kind, estimate)))
         if k >= self._before:
             sp = self.special[k - self._before]
             for key in [key for key in sp if key.startswith(ESTIMATE_KEYS)]:
@@ -193,13 +198,16 @@ class Branch:
     """A followed branch: its kind (steady | periodic), parameter, model parameters, points and special
     points (dicts as BranchRecord holds them: `lam`, `q`, `T` (tau, None for steady), `eigenvalues` (1/tau
     or multipliers), `n_unstable`, the measures; a special point's `type`, `lam_bracket`, `n_before`,
-    `n_after`, `vector`), and why it ended."""
+    `n_after`, `vector`), why it ended, and what `save` needs: tau and the file's branch record `meta`."""
     kind: str
     param: str
     params: object
     points: list = field(repr=False)
     special: list
     end_reason: str
+    tau: float = field(repr=False, default=None)
+    meta: dict = field(repr=False, default=None)
+    record: BranchRecord = field(repr=False, default=None)
 
     @property
     def lam(self):
@@ -209,19 +217,52 @@ class Branch:
     def T(self):
         return np.array([np.nan if p["T"] is None else p["T"] for p in self.points])
 
+    def save(self, path, options_text=""):
+        """The branch file (docs/hdf5_layout.md) `fila continue` writes for this branch, point for point."""
+        writer = BranchWriter(path, self.meta, self.params, options_text, self.tau, {})
+        try:
+            for method, args in self.record.calls:
+                getattr(writer, method)(*args)
+        except BaseException:
+            writer.close()
+            raise
+        writer.finish(self.end_reason)
 
-def continue_branch(branch, start, settings, writer=None, resumed=(), log=None, stop=None):
+
+def stepper_settings(param, start, end, ds=0.05, ds_min=1e-4, ds_max=0.5, scale=0.0, **rest):
+    """The BranchSettings of a branch in `param` from `start` toward `end`: arclength steps (the
+    parameter scaled by `scale`, 0: 10 for f, 1 else) and the rest of BranchSettings' fields."""
+    return BranchSettings(start=start, end=end, ds=ds, ds_min=ds_min, ds_max=ds_max, lam_scale=param_scale(param, scale),
+                          **rest)
+
+
+def branch_meta(spec, settings, source="", special=-1, hopf_mode="standing"):
+    """The branch record a branch file stores (io/branch_file.py): kind, parameter, range, start."""
+    meta = {"branch": spec.kind, "param": spec.param, "start": settings.start, "end": settings.end,
+            "init_file": source, "special": special, "orbit_steps": spec.orbit_steps, "hopf_mode": hopf_mode}
+    if spec.segments > 1:
+        meta["orbit_segments"] = spec.segments
+    if spec.kind == "periodic" and spec.symmetry != "none":
+        meta["orbit_symmetry"] = spec.symmetry     # its multipliers are those of S Phi_{T/2}
+    if np.isfinite(settings.bound):                # only when set: NaN is no value to store
+        meta["bound"] = settings.bound
+    return meta
+
+
+def continue_branch(branch, start, settings, writer=None, resumed=(), log=None, stop=None, meta=None):
     """Follow `branch` from `start` (a Start) as `settings` (continuation.branch.BranchSettings) say,
     going on after the points `resumed` of a stopped run (their file's writer as `writer`); returns the
     Branch held in memory with its end reason, every point and located special point also passed to
     `writer` (io.branch_file.BranchWriter) as it is found. `log(line)` receives the progress lines;
-    `stop()` is asked before each step (a signal, a time limit)."""
+    `stop()` is asked before each step (a signal, a time limit); `meta` (branch_meta) is what the
+    Branch's `save` stores of it."""
     record = BranchRecord(writer, resumed)
     reason = run_branch(branch, start, settings, record, log or _quiet, stop=stop or (lambda: False),
                         resumed=resumed)
     problem = branch.problem
-    return Branch(kind=problem.kind, param=problem.param, params=problem.params, points=record.points,
-                  special=record.special, end_reason=reason)
+    model = getattr(branch, "off_plane", None) or problem          # a planar-split branch is of the 3D model
+    return Branch(kind=problem.kind, param=problem.param, params=model.params, points=record.points,
+                  special=record.special, end_reason=reason, tau=problem.tau, meta=meta, record=record)
 
 
 def _quiet(line):
