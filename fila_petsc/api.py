@@ -27,7 +27,8 @@ import numpy as np
 from .cli.main import run_in_process
 from .drivers import continuation as branches
 from .drivers.continuation import Branch, BranchSpec
-from .drivers.orbit import OrbitSettings, guess_from_file, periodic_orbit
+from .drivers.ivp import IVPSettings, Trajectory, integrate
+from .drivers.orbit import OrbitSettings, guess_from_file, guess_from_trajectory, periodic_orbit
 from .drivers.steady import SpectrumSettings, SteadySettings, steady_state
 from .io.branch_file import FORMAT as BRANCH, read_branch
 from .io.hdf5 import FORMAT as TRAJECTORY, POINTS_FORMAT, plain, read_points, read_state
@@ -151,13 +152,24 @@ def steady(params, guess=None, init="rest", accuracy=1e-10, spectrum=None, comm=
                         comm if comm is not None and comm.Get_size() > 1 else None)
 
 
+def ivp(params, q0=None, log=None, **settings):
+    """The initial-value problem of the model `params` (FilamentParams or a dict of its fields) from q0
+    ((N, 4) quaternions; default the start `init` names: upright, arc, steady, or `init_file`), as a
+    Trajectory held in memory: t (tau), q, centres and tip (a), curvature_energy (K_B/L) per frame, and the
+    `summary` `fila ivp -summary` writes. settings: the fields of IVPSettings (t_final, dt, output_dt in
+    tau; order, tol, maxit, seed, perturb, perturb_time, init, init_file), as `fila ivp -help` documents
+    their options. `log` receives the progress lines. Raises StepFailure when a step does not converge."""
+    return integrate(model(params), IVPSettings(**settings), q0=q0, log=log)
+
+
 def orbit(params, guess, T=0.0, at_time=None, comm=None, log=None, **settings):
     """The periodic orbit of the model `params` (FilamentParams or a dict of its fields) and its Floquet
     multipliers, as an OrbitResult (`period` in tau, `multipliers`, `summary` as `fila orbit -summary`
     writes it, `save(path)` for the orbit file).
 
     guess: a fila file (an IVP trajectory: its last frame, or the frame nearest `at_time` tau, the period by
-        recurrence; an orbit; a periodic branch: its point nearest params), an OrbitResult, or (q, T).
+        recurrence; an orbit; a periodic branch: its point nearest params), a Trajectory (its last frame,
+        the period by recurrence), an OrbitResult, or (q, T).
     T: the period guess (tau; 0: from the guess).
     settings: the fields of OrbitSettings (steps, segments, accuracy, order, derivatives, planar, symmetry,
         floquet_method, nev, ...), as `fila orbit -help` documents their options.
@@ -167,6 +179,8 @@ def orbit(params, guess, T=0.0, at_time=None, comm=None, log=None, **settings):
     p = model(params)
     if isinstance(guess, (str, os.PathLike)):
         q0, T0 = guess_from_file(str(guess), p, T, at_time)
+    elif isinstance(guess, Trajectory):
+        q0, T0 = guess_from_trajectory(guess, T)
     elif hasattr(guess, "q") and hasattr(guess, "T"):
         q0, T0 = guess.q, T or guess.T
     else:

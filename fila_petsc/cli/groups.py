@@ -2,7 +2,7 @@
 its IVPs with `fila ivp`'s options, `fila torus` steps with `fila continue`'s, `fila bisect` converges
 its edge orbit with `fila orbit`'s."""
 from ..drivers.continuation import BRANCHES, BranchSpec
-from ..drivers.ivp import INITS
+from ..drivers.ivp import INITS, IVPSettings
 from ..drivers.orbit import CHOSEN_ORDER, FLOQUET_METHODS, NEWTON_FLOOR, START_STEPS, OrbitSettings
 from ..integrate.bdf import ORDERS
 from ..problems.steady import PARAMS
@@ -121,3 +121,10 @@ def branch_spec(v):
                       orbit_steps=v["orbit_steps"], segments=v["orbit_segments"], order=v["orbit_order"],
                       derivatives=v["orbit_derivatives"], symmetry=v["orbit_symmetry"],
                       corrector_fd=v["cont_corrector_fd"], planar=v["orbit_planar"])
+
+
+def ivp_settings(v):
+    """The IVPSettings of the -ivp_* options."""
+    return IVPSettings(t_final=v["ivp_t_final"], dt=v["ivp_dt"], output_dt=v["ivp_output_dt"], order=v["ivp_order"],
+                       tol=v["ivp_tol"], maxit=v["ivp_maxit"], seed=v["ivp_seed"], perturb=v["ivp_perturb"],
+                       perturb_time=v["ivp_perturb_time"], init=v["ivp_init"], init_file=v["ivp_init_file"])

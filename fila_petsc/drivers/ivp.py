@@ -1,6 +1,21 @@
-"""The start of an initial-value problem and its integrator: what `fila ivp` and `fila sweep` share."""
+"""An initial-value problem in one call: the run of `fila ivp`, and the start that `fila sweep` shares.
+
+    trajectory = integrate(FilamentParams(f=40), IVPSettings(t_final=5))
+    trajectory.t, trajectory.tip, trajectory.summary["tip_final"]
+
+Frames every `output_dt` are held in memory (a Trajectory) and, when a writer is given
+(io.hdf5.TrajectoryWriter), written as they are made with the integrator's checkpoint after each, so
+that a stopped run resumes from its file bit for bit."""
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
 from ..integrate.bdf import BDFIntegrator
-from ..io.hdf5 import read_state
+from ..integrate.forcing import perturbation_forces
+from ..io.hdf5 import read_state, versions
+from ..model.filament import Filament
+from ..model.tau import relaxation_time
 from ..problems.steady import SteadyProblem
 from ..states.steady import steady_from_rest
 
@@ -26,3 +41,101 @@ def initial_state(fil, init="upright", init_file=""):
     if init == "steady":
         return steady_from_rest(SteadyProblem(fil.p))[0]
     return fil.upright()
+
+
+@dataclass(frozen=True)
+class IVPSettings:
+    """The -ivp_* options of `fila ivp -help`: times in tau (t_final, the fixed step dt, output_dt between
+    stored frames), the BDF order, each step's Broyden tolerance (a, rad) and iterations, the start
+    (init, init_file) and its perturbation forces (seed, r.m.s. perturb in K_B/L^2 over perturb_time)."""
+    t_final: float = 30.0
+    dt: float = 1e-3
+    output_dt: float = 0.05
+    order: int = 2
+    tol: float = 1e-10
+    maxit: int = 50
+    seed: int = 1
+    perturb: float = 0.1
+    perturb_time: float = 0.01
+    init: str = "upright"
+    init_file: str = ""
+
+
+@dataclass
+class Trajectory:
+    """An IVP's frames held in memory (those of this run: a resumed run's earlier ones are in its file):
+    t (tau), q ((n, N, 4) quaternions), centres (n, N, 3) and tip (n, 3)
+    in a, curvature_energy (K_B/L), and the run's `summary` (what `fila ivp -summary` writes; with
+    stopped=True the run was stopped before t_final)."""
+    params: object
+    tau: float
+    t: np.ndarray
+    q: np.ndarray
+    centres: np.ndarray = field(repr=False)
+    tip: np.ndarray = field(repr=False)
+    curvature_energy: np.ndarray = field(repr=False)
+    summary: dict = field(default=None, repr=False)
+    stopped: bool = False
+
+
+def integrate(params, settings=IVPSettings(), q0=None, writer=None, checkpoint=None, stop=None, log=None):
+    """Integrate the model `params` from q0 (default the start settings.init names) to settings.t_final, or
+    from the integrator state `checkpoint` of a stopped run; every output_dt a frame is held and passed to
+    `writer` (its append, with the checkpoint). `stop()` is asked after each step: a stopped run saves its
+    checkpoint and returns with stopped=True. `log(line)` receives the progress lines. Raises StepFailure
+    when a step does not converge."""
+    say = log or (lambda line: None)
+    fil, tau = Filament(params), relaxation_time(params)
+    s = settings
+    nsteps = int(round(s.t_final / s.dt))
+    every = max(1, int(round(s.output_dt / s.dt)))
+    forces = perturbation_forces(params, s.seed, s.perturb)
+    t_pert = s.perturb_time * tau
+    integ = ivp_integrator(fil, s.dt * tau, s.order, tol=s.tol, maxit=s.maxit)
+    frames = {name: [] for name in ("t", "q", "centres", "tip", "curvature_energy")}
+
+    def record():
+        tip, energy = fil.tip(integ.q), fil.curvature_energy(integ.q)
+        for name, value in (("t", integ.t / tau), ("q", integ.q), ("centres", integ.Y), ("tip", tip),
+                            ("curvature_energy", energy)):
+            frames[name].append(value)
+        if writer is not None:
+            writer.append(integ.t / tau, integ.n, integ.q, integ.Y, tip, energy, integ.state())
+
+    if checkpoint is not None:
+        integ.restore(checkpoint)
+    else:
+        integ.start(initial_state(fil, s.init, s.init_file) if q0 is None else fil.canonical(q0))
+        record()
+    wall0 = time.perf_counter()
+    progress = max(1, nsteps // 20)
+    stopped = False
+    while integ.n < nsteps:
+        integ.step(forces if integ.t < t_pert else None)
+        if integ.n % every == 0 or integ.n == nsteps:
+            record()
+        if integ.n % progress == 0 or integ.n == nsteps:
+            tp = fil.tip(integ.q)
+            say(f"  step {integ.n:>7d}/{nsteps}  t = {integ.t / tau:8.3f} tau  tip = ({tp[0]:7.3f}, {tp[1]:7.3f}, "
+                f"{tp[2]:7.3f}) a  Broyden its = {integ.iters:2d}  LTE = {integ.lte:.1e} rad")
+        if stop is not None and stop():
+            if writer is not None and integ.n % every:
+                writer.save_checkpoint(integ.state())     # no off-grid frame: only the state
+            stopped = True
+            break
+    wall = time.perf_counter() - wall0
+    summary = {
+        "command": "ivp", "tau": tau, "t_final": integ.t / tau, "tip_final": fil.tip(integ.q).tolist(),
+        "steps": integ.n, "wall_s": wall, "dt": s.dt, "order": s.order,
+        "broyden_iterations": integ.total_iters, "jacobians": integ.jacobians,
+        "lte_max_rad": integ.lte_max, "lte_sum_rad": integ.lte_sum,
+        "curvature_energy_final": fil.curvature_energy(integ.q),
+        "params": params.as_dict(), "versions": versions(),
+        "units": {"tau": "code time", "t_final": "tau", "tip_final": "a", "dt": "tau", "wall_s": "s",
+                  "lte": "rad (order 2: per-step local error estimate of the orientations; order 4: the "
+                         "extrapolation's correction to the finest level, an estimate of that level's error)",
+                  "curvature_energy_final": "K_B/L"},
+    }
+    empty = {"t": (), "q": (0, params.N, 4), "centres": (0, params.N, 3), "tip": (0, 3), "curvature_energy": ()}
+    arrays = {name: np.array(values) if values else np.zeros(empty[name]) for name, values in frames.items()}
+    return Trajectory(params=params, tau=tau, summary=summary, stopped=stopped, **arrays)

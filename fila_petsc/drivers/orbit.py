@@ -23,6 +23,7 @@ from ..solvers.accuracy import Accuracy
 from ..spectra.floquet import exponents, multipliers, split_multipliers, split_trivial, trivial_indices
 from ..states.guess import initial_guess
 from ..states.orbit import segments_needed, solve_orbit
+from ..states.recurrence import estimate_period
 from ..states.resolution import resolve_orbit
 
 START_STEPS = 50      # the first level when the steps are chosen
@@ -114,6 +115,19 @@ def guess_from_file(path, params, T=0.0, at_time=None):
     """(q0, T0 tau) from a fila file: an IVP trajectory's last frame (or the frame nearest `at_time` tau), the
     period by recurrence unless T is given; an orbit; or a periodic branch's point nearest `params`."""
     return initial_guess(path, params.N, T, params, at_time)
+
+
+def guess_from_trajectory(trajectory, T=0.0):
+    """(q0, T0 tau) from a Trajectory in memory (drivers/ivp.py): its last frame, the period by recurrence
+    of the tip over its last quarter unless T is given. Raises ValueError where it does not recur."""
+    t, tip = trajectory.t, trajectory.tip
+    if T:
+        return trajectory.q[-1], T
+    last = t >= t[-1] - 0.25 * (t[-1] - t[0])
+    T0 = estimate_period(t[last], tip[last])
+    if T0 is None:
+        raise ValueError("the last quarter of the trajectory does not recur: integrate longer or give T")
+    return trajectory.q[-1], T0
 
 
 def periodic_orbit(params, q0, T0, settings=OrbitSettings(), comm=None, log=None):
