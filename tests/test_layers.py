@@ -104,3 +104,13 @@ def test_no_command_imports_another():
             if parts[:2] == ["fila_petsc", "cli"] and len(parts) > 2 and parts[2] in commands - {name}:
                 bad.append(f"cli/{name}.py line {line}: {module}")
     assert not bad, "\n".join(bad)
+
+
+def test_the_layer_sizes_in_the_architecture_page_are_current():
+    """docs/architecture.md's table of layer sizes is what scripts/layer_sizes.py measures (within 15 %)."""
+    import subprocess
+    import sys
+    root = PACKAGE.parent
+    res = subprocess.run([sys.executable, str(root / "scripts" / "layer_sizes.py"), "--check",
+                          str(root / "docs" / "architecture.md")], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
