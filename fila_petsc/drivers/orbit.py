@@ -130,120 +130,149 @@ def guess_from_trajectory(trajectory, T=0.0):
     return trajectory.q[-1], T0
 
 
+class _Shooting:
+    """The shooting problems of one orbit solve: the model solved in (planar for a planar guess of the 3D
+    model), the segments and the first level's steps, and the multipliers of a problem's orbit."""
+
+    def __init__(self, params, q0, T0, settings, comm, say):
+        self.params, self.settings, self.comm = params, settings, comm
+        s = settings
+        self.halves = HALVES[s.symmetry]
+        self.split = s.planar == "auto" and planar_guess(params, q0)
+        self.solved = params.with_(planar=True) if self.split else params
+        if self.split:
+            say(f"fila orbit: the guess lies in the (x, z) plane (to {geometry.off_plane(q0):.1e} rad): solved in "
+                "the planar model, off-plane multipliers from the 3D linearisation's off-plane block (-orbit_planar "
+                "false: 3D)")
+            q0 = geometry.onto_plane(q0)
+        steps, self.segments = s.steps or START_STEPS, s.segments
+        if self.segments == 0:
+            self.segments, growth, T0 = segments_needed(PeriodicProblem(self.solved, steps=s.steps or 200,
+                                                                        symmetry=s.symmetry), q0, T0)
+            if s.chosen:
+                self.segments = fewest_segments(growth ** (1 / self.halves))
+            say(f"fila orbit: the guess grows perturbations by about {growth:.3g} per period: {self.segments} "
+                "segment(s)")
+        if s.chosen:    # the first level: at least 5 steps per segment, a multiple of the segments (x 2: mirror)
+            unit = self.halves * self.segments
+            steps = unit * -(-max(steps, 5 * unit) // unit)
+        self.q0, self.T0, self.steps = q0, T0, steps
+        self.accuracy = Accuracy(s.newton_target(params.N))
+
+    def problem_at(self, n, model=None):
+        s = self.settings
+        return PeriodicProblem(model or self.solved, steps=n, accuracy=self.accuracy, segments=self.segments,
+                               comm=self.comm, derivatives=s.derivatives, order=s.map_order, symmetry=s.symmetry)
+
+    def spectrum(self, problem, point, method):
+        """(mu, V, info): the orbit's multipliers by `method` (a mirror orbit's: the squares of those of
+        S Phi_{T/2}, kept in info; a planar split's: both blocks, in info)."""
+        s = self.settings
+        solve = dict(h=s.floquet_fd_step, nev=s.nev, method=method, column_comm=self.comm)
+        if self.split:
+            return split_multipliers(problem, self.problem_at(problem.steps, self.params), point, **solve)
+        mu, V, finfo = multipliers(problem, point, **solve)
+        mu, V = mu[:s.nev], V[:, :s.nev]
+        if self.halves == 2:     # those of S Phi_{T/2}; the orbit's are their squares (same vectors, same order)
+            finfo["half_period_multipliers"] = mu
+            mu = mu ** 2
+        return mu, V, finfo
+
+
 def periodic_orbit(params, q0, T0, settings=OrbitSettings(), comm=None, log=None):
     """The orbit of model `params` from the guess (q0, T0 tau), solved as `settings` say; returns an
     OrbitResult. `log(line)` receives the progress lines (None: quiet). Raises SolveFailure (with the
     solver's reasons) when Newton or the accuracy target fails."""
     say = log or (lambda line: None)
     comm = comm if comm is not None and comm.Get_size() > 1 else None
-    chosen, order, symmetry = settings.chosen, settings.map_order, settings.symmetry
-    steps, segments = settings.steps or START_STEPS, settings.segments
-    halves = HALVES[symmetry]
-    split = settings.planar == "auto" and planar_guess(params, q0)
-    solved = params.with_(planar=True) if split else params
-    if split:
-        say(f"fila orbit: the guess lies in the (x, z) plane (to {geometry.off_plane(q0):.1e} rad): solved in the "
-            "planar model, off-plane multipliers from the 3D linearisation's off-plane block (-orbit_planar false: 3D)")
-        q0 = geometry.onto_plane(q0)
-    if segments == 0:
-        segments, growth, T0 = segments_needed(PeriodicProblem(solved, steps=settings.steps or 200,
-                                                               symmetry=symmetry), q0, T0)
-        if chosen:
-            segments = fewest_segments(growth ** (1 / halves))
-        say(f"fila orbit: the guess grows perturbations by about {growth:.3g} per period: {segments} segment(s)")
-    if chosen:          # the first level: at least 5 steps per segment, a multiple of the segments (x 2: mirror)
-        unit = halves * segments
-        steps = unit * -(-max(steps, 5 * unit) // unit)
-    accuracy = Accuracy(settings.newton_target(params.N))
-
-    def problem_at(n, model=solved):
-        return PeriodicProblem(model, steps=n, accuracy=accuracy, segments=segments, comm=comm,
-                               derivatives=settings.derivatives, order=order, symmetry=symmetry)
+    s, p = settings, params
+    shooting = _Shooting(params, q0, T0, settings, comm, say)
+    q0, T0, steps, methods = shooting.q0, shooting.T0, shooting.steps, s.methods
 
     def newton_monitor(it, rn, T):
         say(f"  Newton {it:2d}: |R|_inf = {rn:.3e} rad, T = {T:.9f} tau")
 
-    methods = settings.methods
-
-    def spectrum(problem, point, method):
-        solve = dict(h=settings.floquet_fd_step, nev=settings.nev, method=method, column_comm=comm)
-        if split:
-            return split_multipliers(problem, problem_at(problem.steps, params), point, **solve)
-        mu, V, finfo = multipliers(problem, point, **solve)
-        mu, V = mu[:settings.nev], V[:, :settings.nev]
-        if halves == 2:     # those of S Phi_{T/2}; the orbit's are their squares (same vectors, same order)
-            finfo["half_period_multipliers"] = mu
-            mu = mu ** 2
-        return mu, V, finfo
-
-    p = params
     say(f"fila orbit: N={p.N} f={p.f:g} kappa0={p.kappa0:g} beta={p.beta:g}; guess T = {T0:.6f} tau, "
-        + (f"steps chosen for a relative accuracy {settings.accuracy:g} (order {order}, from {steps} per period)"
-           if chosen else f"{steps} steps per period (order {order})")
-        + (f" in {segments} segments" if segments > 1 else ""))
+        + (f"steps chosen for a relative accuracy {s.accuracy:g} (order {s.map_order}, from {steps} per period)"
+           if s.chosen else f"{steps} steps per period (order {s.map_order})")
+        + (f" in {shooting.segments} segments" if shooting.segments > 1 else ""))
     t0 = time.perf_counter()
     resolution = None
-    if chosen:
+    if s.chosen:
         def level_monitor(level, result):
             say(f"  level {level.steps} steps: T = {level.point['T']:.10f} tau, mean bending energy "
                 f"{level.energy:.10g} K_B/L" + (f"; error estimates {result.period_error:.2e} tau, "
                                                 f"{result.energy_error:.2e} K_B/L" if result else ""))
-        first = (lambda problem, point: spectrum(problem, point, methods[0])) if methods else None
-        resolution = resolve_orbit(problem_at, q0, T0, steps, settings.accuracy, settings.max_steps, spectrum=first,
-                                   level_monitor=level_monitor, max_it=settings.max_it, monitor=newton_monitor)
+        first = (lambda problem, point: shooting.spectrum(problem, point, methods[0])) if methods else None
+        resolution = resolve_orbit(shooting.problem_at, q0, T0, steps, s.accuracy, s.max_steps, spectrum=first,
+                                   level_monitor=level_monitor, max_it=s.max_it, monitor=newton_monitor)
         level = resolution.level
         problem, point, info, states, energy = level.problem, level.point, level.info, level.states, level.energy
     else:
-        problem = problem_at(steps)
-        point, info = solve_orbit(problem, q0, T0, max_it=settings.max_it, monitor=newton_monitor)
+        problem = shooting.problem_at(steps)
+        point, info = solve_orbit(problem, q0, T0, max_it=s.max_it, monitor=newton_monitor)
         states, energy = problem.one_period(problem.filament(), point)
-    orbit_wall = time.perf_counter() - t0
+    wall = time.perf_counter() - t0
     if info.get("period_divided_by", 1) > 1:
         say(f"fila orbit: the orbit first converged was traversed {info['period_divided_by']} times over the "
             f"period guessed: solved again over its own period")
-    # the model's own problem at the finest level: the 3D one for a planar split (its symmetries, unit multipliers)
-    model = problem_at(problem.steps, params) if split else problem
-    fil, tau = model.filament(), problem.tau
-    q, T = point["q"], point["T"]
+    summary = _summary(shooting, problem, point, info, energy, wall, resolution)
+    data = {"q": point["q"], "orbit_q": states}
+    if problem.segments > 1:
+        data["stations"] = point["stations"]
+    _add_multipliers(shooting, problem, point, resolution, summary, data, say)
+    return OrbitResult(params=params, q=point["q"], T=point["T"], tau=problem.tau, states=states, summary=summary,
+                       data=data)
+
+
+def _summary(shooting, problem, point, info, energy, wall, resolution):
+    """The orbit's summary record, without its multipliers (units in summary["units"])."""
+    p, s, T = shooting.params, shooting.settings, point["T"]
     summary = {"command": "orbit", "converged": True, "residual": info["residual"],
                "relative_residual": info["relative_residual"], "period": T, "frequency": 1 / T,
                "mean_bending_energy": energy, "newton_iterations": info["iterations"],
-               "time_maps": info["time_maps"], "orbit_wall_s": orbit_wall, "tau": tau,
+               "time_maps": info["time_maps"], "orbit_wall_s": wall, "tau": problem.tau,
                "steps": problem.steps, "segments": problem.segments, "map_order": problem.order,
-               "derivatives": problem.derivatives, "resolution": "accuracy" if chosen else "fixed",
-               "symmetry": symmetry, "period_divided_by": info.get("period_divided_by", 1),
-               "solved_in": "planar model (off-plane block of the 3D linearisation)" if split else
+               "derivatives": problem.derivatives, "resolution": "accuracy" if s.chosen else "fixed",
+               "symmetry": s.symmetry, "period_divided_by": info.get("period_divided_by", 1),
+               "solved_in": "planar model (off-plane block of the 3D linearisation)" if shooting.split else
                ("planar model" if p.planar else "3D model"),
                "params": p.as_dict(), "versions": versions(),
                "units": {"period": "tau", "frequency": "1/tau", "residual": "rad", "floquet_exponents": "1/tau",
                          "mean_bending_energy": "K_B/L", "orbit_wall_s": "s"}}
     if resolution is not None:
-        summary.update(accuracy_target=settings.accuracy, period_error_estimate=resolution.period_error,
+        summary.update(accuracy_target=s.accuracy, period_error_estimate=resolution.period_error,
                        mean_bending_energy_error_estimate=resolution.energy_error,
                        estimates_asymptotic=resolution.asymptotic, period_extrapolated=resolution.period_extrapolated(),
                        levels=[{"steps": lv.steps, "period": lv.point["T"], "mean_bending_energy": lv.energy,
                                 "newton_iterations": lv.info["iterations"]} for lv in resolution.levels])
         summary["units"].update(period_error_estimate="tau", period_extrapolated="tau",
                                 mean_bending_energy_error_estimate="K_B/L", multiplier_error_estimate="-")
-    data = {"q": q, "orbit_q": states}
-    if problem.segments > 1:
-        data["stations"] = point["stations"]
-    for i, method in enumerate(methods):
+    return summary
+
+
+def _add_multipliers(shooting, problem, point, resolution, summary, data, say):
+    """The multipliers by each method asked into the summary and the stored data: the first method's with
+    their exponents, blocks, the unit ones (the symmetries') and the stability of the rest."""
+    # the model's own problem at the finest level: the 3D one for a planar split (its symmetries, unit multipliers)
+    model = shooting.problem_at(problem.steps, shooting.params) if shooting.split else problem
+    fil, q, T = model.filament(), point["q"], point["T"]
+    for i, method in enumerate(shooting.settings.methods):
         if i == 0 and resolution is not None:
             mu, V, finfo = resolution.level.spectrum
             summary["multiplier_error_estimate"] = [float(e) for e in resolution.multiplier_errors]
             summary["multipliers_resolved"] = resolution.multipliers_resolved
         else:
-            mu, V, finfo = spectrum(problem, point, method)
+            mu, V, finfo = shooting.spectrum(problem, point, method)
         key = "floquet_multipliers" if i == 0 else "dense_floquet_multipliers"
         summary[key] = _pairs(mu)
         summary[f"floquet_{method}_wall_s"] = finfo["wall_s"]
         data[key] = np.array(summary[key])
         if key == "floquet_multipliers":
             summary["floquet_exponents"] = _pairs(exponents(mu, T))
-            if halves == 2:
+            if shooting.halves == 2:
                 summary["half_period_multipliers"] = _pairs(finfo["half_period_multipliers"])
-            if split:
+            if shooting.split:
                 for block in ("in_plane", "off_plane"):
                     summary[f"{block}_multipliers"] = _pairs(finfo[block])
             trivial, nontrivial = split_trivial(mu, model.trivial_count(fil, q),
@@ -255,7 +284,6 @@ def periodic_orbit(params, q0, T0, settings=OrbitSettings(), comm=None, log=None
             data["floquet_vectors"] = V.T
         say(f"  Floquet ({method}, {finfo['wall_s']:.1f} s): " + ", ".join(f"{z.real:+.6f}{z.imag:+.6f}i"
                                                                            for z in mu))
-    return OrbitResult(params=params, q=q, T=T, tau=tau, states=states, summary=summary, data=data)
 
 
 def converged_line(result):
