@@ -4,6 +4,7 @@ A run writes PATH.partial, flushing after every frame together with a checkpoint
 state; on success the file is renamed to PATH. A killed run leaves PATH.partial, from which
 `-ivp_resume` continues. Layout: docs/hdf5_layout.md.
 """
+import contextlib
 import datetime
 import hashlib
 import io
@@ -37,6 +38,61 @@ def versions():
 
 class StateFileError(ValueError):
     pass
+
+
+class FileReadError(StateFileError):
+    """A file that cannot be read as asked; `problem` says what is wrong without the file's name, for a
+    caller that puts it in its own words."""
+
+    def __init__(self, path, problem):
+        super().__init__(f"{path}: {problem}")
+        self.problem = problem
+
+
+@contextlib.contextmanager
+def _opened(path):
+    """An HDF5 file open for reading; FileReadError when it is not HDF5 or HDF5 cannot open it."""
+    if not h5py.is_hdf5(path):
+        raise FileReadError(path, "not an HDF5 file, or a truncated one")
+    try:
+        fh = h5py.File(path, "r")
+    except OSError as err:
+        raise FileReadError(path, f"cannot be opened: {err}") from None
+    with fh:
+        yield fh
+
+
+def _plain_attrs(node):
+    return {k: plain(v) for k, v in node.attrs.items()}
+
+
+def read_attrs(path):
+    """The attributes of an HDF5 file as plain values (format, command, summary, meta, ...), whichever
+    it has: what kind of file it is, the caller judges. FileReadError naming the file when it is not HDF5
+    or cannot be opened."""
+    with _opened(path) as fh:
+        return _plain_attrs(fh)
+
+
+def read_layout(path):
+    """{name: shape} of every group (shape None) and dataset of an HDF5 file, named from its root
+    ("points/000000/q"): what the file holds, its data not read. FileReadError as read_attrs."""
+    layout = {}
+    with _opened(path) as fh:
+        fh.visititems(lambda name, node: layout.__setitem__(
+            name, node.shape if isinstance(node, h5py.Dataset) else None))
+    return layout
+
+
+def read_trajectory(path, fields=None):
+    """(model parameters, {name: array}) of a trajectory file: the /trajectory datasets named in `fields`,
+    every one by default. FileReadError naming the file when it cannot be opened or lacks one of them."""
+    with _opened(path) as fh:
+        for name in ["trajectory"] + [f"trajectory/{n}" for n in fields or ()] + ["params"]:
+            if name not in fh:
+                raise FileReadError(path, f"has no /{name} {'dataset' if '/' in name else 'group'}")
+        tr = fh["trajectory"]
+        return _plain_attrs(fh["params"]), {n: tr[n][()] for n in (fields if fields is not None else tr)}
 
 
 def read_state(path, N, frame=-1):
@@ -81,7 +137,7 @@ def stored_params(path):
         return {}
     with h5py.File(path, "r") as fh:
         if "params" in fh:
-            return {k: plain(v) for k, v in fh["params"].attrs.items()}
+            return _plain_attrs(fh["params"])
         if "points/000000" in fh:
             a = fh["points/000000"].attrs
             return {k[6:]: plain(v) for k, v in a.items() if k.startswith("param_")}
