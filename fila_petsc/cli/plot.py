@@ -39,8 +39,9 @@ import os
 import subprocess
 import sys
 
-import h5py
 import numpy as np
+
+from ..io.hdf5 import FileReadError, read_attrs, read_layout, read_points, read_trajectory
 
 
 WHATS = ("trajectory", "eigenvector", "spectrum", "bifurcation", "phase", "frequency", "mu", "animation", "shapes",
@@ -86,83 +87,87 @@ def expected(formats):
 
 
 def open_checked(path, formats):
-    """The format attribute of a result file that exists, is HDF5 and has one of formats; else PlotError."""
+    """(the format, the attributes) of a result file that exists, is HDF5 and has one of formats; else
+    PlotError."""
     if not os.path.exists(path):
         raise PlotError(path, "no such file", expected(formats))
     if os.path.isdir(path):
         raise PlotError(path, "is a directory", expected(formats))
     if not os.access(path, os.R_OK):
         raise PlotError(path, "not readable (permission denied)", expected(formats))
-    if not h5py.is_hdf5(path):
-        raise PlotError(path, "not an HDF5 file, or a truncated one", expected(formats))
     try:
-        with h5py.File(path, "r") as fh:
-            fmt = fh.attrs.get("format", "")
-    except OSError as err:
-        raise PlotError(path, f"cannot be opened: {one_line(err)}", expected(formats)) from None
-    fmt = fmt.decode() if isinstance(fmt, bytes) else str(fmt)
+        attrs = read_attrs(path)
+    except FileReadError as err:
+        raise PlotError(path, err.problem, expected(formats)) from None
+    fmt = str(attrs.get("format", ""))
     if fmt not in formats:
         found = (f"is a {KINDS[fmt]}, format {fmt}" if fmt in KINDS else f"has format {fmt!r}" if fmt
                  else "has no format attribute: not a fila result file")
         raise PlotError(path, found, expected(formats))
-    return fmt
+    return fmt, attrs
 
 
-def _need(fh, path, names, what):
+def _need(layout, path, names, what):
     for name in names:
-        if name not in fh:
+        if name not in layout:
             raise PlotError(path, f"has no {name}", f"expected a complete {what}")
+
+
+def _members(layout, group):
+    """The names of the members of `group` in a read_layout listing, sorted."""
+    prefix = group + "/"
+    return sorted(name[len(prefix):] for name in layout if name.startswith(prefix) and "/" not in name[len(prefix):])
 
 
 def check_input(kind, path, k=0, point=0):
     """Raise PlotError unless path is an input that plot `kind` can draw (-k K and -point P for eigenvector).
     Returns the swept parameter of a branch file, else None."""
-    fmt = open_checked(path, INPUT[kind] if isinstance(INPUT[kind], tuple) else (INPUT[kind],))
+    fmt, attrs = open_checked(path, INPUT[kind] if isinstance(INPUT[kind], tuple) else (INPUT[kind],))
     what = KINDS[fmt]
-    with h5py.File(path, "r") as fh:
-        if fmt == TRAJECTORY:
-            _need(fh, path, ["params", "trajectory/t", "trajectory/centres", "trajectory/tip", "trajectory/q"], what)
-            if fh["trajectory/t"].shape[0] == 0:
-                raise PlotError(path, "the trajectory has no frames", "expected at least one output frame")
-        elif fmt == PHASE_MAP:
-            _need(fh, path, ["label", "f", "settled"], what)
-        elif fmt == BRANCH:
-            _need(fh, path, ["params", "points", "special"], what)
-            if "meta" not in fh.attrs:
-                raise PlotError(path, "has no meta attribute", f"expected a complete {what}")
-            n = len(fh["points"])
-            if n < 2:
-                raise PlotError(path, f"the branch has {n} point{'s' * (n != 1)}", "at least 2 are needed to draw it")
-            meta = json.loads(fh.attrs["meta"])
-            if (meta["branch"] == "codim2") != (kind == "curve"):
-                raise PlotError(path, "is a curve of fila continue -cont_codim2" if kind != "curve" else
-                                f"is a {meta['branch']} branch", "expected a curve: fila plot curve" if kind != "curve"
-                                else "fila plot curve draws curves of -cont_codim2; a branch: fila plot bifurcation")
-            return meta["param"] if kind != "curve" else "/".join(sorted((meta["param"], meta["param2"])))
-        elif kind == "eigenvector":
-            _need(fh, path, ["points"], what)
-            n = len(fh["points"])
-            if not 0 <= point < n:
-                raise PlotError(path, f"-point {point} is out of range: the file has {n} point{'s' * (n != 1)}",
-                                f"allowed 0..{n - 1}" if n else "no point to draw")
-            g = fh[f"points/{point:06d}"]
-            if "eigenvectors" not in g or "q" not in g:
-                raise PlotError(path, f"point {point} has no eigenvectors",
-                                "expected a converged point of fila spectrum")
-            nev = min(g["eigenvectors"].shape[0], g["eigenvalues"].shape[0])
-            if not 0 <= k < nev:
-                raise PlotError(path, f"-k {k} is out of range: the file has {nev} eigenvectors"
-                                + (f" at point {point}" if n > 1 else ""), f"allowed 0..{nev - 1}")
-        elif kind == "spectrum":
-            _need(fh, path, ["points"], what)
-            n = sum("eigenvalues" in fh["points"][name] for name in fh["points"])
-            if n < 2:
-                raise PlotError(path, f"{n} converged point{'s' * (n != 1)} with eigenvalues",
-                                "a spectrum plot needs a sweep of at least two; one point: fila plot eigenvector")
-        elif kind == "shapes":
-            _need(fh, path, ["points"], what)
-            if not any("q" in fh["points"][name] for name in fh["points"]):
-                raise PlotError(path, "no converged steady states", "expected a file of fila steady")
+    layout = read_layout(path)
+    if fmt == TRAJECTORY:
+        _need(layout, path, ["params", "trajectory/t", "trajectory/centres", "trajectory/tip", "trajectory/q"], what)
+        if layout["trajectory/t"][0] == 0:
+            raise PlotError(path, "the trajectory has no frames", "expected at least one output frame")
+    elif fmt == PHASE_MAP:
+        _need(layout, path, ["label", "f", "settled"], what)
+    elif fmt == BRANCH:
+        _need(layout, path, ["params", "points", "special"], what)
+        if "meta" not in attrs:
+            raise PlotError(path, "has no meta attribute", f"expected a complete {what}")
+        n = len(_members(layout, "points"))
+        if n < 2:
+            raise PlotError(path, f"the branch has {n} point{'s' * (n != 1)}", "at least 2 are needed to draw it")
+        meta = json.loads(attrs["meta"])
+        if (meta["branch"] == "codim2") != (kind == "curve"):
+            raise PlotError(path, "is a curve of fila continue -cont_codim2" if kind != "curve" else
+                            f"is a {meta['branch']} branch", "expected a curve: fila plot curve" if kind != "curve"
+                            else "fila plot curve draws curves of -cont_codim2; a branch: fila plot bifurcation")
+        return meta["param"] if kind != "curve" else "/".join(sorted((meta["param"], meta["param2"])))
+    elif kind == "eigenvector":
+        _need(layout, path, ["points"], what)
+        n = len(_members(layout, "points"))
+        if not 0 <= point < n:
+            raise PlotError(path, f"-point {point} is out of range: the file has {n} point{'s' * (n != 1)}",
+                            f"allowed 0..{n - 1}" if n else "no point to draw")
+        g = f"points/{point:06d}"
+        if f"{g}/eigenvectors" not in layout or f"{g}/q" not in layout:
+            raise PlotError(path, f"point {point} has no eigenvectors",
+                            "expected a converged point of fila spectrum")
+        nev = min(layout[f"{g}/eigenvectors"][0], layout[f"{g}/eigenvalues"][0])
+        if not 0 <= k < nev:
+            raise PlotError(path, f"-k {k} is out of range: the file has {nev} eigenvectors"
+                            + (f" at point {point}" if n > 1 else ""), f"allowed 0..{nev - 1}")
+    elif kind == "spectrum":
+        _need(layout, path, ["points"], what)
+        n = sum(f"points/{name}/eigenvalues" in layout for name in _members(layout, "points"))
+        if n < 2:
+            raise PlotError(path, f"{n} converged point{'s' * (n != 1)} with eigenvalues",
+                            "a spectrum plot needs a sweep of at least two; one point: fila plot eigenvector")
+    elif kind == "shapes":
+        _need(layout, path, ["points"], what)
+        if not any(f"points/{name}/q" in layout for name in _members(layout, "points")):
+            raise PlotError(path, "no converged steady states", "expected a file of fila steady")
     return None
 
 
@@ -176,11 +181,10 @@ def last_period_frames(t, tip, n):
     return np.unique(np.linspace(first, len(t) - 1, n).astype(int)), period
 
 
-def point_params(group):
-    """FilamentParams of a point of a points file (its param_* attributes)."""
+def point_params(point):
+    """FilamentParams of a point of a points file (read_points)."""
     from ..model.params import FilamentParams
-    return FilamentParams(**{k[6:]: (v.decode() if isinstance(v, bytes) else v.item() if hasattr(v, "item") else v)
-                             for k, v in group.attrs.items() if k.startswith("param_")})
+    return FilamentParams(**point["params"])
 
 
 def _pyplot():
@@ -204,10 +208,8 @@ def _save(plt, fig, out):
 def plot_trajectory(path, out, n_snapshots=12):
     plt = _pyplot()
 
-    with h5py.File(path, "r") as fh:
-        tr = fh["trajectory"]
-        t, Y, tip = tr["t"][()], tr["centres"][()], tr["tip"][()]
-        params = dict(fh["params"].attrs)
+    params, trajectory = read_trajectory(path, ("t", "centres", "tip"))
+    t, Y, tip = trajectory["t"], trajectory["centres"], trajectory["tip"]
     if len(t) == 0:
         raise PlotError(path, "the trajectory has no frames", "expected at least one output frame")
     last = t[-1]
@@ -243,10 +245,9 @@ def plot_eigenvector(path, out, k=0, c=5.0, point=0):
     plt = _pyplot()
     from ..model.filament import Filament
 
-    with h5py.File(path, "r") as fh:
-        g = fh[f"points/{point:06d}"]
-        params = point_params(g)
-        q, lam, V = g["q"][()], g["eigenvalues"][()], g["eigenvectors"][()]
+    chosen = read_points(path)[1][point]
+    params = point_params(chosen)
+    q, lam, V = (chosen["data"][name] for name in ("q", "eigenvalues", "eigenvectors"))
     fil = Filament(params)
     x = V[k] / np.linalg.norm(V[k])
     shapes = {"steady state": q, f"+c Re x (c = {c:g})": fil.perturb(q, c * x.real),
@@ -270,13 +271,8 @@ def plot_eigenvector(path, out, k=0, c=5.0, point=0):
 def plot_spectrum(path, out):
     plt = _pyplot()
 
-    rows = []
-    with h5py.File(path, "r") as fh:
-        for name in sorted(fh["points"]):
-            g = fh["points"][name]
-            if "eigenvalues" in g:
-                rows.append(({k[6:]: g.attrs[k] for k in ("param_f", "param_kappa0", "param_beta")},
-                             g["eigenvalues"][()]))
+    rows = [({k: pt["params"][k] for k in ("f", "kappa0", "beta")}, pt["data"]["eigenvalues"])
+            for pt in read_points(path)[1] if "eigenvalues" in pt["data"]]
     if len(rows) < 2:
         raise PlotError(path, f"{len(rows)} converged point{'s' * (len(rows) != 1)} with eigenvalues",
                         "a spectrum plot needs a sweep of at least two; one point: fila plot eigenvector")
@@ -378,11 +374,10 @@ def plot_curve(paths, out):
     curves, maps = [], []
     for item in paths:
         path, _, name = item.partition("=")
-        with h5py.File(path, "r") as fh:
-            if fh.attrs["format"] == PHASE_MAP:
-                maps.append(path)
-            else:
-                curves.append((path, name))
+        if read_attrs(path)["format"] == PHASE_MAP:
+            maps.append(path)
+        else:
+            curves.append((path, name))
     if not curves:
         raise PlotError(paths[0], "no curve among the inputs", "expected at least one curve of fila continue -cont_codim2")
     meta = read_branch(curves[0][0])[0]
@@ -430,14 +425,12 @@ def plot_shapes(path, out):
     plt = _pyplot()
     from ..model.filament import Filament
     shapes = []
-    with h5py.File(path, "r") as fh:
-        for name in sorted(fh["points"]):
-            g = fh["points"][name]
-            if "q" not in g:
-                continue
-            p = point_params(g)
-            fil = Filament(p)
-            shapes.append((p, np.vstack([[0, 0, 0], fil.positions(g["q"][()]), fil.tip(g["q"][()])])))
+    for pt in read_points(path)[1]:
+        if "q" not in pt["data"]:
+            continue
+        p = point_params(pt)
+        fil = Filament(p)
+        shapes.append((p, np.vstack([[0, 0, 0], fil.positions(pt["data"]["q"]), fil.tip(pt["data"]["q"])])))
     if not shapes:
         raise PlotError(path, "no converged steady states", "expected a file of fila steady")
     swept = [k for k in ("f", "kappa0", "beta") if len({getattr(p, k) for p, _ in shapes}) > 1] or ["f"]
@@ -495,9 +488,8 @@ def plot_mu(paths, out):
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(7, 4.5))
     for c, path in enumerate(paths):
-        with h5py.File(path, "r") as fh:
-            t, q = fh["trajectory/t"][()], fh["trajectory/q"][()]
-            params = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in fh["params"].attrs.items()}
+        params, trajectory = read_trajectory(path, ("t", "q"))
+        t, q = trajectory["t"], trajectory["q"]
         mu = material_mu(q)
         off = np.hypot(mu[..., 0], mu[..., 2]).max(axis=1)          # accurate where 1 - mu_y^2 is not
         ax.semilogy(t, np.maximum(off, 1e-16), color=f"C{c}",
@@ -512,9 +504,8 @@ def plot_mu(paths, out):
 def animate(path, out, frames=60):
     plt = _pyplot()
     from matplotlib import animation
-    with h5py.File(path, "r") as fh:
-        t, Y, tip = fh["trajectory/t"][()], fh["trajectory/centres"][()], fh["trajectory/tip"][()]
-        params = dict(fh["params"].attrs)
+    params, trajectory = read_trajectory(path, ("t", "centres", "tip"))
+    t, Y, tip = trajectory["t"], trajectory["centres"], trajectory["tip"]
     picks, _ = last_period_frames(t, tip, frames)
     pts = [np.vstack([[0, 0, 0], Y[i], tip[i]]) for i in picks]
     lim = max(np.abs(np.concatenate(pts)[:, :2]).max(), 1.0) * 1.1
@@ -594,7 +585,7 @@ def figure(what, args, out, k=0, c=5.0, point=0):
     """Check every input, then draw; returns the figure's file name. PlotError on bad input."""
     paths = [a.partition("=")[0] for a in args] if what in NAMED else list(args)
     if what is None:                            # one file: its format decides
-        fmt = open_checked(paths[0], (TRAJECTORY, POINTS))
+        fmt, _ = open_checked(paths[0], (TRAJECTORY, POINTS))
         what = "trajectory" if fmt == TRAJECTORY else "eigenvector"
     params = [check_input(what, path, k, point) for path in paths]
     if what in ("bifurcation", "frequency", "curve") and len(set(p for p in params if p)) > 1:
