@@ -1,11 +1,10 @@
 """Start guesses (q0, T0) of periodic orbits from fila files: a trajectory (its last frame, or the frame
 at a time asked for, the period by recurrence), an orbit, or a periodic branch (its point nearest a
 parameter value); and where in an edge trajectory to start (the stretch that returns most closely)."""
-import h5py
 import numpy as np
 
-from ..io.branch_file import read_branch
-from ..io.hdf5 import StateFileError, read_state
+from ..io.branch_file import FORMAT as BRANCH, read_branch
+from ..io.hdf5 import FileReadError, StateFileError, read_attrs, read_points, read_state, read_trajectory
 from .recurrence import estimate_period
 
 
@@ -15,21 +14,19 @@ def initial_guess(path, N, T_option, params=None, at_time=None):
     recurrence back over its last quarter; or, given `at_time` (tau), its frame nearest that time and the
     first return after it (an edge trajectory is nearest the edge state just after a refinement)."""
     try:
-        with h5py.File(path, "r") as fh:
-            is_branch = "meta" in fh.attrs and "points" in fh
-    except OSError as err:
-        raise StateFileError(f"{path}: not a fila IVP, orbit or branch file ({err})") from None
-    if is_branch and at_time is None:
+        attrs = read_attrs(path)
+    except FileReadError as err:
+        raise StateFileError(f"{path}: not a fila IVP, orbit or branch file ({err.problem})") from None
+    if attrs.get("format") == BRANCH and at_time is None:
         return nearest_branch_orbit(path, params)
+    if attrs.get("command") == "orbit" and at_time is None:
+        return read_state(path, N), T_option or float(read_points(path)[1][0]["attrs"]["period"])
     try:
-        with h5py.File(path, "r") as fh:
-            if fh.attrs.get("command") == "orbit" and at_time is None:
-                g = fh["points/000000"]
-                return read_state(path, N), T_option or float(g.attrs["period"])
-            t, tip = fh["trajectory/t"][()], fh["trajectory/tip"][()]
-    except (OSError, KeyError) as err:
-        raise StateFileError(f"{path}: not a fila IVP, orbit or branch file ({err})"
-                             if at_time is None else f"{path}: a start time needs a trajectory file ({err})") from None
+        trajectory = read_trajectory(path, ("t", "tip"))[1]
+    except FileReadError as err:
+        raise StateFileError(f"{path}: not a fila IVP, orbit or branch file ({err.problem})" if at_time is None
+                             else f"{path}: a start time needs a trajectory file ({err.problem})") from None
+    t, tip = trajectory["t"], trajectory["tip"]
     if at_time is None:
         q0 = read_state(path, N)
         if T_option:
