@@ -18,12 +18,11 @@ import os
 import sys
 import tempfile
 
-import h5py
 import numpy as np
 
 from .cli.main import run_in_process
 from .io.branch_file import FORMAT as BRANCH, read_branch
-from .io.hdf5 import FORMAT as TRAJECTORY, POINTS_FORMAT, plain, read_points
+from .io.hdf5 import FORMAT as TRAJECTORY, POINTS_FORMAT, plain, read_attrs, read_points, read_trajectory
 from .io.sweep_file import FORMAT as PHASE_MAP, read_map
 
 
@@ -85,18 +84,14 @@ class Result:
 
 def open(path):
     """The result file at `path` (any fila HDF5 output) as a Result."""
-    with h5py.File(path, "r") as fh:
-        attrs = {k: plain(v) for k, v in fh.attrs.items()}
+    attrs = read_attrs(path)
     fmt = attrs.get("format", "")
     summary = json.loads(attrs["summary"]) if isinstance(attrs.get("summary"), str) else {}
     base = {"path": str(path), "summary": summary, "attrs": attrs, "special": [], "param": None, "spectra": []}
     if fmt == TRAJECTORY:
-        with h5py.File(path, "r") as fh:
-            tr = fh["trajectory"]
-            measures = {name: tr[name][()] for name in tr if name != "q"}
-            return Result(kind="trajectory", command=summary.get("command"),
-                          params={k: plain(v) for k, v in fh["params"].attrs.items()}, states=tr["q"][()],
-                          measures=measures, **base)
+        params, measures = read_trajectory(path)
+        return Result(kind="trajectory", command=summary.get("command"), params=params, states=measures.pop("q"),
+                      measures=measures, **base)
     if fmt == POINTS_FORMAT:
         _, points = read_points(path)
         return Result(kind="points", command=attrs.get("command"), params=points[0]["params"] if points else {},
