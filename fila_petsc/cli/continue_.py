@@ -12,8 +12,6 @@ import os
 import sys
 import time
 
-import h5py
-
 import numpy as np
 from mpi4py import MPI
 
@@ -23,7 +21,7 @@ from ..continuation.branches import PeriodicBranch, SteadyBranch
 from ..continuation.codim2 import CODIM2_KEYS, FOLLOWED, CurveSettings, fold_start, follow_curve, make_curve
 from ..continuation.switching import BranchSwitchError, branch_switch, hopf_orbit
 from ..io.branch_file import BranchFollower, BranchWriter, read_branch, stored_fingerprint
-from ..io.hdf5 import StateFileError, versions
+from ..io.hdf5 import FileReadError, StateFileError, read_attrs, versions
 from ..io.identity import IdentityMismatch, check, fingerprint, solver_options
 from ..io.xdmf import write_xdmf
 from ..petsc_env import petsc
@@ -156,11 +154,13 @@ def validate(v, plist):
 def refuse_curve_file(path):
     """A curve of -cont_codim2 starts nothing: its points lie at other values of its second parameter
     than its file's model parameters say (a branch starts, or a curve is followed, from a branch file)."""
-    if h5py.is_hdf5(path):
-        with h5py.File(path, "r") as fh:
-            if json.loads(fh.attrs.get("meta", "{}")).get("branch") == "codim2":
-                raise OptionError(f"-cont_init_file {path} is a curve of -cont_codim2, whose points lie at other "
-                                  "values of its second parameter: give the branch file it started from")
+    try:
+        attrs = read_attrs(path)
+    except FileReadError:
+        return                  # not a curve; why it is unreadable, the start file's own check says
+    if json.loads(attrs.get("meta", "{}")).get("branch") == "codim2":
+        raise OptionError(f"-cont_init_file {path} is a curve of -cont_codim2, whose points lie at other "
+                          "values of its second parameter: give the branch file it started from")
 
 
 def validate_codim2(v, plist):
@@ -435,8 +435,7 @@ def write_summary(path, v, plist, paths):
             row["state"] = "not started"
         else:
             _, _, pts, special = read_branch(found)
-            with h5py.File(found, "r") as fh:
-                row.update(state="finished" if found == out else "partial", end_reason=fh.attrs.get("end_reason"))
+            row.update(state="finished" if found == out else "partial", end_reason=read_attrs(found).get("end_reason"))
             lams = [float(q["lam"]) for q in pts]
             if v["cont_codim2"]:
                 lam2 = [float(q["lam2"]) for q in pts]

@@ -11,7 +11,6 @@ import json
 import os
 import time
 
-import h5py
 import numpy as np
 from mpi4py import MPI
 
@@ -20,7 +19,7 @@ from ..attractors.classify import CRITERIA, Classification, classify, model_symm
 from ..attractors.settle import SettleSettings, check_time_step, settle
 from ..integrate.bdf import StepFailure
 from ..integrate.forcing import perturbation_forces
-from ..io.hdf5 import StateFileError, TrajectoryWriter, plain, versions
+from ..io.hdf5 import FileReadError, StateFileError, TrajectoryWriter, read_attrs, read_trajectory, versions
 from ..io.identity import check, fingerprint
 from ..io.sweep_file import write_map
 from ..model.filament import Filament
@@ -114,16 +113,18 @@ def point_row(path, identity, criteria=None):
     thresholds then need not match)."""
     exempt = [k for k in identity if k.startswith("classify_")] if criteria is not None else ()
     try:
-        fh = h5py.File(path, "r")
-    except OSError as err:
-        raise StateFileError(f"{path} is unreadable ({err}): remove it and rerun to compute the point again") from None
-    with fh:
-        check(fh.attrs.get("fingerprint"), identity, path, exempt)
-        p = FilamentParams(**{k: plain(x) for k, x in fh["params"].attrs.items()})
-        summary = json.loads(fh.attrs["summary"])
-        if criteria is not None and summary["classification"]["label"] != "failed":
-            c = classify(fh["trajectory/t"][()], fh["trajectory/tip"][()], p.N * p.dL, criteria, model_symmetry(p))
-            summary["classification"] = c.as_dict()
+        attrs = read_attrs(path)
+    except FileReadError as err:
+        raise StateFileError(f"{path} is unreadable ({err.problem}): remove it and rerun to compute the point again") \
+            from None
+    check(attrs.get("fingerprint"), identity, path, exempt)
+    summary = json.loads(attrs["summary"])
+    reclassify = criteria is not None and summary["classification"]["label"] != "failed"
+    params, trajectory = read_trajectory(path, ("t", "tip") if reclassify else ())
+    p = FilamentParams(**params)
+    if reclassify:
+        c = classify(trajectory["t"], trajectory["tip"], p.N * p.dL, criteria, model_symmetry(p))
+        summary["classification"] = c.as_dict()
     c = summary["classification"]
     periods = c["periods"] + [np.nan, np.nan]
     return {"kappa0": p.kappa0, "beta": p.beta, "f": p.f, "label": c["label"], "confidence": c["confidence"],

@@ -13,14 +13,13 @@ import os
 import time
 from dataclasses import dataclass, field, replace
 
-import h5py
 import numpy as np
 from mpi4py import MPI
 
 from ..attractors.torus import torus_frequencies
 from ..continuation.arclength import Continuation, CorrectorFailure, Start
 from ..integrate.bdf import ORDERS, StepFailure
-from ..io.hdf5 import StateFileError, read_points, versions, write_points
+from ..io.hdf5 import FileReadError, StateFileError, read_attrs, read_points, read_trajectory, versions, write_points
 from ..model.filament import Filament
 from ..model.tau import relaxation_time
 from ..problems.torus import TorusProblem
@@ -128,9 +127,8 @@ class CircleStart:
 
 def file_command(path):
     try:
-        with h5py.File(path, "r") as fh:
-            return fh.attrs.get("command")
-    except OSError:
+        return read_attrs(path).get("command")
+    except FileReadError:
         raise StateFileError(f"{path}: not an HDF5 file: neither a trajectory, an orbit nor a torus file") from None
 
 
@@ -265,10 +263,10 @@ def start_point(p, v, say):
     if command == "orbit":
         return neimark_sacker_start(p, v, path, say)
     try:
-        with h5py.File(path, "r") as fh:
-            t, q, tip = fh["trajectory/t"][()], fh["trajectory/q"][()], fh["trajectory/tip"][()]
-    except KeyError:
+        trajectory = read_trajectory(path, ("t", "q", "tip"))[1]
+    except FileReadError:
         raise StateFileError(f"{path}: neither a trajectory, an orbit nor a torus file") from None
+    t, q, tip = trajectory["t"], trajectory["q"], trajectory["tip"]
     count = v["torus_iterates"]
     f1, fm = v["torus_f1"], v["torus_fm"]
     if not (f1 and fm):
