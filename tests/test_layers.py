@@ -77,6 +77,16 @@ def test_every_import_respects_the_layers(path):
     assert not bad, "\n".join(bad)
 
 
+@pytest.mark.parametrize("path", SOURCES, ids=lambda p: str(p.relative_to(PACKAGE)))
+def test_only_io_opens_hdf5_files(path):
+    # io/ owns the file layouts: an HDF5 reader anywhere else would be a second, drifting copy of one
+    if layer_of(".".join(path.relative_to(PACKAGE.parent).with_suffix("").parts)) == "io":
+        return
+    bad = [f"line {line}: {module} (only fila_petsc/io/ opens HDF5 files: use its readers)"
+           for module, line in imports(path) if module.split(".")[0] == "h5py"]
+    assert not bad, "\n".join(bad)
+
+
 def test_the_contract_sees_function_level_and_relative_imports(tmp_path):
     # the walker itself: a function-level relative import of cli from spectra is found and resolved
     source = PACKAGE / "spectra" / "_probe_for_test.py"
