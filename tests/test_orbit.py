@@ -248,3 +248,19 @@ def test_a_start_frame_inside_the_trajectory(whirling):
     assert res.returncode == 2 and "-orbit_init_time" in res.stderr and f"[0, {t_end:g}] tau" in res.stderr
     res = run_fila("orbit", "-fil_f", 40, "-orbit_init_file", d / "ivp.h5", "-orbit_init_time", -2)
     assert res.returncode == 2 and "-orbit_init_time -2 is out of range" in res.stderr
+
+
+def test_an_orbit_that_collapsed_onto_the_steady_state_is_a_failed_solve(tmp_path):
+    """The whirling branch's first points sit at its Hopf point (amplitude near zero); shooting from one
+    at f = 36 walks onto the upright steady state, which any period closes. That is no orbit: the solve
+    fails (exit 1) naming it, and writes no orbit file, where it used to report 'converged' with two unit
+    multipliers and none near 1."""
+    steady, whirl = tmp_path / "steady.h5", tmp_path / "whirl.h5"
+    run_fila("continue", "-fil_N", 10, "-fil_f", 30, "-cont_end", 40, "-o", steady, "-quiet", check=0)
+    run_fila("continue", "-fil_N", 10, "-fil_f", 35.3, "-cont_branch", "periodic", "-cont_init_file", steady,
+             "-cont_special", 0, "-cont_hopf_mode", "rotating", "-cont_end", 40, "-cont_max_points", 3,
+             "-orbit_steps", 100, "-o", whirl, "-quiet", check=0)
+    res = run_fila("orbit", "-fil_N", 10, "-fil_f", 36, "-orbit_init_file", whirl, "-orbit_steps", 100,
+                   "-o", tmp_path / "o.h5", "-quiet", check=1)
+    assert "Newton converged onto a steady state, not an orbit" in res.stderr
+    assert not (tmp_path / "o.h5").exists()

@@ -20,6 +20,7 @@ from ..io.hdf5 import versions, write_points
 from ..model import geometry
 from ..problems.periodic import HALVES, PeriodicProblem, fewest_segments
 from ..solvers.accuracy import Accuracy
+from ..solvers.newton import SolveFailure
 from ..spectra.floquet import exponents, multipliers, split_multipliers, split_trivial, trivial_indices
 from ..states.guess import initial_guess
 from ..states.orbit import segments_needed, solve_orbit
@@ -34,6 +35,10 @@ CHOSEN_ORDER = 5
 # error the estimates measure), but not below 1e-10 (N/20)^2: the steps inside are solved to a hundredth
 # of it, and their residual's round-off grows with N (~1e-12 at N = 20, 2-3e-12 at N = 40)
 NEWTON_SHARE, NEWTON_FLOOR = 0.01, 1e-10
+# an orbit whose states move less than this many Newton targets over its period is a steady state that
+# Newton walked onto (any T closes it), not an orbit; one whose symmetries' multipliers all lie farther
+# than UNIT_MISS from 1 is not the orbit they describe
+TRIVIAL_EXCURSION, UNIT_MISS = 1e3, 0.1
 FLOQUET_METHODS = ("slepc", "dense", "both", "none")
 PLANAR_GUESS = 1e-8   # rad: a 3D guess this close to the (x, z) plane is a planar orbit's
 
@@ -220,9 +225,32 @@ def periodic_orbit(params, q0, T0, settings=OrbitSettings(), comm=None, log=None
     data = {"q": point["q"], "orbit_q": states}
     if problem.segments > 1:
         data["stations"] = point["stations"]
+    _refuse_trivial(problem, states, shooting.accuracy.orbit().atol, energy)
     _add_multipliers(shooting, problem, point, resolution, summary, data, say)
+    _refuse_missing_unit(summary)
     return OrbitResult(params=params, q=point["q"], T=point["T"], tau=problem.tau, states=states, summary=summary,
                        data=data)
+
+
+def _refuse_trivial(problem, states, target, energy):
+    """SolveFailure for a converged 'orbit' that is a steady state: its states over the period move less
+    than TRIVIAL_EXCURSION Newton targets (rad) from its start."""
+    fil = problem.filament()
+    excursion = max(float(np.max(np.abs(fil.difference(q, states[0])))) for q in states)
+    if excursion < TRIVIAL_EXCURSION * target:
+        raise SolveFailure(f"orbit: Newton converged onto a steady state, not an orbit (the states move "
+                           f"{excursion:.1e} rad over the period, mean bending energy {energy:.2g} K_B/L): start "
+                           "from a guess farther from the steady state (a later IVP frame, or a point of the branch "
+                           "farther from its Hopf point)")
+
+
+def _refuse_missing_unit(summary):
+    """SolveFailure where the orbit's symmetries promise unit multipliers and none is near 1."""
+    if summary.get("unit_multipliers") and summary["trivial_multiplier_error"] > UNIT_MISS:
+        raise SolveFailure(f"orbit: no Floquet multiplier is within {UNIT_MISS:g} of 1 (the nearest "
+                           f"{summary['trivial_multiplier_error']:.2g} away), where the orbit's symmetries put "
+                           f"{summary['unit_multipliers']}: it is not the periodic orbit it seems (more "
+                           "-orbit_steps, or another guess)")
 
 
 def _summary(shooting, problem, point, info, energy, wall, resolution):
