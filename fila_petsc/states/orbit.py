@@ -1,15 +1,16 @@
-"""Periodic orbits of a PeriodicProblem by shooting: Newton-Krylov on X = (w, T), one PETSc SNES
-iteration per Newton step (prefix orbit_ by default).
+"""Periodic orbits of a PeriodicProblem by shooting: Newton-Krylov on X = (w, T) by one PETSc SNES per
+solve (prefix orbit_ by default).
 
-The base is re-centred at every Newton step (q_b <- x0, w <- 0), so that the chart and the phase
-condition follow the iterate; the Jacobian is a MatPython shell of forward differences of R (the
-problem's), solved by GMRES. -orbit_snes_type newtontr gives the trust region. Tolerances: the
-problem's accuracy (target |R|_inf <= A rad)."""
+The base is re-centred at every Newton step (q_b <- x, w <- 0), so that the chart and the phase
+condition follow the iterate (RecentredShooting, inside the SNES solve); the Jacobian is a MatPython
+shell of the problem's derivatives of R, solved by GMRES. -orbit_snes_type newtontr gives the trust
+region, whose radius carries from step to step. Tolerances: the problem's accuracy (target
+|R|_inf <= A rad)."""
 import numpy as np
 
 from ..integrate.bdf import StepFailure
 from ..problems.periodic import segments_for
-from ..solvers.newton import SolveFailure, newton_krylov
+from ..solvers.newton import NewtonKrylov, SolveFailure
 
 
 def amplitude(fil, q):
@@ -131,6 +132,73 @@ def _solve_orbit(problem, q0, T0, lam, prefix, max_it, monitor, comm, stations, 
     return point, info
 
 
+class RecentredShooting:
+    """The orbit Newton's shooting residual and Jacobian about a base point, re-centred about each Newton
+    iterate inside one SNES solve. SNES's unknowns are the coordinates X = (w, T) in the chart about the
+    current base. The stopping test (converged) forms the iterate's point and its residual about itself
+    (w = 0: the phase condition through it, normal to its flow), which decides convergence as the
+    re-centred residual always did; SNES's update hook (recentre), at the start of the next step, makes
+    that point the base and hands SNES its coordinates (0, T) and that residual in place of the old
+    chart's, so that every step is the fresh Newton step about the iterate that it was with one solve per
+    step. Only the phase row differs between the two charts' residuals. PETSc 3.18 keeps |F|_2 from
+    before the hook (NewtonKrylov._update): after a line-search step, whose GMRES solve meets the linear
+    phase row, the two norms agree to round-off (the iterates are those of a solve per step, bit for
+    bit); after a newtontr step cut short at the radius they differ by up to a few per cent (3 % seen on
+    the hard case at T0 = 0.40), which the next step's ratio of actual to predicted reduction then uses.
+    This object is also the Jacobian shell's context, whose products are those about the current base."""
+
+    def __init__(self, problem, fil, point, atol, monitor=None):
+        self.problem, self.fil, self.atol, self.monitor = problem, fil, atol, monitor
+        self.history = []
+        self._centre(point)
+        self.key = None                   # the SNES unknowns whose own point (self.here) is formed
+
+    def _centre(self, point):
+        self.base = point
+        self.residual = self.problem.solver_residual(self.fil, point)
+        self.tangent = self.problem.newton_jacobian(self.fil, point, self.residual)
+
+    def about_itself(self, it, X):
+        """(point, X0, R0) of the iterate X: its point, and its coordinates and residual in the chart
+        about itself; formed once per iterate (newtontr tests a rejected step's iterate again)."""
+        if X.tobytes() == self.key:
+            return self.here
+        problem, fil = self.problem, self.fil
+        if it == 0:
+            point = self.base
+        else:
+            point = problem.point_from(self.base, X, self.base["lam"])
+            if not point["T"] > 0:
+                raise SolveFailure(f"orbit Newton step {it} gave a non-positive period T = {point['T']:.4g}")
+        X0 = problem.unknowns(point)
+        R0 = problem.shooting_residual(fil, problem.stations(point), problem.flow_normal(fil, point["q"]), X0)
+        self.key, self.here = X.tobytes(), (point, X0, R0)
+        self.history.append(float(np.max(np.abs(R0))))
+        if self.monitor:
+            self.monitor(it, self.history[-1], point["T"])
+        return self.here
+
+    def converged(self, it, X, F):
+        self.about_itself(it, X)
+        return self.history[-1] <= self.atol
+
+    def recentre(self, X):
+        point, X0, R0 = self.here            # formed by the stopping test of this very iterate
+        self._centre(point)
+        self.key = X0.tobytes()              # the same iterate, in its own chart
+        return X0, R0
+
+    @property
+    def failure(self):
+        return getattr(self.tangent, "failure", None)
+
+    def set_base(self, X):
+        self.tangent.set_base(X)
+
+    def mult(self, mat, x, y):
+        self.tangent.mult(mat, x, y)
+
+
 def _newton_orbit(problem, q0, T0, lam, prefix, max_it, monitor, comm, stations, guess_is_orbit):
     lam = problem.lam() if lam is None else float(lam)
     fil = problem.filament(lam)
@@ -142,36 +210,23 @@ def _newton_orbit(problem, q0, T0, lam, prefix, max_it, monitor, comm, stations,
     else:
         T = float(T0) if guess_is_orbit else shortest_period(problem.period_map(fil), fil, q, float(T0))
         point = problem.with_stations({"q": q, "T": T, "lam": lam})
-    history = []
-    info = {"converged": False, "iterations": 0, "linear_iterations": 0}
-    for it in range(max_it + 1):
-        stations, fhat = problem.stations(point), problem.flow_normal(fil, point["q"])
-        X0 = problem.unknowns(point)
-        R0 = problem.shooting_residual(fil, stations, fhat, X0)
-        rn = float(np.max(np.abs(R0)))
-        history.append(rn)
-        if monitor:
-            monitor(it, rn, point["T"])
-        if rn <= tol.atol:
-            info.update(converged=True, iterations=it)
-            break
-        if it == max_it:
-            break
-        R = problem.solver_residual(fil, point)
-        jacobian = problem.newton_jacobian(fil, point, R)
-        Xa, step = newton_krylov(R, X0, prefix=prefix, tolerances=tol, max_it=1, jacobian=jacobian, comm=comm,
-                                 preconditioner=problem.preconditioner())
-        info["linear_iterations"] += step["linear_iterations"]
-        info["snes_reason"], info["ksp_reason"] = step["snes_reason"], step["ksp_reason"]
-        if step["reason"] < 0 and not step["max_it_reached"]:
-            last = f"; last failed trial: {R.last_failure}" if R.last_failure else ""
-            if getattr(jacobian, "failure", None):
-                last += f"; a Jacobian product failed: {jacobian.failure}"
-            raise SolveFailure(f"orbit Newton step {it + 1} failed: {info['snes_reason']}, KSP "
-                               f"{info['ksp_reason']}, |R|_inf = {rn:.3e} rad (asked {tol.atol:g}){last}")
-        point = problem.point_from(point, Xa, lam)
-        if not point["T"] > 0:
-            raise SolveFailure(f"orbit Newton step {it + 1} gave a non-positive period T = {point['T']:.4g}")
+    chart = RecentredShooting(problem, fil, point, tol.atol, monitor)
+    # the residual of the chart about the current base, whichever that is when SNES calls it
+    with NewtonKrylov(lambda X: chart.residual(X), problem.nu, prefix=prefix, tolerances=tol, max_it=max_it,
+                      jacobian=chart, comm=comm, preconditioner=problem.preconditioner(),
+                      converged=chart.converged, rebase=chart.recentre) as solver:
+        X, step = solver.solve(problem.unknowns(point))
+    history = chart.history
+    info = {"converged": history[-1] <= tol.atol, "iterations": step["iterations"],
+            "linear_iterations": step["linear_iterations"], "snes_reason": step["snes_reason"],
+            "ksp_reason": step["ksp_reason"]}
+    if step["reason"] < 0 and not step["max_it_reached"]:
+        last = f"; last failed trial: {chart.residual.last_failure}" if chart.residual.last_failure else ""
+        if chart.failure:
+            last += f"; a Jacobian product failed: {chart.failure}"
+        raise SolveFailure(f"orbit Newton step {step['iterations'] + 1} failed: {info['snes_reason']}, KSP "
+                           f"{info['ksp_reason']}, |R|_inf = {history[-1]:.3e} rad (asked {tol.atol:g}){last}")
+    point, _, R0 = chart.about_itself(step["iterations"], X)
     info.update(residual=history[-1], history=history, time_maps=problem.maps - maps0,
                 relative_residual=float(np.linalg.norm(R0[:-1]) / max(amplitude(fil, point["q"]), 1e-300)))
     if not info["converged"]:
