@@ -248,3 +248,50 @@ def test_a_start_frame_inside_the_trajectory(whirling):
     assert res.returncode == 2 and "-orbit_init_time" in res.stderr and f"[0, {t_end:g}] tau" in res.stderr
     res = run_fila("orbit", "-fil_f", 40, "-orbit_init_file", d / "ivp.h5", "-orbit_init_time", -2)
     assert res.returncode == 2 and "-orbit_init_time -2 is out of range" in res.stderr
+
+
+def test_one_snes_per_solve_and_the_trust_region_keeps_its_radius(monkeypatch):
+    # a state far from the whirling orbit (2 tau into the instability) with a period guess near its own:
+    # each solve builds one SNES, whose Newton steps each re-centre the chart about the iterate, and
+    # newtontr's radius carries from step to step (a SNES per step, each starting from the initial
+    # radius, took 13 steps here); both globalisations reach the same orbit, the monitor once per iterate
+    import pytest
+    from fila_petsc.integrate.bdf import BDFIntegrator
+    from fila_petsc.model.params import FilamentParams
+    from fila_petsc.petsc_env import petsc
+    from fila_petsc.problems.periodic import PeriodicProblem
+    from fila_petsc.solvers.newton import NewtonKrylov, SolveFailure
+    from fila_petsc.states import orbit
+    p = FilamentParams(f=40.0)
+    problem = PeriodicProblem(p, steps=100)
+    fil = problem.filament()
+    kick = 0.1 * p.KB / p.L**2 * np.random.default_rng(1).standard_normal((p.N, 3))
+    kick[0] = 0
+    integ = BDFIntegrator(fil, 0.002 * problem.tau)
+    integ.start(fil.upright())
+    while integ.t < 2.0 * problem.tau:
+        integ.step(kick if integ.t < 0.01 * problem.tau else None)
+    built = []
+
+    class Counted(NewtonKrylov):
+        def __init__(self, *args, **kw):
+            built.append(self)
+            super().__init__(*args, **kw)
+    monkeypatch.setattr(orbit, "NewtonKrylov", Counted)
+    options = petsc().Options()
+    found = {}
+    try:
+        for snes_type in ("newtonls", "newtontr"):
+            options.setValue("orbit_snes_type", snes_type)
+            seen = []
+            point, info = orbit.solve_orbit(problem, integ.q, 0.40, guess_is_orbit=True,
+                                            monitor=lambda it, r, T: seen.append(it))
+            assert seen == list(range(info["iterations"] + 1)) and len(info["history"]) == len(seen)
+            found[snes_type] = (point["T"], info["iterations"])
+        assert len(built) == 2
+        with pytest.raises(SolveFailure, match="no convergence in 2 Newton steps.*last SNES DIVERGED_MAX_IT"):
+            orbit.solve_orbit(problem, integ.q, 0.40, guess_is_orbit=True, max_it=2)
+    finally:
+        options.delValue("orbit_snes_type")
+    assert found["newtonls"][1] == 5 and found["newtontr"][1] <= 8
+    assert abs(found["newtontr"][0] - found["newtonls"][0]) < 1e-12
