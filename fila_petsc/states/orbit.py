@@ -183,6 +183,7 @@ class RecentredShooting:
         return self.history[-1] <= self.atol
 
     def recentre(self, X):
+        """The iterate X's coordinates and residual in the chart about itself, which becomes the base."""
         point, X0, R0 = self.here            # formed by the stopping test of this very iterate
         self._centre(point)
         self.key = X0.tobytes()              # the same iterate, in its own chart
