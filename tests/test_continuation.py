@@ -378,3 +378,16 @@ def test_a_secant_across_the_branch_is_corrected_not_refined_to_ds_min(monkeypat
                         lambda pb, cur, X_pred, *a, **k: (X_pred + elsewhere, 2))
     with pytest.raises(arclength.CorrectorFailure, match="step size below ds_min"):
         stepped()
+
+
+def test_a_branch_that_ends_after_its_first_point_is_a_failure(tmp_path):
+    """A corrector that fails on the first step leaves a branch of one point: the numerics ended it, not
+    the branch, so the run fails (exit 1) and names a remedy, the file keeping its one point."""
+    steady, out = tmp_path / "steady.h5", tmp_path / "one.h5"
+    run_fila("continue", "-fil_N", 10, "-fil_f", 30, "-cont_end", 40, "-o", steady, "-quiet", check=0)
+    res = run_fila("continue", "-fil_N", 10, "-fil_f", 35.3, "-cont_branch", "periodic", "-cont_init_file", steady,
+                   "-cont_special", 0, "-cont_hopf_mode", "rotating", "-cont_end", 40, "-orbit_steps", 100,
+                   "-cont_ds_min", 0.05, "-cont_snes_max_it", 1, "-o", out, "-quiet", check=1)
+    assert "the branch ended after its first point (corrector failed" in res.stderr
+    assert "-orbit_segments 0" in res.stderr
+    assert len(read_branch(out)[2]) == 1

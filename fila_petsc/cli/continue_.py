@@ -405,7 +405,8 @@ def run_one(p, v, path, options_text, say, stop, identity, claim, group=MPI.COMM
         # every rank of the group stops at the same point, when any was asked to
         stopping = (lambda: stop.requested) if group.Get_size() == 1 else (
             lambda: group.allreduce(stop.requested, op=MPI.LOR))
-        reason = continue_branch(branch, start, s, writer, resumed, say, stopping, meta).end_reason
+        result = continue_branch(branch, start, s, writer, resumed, say, stopping, meta)
+        reason = result.end_reason
         say(f"branch ended: {reason} ({time.perf_counter() - t0:.1f} s)")
         if reason == STOPPED_REASON:
             writer.close()
@@ -418,6 +419,13 @@ def run_one(p, v, path, options_text, say, stop, identity, claim, group=MPI.COMM
     except BaseException:
         writer.close()
         raise
+    if reason.startswith("corrector failed") and len(result.points) == 1:
+        if lead:    # the numerics, not the branch, ended it: no branch to speak of
+            remedy = ("shoot over more segments (-orbit_segments 0 chooses them from the start's growth)"
+                      if kind == "periodic" else "start with a smaller -cont_ds")
+            print(f"fila continue: {path}: the branch ended after its first point ({reason}): {remedy}",
+                  file=sys.stderr)
+        return 1
     return 0
 
 
