@@ -21,9 +21,9 @@ API = ("open", "run", "FilaError", "ivp", "steady", "orbit", "continue_branch", 
 
 
 def __getattr__(name):
-    """The Python API (api.py: steady, orbit, open, run, the parameter and settings types), imported on
-    first use: api imports the drivers and the command line, which import every layer, and those import
-    this package for __version__."""
+    """The Python API (api.py: ivp, steady, orbit, continue_branch, open, run, the parameter and settings
+    types), imported on first use: api imports the drivers and the command line, which import every
+    layer, and those import this package for __version__."""
     if name in API:
         from . import api
         return getattr(api, name)

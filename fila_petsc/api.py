@@ -5,12 +5,12 @@ result file as one object.
     s = fila_petsc.steady({"N": 10, "f": 20, "kappa0": 0.5}, spectrum=True)
     s.q, s.residual, s.eigenvalues
     o = fila_petsc.orbit({"f": 40}, "whirl_ivp.h5", accuracy=1e-8)
-    o.period, o.multipliers, o.summary["stable"]
+    o.T, o.multipliers, o.summary["stable"]
     b = fila_petsc.open("results/study3_steady_k000.h5")
     [(s.type, s.lam) for s in b.special]
 
-`steady` and `orbit` call the drivers (fila_petsc/drivers/) that `fila steady`, `fila spectrum` and
-`fila orbit` call; `run` runs any solver command in this process through the command line's own option
+`ivp`, `steady`, `orbit` and `continue_branch` call the drivers (fila_petsc/drivers/) that `fila ivp`,
+`fila steady`, `fila spectrum`, `fila orbit` and `fila continue` call; `run` runs any solver command in this process through the command line's own option
 reading and checks (cli/main.py: run_in_process) and returns its result file opened.
 """
 import contextlib
@@ -24,7 +24,7 @@ import tempfile
 import numpy as np
 
 from .cli.main import run_in_process
-from .drivers import continuation as branches
+from .drivers import continuation as following
 from .drivers.continuation import Branch, BranchSpec
 from .drivers.ivp import IVPSettings, Trajectory, integrate
 from .drivers.orbit import OrbitSettings, guess_from_file, guess_from_trajectory, periodic_orbit
@@ -159,7 +159,7 @@ def ivp(params, q0=None, log=None, **settings):
 
 def orbit(params, guess, T=0.0, at_time=None, comm=None, log=None, **settings):
     """The periodic orbit of the model `params` (FilamentParams or a dict of its fields) and its Floquet
-    multipliers, as an OrbitResult (`period` in tau, `multipliers`, `summary` as `fila orbit -summary`
+    multipliers, as an OrbitResult (`T` in tau, `multipliers`, `summary` as `fila orbit -summary`
     writes it, `save(path)` for the orbit file).
 
     guess: a fila file (an IVP trajectory: its last frame, or the frame nearest `at_time` tau, the period by
@@ -172,15 +172,19 @@ def orbit(params, guess, T=0.0, at_time=None, comm=None, log=None, **settings):
     log: a function that receives the progress lines (print, for instance); None: quiet.
     Raises fila_petsc.SolveFailure with the solver's reasons when it does not converge."""
     p = model(params)
+    q0, T0 = orbit_guess(guess, p, T, at_time)
+    return periodic_orbit(p, q0, T0, OrbitSettings(**settings), comm=comm, log=log)
+
+
+def orbit_guess(guess, params, T=0.0, at_time=None):
+    """(q0, T0 tau) of an orbit guess: a fila file, a Trajectory, an OrbitResult (or anything with q and
+    T), or a pair (q, T); T, if given, replaces the guess's period."""
     if isinstance(guess, (str, os.PathLike)):
-        q0, T0 = guess_from_file(str(guess), p, T, at_time)
-    elif isinstance(guess, Trajectory):
-        q0, T0 = guess_from_trajectory(guess, T)
-    elif hasattr(guess, "q") and hasattr(guess, "T"):
-        q0, T0 = guess.q, T or guess.T
-    else:
-        q0, T0 = guess[0], T or guess[1]
-    return periodic_orbit(p, np.asarray(q0), T0, OrbitSettings(**settings), comm=comm, log=log)
+        return guess_from_file(str(guess), params, T, at_time)
+    if isinstance(guess, Trajectory):
+        return guess_from_trajectory(guess, T)
+    q0, T0 = (guess.q, guess.T) if hasattr(guess, "q") and hasattr(guess, "T") else guess
+    return np.asarray(q0), T or T0
 
 
 def continue_branch(params, end, start=None, kind="steady", param="f", special=None, side=1, rotating=False,
@@ -199,32 +203,35 @@ def continue_branch(params, end, start=None, kind="steady", param="f", special=N
         -cont_* options of `fila continue -help` (param_scale 0: 10 for f, 1 else).
     spec: the fields of BranchSpec (accuracy, nev, orbit_steps, segments, order, derivatives, symmetry,
         corrector_fd, planar).
-    Raises fila_petsc.SolveFailure when the first point does not converge."""
+    Raises fila_petsc.SolveFailure when the first point does not converge, ValueError for a start that
+    cannot begin this branch (a special point of another kind)."""
     p = model(params)
     spec = BranchSpec(kind=kind, param=param, **spec)
     if isinstance(start, Branch):
-        branch = branches.make_branch(p, spec)
-        first = branches.special_start(branch, start.special[special], start.kind, side, rotating, log)
+        sp = start.special[special]
+        if spec.segments == 0:      # at a Hopf point from the steady eigenvalues; a branch point switches in one
+            segments = (following.segments_at_hopf(sp, spec.orbit_steps, spec.symmetry)
+                        if sp["type"] == "hopf" and start.kind == "steady" else 1)
+            spec = dataclasses.replace(spec, segments=segments)
+        branch = following.make_branch(p, spec)
+        first = following.special_start(branch, sp, start.kind, side, rotating, log)
     elif kind == "steady":
-        branch = branches.make_branch(p, spec)
-        first = branches.steady_start(branch, read_state(str(start), p.N) if isinstance(start, (str, os.PathLike))
+        branch = following.make_branch(p, spec)
+        first = following.steady_start(branch, read_state(str(start), p.N) if isinstance(start, (str, os.PathLike))
                                       else start)
     else:
-        if isinstance(start, (str, os.PathLike)):
-            q0, T0 = guess_from_file(str(start), p)
-        elif hasattr(start, "q") and hasattr(start, "T"):
-            q0, T0 = start.q, start.T
-        else:
-            q0, T0 = start
-        branch = branches.make_branch(p, spec, planar=branches.solved_planar(p, spec, q0))
-        first = branches.orbit_start(branch, np.asarray(q0), T0, log)
+        q0, T0 = orbit_guess(start, p)
+        if spec.segments == 0:
+            spec = dataclasses.replace(spec, segments=following.segments_for_guess(p, spec, q0, T0))
+        branch = following.make_branch(p, spec, planar=following.solved_planar(p, spec, q0))
+        first = following.orbit_start(branch, q0, T0, log)
     stepper = dict(ds=ds, ds_min=ds_min, ds_max=ds_max, scale=param_scale, bound=bound, max_points=max_points,
                    nev=spec.nev, detect=detect, locate_tol=locate_tol)
-    settings = branches.stepper_settings(param, first.point["lam"], float(end), **stepper)
-    meta = branches.branch_meta(spec, branches.stepper_settings(param, float(getattr(p, param)), float(end), **stepper),
+    settings = following.stepper_settings(param, first.point["lam"], float(end), **stepper)
+    meta = following.branch_meta(spec, following.stepper_settings(param, float(getattr(p, param)), float(end), **stepper),
                                 special=-1 if special is None else special,
                                 hopf_mode="rotating" if rotating else "standing")
-    return branches.continue_branch(branch, first, settings, log=log, meta=meta)
+    return following.continue_branch(branch, first, settings, log=log, meta=meta)
 
 
 def run(command, options=(), output=None):

@@ -382,7 +382,8 @@ def test_a_secant_across_the_branch_is_corrected_not_refined_to_ds_min(monkeypat
 
 def test_a_branch_that_ends_after_its_first_point_is_a_failure(tmp_path):
     """A corrector that fails on the first step leaves a branch of one point: the numerics ended it, not
-    the branch, so the run fails (exit 1) and names a remedy, the file keeping its one point."""
+    the branch, so the run fails (exit 1), names a remedy, and leaves no file (a rerun with the remedy
+    starts afresh)."""
     steady, out = tmp_path / "steady.h5", tmp_path / "one.h5"
     run_fila("continue", "-fil_N", 10, "-fil_f", 30, "-cont_end", 40, "-o", steady, "-quiet", check=0)
     res = run_fila("continue", "-fil_N", 10, "-fil_f", 35.3, "-cont_branch", "periodic", "-cont_init_file", steady,
@@ -390,4 +391,4 @@ def test_a_branch_that_ends_after_its_first_point_is_a_failure(tmp_path):
                    "-cont_ds_min", 0.05, "-cont_snes_max_it", 1, "-o", out, "-quiet", check=1)
     assert "the branch ended after its first point (corrector failed" in res.stderr
     assert "-orbit_segments 0" in res.stderr
-    assert len(read_branch(out)[2]) == 1
+    assert not out.exists() and not os.path.exists(str(out) + ".partial")

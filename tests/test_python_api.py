@@ -1,4 +1,4 @@
-"""The Python API (fila_petsc.steady, orbit, open, run): the tutorial of docs/python.md runs as written,
+"""The Python API (fila_petsc.ivp, steady, orbit, continue_branch, open, run): the tutorial of docs/python.md runs as written,
 the orbit call is the command's, every kind of result file opens, and bad input raises FilaError with the
 command line's message."""
 import json

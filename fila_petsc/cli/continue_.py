@@ -16,11 +16,12 @@ import numpy as np
 from mpi4py import MPI
 
 from ..continuation.arclength import Start, param_scale
-from ..continuation.branch import STOPPED_REASON, BranchSettings, stored_bifurcation
+from ..continuation.branch import STOPPED_REASON, stored_bifurcation
 from ..continuation.codim2 import CODIM2_KEYS, FOLLOWED, CurveSettings, fold_start, follow_curve, make_curve
 from ..continuation.switching import BranchSwitchError
-from ..drivers.continuation import (StartError, branch_meta, continue_branch, make_branch as drivers_make_branch, orbit_start,
-                                   segments_at_hopf, segments_for_guess, solved_planar, special_start, steady_start)
+from ..drivers.continuation import (StartError, branch_meta, continue_branch, make_branch, orbit_start,
+                                   segments_at_hopf, segments_for_guess, solved_planar, special_start, steady_start,
+                                   stepper_settings)
 from ..drivers.orbit import guess_from_file, planar_guess
 from ..io.branch_file import BranchFollower, BranchWriter, read_branch, stored_fingerprint
 from ..io.hdf5 import FileReadError, StateFileError, read_attrs, versions
@@ -199,11 +200,10 @@ def output_paths(v, n):
 
 def settings(v, p):
     param = v["cont_param"]
-    return BranchSettings(start=getattr(p, param), end=v["cont_end"], bound=v["cont_bound"], ds=v["cont_ds"],
-                          ds_min=v["cont_ds_min"], ds_max=v["cont_ds_max"],
-                          lam_scale=param_scale(param, v["cont_param_scale"]),
-                          max_points=v["cont_max_points"], nev=v["cont_nev"], detect=v["cont_detect"],
-                          locate_tol=v["cont_locate_tol"])
+    return stepper_settings(param, getattr(p, param), v["cont_end"], ds=v["cont_ds"], ds_min=v["cont_ds_min"],
+                            ds_max=v["cont_ds_max"], scale=v["cont_param_scale"], bound=v["cont_bound"],
+                            max_points=v["cont_max_points"], nev=v["cont_nev"], detect=v["cont_detect"],
+                            locate_tol=v["cont_locate_tol"])
 
 
 def first_point(branch, v, say):
@@ -226,10 +226,10 @@ def first_point(branch, v, say):
     return orbit_start(branch, q0, T0, say)
 
 
-def make_branch(p, v, group=None, planar=None):
+def options_branch(p, v, group=None, planar=None):
     """The branch of the options at model parameters p (planar: solved in the planar model with the
     off-plane multipliers from their block; default as planar_split says)."""
-    return drivers_make_branch(p, branch_spec(v), group, planar_split(p, v) if planar is None else planar)
+    return make_branch(p, branch_spec(v), group, planar_split(p, v) if planar is None else planar)
 
 
 def chosen_segments(p, v):
@@ -369,7 +369,7 @@ def run_one(p, v, path, options_text, say, stop, identity, claim, group=MPI.COMM
     if kind == "periodic" and v["orbit_segments"] == 0:
         v = dict(v, orbit_segments=chosen_segments(p, v))
         say(f"  {v['orbit_segments']} shooting segment(s), from the start's estimated growth over a period")
-    branch = make_branch(p, v, group)
+    branch = options_branch(p, v, group)
     lead = group.Get_rank() == 0
     s = settings(v, p)
     meta = branch_meta(branch_spec(v), s, v["cont_init_file"], v["cont_special"], v["cont_hopf_mode"])
@@ -408,7 +408,10 @@ def run_one(p, v, path, options_text, say, stop, identity, claim, group=MPI.COMM
         result = continue_branch(branch, start, s, writer, resumed, say, stopping, meta)
         reason = result.end_reason
         say(f"branch ended: {reason} ({time.perf_counter() - t0:.1f} s)")
-        if reason == STOPPED_REASON:
+        # the numerics, not the branch, ended it after its first point: no branch to keep, and a rerun
+        # with the remedy starts afresh
+        stillborn = reason.startswith("corrector failed") and len(result.points) == 1
+        if reason == STOPPED_REASON or stillborn:
             writer.close()
         else:
             if lead:
@@ -419,10 +422,15 @@ def run_one(p, v, path, options_text, say, stop, identity, claim, group=MPI.COMM
     except BaseException:
         writer.close()
         raise
-    if reason.startswith("corrector failed") and len(result.points) == 1:
-        if lead:    # the numerics, not the branch, ended it: no branch to speak of
+    if stillborn:
+        if lead:
+            os.remove(path + ".partial")
+            # switched at a branch point of orbits (the only special point of a periodic branch that starts
+            # one), where multiple shooting does not switch yet
+            at_orbit_branch_point = (kind == "periodic" and v["cont_special"] >= 0
+                                     and read_branch(v["cont_init_file"])[0]["branch"] == "periodic")
             remedy = ("shoot over more segments (-orbit_segments 0 chooses them from the start's growth)"
-                      if kind == "periodic" else "start with a smaller -cont_ds")
+                      if kind == "periodic" and not at_orbit_branch_point else "start with a smaller -cont_ds")
             print(f"fila continue: {path}: the branch ended after its first point ({reason}): {remedy}",
                   file=sys.stderr)
         return 1
@@ -458,7 +466,7 @@ def run_curve(p, v, k, path, options_text, say, stop, identity, claim):
                       ds_max=v["cont_ds_max"], scale=param_scale(param, v["cont_param_scale"]),
                       scale2=param_scale(param2), max_points=v["cont_max_points"], tol=v["cont_locate_tol"],
                       bound=v["cont_bound"])
-    curve = make_curve(lambda params, name: make_branch(params, dict(v, cont_param=name), planar=planar), p, param,
+    curve = make_curve(lambda params, name: options_branch(params, dict(v, cont_param=name), planar=planar), p, param,
                        param2, sp["type"], v["cont_nev"], scales=(s.scale, s.scale2))
     meta_out = {"branch": "codim2", "family": v["cont_branch"], "kind": sp["type"], "param": param, "param2": param2,
                 "start": s.start, "end": s.end, "init_file": v["cont_init_file"], "special": k,

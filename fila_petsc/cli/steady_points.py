@@ -11,7 +11,7 @@ import time
 
 import numpy as np
 
-from ..drivers.steady import STEADY_INITS as DRIVER_INITS, SpectrumSettings, SteadySettings, steady_state
+from ..drivers.steady import STEADY_INITS, SpectrumSettings, SteadySettings, steady_state
 from ..io.hdf5 import read_points, versions, write_points
 from ..io.identity import check, fingerprint, solver_options
 from ..model.filament import Filament
@@ -26,7 +26,6 @@ from .options import ACCURACY_OPTION, Opt, OptionError
 from .signals import STOPPED, stop_request
 
 SWEEPABLE = ("fil_f", "fil_kappa0", "fil_beta")
-STEADY_INITS = DRIVER_INITS + ("file",)
 STEADY_OPTIONS = [
     Opt("steady_init", str, "rest", "-", " | ".join(STEADY_INITS),
         "start: continuation in f from the rest arc, the upright or rest state itself, or a file", STEADY_INITS),

@@ -1,10 +1,8 @@
 """A branch of steady states or periodic orbits followed in one parameter, with its located bifurcations,
 in one call: the branch of `fila continue`.
 
-    spec = BranchSpec("steady", param="f")
-    branch = make_branch(FilamentParams(N=10, f=30), spec)
-    result = continue_branch(branch, steady_start(branch), BranchSettings(start=30, end=40, ds=0.05,
-                                                                          ds_min=1e-4, ds_max=0.5))
+    branch = make_branch(FilamentParams(N=10, f=30), BranchSpec("steady", param="f"))
+    result = continue_branch(branch, steady_start(branch), stepper_settings("f", 30, 40))
     result.lam, result.special[0]["type"]
 
 The start is a Start (continuation/arclength.py): a steady state (`steady_start`), an orbit
@@ -21,12 +19,14 @@ from ..continuation.branches import PeriodicBranch, SteadyBranch
 from ..continuation.switching import branch_switch, hopf_orbit
 from ..io.branch_file import ESTIMATE_KEYS, BranchWriter
 from ..model.geometry import onto_plane
-from ..problems.periodic import HALVES, PeriodicProblem, segments_for
-from ..problems.steady import SteadyProblem
+from ..integrate.bdf import ORDERS
+from ..problems.periodic import HALVES, SYMMETRIES, PeriodicProblem, segments_for
+from ..problems.steady import PARAMS, SteadyProblem
 from ..solvers.accuracy import Accuracy
 from ..states.orbit import segments_needed, solve_orbit
 from ..states.steady import solve_steady, steady_from_rest
-from .orbit import planar_guess
+from . import check_choices
+from .orbit import DERIVATIVES, PLANAR_CHOICES, planar_guess
 
 BRANCHES = ("steady", "periodic")
 
@@ -54,6 +54,10 @@ class BranchSpec:
     symmetry: str = "none"
     corrector_fd: str = "forward"
     planar: str = "auto"
+
+    def __post_init__(self):
+        check_choices(self, kind=BRANCHES, param=PARAMS, order=ORDERS, derivatives=DERIVATIVES, symmetry=SYMMETRIES,
+                      corrector_fd=("forward", "central"), planar=PLANAR_CHOICES)
 
 
 def make_branch(params, spec, group=None, planar=False):

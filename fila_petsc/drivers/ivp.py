@@ -11,13 +11,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..integrate.bdf import BDFIntegrator
+from ..integrate.bdf import ORDERS, BDFIntegrator
 from ..integrate.forcing import perturbation_forces
 from ..io.hdf5 import read_state, versions
 from ..model.filament import Filament
 from ..model.tau import relaxation_time
 from ..problems.steady import SteadyProblem
 from ..states.steady import steady_from_rest
+from . import check_choices
 
 INITS = ("upright", "arc", "steady", "file")
 # start steps of a higher-order trajectory: a start's fast transients decay under the extrapolated
@@ -59,6 +60,11 @@ class IVPSettings:
     perturb_time: float = 0.01
     init: str = "upright"
     init_file: str = ""
+
+    def __post_init__(self):
+        check_choices(self, init=INITS, order=ORDERS)
+        if self.init == "file" and not self.init_file:
+            raise ValueError("IVPSettings.init = 'file' needs init_file")
 
 
 @dataclass

@@ -2,7 +2,7 @@
 
     settings = OrbitSettings(accuracy=1e-8)
     result = periodic_orbit(FilamentParams(f=40), q0, T0, settings)
-    result.period, result.multipliers, result.summary["stable"]
+    result.T, result.multipliers, result.summary["stable"]
     result.save("orbit.h5")
 
 The shooting problem is chosen from the settings and the guess (the steps from the accuracy, the
@@ -18,7 +18,8 @@ import numpy as np
 
 from ..io.hdf5 import versions, write_points
 from ..model import geometry
-from ..problems.periodic import HALVES, PeriodicProblem, fewest_segments
+from ..integrate.bdf import ORDERS
+from ..problems.periodic import HALVES, SYMMETRIES, PeriodicProblem, fewest_segments
 from ..solvers.accuracy import Accuracy
 from ..solvers.newton import SolveFailure
 from ..spectra.floquet import exponents, multipliers, split_multipliers, split_trivial, trivial_indices
@@ -26,6 +27,7 @@ from ..states.guess import initial_guess
 from ..states.orbit import segments_needed, solve_orbit
 from ..states.recurrence import estimate_period
 from ..states.resolution import resolve_orbit
+from . import check_choices
 
 START_STEPS = 50      # the first level when the steps are chosen
 # the map's order when the steps are chosen: BDF5 reached the whirling period to 1e-9 at 200 steps, where
@@ -36,10 +38,13 @@ CHOSEN_ORDER = 5
 # of it, and their residual's round-off grows with N (~1e-12 at N = 20, 2-3e-12 at N = 40)
 NEWTON_SHARE, NEWTON_FLOOR = 0.01, 1e-10
 # an orbit whose states move less than this many Newton targets over its period is a steady state that
-# Newton walked onto (any T closes it), not an orbit; one whose symmetries' multipliers all lie farther
-# than UNIT_MISS from 1 is not the orbit they describe
-TRIVIAL_EXCURSION, UNIT_MISS = 1e3, 0.1
+# Newton walked onto (any T closes it: its states move by the residual only), not an orbit; one whose
+# spectrum reaches inside the unit circle with none of its symmetries' multipliers within UNIT_MISS of 1
+# is not the orbit they describe
+TRIVIAL_EXCURSION, UNIT_MISS = 10.0, 0.1
 FLOQUET_METHODS = ("slepc", "dense", "both", "none")
+DERIVATIVES = ("tangent", "differences")
+PLANAR_CHOICES = ("auto", "false")
 PLANAR_GUESS = 1e-8   # rad: a 3D guess this close to the (x, z) plane is a planar orbit's
 
 
@@ -72,6 +77,10 @@ class OrbitSettings:
     floquet_method: str = "slepc"
     floquet_fd_step: float = 1e-4
     nev: int = 6
+
+    def __post_init__(self):
+        check_choices(self, order=(0,) + ORDERS, derivatives=DERIVATIVES, planar=PLANAR_CHOICES, symmetry=SYMMETRIES,
+                      floquet_method=FLOQUET_METHODS)
 
     @property
     def chosen(self):
@@ -245,8 +254,11 @@ def _refuse_trivial(problem, states, target, energy):
 
 
 def _refuse_missing_unit(summary):
-    """SolveFailure where the orbit's symmetries promise unit multipliers and none is near 1."""
-    if summary.get("unit_multipliers") and summary["trivial_multiplier_error"] > UNIT_MISS:
+    """SolveFailure where the orbit's symmetries promise unit multipliers and none is near 1, though the
+    multipliers computed (the largest) reach inside the unit circle, past where they would lie."""
+    moduli = [abs(complex(*z)) for z in summary.get("floquet_multipliers", [])]
+    if (summary.get("unit_multipliers") and moduli and min(moduli) < 1 - UNIT_MISS
+            and summary["trivial_multiplier_error"] > UNIT_MISS):
         raise SolveFailure(f"orbit: no Floquet multiplier is within {UNIT_MISS:g} of 1 (the nearest "
                            f"{summary['trivial_multiplier_error']:.2g} away), where the orbit's symmetries put "
                            f"{summary['unit_multipliers']}: it is not the periodic orbit it seems (more "

@@ -9,18 +9,22 @@ import numpy as np
 
 from ..problems.steady import SteadyProblem
 from ..solvers.accuracy import Accuracy
-from ..spectra.steady import steady_spectrum
+from ..spectra.steady import METHODS, TRANSFORMS, steady_spectrum
 from ..states.steady import solve_steady, steady_from_rest
+from . import check_choices
 
-STEADY_INITS = ("rest", "upright", "arc")
+STEADY_INITS = ("rest", "upright", "arc", "file")
 
 
 @dataclass(frozen=True)
 class SteadySettings:
-    """init: the start without a guess: natural continuation in f from the rest arc ("rest"), or the
-    upright state or the rest arc itself; accuracy: the target |F|_inf (rad/tau) every tolerance follows."""
+    """init: the start: natural continuation in f from the rest arc ("rest"), the upright state or the
+    rest arc itself, or ("file") the guess given; accuracy: the target |F|_inf (rad/tau) every tolerance follows."""
     init: str = "rest"
     accuracy: float = 1e-10
+
+    def __post_init__(self):
+        check_choices(self, init=STEADY_INITS)
 
 
 @dataclass(frozen=True)
@@ -32,6 +36,9 @@ class SpectrumSettings:
     fd_step: float = 2e-4
     nev: int = 6
     target: float = 10.0
+
+    def __post_init__(self):
+        check_choices(self, method=METHODS, transform=TRANSFORMS)
 
 
 @dataclass
@@ -61,6 +68,8 @@ def steady_state(params, settings=SteadySettings(), guess=None, spectrum=None, c
     path's columns spread over `column_comm`. Raises SolveFailure (EigenFailure for the spectrum)."""
     problem = SteadyProblem(params, accuracy=Accuracy(settings.accuracy))
     fil = problem.filament()
+    if settings.init == "file" and guess is None:
+        raise ValueError("SteadySettings.init = 'file' needs a guess")
     if guess is not None:
         q, info = solve_steady(problem, guess)
     elif settings.init == "rest":

@@ -5,8 +5,6 @@ the paper's values; written with the figures into OUT/README.md."""
 import sys
 from pathlib import Path
 
-import numpy as np
-
 import fila_petsc
 from fila_petsc.spectra.crossing import locate_crossing
 

@@ -3,7 +3,7 @@
 # crosses at f = 17.8, in the lab frame at 36.7 (the paper): at f = 25 the perturbed steady state leaves
 # its rest plane in one frame and returns to it in the other. Two IVPs from the steady state, the off-plane
 # part of mu over time, and the table of crossings and rates beside the paper's.
-#   studies/study7_frame/run.sh [OUT]     (default results/study7; about 2 minutes on one core)
+#   studies/study7_frame/run.sh [OUT]     (default results/study7; about a minute on one core)
 # A rerun redoes only what is missing (finished IVP files are kept).
 set -euo pipefail
 here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
