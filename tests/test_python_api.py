@@ -124,3 +124,22 @@ fila_petsc.continue_branch({"N": 10, "f": 35.3}, end=40, start=upright, special=
                     a, b = cli[group][k], api[group][k]
                     assert sorted(a) == sorted(b) and all(np.array_equal(a[d][()], b[d][()]) for d in a)
                     assert {n: str(v) for n, v in a.attrs.items()} == {n: str(v) for n, v in b.attrs.items()}
+
+
+def test_the_python_defaults_are_the_commands():
+    """Each settings dataclass, left at its defaults, is what its command builds from the defaults of its
+    options: a Python call and the command line without options solve the same problem."""
+    from fila_petsc.cli.groups import CONT_OPTIONS, IVP_OPTIONS, ORBIT_OPTIONS, branch_spec, ivp_settings, orbit_settings
+    from fila_petsc.cli.steady_points import SPECTRUM_OPTIONS, STEADY_OPTIONS, spectrum_settings, steady_settings
+    from fila_petsc.drivers.continuation import BranchSpec
+    from fila_petsc.drivers.ivp import IVPSettings
+    from fila_petsc.drivers.orbit import OrbitSettings
+    from fila_petsc.drivers.steady import SpectrumSettings, SteadySettings
+
+    def defaults(options):
+        return {o.name: o.default for o in options}
+    assert orbit_settings(defaults(ORBIT_OPTIONS)) == OrbitSettings()
+    assert ivp_settings(defaults(IVP_OPTIONS)) == IVPSettings()
+    assert branch_spec(defaults(CONT_OPTIONS)) == BranchSpec()
+    assert steady_settings(defaults(STEADY_OPTIONS)) == SteadySettings()
+    assert spectrum_settings(defaults(SPECTRUM_OPTIONS)) == SpectrumSettings()

@@ -59,17 +59,25 @@ def pairs(z):
     return [[float(x.real), float(x.imag)] for x in np.asarray(z)]
 
 
+def steady_settings(v):
+    """The SteadySettings of the -steady_* options."""
+    return SteadySettings(init=v["steady_init"], accuracy=v["accuracy"])
+
+
+def spectrum_settings(v):
+    """The SpectrumSettings of the -spectrum_* and -eps_* options."""
+    return SpectrumSettings(method=v["spectrum_method"], transform=v["spectrum_transform"],
+                            fd_step=v["spectrum_fd_step"], nev=v["eps_nev"], target=v["eps_target"])
+
+
 def solve_point(command, k, p, v, column_comm=None):
     """The steady state (and spectrum) of point k; a failed solve is recorded, not raised."""
     t0 = time.perf_counter()
     rec = {"index": k, "params": p, "tau": relaxation_time(p)}
     guess = state_file("steady_init_file", v["steady_init_file"], p.N) if v["steady_init_file"] else None
-    spectrum = SpectrumSettings(method=v["spectrum_method"], transform=v["spectrum_transform"],
-                                fd_step=v["spectrum_fd_step"], nev=v["eps_nev"],
-                                target=v["eps_target"]) if command == "spectrum" else None
+    spectrum = spectrum_settings(v) if command == "spectrum" else None
     try:
-        result = steady_state(p, SteadySettings(init=v["steady_init"], accuracy=v["accuracy"]), guess, spectrum,
-                              column_comm)
+        result = steady_state(p, steady_settings(v), guess, spectrum, column_comm)
         rec.update(q=result.q, converged=True, residual=result.residual, steady=result.info, **(result.spectrum or {}))
     except EigenFailure as err:
         rec.update(converged=False, error=f"{err} (raise -eps_max_it or use -spectrum_method dense)")
