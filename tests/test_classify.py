@@ -66,6 +66,7 @@ KNOWN = [((0.0, 1.0, 40.0), "whirling"), ((3 * np.pi / 4, 2.0, 40.0), "in-plane 
          ((3 * np.pi / 4, 1.0, 200.0), "P1"), ((0.0, 1.2, 46.0), "whirling"), ((0.0, 1.0, 30.0), "steady")]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("params,expected", KNOWN, ids=[k for _, k in KNOWN])
 def test_real_runs_of_known_states(params, expected):
     kappa0, beta, f = params

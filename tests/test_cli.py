@@ -106,6 +106,7 @@ def test_state_file_round_trip(tmp_path):
         assert np.allclose(fh["trajectory/q"][0], last, atol=1e-15)      # it started from the file's state
 
 
+@pytest.mark.slow
 def test_killed_run_resumes_to_the_same_result(tmp_path):
     args = ["-fil_N", 20, "-fil_f", 40, "-ivp_t_final", 6.0, "-ivp_dt", 0.002, "-ivp_output_dt", 0.01, "-quiet"]
     full = tmp_path / "full.json"

@@ -10,6 +10,7 @@ import time
 
 import h5py
 import numpy as np
+import pytest
 
 from fila_petsc.continuation.codim2 import real_axis_end, turn_vertex
 from fila_petsc.io.branch_file import read_branch
@@ -35,6 +36,7 @@ def test_turn_vertex_and_real_axis_end_on_closed_forms():
     assert abs(lam2 - 2.1) < 1e-9 and max(err) < 1e-9 and abs(lam - 61.0) < 1e-9
 
 
+@pytest.mark.slow
 def test_hopf_curve_in_kappa0_meets_the_located_hopf_point_and_the_published_value(tmp_path):
     """The off-plane Hopf point of the steady branch at kappa0 = pi/2 (f = 27.980), followed in kappa0 to
     3pi/4, lands where one-parameter continuation at 3pi/4 locates it by bisection (17.758; published
@@ -89,6 +91,7 @@ def test_values_besides_the_critical_ones():
     assert hopf.unstable_others(steady, {}, lam + 0.5, lam[0] + 0.5) == 2
 
 
+@pytest.mark.slow
 def test_double_hopf_on_the_off_plane_hopf_curve_in_beta(tmp_path):
     """At kappa0 = 3pi/4 the off-plane Hopf point (17.758 at beta = 1) rises with beta past the in-plane one
     (35.319, which beta, the stiffness out of the rest plane, hardly moves): on the off-plane Hopf curve
@@ -119,6 +122,7 @@ def test_double_hopf_on_the_off_plane_hopf_curve_in_beta(tmp_path):
         assert min(abs(x - dh["lam"]) for x in sp["lam_bracket"]) < 1e-4, (sp["lam_bracket"], dh["lam"])
 
 
+@pytest.mark.slow
 def test_codim2_bad_input(tmp_path):
     steady = tmp_path / "steady.h5"
     run_fila("continue", "-fil_kappa0", K2, "-fil_f", 20, "-cont_end", 32, "-cont_nev", 8, "-o", steady, "-quiet",
@@ -150,6 +154,7 @@ def test_codim2_bad_input(tmp_path):
     assert res.returncode == 2 and "is a curve of -cont_codim2" in res.stderr
 
 
+@pytest.mark.slow
 def test_branch_point_curve_of_in_plane_beating_in_beta(tmp_path):
     """The branch point of in-plane beating at beta = 1.2 (60 steps a period; planar orbits, off-plane
     multipliers from the 3D block) followed in beta to 1.21. Its first point, relocated on the same
@@ -186,6 +191,7 @@ def test_branch_point_curve_of_in_plane_beating_in_beta(tmp_path):
     assert abs(pts[-1]["lam"] - other["lam"]) <= estimate + other["lam_error_estimate"]
 
 
+@pytest.mark.slow
 def test_fold_curve_of_the_elliptical_whirl_in_beta(tmp_path):
     """The elliptical whirl's fold at kappa0 = 0, beta = 1.3 (tests/data/elliptical_whirl_fold_b13.h5: its
     branch across the fold, BDF5, 50 steps a period, fila continue -fil_beta 1.3 -fil_f 110.3 from an
@@ -216,6 +222,7 @@ def test_fold_curve_of_the_elliptical_whirl_in_beta(tmp_path):
     assert 0 < pts[-1]["lam"] - highest < 2e-4, (pts[-1]["lam"], highest)
 
 
+@pytest.mark.slow
 def test_two_curves_on_two_ranks_and_a_killed_curve_resumed(tmp_path):
     """The steady branch at kappa0 = pi/2 up to f = 40 has two Hopf points (off-plane 27.98, in-plane
     35.29): -cont_special 0,1 follows both on two ranks into files named by their index; a rerun with
@@ -263,6 +270,7 @@ def test_two_curves_on_two_ranks_and_a_killed_curve_resumed(tmp_path):
         np.testing.assert_array_equal(p["q"], q["q"])
 
 
+@pytest.mark.slow
 def test_curves_from_python(tmp_path):
     """fila_petsc.run with a list -cont_special: one curve each, opened (indices passed as integers)."""
     import fila_petsc

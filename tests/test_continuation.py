@@ -20,6 +20,7 @@ def specials(path):
     return read_branch(path)[3]
 
 
+@pytest.mark.slow
 def test_double_hopf_of_the_upright_state_located_to_1e3(tmp_path):
     out = tmp_path / "b.h5"
     run_fila("continue", "-fil_f", 30, "-cont_end", 40, "-o", out, "-summary", tmp_path / "b.json", "-quiet", check=0)
@@ -39,6 +40,7 @@ def test_double_hopf_of_the_upright_state_located_to_1e3(tmp_path):
     (["-fil_kappa0", K3, "-fil_f", 0, "-cont_end", 19], [17.8]),
     (["-fil_beta", 1.5, "-fil_f", 33, "-cont_end", 55], [35.3, 53.0]),
 ])
+@pytest.mark.slow
 def test_published_hopf_points_on_steady_branches(tmp_path, args, expected):
     out = tmp_path / "b.h5"
     run_fila("continue", *args, "-o", out, "-quiet", check=0)
@@ -47,6 +49,7 @@ def test_published_hopf_points_on_steady_branches(tmp_path, args, expected):
     assert np.allclose([s["lam"] for s in sp], expected, rtol=0.01)
 
 
+@pytest.mark.slow
 def test_killed_branch_resumes_to_the_same_branch(tmp_path):
     args = ["-fil_kappa0", K3, "-fil_f", 0, "-cont_end", 19, "-cont_ds_max", 0.2, "-quiet"]
     full = tmp_path / "full.h5"
@@ -72,6 +75,7 @@ def test_killed_branch_resumes_to_the_same_branch(tmp_path):
     assert [s["lam"] for s in a[3]] == [s["lam"] for s in b[3]]
 
 
+@pytest.mark.slow
 def test_two_branches_on_two_ranks(tmp_path):
     out = tmp_path / "two.h5"
     run_fila("continue", "-fil_kappa0", f"0,{K3}", "-fil_f", 10, "-cont_end", 19, "-o", out, "-quiet",
@@ -83,6 +87,7 @@ def test_two_branches_on_two_ranks(tmp_path):
     assert (tmp_path / "bif.png").stat().st_size > 10000, res.stderr
 
 
+@pytest.mark.slow
 def test_periodic_branch_from_a_hopf_point(tmp_path):
     st = tmp_path / "st.h5"
     run_fila("continue", "-fil_f", 34, "-cont_end", 36, "-o", st, "-quiet", check=0)
@@ -109,6 +114,7 @@ def test_periodic_branch_from_a_hopf_point(tmp_path):
     assert res.returncode == 1 and "steady branch" in res.stderr
 
 
+@pytest.mark.slow
 def test_located_branch_point_and_its_time_step_error(tmp_path):
     """In-plane beating at beta = 1.2 loses stability off the plane through +1 near f = 45.83 (its
     planar orbits solved in the planar model, the off-plane multipliers from the 3D block). Located on
@@ -134,6 +140,7 @@ def test_located_branch_point_and_its_time_step_error(tmp_path):
     assert 0.5 < e120 / (actual60 / 4) < 2                # order 2: a quarter at twice the steps (0.0029)
 
 
+@pytest.mark.slow
 def test_periodic_branch_from_a_hopf_point_in_segments(tmp_path):
     # multiple shooting from the trivial orbit: the stations are the steady state, the first step's tangent
     # the critical mode at each station's phase; the branch is the single-shooting one up to the O(dt^2)
@@ -168,6 +175,7 @@ def test_periodic_branch_from_a_hopf_point_in_segments(tmp_path):
         assert np.max(np.abs(a["eigenvalues"] - b["eigenvalues"])) < 1e-12
 
 
+@pytest.mark.slow
 def test_bifurcations_are_not_located_among_unresolved_multipliers(tmp_path):
     # asymmetric in-plane beating at (3 pi/4, 1, 40) is an orbit of the 3D model whose off-plane multiplier
     # (~1e10) swamps, in single shooting, the multipliers near the unit circle (and perturbations of a
@@ -205,6 +213,7 @@ def test_bifurcations_are_not_located_among_unresolved_multipliers(tmp_path):
     assert big[1] > 10 * big[0]
 
 
+@pytest.mark.slow
 def test_bad_continuation_input():
     res = run_fila("continue", "-fil_f", 30, "-o", "x.h5")
     assert res.returncode == 2 and "-cont_end is required" in res.stderr

@@ -154,6 +154,7 @@ def test_bisect_input_checks(tmp_path):
     assert res.returncode == 2 and "cannot read a state" in res.stderr
 
 
+@pytest.mark.slow
 def test_bisect_reports_ends_in_the_same_state_under_mpi(tmp_path):
     # f = 20: the upright state and the rest arc both end steady (upright); two ranks, no deadlock
     res = run_fila("bisect", "-fil_f", 20, "-bisect_a", "upright", "-bisect_b", "arc", "-bisect_horizon", 3,
@@ -196,6 +197,7 @@ def test_settle_continues_a_given_trajectory_with_its_own_clock():
     assert continued[2][0][0] == pytest.approx(fresh[2][0][0])
 
 
+@pytest.mark.slow
 def test_sigterm_stops_bisect_during_a_trial(tmp_path):
     """fila bisect obeys the batch system's SIGTERM within a trial: status 143 and why, nothing written
     (it once ignored the signal until the whole edge trajectory was done)."""
@@ -259,6 +261,7 @@ def test_a_stopped_edge_tracking_resumes_bit_for_bit():
         assert x[0] == y[0] and np.array_equal(x[2], y[2]) and np.array_equal(x[3], y[3])
 
 
+@pytest.mark.slow
 def test_bisect_stopped_by_sigterm_resumes_to_the_same_file(tmp_path):
     """A real edge tracking (N = 10, between the upright state and in-plane beating) stopped by SIGTERM
     after its first segment keeps PATH.partial; a resume with another -bisect_delta is refused naming

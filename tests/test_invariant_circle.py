@@ -86,6 +86,7 @@ def test_circle_multipliers_of_a_reducible_linear_cocycle():
     assert not out["resolved"] and out["unstable"] is None
 
 
+@pytest.mark.slow
 def test_the_assembled_jacobian_is_the_residuals_derivative():
     """On a circle near QP1 (5 nodes, 40 BDF5 steps): every column family (nodes, T, rho) of the exact
     Jacobian against central differences of the residual."""
@@ -121,6 +122,7 @@ def qp1_circle(tmp_path_factory):
     return out, json.load(open(out.with_suffix(".json")))["points"][0], res.stdout
 
 
+@pytest.mark.slow
 def test_qp1_as_an_invariant_circle_agrees_with_extrapolated_ivps(tmp_path, qp1_circle):
     """QP1 at (0, 1, 138) from 3 tau of an IVP on it: T and rho of the circle (7 nodes, 100 BDF5 steps)
     against the IVPs' tip spectra at dt = 1e-3 and 5e-4 tau over t = 10-20 tau (f1 11.0819, 11.1370 /tau;
@@ -138,6 +140,7 @@ def test_qp1_as_an_invariant_circle_agrees_with_extrapolated_ivps(tmp_path, qp1_
     assert abs(s11["T"] - s7["T"]) < 1e-5 * s7["T"] and abs(s11["rho"] - s7["rho"]) < 1e-5, res.stdout
 
 
+@pytest.mark.slow
 def test_qp1_followed_in_f_turns_as_the_ivps_say(tmp_path, qp1_circle):
     """QP1 followed from its 7-node circle at f = 138 by the arclength stepper: fm/f1 falls with f at the
     rate of the IVP scan (0.35056 at 138, 0.31596 at 138.5 at dt = 1e-3: -0.069 per unit f)."""
@@ -151,6 +154,7 @@ def test_qp1_followed_in_f_turns_as_the_ivps_say(tmp_path, qp1_circle):
     assert -0.09 < slope < -0.05, res.stdout
 
 
+@pytest.mark.slow
 def test_bad_input_and_a_start_without_a_torus(tmp_path):
     res = run_fila("torus", "-torus_nodes", 7)
     assert res.returncode == 2 and "-torus_init_file PATH is required" in res.stderr
@@ -168,6 +172,7 @@ def test_bad_input_and_a_start_without_a_torus(tmp_path):
     assert res.returncode == 2 and "is not a torus file (the option picks a point of one)" in res.stderr
 
 
+@pytest.mark.slow
 def test_a_stopped_branch_keeps_its_points_and_goes_on_from_its_file(tmp_path, qp1_circle):
     """SIGTERM during a continuation: exit 143 after the point in hand, the file holding every point so
     far; a rerun from that file starts at its last point (the rerun's secant: the test below)."""
@@ -191,6 +196,7 @@ def test_a_stopped_branch_keeps_its_points_and_goes_on_from_its_file(tmp_path, q
     assert again["f"] == last and abs(again["rho"] - points[-1]["attrs"]["rho"]) < 1e-6, res.stdout
 
 
+@pytest.mark.slow
 def test_a_rerun_goes_on_along_its_files_branch(tmp_path, qp1_circle):
     """A torus file rerun with -cont_end takes its first step along the secant of the start point and
     the one before, in the file's chart: from point 2 of a branch its next point comes out as the
@@ -232,6 +238,7 @@ def test_a_rerun_goes_on_along_its_files_branch(tmp_path, qp1_circle):
     assert res.returncode == 2 and "which is not a torus file: give another -o" in res.stderr, res.stderr
 
 
+@pytest.mark.slow
 def test_the_nodes_spread_over_two_ranks_give_the_one_rank_circle(tmp_path, qp1_circle):
     """The nodes' flows shared out over two ranks (every rank running the same solve): the circle of one
     rank and its multipliers, to round-off."""
@@ -244,6 +251,7 @@ def test_the_nodes_spread_over_two_ranks_give_the_one_rank_circle(tmp_path, qp1_
         assert abs(two["points"][0][key] - one["points"][0][key]) < 1e-12
 
 
+@pytest.mark.slow
 def test_a_torus_born_at_the_whirls_neimark_sacker_point(tmp_path):
     """The tilted whirl at (pi/4, 1) near its torus bifurcation, on the circles' map (100 BDF5 steps):
     its pair's |mu| at f = 126.47 and 126.472 (dense monodromy) crosses 1 at f_NS by interpolation. The

@@ -109,6 +109,7 @@ def test_fila_orbit_reports_the_orbits_multipliers_and_the_half_maps(tmp_path):
     assert s["period"] == pytest.approx(p1_state(100.0)[1], rel=1e-3)
 
 
+@pytest.mark.slow
 def test_mirror_branch_breaks_the_symmetry_where_the_full_period_map_folds(tmp_path):
     """The full-period BDF2 branch turns at a fold at f = 70.838 (docs/continuation.md): the imperfect
     pitchfork of a map that does not keep the symmetry. Shot over half a period, the branch goes straight

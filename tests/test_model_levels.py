@@ -9,6 +9,7 @@ from conftest import run_fila
 N10 = ["-fil_N", 10, "-fil_f", 40]
 
 
+@pytest.mark.slow
 def test_planar_beating_period_is_the_same_in_the_planar_and_the_3d_model(tmp_path):
     run_fila("ivp", *N10, "-fil_planar", "-ivp_t_final", 6, "-ivp_dt", 0.002, "-ivp_output_dt", 0.005,
              "-o", tmp_path / "ivp.h5", "-quiet", check=0)

@@ -23,6 +23,7 @@ def whirling(tmp_path_factory):
     return json.loads((d / "orbit.json").read_text()), d
 
 
+@pytest.mark.slow
 def test_whirling_is_a_stable_rotating_wave(whirling):
     s, _ = whirling
     assert s["converged"] and s["relative_residual"] < 1e-10
@@ -95,6 +96,7 @@ def test_a_converged_orbit_traversed_three_times_is_told(whirling):
     assert repeats(thrice5, fil, dict(orbit5, T=3.1 * orbit5["T"])) == 1
 
 
+@pytest.mark.slow
 def test_planar_beating_is_unstable_with_two_unit_multipliers(tmp_path):
     run_fila("ivp", *IVP, "-fil_planar", "-o", tmp_path / "ivp.h5", check=0)
     # the 3D orbit from the planar model's trajectory (-fil_planar false, or the file's true is taken): a
@@ -123,6 +125,7 @@ def test_planar_beating_is_unstable_with_two_unit_multipliers(tmp_path):
     assert np.max(np.abs(multipliers(full) - mu)) < 1e-8
 
 
+@pytest.mark.slow
 def test_period_guess_from_coarse_samples_is_not_a_multiple(tmp_path):
     # asymmetric beating of the planar model, stored every 0.05 tau (about 9 frames per period): the
     # sampled signal recurs after 3 T; the orbit must still be the one of period T, not its triple
@@ -135,6 +138,7 @@ def test_period_guess_from_coarse_samples_is_not_a_multiple(tmp_path):
     assert T == pytest.approx(0.4675, rel=1e-3)
 
 
+@pytest.mark.slow
 def test_multiple_shooting_finds_the_orbit_of_single_shooting(whirling):
     # the same whirling orbit in 4 segments: its stations restart the BDF2 steps, so the discrete orbit
     # differs by O(dt^2) (single shooting's own error at 100 steps is ~1e-3 in the period); the rotating
@@ -162,6 +166,7 @@ def test_multiple_shooting_finds_the_orbit_of_single_shooting(whirling):
     assert m2["time_maps"] == m["time_maps"]                # every rank's integrations counted
 
 
+@pytest.mark.slow
 def test_accuracy_chooses_the_steps_and_its_estimates_predict_the_errors(tmp_path):
     # -orbit_steps 0 (the default) with -accuracy 1e-6: BDF5, steps doubled from 50 until the estimated
     # errors of the period, the mean bending energy and every multiplier are within 1e-6. Each estimate
@@ -196,6 +201,7 @@ def test_accuracy_not_reached_within_the_step_limit_is_a_failed_solve(whirling):
     assert not (d / "unreached.h5").exists()
 
 
+@pytest.mark.slow
 def test_multiple_shooting_resolves_an_orbit_too_unstable_for_single_shooting(tmp_path):
     # asymmetric in-plane beating in 3D at (3 pi/4, 1, 40): a multiplier ~1e10, so that single shooting's
     # difference quotients leave the linear range (tests/test_continuation.py). The segments are chosen

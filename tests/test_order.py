@@ -33,6 +33,7 @@ def test_observed_order_of_the_map(order, steps, tol, first):
     assert abs(slopes[-1] - order) < tol and slopes[0] > first, slopes
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("order", [4, 5])
 def test_observed_order_of_fila_ivp(tmp_path, order):
     # the tip after 0.5 tau from a moving state, no perturbation force (a force switched off within a step

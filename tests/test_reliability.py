@@ -45,6 +45,7 @@ def one_line_error(res, *words):
     return lines[0]
 
 
+@pytest.mark.slow
 def test_ivp_resume_with_another_step_is_refused_and_a_longer_run_is_exact(tmp_path):
     h5 = tmp_path / "cut.h5"
     partial = str(h5) + ".partial"
@@ -95,6 +96,7 @@ def test_a_live_claim_excludes_and_a_dead_one_is_taken_over(tmp_path):
     assert out.exists() and not os.path.exists(str(out) + ".claim")
 
 
+@pytest.mark.slow
 def test_two_jobs_on_one_branch_without_file_locks(tmp_path):
     args = ["continue", "-fil_kappa0", K3, "-fil_f", 0, "-cont_end", 19, "-cont_ds_max", 0.2, "-quiet"]
     out = tmp_path / "two.h5"
@@ -144,6 +146,7 @@ def test_bad_options_files_are_one_line(tmp_path):
         one_line_error(res, "-options_file", word)
 
 
+@pytest.mark.slow
 def test_bad_start_files_leave_nothing_behind(tmp_path):
     foreign = tmp_path / "foreign.h5"
     with h5py.File(foreign, "w") as fh:
@@ -178,6 +181,7 @@ def test_unset_model_options_come_from_the_start_file(tmp_path):
         assert fh["params"].attrs["f"] == 45.0 and fh["params"].attrs["kappa0"] == 0.25
 
 
+@pytest.mark.slow
 def test_spectrum_sweep_writes_each_point_and_resumes(tmp_path):
     args = ["-fil_kappa0", K3, "-fil_f", "10:20:5", "-eps_nev", 3, "-quiet"]
     ref = tmp_path / "ref.h5"

@@ -21,6 +21,7 @@ SKIP = 77              # test_slurm.sh: this machine cannot host Slurm
 TIMEOUT = 15 * 60      # s; a run takes 3-4 minutes, a second run on the machine waits for the first
 
 
+@pytest.mark.slow
 def test_slurm_batch_jobs(tmp_path):
     if os.geteuid() != 0:
         pytest.skip("needs root: scripts/test_slurm.sh starts slurmctld, slurmd and munged")

@@ -27,6 +27,7 @@ def test_spectrum_summary_and_file(tmp_path):
     assert (tmp_path / "e.png").stat().st_size > 10000, res.stderr
 
 
+@pytest.mark.slow
 def test_sweep_over_two_ranks_equals_one_rank(tmp_path):
     args = ["spectrum", *K3, "-fil_f", "17:18:0.5", "-eps_nev", 4, "-quiet"]
     run_fila(*args, "-summary", tmp_path / "one.json", check=0)

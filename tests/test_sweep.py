@@ -8,6 +8,7 @@ import time
 
 import h5py
 import numpy as np
+import pytest
 
 from fila_petsc.io.sweep_file import read_map
 from conftest import DATA, run_fila
@@ -18,6 +19,7 @@ FAST = ["-sweep_t_min", 6, "-sweep_window", 3, "-sweep_check", 1.5, "-sweep_t_ma
 UNCHECKED = [*FAST, "-sweep_dt_halvings", 0]
 
 
+@pytest.mark.slow
 def test_sweep_map_and_orbit_from_a_point(tmp_path):
     out = tmp_path / "map.h5"
     res = run_fila("sweep", "-fil_f", "20,40", *FAST, "-o", out, "-summary", tmp_path / "s.json", check=0)
@@ -43,6 +45,7 @@ def test_sweep_map_and_orbit_from_a_point(tmp_path):
     assert orbit["converged"] and abs(orbit["period"] - 0.399513) < 1e-4
 
 
+@pytest.mark.slow
 def test_a_state_of_the_fixed_step_is_not_taken_for_the_models(tmp_path):
     """From a state of the rosette that the step dt = 2e-3 tau makes at (pi/4, 1, 125.4) (ten petals,
     T = 1.0918 tau, read as in-plane beating; accurate shooting finds no orbit near it), dt = 1e-3
@@ -64,6 +67,7 @@ def test_a_state_of_the_fixed_step_is_not_taken_for_the_models(tmp_path):
     assert "NOT RESOLVED in the time step" in res.stdout and "1 not resolved in the time step" in res.stdout
 
 
+@pytest.mark.slow
 def test_sweep_killed_and_rerun_recomputes_nothing_finished(tmp_path):
     args = ["-fil_f", "10,20,30,40", *UNCHECKED]
     full = tmp_path / "full.h5"
@@ -94,6 +98,7 @@ def test_sweep_killed_and_rerun_recomputes_nothing_finished(tmp_path):
     assert not list(tmp_path.glob("*.points/*.claim"))
 
 
+@pytest.mark.slow
 def test_sweep_bad_input_and_a_different_grid(tmp_path):
     res = run_fila("sweep", "-fil_f", 20, "-sweep_t_min", 2, "-o", tmp_path / "x.h5")
     assert res.returncode == 2 and "-sweep_t_min 2.0 is out of range" in res.stderr
@@ -109,6 +114,7 @@ def test_sweep_bad_input_and_a_different_grid(tmp_path):
         assert fh["label"][0] == b"steady"
 
 
+@pytest.mark.slow
 def test_plot_phase(tmp_path):
     out = tmp_path / "m.h5"
     run_fila("sweep", "-fil_f", "20,40", "-fil_beta", "1,1.1", *UNCHECKED, "-o", out, "-quiet", mpi=2, check=0)
@@ -125,6 +131,7 @@ def test_plot_phase(tmp_path):
     assert (tmp_path / "mu.png").stat().st_size > 10000, res.stderr
 
 
+@pytest.mark.slow
 def test_sweep_refine_brackets_the_hopf_point_and_a_deeper_rerun_adds_only_new_points(tmp_path):
     """Two grid points (steady f = 20, whirling f = 40) refined 2 levels on 2 ranks: 30 and 35, both
     steady; a rerun 3 levels deep computes only f = 37.5 (whirling): the first Hopf point f* = 35.275
