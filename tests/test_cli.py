@@ -171,3 +171,20 @@ def test_model_differences_name_each_parameter_a_start_file_has_otherwise(tmp_pa
     os.symlink(a, tmp_path / "b.h5")
     assert same_file(str(a), str(tmp_path / "b.h5")) and not same_file(str(a), str(tmp_path / "c.h5"))
     assert not same_file("", str(a))
+
+
+def test_an_output_that_names_an_input_or_the_other_output_is_refused(tmp_path):
+    """-summary equal to -o would replace the HDF5 result by the JSON; -o equal to the start file would
+    write over what the run reads: both refused before any work (exit 2, naming the two options), the
+    files left as they were."""
+    start = tmp_path / "start.h5"
+    run_fila("ivp", "-fil_N", 6, "-ivp_t_final", 0.05, "-o", start, "-quiet", check=0)
+    before = start.read_bytes()
+    res = run_fila("ivp", "-fil_N", 6, "-ivp_t_final", 0.05, "-o", tmp_path / "r.h5", "-summary", tmp_path / "r.h5",
+                   check=2)
+    assert "-summary" in res.stderr and "is the -o file" in res.stderr and not (tmp_path / "r.h5").exists()
+    res = run_fila("ivp", "-fil_N", 6, "-ivp_t_final", 0.05, "-ivp_init_file", start, "-o", start, check=2)
+    assert f"-o {start} is the -ivp_init_file file, which this run reads" in res.stderr
+    res = run_fila("orbit", "-fil_N", 6, "-orbit_init_file", start, "-orbit_T", 0.5, "-summary", start, check=2)
+    assert "is the -orbit_init_file file" in res.stderr
+    assert start.read_bytes() == before

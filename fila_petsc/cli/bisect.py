@@ -47,6 +47,7 @@ HELP_GROUPS = [("model", MODEL_OPTIONS), ("edge tracking", BISECT_OPTIONS),
 SOLVER_PREFIXES = ORBIT_SOLVER_PREFIXES
 SWEEPABLE = ()
 INIT_FILE = None
+APPENDS = ()
 
 
 def validate(v, plist):

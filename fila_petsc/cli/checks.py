@@ -34,6 +34,24 @@ def same_file(a, b):
     return bool(a) and bool(b) and os.path.exists(a) and os.path.exists(b) and os.path.samefile(a, b)
 
 
+def distinct_files(values, options, appended=()):
+    """An output may name neither another output nor a file the run reads (it would write over it):
+    OptionError naming both options. Inputs are the options whose unit is a path; the pairs (input,
+    output) in `appended` are a file and the run that extends it."""
+    def same(a, b):
+        return os.path.abspath(a) == os.path.abspath(b) or same_file(a, b)
+    outs = [name for name in ("o", "summary") if values.get(name)]
+    if len(outs) == 2 and same(values["o"], values["summary"]):
+        raise OptionError(f"-summary {values['summary']} is the -o file: give the JSON summary a path of its own")
+    for o in options:
+        if o.unit != "path" or o.name in outs or not values.get(o.name):
+            continue
+        for out in outs:
+            if (o.name, out) not in appended and same(values[o.name], values[out]):
+                raise OptionError(f"-{out} {values[out]} is the -{o.name} file, which this run reads: give -{out} "
+                                  "another path")
+
+
 def model_differences(stored, params, skip=()):
     """["-fil_NAME: the file has X, the command Y"] for each model parameter a file stored that the
     command's FilamentParams `params` has otherwise (names in `skip` aside)."""

@@ -46,6 +46,7 @@ SOLVER_PREFIXES = ("cont_snes_", "cont_ksp_", "cont_pc_", "steady_snes_", "stead
                    "orbit_ksp_", "orbit_pc_", "eps_", "st_", "bv_", "ds_", "rg_")
 SWEEPABLE = ("fil_f", "fil_kappa0", "fil_beta")
 INIT_FILE = "cont_init_file"
+APPENDS = ()
 # changing these continues the same branch exactly (a resumed branch may go on for more points)
 RESUMABLE_CHANGES = ("cont_max_points",)
 

@@ -1,7 +1,8 @@
 """The `fila` command: `fila <command> [PETSc options]`, also under mpiexec.
 
 Every command module exports OPTIONS, HELP_GROUPS, SWEEPABLE, SOLVER_PREFIXES, INIT_FILE (the option
-naming a start file whose stored model parameters fill the unset -fil_* options, or None),
+naming a start file whose stored model parameters fill the unset -fil_* options, or None), APPENDS
+(the (input, output) option pairs that may name one file: a run that extends its input),
 validate(values, plist) and run(plist, values, options_text, world) -> exit status. Everything that
 can be checked is checked here before the first solve; errors reach the user as one line."""
 import importlib
@@ -15,7 +16,7 @@ from ..model.params import ParameterError
 from ..petsc_env import finalize, initialize, petsc_message
 from ..solvers.newton import SolveFailure
 from ..states.dense import SteadyFailure
-from .checks import inherit_model, outputs
+from .checks import distinct_files, inherit_model, outputs
 from .farm import BUSY, OutputBusy
 from .options import OptionError, check_options_files, check_size, check_unknown, help_text, model_params_list, \
     read_options
@@ -147,6 +148,7 @@ def _command(PETSc, world, name, rest):
         plist = model_params_list(values)
         cmd.validate(values, plist)
         outputs(values)
+        distinct_files(values, cmd.OPTIONS, cmd.APPENDS)
         check_solver_options(db, cmd.SOLVER_PREFIXES)
     except OptionError as err:
         if rank0:

@@ -12,6 +12,7 @@ HELP_GROUPS = [("model", MODEL_OPTIONS), ("orbit (SNES under -orbit_, SLEPc unde
 SOLVER_PREFIXES = ORBIT_SOLVER_PREFIXES
 SWEEPABLE = ()
 INIT_FILE = "orbit_init_file"
+APPENDS = ()
 
 
 def validate(v, plist):

@@ -43,6 +43,7 @@ SPECTRUM_OPTIONS = [
 ]
 SOLVER_PREFIXES = ("steady_snes_", "steady_ksp_", "steady_pc_", "eps_", "st_", "bv_", "ds_", "rg_")
 INIT_FILE = "steady_init_file"
+APPENDS = ()
 
 
 def validate(v, plist):

@@ -73,6 +73,7 @@ HELP_GROUPS = [("model (f, kappa0, beta take a:b:step or v1,v2 lists: the grid)"
 RESOLVED = {True: 1.0, False: 0.0, None: np.nan}     # the map's dt_resolved column
 SOLVER_PREFIXES = ()
 INIT_FILE = None
+APPENDS = ()
 
 
 def validate(v, plist):

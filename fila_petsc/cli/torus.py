@@ -83,6 +83,8 @@ HELP_GROUPS = [("model", MODEL_OPTIONS), ("torus and its continuation (SNES unde
 SOLVER_PREFIXES = ("torus_snes_", "torus_ksp_", "torus_pc_")
 SWEEPABLE = ()
 INIT_FILE = "torus_init_file"
+# a rerun from a torus file with -o the same file appends to its branch (validate refuses any other file)
+APPENDS = (("torus_init_file", "o"),)
 
 
 def validate(v, plist):
