@@ -124,3 +124,29 @@ def test_the_layer_sizes_in_the_architecture_page_are_current():
     res = subprocess.run([sys.executable, str(root / "scripts" / "layer_sizes.py"), "--check",
                           str(root / "docs" / "architecture.md")], capture_output=True, text=True)
     assert res.returncode == 0, res.stderr
+
+
+def test_every_problem_offers_the_declared_interface():
+    """SteadyProblem, PeriodicProblem and TorusProblem are Problems (problems/interface.py), the first
+    two NewtonProblems too, each method with the declared parameter names, in order (what continuation
+    and the state solvers call them with)."""
+    import inspect
+
+    from fila_petsc.model.filament import Filament
+    from fila_petsc.model.params import FilamentParams
+    from fila_petsc.problems.interface import NewtonProblem, Problem
+    from fila_petsc.problems.periodic import PeriodicProblem
+    from fila_petsc.problems.steady import SteadyProblem
+    from fila_petsc.problems.torus import TorusProblem
+
+    params = FilamentParams(N=4, f=10.0)
+    torus = TorusProblem(params, Filament(params).upright(), 5)
+    problems = {SteadyProblem(params): NewtonProblem, PeriodicProblem(params, steps=20): NewtonProblem,
+                torus: Problem}
+    for problem, protocol in problems.items():
+        assert isinstance(problem, protocol), type(problem).__name__
+        for name, declared in vars(protocol).items():
+            if callable(declared) and not name.startswith("_"):
+                offered = list(inspect.signature(getattr(problem, name)).parameters)
+                assert offered == list(inspect.signature(declared).parameters)[1:], (type(problem).__name__, name)
+    assert not isinstance(torus, NewtonProblem)          # a torus is solved by its own assembled Newton

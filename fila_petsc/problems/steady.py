@@ -47,18 +47,20 @@ class SteadyProblem:
         """u -> tau Omega(q_base (+) u) for the filament fil; raises ArithmeticError through the wall."""
         return lambda u: self.tau * fil.rhs(fil.perturb(q_base, u))
 
-    def solver_residual(self, fil, q_base):
-        """The residual inside a PETSc solve: a trial through the wall gives a huge residual instead."""
-        return guarded(self.state_residual(fil, q_base), self.nu)
+    def solver_residual(self, fil, base):
+        """The residual about the point `base` inside a PETSc solve: a trial through the wall gives a huge
+        residual instead."""
+        return guarded(self.state_residual(fil, base["q"]), self.nu)
 
     def residual_function(self, base, phase_vector=None):
         """G(u, lam) about the point `base`, guarded (continuation correctors); steady states have no
         phase condition (phase_vector is for orbits)."""
         def residual(u, lam):
-            return self.solver_residual(self.filament(lam), base["q"])(u)
+            return self.solver_residual(self.filament(lam), base)(u)
         return residual
 
-    def newton_jacobian(self, residual):
+    def newton_jacobian(self, fil, base, residual):
+        """The Jacobian context of the Newton solve's residual (solver_residual): central differences."""
         return CentralDifferenceJacobian(residual, self.accuracy.steady().fd_step)
 
     def preconditioner(self):

@@ -17,11 +17,11 @@ def solve_steady(problem, q0, lam=None, prefix="steady_", comm=None, monitor=Non
     fil = problem.filament(lam)
     base = fil.canonical(q0)
     tol = problem.accuracy.steady()
-    residual = counted(problem.solver_residual(fil, base))
+    residual = counted(problem.solver_residual(fil, {"q": base}))
     w, info = newton_krylov(residual, np.zeros(fil.ndof), prefix=prefix, tolerances=tol, max_it=max_it,
-                            jacobian=problem.newton_jacobian(residual), comm=comm, monitor=monitor)
+                            jacobian=problem.newton_jacobian(fil, {"q": base}, residual), comm=comm, monitor=monitor)
     info["function_evaluations"] = residual.calls
-    info["residual"] = float(np.max(np.abs(problem.solver_residual(fil, base)(w))))
+    info["residual"] = float(np.max(np.abs(problem.solver_residual(fil, {"q": base})(w))))
     # the target is |F|_inf; SNES tests |F|_2, which can stall at the noise floor just above it (a line
     # search that fails there, at N = 40, with |F|_inf = 5e-11 against 1e-10)
     info["converged"] = info["converged"] or info["residual"] <= tol.atol
