@@ -9,6 +9,7 @@ The start is a Start (continuation/arclength.py): a steady state (`steady_start`
 (`orbit_start`), or a special point of another branch (`special_start`: the orbit born at a Hopf point,
 the other branch at a branch point). Points and special points go to a writer as they are found
 (io.branch_file.BranchWriter for a file; by default a BranchRecord, in memory)."""
+import os
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -17,9 +18,9 @@ from ..continuation.arclength import Start, param_scale
 from ..continuation.branch import BranchSettings, run_branch
 from ..continuation.branches import PeriodicBranch, SteadyBranch
 from ..continuation.switching import branch_switch, hopf_orbit
+from ..integrate.bdf import ORDERS
 from ..io.branch_file import ESTIMATE_KEYS, BranchWriter
 from ..model.geometry import onto_plane
-from ..integrate.bdf import ORDERS
 from ..problems.periodic import HALVES, SYMMETRIES, PeriodicProblem, segments_for
 from ..problems.steady import PARAMS, SteadyProblem
 from ..solvers.accuracy import Accuracy
@@ -156,8 +157,8 @@ class BranchRecord:
     resumes; the special points located before it are the file's."""
 
     def __init__(self, forward=None, resumed=()):
-        self.forward = forward
-        self.points, self.special, self.end_reason = [dict(p) for p in resumed], [], None
+        self.forward, self.resumed = forward, len(resumed)
+        self.points, self.special = [dict(p) for p in resumed], []
         self._before = forward.special_count if forward is not None else 0
         self.calls = []        # (method, args) in order: a file written later is the one written as it ran
 
@@ -191,11 +192,6 @@ class BranchRecord:
                 del sp[key]
             sp.update(type=kind, **(estimate or {}))
 
-    def finish(self, reason):
-        self.end_reason = reason
-        if self.forward is not None:
-            self.forward.finish(reason)
-
 
 @dataclass
 class Branch:
@@ -222,7 +218,12 @@ class Branch:
         return np.array([np.nan if p["T"] is None else p["T"] for p in self.points])
 
     def save(self, path, options_text=""):
-        """The branch file (docs/hdf5_layout.md) `fila continue` writes for this branch, point for point."""
+        """The branch file (docs/hdf5_layout.md) `fila continue` writes for this branch, point for point
+        (a branch resumed from a file has that file: it is not written again)."""
+        if self.record.resumed:
+            raise ValueError("a branch resumed from a file is that file: it holds the points before the resume")
+        if os.path.exists(path + ".partial"):       # the writer would resume it
+            raise ValueError(f"{path}.partial exists (a run writing there, or stopped): remove it or save elsewhere")
         writer = BranchWriter(path, self.meta, self.params, options_text, self.tau, {})
         try:
             for method, args in self.record.calls:
