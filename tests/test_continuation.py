@@ -158,9 +158,13 @@ def test_periodic_branch_from_a_hopf_point_in_segments(tmp_path):
     assert T[0] == pytest.approx(2 * np.pi / 13.3186, rel=1e-4)
     E = [p["mean_bending_energy"] for p in pts]
     assert E[0] < 1e-12 < E[1] < E[2] and all(p["spectrum_resolved"] for p in pts)
-    run_fila("orbit", "-fil_f", pts[2]["lam"], "-orbit_init_file", per, "-orbit_steps", 100,
+    # the branch's orbit restarts from its file in the branch's own map (4 segments): the same orbit, not
+    # the steady state beside it (single shooting walks onto that one this near the Hopf point)
+    run_fila("orbit", "-fil_f", pts[2]["lam"], "-orbit_init_file", per, "-orbit_steps", 100, "-orbit_segments", 4,
              "-floquet_method", "none", "-summary", tmp_path / "o.json", check=0)
-    assert json.load(open(tmp_path / "o.json"))["period"] == pytest.approx(T[2], rel=2e-3)
+    orbit = json.load(open(tmp_path / "o.json"))
+    assert orbit["period"] == pytest.approx(T[2], rel=2e-3)
+    assert orbit["mean_bending_energy"] == pytest.approx(E[2], rel=1e-3)
     # the same branch on two ranks that share it (their segments' integrations split between them, rank
     # 0 writing): the same points bit for bit, the multipliers to the BLAS round-off of the eigensolver
     two = tmp_path / "per4_two_ranks.h5"
