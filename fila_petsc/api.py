@@ -9,8 +9,8 @@ result file as one object.
     b = fila_petsc.open("results/study3_steady_k000.h5")
     [(s.type, s.lam) for s in b.special]
 
-`ivp`, `steady`, `orbit` and `continue_branch` call the drivers (fila_petsc/drivers/) that `fila ivp`,
-`fila steady`, `fila spectrum`, `fila orbit` and `fila continue` call; `run` runs any solver command in this process through the command line's own option
+`ivp`, `settle`, `steady`, `orbit` and `continue_branch` call the drivers (fila_petsc/drivers/) that
+`fila ivp`, `fila sweep`, `fila steady`, `fila spectrum`, `fila orbit` and `fila continue` call; `run` runs any solver command in this process through the command line's own option
 reading and checks (cli/main.py: run_in_process) and returns its result file opened.
 """
 import contextlib
@@ -29,6 +29,7 @@ from .drivers.continuation import Branch, BranchSpec
 from .drivers.ivp import IVPSettings, Trajectory, integrate
 from .drivers.orbit import OrbitSettings, guess_from_file, guess_from_trajectory, periodic_orbit
 from .drivers.steady import SpectrumSettings, SteadySettings, steady_state
+from .drivers.sweep import SettleSettings, settle_point
 from .io.branch_file import FORMAT as BRANCH, read_branch
 from .io.hdf5 import FORMAT as TRAJECTORY, POINTS_FORMAT, plain, read_attrs, read_points, read_state, read_trajectory
 from .io.sweep_file import FORMAT as PHASE_MAP, read_map
@@ -155,6 +156,21 @@ def ivp(params, q0=None, log=None, **settings):
     tau; order, tol, maxit, seed, perturb, perturb_time, init, init_file), as `fila ivp -help` documents
     their options. `log` receives the progress lines. Raises StepFailure when a step does not converge."""
     return integrate(model(params), IVPSettings(**settings), q0=q0, log=log)
+
+
+def settle(params, init="upright", init_file="", seed=1, perturb=0.1, perturb_time=0.01, dt_halvings=3,
+           dt_tol=0.05, **settings):
+    """Which state the IVP of the model `params` (FilamentParams or a dict of its fields) settles into,
+    as `fila sweep` finds it for one point: a SettledPoint (`classification.label`, `.confidence`,
+    `.periods` in tau; the last window's `frames`; the `summary` a sweep's point file stores).
+
+    init, init_file, seed, perturb (K_B/L^2), perturb_time (tau): the perturbed start, as for `ivp`.
+    dt_halvings, dt_tol: a settled periodic state is continued at halved steps until two agree (periods
+        to dt_tol), at most dt_halvings times (0: not checked).
+    settings: the fields of SettleSettings (dt, t_min, t_max, check, window, sample_dt in tau; the
+        tolerances of the settling test), the -ivp_* and -sweep_* options of `fila sweep -help`."""
+    return settle_point(model(params), SettleSettings(**settings), init, init_file, seed, perturb, perturb_time,
+                        dt_halvings, dt_tol)
 
 
 def orbit(params, guess, T=0.0, at_time=None, comm=None, log=None, **settings):

@@ -1,6 +1,7 @@
 """The Python API (fila_petsc.ivp, steady, orbit, continue_branch, open, run): the tutorial of docs/python.md runs as written,
 the orbit call is the command's, every kind of result file opens, and bad input raises FilaError with the
 command line's message."""
+import dataclasses
 import json
 import os
 import re
@@ -130,7 +131,10 @@ def test_the_python_defaults_are_the_commands():
     """Each settings dataclass, left at its defaults, is what its command builds from the defaults of its
     options: a Python call and the command line without options solve the same problem."""
     from fila_petsc.cli.groups import CONT_OPTIONS, IVP_OPTIONS, ORBIT_OPTIONS, branch_spec, ivp_settings, orbit_settings
+    from fila_petsc.attractors.classify import CRITERIA
     from fila_petsc.cli.steady_points import SPECTRUM_OPTIONS, STEADY_OPTIONS, spectrum_settings, steady_settings
+    from fila_petsc.cli.sweep import OPTIONS as SWEEP_OPTIONS, settings as sweep_settings
+    from fila_petsc.drivers.sweep import SettleSettings
     from fila_petsc.drivers.continuation import BranchSpec
     from fila_petsc.drivers.ivp import IVPSettings
     from fila_petsc.drivers.orbit import OrbitSettings
@@ -143,3 +147,5 @@ def test_the_python_defaults_are_the_commands():
     assert branch_spec(defaults(CONT_OPTIONS)) == BranchSpec()
     assert steady_settings(defaults(STEADY_OPTIONS)) == SteadySettings()
     assert spectrum_settings(defaults(SPECTRUM_OPTIONS)) == SpectrumSettings()
+    swept = sweep_settings(defaults(SWEEP_OPTIONS))          # the classifier's thresholds: its own defaults
+    assert swept.criteria == CRITERIA and dataclasses.replace(swept, criteria=None) == SettleSettings()

@@ -15,17 +15,13 @@ import numpy as np
 from mpi4py import MPI
 
 from ..attractors import refine
-from ..attractors.classify import CRITERIA, Classification, classify, model_symmetry
-from ..attractors.settle import SettleSettings, check_time_step, settle
-from ..drivers.ivp import initial_state
-from ..integrate.bdf import StepFailure
-from ..integrate.forcing import perturbation_forces
+from ..attractors.classify import CRITERIA, classify, model_symmetry
+from ..attractors.settle import SettleSettings
+from ..drivers.sweep import settle_point
 from ..io.hdf5 import FileReadError, StateFileError, TrajectoryWriter, read_attrs, read_trajectory, versions
 from ..io.identity import check, fingerprint
 from ..io.sweep_file import write_map
-from ..model.filament import Filament
 from ..model.params import FilamentParams
-from ..model.tau import relaxation_time
 from .checks import state_file
 from .farm import BUSY, Farm, acquire_waiting
 from .groups import IVP_OPTIONS
@@ -136,52 +132,20 @@ def point_row(path, identity, criteria=None):
             "point_file": path}
 
 
-def run_point(p, v, path, options_text, stop, identity, claim, halvings=2):
-    """One grid point into `path`; returns its summary, or None if stopped.
-
-    A time step that does not converge (a violent start at large f) is retried from the start with
-    half the step, twice; a point that still fails is stored with label "failed" and the reason. A
-    settled state is then checked with finer steps (settle.check_time_step) and stored as the finest
-    step has it."""
-    fil, tau = Filament(p), relaxation_time(p)
-    s = settings(v)
-    wall0 = time.perf_counter()
-    q0 = initial_state(fil, v["ivp_init"], v["ivp_init_file"])
-    forces = perturbation_forces(p, v["ivp_seed"], v["ivp_perturb"])
-    failures = []
-    for _ in range(halvings + 1):
-        try:
-            c, info, frames = settle(fil, tau, q0, s, forces, v["ivp_perturb_time"], stop=lambda: stop.requested)
-            break
-        except StepFailure as err:
-            failures.append(f"dt = {s.dt:g} tau: {err}")
-            s = dataclasses.replace(s, dt=s.dt / 2, sample_dt=max(s.sample_dt, s.dt / 2))
-    else:
-        c, info, frames = None, None, None
-    if stop.requested:
+def run_point(p, v, path, options_text, stop, identity, claim):
+    """One grid point into `path` (drivers/sweep.py: settled, retried at half the step where a step
+    fails, its time step checked); returns its summary, or None if stopped."""
+    point = settle_point(p, settings(v), v["ivp_init"], v["ivp_init_file"], v["ivp_seed"], v["ivp_perturb"],
+                         v["ivp_perturb_time"], v["sweep_dt_halvings"], v["sweep_dt_tol"],
+                         stop=lambda: stop.requested)
+    if point is None:
         return None
-    checks = []
-    if c is not None:
-        checked = check_time_step(fil, tau, (c, info, frames), s, v["sweep_dt_halvings"], v["sweep_dt_tol"],
-                                  stop=lambda: stop.requested)
-        if checked is None:
-            return None
-        c, info, frames, checks = checked
-        s = dataclasses.replace(s, dt=checks[-1]["dt"])
-    else:
-        c = Classification("failed", 0.0, [], {"spread": float("nan")})
-        info = {"t_end": 0.0, "settled": False, "steps": 0, "broyden_iterations": 0, "time_step_resolved": None}
-        frames = [(0.0, q0, fil.tip(q0), fil.positions(q0), fil.curvature_energy(q0))]
-    summary = {"command": "sweep", "classification": c.as_dict(), "tau": tau, "wall_s": time.perf_counter() - wall0,
-               **info, "dt": s.dt, "time_step_checks": checks, "retries": failures,
-               "settings": dataclasses.asdict(s), "params": p.as_dict(), "versions": versions(),
-               "units": {"t_end": "tau", "periods": "tau", "wall_s": "s", "spread": "L", "tau": "code time",
-                         "dt": "tau (the finest step run)", "time_step_checks": "dt, periods and duration in tau"}}
+    summary = point.summary
     meta = {k[4:]: x for k, x in v.items() if k.startswith("ivp_")}
     claim.verify()
-    writer = TrajectoryWriter(path, p, meta, options_text, tau, identity)
-    t, q, tip, centres, energy = (np.array(x) for x in zip(*frames))
-    writer.extend(t, np.rint(t / s.dt).astype(int), q, centres, tip, energy)
+    writer = TrajectoryWriter(path, p, meta, options_text, summary["tau"], identity)
+    t, q, tip, centres, energy = (np.array(x) for x in zip(*point.frames))
+    writer.extend(t, np.rint(t / summary["dt"]).astype(int), q, centres, tip, energy)
     writer.finish(summary)
     return summary
 

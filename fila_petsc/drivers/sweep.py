@@ -1,0 +1,78 @@
+"""Which state an IVP settles into at one parameter point, in one call: the point of `fila sweep`.
+
+    point = settle_point(FilamentParams(f=40), SettleSettings())
+    point.classification.label, point.classification.periods, point.summary["dt"]
+
+The IVP starts from the perturbed start (drivers/ivp.py) and runs until two consecutive windows agree on
+its state (attractors/settle.py); a step that does not converge is retried from the start at half the
+step, and a settled periodic or quasi-periodic state is continued at halved steps until two steps agree
+on it (attractors/settle.check_time_step), so that a state of the fixed step is not taken for the
+model's."""
+import dataclasses
+import time
+from dataclasses import dataclass, field
+
+from ..attractors.classify import Classification
+from ..attractors.settle import SettleSettings, check_time_step, settle
+from ..integrate.bdf import StepFailure
+from ..integrate.forcing import perturbation_forces
+from ..io.hdf5 import versions
+from ..model.filament import Filament
+from ..model.tau import relaxation_time
+from .ivp import initial_state
+
+__all__ = ["SettleSettings", "SettledPoint", "settle_point"]
+
+
+@dataclass
+class SettledPoint:
+    """Where the IVP of one point went: its classification (label, confidence, periods in tau), the
+    frames (t tau, q, tip, centres, curvature energy) of its last window, and `summary` (what a sweep's
+    point file stores: the settling record, the time steps run and checked, retries, settings, units)."""
+    params: object
+    classification: Classification
+    frames: list = field(repr=False)
+    summary: dict = field(repr=False)
+
+
+def settle_point(params, settings=SettleSettings(), init="upright", init_file="", seed=1, perturb=0.1,
+                 perturb_time=0.01, dt_halvings=3, dt_tol=0.05, retries=2, stop=None):
+    """The settled state of the model `params` from the start `init` (drivers/ivp.initial_state) with
+    perturbation forces (seed, r.m.s. perturb in K_B/L^2 over perturb_time tau); retries times at half the
+    step where a step fails (then labelled "failed" with the reasons); its time step checked over up to
+    dt_halvings halvings (periods to dt_tol). Returns a SettledPoint, or None when `stop()` said so."""
+    stop = stop or (lambda: False)
+    fil, tau = Filament(params), relaxation_time(params)
+    s = settings
+    wall0 = time.perf_counter()
+    q0 = initial_state(fil, init, init_file)
+    forces = perturbation_forces(params, seed, perturb)
+    failures = []
+    for _ in range(retries + 1):
+        try:
+            c, info, frames = settle(fil, tau, q0, s, forces, perturb_time, stop=stop)
+            break
+        except StepFailure as err:
+            failures.append(f"dt = {s.dt:g} tau: {err}")
+            s = dataclasses.replace(s, dt=s.dt / 2, sample_dt=max(s.sample_dt, s.dt / 2))
+    else:
+        c, info, frames = None, None, None
+    if stop():
+        return None
+    checks = []
+    if c is not None:
+        checked = check_time_step(fil, tau, (c, info, frames), s, dt_halvings, dt_tol, stop=stop)
+        if checked is None:
+            return None
+        c, info, frames, checks = checked
+        s = dataclasses.replace(s, dt=checks[-1]["dt"])
+    else:
+        c = Classification("failed", 0.0, [], {"spread": float("nan")})
+        info = {"t_end": 0.0, "settled": False, "steps": 0, "broyden_iterations": 0, "time_step_resolved": None}
+        frames = [(0.0, q0, fil.tip(q0), fil.positions(q0), fil.curvature_energy(q0))]
+    summary = {"command": "sweep", "classification": c.as_dict(), "tau": tau, "wall_s": time.perf_counter() - wall0,
+               **info, "dt": s.dt, "time_step_checks": checks, "retries": failures,
+               "settings": dataclasses.asdict(s), "params": params.as_dict(), "versions": versions(),
+               "units": {"t_end": "tau", "periods": "tau", "wall_s": "s", "spread": "L", "tau": "code time",
+                         "dt": "tau (the finest step run)", "time_step_checks": "dt, periods and duration in tau"}}
+    return SettledPoint(params=params, classification=c, frames=frames, summary=summary)
