@@ -358,7 +358,7 @@ def plot_phase(path, out):
     ax.set_xlabel(units["f"])
     ax.set_ylabel(units.get(ykey, ykey))
     ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.0, 0.5))
-    title = ("state reached from the perturbed upright filament (hollow: unsettled at the time cap or not "
+    title = ("state reached from the perturbed upright filament\n(hollow: unsettled at the time cap or not "
              "resolved in the time step)")
     ax.set_title(title + ("" if attrs.get("complete", True) else "; INCOMPLETE map"), fontsize=9)
     return _save(plt, fig, out)

@@ -2,6 +2,7 @@
 """Study 1's tables: the phase map of the planar model (the state each IVP settles into), and the Hopf
 point of the steady branch against kappa0 beside the paper's values; written with the figures into
 OUT/README.md."""
+import json
 import sys
 from pathlib import Path
 
@@ -45,11 +46,12 @@ def hopf_table(out):
 def main(out):
     out = Path(out)
     phase = fila_petsc.open(out / "phase.h5")
-    versions = fila_petsc.open(out / "steady_k000.h5").attrs.get("versions", "{}")
+    versions = json.loads(fila_petsc.open(out / "steady_k000.h5").attrs.get("versions", "{}"))
     text = f"""# Study 1: planar dynamics
 
 Written by `studies/study1_planar/run.sh`. The planar model (motion in the (x, z) plane), β = 1, N = 20,
-ΔL = 2.2a, rpy-wall, material frame; f in K_B/L², times in τ. Versions: {versions}.
+ΔL = 2.2a, rpy-wall, material frame; f in K_B/L², times in τ (fila_petsc {versions.get('fila_petsc', '?')},
+PETSc {versions.get('petsc', '?')}).
 
 ## The phase map
 

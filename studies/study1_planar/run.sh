@@ -2,7 +2,7 @@
 # Study 1: the planar model, beta = 1, kappa0 in [0, 3 pi/4], f in [0, 300]: the IVP phase map (steady or
 # asymmetric in-plane beating), the steady shapes against kappa0 (f = 0) and against f (kappa0 = 3 pi/4),
 # and the Hopf point of the steady branch against kappa0, with the table beside the paper's values.
-#   studies/study1_planar/run.sh [OUT] [RANKS]     (default results/study1, 2 ranks; about 15 minutes)
+#   studies/study1_planar/run.sh [OUT] [RANKS]     (default results/study1, 2 ranks; about 7 minutes)
 # A rerun skips every finished map point, steady point and branch.
 set -euo pipefail
 here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
