@@ -18,7 +18,7 @@ PUBLISHED = {0: 35.3, 3: 35.5}        # the in-plane Hopf point, K_B/L^2 (the pa
 def phase_table(phase):
     m = phase.measures
     fs, ks = sorted(set(m["f"])), sorted(set(m["kappa0"]))
-    rows = [f"| κ0 \\ f | " + " | ".join(f"{f:g}" for f in fs) + " |", "|---" * (len(fs) + 1) + "|"]
+    rows = ["| κ0 \\ f | " + " | ".join(f"{f:g}" for f in fs) + " |", "|---" * (len(fs) + 1) + "|"]
     for k in ks:
         cells = []
         for f in fs:

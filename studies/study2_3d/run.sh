@@ -1,0 +1,19 @@
+#!/usr/bin/env bash
+# Study 2: the 3D model, beta = 1, kappa0 in [0, 3 pi/4], f in [0, 300]: the IVP phase map (steady,
+# whirling, planar beating, P1, ...) at laptop resolution (7 x 13 points; options/study2_phase_cluster.opts
+# has the paper's grid), with snapshots over one period of a point of each state.
+#   studies/study2_3d/run.sh [OUT] [RANKS]     (default results/study2, 2 ranks; about 25 minutes)
+# A rerun skips every finished point.
+set -euo pipefail
+here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
+root=$(cd "$here/../.." && pwd)
+out=${1:-results/study2}
+ranks=${2:-2}
+py=$("$root/scripts/bootstrap.sh" | tail -n 1)
+fila=$(dirname "$py")/fila
+export OMPI_ALLOW_RUN_AS_ROOT=${OMPI_ALLOW_RUN_AS_ROOT:-1} OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=${OMPI_ALLOW_RUN_AS_ROOT_CONFIRM:-1}
+mkdir -p "$out"
+mpiexec --oversubscribe -n "$ranks" "$fila" sweep -options_file "$root/options/study2_phase.opts" -o "$out/phase.h5" -quiet
+"$fila" plot phase "$out/phase.h5" -o "$out/phase.png"
+"$py" "$here/report.py" "$out" "$fila"
+echo "study 2: $out/README.md"
