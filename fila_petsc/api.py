@@ -154,7 +154,8 @@ def ivp(params, q0=None, log=None, **settings):
     Trajectory held in memory: t (tau), q, centres and tip (a), curvature_energy (K_B/L) per frame, and the
     `summary` `fila ivp -summary` writes. settings: the fields of IVPSettings (t_final, dt, output_dt in
     tau; order, tol, maxit, seed, perturb, perturb_time, init, init_file), as `fila ivp -help` documents
-    their options. `log` receives the progress lines. Raises StepFailure when a step does not converge."""
+    their options. `log` receives the progress lines. Raises StepFailure (a RuntimeError) when a step does
+    not converge."""
     return integrate(model(params), IVPSettings(**settings), q0=q0, log=log)
 
 
