@@ -2,7 +2,7 @@
 # Study 2: the 3D model, beta = 1, kappa0 in [0, 3 pi/4], f in [0, 300]: the IVP phase map (steady,
 # whirling, planar beating, P1, ...) at laptop resolution (7 x 13 points; options/study2_phase_cluster.opts
 # has the paper's grid), with snapshots over one period of a point of each state.
-#   studies/study2_3d/run.sh [OUT] [RANKS]     (default results/study2, 2 ranks; about 25 minutes)
+#   studies/study2_3d/run.sh [OUT] [RANKS]     (default results/study2, 2 ranks; about 8 minutes)
 # A rerun skips every finished point.
 set -euo pipefail
 here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
