@@ -3,7 +3,7 @@
 # with its Hopf points, and the two periodic branches born at the first (a double Hopf point): planar
 # beating (the standing wave) and whirling (the rotating wave), with their located bifurcations and the
 # table beside the paper's.
-#   studies/study3_kappa0_0/run.sh [OUT]     (default results/study3_kappa0_0; about 20 minutes, the two
+#   studies/study3_kappa0_0/run.sh [OUT]     (default results/study3_kappa0_0; about 2.5 minutes, the two
 #                                              periodic branches side by side on 2 cores)
 # A rerun resumes each branch where it stopped, and skips the finished ones.
 set -euo pipefail
