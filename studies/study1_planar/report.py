@@ -10,23 +10,11 @@ import numpy as np
 
 import fila_petsc
 
-SHORT = {"steady": "S", "in-plane beating": "I", "other": "?", "failed": "x"}
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "scripts"))
+from phase_table import table as phase_table  # noqa: E402  the map as scripts/phase_table.py prints it
+
 KAPPA0 = {0: "0", 1: "π/4", 2: "π/2", 3: "3π/4"}
 PUBLISHED = {0: 35.3, 3: 35.5}        # the in-plane Hopf point, K_B/L^2 (the paper)
-
-
-def phase_table(phase):
-    m = phase.measures
-    fs, ks = sorted(set(m["f"])), sorted(set(m["kappa0"]))
-    rows = ["| κ0 \\ f | " + " | ".join(f"{f:g}" for f in fs) + " |", "|---" * (len(fs) + 1) + "|"]
-    for k in ks:
-        cells = []
-        for f in fs:
-            i = np.flatnonzero((m["kappa0"] == k) & (m["f"] == f))[0]
-            label = m["label"][i]
-            cells.append(SHORT.get(label, label) + ("" if m["settled"][i] else "*"))
-        rows.append(f"| {k:.4g} | " + " | ".join(cells) + " |")
-    return "\n".join(rows)
 
 
 def hopf_table(out):
@@ -45,7 +33,6 @@ def hopf_table(out):
 
 def main(out):
     out = Path(out)
-    phase = fila_petsc.open(out / "phase.h5")
     versions = json.loads(fila_petsc.open(out / "steady_k000.h5").attrs.get("versions", "{}"))
     text = f"""# Study 1: planar dynamics
 
@@ -59,7 +46,7 @@ Each point an IVP from the perturbed upright state until two windows agree on it
 options/study1_phase.opts; S steady, I in-plane beating, asymmetric for κ0 > 0; * not settled by the
 time cap):
 
-{phase_table(phase)}
+{phase_table(out / "phase.h5")}
 
 ![the phase map](phase.png)
 

@@ -12,20 +12,9 @@ import numpy as np
 
 import fila_petsc
 
-SHORT = {"steady": "S", "whirling": "W", "in-plane beating": "I", "off-plane beating": "O", "P1": "P1",
-         "P2": "P2", "quasi-periodic": "QP", "other": "?", "failed": "x"}
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "scripts"))
+from phase_table import SHORT, table as phase_table  # noqa: E402  the map as scripts/phase_table.py prints it
 
-
-def phase_table(m):
-    fs, ks = sorted(set(m["f"])), sorted(set(m["kappa0"]))
-    rows = ["| κ0 \\ f | " + " | ".join(f"{f:g}" for f in fs) + " |", "|---" * (len(fs) + 1) + "|"]
-    for k in ks:
-        cells = []
-        for f in fs:
-            i = np.flatnonzero((m["kappa0"] == k) & (m["f"] == f))[0]
-            cells.append(SHORT.get(m["label"][i], m["label"][i]) + ("" if m["settled"][i] else "*"))
-        rows.append(f"| {k:.4g} | " + " | ".join(cells) + " |")
-    return "\n".join(rows)
 
 
 def examples(m, out, fila):
@@ -58,7 +47,7 @@ until two windows agree on its state, a periodic state checked at halved time st
 options/study2_phase.opts). S steady, W whirling (tilted for κ0 > 0), I planar beating, P1 beating to one
 side while bent over, QP quasi-periodic; * not settled by the 60 τ cap. Points: {counts}.
 
-{phase_table(m)}
+{phase_table(out / "phase.h5")}
 
 ![the phase map](phase.png)
 
