@@ -6,13 +6,9 @@
 # A rerun skips every finished map point, steady point and branch.
 set -euo pipefail
 here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
-root=$(cd "$here/../.." && pwd)
 out=${1:-results/study1}
 ranks=${2:-2}
-py=$("$root/scripts/bootstrap.sh" | tail -n 1)
-fila=$(dirname "$py")/fila
-export OMPI_ALLOW_RUN_AS_ROOT=${OMPI_ALLOW_RUN_AS_ROOT:-1} OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=${OMPI_ALLOW_RUN_AS_ROOT_CONFIRM:-1}
-run() { mpiexec --oversubscribe -n "$ranks" "$fila" "$@" -quiet; }
+. "$here/../setup.sh"
 mkdir -p "$out"
 run continue -options_file "$root/options/study1_steady.opts" -o "$out/steady.h5"
 run steady -fil_planar -fil_f 0 -fil_kappa0 0:2.356194490192345:0.19634954084936207 -o "$out/shapes_kappa0.h5"

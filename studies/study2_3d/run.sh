@@ -6,14 +6,11 @@
 # A rerun skips every finished point.
 set -euo pipefail
 here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
-root=$(cd "$here/../.." && pwd)
 out=${1:-results/study2}
 ranks=${2:-2}
-py=$("$root/scripts/bootstrap.sh" | tail -n 1)
-fila=$(dirname "$py")/fila
-export OMPI_ALLOW_RUN_AS_ROOT=${OMPI_ALLOW_RUN_AS_ROOT:-1} OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=${OMPI_ALLOW_RUN_AS_ROOT_CONFIRM:-1}
+. "$here/../setup.sh"
 mkdir -p "$out"
-mpiexec --oversubscribe -n "$ranks" "$fila" sweep -options_file "$root/options/study2_phase.opts" -o "$out/phase.h5" -quiet
+run sweep -options_file "$root/options/study2_phase.opts" -o "$out/phase.h5"
 "$fila" plot phase "$out/phase.h5" -o "$out/phase.png"
 "$py" "$here/report.py" "$out" "$fila"
 echo "study 2: $out/README.md"

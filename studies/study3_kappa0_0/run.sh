@@ -8,10 +8,8 @@
 # A rerun resumes each branch where it stopped, and skips the finished ones.
 set -euo pipefail
 here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
-root=$(cd "$here/../.." && pwd)
 out=${1:-results/study3_kappa0_0}
-py=$("$root/scripts/bootstrap.sh" | tail -n 1)
-fila=$(dirname "$py")/fila
+. "$here/../setup.sh"
 mkdir -p "$out"
 "$fila" continue -fil_kappa0 0 -fil_beta 1 -fil_f 0 -cont_end 200 -cont_nev 8 -o "$out/steady.h5" -quiet
 periodic=(-options_file "$root/options/study3_periodic_kappa0_0.opts" -cont_init_file "$out/steady.h5" -quiet)

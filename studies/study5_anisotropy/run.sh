@@ -7,13 +7,9 @@
 # study 5, are not part of this command.)
 set -euo pipefail
 here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
-root=$(cd "$here/../.." && pwd)
 out=${1:-results/study5}
 ranks=${2:-2}
-py=$("$root/scripts/bootstrap.sh" | tail -n 1)
-fila=$(dirname "$py")/fila
-export OMPI_ALLOW_RUN_AS_ROOT=${OMPI_ALLOW_RUN_AS_ROOT:-1} OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=${OMPI_ALLOW_RUN_AS_ROOT_CONFIRM:-1}
-run() { mpiexec --oversubscribe -n "$ranks" "$fila" "$@" -quiet; }
+. "$here/../setup.sh"
 mkdir -p "$out"
 run continue -options_file "$root/options/study5_steady.opts" -fil_beta 1.1,1.2,1.3,1.4,1.5 -cont_end 60 \
     -o "$out/steady.h5"

@@ -7,10 +7,8 @@
 # A rerun redoes only what is missing (finished IVP files are kept).
 set -euo pipefail
 here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
-root=$(cd "$here/../.." && pwd)
 out=${1:-results/study7}
-py=$("$root/scripts/bootstrap.sh" | tail -n 1)
-fila=$(dirname "$py")/fila
+. "$here/../setup.sh"
 mkdir -p "$out"
 for frame in material lab; do
     [ -f "$out/ivp_$frame.h5" ] || "$fila" ivp -fil_kappa0 2.356194490192345 -fil_f 25 -fil_frame "$frame" \
