@@ -31,7 +31,6 @@ from ..model.geometry import onto_plane
 from ..petsc_env import petsc
 from ..problems.steady import PARAMS
 from ..solvers.newton import SolveFailure
-from ..states.guess import initial_guess
 from .checks import model_differences, state_file
 from .farm import BUSY, Farm
 from .groups import CONT_OPTIONS, branch_spec
@@ -183,7 +182,7 @@ def check_start_file(v, p):
         state_file("cont_init_file", path, p.N)
         return
     try:
-        initial_guess(path, p.N, 0.0, p)
+        guess_from_file(path, p)
     except StateFileError as err:
         raise OptionError(f"-cont_init_file {err}") from None
 

@@ -23,9 +23,8 @@ from ..problems.periodic import HALVES, SYMMETRIES, PeriodicProblem, fewest_segm
 from ..solvers.accuracy import Accuracy
 from ..solvers.newton import SolveFailure
 from ..spectra.floquet import exponents, multipliers, split_multipliers, split_trivial, trivial_indices
-from ..states.guess import initial_guess
+from ..states.guess import initial_guess, last_quarter_period
 from ..states.orbit import segments_needed, solve_orbit
-from ..states.recurrence import estimate_period
 from ..states.resolution import resolve_orbit
 from . import check_choices
 
@@ -134,11 +133,9 @@ def guess_from_file(path, params, T=0.0, at_time=None):
 def guess_from_trajectory(trajectory, T=0.0):
     """(q0, T0 tau) from a Trajectory in memory (drivers/ivp.py): its last frame, the period by recurrence
     of the tip over its last quarter unless T is given. Raises ValueError where it does not recur."""
-    t, tip = trajectory.t, trajectory.tip
     if T:
         return trajectory.q[-1], T
-    last = t >= t[-1] - 0.25 * (t[-1] - t[0])
-    T0 = estimate_period(t[last], tip[last])
+    T0 = last_quarter_period(trajectory.t, trajectory.tip)
     if T0 is None:
         raise ValueError("the last quarter of the trajectory does not recur: integrate longer or give T")
     return trajectory.q[-1], T0

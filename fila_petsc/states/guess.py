@@ -31,8 +31,7 @@ def initial_guess(path, N, T_option, params=None, at_time=None):
         q0 = read_state(path, N)
         if T_option:
             return q0, T_option
-        last = t >= t[-1] - 0.25 * (t[-1] - t[0])
-        T0 = estimate_period(t[last], tip[last])
+        T0 = last_quarter_period(t, tip)
         where = "the last quarter of the trajectory does not recur; run the IVP longer or give -orbit_T"
     else:
         if not t[0] <= at_time <= t[-1]:
@@ -47,6 +46,12 @@ def initial_guess(path, N, T_option, params=None, at_time=None):
     if T0 is None:
         raise StateFileError(f"{path}: {where}")
     return q0, T0
+
+
+def last_quarter_period(t, tip):
+    """The period (tau) of a trajectory by recurrence of its tip back over its last quarter, or None."""
+    last = t >= t[-1] - 0.25 * (t[-1] - t[0])
+    return estimate_period(t[last], tip[last])
 
 
 def first_return(t, X):
