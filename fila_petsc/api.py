@@ -9,8 +9,9 @@ result file as one object.
     b = fila_petsc.open("results/study3_steady_k000.h5")
     [(s.type, s.lam) for s in b.special]
 
-`ivp`, `settle`, `steady`, `orbit` and `continue_branch` call the drivers (fila_petsc/drivers/) that
-`fila ivp`, `fila sweep`, `fila steady`, `fila spectrum`, `fila orbit` and `fila continue` call; `run` runs any solver command in this process through the command line's own option
+`ivp`, `settle`, `steady`, `orbit`, `continue_branch` and `torus` call the drivers (fila_petsc/drivers/)
+that `fila ivp`, `fila sweep`, `fila steady`, `fila spectrum`, `fila orbit`, `fila continue` and `fila
+torus` call; `run` runs any solver command in this process through the command line's own option
 reading and checks (cli/main.py: run_in_process) and returns its result file opened.
 """
 import contextlib
@@ -27,9 +28,11 @@ from .cli.main import run_in_process
 from .drivers import continuation as following
 from .drivers.continuation import Branch, BranchSpec
 from .drivers.ivp import IVPSettings, Trajectory, integrate
-from .drivers.orbit import OrbitSettings, guess_from_file, guess_from_trajectory, periodic_orbit
+from .drivers.orbit import OrbitResult, OrbitSettings, guess_from_file, guess_from_trajectory, periodic_orbit
 from .drivers.steady import SpectrumSettings, SteadySettings, steady_state
 from .drivers.sweep import SettleSettings, settle_point
+from .drivers.torus import (TorusBranch, TorusSettings, circle_from_orbit, circle_from_torus_point,
+                            circle_from_trajectory, follow_torus)
 from .io.branch_file import FORMAT as BRANCH, read_branch
 from .io.hdf5 import FORMAT as TRAJECTORY, POINTS_FORMAT, plain, read_attrs, read_points, read_state, read_trajectory
 from .io.sweep_file import FORMAT as PHASE_MAP, read_map
@@ -249,6 +252,56 @@ def continue_branch(params, end, start=None, kind="steady", param="f", special=N
                                 special=-1 if special is None else special,
                                 hopf_mode="rotating" if rotating else "standing")
     return following.continue_branch(branch, first, settings, log=log, meta=meta)
+
+
+def torus(params, start, end=float("nan"), comm=None, log=None, iterates=16, f1=0.0, fm=0.0, at_time=-1.0,
+          **settings):
+    """The quasi-periodic state of the model `params` (FilamentParams or a dict of its fields) as an
+    invariant circle of the time-T map with its normal multipliers, and with a finite `end` its branch
+    in settings' `param` to there, as a TorusBranch (`rows`: each circle's T and f1, fm in 1/tau, rho,
+    radius, Fourier tail, normal moduli; `ended`; `save(path, tau, settings)` for the torus file).
+
+    start: a Trajectory or a trajectory file near the torus (`iterates` iterates of the map from
+        `at_time` tau, -1 its last; f1, fm the frequency guesses in 1/tau, 0 from its tip spectrum); an
+        OrbitResult or orbit file near its Neimark-Sacker point (the torus grown out of its multiplier
+        pair nearest the unit circle: give `end`); a TorusBranch or torus file (from its last circle, the
+        first step along the secant of it and the one before).
+    settings: the fields of TorusSettings (nodes, steps, order, accuracy, max_it, tail_max, stability,
+        param, ds, ds_min, ds_max, param_scale, max_points), as `fila torus -help` documents them.
+    comm: an mpi4py communicator whose ranks share the nodes' flows; every rank holds the result.
+    Raises ValueError (StartError) for a start that cannot begin a torus."""
+    p = model(params)
+    s = TorusSettings(end=float(end), **settings)
+    if isinstance(start, (str, os.PathLike)):
+        start = str(start)
+        command = read_attrs(start).get("command")
+        if command in ("orbit", "torus"):
+            points = read_points(start)[1]
+            if command == "torus":
+                first = circle_from_torus_point(p, s, points, label=start)
+            else:
+                data = points[0]["data"]
+                first = circle_from_orbit(p.with_(**{s.param: float(points[0]["params"][s.param])}), s, data["q"],
+                                          float(points[0]["attrs"]["period"]),
+                                          json.loads(points[0]["attrs"].get("summary", "{}")),
+                                          _complex(data["floquet_multipliers"]), data.get("floquet_vectors"),
+                                          label=start, log=log)
+        else:
+            traj = read_trajectory(start, ("t", "q", "tip"))[1]
+            first = circle_from_trajectory(p, s, traj["t"], traj["q"], traj["tip"], iterates, f1, fm, at_time,
+                                           label=start, log=log)
+    elif isinstance(start, Trajectory):
+        first = circle_from_trajectory(p, s, start.t, start.q, start.tip, iterates, f1, fm, at_time,
+                                       label="the trajectory", log=log)
+    elif isinstance(start, OrbitResult):
+        first = circle_from_orbit(start.params, s, start.q, start.T, start.summary, start.multipliers,
+                                  start.data.get("floquet_vectors"), label="the orbit", log=log)
+    elif isinstance(start, TorusBranch):
+        first = circle_from_torus_point(p, s, start.entries, label="the torus branch")
+    else:
+        raise TypeError(f"torus start {type(start).__name__}: allowed a Trajectory, OrbitResult, TorusBranch or a "
+                        "fila file")
+    return follow_torus(p.with_(**{s.param: first.lam}), first, s, comm, log=log)
 
 
 def run(command, options=(), output=None):

@@ -12,6 +12,7 @@ import pytest
 
 from fila_petsc.model.filament import Filament
 from fila_petsc.model.params import FilamentParams
+from fila_petsc.io.hdf5 import read_points
 from fila_petsc.problems.torus import TorusProblem, interpolation
 from fila_petsc.spectra.torus import circle_multipliers, judged, transfer_matrix
 from fila_petsc.states.torus import circle_from_iterates, resampled
@@ -291,17 +292,31 @@ def test_a_torus_born_at_the_whirls_neimark_sacker_point(tmp_path):
 
 def test_a_failed_stability_keeps_its_point(monkeypatch):
     """A circle whose multipliers cannot be computed keeps its measures, marked with the reason."""
-    import fila_petsc.cli.torus as cli_torus
+    import fila_petsc.drivers.torus as driver
 
     def fails(problem, point):
         raise np.linalg.LinAlgError("Singular matrix")
 
-    monkeypatch.setattr(cli_torus, "torus_stability", fails)
+    monkeypatch.setattr(driver, "torus_stability", fails)
     p = FilamentParams(N=20, kappa0=0.0, f=138.0)
     q = Filament(p).canonical(np.load(QP1_STATE))
     pb = TorusProblem(p, q, 5)
     theta = 2 * np.pi * np.arange(5) / 5
     c = 0.1 * np.outer(np.cos(theta), np.ones(p.ndof)) + 0.05 * np.outer(np.sin(theta), np.arange(p.ndof) / p.ndof)
-    r = cli_torus.record(pb, {"q_ref": q, "c": c, "T": 0.09, "rho": 0.36, "lam": 138.0}, {"newton": 1}, True)
+    r = driver.point_record(pb, {"q_ref": q, "c": c, "T": 0.09, "rho": 0.36, "lam": 138.0}, {"newton": 1}, True)
     assert r["stability_failed"] == "Singular matrix" and not r["stability_resolved"] and "unstable" not in r
-    assert r["radius"] > 0.05 and "stability not computed (Singular matrix)" in cli_torus.stability_text(r)
+    assert r["radius"] > 0.05 and "stability not computed (Singular matrix)" in driver.stability_text(r)
+
+
+@pytest.mark.slow
+def test_the_python_torus_is_the_commands(qp1_circle):
+    """fila_petsc.torus from the same trajectory file, in memory, gives the circle `fila torus` wrote, bit
+    for bit: its record and its nodes."""
+    import fila_petsc
+    out, record, _ = qp1_circle
+    branch = fila_petsc.torus({"f": 138}, out.parent / "qp1.h5", nodes=7)
+    assert json.loads(json.dumps(branch.rows[0])) == record
+    stored = read_points(str(out))[1][0]["data"]
+    assert np.array_equal(branch.entries[0]["data"]["nodes"], stored["nodes"])
+    assert np.array_equal(branch.entries[0]["data"]["circle"], stored["circle"])
+    assert branch.ended == "one torus" and not branch.stopped

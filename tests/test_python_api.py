@@ -149,3 +149,7 @@ def test_the_python_defaults_are_the_commands():
     assert spectrum_settings(defaults(SPECTRUM_OPTIONS)) == SpectrumSettings()
     swept = sweep_settings(defaults(SWEEP_OPTIONS))          # the classifier's thresholds: its own defaults
     assert swept.criteria == CRITERIA and dataclasses.replace(swept, criteria=None) == SettleSettings()
+    from fila_petsc.cli.torus import TORUS_OPTIONS, torus_settings
+    from fila_petsc.drivers.torus import TorusSettings
+    circles = torus_settings(defaults(TORUS_OPTIONS))       # the end unset: NaN, which equals nothing
+    assert circles.end != circles.end and dataclasses.replace(circles, end=0.0) == TorusSettings(end=0.0)
