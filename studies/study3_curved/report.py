@@ -1,0 +1,107 @@
+#!/usr/bin/env python3
+"""Study 3's table at kappa0 = pi/4, pi/2 or 3pi/4: every located bifurcation of the bent steady branch
+and of the periodic branches the study's command follows (type, f, bracket, unstable counts, the period
+there), the windows where two periodic states are stable together, beside the paper's account; written
+with the diagram into OUT/README.md."""
+import sys
+from pathlib import Path
+
+import numpy as np
+
+import fila_petsc
+
+BRANCHES = {"pi/4": [("steady.h5", "steady (bent)"), ("p1.h5", "P1"), ("whirl.h5", "tilted whirl")],
+            "pi/2": [("steady.h5", "steady (bent)"), ("p1.h5", "P1"), ("whirl.h5", "tilted whirl")],
+            "3pi/4": [("steady.h5", "steady (bent)"), ("p1.h5", "P1"),
+                      ("inplane.h5", "asymmetric in-plane beating")]}
+PAPER = {
+    "pi/4": "P1 is born at the off-plane Hopf point and the tilted whirl from P1; whirling and P1 are "
+            "bistable over a window of f, with the unstable states QP1 and QP1* between them (found by "
+            "edge tracking: docs/attractors.md).",
+    "pi/2": "P1 and the tilted whirl, bistable over a window of f, with the unstable P3 (f = 80) and P3* "
+            "(f = 90) between them (edge tracking: docs/attractors.md).",
+    "3pi/4": "The off-plane modes cross at f ≈ 17.8 (material frame): P1 is born there and is the stable "
+             "state up to f = 200; asymmetric in-plane beating is unstable out of the plane, and no whirl "
+             "remains.",
+}
+
+
+def stable_intervals(branch):
+    """The f intervals between consecutive stable points of a branch (its stable stretches)."""
+    lam, stable = branch.measures["lam"], branch.measures["stable"].astype(bool)
+    order = np.argsort(lam)
+    lam, stable = lam[order], stable[order]
+    runs, start = [], None
+    for k, s in enumerate(stable):
+        if s and start is None:
+            start = k
+        if start is not None and (not s or k == len(stable) - 1):
+            end = k if s else k - 1
+            if end > start:
+                runs.append((lam[start], lam[end]))
+            start = None
+    return runs
+
+
+def rows(out, kappa0):
+    lines = ["| branch | type | f | bracket | unstable before → after | period [τ] |", "|---|---|---|---|---|---|"]
+    stretches = {}
+    for name, label in BRANCHES[kappa0]:
+        branch = fila_petsc.open(out / name)
+        for sp in branch.special:
+            period = "–" if np.isnan(sp.T) else f"{sp.T:.5f}"
+            lines.append(f"| {label} | {sp.type} | {sp.lam:.3f} | [{sp.lam_bracket[0]:.4f}, {sp.lam_bracket[1]:.4f}] "
+                         f"| {sp.n_before} → {sp.n_after} | {period} |")
+        lam = branch.measures["lam"]
+        stable = branch.measures["stable"].astype(bool)
+        lines.append(f"| {label} | (points: {len(lam)}, f from {lam.min():.2f} to {lam.max():.2f}; stable at "
+                     f"{int(stable.sum())}) | | | | |")
+        if name != "steady.h5":
+            stretches[label] = stable_intervals(branch)
+    return "\n".join(lines), stretches
+
+
+def overlaps(stretches):
+    """Where two periodic branches are stable together (from their points: to a step's width)."""
+    labels, found = list(stretches), []
+    for i in range(len(labels)):
+        for j in range(i + 1, len(labels)):
+            for a0, a1 in stretches[labels[i]]:
+                for b0, b1 in stretches[labels[j]]:
+                    lo, hi = max(a0, b0), min(a1, b1)
+                    if lo < hi:
+                        found.append(f"- {labels[i]} and {labels[j]} both stable for {lo:.2f} ≤ f ≤ {hi:.2f} "
+                                     "(their stable points; the exact ends are the bifurcations above)")
+    return "\n".join(found) or "- no two periodic branches stable at the same f"
+
+
+def main(out, kappa0):
+    out = Path(out)
+    table, stretches = rows(out, kappa0)
+    periodic = ("P1 from the first Hopf point in 4 shooting segments (200 BDF2 steps a period); the tilted "
+                "whirl switched onto at P1's first branch point by single shooting (100 steps)"
+                if kappa0 != "3pi/4" else
+                "P1 from the first Hopf point in 4 shooting segments (200 BDF2 steps a period); the asymmetric "
+                "in-plane beating from the planar model's IVP at f = 40, solved in the plane with its off-plane "
+                "multipliers over 8 segments of the BDF5 map (options/study3_inplane_stability_kappa0_3pi4.opts)")
+    text = f"""# Study 3 at κ0 = {kappa0}: the bifurcation diagram in f
+
+Written by `studies/study3_curved/run.sh {kappa0}`. β = 1, N = 20, ΔL = 2.2a, rpy-wall, material frame;
+f in K_B/L², periods in τ. Pseudo-arclength continuation (`fila continue`): the bent steady branch from
+f = 0 (eight eigenvalues a point); {periodic}; each bifurcation located by bisection in arclength to a
+bracket of 1e-3 in f.
+
+{table}
+
+Bistability:
+{overlaps(stretches)}
+
+The paper: {PAPER[kappa0]}
+
+![the diagram: mean bending energy and the leading eigenvalue or Floquet exponent against f](diagram.png)
+"""
+    (out / "README.md").write_text(text)
+
+
+if __name__ == "__main__":
+    main(sys.argv[1], sys.argv[2])
