@@ -8,11 +8,15 @@ result file as one object.
     o.T, o.multipliers, o.summary["stable"]
     b = fila_petsc.open("results/study3_steady_k000.h5")
     [(s.type, s.lam) for s in b.special]
+    whirl = fila_petsc.continue_branch({"f": 35.275}, 40, start=fila_petsc.load("steady.h5"), special=0,
+                                       kind="periodic", rotating=True)
 
 `ivp`, `settle`, `steady`, `orbit`, `continue_branch` and `torus` call the drivers (fila_petsc/drivers/)
 that `fila ivp`, `fila sweep`, `fila steady`, `fila spectrum`, `fila orbit`, `fila continue` and `fila
-torus` call; `run` runs any solver command in this process through the command line's own option
-reading and checks (cli/main.py: run_in_process) and returns its result file opened.
+torus` call; `load` reads a file back as the type its call returns, `open` gives any file one
+table-like view (states, measures, spectra, special points); `run` runs any solver command in this
+process through the command line's own option reading and checks (cli/main.py: run_in_process) and
+returns its result file opened.
 """
 import contextlib
 import dataclasses
@@ -29,7 +33,7 @@ from .drivers import continuation as following
 from .drivers.continuation import Branch, BranchSpec
 from .drivers.ivp import IVPSettings, Trajectory, integrate
 from .drivers.orbit import OrbitResult, OrbitSettings, guess_from_file, guess_from_trajectory, periodic_orbit
-from .drivers.steady import SpectrumSettings, SteadySettings, steady_state
+from .drivers.steady import SpectrumSettings, SteadyResult, SteadySettings, steady_state
 from .drivers.sweep import SettleSettings, settle_point
 from .drivers.torus import (TorusBranch, TorusSettings, circle_from_orbit, circle_from_torus_point,
                             circle_from_trajectory, follow_torus)
@@ -126,6 +130,27 @@ def open(path):
                       **{**base, "attrs": map_attrs})
     raise ValueError(f"{path}: not a fila result file (format {fmt!r}; expected {TRAJECTORY}, {POINTS_FORMAT}, "
                      f"{BRANCH} or {PHASE_MAP})")
+
+
+def load(path):
+    """The result a fila file holds, as the type the call that makes it returns: a Trajectory (fila ivp,
+    a sweep's point file, fila bisect), an OrbitResult (fila orbit), a Branch (fila continue: start
+    another branch from its special points with continue_branch(..., start=branch, special=k)), a
+    TorusBranch (fila torus), or a list of SteadyResult (fila steady, fila spectrum; None for a point
+    that did not converge). A phase map has no such type: `open` reads it."""
+    attrs = read_attrs(path)
+    fmt, command = attrs.get("format", ""), attrs.get("command")
+    if fmt == TRAJECTORY:
+        return Trajectory.load(str(path))
+    if fmt == BRANCH:
+        return Branch.load(str(path))
+    if fmt == POINTS_FORMAT:
+        loaders = {"orbit": OrbitResult.load, "torus": TorusBranch.load, "steady": SteadyResult.load_all,
+                   "spectrum": SteadyResult.load_all}
+        if command in loaders:
+            return loaders[command](str(path))
+    raise ValueError(f"{path}: no result type for this file (format {fmt!r}, command {command!r}): "
+                     "fila_petsc.open reads any fila file")
 
 
 def model(params):

@@ -311,7 +311,7 @@ def test_a_failed_stability_keeps_its_point(monkeypatch):
 @pytest.mark.slow
 def test_the_python_torus_is_the_commands(qp1_circle):
     """fila_petsc.torus from the same trajectory file, in memory, gives the circle `fila torus` wrote, bit
-    for bit: its record and its nodes."""
+    for bit: its record and its nodes; fila_petsc.load reads that file back as the same."""
     import fila_petsc
     out, record, _ = qp1_circle
     branch = fila_petsc.torus({"f": 138}, out.parent / "qp1.h5", nodes=7)
@@ -320,3 +320,5 @@ def test_the_python_torus_is_the_commands(qp1_circle):
     assert np.array_equal(branch.entries[0]["data"]["nodes"], stored["nodes"])
     assert np.array_equal(branch.entries[0]["data"]["circle"], stored["circle"])
     assert branch.ended == "one torus" and not branch.stopped
+    loaded = fila_petsc.load(out)                   # the file read back as the call's type
+    assert loaded.rows == [record] and np.array_equal(loaded.entries[0]["data"]["nodes"], stored["nodes"])

@@ -1,5 +1,5 @@
-"""The Python API (fila_petsc.ivp, steady, orbit, continue_branch, open, run): the tutorial of docs/python.md runs as written,
-the orbit call is the command's, every kind of result file opens, and bad input raises FilaError with the
+"""The Python API (fila_petsc.ivp, steady, orbit, continue_branch, torus, open, load, run): the tutorial of
+docs/python.md runs as written, the orbit call is the command's, every kind of result file opens, and bad input raises FilaError with the
 command line's message."""
 import dataclasses
 import json
@@ -110,12 +110,15 @@ upright = fila_petsc.continue_branch({"N": 10, "f": 30}, end=40)
 upright.save("api_steady.h5")
 fila_petsc.continue_branch({"N": 10, "f": 35.3}, end=40, start=upright, special=0, kind="periodic", rotating=True,
                            max_points=3, orbit_steps=100).save("api_whirl.h5")
+# the command's steady branch read back: the same whirl from its Hopf point
+fila_petsc.continue_branch({"N": 10, "f": 35.3}, end=40, start=fila_petsc.load("steady.h5"), special=0,
+                           kind="periodic", rotating=True, max_points=3, orbit_steps=100).save("load_whirl.h5")
 """)
     res = subprocess.run([sys.executable, str(script)], cwd=tmp_path, capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stdout + res.stderr
     import h5py
-    for name in ("steady", "whirl"):
-        with h5py.File(tmp_path / f"{name}.h5") as cli, h5py.File(tmp_path / f"api_{name}.h5") as api:
+    for name, ours in (("steady", "api_steady"), ("whirl", "api_whirl"), ("whirl", "load_whirl")):
+        with h5py.File(tmp_path / f"{name}.h5") as cli, h5py.File(tmp_path / f"{ours}.h5") as api:
             meta = [{k: x for k, x in json.loads(f.attrs["meta"]).items() if k != "init_file"} for f in (cli, api)]
             assert meta[0] == meta[1] and cli.attrs["end_reason"] == api.attrs["end_reason"]
             assert len(cli["points"]) > 2 and len(cli["special"]) == (1 if name == "steady" else 0)
@@ -153,3 +156,33 @@ def test_the_python_defaults_are_the_commands():
     from fila_petsc.drivers.torus import TorusSettings
     circles = torus_settings(defaults(TORUS_OPTIONS))       # the end unset: NaN, which equals nothing
     assert circles.end != circles.end and dataclasses.replace(circles, end=0.0) == TorusSettings(end=0.0)
+
+
+@pytest.mark.slow
+def test_load_gives_back_the_calls_types(tmp_path):
+    """fila_petsc.load reads what a command wrote as the type the Python call returns, equal to it: the
+    IVP's frames, a spectrum file's states with their eigenvalues and eigenvectors, and a branch (its
+    points and special points) bit for bit; a phase map has no such type and is refused."""
+    from conftest import run_fila
+    import fila_petsc
+    ivp, spectrum, steady = tmp_path / "ivp.h5", tmp_path / "spectrum.h5", tmp_path / "steady.h5"
+    run_fila("ivp", "-fil_N", 10, "-fil_f", 40, "-ivp_t_final", 0.2, "-o", ivp, "-quiet", check=0)
+    run_fila("spectrum", "-fil_N", 10, "-fil_f", 20, "-o", spectrum, "-quiet", check=0)
+    run_fila("continue", "-fil_N", 10, "-fil_f", 30, "-cont_end", 33, "-o", steady, "-quiet", check=0)
+    stored, computed = fila_petsc.load(ivp), fila_petsc.ivp({"N": 10, "f": 40}, t_final=0.2)
+    assert isinstance(stored, fila_petsc.api.Trajectory) and not stored.stopped
+    assert all(np.array_equal(getattr(stored, k), getattr(computed, k)) for k in ("t", "q", "tip", "centres"))
+    [state] = fila_petsc.load(spectrum)
+    again = fila_petsc.steady({"N": 10, "f": 20}, spectrum=True)
+    assert np.array_equal(state.q, again.q) and np.array_equal(state.eigenvalues, again.eigenvalues)
+    assert np.array_equal(state.eigenvectors, again.eigenvectors)
+    branch, fresh = fila_petsc.load(steady), fila_petsc.continue_branch({"N": 10, "f": 30}, end=33)
+    assert branch.kind == "steady" and branch.end_reason == fresh.end_reason and np.array_equal(branch.lam, fresh.lam)
+    assert all(np.array_equal(a["q"], b["q"]) and np.array_equal(a["eigenvalues"], b["eigenvalues"])
+               for a, b in zip(branch.points, fresh.points))
+    with pytest.raises(ValueError, match="a branch resumed from a file is that file"):
+        branch.save(str(tmp_path / "copy.h5"))
+    rows = [{**{k: 1.0 for k in COLUMNS}, "f": 40.0, "label": "whirling", "point_file": "p00000.h5"}]
+    write_map(str(tmp_path / "map.h5"), rows, ["f"], "", {}, True)
+    with pytest.raises(ValueError, match="no result type for this file"):
+        fila_petsc.load(tmp_path / "map.h5")

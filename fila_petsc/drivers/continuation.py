@@ -19,8 +19,10 @@ from ..continuation.branch import BranchSettings, run_branch
 from ..continuation.branches import PeriodicBranch, SteadyBranch
 from ..continuation.switching import branch_switch, hopf_orbit
 from ..integrate.bdf import ORDERS
-from ..io.branch_file import ESTIMATE_KEYS, BranchWriter
+from ..io.branch_file import ESTIMATE_KEYS, BranchWriter, read_branch
+from ..io.hdf5 import plain, read_attrs
 from ..model.geometry import onto_plane
+from ..model.params import FilamentParams
 from ..problems.periodic import HALVES, SYMMETRIES, PeriodicProblem, segments_for
 from ..problems.steady import PARAMS, SteadyProblem
 from ..solvers.accuracy import Accuracy
@@ -216,6 +218,20 @@ class Branch:
     @property
     def T(self):
         return np.array([np.nan if p["T"] is None else p["T"] for p in self.points])
+
+    @classmethod
+    def load(cls, path):
+        """The Branch a branch file holds (a finished one, or a .partial's points so far), its points and
+        special points as a run holds them (with the file's per-point records: Newton steps, step length,
+        stability), to start another branch from or to read. It is its file: `save` refuses it."""
+        meta, params, points, special = read_branch(path)
+        attrs = read_attrs(path)
+        if meta["branch"] == "steady":           # a steady point has no period (NaN in the file)
+            for point in points + special:
+                point["T"] = None
+        params = FilamentParams(**{k: plain(v) for k, v in params.items()})
+        return cls(kind=meta["branch"], param=meta["param"], params=params, points=points, special=special, end_reason=attrs.get("end_reason"), tau=float(attrs["tau"]), meta=meta,
+                   record=BranchRecord(resumed=points))
 
     def save(self, path, options_text=""):
         """The branch file (docs/hdf5_layout.md) `fila continue` writes for this branch, point for point

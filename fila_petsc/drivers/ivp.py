@@ -6,6 +6,7 @@
 Frames every `output_dt` are held in memory (a Trajectory) and, when a writer is given
 (io.hdf5.TrajectoryWriter), written as they are made with the integrator's checkpoint after each, so
 that a stopped run resumes from its file bit for bit."""
+import json
 import time
 from dataclasses import dataclass, field
 
@@ -13,8 +14,9 @@ import numpy as np
 
 from ..integrate.bdf import ORDERS, BDFIntegrator
 from ..integrate.forcing import perturbation_forces
-from ..io.hdf5 import read_state, versions
+from ..io.hdf5 import read_attrs, read_state, read_trajectory, versions
 from ..model.filament import Filament
+from ..model.params import FilamentParams
 from ..model.tau import relaxation_time
 from ..problems.steady import SteadyProblem
 from ..states.steady import steady_from_rest
@@ -82,6 +84,16 @@ class Trajectory:
     curvature_energy: np.ndarray = field(repr=False)
     summary: dict = field(default=None, repr=False)
     stopped: bool = False
+
+    @classmethod
+    def load(cls, path):
+        """The Trajectory a trajectory file holds (fila ivp, a sweep's point, fila bisect): all its
+        frames; `stopped` where the file is not complete."""
+        attrs = read_attrs(path)
+        params, frames = read_trajectory(path, ("t", "q", "centres", "tip", "curvature_energy"))
+        summary = json.loads(attrs["summary"]) if isinstance(attrs.get("summary"), str) else None
+        return cls(params=FilamentParams(**params), tau=float(attrs["tau"]), summary=summary,
+                   stopped=not attrs.get("complete", True), **frames)
 
 
 def integrate(params, settings=IVPSettings(), q0=None, writer=None, checkpoint=None, stop=None, log=None):

@@ -16,7 +16,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..io.hdf5 import versions, write_points
+from ..io.hdf5 import plain, read_attrs, read_points, versions, write_points
+from ..model.params import FilamentParams
 from ..model import geometry
 from ..integrate.bdf import ORDERS
 from ..problems.periodic import HALVES, SYMMETRIES, PeriodicProblem, fewest_segments
@@ -122,6 +123,17 @@ class OrbitResult:
         attrs["summary"] = json.dumps(self.summary)
         write_points(path, "orbit", self.tau, options_text, [{"params": self.params, "attrs": attrs,
                                                               "data": self.data}], self.summary)
+
+    @classmethod
+    def load(cls, path):
+        """The OrbitResult an orbit file holds (what `save` wrote)."""
+        attrs, points = read_points(path)
+        if attrs.get("command") != "orbit":
+            raise ValueError(f"{path}: not an orbit file (written by fila {attrs.get('command')})")
+        point = points[0]
+        return cls(params=FilamentParams(**{k: plain(v) for k, v in point["params"].items()}), q=point["data"]["q"],
+                   T=float(point["attrs"]["period"]), tau=float(read_attrs(path)["tau"]),
+                   states=point["data"]["orbit_q"], summary=json.loads(point["attrs"]["summary"]), data=point["data"])
 
 
 def guess_from_file(path, params, T=0.0, at_time=None):

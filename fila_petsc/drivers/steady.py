@@ -3,10 +3,13 @@
 
     result = steady_state(FilamentParams(kappa0=2.356, f=17.8), spectrum=SpectrumSettings(nev=4))
     result.q, result.residual, result.eigenvalues"""
+import json
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..io.hdf5 import plain, read_attrs, read_points
+from ..model.params import FilamentParams
 from ..problems.steady import SteadyProblem
 from ..solvers.accuracy import Accuracy
 from ..spectra.steady import METHODS, TRANSFORMS, steady_spectrum
@@ -60,6 +63,30 @@ class SteadyResult:
     @property
     def eigenvectors(self):
         return None if self.spectrum is None else self.spectrum["eigenvectors"]
+
+    @classmethod
+    def load_all(cls, path):
+        """The steady states of a points file (fila steady, fila spectrum), one per point, None where a
+        point did not converge; `info` is the point's stored summary, and a spectrum file's points carry
+        their eigenvalues and eigenvectors (columns)."""
+        attrs, points = read_points(path)
+        if attrs.get("command") not in ("steady", "spectrum"):
+            raise ValueError(f"{path}: not a steady points file (written by fila {attrs.get('command')})")
+        tau = float(read_attrs(path)["tau"])
+        results = []
+        for point in points:
+            info, data = json.loads(point["attrs"]["summary"]), point["data"]
+            if not point["attrs"]["converged"]:
+                results.append(None)
+                continue
+            spectrum = None
+            if "eigenvalues" in data:
+                spectrum = {"eigenvalues": data["eigenvalues"] @ np.array([1, 1j]),
+                            "eigenvectors": data["eigenvectors"].T if "eigenvectors" in data else None}
+            results.append(cls(params=FilamentParams(**{k: plain(v) for k, v in point["params"].items()}),
+                               q=data["q"], residual=float(point["attrs"]["residual"]), tau=tau, info=info,
+                               spectrum=spectrum))
+        return results
 
 
 def steady_state(params, settings=SteadySettings(), guess=None, spectrum=None, column_comm=None):

@@ -20,8 +20,9 @@ import numpy as np
 from ..attractors.torus import torus_frequencies
 from ..continuation.arclength import Continuation, CorrectorFailure, Start, param_scale
 from ..integrate.bdf import ORDERS, StepFailure
-from ..io.hdf5 import versions, write_points
+from ..io.hdf5 import plain, read_attrs, read_points, versions, write_points
 from ..model.filament import Filament
+from ..model.params import FilamentParams
 from ..model.tau import relaxation_time
 from ..problems.steady import PARAMS
 from ..problems.torus import TorusProblem
@@ -105,6 +106,25 @@ class TorusBranch:
     def save(self, path, tau, settings, options_text=""):
         write_torus_file(path, tau, settings, self.entries, options_text, self.summary["start"])
 
+    @classmethod
+    def load(cls, path):
+        """The TorusBranch a torus file holds: its points' records and circles (a file does not keep why
+        its branch ended: `ended` is None), `summary` the file's record (start, param, nodes, steps,
+        order, units)."""
+        attrs, points = read_points(path)
+        if attrs.get("command") != FORMAT_COMMAND:
+            raise ValueError(f"{path}: not a torus file (written by fila {attrs.get('command')})")
+        summary = json.loads(read_attrs(path)["summary"])
+        entries, rows = [], []
+        for point in points:
+            params = FilamentParams(**{k: plain(v) for k, v in point["params"].items()})
+            record = {k: (json.loads(v) if isinstance(v, str) and v.startswith("[") else plain(v))
+                      for k, v in point["attrs"].items()}
+            entries.append({"params": params, "attrs": point["attrs"], "data": point["data"]})
+            rows.append(record)
+        return cls(rows=rows, entries=entries, ended=None,
+                   turns=turning_points([r[summary["param"]] for r in rows]), summary=summary)
+
 
 def circle_from_trajectory(params, settings, t, q, tip, iterates=16, f1=0.0, fm=0.0, at_time=-1.0, label="",
                            log=None):
@@ -150,8 +170,8 @@ def circle_from_orbit(params, settings, q, T, summary, multipliers, vectors, lab
                          "to start a torus from (more -eps_nev, an orbit nearer the torus bifurcation)")
     if (summary.get("steps"), summary.get("map_order")) != (settings.steps, settings.order):
         say(f"fila torus: note: the orbit was shot with {summary.get('steps')} steps of order "
-            f"{summary.get('map_order')}, the circles' map has {settings.steps} of order {settings.order}: the torus bifurcation moves by the "
-            "maps' difference (fila orbit -orbit_steps/-orbit_order to match)")
+            f"{summary.get('map_order')}, the circles' map has {settings.steps} of order {settings.order}: the "
+            "torus bifurcation moves by the maps' difference (fila orbit -orbit_steps/-orbit_order to match)")
     j = min(pair, key=lambda j: abs(abs(multipliers[j]) - 1))
     mu = multipliers[j]
     if abs(abs(mu) - 1) > NEAR_BIFURCATION:
