@@ -1,6 +1,6 @@
 """The Python API (fila_petsc.ivp, steady, orbit, continue_branch, torus, open, load, run): the tutorial of
-docs/python.md runs as written, the orbit call is the command's, every kind of result file opens, and bad input raises FilaError with the
-command line's message."""
+docs/python.md runs as written, the orbit call is the command's, every kind of result file opens and
+loads, and bad input raises FilaError with the command line's message."""
 import dataclasses
 import json
 import os
