@@ -301,6 +301,39 @@ static void grand_mobility(int n, const double *x, double a, double eta, int mod
 #undef BLK
 }
 
+/* The grand mobility's product [U; W] = M [F; T] for n particles (layouts as grand_mobility), matrix-free:
+ * every pair's blocks computed once and applied both ways, O(n^2) work and O(n) memory. */
+static void mobility_product(int n, const double *x, const double *ft, double a, double eta, int model,
+                             double *uw)
+{
+    double uf[9], wt[9], wf[9], wfji[9];
+    memset(uw, 0, 6*(size_t)n*sizeof(double));
+    for (int i = 0; i < n; i++) {
+        const double *fi = ft + 6*i, *ti = fi + 3;
+        double *ui = uw + 6*i, *wi = ui + 3;
+        self_blocks(x[3*i+2], a, eta, model, uf, wt, wf);
+        for (int r = 0; r < 3; r++)
+            for (int c = 0; c < 3; c++) {
+                ui[r] += uf[3*r+c]*fi[c] + wf[3*c+r]*ti[c];
+                wi[r] += wt[3*r+c]*ti[c] + wf[3*r+c]*fi[c];
+            }
+    }
+    if (model == MOB_LOCAL) return;
+    for (int i = 0; i < n; i++)
+        for (int j = i + 1; j < n; j++) {
+            const double *fi = ft + 6*i, *ti = fi + 3, *fj = ft + 6*j, *tj = fj + 3;
+            double *ui = uw + 6*i, *wi = ui + 3, *uj = uw + 6*j, *wj = uj + 3;
+            pair_blocks(x + 3*i, x + 3*j, a, eta, model, uf, wt, wf, wfji);
+            for (int r = 0; r < 3; r++)
+                for (int c = 0; c < 3; c++) {
+                    ui[r] += uf[3*r+c]*fj[c] + wfji[3*c+r]*tj[c];
+                    wi[r] += wt[3*r+c]*tj[c] + wf[3*r+c]*fj[c];
+                    uj[r] += uf[3*c+r]*fi[c] + wf[3*c+r]*ti[c];
+                    wj[r] += wt[3*c+r]*ti[c] + wfji[3*r+c]*fi[c];
+                }
+        }
+}
+
 /* ---------------------------------------------------------------- the filament */
 
 typedef struct {
@@ -1247,6 +1280,26 @@ static PyObject *py_grand_mobility(PyObject *self, PyObject *args)
     Py_RETURN_NONE;
 }
 
+static PyObject *py_mobility_product(PyObject *self, PyObject *args)
+{
+    PyObject *xo, *fo, *uo;
+    int n;
+    double a, eta;
+    const char *name;
+    if (!PyArg_ParseTuple(args, "iOOddsO", &n, &xo, &fo, &a, &eta, &name, &uo)) return NULL;
+    int model = name_index(name, MOBILITY_NAMES, 3);
+    if (model < 0) return PyErr_Format(PyExc_ValueError, "mobility model %s is unknown", name);
+    Py_buffer xb, fb, ub;
+    if (get_buf(xo, &xb, 3*(Py_ssize_t)n, 0, "positions")) return NULL;
+    if (get_buf(fo, &fb, 6*(Py_ssize_t)n, 0, "loads")) { rel(&xb); return NULL; }
+    if (get_buf(uo, &ub, 6*(Py_ssize_t)n, 1, "out")) { rel(&xb); rel(&fb); return NULL; }
+    Py_BEGIN_ALLOW_THREADS
+    mobility_product(n, xb.buf, fb.buf, a, eta, model, ub.buf);
+    Py_END_ALLOW_THREADS
+    rel(&xb); rel(&fb); rel(&ub);
+    Py_RETURN_NONE;
+}
+
 static PyObject *py_velocities(PyObject *self, PyObject *args)
 {
     PyObject *po, *qo, *eo, *uo, *lo;
@@ -1555,6 +1608,9 @@ static PyMethodDef methods[] = {
     {"grand_mobility", py_grand_mobility, METH_VARARGS,
      "grand_mobility(n, positions, a, eta, model, out): fill the 6n x 6n mobility of model "
      "(a name in params.MODELS)."},
+    {"mobility_product", py_mobility_product, METH_VARARGS,
+     "mobility_product(n, positions, loads, a, eta, model, out): out = M loads for the 6n x 6n mobility of "
+     "model, without forming M."},
     {"params", py_params, METH_O,
      "params(filament_params): the FilamentParams as the core holds it (read by name), "
      "for the functions below."},

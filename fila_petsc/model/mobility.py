@@ -1,4 +1,5 @@
-"""Grand mobility, compiled: `grand_mobility` is the public entry point (fila_petsc.grand_mobility).
+"""Grand mobility, compiled: `grand_mobility` is the public entry point (fila_petsc.grand_mobility), and
+`mobility_product` its product with a load vector without forming it (for many particles).
 
 Same conventions as the NumPy reference in mobility_ref.py, which documents them.
 """
@@ -8,12 +9,7 @@ from .. import _core
 from .params import MODELS
 
 
-def grand_mobility(positions, a=1.0, eta=1.0, model="rpy-wall"):
-    """6N x 6N grand mobility of spheres of radius a at `positions` (N, 3) above the wall z = 0.
-
-    Particle-interleaved: rows [U1, W1, U2, ...], columns [F1, T1, F2, ...]; [U; W] = M @ [F; T].
-    model: "rpy-wall" (RPY + Swan-Brady wall), "rpy" (unbounded RPY) or "local" (self terms only).
-    """
+def checked_positions(positions, a, eta, model):
     if model not in MODELS:
         raise ValueError(f"mobility model {model!r} unknown; allowed: {', '.join(MODELS)}")
     if not (a > 0 and eta > 0):
@@ -21,6 +17,28 @@ def grand_mobility(positions, a=1.0, eta=1.0, model="rpy-wall"):
     x = np.ascontiguousarray(positions, dtype=float).reshape(-1, 3)
     if model == "rpy-wall" and np.any(x[:, 2] <= 0):
         raise ValueError("rpy-wall needs every centre above the wall (z > 0)")
+    return x
+
+
+def grand_mobility(positions, a=1.0, eta=1.0, model="rpy-wall"):
+    """6N x 6N grand mobility of spheres of radius a at `positions` (N, 3) above the wall z = 0.
+
+    Particle-interleaved: rows [U1, W1, U2, ...], columns [F1, T1, F2, ...]; [U; W] = M @ [F; T].
+    model: "rpy-wall" (RPY + Swan-Brady wall), "rpy" (unbounded RPY) or "local" (self terms only).
+    """
+    x = checked_positions(positions, a, eta, model)
     out = np.empty((6 * len(x), 6 * len(x)))
     _core.grand_mobility(len(x), x, float(a), float(eta), model, out)
+    return out
+
+
+def mobility_product(positions, loads, a=1.0, eta=1.0, model="rpy-wall"):
+    """[U1, W1, U2, ...] = M [F1, T1, F2, ...] for the grand mobility of `grand_mobility`, each pair's
+    blocks computed on the fly: O(n^2) work, no 6n x 6n matrix. loads: (n, 6) or (6n,); returns (6n,)."""
+    x = checked_positions(positions, a, eta, model)
+    ft = np.ascontiguousarray(loads, dtype=float).reshape(-1)
+    if ft.size != 6 * len(x):
+        raise ValueError(f"loads of {ft.size} entries for {len(x)} particles: expected 6 per particle")
+    out = np.empty(6 * len(x))
+    _core.mobility_product(len(x), x, ft, float(a), float(eta), model, out)
     return out

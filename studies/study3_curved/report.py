@@ -26,20 +26,29 @@ PAPER = {
 }
 
 
-def stable_intervals(branch):
-    """The f intervals between consecutive stable points of a branch (its stable stretches)."""
-    lam, stable = branch.measures["lam"], branch.measures["stable"].astype(bool)
-    order = np.argsort(lam)
-    lam, stable = lam[order], stable[order]
-    runs, start = [], None
-    for k, s in enumerate(stable):
-        if s and start is None:
-            start = k
-        if start is not None and (not s or k == len(stable) - 1):
-            end = k if s else k - 1
-            if end > start:
-                runs.append((lam[start], lam[end]))
-            start = None
+def stable_intervals(path):
+    """The f intervals over which a branch is stable, in its own order: each run of stable points, its
+    ends moved out to the located bifurcations where the branch gains and loses stability (the points
+    can lie far apart, the bifurcations are located to 1e-3)."""
+    branch = fila_petsc.load(path)
+    lam = branch.lam
+    stable = np.array([p["n_unstable"] == 0 for p in branch.points])
+    runs, k = [], 0
+    while k < len(lam):
+        if not stable[k]:
+            k += 1
+            continue
+        end = k
+        while end + 1 < len(lam) and stable[end + 1]:
+            end += 1
+        lo, hi = lam[k], lam[end]
+        for sp in branch.special:
+            if sp["after_point"] == k and sp["n_after"] == 0:         # located between points k-1 and k
+                lo = sp["lam"]
+            if sp["after_point"] == end + 1 and sp["n_before"] == 0:  # between points end and end+1
+                hi = sp["lam"]
+        runs.append((min(lo, hi), max(lo, hi)))
+        k = end + 1
     return runs
 
 
@@ -57,7 +66,7 @@ def rows(out, kappa0):
         lines.append(f"| {label} | (points: {len(lam)}, f from {lam.min():.2f} to {lam.max():.2f}; stable at "
                      f"{int(stable.sum())}) | | | | |")
         if name != "steady.h5":
-            stretches[label] = stable_intervals(branch)
+            stretches[label] = stable_intervals(out / name)
     return "\n".join(lines), stretches
 
 
@@ -70,8 +79,8 @@ def overlaps(stretches):
                 for b0, b1 in stretches[labels[j]]:
                     lo, hi = max(a0, b0), min(a1, b1)
                     if lo < hi:
-                        found.append(f"- {labels[i]} and {labels[j]} both stable for {lo:.2f} ≤ f ≤ {hi:.2f} "
-                                     "(their stable points; the exact ends are the bifurcations above)")
+                        found.append(f"- {labels[i]} and {labels[j]} both stable for {lo:.3f} < f < {hi:.3f} "
+                                     "(between the bifurcations above)")
     return "\n".join(found) or "- no two periodic branches stable at the same f"
 
 

@@ -1,0 +1,120 @@
+"""Arrays of filaments (model/array.py): the matrix-free mobility product against the dense grand
+mobility, one filament as the Filament itself, the coupled constraint solve against a dense solve of the
+whole array, the symmetries of the wall (rotation about its normal, translation along it) and of a pair
+turned into each other, and the coupling's decay with distance."""
+import math
+
+import numpy as np
+import pytest
+
+from fila_petsc.model import filament_ref as ref
+from fila_petsc.model.array import ArrayLayout, FilamentArray, turn
+from fila_petsc.model.mobility import grand_mobility, mobility_product
+from fila_petsc.model.params import FilamentParams, ParameterError
+
+P = FilamentParams(f=30.0, kappa0=0.5)
+
+
+def bent(p, seed, scale=0.05):
+    """A bent state: the rest arc perturbed by small random rotations."""
+    fil = FilamentArray(p, ArrayLayout.line(1, 0.0)).single
+    return fil.perturb(fil.arc(), np.random.default_rng(seed).normal(scale=scale, size=p.ndof))
+
+
+@pytest.mark.parametrize("model", ["rpy-wall", "rpy", "local"])
+def test_the_mobility_product_is_the_dense_mobilitys(model):
+    rng = np.random.default_rng(3)
+    x = rng.uniform(-15, 15, (60, 3))
+    x[:, 2] = rng.uniform(1.2, 25, 60)
+    loads = rng.normal(size=6 * 60)
+    dense = grand_mobility(x, 1.0, 1.0, model) @ loads
+    assert np.max(np.abs(mobility_product(x, loads, 1.0, 1.0, model) - dense)) <= 1e-14 * np.max(np.abs(dense))
+
+
+def test_one_filament_is_the_filament_bit_for_bit():
+    q = bent(P, 1)
+    one = FilamentArray(P, ArrayLayout(((7.0, -3.0),), (0.8,)))        # anywhere, turned: the same
+    assert np.array_equal(one.rhs(q[None]), one.single.rhs(q))
+
+
+def dense_array_velocities(arr, q):
+    """The array's constrained velocities by one dense solve: the whole grand mobility and G."""
+    X, f, Gt = arr.lab_operators(q)
+    Mob = grand_mobility(X, arr.p.a, arr.p.eta, arr.p.mobility)
+    G = np.zeros((sum(g.shape[1] for g in Gt), Mob.shape[0]))
+    n6, nl = 6 * arr.p.N, Gt[0].shape[1]
+    for m, g in enumerate(Gt):
+        G[m * nl:(m + 1) * nl, m * n6:(m + 1) * n6] = g.T
+    lam = -np.linalg.solve(G @ Mob @ G.T, G @ Mob @ f)
+    U = (Mob @ (f + G.T @ lam)).reshape(arr.M, arr.p.N, 2, 3)
+    return np.stack([U[m] @ arr.R[m] for m in range(arr.M)]).reshape(arr.M, arr.p.N, 6)
+
+
+def test_the_coupled_constraint_solve_is_the_dense_one():
+    """Three filaments close together (bases 0.3 L apart, turned differently), each bent its own way:
+    the conjugate-gradient multipliers give the dense solve's velocities to 1e-10."""
+    layout = ArrayLayout(((0.0, 0.0), (13.0, 2.0), (-5.0, 12.0)), (0.0, 1.0, -2.0))
+    arr = FilamentArray(P, layout)
+    q = np.stack([bent(P, s) for s in (1, 2, 3)])
+    U, _ = arr.velocities(q)
+    dense = dense_array_velocities(arr, q)
+    assert np.max(np.abs(U - dense)) <= 1e-10 * np.max(np.abs(dense))
+    assert 0 < arr.iterations[-1] < 30
+
+
+def test_the_wall_symmetries():
+    """Turning the whole array about the wall normal, or moving it along the wall, changes no filament's
+    velocities in its own frame (to the solve's tolerance)."""
+    q = np.stack([bent(P, s) for s in (4, 5)])
+    layout = ArrayLayout(((0.0, 0.0), (20.0, 5.0)), (0.3, 2.0))
+    base = FilamentArray(P, layout).rhs(q)
+    R = turn(1.1)[:2, :2]
+    turned = ArrayLayout(tuple(R @ np.array(b) + (40.0, -9.0) for b in layout.bases),
+                         tuple(a + 1.1 for a in layout.angles))
+    assert np.max(np.abs(FilamentArray(P, turned).rhs(q) - base)) <= 1e-10 * np.max(np.abs(base))
+
+
+def test_a_pair_turned_into_each_other_moves_alike():
+    """Two filaments at (+-d/2, 0) turned by 0 and pi, in the same own state: the rotation by pi about the
+    wall normal exchanges them, so their velocities are the same, to round-off."""
+    q = bent(P, 6, scale=0.2)
+    arr = FilamentArray(P, ArrayLayout(((-11.0, 0.0), (11.0, 0.0)), (0.0, math.pi)))
+    U, _ = arr.velocities(np.stack([q, q]))
+    assert np.max(np.abs(U[0] - U[1])) <= 1e-10 * np.max(np.abs(U))
+    assert np.max(np.abs(U[0] - FilamentArray(P, ArrayLayout.line(1, 0.0)).velocities(q[None])[0][0])) > 1e-4
+
+
+def test_far_apart_the_coupling_decays_as_the_walls_far_field():
+    """Two filaments 10 L and 20 L apart: each moves as alone up to the coupling, which falls as d^-3
+    (a force parallel to a no-slip wall is a source dipole in the far field): the ratio over the doubling
+    is within 20 % of 8."""
+    q = bent(P, 7, scale=0.2)
+    alone = FilamentArray(P, ArrayLayout.line(1, 0.0)).single.rhs(q)
+    L = P.N * P.dL
+    gap = [np.max(np.abs(FilamentArray(P, ArrayLayout.line(2, d)).rhs(np.stack([q, q]))[:P.ndof] - alone))
+           for d in (10 * L, 20 * L)]
+    assert gap[1] < 1e-5 * np.max(np.abs(alone)) and abs(gap[0] / gap[1] - 8) < 1.6, gap
+
+
+def test_the_upright_array_is_steady():
+    """Upright filaments are in static equilibrium whatever the coupling: every velocity vanishes."""
+    arr = FilamentArray(P.with_(kappa0=0.0, f=40.0), ArrayLayout.line(3, 11.0))
+    assert np.max(np.abs(arr.rhs(arr.upright()))) < 1e-12
+
+
+def test_bad_layouts_are_refused_naming_the_reason():
+    with pytest.raises(ParameterError, match="allowed >= 2 a"):
+        FilamentArray(P, ArrayLayout(((0.0, 0.0), (1.0, 0.0)), (0.0, 0.0)))
+    with pytest.raises(ParameterError, match="one per base"):
+        ArrayLayout(((0.0, 0.0), (5.0, 0.0)), (0.0,))
+    with pytest.raises(ParameterError, match="planar is not available for arrays"):
+        FilamentArray(P.with_(planar=True), ArrayLayout.line(2, 20.0))
+
+
+def test_the_layouts():
+    ring = ArrayLayout.ring(6, 30.0)
+    assert np.allclose(np.linalg.norm(ring.bases, axis=1), 30.0) and ring.M == 6
+    assert np.isclose(ring.angles[1] - ring.angles[0], 2 * np.pi / 6)
+    line = ArrayLayout.line(4, 11.0)
+    assert np.allclose(np.diff(np.asarray(line.bases)[:, 0]), 11.0) and np.isclose(np.mean(line.bases), 0.0)
+    assert ArrayLayout.grid(2, 3, 10.0, 20.0).M == 6 and ArrayLayout.grid(2, 3, 10.0, 20.0).closest_bases() == 10.0
