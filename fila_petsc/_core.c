@@ -1449,6 +1449,24 @@ done:
     return ret;
 }
 
+/* lu_solve(n, J, piv, b): b <- J^{-1} b with the factorisation of step_factor (an array's block). */
+static PyObject *py_lu_solve(PyObject *self, PyObject *args)
+{
+    PyObject *jo, *pvo, *bo;
+    int n;
+    if (!PyArg_ParseTuple(args, "iOOO", &n, &jo, &pvo, &bo)) return NULL;
+    Py_buffer jb = {0}, pb = {0}, bb = {0};
+    PyObject *ret = NULL;
+    if (get_buf(jo, &jb, (Py_ssize_t)n*n, 0, "J") || get_pivots(pvo, &pb, n, 0) || get_buf(bo, &bb, n, 1, "b"))
+        goto done;
+    if (!valid_pivots(pb.buf, n)) { PyErr_SetString(PyExc_ValueError, "pivots out of range"); goto done; }
+    lu_solve(n, jb.buf, pb.buf, bb.buf);
+    ret = Py_None; Py_INCREF(ret);
+done:
+    rel(&jb); rel(&pb); rel(&bb);
+    return ret;
+}
+
 /* step_solve(params, problem, z, J, piv, tol, maxit, q_out, Y_out) -> (status, iterations, |R|_inf):
  * Broyden's method from z (in/out) with the factorisation of step_factor. Status 0: converged, and
  * q_out (N x 4) and Y_out (N x 3) hold the new orientations and centres; 1: not within maxit
@@ -1626,6 +1644,8 @@ static PyMethodDef methods[] = {
     {"step_solve", py_step_solve, METH_VARARGS,
      "step_solve(params, problem, z, J, piv, tol, maxit, q_out, Y_out) -> (status, iterations, |R|): "
      "solve the step by Broyden from z."},
+    {"lu_solve", py_lu_solve, METH_VARARGS,
+     "lu_solve(n, J, piv, b): b <- J^{-1} b for a factorisation of step_factor."},
     {"step_residual", py_step_residual, METH_VARARGS,
      "step_residual(params, problem, z, R_out): the step's residual at z."},
     {"step_linearise", py_step_linearise, METH_VARARGS,

@@ -109,7 +109,8 @@ class StartStep:
 
 
 class BDFIntegrator:
-    """Fixed-step geometric BDF of the given order for one Filament; times in code units. The first
+    """Fixed-step geometric BDF of the given order for one Filament (or a FilamentArray: the model whose
+    step_storage, step_factor and step_solve it asks); times in code units. The first
     start_steps steps (at least, and by default, order - 1) are extrapolated backward Euler. With
     record=True every step is kept (.recorded_start, .recorded_steps) for RecordedFlow."""
 
@@ -133,11 +134,9 @@ class BDFIntegrator:
         self.rebuild_after = int(rebuild_after)
         self.record = bool(record)
         self.start_count = self.order - 1 if start_steps is None else max(int(start_steps), self.order - 1)
-        n = filament.p.N * filament.ncomp
         # one factorised approximate Jacobian per kind of step: slot 0 the formula's, slot j backward
         # Euler's with dt/j (the start's level j); slot_iters[s]: the last iterations on it, -1 unfactored
-        self.J = np.empty((self.order, n, n))
-        self.piv = np.empty((self.order, n), dtype=np.intc)
+        self.J, self.piv = filament.step_storage(self.order)
 
     def start(self, q0, t0=0.0):
         f = self.fil
@@ -302,11 +301,10 @@ class BDFIntegrator:
         return z, q, Y
 
     def _core_solve(self, problem, z, q_out, Y_out, slot):
-        return _core.step_solve(self.fil.core_params, problem, z, self.J[slot], self.piv[slot], self.tol, self.maxit,
-                                q_out, Y_out)
+        return self.fil.step_solve(problem, z, self.J[slot], self.piv[slot], self.tol, self.maxit, q_out, Y_out)
 
     def _factor(self, problem, z0, slot):
-        if _core.step_factor(self.fil.core_params, problem, z0, self.J[slot], self.piv[slot]) != 0:
+        if self.fil.step_factor(problem, z0, self.J[slot], self.piv[slot]) != 0:
             raise StepFailure(f"approximate Jacobian is singular at step {self.n + 1}")
         self.jacobians += 1
 

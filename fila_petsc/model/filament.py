@@ -90,6 +90,21 @@ class Filament:
         U, _ = self.velocities(q, extra_force)
         return U[1:, 2].copy() if self.p.planar else U[1:, 3:6].ravel()
 
+    # -- the implicit step (integrate/bdf.py): its approximate Jacobians and Broyden, compiled --------
+    def step_storage(self, slots):
+        """Room for `slots` factorised approximate Jacobians of the step and their pivots."""
+        n = self.p.N * self.ncomp
+        return np.empty((slots, n, n)), np.empty((slots, n), dtype=np.intc)
+
+    def step_factor(self, problem, z0, J, piv):
+        """The step's approximate Jacobian at z0, LU-factored into J, piv; 0, or 1 if singular."""
+        return _core.step_factor(self.core_params, problem, z0, J, piv)
+
+    def step_solve(self, problem, z, J, piv, tol, maxit, q_out, Y_out):
+        """Broyden from z (in/out) on the factorisation J, piv: (status, iterations, |R|_inf); status 0
+        converged (q_out, Y_out the new orientations and centres), 1 not in maxit, 2 non-finite."""
+        return _core.step_solve(self.core_params, problem, z, J, piv, tol, maxit, q_out, Y_out)
+
     # -- measures -------------------------------------------------------------------------
     def positions(self, q):
         """Segment centres (N, 3)."""
