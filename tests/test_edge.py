@@ -298,18 +298,19 @@ def test_bisect_stopped_by_sigterm_resumes_to_the_same_file(tmp_path):
 
 
 def test_only_a_trajectory_that_returns_closely_is_handed_to_the_shooting():
-    """fila bisect's hand-off: a stretch that returns to 5 % of its spread or better starts the shooting
-    (here the orbit solve itself is not reached: the start is checked first); one that returns less
-    closely, or not at all, is reported as not periodic and no orbit is sought."""
-    from fila_petsc.cli import bisect
+    """The edge orbit's hand-off (drivers/edge.py): a stretch that returns to 5 % of its spread or better
+    starts the shooting (here the orbit solve itself is not reached: the start is checked first); one that
+    returns less closely, or not at all, is reported as not periodic and no orbit is sought."""
+    from fila_petsc.drivers.edge import CLOSURE, edge_orbit
+    from fila_petsc.states.guess import closest_return
     t = np.linspace(0, 2.0, 2001)
     circle = np.stack([np.cos(2 * np.pi * t / 0.3), np.sin(2 * np.pi * t / 0.3), np.zeros_like(t)], 1)
     spiral = circle * np.exp(0.3 * t / 0.3)[:, None]               # grows 35 % a period: returns 7 % off
     log = [{"t": 0.0, "distance_after": 1e-7}, {"t": 1.0, "distance_after": 1e-7}]
     for tip, start in [(spiral, "returns only"), (np.exp(-t)[:, None] * [1.0, 0, 0], "does not return")]:
         summary, said = {}, []
-        bisect.hand_off_orbit(None, {}, "", t, tip, log, summary, said.append)
+        assert edge_orbit(None, t, tip, None, log, summary, log=said.append) is None
         assert start in said[-1] and "no orbit sought" in said[-1]
         assert (summary["edge_orbit_start"] is None) == (start == "does not return")
-    start = bisect.closest_return(t, circle, [0.0, 1.0])
-    assert start[2] < bisect.CLOSURE and start[1] == pytest.approx(0.3, rel=1e-3)
+    start = closest_return(t, circle, [0.0, 1.0])
+    assert start[2] < CLOSURE and start[1] == pytest.approx(0.3, rel=1e-3)

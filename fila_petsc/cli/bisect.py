@@ -1,4 +1,4 @@
-"""`fila bisect`: edge tracking between two attractors (attractors/edge.py), the edge trajectory written
+"""`fila bisect`: edge tracking between two attractors (drivers/edge.py), the edge trajectory written
 as a fila trajectory file as it grows (PATH.partial, with the tracker's checkpoint after every segment:
 `-bisect_resume` continues a stopped run bit for bit); a periodic edge state is then converged by `fila
 orbit`'s shooting and its Floquet multipliers computed (PATH_orbit.h5)."""
@@ -9,16 +9,12 @@ import time
 
 import numpy as np
 
-from ..attractors.classify import classify, model_symmetry
-from ..attractors.edge import EdgeFailure, EdgeSettings, EdgeStopped, EdgeTracker, pack_progress, unpack_progress
-from ..drivers.orbit import converged_line, guess_from_file, periodic_orbit
-from ..integrate.bdf import StepFailure
-from ..io.hdf5 import StateFileError, TrajectoryWriter, versions
+from ..attractors.edge import EdgeFailure, EdgeStopped, pack_progress, unpack_progress
+from ..drivers.edge import END_NAMES, EdgeSettings, edge_orbit, edge_summary, end_state, track_edge
+from ..io.hdf5 import StateFileError, TrajectoryWriter, read_trajectory
 from ..io.identity import fingerprint
 from ..model.filament import Filament
 from ..model.tau import relaxation_time
-from ..states.guess import closest_return
-from ..solvers.newton import SolveFailure
 from .checks import state_file
 from .farm import acquire_output
 from .groups import ORBIT_OPTIONS, ORBIT_SOLVER_PREFIXES, orbit_settings
@@ -27,7 +23,8 @@ from .signals import STOPPED, stop_request
 
 BISECT_OPTIONS = [
     Opt("bisect_a", str, "", "path", "fila state file, or upright | arc", "first end state (required)"),
-    Opt("bisect_b", str, "", "path", "fila state file, or upright | arc", "second end state, another attractor (required)"),
+    Opt("bisect_b", str, "", "path", "fila state file, or upright | arc",
+        "second end state, another attractor (required)"),
     Opt("bisect_horizon", float, 12.0, "tau", "> bisect_window",
         "least time a trial runs; it runs on until settled (two windows agree), up to 4 horizons"),
     Opt("bisect_window", float, 4.0, "tau", "> 0", "classified window of each trial (checked every half window)"),
@@ -54,17 +51,15 @@ def validate(v, plist):
     for name in ("bisect_a", "bisect_b", "o"):
         if not v[name]:
             raise OptionError(f"-{name} is required" + (" (the edge trajectory file)" if name == "o" else ""))
-    fil = Filament(plist[0])
     for name in ("bisect_a", "bisect_b"):
-        end_state(fil, name, v[name])
+        if v[name] not in END_NAMES:
+            state_file(name, v[name], plist[0].N)
 
 
-def end_state(fil, option, spec):
-    if spec == "upright":
-        return fil.upright()
-    if spec == "arc":
-        return fil.arc()
-    return fil.canonical(state_file(option, spec, fil.p.N))
+def edge_settings(v):
+    """The EdgeSettings of the -bisect_* and -ivp_* options."""
+    return EdgeSettings(dt=v["ivp_dt"], horizon=v["bisect_horizon"], window=v["bisect_window"],
+                        delta=v["bisect_delta"], segment=v["bisect_segment"], total=v["bisect_time"], tol=v["ivp_tol"])
 
 
 def run(plist, v, options_text, world):
@@ -73,7 +68,7 @@ def run(plist, v, options_text, world):
         return 0                   # serial: the trials depend on each other
     claim = acquire_output(v["o"])
     try:
-        return track_edge(p, v, options_text)
+        return edge_to_files(p, v, options_text)
     finally:
         claim.release()
 
@@ -83,11 +78,12 @@ def run(plist, v, options_text, world):
 RESUME_EXEMPT = ("bisect_time", "bisect_orbit") + tuple(o.name for o in EDGE_ORBIT_OPTIONS)
 
 
-def track_edge(p, v, options_text):
+def edge_to_files(p, v, options_text):
+    """The edge tracking (drivers/edge.py) written to -o as it grows (continued from PATH.partial with
+    -bisect_resume), the edge orbit to PATH_orbit.h5 and the summary; returns the exit status."""
     say = (lambda *a: None) if v["quiet"] else (lambda msg: print(msg, flush=True))
     fil, tau = Filament(p), relaxation_time(p)
-    s = EdgeSettings(dt=v["ivp_dt"], horizon=v["bisect_horizon"], window=v["bisect_window"],
-                     delta=v["bisect_delta"], segment=v["bisect_segment"], total=v["bisect_time"], tol=v["ivp_tol"])
+    s = edge_settings(v)
     path = v["o"]
     partial = path + ".partial"
     if os.path.exists(partial) and not v["bisect_resume"]:
@@ -105,12 +101,11 @@ def track_edge(p, v, options_text):
                                  f"{s.total:g}")
     elif v["bisect_resume"]:
         print(f"fila bisect: -bisect_resume: no {partial} to resume, starting afresh", file=sys.stderr)
-    qa, qb = end_state(fil, "bisect_a", v["bisect_a"]), end_state(fil, "bisect_b", v["bisect_b"])
+    qa, qb = end_state(p, v["bisect_a"]), end_state(p, v["bisect_b"])
     say(f"fila bisect: N={p.N} f={p.f:g} kappa0={p.kappa0:g} beta={p.beta:g}; a = {v['bisect_a']}, "
         f"b = {v['bisect_b']}, trials of {s.horizon:g} to {4 * s.horizon:g} tau")
     wall0 = time.perf_counter()
     stop = stop_request()
-    tracker = EdgeTracker(fil, tau, s, say, stop=lambda: stop.requested)
     saved_t = resume["t"] if resume else None      # edge time of the newest checkpoint
 
     def report(frames, progress):
@@ -126,7 +121,7 @@ def track_edge(p, v, options_text):
             saved_t = progress["t"]
 
     try:
-        (ca, cb), log = tracker.track(qa, qb, report, resume=resume)
+        track = track_edge(p, qa, qb, s, report, resume=resume, stop=lambda: stop.requested, log=say)
     except (EdgeFailure, EdgeStopped) as err:
         kept = writer is not None
         if kept:
@@ -144,54 +139,22 @@ def track_edge(p, v, options_text):
         if writer is not None:
             writer.close()
         raise
-    traj = writer.fh["trajectory"]
+    traj = writer.fh["trajectory"]        # the whole edge trajectory: a resumed run's earlier frames are only here
     t, tip = traj["t"][()], traj["tip"][()]
-    L = p.N * p.dL
-    last = t >= t[-1] - min(s.window, 0.5 * t[-1])
-    edge = classify(t[last], tip[last], L, symmetry=model_symmetry(p))
-    summary = {"command": "bisect", "attractor_a": ca.as_dict(), "attractor_b": cb.as_dict(),
-               "edge": edge.as_dict(), "edge_held": log[-1].get("held"), "trials": tracker.trials, "refinements": log,
-               "edge_time": float(t[-1]), "wall_s": time.perf_counter() - wall0, "tau": tau, "params": p.as_dict(),
-               "versions": versions(),
-               "units": {"edge_time": "tau", "periods": "tau", "distance": "rad (max orientation increment)",
-                         "wall_s": "s (of this run; a resumed run counts its own)"}}
-    say(f"fila bisect: edge trajectory of {t[-1]:.2f} tau ({tracker.trials} trials): {edge.label} "
-        f"(confidence {edge.confidence:.2f}, periods {np.round(edge.periods, 5).tolist()} tau); wrote {path}")
+    summary = track.summary if resume is None else edge_summary(track, t, tip)
+    edge = summary["edge"]
+    say(f"fila bisect: edge trajectory of {t[-1]:.2f} tau ({track.trials} trials): {edge['label']} "
+        f"(confidence {edge['confidence']:.2f}, periods {np.round(edge['periods'], 5).tolist()} tau); wrote {path}")
     writer.finish(summary)
     if v["bisect_orbit"]:
-        hand_off_orbit(p, v, options_text, t, tip, log, summary, say)
+        q = read_trajectory(path, ("q",))[1]["q"]
+        orbit = edge_orbit(p, t, tip, q, track.refinements, summary, orbit_settings(v), T=v["orbit_T"], log=say)
+        if orbit is not None:
+            stem = path[:-3] if path.endswith(".h5") else path
+            orbit.save(stem + "_orbit.h5", options_text)
+            with open(stem + "_orbit.json", "w") as fh:
+                json.dump(orbit.summary, fh, indent=1)
     if v["summary"]:
         with open(v["summary"], "w") as fh:
             json.dump(summary, fh, indent=1)
     return 0
-
-
-CLOSURE = 0.05    # the largest relative return distance of a stretch handed to the shooting
-
-
-def hand_off_orbit(p, v, options_text, t, tip, log, summary, say):
-    """Converge the edge state by shooting from the refinement after which the edge trajectory returns
-    most closely, that return time the period guess: the classifier's periods, of a window drifting along
-    the edge, can be its slow wandering (3.83 tau for P3's 0.188), and the last refinement need not pass
-    near the periodic edge state (for P3 it led Newton to the stable P1)."""
-    start = closest_return(t, tip, [entry["t"] for entry in log if "distance_after" in entry])
-    summary["edge_orbit_start"] = None if start is None else {
-        "t": start[0], "first_return": start[1], "relative_closure": start[2]}
-    if start is None or start[2] > CLOSURE:
-        say("fila bisect: the edge trajectory " + ("does not return" if start is None else
-            f"returns only to {start[2]:.2f} of its spread (more than {CLOSURE:g})") + ": not periodic, no orbit sought")
-        return
-    stem = v["o"][:-3] if v["o"].endswith(".h5") else v["o"]
-    say(f"fila bisect: shooting from t = {start[0]:g} tau (returns after {start[1]:.5f} tau to "
-        f"{start[2]:.3f} of its spread)")
-    try:
-        q0, T0 = guess_from_file(v["o"], p, v["orbit_T"] or start[1], start[0])
-        result = periodic_orbit(p, q0, T0, orbit_settings(v), log=say)
-        result.save(stem + "_orbit.h5", options_text)
-        with open(stem + "_orbit.json", "w") as fh:
-            json.dump(result.summary, fh, indent=1)
-        say(converged_line(result))
-        summary["edge_orbit"] = result.summary
-    except (SolveFailure, StepFailure, StateFileError, ArithmeticError) as err:
-        summary["edge_orbit_error"] = str(err)   # the edge trajectory stands on its own
-        say(f"fila bisect: the edge orbit did not converge: {err}")
