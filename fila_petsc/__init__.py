@@ -3,7 +3,8 @@
 Layers (each a subpackage, docs/architecture.md): model (the filament), integrate (the BDF steppers and
 the time-T map), solvers (PETSc/SLEPc), problems, states, spectra, continuation, attractors, io (every
 file), drivers (the workflows as calls that return results) and cli (the `fila` command). For Python
-use: fila_petsc.ivp, settle, steady, orbit, continue_branch, torus, open and run (api.py, docs/python.md).
+use: fila_petsc.ivp, settle, steady, orbit, continue_branch, torus, track_edge, open and run (api.py,
+docs/python.md).
 The compiled core (_core.c) factorises with the LAPACK linalg.py finds.
 """
 __version__ = "0.1.0"
@@ -16,14 +17,14 @@ from .model.mobility import grand_mobility  # noqa: E402,F401
 __all__ = ["grand_mobility", "__version__"]
 
 
-API = ("open", "run", "FilaError", "ivp", "settle", "steady", "orbit", "continue_branch", "torus", "FilamentParams",
-       "OrbitSettings", "SpectrumSettings", "TorusSettings", "SolveFailure")
+API = ("open", "run", "FilaError", "ivp", "settle", "steady", "orbit", "continue_branch", "torus", "track_edge",
+       "FilamentParams", "OrbitSettings", "SpectrumSettings", "TorusSettings", "SolveFailure")
 
 
 def __getattr__(name):
-    """The Python API (api.py: ivp, settle, steady, orbit, continue_branch, torus, open, run, the parameter and settings
-    types), imported on first use: api imports the drivers and the command line, which import every
-    layer, and those import this package for __version__."""
+    """The Python API (api.py: ivp, settle, steady, orbit, continue_branch, torus, track_edge, open, run, the
+    parameter and settings types), imported on first use: api imports the drivers and the command line,
+    which import every layer, and those import this package for __version__."""
     if name in API:
         from . import api
         return getattr(api, name)

@@ -9,10 +9,11 @@ result file as one object.
     b = fila_petsc.open("results/study3_steady_k000.h5")
     [(s.type, s.lam) for s in b.special]
 
-`ivp`, `settle`, `steady`, `orbit`, `continue_branch` and `torus` call the drivers (fila_petsc/drivers/)
-that `fila ivp`, `fila sweep`, `fila steady`, `fila spectrum`, `fila orbit`, `fila continue` and `fila
-torus` call; `run` runs any solver command in this process through the command line's own option
-reading and checks (cli/main.py: run_in_process) and returns its result file opened.
+`ivp`, `settle`, `steady`, `orbit`, `continue_branch`, `torus` and `track_edge` call the drivers
+(fila_petsc/drivers/) that `fila ivp`, `fila sweep`, `fila steady`, `fila spectrum`, `fila orbit`, `fila
+continue`, `fila torus` and `fila bisect` call; `run` runs any solver command in this process through the
+command line's own option reading and checks (cli/main.py: run_in_process) and returns its result file
+opened.
 """
 import contextlib
 import dataclasses
@@ -26,6 +27,7 @@ import numpy as np
 
 from .cli.main import run_in_process
 from .drivers import continuation as following
+from .drivers import edge as edge_tracking
 from .drivers.continuation import Branch, BranchSpec
 from .drivers.ivp import IVPSettings, Trajectory, integrate
 from .drivers.orbit import OrbitResult, OrbitSettings, guess_from_file, guess_from_trajectory, periodic_orbit
@@ -248,7 +250,8 @@ def continue_branch(params, end, start=None, kind="steady", param="f", special=N
     stepper = dict(ds=ds, ds_min=ds_min, ds_max=ds_max, scale=param_scale, bound=bound, max_points=max_points,
                    nev=spec.nev, detect=detect, locate_tol=locate_tol)
     settings = following.stepper_settings(param, first.point["lam"], float(end), **stepper)
-    meta = following.branch_meta(spec, following.stepper_settings(param, float(getattr(p, param)), float(end), **stepper),
+    meta = following.branch_meta(spec, following.stepper_settings(param, float(getattr(p, param)), float(end),
+                                                                  **stepper),
                                 special=-1 if special is None else special,
                                 hopf_mode="rotating" if rotating else "standing")
     return following.continue_branch(branch, first, settings, log=log, meta=meta)
@@ -302,6 +305,31 @@ def torus(params, start, end=float("nan"), comm=None, log=None, iterates=16, f1=
         raise TypeError(f"torus start {type(start).__name__}: allowed a Trajectory, OrbitResult, TorusBranch or a "
                         "fila file")
     return follow_torus(p.with_(**{s.param: first.lam}), first, s, comm, log=log)
+
+
+def track_edge(params, a, b, log=None, orbit=True, **settings):
+    """The edge trajectory of the model `params` (FilamentParams or a dict of its fields) between the
+    states a and b, whose trajectories end in two different attractors, as `fila bisect` tracks it: an
+    EdgeTrack held in memory (`t` in tau, `tip`, `q`, `centres` per frame; `ends`, the two attractors'
+    classifications; `refinements`, `trials`; `summary`, what `fila bisect -summary` writes) with, where
+    the edge trajectory returns closely, its periodic edge state shot from there (`orbit`, an OrbitResult;
+    None where it does not return or the shooting fails: the summary says which).
+
+    a, b: (N, 4) quaternions, a fila state file (its last state), or "upright" or "arc".
+    orbit: True (the edge orbit with OrbitSettings' defaults, as the command's), an OrbitSettings, or
+        False (none sought).
+    settings: the fields of EdgeSettings (dt, horizon, window, delta, segment, total: the -ivp_dt and
+        -bisect_* options of `fila bisect -help`; sample_dt, tol, maxit, max_apart, halvings).
+    log: a function that receives the progress lines (print, for instance); None: quiet.
+    Raises attractors.edge.EdgeFailure (a RuntimeError) where both end in one state or a trial between
+    them ends in a third."""
+    p = model(params)
+    track = edge_tracking.track_edge(p, edge_tracking.end_state(p, a), edge_tracking.end_state(p, b),
+                                     edge_tracking.EdgeSettings(**settings), log=log)
+    if orbit:
+        track.orbit = edge_tracking.edge_orbit(p, track.t, track.tip, track.q, track.refinements, track.summary,
+                                               OrbitSettings() if orbit is True else orbit, log=log)
+    return track
 
 
 def run(command, options=(), output=None):

@@ -1,6 +1,6 @@
-"""The Python API (fila_petsc.ivp, steady, orbit, continue_branch, open, run): the tutorial of docs/python.md runs as written,
-the orbit call is the command's, every kind of result file opens, and bad input raises FilaError with the
-command line's message."""
+"""The Python API (fila_petsc.ivp, steady, orbit, continue_branch, track_edge, open, run): the tutorial of
+docs/python.md runs as written, the orbit, branch and edge calls are the commands', every kind of result
+file opens, and bad input raises FilaError with the command line's message."""
 import dataclasses
 import json
 import os
@@ -127,10 +127,67 @@ fila_petsc.continue_branch({"N": 10, "f": 35.3}, end=40, start=upright, special=
                     assert {n: str(v) for n, v in a.attrs.items()} == {n: str(v) for n, v in b.attrs.items()}
 
 
+@pytest.mark.slow
+def test_the_edge_call_is_the_command(tmp_path):
+    """fila_petsc.track_edge is what `fila bisect` runs: between in-plane beating (N = 10, f = 60) and a
+    state off its plane, the same edge frames as the command's file and the same summary, its edge orbit
+    (the beating, unstable off the plane) included, to the last bit (wall times and PETSc's version aside:
+    Python loads it only for the orbit)."""
+    from conftest import run_fila
+    from fila_petsc.attractors.edge import EdgeSettings, EdgeTracker
+    from fila_petsc.model.filament import Filament
+    from fila_petsc.model.params import FilamentParams
+    from fila_petsc.model.tau import relaxation_time
+    p = FilamentParams(N=10, f=60.0)
+    fil = Filament(p)
+    w = np.zeros(fil.ndof)
+    w[1::3] = 0.05                                          # in the (x, z) plane
+    beating, _ = EdgeTracker(fil, relaxation_time(p), EdgeSettings()).integrate(fil.perturb(fil.upright(), w), 8.0)
+    w = np.zeros(fil.ndof)
+    w[0::3] = 0.05                                          # off it
+    np.save(tmp_path / "a.npy", beating)
+    np.save(tmp_path / "b.npy", fil.perturb(beating, w))
+    settings = {"horizon": 1.5, "window": 0.7, "delta": 1e-2, "segment": 0.4, "time": 0.4}
+    run_fila("bisect", "-fil_N", 10, "-fil_f", 60, "-bisect_a", tmp_path / "a.npy", "-bisect_b", tmp_path / "b.npy",
+             *[x for k, v in settings.items() for x in (f"-bisect_{k}", v)], "-o", tmp_path / "edge.h5",
+             "-summary", tmp_path / "cli.json", "-quiet", check=0)
+    settings["total"] = settings.pop("time")
+    script = tmp_path / "edge.py"
+    script.write_text(f"""
+import json
+import numpy as np
+import fila_petsc
+track = fila_petsc.track_edge({{"N": 10, "f": 60}}, "a.npy", np.load("b.npy"), **{settings!r})
+np.savez("frames.npz", t=track.t, tip=track.tip, q=track.q, centres=track.centres)
+json.dump(track.summary, open("api.json", "w"))
+print(track.orbit.T)
+""")
+    res = subprocess.run([sys.executable, str(script)], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stdout + res.stderr
+
+    def timeless(x):
+        if isinstance(x, dict):
+            return {k: timeless(v) for k, v in x.items() if not k.endswith("wall_s")}
+        return [timeless(v) for v in x] if isinstance(x, list) else x
+    cli, api = (json.loads((tmp_path / name).read_text()) for name in ("cli.json", "api.json"))
+    assert cli["edge_orbit"]["period"] == float(res.stdout.split()[-1])
+    # the versions of the libraries loaded: the command loads PETSc at its start, Python for the orbit
+    assert {k: v for k, v in api.pop("versions").items() if k not in ("petsc", "slepc")} == {
+        k: v for k, v in cli.pop("versions").items() if k not in ("petsc", "slepc")}
+    assert timeless(api) == timeless(cli)
+    import h5py
+    frames = np.load(tmp_path / "frames.npz")
+    with h5py.File(tmp_path / "edge.h5") as fh:
+        assert len(frames["t"]) > 100
+        for name in ("t", "tip", "q", "centres"):
+            assert np.array_equal(frames[name], fh["trajectory"][name][()])
+
+
 def test_the_python_defaults_are_the_commands():
     """Each settings dataclass, left at its defaults, is what its command builds from the defaults of its
     options: a Python call and the command line without options solve the same problem."""
-    from fila_petsc.cli.groups import CONT_OPTIONS, IVP_OPTIONS, ORBIT_OPTIONS, branch_spec, ivp_settings, orbit_settings
+    from fila_petsc.cli.groups import (CONT_OPTIONS, IVP_OPTIONS, ORBIT_OPTIONS, branch_spec, ivp_settings,
+                                       orbit_settings)
     from fila_petsc.attractors.classify import CRITERIA
     from fila_petsc.cli.steady_points import SPECTRUM_OPTIONS, STEADY_OPTIONS, spectrum_settings, steady_settings
     from fila_petsc.cli.sweep import OPTIONS as SWEEP_OPTIONS, settings as sweep_settings
@@ -153,3 +210,6 @@ def test_the_python_defaults_are_the_commands():
     from fila_petsc.drivers.torus import TorusSettings
     circles = torus_settings(defaults(TORUS_OPTIONS))       # the end unset: NaN, which equals nothing
     assert circles.end != circles.end and dataclasses.replace(circles, end=0.0) == TorusSettings(end=0.0)
+    from fila_petsc.cli.bisect import BISECT_OPTIONS, edge_settings
+    from fila_petsc.drivers.edge import EdgeSettings
+    assert edge_settings(defaults(BISECT_OPTIONS)) == EdgeSettings()
