@@ -1325,6 +1325,41 @@ static PyObject *py_velocities(PyObject *self, PyObject *args)
     Py_RETURN_NONE;
 }
 
+/* loads(params, q, extra_force|None, Y_out, f_out, Gt_out): a filament's centres, its loads other than
+ * the constraint reactions (compact layout) and G^T (n x nlam, row-major): what a filament brings to an
+ * array's coupled system, everything but the mobility. */
+static PyObject *py_loads(PyObject *self, PyObject *args)
+{
+    PyObject *po, *qo, *eo, *yo, *fo, *go;
+    if (!PyArg_ParseTuple(args, "OOOOOO", &po, &qo, &eo, &yo, &fo, &go)) return NULL;
+    const fil_t *F = params_of(po);
+    if (!F) return NULL;
+    Py_buffer qb = {0}, eb = {0}, yb = {0}, fb = {0}, gb = {0};
+    PyObject *ret = NULL;
+    int n = F->n, nl = F->nlam, idx[8];
+    double cf[8], *t = NULL, *Fo = NULL, *To = NULL;
+    if (get_buf(qo, &qb, 4*F->N, 0, "q") || get_optional_buf(eo, &eb, 3*F->N, "extra_force")
+        || get_buf(yo, &yb, 3*F->N, 1, "Y") || get_buf(fo, &fb, n, 1, "f")
+        || get_buf(go, &gb, (Py_ssize_t)n*nl, 1, "Gt"))
+        goto done;
+    t = malloc(9*F->N*sizeof(double));
+    if (!t) { PyErr_NoMemory(); goto done; }
+    Fo = t + 3*F->N; To = Fo + 3*F->N;
+    tangents_positions(F, qb.buf, t, yb.buf);
+    external_loads(F, qb.buf, t, yb.buf, eb.buf, Fo, To, fb.buf);
+    double *Gt = gb.buf;
+    memset(Gt, 0, (size_t)n*nl*sizeof(double));
+    for (int k = 0; k < nl; k++) {
+        int m = gt_column(F, t, k, idx, cf);
+        for (int e = 0; e < m; e++) Gt[(size_t)idx[e]*nl + k] += cf[e];
+    }
+    ret = Py_None; Py_INCREF(ret);
+done:
+    free(t);
+    rel(&qb); rel(&eb); rel(&yb); rel(&fb); rel(&gb);
+    return ret;
+}
+
 /* Whether LAPACK routines at these addresses factor test matrices as the loops do: pivots and factors
  * alike (to 1e-13). Integer scalars go through zeroed 64-bit storage, which a LAPACK of either integer
  * width reads right (little-endian); one of 64-bit integers is refused, its pivots filling twice the
@@ -1637,6 +1672,9 @@ static PyMethodDef methods[] = {
      "agree with the built-in LU and Cholesky on test matrices (0, 0: the built-in ones)."},
     {"difference", py_difference, METH_VARARGS,
      "difference(params, m, q1, q0, out): the increments out[j] (nu) of q1[j] about q0 for m states."},
+    {"loads", py_loads, METH_VARARGS,
+     "loads(params, q, extra_force|None, Y_out, f_out, Gt_out): centres, loads but the constraint "
+     "reactions, and G^T of one filament."},
     {"velocities", py_velocities, METH_VARARGS,
      "velocities(params, q, extra_force|None, U_out, lam_out): constrained velocities."},
     {"step_factor", py_step_factor, METH_VARARGS,

@@ -118,3 +118,15 @@ def test_the_layouts():
     line = ArrayLayout.line(4, 11.0)
     assert np.allclose(np.diff(np.asarray(line.bases)[:, 0]), 11.0) and np.isclose(np.mean(line.bases), 0.0)
     assert ArrayLayout.grid(2, 3, 10.0, 20.0).M == 6 and ArrayLayout.grid(2, 3, 10.0, 20.0).closest_bases() == 10.0
+
+
+def test_a_filaments_loads_are_the_references():
+    """The core's loads and G^T of one filament (what it brings to an array) against the NumPy
+    reference, to round-off."""
+    q = bent(P, 8, scale=0.3)
+    fil = FilamentArray(P, ArrayLayout.line(1, 0.0)).single
+    Y, f, Gt = fil.loads(q)
+    F, T = ref.external_loads(P, q)
+    assert np.allclose(Y, ref.positions(P, q), rtol=0, atol=1e-13)
+    assert np.allclose(f, np.hstack([F, T]).ravel(), rtol=0, atol=1e-12 * np.max(np.abs(f)))
+    assert np.allclose(Gt, ref.constraint_matrix(P, q), rtol=0, atol=1e-14)

@@ -19,7 +19,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import filament_ref as ref
 from .filament import Filament
 from .mobility import grand_mobility, mobility_product
 from .params import ParameterError
@@ -134,7 +133,7 @@ class FilamentArray:
     # -- geometry -----------------------------------------------------------------------
     def positions(self, q):
         """Segment centres (M, N, 3) in the lab."""
-        return np.stack([self.offsets[m] + ref.positions(self.p, q[m]) @ self.R[m].T for m in range(self.M)])
+        return np.stack([self.offsets[m] + self.single.positions(q[m]) @ self.R[m].T for m in range(self.M)])
 
     # -- dynamics -----------------------------------------------------------------------
     def contact_forces(self, X):
@@ -149,7 +148,8 @@ class FilamentArray:
                 near = d < cut
                 if not near.any():
                     continue
-                fij = np.where(near[..., None], (ref.barrier_force(d, cut, scale) / d)[..., None] * r, 0.0)
+                x = np.clip((cut**2 - d**2) / cut**2, 0.0, None)         # the core's barrier, C^3 at the cut
+                fij = np.where(near[..., None], (scale * x**4 / d)[..., None] * r, 0.0)
                 F[m] += fij.sum(axis=1)
                 F[n] -= fij.sum(axis=0)
         return F
@@ -162,9 +162,9 @@ class FilamentArray:
         for m in range(self.M):
             R6 = np.kron(np.eye(2 * self.p.N), self.R[m])
             extra = contact[m] @ self.R[m] + (0 if extra_force is None else extra_force[m])
-            F, T = ref.external_loads(self.p, q[m], extra)
-            f.append(R6 @ np.hstack([F, T]).ravel())
-            Gt.append(R6 @ ref.constraint_matrix(self.p, q[m]))
+            _, fm, Gtm = self.single.loads(q[m], extra)
+            f.append(R6 @ fm)
+            Gt.append(R6 @ Gtm)
         return X.reshape(-1, 3), np.concatenate(f), Gt
 
     def velocities(self, q, extra_force=None):

@@ -85,6 +85,17 @@ class Filament:
         _core.velocities(self.core_params, q, ef, U, lam)
         return U, lam
 
+    def loads(self, q, extra_force=None):
+        """What the filament brings to a coupled system besides the mobility: its centres (N, 3), its
+        loads other than the constraint reactions (N ncomp, compact: [F_1, T_1, F_2, ...]) and G^T
+        (N ncomp, nlam), the loads of unit multipliers (tether, clamp, links)."""
+        q = np.ascontiguousarray(q, dtype=float)
+        ef = None if extra_force is None else np.ascontiguousarray(extra_force, dtype=float)
+        n = self.p.N * self.ncomp
+        Y, f, Gt = np.empty((self.p.N, 3)), np.empty(n), np.empty((n, self.nlam))
+        _core.loads(self.core_params, q, ef, Y, f, Gt)
+        return Y, f, Gt
+
     def rhs(self, q, extra_force=None):
         """ODE right-hand side: angular velocities of segments 2..N (ndof,), lab frame."""
         U, _ = self.velocities(q, extra_force)
