@@ -177,15 +177,17 @@ def steady(params, guess=None, init="rest", accuracy=1e-10, spectrum=None, comm=
                         comm if comm is not None and comm.Get_size() > 1 else None)
 
 
-def ivp(params, q0=None, log=None, **settings):
+def ivp(params, q0=None, log=None, layout=None, **settings):
     """The initial-value problem of the model `params` (FilamentParams or a dict of its fields) from q0
     ((N, 4) quaternions; default the start `init` names: upright, arc, steady, or `init_file`), as a
     Trajectory held in memory: t (tau), q, centres and tip (a), curvature_energy (K_B/L) per frame, and the
     `summary` `fila ivp -summary` writes. settings: the fields of IVPSettings (t_final, dt, output_dt in
     tau; order, tol, maxit, seed, perturb, perturb_time, init, init_file), as `fila ivp -help` documents
     their options. `log` receives the progress lines. Raises StepFailure (a RuntimeError) when a step does
-    not converge."""
-    return integrate(model(params), IVPSettings(**settings), q0=q0, log=log)
+    not converge. layout: an ArrayLayout (fila_petsc.model.array) of M filaments coupled through the fluid:
+    q0 (M, N, 4), each filament's in its own frame, and the frames' arrays with a filament axis after the
+    time axis."""
+    return integrate(model(params), IVPSettings(**settings), q0=q0, log=log, layout=layout)
 
 
 def settle(params, init="upright", init_file="", seed=1, perturb=0.1, perturb_time=0.01, dt_halvings=3,

@@ -130,3 +130,45 @@ def test_a_filaments_loads_are_the_references():
     assert np.allclose(Y, ref.positions(P, q), rtol=0, atol=1e-13)
     assert np.allclose(f, np.hstack([F, T]).ravel(), rtol=0, atol=1e-12 * np.max(np.abs(f)))
     assert np.allclose(Gt, ref.constraint_matrix(P, q), rtol=0, atol=1e-14)
+
+
+def start_state(seed=2):
+    fil = FilamentArray(P, ArrayLayout.line(1, 0.0)).single
+    return fil.perturb(fil.arc(), np.random.default_rng(seed).normal(scale=0.02, size=P.ndof))
+
+
+def test_an_array_ivp_keeps_the_pairs_symmetry():
+    """The pair turned into each other by the rotation by pi about the wall normal (bending away from each
+    other), both from one state: the IVP keeps them equal to round-off, and one filament is the
+    Filament's IVP bit for bit."""
+    import fila_petsc
+    q = start_state()
+    run = dict(t_final=0.2, perturb=0.0, output_dt=0.1)
+    pair = fila_petsc.ivp(P.with_(f=40.0), q0=np.stack([q, q]),
+                          layout=ArrayLayout(((-11.0, 0.0), (11.0, 0.0)), (math.pi, 0.0)), **run)
+    assert pair.q.shape == (3, 2, P.N, 4) and pair.tip.shape == (3, 2, 3)
+    assert np.max(np.abs(pair.q[-1, 0] - pair.q[-1, 1])) < 1e-12
+    assert np.max(np.abs(pair.q[-1, 0] - pair.q[0, 0])) > 1e-3               # it moved
+    alone = fila_petsc.ivp(P.with_(f=40.0), q0=q, **run)
+    one = fila_petsc.ivp(P.with_(f=40.0), q0=q[None], layout=ArrayLayout(((5.0, 5.0),), (1.0,)), **run)
+    assert np.array_equal(one.q, alone.q)
+
+
+@pytest.mark.slow
+def test_an_array_ivp_far_apart_and_its_order():
+    """A pair 10 L and 20 L apart moves as one filament alone up to the coupling, which falls as d^-3
+    over the doubling (ratio within 25 % of 8) after 0.5 tau; and BDF2 on a close pair (d = L/2)
+    converges at second order: against the step of 5e-4 tau, the differences at 4, 2, 1e-3 tau fall by
+    the ratios 4.2 and 5.0 that order 2 gives (within 15 %)."""
+    import fila_petsc
+    q = start_state()
+    p, L = P.with_(f=40.0), P.N * P.dL
+    run = dict(t_final=0.5, perturb=0.0, output_dt=0.5)
+    alone = fila_petsc.ivp(p, q0=q, **run).q[-1]
+    gap = [np.max(np.abs(fila_petsc.ivp(p, q0=np.stack([q, q]), layout=ArrayLayout.line(2, d), **run).q[-1, 0]
+                         - alone)) for d in (10 * L, 20 * L)]
+    assert abs(gap[0] / gap[1] - 8) < 2, gap
+    tips = [fila_petsc.ivp(p, q0=np.stack([q, q]), layout=ArrayLayout.line(2, 22.0), t_final=0.2, dt=dt,
+                           perturb=0.0, output_dt=0.2).tip[-1] for dt in (4e-3, 2e-3, 1e-3, 5e-4)]
+    e = [np.max(np.abs(t - tips[-1])) for t in tips[:3]]
+    assert abs(e[0] / e[1] / 4.2 - 1) < 0.15 and abs(e[1] / e[2] / 5.0 - 1) < 0.15, e

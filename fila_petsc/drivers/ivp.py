@@ -15,6 +15,7 @@ import numpy as np
 from ..integrate.bdf import ORDERS, BDFIntegrator
 from ..integrate.forcing import perturbation_forces
 from ..io.hdf5 import read_attrs, read_state, read_trajectory, versions
+from ..model.array import FilamentArray
 from ..model.filament import Filament
 from ..model.params import FilamentParams
 from ..model.tau import relaxation_time
@@ -36,7 +37,10 @@ def ivp_integrator(fil, dt, order, start_steps=IVP_START_STEPS, **solver):
 
 def initial_state(fil, init="upright", init_file=""):
     """The IVP's first state: the last frame of `init_file` if given, else the upright state, the rest arc
-    or the steady state (SNES, continued from the rest arc), as `init` says (one of INITS)."""
+    or the steady state (SNES, continued from the rest arc), as `init` says (one of INITS). An array's
+    filaments each start from it (its steady state: each filament's own, alone)."""
+    if isinstance(fil, FilamentArray):
+        return np.stack([initial_state(fil.single, init, init_file)] * fil.M)
     if init_file:
         return fil.canonical(read_state(init_file, fil.p.N))
     if init == "arc":
@@ -96,18 +100,23 @@ class Trajectory:
                    stopped=not attrs.get("complete", True), **frames)
 
 
-def integrate(params, settings=IVPSettings(), q0=None, writer=None, checkpoint=None, stop=None, log=None):
+def integrate(params, settings=IVPSettings(), q0=None, writer=None, checkpoint=None, stop=None, log=None,
+              layout=None):
     """Integrate the model `params` from q0 (default the start settings.init names) to settings.t_final, or
     from the integrator state `checkpoint` of a stopped run; every output_dt a frame is held and passed to
     `writer` (its append, with the checkpoint). `stop()` is asked after each step: a stopped run saves its
     checkpoint and returns with stopped=True. `log(line)` receives the progress lines. Raises StepFailure
-    when a step does not converge."""
+    when a step does not converge. With an ArrayLayout of M >= 2 filaments, the array's IVP (in memory:
+    no writer): q (frames, M, N, 4), each filament perturbed by its own forces, tips (frames, M, 3)."""
     say = log or (lambda line: None)
-    fil, tau = Filament(params), relaxation_time(params)
+    array = layout is not None and layout.M > 1
+    if array and (writer is not None or checkpoint is not None):
+        raise ValueError("an array's IVP is held in memory: no writer or checkpoint")
+    fil, tau = (FilamentArray(params, layout) if array else Filament(params)), relaxation_time(params)
     s = settings
     nsteps = int(round(s.t_final / s.dt))
     every = max(1, int(round(s.output_dt / s.dt)))
-    forces = perturbation_forces(params, s.seed, s.perturb)
+    forces = perturbation_forces(params, s.seed, s.perturb, layout.M if array else None)
     t_pert = s.perturb_time * tau
     integ = ivp_integrator(fil, s.dt * tau, s.order, tol=s.tol, maxit=s.maxit)
     frames = {name: [] for name in ("t", "q", "centres", "tip", "curvature_energy")}
@@ -133,7 +142,7 @@ def integrate(params, settings=IVPSettings(), q0=None, writer=None, checkpoint=N
         if integ.n % every == 0 or integ.n == nsteps:
             record()
         if integ.n % progress == 0 or integ.n == nsteps:
-            tp = fil.tip(integ.q)
+            tp = fil.tip(integ.q) if not array else fil.tip(integ.q)[0]
             say(f"  step {integ.n:>7d}/{nsteps}  t = {integ.t / tau:8.3f} tau  tip = ({tp[0]:7.3f}, {tp[1]:7.3f}, "
                 f"{tp[2]:7.3f}) a  Broyden its = {integ.iters:2d}  LTE = {integ.lte:.1e} rad")
         if stop is not None and stop():
@@ -147,13 +156,18 @@ def integrate(params, settings=IVPSettings(), q0=None, writer=None, checkpoint=N
         "steps": integ.n, "wall_s": wall, "dt": s.dt, "order": s.order,
         "broyden_iterations": integ.total_iters, "jacobians": integ.jacobians,
         "lte_max_rad": integ.lte_max, "lte_sum_rad": integ.lte_sum,
-        "curvature_energy_final": fil.curvature_energy(integ.q),
+        "curvature_energy_final": np.asarray(fil.curvature_energy(integ.q)).tolist(),
         "params": params.as_dict(), "versions": versions(),
         "units": {"tau": "code time", "t_final": "tau", "tip_final": "a", "dt": "tau", "wall_s": "s",
                   "lte": "rad (order 2: per-step local error estimate of the orientations; order 4: the "
                          "extrapolation's correction to the finest level, an estimate of that level's error)",
                   "curvature_energy_final": "K_B/L"},
     }
-    empty = {"t": (), "q": (0, params.N, 4), "centres": (0, params.N, 3), "tip": (0, 3), "curvature_energy": ()}
+    if array:
+        summary["layout"] = {"bases": [list(b) for b in layout.bases], "angles": list(layout.angles)}
+        summary["units"]["layout"] = "bases in a on the wall, angles in rad about its normal"
+    lead = (layout.M,) if array else ()
+    empty = {"t": (), "q": (0, *lead, params.N, 4), "centres": (0, *lead, params.N, 3), "tip": (0, *lead, 3),
+             "curvature_energy": (0, *lead)}
     arrays = {name: np.array(values) if values else np.zeros(empty[name]) for name, values in frames.items()}
     return Trajectory(params=params, tau=tau, summary=summary, stopped=stopped, **arrays)

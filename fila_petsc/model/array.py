@@ -19,9 +19,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .. import _core
 from .filament import Filament
 from .mobility import grand_mobility, mobility_product
 from .params import ParameterError
+from .quaternion import dexpinv, qexp, qmul
 
 LAYOUTS = ("line", "ring", "grid", "file")
 
@@ -103,6 +105,8 @@ class FilamentArray:
         self.p, self.layout, self.M = params, layout, layout.M
         self.single = Filament(params)
         self.ndof = layout.M * params.ndof
+        self.nlam = layout.M * self.single.nlam
+        self.ncomp = self.single.ncomp
         self.rtol, self.maxit = rtol, maxit
         self.R = [turn(a) for a in layout.angles]
         self.offsets = [np.array([x, y, 0.0]) for x, y in layout.bases]
@@ -128,12 +132,22 @@ class FilamentArray:
         return np.stack([self.single.perturb(x, wm) for x, wm in zip(q, w)])
 
     def difference(self, q1, q0):
-        return np.concatenate([self.single.difference(a, b) for a, b in zip(q1, q0)])
+        """q1 (-) q0 filament by filament (M ndof,); q1 may carry leading axes (a stack of states)."""
+        q1 = np.asarray(q1)
+        return np.concatenate([self.single.difference(q1[..., m, :, :], q0[m]) for m in range(self.M)], axis=-1)
 
     # -- geometry -----------------------------------------------------------------------
     def positions(self, q):
         """Segment centres (M, N, 3) in the lab."""
         return np.stack([self.offsets[m] + self.single.positions(q[m]) @ self.R[m].T for m in range(self.M)])
+
+    def tip(self, q):
+        """Each filament's free end (M, 3) in the lab."""
+        return np.stack([self.offsets[m] + self.single.tip(q[m]) @ self.R[m].T for m in range(self.M)])
+
+    def curvature_energy(self, q):
+        """Each filament's curvature energy (M,) [K_B/L]."""
+        return np.array([self.single.curvature_energy(x) for x in q])
 
     # -- dynamics -----------------------------------------------------------------------
     def contact_forces(self, X):
@@ -169,12 +183,12 @@ class FilamentArray:
 
     def velocities(self, q, extra_force=None):
         """Constrained generalized velocities (M, N, 6) in each filament's frame and the multipliers
-        (M, 3N+3); extra_force (M, N, 3) in each filament's frame."""
+        (M nlam,), filament after filament; extra_force (M, N, 3) in each filament's frame."""
         q = np.reshape(q, (self.M, self.p.N, 4))
         if self.M == 1:
             U, lam = self.single.velocities(q[0], None if extra_force is None else extra_force[0])
             self.iterations.append(0)
-            return U[None], lam[None]
+            return U[None], lam
         X, f, Gt = self.lab_operators(q, extra_force)
         p, n6 = self.p, 6 * self.p.N
         def mob(v):
@@ -203,13 +217,124 @@ class FilamentArray:
         self.iterations.append(its)
         U = (Mf + mob(G_transpose(lam))).reshape(self.M, p.N, 2, 3)
         local = np.stack([U[m] @ self.R[m] for m in range(self.M)])        # R^T applied to each 3-vector
-        return local.reshape(self.M, p.N, 6), lam.reshape(self.M, nl)
+        return local.reshape(self.M, p.N, 6), lam
 
     def rhs(self, q, extra_force=None):
         """The ODE right-hand side: the angular velocities of every filament's segments 2..N in its own
         frame, filament after filament (M ndof,)."""
         U, _ = self.velocities(q, extra_force)
         return U[:, 1:, 3:6].reshape(-1)
+
+
+    # -- the implicit step (integrate/bdf.py) ---------------------------------------------
+    # The step's unknowns are every filament's multipliers, then every filament's increments; its
+    # residual is each filament's (bdf_ref.py), in its own frame, with the velocities of the coupled
+    # mobility: one product with it per residual. The approximate Jacobian is each filament's own
+    # (the core's, its mobility alone with the wall), block by block: the coupling enters Broyden
+    # through the residual only, which keeps the factorisations O(M N^3).
+    def step_storage(self, slots):
+        n = self.p.N * self.ncomp
+        return np.empty((slots, self.M, n, n)), np.empty((slots, self.M, n), dtype=np.intc)
+
+    def own_problem(self, problem, m):
+        """Filament m's part of an array step's problem, in its own frame (the centres' history, given in
+        the lab, taken back to it: the BDF coefficients sum to 1)."""
+        N, nu = self.p.N, self.p.ndof
+        Htr = np.reshape(problem.Htr, (self.M, N, 3))[m]
+        extra = None if problem.extra_force is None else np.ascontiguousarray(problem.extra_force[m])
+        return type(problem)(qn=np.ascontiguousarray(problem.qn[m]),
+                             Htr=np.ascontiguousarray((Htr - self.offsets[m]) @ self.R[m]),
+                             Hrot=np.ascontiguousarray(problem.Hrot[m * nu:(m + 1) * nu]),
+                             extra_force=extra, dt=problem.dt, b=problem.b)
+
+    def own_unknowns(self, z, m):
+        nl, nu = self.single.nlam, self.p.ndof
+        return np.concatenate([z[m * nl:(m + 1) * nl], z[self.nlam + m * nu:self.nlam + (m + 1) * nu]])
+
+    def step_factor(self, problem, z0, J, piv):
+        for m in range(self.M):
+            if self.single.step_factor(self.own_problem(problem, m), self.own_unknowns(z0, m), J[m], piv[m]):
+                return 1
+        return 0
+
+    def step_states(self, problem, z):
+        """The new orientations (M, N, 4) of the increments in z about problem.qn."""
+        u = z[self.nlam:].reshape(self.M, self.p.N - 1, 3)
+        q = np.array(problem.qn, dtype=float)
+        q[:, 1:] = qmul(qexp(u), q[:, 1:])
+        return q
+
+    def step_residual(self, problem, z):
+        """The array step's residual at z, filament after filament, each (N ncomp,) in its own frame."""
+        p, N, M = self.p, self.p.N, self.M
+        q = self.step_states(problem, z)
+        lam = z[:self.nlam].reshape(M, -1)
+        X = self.positions(q)
+        contact = self.contact_forces(X)
+        Y, loads = [], []
+        for m in range(M):
+            extra = contact[m] @ self.R[m] + (0 if problem.extra_force is None else problem.extra_force[m])
+            Ym, fm, Gtm = self.single.loads(q[m], extra)
+            Y.append(Ym)
+            loads.append(((fm + Gtm @ lam[m]).reshape(N, 2, 3) @ self.R[m].T).ravel())
+        lab = np.ascontiguousarray(np.stack([self.offsets[m] + Y[m] @ self.R[m].T for m in range(M)]).reshape(-1, 3))
+        # unchecked, as the core's own residual: a Broyden iterate may put a centre below the wall for a
+        # moment, where the products stay finite and the next iterate returns
+        U = np.empty(6 * M * N)
+        _core.mobility_product(M * N, lab, np.concatenate(loads), p.a, p.eta, p.mobility, U)
+        U = U.reshape(M, N, 2, 3)
+        b_dt, out = problem.b * problem.dt, []
+        u = z[self.nlam:].reshape(M, N - 1, 3)
+        for m in range(M):
+            V, W = U[m, :, 0] @ self.R[m], U[m, :, 1] @ self.R[m]
+            own = self.own_problem(problem, m)
+            R = np.empty((N, 6))
+            R[:, :3] = Y[m] - own.Htr - b_dt * V
+            R[0, 3:] = b_dt * W[0]
+            R[1:, 3:] = u[m] - own.Hrot.reshape(-1, 3) - b_dt * dexpinv(u[m], W[1:])
+            out.append(R.ravel())
+        return np.concatenate(out)
+
+    def jacobian_solve(self, J, piv, r):
+        """J0^{-1} r, block by block, in the unknowns' order."""
+        n, nl, nu = self.p.N * self.ncomp, self.single.nlam, self.p.ndof
+        out = np.empty_like(r)
+        for m in range(self.M):
+            block = r[m * n:(m + 1) * n].copy()         # solved in place
+            _core.lu_solve(n, J[m], piv[m], block)
+            out[m * nl:(m + 1) * nl] = block[:nl]
+            out[self.nlam + m * nu:self.nlam + (m + 1) * nu] = block[nl:]
+        return out
+
+    def step_solve(self, problem, z, J, piv, tol, maxit, q_out, Y_out):
+        """Good Broyden (bdf_ref.broyden: Kelley's recursion on the inverse update) from z (in/out) on
+        the block factorisation; (status, iterations, |R|_inf) as Filament.step_solve; q_out (M, N, 4)
+        and Y_out (M, N, 3, lab) the new state."""
+        if self.M == 1:
+            status = self.single.step_solve(self.own_problem(problem, 0), z, J[0], piv[0], tol, maxit, q_out[0],
+                                            Y_out[0])
+            Y_out[0] = self.offsets[0] + Y_out[0] @ self.R[0].T
+            return status
+        r = self.step_residual(problem, z)
+        steps, rn = [], float(np.max(np.abs(r)))
+        s = -self.jacobian_solve(J, piv, r)
+        for it in range(1, maxit + 1):
+            z += s
+            steps.append(s)
+            r = self.step_residual(problem, z)
+            rn = float(np.max(np.abs(r)))
+            if not math.isfinite(rn):
+                return 2, it, rn
+            if rn <= tol:
+                q_out[...] = self.step_states(problem, z)
+                Y_out[...] = self.positions(q_out)
+                return 0, it, rn
+            v = -self.jacobian_solve(J, piv, r)
+            for k in range(len(steps) - 1):
+                v += steps[k + 1] * (steps[k] @ v) / (steps[k] @ steps[k])
+            last = steps[-1]
+            s = v / (1.0 - (last @ v) / (last @ last))
+        return 1, maxit, rn
 
 
 def conjugate_gradients(A, b, precondition, rtol, maxit):
