@@ -654,6 +654,70 @@ static void residual(const step_t *S, const double *z, double *q, double *R, wor
     residual_from_velocities(S, u, w->Y, w->U, R);
 }
 
+/* The residual of an array's step (model/array.py): M filaments of one model, filament m's step S[m] in
+ * its own frame, turned by rot + 9m (row-major) and standing at off + 3m in the lab; z = (every
+ * filament's multipliers, then every filament's increments), R filament after filament (F->n each).
+ * One product with the coupled mobility of all the centres; segments of two filaments closer than
+ * 2.2 a repel as within one. The 3D model only (an array's filaments leave any common plane). */
+static int array_residual(int M, const step_t *S, const double *rot, const double *off, const double *z,
+                          double *R)
+{
+    const fil_t *F = S[0].F;
+    int N = F->N, n = F->n, nl = F->nlam, nu = F->nu, NB = M*N;
+    double *base = malloc(((size_t)M*(4*N + 3*N + 3*N + 3*N + 3*N + n + 6*N + 6*N) + 6*N)*sizeof(double));
+    if (!base) return -2;
+    double *q = base, *t = q + 4*NB, *Y = t + 3*NB, *X = Y + 3*NB, *extra = X + 3*NB, *f = extra + 3*NB,
+           *g = f + (size_t)M*n, *U = g + 6*(size_t)NB, *Fo = U + 6*(size_t)NB, *To = Fo + 3*N;
+    double scale = F->barrier*F->KB/(F->a*F->a), cut = 2.2*F->a;
+    for (int m = 0; m < M; m++) {
+        const double *Rm = rot + 9*m, *u = z + (size_t)M*nl + (size_t)m*nu;
+        apply_increments(&S[m], u, q + 4*N*m);
+        tangents_positions(F, q + 4*N*m, t + 3*N*m, Y + 3*N*m);
+        for (int i = 0; i < N; i++)
+            for (int r = 0; r < 3; r++) {
+                const double *y = Y + 3*(N*m + i);
+                X[3*(N*m + i) + r] = off[3*m + r] + Rm[3*r]*y[0] + Rm[3*r+1]*y[1] + Rm[3*r+2]*y[2];
+            }
+    }
+    memset(extra, 0, 3*(size_t)NB*sizeof(double));
+    for (int a = 0; a < NB; a++)
+        for (int b = (a/N + 1)*N; b < NB; b++) {          /* pairs of segments of different filaments */
+            double d[3] = {X[3*a]-X[3*b], X[3*a+1]-X[3*b+1], X[3*a+2]-X[3*b+2]};
+            double d2 = d[0]*d[0] + d[1]*d[1] + d[2]*d[2];
+            if (d2 >= cut*cut) continue;
+            double dist = sqrt(d2), mag = barrier_mag(dist, cut, scale);
+            for (int k = 0; k < 3; k++) { extra[3*a+k] += mag*d[k]/dist; extra[3*b+k] -= mag*d[k]/dist; }
+        }
+    for (int m = 0; m < M; m++) {
+        const double *Rm = rot + 9*m;
+        double *e = extra + 3*N*m, *fm = f + (size_t)m*n;
+        for (int i = 0; i < N; i++) {                     /* the contact, lab -> own frame, and the step's */
+            double v[3] = {e[3*i], e[3*i+1], e[3*i+2]};
+            for (int c = 0; c < 3; c++)
+                e[3*i+c] = Rm[c]*v[0] + Rm[3+c]*v[1] + Rm[6+c]*v[2]
+                           + (S[m].extra_force ? S[m].extra_force[3*i+c] : 0.0);
+        }
+        external_loads(F, q + 4*N*m, t + 3*N*m, Y + 3*N*m, e, Fo, To, fm);
+        add_multiplier_loads(F, z + (size_t)m*nl, t + 3*N*m, fm);
+        for (int i = 0; i < 2*N; i++)                     /* own frame -> lab, each 3-vector */
+            for (int r = 0; r < 3; r++)
+                g[6*N*m + 3*i + r] = Rm[3*r]*fm[3*i] + Rm[3*r+1]*fm[3*i+1] + Rm[3*r+2]*fm[3*i+2];
+    }
+    mobility_product(NB, X, g, F->a, F->eta, F->mobility, U);
+    for (int m = 0; m < M; m++) {
+        const double *Rm = rot + 9*m, *u = z + (size_t)M*nl + (size_t)m*nu;
+        double *Um = g + 6*N*m;                           /* reused: the velocities in the own frame */
+        for (int i = 0; i < 2*N; i++)
+            for (int c = 0; c < 3; c++) {
+                const double *v = U + 6*N*m + 3*i;
+                Um[3*i + c] = Rm[c]*v[0] + Rm[3+c]*v[1] + Rm[6+c]*v[2];
+            }
+        residual_from_velocities(&S[m], u, Y + 3*N*m, Um, R + (size_t)m*n);
+    }
+    free(base);
+    return 0;
+}
+
 /* Partial-pivoting LU of a row-major A in place: unit lower L below the diagonal, U on and above, row
  * k swapped with row piv[k] >= k at step k (0-based). dgetrf, which works column-major, gets the
  * transpose's memory and hands back the same layout once transposed again (its pivots 1-based). */
@@ -1484,6 +1548,44 @@ done:
     return ret;
 }
 
+/* array_residual(params, problems, rot, off, z, R_out): the residual of an array's step (array_residual
+ * above): problems a sequence of M StepProblems (each filament's, in its own frame), rot (M, 3, 3), off
+ * (M, 3). */
+static PyObject *py_array_residual(PyObject *self, PyObject *args)
+{
+    PyObject *po, *plist, *ro, *oo, *zo, *Ro;
+    if (!PyArg_ParseTuple(args, "OOOOOO", &po, &plist, &ro, &oo, &zo, &Ro)) return NULL;
+    const fil_t *F = params_of(po);
+    if (!F) return NULL;
+    if (F->planar) return PyErr_Format(PyExc_ValueError, "an array's step is of the 3D model");
+    PyObject *seq = PySequence_Fast(plist, "problems must be a sequence of StepProblems");
+    if (!seq) return NULL;
+    Py_ssize_t M = PySequence_Fast_GET_SIZE(seq);
+    step_t *S = calloc(M ? M : 1, sizeof(step_t));
+    step_buffers *h = calloc(M ? M : 1, sizeof(step_buffers));
+    Py_buffer rb = {0}, ob = {0}, zb = {0}, Rb = {0};
+    PyObject *ret = NULL;
+    Py_ssize_t read = 0;
+    int err = 0;
+    if (!S || !h) { PyErr_NoMemory(); goto done; }
+    for (; read < M; read++)
+        if (read_step(PySequence_Fast_GET_ITEM(seq, read), F, &S[read], &h[read])) goto done;
+    if (get_buf(ro, &rb, 9*M, 0, "rot") || get_buf(oo, &ob, 3*M, 0, "off")
+        || get_buf(zo, &zb, M*(F->nlam + F->nu), 0, "z") || get_buf(Ro, &Rb, M*F->n, 1, "R"))
+        goto done;
+    Py_BEGIN_ALLOW_THREADS
+    err = array_residual((int)M, S, rb.buf, ob.buf, zb.buf, Rb.buf);
+    Py_END_ALLOW_THREADS
+    if (err) { PyErr_NoMemory(); goto done; }
+    ret = Py_None; Py_INCREF(ret);
+done:
+    for (Py_ssize_t k = 0; k < read; k++) release_step(&h[k]);
+    free(S); free(h);
+    rel(&rb); rel(&ob); rel(&zb); rel(&Rb);
+    Py_DECREF(seq);
+    return ret;
+}
+
 /* lu_solve(n, J, piv, b): b <- J^{-1} b with the factorisation of step_factor (an array's block). */
 static PyObject *py_lu_solve(PyObject *self, PyObject *args)
 {
@@ -1682,6 +1784,8 @@ static PyMethodDef methods[] = {
     {"step_solve", py_step_solve, METH_VARARGS,
      "step_solve(params, problem, z, J, piv, tol, maxit, q_out, Y_out) -> (status, iterations, |R|): "
      "solve the step by Broyden from z."},
+    {"array_residual", py_array_residual, METH_VARARGS,
+     "array_residual(params, problems, rot, off, z, R_out): the residual of an array's step."},
     {"lu_solve", py_lu_solve, METH_VARARGS,
      "lu_solve(n, J, piv, b): b <- J^{-1} b for a factorisation of step_factor."},
     {"step_residual", py_step_residual, METH_VARARGS,

@@ -11,6 +11,7 @@ from fila_petsc.model import filament_ref as ref
 from fila_petsc.model.array import ArrayLayout, FilamentArray, turn
 from fila_petsc.model.mobility import grand_mobility, mobility_product
 from fila_petsc.model.params import FilamentParams, ParameterError
+from fila_petsc.model.quaternion import dexpinv
 
 P = FilamentParams(f=30.0, kappa0=0.5)
 
@@ -172,3 +173,54 @@ def test_an_array_ivp_far_apart_and_its_order():
                            perturb=0.0, output_dt=0.2).tip[-1] for dt in (4e-3, 2e-3, 1e-3, 5e-4)]
     e = [np.max(np.abs(t - tips[-1])) for t in tips[:3]]
     assert abs(e[0] / e[1] / 4.2 - 1) < 0.15 and abs(e[1] / e[2] / 5.0 - 1) < 0.15, e
+
+
+def reference_step_residual(arr, problem, z):
+    """An array step's residual in NumPy from the core's one-filament pieces (loads, G^T) and the
+    mobility product: every filament's residual (bdf_ref.py) with the coupled velocities."""
+    p, N, M = arr.p, arr.p.N, arr.M
+    q = arr.step_states(problem, z)
+    lam = z[:arr.nlam].reshape(M, -1)
+    contact = arr.contact_forces(arr.positions(q))
+    Y, loads = [], []
+    for m in range(M):
+        extra = contact[m] @ arr.R[m] + (0 if problem.extra_force is None else problem.extra_force[m])
+        Ym, fm, Gtm = arr.single.loads(q[m], extra)
+        Y.append(Ym)
+        loads.append(((fm + Gtm @ lam[m]).reshape(N, 2, 3) @ arr.R[m].T).ravel())
+    lab = np.stack([arr.offsets[m] + Y[m] @ arr.R[m].T for m in range(M)]).reshape(-1, 3)
+    U = mobility_product(lab, np.concatenate(loads), p.a, p.eta, p.mobility).reshape(M, N, 2, 3)
+    b_dt, u, out = problem.b * problem.dt, z[arr.nlam:].reshape(M, N - 1, 3), []
+    for m in range(M):
+        V, W = U[m, :, 0] @ arr.R[m], U[m, :, 1] @ arr.R[m]
+        own = arr.own_problem(problem, m)
+        R = np.empty((N, 6))
+        R[:, :3] = Y[m] - own.Htr - b_dt * V
+        R[0, 3:] = b_dt * W[0]
+        R[1:, 3:] = u[m] - own.Hrot.reshape(-1, 3) - b_dt * dexpinv(u[m], W[1:])
+        out.append(R.ravel())
+    return np.concatenate(out)
+
+
+def test_the_arrays_step_residual_is_the_references():
+    """The core's residual of an array step against the NumPy one, to round-off: three filaments turned
+    differently, two of them close enough to touch (the contact between filaments), at random unknowns;
+    and one filament's against the core's own one-filament residual."""
+    from fila_petsc import _core
+    from fila_petsc.integrate.bdf import StepProblem
+    rng = np.random.default_rng(11)
+    layout = ArrayLayout(((0.0, 0.0), (3.0, 0.5), (-20.0, 14.0)), (0.0, 2.5, -1.0))
+    for arr in (FilamentArray(P, layout), FilamentArray(P, ArrayLayout(((3.0, 4.0),), (0.7,)))):
+        q = np.stack([bent(P, s) for s in range(arr.M)])
+        X = arr.positions(q)
+        problem = StepProblem(qn=q, Htr=X + rng.normal(scale=0.01, size=X.shape),
+                              Hrot=rng.normal(scale=0.01, size=arr.ndof), extra_force=None, dt=1e-3, b=2 / 3)
+        z = np.concatenate([rng.normal(scale=0.05, size=arr.nlam), rng.normal(scale=0.01, size=arr.ndof)])
+        R, ref_R = arr.step_residual(problem, z), reference_step_residual(arr, problem, z)
+        assert np.max(np.abs(R - ref_R)) <= 1e-12 * np.max(np.abs(ref_R))
+        if arr.M == 3:
+            assert np.max(np.abs(arr.contact_forces(X))) > 0        # the close pair touches
+        else:
+            own = np.empty(P.N * 6)
+            _core.step_residual(arr.single.core_params, arr.own_problem(problem, 0), z, own)
+            assert np.max(np.abs(R - own)) <= 1e-12 * np.max(np.abs(own))

@@ -23,7 +23,7 @@ from .. import _core
 from .filament import Filament
 from .mobility import grand_mobility, mobility_product
 from .params import ParameterError
-from .quaternion import dexpinv, qexp, qmul
+from .quaternion import qexp, qmul
 
 LAYOUTS = ("line", "ring", "grid", "file")
 
@@ -110,6 +110,7 @@ class FilamentArray:
         self.rtol, self.maxit = rtol, maxit
         self.R = [turn(a) for a in layout.angles]
         self.offsets = [np.array([x, y, 0.0]) for x, y in layout.bases]
+        self.rotations, self.lab_offsets = np.array(self.R), np.array(self.offsets)     # for the core
         self.iterations = []        # conjugate-gradient iterations of each evaluation (its cost)
         # segment 1's centre is at dL/2 above the base: closer bases put two filaments' first segments
         # into each other
@@ -265,35 +266,12 @@ class FilamentArray:
         return q
 
     def step_residual(self, problem, z):
-        """The array step's residual at z, filament after filament, each (N ncomp,) in its own frame."""
-        p, N, M = self.p, self.p.N, self.M
-        q = self.step_states(problem, z)
-        lam = z[:self.nlam].reshape(M, -1)
-        X = self.positions(q)
-        contact = self.contact_forces(X)
-        Y, loads = [], []
-        for m in range(M):
-            extra = contact[m] @ self.R[m] + (0 if problem.extra_force is None else problem.extra_force[m])
-            Ym, fm, Gtm = self.single.loads(q[m], extra)
-            Y.append(Ym)
-            loads.append(((fm + Gtm @ lam[m]).reshape(N, 2, 3) @ self.R[m].T).ravel())
-        lab = np.ascontiguousarray(np.stack([self.offsets[m] + Y[m] @ self.R[m].T for m in range(M)]).reshape(-1, 3))
-        # unchecked, as the core's own residual: a Broyden iterate may put a centre below the wall for a
-        # moment, where the products stay finite and the next iterate returns
-        U = np.empty(6 * M * N)
-        _core.mobility_product(M * N, lab, np.concatenate(loads), p.a, p.eta, p.mobility, U)
-        U = U.reshape(M, N, 2, 3)
-        b_dt, out = problem.b * problem.dt, []
-        u = z[self.nlam:].reshape(M, N - 1, 3)
-        for m in range(M):
-            V, W = U[m, :, 0] @ self.R[m], U[m, :, 1] @ self.R[m]
-            own = self.own_problem(problem, m)
-            R = np.empty((N, 6))
-            R[:, :3] = Y[m] - own.Htr - b_dt * V
-            R[0, 3:] = b_dt * W[0]
-            R[1:, 3:] = u[m] - own.Hrot.reshape(-1, 3) - b_dt * dexpinv(u[m], W[1:])
-            out.append(R.ravel())
-        return np.concatenate(out)
+        """The array step's residual at z, filament after filament, each (N ncomp,) in its own frame (the
+        core's array_residual)."""
+        R = np.empty(self.M * self.p.N * self.ncomp)
+        _core.array_residual(self.single.core_params, [self.own_problem(problem, m) for m in range(self.M)],
+                             self.rotations, self.lab_offsets, np.ascontiguousarray(z), R)
+        return R
 
     def jacobian_solve(self, J, piv, r):
         """J0^{-1} r, block by block, in the unknowns' order."""
