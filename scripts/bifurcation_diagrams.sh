@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# Bifurcation diagrams of docs/continuation.md from the branch files in results/ (the options files in
-# options/ make them; each file's header gives its command, e.g. options/study3_periodic_kappa0_0.opts),
+# Bifurcation diagrams of the studies' findings pages (studies/*/findings.md) from the branch files in
+# results/ (the options files in options/ make them; each file's header gives its command, e.g.
+# options/study3_periodic_kappa0_0.opts),
 # and the table of every located bifurcation (OUTDIR/bifurcations.md). Not drawn here: study3_steady_all,
 # study5_steady_all, study3_kappa0_pi4 and study5_beta_1.2 (made from other runs).
 #   scripts/bifurcation_diagrams.sh [OUTDIR]     (default results; FILA, PYTHON: the commands)

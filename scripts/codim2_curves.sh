@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Special points followed in two parameters (fila continue -cont_codim2), the runs of
-# docs/continuation.md, "Two-parameter curves":
+# studies/study3_curved/findings.md and studies/study5_anisotropy/findings.md (the method:
+# docs/continuation.md, "Two-parameter curves"):
 #   1. the off-plane Hopf point of the steady branch at kappa0 = pi/2 (f = 27.980) followed in kappa0 to 0
 #      and to 3pi/4, and the in-plane one of the planar model from 3pi/4 (35.319) to 0;
 #   2. beta*: the branch point of in-plane beating at beta = 1.3 (kappa0 = 0) followed in beta through the

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Study 3, kappa0 = pi/2, beta = 1: the stable P1 that IVPs reach inside the tilted whirl's range,
-# continued both ways, its bifurcations located, and the figure (docs/continuation.md, "The stable P1
-# and the window"; options/study3_p1_window_kappa0_pi2.opts):
+# continued both ways, its bifurcations located, and the figure (studies/study3_curved/findings.md, "The
+# stable P1 and the window with the tilted whirl"; options/study3_p1_window_kappa0_pi2.opts):
 #   1. fila sweep at (pi/2, 1, 100) from the perturbed upright state: settles into P1;
 #   2. fila orbit from that point (200 steps per period): the stable P1, T = 0.154398 tau;
 #   3. fila continue down from it (-cont_end 40, 80 points): torus, a fold that is P1's symmetry-breaking

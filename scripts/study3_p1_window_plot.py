@@ -1,9 +1,9 @@
 #!/usr/bin/env python3
-"""The P1 window at kappa0 = pi/2 (docs/continuation.md, "The stable P1 and its window"): mean bending
-energy, period and largest non-trivial Floquet multiplier against f of the P1 branches that
-scripts/study3_p1_window.sh computes, stable solid, unstable dashed, special points marked, and the
-range of the stable tilted whirl (37.18 < f < 100.439, from its own branch: docs/continuation.md)
-shaded where P1 is stable too.
+"""The P1 window at kappa0 = pi/2 (studies/study3_curved/findings.md, "The stable P1 and the window with
+the tilted whirl"): mean bending energy, period and largest non-trivial Floquet multiplier against f of
+the P1 branches that scripts/study3_p1_window.sh computes, stable solid, unstable dashed, special points
+marked, and the range of the stable tilted whirl (37.18 < f < 100.439, from its own branch:
+studies/study3_curved/findings.md) shaded where P1 is stable too.
 
     scripts/study3_p1_window_plot.py OUT.png BRANCH.h5=NAME [BRANCH.h5=NAME ...]
 

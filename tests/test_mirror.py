@@ -111,7 +111,7 @@ def test_fila_orbit_reports_the_orbits_multipliers_and_the_half_maps(tmp_path):
 
 @pytest.mark.slow
 def test_mirror_branch_breaks_the_symmetry_where_the_full_period_map_folds(tmp_path):
-    """The full-period BDF2 branch turns at a fold at f = 70.838 (docs/continuation.md): the imperfect
+    """The full-period BDF2 branch turns at a fold at f = 70.838 (studies/study3_curved/findings.md): the imperfect
     pitchfork of a map that does not keep the symmetry. Shot over half a period, the branch goes straight
     on, and a real multiplier of S Phi_{T/2} crosses -1 there (the pitchfork), the unstable count 2 -> 1."""
     from fila_petsc.io.branch_file import read_branch

@@ -17,9 +17,9 @@ BRANCHES = {"pi/4": [("steady.h5", "steady (bent)"), ("p1.h5", "P1"), ("whirl.h5
 PAPER = {
     "pi/4": "P1 is born at the off-plane Hopf point and the tilted whirl from P1; whirling and P1 are "
             "bistable over a window of f, with the unstable states QP1 and QP1* between them (found by "
-            "edge tracking: docs/attractors.md).",
+            "edge tracking: studies/study3_curved/findings.md).",
     "pi/2": "P1 and the tilted whirl, bistable over a window of f, with the unstable P3 (f = 80) and P3* "
-            "(f = 90) between them (edge tracking: docs/attractors.md).",
+            "(f = 90) between them (edge tracking: studies/study3_curved/findings.md).",
     "3pi/4": "The off-plane modes cross at f ≈ 17.8 (material frame): P1 is born there and is the stable "
              "state up to f = 200; asymmetric in-plane beating is unstable out of the plane, and no whirl "
              "remains.",
