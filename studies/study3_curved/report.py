@@ -93,7 +93,8 @@ def main(out, kappa0):
                 "P1 from the first Hopf point in 4 shooting segments (200 BDF2 steps a period); the asymmetric "
                 "in-plane beating from the planar model's IVP at f = 40, solved in the plane with its off-plane "
                 "multipliers over 8 segments of the BDF5 map (options/study3_inplane_stability_kappa0_3pi4.opts)")
-    text = f"""# Study 3 at κ0 = {kappa0}: the bifurcation diagram in f
+    shown = {"pi/4": "π/4", "pi/2": "π/2", "3pi/4": "3π/4"}[kappa0]
+    text = f"""# Study 3 at κ0 = {shown}: the bifurcation diagram in f
 
 Written by `studies/study3_curved/run.sh {kappa0}`. β = 1, N = 20, ΔL = 2.2a, rpy-wall, material frame;
 f in K_B/L², periods in τ. Pseudo-arclength continuation (`fila continue`): the bent steady branch from
