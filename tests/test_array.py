@@ -224,3 +224,15 @@ def test_the_arrays_step_residual_is_the_references():
             own = np.empty(P.N * 6)
             _core.step_residual(arr.single.core_params, arr.own_problem(problem, 0), z, own)
             assert np.max(np.abs(R - own)) <= 1e-12 * np.max(np.abs(own))
+
+
+def test_the_documented_array_example_runs(tmp_path):
+    import re
+    import subprocess
+    import sys
+    from conftest import ROOT
+    text = open(f"{ROOT}/docs/arrays.md").read()
+    script = tmp_path / "arrays.py"
+    script.write_text("\n".join(re.findall(r"```python\n(.*?)```", text, re.S)))
+    res = subprocess.run([sys.executable, str(script)], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stdout + res.stderr
