@@ -236,3 +236,72 @@ def test_the_documented_array_example_runs(tmp_path):
     script.write_text("\n".join(re.findall(r"```python\n(.*?)```", text, re.S)))
     res = subprocess.run([sys.executable, str(script)], cwd=tmp_path, capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stdout + res.stderr
+
+
+ARRAY_RUN = ["-fil_N", 10, "-fil_f", 40, "-array_layout", "line", "-array_count", 3, "-array_spacing", 11,
+             "-ivp_output_dt", 0.01, "-quiet"]
+
+
+def test_fila_ivp_runs_an_array_and_writes_its_layout(tmp_path):
+    """`fila ivp -array_layout line` writes every filament's frames and the layout; the file read back
+    is the Python call's trajectory bit for bit; the plots draw it."""
+    import fila_petsc
+    from conftest import run_fila
+    out = tmp_path / "line.h5"
+    run_fila("ivp", *ARRAY_RUN, "-ivp_t_final", 0.1, "-o", out, check=0)
+    stored = fila_petsc.load(out)
+    assert stored.q.shape == (11, 3, 10, 4) and stored.tip.shape == (11, 3, 3)
+    assert np.allclose(np.asarray(stored.layout.bases)[:, 0], [-11.0, 0.0, 11.0])
+    again = fila_petsc.ivp({"N": 10, "f": 40}, layout=ArrayLayout.line(3, 11.0), t_final=0.1, output_dt=0.01)
+    assert np.array_equal(stored.q, again.q) and np.array_equal(stored.centres, again.centres)
+    assert fila_petsc.open(out).states.shape == (11, 3, 10, 4)
+    for kind, name in (("trajectory", "line.png"), ("animation", "line.gif")):
+        run_fila("plot", kind, out, "-o", tmp_path / name, check=0)
+        assert (tmp_path / name).stat().st_size > 1000
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["-array_layout", "grid", "-array_count", 4, "-array_rows", 3], "-array_rows 3 does not divide -array_count 4"),
+    (["-array_layout", "line", "-array_spacing", 1.5], "allowed >= 2 a"),
+    (["-array_layout", "line", "-fil_planar"], "planar is not available for arrays"),
+    (["-array_layout", "line", "-xdmf", "-o", "x.h5"], "-xdmf with -array_layout"),
+    (["-array_layout", "hexagon"], "-array_layout 'hexagon' unknown"),
+    (["-array_layout", "file"], "-array_layout file needs -array_file PATH"),
+    (["-array_layout", "line", "-array_count", 0], "-array_count 0 is out of range"),
+])
+def test_bad_array_options_are_refused_before_any_work(tmp_path, extra, message):
+    from conftest import run_fila
+    res = run_fila("ivp", "-fil_N", 10, *extra)
+    assert res.returncode == 2 and message in res.stderr, res.stderr
+
+
+@pytest.mark.slow
+def test_a_killed_array_run_resumes_bit_for_bit(tmp_path):
+    """An array's IVP stopped by SIGTERM and resumed with -ivp_resume ends where the run that was never
+    stopped ends, to the last bit (the checkpoint holds every filament's Jacobian blocks)."""
+    import json
+    import signal
+    import subprocess
+    import sys
+    import time
+    import h5py
+    from conftest import run_fila
+    args = [*ARRAY_RUN, "-ivp_t_final", 1.5]
+    run_fila("ivp", *args, "-summary", tmp_path / "full.json", check=0)
+    out = tmp_path / "cut.h5"
+    proc = subprocess.Popen([sys.executable, "-m", "fila_petsc", "ivp", *map(str, args), "-o", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        time.sleep(0.05)
+        try:
+            with h5py.File(str(out) + ".partial", "r", locking=False) as fh:
+                if fh["trajectory/t"].shape[0] > 20:
+                    break
+        except (OSError, KeyError):
+            pass
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(timeout=30) == 143
+    run_fila("ivp", *args, "-o", out, "-ivp_resume", "-summary", tmp_path / "cut.json", check=0)
+    full, cut = (json.loads((tmp_path / f"{n}.json").read_text()) for n in ("full", "cut"))
+    assert full["tip_final"] == cut["tip_final"] and full["steps"] == cut["steps"]

@@ -1,14 +1,18 @@
 """The option groups that several commands share, and the settings each builds: `fila sweep` starts
 its IVPs with `fila ivp`'s options, `fila torus` steps with `fila continue`'s, `fila bisect` converges
 its edge orbit with `fila orbit`'s."""
+import numpy as np
+
 from ..drivers.continuation import BRANCHES, BranchSpec
 from ..drivers.ivp import INITS, IVPSettings
 from ..drivers.orbit import CHOSEN_ORDER, FLOQUET_METHODS, NEWTON_FLOOR, START_STEPS, OrbitSettings
 from ..integrate.bdf import ORDERS
+from ..model.array import LAYOUTS, ArrayLayout, FilamentArray
+from ..model.params import ParameterError
 from ..problems.steady import PARAMS
 from ..solvers import accuracy as accuracy_module
 from .options import (ACCURACY_OPTION, DERIVATIVES_OPTION, ORDER_OPTION, PLANAR_SPLIT_OPTION, SYMMETRY_OPTION,
-                      Opt)
+                      Opt, OptionError)
 
 IVP_OPTIONS = [
     Opt("ivp_t_final", float, 30.0, "tau", "> 0", "simulated time"),
@@ -26,6 +30,20 @@ IVP_OPTIONS = [
     Opt("ivp_tol", float, 1e-10, "a, rad", "> 0", "Broyden tolerance |R|_inf of each step"),
     Opt("ivp_maxit", int, 50, "-", ">= 1", "Broyden iterations per step"),
     Opt("ivp_resume", bool, False, "-", "true | false", "continue from PATH.partial of a killed run"),
+]
+ARRAY_OPTIONS = [
+    Opt("array_layout", str, "", "-", "line | ring | grid | file, or unset (one filament)",
+        "an array of filaments coupled through the fluid (docs/arrays.md): where they stand", ("",) + LAYOUTS),
+    Opt("array_count", int, 2, "-", ">= 1", "filaments (line, ring, grid: rows x columns)"),
+    Opt("array_spacing", float, 22.0, "a", "> 0", "distance between neighbouring bases (line; grid along x)"),
+    Opt("array_spacing_y", float, 0.0, "a", ">= 0", "grid: distance between rows (0: -array_spacing)"),
+    Opt("array_rows", int, 1, "-", ">= 1", "grid: rows (dividing -array_count)"),
+    Opt("array_direction", float, 0.0, "rad", "finite", "line: its direction on the wall, from x"),
+    Opt("array_radius", float, 44.0, "a", "> 0", "ring: its radius"),
+    Opt("array_angle", float, 0.0, "rad", "finite",
+        "every filament turned by this about the wall normal (ring: besides its polar angle)"),
+    Opt("array_file", str, "", "path", "text file, a row x y psi per filament",
+        "file layout: bases [a] and angles [rad]"),
 ]
 CONT_OPTIONS = [
     Opt("cont_param", str, "f", "-", " | ".join(PARAMS), "continuation parameter", PARAMS),
@@ -128,3 +146,45 @@ def ivp_settings(v):
     return IVPSettings(t_final=v["ivp_t_final"], dt=v["ivp_dt"], output_dt=v["ivp_output_dt"], order=v["ivp_order"],
                        tol=v["ivp_tol"], maxit=v["ivp_maxit"], seed=v["ivp_seed"], perturb=v["ivp_perturb"],
                        perturb_time=v["ivp_perturb_time"], init=v["ivp_init"], init_file=v["ivp_init_file"])
+
+
+def array_layout(v, params=None):
+    """The ArrayLayout the -array_* options describe, or None (one filament); OptionError naming the
+    option for a layout that cannot be (with `params`, also one the model refuses: bases too close, the
+    planar model)."""
+    kind, M = v["array_layout"], v["array_count"]
+    if not kind:
+        return None
+    if kind == "line":
+        layout = ArrayLayout.line(M, v["array_spacing"], v["array_direction"], v["array_angle"])
+    elif kind == "ring":
+        layout = ArrayLayout.ring(M, v["array_radius"], v["array_angle"])
+    elif kind == "grid":
+        if M % v["array_rows"]:
+            raise OptionError(f"-array_rows {v['array_rows']} does not divide -array_count {M}: allowed a divisor")
+        layout = ArrayLayout.grid(v["array_rows"], M // v["array_rows"], v["array_spacing"],
+                                  v["array_spacing_y"] or v["array_spacing"], v["array_angle"])
+    else:
+        layout = layout_file(v["array_file"])
+    if params is not None:
+        try:
+            FilamentArray(params, layout)
+        except ParameterError as err:
+            raise OptionError(f"-array_layout {kind}: {err}") from None
+    return layout
+
+
+def layout_file(path):
+    """An ArrayLayout from a text file of rows `x y psi` (a, a, rad; '#' comments)."""
+    if not path:
+        raise OptionError("-array_layout file needs -array_file PATH")
+    try:
+        rows = np.loadtxt(path, ndmin=2, comments="#")
+    except (OSError, ValueError) as err:
+        raise OptionError(f"-array_file {path}: not a text file of rows x y psi ({err})") from None
+    if rows.shape[1] != 3 or len(rows) < 1:
+        raise OptionError(f"-array_file {path}: {rows.shape[1]} columns: allowed 3 (x y psi) per filament")
+    try:
+        return ArrayLayout(rows[:, :2], rows[:, 2])
+    except ParameterError as err:
+        raise OptionError(f"-array_file {path}: {err}") from None

@@ -10,12 +10,13 @@ from ..io.xdmf import write_xdmf
 from ..model.tau import relaxation_time
 from .checks import state_file
 from .farm import acquire_output
-from .groups import IVP_OPTIONS, ivp_settings
+from .groups import ARRAY_OPTIONS, IVP_OPTIONS, array_layout, ivp_settings
 from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, XDMF_OPTION, OptionError
 from .signals import STOPPED, stop_request
 
-OPTIONS = MODEL_OPTIONS + IVP_OPTIONS + OUTPUT_OPTIONS + [XDMF_OPTION]
-HELP_GROUPS = [("model", MODEL_OPTIONS), ("integrator", IVP_OPTIONS), ("output", OUTPUT_OPTIONS + [XDMF_OPTION])]
+OPTIONS = MODEL_OPTIONS + ARRAY_OPTIONS + IVP_OPTIONS + OUTPUT_OPTIONS + [XDMF_OPTION]
+HELP_GROUPS = [("model", MODEL_OPTIONS), ("array of filaments", ARRAY_OPTIONS), ("integrator", IVP_OPTIONS),
+               ("output", OUTPUT_OPTIONS + [XDMF_OPTION])]
 SWEEPABLE, SOLVER_PREFIXES = (), ()
 INIT_FILE = "ivp_init_file"
 APPENDS = ()
@@ -32,6 +33,9 @@ def validate(v, plist):
         raise OptionError(f"-ivp_init_file given with -ivp_init {v['ivp_init']}: use -ivp_init file")
     if v["ivp_init_file"]:
         state_file("ivp_init_file", v["ivp_init_file"], plist[0].N)
+    if array_layout(v, plist[0]) is not None and v["xdmf"]:
+        raise OptionError("-xdmf with -array_layout: the XDMF export draws one filament (fila plot trajectory and "
+                          "animation draw arrays)")
 
 
 def run(plist, v, options_text, world):
@@ -58,6 +62,9 @@ def _run(p, v, options_text, out, claim):
     say(f"fila ivp: N={p.N} f={p.f:g} kappa0={p.kappa0:g} beta={p.beta:g} frame={p.frame} "
         f"mobility={p.mobility}{' planar' if p.planar else ''}; tau = {tau:.6g} code time units")
     settings = ivp_settings(v)
+    layout = array_layout(v)
+    if layout is not None:
+        say(f"fila ivp: an array of {layout.M} filaments ({v['array_layout']}), coupled through the fluid")
     nsteps = int(round(settings.t_final / settings.dt))
     path = v["o"]
     meta = {k[4:]: val for k, val in v.items() if k.startswith("ivp_")}
@@ -72,7 +79,8 @@ def _run(p, v, options_text, out, claim):
         resumable = v["ivp_resume"] and os.path.exists(partial)
         # a longer (or shorter) -ivp_t_final continues the same trajectory exactly: the only change allowed
         writer = TrajectoryWriter(path, p, meta, options_text, tau, fingerprint(p, v), resume=resumable,
-                                  exempt=("ivp_t_final",))
+                                  exempt=("ivp_t_final",), layout=layout if layout is not None and layout.M > 1
+                                  else None)
         checkpoint = writer.checkpoint() if resumable else None
         if checkpoint is not None:
             if int(checkpoint["n"]) > nsteps:
@@ -83,7 +91,7 @@ def _run(p, v, options_text, out, claim):
     stop = stop_request()
     try:
         trajectory = integrate(p, settings, writer=writer, checkpoint=checkpoint, stop=lambda: stop.requested,
-                               log=say)
+                               log=say, layout=layout)
         if trajectory.stopped:
             say(f"fila ivp: stopped by signal at step {trajectory.summary['steps']}; rerun with -ivp_resume to "
                 "continue")

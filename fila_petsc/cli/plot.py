@@ -41,7 +41,7 @@ import sys
 
 import numpy as np
 
-from ..io.hdf5 import FileReadError, read_attrs, read_layout, read_points, read_trajectory
+from ..io.hdf5 import FileReadError, read_array_layout, read_attrs, read_layout, read_points, read_trajectory
 
 
 WHATS = ("trajectory", "eigenvector", "spectrum", "bifurcation", "phase", "frequency", "mu", "animation", "shapes",
@@ -205,6 +205,15 @@ def _save(plt, fig, out):
     return out
 
 
+def filaments(path, Y, tip):
+    """Each filament's centres (frames, N, 3) and tip (frames, 3) with its base point (3,): one for a
+    filament's file, M for an array's (its frames carry a filament axis)."""
+    layout = read_array_layout(path)
+    if layout is None:
+        return [(Y, tip, np.zeros(3))]
+    return [(Y[:, m], tip[:, m], np.array([x, y, 0.0])) for m, (x, y) in enumerate(layout[0])]
+
+
 def plot_trajectory(path, out, n_snapshots=12):
     plt = _pyplot()
 
@@ -213,14 +222,16 @@ def plot_trajectory(path, out, n_snapshots=12):
     if len(t) == 0:
         raise PlotError(path, "the trajectory has no frames", "expected at least one output frame")
     last = t[-1]
-    picks, period = last_period_frames(t, tip, n_snapshots)
+    drawn = filaments(path, Y, tip)
+    picks, period = last_period_frames(t, drawn[0][1], n_snapshots)      # an array: its first filament's
     fig, ax = plt.subplots(1, 3, figsize=(13, 4.6))
     cmap = plt.get_cmap("Greys")
     for k, i in enumerate(picks):
         c = cmap(0.3 + 0.7 * k / max(1, len(picks) - 1))      # later times darker
-        ends = np.vstack([[0, 0, 0], Y[i], tip[i]])
-        ax[0].plot(ends[:, 0], ends[:, 2], color=c, lw=1.5)
-        ax[1].plot(ends[:, 1], ends[:, 2], color=c, lw=1.5)
+        for Ym, tipm, base in drawn:
+            ends = np.vstack([base, Ym[i], tipm[i]])
+            ax[0].plot(ends[:, 0], ends[:, 2], color=c, lw=1.5)
+            ax[1].plot(ends[:, 1], ends[:, 2], color=c, lw=1.5)
     for a, lab in zip(ax[:2], ["x", "y"]):
         a.axhline(0, color="k", lw=3)
         a.set_xlabel(f"{lab} / a")
@@ -229,7 +240,8 @@ def plot_trajectory(path, out, n_snapshots=12):
         # the tip's last return: a period for an orbit, a near-return for a quasi-periodic state
         span = f"last return, {period:.4f} tau" if period else f"t in [{t[picks[0]]:.2f}, {last:.2f}] tau"
         a.set_title(f"({lab}, z) view, {span}")
-    sc = ax[2].scatter(tip[:, 0], tip[:, 1], c=t, s=3, cmap="viridis")
+    for _, tipm, _ in drawn:
+        sc = ax[2].scatter(tipm[:, 0], tipm[:, 1], c=t, s=3, cmap="viridis")
     ax[2].set_aspect("equal")
     ax[2].set_xlabel("tip x / a")
     ax[2].set_ylabel("tip y / a")
@@ -506,11 +518,14 @@ def animate(path, out, frames=60):
     from matplotlib import animation
     params, trajectory = read_trajectory(path, ("t", "centres", "tip"))
     t, Y, tip = trajectory["t"], trajectory["centres"], trajectory["tip"]
-    picks, _ = last_period_frames(t, tip, frames)
-    pts = [np.vstack([[0, 0, 0], Y[i], tip[i]]) for i in picks]
-    lim = max(np.abs(np.concatenate(pts)[:, :2]).max(), 1.0) * 1.1
-    top = np.concatenate(pts)[:, 2].max() * 1.05
-    fig, ax = plt.subplots(1, 2, figsize=(8, 4.4))
+    drawn = filaments(path, Y, tip)
+    picks, _ = last_period_frames(t, drawn[0][1], frames)
+    # each frame: every filament's polyline, one after another (NaN rows break the line between them)
+    pts = [np.vstack([np.vstack([base, Ym[i], tipm[i], np.full(3, np.nan)]) for Ym, tipm, base in drawn])
+           for i in picks]
+    lim = max(np.nanmax(np.abs(np.concatenate(pts)[:, :2])), 1.0) * 1.1
+    top = np.nanmax(np.concatenate(pts)[:, 2]) * 1.05
+    fig, ax = plt.subplots(1, 2, figsize=(8, 4.4) if len(drawn) == 1 else (12, 4.4))
     lines = [a.plot([], [], "k-o", ms=2, lw=1.5)[0] for a in ax]
     for a, lab in zip(ax, ["x", "y"]):
         a.set_xlim(-lim, lim)

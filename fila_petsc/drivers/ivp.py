@@ -14,8 +14,8 @@ import numpy as np
 
 from ..integrate.bdf import ORDERS, BDFIntegrator
 from ..integrate.forcing import perturbation_forces
-from ..io.hdf5 import read_attrs, read_state, read_trajectory, versions
-from ..model.array import FilamentArray
+from ..io.hdf5 import read_array_layout, read_attrs, read_state, read_trajectory, versions
+from ..model.array import ArrayLayout, FilamentArray
 from ..model.filament import Filament
 from ..model.params import FilamentParams
 from ..model.tau import relaxation_time
@@ -78,7 +78,8 @@ class Trajectory:
     """An IVP's frames held in memory (those of this run: a resumed run's earlier ones are in its file):
     t (tau), q ((n, N, 4) quaternions), centres (n, N, 3) and tip (n, 3)
     in a, curvature_energy (K_B/L), and the run's `summary` (what `fila ivp -summary` writes; with
-    stopped=True the run was stopped before t_final)."""
+    stopped=True the run was stopped before t_final). An array's (its `layout` an ArrayLayout) carry a
+    filament axis after the frame index."""
     params: object
     tau: float
     t: np.ndarray
@@ -88,6 +89,7 @@ class Trajectory:
     curvature_energy: np.ndarray = field(repr=False)
     summary: dict = field(default=None, repr=False)
     stopped: bool = False
+    layout: object = None
 
     @classmethod
     def load(cls, path):
@@ -96,8 +98,10 @@ class Trajectory:
         attrs = read_attrs(path)
         params, frames = read_trajectory(path, ("t", "q", "centres", "tip", "curvature_energy"))
         summary = json.loads(attrs["summary"]) if isinstance(attrs.get("summary"), str) else None
+        array = read_array_layout(path)
         return cls(params=FilamentParams(**params), tau=float(attrs["tau"]), summary=summary,
-                   stopped=not attrs.get("complete", True), **frames)
+                   stopped=not attrs.get("complete", True), layout=None if array is None else ArrayLayout(*array),
+                   **frames)
 
 
 def integrate(params, settings=IVPSettings(), q0=None, writer=None, checkpoint=None, stop=None, log=None,
@@ -106,12 +110,11 @@ def integrate(params, settings=IVPSettings(), q0=None, writer=None, checkpoint=N
     from the integrator state `checkpoint` of a stopped run; every output_dt a frame is held and passed to
     `writer` (its append, with the checkpoint). `stop()` is asked after each step: a stopped run saves its
     checkpoint and returns with stopped=True. `log(line)` receives the progress lines. Raises StepFailure
-    when a step does not converge. With an ArrayLayout of M >= 2 filaments, the array's IVP (in memory:
-    no writer): q (frames, M, N, 4), each filament perturbed by its own forces, tips (frames, M, 3)."""
+    when a step does not converge. With an ArrayLayout of M >= 2 filaments, the array's IVP: q (frames,
+    M, N, 4), each filament perturbed by its own forces, tips (frames, M, 3) (a writer made with the
+    layout)."""
     say = log or (lambda line: None)
     array = layout is not None and layout.M > 1
-    if array and (writer is not None or checkpoint is not None):
-        raise ValueError("an array's IVP is held in memory: no writer or checkpoint")
     fil, tau = (FilamentArray(params, layout) if array else Filament(params)), relaxation_time(params)
     s = settings
     nsteps = int(round(s.t_final / s.dt))
@@ -170,4 +173,5 @@ def integrate(params, settings=IVPSettings(), q0=None, writer=None, checkpoint=N
     empty = {"t": (), "q": (0, *lead, params.N, 4), "centres": (0, *lead, params.N, 3), "tip": (0, *lead, 3),
              "curvature_energy": (0, *lead)}
     arrays = {name: np.array(values) if values else np.zeros(empty[name]) for name, values in frames.items()}
-    return Trajectory(params=params, tau=tau, summary=summary, stopped=stopped, **arrays)
+    return Trajectory(params=params, tau=tau, summary=summary, stopped=stopped, layout=layout if array else None,
+                      **arrays)

@@ -95,6 +95,14 @@ def read_trajectory(path, fields=None):
         return _plain_attrs(fh["params"]), {n: tr[n][()] for n in (fields if fields is not None else tr)}
 
 
+def read_array_layout(path):
+    """(bases (M, 2) [a], angles (M,) [rad]) of an array's file, or None for one filament's."""
+    with _opened(path) as fh:
+        if "array" not in fh:
+            return None
+        return fh["array/bases"][()], fh["array/angles"][()]
+
+
 def read_state(path, N, frame=-1):
     """A state (N, 4) from a fila HDF5 file (a trajectory frame, the last by default, or /state/q) or a
     .npy array. Errors name the file and what is wrong; the caller names the option."""
@@ -166,9 +174,11 @@ def open_partial(path, fmt, identity, exempt):
 class TrajectoryWriter:
     """Appends frames to PATH.partial; `finish` renames it to PATH."""
 
-    def __init__(self, path, params, meta, options_text, tau, identity, resume=False, exempt=()):
+    def __init__(self, path, params, meta, options_text, tau, identity, resume=False, exempt=(), layout=None):
         """identity: the run's fingerprint (io/identity.py); a resume refuses a file made with another one,
-        except for the entries in `exempt`, which the caller has checked can change exactly."""
+        except for the entries in `exempt`, which the caller has checked can change exactly. layout: an
+        array's (model/array.py ArrayLayout): the frames carry a filament axis after the frame index, and
+        /array holds the bases and angles."""
         self.path = path
         self.partial = path + ".partial"
         self.N = params.N
@@ -195,9 +205,14 @@ class TrajectoryWriter:
         for k, v in meta.items():
             g.attrs[k] = v
         tr = fh.create_group("trajectory")
-        N = params.N
-        for name, shape in [("t", ()), ("step", ()), ("q", (N, 4)), ("centres", (N, 3)), ("tip", (3,)),
-                            ("curvature_energy", ())]:
+        N, lead = params.N, (() if layout is None else (layout.M,))
+        if layout is not None:
+            g = fh.create_group("array")
+            g.create_dataset("bases", data=np.asarray(layout.bases, dtype=float)).attrs["unit"] = "a (x, y on the wall)"
+            g.create_dataset("angles", data=np.asarray(layout.angles, dtype=float)).attrs["unit"] = \
+                "rad (each filament turned about the wall normal)"
+        for name, shape in [("t", ()), ("step", ()), ("q", lead + (N, 4)), ("centres", lead + (N, 3)),
+                            ("tip", lead + (3,)), ("curvature_energy", lead)]:
             tr.create_dataset(name, shape=(0,) + shape, maxshape=(None,) + shape, chunks=(64,) + shape,
                               dtype="i8" if name == "step" else "f8")
             tr[name].attrs["unit"] = UNITS.get(name, "-")
