@@ -190,7 +190,7 @@ def test_bifurcations_are_not_located_among_unresolved_multipliers(tmp_path):
              check=0)
     out = tmp_path / "b.h5"
     args = ["-fil_kappa0", K3, "-fil_planar", "false", "-fil_f", 40, "-cont_branch", "periodic", "-cont_init_file", ivp,
-            "-cont_end", 42, "-cont_max_points", 2, "-orbit_steps", 100]
+            "-cont_end", 42, "-cont_max_points", 2, "-orbit_steps", 100, "-orbit_segments", 1]
     res = run_fila("continue", *args, "-o", out, check=0)
     assert "solved in the planar model" in res.stdout              # the start lies in the (x, z) plane
     _, params, pts, sp = read_branch(out)
@@ -403,5 +403,22 @@ def test_a_branch_that_ends_after_its_first_point_is_a_failure(tmp_path):
                    "-cont_special", 0, "-cont_hopf_mode", "rotating", "-cont_end", 40, "-orbit_steps", 100,
                    "-cont_ds_min", 0.05, "-cont_snes_max_it", 1, "-o", out, "-quiet", check=1)
     assert "the branch ended after its first point (corrector failed" in res.stderr
-    assert "-orbit_segments 0" in res.stderr
+    assert "shoot over more segments than its 1 (-orbit_segments M)" in res.stderr
     assert not out.exists() and not os.path.exists(str(out) + ".partial")
+
+
+@pytest.mark.slow
+def test_a_branch_from_a_very_unstable_hopf_point_runs_with_the_defaults(tmp_path):
+    """The second Hopf point of the upright filament (N = 10, f = 148.8: the trivial orbit grows
+    perturbations by e^(Re lambda T) ~ 1e4 a period) starts its branch with the default segments, chosen
+    from that growth (4), where single shooting's first corrector fails (exit 1)."""
+    steady, out = tmp_path / "steady.h5", tmp_path / "second.h5"
+    run_fila("continue", "-fil_N", 10, "-fil_f", 30, "-cont_end", 250, "-cont_nev", 8, "-o", steady, "-quiet", check=0)
+    args = ["-fil_N", 10, "-fil_f", 148.8, "-cont_branch", "periodic", "-cont_init_file", steady, "-cont_special", 1,
+            "-cont_end", 160, "-cont_max_points", 3, "-orbit_steps", 160]
+    res = run_fila("continue", *args, "-o", out, check=0)
+    assert "4 shooting segment(s), from the start's estimated growth" in res.stdout
+    meta, _, pts, _ = read_branch(out)
+    assert meta["orbit_segments"] == 4 and len(pts) == 3 and pts[-1]["lam"] > pts[0]["lam"]
+    res = run_fila("continue", *args, "-orbit_segments", 1, "-o", tmp_path / "single.h5", check=1)
+    assert "the branch ended after its first point" in res.stderr

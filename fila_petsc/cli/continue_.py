@@ -429,8 +429,9 @@ def run_one(p, v, path, options_text, say, stop, identity, claim, group=MPI.COMM
             # one), where multiple shooting does not switch yet
             at_orbit_branch_point = (kind == "periodic" and v["cont_special"] >= 0
                                      and read_branch(v["cont_init_file"])[0]["branch"] == "periodic")
-            remedy = ("shoot over more segments (-orbit_segments 0 chooses them from the start's growth)"
-                      if kind == "periodic" and not at_orbit_branch_point else "start with a smaller -cont_ds")
+            remedy = (f"shoot over more segments than its {v['orbit_segments']} (-orbit_segments M), or start with a "
+                      "smaller -cont_ds" if kind == "periodic" and not at_orbit_branch_point
+                      else "start with a smaller -cont_ds")
             print(f"fila continue: {path}: the branch ended after its first point ({reason}): {remedy}",
                   file=sys.stderr)
         return 1

@@ -43,7 +43,8 @@ class BranchSpec:
     """What is followed (the -cont_* and -orbit_* options of `fila continue -help`): steady states or
     periodic orbits, in the parameter `param` (f, kappa0, beta), solved to `accuracy`, with `nev`
     eigenvalues or multipliers a point; orbits by the time-T map of `orbit_steps` steps of BDF `order` over
-    `segments` shooting segments, with `derivatives` (tangent | differences; `corrector_fd` forward |
+    `segments` shooting segments (0: chosen at the start from its growth, segments_at_hopf or
+    segments_for_guess, before make_branch), with `derivatives` (tangent | differences; `corrector_fd` forward |
     central for the latter) and `symmetry` (none | mirror); planar="auto" solves a branch of planar orbits
     of the 3D model in the planar model, its off-plane multipliers from their block."""
     kind: str = "steady"
@@ -51,7 +52,7 @@ class BranchSpec:
     accuracy: float = 1e-10
     nev: int = 6
     orbit_steps: int = 200
-    segments: int = 1
+    segments: int = 0
     order: int = 2
     derivatives: str = "tangent"
     symmetry: str = "none"
@@ -70,6 +71,10 @@ def make_branch(params, spec, group=None, planar=False):
     accuracy = Accuracy(spec.accuracy)
     if spec.kind == "steady":
         return SteadyBranch(SteadyProblem(params, spec.param, accuracy), nev=spec.nev)
+
+    if spec.segments < 1:
+        raise ValueError("BranchSpec.segments = 0 is chosen at the start (segments_at_hopf, segments_for_guess) "
+                         "before the branch is made")
 
     def problem(model):
         return PeriodicProblem(model, spec.param, spec.orbit_steps, accuracy, spec.corrector_fd, spec.segments,
