@@ -159,7 +159,7 @@ def model(params):
     return params if isinstance(params, FilamentParams) else FilamentParams(**dict(params))
 
 
-def steady(params, guess=None, init="rest", accuracy=1e-10, spectrum=None, comm=None):
+def steady(params, guess=None, init="rest", accuracy=1e-10, spectrum=None, comm=None, layout=None):
     """The steady state of the model `params` (FilamentParams or a dict of its fields) as a SteadyResult.
 
     guess: a start state ((N, 4) quaternions) or a fila file (its last state); else `init`: "rest"
@@ -168,13 +168,15 @@ def steady(params, guess=None, init="rest", accuracy=1e-10, spectrum=None, comm=
     spectrum: True or a SpectrumSettings for the rightmost eigenvalues (1/tau) too.
     comm: an mpi4py communicator over which the dense spectrum's columns are spread; every rank of it
         solves and holds the same result (without one, each process solves alone).
+    layout: an ArrayLayout (fila_petsc.model.array): the steady state of the array (q (M, N, 4), every
+        filament from the start state) and its spectrum.
     Raises fila_petsc.SolveFailure with the solver's reasons when it does not converge."""
     p = model(params)
     if isinstance(guess, (str, os.PathLike)):
         guess = read_state(str(guess), p.N)
     settings = SpectrumSettings() if spectrum is True else (spectrum or None)
     return steady_state(p, SteadySettings(init=init, accuracy=accuracy), guess, settings,
-                        comm if comm is not None and comm.Get_size() > 1 else None)
+                        comm if comm is not None and comm.Get_size() > 1 else None, layout=layout)
 
 
 def ivp(params, q0=None, log=None, layout=None, **settings):

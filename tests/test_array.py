@@ -305,3 +305,32 @@ def test_a_killed_array_run_resumes_bit_for_bit(tmp_path):
     run_fila("ivp", *args, "-o", out, "-ivp_resume", "-summary", tmp_path / "cut.json", check=0)
     full, cut = (json.loads((tmp_path / f"{n}.json").read_text()) for n in ("full", "cut"))
     assert full["tip_final"] == cut["tip_final"] and full["steps"] == cut["steps"]
+
+
+@pytest.mark.slow
+def test_the_spectrum_of_a_pair_splits_by_its_symmetry():
+    """The upright pair L/2 apart at f = 36 (above its first crossing, 33.90): SLEPc's rightmost eigenvalues
+    on the array's shell Jacobian equal those of a dense central-difference Jacobian (another step,
+    another order, LAPACK) to 1e-6 /tau, and each eigenvector is even or odd under the exchange of the
+    two filaments (the mirror x -> -x between them) to 1e-6: the symmetry splits the spectrum exactly."""
+    import fila_petsc
+    from fila_petsc.model.tau import relaxation_time
+    layout, p = ArrayLayout.line(2, 22.0), P.with_(f=36.0, kappa0=0.0)
+    s = fila_petsc.steady(p, init="upright", spectrum=fila_petsc.SpectrumSettings(nev=4), layout=layout)
+    assert s.q.shape == (2, P.N, 4) and s.residual < 1e-10
+    arr = FilamentArray(p, layout, rtol=1e-14)
+    q, h, n = arr.upright(), 1e-6, arr.ndof
+    J = np.empty((n, n))
+    for k in range(n):
+        e = np.zeros(n)
+        e[k] = h
+        J[:, k] = (arr.rhs(arr.perturb(q, e)) - arr.rhs(arr.perturb(q, -e))) / (2 * h)
+    dense = np.linalg.eigvals(J * relaxation_time(p))
+    for lam in s.eigenvalues:
+        assert np.min(np.abs(dense - lam)) < 1e-6, (lam, dense[np.argsort(-dense.real)[:4]])
+    sigma = np.array([1.0, -1.0, -1.0])
+    for v in s.eigenvectors.T:
+        w1, w2 = v[:P.ndof].reshape(-1, 3), v[P.ndof:].reshape(-1, 3)
+        even, odd = np.linalg.norm(w1 * sigma + w2), np.linalg.norm(w1 * sigma - w2)
+        assert min(even, odd) < 1e-6 * max(even, odd)
+    assert s.eigenvalues[0].real > 1.0                  # in-phase in-plane beating is unstable there

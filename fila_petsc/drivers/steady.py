@@ -89,11 +89,13 @@ class SteadyResult:
         return results
 
 
-def steady_state(params, settings=SteadySettings(), guess=None, spectrum=None, column_comm=None):
+def steady_state(params, settings=SteadySettings(), guess=None, spectrum=None, column_comm=None, layout=None):
     """The steady state of model `params` from `guess` ((N, 4) quaternions) or, without one, from the
     start `settings.init` names; with `spectrum` (SpectrumSettings) its rightmost eigenvalues, the dense
-    path's columns spread over `column_comm`. Raises SolveFailure (EigenFailure for the spectrum)."""
-    problem = SteadyProblem(params, accuracy=Accuracy(settings.accuracy))
+    path's columns spread over `column_comm`. With a `layout` (model/array.py), the steady state of the
+    array and its spectrum (q (M, N, 4); eigenvectors over every filament's increments). Raises
+    SolveFailure (EigenFailure for the spectrum)."""
+    problem = SteadyProblem(params, accuracy=Accuracy(settings.accuracy), layout=layout)
     fil = problem.filament()
     if settings.init == "file" and guess is None:
         raise ValueError("SteadySettings.init = 'file' needs a guess")

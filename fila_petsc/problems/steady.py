@@ -4,6 +4,7 @@ Chart about a base state q_b: q = q_b (+) u, u the Lie-algebra increments (rad);
 G(u, lam) = tau Omega(q_b (+) u) in rad/tau, the units in which eigenvalues are reported."""
 import numpy as np
 
+from ..model.array import FilamentArray
 from ..model.filament import Filament
 from ..model.tau import relaxation_time
 from ..solvers.accuracy import Accuracy
@@ -14,19 +15,23 @@ PARAMS = ("f", "kappa0", "beta")
 
 
 class SteadyProblem:
+    """Steady states of the filament, or with a `layout` (model/array.py) of an array of M >= 2
+    filaments coupled through the fluid (its unknowns every filament's increments, one after another)."""
     kind = "steady"
 
-    def __init__(self, params, param="f", accuracy=Accuracy()):
+    def __init__(self, params, param="f", accuracy=Accuracy(), layout=None):
         if param not in PARAMS:
             raise ValueError(f"parameter {param!r}: allowed {PARAMS}")
         self.params, self.param, self.accuracy = params, param, accuracy
+        self.layout = layout if layout is not None and layout.M > 1 else None
         self.tau = relaxation_time(params)
-        self.ndof = params.ndof
+        self.ndof = params.ndof * (1 if self.layout is None else self.layout.M)
         self.nu = self.ndof                      # unknowns besides the parameter
         self.in_norm = np.ones(self.nu, dtype=bool)
 
     def filament(self, lam=None):
-        return Filament(self.params if lam is None else self.params.with_(**{self.param: float(lam)}))
+        params = self.params if lam is None else self.params.with_(**{self.param: float(lam)})
+        return Filament(params) if self.layout is None else FilamentArray(params, self.layout)
 
     def lam(self):
         return float(getattr(self.params, self.param))
@@ -82,5 +87,6 @@ class SteadyProblem:
 
     # -- measures -----------------------------------------------------------------------------
     def measures(self, point):
+        """The curvature energy (an array's: its filaments' mean) and the tip (an array's: every tip)."""
         fil = self.filament(point["lam"])
-        return {"mean_bending_energy": fil.curvature_energy(point["q"]), "tip": fil.tip(point["q"])}
+        return {"mean_bending_energy": float(np.mean(fil.curvature_energy(point["q"]))), "tip": fil.tip(point["q"])}

@@ -40,7 +40,7 @@ def steady_from_rest(problem, lam=None, df=2.5, prefix="steady_", comm=None, mon
     q = fil.arc()
     if p.f == 0 or p.kappa0 == 0:          # the rest arc (upright for kappa0 = 0) is steady at any f
         return solve_steady(problem, q, lam, prefix, comm, monitor)
-    stages = SteadyProblem(p, "f", problem.accuracy)
+    stages = SteadyProblem(p, "f", problem.accuracy, problem.layout)
     steps = int(np.ceil(abs(p.f) / df))
     for k in range(1, steps + 1):
         q, info = solve_steady(stages, q, p.f if k == steps else p.f * k / steps, prefix, comm, monitor if k == steps else None)
