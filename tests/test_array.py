@@ -226,6 +226,7 @@ def test_the_arrays_step_residual_is_the_references():
             assert np.max(np.abs(R - own)) <= 1e-12 * np.max(np.abs(own))
 
 
+@pytest.mark.slow
 def test_the_documented_array_example_runs(tmp_path):
     import re
     import subprocess

@@ -36,6 +36,24 @@ def hopf_table(out):
     return "\n".join(rows)
 
 
+def branch_table(out):
+    rows = ["| β | branch | type | f | bracket | unstable before → after | period [τ] |", "|---|---|---|---|---|---|---|"]
+    for beta in ("1.2", "1.3", "1.4"):
+        for name, label in (("inplane", "in-plane beating"), ("offplane", "off-plane beating"),
+                            ("elliptical", "elliptical whirl")):
+            path = out / f"{name}_b{beta}.h5"
+            if not path.exists():
+                continue
+            branch = fila_petsc.open(path)
+            for sp in branch.special:
+                rows.append(f"| {beta} | {label} | {sp.type} | {sp.lam:.3f} | [{sp.lam_bracket[0]:.4f}, "
+                            f"{sp.lam_bracket[1]:.4f}] | {sp.n_before} → {sp.n_after} | {sp.T:.5f} |")
+            lam, stable = branch.measures["lam"], branch.measures["stable"].astype(bool)
+            rows.append(f"| {beta} | {label} | (points: {len(lam)}, f from {lam.min():.2f} to {lam.max():.2f}; "
+                        f"stable at {int(stable.sum())}) | | | | |")
+    return "\n".join(rows)
+
+
 def main(out):
     out = Path(out)
     text = f"""# Study 5: anisotropy at κ0 = 0
@@ -64,6 +82,22 @@ options/study5_phase.opts; S steady, W whirling, I in-plane beating; * not settl
 {phase_table(out / "phase.h5")}
 
 ![the phase map](phase.png)
+
+## The periodic branches at β = 1.2, 1.3, 1.4
+
+From the upright branch of each β: in-plane beating from its first Hopf point (single shooting, 200
+BDF2 steps a period at 1.2, 100 at 1.3 and 1.4), off-plane beating from the second (4 segments), and the
+elliptical whirl switched onto at in-plane beating's first branch point (1.2, 1.3; options/study5_*.opts),
+each bifurcation located to a bracket of 1e-3 in f:
+
+{branch_table(out)}
+
+![beta = 1.2](diagram_b1.2.png)
+![beta = 1.3](diagram_b1.3.png)
+![beta = 1.4](diagram_b1.4.png)
+
+The paper: bifurcation diagrams for β = 1.2, 1.3, 1.4 with in-plane and off-plane beating, whirling and
+P4 (the edge between the elliptical whirl and in-plane beating: findings.md).
 """
     (out / "README.md").write_text(text)
 
