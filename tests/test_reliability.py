@@ -246,3 +246,44 @@ def test_a_torn_checkpoint_is_never_resumed_from(tmp_path):
             fh[f"checkpoint/{slot}"][0] ^= 0xFF
     with pytest.raises(ValueError, match="no intact checkpoint"):
         TrajectoryWriter(path, p, {}, "", 1.0, identity, resume=True)
+
+
+def flip_bytes(path, dataset, count=64):
+    """Random bytes written over the middle of a dataset's first stored chunk, behind HDF5's back (what
+    a bad disk or a stray writer does)."""
+    with h5py.File(path, "r") as fh:
+        info = fh[dataset].id.get_chunk_info(0)
+    with open(path, "r+b") as fh:
+        fh.seek(info.byte_offset + info.size // 2 - count // 2)
+        fh.write(np.random.default_rng(5).integers(0, 256, count, dtype=np.uint8).tobytes())
+
+
+def test_changed_bytes_in_kept_data_are_refused(tmp_path):
+    """Bytes changed inside the frames of a stopped IVP's .partial, of a finished sweep point, or of a
+    finished branch: the resume or the rerun that would keep them refuses, naming the file and the
+    dataset (their Fletcher-32 checksums), and nothing is marked complete."""
+    from fila_petsc.io.hdf5 import TrajectoryWriter
+    from fila_petsc.model.params import FilamentParams
+    p, path, identity = FilamentParams(N=3), str(tmp_path / "t.h5"), {"code": '"test"'}
+    w = TrajectoryWriter(path, p, {}, "", 1.0, identity)
+    for n in range(1, 40):
+        q = np.full((3, 4), float(n))
+        w.append(float(n), n, q, np.zeros((3, 3)), np.zeros(3), 0.0, {"n": n, "t": float(n), "q": q})
+    w.close()
+    flip_bytes(path + ".partial", "trajectory/q")
+    with pytest.raises(ValueError, match=r"t\.h5\.partial: its dataset /trajectory/q fails its checksum"):
+        TrajectoryWriter(path, p, {}, "", 1.0, identity, resume=True)
+    assert not os.path.exists(path)
+    sweep = tmp_path / "map.h5"
+    args = ["sweep", "-fil_N", 10, "-fil_f", 10, "-sweep_t_max", 3, "-sweep_t_min", 1, "-sweep_window", 0.5,
+            "-sweep_check", 0.25, "-o", sweep, "-quiet"]
+    run_fila(*args, check=0)
+    point = tmp_path / "map.h5.points" / "p00000.h5"
+    flip_bytes(point, "trajectory/q")
+    res = run_fila(*args, check=2)
+    one_line_error(res, "p00000.h5", "/trajectory/q fails its checksum")
+    branch = tmp_path / "b.h5"
+    run_fila("continue", "-fil_N", 10, "-fil_f", 30, "-cont_end", 31, "-o", branch, "-quiet", check=0)
+    flip_bytes(branch, "points/000000/q", count=16)
+    res = run_fila("continue", "-fil_N", 10, "-fil_f", 30, "-cont_end", 31, "-o", branch, "-quiet", check=2)
+    one_line_error(res, "b.h5", "/points/000000/q fails its checksum")

@@ -12,7 +12,7 @@ import time
 import numpy as np
 
 from ..drivers.steady import STEADY_INITS, SpectrumSettings, SteadySettings, steady_state
-from ..io.hdf5 import read_points, versions, write_points
+from ..io.hdf5 import read_points, verified, versions, write_points
 from ..io.identity import check, fingerprint, solver_options
 from ..model.filament import Filament
 from ..model.params import FilamentParams
@@ -122,7 +122,10 @@ def run_points(command, plist, v, options_text, world, say):
     solvers = solver_options(petsc().Options(), SOLVER_PREFIXES)
     identities = [fingerprint(p, v, solvers) for p in plist]
     farm = Farm(world, paths)
-    farm.check_finished(lambda k: check(read_points(paths[k])[0].get("fingerprint"), identities[k], paths[k]), folder)
+    def check_one(k):
+        check(read_points(paths[k])[0].get("fingerprint"), identities[k], paths[k])
+        verified(paths[k])
+    farm.check_finished(check_one, folder)
     stop = stop_request()
     for k, claim in farm.take(stop):
         rec = solve_point(command, k, plist[k], v)

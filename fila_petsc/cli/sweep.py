@@ -18,7 +18,8 @@ from ..attractors import refine
 from ..attractors.classify import CRITERIA, classify, model_symmetry
 from ..attractors.settle import SettleSettings
 from ..drivers.sweep import settle_point
-from ..io.hdf5 import FileReadError, StateFileError, TrajectoryWriter, read_attrs, read_trajectory, versions
+from ..io.hdf5 import (FileReadError, StateFileError, TrajectoryWriter, read_attrs, read_trajectory, verified,
+                       versions)
 from ..io.identity import check, fingerprint
 from ..io.sweep_file import write_map
 from ..model.params import FilamentParams
@@ -116,6 +117,7 @@ def point_row(path, identity, criteria=None):
         raise StateFileError(f"{path} is unreadable ({err.problem}): remove it and rerun to compute the point again") \
             from None
     check(attrs.get("fingerprint"), identity, path, exempt)
+    verified(path)                 # a point kept is the point computed: its bytes through their checksums
     summary = json.loads(attrs["summary"])
     reclassify = criteria is not None and summary["classification"]["label"] != "failed"
     params, trajectory = read_trajectory(path, ("t", "tip") if reclassify else ())

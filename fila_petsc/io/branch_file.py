@@ -10,7 +10,7 @@ import os
 import h5py
 import numpy as np
 
-from .hdf5 import open_partial, versions
+from .hdf5 import checksummed, open_partial, verify, versions
 from .identity import dumps
 
 FORMAT = "fila_petsc/branch/1"
@@ -54,6 +54,7 @@ class BranchWriter:
     def _open_partial(self, identity, exempt):
         fh = open_partial(self.partial, FORMAT, identity, exempt)
         try:
+            verify(fh, path=self.partial)              # what the resume keeps, through its checksums
             fh.attrs["fingerprint"] = dumps(identity)
             done = int(fh.attrs["points_done"])
             for k in sorted(fh["points"]):
@@ -95,12 +96,12 @@ class BranchWriter:
         """vector: a curve point's critical eigenvector (fila continue -cont_codim2), or None."""
         k = len(self.fh["points"])
         g = self.fh["points"].create_group(f"{k:06d}")
-        g.create_dataset("q", data=point["q"])
+        g.create_dataset("q", data=point["q"], **checksummed(point["q"]))
         if vector is not None:
-            g.create_dataset("vector", data=vector)
+            g.create_dataset("vector", data=vector, **checksummed(vector))
         if "stations" in point:                  # multiple shooting: the orbit is its stations
-            g.create_dataset("stations", data=point["stations"])
-        g.create_dataset("eigenvalues", data=_pairs(values))
+            g.create_dataset("stations", data=point["stations"], **checksummed(point["stations"]))
+        g.create_dataset("eigenvalues", data=_pairs(values), **checksummed(_pairs(values)))
         g.attrs.update({"lam": point["lam"], "T": np.nan if point["T"] is None else point["T"],
                         "ds": point.get("ds", 0.0), "newton": point.get("newton", 0),
                         "n_unstable": point["n_unstable"], "stable": point["n_unstable"] == 0, **measures})
@@ -112,11 +113,11 @@ class BranchWriter:
         stored as attributes, or None."""
         k = len(self.fh["special"])
         g = self.fh["special"].create_group(f"{k:06d}")
-        g.create_dataset("q", data=point["q"])
+        g.create_dataset("q", data=point["q"], **checksummed(point["q"]))
         if "stations" in point:
-            g.create_dataset("stations", data=point["stations"])
-        g.create_dataset("eigenvalues", data=_pairs(values))
-        g.create_dataset("vector", data=vector)
+            g.create_dataset("stations", data=point["stations"], **checksummed(point["stations"]))
+        g.create_dataset("eigenvalues", data=_pairs(values), **checksummed(_pairs(values)))
+        g.create_dataset("vector", data=vector, **checksummed(vector))
         g.attrs.update({"type": kind, "lam": point["lam"], "T": np.nan if point["T"] is None else point["T"],
                         "n_before": n_before, "n_after": n_after, "lam_bracket": lam_bracket,
                         "lam_state": point.get("lam_state", point["lam"]), "after_point": len(self.fh["points"])})
@@ -179,7 +180,10 @@ class BranchFollower:
 
 
 def stored_fingerprint(path):
+    """A finished branch file's fingerprint, after its data is read through its checksums (a rerun that
+    skips it keeps it: ChecksumError if its bytes changed on disk)."""
     with h5py.File(path, "r") as fh:
+        verify(fh, path=path)
         return fh.attrs.get("fingerprint")
 
 

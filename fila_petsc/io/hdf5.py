@@ -66,6 +66,13 @@ def _plain_attrs(node):
     return {k: plain(v) for k, v in node.attrs.items()}
 
 
+def verified(path):
+    """Read every dataset of a result file through its checksums (ChecksumError naming the dataset): a
+    finished file a rerun skips is kept only if its bytes are what was written."""
+    with _opened(path) as fh:
+        verify(fh, path=path)
+
+
 def read_attrs(path):
     """The attributes of an HDF5 file as plain values (format, command, summary, meta, ...), whichever
     it has: what kind of file it is, the caller judges. FileReadError naming the file when it is not HDF5
@@ -152,6 +159,36 @@ def stored_params(path):
     return {}
 
 
+# every dataset written carries HDF5's Fletcher-32 checksum per chunk: a resume or a skip reads what it
+# keeps through verify(), so that bytes changed on disk fail loudly instead of passing as results
+CHECKSUM = {"fletcher32": True}
+
+
+def checksummed(data):
+    """The create_dataset keywords for `data`: its checksum, where HDF5 can chunk it (not a scalar or an
+    empty array)."""
+    a = np.asarray(data)
+    return CHECKSUM if a.ndim and a.size else {}
+
+
+class ChecksumError(StateFileError):
+    """A dataset of a result file whose stored bytes fail their checksum; the message names both."""
+
+
+def verify(fh, names=None, path=None):
+    """Read the datasets `names` of an open file (every dataset by default) in full, so that HDF5 checks
+    their checksums; ChecksumError naming the file and the first one that fails."""
+    found = []
+    if names is None:
+        fh.visititems(lambda name, obj: found.append(name) if isinstance(obj, h5py.Dataset) else None)
+    for name in names if names is not None else found:
+        try:
+            fh[name][()]
+        except OSError as err:
+            raise ChecksumError(f"{path or fh.filename}: its dataset /{name} fails its checksum ({err}): the file "
+                                "was changed on disk; remove it to compute it afresh") from None
+
+
 def open_partial(path, fmt, identity, exempt):
     """A stopped run's PATH.partial opened to resume it, after checking that it is readable, of format
     `fmt` and made with the same settings (io/identity.py) outside `exempt`."""
@@ -208,18 +245,20 @@ class TrajectoryWriter:
         N, lead = params.N, (() if layout is None else (layout.M,))
         if layout is not None:
             g = fh.create_group("array")
-            g.create_dataset("bases", data=np.asarray(layout.bases, dtype=float)).attrs["unit"] = "a (x, y on the wall)"
-            g.create_dataset("angles", data=np.asarray(layout.angles, dtype=float)).attrs["unit"] = \
-                "rad (each filament turned about the wall normal)"
+            g.create_dataset("bases", data=np.asarray(layout.bases, dtype=float),
+                             **CHECKSUM).attrs["unit"] = "a (x, y on the wall)"
+            g.create_dataset("angles", data=np.asarray(layout.angles, dtype=float),
+                             **CHECKSUM).attrs["unit"] = "rad (each filament turned about the wall normal)"
         for name, shape in [("t", ()), ("step", ()), ("q", lead + (N, 4)), ("centres", lead + (N, 3)),
                             ("tip", lead + (3,)), ("curvature_energy", lead)]:
             tr.create_dataset(name, shape=(0,) + shape, maxshape=(None,) + shape, chunks=(64,) + shape,
-                              dtype="i8" if name == "step" else "f8")
+                              dtype="i8" if name == "step" else "f8", **CHECKSUM)
             tr[name].attrs["unit"] = UNITS.get(name, "-")
 
     def _open_partial(self, identity, exempt):
         fh = open_partial(self.partial, FORMAT, identity, exempt)
         try:
+            verify(fh, [f"trajectory/{name}" for name in fh["trajectory"]], self.partial)   # the frames kept
             self._checkpoint, self._slot = intact_checkpoint(fh)
             if self._checkpoint is None:
                 raise StateFileError(f"{self.partial} has no intact checkpoint (its run was killed before the "
@@ -280,7 +319,7 @@ class TrajectoryWriter:
                 g[self._slot].resize((len(blob),))
             g[self._slot][...] = blob
         else:
-            g.create_dataset(self._slot, data=blob, maxshape=(None,), chunks=True)
+            g.create_dataset(self._slot, data=blob, maxshape=(None,), chunks=True, **CHECKSUM)
         self.fh.flush()
         self._slot = _other(self._slot)
 
@@ -363,9 +402,9 @@ def write_points(path, command, tau, options_text, points, summary, identity=Non
             for name, value in pt["attrs"].items():
                 g.attrs[name] = value
             for name, value in pt["data"].items():
-                g.create_dataset(name, data=value)
+                g.create_dataset(name, data=value, **checksummed(value))
             if k == 0 and "q" in pt["data"]:
-                fh.create_dataset("state/q", data=pt["data"]["q"])
+                fh.create_dataset("state/q", data=pt["data"]["q"], **checksummed(pt["data"]["q"]))
     os.replace(tmp, path)
 
 

@@ -11,7 +11,7 @@ import h5py
 import numpy as np
 
 from .claims import temporary_name
-from .hdf5 import versions
+from .hdf5 import checksummed, versions
 
 FORMAT = "fila_petsc/phase_map/1"
 COLUMNS = {"kappa0": "rad", "beta": "-", "f": "K_B/L^2", "confidence": "-", "period": "tau",
@@ -37,9 +37,11 @@ def write_map(path, rows, swept, options_text, settings, complete):
         fh.attrs["complete"] = bool(complete)
         fh.attrs["units"] = json.dumps(COLUMNS)
         for name in COLUMNS:
-            fh.create_dataset(name, data=np.array([r[name] for r in rows], dtype=float))
-        fh.create_dataset("label", data=np.array([r["label"] for r in rows], dtype="S24"))
-        fh.create_dataset("point_file", data=np.array([r["point_file"] for r in rows], dtype="S256"))
+            column = np.array([r[name] for r in rows], dtype=float)
+            fh.create_dataset(name, data=column, **checksummed(column))
+        for name, width in (("label", 24), ("point_file", 256)):
+            column = np.array([r[name] for r in rows], dtype=f"S{width}")
+            fh.create_dataset(name, data=column, **checksummed(column))
     os.replace(tmp, path)
 
 
