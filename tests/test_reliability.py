@@ -122,6 +122,8 @@ def test_two_jobs_on_one_branch_without_file_locks(tmp_path):
     (["-fil_f", "0:1e12:1"], ["-fil_f", "at most"]),
     (["-o", "/proc/nowhere/x.h5"], ["-o", "/proc/nowhere"]),
     (["-steady_init_file", "missing.h5"], ["-steady_init_file", "missing.h5"]),
+    (["-steady_ksp_rtol", -1], ["-steady_ksp_rtol -1 is out of range: allowed [0, 1)"]),
+    (["-steady_snes_max_it", 0], ["-steady_snes_max_it 0 is out of range"]),
 ])
 def test_bad_input_is_one_line_before_any_work(tmp_path, args, words):
     res = run_fila("steady", "-fil_f", 5, *args, "-quiet")
@@ -287,3 +289,20 @@ def test_changed_bytes_in_kept_data_are_refused(tmp_path):
     flip_bytes(branch, "points/000000/q", count=16)
     res = run_fila("continue", "-fil_N", 10, "-fil_f", 30, "-cont_end", 31, "-o", branch, "-quiet", check=2)
     one_line_error(res, "b.h5", "/points/000000/q fails its checksum")
+
+
+def test_unreadable_inputs_and_claims_are_named(tmp_path):
+    """A .npy of strings as a start state, a truncated finished branch, an empty claim file: one line
+    naming the file (no traceback, no empty name), before any work."""
+    strings = tmp_path / "s.npy"
+    np.save(strings, np.array(["a", "b"]))
+    res = run_fila("ivp", "-ivp_init", "file", "-ivp_init_file", strings, "-ivp_t_final", 0.01)
+    assert res.returncode == 2
+    one_line_error(res, "-ivp_init_file", "s.npy", "expected a (20, 4) array of numbers")
+    branch = tmp_path / "c.h5"
+    args = ["continue", "-fil_N", 10, "-fil_f", 30, "-cont_end", 31, "-o", branch, "-quiet"]
+    run_fila(*args, check=0)
+    branch.write_bytes(branch.read_bytes()[:3000])
+    one_line_error(run_fila(*args, check=2), "c.h5 is unreadable", "remove it")
+    from fila_petsc.io.claims import Holder
+    assert str(Holder("x.h5.claim", {}, 3.0)) == "an unreadable claim file, written 3 s ago (x.h5.claim)"

@@ -9,11 +9,32 @@ SNES_PREFIXES = ("steady_", "orbit_", "cont_")
 READ_AT_SOLVE = ("view", "converged_reason")
 
 
+# the ranges PETSc reads tolerances with unchecked from the options database: (suffix, test, allowed)
+TOLERANCES = (("_rtol", lambda x: 0 <= x < 1, "[0, 1)"), ("_atol", lambda x: x >= 0, ">= 0"),
+              ("_stol", lambda x: x >= 0, ">= 0"), ("_divtol", lambda x: x > 0, "> 0"),
+              ("_max_it", lambda x: x >= 1 and x == int(x), "an integer >= 1"))
+
+
+def check_tolerances(db, names):
+    """A solver tolerance or iteration limit out of its range, named, before PETSc takes it as given."""
+    for name in names:
+        for suffix, ok, allowed in TOLERANCES:
+            if name.endswith(suffix):
+                raw = db.getString(name, "")
+                try:
+                    value = float(raw)
+                except ValueError:
+                    raise OptionError(f"-{name} {raw!r}: expected a number ({allowed})") from None
+                if not ok(value):
+                    raise OptionError(f"-{name} {raw} is out of range: allowed {allowed}")
+
+
 def check_solver_options(db, solver_prefixes):
     PETSc = petsc()
     mine = [n for n in db.getAll() if n.startswith(tuple(solver_prefixes))]
     if not mine:
         return
+    check_tolerances(db, mine)
     made = []
     try:
         for prefix in SNES_PREFIXES:

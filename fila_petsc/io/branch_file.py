@@ -10,7 +10,7 @@ import os
 import h5py
 import numpy as np
 
-from .hdf5 import checksummed, open_partial, verify, versions
+from .hdf5 import StateFileError, checksummed, open_partial, verify, versions
 from .identity import dumps
 
 FORMAT = "fila_petsc/branch/1"
@@ -182,7 +182,11 @@ class BranchFollower:
 def stored_fingerprint(path):
     """A finished branch file's fingerprint, after its data is read through its checksums (a rerun that
     skips it keeps it: ChecksumError if its bytes changed on disk)."""
-    with h5py.File(path, "r") as fh:
+    try:
+        fh = h5py.File(path, "r")
+    except OSError as err:
+        raise StateFileError(f"{path} is unreadable ({err}): remove it and rerun to compute it again") from None
+    with fh:
         verify(fh, path=path)
         return fh.attrs.get("fingerprint")
 

@@ -39,7 +39,9 @@ class Holder:
 
     def __str__(self):
         i = self.info
-        return (f"{i.get('host', '?')} pid {i.get('pid', '?')} since {i.get('started', '?')} "
+        if not {"host", "pid"} <= set(i):
+            return f"an unreadable claim file, written {self.age:.0f} s ago ({self.path})"
+        return (f"{i['host']} pid {i['pid']} since {i.get('started', '?')} "
                 f"(heartbeat {self.age:.0f} s ago; {self.path})")
 
     def stale(self):

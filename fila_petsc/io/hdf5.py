@@ -128,6 +128,8 @@ def read_state(path, N, frame=-1):
         raise
     except (OSError, ValueError, KeyError) as err:
         raise StateFileError(f"{path}: cannot read a state ({err})") from None
+    if not (np.issubdtype(np.asarray(q).dtype, np.floating) or np.issubdtype(np.asarray(q).dtype, np.integer)):
+        raise StateFileError(f"{path}: holds {np.asarray(q).dtype} values: expected a ({N}, 4) array of numbers")
     q = np.asarray(q, dtype=float)
     if q.shape != (N, 4):
         raise StateFileError(f"{path}: expected a ({N}, 4) quaternion array for -fil_N {N}, got shape {q.shape}")
