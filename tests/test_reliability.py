@@ -306,3 +306,21 @@ def test_unreadable_inputs_and_claims_are_named(tmp_path):
     one_line_error(run_fila(*args, check=2), "c.h5 is unreadable", "remove it")
     from fila_petsc.io.claims import Holder
     assert str(Holder("x.h5.claim", {}, 3.0)) == "an unreadable claim file, written 3 s ago (x.h5.claim)"
+
+
+def test_a_finished_ivp_is_kept_or_refused_never_overwritten_silently(tmp_path):
+    """A finished `fila ivp -o F` rerun: with the same settings F is kept (exit 0, its summary written
+    again); with another -fil_f refused before the run (exit 2, naming the difference); -overwrite
+    replaces it."""
+    out, summary = tmp_path / "i.h5", tmp_path / "i.json"
+    args = ["ivp", "-fil_N", 10, "-ivp_t_final", 0.05, "-o", out, "-quiet"]
+    run_fila(*args, check=0)
+    before = out.read_bytes()
+    run_fila(*args, "-summary", summary, check=0)
+    assert out.read_bytes() == before and json.loads(summary.read_text())["steps"] == 50
+    res = run_fila(*args, "-fil_f", 5, check=2)
+    one_line_error(res, "-o", "made with other settings: -fil_f: 0.0 -> 5.0", "-overwrite replaces it")
+    assert out.read_bytes() == before
+    run_fila(*args, "-fil_f", 5, "-overwrite", check=0)
+    with h5py.File(out) as fh:
+        assert fh["params"].attrs["f"] == 5.0

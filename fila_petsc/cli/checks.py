@@ -5,8 +5,13 @@ import tempfile
 
 import numpy as np
 
-from ..io.hdf5 import StateFileError, read_state, stored_params
-from .options import MODEL_OPTIONS, OptionError
+from ..io.hdf5 import FileReadError, StateFileError, read_attrs, read_state, stored_params
+from ..io.identity import IdentityMismatch, check
+from .options import MODEL_OPTIONS, Opt, OptionError
+
+OVERWRITE_OPTION = Opt("overwrite", bool, False, "-", "true | false",
+                       "replace a finished -o made with other settings (without it such a file is refused, and one "
+                       "made with these settings is kept)")
 
 
 def output_path(option, path):
@@ -93,3 +98,18 @@ def inherit_model(values, db, option):
                 values[o.name] = [value] if swept else value
                 taken.append((o.name, value))
     return taken
+
+
+def finished_output(path, identity):
+    """The attributes of a finished output at `path` made with this run's settings (`identity`: the run's
+    fingerprint), which a rerun keeps; None if there is none (or a stopped run's .partial only).
+    OptionError, before any work, for one made with other settings or unreadable (-overwrite replaces
+    it)."""
+    if not os.path.exists(path):
+        return None
+    try:
+        attrs = read_attrs(path)
+        check(attrs.get("fingerprint"), identity, path)
+    except (FileReadError, IdentityMismatch) as err:
+        raise OptionError(f"-o {path}: {err}; -overwrite replaces it") from None
+    return attrs

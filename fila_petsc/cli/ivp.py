@@ -8,15 +8,15 @@ from ..io.hdf5 import StateFileError, TrajectoryWriter
 from ..io.identity import fingerprint
 from ..io.xdmf import write_xdmf
 from ..model.tau import relaxation_time
-from .checks import state_file
+from .checks import OVERWRITE_OPTION, finished_output, state_file
 from .farm import acquire_output
 from .groups import ARRAY_OPTIONS, IVP_OPTIONS, array_layout, ivp_settings
 from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, XDMF_OPTION, OptionError
 from .signals import STOPPED, stop_request
 
-OPTIONS = MODEL_OPTIONS + ARRAY_OPTIONS + IVP_OPTIONS + OUTPUT_OPTIONS + [XDMF_OPTION]
+OPTIONS = MODEL_OPTIONS + ARRAY_OPTIONS + IVP_OPTIONS + OUTPUT_OPTIONS + [XDMF_OPTION, OVERWRITE_OPTION]
 HELP_GROUPS = [("model", MODEL_OPTIONS), ("array of filaments", ARRAY_OPTIONS), ("integrator", IVP_OPTIONS),
-               ("output", OUTPUT_OPTIONS + [XDMF_OPTION])]
+               ("output", OUTPUT_OPTIONS + [XDMF_OPTION, OVERWRITE_OPTION])]
 SWEEPABLE, SOLVER_PREFIXES = (), ()
 INIT_FILE = "ivp_init_file"
 APPENDS = ()
@@ -69,6 +69,15 @@ def _run(p, v, options_text, out, claim):
     path = v["o"]
     meta = {k[4:]: val for k, val in v.items() if k.startswith("ivp_")}
     writer, checkpoint = None, None
+    # a finished -o: kept if made with these settings, refused (exit 2, before the run) if with others
+    kept = finished_output(path, fingerprint(p, v)) if path and not v["overwrite"] else None
+    if kept is not None:
+        summary = json.loads(kept["summary"])
+        say(f"fila ivp: {path} is finished with these settings: kept (-overwrite computes it again)")
+        if v["summary"]:
+            with open(v["summary"], "w") as fh:
+                json.dump(summary, fh, indent=1)
+        return summary
     if path:
         partial = path + ".partial"
         if os.path.exists(partial) and not v["ivp_resume"]:

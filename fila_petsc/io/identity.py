@@ -15,7 +15,7 @@ from .. import __version__
 
 # Options that never change a number: where results go, how much is printed, whether to resume.
 NOT_NUMERIC = frozenset({"o", "summary", "quiet", "xdmf", "ivp_resume", "bisect_resume", "sweep_reclassify",
-                         "sweep_refine"})   # -sweep_refine says which points exist, not their numbers
+                         "sweep_refine", "overwrite"})   # -sweep_refine says which points exist, not their numbers
 
 
 class IdentityMismatch(ValueError):
