@@ -324,3 +324,21 @@ def test_a_finished_ivp_is_kept_or_refused_never_overwritten_silently(tmp_path):
     run_fila(*args, "-fil_f", 5, "-overwrite", check=0)
     with h5py.File(out) as fh:
         assert fh["params"].attrs["f"] == 5.0
+
+
+def test_two_torus_jobs_on_one_output_exclude_each_other(tmp_path):
+    """`fila torus -o F` claims F as every other writer does: while a live job holds the claim a second
+    one exits 75 naming it, before any work."""
+    out = tmp_path / "t.h5"
+    holder = subprocess.Popen(["sleep", "60"])
+    try:
+        with open(str(out) + ".claim", "w") as fh:
+            json.dump({"host": socket.gethostname(), "pid": holder.pid, "token": "other", "started": "now"}, fh)
+        ivp = tmp_path / "i.h5"
+        run_fila("ivp", "-fil_N", 10, "-ivp_t_final", 0.05, "-o", ivp, "-quiet", check=0)
+        res = run_fila("torus", "-fil_N", 10, "-torus_init_file", ivp, "-o", out)
+        assert res.returncode == 75
+        one_line_error(res, f"pid {holder.pid}")
+    finally:
+        holder.kill()
+        holder.wait()

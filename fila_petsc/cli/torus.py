@@ -23,6 +23,7 @@ from ..io.hdf5 import FileReadError, StateFileError, read_attrs, read_points, re
 from ..model.tau import relaxation_time
 from ..solvers import accuracy as accuracy_module
 from .checks import model_differences, same_file
+from .farm import OutputBusy, acquire_output
 from .groups import CONT_OPTIONS
 from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, Opt, OptionError
 from .signals import STOPPED, stop_request
@@ -210,6 +211,25 @@ def start_point(p, v, settings, say):
 
 
 def run(plist, v, options_text, world):
+    """One job writes an -o at a time: rank 0 claims it (OutputBusy, exit 75 on every rank, if another
+    job holds it), then every rank follows the branch."""
+    claim, busy = None, None
+    if world.Get_rank() == 0 and v["o"]:
+        try:
+            claim = acquire_output(v["o"])
+        except OutputBusy as err:
+            busy = str(err)
+    busy = world.bcast(busy, root=0)
+    if busy:
+        raise OutputBusy(busy)
+    try:
+        return follow(plist, v, options_text, world)
+    finally:
+        if claim is not None:
+            claim.release()
+
+
+def follow(plist, v, options_text, world):
     p = plist[0]
     rank0 = world.Get_rank() == 0
     quiet = v["quiet"] or not rank0
