@@ -303,12 +303,23 @@ static void grand_mobility(int n, const double *x, double a, double eta, int mod
 
 /* The grand mobility's product [U; W] = M [F; T] for n particles (layouts as grand_mobility), matrix-free:
  * every pair's blocks computed once and applied both ways, O(n^2) work and O(n) memory. */
+static void mobility_product_part(int n, const double *x, const double *ft, int i0, int i1, double a, double eta,
+                                  int model, double *uw);
+
 static void mobility_product(int n, const double *x, const double *ft, double a, double eta, int model,
                              double *uw)
 {
+    mobility_product_part(n, x, ft, 0, n, a, eta, model, uw);
+}
+
+/* The part of the product from the rows i0 <= i < i1: their self blocks and their pairs with every j > i
+ * (applied both ways). Parts over a partition of the rows sum to the product: ranks split its pairs. */
+static void mobility_product_part(int n, const double *x, const double *ft, int i0, int i1, double a, double eta,
+                                  int model, double *uw)
+{
     double uf[9], wt[9], wf[9], wfji[9];
     memset(uw, 0, 6*(size_t)n*sizeof(double));
-    for (int i = 0; i < n; i++) {
+    for (int i = i0; i < i1; i++) {
         const double *fi = ft + 6*i, *ti = fi + 3;
         double *ui = uw + 6*i, *wi = ui + 3;
         self_blocks(x[3*i+2], a, eta, model, uf, wt, wf);
@@ -319,7 +330,7 @@ static void mobility_product(int n, const double *x, const double *ft, double a,
             }
     }
     if (model == MOB_LOCAL) return;
-    for (int i = 0; i < n; i++)
+    for (int i = i0; i < i1; i++)
         for (int j = i + 1; j < n; j++) {
             const double *fi = ft + 6*i, *ti = fi + 3, *fj = ft + 6*j, *tj = fj + 3;
             double *ui = uw + 6*i, *wi = ui + 3, *uj = uw + 6*j, *wj = uj + 3;
@@ -654,20 +665,21 @@ static void residual(const step_t *S, const double *z, double *q, double *R, wor
     residual_from_velocities(S, u, w->Y, w->U, R);
 }
 
-/* The residual of an array's step (model/array.py): M filaments of one model, filament m's step S[m] in
- * its own frame, turned by rot + 9m (row-major) and standing at off + 3m in the lab; z = (every
- * filament's multipliers, then every filament's increments), R filament after filament (F->n each).
- * One product with the coupled mobility of all the centres; segments of two filaments closer than
- * 2.2 a repel as within one. The 3D model only (an array's filaments leave any common plane). */
-static int array_residual(int M, const step_t *S, const double *rot, const double *off, const double *z,
-                          double *R)
+/* An array's step (model/array.py): M filaments of one model, filament m's step S[m] in its own frame,
+ * turned by rot + 9m (row-major) and standing at off + 3m in the lab; z = (every filament's multipliers,
+ * then every filament's increments). array_loads gives, at z, each filament's centres Y in its own
+ * frame (M N x 3), all centres X in the lab and their loads g in the lab (M N x 6: everything but the
+ * mobility; segments of two filaments closer than 2.2 a repel as within one); array_finish the residual
+ * R (filament after filament, F->n each) from the lab velocities U = M g of the coupled mobility. The
+ * 3D model only (an array's filaments leave any common plane). */
+static int array_loads(int M, const step_t *S, const double *rot, const double *off, const double *z, double *Y,
+                       double *X, double *g)
 {
     const fil_t *F = S[0].F;
     int N = F->N, n = F->n, nl = F->nlam, nu = F->nu, NB = M*N;
-    double *base = malloc(((size_t)M*(4*N + 3*N + 3*N + 3*N + 3*N + n + 6*N + 6*N) + 6*N)*sizeof(double));
+    double *base = malloc(((size_t)M*(4*N + 3*N + 3*N + n) + 6*N)*sizeof(double));
     if (!base) return -2;
-    double *q = base, *t = q + 4*NB, *Y = t + 3*NB, *X = Y + 3*NB, *extra = X + 3*NB, *f = extra + 3*NB,
-           *g = f + (size_t)M*n, *U = g + 6*(size_t)NB, *Fo = U + 6*(size_t)NB, *To = Fo + 3*N;
+    double *q = base, *t = q + 4*NB, *extra = t + 3*NB, *f = extra + 3*NB, *Fo = f + (size_t)M*n, *To = Fo + 3*N;
     double scale = F->barrier*F->KB/(F->a*F->a), cut = 2.2*F->a;
     for (int m = 0; m < M; m++) {
         const double *Rm = rot + 9*m, *u = z + (size_t)M*nl + (size_t)m*nu;
@@ -703,10 +715,19 @@ static int array_residual(int M, const step_t *S, const double *rot, const doubl
             for (int r = 0; r < 3; r++)
                 g[6*N*m + 3*i + r] = Rm[3*r]*fm[3*i] + Rm[3*r+1]*fm[3*i+1] + Rm[3*r+2]*fm[3*i+2];
     }
-    mobility_product(NB, X, g, F->a, F->eta, F->mobility, U);
+    free(base);
+    return 0;
+}
+
+static int array_finish(int M, const step_t *S, const double *rot, const double *z, const double *Y,
+                        const double *U, double *R)
+{
+    const fil_t *F = S[0].F;
+    int N = F->N, n = F->n, nl = F->nlam, nu = F->nu;
+    double *Um = malloc(6*(size_t)N*sizeof(double));      /* one filament's velocities in its own frame */
+    if (!Um) return -2;
     for (int m = 0; m < M; m++) {
         const double *Rm = rot + 9*m, *u = z + (size_t)M*nl + (size_t)m*nu;
-        double *Um = g + 6*N*m;                           /* reused: the velocities in the own frame */
         for (int i = 0; i < 2*N; i++)
             for (int c = 0; c < 3; c++) {
                 const double *v = U + 6*N*m + 3*i;
@@ -714,8 +735,25 @@ static int array_residual(int M, const step_t *S, const double *rot, const doubl
             }
         residual_from_velocities(&S[m], u, Y + 3*N*m, Um, R + (size_t)m*n);
     }
-    free(base);
+    free(Um);
     return 0;
+}
+
+static int array_residual(int M, const step_t *S, const double *rot, const double *off, const double *z,
+                          double *R)
+{
+    const fil_t *F = S[0].F;
+    size_t NB = (size_t)M*F->N;
+    double *base = malloc(NB*(3 + 3 + 6 + 6)*sizeof(double));
+    if (!base) return -2;
+    double *Y = base, *X = Y + 3*NB, *g = X + 3*NB, *U = g + 6*NB;
+    int err = array_loads(M, S, rot, off, z, Y, X, g);
+    if (!err) {
+        mobility_product((int)NB, X, g, F->a, F->eta, F->mobility, U);
+        err = array_finish(M, S, rot, z, Y, U, R);
+    }
+    free(base);
+    return err;
 }
 
 /* Partial-pivoting LU of a row-major A in place: unit lower L below the diagonal, U on and above, row
@@ -1350,7 +1388,10 @@ static PyObject *py_mobility_product(PyObject *self, PyObject *args)
     int n;
     double a, eta;
     const char *name;
-    if (!PyArg_ParseTuple(args, "iOOddsO", &n, &xo, &fo, &a, &eta, &name, &uo)) return NULL;
+    int i0 = 0, i1 = -1;
+    if (!PyArg_ParseTuple(args, "iOOddsO|ii", &n, &xo, &fo, &a, &eta, &name, &uo, &i0, &i1)) return NULL;
+    if (i1 < 0) i1 = n;
+    if (!(0 <= i0 && i0 <= i1 && i1 <= n)) return PyErr_Format(PyExc_ValueError, "rows [%d, %d) of %d", i0, i1, n);
     int model = name_index(name, MOBILITY_NAMES, 3);
     if (model < 0) return PyErr_Format(PyExc_ValueError, "mobility model %s is unknown", name);
     Py_buffer xb, fb, ub;
@@ -1358,7 +1399,7 @@ static PyObject *py_mobility_product(PyObject *self, PyObject *args)
     if (get_buf(fo, &fb, 6*(Py_ssize_t)n, 0, "loads")) { rel(&xb); return NULL; }
     if (get_buf(uo, &ub, 6*(Py_ssize_t)n, 1, "out")) { rel(&xb); rel(&fb); return NULL; }
     Py_BEGIN_ALLOW_THREADS
-    mobility_product(n, xb.buf, fb.buf, a, eta, model, ub.buf);
+    mobility_product_part(n, xb.buf, fb.buf, i0, i1, a, eta, model, ub.buf);
     Py_END_ALLOW_THREADS
     rel(&xb); rel(&fb); rel(&ub);
     Py_RETURN_NONE;
@@ -1548,22 +1589,26 @@ done:
     return ret;
 }
 
-/* array_residual(params, problems, rot, off, z, R_out): the residual of an array's step (array_residual
- * above): problems a sequence of M StepProblems (each filament's, in its own frame), rot (M, 3, 3), off
- * (M, 3). */
-static PyObject *py_array_residual(PyObject *self, PyObject *args)
+/* The array step's calls (array_loads, array_finish, array_residual above): (params, problems, rot, off,
+ * z, ...) with problems a sequence of M StepProblems (each filament's, in its own frame), rot (M, 3, 3),
+ * off (M, 3); then for ARRAY_RESIDUAL R_out; ARRAY_LOADS Y_out, X_out, g_out; ARRAY_FINISH Y, U, R_out. */
+enum { ARRAY_RESIDUAL, ARRAY_LOADS, ARRAY_FINISH };
+
+static PyObject *array_call(PyObject *args, int kind)
 {
-    PyObject *po, *plist, *ro, *oo, *zo, *Ro;
-    if (!PyArg_ParseTuple(args, "OOOOOO", &po, &plist, &ro, &oo, &zo, &Ro)) return NULL;
+    PyObject *po, *plist, *ro, *oo, *zo, *b1 = NULL, *b2 = NULL, *b3 = NULL;
+    if (!PyArg_ParseTuple(args, kind == ARRAY_RESIDUAL ? "OOOOOO" : "OOOOOOOO", &po, &plist, &ro, &oo, &zo, &b1,
+                          &b2, &b3))
+        return NULL;
     const fil_t *F = params_of(po);
     if (!F) return NULL;
     if (F->planar) return PyErr_Format(PyExc_ValueError, "an array's step is of the 3D model");
     PyObject *seq = PySequence_Fast(plist, "problems must be a sequence of StepProblems");
     if (!seq) return NULL;
-    Py_ssize_t M = PySequence_Fast_GET_SIZE(seq);
+    Py_ssize_t M = PySequence_Fast_GET_SIZE(seq), NB = M*F->N;
     step_t *S = calloc(M ? M : 1, sizeof(step_t));
     step_buffers *h = calloc(M ? M : 1, sizeof(step_buffers));
-    Py_buffer rb = {0}, ob = {0}, zb = {0}, Rb = {0};
+    Py_buffer rb = {0}, ob = {0}, zb = {0}, x1 = {0}, x2 = {0}, x3 = {0};
     PyObject *ret = NULL;
     Py_ssize_t read = 0;
     int err = 0;
@@ -1571,20 +1616,33 @@ static PyObject *py_array_residual(PyObject *self, PyObject *args)
     for (; read < M; read++)
         if (read_step(PySequence_Fast_GET_ITEM(seq, read), F, &S[read], &h[read])) goto done;
     if (get_buf(ro, &rb, 9*M, 0, "rot") || get_buf(oo, &ob, 3*M, 0, "off")
-        || get_buf(zo, &zb, M*(F->nlam + F->nu), 0, "z") || get_buf(Ro, &Rb, M*F->n, 1, "R"))
+        || get_buf(zo, &zb, M*(F->nlam + F->nu), 0, "z"))
+        goto done;
+    if (kind == ARRAY_RESIDUAL && get_buf(b1, &x1, M*F->n, 1, "R")) goto done;
+    if (kind == ARRAY_LOADS && (get_buf(b1, &x1, 3*NB, 1, "Y") || get_buf(b2, &x2, 3*NB, 1, "X")
+                                || get_buf(b3, &x3, 6*NB, 1, "g")))
+        goto done;
+    if (kind == ARRAY_FINISH && (get_buf(b1, &x1, 3*NB, 0, "Y") || get_buf(b2, &x2, 6*NB, 0, "U")
+                                 || get_buf(b3, &x3, M*F->n, 1, "R")))
         goto done;
     Py_BEGIN_ALLOW_THREADS
-    err = array_residual((int)M, S, rb.buf, ob.buf, zb.buf, Rb.buf);
+    if (kind == ARRAY_RESIDUAL) err = array_residual((int)M, S, rb.buf, ob.buf, zb.buf, x1.buf);
+    else if (kind == ARRAY_LOADS) err = array_loads((int)M, S, rb.buf, ob.buf, zb.buf, x1.buf, x2.buf, x3.buf);
+    else err = array_finish((int)M, S, rb.buf, zb.buf, x1.buf, x2.buf, x3.buf);
     Py_END_ALLOW_THREADS
     if (err) { PyErr_NoMemory(); goto done; }
     ret = Py_None; Py_INCREF(ret);
 done:
     for (Py_ssize_t k = 0; k < read; k++) release_step(&h[k]);
     free(S); free(h);
-    rel(&rb); rel(&ob); rel(&zb); rel(&Rb);
+    rel(&rb); rel(&ob); rel(&zb); rel(&x1); rel(&x2); rel(&x3);
     Py_DECREF(seq);
     return ret;
 }
+
+static PyObject *py_array_residual(PyObject *self, PyObject *args) { return array_call(args, ARRAY_RESIDUAL); }
+static PyObject *py_array_loads(PyObject *self, PyObject *args) { return array_call(args, ARRAY_LOADS); }
+static PyObject *py_array_finish(PyObject *self, PyObject *args) { return array_call(args, ARRAY_FINISH); }
 
 /* lu_solve(n, J, piv, b): b <- J^{-1} b with the factorisation of step_factor (an array's block). */
 static PyObject *py_lu_solve(PyObject *self, PyObject *args)
@@ -1764,8 +1822,9 @@ static PyMethodDef methods[] = {
      "grand_mobility(n, positions, a, eta, model, out): fill the 6n x 6n mobility of model "
      "(a name in params.MODELS)."},
     {"mobility_product", py_mobility_product, METH_VARARGS,
-     "mobility_product(n, positions, loads, a, eta, model, out): out = M loads for the 6n x 6n mobility of "
-     "model, without forming M."},
+     "mobility_product(n, positions, loads, a, eta, model, out[, i0, i1]): out = M loads for the 6n x 6n "
+     "mobility of model, without forming M; with rows i0, i1 the part of their self blocks and of their pairs "
+     "with every later particle (parts over a partition of the rows sum to the product)."},
     {"params", py_params, METH_O,
      "params(filament_params): the FilamentParams as the core holds it (read by name), "
      "for the functions below."},
@@ -1786,6 +1845,12 @@ static PyMethodDef methods[] = {
      "solve the step by Broyden from z."},
     {"array_residual", py_array_residual, METH_VARARGS,
      "array_residual(params, problems, rot, off, z, R_out): the residual of an array's step."},
+    {"array_loads", py_array_loads, METH_VARARGS,
+     "array_loads(params, problems, rot, off, z, Y_out, X_out, g_out): an array step's own-frame centres, lab "
+     "centres and lab loads at z."},
+    {"array_finish", py_array_finish, METH_VARARGS,
+     "array_finish(params, problems, rot, off, z, Y, U, R_out): an array step's residual from the lab "
+     "velocities U of its loads."},
     {"lu_solve", py_lu_solve, METH_VARARGS,
      "lu_solve(n, J, piv, b): b <- J^{-1} b for a factorisation of step_factor."},
     {"step_residual", py_step_residual, METH_VARARGS,

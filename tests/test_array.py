@@ -335,3 +335,32 @@ def test_the_spectrum_of_a_pair_splits_by_its_symmetry():
         even, odd = np.linalg.norm(w1 * sigma + w2), np.linalg.norm(w1 * sigma - w2)
         assert min(even, odd) < 1e-6 * max(even, odd)
     assert s.eigenvalues[0].real > 1.0                  # in-phase in-plane beating is unstable there
+
+
+@pytest.mark.slow
+def test_an_array_ivp_shared_by_ranks_is_the_one_rank_ivp(tmp_path):
+    """`mpiexec -n 2` and `-n 3` (oversubscribed) on an array's IVP: every rank runs the steps, their
+    mobility products' pairs split between them and summed, rank 0 writes; the trajectory equals the
+    one-rank one to round-off (the parts are summed in another order: not bit for bit), with the same
+    Broyden iterations; a refusal on rank 0 stops every rank. The pair split covers every pair once: the
+    parts of a product sum to it."""
+    import json
+    from conftest import run_fila
+    from fila_petsc.model.mobility import pair_rows
+    x = np.random.default_rng(2).uniform(1.5, 30.0, (37, 3))
+    g = np.random.default_rng(3).normal(size=6 * 37)
+    for parts in (2, 3, 5):
+        edges = pair_rows(37, parts)
+        total = sum(mobility_product(x, g, rows=(edges[k], edges[k + 1])) for k in range(parts))
+        assert np.max(np.abs(total - mobility_product(x, g))) < 1e-14 * np.max(np.abs(total))
+    args = [*ARRAY_RUN, "-array_count", 6, "-ivp_t_final", 0.3]
+    run_fila("ivp", *args, "-summary", tmp_path / "one.json", check=0)
+    one = json.loads((tmp_path / "one.json").read_text())
+    for ranks in (2, 3):
+        out = tmp_path / f"r{ranks}.h5"
+        run_fila("ivp", *args, "-o", out, "-summary", tmp_path / f"r{ranks}.json", mpi=ranks, check=0)
+        shared = json.loads((tmp_path / f"r{ranks}.json").read_text())
+        assert np.max(np.abs(np.array(shared["tip_final"]) - one["tip_final"])) < 1e-10
+        assert shared["broyden_iterations"] == one["broyden_iterations"] and out.exists()
+    res = run_fila("ivp", *args, "-fil_f", 41, "-o", tmp_path / "r2.h5", mpi=2, timeout=120)   # every rank stops
+    assert res.returncode == 2 and "made with other settings" in res.stderr

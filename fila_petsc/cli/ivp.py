@@ -3,13 +3,15 @@ import json
 import os
 import sys
 
+from mpi4py import MPI
+
 from ..drivers.ivp import integrate
 from ..io.hdf5 import StateFileError, TrajectoryWriter
 from ..io.identity import fingerprint
 from ..io.xdmf import write_xdmf
 from ..model.tau import relaxation_time
 from .checks import OVERWRITE_OPTION, finished_output, state_file
-from .farm import acquire_output
+from .farm import OutputBusy, acquire_output
 from .groups import ARRAY_OPTIONS, IVP_OPTIONS, array_layout, ivp_settings
 from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, XDMF_OPTION, OptionError
 from .signals import STOPPED, stop_request
@@ -39,32 +41,58 @@ def validate(v, plist):
 
 
 def run(plist, v, options_text, world):
-    """The command: an IVP is serial, rank 0 runs it and the other ranks have nothing to do."""
-    if world.Get_rank() == 0:
+    """The command: one filament's IVP is serial (rank 0 runs it, the other ranks have nothing to do);
+    an array's is run by every rank, sharing the pairs of its mobility products, rank 0 writing."""
+    if v["array_layout"] and world.Get_size() > 1:
+        shared_ivp(plist[0], v, options_text, world)
+    elif world.Get_rank() == 0:
         run_ivp(plist[0], v, options_text)
     return 0
 
 
-def run_ivp(p, v, options_text, out=sys.stdout):
-    """Run the IVP of parameters p and ivp options v; returns the summary dict."""
+def shared_ivp(p, v, options_text, world):
+    """An array's IVP on every rank of `world`: rank 0 claims and writes the output (and resumes it),
+    the others follow with its checkpoint; a stop reaches every rank at the same step."""
+    if world.Get_rank() == 0:
+        return run_ivp(p, v, options_text, comm=world)
+    kind, what = world.bcast(None, root=0)     # rank 0's start: its refusal's status, kept, or the checkpoint
+    if kind == "error":
+        raise SystemExit(what)                  # rank 0 says why
+    if kind == "kept":
+        return None
+    stop = stop_request()
+    run = integrate(p, ivp_settings(v), checkpoint=what, layout=array_layout(v), comm=world,
+                    stop=lambda: world.allreduce(stop.requested, op=MPI.LOR))
+    if run.stopped:
+        raise SystemExit(STOPPED)
+    return None
+
+
+def exit_status(err):
+    """The exit status of a refusal before the run (main.py's): 2 bad input, 75 held elsewhere, 1 else."""
+    return 2 if isinstance(err, OptionError) else 75 if isinstance(err, OutputBusy) else 1
+
+
+def run_ivp(p, v, options_text, out=sys.stdout, comm=None):
+    """Run the IVP of parameters p and ivp options v; returns the summary dict. With `comm` (an array's
+    IVP shared by its ranks, this the first), the start is sent to the others (shared_ivp)."""
     path = v["o"]
-    claim = acquire_output(path) if path else None
     try:
-        return _run(p, v, options_text, out, claim)
+        claim = acquire_output(path) if path else None
+    except BaseException as err:
+        if comm is not None:
+            comm.bcast(("error", exit_status(err)), root=0)
+        raise
+    try:
+        return _run(p, v, options_text, out, claim, comm)
     finally:
         if claim is not None:
             claim.release()
 
 
-def _run(p, v, options_text, out, claim):
-    tau = relaxation_time(p)
-    say = (lambda *a: None) if v["quiet"] else (lambda msg: print(msg, file=out, flush=True))
-    say(f"fila ivp: N={p.N} f={p.f:g} kappa0={p.kappa0:g} beta={p.beta:g} frame={p.frame} "
-        f"mobility={p.mobility}{' planar' if p.planar else ''}; tau = {tau:.6g} code time units")
-    settings = ivp_settings(v)
-    layout = array_layout(v)
-    if layout is not None:
-        say(f"fila ivp: an array of {layout.M} filaments ({v['array_layout']}), coupled through the fluid")
+def _prepare(p, v, options_text, tau, settings, layout, say):
+    """Before the run: (the attributes of a finished -o kept, or None; the writer; the checkpoint a
+    resume continues from)."""
     nsteps = int(round(settings.t_final / settings.dt))
     path = v["o"]
     meta = {k[4:]: val for k, val in v.items() if k.startswith("ivp_")}
@@ -72,12 +100,7 @@ def _run(p, v, options_text, out, claim):
     # a finished -o: kept if made with these settings, refused (exit 2, before the run) if with others
     kept = finished_output(path, fingerprint(p, v)) if path and not v["overwrite"] else None
     if kept is not None:
-        summary = json.loads(kept["summary"])
-        say(f"fila ivp: {path} is finished with these settings: kept (-overwrite computes it again)")
-        if v["summary"]:
-            with open(v["summary"], "w") as fh:
-                json.dump(summary, fh, indent=1)
-        return summary
+        return kept, None, None
     if path:
         partial = path + ".partial"
         if os.path.exists(partial) and not v["ivp_resume"]:
@@ -97,10 +120,42 @@ def _run(p, v, options_text, out, claim):
                 raise StateFileError(f"{partial} is already at t = {float(checkpoint['t']) / tau:.6g} tau, beyond "
                                      f"-ivp_t_final {v['ivp_t_final']:g}")
             say(f"resuming {partial} at step {int(checkpoint['n'])} (t = {float(checkpoint['t']) / tau:.4g} tau)")
-    stop = stop_request()
+    return None, writer, checkpoint
+
+
+def _run(p, v, options_text, out, claim, comm=None):
+    tau = relaxation_time(p)
+    say = (lambda *a: None) if v["quiet"] else (lambda msg: print(msg, file=out, flush=True))
+    say(f"fila ivp: N={p.N} f={p.f:g} kappa0={p.kappa0:g} beta={p.beta:g} frame={p.frame} "
+        f"mobility={p.mobility}{' planar' if p.planar else ''}; tau = {tau:.6g} code time units")
+    settings = ivp_settings(v)
+    layout = array_layout(v)
+    if layout is not None:
+        say(f"fila ivp: an array of {layout.M} filaments ({v['array_layout']}), coupled through the fluid"
+            + (f", its mobility products shared by {comm.Get_size()} ranks" if comm is not None else ""))
+    path = v["o"]
     try:
-        trajectory = integrate(p, settings, writer=writer, checkpoint=checkpoint, stop=lambda: stop.requested,
-                               log=say, layout=layout)
+        kept, writer, checkpoint = _prepare(p, v, options_text, tau, settings, layout, say)
+    except BaseException as err:
+        if comm is not None:                    # the other ranks stop with the same status
+            comm.bcast(("error", exit_status(err)), root=0)
+        raise
+    if kept is not None:
+        if comm is not None:
+            comm.bcast(("kept", None), root=0)
+        summary = json.loads(kept["summary"])
+        say(f"fila ivp: {path} is finished with these settings: kept (-overwrite computes it again)")
+        if v["summary"]:
+            with open(v["summary"], "w") as fh:
+                json.dump(summary, fh, indent=1)
+        return summary
+    if comm is not None:
+        comm.bcast(("start", checkpoint), root=0)
+    stop = stop_request()
+    asked = (lambda: stop.requested) if comm is None else (lambda: comm.allreduce(stop.requested, op=MPI.LOR))
+    try:
+        trajectory = integrate(p, settings, writer=writer, checkpoint=checkpoint, stop=asked, log=say, layout=layout,
+                               comm=comm)
         if trajectory.stopped:
             say(f"fila ivp: stopped by signal at step {trajectory.summary['steps']}; rerun with -ivp_resume to "
                 "continue")

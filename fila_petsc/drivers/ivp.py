@@ -17,6 +17,7 @@ from ..integrate.forcing import perturbation_forces
 from ..io.hdf5 import read_array_layout, read_attrs, read_state, read_trajectory, versions
 from ..model.array import ArrayLayout, FilamentArray
 from ..model.filament import Filament
+from ..model.mobility import mobility_product, pair_rows
 from ..model.params import FilamentParams
 from ..model.tau import relaxation_time
 from ..problems.steady import SteadyProblem
@@ -104,18 +105,34 @@ class Trajectory:
                    **frames)
 
 
+def shared_product(params, comm):
+    """The coupled mobility product with its pairs split over the ranks of `comm` (rows balanced by
+    work) and their parts summed on every rank: equal to one rank's product to round-off."""
+    def product(X, g):
+        edges = pair_rows(len(X), comm.Get_size())
+        rank = comm.Get_rank()
+        part = mobility_product(X, g, params.a, params.eta, params.mobility, rows=(edges[rank], edges[rank + 1]))
+        total = np.empty_like(part)
+        comm.Allreduce(part, total)
+        return total
+    return product
+
+
 def integrate(params, settings=IVPSettings(), q0=None, writer=None, checkpoint=None, stop=None, log=None,
-              layout=None):
+              layout=None, comm=None):
     """Integrate the model `params` from q0 (default the start settings.init names) to settings.t_final, or
     from the integrator state `checkpoint` of a stopped run; every output_dt a frame is held and passed to
     `writer` (its append, with the checkpoint). `stop()` is asked after each step: a stopped run saves its
     checkpoint and returns with stopped=True. `log(line)` receives the progress lines. Raises StepFailure
     when a step does not converge. With an ArrayLayout of M >= 2 filaments, the array's IVP: q (frames,
     M, N, 4), each filament perturbed by its own forces, tips (frames, M, 3) (a writer made with the
-    layout)."""
+    layout); with `comm`, its ranks share the pairs of every mobility product (each rank runs the same
+    steps and holds the result; the writer and stop() are the caller's, on each rank alike)."""
     say = log or (lambda line: None)
     array = layout is not None and layout.M > 1
-    fil, tau = (FilamentArray(params, layout) if array else Filament(params)), relaxation_time(params)
+    shared = shared_product(params, comm) if array and comm is not None and comm.Get_size() > 1 else None
+    fil = FilamentArray(params, layout, product=shared) if array else Filament(params)
+    tau = relaxation_time(params)
     s = settings
     nsteps = int(round(s.t_final / s.dt))
     every = max(1, int(round(s.output_dt / s.dt)))

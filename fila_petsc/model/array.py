@@ -97,9 +97,10 @@ class ConstraintSolveFailure(ArithmeticError):
 class FilamentArray:
     """M filaments of the model `params` at `layout`, as one model: functions of the stacked states q
     (M, N, 4) (each filament's own frame). `rtol` is the relative residual the multipliers are solved
-    to, at most `maxit` conjugate-gradient iterations."""
+    to, at most `maxit` conjugate-gradient iterations. `product(X, g)`, if given, replaces the coupled
+    mobility product of loads g at the lab centres X (ranks sharing its pairs: drivers/ivp.py)."""
 
-    def __init__(self, params, layout, rtol=1e-12, maxit=500):
+    def __init__(self, params, layout, rtol=1e-12, maxit=500, product=None):
         if params.planar:
             raise ParameterError("planar is not available for arrays: their filaments leave a common plane")
         self.p, self.layout, self.M = params, layout, layout.M
@@ -107,7 +108,7 @@ class FilamentArray:
         self.ndof = layout.M * params.ndof
         self.nlam = layout.M * self.single.nlam
         self.ncomp = self.single.ncomp
-        self.rtol, self.maxit = rtol, maxit
+        self.rtol, self.maxit, self.product = rtol, maxit, product
         self.R = [turn(a) for a in layout.angles]
         self.offsets = [np.array([x, y, 0.0]) for x, y in layout.bases]
         self.rotations, self.lab_offsets = np.array(self.R), np.array(self.offsets)     # for the core
@@ -193,7 +194,8 @@ class FilamentArray:
         X, f, Gt = self.lab_operators(q, extra_force)
         p, n6 = self.p, 6 * self.p.N
         def mob(v):
-            return mobility_product(X, v, p.a, p.eta, p.mobility)
+            return self.product(X, v) if self.product is not None else mobility_product(X, v, p.a, p.eta,
+                                                                                        p.mobility)
 
         blocks = [slice(m * n6, (m + 1) * n6) for m in range(self.M)]
 
@@ -269,8 +271,15 @@ class FilamentArray:
         """The array step's residual at z, filament after filament, each (N ncomp,) in its own frame (the
         core's array_residual)."""
         R = np.empty(self.M * self.p.N * self.ncomp)
-        _core.array_residual(self.single.core_params, [self.own_problem(problem, m) for m in range(self.M)],
-                             self.rotations, self.lab_offsets, np.ascontiguousarray(z), R)
+        args = (self.single.core_params, [self.own_problem(problem, m) for m in range(self.M)], self.rotations,
+                self.lab_offsets, np.ascontiguousarray(z))
+        if self.product is None:
+            _core.array_residual(*args, R)
+            return R
+        n = self.M * self.p.N
+        Y, X, g = np.empty((n, 3)), np.empty((n, 3)), np.empty(6 * n)
+        _core.array_loads(*args, Y, X, g)
+        _core.array_finish(*args, Y, self.product(X, g), R)
         return R
 
     def jacobian_solve(self, J, piv, r):

@@ -32,13 +32,24 @@ def grand_mobility(positions, a=1.0, eta=1.0, model="rpy-wall"):
     return out
 
 
-def mobility_product(positions, loads, a=1.0, eta=1.0, model="rpy-wall"):
+def mobility_product(positions, loads, a=1.0, eta=1.0, model="rpy-wall", rows=None):
     """[U1, W1, U2, ...] = M [F1, T1, F2, ...] for the grand mobility of `grand_mobility`, each pair's
-    blocks computed on the fly: O(n^2) work, no 6n x 6n matrix. loads: (n, 6) or (6n,); returns (6n,)."""
+    blocks computed on the fly: O(n^2) work, no 6n x 6n matrix. loads: (n, 6) or (6n,); returns (6n,).
+    rows (i0, i1): only the part of the self blocks of those rows and of their pairs with every later
+    particle; parts over a partition of the rows sum to the product (ranks share its pairs so)."""
     x = checked_positions(positions, a, eta, model)
     ft = np.ascontiguousarray(loads, dtype=float).reshape(-1)
     if ft.size != 6 * len(x):
         raise ValueError(f"loads of {ft.size} entries for {len(x)} particles: expected 6 per particle")
     out = np.empty(6 * len(x))
-    _core.mobility_product(len(x), x, ft, float(a), float(eta), model, out)
+    i0, i1 = rows if rows is not None else (0, len(x))
+    _core.mobility_product(len(x), x, ft, float(a), float(eta), model, out, int(i0), int(i1))
     return out
+
+
+def pair_rows(n, parts):
+    """Row boundaries (parts + 1,) that split the pairs (i, j > i) of n particles, with their self
+    blocks, into `parts` shares of nearly equal work (row i has n - i of them)."""
+    work = np.cumsum(np.arange(n, 0, -1, dtype=float))
+    edges = [0] + [int(np.searchsorted(work, work[-1] * k / parts)) + 1 for k in range(1, parts)] + [n]
+    return np.minimum(np.maximum.accumulate(edges), n)
