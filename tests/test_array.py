@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from fila_petsc.model import filament_ref as ref
+from fila_petsc.io.xdmf import write_xdmf
 from fila_petsc.model.array import ArrayLayout, FilamentArray, turn
 from fila_petsc.model.mobility import grand_mobility, mobility_product
 from fila_petsc.model.params import FilamentParams, ParameterError
@@ -256,6 +257,21 @@ def test_fila_ivp_runs_an_array_and_writes_its_layout(tmp_path):
     again = fila_petsc.ivp({"N": 10, "f": 40}, layout=ArrayLayout.line(3, 11.0), t_final=0.1, output_dt=0.01)
     assert np.array_equal(stored.q, again.q) and np.array_equal(stored.centres, again.centres)
     assert fila_petsc.open(out).states.shape == (11, 3, 10, 4)
+    xdmf, frames = write_xdmf(str(out))             # one polyline per filament, in the lab
+    assert frames == 11 and 'NumberOfElements="3"' in open(xdmf).read()
+    import h5py
+    with h5py.File(xdmf + ".h5") as fh:
+        Y, t = fh["centres/000010"][()].reshape(3, 10, 3), fh["tangent/000010"][()].reshape(3, 10, 3)
+    assert np.array_equal(Y, stored.centres[10])
+    # the robot arm in the lab: each link joins neighbouring centres along the mean of their tangents
+    assert np.allclose(Y[:, 1:] - Y[:, :-1], 0.5 * P.dL * (t[:, 1:] + t[:, :-1]), atol=1e-12)
+    ring = tmp_path / "ring.h5"                    # filaments turned 0, 2 pi/3, 4 pi/3: frames into the lab
+    run_fila("ivp", "-fil_N", 10, "-fil_f", 40, "-fil_kappa0", 1.0, "-ivp_init", "arc", "-array_layout", "ring",
+             "-array_count", 3, "-array_radius", 15, "-ivp_t_final", 0.02, "-xdmf", "-o", ring, "-quiet", check=0)
+    with h5py.File(str(ring)[:-3] + ".xdmf.h5") as fh:
+        Y, t = fh["centres/000000"][()].reshape(3, 10, 3), fh["tangent/000000"][()].reshape(3, 10, 3)
+    assert np.allclose(Y[:, 1:] - Y[:, :-1], 0.5 * P.dL * (t[:, 1:] + t[:, :-1]), atol=1e-12)
+    assert np.ptp(t[:, -1, 0]) > 0.1                 # the bent arcs point different ways in the lab
     for kind, name in (("trajectory", "line.png"), ("animation", "line.gif")):
         run_fila("plot", kind, out, "-o", tmp_path / name, check=0)
         assert (tmp_path / name).stat().st_size > 1000
@@ -265,7 +281,6 @@ def test_fila_ivp_runs_an_array_and_writes_its_layout(tmp_path):
     (["-array_layout", "grid", "-array_count", 4, "-array_rows", 3], "-array_rows 3 does not divide -array_count 4"),
     (["-array_layout", "line", "-array_spacing", 1.5], "allowed >= 2 a"),
     (["-array_layout", "line", "-fil_planar"], "planar is not available for arrays"),
-    (["-array_layout", "line", "-xdmf", "-o", "x.h5"], "-xdmf with -array_layout"),
     (["-array_layout", "hexagon"], "-array_layout 'hexagon' unknown"),
     (["-array_layout", "file"], "-array_layout file needs -array_file PATH"),
     (["-array_layout", "line", "-array_count", 0], "-array_count 0 is out of range"),

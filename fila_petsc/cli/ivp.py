@@ -35,9 +35,7 @@ def validate(v, plist):
         raise OptionError(f"-ivp_init_file given with -ivp_init {v['ivp_init']}: use -ivp_init file")
     if v["ivp_init_file"]:
         state_file("ivp_init_file", v["ivp_init_file"], plist[0].N)
-    if array_layout(v, plist[0]) is not None and v["xdmf"]:
-        raise OptionError("-xdmf with -array_layout: the XDMF export draws one filament (fila plot trajectory and "
-                          "animation draw arrays)")
+    array_layout(v, plist[0])          # a layout the model refuses is refused here, naming the option
 
 
 def run(plist, v, options_text, world):

@@ -2,7 +2,9 @@
 
 Each frame (a trajectory's stored frame, a branch's stored point) is one Uniform grid: a Polyline through
 the N segment centres, with the material frame (t, mu, nu) = R(q) (e_x, e_y, e_z) of each segment as
-node vectors (t the tangent) and the frame's scalar measures as grid attributes. The grids form a
+node vectors (t the tangent) and the frame's scalar measures as grid attributes. An array's frame has
+one Polyline per filament (M elements of N nodes, in the lab: each filament's frames turned by its
+angle), its curvature energies and filament numbers as element attributes. The grids form a
 Temporal collection: time in tau for a trajectory, the continuation parameter for a branch (ParaView
 orders frames by time, so a branch that folds back shows its points by parameter value; `point` says
 which is which).
@@ -24,6 +26,7 @@ import numpy as np
 
 from .hdf5 import FORMAT as TRAJECTORY, plain
 from .branch_file import FORMAT as BRANCH
+from ..model.array import turn
 from ..model.geometry import positions
 from ..model.params import FilamentParams
 from ..model.quaternion import rotmat
@@ -52,14 +55,18 @@ def write_xdmf(path, out=None):
         raise XdmfError(f"{path}: has no stored {frames['what']} (expected at least one)")
     folder = os.path.dirname(os.path.abspath(xdmf))
     companion_ref = os.path.relpath(os.path.abspath(companion), folder)
-    R = rotmat(frames["q"])                                  # (n, N, 3, 3)
-    arrays = {"centres": frames["centres"], **{name: R[..., k] for k, name in enumerate(VECTORS)}}
+    R = rotmat(frames["q"])                                  # (n, N, 3, 3); an array's (n, M, N, 3, 3)
+    M, N = frames["elements"], frames["q"].shape[-2]
+    if "angles" in frames:                                   # each filament's frames into the lab
+        R = np.einsum("mij,nmkjl->nmkil", np.array([turn(a) for a in frames["angles"]]), R)
+    R = R.reshape(n, M * N, 3, 3)
+    arrays = {"centres": frames["centres"].reshape(n, M * N, 3), **{name: R[..., k] for k, name in enumerate(VECTORS)}}
     names = frame_names(n)
     tmp = companion + ".tmp"
     with h5py.File(tmp, "w") as fh:
         fh.attrs["format"] = COMPANION_FORMAT
         fh.attrs["source"] = os.path.relpath(os.path.abspath(path), folder)
-        fh.create_dataset("connectivity", data=np.arange(R.shape[1], dtype=np.int64)[None, :])
+        fh.create_dataset("connectivity", data=np.arange(M * N, dtype=np.int64).reshape(M, N))
         for name, values in arrays.items():
             group = fh.create_group(name)
             for key, value in zip(names, values):
@@ -92,9 +99,16 @@ def _read(path):
         fmt = plain(fh.attrs.get("format", ""))
         if fmt == TRAJECTORY:
             tr = fh["trajectory"]
-            return {"q": tr["q"][()], "time": tr["t"][()], "time_name": "t [tau]", "what": "frames",
-                    "centres": tr["centres"][()],
-                    "scalars": {"curvature_energy": tr["curvature_energy"][()], "step": tr["step"][()]}}
+            frames = {"q": tr["q"][()], "time": tr["t"][()], "time_name": "t [tau]", "what": "frames",
+                      "centres": tr["centres"][()], "elements": 1, "scalars": {"step": tr["step"][()]}}
+            if "array" in fh:             # one polyline per filament, each its energy
+                angles = fh["array/angles"][()]
+                frames.update(elements=len(angles), angles=angles, cells={
+                    "curvature_energy": tr["curvature_energy"][()],
+                    "filament": np.tile(np.arange(len(angles)), (len(tr["t"]), 1))})
+            else:
+                frames["scalars"]["curvature_energy"] = tr["curvature_energy"][()]
+            return frames
         if fmt == BRANCH:
             params = FilamentParams(**{k: plain(v) for k, v in fh["params"].attrs.items()})
             keys = sorted(fh["points"])
@@ -107,7 +121,7 @@ def _read(path):
             # no attribute without a value (T of a steady branch): VTK's XDMF2 reader reads "nan" as garbage
             scalars = {k: v for k, v in scalars.items() if not np.all(np.isnan(np.asarray(v, dtype=float)))}
             return {"q": q, "time": np.array([a["lam"] for a in attrs], dtype=float), "what": "points",
-                    "time_name": param,
+                    "time_name": param, "elements": 1,
                     "centres": np.array([positions(params, qk) for qk in q]).reshape(len(keys), params.N, 3),
                     "scalars": scalars}
     raise XdmfError(f"{path}: has format {fmt!r} (expected a trajectory file, format {TRAJECTORY}, or a branch "
@@ -117,7 +131,7 @@ def _read(path):
 def _document(frames, companion_ref, names):
     """The XDMF tree: one Uniform grid per frame in a Temporal collection, each array frame K's own dataset
     in the companion."""
-    n, N = frames["q"].shape[:2]
+    n, M, N = frames["q"].shape[0], frames["elements"], frames["q"].shape[-2]
     root = ET.Element("Xdmf", Version="3.0")
     series = ET.SubElement(ET.SubElement(root, "Domain"), "Grid", Name="filament", GridType="Collection",
                            CollectionType="Temporal")
@@ -125,13 +139,21 @@ def _document(frames, companion_ref, names):
     for k in range(n):
         grid = ET.SubElement(series, "Grid", Name=f"frame {k}", GridType="Uniform")
         ET.SubElement(grid, "Time", Value=f"{frames['time'][k]:.17g}")
-        topology = ET.SubElement(grid, "Topology", TopologyType="Polyline", NumberOfElements="1",
+        topology = ET.SubElement(grid, "Topology", TopologyType="Polyline", NumberOfElements=str(M),
                                  NodesPerElement=str(N))
-        _hdf(topology, f"{companion_ref}:/connectivity", (1, N), "Int")
-        _hdf(ET.SubElement(grid, "Geometry", GeometryType="XYZ"), f"{companion_ref}:/centres/{names[k]}", (N, 3))
+        _hdf(topology, f"{companion_ref}:/connectivity", (M, N), "Int")
+        _hdf(ET.SubElement(grid, "Geometry", GeometryType="XYZ"), f"{companion_ref}:/centres/{names[k]}",
+             (M * N, 3))
         for name in VECTORS:
             attribute = ET.SubElement(grid, "Attribute", Name=name, AttributeType="Vector", Center="Node")
-            _hdf(attribute, f"{companion_ref}:/{name}/{names[k]}", (N, 3))
+            _hdf(attribute, f"{companion_ref}:/{name}/{names[k]}", (M * N, 3))
+        for name, values in frames.get("cells", {}).items():       # one value per filament
+            attribute = ET.SubElement(grid, "Attribute", Name=name, AttributeType="Scalar", Center="Cell")
+            row = np.asarray(values)[k]
+            integer = np.issubdtype(row.dtype, np.integer)
+            item = ET.SubElement(attribute, "DataItem", Format="XML", Dimensions=str(M),
+                                 NumberType="Int" if integer else "Float", Precision="8")
+            item.text = " ".join(str(int(x)) if integer else f"{float(x):.17g}" for x in row)
         for name, values in frames["scalars"].items():
             attribute = ET.SubElement(grid, "Attribute", Name=name, AttributeType="Scalar", Center="Grid")
             value = np.asarray(values)[k]
