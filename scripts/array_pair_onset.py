@@ -27,7 +27,7 @@ import numpy as np
 import fila_petsc
 from fila_petsc.model.array import ArrayLayout, FilamentArray
 from fila_petsc.model.params import FilamentParams
-from fila_petsc.model.tau import relaxation_time
+from fila_petsc.model.tau import relaxation_time, rhs_jacobian
 
 CLASSES = ("xz in phase", "xz mirror-symmetric", "yz in phase", "yz antiphase")
 SIGMA = np.array([1.0, -1.0, -1.0])      # the mirror x -> -x on a rotation vector (axial: -S w)
@@ -52,22 +52,11 @@ def class_basis(cls, n_links):
     return np.array(cols).T
 
 
-def jacobian(arr, q):
-    """d rhs / d w at q by central differences (code time units)."""
-    n = arr.ndof
-    J = np.empty((n, n))
-    for k in range(n):
-        e = np.zeros(n)
-        e[k] = H
-        J[:, k] = (arr.rhs(arr.perturb(q, e)) - arr.rhs(arr.perturb(q, -e))) / (2 * H)
-    return J
-
-
 def leading_by_class(params, d):
     """The rightmost eigenvalue (1/tau) of each class at the upright pair d apart, of the Jacobian's block
     on the class, and the largest share of the Jacobian that leaves its class (zero: the blocks exact)."""
     arr = FilamentArray(params, ArrayLayout.line(2, d), rtol=1e-14)
-    J = jacobian(arr, arr.upright()) * relaxation_time(params)
+    J = rhs_jacobian(arr, arr.upright(), H) * relaxation_time(params)
     best, leak = {}, 0.0
     for cls in CLASSES:
         B = class_basis(cls, params.N - 1)
@@ -97,7 +86,7 @@ def single_onset(N, tol=1e-6):
 
     def lead(f):
         arr = FilamentArray(p.with_(f=f), ArrayLayout.line(1, 0.0))
-        return np.max(np.linalg.eigvals(jacobian(arr, arr.upright()) * relaxation_time(p)).real)
+        return np.max(np.linalg.eigvals(rhs_jacobian(arr, arr.upright(), H) * relaxation_time(p)).real)
     f0, f1 = 34.0, 37.0
     g0, g1 = lead(f0), lead(f1)
     while abs(g1) > tol:

@@ -330,18 +330,12 @@ def test_the_spectrum_of_a_pair_splits_by_its_symmetry():
     another order, LAPACK) to 1e-6 /tau, and each eigenvector is even or odd under the exchange of the
     two filaments (the mirror x -> -x between them) to 1e-6: the symmetry splits the spectrum exactly."""
     import fila_petsc
-    from fila_petsc.model.tau import relaxation_time
+    from fila_petsc.model.tau import relaxation_time, rhs_jacobian
     layout, p = ArrayLayout.line(2, 22.0), P.with_(f=36.0, kappa0=0.0)
     s = fila_petsc.steady(p, init="upright", spectrum=fila_petsc.SpectrumSettings(nev=4), layout=layout)
     assert s.q.shape == (2, P.N, 4) and s.residual < 1e-10
     arr = FilamentArray(p, layout, rtol=1e-14)
-    q, h, n = arr.upright(), 1e-6, arr.ndof
-    J = np.empty((n, n))
-    for k in range(n):
-        e = np.zeros(n)
-        e[k] = h
-        J[:, k] = (arr.rhs(arr.perturb(q, e)) - arr.rhs(arr.perturb(q, -e))) / (2 * h)
-    dense = np.linalg.eigvals(J * relaxation_time(p))
+    dense = np.linalg.eigvals(rhs_jacobian(arr, arr.upright(), 1e-6) * relaxation_time(p))
     for lam in s.eigenvalues:
         assert np.min(np.abs(dense - lam)) < 1e-6, (lam, dense[np.argsort(-dense.real)[:4]])
     sigma = np.array([1.0, -1.0, -1.0])

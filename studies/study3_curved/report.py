@@ -10,6 +10,9 @@ import numpy as np
 
 import fila_petsc
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from tables import header, special_rows  # noqa: E402  the tables the studies share
+
 BRANCHES = {"pi/4": [("steady.h5", "steady (bent)"), ("p1.h5", "P1"), ("whirl.h5", "tilted whirl")],
             "pi/2": [("steady.h5", "steady (bent)"), ("p1.h5", "P1"), ("whirl.h5", "tilted whirl")],
             "3pi/4": [("steady.h5", "steady (bent)"), ("p1.h5", "P1"),
@@ -53,18 +56,9 @@ def stable_intervals(path):
 
 
 def rows(out, kappa0):
-    lines = ["| branch | type | f | bracket | unstable before → after | period [τ] |", "|---|---|---|---|---|---|"]
-    stretches = {}
+    lines, stretches = [header()], {}
     for name, label in BRANCHES[kappa0]:
-        branch = fila_petsc.open(out / name)
-        for sp in branch.special:
-            period = "–" if np.isnan(sp.T) else f"{sp.T:.5f}"
-            lines.append(f"| {label} | {sp.type} | {sp.lam:.3f} | [{sp.lam_bracket[0]:.4f}, {sp.lam_bracket[1]:.4f}] "
-                         f"| {sp.n_before} → {sp.n_after} | {period} |")
-        lam = branch.measures["lam"]
-        stable = branch.measures["stable"].astype(bool)
-        lines.append(f"| {label} | (points: {len(lam)}, f from {lam.min():.2f} to {lam.max():.2f}; stable at "
-                     f"{int(stable.sum())}) | | | | |")
+        lines += special_rows(out / name, label)
         if name != "steady.h5":
             stretches[label] = stable_intervals(out / name)
     return "\n".join(lines), stretches

@@ -5,26 +5,17 @@ paper's account; written with the diagram into OUT/README.md."""
 import sys
 from pathlib import Path
 
-import numpy as np
-
-import fila_petsc
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from tables import header, special_rows  # noqa: E402  the tables the studies share
 
 BRANCHES = [("steady.h5", "steady (upright)"), ("planar_beating.h5", "planar beating"),
             ("whirling.h5", "whirling")]
 
 
 def rows(out):
-    lines = ["| branch | type | f | bracket | unstable before → after | period [τ] |", "|---|---|---|---|---|---|"]
+    lines = [header()]
     for name, label in BRANCHES:
-        branch = fila_petsc.open(out / name)
-        for sp in branch.special:
-            period = "–" if np.isnan(sp.T) else f"{sp.T:.5f}"
-            lines.append(f"| {label} | {sp.type} | {sp.lam:.3f} | [{sp.lam_bracket[0]:.4f}, {sp.lam_bracket[1]:.4f}] "
-                         f"| {sp.n_before} → {sp.n_after} | {period} |")
-        stable = branch.measures["stable"].astype(bool)
-        lam = branch.measures["lam"]
-        lines.append(f"| {label} | (points: {len(lam)}, f from {lam.min():.2f} to {lam.max():.2f}; stable at "
-                     f"{int(stable.sum())}) | | | | |")
+        lines += special_rows(out / name, label)
     return "\n".join(lines)
 
 

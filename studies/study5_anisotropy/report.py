@@ -13,6 +13,8 @@ from fila_petsc.spectra.dense import in_plane_fraction
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "scripts"))
 from phase_table import table as phase_table  # noqa: E402  the map as scripts/phase_table.py prints it
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from tables import header, special_rows  # noqa: E402  the tables the studies share
 
 PUBLISHED = {1.5: 53.0}  # the paper's off-plane crossing, K_B/L^2
 
@@ -37,20 +39,12 @@ def hopf_table(out):
 
 
 def branch_table(out):
-    rows = ["| β | branch | type | f | bracket | unstable before → after | period [τ] |", "|---|---|---|---|---|---|---|"]
+    rows = [header("β")]
     for beta in ("1.2", "1.3", "1.4"):
         for name, label in (("inplane", "in-plane beating"), ("offplane", "off-plane beating"),
                             ("elliptical", "elliptical whirl")):
-            path = out / f"{name}_b{beta}.h5"
-            if not path.exists():
-                continue
-            branch = fila_petsc.open(path)
-            for sp in branch.special:
-                rows.append(f"| {beta} | {label} | {sp.type} | {sp.lam:.3f} | [{sp.lam_bracket[0]:.4f}, "
-                            f"{sp.lam_bracket[1]:.4f}] | {sp.n_before} → {sp.n_after} | {sp.T:.5f} |")
-            lam, stable = branch.measures["lam"], branch.measures["stable"].astype(bool)
-            rows.append(f"| {beta} | {label} | (points: {len(lam)}, f from {lam.min():.2f} to {lam.max():.2f}; "
-                        f"stable at {int(stable.sum())}) | | | | |")
+            if (out / f"{name}_b{beta}.h5").exists():
+                rows += special_rows(out / f"{name}_b{beta}.h5", label, beta)
     return "\n".join(rows)
 
 

@@ -5,14 +5,14 @@ diagram beside the paper's account; written with the figures into OUT/README.md.
 import sys
 from pathlib import Path
 
-import numpy as np
-
 import fila_petsc
 from fila_petsc.model.filament import Filament
 from fila_petsc.spectra.dense import in_plane_fraction
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "scripts"))
 from phase_table import table as phase_table  # noqa: E402  the map as scripts/phase_table.py prints it
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from tables import header, special_rows  # noqa: E402  the tables the studies share
 
 
 def hopf_table(out):
@@ -30,17 +30,10 @@ def hopf_table(out):
 
 
 def diagram_table(out, b2):
-    rows = ["| branch | type | f | bracket | unstable before → after | period [τ] |", "|---|---|---|---|---|---|"]
+    rows = [header()]
     for path, label in ((b2, "steady (bent)"), (out / "inplane_b2.h5", "asymmetric in-plane beating"),
                         (out / "offplane_b2.h5", "off-plane beating")):
-        branch = fila_petsc.open(path)
-        for sp in branch.special:
-            period = "–" if np.isnan(sp.T) else f"{sp.T:.5f}"
-            rows.append(f"| {label} | {sp.type} | {sp.lam:.3f} | [{sp.lam_bracket[0]:.4f}, {sp.lam_bracket[1]:.4f}] "
-                        f"| {sp.n_before} → {sp.n_after} | {period} |")
-        lam, stable = branch.measures["lam"], branch.measures["stable"].astype(bool)
-        rows.append(f"| {label} | (points: {len(lam)}, f from {lam.min():.2f} to {lam.max():.2f}; stable at "
-                    f"{int(stable.sum())}) | | | | |")
+        rows += special_rows(path, label)
     return "\n".join(rows)
 
 
