@@ -1,7 +1,10 @@
 import os
+import signal
 import subprocess
 import sys
+import time
 
+import h5py
 import numpy as np
 import pytest
 
@@ -40,3 +43,22 @@ def perturbed(fil, q, amp, seed=0):
 @pytest.fixture
 def fil40():
     return Filament(FilamentParams(f=40.0))
+
+
+def stopped(command, args, partial, enough, mpi=0):
+    """Start a fila command, SIGTERM it once `enough(h5file)` holds for its partial file; returns the exit code."""
+    cmd = [sys.executable, "-m", "fila_petsc", command, *map(str, args)]
+    if mpi:
+        cmd = ["mpiexec", "--oversubscribe", "-n", str(mpi)] + cmd
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        time.sleep(0.05)
+        try:
+            with h5py.File(partial, "r", locking=False) as fh:
+                if enough(fh):
+                    break
+        except (OSError, KeyError, RuntimeError):   # read while the writer appends: try again
+            pass
+    proc.send_signal(signal.SIGTERM)
+    return proc.wait(timeout=60)

@@ -296,28 +296,11 @@ def test_a_killed_array_run_resumes_bit_for_bit(tmp_path):
     """An array's IVP stopped by SIGTERM and resumed with -ivp_resume ends where the run that was never
     stopped ends, to the last bit (the checkpoint holds every filament's Jacobian blocks)."""
     import json
-    import signal
-    import subprocess
-    import sys
-    import time
-    import h5py
-    from conftest import run_fila
+    from conftest import run_fila, stopped
     args = [*ARRAY_RUN, "-ivp_t_final", 1.5]
     run_fila("ivp", *args, "-summary", tmp_path / "full.json", check=0)
     out = tmp_path / "cut.h5"
-    proc = subprocess.Popen([sys.executable, "-m", "fila_petsc", "ivp", *map(str, args), "-o", str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    deadline = time.time() + 120
-    while time.time() < deadline:
-        time.sleep(0.05)
-        try:
-            with h5py.File(str(out) + ".partial", "r", locking=False) as fh:
-                if fh["trajectory/t"].shape[0] > 20:
-                    break
-        except (OSError, KeyError):
-            pass
-    proc.send_signal(signal.SIGTERM)
-    assert proc.wait(timeout=30) == 143
+    assert stopped("ivp", [*args, "-o", out], str(out) + ".partial", lambda fh: fh["trajectory/t"].shape[0] > 20) == 143
     run_fila("ivp", *args, "-o", out, "-ivp_resume", "-summary", tmp_path / "cut.json", check=0)
     full, cut = (json.loads((tmp_path / f"{n}.json").read_text()) for n in ("full", "cut"))
     assert full["tip_final"] == cut["tip_final"] and full["steps"] == cut["steps"]

@@ -2,7 +2,6 @@
 refused before any work with one line, every multi-point command resumes, every rank exits."""
 import json
 import os
-import signal
 import socket
 import subprocess
 import sys
@@ -12,29 +11,10 @@ import h5py
 import numpy as np
 import pytest
 
-from conftest import run_fila
+from conftest import run_fila, stopped
 
 IVP = ["-fil_f", 40, "-ivp_t_final", 4.0, "-ivp_dt", 0.002, "-ivp_output_dt", 0.01, "-quiet"]
 K3 = 2.356194490192345
-
-
-def stopped(command, args, partial, enough, mpi=0):
-    """Start a fila command, SIGTERM it once `enough(h5file)` holds for its partial file; returns the exit code."""
-    cmd = [sys.executable, "-m", "fila_petsc", command, *map(str, args)]
-    if mpi:
-        cmd = ["mpiexec", "--oversubscribe", "-n", str(mpi)] + cmd
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    deadline = time.time() + 120
-    while time.time() < deadline:
-        time.sleep(0.05)
-        try:
-            with h5py.File(partial, "r", locking=False) as fh:
-                if enough(fh):
-                    break
-        except (OSError, KeyError, RuntimeError):   # read while the writer appends: try again
-            pass
-    proc.send_signal(signal.SIGTERM)
-    return proc.wait(timeout=60)
 
 
 def one_line_error(res, *words):
