@@ -169,11 +169,13 @@ def steady(params, guess=None, init="rest", accuracy=1e-10, spectrum=None, comm=
     comm: an mpi4py communicator over which the dense spectrum's columns are spread; every rank of it
         solves and holds the same result (without one, each process solves alone).
     layout: an ArrayLayout (fila_petsc.model.array): the steady state of the array (q (M, N, 4), every
-        filament from the start state) and its spectrum.
+        filament from the start state or guess: one (N, 4) state for all, or (M, N, 4)) and its spectrum.
     Raises fila_petsc.SolveFailure with the solver's reasons when it does not converge."""
     p = model(params)
     if isinstance(guess, (str, os.PathLike)):
         guess = read_state(str(guess), p.N)
+    if layout is not None and guess is not None and np.ndim(guess) == 2:      # every filament from one state
+        guess = np.stack([guess] * layout.M)
     settings = SpectrumSettings() if spectrum is True else (spectrum or None)
     return steady_state(p, SteadySettings(init=init, accuracy=accuracy), guess, settings,
                         comm if comm is not None and comm.Get_size() > 1 else None, layout=layout)

@@ -73,7 +73,10 @@ def critical_force(N, d, cls, f0=34.0, f1=37.0, tol=1e-6):
     p = FilamentParams(N=N, kappa0=0.0, beta=1.0)
     (g0, leak0), (g1, leak1) = (leading_by_class(p.with_(f=f), d) for f in (f0, f1))
     g0, g1, leak, count = g0[cls], g1[cls], max(leak0, leak1), 2
-    while abs(g1.real) > tol and count < 12:
+    while abs(g1.real) > tol:
+        if count == 12:
+            raise RuntimeError(f"{cls} at d = {d:g} a: the secant did not reach |Re lambda| < {tol:g} in 12 "
+                               f"Jacobians (last f = {f1:.6f}, Re lambda = {g1.real:.2e} /tau)")
         f0, f1, g0 = f1, f1 - g1.real * (f1 - f0) / (g1.real - g0.real), g1
         best, more = leading_by_class(p.with_(f=f1), d)
         g1, leak, count = best[cls], max(leak, more), count + 1
@@ -89,10 +92,12 @@ def single_onset(N, tol=1e-6):
         return np.max(np.linalg.eigvals(rhs_jacobian(arr, arr.upright(), H) * relaxation_time(p)).real)
     f0, f1 = 34.0, 37.0
     g0, g1 = lead(f0), lead(f1)
-    while abs(g1) > tol:
+    for _ in range(12):
+        if abs(g1) <= tol:
+            return f1
         f0, f1, g0 = f1, f1 - g1 * (f1 - f0) / (g1 - g0), g1
         g1 = lead(f1)
-    return f1
+    raise RuntimeError(f"one filament: the secant did not reach |Re lambda| < {tol:g} in 12 Jacobians")
 
 
 def main():

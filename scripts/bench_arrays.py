@@ -5,17 +5,23 @@ For M filaments (N = 20, f = 40, kappa0 = 0) in a line at spacing d, from the up
 filament's perturbation forces, BDF2 at dt = 1e-3 tau: the wall time per step (median of `repeats` runs
 of `steps` steps after the first 10), Broyden iterations per step, approximate Jacobians, and the time of
 one coupled mobility product (median of 20) with its pair interactions per second; the ratio of the step
-to one filament's. Then Broyden iterations per step against d for a pair and for 8 filaments. Writes a
+to one filament's. Then Broyden iterations per step against d for a pair and for 8 filaments; and, with
+-ranks, `fila ivp -array_*` under `mpiexec -n R` (the pairs of every mobility product split between the
+ranks) for M = 16 and 32: the wall time of its steps and the parallel efficiency t_1 / (R t_R). Writes a
 JSON record.
 
   python scripts/bench_arrays.py [-o results/bench_arrays.json] [-sizes 1,2,4,8,16,32,64] [-steps 20]
+                                 [-ranks 1,2]
 """
 import argparse
 import json
+import os
 import platform
 import resource
 import statistics
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -71,12 +77,27 @@ def product_cost(p, M, d):
     return t, n * (n - 1) / 2 / t
 
 
+def shared_cost(M, ranks, t_final):
+    """The wall time (s, the run's own: its steps) of `fila ivp` of M filaments at d = L/2 for t_final tau
+    under `mpiexec -n ranks`."""
+    fila = os.path.join(os.path.dirname(sys.executable), "fila")
+    with tempfile.TemporaryDirectory() as scratch:
+        summary = os.path.join(scratch, "s.json")
+        cmd = ["mpiexec", "--oversubscribe", "-n", str(ranks), fila, "ivp", "-array_layout", "line", "-array_count",
+               str(M), "-array_spacing", "22", "-fil_f", "40", "-ivp_t_final", str(t_final), "-summary", summary,
+               "-quiet"]
+        env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
+        subprocess.run(cmd, check=True, env=env, capture_output=True)
+        return json.loads(Path(summary).read_text())["wall_s"]
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("-o", default="results/bench_arrays.json")
     ap.add_argument("-sizes", default="1,2,4,8,16,32,64")
     ap.add_argument("-steps", type=int, default=20)
     ap.add_argument("-repeats", type=int, default=3)
+    ap.add_argument("-ranks", default="", help="rank counts for the shared IVP (e.g. 1,2); empty: not measured")
     args = ap.parse_args()
     p = FilamentParams(N=20, f=40.0)
     L = p.N * p.dL
@@ -98,8 +119,16 @@ def main():
             _, its, _ = step_cost(p, M, s * L, args.steps, 1)
             spacing.append({"M": M, "d_over_L": s, "broyden_per_step": its})
             print(f"M = {M}, d = {s:g} L: {its:.2f} Broyden its a step", flush=True)
+    shared = []
+    for M in ((16, 32) if args.ranks else ()):
+        walls = {R: statistics.median(shared_cost(M, R, 0.1) for _ in range(args.repeats))
+                 for R in map(int, args.ranks.split(","))}
+        for R, wall in walls.items():
+            shared.append({"M": M, "ranks": R, "wall_s": wall, "efficiency": walls[min(walls)] / (R * wall)})
+            print(f"M = {M}, {R} rank(s): {wall:.2f} s for 100 steps, efficiency {shared[-1]['efficiency']:.2f}",
+                  flush=True)
     record = {"script": "scripts/bench_arrays.py", "params": p.as_dict(), "dt_tau": 1e-3, "order": 2,
-              "spacing_of_sizes_over_L": 0.5, "sizes": rows, "spacing": spacing,
+              "spacing_of_sizes_over_L": 0.5, "sizes": rows, "spacing": spacing, "ranks": shared,
               "machine": {"processor": platform.processor() or platform.machine(), "python": platform.python_version()},
               "versions": {"fila_petsc": fila_petsc.__version__, "numpy": np.__version__},
               "units": {"s_per_step": "s (wall, one rank)", "max_rss_MiB": "MiB (the process so far)"}}

@@ -39,6 +39,22 @@ def test_one_filament_is_the_filament_bit_for_bit():
     assert np.array_equal(one.rhs(q[None]), one.single.rhs(q))
 
 
+def test_the_coupled_path_of_a_filament_far_from_the_others_is_the_filaments():
+    """The array's own path (the coupled constraint solve, the frames, its Broyden on block Jacobians),
+    not the shortcut of one filament: a filament moved and turned, its partner 1e6 a away (coupling
+    ~(L/d)^3 ~ 1e-13), moves as the Filament does, its velocities to 1e-10 and 0.05 tau of IVP to 1e-9."""
+    import fila_petsc
+    q = bent(P, 9, scale=0.02)
+    layout = ArrayLayout(((5.0, -3.0), (1e6, 0.0)), (0.7, 0.0))
+    U, _ = FilamentArray(P, layout).velocities(np.stack([q, q]))
+    alone = FilamentArray(P, ArrayLayout.line(1, 0.0)).single.velocities(q)[0]
+    assert np.max(np.abs(U[0] - alone)) < 1e-10 * np.max(np.abs(alone))
+    run = dict(t_final=0.05, perturb=0.0, output_dt=0.05)
+    pair = fila_petsc.ivp(P.with_(f=40.0), q0=np.stack([q, q]), layout=layout, **run)
+    single = fila_petsc.ivp(P.with_(f=40.0), q0=q, **run)
+    assert np.max(np.abs(pair.q[-1, 0] - single.q[-1])) < 1e-9
+
+
 def dense_array_velocities(arr, q):
     """The array's constrained velocities by one dense solve: the whole grand mobility and G."""
     X, f, Gt = arr.lab_operators(q)
@@ -205,8 +221,8 @@ def reference_step_residual(arr, problem, z):
 
 def test_the_arrays_step_residual_is_the_references():
     """The core's residual of an array step against the NumPy one, to round-off: three filaments turned
-    differently, two of them close enough to touch (the contact between filaments), at random unknowns;
-    and one filament's against the core's own one-filament residual."""
+    differently, two of them close enough to touch (the contact between filaments), at random unknowns
+    and with perturbation forces; and one filament's against the core's own one-filament residual."""
     from fila_petsc import _core
     from fila_petsc.integrate.bdf import StepProblem
     rng = np.random.default_rng(11)
@@ -215,14 +231,15 @@ def test_the_arrays_step_residual_is_the_references():
         q = np.stack([bent(P, s) for s in range(arr.M)])
         X = arr.positions(q)
         problem = StepProblem(qn=q, Htr=X + rng.normal(scale=0.01, size=X.shape),
-                              Hrot=rng.normal(scale=0.01, size=arr.ndof), extra_force=None, dt=1e-3, b=2 / 3)
+                              Hrot=rng.normal(scale=0.01, size=arr.ndof),
+                              extra_force=rng.normal(scale=0.1, size=(arr.M, P.N, 3)), dt=1e-3, b=2 / 3)
         z = np.concatenate([rng.normal(scale=0.05, size=arr.nlam), rng.normal(scale=0.01, size=arr.ndof)])
         R, ref_R = arr.step_residual(problem, z), reference_step_residual(arr, problem, z)
         assert np.max(np.abs(R - ref_R)) <= 1e-12 * np.max(np.abs(ref_R))
         if arr.M == 3:
             assert np.max(np.abs(arr.contact_forces(X))) > 0        # the close pair touches
         else:
-            own = np.empty(P.N * 6)
+            own = np.empty(P.N * 6)             # the perturbation forces, in the filament's frame, as the core's
             _core.step_residual(arr.single.core_params, arr.own_problem(problem, 0), z, own)
             assert np.max(np.abs(R - own)) <= 1e-12 * np.max(np.abs(own))
 
@@ -279,11 +296,14 @@ def test_fila_ivp_runs_an_array_and_writes_its_layout(tmp_path):
 
 @pytest.mark.parametrize("extra, message", [
     (["-array_layout", "grid", "-array_count", 4, "-array_rows", 3], "-array_rows 3 does not divide -array_count 4"),
-    (["-array_layout", "line", "-array_spacing", 1.5], "allowed >= 2 a"),
+    (["-array_layout", "line", "-array_spacing", 1.5], "-array_spacing: array bases 1.5 a apart: allowed >= 2 a"),
     (["-array_layout", "line", "-fil_planar"], "planar is not available for arrays"),
     (["-array_layout", "hexagon"], "-array_layout 'hexagon' unknown"),
     (["-array_layout", "file"], "-array_layout file needs -array_file PATH"),
     (["-array_layout", "line", "-array_count", 0], "-array_count 0 is out of range"),
+    (["-array_count", 4], "-array_count 4 is not used by one filament (give -array_layout)"),
+    (["-array_layout", "ring", "-array_spacing", 30], "-array_spacing 30.0 is not used by -array_layout ring"),
+    (["-array_layout", "ring", "-array_radius", 0.5], "-array_radius: array bases"),
 ])
 def test_bad_array_options_are_refused_before_any_work(tmp_path, extra, message):
     from conftest import run_fila
@@ -326,7 +346,10 @@ def test_the_spectrum_of_a_pair_splits_by_its_symmetry():
         w1, w2 = v[:P.ndof].reshape(-1, 3), v[P.ndof:].reshape(-1, 3)
         even, odd = np.linalg.norm(w1 * sigma + w2), np.linalg.norm(w1 * sigma - w2)
         assert min(even, odd) < 1e-6 * max(even, odd)
-    assert s.eigenvalues[0].real > 1.0                  # in-phase in-plane beating is unstable there
+    w1, w2 = s.eigenvectors[:P.ndof, 0].reshape(-1, 3), s.eigenvectors[P.ndof:, 0].reshape(-1, 3)
+    assert s.eigenvalues[0].real > 1.0                  # in-phase in-plane beating goes first, unstable there:
+    assert np.linalg.norm(w1 * sigma + w2) < 1e-6 * np.linalg.norm(w1)      # both bend the same way in x,
+    assert np.sum(np.abs(w1[:, 1]) ** 2) > 0.99 * np.sum(np.abs(w1) ** 2)    # rotating about y
 
 
 @pytest.mark.slow
@@ -356,3 +379,18 @@ def test_an_array_ivp_shared_by_ranks_is_the_one_rank_ivp(tmp_path):
         assert shared["broyden_iterations"] == one["broyden_iterations"] and out.exists()
     res = run_fila("ivp", *args, "-fil_f", 41, "-o", tmp_path / "r2.h5", mpi=2, timeout=120)   # every rank stops
     assert res.returncode == 2 and "made with other settings" in res.stderr
+
+
+def test_an_array_is_kept_only_with_the_same_bases(tmp_path):
+    """The layout's bases and angles are part of the run's fingerprint: an -array_file changed under its
+    name makes its finished output refused (exit 2, naming them), not kept."""
+    from conftest import run_fila
+    layout, out = tmp_path / "bases.txt", tmp_path / "a.h5"
+    layout.write_text("0 0 0\n22 0 0\n")
+    args = ["ivp", "-fil_N", 10, "-array_layout", "file", "-array_file", layout, "-ivp_t_final", 0.02, "-o", out,
+            "-quiet"]
+    run_fila(*args, check=0)
+    run_fila(*args, check=0)                                    # the same bases: kept
+    layout.write_text("0 0 0\n40 0 1.0\n")
+    res = run_fila(*args, check=2)
+    assert "array_bases_angles" in res.stderr and "-overwrite replaces it" in res.stderr

@@ -104,6 +104,8 @@ def test_two_jobs_on_one_branch_without_file_locks(tmp_path):
     (["-steady_init_file", "missing.h5"], ["-steady_init_file", "missing.h5"]),
     (["-steady_ksp_rtol", -1], ["-steady_ksp_rtol -1 is out of range: allowed [0, 1)"]),
     (["-steady_snes_max_it", 0], ["-steady_snes_max_it 0 is out of range"]),
+    (["-steady_snes_max_it", "inf"], ["-steady_snes_max_it inf is out of range"]),
+    (["-steady_snes_atol", "inf"], ["-steady_snes_atol inf is out of range: allowed finite, >= 0"]),
 ])
 def test_bad_input_is_one_line_before_any_work(tmp_path, args, words):
     res = run_fila("steady", "-fil_f", 5, *args, "-quiet")
@@ -264,6 +266,11 @@ def test_changed_bytes_in_kept_data_are_refused(tmp_path):
     flip_bytes(point, "trajectory/q")
     res = run_fila(*args, check=2)
     one_line_error(res, "p00000.h5", "/trajectory/q fails its checksum")
+    ivp = tmp_path / "i.h5"                                  # a finished IVP that a rerun would keep
+    run_fila("ivp", "-fil_N", 10, "-ivp_t_final", 0.5, "-o", ivp, "-quiet", check=0)
+    flip_bytes(ivp, "trajectory/q")
+    one_line_error(run_fila("ivp", "-fil_N", 10, "-ivp_t_final", 0.5, "-o", ivp, "-quiet", check=2), "i.h5",
+                   "/trajectory/q fails its checksum")
     branch = tmp_path / "b.h5"
     run_fila("continue", "-fil_N", 10, "-fil_f", 30, "-cont_end", 31, "-o", branch, "-quiet", check=0)
     flip_bytes(branch, "points/000000/q", count=16)

@@ -5,7 +5,7 @@ import tempfile
 
 import numpy as np
 
-from ..io.hdf5 import FileReadError, StateFileError, read_attrs, read_state, stored_params
+from ..io.hdf5 import FileReadError, StateFileError, read_attrs, read_state, stored_params, verified
 from ..io.identity import IdentityMismatch, check
 from .options import MODEL_OPTIONS, Opt, OptionError
 
@@ -110,6 +110,7 @@ def finished_output(path, identity):
     try:
         attrs = read_attrs(path)
         check(attrs.get("fingerprint"), identity, path)
-    except (FileReadError, IdentityMismatch) as err:
+        verified(path)              # kept only if its bytes are what was written
+    except (FileReadError, IdentityMismatch, StateFileError) as err:
         raise OptionError(f"-o {path}: {err}; -overwrite replaces it") from None
     return attrs

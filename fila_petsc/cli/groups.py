@@ -153,6 +153,14 @@ def array_layout(v, params=None):
     option for a layout that cannot be (with `params`, also one the model refuses: bases too close, the
     planar model)."""
     kind, M = v["array_layout"], v["array_count"]
+    used = {"": (), "line": ("array_count", "array_spacing", "array_direction", "array_angle"),
+            "ring": ("array_count", "array_radius", "array_angle"),
+            "grid": ("array_count", "array_spacing", "array_spacing_y", "array_rows", "array_angle"),
+            "file": ("array_file",)}[kind]
+    for o in ARRAY_OPTIONS[1:]:
+        if o.name not in used and v[o.name] != o.default:
+            raise OptionError(f"-{o.name} {v[o.name]} is not used by " + (f"-array_layout {kind}" if kind else
+                              "one filament (give -array_layout)"))
     if not kind:
         return None
     if kind == "line":
@@ -169,8 +177,10 @@ def array_layout(v, params=None):
     if params is not None:
         try:
             FilamentArray(params, layout)
-        except ParameterError as err:
-            raise OptionError(f"-array_layout {kind}: {err}") from None
+        except ParameterError as err:          # the option that set the bases, or the model's
+            named = {"line": "-array_spacing", "ring": "-array_radius", "grid": "-array_spacing, -array_spacing_y",
+                     "file": "-array_file"}[kind] if "apart" in str(err) else f"-array_layout {kind}"
+            raise OptionError(f"{named}: {err}") from None
     return layout
 
 

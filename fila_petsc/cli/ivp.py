@@ -41,7 +41,8 @@ def validate(v, plist):
 def run(plist, v, options_text, world):
     """The command: one filament's IVP is serial (rank 0 runs it, the other ranks have nothing to do);
     an array's is run by every rank, sharing the pairs of its mobility products, rank 0 writing."""
-    if v["array_layout"] and world.Get_size() > 1:
+    layout = array_layout(v)
+    if layout is not None and layout.M > 1 and world.Get_size() > 1:
         shared_ivp(plist[0], v, options_text, world)
     elif world.Get_rank() == 0:
         run_ivp(plist[0], v, options_text)
@@ -52,18 +53,38 @@ def shared_ivp(p, v, options_text, world):
     """An array's IVP on every rank of `world`: rank 0 claims and writes the output (and resumes it),
     the others follow with its checkpoint; a stop reaches every rank at the same step."""
     if world.Get_rank() == 0:
-        return run_ivp(p, v, options_text, comm=world)
+        try:
+            return run_ivp(p, v, options_text, comm=world)
+        except (SystemExit, OptionError, OutputBusy):
+            raise                               # a stop, or a refusal the other ranks were told of
+        except BaseException as err:            # during the steps: the others wait in a collective
+            print(f"fila ivp: error: {err}", file=sys.stderr, flush=True)
+            world.Abort(1)
     kind, what = world.bcast(None, root=0)     # rank 0's start: its refusal's status, kept, or the checkpoint
     if kind == "error":
         raise SystemExit(what)                  # rank 0 says why
     if kind == "kept":
         return None
     stop = stop_request()
-    run = integrate(p, ivp_settings(v), checkpoint=what, layout=array_layout(v), comm=world,
-                    stop=lambda: world.allreduce(stop.requested, op=MPI.LOR))
+    try:
+        run = integrate(p, ivp_settings(v), checkpoint=what, layout=array_layout(v), comm=world,
+                        stop=lambda: world.allreduce(stop.requested, op=MPI.LOR))
+    except BaseException as err:                # rank 0 fails the same way, and says so
+        print(f"fila ivp: error on rank {world.Get_rank()}: {err}", file=sys.stderr, flush=True)
+        world.Abort(1)
     if run.stopped:
         raise SystemExit(STOPPED)
     return None
+
+
+def run_fingerprint(p, v, layout):
+    """The run's fingerprint (io/identity.py), with an array's bases and angles themselves (an -array_file
+    may change under its name)."""
+    identity = fingerprint(p, v)
+    if layout is not None:
+        identity["array_bases_angles"] = json.dumps([list(map(float, b)) + [float(a)]
+                                                     for b, a in zip(layout.bases, layout.angles)])
+    return identity
 
 
 def exit_status(err):
@@ -88,17 +109,19 @@ def run_ivp(p, v, options_text, out=sys.stdout, comm=None):
             claim.release()
 
 
-def _prepare(p, v, options_text, tau, settings, layout, say):
-    """Before the run: (the attributes of a finished -o kept, or None; the writer; the checkpoint a
-    resume continues from)."""
+def _prepare(p, v, options_text, tau, settings, say):
+    """Before the run: (the layout of an array, or None; the attributes of a finished -o kept, or None;
+    the writer; the checkpoint a resume continues from)."""
+    layout = array_layout(v)
     nsteps = int(round(settings.t_final / settings.dt))
     path = v["o"]
     meta = {k[4:]: val for k, val in v.items() if k.startswith("ivp_")}
     writer, checkpoint = None, None
     # a finished -o: kept if made with these settings, refused (exit 2, before the run) if with others
-    kept = finished_output(path, fingerprint(p, v)) if path and not v["overwrite"] else None
+    identity = run_fingerprint(p, v, layout)
+    kept = finished_output(path, identity) if path and not v["overwrite"] else None
     if kept is not None:
-        return kept, None, None
+        return layout, kept, None, None
     if path:
         partial = path + ".partial"
         if os.path.exists(partial) and not v["ivp_resume"]:
@@ -108,7 +131,7 @@ def _prepare(p, v, options_text, tau, settings, layout, say):
             print(f"fila ivp: -ivp_resume: no {partial} to resume, starting afresh", file=sys.stderr)
         resumable = v["ivp_resume"] and os.path.exists(partial)
         # a longer (or shorter) -ivp_t_final continues the same trajectory exactly: the only change allowed
-        writer = TrajectoryWriter(path, p, meta, options_text, tau, fingerprint(p, v), resume=resumable,
+        writer = TrajectoryWriter(path, p, meta, options_text, tau, identity, resume=resumable,
                                   exempt=("ivp_t_final",), layout=layout if layout is not None and layout.M > 1
                                   else None)
         checkpoint = writer.checkpoint() if resumable else None
@@ -118,7 +141,7 @@ def _prepare(p, v, options_text, tau, settings, layout, say):
                 raise StateFileError(f"{partial} is already at t = {float(checkpoint['t']) / tau:.6g} tau, beyond "
                                      f"-ivp_t_final {v['ivp_t_final']:g}")
             say(f"resuming {partial} at step {int(checkpoint['n'])} (t = {float(checkpoint['t']) / tau:.4g} tau)")
-    return None, writer, checkpoint
+    return layout, None, writer, checkpoint
 
 
 def _run(p, v, options_text, out, claim, comm=None):
@@ -127,13 +150,9 @@ def _run(p, v, options_text, out, claim, comm=None):
     say(f"fila ivp: N={p.N} f={p.f:g} kappa0={p.kappa0:g} beta={p.beta:g} frame={p.frame} "
         f"mobility={p.mobility}{' planar' if p.planar else ''}; tau = {tau:.6g} code time units")
     settings = ivp_settings(v)
-    layout = array_layout(v)
-    if layout is not None:
-        say(f"fila ivp: an array of {layout.M} filaments ({v['array_layout']}), coupled through the fluid"
-            + (f", its mobility products shared by {comm.Get_size()} ranks" if comm is not None else ""))
     path = v["o"]
     try:
-        kept, writer, checkpoint = _prepare(p, v, options_text, tau, settings, layout, say)
+        layout, kept, writer, checkpoint = _prepare(p, v, options_text, tau, settings, say)
     except BaseException as err:
         if comm is not None:                    # the other ranks stop with the same status
             comm.bcast(("error", exit_status(err)), root=0)
@@ -147,6 +166,9 @@ def _run(p, v, options_text, out, claim, comm=None):
             with open(v["summary"], "w") as fh:
                 json.dump(summary, fh, indent=1)
         return summary
+    if layout is not None:
+        say(f"fila ivp: an array of {layout.M} filaments ({v['array_layout']}), coupled through the fluid"
+            + (f", its mobility products shared by {comm.Get_size()} ranks" if comm is not None else ""))
     if comm is not None:
         comm.bcast(("start", checkpoint), root=0)
     stop = stop_request()

@@ -1,6 +1,8 @@
 """Solver options checked before any work: each PETSc/SLEPc solver a command will make is made once with
 its prefix and configured from the options, so a bad value (-steady_snes_type newtonxx) or a misspelt
 name (-steady_snes_typ) is reported at once, naming the option, instead of after the first solves."""
+import math
+
 from ..petsc_env import petsc, petsc_message, slepc, unused_options
 from .options import OptionError
 
@@ -10,9 +12,9 @@ READ_AT_SOLVE = ("view", "converged_reason")
 
 
 # the ranges PETSc reads tolerances with unchecked from the options database: (suffix, test, allowed)
-TOLERANCES = (("_rtol", lambda x: 0 <= x < 1, "[0, 1)"), ("_atol", lambda x: x >= 0, ">= 0"),
-              ("_stol", lambda x: x >= 0, ">= 0"), ("_divtol", lambda x: x > 0, "> 0"),
-              ("_max_it", lambda x: x >= 1 and x == int(x), "an integer >= 1"))
+TOLERANCES = (("_rtol", lambda x: 0 <= x < 1, "[0, 1)"), ("_atol", lambda x: x >= 0, "finite, >= 0"),
+              ("_stol", lambda x: x >= 0, "finite, >= 0"), ("_divtol", lambda x: x > 0, "finite, > 0"),
+              ("_max_it", lambda x: x >= 1 and x.is_integer(), "an integer >= 1"))
 
 
 def check_tolerances(db, names):
@@ -25,7 +27,7 @@ def check_tolerances(db, names):
                     value = float(raw)
                 except ValueError:
                     raise OptionError(f"-{name} {raw!r}: expected a number ({allowed})") from None
-                if not ok(value):
+                if not (math.isfinite(value) and ok(value)):
                     raise OptionError(f"-{name} {raw} is out of range: allowed {allowed}")
 
 

@@ -223,13 +223,13 @@ def run(plist, v, options_text, world):
     if busy:
         raise OutputBusy(busy)
     try:
-        return follow(plist, v, options_text, world)
+        return follow(plist, v, options_text, world, claim)
     finally:
         if claim is not None:
             claim.release()
 
 
-def follow(plist, v, options_text, world):
+def follow(plist, v, options_text, world, claim=None):
     p = plist[0]
     rank0 = world.Get_rank() == 0
     quiet = v["quiet"] or not rank0
@@ -241,6 +241,7 @@ def follow(plist, v, options_text, world):
 
     def write(branch):
         if rank0 and v["o"]:
+            claim.verify()              # still this job's: a job that lost it writes nothing
             write_torus_file(v["o"], tau, settings, branch.entries, options_text, first.origin)
 
     request = stop_request()

@@ -107,14 +107,16 @@ class Trajectory:
 
 def shared_product(params, comm):
     """The coupled mobility product with its pairs split over the ranks of `comm` (rows balanced by
-    work) and their parts summed on every rank: equal to one rank's product to round-off."""
+    work), their parts gathered and summed in rank order on every rank (the same bits on each, so that
+    every rank takes the same decisions): equal to one rank's product to round-off."""
     def product(X, g):
         edges = pair_rows(len(X), comm.Get_size())
         rank = comm.Get_rank()
-        part = mobility_product(X, g, params.a, params.eta, params.mobility, rows=(edges[rank], edges[rank + 1]))
-        total = np.empty_like(part)
-        comm.Allreduce(part, total)
-        return total
+        part = mobility_product(X, g, params.a, params.eta, params.mobility, rows=(edges[rank], edges[rank + 1]),
+                                wall_check=False)
+        parts = np.empty((comm.Get_size(), part.size))
+        comm.Allgather(part, parts)
+        return np.sum(parts, axis=0)
     return product
 
 

@@ -193,6 +193,8 @@ class FilamentArray:
             return U[None], lam
         X, f, Gt = self.lab_operators(q, extra_force)
         p, n6 = self.p, 6 * self.p.N
+        if p.mobility == "rpy-wall" and np.any(X[:, 2] <= 0):       # as the core's one filament says it
+            raise ArithmeticError("a segment centre is below the wall (z <= 0)")
         def mob(v):
             return self.product(X, v) if self.product is not None else mobility_product(X, v, p.a, p.eta,
                                                                                         p.mobility)
@@ -207,8 +209,12 @@ class FilamentArray:
             return np.concatenate([Gt[m] @ k[m] for m in range(self.M)])
 
         N = p.N
-        own = [np.linalg.cholesky(Gt[m].T @ grand_mobility(X[m * N:(m + 1) * N], p.a, p.eta, p.mobility) @ Gt[m])
-               for m in range(self.M)]
+        try:
+            own = [np.linalg.cholesky(Gt[m].T @ grand_mobility(X[m * N:(m + 1) * N], p.a, p.eta, p.mobility) @ Gt[m])
+                   for m in range(self.M)]
+        except np.linalg.LinAlgError:
+            raise ConstraintSolveFailure("a filament's constraint matrix G M G^T is not positive definite "
+                                         "(an overlapping or degenerate state)") from None
         nl = Gt[0].shape[1]
 
         def precondition(r):

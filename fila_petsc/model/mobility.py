@@ -9,13 +9,13 @@ from .. import _core
 from .params import MODELS
 
 
-def checked_positions(positions, a, eta, model):
+def checked_positions(positions, a, eta, model, wall=True):
     if model not in MODELS:
         raise ValueError(f"mobility model {model!r} unknown; allowed: {', '.join(MODELS)}")
     if not (a > 0 and eta > 0):
         raise ValueError(f"a = {a} and eta = {eta} must both be > 0")
     x = np.ascontiguousarray(positions, dtype=float).reshape(-1, 3)
-    if model == "rpy-wall" and np.any(x[:, 2] <= 0):
+    if wall and model == "rpy-wall" and np.any(x[:, 2] <= 0):
         raise ValueError("rpy-wall needs every centre above the wall (z > 0)")
     return x
 
@@ -32,12 +32,13 @@ def grand_mobility(positions, a=1.0, eta=1.0, model="rpy-wall"):
     return out
 
 
-def mobility_product(positions, loads, a=1.0, eta=1.0, model="rpy-wall", rows=None):
+def mobility_product(positions, loads, a=1.0, eta=1.0, model="rpy-wall", rows=None, wall_check=True):
     """[U1, W1, U2, ...] = M [F1, T1, F2, ...] for the grand mobility of `grand_mobility`, each pair's
     blocks computed on the fly: O(n^2) work, no 6n x 6n matrix. loads: (n, 6) or (6n,); returns (6n,).
     rows (i0, i1): only the part of the self blocks of those rows and of their pairs with every later
-    particle; parts over a partition of the rows sum to the product (ranks share its pairs so)."""
-    x = checked_positions(positions, a, eta, model)
+    particle; parts over a partition of the rows sum to the product (ranks share its pairs so).
+    wall_check=False takes centres below the wall as they are (a solver's trial, as the core's step does)."""
+    x = checked_positions(positions, a, eta, model, wall_check)
     ft = np.ascontiguousarray(loads, dtype=float).reshape(-1)
     if ft.size != 6 * len(x):
         raise ValueError(f"loads of {ft.size} entries for {len(x)} particles: expected 6 per particle")
