@@ -16,15 +16,17 @@ from tables import header, special_rows  # noqa: E402  the tables the studies sh
 
 
 def hopf_table(out):
-    rows = ["| β | first Hopf f | its mode | second Hopf f | its mode |", "|---|---|---|---|---|"]
+    rows = ["| β | first Hopf f | its mode | unstable | second Hopf f | its mode | unstable |",
+            "|---|---|---|---|---|---|---|"]
     for path in sorted(out.glob("steady_k*.h5")):
         branch = fila_petsc.open(path)
         fil = Filament(fila_petsc.FilamentParams(**branch.params))
         hopf = [s for s in branch.special if s.type == "hopf"][:2]
         cells = []
         for sp in hopf:
-            cells += [f"{sp.lam:.3f}", "in-plane" if in_plane_fraction(fil, sp.vector) > 0.5 else "off-plane"]
-        cells += ["–"] * (4 - len(cells))
+            cells += [f"{sp.lam:.3f}", "in-plane" if in_plane_fraction(fil, sp.vector) > 0.5 else "off-plane",
+                      f"{sp.n_before} → {sp.n_after}"]
+        cells += ["–"] * (6 - len(cells))
         rows.append(f"| {branch.params['beta']:g} | " + " | ".join(cells) + " |")
     return "\n".join(rows)
 
@@ -59,8 +61,9 @@ the time cap):
 
 The steady branch of each β followed in f to 200 (options/study6_steady.opts), its first two Hopf
 points located to a bracket of 1e-3 and classed by the critical eigenvector (in-plane: rotations
-about the rest plane's normal). Anisotropy stiffens the off-plane modes: their crossing moves up with β
-past the in-plane one.
+about the rest plane's normal), with the unstable eigenvalues before and after (two pairs crossing
+between two points of the branch are one located point, 0 → 4). Anisotropy stiffens the off-plane
+modes: their crossing moves up with β past the in-plane one.
 
 {hopf_table(out)}
 
