@@ -329,3 +329,21 @@ def test_two_torus_jobs_on_one_output_exclude_each_other(tmp_path):
     finally:
         holder.kill()
         holder.wait()
+
+
+def test_a_file_that_reads_back_wrong_is_never_renamed_into_place(tmp_path, monkeypatch):
+    """A finished trajectory is read back through its checksums before it takes its name: one that fails
+    stays the .partial (the error names it), never the result."""
+    import fila_petsc.io.hdf5 as hdf5
+    from fila_petsc.model.params import FilamentParams
+    path = str(tmp_path / "t.h5")
+    w = hdf5.TrajectoryWriter(path, FilamentParams(N=3), {}, "", 1.0, {"code": '"test"'})
+    q = np.ones((3, 4))
+    w.append(1.0, 1, q, np.zeros((3, 3)), np.zeros(3), 0.0, {"n": 1, "t": 1.0, "q": q})
+
+    def fails(p):
+        raise hdf5.ChecksumError(f"{p}: its dataset /trajectory/q fails its checksum")
+    monkeypatch.setattr(hdf5, "verified", fails)
+    with pytest.raises(hdf5.ChecksumError, match=r"t\.h5\.partial"):
+        w.finish({})
+    assert not os.path.exists(path) and os.path.exists(path + ".partial")

@@ -139,6 +139,8 @@ class BranchWriter:
         self.fh.attrs["complete"] = True
         self.fh.attrs["end_reason"] = reason
         self.fh.close()
+        with h5py.File(self.partial, "r") as fh:     # read back through its checksums before it takes the name
+            verify(fh, path=self.partial)
         os.replace(self.partial, self.path)
 
     def close(self):

@@ -331,6 +331,7 @@ class TrajectoryWriter:
         self.fh.attrs["complete"] = True
         self.fh.attrs["summary"] = json.dumps(summary)
         self.fh.close()
+        verified(self.partial)              # read back through its checksums before it takes the name
         os.replace(self.partial, self.path)
 
     def close(self):
@@ -407,6 +408,7 @@ def write_points(path, command, tau, options_text, points, summary, identity=Non
                 g.create_dataset(name, data=value, **checksummed(value))
             if k == 0 and "q" in pt["data"]:
                 fh.create_dataset("state/q", data=pt["data"]["q"], **checksummed(pt["data"]["q"]))
+    verified(tmp)
     os.replace(tmp, path)
 
 
