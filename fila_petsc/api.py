@@ -39,7 +39,9 @@ from .drivers.sweep import SettleSettings, settle_point
 from .drivers.torus import (TorusBranch, TorusSettings, circle_from_orbit, circle_from_torus_point,
                             circle_from_trajectory, follow_torus)
 from .io.branch_file import FORMAT as BRANCH, read_branch
-from .io.hdf5 import FORMAT as TRAJECTORY, POINTS_FORMAT, plain, read_attrs, read_points, read_state, read_trajectory
+from .io.hdf5 import (FORMAT as TRAJECTORY, POINTS_FORMAT, plain, read_array_layout, read_attrs, read_points,
+                      read_state, read_trajectory)
+from .model.array import ArrayLayout
 from .io.sweep_file import FORMAT as PHASE_MAP, read_map
 from .model.params import FilamentParams
 from .solvers.newton import SolveFailure  # noqa: F401  what steady, orbit and continue_branch raise
@@ -87,7 +89,8 @@ class Result:
     special: the branch's located bifurcations (Special), [] for other kinds.
     param: the continuation parameter of a branch (f, kappa0 or beta), else None.
     summary, attrs: the stored JSON summary ({} if none: branches keep theirs in attrs["meta"]) and the
-        file's attributes."""
+        file's attributes.
+    layout: an array's ArrayLayout (its states and measures then carry a filament axis), else None."""
     path: str
     kind: str
     command: str
@@ -99,6 +102,7 @@ class Result:
     param: str
     summary: dict
     attrs: dict
+    layout: object = None
 
 
 def open(path):
@@ -109,8 +113,9 @@ def open(path):
     base = {"path": str(path), "summary": summary, "attrs": attrs, "special": [], "param": None, "spectra": []}
     if fmt == TRAJECTORY:
         params, measures = read_trajectory(path)
+        array = read_array_layout(path)
         return Result(kind="trajectory", command=summary.get("command"), params=params, states=measures.pop("q"),
-                      measures=measures, **base)
+                      measures=measures, layout=None if array is None else ArrayLayout(*array), **base)
     if fmt == POINTS_FORMAT:
         _, points = read_points(path)
         return Result(kind="points", command=attrs.get("command"), params=points[0]["params"] if points else {},

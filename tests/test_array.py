@@ -273,7 +273,8 @@ def test_fila_ivp_runs_an_array_and_writes_its_layout(tmp_path):
     assert np.allclose(np.asarray(stored.layout.bases)[:, 0], [-11.0, 0.0, 11.0])
     again = fila_petsc.ivp({"N": 10, "f": 40}, layout=ArrayLayout.line(3, 11.0), t_final=0.1, output_dt=0.01)
     assert np.array_equal(stored.q, again.q) and np.array_equal(stored.centres, again.centres)
-    assert fila_petsc.open(out).states.shape == (11, 3, 10, 4)
+    opened = fila_petsc.open(out)
+    assert opened.states.shape == (11, 3, 10, 4) and opened.layout == stored.layout
     xdmf, frames = write_xdmf(str(out))             # one polyline per filament, in the lab
     assert frames == 11 and 'NumberOfElements="3"' in open(xdmf).read()
     import h5py
