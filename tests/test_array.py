@@ -192,13 +192,31 @@ def test_an_array_ivp_far_apart_and_its_order():
     assert abs(e[0] / e[1] / 4.2 - 1) < 0.15 and abs(e[1] / e[2] / 5.0 - 1) < 0.15, e
 
 
+def contact_forces(arr, X):
+    """The segment barrier between segments of different filaments closer than 2.2 a (lab, (M, N, 3)):
+    the NumPy reference of the core's contact between filaments."""
+    F = np.zeros_like(X)
+    scale, cut = arr.p.barrier * arr.p.KB / arr.p.a**2, 2.2 * arr.p.a
+    for m in range(arr.M):
+        for n in range(m + 1, arr.M):
+            r = X[m][:, None, :] - X[n][None, :, :]
+            d = np.linalg.norm(r, axis=-1)
+            near = d < cut
+            if not near.any():
+                continue
+            fij = np.where(near[..., None], (ref.barrier_force(d, cut, scale) / d)[..., None] * r, 0.0)
+            F[m] += fij.sum(axis=1)
+            F[n] -= fij.sum(axis=0)
+    return F
+
+
 def reference_step_residual(arr, problem, z):
     """An array step's residual in NumPy from the core's one-filament pieces (loads, G^T) and the
     mobility product: every filament's residual (bdf_ref.py) with the coupled velocities."""
     p, N, M = arr.p, arr.p.N, arr.M
     q = arr.step_states(problem, z)
     lam = z[:arr.nlam].reshape(M, -1)
-    contact = arr.contact_forces(arr.positions(q))
+    contact = contact_forces(arr, arr.positions(q))
     Y, loads = [], []
     for m in range(M):
         extra = contact[m] @ arr.R[m] + (0 if problem.extra_force is None else problem.extra_force[m])
@@ -237,7 +255,7 @@ def test_the_arrays_step_residual_is_the_references():
         R, ref_R = arr.step_residual(problem, z), reference_step_residual(arr, problem, z)
         assert np.max(np.abs(R - ref_R)) <= 1e-12 * np.max(np.abs(ref_R))
         if arr.M == 3:
-            assert np.max(np.abs(arr.contact_forces(X))) > 0        # the close pair touches
+            assert np.max(np.abs(contact_forces(arr, X))) > 0        # the close pair touches
         else:
             own = np.empty(P.N * 6)             # the perturbation forces, in the filament's frame, as the core's
             _core.step_residual(arr.single.core_params, arr.own_problem(problem, 0), z, own)

@@ -16,6 +16,7 @@ iteration. One filament is the Filament itself (the compiled core), bit for bit.
 """
 import math
 from dataclasses import dataclass
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -152,36 +153,18 @@ class FilamentArray:
         return np.array([self.single.curvature_energy(x) for x in q])
 
     # -- dynamics -----------------------------------------------------------------------
-    def contact_forces(self, X):
-        """The segment barrier between segments of different filaments closer than 2.2 a (lab, (M, N, 3)),
-        as within one filament."""
-        F = np.zeros_like(X)
-        scale, cut = self.p.barrier * self.p.KB / self.p.a**2, 2.2 * self.p.a
-        for m in range(self.M):
-            for n in range(m + 1, self.M):
-                r = X[m][:, None, :] - X[n][None, :, :]
-                d = np.linalg.norm(r, axis=-1)
-                near = d < cut
-                if not near.any():
-                    continue
-                x = np.clip((cut**2 - d**2) / cut**2, 0.0, None)         # the core's barrier, C^3 at the cut
-                fij = np.where(near[..., None], (scale * x**4 / d)[..., None] * r, 0.0)
-                F[m] += fij.sum(axis=1)
-                F[n] -= fij.sum(axis=0)
-        return F
-
     def lab_operators(self, q, extra_force=None):
-        """Lab centres X (M N, 3), loads f (6 M N) and each filament's G_m^T (6N, 3N+3), lab frame."""
-        X = self.positions(q)
-        contact = self.contact_forces(X)
-        f, Gt = [], []
-        for m in range(self.M):
-            R6 = np.kron(np.eye(2 * self.p.N), self.R[m])
-            extra = contact[m] @ self.R[m] + (0 if extra_force is None else extra_force[m])
-            _, fm, Gtm = self.single.loads(q[m], extra)
-            f.append(R6 @ fm)
-            Gt.append(R6 @ Gtm)
-        return X.reshape(-1, 3), np.concatenate(f), Gt
+        """Lab centres X (M N, 3), loads f (6 M N; the contact between filaments included: the core's
+        array_loads at no increments and no multipliers) and each filament's G_m^T (6N, 3N+3), lab frame."""
+        N, n = self.p.N, self.M * self.p.N
+        at_q = [SimpleNamespace(qn=np.ascontiguousarray(q[m]), Htr=np.zeros((N, 3)), Hrot=np.zeros(self.p.ndof),
+                                extra_force=None if extra_force is None else np.ascontiguousarray(extra_force[m]),
+                                dt=0.0, b=0.0) for m in range(self.M)]
+        Y, X, f = np.empty((n, 3)), np.empty((n, 3)), np.empty(6 * n)
+        _core.array_loads(self.single.core_params, at_q, self.rotations, self.lab_offsets,
+                          np.zeros(self.nlam + self.ndof), Y, X, f)
+        Gt = [np.kron(np.eye(2 * N), self.R[m]) @ self.single.loads(q[m])[2] for m in range(self.M)]
+        return X, f, Gt
 
     def velocities(self, q, extra_force=None):
         """Constrained generalized velocities (M, N, 6) in each filament's frame and the multipliers
@@ -273,12 +256,12 @@ class FilamentArray:
         q[:, 1:] = qmul(qexp(u), q[:, 1:])
         return q
 
-    def step_residual(self, problem, z):
+    def step_residual(self, problem, z, own=None):
         """The array step's residual at z, filament after filament, each (N ncomp,) in its own frame (the
-        core's array_residual)."""
+        core's array_residual); `own` the filaments' own problems, if made already."""
         R = np.empty(self.M * self.p.N * self.ncomp)
-        args = (self.single.core_params, [self.own_problem(problem, m) for m in range(self.M)], self.rotations,
-                self.lab_offsets, np.ascontiguousarray(z))
+        own = own or [self.own_problem(problem, m) for m in range(self.M)]
+        args = (self.single.core_params, own, self.rotations, self.lab_offsets, np.ascontiguousarray(z))
         if self.product is None:
             _core.array_residual(*args, R)
             return R
@@ -308,13 +291,14 @@ class FilamentArray:
                                             Y_out[0])
             Y_out[0] = self.offsets[0] + Y_out[0] @ self.R[0].T
             return status
-        r = self.step_residual(problem, z)
+        own = [self.own_problem(problem, m) for m in range(self.M)]      # the same for every iteration
+        r = self.step_residual(problem, z, own)
         steps, rn = [], float(np.max(np.abs(r)))
         s = -self.jacobian_solve(J, piv, r)
         for it in range(1, maxit + 1):
             z += s
             steps.append(s)
-            r = self.step_residual(problem, z)
+            r = self.step_residual(problem, z, own)
             rn = float(np.max(np.abs(r)))
             if not math.isfinite(rn):
                 return 2, it, rn
