@@ -118,7 +118,9 @@ def open(path):
                       measures=measures, layout=None if array is None else ArrayLayout(*array), **base)
     if fmt == POINTS_FORMAT:
         _, points = read_points(path)
+        array = read_array_layout(path)
         return Result(kind="points", command=attrs.get("command"), params=points[0]["params"] if points else {},
+                      layout=None if array is None else ArrayLayout(*array),
                       states=np.array([p["data"]["q"] for p in points]), measures=_points_measures(points),
                       **{**base, "spectra": [_complex(p["data"].get("floquet_multipliers", p["data"].get(
                           "eigenvalues", np.zeros((0, 2))))) for p in points]})

@@ -1,4 +1,5 @@
-"""A phase map as a text table (rows: the non-f axis, columns: f), a star marking unsettled points.
+"""A phase map as a text table (rows: the non-f axis, columns: f), a star marking unsettled points; the
+grid's points only where -sweep_refine added others (those are listed by the study reports).
 
   python scripts/phase_table.py results/study2_phase.h5
 """
@@ -14,6 +15,8 @@ SHORT = {"steady": "S", "whirling": "W", "in-plane beating": "I", "off-plane bea
 
 def table(path):
     d, attrs = read_map(path)
+    grid = d["level"] == 0
+    d = {name: column[grid] for name, column in d.items()}
     other = [k for k in attrs["swept"] if k != "f"] or ["kappa0"]
     key = other[0]
     fs = sorted(set(d["f"]))

@@ -413,3 +413,34 @@ def test_an_array_is_kept_only_with_the_same_bases(tmp_path):
     layout.write_text("0 0 0\n40 0 1.0\n")
     res = run_fila(*args, check=2)
     assert "array_bases_angles" in res.stderr and "-overwrite replaces it" in res.stderr
+
+
+def test_fila_spectrum_of_an_array_stores_its_layout_and_mirror_parities(tmp_path):
+    """`fila spectrum -array_layout line` on a pair: the upright pair is steady, each eigenvector is even
+    or odd under the mirror between the two filaments (parity +-1 to 1e-8: the exchange symmetry is
+    exact), the file holds the layout and the pair's states, and a rerun of its points with another
+    spacing is refused; a bent pair (kappa0 != 0, both curved towards +x) has no such mirror, and no
+    parity is claimed."""
+    import json
+    import fila_petsc
+    from conftest import run_fila
+    pair = ["-fil_N", 10, "-array_layout", "line", "-array_count", 2, "-array_spacing", 11, "-quiet"]
+    out = tmp_path / "pair.h5"
+    run_fila("spectrum", *pair, "-fil_f", 36, "-steady_init", "upright", "-eps_nev", 4, "-o", out,
+             "-summary", tmp_path / "pair.json", check=0)
+    s = json.loads((tmp_path / "pair.json").read_text())
+    assert s["residual"] < 1e-10 and len(s["tip"]) == 2 and len(s["mean_bending_energy"]) == 2
+    assert np.max(np.abs(np.abs(s["mirror_parity"]) - 1.0)) < 1e-8
+    (result,) = fila_petsc.load(out)
+    assert result.q.shape == (2, 10, 4) and result.layout == ArrayLayout.line(2, 11.0)
+    assert np.array_equal(result.eigenvalues, np.array(s["eigenvalues"]) @ [1, 1j])
+    assert fila_petsc.open(out).layout == result.layout
+    bent = tmp_path / "bent.json"
+    run_fila("spectrum", *pair, "-fil_f", 10, "-fil_kappa0", 0.785, "-eps_nev", 2, "-summary", bent, check=0)
+    s = json.loads(bent.read_text())
+    assert s["converged"] and s["residual"] < 1e-9 and "mirror_parity" not in s
+    assert abs(s["tip"][0][0] - s["tip"][1][0] - (-11.0)) < 1e-9        # the same shape at each base
+    run_fila("steady", *pair, "-fil_f", "30,36", "-steady_init", "upright", "-o", tmp_path / "two.h5", check=0)
+    res = run_fila("steady", *pair[:-2], 12, "-quiet", "-fil_f", "30,36", "-steady_init", "upright",
+                   "-o", tmp_path / "two.h5")
+    assert res.returncode != 0 and "other settings" in res.stderr

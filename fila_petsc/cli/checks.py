@@ -65,12 +65,13 @@ def model_differences(stored, params, skip=()):
             and not np.all(np.asarray(stored[k]) == np.asarray(getattr(params, k)))]
 
 
-def state_file(option, path, N):
-    """The state (N, 4) in a start file; a bad file is an error naming the option."""
+def state_file(option, path, N, M=None):
+    """The state (N, 4) in a start file (with M, an array's (M, N, 4) too); a bad file is an error naming
+    the option."""
     if not os.path.isfile(path):
         raise OptionError(f"-{option} {path}: cannot read a state (no such file)")
     try:
-        return read_state(path, N)
+        return read_state(path, N, M=M)
     except StateFileError as err:
         raise OptionError(f"-{option} {err}") from None
 

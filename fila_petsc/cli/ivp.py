@@ -77,16 +77,6 @@ def shared_ivp(p, v, options_text, world):
     return None
 
 
-def run_fingerprint(p, v, layout):
-    """The run's fingerprint (io/identity.py), with an array's bases and angles themselves (an -array_file
-    may change under its name)."""
-    identity = fingerprint(p, v)
-    if layout is not None:
-        identity["array_bases_angles"] = json.dumps([list(map(float, b)) + [float(a)]
-                                                     for b, a in zip(layout.bases, layout.angles)])
-    return identity
-
-
 def exit_status(err):
     """The exit status of a refusal before the run (main.py's): 2 bad input, 75 held elsewhere, 1 else."""
     return 2 if isinstance(err, OptionError) else 75 if isinstance(err, OutputBusy) else 1
@@ -118,7 +108,7 @@ def _prepare(p, v, options_text, tau, settings, say):
     meta = {k[4:]: val for k, val in v.items() if k.startswith("ivp_")}
     writer, checkpoint = None, None
     # a finished -o: kept if made with these settings, refused (exit 2, before the run) if with others
-    identity = run_fingerprint(p, v, layout)
+    identity = fingerprint(p, v, layout=layout)
     kept = finished_output(path, identity) if path and not v["overwrite"] else None
     if kept is not None:
         return layout, kept, None, None

@@ -3,6 +3,7 @@
 Swept model options (-fil_f 30:40:0.5, -fil_kappa0 0,0.785, -fil_beta ...) give a list of points;
 under mpiexec ranks take points as they come free (claims, cli/farm.py) on PETSC_COMM_SELF, and rank 0 gathers them into one
 HDF5 file and one JSON summary. A single point on P > 1 ranks spreads the dense path's columns instead.
+With -array_* options, the steady states and spectra of an array of filaments (docs/arrays.md).
 """
 import json
 import os
@@ -14,6 +15,7 @@ import numpy as np
 from ..drivers.steady import STEADY_INITS, SpectrumSettings, SteadySettings, steady_state
 from ..io.hdf5 import read_points, verified, versions, write_points
 from ..io.identity import check, fingerprint, solver_options
+from ..model.array import FilamentArray
 from ..model.filament import Filament
 from ..model.params import FilamentParams
 from ..model.tau import relaxation_time
@@ -22,6 +24,7 @@ from ..solvers.newton import SolveFailure
 from ..spectra.steady import METHODS, TRANSFORMS, EigenFailure
 from .checks import state_file
 from .farm import BUSY, Farm
+from .groups import array_layout
 from .options import ACCURACY_OPTION, Opt, OptionError
 from .signals import STOPPED, stop_request
 
@@ -52,8 +55,15 @@ def validate(v, plist):
                           "PATH.points/ as it finishes, and a rerun resumes")
     if v["steady_init"] == "file" and not v["steady_init_file"]:
         raise OptionError("-steady_init file needs -steady_init_file PATH")
+    layout = array_layout(v, plist[0])          # a layout the model refuses is refused here, naming the option
     if v["steady_init_file"]:
-        state_file("steady_init_file", v["steady_init_file"], plist[0].N)
+        state_file("steady_init_file", v["steady_init_file"], plist[0].N, None if layout is None else layout.M)
+
+
+def point_layout(v):
+    """The layout of an array of M >= 2 filaments, or None (one filament: M = 1 is the filament itself)."""
+    layout = array_layout(v)
+    return layout if layout is not None and layout.M > 1 else None
 
 
 def pairs(z):
@@ -74,11 +84,16 @@ def spectrum_settings(v):
 def solve_point(command, k, p, v, column_comm=None):
     """The steady state (and spectrum) of point k; a failed solve is recorded, not raised."""
     t0 = time.perf_counter()
-    rec = {"index": k, "params": p, "tau": relaxation_time(p)}
-    guess = state_file("steady_init_file", v["steady_init_file"], p.N) if v["steady_init_file"] else None
+    layout = point_layout(v)
+    rec = {"index": k, "params": p, "tau": relaxation_time(p), "layout": layout}
+    guess = None
+    if v["steady_init_file"]:
+        guess = state_file("steady_init_file", v["steady_init_file"], p.N, None if layout is None else layout.M)
+        if layout is not None and guess.ndim == 2:              # every filament from one filament's state
+            guess = np.stack([guess] * layout.M)
     spectrum = spectrum_settings(v) if command == "spectrum" else None
     try:
-        result = steady_state(p, steady_settings(v), guess, spectrum, column_comm)
+        result = steady_state(p, steady_settings(v), guess, spectrum, column_comm, layout=layout)
         rec.update(q=result.q, converged=True, residual=result.residual, steady=result.info, **(result.spectrum or {}))
     except EigenFailure as err:
         rec.update(converged=False, error=f"{err} (raise -eps_max_it or use -spectrum_method dense)")
@@ -94,6 +109,8 @@ def report(say, rank, rec, n):
     if "eigenvalues" in rec:
         lam = rec["eigenvalues"][0]
         lead = f"  rightmost {lam.real:+.5f}{lam.imag:+.5f}i /tau"
+        if "mirror_parity" in rec:
+            lead += f" (mirror parity {rec['mirror_parity'][0]:+.3f} between the filaments)"
     state = f"|F| = {rec['residual']:.2e} rad/tau" if rec["converged"] else f"FAILED: {rec['error']}"
     say(f"[rank {rank}] point {rec['index'] + 1}/{n}: f = {p.f:g}, kappa0 = {p.kappa0:g}, "
         f"beta = {p.beta:g}: {state}{lead}  ({rec['wall_s']:.2f} s)")
@@ -120,7 +137,7 @@ def run_points(command, plist, v, options_text, world, say):
         return write_outputs(command, [point], [s], rec["tau"], v, options_text), 0
     folder, paths = point_paths(v["o"] or v["summary"], len(plist))
     solvers = solver_options(petsc().Options(), SOLVER_PREFIXES)
-    identities = [fingerprint(p, v, solvers) for p in plist]
+    identities = [fingerprint(p, v, solvers, layout=point_layout(v)) for p in plist]
     farm = Farm(world, paths)
     def check_one(k):
         check(read_points(paths[k])[0].get("fingerprint"), identities[k], paths[k])
@@ -132,7 +149,7 @@ def run_points(command, plist, v, options_text, world, say):
         report(say, rank, rec, len(plist))
         point, s = point_record(rec)
         claim.verify()
-        write_points(paths[k], command, rec["tau"], options_text, [point], s, identities[k])
+        write_points(paths[k], command, rec["tau"], options_text, [point], s, identities[k], layout=rec["layout"])
     elsewhere = farm.unfinished_elsewhere(lambda k: f"fila {command}: point {k} ({paths[k]})")
     if rank != 0:
         return None, (STOPPED if stop.requested else 0)
@@ -158,10 +175,13 @@ def point_summary(fil, rec):
         return s
     q = rec["q"]
     s.update(residual=rec["residual"], tip=fil.tip(q).tolist(),
-             mean_bending_energy=fil.curvature_energy(q), snes_iterations=rec["steady"]["iterations"])
+             mean_bending_energy=np.asarray(fil.curvature_energy(q)).tolist(),
+             snes_iterations=rec["steady"]["iterations"])
     if "eigenvalues" in rec:
         s["eigenvalues"] = pairs(rec["eigenvalues"])
         s["in_plane_fraction"] = rec["in_plane_fraction"]
+        if "mirror_parity" in rec:
+            s["mirror_parity"] = rec["mirror_parity"]
         if "dense_eigenvalues" in rec:
             s["dense_eigenvalues"] = pairs(rec["dense_eigenvalues"][:len(rec["eigenvalues"])])
         if "eps" in rec:
@@ -171,7 +191,7 @@ def point_summary(fil, rec):
 
 def point_record(rec):
     """The stored form of a solved point ({"params", "attrs", "data"}) and its summary."""
-    fil = Filament(rec["params"])
+    fil = Filament(rec["params"]) if rec["layout"] is None else FilamentArray(rec["params"], rec["layout"])
     s = point_summary(fil, rec)
     data = {}
     if rec["converged"]:
@@ -190,14 +210,16 @@ def point_record(rec):
 def write_outputs(command, points, summaries, tau, v, options_text):
     summary = {"command": command, "tau": tau, "units": {
         "eigenvalues": "1/tau, [re, im], sorted by decreasing real part", "residual": "rad/tau (|tau Omega|_inf)",
-        "mean_bending_energy": "K_B/L", "tip": "a", "wall_s": "s"}, "versions": versions()}
+        "mean_bending_energy": "K_B/L (an array's: per filament)", "tip": "a (an array's: per filament, lab)",
+        "mirror_parity": "- (+1 mirror-symmetric, -1 antisymmetric between an array's filaments)", "wall_s": "s"},
+        "versions": versions()}
     if len(summaries) == 1:
         summary.update(summaries[0])
     else:
         summary["converged"] = all(s["converged"] for s in summaries)
         summary["points"] = summaries
     if v["o"]:
-        write_points(v["o"], command, tau, options_text, points, summary)
+        write_points(v["o"], command, tau, options_text, points, summary, layout=point_layout(v))
     if v["summary"]:
         with open(v["summary"], "w") as fh:
             json.dump(summary, fh, indent=1)

@@ -8,7 +8,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..io.hdf5 import plain, read_attrs, read_points
+from ..io.hdf5 import plain, read_array_layout, read_attrs, read_points
+from ..model.array import ArrayLayout
 from ..model.params import FilamentParams
 from ..problems.steady import SteadyProblem
 from ..solvers.accuracy import Accuracy
@@ -46,15 +47,17 @@ class SpectrumSettings:
 
 @dataclass
 class SteadyResult:
-    """A converged steady state q ((N, 4) quaternions) of model `params`: residual |tau Omega|_inf
-    (rad/tau), the SNES record `info`, tau (code time units), and with a spectrum its eigenvalues (1/tau,
-    decreasing real part), eigenvectors (columns) and the solver's record `spectrum`."""
+    """A converged steady state q ((N, 4) quaternions; an array's (M, N, 4), its `layout` given) of model
+    `params`: residual |tau Omega|_inf (rad/tau), the SNES record `info`, tau (code time units), and with
+    a spectrum its eigenvalues (1/tau, decreasing real part), eigenvectors (columns) and the solver's
+    record `spectrum`."""
     params: object
     q: np.ndarray
     residual: float
     tau: float
     info: dict = field(repr=False)
     spectrum: dict = field(default=None, repr=False)
+    layout: object = None
 
     @property
     def eigenvalues(self):
@@ -73,6 +76,8 @@ class SteadyResult:
         if attrs.get("command") not in ("steady", "spectrum"):
             raise ValueError(f"{path}: not a steady points file (written by fila {attrs.get('command')})")
         tau = float(read_attrs(path)["tau"])
+        array = read_array_layout(path)
+        layout = None if array is None else ArrayLayout(*array)
         results = []
         for point in points:
             info, data = json.loads(point["attrs"]["summary"]), point["data"]
@@ -85,7 +90,7 @@ class SteadyResult:
                             "eigenvectors": data["eigenvectors"].T if "eigenvectors" in data else None}
             results.append(cls(params=FilamentParams(**{k: plain(v) for k, v in point["params"].items()}),
                                q=data["q"], residual=float(point["attrs"]["residual"]), tau=tau, info=info,
-                               spectrum=spectrum))
+                               spectrum=spectrum, layout=layout))
         return results
 
 
@@ -109,4 +114,5 @@ def steady_state(params, settings=SteadySettings(), guess=None, spectrum=None, c
     if spectrum is not None:
         record = steady_spectrum(problem, fil, q, spectrum.nev, spectrum.method, spectrum.fd_step, spectrum.transform,
                                  spectrum.target, column_comm)
-    return SteadyResult(params=params, q=q, residual=info["residual"], tau=problem.tau, info=info, spectrum=record)
+    return SteadyResult(params=params, q=q, residual=info["residual"], tau=problem.tau, info=info, spectrum=record,
+                        layout=problem.layout)

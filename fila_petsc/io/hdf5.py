@@ -102,6 +102,14 @@ def read_trajectory(path, fields=None):
         return _plain_attrs(fh["params"]), {n: tr[n][()] for n in (fields if fields is not None else tr)}
 
 
+def write_array_layout(fh, layout):
+    """/array of an array's file: its bases and angles."""
+    g = fh.create_group("array")
+    g.create_dataset("bases", data=np.asarray(layout.bases, dtype=float), **CHECKSUM).attrs["unit"] = "a (x, y on the wall)"
+    g.create_dataset("angles", data=np.asarray(layout.angles, dtype=float),
+                     **CHECKSUM).attrs["unit"] = "rad (each filament turned about the wall normal)"
+
+
 def read_array_layout(path):
     """(bases (M, 2) [a], angles (M,) [rad]) of an array's file, or None for one filament's."""
     with _opened(path) as fh:
@@ -110,9 +118,10 @@ def read_array_layout(path):
         return fh["array/bases"][()], fh["array/angles"][()]
 
 
-def read_state(path, N, frame=-1):
+def read_state(path, N, frame=-1, M=None):
     """A state (N, 4) from a fila HDF5 file (a trajectory frame, the last by default, or /state/q) or a
-    .npy array. Errors name the file and what is wrong; the caller names the option."""
+    .npy array; with M, an array's state (M, N, 4) is taken too. Errors name the file and what is wrong;
+    the caller names the option."""
     try:
         if path.endswith(".npy"):
             q = np.load(path)
@@ -131,11 +140,12 @@ def read_state(path, N, frame=-1):
     if not (np.issubdtype(np.asarray(q).dtype, np.floating) or np.issubdtype(np.asarray(q).dtype, np.integer)):
         raise StateFileError(f"{path}: holds {np.asarray(q).dtype} values: expected a ({N}, 4) array of numbers")
     q = np.asarray(q, dtype=float)
-    if q.shape != (N, 4):
-        raise StateFileError(f"{path}: expected a ({N}, 4) quaternion array for -fil_N {N}, got shape {q.shape}")
+    if q.shape != (N, 4) and (M is None or q.shape != (M, N, 4)):
+        expected = f"({N}, 4)" + ("" if M is None else f" or ({M}, {N}, 4) (one filament's or the array's)")
+        raise StateFileError(f"{path}: expected a {expected} quaternion array for -fil_N {N}, got shape {q.shape}")
     if not np.all(np.isfinite(q)):
         raise StateFileError(f"{path}: the state has {int(np.sum(~np.isfinite(q)))} non-finite entries (NaN or inf)")
-    norms = np.linalg.norm(q, axis=1)
+    norms = np.linalg.norm(q, axis=-1)
     if np.any(np.abs(norms - 1) > 1e-6):
         raise StateFileError(f"{path}: quaternions are not unit (|q| in [{norms.min():.3g}, {norms.max():.3g}])")
     return q
@@ -246,11 +256,7 @@ class TrajectoryWriter:
         tr = fh.create_group("trajectory")
         N, lead = params.N, (() if layout is None else (layout.M,))
         if layout is not None:
-            g = fh.create_group("array")
-            g.create_dataset("bases", data=np.asarray(layout.bases, dtype=float),
-                             **CHECKSUM).attrs["unit"] = "a (x, y on the wall)"
-            g.create_dataset("angles", data=np.asarray(layout.angles, dtype=float),
-                             **CHECKSUM).attrs["unit"] = "rad (each filament turned about the wall normal)"
+            write_array_layout(fh, layout)
         for name, shape in [("t", ()), ("step", ()), ("q", lead + (N, 4)), ("centres", lead + (N, 3)),
                             ("tip", lead + (3,)), ("curvature_energy", lead)]:
             tr.create_dataset(name, shape=(0,) + shape, maxshape=(None,) + shape, chunks=(64,) + shape,
@@ -378,12 +384,13 @@ def intact_checkpoint(fh):
 POINTS_FORMAT = "fila_petsc/points/1"
 
 
-def write_points(path, command, tau, options_text, points, summary, identity=None):
+def write_points(path, command, tau, options_text, points, summary, identity=None, layout=None):
     """One file for a list of parameter points (steady states, spectra), written atomically.
 
     Each point: {"params": FilamentParams, "attrs": {...}, "data": {name: array}}; the first point's
     state is also stored as /state/q so the file can start another run (-..._init_file).
-    identity: the run's fingerprint, for a file that a rerun may skip as finished."""
+    identity: the run's fingerprint, for a file that a rerun may skip as finished. layout: an array's
+    (its states then (M, N, 4)), stored as /array."""
     tmp = temporary_name(path)                # one per writer: two jobs never write one temporary file
     with h5py.File(tmp, "w") as fh:
         fh.attrs["format"] = POINTS_FORMAT
@@ -398,6 +405,8 @@ def write_points(path, command, tau, options_text, points, summary, identity=Non
         fh.attrs["summary"] = json.dumps(summary)
         if identity is not None:
             fh.attrs["fingerprint"] = dumps(identity)
+        if layout is not None:
+            write_array_layout(fh, layout)
         for k, pt in enumerate(points):
             g = fh.create_group(f"points/{k:06d}")
             for name, value in pt["params"].as_dict().items():

@@ -38,15 +38,20 @@ def code_version():
     return f"{__version__}+{digest.hexdigest()[:12]}"
 
 
-def fingerprint(params, values, solver_options=None):
+def fingerprint(params, values, solver_options=None, layout=None):
     """{name: canonical JSON text} of what decides the numbers of a run at model parameters `params`
     with typed command options `values` (the -fil_* ones are taken from `params`, so a swept option
-    contributes its value at this point) and raw solver options {name: text}."""
+    contributes its value at this point) and raw solver options {name: text}; an array's `layout` adds
+    its bases and angles themselves (an -array_file may change under its name)."""
     fp = {"code": code_version()}
     fp.update({f"fil_{k}": v for k, v in params.as_dict().items()})
     fp.update({k: v for k, v in values.items() if not k.startswith("fil_") and k not in NOT_NUMERIC})
     fp.update({k: str(v) for k, v in (solver_options or {}).items()})
-    return {k: json.dumps(v) for k, v in sorted(fp.items())}
+    identity = {k: json.dumps(v) for k, v in sorted(fp.items())}
+    if layout is not None:
+        identity["array_bases_angles"] = json.dumps([list(map(float, b)) + [float(a)]
+                                                     for b, a in zip(layout.bases, layout.angles)])
+    return identity
 
 
 def solver_options(db, prefixes):

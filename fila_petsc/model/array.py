@@ -139,6 +139,39 @@ class FilamentArray:
         q1 = np.asarray(q1)
         return np.concatenate([self.single.difference(q1[..., m, :, :], q0[m]) for m in range(self.M)], axis=-1)
 
+    # -- the mirror between filaments ---------------------------------------------------------
+    def mirror_partners(self):
+        """Filament m's image under the reflection x -> 2c - x of the wall (c the bases' mean x), for
+        layouts that it maps onto themselves with every filament unturned (a line or grid along x: a
+        pair's exchange symmetry); None for any other layout."""
+        bases = np.asarray(self.layout.bases)
+        if np.any(np.asarray(self.layout.angles) != 0.0):
+            return None
+        image = bases * [-1.0, 1.0] + [2.0 * bases[:, 0].mean(), 0.0]
+        d = np.linalg.norm(image[:, None] - bases[None], axis=-1)
+        partners = np.argmin(d, axis=1)
+        close = d[np.arange(self.M), partners] <= 1e-12 * max(1.0, float(np.max(np.abs(bases))))
+        return partners if np.all(close) and len(set(partners)) == self.M else None
+
+    def mirror_parity(self, q, vectors):
+        """The parity <v, P v> / <v, v> of each column of `vectors` (increments of every filament, M ndof)
+        under the mirror P between filaments (mirror_partners), where the state q is itself mirror
+        symmetric (its centres to 1e-9 L): +1 a mirror-symmetric mode, -1 an antisymmetric one; None
+        where the layout or the state has no such mirror. P takes filament m's rotation vectors w to its
+        partner as sigma w, sigma = (1, -1, -1) (the reflection of an axial vector)."""
+        partners = self.mirror_partners()
+        if partners is None:
+            return None
+        X = self.positions(np.reshape(q, (self.M, self.p.N, 4)))
+        c = 2.0 * np.asarray(self.layout.bases)[:, 0].mean()
+        image = X[partners] * [-1.0, 1.0, 1.0] + [c, 0.0, 0.0]
+        if np.max(np.abs(image - X)) > 1e-9 * self.p.N * self.p.dL:
+            return None
+        V = np.reshape(vectors, (self.M, self.p.N - 1, 3, -1))
+        PV = V[partners] * np.array([1.0, -1.0, -1.0])[:, None]
+        return [float(np.real(np.vdot(V[..., k], PV[..., k])) / np.real(np.vdot(V[..., k], V[..., k])))
+                for k in range(V.shape[-1])]
+
     # -- geometry -----------------------------------------------------------------------
     def positions(self, q):
         """Segment centres (M, N, 3) in the lab."""

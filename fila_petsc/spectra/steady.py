@@ -35,8 +35,10 @@ def dense_spectrum(problem, fil, q, h=2e-4, column_comm=None):
 
 
 def steady_spectrum(problem, fil, q, nev, method="slepc", h=2e-4, transform="plain", target=10.0, column_comm=None):
-    """The spectrum record of a steady state: eigenvalues, eigenvectors, their in-plane fractions, and
-    per method the solver's info or the dense eigenvalues and wall time."""
+    """The spectrum record of a steady state: eigenvalues, eigenvectors, their in-plane fractions (an
+    array's: its filaments' together, each in its own frame), an array's mirror parities where it has a
+    mirror (model/array.py mirror_parity), and per method the solver's info or the dense eigenvalues and
+    wall time."""
     out = {}
     if method in ("slepc", "both"):
         w, V, info = rightmost(problem, fil, q, nev, h, transform, target)
@@ -52,4 +54,7 @@ def steady_spectrum(problem, fil, q, nev, method="slepc", h=2e-4, transform="pla
             out.update(eigenvalues=wd[:nev], eigenvectors=Vd[:, :nev])
     out["in_plane_fraction"] = [in_plane_fraction(fil, out["eigenvectors"][:, k])
                                 for k in range(out["eigenvectors"].shape[1])]
+    parity = fil.mirror_parity(q, out["eigenvectors"]) if hasattr(fil, "mirror_parity") else None
+    if parity is not None:
+        out["mirror_parity"] = parity
     return out
