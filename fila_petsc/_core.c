@@ -301,21 +301,29 @@ static void grand_mobility(int n, const double *x, double a, double eta, int mod
 #undef BLK
 }
 
+/* Which groups of particles the mobility couples: the particles in groups of `per` (a filament's
+ * segments), coupled[g*groups + h] nonzero where groups g and h interact. NULL couples every pair. */
+typedef struct {
+    int per, groups;
+    const unsigned char *coupled;
+} coupling_t;
+
 /* The grand mobility's product [U; W] = M [F; T] for n particles (layouts as grand_mobility), matrix-free:
- * every pair's blocks computed once and applied both ways, O(n^2) work and O(n) memory. */
+ * every pair's blocks computed once and applied both ways, O(n^2) work and O(n) memory; the pairs of
+ * groups that `c` (if not NULL) leaves uncoupled are skipped (their blocks taken as zero). */
 static void mobility_product_part(int n, const double *x, const double *ft, int i0, int i1, double a, double eta,
-                                  int model, double *uw);
+                                  int model, const coupling_t *c, double *uw);
 
 static void mobility_product(int n, const double *x, const double *ft, double a, double eta, int model,
-                             double *uw)
+                             const coupling_t *c, double *uw)
 {
-    mobility_product_part(n, x, ft, 0, n, a, eta, model, uw);
+    mobility_product_part(n, x, ft, 0, n, a, eta, model, c, uw);
 }
 
 /* The part of the product from the rows i0 <= i < i1: their self blocks and their pairs with every j > i
  * (applied both ways). Parts over a partition of the rows sum to the product: ranks split its pairs. */
 static void mobility_product_part(int n, const double *x, const double *ft, int i0, int i1, double a, double eta,
-                                  int model, double *uw)
+                                  int model, const coupling_t *c, double *uw)
 {
     double uf[9], wt[9], wf[9], wfji[9];
     memset(uw, 0, 6*(size_t)n*sizeof(double));
@@ -332,6 +340,10 @@ static void mobility_product_part(int n, const double *x, const double *ft, int 
     if (model == MOB_LOCAL) return;
     for (int i = i0; i < i1; i++)
         for (int j = i + 1; j < n; j++) {
+            if (c && c->coupled && !c->coupled[(i/c->per)*c->groups + j/c->per]) {
+                j = (j/c->per + 1)*c->per - 1;            /* the rest of j's group */
+                continue;
+            }
             const double *fi = ft + 6*i, *ti = fi + 3, *fj = ft + 6*j, *tj = fj + 3;
             double *ui = uw + 6*i, *wi = ui + 3, *uj = uw + 6*j, *wj = uj + 3;
             pair_blocks(x + 3*i, x + 3*j, a, eta, model, uf, wt, wf, wfji);
@@ -692,13 +704,19 @@ static int array_loads(int M, const step_t *S, const double *rot, const double *
             }
     }
     memset(extra, 0, 3*(size_t)NB*sizeof(double));
-    for (int a = 0; a < NB; a++)
-        for (int b = (a/N + 1)*N; b < NB; b++) {          /* pairs of segments of different filaments */
-            double d[3] = {X[3*a]-X[3*b], X[3*a+1]-X[3*b+1], X[3*a+2]-X[3*b+2]};
-            double d2 = d[0]*d[0] + d[1]*d[1] + d[2]*d[2];
-            if (d2 >= cut*cut) continue;
-            double dist = sqrt(d2), mag = barrier_mag(dist, cut, scale);
-            for (int k = 0; k < 3; k++) { extra[3*a+k] += mag*d[k]/dist; extra[3*b+k] -= mag*d[k]/dist; }
+    double reach = 2*N*F->dL + cut;          /* filaments whose bases are farther apart cannot touch */
+    for (int ma = 0; ma < M; ma++)
+        for (int mb = ma + 1; mb < M; mb++) {             /* pairs of segments of different filaments */
+            double e[2] = {off[3*ma] - off[3*mb], off[3*ma+1] - off[3*mb+1]};
+            if (e[0]*e[0] + e[1]*e[1] > reach*reach) continue;
+            for (int a = ma*N; a < (ma + 1)*N; a++)
+                for (int b = mb*N; b < (mb + 1)*N; b++) {
+                    double d[3] = {X[3*a]-X[3*b], X[3*a+1]-X[3*b+1], X[3*a+2]-X[3*b+2]};
+                    double d2 = d[0]*d[0] + d[1]*d[1] + d[2]*d[2];
+                    if (d2 >= cut*cut) continue;
+                    double dist = sqrt(d2), mag = barrier_mag(dist, cut, scale);
+                    for (int k = 0; k < 3; k++) { extra[3*a+k] += mag*d[k]/dist; extra[3*b+k] -= mag*d[k]/dist; }
+                }
         }
     for (int m = 0; m < M; m++) {
         const double *Rm = rot + 9*m;
@@ -740,7 +758,7 @@ static int array_finish(int M, const step_t *S, const double *rot, const double 
 }
 
 static int array_residual(int M, const step_t *S, const double *rot, const double *off, const double *z,
-                          double *R)
+                          const unsigned char *coupled, double *R)
 {
     const fil_t *F = S[0].F;
     size_t NB = (size_t)M*F->N;
@@ -749,7 +767,8 @@ static int array_residual(int M, const step_t *S, const double *rot, const doubl
     double *Y = base, *X = Y + 3*NB, *g = X + 3*NB, *U = g + 6*NB;
     int err = array_loads(M, S, rot, off, z, Y, X, g);
     if (!err) {
-        mobility_product((int)NB, X, g, F->a, F->eta, F->mobility, U);
+        coupling_t c = {F->N, M, coupled};
+        mobility_product((int)NB, X, g, F->a, F->eta, F->mobility, &c, U);
         err = array_finish(M, S, rot, z, Y, U, R);
     }
     free(base);
@@ -1388,20 +1407,28 @@ static PyObject *py_mobility_product(PyObject *self, PyObject *args)
     int n;
     double a, eta;
     const char *name;
-    int i0 = 0, i1 = -1;
-    if (!PyArg_ParseTuple(args, "iOOddsO|ii", &n, &xo, &fo, &a, &eta, &name, &uo, &i0, &i1)) return NULL;
+    int i0 = 0, i1 = -1, per = 1;
+    PyObject *co = Py_None;
+    if (!PyArg_ParseTuple(args, "iOOddsO|iiOi", &n, &xo, &fo, &a, &eta, &name, &uo, &i0, &i1, &co, &per)) return NULL;
     if (i1 < 0) i1 = n;
     if (!(0 <= i0 && i0 <= i1 && i1 <= n)) return PyErr_Format(PyExc_ValueError, "rows [%d, %d) of %d", i0, i1, n);
+    if (per < 1 || n % per) return PyErr_Format(PyExc_ValueError, "groups of %d do not divide %d particles", per, n);
+    coupling_t c = {per, n/per, NULL};
+    Py_buffer cb = {0};
+    if (co != Py_None) {
+        if (get_items(co, &cb, (Py_ssize_t)c.groups*c.groups, 1, 0, "coupled", "uint8 values")) return NULL;
+        c.coupled = cb.buf;
+    }
     int model = name_index(name, MOBILITY_NAMES, 3);
     if (model < 0) return PyErr_Format(PyExc_ValueError, "mobility model %s is unknown", name);
     Py_buffer xb, fb, ub;
-    if (get_buf(xo, &xb, 3*(Py_ssize_t)n, 0, "positions")) return NULL;
-    if (get_buf(fo, &fb, 6*(Py_ssize_t)n, 0, "loads")) { rel(&xb); return NULL; }
-    if (get_buf(uo, &ub, 6*(Py_ssize_t)n, 1, "out")) { rel(&xb); rel(&fb); return NULL; }
+    if (get_buf(xo, &xb, 3*(Py_ssize_t)n, 0, "positions")) { rel(&cb); return NULL; }
+    if (get_buf(fo, &fb, 6*(Py_ssize_t)n, 0, "loads")) { rel(&cb); rel(&xb); return NULL; }
+    if (get_buf(uo, &ub, 6*(Py_ssize_t)n, 1, "out")) { rel(&cb); rel(&xb); rel(&fb); return NULL; }
     Py_BEGIN_ALLOW_THREADS
-    mobility_product_part(n, xb.buf, fb.buf, i0, i1, a, eta, model, ub.buf);
+    mobility_product_part(n, xb.buf, fb.buf, i0, i1, a, eta, model, &c, ub.buf);
     Py_END_ALLOW_THREADS
-    rel(&xb); rel(&fb); rel(&ub);
+    rel(&cb); rel(&xb); rel(&fb); rel(&ub);
     Py_RETURN_NONE;
 }
 
@@ -1591,13 +1618,14 @@ done:
 
 /* The array step's calls (array_loads, array_finish, array_residual above): (params, problems, rot, off,
  * z, ...) with problems a sequence of M StepProblems (each filament's, in its own frame), rot (M, 3, 3),
- * off (M, 3); then for ARRAY_RESIDUAL R_out; ARRAY_LOADS Y_out, X_out, g_out; ARRAY_FINISH Y, U, R_out. */
+ * off (M, 3); then for ARRAY_RESIDUAL R_out[, coupled (M, M) uint8 or None: every pair];
+ * ARRAY_LOADS Y_out, X_out, g_out; ARRAY_FINISH Y, U, R_out. */
 enum { ARRAY_RESIDUAL, ARRAY_LOADS, ARRAY_FINISH };
 
 static PyObject *array_call(PyObject *args, int kind)
 {
-    PyObject *po, *plist, *ro, *oo, *zo, *b1 = NULL, *b2 = NULL, *b3 = NULL;
-    if (!PyArg_ParseTuple(args, kind == ARRAY_RESIDUAL ? "OOOOOO" : "OOOOOOOO", &po, &plist, &ro, &oo, &zo, &b1,
+    PyObject *po, *plist, *ro, *oo, *zo, *b1 = NULL, *b2 = Py_None, *b3 = NULL;
+    if (!PyArg_ParseTuple(args, kind == ARRAY_RESIDUAL ? "OOOOOO|O" : "OOOOOOOO", &po, &plist, &ro, &oo, &zo, &b1,
                           &b2, &b3))
         return NULL;
     const fil_t *F = params_of(po);
@@ -1618,7 +1646,9 @@ static PyObject *array_call(PyObject *args, int kind)
     if (get_buf(ro, &rb, 9*M, 0, "rot") || get_buf(oo, &ob, 3*M, 0, "off")
         || get_buf(zo, &zb, M*(F->nlam + F->nu), 0, "z"))
         goto done;
-    if (kind == ARRAY_RESIDUAL && get_buf(b1, &x1, M*F->n, 1, "R")) goto done;
+    if (kind == ARRAY_RESIDUAL && (get_buf(b1, &x1, M*F->n, 1, "R")
+                                   || (b2 != Py_None && get_items(b2, &x2, M*M, 1, 0, "coupled", "uint8 values"))))
+        goto done;
     if (kind == ARRAY_LOADS && (get_buf(b1, &x1, 3*NB, 1, "Y") || get_buf(b2, &x2, 3*NB, 1, "X")
                                 || get_buf(b3, &x3, 6*NB, 1, "g")))
         goto done;
@@ -1626,7 +1656,7 @@ static PyObject *array_call(PyObject *args, int kind)
                                  || get_buf(b3, &x3, M*F->n, 1, "R")))
         goto done;
     Py_BEGIN_ALLOW_THREADS
-    if (kind == ARRAY_RESIDUAL) err = array_residual((int)M, S, rb.buf, ob.buf, zb.buf, x1.buf);
+    if (kind == ARRAY_RESIDUAL) err = array_residual((int)M, S, rb.buf, ob.buf, zb.buf, x2.obj ? x2.buf : NULL, x1.buf);
     else if (kind == ARRAY_LOADS) err = array_loads((int)M, S, rb.buf, ob.buf, zb.buf, x1.buf, x2.buf, x3.buf);
     else err = array_finish((int)M, S, rb.buf, zb.buf, x1.buf, x2.buf, x3.buf);
     Py_END_ALLOW_THREADS
@@ -1822,9 +1852,10 @@ static PyMethodDef methods[] = {
      "grand_mobility(n, positions, a, eta, model, out): fill the 6n x 6n mobility of model "
      "(a name in params.MODELS)."},
     {"mobility_product", py_mobility_product, METH_VARARGS,
-     "mobility_product(n, positions, loads, a, eta, model, out[, i0, i1]): out = M loads for the 6n x 6n "
-     "mobility of model, without forming M; with rows i0, i1 the part of their self blocks and of their pairs "
-     "with every later particle (parts over a partition of the rows sum to the product)."},
+     "mobility_product(n, positions, loads, a, eta, model, out[, i0, i1, coupled, per]): out = M loads for the "
+     "6n x 6n mobility of model, without forming M; with rows i0, i1 the part of their self blocks and of their "
+     "pairs with every later particle (parts over a partition of the rows sum to the product); with coupled "
+     "(groups x groups uint8) the pairs of groups of per particles it leaves zero skipped."},
     {"params", py_params, METH_O,
      "params(filament_params): the FilamentParams as the core holds it (read by name), "
      "for the functions below."},
@@ -1844,7 +1875,8 @@ static PyMethodDef methods[] = {
      "step_solve(params, problem, z, J, piv, tol, maxit, q_out, Y_out) -> (status, iterations, |R|): "
      "solve the step by Broyden from z."},
     {"array_residual", py_array_residual, METH_VARARGS,
-     "array_residual(params, problems, rot, off, z, R_out): the residual of an array's step."},
+     "array_residual(params, problems, rot, off, z, R_out[, coupled]): the residual of an array's step "
+     "(coupled: (M, M) uint8, the pairs of filaments the mobility couples; None: every pair)."},
     {"array_loads", py_array_loads, METH_VARARGS,
      "array_loads(params, problems, rot, off, z, Y_out, X_out, g_out): an array step's own-frame centres, lab "
      "centres and lab loads at z."},

@@ -323,6 +323,8 @@ def test_fila_ivp_runs_an_array_and_writes_its_layout(tmp_path):
     (["-array_count", 4], "-array_count 4 is not used by one filament (give -array_layout)"),
     (["-array_layout", "ring", "-array_spacing", 30], "-array_spacing 30.0 is not used by -array_layout ring"),
     (["-array_layout", "ring", "-array_radius", 0.5], "-array_radius: array bases"),
+    (["-array_layout", "line", "-array_cutoff", -1], "-array_cutoff -1.0 is out of range: allowed >= 0"),
+    (["-array_cutoff", 30], "-array_cutoff 30.0 is not used by one filament"),
 ])
 def test_bad_array_options_are_refused_before_any_work(tmp_path, extra, message):
     from conftest import run_fila
@@ -444,3 +446,61 @@ def test_fila_spectrum_of_an_array_stores_its_layout_and_mirror_parities(tmp_pat
     res = run_fila("steady", *pair[:-2], 12, "-quiet", "-fil_f", "30,36", "-steady_init", "upright",
                    "-o", tmp_path / "two.h5")
     assert res.returncode != 0 and "other settings" in res.stderr
+
+
+def test_a_cutoff_drops_exactly_the_far_pairs_and_its_error_decays_with_it():
+    """With a cutoff, the mobility product is the dense grand mobility with the blocks between filaments
+    farther apart than the cutoff zeroed (to round-off), and so is the core's array step residual; the
+    full model (no cutoff) is the product without the option, bit for bit. The error of a line's
+    constrained velocities against the full coupling falls with the cutoff R as the dropped pairs' sum,
+    sum over k > R/d of (k d)^-3 ~ R^-2: by about 2^2 from R = 2d to 4d."""
+    from fila_petsc.integrate.bdf import StepProblem
+    p, d, M = P.with_(f=30.0), 22.0, 9
+    line = ArrayLayout.line(M, d)
+    full = FilamentArray(p, line)
+    q = np.stack([bent(p, s) for s in range(M)])
+    X = full.positions(q).reshape(-1, 3)
+    g = np.random.default_rng(5).normal(size=6 * len(X))
+    dense = grand_mobility(X, p.a, p.eta, p.mobility)
+    rng = np.random.default_rng(6)
+    problem = StepProblem(qn=q, Htr=full.positions(q) + rng.normal(scale=0.01, size=(M, p.N, 3)),
+                          Hrot=rng.normal(scale=0.01, size=full.ndof), extra_force=None, dt=1e-3, b=2 / 3)
+    z = np.concatenate([rng.normal(scale=0.05, size=full.nlam), rng.normal(scale=0.01, size=full.ndof)])
+    for R in (1.5 * d, 3.5 * d):
+        layout = ArrayLayout(line.bases, line.angles, R)
+        masked = dense * np.kron(layout.coupled(), np.ones((6 * p.N, 6 * p.N)))
+        U = mobility_product(X, g, p.a, p.eta, p.mobility, coupled=layout.coupled())
+        assert np.max(np.abs(U - masked @ g)) < 1e-13 * np.max(np.abs(U))
+        core = FilamentArray(p, layout).step_residual(problem, z)
+        by_dense = FilamentArray(p, layout, product=lambda X, g: masked_mobility(X, g, layout, p)).step_residual(
+            problem, z)
+        assert np.max(np.abs(core - by_dense)) < 1e-12 * np.max(np.abs(core))
+    assert full.coupled is None and line.coupled() is None
+    assert np.array_equal(mobility_product(X, g, coupled=np.ones((M, M), bool)), mobility_product(X, g))
+    U_full = full.velocities(q)[0]
+    errors = []
+    for R in (2 * d + 1, 4 * d + 1):
+        cut = FilamentArray(p, ArrayLayout(line.bases, line.angles, R))
+        errors.append(np.max(np.abs(cut.velocities(q)[0] - U_full)) / np.max(np.abs(U_full)))
+    assert 2.5 < errors[0] / errors[1] < 8.0, errors
+
+
+def masked_mobility(X, g, layout, p):
+    """The dense grand mobility's product with the blocks between uncoupled filaments zeroed."""
+    N = len(X) // layout.M
+    return (grand_mobility(X, p.a, p.eta, p.mobility) * np.kron(layout.coupled(), np.ones((6 * N, 6 * N)))) @ g
+
+
+def test_fila_ivp_with_a_cutoff_stores_it_and_is_the_python_calls(tmp_path):
+    """`-array_cutoff R` gives the layout with that cutoff: the file holds it, `load` returns it, and the
+    trajectory is the Python call's with that layout bit for bit; it differs from the full coupling's."""
+    import fila_petsc
+    from conftest import run_fila
+    out = tmp_path / "cut.h5"
+    run_fila("ivp", *ARRAY_RUN, "-array_cutoff", 15, "-ivp_t_final", 0.05, "-o", out, check=0)
+    stored = fila_petsc.load(out)
+    line = ArrayLayout.line(3, 11.0)
+    assert stored.layout == ArrayLayout(line.bases, line.angles, 15.0)
+    again = fila_petsc.ivp({"N": 10, "f": 40}, layout=stored.layout, t_final=0.05, output_dt=0.01)
+    full = fila_petsc.ivp({"N": 10, "f": 40}, layout=line, t_final=0.05, output_dt=0.01)
+    assert np.array_equal(stored.q, again.q) and not np.array_equal(stored.q, full.q)

@@ -1,6 +1,8 @@
 """The option groups that several commands share, and the settings each builds: `fila sweep` starts
 its IVPs with `fila ivp`'s options, `fila torus` steps with `fila continue`'s, `fila bisect` converges
 its edge orbit with `fila orbit`'s."""
+import dataclasses
+
 import numpy as np
 
 from ..drivers.continuation import BRANCHES, BranchSpec
@@ -44,6 +46,8 @@ ARRAY_OPTIONS = [
         "every filament turned by this about the wall normal (ring: besides its polar angle)"),
     Opt("array_file", str, "", "path", "text file, a row x y psi per filament",
         "file layout: bases [a] and angles [rad]"),
+    Opt("array_cutoff", float, 0.0, "a", ">= 0",
+        "couple only filaments whose bases are at most this far apart (0: every pair, the full model)"),
 ]
 CONT_OPTIONS = [
     Opt("cont_param", str, "f", "-", " | ".join(PARAMS), "continuation parameter", PARAMS),
@@ -153,10 +157,10 @@ def array_layout(v, params=None):
     option for a layout that cannot be (with `params`, also one the model refuses: bases too close, the
     planar model)."""
     kind, M = v["array_layout"], v["array_count"]
-    used = {"": (), "line": ("array_count", "array_spacing", "array_direction", "array_angle"),
-            "ring": ("array_count", "array_radius", "array_angle"),
-            "grid": ("array_count", "array_spacing", "array_spacing_y", "array_rows", "array_angle"),
-            "file": ("array_file",)}[kind]
+    used = {"": (), "line": ("array_count", "array_spacing", "array_direction", "array_angle", "array_cutoff"),
+            "ring": ("array_count", "array_radius", "array_angle", "array_cutoff"),
+            "grid": ("array_count", "array_spacing", "array_spacing_y", "array_rows", "array_angle", "array_cutoff"),
+            "file": ("array_file", "array_cutoff")}[kind]
     for o in ARRAY_OPTIONS[1:]:
         if o.name not in used and v[o.name] != o.default:
             raise OptionError(f"-{o.name} {v[o.name]} is not used by " + (f"-array_layout {kind}" if kind else
@@ -174,6 +178,8 @@ def array_layout(v, params=None):
                                   v["array_spacing_y"] or v["array_spacing"], v["array_angle"])
     else:
         layout = layout_file(v["array_file"])
+    if v["array_cutoff"]:
+        layout = dataclasses.replace(layout, cutoff=v["array_cutoff"])
     if params is not None:
         try:
             FilamentArray(params, layout)

@@ -105,15 +105,17 @@ class Trajectory:
                    **frames)
 
 
-def shared_product(params, comm):
-    """The coupled mobility product with its pairs split over the ranks of `comm` (rows balanced by
-    work), their parts gathered and summed in rank order on every rank (the same bits on each, so that
-    every rank takes the same decisions): equal to one rank's product to round-off."""
+def shared_product(params, comm, layout):
+    """The coupled mobility product of the array at `layout` with its pairs split over the ranks of `comm`
+    (rows balanced by work), their parts gathered and summed in rank order on every rank (the same bits
+    on each, so that every rank takes the same decisions): equal to one rank's product to round-off."""
+    coupled = layout.coupled()
+
     def product(X, g):
         edges = pair_rows(len(X), comm.Get_size())
         rank = comm.Get_rank()
         part = mobility_product(X, g, params.a, params.eta, params.mobility, rows=(edges[rank], edges[rank + 1]),
-                                wall_check=False)
+                                wall_check=False, coupled=coupled)
         parts = np.empty((comm.Get_size(), part.size))
         comm.Allgather(part, parts)
         return np.sum(parts, axis=0)
@@ -132,7 +134,7 @@ def integrate(params, settings=IVPSettings(), q0=None, writer=None, checkpoint=N
     steps and holds the result; the writer and stop() are the caller's, on each rank alike)."""
     say = log or (lambda line: None)
     array = layout is not None and layout.M > 1
-    shared = shared_product(params, comm) if array and comm is not None and comm.Get_size() > 1 else None
+    shared = shared_product(params, comm, layout) if array and comm is not None and comm.Get_size() > 1 else None
     fil = FilamentArray(params, layout, product=shared) if array else Filament(params)
     tau = relaxation_time(params)
     s = settings

@@ -103,19 +103,22 @@ def read_trajectory(path, fields=None):
 
 
 def write_array_layout(fh, layout):
-    """/array of an array's file: its bases and angles."""
+    """/array of an array's file: its bases and angles, and (attribute) the coupling's cutoff."""
     g = fh.create_group("array")
+    g.attrs["cutoff"] = float(layout.cutoff)
+    g.attrs["cutoff_unit"] = "a (filaments whose bases are farther apart are not coupled; inf: every pair)"
     g.create_dataset("bases", data=np.asarray(layout.bases, dtype=float), **CHECKSUM).attrs["unit"] = "a (x, y on the wall)"
     g.create_dataset("angles", data=np.asarray(layout.angles, dtype=float),
                      **CHECKSUM).attrs["unit"] = "rad (each filament turned about the wall normal)"
 
 
 def read_array_layout(path):
-    """(bases (M, 2) [a], angles (M,) [rad]) of an array's file, or None for one filament's."""
+    """(bases (M, 2) [a], angles (M,) [rad], the coupling's cutoff [a]) of an array's file, or None for
+    one filament's."""
     with _opened(path) as fh:
         if "array" not in fh:
             return None
-        return fh["array/bases"][()], fh["array/angles"][()]
+        return fh["array/bases"][()], fh["array/angles"][()], float(fh["array"].attrs.get("cutoff", np.inf))
 
 
 def read_state(path, N, frame=-1, M=None):

@@ -33,9 +33,12 @@ LAYOUTS = ("line", "ring", "grid", "file")
 class ArrayLayout:
     """Where the filaments stand: base points `bases` ((M, 2) x, y on the wall, in a) and the angles
     `angles` (M,) [rad] by which each is turned about the wall normal (its rest plane the (x, z) plane
-    turned by the angle)."""
+    turned by the angle); and which of them the fluid couples: the filaments whose bases are at most
+    `cutoff` [a] apart (inf: every pair, the full model; a finite one drops the far pairs, whose
+    interaction decays as d^-3 above the wall: docs/arrays.md measures what that costs in accuracy)."""
     bases: tuple
     angles: tuple
+    cutoff: float = math.inf
 
     def __post_init__(self):
         bases = np.asarray(self.bases, dtype=float)
@@ -46,8 +49,11 @@ class ArrayLayout:
             raise ParameterError(f"array angles of shape {angles.shape}: allowed one per base ({len(bases)})")
         if not (np.all(np.isfinite(bases)) and np.all(np.isfinite(angles))):
             raise ParameterError("array bases and angles: allowed finite numbers")
+        if not float(self.cutoff) > 0:
+            raise ParameterError(f"array cutoff {self.cutoff}: allowed > 0 (inf: every pair coupled)")
         object.__setattr__(self, "bases", tuple(map(tuple, bases)))
         object.__setattr__(self, "angles", tuple(angles))
+        object.__setattr__(self, "cutoff", float(self.cutoff))
 
     @property
     def M(self):
@@ -60,6 +66,13 @@ class ArrayLayout:
             return math.inf
         d = np.linalg.norm(b[:, None] - b[None], axis=-1)
         return float(np.min(d[np.triu_indices(len(b), 1)]))
+
+    def coupled(self):
+        """(M, M) booleans: the pairs of filaments the fluid couples (bases at most `cutoff` apart), or None
+        when it couples every pair."""
+        b = np.asarray(self.bases)
+        near = np.linalg.norm(b[:, None] - b[None], axis=-1) <= self.cutoff
+        return None if np.all(near) else near
 
     @classmethod
     def line(cls, M, spacing, direction=0.0, angle=0.0):
@@ -113,6 +126,8 @@ class FilamentArray:
         self.R = [turn(a) for a in layout.angles]
         self.offsets = [np.array([x, y, 0.0]) for x, y in layout.bases]
         self.rotations, self.lab_offsets = np.array(self.R), np.array(self.offsets)     # for the core
+        coupled = layout.coupled()
+        self.coupled = None if coupled is None else np.ascontiguousarray(coupled, dtype=np.uint8)
         self.iterations = []        # conjugate-gradient iterations of each evaluation (its cost)
         # segment 1's centre is at dL/2 above the base: closer bases put two filaments' first segments
         # into each other
@@ -212,8 +227,8 @@ class FilamentArray:
         if p.mobility == "rpy-wall" and np.any(X[:, 2] <= 0):       # as the core's one filament says it
             raise ArithmeticError("a segment centre is below the wall (z <= 0)")
         def mob(v):
-            return self.product(X, v) if self.product is not None else mobility_product(X, v, p.a, p.eta,
-                                                                                        p.mobility)
+            return self.product(X, v) if self.product is not None else mobility_product(
+                X, v, p.a, p.eta, p.mobility, coupled=self.coupled)
 
         blocks = [slice(m * n6, (m + 1) * n6) for m in range(self.M)]
 
@@ -296,7 +311,7 @@ class FilamentArray:
         own = own or [self.own_problem(problem, m) for m in range(self.M)]
         args = (self.single.core_params, own, self.rotations, self.lab_offsets, np.ascontiguousarray(z))
         if self.product is None:
-            _core.array_residual(*args, R)
+            _core.array_residual(*args, R, self.coupled)
             return R
         n = self.M * self.p.N
         Y, X, g = np.empty((n, 3)), np.empty((n, 3)), np.empty(6 * n)

@@ -32,19 +32,28 @@ def grand_mobility(positions, a=1.0, eta=1.0, model="rpy-wall"):
     return out
 
 
-def mobility_product(positions, loads, a=1.0, eta=1.0, model="rpy-wall", rows=None, wall_check=True):
+def mobility_product(positions, loads, a=1.0, eta=1.0, model="rpy-wall", rows=None, wall_check=True, coupled=None):
     """[U1, W1, U2, ...] = M [F1, T1, F2, ...] for the grand mobility of `grand_mobility`, each pair's
     blocks computed on the fly: O(n^2) work, no 6n x 6n matrix. loads: (n, 6) or (6n,); returns (6n,).
     rows (i0, i1): only the part of the self blocks of those rows and of their pairs with every later
     particle; parts over a partition of the rows sum to the product (ranks share its pairs so).
-    wall_check=False takes centres below the wall as they are (a solver's trial, as the core's step does)."""
+    wall_check=False takes centres below the wall as they are (a solver's trial, as the core's step does).
+    coupled: a (G, G) boolean matrix over G equal groups of consecutive particles (an array's filaments):
+    the blocks between groups it leaves False are zero, their pairs skipped."""
     x = checked_positions(positions, a, eta, model, wall_check)
     ft = np.ascontiguousarray(loads, dtype=float).reshape(-1)
     if ft.size != 6 * len(x):
         raise ValueError(f"loads of {ft.size} entries for {len(x)} particles: expected 6 per particle")
     out = np.empty(6 * len(x))
     i0, i1 = rows if rows is not None else (0, len(x))
-    _core.mobility_product(len(x), x, ft, float(a), float(eta), model, out, int(i0), int(i1))
+    if coupled is None:
+        _core.mobility_product(len(x), x, ft, float(a), float(eta), model, out, int(i0), int(i1))
+        return out
+    groups = len(coupled)
+    if len(x) % groups:
+        raise ValueError(f"{len(x)} particles do not split into {groups} equal groups")
+    _core.mobility_product(len(x), x, ft, float(a), float(eta), model, out, int(i0), int(i1),
+                           np.ascontiguousarray(coupled, dtype=np.uint8), len(x) // groups)
     return out
 
 
