@@ -677,22 +677,13 @@ static void residual(const step_t *S, const double *z, double *q, double *R, wor
     residual_from_velocities(S, u, w->Y, w->U, R);
 }
 
-/* An array's step (model/array.py): M filaments of one model, filament m's step S[m] in its own frame,
- * turned by rot + 9m (row-major) and standing at off + 3m in the lab; z = (every filament's multipliers,
- * then every filament's increments). array_loads gives, at z, each filament's centres Y in its own
- * frame (M N x 3), all centres X in the lab and their loads g in the lab (M N x 6: everything but the
- * mobility; segments of two filaments closer than 2.2 a repel as within one); array_finish the residual
- * R (filament after filament, F->n each) from the lab velocities U = M g of the coupled mobility. The
- * 3D model only (an array's filaments leave any common plane). */
-static int array_loads(int M, const step_t *S, const double *rot, const double *off, const double *z, double *Y,
-                       double *X, double *g)
+/* The filaments' orientations q (M N x 4) and tangents t after the increments in z, their centres Y in
+ * their own frames and X in the lab. */
+static void array_positions(int M, const step_t *S, const double *rot, const double *off, const double *z,
+                            double *q, double *t, double *Y, double *X)
 {
     const fil_t *F = S[0].F;
-    int N = F->N, n = F->n, nl = F->nlam, nu = F->nu, NB = M*N;
-    double *base = malloc(((size_t)M*(4*N + 3*N + 3*N + n) + 6*N)*sizeof(double));
-    if (!base) return -2;
-    double *q = base, *t = q + 4*NB, *extra = t + 3*NB, *f = extra + 3*NB, *Fo = f + (size_t)M*n, *To = Fo + 3*N;
-    double scale = F->barrier*F->KB/(F->a*F->a), cut = 2.2*F->a;
+    int N = F->N, nl = F->nlam, nu = F->nu;
     for (int m = 0; m < M; m++) {
         const double *Rm = rot + 9*m, *u = z + (size_t)M*nl + (size_t)m*nu;
         apply_increments(&S[m], u, q + 4*N*m);
@@ -703,24 +694,49 @@ static int array_loads(int M, const step_t *S, const double *rot, const double *
                 X[3*(N*m + i) + r] = off[3*m + r] + Rm[3*r]*y[0] + Rm[3*r+1]*y[1] + Rm[3*r+2]*y[2];
             }
     }
-    memset(extra, 0, 3*(size_t)NB*sizeof(double));
+}
+
+/* The contact (lab) on the segments of filaments m0 .. m0 + count - 1 of an array of Mall, from the lab
+ * centres X of all (Mall N x 3) at bases off (Mall x 3): the barrier between segments of two filaments
+ * closer than 2.2 a, each segment's terms summed over the other filaments in their order (the same sums
+ * for any split of the filaments). */
+static void array_contact(const fil_t *F, int Mall, const double *off, const double *X, int m0, int count,
+                          double *extra)
+{
+    int N = F->N;
+    double scale = F->barrier*F->KB/(F->a*F->a), cut = 2.2*F->a;
     double reach = 2*N*F->dL + cut;          /* filaments whose bases are farther apart cannot touch */
-    for (int ma = 0; ma < M; ma++)
-        for (int mb = ma + 1; mb < M; mb++) {             /* pairs of segments of different filaments */
+    memset(extra, 0, 3*(size_t)count*N*sizeof(double));
+    for (int ma = m0; ma < m0 + count; ma++)
+        for (int mb = 0; mb < Mall; mb++) {
             double e[2] = {off[3*ma] - off[3*mb], off[3*ma+1] - off[3*mb+1]};
-            if (e[0]*e[0] + e[1]*e[1] > reach*reach) continue;
-            for (int a = ma*N; a < (ma + 1)*N; a++)
+            if (mb == ma || e[0]*e[0] + e[1]*e[1] > reach*reach) continue;
+            for (int a = ma*N; a < (ma + 1)*N; a++) {
+                double *ea = extra + 3*(a - m0*N);
                 for (int b = mb*N; b < (mb + 1)*N; b++) {
-                    double d[3] = {X[3*a]-X[3*b], X[3*a+1]-X[3*b+1], X[3*a+2]-X[3*b+2]};
+                    int lo = ma < mb ? a : b, hi = ma < mb ? b : a;
+                    double d[3] = {X[3*lo]-X[3*hi], X[3*lo+1]-X[3*hi+1], X[3*lo+2]-X[3*hi+2]};
                     double d2 = d[0]*d[0] + d[1]*d[1] + d[2]*d[2];
                     if (d2 >= cut*cut) continue;
                     double dist = sqrt(d2), mag = barrier_mag(dist, cut, scale);
-                    for (int k = 0; k < 3; k++) { extra[3*a+k] += mag*d[k]/dist; extra[3*b+k] -= mag*d[k]/dist; }
+                    if (ma < mb) for (int k = 0; k < 3; k++) ea[k] += mag*d[k]/dist;
+                    else for (int k = 0; k < 3; k++) ea[k] -= mag*d[k]/dist;
                 }
+            }
         }
+}
+
+/* The loads g in the lab (M N x 6: everything but the mobility) of M filaments at q, t, Y (array_positions)
+ * with the contact `extra` (lab, M N x 3; overwritten) and the multipliers in z. */
+static void array_own_loads(int M, const step_t *S, const double *rot, const double *z, const double *q,
+                            const double *t, const double *Y, double *extra, double *g)
+{
+    const fil_t *F = S[0].F;
+    int N = F->N, n = F->n, nl = F->nlam;
+    double fm[n], Fo[3*N], To[3*N];
     for (int m = 0; m < M; m++) {
         const double *Rm = rot + 9*m;
-        double *e = extra + 3*N*m, *fm = f + (size_t)m*n;
+        double *e = extra + 3*N*m;
         for (int i = 0; i < N; i++) {                     /* the contact, lab -> own frame, and the step's */
             double v[3] = {e[3*i], e[3*i+1], e[3*i+2]};
             for (int c = 0; c < 3; c++)
@@ -733,6 +749,40 @@ static int array_loads(int M, const step_t *S, const double *rot, const double *
             for (int r = 0; r < 3; r++)
                 g[6*N*m + 3*i + r] = Rm[3*r]*fm[3*i] + Rm[3*r+1]*fm[3*i+1] + Rm[3*r+2]*fm[3*i+2];
     }
+}
+
+/* An array's step (model/array.py): M filaments of one model, filament m's step S[m] in its own frame,
+ * turned by rot + 9m (row-major) and standing at off + 3m in the lab; z = (every filament's multipliers,
+ * then every filament's increments). array_loads gives, at z, each filament's centres Y in its own
+ * frame (M N x 3), all centres X in the lab and their loads g in the lab (M N x 6: everything but the
+ * mobility; segments of two filaments closer than 2.2 a repel as within one); array_finish the residual
+ * R (filament after filament, F->n each) from the lab velocities U = M g of the coupled mobility. The
+ * 3D model only (an array's filaments leave any common plane). array_part_loads is array_loads for the
+ * filaments m0 .. m0 + M - 1 of an array of Mall (a rank's share), given the lab centres X of all. */
+static int array_loads(int M, const step_t *S, const double *rot, const double *off, const double *z, double *Y,
+                       double *X, double *g)
+{
+    int N = S[0].F->N, NB = M*N;
+    double *base = malloc((size_t)NB*(4 + 3 + 3)*sizeof(double));
+    if (!base) return -2;
+    double *q = base, *t = q + 4*NB, *extra = t + 3*NB;
+    array_positions(M, S, rot, off, z, q, t, Y, X);
+    array_contact(S[0].F, M, off, X, 0, M, extra);
+    array_own_loads(M, S, rot, z, q, t, Y, extra, g);
+    free(base);
+    return 0;
+}
+
+static int array_part_loads(int M, const step_t *S, const double *rot, const double *off_all, int Mall, int m0,
+                            const double *X_all, const double *z, double *Y, double *g)
+{
+    int N = S[0].F->N, NB = M*N;
+    double *base = malloc((size_t)NB*(4 + 3 + 3 + 3)*sizeof(double));
+    if (!base) return -2;
+    double *q = base, *t = q + 4*NB, *extra = t + 3*NB, *X = extra + 3*NB;
+    array_positions(M, S, rot, off_all + 3*m0, z, q, t, Y, X);
+    array_contact(S[0].F, Mall, off_all, X_all, m0, M, extra);
+    array_own_loads(M, S, rot, z, q, t, Y, extra, g);
     free(base);
     return 0;
 }
@@ -1670,6 +1720,52 @@ done:
     return ret;
 }
 
+/* array_part_loads(params, problems, rot, off_all, m0, X_all, z, Y_out, g_out): problems, rot (M x 3 x 3)
+ * and z those of the filaments m0 .. m0 + M - 1 of an array whose bases are off_all (Mall x 3) and lab
+ * centres X_all (Mall N x 3). */
+static PyObject *py_array_part_loads(PyObject *self, PyObject *args)
+{
+    PyObject *po, *plist, *ro, *oo, *xo, *zo, *yo, *go;
+    int m0;
+    if (!PyArg_ParseTuple(args, "OOOOiOOOO", &po, &plist, &ro, &oo, &m0, &xo, &zo, &yo, &go)) return NULL;
+    const fil_t *F = params_of(po);
+    if (!F) return NULL;
+    if (F->planar) return PyErr_Format(PyExc_ValueError, "an array's step is of the 3D model");
+    PyObject *seq = PySequence_Fast(plist, "problems must be a sequence of StepProblems");
+    if (!seq) return NULL;
+    Py_ssize_t M = PySequence_Fast_GET_SIZE(seq), NB = M*F->N;
+    step_t *S = calloc(M ? M : 1, sizeof(step_t));
+    step_buffers *h = calloc(M ? M : 1, sizeof(step_buffers));
+    Py_buffer rb = {0}, ob = {0}, xb = {0}, zb = {0}, yb = {0}, gb = {0};
+    PyObject *ret = NULL;
+    Py_ssize_t read = 0, Mall = 0;
+    int err = 0;
+    if (!S || !h) { PyErr_NoMemory(); goto done; }
+    for (; read < M; read++)
+        if (read_step(PySequence_Fast_GET_ITEM(seq, read), F, &S[read], &h[read])) goto done;
+    if (PyObject_GetBuffer(oo, &ob, PyBUF_C_CONTIGUOUS) < 0) goto done;
+    Mall = ob.len/(3*(Py_ssize_t)sizeof(double));
+    if (ob.len != Mall*3*(Py_ssize_t)sizeof(double) || m0 < 0 || m0 + M > Mall) {
+        PyErr_Format(PyExc_ValueError, "filaments %d .. %zd of an array of %zd", m0, m0 + M - 1, Mall);
+        goto done;
+    }
+    if (get_buf(ro, &rb, 9*M, 0, "rot") || get_buf(xo, &xb, 3*Mall*F->N, 0, "X_all")
+        || get_buf(zo, &zb, M*(F->nlam + F->nu), 0, "z") || get_buf(yo, &yb, 3*NB, 1, "Y")
+        || get_buf(go, &gb, 6*NB, 1, "g"))
+        goto done;
+    Py_BEGIN_ALLOW_THREADS
+    err = array_part_loads((int)M, S, rb.buf, ob.buf, (int)Mall, m0, xb.buf, zb.buf, yb.buf, gb.buf);
+    Py_END_ALLOW_THREADS
+    if (err) { PyErr_NoMemory(); goto done; }
+    ret = Py_None; Py_INCREF(ret);
+done:
+    for (Py_ssize_t k = 0; k < read; k++) release_step(&h[k]);
+    free(S); free(h);
+    rel(&rb); rel(&ob); rel(&xb); rel(&zb); rel(&yb); rel(&gb);
+    Py_DECREF(seq);
+    return ret;
+}
+
 static PyObject *py_array_residual(PyObject *self, PyObject *args) { return array_call(args, ARRAY_RESIDUAL); }
 static PyObject *py_array_loads(PyObject *self, PyObject *args) { return array_call(args, ARRAY_LOADS); }
 static PyObject *py_array_finish(PyObject *self, PyObject *args) { return array_call(args, ARRAY_FINISH); }
@@ -1877,6 +1973,9 @@ static PyMethodDef methods[] = {
     {"array_residual", py_array_residual, METH_VARARGS,
      "array_residual(params, problems, rot, off, z, R_out[, coupled]): the residual of an array's step "
      "(coupled: (M, M) uint8, the pairs of filaments the mobility couples; None: every pair)."},
+    {"array_part_loads", py_array_part_loads, METH_VARARGS,
+     "array_part_loads(params, problems, rot, off_all, m0, X_all, z, Y_out, g_out): array_loads for the filaments "
+     "m0 .. m0 + M - 1 (M problems) of an array, given the lab centres X_all of every filament."},
     {"array_loads", py_array_loads, METH_VARARGS,
      "array_loads(params, problems, rot, off, z, Y_out, X_out, g_out): an array step's own-frame centres, lab "
      "centres and lab loads at z."},

@@ -9,7 +9,7 @@ import pytest
 
 from fila_petsc.model import filament_ref as ref
 from fila_petsc.io.xdmf import write_xdmf
-from fila_petsc.model.array import ArrayLayout, FilamentArray, turn
+from fila_petsc.model.array import ArrayLayout, FilamentArray, Share, turn
 from fila_petsc.model.mobility import grand_mobility, mobility_product
 from fila_petsc.model.params import FilamentParams, ParameterError
 from fila_petsc.model.quaternion import dexpinv
@@ -333,16 +333,20 @@ def test_bad_array_options_are_refused_before_any_work(tmp_path, extra, message)
 
 
 @pytest.mark.slow
-def test_a_killed_array_run_resumes_bit_for_bit(tmp_path):
+@pytest.mark.parametrize("ranks", [0, 2])
+def test_a_killed_array_run_resumes_bit_for_bit(tmp_path, ranks):
     """An array's IVP stopped by SIGTERM and resumed with -ivp_resume ends where the run that was never
-    stopped ends, to the last bit (the checkpoint holds every filament's Jacobian blocks)."""
+    stopped ends, to the last bit (the checkpoint holds every filament's Jacobian blocks: on 2 ranks,
+    each rank's gathered into it)."""
     import json
     from conftest import run_fila, stopped
     args = [*ARRAY_RUN, "-ivp_t_final", 1.5]
-    run_fila("ivp", *args, "-summary", tmp_path / "full.json", check=0)
+    run_fila("ivp", *args, "-summary", tmp_path / "full.json", mpi=ranks, check=0)
     out = tmp_path / "cut.h5"
-    assert stopped("ivp", [*args, "-o", out], str(out) + ".partial", lambda fh: fh["trajectory/t"].shape[0] > 20) == 143
-    run_fila("ivp", *args, "-o", out, "-ivp_resume", "-summary", tmp_path / "cut.json", check=0)
+    status = stopped("ivp", [*args, "-o", out], str(out) + ".partial", lambda fh: fh["trajectory/t"].shape[0] > 20,
+                     mpi=ranks)
+    assert status == (1 if ranks else 143)      # mpiexec, whose ranks stopped with 143, exits with 1
+    run_fila("ivp", *args, "-o", out, "-ivp_resume", "-summary", tmp_path / "cut.json", mpi=ranks, check=0)
     full, cut = (json.loads((tmp_path / f"{n}.json").read_text()) for n in ("full", "cut"))
     assert full["tip_final"] == cut["tip_final"] and full["steps"] == cut["steps"]
 
@@ -472,8 +476,8 @@ def test_a_cutoff_drops_exactly_the_far_pairs_and_its_error_decays_with_it():
         U = mobility_product(X, g, p.a, p.eta, p.mobility, coupled=layout.coupled())
         assert np.max(np.abs(U - masked @ g)) < 1e-13 * np.max(np.abs(U))
         core = FilamentArray(p, layout).step_residual(problem, z)
-        by_dense = FilamentArray(p, layout, product=lambda X, g: masked_mobility(X, g, layout, p)).step_residual(
-            problem, z)
+        by_dense = FilamentArray(p, layout, share=DenseShare(p, layout)).shared_residual(
+            [full.own_problem(problem, m) for m in range(M)], z)
         assert np.max(np.abs(core - by_dense)) < 1e-12 * np.max(np.abs(core))
     assert full.coupled is None and line.coupled() is None
     assert np.array_equal(mobility_product(X, g, coupled=np.ones((M, M), bool)), mobility_product(X, g))
@@ -485,10 +489,14 @@ def test_a_cutoff_drops_exactly_the_far_pairs_and_its_error_decays_with_it():
     assert 2.5 < errors[0] / errors[1] < 8.0, errors
 
 
-def masked_mobility(X, g, layout, p):
-    """The dense grand mobility's product with the blocks between uncoupled filaments zeroed."""
-    N = len(X) // layout.M
-    return (grand_mobility(X, p.a, p.eta, p.mobility) * np.kron(layout.coupled(), np.ones((6 * N, 6 * N)))) @ g
+class DenseShare(Share):
+    """The serial share with the products of the dense grand mobility, the blocks between uncoupled
+    filaments zeroed."""
+
+    def product(self, X, g):
+        N, p = len(X) // len(self.own), self.p
+        kept = np.ones((len(self.own),) * 2) if self.coupled is None else self.coupled
+        return (grand_mobility(X, p.a, p.eta, p.mobility) * np.kron(kept, np.ones((6 * N, 6 * N)))) @ g
 
 
 def test_fila_ivp_with_a_cutoff_stores_it_and_is_the_python_calls(tmp_path):

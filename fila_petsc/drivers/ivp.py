@@ -15,11 +15,12 @@ import numpy as np
 from ..integrate.bdf import ORDERS, BDFIntegrator
 from ..integrate.forcing import perturbation_forces
 from ..io.hdf5 import read_array_layout, read_attrs, read_state, read_trajectory, versions
-from ..model.array import ArrayLayout, FilamentArray
+from ..model.array import ArrayLayout, FilamentArray, Share
 from ..model.filament import Filament
 from ..model.mobility import mobility_product, pair_rows
 from ..model.params import FilamentParams
 from ..model.tau import relaxation_time
+from ..petsc_env import petsc
 from ..problems.steady import SteadyProblem
 from ..states.steady import steady_from_rest
 from . import check_choices
@@ -105,21 +106,56 @@ class Trajectory:
                    **frames)
 
 
-def shared_product(params, comm, layout):
-    """The coupled mobility product of the array at `layout` with its pairs split over the ranks of `comm`
-    (rows balanced by work), their parts gathered and summed in rank order on every rank (the same bits
-    on each, so that every rank takes the same decisions): equal to one rank's product to round-off."""
-    coupled = layout.coupled()
+class RankShare(Share):
+    """An array's filaments split over the ranks of `comm` as PETSc lays out a Vec of M entries (blocks
+    in rank order, nearly equal): each rank factorises and steps its block `own`, the lab centres and
+    loads are gathered from every rank, and the pairs of each coupled mobility product are split between
+    the ranks (rows balanced by work; model.mobility.pair_rows) and their parts summed: for every
+    particle (`product`: the same bits on every rank, summed in rank order) or for each rank's own
+    (`own_product`: a reduce-scatter). The products equal one rank's to round-off; everything else is
+    the same arithmetic for any number of ranks."""
 
-    def product(X, g):
-        edges = pair_rows(len(X), comm.Get_size())
-        rank = comm.Get_rank()
-        part = mobility_product(X, g, params.a, params.eta, params.mobility, rows=(edges[rank], edges[rank + 1]),
-                                wall_check=False, coupled=coupled)
-        parts = np.empty((comm.Get_size(), part.size))
-        comm.Allgather(part, parts)
+    def __init__(self, params, layout, comm):
+        super().__init__(params, layout)
+        PETSc = petsc()
+        counter = PETSc.Vec().createMPI((PETSc.DECIDE, layout.M), comm=comm)
+        edges = [int(e) for e in counter.getOwnershipRanges()]
+        counter.destroy()
+        self.comm, self.edges, self.distributed = comm, edges, True
+        self.own = range(edges[comm.Get_rank()], edges[comm.Get_rank() + 1])
+        self.filaments = np.diff(edges)            # each rank's count
+
+    def _part(self, X, g):
+        edges, rank = pair_rows(len(X), self.comm.Get_size()), self.comm.Get_rank()
+        p = self.p
+        return mobility_product(X, g, p.a, p.eta, p.mobility, rows=(edges[rank], edges[rank + 1]),
+                                wall_check=False, coupled=self.coupled)
+
+    def product(self, X, g):
+        part = self._part(X, g)
+        parts = np.empty((self.comm.Get_size(), part.size))
+        self.comm.Allgather(part, parts)
         return np.sum(parts, axis=0)
-    return product
+
+    def own_product(self, X, g):
+        part, per = self._part(X, g), 6 * self.p.N
+        rows = np.empty(len(self.own) * per)
+        self.comm.Reduce_scatter(part, rows, recvcounts=[int(c) * per for c in self.filaments])
+        return rows
+
+    def gather(self, part):
+        part = np.ascontiguousarray(part)
+        per = int(np.prod(part.shape[1:]))
+        out = np.empty((int(self.edges[-1]),) + part.shape[1:], dtype=part.dtype)
+        counts = [int(c) * per for c in self.filaments]
+        self.comm.Allgatherv(part, [out, counts])
+        return out
+
+    def total(self, parts):
+        return float(np.sum(self.gather(np.asarray(parts, dtype=float))))
+
+    def largest(self, value):
+        return max(self.comm.allgather(value))
 
 
 def integrate(params, settings=IVPSettings(), q0=None, writer=None, checkpoint=None, stop=None, log=None,
@@ -130,12 +166,13 @@ def integrate(params, settings=IVPSettings(), q0=None, writer=None, checkpoint=N
     checkpoint and returns with stopped=True. `log(line)` receives the progress lines. Raises StepFailure
     when a step does not converge. With an ArrayLayout of M >= 2 filaments, the array's IVP: q (frames,
     M, N, 4), each filament perturbed by its own forces, tips (frames, M, 3) (a writer made with the
-    layout); with `comm`, its ranks share the pairs of every mobility product (each rank runs the same
-    steps and holds the result; the writer and stop() are the caller's, on each rank alike)."""
+    layout); with `comm`, its ranks share the array (RankShare: each steps a block of its filaments, the
+    pairs of every mobility product split between them; each holds the result; the writer and stop()
+    are the caller's, on each rank alike)."""
     say = log or (lambda line: None)
     array = layout is not None and layout.M > 1
-    shared = shared_product(params, comm, layout) if array and comm is not None and comm.Get_size() > 1 else None
-    fil = FilamentArray(params, layout, product=shared) if array else Filament(params)
+    share = RankShare(params, layout, comm) if array and comm is not None and comm.Get_size() > 1 else None
+    fil = FilamentArray(params, layout, share=share) if array else Filament(params)
     tau = relaxation_time(params)
     s = settings
     nsteps = int(round(s.t_final / s.dt))
@@ -145,13 +182,18 @@ def integrate(params, settings=IVPSettings(), q0=None, writer=None, checkpoint=N
     integ = ivp_integrator(fil, s.dt * tau, s.order, tol=s.tol, maxit=s.maxit)
     frames = {name: [] for name in ("t", "q", "centres", "tip", "curvature_energy")}
 
+    def checkpoint_state():
+        """The integrator's state for the writer (every rank of a share gathers it: each holds a part)."""
+        return integ.state() if writer is not None or share is not None else None
+
     def record():
         tip, energy = fil.tip(integ.q), fil.curvature_energy(integ.q)
         for name, value in (("t", integ.t / tau), ("q", integ.q), ("centres", integ.Y), ("tip", tip),
                             ("curvature_energy", energy)):
             frames[name].append(value)
+        state = checkpoint_state()
         if writer is not None:
-            writer.append(integ.t / tau, integ.n, integ.q, integ.Y, tip, energy, integ.state())
+            writer.append(integ.t / tau, integ.n, integ.q, integ.Y, tip, energy, state)
 
     if checkpoint is not None:
         integ.restore(checkpoint)
@@ -170,8 +212,10 @@ def integrate(params, settings=IVPSettings(), q0=None, writer=None, checkpoint=N
             say(f"  step {integ.n:>7d}/{nsteps}  t = {integ.t / tau:8.3f} tau  tip = ({tp[0]:7.3f}, {tp[1]:7.3f}, "
                 f"{tp[2]:7.3f}) a  Broyden its = {integ.iters:2d}  LTE = {integ.lte:.1e} rad")
         if stop is not None and stop():
-            if writer is not None and integ.n % every:
-                writer.save_checkpoint(integ.state())     # no off-grid frame: only the state
+            if integ.n % every:                           # no off-grid frame: only the state
+                state = checkpoint_state()
+                if writer is not None:
+                    writer.save_checkpoint(state)
             stopped = True
             break
     wall = time.perf_counter() - wall0

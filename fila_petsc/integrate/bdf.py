@@ -110,7 +110,7 @@ class StartStep:
 
 class BDFIntegrator:
     """Fixed-step geometric BDF of the given order for one Filament (or a FilamentArray: the model whose
-    step_storage, step_factor and step_solve it asks); times in code units. The first
+    step_storage, step_factor, step_solve and step_checkpoint it asks); times in code units. The first
     start_steps steps (at least, and by default, order - 1) are extrapolated backward Euler. With
     record=True every step is kept (.recorded_start, .recorded_steps) for RecordedFlow."""
 
@@ -174,6 +174,7 @@ class BDFIntegrator:
     def state(self):
         """Everything the next step depends on (for checkpoints): restoring it continues bit for bit."""
         out = {k: getattr(self, k) for k in self._STATE}
+        out["J"], out["piv"] = self.fil.step_checkpoint(self.J, self.piv)     # an array's: every rank's blocks
         out.update({k: getattr(self, k) for k in self._SCALARS})
         out["order"] = self.order
         return out

@@ -104,6 +104,39 @@ def turn(angle):
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
+class Share:
+    """Which filaments of an array this process steps, and how it meets the others: the serial share
+    (one process, every filament). drivers/ivp.py's RankShare splits the filaments over MPI ranks, each a
+    block `own` of them, with the same calls gathering and reducing over the ranks. The step takes its
+    decisions (convergence, Broyden's coefficients) from sums over the filaments in their order (`total`
+    of per-filament parts), so they come out the same bits for any split."""
+
+    def __init__(self, params, layout):
+        self.p, self.own, self.coupled = params, range(layout.M), layout.coupled()
+        self.distributed = False
+
+    def product(self, X, g):
+        """The coupled mobility product of loads g at the lab centres X, every particle's rows."""
+        p = self.p
+        return mobility_product(X, g, p.a, p.eta, p.mobility, wall_check=False, coupled=self.coupled)
+
+    def own_product(self, X, g):
+        """The rows of the product for this process's filaments."""
+        return self.product(X, g)
+
+    def gather(self, part):
+        """Every filament's values from this process's (its filaments' along the first axis)."""
+        return part
+
+    def total(self, parts):
+        """The sum over every filament of one value per filament (this process's `parts`), in their order."""
+        return float(np.sum(parts))
+
+    def largest(self, value):
+        """The largest of `value` over the processes."""
+        return value
+
+
 class ConstraintSolveFailure(ArithmeticError):
     """The array's constraint system did not converge; the message says after how many iterations."""
 
@@ -111,10 +144,11 @@ class ConstraintSolveFailure(ArithmeticError):
 class FilamentArray:
     """M filaments of the model `params` at `layout`, as one model: functions of the stacked states q
     (M, N, 4) (each filament's own frame). `rtol` is the relative residual the multipliers are solved
-    to, at most `maxit` conjugate-gradient iterations. `product(X, g)`, if given, replaces the coupled
-    mobility product of loads g at the lab centres X (ranks sharing its pairs: drivers/ivp.py)."""
+    to, at most `maxit` conjugate-gradient iterations. `share` says which filaments this process steps
+    and how it meets the others (Share: all of them, alone; drivers/ivp.py's RankShare: a block of them,
+    the others on other MPI ranks); the coupled mobility products are the share's."""
 
-    def __init__(self, params, layout, rtol=1e-12, maxit=500, product=None):
+    def __init__(self, params, layout, rtol=1e-12, maxit=500, share=None):
         if params.planar:
             raise ParameterError("planar is not available for arrays: their filaments leave a common plane")
         self.p, self.layout, self.M = params, layout, layout.M
@@ -122,7 +156,8 @@ class FilamentArray:
         self.ndof = layout.M * params.ndof
         self.nlam = layout.M * self.single.nlam
         self.ncomp = self.single.ncomp
-        self.rtol, self.maxit, self.product = rtol, maxit, product
+        self.rtol, self.maxit = rtol, maxit
+        self.share = share if share is not None else Share(params, layout)
         self.R = [turn(a) for a in layout.angles]
         self.offsets = [np.array([x, y, 0.0]) for x, y in layout.bases]
         self.rotations, self.lab_offsets = np.array(self.R), np.array(self.offsets)     # for the core
@@ -227,8 +262,7 @@ class FilamentArray:
         if p.mobility == "rpy-wall" and np.any(X[:, 2] <= 0):       # as the core's one filament says it
             raise ArithmeticError("a segment centre is below the wall (z <= 0)")
         def mob(v):
-            return self.product(X, v) if self.product is not None else mobility_product(
-                X, v, p.a, p.eta, p.mobility, coupled=self.coupled)
+            return self.share.product(X, v)
 
         blocks = [slice(m * n6, (m + 1) * n6) for m in range(self.M)]
 
@@ -292,10 +326,16 @@ class FilamentArray:
         return np.concatenate([z[m * nl:(m + 1) * nl], z[self.nlam + m * nu:self.nlam + (m + 1) * nu]])
 
     def step_factor(self, problem, z0, J, piv):
-        for m in range(self.M):
+        for m in self.share.own:
             if self.single.step_factor(self.own_problem(problem, m), self.own_unknowns(z0, m), J[m], piv[m]):
                 return 1
         return 0
+
+    def step_checkpoint(self, J, piv):
+        """Every filament's Jacobian blocks (J, piv) for a checkpoint: this process factorises its own."""
+        own = slice(self.share.own.start, self.share.own.stop)
+        return (np.moveaxis(self.share.gather(np.moveaxis(J[:, own], 1, 0)), 0, 1),
+                np.moveaxis(self.share.gather(np.moveaxis(piv[:, own], 1, 0)), 0, 1))
 
     def step_states(self, problem, z):
         """The new orientations (M, N, 4) of the increments in z about problem.qn."""
@@ -309,56 +349,93 @@ class FilamentArray:
         core's array_residual); `own` the filaments' own problems, if made already."""
         R = np.empty(self.M * self.p.N * self.ncomp)
         own = own or [self.own_problem(problem, m) for m in range(self.M)]
-        args = (self.single.core_params, own, self.rotations, self.lab_offsets, np.ascontiguousarray(z))
-        if self.product is None:
-            _core.array_residual(*args, R, self.coupled)
-            return R
-        n = self.M * self.p.N
-        Y, X, g = np.empty((n, 3)), np.empty((n, 3)), np.empty(6 * n)
-        _core.array_loads(*args, Y, X, g)
-        _core.array_finish(*args, Y, self.product(X, g), R)
+        _core.array_residual(self.single.core_params, own, self.rotations, self.lab_offsets, np.ascontiguousarray(z),
+                             R, self.share.coupled)
         return R
 
-    def jacobian_solve(self, J, piv, r):
-        """J0^{-1} r, block by block, in the unknowns' order."""
-        n, nl, nu = self.p.N * self.ncomp, self.single.nlam, self.p.ndof
+    def shared_residual(self, own, z):
+        """The residual of this process's filaments (their problems `own`, unknowns z: their multipliers,
+        then their increments) among every filament: their centres gathered, their loads and the others'
+        into the coupled product, its rows for them back."""
+        block = slice(self.share.own.start, self.share.own.stop)
+        rot, off, n = self.rotations[block], self.lab_offsets[block], len(own) * self.p.N
+        Y, X, g = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 6))
+        args = (self.single.core_params, own, rot)
+        if own:                                                   # a rank may hold no filament
+            _core.array_loads(*args, off, z, Y, X, g)             # for X: the contact is taken below
+        N = self.p.N                                              # gathered filament by filament
+        X_all = self.share.gather(X.reshape(len(own), 3 * N)).reshape(-1, 3)
+        if own:
+            _core.array_part_loads(*args, self.lab_offsets, self.share.own.start, X_all, z, Y, g)
+        U = self.share.own_product(X_all, self.share.gather(g.reshape(len(own), 6 * N)).reshape(-1))
+        R = np.empty(len(own) * self.p.N * self.ncomp)
+        if own:
+            _core.array_finish(*args, off, z, Y, U, R)
+        return R
+
+    def jacobian_solve(self, J, piv, r, blocks):
+        """J0^{-1} r on the filaments `blocks` (r theirs, filament after filament), in the unknowns' order
+        (their multipliers, then their increments)."""
+        n, nl, nu, k = self.p.N * self.ncomp, self.single.nlam, self.p.ndof, len(blocks)
         out = np.empty_like(r)
-        for m in range(self.M):
-            block = r[m * n:(m + 1) * n].copy()         # solved in place
+        for j, m in enumerate(blocks):
+            block = r[j * n:(j + 1) * n].copy()         # solved in place
             _core.lu_solve(n, J[m], piv[m], block)
-            out[m * nl:(m + 1) * nl] = block[:nl]
-            out[self.nlam + m * nu:self.nlam + (m + 1) * nu] = block[nl:]
+            out[j * nl:(j + 1) * nl] = block[:nl]
+            out[k * nl + j * nu:k * nl + (j + 1) * nu] = block[nl:]
         return out
+
+    def dot(self, a, b):
+        """a . b over every filament's unknowns (a, b this process's: their multipliers, then their
+        increments), summed filament by filament in their order."""
+        k, nl, nu = len(self.share.own), self.single.nlam, self.p.ndof
+        parts = np.einsum("ij,ij->i", a[:k * nl].reshape(k, nl), b[:k * nl].reshape(k, nl))
+        parts += np.einsum("ij,ij->i", a[k * nl:].reshape(k, nu), b[k * nl:].reshape(k, nu))
+        return self.share.total(parts)
 
     def step_solve(self, problem, z, J, piv, tol, maxit, q_out, Y_out):
         """Good Broyden (bdf_ref.broyden: Kelley's recursion on the inverse update) from z (in/out) on
-        the block factorisation; (status, iterations, |R|_inf) as Filament.step_solve; q_out (M, N, 4)
-        and Y_out (M, N, 3, lab) the new state."""
+        the block factorisation, each process on its filaments (share.own) with the coupled residual;
+        (status, iterations, |R|_inf) as Filament.step_solve; q_out (M, N, 4) and Y_out (M, N, 3, lab) the
+        new state, every filament's."""
         if self.M == 1:
             status = self.single.step_solve(self.own_problem(problem, 0), z, J[0], piv[0], tol, maxit, q_out[0],
                                             Y_out[0])
             Y_out[0] = self.offsets[0] + Y_out[0] @ self.R[0].T
             return status
-        own = [self.own_problem(problem, m) for m in range(self.M)]      # the same for every iteration
-        r = self.step_residual(problem, z, own)
-        steps, rn = [], float(np.max(np.abs(r)))
-        s = -self.jacobian_solve(J, piv, r)
+        blocks, nl = self.share.own, self.single.nlam
+        own = [self.own_problem(problem, m) for m in blocks]      # the same for every iteration
+        if self.share.distributed:            # this process's unknowns: its multipliers, its increments
+            zo = np.concatenate([z[blocks.start * nl:blocks.stop * nl],
+                                 z[self.nlam + blocks.start * self.p.ndof:self.nlam + blocks.stop * self.p.ndof]])
+        else:
+            zo = z
+
+        def residual():
+            return self.shared_residual(own, zo) if self.share.distributed else self.step_residual(problem, z, own)
+        r = residual()
+        steps, rn = [], self.share.largest(float(np.max(np.abs(r), initial=0.0)))
+        s = -self.jacobian_solve(J, piv, r, blocks)
         for it in range(1, maxit + 1):
-            z += s
+            zo += s
             steps.append(s)
-            r = self.step_residual(problem, z, own)
-            rn = float(np.max(np.abs(r)))
+            r = residual()
+            rn = self.share.largest(float(np.max(np.abs(r), initial=0.0)))
             if not math.isfinite(rn):
                 return 2, it, rn
             if rn <= tol:
+                if self.share.distributed:
+                    k = len(blocks)
+                    z[:self.nlam] = self.share.gather(zo[:k * nl].reshape(k, nl)).reshape(-1)
+                    z[self.nlam:] = self.share.gather(zo[k * nl:].reshape(k, self.p.ndof)).reshape(-1)
                 q_out[...] = self.step_states(problem, z)
                 Y_out[...] = self.positions(q_out)
                 return 0, it, rn
-            v = -self.jacobian_solve(J, piv, r)
+            v = -self.jacobian_solve(J, piv, r, blocks)
             for k in range(len(steps) - 1):
-                v += steps[k + 1] * (steps[k] @ v) / (steps[k] @ steps[k])
+                v += steps[k + 1] * (self.dot(steps[k], v) / self.dot(steps[k], steps[k]))
             last = steps[-1]
-            s = v / (1.0 - (last @ v) / (last @ last))
+            s = v / (1.0 - self.dot(last, v) / self.dot(last, last))
         return 1, maxit, rn
 
 

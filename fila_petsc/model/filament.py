@@ -116,6 +116,10 @@ class Filament:
         converged (q_out, Y_out the new orientations and centres), 1 not in maxit, 2 non-finite."""
         return _core.step_solve(self.core_params, problem, z, J, piv, tol, maxit, q_out, Y_out)
 
+    def step_checkpoint(self, J, piv):
+        """The factorisations (J, piv) as a checkpoint holds them: these."""
+        return J, piv
+
     # -- measures -------------------------------------------------------------------------
     def positions(self, q):
         """Segment centres (N, 3)."""
