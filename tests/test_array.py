@@ -479,7 +479,7 @@ def test_a_cutoff_drops_exactly_the_far_pairs_and_its_error_decays_with_it():
         by_dense = FilamentArray(p, layout, share=DenseShare(p, layout)).shared_residual(
             [full.own_problem(problem, m) for m in range(M)], z)
         assert np.max(np.abs(core - by_dense)) < 1e-12 * np.max(np.abs(core))
-    assert full.coupled is None and line.coupled() is None
+    assert full.share.coupled is None and line.coupled() is None
     assert np.array_equal(mobility_product(X, g, coupled=np.ones((M, M), bool)), mobility_product(X, g))
     U_full = full.velocities(q)[0]
     errors = []

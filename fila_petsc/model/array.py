@@ -112,8 +112,10 @@ class Share:
     of per-filament parts), so they come out the same bits for any split."""
 
     def __init__(self, params, layout):
-        self.p, self.own, self.coupled = params, range(layout.M), layout.coupled()
-        self.distributed = False
+        coupled = layout.coupled()
+        self.p, self.own, self.distributed = params, range(layout.M), False
+        # the pairs of filaments the product couples, as the core takes them (None: every pair)
+        self.coupled = None if coupled is None else np.ascontiguousarray(coupled, dtype=np.uint8)
 
     def product(self, X, g):
         """The coupled mobility product of loads g at the lab centres X, every particle's rows."""
@@ -161,8 +163,6 @@ class FilamentArray:
         self.R = [turn(a) for a in layout.angles]
         self.offsets = [np.array([x, y, 0.0]) for x, y in layout.bases]
         self.rotations, self.lab_offsets = np.array(self.R), np.array(self.offsets)     # for the core
-        coupled = layout.coupled()
-        self.coupled = None if coupled is None else np.ascontiguousarray(coupled, dtype=np.uint8)
         self.iterations = []        # conjugate-gradient iterations of each evaluation (its cost)
         # segment 1's centre is at dL/2 above the base: closer bases put two filaments' first segments
         # into each other
@@ -346,7 +346,8 @@ class FilamentArray:
 
     def step_residual(self, problem, z, own=None):
         """The array step's residual at z, filament after filament, each (N ncomp,) in its own frame (the
-        core's array_residual); `own` the filaments' own problems, if made already."""
+        core's array_residual, on one process: its product the serial share's); `own` the filaments' own
+        problems, if made already."""
         R = np.empty(self.M * self.p.N * self.ncomp)
         own = own or [self.own_problem(problem, m) for m in range(self.M)]
         _core.array_residual(self.single.core_params, own, self.rotations, self.lab_offsets, np.ascontiguousarray(z),
