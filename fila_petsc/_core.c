@@ -34,10 +34,12 @@ enum { FRAME_MATERIAL, FRAME_LAB };
 static const char *const FRAME_NAMES[] = {"material", "lab"};                /* params.FRAMES */
 
 /* A FilamentParams, field by field under its names (KT, follower_magnitude and kappa_strain are its
- * derived properties), and the layout of the unknowns it implies. */
+ * derived properties; link_k, link_kt and link_b its link_stiffness, link_twist and link_beta: N - 1
+ * factors each, held after the struct), and the layout of the unknowns it implies. */
 typedef struct {
     int N, planar, mobility, frame;
     double dL, a, eta, KB, KT, follower_magnitude, kappa_strain, beta, barrier;
+    const double *link_k, *link_kt, *link_b;
     int nseg, ntr, nrot, nlam, nu, n;  /* components per segment, unknowns */
     int comp[6], tdim[3], rdim[3];
 } fil_t;
@@ -397,7 +399,7 @@ static double barrier_mag(double s, double cut, double strength)
 }
 
 /* Link moment M_{i+1/2} (lab frame) from q_i, q_{i+1}. */
-static void link_moment(const fil_t *F, const double *qi, const double *qj, double *Mout)
+static void link_moment(const fil_t *F, const double *qi, const double *qj, int link, double *Mout)
 {
     double qc[4] = {qi[0], -qi[1], -qi[2], -qi[3]}, p[4], s[4], qm[4], dq[4], qmc[4], b4[4], R[9];
     qmul(qj, qc, p);
@@ -409,10 +411,11 @@ static void link_moment(const fil_t *F, const double *qi, const double *qj, doub
     qmul(qmc, dq, b4);
     double b1 = 2*b4[1]/F->dL, b2 = 2*b4[2]/F->dL, b3 = 2*b4[3]/F->dL;
     double intrinsic = F->frame == FRAME_MATERIAL ? F->kappa_strain : 0.0;   /* lab frame: below */
-    double body[3] = {F->KT*b1, F->KB*(b2 - intrinsic), F->beta*F->KB*b3};
+    double kb = F->KB*F->link_k[link];
+    double body[3] = {F->KT*F->link_kt[link]*b1, kb*(b2 - intrinsic), F->beta*F->link_b[link]*F->KB*F->link_k[link]*b3};
     rotmat(qm, R);
     for (int k = 0; k < 3; k++) Mout[k] = R[3*k]*body[0] + R[3*k+1]*body[1] + R[3*k+2]*body[2];
-    if (F->frame == FRAME_LAB) Mout[1] -= F->KB*F->kappa_strain;
+    if (F->frame == FRAME_LAB) Mout[1] -= kb*F->kappa_strain;
 }
 
 /* External loads (everything but the constraint reactions) in the compact layout. */
@@ -436,7 +439,7 @@ static void external_loads(const fil_t *F, const double *q, const double *t, con
     for (int k = 0; k < 3; k++) Fo[3*(N-1)+k] -= F->follower_magnitude*t[3*(N-1)+k];
     if (extra) for (int k = 0; k < 3*N; k++) Fo[k] += extra[k];
     for (int i = 0; i + 1 < N; i++) {
-        link_moment(F, q + 4*i, q + 4*(i+1), Mlk);
+        link_moment(F, q + 4*i, q + 4*(i+1), i, Mlk);
         for (int k = 0; k < 3; k++) { To[3*i+k] += Mlk[k]; To[3*(i+1)+k] -= Mlk[k]; }
     }
     for (int i = 0; i < N; i++) {
@@ -1395,7 +1398,28 @@ static int attr_choice(PyObject *o, const char *name, const char *const *names, 
     return *out < 0 ? -1 : 0;
 }
 
-/* The fields of a FilamentParams, by name. */
+/* n floats of the sequence attribute `name` into out. */
+static int attr_doubles(PyObject *o, const char *name, int n, double *out)
+{
+    PyObject *v = PyObject_GetAttrString(o, name);
+    if (!v) return -1;
+    PyObject *seq = PySequence_Fast(v, name);
+    Py_DECREF(v);
+    if (!seq) return -1;
+    int err = 0;
+    if (PySequence_Fast_GET_SIZE(seq) != n) {
+        PyErr_Format(PyExc_ValueError, "%s: %d values expected, got %zd", name, n, PySequence_Fast_GET_SIZE(seq));
+        err = -1;
+    }
+    for (int i = 0; !err && i < n; i++) {
+        out[i] = PyFloat_AsDouble(PySequence_Fast_GET_ITEM(seq, i));
+        if (out[i] == -1.0 && PyErr_Occurred()) err = -1;
+    }
+    Py_DECREF(seq);
+    return err;
+}
+
+/* The fields of a FilamentParams, by name, into F (room for its 3 (N - 1) link factors after it). */
 static int read_params(PyObject *p, fil_t *F)
 {
     if (attr_int(p, "N", &F->N) || attr_bool(p, "planar", &F->planar)
@@ -1408,6 +1432,11 @@ static int read_params(PyObject *p, fil_t *F)
         || attr_double(p, "barrier", &F->barrier))
         return -1;
     if (F->N < 2) { PyErr_Format(PyExc_ValueError, "N = %d must be >= 2", F->N); return -1; }
+    double *links = (double *)(F + 1);
+    F->link_k = links; F->link_kt = links + (F->N - 1); F->link_b = links + 2*(F->N - 1);
+    if (attr_doubles(p, "link_stiffness", F->N - 1, links) || attr_doubles(p, "link_twist", F->N - 1, links + F->N - 1)
+        || attr_doubles(p, "link_beta", F->N - 1, links + 2*(F->N - 1)))
+        return -1;
     fil_layout(F);
     return 0;
 }
@@ -1419,7 +1448,10 @@ static void free_params(PyObject *capsule) { free(PyCapsule_GetPointer(capsule, 
 
 static PyObject *py_params(PyObject *self, PyObject *p)
 {
-    fil_t *F = malloc(sizeof *F);
+    int N;
+    if (attr_int(p, "N", &N)) return NULL;
+    if (N < 2) return PyErr_Format(PyExc_ValueError, "N = %d must be >= 2", N);
+    fil_t *F = malloc(sizeof *F + 3*(size_t)(N - 1)*sizeof(double));
     if (!F) return PyErr_NoMemory();
     if (read_params(p, F)) { free(F); return NULL; }
     PyObject *capsule = PyCapsule_New(F, PARAMS_CAPSULE, free_params);

@@ -239,7 +239,7 @@ def model_symmetry(p):
     """The symmetry of the model that the classifier may use: "axisymmetric" (kappa0 = 0, beta = 1: no
     preferred vertical plane), "mirror" (kappa0 = 0: x -> -x), or "none" (a curved rest state)."""
     if p.kappa0 == 0:
-        return "axisymmetric" if p.beta == 1 else "mirror"
+        return "axisymmetric" if p.isotropic else "mirror"
     return "none"
 
 

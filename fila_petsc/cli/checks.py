@@ -7,7 +7,7 @@ import numpy as np
 
 from ..io.hdf5 import FileReadError, StateFileError, read_attrs, read_state, stored_params, verified
 from ..io.identity import IdentityMismatch, check
-from .options import MODEL_OPTIONS, Opt, OptionError
+from .options import MODEL_OPTIONS, PROFILE_OPTIONS, Opt, OptionError
 
 OVERWRITE_OPTION = Opt("overwrite", bool, False, "-", "true | false",
                        "replace a finished -o made with other settings (without it such a file is refused, and one "
@@ -62,7 +62,7 @@ def model_differences(stored, params, skip=()):
     command's FilamentParams `params` has otherwise (names in `skip` aside)."""
     return [f"-fil_{k}: the file has {stored[k]!r}, the command {getattr(params, k)!r}"
             for k in params.as_dict() if k not in skip and k in stored
-            and not np.all(np.asarray(stored[k]) == np.asarray(getattr(params, k)))]
+            and not np.array_equal(np.asarray(stored[k]), np.asarray(getattr(params, k)))]
 
 
 def state_file(option, path, N, M=None):
@@ -98,6 +98,11 @@ def inherit_model(values, db, option):
             if value != (values[o.name][0] if swept else values[o.name]):
                 values[o.name] = [value] if swept else value
                 taken.append((o.name, value))
+    if not any(db.hasName(name) for name in PROFILE_OPTIONS):      # the file's profiles, unless others given
+        for key in ("stiffness_profile", "beta_profile"):
+            if len(np.atleast_1d(stored.get(key, ()))):
+                values["fil_" + key] = tuple(float(x) for x in np.atleast_1d(stored[key]))
+                taken.append(("fil_" + key, "the file's"))
     return taken
 
 

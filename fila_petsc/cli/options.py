@@ -14,7 +14,7 @@ import numpy as np
 
 from ..integrate.bdf import ORDERS
 from ..model.params import MODELS
-from ..model.params import FRAMES, FilamentParams, ParameterError
+from ..model.params import FRAMES, FilamentParams, ParameterError, base_zone
 from ..problems.periodic import SYMMETRIES, mirror_allowed
 from ..solvers import accuracy as accuracy_module
 
@@ -49,7 +49,18 @@ MODEL_OPTIONS = [
     Opt("fil_mobility", str, "rpy-wall", "-", " | ".join(MODELS), "hydrodynamic model", MODELS),
     Opt("fil_planar", bool, False, "-", "true | false", "planar model: motion in the (x, z) plane only"),
     Opt("fil_barrier", float, 100.0, "K_B/a^2", ">= 0", "strength of the wall and contact barriers"),
+    Opt("fil_zone_length", float, 0.0, "L", "[0, 1]",
+        "a zone at the base: the links within this of it take the zone's stiffness and anisotropy"),
+    Opt("fil_zone_stiffness", float, 1.0, "-", "> 0", "bending-stiffness factor k in the zone (K_B k there)"),
+    Opt("fil_zone_beta", float, 1.0, "-", "> 0", "anisotropy factor in the zone (-fil_beta times it there)"),
+    Opt("fil_zone_width", float, 0.0, "L", ">= 0", "0: the zone ends in a step; > 0: smoothly (tanh) over this"),
+    Opt("fil_profile_file", str, "", "path", "text file, N - 1 rows k b from the base",
+        "per-link stiffness and anisotropy factors (instead of a zone)"),
+    Opt("fil_twist_scaled", bool, True, "-", "true | false", "the twist stiffness follows the stiffness profile"),
 ]
+# the options that make the profiles along the filament (FilamentParams.stiffness_profile, beta_profile)
+PROFILE_OPTIONS = ("fil_zone_length", "fil_zone_stiffness", "fil_zone_beta", "fil_zone_width", "fil_profile_file")
+_PROFILE_DEFAULTS = {o.name: o.default for o in MODEL_OPTIONS if o.name in PROFILE_OPTIONS}
 
 OUTPUT_OPTIONS = [
     Opt("o", str, "", "path", "file path", "HDF5 result file"),
@@ -266,8 +277,37 @@ def check_size(values):
 
 
 def model_params(values):
-    """FilamentParams from read model options; bad values raise ParameterError naming the parameter."""
-    return FilamentParams(**{k[4:]: v for k, v in values.items() if k.startswith("fil_")})
+    """FilamentParams from read model options; bad values raise ParameterError naming the parameter. The
+    profiles are the zone's (-fil_zone_*), a profile file's, or those a start file had (inherit_model)."""
+    fields = {k[4:]: v for k, v in values.items() if k.startswith("fil_") and k not in PROFILE_OPTIONS}
+    made = profiles(values)
+    if made is not None:
+        fields["stiffness_profile"], fields["beta_profile"] = made
+    return FilamentParams(**fields)
+
+
+def profiles(values):
+    """(k_j, b_j) of the -fil_zone_* or -fil_profile_file options, or None where none is given."""
+    given = [name for name, default in _PROFILE_DEFAULTS.items() if values.get(name, default) != default]
+    if not given:
+        return None
+    path, N = values["fil_profile_file"], values["fil_N"]
+    if not path:
+        return base_zone(N, values["fil_zone_length"], values["fil_zone_stiffness"], values["fil_zone_beta"],
+                         values["fil_zone_width"])
+    if len(given) > 1:
+        raise OptionError(f"-fil_profile_file gives the profiles: -{[g for g in given if g != 'fil_profile_file'][0]} "
+                          "cannot be used with it")
+    try:
+        rows = np.loadtxt(path, ndmin=2, comments="#")
+    except (OSError, ValueError) as err:
+        raise OptionError(f"-fil_profile_file {path}: not a text file of rows k b ({err})") from None
+    if rows.shape != (N - 1, 2):
+        raise OptionError(f"-fil_profile_file {path}: {rows.shape[0]} rows of {rows.shape[1]}: allowed N - 1 = {N - 1} "
+                          "rows k b, one per link from the base")
+    if not (np.all(np.isfinite(rows)) and np.all(rows > 0)):
+        raise OptionError(f"-fil_profile_file {path}: factors from {rows.min():g}: allowed positive finite numbers")
+    return tuple(rows[:, 0]), tuple(rows[:, 1])
 
 
 def model_params_list(values):

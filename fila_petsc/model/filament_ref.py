@@ -31,11 +31,13 @@ def link_moments(p, q):
     """Internal moments M_{i+1/2} (N-1, 3), lab frame."""
     b, qm = strains(p, q)
     R = rotmat(qm)
+    k, kt, bj = (np.array(x) for x in (p.link_stiffness, p.link_twist, p.link_beta))      # per link
     if p.frame == "material":
-        body = np.stack([p.KT * b[:, 0], p.KB * (b[:, 1] - p.kappa_strain), p.beta * p.KB * b[:, 2]], -1)
+        body = np.stack([p.KT * kt * b[:, 0], p.KB * k * (b[:, 1] - p.kappa_strain),
+                         p.beta * bj * p.KB * k * b[:, 2]], -1)
         return np.einsum("nij,nj->ni", R, body)
-    body = np.stack([p.KT * b[:, 0], p.KB * b[:, 1], p.beta * p.KB * b[:, 2]], -1)
-    return np.einsum("nij,nj->ni", R, body) - p.KB * p.kappa_strain * Y_HAT
+    body = np.stack([p.KT * kt * b[:, 0], p.KB * k * b[:, 1], p.beta * bj * p.KB * k * b[:, 2]], -1)
+    return np.einsum("nij,nj->ni", R, body) - (p.KB * k * p.kappa_strain)[:, None] * Y_HAT
 
 
 def barrier_force(s, cutoff, strength):

@@ -87,10 +87,13 @@ def strains(p, q):
 
 
 def bending_energy(p, q):
-    """Elastic energy sum_links (dL/2)(K_T b1^2 + K_B (b2 - k)^2 + beta K_B b3^2), code units."""
+    """Elastic energy sum_links (dL/2)(K_T kt_j b1^2 + K_B k_j (b2 - k)^2 + beta b_j K_B k_j b3^2), code
+    units (k_j, kt_j, b_j the profiles: FilamentParams.link_stiffness, link_twist, link_beta)."""
     b, _ = strains(p, q)
     k = p.kappa_strain
-    return 0.5 * p.dL * np.sum(p.KT * b[:, 0]**2 + p.KB * (b[:, 1] - k)**2 + p.beta * p.KB * b[:, 2]**2)
+    kj, kt, bj = (np.array(x) for x in (p.link_stiffness, p.link_twist, p.link_beta))
+    return 0.5 * p.dL * np.sum(p.KT * kt * b[:, 0]**2 + p.KB * kj * (b[:, 1] - k)**2
+                               + p.beta * bj * p.KB * kj * b[:, 2]**2)
 
 
 def curvature_energy(p, q):

@@ -26,8 +26,24 @@ class FilamentParams:
     mobility: str = "rpy-wall"   # rpy-wall | rpy | local
     planar: bool = False         # motion restricted to the (x, z) plane
     barrier: float = 100.0       # contact barrier strength, in K_B / a^2
+    # profiles along the filament, one factor per link (link j joins segments j and j + 1, counted from
+    # the base; N - 1 of them; () is 1 on every link): K_B k_j and beta b_j; the twist stiffness K_T k_j
+    # too where twist_scaled. The follower force stays in units of the nominal K_B / L^2.
+    stiffness_profile: tuple = ()
+    beta_profile: tuple = ()
+    twist_scaled: bool = True
 
     def __post_init__(self):
+        for name in ("stiffness_profile", "beta_profile"):         # stored and read back as arrays
+            values = getattr(self, name)
+            try:
+                values = tuple(float(x) for x in values)
+            except (TypeError, ValueError):
+                raise ParameterError(f"{name} {values!r}: allowed N - 1 positive numbers, or none") from None
+            if values and (len(values) != self.N - 1 or not all(x > 0 and math.isfinite(x) for x in values)):
+                raise ParameterError(f"{name} of {len(values)} values (min {min(values):g}): allowed N - 1 = "
+                                     f"{self.N - 1} positive finite numbers, one per link, or none")
+            object.__setattr__(self, name, values)
         checks = [
             (isinstance(self.N, int) and self.N >= 2, "N", self.N, "an integer >= 2"),
             (self.dL > 0 and math.isfinite(self.dL), "dL", self.dL, "> 0"),
@@ -59,6 +75,27 @@ class FilamentParams:
         return self.KB * self.twist_ratio
 
     @property
+    def link_stiffness(self):
+        """k_j on each of the N - 1 links (the bending stiffness K_B k_j)."""
+        return self.stiffness_profile or (1.0,) * (self.N - 1)
+
+    @property
+    def link_twist(self):
+        """The twist stiffness's factor on each link: k_j where twist_scaled, else 1."""
+        return self.link_stiffness if self.twist_scaled else (1.0,) * (self.N - 1)
+
+    @property
+    def link_beta(self):
+        """b_j on each link (the anisotropy beta b_j)."""
+        return self.beta_profile or (1.0,) * (self.N - 1)
+
+    @property
+    def isotropic(self):
+        """Bending alike about both axes on every link (beta b_j = 1): the straight filament is then
+        symmetric under rotations about the wall normal."""
+        return all(self.beta * b == 1 for b in self.link_beta)
+
+    @property
     def kappa_strain(self):
         """Intrinsic strain kappa0 / ((N - 1) dL): the N centres span (N - 1) dL."""
         return self.kappa0 / ((self.N - 1) * self.dL)
@@ -77,3 +114,18 @@ class FilamentParams:
 
     def as_dict(self):
         return asdict(self)
+
+
+def base_zone(N, length, stiffness=1.0, beta=1.0, width=0.0):
+    """The profiles (k_j, b_j) of a zone at the base: links within `length` of the base (in units of L =
+    N dL; link j at j dL from it) have stiffness factor `stiffness` and anisotropy factor `beta`, the
+    others 1; with `width` > 0 (units of L) they change smoothly instead, as 1/2 (1 - tanh((s - length) /
+    width)) of the way from 1. Uniform profiles (stiffness = beta = 1, or no link in a step zone) are ()."""
+    s = [j / N for j in range(1, N)]                 # j dL / (N dL)
+    if width > 0:
+        w = [0.5 * (1 - math.tanh((x - length) / width)) for x in s]
+    else:
+        w = [1.0 if x <= length + 1e-12 else 0.0 for x in s]
+    k = tuple(1 + (stiffness - 1) * x for x in w)
+    b = tuple(1 + (beta - 1) * x for x in w)
+    return (() if all(x == 1 for x in k) else k), (() if all(x == 1 for x in b) else b)

@@ -341,7 +341,7 @@ class PeriodicProblem:
         t), unless the orbit is a rotating wave, whose time shift is that rotation. Unit vectors."""
         out = [self.flow_normal(fil, q)]
         p = fil.p
-        if p.planar or p.kappa0 != 0 or p.beta != 1:
+        if p.planar or p.kappa0 != 0 or not p.isotropic:
             return out
         generator = (np.array([0.0, 0.0, 1.0]) - fil.tangents(q)[1:]).ravel()
         generator /= np.linalg.norm(generator)
@@ -386,7 +386,7 @@ def mirror_allowed(params):
     if params.planar:
         raise ValueError("mirror symmetry (y -> -y with a half-period shift) needs the 3D model: a planar orbit "
                          "lies in the mirror plane")
-    if params.kappa0 == 0 and params.beta == 1:
+    if params.kappa0 == 0 and params.isotropic:
         raise ValueError("mirror symmetry needs kappa0 != 0 or beta != 1: the isotropic straight filament has "
                          "no one mirror plane (every plane through z is one)")
 

@@ -1,0 +1,126 @@
+"""Stiffness and anisotropy that vary along the filament (FilamentParams.stiffness_profile, beta_profile):
+today's model where they are uniform, the compiled core against the NumPy reference, the moments as the
+energy's gradient, and two limits that fix the critical force independently."""
+import numpy as np
+import pytest
+
+from fila_petsc.model import filament_ref as ref
+from fila_petsc.model.filament import Filament
+from fila_petsc.model.params import FilamentParams, ParameterError, base_zone
+from fila_petsc.model.quaternion import qexp, qmul
+from fila_petsc.model.tau import relaxation_time, rhs_jacobian
+from conftest import perturbed
+
+N = 12
+RNG = np.random.default_rng(4)
+K, B = tuple(RNG.uniform(0.3, 3.0, N - 1)), tuple(RNG.uniform(0.5, 2.5, N - 1))
+
+
+@pytest.mark.parametrize("planar", [False, True])
+@pytest.mark.parametrize("frame", ["material", "lab"])
+def test_uniform_profiles_are_the_uniform_model_bit_for_bit(planar, frame):
+    p = FilamentParams(N=N, f=60, kappa0=1.2, beta=1.4, frame=frame, planar=planar)
+    ones = p.with_(stiffness_profile=(1.0,) * (N - 1), beta_profile=(1.0,) * (N - 1))
+    q = perturbed(Filament(p), Filament(p).arc(), 0.1, seed=5)
+    assert np.array_equal(Filament(p).rhs(q), Filament(ones).rhs(q))
+    assert Filament(p).elastic_energy(q) == Filament(ones).elastic_energy(q)
+    assert p.stiffness_profile == () and base_zone(N, 0.3, 1.0, 1.0) == ((), ())
+
+
+@pytest.mark.parametrize("planar", [False, True])
+@pytest.mark.parametrize("frame", ["material", "lab"])
+@pytest.mark.parametrize("twist_scaled", [True, False])
+def test_compiled_rhs_with_profiles_equals_reference(planar, frame, twist_scaled):
+    p = FilamentParams(N=N, f=60, kappa0=1.2, beta=1.4, frame=frame, planar=planar, stiffness_profile=K,
+                       beta_profile=B, twist_scaled=twist_scaled)
+    fil = Filament(p)
+    q = perturbed(fil, fil.arc(), 0.1, seed=5)
+    a, b = fil.rhs(q), ref.rhs(p, q)
+    assert np.max(np.abs(a - b)) <= 1e-12 * np.max(np.abs(b))
+    assert not np.allclose(a, Filament(p.with_(stiffness_profile=(), beta_profile=())).rhs(q), rtol=1e-3)
+
+
+def test_the_moments_are_the_energys_gradient():
+    """Turning segment i by a small angle about axis e changes the elastic energy by -T_i . e per radian,
+    T_i the elastic torque on it (its links' moments, with the profiles), up to the discretisation's
+    O(b^2) (the strains are taken in each link's midpoint frame): about the straight state the mismatch,
+    relative to the torques, falls by about 4 as the deformation halves and is below 1e-3 at 0.02 rad. A profile on the
+    wrong link or missing from the moments or the energy would leave an O(1) mismatch."""
+    p = FilamentParams(N=N, beta=1.3, stiffness_profile=K, beta_profile=B, twist_scaled=False)
+    fil = Filament(p)
+    mismatch = []
+    for amp in (0.04, 0.02):
+        q = perturbed(fil, fil.arc(), amp, seed=7)
+        M = ref.link_moments(p, q)
+        T = np.zeros((N, 3))
+        T[:-1] += M
+        T[1:] -= M
+        h, worst = 1e-6, 0.0
+        for i in range(1, N):
+            for e in np.eye(3):
+                qp, qm = q.copy(), q.copy()
+                qp[i] = qmul(qexp(h * e), q[i])
+                qm[i] = qmul(qexp(-h * e), q[i])
+                dE = (fil.elastic_energy(qp) - fil.elastic_energy(qm)) / (2 * h)
+                worst = max(worst, abs(dE + T[i] @ e))
+        mismatch.append(worst / np.max(np.abs(T)))
+    assert mismatch[1] < 1e-3 and 3.0 < mismatch[0] / mismatch[1] < 5.0, mismatch
+
+
+def onset(p, f0, f1, tol=1e-7):
+    """The follower force where the upright state's rightmost eigenvalue crosses zero (secant)."""
+    def lead(f):
+        fil = Filament(p.with_(f=f))
+        return np.max(np.linalg.eigvals(rhs_jacobian(fil, fil.upright(), 1e-6) * relaxation_time(p)).real)
+    g0, g1 = lead(f0), lead(f1)
+    for _ in range(20):
+        if abs(g1) <= tol:
+            return f1
+        f0, f1, g0 = f1, f1 - g1 * (f1 - f0) / (g1 - g0), g1
+        g1 = lead(f1)
+    raise AssertionError("the secant did not converge")
+
+
+def test_a_rigid_base_zone_is_a_shorter_clamped_filament():
+    """Links 1..n made 1e6 times stiffer hold segments 1..n+1 as one clamped body: with local drag (no
+    wall, no interactions, so the still segments do not matter) the filament is then a clamped one of
+    N - n segments, whose onset in units of K_B/L'^2 with L' = (N - n) dL is the onset in units of
+    K_B/L^2 times (N - n)^2 / N^2. Equal to 1e-5 relative (the zone's compliance, 1e-6)."""
+    short = FilamentParams(N=N - 3, mobility="local")
+    zone = FilamentParams(N=N, mobility="local", stiffness_profile=base_zone(N, 3 / N, 1e6)[0])
+    assert zone.link_stiffness[:4] == (1e6, 1e6, 1e6, 1.0)
+    f_short = onset(short, 30.0, 40.0)
+    f_zone = onset(zone, 50.0, 60.0)
+    assert f_zone * ((N - 3) / N) ** 2 == pytest.approx(f_short, rel=1e-5)
+
+
+def test_a_stiffer_plane_leaves_the_other_planes_onset_alone():
+    """beta scales only the bending about nu, which the upright state's linearisation separates from the
+    bending about mu: a profile of b_j > 1 (stiffer about nu) along the whole filament leaves the onset
+    of the mode bending about mu where the uniform isotropic filament has it (to the secant's
+    tolerance). And with b = 2 everywhere the bending about nu at f is the isotropic bending at f / 2
+    with its stiffness doubled: its eigenvalues twice those of the isotropic filament at f / 2 (the
+    paper's beta f* rule: that plane's onset at beta f*)."""
+    p = FilamentParams(N=N, beta_profile=tuple(np.linspace(1.5, 2.5, N - 1)))
+    uniform = onset(FilamentParams(N=N), 30.0, 40.0)
+    assert onset(p, 30.0, 40.0) == pytest.approx(uniform, rel=1e-8)
+
+    def spectrum(params):
+        fil = Filament(params)
+        lam, V = np.linalg.eig(rhs_jacobian(fil, fil.upright(), 1e-6) * relaxation_time(params))
+        bending = np.sum(np.abs(V.reshape(N - 1, 3, -1)[:, 2]) ** 2, axis=0) < 0.5      # not twist (about z)
+        return lam, lam[bending]
+    doubled, _ = spectrum(FilamentParams(N=N, f=40.0, beta_profile=(2.0,) * (N - 1)))
+    _, half = spectrum(FilamentParams(N=N, f=20.0))
+    for lam in half:
+        assert np.min(np.abs(doubled - 2 * lam)) <= 1e-6 * abs(lam), lam
+
+
+@pytest.mark.parametrize("kw, message", [
+    ({"stiffness_profile": (1.0, 2.0)}, "stiffness_profile of 2 values"),
+    ({"beta_profile": (1.0,) * 10 + (-1.0,)}, "beta_profile of 11 values (min -1)"),
+    ({"stiffness_profile": ("x",) * 11}, "stiffness_profile"),
+])
+def test_bad_profiles_are_refused(kw, message):
+    with pytest.raises(ParameterError, match=message.replace("(", r"\(").replace(")", r"\)")):
+        FilamentParams(N=N, **kw)
