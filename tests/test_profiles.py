@@ -124,3 +124,49 @@ def test_a_stiffer_plane_leaves_the_other_planes_onset_alone():
 def test_bad_profiles_are_refused(kw, message):
     with pytest.raises(ParameterError, match=message.replace("(", r"\(").replace(")", r"\)")):
         FilamentParams(N=N, **kw)
+
+
+def test_the_command_line_makes_stores_and_inherits_the_profiles(tmp_path):
+    """-fil_zone_* give the base zone's profiles: the spectrum is the Python call's with those profiles,
+    bit for bit, and the file stores them; a run started from that file takes them (said on its progress
+    line); a profile file gives them row by row."""
+    import json
+    import fila_petsc
+    from conftest import run_fila
+    zone = ["-fil_N", N, "-fil_zone_length", 0.25, "-fil_zone_stiffness", 4, "-fil_zone_beta", 1.5]
+    out = tmp_path / "zone.h5"
+    run_fila("spectrum", *zone, "-fil_f", 40, "-steady_init", "upright", "-eps_nev", 2, "-o", out, "-quiet", check=0)
+    k, b = base_zone(N, 0.25, 4.0, 1.5)
+    assert k[:3] == (4.0, 4.0, 4.0) and k[3] == 1.0 and b[:3] == (1.5,) * 3
+    (stored,) = fila_petsc.load(out)
+    assert stored.params.stiffness_profile == k and stored.params.beta_profile == b
+    mine = fila_petsc.steady(FilamentParams(N=N, f=40.0, stiffness_profile=k, beta_profile=b), init="upright",
+                             spectrum=fila_petsc.SpectrumSettings(nev=2))
+    assert np.array_equal(stored.eigenvalues, mine.eigenvalues)
+    res = run_fila("steady", "-fil_N", N, "-steady_init", "file", "-steady_init_file", out,
+                   "-summary", tmp_path / "again.json", check=0)
+    assert "-fil_stiffness_profile the file's" in res.stdout
+    assert json.loads((tmp_path / "again.json").read_text())["params"]["stiffness_profile"] == list(k)
+    rows = np.column_stack([np.linspace(2, 1, N - 1), np.linspace(1, 3, N - 1)])
+    np.savetxt(tmp_path / "profile.txt", rows, header="k b, link 1 (at the base) first")
+    run_fila("ivp", "-fil_N", N, "-fil_profile_file", tmp_path / "profile.txt", "-ivp_t_final", 0.01,
+             "-summary", tmp_path / "ivp.json", "-quiet", check=0)
+    params = json.loads((tmp_path / "ivp.json").read_text())["params"]
+    assert np.array_equal(params["stiffness_profile"], rows[:, 0]) and np.array_equal(params["beta_profile"], rows[:, 1])
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["-fil_zone_stiffness", 0], "-fil_zone_stiffness 0.0 is out of range: allowed > 0"),
+    (["-fil_zone_length", 1.5], "-fil_zone_length 1.5 is out of range: allowed [0, 1]"),
+    (["-fil_profile_file", "PROFILE", "-fil_zone_length", 0.2], "-fil_zone_length cannot be used with it"),
+    (["-fil_profile_file", "SHORT"], "3 rows of 2: allowed N - 1 = 11 rows"),
+    (["-fil_profile_file", "NEGATIVE"], "factors from -1: allowed positive"),
+])
+def test_bad_profile_options_are_refused_before_any_work(tmp_path, extra, message):
+    from conftest import run_fila
+    np.savetxt(tmp_path / "PROFILE", np.ones((N - 1, 2)))
+    np.savetxt(tmp_path / "SHORT", np.ones((3, 2)))
+    np.savetxt(tmp_path / "NEGATIVE", np.r_[np.ones((N - 2, 2)), [[-1.0, 1.0]]])
+    extra = [str(tmp_path / x) if x in ("PROFILE", "SHORT", "NEGATIVE") else x for x in extra]
+    res = run_fila("ivp", "-fil_N", N, *extra)
+    assert res.returncode == 2 and message in res.stderr, res.stderr
