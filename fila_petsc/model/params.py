@@ -34,16 +34,6 @@ class FilamentParams:
     twist_scaled: bool = True
 
     def __post_init__(self):
-        for name in ("stiffness_profile", "beta_profile"):         # stored and read back as arrays
-            values = getattr(self, name)
-            try:
-                values = tuple(float(x) for x in values)
-            except (TypeError, ValueError):
-                raise ParameterError(f"{name} {values!r}: allowed N - 1 positive numbers, or none") from None
-            if values and (len(values) != self.N - 1 or not all(x > 0 and math.isfinite(x) for x in values)):
-                raise ParameterError(f"{name} of {len(values)} values (min {min(values):g}): allowed N - 1 = "
-                                     f"{self.N - 1} positive finite numbers, one per link, or none")
-            object.__setattr__(self, name, values)
         checks = [
             (isinstance(self.N, int) and self.N >= 2, "N", self.N, "an integer >= 2"),
             (self.dL > 0 and math.isfinite(self.dL), "dL", self.dL, "> 0"),
@@ -65,6 +55,16 @@ class FilamentParams:
         if self.dL < 2 * self.a:
             raise ParameterError(f"dL {self.dL} must be >= 2 a = {2 * self.a} "
                                  "(segments would overlap their neighbours)")
+        for name in ("stiffness_profile", "beta_profile"):         # stored and read back as arrays
+            values = getattr(self, name)
+            try:
+                values = tuple(float(x) for x in values)
+            except (TypeError, ValueError):
+                raise ParameterError(f"{name} {values!r}: allowed N - 1 positive numbers, or none") from None
+            if values and (len(values) != self.N - 1 or not all(x > 0 and math.isfinite(x) for x in values)):
+                raise ParameterError(f"{name} of {len(values)} values (min {min(values):g}): allowed N - 1 = "
+                                     f"{self.N - 1} positive finite numbers, one per link, or none")
+            object.__setattr__(self, name, values)
 
     @property
     def L(self):
