@@ -38,7 +38,7 @@ from .drivers.steady import SpectrumSettings, SteadyResult, SteadySettings, stea
 from .drivers.sweep import SettleSettings, settle_point
 from .drivers.torus import (TorusBranch, TorusSettings, circle_from_orbit, circle_from_torus_point,
                             circle_from_trajectory, follow_torus)
-from .io.branch_file import FORMAT as BRANCH, read_branch
+from .io.branch_file import FORMAT as BRANCH, point_attributes, read_branch
 from .io.hdf5 import (FORMAT as TRAJECTORY, POINTS_FORMAT, plain, read_array_layout, read_attrs, read_points,
                       read_state, read_trajectory)
 from .model.array import ArrayLayout
@@ -124,11 +124,12 @@ def open(path):
                           "eigenvalues", np.zeros((0, 2))))) for p in points]})
     if fmt == BRANCH:
         meta, params, points, special = read_branch(path)
-        names = sorted({k for p in points for k in p if k not in ("q", "eigenvalues", "stations")})
-        measures = {k: _per_point([p.get(k, np.nan) for p in points]) for k in names}
+        stored = [point_attributes(p) for p in points]       # each point's attributes, as its group holds them
+        names = sorted({k for attrs in stored for k in attrs})
+        measures = {k: _per_point([attrs.get(k, np.nan) for attrs in stored]) for k in names}
         return Result(kind="branch", command="continue", params={k: plain(v) for k, v in params.items()},
-                      states=np.array([p["q"] for p in points]), measures=measures,
-                      **{**base, "param": meta["param"], "spectra": [p["eigenvalues"] for p in points],
+                      states=np.array([p.q for p in points]), measures=measures,
+                      **{**base, "param": meta["param"], "spectra": [p.eigenvalues for p in points],
                          "special": [_special(s) for s in special]})
     if fmt == PHASE_MAP:
         data, map_attrs = read_map(path)
@@ -284,7 +285,7 @@ def continue_branch(params, end, start=None, kind="steady", param="f", special=N
         first = following.orbit_start(branch, q0, T0, log)
     stepper = dict(ds=ds, ds_min=ds_min, ds_max=ds_max, scale=param_scale, bound=bound, max_points=max_points,
                    nev=spec.nev, detect=detect, locate_tol=locate_tol)
-    settings = following.stepper_settings(param, first.point["lam"], float(end), **stepper)
+    settings = following.stepper_settings(param, first.point.lam, float(end), **stepper)
     meta = following.branch_meta(spec, following.stepper_settings(param, float(getattr(p, param)), float(end),
                                                                   **stepper),
                                 special=-1 if special is None else special,

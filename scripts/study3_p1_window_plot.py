@@ -43,16 +43,16 @@ def main(argv):
     for c, item in enumerate(items):
         path, _, name = item.partition("=")
         meta, params, pts, special = read_branch(path)
-        lam = np.array([p["lam"] for p in pts])
-        E = np.array([p["mean_bending_energy"] for p in pts])
-        T = np.array([p["T"] for p in pts])
-        stable = np.array([p["n_unstable"] == 0 for p in pts])
+        lam = np.array([p.lam for p in pts])
+        E = np.array([p.measures["mean_bending_energy"] for p in pts])
+        T = np.array([p.T for p in pts])
+        stable = np.array([p.n_unstable == 0 for p in pts])
         p1_stable_lo = min(p1_stable_lo, stable_from(lam, stable, special))
         lead = []
         for p in pts:              # the largest multiplier besides the trivial one(s), those nearest 1
-            z = p["eigenvalues"]
-            z = z[np.argsort(np.abs(z - 1))[int(p.get("n_trivial", 1)):]]
-            ok = bool(p.get("spectrum_resolved", True)) and len(z)
+            z = p.eigenvalues
+            z = z[np.argsort(np.abs(z - 1))[int(p.measures.get("n_trivial", 1)):]]
+            ok = p.spectrum_resolved in (None, True) and len(z)             # None: not recorded
             lead.append(np.max(np.abs(z)) if ok else np.nan)
         lead = np.array(lead)
         for sl, style, first in stability_runs(stable):

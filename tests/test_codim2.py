@@ -14,6 +14,7 @@ import pytest
 
 from fila_petsc.continuation.codim2 import real_axis_end, turn_vertex
 from fila_petsc.io.branch_file import read_branch
+from fila_petsc.problems.point import CurvePoint, Point
 from conftest import DATA, run_fila
 
 K2, K3 = 1.5707963267948966, 2.356194490192345
@@ -22,15 +23,15 @@ K2, K3 = 1.5707963267948966, 2.356194490192345
 def test_turn_vertex_and_real_axis_end_on_closed_forms():
     # two branch points meeting: lam2 = 1.35 - 0.02 (lam - 70)^2 about the turn (a parabola: exact)
     lam = np.array([61.0, 66.0, 71.0, 75.0])
-    pts = [{"lam": x, "lam2": 1.35 - 0.02 * (x - 70.0) ** 2} for x in lam]
+    pts = [CurvePoint(None, None, x, lam2=1.35 - 0.02 * (x - 70.0) ** 2) for x in lam]
     x, y, err = turn_vertex(pts)
     assert abs(x - 70.0) < 1e-9 and abs(y - 1.35) < 1e-12 and max(err) < 1e-8
-    pts[-1]["lam2"] += 1e-3                                            # a cubic part: the errors say so
+    pts[-1].lam2 += 1e-3                                            # a cubic part: the errors say so
     assert min(turn_vertex(pts)[2]) > 1e-5
     # a torus pair reaching the real axis where 1 - cos(arg mu) falls linearly to 0 at kappa0 = 2.1
     kappa0 = np.array([1.8, 1.9, 2.0])
     angle = np.arccos(1 - 0.3 * (2.1 - kappa0))
-    pts = [{"lam": 40 + 10 * k, "lam2": k, "critical_re": np.cos(a), "critical_im": np.sin(a)}
+    pts = [CurvePoint(None, None, 40 + 10 * k, lam2=k, critical=complex(np.cos(a), np.sin(a)))
            for k, a in zip(kappa0, angle)]
     lam, lam2, err = real_axis_end("torus", pts)
     assert abs(lam2 - 2.1) < 1e-9 and max(err) < 1e-9 and abs(lam - 61.0) < 1e-9
@@ -50,18 +51,18 @@ def test_hopf_curve_in_kappa0_meets_the_located_hopf_point_and_the_published_val
                    "-cont_locate_tol", 1e-5, "-o", curve, "-summary", tmp_path / "c.json", check=0)
     meta, _, pts, special = read_branch(curve)
     assert meta["branch"] == "codim2" and meta["kind"] == "hopf" and meta["param2"] == "kappa0", res.stdout
-    assert pts[-1]["lam2"] == K3 and len(pts) >= 5 and not special
+    assert pts[-1].lam2 == K3 and len(pts) >= 5 and not special
     for p in pts:                                                    # every point a Hopf point
-        assert abs(p["critical_re"]) < 1e-3 and p["critical_im"] > 10
-    assert np.all(np.diff([p["lam"] for p in pts]) < 0)              # f falls as kappa0 grows
+        assert abs(p.critical.real) < 1e-3 and p.critical.imag > 10
+    assert np.all(np.diff([p.lam for p in pts]) < 0)              # f falls as kappa0 grows
     one = tmp_path / "one.h5"
     res = run_fila("continue", "-fil_kappa0", K3, "-fil_f", 15, "-cont_end", 20, "-cont_nev", 8,
                    "-cont_locate_tol", 1e-4, "-o", one, "-quiet", check=0)
     _, _, _, located = read_branch(one)
     hopf = [sp for sp in located if sp["type"] == "hopf"][0]
     lo, hi = sorted(hopf["lam_bracket"])
-    assert lo - 2e-4 <= pts[-1]["lam"] <= hi + 2e-4, (pts[-1]["lam"], lo, hi)
-    assert abs(pts[-1]["lam"] - 17.8) / 17.8 < 0.005
+    assert lo - 2e-4 <= pts[-1].lam <= hi + 2e-4, (pts[-1].lam, lo, hi)
+    assert abs(pts[-1].lam - 17.8) / 17.8 < 0.005
     summary = json.load(open(tmp_path / "c.json"))
     assert summary["param2"] == "kappa0" and summary["branches"][0]["lam2_range"] == [K2, K3]
     res = run_fila("plot", "curve", curve, "-o", tmp_path / "curve.png", check=0)
@@ -80,15 +81,17 @@ def test_values_besides_the_critical_ones():
     curve = Curve(None, None, "f", "kappa0", "fold", 8)
     mu = np.array([1 + 0.0153j, 1 - 0.0153j, -1.2758, 0.2 + 0.2j, 0.2 - 0.2j, 0.009])
     periodic = SimpleNamespace(problem=SimpleNamespace(kind="periodic"),
-                               nontrivial=lambda values, point: np.delete(values, point["trivial"]))
-    rest = curve.others(periodic, {"trivial": [0]}, mu, mu[1])
+                               nontrivial=lambda values, point: np.delete(values, point.trivial))
+    orbit = Point(None, None, None, trivial=[0])                      # only its trivial multiplier is read
+    rest = curve.others(periodic, orbit, mu, mu[1])
     assert sorted(rest.real) == sorted(np.delete(mu, [0, 1]).real)
-    assert curve.unstable_others(periodic, {"trivial": [0]}, mu, mu[1]) == 1
+    assert curve.unstable_others(periodic, orbit, mu, mu[1]) == 1
     lam = np.array([22.739j, -22.739j, -0.31 + 11.83j, -0.31 - 11.83j, -58.8])
     steady = SimpleNamespace(problem=SimpleNamespace(kind="steady"))
     hopf = Curve(None, None, "f", "beta", "hopf", 8)
-    np.testing.assert_array_equal(np.sort_complex(hopf.others(steady, {}, lam, lam[0])), np.sort_complex(lam[2:]))
-    assert hopf.unstable_others(steady, {}, lam + 0.5, lam[0] + 0.5) == 2
+    state = Point(None, None, None)
+    np.testing.assert_array_equal(np.sort_complex(hopf.others(steady, state, lam, lam[0])), np.sort_complex(lam[2:]))
+    assert hopf.unstable_others(steady, state, lam + 0.5, lam[0] + 0.5) == 2
 
 
 @pytest.mark.slow
@@ -110,8 +113,8 @@ def test_double_hopf_on_the_off_plane_hopf_curve_in_beta(tmp_path):
     (dh,) = special
     assert dh["type"] == "double Hopf", res.stdout
     assert max(dh["lam_fit_error"], dh["lam2_fit_error"]) < 1e-4
-    before = [p["n_unstable_other"] for p in pts if p["lam2"] < dh["lam2"]]
-    after = [p["n_unstable_other"] for p in pts if p["lam2"] > dh["lam2"]]
+    before = [p.n_unstable_other for p in pts if p.lam2 < dh["lam2"]]
+    after = [p.n_unstable_other for p in pts if p.lam2 > dh["lam2"]]
     assert set(before) == {0} and set(after) == {2}
     at = tmp_path / "at.h5"
     run_fila("continue", "-fil_kappa0", K3, "-fil_beta", repr(dh["lam2"]), "-fil_f", 34, "-cont_end", 37, "-cont_nev", 8,
@@ -179,16 +182,16 @@ def test_branch_point_curve_of_in_plane_beating_in_beta(tmp_path):
                    "-cont_init_file", starts[1.2][0], "-cont_special", 0, "-cont_codim2", "beta", "-cont_end", 1.21,
                    "-orbit_steps", 60, "-cont_ds", 0.02, "-cont_locate_tol", 1e-5, "-o", curve, check=0)
     meta, _, pts, _ = read_branch(curve)
-    assert meta["kind"] == "branch point" and pts[-1]["lam2"] == 1.21 and len(pts) >= 3, res.stdout
-    assert all(abs(p["critical_re"] - 1) < 1e-4 and p["critical_im"] == 0 for p in pts)
+    assert meta["kind"] == "branch point" and pts[-1].lam2 == 1.21 and len(pts) >= 3, res.stdout
+    assert all(abs(p.critical.real - 1) < 1e-4 and p.critical.imag == 0 for p in pts)
     lo, hi = sorted(starts[1.2][1]["lam_bracket"])
-    assert lo - 1e-4 <= pts[0]["lam"] <= hi + 1e-4
+    assert lo - 1e-4 <= pts[0].lam <= hi + 1e-4
     with h5py.File(curve) as fh:                        # the last point's free parameter is f (it lands on 1.21)
         g = fh["points"][f"{len(pts) - 1:06d}"].attrs
         assert int(g["free"]) == 0 and g["crossing_error_asymptotic"]
         estimate = float(g["crossing_error_estimate"])
     other = starts[1.21][1]
-    assert abs(pts[-1]["lam"] - other["lam"]) <= estimate + other["lam_error_estimate"]
+    assert abs(pts[-1].lam - other["lam"]) <= estimate + other["lam_error_estimate"]
 
 
 @pytest.mark.slow
@@ -207,19 +210,19 @@ def test_fold_curve_of_the_elliptical_whirl_in_beta(tmp_path):
     res = run_fila("continue", *orbit, "-cont_init_file", branch, "-cont_special", 0, "-cont_codim2", "beta",
                    "-cont_end", 1.31, "-cont_ds", 0.05, "-cont_ds_max", 0.1, "-o", curve, check=0)
     meta, _, pts, _ = read_branch(curve)
-    assert meta["kind"] == "fold" and pts[-1]["lam2"] == 1.31 and len(pts) >= 3, res.stdout
-    assert all(abs(complex(p["critical_re"], p["critical_im"]) - 1) < 0.06 for p in pts)
-    assert np.all(np.diff([p["lam"] for p in pts]) < 0)             # the fold moves down as beta grows
-    highest = max([p["lam"] for p in read_branch(branch)[2]] + list(read_branch(branch)[3][0]["lam_bracket"]))
-    assert 0 < pts[0]["lam"] - highest < 2e-3, (pts[0]["lam"], highest)
+    assert meta["kind"] == "fold" and pts[-1].lam2 == 1.31 and len(pts) >= 3, res.stdout
+    assert all(abs(p.critical - 1) < 0.06 for p in pts)
+    assert np.all(np.diff([p.lam for p in pts]) < 0)             # the fold moves down as beta grows
+    highest = max([p.lam for p in read_branch(branch)[2]] + list(read_branch(branch)[3][0]["lam_bracket"]))
+    assert 0 < pts[0].lam - highest < 2e-3, (pts[0].lam, highest)
     one = tmp_path / "one.h5"
     run_fila("continue", *orbit[:2], "-fil_beta", 1.31, "-fil_f", 107.6, *orbit[4:], "-cont_init_file", branch,
              "-cont_end", 109, "-cont_ds", 0.03, "-cont_ds_max", 0.05, "-cont_max_points", 8, "-o", one, "-quiet",
              check=0)
     _, _, other, located = read_branch(one)
     assert [sp["type"] for sp in located] == ["fold"]
-    highest = max([p["lam"] for p in other] + list(located[0]["lam_bracket"]))
-    assert 0 < pts[-1]["lam"] - highest < 2e-4, (pts[-1]["lam"], highest)
+    highest = max([p.lam for p in other] + list(located[0]["lam_bracket"]))
+    assert 0 < pts[-1].lam - highest < 2e-4, (pts[-1].lam, highest)
 
 
 @pytest.mark.slow
@@ -238,8 +241,8 @@ def test_two_curves_on_two_ranks_and_a_killed_curve_resumed(tmp_path):
     run_fila("continue", *args, "-cont_special", "0,1", "-o", out, "-quiet", mpi=2, check=0)
     curves = [read_branch(tmp_path / f"c_s00{k}.h5") for k in (0, 1)]
     assert [c[0]["special"] for c in curves] == [0, 1]
-    assert curves[0][2][0]["lam"] < 28 < 35 < curves[1][2][0]["lam"]
-    assert all(c[2][-1]["lam2"] == 1.9 for c in curves)
+    assert curves[0][2][0].lam < 28 < 35 < curves[1][2][0].lam
+    assert all(c[2][-1].lam2 == 1.9 for c in curves)
     res = run_fila("continue", *args, "-cont_special", 1, "-o", tmp_path / "c_s001.h5", "-summary",
                    tmp_path / "again.json", check=0)
     assert res.returncode == 0 and "resuming" not in res.stdout and "point 0" not in res.stdout, res.stdout
@@ -266,8 +269,8 @@ def test_two_curves_on_two_ranks_and_a_killed_curve_resumed(tmp_path):
     a, b = read_branch(full)[2], read_branch(cut)[2]
     assert len(a) == len(b) > 4
     for p, q in zip(a, b):
-        assert (p["lam"], p["lam2"]) == (q["lam"], q["lam2"])
-        np.testing.assert_array_equal(p["q"], q["q"])
+        assert (p.lam, p.lam2) == (q.lam, q.lam2)
+        np.testing.assert_array_equal(p.q, q.q)
 
 
 @pytest.mark.slow

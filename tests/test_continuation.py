@@ -1,4 +1,5 @@
 """fila continue: bifurcations on steady branches (published values), resume, MPI, a periodic branch."""
+import dataclasses
 import json
 import os
 import signal
@@ -11,6 +12,7 @@ import numpy as np
 import pytest
 
 from fila_petsc.io.branch_file import read_branch
+from fila_petsc.problems.point import Point
 from conftest import run_fila
 
 K3 = 2.356194490192345
@@ -71,7 +73,7 @@ def test_killed_branch_resumes_to_the_same_branch(tmp_path):
     assert os.path.exists(str(cut) + ".partial") and not os.path.exists(cut)
     run_fila("continue", *args, "-o", cut, check=0)
     a, b = read_branch(full), read_branch(cut)
-    assert [p["lam"] for p in a[2]] == [p["lam"] for p in b[2]]                  # bit for bit
+    assert [p.lam for p in a[2]] == [p.lam for p in b[2]]                        # bit for bit
     assert [s["lam"] for s in a[3]] == [s["lam"] for s in b[3]]
 
 
@@ -96,17 +98,17 @@ def test_periodic_branch_from_a_hopf_point(tmp_path):
              "-cont_end", 40, "-cont_max_points", 3, "-orbit_steps", 100, "-o", per, "-quiet", check=0)
     meta, _, pts, _ = read_branch(per)
     assert meta["branch"] == "periodic" and len(pts) == 3
-    T = [p["T"] for p in pts]
+    T = [p.T for p in pts]
     assert all(0.4 < x < 0.5 for x in T)
     assert T[0] == pytest.approx(2 * np.pi / 13.3186, rel=1e-4)            # starts at the Hopf's 2 pi / omega
-    E = [p["mean_bending_energy"] for p in pts]
+    E = [p.measures["mean_bending_energy"] for p in pts]
     assert E[0] < 1e-12 < E[1] < E[2]                                       # grows from the upright state
-    assert all(p["spectrum_resolved"] for p in pts)
+    assert all(p.spectrum_resolved for p in pts)
     # the branch file as a start: its point nearest the given f, converged again by fila orbit
-    run_fila("orbit", "-fil_f", pts[2]["lam"] + 1e-3, "-orbit_init_file", per, "-orbit_steps", 100,
+    run_fila("orbit", "-fil_f", pts[2].lam + 1e-3, "-orbit_init_file", per, "-orbit_steps", 100,
              "-floquet_method", "none", "-summary", tmp_path / "o.json", check=0)
     assert json.load(open(tmp_path / "o.json"))["period"] == pytest.approx(T[2], rel=1e-4)
-    lam = [p["lam"] for p in pts]
+    lam = [p.lam for p in pts]
     assert lam[0] < lam[1] < lam[2]                                         # supercritical: beyond f*
     res = run_fila("plot", "frequency", per, "-o", tmp_path / "freq.png", check=0)
     assert (tmp_path / "freq.png").stat().st_size > 10000, res.stderr
@@ -153,14 +155,14 @@ def test_periodic_branch_from_a_hopf_point_in_segments(tmp_path):
             "-orbit_segments", 4, "-o", per]
     run_fila("continue", *args, "-quiet", check=0)
     meta, _, pts, _ = read_branch(per)
-    assert meta["orbit_segments"] == 4 and len(pts) == 3 and all(p["stations"].shape == (4, 20, 4) for p in pts)
-    T = [p["T"] for p in pts]
+    assert meta["orbit_segments"] == 4 and len(pts) == 3 and all(p.stations.shape == (4, 20, 4) for p in pts)
+    T = [p.T for p in pts]
     assert T[0] == pytest.approx(2 * np.pi / 13.3186, rel=1e-4)
-    E = [p["mean_bending_energy"] for p in pts]
-    assert E[0] < 1e-12 < E[1] < E[2] and all(p["spectrum_resolved"] for p in pts)
+    E = [p.measures["mean_bending_energy"] for p in pts]
+    assert E[0] < 1e-12 < E[1] < E[2] and all(p.spectrum_resolved for p in pts)
     # the branch's orbit restarts from its file in the branch's own map (4 segments): the same orbit, not
     # the steady state beside it (single shooting walks onto that one this near the Hopf point)
-    run_fila("orbit", "-fil_f", pts[2]["lam"], "-orbit_init_file", per, "-orbit_steps", 100, "-orbit_segments", 4,
+    run_fila("orbit", "-fil_f", pts[2].lam, "-orbit_init_file", per, "-orbit_steps", 100, "-orbit_segments", 4,
              "-floquet_method", "none", "-summary", tmp_path / "o.json", check=0)
     orbit = json.load(open(tmp_path / "o.json"))
     assert orbit["period"] == pytest.approx(T[2], rel=2e-3)
@@ -175,8 +177,8 @@ def test_periodic_branch_from_a_hopf_point_in_segments(tmp_path):
     _, _, pts2, _ = read_branch(two)
     assert len(pts2) == 3 and not list(tmp_path.glob("*.partial"))
     for a, b in zip(pts, pts2):
-        assert a["lam"] == b["lam"] and a["T"] == b["T"] and np.array_equal(a["stations"], b["stations"])
-        assert np.max(np.abs(a["eigenvalues"] - b["eigenvalues"])) < 1e-12
+        assert a.lam == b.lam and a.T == b.T and np.array_equal(a.stations, b.stations)
+        assert np.max(np.abs(a.eigenvalues - b.eigenvalues)) < 1e-12
 
 
 @pytest.mark.slow
@@ -194,24 +196,24 @@ def test_bifurcations_are_not_located_among_unresolved_multipliers(tmp_path):
     res = run_fila("continue", *args, "-o", out, check=0)
     assert "solved in the planar model" in res.stdout              # the start lies in the (x, z) plane
     _, params, pts, sp = read_branch(out)
-    assert sp == [] and not any(p["spectrum_resolved"] for p in pts)
-    assert all(p["n_unstable"] > 0 for p in pts)
-    assert np.abs(pts[0]["eigenvalues"]).max() > 1e9          # tangent products: above what resolves 1
+    assert sp == [] and not any(p.spectrum_resolved for p in pts)
+    assert all(p.n_unstable > 0 for p in pts)
+    assert np.abs(pts[0].eigenvalues).max() > 1e9          # tangent products: above what resolves 1
     # the same branch in 3D throughout: the same points, and the same largest (off-plane) multiplier
     run_fila("continue", *args, "-orbit_planar", "false", "-o", tmp_path / "b3d.h5", "-quiet", check=0)
     _, _, pts3, sp3 = read_branch(tmp_path / "b3d.h5")
     assert sp3 == [] and len(pts3) == len(pts)
     for a, b in zip(pts, pts3):
-        assert abs(a["lam"] - b["lam"]) < 1e-9 and abs(a["T"] - b["T"]) < 1e-9 * a["T"]
-        big_a, big_b = np.abs(a["eigenvalues"]).max(), np.abs(b["eigenvalues"]).max()
+        assert abs(a.lam - b.lam) < 1e-9 and abs(a.T - b.T) < 1e-9 * a.T
+        big_a, big_b = np.abs(a.eigenvalues).max(), np.abs(b.eigenvalues).max()
         assert abs(big_a - big_b) < 1e-6 * big_b
     # independent of the guard: differences of the map are not linear there, a 100 times smaller step
     # gives far larger multipliers (not converged in it)
     from fila_petsc.model.params import FilamentParams
     from fila_petsc.problems.periodic import PeriodicProblem
     from fila_petsc.spectra.floquet import multipliers
-    prm = FilamentParams(kappa0=K3, f=float(pts[0]["lam"]))
-    point = {"q": pts[0]["q"], "T": float(pts[0]["T"]), "lam": prm.f}
+    prm = FilamentParams(kappa0=K3, f=float(pts[0].lam))
+    point = Point(pts[0].q, float(pts[0].T), prm.f)
     problem = PeriodicProblem(prm, steps=100, derivatives="differences")
     big = [np.abs(multipliers(problem, point, h=h, nev=4)[0]).max() for h in (1e-4, 1e-6)]
     assert big[1] > 10 * big[0]
@@ -249,7 +251,7 @@ def test_branch_switch_direction_avoids_the_symmetries():
     critical = rng.standard_normal(fil.ndof)
     critical -= (critical @ flow) * flow + (critical @ rotation) * rotation
     V = np.column_stack([flow, rotation, critical, rng.standard_normal(fil.ndof)])
-    point = {"q": q, "T": 0.4, "lam": 40.0}
+    point = Point(q, 0.4, 40.0)
     x = null_direction(FakeOrbitBranch(problem, [1.0005, 1.0, 1.003, 0.5], V), point)
     assert abs(abs(x @ critical) / np.linalg.norm(critical) - 1) < 1e-12
     with pytest.raises(BranchSwitchError, match="drift along the symmetry"):
@@ -282,7 +284,7 @@ def test_a_corrector_trial_beyond_the_parameter_range_is_a_failed_step():
     from fila_petsc.problems.steady import SteadyProblem
     prm = FilamentParams(kappa0=1.0, f=10.0)
     problem = SteadyProblem(prm, "kappa0")
-    base = {"q": Filament(prm).upright(), "T": None, "lam": 1.0}
+    base = Point(Filament(prm).upright(), None, 1.0)
     X_pred = np.append(np.zeros(problem.nu), 100.0)                   # kappa0 = 100 rad
     tangent = np.append(np.zeros(problem.nu), 1.0)
     with pytest.raises(CorrectorFailure, match="left the parameter's range"):
@@ -311,9 +313,9 @@ def test_a_branch_point_retyped_as_a_fold_is_stored_so(tmp_path):
     q = Filament(prm).upright()
     path = str(tmp_path / "b.h5")
     w = BranchWriter(path, {"branch": "steady", "param": "f"}, prm, "", 1.0, {})
-    point = {"q": q, "T": None, "lam": 10.0, "n_unstable": 0}
-    w.add_point(point, [-1.0 + 0j], {})
-    w.add_special("branch point", point, [1e-4 + 0j], np.zeros(prm.ndof), 0, 1, [9.9, 10.0])
+    point = Point(q, None, 10.0, n_unstable=0, eigenvalues=np.array([-1.0 + 0j]))
+    w.add_point(point)
+    w.add_special("branch point", point, point.lam, [1e-4 + 0j], np.zeros(prm.ndof), 0, 1, [9.9, 10.0])
     w.retype_special(w.special_count - 1, "fold")
     w.finish("test")
     assert [s["type"] for s in specials(path)] == ["fold"]
@@ -322,9 +324,10 @@ def test_a_branch_point_retyped_as_a_fold_is_stored_so(tmp_path):
     old = str(tmp_path / "old.h5")
     w = BranchWriter(old, {"branch": "steady", "param": "f"}, prm, "", 1.0, {})
     for lam in (10.0, 10.2):
-        w.add_point(dict(point, lam=lam), [-1.0 + 0j], {})
-    w.add_special("branch point", dict(point, lam=10.1), [1e-4 + 0j], np.zeros(prm.ndof), 0, 1, [10.0, 10.2])
-    w.add_point(dict(point, lam=10.1), [1e-3 + 0j], {})
+        w.add_point(dataclasses.replace(point, lam=lam))
+    w.add_special("branch point", dataclasses.replace(point, lam=10.1), 10.1, [1e-4 + 0j], np.zeros(prm.ndof), 0, 1,
+                  [10.0, 10.2])
+    w.add_point(dataclasses.replace(point, lam=10.1, eigenvalues=np.array([1e-3 + 0j])))
     w.finish("test")
     meta, _, pts, sp = read_branch(old)
     assert sp[0]["type"] == "branch point" and reclassify(meta, pts, sp[0]) == "fold"
@@ -340,12 +343,13 @@ def test_segments_chosen_at_a_hopf_point_from_the_steady_eigenvalues(tmp_path):
     from fila_petsc.model.filament import Filament
     from fila_petsc.model.params import FilamentParams
     prm = FilamentParams(f=160.0)
-    point = {"q": Filament(prm).upright(), "T": None, "lam": 160.0, "n_unstable": 2}
+    point = Point(Filament(prm).upright(), None, 160.0, n_unstable=2, eigenvalues=np.array([1.0 + 0j]))
     path = str(tmp_path / "steady.h5")
     w = BranchWriter(path, {"branch": "steady", "param": "f"}, prm, "", 1.0, {})
-    w.add_point(point, [1.0 + 0j], {})
-    w.add_special("hopf", point, [250 + 0j, 1e-6 + 13j, 1e-6 - 13j, -5 + 0j], np.zeros(prm.ndof), 2, 4, [159.9, 160])
-    w.add_special("hopf", point, [1e-6 + 13j, 1e-6 - 13j, -5 + 0j], np.zeros(prm.ndof), 0, 2, [159.9, 160])
+    w.add_point(point)
+    w.add_special("hopf", point, point.lam, [250 + 0j, 1e-6 + 13j, 1e-6 - 13j, -5 + 0j], np.zeros(prm.ndof), 2, 4,
+                  [159.9, 160])
+    w.add_special("hopf", point, point.lam, [1e-6 + 13j, 1e-6 - 13j, -5 + 0j], np.zeros(prm.ndof), 0, 2, [159.9, 160])
     w.finish("test")
     v = {"orbit_steps": 1000, "cont_ranks_per_branch": 1, "cont_init_file": path, "cont_special": 0,
          "orbit_symmetry": "none"}
@@ -371,16 +375,16 @@ def test_a_secant_across_the_branch_is_corrected_not_refined_to_ds_min(monkeypat
     q10, _ = solve_steady(problem, problem.filament().upright(), 10.0)
     off = np.zeros(problem.nu)
     off[::7] = 0.3 / np.sqrt(len(off[::7]))
-    before = {"q": problem.filament(9.99).perturb(q10, off), "T": None, "lam": 9.99}
+    before = Point(problem.filament(9.99).perturb(q10, off), None, 9.99)
 
     def stepped():
         cont = arclength.Continuation(problem, arclength.Start(point=before), 1.0, 0.05, 1e-4, 0.5, lam_scale=10.0)
-        cont.points.append({"q": q10, "T": None, "lam": 10.0})
+        cont.points.append(Point(q10, None, 10.0))
         return cont.step()
     point = stepped()
-    q, _ = solve_steady(problem, point["q"], point["lam"])
-    assert np.abs(problem.filament(point["lam"]).difference(point["q"], q)).max() < 1e-9
-    assert point["ds"] == 0.025                      # the first halving's correction
+    q, _ = solve_steady(problem, point.q, point.lam)
+    assert np.abs(problem.filament(point.lam).difference(point.q, q)).max() < 1e-9
+    assert point.ds == 0.025                      # the first halving's correction
     monkeypatch.setattr(arclength, "DIRECTION_ERROR", (np.inf, np.inf))
     with pytest.raises(arclength.CorrectorFailure, match="step size below ds_min"):
         stepped()
@@ -419,6 +423,6 @@ def test_a_branch_from_a_very_unstable_hopf_point_runs_with_the_defaults(tmp_pat
     res = run_fila("continue", *args, "-o", out, check=0)
     assert "4 shooting segment(s), from the start's estimated growth" in res.stdout
     meta, _, pts, _ = read_branch(out)
-    assert meta["orbit_segments"] == 4 and len(pts) == 3 and pts[-1]["lam"] > pts[0]["lam"]
+    assert meta["orbit_segments"] == 4 and len(pts) == 3 and pts[-1].lam > pts[0].lam
     res = run_fila("continue", *args, "-orbit_segments", 1, "-o", tmp_path / "single.h5", check=1)
     assert "the branch ended after its first point" in res.stderr

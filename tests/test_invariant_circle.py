@@ -13,6 +13,7 @@ import pytest
 from fila_petsc.model.filament import Filament
 from fila_petsc.model.params import FilamentParams
 from fila_petsc.io.hdf5 import read_points
+from fila_petsc.problems.point import TorusPoint
 from fila_petsc.problems.torus import TorusProblem, interpolation
 from fila_petsc.spectra.torus import circle_multipliers, judged, transfer_matrix
 from fila_petsc.states.torus import circle_from_iterates, resampled
@@ -303,7 +304,7 @@ def test_a_failed_stability_keeps_its_point(monkeypatch):
     pb = TorusProblem(p, q, 5)
     theta = 2 * np.pi * np.arange(5) / 5
     c = 0.1 * np.outer(np.cos(theta), np.ones(p.ndof)) + 0.05 * np.outer(np.sin(theta), np.arange(p.ndof) / p.ndof)
-    r = driver.point_record(pb, {"q_ref": q, "c": c, "T": 0.09, "rho": 0.36, "lam": 138.0}, {"newton": 1}, True)
+    r = driver.point_record(pb, TorusPoint(q, c, 0.09, 0.36, 138.0), {"newton": 1}, True)
     assert r["stability_failed"] == "Singular matrix" and not r["stability_resolved"] and "unstable" not in r
     assert r["radius"] > 0.05 and "stability not computed (Singular matrix)" in driver.stability_text(r)
 

@@ -32,6 +32,9 @@ ALLOWED = {
     # the drivers' calls (and solvers' SolveFailure, what they raise)
     "api": {"root", "cli", "drivers", "io", "model", "solvers"},
 }
+# single modules a layer may import besides its layers': io stores the points of problems in branch files
+# (problems/point.py: dataclasses, nothing of the numerics)
+ALLOWED_MODULES = {"io": ("fila_petsc.problems.point",)}
 NO_PETSC = ("model", "integrate", "io", "attractors", "problems", "api")
 
 
@@ -72,7 +75,8 @@ def test_every_import_respects_the_layers(path):
         top = module.split(".")[0]
         if top == "fila_petsc":
             target = layer_of(module)
-            if target != own and target not in ALLOWED[own]:
+            one_allowed = any(module == m or module.startswith(m + ".") for m in ALLOWED_MODULES.get(own, ()))
+            if target != own and target not in ALLOWED[own] and not one_allowed:
                 bad.append(f"line {line}: {module} ({own} may import {sorted(ALLOWED[own])})")
             if any(part.endswith("_ref") for part in module.split(".")) and not path.name.endswith("_ref.py"):
                 bad.append(f"line {line}: {module} is a test oracle, not for production code")

@@ -14,6 +14,7 @@ from fila_petsc.integrate.bdf import flow_map
 from fila_petsc.model.filament import Filament
 from fila_petsc.model.params import FilamentParams
 from fila_petsc.problems.periodic import PeriodicProblem
+from fila_petsc.problems.point import Point
 from fila_petsc.problems.shooting_tangent import ShootingTangent
 from fila_petsc.solvers.accuracy import Accuracy
 from fila_petsc.spectra.floquet import multipliers
@@ -53,13 +54,13 @@ def test_mirror_orbit_is_the_full_period_orbit_with_squared_multipliers():
         mu, _, _ = multipliers(pb, point, nev=4)
         solved[symmetry] = (point, np.asarray(mu), pb)
     (full, mu_full, _), (half, mu_half, pb) = solved["none"], solved["mirror"]
-    assert half["T"] == pytest.approx(full["T"], rel=3e-7)              # two maps, one orbit (BDF5 errors ~1e-7)
+    assert half.T == pytest.approx(full.T, rel=3e-7)                    # two maps, one orbit (BDF5 errors ~1e-7)
     fil = pb.filament()
     # the mirror orbit closes after a whole period of the full-period map, and is S of itself half a period on
-    end = flow_map(fil, half["q"], half["T"] * pb.tau, 200, 5)
-    assert np.max(np.abs(fil.difference(end, half["q"]))) < 1e-5
-    halfway = flow_map(fil, half["q"], half["T"] * pb.tau / 2, 100, 5)
-    assert np.max(np.abs(fil.difference(halfway, fil.mirror(half["q"])))) < 1e-9
+    end = flow_map(fil, half.q, half.T * pb.tau, 200, 5)
+    assert np.max(np.abs(fil.difference(end, half.q))) < 1e-5
+    halfway = flow_map(fil, half.q, half.T * pb.tau / 2, 100, 5)
+    assert np.max(np.abs(fil.difference(halfway, fil.mirror(half.q)))) < 1e-9
     squares = mu_half[:4] ** 2                                          # (S Phi_{T/2})^2 = Phi_T
     assert max(np.min(np.abs(squares - m)) for m in mu_full[:4]) < 1e-4
     assert np.min(np.abs(mu_half[:4] - mu_full[1])) > 0.5                # the half map's own, not the orbit's
@@ -73,7 +74,7 @@ def test_mirror_residual_jacobian_against_central_differences(segments):
     p = FilamentParams(f=100.0, kappa0=KAPPA0)
     pb = PeriodicProblem(p, steps=40, accuracy=Accuracy(1e-10), order=3, segments=segments, symmetry="mirror")
     fil = pb.filament()
-    point = pb.with_stations({"q": fil.canonical(q), "T": T, "lam": 100.0})
+    point = pb.with_stations(Point(fil.canonical(q), T, 100.0))
     stations, fhat = pb.stations(point), pb.flow_normal(fil, q)
     rng = np.random.default_rng(2)
     X = np.append(1e-3 * rng.standard_normal(pb.nu - 1), T * 1.001)    # away from the solution
@@ -91,7 +92,7 @@ def p1_file(path, f):
     from fila_petsc.io.branch_file import BranchWriter
     q, T = p1_state(f)
     w = BranchWriter(str(path), {"branch": "periodic", "param": "f"}, FilamentParams(f=f, kappa0=KAPPA0), "", 1.0, {})
-    w.add_point({"q": q, "T": T, "lam": f, "n_unstable": 0}, [1.0 + 0j], {"n_trivial": 1})
+    w.add_point(Point(q, T, f, n_unstable=0, eigenvalues=np.array([1.0 + 0j]), measures={"n_trivial": 1}))
     w.finish("test")
     return path
 
@@ -122,7 +123,7 @@ def test_mirror_branch_breaks_the_symmetry_where_the_full_period_map_folds(tmp_p
              "-cont_ds", 0.1, "-cont_ds_max", 0.3, "-accuracy", 1e-8, "-o", out, check=0)
     meta, _, pts, special = read_branch(str(out))
     assert meta["orbit_symmetry"] == "mirror"
-    lam = [p["lam"] for p in pts]
+    lam = [p.lam for p in pts]
     assert np.all(np.diff(lam) < 0)                                      # no turn
     kinds = [(s["type"], float(s["lam"]), int(s["n_before"]), int(s["n_after"])) for s in special]
     breaking = [k for k in kinds if k[0] == "symmetry breaking"]
@@ -153,5 +154,5 @@ def test_a_mirror_orbit_traversed_three_times_is_told():
     pb = PeriodicProblem(FilamentParams(f=100.0, kappa0=KAPPA0), steps=100, accuracy=Accuracy(1e-10), order=5,
                          symmetry="mirror")
     thrice, _ = solve_orbit(pb, q, 3 * T, guess_is_orbit=True)
-    assert thrice["T"] == pytest.approx(3 * T, rel=2e-3)
+    assert thrice.T == pytest.approx(3 * T, rel=2e-3)
     assert repeats(pb, pb.filament(), thrice) == 3

@@ -1,4 +1,5 @@
 """Periodic orbits at (0, 1, 40) from an IVP file in one command, and their Floquet multipliers."""
+import dataclasses
 import json
 
 import h5py
@@ -65,7 +66,7 @@ def test_the_period_check_costs_its_share_of_the_steps_and_is_skipped_on_an_orbi
     assert info_known["time_maps"] == 1 and info_known["iterations"] == 0
     # the guess's check (each T/m with its share of the steps) and the converged orbit's (one period)
     assert abs(info_checked["time_maps"] - 2 - sum(-(-100 // m) for m in range(1, 9)) / 100) < 1e-12
-    assert checked["T"] == known["T"] == s["period"]
+    assert checked.T == known.T == s["period"]
 
 
 def test_a_converged_orbit_traversed_three_times_is_told(whirling):
@@ -73,6 +74,7 @@ def test_a_converged_orbit_traversed_three_times_is_told(whirling):
     # it back at its start after T, and solve_orbit then returns the orbit of period T
     from fila_petsc.model.params import FilamentParams
     from fila_petsc.problems.periodic import PeriodicProblem
+    from fila_petsc.problems.point import Point
     from fila_petsc.states.guess import initial_guess
     from fila_petsc.states.orbit import repeats
     s, d = whirling
@@ -80,11 +82,11 @@ def test_a_converged_orbit_traversed_three_times_is_told(whirling):
     once = PeriodicProblem(FilamentParams(f=40.0), steps=100)
     thrice = PeriodicProblem(FilamentParams(f=40.0), steps=300)
     fil = once.filament()
-    assert repeats(once, fil, {"q": q, "T": T, "lam": 40.0}) == 1
-    assert repeats(thrice, fil, {"q": q, "T": 3 * T, "lam": 40.0}) == 3
+    assert repeats(once, fil, Point(q, T, 40.0)) == 1
+    assert repeats(thrice, fil, Point(q, 3 * T, 40.0)) == 3
     assert thrice.maps == 1
     eleven = PeriodicProblem(FilamentParams(f=40.0), steps=1100)       # as the whirl at (pi/4, 1, 125.4) was
-    assert repeats(eleven, fil, {"q": q, "T": 11 * T, "lam": 40.0}) == 11
+    assert repeats(eleven, fil, Point(q, 11 * T, 40.0)) == 11
     # T need not fall on a step (the levels 50, 100, 200 ... that -accuracy chooses never divide by 3; the
     # tilted whirl at (pi/4, 1, 126.3) was returned traversed three times): the orbit of the BDF5 map
     # (100 steps), then 200 steps of it over 3 T
@@ -92,8 +94,8 @@ def test_a_converged_orbit_traversed_three_times_is_told(whirling):
     fifth = PeriodicProblem(FilamentParams(f=40.0), steps=100, order=5)
     orbit5, _ = solve_orbit(fifth, q, T, guess_is_orbit=True)
     thrice5 = PeriodicProblem(FilamentParams(f=40.0), steps=200, order=5)
-    assert repeats(thrice5, fil, dict(orbit5, T=3 * orbit5["T"])) == 3
-    assert repeats(thrice5, fil, dict(orbit5, T=3.1 * orbit5["T"])) == 1
+    assert repeats(thrice5, fil, dataclasses.replace(orbit5, T=3 * orbit5.T)) == 3
+    assert repeats(thrice5, fil, dataclasses.replace(orbit5, T=3.1 * orbit5.T)) == 1
 
 
 @pytest.mark.slow
@@ -307,7 +309,7 @@ def test_one_snes_per_solve_and_the_trust_region_keeps_its_radius(monkeypatch):
             point, info = orbit.solve_orbit(problem, integ.q, 0.40, guess_is_orbit=True,
                                             monitor=lambda it, r, T: seen.append(it))
             assert seen == list(range(info["iterations"] + 1)) and len(info["history"]) == len(seen)
-            found[snes_type] = (point["T"], info["iterations"])
+            found[snes_type] = (point.T, info["iterations"])
         assert len(built) == 2
         with pytest.raises(SolveFailure, match="no convergence in 2 Newton steps.*last SNES DIVERGED_MAX_IT"):
             orbit.solve_orbit(problem, integ.q, 0.40, guess_is_orbit=True, max_it=2)

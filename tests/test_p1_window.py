@@ -21,16 +21,17 @@ def _branch(path, finish=True):
     from fila_petsc.io.branch_file import BranchWriter
     from fila_petsc.model.filament import Filament
     from fila_petsc.model.params import FilamentParams
+    from fila_petsc.problems.point import Point
     prm = FilamentParams(f=100.0, kappa0=np.pi / 2)
     q = Filament(prm).upright()
     w = BranchWriter(str(path), {"branch": "periodic", "param": "f"}, prm, "", 1.0, {})
     stable = [1.0 + 0j, 0.6 + 0.3j, 0.6 - 0.3j]
     unstable = [1.0 + 0j, 0.9 + 0.5j, 0.9 - 0.5j]
     for lam, mu, n in ((100.0, stable, 0), (80.0, stable, 0), (74.0, stable, 0), (72.0, unstable, 2)):
-        w.add_point({"q": q, "T": 0.15 + (100 - lam) * 3e-3, "lam": lam, "n_unstable": n}, mu,
-                    {"mean_bending_energy": lam / 20, "n_trivial": 1, "spectrum_resolved": True})
+        w.add_point(Point(q, 0.15 + (100 - lam) * 3e-3, lam, n_unstable=n, eigenvalues=np.array(mu),
+                          spectrum_resolved=True, measures={"mean_bending_energy": lam / 20, "n_trivial": 1}))
         if lam == 74.0:
-            w.add_special("torus", {"q": q, "T": 0.23, "lam": 73.079}, [0.93 + 0.36j, 0.93 - 0.36j, 1.0 + 0j],
+            w.add_special("torus", Point(q, 0.23, 73.079), 73.079, [0.93 + 0.36j, 0.93 - 0.36j, 1.0 + 0j],
                           np.zeros(prm.ndof, complex), 0, 2, [73.0785, 73.0792])
     if finish:
         w.finish("test")
@@ -49,8 +50,8 @@ def test_window_figure_from_complete_and_partial_branches(tmp_path, capsys):
     # whirl's torus
     from fila_petsc.io.branch_file import read_branch
     meta, _, pts, special = read_branch(str(tmp_path / "down.h5"))
-    lam = np.array([p["lam"] for p in pts])
-    stable = np.array([p["n_unstable"] == 0 for p in pts])
+    lam = np.array([p.lam for p in pts])
+    stable = np.array([p.n_unstable == 0 for p in pts])
     assert mod.stable_from(lam, stable, special) == 73.079
     assert mod.stable_from(lam, stable, []) == 74.0 and mod.stable_from(lam, stable & False, []) == np.inf
     assert mod.WHIRL_STABLE == (37.18, 100.439)

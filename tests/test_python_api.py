@@ -238,7 +238,7 @@ def test_load_gives_back_the_calls_types(tmp_path):
     assert np.array_equal(state.eigenvectors, again.eigenvectors)
     branch, fresh = fila_petsc.load(steady), fila_petsc.continue_branch({"N": 10, "f": 30}, end=33)
     assert branch.kind == "steady" and branch.end_reason == fresh.end_reason and np.array_equal(branch.lam, fresh.lam)
-    assert all(np.array_equal(a["q"], b["q"]) and np.array_equal(a["eigenvalues"], b["eigenvalues"])
+    assert all(np.array_equal(a.q, b.q) and np.array_equal(a.eigenvalues, b.eigenvalues)
                for a, b in zip(branch.points, fresh.points))
     with pytest.raises(ValueError, match="a branch resumed from a file is that file"):
         branch.save(str(tmp_path / "copy.h5"))

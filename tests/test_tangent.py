@@ -12,6 +12,7 @@ from fila_petsc.integrate.tangent import RecordedFlow
 from fila_petsc.model.params import FilamentParams
 from fila_petsc.model.quaternion import qexp, qmul, rotmat
 from fila_petsc.problems.periodic import PeriodicProblem
+from fila_petsc.problems.point import Point
 from fila_petsc.solvers.differences import CentralDifferenceJacobian
 
 STEPS, DURATION = 50, 0.05     # tau
@@ -123,8 +124,8 @@ def test_shooting_jacobian_matches_differences_of_the_residual(segments):
     problem = PeriodicProblem(FilamentParams(f=40.0), steps=40, segments=segments)
     fil = problem.filament()
     rng = np.random.default_rng(3)
-    point = problem.with_stations({"q": moving_state(fil, problem.tau), "T": 0.1, "lam": 40.0})
-    stations, fhat = problem.stations(point), problem.flow_normal(fil, point["q"])
+    point = problem.with_stations(Point(moving_state(fil, problem.tau), 0.1, 40.0))
+    stations, fhat = problem.stations(point), problem.flow_normal(fil, point.q)
     X = np.append(1e-3 * rng.standard_normal(problem.nu - 1), 0.1)
 
     def residual(Y):

@@ -16,6 +16,7 @@ from fila_petsc.io.branch_file import BranchWriter
 from fila_petsc.io.hdf5 import write_points
 from fila_petsc.model.geometry import arc, positions, tangents
 from fila_petsc.model.params import FilamentParams
+from fila_petsc.problems.point import Point
 
 
 def resolve(xdmf):
@@ -101,10 +102,10 @@ def branch_file(path, n=5):
     w = BranchWriter(str(path), meta, p, "-cont_end 20", 1.0, {"code": "test"})
     for k in range(n):
         q = arc(p, 0.5 + 0.1 * k)
-        w.add_point({"q": q, "lam": 5.0 * k, "T": None, "n_unstable": k // 3}, np.array([-1.0 + 0.5j]),
-                    {"mean_bending_energy": 0.1 * k})
-    w.add_special("hopf", {"q": arc(p, 0.7), "lam": 12.5, "T": None}, np.array([0.01 + 2j]),
-                  np.zeros(21, complex), 0, 2, [12.0, 13.0])
+        w.add_point(Point(q, None, 5.0 * k, n_unstable=k // 3, eigenvalues=np.array([-1.0 + 0.5j]),
+                          measures={"mean_bending_energy": 0.1 * k}))
+    w.add_special("hopf", Point(arc(p, 0.7), None, 12.5), 12.5, np.array([0.01 + 2j]), np.zeros(21, complex), 0, 2,
+                  [12.0, 13.0])
     w.finish("end reached")
     return p
 

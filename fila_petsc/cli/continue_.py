@@ -29,6 +29,7 @@ from ..io.identity import IdentityMismatch, check, fingerprint, solver_options
 from ..io.xdmf import write_xdmf
 from ..model.geometry import onto_plane
 from ..petsc_env import petsc
+from ..problems.point import CurvePoint
 from ..problems.steady import PARAMS
 from ..solvers.newton import SolveFailure
 from .checks import model_differences, state_file
@@ -340,9 +341,9 @@ def write_summary(path, v, plist, paths):
         else:
             _, _, pts, special = read_branch(found)
             row.update(state="finished" if found == out else "partial", end_reason=read_attrs(found).get("end_reason"))
-            lams = [float(q["lam"]) for q in pts]
+            lams = [q.lam for q in pts]
             if v["cont_codim2"]:
-                lam2 = [float(q["lam2"]) for q in pts]
+                lam2 = [q.lam2 for q in pts]
                 row["lam2_range"] = [min(lam2), max(lam2)] if lam2 else None
                 row["special_followed"] = v["cont_specials"][len(branches)]
             row.update(points=len(pts), lam_range=[min(lams), max(lams)] if lams else None,
@@ -399,9 +400,9 @@ def run_one(p, v, path, options_text, say, stop, identity, claim, group=MPI.COMM
                 writer.discard()
                 return 1
         if resumed:
-            start.point["n_unstable"] = resumed[0]["n_unstable"]
+            start.point.n_unstable = resumed[0].n_unstable
         else:
-            s = dataclasses.replace(s, start=start.point["lam"])
+            s = dataclasses.replace(s, start=start.point.lam)
         # every rank of the group stops at the same point, when any was asked to
         stopping = (lambda: stop.requested) if group.Get_size() == 1 else (
             lambda: group.allreduce(stop.requested, op=MPI.LOR))
@@ -444,26 +445,25 @@ def run_curve(p, v, k, path, options_text, say, stop, identity, claim):
     meta, file_params, pts, special = read_branch(v["cont_init_file"])
     sp = special[k]
     param, param2 = v["cont_param"], v["cont_codim2"]
-    T = None if np.isnan(sp["T"]) else float(sp["T"])
-    start = {"q": sp["q"], "T": T, "lam": float(sp["lam"]), "lam2": float(getattr(p, param2)),
-             "critical": complex(sp["eigenvalues"][stored_bifurcation(meta, pts, sp, sp["type"] == "fold")[1]]),
-             "vector": np.asarray(sp["vector"])}
-    if "stations" in sp:
-        start["stations"] = sp["stations"]
+    lam2 = float(getattr(p, param2))
+    critical = complex(sp["eigenvalues"][stored_bifurcation(meta, pts, sp, sp["type"] == "fold")[1]])
     if sp["type"] == "fold":
-        start.update(fold_start(pts, int(sp["after_point"])))
+        start = fold_start(pts, int(sp["after_point"]), lam2, critical)
+    else:
+        T = None if np.isnan(sp["T"]) else float(sp["T"])
+        start = CurvePoint(sp["q"], T, float(sp["lam"]), stations=sp.get("stations"), lam2=lam2, critical=critical,
+                           vector=np.asarray(sp["vector"]))
     planar = (v["cont_branch"] == "periodic" and v["orbit_planar"] == "auto" and not p.planar
               and planar_guess(p, sp["q"]))
     if planar:
-        start["q"] = onto_plane(sp["q"])
-        if "neighbours" in start:
-            start["neighbours"] = tuple({k: (onto_plane(x) if k == "q" else x) for k, x in n.items() if k != "stations"}
-                                        for n in start["neighbours"])
+        neighbours = None if start.neighbours is None else tuple(
+            dataclasses.replace(n, q=onto_plane(n.q), stations=None) for n in start.neighbours)
+        start = dataclasses.replace(start, q=onto_plane(sp["q"]), neighbours=neighbours)
         say("  the special point's orbit lies in the (x, z) plane: solved in the planar model, its off-plane "
             "multipliers from the 3D linearisation's off-plane block")
     if v["cont_branch"] == "periodic" and v["orbit_segments"] == 0:
         v = dict(v, orbit_segments=1)
-    s = CurveSettings(start=start["lam2"], end=v["cont_end"], ds=v["cont_ds"], ds_min=v["cont_ds_min"],
+    s = CurveSettings(start=start.lam2, end=v["cont_end"], ds=v["cont_ds"], ds_min=v["cont_ds_min"],
                       ds_max=v["cont_ds_max"], scale=param_scale(param, v["cont_param_scale"]),
                       scale2=param_scale(param2), max_points=v["cont_max_points"], tol=v["cont_locate_tol"],
                       bound=v["cont_bound"])
@@ -480,7 +480,7 @@ def run_curve(p, v, k, path, options_text, say, stop, identity, claim):
         return 1
     try:
         t0 = time.perf_counter()
-        say(f"  {sp['type']} at {param} = {start['lam']:.6f}, {param2} = {start['lam2']:.6g}: its curve toward "
+        say(f"  {sp['type']} at {param} = {start.lam:.6f}, {param2} = {start.lam2:.6g}: its curve toward "
             f"{param2} = {s.end:g}")
         reason = follow_curve(curve, start, s, writer, say, stop=lambda: stop.requested,
                               resumed=writer.resumed_points)

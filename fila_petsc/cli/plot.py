@@ -319,17 +319,17 @@ def plot_bifurcation(paths, out):
     for c, item in enumerate(paths):
         path, _, name = item.partition("=")          # BRANCH.h5=name: the state's name in the legend
         meta, params, pts, special = read_branch(path)
-        lam = np.array([p["lam"] for p in pts])
-        E = np.array([p["mean_bending_energy"] for p in pts])
-        stable = np.array([p["n_unstable"] == 0 for p in pts])
+        lam = np.array([p.lam for p in pts])
+        E = np.array([p.measures["mean_bending_energy"] for p in pts])
+        stable = np.array([p.n_unstable == 0 for p in pts])
         periodic = meta["branch"] == "periodic"
         lead = []
         for p in pts:
-            z = p["eigenvalues"]
+            z = p.eigenvalues
             if periodic:          # the largest multiplier besides the trivial one(s)
-                z = split_trivial(z, int(p.get("n_trivial", 1)), p.get("trivial_multipliers"))[1]
-                resolved = bool(p.get("spectrum_resolved", True))
-                lead.append(np.log(np.max(np.abs(z))) / p["T"] if len(z) and resolved else np.nan)
+                z = split_trivial(z, int(p.measures.get("n_trivial", 1)), p.trivial)[1]
+                resolved = p.spectrum_resolved in (None, True)      # None: not recorded
+                lead.append(np.log(np.max(np.abs(z))) / p.T if len(z) and resolved else np.nan)
             else:
                 lead.append(np.max(z.real))
         color = f"C{c}"
@@ -401,7 +401,7 @@ def plot_curve(paths, out):
         draw_map(ax, read_map(path)[0], across, other, size=40.0, alpha=0.35)
     for c, (path, name) in enumerate(curves):
         meta, _, pts, special = read_branch(path)
-        xy = {meta["param"]: np.array([p["lam"] for p in pts]), meta["param2"]: np.array([p["lam2"] for p in pts])}
+        xy = {meta["param"]: np.array([p.lam for p in pts]), meta["param2"]: np.array([p.lam2 for p in pts])}
         ax.plot(xy[across], xy[other], color=f"C{c}", lw=2,
                 label=name or f"{meta['kind']} curve ({os.path.basename(path)})")
         for sp in special:
@@ -475,9 +475,9 @@ def plot_frequency(paths, out):
         meta, params, pts, _ = read_branch(path)
         if meta["branch"] != "periodic":
             raise PlotError(path, "is a steady branch", "frequencies need a periodic branch", status=1)
-        lam = np.array([p["lam"] for p in pts])
-        omega = np.array([1 / p["T"] for p in pts])
-        stable = np.array([p["n_unstable"] == 0 for p in pts])
+        lam = np.array([p.lam for p in pts])
+        omega = np.array([1 / p.T for p in pts])
+        stable = np.array([p.n_unstable == 0 for p in pts])
         fixed = ", ".join(f"{k} = {params[k]:.4g}" for k in ("kappa0", "beta") if k != meta["param"])
         # a planar model's multipliers are those of in-plane perturbations only
         fixed += "; planar model: dots stable in the plane only" if params.get("planar") else ""

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..model.params import ParameterError
+from ..problems.point import Point
 from ..solvers.newton import newton_krylov
 
 
@@ -42,11 +43,11 @@ def weighted_norm(x, mask):
 
 @dataclass
 class Start:
-    """A branch's first point and how the first step leaves it: along `tangent` (in the point's chart,
-    parameter last; None: along the parameter alone), with `phase_vector` as the phase condition's normal
-    where the flow vanishes (the trivial orbit at a Hopf point), and, for a branch born at a located
-    bifurcation, that bifurcation's parameter `bracket`."""
-    point: dict
+    """A branch's first point (a Point; a torus's a TorusPoint) and how the first step leaves it: along
+    `tangent` (in the point's chart, parameter last; None: along the parameter alone), with
+    `phase_vector` as the phase condition's normal where the flow vanishes (the trivial orbit at a Hopf
+    point), and, for a branch born at a located bifurcation, that bifurcation's parameter `bracket`."""
+    point: Point
     tangent: np.ndarray = None
     phase_vector: np.ndarray = None
     bracket: tuple = None
@@ -105,14 +106,14 @@ class Continuation:
             t = np.array(t, dtype=float)
             return t / weighted_norm(t, pb.in_norm)
         prev = self.points[-2]
-        d = np.append(pb.unknowns(cur) - pb.chart(prev, cur), (cur["lam"] - prev["lam"]) / self.lam_scale)
+        d = np.append(pb.unknowns(cur) - pb.chart(prev, cur), (cur.lam - prev.lam) / self.lam_scale)
         return d / weighted_norm(d, pb.in_norm)
 
     def step(self):
         pb = self.problem
         cur = self.points[-1]
         t = self.secant()
-        X0 = np.append(pb.unknowns(cur), cur["lam"] / self.lam_scale)
+        X0 = np.append(pb.unknowns(cur), cur.lam / self.lam_scale)
         ds = self.ds
         rejected = None                   # error / ds of the last correction rejected for its predictor error
         while True:
@@ -134,7 +135,7 @@ class Continuation:
                     raise CorrectorFailure(f"step size below ds_min = {self.ds_min:g}: {err}") from None
                 ds /= 2
         point = pb.point_from(cur, X[:-1], X[-1] * self.lam_scale)
-        point.update(ds=ds, newton=its)
+        point.ds, point.newton = ds, its
         self.ds = self.next_ds(ds, its)
         self.tangent = t
         self.points.append(point)
@@ -153,8 +154,8 @@ class Continuation:
         pb = self.problem
         base = self.points[-2]
         t = self.tangent
-        ds = self.points[-1]["ds"] * sigma
-        X0 = np.append(pb.unknowns(base), base["lam"] / self.lam_scale)
+        ds = self.points[-1].ds * sigma
+        X0 = np.append(pb.unknowns(base), base.lam / self.lam_scale)
         X_pred = X0 + ds * t
         X, _ = correct(pb, base, X_pred, t, self.lam_scale, self.phase_vector(base))
         return pb.point_from(base, X[:-1], X[-1] * self.lam_scale)

@@ -10,6 +10,7 @@ torus (periodic); a branch point that the next step turns back is retyped a fold
 reported but not located where the spectrum is not resolved (periodic: multipliers so large that the
 finite-difference monodromy products leave the linear range); each point records whether it was.
 """
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -95,7 +96,7 @@ def run_branch(branch, start, s, writer, say, stop=lambda: False, resumed=()):
     first = start.point
     event = UnstableCount(branch)
     # a branch switched at a branch point starts at a state somewhere in the located bracket
-    birth = start.bracket or (first["lam"], first["lam"])
+    birth = start.bracket or (first.lam, first.lam)
     lo, hi = sorted((s.start, s.end))
     lo, hi = min(lo, birth[0]), max(hi, birth[1])
     if np.isfinite(s.bound):
@@ -105,25 +106,28 @@ def run_branch(branch, start, s, writer, say, stop=lambda: False, resumed=()):
     name = problem.param
     if resumed:
         # one stored point: start again from the start, which carries the first step's tangent
-        cont.points = [dict(p) for p in resumed[-2:]] if len(resumed) > 1 else [first]
+        cont.points = [dataclasses.replace(p) for p in resumed[-2:]] if len(resumed) > 1 else [first]
+        last = resumed[-1]
         if len(resumed) > 1:
-            cont.ds = cont.next_ds(resumed[-1]["ds"], resumed[-1]["newton"])
-        n_prev = resumed[-1]["n_unstable"]
-        resolved_prev = bool(resumed[-1].get("spectrum_resolved", True))
-        values_prev = resumed[-1]["eigenvalues"]
+            cont.ds = cont.next_ds(last.ds, last.newton)
+        n_prev = last.n_unstable
+        resolved_prev = last.spectrum_resolved in (None, True)       # None: a file from before the record
+        values_prev = last.eigenvalues
         count = len(resumed)
-        say(f"  resuming at point {count} ({name} = {resumed[-1]['lam']:.6g})")
-        if count > 3 and not lo <= resumed[-1]["lam"] <= hi:
+        say(f"  resuming at point {count} ({name} = {last.lam:.6g})")
+        if count > 3 and not lo <= last.lam <= hi:
             return f"left [{lo:g}, {hi:g}]"      # stopped after its last point, before the file was complete
     else:
         values, _ = spectrum_with_margin(branch, first, s.nev)
         values_prev = values
         n_prev = event.value(first, values)
-        first["n_unstable"] = n_prev
+        first.n_unstable = n_prev
         resolved_prev = branch.resolved(values)
-        writer.add_point(first, values, {**branch.measures(first), "spectrum_resolved": resolved_prev})
+        first.eigenvalues, first.spectrum_resolved = values, resolved_prev
+        first.measures = branch.measures(first)
+        writer.add_point(first)
         count = 1
-        say(f"  point 0: {name} = {first['lam']:.6g}, unstable {n_prev}")
+        say(f"  point 0: {name} = {first.lam:.6g}, unstable {n_prev}")
     pending_fold = None
     while True:
         if stop():
@@ -138,15 +142,15 @@ def run_branch(branch, start, s, writer, say, stop=lambda: False, resumed=()):
             return f"corrector failed: {err}{why}"
         values, vectors = spectrum_with_margin(branch, point, s.nev)
         n = event.value(point, values)
-        point["n_unstable"] = n
+        point.n_unstable = n
         # a branch born at a bifurcation changes count on its first step (Hopf: on the trivial orbit, whose
         # unit multipliers say nothing) and, off a branch point, while within its bracket (the critical
         # eigenvalue sits at the boundary there)
-        born_at_bifurcation = start.born_at_bifurcation and (count == 1 or birth[0] <= point["lam"] <= birth[1])
+        born_at_bifurcation = start.born_at_bifurcation and (count == 1 or birth[0] <= point.lam <= birth[1])
         resolved = branch.resolved(values)
         if pending_fold is not None:
             k, (lam_a, lam_b) = pending_fold
-            if reverses(lam_a, lam_b, point["lam"]):
+            if reverses(lam_a, lam_b, point.lam):
                 writer.retype_special(k, "fold", branch.crossing_error("fold", state=None, mu=None, lo=None, hi=None))
                 say(f"  ** special point {k} is a fold: the parameter turns back just past it")
             pending_fold = None
@@ -154,20 +158,22 @@ def run_branch(branch, start, s, writer, say, stop=lambda: False, resumed=()):
             if resolved and resolved_prev:
                 k, kind = locate(branch, cont, event, n_prev, n, s, writer, say, values_prev, values)
                 if kind == "branch point":     # a fold whose crossing the discretisation puts just before the turn
-                    pending_fold = (k, (cont.points[-2]["lam"], point["lam"]))
+                    pending_fold = (k, (cont.points[-2].lam, point.lam))
             else:
                 say(f"  unstable {n_prev} -> {n} not located: the multipliers are not resolved (|mu| up to "
                     f"{np.max(np.abs(values)) if len(values) else float('nan'):.3g}; see docs/continuation.md)")
-        writer.add_point(point, values, {**branch.measures(point), "spectrum_resolved": resolved})
+        point.eigenvalues, point.spectrum_resolved = values, resolved
+        point.measures = branch.measures(point)
+        writer.add_point(point)
         count += 1
-        T = f", T = {point['T']:.6f} tau" if point["T"] is not None else ""
-        say(f"  point {count - 1}: {name} = {point['lam']:.6g}{T}, unstable {n}, ds = {point['ds']:.3g}, "
-            f"Newton {point['newton']}")
+        T = f", T = {point.T:.6f} tau" if point.T is not None else ""
+        say(f"  point {count - 1}: {name} = {point.lam:.6g}{T}, unstable {n}, ds = {point.ds:.3g}, "
+            f"Newton {point.newton}")
         n_prev, resolved_prev, values_prev = n, resolved, values
         # off a branch point the parameter first moves by O(ds^2), either way: the range applies later
         leaving_bifurcation = (count <= 3 and start.born_at_bifurcation
-                               and abs(point["lam"] - first["lam"]) < 0.05 * (hi - lo))
-        if not lo <= point["lam"] <= hi and not leaving_bifurcation:
+                               and abs(point.lam - first.lam) < 0.05 * (hi - lo))
+        if not lo <= point.lam <= hi and not leaving_bifurcation:
             return f"left [{lo:g}, {hi:g}]"
 
 
@@ -179,7 +185,7 @@ def locate(branch, cont, event, n_before, n_after, s, writer, say, values_a, val
     a, b = cont.points[-2], cont.points[-1]
     turned_back = Fold.over_step(cont)
     lo, hi = 0.0, 1.0
-    lam_lo, lam_hi = a["lam"], b["lam"]
+    lam_lo, lam_hi = a.lam, b.lam
     ends = [(a, values_a), (b, values_b)]  # the bracket's ends, (point, spectrum) each
     best = (b, None)
     for _ in range(60):
@@ -192,25 +198,25 @@ def locate(branch, cont, event, n_before, n_after, s, writer, say, values_a, val
             break
         values, vectors = spectrum_with_margin(branch, p, s.nev)
         if event.value(p, values) == n_before:
-            lo, lam_lo, ends[0] = mid, p["lam"], (p, values)
+            lo, lam_lo, ends[0] = mid, p.lam, (p, values)
         else:
-            hi, lam_hi, ends[1] = mid, p["lam"], (p, values)
+            hi, lam_hi, ends[1] = mid, p.lam, (p, values)
             best = (p, (values, vectors))
     p, spec = best
     if spec is None:
         spec = spectrum_with_margin(branch, p, s.nev)
     values, vectors = spec
     # ... or within it: the crossing lies beyond both ends of the step in the parameter
-    turned_back = turned_back or Fold.within_step(a["lam"], b["lam"], (lam_lo, lam_hi))
+    turned_back = turned_back or Fold.within_step(a.lam, b.lam, (lam_lo, lam_hi))
     kind, k = branch.bifurcation_type(values, p, turned_back, n_after - n_before)
     estimate = branch.crossing_error(kind, p, complex(values[k]), *ends)
-    point = dict(p, lam=0.5 * (lam_lo + lam_hi), lam_state=p["lam"])     # q, T are the state's at lam_state
-    writer.add_special(kind, point, values, vectors[:, k], n_before, n_after, [lam_lo, lam_hi], estimate)
+    lam = 0.5 * (lam_lo + lam_hi)              # stored with the state p, which is at its own p.lam
+    writer.add_special(kind, p, lam, values, vectors[:, k], n_before, n_after, [lam_lo, lam_hi], estimate)
     error = ""
     if estimate and "lam_error_estimate" in estimate:
         error = (f", time-step error estimate {estimate['lam_error_estimate']:.2g}"
                  f"{'' if estimate['lam_error_asymptotic'] else ' (not asymptotic: the shift itself)'}")
-    say(f"  ** {kind} at {branch.problem.param} = {point['lam']:.6f} (bracket [{lam_lo:.6f}, {lam_hi:.6f}]{error}), "
+    say(f"  ** {kind} at {branch.problem.param} = {lam:.6f} (bracket [{lam_lo:.6f}, {lam_hi:.6f}]{error}), "
         f"eigenvalue {complex(values[k]):.6f}, unstable {n_before} -> {n_after}")
     return writer.special_count - 1, kind
 
@@ -221,9 +227,9 @@ def reclassify(meta, pts, special):
     by the step after, or if the bracket lies beyond that step. Files written before a rule changed
     are reported by it."""
     i = min(int(special["after_point"]), len(pts) - 1)
-    lam = [p["lam"] for p in pts[max(i - 2, 0):i + 2]]
+    lam = [p.lam for p in pts[max(i - 2, 0):i + 2]]
     turned_back = (any(reverses(*abc) for abc in zip(lam, lam[1:], lam[2:]))
-                   or beyond_step(pts[i - 1]["lam"], pts[i]["lam"], special["lam_bracket"]))
+                   or beyond_step(pts[i - 1].lam, pts[i].lam, special["lam_bracket"]))
     return stored_bifurcation(meta, pts, special, turned_back)[0]
 
 
@@ -235,5 +241,5 @@ def stored_bifurcation(meta, pts, special, turned_back):
     values = special["eigenvalues"]
     if meta["branch"] == "steady":
         return steady_bifurcation(values, turned_back, change)
-    nontrivial = split_trivial(values, int(pts[i].get("n_trivial", 1)), special.get("trivial_multipliers"))[1]
+    nontrivial = split_trivial(values, int(pts[i].measures.get("n_trivial", 1)), special.get("trivial_multipliers"))[1]
     return periodic_bifurcation(values, nontrivial, turned_back, change)

@@ -66,7 +66,7 @@ class SteadyBranch:
     def spectrum(self, point, nev=None):
         """Rightmost eigenvalues (1/tau) and vectors at a steady point (SLEPc, plain Krylov-Schur)."""
         pb = self.problem
-        w, V, _ = rightmost(pb, pb.filament(point["lam"]), point["q"], nev or self.nev, self.fd_step)
+        w, V, _ = rightmost(pb, pb.filament(point.lam), point.q, nev or self.nev, self.fd_step)
         return w, V
 
     def unstable(self, values, point):
@@ -94,9 +94,7 @@ class PeriodicBranch:
 
     def measures(self, point):
         out = self.problem.measures(point)
-        out["n_trivial"] = self.model.trivial_count(self.model.filament(point["lam"]), point["q"])
-        if "trivial" in point:
-            out["trivial_multipliers"] = np.asarray(point["trivial"], dtype=int)
+        out["n_trivial"] = self.model.trivial_count(self.model.filament(point.lam), point.q)
         return out
 
     def spectrum(self, point, nev=None):
@@ -108,15 +106,15 @@ class PeriodicBranch:
         self.rings_agree = info.get("resolved", True)
         if self.problem.comm is not None:      # ranks sharing a branch decide on the same numbers
             mu, V, self.rings_agree = self.problem.comm.bcast((mu, V, self.rings_agree), root=0)
-        fil = self.model.filament(point["lam"])
-        # which multipliers are the symmetries' (point["trivial"]: indices into mu), by their vectors
-        point["trivial"] = trivial_indices(mu, V, self.model.symmetry_directions(fil, point["q"]))
+        fil = self.model.filament(point.lam)
+        # which multipliers are the symmetries' (point.trivial: indices into mu), by their vectors
+        point.trivial = trivial_indices(mu, V, self.model.symmetry_directions(fil, point.q))
         return mu, V
 
     def nontrivial(self, values, point):
         """The multipliers of `values` (the point's last spectrum) that no symmetry pins to 1."""
-        fil = self.model.filament(point["lam"])
-        return split_trivial(values, self.model.trivial_count(fil, point["q"]), point.get("trivial"))[1]
+        fil = self.model.filament(point.lam)
+        return split_trivial(values, self.model.trivial_count(fil, point.q), point.trivial)[1]
 
     def unstable(self, values, point):
         return int(np.sum(np.abs(self.nontrivial(values, point)) > 1))
@@ -166,7 +164,7 @@ class PeriodicBranch:
 
         def critical(values, point):          # the trivial multipliers' own error is not the crossing's
             return nearest(self.nontrivial(values, point), mu)
-        slope = (g(critical(hi[1], hi[0])) - g(critical(lo[1], lo[0]))) / (hi[0]["lam"] - lo[0]["lam"])
+        slope = (g(critical(hi[1], hi[0])) - g(critical(lo[1], lo[0]))) / (hi[0].lam - lo[0].lam)
         if not np.isfinite(slope) or slope == 0:
             return {"lam_error_note": "the crossing function does not change across the bracket"}
         shifts, note = [], {}
@@ -176,8 +174,8 @@ class PeriodicBranch:
                 note = {"lam_error_note": f"steps/{divisor} cannot be split into the segments"}
                 break
             try:
-                point, _ = solve_orbit(coarse.problem, state["q"], state["T"], lam=state["lam"],
-                                       stations=state.get("stations"), guess_is_orbit=True)
+                point, _ = solve_orbit(coarse.problem, state.q, state.T, lam=state.lam, stations=state.stations,
+                                       guess_is_orbit=True)
                 values, _ = coarse.spectrum(point)
             except (SolveFailure, ArithmeticError) as err:
                 return {"lam_error_note": f"the orbit on the map with steps/{divisor} failed: {err}"}

@@ -32,11 +32,13 @@ Codimension-two points on the curve (`add_special`):
   regula falsi on the second value's crossing function along the curve, each trial a curve point
   relocated at a held value between them (`locate_second`); the curve goes on.
 """
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..model.params import ParameterError
+from ..problems.point import CurvePoint, Point
 from ..solvers.newton import SolveFailure
 from ..states.orbit import solve_orbit
 from ..states.steady import solve_steady
@@ -94,6 +96,23 @@ class CurveSettings:
     bound: float = float("nan")
 
 
+@dataclass(eq=False)
+class _Trial:
+    """A trial state of a relocation: the free coordinate x, the state there (a Point), its spectrum
+    `values`, the crossing function g and the critical value and its vector; a fold's trial its
+    coordinate sigma along the null direction, and the located fold's fit error and first trials'
+    spacing (FoldCurve)."""
+    x: float
+    point: Point
+    values: np.ndarray = None
+    g: float = None
+    critical: complex = None
+    vector: np.ndarray = None
+    sigma: float = None
+    fit_error: float = None
+    fold_step: float = None
+
+
 class Curve:
     """The special point `kind` of the branches that `make(params, param)` builds (a SteadyBranch or
     PeriodicBranch continued in `param` at model parameters `params`), followed in (param, param2)."""
@@ -121,7 +140,7 @@ class Curve:
         values = np.asarray(values)
         candidates = np.arange(len(values))
         if branch.problem.kind == "periodic":
-            trivial = point.get("trivial", [])
+            trivial = point.trivial or []
             candidates = np.array([k for k in candidates if k not in trivial], dtype=int)
         complex_pair = self.kind in ("hopf", "torus")
         if complex_pair:                  # of a complex pair, the member on the same side (not its conjugate)
@@ -171,18 +190,17 @@ class Curve:
 
     def evaluate(self, free, fixed_value, x, guess, previous):
         """The state at free coordinate x (the other at fixed_value) from `guess`, its spectrum and
-        crossing (previous: the last critical value and vector): a trial dict."""
+        crossing (previous: the last critical value and vector): a _Trial."""
         branch = self.branch(free, fixed_value)
         pb = branch.problem
         if pb.kind == "steady":
-            q, _ = solve_steady(pb, guess["q"], x)
-            point = {"q": q, "T": None, "lam": float(x)}
+            q, _ = solve_steady(pb, guess.q, x)
+            point = Point(q, None, float(x))
         else:
-            point, _ = solve_orbit(pb, guess["q"], guess["T"], lam=x, stations=guess.get("stations"),
-                                   guess_is_orbit=True)
+            point, _ = solve_orbit(pb, guess.q, guess.T, lam=x, stations=guess.stations, guess_is_orbit=True)
         values, vectors = branch.spectrum(point, self.nev)
         g, c, v = self.crossing(branch, point, values, vectors, previous)
-        return {"x": float(x), "g": float(g), "critical": c, "vector": v, "point": point, "values": values}
+        return _Trial(float(x), point, values, float(g), c, v)
 
     def relocate(self, free, fixed_value, x0, guess, previous, slope, tol, window):
         """The free coordinate where g = 0, by the secant method from x0 (first step by `slope`, dg/dx,
@@ -191,47 +209,44 @@ class Curve:
         if slope is None or not np.isfinite(slope) or slope == 0:
             x1 = x0 + 0.1 * window
         else:
-            x1 = x0 - trials[0]["g"] / slope
+            x1 = x0 - trials[0].g / slope
         for _ in range(MAX_SECANT - 1):
             if abs(x1 - x0) > window:
                 raise RelocationFailure(f"the {self.kind} moved beyond {window:.3g} in {self.names[free]} from its "
                                         f"prediction {x0:.6g} (trial {x1:.6g})")
-            near = min(trials, key=lambda t: abs(t["x"] - x1))
-            trials.append(self.evaluate(free, fixed_value, x1, near["point"],
-                                        (trials[-1]["critical"], trials[-1]["vector"])))
+            near = min(trials, key=lambda t: abs(t.x - x1))
+            trials.append(self.evaluate(free, fixed_value, x1, near.point, (trials[-1].critical, trials[-1].vector)))
             a, b = trials[-2], trials[-1]
-            if b["g"] == a["g"]:
-                raise RelocationFailure(f"the crossing function does not change between {a['x']:.6g} and {b['x']:.6g}")
-            step = -b["g"] * (b["x"] - a["x"]) / (b["g"] - a["g"])
+            if b.g == a.g:
+                raise RelocationFailure(f"the crossing function does not change between {a.x:.6g} and {b.x:.6g}")
+            step = -b.g * (b.x - a.x) / (b.g - a.g)
             # converged when the next secant step is within tol: g itself is then that small times the
             # slope (a test on the last step alone accepts a point where g is steep, near where a pair meets)
             if abs(step) <= tol:
                 return b, a, len(trials)
-            x1 = b["x"] + step
-        raise RelocationFailure(f"no convergence in {MAX_SECANT} trials (last step {abs(x1 - trials[-1]['x']):.2g} "
+            x1 = b.x + step
+        raise RelocationFailure(f"no convergence in {MAX_SECANT} trials (last step {abs(x1 - trials[-1].x):.2g} "
                                 f"in {self.names[free]})")
 
     def first_direction(self, point, s):
         """The curve's unit tangent at its first point, toward s.end, in the scaled plane: from dg/dlam (the
         relocation's last secant) and dg/dlam2 by one more state at lam2 moved by a tenth of a step."""
-        sign = np.sign(s.end - point["lam2"]) or 1.0
+        sign = np.sign(s.end - point.lam2) or 1.0
         d2 = 0.1 * s.ds * s.scale2 * sign
-        previous = (point["critical_re"] + 1j * point["critical_im"], point.get("vector"))
-        trial = self.evaluate(1, point["lam"], point["lam2"] + d2, point, previous)
-        dlam = -(trial["g"] - point["crossing"]) / d2 / point["slope"]          # along the curve dg = 0
+        trial = self.evaluate(1, point.lam, point.lam2 + d2, point, (point.critical, point.vector))
+        dlam = -(trial.g - point.crossing) / d2 / point.slope          # along the curve dg = 0
         t = np.array([dlam / s.scale, 1.0 / s.scale2]) * sign
         return t / np.linalg.norm(t)
 
-    def measures(self, branch, b, a):
-        """What a curve point stores of its relocation (b its last trial, a the one before): the critical
-        value, the secant slope dg/dx, g and the tolerance it means in x, the time-step error estimate."""
-        c = complex(b["critical"])
-        slope = (b["g"] - a["g"]) / (b["x"] - a["x"])
-        out = {"critical_re": c.real, "critical_im": c.imag, "slope": slope, "crossing": b["g"],
-               "crossing_tolerance": abs(b["g"] / slope)}
+    def relocation(self, branch, b, a):
+        """What a curve point records of its relocation (b its last trial, a the one before), as fields of
+        its CurvePoint: the critical value, the secant slope dg/dx, g and the tolerance it means in x, the
+        time-step error estimate."""
+        c = complex(b.critical)
+        slope = (b.g - a.g) / (b.x - a.x)
+        out = {"critical": c, "slope": slope, "crossing": b.g, "crossing_tolerance": abs(b.g / slope)}
         if branch.problem.kind == "periodic":
-            estimate = branch.crossing_error(self.kind, b["point"], c, (a["point"], a["values"]),
-                                             (b["point"], b["values"])) or {}
+            estimate = branch.crossing_error(self.kind, b.point, c, (a.point, a.values), (b.point, b.values)) or {}
             if "lam_error_estimate" in estimate:
                 out["crossing_error_estimate"] = float(estimate["lam_error_estimate"])
                 out["crossing_error_asymptotic"] = bool(estimate["lam_error_asymptotic"])
@@ -256,10 +271,10 @@ class FoldCurve(Curve):
         branch = self.branch(free, fixed_value)
         pb = branch.problem
         scale = self.scales[free]
-        base = dict(guess, lam=guess["lam"] if free == 0 else guess["lam2"])
-        if base.get("vector") is None:       # the start: from its branch
-            base["vector"], base["fold_step"] = self.null_direction(pb, base, *guess["neighbours"])
-        d, h = np.asarray(base["vector"]), float(base["fold_step"])
+        base = dataclasses.replace(guess, lam=guess.lam if free == 0 else guess.lam2)
+        if base.vector is None:       # the start: from its branch
+            base.vector, base.fold_step = self.null_direction(pb, base, *guess.neighbours)
+        d, h = np.asarray(base.vector), float(base.fold_step)
         border = np.append(d, 0.0)
         trials = []
 
@@ -270,41 +285,41 @@ class FoldCurve(Curve):
             except CorrectorFailure as err:
                 raise RelocationFailure(f"the branch at sigma = {sigma:.3g} in {self.names[free]}: {err}") from None
             lam = X[-1] * scale
-            trials.append({"sigma": sigma, "x": float(lam), "point": pb.point_from(base, X[:-1], lam)})
+            trials.append(_Trial(float(lam), pb.point_from(base, X[:-1], lam), sigma=sigma))
             return trials[-1]
 
         kept = [solve(sigma) for sigma in (-h, 0.0, h)]
         for _ in range(MAX_SECANT - 3):
-            sigma, x_vertex = parabola_vertex([t["sigma"] for t in kept], [t["x"] for t in kept])
+            sigma, x_vertex = parabola_vertex([t.sigma for t in kept], [t.x for t in kept])
             if not np.isfinite(sigma) or abs(sigma) > 10 * h:
                 raise RelocationFailure(f"{self.names[free]} has no extremum near the last fold over sigma "
-                                        "(trials " + ", ".join(f"{t['x']:.6g}" for t in kept) + ")")
+                                        "(trials " + ", ".join(f"{t.x:.6g}" for t in kept) + ")")
             new = solve(sigma)
-            if abs(new["x"] - x0) > window:
+            if abs(new.x - x0) > window:
                 raise RelocationFailure(f"the fold moved beyond {window:.3g} in {self.names[free]} from its "
-                                        f"prediction {x0:.6g} (trial {new['x']:.6g})")
-            fit_error = abs(new["x"] - x_vertex)
+                                        f"prediction {x0:.6g} (trial {new.x:.6g})")
+            fit_error = abs(new.x - x_vertex)
             if fit_error <= tol:
                 return self.finish(branch, new, kept, fit_error, h), None, len(trials)
-            kept = sorted(kept, key=lambda t: abs(t["sigma"] - sigma))[:2] + [new]
+            kept = sorted(kept, key=lambda t: abs(t.sigma - sigma))[:2] + [new]
         raise RelocationFailure(f"no extremum of {self.names[free]} within tolerance in {MAX_SECANT} trials")
 
     def finish(self, branch, fold, kept, fit_error, h):
-        """The trial dict of a located fold: its spectrum, the critical value (the non-trivial multiplier
+        """The _Trial of a located fold: its spectrum, the critical value (the non-trivial multiplier
         nearest 1, or the eigenvalue nearest 0), the null direction in its own chart."""
         pb = branch.problem
-        point = fold["point"]
+        point = fold.point
         values, _ = branch.spectrum(point, self.nev)
         if pb.kind == "periodic":
             near = branch.nontrivial(values, point)
             critical = complex(near[np.argmin(np.abs(near - 1.0))]) if len(near) else complex("nan")
         else:
             critical = complex(values[np.argmin(np.abs(values))])
-        lo, hi = min(kept, key=lambda t: t["sigma"]), max(kept, key=lambda t: t["sigma"])
-        d = pb.chart(hi["point"], point) - pb.chart(lo["point"], point)
+        lo, hi = min(kept, key=lambda t: t.sigma), max(kept, key=lambda t: t.sigma)
+        d = pb.chart(hi.point, point) - pb.chart(lo.point, point)
         d = np.where(pb.in_norm, d, 0.0)
-        return {"x": fold["x"], "critical": critical, "vector": d / np.linalg.norm(d), "point": point,
-                "values": values, "fit_error": fit_error, "fold_step": h}
+        return _Trial(fold.x, point, values, critical=critical, vector=d / np.linalg.norm(d), fit_error=fit_error,
+                      fold_step=h)
 
     @staticmethod
     def null_direction(pb, state, before, after):
@@ -319,17 +334,15 @@ class FoldCurve(Curve):
     def first_direction(self, point, s):
         """The curve's unit tangent at its first point toward s.end: the fold relocated once more at lam2
         moved by a tenth of a step."""
-        sign = np.sign(s.end - point["lam2"]) or 1.0
+        sign = np.sign(s.end - point.lam2) or 1.0
         d2 = 0.1 * s.ds * s.scale2 * sign
-        trial, _, _ = self.relocate(0, point["lam2"] + d2, point["lam"], point, None, None, s.tol,
+        trial, _, _ = self.relocate(0, point.lam2 + d2, point.lam, point, None, None, s.tol,
                                     window=20 * s.ds * s.scale)       # a fold may move steeply with lam2
-        t = np.array([(trial["x"] - point["lam"]) / s.scale, d2 / s.scale2])
+        t = np.array([(trial.x - point.lam) / s.scale, d2 / s.scale2])
         return t / np.linalg.norm(t)
 
-    def measures(self, branch, b, a):
-        c = complex(b["critical"])
-        return {"critical_re": c.real, "critical_im": c.imag, "fold_fit_error": b["fit_error"],
-                "fold_step": b["fold_step"],
+    def relocation(self, branch, b, a):
+        return {"critical": complex(b.critical), "fold_fit_error": b.fit_error, "fold_step": b.fold_step,
                 "crossing_error_note": "a fold: its time-step error from the same curve on a finer map"}
 
 
@@ -347,34 +360,32 @@ def make_curve(make, params, param, param2, kind, nev, scales=(1.0, 1.0)):
     return (FoldCurve if kind == "fold" else Curve)(make, params, param, param2, kind, nev, scales)
 
 
-def fold_start(pts, after):
-    """The start of a fold's curve from its branch's points (read_branch; the fold located after point
-    `after`): the point where the parameter turns (the one about the located fold whose neighbours lie
-    on the same side of it in the parameter) and those neighbours, whose secant is the null direction
-    (FoldCurve.null_direction). The located state is where the noisy multiplier pair's modulus crossed
-    1, not the turn itself (3e-4 below it in f on the elliptical whirl at beta = 1.3)."""
-    lam = [p["lam"] for p in pts]
+def fold_start(pts, after, lam2, critical):
+    """The start of a fold's curve at lam2 (its critical value `critical`) from its branch's points
+    (read_branch; the fold located after point `after`): the point where the parameter turns (the one
+    about the located fold whose neighbours lie on the same side of it in the parameter) and those
+    neighbours, whose secant is the null direction (FoldCurve.null_direction). The located state is
+    where the noisy multiplier pair's modulus crossed 1, not the turn itself (3e-4 below it in f on the
+    elliptical whirl at beta = 1.3)."""
+    lam = [p.lam for p in pts]
     turns = [k for k in range(max(after - 2, 1), min(after + 2, len(pts) - 1))
              if (lam[k] - lam[k - 1]) * (lam[k + 1] - lam[k]) < 0]
     k = min(turns, key=lambda k: abs(k - after)) if turns else min(max(after, 1), len(pts) - 2)
     base = pts[k]
-    start = {"q": base["q"], "T": None if np.isnan(base["T"]) else float(base["T"]), "lam": float(base["lam"]),
-             "neighbours": (pts[k - 1], pts[k + 1]), "vector": None}
-    if "stations" in base:
-        start["stations"] = base["stations"]
-    return start
+    return CurvePoint(base.q, base.T, base.lam, stations=base.stations, lam2=lam2, critical=critical,
+                      neighbours=(pts[k - 1], pts[k + 1]))
 
 
 def curve_coordinates(point):
-    return np.array([point["lam"], point["lam2"]])
+    return np.array([point.lam, point.lam2])
 
 
 def turn_vertex(points):
     """(lam, lam2, (error of lam, error of lam2)) of the curve's turn in lam2 from its last three or
     four points (lam2 as a polynomial in lam: the parabola's vertex, the errors its shifts to the
     cubic's extremum; NaN with three points)."""
-    lam = np.array([p["lam"] for p in points])
-    lam2 = np.array([p["lam2"] for p in points])
+    lam = np.array([p.lam for p in points])
+    lam2 = np.array([p.lam2 for p in points])
     parabola = np.polyfit(lam[-3:], lam2[-3:], 2)
     x = -parabola[1] / (2 * parabola[0])
     vertex = (x, float(np.polyval(parabola, x)))
@@ -400,9 +411,9 @@ def real_axis_end(kind, points):
     """(lam, lam2, (error of lam, error of lam2)) where the measure (real_axis_measure) of the curve's
     last points reaches 0: lam2 by linear and quadratic extrapolation (their difference the error),
     lam from the curve's own extrapolation to it (its error that of lam2 times the curve's slope)."""
-    lam = np.array([p["lam"] for p in points])
-    lam2 = np.array([p["lam2"] for p in points])
-    m = np.array([real_axis_measure(kind, p["critical_re"] + 1j * p["critical_im"]) for p in points])
+    lam = np.array([p.lam for p in points])
+    lam2 = np.array([p.lam2 for p in points])
+    m = np.array([real_axis_measure(kind, p.critical) for p in points])
     lin = np.polyfit(m[-2:], lam2[-2:], 1)
     at = float(np.polyval(lin, 0.0))
     error = float("nan")
@@ -416,7 +427,8 @@ def real_axis_end(kind, points):
 
 
 def follow_curve(curve, start, s, writer, say, stop=lambda: False, resumed=()):
-    """Follow the curve from `start` (a located special point: q, T, lam, lam2, critical) toward lam2 =
+    """Follow the curve from `start` (a CurvePoint: the located special point's state, lam, lam2 and
+    critical value; its vector, or a fold's neighbours) toward lam2 =
     s.end until the range, max_points, a relocation failure at ds_min, the critical pair reaching the
     real axis, or a stop request. Returns the end reason."""
     names = curve.names
@@ -424,21 +436,21 @@ def follow_curve(curve, start, s, writer, say, stop=lambda: False, resumed=()):
     if np.isfinite(s.bound):
         lo, hi = min(lo, s.bound), max(hi, s.bound)
     scales = np.array([s.scale, s.scale2])
-    pts = [dict(p) for p in resumed]
+    pts = [dataclasses.replace(p) for p in resumed]
     ds = s.ds
     if not pts:
         # the stored special point is a bisection bracket's midpoint: relocate it at its own lam2 first
         try:
-            b, a, n = curve.relocate(0, start["lam2"], start["lam"], start, (start["critical"], start.get("vector")),
+            b, a, n = curve.relocate(0, start.lam2, start.lam, start, (start.critical, start.vector),
                                      None, s.tol, window=max(20 * s.tol, 0.05 * s.scale))
         except RELOCATION_FAILURES as err:
             return f"the start could not be relocated: {err}"
-        point = record(curve, 0, start["lam2"], b, a, n, 0.0, writer)
+        point = record(curve, 0, start.lam2, b, a, n, 0.0, writer)
         pts.append(point)
-        say(f"  point 0: {names[0]} = {point['lam']:.6f}, {names[1]} = {point['lam2']:.6g} ({n} trials)")
+        say(f"  point 0: {names[0]} = {point.lam:.6f}, {names[1]} = {point.lam2:.6g} ({n} trials)")
     else:
-        ds = next_ds(pts[-1]["ds"], pts[-1]["newton"] - curve.FEWEST_TRIALS, s) if len(pts) > 1 else s.ds
-        say(f"  resuming at curve point {len(pts)} ({names[1]} = {pts[-1]['lam2']:.6g})")
+        ds = next_ds(pts[-1].ds, pts[-1].newton - curve.FEWEST_TRIALS, s) if len(pts) > 1 else s.ds
+        say(f"  resuming at curve point {len(pts)} ({names[1]} = {pts[-1].lam2:.6g})")
         ended = end_reached(curve, pts[-1], s, names, lo, hi) if len(pts) > 1 else None
         if ended:                         # killed after its last point, before the file was complete
             return ended
@@ -460,15 +472,15 @@ def follow_curve(curve, start, s, writer, say, stop=lambda: False, resumed=()):
             pred = curve_coordinates(last) + ds * direction * scales
             free = 0 if abs(direction[1]) >= abs(direction[0]) else 1
             fixed_value = float(pred[1 - free])
-            if (pred[1] - s.end) * (last["lam2"] - s.end) < 0:
+            if (pred[1] - s.end) * (last.lam2 - s.end) < 0:
                 free, fixed_value = 0, float(s.end)          # the last point lands on the range's end
-            previous = (last["critical_re"] + 1j * last["critical_im"], last.get("vector"))
-            slope = last.get("slope") if last.get("free", free) == free else None
+            previous = (last.critical, last.vector)
+            slope = last.slope if last.free == free else None
             window = 2 * ds * scales[free]
             try:
                 b, a, n = curve.relocate(free, fixed_value, float(pred[free]), last, previous, slope,
                                          s.tol * scales[free] / scales[0], window)
-                error = abs(b["x"] - pred[free]) / scales[free]
+                error = abs(b.x - pred[free]) / scales[free]
                 if len(pts) > 1 and error > 0.5 * ds and ds > s.ds_min:
                     raise RelocationFailure(f"predictor error {error:.2e} > ds/2 = {ds / 2:.2e}")
                 break
@@ -477,18 +489,19 @@ def follow_curve(curve, start, s, writer, say, stop=lambda: False, resumed=()):
                     # a Hopf or torus curve that fails where its pair was closing on the real axis ends there
                     return f"relocation failed at ds_min = {s.ds_min:g}: {err}" + real_axis(curve, pts, writer, say)
                 ds /= 2
-        point, measures = curve_point(curve, free, fixed_value, b, a, n, ds)
-        if pts[-1].get("n_unstable_other", point["n_unstable_other"]) != point["n_unstable_other"]:
+        point = curve_point(curve, free, fixed_value, b, a, n, ds)
+        before = pts[-1].n_unstable_other          # None: a point of a file from before the count
+        if before is not None and before != point.n_unstable_other:
             locate_second(curve, pts[-1], point, s, writer, say)
-        writer.add_point(point, b["values"], measures, vector=b["vector"])
+        writer.add_point(point)
         pts.append(point)
-        say(f"  point {len(pts) - 1}: {names[0]} = {point['lam']:.6f}, {names[1]} = {point['lam2']:.6g}, "
-            f"critical {complex(point['critical_re'], point['critical_im']):.5f}, ds = {ds:.3g}, {n} trials"
-            + (f", time-step error {point['crossing_error_estimate']:.2g} in {names[point['free']]}"
-               if "crossing_error_estimate" in point
+        say(f"  point {len(pts) - 1}: {names[0]} = {point.lam:.6f}, {names[1]} = {point.lam2:.6g}, "
+            f"critical {point.critical:.5f}, ds = {ds:.3g}, {n} trials"
+            + (f", time-step error {point.crossing_error_estimate:.2g} in {names[point.free]}"
+               if point.crossing_error_estimate is not None
                else ""))
         ds = next_ds(ds, n - curve.FEWEST_TRIALS, s)
-        if len(pts) >= 3 and (pts[-1]["lam2"] - pts[-2]["lam2"]) * (pts[-2]["lam2"] - pts[-3]["lam2"]) < 0:
+        if len(pts) >= 3 and (pts[-1].lam2 - pts[-2].lam2) * (pts[-2].lam2 - pts[-3].lam2) < 0:
             lam, lam2, err = turn_vertex(pts[-4:])
             add_codim2(writer, MEET[curve.kind], pts[-2], lam, lam2, err, say, names)
         ended = end_reached(curve, point, s, names, lo, hi)
@@ -498,11 +511,11 @@ def follow_curve(curve, start, s, writer, say, stop=lambda: False, resumed=()):
 
 def end_reached(curve, point, s, names, lo, hi):
     """Why the curve ends at `point` (its last), or None."""
-    if curve.kind == "torus" and abs(np.angle(complex(point["critical_re"], point["critical_im"]))) < SMALL_ANGLE:
+    if curve.kind == "torus" and abs(np.angle(point.critical)) < SMALL_ANGLE:
         return NEAR_REAL_AXIS
-    if point["lam2"] == s.end:
+    if point.lam2 == s.end:
         return f"reached {names[1]} = {s.end:g}"
-    if not lo <= point["lam2"] <= hi:
+    if not lo <= point.lam2 <= hi:
         return f"left [{lo:g}, {hi:g}] in {names[1]}"
     return None
 
@@ -514,11 +527,11 @@ def real_axis(curve, pts, writer, say):
     reason."""
     if curve.kind not in REAL_AXIS or len(pts) < 3:
         return ""
-    measure = [real_axis_measure(curve.kind, p["critical_re"] + 1j * p["critical_im"]) for p in pts]
+    measure = [real_axis_measure(curve.kind, p.critical) for p in pts]
     if not (measure[-1] < measure[-2] and measure[-1] < 0.2 * measure[0]):
         return ""
     lam, lam2, err = real_axis_end(curve.kind, pts[-3:])
-    if abs(lam2 - pts[-1]["lam2"]) > abs(pts[-1]["lam2"] - pts[0]["lam2"]):
+    if abs(lam2 - pts[-1].lam2) > abs(pts[-1].lam2 - pts[0].lam2):
         return ""
     add_codim2(writer, REAL_AXIS[curve.kind], pts[-1], lam, lam2, err, say, curve.names)
     return f"; {REAL_AXIS[curve.kind]} extrapolated at {curve.names[1]} = {lam2:.6g}"
@@ -535,29 +548,26 @@ def count_unstable(values, periodic):
 
 
 def curve_point(curve, free, fixed_value, b, a, trials, ds):
-    """(the curve point of a converged relocation, b its last trial and a the one before; what it stores
-    as attributes)."""
+    """The CurvePoint of a converged relocation, b its last trial and a the one before."""
     coords = [None, None]
-    coords[free], coords[1 - free] = b["x"], fixed_value
+    coords[free], coords[1 - free] = b.x, fixed_value
     branch = curve.branch(free, fixed_value)
-    point = dict(b["point"], lam=float(coords[0]), lam2=float(coords[1]), ds=ds, newton=trials, eigenvalues=b["values"],
-                 vector=b["vector"])
-    point["n_unstable"] = branch.unstable(b["values"], b["point"])
+    state = b.point
+    n_unstable = branch.unstable(b.values, state)
     # the values besides the critical ones, in the point's own branch's chart (locate_second reads them)
-    point["others"] = curve.others(branch, b["point"], b["values"], b["critical"])
-    measures = {"lam2": point["lam2"], "free": free, **curve.measures(branch, b, a),
-                "n_unstable_other": count_unstable(point["others"], branch.problem.kind == "periodic"),
-                "spectrum_resolved": bool(branch.resolved(b["values"]))}
-    if "trivial" in b["point"]:
-        measures["trivial_multipliers"] = np.asarray(b["point"]["trivial"], dtype=int)
-    point.update(measures)
-    return point, measures
+    others = curve.others(branch, state, b.values, b.critical)
+    relocation = curve.relocation(branch, b, a)
+    return CurvePoint(state.q, state.T, float(coords[0]), stations=state.stations, ds=ds, newton=trials,
+                      n_unstable=n_unstable, eigenvalues=b.values, trivial=state.trivial, lam2=float(coords[1]),
+                      vector=b.vector, free=free, others=others, **relocation,
+                      n_unstable_other=count_unstable(others, branch.problem.kind == "periodic"),
+                      spectrum_resolved=bool(branch.resolved(b.values)))
 
 
 def record(curve, free, fixed_value, b, a, trials, ds, writer):
     """The curve point of a converged relocation, written."""
-    point, measures = curve_point(curve, free, fixed_value, b, a, trials, ds)
-    writer.add_point(point, b["values"], measures, vector=b["vector"])
+    point = curve_point(curve, free, fixed_value, b, a, trials, ds)
+    writer.add_point(point)
     return point
 
 
@@ -592,20 +602,17 @@ def locate_second(curve, a, b, s, writer, say):
     (said, nothing stored) where a spectrum is not resolved or a relocation fails; the curve goes on
     from b either way."""
     names, scales = curve.names, np.array([s.scale, s.scale2])
-    problem = curve.branch(b["free"], b["lam2"] if b["free"] == 0 else b["lam"]).problem     # b's, at hand
+    problem = curve.branch(b.free, b.lam2 if b.free == 0 else b.lam).problem     # b's, at hand
     periodic = problem.kind == "periodic"
-    change = f"unstable besides the critical {a['n_unstable_other']} -> {b['n_unstable_other']}"
-    if not (a.get("spectrum_resolved", True) and b["spectrum_resolved"]):
+    change = f"unstable besides the critical {a.n_unstable_other} -> {b.n_unstable_other}"
+    if not (a.spectrum_resolved in (None, True) and b.spectrum_resolved):      # None: not recorded
         say(f"  {change} not located: the multipliers are not resolved")
         return
 
-    def critical(p):
-        return complex(p["critical_re"], p["critical_im"])
-
     def others(p):                        # a resumed point has no stored others: from the branch in param
-        if "others" in p:
-            return p["others"]
-        return curve.others(curve.branch(0, p["lam2"]), p, p["eigenvalues"], critical(p))
+        if p.others is not None:
+            return p.others
+        return curve.others(curve.branch(0, p.lam2), p, p.eigenvalues, p.critical)
 
     def follow(p, value):                 # the value of p's others nearest `value` (of a pair: its member)
         rest = others(p)
@@ -613,7 +620,7 @@ def locate_second(curve, a, b, s, writer, say):
         rest = same if len(same) else rest
         return complex(rest[np.argmin(np.abs(rest - value))])
 
-    more_at_b = b["n_unstable_other"] > a["n_unstable_other"]
+    more_at_b = b.n_unstable_other > a.n_unstable_other
     rest = others(b if more_at_b else a)
     outside = rest[np.abs(rest) > 1.0] if periodic else rest[rest.real > 0.0]
     value = complex(outside[np.argmin(np.abs(np.abs(outside) - 1.0) if periodic else outside.real)])
@@ -637,10 +644,10 @@ def locate_second(curve, a, b, s, writer, say):
             p = near[2]
             window = max(2 * abs(curve_coordinates(hi[2])[free] - curve_coordinates(lo[2])[free]),
                          20 * s.tol * scales[free] / scales[0])
-            trial, before, n = curve.relocate(free, t, x, p, (critical(p), p.get("vector")),
-                                              p.get("slope") if p.get("free") == free else None,
+            trial, before, n = curve.relocate(free, t, x, p, (p.critical, p.vector),
+                                              p.slope if p.free == free else None,
                                               s.tol * scales[free] / scales[0], window)
-            point, _ = curve_point(curve, free, t, trial, before, n, 0.0)
+            point = curve_point(curve, free, t, trial, before, n, 0.0)
             value = follow(point, near[3])
             new = (t, g(value), point, value)
             step = abs(t - hi[0])
@@ -658,10 +665,10 @@ def locate_second(curve, a, b, s, writer, say):
         return
     # the last step in each parameter; the free one also carries its relocation's own remaining error
     errors = np.abs(curve_coordinates(hi[2]) - curve_coordinates(previous[2]))
-    errors[free] += hi[2].get("crossing_tolerance", hi[2].get("fold_fit_error", 0.0))
+    errors[free] += hi[2].crossing_tolerance if hi[2].fold_fit_error is None else hi[2].fold_fit_error
     name = second_name(curve.kind, how, getattr(problem, "symmetry", None) == "mirror")
     say(f"  {change}: a second value crosses ({how}; {value:.5f} at the located point)")
-    add_codim2(writer, name, hi[2], hi[2]["lam"], hi[2]["lam2"], tuple(errors), say, names)
+    add_codim2(writer, name, hi[2], hi[2].lam, hi[2].lam2, tuple(errors), say, names)
 
 
 def add_codim2(writer, kind, near, lam, lam2, errors, say, names):
@@ -669,10 +676,10 @@ def add_codim2(writer, kind, near, lam, lam2, errors, say, names):
     NaN if none), stored with the state and spectrum of the curve point nearest it (and no critical
     vector: two values are critical there), and the nearest curve point's time-step error estimate."""
     estimate = {"lam2": lam2, "lam_fit_error": errors[0], "lam2_fit_error": errors[1]}
-    if "crossing_error_estimate" in near:
-        estimate.update(time_step_error=near["crossing_error_estimate"], time_step_error_param=names[near["free"]])
-    writer.add_special(kind, dict(near, lam=lam, lam_state=near["lam"]), near["eigenvalues"], np.zeros(0),
-                       near["n_unstable"], near["n_unstable"], [lam, lam], estimate)
+    if near.crossing_error_estimate is not None:
+        estimate.update(time_step_error=near.crossing_error_estimate, time_step_error_param=names[near.free])
+    writer.add_special(kind, near, lam, near.eigenvalues, np.zeros(0), near.n_unstable, near.n_unstable, [lam, lam],
+                       estimate)
     step = (f"; time-step error {estimate['time_step_error']:.2g} in {estimate['time_step_error_param']}"
             if "time_step_error" in estimate else "")
     say(f"  ** {kind} at {names[0]} = {lam:.6f}, {names[1]} = {lam2:.6g} (fit errors {errors[0]:.2g}, {errors[1]:.2g}"

@@ -3,6 +3,7 @@ a branch point, each with the first step's tangent, and for a Hopf orbit the pha
 the vanishing flow."""
 import numpy as np
 
+from ..problems.point import Point
 from .arclength import Start
 
 
@@ -32,9 +33,8 @@ def hopf_orbit(problem, special, rotating=False):
     if M > 1:
         direction = np.concatenate([(u * np.exp(2j * np.pi * np.sign(omega) * j / M)).real for j in range(M)])
     T = 2 * np.pi / abs(omega)
-    point = {"q": special["q"], "T": T, "lam": float(special["lam"])}
-    if M > 1:
-        point["stations"] = np.array([special["q"]] * M)          # the trivial orbit: the state itself
+    stations = np.array([special["q"]] * M) if M > 1 else None     # the trivial orbit: the state itself
+    point = Point(special["q"], T, float(special["lam"]), stations=stations)
     tangent = np.append(direction / np.linalg.norm(direction), [0.0, 0.0])
     return Start(point, tangent=tangent, phase_vector=phase / np.linalg.norm(phase),
                  bracket=(float(special["lam"]),) * 2)
@@ -50,7 +50,7 @@ def branch_switch(branch, special, side=1):
     periodic = branch.problem.kind == "periodic"
     T = None if np.isnan(special["T"]) else float(special["T"])
     lam = float(special.get("lam_state", special["lam"]))           # files before lam_state: the bracket midpoint
-    point = {"q": special["q"], "T": T, "lam": lam}
+    point = Point(special["q"], T, lam)
     if periodic and special["type"] == "symmetry breaking":
         mirror = type(branch)(branch.problem.with_(symmetry="mirror"), branch.nev, branch.fd_step)
         vec = null_direction(mirror, point, target=-1.0)
@@ -58,7 +58,7 @@ def branch_switch(branch, special, side=1):
         vec = null_direction(branch, point) if periodic else np.real(special["vector"])
     vec = side * vec / np.linalg.norm(vec)
     extra = [0.0, 0.0] if periodic else [0.0]
-    return Start({"q": special["q"], "T": T, "lam": lam}, tangent=np.append(vec, extra),
+    return Start(Point(special["q"], T, lam), tangent=np.append(vec, extra),
                  bracket=tuple(sorted(float(x) for x in special["lam_bracket"])))
 
 
@@ -70,7 +70,7 @@ def null_direction(branch, point, near=0.2, target=1.0):
     crossing."""
     pb = branch.problem
     mu, V = branch.spectrum(point, max(branch.nev, 8))
-    trivial = pb.symmetry_directions(pb.filament(point["lam"]), point["q"])
+    trivial = pb.symmetry_directions(pb.filament(point.lam), point.q)
     for k in np.argsort(np.abs(mu - target)):
         if abs(mu[k] - target) > near:
             break

@@ -3,12 +3,13 @@ in one call: the branch of `fila continue`.
 
     branch = make_branch(FilamentParams(N=10, f=30), BranchSpec("steady", param="f"))
     result = continue_branch(branch, steady_start(branch), stepper_settings("f", 30, 40))
-    result.lam, result.special[0]["type"]
+    result.lam, result.points[-1].n_unstable, result.special[0]["type"]
 
 The start is a Start (continuation/arclength.py): a steady state (`steady_start`), an orbit
 (`orbit_start`), or a special point of another branch (`special_start`: the orbit born at a Hopf point,
 the other branch at a branch point). Points and special points go to a writer as they are found
 (io.branch_file.BranchWriter for a file; by default a BranchRecord, in memory)."""
+import dataclasses
 import os
 from dataclasses import dataclass, field
 
@@ -24,6 +25,7 @@ from ..io.hdf5 import plain, read_attrs
 from ..model.geometry import onto_plane
 from ..model.params import FilamentParams
 from ..problems.periodic import HALVES, SYMMETRIES, PeriodicProblem, segments_for
+from ..problems.point import Point
 from ..problems.steady import PARAMS, SteadyProblem
 from ..solvers.accuracy import Accuracy
 from ..states.orbit import segments_needed, solve_orbit
@@ -116,7 +118,7 @@ def steady_start(branch, q0=None):
     """The first point of a steady branch: the steady state near q0, or from the rest arc."""
     problem = branch.problem
     q, _ = solve_steady(problem, q0) if q0 is not None else steady_from_rest(problem)
-    return Start({"q": q, "T": None, "lam": problem.lam()})
+    return Start(Point(q, None, problem.lam()))
 
 
 def orbit_start(branch, q0, T0, log=None):
@@ -150,22 +152,23 @@ def special_start(branch, special, family, side=1, rotating=False, log=None):
             raise StartError(f"a {sp['type']} of a {family} branch: a periodic branch starts at a Hopf point of a "
                              "steady branch or at a branch point of a periodic one")
         start = hopf_orbit(problem, sp, rotating=rotating)
-        T = start.point["T"]
-        say(f"  Hopf at {problem.param} = {start.point['lam']:.6f}: omega = {2 * np.pi / T:.6f}/tau, "
+        T = start.point.T
+        say(f"  Hopf at {problem.param} = {start.point.lam:.6f}: omega = {2 * np.pi / T:.6f}/tau, "
             f"T = {T:.6f} tau")
         return start
-    return Start({"q": sp["q"], "T": None, "lam": float(sp["lam"])})
+    return Start(Point(sp["q"], None, float(sp["lam"])))
 
 
 class BranchRecord:
-    """The writer interface of io.branch_file.BranchWriter in memory: the points and special points as
-    they are found (dicts: the point's state, parameter, period, eigenvalues and measures), each also
-    passed on to `forward` (a file's writer) when given. A resumed run's record starts from the points it
+    """The writer interface of io.branch_file.BranchWriter in memory: the points (Points, as the writer
+    gets them: state, parameter, period, spectrum, measures) and special points (dicts: type, parameter,
+    the state's q, T and lam_state, spectrum, vector, counts, bracket) as they are found, each also passed
+    on to `forward` (a file's writer) when given. A resumed run's record starts from the points it
     resumes; the special points located before it are the file's."""
 
     def __init__(self, forward=None, resumed=()):
         self.forward, self.resumed = forward, len(resumed)
-        self.points, self.special = [dict(p) for p in resumed], []
+        self.points, self.special = [dataclasses.replace(p) for p in resumed], []
         self._before = forward.special_count if forward is not None else 0
         self.calls = []        # (method, args) in order: a file written later is the one written as it ran
 
@@ -173,19 +176,23 @@ class BranchRecord:
     def special_count(self):
         return self._before + len(self.special)
 
-    def add_point(self, point, values, measures, vector=None):
+    def add_point(self, point):
         if self.forward is not None:
-            self.forward.add_point(point, values, measures, vector)
-        self.calls.append(("add_point", (dict(point), values, dict(measures), vector)))
-        self.points.append({**point, "eigenvalues": np.asarray(values), **measures,
-                            **({"vector": vector} if vector is not None else {})})
+            self.forward.add_point(point)
+        point = dataclasses.replace(point, eigenvalues=np.asarray(point.eigenvalues), measures=dict(point.measures))
+        self.calls.append(("add_point", (dataclasses.replace(point),)))
+        self.points.append(point)
 
-    def add_special(self, kind, point, values, vector, n_before, n_after, lam_bracket, estimate=None):
+    def add_special(self, kind, state, lam, values, vector, n_before, n_after, lam_bracket, estimate=None):
         if self.forward is not None:
-            self.forward.add_special(kind, point, values, vector, n_before, n_after, lam_bracket, estimate)
-        self.calls.append(("add_special", (kind, dict(point), values, vector, n_before, n_after, lam_bracket,
+            self.forward.add_special(kind, state, lam, values, vector, n_before, n_after, lam_bracket, estimate)
+        state = dataclasses.replace(state)
+        self.calls.append(("add_special", (kind, state, lam, values, vector, n_before, n_after, lam_bracket,
                                            estimate)))
-        self.special.append({**point, "type": kind, "eigenvalues": np.asarray(values), "vector": vector,
+        self.special.append({"q": state.q, "T": state.T, "lam": lam, "lam_state": state.lam,
+                             **({"stations": state.stations} if state.stations is not None else {}),
+                             **({"trivial": state.trivial} if state.trivial is not None else {}),
+                             "type": kind, "eigenvalues": np.asarray(values), "vector": vector,
                              "n_before": n_before, "n_after": n_after, "lam_bracket": list(lam_bracket),
                              "after_point": len(self.points), **(estimate or {})})
 
@@ -202,10 +209,11 @@ class BranchRecord:
 
 @dataclass
 class Branch:
-    """A followed branch: its kind (steady | periodic), parameter, model parameters, points and special
-    points (dicts as BranchRecord holds them: `lam`, `q`, `T` (tau, None for steady), `eigenvalues` (1/tau
-    or multipliers), `n_unstable`, the measures; a special point's `type`, `lam_bracket`, `n_before`,
-    `n_after`, `vector`), why it ended, and what `save` needs: tau and the file's branch record `meta`."""
+    """A followed branch: its kind (steady | periodic), parameter, model parameters, points (Points,
+    problems/point.py: `lam`, `q`, `T` (tau, None for steady), `eigenvalues` (1/tau or multipliers),
+    `n_unstable`, `measures`, ...) and special points (dicts as BranchRecord holds them: `type`, `lam`,
+    `lam_bracket`, `n_before`, `n_after`, `q`, `T`, `eigenvalues`, `vector`), why it ended, and what `save`
+    needs: tau and the file's branch record `meta`."""
     kind: str
     param: str
     params: object
@@ -218,11 +226,11 @@ class Branch:
 
     @property
     def lam(self):
-        return np.array([p["lam"] for p in self.points])
+        return np.array([p.lam for p in self.points])
 
     @property
     def T(self):
-        return np.array([np.nan if p["T"] is None else p["T"] for p in self.points])
+        return np.array([np.nan if p.T is None else p.T for p in self.points])
 
     @classmethod
     def load(cls, path):
@@ -231,9 +239,9 @@ class Branch:
         stability), to start another branch from or to read. It is its file: `save` refuses it."""
         meta, params, points, special = read_branch(path)
         attrs = read_attrs(path)
-        if meta["branch"] == "steady":           # a steady point has no period (NaN in the file)
-            for point in points + special:
-                point["T"] = None
+        if meta["branch"] == "steady":           # a steady special point has no period (NaN in the file)
+            for sp in special:
+                sp["T"] = None
         params = FilamentParams(**{k: plain(v) for k, v in params.items()})
         return cls(kind=meta["branch"], param=meta["param"], params=params, points=points, special=special, end_reason=attrs.get("end_reason"), tau=float(attrs["tau"]), meta=meta,
                    record=BranchRecord(resumed=points))

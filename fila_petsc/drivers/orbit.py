@@ -223,7 +223,7 @@ def periodic_orbit(params, q0, T0, settings=OrbitSettings(), comm=None, log=None
     resolution = None
     if s.chosen:
         def level_monitor(level, result):
-            say(f"  level {level.steps} steps: T = {level.point['T']:.10f} tau, mean bending energy "
+            say(f"  level {level.steps} steps: T = {level.point.T:.10f} tau, mean bending energy "
                 f"{level.energy:.10g} K_B/L" + (f"; error estimates {result.period_error:.2e} tau, "
                                                 f"{result.energy_error:.2e} K_B/L" if result else ""))
         first = (lambda problem, point: shooting.spectrum(problem, point, methods[0])) if methods else None
@@ -240,13 +240,13 @@ def periodic_orbit(params, q0, T0, settings=OrbitSettings(), comm=None, log=None
         say(f"fila orbit: the orbit first converged was traversed {info['period_divided_by']} times over the "
             f"period guessed: solved again over its own period")
     summary = _summary(shooting, problem, point, info, energy, wall, resolution)
-    data = {"q": point["q"], "orbit_q": states}
+    data = {"q": point.q, "orbit_q": states}
     if problem.segments > 1:
-        data["stations"] = point["stations"]
+        data["stations"] = point.stations
     _refuse_trivial(problem, states, shooting.accuracy.orbit().atol, energy)
     _add_multipliers(shooting, problem, point, resolution, summary, data, say)
     _refuse_missing_unit(summary)
-    return OrbitResult(params=params, q=point["q"], T=point["T"], tau=problem.tau, states=states, summary=summary,
+    return OrbitResult(params=params, q=point.q, T=point.T, tau=problem.tau, states=states, summary=summary,
                        data=data)
 
 
@@ -276,7 +276,7 @@ def _refuse_missing_unit(summary):
 
 def _summary(shooting, problem, point, info, energy, wall, resolution):
     """The orbit's summary record, without its multipliers (units in summary["units"])."""
-    p, s, T = shooting.params, shooting.settings, point["T"]
+    p, s, T = shooting.params, shooting.settings, point.T
     summary = {"command": "orbit", "converged": True, "residual": info["residual"],
                "relative_residual": info["relative_residual"], "period": T, "frequency": 1 / T,
                "mean_bending_energy": energy, "newton_iterations": info["iterations"],
@@ -293,7 +293,7 @@ def _summary(shooting, problem, point, info, energy, wall, resolution):
         summary.update(accuracy_target=s.accuracy, period_error_estimate=resolution.period_error,
                        mean_bending_energy_error_estimate=resolution.energy_error,
                        estimates_asymptotic=resolution.asymptotic, period_extrapolated=resolution.period_extrapolated(),
-                       levels=[{"steps": lv.steps, "period": lv.point["T"], "mean_bending_energy": lv.energy,
+                       levels=[{"steps": lv.steps, "period": lv.point.T, "mean_bending_energy": lv.energy,
                                 "newton_iterations": lv.info["iterations"]} for lv in resolution.levels])
         summary["units"].update(period_error_estimate="tau", period_extrapolated="tau",
                                 mean_bending_energy_error_estimate="K_B/L", multiplier_error_estimate="-")
@@ -305,7 +305,7 @@ def _add_multipliers(shooting, problem, point, resolution, summary, data, say):
     their exponents, blocks, the unit ones (the symmetries') and the stability of the rest."""
     # the model's own problem at the finest level: the 3D one for a planar split (its symmetries, unit multipliers)
     model = shooting.problem_at(problem.steps, shooting.params) if shooting.split else problem
-    fil, q, T = model.filament(), point["q"], point["T"]
+    fil, q, T = model.filament(), point.q, point.T
     for i, method in enumerate(shooting.settings.methods):
         if i == 0 and resolution is not None:
             mu, V, finfo = resolution.level.spectrum

@@ -227,7 +227,7 @@ def point_record(problem, point, extra, stability):
     """A circle's record: its measures (states/torus.py), radius, `extra` (Newton steps, step length) and,
     with `stability`, its normal multipliers (a failed stability is recorded, the point kept)."""
     m = measures(problem, point)
-    m.update(radius=circle_radius(point["c"]), **extra)
+    m.update(radius=circle_radius(point.c), **extra)
     if stability:
         try:
             st = torus_stability(problem, point)
@@ -289,14 +289,14 @@ def follow_torus(params, first, settings, comm=None, log=None, on_point=None, st
     branch = TorusBranch(rows=[], entries=list(first.kept), ended="one torus", turns=[], summary={})
 
     def keep(point, extra, new=True):
-        branch.rows.append({param: point["lam"], **point_record(problem, point, extra, s.stability)})
+        branch.rows.append({param: point.lam, **point_record(problem, point, extra, s.stability)})
         r = branch.rows[-1]
-        say(f"fila torus: {param} = {point['lam']:.6f}: T = {r['T']:.8f} tau, rho = {r['rho']:.6f} "
+        say(f"fila torus: {param} = {point.lam:.6f}: T = {r['T']:.8f} tau, rho = {r['rho']:.6f} "
             f"(f1 = {r['f1']:.5f}, fm/f1 = {r['fm_over_f1']:.5f}), radius {r['radius']:.3f} rad, "
             f"Fourier tail {r['fourier_tail']:.1e}{stability_text(r)}, {extra.get('newton')} Newton steps, "
             f"{time.perf_counter() - wall0:.0f} s")
         if new:
-            branch.entries.append(file_entry(p.with_(**{param: point["lam"]}), problem, point, r))
+            branch.entries.append(file_entry(p.with_(**{param: point.lam}), problem, point, r))
             if on_point is not None:
                 on_point(branch)
 
@@ -313,7 +313,7 @@ def follow_torus(params, first, settings, comm=None, log=None, on_point=None, st
         cont = Continuation(problem, start, s.end - lam0, s.ds, s.ds_min, s.ds_max, param_scale(param, s.param_scale))
         if first.step is not None:      # the file's last step, taken back from the re-solved start
             dX, dlam, ds, newton = first.step
-            cont.points = [problem.point(problem.unknowns(point) - dX, point["lam"] - dlam), point]
+            cont.points = [problem.point(problem.unknowns(point) - dX, point.lam - dlam), point]
             cont.ds = cont.next_ds(ds, newton)
         branch.ended = f"{s.max_points} points"
         while len(branch.rows) < s.max_points:
@@ -325,8 +325,8 @@ def follow_torus(params, first, settings, comm=None, log=None, on_point=None, st
             except CorrectorFailure as err:
                 branch.ended = f"stopped: {err}"
                 break
-            keep(point, {"newton": point["newton"], "ds": point["ds"]})
-            if (point["lam"] - s.end) * (lam0 - s.end) <= 0:
+            keep(point, {"newton": point.newton, "ds": point.ds})
+            if (point.lam - s.end) * (lam0 - s.end) <= 0:
                 branch.ended = f"reached -cont_end {s.end:g}"
                 break
             if unresolved():
@@ -334,7 +334,7 @@ def follow_torus(params, first, settings, comm=None, log=None, on_point=None, st
                 break
             rows = branch.rows
             if rows[-1]["radius"] < COLLAPSED * 1e3 and len(rows) > 1 and rows[-1]["radius"] < rows[-2]["radius"]:
-                branch.ended = (f"the circle shrinks onto a periodic orbit near {param} = {point['lam']:.6g} (its "
+                branch.ended = (f"the circle shrinks onto a periodic orbit near {param} = {point.lam:.6g} (its "
                                 "torus bifurcation)")
                 break
     branch.turns = turning_points([r[param] for r in branch.rows])
@@ -349,7 +349,7 @@ def file_entry(params, problem, point, record):
     """The torus file's group of one point (write_points)."""
     states = problem.states(point)
     return {"params": params, "attrs": {k: (json.dumps(x) if isinstance(x, list) else x) for k, x in record.items()},
-            "data": {"q": states[0], "circle": states, "nodes": point["c"], "q_ref": point["q_ref"]}}
+            "data": {"q": states[0], "circle": states, "nodes": point.c, "q_ref": point.q_ref}}
 
 
 def write_torus_file(path, tau, settings, entries, options_text, origin):

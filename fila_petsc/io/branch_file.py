@@ -1,7 +1,9 @@
 """One HDF5 file per branch (format fila_petsc/branch/1), written point by point.
 
 The run writes PATH.partial and flushes after every point; a finished branch is renamed to PATH. A rerun
-with the same PATH resumes from the points in PATH.partial. Layout: docs/hdf5_layout.md.
+with the same PATH resumes from the points in PATH.partial. Layout: docs/hdf5_layout.md. A point's group
+holds a Point (problems/point.py): its arrays as datasets, the rest as attributes (point_attributes); a
+curve's (fila continue -cont_codim2) a CurvePoint.
 """
 import datetime
 import json
@@ -10,14 +12,17 @@ import os
 import h5py
 import numpy as np
 
-from .hdf5 import StateFileError, checksummed, open_partial, verify, versions
+from ..problems.point import CurvePoint, Point
+from .hdf5 import StateFileError, checksummed, open_partial, plain, verify, versions
 from .identity import dumps
 
 FORMAT = "fila_petsc/branch/1"
 # the attributes of a special point's time-step error estimate (continuation/branches.py crossing_error)
 ESTIMATE_KEYS = ("lam_error", "lam_coarser")
-CURVE_KEYS = ("lam2", "critical_re", "critical_im", "free", "slope", "crossing", "crossing_error_estimate",
-              "fold_step", "n_unstable_other", "spectrum_resolved")
+# a curve point's attributes that are fields of its CurvePoint of the same name (its critical value is
+# stored as critical_re, critical_im)
+CURVE_FIELDS = ("lam2", "free", "slope", "crossing", "crossing_tolerance", "crossing_error_estimate",
+                "crossing_error_asymptotic", "crossing_error_note", "fold_fit_error", "fold_step", "n_unstable_other")
 
 
 def _pairs(z):
@@ -71,58 +76,45 @@ class BranchWriter:
 
     @property
     def resumed_points(self):
-        return [self._read(self.fh["points"][k]) for k in sorted(self.fh["points"])]
+        return [_point(self.fh["points"][k]) for k in sorted(self.fh["points"])]
 
     @property
     def special_count(self):
         return len(self.fh["special"])
 
-    @staticmethod
-    def _read(g):
-        a = dict(g.attrs)
-        point = {"q": g["q"][()], "T": None if np.isnan(a["T"]) else float(a["T"]), "lam": float(a["lam"]),
-                 "ds": float(a["ds"]), "newton": int(a["newton"]), "n_unstable": int(a["n_unstable"]),
-                 "eigenvalues": g["eigenvalues"][()] @ np.array([1, 1j])}
-        point.update(_stations(g))
-        if "trivial_multipliers" in a:
-            point["trivial"] = [int(k) for k in a["trivial_multipliers"]]
-        # a curve point of fila continue -cont_codim2: the second parameter, the critical value, how found
-        point.update({k: a[k].item() for k in CURVE_KEYS if k in a})
-        if "vector" in g:
-            point["vector"] = g["vector"][()]
-        return point
-
-    def add_point(self, point, values, measures, vector=None):
-        """vector: a curve point's critical eigenvector (fila continue -cont_codim2), or None."""
+    def add_point(self, point):
+        """The Point `point` with its spectrum (`eigenvalues`) and what continuation attached to it; a
+        CurvePoint with its critical vector."""
         k = len(self.fh["points"])
         g = self.fh["points"].create_group(f"{k:06d}")
-        g.create_dataset("q", data=point["q"], **checksummed(point["q"]))
-        if vector is not None:
-            g.create_dataset("vector", data=vector, **checksummed(vector))
-        if "stations" in point:                  # multiple shooting: the orbit is its stations
-            g.create_dataset("stations", data=point["stations"], **checksummed(point["stations"]))
-        g.create_dataset("eigenvalues", data=_pairs(values), **checksummed(_pairs(values)))
-        g.attrs.update({"lam": point["lam"], "T": np.nan if point["T"] is None else point["T"],
-                        "ds": point.get("ds", 0.0), "newton": point.get("newton", 0),
-                        "n_unstable": point["n_unstable"], "stable": point["n_unstable"] == 0, **measures})
+        g.create_dataset("q", data=point.q, **checksummed(point.q))
+        if isinstance(point, CurvePoint) and point.vector is not None:
+            g.create_dataset("vector", data=point.vector, **checksummed(point.vector))
+        if point.stations is not None:           # multiple shooting: the orbit is its stations
+            g.create_dataset("stations", data=point.stations, **checksummed(point.stations))
+        values = _pairs(point.eigenvalues)
+        g.create_dataset("eigenvalues", data=values, **checksummed(values))
+        g.attrs.update(point_attributes(point))
         self.fh.attrs["points_done"] = k + 1
         self.fh.flush()
 
-    def add_special(self, kind, point, values, vector, n_before, n_after, lam_bracket, estimate=None):
-        """`estimate`: the located parameter's time-step error estimate (PeriodicBranch.crossing_error),
-        stored as attributes, or None."""
+    def add_special(self, kind, state, lam, values, vector, n_before, n_after, lam_bracket, estimate=None):
+        """A special point of type `kind` located at the parameter value `lam`, stored with `state` (a
+        Point: the state found there, at its own parameter value, stored as lam_state), its spectrum
+        `values` and critical `vector`; `estimate`: the located parameter's time-step error estimate
+        (PeriodicBranch.crossing_error), stored as attributes, or None."""
         k = len(self.fh["special"])
         g = self.fh["special"].create_group(f"{k:06d}")
-        g.create_dataset("q", data=point["q"], **checksummed(point["q"]))
-        if "stations" in point:
-            g.create_dataset("stations", data=point["stations"], **checksummed(point["stations"]))
+        g.create_dataset("q", data=state.q, **checksummed(state.q))
+        if state.stations is not None:
+            g.create_dataset("stations", data=state.stations, **checksummed(state.stations))
         g.create_dataset("eigenvalues", data=_pairs(values), **checksummed(_pairs(values)))
         g.create_dataset("vector", data=vector, **checksummed(vector))
-        g.attrs.update({"type": kind, "lam": point["lam"], "T": np.nan if point["T"] is None else point["T"],
+        g.attrs.update({"type": kind, "lam": lam, "T": np.nan if state.T is None else state.T,
                         "n_before": n_before, "n_after": n_after, "lam_bracket": lam_bracket,
-                        "lam_state": point.get("lam_state", point["lam"]), "after_point": len(self.fh["points"])})
-        if "trivial" in point:               # which eigenvalues the symmetries pin to 1 (indices)
-            g.attrs["trivial_multipliers"] = np.asarray(point["trivial"], dtype=int)
+                        "lam_state": state.lam, "after_point": len(self.fh["points"])})
+        if state.trivial is not None:        # which eigenvalues the symmetries pin to 1 (indices)
+            g.attrs["trivial_multipliers"] = np.asarray(state.trivial, dtype=int)
         g.attrs.update(estimate or {})
         self.fh.flush()
 
@@ -162,10 +154,10 @@ class BranchFollower:
     def __init__(self, resumed_points, special_count):
         self.resumed_points, self.special_count = resumed_points, special_count
 
-    def add_point(self, point, values, measures, vector=None):
+    def add_point(self, point):
         pass
 
-    def add_special(self, kind, point, values, vector, n_before, n_after, lam_bracket, estimate=None):
+    def add_special(self, kind, state, lam, values, vector, n_before, n_after, lam_bracket, estimate=None):
         self.special_count += 1
 
     def retype_special(self, k, kind, estimate=None):
@@ -193,25 +185,58 @@ def stored_fingerprint(path):
         return fh.attrs.get("fingerprint")
 
 
-def _stations(g):
-    """The stored stations of a multiple-shooting orbit, if any."""
-    return {"stations": g["stations"][()]} if "stations" in g else {}
+def point_attributes(point):
+    """The attributes of a point's group (docs/hdf5_layout.md): its parameter value, period (NaN: steady),
+    step, Newton steps, unstable count and whether it is stable; a curve point's second parameter,
+    critical value and how its relocation found it; the measures; the indices of the trivial
+    multipliers and whether the spectrum is resolved, where known."""
+    attrs = {"lam": point.lam, "T": np.nan if point.T is None else point.T, "ds": point.ds, "newton": point.newton,
+             "n_unstable": point.n_unstable, "stable": point.n_unstable == 0}
+    if isinstance(point, CurvePoint):
+        attrs.update(critical_re=point.critical.real, critical_im=point.critical.imag)
+        attrs.update({k: getattr(point, k) for k in CURVE_FIELDS if getattr(point, k) is not None})
+    attrs.update(point.measures)
+    if point.trivial is not None:
+        attrs["trivial_multipliers"] = np.asarray(point.trivial, dtype=int)
+    if point.spectrum_resolved is not None:
+        attrs["spectrum_resolved"] = point.spectrum_resolved
+    return attrs
+
+
+def _point(g):
+    """The Point of a point's group (a CurvePoint where it has a second parameter): its attributes
+    besides the Point's fields are its measures."""
+    a = {k: plain(v) for k, v in g.attrs.items()}
+    fields = {"q": g["q"][()], "T": None if np.isnan(a["T"]) else float(a["T"]), "lam": float(a["lam"]),
+              "stations": g["stations"][()] if "stations" in g else None, "ds": float(a["ds"]),
+              "newton": int(a["newton"]), "n_unstable": int(a["n_unstable"]),
+              "eigenvalues": g["eigenvalues"][()] @ np.array([1, 1j])}
+    for k in ("T", "lam", "ds", "newton", "n_unstable", "stable"):       # stable: n_unstable == 0
+        del a[k]
+    if "trivial_multipliers" in a:
+        fields["trivial"] = [int(k) for k in a.pop("trivial_multipliers")]
+    if "spectrum_resolved" in a:
+        fields["spectrum_resolved"] = bool(a.pop("spectrum_resolved"))
+    if "lam2" not in a:
+        return Point(**fields, measures=a)
+    fields.update({k: a.pop(k) for k in CURVE_FIELDS if k in a})
+    fields["critical"] = complex(a.pop("critical_re"), a.pop("critical_im"))
+    fields["vector"] = g["vector"][()] if "vector" in g else None
+    return CurvePoint(**fields, measures=a)
 
 
 def read_branch(path):
-    """Points and special points of a branch file (complete or partial)."""
+    """The branch record `meta`, model parameters, points (Points; a curve's CurvePoints) and special
+    points (dicts of their attributes and datasets) of a branch file (complete or partial)."""
     with h5py.File(path, "r") as fh:
         meta = json.loads(fh.attrs["meta"])
-        pts = []
-        for k in sorted(fh["points"]):
-            g = fh["points"][k]
-            pts.append({**{a: g.attrs[a] for a in g.attrs}, "q": g["q"][()],
-                        "eigenvalues": g["eigenvalues"][()] @ np.array([1, 1j]), **_stations(g)})
+        pts = [_point(fh["points"][k]) for k in sorted(fh["points"])]
         special = []
         for k in sorted(fh["special"]):
             g = fh["special"][k]
             special.append({**{a: (v.decode() if isinstance(v, bytes) else v) for a, v in g.attrs.items()},
                             "q": g["q"][()], "vector": g["vector"][()],
-                            "eigenvalues": g["eigenvalues"][()] @ np.array([1, 1j]), **_stations(g)})
+                            "eigenvalues": g["eigenvalues"][()] @ np.array([1, 1j]),
+                            **({"stations": g["stations"][()]} if "stations" in g else {})})
         params = dict(fh["params"].attrs)
     return meta, params, pts, special

@@ -1,7 +1,8 @@
 """The interface every problem offers, declared: what the state solvers (states/), the stepper
 (continuation/arclength.py) and the branch runner ask of SteadyProblem, PeriodicProblem and TorusProblem.
-A point is a dict {"q", "T", "lam"} (and a problem's own entries: an orbit's stations, a torus's nodes);
-u are the unknowns in the chart about a base point; lam the value of the parameter `param`."""
+A point is a Point (problems/point.py: q, T, lam, an orbit's stations, and what continuation attaches),
+a torus's a TorusPoint (its nodes c about q_ref, T, rho, lam); u are the unknowns in the chart about a
+base point; lam the value of the parameter `param`."""
 from typing import Protocol, runtime_checkable
 
 

@@ -18,6 +18,8 @@ The discrete orbit is then exactly symmetric (a full-period map, started at one 
 breaks the shift), so a symmetry-breaking pitchfork stays a pitchfork: a multiplier of S Phi_{T/2}
 crossing -1, where symmetric bifurcations cross +1. The multipliers computed are those of S Phi_{T/2}
 (mu_h); the orbit's own are their squares."""
+import dataclasses
+
 import numpy as np
 
 from ..integrate.bdf import ORDERS, BDFIntegrator, StepFailure, flow_map
@@ -28,6 +30,7 @@ from ..solvers.accuracy import Accuracy
 from ..solvers.differences import CentralDifferenceJacobian, CyclicOperator, ForwardDifferenceJacobian
 from ..solvers.newton import guarded
 from ..solvers.parallel import shared
+from .point import Point
 from .shooting_tangent import BorderedTangent, SegmentTangent, ShootingTangent
 from .steady import PARAMS
 
@@ -157,38 +160,34 @@ class PeriodicProblem:
     # -- stations and chart ----------------------------------------------------------------------
     def stations(self, point):
         """The point's M stations (M, N, 4): stored with the point, else integrated from its q."""
-        if "stations" in point:
-            return point["stations"]
-        q = point["q"]
-        out = [q]
+        if point.stations is not None:
+            return point.stations
+        out = [point.q]
         if self.segments > 1:
-            seg = self.segment_map(self.filament(point["lam"]))
+            seg = self.segment_map(self.filament(point.lam))
             for _ in range(self.segments - 1):
-                out.append(seg.flow(out[-1], self.segment_duration(point["T"])))
+                out.append(seg.flow(out[-1], self.segment_duration(point.T)))
         return np.array(out)
 
     def with_stations(self, point):
         """The point with its stations attached (multiple shooting; single shooting needs none)."""
-        if self.segments == 1 or "stations" in point:
+        if self.segments == 1 or point.stations is not None:
             return point
-        return dict(point, stations=self.stations(point))
+        return dataclasses.replace(point, stations=self.stations(point))
 
     def unknowns(self, point):
-        return np.append(np.zeros(self.nu - 1), point["T"])
+        return np.append(np.zeros(self.nu - 1), point.T)
 
     def point_from(self, base, u, lam):
         fil = self.filament(lam)
         n, b = self.ndof, self.stations(base)
         x = [fil.perturb(b[j], u[j * n:(j + 1) * n]) for j in range(self.segments)]
-        point = {"q": x[0], "T": float(u[-1]), "lam": float(lam)}
-        if self.segments > 1:
-            point["stations"] = np.array(x)
-        return point
+        return Point(x[0], float(u[-1]), float(lam), stations=np.array(x) if self.segments > 1 else None)
 
     def chart(self, point, base):
-        fil = self.filament(base["lam"])
+        fil = self.filament(base.lam)
         a, b = self.stations(point), self.stations(base)
-        return np.concatenate([fil.difference(a[j], b[j]) for j in range(self.segments)] + [[point["T"]]])
+        return np.concatenate([fil.difference(a[j], b[j]) for j in range(self.segments)] + [[point.T]])
 
     # -- residual and Jacobians ---------------------------------------------------------------
     @staticmethod
@@ -246,12 +245,12 @@ class PeriodicProblem:
         """The phase condition's normal: phase_vector where given, else the unit flow at base."""
         if phase_vector is not None:
             return phase_vector
-        return self.flow_normal(self.filament(base["lam"]), base["q"])
+        return self.flow_normal(self.filament(base.lam), base.q)
 
     def solver_residual(self, fil, base):
         """R about the point `base` inside a PETSc solve: a failed trial gives a huge residual (its reason
         in .last_failure)."""
-        stations, fhat = self.stations(base), self.flow_normal(fil, base["q"])
+        stations, fhat = self.stations(base), self.flow_normal(fil, base.q)
         return guarded(lambda X: self.shooting_residual(fil, stations, fhat, X), self.nu,
                        (ArithmeticError, StepFailure))
 
@@ -269,7 +268,7 @@ class PeriodicProblem:
     def newton_jacobian(self, fil, base, residual):
         """The Jacobian context of the orbit solve's residual about `base` (solver_residual)."""
         if self.derivatives == "tangent":
-            return ShootingTangent(self, fil, self.stations(base), self.flow_normal(fil, base["q"]))
+            return ShootingTangent(self, fil, self.stations(base), self.flow_normal(fil, base.q))
         return ForwardDifferenceJacobian(residual, self.accuracy.orbit().fd_step)
 
     def preconditioner(self):
@@ -308,7 +307,7 @@ class PeriodicProblem:
         b_{j+1} (central differences of step h, two segment maps per product)."""
         if self.derivatives == "tangent":
             return [SegmentTangent(self, fil, point, j) for j in range(self.segments)]
-        b, M, T = self.stations(point), self.segments, point["T"]
+        b, M, T = self.stations(point), self.segments, point.T
         seg = self.segment_map(fil)
         out = []
         for j in range(M):
@@ -357,7 +356,7 @@ class PeriodicProblem:
         """States over one period (steps + 1, N, 4), each segment integrated from its station as the
         shooting map does (a mirror orbit's second half reflected from its first), and the mean of the
         curvature energy (K_B/L)."""
-        T, n = point["T"], self.segment_steps
+        T, n = point.T, self.segment_steps
         states = []
         for b in self.stations(point):
             integ = BDFIntegrator(fil, T * self.tau / self.steps, self.order, tol=self.accuracy.inner_tol)
@@ -373,10 +372,9 @@ class PeriodicProblem:
         return np.array(states), float(energy)
 
     def measures(self, point):
-        fil = self.filament(point["lam"])
+        fil = self.filament(point.lam)
         _, energy = self.one_period(fil, point)
-        return {"mean_bending_energy": energy, "tip": fil.tip(point["q"]),
-                "n_trivial": self.trivial_count(fil, point["q"])}
+        return {"mean_bending_energy": energy, "tip": fil.tip(point.q), "n_trivial": self.trivial_count(fil, point.q)}
 
 
 def mirror_allowed(params):

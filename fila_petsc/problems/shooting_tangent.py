@@ -116,7 +116,7 @@ class SegmentTangent:
             if self.flows is None:
                 b = p.stations(self.point)
                 self.flows = SegmentFlows(p, fil)
-                end = self.flows.record_one(j, b[j], self.point["T"])
+                end = self.flows.record_one(j, b[j], self.point.T)
                 self.r = fil.difference(end, p.next_station(fil, b, j))
             dy = self.flows.tangent(j, perturb_tangent(fil, np.zeros_like(w), w), 0.0)
         except TangentFailure as err:

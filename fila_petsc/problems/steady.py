@@ -10,6 +10,7 @@ from ..model.tau import relaxation_time
 from ..solvers.accuracy import Accuracy
 from ..solvers.differences import CentralDifferenceJacobian
 from ..solvers.newton import guarded
+from .point import Point
 
 PARAMS = ("f", "kappa0", "beta")
 
@@ -41,11 +42,11 @@ class SteadyProblem:
         return np.zeros(self.nu)
 
     def point_from(self, base, u, lam):
-        return {"q": self.filament(lam).perturb(base["q"], u), "T": None, "lam": float(lam)}
+        return Point(self.filament(lam).perturb(base.q, u), None, float(lam))
 
     def chart(self, point, base):
         """The unknowns u that represent `point` in the chart about `base`."""
-        return self.filament(base["lam"]).difference(point["q"], base["q"])
+        return self.filament(base.lam).difference(point.q, base.q)
 
     # -- residual and Jacobian ----------------------------------------------------------------
     def state_residual(self, fil, q_base):
@@ -55,7 +56,7 @@ class SteadyProblem:
     def solver_residual(self, fil, base):
         """The residual about the point `base` inside a PETSc solve: a trial through the wall gives a huge
         residual instead."""
-        return guarded(self.state_residual(fil, base["q"]), self.nu)
+        return guarded(self.state_residual(fil, base.q), self.nu)
 
     def residual_function(self, base, phase_vector=None):
         """G(u, lam) about the point `base`, guarded (continuation correctors); steady states have no
@@ -88,5 +89,5 @@ class SteadyProblem:
     # -- measures -----------------------------------------------------------------------------
     def measures(self, point):
         """The curvature energy (an array's: its filaments' mean) and the tip (an array's: every tip)."""
-        fil = self.filament(point["lam"])
-        return {"mean_bending_energy": float(np.mean(fil.curvature_energy(point["q"]))), "tip": fil.tip(point["q"])}
+        fil = self.filament(point.lam)
+        return {"mean_bending_energy": float(np.mean(fil.curvature_energy(point.q))), "tip": fil.tip(point.q)}

@@ -20,7 +20,8 @@ The Jacobian is assembled exactly from the tangent-linear flows (integrate/tange
 node, no difference of a flow), so an unstable torus costs what a stable one does; GMRES is
 preconditioned by its inverse and takes one iteration. The nodes' flows are spread over the ranks of
 `comm` (every rank runs the same solve). TorusProblem gives continuation/arclength.py its interface: a
-point {"q_ref", "c", "T", "rho", "lam"}, all points of a branch in the chart about one q_ref."""
+point is a TorusPoint (problems/point.py: q_ref, c, T, rho, lam), all points of a branch in the chart
+about one q_ref."""
 import numpy as np
 
 from ..integrate.bdf import StepFailure
@@ -30,6 +31,7 @@ from ..model.tau import relaxation_time
 from ..solvers.accuracy import Accuracy, Tolerances
 from ..solvers.newton import guarded
 from ..solvers.parallel import shared
+from .point import TorusPoint
 from .steady import PARAMS
 
 
@@ -75,11 +77,10 @@ class TorusProblem:
 
     # -- points and chart -----------------------------------------------------------------------
     def point(self, X, lam):
-        return {"q_ref": self.q_ref, "c": X[:-2].reshape(self.K, self.n).copy(), "T": float(X[-2]),
-                "rho": float(X[-1]), "lam": float(lam)}
+        return TorusPoint(self.q_ref, X[:-2].reshape(self.K, self.n).copy(), float(X[-2]), float(X[-1]), float(lam))
 
     def unknowns(self, point):
-        return np.concatenate([point["c"].ravel(), [point["T"], point["rho"]]])
+        return np.concatenate([point.c.ravel(), [point.T, point.rho]])
 
     def point_from(self, base, u, lam):
         return self.point(u, lam)
@@ -88,8 +89,8 @@ class TorusProblem:
         return self.unknowns(point)        # one chart (about q_ref) for the whole branch
 
     def states(self, point):
-        fil = self.filament(point["lam"])
-        return np.array([fil.perturb(self.q_ref, ck) for ck in point["c"]])
+        fil = self.filament(point.lam)
+        return np.array([fil.perturb(self.q_ref, ck) for ck in point.c])
 
     # -- residual -------------------------------------------------------------------------------
     def chart_flow(self, fil, c):
@@ -156,8 +157,8 @@ class TorusProblem:
         """G(u, lam) with the phase conditions about the point `base` (their normals at base's parameter;
         `phase_vector` the angle's where base is an orbit's collapsed circle), guarded (a failed step, a
         state through the wall: a huge residual)."""
-        anchor = base["c"]
-        rows = self.phase_rows(self.filament(base["lam"]), anchor, phase_vector)
+        anchor = base.c
+        rows = self.phase_rows(self.filament(base.lam), anchor, phase_vector)
 
         def residual(u, lam):
             return guarded(lambda X: self.residual_at(self.filament(lam), anchor, rows, X), self.nu,
@@ -196,8 +197,8 @@ class TorusProblem:
         """The arclength corrector's Jacobian [[G_X, G_lam], [border]] assembled at each Newton point: G_X
         exact (jacobian), G_lam by central differences of the invariance rows (the phase rows, normal
         to the base's flow and angle, do not depend on lam)."""
-        anchor = base["c"]
-        rows = self.phase_rows(self.filament(base["lam"]), anchor, phase_vector)
+        anchor = base.c
+        rows = self.phase_rows(self.filament(base.lam), anchor, phase_vector)
 
         def assemble(Y):
             X, lam = Y[:-1], float(Y[-1]) * lam_scale

@@ -21,12 +21,12 @@ class NotResolved(SolveFailure):
 
 
 def multipliers(problem, point, h=1e-4, nev=6, method="slepc", prefix="", comm=None, column_comm=None, strict=True):
-    """Floquet multipliers of the orbit `point` ({"q", "T", "lam"}, with its stations for multiple
-    shooting), sorted by decreasing |mu|, their vectors, and timing info. SLEPc stops at the accuracy
-    rule's absolute residual: the products carry finite-difference noise of ~ inner_tol / h + h^2.
+    """Floquet multipliers of the orbit `point` (a Point, with its stations for multiple shooting),
+    sorted by decreasing |mu|, their vectors, and timing info. SLEPc stops at the accuracy rule's
+    absolute residual: the products carry finite-difference noise of ~ inner_tol / h + h^2.
     Multiple shooting: info["resolved"] says whether every multiplier's ring of roots agreed; if not,
     NotResolved is raised (strict) or the agreeing ones are returned."""
-    fil = problem.filament(point["lam"])
+    fil = problem.filament(point.lam)
     maps0 = problem.maps
     t0 = time.perf_counter()
     M, n = problem.segments, problem.monodromy_dimension(fil)
@@ -69,7 +69,7 @@ def split_multipliers(in_plane, model, point, nev=6, **solve):
     mu_in, V_in, info_in = multipliers(in_plane, point, nev=nev, **solve)
     mu_off, V_off, info_off = multipliers(off_plane, point, nev=nev, **solve)
     mu_in, V_in, mu_off, V_off = mu_in[:nev], V_in[:, :nev], mu_off[:nev], V_off[:, :nev]
-    fil = off_plane.filament(point["lam"])
+    fil = off_plane.filament(point.lam)
     vectors = np.zeros((fil.ndof, len(mu_in) + len(mu_off)), dtype=complex)
     vectors[1::3, :len(mu_in)] = V_in                                    # rotations about y
     vectors[off_plane.components(fil), len(mu_in):] = V_off

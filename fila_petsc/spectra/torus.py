@@ -61,16 +61,16 @@ OWN_RESOLVED = 1e-2
 def torus_stability(problem, point, margin=None):
     """The circle's multipliers (circle_multipliers) and its stability (judged); ArithmeticError for a
     circle collapsed onto an orbit (no angular derivative to tell its own directions by)."""
-    if circle_radius(point["c"]) < COLLAPSED:
-        raise ArithmeticError(f"the circle is collapsed (radius {circle_radius(point['c']):.1e} rad): an orbit")
-    fil = problem.filament(point["lam"])
+    if circle_radius(point.c) < COLLAPSED:
+        raise ArithmeticError(f"the circle is collapsed (radius {circle_radius(point.c):.1e} rad): an orbit")
+    fil = problem.filament(point.lam)
     X = problem.unknowns(point)
     c, blocks = problem.node_derivatives(fil, X)
-    L = transfer_matrix(blocks, problem.K, problem.n, point["rho"])
+    L = transfer_matrix(blocks, problem.K, problem.n, point.rho)
     _, dW = interpolation(problem.K, 0.0)
     flow = np.array([problem.chart_flow(fil, ck) for ck in c]).ravel()
     return judged(circle_multipliers(L, problem.K, problem.n, np.column_stack([flow, (dW @ c).ravel()])),
-                  point["T"], margin)
+                  point.T, margin)
 
 
 def judged(out, T, margin=None):

@@ -92,5 +92,5 @@ def nearest_branch_orbit(path, params):
     if meta["branch"] != "periodic" or not pts:
         raise StateFileError(f"{path}: a start orbit needs a periodic branch with points (this one is "
                              f"{meta['branch']}, {len(pts)} points)")
-    k = -1 if params is None else int(np.argmin([abs(p["lam"] - getattr(params, meta["param"])) for p in pts]))
-    return pts[k]["q"], float(pts[k]["T"])
+    k = -1 if params is None else int(np.argmin([abs(p.lam - getattr(params, meta["param"])) for p in pts]))
+    return pts[k].q, float(pts[k].T)

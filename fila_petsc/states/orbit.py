@@ -10,6 +10,7 @@ import numpy as np
 
 from ..integrate.bdf import StepFailure
 from ..problems.periodic import segments_for
+from ..problems.point import Point
 from ..solvers.newton import NewtonKrylov, SolveFailure
 
 
@@ -107,8 +108,8 @@ def solve_orbit(problem, q0, T0, lam=None, prefix="orbit_", max_it=25, monitor=N
     guess's stations (multiple shooting) if known, else integrated from q0. A guess that is not an orbit
     already (guess_is_orbit: one of another map or parameter) has its period checked for being a
     multiple (shortest_period), and the converged orbit for being traversed several times (repeats: then
-    solved again over its own period, info["period_divided_by"] saying by what). Returns (point, info), the point {"q", "T", "lam"} with its stations for
-    multiple shooting; raises SolveFailure with reasons."""
+    solved again over its own period, info["period_divided_by"] saying by what). Returns (point, info):
+    the orbit's Point, with its stations for multiple shooting; raises SolveFailure with reasons."""
     try:
         return _solve_orbit(problem, q0, T0, lam, prefix, max_it, monitor, comm, stations, guess_is_orbit)
     except (StepFailure, ArithmeticError) as err:
@@ -120,13 +121,13 @@ def _solve_orbit(problem, q0, T0, lam, prefix, max_it, monitor, comm, stations, 
     point, info = _newton_orbit(problem, q0, T0, lam, prefix, max_it, monitor, comm, stations, guess_is_orbit)
     if guess_is_orbit:
         return point, info
-    fil = problem.filament(point["lam"])
+    fil = problem.filament(point.lam)
     m = repeats(problem, fil, point)
     if m == 1:
         info["time_maps"] += 1.0
         return point, info
     maps = info["time_maps"] + 1.0
-    point, info = _newton_orbit(problem, point["q"], point["T"] / m, point["lam"], prefix, max_it, monitor, comm,
+    point, info = _newton_orbit(problem, point.q, point.T / m, point.lam, prefix, max_it, monitor, comm,
                                 None, True)
     info.update(period_divided_by=m, time_maps=info["time_maps"] + maps)
     return point, info
@@ -167,15 +168,15 @@ class RecentredShooting:
         if it == 0:
             point = self.base
         else:
-            point = problem.point_from(self.base, X, self.base["lam"])
-            if not point["T"] > 0:
-                raise SolveFailure(f"orbit Newton step {it} gave a non-positive period T = {point['T']:.4g}")
+            point = problem.point_from(self.base, X, self.base.lam)
+            if not point.T > 0:
+                raise SolveFailure(f"orbit Newton step {it} gave a non-positive period T = {point.T:.4g}")
         X0 = problem.unknowns(point)
-        R0 = problem.shooting_residual(fil, problem.stations(point), problem.flow_normal(fil, point["q"]), X0)
+        R0 = problem.shooting_residual(fil, problem.stations(point), problem.flow_normal(fil, point.q), X0)
         self.key, self.here = X.tobytes(), (point, X0, R0)
         self.history.append(float(np.max(np.abs(R0))))
         if self.monitor:
-            self.monitor(it, self.history[-1], point["T"])
+            self.monitor(it, self.history[-1], point.T)
         return self.here
 
     def converged(self, it, X, F):
@@ -207,10 +208,10 @@ def _newton_orbit(problem, q0, T0, lam, prefix, max_it, monitor, comm, stations,
     maps0 = problem.maps
     q = fil.canonical(q0)
     if stations is not None and len(stations) == problem.segments:
-        point = {"q": q, "T": float(T0), "lam": lam, "stations": np.array([fil.canonical(s) for s in stations])}
+        point = Point(q, float(T0), lam, stations=np.array([fil.canonical(s) for s in stations]))
     else:
         T = float(T0) if guess_is_orbit else shortest_period(problem.period_map(fil), fil, q, float(T0))
-        point = problem.with_stations({"q": q, "T": T, "lam": lam})
+        point = problem.with_stations(Point(q, T, lam))
     chart = RecentredShooting(problem, fil, point, tol.atol, monitor)
     # the residual of the chart about the current base, whichever that is when SNES calls it
     with NewtonKrylov(lambda X: chart.residual(X), problem.nu, prefix=prefix, tolerances=tol, max_it=max_it,
@@ -229,7 +230,7 @@ def _newton_orbit(problem, q0, T0, lam, prefix, max_it, monitor, comm, stations,
                            f"{info['ksp_reason']}, |R|_inf = {history[-1]:.3e} rad (asked {tol.atol:g}){last}")
     point, _, R0 = chart.about_itself(step["iterations"], X)
     info.update(residual=history[-1], history=history, time_maps=problem.maps - maps0,
-                relative_residual=float(np.linalg.norm(R0[:-1]) / max(amplitude(fil, point["q"]), 1e-300)))
+                relative_residual=float(np.linalg.norm(R0[:-1]) / max(amplitude(fil, point.q), 1e-300)))
     if not info["converged"]:
         raise SolveFailure(f"orbit: no convergence in {max_it} Newton steps, |R|_inf = {history[-1]:.3e} rad "
                            f"(asked {tol.atol:g}); last SNES {info.get('snes_reason')}, KSP {info.get('ksp_reason')}")

@@ -47,7 +47,7 @@ class Resolution:
     def period_extrapolated(self):
         if not self.asymptotic:
             return None
-        a, b = self.levels[-2].point["T"], self.levels[-1].point["T"]
+        a, b = self.levels[-2].point.T, self.levels[-1].point.T
         return b + (b - a) / (2 ** self.level.problem.order - 1)
 
 
@@ -76,9 +76,9 @@ def resolve_orbit(problem_at, q0, T0, steps, rtol, max_steps, spectrum=None, lev
         if point is None:
             point, info = solve_orbit(problem, q0, T0, **solve)
         else:
-            point, info = solve_orbit(problem, point["q"], point["T"], point["lam"], stations=point.get("stations"),
+            point, info = solve_orbit(problem, point.q, point.T, point.lam, stations=point.stations,
                                       guess_is_orbit=True, **solve)
-        states, energy = problem.one_period(problem.filament(point["lam"]), point)
+        states, energy = problem.one_period(problem.filament(point.lam), point)
         levels.append(Level(n, problem, point, info, states, energy))
         result = _estimates(levels) if len(levels) > 1 else None
         if level_monitor:
@@ -95,7 +95,7 @@ def resolve_orbit(problem_at, q0, T0, steps, rtol, max_steps, spectrum=None, lev
 
 def _estimates(levels):
     order = levels[-1].problem.order
-    T = [lv.point["T"] for lv in levels]
+    T = [lv.point.T for lv in levels]
     E = [lv.energy for lv in levels]
     before = (lambda x: abs(x[-2] - x[-3])) if len(levels) > 2 else (lambda x: None)
     period_error, asymptotic = error_estimate(abs(T[-1] - T[-2]), before(T), order)
@@ -105,7 +105,7 @@ def _estimates(levels):
 
 def _within(result, rtol, spectrum):
     level = result.level
-    if result.period_error > rtol * level.point["T"] or result.energy_error > rtol * max(abs(level.energy),
+    if result.period_error > rtol * level.point.T or result.energy_error > rtol * max(abs(level.energy),
                                                                                           ENERGY_FLOOR):
         return False
     if spectrum is None:
@@ -121,7 +121,7 @@ def _within(result, rtol, spectrum):
 
 
 def _describe(result):
-    text = (f"period {result.period_error:.2e} tau ({result.period_error / result.level.point['T']:.1e} relative), "
+    text = (f"period {result.period_error:.2e} tau ({result.period_error / result.level.point.T:.1e} relative), "
             f"mean bending energy {result.energy_error / abs(result.level.energy):.1e} relative")
     if result.multiplier_errors is not None:
         text += f", multipliers up to {np.max(result.multiplier_errors):.1e}"

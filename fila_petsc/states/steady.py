@@ -6,6 +6,7 @@ works on a shell that can mult only: none, or a user's choice). Globalisation: -
 newtonls (line search, default bt) or newtontr (trust region). Tolerances: the problem's accuracy."""
 import numpy as np
 
+from ..problems.point import Point
 from ..problems.steady import SteadyProblem
 from ..solvers.newton import SolveFailure, counted, newton_krylov
 
@@ -15,13 +16,13 @@ def solve_steady(problem, q0, lam=None, prefix="steady_", comm=None, monitor=Non
     info['residual'] is |tau Omega|_inf (rad/tau). Raises SolveFailure (with SNES/KSP reasons and the
     last residual) unless SNES converged."""
     fil = problem.filament(lam)
-    base = fil.canonical(q0)
+    base = Point(fil.canonical(q0), None, problem.lam() if lam is None else float(lam))
     tol = problem.accuracy.steady()
-    residual = counted(problem.solver_residual(fil, {"q": base}))
+    residual = counted(problem.solver_residual(fil, base))
     w, info = newton_krylov(residual, np.zeros(fil.ndof), prefix=prefix, tolerances=tol, max_it=max_it,
-                            jacobian=problem.newton_jacobian(fil, {"q": base}, residual), comm=comm, monitor=monitor)
+                            jacobian=problem.newton_jacobian(fil, base, residual), comm=comm, monitor=monitor)
     info["function_evaluations"] = residual.calls
-    info["residual"] = float(np.max(np.abs(problem.solver_residual(fil, {"q": base})(w))))
+    info["residual"] = float(np.max(np.abs(problem.solver_residual(fil, base)(w))))
     # the target is |F|_inf; SNES tests |F|_2, which can stall at the noise floor just above it (a line
     # search that fails there, at N = 40, with |F|_inf = 5e-11 against 1e-10)
     info["converged"] = info["converged"] or info["residual"] <= tol.atol
@@ -29,7 +30,7 @@ def solve_steady(problem, q0, lam=None, prefix="steady_", comm=None, monitor=Non
         raise SolveFailure(f"steady SNES ({info['snes_type']}) did not converge: {info['snes_reason']} "
                            f"after {info['iterations']} iterations, last KSP {info['ksp_reason']}, "
                            f"|F|_inf = {info['residual']:.3e} rad/tau (asked {tol.atol:g})")
-    return fil.perturb(base, w), info
+    return fil.perturb(base.q, w), info
 
 
 def steady_from_rest(problem, lam=None, df=2.5, prefix="steady_", comm=None, monitor=None):

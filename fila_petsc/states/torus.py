@@ -57,8 +57,8 @@ def solve_circle(problem, guess, max_it=12, prefix="torus_", monitor=None):
     |R|_2 <= accuracy sqrt(nu) (rad). Returns (point, info) or raises SolveFailure with the reasons, also
     for a circle that collapsed onto a periodic orbit (it happened from the whirl's orbit at (pi/4, 1,
     126.4) with its Floquet vector)."""
-    fil = problem.filament(guess["lam"])
-    anchor = guess["c"]
+    fil = problem.filament(guess.lam)
+    anchor = guess.c
     rows = problem.phase_rows(fil, anchor)
     ctx = AssembledJacobian(lambda X: problem.jacobian(fil, anchor, rows, X))
     residual = guarded(lambda X: problem.residual_at(fil, anchor, rows, X), problem.nu, (ArithmeticError, StepFailure))
@@ -71,8 +71,8 @@ def solve_circle(problem, guess, max_it=12, prefix="torus_", monitor=None):
         raise SolveFailure(f"the invariant circle did not converge ({info['snes_reason']}, KSP {info['ksp_reason']}, "
                            f"|R|_inf = {info['residual_inf']:.2e} rad after {info['iterations']} Newton steps"
                            + (f"; last failure: {why})" if why else ")"))
-    point = problem.point(X, guess["lam"])
-    radius = circle_radius(point["c"])
+    point = problem.point(X, guess.lam)
+    radius = circle_radius(point.c)
     if radius < COLLAPSED:
         raise SolveFailure(f"the circle collapsed onto a periodic orbit (radius {radius:.1e} rad): no torus near the "
                            "start (a trajectory nearer the torus, other frequency guesses, more nodes)")
@@ -82,11 +82,11 @@ def solve_circle(problem, guess, max_it=12, prefix="torus_", monitor=None):
 def measures(problem, point):
     """Frequencies [1/tau], the modulation fm/f1, the rotation rho in [0, 1), the tip's extent over the
     circle [a] and the circle's Fourier tail."""
-    fil = problem.filament(point["lam"])
-    rot = point["rho"] % 1.0
+    fil = problem.filament(point.lam)
+    rot = point.rho % 1.0
     tips = np.array([fil.tip(x) for x in problem.states(point)])
-    return {"T": point["T"], "rho": rot, "f1": 1 / point["T"], "f2": rot / point["T"], "fm_over_f1": min(rot, 1 - rot),
-            "tip_extent": (tips.max(axis=0) - tips.min(axis=0)).tolist(), "fourier_tail": fourier_tail(point["c"])}
+    return {"T": point.T, "rho": rot, "f1": 1 / point.T, "f2": rot / point.T, "fm_over_f1": min(rot, 1 - rot),
+            "tip_extent": (tips.max(axis=0) - tips.min(axis=0)).tolist(), "fourier_tail": fourier_tail(point.c)}
 
 
 def iterates_from_trajectory(fil, tau, t, q, T, start, count, substep=5e-4):
