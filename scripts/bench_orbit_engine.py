@@ -116,7 +116,7 @@ def solve(p, q, T, order, derivatives, steps, accuracy=1e-10):
     t1 = time.perf_counter()
     mu, _, _ = multipliers(problem, point, nev=6)
     t2 = time.perf_counter()
-    return point, {"order": order, "derivatives": derivatives, "steps": steps, "period": point["T"],
+    return point, {"order": order, "derivatives": derivatives, "steps": steps, "period": point.T,
                    "leading_multiplier": [leading(mu).real, leading(mu).imag],
                    "trivial_error": float(min(abs(z - 1) for z in mu)), "orbit_s": t1 - t0, "floquet_s": t2 - t1,
                    "newton": info["iterations"], "time_maps": info["time_maps"]}
@@ -170,7 +170,7 @@ def main():
                 break
             q, T = ivp_guess(p, workdir)
             point, _ = solve_orbit(PeriodicProblem(p, steps=200), q, T)      # a common converged guess
-            q, T = point["q"], point["T"]
+            q, T = point.q, point.T
             ref = [solve(p, q, T, REFERENCE[0], REFERENCE[1], n)[1] for n in REFERENCE[2]]
             T_ref = ref[1]["period"] + (ref[1]["period"] - ref[0]["period"]) / 63
             mu_ref = complex(*ref[1]["leading_multiplier"])

@@ -52,12 +52,12 @@ def main():
         assert expected in LABELS, expected
         meta, params, pts, _ = read_branch(path)
         for pt in pts[1::a.every]:                     # the first point of a Hopf branch is the steady state
-            p = branch_params(params, pt["lam"], meta["param"])
+            p = branch_params(params, pt.lam, meta["param"])
             fil = Filament(p)
-            t, tip = sampled_orbit(fil, pt["q"], pt["T"], relaxation_time(p), steps=meta["orbit_steps"])
+            t, tip = sampled_orbit(fil, pt.q, pt.T, relaxation_time(p), steps=meta["orbit_steps"])
             c = classify(t, tip, p.N * p.dL, symmetry=model_symmetry(p))
             rows.append({"file": path, "expected": expected, "label": c.label, "confidence": c.confidence,
-                         "lam": float(pt["lam"]), "T_branch": float(pt["T"]),
+                         "lam": pt.lam, "T_branch": pt.T,
                          "T_classifier": c.periods[0] if c.periods else None,
                          "spread": c.features["spread"]})
     labels = sorted({r["expected"] for r in rows} | {r["label"] for r in rows}, key=LABELS.index)

@@ -29,8 +29,8 @@ def main(paths):
         resolution = "steady" if meta["family"] == "steady" else (
             f"{meta['orbit_steps']} steps, BDF{order_of(options)}")
         a, b = meta["param"], meta["param2"]
-        span = (f"{a} {min(p['lam'] for p in pts):.5g}–{max(p['lam'] for p in pts):.5g}, "
-                f"{b} {min(p['lam2'] for p in pts):.5g}–{max(p['lam2'] for p in pts):.5g}")
+        span = (f"{a} {min(p.lam for p in pts):.5g}–{max(p.lam for p in pts):.5g}, "
+                f"{b} {min(p.lam2 for p in pts):.5g}–{max(p.lam2 for p in pts):.5g}")
         rows = [f"{sp['type']}: {b} = {float(sp['lam2']):.6f}, {a} = {float(sp['lam']):.4f}" for sp in special] or ["–"]
         fits = [f"{float(sp['lam_fit_error']):.1g}, {float(sp['lam2_fit_error']):.1g}" for sp in special] or ["–"]
         steps = [f"{float(sp['time_step_error']):.2g} in {sp['time_step_error_param']}" if "time_step_error" in sp

@@ -71,7 +71,7 @@ def main():
             t0 = time.perf_counter()
             try:
                 point, info = solve_orbit(problem, integ.q, T0, max_it=25)
-                q, T = point["q"], point["T"]
+                q, T = point.q, point.T
                 what = (f"converged in {info['iterations']} Newton steps, T = {T:.6f} τ, |R| = "
                         f"{info['residual']:.1e}, amplitude {np.linalg.norm(fil.difference(q, fil.upright())):.3f} rad")
             except SolveFailure as err:

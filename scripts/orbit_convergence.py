@@ -49,7 +49,7 @@ def measure(p, q, T, steps, accuracy):
     problem = PeriodicProblem(p, steps=steps, accuracy=Accuracy(accuracy))
     t0 = time.perf_counter()
     point, info = solve_orbit(problem, q, T)
-    q, T = point["q"], point["T"]
+    q, T = point.q, point.T
     t1 = time.perf_counter()
     mu, _, _ = multipliers(problem, point, nev=6)
     t2 = time.perf_counter()

@@ -15,6 +15,7 @@ import numpy as np
 
 from fila_petsc.io.hdf5 import read_points, versions
 from fila_petsc.model.params import FilamentParams
+from fila_petsc.problems.point import TorusPoint
 from fila_petsc.problems.torus import TorusProblem
 from fila_petsc.solvers.accuracy import Accuracy
 from fila_petsc.spectra.torus import torus_stability
@@ -45,23 +46,23 @@ def main():
         nodes = pt["data"]["nodes"]
         problem = TorusProblem(params, pt["data"]["q_ref"], len(nodes), a.param, setting["steps"], setting["order"],
                                Accuracy(run_accuracy(attrs["options"])))
-        point = {"q_ref": pt["data"]["q_ref"], "c": nodes, "T": float(pt["attrs"]["T"]),
-                 "rho": float(pt["attrs"]["rho"]), "lam": float(pt["params"][a.param])}
+        point = TorusPoint(pt["data"]["q_ref"], nodes, float(pt["attrs"]["T"]), float(pt["attrs"]["rho"]),
+                           float(pt["params"][a.param]))
         t0 = time.perf_counter()
         try:
             st = torus_stability(problem, point)
         except (ArithmeticError, np.linalg.LinAlgError) as err:
-            print(f"{point['lam']:10.5f}  not computed: {err}")
+            print(f"{point.lam:10.5f}  not computed: {err}")
             continue
         normal = st["multipliers"][~st["own"]]
-        row = {"index": k, a.param: point["lam"], "T": point["T"], "rho": point["rho"],
+        row = {"index": k, a.param: point.lam, "T": point.T, "rho": point.rho,
                "radius": circle_radius(nodes), "fourier_tail": float(pt["attrs"]["fourier_tail"]),
                "own_modulus_error": st["own_error"], "stability_resolved": st["resolved"],
                "unstable": st["unstable"], "undecided": st["undecided"],
                "normal_multipliers": [[float(z.real), float(z.imag)] for z in normal],
                "wall_s": time.perf_counter() - t0}
         rows.append(row)
-        print(f"{point['lam']:10.5f} {point['T']:11.8f} {point['rho']:9.6f} {row['radius']:7.3f} "
+        print(f"{point.lam:10.5f} {point.T:11.8f} {point.rho:9.6f} {row['radius']:7.3f} "
               f"{st['own_error']:8.1e} {st['unstable'] if st['resolved'] else '-':>4}  "
               + ", ".join(f"{abs(z):.5f}" for z in normal[:3])
               + f" ({np.degrees(np.angle(normal[0])):.2f}), {row['wall_s']:.0f} s", flush=True)

@@ -35,7 +35,7 @@ def stable_intervals(path):
     can lie far apart, the bifurcations are located to 1e-3)."""
     branch = fila_petsc.load(path)
     lam = branch.lam
-    stable = np.array([p["n_unstable"] == 0 for p in branch.points])
+    stable = np.array([p.n_unstable == 0 for p in branch.points])
     runs, k = [], 0
     while k < len(lam):
         if not stable[k]:
