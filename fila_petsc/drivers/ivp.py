@@ -158,6 +158,28 @@ class RankShare(Share):
         return max(self.comm.allgather(value))
 
 
+def run_summary(params, settings, fil, integ, tau, wall, layout=None):
+    """What `fila ivp -summary` writes of a run that ended with the integrator `integ`."""
+    summary = {
+        "command": "ivp", "tau": tau, "t_final": integ.t / tau, "tip_final": fil.tip(integ.q).tolist(),
+        "steps": integ.n, "wall_s": wall, "dt": settings.dt, "order": settings.order,
+        "broyden_iterations": integ.total_iters, "jacobians": integ.jacobians,
+        "lte_max_rad": integ.lte_max, "lte_sum_rad": integ.lte_sum,
+        "curvature_energy_final": np.asarray(fil.curvature_energy(integ.q)).tolist(),
+        "params": params.as_dict(), "versions": versions(),
+        "units": {"tau": "code time", "t_final": "tau", "tip_final": "a", "dt": "tau", "wall_s": "s",
+                  "lte": "rad (order 2: per-step local error estimate of the orientations; order 4: the "
+                         "extrapolation's correction to the finest level, an estimate of that level's error)",
+                  "curvature_energy_final": "K_B/L"},
+    }
+    if layout is not None:
+        summary["layout"] = {"bases": [list(b) for b in layout.bases], "angles": list(layout.angles),
+                             "cutoff": None if np.isinf(layout.cutoff) else layout.cutoff}
+        summary["units"]["layout"] = ("bases in a on the wall, angles in rad about its normal, cutoff in a "
+                                      "(null: every pair coupled)")
+    return summary
+
+
 def integrate(params, settings=IVPSettings(), q0=None, writer=None, checkpoint=None, stop=None, log=None,
               layout=None, comm=None):
     """Integrate the model `params` from q0 (default the start settings.init names) to settings.t_final, or
@@ -219,21 +241,7 @@ def integrate(params, settings=IVPSettings(), q0=None, writer=None, checkpoint=N
             stopped = True
             break
     wall = time.perf_counter() - wall0
-    summary = {
-        "command": "ivp", "tau": tau, "t_final": integ.t / tau, "tip_final": fil.tip(integ.q).tolist(),
-        "steps": integ.n, "wall_s": wall, "dt": s.dt, "order": s.order,
-        "broyden_iterations": integ.total_iters, "jacobians": integ.jacobians,
-        "lte_max_rad": integ.lte_max, "lte_sum_rad": integ.lte_sum,
-        "curvature_energy_final": np.asarray(fil.curvature_energy(integ.q)).tolist(),
-        "params": params.as_dict(), "versions": versions(),
-        "units": {"tau": "code time", "t_final": "tau", "tip_final": "a", "dt": "tau", "wall_s": "s",
-                  "lte": "rad (order 2: per-step local error estimate of the orientations; order 4: the "
-                         "extrapolation's correction to the finest level, an estimate of that level's error)",
-                  "curvature_energy_final": "K_B/L"},
-    }
-    if array:
-        summary["layout"] = {"bases": [list(b) for b in layout.bases], "angles": list(layout.angles)}
-        summary["units"]["layout"] = "bases in a on the wall, angles in rad about its normal"
+    summary = run_summary(params, s, fil, integ, tau, wall, layout if array else None)
     lead = (layout.M,) if array else ()
     empty = {"t": (), "q": (0, *lead, params.N, 4), "centres": (0, *lead, params.N, 3), "tip": (0, *lead, 3),
              "curvature_energy": (0, *lead)}
