@@ -170,3 +170,45 @@ def test_bad_profile_options_are_refused_before_any_work(tmp_path, extra, messag
     extra = [str(tmp_path / x) if x in ("PROFILE", "SHORT", "NEGATIVE") else x for x in extra]
     res = run_fila("ivp", "-fil_N", N, *extra)
     assert res.returncode == 2 and message in res.stderr, res.stderr
+
+
+def test_a_spring_base_tends_to_the_clamp_as_one_over_its_stiffness():
+    """The spring base in series with link 1: its onset tends to the clamped filament's, the error falling
+    as 1/K_base (the compliance N / K_base added to link 1's): by 10 +- 2 from K_base = 200 to 2000 K_B/L."""
+    clamped = onset(FilamentParams(N=N), 30.0, 40.0)
+    errors = [onset(FilamentParams(N=N, base="spring", base_stiffness=s), 30.0, 40.0) - clamped for s in (200.0, 2000.0)]
+    assert errors[0] < 0 and 8.0 < errors[0] / errors[1] < 12.0, errors
+
+
+def test_a_rigid_rod_on_a_spring_base_relaxes_at_the_rate_its_mobility_implies():
+    """The filament made stiff above its base (links 2 .. N - 1 1000 times stiffer) on a weak spring base
+    turns about the joint at the top of segment 1 as one rod: the upright state's slowest bending rate is
+    -K / zeta, K = k_1 K_B / dL the joint's stiffness (its bending in series with the spring) and zeta =
+    J^T M^-1 J the rod's resistance to turning about the joint, J its segments' velocities per unit
+    turning rate (segment 1 at rest) and M the grand mobility of every segment with the wall: to 3e-4
+    (the rod's own flexibility, k_1 / 1000 = 4e-5 relative, and the differences' step)."""
+    from fila_petsc.model.mobility import grand_mobility
+    p = FilamentParams(N=N, base="spring", base_stiffness=0.5, stiffness_profile=(1.0,) + (1e3,) * (N - 2))
+    fil = Filament(p)
+    lam = np.linalg.eigvals(rhs_jacobian(fil, fil.upright(), 1e-6))
+    Y = fil.positions(fil.upright())
+    joint = np.array([0.0, 0.0, p.dL])
+    J = np.zeros((N, 6))
+    for i in range(1, N):
+        J[i, :3] = np.cross([1.0, 0.0, 0.0], Y[i] - joint)
+        J[i, 3:] = [1.0, 0.0, 0.0]
+    zeta = J.ravel() @ np.linalg.solve(grand_mobility(Y, p.a, p.eta, p.mobility), J.ravel())
+    rate = -p.link_stiffness[0] * p.KB / p.dL / zeta
+    slowest = lam[np.argsort(np.abs(lam))[:2]]
+    assert np.max(np.abs(slowest / rate - 1)) < 3e-4, (slowest, rate)
+
+
+def test_a_pinned_base_frees_the_joint_and_an_unused_base_option_is_refused(tmp_path):
+    from conftest import run_fila
+    p = FilamentParams(N=N, base="pinned")
+    assert p.link_stiffness[0] == 0.0 and p.link_stiffness[1:] == (1.0,) * (N - 2) and p.isotropic
+    assert FilamentParams(N=N, base="spring", base_stiffness=1e300).link_stiffness == FilamentParams(N=N).link_stiffness
+    res = run_fila("ivp", "-fil_N", N, "-fil_base_stiffness", 3)
+    assert res.returncode == 2 and "-fil_base_stiffness 3.0 is used by -fil_base spring only" in res.stderr
+    res = run_fila("ivp", "-fil_N", N, "-fil_base", "hinged")
+    assert res.returncode == 2 and "-fil_base 'hinged' unknown" in res.stderr

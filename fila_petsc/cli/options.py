@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..integrate.bdf import ORDERS
-from ..model.params import MODELS
+from ..model.params import BASES, MODELS
 from ..model.params import FRAMES, FilamentParams, ParameterError, base_zone
 from ..problems.periodic import SYMMETRIES, mirror_allowed
 from ..solvers import accuracy as accuracy_module
@@ -57,6 +57,10 @@ MODEL_OPTIONS = [
     Opt("fil_profile_file", str, "", "path", "text file, N - 1 rows k b from the base",
         "per-link stiffness and anisotropy factors (instead of a zone)"),
     Opt("fil_twist_scaled", bool, True, "-", "true | false", "the twist stiffness follows the stiffness profile"),
+    Opt("fil_base", str, "clamped", "-", " | ".join(BASES),
+        "the joint above segment 1: clamped, a torsional spring in series with it, or pinned", BASES),
+    Opt("fil_base_stiffness", float, 1.0, "K_B/L", "> 0", "-fil_base spring: the spring's stiffness about mu"),
+    Opt("fil_base_beta", float, 1.0, "-", "> 0", "-fil_base spring: its stiffness about nu over that about mu"),
 ]
 # the options that make the profiles along the filament (FilamentParams.stiffness_profile, beta_profile)
 PROFILE_OPTIONS = ("fil_zone_length", "fil_zone_stiffness", "fil_zone_beta", "fil_zone_width", "fil_profile_file")
@@ -279,6 +283,10 @@ def check_size(values):
 def model_params(values):
     """FilamentParams from read model options; bad values raise ParameterError naming the parameter. The
     profiles are the zone's (-fil_zone_*), a profile file's, or those a start file had (inherit_model)."""
+    if values.get("fil_base", "clamped") != "spring":
+        for name, default in (("fil_base_stiffness", 1.0), ("fil_base_beta", 1.0)):
+            if values.get(name, default) != default:
+                raise OptionError(f"-{name} {values[name]} is used by -fil_base spring only")
     fields = {k[4:]: v for k, v in values.items() if k.startswith("fil_") and k not in PROFILE_OPTIONS}
     made = profiles(values)
     if made is not None:

@@ -3,6 +3,7 @@ from dataclasses import dataclass, asdict, replace
 import math
 
 FRAMES = ("material", "lab")
+BASES = ("clamped", "spring", "pinned")   # how the filament above segment 1 is held (docs/model.md)
 MODELS = ("rpy-wall", "rpy", "local")   # mobility models (mobility_ref.py documents them)
 
 
@@ -32,6 +33,12 @@ class FilamentParams:
     stiffness_profile: tuple = ()
     beta_profile: tuple = ()
     twist_scaled: bool = True
+    # the base: segment 1 stays clamped (the anchoring stub) and the joint above it, link 1, is
+    # clamped as the rest of the filament (today's model), held by a torsional spring in series with its
+    # own bending (stiffness base_stiffness K_B/L about mu, base_beta times that about nu), or pinned
+    base: str = "clamped"
+    base_stiffness: float = 1.0
+    base_beta: float = 1.0
 
     def __post_init__(self):
         checks = [
@@ -48,6 +55,10 @@ class FilamentParams:
             (self.frame in FRAMES, "frame", self.frame, " | ".join(FRAMES)),
             (self.mobility in MODELS, "mobility", self.mobility, " | ".join(MODELS)),
             (self.barrier >= 0, "barrier", self.barrier, ">= 0"),
+            (self.base in BASES, "base", self.base, " | ".join(BASES)),
+            (self.base_stiffness > 0 and math.isfinite(self.base_stiffness), "base_stiffness", self.base_stiffness,
+             "> 0"),
+            (self.base_beta > 0 and math.isfinite(self.base_beta), "base_beta", self.base_beta, "> 0"),
         ]
         for ok, name, value, allowed in checks:
             if not ok:
@@ -76,8 +87,13 @@ class FilamentParams:
 
     @property
     def link_stiffness(self):
-        """k_j on each of the N - 1 links (the bending stiffness K_B k_j)."""
-        return self.stiffness_profile or (1.0,) * (self.N - 1)
+        """k_j on each of the N - 1 links (the bending stiffness K_B k_j), link 1's the base's: in series
+        with a spring of base_stiffness K_B/L (1/k_1 + N/base_stiffness), or 0 where pinned."""
+        k = self.stiffness_profile or (1.0,) * (self.N - 1)
+        if self.base == "clamped":
+            return k
+        first = 0.0 if self.base == "pinned" else 1.0 / (1.0 / k[0] + self.N / self.base_stiffness)
+        return (first,) + k[1:]
 
     @property
     def link_twist(self):
@@ -86,8 +102,14 @@ class FilamentParams:
 
     @property
     def link_beta(self):
-        """b_j on each link (the anisotropy beta b_j)."""
-        return self.beta_profile or (1.0,) * (self.N - 1)
+        """b_j on each link (the anisotropy beta b_j); at a spring base link 1's makes its stiffness about
+        nu that of its own, beta b_1 k_1, in series with the spring's, base_beta base_stiffness."""
+        b = self.beta_profile or (1.0,) * (self.N - 1)
+        if self.base != "spring":
+            return b
+        k = self.stiffness_profile or (1.0,) * (self.N - 1)
+        nu = 1.0 / (1.0 / (self.beta * b[0] * k[0]) + self.N / (self.base_beta * self.base_stiffness))
+        return (nu / (self.beta * self.link_stiffness[0]),) + b[1:]
 
     @property
     def isotropic(self):

@@ -3,8 +3,10 @@
 profiles; docs/model.md): for each zone (length, k, b) the follower force at which the rightmost
 eigenvalue of each plane's bending crosses the imaginary axis (the dense spectrum of the steady state,
 by the secant method to |Re lambda| < 1e-7 /tau), in-plane (rotations about y: bending in the (x, z)
-plane, the one b leaves alone) and off-plane, and which goes first. Writes OUT/onsets.json, the table
-in OUT/README.md and OUT/onset.png.
+plane, the one b leaves alone) and off-plane, and which goes first. Then a compliant base (-fil_base
+spring, pinned): the onset against the spring's stiffness, and the state an IVP at 1.3 times the onset
+settles into (fila sweep's classifier). Writes OUT/onsets.json, the tables in OUT/README.md and
+OUT/onset.png.
 
   python studies/transition_zone/onsets.py OUT"""
 import json
@@ -22,6 +24,7 @@ LENGTHS = (0.0, 0.05, 0.1, 0.2, 0.3, 0.5, 1.0)
 STIFFNESS = (0.5, 2.0, 4.0, 1e6)     # k, with b = 1 (1e6: a rigid zone)
 ANISOTROPY = (1.5, 2.0, 4.0)         # b, with k = 1
 UNIFORM = 35.275                     # one uniform filament's onset (its double Hopf point)
+SPRINGS = (1000.0, 100.0, 10.0, 1.0, 0.1)   # the base spring's stiffness, K_B/L
 
 
 def rightmost(p, plane):
@@ -30,8 +33,12 @@ def rightmost(p, plane):
     s = fila_petsc.steady(p, init="upright", spectrum=fila_petsc.SpectrumSettings(method="dense", nev=p.ndof))
     lam, share = s.eigenvalues, np.asarray(s.spectrum["in_plane_fraction"])
     pick = share > 0.5 if plane == "in" else share < 0.5 if plane == "off" else np.ones(len(lam), bool)
-    twist = np.sum(np.abs(s.eigenvectors.reshape(N - 1, 3, -1)[:, 2]) ** 2, axis=0) > 0.5
-    lam = lam[pick & ~twist]
+    V = s.eigenvectors.reshape(N - 1, 3, -1)
+    twist = np.sum(np.abs(V[:, 2]) ** 2, axis=0) > 0.5
+    # a pinned joint's free turning of the straight filament about it, neutral at every f: every segment
+    # turned alike (its vector's share in the segments' common rotation)
+    turning = (N - 1) * np.sum(np.abs(V.mean(axis=0)) ** 2, axis=0) > 0.99 * np.sum(np.abs(V) ** 2, axis=(0, 1))
+    lam = lam[pick & ~twist & ~(turning & (np.abs(lam) < 1e-6))]
     return lam[np.argmax(lam.real)]
 
 
@@ -70,13 +77,29 @@ def main(out):
                          "first": "in-plane" if f_in < f_off else "off-plane"})
             print(f"b = {b:g}, length {length:g} L: in-plane {f_in:.4f}, off-plane {f_off:.4f} "
                   f"({time.perf_counter() - t0:.0f} s)", flush=True)
-    record = {"script": "studies/transition_zone/onsets.py", "N": N, "rows": rows, "wall_s": time.perf_counter() - t0,
+    bases = []
+    for base, stiffness in [("clamped", 1.0)] + [("spring", s) for s in SPRINGS] + [("pinned", 1.0)]:
+        p = FilamentParams(N=N, base=base, base_stiffness=stiffness)
+        # pinned: the crossing eigenvalue meets the joint's neutral turning at 0, so the secant stops at
+        # 1e-5 /tau, where the two are told apart (about 1e-5 in f)
+        f, omega = onset(p, "both", 20.0, 30.0, tol=1e-5) if base == "pinned" else onset(p, "both", 30.0, 36.0)
+        settled = fila_petsc.settle(p.with_(f=1.3 * f), dt_halvings=0)
+        c = settled.classification
+        height = float(np.mean([frame[2][2] for frame in settled.frames]))      # frames: (t, q, tip, ...)
+        bases.append({"base": base, "stiffness": stiffness if base == "spring" else None, "onset": f, "frequency": omega,
+                      "state_f": 1.3 * f, "label": c.label, "confidence": c.confidence,
+                      "periods": list(c.periods), "tip_height": height})
+        print(f"base {base} {stiffness:g}: onset {f:.4f}; at {1.3 * f:.3f}: {c.label} ({time.perf_counter() - t0:.0f} s)",
+              flush=True)
+    record = {"script": "studies/transition_zone/onsets.py", "N": N, "rows": rows, "bases": bases,
+              "wall_s": time.perf_counter() - t0,
               "versions": {"fila_petsc": fila_petsc.__version__, "numpy": np.__version__},
               "units": {"length": "L (the zone: links within it of the base)", "in": "K_B/L^2 (nominal K_B)",
                         "off": "K_B/L^2", "frequency": "1/tau (Im lambda at the crossing)"}}
     (out / "onsets.json").write_text(json.dumps(record, indent=1))
     figure(rows, out / "onset.png")
     report(rows, record, out / "README.md")
+    return bases
 
 
 def figure(rows, path):
@@ -101,6 +124,16 @@ def figure(rows, path):
         ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
+
+
+def base_rows(bases):
+    rows = ["| base | onset f* | Im λ at onset [1/τ] | state at 1.3 f* | periods [τ] | tip height [a] |",
+            "|---|---|---|---|---|---|"]
+    for b in bases:
+        name = b["base"] if b["stiffness"] is None else f"spring, K_base = {b['stiffness']:g}"
+        rows.append(f"| {name} | {b['onset']:.4f} | {b['frequency']:.3f} | {b['label']} ({b['confidence']:.2f}) | "
+                    f"{', '.join(f'{x:.4f}' for x in b['periods']) or '–'} | {b['tip_height']:.2f} |")
+    return rows
 
 
 def report(rows, record, path):
@@ -152,6 +185,14 @@ anisotropy b is the onset of an isotropic zone of stiffness k = b (to {max(same)
 stiffens, an anisotropic zone is a stiffer one, and the planes do not meet at the upright state.
 
 ![onsets](onset.png)
+
+A compliant base (`-fil_base spring`): the joint above segment 1 (the anchoring stub, clamped) held by a
+torsional spring of stiffness K_base [K_B/L] in series with its own bending, from the clamp (K_base → ∞)
+to the pinned joint (`-fil_base pinned`). The onset of the upright state, and the state an IVP at 1.3
+times it settles into (`fila_petsc.settle`, fila sweep's classifier; the tip's mean height over its last
+window, L = 44 a):
+
+{chr(10).join(base_rows(record["bases"]))}
 """
     path.write_text(text)
 
