@@ -136,6 +136,24 @@ def base_rows(bases):
     return rows
 
 
+def base_summary(bases):
+    clamped, pinned = bases[0], bases[-1]
+    springs = [b for b in bases if b["base"] == "spring"]
+    return (f"The softer the base, the lower the onset, from {clamped['onset']:.3f} (clamped) to {pinned['onset']:.3f} "
+            f"(pinned), and the slower the oscillation that starts there: Im λ falls from {clamped['frequency']:.2f} "
+            f"to {springs[-1]['frequency']:.2f} /τ at K_base = {springs[-1]['stiffness']:g}, and the pinned filament's "
+            f"onset is a divergence (a real eigenvalue: Im λ = {pinned['frequency']:.0f}). Above onset every spring base "
+            "whirls, as the clamped filament does in 3D (a rotating wave about the wall normal), ever slower and more "
+            f"tilted (period {clamped['periods'][0]:.3f} to {springs[-1]['periods'][0]:.3f} τ, mean tip height "
+            f"{clamped['tip_height']:.1f} to {springs[-1]['tip_height']:.1f} a); pinned, the filament leans over onto the "
+            f"wall (tip height {pinned['tip_height']:.2f} a) and circles there, which the classifier calls "
+            f"'{pinned['label']}'. The trend to hold this against, pinned follower-force filaments rotating where "
+            "clamped ones beat (De Canio, Lauga & Goldstein 2017, filaments in free space), holds in the sense that "
+            "the pinned filament rotates about its pivot; above a wall the clamped filament already rotates at onset "
+            "(it whirls), and what the base changes is from a whirl about the upright to a rotation of the whole "
+            "filament lying on the wall.")
+
+
 def report(rows, record, path):
     iso = ["| zone length / L | " + " | ".join(f"k = {k:g}" for k in STIFFNESS) + " | 35.275 / (1 − ℓ)² |",
            "|---" * (len(STIFFNESS) + 2) + "|"]
@@ -193,6 +211,8 @@ times it settles into (`fila_petsc.settle`, fila sweep's classifier; the tip's m
 window, L = 44 a):
 
 {chr(10).join(base_rows(record["bases"]))}
+
+{base_summary(record["bases"])}
 """
     path.write_text(text)
 
