@@ -6,8 +6,8 @@ filament's perturbation forces, BDF2 at dt = 1e-3 tau: the wall time per step (m
 of `steps` steps after the first 10), Broyden iterations per step, approximate Jacobians, and the time of
 one coupled mobility product (median of 20) with its pair interactions per second; the ratio of the step
 to one filament's. Then Broyden iterations per step against d for a pair and for 8 filaments; and, with
--ranks, `fila ivp -array_*` under `mpiexec -n R` (the pairs of every mobility product split between the
-ranks) for M = 16 and 32: the wall time of its steps and the parallel efficiency t_1 / (R t_R). Writes a
+-ranks, `fila ivp -array_*` under `mpiexec -n R` (each rank a block of the filaments, the pairs of every
+mobility product split between the ranks) for M = 16 and 32: the wall time of its steps and the parallel efficiency t_1 / (R t_R). Writes a
 JSON record.
 
   python scripts/bench_arrays.py [-o results/bench_arrays.json] [-sizes 1,2,4,8,16,32,64] [-steps 20]

@@ -204,9 +204,12 @@ def integrate(params, settings=IVPSettings(), q0=None, writer=None, checkpoint=N
     integ = ivp_integrator(fil, s.dt * tau, s.order, tol=s.tol, maxit=s.maxit)
     frames = {name: [] for name in ("t", "q", "centres", "tip", "curvature_energy")}
 
+    # the ranks of a share gather the state for rank 0's writer together (each holds a part of it)
+    checkpoints = writer is not None if share is None else comm.bcast(writer is not None, root=0)
+
     def checkpoint_state():
-        """The integrator's state for the writer (every rank of a share gathers it: each holds a part)."""
-        return integ.state() if writer is not None or share is not None else None
+        """The integrator's state for the writer, or None where no rank writes."""
+        return integ.state() if checkpoints else None
 
     def record():
         tip, energy = fil.tip(integ.q), fil.curvature_energy(integ.q)
