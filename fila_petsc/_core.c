@@ -1704,27 +1704,53 @@ done:
  * ARRAY_LOADS Y_out, X_out, g_out; ARRAY_FINISH Y, U, R_out. */
 enum { ARRAY_RESIDUAL, ARRAY_LOADS, ARRAY_FINISH };
 
+/* The M StepProblems of an array's call (each filament's, in its own frame), read; close_steps releases
+ * them, read or not. */
+typedef struct {
+    PyObject *seq;
+    step_t *S;
+    step_buffers *h;
+    Py_ssize_t M, read;
+} array_steps;
+
+static const fil_t *open_steps(PyObject *po, PyObject *plist, array_steps *a)
+{
+    memset(a, 0, sizeof *a);
+    const fil_t *F = params_of(po);
+    if (!F) return NULL;
+    if (F->planar) { PyErr_Format(PyExc_ValueError, "an array's step is of the 3D model"); return NULL; }
+    a->seq = PySequence_Fast(plist, "problems must be a sequence of StepProblems");
+    if (!a->seq) return NULL;
+    a->M = PySequence_Fast_GET_SIZE(a->seq);
+    a->S = calloc(a->M ? a->M : 1, sizeof(step_t));
+    a->h = calloc(a->M ? a->M : 1, sizeof(step_buffers));
+    if (!a->S || !a->h) { PyErr_NoMemory(); return NULL; }
+    for (; a->read < a->M; a->read++)
+        if (read_step(PySequence_Fast_GET_ITEM(a->seq, a->read), F, &a->S[a->read], &a->h[a->read])) return NULL;
+    return F;
+}
+
+static void close_steps(array_steps *a)
+{
+    for (Py_ssize_t k = 0; k < a->read; k++) release_step(&a->h[k]);
+    free(a->S); free(a->h);
+    Py_XDECREF(a->seq);
+}
+
 static PyObject *array_call(PyObject *args, int kind)
 {
     PyObject *po, *plist, *ro, *oo, *zo, *b1 = NULL, *b2 = Py_None, *b3 = NULL;
     if (!PyArg_ParseTuple(args, kind == ARRAY_RESIDUAL ? "OOOOOO|O" : "OOOOOOOO", &po, &plist, &ro, &oo, &zo, &b1,
                           &b2, &b3))
         return NULL;
-    const fil_t *F = params_of(po);
-    if (!F) return NULL;
-    if (F->planar) return PyErr_Format(PyExc_ValueError, "an array's step is of the 3D model");
-    PyObject *seq = PySequence_Fast(plist, "problems must be a sequence of StepProblems");
-    if (!seq) return NULL;
-    Py_ssize_t M = PySequence_Fast_GET_SIZE(seq), NB = M*F->N;
-    step_t *S = calloc(M ? M : 1, sizeof(step_t));
-    step_buffers *h = calloc(M ? M : 1, sizeof(step_buffers));
     Py_buffer rb = {0}, ob = {0}, zb = {0}, x1 = {0}, x2 = {0}, x3 = {0};
     PyObject *ret = NULL;
-    Py_ssize_t read = 0;
     int err = 0;
-    if (!S || !h) { PyErr_NoMemory(); goto done; }
-    for (; read < M; read++)
-        if (read_step(PySequence_Fast_GET_ITEM(seq, read), F, &S[read], &h[read])) goto done;
+    array_steps a;
+    const fil_t *F = open_steps(po, plist, &a);
+    if (!F) goto done;
+    Py_ssize_t M = a.M, NB = M*F->N;
+    step_t *S = a.S;
     if (get_buf(ro, &rb, 9*M, 0, "rot") || get_buf(oo, &ob, 3*M, 0, "off")
         || get_buf(zo, &zb, M*(F->nlam + F->nu), 0, "z"))
         goto done;
@@ -1745,10 +1771,8 @@ static PyObject *array_call(PyObject *args, int kind)
     if (err) { PyErr_NoMemory(); goto done; }
     ret = Py_None; Py_INCREF(ret);
 done:
-    for (Py_ssize_t k = 0; k < read; k++) release_step(&h[k]);
-    free(S); free(h);
+    close_steps(&a);
     rel(&rb); rel(&ob); rel(&zb); rel(&x1); rel(&x2); rel(&x3);
-    Py_DECREF(seq);
     return ret;
 }
 
@@ -1760,21 +1784,15 @@ static PyObject *py_array_part_loads(PyObject *self, PyObject *args)
     PyObject *po, *plist, *ro, *oo, *xo, *zo, *yo, *go;
     int m0;
     if (!PyArg_ParseTuple(args, "OOOOiOOOO", &po, &plist, &ro, &oo, &m0, &xo, &zo, &yo, &go)) return NULL;
-    const fil_t *F = params_of(po);
-    if (!F) return NULL;
-    if (F->planar) return PyErr_Format(PyExc_ValueError, "an array's step is of the 3D model");
-    PyObject *seq = PySequence_Fast(plist, "problems must be a sequence of StepProblems");
-    if (!seq) return NULL;
-    Py_ssize_t M = PySequence_Fast_GET_SIZE(seq), NB = M*F->N;
-    step_t *S = calloc(M ? M : 1, sizeof(step_t));
-    step_buffers *h = calloc(M ? M : 1, sizeof(step_buffers));
     Py_buffer rb = {0}, ob = {0}, xb = {0}, zb = {0}, yb = {0}, gb = {0};
     PyObject *ret = NULL;
-    Py_ssize_t read = 0, Mall = 0;
+    Py_ssize_t Mall = 0;
     int err = 0;
-    if (!S || !h) { PyErr_NoMemory(); goto done; }
-    for (; read < M; read++)
-        if (read_step(PySequence_Fast_GET_ITEM(seq, read), F, &S[read], &h[read])) goto done;
+    array_steps a;
+    const fil_t *F = open_steps(po, plist, &a);
+    if (!F) goto done;
+    Py_ssize_t M = a.M, NB = M*F->N;
+    step_t *S = a.S;
     if (PyObject_GetBuffer(oo, &ob, PyBUF_C_CONTIGUOUS) < 0) goto done;
     Mall = ob.len/(3*(Py_ssize_t)sizeof(double));
     if (ob.len != Mall*3*(Py_ssize_t)sizeof(double) || m0 < 0 || m0 + M > Mall) {
@@ -1791,10 +1809,8 @@ static PyObject *py_array_part_loads(PyObject *self, PyObject *args)
     if (err) { PyErr_NoMemory(); goto done; }
     ret = Py_None; Py_INCREF(ret);
 done:
-    for (Py_ssize_t k = 0; k < read; k++) release_step(&h[k]);
-    free(S); free(h);
+    close_steps(&a);
     rel(&rb); rel(&ob); rel(&xb); rel(&zb); rel(&yb); rel(&gb);
-    Py_DECREF(seq);
     return ret;
 }
 
