@@ -279,6 +279,7 @@ ARRAY_RUN = ["-fil_N", 10, "-fil_f", 40, "-array_layout", "line", "-array_count"
              "-ivp_output_dt", 0.01, "-quiet"]
 
 
+@pytest.mark.slow
 def test_fila_ivp_runs_an_array_and_writes_its_layout(tmp_path):
     """`fila ivp -array_layout line` writes every filament's frames and the layout; the file read back
     is the Python call's trajectory bit for bit; the plots draw it."""
@@ -406,6 +407,7 @@ def test_an_array_ivp_shared_by_ranks_is_the_one_rank_ivp(tmp_path):
     assert res.returncode == 2 and "made with other settings" in res.stderr
 
 
+@pytest.mark.slow
 def test_an_array_is_kept_only_with_the_same_bases(tmp_path):
     """The layout's bases and angles are part of the run's fingerprint: an -array_file changed under its
     name makes its finished output refused (exit 2, naming them), not kept."""
@@ -421,6 +423,7 @@ def test_an_array_is_kept_only_with_the_same_bases(tmp_path):
     assert "array_bases_angles" in res.stderr and "-overwrite replaces it" in res.stderr
 
 
+@pytest.mark.slow
 def test_fila_spectrum_of_an_array_stores_its_layout_and_mirror_parities(tmp_path):
     """`fila spectrum -array_layout line` on a pair: the upright pair is steady, each eigenvector is even
     or odd under the mirror between the two filaments (parity +-1 to 1e-8: the exchange symmetry is

@@ -173,6 +173,7 @@ def test_model_differences_name_each_parameter_a_start_file_has_otherwise(tmp_pa
     assert not same_file("", str(a))
 
 
+@pytest.mark.slow
 def test_an_output_that_names_an_input_or_the_other_output_is_refused(tmp_path):
     """-summary equal to -o would replace the HDF5 result by the JSON; -o equal to the start file would
     write over what the run reads: both refused before any work (exit 2, naming the two options), the

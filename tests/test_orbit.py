@@ -258,6 +258,7 @@ def test_a_start_frame_inside_the_trajectory(whirling):
     assert res.returncode == 2 and "-orbit_init_time -2 is out of range" in res.stderr
 
 
+@pytest.mark.slow
 def test_an_orbit_that_collapsed_onto_the_steady_state_is_a_failed_solve(tmp_path):
     """The whirling branch's first points sit at its Hopf point (amplitude near zero); shooting from one
     at f = 36 walks onto the upright steady state, which any period closes. That is no orbit: the solve

@@ -126,6 +126,7 @@ def test_bad_profiles_are_refused(kw, message):
         FilamentParams(N=N, **kw)
 
 
+@pytest.mark.slow
 def test_the_command_line_makes_stores_and_inherits_the_profiles(tmp_path):
     """-fil_zone_* give the base zone's profiles: the spectrum is the Python call's with those profiles,
     bit for bit, and the file stores them; a run started from that file takes them (said on its progress

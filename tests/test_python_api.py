@@ -15,6 +15,7 @@ from conftest import ROOT
 from fila_petsc.io.sweep_file import COLUMNS, write_map
 
 
+@pytest.mark.slow
 def test_the_documented_example_runs(tmp_path):
     text = open(os.path.join(ROOT, "docs", "python.md")).read()
     blocks = re.findall(r"```python\n(.*?)```", text, re.S)
@@ -63,6 +64,7 @@ for command, options in [("plot", {}), ("steady", ["40"]), ("steady", {"fil_ff":
         "options go under -steady_snes_, -steady_ksp_, -steady_pc_, -eps_, -st_, -bv_, -ds_, -rg_"]
 
 
+@pytest.mark.slow
 def test_the_orbit_call_is_the_command_bit_for_bit_and_shares_ranks(tmp_path):
     """fila_petsc.orbit is what `fila orbit` runs: from one IVP file the same period and multipliers to
     the last bit; under mpiexec -n 2 with comm=COMM_WORLD both ranks hold the orbit of multiple shooting
@@ -93,6 +95,7 @@ if rows:
         assert T == cli["period"] and mu == cli["floquet_multipliers"]
 
 
+@pytest.mark.slow
 def test_a_branch_in_memory_saves_the_file_the_command_writes(tmp_path):
     """fila_petsc.continue_branch is `fila continue`: the upright branch with its Hopf point and the
     whirling branch born there, saved, store every point and special point of the command's files to

@@ -242,6 +242,7 @@ def flip_bytes(path, dataset, count=64):
         fh.write(np.random.default_rng(5).integers(0, 256, count, dtype=np.uint8).tobytes())
 
 
+@pytest.mark.slow
 def test_changed_bytes_in_kept_data_are_refused(tmp_path):
     """Bytes changed inside the frames of a stopped IVP's .partial, of a finished sweep point, or of a
     finished branch: the resume or the rerun that would keep them refuses, naming the file and the

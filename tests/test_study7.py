@@ -4,6 +4,7 @@ import json
 
 import h5py
 import numpy as np
+import pytest
 
 from fila_petsc.cli.plot import material_mu
 from conftest import run_fila
@@ -11,6 +12,7 @@ from conftest import run_fila
 K3 = 3 * np.pi / 4
 
 
+@pytest.mark.slow
 def test_off_plane_mu_decays_at_the_rightmost_eigenvalue(tmp_path):
     run_fila("spectrum", "-fil_kappa0", K3, "-fil_f", 25, "-fil_frame", "lab", "-eps_nev", 2,
              "-summary", tmp_path / "s.json", "-quiet", check=0)
