@@ -33,7 +33,8 @@ from .drivers import continuation as following
 from .drivers import edge as edge_tracking
 from .drivers.continuation import Branch, BranchSpec
 from .drivers.ivp import IVPSettings, Trajectory, integrate
-from .drivers.orbit import OrbitResult, OrbitSettings, guess_from_file, guess_from_trajectory, periodic_orbit
+from .drivers.orbit import (OrbitResult, OrbitSettings, array_guess, guess_from_file, guess_from_trajectory,
+                            periodic_orbit)
 from .drivers.steady import SpectrumSettings, SteadyResult, SteadySettings, steady_state
 from .drivers.sweep import SettleSettings, settle_point
 from .drivers.torus import (TorusBranch, TorusSettings, circle_from_orbit, circle_from_torus_point,
@@ -217,7 +218,8 @@ def settle(params, init="upright", init_file="", seed=1, perturb=0.1, perturb_ti
                         dt_halvings, dt_tol)
 
 
-def orbit(params, guess, T=0.0, at_time=None, comm=None, log=None, **settings):
+def orbit(params, guess, T=0.0, at_time=None, comm=None, log=None, layout=None, phases=None, mirrored=(),
+          **settings):
     """The periodic orbit of the model `params` (FilamentParams or a dict of its fields) and its Floquet
     multipliers, as an OrbitResult (`T` in tau, `multipliers`, `summary` as `fila orbit -summary`
     writes it, `save(path)` for the orbit file).
@@ -230,17 +232,27 @@ def orbit(params, guess, T=0.0, at_time=None, comm=None, log=None, **settings):
         floquet_method, nev, ...), as `fila orbit -help` documents their options.
     comm: an mpi4py communicator whose ranks share the segments' integrations; every rank holds the result.
     log: a function that receives the progress lines (print, for instance); None: quiet.
+    layout: an ArrayLayout (fila_petsc.model.array): the phase-locked orbit of the array, from an array's
+        guess (its states (M, N, 4)) or one filament's replicated with the lags `phases` (periods, one per
+        filament, filament m leading filament 0 by phases[m]; None: in phase; states/locking.parse_phases
+        reads "wave:k"), the filaments numbered in `mirrored` reflected (y -> -y in their frames: the other
+        sense of whirling). Its summary adds phase_lags, the relative-phase multipliers and their
+        locking_strength (docs/arrays.md).
     Raises fila_petsc.SolveFailure with the solver's reasons when it does not converge."""
     p = model(params)
-    q0, T0 = orbit_guess(guess, p, T, at_time)
-    return periodic_orbit(p, q0, T0, OrbitSettings(**settings), comm=comm, log=log)
+    M = None if layout is None or layout.M == 1 else layout.M
+    q0, T0 = orbit_guess(guess, p, T, at_time, M)
+    if M is not None:
+        q0, T0 = array_guess(p, layout, q0, T0, phases, mirrored)
+    return periodic_orbit(p, q0, T0, OrbitSettings(**settings), comm=comm, log=log, layout=layout)
 
 
-def orbit_guess(guess, params, T=0.0, at_time=None):
+def orbit_guess(guess, params, T=0.0, at_time=None, M=None):
     """(q0, T0 tau) of an orbit guess: a fila file, a Trajectory, an OrbitResult (or anything with q and
-    T), or a pair (q, T); T, if given, replaces the guess's period."""
+    T), or a pair (q, T); T, if given, replaces the guess's period. With M, an array's file of M filaments
+    gives its state (M, N, 4) too."""
     if isinstance(guess, (str, os.PathLike)):
-        return guess_from_file(str(guess), params, T, at_time)
+        return guess_from_file(str(guess), params, T, at_time, M)
     if isinstance(guess, Trajectory):
         return guess_from_trajectory(guess, T)
     q0, T0 = (guess.q, guess.T) if hasattr(guess, "q") and hasattr(guess, "T") else guess

@@ -13,6 +13,7 @@ from ..model.array import LAYOUTS, ArrayLayout, FilamentArray
 from ..model.params import ParameterError
 from ..problems.steady import PARAMS
 from ..solvers import accuracy as accuracy_module
+from ..states.locking import parse_phases
 from .options import (ACCURACY_OPTION, DERIVATIVES_OPTION, ORDER_OPTION, PLANAR_SPLIT_OPTION, SYMMETRY_OPTION,
                       Opt, OptionError)
 
@@ -49,6 +50,12 @@ ARRAY_OPTIONS = [
     Opt("array_cutoff", float, 0.0, "a", ">= 0",
         "couple only filaments whose bases are at most this far apart (0: every pair, the full model)"),
 ]
+ARRAY_PHASE_OPTION = Opt("array_phase", str, "", "periods", "M comma-separated numbers, or wave:k (integer k)",
+                         "an array's orbit from one filament's guess: each filament's lead on filament 0 (wave:k: k m / M "
+                         "for filament m, a metachronal wave); unset: in phase, or an array's file its own state")
+ARRAY_MIRRORED_OPTION = Opt("array_mirrored", str, "", "-", "comma-separated filament numbers 0..M-1",
+                            "an array's orbit from one filament's guess: these filaments' guesses reflected (y -> -y "
+                            "in their frames: whirling the other way)")
 CONT_OPTIONS = [
     Opt("cont_param", str, "f", "-", " | ".join(PARAMS), "continuation parameter", PARAMS),
     Opt("cont_end", float, float("nan"), "parameter's", "finite, != start", "where the branch ends (required)"),
@@ -150,6 +157,34 @@ def ivp_settings(v):
     return IVPSettings(t_final=v["ivp_t_final"], dt=v["ivp_dt"], output_dt=v["ivp_output_dt"], order=v["ivp_order"],
                        tol=v["ivp_tol"], maxit=v["ivp_maxit"], seed=v["ivp_seed"], perturb=v["ivp_perturb"],
                        perturb_time=v["ivp_perturb_time"], init=v["ivp_init"], init_file=v["ivp_init_file"])
+
+
+def array_phases(v, layout):
+    """The phase lags -array_phase gives (periods, one per filament), or None where it is unset."""
+    if not v["array_phase"]:
+        return None
+    if layout is None:
+        raise OptionError(f"-array_phase {v['array_phase']} needs an array (-array_layout)")
+    try:
+        return parse_phases(v["array_phase"], layout.M)
+    except ValueError as err:
+        raise OptionError(f"-array_phase {err}") from None
+
+
+def array_mirrored(v, layout):
+    """The filaments -array_mirrored reflects (a tuple of numbers; () where it is unset)."""
+    if not v["array_mirrored"]:
+        return ()
+    if layout is None:
+        raise OptionError(f"-array_mirrored {v['array_mirrored']} needs an array (-array_layout)")
+    try:
+        mirrored = tuple(int(x) for x in v["array_mirrored"].split(","))
+    except ValueError:
+        mirrored = (-1,)
+    if any(not 0 <= m < layout.M for m in mirrored):
+        raise OptionError(f"-array_mirrored {v['array_mirrored']}: allowed comma-separated filament numbers "
+                          f"0..{layout.M - 1}")
+    return mirrored
 
 
 def array_layout(v, params=None):

@@ -1,14 +1,17 @@
-"""`fila orbit`: a periodic orbit by shooting from an IVP or orbit file, and its Floquet multipliers."""
+"""`fila orbit`: a periodic orbit by shooting from an IVP or orbit file, and its Floquet multipliers; an
+array's phase-locked orbit with -array_*."""
 import json
 
-from ..drivers.orbit import converged_line, guess_from_file, periodic_orbit, planar_guess
+from ..drivers.orbit import array_guess, check_array_guess, converged_line, guess_from_file, periodic_orbit, planar_guess
 from ..io.hdf5 import StateFileError
-from .groups import ORBIT_OPTIONS, ORBIT_SOLVER_PREFIXES, orbit_settings
+from .groups import (ARRAY_MIRRORED_OPTION, ARRAY_OPTIONS, ARRAY_PHASE_OPTION, ORBIT_OPTIONS, ORBIT_SOLVER_PREFIXES,
+                     array_layout, array_mirrored, array_phases, orbit_settings)
 from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, OptionError, symmetry_checks
 
-OPTIONS = MODEL_OPTIONS + ORBIT_OPTIONS + OUTPUT_OPTIONS
-HELP_GROUPS = [("model", MODEL_OPTIONS), ("orbit (SNES under -orbit_, SLEPc under -eps_)", ORBIT_OPTIONS),
-               ("output", OUTPUT_OPTIONS)]
+ORBIT_ARRAY_OPTIONS = ARRAY_OPTIONS + [ARRAY_PHASE_OPTION, ARRAY_MIRRORED_OPTION]
+OPTIONS = MODEL_OPTIONS + ORBIT_ARRAY_OPTIONS + ORBIT_OPTIONS + OUTPUT_OPTIONS
+HELP_GROUPS = [("model", MODEL_OPTIONS), ("array of filaments", ORBIT_ARRAY_OPTIONS),
+               ("orbit (SNES under -orbit_, SLEPc under -eps_)", ORBIT_OPTIONS), ("output", OUTPUT_OPTIONS)]
 SOLVER_PREFIXES = ORBIT_SOLVER_PREFIXES
 SWEEPABLE = ()
 INIT_FILE = "orbit_init_file"
@@ -26,14 +29,29 @@ def validate(v, plist):
         raise OptionError(f"-orbit_init_time {v['orbit_init_time']:g} is out of range: allowed >= 0 within the "
                           "trajectory, or -1 (the last frame)")
     symmetry_checks(v, plist[0])
+    layout = array_layout(v, plist[0])
+    if layout is not None and v["orbit_symmetry"] != "none":
+        raise OptionError(f"-orbit_symmetry {v['orbit_symmetry']}: an array's orbit takes none")
     try:
-        q0, _ = guess_from_file(v["orbit_init_file"], plist[0], v["orbit_T"], start_time(v))
+        q0, _ = guess_from_file(v["orbit_init_file"], plist[0], v["orbit_T"], start_time(v), M=_count(layout))
     except StateFileError as err:
         raise OptionError(f"-orbit_init_{'time' if start_time(v) is not None else 'file'} {err}") from None
+    phases, mirrored = array_phases(v, layout), array_mirrored(v, layout)
+    if layout is not None:
+        try:
+            check_array_guess(layout, q0, phases, mirrored)
+        except ValueError as err:
+            raise OptionError(f"-orbit_init_file {v['orbit_init_file']}: {err}"
+                              + (" (-array_phase, -array_mirrored)" if phases is not None or mirrored else "")) from None
     if v["orbit_symmetry"] == "mirror" and planar_guess(plist[0], q0):
         raise OptionError(f"-orbit_symmetry mirror: the guess of {v['orbit_init_file']} lies in the (x, z) plane, the "
                           "mirror plane itself (a planar orbit is its own reflection at every time, not half a "
                           "period later)")
+
+
+def _count(layout):
+    """The filaments of an array's layout (None: one filament)."""
+    return None if layout is None or layout.M == 1 else layout.M
 
 
 def start_time(v):
@@ -51,8 +69,11 @@ def solve_and_report(p, v, options_text, world):
     Returns the summary."""
     quiet = v["quiet"] or world.Get_rank() != 0
     log = None if quiet else (lambda msg: print(msg, flush=True))
-    q0, T0 = guess_from_file(v["orbit_init_file"], p, v["orbit_T"], start_time(v))
-    result = periodic_orbit(p, q0, T0, orbit_settings(v), comm=world, log=log)
+    layout = array_layout(v)
+    q0, T0 = guess_from_file(v["orbit_init_file"], p, v["orbit_T"], start_time(v), M=_count(layout))
+    if _count(layout):
+        q0, T0 = array_guess(p, layout, q0, T0, array_phases(v, layout), array_mirrored(v, layout))
+    result = periodic_orbit(p, q0, T0, orbit_settings(v), comm=world, log=log, layout=layout)
     if world.Get_rank() == 0:
         if v["o"]:
             result.save(v["o"], options_text)

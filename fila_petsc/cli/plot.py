@@ -20,6 +20,9 @@
   fila plot mu IVP.h5 [IVP2.h5 ...] [-o PNG]     the off-plane component of the material vector mu over
                                                  time: max over segments of |mu - (mu . y) y|, zero
                                                  while the filament stays in its (x, z) rest plane
+  fila plot lags ARRAY_IVP.h5 [-o PNG]           an array's phase lags over time: each filament's lead on
+                                                 filament 0 (periods) each time filament 0's tip crosses
+                                                 its section, and filament 0's period (locking as it happens)
   fila plot animation IVP.h5 [-o MP4|GIF]        the last period (or last quarter) from two views: MP4
                                                  (H.264) if ffmpeg is installed, else a GIF, said on stderr
   fila plot shapes STEADY.h5 [-o PNG]            the centrelines of a sweep of steady states in the
@@ -42,17 +45,19 @@ import sys
 import numpy as np
 
 from ..io.hdf5 import FileReadError, read_array_layout, read_attrs, read_layout, read_points, read_trajectory
+from ..model.array import ArrayLayout
+from ..states.locking import lag_history
 
 
 WHATS = ("trajectory", "eigenvector", "spectrum", "bifurcation", "phase", "frequency", "mu", "animation", "shapes",
-         "curve")
+         "curve", "lags")
 MULTI = ("bifurcation", "frequency", "mu", "curve")
 NAMED = ("bifurcation", "curve")          # FILE.h5=NAME: the name in the legend
 TRAJECTORY, POINTS, BRANCH, PHASE_MAP = ("fila_petsc/trajectory/1", "fila_petsc/points/1", "fila_petsc/branch/1",
                                          "fila_petsc/phase_map/1")
 KINDS = {TRAJECTORY: "trajectory file of fila ivp, sweep or bisect", POINTS: "points file of fila steady, "
          "spectrum or orbit", BRANCH: "branch file of fila continue", PHASE_MAP: "phase map of fila sweep"}
-INPUT = {"trajectory": TRAJECTORY, "mu": TRAJECTORY, "animation": TRAJECTORY, "eigenvector": POINTS,
+INPUT = {"trajectory": TRAJECTORY, "mu": TRAJECTORY, "animation": TRAJECTORY, "lags": TRAJECTORY, "eigenvector": POINTS,
          "spectrum": POINTS, "shapes": POINTS, "bifurcation": BRANCH, "frequency": BRANCH, "phase": PHASE_MAP,
          "curve": (BRANCH, PHASE_MAP)}
 STATE_COLOURS = {"steady": "0.55", "whirling": "tab:blue", "in-plane beating": "tab:orange",
@@ -129,6 +134,8 @@ def check_input(kind, path, k=0, point=0):
         _need(layout, path, ["params", "trajectory/t", "trajectory/centres", "trajectory/tip", "trajectory/q"], what)
         if layout["trajectory/t"][0] == 0:
             raise PlotError(path, "the trajectory has no frames", "expected at least one output frame")
+        if kind == "lags" and read_array_layout(path) is None:
+            raise PlotError(path, "one filament's trajectory", "expected an array's (fila ivp -array_*)")
     elif fmt == PHASE_MAP:
         _need(layout, path, ["label", "f", "settled"], what)
     elif fmt == BRANCH:
@@ -513,6 +520,29 @@ def plot_mu(paths, out):
     return _save(plt, fig, out)
 
 
+def plot_lags(path, out):
+    plt = _pyplot()
+    layout = ArrayLayout(*read_array_layout(path))
+    params, trajectory = read_trajectory(path, ("t", "tip"))
+    times, lags = lag_history(layout, trajectory["t"], trajectory["tip"])
+    if len(times) < 2:
+        raise PlotError(path, f"filament 0's tip crosses its section {len(times) + 1} time(s)",
+                        "expected a trajectory of at least three periods")
+    fig, (ax, bx) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+    for m in range(1, layout.M):
+        # a lag near 0 is also one near 1: drawn in (-1/2, 1/2] so that in-phase locking is one line
+        ax.plot(times, np.mod(lags[:, m] + 0.5, 1.0) - 0.5, ".-", ms=3, color=f"C{(m - 1) % 10}", label=f"filament {m}")
+    ax.set_ylim(-0.5, 0.5)
+    ax.set_ylabel("lead on filament 0 [periods]")
+    ax.legend(fontsize=8, ncol=min(4, layout.M - 1))
+    ax.set_title(f"{layout.M} filaments, f = {params['f']:g}, kappa0 = {params['kappa0']:.4g}, beta = "
+                 f"{params['beta']:.4g}", fontsize=9)
+    bx.plot(times[1:], np.diff(times), "k.-", ms=3)
+    bx.set_xlabel("t [tau]")
+    bx.set_ylabel("filament 0's period [tau]")
+    return _save(plt, fig, out)
+
+
 def animate(path, out, frames=60):
     plt = _pyplot()
     from matplotlib import animation
@@ -610,7 +640,7 @@ def figure(what, args, out, k=0, c=5.0, point=0):
     out = out or paths[0].rsplit(".", 1)[0] + {
         "trajectory": ".png", "spectrum": "_spectrum.png", "shapes": "_shapes.png", "phase": "_phase.png",
         "animation": ".mp4", "bifurcation": "_bifurcation.png", "frequency": "_frequency.png",
-        "mu": "_mu.png", "curve": "_curve.png"}.get(what, f"_eig{k}.png")
+        "mu": "_mu.png", "curve": "_curve.png", "lags": "_lags.png"}.get(what, f"_eig{k}.png")
     out = _check_output(out, what)
     if what in MULTI:
         return {"bifurcation": plot_bifurcation, "frequency": plot_frequency, "mu": plot_mu,
@@ -619,7 +649,7 @@ def figure(what, args, out, k=0, c=5.0, point=0):
     if what == "eigenvector":
         return plot_eigenvector(path, out, k, c, point)
     return {"trajectory": plot_trajectory, "spectrum": plot_spectrum, "shapes": plot_shapes, "phase": plot_phase,
-            "animation": animate}[what](path, out)
+            "animation": animate, "lags": plot_lags}[what](path, out)
 
 
 def main(args):

@@ -8,7 +8,9 @@
 The shooting problem is chosen from the settings and the guess (the steps from the accuracy, the
 segments from the guess's growth, a planar guess of the 3D model solved in the planar model with its
 off-plane multipliers from their block, a mirror orbit over half a period); the result carries what
-`fila orbit` prints and stores. Every rank of `comm` runs the same solve (the segments' integrations
+`fila orbit` prints and stores. With a `layout` (model/array.py) the orbit is an array's: a phase-locked
+state, its summary with each filament's phase lag, the relative-phase multipliers and the locking
+strength (states/locking.py). Every rank of `comm` runs the same solve (the segments' integrations
 and the dense Floquet columns split over them) and holds the same result."""
 import json
 import time
@@ -16,8 +18,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..io.hdf5 import plain, read_attrs, read_points, versions, write_points
+from ..io.hdf5 import plain, read_array_layout, read_attrs, read_points, versions, write_points
+from ..model.array import ArrayLayout
+from ..model.filament import Filament
 from ..model.params import FilamentParams
+from ..model.tau import relaxation_time
 from ..model import geometry
 from ..integrate.bdf import ORDERS
 from ..problems.periodic import HALVES, SYMMETRIES, PeriodicProblem, fewest_segments
@@ -25,6 +30,7 @@ from ..solvers.accuracy import Accuracy
 from ..solvers.newton import SolveFailure
 from ..spectra.floquet import exponents, multipliers, split_multipliers, split_trivial, trivial_indices
 from ..states.guess import initial_guess, last_quarter_period
+from ..states.locking import phase_lags, phase_shares, replicated
 from ..states.orbit import segments_needed, solve_orbit
 from ..states.resolution import resolve_orbit
 from . import check_choices
@@ -46,6 +52,9 @@ FLOQUET_METHODS = ("slepc", "dense", "both", "none")
 DERIVATIVES = ("tangent", "differences")
 PLANAR_CHOICES = ("auto", "false")
 PLANAR_GUESS = 1e-8   # rad: a 3D guess this close to the (x, z) plane is a planar orbit's
+# a multiplier whose vector lies mostly (by this share of its norm) in the filaments' relative time shifts
+# is a relative-phase multiplier of an array's orbit
+PHASE_SHARE = 0.5
 
 
 def planar_guess(params, q):
@@ -102,9 +111,10 @@ class OrbitSettings:
 
 @dataclass
 class OrbitResult:
-    """A converged orbit: its parameters, start state q ((N, 4) quaternions) and period T (tau), the
-    states over one period, the multipliers (complex, the first method's), and `summary`, the record
-    `fila orbit -summary` writes (units in summary["units"]); `data` holds the arrays a file stores."""
+    """A converged orbit: its parameters, start state q ((N, 4) quaternions; an array's (M, N, 4)) and
+    period T (tau), the states over one period, the multipliers (complex, the first method's), and
+    `summary`, the record `fila orbit -summary` writes (units in summary["units"]); `data` holds the arrays
+    a file stores; `layout` an array's ArrayLayout, else None."""
     params: object
     q: np.ndarray
     T: float
@@ -112,6 +122,7 @@ class OrbitResult:
     states: np.ndarray
     summary: dict
     data: dict = field(repr=False)
+    layout: object = None
 
     @property
     def multipliers(self):
@@ -122,7 +133,7 @@ class OrbitResult:
         attrs = {k: self.summary[k] for k in ("converged", "residual", "period", "mean_bending_energy")}
         attrs["summary"] = json.dumps(self.summary)
         write_points(path, "orbit", self.tau, options_text, [{"params": self.params, "attrs": attrs,
-                                                              "data": self.data}], self.summary)
+                                                              "data": self.data}], self.summary, layout=self.layout)
 
     @classmethod
     def load(cls, path):
@@ -130,16 +141,46 @@ class OrbitResult:
         attrs, points = read_points(path)
         if attrs.get("command") != "orbit":
             raise ValueError(f"{path}: not an orbit file (written by fila {attrs.get('command')})")
-        point = points[0]
+        point, array = points[0], read_array_layout(path)
         return cls(params=FilamentParams(**{k: plain(v) for k, v in point["params"].items()}), q=point["data"]["q"],
                    T=float(point["attrs"]["period"]), tau=float(read_attrs(path)["tau"]),
-                   states=point["data"]["orbit_q"], summary=json.loads(point["attrs"]["summary"]), data=point["data"])
+                   states=point["data"]["orbit_q"], summary=json.loads(point["attrs"]["summary"]), data=point["data"],
+                   layout=None if array is None else ArrayLayout(*array))
 
 
-def guess_from_file(path, params, T=0.0, at_time=None):
+def guess_from_file(path, params, T=0.0, at_time=None, M=None):
     """(q0, T0 tau) from a fila file: an IVP trajectory's last frame (or the frame nearest `at_time` tau), the
-    period by recurrence unless T is given; an orbit; or a periodic branch's point nearest `params`."""
-    return initial_guess(path, params.N, T, params, at_time)
+    period by recurrence unless T is given; an orbit; or a periodic branch's point nearest `params`. With
+    M, an array's file of M filaments gives its state (M, N, 4) too."""
+    return initial_guess(path, params.N, T, params, at_time, M)
+
+
+def array_guess(params, layout, q0, T0, phases=None, mirrored=()):
+    """(q, T0 tau): an array's orbit guess from (q0, T0): an array's state (M, N, 4) as it is, or one
+    filament's (N, 4) orbit guess replicated with the lags `phases` (periods, one per filament; None: in
+    phase), filament m at phi_m T0 along one filament's flow from q0, those numbered in `mirrored`
+    reflected (y -> -y in their frames: the other sense of whirling; states/locking.py)."""
+    q0 = np.asarray(q0, dtype=float)
+    check_array_guess(layout, q0, phases, mirrored)
+    if q0.ndim == 3:
+        return q0, T0
+    phases = np.zeros(layout.M) if phases is None else np.asarray(phases, dtype=float)
+    return replicated(Filament(params), q0, T0 * relaxation_time(params), phases, tuple(mirrored)), T0
+
+
+def check_array_guess(layout, q0, phases=None, mirrored=()):
+    """ValueError where the guess q0, the lags and the reflected filaments cannot make the array's guess
+    (array_guess)."""
+    if np.ndim(q0) == 3:
+        if len(q0) != layout.M:
+            raise ValueError(f"the guess holds {len(q0)} filaments' states: the layout has {layout.M}")
+        if phases is not None or len(mirrored):
+            raise ValueError("phase lags and reflections replicate one filament's guess: this guess is already an "
+                             "array's")
+    elif phases is not None and np.shape(phases) != (layout.M,):
+        raise ValueError(f"{np.size(phases)} phase lags: the layout has {layout.M} filaments")
+    if any(not 0 <= m < layout.M for m in mirrored):
+        raise ValueError(f"reflected filaments {list(mirrored)}: allowed 0..{layout.M - 1}")
 
 
 def guess_from_trajectory(trajectory, T=0.0):
@@ -155,13 +196,20 @@ def guess_from_trajectory(trajectory, T=0.0):
 
 class _Shooting:
     """The shooting problems of one orbit solve: the model solved in (planar for a planar guess of the 3D
-    model), the segments and the first level's steps, and the multipliers of a problem's orbit."""
+    model; an array's at its layout), the segments and the first level's steps, and the multipliers of a
+    problem's orbit."""
 
-    def __init__(self, params, q0, T0, settings, comm, say):
+    def __init__(self, params, q0, T0, settings, comm, say, layout=None):
         self.params, self.settings, self.comm = params, settings, comm
         s = settings
+        self.layout = layout if layout is not None and layout.M > 1 else None
+        # the tangent-linear steps are one filament's: an array's products are differences of its flow
+        self.derivatives = s.derivatives if self.layout is None else "differences"
+        if self.layout is not None:
+            say(f"fila orbit: an array of {self.layout.M} filaments coupled through the fluid; its Jacobian and "
+                "monodromy products are differences of the coupled flow")
         self.halves = HALVES[s.symmetry]
-        self.split = s.planar == "auto" and planar_guess(params, q0)
+        self.split = self.layout is None and s.planar == "auto" and planar_guess(params, q0)
         self.solved = params.with_(planar=True) if self.split else params
         if self.split:
             say(f"fila orbit: the guess lies in the (x, z) plane (to {geometry.off_plane(q0):.1e} rad): solved in "
@@ -170,8 +218,9 @@ class _Shooting:
             q0 = geometry.onto_plane(q0)
         steps, self.segments = s.steps or START_STEPS, s.segments
         if self.segments == 0:
-            self.segments, growth, T0 = segments_needed(PeriodicProblem(self.solved, steps=s.steps or 200,
-                                                                        symmetry=s.symmetry), q0, T0)
+            self.segments, growth, T0 = segments_needed(
+                PeriodicProblem(self.solved, steps=s.steps or 200, symmetry=s.symmetry, derivatives=self.derivatives,
+                                layout=self.layout), q0, T0)
             if s.chosen:
                 self.segments = fewest_segments(growth ** (1 / self.halves))
             say(f"fila orbit: the guess grows perturbations by about {growth:.3g} per period: {self.segments} "
@@ -185,7 +234,8 @@ class _Shooting:
     def problem_at(self, n, model=None):
         s = self.settings
         return PeriodicProblem(model or self.solved, steps=n, accuracy=self.accuracy, segments=self.segments,
-                               comm=self.comm, derivatives=s.derivatives, order=s.map_order, symmetry=s.symmetry)
+                               comm=self.comm, derivatives=self.derivatives, order=s.map_order, symmetry=s.symmetry,
+                               layout=self.layout)
 
     def spectrum(self, problem, point, method):
         """(mu, V, info): the orbit's multipliers by `method` (a mirror orbit's: the squares of those of
@@ -202,14 +252,17 @@ class _Shooting:
         return mu, V, finfo
 
 
-def periodic_orbit(params, q0, T0, settings=OrbitSettings(), comm=None, log=None):
+def periodic_orbit(params, q0, T0, settings=OrbitSettings(), comm=None, log=None, layout=None):
     """The orbit of model `params` from the guess (q0, T0 tau), solved as `settings` say; returns an
     OrbitResult. `log(line)` receives the progress lines (None: quiet). Raises SolveFailure (with the
-    solver's reasons) when Newton or the accuracy target fails."""
+    solver's reasons) when Newton or the accuracy target fails. With a `layout` (model/array.py) the orbit
+    is the array's, q0 its (M, N, 4) guess (array_guess)."""
     say = log or (lambda line: None)
     comm = comm if comm is not None and comm.Get_size() > 1 else None
     s, p = settings, params
-    shooting = _Shooting(params, q0, T0, settings, comm, say)
+    if layout is not None and layout.M > 1 and np.ndim(q0) != 3:
+        raise ValueError("an array's orbit needs every filament's guess (M, N, 4): array_guess makes one")
+    shooting = _Shooting(params, q0, T0, settings, comm, say, layout)
     q0, T0, steps, methods = shooting.q0, shooting.T0, shooting.steps, s.methods
 
     def newton_monitor(it, rn, T):
@@ -246,8 +299,10 @@ def periodic_orbit(params, q0, T0, settings=OrbitSettings(), comm=None, log=None
     _refuse_trivial(problem, states, shooting.accuracy.orbit().atol, energy)
     _add_multipliers(shooting, problem, point, resolution, summary, data, say)
     _refuse_missing_unit(summary)
+    if shooting.layout is not None:
+        _add_locking(problem, point, states, summary, data, say)
     return OrbitResult(params=params, q=point.q, T=point.T, tau=problem.tau, states=states, summary=summary,
-                       data=data)
+                       data=data, layout=shooting.layout)
 
 
 def _refuse_trivial(problem, states, target, energy):
@@ -260,6 +315,34 @@ def _refuse_trivial(problem, states, target, energy):
                            f"{excursion:.1e} rad over the period, mean bending energy {energy:.2g} K_B/L): start "
                            "from a guess farther from the steady state (a later IVP frame, or a point of the branch "
                            "farther from its Hopf point)")
+
+
+def _add_locking(problem, point, states, summary, data, say):
+    """An array's phase locking into its summary: each filament's lag on filament 0 and mean bending energy,
+    and among the multipliers computed those of the relative phases (their vectors' share in the
+    filaments' relative time shifts over PHASE_SHARE), with the locking strength -ln|mu| / T of each."""
+    fil = problem.filament()
+    lags, mirrored = phase_lags(fil, states)
+    summary["phase_lags"], summary["mirrored"] = [float(x) for x in lags], [bool(x) for x in mirrored]
+    summary["mean_bending_energy_per_filament"] = [float(e) for e in
+                                                   np.mean([fil.curvature_energy(x) for x in states[:-1]], axis=0)]
+    summary["array"] = {"count": fil.M, "bases": [list(b) for b in problem.layout.bases],
+                        "angles": list(problem.layout.angles), "cutoff": problem.layout.cutoff}
+    summary["units"].update(phase_lags="periods (filament m's lead on filament 0, on its path reflected y -> -y "
+                                       "where mirrored)", locking_strength="1/tau",
+                            array="a (bases), rad (angles), a (cutoff)")
+    if "floquet_vectors" in data:
+        mu = _complex(summary["floquet_multipliers"])
+        shares = phase_shares(fil, point.q, data["floquet_vectors"].T)
+        phase = [k for k, share in enumerate(shares) if share > PHASE_SHARE]
+        summary["phase_shares"] = [float(x) for x in shares]
+        summary["phase_multipliers"] = _pairs(mu[phase])
+        summary["locking_strength"] = [float(-np.log(abs(mu[k])) / point.T) for k in phase]
+    say("  phase lags (periods): " + ", ".join(f"{x:.6f}" + (" (mirrored)" if r else "")
+                                               for x, r in zip(lags, mirrored))
+        + ("; relative-phase multipliers " + ", ".join(f"{complex(*z):.6f}" for z in summary["phase_multipliers"])
+           + " (locking strength " + ", ".join(f"{x:.4g}" for x in summary["locking_strength"]) + " /tau)"
+           if summary.get("phase_multipliers") else ""))
 
 
 def _refuse_missing_unit(summary):

@@ -17,13 +17,18 @@ S Phi_{T/2}. The stations then cover half a period, and the last row closes on t
 The discrete orbit is then exactly symmetric (a full-period map, started at one phase, is not: its start
 breaks the shift), so a symmetry-breaking pitchfork stays a pitchfork: a multiplier of S Phi_{T/2}
 crossing -1, where symmetric bifurcations cross +1. The multipliers computed are those of S Phi_{T/2}
-(mu_h); the orbit's own are their squares."""
+(mu_h); the orbit's own are their squares.
+
+With a `layout` (model/array.py) the orbit is an array's: its states are the M filaments' (M, N, 4), the
+chart every filament's increments in turn, and its products differences of the coupled flow (the
+tangent-linear steps are one filament's)."""
 import dataclasses
 
 import numpy as np
 
 from ..integrate.bdf import ORDERS, BDFIntegrator, StepFailure, flow_map
 from ..integrate.tangent import RecordedFlow
+from ..model.array import FilamentArray
 from ..model.filament import Filament
 from ..model.tau import relaxation_time
 from ..solvers.accuracy import Accuracy
@@ -79,7 +84,7 @@ class PeriodicProblem:
     kind = "periodic"
 
     def __init__(self, params, param="f", steps=200, accuracy=Accuracy(), differences="forward", segments=1,
-                 comm=None, derivatives="tangent", order=2, symmetry="none"):
+                 comm=None, derivatives="tangent", order=2, symmetry="none", layout=None):
         if param not in PARAMS:
             raise ValueError(f"parameter {param!r}: allowed {PARAMS}")
         if differences not in DIFFERENCES:
@@ -92,6 +97,12 @@ class PeriodicProblem:
             raise ValueError(f"symmetry {symmetry!r}: allowed {SYMMETRIES}")
         if symmetry == "mirror":
             mirror_allowed(params)
+        layout = layout if layout is not None and layout.M > 1 else None
+        if layout is not None and derivatives == "tangent":
+            raise ValueError("tangent derivatives are one filament's: an array's orbit takes differences")
+        if layout is not None and symmetry != "none":
+            raise ValueError(f"symmetry {symmetry!r}: an array's orbit takes none")
+        self.layout = layout
         # the part of a period the stations cover: half of it with the mirror symmetry
         self.symmetry, self.halves = symmetry, HALVES[symmetry]
         if segments < 1 or steps % (self.halves * segments):
@@ -108,7 +119,7 @@ class PeriodicProblem:
         # the time-T map: the fixed-step BDF of this order (its start: integrate/bdf.py)
         self.order = order
         self.tau = relaxation_time(params)
-        self.ndof = params.ndof
+        self.ndof = params.ndof * (1 if layout is None else layout.M)
         self.nu = self.segments * self.ndof + 1
         self.in_norm = np.append(np.ones(self.nu - 1, dtype=bool), False)   # the period is left out
         self.maps = 0.0                  # periods integrated so far (a segment counts 1/M), all ranks'
@@ -117,12 +128,15 @@ class PeriodicProblem:
         self._recorded = {}              # the last `segments` recorded segment flows (recorded_segment)
 
     def filament(self, lam=None):
-        return Filament(self.params if lam is None else self.params.with_(**{self.param: float(lam)}))
+        """The model at parameter lam (this problem's by default): a Filament, or the FilamentArray."""
+        p = self.params if lam is None else self.params.with_(**{self.param: float(lam)})
+        return Filament(p) if self.layout is None else FilamentArray(p, self.layout)
 
     def with_(self, steps=None, symmetry=None):
         """This problem with another number of steps per period or symmetry (everything else kept)."""
         return PeriodicProblem(self.params, self.param, steps or self.steps, self.accuracy, self.differences,
-                               self.segments, self.comm, self.derivatives, self.order, symmetry or self.symmetry)
+                               self.segments, self.comm, self.derivatives, self.order, symmetry or self.symmetry,
+                               self.layout)
 
     def lam(self):
         return float(getattr(self.params, self.param))
@@ -340,7 +354,8 @@ class PeriodicProblem:
         t), unless the orbit is a rotating wave, whose time shift is that rotation. Unit vectors."""
         out = [self.flow_normal(fil, q)]
         p = fil.p
-        if p.planar or p.kappa0 != 0 or not p.isotropic:
+        # an array's bases break the rotation about each filament's own axis
+        if p.planar or p.kappa0 != 0 or not p.isotropic or self.layout is not None:
             return out
         generator = (np.array([0.0, 0.0, 1.0]) - fil.tangents(q)[1:]).ravel()
         generator /= np.linalg.norm(generator)
@@ -355,7 +370,7 @@ class PeriodicProblem:
     def one_period(self, fil, point):
         """States over one period (steps + 1, N, 4), each segment integrated from its station as the
         shooting map does (a mirror orbit's second half reflected from its first), and the mean of the
-        curvature energy (K_B/L)."""
+        curvature energy (K_B/L; an array's: of each filament's, averaged over the filaments)."""
         T, n = point.T, self.segment_steps
         states = []
         for b in self.stations(point):

@@ -8,11 +8,12 @@ from ..io.hdf5 import FileReadError, StateFileError, read_attrs, read_points, re
 from .recurrence import estimate_period
 
 
-def initial_guess(path, N, T_option, params=None, at_time=None):
+def initial_guess(path, N, T_option, params=None, at_time=None, M=None):
     """(q0, T0) from an orbit file (its state and period), a periodic branch file (its point nearest
     `params` in the branch's parameter, else its last) or a trajectory file: its last frame, the period by
     recurrence back over its last quarter; or, given `at_time` (tau), its frame nearest that time and the
-    first return after it (an edge trajectory is nearest the edge state just after a refinement)."""
+    first return after it (an edge trajectory is nearest the edge state just after a refinement). With M,
+    an array's file of M filaments gives its state (M, N, 4), its period from every filament's tip."""
     try:
         attrs = read_attrs(path)
     except FileReadError as err:
@@ -20,7 +21,7 @@ def initial_guess(path, N, T_option, params=None, at_time=None):
     if attrs.get("format") == BRANCH and at_time is None:
         return nearest_branch_orbit(path, params)
     if attrs.get("command") == "orbit" and at_time is None:
-        return read_state(path, N), T_option or float(read_points(path)[1][0]["attrs"]["period"])
+        return read_state(path, N, M=M), T_option or float(read_points(path)[1][0]["attrs"]["period"])
     try:
         trajectory = read_trajectory(path, ("t", "tip"))[1]
     except FileReadError as err:
@@ -28,7 +29,7 @@ def initial_guess(path, N, T_option, params=None, at_time=None):
                              else f"{path}: a start time needs a trajectory file ({err.problem})") from None
     t, tip = trajectory["t"], trajectory["tip"]
     if at_time is None:
-        q0 = read_state(path, N)
+        q0 = read_state(path, N, M=M)
         if T_option:
             return q0, T_option
         T0 = last_quarter_period(t, tip)
@@ -38,7 +39,7 @@ def initial_guess(path, N, T_option, params=None, at_time=None):
             raise StateFileError(f"{path}: the start time {at_time:g} tau lies outside the trajectory's "
                                  f"[{t[0]:g}, {t[-1]:g}] tau")
         k = int(np.argmin(np.abs(t - at_time)))
-        q0 = read_state(path, N, frame=k)
+        q0 = read_state(path, N, frame=k, M=M)
         if T_option:
             return q0, T_option
         T0 = first_return(t[k:], tip[k:])

@@ -1,0 +1,192 @@
+"""Phase-locked orbits of arrays (drivers/orbit.py with a layout, states/locking.py): the lags, the
+exchange symmetry of a pair, the locking strength against the wall's far field, and fila orbit -array_*."""
+import json
+
+import numpy as np
+import pytest
+
+import fila_petsc as fp
+from fila_petsc.drivers.orbit import OrbitSettings, array_guess, periodic_orbit
+from fila_petsc.model.array import ArrayLayout, FilamentArray, turn
+from fila_petsc.model.params import FilamentParams
+from fila_petsc.problems.periodic import PeriodicProblem
+from fila_petsc.states.guess import last_quarter_period
+from fila_petsc.states.locking import lag_history, parse_phases, phase_lags, phase_shares
+
+from conftest import run_fila
+
+P = FilamentParams(N=10, f=40)      # whirling, L = 22 a
+STEPS = 100                         # BDF2, 100 steps per period: one discretisation for single and pair
+
+
+@pytest.fixture(scope="module")
+def whirl():
+    """One filament's whirling orbit, BDF2 with STEPS steps per period."""
+    trajectory = fp.ivp(P, t_final=15, init="upright")
+    return fp.orbit(P, trajectory, steps=STEPS, floquet_method="dense")
+
+
+def pair_orbit(whirl, spacing, phases):
+    layout = ArrayLayout.line(2, spacing)
+    q0, T0 = array_guess(P, layout, whirl.q, whirl.T, phases)
+    return periodic_orbit(P, q0, T0, OrbitSettings(steps=STEPS), layout=layout)
+
+
+def test_phases_parsed():
+    assert parse_phases("0, 0.25,1.5", 3) == (0.0, 0.25, 0.5)
+    assert parse_phases("wave:3", 8) == tuple(np.mod(3 * np.arange(8) / 8, 1.0))
+    assert parse_phases("wave:-1", 4) == (0.0, 0.75, 0.5, 0.25)
+    for bad in ("0,0.5", "wave:1.5", "a,b,c", "0,nan,1"):
+        with pytest.raises(ValueError):
+            parse_phases(bad, 3)
+
+
+def test_lags_of_states_shifted_by_whole_steps(whirl):
+    """Filament m's states the single orbit's shifted by a whole number of steps: its lag is that shift,
+    whichever filament is the reference."""
+    array = FilamentArray(P, ArrayLayout.line(3, 30.0))
+    S = whirl.states[:-1]
+    shifts = (0, 30, 71)
+    states = np.stack([np.roll(S, -k, axis=0) for k in shifts], axis=1)
+    states = np.concatenate([states, states[:1]])
+    lags, mirrored = phase_lags(array, states)
+    np.testing.assert_allclose(lags, np.array(shifts) / STEPS, atol=1e-12)
+    assert not any(mirrored)
+    lags, _ = phase_lags(array, states[:, ::-1])
+    np.testing.assert_allclose(lags, np.mod([x - 0.71 for x in (0.71, 0.3, 0)], 1), atol=1e-12)
+
+
+def test_one_filament_layout_is_the_filament(whirl):
+    alone = periodic_orbit(P, whirl.q, whirl.T, OrbitSettings(steps=50, floquet_method="none"))
+    layout = periodic_orbit(P, whirl.q, whirl.T, OrbitSettings(steps=50, floquet_method="none"),
+                            layout=ArrayLayout.line(1, 22.0))
+    assert layout.T == alone.T and layout.layout is None
+    assert PeriodicProblem(P, steps=50, layout=ArrayLayout.line(1, 22.0)).layout is None
+
+
+@pytest.fixture(scope="module")
+def pair(whirl):
+    """The co-rotating pair of whirling filaments L apart along x, in phase and in anti-phase."""
+    return {phases: pair_orbit(whirl, 44.0, phases) for phases in ((0.0, 0.0), (0.0, 0.5))}
+
+
+@pytest.mark.slow
+def test_anti_phase_pair_is_its_own_exchange(pair):
+    """The turn by pi about the wall normal through the midpoint swaps the two bases and leaves each
+    filament's model alone (kappa0 = 0, beta = 1): the anti-phase orbit is mapped onto itself, filament
+    1's own-frame tip filament 0's turned by pi at every time (not imposed: the shooting is the full
+    pair's), and its lag is half a period exactly."""
+    anti = pair[(0.0, 0.5)]
+    array = FilamentArray(P, anti.layout)
+    tips = np.array([[array.single.tip(x) for x in s] for s in anti.states])
+    turned = tips[:, 0] * [-1.0, -1.0, 1.0]
+    assert np.max(np.abs(tips[:, 1] - turned)) < 1e-6 * np.max(np.abs(tips))
+    assert abs(anti.summary["phase_lags"][1] - 0.5) < 1e-8
+
+
+@pytest.mark.slow
+def test_in_phase_pair_stable_anti_phase_unstable(pair):
+    """Co-rotating whirlers L apart lock in phase: its relative-phase multiplier lies inside the unit
+    circle, the anti-phase's outside; each orbit keeps one unit multiplier (the time shift), and the
+    relative-phase vector is almost all the filaments' relative time shift."""
+    for phases, stable in (((0.0, 0.0), True), ((0.0, 0.5), False)):
+        s = pair[phases].summary
+        assert s["unit_multipliers"] == 1 and s["unit_multiplier_errors"][0] < 1e-3
+        assert len(s["phase_multipliers"]) == 1
+        mu = abs(complex(*s["phase_multipliers"][0]))
+        assert (mu < 1) == stable and abs(mu - 1) > 0.02
+        assert max(s["phase_shares"]) > 0.95
+        assert (s["locking_strength"][0] > 0) == stable
+    assert pair[(0.0, 0.0)].summary["phase_lags"][1] == pytest.approx(0.0, abs=1e-3) or \
+        pair[(0.0, 0.0)].summary["phase_lags"][1] == pytest.approx(1.0, abs=1e-3)
+
+
+@pytest.mark.slow
+def test_locking_decays_as_the_wall_far_field(whirl):
+    """Above a no-slip wall the flow a filament drives decays as d^-3 along the wall (the Blake image
+    system's far field), and so do the coupling's effects: from d = 4 L to 8 L the relative-phase
+    multiplier's distance from 1 and the pair's period shift fall by 2^3 (to 5 % and 15 %: the next
+    order is smaller by L/d)."""
+    gaps, shifts = [], []
+    for d in (88.0, 176.0):
+        s = pair_orbit(whirl, d, (0.0, 0.0)).summary
+        gaps.append(1 - abs(complex(*s["phase_multipliers"][0])))
+        shifts.append(whirl.T - s["period"])
+    assert gaps[0] / gaps[1] == pytest.approx(8.0, rel=0.05)
+    assert shifts[0] / shifts[1] == pytest.approx(8.0, rel=0.15)
+    assert all(g > 0 for g in gaps)
+
+
+def test_phase_shares_of_the_filaments_own_shifts():
+    """In a pair, filament 0's own time shift is relative but for its part along the whole orbit's shift F
+    (share sqrt(1 - |F_0|^2 / |F|^2)); with that part taken out, all of it (share 1); F itself none; a
+    direction no flow spans, none."""
+    array = FilamentArray(P, ArrayLayout.line(2, 30.0))
+    q = array.perturb(array.arc(), 0.05 * np.random.default_rng(1).standard_normal(array.ndof))
+    F = array.rhs(q)
+    one = np.concatenate([F[:len(F) // 2], 0 * F[len(F) // 2:]])
+    relative = one - (one @ F) / (F @ F) * F
+    across = np.concatenate([np.linalg.svd(F[None, :len(F) // 2])[2][-1], 0 * F[len(F) // 2:]])
+    shares = phase_shares(array, q, np.stack([one, relative, F, across], axis=1))
+    np.testing.assert_allclose(shares, [np.sqrt(1 - (one @ one) / (F @ F)), 1.0, 0.0, 0.0], atol=1e-12)
+
+
+def test_cli_refuses_phases_that_cannot_be(tmp_path, whirl):
+    whirl.save(str(tmp_path / "whirl.h5"))
+    base = ["-fil_N", "10", "-fil_f", "40", "-orbit_init_file", str(tmp_path / "whirl.h5")]
+    for extra, named in ((["-array_phase", "0,0.5"], "-array_phase"),
+                         (["-array_layout", "line", "-array_phase", "0,0.5,0.1"], "-array_phase"),
+                         (["-array_layout", "line", "-array_phase", "wave:x"], "-array_phase"),
+                         (["-array_layout", "line", "-orbit_symmetry", "mirror", "-fil_kappa0", "1"], "-orbit_symmetry")):
+        r = run_fila("orbit", *base, *extra)
+        assert r.returncode == 2 and named in r.stderr and r.stderr.count("\n") == 1, r.stderr
+
+
+@pytest.mark.slow
+def test_cli_pair_orbit_file_starts_the_next(tmp_path, whirl):
+    """fila orbit -array_*: the pair's orbit from one filament's with lags, its file holding the layout,
+    which starts the pair's orbit at another spacing (its states as they are)."""
+    whirl.save(str(tmp_path / "whirl.h5"))
+    base = ["-fil_N", "10", "-fil_f", "40", "-orbit_steps", str(STEPS), "-array_layout", "line", "-quiet"]
+    run_fila("orbit", *base, "-array_spacing", "44", "-array_phase", "0,0.5", "-orbit_init_file",
+             str(tmp_path / "whirl.h5"), "-o", str(tmp_path / "pair.h5"), check=0)
+    result = fp.load(str(tmp_path / "pair.h5"))
+    assert result.layout == ArrayLayout.line(2, 44.0) and result.q.shape == (2, 10, 4)
+    assert result.summary["phase_lags"][1] == pytest.approx(0.5, abs=1e-8)
+    run_fila("orbit", *base, "-array_spacing", "50", "-orbit_init_file", str(tmp_path / "pair.h5"),
+             "-summary", str(tmp_path / "next.json"), check=0)
+    s = json.load(open(tmp_path / "next.json"))
+    assert s["array"]["bases"] == [[-25.0, 0.0], [25.0, 0.0]] and s["phase_lags"][1] == pytest.approx(0.5, abs=1e-8)
+
+
+def test_lag_history_of_shifted_and_reflected_copies():
+    """An IVP's lags as they develop (lag_history): three copies of one filament's whirling trajectory at
+    the bases of a turned layout, the second 17 frames ahead, the third 9 frames behind and reflected
+    (y -> -y in its frame: the whirl of the other sense): their leads are those shifts over the period."""
+    dt = 0.005
+    trajectory = fp.ivp(P, t_final=12, init="upright", output_dt=dt)
+    late = trajectory.t >= 8.0
+    t, tip = trajectory.t[late], trajectory.tip[late]
+    n = len(t) - 40
+    own = np.stack([tip[20:20 + n], tip[37:37 + n], tip[11:11 + n] * [1.0, -1.0, 1.0]], axis=1)
+    layout = ArrayLayout(((0.0, 0.0), (30.0, 0.0), (0.0, 30.0)), (0.0, 0.3, -1.0))
+    lab = np.stack([np.append(layout.bases[m], 0.0) + own[:, m] @ turn(psi).T for m, psi in enumerate(layout.angles)],
+                   axis=1)
+    times, lags = lag_history(layout, t[20:20 + n], lab)
+    period = last_quarter_period(t, tip)
+    assert len(times) > 5 and np.diff(times) == pytest.approx(period, rel=1e-3)
+    np.testing.assert_allclose(lags[:, 0], 0.0)
+    np.testing.assert_allclose(lags[:, 1], 17 * dt / period, atol=2e-3)
+    np.testing.assert_allclose(lags[:, 2], 1 - 9 * dt / period, atol=2e-3)
+
+
+def test_plot_lags(tmp_path):
+    """fila plot lags draws an array's IVP and refuses one filament's, naming the file."""
+    pair, alone = str(tmp_path / "pair.h5"), str(tmp_path / "alone.h5")
+    run_fila("ivp", "-fil_N", 10, "-fil_f", 40, "-ivp_t_final", 3, "-array_layout", "line", "-array_spacing", 44,
+             "-o", pair, "-quiet", check=0)
+    run_fila("ivp", "-fil_N", 10, "-fil_f", 40, "-ivp_t_final", 0.1, "-o", alone, "-quiet", check=0)
+    r = run_fila("plot", "lags", pair, "-o", str(tmp_path / "lags.png"), check=0)
+    assert (tmp_path / "lags.png").stat().st_size > 0, r.stderr
+    r = run_fila("plot", "lags", alone, check=2)
+    assert alone in r.stderr and "array" in r.stderr and r.stderr.count("\n") == 1
