@@ -43,6 +43,7 @@ from .io.branch_file import FORMAT as BRANCH, point_attributes, read_branch
 from .io.hdf5 import (FORMAT as TRAJECTORY, POINTS_FORMAT, plain, read_array_layout, read_attrs, read_points,
                       read_state, read_trajectory)
 from .model.array import ArrayLayout
+from .states.locking import parse_phases
 from .io.sweep_file import FORMAT as PHASE_MAP, read_map
 from .model.params import FilamentParams
 from .solvers.newton import SolveFailure  # noqa: F401  what steady, orbit and continue_branch raise
@@ -237,12 +238,16 @@ def orbit(params, guess, T=0.0, at_time=None, comm=None, log=None, layout=None, 
         filament, filament m leading filament 0 by phases[m]; None: in phase; states/locking.parse_phases
         reads "wave:k"), the filaments numbered in `mirrored` reflected (y -> -y in their frames: the other
         sense of whirling). Its summary adds phase_lags, the relative-phase multipliers and their
-        locking_strength (docs/arrays.md).
+        locking_strength (docs/arrays.md). On a ring, symmetry="wave" with wave=k shoots the wave of
+        wavenumber k over 1/M' of a period (its guess, with phases None, replicated with those lags) and
+        takes its multipliers block by block.
     Raises fila_petsc.SolveFailure with the solver's reasons when it does not converge."""
     p = model(params)
     M = None if layout is None or layout.M == 1 else layout.M
     q0, T0 = orbit_guess(guess, p, T, at_time, M)
     if M is not None:
+        if phases is None and settings.get("symmetry") == "wave" and np.ndim(q0) == 2:
+            phases = parse_phases(f"wave:{settings.get('wave', 0)}", M)
         q0, T0 = array_guess(p, layout, q0, T0, phases, mirrored)
     return periodic_orbit(p, q0, T0, OrbitSettings(**settings), comm=comm, log=log, layout=layout)
 

@@ -9,7 +9,7 @@ import fila_petsc as fp
 from fila_petsc.drivers.orbit import OrbitSettings, array_guess, periodic_orbit
 from fila_petsc.model.array import ArrayLayout, FilamentArray, turn
 from fila_petsc.model.params import FilamentParams
-from fila_petsc.problems.periodic import PeriodicProblem
+from fila_petsc.problems.periodic import FourierRestricted, PeriodicProblem, WaveShift
 from fila_petsc.states.guess import last_quarter_period
 from fila_petsc.states.locking import lag_history, parse_phases, phase_lags, phase_shares
 
@@ -190,3 +190,84 @@ def test_plot_lags(tmp_path):
     assert (tmp_path / "lags.png").stat().st_size > 0, r.stderr
     r = run_fila("plot", "lags", alone, check=2)
     assert alone in r.stderr and "array" in r.stderr and r.stderr.count("\n") == 1
+
+
+def test_wave_shift_of_a_ring_of_eight():
+    """A wave k on M = 8: its parts M / gcd(k, M), the shift j (j k / gcd = 1 modulo the parts) and the
+    blocks gcd(k, M)."""
+    ring = ArrayLayout.ring(8, 60.0, angle=0.4)
+    assert ring.ring_symmetric() and not ArrayLayout.line(3, 30.0).ring_symmetric()
+    assert not ArrayLayout(ring.bases, ring.angles[:-1] + (0.0,)).ring_symmetric()
+    for k, (parts, shift, blocks) in {0: (1, 0, 8), 1: (8, 1, 1), 2: (4, 1, 2), 3: (8, 3, 1), 4: (2, 1, 4),
+                                      6: (4, 3, 2), -1: (8, 7, 1)}.items():
+        w = WaveShift(ring, k)
+        assert (w.parts, w.shift, w.blocks) == (parts, shift, blocks), k
+    with pytest.raises(ValueError):
+        WaveShift(ArrayLayout.line(3, 30.0), 1)
+
+
+class Circulant:
+    """The products of a block-circulant matrix (it commutes with moving every filament's block on by
+    one), as a shell context."""
+
+    def __init__(self, A):
+        self.A = A
+
+    def apply(self, x):
+        return self.A @ x
+
+
+def test_fourier_blocks_of_a_circulant_matrix():
+    """The blocks of an operator that commutes with the shift by M' of c repeats: their eigenvalues are the
+    whole operator's (each block's own and, for a realified one, its conjugate block's)."""
+    rng = np.random.default_rng(2)
+    c, n = 4, 5
+    parts = [rng.standard_normal((n, n)) for _ in range(c)]
+    A = np.block([[parts[(j - i) % c] for j in range(c)] for i in range(c)])
+    blocks = [FourierRestricted(Circulant(A), c, n, p) for p in (0, 1, 2)]
+    eigen = np.concatenate([np.linalg.eigvals(np.array([b.apply(e) for e in np.eye(len(e0))]).T)
+                            for b, e0 in zip(blocks, (np.zeros(n), np.zeros(2 * n), np.zeros(n)))])
+    whole = np.linalg.eigvals(A)
+    assert len(eigen) == len(whole)
+    assert max(np.min(np.abs(whole - z)) for z in eigen) < 1e-10
+    assert max(np.min(np.abs(eigen - z)) for z in whole) < 1e-10
+
+
+@pytest.fixture(scope="module")
+def ring3(whirl):
+    """Three whirling filaments on a ring, neighbours 34.6 a apart."""
+    return ArrayLayout.ring(3, 20.0)
+
+
+@pytest.mark.slow
+def test_reduced_wave_is_the_full_arrays(whirl, ring3):
+    """The wave k = 1 on a ring of 3 shot over a third of a period onto its filaments moved on is the whole
+    ring's orbit shot over three segments of a third (the same discrete map): the same period, the same
+    multipliers (the third powers of the reduced map's), and lags of exactly 1/3 and 2/3."""
+    q0, T0 = array_guess(P, ring3, whirl.q, whirl.T, parse_phases("wave:1", 3))
+    reduced = periodic_orbit(P, q0, T0, OrbitSettings(steps=60, symmetry="wave", wave=1, nev=5), layout=ring3)
+    full = periodic_orbit(P, q0, T0, OrbitSettings(steps=60, segments=3, nev=5), layout=ring3)
+    # both to Newton's target, 1e-8 rad, which moves the period by about as much relative
+    assert reduced.summary["segments"] == 1 and reduced.T == pytest.approx(full.T, rel=2e-8)
+    np.testing.assert_allclose(reduced.multipliers, full.multipliers, atol=1e-6)
+    np.testing.assert_allclose(reduced.summary["phase_lags"], [0.0, 1 / 3, 2 / 3], atol=1e-12)
+    np.testing.assert_allclose(full.summary["phase_lags"], [0.0, 1 / 3, 2 / 3], atol=1e-6)
+    assert reduced.summary["multiplier_blocks"] == [0] * 5
+
+
+@pytest.mark.slow
+def test_synchronous_ring_by_blocks(whirl, ring3):
+    """The synchronous state of a ring of 3 (k = 0): the multipliers of its three Fourier blocks are the
+    whole monodromy's; the unit one (the time shift, the same in every filament) is block 0's, the
+    relative-phase ones blocks 1 and 2's (conjugate: waves of wavenumber 1 and 2)."""
+    settings = dict(steps=60, nev=5)
+    full = periodic_orbit(P, np.stack([whirl.q] * 3), whirl.T, OrbitSettings(**settings), layout=ring3)
+    blocks = periodic_orbit(P, np.stack([whirl.q] * 3), whirl.T, OrbitSettings(symmetry="wave", **settings),
+                            layout=ring3)
+    assert blocks.T == full.T
+    np.testing.assert_allclose(blocks.multipliers, full.multipliers, atol=1e-6)
+    s = blocks.summary
+    unit = int(np.argmin(np.abs(blocks.multipliers - 1)))
+    assert s["multiplier_blocks"][unit] == 0
+    phase = [int(np.argmin(np.abs(blocks.multipliers - complex(*z)))) for z in s["phase_multipliers"]]
+    assert len(phase) == 2 and sorted(s["multiplier_blocks"][k] for k in phase) == [1, 2]

@@ -88,11 +88,16 @@ SYMMETRY_OPTION = Opt("orbit_symmetry", str, "none", "-", " | ".join(SYMMETRIES)
                       "mirror: the orbit is its own reflection y -> -y half a period later (P1), and is shot over "
                       "half a period onto its reflection, so that it stays exactly symmetric; a symmetry-breaking "
                       "branch point is then a multiplier of S Phi_{T/2} through -1 (3D model, kappa0 != 0 or "
-                      "beta != 1; docs/numerics.md)", SYMMETRIES)
+                      "beta != 1; docs/numerics.md); wave (fila orbit -array_layout ring): a wave of wavenumber "
+                      "-orbit_wave on a ring, shot over 1/M' of a period onto its filaments moved on, its multipliers "
+                      "from the Fourier blocks of its monodromy (docs/arrays.md)", SYMMETRIES)
 
 
 def symmetry_checks(v, params):
-    """-orbit_symmetry mirror: the model allows it and the steps halve (an OptionError before any work)."""
+    """-orbit_symmetry mirror: the model allows it and the steps halve; wave: a ring of filaments (an
+    OptionError before any work; the wave's steps are checked with its layout, cli/orbit.py)."""
+    if v["orbit_symmetry"] == "wave" and v.get("array_layout") != "ring":
+        raise OptionError("-orbit_symmetry wave: needs a ring of filaments (fila orbit -array_layout ring)")
     if v["orbit_symmetry"] != "mirror":
         return
     try:

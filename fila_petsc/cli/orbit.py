@@ -1,14 +1,22 @@
 """`fila orbit`: a periodic orbit by shooting from an IVP or orbit file, and its Floquet multipliers; an
 array's phase-locked orbit with -array_*."""
+import dataclasses
 import json
+
+import numpy as np
 
 from ..drivers.orbit import array_guess, check_array_guess, converged_line, guess_from_file, periodic_orbit, planar_guess
 from ..io.hdf5 import StateFileError
+from ..problems.periodic import WaveShift
+from ..states.locking import parse_phases
 from .groups import (ARRAY_MIRRORED_OPTION, ARRAY_OPTIONS, ARRAY_PHASE_OPTION, ORBIT_OPTIONS, ORBIT_SOLVER_PREFIXES,
                      array_layout, array_mirrored, array_phases, orbit_settings)
-from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, OptionError, symmetry_checks
+from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, Opt, OptionError, symmetry_checks
 
-ORBIT_ARRAY_OPTIONS = ARRAY_OPTIONS + [ARRAY_PHASE_OPTION, ARRAY_MIRRORED_OPTION]
+WAVE_OPTION = Opt("orbit_wave", int, 0, "-", "an integer",
+                  "-orbit_symmetry wave: the wavenumber k, filament m leading filament 0 by k m / M periods "
+                  "(-array_phase unset: the guess replicated so)")
+ORBIT_ARRAY_OPTIONS = ARRAY_OPTIONS + [ARRAY_PHASE_OPTION, ARRAY_MIRRORED_OPTION, WAVE_OPTION]
 OPTIONS = MODEL_OPTIONS + ORBIT_ARRAY_OPTIONS + ORBIT_OPTIONS + OUTPUT_OPTIONS
 HELP_GROUPS = [("model", MODEL_OPTIONS), ("array of filaments", ORBIT_ARRAY_OPTIONS),
                ("orbit (SNES under -orbit_, SLEPc under -eps_)", ORBIT_OPTIONS), ("output", OUTPUT_OPTIONS)]
@@ -30,13 +38,20 @@ def validate(v, plist):
                           "trajectory, or -1 (the last frame)")
     symmetry_checks(v, plist[0])
     layout = array_layout(v, plist[0])
-    if layout is not None and v["orbit_symmetry"] != "none":
-        raise OptionError(f"-orbit_symmetry {v['orbit_symmetry']}: an array's orbit takes none")
+    if layout is not None and v["orbit_symmetry"] == "mirror":
+        raise OptionError("-orbit_symmetry mirror: an array's orbit takes none or wave")
+    if v["orbit_wave"] and v["orbit_symmetry"] != "wave":
+        raise OptionError(f"-orbit_wave {v['orbit_wave']} is used by -orbit_symmetry wave only")
+    if v["orbit_symmetry"] == "wave":
+        parts = WaveShift(layout, v["orbit_wave"]).parts * max(v["orbit_segments"], 1)
+        if v["orbit_steps"] % parts:
+            raise OptionError(f"-orbit_symmetry wave shoots 1/{parts // max(v['orbit_segments'], 1)} of a period: "
+                              f"-orbit_steps {v['orbit_steps']} must be a multiple of {parts}")
     try:
         q0, _ = guess_from_file(v["orbit_init_file"], plist[0], v["orbit_T"], start_time(v), M=_count(layout))
     except StateFileError as err:
         raise OptionError(f"-orbit_init_{'time' if start_time(v) is not None else 'file'} {err}") from None
-    phases, mirrored = array_phases(v, layout), array_mirrored(v, layout)
+    phases, mirrored = wave_phases(v, layout, q0), array_mirrored(v, layout)
     if layout is not None:
         try:
             check_array_guess(layout, q0, phases, mirrored)
@@ -47,6 +62,14 @@ def validate(v, plist):
         raise OptionError(f"-orbit_symmetry mirror: the guess of {v['orbit_init_file']} lies in the (x, z) plane, the "
                           "mirror plane itself (a planar orbit is its own reflection at every time, not half a "
                           "period later)")
+
+
+def wave_phases(v, layout, q0=None):
+    """-array_phase's lags; with -orbit_symmetry wave and -array_phase unset, the wave's (for one filament's
+    guess q0)."""
+    if not v["array_phase"] and v["orbit_symmetry"] == "wave" and np.ndim(q0) != 3:
+        return parse_phases(f"wave:{v['orbit_wave']}", layout.M)
+    return array_phases(v, layout)
 
 
 def _count(layout):
@@ -72,8 +95,9 @@ def solve_and_report(p, v, options_text, world):
     layout = array_layout(v)
     q0, T0 = guess_from_file(v["orbit_init_file"], p, v["orbit_T"], start_time(v), M=_count(layout))
     if _count(layout):
-        q0, T0 = array_guess(p, layout, q0, T0, array_phases(v, layout), array_mirrored(v, layout))
-    result = periodic_orbit(p, q0, T0, orbit_settings(v), comm=world, log=log, layout=layout)
+        q0, T0 = array_guess(p, layout, q0, T0, wave_phases(v, layout, q0), array_mirrored(v, layout))
+    settings = dataclasses.replace(orbit_settings(v), wave=v["orbit_wave"])
+    result = periodic_orbit(p, q0, T0, settings, comm=world, log=log, layout=layout)
     if world.Get_rank() == 0:
         if v["o"]:
             result.save(v["o"], options_text)

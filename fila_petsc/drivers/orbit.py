@@ -25,10 +25,11 @@ from ..model.params import FilamentParams
 from ..model.tau import relaxation_time
 from ..model import geometry
 from ..integrate.bdf import ORDERS
-from ..problems.periodic import HALVES, SYMMETRIES, PeriodicProblem, fewest_segments
+from ..problems.periodic import HALVES, SYMMETRIES, PeriodicProblem, WaveShift, fewest_segments
 from ..solvers.accuracy import Accuracy
 from ..solvers.newton import SolveFailure
-from ..spectra.floquet import exponents, multipliers, split_multipliers, split_trivial, trivial_indices
+from ..spectra.floquet import (exponents, multipliers, split_multipliers, split_trivial, trivial_indices,
+                               wave_multipliers)
 from ..states.guess import initial_guess, last_quarter_period
 from ..states.locking import phase_lags, phase_shares, replicated
 from ..states.orbit import segments_needed, solve_orbit
@@ -71,7 +72,9 @@ class OrbitSettings:
     segments: shooting segments; 0: the fewest over which the guess's growth per segment stays below 100.
     order: the map's BDF order; 0: CHOSEN_ORDER when the steps are chosen, else 2.
     planar: "auto" solves a 3D orbit whose guess lies in the (x, z) plane in the planar model; "false" in 3D.
-    symmetry: "mirror" shoots a P1 orbit over half a period onto its reflection.
+    symmetry: "mirror" shoots a P1 orbit over half a period onto its reflection; "wave" an array's wave of
+        wavenumber `wave` on a ring over 1/M' of a period onto its filaments moved on, its multipliers from
+        the blocks of its monodromy (problems/periodic.py).
     floquet_method: slepc | dense | both | none; nev multipliers, floquet_fd_step the difference step
         (rad) of monodromy products with derivatives="differences"."""
     steps: int = 0
@@ -83,6 +86,7 @@ class OrbitSettings:
     derivatives: str = "tangent"
     planar: str = "auto"
     symmetry: str = "none"
+    wave: int = 0
     floquet_method: str = "slepc"
     floquet_fd_step: float = 1e-4
     nev: int = 6
@@ -208,7 +212,9 @@ class _Shooting:
         if self.layout is not None:
             say(f"fila orbit: an array of {self.layout.M} filaments coupled through the fluid; its Jacobian and "
                 "monodromy products are differences of the coupled flow")
-        self.halves = HALVES[s.symmetry]
+        if s.symmetry == "wave" and self.layout is None:
+            raise ValueError("symmetry 'wave' is a ring's: give the ring's layout")
+        self.halves = WaveShift(self.layout, s.wave).parts if s.symmetry == "wave" else HALVES[s.symmetry]
         self.split = self.layout is None and s.planar == "auto" and planar_guess(params, q0)
         self.solved = params.with_(planar=True) if self.split else params
         if self.split:
@@ -220,7 +226,7 @@ class _Shooting:
         if self.segments == 0:
             self.segments, growth, T0 = segments_needed(
                 PeriodicProblem(self.solved, steps=s.steps or 200, symmetry=s.symmetry, derivatives=self.derivatives,
-                                layout=self.layout), q0, T0)
+                                layout=self.layout, wave=s.wave), q0, T0)
             if s.chosen:
                 self.segments = fewest_segments(growth ** (1 / self.halves))
             say(f"fila orbit: the guess grows perturbations by about {growth:.3g} per period: {self.segments} "
@@ -235,7 +241,7 @@ class _Shooting:
         s = self.settings
         return PeriodicProblem(model or self.solved, steps=n, accuracy=self.accuracy, segments=self.segments,
                                comm=self.comm, derivatives=self.derivatives, order=s.map_order, symmetry=s.symmetry,
-                               layout=self.layout)
+                               layout=self.layout, wave=s.wave)
 
     def spectrum(self, problem, point, method):
         """(mu, V, info): the orbit's multipliers by `method` (a mirror orbit's: the squares of those of
@@ -244,9 +250,11 @@ class _Shooting:
         solve = dict(h=s.floquet_fd_step, nev=s.nev, method=method, column_comm=self.comm)
         if self.split:
             return split_multipliers(problem, self.problem_at(problem.steps, self.params), point, **solve)
+        if s.symmetry == "wave":
+            return wave_multipliers(problem, point, **solve)
         mu, V, finfo = multipliers(problem, point, **solve)
         mu, V = mu[:s.nev], V[:, :s.nev]
-        if self.halves == 2:     # those of S Phi_{T/2}; the orbit's are their squares (same vectors, same order)
+        if s.symmetry == "mirror":     # those of S Phi_{T/2}; the orbit's are their squares (same vectors, same order)
             finfo["half_period_multipliers"] = mu
             mu = mu ** 2
         return mu, V, finfo
@@ -402,8 +410,11 @@ def _add_multipliers(shooting, problem, point, resolution, summary, data, say):
         data[key] = np.array(summary[key])
         if key == "floquet_multipliers":
             summary["floquet_exponents"] = _pairs(exponents(mu, T))
-            if shooting.halves == 2:
+            if shooting.settings.symmetry == "mirror":
                 summary["half_period_multipliers"] = _pairs(finfo["half_period_multipliers"])
+            if shooting.settings.symmetry == "wave":
+                summary["multiplier_blocks"] = [int(p) for p in finfo["block_of"]]
+                summary["block_multipliers"] = {str(p): _pairs(mu_p) for p, mu_p in sorted(finfo["blocks"].items())}
             if shooting.split:
                 for block in ("in_plane", "off_plane"):
                     summary[f"{block}_multipliers"] = _pairs(finfo[block])

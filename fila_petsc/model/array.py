@@ -74,6 +74,17 @@ class ArrayLayout:
         near = np.linalg.norm(b[:, None] - b[None], axis=-1) <= self.cutoff
         return None if np.all(near) else near
 
+    def ring_symmetric(self, tol=1e-9):
+        """Whether the rotation by 2 pi / M about the bases' centre moves base m onto base m + 1 (cyclically)
+        and filament m's angle onto filament m + 1's: a ring (ArrayLayout.ring), whose filaments' own
+        states the rotation then moves one filament on."""
+        b, psi = np.asarray(self.bases), np.asarray(self.angles)
+        centre, step = b.mean(axis=0), 2 * np.pi / self.M
+        moved = (b - centre) @ turn(step)[:2, :2].T + centre
+        turned = np.mod(np.roll(psi, -1) - psi - step + np.pi, 2 * np.pi) - np.pi
+        return bool(np.max(np.abs(moved - np.roll(b, -1, axis=0))) <= tol * max(1.0, float(np.max(np.abs(b))))
+                    and np.max(np.abs(turned)) <= tol)
+
     @classmethod
     def line(cls, M, spacing, direction=0.0, angle=0.0):
         """M bases `spacing` apart along the wall direction `direction` [rad from x], centred on the

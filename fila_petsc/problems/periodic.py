@@ -21,8 +21,22 @@ crossing -1, where symmetric bifurcations cross +1. The multipliers computed are
 
 With a `layout` (model/array.py) the orbit is an array's: its states are the M filaments' (M, N, 4), the
 chart every filament's increments in turn, and its products differences of the coupled flow (the
-tangent-linear steps are one filament's)."""
+tangent-linear steps are one filament's).
+
+A ring of M filaments (each turned by its polar angle) is invariant under the rotation g by 2 pi / M about
+its centre, which in the filaments' own frames moves filament m's state to filament m + 1. A wave of
+wavenumber k (`symmetry="wave"`, `wave=k`: filament m leads filament 0 by k m / M periods) satisfies
+g x(t) = x(t - k T / M), so with c = gcd(k, M), M' = M / c and j the inverse of k / c modulo M', it is the
+fixed point of g^j Phi_{T/M'}: the stations cover T/M', and the last row closes on g^-j x_0, seen from x_0's
+side (the increments turned by g^j). The orbit's states are invariant under g^M' (filament m and m + M'
+are one another's, k M' / M being whole), with which the monodromy of g^j Phi_{T/M'} then commutes: its
+eigenvectors split into c blocks p = 0..c-1 (FourierBlock), perturbations with dx_{m + i M'} = dx_m
+exp(2 pi i p i / c), each of the size of M' filaments, and its eigenvalues mu_h give the orbit's multipliers
+mu_h^M' exp(-2 pi i p j / c) (g^(j M') on block p). A synchronous state (k = 0) has M blocks of one
+filament's size, block p its stability to a wave of wavenumber p; a wave with k and M coprime, one block
+and the M-th root of its monodromy."""
 import dataclasses
+import math
 
 import numpy as np
 
@@ -43,8 +57,9 @@ DIFFERENCES = ("forward", "central")
 # Jacobian and monodromy products: tangent-linear steps (no difference of a flow, so none amplified),
 # or differences of the flow (DIFFERENCES for the corrector; central for monodromies)
 DERIVATIVES = ("tangent", "differences")
-SYMMETRIES = ("none", "mirror")
-HALVES = {"none": 1, "mirror": 2}      # the parts of a period the stations of each symmetry cover one of
+SYMMETRIES = ("none", "mirror", "wave")
+# the parts of a period the stations of each symmetry cover one of (a wave's: M / gcd(k, M), WaveShift)
+HALVES = {"none": 1, "mirror": 2}
 SEGMENT_GROWTH = 100.0      # the most a perturbation may grow over one segment: h = 1e-4 stays linear
 
 
@@ -84,7 +99,7 @@ class PeriodicProblem:
     kind = "periodic"
 
     def __init__(self, params, param="f", steps=200, accuracy=Accuracy(), differences="forward", segments=1,
-                 comm=None, derivatives="tangent", order=2, symmetry="none", layout=None):
+                 comm=None, derivatives="tangent", order=2, symmetry="none", layout=None, wave=0):
         if param not in PARAMS:
             raise ValueError(f"parameter {param!r}: allowed {PARAMS}")
         if differences not in DIFFERENCES:
@@ -100,11 +115,13 @@ class PeriodicProblem:
         layout = layout if layout is not None and layout.M > 1 else None
         if layout is not None and derivatives == "tangent":
             raise ValueError("tangent derivatives are one filament's: an array's orbit takes differences")
-        if layout is not None and symmetry != "none":
-            raise ValueError(f"symmetry {symmetry!r}: an array's orbit takes none")
+        if layout is not None and symmetry == "mirror":
+            raise ValueError("symmetry 'mirror': an array's orbit takes none or wave")
         self.layout = layout
-        # the part of a period the stations cover: half of it with the mirror symmetry
-        self.symmetry, self.halves = symmetry, HALVES[symmetry]
+        self.wave = WaveShift(layout, wave) if symmetry == "wave" else None
+        # the part of a period the stations cover: half of it with the mirror symmetry, 1/M' for a wave
+        self.symmetry = symmetry
+        self.halves = self.wave.parts if self.wave is not None else HALVES[symmetry]
         if segments < 1 or steps % (self.halves * segments):
             raise ValueError(f"{segments} segments" + (" over half a period" if self.halves == 2 else "")
                              + f" must divide {steps // self.halves} steps")
@@ -136,7 +153,7 @@ class PeriodicProblem:
         """This problem with another number of steps per period or symmetry (everything else kept)."""
         return PeriodicProblem(self.params, self.param, steps or self.steps, self.accuracy, self.differences,
                                self.segments, self.comm, self.derivatives, self.order, symmetry or self.symmetry,
-                               self.layout)
+                               self.layout, 0 if self.wave is None else self.wave.k)
 
     def lam(self):
         return float(getattr(self.params, self.param))
@@ -155,9 +172,12 @@ class PeriodicProblem:
         return T / (self.halves * self.segments)
 
     def next_station(self, fil, x, j):
-        """The state segment j ends on at a solution: x_{j+1}; after the last, x_0, or S x_0 (mirror)."""
+        """The state segment j ends on at a solution: x_{j+1}; after the last, x_0, S x_0 (mirror) or
+        g^-j x_0 (wave)."""
         if j + 1 < self.segments:
             return x[j + 1]
+        if self.wave is not None:
+            return self.wave.back(x[0])
         return fil.mirror(x[0]) if self.halves == 2 else x[0]
 
     def next_station_tangent(self, fil, dx, j):
@@ -168,8 +188,11 @@ class PeriodicProblem:
 
     def closing_row(self, fil, r, j):
         """Residual row j from r = y_j (-) next_station: the last row of a mirror orbit seen from x_0's
-        side, sigma r = S y (-) x_0, so that its derivative in w_0 is -I at a solution, as the others'."""
-        return fil.mirror_increments(r) if self.halves == 2 and j + 1 == self.segments else r
+        side, sigma r = S y (-) x_0, so that its derivative in w_0 is -I at a solution, as the others'; a
+        wave's likewise g^j y (-) x_0, the increments r turned by g^j."""
+        if j + 1 < self.segments or self.halves == 1:
+            return r
+        return self.wave.forward_increments(r) if self.wave is not None else fil.mirror_increments(r)
 
     # -- stations and chart ----------------------------------------------------------------------
     def stations(self, point):
@@ -379,7 +402,12 @@ class PeriodicProblem:
             segment = [integ.q] + [integ.step() for _ in range(n)]
             states.extend(segment[:-1])          # the segment's end is the next station's start
         end = segment[-1]
-        if self.halves == 2:
+        if self.wave is not None:      # part i of the period: the first part's states turned by g^-(j i)
+            first = list(states)
+            for part in range(1, self.halves):
+                states += [self.wave.back(s, part) for s in first]
+            end = self.wave.back(end, self.halves - 1)
+        elif self.halves == 2:
             states += [fil.mirror(s) for s in states]
             end = fil.mirror(end)
         states.append(end)
@@ -390,6 +418,84 @@ class PeriodicProblem:
         fil = self.filament(point.lam)
         _, energy = self.one_period(fil, point)
         return {"mean_bending_energy": energy, "tip": fil.tip(point.q), "n_trivial": self.trivial_count(fil, point.q)}
+
+
+class WaveShift:
+    """The wave of wavenumber k on a ring layout (module docstring): its parts M' = M / gcd(k, M) of the
+    period, the shift j (g^j Phi_{T/M'} fixes the orbit), the c = gcd(k, M) blocks of its monodromy, and
+    the moves of states and increments by g^-j."""
+
+    def __init__(self, layout, k):
+        if layout is None or not layout.ring_symmetric():
+            raise ValueError("symmetry 'wave' needs a ring of filaments (each turned by its polar angle), which the "
+                             "rotation by 2 pi / M maps onto itself")
+        self.M, self.k = layout.M, int(k)
+        self.blocks = math.gcd(self.k % self.M, self.M)
+        self.parts = self.M // self.blocks
+        self.shift = pow((self.k % self.M) // self.blocks, -1, self.parts) if self.parts > 1 else 0
+
+    def back(self, x, times=1):
+        """g^-(j times) x for states x (M, N, 4): filament m's state moved to filament m - j times."""
+        return np.roll(x, -self.shift * times, axis=0)
+
+    def forward_increments(self, r):
+        """g^j of increments r (M ndof,): filament m's moved to filament m + j."""
+        return np.roll(np.reshape(r, (self.M, -1)), self.shift, axis=0).ravel()
+
+    def multiplier(self, mu_h, p):
+        """The orbit's multiplier from an eigenvalue mu_h of block p of g^j Phi_{T/M'}'s monodromy."""
+        return mu_h ** self.parts * np.exp(-2j * np.pi * p * self.shift / self.blocks)
+
+
+class FourierBlock:
+    """Block p of a wave problem's monodromy (module docstring): its products are the problem's, on the
+    perturbations dx_{r + i M'} = Re(v_r exp(2 pi i p i / c)) of the first M' filaments' v, read back by the
+    same Fourier sum. Blocks 0 and c/2 are real (v real, M' ndof); any other is realified with its
+    conjugate block c - p (v = a + i b, 2 M' ndof unknowns (a, b)): its eigenvalues are both blocks'."""
+
+    def __init__(self, problem, p):
+        self.problem, self.p = problem, p
+
+    def __getattr__(self, name):
+        return getattr(self.problem, name)
+
+    @property
+    def real(self):
+        return self.p == 0 or 2 * self.p == self.problem.wave.blocks
+
+    def monodromy_dimension(self, fil):
+        return (1 if self.real else 2) * self.problem.wave.parts * fil.p.ndof
+
+    def segment_monodromies(self, fil, point, h):
+        wave = self.problem.wave
+        return [FourierRestricted(block, wave.blocks, wave.parts * fil.p.ndof, self.p)
+                for block in self.problem.segment_monodromies(fil, point, h)]
+
+    def monodromy_operator(self, fil, point, h):
+        return PeriodicProblem.monodromy_operator(self, fil, point, h)
+
+
+class FourierRestricted:
+    """Shell-ready context of a block's products on Fourier mode p over c repeats of n unknowns
+    (FourierBlock)."""
+
+    def __init__(self, block, c, n, p):
+        self.block, self.c, self.n, self.p = block, c, n, p
+        self.phase = np.exp(2j * np.pi * p * np.arange(c) / c)
+        self.real = p == 0 or 2 * p == c
+
+    @property
+    def failure(self):
+        return getattr(self.block, "failure", None)
+
+    def apply(self, w):
+        v = w if self.real else w[:self.n] + 1j * w[self.n:]
+        u = self.block.apply(np.real(np.outer(self.phase, v)).ravel()).reshape(self.c, self.n)
+        back = (1 if self.real else 2) / self.c * (np.conj(self.phase) @ u)
+        return np.real(back) if self.real else np.concatenate([back.real, back.imag])
+
+    def mult(self, mat, x, y):
+        y.array = self.apply(x.array_r)
 
 
 def mirror_allowed(params):

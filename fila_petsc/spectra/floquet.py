@@ -10,7 +10,7 @@ import time
 import numpy as np
 
 from ..petsc_env import petsc
-from ..problems.periodic import OffPlaneBlock
+from ..problems.periodic import FourierBlock, OffPlaneBlock
 from ..solvers.eigen import eigensolve
 from ..solvers.newton import SolveFailure, make_shell
 from .dense import dense_jacobian, sorted_eig
@@ -166,3 +166,33 @@ def split_trivial(mu, count, trivial=None):
     mask = np.zeros(len(mu), dtype=bool)
     mask[np.asarray(trivial, dtype=int)] = True
     return mu[mask], mu[~mask]
+
+
+def wave_multipliers(problem, point, nev=6, **solve):
+    """Multipliers of a wave orbit (a PeriodicProblem with symmetry "wave") from the blocks of its
+    monodromy (problems.periodic.FourierBlock): each block's nev, as the orbit's (WaveShift.multiplier),
+    with their vectors over every filament and each one's block; the nev largest in |mu| of all, their
+    vectors, and info with every block's multipliers ("blocks": {p: [mu, ...]}) and the summed cost."""
+    wave, fil = problem.wave, problem.filament(point.lam)
+    c, n = wave.blocks, wave.parts * fil.p.ndof
+    values, vectors, labels, info = [], [], [], {"wall_s": 0.0, "time_maps": 0.0, "blocks": {}}
+    for p in range(c // 2 + 1):
+        block = FourierBlock(problem, p)
+        mu_h, W, binfo = multipliers(block, point, nev=nev if block.real else 2 * nev, **solve)
+        for key in ("wall_s", "time_maps"):
+            info[key] += binfo[key]
+        info["method"] = binfo["method"]
+        for z, w in zip(mu_h, W.T):
+            if block.real:
+                q, v = p, w
+            else:           # (a, b) of v = a + i b in block p, or of its conjugate in block c - p
+                up, down = w[:n] + 1j * w[n:], w[:n] - 1j * w[n:]
+                q, v = (p, up) if np.linalg.norm(up) >= np.linalg.norm(down) else (c - p, down)
+            phase = np.exp(2j * np.pi * q * np.arange(c) / c)
+            values.append(wave.multiplier(z, q))
+            vectors.append(np.concatenate([v * e for e in phase]))
+            labels.append(q)
+            info["blocks"].setdefault(q, []).append(values[-1])
+    order = np.lexsort((-np.imag(values), -np.abs(values)))[:nev]
+    info["block_of"] = [labels[k] for k in order]
+    return np.asarray(values)[order], np.array(vectors).T[:, order], info
