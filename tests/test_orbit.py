@@ -203,8 +203,40 @@ def test_accuracy_not_reached_within_the_step_limit_is_a_failed_solve(whirling):
     assert not (d / "unreached.h5").exists()
 
 
+@pytest.fixture(scope="module")
+def beating_3pi4(tmp_path_factory):
+    """A planar IVP of asymmetric in-plane beating at (3 pi/4, 1, 40): its last frame guesses the orbit."""
+    ivp = tmp_path_factory.mktemp("beat") / "planar.h5"
+    run_fila("ivp", "-fil_planar", "-fil_kappa0", 3 * np.pi / 4, "-fil_f", 40, "-ivp_t_final", 10, "-o", ivp,
+             "-quiet", check=0)
+    return ivp
+
+
 @pytest.mark.slow
-def test_multiple_shooting_resolves_an_orbit_too_unstable_for_single_shooting(tmp_path):
+def test_accuracy_resolves_multipliers_a_billion_apart(beating_3pi4, tmp_path):
+    # the same beating in 3D with the defaults and -accuracy only: its off-plane multiplier 3.2e9 beside
+    # 119.7, the time shift's 1 and the in-plane 0.154. Each is followed by its vector in its block and
+    # estimated relative to max(1, |mu|); the off-plane block's products carry round-off of ~1e-5
+    # absolute, which its multipliers of modulus ~1e-6 (zero within it) cannot beat and are not refined
+    # for. Every estimate must hold against an independent discretisation: multiple shooting in 8
+    # segments (stations restarting the steps) at 1600 steps, its multipliers by LAPACK on the lifted matrix
+    orbit = ["-fil_kappa0", 3 * np.pi / 4, "-fil_f", 40, "-fil_planar", "false", "-orbit_init_file", beating_3pi4]
+    run_fila("orbit", *orbit, "-accuracy", 1e-6, "-summary", tmp_path / "a.json", "-quiet", check=0)
+    run_fila("orbit", *orbit, "-orbit_steps", 1600, "-orbit_order", 5, "-orbit_segments", 8, "-floquet_method",
+             "dense", "-summary", tmp_path / "ref.json", "-quiet", check=0)
+    s, ref = (json.loads((tmp_path / f"{name}.json").read_text()) for name in ("a", "ref"))
+    mu, ref_mu = multipliers(s), multipliers(ref)
+    errors = np.array(s["multiplier_error_estimate"])
+    assert abs(mu[0]) > 3e9 and s["unit_multipliers"] == 1 and not s["stable"]
+    for k in range(4):                               # 3.2e9, 119.7, 1, 0.154
+        assert abs(mu[k] - ref_mu[k]) <= 2 * errors[k], (k, mu[k], ref_mu[k], errors[k])
+        assert errors[k] <= 1e-6 * max(1, abs(mu[k]))
+    assert abs(s["period"] - ref["period"]) <= 2 * s["period_error_estimate"] <= 2e-6 * s["period"]
+    assert s["multipliers_roundoff_limited"] == [4, 5] and np.all(np.abs(mu[4:]) < errors[4:])
+
+
+@pytest.mark.slow
+def test_multiple_shooting_resolves_an_orbit_too_unstable_for_single_shooting(beating_3pi4, tmp_path):
     # asymmetric in-plane beating in 3D at (3 pi/4, 1, 40): a multiplier ~1e10, so that single shooting's
     # difference quotients leave the linear range (tests/test_continuation.py). The segments are chosen
     # from the guess's growth: 8, over each of which a perturbation grows ~1e4-fold. From the default
@@ -213,10 +245,7 @@ def test_multiple_shooting_resolves_an_orbit_too_unstable_for_single_shooting(tm
     # products (the default) have no such range: two independent eigen-paths (SLEPc on the cyclic
     # operator, LAPACK on the lifted matrix) agree to 1e-6 relative, and the time shift's unit multiplier
     # is found
-    ivp = tmp_path / "planar.h5"
-    run_fila("ivp", "-fil_planar", "-fil_kappa0", 3 * np.pi / 4, "-fil_f", 40, "-ivp_t_final", 10, "-o", ivp,
-             "-quiet", check=0)
-    orbit = ["-fil_kappa0", 3 * np.pi / 4, "-fil_f", 40, "-fil_planar", "false", "-orbit_init_file", ivp,
+    orbit = ["-fil_kappa0", 3 * np.pi / 4, "-fil_f", 40, "-fil_planar", "false", "-orbit_init_file", beating_3pi4,
              "-orbit_steps", 80, "-eps_nev", 4]
     common = orbit + ["-orbit_planar", "false", "-orbit_segments", 0]          # 3D throughout
     res = run_fila("orbit", *common, "-floquet_method", "slepc", "-orbit_derivatives", "differences")

@@ -23,7 +23,8 @@ from ..integrate.bdf import ORDERS
 from ..problems.periodic import HALVES, SYMMETRIES, PeriodicProblem, fewest_segments
 from ..solvers.accuracy import Accuracy
 from ..solvers.newton import SolveFailure
-from ..spectra.floquet import exponents, multipliers, split_multipliers, split_trivial, trivial_indices
+from ..spectra.floquet import (exponents, multipliers, split_multipliers, split_trivial, symmetry_blocks,
+                              trivial_indices)
 from ..states.guess import initial_guess, last_quarter_period
 from ..states.orbit import segments_needed, solve_orbit
 from ..states.resolution import resolve_orbit
@@ -189,15 +190,18 @@ class _Shooting:
 
     def spectrum(self, problem, point, method):
         """(mu, V, info): the orbit's multipliers by `method` (a mirror orbit's: the squares of those of
-        S Phi_{T/2}, kept in info; a planar split's: both blocks, in info)."""
+        S Phi_{T/2}, kept in info; a planar split's: both blocks, in info), each one's symmetry block in
+        info["blocks"] (a mirror orbit's: one block, "whole")."""
         s = self.settings
         solve = dict(h=s.floquet_fd_step, nev=s.nev, method=method, column_comm=self.comm)
         if self.split:
             return split_multipliers(problem, self.problem_at(problem.steps, self.params), point, **solve)
         mu, V, finfo = multipliers(problem, point, **solve)
         mu, V = mu[:s.nev], V[:, :s.nev]
+        finfo["blocks"] = symmetry_blocks(V, not self.solved.planar)
         if self.halves == 2:     # those of S Phi_{T/2}; the orbit's are their squares (same vectors, same order)
             finfo["half_period_multipliers"] = mu
+            finfo["blocks"] = np.array(["whole"] * len(mu))
             mu = mu ** 2
         return mu, V, finfo
 
@@ -310,6 +314,12 @@ def _add_multipliers(shooting, problem, point, resolution, summary, data, say):
         if i == 0 and resolution is not None:
             mu, V, finfo = resolution.level.spectrum
             summary["multiplier_error_estimate"] = [float(e) for e in resolution.multiplier_errors]
+            summary["multiplier_relative_error_estimate"] = [float(e) for e in
+                                                             resolution.multiplier_relative_errors()]
+            summary["multiplier_roundoff_floor"] = [float(e) for e in resolution.multiplier_floors]
+            summary["multipliers_roundoff_limited"] = [
+                int(k) for k in np.flatnonzero(resolution.roundoff_limited(shooting.settings.accuracy))]
+            summary["multiplier_blocks"] = [str(b) for b in finfo["blocks"]]
             summary["multipliers_resolved"] = resolution.multipliers_resolved
         else:
             mu, V, finfo = shooting.spectrum(problem, point, method)
@@ -343,7 +353,17 @@ def converged_line(result):
             (f"; period error estimate {s['period_error_estimate']:.1e} tau" if "period_error_estimate" in s else "") +
             (f"; {s['unit_multipliers']} unit multiplier(s), {'stable' if s['stable'] else 'unstable'}"
              if "stable" in s else "") +
-            (f", multipliers estimated within {s['accuracy_target']:g}" if "multipliers_resolved" in s else ""))
+            (_multipliers_text(s) if "multipliers_resolved" in s else ""))
+
+
+def _multipliers_text(s):
+    """How well the multipliers are known: within the target, but for those limited by round-off."""
+    within = f", multipliers estimated within {s['accuracy_target']:g} (relative to max(1, |mu|))"
+    limited = s["multipliers_roundoff_limited"]
+    if not limited:
+        return within
+    floor = max(s["multiplier_roundoff_floor"][k] for k in limited)
+    return f"{within} but {len(limited)} limited by round-off to +-{floor:.1e}"
 
 
 def _pairs(z):

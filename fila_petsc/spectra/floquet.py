@@ -75,10 +75,28 @@ def split_multipliers(in_plane, model, point, nev=6, **solve):
     vectors[off_plane.components(fil), len(mu_in):] = V_off
     values = np.concatenate([mu_in, mu_off])
     order = np.lexsort((-values.imag, -np.abs(values)))[:nev]
+    blocks = np.array(["in_plane"] * len(mu_in) + ["off_plane"] * len(mu_off))
     info = {"method": info_in["method"], "wall_s": info_in["wall_s"] + info_off["wall_s"],
             "time_maps": info_in["time_maps"] + info_off["time_maps"], "in_plane": mu_in, "off_plane": mu_off,
-            "resolved": info_in.get("resolved", True) and info_off.get("resolved", True)}
+            "blocks": blocks[order], "resolved": info_in.get("resolved", True) and info_off.get("resolved", True)}
     return values[order], vectors[:, order], info
+
+
+PURE_BLOCK = 1e-8     # a vector's share outside its block, at most: round-off in the products
+
+
+def symmetry_blocks(vectors, three_d):
+    """The symmetry block of each multiplier told by its vector (columns of `vectors`, the model's chart):
+    in the 3D model, "in_plane" where it rotates about y only (a planar orbit's in-plane perturbations),
+    "off_plane" where it has no such part, and "whole" for all of them once any vector is neither (an
+    orbit that is not planar couples them); the planar model's are all "in_plane"."""
+    V = np.asarray(vectors)
+    if not three_d:
+        return np.array(["in_plane"] * V.shape[1])
+    total = np.maximum(np.sum(np.abs(V) ** 2, axis=0), 1e-300)
+    share = np.sum(np.abs(V[1::3]) ** 2, axis=0) / total
+    blocks = np.where(share >= 1 - PURE_BLOCK, "in_plane", np.where(share <= PURE_BLOCK, "off_plane", "whole"))
+    return np.array(["whole"] * V.shape[1]) if np.any(blocks == "whole") else blocks
 
 
 def failed_tangent(contexts):
