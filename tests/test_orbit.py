@@ -1,6 +1,8 @@
 """Periodic orbits at (0, 1, 40) from an IVP file in one command, and their Floquet multipliers."""
 import dataclasses
 import json
+import subprocess
+import sys
 
 import h5py
 import numpy as np
@@ -302,6 +304,38 @@ def test_an_orbit_that_collapsed_onto_the_steady_state_is_a_failed_solve(tmp_pat
                    "-o", tmp_path / "o.h5", "-quiet", check=1)
     assert "Newton converged onto a steady state, not an orbit" in res.stderr
     assert not (tmp_path / "o.h5").exists()
+    # the same guard in fila continue's start orbit: no first point (exit 1), no branch file
+    res = run_fila("continue", "-fil_N", 10, "-fil_f", 36, "-cont_branch", "periodic", "-cont_init_file", whirl,
+                   "-cont_end", 40, "-orbit_steps", 100, "-o", tmp_path / "c.h5", "-quiet", check=1)
+    assert "no first point: the start orbit: Newton converged onto a steady state" in res.stderr
+    assert not (tmp_path / "c.h5").exists()
+    # and in fila bisect's shooting of its edge orbit: a trajectory that repeats the branch point's
+    # near-Hopf motion three times is periodic to the edge tracker, and its orbit is refused, not reported
+    script = f"""
+import json
+import numpy as np
+from fila_petsc.petsc_env import petsc
+petsc()
+from fila_petsc.drivers.edge import edge_orbit
+from fila_petsc.drivers.orbit import OrbitSettings
+from fila_petsc.io.branch_file import read_branch
+from fila_petsc.model.params import FilamentParams
+from fila_petsc.problems.periodic import PeriodicProblem
+point = min(read_branch({str(whirl)!r})[2], key=lambda pt: abs(pt.lam - 36))
+params = FilamentParams(N=10, f=36)
+problem = PeriodicProblem(params, steps=100)
+fil = problem.filament()
+states = problem.one_period(fil, point)[0][:-1]
+q = np.concatenate([states] * 3 + [states[:1]])
+t = np.arange(len(q)) * point.T / len(states)
+summary = {{}}
+orbit = edge_orbit(params, t, np.array([fil.tip(x) for x in q]), q, [{{"t": 0.0, "distance_after": 1.0}}], summary,
+                   OrbitSettings(steps=100, floquet_method="none"), T=point.T)
+print(json.dumps({{"orbit": orbit is not None, "error": summary.get("edge_orbit_error", "")}}))
+"""
+    out = json.loads(subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                                    check=True).stdout.splitlines()[-1])
+    assert not out["orbit"] and "Newton converged onto a steady state" in out["error"], out
 def test_one_snes_per_solve_and_the_trust_region_keeps_its_radius(monkeypatch):
     # a state far from the whirling orbit (2 tau into the instability) with a period guess near its own:
     # each solve builds one SNES, whose Newton steps each re-centre the chart about the iterate, and

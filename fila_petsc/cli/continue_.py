@@ -430,9 +430,13 @@ def run_one(p, v, path, options_text, say, stop, identity, claim, group=MPI.COMM
             # one), where multiple shooting does not switch yet
             at_orbit_branch_point = (kind == "periodic" and v["cont_special"] >= 0
                                      and read_branch(v["cont_init_file"])[0]["branch"] == "periodic")
-            remedy = (f"shoot over more segments than its {v['orbit_segments']} (-orbit_segments M), or start with a "
-                      "smaller -cont_ds" if kind == "periodic" and not at_orbit_branch_point
-                      else "start with a smaller -cont_ds")
+            if "steady state" in reason:
+                remedy = "start farther from the steady state (a larger -cont_ds, or a guess of larger amplitude)"
+            elif kind == "periodic" and not at_orbit_branch_point:
+                remedy = (f"shoot over more segments than its {branch.problem.segments} (-orbit_segments M), or "
+                          "start with a smaller -cont_ds")
+            else:
+                remedy = "start with a smaller -cont_ds"
             print(f"fila continue: {path}: the branch ended after its first point ({reason}): {remedy}",
                   file=sys.stderr)
         return 1

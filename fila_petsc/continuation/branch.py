@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..spectra.floquet import split_trivial
+from ..states.orbit import steady_collapse
 from .arclength import Continuation, CorrectorFailure
 from .branches import periodic_bifurcation, steady_bifurcation
 
@@ -140,6 +141,12 @@ def run_branch(branch, start, s, writer, say, stop=lambda: False, resumed=()):
             why = "" if resolved_prev else ("; the last point's multipliers are unresolved: an orbit this unstable "
                                             "defeats single shooting (docs/continuation.md)")
             return f"corrector failed: {err}{why}"
+        point.measures = branch.measures(point)
+        # a corrector that walked onto the steady state (which every period closes) found no orbit
+        collapse = "excursion" in point.measures and steady_collapse(point.measures["excursion"],
+                                                                     branch.problem.accuracy.target)
+        if collapse:
+            return f"corrector failed: {collapse}, at {name} = {point.lam:.6g}"
         values, vectors = spectrum_with_margin(branch, point, s.nev)
         n = event.value(point, values)
         point.n_unstable = n
@@ -163,7 +170,6 @@ def run_branch(branch, start, s, writer, say, stop=lambda: False, resumed=()):
                 say(f"  unstable {n_prev} -> {n} not located: the multipliers are not resolved (|mu| up to "
                     f"{np.max(np.abs(values)) if len(values) else float('nan'):.3g}; see docs/continuation.md)")
         point.eigenvalues, point.spectrum_resolved = values, resolved
-        point.measures = branch.measures(point)
         writer.add_point(point)
         count += 1
         T = f", T = {point.T:.6f} tau" if point.T is not None else ""

@@ -24,11 +24,12 @@ from ..io.branch_file import ESTIMATE_KEYS, BranchWriter, read_branch
 from ..io.hdf5 import plain, read_attrs
 from ..model.geometry import onto_plane
 from ..model.params import FilamentParams
-from ..problems.periodic import HALVES, SYMMETRIES, PeriodicProblem, segments_for
+from ..problems.periodic import HALVES, SYMMETRIES, PeriodicProblem, excursion, segments_for
 from ..problems.point import Point
 from ..problems.steady import PARAMS, SteadyProblem
 from ..solvers.accuracy import Accuracy
-from ..states.orbit import segments_needed, solve_orbit
+from ..solvers.newton import SolveFailure
+from ..states.orbit import segments_needed, solve_orbit, steady_collapse
 from ..states.steady import solve_steady, steady_from_rest
 from . import check_choices
 from .orbit import DERIVATIVES, PLANAR_CHOICES, planar_guess
@@ -127,7 +128,12 @@ def orbit_start(branch, q0, T0, log=None):
         q0 = onto_plane(q0)
         (log or _quiet)("  the start orbit lies in the (x, z) plane: the branch is solved in the planar model, "
                         "its off-plane multipliers from the 3D linearisation's off-plane block (-orbit_planar false: 3D)")
-    point, _ = solve_orbit(branch.problem, q0, T0)
+    problem = branch.problem
+    point, _ = solve_orbit(problem, q0, T0)
+    fil = problem.filament(point.lam)
+    why = steady_collapse(excursion(fil, problem.one_period(fil, point)[0]), problem.accuracy.orbit().atol)
+    if why:
+        raise SolveFailure(f"the start orbit: {why}: start from a guess farther from the steady state")
     return Start(point)
 
 

@@ -20,13 +20,13 @@ from ..io.hdf5 import plain, read_attrs, read_points, versions, write_points
 from ..model.params import FilamentParams
 from ..model import geometry
 from ..integrate.bdf import ORDERS
-from ..problems.periodic import HALVES, SYMMETRIES, PeriodicProblem, fewest_segments
+from ..problems.periodic import HALVES, SYMMETRIES, PeriodicProblem, excursion, fewest_segments
 from ..solvers.accuracy import Accuracy
 from ..solvers.newton import SolveFailure
 from ..spectra.floquet import (exponents, multipliers, split_multipliers, split_trivial, symmetry_blocks,
                               trivial_indices)
 from ..states.guess import initial_guess, last_quarter_period
-from ..states.orbit import segments_needed, solve_orbit
+from ..states.orbit import segments_needed, solve_orbit, steady_collapse
 from ..states.resolution import resolve_orbit
 from . import check_choices
 
@@ -38,11 +38,9 @@ CHOSEN_ORDER = 5
 # error the estimates measure), but not below 1e-10 (N/20)^2: the steps inside are solved to a hundredth
 # of it, and their residual's round-off grows with N (~1e-12 at N = 20, 2-3e-12 at N = 40)
 NEWTON_SHARE, NEWTON_FLOOR = 0.01, 1e-10
-# an orbit whose states move less than this many Newton targets over its period is a steady state that
-# Newton walked onto (any T closes it: its states move by the residual only), not an orbit; one whose
-# spectrum reaches inside the unit circle with none of its symmetries' multipliers within UNIT_MISS of 1
-# is not the orbit they describe
-TRIVIAL_EXCURSION, UNIT_MISS = 10.0, 0.1
+# an orbit whose spectrum reaches inside the unit circle with none of its symmetries' multipliers within
+# UNIT_MISS of 1 is not the orbit they describe
+UNIT_MISS = 0.1
 FLOQUET_METHODS = ("slepc", "dense", "both", "none")
 DERIVATIVES = ("tangent", "differences")
 PLANAR_CHOICES = ("auto", "false")
@@ -255,15 +253,12 @@ def periodic_orbit(params, q0, T0, settings=OrbitSettings(), comm=None, log=None
 
 
 def _refuse_trivial(problem, states, target, energy):
-    """SolveFailure for a converged 'orbit' that is a steady state: its states over the period move less
-    than TRIVIAL_EXCURSION Newton targets (rad) from its start."""
-    fil = problem.filament()
-    excursion = max(float(np.max(np.abs(fil.difference(q, states[0])))) for q in states)
-    if excursion < TRIVIAL_EXCURSION * target:
-        raise SolveFailure(f"orbit: Newton converged onto a steady state, not an orbit (the states move "
-                           f"{excursion:.1e} rad over the period, mean bending energy {energy:.2g} K_B/L): start "
-                           "from a guess farther from the steady state (a later IVP frame, or a point of the branch "
-                           "farther from its Hopf point)")
+    """SolveFailure for a converged 'orbit' that is a steady state (states.orbit.steady_collapse)."""
+    why = steady_collapse(excursion(problem.filament(), states), target)
+    if why:
+        raise SolveFailure(f"orbit: {why}, mean bending energy {energy:.2g} K_B/L: start from a guess farther "
+                           "from the steady state (a later IVP frame, or a point of the branch farther from its "
+                           "Hopf point)")
 
 
 def _refuse_missing_unit(summary):

@@ -372,9 +372,17 @@ class PeriodicProblem:
         return np.array(states), float(energy)
 
     def measures(self, point):
+        """The mean bending energy (K_B/L), the tip, the unit multipliers' count and the excursion: how far
+        the states over the period move from the start (rad)."""
         fil = self.filament(point.lam)
-        _, energy = self.one_period(fil, point)
-        return {"mean_bending_energy": energy, "tip": fil.tip(point.q), "n_trivial": self.trivial_count(fil, point.q)}
+        states, energy = self.one_period(fil, point)
+        return {"mean_bending_energy": energy, "tip": fil.tip(point.q), "n_trivial": self.trivial_count(fil, point.q),
+                "excursion": excursion(fil, states)}
+
+
+def excursion(fil, states):
+    """How far the states over a period move from the first (rad, the largest component)."""
+    return max(float(np.max(np.abs(fil.difference(q, states[0])))) for q in states)
 
 
 def mirror_allowed(params):

@@ -14,6 +14,20 @@ from ..problems.point import Point
 from ..solvers.newton import NewtonKrylov, SolveFailure
 
 
+# an orbit whose states move less than this many Newton targets over its period is a steady state that
+# Newton walked onto (any T closes it: its states move by the residual only), not an orbit
+TRIVIAL_EXCURSION = 10.0
+
+
+def steady_collapse(moved, target):
+    """Why an 'orbit' whose states move `moved` rad over its period (problems.periodic.excursion) is a steady state
+    that Newton walked onto, for a Newton target of `target` rad; None if it moves enough to be an orbit."""
+    if moved >= TRIVIAL_EXCURSION * target:
+        return None
+    return (f"Newton converged onto a steady state, not an orbit (the states move {moved:.1e} rad over the "
+            f"period, under {TRIVIAL_EXCURSION:g} Newton targets of {target:.1e} rad)")
+
+
 def amplitude(fil, q):
     """|q (-) rest arc|_2, the scale of relative residuals (rad)."""
     return float(np.linalg.norm(fil.difference(q, fil.arc())))
