@@ -1,8 +1,10 @@
 """The BDF2 integrator: reference agreement, order 2, determinism, smoothness, and the dynamics."""
+import json
 import os
 import subprocess
 import sys
 
+import h5py
 import numpy as np
 import pytest
 
@@ -13,7 +15,7 @@ from fila_petsc.model import filament_ref as ref
 from fila_petsc.model.filament import Filament
 from fila_petsc.model.params import FilamentParams
 from fila_petsc.model.tau import relaxation_time
-from conftest import lu_product, perturbed
+from conftest import lu_product, perturbed, run_fila
 
 
 @pytest.mark.parametrize("planar, order", [(False, 2), (True, 2), (False, 4), (True, 4)])
@@ -208,3 +210,32 @@ def test_rotated_start_gives_the_rotated_trajectory():
     R = ref.rotmat(rz)
     assert np.max(np.abs(ref.positions(p, b) - ref.positions(p, a) @ R.T)) < 1e-9 * p.L
     assert np.linalg.norm(fil.tip(a) - fil.tip(q0)) > 0.1               # it did move
+
+
+def test_ivp_accuracy_chooses_the_steps_and_its_estimate_holds(tmp_path):
+    """fila ivp -accuracy 1e-6: BDF5 at steps halved until the estimated error of the stored states is
+    within 1e-6 rad. The estimate must hold against an independent finer run: the fixed-step BDF5 of
+    -ivp_order 5 at an eighth of the step chosen, from the same state (a growing whirl, no forces)."""
+    start, a, ref = tmp_path / "start.h5", tmp_path / "a.h5", tmp_path / "ref.h5"
+    run_fila("ivp", "-fil_f", 40, "-ivp_t_final", 2, "-accuracy", 1e-6, "-o", start, "-quiet", check=0)
+    common = ["-fil_f", 40, "-ivp_init_file", start, "-ivp_perturb", 0, "-ivp_t_final", 1, "-ivp_output_dt", 0.05, "-quiet"]
+    run_fila("ivp", *common, "-accuracy", 1e-6, "-o", a, "-summary", tmp_path / "a.json", check=0)
+    s = json.loads((tmp_path / "a.json").read_text())
+    assert s["resolution"] == "accuracy" and s["order"] == 5 and s["state_error_estimate"] <= 1e-6
+    assert [lv["dt"] for lv in s["levels"]][0] == 0.05 and s["dt"] == s["levels"][-1]["dt"]
+    run_fila("ivp", *common, "-ivp_order", 5, "-ivp_dt", s["dt"] / 8, "-o", ref, check=0)
+    fil = Filament(FilamentParams(f=40))
+    with h5py.File(a, "r") as fa, h5py.File(ref, "r") as fr:
+        qa, qr = fa["trajectory/q"][:], fr["trajectory/q"][:]
+    assert qa.shape == qr.shape
+    error = max(float(np.max(np.abs(fil.difference(x, y)))) for x, y in zip(qa, qr))
+    assert 0.3 < error / s["state_error_estimate"] < 2, (error, s["state_error_estimate"])
+
+
+def test_ivp_accuracy_refuses_what_it_cannot_honour():
+    for args, text in [(["-accuracy", 1e-2], "-accuracy 0.01 is out of range: allowed 0 (fixed steps) or (0, 1e-3]"),
+                       (["-accuracy", 1e-6, "-ivp_dt", 0.002], "-ivp_dt 0.002 fixes the steps: not with -accuracy"),
+                       (["-accuracy", 1e-6, "-ivp_output_dt", 0.015], "-ivp_output_dt 0.015 is not a whole multiple"),
+                       (["-accuracy", 1e-6, "-array_layout", "line"], "-accuracy is for one filament")]:
+        res = run_fila("ivp", "-fil_f", 40, "-ivp_t_final", 0.1, *args)
+        assert res.returncode == 2 and text in res.stderr, res.stderr

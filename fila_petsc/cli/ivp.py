@@ -3,9 +3,10 @@ import json
 import os
 import sys
 
+import numpy as np
 from mpi4py import MPI
 
-from ..drivers.ivp import integrate
+from ..drivers.ivp import ACCURACY_ORDER, accuracy_first_step, integrate, integrate_to_accuracy
 from ..io.hdf5 import StateFileError, TrajectoryWriter
 from ..io.identity import fingerprint
 from ..io.xdmf import write_xdmf
@@ -13,12 +14,20 @@ from ..model.tau import relaxation_time
 from .checks import OVERWRITE_OPTION, finished_output, state_file
 from .farm import OutputBusy, acquire_output
 from .groups import ARRAY_OPTIONS, IVP_OPTIONS, array_layout, ivp_settings
-from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, XDMF_OPTION, OptionError
+from ..solvers import accuracy as accuracy_module
+from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, XDMF_OPTION, Opt, OptionError
 from .signals import STOPPED, stop_request
 
-OPTIONS = MODEL_OPTIONS + ARRAY_OPTIONS + IVP_OPTIONS + OUTPUT_OPTIONS + [XDMF_OPTION, OVERWRITE_OPTION]
-HELP_GROUPS = [("model", MODEL_OPTIONS), ("array of filaments", ARRAY_OPTIONS), ("integrator", IVP_OPTIONS),
-               ("output", OUTPUT_OPTIONS + [XDMF_OPTION, OVERWRITE_OPTION])]
+IVP_ACCURACY_OPTION = Opt(
+    "accuracy", float, 0.0, "rad", f"0 (fixed steps) or {accuracy_module.RANGE_TEXT}",
+    f"the error of the stored states (the largest orientation error of any frame) that the steps are chosen for: "
+    f"BDF{ACCURACY_ORDER} at steps halved from the largest on every frame and the forces' end until the estimate "
+    "(from the levels' frames) is within it, reported in the summary; 0: -ivp_dt and -ivp_order, fixed")
+OPTIONS = (MODEL_OPTIONS + ARRAY_OPTIONS + IVP_OPTIONS + [IVP_ACCURACY_OPTION] + OUTPUT_OPTIONS
+           + [XDMF_OPTION, OVERWRITE_OPTION])
+HELP_GROUPS = [("model", MODEL_OPTIONS), ("array of filaments", ARRAY_OPTIONS),
+               ("integrator", IVP_OPTIONS + [IVP_ACCURACY_OPTION]), ("output", OUTPUT_OPTIONS + [XDMF_OPTION, OVERWRITE_OPTION])]
+FIXED_STEP_OPTIONS = ("ivp_dt", "ivp_order")
 SWEEPABLE, SOLVER_PREFIXES = (), ()
 INIT_FILE = "ivp_init_file"
 APPENDS = ()
@@ -35,7 +44,30 @@ def validate(v, plist):
         raise OptionError(f"-ivp_init_file given with -ivp_init {v['ivp_init']}: use -ivp_init file")
     if v["ivp_init_file"]:
         state_file("ivp_init_file", v["ivp_init_file"], plist[0].N)
-    array_layout(v, plist[0])          # a layout the model refuses is refused here, naming the option
+    layout = array_layout(v, plist[0])          # a layout the model refuses is refused here, naming the option
+    if v["accuracy"]:
+        accuracy_checks(v, layout)
+
+
+def accuracy_checks(v, layout):
+    """-accuracy: in range, for one filament, without a resume or the fixed step's options, and on a
+    step grid that the frames and the forces' end share."""
+    A = v["accuracy"]
+    if not accuracy_module.RANGE[0] < A <= accuracy_module.RANGE[1]:
+        raise OptionError(f"-accuracy {A:g} is out of range: allowed 0 (fixed steps) or {accuracy_module.RANGE_TEXT}")
+    if layout is not None and layout.M > 1:
+        raise OptionError("-accuracy is for one filament: an array's IVP keeps its fixed steps (-ivp_dt)")
+    if v["ivp_resume"]:
+        raise OptionError("-ivp_resume continues a fixed-step run: not with -accuracy, which runs its levels afresh")
+    defaults = {o.name: o.default for o in IVP_OPTIONS}
+    for name in FIXED_STEP_OPTIONS:
+        if v[name] != defaults[name]:
+            raise OptionError(f"-{name} {v[name]:g} fixes the steps: not with -accuracy, which chooses them "
+                              f"(BDF{ACCURACY_ORDER}, the step halved until the estimate is within it)")
+    try:
+        accuracy_first_step(ivp_settings(v))
+    except ValueError as err:
+        raise OptionError(str(err)) from None
 
 
 def run(plist, v, options_text, world):
@@ -164,8 +196,15 @@ def _run(p, v, options_text, out, claim, comm=None):
     stop = stop_request()
     asked = (lambda: stop.requested) if comm is None else (lambda: comm.allreduce(stop.requested, op=MPI.LOR))
     try:
-        trajectory = integrate(p, settings, writer=writer, checkpoint=checkpoint, stop=asked, log=say, layout=layout,
-                               comm=comm)
+        if v["accuracy"]:
+            trajectory = integrate_to_accuracy(p, settings, v["accuracy"], log=say)
+            if writer is not None:
+                steps = np.rint(trajectory.t / trajectory.summary["dt"]).astype(int)
+                writer.extend(trajectory.t, steps, trajectory.q, trajectory.centres, trajectory.tip,
+                              trajectory.curvature_energy)
+        else:
+            trajectory = integrate(p, settings, writer=writer, checkpoint=checkpoint, stop=asked, log=say,
+                                   layout=layout, comm=comm)
         if trajectory.stopped:
             say(f"fila ivp: stopped by signal at step {trajectory.summary['steps']}; rerun with -ivp_resume to "
                 "continue")
@@ -184,5 +223,8 @@ def _run(p, v, options_text, out, claim, comm=None):
         with open(v["summary"], "w") as fh:
             json.dump(summary, fh, indent=1)
     say(f"fila ivp: done, {summary['steps']} steps in {summary['wall_s']:.2f} s; tip = {summary['tip_final']} a; "
-        f"max LTE {summary['lte_max_rad']:.2e} rad" + (f"; wrote {path}" if path else ""))
+        f"max LTE {summary['lte_max_rad']:.2e} rad"
+        + (f"; the stored states' error estimate {summary['state_error_estimate']:.1e} rad (dt = {summary['dt']:g} "
+           f"tau, BDF{summary['order']})" if "state_error_estimate" in summary else "")
+        + (f"; wrote {path}" if path else ""))
     return summary

@@ -22,6 +22,8 @@ from ..model.params import FilamentParams
 from ..model.tau import relaxation_time
 from ..petsc_env import petsc
 from ..problems.steady import SteadyProblem
+from ..solvers.newton import SolveFailure
+from ..states.resolution import error_estimate
 from ..states.steady import steady_from_rest
 from . import check_choices
 
@@ -29,6 +31,13 @@ INITS = ("upright", "arc", "steady", "file")
 # start steps of a higher-order trajectory: a start's fast transients decay under the extrapolated
 # backward Euler (strongly damping) before the formula takes over (docs/numerics.md)
 IVP_START_STEPS = 10
+# the BDF order of `fila ivp -accuracy`, as the orbits' (drivers/orbit.py CHOSEN_ORDER): BDF5 is 5-8 times
+# faster than scipy's best at equal error on the tip after 1 tau (docs/benchmarks.md)
+ACCURACY_ORDER = 5
+# the most halvings of the first level's step: 2^8 steps per perturbation window and more gives up (an
+# error that does not fall so is the amplification of an unstable or chaotic trajectory, not the steps')
+ACCURACY_HALVINGS = 8
+GRID = 1e-9            # relative: times that are whole multiples of a step to within this are on its grid
 
 
 def ivp_integrator(fil, dt, order, start_steps=IVP_START_STEPS, **solver):
@@ -251,3 +260,98 @@ def integrate(params, settings=IVPSettings(), q0=None, writer=None, checkpoint=N
     arrays = {name: np.array(values) if values else np.zeros(empty[name]) for name, values in frames.items()}
     return Trajectory(params=params, tau=tau, summary=summary, stopped=stopped, layout=layout if array else None,
                       **arrays)
+
+
+def accuracy_first_step(settings):
+    """The first level's step (tau) of integrate_to_accuracy: the largest on which every stored frame, the
+    end of the perturbation forces and t_final fall (the forces' end restarts the formula: a multistep
+    formula across their jump loses its order). ValueError naming the options where none is."""
+    s = settings
+    times = [s.output_dt] + ([s.perturb_time] if s.perturb > 0 and s.perturb_time > 0 else [])
+    dt = min(times)
+    for name, value in (("-ivp_output_dt", s.output_dt), ("-ivp_perturb_time", s.perturb_time if len(times) > 1
+                                                          else dt), ("-ivp_t_final", s.t_final)):
+        if abs(value / dt - round(value / dt)) > GRID * value / dt:
+            raise ValueError(f"{name} {value:g} is not a whole multiple of {dt:g} tau: with -accuracy the steps fall "
+                             "on every stored frame and on the end of the perturbation forces (-ivp_output_dt, "
+                             "-ivp_perturb_time and -ivp_t_final whole multiples of the smallest of the first two)")
+    return dt
+
+
+def _frames_at(fil, tau, q0, settings, dt, forces, tol):
+    """The stored frames (t tau, q) of one level: BDF ACCURACY_ORDER at the step dt (tau), started
+    again where the forces end; with the integrators' counts and the steps taken."""
+    s = settings
+    total, per_frame = int(round(s.t_final / dt)), int(round(s.output_dt / dt))
+    forced = int(round(s.perturb_time / dt)) if s.perturb > 0 else 0
+    integ = ivp_integrator(fil, dt * tau, ACCURACY_ORDER, tol=tol, maxit=s.maxit)
+    integ.start(q0)
+    t, q, counts = [0.0], [integ.q], {"broyden_iterations": 0, "jacobians": 0, "lte_max_rad": 0.0}
+    for n in range(1, total + 1):
+        if n == forced + 1 and forced:        # the forces end: the formula starts again from here
+            counts["broyden_iterations"] += integ.total_iters
+            counts["jacobians"] += integ.jacobians
+            counts["lte_max_rad"] = max(counts["lte_max_rad"], integ.lte_max)
+            integ.start(integ.q, integ.t)
+        integ.step(forces if n <= forced else None)
+        if n % per_frame == 0:
+            t.append(n * dt)
+            q.append(integ.q)
+    counts["broyden_iterations"] += integ.total_iters
+    counts["jacobians"] += integ.jacobians
+    counts["lte_max_rad"] = max(counts["lte_max_rad"], integ.lte_max)
+    return np.array(t), np.array(q), counts, total
+
+
+def integrate_to_accuracy(params, settings=IVPSettings(), accuracy=1e-6, q0=None, log=None):
+    """The IVP of `params` as `settings` say (their dt and order aside) with its steps chosen: BDF of order
+    ACCURACY_ORDER at the step accuracy_first_step(settings), halved until the estimated error of the
+    stored states (the largest orientation error of any frame, rad) is at most `accuracy`; the finest
+    level's Trajectory, its summary with the estimate and every level. One filament (an array's IVP keeps
+    its fixed steps). Raises SolveFailure with the estimates reached past ACCURACY_HALVINGS halvings."""
+    say = log or (lambda line: None)
+    s = settings
+    fil = Filament(params)
+    tau = relaxation_time(params)
+    start = initial_state(fil, s.init, s.init_file) if q0 is None else fil.canonical(q0)
+    forces = perturbation_forces(params, s.seed, s.perturb)
+    tol = min(s.tol, accuracy / 100)          # each step's residual far below the error asked (as the orbits')
+    dt, levels, differences, previous = accuracy_first_step(s), [], [], None
+    wall0 = time.perf_counter()
+    while True:
+        t, q, counts, steps = _frames_at(fil, tau, start, s, dt, forces, tol)
+        levels.append({"dt": dt, "steps": steps, **counts})
+        if len(levels) > 1:
+            differences.append(max(float(np.max(np.abs(fil.difference(a, b)))) for a, b in zip(q, previous)))
+            estimate, asymptotic = error_estimate(differences[-1], differences[-2] if len(differences) > 1 else None,
+                                                  ACCURACY_ORDER)
+            levels[-1].update(difference_rad=differences[-1], error_estimate_rad=estimate)
+            say(f"  level dt = {dt:.6g} tau ({steps} steps): the stored states differ from the last level's by "
+                f"{differences[-1]:.2e} rad; error estimate {estimate:.2e} rad"
+                + ("" if asymptotic else " (not asymptotic: the difference itself)"))
+            if estimate <= accuracy:
+                break
+        else:
+            say(f"  level dt = {dt:.6g} tau ({steps} steps)")
+        if len(levels) > ACCURACY_HALVINGS:
+            raise SolveFailure(f"ivp: the stored states' error estimate is {estimate:.2e} rad at dt = {dt:.3g} tau, "
+                               f"after {ACCURACY_HALVINGS} halvings, above -accuracy {accuracy:g}: the trajectory "
+                               "amplifies its errors faster than the steps shrink them (ask less accuracy, or a "
+                               "shorter -ivp_t_final)")
+        previous, dt = q, dt / 2
+    wall = time.perf_counter() - wall0
+    centres = np.array([fil.positions(x) for x in q])
+    tips = np.array([fil.tip(x) for x in q])
+    energy = np.array([fil.curvature_energy(x) for x in q])
+    summary = {"command": "ivp", "tau": tau, "t_final": float(t[-1]), "tip_final": tips[-1].tolist(),
+               "steps": steps, "wall_s": wall, "dt": dt, "order": ACCURACY_ORDER, "resolution": "accuracy",
+               "accuracy_target": accuracy, "state_error_estimate": estimate, "estimates_asymptotic": asymptotic,
+               "broyden_iterations": levels[-1]["broyden_iterations"], "jacobians": levels[-1]["jacobians"],
+               "lte_max_rad": levels[-1]["lte_max_rad"], "levels": levels,
+               "curvature_energy_final": float(energy[-1]), "params": params.as_dict(), "versions": versions(),
+               "units": {"tau": "code time", "t_final": "tau", "tip_final": "a", "dt": "tau", "wall_s": "s",
+                         "state_error_estimate": "rad (the largest orientation error of any stored frame)",
+                         "lte": "rad (per-step local error estimate of the orientations)",
+                         "curvature_energy_final": "K_B/L"}}
+    return Trajectory(params=params, tau=tau, summary=summary, t=t, q=q, centres=centres, tip=tips,
+                      curvature_energy=energy)
