@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..integrate.bdf import ORDERS, BDFIntegrator
+from ..integrate.bdf import ORDERS, BDFIntegrator, StepFailure
 from ..integrate.forcing import perturbation_forces
 from ..io.hdf5 import read_array_layout, read_attrs, read_state, read_trajectory, versions
 from ..model.array import ArrayLayout, FilamentArray, Share
@@ -34,8 +34,9 @@ IVP_START_STEPS = 10
 # the BDF order of `fila ivp -accuracy`, as the orbits' (drivers/orbit.py CHOSEN_ORDER): BDF5 is 5-8 times
 # faster than scipy's best at equal error on the tip after 1 tau (docs/benchmarks.md)
 ACCURACY_ORDER = 5
-# the most halvings of the first level's step: 2^8 steps per perturbation window and more gives up (an
-# error that does not fall so is the amplification of an unstable or chaotic trajectory, not the steps')
+# the most halvings of the first level's step, and the most levels whose steps fail (each halved too):
+# past 2^8 steps per perturbation window an error that still does not fall is the amplification of an
+# unstable or chaotic trajectory, not the steps'
 ACCURACY_HALVINGS = 8
 GRID = 1e-9            # relative: times that are whole multiples of a step to within this are on its grid
 
@@ -318,8 +319,19 @@ def integrate_to_accuracy(params, settings=IVPSettings(), accuracy=1e-6, q0=None
     tol = min(s.tol, accuracy / 100)          # each step's residual far below the error asked (as the orbits')
     dt, levels, differences, previous = accuracy_first_step(s), [], [], None
     wall0 = time.perf_counter()
+    failed = 0              # levels whose steps failed
     while True:
-        t, q, counts, steps = _frames_at(fil, tau, start, s, dt, forces, tol)
+        try:
+            t, q, counts, steps = _frames_at(fil, tau, start, s, dt, forces, tol)
+        except StepFailure as err:
+            # a step too long for the model's stiffest motion there: no level, but a sign to shorten it
+            say(f"  level dt = {dt:.6g} tau failed ({err}): halved")
+            failed += 1
+            if failed > ACCURACY_HALVINGS:
+                raise SolveFailure(f"ivp: the steps fail down to dt = {dt:.3g} tau, after {ACCURACY_HALVINGS} halvings "
+                                   f"of the first ({err})") from None
+            levels, differences, previous, dt = [], [], None, dt / 2
+            continue
         levels.append({"dt": dt, "steps": steps, **counts})
         if len(levels) > 1:
             differences.append(max(float(np.max(np.abs(fil.difference(a, b)))) for a, b in zip(q, previous)))
