@@ -267,6 +267,7 @@ def continue_branch(params, end, start=None, kind="steady", param="f", special=N
     cannot begin this branch (a special point of another kind)."""
     p = model(params)
     spec = BranchSpec(kind=kind, param=param, **spec)
+    resegment = spec.kind == "periodic" and spec.segments == 0     # chosen at the start, and along the branch
     if isinstance(start, Branch):
         sp = start.special[special]
         if spec.segments == 0:      # at a Hopf point from the steady eigenvalues; a branch point switches in one
@@ -287,7 +288,7 @@ def continue_branch(params, end, start=None, kind="steady", param="f", special=N
         first = following.orbit_start(branch, q0, T0, log)
     stepper = dict(ds=ds, ds_min=ds_min, ds_max=ds_max, scale=param_scale, bound=bound, max_points=max_points,
                    nev=spec.nev, detect=detect, locate_tol=locate_tol)
-    settings = following.stepper_settings(param, first.point.lam, float(end), **stepper)
+    settings = following.stepper_settings(param, first.point.lam, float(end), resegment=resegment, **stepper)
     meta = following.branch_meta(spec, following.stepper_settings(param, float(getattr(p, param)), float(end),
                                                                   **stepper),
                                 special=-1 if special is None else special,

@@ -426,3 +426,27 @@ def test_a_branch_from_a_very_unstable_hopf_point_runs_with_the_defaults(tmp_pat
     assert meta["orbit_segments"] == 4 and len(pts) == 3 and pts[-1].lam > pts[0].lam
     res = run_fila("continue", *args, "-orbit_segments", 1, "-o", tmp_path / "single.h5", check=1)
     assert "the branch ended after its first point" in res.stderr
+
+
+@pytest.mark.slow
+def test_the_segments_are_chosen_again_as_the_growth_rises(tmp_path):
+    """In-plane beating at kappa0 = 3 pi/4 (N = 10) from its Hopf point: 2 segments for the trivial
+    orbit's growth (~800 a period), which rises along the branch; past 1e4 a period (100 per segment)
+    the branch shoots over 4 segments from there on, and says so. The points beyond are orbits of that
+    map: fila orbit on 4 segments from one of them returns its period."""
+    steady, out = tmp_path / "steady.h5", tmp_path / "p.h5"
+    run_fila("continue", "-fil_N", 10, "-fil_kappa0", K3, "-fil_f", 30, "-cont_end", 45, "-o", steady, "-quiet", check=0)
+    res = run_fila("continue", "-fil_N", 10, "-fil_kappa0", K3, "-fil_f", 34.95, "-cont_branch", "periodic",
+                   "-cont_init_file", steady, "-cont_special", 0, "-cont_end", 45, "-cont_max_points", 14,
+                   "-cont_ds", 0.1, "-cont_ds_max", 1, "-orbit_steps", 200, "-o", out, check=0)
+    assert "2 shooting segment(s), from the start's estimated growth" in res.stdout
+    assert "per period: 4 shooting segment(s) from here (were 2)" in res.stdout, res.stdout
+    _, _, pts, _ = read_branch(out)
+    counts = [len(p.stations) for p in pts]
+    k = counts.index(4)
+    assert set(counts[:k]) == {2} and set(counts[k:]) == {4} and pts[-1].lam > pts[k].lam
+    assert np.max(np.abs(pts[k - 1].eigenvalues)) > 1e4 and np.max(np.abs(pts[-1].eigenvalues)) < 1e8
+    run_fila("orbit", "-fil_N", 10, "-fil_kappa0", K3, "-fil_f", pts[-1].lam, "-orbit_init_file", out,
+             "-orbit_steps", 200, "-orbit_segments", 4, "-accuracy", 1e-9, "-floquet_method", "none",
+             "-summary", tmp_path / "o.json", "-quiet", check=0)
+    assert json.loads((tmp_path / "o.json").read_text())["period"] == pytest.approx(pts[-1].T, rel=1e-7)

@@ -367,12 +367,13 @@ def run_one(p, v, path, options_text, say, stop, identity, claim, group=MPI.COMM
     writes); returns 1 if it could not start: its partial file made with other settings or damaged (left
     as it is), or no first point (nothing of it is left on disk then)."""
     kind = v["cont_branch"]
-    if kind == "periodic" and v["orbit_segments"] == 0:
+    resegment = kind == "periodic" and v["orbit_segments"] == 0      # chosen at the start, and along the branch
+    if resegment:
         v = dict(v, orbit_segments=chosen_segments(p, v))
         say(f"  {v['orbit_segments']} shooting segment(s), from the start's estimated growth over a period")
     branch = options_branch(p, v, group)
     lead = group.Get_rank() == 0
-    s = settings(v, p)
+    s = dataclasses.replace(settings(v, p), resegment=resegment)
     meta = branch_meta(branch_spec(v), s, v["cont_init_file"], v["cont_special"], v["cont_hopf_mode"])
     writer, error = None, None
     if lead:

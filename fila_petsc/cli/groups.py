@@ -81,7 +81,8 @@ CONT_OPTIONS = [
     Opt("orbit_segments", int, 0, "-", ">= 0",
         "shooting segments of periodic branches (dividing -orbit_steps): 0 (default) the fewest over which the "
         "start's estimated growth per segment stays below 100 (at a Hopf point from the steady eigenvalues: "
-        "exp(max Re lambda T); at a branch point 1, which switching needs); 1 single, M > 1 multiple shooting"),
+        "exp(max Re lambda T); at a branch point 1, which switching needs), chosen again at every point from its "
+        "largest multiplier; 1 single, M > 1 multiple shooting"),
     Opt("cont_ranks_per_branch", int, 1, "-", ">= 1",
         "ranks that run one periodic branch together, its segments' integrations spread over them (the "
         "same branch as on one rank); it must divide the ranks, and -orbit_segments be at least as many"),

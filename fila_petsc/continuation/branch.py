@@ -65,6 +65,7 @@ class BranchSettings:
     nev: int = 6
     detect: bool = True
     locate_tol: float = 1e-3
+    resegment: bool = False       # periodic: the shooting segments chosen again from each point's growth
 
 
 class UnstableCount:
@@ -109,6 +110,11 @@ def run_branch(branch, start, s, writer, say, stop=lambda: False, resumed=()):
         # one stored point: start again from the start, which carries the first step's tangent
         cont.points = [dataclasses.replace(p) for p in resumed[-2:]] if len(resumed) > 1 else [first]
         last = resumed[-1]
+        stored = 1 if last.stations is None else len(last.stations)
+        if s.resegment and last.T is not None and stored != problem.segments:    # where the run had got to
+            branch.resegment(stored)
+            cont.problem = problem = branch.problem
+            cont.points = [problem.with_stations(dataclasses.replace(p, stations=None)) for p in cont.points]
         if len(resumed) > 1:
             cont.ds = cont.next_ds(last.ds, last.newton)
         n_prev = last.n_unstable
@@ -175,12 +181,32 @@ def run_branch(branch, start, s, writer, say, stop=lambda: False, resumed=()):
         T = f", T = {point.T:.6f} tau" if point.T is not None else ""
         say(f"  point {count - 1}: {name} = {point.lam:.6g}{T}, unstable {n}, ds = {point.ds:.3g}, "
             f"Newton {point.newton}")
+        if s.resegment:
+            resegment_at(branch, cont, values, say)
         n_prev, resolved_prev, values_prev = n, resolved, values
         # off a branch point the parameter first moves by O(ds^2), either way: the range applies later
         leaving_bifurcation = (count <= 3 and start.born_at_bifurcation
                                and abs(point.lam - first.lam) < 0.05 * (hi - lo))
         if not lo <= point.lam <= hi and not leaving_bifurcation:
             return f"left [{lo:g}, {hi:g}]"
+
+
+def resegment_at(branch, cont, values, say):
+    """Shoot over the segments that a point's growth asks (PeriodicBranch.segments_for_growth): more
+    where a segment's perturbations would grow past SEGMENT_GROWTH, fewer once half as many would do (not
+    fewer than the ranks that share them). The last two points get stations for the new segments, so
+    that the next step's secant is in their unknowns."""
+    problem = branch.problem
+    current, ranks = problem.segments, problem.comm.Get_size() if problem.comm is not None else 1
+    wanted = branch.segments_for_growth(values)
+    if len(cont.points) < 2 or not (wanted > current or ranks <= wanted <= current // 2):
+        return
+    growth = float(np.max(np.abs(values)))
+    branch.resegment(wanted)
+    cont.problem = branch.problem
+    cont.points[-2:] = [branch.problem.with_stations(dataclasses.replace(p, stations=None)) for p in cont.points[-2:]]
+    say(f"  the orbit grows perturbations by {growth:.3g} per period: {wanted} shooting segment(s) from here "
+        f"(were {current})")
 
 
 def locate(branch, cont, event, n_before, n_after, s, writer, say, values_a, values_b):

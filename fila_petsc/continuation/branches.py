@@ -7,6 +7,7 @@ pin to 1); a branch of planar orbits of the 3D model may be solved in the planar
 multipliers from the off-plane block of the 3D problem (`off_plane`)."""
 import numpy as np
 
+from ..problems.periodic import segments_for
 from ..solvers.newton import SolveFailure
 from ..spectra.floquet import multipliers, split_multipliers, split_trivial, trivial_indices
 from ..spectra.steady import rightmost
@@ -110,6 +111,21 @@ class PeriodicBranch:
         # which multipliers are the symmetries' (point.trivial: indices into mu), by their vectors
         point.trivial = trivial_indices(mu, V, self.model.symmetry_directions(fil, point.q))
         return mu, V
+
+    def segments_for_growth(self, values):
+        """The fewest segments (problems.periodic.segments_for) for the growth over a period that the
+        multipliers `values` say, their largest |mu| (a mirror orbit's: of S Phi_{T/2}, over its half)."""
+        pb = self.problem
+        growth = float(np.max(np.abs(values))) if len(values) else 1.0
+        return segments_for(growth, pb.steps // pb.halves)
+
+    def resegment(self, segments):
+        """Shoot over `segments` from here on (the branch's problems, its off-plane block's too)."""
+        self.problem = self.problem.with_(segments=segments)
+        if self.off_plane is not None:
+            self.off_plane = self.off_plane.with_(segments=segments)
+        self.model = self.off_plane or self.problem
+        self.rings_agree = True
 
     def nontrivial(self, values, point):
         """The multipliers of `values` (the point's last spectrum) that no symmetry pins to 1."""

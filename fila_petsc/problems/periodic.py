@@ -119,10 +119,11 @@ class PeriodicProblem:
     def filament(self, lam=None):
         return Filament(self.params if lam is None else self.params.with_(**{self.param: float(lam)}))
 
-    def with_(self, steps=None, symmetry=None):
-        """This problem with another number of steps per period or symmetry (everything else kept)."""
+    def with_(self, steps=None, symmetry=None, segments=None):
+        """This problem with another number of steps per period, symmetry or segments (everything else kept)."""
         return PeriodicProblem(self.params, self.param, steps or self.steps, self.accuracy, self.differences,
-                               self.segments, self.comm, self.derivatives, self.order, symmetry or self.symmetry)
+                               segments or self.segments, self.comm, self.derivatives, self.order,
+                               symmetry or self.symmetry)
 
     def lam(self):
         return float(getattr(self.params, self.param))
