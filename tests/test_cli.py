@@ -79,6 +79,9 @@ def test_ranges_and_shadowed_options_are_reported_before_work(tmp_path, command,
 def test_help_states_the_accuracy_rule():
     res = run_fila("orbit", "-help", check=0)
     assert "the accuracy rule" in res.stdout and "Broyden to A/100" in res.stdout
+    # fila ivp's -accuracy is its stored states' error, which the rule is not about
+    res = run_fila("ivp", "-help", check=0)
+    assert "-accuracy" in res.stdout and "the accuracy rule" not in res.stdout
 
 
 def test_corrupt_initial_state_file(tmp_path):

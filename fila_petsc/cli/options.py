@@ -333,7 +333,8 @@ def help_text(command, groups):
         for o in specs:
             d = "false" if o.default is False else ("(none)" if o.default == "" else o.default)
             out.append(f"  -{o.name:<22} {o.help}\n  {'':<23} default {d}; unit {o.unit}; allowed {o.allowed}")
-    if any(o.name == "accuracy" for _, specs in groups for o in specs):
+    # fila ivp's -accuracy is the error of its stored states, which its steps are chosen for, not this rule
+    if command != "ivp" and any(o.name == "accuracy" for _, specs in groups for o in specs):
         out.append("\nthe accuracy rule (fila_petsc/solvers/accuracy.py):")
         out += ["  " + line for line in accuracy_module.__doc__.split("\n\n", 1)[1].strip().splitlines()]
     return "\n".join(out)
