@@ -1,8 +1,10 @@
 """The BDF2 integrator: reference agreement, order 2, determinism, smoothness, and the dynamics."""
 import json
 import os
+import signal
 import subprocess
 import sys
+import time
 
 import h5py
 import numpy as np
@@ -239,3 +241,16 @@ def test_ivp_accuracy_refuses_what_it_cannot_honour():
                        (["-accuracy", 1e-6, "-array_layout", "line"], "-accuracy is for one filament")]:
         res = run_fila("ivp", "-fil_f", 40, "-ivp_t_final", 0.1, *args)
         assert res.returncode == 2 and text in res.stderr, res.stderr
+
+
+def test_ivp_accuracy_stopped_by_a_signal_keeps_nothing(tmp_path):
+    # its levels are not resumable: a SIGTERM ends the run with the stop status and no file, partial or not
+    out = tmp_path / "stop.h5"
+    cmd = [sys.executable, "-m", "fila_petsc", "ivp", "-fil_f", "40", "-ivp_t_final", "30", "-accuracy", "1e-7",
+           "-o", str(out)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(3)
+    proc.send_signal(signal.SIGTERM)
+    stdout, _ = proc.communicate(timeout=120)
+    assert proc.returncode == 143 and "nothing is kept" in stdout, stdout
+    assert not list(tmp_path.iterdir())

@@ -197,7 +197,13 @@ def _run(p, v, options_text, out, claim, comm=None):
     asked = (lambda: stop.requested) if comm is None else (lambda: comm.allreduce(stop.requested, op=MPI.LOR))
     try:
         if v["accuracy"]:
-            trajectory = integrate_to_accuracy(p, settings, v["accuracy"], log=say)
+            trajectory = integrate_to_accuracy(p, settings, v["accuracy"], log=say, stop=asked)
+            if trajectory.stopped:              # nothing to resume: its levels run afresh
+                if writer is not None:
+                    writer.close()
+                    os.remove(path + ".partial")
+                say("fila ivp: stopped by signal; -accuracy runs its levels afresh, so nothing is kept")
+                raise SystemExit(STOPPED)
             if writer is not None:
                 steps = np.rint(trajectory.t / trajectory.summary["dt"]).astype(int)
                 writer.extend(trajectory.t, steps, trajectory.q, trajectory.centres, trajectory.tip,

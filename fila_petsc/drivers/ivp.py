@@ -279,9 +279,14 @@ def accuracy_first_step(settings):
     return dt
 
 
-def _frames_at(fil, tau, q0, settings, dt, forces, tol):
+class _Stopped(Exception):
+    """A stop asked during a level of integrate_to_accuracy."""
+
+
+def _frames_at(fil, tau, q0, settings, dt, forces, tol, stop):
     """The stored frames (t tau, q) of one level: BDF ACCURACY_ORDER at the step dt (tau), started
-    again where the forces end; with the integrators' counts and the steps taken."""
+    again where the forces end; with the integrators' counts and the steps taken. Raises _Stopped where
+    stop() says so (asked at every frame)."""
     s = settings
     total, per_frame = int(round(s.t_final / dt)), int(round(s.output_dt / dt))
     forced = int(round(s.perturb_time / dt)) if s.perturb > 0 else 0
@@ -298,18 +303,22 @@ def _frames_at(fil, tau, q0, settings, dt, forces, tol):
         if n % per_frame == 0:
             t.append(n * dt)
             q.append(integ.q)
+            if stop():
+                raise _Stopped
     counts["broyden_iterations"] += integ.total_iters
     counts["jacobians"] += integ.jacobians
     counts["lte_max_rad"] = max(counts["lte_max_rad"], integ.lte_max)
     return np.array(t), np.array(q), counts, total
 
 
-def integrate_to_accuracy(params, settings=IVPSettings(), accuracy=1e-6, q0=None, log=None):
+def integrate_to_accuracy(params, settings=IVPSettings(), accuracy=1e-6, q0=None, log=None, stop=None):
     """The IVP of `params` as `settings` say (their dt and order aside) with its steps chosen: BDF of order
     ACCURACY_ORDER at the step accuracy_first_step(settings), halved until the estimated error of the
     stored states (the largest orientation error of any frame, rad) is at most `accuracy`; the finest
     level's Trajectory, its summary with the estimate and every level. One filament (an array's IVP keeps
-    its fixed steps). Raises SolveFailure with the estimates reached past ACCURACY_HALVINGS halvings."""
+    its fixed steps). `stop()` is asked at every frame: a stopped run returns a Trajectory without frames and
+    stopped=True (its levels are not resumable). Raises SolveFailure with the estimates reached past
+    ACCURACY_HALVINGS halvings."""
     say = log or (lambda line: None)
     s = settings
     fil = Filament(params)
@@ -322,7 +331,11 @@ def integrate_to_accuracy(params, settings=IVPSettings(), accuracy=1e-6, q0=None
     failed = 0              # levels whose steps failed
     while True:
         try:
-            t, q, counts, steps = _frames_at(fil, tau, start, s, dt, forces, tol)
+            t, q, counts, steps = _frames_at(fil, tau, start, s, dt, forces, tol, stop or (lambda: False))
+        except _Stopped:
+            return Trajectory(params=params, tau=tau, summary={"command": "ivp", "levels": levels}, stopped=True,
+                              t=np.zeros(0), q=np.zeros((0, params.N, 4)), centres=np.zeros((0, params.N, 3)),
+                              tip=np.zeros((0, 3)), curvature_energy=np.zeros(0))
         except StepFailure as err:
             # a step too long for the model's stiffest motion there: no level, but a sign to shorten it
             say(f"  level dt = {dt:.6g} tau failed ({err}): halved")
