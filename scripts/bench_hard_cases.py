@@ -203,7 +203,8 @@ def cell(row):
     if "points" in row:
         found.append(f"{row['points']} points")
     if "steps" in row:
-        found.append(f"{row['steps']} steps" + (f" in {row['segments']} segments" if row.get("segments", 1) > 1 else ""))
+        segments = f" in {row['segments']} segments" if row.get("segments", 1) > 1 else ""
+        found.append(f"{row['steps']} steps{segments}")
     errors = []
     if "period_error" in row:
         errors.append(f"T {row['period_error']:.1e}" + (f" (est. {row['period_estimate']:.1e})"

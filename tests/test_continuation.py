@@ -435,7 +435,8 @@ def test_the_segments_are_chosen_again_as_the_growth_rises(tmp_path):
     the branch shoots over 4 segments from there on, and says so. The points beyond are orbits of that
     map: fila orbit on 4 segments from one of them returns its period."""
     steady, out = tmp_path / "steady.h5", tmp_path / "p.h5"
-    run_fila("continue", "-fil_N", 10, "-fil_kappa0", K3, "-fil_f", 30, "-cont_end", 45, "-o", steady, "-quiet", check=0)
+    run_fila("continue", "-fil_N", 10, "-fil_kappa0", K3, "-fil_f", 30, "-cont_end", 45, "-o", steady, "-quiet",
+             check=0)
     res = run_fila("continue", "-fil_N", 10, "-fil_kappa0", K3, "-fil_f", 34.95, "-cont_branch", "periodic",
                    "-cont_init_file", steady, "-cont_special", 0, "-cont_end", 45, "-cont_max_points", 14,
                    "-cont_ds", 0.1, "-cont_ds_max", 1, "-orbit_steps", 200, "-o", out, check=0)

@@ -220,7 +220,8 @@ def test_ivp_accuracy_chooses_the_steps_and_its_estimate_holds(tmp_path):
     -ivp_order 5 at an eighth of the step chosen, from the same state (a growing whirl, no forces)."""
     start, a, ref = tmp_path / "start.h5", tmp_path / "a.h5", tmp_path / "ref.h5"
     run_fila("ivp", "-fil_f", 40, "-ivp_t_final", 2, "-accuracy", 1e-6, "-o", start, "-quiet", check=0)
-    common = ["-fil_f", 40, "-ivp_init_file", start, "-ivp_perturb", 0, "-ivp_t_final", 1, "-ivp_output_dt", 0.05, "-quiet"]
+    common = ["-fil_f", 40, "-ivp_init_file", start, "-ivp_perturb", 0, "-ivp_t_final", 1, "-ivp_output_dt", 0.05,
+              "-quiet"]
     run_fila("ivp", *common, "-accuracy", 1e-6, "-o", a, "-summary", tmp_path / "a.json", check=0)
     s = json.loads((tmp_path / "a.json").read_text())
     assert s["resolution"] == "accuracy" and s["order"] == 5 and s["state_error_estimate"] <= 1e-6

@@ -3,7 +3,7 @@ its vector within its symmetry block, estimated from its own differences, and ne
 of the products of its block."""
 import numpy as np
 
-from fila_petsc.states.resolution import MULTIPLIER_ROUNDOFF, match_multipliers, multiplier_estimates
+from fila_petsc.states.resolution import MULTIPLIER_ROUNDOFF, match_multipliers, multiplier_estimates, roundoff_floors
 from fila_petsc.spectra.floquet import symmetry_blocks
 
 
@@ -65,3 +65,13 @@ def test_a_multiplier_whose_block_has_no_coarse_counterpart_has_no_estimate():
     fine = spectrum([0.5, 0.4], [unit(3, 1), unit(3, 0)], ["in_plane", "off_plane"])
     errors, _ = multiplier_estimates([coarse, fine], order=5, segments=1)
     assert errors[0] < 1e-12 and np.isinf(errors[1])
+
+
+def test_in_segments_the_floor_is_that_of_the_roots():
+    # M = 8 segments of a block growing 3.2e9-fold: each segment's products carry 3.2e9^(1/8) ~ 15.3, and a
+    # multiplier of modulus 1 is known to 8 x 15.3 x the round-off, far below single shooting's floor
+    mu, blocks = np.array([3.2e9, 1.0]), np.array(["whole", "whole"])
+    floors = roundoff_floors(mu, blocks, 8)
+    assert np.isclose(floors[1], MULTIPLIER_ROUNDOFF * 8 * 3.2e9 ** 0.125)
+    assert np.isclose(floors[0], MULTIPLIER_ROUNDOFF * 8 * 3.2e9) and np.allclose(roundoff_floors(mu, blocks, 1),
+                                                                                   MULTIPLIER_ROUNDOFF * 3.2e9)

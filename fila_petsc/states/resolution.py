@@ -87,12 +87,12 @@ def error_estimate(d, d_before, order):
 
 def roundoff_floors(mu, blocks, segments):
     """Each multiplier's round-off floor: MULTIPLIER_ROUNDOFF of the largest |mu| of its block (the
-    growth its products carry); in M segments the products carry a segment's growth, the M-th root of it,
-    and a multiplier, the product of M roots, their round-off M-fold."""
+    growth its products carry); in M segments the products carry a segment's growth g, the M-th root of
+    it, a root lambda = mu^(1/M) is off by about MULTIPLIER_ROUNDOFF g, and mu by M |mu|^(1 - 1/M) that."""
     mu, blocks = np.abs(np.asarray(mu)), np.asarray(blocks)
     largest = np.array([np.max(mu[blocks == b]) for b in blocks])
     M = segments
-    return MULTIPLIER_ROUNDOFF * (largest ** (1 / M) * np.maximum(1.0, mu) ** (1 - 1 / M) if M > 1 else largest)
+    return MULTIPLIER_ROUNDOFF * M * largest ** (1 / M) * np.maximum(1.0, mu) ** (1 - 1 / M)
 
 
 def match_multipliers(fine, coarse):
