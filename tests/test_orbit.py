@@ -1,6 +1,8 @@
 """Periodic orbits at (0, 1, 40) from an IVP file in one command, and their Floquet multipliers."""
 import dataclasses
 import json
+import subprocess
+import sys
 
 import h5py
 import numpy as np
@@ -203,8 +205,40 @@ def test_accuracy_not_reached_within_the_step_limit_is_a_failed_solve(whirling):
     assert not (d / "unreached.h5").exists()
 
 
+@pytest.fixture(scope="module")
+def beating_3pi4(tmp_path_factory):
+    """A planar IVP of asymmetric in-plane beating at (3 pi/4, 1, 40): its last frame guesses the orbit."""
+    ivp = tmp_path_factory.mktemp("beat") / "planar.h5"
+    run_fila("ivp", "-fil_planar", "-fil_kappa0", 3 * np.pi / 4, "-fil_f", 40, "-ivp_t_final", 10, "-o", ivp,
+             "-quiet", check=0)
+    return ivp
+
+
 @pytest.mark.slow
-def test_multiple_shooting_resolves_an_orbit_too_unstable_for_single_shooting(tmp_path):
+def test_accuracy_resolves_multipliers_a_billion_apart(beating_3pi4, tmp_path):
+    # the same beating in 3D with the defaults and -accuracy only: its off-plane multiplier 3.2e9 beside
+    # 119.7, the time shift's 1 and the in-plane 0.154. Each is followed by its vector in its block and
+    # estimated relative to max(1, |mu|); the off-plane block's products carry round-off of ~1e-5
+    # absolute, which its multipliers of modulus ~1e-6 (zero within it) cannot beat and are not refined
+    # for. Every estimate must hold against an independent discretisation: multiple shooting in 8
+    # segments (stations restarting the steps) at 1600 steps, its multipliers by LAPACK on the lifted matrix
+    orbit = ["-fil_kappa0", 3 * np.pi / 4, "-fil_f", 40, "-fil_planar", "false", "-orbit_init_file", beating_3pi4]
+    run_fila("orbit", *orbit, "-accuracy", 1e-6, "-summary", tmp_path / "a.json", "-quiet", check=0)
+    run_fila("orbit", *orbit, "-orbit_steps", 1600, "-orbit_order", 5, "-orbit_segments", 8, "-floquet_method",
+             "dense", "-summary", tmp_path / "ref.json", "-quiet", check=0)
+    s, ref = (json.loads((tmp_path / f"{name}.json").read_text()) for name in ("a", "ref"))
+    mu, ref_mu = multipliers(s), multipliers(ref)
+    errors = np.array(s["multiplier_error_estimate"])
+    assert abs(mu[0]) > 3e9 and s["unit_multipliers"] == 1 and not s["stable"]
+    for k in range(4):                               # 3.2e9, 119.7, 1, 0.154
+        assert abs(mu[k] - ref_mu[k]) <= 2 * errors[k], (k, mu[k], ref_mu[k], errors[k])
+        assert errors[k] <= 1e-6 * max(1, abs(mu[k]))
+    assert abs(s["period"] - ref["period"]) <= 2 * s["period_error_estimate"] <= 2e-6 * s["period"]
+    assert s["multipliers_roundoff_limited"] == [4, 5] and np.all(np.abs(mu[4:]) < errors[4:])
+
+
+@pytest.mark.slow
+def test_multiple_shooting_resolves_an_orbit_too_unstable_for_single_shooting(beating_3pi4, tmp_path):
     # asymmetric in-plane beating in 3D at (3 pi/4, 1, 40): a multiplier ~1e10, so that single shooting's
     # difference quotients leave the linear range (tests/test_continuation.py). The segments are chosen
     # from the guess's growth: 8, over each of which a perturbation grows ~1e4-fold. From the default
@@ -213,10 +247,7 @@ def test_multiple_shooting_resolves_an_orbit_too_unstable_for_single_shooting(tm
     # products (the default) have no such range: two independent eigen-paths (SLEPc on the cyclic
     # operator, LAPACK on the lifted matrix) agree to 1e-6 relative, and the time shift's unit multiplier
     # is found
-    ivp = tmp_path / "planar.h5"
-    run_fila("ivp", "-fil_planar", "-fil_kappa0", 3 * np.pi / 4, "-fil_f", 40, "-ivp_t_final", 10, "-o", ivp,
-             "-quiet", check=0)
-    orbit = ["-fil_kappa0", 3 * np.pi / 4, "-fil_f", 40, "-fil_planar", "false", "-orbit_init_file", ivp,
+    orbit = ["-fil_kappa0", 3 * np.pi / 4, "-fil_f", 40, "-fil_planar", "false", "-orbit_init_file", beating_3pi4,
              "-orbit_steps", 80, "-eps_nev", 4]
     common = orbit + ["-orbit_planar", "false", "-orbit_segments", 0]          # 3D throughout
     res = run_fila("orbit", *common, "-floquet_method", "slepc", "-orbit_derivatives", "differences")
@@ -273,6 +304,38 @@ def test_an_orbit_that_collapsed_onto_the_steady_state_is_a_failed_solve(tmp_pat
                    "-o", tmp_path / "o.h5", "-quiet", check=1)
     assert "Newton converged onto a steady state, not an orbit" in res.stderr
     assert not (tmp_path / "o.h5").exists()
+    # the same guard in fila continue's start orbit: no first point (exit 1), no branch file
+    res = run_fila("continue", "-fil_N", 10, "-fil_f", 36, "-cont_branch", "periodic", "-cont_init_file", whirl,
+                   "-cont_end", 40, "-orbit_steps", 100, "-o", tmp_path / "c.h5", "-quiet", check=1)
+    assert "no first point: the start orbit: Newton converged onto a steady state" in res.stderr
+    assert not (tmp_path / "c.h5").exists()
+    # and in fila bisect's shooting of its edge orbit: a trajectory that repeats the branch point's
+    # near-Hopf motion three times is periodic to the edge tracker, and its orbit is refused, not reported
+    script = f"""
+import json
+import numpy as np
+from fila_petsc.petsc_env import petsc
+petsc()
+from fila_petsc.drivers.edge import edge_orbit
+from fila_petsc.drivers.orbit import OrbitSettings
+from fila_petsc.io.branch_file import read_branch
+from fila_petsc.model.params import FilamentParams
+from fila_petsc.problems.periodic import PeriodicProblem
+point = min(read_branch({str(whirl)!r})[2], key=lambda pt: abs(pt.lam - 36))
+params = FilamentParams(N=10, f=36)
+problem = PeriodicProblem(params, steps=100)
+fil = problem.filament()
+states = problem.one_period(fil, point)[0][:-1]
+q = np.concatenate([states] * 3 + [states[:1]])
+t = np.arange(len(q)) * point.T / len(states)
+summary = {{}}
+orbit = edge_orbit(params, t, np.array([fil.tip(x) for x in q]), q, [{{"t": 0.0, "distance_after": 1.0}}], summary,
+                   OrbitSettings(steps=100, floquet_method="none"), T=point.T)
+print(json.dumps({{"orbit": orbit is not None, "error": summary.get("edge_orbit_error", "")}}))
+"""
+    out = json.loads(subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                                    check=True).stdout.splitlines()[-1])
+    assert not out["orbit"] and "Newton converged onto a steady state" in out["error"], out
 def test_one_snes_per_solve_and_the_trust_region_keeps_its_radius(monkeypatch):
     # a state far from the whirling orbit (2 tau into the instability) with a period guess near its own:
     # each solve builds one SNES, whose Newton steps each re-centre the chart about the iterate, and

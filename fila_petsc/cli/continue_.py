@@ -367,12 +367,13 @@ def run_one(p, v, path, options_text, say, stop, identity, claim, group=MPI.COMM
     writes); returns 1 if it could not start: its partial file made with other settings or damaged (left
     as it is), or no first point (nothing of it is left on disk then)."""
     kind = v["cont_branch"]
-    if kind == "periodic" and v["orbit_segments"] == 0:
+    resegment = kind == "periodic" and v["orbit_segments"] == 0      # chosen at the start, and along the branch
+    if resegment:
         v = dict(v, orbit_segments=chosen_segments(p, v))
         say(f"  {v['orbit_segments']} shooting segment(s), from the start's estimated growth over a period")
     branch = options_branch(p, v, group)
     lead = group.Get_rank() == 0
-    s = settings(v, p)
+    s = dataclasses.replace(settings(v, p), resegment=resegment)
     meta = branch_meta(branch_spec(v), s, v["cont_init_file"], v["cont_special"], v["cont_hopf_mode"])
     writer, error = None, None
     if lead:
@@ -430,9 +431,13 @@ def run_one(p, v, path, options_text, say, stop, identity, claim, group=MPI.COMM
             # one), where multiple shooting does not switch yet
             at_orbit_branch_point = (kind == "periodic" and v["cont_special"] >= 0
                                      and read_branch(v["cont_init_file"])[0]["branch"] == "periodic")
-            remedy = (f"shoot over more segments than its {v['orbit_segments']} (-orbit_segments M), or start with a "
-                      "smaller -cont_ds" if kind == "periodic" and not at_orbit_branch_point
-                      else "start with a smaller -cont_ds")
+            if "steady state" in reason:
+                remedy = "start farther from the steady state (a larger -cont_ds, or a guess of larger amplitude)"
+            elif kind == "periodic" and not at_orbit_branch_point:
+                remedy = (f"shoot over more segments than its {branch.problem.segments} (-orbit_segments M), or "
+                          "start with a smaller -cont_ds")
+            else:
+                remedy = "start with a smaller -cont_ds"
             print(f"fila continue: {path}: the branch ended after its first point ({reason}): {remedy}",
                   file=sys.stderr)
         return 1

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..spectra.floquet import split_trivial
+from ..states.orbit import steady_collapse
 from .arclength import Continuation, CorrectorFailure
 from .branches import periodic_bifurcation, steady_bifurcation
 
@@ -64,6 +65,7 @@ class BranchSettings:
     nev: int = 6
     detect: bool = True
     locate_tol: float = 1e-3
+    resegment: bool = False       # periodic: the shooting segments chosen again from each point's growth
 
 
 class UnstableCount:
@@ -108,6 +110,11 @@ def run_branch(branch, start, s, writer, say, stop=lambda: False, resumed=()):
         # one stored point: start again from the start, which carries the first step's tangent
         cont.points = [dataclasses.replace(p) for p in resumed[-2:]] if len(resumed) > 1 else [first]
         last = resumed[-1]
+        stored = 1 if last.stations is None else len(last.stations)
+        if s.resegment and last.T is not None and stored != problem.segments:    # where the run had got to
+            branch.resegment(stored)
+            cont.problem = problem = branch.problem
+            cont.points = [problem.with_stations(dataclasses.replace(p, stations=None)) for p in cont.points]
         if len(resumed) > 1:
             cont.ds = cont.next_ds(last.ds, last.newton)
         n_prev = last.n_unstable
@@ -140,6 +147,12 @@ def run_branch(branch, start, s, writer, say, stop=lambda: False, resumed=()):
             why = "" if resolved_prev else ("; the last point's multipliers are unresolved: an orbit this unstable "
                                             "defeats single shooting (docs/continuation.md)")
             return f"corrector failed: {err}{why}"
+        point.measures = branch.measures(point)
+        # a corrector that walked onto the steady state (which every period closes) found no orbit
+        collapse = "excursion" in point.measures and steady_collapse(point.measures["excursion"],
+                                                                     branch.problem.accuracy.target)
+        if collapse:
+            return f"corrector failed: {collapse}, at {name} = {point.lam:.6g}"
         values, vectors = spectrum_with_margin(branch, point, s.nev)
         n = event.value(point, values)
         point.n_unstable = n
@@ -163,18 +176,37 @@ def run_branch(branch, start, s, writer, say, stop=lambda: False, resumed=()):
                 say(f"  unstable {n_prev} -> {n} not located: the multipliers are not resolved (|mu| up to "
                     f"{np.max(np.abs(values)) if len(values) else float('nan'):.3g}; see docs/continuation.md)")
         point.eigenvalues, point.spectrum_resolved = values, resolved
-        point.measures = branch.measures(point)
         writer.add_point(point)
         count += 1
         T = f", T = {point.T:.6f} tau" if point.T is not None else ""
         say(f"  point {count - 1}: {name} = {point.lam:.6g}{T}, unstable {n}, ds = {point.ds:.3g}, "
             f"Newton {point.newton}")
+        if s.resegment:
+            resegment_at(branch, cont, values, say)
         n_prev, resolved_prev, values_prev = n, resolved, values
         # off a branch point the parameter first moves by O(ds^2), either way: the range applies later
         leaving_bifurcation = (count <= 3 and start.born_at_bifurcation
                                and abs(point.lam - first.lam) < 0.05 * (hi - lo))
         if not lo <= point.lam <= hi and not leaving_bifurcation:
             return f"left [{lo:g}, {hi:g}]"
+
+
+def resegment_at(branch, cont, values, say):
+    """Shoot over the segments that a point's growth asks (PeriodicBranch.segments_for_growth): more
+    where a segment's perturbations would grow past SEGMENT_GROWTH, fewer once half as many would do (not
+    fewer than the ranks that share them). The last two points get stations for the new segments, so
+    that the next step's secant is in their unknowns."""
+    problem = branch.problem
+    current, ranks = problem.segments, problem.comm.Get_size() if problem.comm is not None else 1
+    wanted = branch.segments_for_growth(values)
+    if len(cont.points) < 2 or not (wanted > current or ranks <= wanted <= current // 2):
+        return
+    growth = float(np.max(np.abs(values)))
+    branch.resegment(wanted)
+    cont.problem = branch.problem
+    cont.points[-2:] = [branch.problem.with_stations(dataclasses.replace(p, stations=None)) for p in cont.points[-2:]]
+    say(f"  the orbit grows perturbations by {growth:.3g} per period: {wanted} shooting segment(s) from here "
+        f"(were {current})")
 
 
 def locate(branch, cont, event, n_before, n_after, s, writer, say, values_a, values_b):

@@ -25,14 +25,14 @@ from ..model.params import FilamentParams
 from ..model.tau import relaxation_time
 from ..model import geometry
 from ..integrate.bdf import ORDERS
-from ..problems.periodic import HALVES, SYMMETRIES, PeriodicProblem, WaveShift, fewest_segments
+from ..problems.periodic import HALVES, SYMMETRIES, PeriodicProblem, WaveShift, excursion, fewest_segments
 from ..solvers.accuracy import Accuracy
 from ..solvers.newton import SolveFailure
-from ..spectra.floquet import (exponents, multipliers, split_multipliers, split_trivial, trivial_indices,
-                               wave_multipliers)
+from ..spectra.floquet import (exponents, multipliers, split_multipliers, split_trivial, symmetry_blocks,
+                               trivial_indices, wave_multipliers)
 from ..states.guess import initial_guess, last_quarter_period
 from ..states.locking import phase_lags, phase_shares, replicated
-from ..states.orbit import segments_needed, solve_orbit
+from ..states.orbit import segments_needed, solve_orbit, steady_collapse
 from ..states.resolution import resolve_orbit
 from . import check_choices
 
@@ -44,11 +44,9 @@ CHOSEN_ORDER = 5
 # error the estimates measure), but not below 1e-10 (N/20)^2: the steps inside are solved to a hundredth
 # of it, and their residual's round-off grows with N (~1e-12 at N = 20, 2-3e-12 at N = 40)
 NEWTON_SHARE, NEWTON_FLOOR = 0.01, 1e-10
-# an orbit whose states move less than this many Newton targets over its period is a steady state that
-# Newton walked onto (any T closes it: its states move by the residual only), not an orbit; one whose
-# spectrum reaches inside the unit circle with none of its symmetries' multipliers within UNIT_MISS of 1
-# is not the orbit they describe
-TRIVIAL_EXCURSION, UNIT_MISS = 10.0, 0.1
+# an orbit whose spectrum reaches inside the unit circle with none of its symmetries' multipliers within
+# UNIT_MISS of 1 is not the orbit they describe
+UNIT_MISS = 0.1
 FLOQUET_METHODS = ("slepc", "dense", "both", "none")
 DERIVATIVES = ("tangent", "differences")
 PLANAR_CHOICES = ("auto", "false")
@@ -245,7 +243,8 @@ class _Shooting:
 
     def spectrum(self, problem, point, method):
         """(mu, V, info): the orbit's multipliers by `method` (a mirror orbit's: the squares of those of
-        S Phi_{T/2}, kept in info; a planar split's: both blocks, in info)."""
+        S Phi_{T/2}, kept in info; a planar split's: both blocks, in info), each one's symmetry block in
+        info["blocks"] (a mirror orbit's: one block, "whole")."""
         s = self.settings
         solve = dict(h=s.floquet_fd_step, nev=s.nev, method=method, column_comm=self.comm)
         if self.split:
@@ -254,8 +253,10 @@ class _Shooting:
             return wave_multipliers(problem, point, **solve)
         mu, V, finfo = multipliers(problem, point, **solve)
         mu, V = mu[:s.nev], V[:, :s.nev]
+        finfo["blocks"] = symmetry_blocks(V, not self.solved.planar)
         if s.symmetry == "mirror":     # those of S Phi_{T/2}; the orbit's are their squares (same vectors, same order)
             finfo["half_period_multipliers"] = mu
+            finfo["blocks"] = np.array(["whole"] * len(mu))
             mu = mu ** 2
         return mu, V, finfo
 
@@ -314,15 +315,12 @@ def periodic_orbit(params, q0, T0, settings=OrbitSettings(), comm=None, log=None
 
 
 def _refuse_trivial(problem, states, target, energy):
-    """SolveFailure for a converged 'orbit' that is a steady state: its states over the period move less
-    than TRIVIAL_EXCURSION Newton targets (rad) from its start."""
-    fil = problem.filament()
-    excursion = max(float(np.max(np.abs(fil.difference(q, states[0])))) for q in states)
-    if excursion < TRIVIAL_EXCURSION * target:
-        raise SolveFailure(f"orbit: Newton converged onto a steady state, not an orbit (the states move "
-                           f"{excursion:.1e} rad over the period, mean bending energy {energy:.2g} K_B/L): start "
-                           "from a guess farther from the steady state (a later IVP frame, or a point of the branch "
-                           "farther from its Hopf point)")
+    """SolveFailure for a converged 'orbit' that is a steady state (states.orbit.steady_collapse)."""
+    why = steady_collapse(excursion(problem.filament(), states), target)
+    if why:
+        raise SolveFailure(f"orbit: {why}, mean bending energy {energy:.2g} K_B/L: start from a guess farther "
+                           "from the steady state (a later IVP frame, or a point of the branch farther from its "
+                           "Hopf point)")
 
 
 def _add_locking(problem, point, states, summary, data, say):
@@ -401,6 +399,12 @@ def _add_multipliers(shooting, problem, point, resolution, summary, data, say):
         if i == 0 and resolution is not None:
             mu, V, finfo = resolution.level.spectrum
             summary["multiplier_error_estimate"] = [float(e) for e in resolution.multiplier_errors]
+            summary["multiplier_relative_error_estimate"] = [float(e) for e in
+                                                             resolution.multiplier_relative_errors()]
+            summary["multiplier_roundoff_floor"] = [float(e) for e in resolution.multiplier_floors]
+            summary["multipliers_roundoff_limited"] = [
+                int(k) for k in np.flatnonzero(resolution.roundoff_limited(shooting.settings.accuracy))]
+            summary["multiplier_blocks"] = [str(b) for b in finfo["blocks"]]
             summary["multipliers_resolved"] = resolution.multipliers_resolved
         else:
             mu, V, finfo = shooting.spectrum(problem, point, method)
@@ -413,8 +417,9 @@ def _add_multipliers(shooting, problem, point, resolution, summary, data, say):
             if shooting.settings.symmetry == "mirror":
                 summary["half_period_multipliers"] = _pairs(finfo["half_period_multipliers"])
             if shooting.settings.symmetry == "wave":
-                summary["multiplier_blocks"] = [int(p) for p in finfo["block_of"]]
-                summary["block_multipliers"] = {str(p): _pairs(mu_p) for p, mu_p in sorted(finfo["blocks"].items())}
+                summary["multiplier_blocks"] = [str(b) for b in finfo["blocks"]]
+                summary["block_multipliers"] = {str(p): _pairs(mu_p) for p, mu_p in
+                                                sorted(finfo["block_multipliers"].items())}
             if shooting.split:
                 for block in ("in_plane", "off_plane"):
                     summary[f"{block}_multipliers"] = _pairs(finfo[block])
@@ -437,7 +442,17 @@ def converged_line(result):
             (f"; period error estimate {s['period_error_estimate']:.1e} tau" if "period_error_estimate" in s else "") +
             (f"; {s['unit_multipliers']} unit multiplier(s), {'stable' if s['stable'] else 'unstable'}"
              if "stable" in s else "") +
-            (f", multipliers estimated within {s['accuracy_target']:g}" if "multipliers_resolved" in s else ""))
+            (_multipliers_text(s) if "multipliers_resolved" in s else ""))
+
+
+def _multipliers_text(s):
+    """How well the multipliers are known: within the target, but for those limited by round-off."""
+    within = f", multipliers estimated within {s['accuracy_target']:g} (relative to max(1, |mu|))"
+    limited = s["multipliers_roundoff_limited"]
+    if not limited:
+        return within
+    floor = max(s["multiplier_roundoff_floor"][k] for k in limited)
+    return f"{within} but {len(limited)} limited by round-off to +-{floor:.1e}"
 
 
 def _pairs(z):

@@ -149,11 +149,11 @@ class PeriodicProblem:
         p = self.params if lam is None else self.params.with_(**{self.param: float(lam)})
         return Filament(p) if self.layout is None else FilamentArray(p, self.layout)
 
-    def with_(self, steps=None, symmetry=None):
-        """This problem with another number of steps per period or symmetry (everything else kept)."""
+    def with_(self, steps=None, symmetry=None, segments=None):
+        """This problem with another number of steps per period, symmetry or segments (everything else kept)."""
         return PeriodicProblem(self.params, self.param, steps or self.steps, self.accuracy, self.differences,
-                               self.segments, self.comm, self.derivatives, self.order, symmetry or self.symmetry,
-                               self.layout, 0 if self.wave is None else self.wave.k)
+                               segments or self.segments, self.comm, self.derivatives, self.order,
+                               symmetry or self.symmetry, self.layout, 0 if self.wave is None else self.wave.k)
 
     def lam(self):
         return float(getattr(self.params, self.param))
@@ -415,9 +415,17 @@ class PeriodicProblem:
         return np.array(states), float(energy)
 
     def measures(self, point):
+        """The mean bending energy (K_B/L), the tip, the unit multipliers' count and the excursion: how far
+        the states over the period move from the start (rad)."""
         fil = self.filament(point.lam)
-        _, energy = self.one_period(fil, point)
-        return {"mean_bending_energy": energy, "tip": fil.tip(point.q), "n_trivial": self.trivial_count(fil, point.q)}
+        states, energy = self.one_period(fil, point)
+        return {"mean_bending_energy": energy, "tip": fil.tip(point.q), "n_trivial": self.trivial_count(fil, point.q),
+                "excursion": excursion(fil, states)}
+
+
+def excursion(fil, states):
+    """How far the states over a period move from the first (rad, the largest component)."""
+    return max(float(np.max(np.abs(fil.difference(q, states[0])))) for q in states)
 
 
 class WaveShift:

@@ -75,10 +75,28 @@ def split_multipliers(in_plane, model, point, nev=6, **solve):
     vectors[off_plane.components(fil), len(mu_in):] = V_off
     values = np.concatenate([mu_in, mu_off])
     order = np.lexsort((-values.imag, -np.abs(values)))[:nev]
+    blocks = np.array(["in_plane"] * len(mu_in) + ["off_plane"] * len(mu_off))
     info = {"method": info_in["method"], "wall_s": info_in["wall_s"] + info_off["wall_s"],
             "time_maps": info_in["time_maps"] + info_off["time_maps"], "in_plane": mu_in, "off_plane": mu_off,
-            "resolved": info_in.get("resolved", True) and info_off.get("resolved", True)}
+            "blocks": blocks[order], "resolved": info_in.get("resolved", True) and info_off.get("resolved", True)}
     return values[order], vectors[:, order], info
+
+
+PURE_BLOCK = 1e-8     # a vector's share outside its block, at most: round-off in the products
+
+
+def symmetry_blocks(vectors, three_d):
+    """The symmetry block of each multiplier told by its vector (columns of `vectors`, the model's chart):
+    in the 3D model, "in_plane" where it rotates about y only (a planar orbit's in-plane perturbations),
+    "off_plane" where it has no such part, and "whole" for all of them once any vector is neither (an
+    orbit that is not planar couples them); the planar model's are all "in_plane"."""
+    V = np.asarray(vectors)
+    if not three_d:
+        return np.array(["in_plane"] * V.shape[1])
+    total = np.maximum(np.sum(np.abs(V) ** 2, axis=0), 1e-300)
+    share = np.sum(np.abs(V[1::3]) ** 2, axis=0) / total
+    blocks = np.where(share >= 1 - PURE_BLOCK, "in_plane", np.where(share <= PURE_BLOCK, "off_plane", "whole"))
+    return np.array(["whole"] * V.shape[1]) if np.any(blocks == "whole") else blocks
 
 
 def failed_tangent(contexts):
@@ -172,10 +190,12 @@ def wave_multipliers(problem, point, nev=6, **solve):
     """Multipliers of a wave orbit (a PeriodicProblem with symmetry "wave") from the blocks of its
     monodromy (problems.periodic.FourierBlock): each block's nev, as the orbit's (WaveShift.multiplier),
     with their vectors over every filament and each one's block; the nev largest in |mu| of all, their
-    vectors, and info with every block's multipliers ("blocks": {p: [mu, ...]}) and the summed cost."""
+    vectors, and info with each one's block ("blocks": the block numbers p as strings, the labels a
+    spectrum's blocks carry), every block's multipliers ("block_multipliers": {p: [mu, ...]}) and the
+    summed cost."""
     wave, fil = problem.wave, problem.filament(point.lam)
     c, n = wave.blocks, wave.parts * fil.p.ndof
-    values, vectors, labels, info = [], [], [], {"wall_s": 0.0, "time_maps": 0.0, "blocks": {}}
+    values, vectors, labels, info = [], [], [], {"wall_s": 0.0, "time_maps": 0.0, "block_multipliers": {}}
     for p in range(c // 2 + 1):
         block = FourierBlock(problem, p)
         mu_h, W, binfo = multipliers(block, point, nev=nev if block.real else 2 * nev, **solve)
@@ -192,7 +212,7 @@ def wave_multipliers(problem, point, nev=6, **solve):
             values.append(wave.multiplier(z, q))
             vectors.append(np.concatenate([v * e for e in phase]))
             labels.append(q)
-            info["blocks"].setdefault(q, []).append(values[-1])
+            info["block_multipliers"].setdefault(q, []).append(values[-1])
     order = np.lexsort((-np.imag(values), -np.abs(values)))[:nev]
-    info["block_of"] = [labels[k] for k in order]
+    info["blocks"] = np.array([str(labels[k]) for k in order])
     return np.asarray(values)[order], np.array(vectors).T[:, order], info
