@@ -43,7 +43,8 @@ def test_phases_parsed():
 
 def test_lags_of_states_shifted_by_whole_steps(whirl):
     """Filament m's states the single orbit's shifted by a whole number of steps: its lag is that shift,
-    whichever filament is the reference."""
+    whichever filament is the reference, and stays so where a filament's states are reflected (y -> -y),
+    which is told."""
     array = FilamentArray(P, ArrayLayout.line(3, 30.0))
     S = whirl.states[:-1]
     shifts = (0, 30, 71)
@@ -54,6 +55,11 @@ def test_lags_of_states_shifted_by_whole_steps(whirl):
     assert not any(mirrored)
     lags, _ = phase_lags(array, states[:, ::-1])
     np.testing.assert_allclose(lags, np.mod([x - 0.71 for x in (0.71, 0.3, 0)], 1), atol=1e-12)
+    reflected = states.copy()
+    reflected[:, 2] = array.single.mirror(reflected[:, 2])        # the whirl of the other sense
+    lags, mirrored = phase_lags(array, reflected)
+    np.testing.assert_allclose(lags, np.array(shifts) / STEPS, atol=1e-12)
+    assert list(mirrored) == [False, False, True]
 
 
 def test_one_filament_layout_is_the_filament(whirl):

@@ -42,8 +42,8 @@ def replicated(fil, q0, period, phases, mirrored=(), steps=200, order=2, tol=1e-
     states = [integ.q]
     for _ in range(int(round(np.max(phases) * steps))):
         states.append(integ.step())
-    return np.stack([fil.mirror(states[int(round(phi * steps))]) if m in mirrored else states[int(round(phi * steps))]
-                     for m, phi in enumerate(phases)])
+    picked = [states[int(round(phi * steps))] for phi in phases]
+    return np.stack([fil.mirror(x) if m in mirrored else x for m, x in enumerate(picked)])
 
 
 def own_tips(array, states):
@@ -55,8 +55,8 @@ def phase_lags(array, states):
     """Each filament's lead on filament 0 (periods, in [0, 1)) over one period of an array's orbit, and
     whether it runs filament 0's path reflected: `states` (K + 1, M, N, 4) at equal times, the last the
     first's return. The lead is the shift s that maximises the correlation C(s) = sum_t tip_m(t) .
-    tip_0(t + s) of their own-frame tip paths, or of filament m's with filament 0's reflected (y -> -y,
-    the mirror of its rest plane: a whirl of the other sense) where that correlates better; C is the
+    tip_0(t + s) of their own-frame tip paths, or of filament m's path reflected (y -> -y, the mirror of
+    its rest plane: a whirl of the other sense) with filament 0's where that correlates better; C is the
     trigonometric polynomial of their Fourier series (spectrally accurate in the sampling for smooth
     paths), its best sample refined by Newton's method on C'(s) = 0. Returns (lags (M,), mirrored (M,))."""
     tips = own_tips(array, states[:-1])
