@@ -277,3 +277,35 @@ def test_synchronous_ring_by_blocks(whirl, ring3):
     assert s["multiplier_blocks"][unit] == "0"
     phase = [int(np.argmin(np.abs(blocks.multipliers - complex(*z)))) for z in s["phase_multipliers"]]
     assert len(phase) == 2 and sorted(s["multiplier_blocks"][k] for k in phase) == ["1", "2"]
+
+
+@pytest.mark.slow
+def test_pair_branch_in_f(tmp_path, whirl):
+    """fila continue -array_*: the in-phase pair's branch in f from one filament's orbit; its last point is
+    the pair's orbit solved alone at that f (the same map), its lags in phase at every point."""
+    whirl.save(str(tmp_path / "whirl.h5"))
+    out = str(tmp_path / "pair_branch.h5")
+    run_fila("continue", "-fil_N", 10, "-fil_f", 40, "-cont_branch", "periodic", "-cont_init_file", tmp_path / "whirl.h5",
+             "-array_layout", "line", "-array_spacing", 44, "-cont_end", 41, "-cont_max_points", 3, "-orbit_steps", STEPS,
+             "-o", out, "-quiet", check=0)
+    branch = fp.load(out)
+    assert len(branch.points) == 3 and branch.points[-1].q.shape == (2, 10, 4)
+    for point in branch.points:
+        lag = point.measures["phase_lags"][1]
+        assert min(lag, 1 - lag) < 1e-3 and not any(point.measures["mirrored"])
+    last = branch.points[-1]
+    alone = fp.orbit(P.with_(f=last.lam), (last.q, last.T), layout=ArrayLayout.line(2, 44.0), steps=STEPS,
+                     floquet_method="none")
+    assert alone.T == pytest.approx(last.T, rel=1e-7)
+
+
+def test_continue_refuses_what_an_array_branch_is_not(tmp_path, whirl):
+    whirl.save(str(tmp_path / "whirl.h5"))
+    base = ["-fil_N", "10", "-fil_f", "40", "-cont_end", "41", "-o", str(tmp_path / "b.h5")]
+    for extra, named in ((["-array_layout", "line"], "-cont_branch"),
+                         (["-cont_branch", "periodic", "-cont_init_file", str(tmp_path / "whirl.h5"), "-array_phase",
+                           "0,0.5"], "-array_phase"),
+                         (["-cont_branch", "periodic", "-cont_init_file", str(tmp_path / "whirl.h5"), "-array_layout",
+                           "line", "-array_phase", "0,1,2"], "-array_phase")):
+        r = run_fila("continue", *base, *extra)
+        assert r.returncode == 2 and named in r.stderr and r.stderr.count("\n") == 1, r.stderr

@@ -22,7 +22,7 @@ from ..continuation.switching import BranchSwitchError
 from ..drivers.continuation import (StartError, branch_meta, continue_branch, make_branch, orbit_start,
                                    segments_at_hopf, segments_for_guess, solved_planar, special_start, steady_start,
                                    stepper_settings)
-from ..drivers.orbit import guess_from_file, planar_guess
+from ..drivers.orbit import array_guess, check_array_guess, guess_from_file, planar_guess
 from ..io.branch_file import BranchFollower, BranchWriter, read_branch, stored_fingerprint
 from ..io.hdf5 import FileReadError, StateFileError, read_attrs, versions
 from ..io.identity import IdentityMismatch, check, fingerprint, solver_options
@@ -34,12 +34,15 @@ from ..problems.steady import PARAMS
 from ..solvers.newton import SolveFailure
 from .checks import model_differences, state_file
 from .farm import BUSY, Farm
-from .groups import CONT_OPTIONS, branch_spec
+from .groups import (ARRAY_MIRRORED_OPTION, ARRAY_OPTIONS, ARRAY_PHASE_OPTION, CONT_OPTIONS, array_layout,
+                     array_mirrored, array_phases, branch_spec)
 from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, XDMF_OPTION, OptionError, symmetry_checks
 from .signals import STOPPED, stop_request
 
-OPTIONS = MODEL_OPTIONS + CONT_OPTIONS + OUTPUT_OPTIONS + [XDMF_OPTION]
+CONT_ARRAY_OPTIONS = ARRAY_OPTIONS + [ARRAY_PHASE_OPTION, ARRAY_MIRRORED_OPTION]
+OPTIONS = MODEL_OPTIONS + CONT_ARRAY_OPTIONS + CONT_OPTIONS + OUTPUT_OPTIONS + [XDMF_OPTION]
 HELP_GROUPS = [("model (swept options give one branch each)", MODEL_OPTIONS),
+               ("array of filaments (a periodic branch of its phase-locked orbits)", CONT_ARRAY_OPTIONS),
                ("continuation (corrector SNES under -cont_snes_, -cont_ksp_)", CONT_OPTIONS),
                ("output", OUTPUT_OPTIONS + [XDMF_OPTION])]
 SOLVER_PREFIXES = ("cont_snes_", "cont_ksp_", "cont_pc_", "steady_snes_", "steady_ksp_", "steady_pc_", "orbit_snes_",
@@ -95,6 +98,7 @@ def validate(v, plist):
         raise OptionError(f"-orbit_symmetry {v['orbit_symmetry']} is a symmetry of orbits: it needs -cont_branch periodic")
     for p in plist:
         symmetry_checks(v, p)
+        check_array(v, p)
     if len({getattr(p, v["cont_param"]) for p in plist}) > 1:
         raise OptionError(f"-fil_{v['cont_param']} is the continuation parameter: give one start value")
     if not v["o"]:
@@ -182,10 +186,46 @@ def check_start_file(v, p):
     if v["cont_branch"] == "steady":
         state_file("cont_init_file", path, p.N)
         return
+    layout = array_layout(v)
     try:
-        guess_from_file(path, p)
+        q0, _ = guess_from_file(path, p, M=array_count(layout))
     except StateFileError as err:
         raise OptionError(f"-cont_init_file {err}") from None
+    if layout is not None:
+        try:
+            check_array_guess(layout, q0, array_phases(v, layout), array_mirrored(v, layout))
+        except ValueError as err:
+            raise OptionError(f"-cont_init_file {path}: {err} (-array_phase, -array_mirrored)") from None
+
+
+def check_array(v, p):
+    """An array's branch is a periodic one from an orbit or IVP file, in f, kappa0 or beta, without a
+    symmetry (an OptionError naming the option, before any work)."""
+    layout = array_layout(v, p)
+    if layout is None:           # -array_phase or -array_mirrored without an array is refused
+        array_phases(v, None)
+        array_mirrored(v, None)
+        return
+    for name, allowed in (("cont_branch", v["cont_branch"] == "periodic"), ("cont_special", v["cont_special"] < 0),
+                          ("cont_codim2", not v["cont_codim2"]), ("orbit_symmetry", v["orbit_symmetry"] == "none")):
+        if not allowed:
+            raise OptionError(f"-{name} {v[name]}: an array's branch (-array_layout) is one of its periodic orbits, "
+                              "from an orbit or IVP file (-cont_init_file), without a symmetry")
+
+
+def array_count(layout):
+    """The filaments of an array's layout (None: one filament)."""
+    return None if layout is None or layout.M == 1 else layout.M
+
+
+def start_guess(v, p):
+    """(q0, T0 tau) of a periodic branch's start from -cont_init_file: an array's from its file or one
+    filament's replicated (-array_phase, -array_mirrored)."""
+    layout = array_layout(v)
+    q0, T0 = guess_from_file(v["cont_init_file"], p, M=array_count(layout))
+    if array_count(layout):
+        q0, T0 = array_guess(p, layout, q0, T0, array_phases(v, layout), array_mirrored(v, layout))
+    return q0, T0
 
 
 def output_paths(v, n):
@@ -223,7 +263,7 @@ def first_point(branch, v, say):
             raise OptionError(str(err)) from None
     if branch.problem.kind == "steady":
         return steady_start(branch, state_file("cont_init_file", path, branch.problem.params.N) if path else None)
-    q0, T0 = guess_from_file(path, branch.problem.params)
+    q0, T0 = start_guess(v, branch.problem.params)
     return orbit_start(branch, q0, T0, say)
 
 
@@ -245,7 +285,7 @@ def chosen_segments(p, v):
         if sp["type"] != "hopf" or meta["branch"] != "steady":
             return 1
         return segments_at_hopf(sp, v["orbit_steps"], v["orbit_symmetry"], least)
-    q0, T0 = guess_from_file(v["cont_init_file"], p)
+    q0, T0 = start_guess(v, p)
     return segments_for_guess(p, branch_spec(v), q0, T0, least)
 
 
@@ -253,7 +293,7 @@ def planar_split(p, v):
     """Whether a periodic branch of the 3D model starts from a guess in the (x, z) plane (-orbit_planar
     auto), so that it is solved in the planar model with the off-plane multipliers from their block. A
     branch switched at a special point (-cont_special) may leave the plane, and is solved in 3D."""
-    if v["cont_branch"] != "periodic" or v["cont_special"] >= 0:
+    if v["cont_branch"] != "periodic" or v["cont_special"] >= 0 or array_count(array_layout(v)):
         return False
     return solved_planar(p, branch_spec(v), guess_from_file(v["cont_init_file"], p)[0])
 
@@ -285,7 +325,8 @@ def run(plist, v, options_text, world):
     solvers = solver_options(db, SOLVER_PREFIXES)
     # a curve's identity is its own special point's, whatever else -cont_special lists
     numeric = {key: x for key, x in v.items() if key != "cont_specials"}
-    identities = [fingerprint(p, numeric if k is None else dict(numeric, cont_special=k), solvers) for p, k in items]
+    identities = [fingerprint(p, numeric if k is None else dict(numeric, cont_special=k), solvers,
+                              layout=array_layout(v)) for p, k in items]
     group, leaders = branch_groups(world, per_branch)
     error = None
     if leaders is not None:

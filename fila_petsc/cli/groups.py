@@ -146,11 +146,12 @@ def orbit_settings(v):
 
 
 def branch_spec(v):
-    """The BranchSpec of fila continue's -cont_* and -orbit_* options."""
+    """The BranchSpec of fila continue's -cont_*, -orbit_* and -array_* options."""
     return BranchSpec(kind=v["cont_branch"], param=v["cont_param"], accuracy=v["accuracy"], nev=v["cont_nev"],
                       orbit_steps=v["orbit_steps"], segments=v["orbit_segments"], order=v["orbit_order"],
                       derivatives=v["orbit_derivatives"], symmetry=v["orbit_symmetry"],
-                      corrector_fd=v["cont_corrector_fd"], planar=v["orbit_planar"])
+                      corrector_fd=v["cont_corrector_fd"], planar=v["orbit_planar"],
+                      layout=array_layout(v) if "array_layout" in v else None)
 
 
 def ivp_settings(v):

@@ -49,7 +49,8 @@ class BranchSpec:
     `segments` shooting segments (0: chosen at the start from its growth, segments_at_hopf or
     segments_for_guess, before make_branch), with `derivatives` (tangent | differences; `corrector_fd` forward |
     central for the latter) and `symmetry` (none | mirror); planar="auto" solves a branch of planar orbits
-    of the 3D model in the planar model, its off-plane multipliers from their block."""
+    of the 3D model in the planar model, its off-plane multipliers from their block; `layout` an array's
+    (model/array.py: a branch of its phase-locked orbits, products by differences of the coupled flow)."""
     kind: str = "steady"
     param: str = "f"
     accuracy: float = 1e-10
@@ -61,10 +62,24 @@ class BranchSpec:
     symmetry: str = "none"
     corrector_fd: str = "forward"
     planar: str = "auto"
+    layout: object = None
 
     def __post_init__(self):
         check_choices(self, kind=BRANCHES, param=PARAMS, order=ORDERS, derivatives=DERIVATIVES, symmetry=SYMMETRIES,
                       corrector_fd=("forward", "central"), planar=PLANAR_CHOICES)
+        if self.array is not None and (self.kind != "periodic" or self.symmetry != "none"):
+            raise ValueError("an array's branch is one of its orbits, without a symmetry")
+
+    @property
+    def array(self):
+        """The layout of an array of two or more filaments, else None."""
+        return self.layout if self.layout is not None and self.layout.M > 1 else None
+
+    @property
+    def products(self):
+        """The derivatives the orbits' products take: an array's are differences of its flow (the
+        tangent-linear steps are one filament's)."""
+        return self.derivatives if self.array is None else "differences"
 
 
 def make_branch(params, spec, group=None, planar=False):
@@ -81,8 +96,8 @@ def make_branch(params, spec, group=None, planar=False):
 
     def problem(model):
         return PeriodicProblem(model, spec.param, spec.orbit_steps, accuracy, spec.corrector_fd, spec.segments,
-                               derivatives=spec.derivatives, order=spec.order, symmetry=spec.symmetry,
-                               comm=group if group is not None and group.Get_size() > 1 else None)
+                               derivatives=spec.products, order=spec.order, symmetry=spec.symmetry,
+                               comm=group if group is not None and group.Get_size() > 1 else None, layout=spec.array)
     if planar:
         return PeriodicBranch(problem(params.with_(planar=True)), nev=spec.nev, off_plane=problem(params))
     return PeriodicBranch(problem(params), nev=spec.nev)
@@ -90,8 +105,8 @@ def make_branch(params, spec, group=None, planar=False):
 
 def solved_planar(params, spec, q0):
     """Whether a periodic branch of the 3D model started from the orbit guess q0 is solved in the planar
-    model (planar="auto" and q0 in the (x, z) plane; never for a mirror orbit)."""
-    return spec.planar == "auto" and spec.symmetry != "mirror" and planar_guess(params, q0)
+    model (planar="auto" and q0 in the (x, z) plane; never for a mirror orbit or an array's)."""
+    return spec.planar == "auto" and spec.symmetry != "mirror" and spec.array is None and planar_guess(params, q0)
 
 
 def segments_at_hopf(special, steps, symmetry="none", least=1):
@@ -104,7 +119,8 @@ def segments_at_hopf(special, steps, symmetry="none", least=1):
 
 def segments_for_guess(params, spec, q0, T0, least=1):
     """The fewest shooting segments for the guess's estimated growth over a period."""
-    growth = segments_needed(PeriodicProblem(params, spec.param, spec.orbit_steps), q0, T0)[1]
+    growth = segments_needed(PeriodicProblem(params, spec.param, spec.orbit_steps, derivatives=spec.products,
+                                             layout=spec.array), q0, T0)[1]
     return _segments(growth, spec.orbit_steps, spec.symmetry, least)
 
 

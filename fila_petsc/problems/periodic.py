@@ -49,6 +49,7 @@ from ..solvers.accuracy import Accuracy
 from ..solvers.differences import CentralDifferenceJacobian, CyclicOperator, ForwardDifferenceJacobian
 from ..solvers.newton import guarded
 from ..solvers.parallel import shared
+from ..states.locking import phase_lags
 from .point import Point
 from .shooting_tangent import BorderedTangent, SegmentTangent, ShootingTangent
 from .steady import PARAMS
@@ -416,11 +417,17 @@ class PeriodicProblem:
 
     def measures(self, point):
         """The mean bending energy (K_B/L), the tip, the unit multipliers' count and the excursion: how far
-        the states over the period move from the start (rad)."""
+        the states over the period move from the start (rad); an array's also each filament's tip (M, 3)
+        and its phase lag on filament 0 (periods) and whether it runs filament 0's path reflected
+        (states/locking.py)."""
         fil = self.filament(point.lam)
         states, energy = self.one_period(fil, point)
-        return {"mean_bending_energy": energy, "tip": fil.tip(point.q), "n_trivial": self.trivial_count(fil, point.q),
-                "excursion": excursion(fil, states)}
+        out = {"mean_bending_energy": energy, "tip": fil.tip(point.q), "n_trivial": self.trivial_count(fil, point.q),
+               "excursion": excursion(fil, states)}
+        if self.layout is not None:
+            lags, mirrored = phase_lags(fil, states)
+            out.update(phase_lags=lags, mirrored=mirrored.astype(int))
+        return out
 
 
 def excursion(fil, states):
