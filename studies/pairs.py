@@ -73,55 +73,74 @@ def reached(params, layouts, rows, t_final, settings, log=print, init="upright")
     return out
 
 
-def multiplier_cell(r):
-    """|mu_phi| of a row, marked s where the orbit is stable; – where the state was not found."""
+def is_state(r, phases, mirrored):
+    """Whether the orbit of row r is the state of lags `phases` and reflections `mirrored` (its lag within
+    0.05 of the state's, circularly, and filament 1 reflected or not alike): following it in d may have
+    carried the solve onto another state."""
+    gap = abs((r["lag"] - phases[1] + 0.5) % 1.0 - 0.5)
+    return gap < 0.05 and r["mirrored"] == (1 in mirrored)
+
+
+def multiplier_cell(r, state):
+    """|mu_phi| of a row, marked s where the orbit is stable; – where no orbit was found; the lag found
+    where the orbit is another state than `state` ((phases, mirrored))."""
     if "failed" in r:
         return "–"
+    if not is_state(r, *state):
+        return f"another state (lag {r['lag']:.3f}{', reflected' if r['mirrored'] else ''})"
     mu = abs(complex(*r["phase_multiplier"])) if r["phase_multiplier"] else float("nan")
     return f"{mu:.6f}" + (" s" if r["stable"] else "")
 
 
-def far_field_slope(rows, count=3):
+def found(rows, state):
+    """The rows at which the state ((phases, mirrored)) was found as itself."""
+    return [r for r in rows if "failed" not in r and is_state(r, *state)]
+
+
+def far_field_slope(rows, state, count=3):
     """The slope of log |sigma| against log d over the `count` largest spacings the state was found at."""
-    far = [r for r in rows if "failed" not in r and r["locking_strength"]][:count]
+    far = [r for r in found(rows, state) if r["locking_strength"]][:count]
     d, sigma = np.log([r["spacing"] for r in far]), np.log([abs(r["locking_strength"]) for r in far])
     return float(np.polyfit(d, sigma, 1)[0])
 
 
-def tables(rows, spacings, ivps, ivp_t_final, init="upright"):
-    """The markdown tables of a pair's followed states: |mu_phi| and the period against d, the stable
-    states at each d with the IVP's, and the far-field slopes of the locking strength."""
+def tables(rows, states, spacings, ivps, ivp_t_final, init="upright"):
+    """The markdown tables of a pair's followed states (`states`: {name: (phases, mirrored)}): |mu_phi|
+    and the period against d, the stable states at each d with the IVP's, and the far-field slopes of
+    the locking strength."""
     names = list(rows)
     head = ["| d / L | " + " | ".join(names) + " |", "|---" * (len(names) + 1) + "|"]
     lines = ["The relative-phase multiplier |μ_φ| of each state (s: the orbit is stable, every multiplier but the "
-             "unit one inside the unit circle; –: not found from the last spacing's orbit):", ""] + head
-    lines += [f"| {d:g} | " + " | ".join(multiplier_cell(rows[n][k]) for n in names) + " |" for k, d in enumerate(spacings)]
-    lines += ["", "Their periods [τ]:", ""] + head
-    lines += [f"| {d:g} | " + " | ".join("–" if "failed" in rows[n][k] else f"{rows[n][k]['period']:.7f}" for n in names)
-              + " |" for k, d in enumerate(spacings)]
+             "unit one inside the unit circle; –: not found from the last spacing's orbit; another state: the solve "
+             "from the last spacing's orbit converged onto an orbit of other lags, shown):", ""] + head
+    lines += [f"| {d:g} | " + " | ".join(multiplier_cell(rows[n][k], states[n]) for n in names) + " |"
+              for k, d in enumerate(spacings)]
+    lines += ["", "Their periods [τ] (where found as themselves):", ""] + head
+    lines += [f"| {d:g} | " + " | ".join(f"{rows[n][k]['period']:.7f}" if rows[n][k] in found(rows[n], states[n])
+                                         else "–" for n in names) + " |" for k, d in enumerate(spacings)]
     lines += ["", "The stable states at each spacing (more than one: bistable), and the state the pair's IVP from "
               f"{init} ({ivp_t_final:g} τ, each filament perturbed by its own forces) reaches:", "",
               f"| d / L | stable | IVP from {init} |", "|---|---|---|"]
     for k, (d, ivp) in enumerate(zip(spacings, ivps)):
-        stable = [n for n in names if "failed" not in rows[n][k] and rows[n][k]["stable"]]
+        stable = [n for n in names if rows[n][k] in found(rows[n], states[n]) and rows[n][k]["stable"]]
         lines.append(f"| {d:g} | {', '.join(stable) or 'none'} | "
                      f"{ivp.get('state', 'not resolved: ' + ivp.get('failed', ''))} |")
     lines += ["", "Far apart the locking strength σ = −ln|μ_φ| / T falls as a power of d: the slope of log |σ| "
               "against log d over the three largest spacings (the far field of a force parallel to a no-slip wall, "
               "and so the coupling, falls as d⁻³):", "", "| state | slope |", "|---|---|"]
-    lines += [f"| {n} | {far_field_slope(rows[n]):.3f} |" for n in names]
+    lines += [f"| {n} | {far_field_slope(rows[n], states[n]):.3f} |" for n in names]
     return lines
 
 
-def figure(rows, path, title, reference="co-rotating, in phase"):
-    """|mu_phi| (filled where the orbit is stable) and |sigma| against d / L, with d^-3 through the
-    reference state's farthest point."""
+def figure(rows, states, path, title, reference):
+    """|mu_phi| (filled where the orbit is stable) and |sigma| against d / L of each state where found as
+    itself, with d^-3 through the reference state's farthest point."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(11, 4.2))
     for c, (name, state) in enumerate(rows.items()):
-        ok = [r for r in state if "failed" not in r and r["phase_multiplier"]]
+        ok = [r for r in found(state, states[name]) if r["phase_multiplier"]]
         d = np.array([r["spacing"] for r in ok])
         mu = np.array([abs(complex(*r["phase_multiplier"])) for r in ok])
         stable = np.array([r["stable"] for r in ok], dtype=bool)
@@ -129,7 +148,7 @@ def figure(rows, path, title, reference="co-rotating, in phase"):
         ax.semilogx(d[stable], mu[stable], "o", color=f"C{c}")
         ax.semilogx(d[~stable], mu[~stable], "o", mfc="none", color=f"C{c}")
         bx.loglog(d, np.abs([r["locking_strength"] for r in ok]), "o-", color=f"C{c}", ms=4)
-    far = next(r for r in rows[reference] if "failed" not in r)
+    far = found(rows[reference], states[reference])[0]
     d = np.array([far["spacing"] / 4, far["spacing"]])
     bx.loglog(d, abs(far["locking_strength"]) * (d / far["spacing"]) ** -3, "k--", label="d⁻³")
     ax.axhline(1.0, color="0.6", lw=0.8)

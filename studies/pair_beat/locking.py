@@ -7,9 +7,10 @@ relative-phase multiplier and locking strength, and the state the pair's IVP fro
 steady state reaches at each d (studies/pairs.py): the comb plate's question of which locking the fluid
 alone selects.
 
-Writes OUT/locking.json, OUT/README.md and OUT/locking_{side,tandem}.png.
+Writes OUT/locking.json, and from it OUT/README.md and OUT/locking_{side,tandem}.png (`report`: a report
+made again from a stored locking.json with `--report`).
 
-  python studies/pair_beat/locking.py OUT"""
+  python studies/pair_beat/locking.py OUT [--report]"""
 import json
 import math
 import sys
@@ -45,29 +46,41 @@ def main(out):
             "ivp_init": IVP_INIT, "arrangements": {}, "versions": alone.summary["versions"],
             "units": {"spacing": "L", "period": "tau", "lag": "periods (filament 1's lead on filament 0)",
                       "locking_strength": "1/tau", "mean_bending_energy": "K_B/L", "wall_s": "s"}}
-    sections = []
     for key, (title, direction) in ARRANGEMENTS.items():
         say(f"-- {title}")
         layouts = [(d, ArrayLayout.line(2, d * L, direction=direction)) for d in SPACINGS]
         rows = follow(P, alone, layouts, STATES, SETTINGS, say)
         ivps = reached(P, layouts, rows, IVP_T_FINAL, SETTINGS, say, init=IVP_INIT)
         data["arrangements"][key] = {"title": title, "direction": direction, "states": rows, "ivps": ivps}
-        figure(rows, out / f"locking_{key}.png", f"two beaters {title}, f = {P.f:g}, N = {P.N}", reference="in phase")
-        sections += [f"## {title[0].upper() + title[1:]}", ""] + tables(rows, SPACINGS, ivps, IVP_T_FINAL, IVP_INIT)
-        sections += ["", f"![relative-phase multipliers and locking strength against d](locking_{key}.png)", ""]
     data["wall_s"] = time.perf_counter() - t0
     (out / "locking.json").write_text(json.dumps(data, indent=1))
+    report(data, out)
+
+
+def report(data, out):
+    """OUT/README.md and OUT/locking_{side,tandem}.png from the study's record."""
+    sections = []
+    for key, arrangement in data["arrangements"].items():
+        title, rows = arrangement["title"], arrangement["states"]
+        figure(rows, STATES, out / f"locking_{key}.png", f"two beaters {title}, f = {P.f:g}, N = {P.N}", "in phase")
+        sections += [f"## {title[0].upper() + title[1:]}", ""]
+        sections += tables(rows, STATES, SPACINGS, arrangement["ivps"], data["ivp_t_final"], data["ivp_init"])
+        sections += ["", f"![relative-phase multipliers and locking strength against d](locking_{key}.png)", ""]
     lines = [
         "# Two asymmetric in-plane beaters: in-phase against anti-phase locking", "",
         f"Written by `studies/pair_beat/run.sh` (fila_petsc {data['versions']['fila_petsc']}, "
         f"{data['wall_s'] / 60:.0f} min on 1 core).",
         f"N = {P.N}, L = {L:g} a, κ0 = 3π/4, β = 2, f = {P.f:g} K_B/L², rpy-wall; the bases d apart, each filament's "
         f"rest plane (x, z); every orbit the full pair's, shot with BDF{SETTINGS['order']} at {SETTINGS['steps']} steps "
-        f"per period (one filament alone: T = {alone.T:.9f} τ, stable). Each state is followed inward from d = "
+        f"per period (one filament alone: T = {data['single_period']:.9f} τ, stable). Each state is followed inward from d = "
         f"{SPACINGS[0]:g} L, the orbit at one d the guess at the next ([docs/arrays.md](../../docs/arrays.md)); the "
         "lag is filament 1's lead on filament 0 in periods.", ""] + sections
     (out / "README.md").write_text("\n".join(lines))
 
 
 if __name__ == "__main__":
-    main(sys.argv[1] if len(sys.argv) > 1 else "results/pair_beat")
+    where = Path(sys.argv[1] if len(sys.argv) > 1 else "results/pair_beat")
+    if "--report" in sys.argv:
+        report(json.loads((where / "locking.json").read_text()), where)
+    else:
+        main(where)

@@ -9,9 +9,10 @@ The four states: co-rotating (both whirl the same way) in phase and in anti-phas
 of the bases by the turn by pi about the wall normal through their midpoint; counter-rotating (filament 1
 reflected, y -> -y in its frame) with lags 0 and 1/2, fixed by the mirror x -> -x through the midpoint.
 
-Writes OUT/locking.json, OUT/README.md and OUT/locking.png.
+Writes OUT/locking.json, and from it OUT/README.md and OUT/locking.png (`report`: a report made again
+from a stored locking.json with `--report`).
 
-  python studies/pair_whirl/locking.py OUT"""
+  python studies/pair_whirl/locking.py OUT [--report]"""
 import json
 import sys
 import time
@@ -49,22 +50,32 @@ def main(out):
             "units": {"spacing": "L", "period": "tau", "lag": "periods (filament 1's lead on filament 0)",
                       "locking_strength": "1/tau", "mean_bending_energy": "K_B/L", "wall_s": "s"}}
     (out / "locking.json").write_text(json.dumps(data, indent=1))
+    report(data, out)
+
+
+def report(data, out):
+    """OUT/README.md and OUT/locking.png from the study's record."""
+    rows = data["states"]
     lines = [
         "# Two whirling filaments: their phase-locked states against the spacing", "",
         f"Written by `studies/pair_whirl/run.sh` (fila_petsc {data['versions']['fila_petsc']}, "
         f"{data['wall_s'] / 60:.0f} min on 1 core).",
         f"N = {P.N}, L = {L:g} a, κ0 = 0, β = 1, f = {P.f:g} K_B/L², rpy-wall; the bases at (±d/2, 0); every orbit "
         f"the full pair's, shot with BDF{SETTINGS['order']} at {SETTINGS['steps']} steps per period (one filament "
-        f"alone: T = {alone.T:.9f} τ). Each state is followed inward from d = {SPACINGS[0]:g} L, the orbit at one d the "
-        "guess at the next ([docs/arrays.md](../../docs/arrays.md)). Co-rotating: both whirl the same way; "
-        "counter-rotating: filament 1 the other way (its path filament 0's reflected, y → −y in its frame); the lag "
-        "is filament 1's lead on filament 0 (on the reflected path for counter-rotating states), 0 and 1/2 fixed "
+        f"alone: T = {data['single_period']:.9f} τ). Each state is followed inward from d = {SPACINGS[0]:g} L, the orbit "
+        "at one d the guess at the next ([docs/arrays.md](../../docs/arrays.md)). Co-rotating: both whirl the same "
+        "way; counter-rotating: filament 1 the other way (its path filament 0's reflected, y → −y in its frame); the "
+        "lag is filament 1's lead on filament 0 (on the reflected path for counter-rotating states), 0 and 1/2 fixed "
         "by the pair's symmetries.", ""]
-    lines += tables(rows, SPACINGS, ivps, IVP_T_FINAL)
+    lines += tables(rows, STATES, SPACINGS, data["ivps"], data["ivp_t_final"])
     lines += ["", "![relative-phase multipliers and locking strength against d](locking.png)", ""]
     (out / "README.md").write_text("\n".join(lines))
-    figure(rows, out / "locking.png", f"two whirling filaments, f = {P.f:g}, N = {P.N}")
+    figure(rows, STATES, out / "locking.png", f"two whirling filaments, f = {P.f:g}, N = {P.N}", "co-rotating, in phase")
 
 
 if __name__ == "__main__":
-    main(sys.argv[1] if len(sys.argv) > 1 else "results/pair_whirl")
+    where = Path(sys.argv[1] if len(sys.argv) > 1 else "results/pair_whirl")
+    if "--report" in sys.argv:
+        report(json.loads((where / "locking.json").read_text()), where)
+    else:
+        main(where)
