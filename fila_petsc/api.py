@@ -43,7 +43,7 @@ from .io.branch_file import FORMAT as BRANCH, point_attributes, read_branch
 from .io.hdf5 import (FORMAT as TRAJECTORY, POINTS_FORMAT, plain, read_array_layout, read_attrs, read_points,
                       read_state, read_trajectory)
 from .model.array import ArrayLayout
-from .states.locking import parse_phases
+from .model.locking import parse_phases
 from .io.sweep_file import FORMAT as PHASE_MAP, read_map
 from .model.params import FilamentParams
 from .solvers.newton import SolveFailure  # noqa: F401  what steady, orbit and continue_branch raise
@@ -235,7 +235,7 @@ def orbit(params, guess, T=0.0, at_time=None, comm=None, log=None, layout=None, 
     log: a function that receives the progress lines (print, for instance); None: quiet.
     layout: an ArrayLayout (fila_petsc.model.array): the phase-locked orbit of the array, from an array's
         guess (its states (M, N, 4)) or one filament's replicated with the lags `phases` (periods, one per
-        filament, filament m leading filament 0 by phases[m]; None: in phase; states/locking.parse_phases
+        filament, filament m leading filament 0 by phases[m]; None: in phase; model/locking.parse_phases
         reads "wave:k"), the filaments numbered in `mirrored` reflected (y -> -y in their frames: the other
         sense of whirling). Its summary adds phase_lags, the relative-phase multipliers and their
         locking_strength (docs/arrays.md). On a ring, symmetry="wave" with wave=k shoots the wave of

@@ -1,4 +1,4 @@
-"""Phase-locked orbits of arrays (drivers/orbit.py with a layout, states/locking.py): the lags, the
+"""Phase-locked orbits of arrays (drivers/orbit.py with a layout, model/locking.py): the lags, the
 exchange symmetry of a pair, the locking strength against the wall's far field, and fila orbit -array_*."""
 import json
 
@@ -11,7 +11,7 @@ from fila_petsc.model.array import ArrayLayout, FilamentArray, turn
 from fila_petsc.model.params import FilamentParams
 from fila_petsc.problems.periodic import FourierRestricted, PeriodicProblem, WaveShift
 from fila_petsc.states.guess import last_quarter_period
-from fila_petsc.states.locking import lag_history, parse_phases, phase_lags, phase_shares
+from fila_petsc.model.locking import lag_history, parse_phases, phase_lags, phase_shares
 
 from conftest import run_fila
 

@@ -13,7 +13,7 @@ from ..model.array import LAYOUTS, ArrayLayout, FilamentArray
 from ..model.params import ParameterError
 from ..problems.steady import PARAMS
 from ..solvers import accuracy as accuracy_module
-from ..states.locking import parse_phases
+from ..model.locking import parse_phases
 from .options import (ACCURACY_OPTION, DERIVATIVES_OPTION, ORDER_OPTION, PLANAR_SPLIT_OPTION, SYMMETRY_OPTION,
                       Opt, OptionError)
 

@@ -8,7 +8,7 @@ import numpy as np
 from ..drivers.orbit import array_guess, check_array_guess, converged_line, guess_from_file, periodic_orbit, planar_guess
 from ..io.hdf5 import StateFileError
 from ..problems.periodic import WaveShift
-from ..states.locking import parse_phases
+from ..model.locking import parse_phases
 from .groups import (ARRAY_MIRRORED_OPTION, ARRAY_OPTIONS, ARRAY_PHASE_OPTION, ORBIT_OPTIONS, ORBIT_SOLVER_PREFIXES,
                      array_layout, array_mirrored, array_phases, orbit_settings)
 from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, Opt, OptionError, symmetry_checks

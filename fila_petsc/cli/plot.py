@@ -46,7 +46,7 @@ import numpy as np
 
 from ..io.hdf5 import FileReadError, read_array_layout, read_attrs, read_layout, read_points, read_trajectory
 from ..model.array import ArrayLayout
-from ..states.locking import lag_history
+from ..model.locking import lag_history
 
 
 WHATS = ("trajectory", "eigenvector", "spectrum", "bifurcation", "phase", "frequency", "mu", "animation", "shapes",

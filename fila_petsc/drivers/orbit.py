@@ -10,7 +10,7 @@ segments from the guess's growth, a planar guess of the 3D model solved in the p
 off-plane multipliers from their block, a mirror orbit over half a period); the result carries what
 `fila orbit` prints and stores. With a `layout` (model/array.py) the orbit is an array's: a phase-locked
 state, its summary with each filament's phase lag, the relative-phase multipliers and the locking
-strength (states/locking.py). Every rank of `comm` runs the same solve (the segments' integrations
+strength (model/locking.py). Every rank of `comm` runs the same solve (the segments' integrations
 and the dense Floquet columns split over them) and holds the same result."""
 import json
 import time
@@ -21,6 +21,7 @@ import numpy as np
 from ..io.hdf5 import plain, read_array_layout, read_attrs, read_points, versions, write_points
 from ..model.array import ArrayLayout
 from ..model.filament import Filament
+from ..model.locking import phase_lags, phase_shares
 from ..model.params import FilamentParams
 from ..model.tau import relaxation_time
 from ..model import geometry
@@ -30,8 +31,7 @@ from ..solvers.accuracy import Accuracy
 from ..solvers.newton import SolveFailure
 from ..spectra.floquet import (exponents, multipliers, split_multipliers, split_trivial, symmetry_blocks,
                                trivial_indices, wave_multipliers)
-from ..states.guess import initial_guess, last_quarter_period
-from ..states.locking import phase_lags, phase_shares, replicated
+from ..states.guess import initial_guess, last_quarter_period, replicated
 from ..states.orbit import segments_needed, solve_orbit, steady_collapse
 from ..states.resolution import resolve_orbit
 from . import check_choices
@@ -161,7 +161,7 @@ def array_guess(params, layout, q0, T0, phases=None, mirrored=()):
     """(q, T0 tau): an array's orbit guess from (q0, T0): an array's state (M, N, 4) as it is, or one
     filament's (N, 4) orbit guess replicated with the lags `phases` (periods, one per filament; None: in
     phase), filament m at phi_m T0 along one filament's flow from q0, those numbered in `mirrored`
-    reflected (y -> -y in their frames: the other sense of whirling; states/locking.py)."""
+    reflected (y -> -y in their frames: the other sense of whirling; states/guess.py)."""
     q0 = np.asarray(q0, dtype=float)
     check_array_guess(layout, q0, phases, mirrored)
     if q0.ndim == 3:

@@ -44,12 +44,12 @@ from ..integrate.bdf import ORDERS, BDFIntegrator, StepFailure, flow_map
 from ..integrate.tangent import RecordedFlow
 from ..model.array import FilamentArray
 from ..model.filament import Filament
+from ..model.locking import phase_lags
 from ..model.tau import relaxation_time
 from ..solvers.accuracy import Accuracy
 from ..solvers.differences import CentralDifferenceJacobian, CyclicOperator, ForwardDifferenceJacobian
 from ..solvers.newton import guarded
 from ..solvers.parallel import shared
-from ..states.locking import phase_lags
 from .point import Point
 from .shooting_tangent import BorderedTangent, SegmentTangent, ShootingTangent
 from .steady import PARAMS
@@ -419,7 +419,7 @@ class PeriodicProblem:
         """The mean bending energy (K_B/L), the tip, the unit multipliers' count and the excursion: how far
         the states over the period move from the start (rad); an array's also each filament's tip (M, 3)
         and its phase lag on filament 0 (periods) and whether it runs filament 0's path reflected
-        (states/locking.py)."""
+        (model/locking.py)."""
         fil = self.filament(point.lam)
         states, energy = self.one_period(fil, point)
         out = {"mean_bending_energy": energy, "tip": fil.tip(point.q), "n_trivial": self.trivial_count(fil, point.q),

@@ -1,8 +1,10 @@
 """Start guesses (q0, T0) of periodic orbits from fila files: a trajectory (its last frame, or the frame
 at a time asked for, the period by recurrence), an orbit, or a periodic branch (its point nearest a
-parameter value); and where in an edge trajectory to start (the stretch that returns most closely)."""
+parameter value); where in an edge trajectory to start (the stretch that returns most closely); and an
+array's phase-locked guess from one filament's orbit with chosen lags (replicated)."""
 import numpy as np
 
+from ..integrate.bdf import BDFIntegrator
 from ..io.branch_file import FORMAT as BRANCH, read_branch
 from ..io.hdf5 import FileReadError, StateFileError, read_attrs, read_points, read_state, read_trajectory
 from .recurrence import estimate_period
@@ -95,3 +97,17 @@ def nearest_branch_orbit(path, params):
                              f"{meta['branch']}, {len(pts)} points)")
     k = -1 if params is None else int(np.argmin([abs(p.lam - getattr(params, meta["param"])) for p in pts]))
     return pts[k].q, float(pts[k].T)
+
+
+def replicated(fil, q0, period, phases, mirrored=(), steps=200, order=2, tol=1e-10):
+    """(M, N, 4): one filament's orbit guess, q0 at phase 0 and its period (code time units), sampled at
+    each phase: filament m at phi_m period after q0, by the fixed-step BDF of `steps` steps per period;
+    the filaments numbered in `mirrored` reflected (y -> -y in their frames: a whirl of the other sense)."""
+    phases = np.asarray(phases, dtype=float)
+    integ = BDFIntegrator(fil, period / steps, order, tol=tol)
+    integ.start(q0)
+    states = [integ.q]
+    for _ in range(int(round(np.max(phases) * steps))):
+        states.append(integ.step())
+    picked = [states[int(round(phi * steps))] for phi in phases]
+    return np.stack([fil.mirror(x) if m in mirrored else x for m, x in enumerate(picked)])

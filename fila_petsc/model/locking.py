@@ -1,13 +1,12 @@
-"""Phase-locked states of arrays: guesses built from one filament's orbit with chosen phase lags, and the
-lags, relative-phase directions and locking strength of an array's orbit.
+"""The phase locking of an array's states: how lags are named, the lags and relative-phase directions of
+an array's orbit, and the lags of a trajectory as they develop.
 
 Phases are in periods. Filament m of a state with lags phi leads filament 0 by phi_m: its state at time t
 is (to the coupling's size) filament 0's at t + phi_m T, each in its own frame (model/array.py). A
 metachronal wave of wavenumber k on M filaments has phi_m = k m / M."""
 import numpy as np
 
-from ..integrate.bdf import BDFIntegrator
-from ..model.array import turn
+from .array import turn
 
 WAVE = "wave:"
 
@@ -30,20 +29,6 @@ def parse_phases(text, M):
         raise ValueError(f"{text!r}: {len(phases)} values: allowed {M} finite numbers (periods), one per filament, "
                          "or wave:k")
     return tuple(float(np.mod(x, 1.0)) for x in phases)
-
-
-def replicated(fil, q0, period, phases, mirrored=(), steps=200, order=2, tol=1e-10):
-    """(M, N, 4): one filament's orbit guess, q0 at phase 0 and its period (code time units), sampled at
-    each phase: filament m at phi_m period after q0, by the fixed-step BDF of `steps` steps per period;
-    the filaments numbered in `mirrored` reflected (y -> -y in their frames: a whirl of the other sense)."""
-    phases = np.asarray(phases, dtype=float)
-    integ = BDFIntegrator(fil, period / steps, order, tol=tol)
-    integ.start(q0)
-    states = [integ.q]
-    for _ in range(int(round(np.max(phases) * steps))):
-        states.append(integ.step())
-    picked = [states[int(round(phi * steps))] for phi in phases]
-    return np.stack([fil.mirror(x) if m in mirrored else x for m, x in enumerate(picked)])
 
 
 def own_tips(array, states):
