@@ -2,7 +2,6 @@
 as a fila trajectory file as it grows (PATH.partial, with the tracker's checkpoint after every segment:
 `-bisect_resume` continues a stopped run bit for bit); a periodic edge state is then converged by `fila
 orbit`'s shooting and its Floquet multipliers computed (PATH_orbit.h5)."""
-import json
 import os
 import sys
 import time
@@ -13,6 +12,7 @@ from ..attractors.edge import EdgeFailure, EdgeStopped, pack_progress, unpack_pr
 from ..drivers.edge import END_NAMES, EdgeSettings, edge_orbit, edge_summary, end_state, track_edge
 from ..io.hdf5 import StateFileError, TrajectoryWriter, read_trajectory
 from ..io.identity import fingerprint
+from ..io.storage import write_json
 from ..model.filament import Filament
 from ..model.tau import relaxation_time
 from .checks import state_file
@@ -68,7 +68,7 @@ def run(plist, v, options_text, world):
         return 0                   # serial: the trials depend on each other
     claim = acquire_output(v["o"])
     try:
-        return edge_to_files(p, v, options_text)
+        return edge_to_files(p, v, options_text, claim.verify)
     finally:
         claim.release()
 
@@ -78,9 +78,10 @@ def run(plist, v, options_text, world):
 RESUME_EXEMPT = ("bisect_time", "bisect_orbit") + tuple(o.name for o in EDGE_ORBIT_OPTIONS)
 
 
-def edge_to_files(p, v, options_text):
+def edge_to_files(p, v, options_text, fence=None):
     """The edge tracking (drivers/edge.py) written to -o as it grows (continued from PATH.partial with
-    -bisect_resume), the edge orbit to PATH_orbit.h5 and the summary; returns the exit status."""
+    -bisect_resume), the edge orbit to PATH_orbit.h5 and the summary; returns the exit status. fence: the
+    check of the job's claim of -o, made before every write (PartialWriter)."""
     say = (lambda *a: None) if v["quiet"] else (lambda msg: print(msg, flush=True))
     fil, tau = Filament(p), relaxation_time(p)
     s = edge_settings(v)
@@ -93,7 +94,8 @@ def edge_to_files(p, v, options_text):
     identity = fingerprint(p, v)
     writer, resume = None, None
     if v["bisect_resume"] and os.path.exists(partial):
-        writer = TrajectoryWriter(path, p, meta, options_text, tau, identity, resume=True, exempt=RESUME_EXEMPT)
+        writer = TrajectoryWriter(path, p, meta, options_text, tau, identity, resume=True, exempt=RESUME_EXEMPT,
+                                  fence=fence)
         resume = unpack_progress(writer.checkpoint())
         if resume["t"] > s.total + 1e-12:
             writer.close()
@@ -112,7 +114,7 @@ def edge_to_files(p, v, options_text):
         """Frames and checkpoint written as they come (the checkpoint after the frames it follows)."""
         nonlocal writer, saved_t
         if writer is None:
-            writer = TrajectoryWriter(path, p, meta, options_text, tau, identity)
+            writer = TrajectoryWriter(path, p, meta, options_text, tau, identity, fence=fence)
         if frames:
             t, tip, q, centres = (np.array(column) for column in zip(*frames))
             writer.extend(t, np.rint(t / s.dt).astype(int), q, centres, tip, [fil.curvature_energy(x) for x in q])
@@ -152,9 +154,7 @@ def edge_to_files(p, v, options_text):
         if orbit is not None:
             stem = path[:-3] if path.endswith(".h5") else path
             orbit.save(stem + "_orbit.h5", options_text)
-            with open(stem + "_orbit.json", "w") as fh:
-                json.dump(orbit.summary, fh, indent=1)
+            write_json(stem + "_orbit.json", orbit.summary, indent=1)
     if v["summary"]:
-        with open(v["summary"], "w") as fh:
-            json.dump(summary, fh, indent=1)
+        write_json(v["summary"], summary, indent=1)
     return 0

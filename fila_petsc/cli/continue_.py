@@ -26,6 +26,7 @@ from ..drivers.orbit import guess_from_file, planar_guess
 from ..io.branch_file import BranchFollower, BranchWriter, read_branch, stored_fingerprint
 from ..io.hdf5 import FileReadError, StateFileError, read_attrs, versions
 from ..io.identity import IdentityMismatch, check, fingerprint, solver_options
+from ..io.storage import write_json
 from ..io.xdmf import write_xdmf
 from ..model.geometry import onto_plane
 from ..petsc_env import petsc
@@ -358,8 +359,7 @@ def write_summary(path, v, plist, paths):
     if v["cont_codim2"]:
         summary.update(param2=v["cont_codim2"], units=dict(summary["units"], lam2=f"the parameter "
                                                            f"{v['cont_codim2']}'s"))
-    with open(path, "w") as fh:
-        json.dump(summary, fh, indent=1, default=str)
+    write_json(path, summary, indent=1, default=str)
 
 
 def run_one(p, v, path, options_text, say, stop, identity, claim, group=MPI.COMM_SELF):
@@ -377,7 +377,8 @@ def run_one(p, v, path, options_text, say, stop, identity, claim, group=MPI.COMM
     writer, error = None, None
     if lead:
         try:
-            writer = BranchWriter(path, meta, p, options_text, branch.problem.tau, identity, RESUMABLE_CHANGES)
+            writer = BranchWriter(path, meta, p, options_text, branch.problem.tau, identity, RESUMABLE_CHANGES,
+                                  fence=claim.verify)
         except (IdentityMismatch, StateFileError) as err:          # this branch ends alone, the others go on
             error = str(err)
             print(f"fila continue: error: {err}", file=sys.stderr)
@@ -415,8 +416,6 @@ def run_one(p, v, path, options_text, say, stop, identity, claim, group=MPI.COMM
         if reason == STOPPED_REASON or stillborn:
             writer.close()
         else:
-            if lead:
-                claim.verify()
             writer.finish(reason)
             if v["xdmf"] and lead:
                 say(f"wrote {write_xdmf(path)[0]} (ParaView/VisIt)")
@@ -474,7 +473,7 @@ def run_curve(p, v, k, path, options_text, say, stop, identity, claim):
                 "orbit_steps": v["orbit_steps"]}
     try:
         writer = BranchWriter(path, meta_out, p, options_text, curve.branch(0, s.start).problem.tau, identity,
-                              RESUMABLE_CHANGES)
+                              RESUMABLE_CHANGES, fence=claim.verify)
     except (IdentityMismatch, StateFileError) as err:
         print(f"fila continue: error: {err}", file=sys.stderr)
         return 1
@@ -492,7 +491,6 @@ def run_curve(p, v, k, path, options_text, say, stop, identity, claim):
             writer.discard()
             return 1
         else:
-            claim.verify()
             writer.finish(reason)
     except BaseException:
         writer.close()

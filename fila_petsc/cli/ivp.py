@@ -8,6 +8,7 @@ from mpi4py import MPI
 from ..drivers.ivp import integrate
 from ..io.hdf5 import StateFileError, TrajectoryWriter
 from ..io.identity import fingerprint
+from ..io.storage import write_json
 from ..io.xdmf import write_xdmf
 from ..model.tau import relaxation_time
 from .checks import OVERWRITE_OPTION, finished_output, state_file
@@ -99,7 +100,7 @@ def run_ivp(p, v, options_text, out=sys.stdout, comm=None):
             claim.release()
 
 
-def _prepare(p, v, options_text, tau, settings, say):
+def _prepare(p, v, options_text, tau, settings, say, fence):
     """Before the run: (the layout of an array, or None; the attributes of a finished -o kept, or None;
     the writer; the checkpoint a resume continues from)."""
     layout = array_layout(v)
@@ -123,7 +124,7 @@ def _prepare(p, v, options_text, tau, settings, say):
         # a longer (or shorter) -ivp_t_final continues the same trajectory exactly: the only change allowed
         writer = TrajectoryWriter(path, p, meta, options_text, tau, identity, resume=resumable,
                                   exempt=("ivp_t_final",), layout=layout if layout is not None and layout.M > 1
-                                  else None)
+                                  else None, fence=fence)
         checkpoint = writer.checkpoint() if resumable else None
         if checkpoint is not None:
             if int(checkpoint["n"]) > nsteps:
@@ -142,7 +143,8 @@ def _run(p, v, options_text, out, claim, comm=None):
     settings = ivp_settings(v)
     path = v["o"]
     try:
-        layout, kept, writer, checkpoint = _prepare(p, v, options_text, tau, settings, say)
+        layout, kept, writer, checkpoint = _prepare(p, v, options_text, tau, settings, say,
+                                                    claim.verify if claim is not None else None)
     except BaseException as err:
         if comm is not None:                    # the other ranks stop with the same status
             comm.bcast(("error", exit_status(err)), root=0)
@@ -153,8 +155,7 @@ def _run(p, v, options_text, out, claim, comm=None):
         summary = json.loads(kept["summary"])
         say(f"fila ivp: {path} is finished with these settings: kept (-overwrite computes it again)")
         if v["summary"]:
-            with open(v["summary"], "w") as fh:
-                json.dump(summary, fh, indent=1)
+            write_json(v["summary"], summary, indent=1)
         return summary
     if layout is not None:
         say(f"fila ivp: an array of {layout.M} filaments ({v['array_layout']}), coupled through the fluid"
@@ -176,13 +177,11 @@ def _run(p, v, options_text, out, claim, comm=None):
         raise
     summary = trajectory.summary
     if writer is not None:
-        claim.verify()
         writer.finish(summary)
         if v["xdmf"]:
             say(f"fila ivp: wrote {write_xdmf(path)[0]} (ParaView/VisIt)")
     if v["summary"]:
-        with open(v["summary"], "w") as fh:
-            json.dump(summary, fh, indent=1)
+        write_json(v["summary"], summary, indent=1)
     say(f"fila ivp: done, {summary['steps']} steps in {summary['wall_s']:.2f} s; tip = {summary['tip_final']} a; "
         f"max LTE {summary['lte_max_rad']:.2e} rad" + (f"; wrote {path}" if path else ""))
     return summary

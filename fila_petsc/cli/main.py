@@ -5,12 +5,16 @@ naming a start file whose stored model parameters fill the unset -fil_* options,
 (the (input, output) option pairs that may name one file: a run that extends its input),
 validate(values, plist) and run(plist, values, options_text, world) -> exit status. Everything that
 can be checked is checked here before the first solve; errors reach the user as one line."""
+import errno
 import importlib
+import os
 import sys
 
 from ..integrate.bdf import StepFailure
 from ..io.claims import ClaimLost
-from ..io.hdf5 import StateFileError
+from ..io.hdf5 import FileInUse, StateFileError
+from ..io import storage
+from ..io.storage import WriteFailure
 from ..io.identity import IdentityMismatch
 from ..model.params import ParameterError
 from ..petsc_env import finalize, initialize, petsc_message
@@ -72,9 +76,14 @@ def main(argv=None):
     install()                            # before any work, on every rank, for the whole run
     world = PETSc.COMM_WORLD.tompi4py()
     try:
-        return _command(PETSc, world, name, rest)
+        status = _command(PETSc, world, name, rest)
     finally:
         finalize(world)
+    if storage.abandoned:            # after a failed write HDF5 would crash in its teardown at exit
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(status)
+    return status
 
 
 def run_in_process(name, argv):
@@ -169,14 +178,14 @@ def _command(PETSc, world, name, rest):
         if rank0:
             print(f"fila {name}: {err}", file=sys.stderr)
         return 2
-    except OutputBusy as err:
+    except (OutputBusy, ClaimLost, FileInUse) as err:     # the work is another job's
         print(f"fila {name}: {err}", file=sys.stderr)
         return BUSY
     except StepFailure as err:
         print(f"fila {name}: error: {err} (the time step: -ivp_dt for IVPs, -orbit_steps per period for orbits)",
               file=sys.stderr)
         return _fail(world)
-    except (StateFileError, IdentityMismatch, ClaimLost, SteadyFailure, SolveFailure, ArithmeticError,
+    except (StateFileError, IdentityMismatch, WriteFailure, SteadyFailure, SolveFailure, ArithmeticError,
             ValueError) as err:
         print(f"fila {name}: error: {err}", file=sys.stderr)
         return _fail(world)
@@ -184,7 +193,9 @@ def _command(PETSc, world, name, rest):
         print(f"fila {name}: PETSc error: {petsc_message(err)}", file=sys.stderr)
         return _fail(world)
     except OSError as err:
-        print(f"fila {name}: {err.filename or ''}: {err.strerror or err}", file=sys.stderr)
+        code = errno.errorcode.get(err.errno, "")
+        where = f"{err.filename}: " if err.filename else ""
+        print(f"fila {name}: error: {where}{code + ' ' if code else ''}({err.strerror or err})", file=sys.stderr)
         return _fail(world)
 
 

@@ -1,8 +1,8 @@
 """`fila orbit`: a periodic orbit by shooting from an IVP or orbit file, and its Floquet multipliers."""
-import json
 
 from ..drivers.orbit import converged_line, guess_from_file, periodic_orbit, planar_guess
 from ..io.hdf5 import StateFileError
+from ..io.storage import write_json
 from .groups import ORBIT_OPTIONS, ORBIT_SOLVER_PREFIXES, orbit_settings
 from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, OptionError, symmetry_checks
 
@@ -57,8 +57,7 @@ def solve_and_report(p, v, options_text, world):
         if v["o"]:
             result.save(v["o"], options_text)
         if v["summary"]:
-            with open(v["summary"], "w") as fh:
-                json.dump(result.summary, fh, indent=1)
+            write_json(v["summary"], result.summary, indent=1)
         if log:
             log(converged_line(result))
     return result.summary

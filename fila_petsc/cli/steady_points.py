@@ -15,6 +15,7 @@ import numpy as np
 from ..drivers.steady import STEADY_INITS, SpectrumSettings, SteadySettings, steady_state
 from ..io.hdf5 import read_points, verified, versions, write_points
 from ..io.identity import check, fingerprint, solver_options
+from ..io.storage import write_json
 from ..model.array import FilamentArray
 from ..model.filament import Filament
 from ..model.params import FilamentParams
@@ -221,8 +222,7 @@ def write_outputs(command, points, summaries, tau, v, options_text):
     if v["o"]:
         write_points(v["o"], command, tau, options_text, points, summary, layout=point_layout(v))
     if v["summary"]:
-        with open(v["summary"], "w") as fh:
-            json.dump(summary, fh, indent=1)
+        write_json(v["summary"], summary, indent=1)
     return summary
 
 

@@ -21,6 +21,7 @@ from ..drivers.sweep import settle_point
 from ..io.hdf5 import (FileReadError, StateFileError, TrajectoryWriter, read_attrs, read_trajectory, verified,
                        versions)
 from ..io.identity import check, fingerprint
+from ..io.storage import write_json
 from ..io.sweep_file import write_map
 from ..model.params import FilamentParams
 from .checks import state_file
@@ -144,8 +145,7 @@ def run_point(p, v, path, options_text, stop, identity, claim):
         return None
     summary = point.summary
     meta = {k[4:]: x for k, x in v.items() if k.startswith("ivp_")}
-    claim.verify()
-    writer = TrajectoryWriter(path, p, meta, options_text, summary["tau"], identity)
+    writer = TrajectoryWriter(path, p, meta, options_text, summary["tau"], identity, fence=claim.verify)
     t, q, tip, centres, energy = (np.array(x) for x in zip(*point.frames))
     writer.extend(t, np.rint(t / summary["dt"]).astype(int), q, centres, tip, energy)
     writer.finish(summary)
@@ -335,8 +335,7 @@ def run(plist, v, options_text, world):
                         "refined_points_per_level": per_level,
                         "uniform_points_at_finest_spacing": refine.uniform_count(lattice.shape, lattice.depth)})
     if v["summary"]:
-        with open(v["summary"], "w") as fh:
-            json.dump(summary, fh, indent=1)
+        write_json(v["summary"], summary, indent=1)
     if not v["quiet"]:
         extra = (f"; refined {'+'.join(map(str, per_level)) or 0} points over {lattice.depth} level(s) (the uniform "
                  f"grid at the finest spacing has {summary['uniform_points_at_finest_spacing']})"

@@ -20,6 +20,7 @@ from ..drivers.torus import (FORMAT_COMMAND, TorusSettings, circle_from_orbit, c
                              circle_from_trajectory, follow_torus, turning_points, write_torus_file)
 from ..integrate.bdf import ORDERS
 from ..io.hdf5 import FileReadError, StateFileError, read_attrs, read_points, read_trajectory
+from ..io.storage import write_json
 from ..model.tau import relaxation_time
 from ..solvers import accuracy as accuracy_module
 from .checks import model_differences, same_file
@@ -255,6 +256,5 @@ def follow(plist, v, options_text, world, claim=None):
         + f"; {summary['node_flows']} node flows in {summary['wall_s']:.0f} s"
         + (f"; wrote {v['o']}" if v["o"] and len(branch.entries) > len(first.kept) else ""))
     if rank0 and v["summary"]:
-        with open(v["summary"], "w") as fh:
-            json.dump(summary, fh, indent=1)
+        write_json(v["summary"], summary, indent=1)
     return STOPPED if branch.stopped else 0

@@ -13,7 +13,7 @@ import h5py
 import numpy as np
 
 from ..problems.point import CurvePoint, Point
-from .hdf5 import StateFileError, checksummed, open_partial, plain, verify, versions
+from .hdf5 import PartialWriter, checksummed, open_partial, plain, unopenable, verify, versions
 from .identity import dumps
 
 FORMAT = "fila_petsc/branch/1"
@@ -30,16 +30,24 @@ def _pairs(z):
     return np.stack([z.real, z.imag], -1) if len(z) else np.zeros((0, 2))
 
 
-class BranchWriter:
-    def __init__(self, path, meta, params, options_text, tau, identity, exempt=()):
+class BranchWriter(PartialWriter):
+    def __init__(self, path, meta, params, options_text, tau, identity, exempt=(), fence=None):
         """identity: the run's fingerprint (io/identity.py); a resume refuses PATH.partial made with
         another one outside `exempt`. The attribute `points_done` is written after each point's data:
-        a point or special point beyond it (a kill while writing) is dropped on resume."""
+        a point or special point beyond it (a kill while writing) is dropped on resume. fence: called
+        before every write, raising ClaimLost once the job's claim of PATH is no longer its own."""
         self.path, self.partial = path, path + ".partial"
+        self.fh = None
         if os.path.exists(self.partial):
-            self.fh = self._open_partial(identity, exempt)
-            return
-        self.fh = fh = h5py.File(self.partial, "w")
+            self.fence = fence or (lambda: None)
+            self.fh, private = open_partial(self.partial, FORMAT, identity, exempt)
+            self._start(private, lambda: self._resume(identity))
+        else:
+            private = self._create(fence)
+            self._start(private, lambda: self._header(meta, params, options_text, tau, identity))
+
+    def _header(self, meta, params, options_text, tau, identity):
+        fh = self.fh
         fh.attrs.update({"format": FORMAT, "options": options_text, "tau": tau, "complete": False,
                          "created": datetime.datetime.now(datetime.timezone.utc).isoformat(),
                          "versions": json.dumps(versions()), "meta": json.dumps(meta),
@@ -54,25 +62,20 @@ class BranchWriter:
             g.attrs[k] = v
         fh.create_group("points")
         fh.create_group("special")
-        fh.flush()
 
-    def _open_partial(self, identity, exempt):
-        fh = open_partial(self.partial, FORMAT, identity, exempt)
-        try:
-            verify(fh, path=self.partial)              # what the resume keeps, through its checksums
-            fh.attrs["fingerprint"] = dumps(identity)
-            done = int(fh.attrs["points_done"])
-            for k in sorted(fh["points"]):
-                if int(k) >= done:
-                    del fh["points"][k]
-            for k in sorted(fh["special"]):
-                if int(fh["special"][k].attrs.get("after_point", done + 1)) > done:
-                    del fh["special"][k]
-            fh.flush()
-        except BaseException:
-            fh.close()
-            raise
-        return fh
+    def _resume(self, identity):
+        """The resumed copy: the points and special points beyond `points_done` dropped, what it keeps
+        read through its checksums."""
+        fh = self.fh
+        done = int(fh.attrs["points_done"])
+        for k in sorted(fh["points"]):
+            if int(k) >= done:
+                del fh["points"][k]
+        for k in sorted(fh["special"]):
+            if int(fh["special"][k].attrs.get("after_point", done + 1)) > done:
+                del fh["special"][k]
+        verify(fh, path=self.partial)
+        fh.attrs["fingerprint"] = dumps(identity)
 
     @property
     def resumed_points(self):
@@ -85,65 +88,60 @@ class BranchWriter:
     def add_point(self, point):
         """The Point `point` with its spectrum (`eigenvalues`) and what continuation attached to it; a
         CurvePoint with its critical vector."""
-        k = len(self.fh["points"])
-        g = self.fh["points"].create_group(f"{k:06d}")
-        g.create_dataset("q", data=point.q, **checksummed(point.q))
-        if isinstance(point, CurvePoint) and point.vector is not None:
-            g.create_dataset("vector", data=point.vector, **checksummed(point.vector))
-        if point.stations is not None:           # multiple shooting: the orbit is its stations
-            g.create_dataset("stations", data=point.stations, **checksummed(point.stations))
-        values = _pairs(point.eigenvalues)
-        g.create_dataset("eigenvalues", data=values, **checksummed(values))
-        g.attrs.update(point_attributes(point))
-        self.fh.attrs["points_done"] = k + 1
-        self.fh.flush()
+        with self.writing() as fh:
+            k = len(fh["points"])
+            g = fh["points"].create_group(f"{k:06d}")
+            g.create_dataset("q", data=point.q, **checksummed(point.q))
+            if isinstance(point, CurvePoint) and point.vector is not None:
+                g.create_dataset("vector", data=point.vector, **checksummed(point.vector))
+            if point.stations is not None:           # multiple shooting: the orbit is its stations
+                g.create_dataset("stations", data=point.stations, **checksummed(point.stations))
+            values = _pairs(point.eigenvalues)
+            g.create_dataset("eigenvalues", data=values, **checksummed(values))
+            g.attrs.update(point_attributes(point))
+            fh.attrs["points_done"] = k + 1
 
     def add_special(self, kind, state, lam, values, vector, n_before, n_after, lam_bracket, estimate=None):
         """A special point of type `kind` located at the parameter value `lam`, stored with `state` (a
         Point: the state found there, at its own parameter value, stored as lam_state), its spectrum
         `values` and critical `vector`; `estimate`: the located parameter's time-step error estimate
         (PeriodicBranch.crossing_error), stored as attributes, or None."""
-        k = len(self.fh["special"])
-        g = self.fh["special"].create_group(f"{k:06d}")
-        g.create_dataset("q", data=state.q, **checksummed(state.q))
-        if state.stations is not None:
-            g.create_dataset("stations", data=state.stations, **checksummed(state.stations))
-        g.create_dataset("eigenvalues", data=_pairs(values), **checksummed(_pairs(values)))
-        g.create_dataset("vector", data=vector, **checksummed(vector))
-        g.attrs.update({"type": kind, "lam": lam, "T": np.nan if state.T is None else state.T,
-                        "n_before": n_before, "n_after": n_after, "lam_bracket": lam_bracket,
-                        "lam_state": state.lam, "after_point": len(self.fh["points"])})
-        if state.trivial is not None:        # which eigenvalues the symmetries pin to 1 (indices)
-            g.attrs["trivial_multipliers"] = np.asarray(state.trivial, dtype=int)
-        g.attrs.update(estimate or {})
-        self.fh.flush()
+        with self.writing() as fh:
+            k = len(fh["special"])
+            g = fh["special"].create_group(f"{k:06d}")
+            g.create_dataset("q", data=state.q, **checksummed(state.q))
+            if state.stations is not None:
+                g.create_dataset("stations", data=state.stations, **checksummed(state.stations))
+            g.create_dataset("eigenvalues", data=_pairs(values), **checksummed(_pairs(values)))
+            g.create_dataset("vector", data=vector, **checksummed(vector))
+            g.attrs.update({"type": kind, "lam": lam, "T": np.nan if state.T is None else state.T,
+                            "n_before": n_before, "n_after": n_after, "lam_bracket": lam_bracket,
+                            "lam_state": state.lam, "after_point": len(fh["points"])})
+            if state.trivial is not None:        # which eigenvalues the symmetries pin to 1 (indices)
+                g.attrs["trivial_multipliers"] = np.asarray(state.trivial, dtype=int)
+            g.attrs.update(estimate or {})
 
     def retype_special(self, k, kind, estimate=None):
         """Special point k is a `kind`; its error estimate attributes replaced by `estimate`."""
-        attrs = self.fh["special"][f"{k:06d}"].attrs
-        attrs["type"] = kind
-        for key in [key for key in attrs if key.startswith(ESTIMATE_KEYS)]:
-            del attrs[key]
-        attrs.update(estimate or {})
-        self.fh.flush()
+        with self.writing() as fh:
+            attrs = fh["special"][f"{k:06d}"].attrs
+            attrs["type"] = kind
+            for key in [key for key in attrs if key.startswith(ESTIMATE_KEYS)]:
+                del attrs[key]
+            attrs.update(estimate or {})
 
     def finish(self, reason):
-        self.fh.attrs["complete"] = True
-        self.fh.attrs["end_reason"] = reason
-        self.fh.close()
-        with h5py.File(self.partial, "r") as fh:     # read back through its checksums before it takes the name
-            verify(fh, path=self.partial)
-        os.replace(self.partial, self.path)
-
-    def close(self):
-        if self.fh.id.valid:
-            self.fh.close()
+        with self.writing() as fh:
+            fh.attrs["complete"] = True
+            fh.attrs["end_reason"] = reason
+        self._rename_into_place()
 
     def discard(self):
-        """A branch that never had a point leaves nothing behind."""
+        """A branch that never had a point leaves nothing behind (if its file is still this job's)."""
         had_points = len(self.fh["points"]) > 0
         self.close()
         if not had_points:
+            self.fence()
             os.remove(self.partial)
 
 
@@ -179,7 +177,7 @@ def stored_fingerprint(path):
     try:
         fh = h5py.File(path, "r")
     except OSError as err:
-        raise StateFileError(f"{path} is unreadable ({err}): remove it and rerun to compute it again") from None
+        raise unopenable(path, err, "remove it and rerun to compute it again") from None
     with fh:
         verify(fh, path=path)
         return fh.attrs.get("fingerprint")

@@ -77,6 +77,8 @@ class Claim:
 
     def _heartbeat(self):
         while not self._stop.wait(HEARTBEAT_S):
+            if not self.held():            # taken over while this job was suspended: not its to refresh
+                return
             try:
                 os.utime(self.path)
             except OSError:
@@ -91,9 +93,13 @@ class Claim:
             return False
 
     def verify(self):
+        """Before every write of the item and before its rename: ClaimLost if another job took the claim
+        over (this job was suspended past STALE_S), so that the job stops without touching the file."""
         if not self.held():
-            raise ClaimLost(f"{self.path} is no longer this job's (declared stale and taken over): "
-                            "its result was not renamed into place")
+            holder = _holder(self.path)
+            raise ClaimLost(f"{self.path} is no longer this job's: it was declared stale and taken over"
+                            + (f" by {holder}" if holder is not None and "host" in holder.info else "")
+                            + "; this job stopped without writing more")
 
     def release(self):
         self._stop.set()
@@ -107,8 +113,12 @@ def _create(claim_path, token):
     info = {"host": socket.gethostname(), "pid": os.getpid(), "token": token,
             "started": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
     private = temporary_name(claim_path)
-    with open(private, "w") as fh:
-        fh.write(json.dumps(info))
+    try:
+        with open(private, "w") as fh:
+            fh.write(json.dumps(info))
+    except OSError as err:                 # a full disk: nothing left behind, the claim's file named
+        _remove(private)
+        raise OSError(err.errno, err.strerror, claim_path) from None
     try:
         os.link(private, claim_path)
         return True
@@ -119,11 +129,22 @@ def _create(claim_path, token):
             fd = os.open(claim_path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
         except FileExistsError:
             return False
-        with os.fdopen(fd, "w") as fh:
-            fh.write(json.dumps(info))
+        try:
+            with os.fdopen(fd, "w") as fh:
+                fh.write(json.dumps(info))
+        except OSError as err:
+            _remove(claim_path)
+            raise OSError(err.errno, err.strerror, claim_path) from None
         return True
     finally:
-        os.remove(private)
+        _remove(private)
+
+
+def _remove(path):
+    try:
+        os.remove(path)
+    except FileNotFoundError:
+        pass
 
 
 def temporary_name(path):

@@ -11,14 +11,17 @@ import io
 import json
 import os
 import platform
+import shutil
 import sys
 
 import h5py
 import numpy as np
 
 from .. import __version__, linalg
-from .claims import temporary_name
+from .claims import ClaimLost, temporary_name
 from .identity import check, differences, dumps
+from .storage import (Reservation, abandon, failure, release, released_errors, remove_if_present, write_error,
+                      write_whole)
 
 FORMAT = "fila_petsc/trajectory/1"
 UNITS = {"t": "tau", "centres": "a", "tip": "a", "q": "unit quaternion, scalar first, body->lab",
@@ -204,44 +207,149 @@ def verify(fh, names=None, path=None):
                                 "was changed on disk; remove it to compute it afresh") from None
 
 
+class FileInUse(StateFileError):
+    """A file that HDF5 cannot lock: another process holds it open (a writer, or h5py in a session)."""
+
+
+def unopenable(path, err, damaged):
+    """The StateFileError of a file HDF5 refused to open: FileInUse where its lock is held elsewhere,
+    else one that says `damaged` (what became of the file and what to do)."""
+    if "unable to lock file" in str(err):
+        return FileInUse(f"{path} is in use by another process (HDF5's file lock is held): close it there, or "
+                         "wait for the job writing it")
+    return StateFileError(f"{path} is unreadable ({err}); {damaged}")
+
+
 def open_partial(path, fmt, identity, exempt):
-    """A stopped run's PATH.partial opened to resume it, after checking that it is readable, of format
-    `fmt` and made with the same settings (io/identity.py) outside `exempt`."""
+    """A stopped run's PATH.partial to resume: checked to be readable, of format `fmt` and made with the
+    same settings (io/identity.py) outside `exempt`, then copied to a file of this job's own (its
+    temporary name), which is returned open for writing with that name. The job renames it to PATH.partial
+    once it has checked what it keeps: a job that held the claim before and wakes up writes only into its
+    own file, which no longer has the name."""
     try:
-        fh = h5py.File(path, "a")
+        with h5py.File(path, "r") as fh:
+            if fh.attrs.get("format") != fmt:
+                raise StateFileError(f"{path} is not a resumable {fmt} file (format {fh.attrs.get('format')!r}): "
+                                     "remove it or write to another -o")
+            check(fh.attrs.get("fingerprint"), identity, path, exempt)
     except OSError as err:
-        raise StateFileError(f"{path} is unreadable ({err}); it was damaged when its run was killed: remove it "
-                             "to compute it afresh") from None
+        raise unopenable(path, err, "it was damaged when its run was stopped: remove it to compute it afresh") \
+            from None
+    private = temporary_name(path)
     try:
-        if fh.attrs.get("format") != fmt:
-            raise StateFileError(f"{path} is not a resumable {fmt} file (format {fh.attrs.get('format')!r}): "
-                                 "remove it or write to another -o")
-        check(fh.attrs.get("fingerprint"), identity, path, exempt)
-    except BaseException:
-        fh.close()
-        raise
-    return fh
+        shutil.copyfile(path, private)
+        return h5py.File(private, "a"), private
+    except OSError as err:
+        remove_if_present(private)
+        raise failure(private, err) from None
 
 
-class TrajectoryWriter:
+class PartialWriter:
+    """A file written as the run goes under PATH.partial and renamed to PATH when finished, by one job.
+
+    Every batch of writes is fenced and guarded (`writing`): the job checks first that its claim is still
+    its own (`fence` raises ClaimLost otherwise, and the file is left untouched), reserves the space the
+    batch needs (io/storage.py), and flushes; a write that fails abandons the file as it was at its last
+    flush and raises WriteFailure naming it."""
+
+    def _create(self, fence):
+        """A new file of this job's own, under its temporary name until its header is written."""
+        self.fence = fence or (lambda: None)
+        private = temporary_name(self.partial)
+        try:
+            self.fh = h5py.File(private, "w")
+        except OSError as err:
+            remove_if_present(private)
+            raise failure(self.partial, err) from None
+        return private
+
+    def _start(self, private, build):
+        """`build()` writes the start of the file (a new header, or a resume's checks and cuts) into this
+        job's own file `private`, which then takes the name PATH.partial."""
+        try:
+            with released_errors() as failed:
+                build()
+                if not failed:
+                    self.fh.flush()
+                if failed:
+                    raise failed[0]
+            self.fence()
+            os.replace(private, self.partial)
+        except BaseException as err:
+            abandon(self.fh)
+            remove_if_present(private)
+            raise failure(self.partial, err) if write_error(err) else err
+        self._inode = os.fstat(self.fh.id.get_vfd_handle()).st_ino
+        self._space = Reservation(self.fh.id.get_vfd_handle(), self.partial)
+
+    @contextlib.contextmanager
+    def writing(self):
+        """One batch of writes, flushed."""
+        try:
+            with released_errors() as failed:
+                self.fence()
+                self._space.ahead()
+                yield self.fh
+                if not failed:
+                    self.fh.flush()
+                if failed:
+                    raise failed[0]
+            self._space.flushed()
+        except BaseException as err:
+            if isinstance(err, ClaimLost) or write_error(err):
+                abandon(self.fh)
+                raise failure(self.partial, err) if write_error(err) else err from None
+            raise
+
+    def _rename_into_place(self):
+        """Close the finished file, read it back through its checksums, and give it the name PATH, if it
+        is still this job's: its claim held and PATH.partial the file it wrote."""
+        try:
+            with released_errors() as failed:
+                self.fh.close()
+                if failed:
+                    raise failed[0]
+        except BaseException as err:
+            abandon(self.fh)
+            raise failure(self.partial, err) if write_error(err) else err
+        verified(self.partial)
+        self.fence()
+        if os.stat(self.partial).st_ino != self._inode:
+            raise ClaimLost(f"{self.partial} is no longer the file this job wrote (another job took it over): "
+                            "its result was not renamed into place")
+        release(self.partial)
+        os.replace(self.partial, self.path)
+
+    def close(self):
+        if self.fh is not None and self.fh.id.valid:
+            self.fh.close()
+
+
+class TrajectoryWriter(PartialWriter):
     """Appends frames to PATH.partial; `finish` renames it to PATH."""
 
-    def __init__(self, path, params, meta, options_text, tau, identity, resume=False, exempt=(), layout=None):
+    def __init__(self, path, params, meta, options_text, tau, identity, resume=False, exempt=(), layout=None,
+                 fence=None):
         """identity: the run's fingerprint (io/identity.py); a resume refuses a file made with another one,
         except for the entries in `exempt`, which the caller has checked can change exactly. layout: an
         array's (model/array.py ArrayLayout): the frames carry a filament axis after the frame index, and
-        /array holds the bases and angles."""
+        /array holds the bases and angles. fence: called before every write, raising ClaimLost once the
+        job's claim of PATH is no longer its own (PartialWriter)."""
         self.path = path
         self.partial = path + ".partial"
         self.N = params.N
         self._checkpoint, self._slot = None, "a"
+        self.fh = None
         if resume:
-            self.fh = self._open_partial(identity, exempt)
-            g = self.fh["ivp"]
-            for k, v in meta.items():
-                g.attrs[k] = v
-            return
-        self.fh = fh = h5py.File(self.partial, "w")
+            self.fence = fence or (lambda: None)
+            self.fh, private = open_partial(self.partial, FORMAT, identity, exempt)
+            self._start(private, lambda: self._resume(identity, meta))
+        else:
+            private = self._create(fence)
+            self._start(private, lambda: self._header(params, meta, options_text, tau, identity, layout))
+
+    def _header(self, params, meta, options_text, tau, identity, layout):
+        fh = self.fh
         fh.attrs["format"] = FORMAT
         fh.attrs["created"] = datetime.datetime.now(datetime.timezone.utc).isoformat()
         fh.attrs["options"] = options_text
@@ -266,24 +374,24 @@ class TrajectoryWriter:
                               dtype="i8" if name == "step" else "f8", **CHECKSUM)
             tr[name].attrs["unit"] = UNITS.get(name, "-")
 
-    def _open_partial(self, identity, exempt):
-        fh = open_partial(self.partial, FORMAT, identity, exempt)
-        try:
-            verify(fh, [f"trajectory/{name}" for name in fh["trajectory"]], self.partial)   # the frames kept
-            self._checkpoint, self._slot = intact_checkpoint(fh)
-            if self._checkpoint is None:
-                raise StateFileError(f"{self.partial} has no intact checkpoint (its run was killed before the "
-                                     "first one was written whole): remove it to start afresh")
-            changed = differences(json.loads(fh.attrs["fingerprint"]), identity)
-            log = json.loads(fh.attrs.get("resumes", "[]"))
-            log.append({"at": datetime.datetime.now(datetime.timezone.utc).isoformat(), "changed": changed})
-            fh.attrs["resumes"] = json.dumps(log)
-            fh.attrs["fingerprint"] = dumps(identity)
-            self._drop_frames_after(fh, int(self._checkpoint["n"]))
-        except BaseException:
-            fh.close()
-            raise
-        return fh
+    def _resume(self, identity, meta):
+        """The resumed copy: its newest intact checkpoint found, the frames after it dropped (a stop between
+        a frame and its checkpoint, or a write that failed), the frames kept read through their checksums;
+        the run's options `meta` stored."""
+        fh = self.fh
+        for k, v in meta.items():
+            fh["ivp"].attrs[k] = v
+        self._checkpoint, self._slot = intact_checkpoint(fh)
+        if self._checkpoint is None:
+            raise StateFileError(f"{self.partial} has no intact checkpoint (its run was stopped before the "
+                                 "first one was written whole): remove it to start afresh")
+        self._drop_frames_after(fh, int(self._checkpoint["n"]))
+        verify(fh, [f"trajectory/{name}" for name in fh["trajectory"]], self.partial)   # the frames kept
+        changed = differences(json.loads(fh.attrs["fingerprint"]), identity)
+        log = json.loads(fh.attrs.get("resumes", "[]"))
+        log.append({"at": datetime.datetime.now(datetime.timezone.utc).isoformat(), "changed": changed})
+        fh.attrs["resumes"] = json.dumps(log)
+        fh.attrs["fingerprint"] = dumps(identity)
 
     @staticmethod
     def _drop_frames_after(fh, step):
@@ -302,14 +410,14 @@ class TrajectoryWriter:
     def append(self, t, step, q, centres, tip, energy, state):
         """One frame, flushed, then the integrator's checkpoint, flushed: a checkpoint is only ever
         written after the frames it follows are on disk."""
-        self._write([t], [step], [q], [centres], [tip], [energy])
-        self.fh.flush()
+        with self.writing():
+            self._write([t], [step], [q], [centres], [tip], [energy])
         self.save_checkpoint(state)
 
     def extend(self, t, step, q, centres, tip, energy):
         """Many frames at once (arrays with the frame index first); one flush."""
-        self._write(t, step, q, centres, tip, energy)
-        self.fh.flush()
+        with self.writing():
+            self._write(t, step, q, centres, tip, energy)
 
     def _write(self, t, step, q, centres, tip, energy):
         tr = self.fh["trajectory"]
@@ -324,28 +432,23 @@ class TrajectoryWriter:
         the serialised state after its SHA-256, so a kill while writing it leaves a slot whose digest
         does not match, and the resume takes the other, one checkpoint older (the file does not grow)."""
         blob = _pack(state)
-        g = self.fh.require_group("checkpoint")
-        if self._slot in g:
-            if g[self._slot].shape[0] != len(blob):
-                g[self._slot].resize((len(blob),))
-            g[self._slot][...] = blob
-        else:
-            g.create_dataset(self._slot, data=blob, maxshape=(None,), chunks=True, **CHECKSUM)
-        self.fh.flush()
+        with self.writing() as fh:
+            g = fh.require_group("checkpoint")
+            if self._slot in g:
+                if g[self._slot].shape[0] != len(blob):
+                    g[self._slot].resize((len(blob),))
+                g[self._slot][...] = blob
+            else:
+                g.create_dataset(self._slot, data=blob, maxshape=(None,), chunks=True, **CHECKSUM)
         self._slot = _other(self._slot)
 
     def finish(self, summary):
-        if "checkpoint" in self.fh:
-            del self.fh["checkpoint"]       # only a partial file needs it
-        self.fh.attrs["complete"] = True
-        self.fh.attrs["summary"] = json.dumps(summary)
-        self.fh.close()
-        verified(self.partial)              # read back through its checksums before it takes the name
-        os.replace(self.partial, self.path)
-
-    def close(self):
-        if self.fh:
-            self.fh.close()
+        with self.writing() as fh:
+            if "checkpoint" in fh:
+                del fh["checkpoint"]       # only a partial file needs it
+            fh.attrs["complete"] = True
+            fh.attrs["summary"] = json.dumps(summary)
+        self._rename_into_place()
 
 
 def _pack(state):
@@ -394,34 +497,35 @@ def write_points(path, command, tau, options_text, points, summary, identity=Non
     state is also stored as /state/q so the file can start another run (-..._init_file).
     identity: the run's fingerprint, for a file that a rerun may skip as finished. layout: an array's
     (its states then (M, N, 4)), stored as /array."""
-    tmp = temporary_name(path)                # one per writer: two jobs never write one temporary file
-    with h5py.File(tmp, "w") as fh:
-        fh.attrs["format"] = POINTS_FORMAT
-        fh.attrs["command"] = command
-        fh.attrs["created"] = datetime.datetime.now(datetime.timezone.utc).isoformat()
-        fh.attrs["options"] = options_text
-        fh.attrs["tau"] = tau
-        fh.attrs["units"] = json.dumps({"eigenvalues": "1/tau, [re, im]", "q": UNITS["q"],
-                                        "residual": "rad/tau", "f": "K_B/L^2", "kappa0": "rad",
-                                        "curvature_energy": "K_B/L", "tip": "a"})
-        fh.attrs["versions"] = json.dumps(versions())
-        fh.attrs["summary"] = json.dumps(summary)
-        if identity is not None:
-            fh.attrs["fingerprint"] = dumps(identity)
-        if layout is not None:
-            write_array_layout(fh, layout)
-        for k, pt in enumerate(points):
-            g = fh.create_group(f"points/{k:06d}")
-            for name, value in pt["params"].as_dict().items():
-                g.attrs[f"param_{name}"] = value
-            for name, value in pt["attrs"].items():
-                g.attrs[name] = value
-            for name, value in pt["data"].items():
-                g.create_dataset(name, data=value, **checksummed(value))
-            if k == 0 and "q" in pt["data"]:
-                fh.create_dataset("state/q", data=pt["data"]["q"], **checksummed(pt["data"]["q"]))
-    verified(tmp)
-    os.replace(tmp, path)
+    write_whole(path, lambda fh: _points_file(fh, command, tau, options_text, points, summary, identity, layout),
+                verified)
+
+
+def _points_file(fh, command, tau, options_text, points, summary, identity, layout):
+    fh.attrs["format"] = POINTS_FORMAT
+    fh.attrs["command"] = command
+    fh.attrs["created"] = datetime.datetime.now(datetime.timezone.utc).isoformat()
+    fh.attrs["options"] = options_text
+    fh.attrs["tau"] = tau
+    fh.attrs["units"] = json.dumps({"eigenvalues": "1/tau, [re, im]", "q": UNITS["q"],
+                                    "residual": "rad/tau", "f": "K_B/L^2", "kappa0": "rad",
+                                    "curvature_energy": "K_B/L", "tip": "a"})
+    fh.attrs["versions"] = json.dumps(versions())
+    fh.attrs["summary"] = json.dumps(summary)
+    if identity is not None:
+        fh.attrs["fingerprint"] = dumps(identity)
+    if layout is not None:
+        write_array_layout(fh, layout)
+    for k, pt in enumerate(points):
+        g = fh.create_group(f"points/{k:06d}")
+        for name, value in pt["params"].as_dict().items():
+            g.attrs[f"param_{name}"] = value
+        for name, value in pt["attrs"].items():
+            g.attrs[name] = value
+        for name, value in pt["data"].items():
+            g.create_dataset(name, data=value, **checksummed(value))
+        if k == 0 and "q" in pt["data"]:
+            fh.create_dataset("state/q", data=pt["data"]["q"], **checksummed(pt["data"]["q"]))
 
 
 def read_points(path):

@@ -5,13 +5,12 @@ is the durable record; the map is rebuilt from them at the end of every run. Lay
 """
 import datetime
 import json
-import os
 
 import h5py
 import numpy as np
 
-from .claims import temporary_name
 from .hdf5 import checksummed, versions
+from .storage import write_whole
 
 FORMAT = "fila_petsc/phase_map/1"
 COLUMNS = {"kappa0": "rad", "beta": "-", "f": "K_B/L^2", "confidence": "-", "period": "tau",
@@ -26,23 +25,24 @@ COLUMNS = {"kappa0": "rad", "beta": "-", "f": "K_B/L^2", "confidence": "-", "per
 def write_map(path, rows, swept, options_text, settings, complete):
     """rows: dicts with the COLUMNS keys plus 'label' and 'point_file'; swept: names of the grid axes;
     complete: every grid point is in rows (a stopped run writes the map of its finished points)."""
-    tmp = temporary_name(path)
-    with h5py.File(tmp, "w") as fh:
-        fh.attrs["format"] = FORMAT
-        fh.attrs["created"] = datetime.datetime.now(datetime.timezone.utc).isoformat()
-        fh.attrs["options"] = options_text
-        fh.attrs["versions"] = json.dumps(versions())
-        fh.attrs["settings"] = json.dumps(settings)
-        fh.attrs["swept"] = json.dumps(swept)
-        fh.attrs["complete"] = bool(complete)
-        fh.attrs["units"] = json.dumps(COLUMNS)
-        for name in COLUMNS:
-            column = np.array([r[name] for r in rows], dtype=float)
-            fh.create_dataset(name, data=column, **checksummed(column))
-        for name, width in (("label", 24), ("point_file", 256)):
-            column = np.array([r[name] for r in rows], dtype=f"S{width}")
-            fh.create_dataset(name, data=column, **checksummed(column))
-    os.replace(tmp, path)
+    write_whole(path, lambda fh: _map_file(fh, rows, swept, options_text, settings, complete))
+
+
+def _map_file(fh, rows, swept, options_text, settings, complete):
+    fh.attrs["format"] = FORMAT
+    fh.attrs["created"] = datetime.datetime.now(datetime.timezone.utc).isoformat()
+    fh.attrs["options"] = options_text
+    fh.attrs["versions"] = json.dumps(versions())
+    fh.attrs["settings"] = json.dumps(settings)
+    fh.attrs["swept"] = json.dumps(swept)
+    fh.attrs["complete"] = bool(complete)
+    fh.attrs["units"] = json.dumps(COLUMNS)
+    for name in COLUMNS:
+        column = np.array([r[name] for r in rows], dtype=float)
+        fh.create_dataset(name, data=column, **checksummed(column))
+    for name, width in (("label", 24), ("point_file", 256)):
+        column = np.array([r[name] for r in rows], dtype=f"S{width}")
+        fh.create_dataset(name, data=column, **checksummed(column))
 
 
 def read_map(path):

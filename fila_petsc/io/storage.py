@@ -1,0 +1,194 @@
+"""Writes that fail as failures: a full disk, a quota or an I/O error stops the run with one line naming
+the file and the errno, and leaves the last flushed state as it was on disk.
+
+HDF5 does not survive a failed write: its in-memory state is left half-flushed, and closing the file
+afterwards writes inconsistent metadata over the last good state, or crashes. So a writer (1) reserves
+the disk space its next writes need before making them (fallocate beyond the end of the file, which
+fails with ENOSPC or EDQUOT before HDF5 has written anything), and (2) where a write fails all the same
+(EIO, or a file system that cannot reserve), abandons the open file: its descriptor is pointed at
+/dev/null before HDF5 closes it, so nothing more reaches the disk.
+"""
+import contextlib
+import ctypes
+import errno
+import json
+import os
+import re
+import sys
+
+import h5py
+
+from .claims import temporary_name
+
+RESERVE_MIN = 256 * 1024     # bytes reserved past the end of a file before its next writes, at least
+RESERVE_GROWTH = 2           # ... and this many times the largest growth of one flush seen so far
+
+_FALLOC_FL_KEEP_SIZE = 1
+try:
+    _libc = ctypes.CDLL(None, use_errno=True)     # the process's own symbols (a preloaded one first)
+    _fallocate = _libc.fallocate
+    _fallocate.argtypes = (ctypes.c_int, ctypes.c_int, ctypes.c_int64, ctypes.c_int64)
+except (OSError, AttributeError):          # not Linux: free space is checked instead
+    _fallocate = None
+
+
+class WriteFailure(OSError):
+    """A write, flush or close of an output failed; its message names the file and the errno."""
+
+    def __init__(self, path, code, detail=None):
+        name = errno.errorcode.get(code, f"errno {code}") if code else "an I/O error"
+        text = os.strerror(code) if code else detail or "unknown"
+        super().__init__(code or errno.EIO, f"cannot write {path}: {name} ({text})")
+        self.filename = path
+
+    def __str__(self):
+        return self.args[1]
+
+
+def failure(path, err):
+    """The WriteFailure of an error raised while writing `path`: its errno, or the one HDF5 quotes in its
+    message (h5py raises OSError or RuntimeError with 'errno = N' in the text)."""
+    if isinstance(err, WriteFailure):
+        return err
+    code = err.errno if isinstance(err, OSError) and err.errno else None
+    if code is None:
+        found = re.search(r"errno = (\d+)", str(err))
+        code = int(found.group(1)) if found else None
+    return WriteFailure(path, code, str(err).splitlines()[0] if str(err) else type(err).__name__)
+
+
+def write_error(err):
+    """True for an error of a write that HDF5 reports (OSError, or RuntimeError quoting an errno)."""
+    return isinstance(err, OSError) or (isinstance(err, RuntimeError) and "errno = " in str(err))
+
+
+@contextlib.contextmanager
+def released_errors():
+    """The write errors HDF5 meets while h5py releases an object (its metadata written as it goes): they
+    reach sys.unraisablehook (after h5py prints their traceback through sys.excepthook), not the caller,
+    so they are collected into the list this yields for the caller to raise; other errors go where they
+    went."""
+    errors, previous, printed = [], sys.unraisablehook, sys.excepthook
+
+    def hook(unraisable):
+        if write_error(unraisable.exc_value):
+            errors.append(unraisable.exc_value)
+        else:
+            previous(unraisable)
+
+    def excepthook(kind, value, traceback):
+        if not write_error(value):
+            printed(kind, value, traceback)
+    sys.unraisablehook, sys.excepthook = hook, excepthook
+    try:
+        yield errors
+    finally:
+        sys.unraisablehook, sys.excepthook = previous, printed
+
+
+# files abandoned by this process: HDF5's state after a failed write does not survive its own teardown at
+# exit, which the command line then skips (cli/main.py)
+abandoned = []
+
+
+def abandon(fh):
+    """Close the h5py file `fh` after a failed write without writing anything more to its file."""
+    abandoned.append(fh.filename if fh.id.valid else None)
+    with released_errors():
+        try:
+            if not fh.id.valid:
+                return
+            fd = fh.id.get_vfd_handle()
+            null = os.open(os.devnull, os.O_RDWR)
+            os.dup2(null, fd)
+            os.close(null)
+            fh.close()
+        except Exception:          # the file is lost to this process either way; its disk state is kept
+            pass
+
+
+def reserve(fd, path, nbytes):
+    """Make sure `nbytes` past the end of the open file `fd` can be written: allocated (fallocate, keeping
+    the file's size), or, where the file system cannot allocate ahead, free on its disk. WriteFailure
+    (ENOSPC, EDQUOT, EIO) naming `path` otherwise."""
+    end = os.fstat(fd).st_size
+    if _fallocate is not None:
+        if _fallocate(fd, _FALLOC_FL_KEEP_SIZE, end, nbytes) == 0:
+            return
+        code = ctypes.get_errno()
+        if code not in (errno.EOPNOTSUPP, errno.ENOSYS, errno.EINVAL):
+            raise WriteFailure(path, code)
+    disk = os.fstatvfs(fd)
+    if disk.f_bavail * disk.f_frsize < nbytes:
+        raise WriteFailure(path, errno.ENOSPC)
+
+
+class Reservation:
+    """The space an open file's next writes need, grown with what its flushes have taken."""
+
+    def __init__(self, fd, path):
+        self.fd, self.path = fd, path
+        self.size = os.fstat(fd).st_size
+        self.largest = 0
+
+    def ahead(self):
+        """Before a batch of writes: reserve room for it."""
+        reserve(self.fd, self.path, max(RESERVE_MIN, RESERVE_GROWTH * self.largest))
+
+    def flushed(self):
+        """After a flush: note how much it took."""
+        size = os.fstat(self.fd).st_size
+        self.largest = max(self.largest, size - self.size)
+        self.size = size
+
+
+def release(path):
+    """Give back the space reserved past the end of a finished file (truncating it to its size frees the
+    blocks allocated ahead on file systems that keep them)."""
+    os.truncate(path, os.stat(path).st_size)
+
+
+def write_whole(path, fill, check=None):
+    """An HDF5 file made in one go: `fill(fh)` writes it under a temporary name, `check(name)` (if given)
+    reads it back, and it is renamed to `path`. A write that fails raises WriteFailure naming `path`, the
+    temporary file removed."""
+    tmp = temporary_name(path)
+    fh = None
+    try:
+        with released_errors() as failed:
+            fh = h5py.File(tmp, "w")
+            fill(fh)
+            if not failed:
+                fh.close()
+            if failed:
+                raise failed[0]
+        if check is not None:
+            check(tmp)
+        release(tmp)
+        os.replace(tmp, path)
+    except BaseException as err:
+        if fh is not None:
+            abandon(fh)
+        remove_if_present(tmp)
+        raise failure(path, err) if write_error(err) else err
+
+
+def write_json(path, record, **dump_options):
+    """A JSON file written whole under a temporary name and renamed into place; WriteFailure naming
+    `path` (nothing left behind) if the disk refuses it."""
+    tmp = temporary_name(path)
+    try:
+        with open(tmp, "w") as fh:
+            json.dump(record, fh, **dump_options)
+        os.replace(tmp, path)
+    except OSError as err:
+        remove_if_present(tmp)
+        raise failure(path, err) from None
+
+
+def remove_if_present(path):
+    """Remove `path` if it exists (a temporary file of a failed write)."""
+    try:
+        os.remove(path)
+    except FileNotFoundError:
+        pass
