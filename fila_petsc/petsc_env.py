@@ -72,15 +72,17 @@ def slepc():
     return SLEPc
 
 
-def finalize(world):
+def finalize(world, collect=True):
     """Finalise SLEPc and PETSc on every rank together, in that order, after freeing the run's objects.
 
     Left to the interpreter's exit, petsc4py's garbage cleanup (a collective duplicate of COMM_WORLD) ran
     on some ranks only when the ranks' work differed (e.g. SLEPc initialised on the ranks that computed
     spectra), and the others waited in MPI_Finalize forever. petsc4py's and slepc4py's own finalizers
-    then find the work done."""
+    then find the work done. collect=False leaves Python's garbage alone: after a failed write, freeing
+    the HDF5 objects of the file abandoned would crash in HDF5 (the process exits without freeing them)."""
     PETSc = petsc()
-    gc.collect()
+    if collect:
+        gc.collect()
     PETSc.garbage_cleanup(PETSc.COMM_WORLD)
     PETSc.garbage_cleanup(PETSc.COMM_SELF)
     world.Barrier()

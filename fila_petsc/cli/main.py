@@ -78,8 +78,8 @@ def main(argv=None):
     try:
         status = _command(PETSc, world, name, rest)
     finally:
-        finalize(world)
-    if storage.abandoned:            # after a failed write HDF5 would crash in its teardown at exit
+        finalize(world, collect=not storage.abandoned)
+    if storage.abandoned:            # after a failed write HDF5 would crash freeing its objects at exit
         sys.stdout.flush()
         sys.stderr.flush()
         os._exit(status)

@@ -13,6 +13,8 @@ import socket
 import threading
 import time
 
+from .storage import WriteFailure, temporary_name
+
 HEARTBEAT_S = 20.0     # interval between refreshes of a held claim
 STALE_S = 600.0        # a claim whose heartbeat is older than this is stale, on any host
 
@@ -118,7 +120,7 @@ def _create(claim_path, token):
             fh.write(json.dumps(info))
     except OSError as err:                 # a full disk: nothing left behind, the claim's file named
         _remove(private)
-        raise OSError(err.errno, err.strerror, claim_path) from None
+        raise WriteFailure(claim_path, err.errno) from None
     try:
         os.link(private, claim_path)
         return True
@@ -134,7 +136,7 @@ def _create(claim_path, token):
                 fh.write(json.dumps(info))
         except OSError as err:
             _remove(claim_path)
-            raise OSError(err.errno, err.strerror, claim_path) from None
+            raise WriteFailure(claim_path, err.errno) from None
         return True
     finally:
         _remove(private)
@@ -145,11 +147,6 @@ def _remove(path):
         os.remove(path)
     except FileNotFoundError:
         pass
-
-
-def temporary_name(path):
-    """A temporary file next to `path`, unique to this process and telling who made it."""
-    return f"{path}.tmp.{socket.gethostname()}.{os.getpid()}"
 
 
 def remove_stale_temporaries(folder):

@@ -18,10 +18,10 @@ import h5py
 import numpy as np
 
 from .. import __version__, linalg
-from .claims import ClaimLost, temporary_name
+from .claims import ClaimLost
 from .identity import check, differences, dumps
-from .storage import (Reservation, abandon, failure, release, released_errors, remove_if_present, write_error,
-                      write_whole)
+from .storage import (Reservation, abandon, failure, release, released_errors, remove_if_present, temporary_name,
+                      write_error, write_whole)
 
 FORMAT = "fila_petsc/trajectory/1"
 UNITS = {"t": "tau", "centres": "a", "tip": "a", "q": "unit quaternion, scalar first, body->lab",
@@ -276,7 +276,7 @@ class PartialWriter:
             self.fence()
             os.replace(private, self.partial)
         except BaseException as err:
-            abandon(self.fh)
+            self._abandon()
             remove_if_present(private)
             raise failure(self.partial, err) if write_error(err) else err
         self._inode = os.fstat(self.fh.id.get_vfd_handle()).st_ino
@@ -297,7 +297,7 @@ class PartialWriter:
             self._space.flushed()
         except BaseException as err:
             if isinstance(err, ClaimLost) or write_error(err):
-                abandon(self.fh)
+                self._abandon()
                 raise failure(self.partial, err) if write_error(err) else err from None
             raise
 
@@ -310,7 +310,7 @@ class PartialWriter:
                 if failed:
                     raise failed[0]
         except BaseException as err:
-            abandon(self.fh)
+            self._abandon(closing=True)
             raise failure(self.partial, err) if write_error(err) else err
         verified(self.partial)
         self.fence()
@@ -319,6 +319,11 @@ class PartialWriter:
                             "its result was not renamed into place")
         release(self.partial)
         os.replace(self.partial, self.path)
+
+    def _abandon(self, closing=False):
+        """After a failed write or a lost claim: the file left as it is on disk, never touched again."""
+        abandon(self.fh, self.partial, closing)
+        self.fh = None
 
     def close(self):
         if self.fh is not None and self.fh.id.valid:
@@ -385,7 +390,7 @@ class TrajectoryWriter(PartialWriter):
         if self._checkpoint is None:
             raise StateFileError(f"{self.partial} has no intact checkpoint (its run was stopped before the "
                                  "first one was written whole): remove it to start afresh")
-        self._drop_frames_after(fh, int(self._checkpoint["n"]))
+        self._keep_frames(fh, int(self._checkpoint.pop("frames")))
         verify(fh, [f"trajectory/{name}" for name in fh["trajectory"]], self.partial)   # the frames kept
         changed = differences(json.loads(fh.attrs["fingerprint"]), identity)
         log = json.loads(fh.attrs.get("resumes", "[]"))
@@ -394,11 +399,11 @@ class TrajectoryWriter(PartialWriter):
         fh.attrs["fingerprint"] = dumps(identity)
 
     @staticmethod
-    def _drop_frames_after(fh, step):
-        """Frames written after the last checkpoint (a kill between the frame and its checkpoint) are
-        dropped: the resumed run writes them again."""
+    def _keep_frames(fh, keep):
+        """The first `keep` frames, those written before the checkpoint resumed from: frames after it (a
+        stop between the frames and the next checkpoint) are dropped, and the resumed run writes them
+        again."""
         tr = fh["trajectory"]
-        keep = int(np.searchsorted(tr["step"][()], step, side="right"))
         for name in tr:
             if tr[name].shape[0] > keep:
                 tr[name].resize(keep, axis=0)
@@ -428,10 +433,11 @@ class TrajectoryWriter(PartialWriter):
             tr[name][n:] = value
 
     def save_checkpoint(self, state):
-        """Write the checkpoint into the older of two slots and flush. A slot is one dataset holding
-        the serialised state after its SHA-256, so a kill while writing it leaves a slot whose digest
-        does not match, and the resume takes the other, one checkpoint older (the file does not grow)."""
-        blob = _pack(state)
+        """Write the checkpoint (with the number of frames written before it, which a resume keeps) into
+        the older of two slots and flush. A slot is one dataset holding the serialised state after its
+        SHA-256, so a kill while writing it leaves a slot whose digest does not match, and the resume
+        takes the other, one checkpoint older (the file does not grow)."""
+        blob = _pack({**state, "frames": self.fh["trajectory/t"].shape[0]})
         with self.writing() as fh:
             g = fh.require_group("checkpoint")
             if self._slot in g:

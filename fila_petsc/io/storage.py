@@ -14,11 +14,10 @@ import errno
 import json
 import os
 import re
+import socket
 import sys
 
 import h5py
-
-from .claims import temporary_name
 
 RESERVE_MIN = 256 * 1024     # bytes reserved past the end of a file before its next writes, at least
 RESERVE_GROWTH = 2           # ... and this many times the largest growth of one flush seen so far
@@ -30,6 +29,11 @@ try:
     _fallocate.argtypes = (ctypes.c_int, ctypes.c_int, ctypes.c_int64, ctypes.c_int64)
 except (OSError, AttributeError):          # not Linux: free space is checked instead
     _fallocate = None
+
+
+def temporary_name(path):
+    """A temporary file next to `path`, unique to this process and telling who made it."""
+    return f"{path}.tmp.{socket.gethostname()}.{os.getpid()}"
 
 
 class WriteFailure(OSError):
@@ -86,14 +90,19 @@ def released_errors():
         sys.unraisablehook, sys.excepthook = previous, printed
 
 
-# files abandoned by this process: HDF5's state after a failed write does not survive its own teardown at
-# exit, which the command line then skips (cli/main.py)
+# (path, h5py file) of the files abandoned by this process, kept referenced: after a failed write HDF5
+# crashes freeing the file's objects, and in its teardown at exit, which the command line then skips
+# (cli/main.py)
 abandoned = []
 
 
-def abandon(fh):
-    """Close the h5py file `fh` after a failed write without writing anything more to its file."""
-    abandoned.append(fh.filename if fh.id.valid else None)
+def abandon(fh, path, closing=False):
+    """Close the h5py file `fh` (of `path`) after a failed write without writing anything more to it;
+    closing: the failed write was its close, after which HDF5 crashes on any use of the file: it is left
+    as it is."""
+    abandoned.append((path, fh))
+    if closing:
+        return
     with released_errors():
         try:
             if not fh.id.valid:
@@ -153,13 +162,17 @@ def write_whole(path, fill, check=None):
     reads it back, and it is renamed to `path`. A write that fails raises WriteFailure naming `path`, the
     temporary file removed."""
     tmp = temporary_name(path)
-    fh = None
+    fh, closing = None, False
     try:
         with released_errors() as failed:
             fh = h5py.File(tmp, "w")
             fill(fh)
             if not failed:
-                fh.close()
+                fh.flush()           # what can fail, while the file is still whole in HDF5's hands
+            if failed:
+                raise failed[0]
+            closing = True
+            fh.close()
             if failed:
                 raise failed[0]
         if check is not None:
@@ -168,7 +181,7 @@ def write_whole(path, fill, check=None):
         os.replace(tmp, path)
     except BaseException as err:
         if fh is not None:
-            abandon(fh)
+            abandon(fh, path, closing)
         remove_if_present(tmp)
         raise failure(path, err) if write_error(err) else err
 
