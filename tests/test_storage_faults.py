@@ -1,0 +1,224 @@
+"""A disk that fills up or fails under every writer: one line naming the file and the errno, exit 1,
+nothing renamed into place, nothing complete with wrong data, no temporary or claim file left, and the
+rerun (once there is room) ends bit for bit as a run never stopped. The disk is tests/full_disk.c,
+preloaded; a real full tmpfs where this machine lets the tests mount one."""
+import os
+import shutil
+import subprocess
+import sys
+
+import h5py
+import numpy as np
+import pytest
+
+from conftest import ROOT, run_fila
+from fila_petsc.model.filament import Filament
+from fila_petsc.model.params import FilamentParams
+
+K3 = 2.356194490192345
+
+# command -> (its arguments, the option that resumes it, if it takes one); small problems that write
+# many times: frames with checkpoints, branch points, sweep and spectrum point files, edge segments
+COMMANDS = {
+    "ivp": (["ivp", "-fil_N", 10, "-fil_f", 40, "-ivp_t_final", 1, "-ivp_dt", 0.002, "-ivp_output_dt", 0.02],
+            "-ivp_resume"),
+    "continue": (["continue", "-fil_N", 10, "-fil_kappa0", K3, "-fil_f", 0, "-cont_end", 10, "-cont_ds_max", 0.5],
+                 None),
+    "sweep": (["sweep", "-fil_N", 10, "-fil_f", "10,20,30", "-sweep_t_max", 3, "-sweep_t_min", 1, "-sweep_window", 0.5,
+               "-sweep_check", 0.25], None),
+    "spectrum": (["spectrum", "-fil_N", 10, "-fil_f", "0:30:10"], None),
+    "bisect": (["bisect", "-fil_N", 10, "-fil_f", 60, "-bisect_a", "upright", "-bisect_b", "BEATING",
+                "-bisect_horizon", 3, "-bisect_window", 1, "-bisect_delta", 1e-2, "-bisect_segment", 0.2,
+                "-bisect_time", 0.4, "-bisect_orbit", "false"], "-bisect_resume"),
+}
+# a phase map's columns of wall times and of its point files' paths: no two runs have the same
+VARYING = ("wall_s", "point_file")
+
+
+def beating_start(folder):
+    """bisect's second end (tests/test_edge.py's): the upright state bent in the (x, z) plane, which
+    beats in-plane at f = 60, N = 10."""
+    fil = Filament(FilamentParams(N=10, f=60.0))
+    w = np.zeros(fil.ndof)
+    w[1::3] = 0.05
+    path = folder / "beating.npy"
+    np.save(path, fil.perturb(fil.upright(), w))
+    return path
+
+
+@pytest.fixture(scope="module")
+def full_disk(tmp_path_factory):
+    """The preloadable full disk, built for this test run."""
+    cc = shutil.which("cc") or shutil.which("gcc")
+    if cc is None:
+        pytest.skip("no C compiler for tests/full_disk.c")
+    lib = tmp_path_factory.mktemp("full_disk") / "full_disk.so"
+    subprocess.run([cc, "-shared", "-fPIC", "-O1", "-o", str(lib), os.path.join(ROOT, "tests", "full_disk.c"), "-ldl"],
+                   check=True)
+    return lib
+
+
+def on_full_disk(lib, args, folder, budget, code=28, report=None):
+    """`fila ARGS -o folder/F.h5 -quiet` with `budget` bytes of writes left in `folder` (then errno `code`)."""
+    env = dict(os.environ, LD_PRELOAD=str(lib), FULL_DISK_DIR=str(folder), FULL_DISK_BYTES=str(budget),
+               FULL_DISK_ERRNO=str(code))
+    if report:
+        env["FULL_DISK_REPORT"] = str(report)
+    cmd = [sys.executable, "-m", "fila_petsc", *map(str, args), "-o", str(folder / "F.h5"), "-quiet"]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env, cwd=folder)
+
+
+def leftovers(folder):
+    """Claims and temporary files in `folder` (nothing a stopped run keeps)."""
+    return sorted(p.name for p in folder.rglob("*") if ".claim" in p.name or ".tmp." in p.name)
+
+
+def datasets(path):
+    out = {}
+    with h5py.File(path, "r") as fh:
+        fh.visititems(lambda name, node: out.__setitem__(name, node[()]) if isinstance(node, h5py.Dataset)
+                      and name not in VARYING else None)
+    return out
+
+
+def same_data(a, b):
+    """Files a and b hold the same datasets, bit for bit (NaN where NaN)."""
+    da, db = datasets(a), datasets(b)
+    return sorted(da) == sorted(db) and all(
+        np.array_equal(da[k], db[k], equal_nan=np.asarray(da[k]).dtype.kind in "fc") for k in da)
+
+
+def results(folder):
+    """{name relative to folder: path} of the finished HDF5 files in `folder`."""
+    return {str(p.relative_to(folder)): p for p in folder.rglob("*.h5")}
+
+
+def complete_files_are_right(folder, reference):
+    """Every file of `folder` that says it is complete (or a finished point file) equals the reference's."""
+    for name, path in results(folder).items():
+        with h5py.File(path, "r") as fh:
+            done = fh.attrs.get("complete", True)
+        if done:
+            assert same_data(path, reference / name), name
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("command", sorted(COMMANDS))
+@pytest.mark.parametrize("code, name", [(28, "ENOSPC"), (5, "EIO")])
+def test_a_disk_that_fills_or_fails_mid_run_stops_cleanly_and_the_rerun_is_exact(tmp_path, full_disk, command,
+                                                                                  code, name):
+    """Half way through the bytes the command writes, the disk is full (ENOSPC: the space reserved ahead
+    runs out first, and the .partial is as its last flush left it) or fails (EIO: in the middle of one of
+    HDF5's own writes, which may leave a .partial that HDF5 cannot open: the rerun refuses it by name, and
+    computes it afresh once it is removed)."""
+    args, resume = COMMANDS[command]
+    args = [beating_start(tmp_path) if a == "BEATING" else a for a in args]
+    reference, folder = tmp_path / "ref", tmp_path / "run"
+    reference.mkdir()
+    folder.mkdir()
+    need = tmp_path / "need"
+    res = on_full_disk(full_disk, args, reference, 10 ** 12, report=need)
+    assert res.returncode == 0, res.stderr
+    res = on_full_disk(full_disk, args, folder, int(need.read_text()) // 2, code)
+    assert res.returncode == 1, res.stdout + res.stderr
+    lines = res.stderr.strip().splitlines()
+    assert "Traceback" not in res.stderr and f": {name} (" in lines[-1] and "F.h5" in lines[-1], res.stderr
+    assert not (folder / "F.h5").exists()
+    assert leftovers(folder) == []
+    complete_files_are_right(folder, reference)
+    damaged = []
+    for partial in folder.rglob("*.partial"):            # readable and not complete; for EIO, or damaged
+        try:
+            with h5py.File(partial, "r") as fh:
+                assert not fh.attrs["complete"]
+        except OSError:
+            assert code == 5, partial
+            damaged.append(partial)
+    rerun = [*args] + ([resume] if resume else [])
+    res = run_fila(*rerun, "-o", folder / "F.h5", "-quiet")
+    if damaged:
+        assert res.returncode == 1 and f"{damaged[0]} is unreadable" in res.stderr, res.stderr
+        damaged[0].unlink()
+        res = run_fila(*args, "-o", folder / "F.h5", "-quiet")
+    assert res.returncode == 0, res.stderr
+    assert sorted(results(folder)) == sorted(results(reference))
+    for rel, path in results(reference).items():
+        assert same_data(folder / rel, path), rel
+    assert leftovers(folder) == []
+
+
+@pytest.mark.parametrize("code, name", [(28, "ENOSPC"), (122, "EDQUOT")])
+def test_a_full_disk_at_the_start_names_the_file_and_leaves_nothing(tmp_path, full_disk, code, name):
+    """No room even for the claim: one line naming it and the errno, exit 1, nothing on disk."""
+    args, _ = COMMANDS["ivp"]
+    res = on_full_disk(full_disk, args, tmp_path, 0, code)
+    assert res.returncode == 1
+    claim = tmp_path / "F.h5.claim"
+    assert res.stderr.strip() == f"fila ivp: error: cannot write {claim}: {name} ({os.strerror(code)})"
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_an_ivp_on_a_full_disk_stops_at_its_last_checkpoint_and_resumes_exactly(tmp_path, full_disk):
+    """The quota runs out mid-run (EDQUOT): the .partial keeps the frames to its last checkpoint, none of
+    them zeros or wrong, and -ivp_resume ends bit for bit as an uninterrupted run."""
+    args, _ = COMMANDS["ivp"]
+    reference, folder = tmp_path / "ref", tmp_path / "run"
+    reference.mkdir()
+    folder.mkdir()
+    need = tmp_path / "need"
+    assert on_full_disk(full_disk, args, reference, 10 ** 12, report=need).returncode == 0
+    res = on_full_disk(full_disk, args, folder, int(need.read_text()) // 3, 122)
+    assert res.returncode == 1 and res.stderr.strip().endswith(": EDQUOT (Disk quota exceeded)"), res.stderr
+    whole = datasets(reference / "F.h5")
+    kept = datasets(folder / "F.h5.partial")
+    n = len(kept["trajectory/t"])
+    assert 1 < n < len(whole["trajectory/t"])
+    for key in ("trajectory/t", "trajectory/q", "trajectory/tip"):
+        assert np.array_equal(kept[key], whole[key][:n])
+    res = run_fila(*args, "-ivp_resume", "-o", folder / "F.h5", "-quiet", check=0)
+    assert same_data(folder / "F.h5", reference / "F.h5")
+
+
+def test_a_summary_that_cannot_be_written_leaves_no_half_file(tmp_path, full_disk):
+    """The JSON summary is written whole or not at all: a full disk names it, and the -o result written
+    before it stays finished."""
+    folder = tmp_path / "s"
+    folder.mkdir()
+    out = tmp_path / "i.h5"
+    env = dict(os.environ, LD_PRELOAD=str(full_disk), FULL_DISK_DIR=str(folder), FULL_DISK_BYTES="0")
+    cmd = [sys.executable, "-m", "fila_petsc", "ivp", "-fil_N", 10, "-ivp_t_final", 0.05, "-o", out,
+           "-summary", folder / "i.json", "-quiet"]
+    res = subprocess.run(list(map(str, cmd)), capture_output=True, text=True, env=env, timeout=120)
+    assert res.returncode == 1 and res.stderr.strip() == (f"fila ivp: error: cannot write {folder / 'i.json'}: "
+                                                          "ENOSPC (No space left on device)"), res.stderr
+    assert list(folder.iterdir()) == []
+    with h5py.File(out, "r") as fh:
+        assert fh.attrs["complete"]
+
+
+@pytest.fixture
+def small_tmpfs(tmp_path):
+    """A tmpfs of 512 KiB mounted on tmp_path/disk (skipped where this process may not mount one)."""
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    if os.geteuid() != 0 or subprocess.run(["mount", "-t", "tmpfs", "-o", "size=512k", "tmpfs", str(disk)],
+                                           capture_output=True).returncode:
+        pytest.skip("cannot mount a tmpfs here (the preloaded full disk covers the same)")
+    yield disk
+    subprocess.run(["umount", str(disk)], check=True)
+
+
+def test_an_ivp_on_a_real_full_tmpfs_resumes_exactly_once_there_is_room(tmp_path, small_tmpfs):
+    """A 512 KiB tmpfs fills mid-run: one line naming the .partial and ENOSPC, exit 1, no claim or
+    temporary file; the tmpfs grown, -ivp_resume ends bit for bit as a run on a roomy disk."""
+    args = ["ivp", "-fil_N", 10, "-fil_f", 40, "-ivp_t_final", 3, "-ivp_dt", 0.002, "-ivp_output_dt", 0.02]
+    reference = tmp_path / "ref.h5"
+    run_fila(*args, "-o", reference, "-quiet", check=0)
+    out = small_tmpfs / "F.h5"
+    res = run_fila(*args, "-o", out, "-quiet")
+    assert res.returncode == 1, res.stderr
+    assert res.stderr.strip() == f"fila ivp: error: cannot write {out}.partial: ENOSPC (No space left on device)"
+    assert sorted(p.name for p in small_tmpfs.iterdir()) == ["F.h5.partial"]
+    subprocess.run(["mount", "-o", "remount,size=8m", str(small_tmpfs)], check=True)
+    run_fila(*args, "-ivp_resume", "-o", out, "-quiet", check=0)
+    assert same_data(out, reference)
