@@ -348,3 +348,46 @@ def test_a_file_that_reads_back_wrong_is_never_renamed_into_place(tmp_path, monk
     with pytest.raises(hdf5.ChecksumError, match=r"t\.h5\.partial"):
         w.finish({})
     assert not os.path.exists(path) and os.path.exists(path + ".partial")
+
+
+@pytest.mark.parametrize("command, args", [
+    ("orbit", ["-orbit_init_file", "IN"]), ("continue", ["-cont_init_file", "IN", "-cont_end", 3]),
+    ("spectrum", ["-steady_init", "file", "-steady_init_file", "IN"]),
+    ("sweep", ["-ivp_init", "file", "-ivp_init_file", "IN", "-fil_f", "1,2"]), ("bisect", ["-bisect_a", "IN",
+                                                                                        "-bisect_b", "arc"]),
+    ("torus", ["-torus_init_file", "IN"])])
+def test_an_output_that_is_an_input_is_refused_before_any_work(tmp_path, command, args):
+    """-o naming the start file the run reads: one line naming both, exit 2, the input unchanged."""
+    start = tmp_path / "i.h5"
+    run_fila("ivp", "-fil_N", 10, "-ivp_t_final", 0.05, "-o", start, "-quiet", check=0)
+    before = start.read_bytes()
+    res = run_fila(command, "-fil_N", 10, *[start if a == "IN" else a for a in args], "-o", start)
+    assert res.returncode == 2 and f"-o {start} is the -" in res.stderr, res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1 and start.read_bytes() == before
+
+
+def test_a_finished_output_made_otherwise_or_no_result_is_refused_not_replaced(tmp_path):
+    """A finished `fila steady -o F` (or the file of a spectrum's points) rerun with another -fil_f is
+    refused before any work naming the difference (-overwrite replaces it); the same settings replace it;
+    a file that is no fila result (a text file) is refused by every writer, sweep's map included."""
+    out = tmp_path / "s.h5"
+    args = ["steady", "-fil_N", 10, "-fil_f", 10, "-o", out, "-quiet"]
+    run_fila(*args, check=0)
+    before = out.read_bytes()
+    res = run_fila(*args, "-fil_f", 12, check=2)
+    one_line_error(res, "-o", "made with other settings: -fil_f: 10.0 -> 12.0", "-overwrite replaces it")
+    assert out.read_bytes() == before
+    run_fila(*args, check=0)
+    run_fila(*args, "-fil_f", 12, "-overwrite", check=0)
+    with h5py.File(out) as fh:
+        assert fh["points/000000"].attrs["param_f"] == 12.0
+    points = tmp_path / "p.h5"
+    run_fila("spectrum", "-fil_N", 10, "-fil_f", "0,5", "-o", points, "-quiet", check=0)
+    res = run_fila("spectrum", "-fil_N", 10, "-fil_f", "0,6", "-o", points, "-quiet", check=2)
+    one_line_error(res, "-o", "p.h5 was made with other settings", "-overwrite replaces it")
+    notes = tmp_path / "notes.txt"
+    notes.write_text("not a result\n")
+    for command in (["steady"], ["ivp", "-ivp_t_final", 0.05], ["sweep", "-fil_f", "1,2"]):
+        res = run_fila(*command, "-fil_N", 10, "-o", notes, "-quiet", check=2)
+        one_line_error(res, "notes.txt", "not an HDF5 file")
+    assert notes.read_text() == "not a result\n"

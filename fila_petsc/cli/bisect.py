@@ -15,7 +15,7 @@ from ..io.identity import fingerprint
 from ..io.storage import write_json
 from ..model.filament import Filament
 from ..model.tau import relaxation_time
-from .checks import state_file
+from .checks import OVERWRITE_OPTION, state_file
 from .farm import acquire_output
 from .groups import ORBIT_OPTIONS, ORBIT_SOLVER_PREFIXES, orbit_settings
 from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, Opt, OptionError
@@ -37,10 +37,10 @@ BISECT_OPTIONS = [
     Opt("ivp_tol", float, 1e-10, "a, rad", "> 0", "Broyden tolerance |R|_inf of each step"),
 ]
 EDGE_ORBIT_OPTIONS = [o for o in ORBIT_OPTIONS if o.name not in ("orbit_init_file", "orbit_init_time")]
-OPTIONS = MODEL_OPTIONS + BISECT_OPTIONS + EDGE_ORBIT_OPTIONS + OUTPUT_OPTIONS
+OPTIONS = MODEL_OPTIONS + BISECT_OPTIONS + EDGE_ORBIT_OPTIONS + OUTPUT_OPTIONS + [OVERWRITE_OPTION]
 HELP_GROUPS = [("model", MODEL_OPTIONS), ("edge tracking", BISECT_OPTIONS),
                ("edge orbit (fila orbit's options)", EDGE_ORBIT_OPTIONS),
-               ("output", OUTPUT_OPTIONS)]
+               ("output", OUTPUT_OPTIONS + [OVERWRITE_OPTION])]
 SOLVER_PREFIXES = ORBIT_SOLVER_PREFIXES
 SWEEPABLE = ()
 INIT_FILE = None
@@ -60,6 +60,11 @@ def edge_settings(v):
     """The EdgeSettings of the -bisect_* and -ivp_* options."""
     return EdgeSettings(dt=v["ivp_dt"], horizon=v["bisect_horizon"], window=v["bisect_window"],
                         delta=v["bisect_delta"], segment=v["bisect_segment"], total=v["bisect_time"], tol=v["ivp_tol"])
+
+
+def output_identity(plist, v):
+    """The fingerprint of the edge trajectory's file."""
+    return fingerprint(plist[0], v)
 
 
 def run(plist, v, options_text, world):
@@ -91,7 +96,7 @@ def edge_to_files(p, v, options_text, fence=None):
         raise StateFileError(f"{partial} holds a stopped edge tracking: continue it with -bisect_resume, or remove "
                              "it to start afresh")
     meta = {k: x for k, x in v.items() if k.startswith(("bisect_", "ivp_"))}
-    identity = fingerprint(p, v)
+    identity = output_identity([p], v)
     writer, resume = None, None
     if v["bisect_resume"] and os.path.exists(partial):
         writer = TrajectoryWriter(path, p, meta, options_text, tau, identity, resume=True, exempt=RESUME_EXEMPT,

@@ -106,6 +106,18 @@ def inherit_model(values, db, option):
     return taken
 
 
+def replaceable_output(path, identity, overwrite):
+    """Before any work: a finished -o is replaced only where it was made with this run's settings
+    (`identity`, the run's fingerprint), which give its numbers again; one made with other settings, or
+    that is no fila result, is refused naming the difference (OptionError: exit 2) unless `overwrite`."""
+    if overwrite or not path or not os.path.exists(path):
+        return
+    try:
+        check(read_attrs(path).get("fingerprint"), identity, path)
+    except (FileReadError, IdentityMismatch) as err:
+        raise OptionError(f"-o {path}: {err}; -overwrite replaces it") from None
+
+
 def finished_output(path, identity):
     """The attributes of a finished output at `path` made with this run's settings (`identity`: the run's
     fingerprint), which a rerun keeps; None if there is none (or a stopped run's .partial only).

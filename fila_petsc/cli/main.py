@@ -3,8 +3,10 @@
 Every command module exports OPTIONS, HELP_GROUPS, SWEEPABLE, SOLVER_PREFIXES, INIT_FILE (the option
 naming a start file whose stored model parameters fill the unset -fil_* options, or None), APPENDS
 (the (input, output) option pairs that may name one file: a run that extends its input),
-validate(values, plist) and run(plist, values, options_text, world) -> exit status. Everything that
-can be checked is checked here before the first solve; errors reach the user as one line."""
+validate(values, plist) and run(plist, values, options_text, world) -> exit status; a command whose -o
+is one file written at the end exports output_identity(plist, values), the fingerprint it stores there
+(None: not checked), and the -overwrite option. Everything that can be checked is checked here before
+the first solve; errors reach the user as one line."""
 import errno
 import importlib
 import os
@@ -20,7 +22,7 @@ from ..model.params import ParameterError
 from ..petsc_env import finalize, initialize, petsc_message
 from ..solvers.newton import SolveFailure
 from ..states.dense import SteadyFailure
-from .checks import distinct_files, inherit_model, outputs
+from .checks import distinct_files, inherit_model, outputs, replaceable_output
 from .farm import BUSY, OutputBusy
 from .options import OptionError, check_options_files, check_size, check_unknown, help_text, model_params_list, \
     read_options
@@ -155,9 +157,11 @@ def _command(PETSc, world, name, rest):
         taken = inherit_model(values, db, cmd.INIT_FILE) if cmd.INIT_FILE else []
         size_note = check_size(values)
         plist = model_params_list(values)
+        distinct_files(values, cmd.OPTIONS, cmd.APPENDS)
         cmd.validate(values, plist)
         outputs(values)
-        distinct_files(values, cmd.OPTIONS, cmd.APPENDS)
+        if hasattr(cmd, "output_identity"):
+            replaceable_output(values["o"], cmd.output_identity(plist, values), values["overwrite"])
         check_solver_options(db, cmd.SOLVER_PREFIXES)
     except OptionError as err:
         if rank0:

@@ -2,13 +2,16 @@
 
 from ..drivers.orbit import converged_line, guess_from_file, periodic_orbit, planar_guess
 from ..io.hdf5 import StateFileError
+from ..io.identity import fingerprint, solver_options
 from ..io.storage import write_json
+from ..petsc_env import petsc
+from .checks import OVERWRITE_OPTION
 from .groups import ORBIT_OPTIONS, ORBIT_SOLVER_PREFIXES, orbit_settings
 from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, OptionError, symmetry_checks
 
-OPTIONS = MODEL_OPTIONS + ORBIT_OPTIONS + OUTPUT_OPTIONS
+OPTIONS = MODEL_OPTIONS + ORBIT_OPTIONS + OUTPUT_OPTIONS + [OVERWRITE_OPTION]
 HELP_GROUPS = [("model", MODEL_OPTIONS), ("orbit (SNES under -orbit_, SLEPc under -eps_)", ORBIT_OPTIONS),
-               ("output", OUTPUT_OPTIONS)]
+               ("output", OUTPUT_OPTIONS + [OVERWRITE_OPTION])]
 SOLVER_PREFIXES = ORBIT_SOLVER_PREFIXES
 SWEEPABLE = ()
 INIT_FILE = "orbit_init_file"
@@ -36,6 +39,11 @@ def validate(v, plist):
                           "period later)")
 
 
+def output_identity(plist, v):
+    """The fingerprint the orbit file stores."""
+    return fingerprint(plist[0], v, solver_options(petsc().Options(), SOLVER_PREFIXES))
+
+
 def start_time(v):
     """The start frame's time asked for (tau), or None for the file's own start."""
     return None if v["orbit_init_time"] == -1 else v["orbit_init_time"]
@@ -55,7 +63,7 @@ def solve_and_report(p, v, options_text, world):
     result = periodic_orbit(p, q0, T0, orbit_settings(v), comm=world, log=log)
     if world.Get_rank() == 0:
         if v["o"]:
-            result.save(v["o"], options_text)
+            result.save(v["o"], options_text, output_identity([p], v))
         if v["summary"]:
             write_json(v["summary"], result.summary, indent=1)
         if log:

@@ -135,7 +135,7 @@ def run_points(command, plist, v, options_text, world, say):
             return None, 0
         report(say, rank, rec, 1)
         point, s = point_record(rec)
-        return write_outputs(command, [point], [s], rec["tau"], v, options_text), 0
+        return write_outputs(command, plist, [point], [s], rec["tau"], v, options_text), 0
     folder, paths = point_paths(v["o"] or v["summary"], len(plist))
     solvers = solver_options(petsc().Options(), SOLVER_PREFIXES)
     identities = [fingerprint(p, v, solvers, layout=point_layout(v)) for p in plist]
@@ -166,7 +166,7 @@ def run_points(command, plist, v, options_text, world, say):
             "to complete them")
         status = STOPPED if stop.requested else BUSY if elsewhere else 1
         return None, status
-    return write_outputs(command, points, summaries, relaxation_time(plist[0]), v, options_text), 0
+    return write_outputs(command, plist, points, summaries, relaxation_time(plist[0]), v, options_text), 0
 
 
 def point_summary(fil, rec):
@@ -208,7 +208,14 @@ def point_record(rec):
     return {"params": rec["params"], "attrs": attrs, "data": data}, s
 
 
-def write_outputs(command, points, summaries, tau, v, options_text):
+def output_identity(plist, v):
+    """The fingerprint the -o file of all points stores: every point's parameters, the options, the
+    solvers'."""
+    values = dict(v, points=[p.as_dict() for p in plist]) if len(plist) > 1 else v
+    return fingerprint(plist[0], values, solver_options(petsc().Options(), SOLVER_PREFIXES), layout=point_layout(v))
+
+
+def write_outputs(command, plist, points, summaries, tau, v, options_text):
     summary = {"command": command, "tau": tau, "units": {
         "eigenvalues": "1/tau, [re, im], sorted by decreasing real part", "residual": "rad/tau (|tau Omega|_inf)",
         "mean_bending_energy": "K_B/L (an array's: per filament)", "tip": "a (an array's: per filament, lab)",
@@ -220,7 +227,8 @@ def write_outputs(command, points, summaries, tau, v, options_text):
         summary["converged"] = all(s["converged"] for s in summaries)
         summary["points"] = summaries
     if v["o"]:
-        write_points(v["o"], command, tau, options_text, points, summary, layout=point_layout(v))
+        write_points(v["o"], command, tau, options_text, points, summary, output_identity(plist, v),
+                     layout=point_layout(v))
     if v["summary"]:
         write_json(v["summary"], summary, indent=1)
     return summary

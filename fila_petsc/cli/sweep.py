@@ -22,7 +22,7 @@ from ..io.hdf5 import (FileReadError, StateFileError, TrajectoryWriter, read_att
                        versions)
 from ..io.identity import check, fingerprint
 from ..io.storage import write_json
-from ..io.sweep_file import write_map
+from ..io.sweep_file import FORMAT as MAP_FORMAT, write_map
 from ..model.params import FilamentParams
 from .checks import state_file
 from .farm import BUSY, Farm, acquire_waiting
@@ -77,6 +77,15 @@ APPENDS = ()
 def validate(v, plist):
     if not v["o"]:
         raise OptionError("-o PATH is required: the phase map (point files go to PATH.points/)")
+    if os.path.exists(v["o"]):          # rebuilt from the point files at the end: only a map is replaced
+        try:
+            kind = read_attrs(v["o"]).get("format")
+            what = f"format {kind}"
+        except FileReadError as err:
+            kind, what = None, err.problem
+        if kind != MAP_FORMAT:
+            raise OptionError(f"-o {v['o']} exists and is not a phase map of fila sweep ({what}): remove it or "
+                              "write to another -o")
     if v["ivp_init"] == "file" and not v["ivp_init_file"]:
         raise OptionError("-ivp_init file needs -ivp_init_file PATH")
     if v["ivp_init_file"]:

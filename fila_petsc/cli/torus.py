@@ -20,10 +20,12 @@ from ..drivers.torus import (FORMAT_COMMAND, TorusSettings, circle_from_orbit, c
                              circle_from_trajectory, follow_torus, turning_points, write_torus_file)
 from ..integrate.bdf import ORDERS
 from ..io.hdf5 import FileReadError, StateFileError, read_attrs, read_points, read_trajectory
+from ..io.identity import fingerprint, solver_options
 from ..io.storage import write_json
 from ..model.tau import relaxation_time
+from ..petsc_env import petsc
 from ..solvers import accuracy as accuracy_module
-from .checks import model_differences, same_file
+from .checks import OVERWRITE_OPTION, model_differences, same_file
 from .farm import OutputBusy, acquire_output
 from .groups import CONT_OPTIONS
 from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, Opt, OptionError
@@ -68,9 +70,9 @@ TORUS_OPTIONS = [
     _CONT["cont_param_scale"],
     replace(_CONT["cont_max_points"], default=100),
 ]
-OPTIONS = MODEL_OPTIONS + TORUS_OPTIONS + OUTPUT_OPTIONS
+OPTIONS = MODEL_OPTIONS + TORUS_OPTIONS + OUTPUT_OPTIONS + [OVERWRITE_OPTION]
 HELP_GROUPS = [("model", MODEL_OPTIONS), ("torus and its continuation (SNES under -torus_)", TORUS_OPTIONS),
-               ("output", OUTPUT_OPTIONS)]
+               ("output", OUTPUT_OPTIONS + [OVERWRITE_OPTION])]
 SOLVER_PREFIXES = ("torus_snes_", "torus_ksp_", "torus_pc_")
 SWEEPABLE = ()
 INIT_FILE = "torus_init_file"
@@ -211,6 +213,13 @@ def start_point(p, v, settings, say):
         raise StateFileError(f"{path}: {err}") from None
 
 
+def output_identity(plist, v):
+    """The fingerprint the torus file stores; None for a file this run appends to (its own checks)."""
+    if same_file(v["o"], v["torus_init_file"]):
+        return None
+    return fingerprint(plist[0], v, solver_options(petsc().Options(), SOLVER_PREFIXES))
+
+
 def run(plist, v, options_text, world):
     """One job writes an -o at a time: rank 0 claims it (OutputBusy, exit 75 on every rank, if another
     job holds it), then every rank follows the branch."""
@@ -236,6 +245,7 @@ def follow(plist, v, options_text, world, claim=None):
     quiet = v["quiet"] or not rank0
     say = (lambda *a: None) if quiet else (lambda msg: print(msg, flush=True))
     settings = torus_settings(v)
+    identity = output_identity(plist, v)
     first = start_point(p, v, settings, say)
     p = p.with_(**{settings.param: first.lam})
     tau = relaxation_time(p)
@@ -243,7 +253,7 @@ def follow(plist, v, options_text, world, claim=None):
     def write(branch):
         if rank0 and v["o"]:
             claim.verify()              # still this job's: a job that lost it writes nothing
-            write_torus_file(v["o"], tau, settings, branch.entries, options_text, first.origin)
+            write_torus_file(v["o"], tau, settings, branch.entries, options_text, first.origin, identity)
 
     request = stop_request()
     branch = follow_torus(p, first, settings, world, log=say, on_point=write,

@@ -117,12 +117,13 @@ class OrbitResult:
     def multipliers(self):
         return _complex(self.summary.get("floquet_multipliers", []))
 
-    def save(self, path, options_text=""):
-        """The orbit file (docs/hdf5_layout.md: a points file of one point)."""
+    def save(self, path, options_text="", identity=None):
+        """The orbit file (docs/hdf5_layout.md: a points file of one point); identity: the run's fingerprint,
+        which a rerun that would replace the file compares."""
         attrs = {k: self.summary[k] for k in ("converged", "residual", "period", "mean_bending_energy")}
         attrs["summary"] = json.dumps(self.summary)
         write_points(path, "orbit", self.tau, options_text, [{"params": self.params, "attrs": attrs,
-                                                              "data": self.data}], self.summary)
+                                                              "data": self.data}], self.summary, identity)
 
     @classmethod
     def load(cls, path):

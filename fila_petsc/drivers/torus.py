@@ -352,10 +352,11 @@ def file_entry(params, problem, point, record):
             "data": {"q": states[0], "circle": states, "nodes": point.c, "q_ref": point.q_ref}}
 
 
-def write_torus_file(path, tau, settings, entries, options_text, origin):
-    """The torus file (docs/hdf5_layout.md), written atomically: every point's circle, nodes and record."""
+def write_torus_file(path, tau, settings, entries, options_text, origin, identity=None):
+    """The torus file (docs/hdf5_layout.md), written atomically: every point's circle, nodes and record;
+    identity: the run's fingerprint, which a rerun that would replace the file compares."""
     write_points(path, FORMAT_COMMAND, tau, options_text, entries,
                  {"start": origin, "param": settings.param, "nodes": settings.nodes, "steps": settings.steps,
                   "order": settings.order,
                   "units": {"circle": "unit quaternions (K, N, 4) at the nodes", "nodes": "rad (chart about q_ref)",
-                            "T": "tau"}})
+                            "T": "tau"}}, identity)
