@@ -149,12 +149,13 @@ def _remove(path):
         pass
 
 
-def remove_stale_temporaries(folder):
-    """Temporary files in `folder` left by processes of this host that are gone (a kill while writing)."""
+def remove_stale_temporaries(folder, item=""):
+    """Temporary files in `folder` (of the item named `item` only, if given) left by processes of this host
+    that are gone (a kill while writing)."""
     host = socket.gethostname()
     for name in os.listdir(folder):
-        _, sep, tail = name.rpartition(f".tmp.{host}.")
-        if sep and tail.isdigit() and not _alive(int(tail)):
+        head, sep, tail = name.rpartition(f".tmp.{host}.")
+        if sep and tail.isdigit() and head.startswith(item) and not _alive(int(tail)):
             try:
                 os.remove(os.path.join(folder, name))
             except FileNotFoundError:
@@ -189,6 +190,8 @@ def acquire(path, token):
     claim_path = path + ".claim"
     for _ in range(3):
         if _create(claim_path, token):
+            # what a job killed while writing the item left (a new .partial, a resume's copy) goes now
+            remove_stale_temporaries(os.path.dirname(os.path.abspath(path)), os.path.basename(path))
             return Claim(claim_path, token)
         holder = _holder(claim_path)
         if holder is None:
