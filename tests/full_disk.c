@@ -35,7 +35,8 @@ static int watched(int fd)
     if (n <= 0)
         return 0;
     path[n] = 0;
-    return strncmp(path, dir, strlen(dir)) == 0;
+    n = (ssize_t)strlen(dir);
+    return strncmp(path, dir, n) == 0 && (path[n] == '/' || path[n] == 0);
 }
 
 static int spend(int fd, size_t n)
