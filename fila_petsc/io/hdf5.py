@@ -276,7 +276,10 @@ class PartialWriter:
             self.fence()
             os.replace(private, self.partial)
         except BaseException as err:
-            self._abandon()
+            if write_error(err):
+                self._abandon()
+            else:                   # a refused resume (checksums, a lost claim): the file is sound
+                self.close()
             remove_if_present(private)
             raise failure(self.partial, err) if write_error(err) else err
         self._inode = os.fstat(self.fh.id.get_vfd_handle()).st_ino

@@ -180,8 +180,10 @@ def write_whole(path, fill, check=None):
         release(tmp)
         os.replace(tmp, path)
     except BaseException as err:
-        if fh is not None:
+        if fh is not None and write_error(err):
             abandon(fh, path, closing)
+        elif fh is not None and fh.id.valid:       # a stop or a file that reads back wrong: not the disk
+            fh.close()
         remove_if_present(tmp)
         raise failure(path, err) if write_error(err) else err
 
