@@ -104,3 +104,17 @@ def test_a_partial_open_in_another_program_is_in_use_not_damaged(tmp_path):
         f"fila ivp: {partial} is in use by another process (HDF5's file lock is held): close it there, or wait "
         "for the job writing it"), res.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["F.h5.partial"]
+
+
+def test_a_branch_partial_open_in_another_program_leaves_the_branch_to_it(tmp_path):
+    """The same for `fila continue`: the branch is left to the process that holds its .partial (exit
+    75), which is not called damaged."""
+    out, partial = tmp_path / "b.h5", tmp_path / "b.h5.partial"
+    args = ["continue", "-fil_N", 10, "-fil_kappa0", 2.356194490192345, "-fil_f", 0, "-cont_end", 10,
+            "-cont_ds_max", 0.5, "-quiet", "-o", out]
+    assert stopped("continue", args[1:], partial, lambda fh: int(fh.attrs["points_done"]) >= 2) == 143
+    with h5py.File(partial, "a", locking=True):
+        res = fila(args, dict(os.environ, HDF5_USE_FILE_LOCKING="TRUE"))
+    assert res.returncode == 75 and res.stderr.strip() == (
+        f"fila continue: {partial} is in use by another process (HDF5's file lock is held): close it there, or "
+        "wait for the job writing it"), res.stderr

@@ -24,7 +24,7 @@ from ..drivers.continuation import (StartError, branch_meta, continue_branch, ma
                                    stepper_settings)
 from ..drivers.orbit import guess_from_file, planar_guess
 from ..io.branch_file import BranchFollower, BranchWriter, read_branch, stored_fingerprint
-from ..io.hdf5 import FileReadError, StateFileError, read_attrs, versions
+from ..io.hdf5 import FileInUse, FileReadError, StateFileError, read_attrs, versions
 from ..io.identity import IdentityMismatch, check, fingerprint, solver_options
 from ..io.storage import write_json
 from ..io.xdmf import write_xdmf
@@ -300,7 +300,7 @@ def run(plist, v, options_text, world):
     if error:
         raise OptionError(error)
     stop = stop_request()
-    failures = 0
+    statuses = []
 
     def one(k, claim):
         p, special = items[k]
@@ -313,12 +313,13 @@ def run(plist, v, options_text, world):
     if leaders is not None:
         for k, claim in farm.take(stop):
             group.bcast(k, root=0)
-            failures += one(k, claim)
+            statuses.append(one(k, claim))
         group.bcast(None, root=0)
     else:                                 # the leader's branches, run alongside it
         while (k := group.bcast(None, root=0)) is not None:
-            failures += one(k, None)
-    failures = world.allreduce(failures)            # also waits for every rank's branches
+            statuses.append(one(k, None))
+    failures = world.allreduce(statuses.count(1))            # also waits for every rank's branches
+    in_use = world.allreduce(statuses.count(BUSY))
     what = "curve" if v["cont_codim2"] else "branch"
     elsewhere = (farm.unfinished_elsewhere(lambda k: f"fila continue: {what} {k} ({paths[k]})")
                  if leaders is not None else 0)
@@ -327,7 +328,7 @@ def run(plist, v, options_text, world):
         write_summary(v["summary"], v, [p for p, _ in items], paths)
     if stop.requested:
         return STOPPED
-    return 1 if failures else BUSY if elsewhere else 0
+    return 1 if failures else BUSY if elsewhere or in_use else 0
 
 
 def write_summary(path, v, plist, paths):
@@ -365,7 +366,8 @@ def write_summary(path, v, plist, paths):
 def run_one(p, v, path, options_text, say, stop, identity, claim, group=MPI.COMM_SELF):
     """One branch into `path`, run by the ranks of `group` together (its rank 0, which holds the claim,
     writes); returns 1 if it could not start: its partial file made with other settings or damaged (left
-    as it is), or no first point (nothing of it is left on disk then)."""
+    as it is), or no first point (nothing of it is left on disk then); BUSY if its partial file is in use
+    by another process."""
     kind = v["cont_branch"]
     if kind == "periodic" and v["orbit_segments"] == 0:
         v = dict(v, orbit_segments=chosen_segments(p, v))
@@ -374,16 +376,20 @@ def run_one(p, v, path, options_text, say, stop, identity, claim, group=MPI.COMM
     lead = group.Get_rank() == 0
     s = settings(v, p)
     meta = branch_meta(branch_spec(v), s, v["cont_init_file"], v["cont_special"], v["cont_hopf_mode"])
-    writer, error = None, None
+    writer, status = None, 0
     if lead:
         try:
             writer = BranchWriter(path, meta, p, options_text, branch.problem.tau, identity, RESUMABLE_CHANGES,
                                   fence=claim.verify)
+        except FileInUse as err:                                    # left to the process that holds it
+            status = BUSY
+            print(f"fila continue: {err}", file=sys.stderr)
         except (IdentityMismatch, StateFileError) as err:          # this branch ends alone, the others go on
-            error = str(err)
+            status = 1
             print(f"fila continue: error: {err}", file=sys.stderr)
-    if group.bcast(error, root=0):
-        return 1
+    status = group.bcast(status, root=0)
+    if status:
+        return status
     if group.Get_size() > 1:
         stored = group.bcast((writer.resumed_points, writer.special_count) if lead else None, root=0)
         writer = writer or BranchFollower(*stored)
