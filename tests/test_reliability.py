@@ -391,3 +391,13 @@ def test_a_finished_output_made_otherwise_or_no_result_is_refused_not_replaced(t
         res = run_fila(*command, "-fil_N", 10, "-o", notes, "-quiet", check=2)
         one_line_error(res, "notes.txt", "not an HDF5 file")
     assert notes.read_text() == "not a result\n"
+
+
+def test_changed_bytes_in_a_finished_spectrum_point_are_named(tmp_path):
+    """A rerun that would skip a finished spectrum point whose state's bytes changed on disk refuses it
+    before any work, naming the point's file and the dataset."""
+    out = tmp_path / "s.h5"
+    args = ["spectrum", "-fil_N", 10, "-fil_f", "0,10", "-o", out, "-quiet"]
+    run_fila(*args, check=0)
+    flip_bytes(tmp_path / "s.h5.points" / "p00000.h5", "points/000000/q")
+    one_line_error(run_fila(*args, check=2), "p00000.h5", "/points/000000/q fails its checksum")

@@ -13,7 +13,7 @@ import time
 import numpy as np
 
 from ..drivers.steady import STEADY_INITS, SpectrumSettings, SteadySettings, steady_state
-from ..io.hdf5 import read_points, verified, versions, write_points
+from ..io.hdf5 import read_attrs, read_points, verified, versions, write_points
 from ..io.identity import check, fingerprint, solver_options
 from ..io.storage import write_json
 from ..model.array import FilamentArray
@@ -141,8 +141,8 @@ def run_points(command, plist, v, options_text, world, say):
     identities = [fingerprint(p, v, solvers, layout=point_layout(v)) for p in plist]
     farm = Farm(world, paths)
     def check_one(k):
-        check(read_points(paths[k])[0].get("fingerprint"), identities[k], paths[k])
-        verified(paths[k])
+        verified(paths[k])          # first: reading its points would fail on changed bytes without a name
+        check(read_attrs(paths[k]).get("fingerprint"), identities[k], paths[k])
     farm.check_finished(check_one, folder)
     stop = stop_request()
     for k, claim in farm.take(stop):
