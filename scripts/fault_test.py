@@ -3,6 +3,7 @@
 
   python scripts/fault_test.py [--json benchmarks/fault_test.json] [--kills 32] [--seed 1] [--workdir DIR]
   python scripts/fault_test.py --contention [--json benchmarks/contention_test.json]
+  python scripts/fault_test.py --storage [--json benchmarks/storage_test.json]
 
 Fault test. For each case (ivp; continue on 1 and 2 ranks; sweep on 2 ranks; spectrum over 7 points) an
 uninterrupted reference run is made first, then a second uninterrupted run (the control: two clean runs
@@ -25,6 +26,18 @@ every point file complete, the map complete, no claim left), and two 4-rank jobs
 apart; (b) two jobs 0.5 s apart on the same `fila continue` output (one branch) and on the same
 `fila ivp -o` output, with HDF5_USE_FILE_LOCKING=FALSE and with it unset: the second must exit 75 with one
 line naming the holder of the claim, the first must finish, and its file must equal a reference.
+
+Storage test (--storage): for ivp, continue, sweep, spectrum, bisect and torus (small problems), a reference
+run under tests/full_disk.c (preloaded) counts the bytes it writes; then the disk is full from the start
+(ENOSPC) and full or failing half way through those bytes (ENOSPC, EDQUOT, EIO): each run must exit 1
+with one line naming the file and the errno, leave no claim or temporary file, rename nothing and mark
+nothing complete that differs from the reference, and its rerun with room must end bit for bit as the
+reference (after EIO inside HDF5's own write the .partial may be unreadable: the rerun must refuse it by
+name, and compute it afresh once it is removed). A job SIGSTOPped past its claim's staleness limit (ivp,
+continue; HDF5_USE_FILE_LOCKING FALSE and TRUE) while a second job takes over must stop with 75 once woken
+without writing, the output equal to the reference. Bytes changed in each kind of file (an IVP's and a
+branch's .partial, a finished IVP, branch, sweep point, spectrum point, a start file) must be refused by
+name; an output naming an input must be refused before any work.
 
 The code under test is, by default, a snapshot of fila_petsc/ copied at the start into the work
 directory (the working tree may be edited while this runs, and a resumable output's fingerprint holds a
@@ -898,6 +911,331 @@ def contention_test(args, fila, meta):
 
 
 # ----------------------------------------------------------------------------------------------------
+# storage: full disks, suspended jobs, changed bytes, outputs that are inputs
+
+ERRNOS = {"ENOSPC": 28, "EDQUOT": 122, "EIO": 5}
+N10 = ["-fil_N", "10"]
+# command -> (arguments before -o F.h5, the flag that resumes it or None); the torus case's start file
+# (START) is made by storage_test
+STORAGE_CASES = {
+    "ivp": (["ivp", *N10, "-fil_f", "40", "-ivp_t_final", "1", "-ivp_dt", "0.002", "-ivp_output_dt", "0.02"],
+            "-ivp_resume"),
+    "continue": (["continue", *N10, "-fil_kappa0", KAPPA, "-fil_f", "0", "-cont_end", "10", "-cont_ds_max", "0.5"],
+                 None),
+    "sweep": (["sweep", *N10, "-fil_f", "10,20,30", "-sweep_t_max", "3", "-sweep_t_min", "1", "-sweep_window", "0.5",
+               "-sweep_check", "0.25"], None),
+    "spectrum": (["spectrum", *N10, "-fil_f", "0:30:10"], None),
+    "bisect": (["bisect", *N10, "-fil_f", "60", "-bisect_a", "upright", "-bisect_b", "START", "-bisect_horizon", "3",
+                "-bisect_window", "1", "-bisect_delta", "1e-2", "-bisect_segment", "0.2", "-bisect_time", "0.4",
+                "-bisect_orbit", "false"], "-bisect_resume"),
+    "torus": (["torus", "-fil_f", "138", "-torus_init_file", "START", "-torus_nodes", "5", "-torus_tail_max", "0.5",
+               "-torus_stability", "0", "-cont_ds", "0.01", "-cont_end", "139", "-cont_max_points", "2"], None),
+}
+VARYING = ("wall_s", "point_file")       # a phase map's wall times and paths: no two runs alike
+
+
+def storage_starts(fila, workdir):
+    """{case: its START file}: bisect's in-plane bent end (N = 10, f = 60) and, for the torus, 3 tau of an
+    IVP on QP1 at f = 138 (tests/data)."""
+    sys.path.insert(0, os.path.dirname(fila.code_dir))
+    from fila_petsc.model.filament import Filament
+    from fila_petsc.model.params import FilamentParams
+    fil = Filament(FilamentParams(N=10, f=60.0))
+    w = np.zeros(fil.ndof)
+    w[1::3] = 0.05
+    bent = os.path.join(workdir, "bent.npy")
+    np.save(bent, fil.perturb(fil.upright(), w))
+    qp1 = os.path.join(workdir, "qp1.h5")
+    run_to_end(fila, fila.argv(["ivp", "-fil_f", "138", "-ivp_init", "file", "-ivp_init_file",
+                                os.path.join(REPO, "tests", "data", "qp1_k0_f138_state.npy"), "-ivp_perturb", "0",
+                                "-ivp_t_final", "3", "-ivp_output_dt", "0.002", "-quiet", "-o", qp1]),
+               workdir, os.path.join(workdir, "qp1"), 600)
+    return {"bisect": bent, "torus": qp1}
+
+
+def storage_args(name, starts):
+    args, resume = STORAGE_CASES[name]
+    return [starts.get(name, a) if a == "START" else a for a in args] + ["-quiet", "-o", "F.h5"], resume
+
+
+def build_full_disk(workdir):
+    lib = os.path.join(workdir, "full_disk.so")
+    subprocess.run(["cc", "-shared", "-fPIC", "-O1", "-o", lib, os.path.join(REPO, "tests", "full_disk.c"), "-ldl"],
+                   check=True)
+    return lib
+
+
+def full_disk_env(fila, lib, folder, budget, code=28, report=None):
+    env = dict(fila.env, LD_PRELOAD=lib, FULL_DISK_DIR=folder, FULL_DISK_BYTES=str(budget), FULL_DISK_ERRNO=str(code))
+    if report:
+        env["FULL_DISK_REPORT"] = report
+    return env
+
+
+def datasets_of(path):
+    out = {}
+    with h5py.File(path, "r") as fh:
+        fh.visititems(lambda name, node: out.__setitem__(name, node[()]) if isinstance(node, h5py.Dataset)
+                      and name not in VARYING else None)
+    return out
+
+
+def same_file_data(a, b):
+    da, db = datasets_of(a), datasets_of(b)
+    return sorted(da) == sorted(db) and all(
+        np.array_equal(da[k], db[k], equal_nan=np.asarray(da[k]).dtype.kind in "fc") for k in da)
+
+
+def results_in(folder):
+    return sorted(os.path.relpath(p, folder) for p in walk(folder) if p.endswith(".h5"))
+
+
+def same_results(ref, got):
+    """Every finished file of `ref` is in `got` with the same datasets, bit for bit, and no other."""
+    names = results_in(ref)
+    return names == results_in(got) and all(same_file_data(os.path.join(ref, n), os.path.join(got, n)) for n in names)
+
+
+def complete_and_wrong(ref, got, grows=False):
+    """Files of `got` that say they are complete (or are finished point files) but differ from `ref`'s;
+    grows: the output holds every point so far (a torus file): its points must be the reference's first."""
+    wrong = []
+    for name in results_in(got):
+        path, theirs = os.path.join(got, name), os.path.join(ref, name)
+        try:
+            with h5py.File(path, "r") as fh:
+                done = bool(fh.attrs.get("complete", True))
+        except OSError:
+            continue
+        if grows and name == "F.h5":
+            mine, whole = datasets_of(path), datasets_of(theirs)
+            if not all(k in whole and np.array_equal(mine[k], whole[k]) for k in mine if k.startswith("points/")):
+                wrong.append(name)
+        elif done and not (os.path.exists(theirs) and same_file_data(theirs, path)):
+            wrong.append(name)
+    return wrong
+
+
+def one_line_naming(stderr, errname):
+    lines = [l for l in stderr.splitlines() if l.strip()]
+    return (len(lines) == 1 and "Traceback" not in stderr and f": {errname} (" in lines[0] and "F.h5" in lines[0],
+            lines[-1] if lines else "")
+
+
+def disk_trial(fila, lib, workdir, name, starts, need, errname, when):
+    """The disk full (or failing) at the start or half way through the bytes the command writes; then a
+    rerun with room, which must end as the reference."""
+    args, resume = storage_args(name, starts)
+    base = os.path.join(workdir, name)
+    d = fresh(os.path.join(base, f"{errname}_{when}"))
+    budget = 0 if when == "start" else need // 2
+    env = full_disk_env(fila, lib, d, budget, ERRNOS[errname])
+    r = run_to_end(fila, fila.argv(args), d, os.path.join(base, f"{errname}_{when}"), 600, env=env)
+    with open(os.path.join(base, f"{errname}_{when}.err")) as fh:
+        stderr = fh.read()
+    one_line, message = one_line_naming(stderr, errname)
+    # sweep and spectrum keep their finished point files, a torus file every point so far: no .partial
+    rec = {"test": f"{name}: {errname} {when}", "rc": r["rc"], "one_line": one_line, "message": message,
+           "left": [f for f in leftovers(d) if not f.endswith(".partial")], "renamed": os.path.exists(
+               os.path.join(d, "F.h5")) and name not in ("sweep", "spectrum", "torus"),
+           "complete_and_wrong": complete_and_wrong(os.path.join(base, "ref"), d, grows=name == "torus"),
+           "unreadable": unreadable(d)}
+    rerun = args + ([resume] if resume else [])
+    r2 = run_to_end(fila, fila.argv(rerun), d, os.path.join(base, f"{errname}_{when}_rerun"), 600)
+    rec["rerun_rc"], rec["rerun_message"] = r2["rc"], r2["stderr_last"]
+    if rec["unreadable"] and r2["rc"] == 1 and "is unreadable" in r2["stderr_last"]:
+        rec["damaged_refused_by_name"] = True         # EIO inside HDF5's own write: removed, computed afresh
+        for bad in rec["unreadable"]:
+            os.remove(os.path.join(d, bad.split(":")[0]))
+        r2 = run_to_end(fila, fila.argv(args), d, os.path.join(base, f"{errname}_{when}_afresh"), 600)
+        rec["afresh_rc"] = r2["rc"]
+    rec["bit_for_bit"] = r2["rc"] == 0 and same_results(os.path.join(base, "ref"), d)
+    rec["left_after_rerun"] = leftovers(d)
+    rec["ok"] = (r["rc"] == 1 and one_line and not rec["left"] and not rec["renamed"] and not rec["complete_and_wrong"]
+                 and (not rec["unreadable"] or (errname == "EIO" and rec.get("damaged_refused_by_name")))
+                 and rec["bit_for_bit"] and not rec["left_after_rerun"])
+    return rec
+
+
+def suspension_trial(fila, workdir, name, starts, locking):
+    """A job SIGSTOPped after a few frames or points, its claim's heartbeat aged past the staleness limit,
+    a second job on the same -o (resuming it), then the first woken: it must stop (75) without writing; the
+    output must end as the reference."""
+    sys.path.insert(0, os.path.dirname(fila.code_dir))
+    from fila_petsc.io.claims import STALE_S
+    args, resume = storage_args(name, starts)
+    rerun = args + ([resume] if resume else [])
+    tag = f"{name}_{'nolock' if locking == 'FALSE' else 'lock'}"
+    base = os.path.join(workdir, "suspend")
+    os.makedirs(base, exist_ok=True)
+    d = fresh(os.path.join(base, tag))
+    env = dict(fila.env, HDF5_USE_FILE_LOCKING=locking)
+    partial = os.path.join(d, "F.h5.partial")
+    first = Job(fila, fila.argv(args), d, os.path.join(base, tag + "_first"), env=env)
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        try:
+            with h5py.File(partial, "r", locking=False) as fh:
+                if (len(fh["trajectory/t"]) >= 20) if name == "ivp" else int(fh.attrs["points_done"]) >= 3:
+                    break
+        except (OSError, KeyError, RuntimeError):
+            pass
+        time.sleep(0.02)
+    send(first.p.pid, signal.SIGSTOP)
+    then = time.time() - STALE_S - 60
+    os.utime(os.path.join(d, "F.h5.claim"), (then, then))
+    second = run_to_end(fila, fila.argv(rerun), d, os.path.join(base, tag + "_second"), 600, env=env)
+    send(first.p.pid, signal.SIGCONT)
+    rc1, _, _ = first.wait(300)
+    rec = {"test": f"{name}: suspended past the claim's limit, HDF5_USE_FILE_LOCKING={locking}", "rc_first": rc1,
+           "first_message": last_line(first.stderr()), "rc_second": second["rc"],
+           "second_message": second["stderr_last"]}
+    if second["rc"] != 0:               # the .partial held locked by the suspended job: a third run finishes
+        third = run_to_end(fila, fila.argv(rerun), d, os.path.join(base, tag + "_third"), 600, env=env)
+        rec["rc_third"] = third["rc"]
+    rec["equal_to_reference"] = same_results(os.path.join(workdir, name, "ref"), d)
+    rec["leftovers"] = leftovers(d)
+    in_use = "in use by another process" in second["stderr_last"] and "damaged" not in second["stderr_last"]
+    rec["ok"] = (rc1 == BUSY and "no longer this job's" in rec["first_message"] and rec["equal_to_reference"]
+                 and not rec["leftovers"] and (second["rc"] == 0 if locking == "FALSE"
+                                                else second["rc"] in (0, BUSY) and (second["rc"] == 0 or in_use)))
+    return rec
+
+
+def flip_dataset(path, dataset, count=64):
+    """Random bytes over the middle of a dataset's first chunk, behind HDF5's back."""
+    with h5py.File(path, "r") as fh:
+        info = fh[dataset].id.get_chunk_info(0)
+    with open(path, "r+b") as fh:
+        fh.seek(info.byte_offset + info.size // 2 - count // 2)
+        fh.write(np.random.default_rng(5).integers(0, 256, count, dtype=np.uint8).tobytes())
+
+
+def flipped_trial(fila, workdir, kind, starts):
+    """Bytes changed in one kind of file, then the run that would keep or read it: refused naming the file
+    (and the dataset), nothing renamed complete with the changed bytes."""
+    d = fresh(os.path.join(workdir, "flipped", kind.replace(" ", "_")))
+    ivp, _ = storage_args("ivp", starts)
+    branch, _ = storage_args("continue", starts)
+    sweep, _ = storage_args("sweep", starts)
+    spectrum, _ = storage_args("spectrum", starts)
+    logs = os.path.join(d, "log")
+    stop_after = {"ivp.partial": (ivp, "trajectory/q"), "branch.partial": (branch, "points/000000/q")}
+    if kind in stop_after:
+        args, dataset = stop_after[kind]
+        job = Job(fila, fila.argv(args), d, logs + "_stopped")
+        target = os.path.join(d, "F.h5.partial")
+        deadline = time.time() + 120
+        while time.time() < deadline:
+            try:
+                with h5py.File(target, "r", locking=False) as fh:
+                    if (len(fh["trajectory/t"]) >= 30) if kind == "ivp.partial" else int(fh.attrs["points_done"]) >= 3:
+                        break
+            except (OSError, KeyError, RuntimeError):
+                pass
+            time.sleep(0.02)
+        job.kill(signal.SIGTERM, "process")
+        job.wait(120)
+        rerun = args + (["-ivp_resume"] if kind == "ivp.partial" else [])
+    else:
+        args, dataset, rel, rerun = {
+            "ivp": (ivp, "trajectory/q", "F.h5", ivp),
+            "branch": (branch, "points/000000/q", "F.h5", branch),
+            "sweep point": (sweep, "trajectory/q", "F.h5.points/p00000.h5", sweep),
+            "spectrum point": (spectrum, "q", "F.h5.points/p00000.h5", spectrum),
+            "start file": (ivp, "trajectory/q", "F.h5", ivp[:-1] + ["G.h5", "-ivp_init", "file", "-ivp_init_file",
+                                                                      "F.h5"]),
+        }[kind]
+        run_to_end(fila, fila.argv(args), d, logs + "_made", 600)
+        target = os.path.join(d, rel)
+        if kind == "spectrum point":
+            dataset = "points/000000/q"
+    flip_dataset(target, dataset)
+    r = run_to_end(fila, fila.argv(rerun), d, logs + "_rerun", 600)
+    named = os.path.basename(target) in r["stderr_last"]
+    renamed = os.path.exists(os.path.join(d, "F.h5")) and kind.endswith(".partial")
+    rec = {"test": f"bytes changed in a {kind} file ({dataset})", "rc": r["rc"], "message": r["stderr_last"],
+           "names_file": named, "renamed_complete": renamed}
+    rec["ok"] = r["rc"] in (1, 2) and named and ("checksum" in r["stderr_last"] or kind == "start file") and not renamed
+    return rec
+
+
+def output_is_input_trial(fila, workdir, name, starts):
+    """-o naming the command's start file (or -summary naming -o): refused before any work, exit 2, one line,
+    the file unchanged."""
+    d = fresh(os.path.join(workdir, "same", name.replace(" ", "_")))
+    ivp, _ = storage_args("ivp", starts)
+    run_to_end(fila, fila.argv(ivp), d, os.path.join(d, "log_start"), 600)
+    start = os.path.join(d, "F.h5")
+    with open(start, "rb") as fh:
+        before = fh.read()
+    args = {"ivp -summary": ivp + ["-summary", "F.h5"],
+            "ivp": ivp + ["-ivp_init", "file", "-ivp_init_file", "F.h5"],
+            "continue": ["continue", *N10, "-cont_init_file", "F.h5", "-cont_end", "3", "-o", "F.h5"],
+            "orbit": ["orbit", *N10, "-orbit_init_file", "F.h5", "-o", "F.h5"],
+            "spectrum": ["spectrum", *N10, "-steady_init", "file", "-steady_init_file", "F.h5", "-o", "F.h5"],
+            "sweep": ["sweep", *N10, "-fil_f", "1,2", "-ivp_init", "file", "-ivp_init_file", "F.h5", "-o", "F.h5"],
+            "bisect": ["bisect", *N10, "-bisect_a", "F.h5", "-bisect_b", "arc", "-o", "F.h5"],
+            "torus": ["torus", *N10, "-torus_init_file", "F.h5", "-o", "F.h5"]}[name]
+    r = run_to_end(fila, fila.argv(args), d, os.path.join(d, "log"), 120)
+    with open(start, "rb") as fh:
+        unchanged = fh.read() == before
+    lines = [l for l in open(os.path.join(d, "log.err")).read().splitlines() if l.strip()]
+    rec = {"test": f"{name}: an output that is an input", "rc": r["rc"], "message": r["stderr_last"],
+           "unchanged": unchanged}
+    rec["ok"] = r["rc"] == 2 and len(lines) == 1 and "F.h5" in lines[0] and unchanged
+    return rec
+
+
+def storage_test(args, fila, meta):
+    workdir = fresh(os.path.join(args.workdir, "storage"))
+    lib = build_full_disk(workdir)
+    starts = storage_starts(fila, workdir)
+    result = {"meta": meta, "tests": [], "references": {}}
+
+    def add(rec):
+        result["tests"].append(rec)
+        print(f"   {'ok  ' if rec['ok'] else 'FAIL'} {rec['test']}: rc {rec.get('rc', rec.get('rc_first'))}"
+              f"{'/' + str(rec['rc_second']) if 'rc_second' in rec else ''}; "
+              f"{rec.get('message') or rec.get('first_message', '')!r}", flush=True)
+    print("== disk full or failing, at the start and half way", flush=True)
+    for name in STORAGE_CASES:
+        a, _ = storage_args(name, starts)
+        base = fresh(os.path.join(workdir, name))
+        ref = fresh(os.path.join(base, "ref"))
+        report = os.path.join(base, "need")
+        r = run_to_end(fila, fila.argv(a), ref, os.path.join(base, "ref"), 900,
+                       env=full_disk_env(fila, lib, ref, 10 ** 15, report=report))
+        need = int(open(report).read()) if os.path.exists(report) else 0
+        result["references"][name] = {"command": command_text(a, None), "rc": r["rc"], "wall_s": r["wall_s"],
+                                      "bytes_written": need}
+        print(f"   reference {name}: rc {r['rc']}, {r['wall_s']:.1f} s, {need} bytes written", flush=True)
+        if r["rc"] != 0:
+            continue
+        add(disk_trial(fila, lib, workdir, name, starts, need, "ENOSPC", "start"))
+        for errname in ERRNOS:
+            add(disk_trial(fila, lib, workdir, name, starts, need, errname, "mid-run"))
+    print("== suspended past the claim's staleness limit", flush=True)
+    for name in ("ivp", "continue"):
+        for locking in ("FALSE", "TRUE"):
+            add(suspension_trial(fila, workdir, name, starts, locking))
+    print("== bytes changed in each kind of file", flush=True)
+    for kind in ("ivp.partial", "ivp", "branch.partial", "branch", "sweep point", "spectrum point", "start file"):
+        add(flipped_trial(fila, workdir, kind, starts))
+    print("== an output that is an input", flush=True)
+    for name in ("ivp -summary", "ivp", "continue", "orbit", "spectrum", "sweep", "bisect", "torus"):
+        add(output_is_input_trial(fila, workdir, name, starts))
+    groups = {"disk": [t for t in result["tests"] if any(e in t["test"] for e in ERRNOS)],
+              "suspended": [t for t in result["tests"] if "suspended" in t["test"]],
+              "bytes changed": [t for t in result["tests"] if "bytes changed" in t["test"]],
+              "output is input": [t for t in result["tests"] if "output that is an input" in t["test"]]}
+    result["totals"] = {g: {"tests": len(ts), "ok": sum(bool(t["ok"]) for t in ts),
+                            "failed": [t["test"] for t in ts if not t["ok"]]} for g, ts in groups.items()}
+    print("\ntotals:", json.dumps(result["totals"]))
+    return result
+
+
+# ----------------------------------------------------------------------------------------------------
 
 def git(*a):
     out = subprocess.run(["git", "-C", REPO] + list(a), capture_output=True, text=True)
@@ -922,6 +1260,8 @@ def main():
     ap.add_argument("--ivp-sigkills", type=int, default=16,
                     help="ivp: this many more runs killed by SIGKILL at random moments (checkpoint integrity)")
     ap.add_argument("--contention", action="store_true", help="the contention test instead of the fault test")
+    ap.add_argument("--storage", action="store_true",
+                    help="the storage test instead: full disks, suspended jobs, changed bytes, outputs that are inputs")
     ap.add_argument("--repeats", type=int, default=1, help="contention (b): repeats of each pair")
     ap.add_argument("--live", action="store_true", help="run .venv/bin/fila of the working tree, not a snapshot")
     ap.add_argument("--code", default=REPO, help="snapshot fila_petsc/ from this folder (default: the repository)")
@@ -951,7 +1291,8 @@ def main():
             "argv": sys.argv[1:]}
     print(f"fault_test: code {meta['code_version']} ({meta['code']}), workdir {args.workdir}", flush=True)
     t0 = time.monotonic()
-    result = contention_test(args, fila, meta) if args.contention else fault_test(args, fila, rng, meta)
+    result = (contention_test(args, fila, meta) if args.contention else storage_test(args, fila, meta) if args.storage
+              else fault_test(args, fila, rng, meta))
     result["meta"]["wall_s"] = round(time.monotonic() - t0, 1)
     if args.json:
         os.makedirs(os.path.dirname(os.path.abspath(args.json)), exist_ok=True)
