@@ -26,6 +26,7 @@ import numpy as np
 
 from .hdf5 import FORMAT as TRAJECTORY, plain
 from .branch_file import FORMAT as BRANCH
+from .storage import failure, remove_if_present, temporary_name, write_whole
 from ..model.array import turn
 from ..model.geometry import positions
 from ..model.params import FilamentParams
@@ -62,8 +63,7 @@ def write_xdmf(path, out=None):
     R = R.reshape(n, M * N, 3, 3)
     arrays = {"centres": frames["centres"].reshape(n, M * N, 3), **{name: R[..., k] for k, name in enumerate(VECTORS)}}
     names = frame_names(n)
-    tmp = companion + ".tmp"
-    with h5py.File(tmp, "w") as fh:
+    def fill(fh):
         fh.attrs["format"] = COMPANION_FORMAT
         fh.attrs["source"] = os.path.relpath(os.path.abspath(path), folder)
         fh.create_dataset("connectivity", data=np.arange(M * N, dtype=np.int64).reshape(M, N))
@@ -71,12 +71,17 @@ def write_xdmf(path, out=None):
             group = fh.create_group(name)
             for key, value in zip(names, values):
                 group.create_dataset(key, data=np.ascontiguousarray(value, dtype=np.float64))
+    # the companion first: an XDMF on disk always finds the data it names
+    write_whole(companion, fill)
     tree = _document(frames, companion_ref, names)
     ET.indent(tree)
-    tree.write(xdmf + ".tmp", encoding="utf-8", xml_declaration=True)
-    # the companion first: an XDMF on disk always finds the data it names
-    os.replace(tmp, companion)
-    os.replace(xdmf + ".tmp", xdmf)
+    tmp = temporary_name(xdmf)
+    try:
+        tree.write(tmp, encoding="utf-8", xml_declaration=True)
+        os.replace(tmp, xdmf)
+    except OSError as err:
+        remove_if_present(tmp)
+        raise failure(xdmf, err) from None
     return xdmf, n
 
 
