@@ -233,8 +233,8 @@ def open_partial(path, fmt, identity, exempt):
                                      "remove it or write to another -o")
             check(fh.attrs.get("fingerprint"), identity, path, exempt)
     except OSError as err:
-        raise unopenable(path, err, "it was damaged when its run was stopped: remove it to compute it afresh") \
-            from None
+        raise unopenable(path, err, "it was damaged (its run stopped, or its disk failed, while writing it): "
+                         "remove it to compute it afresh") from None
     private = temporary_name(path)
     try:
         shutil.copyfile(path, private)
