@@ -314,6 +314,22 @@ def test_a_finished_ivp_is_kept_or_refused_never_overwritten_silently(tmp_path):
         assert fh["params"].attrs["f"] == 5.0
 
 
+def test_a_steady_state_claims_its_output(tmp_path):
+    """`fila steady -o F` at one point claims F like every other writer: while a live job holds the claim
+    a second one exits 75 naming it, and F is not written."""
+    out = tmp_path / "s.h5"
+    holder = subprocess.Popen(["sleep", "60"])
+    try:
+        with open(str(out) + ".claim", "w") as fh:
+            json.dump({"host": socket.gethostname(), "pid": holder.pid, "token": "other", "started": "now"}, fh)
+        res = run_fila("steady", "-fil_N", 10, "-o", out)
+        assert res.returncode == 75 and not out.exists()
+        one_line_error(res, f"pid {holder.pid}")
+    finally:
+        holder.kill()
+        holder.wait()
+
+
 def test_two_torus_jobs_on_one_output_exclude_each_other(tmp_path):
     """`fila torus -o F` claims F as every other writer does: while a live job holds the claim a second
     one exits 75 naming it, before any work."""

@@ -3,6 +3,7 @@ this job and of any other job on the same outputs by exclusive claims (io/claims
 
 A rank takes the next item that is neither finished (its file exists) nor claimed, so cheap and expensive
 items balance; an item another live job holds is left to it and reported at the end."""
+import contextlib
 import os
 import sys
 import time
@@ -25,6 +26,26 @@ def acquire_output(path):
     if not isinstance(claim, Claim):
         raise OutputBusy(f"-o {path} is being written by another job: {claim}")
     return claim
+
+
+@contextlib.contextmanager
+def output_claim(world, path):
+    """The claim of the output `path` (none if empty), held by rank 0 while every rank of `world` works
+    on it: OutputBusy on every rank, before any work, if another live job holds it."""
+    claim, busy = None, None
+    if world.Get_rank() == 0 and path:
+        try:
+            claim = acquire_output(path)
+        except OutputBusy as err:
+            busy = str(err)
+    busy = world.bcast(busy, root=0)
+    if busy:
+        raise OutputBusy(busy)
+    try:
+        yield claim
+    finally:
+        if claim is not None:
+            claim.release()
 
 
 def acquire_waiting(path, timeout=600.0, poll=0.2):

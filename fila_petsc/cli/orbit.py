@@ -6,6 +6,7 @@ from ..io.identity import fingerprint, solver_options
 from ..io.storage import write_json
 from ..petsc_env import petsc
 from .checks import OVERWRITE_OPTION
+from .farm import output_claim
 from .groups import ORBIT_OPTIONS, ORBIT_SOLVER_PREFIXES, orbit_settings
 from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, OptionError, symmetry_checks
 
@@ -50,19 +51,22 @@ def start_time(v):
 
 
 def run(plist, v, options_text, world):
-    solve_and_report(plist[0], v, options_text, world)
+    with output_claim(world, v["o"]) as claim:
+        solve_and_report(plist[0], v, options_text, world, claim)
     return 0
 
 
-def solve_and_report(p, v, options_text, world):
-    """Every rank solves the same orbit (the driver splits its work over them); rank 0 reports and writes.
-    Returns the summary."""
+def solve_and_report(p, v, options_text, world, claim=None):
+    """Every rank solves the same orbit (the driver splits its work over them); rank 0 reports and writes
+    (if it still holds the claim of -o). Returns the summary."""
     quiet = v["quiet"] or world.Get_rank() != 0
     log = None if quiet else (lambda msg: print(msg, flush=True))
     q0, T0 = guess_from_file(v["orbit_init_file"], p, v["orbit_T"], start_time(v))
     result = periodic_orbit(p, q0, T0, orbit_settings(v), comm=world, log=log)
     if world.Get_rank() == 0:
         if v["o"]:
+            if claim is not None:
+                claim.verify()
             result.save(v["o"], options_text, output_identity([p], v))
         if v["summary"]:
             write_json(v["summary"], result.summary, indent=1)

@@ -24,7 +24,7 @@ from ..petsc_env import petsc
 from ..solvers.newton import SolveFailure
 from ..spectra.steady import METHODS, TRANSFORMS, EigenFailure
 from .checks import state_file
-from .farm import BUSY, Farm
+from .farm import BUSY, Farm, output_claim
 from .groups import array_layout
 from .options import ACCURACY_OPTION, Opt, OptionError
 from .signals import STOPPED, stop_request
@@ -130,12 +130,15 @@ def run_points(command, plist, v, options_text, world, say):
     -o, else -summary); a rerun skips the finished ones; rank 0 gathers them into PATH at the end."""
     rank, size = world.Get_rank(), world.Get_size()
     if len(plist) == 1:
-        rec = solve_point(command, 0, plist[0], v, world if size > 1 else None)
-        if rank != 0:
-            return None, 0
-        report(say, rank, rec, 1)
-        point, s = point_record(rec)
-        return write_outputs(command, plist, [point], [s], rec["tau"], v, options_text), 0
+        with output_claim(world, v["o"]) as claim:
+            rec = solve_point(command, 0, plist[0], v, world if size > 1 else None)
+            if rank != 0:
+                return None, 0
+            report(say, rank, rec, 1)
+            point, s = point_record(rec)
+            if claim is not None:
+                claim.verify()
+            return write_outputs(command, plist, [point], [s], rec["tau"], v, options_text), 0
     folder, paths = point_paths(v["o"] or v["summary"], len(plist))
     solvers = solver_options(petsc().Options(), SOLVER_PREFIXES)
     identities = [fingerprint(p, v, solvers, layout=point_layout(v)) for p in plist]

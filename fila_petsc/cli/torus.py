@@ -26,7 +26,7 @@ from ..model.tau import relaxation_time
 from ..petsc_env import petsc
 from ..solvers import accuracy as accuracy_module
 from .checks import OVERWRITE_OPTION, model_differences, same_file
-from .farm import OutputBusy, acquire_output
+from .farm import output_claim
 from .groups import CONT_OPTIONS
 from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, Opt, OptionError
 from .signals import STOPPED, stop_request
@@ -223,20 +223,8 @@ def output_identity(plist, v):
 def run(plist, v, options_text, world):
     """One job writes an -o at a time: rank 0 claims it (OutputBusy, exit 75 on every rank, if another
     job holds it), then every rank follows the branch."""
-    claim, busy = None, None
-    if world.Get_rank() == 0 and v["o"]:
-        try:
-            claim = acquire_output(v["o"])
-        except OutputBusy as err:
-            busy = str(err)
-    busy = world.bcast(busy, root=0)
-    if busy:
-        raise OutputBusy(busy)
-    try:
+    with output_claim(world, v["o"]) as claim:
         return follow(plist, v, options_text, world, claim)
-    finally:
-        if claim is not None:
-            claim.release()
 
 
 def follow(plist, v, options_text, world, claim=None):
