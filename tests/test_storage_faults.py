@@ -222,3 +222,25 @@ def test_an_ivp_on_a_real_full_tmpfs_resumes_exactly_once_there_is_room(tmp_path
     subprocess.run(["mount", "-o", "remount,size=8m", str(small_tmpfs)], check=True)
     run_fila(*args, "-ivp_resume", "-o", out, "-quiet", check=0)
     assert same_data(out, reference)
+
+
+def test_a_full_disk_under_a_sweep_on_two_ranks_stops_every_rank_with_one_line(tmp_path, full_disk):
+    """Ranks that meet a full disk take no more points; every rank stops together after its own (exit 1,
+    rank 0's one line), none aborted; the rerun with room ends as the run never stopped."""
+    args, _ = COMMANDS["sweep"]
+    reference, folder = tmp_path / "ref", tmp_path / "run"
+    reference.mkdir()
+    folder.mkdir()
+    run_fila(*args, "-o", reference / "F.h5", "-quiet", check=0)
+    env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
+    cmd = ["mpiexec", "--oversubscribe", "-n", "2", "-x", f"LD_PRELOAD={full_disk}", "-x", f"FULL_DISK_DIR={folder}",
+           "-x", "FULL_DISK_BYTES=300000", sys.executable, "-m", "fila_petsc", *map(str, args), "-o",
+           str(folder / "F.h5"), "-quiet"]
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env)
+    fila_lines = [ln for ln in res.stderr.splitlines() if ln.startswith("fila")]
+    assert res.returncode == 1 and "MPI_ABORT" not in res.stderr, res.stderr
+    assert len(fila_lines) == 1 and ": ENOSPC (" in fila_lines[0], res.stderr
+    assert leftovers(folder) == []
+    run_fila(*args, "-o", folder / "F.h5", "-quiet", check=0)
+    for rel, path in results(reference).items():
+        assert same_data(folder / rel, path), rel

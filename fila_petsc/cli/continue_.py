@@ -26,7 +26,7 @@ from ..drivers.orbit import guess_from_file, planar_guess
 from ..io.branch_file import BranchFollower, BranchWriter, read_branch, stored_fingerprint
 from ..io.hdf5 import FileInUse, FileReadError, StateFileError, read_attrs, versions
 from ..io.identity import IdentityMismatch, check, fingerprint, solver_options
-from ..io.storage import write_json
+from ..io.storage import WriteFailure, write_json
 from ..io.xdmf import write_xdmf
 from ..model.geometry import onto_plane
 from ..petsc_env import petsc
@@ -34,7 +34,7 @@ from ..problems.point import CurvePoint
 from ..problems.steady import PARAMS
 from ..solvers.newton import SolveFailure
 from .checks import model_differences, state_file
-from .farm import BUSY, Farm
+from .farm import BUSY, Farm, raise_write_failures
 from .groups import CONT_OPTIONS, branch_spec
 from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, XDMF_OPTION, OptionError, symmetry_checks
 from .signals import STOPPED, stop_request
@@ -300,7 +300,7 @@ def run(plist, v, options_text, world):
     if error:
         raise OptionError(error)
     stop = stop_request()
-    statuses = []
+    statuses, failure = [], None
 
     def one(k, claim):
         p, special = items[k]
@@ -313,11 +313,18 @@ def run(plist, v, options_text, world):
     if leaders is not None:
         for k, claim in farm.take(stop):
             group.bcast(k, root=0)
-            statuses.append(one(k, claim))
+            try:
+                statuses.append(one(k, claim))
+            except WriteFailure as err:
+                if group.Get_size() > 1:    # the ranks running the branch with it wait in its collectives
+                    raise
+                failure = err               # the disk: this rank takes no more branches
+                break
         group.bcast(None, root=0)
     else:                                 # the leader's branches, run alongside it
         while (k := group.bcast(None, root=0)) is not None:
             statuses.append(one(k, None))
+    raise_write_failures(world, failure)
     failures = world.allreduce(statuses.count(1))            # also waits for every rank's branches
     in_use = world.allreduce(statuses.count(BUSY))
     what = "curve" if v["cont_codim2"] else "branch"

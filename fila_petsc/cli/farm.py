@@ -20,6 +20,20 @@ class OutputBusy(RuntimeError):
     """Another live job holds the claim of this output."""
 
 
+class FarmWriteFailure(RuntimeError):
+    """A write failed on a rank of the farm (its message the first failed write's). Every rank raises it
+    together, after its own items, so that the command stops with one line instead of aborting the ranks
+    still working."""
+
+
+def raise_write_failures(world, failure):
+    """Collective, after a farm's items: FarmWriteFailure on every rank if a write failed on any (`failure`:
+    this rank's WriteFailure or None)."""
+    failures = [f for f in world.allgather(None if failure is None else str(failure)) if f]
+    if failures:
+        raise FarmWriteFailure(failures[0])
+
+
 def acquire_output(path):
     """The claim of an output file that one job writes at a time (its .partial included)."""
     claim = acquire(path, new_token())

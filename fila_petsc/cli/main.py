@@ -23,7 +23,7 @@ from ..petsc_env import finalize, initialize, petsc_message
 from ..solvers.newton import SolveFailure
 from ..states.dense import SteadyFailure
 from .checks import distinct_files, inherit_model, outputs, replaceable_output
-from .farm import BUSY, OutputBusy
+from .farm import BUSY, FarmWriteFailure, OutputBusy
 from .options import OptionError, check_options_files, check_size, check_unknown, help_text, model_params_list, \
     read_options
 from .signals import install
@@ -185,6 +185,10 @@ def _command(PETSc, world, name, rest):
     except (OutputBusy, ClaimLost, FileInUse) as err:     # the work is another job's
         print(f"fila {name}: {err}", file=sys.stderr)
         return BUSY
+    except FarmWriteFailure as err:     # raised by every rank together: none is left to abort
+        if rank0:
+            print(f"fila {name}: error: {err}", file=sys.stderr)
+        return 1
     except StepFailure as err:
         print(f"fila {name}: error: {err} (the time step: -ivp_dt for IVPs, -orbit_steps per period for orbits)",
               file=sys.stderr)

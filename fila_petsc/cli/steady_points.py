@@ -15,7 +15,7 @@ import numpy as np
 from ..drivers.steady import STEADY_INITS, SpectrumSettings, SteadySettings, steady_state
 from ..io.hdf5 import read_attrs, read_points, verified, versions, write_points
 from ..io.identity import check, fingerprint, solver_options
-from ..io.storage import write_json
+from ..io.storage import WriteFailure, write_json
 from ..model.array import FilamentArray
 from ..model.filament import Filament
 from ..model.params import FilamentParams
@@ -24,7 +24,7 @@ from ..petsc_env import petsc
 from ..solvers.newton import SolveFailure
 from ..spectra.steady import METHODS, TRANSFORMS, EigenFailure
 from .checks import state_file
-from .farm import BUSY, Farm, output_claim
+from .farm import BUSY, Farm, output_claim, raise_write_failures
 from .groups import array_layout
 from .options import ACCURACY_OPTION, Opt, OptionError
 from .signals import STOPPED, stop_request
@@ -148,12 +148,19 @@ def run_points(command, plist, v, options_text, world, say):
         check(read_attrs(paths[k]).get("fingerprint"), identities[k], paths[k])
     farm.check_finished(check_one, folder)
     stop = stop_request()
+    failure = None
     for k, claim in farm.take(stop):
         rec = solve_point(command, k, plist[k], v)
         report(say, rank, rec, len(plist))
         point, s = point_record(rec)
         claim.verify()
-        write_points(paths[k], command, rec["tau"], options_text, [point], s, identities[k], layout=rec["layout"])
+        try:
+            write_points(paths[k], command, rec["tau"], options_text, [point], s, identities[k],
+                         layout=rec["layout"])
+        except WriteFailure as err:             # the disk: this rank takes no more points
+            failure = err
+            break
+    raise_write_failures(world, failure)
     elsewhere = farm.unfinished_elsewhere(lambda k: f"fila {command}: point {k} ({paths[k]})")
     if rank != 0:
         return None, (STOPPED if stop.requested else 0)

@@ -21,11 +21,11 @@ from ..drivers.sweep import settle_point
 from ..io.hdf5 import (FileReadError, StateFileError, TrajectoryWriter, read_attrs, read_trajectory, verified,
                        versions)
 from ..io.identity import check, fingerprint
-from ..io.storage import write_json
+from ..io.storage import WriteFailure, write_json
 from ..io.sweep_file import FORMAT as MAP_FORMAT, write_map
 from ..model.params import FilamentParams
 from .checks import state_file
-from .farm import BUSY, Farm, acquire_waiting
+from .farm import BUSY, Farm, acquire_waiting, raise_write_failures
 from .groups import IVP_OPTIONS
 from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, Opt, OptionError, model_params
 from .signals import STOPPED, stop_request
@@ -223,10 +223,15 @@ def compute(world, points, v, options_text, stop, criteria, tally):
     except OptionError as err:
         raise OptionError(f"{err} (a different grid needs a different -o)") from None
     # -sweep_reclassify classifies the stored points again and computes nothing
+    failure = None
     for k, claim in (() if v["sweep_reclassify"] else farm.take(stop)):
         pt = points[k]
         p = pt.params
-        summary = run_point(p, v, pt.path, options_text, stop, pt.identity, claim)
+        try:
+            summary = run_point(p, v, pt.path, options_text, stop, pt.identity, claim)
+        except WriteFailure as err:             # the disk: this rank takes no more points
+            failure = err
+            break
         if summary is None:
             break
         tally["computed"] += 1
@@ -241,6 +246,7 @@ def compute(world, points, v, options_text, stop, criteria, tally):
                   f"{summary['wall_s']:.1f} s" + (f"; {len(summary['retries'])} step failure(s): "
                                                    f"{summary['retries'][-1]}" if summary["retries"] else ""),
                   flush=True)
+    raise_write_failures(world, failure)
     return farm.unfinished_elsewhere(lambda k: f"fila sweep: {points[k].name} ({points[k].path})")
 
 
