@@ -29,8 +29,8 @@ line naming the holder of the claim, the first must finish, and its file must eq
 
 Storage test (--storage): for ivp, continue, sweep, spectrum, bisect and torus (small problems), a reference
 run under tests/full_disk.c (preloaded) counts the bytes it writes; then the disk is full from the start
-(ENOSPC) and full or failing half way through those bytes (ENOSPC, EDQUOT, EIO): each run must exit 1
-with one line naming the file and the errno, leave no claim or temporary file, rename nothing and mark
+(ENOSPC) and full or failing half way through those bytes (ENOSPC, EDQUOT, EIO; sweep and spectrum also
+on 2 ranks): each run must exit 1 with one line naming the file and the errno, leave no claim or temporary file, rename nothing and mark
 nothing complete that differs from the reference, and its rerun with room must end bit for bit as the
 reference (after EIO inside HDF5's own write the .partial may be unreadable: the rerun must refuse it by
 name, and compute it afresh once it is removed). A job SIGSTOPped past its claim's staleness limit (ivp,
@@ -1022,32 +1022,40 @@ def one_line_naming(stderr, errname):
             lines[-1] if lines else "")
 
 
-def disk_trial(fila, lib, workdir, name, starts, need, errname, when):
-    """The disk full (or failing) at the start or half way through the bytes the command writes; then a
-    rerun with room, which must end as the reference."""
+def disk_trial(fila, lib, workdir, name, starts, need, errname, when, ranks=None):
+    """The disk full (or failing) at the start or half way through the bytes the command writes (on
+    `ranks` ranks: each rank's writes counted on their own); then a rerun with room, which must end as
+    the reference."""
     args, resume = storage_args(name, starts)
     base = os.path.join(workdir, name)
-    d = fresh(os.path.join(base, f"{errname}_{when}"))
+    tag = f"{errname}_{when}" + (f"_{ranks}ranks" if ranks else "")
+    d = fresh(os.path.join(base, tag))
     budget = 0 if when == "start" else need // 2
     env = full_disk_env(fila, lib, d, budget, ERRNOS[errname])
-    r = run_to_end(fila, fila.argv(args), d, os.path.join(base, f"{errname}_{when}"), 600, env=env)
-    with open(os.path.join(base, f"{errname}_{when}.err")) as fh:
+    r = run_to_end(fila, fila.argv(args, ranks), d, os.path.join(base, tag), 600, env=env, mpi=bool(ranks))
+    with open(os.path.join(base, f"{tag}.err")) as fh:
         stderr = fh.read()
-    one_line, message = one_line_naming(stderr, errname)
+    if ranks:      # mpiexec's own note of a non-zero exit aside; no rank aborted
+        one_line, message = one_line_naming("\n".join(l for l in stderr.splitlines() if l.startswith("fila")),
+                                            errname)
+        one_line = one_line and "MPI_ABORT" not in stderr
+    else:
+        one_line, message = one_line_naming(stderr, errname)
     # sweep and spectrum keep their finished point files, a torus file every point so far: no .partial
-    rec = {"test": f"{name}: {errname} {when}", "rc": r["rc"], "one_line": one_line, "message": message,
+    rec = {"test": f"{name}: {errname} {when}" + (f" on {ranks} ranks" if ranks else ""), "rc": r["rc"],
+           "one_line": one_line, "message": message,
            "left": [f for f in leftovers(d) if not f.endswith(".partial")], "renamed": os.path.exists(
                os.path.join(d, "F.h5")) and name not in ("sweep", "spectrum", "torus"),
            "complete_and_wrong": complete_and_wrong(os.path.join(base, "ref"), d, grows=name == "torus"),
            "unreadable": unreadable(d)}
     rerun = args + ([resume] if resume else [])
-    r2 = run_to_end(fila, fila.argv(rerun), d, os.path.join(base, f"{errname}_{when}_rerun"), 600)
+    r2 = run_to_end(fila, fila.argv(rerun), d, os.path.join(base, f"{tag}_rerun"), 600)
     rec["rerun_rc"], rec["rerun_message"] = r2["rc"], r2["stderr_last"]
     if rec["unreadable"] and r2["rc"] == 1 and "is unreadable" in r2["stderr_last"]:
         rec["damaged_refused_by_name"] = True         # EIO inside HDF5's own write: removed, computed afresh
         for bad in rec["unreadable"]:
             os.remove(os.path.join(d, bad.split(":")[0]))
-        r2 = run_to_end(fila, fila.argv(args), d, os.path.join(base, f"{errname}_{when}_afresh"), 600)
+        r2 = run_to_end(fila, fila.argv(args), d, os.path.join(base, f"{tag}_afresh"), 600)
         rec["afresh_rc"] = r2["rc"]
     rec["bit_for_bit"] = r2["rc"] == 0 and same_results(os.path.join(base, "ref"), d)
     rec["left_after_rerun"] = leftovers(d)
@@ -1215,6 +1223,8 @@ def storage_test(args, fila, meta):
         add(disk_trial(fila, lib, workdir, name, starts, need, "ENOSPC", "start"))
         for errname in ERRNOS:
             add(disk_trial(fila, lib, workdir, name, starts, need, errname, "mid-run"))
+        if name in ("sweep", "spectrum"):           # a farm: every rank stops together
+            add(disk_trial(fila, lib, workdir, name, starts, need, "ENOSPC", "mid-run", ranks=2))
     print("== suspended past the claim's staleness limit", flush=True)
     for name in ("ivp", "continue"):
         for locking in ("FALSE", "TRUE"):
