@@ -127,18 +127,28 @@ def run_points(command, plist, v, options_text, world, say):
 
     One point: on every rank, the dense path's columns spread over them. Several: ranks take points
     through claims (a farm), each written at once to PATH.points/pNNNNN.h5 with its fingerprint (PATH:
-    -o, else -summary); a rerun skips the finished ones; rank 0 gathers them into PATH at the end."""
+    -o, else -summary); a rerun skips the finished ones; rank 0 gathers them into PATH at the end. A
+    write that fails on rank 0 stops every rank together (FarmWriteFailure)."""
     rank, size = world.Get_rank(), world.Get_size()
     if len(plist) == 1:
         with output_claim(world, v["o"]) as claim:
             rec = solve_point(command, 0, plist[0], v, world if size > 1 else None)
-            if rank != 0:
-                return None, 0
-            report(say, rank, rec, 1)
-            point, s = point_record(rec)
-            if claim is not None:
-                claim.verify()
-            return write_outputs(command, plist, [point], [s], rec["tau"], v, options_text), 0
+            summary, failure, error = None, None, None
+            if rank == 0:
+                try:
+                    report(say, rank, rec, 1)
+                    point, s = point_record(rec)
+                    if claim is not None:
+                        claim.verify()
+                    summary = write_outputs(command, plist, [point], [s], rec["tau"], v, options_text)
+                except WriteFailure as err:
+                    failure = err
+                except BaseException as err:    # raised once the other ranks are released
+                    error = err
+            raise_write_failures(world, failure)
+            if error is not None:
+                raise error
+            return summary, 0
     folder, paths = point_paths(v["o"] or v["summary"], len(plist))
     solvers = solver_options(petsc().Options(), SOLVER_PREFIXES)
     identities = [fingerprint(p, v, solvers, layout=point_layout(v)) for p in plist]
@@ -162,8 +172,23 @@ def run_points(command, plist, v, options_text, world, say):
             break
     raise_write_failures(world, failure)
     elsewhere = farm.unfinished_elsewhere(lambda k: f"fila {command}: point {k} ({paths[k]})")
-    if rank != 0:
-        return None, (STOPPED if stop.requested else 0)
+    gathered, failure, error = (None, STOPPED if stop.requested else 0), None, None
+    if rank == 0:
+        try:
+            gathered = gather_points(command, plist, paths, folder, v, options_text, say, stop, elsewhere)
+        except WriteFailure as err:
+            failure = err
+        except BaseException as err:        # raised once the other ranks are released
+            error = err
+    raise_write_failures(world, failure)
+    if error is not None:
+        raise error
+    return gathered
+
+
+def gather_points(command, plist, paths, folder, v, options_text, say, stop, elsewhere):
+    """Rank 0, after the farm: (the summary or None, the exit status) of the points on disk, gathered into
+    -o and -summary once every point is there."""
     points, summaries = [], []
     for path in paths:
         if os.path.exists(path):

@@ -316,48 +316,59 @@ def run(plist, v, options_text, world):
     wall = time.perf_counter() - wall0
     counts = world.gather((tally["computed"], tally["simulated_tau"]), root=0)       # also waits for every rank
     if rank != 0:
+        raise_write_failures(world, None)       # rank 0 writes the map: a failed write stops every rank
         return STOPPED if stop.requested else (BUSY if elsewhere else 0)
-    # the map is read from the point files and written under its claim, so that of two jobs of one sweep
-    # (an array) finishing together the later one sees every point: a partial map never replaces the whole
-    claim = acquire_waiting(v["o"])
+    failure, error = None, None
     try:
-        rows = []
-        for pt in points:
-            if os.path.exists(pt.path):
-                r = point_row(pt.path, pt.identity, criteria)
-                r["level"] = pt.level
-                r["point_file"] = os.path.relpath(r["point_file"], os.path.dirname(os.path.abspath(v["o"])))
-                rows.append(r)
-        complete = len(rows) == len(points) and refined_complete
-        write_map(v["o"], rows, swept, options_text, dataclasses.asdict(settings(v)), complete)
-    finally:
-        claim.release()
-    computed = sum(c[0] for c in counts)
-    total_sim = sum(c[1] for c in counts)
-    labels = {}
-    for r in rows:
-        labels[r["label"]] = labels.get(r["label"], 0) + 1
-    summary = {"command": "sweep", "points": len(plist), "finished": len(rows), "computed_this_run": computed,
-               "unsettled": int(sum(not r["settled"] for r in rows)),
-               "time_step_unresolved": int(sum(r["dt_resolved"] == 0 for r in rows)), "labels": labels,
-               "ranks": size,
-               "wall_s": wall, "simulated_tau_this_run": total_sim,
-               "throughput_tau_per_core_s": total_sim / (wall * size) if wall > 0 else None,
-               "complete": complete, "versions": versions(),
-               "units": {"wall_s": "s", "simulated_tau_this_run": "tau", "throughput_tau_per_core_s": "tau/(core s)"}}
-    if lattice.depth:
-        summary.update({"points_with_refinement": len(points), "refine_levels": lattice.depth,
-                        "refined_points_per_level": per_level,
-                        "uniform_points_at_finest_spacing": refine.uniform_count(lattice.shape, lattice.depth)})
-    if v["summary"]:
-        write_json(v["summary"], summary, indent=1)
-    if not v["quiet"]:
-        extra = (f"; refined {'+'.join(map(str, per_level)) or 0} points over {lattice.depth} level(s) (the uniform "
-                 f"grid at the finest spacing has {summary['uniform_points_at_finest_spacing']})"
-                 if lattice.depth else "")
-        print(f"fila sweep: {len(rows)}/{len(points)} points ({computed} computed in this run, "
-              f"{summary['unsettled']} unsettled, {summary['time_step_unresolved']} not resolved in the time step) "
-              f"in {wall:.1f} s on {size} rank(s); {labels}{extra}; wrote {v['o']}")
+        # the map is read from the point files and written under its claim, so that of two jobs of one sweep
+        # (an array) finishing together the later one sees every point: a partial map never replaces the whole
+        claim = acquire_waiting(v["o"])
+        try:
+            rows = []
+            for pt in points:
+                if os.path.exists(pt.path):
+                    r = point_row(pt.path, pt.identity, criteria)
+                    r["level"] = pt.level
+                    r["point_file"] = os.path.relpath(r["point_file"], os.path.dirname(os.path.abspath(v["o"])))
+                    rows.append(r)
+            complete = len(rows) == len(points) and refined_complete
+            write_map(v["o"], rows, swept, options_text, dataclasses.asdict(settings(v)), complete)
+        finally:
+            claim.release()
+        computed = sum(c[0] for c in counts)
+        total_sim = sum(c[1] for c in counts)
+        labels = {}
+        for r in rows:
+            labels[r["label"]] = labels.get(r["label"], 0) + 1
+        summary = {"command": "sweep", "points": len(plist), "finished": len(rows), "computed_this_run": computed,
+                   "unsettled": int(sum(not r["settled"] for r in rows)),
+                   "time_step_unresolved": int(sum(r["dt_resolved"] == 0 for r in rows)), "labels": labels,
+                   "ranks": size,
+                   "wall_s": wall, "simulated_tau_this_run": total_sim,
+                   "throughput_tau_per_core_s": total_sim / (wall * size) if wall > 0 else None,
+                   "complete": complete, "versions": versions(),
+                   "units": {"wall_s": "s", "simulated_tau_this_run": "tau",
+                             "throughput_tau_per_core_s": "tau/(core s)"}}
+        if lattice.depth:
+            summary.update({"points_with_refinement": len(points), "refine_levels": lattice.depth,
+                            "refined_points_per_level": per_level,
+                            "uniform_points_at_finest_spacing": refine.uniform_count(lattice.shape, lattice.depth)})
+        if v["summary"]:
+            write_json(v["summary"], summary, indent=1)
+        if not v["quiet"]:
+            extra = (f"; refined {'+'.join(map(str, per_level)) or 0} points over {lattice.depth} level(s) (the "
+                     f"uniform grid at the finest spacing has {summary['uniform_points_at_finest_spacing']})"
+                     if lattice.depth else "")
+            print(f"fila sweep: {len(rows)}/{len(points)} points ({computed} computed in this run, "
+                  f"{summary['unsettled']} unsettled, {summary['time_step_unresolved']} not resolved in the time step) "
+                  f"in {wall:.1f} s on {size} rank(s); {labels}{extra}; wrote {v['o']}")
+    except WriteFailure as err:
+        failure = err
+    except BaseException as err:            # raised once the other ranks are released
+        error = err
+    raise_write_failures(world, failure)
+    if error is not None:
+        raise error
     if stop.requested:
         return STOPPED
     return BUSY if elsewhere else 0
