@@ -131,8 +131,10 @@ def open(path):
         stored = [point_attributes(p) for p in points]       # each point's attributes, as its group holds them
         names = sorted({k for attrs in stored for k in attrs})
         measures = {k: _per_point([attrs.get(k, np.nan) for attrs in stored]) for k in names}
+        array = read_array_layout(path)
         return Result(kind="branch", command="continue", params={k: plain(v) for k, v in params.items()},
                       states=np.array([p.q for p in points]), measures=measures,
+                      layout=None if array is None else ArrayLayout(*array),
                       **{**base, "param": meta["param"], "spectra": [p.eigenvalues for p in points],
                          "special": [_special(s) for s in special]})
     if fmt == PHASE_MAP:

@@ -290,6 +290,7 @@ def test_pair_branch_in_f(tmp_path, whirl):
              "-o", out, "-quiet", check=0)
     branch = fp.load(out)
     assert len(branch.points) == 3 and branch.points[-1].q.shape == (2, 10, 4)
+    assert fp.open(out).layout == ArrayLayout.line(2, 44.0)
     for point in branch.points:
         lag = point.measures["phase_lags"][1]
         assert min(lag, 1 - lag) < 1e-3 and not any(point.measures["mirrored"])

@@ -24,8 +24,9 @@ from ..drivers.continuation import (StartError, branch_meta, continue_branch, ma
                                    stepper_settings)
 from ..drivers.orbit import array_guess, check_array_guess, guess_from_file, planar_guess
 from ..io.branch_file import BranchFollower, BranchWriter, read_branch, stored_fingerprint
-from ..io.hdf5 import FileReadError, StateFileError, read_attrs, versions
+from ..io.hdf5 import FileInUse, FileReadError, StateFileError, read_attrs, versions
 from ..io.identity import IdentityMismatch, check, fingerprint, solver_options
+from ..io.storage import WriteFailure, write_json
 from ..io.xdmf import write_xdmf
 from ..model.geometry import onto_plane
 from ..petsc_env import petsc
@@ -33,7 +34,7 @@ from ..problems.point import CurvePoint
 from ..problems.steady import PARAMS
 from ..solvers.newton import SolveFailure
 from .checks import model_differences, state_file
-from .farm import BUSY, Farm
+from .farm import BUSY, Farm, raise_write_failures
 from .groups import (ARRAY_MIRRORED_OPTION, ARRAY_OPTIONS, ARRAY_PHASE_OPTION, CONT_OPTIONS, array_layout,
                      array_mirrored, array_phases, branch_spec)
 from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, XDMF_OPTION, OptionError, symmetry_checks
@@ -340,7 +341,7 @@ def run(plist, v, options_text, world):
     if error:
         raise OptionError(error)
     stop = stop_request()
-    failures = 0
+    statuses, failure = [], None
 
     def one(k, claim):
         p, special = items[k]
@@ -353,12 +354,20 @@ def run(plist, v, options_text, world):
     if leaders is not None:
         for k, claim in farm.take(stop):
             group.bcast(k, root=0)
-            failures += one(k, claim)
+            try:
+                statuses.append(one(k, claim))
+            except WriteFailure as err:
+                if group.Get_size() > 1:    # the ranks running the branch with it wait in its collectives
+                    raise
+                failure = err               # the disk: this rank takes no more branches
+                break
         group.bcast(None, root=0)
     else:                                 # the leader's branches, run alongside it
         while (k := group.bcast(None, root=0)) is not None:
-            failures += one(k, None)
-    failures = world.allreduce(failures)            # also waits for every rank's branches
+            statuses.append(one(k, None))
+    raise_write_failures(world, failure)
+    failures = world.allreduce(statuses.count(1))            # also waits for every rank's branches
+    in_use = world.allreduce(statuses.count(BUSY))
     what = "curve" if v["cont_codim2"] else "branch"
     elsewhere = (farm.unfinished_elsewhere(lambda k: f"fila continue: {what} {k} ({paths[k]})")
                  if leaders is not None else 0)
@@ -367,7 +376,7 @@ def run(plist, v, options_text, world):
         write_summary(v["summary"], v, [p for p, _ in items], paths)
     if stop.requested:
         return STOPPED
-    return 1 if failures else BUSY if elsewhere else 0
+    return 1 if failures else BUSY if elsewhere or in_use else 0
 
 
 def write_summary(path, v, plist, paths):
@@ -399,14 +408,14 @@ def write_summary(path, v, plist, paths):
     if v["cont_codim2"]:
         summary.update(param2=v["cont_codim2"], units=dict(summary["units"], lam2=f"the parameter "
                                                            f"{v['cont_codim2']}'s"))
-    with open(path, "w") as fh:
-        json.dump(summary, fh, indent=1, default=str)
+    write_json(path, summary, indent=1, default=str)
 
 
 def run_one(p, v, path, options_text, say, stop, identity, claim, group=MPI.COMM_SELF):
     """One branch into `path`, run by the ranks of `group` together (its rank 0, which holds the claim,
     writes); returns 1 if it could not start: its partial file made with other settings or damaged (left
-    as it is), or no first point (nothing of it is left on disk then)."""
+    as it is), or no first point (nothing of it is left on disk then); BUSY if its partial file is in use
+    by another process."""
     kind = v["cont_branch"]
     resegment = kind == "periodic" and v["orbit_segments"] == 0      # chosen at the start, and along the branch
     if resegment:
@@ -416,15 +425,20 @@ def run_one(p, v, path, options_text, say, stop, identity, claim, group=MPI.COMM
     lead = group.Get_rank() == 0
     s = dataclasses.replace(settings(v, p), resegment=resegment)
     meta = branch_meta(branch_spec(v), s, v["cont_init_file"], v["cont_special"], v["cont_hopf_mode"])
-    writer, error = None, None
+    writer, status = None, 0
     if lead:
         try:
-            writer = BranchWriter(path, meta, p, options_text, branch.problem.tau, identity, RESUMABLE_CHANGES)
+            writer = BranchWriter(path, meta, p, options_text, branch.problem.tau, identity, RESUMABLE_CHANGES,
+                                  fence=claim.verify, layout=branch_spec(v).array)
+        except FileInUse as err:                                    # left to the process that holds it
+            status = BUSY
+            print(f"fila continue: {err}", file=sys.stderr)
         except (IdentityMismatch, StateFileError) as err:          # this branch ends alone, the others go on
-            error = str(err)
+            status = 1
             print(f"fila continue: error: {err}", file=sys.stderr)
-    if group.bcast(error, root=0):
-        return 1
+    status = group.bcast(status, root=0)
+    if status:
+        return status
     if group.Get_size() > 1:
         stored = group.bcast((writer.resumed_points, writer.special_count) if lead else None, root=0)
         writer = writer or BranchFollower(*stored)
@@ -457,8 +471,6 @@ def run_one(p, v, path, options_text, say, stop, identity, claim, group=MPI.COMM
         if reason == STOPPED_REASON or stillborn:
             writer.close()
         else:
-            if lead:
-                claim.verify()
             writer.finish(reason)
             if v["xdmf"] and lead:
                 say(f"wrote {write_xdmf(path)[0]} (ParaView/VisIt)")
@@ -520,7 +532,7 @@ def run_curve(p, v, k, path, options_text, say, stop, identity, claim):
                 "orbit_steps": v["orbit_steps"]}
     try:
         writer = BranchWriter(path, meta_out, p, options_text, curve.branch(0, s.start).problem.tau, identity,
-                              RESUMABLE_CHANGES)
+                              RESUMABLE_CHANGES, fence=claim.verify)
     except (IdentityMismatch, StateFileError) as err:
         print(f"fila continue: error: {err}", file=sys.stderr)
         return 1
@@ -538,7 +550,6 @@ def run_curve(p, v, k, path, options_text, say, stop, identity, claim):
             writer.discard()
             return 1
         else:
-            claim.verify()
             writer.finish(reason)
     except BaseException:
         writer.close()

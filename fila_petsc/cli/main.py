@@ -3,21 +3,27 @@
 Every command module exports OPTIONS, HELP_GROUPS, SWEEPABLE, SOLVER_PREFIXES, INIT_FILE (the option
 naming a start file whose stored model parameters fill the unset -fil_* options, or None), APPENDS
 (the (input, output) option pairs that may name one file: a run that extends its input),
-validate(values, plist) and run(plist, values, options_text, world) -> exit status. Everything that
-can be checked is checked here before the first solve; errors reach the user as one line."""
+validate(values, plist) and run(plist, values, options_text, world) -> exit status; a command whose -o
+is one file written at the end exports output_identity(plist, values), the fingerprint it stores there
+(None: not checked), and the -overwrite option. Everything that can be checked is checked here before
+the first solve; errors reach the user as one line."""
+import errno
 import importlib
+import os
 import sys
 
 from ..integrate.bdf import StepFailure
 from ..io.claims import ClaimLost
-from ..io.hdf5 import StateFileError
+from ..io.hdf5 import FileInUse, StateFileError
+from ..io import storage
+from ..io.storage import WriteFailure
 from ..io.identity import IdentityMismatch
 from ..model.params import ParameterError
 from ..petsc_env import finalize, initialize, petsc_message
 from ..solvers.newton import SolveFailure
 from ..states.dense import SteadyFailure
-from .checks import distinct_files, inherit_model, outputs
-from .farm import BUSY, OutputBusy
+from .checks import distinct_files, inherit_model, outputs, replaceable_output
+from .farm import BUSY, FarmWriteFailure, OutputBusy
 from .options import OptionError, check_options_files, check_size, check_unknown, help_text, model_params_list, \
     read_options
 from .signals import install
@@ -72,9 +78,14 @@ def main(argv=None):
     install()                            # before any work, on every rank, for the whole run
     world = PETSc.COMM_WORLD.tompi4py()
     try:
-        return _command(PETSc, world, name, rest)
+        status = _command(PETSc, world, name, rest)
     finally:
-        finalize(world)
+        finalize(world, collect=not storage.abandoned)
+    if storage.abandoned:            # after a failed write HDF5 would crash freeing its objects at exit
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(status)
+    return status
 
 
 def run_in_process(name, argv):
@@ -146,9 +157,11 @@ def _command(PETSc, world, name, rest):
         taken = inherit_model(values, db, cmd.INIT_FILE) if cmd.INIT_FILE else []
         size_note = check_size(values)
         plist = model_params_list(values)
+        distinct_files(values, cmd.OPTIONS, cmd.APPENDS)
         cmd.validate(values, plist)
         outputs(values)
-        distinct_files(values, cmd.OPTIONS, cmd.APPENDS)
+        if hasattr(cmd, "output_identity"):
+            replaceable_output(values["o"], cmd.output_identity(plist, values), values["overwrite"])
         check_solver_options(db, cmd.SOLVER_PREFIXES)
     except OptionError as err:
         if rank0:
@@ -169,14 +182,18 @@ def _command(PETSc, world, name, rest):
         if rank0:
             print(f"fila {name}: {err}", file=sys.stderr)
         return 2
-    except OutputBusy as err:
+    except (OutputBusy, ClaimLost, FileInUse) as err:     # the work is another job's
         print(f"fila {name}: {err}", file=sys.stderr)
         return BUSY
+    except FarmWriteFailure as err:     # raised by every rank together: none is left to abort
+        if rank0:
+            print(f"fila {name}: error: {err}", file=sys.stderr)
+        return 1
     except StepFailure as err:
         print(f"fila {name}: error: {err} (the time step: -ivp_dt for IVPs, -orbit_steps per period for orbits)",
               file=sys.stderr)
         return _fail(world)
-    except (StateFileError, IdentityMismatch, ClaimLost, SteadyFailure, SolveFailure, ArithmeticError,
+    except (StateFileError, IdentityMismatch, WriteFailure, SteadyFailure, SolveFailure, ArithmeticError,
             ValueError) as err:
         print(f"fila {name}: error: {err}", file=sys.stderr)
         return _fail(world)
@@ -184,7 +201,9 @@ def _command(PETSc, world, name, rest):
         print(f"fila {name}: PETSc error: {petsc_message(err)}", file=sys.stderr)
         return _fail(world)
     except OSError as err:
-        print(f"fila {name}: {err.filename or ''}: {err.strerror or err}", file=sys.stderr)
+        code = errno.errorcode.get(err.errno, "")
+        where = f"{err.filename}: " if err.filename else ""
+        print(f"fila {name}: error: {where}{code + ' ' if code else ''}({err.strerror or err})", file=sys.stderr)
         return _fail(world)
 
 

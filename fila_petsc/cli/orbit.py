@@ -1,14 +1,18 @@
 """`fila orbit`: a periodic orbit by shooting from an IVP or orbit file, and its Floquet multipliers; an
 array's phase-locked orbit with -array_*."""
 import dataclasses
-import json
 
 import numpy as np
 
 from ..drivers.orbit import array_guess, check_array_guess, converged_line, guess_from_file, periodic_orbit, planar_guess
 from ..io.hdf5 import StateFileError
-from ..problems.periodic import WaveShift
+from ..io.identity import fingerprint, solver_options
+from ..io.storage import write_json
 from ..model.locking import parse_phases
+from ..petsc_env import petsc
+from ..problems.periodic import WaveShift
+from .checks import OVERWRITE_OPTION
+from .farm import output_claim
 from .groups import (ARRAY_MIRRORED_OPTION, ARRAY_OPTIONS, ARRAY_PHASE_OPTION, ORBIT_OPTIONS, ORBIT_SOLVER_PREFIXES,
                      array_layout, array_mirrored, array_phases, orbit_settings)
 from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, Opt, OptionError, symmetry_checks
@@ -17,9 +21,10 @@ WAVE_OPTION = Opt("orbit_wave", int, 0, "-", "an integer",
                   "-orbit_symmetry wave: the wavenumber k, filament m leading filament 0 by k m / M periods "
                   "(-array_phase unset: the guess replicated so)")
 ORBIT_ARRAY_OPTIONS = ARRAY_OPTIONS + [ARRAY_PHASE_OPTION, ARRAY_MIRRORED_OPTION, WAVE_OPTION]
-OPTIONS = MODEL_OPTIONS + ORBIT_ARRAY_OPTIONS + ORBIT_OPTIONS + OUTPUT_OPTIONS
+OPTIONS = MODEL_OPTIONS + ORBIT_ARRAY_OPTIONS + ORBIT_OPTIONS + OUTPUT_OPTIONS + [OVERWRITE_OPTION]
 HELP_GROUPS = [("model", MODEL_OPTIONS), ("array of filaments", ORBIT_ARRAY_OPTIONS),
-               ("orbit (SNES under -orbit_, SLEPc under -eps_)", ORBIT_OPTIONS), ("output", OUTPUT_OPTIONS)]
+               ("orbit (SNES under -orbit_, SLEPc under -eps_)", ORBIT_OPTIONS),
+               ("output", OUTPUT_OPTIONS + [OVERWRITE_OPTION])]
 SOLVER_PREFIXES = ORBIT_SOLVER_PREFIXES
 SWEEPABLE = ()
 INIT_FILE = "orbit_init_file"
@@ -77,19 +82,25 @@ def _count(layout):
     return None if layout is None or layout.M == 1 else layout.M
 
 
+def output_identity(plist, v):
+    """The fingerprint the orbit file stores."""
+    return fingerprint(plist[0], v, solver_options(petsc().Options(), SOLVER_PREFIXES), layout=array_layout(v))
+
+
 def start_time(v):
     """The start frame's time asked for (tau), or None for the file's own start."""
     return None if v["orbit_init_time"] == -1 else v["orbit_init_time"]
 
 
 def run(plist, v, options_text, world):
-    solve_and_report(plist[0], v, options_text, world)
+    with output_claim(world, v["o"]) as claim:
+        solve_and_report(plist[0], v, options_text, world, claim)
     return 0
 
 
-def solve_and_report(p, v, options_text, world):
-    """Every rank solves the same orbit (the driver splits its work over them); rank 0 reports and writes.
-    Returns the summary."""
+def solve_and_report(p, v, options_text, world, claim=None):
+    """Every rank solves the same orbit (the driver splits its work over them); rank 0 reports and writes
+    (if it still holds the claim of -o). Returns the summary."""
     quiet = v["quiet"] or world.Get_rank() != 0
     log = None if quiet else (lambda msg: print(msg, flush=True))
     layout = array_layout(v)
@@ -100,10 +111,11 @@ def solve_and_report(p, v, options_text, world):
     result = periodic_orbit(p, q0, T0, settings, comm=world, log=log, layout=layout)
     if world.Get_rank() == 0:
         if v["o"]:
-            result.save(v["o"], options_text)
+            if claim is not None:
+                claim.verify()
+            result.save(v["o"], options_text, output_identity([p], v))
         if v["summary"]:
-            with open(v["summary"], "w") as fh:
-                json.dump(result.summary, fh, indent=1)
+            write_json(v["summary"], result.summary, indent=1)
         if log:
             log(converged_line(result))
     return result.summary

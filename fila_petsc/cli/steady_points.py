@@ -13,8 +13,9 @@ import time
 import numpy as np
 
 from ..drivers.steady import STEADY_INITS, SpectrumSettings, SteadySettings, steady_state
-from ..io.hdf5 import read_points, verified, versions, write_points
+from ..io.hdf5 import read_attrs, read_points, verified, versions, write_points
 from ..io.identity import check, fingerprint, solver_options
+from ..io.storage import WriteFailure, write_json
 from ..model.array import FilamentArray
 from ..model.filament import Filament
 from ..model.params import FilamentParams
@@ -23,7 +24,7 @@ from ..petsc_env import petsc
 from ..solvers.newton import SolveFailure
 from ..spectra.steady import METHODS, TRANSFORMS, EigenFailure
 from .checks import state_file
-from .farm import BUSY, Farm
+from .farm import BUSY, Farm, output_claim, raise_write_failures
 from .groups import array_layout
 from .options import ACCURACY_OPTION, Opt, OptionError
 from .signals import STOPPED, stop_request
@@ -126,33 +127,68 @@ def run_points(command, plist, v, options_text, world, say):
 
     One point: on every rank, the dense path's columns spread over them. Several: ranks take points
     through claims (a farm), each written at once to PATH.points/pNNNNN.h5 with its fingerprint (PATH:
-    -o, else -summary); a rerun skips the finished ones; rank 0 gathers them into PATH at the end."""
+    -o, else -summary); a rerun skips the finished ones; rank 0 gathers them into PATH at the end. A
+    write that fails on rank 0 stops every rank together (FarmWriteFailure)."""
     rank, size = world.Get_rank(), world.Get_size()
     if len(plist) == 1:
-        rec = solve_point(command, 0, plist[0], v, world if size > 1 else None)
-        if rank != 0:
-            return None, 0
-        report(say, rank, rec, 1)
-        point, s = point_record(rec)
-        return write_outputs(command, [point], [s], rec["tau"], v, options_text), 0
+        with output_claim(world, v["o"]) as claim:
+            rec = solve_point(command, 0, plist[0], v, world if size > 1 else None)
+            summary, failure, error = None, None, None
+            if rank == 0:
+                try:
+                    report(say, rank, rec, 1)
+                    point, s = point_record(rec)
+                    if claim is not None:
+                        claim.verify()
+                    summary = write_outputs(command, plist, [point], [s], rec["tau"], v, options_text)
+                except WriteFailure as err:
+                    failure = err
+                except BaseException as err:    # raised once the other ranks are released
+                    error = err
+            raise_write_failures(world, failure)
+            if error is not None:
+                raise error
+            return summary, 0
     folder, paths = point_paths(v["o"] or v["summary"], len(plist))
     solvers = solver_options(petsc().Options(), SOLVER_PREFIXES)
     identities = [fingerprint(p, v, solvers, layout=point_layout(v)) for p in plist]
     farm = Farm(world, paths)
     def check_one(k):
-        check(read_points(paths[k])[0].get("fingerprint"), identities[k], paths[k])
-        verified(paths[k])
+        verified(paths[k])          # first: reading its points would fail on changed bytes without a name
+        check(read_attrs(paths[k]).get("fingerprint"), identities[k], paths[k])
     farm.check_finished(check_one, folder)
     stop = stop_request()
+    failure = None
     for k, claim in farm.take(stop):
         rec = solve_point(command, k, plist[k], v)
         report(say, rank, rec, len(plist))
         point, s = point_record(rec)
         claim.verify()
-        write_points(paths[k], command, rec["tau"], options_text, [point], s, identities[k], layout=rec["layout"])
+        try:
+            write_points(paths[k], command, rec["tau"], options_text, [point], s, identities[k],
+                         layout=rec["layout"])
+        except WriteFailure as err:             # the disk: this rank takes no more points
+            failure = err
+            break
+    raise_write_failures(world, failure)
     elsewhere = farm.unfinished_elsewhere(lambda k: f"fila {command}: point {k} ({paths[k]})")
-    if rank != 0:
-        return None, (STOPPED if stop.requested else 0)
+    gathered, failure, error = (None, STOPPED if stop.requested else 0), None, None
+    if rank == 0:
+        try:
+            gathered = gather_points(command, plist, paths, folder, v, options_text, say, stop, elsewhere)
+        except WriteFailure as err:
+            failure = err
+        except BaseException as err:        # raised once the other ranks are released
+            error = err
+    raise_write_failures(world, failure)
+    if error is not None:
+        raise error
+    return gathered
+
+
+def gather_points(command, plist, paths, folder, v, options_text, say, stop, elsewhere):
+    """Rank 0, after the farm: (the summary or None, the exit status) of the points on disk, gathered into
+    -o and -summary once every point is there."""
     points, summaries = [], []
     for path in paths:
         if os.path.exists(path):
@@ -165,7 +201,7 @@ def run_points(command, plist, v, options_text, world, say):
             "to complete them")
         status = STOPPED if stop.requested else BUSY if elsewhere else 1
         return None, status
-    return write_outputs(command, points, summaries, relaxation_time(plist[0]), v, options_text), 0
+    return write_outputs(command, plist, points, summaries, relaxation_time(plist[0]), v, options_text), 0
 
 
 def point_summary(fil, rec):
@@ -207,7 +243,14 @@ def point_record(rec):
     return {"params": rec["params"], "attrs": attrs, "data": data}, s
 
 
-def write_outputs(command, points, summaries, tau, v, options_text):
+def output_identity(plist, v):
+    """The fingerprint the -o file of all points stores: every point's parameters, the options, the
+    solvers'."""
+    values = dict(v, points=[p.as_dict() for p in plist]) if len(plist) > 1 else v
+    return fingerprint(plist[0], values, solver_options(petsc().Options(), SOLVER_PREFIXES), layout=point_layout(v))
+
+
+def write_outputs(command, plist, points, summaries, tau, v, options_text):
     summary = {"command": command, "tau": tau, "units": {
         "eigenvalues": "1/tau, [re, im], sorted by decreasing real part", "residual": "rad/tau (|tau Omega|_inf)",
         "mean_bending_energy": "K_B/L (an array's: per filament)", "tip": "a (an array's: per filament, lab)",
@@ -219,10 +262,10 @@ def write_outputs(command, points, summaries, tau, v, options_text):
         summary["converged"] = all(s["converged"] for s in summaries)
         summary["points"] = summaries
     if v["o"]:
-        write_points(v["o"], command, tau, options_text, points, summary, layout=point_layout(v))
+        write_points(v["o"], command, tau, options_text, points, summary, output_identity(plist, v),
+                     layout=point_layout(v))
     if v["summary"]:
-        with open(v["summary"], "w") as fh:
-            json.dump(summary, fh, indent=1)
+        write_json(v["summary"], summary, indent=1)
     return summary
 
 

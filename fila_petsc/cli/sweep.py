@@ -21,10 +21,11 @@ from ..drivers.sweep import settle_point
 from ..io.hdf5 import (FileReadError, StateFileError, TrajectoryWriter, read_attrs, read_trajectory, verified,
                        versions)
 from ..io.identity import check, fingerprint
-from ..io.sweep_file import write_map
+from ..io.storage import WriteFailure, write_json
+from ..io.sweep_file import FORMAT as MAP_FORMAT, write_map
 from ..model.params import FilamentParams
 from .checks import state_file
-from .farm import BUSY, Farm, acquire_waiting
+from .farm import BUSY, Farm, acquire_waiting, raise_write_failures
 from .groups import IVP_OPTIONS
 from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, Opt, OptionError, model_params
 from .signals import STOPPED, stop_request
@@ -76,6 +77,15 @@ APPENDS = ()
 def validate(v, plist):
     if not v["o"]:
         raise OptionError("-o PATH is required: the phase map (point files go to PATH.points/)")
+    if os.path.exists(v["o"]):          # rebuilt from the point files at the end: only a map is replaced
+        try:
+            kind = read_attrs(v["o"]).get("format")
+            what = f"format {kind}"
+        except FileReadError as err:
+            kind, what = None, err.problem
+        if kind != MAP_FORMAT:
+            raise OptionError(f"-o {v['o']} exists and is not a phase map of fila sweep ({what}): remove it or "
+                              "write to another -o")
     if v["ivp_init"] == "file" and not v["ivp_init_file"]:
         raise OptionError("-ivp_init file needs -ivp_init_file PATH")
     if v["ivp_init_file"]:
@@ -144,8 +154,7 @@ def run_point(p, v, path, options_text, stop, identity, claim):
         return None
     summary = point.summary
     meta = {k[4:]: x for k, x in v.items() if k.startswith("ivp_")}
-    claim.verify()
-    writer = TrajectoryWriter(path, p, meta, options_text, summary["tau"], identity)
+    writer = TrajectoryWriter(path, p, meta, options_text, summary["tau"], identity, fence=claim.verify)
     t, q, tip, centres, energy = (np.array(x) for x in zip(*point.frames))
     writer.extend(t, np.rint(t / summary["dt"]).astype(int), q, centres, tip, energy)
     writer.finish(summary)
@@ -214,10 +223,15 @@ def compute(world, points, v, options_text, stop, criteria, tally):
     except OptionError as err:
         raise OptionError(f"{err} (a different grid needs a different -o)") from None
     # -sweep_reclassify classifies the stored points again and computes nothing
+    failure = None
     for k, claim in (() if v["sweep_reclassify"] else farm.take(stop)):
         pt = points[k]
         p = pt.params
-        summary = run_point(p, v, pt.path, options_text, stop, pt.identity, claim)
+        try:
+            summary = run_point(p, v, pt.path, options_text, stop, pt.identity, claim)
+        except WriteFailure as err:             # the disk: this rank takes no more points
+            failure = err
+            break
         if summary is None:
             break
         tally["computed"] += 1
@@ -232,6 +246,7 @@ def compute(world, points, v, options_text, stop, criteria, tally):
                   f"{summary['wall_s']:.1f} s" + (f"; {len(summary['retries'])} step failure(s): "
                                                    f"{summary['retries'][-1]}" if summary["retries"] else ""),
                   flush=True)
+    raise_write_failures(world, failure)
     return farm.unfinished_elsewhere(lambda k: f"fila sweep: {points[k].name} ({points[k].path})")
 
 
@@ -301,49 +316,59 @@ def run(plist, v, options_text, world):
     wall = time.perf_counter() - wall0
     counts = world.gather((tally["computed"], tally["simulated_tau"]), root=0)       # also waits for every rank
     if rank != 0:
+        raise_write_failures(world, None)       # rank 0 writes the map: a failed write stops every rank
         return STOPPED if stop.requested else (BUSY if elsewhere else 0)
-    # the map is read from the point files and written under its claim, so that of two jobs of one sweep
-    # (an array) finishing together the later one sees every point: a partial map never replaces the whole
-    claim = acquire_waiting(v["o"])
+    failure, error = None, None
     try:
-        rows = []
-        for pt in points:
-            if os.path.exists(pt.path):
-                r = point_row(pt.path, pt.identity, criteria)
-                r["level"] = pt.level
-                r["point_file"] = os.path.relpath(r["point_file"], os.path.dirname(os.path.abspath(v["o"])))
-                rows.append(r)
-        complete = len(rows) == len(points) and refined_complete
-        write_map(v["o"], rows, swept, options_text, dataclasses.asdict(settings(v)), complete)
-    finally:
-        claim.release()
-    computed = sum(c[0] for c in counts)
-    total_sim = sum(c[1] for c in counts)
-    labels = {}
-    for r in rows:
-        labels[r["label"]] = labels.get(r["label"], 0) + 1
-    summary = {"command": "sweep", "points": len(plist), "finished": len(rows), "computed_this_run": computed,
-               "unsettled": int(sum(not r["settled"] for r in rows)),
-               "time_step_unresolved": int(sum(r["dt_resolved"] == 0 for r in rows)), "labels": labels,
-               "ranks": size,
-               "wall_s": wall, "simulated_tau_this_run": total_sim,
-               "throughput_tau_per_core_s": total_sim / (wall * size) if wall > 0 else None,
-               "complete": complete, "versions": versions(),
-               "units": {"wall_s": "s", "simulated_tau_this_run": "tau", "throughput_tau_per_core_s": "tau/(core s)"}}
-    if lattice.depth:
-        summary.update({"points_with_refinement": len(points), "refine_levels": lattice.depth,
-                        "refined_points_per_level": per_level,
-                        "uniform_points_at_finest_spacing": refine.uniform_count(lattice.shape, lattice.depth)})
-    if v["summary"]:
-        with open(v["summary"], "w") as fh:
-            json.dump(summary, fh, indent=1)
-    if not v["quiet"]:
-        extra = (f"; refined {'+'.join(map(str, per_level)) or 0} points over {lattice.depth} level(s) (the uniform "
-                 f"grid at the finest spacing has {summary['uniform_points_at_finest_spacing']})"
-                 if lattice.depth else "")
-        print(f"fila sweep: {len(rows)}/{len(points)} points ({computed} computed in this run, "
-              f"{summary['unsettled']} unsettled, {summary['time_step_unresolved']} not resolved in the time step) "
-              f"in {wall:.1f} s on {size} rank(s); {labels}{extra}; wrote {v['o']}")
+        # the map is read from the point files and written under its claim, so that of two jobs of one sweep
+        # (an array) finishing together the later one sees every point: a partial map never replaces the whole
+        claim = acquire_waiting(v["o"])
+        try:
+            rows = []
+            for pt in points:
+                if os.path.exists(pt.path):
+                    r = point_row(pt.path, pt.identity, criteria)
+                    r["level"] = pt.level
+                    r["point_file"] = os.path.relpath(r["point_file"], os.path.dirname(os.path.abspath(v["o"])))
+                    rows.append(r)
+            complete = len(rows) == len(points) and refined_complete
+            write_map(v["o"], rows, swept, options_text, dataclasses.asdict(settings(v)), complete)
+        finally:
+            claim.release()
+        computed = sum(c[0] for c in counts)
+        total_sim = sum(c[1] for c in counts)
+        labels = {}
+        for r in rows:
+            labels[r["label"]] = labels.get(r["label"], 0) + 1
+        summary = {"command": "sweep", "points": len(plist), "finished": len(rows), "computed_this_run": computed,
+                   "unsettled": int(sum(not r["settled"] for r in rows)),
+                   "time_step_unresolved": int(sum(r["dt_resolved"] == 0 for r in rows)), "labels": labels,
+                   "ranks": size,
+                   "wall_s": wall, "simulated_tau_this_run": total_sim,
+                   "throughput_tau_per_core_s": total_sim / (wall * size) if wall > 0 else None,
+                   "complete": complete, "versions": versions(),
+                   "units": {"wall_s": "s", "simulated_tau_this_run": "tau",
+                             "throughput_tau_per_core_s": "tau/(core s)"}}
+        if lattice.depth:
+            summary.update({"points_with_refinement": len(points), "refine_levels": lattice.depth,
+                            "refined_points_per_level": per_level,
+                            "uniform_points_at_finest_spacing": refine.uniform_count(lattice.shape, lattice.depth)})
+        if v["summary"]:
+            write_json(v["summary"], summary, indent=1)
+        if not v["quiet"]:
+            extra = (f"; refined {'+'.join(map(str, per_level)) or 0} points over {lattice.depth} level(s) (the "
+                     f"uniform grid at the finest spacing has {summary['uniform_points_at_finest_spacing']})"
+                     if lattice.depth else "")
+            print(f"fila sweep: {len(rows)}/{len(points)} points ({computed} computed in this run, "
+                  f"{summary['unsettled']} unsettled, {summary['time_step_unresolved']} not resolved in the time step) "
+                  f"in {wall:.1f} s on {size} rank(s); {labels}{extra}; wrote {v['o']}")
+    except WriteFailure as err:
+        failure = err
+    except BaseException as err:            # raised once the other ranks are released
+        error = err
+    raise_write_failures(world, failure)
+    if error is not None:
+        raise error
     if stop.requested:
         return STOPPED
     return BUSY if elsewhere else 0

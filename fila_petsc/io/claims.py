@@ -13,6 +13,8 @@ import socket
 import threading
 import time
 
+from .storage import WriteFailure, temporary_name
+
 HEARTBEAT_S = 20.0     # interval between refreshes of a held claim
 STALE_S = 600.0        # a claim whose heartbeat is older than this is stale, on any host
 
@@ -77,6 +79,8 @@ class Claim:
 
     def _heartbeat(self):
         while not self._stop.wait(HEARTBEAT_S):
+            if not self.held():            # taken over while this job was suspended: not its to refresh
+                return
             try:
                 os.utime(self.path)
             except OSError:
@@ -91,9 +95,13 @@ class Claim:
             return False
 
     def verify(self):
+        """Before every write of the item and before its rename: ClaimLost if another job took the claim
+        over (this job was suspended past STALE_S), so that the job stops without touching the file."""
         if not self.held():
-            raise ClaimLost(f"{self.path} is no longer this job's (declared stale and taken over): "
-                            "its result was not renamed into place")
+            holder = _holder(self.path)
+            raise ClaimLost(f"{self.path} is no longer this job's: it was declared stale and taken over"
+                            + (f" by {holder}" if holder is not None and "host" in holder.info else "")
+                            + "; this job stopped without writing more")
 
     def release(self):
         self._stop.set()
@@ -107,8 +115,12 @@ def _create(claim_path, token):
     info = {"host": socket.gethostname(), "pid": os.getpid(), "token": token,
             "started": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
     private = temporary_name(claim_path)
-    with open(private, "w") as fh:
-        fh.write(json.dumps(info))
+    try:
+        with open(private, "w") as fh:
+            fh.write(json.dumps(info))
+    except OSError as err:                 # a full disk: nothing left behind, the claim's file named
+        _remove(private)
+        raise WriteFailure(claim_path, err.errno) from None
     try:
         os.link(private, claim_path)
         return True
@@ -119,24 +131,31 @@ def _create(claim_path, token):
             fd = os.open(claim_path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
         except FileExistsError:
             return False
-        with os.fdopen(fd, "w") as fh:
-            fh.write(json.dumps(info))
+        try:
+            with os.fdopen(fd, "w") as fh:
+                fh.write(json.dumps(info))
+        except OSError as err:
+            _remove(claim_path)
+            raise WriteFailure(claim_path, err.errno) from None
         return True
     finally:
-        os.remove(private)
+        _remove(private)
 
 
-def temporary_name(path):
-    """A temporary file next to `path`, unique to this process and telling who made it."""
-    return f"{path}.tmp.{socket.gethostname()}.{os.getpid()}"
+def _remove(path):
+    try:
+        os.remove(path)
+    except FileNotFoundError:
+        pass
 
 
-def remove_stale_temporaries(folder):
-    """Temporary files in `folder` left by processes of this host that are gone (a kill while writing)."""
+def remove_stale_temporaries(folder, item=""):
+    """Temporary files in `folder` (of the item named `item` only, if given) left by processes of this host
+    that are gone (a kill while writing)."""
     host = socket.gethostname()
     for name in os.listdir(folder):
-        _, sep, tail = name.rpartition(f".tmp.{host}.")
-        if sep and tail.isdigit() and not _alive(int(tail)):
+        head, sep, tail = name.rpartition(f".tmp.{host}.")
+        if sep and tail.isdigit() and head.startswith(item) and not _alive(int(tail)):
             try:
                 os.remove(os.path.join(folder, name))
             except FileNotFoundError:
@@ -171,6 +190,8 @@ def acquire(path, token):
     claim_path = path + ".claim"
     for _ in range(3):
         if _create(claim_path, token):
+            # what a job killed while writing the item left (a new .partial, a resume's copy) goes now
+            remove_stale_temporaries(os.path.dirname(os.path.abspath(path)), os.path.basename(path))
             return Claim(claim_path, token)
         holder = _holder(claim_path)
         if holder is None:
