@@ -310,3 +310,18 @@ def test_continue_refuses_what_an_array_branch_is_not(tmp_path, whirl):
                            "line", "-array_phase", "0,1,2"], "-array_phase")):
         r = run_fila("continue", *base, *extra)
         assert r.returncode == 2 and named in r.stderr and r.stderr.count("\n") == 1, r.stderr
+
+
+def test_lag_history_from_coarse_frames():
+    """The crossings of coarse frames (fila ivp's default, 0.05 tau: under 9 a period) give a whirl's
+    period to 3e-4 of it, every crossing, against frames at every step."""
+    layout = ArrayLayout.line(1, 22.0)
+    periods = []
+    for output_dt in (0.05, 0.002):
+        trajectory = fp.ivp(P, t_final=25, init="upright", output_dt=output_dt)
+        late = trajectory.t >= 12.0
+        times, _ = lag_history(layout, trajectory.t[late], trajectory.tip[late][:, None, :])
+        periods.append(np.diff(times))
+    reference = np.median(periods[1])
+    assert np.ptp(periods[1]) < 1e-6 * reference
+    assert np.max(np.abs(periods[0] - reference)) < 3e-4 * reference

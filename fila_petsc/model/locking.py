@@ -130,6 +130,18 @@ def _swept_area(path):
 
 
 def _upward(t, x):
-    """The times (linearly interpolated) at which x crosses 0 upward."""
-    k = np.nonzero((x[:-1] < 0) & (x[1:] >= 0))[0]
-    return t[k] + (t[k + 1] - t[k]) * (-x[k]) / (x[k + 1] - x[k])
+    """The times at which x crosses 0 upward: the root in each bracket of the cubic through the four
+    samples around it (linear at the ends). From frames 0.05 tau apart (a whirl's period over 8.7) the
+    periods between crossings scatter by 1.6e-3 of the period linearly interpolated, by 1.7e-4 so
+    (tests/test_array_orbits.py)."""
+    times = []
+    for k in np.nonzero((x[:-1] < 0) & (x[1:] >= 0))[0]:
+        linear = t[k] + (t[k + 1] - t[k]) * (-x[k]) / (x[k + 1] - x[k])
+        if k == 0 or k + 2 >= len(x):
+            times.append(linear)
+            continue
+        window = slice(k - 1, k + 3)
+        roots = np.roots(np.polyfit(t[window] - t[k], x[window], 3))
+        inside = [r.real for r in roots if abs(r.imag) < 1e-12 and -1e-12 <= r.real <= t[k + 1] - t[k] + 1e-12]
+        times.append(t[k] + inside[0] if len(inside) == 1 else linear)
+    return np.array(times)
