@@ -325,3 +325,24 @@ def test_lag_history_from_coarse_frames():
     reference = np.median(periods[1])
     assert np.ptp(periods[1]) < 1e-6 * reference
     assert np.max(np.abs(periods[0] - reference)) < 3e-4 * reference
+
+
+@pytest.mark.slow
+def test_ivp_locks_onto_the_shot_orbit_at_the_locking_strength(whirl):
+    """Two whirlers 2 L apart started 0.15 periods apart lock in phase under the IVP: shot from the IVP's
+    end, the orbit is in phase with the period the IVP's crossings tend to, and the lags relax at the
+    rate its relative-phase multiplier gives, sigma = -ln|mu_phi| / T (the successive lags' differences,
+    which the lag the crossings see at the locked state itself drops out of, fall as exp(-sigma t))."""
+    layout = ArrayLayout.line(2, 44.0)
+    q0, _ = array_guess(P, layout, whirl.q, whirl.T, (0.0, 0.15))
+    run = fp.ivp(P, q0, layout=layout, t_final=30, perturb=0.0, output_dt=0.004)
+    times, lags = lag_history(layout, run.t, run.tip)
+    lead = np.mod(lags[:, 1] + 0.5, 1.0) - 0.5
+    locked = fp.orbit(P, run, layout=layout, steps=STEPS, order=5)
+    s = locked.summary
+    assert min(s["phase_lags"][1], 1 - s["phase_lags"][1]) < 1e-4 and abs(lead[-1]) < 0.01 < abs(lead[0])
+    assert np.diff(times)[-1] == pytest.approx(locked.T, rel=3e-5)
+    middle = 0.5 * (times[1:] + times[:-1])
+    late = middle > 5.0
+    rate = -np.polyfit(middle[late], np.log(np.abs(np.diff(lead)[late])), 1)[0]
+    assert rate == pytest.approx(s["locking_strength"][0], rel=0.03)
