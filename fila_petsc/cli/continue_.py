@@ -35,8 +35,8 @@ from ..problems.steady import PARAMS
 from ..solvers.newton import SolveFailure
 from .checks import model_differences, state_file
 from .farm import BUSY, Farm, raise_write_failures
-from .groups import (ARRAY_MIRRORED_OPTION, ARRAY_OPTIONS, ARRAY_PHASE_OPTION, CONT_OPTIONS, array_layout,
-                     array_mirrored, array_phases, branch_spec)
+from .groups import (ARRAY_MIRRORED_OPTION, ARRAY_OPTIONS, ARRAY_PHASE_OPTION, CONT_OPTIONS, array_count,
+                     array_layout, array_mirrored, array_phases, branch_spec)
 from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, XDMF_OPTION, OptionError, symmetry_checks
 from .signals import STOPPED, stop_request
 
@@ -212,11 +212,6 @@ def check_array(v, p):
         if not allowed:
             raise OptionError(f"-{name} {v[name]}: an array's branch (-array_layout) is one of its periodic orbits, "
                               "from an orbit or IVP file (-cont_init_file), without a symmetry")
-
-
-def array_count(layout):
-    """The filaments of an array's layout (None: one filament)."""
-    return None if layout is None or layout.M == 1 else layout.M
 
 
 def start_guess(v, p):

@@ -161,6 +161,11 @@ def ivp_settings(v):
                        perturb_time=v["ivp_perturb_time"], init=v["ivp_init"], init_file=v["ivp_init_file"])
 
 
+def array_count(layout):
+    """The filaments of an array's layout, or None for one filament (no layout, or one of one)."""
+    return None if layout is None or layout.M == 1 else layout.M
+
+
 def array_phases(v, layout):
     """The phase lags -array_phase gives (periods, one per filament), or None where it is unset."""
     if not v["array_phase"]:

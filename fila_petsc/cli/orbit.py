@@ -14,7 +14,7 @@ from ..problems.periodic import WaveShift
 from .checks import OVERWRITE_OPTION
 from .farm import output_claim
 from .groups import (ARRAY_MIRRORED_OPTION, ARRAY_OPTIONS, ARRAY_PHASE_OPTION, ORBIT_OPTIONS, ORBIT_SOLVER_PREFIXES,
-                     array_layout, array_mirrored, array_phases, orbit_settings)
+                     array_count, array_layout, array_mirrored, array_phases, orbit_settings)
 from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, Opt, OptionError, symmetry_checks
 
 WAVE_OPTION = Opt("orbit_wave", int, 0, "-", "an integer",
@@ -53,7 +53,7 @@ def validate(v, plist):
             raise OptionError(f"-orbit_symmetry wave shoots 1/{parts // max(v['orbit_segments'], 1)} of a period: "
                               f"-orbit_steps {v['orbit_steps']} must be a multiple of {parts}")
     try:
-        q0, _ = guess_from_file(v["orbit_init_file"], plist[0], v["orbit_T"], start_time(v), M=_count(layout))
+        q0, _ = guess_from_file(v["orbit_init_file"], plist[0], v["orbit_T"], start_time(v), M=array_count(layout))
     except StateFileError as err:
         raise OptionError(f"-orbit_init_{'time' if start_time(v) is not None else 'file'} {err}") from None
     phases, mirrored = wave_phases(v, layout, q0), array_mirrored(v, layout)
@@ -75,11 +75,6 @@ def wave_phases(v, layout, q0=None):
     if not v["array_phase"] and v["orbit_symmetry"] == "wave" and np.ndim(q0) != 3:
         return parse_phases(f"wave:{v['orbit_wave']}", layout.M)
     return array_phases(v, layout)
-
-
-def _count(layout):
-    """The filaments of an array's layout (None: one filament)."""
-    return None if layout is None or layout.M == 1 else layout.M
 
 
 def output_identity(plist, v):
@@ -104,8 +99,8 @@ def solve_and_report(p, v, options_text, world, claim=None):
     quiet = v["quiet"] or world.Get_rank() != 0
     log = None if quiet else (lambda msg: print(msg, flush=True))
     layout = array_layout(v)
-    q0, T0 = guess_from_file(v["orbit_init_file"], p, v["orbit_T"], start_time(v), M=_count(layout))
-    if _count(layout):
+    q0, T0 = guess_from_file(v["orbit_init_file"], p, v["orbit_T"], start_time(v), M=array_count(layout))
+    if array_count(layout):
         q0, T0 = array_guess(p, layout, q0, T0, wave_phases(v, layout, q0), array_mirrored(v, layout))
     settings = dataclasses.replace(orbit_settings(v), wave=v["orbit_wave"])
     result = periodic_orbit(p, q0, T0, settings, comm=world, log=log, layout=layout)
