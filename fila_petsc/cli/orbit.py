@@ -4,7 +4,8 @@ import dataclasses
 
 import numpy as np
 
-from ..drivers.orbit import array_guess, check_array_guess, converged_line, guess_from_file, periodic_orbit, planar_guess
+from ..drivers.orbit import (array_guess, check_array_guess, converged_line, guess_from_file, periodic_orbit,
+                             planar_guess)
 from ..io.hdf5 import StateFileError
 from ..io.identity import fingerprint, solver_options
 from ..io.storage import write_json
@@ -61,8 +62,8 @@ def validate(v, plist):
         try:
             check_array_guess(layout, q0, phases, mirrored)
         except ValueError as err:
-            raise OptionError(f"-orbit_init_file {v['orbit_init_file']}: {err}"
-                              + (" (-array_phase, -array_mirrored)" if phases is not None or mirrored else "")) from None
+            named = " (-array_phase, -array_mirrored)" if phases is not None or mirrored else ""
+            raise OptionError(f"-orbit_init_file {v['orbit_init_file']}: {err}{named}") from None
     if v["orbit_symmetry"] == "mirror" and planar_guess(plist[0], q0):
         raise OptionError(f"-orbit_symmetry mirror: the guess of {v['orbit_init_file']} lies in the (x, z) plane, the "
                           "mirror plane itself (a planar orbit is its own reflection at every time, not half a "
