@@ -88,8 +88,9 @@ def multiplier_cell(r, state):
         return "–"
     if not is_state(r, *state):
         return f"another state (lag {r['lag']:.3f}{', reflected' if r['mirrored'] else ''})"
-    mu = abs(complex(*r["phase_multiplier"])) if r["phase_multiplier"] else float("nan")
-    return f"{mu:.6f}" + (" s" if r["stable"] else "")
+    if not r["phase_multiplier"]:
+        return "no relative-phase multiplier among those computed" + (" (s)" if r["stable"] else "")
+    return f"{abs(complex(*r['phase_multiplier'])):.6f}" + (" s" if r["stable"] else "")
 
 
 def found(rows, state):
@@ -118,13 +119,14 @@ def tables(rows, states, spacings, ivps, ivp_t_final, init="upright"):
     lines += ["", "Their periods [τ] (where found as themselves):", ""] + head
     lines += [f"| {d:g} | " + " | ".join(f"{rows[n][k]['period']:.7f}" if rows[n][k] in found(rows[n], states[n])
                                          else "–" for n in names) + " |" for k, d in enumerate(spacings)]
-    lines += ["", "The stable states at each spacing (more than one: bistable), and the state the pair's IVP from "
-              f"{init} ({ivp_t_final:g} τ, each filament perturbed by its own forces) reaches:", "",
+    lines += ["", "The stable states at each spacing (more than one, separated by semicolons: bistable), and the "
+              f"state the pair's IVP from {init} ({ivp_t_final:g} τ, each filament perturbed by its own forces) "
+              "reaches:", "",
               f"| d / L | stable | IVP from {init} |", "|---|---|---|"]
     for k, (d, ivp) in enumerate(zip(spacings, ivps)):
         stable = [n for n in names if rows[n][k] in found(rows[n], states[n]) and rows[n][k]["stable"]]
-        lines.append(f"| {d:g} | {', '.join(stable) or 'none'} | "
-                     f"{ivp.get('state', 'not resolved: ' + ivp.get('failed', ''))} |")
+        lines.append(f"| {d:g} | {'; '.join(stable) or 'none'} | "
+                     f"{ivp.get('state', 'not resolved: ' + ivp.get('failed', '').replace('|', '/'))} |")
     lines += ["", "Far apart the locking strength σ = −ln|μ_φ| / T falls as a power of d: the slope of log |σ| "
               "against log d over the three largest spacings (the far field of a force parallel to a no-slip wall, "
               "and so the coupling, falls as d⁻³):", "", "| state | slope |", "|---|---|"]
