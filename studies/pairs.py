@@ -73,68 +73,74 @@ def reached(params, layouts, rows, t_final, settings, log=print, init="upright")
     return out
 
 
-def is_state(r, phases, mirrored):
-    """Whether the orbit of row r is the state of lags `phases` and reflections `mirrored` (its lag within
-    0.05 of the state's, circularly, and filament 1 reflected or not alike): following it in d may have
-    carried the solve onto another state."""
+def is_state(r, state, sense=True):
+    """Whether the orbit of row r is the state (phases, mirrored) (its lag within 0.05 of the state's,
+    circularly, and, with `sense`, filament 1 reflected or not alike: a whirl's sense; a planar beat is its
+    own reflection, so that its flag tells nothing): following it in d may have carried the solve onto
+    another state."""
+    phases, mirrored = state
     gap = abs((r["lag"] - phases[1] + 0.5) % 1.0 - 0.5)
-    return gap < 0.05 and r["mirrored"] == (1 in mirrored)
+    return gap < 0.05 and (not sense or r["mirrored"] == (1 in mirrored))
 
 
-def multiplier_cell(r, state):
+def multiplier_cell(r, state, sense=True):
     """|mu_phi| of a row, marked s where the orbit is stable; – where no orbit was found; the lag found
-    where the orbit is another state than `state` ((phases, mirrored))."""
+    where the orbit is another state than `state` ((phases, mirrored); is_state)."""
     if "failed" in r:
         return "–"
-    if not is_state(r, *state):
+    if not is_state(r, state, sense):
         return f"another state (lag {r['lag']:.3f}{', reflected' if r['mirrored'] else ''})"
     if not r["phase_multiplier"]:
         return "no relative-phase multiplier among those computed" + (" (s)" if r["stable"] else "")
     return f"{abs(complex(*r['phase_multiplier'])):.6f}" + (" s" if r["stable"] else "")
 
 
-def found(rows, state):
-    """The rows at which the state ((phases, mirrored)) was found as itself."""
-    return [r for r in rows if "failed" not in r and is_state(r, *state)]
+def found(rows, state, sense=True):
+    """The rows at which the state ((phases, mirrored)) was found as itself (is_state)."""
+    return [r for r in rows if "failed" not in r and is_state(r, state, sense)]
 
 
-def far_field_slope(rows, state, count=3):
-    """The slope of log |sigma| against log d over the `count` largest spacings the state was found at."""
-    far = [r for r in found(rows, state) if r["locking_strength"]][:count]
+def far_field_slope(rows, state, sense=True, count=3):
+    """The slope of log |sigma| against log d over the `count` largest spacings the state was found at, or
+    None where it was found at fewer."""
+    far = [r for r in found(rows, state, sense) if r["locking_strength"]][:count]
+    if len(far) < count:
+        return None
     d, sigma = np.log([r["spacing"] for r in far]), np.log([abs(r["locking_strength"]) for r in far])
     return float(np.polyfit(d, sigma, 1)[0])
 
 
-def tables(rows, states, spacings, ivps, ivp_t_final, init="upright"):
-    """The markdown tables of a pair's followed states (`states`: {name: (phases, mirrored)}): |mu_phi|
-    and the period against d, the stable states at each d with the IVP's, and the far-field slopes of
-    the locking strength."""
+def tables(rows, states, spacings, ivps, ivp_t_final, init="upright", sense=True):
+    """The markdown tables of a pair's followed states (`states`: {name: (phases, mirrored)}; `sense`, as
+    is_state): |mu_phi| and the period against d, the stable states at each d with the IVP's, and the
+    far-field slopes of the locking strength."""
     names = list(rows)
     head = ["| d / L | " + " | ".join(names) + " |", "|---" * (len(names) + 1) + "|"]
     lines = ["The relative-phase multiplier |μ_φ| of each state (s: the orbit is stable, every multiplier but the "
              "unit one inside the unit circle; –: not found from the last spacing's orbit; another state: the solve "
              "from the last spacing's orbit converged onto an orbit of other lags, shown):", ""] + head
-    lines += [f"| {d:g} | " + " | ".join(multiplier_cell(rows[n][k], states[n]) for n in names) + " |"
+    lines += [f"| {d:g} | " + " | ".join(multiplier_cell(rows[n][k], states[n], sense) for n in names) + " |"
               for k, d in enumerate(spacings)]
     lines += ["", "Their periods [τ] (where found as themselves):", ""] + head
-    lines += [f"| {d:g} | " + " | ".join(f"{rows[n][k]['period']:.7f}" if rows[n][k] in found(rows[n], states[n])
+    lines += [f"| {d:g} | " + " | ".join(f"{rows[n][k]['period']:.7f}" if rows[n][k] in found(rows[n], states[n], sense)
                                          else "–" for n in names) + " |" for k, d in enumerate(spacings)]
     lines += ["", "The stable states at each spacing (more than one, separated by semicolons: bistable), and the "
               f"state the pair's IVP from {init} ({ivp_t_final:g} τ, each filament perturbed by its own forces) "
               "reaches:", "",
               f"| d / L | stable | IVP from {init} |", "|---|---|---|"]
     for k, (d, ivp) in enumerate(zip(spacings, ivps)):
-        stable = [n for n in names if rows[n][k] in found(rows[n], states[n]) and rows[n][k]["stable"]]
+        stable = [n for n in names if rows[n][k] in found(rows[n], states[n], sense) and rows[n][k]["stable"]]
         lines.append(f"| {d:g} | {'; '.join(stable) or 'none'} | "
                      f"{ivp.get('state', 'not resolved: ' + ivp.get('failed', '').replace('|', '/'))} |")
     lines += ["", "Far apart the locking strength σ = −ln|μ_φ| / T falls as a power of d: the slope of log |σ| "
               "against log d over the three largest spacings (the far field of a force parallel to a no-slip wall, "
               "and so the coupling, falls as d⁻³):", "", "| state | slope |", "|---|---|"]
-    lines += [f"| {n} | {far_field_slope(rows[n], states[n]):.3f} |" for n in names]
+    slopes = {n: far_field_slope(rows[n], states[n], sense) for n in names}
+    lines += [f"| {n} | {'–' if slopes[n] is None else f'{slopes[n]:.3f}'} |" for n in names]
     return lines
 
 
-def figure(rows, states, path, title, reference):
+def figure(rows, states, path, title, reference, sense=True):
     """|mu_phi| (filled where the orbit is stable) and |sigma| against d / L of each state where found as
     itself, with d^-3 through the reference state's farthest point."""
     import matplotlib
@@ -142,7 +148,7 @@ def figure(rows, states, path, title, reference):
     import matplotlib.pyplot as plt
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(11, 4.2))
     for c, (name, state) in enumerate(rows.items()):
-        ok = [r for r in found(state, states[name]) if r["phase_multiplier"]]
+        ok = [r for r in found(state, states[name], sense) if r["phase_multiplier"]]
         d = np.array([r["spacing"] for r in ok])
         mu = np.array([abs(complex(*r["phase_multiplier"])) for r in ok])
         stable = np.array([r["stable"] for r in ok], dtype=bool)
@@ -150,7 +156,7 @@ def figure(rows, states, path, title, reference):
         ax.semilogx(d[stable], mu[stable], "o", color=f"C{c}")
         ax.semilogx(d[~stable], mu[~stable], "o", mfc="none", color=f"C{c}")
         bx.loglog(d, np.abs([r["locking_strength"] for r in ok]), "o-", color=f"C{c}", ms=4)
-    far = found(rows[reference], states[reference])[0]
+    far = found(rows[reference], states[reference], sense)[0]
     d = np.array([far["spacing"] / 4, far["spacing"]])
     bx.loglog(d, abs(far["locking_strength"]) * (d / far["spacing"]) ** -3, "k--", label="d⁻³")
     ax.axhline(1.0, color="0.6", lw=0.8)

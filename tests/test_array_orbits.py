@@ -11,7 +11,7 @@ from fila_petsc.model.array import ArrayLayout, FilamentArray, turn
 from fila_petsc.model.params import FilamentParams
 from fila_petsc.problems.periodic import FourierRestricted, PeriodicProblem, WaveShift
 from fila_petsc.states.guess import last_quarter_period
-from fila_petsc.model.locking import lag_history, parse_phases, phase_lags, phase_shares
+from fila_petsc.model.locking import lag_history, parse_phases, phase_lags, phase_shares, tip_lags
 
 from conftest import run_fila
 
@@ -346,3 +346,16 @@ def test_ivp_locks_onto_the_shot_orbit_at_the_locking_strength(whirl):
     late = middle > 5.0
     rate = -np.polyfit(middle[late], np.log(np.abs(np.diff(lead)[late])), 1)[0]
     assert rate == pytest.approx(s["locking_strength"][0], rel=0.03)
+
+
+def test_a_path_nearly_in_its_plane_is_its_own_reflection():
+    """Tip paths of a beat in the (x, z) plane with a small y that the reflection would turn (the coupling's
+    nudge off the plane): not mirrored, and the lag is the shift; circles of the two senses: mirrored."""
+    t = np.arange(64) / 64
+    beat = np.stack([np.cos(2 * np.pi * t), 1e-3 * np.sin(2 * np.pi * t), 0.3 * np.sin(4 * np.pi * t)], -1)
+    nudged = np.roll(beat, -10, axis=0) * [1.0, -1.0, 1.0]
+    lags, mirrored = tip_lags(np.stack([beat, nudged], axis=1))
+    assert not any(mirrored) and lags[1] == pytest.approx(10 / 64, abs=1e-6)
+    circle = np.stack([np.cos(2 * np.pi * t), np.sin(2 * np.pi * t), 0 * t], -1)
+    lags, mirrored = tip_lags(np.stack([circle, circle * [1.0, -1.0, 1.0]], axis=1))
+    assert list(mirrored) == [False, True] and lags[1] == pytest.approx(0.0, abs=1e-9)

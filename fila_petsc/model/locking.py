@@ -36,32 +36,42 @@ def own_tips(array, states):
     return np.array([[array.single.tip(x) for x in s] for s in states])
 
 
+# the reflection y -> -y must raise a path's best correlation by this share to count: a path nearly in its
+# rest plane (a planar beat nudged off it by the coupling) is its own reflection, whatever its small y
+REFLECTED_GAIN = 0.01
+
+
 def phase_lags(array, states):
     """Each filament's lead on filament 0 (periods, in [0, 1)) over one period of an array's orbit, and
     whether it runs filament 0's path reflected: `states` (K + 1, M, N, 4) at equal times, the last the
-    first's return. The lead is the shift s that maximises the correlation C(s) = sum_t tip_m(t) .
-    tip_0(t + s) of their own-frame tip paths, or of filament m's path reflected (y -> -y, the mirror of
-    its rest plane: a whirl of the other sense) with filament 0's where that correlates better; C is the
+    first's return (tip_lags of their own-frame tips)."""
+    return tip_lags(own_tips(array, states[:-1]))
+
+
+def tip_lags(tips):
+    """(lags (M,), mirrored (M,)) of own-frame tip paths (K, M, 3) sampled at K equal times over a period.
+    The lead of filament m is the shift s that maximises the correlation C(s) = sum_t tip_m(t) . tip_0(t + s)
+    of their paths, or of filament m's path reflected (y -> -y, the mirror of its rest plane: a whirl of
+    the other sense) with filament 0's where that correlates better by REFLECTED_GAIN; C is the
     trigonometric polynomial of their Fourier series (spectrally accurate in the sampling for smooth
-    paths), its best sample refined by Newton's method on C'(s) = 0. Returns (lags (M,), mirrored (M,))."""
-    tips = own_tips(array, states[:-1])
+    paths), its best sample refined by Newton's method on C'(s) = 0."""
     tips = tips - tips.mean(axis=0)
-    K = len(tips)
+    K, M = tips.shape[:2]
     reference = np.fft.rfft(tips[:, 0], axis=0)                        # (K // 2 + 1, 3)
     k = np.arange(len(reference))
     # a real signal's correlation from its half spectrum: the terms 0 < k < K/2 stand for their conjugates too
     weight = np.where((k == 0) | ((K % 2 == 0) & (k == K // 2)), 1.0, 2.0)
     samples = np.exp(2j * np.pi * np.outer(np.arange(K) / K, k))
     lags, mirrored = [], []
-    for m in range(array.M):
+    for m in range(M):
         options = []
         for reflect in (False, True):
             path = tips[:, m] * ([1.0, -1.0, 1.0] if reflect else 1.0)
             c = weight * np.sum(np.conj(np.fft.rfft(path, axis=0)) * reference, axis=-1)
             values = np.real(samples @ c)
             options.append((values.max(), reflect, c, int(np.argmax(values))))
-        best = options[1] if options[1][0] > options[0][0] * (1 + 1e-9) else options[0]
-        _, reflect, c, j = best
+        gain = options[1][0] - options[0][0]
+        _, reflect, c, j = options[1] if gain > REFLECTED_GAIN * abs(options[0][0]) else options[0]
         lags.append(_correlation_peak(c, k, j / K))
         mirrored.append(reflect)
     return np.array(lags), np.array(mirrored)

@@ -62,19 +62,23 @@ def report(data, out):
     sections = []
     for key, arrangement in data["arrangements"].items():
         title, rows = arrangement["title"], arrangement["states"]
-        figure(rows, STATES, out / f"locking_{key}.png", f"two beaters {title}, f = {P.f:g}, N = {P.N}", "in phase")
+        # a planar beat is its own reflection: whether a filament's path is told reflected says nothing of its state
+        figure(rows, STATES, out / f"locking_{key}.png", f"two beaters {title}, f = {P.f:g}, N = {P.N}", "in phase",
+               sense=False)
         sections += [f"## {title[0].upper() + title[1:]}", ""]
-        sections += tables(rows, STATES, SPACINGS, arrangement["ivps"], data["ivp_t_final"], data["ivp_init"])
+        sections += tables(rows, STATES, SPACINGS, arrangement["ivps"], data["ivp_t_final"], data["ivp_init"],
+                           sense=False)
         sections += ["", f"![relative-phase multipliers and locking strength against d](locking_{key}.png)", ""]
     lines = [
         "# Two asymmetric in-plane beaters: in-phase against anti-phase locking", "",
         f"Written by `studies/pair_beat/run.sh` (fila_petsc {data['versions']['fila_petsc']}, "
         f"{data['wall_s'] / 60:.0f} min on 1 core).",
-        f"N = {P.N}, L = {L:g} a, κ0 = 3π/4, β = 2, f = {P.f:g} K_B/L², rpy-wall; the bases d apart, each filament's "
-        f"rest plane (x, z); every orbit the full pair's, shot with BDF{SETTINGS['order']} at {SETTINGS['steps']} steps "
-        f"per period (one filament alone: T = {data['single_period']:.9f} τ, stable). Each state is followed inward from d = "
-        f"{SPACINGS[0]:g} L, the orbit at one d the guess at the next ([docs/arrays.md](../../docs/arrays.md)); the "
-        "lag is filament 1's lead on filament 0 in periods.", ""] + sections
+        f"N = {P.N}, L = {L:g} a, κ0 = 3π/4, β = 2, f = {P.f:g} K_B/L², rpy-wall; the bases d apart, each "
+        f"filament's rest plane (x, z); every orbit the full pair's, shot with BDF{SETTINGS['order']} at "
+        f"{SETTINGS['steps']} steps per period (one filament alone: T = {data['single_period']:.9f} τ, stable). "
+        f"Each state is followed inward from d = {SPACINGS[0]:g} L, the orbit at one d the guess at the next "
+        "([docs/arrays.md](../../docs/arrays.md)); the lag is filament 1's lead on filament 0 in periods.", ""]
+    lines += sections
     (out / "README.md").write_text("\n".join(lines))
 
 
