@@ -109,8 +109,9 @@ def inherit_model(values, db, option):
 def replaceable_output(path, identity, overwrite):
     """Before any work: a finished -o is replaced only where it was made with this run's settings
     (`identity`, the run's fingerprint), which give its numbers again; one made with other settings, or
-    that is no fila result, is refused naming the difference (OptionError: exit 2) unless `overwrite`."""
-    if overwrite or not path or not os.path.exists(path):
+    that is no fila result, is refused naming the difference (OptionError: exit 2) unless `overwrite`. An
+    identity of None is a file the run appends to, which its command checks itself."""
+    if overwrite or identity is None or not path or not os.path.exists(path):
         return
     try:
         check(read_attrs(path).get("fingerprint"), identity, path)
