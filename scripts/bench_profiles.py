@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """What the transition-zone additions cost (docs/model.md): the time per implicit step of one filament
 (BDF2, dt = 2e-3 tau, whirling at f = 40) uniform, with a base zone's stiffness and anisotropy profiles,
-and with a compliant base (a spring, and pinned), side by side in one run, interleaved; the medians of
+and with a compliant base (a spring, and pinned), side by side in one run, interleaved in turn; the medians of
 `-repeat` runs of `-steps` steps and their ratios to the uniform filament's.
 
   python scripts/bench_profiles.py [-o benchmarks/bench_profiles.json] [-N 20] [-steps 2000] [-repeat 5]
@@ -35,8 +35,12 @@ def main():
     start = fila_petsc.ivp(p, t_final=2.0).q[-1]          # a whirling state, the same start for each
     walls = {name: [] for name in cases}
     iterations = {}
-    for _ in range(a.repeat):
-        for name, params in cases.items():               # interleaved: the machine's drift shared alike
+    names = list(cases)
+    for r in range(a.repeat):
+        # interleaved, each repeat starting one case later: the machine's drift and a first run's warm-up
+        # shared alike
+        for name in names[r % len(names):] + names[:r % len(names)]:
+            params = cases[name]
             integ = BDFIntegrator(Filament(params), 2e-3 * relaxation_time(params), 2)
             integ.start(start)
             t0 = time.perf_counter()
