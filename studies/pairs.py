@@ -5,6 +5,10 @@ figure.
 
 A state starts at the first (largest) spacing from one filament's orbit replicated with its lags and
 reflections, and is followed in d by taking the orbit at one spacing as the guess at the next."""
+import json
+import sys
+from pathlib import Path
+
 import numpy as np
 
 import fila_petsc
@@ -169,3 +173,13 @@ def figure(rows, states, path, title, reference, sense=True):
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
+
+
+def command(main, report, default):
+    """A pair study's command line: `locking.py [OUT] [--report]`: the study into OUT (default `default`),
+    or with --report its README and figures made again from OUT/locking.json."""
+    where = Path(next((a for a in sys.argv[1:] if not a.startswith("--")), default))
+    if "--report" in sys.argv:
+        report(json.loads((where / "locking.json").read_text()), where)
+    else:
+        main(where)

@@ -22,7 +22,7 @@ from fila_petsc.model.array import ArrayLayout
 from fila_petsc.model.params import FilamentParams
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from pairs import figure, follow, reached, tables  # noqa: E402  what the pair studies share
+from pairs import command, figure, follow, reached, tables  # noqa: E402  what the pair studies share
 
 P = FilamentParams(N=20, f=40.0, kappa0=3 * math.pi / 4, beta=2.0)
 L = P.N * P.dL
@@ -83,8 +83,4 @@ def report(data, out):
 
 
 if __name__ == "__main__":
-    where = Path(sys.argv[1] if len(sys.argv) > 1 else "results/pair_beat")
-    if "--report" in sys.argv:
-        report(json.loads((where / "locking.json").read_text()), where)
-    else:
-        main(where)
+    command(main, report, "results/pair_beat")

@@ -23,7 +23,7 @@ from fila_petsc.model.array import ArrayLayout
 from fila_petsc.model.params import FilamentParams
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from pairs import figure, follow, reached, tables  # noqa: E402  what the pair studies share
+from pairs import command, figure, follow, reached, tables  # noqa: E402  what the pair studies share
 
 P = FilamentParams(N=20, f=40.0)
 L = P.N * P.dL
@@ -74,8 +74,4 @@ def report(data, out):
 
 
 if __name__ == "__main__":
-    where = Path(sys.argv[1] if len(sys.argv) > 1 else "results/pair_whirl")
-    if "--report" in sys.argv:
-        report(json.loads((where / "locking.json").read_text()), where)
-    else:
-        main(where)
+    command(main, report, "results/pair_whirl")
