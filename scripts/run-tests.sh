@@ -2,7 +2,7 @@
 # Set up (if needed) and run the whole test suite, MPI tests under mpiexec -n 2 included (what CI runs).
 #   scripts/run-tests.sh [--fast] [pytest arguments]
 # --fast leaves out the tests marked slow (long runs: continuation branches, sweeps, Slurm), for
-# development: a few minutes instead of about a quarter of an hour.
+# development: a few minutes instead of over twenty.
 set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 py=$("$root/scripts/bootstrap.sh" | tail -n 1)
