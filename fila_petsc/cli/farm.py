@@ -11,6 +11,7 @@ import time
 from ..io.claims import Claim, acquire, new_token, remove_stale_temporaries
 from ..io.hdf5 import StateFileError
 from ..io.identity import IdentityMismatch
+from ..io.storage import WriteFailure
 from .options import OptionError
 
 BUSY = 75          # exit status (sysexits' EX_TEMPFAIL): work another live job holds is left to it
@@ -32,6 +33,23 @@ def raise_write_failures(world, failure):
     failures = [f for f in world.allgather(None if failure is None else str(failure)) if f]
     if failures:
         raise FarmWriteFailure(failures[0])
+
+
+def on_rank0(world, work, default=None):
+    """work() on rank 0 (default on the others), collective: a write that fails there stops every rank
+    together (FarmWriteFailure), and any other error is raised on rank 0 once the others are released."""
+    result, failure, error = default, None, None
+    if world.Get_rank() == 0:
+        try:
+            result = work()
+        except WriteFailure as err:
+            failure = err
+        except BaseException as err:
+            error = err
+    raise_write_failures(world, failure)
+    if error is not None:
+        raise error
+    return result
 
 
 def acquire_output(path):

@@ -24,7 +24,7 @@ from ..petsc_env import petsc
 from ..solvers.newton import SolveFailure
 from ..spectra.steady import METHODS, TRANSFORMS, EigenFailure
 from .checks import state_file
-from .farm import BUSY, Farm, output_claim, raise_write_failures
+from .farm import BUSY, Farm, on_rank0, output_claim, raise_write_failures
 from .groups import array_layout
 from .options import ACCURACY_OPTION, Opt, OptionError
 from .signals import STOPPED, stop_request
@@ -133,22 +133,14 @@ def run_points(command, plist, v, options_text, world, say):
     if len(plist) == 1:
         with output_claim(world, v["o"]) as claim:
             rec = solve_point(command, 0, plist[0], v, world if size > 1 else None)
-            summary, failure, error = None, None, None
-            if rank == 0:
-                try:
-                    report(say, rank, rec, 1)
-                    point, s = point_record(rec)
-                    if claim is not None:
-                        claim.verify()
-                    summary = write_outputs(command, plist, [point], [s], rec["tau"], v, options_text)
-                except WriteFailure as err:
-                    failure = err
-                except BaseException as err:    # raised once the other ranks are released
-                    error = err
-            raise_write_failures(world, failure)
-            if error is not None:
-                raise error
-            return summary, 0
+
+            def write():
+                report(say, rank, rec, 1)
+                point, s = point_record(rec)
+                if claim is not None:
+                    claim.verify()
+                return write_outputs(command, plist, [point], [s], rec["tau"], v, options_text)
+            return on_rank0(world, write), 0
     folder, paths = point_paths(v["o"] or v["summary"], len(plist))
     solvers = solver_options(petsc().Options(), SOLVER_PREFIXES)
     identities = [fingerprint(p, v, solvers, layout=point_layout(v)) for p in plist]
@@ -172,18 +164,8 @@ def run_points(command, plist, v, options_text, world, say):
             break
     raise_write_failures(world, failure)
     elsewhere = farm.unfinished_elsewhere(lambda k: f"fila {command}: point {k} ({paths[k]})")
-    gathered, failure, error = (None, STOPPED if stop.requested else 0), None, None
-    if rank == 0:
-        try:
-            gathered = gather_points(command, plist, paths, folder, v, options_text, say, stop, elsewhere)
-        except WriteFailure as err:
-            failure = err
-        except BaseException as err:        # raised once the other ranks are released
-            error = err
-    raise_write_failures(world, failure)
-    if error is not None:
-        raise error
-    return gathered
+    return on_rank0(world, lambda: gather_points(command, plist, paths, folder, v, options_text, say, stop, elsewhere),
+                    (None, STOPPED if stop.requested else 0))
 
 
 def gather_points(command, plist, paths, folder, v, options_text, say, stop, elsewhere):
