@@ -258,7 +258,7 @@ def test_reduced_wave_is_the_full_arrays(whirl, ring3):
     np.testing.assert_allclose(reduced.multipliers, full.multipliers, atol=1e-6)
     np.testing.assert_allclose(reduced.summary["phase_lags"], [0.0, 1 / 3, 2 / 3], atol=1e-12)
     np.testing.assert_allclose(full.summary["phase_lags"], [0.0, 1 / 3, 2 / 3], atol=1e-6)
-    assert reduced.summary["multiplier_blocks"] == ["0"] * 5
+    assert reduced.summary["multiplier_blocks"] == ["0"] * 5 and reduced.summary["stable"]
 
 
 @pytest.mark.slow
@@ -277,6 +277,7 @@ def test_synchronous_ring_by_blocks(whirl, ring3):
     assert s["multiplier_blocks"][unit] == "0"
     phase = [int(np.argmin(np.abs(blocks.multipliers - complex(*z)))) for z in s["phase_multipliers"]]
     assert len(phase) == 2 and sorted(s["multiplier_blocks"][k] for k in phase) == ["1", "2"]
+    assert all(abs(complex(*z)) > 1 for z in s["phase_multipliers"]) and not s["stable"]
 
 
 @pytest.mark.slow
