@@ -289,6 +289,38 @@ def test_a_start_frame_inside_the_trajectory(whirling):
     assert res.returncode == 2 and "-orbit_init_time -2 is out of range" in res.stderr
 
 
+def test_an_edge_trajectory_starts_where_it_returns_most_closely(whirling, tmp_path):
+    """An edge trajectory (a file of fila bisect) given alone starts the orbit after the refinement
+    from which it returns most closely, its first return the period guess: the whirl's IVP relabelled as
+    an edge trajectory refined early in its transient and late on its orbit gives the orbit of the IVP
+    itself; one with no refinement to start from is refused, naming the options that start it anyway."""
+    from fila_petsc.drivers.orbit import guess_from_file
+    from fila_petsc.model.params import FilamentParams
+    s, d = whirling
+    with h5py.File(d / "ivp.h5", "r") as fh:
+        t_end = float(fh["trajectory/t"][-1])
+    edge = tmp_path / "edge.h5"
+
+    def relabelled(refined):
+        edge.write_bytes((d / "ivp.h5").read_bytes())
+        with h5py.File(edge, "a") as fh:
+            fh.attrs["command"] = "bisect"
+            fh.attrs["summary"] = json.dumps({"refinements": [{"t": t, "distance_after": 1e-7} for t in refined]})
+    relabelled([])
+    res = run_fila("orbit", "-fil_f", 40, "-orbit_init_file", edge)
+    assert res.returncode == 2 and "does not return after any refinement" in res.stderr, res.stderr
+    assert "-orbit_init_time" in res.stderr
+    relabelled([0.5, 0.8 * t_end])
+    q0, T0 = guess_from_file(str(edge), FilamentParams(f=40))
+    with h5py.File(edge, "r") as fh:
+        t = fh["trajectory/t"][()]
+        assert np.array_equal(q0, fh["trajectory/q"][int(np.argmin(np.abs(t - 0.8 * t_end)))])
+    assert T0 == pytest.approx(s["period"], rel=2e-2)
+    run_fila("orbit", "-fil_f", 40, "-orbit_init_file", edge, "-orbit_steps", 100, "-accuracy", 1e-9,
+             "-floquet_method", "none", "-summary", tmp_path / "edge.json", "-quiet", check=0)
+    assert json.loads((tmp_path / "edge.json").read_text())["period"] == pytest.approx(s["period"], rel=1e-9)
+
+
 @pytest.mark.slow
 def test_an_orbit_that_collapsed_onto_the_steady_state_is_a_failed_solve(tmp_path):
     """The whirling branch's first points sit at its Hopf point (amplitude near zero); shooting from one

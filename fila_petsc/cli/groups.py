@@ -103,10 +103,12 @@ CONT_OPTIONS = [
     ACCURACY_OPTION,
 ]
 ORBIT_OPTIONS = [
-    Opt("orbit_init_file", str, "", "path", "fila IVP, orbit or periodic branch file",
-        "initial guess: the last frame of an IVP (period by recurrence over its last quarter), an orbit, or "
-        "the point of a branch nearest the -fil_* value of its parameter"),
-    Opt("orbit_init_time", float, -1.0, "tau", ">= 0 within the trajectory, or -1 (the last frame)",
+    Opt("orbit_init_file", str, "", "path", "fila IVP, edge, orbit or periodic branch file",
+        "initial guess: the last frame of an IVP (period by recurrence over its last quarter), an edge "
+        "trajectory where it returns most closely after a refinement (its first return the period), an orbit, "
+        "or the point of a branch nearest the -fil_* value of its parameter"),
+    Opt("orbit_init_time", float, -1.0, "tau", ">= 0 within the trajectory, or -1 (the last frame; for "
+        "an edge trajectory, its closest return)",
         "start from the trajectory's frame nearest this time, the period guess its first return after it"),
     Opt("orbit_T", float, 0.0, "tau", "> 0 (0: from the file)", "period guess"),
     Opt("orbit_steps", int, 0, "-", ">= 10, or 0",

@@ -22,13 +22,12 @@ from ..io.hdf5 import read_state, versions
 from ..model.filament import Filament
 from ..model.tau import relaxation_time
 from ..solvers.newton import SolveFailure
-from ..states.guess import closest_return
+from ..states.guess import CLOSURE, edge_start
 from .orbit import OrbitSettings, converged_line, periodic_orbit
 
 __all__ = ["CLOSURE", "END_NAMES", "EdgeSettings", "EdgeTrack", "edge_classification", "edge_orbit", "edge_summary",
            "end_state", "track_edge"]
 
-CLOSURE = 0.05    # the largest relative return distance of a stretch handed to the shooting
 END_NAMES = ("upright", "arc")
 
 
@@ -124,7 +123,7 @@ def edge_orbit(params, t, tip, q, refinements, summary, settings=OrbitSettings()
     spread or the orbit does not converge; records in `summary` where it started (edge_orbit_start) and
     the orbit's summary (edge_orbit) or why it failed (edge_orbit_error)."""
     say = log or (lambda line: None)
-    start = closest_return(t, tip, [entry["t"] for entry in refinements if "distance_after" in entry])
+    start = edge_start(t, tip, refinements)
     summary["edge_orbit_start"] = None if start is None else {
         "t": start[0], "first_return": start[1], "relative_closure": start[2]}
     if start is None or start[2] > CLOSURE:

@@ -2,6 +2,8 @@
 at a time asked for, the period by recurrence), an orbit, or a periodic branch (its point nearest a
 parameter value); where in an edge trajectory to start (the stretch that returns most closely); and an
 array's phase-locked guess from one filament's orbit with chosen lags (replicated)."""
+import json
+
 import numpy as np
 
 from ..integrate.bdf import BDFIntegrator
@@ -9,12 +11,15 @@ from ..io.branch_file import FORMAT as BRANCH, read_branch
 from ..io.hdf5 import FileReadError, StateFileError, read_attrs, read_points, read_state, read_trajectory
 from .recurrence import estimate_period
 
+CLOSURE = 0.05    # the largest relative return distance of an edge trajectory's stretch handed to the shooting
+
 
 def initial_guess(path, N, T_option, params=None, at_time=None, M=None):
     """(q0, T0) from an orbit file (its state and period), a periodic branch file (its point nearest
     `params` in the branch's parameter, else its last) or a trajectory file: its last frame, the period by
     recurrence back over its last quarter; or, given `at_time` (tau), its frame nearest that time and the
-    first return after it (an edge trajectory is nearest the edge state just after a refinement). With M,
+    first return after it (an edge trajectory is nearest the edge state just after a refinement). An edge
+    trajectory (`fila bisect`) without `at_time` starts where it returns most closely (edge_start). With M,
     an array's file of M filaments gives its state (M, N, 4), its period from every filament's tip."""
     try:
         attrs = read_attrs(path)
@@ -30,6 +35,15 @@ def initial_guess(path, N, T_option, params=None, at_time=None, M=None):
         raise StateFileError(f"{path}: not a fila IVP, orbit or branch file ({err.problem})" if at_time is None
                              else f"{path}: a start time needs a trajectory file ({err.problem})") from None
     t, tip = trajectory["t"], trajectory["tip"]
+    if at_time is None and attrs.get("command") == "bisect":
+        start = edge_start(t, tip, json.loads(attrs.get("summary") or "{}").get("refinements", []))
+        if start is None or start[2] > CLOSURE:
+            raise StateFileError(f"{path}: the edge trajectory " + ("does not return after any refinement"
+                                 if start is None else f"returns only to {start[2]:.2f} of its spread (more than "
+                                 f"{CLOSURE:g})") + ": its edge state is not periodic, or give -orbit_init_time "
+                                 "and -orbit_T")
+        q0 = read_state(path, N, frame=int(np.argmin(np.abs(t - start[0]))), M=M)
+        return q0, T_option or start[1]
     if at_time is None:
         q0 = read_state(path, N, M=M)
         if T_option:
@@ -88,6 +102,12 @@ def closest_return(t, X, starts):
         if best is None or closure < best[2]:
             best = (float(begin), T, closure)
     return best
+
+
+def edge_start(t, tip, refinements):
+    """Where an edge trajectory (t tau, tip per frame) returns most closely after one of its `refinements`
+    (the log of `fila bisect`): (start tau, first return tau, relative closure), or None (closest_return)."""
+    return closest_return(t, tip, [entry["t"] for entry in refinements if "distance_after" in entry])
 
 
 def nearest_branch_orbit(path, params):
