@@ -270,7 +270,8 @@ def continue_branch(params, end, start=None, kind="steady", param="f", special=N
                     ds=0.05, ds_min=1e-4, ds_max=0.5, param_scale=0.0, bound=float("nan"), max_points=200,
                     detect=True, locate_tol=1e-3, log=None, **spec):
     """The branch of steady states (kind="steady") or periodic orbits ("periodic") of the model `params`
-    followed in `param` (f, kappa0, beta) from its value in params toward `end`, with its bifurcations
+    followed in `param` (f, kappa0, beta, or an array's "spacing" [a]: its closest bases, the layout
+    given as spec's layout stretched about its centre) from its value at the start toward `end`, with its bifurcations
     located, as a Branch held in memory (`lam`, `T`, `points`, `special`, `end_reason`; `save(path)`
     writes the branch file `fila continue` writes).
 
@@ -279,9 +280,9 @@ def continue_branch(params, end, start=None, kind="steady", param="f", special=N
         number `special` starts this one (a Hopf point of a steady branch: the orbit born there, `rotating`
         for the whirling wave; a branch point: the other branch, leaving on `side`).
     ds, ds_min, ds_max, param_scale, bound, max_points, detect, locate_tol: the stepper's settings, as the
-        -cont_* options of `fila continue -help` (param_scale 0: 10 for f, 1 else).
+        -cont_* options of `fila continue -help` (param_scale 0: 10 for f and spacing, 1 else).
     spec: the fields of BranchSpec (accuracy, nev, orbit_steps, segments, order, derivatives, symmetry,
-        corrector_fd, planar).
+        corrector_fd, planar, layout).
     Raises fila_petsc.SolveFailure when the first point does not converge, ValueError for a start that
     cannot begin this branch (a special point of another kind)."""
     p = model(params)
@@ -308,7 +309,7 @@ def continue_branch(params, end, start=None, kind="steady", param="f", special=N
     stepper = dict(ds=ds, ds_min=ds_min, ds_max=ds_max, scale=param_scale, bound=bound, max_points=max_points,
                    nev=spec.nev, detect=detect, locate_tol=locate_tol)
     settings = following.stepper_settings(param, first.point.lam, float(end), resegment=resegment, **stepper)
-    meta = following.branch_meta(spec, following.stepper_settings(param, float(getattr(p, param)), float(end),
+    meta = following.branch_meta(spec, following.stepper_settings(param, following.start_value(p, spec), float(end),
                                                                   **stepper),
                                 special=-1 if special is None else special,
                                 hopf_mode="rotating" if rotating else "standing")

@@ -301,6 +301,26 @@ def test_pair_branch_in_f(tmp_path, whirl):
     assert alone.T == pytest.approx(last.T, rel=1e-7)
 
 
+@pytest.mark.slow
+def test_pair_branch_in_spacing(tmp_path, whirl):
+    """-cont_param spacing: the in-phase pair's branch as its bases close in from 2 L; each point is the
+    pair's orbit at its own spacing (the last solved alone on the line of that spacing, to 1e-7), the file's
+    layout the start's; the pair whirls faster than one filament alone, and the more so the closer."""
+    whirl.save(str(tmp_path / "whirl.h5"))
+    out = str(tmp_path / "spacing.h5")
+    run_fila("continue", "-fil_N", 10, "-fil_f", 40, "-cont_branch", "periodic", "-cont_param", "spacing",
+             "-cont_init_file", tmp_path / "whirl.h5", "-array_layout", "line", "-array_spacing", 44, "-cont_end", 30,
+             "-cont_ds", 0.2, "-cont_max_points", 3, "-orbit_steps", STEPS, "-o", out, "-quiet", check=0)
+    branch = fp.load(out)
+    lams = [point.lam for point in branch.points]
+    assert len(lams) == 3 and lams[0] == 44.0 and lams[0] > lams[1] > lams[2]
+    assert fp.open(out).layout == ArrayLayout.line(2, 44.0)
+    last = branch.points[-1]
+    alone = fp.orbit(P, (last.q, last.T), layout=ArrayLayout.line(2, last.lam), steps=STEPS, floquet_method="none")
+    assert alone.T == pytest.approx(last.T, rel=1e-7)
+    assert whirl.T > branch.points[0].T > branch.points[1].T > branch.points[2].T
+
+
 def test_continue_refuses_what_an_array_branch_is_not(tmp_path, whirl):
     whirl.save(str(tmp_path / "whirl.h5"))
     base = ["-fil_N", "10", "-fil_f", "40", "-cont_end", "41", "-o", str(tmp_path / "b.h5")]
@@ -308,7 +328,9 @@ def test_continue_refuses_what_an_array_branch_is_not(tmp_path, whirl):
                          (["-cont_branch", "periodic", "-cont_init_file", str(tmp_path / "whirl.h5"), "-array_phase",
                            "0,0.5"], "-array_phase"),
                          (["-cont_branch", "periodic", "-cont_init_file", str(tmp_path / "whirl.h5"), "-array_layout",
-                           "line", "-array_phase", "0,1,2"], "-array_phase")):
+                           "line", "-array_phase", "0,1,2"], "-array_phase"),
+                         (["-cont_branch", "periodic", "-cont_init_file", str(tmp_path / "whirl.h5"), "-cont_param",
+                           "spacing"], "-cont_param spacing")):
         r = run_fila("continue", *base, *extra)
         assert r.returncode == 2 and named in r.stderr and r.stderr.count("\n") == 1, r.stderr
 

@@ -31,7 +31,7 @@ from ..io.xdmf import write_xdmf
 from ..model.geometry import onto_plane
 from ..petsc_env import petsc
 from ..problems.point import CurvePoint
-from ..problems.steady import PARAMS
+from ..problems.steady import PARAMS, SPACING, param_value
 from ..solvers.newton import SolveFailure
 from .checks import model_differences, state_file
 from .farm import BUSY, Farm, raise_write_failures
@@ -100,7 +100,7 @@ def validate(v, plist):
     for p in plist:
         symmetry_checks(v, p)
         check_array(v, p)
-    if len({getattr(p, v["cont_param"]) for p in plist}) > 1:
+    if len({start_value(v, p) for p in plist}) > 1:
         raise OptionError(f"-fil_{v['cont_param']} is the continuation parameter: give one start value")
     if not v["o"]:
         raise OptionError("-o PATH is required: branches are written as they are computed")
@@ -200,13 +200,16 @@ def check_start_file(v, p):
 
 
 def check_array(v, p):
-    """An array's branch is a periodic one from an orbit or IVP file, in f, kappa0 or beta, without a
-    symmetry (an OptionError naming the option, before any work)."""
+    """An array's branch is a periodic one from an orbit or IVP file, in f, kappa0, beta or the spacing,
+    without a symmetry (an OptionError naming the option, before any work)."""
     layout = array_layout(v, p)
-    if layout is None:           # -array_phase or -array_mirrored without an array is refused
-        array_phases(v, None)
-        array_mirrored(v, None)
-        return
+    if layout is None or layout.M < 2:
+        if v["cont_param"] == SPACING:
+            raise OptionError(f"-cont_param {SPACING} is an array's: give -array_layout with -array_count >= 2")
+        if layout is None:       # -array_phase or -array_mirrored without an array is refused
+            array_phases(v, None)
+            array_mirrored(v, None)
+            return
     for name, allowed in (("cont_branch", v["cont_branch"] == "periodic"), ("cont_special", v["cont_special"] < 0),
                           ("cont_codim2", not v["cont_codim2"]), ("orbit_symmetry", v["orbit_symmetry"] == "none")):
         if not allowed:
@@ -235,9 +238,14 @@ def output_paths(v, n):
     return [f"{stem}_k{k:03d}.h5" for k in range(n)]
 
 
+def start_value(v, p):
+    """The continuation parameter's value at the start: the model's, or the layout's spacing [a]."""
+    return param_value(p, array_layout(v, p), v["cont_param"])
+
+
 def settings(v, p):
     param = v["cont_param"]
-    return stepper_settings(param, getattr(p, param), v["cont_end"], ds=v["cont_ds"], ds_min=v["cont_ds_min"],
+    return stepper_settings(param, start_value(v, p), v["cont_end"], ds=v["cont_ds"], ds_min=v["cont_ds_min"],
                             ds_max=v["cont_ds_max"], scale=v["cont_param_scale"], bound=v["cont_bound"],
                             max_points=v["cont_max_points"], nev=v["cont_nev"], detect=v["cont_detect"],
                             locate_tol=v["cont_locate_tol"])
@@ -399,7 +407,7 @@ def write_summary(path, v, plist, paths):
                                 for sp in special])
         branches.append(row)
     summary = {"command": "continue", "branch": v["cont_branch"], "param": v["cont_param"], "branches": branches,
-               "versions": versions(), "units": {"lam": f"the parameter {v['cont_param']}'s (f: K_B/L^2, kappa0: rad)"}}
+               "versions": versions(), "units": {"lam": f"the parameter {v['cont_param']}'s (f: K_B/L^2, kappa0: rad, spacing: a)"}}
     if v["cont_codim2"]:
         summary.update(param2=v["cont_codim2"], units=dict(summary["units"], lam2=f"the parameter "
                                                            f"{v['cont_codim2']}'s"))

@@ -11,7 +11,7 @@ from ..drivers.orbit import CHOSEN_ORDER, FLOQUET_METHODS, NEWTON_FLOOR, START_S
 from ..integrate.bdf import ORDERS
 from ..model.array import LAYOUTS, ArrayLayout, FilamentArray
 from ..model.params import ParameterError
-from ..problems.steady import PARAMS
+from ..problems.steady import PARAMS, SPACING
 from ..solvers import accuracy as accuracy_module
 from ..model.locking import parse_phases
 from .options import (ACCURACY_OPTION, DERIVATIVES_OPTION, ORDER_OPTION, PLANAR_SPLIT_OPTION, SYMMETRY_OPTION,
@@ -57,7 +57,9 @@ ARRAY_MIRRORED_OPTION = Opt("array_mirrored", str, "", "-", "comma-separated fil
                             "an array's orbit from one filament's guess: these filaments' guesses reflected (y -> -y "
                             "in their frames: whirling the other way)")
 CONT_OPTIONS = [
-    Opt("cont_param", str, "f", "-", " | ".join(PARAMS), "continuation parameter", PARAMS),
+    Opt("cont_param", str, "f", "-", " | ".join(PARAMS) + f" | {SPACING} (an array's periodic branch)",
+        f"continuation parameter; {SPACING}: the distance of an array's closest bases [a], the layout stretched "
+        "about its centre", PARAMS + (SPACING,)),
     Opt("cont_end", float, float("nan"), "parameter's", "finite, != start", "where the branch ends (required)"),
     Opt("cont_bound", float, float("nan"), "parameter's", "finite (unset: the start)",
         "the range's other end: a branch may run away from -cont_end first (subcritical) and turn later"),
@@ -79,7 +81,7 @@ CONT_OPTIONS = [
     Opt("cont_ds_min", float, 1e-4, "arclength", "> 0", "smallest step before the branch is ended"),
     Opt("cont_ds_max", float, 0.5, "arclength", ">= cont_ds", "largest step"),
     Opt("cont_param_scale", float, 0.0, "parameter's", ">= 0",
-        "parameter scale in the arclength (0: 10 for f, 1 else)"),
+        "parameter scale in the arclength (0: 10 for f and spacing, 1 else)"),
     Opt("cont_max_points", int, 200, "-", ">= 2", "points on a branch"),
     Opt("cont_nev", int, 6, "-", ">= 2", "eigenvalues or multipliers per point (doubled while all are unstable)"),
     Opt("cont_detect", bool, True, "-", "true | false", "detect, classify and locate bifurcations"),

@@ -24,6 +24,7 @@ from ..io.identity import fingerprint, solver_options
 from ..io.storage import write_json
 from ..model.tau import relaxation_time
 from ..petsc_env import petsc
+from ..problems.steady import PARAMS
 from ..solvers import accuracy as accuracy_module
 from .checks import OVERWRITE_OPTION, model_differences, same_file
 from .farm import output_claim
@@ -61,7 +62,7 @@ TORUS_OPTIONS = [
     Opt("accuracy", float, 1e-9, "rad", accuracy_module.RANGE_TEXT,
         "Newton stops at |R|_2 <= A sqrt(unknowns); the steps inside are solved to A/100"),
     # the continuation options are fila continue's (its stepper), some with a torus's defaults
-    _CONT["cont_param"],
+    replace(_CONT["cont_param"], allowed=" | ".join(PARAMS), help="continuation parameter", choices=PARAMS),
     replace(_CONT["cont_end"], allowed="finite, != start (unset: one torus)", help="where the branch ends"),
     replace(_CONT["cont_ds"], help="first step (in (nodes [rad], rho, parameter / scale)); from a torus file's "
             "point with one before it, the file's last step instead"),

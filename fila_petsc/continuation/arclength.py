@@ -33,8 +33,8 @@ DIRECTION_ERROR = (0.8, 1.25)
 
 def param_scale(name, chosen=0.0):
     """Units of the parameter `name` per unit of arclength: `chosen` if set, else 10 for f (K_B/L^2, tens
-    to hundreds) and 1 for kappa0 and beta."""
-    return chosen or (10.0 if name == "f" else 1.0)
+    to hundreds) and an array's spacing (a, tens to hundreds), and 1 for kappa0 and beta."""
+    return chosen or (10.0 if name in ("f", "spacing") else 1.0)
 
 
 def weighted_norm(x, mask):

@@ -26,7 +26,7 @@ from ..model.geometry import onto_plane
 from ..model.params import FilamentParams
 from ..problems.periodic import HALVES, SYMMETRIES, PeriodicProblem, excursion, segments_for
 from ..problems.point import Point
-from ..problems.steady import PARAMS, SteadyProblem
+from ..problems.steady import PARAMS, SPACING, SteadyProblem, param_value
 from ..solvers.accuracy import Accuracy
 from ..solvers.newton import SolveFailure
 from ..states.orbit import segments_needed, solve_orbit, steady_collapse
@@ -44,7 +44,7 @@ class StartError(ValueError):
 @dataclass(frozen=True)
 class BranchSpec:
     """What is followed (the -cont_* and -orbit_* options of `fila continue -help`): steady states or
-    periodic orbits, in the parameter `param` (f, kappa0, beta), solved to `accuracy`, with `nev`
+    periodic orbits, in the parameter `param` (f, kappa0, beta; an array's also its spacing), solved to `accuracy`, with `nev`
     eigenvalues or multipliers a point; orbits by the time-T map of `orbit_steps` steps of BDF `order` over
     `segments` shooting segments (0: chosen at the start from its growth, segments_at_hopf or
     segments_for_guess, before make_branch), with `derivatives` (tangent | differences; `corrector_fd` forward |
@@ -65,10 +65,12 @@ class BranchSpec:
     layout: object = None
 
     def __post_init__(self):
-        check_choices(self, kind=BRANCHES, param=PARAMS, order=ORDERS, derivatives=DERIVATIVES, symmetry=SYMMETRIES,
+        check_choices(self, kind=BRANCHES, param=PARAMS + (SPACING,), order=ORDERS, derivatives=DERIVATIVES, symmetry=SYMMETRIES,
                       corrector_fd=("forward", "central"), planar=PLANAR_CHOICES)
         if self.array is not None and (self.kind != "periodic" or self.symmetry != "none"):
             raise ValueError("an array's branch is one of its orbits, without a symmetry")
+        if self.param == SPACING and self.array is None:
+            raise ValueError("BranchSpec.param = 'spacing' is an array's: give a layout of two or more filaments")
 
     @property
     def array(self):
@@ -80,6 +82,12 @@ class BranchSpec:
         """The derivatives the orbits' products take: an array's are differences of its flow (the
         tangent-linear steps are one filament's)."""
         return self.derivatives if self.array is None else "differences"
+
+
+def start_value(params, spec):
+    """The continuation parameter's value at the model `params`: the model's own, or an array's spacing
+    [a] (its closest bases)."""
+    return param_value(params, spec.array, spec.param)
 
 
 def make_branch(params, spec, group=None, planar=False):

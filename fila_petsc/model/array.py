@@ -67,6 +67,18 @@ class ArrayLayout:
         d = np.linalg.norm(b[:, None] - b[None], axis=-1)
         return float(np.min(d[np.triu_indices(len(b), 1)]))
 
+    def scaled(self, spacing):
+        """This layout stretched about its bases' centre so that its closest bases are `spacing` [a] apart
+        (a line's spacing, a ring's neighbours' chord), the angles kept and the cutoff stretched alike, so
+        that the same pairs stay coupled."""
+        if self.M < 2:
+            raise ParameterError("array spacing: a layout of one filament has none")
+        if not (math.isfinite(spacing) and spacing > 0):
+            raise ParameterError(f"array spacing {spacing}: allowed > 0")
+        b = np.asarray(self.bases)
+        centre, factor = b.mean(axis=0), spacing / self.closest_bases()
+        return ArrayLayout(centre + factor * (b - centre), self.angles, self.cutoff * factor)
+
     def coupled(self):
         """(M, M) booleans: the pairs of filaments the fluid couples (bases at most `cutoff` apart), or None
         when it couples every pair."""

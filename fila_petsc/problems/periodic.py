@@ -42,8 +42,6 @@ import numpy as np
 
 from ..integrate.bdf import ORDERS, BDFIntegrator, StepFailure, flow_map
 from ..integrate.tangent import RecordedFlow
-from ..model.array import FilamentArray
-from ..model.filament import Filament
 from ..model.locking import phase_lags
 from ..model.tau import relaxation_time
 from ..solvers.accuracy import Accuracy
@@ -52,7 +50,7 @@ from ..solvers.newton import guarded
 from ..solvers.parallel import shared
 from .point import Point
 from .shooting_tangent import BorderedTangent, SegmentTangent, ShootingTangent
-from .steady import PARAMS
+from .steady import check_param, model_at, param_value
 
 DIFFERENCES = ("forward", "central")
 # Jacobian and monodromy products: tangent-linear steps (no difference of a flow, so none amplified),
@@ -101,8 +99,8 @@ class PeriodicProblem:
 
     def __init__(self, params, param="f", steps=200, accuracy=Accuracy(), differences="forward", segments=1,
                  comm=None, derivatives="tangent", order=2, symmetry="none", layout=None, wave=0):
-        if param not in PARAMS:
-            raise ValueError(f"parameter {param!r}: allowed {PARAMS}")
+        layout = layout if layout is not None and layout.M > 1 else None
+        check_param(param, layout)
         if differences not in DIFFERENCES:
             raise ValueError(f"differences {differences!r}: allowed {DIFFERENCES}")
         if order not in ORDERS:
@@ -113,7 +111,6 @@ class PeriodicProblem:
             raise ValueError(f"symmetry {symmetry!r}: allowed {SYMMETRIES}")
         if symmetry == "mirror":
             mirror_allowed(params)
-        layout = layout if layout is not None and layout.M > 1 else None
         if layout is not None and derivatives == "tangent":
             raise ValueError("tangent derivatives are one filament's: an array's orbit takes differences")
         if layout is not None and symmetry == "mirror":
@@ -147,8 +144,7 @@ class PeriodicProblem:
 
     def filament(self, lam=None):
         """The model at parameter lam (this problem's by default): a Filament, or the FilamentArray."""
-        p = self.params if lam is None else self.params.with_(**{self.param: float(lam)})
-        return Filament(p) if self.layout is None else FilamentArray(p, self.layout)
+        return model_at(self.params, self.layout, self.param, lam)
 
     def with_(self, steps=None, symmetry=None, segments=None):
         """This problem with another number of steps per period, symmetry or segments (everything else kept)."""
@@ -157,7 +153,7 @@ class PeriodicProblem:
                                symmetry or self.symmetry, self.layout, 0 if self.wave is None else self.wave.k)
 
     def lam(self):
-        return float(getattr(self.params, self.param))
+        return param_value(self.params, self.layout, self.param)
 
     def period_map(self, fil):
         """The flow over whole periods (steps steps), counted."""

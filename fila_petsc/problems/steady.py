@@ -13,6 +13,30 @@ from ..solvers.newton import guarded
 from .point import Point
 
 PARAMS = ("f", "kappa0", "beta")
+# an array's own parameter: the distance of its closest bases [a], the layout stretched about its centre
+SPACING = "spacing"
+
+
+def check_param(param, layout):
+    """ValueError unless `param` can be continued in: a model parameter, or an array's spacing."""
+    allowed = PARAMS + ((SPACING,) if layout is not None else ())
+    if param not in allowed:
+        raise ValueError(f"parameter {param!r}: allowed {allowed}" + (" (spacing: an array's)" if param == SPACING
+                                                                      else ""))
+
+
+def model_at(params, layout, param, lam=None):
+    """The model with `param` at lam (None: as given): a Filament, or the FilamentArray of `layout`, which
+    the spacing stretches (ArrayLayout.scaled)."""
+    if lam is not None and param == SPACING:
+        layout = layout.scaled(float(lam))
+    elif lam is not None:
+        params = params.with_(**{param: float(lam)})
+    return Filament(params) if layout is None else FilamentArray(params, layout)
+
+
+def param_value(params, layout, param):
+    return layout.closest_bases() if param == SPACING else float(getattr(params, param))
 
 
 class SteadyProblem:
@@ -21,21 +45,19 @@ class SteadyProblem:
     kind = "steady"
 
     def __init__(self, params, param="f", accuracy=Accuracy(), layout=None):
-        if param not in PARAMS:
-            raise ValueError(f"parameter {param!r}: allowed {PARAMS}")
-        self.params, self.param, self.accuracy = params, param, accuracy
         self.layout = layout if layout is not None and layout.M > 1 else None
+        check_param(param, self.layout)
+        self.params, self.param, self.accuracy = params, param, accuracy
         self.tau = relaxation_time(params)
         self.ndof = params.ndof * (1 if self.layout is None else self.layout.M)
         self.nu = self.ndof                      # unknowns besides the parameter
         self.in_norm = np.ones(self.nu, dtype=bool)
 
     def filament(self, lam=None):
-        params = self.params if lam is None else self.params.with_(**{self.param: float(lam)})
-        return Filament(params) if self.layout is None else FilamentArray(params, self.layout)
+        return model_at(self.params, self.layout, self.param, lam)
 
     def lam(self):
-        return float(getattr(self.params, self.param))
+        return param_value(self.params, self.layout, self.param)
 
     # -- chart ------------------------------------------------------------------------------
     def unknowns(self, point):
