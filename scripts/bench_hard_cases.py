@@ -5,6 +5,10 @@ the failure it named) and its error against an independent value: a finer, diffe
 (multiple shooting at twice the steps or more, its multipliers by LAPACK), or the dense spectrum.
 
     scripts/bench_hard_cases.py [--accuracy 1e-6] [--json FILE] [--write docs/hard_cases.md] [--only NAME]
+                                [--edges DIR]
+
+P3 and P4 start from their edge trajectories, which the first run tracks into DIR (default
+results/hard_case_edges; about 45 and 27 min on one core) and later runs reuse.
 
 --write replaces the section "## Defaults only" of that file (to its end) with the table."""
 import argparse
@@ -19,6 +23,7 @@ import h5py
 import numpy as np
 
 K3 = 3 * np.pi / 4
+K2 = np.pi / 2
 SECTION = "## Defaults only"
 REFERENCE_ACCURACY = 1e-9      # the independent run's: Newton to max(1e-11, 1e-10 (N/20)^2) rad
 
@@ -82,21 +87,7 @@ class OrbitCase:
                                   ["orbit", *self.model, "-orbit_init_file", fixed, *self.expert, "-summary",
                                    os.path.join(d, "expert.json"), "-quiet"])
         rows["expert"] = self.row(status, wall, why, os.path.join(d, "expert.json"))
-        start = orbit if os.path.exists(orbit) else fixed
-        # its Newton target far below the defaults' error, or it would take the defaults' orbit as it stands
-        status, wall, why = chain(["orbit", *self.model, "-orbit_init_file", start, *self.reference, "-accuracy",
-                                   REFERENCE_ACCURACY, "-summary", os.path.join(d, "reference.json"), "-quiet"])
-        if status:
-            return {**rows, "reference_failure": why}
-        ref = load(os.path.join(d, "reference.json"))
-        ref_mu = leading(multipliers(ref, "dense_floquet_multipliers" if "dense_floquet_multipliers" in ref
-                                     else "floquet_multipliers"))
-        for row in rows.values():
-            if row["status"] == 0:
-                row["period_error"] = abs(row["period"] - ref["period"]) / ref["period"]
-                row["multiplier_error"] = abs(complex(*row["leading"]) - ref_mu) / max(1.0, abs(ref_mu))
-        rows["reference"] = {"period": ref["period"], "leading": [ref_mu.real, ref_mu.imag], "wall_s": wall}
-        return rows
+        return referenced(rows, self.model, self.reference, orbit if os.path.exists(orbit) else fixed, d)
 
     @staticmethod
     def row(status, wall, why, summary):
@@ -112,6 +103,69 @@ class OrbitCase:
                        multiplier_estimate=s["multiplier_relative_error_estimate"][k],
                        roundoff_limited=len(s["multipliers_roundoff_limited"]))
         return row
+
+
+def referenced(rows, model, options, start, d):
+    """`rows` with each successful row's errors against the independent run: fila orbit from `start` with
+    the reference `options`, its Newton target far below the defaults' error (or it would take the
+    defaults' orbit as it stands)."""
+    status, wall, why = chain(["orbit", *model, "-orbit_init_file", start, *options, "-accuracy",
+                               REFERENCE_ACCURACY, "-summary", os.path.join(d, "reference.json"), "-quiet"])
+    if status:
+        return {**rows, "reference_failure": why}
+    ref = load(os.path.join(d, "reference.json"))
+    ref_mu = leading(multipliers(ref, "dense_floquet_multipliers" if "dense_floquet_multipliers" in ref
+                                 else "floquet_multipliers"))
+    for row in rows.values():
+        if row["status"] == 0:
+            row["period_error"] = abs(row["period"] - ref["period"]) / ref["period"]
+            row["multiplier_error"] = abs(complex(*row["leading"]) - ref_mu) / max(1.0, abs(ref_mu))
+    rows["reference"] = {"period": ref["period"], "leading": [ref_mu.real, ref_mu.imag], "wall_s": wall}
+    return rows
+
+
+class EdgeOrbitCase:
+    """A periodic edge state converged from its edge trajectory. The two end states (`ends`, commands
+    with END for the edge directory) and the edge tracking (fila bisect with `bisect`) are those of
+    docs/options.md, run once into the --edges directory and kept there (tens of minutes each); the
+    defaults' orbit is shot from the edge trajectory alone, the expert's from the start time, period
+    guess and segments docs/options.md gives; fila bisect's own hand-off (its orbit options the defaults)
+    is a row of its own."""
+
+    def __init__(self, name, key, model, ends, bisect, expert, reference, edges):
+        self.name, self.key, self.model, self.expert, self.reference = name, key, model, expert, reference
+        self.ends = [[str(a).replace("END", edges) for a in c] for c in ends]
+        self.bisect = [str(a).replace("END", edges) for a in bisect]
+        self.edges = edges
+
+    def run(self, d, A):
+        edge = os.path.join(self.edges, f"{self.key}_edge.h5")
+        edge_json = os.path.join(self.edges, f"{self.key}_edge.json")
+        if not os.path.exists(edge):
+            os.makedirs(self.edges, exist_ok=True)
+            print(f"{self.name}: tracking its edge into {edge} (tens of minutes, kept for later runs)", flush=True)
+            status, wall, why = chain(*self.ends, ["bisect", *self.model, *self.bisect, "-o", edge, "-summary",
+                                                   edge_json, "-quiet"])
+            if status:
+                return {"defaults": {"status": status, "wall_s": wall, "failure": why}}
+        rows = {}
+        orbit = os.path.join(d, "orbit.h5")
+        for label, extra in (("defaults", ["-accuracy", A, "-o", orbit]), ("expert", self.expert)):
+            summary = os.path.join(d, f"{label}.json")
+            status, wall, why = chain(["orbit", *self.model, "-orbit_init_file", edge, *extra, "-summary", summary,
+                                       "-quiet"])
+            rows[label] = OrbitCase.row(status, wall, why, summary)
+        tracked = load(edge_json) if os.path.exists(edge_json) else {}
+        if "edge_orbit" in tracked:
+            s = tracked["edge_orbit"]
+            mu = leading(multipliers(s))
+            rows["bisect's hand-off"] = {"status": 0, "wall_s": float("nan"), "period": s["period"],
+                                         "leading": [mu.real, mu.imag], "steps": s["steps"],
+                                         "segments": s["segments"]}
+        elif tracked:
+            rows["bisect's hand-off"] = {"status": 1, "wall_s": float("nan"),
+                                         "failure": tracked.get("edge_orbit_error", "no orbit sought")}
+        return referenced(rows, self.model, self.reference, orbit if os.path.exists(orbit) else edge, d)
 
 
 class HopfBranchCase:
@@ -163,7 +217,7 @@ class SpectrumCase:
         return rows
 
 
-def cases():
+def cases(edges):
     planar3d = ["-fil_planar", "false"]
     return [
         OrbitCase("whirling (0, 1, 40), 3D", ["-fil_f", 40],
@@ -184,6 +238,26 @@ def cases():
                   ["-orbit_steps", 400, "-orbit_order", 5, "-orbit_segments", 8, "-floquet_method", "both"],
                   ["-orbit_steps", 1600, "-orbit_order", 5, "-orbit_segments", 8, "-floquet_method", "dense"],
                   ivp_model=["-fil_kappa0", K3, "-fil_beta", 2, "-fil_f", 40, "-fil_planar"]),
+        EdgeOrbitCase("P4, the edge at (0, 1.2, 120), from its edge trajectory", "p4", ["-fil_beta", 1.2, "-fil_f", 120],
+                      [["sweep", "-fil_beta", 1.2, "-fil_f", 100, "-o", "END/p4_s100.h5", "-quiet"],
+                       ["ivp", "-fil_beta", 1.2, "-fil_f", 120, "-ivp_init", "file", "-ivp_init_file",
+                        "END/p4_s100.h5.points/p00000.h5", "-ivp_perturb", 0, "-ivp_t_final", 20, "-o",
+                        "END/p4_whirl.h5", "-quiet"],
+                       ["sweep", "-fil_beta", 1.2, "-fil_f", 120, "-o", "END/p4_s120.h5", "-quiet"]],
+                      ["-bisect_a", "END/p4_whirl.h5", "-bisect_b", "END/p4_s120.h5.points/p00000.h5",
+                       "-bisect_delta", 1e-7, "-bisect_time", 8],
+                      ["-orbit_init_time", 3.0, "-orbit_T", 0.12472, "-orbit_segments", 4],
+                      ["-orbit_steps", 1600, "-orbit_order", 6, "-orbit_segments", 4, "-floquet_method", "dense"], edges),
+        EdgeOrbitCase("P3, the edge at (π/2, 1, 80), from its edge trajectory", "p3", ["-fil_kappa0", K2, "-fil_f", 80],
+                      [["sweep", "-fil_kappa0", K2, "-fil_f", 80, "-o", "END/settle80.h5", "-quiet"],
+                       ["sweep", "-fil_kappa0", K2, "-fil_f", 100, "-o", "END/settle100.h5", "-quiet"],
+                       ["ivp", "-fil_kappa0", K2, "-fil_f", 80, "-ivp_init", "file", "-ivp_init_file",
+                        "END/settle100.h5.points/p00000.h5", "-ivp_t_final", 15, "-ivp_output_dt", 0.01, "-o",
+                        "END/p1_f80.h5", "-quiet"]],
+                      ["-bisect_a", "END/settle80.h5.points/p00000.h5", "-bisect_b", "END/p1_f80.h5",
+                       "-bisect_delta", 1e-7, "-bisect_time", 8, "-bisect_segment", 0.5],
+                      ["-orbit_init_time", 3.0, "-orbit_T", 0.18938, "-orbit_segments", 4],
+                      ["-orbit_steps", 1600, "-orbit_order", 6, "-orbit_segments", 4, "-floquet_method", "dense"], edges),
         HopfBranchCase(),
         SpectrumCase(),
     ]
@@ -192,8 +266,9 @@ def cases():
 def cell(row):
     if row is None:
         return "–", "–", "–"
+    wall = "–" if np.isnan(row["wall_s"]) else f"{row['wall_s']:.1f}"
     if row["status"]:
-        return f"{row['wall_s']:.1f}", f"failed (exit {row['status']}): {row['failure']}", "–"
+        return wall, f"failed (exit {row['status']}): {row['failure']}", "–"
     found = []
     if "period" in row:
         found.append(f"T = {row['period']:.9f} τ")
@@ -212,7 +287,7 @@ def cell(row):
     if "multiplier_error" in row:
         errors.append(f"leading {row['multiplier_error']:.1e}" + (f" (est. {row['multiplier_estimate']:.1e})"
                                                                   if "multiplier_estimate" in row else ""))
-    return f"{row['wall_s']:.1f}", "; ".join(found), "; ".join(errors) or "–"
+    return wall, "; ".join(found), "; ".join(errors) or "–"
 
 
 def table(results, A):
@@ -222,13 +297,18 @@ def table(results, A):
              "IVP, the orbit's steps, order, segments and Floquet method fixed). Errors are relative (a multiplier's "
              "to max(1, |μ|)) against an independent run: multiple shooting on a finer fixed map from the defaults' "
              "orbit, its multipliers by LAPACK on the lifted matrix; for the spectrum, the dense path. "
-             "Walls include the IVPs. The planar orbit at (3π/4, 1 or 2, 40) is one orbit (β stiffens bending out "
+             "Walls include the IVPs. P3 and P4 start from their edge trajectories (fila bisect between the end "
+             "states of docs/options.md, made once and not timed here): the defaults' orbit from the trajectory "
+             "alone, the expert's from the start time, period guess and segments docs/options.md gives, and "
+             "fila bisect's own hand-off at its end (its wall in the tracking's). The planar orbit at (3π/4, 1 or 2, 40) is one orbit (β stiffens bending out "
              "of its plane only); in 3D β = 2 makes it stable out of the plane, β = 1 leaves it a multiplier 3.2e9 "
              "there. tests/test_hard_cases.py, tests/test_orbit.py and tests/test_continuation.py check these runs "
              "from the defaults against independent values.", "",
              "| case | run | wall [s] | result | error (estimate) |", "|---|---|---|---|---|"]
     for name, rows in results.items():
-        for label in ("defaults", "expert"):
+        for label in ("defaults", "expert", "bisect's hand-off"):
+            if label not in rows and label != "expert":
+                continue
             wall, found, error = cell(rows.get(label))
             lines.append(f"| {name if label == 'defaults' else ''} | {label} | {wall} | {found} | {error} |")
         if "reference_failure" in rows:
@@ -242,10 +322,12 @@ def main():
     ap.add_argument("--json", help="write the results here")
     ap.add_argument("--write", help="replace the section '## Defaults only' of this markdown file")
     ap.add_argument("--only", help="run the cases whose name contains this")
+    ap.add_argument("--edges", default="results/hard_case_edges",
+                    help="where the edge trajectories of P3 and P4 are made once and kept (default %(default)s)")
     args = ap.parse_args()
     results = {}
     with tempfile.TemporaryDirectory() as work:
-        for k, case in enumerate(cases()):
+        for k, case in enumerate(cases(os.path.abspath(args.edges))):
             if args.only and args.only not in case.name:
                 continue
             d = os.path.join(work, str(k))
