@@ -8,6 +8,7 @@ import pytest
 import fila_petsc as fp
 from fila_petsc.drivers.orbit import OrbitSettings, array_guess, periodic_orbit
 from fila_petsc.model.array import ArrayLayout, FilamentArray, turn
+from fila_petsc.model.filament import Filament
 from fila_petsc.model.params import FilamentParams
 from fila_petsc.problems.periodic import FourierRestricted, PeriodicProblem, WaveShift
 from fila_petsc.states.guess import last_quarter_period
@@ -278,6 +279,29 @@ def test_synchronous_ring_by_blocks(whirl, ring3):
     phase = [int(np.argmin(np.abs(blocks.multipliers - complex(*z)))) for z in s["phase_multipliers"]]
     assert len(phase) == 2 and sorted(s["multiplier_blocks"][k] for k in phase) == ["1", "2"]
     assert all(abs(complex(*z)) > 1 for z in s["phase_multipliers"]) and not s["stable"]
+
+
+@pytest.mark.slow
+def test_synchronous_ring_moves_as_one_filament_to_the_couplings_size(whirl):
+    """Each filament of a ring's synchronous state whirls as one filament alone, up to the coupling: its
+    mean bending energy and its tip's radius about the wall normal differ from the single whirl's by about
+    as much as the period does (the coupling's size), and all three fall by 2^3 as the ring's radius
+    doubles from 80 a to 160 a (the wall's d^-3 far field; to 10 %: the next order is smaller by L/d)."""
+    single = Filament(P)
+    reference = (np.mean([single.curvature_energy(q) for q in whirl.states]),
+                 np.max(np.hypot(*np.array([single.tip(q) for q in whirl.states])[:, :2].T)))
+    sizes = []
+    for radius in (80.0, 160.0):
+        ring = ArrayLayout.ring(3, radius)
+        orbit = periodic_orbit(P, np.stack([whirl.q] * 3), whirl.T, OrbitSettings(steps=STEPS, floquet_method="none"),
+                               layout=ring)
+        own = orbit.states[:, 0]
+        energy = np.mean([single.curvature_energy(q) for q in own])
+        radius_tip = np.max(np.hypot(*np.array([single.tip(q) for q in own])[:, :2].T))
+        sizes.append([abs(orbit.T / whirl.T - 1), abs(energy / reference[0] - 1), abs(radius_tip / reference[1] - 1)])
+    near, far = np.array(sizes)
+    assert np.all(far > 0) and np.all(near / far == pytest.approx(8.0, rel=0.1)), (near, far)
+    assert near[1] < 10 * near[0] and near[2] < 10 * near[0], near
 
 
 @pytest.mark.slow
