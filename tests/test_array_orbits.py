@@ -345,16 +345,51 @@ def test_pair_branch_in_spacing(tmp_path, whirl):
     assert whirl.T > branch.points[0].T > branch.points[1].T > branch.points[2].T
 
 
+@pytest.mark.slow
+def test_pair_steady_branch_locates_each_hopf_point_and_starts_its_orbit(tmp_path):
+    """fila continue -array_*: the upright pair L apart, f from 30 to 37, has four Hopf points, each located
+    on its own (0 -> 2 -> 4 -> 6 -> 8 unstable, though one step crosses three) where the dense
+    central-difference Jacobian's count of eigenvalues with Re > 0 changes by 2 (another derivative,
+    LAPACK); the periodic branch from the first is the pair beating in phase, born at the Hopf period."""
+    from fila_petsc.model.tau import rhs_jacobian
+    layout = ["-array_layout", "line", "-array_spacing", 22]
+    steady = tmp_path / "steady.h5"
+    run_fila("continue", "-fil_N", 10, "-fil_f", 30, "-cont_end", 37, "-cont_locate_tol", 1e-2, *layout, "-o", steady,
+             "-quiet", check=0)
+    special = fp.load(steady).special
+    assert [sp["type"] for sp in special] == ["hopf"] * 4
+    assert [(sp["n_before"], sp["n_after"]) for sp in special] == [(0, 2), (2, 4), (4, 6), (6, 8)]
+
+    def unstable(f):
+        arr = FilamentArray(P.with_(f=f), ArrayLayout.line(2, 22.0), rtol=1e-14)
+        return int(np.sum(np.linalg.eigvals(rhs_jacobian(arr, arr.upright(), 1e-6)).real > 0))
+    for sp in special:
+        lo, hi = sp["lam_bracket"]
+        assert (unstable(lo - 0.02), unstable(hi + 0.02)) == (sp["n_before"], sp["n_after"]), sp["lam"]
+    out = tmp_path / "beating.h5"
+    run_fila("continue", "-fil_N", 10, "-fil_f", 30, "-cont_branch", "periodic", "-cont_init_file", steady,
+             "-cont_special", 0, *layout, "-cont_end", 36, "-cont_max_points", 3, "-orbit_steps", STEPS, "-o", out,
+             "-quiet", check=0)
+    points = fp.load(out).points
+    k = int(np.argmin(np.abs(special[0]["eigenvalues"].real)))
+    hopf_T = 2 * np.pi / abs(special[0]["eigenvalues"][k].imag)        # tau: the eigenvalues are in 1/tau
+    assert len(points) == 3 and points[1].T == pytest.approx(hopf_T, rel=2e-3)
+    for point in points[1:]:
+        lag = point.measures["phase_lags"][1]
+        assert min(lag, 1 - lag) < 1e-3 and point.measures["mean_bending_energy"] > 0
+
+
 def test_continue_refuses_what_an_array_branch_is_not(tmp_path, whirl):
     whirl.save(str(tmp_path / "whirl.h5"))
     base = ["-fil_N", "10", "-fil_f", "40", "-cont_end", "41", "-o", str(tmp_path / "b.h5")]
-    for extra, named in ((["-array_layout", "line"], "-cont_branch"),
-                         (["-cont_branch", "periodic", "-cont_init_file", str(tmp_path / "whirl.h5"), "-array_phase",
-                           "0,0.5"], "-array_phase"),
-                         (["-cont_branch", "periodic", "-cont_init_file", str(tmp_path / "whirl.h5"), "-array_layout",
-                           "line", "-array_phase", "0,1,2"], "-array_phase"),
-                         (["-cont_branch", "periodic", "-cont_init_file", str(tmp_path / "whirl.h5"), "-cont_param",
-                           "spacing"], "-cont_param spacing")):
+    whirl_file = str(tmp_path / "whirl.h5")
+    periodic = ["-cont_branch", "periodic", "-cont_init_file", whirl_file]
+    for extra, named in ((periodic + ["-array_phase", "0,0.5"], "-array_phase"),
+                         (periodic + ["-array_layout", "line", "-array_phase", "0,1,2"], "-array_phase"),
+                         (periodic + ["-cont_param", "spacing"], "-cont_param spacing"),
+                         (periodic + ["-array_layout", "line", "-cont_special", "0"], "-cont_special"),
+                         (["-array_layout", "line", "-cont_hopf_mode", "rotating"], "-cont_hopf_mode"),
+                         (["-array_layout", "line", "-cont_init_file", whirl_file], "-cont_init_file")):
         r = run_fila("continue", *base, *extra)
         assert r.returncode == 2 and named in r.stderr and r.stderr.count("\n") == 1, r.stderr
 

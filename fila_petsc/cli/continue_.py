@@ -24,10 +24,11 @@ from ..drivers.continuation import (StartError, branch_meta, continue_branch, ma
                                    stepper_settings)
 from ..drivers.orbit import array_guess, check_array_guess, guess_from_file, planar_guess
 from ..io.branch_file import BranchFollower, BranchWriter, read_branch, stored_fingerprint
-from ..io.hdf5 import FileInUse, FileReadError, StateFileError, read_attrs, versions
+from ..io.hdf5 import FileInUse, FileReadError, StateFileError, read_array_layout, read_attrs, versions
 from ..io.identity import IdentityMismatch, check, fingerprint, solver_options
 from ..io.storage import WriteFailure, write_json
 from ..io.xdmf import write_xdmf
+from ..model.array import ArrayLayout
 from ..model.geometry import onto_plane
 from ..petsc_env import petsc
 from ..problems.point import CurvePoint
@@ -200,8 +201,10 @@ def check_start_file(v, p):
 
 
 def check_array(v, p):
-    """An array's branch is a periodic one from an orbit or IVP file, in f, kappa0, beta or the spacing,
-    without a symmetry (an OptionError naming the option, before any work)."""
+    """An array's branch: its steady states from the rest arc, or its periodic orbits from an orbit or IVP
+    file or from a Hopf point of its steady branch (the same layout; along the standing mode, the array's
+    pairs not being degenerate as one filament's are), in f, kappa0, beta or (orbits) the spacing, without
+    a symmetry (an OptionError naming the option, before any work)."""
     layout = array_layout(v, p)
     if layout is None or layout.M < 2:
         if v["cont_param"] == SPACING:
@@ -210,11 +213,29 @@ def check_array(v, p):
             array_phases(v, None)
             array_mirrored(v, None)
             return
-    for name, allowed in (("cont_branch", v["cont_branch"] == "periodic"), ("cont_special", v["cont_special"] < 0),
-                          ("cont_codim2", not v["cont_codim2"]), ("orbit_symmetry", v["orbit_symmetry"] == "none")):
+    steady = v["cont_branch"] == "steady"
+    for name, allowed in (("cont_init_file", not (steady and v["cont_init_file"])),
+                          ("cont_param", not (steady and v["cont_param"] == SPACING)),
+                          ("cont_codim2", not v["cont_codim2"]), ("orbit_symmetry", v["orbit_symmetry"] == "none"),
+                          ("cont_hopf_mode", v["cont_hopf_mode"] == "standing")):
         if not allowed:
-            raise OptionError(f"-{name} {v[name]}: an array's branch (-array_layout) is one of its periodic orbits, "
-                              "from an orbit or IVP file (-cont_init_file), without a symmetry")
+            raise OptionError(f"-{name} {v[name]}: an array's branch (-array_layout) is its steady states from the "
+                              "rest arc, or its periodic orbits from an orbit or IVP file or a Hopf point of its "
+                              "steady branch, without a symmetry")
+    if v["cont_special"] >= 0:
+        path = v["cont_init_file"]
+        try:
+            stored = read_array_layout(path) if path else None
+        except FileReadError as err:
+            raise OptionError(f"-cont_init_file {path}: not a readable fila branch file ({err.problem})") from None
+        if stored is None or ArrayLayout(*stored) != layout:
+            raise OptionError(f"-cont_special {v['cont_special']}: {path} is not a branch of this array "
+                              f"(-array_*: {layout.M} filaments as its /array has them)")
+        meta, _, _, special = read_branch(path)
+        k = v["cont_special"]
+        if k < len(special) and not (special[k]["type"] == "hopf" and meta["branch"] == "steady"):
+            raise OptionError(f"-cont_special {k} is a {special[k]['type']} of a {meta['branch']} branch: an array's "
+                              "branch starts at a Hopf point of its steady branch")
 
 
 def start_guess(v, p):

@@ -213,12 +213,28 @@ def locate(branch, cont, event, n_before, n_after, s, writer, say, values_a, val
     """Bisection in arclength between the last two points (their spectra values_a, values_b), until
     the event's value changes within a parameter bracket of locate_tol; types it (the fold event),
     estimates the time-step error of its parameter (branch.crossing_error, from the bracket's ends),
-    stores the special point and returns its index and type."""
+    stores the special point and returns its index and type. A step over several crossings (the count past
+    the located one is not yet the step's end's: near-degenerate modes, as a pair's) has each located in
+    turn over the rest of the step; the last is returned."""
     a, b = cont.points[-2], cont.points[-1]
     turned_back = Fold.over_step(cont)
-    lo, hi = 0.0, 1.0
-    lam_lo, lam_hi = a.lam, b.lam
-    ends = [(a, values_a), (b, values_b)]  # the bracket's ends, (point, spectrum) each
+    lo, low_end = 0.0, (a, values_a)
+    for _ in range(len(values_b) + 1):
+        k, kind, lo, low_end, n_before = _locate_one(branch, cont, event, n_before, n_after, s, writer, say, lo,
+                                                     low_end, (b, values_b), turned_back)
+        if n_before == n_after or lo >= 1.0:
+            break
+    return k, kind
+
+
+def _locate_one(branch, cont, event, n_before, n_after, s, writer, say, lo, low_end, high_end, turned_back):
+    """The first change of the event's value from n_before past arclength fraction lo of the step (where
+    its state and spectrum are `low_end`), to the step's end `high_end`: stored, and returned as (index,
+    type, the bracket's upper fraction, its end, the value there)."""
+    a, b = cont.points[-2], cont.points[-1]
+    hi = 1.0
+    lam_lo, lam_hi = low_end[0].lam, b.lam
+    ends = [low_end, high_end]  # the bracket's ends, (point, spectrum) each
     best = (b, None)
     for _ in range(60):
         if abs(lam_hi - lam_lo) <= s.locate_tol:
@@ -238,19 +254,20 @@ def locate(branch, cont, event, n_before, n_after, s, writer, say, values_a, val
     if spec is None:
         spec = spectrum_with_margin(branch, p, s.nev)
     values, vectors = spec
+    n_hi = n_after if p is b else event.value(p, values)
     # ... or within it: the crossing lies beyond both ends of the step in the parameter
     turned_back = turned_back or Fold.within_step(a.lam, b.lam, (lam_lo, lam_hi))
-    kind, k = branch.bifurcation_type(values, p, turned_back, n_after - n_before)
+    kind, k = branch.bifurcation_type(values, p, turned_back, n_hi - n_before)
     estimate = branch.crossing_error(kind, p, complex(values[k]), *ends)
     lam = 0.5 * (lam_lo + lam_hi)              # stored with the state p, which is at its own p.lam
-    writer.add_special(kind, p, lam, values, vectors[:, k], n_before, n_after, [lam_lo, lam_hi], estimate)
+    writer.add_special(kind, p, lam, values, vectors[:, k], n_before, n_hi, [lam_lo, lam_hi], estimate)
     error = ""
     if estimate and "lam_error_estimate" in estimate:
         error = (f", time-step error estimate {estimate['lam_error_estimate']:.2g}"
                  f"{'' if estimate['lam_error_asymptotic'] else ' (not asymptotic: the shift itself)'}")
     say(f"  ** {kind} at {branch.problem.param} = {lam:.6f} (bracket [{lam_lo:.6f}, {lam_hi:.6f}]{error}), "
-        f"eigenvalue {complex(values[k]):.6f}, unstable {n_before} -> {n_after}")
-    return writer.special_count - 1, kind
+        f"eigenvalue {complex(values[k]):.6f}, unstable {n_before} -> {n_hi}")
+    return writer.special_count - 1, kind, hi, ends[1], n_hi
 
 
 def reclassify(meta, pts, special):

@@ -67,8 +67,8 @@ class BranchSpec:
     def __post_init__(self):
         check_choices(self, kind=BRANCHES, param=PARAMS + (SPACING,), order=ORDERS, derivatives=DERIVATIVES, symmetry=SYMMETRIES,
                       corrector_fd=("forward", "central"), planar=PLANAR_CHOICES)
-        if self.array is not None and (self.kind != "periodic" or self.symmetry != "none"):
-            raise ValueError("an array's branch is one of its orbits, without a symmetry")
+        if self.array is not None and self.symmetry != "none":
+            raise ValueError("an array's branch is followed without a symmetry")
         if self.param == SPACING and self.array is None:
             raise ValueError("BranchSpec.param = 'spacing' is an array's: give a layout of two or more filaments")
 
@@ -96,7 +96,7 @@ def make_branch(params, spec, group=None, planar=False):
     model with the off-plane multipliers from their block."""
     accuracy = Accuracy(spec.accuracy)
     if spec.kind == "steady":
-        return SteadyBranch(SteadyProblem(params, spec.param, accuracy), nev=spec.nev)
+        return SteadyBranch(SteadyProblem(params, spec.param, accuracy, layout=spec.array), nev=spec.nev)
 
     if spec.segments < 1:
         raise ValueError("BranchSpec.segments = 0 is chosen at the start (segments_at_hopf, segments_for_guess) "
