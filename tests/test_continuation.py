@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from fila_petsc.io.branch_file import read_branch
+from fila_petsc.io.hdf5 import read_attrs
 from fila_petsc.problems.point import Point
 from conftest import run_fila
 
@@ -451,3 +452,52 @@ def test_the_segments_are_chosen_again_as_the_growth_rises(tmp_path):
              "-orbit_steps", 200, "-orbit_segments", 4, "-accuracy", 1e-9, "-floquet_method", "none",
              "-summary", tmp_path / "o.json", "-quiet", check=0)
     assert json.loads((tmp_path / "o.json").read_text())["period"] == pytest.approx(pts[-1].T, rel=1e-7)
+
+
+def same_branch(a, b):
+    """Whether two branch files hold the same branch: its end reason and special points, and its points to
+    the bit (state, stations, period, parameter, multipliers, step and Newton steps)."""
+    (_, _, pa, sa), (_, _, pb, sb) = read_branch(a), read_branch(b)
+    return read_attrs(a)["end_reason"] == read_attrs(b)["end_reason"] and len(pa) == len(pb) and all(
+        x.lam == y.lam and x.T == y.T and x.ds == y.ds and x.newton == y.newton and np.array_equal(x.q, y.q)
+        and np.array_equal(x.stations, y.stations) and np.array_equal(x.eigenvalues, y.eigenvalues)
+        for x, y in zip(pa, pb)) and [(s["type"], s["lam"]) for s in sa] == [(s["type"], s["lam"]) for s in sb]
+
+
+def stopped_after_line(args, line):
+    """Run fila continue ARGS, SIGTERM it once its progress prints `line`; returns the exit code."""
+    proc = subprocess.Popen([sys.executable, "-m", "fila_petsc", "continue", *map(str, args)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    for text in proc.stdout:
+        if line in text:
+            proc.send_signal(signal.SIGTERM)
+            break
+    proc.communicate(timeout=120)
+    return proc.returncode
+
+
+@pytest.mark.slow
+def test_a_branch_stopped_after_its_segments_changed_resumes_to_the_same_file(tmp_path):
+    """In-plane beating at kappa0 = 3 pi/4 (N = 10) from its Hopf point in steps of 0.5: 2 segments, 4
+    from the step after point 4 (its growth past 1e4 a period). A run stopped by SIGTERM as it prints
+    point 4 (its last point then the one after which it chose 4 segments, stored on 2), or point 5 (its
+    last point then on 4), resumes to the unstopped run's file, bit for bit. A resume that kept the last
+    point's 2 segments, or gave the points stations again from their states in place of the corrector's
+    (which differ by its residual), would not."""
+    steady = tmp_path / "steady.h5"
+    run_fila("continue", "-fil_N", 10, "-fil_kappa0", K3, "-fil_f", 30, "-cont_end", 45, "-o", steady, "-quiet",
+             check=0)
+    args = ["-fil_N", 10, "-fil_kappa0", K3, "-fil_f", 34.95, "-cont_branch", "periodic", "-cont_init_file", steady,
+            "-cont_special", 0, "-cont_end", 45, "-cont_max_points", 8, "-cont_ds", 0.5, "-cont_ds_max", 2,
+            "-orbit_steps", 100]
+    full = tmp_path / "full.h5"
+    run_fila("continue", *args, "-quiet", "-o", full, check=0)
+    assert [len(p.stations) for p in read_branch(full)[2]] == [2] * 5 + [4] * 3
+    for name, line in (("at_the_change", "point 4:"), ("past_it", "point 5:")):
+        cut = tmp_path / f"{name}.h5"
+        assert stopped_after_line([*args, "-o", cut], line) == 143
+        kept = read_branch(str(cut) + ".partial")[2]
+        assert 5 <= len(kept) < 8, (name, len(kept))          # stopped past the change, before the end
+        res = run_fila("continue", *args, "-o", cut, check=0)
+        assert f"resuming at point {len(kept)}" in res.stdout, res.stdout
+        assert same_branch(cut, full), name

@@ -110,12 +110,9 @@ def run_branch(branch, start, s, writer, say, stop=lambda: False, resumed=()):
         # one stored point: start again from the start, which carries the first step's tangent
         cont.points = [dataclasses.replace(p) for p in resumed[-2:]] if len(resumed) > 1 else [first]
         last = resumed[-1]
-        stored = 1 if last.stations is None else len(last.stations)
-        if s.resegment and last.T is not None and stored != problem.segments:    # where the run had got to
-            branch.resegment(stored)
-            cont.problem = problem = branch.problem
-            cont.points = [problem.with_stations(dataclasses.replace(p, stations=None)) for p in cont.points]
         if len(resumed) > 1:
+            if s.resegment and last.T is not None:
+                resume_segments(branch, cont, say)
             cont.ds = cont.next_ds(last.ds, last.newton)
         n_prev = last.n_unstable
         resolved_prev = last.spectrum_resolved in (None, True)       # None: a file from before the record
@@ -207,6 +204,26 @@ def resegment_at(branch, cont, values, say):
     cont.points[-2:] = [branch.problem.with_stations(dataclasses.replace(p, stations=None)) for p in cont.points[-2:]]
     say(f"  the orbit grows perturbations by {growth:.3g} per period: {wanted} shooting segment(s) from here "
         f"(were {current})")
+
+
+def segment_count(point):
+    return 1 if point.stations is None else len(point.stations)
+
+
+def resume_segments(branch, cont, say):
+    """A resumed branch's last two points (cont.points) as its run held them for its next step: on the
+    segments of the last point, chosen again from its stored multipliers as the run did once it had
+    stored it (resegment_at), so that a run stopped just after a change of segments steps on the new
+    ones. A point on those segments keeps its stored stations (the corrector's: ones computed again from
+    its state differ by the corrector's residual, and so would every later point); one on others gets
+    them from its state, as resegment_at gave them."""
+    stored = segment_count(cont.points[-1])
+    if stored != branch.problem.segments:
+        branch.resegment(stored)
+    problem = cont.problem = branch.problem
+    cont.points = [p if segment_count(p) == problem.segments else
+                   problem.with_stations(dataclasses.replace(p, stations=None)) for p in cont.points]
+    resegment_at(branch, cont, cont.points[-1].eigenvalues, say)
 
 
 def locate(branch, cont, event, n_before, n_after, s, writer, say, values_a, values_b):
