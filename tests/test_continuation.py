@@ -412,6 +412,51 @@ def test_a_branch_that_ends_after_its_first_point_is_a_failure(tmp_path):
     assert not out.exists() and not os.path.exists(str(out) + ".partial")
 
 
+def test_a_first_corrector_point_on_the_steady_state_is_a_failed_branch(tmp_path):
+    """Whirling from its Hopf point (N = 10) with a first step of 1e-11 (-cont_ds): the corrector's point
+    is the upright state with 1e-11 of the critical mode, whose states move under 10 Newton targets over
+    the period: the steady state, which any period closes, not an orbit. The run refuses it (exit 1, one
+    line naming it and the remedy, no file), where without the guard it was the branch's second point
+    and the run ended normally at -cont_max_points. With a first step of 1e-8 (an orbit moving 9e-9 rad,
+    over the 1e-9 the guard asks) the same start is a branch."""
+    steady, out = tmp_path / "steady.h5", tmp_path / "w.h5"
+    run_fila("continue", "-fil_N", 10, "-fil_f", 30, "-cont_end", 40, "-o", steady, "-quiet", check=0)
+    args = ["-fil_N", 10, "-fil_f", 35.3, "-cont_branch", "periodic", "-cont_init_file", steady, "-cont_special", 0,
+            "-cont_hopf_mode", "rotating", "-cont_end", 40, "-cont_max_points", 3, "-orbit_steps", 100, "-quiet"]
+    res = run_fila("continue", *args, "-cont_ds", 1e-11, "-cont_ds_min", 1e-11, "-o", out, check=1)
+    (line,) = res.stderr.strip().splitlines()
+    assert "the branch ended after its first point (corrector failed: Newton converged onto a steady state" in line
+    assert line.endswith("start farther from the steady state (a larger -cont_ds, or a guess of larger amplitude)")
+    assert not out.exists() and not os.path.exists(str(out) + ".partial")
+    run_fila("continue", *args, "-cont_ds", 1e-8, "-cont_ds_min", 1e-8, "-o", out, check=0)
+    pts = read_branch(out)[2]
+    assert len(pts) == 3 and all(p.measures["excursion"] > 1e-9 for p in pts[1:])
+
+
+def test_a_corrector_point_on_the_steady_state_ends_the_branch_before_it():
+    """Whirling grown out of its Hopf point in steps of 1e-8 (N = 10), then followed back in the same
+    steps from its third point (the stopped run's points, reversed): the step lands on the upright
+    state. The branch ends there as a failed corrector naming the steady state; its points are the two
+    it went on from, the steady state not among them (without the guard it was the branch's next point,
+    and the branch went on to max_points)."""
+    import fila_petsc
+    from fila_petsc.continuation.arclength import Start
+    from fila_petsc.drivers import continuation as following
+    upright = fila_petsc.continue_branch({"N": 10, "f": 30}, end=40)
+    f_hopf = upright.special[0]["lam"]
+    steps = dict(ds=1e-8, ds_min=1e-8, ds_max=1e-8)
+    grown = fila_petsc.continue_branch({"N": 10, "f": f_hopf}, end=40, start=upright, special=0, kind="periodic",
+                                       rotating=True, max_points=3, orbit_steps=100, **steps)
+    _, second, third = grown.points
+    branch = following.make_branch(grown.params, following.BranchSpec("periodic", orbit_steps=100, segments=1))
+    back = following.continue_branch(branch, Start(third), following.stepper_settings("f", f_hopf, 40, max_points=5,
+                                                                                        **steps),
+                                     resumed=[third, second])
+    assert back.end_reason.startswith("corrector failed: Newton converged onto a steady state, not an orbit")
+    assert [p.lam for p in back.points] == [third.lam, second.lam]
+    assert [p.measures["excursion"] for p in back.points] == [third.measures["excursion"], second.measures["excursion"]]
+
+
 @pytest.mark.slow
 def test_a_branch_from_a_very_unstable_hopf_point_runs_with_the_defaults(tmp_path):
     """The second Hopf point of the upright filament (N = 10, f = 148.8: the trivial orbit grows
