@@ -330,7 +330,9 @@ def torus(params, start, end=float("nan"), comm=None, log=None, iterates=16, f1=
     settings: the fields of TorusSettings (nodes, steps, order, accuracy, max_it, tail_max, stability,
         param, ds, ds_min, ds_max, param_scale, max_points), as `fila torus -help` documents them.
     comm: an mpi4py communicator whose ranks share the nodes' flows; every rank holds the result.
-    Raises ValueError (StartError) for a start that cannot begin a torus."""
+    Raises ValueError (StartError) for a start that cannot begin a torus, SolveFailure for a first circle that
+    does not converge or collapsed onto a periodic orbit or the steady state; a later circle that collapsed
+    ends the branch without it (`collapsed` True, `ended` naming it)."""
     p = model(params)
     s = TorusSettings(end=float(end), **settings)
     if isinstance(start, (str, os.PathLike)):

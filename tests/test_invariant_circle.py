@@ -323,3 +323,45 @@ def test_the_python_torus_is_the_commands(qp1_circle):
     assert branch.ended == "one torus" and not branch.stopped
     loaded = fila_petsc.load(out)                   # the file read back as the call's type
     assert loaded.rows == [record] and np.array_equal(loaded.entries[0]["data"]["nodes"], stored["nodes"])
+
+
+def test_a_collapsed_circle_is_named_for_what_it_collapsed_onto():
+    """Nodes within 1e-6 rad of one another are no circle of a torus but one state that the map returns:
+    at the upright state (N = 10, f = 30), which the flow leaves where it is, the steady state; at a
+    state of the tilted whirl (pi/4, 1, 126.47), which it carries along the orbit, a periodic orbit. A
+    circle of radius 1e-3 is a circle."""
+    from fila_petsc.states.torus import circle_collapse
+    p = FilamentParams(N=10, f=30.0)
+    upright = Filament(p).upright()
+    collapsed = np.zeros((5, p.ndof))
+    why = circle_collapse(TorusProblem(p, upright, 5), TorusPoint(upright, collapsed, 0.5, 0.1, 30.0))
+    assert why.startswith("the circle collapsed onto the steady state (radius 0.0e+00 rad"), why
+    theta = 2 * np.pi * np.arange(5) / 5
+    small = 1e-3 * np.outer(np.cos(theta), np.eye(p.ndof)[0]) + 1e-3 * np.outer(np.sin(theta), np.eye(p.ndof)[1])
+    assert circle_collapse(TorusProblem(p, upright, 5), TorusPoint(upright, small, 0.5, 0.1, 30.0)) is None
+    p = FilamentParams(kappa0=PI4, f=126.47)
+    whirl = Filament(p).canonical(np.load(WHIRL_STATE))
+    why = circle_collapse(TorusProblem(p, whirl, 5), TorusPoint(whirl, np.zeros((5, p.ndof)), 0.0981, 0.1, 126.47))
+    assert why == "the circle collapsed onto a periodic orbit (radius 0.0e+00 rad, under 1e-06)", why
+
+
+def test_a_circle_collapsed_onto_its_orbit_is_refused(tmp_path):
+    """Whirling near its Hopf point (N = 10, f = 35.33), whose multipliers 0.989 +- 0.007i lie within
+    0.05 of the unit circle as a torus's start asks, grown along that pair with a first step of 1e-8:
+    the corrector's circle has a radius of 5e-9 rad, the orbit itself. fila torus refuses it with one
+    line naming the collapse and the remedy, exit 1, no torus file; without the guard it stored three
+    such circles as a torus branch and exited 0."""
+    steady, whirl, orbit, out = (tmp_path / f"{name}.h5" for name in ("steady", "whirl", "orbit", "torus"))
+    run_fila("continue", "-fil_N", 10, "-fil_f", 30, "-cont_end", 40, "-o", steady, "-quiet", check=0)
+    run_fila("continue", "-fil_N", 10, "-fil_f", 35.3, "-cont_branch", "periodic", "-cont_init_file", steady,
+             "-cont_special", 0, "-cont_hopf_mode", "rotating", "-cont_end", 40, "-cont_max_points", 3,
+             "-orbit_steps", 100, "-o", whirl, "-quiet", check=0)
+    run_fila("orbit", "-fil_N", 10, "-fil_f", 35.33, "-orbit_init_file", whirl, "-orbit_steps", 100, "-orbit_order", 5,
+             "-orbit_planar", "false", "-floquet_method", "dense", "-o", orbit, "-quiet", check=0)
+    res = run_fila("torus", "-fil_N", 10, "-torus_init_file", orbit, "-torus_nodes", 5, "-cont_end", 36,
+                   "-cont_ds", 1e-8, "-cont_ds_min", 1e-8, "-cont_max_points", 3, "-o", out, "-quiet", check=1)
+    (line,) = res.stderr.strip().splitlines()
+    assert line.startswith("fila torus: error: the circle collapsed onto a periodic orbit (radius "), line
+    assert line.endswith("at f = 35.33: no torus, not stored (an orbit nearer its torus bifurcation, or a larger "
+                         "-cont_ds)"), line
+    assert not out.exists()

@@ -10,6 +10,7 @@ spread over the ranks."""
 import json
 import math
 import os
+import sys
 from dataclasses import replace
 
 import numpy as np
@@ -255,4 +256,8 @@ def follow(plist, v, options_text, world, claim=None):
         + (f"; wrote {v['o']}" if v["o"] and len(branch.entries) > len(first.kept) else ""))
     if rank0 and v["summary"]:
         write_json(v["summary"], summary, indent=1)
+    if branch.collapsed:
+        if rank0:
+            print(f"fila torus: error: {branch.ended}", file=sys.stderr)
+        return 1
     return STOPPED if branch.stopped else 0

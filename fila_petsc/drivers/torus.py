@@ -28,7 +28,8 @@ from ..problems.steady import PARAMS
 from ..problems.torus import TorusProblem
 from ..solvers.accuracy import Accuracy
 from ..spectra.torus import torus_stability
-from ..states.torus import COLLAPSED, circle_radius, first_circle, measures, resampled, solve_circle
+from ..states.torus import (COLLAPSED, circle_collapse, circle_radius, first_circle, measures, resampled,
+                            solve_circle)
 from . import check_choices
 from .continuation import StartError
 
@@ -95,13 +96,15 @@ class TorusBranch:
     """The circles found: `rows`, each point's record (param, T, rho, f1, fm_over_f1, radius, Fourier
     tail, Newton steps, the normal multipliers; units in `summary`), `entries`, each point's states for
     the torus file (with a resumed file's own first), why the branch `ended`, the indices where the
-    parameter turns, and the `summary` `fila torus -summary` writes."""
+    parameter turns, and the `summary` `fila torus -summary` writes. `collapsed`: the branch ended at a
+    circle that collapsed onto a periodic orbit or the steady state, refused (not among the points)."""
     rows: list
     entries: list
     ended: str
     turns: list
     summary: dict
     stopped: bool = False
+    collapsed: bool = False
 
     def save(self, path, tau, settings, options_text=""):
         write_torus_file(path, tau, settings, self.entries, options_text, self.summary["start"])
@@ -271,7 +274,9 @@ def follow_torus(params, first, settings, comm=None, log=None, on_point=None, st
     start), and with a finite settings.end its branch to there, as a TorusBranch. The nodes' flows are
     spread over the ranks of `comm` (each rank runs the same solve and holds the result).
     on_point(branch_so_far) is called after each new point (to write the file as it goes); stop() is
-    asked between points (every rank alike): a stopped branch returns with stopped=True."""
+    asked between points (every rank alike): a stopped branch returns with stopped=True. A step whose
+    circle collapsed onto a periodic orbit or the steady state (states.torus.circle_collapse) ends the
+    branch without it, collapsed=True; a first circle that did raises SolveFailure (solve_circle)."""
     say = log or (lambda line: None)
     s = settings
     wall0 = time.perf_counter()
@@ -324,6 +329,13 @@ def follow_torus(params, first, settings, comm=None, log=None, on_point=None, st
                 point = cont.step()
             except CorrectorFailure as err:
                 branch.ended = f"stopped: {err}"
+                break
+            collapse = circle_collapse(problem, point)
+            if collapse:
+                remedy = ("an orbit nearer its torus bifurcation, or a larger -cont_ds" if not branch.rows else
+                          "the torus ends between the last point and here: a smaller -cont_ds_max approaches its end")
+                branch.ended = f"{collapse} at {param} = {point.lam:.6g}: no torus, not stored ({remedy})"
+                branch.collapsed = True
                 break
             keep(point, {"newton": point.newton, "ds": point.ds})
             if (point.lam - s.end) * (lam0 - s.end) <= 0:

@@ -2,9 +2,10 @@
 PETSc SNES (options prefix torus_ by default) with the assembled Jacobian, and the torus's measures."""
 import numpy as np
 
-from ..integrate.bdf import StepFailure, flow_map
+from ..integrate.bdf import BDFIntegrator, StepFailure, flow_map
 from ..problems.torus import AssembledJacobian, interpolation_at
 from ..solvers.newton import SolveFailure, guarded, newton_krylov
+from .orbit import TRIVIAL_EXCURSION
 
 COLLAPSED = 1e-6    # rad: a circle this small is a periodic orbit (every rho solves there), not a torus
 
@@ -72,11 +73,34 @@ def solve_circle(problem, guess, max_it=12, prefix="torus_", monitor=None):
                            f"|R|_inf = {info['residual_inf']:.2e} rad after {info['iterations']} Newton steps"
                            + (f"; last failure: {why})" if why else ")"))
     point = problem.point(X, guess.lam)
-    radius = circle_radius(point.c)
-    if radius < COLLAPSED:
-        raise SolveFailure(f"the circle collapsed onto a periodic orbit (radius {radius:.1e} rad): no torus near the "
-                           "start (a trajectory nearer the torus, other frequency guesses, more nodes)")
+    collapse = circle_collapse(problem, point)
+    if collapse:
+        raise SolveFailure(f"{collapse}: no torus near the start (a trajectory nearer the torus, other frequency "
+                           "guesses, more nodes)")
     return point, info
+
+
+def circle_collapse(problem, point):
+    """Why the circle `point` is no torus, or None: its nodes lie within COLLAPSED of their mean, one state
+    that the map brings back onto itself: the steady state where the flow from it over T moves it less
+    than TRIVIAL_EXCURSION Newton targets (any T and rho solve there), else a periodic orbit (of period T
+    or T/m: the torus shrank onto it)."""
+    radius = circle_radius(point.c)
+    if radius >= COLLAPSED:
+        return None
+    fil = problem.filament(point.lam)
+    state = fil.perturb(point.q_ref, point.c.mean(axis=0))
+    integrator = BDFIntegrator(fil, point.T * problem.tau / problem.steps, problem.order,
+                               tol=problem.accuracy.inner_tol)
+    integrator.start(state)
+    moved = 0.0
+    for _ in range(problem.steps):
+        integrator.step()
+        moved = max(moved, float(np.max(np.abs(fil.difference(integrator.q, state)))))
+    if moved < TRIVIAL_EXCURSION * problem.accuracy.target:
+        return (f"the circle collapsed onto the steady state (radius {radius:.1e} rad; the state moves {moved:.1e} "
+                "rad over T)")
+    return f"the circle collapsed onto a periodic orbit (radius {radius:.1e} rad, under {COLLAPSED:g})"
 
 
 def measures(problem, point):
