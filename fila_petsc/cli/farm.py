@@ -52,6 +52,45 @@ def on_rank0(world, work, default=None):
     return result
 
 
+class SharedOutput:
+    """Rank 0's writes to one output that every rank of `world` works on together (an array's IVP, a torus
+    branch, a branch shared by a group of ranks): a write that fails there is held until the ranks' next
+    check, which every rank reaches at the same step, and then stops them all with FarmWriteFailure."""
+
+    def __init__(self, world):
+        self.world, self.failure = world, None
+
+    def held(self, write):
+        """write(...) with its WriteFailure held; the writes after a failed one are skipped (its file was
+        abandoned)."""
+        def call(*args, **kwargs):
+            if self.failure is None:
+                try:
+                    return write(*args, **kwargs)
+                except WriteFailure as err:
+                    self.failure = err
+            return None
+        return call
+
+    def stop_asked(self, requested):
+        """Collective, where the ranks ask whether to stop (`requested`: this rank was asked to): whether any
+        rank was; FarmWriteFailure on every rank once a write has failed."""
+        parts = self.world.allgather((None if self.failure is None else str(self.failure), requested))
+        failures = [failed for failed, _ in parts if failed]
+        if failures:
+            raise FarmWriteFailure(failures[0])
+        return any(asked for _, asked in parts)
+
+    def settle(self, last=lambda: None):
+        """Collective, after the steps: rank 0's last writes last() unless a write has failed already;
+        FarmWriteFailure on every rank if one did (on_rank0)."""
+        def writes():
+            if self.failure is not None:
+                raise self.failure
+            return last()
+        return on_rank0(self.world, writes)
+
+
 def acquire_output(path):
     """The claim of an output file that one job writes at a time (its .partial included)."""
     claim = acquire(path, new_token())
@@ -63,16 +102,21 @@ def acquire_output(path):
 @contextlib.contextmanager
 def output_claim(world, path):
     """The claim of the output `path` (none if empty), held by rank 0 while every rank of `world` works
-    on it: OutputBusy on every rank, before any work, if another live job holds it."""
-    claim, busy = None, None
+    on it: OutputBusy on every rank, before any work, if another live job holds it, and FarmWriteFailure
+    if the claim cannot be written."""
+    claim, busy, failure = None, None, None
     if world.Get_rank() == 0 and path:
         try:
             claim = acquire_output(path)
         except OutputBusy as err:
             busy = str(err)
-    busy = world.bcast(busy, root=0)
+        except WriteFailure as err:
+            failure = str(err)
+    busy, failure = world.bcast((busy, failure), root=0)
     if busy:
         raise OutputBusy(busy)
+    if failure:
+        raise FarmWriteFailure(failure)
     try:
         yield claim
     finally:
