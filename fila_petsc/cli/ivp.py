@@ -2,18 +2,18 @@
 import json
 import os
 import sys
+from types import SimpleNamespace
 
 import numpy as np
-from mpi4py import MPI
 
 from ..drivers.ivp import ACCURACY_ORDER, accuracy_first_step, integrate, integrate_to_accuracy
 from ..io.hdf5 import StateFileError, TrajectoryWriter
 from ..io.identity import fingerprint
-from ..io.storage import write_json
+from ..io.storage import WriteFailure, write_json
 from ..io.xdmf import write_xdmf
 from ..model.tau import relaxation_time
 from .checks import OVERWRITE_OPTION, finished_output, state_file
-from .farm import OutputBusy, acquire_output
+from .farm import FarmWriteFailure, OutputBusy, SharedOutput, acquire_output, on_rank0
 from .groups import ARRAY_OPTIONS, IVP_OPTIONS, array_layout, ivp_settings
 from ..solvers import accuracy as accuracy_module
 from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, XDMF_OPTION, Opt, OptionError
@@ -73,47 +73,69 @@ def accuracy_checks(v, layout):
 
 
 def run(plist, v, options_text, world):
-    """The command: one filament's IVP is serial (rank 0 runs it, the other ranks have nothing to do);
-    an array's is run by every rank, sharing the pairs of its mobility products, rank 0 writing."""
+    """The command: one filament's IVP is serial (rank 0 runs it, the other ranks wait for its outcome:
+    a write that fails there stops every rank together); an array's is run by every rank, sharing the
+    pairs of its mobility products, rank 0 writing."""
     layout = array_layout(v)
     if layout is not None and layout.M > 1 and world.Get_size() > 1:
         shared_ivp(plist[0], v, options_text, world)
-    elif world.Get_rank() == 0:
-        run_ivp(plist[0], v, options_text)
+    else:
+        on_rank0(world, lambda: run_ivp(plist[0], v, options_text))
     return 0
 
 
 def shared_ivp(p, v, options_text, world):
     """An array's IVP on every rank of `world`: rank 0 claims and writes the output (and resumes it),
-    the others follow with its checkpoint; a stop reaches every rank at the same step."""
+    the others follow with its checkpoint; a stop, or a write that failed on rank 0, reaches every rank
+    at the same step."""
     if world.Get_rank() == 0:
         try:
             return run_ivp(p, v, options_text, comm=world)
-        except (SystemExit, OptionError, OutputBusy):
-            raise                               # a stop, or a refusal the other ranks were told of
+        except (SystemExit, OptionError, OutputBusy, FarmWriteFailure):
+            raise                               # a stop, a refusal or a failed write the other ranks were told of
         except BaseException as err:            # during the steps: the others wait in a collective
             print(f"fila ivp: error: {err}", file=sys.stderr, flush=True)
             world.Abort(1)
     kind, what = world.bcast(None, root=0)     # rank 0's start: its refusal's status, kept, or the checkpoint
     if kind == "error":
         raise SystemExit(what)                  # rank 0 says why
+    shared = SharedOutput(world)
     if kind == "kept":
+        shared.settle()                         # rank 0 writes the summary
         return None
     stop = stop_request()
     try:
         run = integrate(p, ivp_settings(v), checkpoint=what, layout=array_layout(v), comm=world,
-                        stop=lambda: world.allreduce(stop.requested, op=MPI.LOR))
+                        stop=lambda: shared.stop_asked(stop.requested))
+    except FarmWriteFailure:
+        raise
     except BaseException as err:                # rank 0 fails the same way, and says so
         print(f"fila ivp: error on rank {world.Get_rank()}: {err}", file=sys.stderr, flush=True)
         world.Abort(1)
+    shared.settle()                             # rank 0's writes after the last step
     if run.stopped:
         raise SystemExit(STOPPED)
     return None
 
 
+def held_writes(writer, shared):
+    """The writer as integrate uses it (its frames and checkpoints), each write's failure held by the
+    SharedOutput `shared` until the ranks' next stop check; None without a writer."""
+    if writer is None:
+        return None
+    return SimpleNamespace(append=shared.held(writer.append), save_checkpoint=shared.held(writer.save_checkpoint))
+
+
 def exit_status(err):
     """The exit status of a refusal before the run (main.py's): 2 bad input, 75 held elsewhere, 1 else."""
     return 2 if isinstance(err, OptionError) else 75 if isinstance(err, OutputBusy) else 1
+
+
+def refusal_told(comm, err):
+    """Rank 0's refusal `err` before the run, told to the other ranks of `comm` (which exit with its status);
+    returns what rank 0 raises: a write that failed as FarmWriteFailure, said without aborting them."""
+    comm.bcast(("error", exit_status(err)), root=0)
+    return FarmWriteFailure(str(err)) if isinstance(err, WriteFailure) else err
 
 
 def run_ivp(p, v, options_text, out=sys.stdout, comm=None):
@@ -123,9 +145,7 @@ def run_ivp(p, v, options_text, out=sys.stdout, comm=None):
     try:
         claim = acquire_output(path) if path else None
     except BaseException as err:
-        if comm is not None:
-            comm.bcast(("error", exit_status(err)), root=0)
-        raise
+        raise err if comm is None else refusal_told(comm, err)
     try:
         return _run(p, v, options_text, out, claim, comm)
     finally:
@@ -179,16 +199,23 @@ def _run(p, v, options_text, out, claim, comm=None):
         layout, kept, writer, checkpoint = _prepare(p, v, options_text, tau, settings, say,
                                                     claim.verify if claim is not None else None)
     except BaseException as err:
-        if comm is not None:                    # the other ranks stop with the same status
-            comm.bcast(("error", exit_status(err)), root=0)
-        raise
+        raise err if comm is None else refusal_told(comm, err)
+    # on several ranks a write that fails here is held to the ranks' next check, where all stop together
+    shared = SharedOutput(comm) if comm is not None else None
+
+    def settled(last):
+        """last(), this rank's writes at the end, with the other ranks waiting for its outcome."""
+        return last() if shared is None else shared.settle(last)
+
+    def save_summary(summary):
+        if v["summary"]:
+            write_json(v["summary"], summary, indent=1)
     if kept is not None:
         if comm is not None:
             comm.bcast(("kept", None), root=0)
         summary = json.loads(kept["summary"])
         say(f"fila ivp: {path} is finished with these settings: kept (-overwrite computes it again)")
-        if v["summary"]:
-            write_json(v["summary"], summary, indent=1)
+        settled(lambda: save_summary(summary))
         return summary
     if layout is not None:
         say(f"fila ivp: an array of {layout.M} filaments ({v['array_layout']}), coupled through the fluid"
@@ -196,7 +223,7 @@ def _run(p, v, options_text, out, claim, comm=None):
     if comm is not None:
         comm.bcast(("start", checkpoint), root=0)
     stop = stop_request()
-    asked = (lambda: stop.requested) if comm is None else (lambda: comm.allreduce(stop.requested, op=MPI.LOR))
+    asked = (lambda: stop.requested) if shared is None else (lambda: shared.stop_asked(stop.requested))
     try:
         if v["accuracy"]:
             trajectory = integrate_to_accuracy(p, settings, v["accuracy"], log=say, stop=asked)
@@ -211,9 +238,10 @@ def _run(p, v, options_text, out, claim, comm=None):
                 writer.extend(trajectory.t, steps, trajectory.q, trajectory.centres, trajectory.tip,
                               trajectory.curvature_energy)
         else:
-            trajectory = integrate(p, settings, writer=writer, checkpoint=checkpoint, stop=asked, log=say,
-                                   layout=layout, comm=comm)
+            trajectory = integrate(p, settings, writer=writer if shared is None else held_writes(writer, shared),
+                                   checkpoint=checkpoint, stop=asked, log=say, layout=layout, comm=comm)
         if trajectory.stopped:
+            settled(lambda: None)               # the stop's checkpoint, written after the last check
             say(f"fila ivp: stopped by signal at step {trajectory.summary['steps']}; rerun with -ivp_resume to "
                 "continue")
             raise SystemExit(STOPPED)
@@ -222,12 +250,14 @@ def _run(p, v, options_text, out, claim, comm=None):
             writer.close()
         raise
     summary = trajectory.summary
-    if writer is not None:
-        writer.finish(summary)
-        if v["xdmf"]:
-            say(f"fila ivp: wrote {write_xdmf(path)[0]} (ParaView/VisIt)")
-    if v["summary"]:
-        write_json(v["summary"], summary, indent=1)
+
+    def save():
+        if writer is not None:
+            writer.finish(summary)
+            if v["xdmf"]:
+                say(f"fila ivp: wrote {write_xdmf(path)[0]} (ParaView/VisIt)")
+        save_summary(summary)
+    settled(save)
     say(f"fila ivp: done, {summary['steps']} steps in {summary['wall_s']:.2f} s; tip = {summary['tip_final']} a; "
         f"max LTE {summary['lte_max_rad']:.2e} rad"
         + (f"; the stored states' error estimate {summary['state_error_estimate']:.1e} rad (dt = {summary['dt']:g} "
