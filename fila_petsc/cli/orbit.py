@@ -13,7 +13,7 @@ from ..model.locking import parse_phases
 from ..petsc_env import petsc
 from ..problems.periodic import WaveShift
 from .checks import OVERWRITE_OPTION
-from .farm import output_claim
+from .farm import on_rank0, output_claim
 from .groups import (ARRAY_MIRRORED_OPTION, ARRAY_OPTIONS, ARRAY_PHASE_OPTION, ORBIT_OPTIONS, ORBIT_SOLVER_PREFIXES,
                      array_count, array_layout, array_mirrored, array_phases, orbit_settings)
 from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, Opt, OptionError, symmetry_checks
@@ -96,7 +96,8 @@ def run(plist, v, options_text, world):
 
 def solve_and_report(p, v, options_text, world, claim=None):
     """Every rank solves the same orbit (the driver splits its work over them); rank 0 reports and writes
-    (if it still holds the claim of -o). Returns the summary."""
+    (if it still holds the claim of -o), the others waiting for its outcome: a write that fails there
+    stops every rank together. Returns the summary."""
     quiet = v["quiet"] or world.Get_rank() != 0
     log = None if quiet else (lambda msg: print(msg, flush=True))
     layout = array_layout(v)
@@ -105,7 +106,8 @@ def solve_and_report(p, v, options_text, world, claim=None):
         q0, T0 = array_guess(p, layout, q0, T0, wave_phases(v, layout, q0), array_mirrored(v, layout))
     settings = dataclasses.replace(orbit_settings(v), wave=v["orbit_wave"])
     result = periodic_orbit(p, q0, T0, settings, comm=world, log=log, layout=layout)
-    if world.Get_rank() == 0:
+
+    def save():
         if v["o"]:
             if claim is not None:
                 claim.verify()
@@ -114,4 +116,5 @@ def solve_and_report(p, v, options_text, world, claim=None):
             write_json(v["summary"], result.summary, indent=1)
         if log:
             log(converged_line(result))
+    on_rank0(world, save)
     return result.summary
