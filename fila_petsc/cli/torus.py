@@ -14,7 +14,6 @@ import sys
 from dataclasses import replace
 
 import numpy as np
-from mpi4py import MPI
 
 from ..drivers.continuation import StartError
 from ..drivers.torus import (FORMAT_COMMAND, TorusSettings, circle_from_orbit, circle_from_torus_point,
@@ -28,7 +27,7 @@ from ..petsc_env import petsc
 from ..problems.steady import PARAMS
 from ..solvers import accuracy as accuracy_module
 from .checks import OVERWRITE_OPTION, model_differences, same_file
-from .farm import output_claim
+from .farm import SharedOutput, output_claim
 from .groups import CONT_OPTIONS
 from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, Opt, OptionError
 from .signals import STOPPED, stop_request
@@ -245,18 +244,22 @@ def follow(plist, v, options_text, world, claim=None):
             claim.verify()              # still this job's: a job that lost it writes nothing
             write_torus_file(v["o"], tau, settings, branch.entries, options_text, first.origin, identity)
 
-    request = stop_request()
-    branch = follow_torus(p, first, settings, world, log=say, on_point=write,
-                          stop=lambda: world.allreduce(request.requested, op=MPI.LOR))
+    # a write that fails on rank 0 stops every rank at the next point's stop check, or at the end
+    request, shared = stop_request(), SharedOutput(world)
+    branch = follow_torus(p, first, settings, world, log=say, on_point=shared.held(write),
+                          stop=lambda: shared.stop_asked(request.requested))
     if branch.stopped:
         branch.ended = branch.summary["ended"] = STOPPED_NOTE.format(path=v["o"] or "-o PATH")
+
+    def save_summary():
+        if v["summary"]:
+            write_json(v["summary"], branch.summary, indent=1)
+    shared.settle(save_summary)
     turns, summary = branch.turns, branch.summary
     say(f"fila torus: {len(branch.rows)} point(s), {branch.ended}" + (f"; {settings.param} turns at points {turns}"
                                                                         if turns else "")
         + f"; {summary['node_flows']} node flows in {summary['wall_s']:.0f} s"
         + (f"; wrote {v['o']}" if v["o"] and len(branch.entries) > len(first.kept) else ""))
-    if rank0 and v["summary"]:
-        write_json(v["summary"], summary, indent=1)
     if branch.collapsed:
         if rank0:
             print(f"fila torus: error: {branch.ended}", file=sys.stderr)
