@@ -35,7 +35,7 @@ from ..problems.point import CurvePoint
 from ..problems.steady import PARAMS, SPACING, param_value
 from ..solvers.newton import SolveFailure
 from .checks import model_differences, state_file
-from .farm import BUSY, Farm, raise_write_failures
+from .farm import BUSY, Farm, FarmWriteFailure, SharedOutput, raise_write_failures
 from .groups import (ARRAY_MIRRORED_OPTION, ARRAY_OPTIONS, ARRAY_PHASE_OPTION, CONT_OPTIONS, array_count,
                      array_layout, array_mirrored, array_phases, branch_spec)
 from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, XDMF_OPTION, OptionError, symmetry_checks
@@ -380,15 +380,16 @@ def run(plist, v, options_text, world):
             group.bcast(k, root=0)
             try:
                 statuses.append(one(k, claim))
-            except WriteFailure as err:
-                if group.Get_size() > 1:    # the ranks running the branch with it wait in its collectives
-                    raise
-                failure = err               # the disk: this rank takes no more branches
+            except (WriteFailure, FarmWriteFailure) as err:
+                failure = err               # the disk: this rank (its group) takes no more branches
                 break
         group.bcast(None, root=0)
     else:                                 # the leader's branches, run alongside it
         while (k := group.bcast(None, root=0)) is not None:
-            statuses.append(one(k, None))
+            try:
+                statuses.append(one(k, None))
+            except FarmWriteFailure as err:     # with the leader, which takes no more branches
+                failure = err
     raise_write_failures(world, failure)
     failures = world.allreduce(statuses.count(1))            # also waits for every rank's branches
     in_use = world.allreduce(statuses.count(BUSY))
@@ -460,12 +461,18 @@ def run_one(p, v, path, options_text, say, stop, identity, claim, group=MPI.COMM
         except (IdentityMismatch, StateFileError) as err:          # this branch ends alone, the others go on
             status = 1
             print(f"fila continue: error: {err}", file=sys.stderr)
+        except WriteFailure as err:                                 # every rank of the group stops with it
+            status = str(err)
     status = group.bcast(status, root=0)
+    if isinstance(status, str):
+        raise FarmWriteFailure(status)
     if status:
         return status
-    if group.Get_size() > 1:
+    # the group's ranks share the branch: a write that fails on its rank 0 stops them all at the next check
+    shared = SharedOutput(group) if group.Get_size() > 1 else None
+    if shared is not None:
         stored = group.bcast((writer.resumed_points, writer.special_count) if lead else None, root=0)
-        writer = writer or BranchFollower(*stored)
+        writer = GroupWriter(writer, shared) if lead else BranchFollower(*stored)
     try:
         resumed = writer.resumed_points
         t0 = time.perf_counter()
@@ -484,20 +491,25 @@ def run_one(p, v, path, options_text, say, stop, identity, claim, group=MPI.COMM
         else:
             s = dataclasses.replace(s, start=start.point.lam)
         # every rank of the group stops at the same point, when any was asked to
-        stopping = (lambda: stop.requested) if group.Get_size() == 1 else (
-            lambda: group.allreduce(stop.requested, op=MPI.LOR))
+        stopping = (lambda: stop.requested) if shared is None else (lambda: shared.stop_asked(stop.requested))
         result = continue_branch(branch, start, s, writer, resumed, say, stopping, meta)
         reason = result.end_reason
         say(f"branch ended: {reason} ({time.perf_counter() - t0:.1f} s)")
         # the numerics, not the branch, ended it after its first point: no branch to keep, and a rerun
         # with the remedy starts afresh
         stillborn = reason.startswith("corrector failed") and len(result.points) == 1
-        if reason == STOPPED_REASON or stillborn:
-            writer.close()
+
+        def keep():
+            if reason == STOPPED_REASON or stillborn:
+                writer.close()
+            else:
+                writer.finish(reason)
+                if v["xdmf"] and lead:
+                    say(f"wrote {write_xdmf(path)[0]} (ParaView/VisIt)")
+        if shared is None:
+            keep()
         else:
-            writer.finish(reason)
-            if v["xdmf"] and lead:
-                say(f"wrote {write_xdmf(path)[0]} (ParaView/VisIt)")
+            shared.settle(keep)             # the group's other ranks wait for its outcome
     except BaseException:
         writer.close()
         raise
@@ -519,6 +531,40 @@ def run_one(p, v, path, options_text, say, stop, identity, claim, group=MPI.COMM
                   file=sys.stderr)
         return 1
     return 0
+
+
+class GroupWriter:
+    """The branch writer of a group's rank 0, its writes' failures held by `shared` (SharedOutput) until
+    the group's next stop check; until then the branch goes on as on the group's other ranks, whose
+    BranchFollower keeps the same counts."""
+
+    def __init__(self, writer, shared):
+        self.writer, self.shared = writer, shared
+        self.counts = BranchFollower(writer.resumed_points, writer.special_count)
+        self.resumed_points = self.counts.resumed_points
+
+    @property
+    def special_count(self):
+        return self.counts.special_count
+
+    def add_point(self, point):
+        self.shared.held(self.writer.add_point)(point)
+
+    def add_special(self, *args, **kwargs):
+        self.counts.add_special(*args, **kwargs)
+        self.shared.held(self.writer.add_special)(*args, **kwargs)
+
+    def retype_special(self, *args, **kwargs):
+        self.shared.held(self.writer.retype_special)(*args, **kwargs)
+
+    def finish(self, reason):
+        self.writer.finish(reason)
+
+    def close(self):
+        self.writer.close()
+
+    def discard(self):
+        self.writer.discard()
 
 
 def run_curve(p, v, k, path, options_text, say, stop, identity, claim):
