@@ -15,12 +15,14 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 DATA = os.path.join(ROOT, "tests", "data")
 
 
-def run_fila(*args, mpi=0, timeout=600, check=None):
-    """Run the fila command in a subprocess; returns CompletedProcess (text)."""
+def run_fila(*args, mpi=0, timeout=600, check=None, env=None):
+    """Run the fila command in a subprocess, with the variables `env` added to its environment (every
+    rank's under mpiexec); returns CompletedProcess (text)."""
     cmd = [sys.executable, "-m", "fila_petsc", *map(str, args)]
     if mpi:
         cmd = ["mpiexec", "--oversubscribe", "-n", str(mpi)] + cmd
-    env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
+    env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1",
+               **{k: str(x) for k, x in (env or {}).items()})
     res = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env=env)
     if check is not None:
         assert res.returncode == check, res.stdout + res.stderr

@@ -12,6 +12,8 @@ import numpy as np
 import pytest
 
 from conftest import ROOT, run_fila
+from fila_petsc.io.hdf5 import read_points
+from fila_petsc.io.storage import RESERVE_MIN
 from fila_petsc.model.filament import Filament
 from fila_petsc.model.params import FilamentParams
 
@@ -244,3 +246,148 @@ def test_a_full_disk_under_a_sweep_on_two_ranks_stops_every_rank_with_one_line(t
     run_fila(*args, "-o", folder / "F.h5", "-quiet", check=0)
     for rel, path in results(reference).items():
         assert same_data(folder / rel, path), rel
+
+
+# under mpiexec, commands whose ranks share one output that rank 0 writes: an IVP (an array's, its
+# mobility products shared; one filament's, the other ranks idle), a branch shared by a group of ranks,
+# an orbit, a torus branch
+ARRAY_IVP = ["ivp", "-fil_N", 10, "-fil_f", 40, "-array_layout", "line", "-array_count", 2, "-array_spacing", 11,
+             "-ivp_t_final", 0.3, "-ivp_output_dt", 0.01]
+NO_ROOM = "ENOSPC (No space left on device)"
+
+
+def disk(lib, folder, budget, report=None):
+    """The environment of a run with `budget` bytes of writes left in `folder`, then ENOSPC (report: the
+    file that the bytes written there go to at exit)."""
+    env = {"LD_PRELOAD": lib, "FULL_DISK_DIR": folder, "FULL_DISK_BYTES": budget}
+    if report:
+        env["FULL_DISK_REPORT"] = report
+    return env
+
+
+def needs(lib, args, folder, out, tmp_path):
+    """The bytes that `fila ARGS -o out` writes into `folder` on 2 ranks (the reference run)."""
+    report = tmp_path / "need"
+    res = run_fila(*args, "-o", out, "-quiet", mpi=2, env=disk(lib, folder, 10 ** 12, report))
+    assert res.returncode == 0, res.stderr
+    return int(report.read_text())
+
+
+def stopped_together(res, command, path):
+    """Every rank stopped with exit 1 after a write failed on rank 0: its one line naming `path` and ENOSPC,
+    none aborted. mpiexec notes that the job 'terminated normally' (with a non-zero status) only where
+    rank 0 exited on its own, past the barrier of its finalize (petsc_env.finalize), which every rank
+    reaches; the MPI_ABORT banner of a rank 0 that aborts the others can be lost as they are killed, so
+    the note is asked for, not only the banner's absence."""
+    said = [line for line in res.stderr.splitlines() if line.startswith("fila")]
+    assert res.returncode == 1 and "terminated normally" in res.stderr, res.stderr
+    assert "MPI_ABORT" not in res.stderr and "Traceback" not in res.stderr, res.stderr
+    assert said == [f"fila {command}: error: cannot write {path}: {NO_ROOM}"], res.stderr
+
+
+@pytest.fixture(scope="module")
+def whirl_start(tmp_path_factory):
+    """N = 10: the steady branch through its Hopf point (f = 35.297), the start of the whirling orbits'
+    branch on 2 ranks that share its 2 segments; and 3 points of that branch (one rank): an orbit's guess."""
+    folder = tmp_path_factory.mktemp("whirl")
+    steady, whirl = folder / "steady.h5", folder / "whirl.h5"
+    run_fila("continue", "-fil_N", 10, "-fil_f", 30, "-cont_end", 40, "-o", steady, "-quiet", check=0)
+    branch = ["continue", "-fil_N", 10, "-fil_f", 35.3, "-cont_branch", "periodic", "-cont_init_file", steady,
+              "-cont_special", 0, "-cont_hopf_mode", "rotating", "-cont_end", 40, "-orbit_steps", 60,
+              "-orbit_segments", 2]
+    run_fila(*branch, "-cont_max_points", 3, "-o", whirl, "-quiet", check=0)
+    return branch, whirl
+
+
+@pytest.mark.parametrize("args", [ARRAY_IVP, COMMANDS["ivp"][0]], ids=["array", "one filament"])
+def test_a_full_disk_under_an_ivp_on_two_ranks_stops_every_rank_at_one_step(tmp_path, full_disk, args):
+    """Rank 0's frame write meets a full disk mid-run: every rank stops (an array's at that step, through
+    the stop check its ranks share; one filament's ranks wait for rank 0's outcome), exit 1 with rank 0's
+    one line, none aborted; the .partial keeps the frames to its last checkpoint and is not complete;
+    -ivp_resume on 2 ranks ends bit for bit as the run never stopped."""
+    reference, folder = tmp_path / "ref", tmp_path / "run"
+    reference.mkdir()
+    folder.mkdir()
+    need = needs(full_disk, args, reference, reference / "F.h5", tmp_path)
+    out = folder / "F.h5"
+    res = run_fila(*args, "-o", out, "-quiet", mpi=2, env=disk(full_disk, folder, need // 2))
+    stopped_together(res, "ivp", f"{out}.partial")
+    assert sorted(p.name for p in folder.iterdir()) == ["F.h5.partial"]
+    whole, kept = datasets(reference / "F.h5"), datasets(f"{out}.partial")
+    n = len(kept["trajectory/t"])
+    assert 1 < n < len(whole["trajectory/t"])
+    assert np.array_equal(kept["trajectory/q"], whole["trajectory/q"][:n])
+    with h5py.File(f"{out}.partial", "r") as fh:
+        assert not fh.attrs["complete"]
+    res = run_fila(*args, "-ivp_resume", "-o", out, "-quiet", mpi=2)
+    assert res.returncode == 0, res.stderr
+    assert same_data(out, reference / "F.h5") and leftovers(folder) == []
+
+
+def test_a_full_disk_under_an_orbit_on_two_ranks_stops_every_rank_with_one_line(tmp_path, full_disk, whirl_start):
+    """The orbit file that rank 0 writes once every rank has solved (2 segments, one a rank) meets a full
+    disk half way (and, on another disk, its claim finds none): exit 1, one line, none aborted, nothing
+    left; the rerun with room writes the orbit of the run never stopped."""
+    args = ["orbit", "-fil_N", 10, "-fil_f", 35.4, "-orbit_init_file", whirl_start[1], "-orbit_steps", 60,
+            "-orbit_segments", 2]
+    reference, folder, empty = tmp_path / "ref", tmp_path / "run", tmp_path / "empty"
+    for d in (reference, folder, empty):
+        d.mkdir()
+    need = needs(full_disk, args, reference, reference / "F.h5", tmp_path)
+    out = folder / "F.h5"
+    res = run_fila(*args, "-o", out, "-quiet", mpi=2, env=disk(full_disk, folder, need // 2))
+    stopped_together(res, "orbit", out)
+    assert list(folder.iterdir()) == []
+    res = run_fila(*args, "-o", empty / "F.h5", "-quiet", mpi=2, env=disk(full_disk, empty, 0))
+    stopped_together(res, "orbit", empty / "F.h5.claim")
+    assert list(empty.iterdir()) == []
+    run_fila(*args, "-o", out, "-quiet", mpi=2, check=0)
+    assert same_data(out, reference / "F.h5") and leftovers(folder) == []
+
+
+def test_a_full_disk_under_a_branch_shared_by_two_ranks_stops_both_and_resumes(tmp_path, full_disk, whirl_start):
+    """-cont_ranks_per_branch 2: the group's rank 0 writes each point while both integrate the segments;
+    the disk full mid-branch stops both at the next point (exit 1, one line, none aborted), the .partial
+    holds the points so far, not complete; the rerun with room resumes it and ends as the run never
+    stopped."""
+    args = [*whirl_start[0], "-cont_max_points", 5, "-cont_ranks_per_branch", 2]
+    reference, folder = tmp_path / "ref", tmp_path / "run"
+    reference.mkdir()
+    folder.mkdir()
+    need = needs(full_disk, args, reference, reference / "F.h5", tmp_path)
+    out = folder / "F.h5"
+    # the writer reserves RESERVE_MIN ahead of every point: the disk is full half way through the points
+    res = run_fila(*args, "-o", out, "-quiet", mpi=2, env=disk(full_disk, folder, RESERVE_MIN + need // 2))
+    stopped_together(res, "continue", f"{out}.partial")
+    assert sorted(p.name for p in folder.iterdir()) == ["F.h5.partial"]
+    with h5py.File(f"{out}.partial", "r") as fh:
+        assert not fh.attrs["complete"] and 0 < len(fh["points"]) < 5
+    res = run_fila(*args, "-o", out, "-quiet", mpi=2)
+    assert res.returncode == 0, res.stderr
+    assert same_data(out, reference / "F.h5") and leftovers(folder) == []
+
+
+@pytest.mark.slow
+def test_a_full_disk_under_a_torus_branch_on_two_ranks_stops_both_and_goes_on_from_its_file(tmp_path, full_disk):
+    """QP1's torus branch (5 nodes) on 2 ranks, the file rewritten whole at each point by rank 0: its
+    second point finds the disk full, and both ranks stop before the next (exit 1, one line, none
+    aborted), the file as the first point left it; the rerun from it with room appends to it."""
+    ivp = tmp_path / "qp1.h5"
+    run_fila("ivp", "-fil_f", 138, "-ivp_init", "file", "-ivp_init_file", os.path.join(ROOT, "tests", "data",
+             "qp1_k0_f138_state.npy"), "-ivp_perturb", 0, "-ivp_t_final", 3, "-ivp_output_dt", 0.002, "-o", ivp,
+             "-quiet", check=0)
+    folder = tmp_path / "run"
+    folder.mkdir()
+    out = folder / "F.h5"
+    common = ["torus", "-torus_nodes", 5, "-torus_tail_max", 0.5, "-torus_stability", 0, "-cont_ds", 0.01,
+              "-cont_end", 139, "-o", out, "-quiet"]
+    # room for the claim and the file of one point (30 kB), not for that of two (60 kB more)
+    res = run_fila(*common, "-torus_init_file", ivp, "-cont_max_points", 3, mpi=2, env=disk(full_disk, folder, 60000))
+    stopped_together(res, "torus", out)
+    assert sorted(p.name for p in folder.iterdir()) == ["F.h5"]
+    _, (first,) = read_points(out)
+    res = run_fila(*common, "-torus_init_file", out, "-cont_max_points", 2, mpi=2)
+    assert res.returncode == 0, res.stderr
+    _, points = read_points(out)
+    assert len(points) == 2 and np.array_equal(points[0]["data"]["circle"], first["data"]["circle"])
+    assert points[1]["params"]["f"] > first["params"]["f"] and leftovers(folder) == []
