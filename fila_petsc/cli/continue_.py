@@ -383,6 +383,7 @@ def run(plist, v, options_text, world):
             except (WriteFailure, FarmWriteFailure) as err:
                 failure = err               # the disk: this rank (its group) takes no more branches
                 break
+        failure = failure or farm.failure
         group.bcast(None, root=0)
     else:                                 # the leader's branches, run alongside it
         while (k := group.bcast(None, root=0)) is not None:

@@ -145,6 +145,7 @@ class Farm:
         job = world.bcast(new_token() if world.Get_rank() == 0 else None, root=0)
         self.job, self.token = job, f"{job}/{world.Get_rank()}"
         self.held_elsewhere = {}          # item -> who holds it (another job)
+        self.failure = None               # the WriteFailure of a claim this rank could not write
 
     def check_finished(self, check_one, folder=None):
         """Before any work, rank 0 calls check_one(k) for every finished item (it raises IdentityMismatch
@@ -166,14 +167,20 @@ class Farm:
             raise OptionError(error)
 
     def take(self, stop):
-        """Yield (k, claim) for each item this rank computes; the claim is released after the body."""
+        """Yield (k, claim) for each item this rank computes; the claim is released after the body. A
+        claim that cannot be written (the disk) ends this rank's items, its WriteFailure kept in
+        `failure` for raise_write_failures."""
         for k in self.order:
             if stop.requested:
                 return
             path = self.paths[k]
             if os.path.exists(path):
                 continue
-            claim = acquire(path, self.token)
+            try:
+                claim = acquire(path, self.token)
+            except WriteFailure as err:
+                self.failure = err
+                return
             if not isinstance(claim, Claim):
                 if not claim.info.get("token", "").startswith(self.job + "/"):
                     self.held_elsewhere[k] = str(claim)

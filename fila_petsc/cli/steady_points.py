@@ -162,7 +162,7 @@ def run_points(command, plist, v, options_text, world, say):
         except WriteFailure as err:             # the disk: this rank takes no more points
             failure = err
             break
-    raise_write_failures(world, failure)
+    raise_write_failures(world, failure or farm.failure)
     elsewhere = farm.unfinished_elsewhere(lambda k: f"fila {command}: point {k} ({paths[k]})")
     return on_rank0(world, lambda: gather_points(command, plist, paths, folder, v, options_text, say, stop, elsewhere),
                     (None, STOPPED if stop.requested else 0))

@@ -246,7 +246,7 @@ def compute(world, points, v, options_text, stop, criteria, tally):
                   f"{summary['wall_s']:.1f} s" + (f"; {len(summary['retries'])} step failure(s): "
                                                    f"{summary['retries'][-1]}" if summary["retries"] else ""),
                   flush=True)
-    raise_write_failures(world, failure)
+    raise_write_failures(world, failure or farm.failure)
     return farm.unfinished_elsewhere(lambda k: f"fila sweep: {points[k].name} ({points[k].path})")
 
 
