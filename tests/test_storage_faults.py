@@ -6,6 +6,7 @@ import os
 import shutil
 import subprocess
 import sys
+from fnmatch import fnmatchcase
 
 import h5py
 import numpy as np
@@ -274,15 +275,16 @@ def needs(lib, args, folder, out, tmp_path):
 
 
 def stopped_together(res, command, path):
-    """Every rank stopped with exit 1 after a write failed on rank 0: its one line naming `path` and ENOSPC,
-    none aborted. mpiexec notes that the job 'terminated normally' (with a non-zero status) only where
+    """Every rank stopped with exit 1 after a write failed on rank 0: its one line naming `path` (a
+    pattern: fnmatch) and ENOSPC, none aborted. mpiexec notes that the job 'terminated normally' (with a non-zero status) only where
     rank 0 exited on its own, past the barrier of its finalize (petsc_env.finalize), which every rank
     reaches; the MPI_ABORT banner of a rank 0 that aborts the others can be lost as they are killed, so
     the note is asked for, not only the banner's absence."""
     said = [line for line in res.stderr.splitlines() if line.startswith("fila")]
     assert res.returncode == 1 and "terminated normally" in res.stderr, res.stderr
     assert "MPI_ABORT" not in res.stderr and "Traceback" not in res.stderr, res.stderr
-    assert said == [f"fila {command}: error: cannot write {path}: {NO_ROOM}"], res.stderr
+    assert len(said) == 1 and fnmatchcase(said[0], f"fila {command}: error: cannot write {path}: {NO_ROOM}"), \
+        res.stderr
 
 
 @pytest.fixture(scope="module")
@@ -391,3 +393,17 @@ def test_a_full_disk_under_a_torus_branch_on_two_ranks_stops_both_and_goes_on_fr
     _, points = read_points(out)
     assert len(points) == 2 and np.array_equal(points[0]["data"]["circle"], first["data"]["circle"])
     assert points[1]["params"]["f"] > first["params"]["f"] and leftovers(folder) == []
+
+
+@pytest.mark.parametrize("command", ["sweep", "spectrum", "continue"])
+def test_a_full_disk_at_a_farms_first_claim_on_two_ranks_stops_every_rank_with_one_line(tmp_path, full_disk,
+                                                                                        command):
+    """No room for the first claim either rank takes (a sweep's or spectrum's point, a branch of two):
+    every rank stops together after its own items (none taken), exit 1 with rank 0's one line naming the
+    claim, none aborted, nothing on disk."""
+    args = [*COMMANDS[command][0]]
+    if command == "continue":
+        args[args.index("-fil_kappa0") + 1] = f"{K3},2"        # a branch for each rank
+    res = run_fila(*args, "-o", tmp_path / "F.h5", "-quiet", mpi=2, env=disk(full_disk, tmp_path, 0))
+    stopped_together(res, command, f"{tmp_path}/F*.claim")
+    assert [p for p in tmp_path.rglob("*") if p.is_file()] == []
