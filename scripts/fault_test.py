@@ -27,17 +27,20 @@ apart; (b) two jobs 0.5 s apart on the same `fila continue` output (one branch) 
 `fila ivp -o` output, with HDF5_USE_FILE_LOCKING=FALSE and with it unset: the second must exit 75 with one
 line naming the holder of the claim, the first must finish, and its file must equal a reference.
 
-Storage test (--storage): for ivp, continue, sweep, spectrum, bisect and torus (small problems), a reference
-run under tests/full_disk.c (preloaded) counts the bytes it writes; then the disk is full from the start
-(ENOSPC) and full or failing half way through those bytes (ENOSPC, EDQUOT, EIO; sweep and spectrum also
-on 2 ranks): each run must exit 1 with one line naming the file and the errno, leave no claim or temporary file, rename nothing and mark
-nothing complete that differs from the reference, and its rerun with room must end bit for bit as the
-reference (after EIO inside HDF5's own write the .partial may be unreadable: the rerun must refuse it by
-name, and compute it afresh once it is removed). A job SIGSTOPped past its claim's staleness limit (ivp,
-continue; HDF5_USE_FILE_LOCKING FALSE and TRUE) while a second job takes over must stop with 75 once woken
-without writing, the output equal to the reference. Bytes changed in each kind of file (an IVP's and a
-branch's .partial, a finished IVP, branch, sweep point, spectrum point, a start file) must be refused by
-name; an output naming an input must be refused before any work.
+Storage test (--storage): for ivp, continue, sweep, spectrum, bisect and torus (small problems), a
+reference run under tests/full_disk.c (preloaded) counts the bytes it writes; then the disk is full from
+the start (ENOSPC) and full or failing half way through those bytes (ENOSPC, EDQUOT, EIO; ENOSPC at the
+start and half way under sweep, spectrum and ivp on 2 ranks too), and under commands whose 2 ranks share
+one output (an array's ivp, continue -cont_ranks_per_branch 2, orbit, torus; their reference and rerun on
+2 ranks too): each run must exit 1, no rank aborted, with one line naming the file and the errno, leave no
+claim or temporary file, rename nothing and mark nothing complete that differs from the reference, and its
+rerun with room must end bit for bit as the reference (after EIO inside HDF5's own write the .partial may
+be unreadable: the rerun must refuse it by name, and compute it afresh once it is removed). A job
+SIGSTOPped past its claim's staleness limit (ivp, continue; HDF5_USE_FILE_LOCKING FALSE and TRUE) while a
+second job takes over must stop with 75 once woken without writing, the output equal to the reference.
+Bytes changed in each kind of file (an IVP's and a branch's .partial, a finished IVP, branch, sweep point,
+spectrum point, a start file) must be refused by name; an output naming an input must be refused before
+any work.
 
 The code under test is, by default, a snapshot of fila_petsc/ copied at the start into the work
 directory (the working tree may be edited while this runs, and a resumable output's fingerprint holds a
@@ -931,12 +934,27 @@ STORAGE_CASES = {
     "torus": (["torus", "-fil_f", "138", "-torus_init_file", "START", "-torus_nodes", "5", "-torus_tail_max", "0.5",
                "-torus_stability", "0", "-cont_ds", "0.01", "-cont_end", "139", "-cont_max_points", "2"], None),
 }
+# under mpiexec, commands whose ranks share one output that rank 0 writes: an array's IVP, a branch on 2
+# ranks (its segments shared), an orbit in 2 segments, the torus's nodes: their reference, trial and
+# rerun on 2 ranks (the parts of a product are summed in another order than on one); START files made by
+# storage_starts
+SHARED_CASES = {
+    "ivp-array": (["ivp", *N10, "-fil_f", "40", "-array_layout", "line", "-array_count", "2", "-array_spacing", "11",
+                   "-ivp_t_final", "0.3", "-ivp_output_dt", "0.01"], "-ivp_resume"),
+    "continue-shared": (["continue", *N10, "-fil_f", "35.3", "-cont_branch", "periodic", "-cont_init_file", "START",
+                         "-cont_special", "0", "-cont_hopf_mode", "rotating", "-cont_end", "40", "-cont_max_points",
+                         "5", "-orbit_steps", "60", "-orbit_segments", "2", "-cont_ranks_per_branch", "2"], None),
+    "orbit": (["orbit", *N10, "-fil_f", "35.4", "-orbit_init_file", "START", "-orbit_steps", "60", "-orbit_segments",
+               "2"], None),
+    "torus-2ranks": STORAGE_CASES["torus"],
+}
 VARYING = ("wall_s", "point_file")       # a phase map's wall times and paths: no two runs alike
 
 
 def storage_starts(fila, workdir):
-    """{case: its START file}: bisect's in-plane bent end (N = 10, f = 60) and, for the torus, 3 tau of an
-    IVP on QP1 at f = 138 (tests/data)."""
+    """{case: its START file}: bisect's in-plane bent end (N = 10, f = 60); for the torus, 3 tau of an
+    IVP on QP1 at f = 138 (tests/data); for the shared branch, the steady branch through its Hopf point
+    (N = 10, f = 35.297), and for the orbit, 3 points of the whirling orbits' branch from there."""
     sys.path.insert(0, os.path.dirname(fila.code_dir))
     from fila_petsc.model.filament import Filament
     from fila_petsc.model.params import FilamentParams
@@ -950,11 +968,18 @@ def storage_starts(fila, workdir):
                                 os.path.join(REPO, "tests", "data", "qp1_k0_f138_state.npy"), "-ivp_perturb", "0",
                                 "-ivp_t_final", "3", "-ivp_output_dt", "0.002", "-quiet", "-o", qp1]),
                workdir, os.path.join(workdir, "qp1"), 600)
-    return {"bisect": bent, "torus": qp1}
+    steady, whirl = os.path.join(workdir, "steady.h5"), os.path.join(workdir, "whirl.h5")
+    run_to_end(fila, fila.argv(["continue", *N10, "-fil_f", "30", "-cont_end", "40", "-quiet", "-o", steady]),
+               workdir, os.path.join(workdir, "steady"), 600)
+    branch, _ = SHARED_CASES["continue-shared"]
+    branch = [steady if a == "START" else a for a in branch[:branch.index("-cont_max_points")]]
+    run_to_end(fila, fila.argv(branch + ["-cont_max_points", "3", "-quiet", "-o", whirl]), workdir,
+               os.path.join(workdir, "whirl"), 600)
+    return {"bisect": bent, "torus": qp1, "torus-2ranks": qp1, "continue-shared": steady, "orbit": whirl}
 
 
 def storage_args(name, starts):
-    args, resume = STORAGE_CASES[name]
+    args, resume = {**STORAGE_CASES, **SHARED_CASES}[name]
     return [starts.get(name, a) if a == "START" else a for a in args] + ["-quiet", "-o", "F.h5"], resume
 
 
@@ -1022,10 +1047,10 @@ def one_line_naming(stderr, errname):
             lines[-1] if lines else "")
 
 
-def disk_trial(fila, lib, workdir, name, starts, need, errname, when, ranks=None):
+def disk_trial(fila, lib, workdir, name, starts, need, errname, when, ranks=None, rerun_ranks=None):
     """The disk full (or failing) at the start or half way through the bytes the command writes (on
-    `ranks` ranks: each rank's writes counted on their own); then a rerun with room, which must end as
-    the reference."""
+    `ranks` ranks: each rank's writes counted on their own); then a rerun with room (on `rerun_ranks`),
+    which must end as the reference."""
     args, resume = storage_args(name, starts)
     base = os.path.join(workdir, name)
     tag = f"{errname}_{when}" + (f"_{ranks}ranks" if ranks else "")
@@ -1038,24 +1063,28 @@ def disk_trial(fila, lib, workdir, name, starts, need, errname, when, ranks=None
     if ranks:      # mpiexec's own note of a non-zero exit aside; no rank aborted
         one_line, message = one_line_naming("\n".join(l for l in stderr.splitlines() if l.startswith("fila")),
                                             errname)
-        one_line = one_line and "MPI_ABORT" not in stderr
+        # the note says 'terminated normally' only where rank 0 exited past the barrier every rank reaches;
+        # an aborting rank's MPI_ABORT banner can be lost as the others are killed
+        one_line = one_line and "MPI_ABORT" not in stderr and "terminated normally" in stderr
     else:
         one_line, message = one_line_naming(stderr, errname)
     # sweep and spectrum keep their finished point files, a torus file every point so far: no .partial
     rec = {"test": f"{name}: {errname} {when}" + (f" on {ranks} ranks" if ranks else ""), "rc": r["rc"],
            "one_line": one_line, "message": message,
            "left": [f for f in leftovers(d) if not f.endswith(".partial")], "renamed": os.path.exists(
-               os.path.join(d, "F.h5")) and name not in ("sweep", "spectrum", "torus"),
-           "complete_and_wrong": complete_and_wrong(os.path.join(base, "ref"), d, grows=name == "torus"),
+               os.path.join(d, "F.h5")) and name not in ("sweep", "spectrum", "torus", "torus-2ranks"),
+           "complete_and_wrong": complete_and_wrong(os.path.join(base, "ref"), d, grows=name.startswith("torus")),
            "unreadable": unreadable(d)}
     rerun = args + ([resume] if resume else [])
-    r2 = run_to_end(fila, fila.argv(rerun), d, os.path.join(base, f"{tag}_rerun"), 600)
+    r2 = run_to_end(fila, fila.argv(rerun, rerun_ranks), d, os.path.join(base, f"{tag}_rerun"), 600,
+                    mpi=bool(rerun_ranks))
     rec["rerun_rc"], rec["rerun_message"] = r2["rc"], r2["stderr_last"]
     if rec["unreadable"] and r2["rc"] == 1 and "is unreadable" in r2["stderr_last"]:
         rec["damaged_refused_by_name"] = True         # EIO inside HDF5's own write: removed, computed afresh
         for bad in rec["unreadable"]:
             os.remove(os.path.join(d, bad.split(":")[0]))
-        r2 = run_to_end(fila, fila.argv(args), d, os.path.join(base, f"{tag}_afresh"), 600)
+        r2 = run_to_end(fila, fila.argv(args, rerun_ranks), d, os.path.join(base, f"{tag}_afresh"), 600,
+                        mpi=bool(rerun_ranks))
         rec["afresh_rc"] = r2["rc"]
     rec["bit_for_bit"] = r2["rc"] == 0 and same_results(os.path.join(base, "ref"), d)
     rec["left_after_rerun"] = leftovers(d)
@@ -1206,25 +1235,38 @@ def storage_test(args, fila, meta):
         print(f"   {'ok  ' if rec['ok'] else 'FAIL'} {rec['test']}: rc {rec.get('rc', rec.get('rc_first'))}"
               f"{'/' + str(rec['rc_second']) if 'rc_second' in rec else ''}; "
               f"{rec.get('message') or rec.get('first_message', '')!r}", flush=True)
-    print("== disk full or failing, at the start and half way", flush=True)
-    for name in STORAGE_CASES:
+    def reference(name, ranks=None):
+        """The bytes the case's reference run writes (on `ranks` ranks), or None if it failed."""
         a, _ = storage_args(name, starts)
         base = fresh(os.path.join(workdir, name))
         ref = fresh(os.path.join(base, "ref"))
         report = os.path.join(base, "need")
-        r = run_to_end(fila, fila.argv(a), ref, os.path.join(base, "ref"), 900,
-                       env=full_disk_env(fila, lib, ref, 10 ** 15, report=report))
+        r = run_to_end(fila, fila.argv(a, ranks), ref, os.path.join(base, "ref"), 900,
+                       env=full_disk_env(fila, lib, ref, 10 ** 15, report=report), mpi=bool(ranks))
         need = int(open(report).read()) if os.path.exists(report) else 0
-        result["references"][name] = {"command": command_text(a, None), "rc": r["rc"], "wall_s": r["wall_s"],
+        result["references"][name] = {"command": command_text(a, ranks), "rc": r["rc"], "wall_s": r["wall_s"],
                                       "bytes_written": need}
         print(f"   reference {name}: rc {r['rc']}, {r['wall_s']:.1f} s, {need} bytes written", flush=True)
-        if r["rc"] != 0:
+        return need if r["rc"] == 0 else None
+    print("== disk full or failing, at the start and half way", flush=True)
+    for name in STORAGE_CASES:
+        need = reference(name)
+        if need is None:
             continue
         add(disk_trial(fila, lib, workdir, name, starts, need, "ENOSPC", "start"))
         for errname in ERRNOS:
             add(disk_trial(fila, lib, workdir, name, starts, need, errname, "mid-run"))
-        if name in ("sweep", "spectrum"):           # a farm: every rank stops together
-            add(disk_trial(fila, lib, workdir, name, starts, need, "ENOSPC", "mid-run", ranks=2))
+        # a farm, or one filament's IVP on rank 0 alone: every rank stops together
+        if name in ("sweep", "spectrum", "ivp"):
+            for when in ("start", "mid-run"):
+                add(disk_trial(fila, lib, workdir, name, starts, need, "ENOSPC", when, ranks=2))
+    print("== disk full at the start and half way under ranks that share one output", flush=True)
+    for name in SHARED_CASES:
+        need = reference(name, ranks=2)
+        if need is None:
+            continue
+        for when in ("start", "mid-run"):
+            add(disk_trial(fila, lib, workdir, name, starts, need, "ENOSPC", when, ranks=2, rerun_ranks=2))
     print("== suspended past the claim's staleness limit", flush=True)
     for name in ("ivp", "continue"):
         for locking in ("FALSE", "TRUE"):
