@@ -8,7 +8,7 @@ the failure it named) and its error against an independent value: a finer, diffe
                                 [--edges DIR]
 
 P3 and P4 start from their edge trajectories, which the first run tracks into DIR (default
-results/hard_case_edges; about 45 and 27 min on one core) and later runs reuse.
+results/hard_case_edges; about 25 and 27 min on one core) and later runs reuse.
 
 --write replaces the section "## Defaults only" of that file (to its end) with the table."""
 import argparse
@@ -127,10 +127,10 @@ def referenced(rows, model, options, start, d):
 class EdgeOrbitCase:
     """A periodic edge state converged from its edge trajectory. The two end states (`ends`, commands
     with END for the edge directory) and the edge tracking (fila bisect with `bisect`) are those of
-    docs/options.md, run once into the --edges directory and kept there (tens of minutes each); the
-    defaults' orbit is shot from the edge trajectory alone, the expert's from the start time, period
-    guess and segments docs/options.md gives; fila bisect's own hand-off (its orbit options the defaults)
-    is a row of its own."""
+    docs/options.md (P3's tracked for 4 tau, not 8: it returns most closely at 3), run once into the
+    --edges directory and kept there (tens of minutes each); the defaults' orbit is shot from the edge
+    trajectory alone, the expert's from the start time, period guess and segments docs/options.md gives;
+    fila bisect's own hand-off (its orbit options the defaults) is a row of its own."""
 
     def __init__(self, name, key, model, ends, bisect, expert, reference, edges):
         self.name, self.key, self.model, self.expert, self.reference = name, key, model, expert, reference
@@ -255,7 +255,7 @@ def cases(edges):
                         "END/settle100.h5.points/p00000.h5", "-ivp_t_final", 15, "-ivp_output_dt", 0.01, "-o",
                         "END/p1_f80.h5", "-quiet"]],
                       ["-bisect_a", "END/settle80.h5.points/p00000.h5", "-bisect_b", "END/p1_f80.h5",
-                       "-bisect_delta", 1e-7, "-bisect_time", 8, "-bisect_segment", 0.5],
+                       "-bisect_delta", 1e-7, "-bisect_time", 4, "-bisect_segment", 0.5],
                       ["-orbit_init_time", 3.0, "-orbit_T", 0.18938, "-orbit_segments", 4],
                       ["-orbit_steps", 1600, "-orbit_order", 6, "-orbit_segments", 4, "-floquet_method", "dense"], edges),
         HopfBranchCase(),
