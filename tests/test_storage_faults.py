@@ -58,19 +58,23 @@ def full_disk(tmp_path_factory):
     return lib
 
 
-def on_full_disk(lib, args, folder, budget, code=28, report=None):
-    """`fila ARGS -o folder/F.h5 -quiet` with `budget` bytes of writes left in `folder` (then errno `code`)."""
+def on_full_disk(lib, args, folder, budget, code=28, report=None, files=None, log=None):
+    """`fila ARGS -o folder/F.h5 -quiet` with `budget` bytes of writes left in `folder` (then errno `code`);
+    files: only the files whose name matches this pattern count and fail; log: where every write that
+    counts is logged (offset, size)."""
     env = dict(os.environ, LD_PRELOAD=str(lib), FULL_DISK_DIR=str(folder), FULL_DISK_BYTES=str(budget),
                FULL_DISK_ERRNO=str(code))
-    if report:
-        env["FULL_DISK_REPORT"] = str(report)
+    for name, value in (("REPORT", report), ("FILES", files), ("LOG", log)):
+        if value:
+            env[f"FULL_DISK_{name}"] = str(value)
     cmd = [sys.executable, "-m", "fila_petsc", *map(str, args), "-o", str(folder / "F.h5"), "-quiet"]
     return subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env, cwd=folder)
 
 
 def leftovers(folder):
-    """Claims and temporary files in `folder` (nothing a stopped run keeps)."""
-    return sorted(p.name for p in folder.rglob("*") if ".claim" in p.name or ".tmp." in p.name)
+    """Claims, temporary files and last good copies in `folder` (nothing a stopped run keeps)."""
+    return sorted(p.name for p in folder.rglob("*") if ".claim" in p.name or ".tmp." in p.name
+                  or p.name.endswith(".good"))
 
 
 def datasets(path):
@@ -244,3 +248,81 @@ def test_a_full_disk_under_a_sweep_on_two_ranks_stops_every_rank_with_one_line(t
     run_fila(*args, "-o", folder / "F.h5", "-quiet", check=0)
     for rel, path in results(reference).items():
         assert same_data(folder / rel, path), rel
+
+
+# command -> (its arguments, the option that resumes it): runs whose .partial grows at many flushes (a
+# branch at every point; an IVP whose frames fill their first chunk of 64 and take a second)
+GROWING = {"ivp": (["ivp", "-fil_N", 10, "-fil_f", 40, "-ivp_t_final", 3, "-ivp_dt", 0.002, "-ivp_output_dt", 0.02],
+                   "-ivp_resume"),
+           "continue": COMMANDS["continue"]}
+WINDOW = 12        # writes before the superblock's, and it: one whole flush of a branch point or of a new chunk
+
+
+def partial_writes(lib, args, folder, log):
+    """(offset, size) of every write of an unfaulted run into folder/F.h5.partial, in order."""
+    res = on_full_disk(lib, args, folder, 10 ** 12, files="F.h5.partial", log=log)
+    assert res.returncode == 0, res.stderr
+    return [tuple(map(int, line.split())) for line in log.read_text().splitlines()]
+
+
+def metadata_flush(writes):
+    """The indices of the WINDOW writes that end with the superblock's (offset 0) in the first flush past a
+    third of the run that makes the file longer: new chunks or objects, the metadata pointing to them, and
+    the superblock that records the file's new end. A write that fails among them stops HDF5 with its
+    metadata half written."""
+    end = 0
+    for k, (offset, size) in enumerate(writes):
+        if offset + size > end and k > len(writes) // 3:
+            superblock = next(j for j in range(k, len(writes)) if writes[j][0] == 0)
+            return range(superblock - WINDOW + 1, superblock + 1)
+        end = max(end, offset + size)
+    raise AssertionError("no write past a third of the run makes the file longer")
+
+
+def readable(partial):
+    """A problem with the .partial `partial` (None: it opens, is not complete, and every dataset reads back
+    through its checksum)."""
+    try:
+        with h5py.File(partial, "r") as fh:
+            if fh.attrs["complete"]:
+                return "marked complete"
+            fh.visititems(lambda name, node: node[()] if isinstance(node, h5py.Dataset) else None)
+    except (OSError, RuntimeError, KeyError) as err:
+        return f"unreadable ({str(err).splitlines()[0]})"
+    return None
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("command", sorted(GROWING))
+def test_an_eio_inside_a_metadata_flush_keeps_the_partial_readable_and_the_rerun_exact(tmp_path, full_disk, command):
+    """The disk fails (EIO) at each write of one whole flush that makes the .partial longer, its metadata
+    included, and stays failed: for every one, one line naming the .partial and EIO, exit 1, nothing renamed
+    or left beside it, the .partial readable through its checksums, and the rerun after the fault ends bit
+    for bit as an unfaulted run."""
+    args, resume = GROWING[command]
+    reference = tmp_path / "ref"
+    reference.mkdir()
+    writes = partial_writes(full_disk, args, reference, tmp_path / "writes")
+    wrong = {}
+    for k in metadata_flush(writes):
+        folder = tmp_path / f"w{k}"
+        folder.mkdir()
+        res = on_full_disk(full_disk, args, folder, sum(size for _, size in writes[:k]), 5, files="F.h5.partial")
+        partial = folder / "F.h5.partial"
+        problems = []
+        if res.returncode != 1 or res.stderr.strip() != (f"fila {command}: error: cannot write {partial}: EIO "
+                                                         "(Input/output error)"):
+            problems.append(f"exit {res.returncode}: {res.stderr.strip()[-300:]}")
+        if sorted(p.name for p in folder.iterdir()) != ["F.h5.partial"]:
+            problems.append(f"left {sorted(p.name for p in folder.iterdir())}")
+        problem = readable(partial) if partial.exists() else "no .partial"
+        if problem:
+            problems.append(problem)
+        res = run_fila(*args, *([resume] if resume else []), "-o", folder / "F.h5", "-quiet")
+        if res.returncode != 0:
+            problems.append(f"rerun exit {res.returncode}: {res.stderr.strip()[-300:]}")
+        elif not same_data(folder / "F.h5", reference / "F.h5") or leftovers(folder) or partial.exists():
+            problems.append("rerun not bit for bit, or files left")
+        if problems:
+            wrong[f"write {k} of {len(writes)} (offset {writes[k][0]}, {writes[k][1]} bytes)"] = problems
+    assert not wrong, "\n".join(f"{k}: {'; '.join(v)}" for k, v in wrong.items())
