@@ -42,7 +42,7 @@ class BranchWriter(PartialWriter):
         if os.path.exists(self.partial):
             self.fence = fence or (lambda: None)
             self.fh, private = open_partial(self.partial, FORMAT, identity, exempt)
-            self._start(private, lambda: self._resume(identity))
+            self._start(private, lambda: self._resume(identity), resumed=True)
         else:
             private = self._create(fence)
             self._start(private, lambda: self._header(meta, params, options_text, tau, identity, layout))
@@ -91,7 +91,7 @@ class BranchWriter(PartialWriter):
     def add_point(self, point):
         """The Point `point` with its spectrum (`eigenvalues`) and what continuation attached to it; a
         CurvePoint with its critical vector."""
-        with self.writing() as fh:
+        with self.writing(keep=True) as fh:
             k = len(fh["points"])
             g = fh["points"].create_group(f"{k:06d}")
             g.create_dataset("q", data=point.q, **checksummed(point.q))
@@ -109,7 +109,7 @@ class BranchWriter(PartialWriter):
         Point: the state found there, at its own parameter value, stored as lam_state), its spectrum
         `values` and critical `vector`; `estimate`: the located parameter's time-step error estimate
         (PeriodicBranch.crossing_error), stored as attributes, or None."""
-        with self.writing() as fh:
+        with self.writing(keep=True) as fh:
             k = len(fh["special"])
             g = fh["special"].create_group(f"{k:06d}")
             g.create_dataset("q", data=state.q, **checksummed(state.q))
@@ -126,7 +126,7 @@ class BranchWriter(PartialWriter):
 
     def retype_special(self, k, kind, estimate=None):
         """Special point k is a `kind`; its error estimate attributes replaced by `estimate`."""
-        with self.writing() as fh:
+        with self.writing(keep=True) as fh:
             attrs = fh["special"][f"{k:06d}"].attrs
             attrs["type"] = kind
             for key in [key for key in attrs if key.startswith(ESTIMATE_KEYS)]:

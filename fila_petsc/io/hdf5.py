@@ -20,8 +20,8 @@ import numpy as np
 from .. import __version__, linalg
 from .claims import ClaimLost
 from .identity import check, differences, dumps
-from .storage import (Reservation, abandon, failure, release, released_errors, remove_if_present, temporary_name,
-                      write_error, write_whole)
+from .storage import (GOOD, LastGood, Reservation, WriteFailure, abandon, failure, release, released_errors,
+                      remove_if_present, temporary_name, write_error, write_whole)
 
 FORMAT = "fila_petsc/trajectory/1"
 UNITS = {"t": "tau", "centres": "a", "tip": "a", "q": "unit quaternion, scalar first, body->lab",
@@ -220,24 +220,40 @@ def unopenable(path, err, damaged):
     return StateFileError(f"{path} is unreadable ({err}); {damaged}")
 
 
+DAMAGED = "it was damaged (its run stopped, or its disk failed, while writing it): remove it to compute it afresh"
+
+
+def _resumable(path, fmt, identity, exempt):
+    """Refuse (StateFileError) a .partial of another format or made with other settings; OSError where
+    HDF5 cannot open it."""
+    with h5py.File(path, "r") as fh:
+        if fh.attrs.get("format") != fmt:
+            raise StateFileError(f"{path} is not a resumable {fmt} file (format {fh.attrs.get('format')!r}): "
+                                 "remove it or write to another -o")
+        check(fh.attrs.get("fingerprint"), identity, path, exempt)
+
+
 def open_partial(path, fmt, identity, exempt):
     """A stopped run's PATH.partial to resume: checked to be readable, of format `fmt` and made with the
     same settings (io/identity.py) outside `exempt`, then copied to a file of this job's own (its
     temporary name), which is returned open for writing with that name. The job renames it to PATH.partial
     once it has checked what it keeps: a job that held the claim before and wakes up writes only into its
-    own file, which no longer has the name."""
+    own file, which no longer has the name. Where HDF5 cannot open PATH.partial (a kill in the middle of
+    a flush), its last good copy PATH.partial.good is resumed instead, if there is a readable one."""
+    source = path
     try:
-        with h5py.File(path, "r") as fh:
-            if fh.attrs.get("format") != fmt:
-                raise StateFileError(f"{path} is not a resumable {fmt} file (format {fh.attrs.get('format')!r}): "
-                                     "remove it or write to another -o")
-            check(fh.attrs.get("fingerprint"), identity, path, exempt)
+        _resumable(path, fmt, identity, exempt)
     except OSError as err:
-        raise unopenable(path, err, "it was damaged (its run stopped, or its disk failed, while writing it): "
-                         "remove it to compute it afresh") from None
+        problem, source = unopenable(path, err, DAMAGED), path + GOOD
+        if isinstance(problem, FileInUse) or not os.path.exists(source):
+            raise problem from None
+        try:
+            _resumable(source, fmt, identity, exempt)
+        except OSError:
+            raise problem from None
     private = temporary_name(path)
     try:
-        shutil.copyfile(path, private)
+        shutil.copyfile(source, private)
         return h5py.File(private, "a"), private
     except OSError as err:
         remove_if_present(private)
@@ -249,8 +265,11 @@ class PartialWriter:
 
     Every batch of writes is fenced and guarded (`writing`): the job checks first that its claim is still
     its own (`fence` raises ClaimLost otherwise, and the file is left untouched), reserves the space the
-    batch needs (io/storage.py), and flushes; a write that fails abandons the file as it was at its last
-    flush and raises WriteFailure naming it."""
+    batch needs (io/storage.py), and flushes. After a flush that leaves the file resumable it keeps a last
+    good copy, PATH.partial.good (storage.LastGood), when one is due. A write that fails abandons the file
+    and raises WriteFailure naming it; the file is then its last flush where nothing of the batch reached
+    it (the reservation refused, or the copy failed), else its last good copy, renamed over it. The copy
+    goes when the file is closed whole or finished: what a failure or a stop leaves is PATH.partial alone."""
 
     def _create(self, fence):
         """A new file of this job's own, under its temporary name until its header is written."""
@@ -263,9 +282,11 @@ class PartialWriter:
             raise failure(self.partial, err) from None
         return private
 
-    def _start(self, private, build):
+    def _start(self, private, build, resumed=False):
         """`build()` writes the start of the file (a new header, or a resume's checks and cuts) into this
-        job's own file `private`, which then takes the name PATH.partial."""
+        job's own file `private`, which then takes the name PATH.partial; a last good copy of a previous
+        run goes, and a resumed file, resumable from its start, has its first copy taken at once."""
+        self._good, self._inode = LastGood(self.partial, verified), None
         try:
             with released_errors() as failed:
                 build()
@@ -284,14 +305,26 @@ class PartialWriter:
             raise failure(self.partial, err) if write_error(err) else err
         self._inode = os.fstat(self.fh.id.get_vfd_handle()).st_ino
         self._space = Reservation(self.fh.id.get_vfd_handle(), self.partial)
+        remove_if_present(self._good.path)
+        if resumed:
+            self._keep()
 
     @contextlib.contextmanager
-    def writing(self):
-        """One batch of writes, flushed."""
+    def writing(self, keep=False):
+        """One batch of writes, flushed; keep: the batch leaves the file resumable (a checkpoint, a point),
+        and a last good copy is taken after it if one is due."""
+        try:
+            self.fence()
+            self._space.ahead()
+        except BaseException as err:
+            if isinstance(err, (ClaimLost, OSError)):
+                self._abandon()
+            if isinstance(err, OSError):         # nothing written: the file is its last flush, newer than its copy
+                self._good.drop()
+                raise failure(self.partial, err) from None
+            raise
         try:
             with released_errors() as failed:
-                self.fence()
-                self._space.ahead()
                 yield self.fh
                 if not failed:
                     self.fh.flush()
@@ -299,10 +332,44 @@ class PartialWriter:
                     raise failed[0]
             self._space.flushed()
         except BaseException as err:
-            if isinstance(err, ClaimLost) or write_error(err):
+            if write_error(err):
                 self._abandon()
-                raise failure(self.partial, err) if write_error(err) else err from None
+                self._fall_back()
+                raise failure(self.partial, err) from None
             raise
+        if keep and self._good.due():
+            self._keep()
+
+    def _keep(self):
+        """A last good copy of the file as its last flush left it."""
+        try:
+            self._good.take(self.fence)
+        except ClaimLost:
+            self._abandon()
+            raise
+        except OSError as err:          # not written: the file is whole as flushed, and newer than any copy
+            self._abandon()
+            self._good.drop()
+            raise failure(self._good.path, err) from None
+        except StateFileError as err:   # the file as flushed reads back wrong: no better than a failed write
+            self._abandon()
+            self._fall_back()
+            raise WriteFailure(self._good.path, None, f"it read back wrong: {str(err).splitlines()[0]}") from None
+
+    def _fall_back(self):
+        """After a write of the (abandoned) file failed part way: its last good copy renamed over it or,
+        where none was taken (no resumable state was flushed yet), the file removed, if it is still this
+        job's (its claim held, PATH.partial the file it wrote)."""
+        try:
+            self.fence()
+            if os.stat(self.partial).st_ino != self._inode:
+                return
+            if self._good.inode is None:
+                os.remove(self.partial)
+            else:
+                self._good.restore()
+        except (ClaimLost, OSError):    # left as it is: a resume reads the last good copy where it is unreadable
+            pass
 
     def _rename_into_place(self):
         """Close the finished file, read it back through its checksums, and give it the name PATH, if it
@@ -314,12 +381,19 @@ class PartialWriter:
                     raise failed[0]
         except BaseException as err:
             self._abandon(closing=True)
+            if write_error(err):
+                self._fall_back()
             raise failure(self.partial, err) if write_error(err) else err
-        verified(self.partial)
+        try:
+            verified(self.partial)
+        except StateFileError:          # kept as it is, for its reader to judge: no copy beside it
+            self._good.drop()
+            raise
         self.fence()
         if os.stat(self.partial).st_ino != self._inode:
             raise ClaimLost(f"{self.partial} is no longer the file this job wrote (another job took it over): "
                             "its result was not renamed into place")
+        self._good.drop()
         release(self.partial)
         os.replace(self.partial, self.path)
 
@@ -329,8 +403,22 @@ class PartialWriter:
         self.fh = None
 
     def close(self):
-        if self.fh is not None and self.fh.id.valid:
-            self.fh.close()
+        """Close the file, kept to be resumed (a stop, or an error that is not the disk's): HDF5 writes it
+        whole, and its last good copy goes."""
+        if self.fh is None or not self.fh.id.valid:
+            return
+        try:
+            with released_errors() as failed:
+                self.fh.close()
+                if failed:
+                    raise failed[0]
+        except BaseException as err:
+            if not write_error(err):
+                raise
+            self._abandon(closing=True)
+            self._fall_back()
+            raise failure(self.partial, err) from None
+        self._good.drop()
 
 
 class TrajectoryWriter(PartialWriter):
@@ -351,7 +439,7 @@ class TrajectoryWriter(PartialWriter):
         if resume:
             self.fence = fence or (lambda: None)
             self.fh, private = open_partial(self.partial, FORMAT, identity, exempt)
-            self._start(private, lambda: self._resume(identity, meta))
+            self._start(private, lambda: self._resume(identity, meta), resumed=True)
         else:
             private = self._create(fence)
             self._start(private, lambda: self._header(params, meta, options_text, tau, identity, layout))
@@ -441,7 +529,7 @@ class TrajectoryWriter(PartialWriter):
         SHA-256, so a kill while writing it leaves a slot whose digest does not match, and the resume
         takes the other, one checkpoint older (the file does not grow)."""
         blob = _pack({**state, "frames": self.fh["trajectory/t"].shape[0]})
-        with self.writing() as fh:
+        with self.writing(keep=True) as fh:
             g = fh.require_group("checkpoint")
             if self._slot in g:
                 if g[self._slot].shape[0] != len(blob):

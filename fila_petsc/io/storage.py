@@ -7,6 +7,11 @@ the disk space its next writes need before making them (fallocate beyond the end
 fails with ENOSPC or EDQUOT before HDF5 has written anything), and (2) where a write fails all the same
 (EIO, or a file system that cannot reserve), abandons the open file: its descriptor is pointed at
 /dev/null before HDF5 closes it, so nothing more reaches the disk.
+
+A write that fails inside HDF5's own metadata flush leaves the file's metadata half written over its last
+good state (addresses past its recorded end, torn object headers): no reservation prevents an EIO. So a
+file written as the run goes also has a last good copy (LastGood, PATH.partial.good), taken after a flush
+that leaves it resumable, which is renamed over the file when a later write of it fails.
 """
 import contextlib
 import ctypes
@@ -14,13 +19,20 @@ import errno
 import json
 import os
 import re
+import shutil
 import socket
 import sys
+import time
 
 import h5py
 
 RESERVE_MIN = 256 * 1024     # bytes reserved past the end of a file before its next writes, at least
 RESERVE_GROWTH = 2           # ... and this many times the largest growth of one flush seen so far
+GOOD = ".good"               # the suffix of a file's last good copy
+# the largest share of a run's time its last good copies may take: a copy is taken only once the time
+# since the last is that one's cost over this (a branch point, seconds, gets one each; an IVP's frames,
+# milliseconds, one every few hundred)
+COPY_SHARE = 0.02
 
 _FALLOC_FL_KEEP_SIZE = 1
 try:
@@ -155,6 +167,67 @@ def release(path):
     """Give back the space reserved past the end of a finished file (truncating it to its size frees the
     blocks allocated ahead on file systems that keep them)."""
     os.truncate(path, os.stat(path).st_size)
+
+
+class LastGood:
+    """The last good copy of a file written as the run goes (`source`, a PATH.partial): the file as one of
+    its flushes left it, PATH.partial.good. `take` copies it under this job's temporary name, fsyncs and
+    checks the copy (`check(name)` reads it back), and only then renames it into place, so that the name
+    never holds a torn copy (a kill leaves the temporary file, which the item's next claim removes).
+    `inode` is that of this job's copy (None before the first): a copy under the name that is not this
+    job's (another job took the item over) is never renamed or removed."""
+
+    def __init__(self, source, check):
+        self.source, self.path, self.check = source, source + GOOD, check
+        self.inode, self.taken, self.cost = None, 0.0, 0.0
+
+    def due(self):
+        """True if a copy now keeps the copies within COPY_SHARE of the time (the first always is)."""
+        return self.inode is None or time.monotonic() - self.taken >= self.cost / COPY_SHARE
+
+    def take(self, fence):
+        """Copy the source as it is now; `fence()` (ClaimLost if the item was taken over) before the
+        rename. OSError if the copy cannot be written, what `check` raises if it reads back wrong; the
+        temporary file is removed either way, and the previous copy is left as it was."""
+        start = time.monotonic()
+        tmp = temporary_name(self.path)
+        try:
+            shutil.copyfile(self.source, tmp)
+            fd = os.open(tmp, os.O_RDONLY)
+            try:
+                os.fsync(fd)           # its bytes on disk before its name: a crash never leaves a hollow copy
+                inode = os.fstat(fd).st_ino
+            finally:
+                os.close(fd)
+            self.check(tmp)
+            fence()
+            os.replace(tmp, self.path)
+        except BaseException:
+            remove_if_present(tmp)
+            raise
+        self.inode, self.taken = inode, time.monotonic()
+        self.cost = self.taken - start
+
+    def restore(self):
+        """Rename this job's copy over the source (whose write failed part way), if the name still holds
+        it; True if it did."""
+        try:
+            if self.inode is None or os.stat(self.path).st_ino != self.inode:
+                return False
+            os.replace(self.path, self.source)
+        except OSError:            # the source left as it is: a resume reads the copy where it is unreadable
+            return False
+        self.inode = None
+        return True
+
+    def drop(self):
+        """Remove this job's copy: the source is whole without it (closed, finished, or newer)."""
+        try:
+            if self.inode is not None and os.stat(self.path).st_ino == self.inode:
+                os.remove(self.path)
+        except FileNotFoundError:
+            pass
+        self.inode = None
 
 
 def write_whole(path, fill, check=None):
