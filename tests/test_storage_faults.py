@@ -4,8 +4,10 @@ rerun (once there is room) ends bit for bit as a run never stopped. The disk is 
 preloaded; a real full tmpfs where this machine lets the tests mount one."""
 import os
 import shutil
+import signal
 import subprocess
 import sys
+import time
 
 import h5py
 import numpy as np
@@ -326,3 +328,63 @@ def test_an_eio_inside_a_metadata_flush_keeps_the_partial_readable_and_the_rerun
         if problems:
             wrong[f"write {k} of {len(writes)} (offset {writes[k][0]}, {writes[k][1]} bytes)"] = problems
     assert not wrong, "\n".join(f"{k}: {'; '.join(v)}" for k, v in wrong.items())
+
+
+@pytest.mark.parametrize("command", ["continue", "ivp"])
+@pytest.mark.parametrize("code, name", [(5, "EIO"), (28, "ENOSPC")])
+def test_a_last_good_copy_that_cannot_be_written_stops_the_run_and_keeps_the_partial(tmp_path, full_disk, command,
+                                                                                     code, name):
+    """The disk fails, or is full, under the .partial's first last good copy (a branch's first point, an
+    IVP's first checkpoint): one line naming the copy and the errno, exit 1, the .partial alone left, as its
+    flush wrote it, and the rerun ends bit for bit."""
+    args, resume = COMMANDS[command]
+    reference, folder = tmp_path / "ref", tmp_path / "run"
+    reference.mkdir()
+    folder.mkdir()
+    run_fila(*args, "-o", reference / "F.h5", "-quiet", check=0)
+    res = on_full_disk(full_disk, args, folder, 0, code, files="F.h5.partial.good.tmp.*")
+    good = folder / "F.h5.partial.good"
+    assert res.returncode == 1 and res.stderr.strip() == (f"fila {command}: error: cannot write {good}: {name} "
+                                                          f"({os.strerror(code)})"), res.stderr
+    assert sorted(p.name for p in folder.iterdir()) == ["F.h5.partial"]
+    assert readable(folder / "F.h5.partial") is None
+    run_fila(*args, *([resume] if resume else []), "-o", folder / "F.h5", "-quiet", check=0)
+    assert same_data(folder / "F.h5", reference / "F.h5")
+    assert sorted(p.name for p in folder.iterdir()) == ["F.h5"]
+
+
+def killed(args, partial, points, sig):
+    """`fila ARGS` (a branch) sent `sig` once its .partial holds `points` points; its exit status."""
+    job = subprocess.Popen([sys.executable, "-m", "fila_petsc", *map(str, args)], stdout=subprocess.DEVNULL,
+                           stderr=subprocess.DEVNULL)
+    deadline = time.time() + 120
+    while time.time() < deadline and job.poll() is None:
+        try:
+            with h5py.File(partial, "r", locking=False) as fh:
+                if int(fh.attrs["points_done"]) >= points:
+                    break
+        except (OSError, KeyError, RuntimeError):   # not there yet, or read while written
+            pass
+        time.sleep(0.02)
+    job.send_signal(sig)
+    return job.wait(timeout=60)
+
+
+def test_a_partial_torn_under_a_kill_resumes_from_its_last_good_copy(tmp_path):
+    """SIGTERM leaves the .partial alone, closed whole; a SIGKILL leaves its last good copy beside it, and
+    where the kill tore the .partial (cut here to half its size, as a kill in the middle of a flush may
+    leave it), the rerun resumes from the copy: bit for bit, nothing left beside the result."""
+    args, _ = COMMANDS["continue"]
+    reference, folder = tmp_path / "ref", tmp_path / "run"
+    reference.mkdir()
+    folder.mkdir()
+    run_fila(*args, "-o", reference / "F.h5", "-quiet", check=0)
+    out, partial = folder / "F.h5", folder / "F.h5.partial"
+    assert killed([*args, "-o", out, "-quiet"], partial, 2, signal.SIGTERM) == 143
+    assert sorted(p.name for p in folder.iterdir()) == ["F.h5.partial"]
+    assert killed([*args, "-o", out, "-quiet"], partial, 5, signal.SIGKILL) == -signal.SIGKILL
+    assert (folder / "F.h5.partial.good").exists()
+    partial.write_bytes(partial.read_bytes()[:partial.stat().st_size // 2])
+    run_fila(*args, "-o", out, "-quiet", check=0)
+    assert same_data(out, reference / "F.h5")
+    assert sorted(p.name for p in folder.iterdir()) == ["F.h5"]
