@@ -30,12 +30,15 @@ line naming the holder of the claim, the first must finish, and its file must eq
 Storage test (--storage): for ivp, continue, sweep, spectrum, bisect and torus (small problems), a reference
 run under tests/full_disk.c (preloaded) counts the bytes it writes; then the disk is full from the start
 (ENOSPC) and full or failing half way through those bytes (ENOSPC, EDQUOT, EIO; sweep and spectrum also
-on 2 ranks): each run must exit 1 with one line naming the file and the errno, leave no claim or temporary file, rename nothing and mark
-nothing complete that differs from the reference, and its rerun with room must end bit for bit as the
-reference (after EIO inside HDF5's own write the .partial may be unreadable: the rerun must refuse it by
-name, and compute it afresh once it is removed). A job SIGSTOPped past its claim's staleness limit (ivp,
-continue; HDF5_USE_FILE_LOCKING FALSE and TRUE) while a second job takes over must stop with 75 once woken
-without writing, the output equal to the reference. Bytes changed in each kind of file (an IVP's and a
+on 2 ranks): each run must exit 1 with one line naming the file and the errno, leave no claim, temporary file
+or last good copy, rename nothing and mark nothing complete that differs from the reference, leave every
+.partial readable in full, and its rerun with room must end bit for bit as the reference. For ivp and
+continue, the disk also fails (EIO, ENOSPC) under the .partial's first last good copy, and fails (EIO) at
+each of the 12 writes, metadata among them, that end one flush making the .partial longer (only the
+.partial's writes counted, the place found from a logged unfaulted run), with the same requirements. A
+job SIGSTOPped past its claim's staleness limit (ivp, continue; HDF5_USE_FILE_LOCKING FALSE and TRUE)
+while a second job takes over must stop with 75 once woken without writing, the output equal to the
+reference. Bytes changed in each kind of file (an IVP's and a
 branch's .partial, a finished IVP, branch, sweep point, spectrum point, a start file) must be refused by
 name; an output naming an input must be refused before any work.
 
@@ -271,15 +274,17 @@ def walk(folder):
             yield os.path.join(root, name)
 
 
-def unreadable(folder):
-    """HDF5 files (results, .partial) under `folder` that h5py cannot open."""
+def unreadable(folder, whole=False):
+    """HDF5 files (results, .partial) under `folder` that h5py cannot open (whole: or read in full, every
+    dataset through its checksum: a .partial whose metadata a failed flush half wrote may open)."""
     bad = []
     for path in walk(folder):
         name = os.path.basename(path)
         if name.endswith((".h5", ".partial")):
             try:
-                with h5py.File(path, "r"):
-                    pass
+                with h5py.File(path, "r") as fh:
+                    if whole:
+                        fh.visititems(lambda _, node: node[()] if isinstance(node, h5py.Dataset) else None)
             except Exception as err:                     # noqa: BLE001 -- any failure to open counts
                 bad.append(f"{os.path.relpath(path, folder)}: {str(err).splitlines()[0][:160]}")
     return bad
@@ -289,7 +294,7 @@ def leftovers(folder):
     out = []
     for path in walk(folder):
         name = os.path.basename(path)
-        if name.endswith((".claim", ".partial", ".claim.break")) or ".tmp" in name:
+        if name.endswith((".claim", ".partial", ".claim.break", ".good")) or ".tmp" in name:
             out.append(os.path.relpath(path, folder))
     return sorted(out)
 
@@ -791,7 +796,7 @@ def check_sweep_folder(d, n):
     try:
         with h5py.File(os.path.join(d, "F.h5"), "r") as fh:
             map_rows, map_complete = len(fh["label"]), bool(fh.attrs.get("complete"))
-    except (OSError, KeyError) as err:
+    except (OSError, KeyError):
         map_rows, map_complete = 0, False
     return {"point_files": len(points), "expected": n, "incomplete_point_files": incomplete, "map_rows": map_rows,
             "map_complete": map_complete, "leftovers": leftovers(d), "unreadable": unreadable(d)}
@@ -965,10 +970,13 @@ def build_full_disk(workdir):
     return lib
 
 
-def full_disk_env(fila, lib, folder, budget, code=28, report=None):
+def full_disk_env(fila, lib, folder, budget, code=28, report=None, files=None, log=None):
+    """The preloaded disk under `folder` (tests/full_disk.c); files: only the files whose name matches this
+    pattern count and fail; log: where each write that counts is logged."""
     env = dict(fila.env, LD_PRELOAD=lib, FULL_DISK_DIR=folder, FULL_DISK_BYTES=str(budget), FULL_DISK_ERRNO=str(code))
-    if report:
-        env["FULL_DISK_REPORT"] = report
+    for name, value in (("REPORT", report), ("FILES", files), ("LOG", log)):
+        if value:
+            env[f"FULL_DISK_{name}"] = value
     return env
 
 
@@ -1047,20 +1055,87 @@ def disk_trial(fila, lib, workdir, name, starts, need, errname, when, ranks=None
            "left": [f for f in leftovers(d) if not f.endswith(".partial")], "renamed": os.path.exists(
                os.path.join(d, "F.h5")) and name not in ("sweep", "spectrum", "torus"),
            "complete_and_wrong": complete_and_wrong(os.path.join(base, "ref"), d, grows=name == "torus"),
-           "unreadable": unreadable(d)}
+           "unreadable": unreadable(d, whole=True)}
     rerun = args + ([resume] if resume else [])
     r2 = run_to_end(fila, fila.argv(rerun), d, os.path.join(base, f"{tag}_rerun"), 600)
     rec["rerun_rc"], rec["rerun_message"] = r2["rc"], r2["stderr_last"]
-    if rec["unreadable"] and r2["rc"] == 1 and "is unreadable" in r2["stderr_last"]:
-        rec["damaged_refused_by_name"] = True         # EIO inside HDF5's own write: removed, computed afresh
-        for bad in rec["unreadable"]:
-            os.remove(os.path.join(d, bad.split(":")[0]))
-        r2 = run_to_end(fila, fila.argv(args), d, os.path.join(base, f"{tag}_afresh"), 600)
-        rec["afresh_rc"] = r2["rc"]
     rec["bit_for_bit"] = r2["rc"] == 0 and same_results(os.path.join(base, "ref"), d)
     rec["left_after_rerun"] = leftovers(d)
     rec["ok"] = (r["rc"] == 1 and one_line and not rec["left"] and not rec["renamed"] and not rec["complete_and_wrong"]
-                 and (not rec["unreadable"] or (errname == "EIO" and rec.get("damaged_refused_by_name")))
+                 and not rec["unreadable"] and rec["bit_for_bit"] and not rec["left_after_rerun"])
+    return rec
+
+
+# runs whose .partial grows at many flushes: a branch at every point, an IVP whose frames fill their first
+# chunk of 64 and take a second
+GROWING = {"ivp": (["ivp", *N10, "-fil_f", "40", "-ivp_t_final", "3", "-ivp_dt", "0.002", "-ivp_output_dt", "0.02",
+                    "-quiet", "-o", "F.h5"], "-ivp_resume"),
+           "continue": (storage_args("continue", {})[0], None)}
+WINDOW = 12        # writes before the superblock's, and it: one whole flush of a branch point or of a new chunk
+
+
+def metadata_flush(writes):
+    """The indices of the WINDOW writes that end with the superblock's (offset 0) in the first flush past a
+    third of the run that makes the file longer (new chunks or objects, the metadata pointing to them, the
+    superblock recording the file's new end)."""
+    end = 0
+    for k, (offset, size) in enumerate(writes):
+        if offset + size > end and k > len(writes) // 3:
+            superblock = next(j for j in range(k, len(writes)) if writes[j][0] == 0)
+            return range(superblock - WINDOW + 1, superblock + 1)
+        end = max(end, offset + size)
+    return range(0)
+
+
+def metadata_trials(fila, lib, workdir, name):
+    """EIO at each write of one whole flush that makes the .partial longer (its metadata among them), the
+    disk failed from there on (only the .partial's writes counted and failed): each run must exit 1 with one
+    line naming the .partial and EIO, leave the .partial alone and readable in full, and its rerun must end
+    bit for bit as an unfaulted run."""
+    args, resume = GROWING[name]
+    base = fresh(os.path.join(workdir, "metadata", name))
+    ref = fresh(os.path.join(base, "ref"))
+    log = os.path.join(base, "writes")
+    run_to_end(fila, fila.argv(args), ref, os.path.join(base, "ref"), 600,
+               env=full_disk_env(fila, lib, ref, 10 ** 15, files="F.h5.partial", log=log))
+    with open(log) as fh:
+        writes = [tuple(map(int, line.split())) for line in fh]
+    for k in metadata_flush(writes):
+        d = fresh(os.path.join(base, f"w{k}"))
+        env = full_disk_env(fila, lib, d, sum(size for _, size in writes[:k]), ERRNOS["EIO"], files="F.h5.partial")
+        r = run_to_end(fila, fila.argv(args), d, os.path.join(base, f"w{k}"), 600, env=env)
+        with open(os.path.join(base, f"w{k}.err")) as fh:
+            one_line, message = one_line_naming(fh.read(), "EIO")
+        rec = {"test": f"{name}: EIO at write {k} of {len(writes)} (offset {writes[k][0]}, {writes[k][1]} bytes), "
+                       "inside a flush that makes the .partial longer", "rc": r["rc"],
+               "one_line": one_line and "F.h5.partial:" in message, "message": message, "files": sorted(os.listdir(d)),
+               "unreadable": unreadable(d, whole=True)}
+        r2 = run_to_end(fila, fila.argv(args + ([resume] if resume else [])), d, os.path.join(base, f"w{k}_rerun"), 600)
+        rec["rerun_rc"], rec["rerun_message"] = r2["rc"], r2["stderr_last"]
+        rec["bit_for_bit"] = r2["rc"] == 0 and same_results(ref, d)
+        rec["left_after_rerun"] = leftovers(d)
+        rec["ok"] = (r["rc"] == 1 and rec["one_line"] and rec["files"] == ["F.h5.partial"] and not rec["unreadable"]
+                     and rec["bit_for_bit"] and not rec["left_after_rerun"])
+        yield rec
+
+
+def good_copy_trial(fila, lib, workdir, name, starts, errname):
+    """The disk fails (or is full) under the .partial's first last good copy: exit 1, one line naming the copy
+    and the errno, the .partial alone left and readable in full, the rerun bit for bit."""
+    args, resume = storage_args(name, starts)
+    d = fresh(os.path.join(workdir, "good_copy", f"{name}_{errname}"))
+    logs = os.path.join(workdir, "good_copy", f"{name}_{errname}")
+    env = full_disk_env(fila, lib, d, 0, ERRNOS[errname], files="F.h5.partial.good.tmp.*")
+    r = run_to_end(fila, fila.argv(args), d, logs, 600, env=env)
+    with open(logs + ".err") as fh:
+        one_line, message = one_line_naming(fh.read(), errname)
+    rec = {"test": f"{name}: {errname} under the first last good copy", "rc": r["rc"],
+           "one_line": one_line and "F.h5.partial.good:" in message, "message": message,
+           "files": sorted(os.listdir(d)), "unreadable": unreadable(d, whole=True)}
+    r2 = run_to_end(fila, fila.argv(args + ([resume] if resume else [])), d, logs + "_rerun", 600)
+    rec["rerun_rc"], rec["bit_for_bit"] = r2["rc"], r2["rc"] == 0 and same_results(os.path.join(workdir, name, "ref"), d)
+    rec["left_after_rerun"] = leftovers(d)
+    rec["ok"] = (r["rc"] == 1 and rec["one_line"] and rec["files"] == ["F.h5.partial"] and not rec["unreadable"]
                  and rec["bit_for_bit"] and not rec["left_after_rerun"])
     return rec
 
@@ -1225,6 +1300,13 @@ def storage_test(args, fila, meta):
             add(disk_trial(fila, lib, workdir, name, starts, need, errname, "mid-run"))
         if name in ("sweep", "spectrum"):           # a farm: every rank stops together
             add(disk_trial(fila, lib, workdir, name, starts, need, "ENOSPC", "mid-run", ranks=2))
+        if name in GROWING:
+            for errname in ("EIO", "ENOSPC"):
+                add(good_copy_trial(fila, lib, workdir, name, starts, errname))
+    print("== EIO at each write of a flush that makes the .partial longer", flush=True)
+    for name in GROWING:
+        for rec in metadata_trials(fila, lib, workdir, name):
+            add(rec)
     print("== suspended past the claim's staleness limit", flush=True)
     for name in ("ivp", "continue"):
         for locking in ("FALSE", "TRUE"):
@@ -1235,7 +1317,10 @@ def storage_test(args, fila, meta):
     print("== an output that is an input", flush=True)
     for name in ("ivp -summary", "ivp", "continue", "orbit", "spectrum", "sweep", "bisect", "torus"):
         add(output_is_input_trial(fila, workdir, name, starts))
-    groups = {"disk": [t for t in result["tests"] if any(e in t["test"] for e in ERRNOS)],
+    groups = {"disk": [t for t in result["tests"] if any(e in t["test"] for e in ERRNOS)
+                       and "last good copy" not in t["test"] and "inside a flush" not in t["test"]],
+              "last good copy": [t for t in result["tests"] if "last good copy" in t["test"]],
+              "inside a flush": [t for t in result["tests"] if "inside a flush" in t["test"]],
               "suspended": [t for t in result["tests"] if "suspended" in t["test"]],
               "bytes changed": [t for t in result["tests"] if "bytes changed" in t["test"]],
               "output is input": [t for t in result["tests"] if "output that is an input" in t["test"]]}
