@@ -31,7 +31,7 @@ RESERVE_GROWTH = 2           # ... and this many times the largest growth of one
 GOOD = ".good"               # the suffix of a file's last good copy
 # the largest share of a run's time its last good copies may take: a copy is taken only once the time
 # since the last is that one's cost over this (a branch point, seconds, gets one each; an IVP's frames,
-# milliseconds, one every few hundred)
+# milliseconds, one every few dozen)
 COPY_SHARE = 0.02
 
 _FALLOC_FL_KEEP_SIZE = 1
