@@ -379,6 +379,35 @@ def test_pair_steady_branch_locates_each_hopf_point_and_starts_its_orbit(tmp_pat
         assert min(lag, 1 - lag) < 1e-3 and point.measures["mean_bending_energy"] > 0
 
 
+@pytest.mark.slow
+def test_anti_phase_pair_branch_point_in_spacing_gives_locked_states_of_other_lags(tmp_path, whirl):
+    """Two filaments whirling the same way half a period apart gain stability as they close in: a
+    relative-phase multiplier through +1 at about 25 a (a branch point of the branch in spacing).
+    Switched there (-cont_special), the branch born is of locked states whose lag leaves 1/2 as the
+    spacing grows: each is a periodic orbit of the pair (the last solved alone at its spacing to 1e-7),
+    the lag strictly between the in-phase and anti-phase ones."""
+    whirl.save(str(tmp_path / "whirl.h5"))
+    common = ["-fil_N", 10, "-fil_f", 40, "-cont_branch", "periodic", "-cont_param", "spacing", "-array_layout", "line",
+              "-array_spacing", 25.5, "-orbit_steps", STEPS, "-quiet"]
+    anti = tmp_path / "anti.h5"
+    run_fila("continue", *common, "-cont_init_file", tmp_path / "whirl.h5", "-array_phase", "0,0.5", "-cont_end", 24,
+             "-cont_ds", 0.1, "-cont_max_points", 2, "-o", anti, check=0)
+    special = fp.load(anti).special
+    assert [sp["type"] for sp in special] == ["branch point"] and 24.5 < special[0]["lam"] < 25.5
+    assert (special[0]["n_before"], special[0]["n_after"]) == (1, 0)
+    out = tmp_path / "switched.h5"
+    run_fila("continue", *common, "-cont_init_file", anti, "-cont_special", 0, "-cont_end", 27, "-cont_max_points", 3,
+             "-o", out, check=0)
+    points = fp.load(out).points
+    lags = [point.measures["phase_lags"][1] for point in points]
+    shift = [abs(lag - 0.5) for lag in lags]
+    assert len(points) == 3 and shift[0] < shift[1] < shift[2] and 0.01 < shift[2] < 0.49, lags
+    last = points[-1]
+    alone = fp.orbit(P, (last.q, last.T), layout=ArrayLayout.line(2, last.lam), steps=STEPS, floquet_method="none")
+    assert alone.T == pytest.approx(last.T, rel=1e-7)
+    assert alone.summary["phase_lags"][1] == pytest.approx(lags[-1], abs=1e-6)
+
+
 def test_continue_refuses_what_an_array_branch_is_not(tmp_path, whirl):
     whirl.save(str(tmp_path / "whirl.h5"))
     base = ["-fil_N", "10", "-fil_f", "40", "-cont_end", "41", "-o", str(tmp_path / "b.h5")]

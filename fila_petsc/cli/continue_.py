@@ -202,9 +202,9 @@ def check_start_file(v, p):
 
 def check_array(v, p):
     """An array's branch: its steady states from the rest arc, or its periodic orbits from an orbit or IVP
-    file or from a Hopf point of its steady branch (the same layout; along the standing mode, the array's
-    pairs not being degenerate as one filament's are), in f, kappa0, beta or (orbits) the spacing, without
-    a symmetry (an OptionError naming the option, before any work)."""
+    file, a Hopf point of its steady branch (along the standing mode: the array's pairs are not degenerate
+    as one filament's are) or a branch point of a periodic one (the same layout), in f, kappa0, beta or
+    (orbits) the spacing, without a symmetry (an OptionError naming the option, before any work)."""
     layout = array_layout(v, p)
     if layout is None or layout.M < 2:
         if v["cont_param"] == SPACING:
@@ -220,8 +220,8 @@ def check_array(v, p):
                           ("cont_hopf_mode", v["cont_hopf_mode"] == "standing")):
         if not allowed:
             raise OptionError(f"-{name} {v[name]}: an array's branch (-array_layout) is its steady states from the "
-                              "rest arc, or its periodic orbits from an orbit or IVP file or a Hopf point of its "
-                              "steady branch, without a symmetry")
+                              "rest arc, or its periodic orbits from an orbit or IVP file or a special point of "
+                              "its branches, without a symmetry")
     if v["cont_special"] >= 0:
         path = v["cont_init_file"]
         try:
@@ -233,9 +233,10 @@ def check_array(v, p):
                               f"(-array_*: {layout.M} filaments as its /array has them)")
         meta, _, _, special = read_branch(path)
         k = v["cont_special"]
-        if k < len(special) and not (special[k]["type"] == "hopf" and meta["branch"] == "steady"):
-            raise OptionError(f"-cont_special {k} is a {special[k]['type']} of a {meta['branch']} branch: an array's "
-                              "branch starts at a Hopf point of its steady branch")
+        kind = special[k]["type"] if k < len(special) else None
+        if kind is not None and (kind, meta["branch"]) not in (("hopf", "steady"), ("branch point", "periodic")):
+            raise OptionError(f"-cont_special {k} is a {kind} of a {meta['branch']} branch: an array's branch starts "
+                              "at a Hopf point of its steady branch or a branch point of its periodic one")
 
 
 def start_guess(v, p):
