@@ -429,7 +429,8 @@ def write_summary(path, v, plist, paths):
                                 for sp in special])
         branches.append(row)
     summary = {"command": "continue", "branch": v["cont_branch"], "param": v["cont_param"], "branches": branches,
-               "versions": versions(), "units": {"lam": f"the parameter {v['cont_param']}'s (f: K_B/L^2, kappa0: rad, spacing: a)"}}
+               "versions": versions(),
+               "units": {"lam": f"the parameter {v['cont_param']}'s (f: K_B/L^2, kappa0: rad, spacing: a)"}}
     if v["cont_codim2"]:
         summary.update(param2=v["cont_codim2"], units=dict(summary["units"], lam2=f"the parameter "
                                                            f"{v['cont_codim2']}'s"))

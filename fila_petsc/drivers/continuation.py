@@ -44,13 +44,14 @@ class StartError(ValueError):
 @dataclass(frozen=True)
 class BranchSpec:
     """What is followed (the -cont_* and -orbit_* options of `fila continue -help`): steady states or
-    periodic orbits, in the parameter `param` (f, kappa0, beta; an array's also its spacing), solved to `accuracy`, with `nev`
-    eigenvalues or multipliers a point; orbits by the time-T map of `orbit_steps` steps of BDF `order` over
-    `segments` shooting segments (0: chosen at the start from its growth, segments_at_hopf or
-    segments_for_guess, before make_branch), with `derivatives` (tangent | differences; `corrector_fd` forward |
-    central for the latter) and `symmetry` (none | mirror); planar="auto" solves a branch of planar orbits
-    of the 3D model in the planar model, its off-plane multipliers from their block; `layout` an array's
-    (model/array.py: a branch of its phase-locked orbits, products by differences of the coupled flow)."""
+    periodic orbits, in the parameter `param` (f, kappa0, beta; an array's also its spacing), solved to
+    `accuracy`, with `nev` eigenvalues or multipliers a point; orbits by the time-T map of `orbit_steps`
+    steps of BDF `order` over `segments` shooting segments (0: chosen at the start from its growth,
+    segments_at_hopf or segments_for_guess, before make_branch), with `derivatives` (tangent |
+    differences; `corrector_fd` forward | central for the latter) and `symmetry` (none | mirror);
+    planar="auto" solves a branch of planar orbits of the 3D model in the planar model, its off-plane
+    multipliers from their block; `layout` an array's (model/array.py: its steady states, or its
+    phase-locked orbits with products by differences of the coupled flow)."""
     kind: str = "steady"
     param: str = "f"
     accuracy: float = 1e-10
@@ -65,8 +66,8 @@ class BranchSpec:
     layout: object = None
 
     def __post_init__(self):
-        check_choices(self, kind=BRANCHES, param=PARAMS + (SPACING,), order=ORDERS, derivatives=DERIVATIVES, symmetry=SYMMETRIES,
-                      corrector_fd=("forward", "central"), planar=PLANAR_CHOICES)
+        check_choices(self, kind=BRANCHES, param=PARAMS + (SPACING,), order=ORDERS, derivatives=DERIVATIVES,
+                      symmetry=SYMMETRIES, corrector_fd=("forward", "central"), planar=PLANAR_CHOICES)
         if self.array is not None and self.symmetry != "none":
             raise ValueError("an array's branch is followed without a symmetry")
         if self.param == SPACING and self.array is None:
