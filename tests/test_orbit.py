@@ -303,9 +303,10 @@ def test_an_edge_trajectory_starts_where_it_returns_most_closely(whirling, tmp_p
 
     def relabelled(refined):
         edge.write_bytes((d / "ivp.h5").read_bytes())
-        with h5py.File(edge, "a") as fh:
-            fh.attrs["command"] = "bisect"
-            fh.attrs["summary"] = json.dumps({"refinements": [{"t": t, "distance_after": 1e-7} for t in refined]})
+        with h5py.File(edge, "a") as fh:          # what fila bisect's summary holds besides the IVP's
+            summary = json.loads(fh.attrs["summary"])
+            fh.attrs["summary"] = json.dumps(dict(summary, command="bisect", refinements=[
+                {"t": t, "distance_after": 1e-7} for t in refined]))
     relabelled([])
     res = run_fila("orbit", "-fil_f", 40, "-orbit_init_file", edge)
     assert res.returncode == 2 and "does not return after any refinement" in res.stderr, res.stderr

@@ -35,8 +35,9 @@ def initial_guess(path, N, T_option, params=None, at_time=None, M=None):
         raise StateFileError(f"{path}: not a fila IVP, orbit or branch file ({err.problem})" if at_time is None
                              else f"{path}: a start time needs a trajectory file ({err.problem})") from None
     t, tip = trajectory["t"], trajectory["tip"]
-    if at_time is None and attrs.get("command") == "bisect":
-        start = edge_start(t, tip, json.loads(attrs.get("summary") or "{}").get("refinements", []))
+    summary = json.loads(attrs.get("summary") or "{}")       # a trajectory file's command is its summary's
+    if at_time is None and summary.get("command") == "bisect":
+        start = edge_start(t, tip, summary.get("refinements", []))
         if start is None or start[2] > CLOSURE:
             raise StateFileError(f"{path}: the edge trajectory " + ("does not return after any refinement"
                                  if start is None else f"returns only to {start[2]:.2f} of its spread (more than "
