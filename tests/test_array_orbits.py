@@ -2,10 +2,12 @@
 exchange symmetry of a pair, the locking strength against the wall's far field, and fila orbit -array_*."""
 import json
 
+import h5py
 import numpy as np
 import pytest
 
 import fila_petsc as fp
+from fila_petsc.io.xdmf import write_xdmf
 from fila_petsc.drivers.orbit import OrbitSettings, array_guess, periodic_orbit
 from fila_petsc.model.array import ArrayLayout, FilamentArray, turn
 from fila_petsc.model.filament import Filament
@@ -329,7 +331,8 @@ def test_pair_branch_in_f(tmp_path, whirl):
 def test_pair_branch_in_spacing(tmp_path, whirl):
     """-cont_param spacing: the in-phase pair's branch as its bases close in from 2 L; each point is the
     pair's orbit at its own spacing (the last solved alone on the line of that spacing, to 1e-7), the file's
-    layout the start's; the pair whirls faster than one filament alone, and the more so the closer."""
+    layout the start's; the pair whirls faster than one filament alone, and the more so the closer. Its
+    XDMF export puts each point's filaments at its own spacing, and its diagram is drawn."""
     whirl.save(str(tmp_path / "whirl.h5"))
     out = str(tmp_path / "spacing.h5")
     run_fila("continue", "-fil_N", 10, "-fil_f", 40, "-cont_branch", "periodic", "-cont_param", "spacing",
@@ -343,6 +346,13 @@ def test_pair_branch_in_spacing(tmp_path, whirl):
     alone = fp.orbit(P, (last.q, last.T), layout=ArrayLayout.line(2, last.lam), steps=STEPS, floquet_method="none")
     assert alone.T == pytest.approx(last.T, rel=1e-7)
     assert whirl.T > branch.points[0].T > branch.points[1].T > branch.points[2].T
+    xdmf, frames = write_xdmf(out)           # every point's filaments at its own spacing, in the lab
+    assert frames == 3 and 'NumberOfElements="2"' in open(xdmf).read()
+    with h5py.File(xdmf + ".h5") as fh:
+        for name, lam in zip(sorted(fh["centres"]), lams):
+            first = fh["centres"][name][()].reshape(2, P.N, 3)[:, 0]       # each filament's lowest segment
+            assert np.linalg.norm(first[1] - first[0]) == pytest.approx(lam, rel=1e-12)
+    run_fila("plot", "bifurcation", out, "-o", tmp_path / "spacing.png", check=0)
 
 
 @pytest.mark.slow

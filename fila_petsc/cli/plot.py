@@ -342,7 +342,8 @@ def plot_bifurcation(paths, out):
         color = f"C{c}"
         kind = meta["branch"] + (f" ({meta['hopf_mode']} wave from Hopf)" if periodic and meta.get("special", -1) >= 0
                                  else "")
-        label = f"{name or kind}: " + ", ".join(f"{k} = {params[k]:.4g}" for k in ("kappa0", "beta") if k != meta["param"])
+        label = f"{name or kind}: " + ", ".join(f"{k} = {params[k]:.4g}" for k in ("f", "kappa0", "beta")
+                                                 if k != meta["param"] and (k != "f" or meta["param"] == "spacing"))
         if np.isnan(lead).any():
             label += " (unresolved multipliers omitted)"
         for sl, style, first in stability_runs(stable):
@@ -354,7 +355,7 @@ def plot_bifurcation(paths, out):
             ax[0].plot(sp["lam"], E[i], markers.get(sp_type, "x"), color="k", ms=7, mfc="none")
             ax[0].annotate(sp_type, (sp["lam"], E[i]), fontsize=7, xytext=(3, 3), textcoords="offset points")
     name = meta["param"]
-    unit = {"f": " [K_B/L^2]", "kappa0": " [rad]", "beta": ""}[name]
+    unit = {"f": " [K_B/L^2]", "kappa0": " [rad]", "beta": "", "spacing": " [a] (an array's closest bases)"}[name]
     ax[0].set_xlabel(name + unit)
     ax[0].set_ylabel("mean bending energy [K_B/L]")
     ax[1].set_xlabel(name + unit)

@@ -27,7 +27,7 @@ import numpy as np
 from .hdf5 import FORMAT as TRAJECTORY, plain
 from .branch_file import FORMAT as BRANCH
 from .storage import failure, remove_if_present, temporary_name, write_whole
-from ..model.array import turn
+from ..model.array import SPACING, ArrayLayout, FilamentArray, turn
 from ..model.geometry import positions
 from ..model.params import FilamentParams
 from ..model.quaternion import rotmat
@@ -117,7 +117,7 @@ def _read(path):
         if fmt == BRANCH:
             params = FilamentParams(**{k: plain(v) for k, v in fh["params"].attrs.items()})
             keys = sorted(fh["points"])
-            q = np.array([fh["points"][k]["q"][()] for k in keys]).reshape(len(keys), params.N, 4)
+            q = np.array([fh["points"][k]["q"][()] for k in keys])
             attrs = [fh["points"][k].attrs for k in keys]
             param = json.loads(fh.attrs["meta"])["param"]
             scalars = {"point": np.arange(len(keys)), param: [a["lam"] for a in attrs],
@@ -125,10 +125,20 @@ def _read(path):
                        "mean_bending_energy": [a.get("mean_bending_energy", np.nan) for a in attrs]}
             # no attribute without a value (T of a steady branch): VTK's XDMF2 reader reads "nan" as garbage
             scalars = {k: v for k, v in scalars.items() if not np.all(np.isnan(np.asarray(v, dtype=float)))}
-            return {"q": q, "time": np.array([a["lam"] for a in attrs], dtype=float), "what": "points",
-                    "time_name": param, "elements": 1,
-                    "centres": np.array([positions(params, qk) for qk in q]).reshape(len(keys), params.N, 3),
-                    "scalars": scalars}
+            frames = {"q": q, "time": np.array([a["lam"] for a in attrs], dtype=float), "what": "points",
+                      "time_name": param, "elements": 1, "scalars": scalars}
+            if "array" in fh:             # one polyline per filament, at each point's own layout
+                layout = ArrayLayout(fh["array/bases"][()], fh["array/angles"][()],
+                                     float(fh["array"].attrs.get("cutoff", np.inf)))
+                q = q.reshape(len(keys), layout.M, params.N, 4)
+                centres = [FilamentArray(params, layout.scaled(a["lam"]) if param == SPACING else layout).positions(qk)
+                           for a, qk in zip(attrs, q)]
+                frames.update(q=q, centres=np.array(centres), elements=layout.M, angles=np.array(layout.angles),
+                              cells={"filament": np.tile(np.arange(layout.M), (len(keys), 1))})
+            else:
+                frames["q"] = q = q.reshape(len(keys), params.N, 4)
+                frames["centres"] = np.array([positions(params, qk) for qk in q]).reshape(len(keys), params.N, 3)
+            return frames
     raise XdmfError(f"{path}: has format {fmt!r} (expected a trajectory file, format {TRAJECTORY}, or a branch "
                     f"file, format {BRANCH})")
 

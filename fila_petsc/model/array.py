@@ -27,6 +27,8 @@ from .params import ParameterError
 from .quaternion import qexp, qmul
 
 LAYOUTS = ("line", "ring", "grid", "file")
+# an array's own continuation parameter: the distance of its closest bases [a] (ArrayLayout.scaled)
+SPACING = "spacing"
 
 
 @dataclass(frozen=True)

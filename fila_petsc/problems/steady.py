@@ -4,7 +4,7 @@ Chart about a base state q_b: q = q_b (+) u, u the Lie-algebra increments (rad);
 G(u, lam) = tau Omega(q_b (+) u) in rad/tau, the units in which eigenvalues are reported."""
 import numpy as np
 
-from ..model.array import FilamentArray
+from ..model.array import SPACING, FilamentArray
 from ..model.filament import Filament
 from ..model.tau import relaxation_time
 from ..solvers.accuracy import Accuracy
@@ -13,8 +13,6 @@ from ..solvers.newton import guarded
 from .point import Point
 
 PARAMS = ("f", "kappa0", "beta")
-# an array's own parameter: the distance of its closest bases [a], the layout stretched about its centre
-SPACING = "spacing"
 
 
 def check_param(param, layout):
