@@ -296,7 +296,8 @@ def cell(row):
 
 def table(results, A):
     lines = [SECTION, "",
-             f"From `scripts/bench_hard_cases.py --accuracy {A:g}` (N = 20, rpy-wall), one run: each case with nothing "
+             f"From `scripts/bench_hard_cases.py --accuracy {A:g}` (N = 20, rpy-wall), one run on 2 cores with "
+             "nothing else running: each case with nothing "
              f"but its physical parameters and `-accuracy {A:g}` (IVP and orbit) beside expert options (a fixed-step "
              "IVP, the orbit's steps, order, segments and Floquet method fixed). Errors are relative (a multiplier's "
              "to max(1, |μ|)) against an independent run: multiple shooting on a finer fixed map from the defaults' "
