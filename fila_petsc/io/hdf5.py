@@ -375,10 +375,7 @@ class PartialWriter:
         """Close the finished file, read it back through its checksums, and give it the name PATH, if it
         is still this job's: its claim held and PATH.partial the file it wrote."""
         try:
-            with released_errors() as failed:
-                self.fh.close()
-                if failed:
-                    raise failed[0]
+            self._close_file()
         except BaseException as err:
             self._abandon(closing=True)
             if write_error(err):
@@ -397,6 +394,14 @@ class PartialWriter:
         release(self.partial)
         os.replace(self.partial, self.path)
 
+    def _close_file(self):
+        """Close the file through HDF5, raising the write error its last flush meets (which h5py reports
+        only to sys.unraisablehook)."""
+        with released_errors() as failed:
+            self.fh.close()
+            if failed:
+                raise failed[0]
+
     def _abandon(self, closing=False):
         """After a failed write or a lost claim: the file left as it is on disk, never touched again."""
         abandon(self.fh, self.partial, closing)
@@ -408,10 +413,7 @@ class PartialWriter:
         if self.fh is None or not self.fh.id.valid:
             return
         try:
-            with released_errors() as failed:
-                self.fh.close()
-                if failed:
-                    raise failed[0]
+            self._close_file()
         except BaseException as err:
             if not write_error(err):
                 raise
