@@ -369,6 +369,8 @@ def test_pair_steady_branch_locates_each_hopf_point_and_starts_its_orbit(tmp_pat
     special = fp.load(steady).special
     assert [sp["type"] for sp in special] == ["hopf"] * 4
     assert [(sp["n_before"], sp["n_after"]) for sp in special] == [(0, 2), (2, 4), (4, 6), (6, 8)]
+    # where docs/arrays.md puts them (located there to 1e-3, here to 1e-2)
+    np.testing.assert_allclose([sp["lam"] for sp in special], [34.369, 35.212, 35.385, 36.449], atol=1e-2)
 
     def unstable(f):
         arr = FilamentArray(P.with_(f=f), ArrayLayout.line(2, 22.0), rtol=1e-14)
