@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from conftest import run_fila, stopped
-from fila_petsc.io.claims import STALE_S
+from fila_petsc.io.claims import STALE_S, Claim, acquire, new_token
 
 IVP = ["ivp", "-fil_N", 10, "-fil_f", 40, "-ivp_t_final", 3, "-ivp_dt", 0.002, "-ivp_output_dt", 0.02, "-quiet"]
 
@@ -118,3 +118,113 @@ def test_a_branch_partial_open_in_another_program_leaves_the_branch_to_it(tmp_pa
     assert res.returncode == 75 and res.stderr.strip() == (
         f"fila continue: {partial} is in use by another process (HDF5's file lock is held): close it there, or "
         "wait for the job writing it"), res.stderr
+
+
+ARRAY_IVP = ["ivp", "-fil_N", 10, "-fil_f", 40, "-array_layout", "line", "-array_count", 2, "-array_spacing", 11,
+             "-ivp_t_final", 1, "-ivp_output_dt", 0.01, "-quiet"]
+SWEEP = ["sweep", "-fil_N", 10, "-fil_f", "36,38,40,42", "-sweep_t_max", 40, "-sweep_t_min", 40, "-sweep_window", 0.5,
+         "-quiet"]
+
+
+def written(partial, ready):
+    try:
+        with h5py.File(partial, "r", locking=False) as fh:
+            return ready(fh)
+    except (OSError, KeyError, RuntimeError):       # not there yet, or read while written
+        return False
+
+
+def taken_over_on_two_ranks(args, item, ready):
+    """`fila args` on 2 ranks, its whole job suspended (SIGSTOP to its process group) once `ready()`, and
+    the claim of output or work item `item` taken over meanwhile as a successor job would: (the finished
+    job, its stdout and stderr, the files beside the item as they were before the job ran again, and the
+    successor's claim)."""
+    cmd = ["mpiexec", "--oversubscribe", "-n", "2", sys.executable, "-m", "fila_petsc", *map(str, args)]
+    env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
+    job = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+                           start_new_session=True)
+    deadline = time.time() + 120
+    while not ready():
+        assert time.time() < deadline and job.poll() is None, job.communicate()
+        time.sleep(0.02)
+    os.killpg(job.pid, signal.SIGSTOP)
+    then = time.time() - STALE_S - 60
+    os.utime(f"{item}.claim", (then, then))
+    successor = acquire(str(item), new_token())
+    assert isinstance(successor, Claim), successor
+    folder = os.path.dirname(item)
+    before = {name: open(os.path.join(folder, name), "rb").read() for name in os.listdir(folder)
+              if not name.endswith(".claim")}
+    os.killpg(job.pid, signal.SIGCONT)
+    out, err = job.communicate(timeout=180)
+    return job, out, err, before, successor
+
+
+def stopped_on_their_own(err):
+    """Every rank exited on its own (mpiexec's note that the job 'terminated normally', which only a rank 0
+    past its finalize's barrier gives), none aborted, no traceback."""
+    return "terminated normally" in err and "MPI_ABORT" not in err and "Traceback" not in err
+
+
+def test_ranks_sharing_an_output_whose_claim_was_taken_over_all_stop_at_once(tmp_path):
+    """An array's IVP on 2 ranks (rank 0 writes, both step): once the job's claim of -o is taken over, rank
+    0 finds it at its next write, and every rank stops at the step's shared check with exit 75 and one
+    line, none aborted or left waiting, the .partial untouched."""
+    out = tmp_path / "F.h5"
+    partial = f"{out}.partial"
+    job, stdout, err, before, successor = taken_over_on_two_ranks(
+        [*ARRAY_IVP, "-o", out], out, lambda: written(partial, lambda fh: len(fh["trajectory/t"]) >= 10))
+    try:
+        said = [line for line in err.splitlines() if line.startswith("fila")]
+        assert job.returncode == 75 and len(said) == 1, err
+        assert said[0].startswith(f"fila ivp: {out}.claim is no longer this job's"), err
+        assert stopped_on_their_own(err), err
+        assert open(partial, "rb").read() == before["F.h5.partial"]
+        assert not (tmp_path / "F.h5").exists()
+    finally:
+        successor.release()
+
+
+def test_a_farm_rank_whose_item_was_taken_over_leaves_it_and_the_job_exits_75(tmp_path):
+    """A sweep's point taken over while its rank computed it (a point is written once settled): that rank
+    leaves the point without writing it and takes no more; the other rank computes every point left, and
+    the job ends with exit 75, the taken point named as another job's, the map not complete."""
+    out = tmp_path / "map.h5"
+    folder = tmp_path / "map.h5.points"
+    job, stdout, err, before, successor = taken_over_on_two_ranks(
+        [*SWEEP, "-o", out], folder / "p00000.h5", (folder / "p00000.h5.claim").exists)
+    try:
+        said = [line for line in err.splitlines() if line.startswith("fila")]
+        assert job.returncode == 75 and len(said) == 2, err
+        assert said[0].startswith(f"fila sweep: {folder}/p00000.h5.claim is no longer this job's"), err
+        assert said[1].startswith(f"fila sweep: point 0 ({folder}/p00000.h5) is being computed by another job"), err
+        assert stopped_on_their_own(err), err
+        assert not [name for name in os.listdir(folder) if name.startswith("p00000.h5") and name != "p00000.h5.claim"]
+        assert all((folder / f"p{k:05d}.h5").exists() for k in (1, 2, 3))
+        with h5py.File(out, "r") as fh:
+            assert not fh.attrs["complete"]
+    finally:
+        successor.release()
+
+
+def test_a_branch_group_whose_claim_was_taken_over_stops_together_and_the_farm_exits_75(tmp_path):
+    """-cont_ranks_per_branch 2: the group's rank 0 writes each point while both integrate its segments;
+    the branch's claim taken over, rank 0 finds it at its next point and both ranks stop at the group's
+    stop check, the leader naming the branch as another job's, exit 75, the .partial untouched."""
+    steady, out = tmp_path / "steady.h5", tmp_path / "F.h5"
+    partial = f"{out}.partial"
+    run_fila("continue", "-fil_N", 10, "-fil_f", 30, "-cont_end", 40, "-o", steady, "-quiet", check=0)
+    args = ["continue", "-fil_N", 10, "-fil_f", 35.3, "-cont_branch", "periodic", "-cont_init_file", steady,
+            "-cont_special", 0, "-cont_hopf_mode", "rotating", "-cont_end", 40, "-orbit_steps", 60,
+            "-orbit_segments", 2, "-cont_ranks_per_branch", 2, "-cont_max_points", 12, "-quiet", "-o", out]
+    job, stdout, err, before, successor = taken_over_on_two_ranks(
+        args, out, lambda: written(partial, lambda fh: int(fh.attrs["points_done"]) >= 2))
+    try:
+        said = [line for line in err.splitlines() if line.startswith("fila")]
+        assert job.returncode == 75 and len(said) == 2, err
+        assert said[0].startswith(f"fila continue: {out}.claim is no longer this job's"), err
+        assert said[1].startswith(f"fila continue: branch 0 ({out}) is being computed by another job"), err
+        assert stopped_on_their_own(err), err
+        assert open(partial, "rb").read() == before["F.h5.partial"]
+    finally:
+        successor.release()

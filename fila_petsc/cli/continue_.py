@@ -24,6 +24,7 @@ from ..drivers.continuation import (StartError, branch_meta, continue_branch, ma
                                    stepper_settings)
 from ..drivers.orbit import array_guess, check_array_guess, guess_from_file, planar_guess
 from ..io.branch_file import BranchFollower, BranchWriter, read_branch, stored_fingerprint
+from ..io.claims import ClaimLost
 from ..io.hdf5 import FileInUse, FileReadError, StateFileError, read_array_layout, read_attrs, versions
 from ..io.identity import IdentityMismatch, check, fingerprint, solver_options
 from ..io.storage import WriteFailure, write_json
@@ -35,7 +36,7 @@ from ..problems.point import CurvePoint
 from ..problems.steady import PARAMS, SPACING, param_value
 from ..solvers.newton import SolveFailure
 from .checks import model_differences, state_file
-from .farm import BUSY, Farm, FarmWriteFailure, SharedOutput, raise_write_failures
+from .farm import BUSY, Farm, FarmWriteFailure, SharedClaimLost, SharedOutput, raise_held
 from .groups import (ARRAY_MIRRORED_OPTION, ARRAY_OPTIONS, ARRAY_PHASE_OPTION, CONT_OPTIONS, array_count,
                      array_layout, array_mirrored, array_phases, branch_spec)
 from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, XDMF_OPTION, OptionError, symmetry_checks
@@ -381,6 +382,8 @@ def run(plist, v, options_text, world):
             group.bcast(k, root=0)
             try:
                 statuses.append(one(k, claim))
+            except ClaimLost as err:          # stopped without writing; its group with it (SharedClaimLost)
+                farm.lose(k, err, "continue")
             except (WriteFailure, FarmWriteFailure) as err:
                 failure = err               # the disk: this rank (its group) takes no more branches
                 break
@@ -392,7 +395,9 @@ def run(plist, v, options_text, world):
                 statuses.append(one(k, None))
             except FarmWriteFailure as err:     # with the leader, which takes no more branches
                 failure = err
-    raise_write_failures(world, failure)
+            except SharedClaimLost:             # the leader says it and takes no more branches
+                pass
+    raise_held(world, failure)
     failures = world.allreduce(statuses.count(1))            # also waits for every rank's branches
     in_use = world.allreduce(statuses.count(BUSY))
     what = "curve" if v["cont_codim2"] else "branch"

@@ -8,7 +8,9 @@ import os
 import sys
 import time
 
-from ..io.claims import Claim, acquire, new_token, remove_stale_temporaries
+from mpi4py import MPI
+
+from ..io.claims import Claim, ClaimLost, acquire, new_token, remove_stale_temporaries
 from ..io.hdf5 import StateFileError
 from ..io.identity import IdentityMismatch
 from ..io.storage import WriteFailure
@@ -27,26 +29,37 @@ class FarmWriteFailure(RuntimeError):
     still working."""
 
 
-def raise_write_failures(world, failure):
-    """Collective, after a farm's items: FarmWriteFailure on every rank if a write failed on any (`failure`:
-    this rank's WriteFailure or None)."""
-    failures = [f for f in world.allgather(None if failure is None else str(failure)) if f]
-    if failures:
-        raise FarmWriteFailure(failures[0])
+class SharedClaimLost(ClaimLost):
+    """The claim of an output that every rank of the job works on was taken over: raised on every rank
+    together (exit 75, said once), so that none waits for a rank that stopped."""
+
+
+HELD = (WriteFailure, ClaimLost)        # what a rank holds until its ranks' next collective
+
+
+def raise_held(world, failure):
+    """Collective: on every rank, the first failure any rank holds (`failure`: this rank's WriteFailure
+    or ClaimLost, or None), a failed write as FarmWriteFailure and a claim taken over as SharedClaimLost."""
+    held = world.allgather(None if failure is None else (isinstance(failure, ClaimLost), str(failure)))
+    first = next((h for h in held if h), None)
+    if first:
+        lost, message = first
+        raise (SharedClaimLost if lost else FarmWriteFailure)(message)
 
 
 def on_rank0(world, work, default=None):
-    """work() on rank 0 (default on the others), collective: a write that fails there stops every rank
-    together (FarmWriteFailure), and any other error is raised on rank 0 once the others are released."""
+    """work() on rank 0 (default on the others), collective: a write that fails there, or the claim of
+    the output found taken over, stops every rank together (raise_held), and any other error is raised
+    on rank 0 once the others are released."""
     result, failure, error = default, None, None
     if world.Get_rank() == 0:
         try:
             result = work()
-        except WriteFailure as err:
+        except HELD as err:
             failure = err
         except BaseException as err:
             error = err
-    raise_write_failures(world, failure)
+    raise_held(world, failure)
     if error is not None:
         raise error
     return result
@@ -55,35 +68,33 @@ def on_rank0(world, work, default=None):
 class SharedOutput:
     """Rank 0's writes to one output that every rank of `world` works on together (an array's IVP, a torus
     branch, a branch shared by a group of ranks): a write that fails there is held until the ranks' next
-    check, which every rank reaches at the same step, and then stops them all with FarmWriteFailure."""
+    check, which every rank reaches at the same step, and then stops them all (raise_held); so is the
+    claim of the output found taken over (ClaimLost), and the job exits 75 on every rank."""
 
     def __init__(self, world):
         self.world, self.failure = world, None
 
     def held(self, write):
-        """write(...) with its WriteFailure held; the writes after a failed one are skipped (its file was
-        abandoned)."""
+        """write(...) with its WriteFailure or ClaimLost held; the writes after it are skipped (its file was
+        abandoned, or is another job's)."""
         def call(*args, **kwargs):
             if self.failure is None:
                 try:
                     return write(*args, **kwargs)
-                except WriteFailure as err:
+                except HELD as err:
                     self.failure = err
             return None
         return call
 
     def stop_asked(self, requested):
         """Collective, where the ranks ask whether to stop (`requested`: this rank was asked to): whether any
-        rank was; FarmWriteFailure on every rank once a write has failed."""
-        parts = self.world.allgather((None if self.failure is None else str(self.failure), requested))
-        failures = [failed for failed, _ in parts if failed]
-        if failures:
-            raise FarmWriteFailure(failures[0])
-        return any(asked for _, asked in parts)
+        rank was; on every rank, once rank 0 holds a failure, what raise_held raises."""
+        raise_held(self.world, self.failure)
+        return self.world.allreduce(requested, op=MPI.LOR)
 
     def settle(self, last=lambda: None):
-        """Collective, after the steps: rank 0's last writes last() unless a write has failed already;
-        FarmWriteFailure on every rank if one did (on_rank0)."""
+        """Collective, after the steps: rank 0's last writes last() unless a failure is held already; what
+        raise_held raises on every rank if one is or they fail (on_rank0)."""
         def writes():
             if self.failure is not None:
                 raise self.failure
@@ -146,6 +157,7 @@ class Farm:
         self.job, self.token = job, f"{job}/{world.Get_rank()}"
         self.held_elsewhere = {}          # item -> who holds it (another job)
         self.failure = None               # the WriteFailure of a claim this rank could not write
+        self.lost = False                 # an item's claim was taken over while this rank worked on it
 
     def check_finished(self, check_one, folder=None):
         """Before any work, rank 0 calls check_one(k) for every finished item (it raises IdentityMismatch
@@ -169,9 +181,9 @@ class Farm:
     def take(self, stop):
         """Yield (k, claim) for each item this rank computes; the claim is released after the body. A
         claim that cannot be written (the disk) ends this rank's items, its WriteFailure kept in
-        `failure` for raise_write_failures."""
+        `failure` for raise_held, and so does a claim taken over (`lose`)."""
         for k in self.order:
-            if stop.requested:
+            if stop.requested or self.lost:
                 return
             path = self.paths[k]
             if os.path.exists(path):
@@ -190,6 +202,15 @@ class Farm:
                     yield k, claim
             finally:
                 claim.release()
+
+    def lose(self, k, err, command):
+        """Item k's claim was taken over while this rank worked on it (ClaimLost `err`; the rank left its
+        file untouched): said at once, the item left to the job that took it and reported with the others
+        held elsewhere (exit 75), and this rank takes no more items (a job suspended past the claims'
+        staleness limit has had its successor started)."""
+        print(f"fila {command}: {err}", file=sys.stderr, flush=True)
+        self.held_elsewhere[k] = err.holder or "the job that took its claim over"
+        self.lost = True
 
     def unfinished_elsewhere(self, label):
         """The items another job held and that are still not finished, said on rank 0 as

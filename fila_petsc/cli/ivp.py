@@ -13,7 +13,7 @@ from ..io.storage import WriteFailure, write_json
 from ..io.xdmf import write_xdmf
 from ..model.tau import relaxation_time
 from .checks import OVERWRITE_OPTION, finished_output, state_file
-from .farm import FarmWriteFailure, OutputBusy, SharedOutput, acquire_output, on_rank0
+from .farm import FarmWriteFailure, OutputBusy, SharedClaimLost, SharedOutput, acquire_output, on_rank0
 from .groups import ARRAY_OPTIONS, IVP_OPTIONS, array_layout, ivp_settings
 from ..solvers import accuracy as accuracy_module
 from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, XDMF_OPTION, Opt, OptionError
@@ -91,8 +91,8 @@ def shared_ivp(p, v, options_text, world):
     if world.Get_rank() == 0:
         try:
             return run_ivp(p, v, options_text, comm=world)
-        except (SystemExit, OptionError, OutputBusy, FarmWriteFailure):
-            raise                               # a stop, a refusal or a failed write the other ranks were told of
+        except (SystemExit, OptionError, OutputBusy, FarmWriteFailure, SharedClaimLost):
+            raise                               # a stop, a refusal, a failed write or a lost claim the others were told of
         except BaseException as err:            # during the steps: the others wait in a collective
             print(f"fila ivp: error: {err}", file=sys.stderr, flush=True)
             world.Abort(1)
@@ -107,7 +107,7 @@ def shared_ivp(p, v, options_text, world):
     try:
         run = integrate(p, ivp_settings(v), checkpoint=what, layout=array_layout(v), comm=world,
                         stop=lambda: shared.stop_asked(stop.requested))
-    except FarmWriteFailure:
+    except (FarmWriteFailure, SharedClaimLost):
         raise
     except BaseException as err:                # rank 0 fails the same way, and says so
         print(f"fila ivp: error on rank {world.Get_rank()}: {err}", file=sys.stderr, flush=True)

@@ -23,7 +23,7 @@ from ..petsc_env import finalize, initialize, petsc_message
 from ..solvers.newton import SolveFailure
 from ..states.dense import SteadyFailure
 from .checks import distinct_files, inherit_model, outputs, replaceable_output
-from .farm import BUSY, FarmWriteFailure, OutputBusy
+from .farm import BUSY, FarmWriteFailure, OutputBusy, SharedClaimLost
 from .options import OptionError, check_options_files, check_size, check_unknown, help_text, model_params_list, \
     read_options
 from .signals import install
@@ -182,6 +182,10 @@ def _command(PETSc, world, name, rest):
         if rank0:
             print(f"fila {name}: {err}", file=sys.stderr)
         return 2
+    except SharedClaimLost as err:      # raised by every rank together, the output another job's now
+        if rank0:
+            print(f"fila {name}: {err}", file=sys.stderr)
+        return BUSY
     except (OutputBusy, ClaimLost, FileInUse) as err:     # the work is another job's
         print(f"fila {name}: {err}", file=sys.stderr)
         return BUSY

@@ -13,6 +13,7 @@ import time
 import numpy as np
 
 from ..drivers.steady import STEADY_INITS, SpectrumSettings, SteadySettings, steady_state
+from ..io.claims import ClaimLost
 from ..io.hdf5 import read_attrs, read_points, verified, versions, write_points
 from ..io.identity import check, fingerprint, solver_options
 from ..io.storage import WriteFailure, write_json
@@ -24,7 +25,7 @@ from ..petsc_env import petsc
 from ..solvers.newton import SolveFailure
 from ..spectra.steady import METHODS, TRANSFORMS, EigenFailure
 from .checks import state_file
-from .farm import BUSY, Farm, on_rank0, output_claim, raise_write_failures
+from .farm import BUSY, Farm, on_rank0, output_claim, raise_held
 from .groups import array_layout
 from .options import ACCURACY_OPTION, Opt, OptionError
 from .signals import STOPPED, stop_request
@@ -155,14 +156,16 @@ def run_points(command, plist, v, options_text, world, say):
         rec = solve_point(command, k, plist[k], v)
         report(say, rank, rec, len(plist))
         point, s = point_record(rec)
-        claim.verify()
         try:
+            claim.verify()
             write_points(paths[k], command, rec["tau"], options_text, [point], s, identities[k],
                          layout=rec["layout"])
+        except ClaimLost as err:
+            farm.lose(k, err, command)
         except WriteFailure as err:             # the disk: this rank takes no more points
             failure = err
             break
-    raise_write_failures(world, failure or farm.failure)
+    raise_held(world, failure or farm.failure)
     elsewhere = farm.unfinished_elsewhere(lambda k: f"fila {command}: point {k} ({paths[k]})")
     return on_rank0(world, lambda: gather_points(command, plist, paths, folder, v, options_text, say, stop, elsewhere),
                     (None, STOPPED if stop.requested else 0))

@@ -18,6 +18,7 @@ from ..attractors import refine
 from ..attractors.classify import CRITERIA, classify, model_symmetry
 from ..attractors.settle import SettleSettings
 from ..drivers.sweep import settle_point
+from ..io.claims import ClaimLost
 from ..io.hdf5 import (FileReadError, StateFileError, TrajectoryWriter, read_attrs, read_trajectory, verified,
                        versions)
 from ..io.identity import check, fingerprint
@@ -25,7 +26,7 @@ from ..io.storage import WriteFailure, write_json
 from ..io.sweep_file import FORMAT as MAP_FORMAT, write_map
 from ..model.params import FilamentParams
 from .checks import state_file
-from .farm import BUSY, Farm, acquire_waiting, raise_write_failures
+from .farm import BUSY, Farm, acquire_waiting, raise_held
 from .groups import IVP_OPTIONS
 from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, Opt, OptionError, model_params
 from .signals import STOPPED, stop_request
@@ -229,6 +230,9 @@ def compute(world, points, v, options_text, stop, criteria, tally):
         p = pt.params
         try:
             summary = run_point(p, v, pt.path, options_text, stop, pt.identity, claim)
+        except ClaimLost as err:
+            farm.lose(k, err, "sweep")
+            continue
         except WriteFailure as err:             # the disk: this rank takes no more points
             failure = err
             break
@@ -246,7 +250,7 @@ def compute(world, points, v, options_text, stop, criteria, tally):
                   f"{summary['wall_s']:.1f} s" + (f"; {len(summary['retries'])} step failure(s): "
                                                    f"{summary['retries'][-1]}" if summary["retries"] else ""),
                   flush=True)
-    raise_write_failures(world, failure or farm.failure)
+    raise_held(world, failure or farm.failure)
     return farm.unfinished_elsewhere(lambda k: f"fila sweep: {points[k].name} ({points[k].path})")
 
 
@@ -316,7 +320,7 @@ def run(plist, v, options_text, world):
     wall = time.perf_counter() - wall0
     counts = world.gather((tally["computed"], tally["simulated_tau"]), root=0)       # also waits for every rank
     if rank != 0:
-        raise_write_failures(world, None)       # rank 0 writes the map: a failed write stops every rank
+        raise_held(world, None)       # rank 0 writes the map: a failed write stops every rank
         return STOPPED if stop.requested else (BUSY if elsewhere else 0)
     failure, error = None, None
     try:
@@ -366,7 +370,7 @@ def run(plist, v, options_text, world):
         failure = err
     except BaseException as err:            # raised once the other ranks are released
         error = err
-    raise_write_failures(world, failure)
+    raise_held(world, failure)
     if error is not None:
         raise error
     if stop.requested:
