@@ -39,8 +39,9 @@ must end bit for bit as the reference. For ivp and continue, the disk also fails
 .partial's first last good copy, and fails (EIO) at each of the 12 writes, metadata among them, that end
 one flush making the .partial longer (only the .partial's writes counted, the place found from a logged
 unfaulted run), with the same requirements. A job SIGSTOPped past its claim's staleness limit (ivp,
-continue; HDF5_USE_FILE_LOCKING FALSE and TRUE) while a second job takes over must stop with 75 once woken
-without writing, the output equal to the reference. Bytes changed in each kind of file (an IVP's and a
+continue, and on 2 ranks an array's ivp and a branch shared by its 2 ranks; HDF5_USE_FILE_LOCKING FALSE
+and TRUE) while a second job takes over must stop with 75 once woken, every rank with one line and none
+aborted, without writing, the output equal to the reference. Bytes changed in each kind of file (an IVP's and a
 branch's .partial, a finished IVP, branch, sweep point, spectrum point, a start file) must be refused by
 name; an output naming an input must be refused before any work.
 
@@ -1167,10 +1168,11 @@ def good_copy_trial(fila, lib, workdir, name, starts, errname):
     return rec
 
 
-def suspension_trial(fila, workdir, name, starts, locking):
-    """A job SIGSTOPped after a few frames or points, its claim's heartbeat aged past the staleness limit,
-    a second job on the same -o (resuming it), then the first woken: it must stop (75) without writing; the
-    output must end as the reference."""
+def suspension_trial(fila, workdir, name, starts, locking, ranks=None):
+    """A job SIGSTOPped after a few frames or points (on `ranks` ranks: mpiexec and every rank), its
+    claim's heartbeat aged past the staleness limit, a second job on the same -o (resuming it, on as many
+    ranks), then the first woken: it must stop (75 on every rank, one line) without writing; the output
+    must end as the reference."""
     sys.path.insert(0, os.path.dirname(fila.code_dir))
     from fila_petsc.io.claims import STALE_S
     args, resume = storage_args(name, starts)
@@ -1181,34 +1183,41 @@ def suspension_trial(fila, workdir, name, starts, locking):
     d = fresh(os.path.join(base, tag))
     env = dict(fila.env, HDF5_USE_FILE_LOCKING=locking)
     partial = os.path.join(d, "F.h5.partial")
-    first = Job(fila, fila.argv(args), d, os.path.join(base, tag + "_first"), env=env)
+    first = Job(fila, fila.argv(args, ranks), d, os.path.join(base, tag + "_first"), env=env, mpi=bool(ranks))
+    frames, points = (10, 2) if ranks else (20, 3)          # the shared cases are shorter
     deadline = time.time() + 120
     while time.time() < deadline:
         try:
             with h5py.File(partial, "r", locking=False) as fh:
-                if (len(fh["trajectory/t"]) >= 20) if name == "ivp" else int(fh.attrs["points_done"]) >= 3:
+                if (len(fh["trajectory/t"]) >= frames) if "trajectory" in fh else int(fh.attrs["points_done"]) >= points:
                     break
         except (OSError, KeyError, RuntimeError):
             pass
         time.sleep(0.02)
-    send(first.p.pid, signal.SIGSTOP)
+    whole = "all" if ranks else "process"
+    first.kill(signal.SIGSTOP, whole)
     then = time.time() - STALE_S - 60
     os.utime(os.path.join(d, "F.h5.claim"), (then, then))
-    second = run_to_end(fila, fila.argv(rerun), d, os.path.join(base, tag + "_second"), 600, env=env)
-    send(first.p.pid, signal.SIGCONT)
-    rc1, _, _ = first.wait(300)
-    rec = {"test": f"{name}: suspended past the claim's limit, HDF5_USE_FILE_LOCKING={locking}", "rc_first": rc1,
+    second = run_to_end(fila, fila.argv(rerun, ranks), d, os.path.join(base, tag + "_second"), 600, env=env,
+                        mpi=bool(ranks))
+    first.kill(signal.SIGCONT, whole)
+    rc1, timed_out, _ = first.wait(300)
+    said = [line for line in first.stderr().splitlines() if line.startswith("fila")]
+    rec = {"test": f"{name}: suspended past the claim's limit, HDF5_USE_FILE_LOCKING={locking}"
+                   + (f", {ranks} ranks" if ranks else ""), "rc_first": rc1,
            "first_message": last_line(first.stderr()), "rc_second": second["rc"],
            "second_message": second["stderr_last"]}
     if second["rc"] != 0:               # the .partial held locked by the suspended job: a third run finishes
-        third = run_to_end(fila, fila.argv(rerun), d, os.path.join(base, tag + "_third"), 600, env=env)
+        third = run_to_end(fila, fila.argv(rerun, ranks), d, os.path.join(base, tag + "_third"), 600, env=env,
+                           mpi=bool(ranks))
         rec["rc_third"] = third["rc"]
     rec["equal_to_reference"] = same_results(os.path.join(workdir, name, "ref"), d)
     rec["leftovers"] = leftovers(d)
     in_use = "in use by another process" in second["stderr_last"] and "damaged" not in second["stderr_last"]
-    rec["ok"] = (rc1 == BUSY and "no longer this job's" in rec["first_message"] and rec["equal_to_reference"]
-                 and not rec["leftovers"] and (second["rc"] == 0 if locking == "FALSE"
-                                                else second["rc"] in (0, BUSY) and (second["rc"] == 0 or in_use)))
+    together = not timed_out and "MPI_ABORT" not in first.stderr() and len(said) == 1
+    rec["ok"] = (rc1 == BUSY and "no longer this job's" in rec["first_message"] and together
+                 and rec["equal_to_reference"] and not rec["leftovers"]
+                 and (second["rc"] == 0 if locking == "FALSE" else second["rc"] in (0, BUSY) and (second["rc"] == 0 or in_use)))
     return rec
 
 
@@ -1353,6 +1362,9 @@ def storage_test(args, fila, meta):
     for name in ("ivp", "continue"):
         for locking in ("FALSE", "TRUE"):
             add(suspension_trial(fila, workdir, name, starts, locking))
+    for name in ("ivp-array", "continue-shared"):          # every rank stops together
+        for locking in ("FALSE", "TRUE"):
+            add(suspension_trial(fila, workdir, name, starts, locking, ranks=2))
     print("== bytes changed in each kind of file", flush=True)
     for kind in ("ivp.partial", "ivp", "branch.partial", "branch", "sweep point", "spectrum point", "start file"):
         add(flipped_trial(fila, workdir, kind, starts))
