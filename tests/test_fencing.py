@@ -156,7 +156,12 @@ def taken_over_on_two_ranks(args, item, ready):
     before = {name: open(os.path.join(folder, name), "rb").read() for name in os.listdir(folder)
               if not name.endswith(".claim")}
     os.killpg(job.pid, signal.SIGCONT)
-    out, err = job.communicate(timeout=180)
+    try:
+        out, err = job.communicate(timeout=180)
+    except subprocess.TimeoutExpired:         # a rank left waiting: the job would never end on its own
+        os.killpg(job.pid, signal.SIGKILL)
+        successor.release()
+        raise
     return job, out, err, before, successor
 
 

@@ -112,11 +112,9 @@ def lag_history(layout, t, tips):
     taken reflected (y -> -y), as phase_lags does. t (K,) [tau], tips (K, M, 3) in the lab; returns
     (times (J,) [tau], lags (J, M)), empty before two crossings."""
     t = np.asarray(t, dtype=float)
-    own = np.stack([(np.asarray(tips)[:, m] - [x, y, 0.0]) @ turn(psi)
-                    for m, ((x, y), psi) in enumerate(zip(layout.bases, layout.angles))], axis=1)
+    own = own_frame_tips(layout, tips)
     late = t >= t[-1] - 0.25 * (t[-1] - t[0])
-    sense = np.sign(_swept_area(own[late]))
-    own[:, sense * sense[0] < 0, 1] *= -1.0
+    own[:, reflected(t, own), 1] *= -1.0
     axis = int(np.argmax(np.ptp(own[late, 0], axis=0)))
     # the midrange: unlike the mean over the window, the same for every phase of a path it holds whole
     signal = own[:, :, axis] - 0.5 * (own[late, :, axis].max(axis=0) + own[late, :, axis].min(axis=0))
@@ -129,6 +127,21 @@ def lag_history(layout, t, tips):
             times.append(now)
             lags.append([float(np.mod((now - c[-1]) / period, 1.0)) for c in latest])
     return np.array(times), np.reshape(lags, (-1, layout.M))
+
+
+def own_frame_tips(layout, tips):
+    """Lab tips (K, M, 3) [a] as each filament's own-frame tip (its base at the origin, its angle undone)."""
+    return np.stack([(np.asarray(tips, dtype=float)[:, m] - [x, y, 0.0]) @ turn(psi)
+                     for m, ((x, y), psi) in enumerate(zip(layout.bases, layout.angles))], axis=1)
+
+
+def reflected(t, own):
+    """Which filaments circle the other way about the wall normal from filament 0 over the last quarter
+    of `own` (own-frame tips (K, M, 3) at times t): a whirl of the other sense, run as filament 0's path
+    reflected (y -> -y). A path that sweeps no area (a planar beat) is never reflected."""
+    t = np.asarray(t, dtype=float)
+    sense = np.sign(_swept_area(own[t >= t[-1] - 0.25 * (t[-1] - t[0])]))
+    return sense * sense[0] < 0
 
 
 def _swept_area(path):
