@@ -145,7 +145,10 @@ def taken_over_on_two_ranks(args, item, ready):
                            start_new_session=True)
     deadline = time.time() + 120
     while not ready():
-        assert time.time() < deadline and job.poll() is None, job.communicate()
+        if time.time() > deadline or job.poll() is not None:
+            if job.poll() is None:
+                os.killpg(job.pid, signal.SIGKILL)
+            pytest.fail(f"the job ended or took too long before it could be suspended: {job.communicate()}")
         time.sleep(0.02)
     os.killpg(job.pid, signal.SIGSTOP)
     then = time.time() - STALE_S - 60
