@@ -10,7 +10,9 @@ after a fraction T/m of its period (classify.subperiod, within SUBPERIOD_NEAR of
 settled while that return keeps closing, its error falling by more than `trend_tol` from one window to
 the next: a slow spiral onto the orbit of period T/m (at (pi/4, 1, 126.3) one onto the tilted whirl,
 a multiplier 0.997 a turn, returned within 3 % after eight turns and passed for an orbit of 0.79 tau).
-"other" never settles.
+"other" never settles. An array (model/array.py FilamentArray) is classified by its filaments' state
+and their locking (array_state.py): two windows agree where both agree and the filaments lock the same
+way, their lags within `lag_tol` of each other's; drifting never settles.
 At t_max the last classification is kept and the point is marked unsettled. The first `start_time` tau
 (which hold the perturbation) are integrated with a step `start_factor` times smaller: a state far from
 equilibrium at large f is stiff for a moment.
@@ -26,6 +28,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..integrate.bdf import BDFIntegrator
+from ..model.array import FilamentArray
+from .array_state import LOCKING, ArrayClassification, agree_locking, classify_array
 from .classify import classify, model_symmetry
 
 SUBPERIOD_NEAR = 0.15       # a return at T/m within this (of the spread) is watched for its trend
@@ -49,10 +53,14 @@ class SettleSettings:
     start_time: float = 0.05        # tau integrated first with the step dt * start_factor
     start_factor: float = 0.1
     criteria: dict = None           # classifier thresholds overriding classify.CRITERIA
+    locking: dict = None            # an array's locking thresholds overriding array_state.LOCKING
 
 
 def agree(a, b, s):
     """Two consecutive classifications describe the same settled state."""
+    if isinstance(a, ArrayClassification):
+        lag_tol = {**LOCKING, **(s.locking or {})}["lag_tol"]
+        return agree(a.filament, b.filament, s) and agree_locking(a, b, lag_tol)
     if a.label != b.label or a.label == "other" or min(a.confidence, b.confidence) < s.min_confidence:
         return False
     sa, sb = a.features["spread"], b.features["spread"]
@@ -101,8 +109,10 @@ def settle(fil, tau, q0, settings, forces=None, t_forces=0.0, stop=lambda: False
     settled = False
 
     def classified():
-        t = np.array([fr[0] for fr in frames])
-        return classify(t, np.array([fr[2] for fr in frames]), L, s.criteria, symmetry)
+        t, tips = np.array([fr[0] for fr in frames]), np.array([fr[2] for fr in frames])
+        if isinstance(fil, FilamentArray):
+            return classify_array(fil.layout, t, tips, L, s.criteria, symmetry, s.locking)
+        return classify(t, tips, L, s.criteria, symmetry)
 
     def sample():
         frames.append(((integ.t - t_origin) / tau, integ.q.copy(), fil.tip(integ.q), integ.Y.copy(),

@@ -1,5 +1,9 @@
 """`fila sweep`: which state an initial-value problem settles into, over a grid of (kappa0, beta, f).
 
+An array's sweep (-array_*) classifies each point by its filaments' state and their locking, from random
+lags and senses (-sweep_start, drivers/sweep.py); -sweep_starts K runs K seeds (-ivp_seed, +1, ...) at
+every grid point, the statistics of what the starts reach.
+
 Swept model options (-fil_kappa0 0:2.356:0.3927 -fil_f 20:300:20) give the grid. Ranks take points
 dynamically, the expensive ones (large f) first, by an exclusive claim file; each point runs until it
 is settled (attractors/settle.py) or -sweep_t_max, and its last window is written at once to
@@ -15,19 +19,20 @@ import numpy as np
 from mpi4py import MPI
 
 from ..attractors import refine
+from ..attractors.array_state import LOCKING, classify_array
 from ..attractors.classify import CRITERIA, classify, model_symmetry
 from ..attractors.settle import SettleSettings
-from ..drivers.sweep import settle_point
+from ..drivers.sweep import ARRAY_STARTS, settle_point
 from ..io.claims import ClaimLost
-from ..io.hdf5 import (FileReadError, StateFileError, TrajectoryWriter, read_attrs, read_trajectory, verified,
-                       versions)
+from ..io.hdf5 import (FileReadError, StateFileError, TrajectoryWriter, read_array_layout, read_attrs,
+                       read_trajectory, verified, versions)
 from ..io.identity import check, fingerprint
 from ..io.storage import WriteFailure, write_json
 from ..io.sweep_file import FORMAT as MAP_FORMAT, write_map
 from ..model.params import FilamentParams
 from .checks import state_file
 from .farm import BUSY, Farm, acquire_waiting, raise_held
-from .groups import IVP_OPTIONS
+from .groups import ARRAY_OPTIONS, IVP_OPTIONS, array_layout
 from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, Opt, OptionError, model_params
 from .signals import STOPPED, stop_request
 
@@ -61,11 +66,26 @@ SETTLE_OPTIONS = [
         "after the grid, add points where neighbouring labels differ, halving the spacing at each of K levels "
         "(bisection along the grid's lines and across its cells; docs/attractors.md)"),
 ]
+STARTS_OPTION = Opt("sweep_starts", int, 1, "-", ">= 1",
+                    "starts at every grid point, seeded -ivp_seed, -ivp_seed + 1, ...: which states they reach and how often "
+                    "(not with -sweep_refine)")
+ARRAY_SWEEP_OPTIONS = [
+    Opt("sweep_start", str, "random", "-", " | ".join(ARRAY_STARTS),
+        "an array's start: one filament's settled state at random lags and senses (seeded), or every filament "
+        "from -ivp_init perturbed by its own forces", ARRAY_STARTS),
+    Opt("sweep_lag_tol", float, LOCKING["lag_tol"], "periods", "(0, 0.5)",
+        "lags within this of a named locking (in phase, anti-phase, wave k) are named so, and two windows' lags "
+        "within it agree"),
+    Opt("sweep_lag_drift", float, LOCKING["lag_drift"], "periods", "> 0",
+        "a lag moving by more than this over the window is drifting (not locked yet)"),
+]
 CLASSIFY_OPTIONS = [Opt(f"classify_{k}", int if isinstance(d, int) else float, d, "see docs/attractors.md", "> 0",
                         f"classifier threshold {k}") for k, d in CRITERIA.items()]
-OPTIONS = MODEL_OPTIONS + START_OPTIONS + SETTLE_OPTIONS + CLASSIFY_OPTIONS + OUTPUT_OPTIONS
+OPTIONS = (MODEL_OPTIONS + ARRAY_OPTIONS + ARRAY_SWEEP_OPTIONS + START_OPTIONS + [STARTS_OPTION] + SETTLE_OPTIONS
+           + CLASSIFY_OPTIONS + OUTPUT_OPTIONS)
 HELP_GROUPS = [("model (f, kappa0, beta take a:b:step or v1,v2 lists: the grid)", MODEL_OPTIONS),
-               ("start and integrator", START_OPTIONS), ("settling (docs/attractors.md)", SETTLE_OPTIONS),
+               ("array of filaments (docs/arrays.md)", ARRAY_OPTIONS + ARRAY_SWEEP_OPTIONS),
+               ("start and integrator", START_OPTIONS + [STARTS_OPTION]), ("settling (docs/attractors.md)", SETTLE_OPTIONS),
                ("classifier", CLASSIFY_OPTIONS), ("output", OUTPUT_OPTIONS)]
 
 
@@ -91,6 +111,14 @@ def validate(v, plist):
         raise OptionError("-ivp_init file needs -ivp_init_file PATH")
     if v["ivp_init_file"]:
         state_file("ivp_init_file", v["ivp_init_file"], plist[0].N)
+    layout = array_layout(v, plist[0])
+    if layout is None or layout.M < 2:
+        for o in ARRAY_SWEEP_OPTIONS:
+            if v[o.name] != o.default:
+                raise OptionError(f"-{o.name} {v[o.name]} needs an array of two or more filaments (-array_layout)")
+    if v["sweep_refine"] and v["sweep_starts"] > 1:
+        raise OptionError(f"-sweep_refine {v['sweep_refine']} with -sweep_starts {v['sweep_starts']}: allowed one "
+                          "start (the refinement follows one map's labels)")
     if v["sweep_refine"]:
         swept = [k for k in SWEEPABLE if isinstance(v[k], list) and len(v[k]) > 1]
         if not swept:
@@ -109,7 +137,8 @@ def settings(v):
                           min_confidence=v["sweep_min_confidence"], period_tol=v["sweep_period_tol"],
                           spread_tol=v["sweep_spread_tol"], mirror_tol=v["sweep_mirror_tol"],
                           trend_tol=v["sweep_trend_tol"], tol=v["ivp_tol"], maxit=v["ivp_maxit"],
-                          criteria={k: v[f"classify_{k}"] for k in CRITERIA})
+                          criteria={k: v[f"classify_{k}"] for k in CRITERIA},
+                          locking={"lag_tol": v["sweep_lag_tol"], "lag_drift": v["sweep_lag_drift"]})
 
 
 def point_paths(path, n):
@@ -134,7 +163,12 @@ def point_row(path, identity, criteria=None):
     params, trajectory = read_trajectory(path, ("t", "tip") if reclassify else ())
     p = FilamentParams(**params)
     if reclassify:
-        c = classify(trajectory["t"], trajectory["tip"], p.N * p.dL, criteria, model_symmetry(p))
+        layout, tips = read_array_layout(path), trajectory["tip"]
+        if layout is not None and layout.M > 1:
+            c = classify_array(layout, trajectory["t"], tips, p.N * p.dL, criteria, model_symmetry(p),
+                               summary["settings"].get("locking"))
+        else:
+            c = classify(trajectory["t"], tips, p.N * p.dL, criteria, model_symmetry(p))
         summary["classification"] = c.as_dict()
     c = summary["classification"]
     periods = c["periods"] + [np.nan, np.nan]
@@ -142,20 +176,22 @@ def point_row(path, identity, criteria=None):
             "period": periods[0], "period2": periods[1], "t_end": summary["t_end"], "settled": summary["settled"],
             "spread": c["features"]["spread"], "wall_s": summary["wall_s"], "steps": summary["steps"],
             "tau": summary["tau"], "dt": summary["dt"], "dt_resolved": RESOLVED[summary.get("time_step_resolved")],
-            "point_file": path}
+            "seed": summary.get("seed", np.nan), "point_file": path}
 
 
-def run_point(p, v, path, options_text, stop, identity, claim):
-    """One grid point into `path` (drivers/sweep.py: settled, retried at half the step where a step
+def run_point(pt, v, options_text, stop, claim):
+    """One point `pt` into its file (drivers/sweep.py: settled, retried at half the step where a step
     fails, its time step checked); returns its summary, or None if stopped."""
-    point = settle_point(p, settings(v), v["ivp_init"], v["ivp_init_file"], v["ivp_seed"], v["ivp_perturb"],
+    p, layout = pt.params, array_layout(v)
+    point = settle_point(p, settings(v), v["ivp_init"], v["ivp_init_file"], pt.seed, v["ivp_perturb"],
                          v["ivp_perturb_time"], v["sweep_dt_halvings"], v["sweep_dt_tol"],
-                         stop=lambda: stop.requested)
+                         stop=lambda: stop.requested, layout=layout, start=v["sweep_start"])
     if point is None:
         return None
-    summary = point.summary
+    summary = {**point.summary, "seed": pt.seed}
     meta = {k[4:]: x for k, x in v.items() if k.startswith("ivp_")}
-    writer = TrajectoryWriter(path, p, meta, options_text, summary["tau"], identity, fence=claim.verify)
+    writer = TrajectoryWriter(pt.path, p, meta, options_text, summary["tau"], pt.identity, fence=claim.verify,
+                              layout=layout if layout is not None and layout.M > 1 else None)
     t, q, tip, centres, energy = (np.array(x) for x in zip(*point.frames))
     writer.extend(t, np.rint(t / summary["dt"]).astype(int), q, centres, tip, energy)
     writer.finish(summary)
@@ -174,11 +210,12 @@ def time_step_note(summary):
 
 
 class Point:
-    """A point of the map: its parameters, file, identity, lattice coordinates and refinement level."""
+    """A point of the map: its parameters, file, identity, lattice coordinates, refinement level and
+    seed."""
 
-    def __init__(self, params, path, identity, coords, level, name):
+    def __init__(self, params, path, identity, coords, level, name, seed):
         self.params, self.path, self.identity = params, path, identity
-        self.coords, self.level, self.name = coords, level, name
+        self.coords, self.level, self.name, self.seed = coords, level, name, seed
 
 
 class Lattice:
@@ -195,11 +232,17 @@ class Lattice:
         self.fixed = {**v, **{k: v[k][0] for k in lists if len(v[k]) == 1}}
 
     def coarse(self, plist, paths):
-        out = []
-        for k, (p, path) in enumerate(zip(plist, paths)):
+        """The grid's points, -sweep_starts of each (point k's start j the path k * starts + j, seeded
+        -ivp_seed + j)."""
+        out, starts = [], self.v["sweep_starts"]
+        layout = array_layout(self.v)
+        for n, path in enumerate(paths):
+            k, j = divmod(n, starts)
             index = np.unravel_index(k, self.shape_all) if self.shape_all else ()
             coords = tuple(int(index[i]) * 2 ** self.depth for i in self.axes)
-            out.append(Point(p, path, fingerprint(p, self.v), coords, 0, f"point {k}"))
+            name = f"point {k}" + (f" start {j}" if starts > 1 else "")
+            out.append(Point(plist[k], path, fingerprint(plist[k], self.v, layout=layout), coords, 0, name,
+                             self.v["ivp_seed"] + j))
         return out
 
     def point(self, coords):
@@ -208,7 +251,8 @@ class Lattice:
         stem = f"r{level}_" + "_".join(map(str, own))
         values = {k: refine.axis_value(self.v[k], c, self.depth) for k, c in zip(self.keys, coords)}
         p = model_params({**self.fixed, **values})
-        return Point(p, os.path.join(self.folder, stem + ".h5"), fingerprint(p, self.v), coords, level, stem)
+        return Point(p, os.path.join(self.folder, stem + ".h5"), fingerprint(p, self.v, layout=array_layout(self.v)),
+                     coords, level, stem, self.v["ivp_seed"])
 
 
 def compute(world, points, v, options_text, stop, criteria, tally):
@@ -229,7 +273,7 @@ def compute(world, points, v, options_text, stop, criteria, tally):
         pt = points[k]
         p = pt.params
         try:
-            summary = run_point(p, v, pt.path, options_text, stop, pt.identity, claim)
+            summary = run_point(pt, v, options_text, stop, claim)
         except ClaimLost as err:
             farm.lose(k, err, "sweep")
             continue
@@ -302,7 +346,7 @@ def refine_map(world, lattice, points, v, options_text, stop, criteria, tally):
 
 def run(plist, v, options_text, world):
     rank, size = world.Get_rank(), world.Get_size()
-    folder, paths = point_paths(v["o"], len(plist))
+    folder, paths = point_paths(v["o"], len(plist) * v["sweep_starts"])
     lattice = Lattice(v, folder)
     swept = [k[4:] for k in lattice.keys]
     criteria = settings(v).criteria if v["sweep_reclassify"] else None

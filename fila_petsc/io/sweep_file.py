@@ -19,7 +19,8 @@ COLUMNS = {"kappa0": "rad", "beta": "-", "f": "K_B/L^2", "confidence": "-", "per
            "level": "- (0: a grid point; k: added by the k-th level of -sweep_refine)",
            "dt": "tau (the finest time step the point ran)",
            "dt_resolved": "- (1: the last two time steps settled into the same state; 0: they did not; "
-                          "nan: not checked: steady, unsettled, or -sweep_dt_halvings 0)"}
+                          "nan: not checked: steady, unsettled, or -sweep_dt_halvings 0)",
+           "seed": "- (the start's seed: -ivp_seed, + 1, ... over -sweep_starts)"}
 
 
 def write_map(path, rows, swept, options_text, settings, complete):
@@ -40,7 +41,7 @@ def _map_file(fh, rows, swept, options_text, settings, complete):
     for name in COLUMNS:
         column = np.array([r[name] for r in rows], dtype=float)
         fh.create_dataset(name, data=column, **checksummed(column))
-    for name, width in (("label", 24), ("point_file", 256)):
+    for name, width in (("label", 48), ("point_file", 256)):
         column = np.array([r[name] for r in rows], dtype=f"S{width}")
         fh.create_dataset(name, data=column, **checksummed(column))
 
