@@ -1,6 +1,8 @@
 """Which locked state an array's IVP reaches (attractors/array_state.py, drivers/sweep.py with a layout)
 and `fila sweep -array_*`: the names of exact lags, the classification of shifted copies of one
 filament's whirl, a co-rotating pair reaching the locking its Floquet multipliers say is stable."""
+import json
+
 import h5py
 import numpy as np
 import pytest
@@ -96,12 +98,14 @@ def test_a_co_rotating_pair_from_random_lags_locks_in_phase():
 
 def test_cli_array_sweep_runs_its_starts_and_refuses_what_it_cannot_do(tmp_path):
     """fila sweep -array_* -sweep_starts 2: a point file per start, each holding the layout and its seed,
-    the map's seed column; array options without an array, and -sweep_refine with several starts, refused
+    the map's seed column, the summary's count of what each grid point's starts reached; array options without an array, and -sweep_refine with several starts, refused
     before any work naming the option."""
     out = tmp_path / "map.h5"
     args = ["sweep", "-fil_N", 10, "-fil_f", 20, "-array_layout", "line", "-array_spacing", 44, "-sweep_starts", 2,
             "-sweep_t_min", 2, "-sweep_t_max", 4, "-sweep_window", 1, "-sweep_check", 1, "-quiet"]
-    run_fila(*args, "-o", out, check=0)
+    run_fila(*args, "-o", out, "-summary", tmp_path / "map.json", check=0)
+    assert json.load(open(tmp_path / "map.json"))["labels_by_point"] == [
+        {"kappa0": 0.0, "beta": 1.0, "f": 20.0, "labels": {"steady": 2}}]
     with h5py.File(out, "r") as fh:
         assert [x.decode() for x in fh["label"][()]] == ["steady", "steady"]
         assert list(fh["seed"][()]) == [1.0, 2.0]

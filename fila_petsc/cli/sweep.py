@@ -344,6 +344,16 @@ def refine_map(world, lattice, points, v, options_text, stop, criteria, tally):
     return added, per_level, 0, not missing
 
 
+def labels_by_point(rows):
+    """What the starts of each grid point reached: [{kappa0, beta, f, labels: {label: count}}], in the
+    rows' order of their points."""
+    found = {}
+    for r in rows:
+        counts = found.setdefault((r["kappa0"], r["beta"], r["f"]), {})
+        counts[r["label"]] = counts.get(r["label"], 0) + 1
+    return [{"kappa0": k, "beta": b, "f": f, "labels": counts} for (k, b, f), counts in found.items()]
+
+
 def run(plist, v, options_text, world):
     rank, size = world.Get_rank(), world.Get_size()
     folder, paths = point_paths(v["o"], len(plist) * v["sweep_starts"])
@@ -397,6 +407,8 @@ def run(plist, v, options_text, world):
                    "complete": complete, "versions": versions(),
                    "units": {"wall_s": "s", "simulated_tau_this_run": "tau",
                              "throughput_tau_per_core_s": "tau/(core s)"}}
+        if v["sweep_starts"] > 1:
+            summary.update(starts=v["sweep_starts"], labels_by_point=labels_by_point(rows))
         if lattice.depth:
             summary.update({"points_with_refinement": len(points), "refine_levels": lattice.depth,
                             "refined_points_per_level": per_level,
