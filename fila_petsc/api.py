@@ -207,7 +207,7 @@ def ivp(params, q0=None, log=None, layout=None, **settings):
 
 
 def settle(params, init="upright", init_file="", seed=1, perturb=0.1, perturb_time=0.01, dt_halvings=3,
-           dt_tol=0.05, **settings):
+           dt_tol=0.05, layout=None, start="random", **settings):
     """Which state the IVP of the model `params` (FilamentParams or a dict of its fields) settles into,
     as `fila sweep` finds it for one point: a SettledPoint (`classification.label`, `.confidence`,
     `.periods` in tau; the last window's `frames`; the `summary` a sweep's point file stores).
@@ -216,9 +216,13 @@ def settle(params, init="upright", init_file="", seed=1, perturb=0.1, perturb_ti
     dt_halvings, dt_tol: a settled periodic state is continued at halved steps until two agree (periods
         to dt_tol), at most dt_halvings times (0: not checked).
     settings: the fields of SettleSettings (dt, t_min, t_max, check, window, sample_dt in tau; the
-        tolerances of the settling test), the -ivp_* and -sweep_* options of `fila sweep -help`."""
+        tolerances of the settling test; `locking`, an array's thresholds), the -ivp_* and -sweep_* options
+        of `fila sweep -help`.
+    layout: an ArrayLayout of M >= 2: the array's state, from `start` ("random": one filament's settled
+        state at random lags and senses, from `seed`; "upright"), its classification the filaments' state
+        and their locking (docs/arrays.md)."""
     return settle_point(model(params), SettleSettings(**settings), init, init_file, seed, perturb, perturb_time,
-                        dt_halvings, dt_tol)
+                        dt_halvings, dt_tol, layout=layout, start=start)
 
 
 def orbit(params, guess, T=0.0, at_time=None, comm=None, log=None, layout=None, phases=None, mirrored=(),

@@ -87,8 +87,7 @@ def test_a_steady_array_has_no_locking():
 def test_a_co_rotating_pair_from_random_lags_locks_in_phase():
     """Two whirlers 2L apart started 0.805 periods apart (seed 5, the same sense) lock in phase, the state
     whose relative-phase multiplier is 0.935 (docs/arrays.md), the anti-phase one being a saddle."""
-    point = settle_point(P, SettleSettings(t_min=10, t_max=60), layout=ArrayLayout.line(2, 44.0), seed=5,
-                         dt_halvings=0)
+    point = fp.settle(P, t_min=10, t_max=60, layout=ArrayLayout.line(2, 44.0), seed=5, dt_halvings=0)
     start = point.summary["array_start"]
     assert start["lags"][1] == pytest.approx(0.805, abs=1e-3) and start["mirrored"] == []
     c = point.classification
