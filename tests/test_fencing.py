@@ -236,3 +236,26 @@ def test_a_branch_group_whose_claim_was_taken_over_stops_together_and_the_farm_e
         assert open(partial, "rb").read() == before["F.h5.partial"]
     finally:
         successor.release()
+
+
+def test_a_job_taken_over_in_the_middle_of_a_batch_stops_as_one_that_lost_its_claim(tmp_path):
+    """The race a suspension can fall into: the job's fence passed before a batch, then it was suspended
+    while another job took the item over, finished it and renamed the .partial away; woken, its last
+    good copy finds no file to copy. That is a lost claim (exit 75), not a failed write, and the other
+    job's file is left as it is."""
+    from fila_petsc.io.claims import ClaimLost
+    from fila_petsc.io.hdf5 import TrajectoryWriter
+    from fila_petsc.model.params import FilamentParams
+    path, lost = tmp_path / "F.h5", []
+
+    def fence():
+        if lost:
+            raise ClaimLost(f"{path}.claim is no longer this job's")
+    p = FilamentParams(N=3)
+    writer = TrajectoryWriter(str(path), p, {}, "", 1.0, {"code": '"test"'}, fence=fence)
+    with pytest.raises(ClaimLost):
+        with writer.writing(keep=True):
+            os.replace(f"{path}.partial", path)          # the successor's finished file
+            lost.append(True)
+            successor = path.read_bytes()
+    assert sorted(q.name for q in tmp_path.iterdir()) == ["F.h5"] and path.read_bytes() == successor

@@ -350,6 +350,9 @@ class PartialWriter:
         except OSError as err:          # not written: the file is whole as flushed, and newer than any copy
             self._abandon()
             self._good.drop()
+            # a job suspended past its fence while another took the item over and renamed the file away
+            # finds no source to copy: its claim is lost, not the disk
+            self.fence()
             raise failure(self._good.path, err) from None
         except StateFileError as err:   # the file as flushed reads back wrong: no better than a failed write
             self._abandon()
