@@ -96,22 +96,31 @@ def test_a_co_rotating_pair_from_random_lags_locks_in_phase():
 
 
 def test_cli_array_sweep_runs_its_starts_and_refuses_what_it_cannot_do(tmp_path):
-    """fila sweep -array_* -sweep_starts 2: a point file per start, each holding the layout and its seed,
-    the map's seed column, the summary's count of what each grid point's starts reached; array options without an array, and -sweep_refine with several starts, refused
-    before any work naming the option."""
+    """fila sweep -array_* over the spacing with -sweep_starts 2: a point file per start, each holding
+    its layout and seed, the map's spacing and seed columns, the summary's count of what each grid
+    point's starts reached, the same labels from the stored windows classified again; a swept spacing
+    of another layout, a spacing that is not > 0, array options without an array, and -sweep_refine
+    with several starts refused before any work, naming the option."""
     out = tmp_path / "map.h5"
-    args = ["sweep", "-fil_N", 10, "-fil_f", 20, "-array_layout", "line", "-array_spacing", 44, "-sweep_starts", 2,
-            "-sweep_t_min", 2, "-sweep_t_max", 4, "-sweep_window", 1, "-sweep_check", 1, "-quiet"]
-    run_fila(*args, "-o", out, "-summary", tmp_path / "map.json", check=0)
+    args = ["sweep", "-fil_N", 10, "-fil_f", 20, "-array_layout", "line", "-sweep_starts", 2, "-sweep_t_min", 2,
+            "-sweep_t_max", 4, "-sweep_window", 1, "-sweep_check", 1, "-quiet"]
+    run_fila(*args, "-array_spacing", "22,44", "-o", out, "-summary", tmp_path / "map.json", check=0)
     assert json.load(open(tmp_path / "map.json"))["labels_by_point"] == [
-        {"kappa0": 0.0, "beta": 1.0, "f": 20.0, "labels": {"steady": 2}}]
+        {"kappa0": 0.0, "beta": 1.0, "f": 20.0, "spacing": d, "labels": {"steady": 2}} for d in (22.0, 44.0)]
     with h5py.File(out, "r") as fh:
-        assert [x.decode() for x in fh["label"][()]] == ["steady", "steady"]
-        assert list(fh["seed"][()]) == [1.0, 2.0]
-    for k in (0, 1):
+        assert [x.decode() for x in fh["label"][()]] == ["steady"] * 4
+        assert list(fh["seed"][()]) == [1.0, 2.0, 1.0, 2.0] and list(fh["spacing"][()]) == [22.0, 22.0, 44.0, 44.0]
+        assert fh.attrs["swept"] == '["spacing"]'
+    for k, d in enumerate((22.0, 22.0, 44.0, 44.0)):
         with h5py.File(tmp_path / "map.h5.points" / f"p{k:05d}.h5", "r") as fh:
-            assert "array" in fh and fh["trajectory/tip"].shape[1:] == (2, 3)
+            assert fh["trajectory/tip"].shape[1:] == (2, 3) and np.ptp(fh["array/bases"][:, 0]) == d
+    run_fila(*args, "-array_spacing", "22,44", "-o", out, "-sweep_reclassify", check=0)
+    with h5py.File(out, "r") as fh:
+        assert [x.decode() for x in fh["label"][()]] == ["steady"] * 4
+    for extra, named in ((["-array_layout", "ring", "-array_spacing", "22,44"], "-array_spacing is used by -array_layout line or grid"),
+                         (["-array_spacing", "0,22"], "-array_spacing 0,22: allowed values > 0"),
+                         (["-array_spacing", "20,30", "-sweep_refine", 1], "-sweep_refine 1 with -sweep_starts 2")):
+        r = run_fila(*args, *extra, "-o", tmp_path / "x.h5", check=2)
+        assert named in r.stderr, r.stderr
     r = run_fila("sweep", "-fil_N", 10, "-fil_f", 20, "-sweep_start", "upright", "-o", tmp_path / "x.h5", check=2)
     assert "-sweep_start upright needs an array" in r.stderr
-    r = run_fila(*args, "-fil_f", "20,30", "-sweep_refine", 1, "-o", tmp_path / "y.h5", check=2)
-    assert "-sweep_refine 1 with -sweep_starts 2" in r.stderr

@@ -1,8 +1,10 @@
 """`fila sweep`: which state an initial-value problem settles into, over a grid of (kappa0, beta, f).
 
 An array's sweep (-array_*) classifies each point by its filaments' state and their locking, from random
-lags and senses (-sweep_start, drivers/sweep.py); -sweep_starts K runs K seeds (-ivp_seed, +1, ...) at
-every grid point, the statistics of what the starts reach.
+lags and senses (-sweep_start, drivers/sweep.py), over a grid that may include the array's spacing
+(-array_spacing, or a ring's -array_radius, swept like the model options; the map's `spacing` column is
+the closest bases' distance); -sweep_starts K runs K seeds (-ivp_seed, +1, ...) at every grid point,
+the statistics of what the starts reach.
 
 Swept model options (-fil_kappa0 0:2.356:0.3927 -fil_f 20:300:20) give the grid. Ranks take points
 dynamically, the expensive ones (large f) first, by an exclusive claim file; each point runs until it
@@ -29,6 +31,7 @@ from ..io.hdf5 import (FileReadError, StateFileError, TrajectoryWriter, read_arr
 from ..io.identity import check, fingerprint
 from ..io.storage import WriteFailure, write_json
 from ..io.sweep_file import FORMAT as MAP_FORMAT, write_map
+from ..model.array import ArrayLayout
 from ..model.params import FilamentParams
 from .checks import state_file
 from .farm import BUSY, Farm, acquire_waiting, raise_held
@@ -36,7 +39,8 @@ from .groups import ARRAY_OPTIONS, IVP_OPTIONS, array_layout
 from .options import MODEL_OPTIONS, OUTPUT_OPTIONS, Opt, OptionError, model_params
 from .signals import STOPPED, stop_request
 
-SWEEPABLE = ("fil_f", "fil_kappa0", "fil_beta")
+SWEEPABLE = ("fil_f", "fil_kappa0", "fil_beta", "array_spacing", "array_radius")
+LAYOUT_AXES = {"array_spacing": "line, grid", "array_radius": "ring"}   # an array's swept options: their layouts
 _IVP = {o.name: o for o in IVP_OPTIONS}
 START_OPTIONS = [dataclasses.replace(_IVP["ivp_dt"], default=2e-3)] + [
     _IVP[n] for n in ("ivp_seed", "ivp_perturb", "ivp_perturb_time", "ivp_init", "ivp_init_file", "ivp_tol",
@@ -111,7 +115,14 @@ def validate(v, plist):
         raise OptionError("-ivp_init file needs -ivp_init_file PATH")
     if v["ivp_init_file"]:
         state_file("ivp_init_file", v["ivp_init_file"], plist[0].N)
-    layout = array_layout(v, plist[0])
+    for name, layouts in LAYOUT_AXES.items():
+        if isinstance(v[name], list):
+            if v["array_layout"] not in layouts.split(", "):
+                raise OptionError(f"-{name} is used by -array_layout {layouts.replace(', ', ' or ')}")
+            if not all(x > 0 for x in v[name]):
+                raise OptionError(f"-{name} {','.join(f'{x:g}' for x in v[name])}: allowed values > 0 [a]")
+    layouts = [array_layout(at, plist[0]) for at in layout_points(v)]
+    layout = layouts[0]
     if layout is None or layout.M < 2:
         for o in ARRAY_SWEEP_OPTIONS:
             if v[o.name] != o.default:
@@ -129,6 +140,13 @@ def validate(v, plist):
             if not (np.all(steps > 0) or np.all(steps < 0)):
                 raise OptionError(f"-{k} {','.join(f'{x:g}' for x in v[k])}: -sweep_refine needs its values "
                                   "strictly increasing or decreasing (the cells lie between neighbours)")
+
+
+def layout_points(v):
+    """The options of each value of a swept layout option (-array_spacing, -array_radius), in its order;
+    [v] where none is swept."""
+    name = next((k for k in LAYOUT_AXES if isinstance(v[k], list)), None)
+    return [v] if name is None else [{**v, name: x} for x in v[name]]
 
 
 def settings(v):
@@ -162,8 +180,10 @@ def point_row(path, identity, criteria=None):
     reclassify = criteria is not None and summary["classification"]["label"] != "failed"
     params, trajectory = read_trajectory(path, ("t", "tip") if reclassify else ())
     p = FilamentParams(**params)
+    stored = read_array_layout(path)
+    layout = None if stored is None else ArrayLayout(*stored)
     if reclassify:
-        layout, tips = read_array_layout(path), trajectory["tip"]
+        tips = trajectory["tip"]
         if layout is not None and layout.M > 1:
             c = classify_array(layout, trajectory["t"], tips, p.N * p.dL, criteria, model_symmetry(p),
                                summary["settings"].get("locking"))
@@ -176,13 +196,14 @@ def point_row(path, identity, criteria=None):
             "period": periods[0], "period2": periods[1], "t_end": summary["t_end"], "settled": summary["settled"],
             "spread": c["features"]["spread"], "wall_s": summary["wall_s"], "steps": summary["steps"],
             "tau": summary["tau"], "dt": summary["dt"], "dt_resolved": RESOLVED[summary.get("time_step_resolved")],
-            "seed": summary.get("seed", np.nan), "point_file": path}
+            "seed": summary.get("seed", np.nan), "spacing": np.nan if layout is None else layout.closest_bases(),
+            "point_file": path}
 
 
 def run_point(pt, v, options_text, stop, claim):
     """One point `pt` into its file (drivers/sweep.py: settled, retried at half the step where a step
     fails, its time step checked); returns its summary, or None if stopped."""
-    p, layout = pt.params, array_layout(v)
+    p, layout = pt.params, pt.layout
     point = settle_point(p, settings(v), v["ivp_init"], v["ivp_init_file"], pt.seed, v["ivp_perturb"],
                          v["ivp_perturb_time"], v["sweep_dt_halvings"], v["sweep_dt_tol"],
                          stop=lambda: stop.requested, layout=layout, start=v["sweep_start"])
@@ -210,12 +231,18 @@ def time_step_note(summary):
 
 
 class Point:
-    """A point of the map: its parameters, file, identity, lattice coordinates, refinement level and
-    seed."""
+    """A point of the map: its parameters, array layout (None: one filament), file, identity, lattice
+    coordinates, refinement level and seed."""
 
-    def __init__(self, params, path, identity, coords, level, name, seed):
-        self.params, self.path, self.identity = params, path, identity
+    def __init__(self, params, layout, path, identity, coords, level, name, seed):
+        self.params, self.layout, self.path, self.identity = params, layout, path, identity
         self.coords, self.level, self.name, self.seed = coords, level, name, seed
+
+
+def point_layout(values):
+    """The array layout of a point's options (one value of each), None for one filament."""
+    layout = array_layout(values)
+    return layout if layout is not None and layout.M > 1 else None
 
 
 class Lattice:
@@ -223,8 +250,10 @@ class Lattice:
 
     def __init__(self, v, folder):
         self.v, self.folder, self.depth = v, folder, v["sweep_refine"]
-        lists = [k for k, x in v.items() if k.startswith("fil_") and isinstance(x, list)]
-        self.shape_all = [len(v[k]) for k in lists]     # model_params_list's product, in its order
+        # model_params_list's product, in its order, then a swept layout option's values
+        lists = ([k for k, x in v.items() if k.startswith("fil_") and isinstance(x, list)]
+                 + [k for k in LAYOUT_AXES if isinstance(v[k], list)])
+        self.shape_all = [len(v[k]) for k in lists]
         self.axes = [i for i, k in enumerate(lists) if len(v[k]) > 1]
         self.keys = [lists[i] for i in self.axes]
         self.shape = [self.shape_all[i] for i in self.axes]
@@ -232,16 +261,18 @@ class Lattice:
         self.fixed = {**v, **{k: v[k][0] for k in lists if len(v[k]) == 1}}
 
     def coarse(self, plist, paths):
-        """The grid's points, -sweep_starts of each (point k's start j the path k * starts + j, seeded
-        -ivp_seed + j)."""
-        out, starts = [], self.v["sweep_starts"]
-        layout = array_layout(self.v)
+        """The grid's points, -sweep_starts of each: grid point k (its model parameters plist[k // S], its
+        layout the S-th of a swept layout option's S values) and start j have the path k * starts + j,
+        seeded -ivp_seed + j."""
+        out, starts, at = [], self.v["sweep_starts"], layout_points(self.v)
         for n, path in enumerate(paths):
             k, j = divmod(n, starts)
+            p, values = plist[k // len(at)], at[k % len(at)]
             index = np.unravel_index(k, self.shape_all) if self.shape_all else ()
             coords = tuple(int(index[i]) * 2 ** self.depth for i in self.axes)
             name = f"point {k}" + (f" start {j}" if starts > 1 else "")
-            out.append(Point(plist[k], path, fingerprint(plist[k], self.v, layout=layout), coords, 0, name,
+            layout = point_layout(values)
+            out.append(Point(p, layout, path, fingerprint(p, values, layout=layout), coords, 0, name,
                              self.v["ivp_seed"] + j))
         return out
 
@@ -249,9 +280,9 @@ class Lattice:
         level = refine.point_level(coords, self.depth)
         own = [c >> (self.depth - level) for c in coords]
         stem = f"r{level}_" + "_".join(map(str, own))
-        values = {k: refine.axis_value(self.v[k], c, self.depth) for k, c in zip(self.keys, coords)}
-        p = model_params({**self.fixed, **values})
-        return Point(p, os.path.join(self.folder, stem + ".h5"), fingerprint(p, self.v, layout=array_layout(self.v)),
+        values = {**self.fixed, **{k: refine.axis_value(self.v[k], c, self.depth) for k, c in zip(self.keys, coords)}}
+        p, layout = model_params(values), point_layout(values)
+        return Point(p, layout, os.path.join(self.folder, stem + ".h5"), fingerprint(p, values, layout=layout),
                      coords, level, stem, self.v["ivp_seed"])
 
 
@@ -345,20 +376,21 @@ def refine_map(world, lattice, points, v, options_text, stop, criteria, tally):
 
 
 def labels_by_point(rows):
-    """What the starts of each grid point reached: [{kappa0, beta, f, labels: {label: count}}], in the
-    rows' order of their points."""
+    """What the starts of each grid point reached: [{kappa0, beta, f, spacing, labels: {label: count}}]
+    (spacing None for one filament), in the rows' order of their points."""
     found = {}
     for r in rows:
-        counts = found.setdefault((r["kappa0"], r["beta"], r["f"]), {})
+        spacing = None if np.isnan(r["spacing"]) else r["spacing"]
+        counts = found.setdefault((r["kappa0"], r["beta"], r["f"], spacing), {})
         counts[r["label"]] = counts.get(r["label"], 0) + 1
-    return [{"kappa0": k, "beta": b, "f": f, "labels": counts} for (k, b, f), counts in found.items()]
+    return [{"kappa0": k, "beta": b, "f": f, "spacing": d, "labels": counts} for (k, b, f, d), counts in found.items()]
 
 
 def run(plist, v, options_text, world):
     rank, size = world.Get_rank(), world.Get_size()
-    folder, paths = point_paths(v["o"], len(plist) * v["sweep_starts"])
+    folder, paths = point_paths(v["o"], len(plist) * len(layout_points(v)) * v["sweep_starts"])
     lattice = Lattice(v, folder)
-    swept = [k[4:] for k in lattice.keys]
+    swept = ["spacing" if k in LAYOUT_AXES else k[4:] for k in lattice.keys]
     criteria = settings(v).criteria if v["sweep_reclassify"] else None
     points = lattice.coarse(plist, paths)
     stop = stop_request()

@@ -20,7 +20,8 @@ COLUMNS = {"kappa0": "rad", "beta": "-", "f": "K_B/L^2", "confidence": "-", "per
            "dt": "tau (the finest time step the point ran)",
            "dt_resolved": "- (1: the last two time steps settled into the same state; 0: they did not; "
                           "nan: not checked: steady, unsettled, or -sweep_dt_halvings 0)",
-           "seed": "- (the start's seed: -ivp_seed, + 1, ... over -sweep_starts)"}
+           "seed": "- (the start's seed: -ivp_seed, + 1, ... over -sweep_starts)",
+           "spacing": "a (an array's closest bases; nan: one filament)"}
 
 
 def write_map(path, rows, swept, options_text, settings, complete):
