@@ -18,18 +18,21 @@ def solve_steady(problem, q0, lam=None, prefix="steady_", comm=None, monitor=Non
     fil = problem.filament(lam)
     base = Point(fil.canonical(q0), None, problem.lam() if lam is None else float(lam))
     tol = problem.accuracy.steady()
-    residual = counted(problem.solver_residual(fil, base))
+    guard = problem.solver_residual(fil, base)
+    residual = counted(guard)
     w, info = newton_krylov(residual, np.zeros(fil.ndof), prefix=prefix, tolerances=tol, max_it=max_it,
                             jacobian=problem.newton_jacobian(fil, base, residual), comm=comm, monitor=monitor)
     info["function_evaluations"] = residual.calls
-    info["residual"] = float(np.max(np.abs(problem.solver_residual(fil, base)(w))))
+    final = problem.solver_residual(fil, base)
+    info["residual"] = float(np.max(np.abs(final(w))))
     # the target is |F|_inf; SNES tests |F|_2, which can stall at the noise floor just above it (a line
     # search that fails there, at N = 40, with |F|_inf = 5e-11 against 1e-10)
     info["converged"] = info["converged"] or info["residual"] <= tol.atol
     if not info["converged"]:
         raise SolveFailure(f"steady SNES ({info['snes_type']}) did not converge: {info['snes_reason']} "
                            f"after {info['iterations']} iterations, last KSP {info['ksp_reason']}, "
-                           f"|F|_inf = {info['residual']:.3e} rad/tau (asked {tol.atol:g})")
+                           f"|F|_inf = {info['residual']:.3e} rad/tau (asked {tol.atol:g})"
+                           + (f"; a failed evaluation: {why}" if (why := final.last_failure or guard.last_failure) else ""))
     return fil.perturb(base.q, w), info
 
 
