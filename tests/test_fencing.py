@@ -106,6 +106,22 @@ def test_a_partial_open_in_another_program_is_in_use_not_damaged(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["F.h5.partial"]
 
 
+def test_an_array_partial_open_in_another_program_is_in_use_on_every_rank(tmp_path):
+    """The same for an array's IVP on 2 ranks, whose rank 0 resumes the file: every rank exits 75 with its
+    one line, none aborted."""
+    out, partial = tmp_path / "F.h5", tmp_path / "F.h5.partial"
+    args = [a for a in ARRAY_IVP if a != "-quiet"] + ["-o", out]
+    stopped("ivp", args[1:] + ["-quiet"], partial, lambda fh: len(fh["trajectory/t"]) >= 5, mpi=2)
+    with h5py.File(partial, "r") as fh:          # the stopped run's, to be resumed
+        assert len(fh["trajectory/t"]) >= 5 and not fh.attrs["complete"]
+    with h5py.File(partial, "a", locking=True):
+        res = run_fila(*args, "-ivp_resume", "-quiet", mpi=2, env={"HDF5_USE_FILE_LOCKING": "TRUE"})
+    said = [line for line in res.stderr.splitlines() if line.startswith("fila")]
+    assert res.returncode == 75 and said == [f"fila ivp: {partial} is in use by another process (HDF5's file lock "
+                                             "is held): close it there, or wait for the job writing it"], res.stderr
+    assert stopped_on_their_own(res.stderr), res.stderr
+
+
 def test_a_branch_partial_open_in_another_program_leaves_the_branch_to_it(tmp_path):
     """The same for `fila continue`: the branch is left to the process that holds its .partial (exit
     75), which is not called damaged."""
@@ -134,10 +150,11 @@ def written(partial, ready):
         return False
 
 
-def taken_over_on_two_ranks(args, item, ready):
+def taken_over_on_two_ranks(args, item, ready, finished=False):
     """`fila args` on 2 ranks, its whole job suspended (SIGSTOP to its process group) once `ready()`, and
-    the claim of output or work item `item` taken over meanwhile as a successor job would: (the finished
-    job, its stdout and stderr, the files beside the item as they were before the job ran again, and the
+    the claim of output or work item `item` taken over meanwhile as a successor job would (`finished`:
+    and its .partial renamed into place, as a successor that finished it leaves it): (the finished job,
+    its stdout and stderr, the files beside the item as they were before the job ran again, and the
     successor's claim)."""
     cmd = ["mpiexec", "--oversubscribe", "-n", "2", sys.executable, "-m", "fila_petsc", *map(str, args)]
     env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
@@ -155,6 +172,8 @@ def taken_over_on_two_ranks(args, item, ready):
     os.utime(f"{item}.claim", (then, then))
     successor = acquire(str(item), new_token())
     assert isinstance(successor, Claim), successor
+    if finished:
+        os.replace(f"{item}.partial", item)
     folder = os.path.dirname(item)
     before = {name: open(os.path.join(folder, name), "rb").read() for name in os.listdir(folder)
               if not name.endswith(".claim")}
@@ -195,8 +214,8 @@ def test_ranks_sharing_an_output_whose_claim_was_taken_over_all_stop_at_once(tmp
 
 def test_a_farm_rank_whose_item_was_taken_over_leaves_it_and_the_job_exits_75(tmp_path):
     """A sweep's point taken over while its rank computed it (a point is written once settled): that rank
-    leaves the point without writing it and takes no more; the other rank computes every point left, and
-    the job ends with exit 75, the taken point named as another job's, the map not complete."""
+    says so, leaves the point without writing it and takes no more; the other rank computes every point
+    left, and the job ends with exit 75, the point named as another job's, the map not complete."""
     out = tmp_path / "map.h5"
     folder = tmp_path / "map.h5.points"
     job, stdout, err, before, successor = taken_over_on_two_ranks(
@@ -205,6 +224,7 @@ def test_a_farm_rank_whose_item_was_taken_over_leaves_it_and_the_job_exits_75(tm
         said = [line for line in err.splitlines() if line.startswith("fila")]
         assert job.returncode == 75 and len(said) == 2, err
         assert said[0].startswith(f"fila sweep: {folder}/p00000.h5.claim is no longer this job's"), err
+        # the other rank found the point held (the job that took it over is still at it)
         assert said[1].startswith(f"fila sweep: point 0 ({folder}/p00000.h5) is being computed by another job"), err
         assert stopped_on_their_own(err), err
         assert not [name for name in os.listdir(folder) if name.startswith("p00000.h5") and name != "p00000.h5.claim"]
@@ -217,8 +237,9 @@ def test_a_farm_rank_whose_item_was_taken_over_leaves_it_and_the_job_exits_75(tm
 
 def test_a_branch_group_whose_claim_was_taken_over_stops_together_and_the_farm_exits_75(tmp_path):
     """-cont_ranks_per_branch 2: the group's rank 0 writes each point while both integrate its segments;
-    the branch's claim taken over, rank 0 finds it at its next point and both ranks stop at the group's
-    stop check, the leader naming the branch as another job's, exit 75, the .partial untouched."""
+    the branch taken over and finished by another job, rank 0 finds its claim lost at its next point and
+    both ranks stop at the group's stop check with exit 75 and the leader's one line, the other job's
+    file untouched."""
     steady, out = tmp_path / "steady.h5", tmp_path / "F.h5"
     partial = f"{out}.partial"
     run_fila("continue", "-fil_N", 10, "-fil_f", 30, "-cont_end", 40, "-o", steady, "-quiet", check=0)
@@ -226,14 +247,13 @@ def test_a_branch_group_whose_claim_was_taken_over_stops_together_and_the_farm_e
             "-cont_special", 0, "-cont_hopf_mode", "rotating", "-cont_end", 40, "-orbit_steps", 60,
             "-orbit_segments", 2, "-cont_ranks_per_branch", 2, "-cont_max_points", 12, "-quiet", "-o", out]
     job, stdout, err, before, successor = taken_over_on_two_ranks(
-        args, out, lambda: written(partial, lambda fh: int(fh.attrs["points_done"]) >= 2))
+        args, out, lambda: written(partial, lambda fh: int(fh.attrs["points_done"]) >= 2), finished=True)
     try:
         said = [line for line in err.splitlines() if line.startswith("fila")]
-        assert job.returncode == 75 and len(said) == 2, err
+        assert job.returncode == 75 and len(said) == 1, err
         assert said[0].startswith(f"fila continue: {out}.claim is no longer this job's"), err
-        assert said[1].startswith(f"fila continue: branch 0 ({out}) is being computed by another job"), err
         assert stopped_on_their_own(err), err
-        assert open(partial, "rb").read() == before["F.h5.partial"]
+        assert open(out, "rb").read() == before["F.h5"] and not os.path.exists(partial)
     finally:
         successor.release()
 

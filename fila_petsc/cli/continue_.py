@@ -383,7 +383,7 @@ def run(plist, v, options_text, world):
             try:
                 statuses.append(one(k, claim))
             except ClaimLost as err:          # stopped without writing; its group with it (SharedClaimLost)
-                farm.lose(k, err, "continue")
+                farm.lose(err, "continue")
             except (WriteFailure, FarmWriteFailure) as err:
                 failure = err               # the disk: this rank (its group) takes no more branches
                 break
@@ -404,11 +404,12 @@ def run(plist, v, options_text, world):
     elsewhere = (farm.unfinished_elsewhere(lambda k: f"fila continue: {what} {k} ({paths[k]})")
                  if leaders is not None else 0)
     elsewhere = group.bcast(elsewhere, root=0)
+    lost = world.allreduce(int(leaders is not None and farm.lost))
     if v["summary"] and rank == 0:
         write_summary(v["summary"], v, [p for p, _ in items], paths)
     if stop.requested:
         return STOPPED
-    return 1 if failures else BUSY if elsewhere or in_use else 0
+    return 1 if failures else BUSY if elsewhere or in_use or lost else 0
 
 
 def write_summary(path, v, plist, paths):

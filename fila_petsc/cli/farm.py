@@ -203,14 +203,17 @@ class Farm:
             finally:
                 claim.release()
 
-    def lose(self, k, err, command):
-        """Item k's claim was taken over while this rank worked on it (ClaimLost `err`; the rank left its
-        file untouched): said at once, the item left to the job that took it and reported with the others
-        held elsewhere (exit 75), and this rank takes no more items (a job suspended past the claims'
-        staleness limit has had its successor started)."""
+    def lose(self, err, command):
+        """An item's claim was taken over while this rank worked on it (ClaimLost `err`; the rank left its
+        file untouched): said at once, the item left to the job that took it, and this rank takes no more
+        items (a job suspended past the claims' staleness limit has had its successor started); the job
+        exits 75 (`lost_anywhere`)."""
         print(f"fila {command}: {err}", file=sys.stderr, flush=True)
-        self.held_elsewhere[k] = err.holder or "the job that took its claim over"
         self.lost = True
+
+    def lost_anywhere(self):
+        """Collective: whether any rank lost an item's claim."""
+        return bool(self.world.allreduce(int(self.lost)))
 
     def unfinished_elsewhere(self, label):
         """The items another job held and that are still not finished, said on rank 0 as

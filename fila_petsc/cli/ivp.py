@@ -7,7 +7,7 @@ from types import SimpleNamespace
 import numpy as np
 
 from ..drivers.ivp import ACCURACY_ORDER, accuracy_first_step, integrate, integrate_to_accuracy
-from ..io.hdf5 import StateFileError, TrajectoryWriter
+from ..io.hdf5 import FileInUse, StateFileError, TrajectoryWriter
 from ..io.identity import fingerprint
 from ..io.storage import WriteFailure, write_json
 from ..io.xdmf import write_xdmf
@@ -91,7 +91,7 @@ def shared_ivp(p, v, options_text, world):
     if world.Get_rank() == 0:
         try:
             return run_ivp(p, v, options_text, comm=world)
-        except (SystemExit, OptionError, OutputBusy, FarmWriteFailure, SharedClaimLost):
+        except (SystemExit, OptionError, OutputBusy, FileInUse, FarmWriteFailure, SharedClaimLost):
             raise                               # a stop, a refusal, a failed write or a lost claim the others were told of
         except BaseException as err:            # during the steps: the others wait in a collective
             print(f"fila ivp: error: {err}", file=sys.stderr, flush=True)
@@ -127,8 +127,9 @@ def held_writes(writer, shared):
 
 
 def exit_status(err):
-    """The exit status of a refusal before the run (main.py's): 2 bad input, 75 held elsewhere, 1 else."""
-    return 2 if isinstance(err, OptionError) else 75 if isinstance(err, OutputBusy) else 1
+    """The exit status of a refusal before the run (main.py's): 2 bad input, 75 held elsewhere (its claim, or
+    its .partial open in another process), 1 else."""
+    return 2 if isinstance(err, OptionError) else 75 if isinstance(err, (OutputBusy, FileInUse)) else 1
 
 
 def refusal_told(comm, err):

@@ -12,6 +12,8 @@ import importlib
 import os
 import sys
 
+from mpi4py import MPI
+
 from ..integrate.bdf import StepFailure
 from ..io.claims import ClaimLost
 from ..io.hdf5 import FileInUse, StateFileError
@@ -84,6 +86,7 @@ def main(argv=None):
     if storage.abandoned:            # after a failed write HDF5 would crash freeing its objects at exit
         sys.stdout.flush()
         sys.stderr.flush()
+        MPI.Finalize()               # what the interpreter's exit would do: mpiexec sees a proper end
         os._exit(status)
     return status
 

@@ -161,14 +161,16 @@ def run_points(command, plist, v, options_text, world, say):
             write_points(paths[k], command, rec["tau"], options_text, [point], s, identities[k],
                          layout=rec["layout"])
         except ClaimLost as err:
-            farm.lose(k, err, command)
+            farm.lose(err, command)
         except WriteFailure as err:             # the disk: this rank takes no more points
             failure = err
             break
     raise_held(world, failure or farm.failure)
     elsewhere = farm.unfinished_elsewhere(lambda k: f"fila {command}: point {k} ({paths[k]})")
-    return on_rank0(world, lambda: gather_points(command, plist, paths, folder, v, options_text, say, stop, elsewhere),
-                    (None, STOPPED if stop.requested else 0))
+    lost = farm.lost_anywhere()
+    summary, status = on_rank0(world, lambda: gather_points(command, plist, paths, folder, v, options_text, say, stop,
+                                                            elsewhere), (None, STOPPED if stop.requested else 0))
+    return summary, BUSY if lost and status == 0 else status
 
 
 def gather_points(command, plist, paths, folder, v, options_text, say, stop, elsewhere):

@@ -288,8 +288,8 @@ class Lattice:
 
 def compute(world, points, v, options_text, stop, criteria, tally):
     """Compute the points of `points` not yet on disk, shared among the ranks (largest f first), counting
-    them and their simulated time in `tally`; returns how many of them another job holds. Finished files
-    made with other settings are refused first."""
+    them and their simulated time in `tally`; returns how many of them another job holds (one more where
+    a rank's claim was taken over). Finished files made with other settings are refused first."""
     rank = world.Get_rank()
     order = sorted(range(len(points)), key=lambda k: -points[k].params.f)     # the expensive points first
     farm = Farm(world, [pt.path for pt in points], order)
@@ -306,7 +306,7 @@ def compute(world, points, v, options_text, stop, criteria, tally):
         try:
             summary = run_point(pt, v, options_text, stop, claim)
         except ClaimLost as err:
-            farm.lose(k, err, "sweep")
+            farm.lose(err, "sweep")
             continue
         except WriteFailure as err:             # the disk: this rank takes no more points
             failure = err
@@ -326,7 +326,8 @@ def compute(world, points, v, options_text, stop, criteria, tally):
                                                    f"{summary['retries'][-1]}" if summary["retries"] else ""),
                   flush=True)
     raise_held(world, failure or farm.failure)
-    return farm.unfinished_elsewhere(lambda k: f"fila sweep: {points[k].name} ({points[k].path})")
+    elsewhere = farm.unfinished_elsewhere(lambda k: f"fila sweep: {points[k].name} ({points[k].path})")
+    return elsewhere + farm.lost_anywhere()
 
 
 def labels_on_disk(world, points, criteria):
