@@ -20,12 +20,7 @@ STALE_S = 600.0        # a claim whose heartbeat is older than this is stale, on
 
 
 class ClaimLost(RuntimeError):
-    """The claim of an item was taken over (declared stale) while this job worked on it; `holder`: who
-    holds it now, as said, or None."""
-
-    def __init__(self, message, holder=None):
-        super().__init__(message)
-        self.holder = holder
+    """The claim of an item was taken over (declared stale) while this job worked on it."""
 
 
 def _alive(pid):
@@ -104,9 +99,9 @@ class Claim:
         over (this job was suspended past STALE_S), so that the job stops without touching the file."""
         if not self.held():
             holder = _holder(self.path)
-            who = str(holder) if holder is not None and "host" in holder.info else None
             raise ClaimLost(f"{self.path} is no longer this job's: it was declared stale and taken over"
-                            + (f" by {who}" if who else "") + "; this job stopped without writing more", who)
+                            + (f" by {holder}" if holder is not None and "host" in holder.info else "")
+                            + "; this job stopped without writing more")
 
     def release(self):
         self._stop.set()
