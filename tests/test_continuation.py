@@ -23,6 +23,32 @@ def specials(path):
     return read_branch(path)[3]
 
 
+def steady_branch(factory, *args):
+    """A steady branch file of fila continue ARGS, for the module's tests that start periodic branches at
+    its Hopf points."""
+    out = factory.mktemp("steady") / "steady.h5"
+    run_fila("continue", *args, "-o", out, "-quiet", check=0)
+    return out
+
+
+@pytest.fixture(scope="module")
+def steady_34(tmp_path_factory):
+    """The upright filament (N = 20) from f = 34 to 36: its Hopf point at 35.3."""
+    return steady_branch(tmp_path_factory, "-fil_f", 34, "-cont_end", 36)
+
+
+@pytest.fixture(scope="module")
+def steady_n10(tmp_path_factory):
+    """The upright filament, N = 10, from f = 30 to 40: its Hopf point at 35.3."""
+    return steady_branch(tmp_path_factory, "-fil_N", 10, "-fil_f", 30, "-cont_end", 40)
+
+
+@pytest.fixture(scope="module")
+def steady_k3(tmp_path_factory):
+    """kappa0 = 3 pi/4, N = 10, from f = 30 to 45: the Hopf point of in-plane beating at 34.95."""
+    return steady_branch(tmp_path_factory, "-fil_N", 10, "-fil_kappa0", K3, "-fil_f", 30, "-cont_end", 45)
+
+
 @pytest.mark.slow
 def test_double_hopf_of_the_upright_state_located_to_1e3(tmp_path):
     out = tmp_path / "b.h5"
@@ -54,7 +80,8 @@ def test_published_hopf_points_on_steady_branches(tmp_path, args, expected):
 
 @pytest.mark.slow
 def test_killed_branch_resumes_to_the_same_branch(tmp_path):
-    args = ["-fil_kappa0", K3, "-fil_f", 0, "-cont_end", 19, "-cont_ds_max", 0.2, "-quiet"]
+    # from f = 10: 15 points, the Hopf point at 17.8 among those computed after the resume
+    args = ["-fil_kappa0", K3, "-fil_f", 10, "-cont_end", 19, "-cont_ds_max", 0.2, "-quiet"]
     full = tmp_path / "full.h5"
     run_fila("continue", *args, "-o", full, check=0)
     cut = tmp_path / "cut.h5"
@@ -75,7 +102,7 @@ def test_killed_branch_resumes_to_the_same_branch(tmp_path):
     run_fila("continue", *args, "-o", cut, check=0)
     a, b = read_branch(full), read_branch(cut)
     assert [p.lam for p in a[2]] == [p.lam for p in b[2]]                        # bit for bit
-    assert [s["lam"] for s in a[3]] == [s["lam"] for s in b[3]]
+    assert [s["type"] for s in a[3]] == ["hopf"] and [s["lam"] for s in a[3]] == [s["lam"] for s in b[3]]
 
 
 @pytest.mark.slow
@@ -91,9 +118,8 @@ def test_two_branches_on_two_ranks(tmp_path):
 
 
 @pytest.mark.slow
-def test_periodic_branch_from_a_hopf_point(tmp_path):
-    st = tmp_path / "st.h5"
-    run_fila("continue", "-fil_f", 34, "-cont_end", 36, "-o", st, "-quiet", check=0)
+def test_periodic_branch_from_a_hopf_point(tmp_path, steady_34):
+    st = steady_34
     per = tmp_path / "per.h5"
     run_fila("continue", "-fil_f", 35.3, "-cont_branch", "periodic", "-cont_init_file", st, "-cont_special", 0,
              "-cont_end", 40, "-cont_max_points", 3, "-orbit_steps", 100, "-o", per, "-quiet", check=0)
@@ -144,12 +170,11 @@ def test_located_branch_point_and_its_time_step_error(tmp_path):
 
 
 @pytest.mark.slow
-def test_periodic_branch_from_a_hopf_point_in_segments(tmp_path):
+def test_periodic_branch_from_a_hopf_point_in_segments(tmp_path, steady_34):
     # multiple shooting from the trivial orbit: the stations are the steady state, the first step's tangent
     # the critical mode at each station's phase; the branch is the single-shooting one up to the O(dt^2)
     # of the stations' restarted steps
-    st = tmp_path / "st.h5"
-    run_fila("continue", "-fil_f", 34, "-cont_end", 36, "-o", st, "-quiet", check=0)
+    st = steady_34
     per = tmp_path / "per4.h5"
     args = ["-fil_f", 35.3, "-cont_branch", "periodic", "-cont_init_file", st, "-cont_special", 0,
             "-cont_hopf_mode", "rotating", "-cont_end", 40, "-cont_max_points", 3, "-orbit_steps", 100,
@@ -398,12 +423,11 @@ def test_a_secant_across_the_branch_is_corrected_not_refined_to_ds_min(monkeypat
         stepped()
 
 
-def test_a_branch_that_ends_after_its_first_point_is_a_failure(tmp_path):
+def test_a_branch_that_ends_after_its_first_point_is_a_failure(tmp_path, steady_n10):
     """A corrector that fails on the first step leaves a branch of one point: the numerics ended it, not
     the branch, so the run fails (exit 1), names a remedy, and leaves no file (a rerun with the remedy
     starts afresh)."""
-    steady, out = tmp_path / "steady.h5", tmp_path / "one.h5"
-    run_fila("continue", "-fil_N", 10, "-fil_f", 30, "-cont_end", 40, "-o", steady, "-quiet", check=0)
+    steady, out = steady_n10, tmp_path / "one.h5"
     res = run_fila("continue", "-fil_N", 10, "-fil_f", 35.3, "-cont_branch", "periodic", "-cont_init_file", steady,
                    "-cont_special", 0, "-cont_hopf_mode", "rotating", "-cont_end", 40, "-orbit_steps", 100,
                    "-cont_ds_min", 0.05, "-cont_snes_max_it", 1, "-o", out, "-quiet", check=1)
@@ -412,15 +436,14 @@ def test_a_branch_that_ends_after_its_first_point_is_a_failure(tmp_path):
     assert not out.exists() and not os.path.exists(str(out) + ".partial")
 
 
-def test_a_first_corrector_point_on_the_steady_state_is_a_failed_branch(tmp_path):
+def test_a_first_corrector_point_on_the_steady_state_is_a_failed_branch(tmp_path, steady_n10):
     """Whirling from its Hopf point (N = 10) with a first step of 1e-11 (-cont_ds): the corrector's point
     is the upright state with 1e-11 of the critical mode, whose states move under 10 Newton targets over
     the period: the steady state, which any period closes, not an orbit. The run refuses it (exit 1, one
     line naming it and the remedy, no file), where without the guard it was the branch's second point
     and the run ended normally at -cont_max_points. With a first step of 1e-8 (an orbit moving 9e-9 rad,
     over the 1e-9 the guard asks) the same start is a branch."""
-    steady, out = tmp_path / "steady.h5", tmp_path / "w.h5"
-    run_fila("continue", "-fil_N", 10, "-fil_f", 30, "-cont_end", 40, "-o", steady, "-quiet", check=0)
+    steady, out = steady_n10, tmp_path / "w.h5"
     args = ["-fil_N", 10, "-fil_f", 35.3, "-cont_branch", "periodic", "-cont_init_file", steady, "-cont_special", 0,
             "-cont_hopf_mode", "rotating", "-cont_end", 40, "-cont_max_points", 3, "-orbit_steps", 100, "-quiet"]
     res = run_fila("continue", *args, "-cont_ds", 1e-11, "-cont_ds_min", 1e-11, "-o", out, check=1)
@@ -475,14 +498,12 @@ def test_a_branch_from_a_very_unstable_hopf_point_runs_with_the_defaults(tmp_pat
 
 
 @pytest.mark.slow
-def test_the_segments_are_chosen_again_as_the_growth_rises(tmp_path):
+def test_the_segments_are_chosen_again_as_the_growth_rises(tmp_path, steady_k3):
     """In-plane beating at kappa0 = 3 pi/4 (N = 10) from its Hopf point: 2 segments for the trivial
     orbit's growth (~800 a period), which rises along the branch; past 1e4 a period (100 per segment)
     the branch shoots over 4 segments from there on, and says so. The points beyond are orbits of that
     map: fila orbit on 4 segments from one of them returns its period."""
-    steady, out = tmp_path / "steady.h5", tmp_path / "p.h5"
-    run_fila("continue", "-fil_N", 10, "-fil_kappa0", K3, "-fil_f", 30, "-cont_end", 45, "-o", steady, "-quiet",
-             check=0)
+    steady, out = steady_k3, tmp_path / "p.h5"
     res = run_fila("continue", "-fil_N", 10, "-fil_kappa0", K3, "-fil_f", 34.95, "-cont_branch", "periodic",
                    "-cont_init_file", steady, "-cont_special", 0, "-cont_end", 45, "-cont_max_points", 14,
                    "-cont_ds", 0.1, "-cont_ds_max", 1, "-orbit_steps", 200, "-o", out, check=0)
@@ -522,16 +543,14 @@ def stopped_after_line(args, line):
 
 
 @pytest.mark.slow
-def test_a_branch_stopped_after_its_segments_changed_resumes_to_the_same_file(tmp_path):
+def test_a_branch_stopped_after_its_segments_changed_resumes_to_the_same_file(tmp_path, steady_k3):
     """In-plane beating at kappa0 = 3 pi/4 (N = 10) from its Hopf point in steps of 0.5: 2 segments, 4
     from the step after point 4 (its growth past 1e4 a period). A run stopped by SIGTERM as it prints
     point 4 (its last point then the one after which it chose 4 segments, stored on 2), or point 5 (its
     last point then on 4), resumes to the unstopped run's file, bit for bit. A resume that kept the last
     point's 2 segments, or gave the points stations again from their states in place of the corrector's
     (which differ by its residual), would not."""
-    steady = tmp_path / "steady.h5"
-    run_fila("continue", "-fil_N", 10, "-fil_kappa0", K3, "-fil_f", 30, "-cont_end", 45, "-o", steady, "-quiet",
-             check=0)
+    steady = steady_k3
     args = ["-fil_N", 10, "-fil_kappa0", K3, "-fil_f", 34.95, "-cont_branch", "periodic", "-cont_init_file", steady,
             "-cont_special", 0, "-cont_end", 45, "-cont_max_points", 8, "-cont_ds", 0.5, "-cont_ds_max", 2,
             "-orbit_steps", 100]
