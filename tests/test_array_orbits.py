@@ -402,8 +402,9 @@ def test_anti_phase_pair_branch_point_in_spacing_gives_locked_states_of_other_la
     common = ["-fil_N", 10, "-fil_f", 40, "-cont_branch", "periodic", "-cont_param", "spacing", "-array_layout", "line",
               "-array_spacing", 25.5, "-orbit_steps", STEPS, "-quiet"]
     anti = tmp_path / "anti.h5"
+    # located to a bracket of 1e-2 a: a hundredth of the window asserted, and close enough to switch there
     run_fila("continue", *common, "-cont_init_file", tmp_path / "whirl.h5", "-array_phase", "0,0.5", "-cont_end", 24,
-             "-cont_ds", 0.1, "-cont_max_points", 2, "-o", anti, check=0)
+             "-cont_ds", 0.1, "-cont_max_points", 2, "-cont_locate_tol", 1e-2, "-o", anti, check=0)
     special = fp.load(anti).special
     assert [sp["type"] for sp in special] == ["branch point"] and 24.5 < special[0]["lam"] < 25.5
     assert (special[0]["n_before"], special[0]["n_after"]) == (1, 0)
