@@ -124,6 +124,29 @@ def qp1_circle(tmp_path_factory):
     return out, json.load(open(out.with_suffix(".json")))["points"][0], res.stdout
 
 
+# the tests of the branch's mechanics (files, signals, ranks) use 5 nodes: cheap
+COARSE = ["-torus_nodes", 5, "-torus_tail_max", 0.5]
+
+
+@pytest.fixture(scope="module")
+def qp1_circle5(qp1_circle, tmp_path_factory):
+    """QP1's circle of 5 nodes solved on one rank from the 7-node circle, its multipliers computed:
+    (torus file, the run's summary)."""
+    out = tmp_path_factory.mktemp("qp1_5") / "c5.h5"
+    run_fila("torus", "-torus_init_file", qp1_circle[0], *COARSE, "-o", out, "-summary", out.with_suffix(".json"),
+             "-quiet", check=0)
+    return out, json.load(open(out.with_suffix(".json")))
+
+
+@pytest.fixture(scope="module")
+def qp1_branch(qp1_circle5):
+    """The first 4 points of QP1's branch of 5-node circles from f = 138 towards 139 (its torus file)."""
+    whole = qp1_circle5[0].parent / "whole.h5"
+    run_fila("torus", "-torus_init_file", qp1_circle5[0], *COARSE, "-torus_stability", 0, "-cont_ds", 0.01,
+             "-cont_end", 139, "-cont_max_points", 4, "-o", whole, "-quiet", check=0)
+    return whole
+
+
 @pytest.mark.slow
 def test_qp1_as_an_invariant_circle_agrees_with_extrapolated_ivps(tmp_path, qp1_circle):
     """QP1 at (0, 1, 138) from 3 tau of an IVP on it: T and rho of the circle (7 nodes, 100 BDF5 steps)
@@ -175,13 +198,12 @@ def test_bad_input_and_a_start_without_a_torus(tmp_path):
 
 
 @pytest.mark.slow
-def test_a_stopped_branch_keeps_its_points_and_goes_on_from_its_file(tmp_path, qp1_circle):
+def test_a_stopped_branch_keeps_its_points_and_goes_on_from_its_file(tmp_path, qp1_branch):
     """SIGTERM during a continuation: exit 143 after the point in hand, the file holding every point so
     far; a rerun from that file starts at its last point (the rerun's secant: the test below)."""
     out = tmp_path / "b.h5"
-    cmd = [sys.executable, "-m", "fila_petsc", "torus", "-torus_init_file", str(qp1_circle[0]), "-torus_nodes", "5",
-           "-torus_tail_max", "0.5", "-torus_stability", "0", "-cont_end", "139", "-cont_ds", "0.01",
-           "-o", str(out)]   # 5 nodes: cheap
+    cmd = [sys.executable, "-m", "fila_petsc", "torus", "-torus_init_file", str(qp1_branch), *map(str, COARSE),
+           "-torus_stability", "0", "-cont_end", "139", "-cont_ds", "0.01", "-o", str(out)]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 300
     while time.time() < deadline and not out.exists():
@@ -199,7 +221,7 @@ def test_a_stopped_branch_keeps_its_points_and_goes_on_from_its_file(tmp_path, q
 
 
 @pytest.mark.slow
-def test_a_rerun_goes_on_along_its_files_branch(tmp_path, qp1_circle):
+def test_a_rerun_goes_on_along_its_files_branch(tmp_path, qp1_circle, qp1_branch):
     """A torus file rerun with -cont_end takes its first step along the secant of the start point and
     the one before, in the file's chart: from point 2 of a branch its next point comes out as the
     branch's own point 3 (to 1e-7 in f); -o the same file appends (the start not written twice); back
@@ -208,8 +230,7 @@ def test_a_rerun_goes_on_along_its_files_branch(tmp_path, qp1_circle):
     is not a torus file refused."""
     from fila_petsc.io.hdf5 import read_points
     common = ["torus", "-torus_nodes", 5, "-torus_tail_max", 0.5, "-torus_stability", 0, "-cont_ds", 0.01, "-quiet"]
-    whole, cut = tmp_path / "whole.h5", tmp_path / "cut.h5"
-    run_fila(*common, "-torus_init_file", qp1_circle[0], "-cont_end", 139, "-cont_max_points", 4, "-o", whole, check=0)
+    whole, cut = qp1_branch, tmp_path / "cut.h5"
     attrs, points = read_points(whole)
     f_whole, rho_whole = [pt["params"]["f"] for pt in points], [pt["attrs"]["rho"] for pt in points]
     run_fila(*common, "-torus_init_file", whole, "-torus_init_point", 2, "-cont_end", 139, "-cont_max_points", 2,
@@ -233,7 +254,8 @@ def test_a_rerun_goes_on_along_its_files_branch(tmp_path, qp1_circle):
                            (["-torus_nodes", 5, "-fil_beta", 1.1, "-o", whole], "-fil_beta: the file has 1.0, the "
                             "command 1.1"),
                            (["-torus_nodes", 5, "-cont_end", 137.9, "-o", whole], "would retrace its points"),
-                           (["-cont_end", f_whole[3]], "-cont_end 138.111 is out of range: allowed != the start")):
+                           (["-cont_end", f_whole[3]], f"-cont_end {f_whole[3]:g} is out of range: allowed != the "
+                            "start")):
         res = run_fila("torus", "-torus_init_file", whole, "-cont_end", 139, *extra)
         assert res.returncode == 2 and message in res.stderr, (extra, res.stderr)
     res = run_fila("torus", "-torus_init_file", qp1_circle[0].parent / "qp1.h5", "-o", qp1_circle[0].parent / "qp1.h5")
@@ -241,13 +263,12 @@ def test_a_rerun_goes_on_along_its_files_branch(tmp_path, qp1_circle):
 
 
 @pytest.mark.slow
-def test_the_nodes_spread_over_two_ranks_give_the_one_rank_circle(tmp_path, qp1_circle):
+def test_the_nodes_spread_over_two_ranks_give_the_one_rank_circle(tmp_path, qp1_circle, qp1_circle5):
     """The nodes' flows shared out over two ranks (every rank running the same solve): the circle of one
     rank and its multipliers, to round-off."""
-    common = ["torus", "-torus_init_file", qp1_circle[0], "-torus_nodes", 5, "-torus_tail_max", 0.5, "-quiet"]
-    run_fila(*common, "-summary", tmp_path / "one.json", check=0)
-    run_fila(*common, "-summary", tmp_path / "two.json", mpi=2, check=0)
-    one, two = (json.load(open(tmp_path / f"{n}.json")) for n in ("one", "two"))
+    run_fila("torus", "-torus_init_file", qp1_circle[0], *COARSE, "-summary", tmp_path / "two.json", "-quiet", mpi=2,
+             check=0)
+    one, two = qp1_circle5[1], json.load(open(tmp_path / "two.json"))
     assert two["node_flows"] == one["node_flows"] > 0
     for key in ("T", "rho", "radius", "leading_normal_modulus"):
         assert abs(two["points"][0][key] - one["points"][0][key]) < 1e-12
