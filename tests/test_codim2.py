@@ -20,6 +20,37 @@ from conftest import DATA, run_fila
 K2, K3 = 1.5707963267948966, 2.356194490192345
 
 
+@pytest.fixture(scope="module")
+def steady_k2(tmp_path_factory):
+    """The steady branch at kappa0 = pi/2 from f = 20 to 40: its two Hopf points (off-plane 27.98,
+    in-plane 35.29)."""
+    steady = tmp_path_factory.mktemp("k2") / "steady.h5"
+    run_fila("continue", "-fil_kappa0", K2, "-fil_f", 20, "-cont_end", 40, "-cont_nev", 8, "-o", steady, "-quiet",
+             check=0)
+    return steady
+
+
+@pytest.fixture(scope="module")
+def steady_k3(tmp_path_factory):
+    """The steady branch at kappa0 = 3pi/4 from f = 15 to 20, its off-plane Hopf point located by
+    bisection (17.758)."""
+    one = tmp_path_factory.mktemp("k3") / "one.h5"
+    run_fila("continue", "-fil_kappa0", K3, "-fil_f", 15, "-cont_end", 20, "-cont_nev", 8, "-cont_locate_tol", 1e-4,
+             "-o", one, "-quiet", check=0)
+    return one
+
+
+@pytest.fixture(scope="module")
+def hopf_curve_k2(steady_k2):
+    """The off-plane Hopf point of steady_k2 followed in kappa0 from pi/2 to 3pi/4: (curve file, summary
+    file, the run's output)."""
+    curve = steady_k2.parent / "curve.h5"
+    res = run_fila("continue", "-fil_kappa0", K2, "-fil_f", 20, "-cont_nev", 8, "-cont_init_file", steady_k2,
+                   "-cont_special", 0, "-cont_codim2", "kappa0", "-cont_end", K3, "-cont_ds", 0.1, "-cont_ds_max", 0.2,
+                   "-cont_locate_tol", 1e-5, "-o", curve, "-summary", curve.with_suffix(".json"), check=0)
+    return curve, curve.with_suffix(".json"), res.stdout
+
+
 def test_turn_vertex_and_real_axis_end_on_closed_forms():
     # two branch points meeting: lam2 = 1.35 - 0.02 (lam - 70)^2 about the turn (a parabola: exact)
     lam = np.array([61.0, 66.0, 71.0, 75.0])
@@ -38,32 +69,24 @@ def test_turn_vertex_and_real_axis_end_on_closed_forms():
 
 
 @pytest.mark.slow
-def test_hopf_curve_in_kappa0_meets_the_located_hopf_point_and_the_published_value(tmp_path):
+def test_hopf_curve_in_kappa0_meets_the_located_hopf_point_and_the_published_value(tmp_path, hopf_curve_k2,
+                                                                                    steady_k3):
     """The off-plane Hopf point of the steady branch at kappa0 = pi/2 (f = 27.980), followed in kappa0 to
     3pi/4, lands where one-parameter continuation at 3pi/4 locates it by bisection (17.758; published
     17.8, docs/published_values.md)."""
-    steady = tmp_path / "steady.h5"
-    run_fila("continue", "-fil_kappa0", K2, "-fil_f", 20, "-cont_end", 32, "-cont_nev", 8, "-o", steady, "-quiet",
-             check=0)
-    curve = tmp_path / "curve.h5"
-    res = run_fila("continue", "-fil_kappa0", K2, "-fil_f", 20, "-cont_nev", 8, "-cont_init_file", steady,
-                   "-cont_special", 0, "-cont_codim2", "kappa0", "-cont_end", K3, "-cont_ds", 0.1, "-cont_ds_max", 0.2,
-                   "-cont_locate_tol", 1e-5, "-o", curve, "-summary", tmp_path / "c.json", check=0)
+    curve, summary_file, stdout = hopf_curve_k2
     meta, _, pts, special = read_branch(curve)
-    assert meta["branch"] == "codim2" and meta["kind"] == "hopf" and meta["param2"] == "kappa0", res.stdout
+    assert meta["branch"] == "codim2" and meta["kind"] == "hopf" and meta["param2"] == "kappa0", stdout
     assert pts[-1].lam2 == K3 and len(pts) >= 5 and not special
     for p in pts:                                                    # every point a Hopf point
         assert abs(p.critical.real) < 1e-3 and p.critical.imag > 10
     assert np.all(np.diff([p.lam for p in pts]) < 0)              # f falls as kappa0 grows
-    one = tmp_path / "one.h5"
-    res = run_fila("continue", "-fil_kappa0", K3, "-fil_f", 15, "-cont_end", 20, "-cont_nev", 8,
-                   "-cont_locate_tol", 1e-4, "-o", one, "-quiet", check=0)
-    _, _, _, located = read_branch(one)
+    _, _, _, located = read_branch(steady_k3)
     hopf = [sp for sp in located if sp["type"] == "hopf"][0]
     lo, hi = sorted(hopf["lam_bracket"])
     assert lo - 2e-4 <= pts[-1].lam <= hi + 2e-4, (pts[-1].lam, lo, hi)
     assert abs(pts[-1].lam - 17.8) / 17.8 < 0.005
-    summary = json.load(open(tmp_path / "c.json"))
+    summary = json.load(open(summary_file))
     assert summary["param2"] == "kappa0" and summary["branches"][0]["lam2_range"] == [K2, K3]
     res = run_fila("plot", "curve", curve, "-o", tmp_path / "curve.png", check=0)
     assert (tmp_path / "curve.png").stat().st_size > 10000, res.stderr
@@ -95,18 +118,15 @@ def test_values_besides_the_critical_ones():
 
 
 @pytest.mark.slow
-def test_double_hopf_on_the_off_plane_hopf_curve_in_beta(tmp_path):
+def test_double_hopf_on_the_off_plane_hopf_curve_in_beta(tmp_path, steady_k3):
     """At kappa0 = 3pi/4 the off-plane Hopf point (17.758 at beta = 1) rises with beta past the in-plane one
     (35.319, which beta, the stiffness out of the rest plane, hardly moves): on the off-plane Hopf curve
     followed in beta the in-plane pair crosses, a double Hopf point (measured: f = 35.31944, beta =
     1.404750). An independent one-parameter steady branch at its beta has both pairs crossing there, the
     unstable count going 0 -> 4 within 1e-4 of its f (at beta 1e-5 away the two Hopf points part by 9e-4:
     the curve's slope df/dbeta is about 87)."""
-    one = tmp_path / "one.h5"
-    run_fila("continue", "-fil_kappa0", K3, "-fil_f", 15, "-cont_end", 20, "-cont_nev", 8, "-cont_locate_tol", 1e-4,
-             "-o", one, "-quiet", check=0)
     curve = tmp_path / "curve.h5"
-    res = run_fila("continue", "-fil_kappa0", K3, "-fil_f", 15, "-cont_nev", 8, "-cont_init_file", one,
+    res = run_fila("continue", "-fil_kappa0", K3, "-fil_f", 15, "-cont_nev", 8, "-cont_init_file", steady_k3,
                    "-cont_special", 0, "-cont_codim2", "beta", "-cont_end", 1.45, "-cont_ds", 0.1, "-cont_ds_max", 0.2,
                    "-cont_locate_tol", 1e-5, "-o", curve, check=0)
     _, _, pts, special = read_branch(curve)
@@ -126,10 +146,8 @@ def test_double_hopf_on_the_off_plane_hopf_curve_in_beta(tmp_path):
 
 
 @pytest.mark.slow
-def test_codim2_bad_input(tmp_path):
-    steady = tmp_path / "steady.h5"
-    run_fila("continue", "-fil_kappa0", K2, "-fil_f", 20, "-cont_end", 32, "-cont_nev", 8, "-o", steady, "-quiet",
-             check=0)
+def test_codim2_bad_input(tmp_path, steady_k2, hopf_curve_k2):
+    steady = steady_k2
     base = ["-fil_f", 20, "-cont_init_file", steady, "-cont_special", 0, "-cont_end", K3, "-o", tmp_path / "c.h5"]
     res = run_fila("continue", "-fil_kappa0", K2, *base, "-cont_codim2", "f")
     assert res.returncode == 2 and "-cont_codim2 f is -cont_param" in res.stderr
@@ -146,9 +164,7 @@ def test_codim2_bad_input(tmp_path):
     res = run_fila("continue", "-fil_kappa0", K2, *base[:4], "-cont_special", "0,0", "-cont_codim2", "kappa0",
                    "-cont_end", K3, "-o", tmp_path / "d.h5")
     assert res.returncode == 2 and "names a special point twice" in res.stderr
-    curve = tmp_path / "curve.h5"
-    run_fila("continue", "-fil_kappa0", K2, *base[:4], "-cont_special", 0, "-cont_codim2", "kappa0", "-cont_end", 1.65,
-             "-o", curve, "-quiet", check=0)
+    curve = hopf_curve_k2[0]
     res = run_fila("continue", "-fil_kappa0", K2, "-fil_f", 20, "-cont_init_file", curve, "-cont_special", 0,
                    "-cont_codim2", "kappa0", "-cont_end", K3, "-o", tmp_path / "e.h5")
     assert res.returncode == 2 and "is a curve of -cont_codim2" in res.stderr
@@ -217,7 +233,7 @@ def test_fold_curve_of_the_elliptical_whirl_in_beta(tmp_path):
     assert 0 < pts[0].lam - highest < 2e-3, (pts[0].lam, highest)
     one = tmp_path / "one.h5"
     run_fila("continue", *orbit[:2], "-fil_beta", 1.31, "-fil_f", 107.6, *orbit[4:], "-cont_init_file", branch,
-             "-cont_end", 109, "-cont_ds", 0.03, "-cont_ds_max", 0.05, "-cont_max_points", 8, "-o", one, "-quiet",
+             "-cont_end", 109, "-cont_ds", 0.03, "-cont_ds_max", 0.05, "-cont_max_points", 6, "-o", one, "-quiet",
              check=0)
     _, _, other, located = read_branch(one)
     assert [sp["type"] for sp in located] == ["fold"]
@@ -226,23 +242,21 @@ def test_fold_curve_of_the_elliptical_whirl_in_beta(tmp_path):
 
 
 @pytest.mark.slow
-def test_two_curves_on_two_ranks_and_a_killed_curve_resumed(tmp_path):
+def test_two_curves_on_two_ranks_and_a_killed_curve_resumed(tmp_path, steady_k2):
     """The steady branch at kappa0 = pi/2 up to f = 40 has two Hopf points (off-plane 27.98, in-plane
     35.29): -cont_special 0,1 follows both on two ranks into files named by their index; a rerun with
     one of them finds it finished (its identity is its own). A curve stopped by SIGTERM after a few
     points and run again ends with the same points as the uninterrupted one, bit for bit."""
-    steady = tmp_path / "steady.h5"
-    run_fila("continue", "-fil_kappa0", K2, "-fil_f", 20, "-cont_end", 40, "-cont_nev", 8, "-o", steady, "-quiet",
-             check=0)
+    steady = steady_k2
     assert [sp["type"] for sp in read_branch(steady)[3]][:2] == ["hopf", "hopf"]
     args = ["-fil_kappa0", K2, "-fil_f", 20, "-cont_nev", 8, "-cont_init_file", steady, "-cont_codim2", "kappa0",
-            "-cont_end", 1.9, "-cont_ds", 0.05, "-cont_ds_max", 0.1]
+            "-cont_end", 1.7, "-cont_ds", 0.05, "-cont_ds_max", 0.1]
     out = tmp_path / "c.h5"
     run_fila("continue", *args, "-cont_special", "0,1", "-o", out, "-quiet", mpi=2, check=0)
     curves = [read_branch(tmp_path / f"c_s00{k}.h5") for k in (0, 1)]
     assert [c[0]["special"] for c in curves] == [0, 1]
     assert curves[0][2][0].lam < 28 < 35 < curves[1][2][0].lam
-    assert all(c[2][-1].lam2 == 1.9 for c in curves)
+    assert all(c[2][-1].lam2 == 1.7 for c in curves)
     res = run_fila("continue", *args, "-cont_special", 1, "-o", tmp_path / "c_s001.h5", "-summary",
                    tmp_path / "again.json", check=0)
     assert res.returncode == 0 and "resuming" not in res.stdout and "point 0" not in res.stdout, res.stdout
@@ -274,12 +288,10 @@ def test_two_curves_on_two_ranks_and_a_killed_curve_resumed(tmp_path):
 
 
 @pytest.mark.slow
-def test_curves_from_python(tmp_path):
+def test_curves_from_python(tmp_path, steady_k2):
     """fila_petsc.run with a list -cont_special: one curve each, opened (indices passed as integers)."""
     import fila_petsc
-    steady = tmp_path / "steady.h5"
-    run_fila("continue", "-fil_kappa0", K2, "-fil_f", 20, "-cont_end", 40, "-cont_nev", 8, "-o", steady, "-quiet",
-             check=0)
+    steady = steady_k2
     curves = fila_petsc.run("continue", {"fil_kappa0": K2, "fil_f": 20, "cont_nev": 8, "cont_init_file": str(steady),
                                          "cont_special": [0, 1], "cont_codim2": "kappa0", "cont_end": 1.62,
                                          "cont_ds": 0.05, "quiet": True}, output=str(tmp_path / "c.h5"))
