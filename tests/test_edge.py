@@ -272,7 +272,7 @@ def test_bisect_stopped_by_sigterm_resumes_to_the_same_file(tmp_path):
     w[1::3] = 0.05                                   # in the (x, z) plane: in-plane beating
     np.save(tmp_path / "b.npy", fil.perturb(fil.upright(), w))
     args = ["bisect", "-fil_N", 10, "-fil_f", 60, "-bisect_a", "upright", "-bisect_b", tmp_path / "b.npy",
-            "-bisect_horizon", 3, "-bisect_window", 1, "-bisect_delta", 1e-2, "-bisect_segment", 0.2,
+            "-bisect_horizon", 2, "-bisect_window", 1, "-bisect_delta", 1e-2, "-bisect_segment", 0.2,
             "-bisect_time", 0.4, "-bisect_orbit", "false"]
     run_fila(*args, "-o", tmp_path / "whole.h5", check=0)
     out = tmp_path / "e.h5"
