@@ -124,8 +124,8 @@ def qp1_circle(tmp_path_factory):
     return out, json.load(open(out.with_suffix(".json")))["points"][0], res.stdout
 
 
-# the tests of the branch's mechanics (files, signals, ranks) use 5 nodes: cheap
-COARSE = ["-torus_nodes", 5, "-torus_tail_max", 0.5]
+# the tests of the branch's mechanics (files, signals, ranks) use 5 nodes of 50 steps: cheap
+COARSE = ["-torus_nodes", 5, "-torus_tail_max", 0.5, "-torus_steps", 50]
 
 
 @pytest.fixture(scope="module")
@@ -171,6 +171,7 @@ def test_qp1_followed_in_f_turns_as_the_ivps_say(tmp_path, qp1_circle):
     rate of the IVP scan (0.35056 at 138, 0.31596 at 138.5 at dt = 1e-3: -0.069 per unit f)."""
     res = run_fila("torus", "-torus_init_file", qp1_circle[0], "-torus_nodes", 7, "-torus_stability", 0,
                    "-torus_tail_max", 0.05, "-cont_end", 138.5, "-cont_ds", 0.02, "-cont_max_points", 3,
+                   "-accuracy", 1e-6,        # Newton to 1e-6 rad: ample for a slope checked to 0.02
                    "-o", tmp_path / "b.h5", "-summary", tmp_path / "b.json", check=0)
     points = json.load(open(tmp_path / "b.json"))["points"]
     f = [p["f"] for p in points]
@@ -214,8 +215,8 @@ def test_a_stopped_branch_keeps_its_points_and_goes_on_from_its_file(tmp_path, q
     from fila_petsc.io.hdf5 import read_points
     _, points = read_points(out)
     last = points[-1]["params"]["f"]
-    res = run_fila("torus", "-torus_init_file", out, "-torus_nodes", 5, "-torus_tail_max", 0.5, "-torus_stability", 0,
-                   "-summary", tmp_path / "r.json", check=0)
+    res = run_fila("torus", "-torus_init_file", out, *COARSE, "-torus_stability", 0, "-summary", tmp_path / "r.json",
+                   check=0)
     again = json.load(open(tmp_path / "r.json"))["points"][0]
     assert again["f"] == last and abs(again["rho"] - points[-1]["attrs"]["rho"]) < 1e-6, res.stdout
 
@@ -229,7 +230,7 @@ def test_a_rerun_goes_on_along_its_files_branch(tmp_path, qp1_circle, qp1_branch
     resolution, model or from inside the file, appending back along the branch, and -o a start file that
     is not a torus file refused."""
     from fila_petsc.io.hdf5 import read_points
-    common = ["torus", "-torus_nodes", 5, "-torus_tail_max", 0.5, "-torus_stability", 0, "-cont_ds", 0.01, "-quiet"]
+    common = ["torus", *COARSE, "-torus_stability", 0, "-cont_ds", 0.01, "-quiet"]
     whole, cut = qp1_branch, tmp_path / "cut.h5"
     attrs, points = read_points(whole)
     f_whole, rho_whole = [pt["params"]["f"] for pt in points], [pt["attrs"]["rho"] for pt in points]
@@ -249,11 +250,11 @@ def test_a_rerun_goes_on_along_its_files_branch(tmp_path, qp1_circle, qp1_branch
     assert f_whole[1] < back[1]["f"] < f_whole[3], (back, f_whole)          # on the branch, behind its end
     assert abs(back[1]["rho"] - np.interp(back[1]["f"], f_whole, rho_whole)) < 1e-5, (back, rho_whole)
     for extra, message in ((["-torus_init_point", 4], "-torus_init_point 4 is out of range: "),
-                           (["-torus_nodes", 7, "-o", whole], "appending needs the same -torus_nodes"),
+                           (["-torus_nodes", 7, "-torus_steps", 50, "-o", whole],
+                            "appending needs the same -torus_nodes"),
                            (["-torus_init_point", 1, "-o", whole], "appended to from its last point only"),
-                           (["-torus_nodes", 5, "-fil_beta", 1.1, "-o", whole], "-fil_beta: the file has 1.0, the "
-                            "command 1.1"),
-                           (["-torus_nodes", 5, "-cont_end", 137.9, "-o", whole], "would retrace its points"),
+                           ([*COARSE, "-fil_beta", 1.1, "-o", whole], "-fil_beta: the file has 1.0, the command 1.1"),
+                           ([*COARSE, "-cont_end", 137.9, "-o", whole], "would retrace its points"),
                            (["-cont_end", f_whole[3]], f"-cont_end {f_whole[3]:g} is out of range: allowed != the "
                             "start")):
         res = run_fila("torus", "-torus_init_file", whole, "-cont_end", 139, *extra)
