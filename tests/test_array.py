@@ -2,7 +2,6 @@
 mobility, one filament as the Filament itself, the coupled constraint solve against a dense solve of the
 whole array, the symmetries of the wall (rotation about its normal, translation along it) and of a pair
 turned into each other, and the coupling's decay with distance."""
-import json
 import math
 
 import numpy as np
@@ -14,8 +13,6 @@ from fila_petsc.model.array import ArrayLayout, FilamentArray, Share, turn
 from fila_petsc.model.mobility import grand_mobility, mobility_product
 from fila_petsc.model.params import FilamentParams, ParameterError
 from fila_petsc.model.quaternion import dexpinv
-
-from conftest import run_fila
 
 P = FilamentParams(f=30.0, kappa0=0.5)
 
@@ -73,8 +70,7 @@ def dense_array_velocities(arr, q):
 
 def test_the_coupled_constraint_solve_is_the_dense_one():
     """Three filaments close together (bases 0.3 L apart, turned differently), each bent its own way:
-    the multipliers of PETSc's conjugate gradients, preconditioned by each filament's own factor, give the
-    dense solve's velocities to 1e-10."""
+    the conjugate-gradient multipliers give the dense solve's velocities to 1e-10."""
     layout = ArrayLayout(((0.0, 0.0), (13.0, 2.0), (-5.0, 12.0)), (0.0, 1.0, -2.0))
     arr = FilamentArray(P, layout)
     q = np.stack([bent(P, s) for s in (1, 2, 3)])
@@ -82,25 +78,6 @@ def test_the_coupled_constraint_solve_is_the_dense_one():
     dense = dense_array_velocities(arr, q)
     assert np.max(np.abs(U - dense)) <= 1e-10 * np.max(np.abs(dense))
     assert 0 < arr.iterations[-1] < 30
-
-
-def test_the_constraint_solve_takes_its_petsc_options(tmp_path):
-    """fila steady on a bent pair 0.5 L apart: -array_constraint_ksp_type gmres gives the conjugate
-    gradients' steady state to 1e-9 a; an iteration limit too small fails the point with the Krylov
-    reason and the options' prefix in its error; a misspelt option is refused before any work."""
-    args = ["steady", "-fil_N", 10, "-fil_f", 20, "-fil_kappa0", 1, "-array_layout", "line", "-array_spacing", 11,
-            "-quiet"]
-    tips = {}
-    for name, extra in (("cg", []), ("gmres", ["-array_constraint_ksp_type", "gmres"])):
-        run_fila(*args, *extra, "-summary", tmp_path / f"{name}.json", check=0)
-        tips[name] = np.array(json.load(open(tmp_path / f"{name}.json"))["tip"])
-    assert np.max(np.abs(tips["gmres"] - tips["cg"])) < 1e-9
-    run_fila(*args, "-array_constraint_ksp_max_it", 2, "-summary", tmp_path / "few.json", check=1)
-    error = json.load(open(tmp_path / "few.json"))["error"]
-    assert "constraint system did not converge: DIVERGED_MAX_IT after 2 iterations" in error
-    assert "-array_constraint_ksp_* options" in error
-    r = run_fila(*args, "-array_constraint_ksp_typo", "gmres", check=2)
-    assert "-array_constraint_ksp_typo" in r.stderr
 
 
 def test_the_wall_symmetries():
@@ -307,6 +284,7 @@ def test_fila_ivp_runs_an_array_and_writes_its_layout(tmp_path):
     """`fila ivp -array_layout line` writes every filament's frames and the layout; the file read back
     is the Python call's trajectory bit for bit; the plots draw it."""
     import fila_petsc
+    from conftest import run_fila
     out = tmp_path / "line.h5"
     run_fila("ivp", *ARRAY_RUN, "-ivp_t_final", 0.1, "-o", out, check=0)
     stored = fila_petsc.load(out)
@@ -350,6 +328,7 @@ def test_fila_ivp_runs_an_array_and_writes_its_layout(tmp_path):
     (["-array_cutoff", 30], "-array_cutoff 30.0 is not used by one filament"),
 ])
 def test_bad_array_options_are_refused_before_any_work(tmp_path, extra, message):
+    from conftest import run_fila
     res = run_fila("ivp", "-fil_N", 10, *extra)
     assert res.returncode == 2 and message in res.stderr, res.stderr
 
@@ -361,7 +340,7 @@ def test_a_killed_array_run_resumes_bit_for_bit(tmp_path, ranks):
     stopped ends, to the last bit (the checkpoint holds every filament's Jacobian blocks: on 2 ranks,
     each rank's gathered into it)."""
     import json
-    from conftest import stopped
+    from conftest import run_fila, stopped
     args = [*ARRAY_RUN, "-ivp_t_final", 1.5]
     run_fila("ivp", *args, "-summary", tmp_path / "full.json", mpi=ranks, check=0)
     out = tmp_path / "cut.h5"
@@ -407,6 +386,7 @@ def test_an_array_ivp_shared_by_ranks_is_the_one_rank_ivp(tmp_path):
     Broyden iterations; a refusal on rank 0 stops every rank. The pair split covers every pair once: the
     parts of a product sum to it."""
     import json
+    from conftest import run_fila
     from fila_petsc.model.mobility import pair_rows
     x = np.random.default_rng(2).uniform(1.5, 30.0, (37, 3))
     g = np.random.default_rng(3).normal(size=6 * 37)
@@ -431,6 +411,7 @@ def test_an_array_ivp_shared_by_ranks_is_the_one_rank_ivp(tmp_path):
 def test_an_array_is_kept_only_with_the_same_bases(tmp_path):
     """The layout's bases and angles are part of the run's fingerprint: an -array_file changed under its
     name makes its finished output refused (exit 2, naming them), not kept."""
+    from conftest import run_fila
     layout, out = tmp_path / "bases.txt", tmp_path / "a.h5"
     layout.write_text("0 0 0\n22 0 0\n")
     args = ["ivp", "-fil_N", 10, "-array_layout", "file", "-array_file", layout, "-ivp_t_final", 0.02, "-o", out,
@@ -451,6 +432,7 @@ def test_fila_spectrum_of_an_array_stores_its_layout_and_mirror_parities(tmp_pat
     parity is claimed."""
     import json
     import fila_petsc
+    from conftest import run_fila
     pair = ["-fil_N", 10, "-array_layout", "line", "-array_count", 2, "-array_spacing", 11, "-quiet"]
     out = tmp_path / "pair.h5"
     run_fila("spectrum", *pair, "-fil_f", 36, "-steady_init", "upright", "-eps_nev", 4, "-o", out,
@@ -524,6 +506,7 @@ def test_fila_ivp_with_a_cutoff_stores_it_and_is_the_python_calls(tmp_path):
     """`-array_cutoff R` gives the layout with that cutoff: the file holds it, `load` returns it, and the
     trajectory is the Python call's with that layout bit for bit; it differs from the full coupling's."""
     import fila_petsc
+    from conftest import run_fila
     out = tmp_path / "cut.h5"
     run_fila("ivp", *ARRAY_RUN, "-array_cutoff", 15, "-ivp_t_final", 0.05, "-o", out, check=0)
     stored = fila_petsc.load(out)

@@ -107,11 +107,13 @@ def test_a_partial_open_in_another_program_is_in_use_not_damaged(tmp_path):
 
 
 def test_an_array_partial_open_in_another_program_is_in_use_on_every_rank(tmp_path):
-    """The same for an array's IVP on 2 ranks, whose rank 0 resumes the file: every rank exits 75 with its
-    one line, none aborted."""
+    """The same for an array's IVP resumed on 2 ranks, whose rank 0 opens the file: every rank exits 75
+    with its one line, none aborted."""
     out, partial = tmp_path / "F.h5", tmp_path / "F.h5.partial"
-    args = [a for a in ARRAY_IVP if a != "-quiet"] + ["-o", out]
-    stopped("ivp", args[1:] + ["-quiet"], partial, lambda fh: len(fh["trajectory/t"]) >= 5, mpi=2)
+    # long enough that the stop comes before its end on any machine
+    args = ["ivp", "-fil_N", 10, "-fil_f", 40, "-array_layout", "line", "-array_count", 2, "-array_spacing", 11,
+            "-ivp_t_final", 20, "-ivp_output_dt", 0.01, "-o", out]
+    stopped("ivp", args[1:] + ["-quiet"], partial, lambda fh: len(fh["trajectory/t"]) >= 5)    # on one rank
     with h5py.File(partial, "r") as fh:          # the stopped run's, to be resumed
         assert len(fh["trajectory/t"]) >= 5 and not fh.attrs["complete"]
     with h5py.File(partial, "a", locking=True):

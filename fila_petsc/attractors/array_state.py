@@ -44,9 +44,10 @@ def lock_name(lags, ring, tol):
 class ArrayClassification:
     """An array's state: `label` "filament state, locking" and ", mirrored m,..." naming the filaments
     that run filament 0's path reflected (the filament state alone where it has no phase), the filament
-    state's confidence and periods [tau], and `features`: the filament's, with
-    `lags` (the last, periods), `mirrored`, `lag_drift` (the largest change of a lag over the window,
-    periods) and `locking`."""
+    state's confidence and periods [tau], and `features`: the filament's, with `lags` (the last,
+    periods), `mirrored`, `lag_drift` (the largest change of a lag over the window, periods; lags and
+    drift None where the window holds fewer than two of filament 0's section crossings after its first)
+    and `locking`."""
     label: str
     confidence: float
     filament: Classification
@@ -74,14 +75,15 @@ def classify_array(layout, t, tips, L, criteria=None, symmetry="mirror", locking
         return ArrayClassification(single.label, single.confidence, single, single.periods, features)
     _, lags = lag_history(layout, t, tips)
     if len(lags) < 2:                     # fewer than two crossings of filament 0's section in the window
-        name, drift, last = "drifting", float("inf"), [np.nan] * layout.M
+        name, drift, last = "drifting", None, [None] * layout.M
     else:
         moved = circular(lags - lags[-1])
         drift, last = float(np.max(np.ptp(moved, axis=0))), lags[-1]
         ring = layout.M > 2 and layout.ring_symmetric()
         name = "drifting" if drift > lock["lag_drift"] else lock_name(last, ring, lock["lag_tol"])
     mirrored = [bool(x) for x in reflected(t, own)]
-    features.update(lags=[float(x) for x in last], mirrored=mirrored, lag_drift=drift, locking=name)
+    features.update(lags=[None if x is None else float(x) for x in last], mirrored=mirrored, lag_drift=drift,
+                    locking=name)
     label = f"{single.label}, {name}" + (", mirrored " + ",".join(str(m) for m, r in enumerate(mirrored) if r)
                                          if any(mirrored) else "")
     return ArrayClassification(label, single.confidence, single, single.periods, features)

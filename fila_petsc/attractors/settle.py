@@ -23,7 +23,7 @@ five-petal one read as P2, dt = 5e-4 into the tilted whirl). check_time_step con
 with the step halved until two successive steps settle into the same state.
 """
 from collections import deque
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -53,7 +53,7 @@ class SettleSettings:
     start_time: float = 0.05        # tau integrated first with the step dt * start_factor
     start_factor: float = 0.1
     criteria: dict = None           # classifier thresholds overriding classify.CRITERIA
-    locking: dict = None            # an array's locking thresholds overriding array_state.LOCKING
+    locking: dict = field(default_factory=lambda: dict(LOCKING))   # an array's (array_state.py)
 
 
 def agree(a, b, s):

@@ -49,7 +49,7 @@ HELP_GROUPS = [("model (swept options give one branch each)", MODEL_OPTIONS),
                ("continuation (corrector SNES under -cont_snes_, -cont_ksp_)", CONT_OPTIONS),
                ("output", OUTPUT_OPTIONS + [XDMF_OPTION])]
 SOLVER_PREFIXES = ("cont_snes_", "cont_ksp_", "cont_pc_", "steady_snes_", "steady_ksp_", "steady_pc_", "orbit_snes_",
-                   "orbit_ksp_", "orbit_pc_", "eps_", "st_", "bv_", "ds_", "rg_", "array_constraint_")
+                   "orbit_ksp_", "orbit_pc_", "eps_", "st_", "bv_", "ds_", "rg_")
 SWEEPABLE = ("fil_f", "fil_kappa0", "fil_beta")
 INIT_FILE = "cont_init_file"
 APPENDS = ()

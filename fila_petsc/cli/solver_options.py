@@ -4,7 +4,6 @@ name (-steady_snes_typ) is reported at once, naming the option, instead of after
 import math
 
 from ..petsc_env import petsc, petsc_message, slepc, unused_options
-from ..solvers import krylov
 from .options import OptionError
 
 SNES_PREFIXES = ("steady_", "orbit_", "cont_")
@@ -50,8 +49,6 @@ def check_solver_options(db, solver_prefixes):
                 ksp.setType("gmres")
                 ksp.getPC().setType("none")
                 snes.setFromOptions()
-        if krylov.PREFIX in solver_prefixes:          # an array's constraint system
-            made.append(krylov.SymmetricSolve(1, 1e-12, 1))
         if "eps_" in solver_prefixes:
             SLEPc = slepc()
             eps = SLEPc.EPS().create(comm=PETSc.COMM_SELF)

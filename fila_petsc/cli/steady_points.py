@@ -46,7 +46,7 @@ SPECTRUM_OPTIONS = [
     Opt("eps_nev", int, 6, "-", ">= 1", "number of eigenvalues (SLEPc's own option)"),
     Opt("eps_target", float, 10.0, "1/tau", "right of the spectrum", "shift for -spectrum_transform sinvert"),
 ]
-SOLVER_PREFIXES = ("steady_snes_", "steady_ksp_", "steady_pc_", "eps_", "st_", "bv_", "ds_", "rg_", "array_constraint_")
+SOLVER_PREFIXES = ("steady_snes_", "steady_ksp_", "steady_pc_", "eps_", "st_", "bv_", "ds_", "rg_")
 INIT_FILE = "steady_init_file"
 APPENDS = ()
 

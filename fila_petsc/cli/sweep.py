@@ -121,8 +121,7 @@ def validate(v, plist):
                 raise OptionError(f"-{name} is used by -array_layout {layouts.replace(', ', ' or ')}")
             if not all(x > 0 for x in v[name]):
                 raise OptionError(f"-{name} {','.join(f'{x:g}' for x in v[name])}: allowed values > 0 [a]")
-    layouts = [array_layout(at, plist[0]) for at in layout_points(v)]
-    layout = layouts[0]
+    layout = [array_layout(at, plist[0]) for at in layout_points(v)][0]      # each checked
     if layout is None or layout.M < 2:
         for o in ARRAY_SWEEP_OPTIONS:
             if v[o.name] != o.default:
@@ -212,7 +211,7 @@ def run_point(pt, v, options_text, stop, claim):
     summary = {**point.summary, "seed": pt.seed}
     meta = {k[4:]: x for k, x in v.items() if k.startswith("ivp_")}
     writer = TrajectoryWriter(pt.path, p, meta, options_text, summary["tau"], pt.identity, fence=claim.verify,
-                              layout=layout if layout is not None and layout.M > 1 else None)
+                              layout=layout)
     t, q, tip, centres, energy = (np.array(x) for x in zip(*point.frames))
     writer.extend(t, np.rint(t / summary["dt"]).astype(int), q, centres, tip, energy)
     writer.finish(summary)

@@ -99,7 +99,9 @@ def settle_point(params, settings=SettleSettings(), init="upright", init_file=""
                **({"array_start": start_record} if array else {}),
                "settings": dataclasses.asdict(s), "params": params.as_dict(), "versions": versions(),
                "units": {"t_end": "tau", "periods": "tau", "wall_s": "s", "spread": "L", "tau": "code time",
-                         "dt": "tau (the finest step run)", "time_step_checks": "dt, periods and duration in tau"}}
+                         "dt": "tau (the finest step run)", "time_step_checks": "dt, periods and duration in tau",
+                         **({"lags": "periods (filament m's lead on filament 0)", "lag_drift": "periods over the window"}
+                            if array else {})}}
     return SettledPoint(params=params, classification=c, frames=frames, summary=summary)
 
 

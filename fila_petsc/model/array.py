@@ -23,7 +23,6 @@ import numpy as np
 from .. import _core
 from .filament import Filament
 from .mobility import grand_mobility, mobility_product
-from ..solvers.krylov import KrylovFailure, SymmetricSolve
 from .params import ParameterError
 from .quaternion import qexp, qmul
 
@@ -172,8 +171,7 @@ class ConstraintSolveFailure(ArithmeticError):
 class FilamentArray:
     """M filaments of the model `params` at `layout`, as one model: functions of the stacked states q
     (M, N, 4) (each filament's own frame). `rtol` is the relative residual the multipliers are solved
-    to by PETSc KSP (conjugate gradients unless -array_constraint_ksp_type says otherwise;
-    solvers/krylov.py), in at most `maxit` iterations. `share` says which filaments this process steps
+    to, at most `maxit` conjugate-gradient iterations. `share` says which filaments this process steps
     and how it meets the others (Share: all of them, alone; drivers/ivp.py's RankShare: a block of them,
     the others on other MPI ranks); the coupled mobility products are the share's."""
 
@@ -186,7 +184,6 @@ class FilamentArray:
         self.nlam = layout.M * self.single.nlam
         self.ncomp = self.single.ncomp
         self.rtol, self.maxit = rtol, maxit
-        self._constraint = None         # the PETSc KSP of the constraint system (solvers/krylov.py)
         self.share = share if share is not None else Share(params, layout)
         self.R = [turn(a) for a in layout.angles]
         self.offsets = [np.array([x, y, 0.0]) for x, y in layout.bases]
@@ -315,12 +312,7 @@ class FilamentArray:
             return np.concatenate([np.linalg.solve(L.T, np.linalg.solve(L, rm)) for L, rm in zip(own, r)])
 
         Mf = mob(f)
-        if self._constraint is None:        # built once, solved at every evaluation
-            self._constraint = SymmetricSolve(self.nlam, self.rtol, self.maxit)
-        try:
-            lam, its = self._constraint.solve(lambda x: G(mob(G_transpose(x))), -G(Mf), precondition)
-        except KrylovFailure as err:
-            raise ConstraintSolveFailure(f"the array's constraint system did not converge: {err}") from None
+        lam, its = conjugate_gradients(lambda x: G(mob(G_transpose(x))), -G(Mf), precondition, self.rtol, self.maxit)
         self.iterations.append(its)
         U = (Mf + mob(G_transpose(lam))).reshape(self.M, p.N, 2, 3)
         local = np.stack([U[m] @ self.R[m] for m in range(self.M)])        # R^T applied to each 3-vector
@@ -471,3 +463,29 @@ class FilamentArray:
             last = steps[-1]
             s = v / (1.0 - self.dot(last, v) / self.dot(last, last))
         return 1, maxit, rn
+
+
+def conjugate_gradients(A, b, precondition, rtol, maxit):
+    """x with |A x - b| <= rtol |b| for a symmetric positive definite A (a function), preconditioned; and
+    the iterations taken. Raises ConstraintSolveFailure beyond maxit."""
+    x = np.zeros_like(b)
+    r = b.copy()
+    norm_b = np.linalg.norm(b)
+    if norm_b == 0:
+        return x, 0
+    z = precondition(r)
+    d = z.copy()
+    rz = r @ z
+    for k in range(1, maxit + 1):
+        Ad = A(d)
+        alpha = rz / (d @ Ad)
+        x += alpha * d
+        r -= alpha * Ad
+        if np.linalg.norm(r) <= rtol * norm_b:
+            return x, k
+        z = precondition(r)
+        rz, rz_old = r @ z, rz
+        d = z + (rz / rz_old) * d
+    raise ConstraintSolveFailure(f"the array's constraint system did not converge in {maxit} conjugate-gradient "
+                                 f"iterations (relative residual {np.linalg.norm(r) / norm_b:.1e} above {rtol:g})")
+
