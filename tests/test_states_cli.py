@@ -105,3 +105,12 @@ def test_steady_solve_is_judged_by_its_own_norm(monkeypatch):
     monkeypatch.setattr(steady, "newton_krylov", stalled(1e-3))
     with pytest.raises(SolveFailure, match="DIVERGED_LINE_SEARCH"):
         steady.solve_steady(problem, upright)
+    # an evaluation that failed inside the solve (here every one: a state said to be through the wall) is
+    # named in the failure, not only the huge residual PETSc saw in its place
+    def through_the_wall(fil, q_base):
+        def residual(u):
+            raise ArithmeticError("a segment centre is below the wall (z <= 0)")
+        return residual
+    monkeypatch.setattr(problem, "state_residual", through_the_wall)
+    with pytest.raises(SolveFailure, match=r"1\.000e\+10 .*; a failed evaluation: a segment centre is below the wall"):
+        steady.solve_steady(problem, upright)

@@ -29,10 +29,11 @@ def solve_steady(problem, q0, lam=None, prefix="steady_", comm=None, monitor=Non
     # search that fails there, at N = 40, with |F|_inf = 5e-11 against 1e-10)
     info["converged"] = info["converged"] or info["residual"] <= tol.atol
     if not info["converged"]:
+        why = final.last_failure or guard.last_failure
         raise SolveFailure(f"steady SNES ({info['snes_type']}) did not converge: {info['snes_reason']} "
                            f"after {info['iterations']} iterations, last KSP {info['ksp_reason']}, "
                            f"|F|_inf = {info['residual']:.3e} rad/tau (asked {tol.atol:g})"
-                           + (f"; a failed evaluation: {why}" if (why := final.last_failure or guard.last_failure) else ""))
+                           + (f"; a failed evaluation: {why}" if why else ""))
     return fil.perturb(base.q, w), info
 
 
